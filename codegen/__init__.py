@@ -1,0 +1,1 @@
+"""flexred code generation: casadi functions for configuration-dependent M(θ), K(θ)."""

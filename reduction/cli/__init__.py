@@ -1,0 +1,74 @@
+"""The ``flexred`` console command.
+
+Each subcommand lives in its own module of this package and exposes two functions:
+
+``register(subparsers) -> argparse.ArgumentParser``
+    adds the subcommand's parser (with its help text and arguments) and sets
+    ``set_defaults(handler=run)``;
+``run(args) -> int``
+    does the job and returns the process exit status.
+
+Subcommand modules are imported only when needed, so ``flexred --help`` is fast and a
+broken optional piece cannot take the whole command down.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from models.errors import FlexredError
+
+#: subcommand name -> (module, one-line summary); order is the order shown by --help
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "sweep": ("reduction.cli.sweep", "reduce the manipulator model over a grid of joint angles (main job)"),
+    "reproduce": ("reduction.cli.reproduce", "reproduce the report's Examples 1 and 2 (tables, models, figures)"),
+    "compare": ("reduction.cli.compare", "compare reduction methods order by order on the report's examples"),
+    "regen": ("reduction.cli.regen", "regenerate equations and compiled M(θ), K(θ) from the energy expressions"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the top-level argument parser with every subcommand registered."""
+    parser = argparse.ArgumentParser(
+        prog="flexred",
+        description=(
+            "Model and reduce flexible robot manipulators: derive configuration-dependent "
+            "M(θ), K(θ) from energies, and build small, accurate linear models per configuration "
+            "by (shifted) balanced truncation and structure-preserving reduction."
+        ),
+        epilog="Run 'flexred COMMAND --help' for the options of one command.",
+    )
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        pkg_version = version("flexred")
+    except PackageNotFoundError:  # running from a source tree that is not installed
+        pkg_version = "unknown"
+    parser.add_argument("--version", action="version", version=f"flexred {pkg_version}")
+    subparsers = parser.add_subparsers(title="commands", dest="command", metavar="COMMAND")
+    for name, (module_name, summary) in SUBCOMMANDS.items():
+        module = importlib.import_module(module_name)
+        sub = module.register(subparsers)
+        if sub.description is None:
+            sub.description = summary
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``flexred`` console command; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "handler", None) is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(args.handler(args) or 0)
+    except FlexredError as exc:
+        print(f"flexred {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

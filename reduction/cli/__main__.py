@@ -1,0 +1,5 @@
+import sys
+
+from reduction.cli import main
+
+sys.exit(main())

@@ -1,0 +1,19 @@
+"""``flexred sweep`` (under construction)."""
+
+from __future__ import annotations
+
+import argparse
+
+from models.errors import FlexredError
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    from reduction.cli import SUBCOMMANDS
+
+    parser = subparsers.add_parser("sweep", help=SUBCOMMANDS["sweep"][1])
+    parser.set_defaults(handler=run)
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    raise FlexredError("'flexred sweep' is not available yet")
