@@ -1,1 +1,165 @@
-"""flexred code generation: casadi functions for configuration-dependent M(θ), K(θ)."""
+"""flexred code generation: casadi functions for configuration-dependent M(θ), K(θ).
+
+The symbolic models of :mod:`models.manipulator.symbolic` are translated into a casadi SX
+Function, compiled C and vectorized numpy code (:mod:`codegen.generate`), cached on disk
+(:mod:`codegen.cache`) and evaluated over many configurations (:mod:`codegen.evaluate`).
+
+Examples
+--------
+>>> import codegen, numpy as np                                   # doctest: +SKIP
+>>> model = codegen.load("full13")                                 # doctest: +SKIP
+>>> M, K = model.M_K_batch(np.zeros((100, 3)), params)             # doctest: +SKIP
+>>> M.shape                                                        # doctest: +SKIP
+(100, 13, 13)
+"""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+
+from models.errors import CacheError, FlexredValueError
+
+from .evaluate import AUTO_PREFERENCE, BACKENDS, KIND_OF_BACKEND, GeneratedModel, check_backend
+
+__all__ = [
+    "MODEL_NAMES",
+    "BACKENDS",
+    "AUTO_PREFERENCE",
+    "GeneratedModel",
+    "load",
+    "from_symbolic",
+    "symbolic_model",
+    "source_hash",
+]
+
+#: Names of the manipulator models provided by :func:`models.manipulator.symbolic.symbolic_model`.
+MODEL_NAMES = ("full13", "tangential", "radial", "coupled")
+
+
+def _check_name(name: str) -> str:
+    if name not in MODEL_NAMES:
+        raise FlexredValueError(f"name = {name!r} is not a manipulator model; allowed: {', '.join(MODEL_NAMES)}")
+    return name
+
+
+@lru_cache(maxsize=None)
+def symbolic_model(name: str):
+    """The symbolic model ``name`` (derived once per process by :mod:`models.manipulator.symbolic`)."""
+    from models.manipulator.symbolic import symbolic_model as derive
+
+    return derive(_check_name(name))
+
+
+def source_hash(name: str) -> str:
+    """``source_hash`` of model ``name`` without deriving it, if :mod:`models.manipulator.symbolic` can.
+
+    Uses ``models.manipulator.symbolic.source_hash(name)`` when that function exists (a hash
+    of the energies, cheap), otherwise derives the model.
+    """
+    from models.manipulator import symbolic
+
+    _check_name(name)
+    cheap = getattr(symbolic, "source_hash", None)
+    if callable(cheap):
+        return cheap(name)
+    return symbolic_model(name).source_hash
+
+
+def _wanted_kinds(backend: str) -> tuple[str, ...]:
+    if backend == "auto":
+        return tuple(KIND_OF_BACKEND[b] for b in AUTO_PREFERENCE)
+    return (KIND_OF_BACKEND[backend],)
+
+
+def _assemble(entry, backend: str) -> GeneratedModel:
+    """Load the artefact of ``backend`` (or the first available for "auto") from a verified entry."""
+    candidates = AUTO_PREFERENCE if backend == "auto" else (backend,)
+    for candidate in candidates:
+        kind = KIND_OF_BACKEND[candidate]
+        if kind in entry.paths:
+            return GeneratedModel.from_cache(entry.manifest, candidate, entry.paths[kind])
+    raise CacheError(f"the cache entry of {entry.name!r} in {entry.directory} has no artefact for backend {backend!r}")
+
+
+def _load(get_model, name: str, current_hash: str, backend: str, cache_dir, compile: bool) -> GeneratedModel:
+    from .cache import ensure_entry, read_entry
+
+    check_backend(backend)
+    if backend == "casadi-c":
+        compile = True
+    entry = read_entry(name, current_hash, cache_dir)
+    wanted = _wanted_kinds(backend)
+    needs_build = entry is None or not any(kind in entry.paths for kind in wanted)
+    if entry is not None and backend == "auto" and compile and "library" not in entry.paths:
+        from .generate import find_c_compiler
+
+        needs_build = find_c_compiler() is not None  # "auto" prefers compiled C: build it if possible
+    if not needs_build:
+        try:
+            return _assemble(entry, backend)
+        except CacheError:
+            pass  # corrupt but with a matching checksum: rebuild below, never trust it
+    report = ensure_entry(get_model(), cache_dir, compile=compile, force=not needs_build)
+    if backend == "casadi-c" and "library" not in report.entry.paths:
+        raise CacheError(f"backend 'casadi-c' is unavailable for {name!r}: {report.compile_error}")
+    return _assemble(report.entry, backend)
+
+
+def load(
+    name: str,
+    backend: str = "auto",
+    *,
+    cache_dir: str | os.PathLike | None = None,
+    compile: bool = True,
+) -> GeneratedModel:
+    """Load the generated ``M(θ, p)``, ``K(θ, p)`` of a manipulator model, generating it if needed.
+
+    Parameters
+    ----------
+    name : {"full13", "tangential", "radial", "coupled"}
+        Model name (see :func:`models.manipulator.symbolic.symbolic_model`).
+    backend : {"auto", "casadi-c", "casadi", "numpy"}
+        Evaluation back end; ``"auto"`` takes the first available of
+        :data:`~codegen.evaluate.AUTO_PREFERENCE` (compiled C when a C compiler exists).
+    cache_dir : path-like, optional
+        Cache directory (default: ``$FLEXRED_CACHE_DIR`` or the user cache directory).
+    compile : bool
+        Whether a missing compiled library may be built (for ``"auto"``); ``"casadi-c"``
+        always compiles.
+
+    Returns
+    -------
+    GeneratedModel
+
+    Raises
+    ------
+    FlexredValueError
+        Unknown model name or backend.
+    CacheError
+        The cache cannot be written, or ``"casadi-c"`` was asked for without a C compiler.
+    """
+    _check_name(name)
+    return _load(lambda: symbolic_model(name), name, source_hash(name), backend, cache_dir, compile)
+
+
+def from_symbolic(
+    model,
+    backend: str = "auto",
+    *,
+    cache_dir: str | os.PathLike | None = None,
+    compile: bool = True,
+) -> GeneratedModel:
+    """Like :func:`load`, for a given :class:`~models.manipulator.symbolic.SymbolicModel`.
+
+    Raises
+    ------
+    FlexredTypeError
+        ``model`` is not a SymbolicModel.
+    """
+    from models.errors import FlexredTypeError
+    from models.manipulator.symbolic import SymbolicModel
+
+    if not isinstance(model, SymbolicModel):
+        raise FlexredTypeError(f"model = {model!r} is a {type(model).__name__}, expected a SymbolicModel")
+    return _load(lambda: model, model.name, model.source_hash, backend, cache_dir, compile)

@@ -1,19 +1,180 @@
-"""``flexred reproduce`` (under construction)."""
+"""``flexred reproduce``: reproduce the report's Examples 1 and 2 (tables, models, figures).
+
+Each example is a module ``reduction.reproduce.exampleN`` with ``reproduce(outdir) -> dict`` and
+``format_text(result) -> str``. The modules are found at run time, so an example whose module is
+not (yet) installed is reported as unavailable instead of breaking the command. The JSON keys are
+documented in ``docs/reproduce.md``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
+import json
+import os
+import pkgutil
+import re
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
 
-from models.errors import FlexredError
+from models.errors import FlexredError, FlexredValueError
+
+#: Examples of the report; modules ``reduction.reproduce.<name>``.
+KNOWN_EXAMPLES: tuple[str, ...] = ("example1", "example2")
+
+DEFAULT_OUTDIR = "flexred-output"
+
+_EXAMPLE_NAME = re.compile(r"^example\d+$")
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     from reduction.cli import SUBCOMMANDS
 
-    parser = subparsers.add_parser("reproduce", help=SUBCOMMANDS["reproduce"][1])
+    parser = subparsers.add_parser(
+        "reproduce",
+        help=SUBCOMMANDS["reproduce"][1],
+        description=(
+            "Reproduce the examples of CMU-RI-TR-92-08: print the computed tables and reduced models "
+            "beside the printed ones and write the figures. Without EXAMPLE, every available example runs."
+        ),
+    )
+    parser.add_argument(
+        "examples",
+        nargs="*",
+        metavar="EXAMPLE",
+        help=f"which examples to run ({', '.join(KNOWN_EXAMPLES)}); default: all available",
+    )
+    parser.add_argument(
+        "--outdir",
+        type=Path,
+        default=Path(DEFAULT_OUTDIR),
+        help=f"directory for the figures (PNG), created if missing (default: {DEFAULT_OUTDIR}/)",
+    )
+    parser.add_argument(
+        "--json",
+        type=Path,
+        default=None,
+        metavar="PATH",
+        help='also write the numbers as JSON, {"example1": {...}, "example2": {...}} (written atomically)',
+    )
     parser.set_defaults(handler=run)
     return parser
 
 
+def known_examples() -> tuple[str, ...]:
+    """The known example names plus any ``reduction.reproduce.exampleN`` module present, sorted."""
+    import reduction.reproduce as package
+
+    names = set(KNOWN_EXAMPLES)
+    for info in pkgutil.iter_modules(package.__path__):
+        if _EXAMPLE_NAME.match(info.name):
+            names.add(info.name)
+    return tuple(sorted(names, key=lambda name: int(name[len("example"):])))
+
+
+def is_available(name: str) -> bool:
+    """True if the module ``reduction.reproduce.<name>`` exists (it may still fail to import)."""
+    return importlib.util.find_spec(f"reduction.reproduce.{name}") is not None
+
+
+def load_example(name: str):
+    """Import ``reduction.reproduce.<name>`` and check its interface.
+
+    Raises
+    ------
+    FlexredValueError
+        Unknown name, module missing, module failing to import, or without ``reproduce`` /
+        ``format_text``.
+    """
+    names = known_examples()
+    if name not in names:
+        raise FlexredValueError(f"EXAMPLE must be one of {', '.join(names)}, got {name!r}")
+    if not is_available(name):
+        raise FlexredValueError(
+            f"{name} is not available: module reduction/reproduce/{name}.py does not exist in this installation"
+        )
+    try:
+        module = importlib.import_module(f"reduction.reproduce.{name}")
+    except ImportError as exc:
+        raise FlexredValueError(f"{name} is present but cannot be imported: {exc}") from exc
+    for attribute in ("reproduce", "format_text"):
+        if not callable(getattr(module, attribute, None)):
+            raise FlexredValueError(f"reduction.reproduce.{name} has no function {attribute}()")
+    return module
+
+
+def _json_default(value: Any):
+    import numpy as np
+
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def write_json_atomically(path: Path, data: dict) -> None:
+    """Write ``data`` as JSON to ``path`` via a temporary file in the same directory and ``os.replace``."""
+    path = Path(path)
+    directory = path.parent if str(path.parent) else Path(".")
+    directory.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(data, indent=2, default=_json_default, allow_nan=False)
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as stream:
+            stream.write(text)
+            stream.write("\n")
+            stream.flush()
+            os.fsync(stream.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)  # mkstemp creates 0600; give the file ordinary permissions
+        os.replace(temporary, path)
+    except BaseException:
+        try:
+            os.unlink(temporary)
+        except FileNotFoundError:
+            pass
+        raise
+
+
 def run(args: argparse.Namespace) -> int:
-    raise FlexredError("'flexred reproduce' is not available yet")
+    requested = list(dict.fromkeys(args.examples))  # keep order, drop repeats
+    explicit = bool(requested)
+    if not explicit:
+        requested = list(known_examples())
+    names = known_examples()
+    for name in requested:
+        if name not in names:
+            raise FlexredValueError(f"EXAMPLE must be one of {', '.join(names)}, got {name!r}")
+
+    results: dict[str, dict] = {}
+    status = 0
+    for name in requested:
+        if not explicit and not is_available(name):
+            print(f"== {name}: not available (module reduction/reproduce/{name}.py does not exist); skipped ==\n")
+            continue
+        try:
+            module = load_example(name)
+        except FlexredError as exc:
+            if explicit:
+                raise
+            print(f"flexred reproduce: error: {exc}", file=sys.stderr)
+            status = 1
+            continue
+        result = module.reproduce(Path(args.outdir))
+        results[name] = result
+        print(f"== {name} ==")
+        print(module.format_text(result))
+        print()
+    if not results:
+        raise FlexredValueError("no example could be run")
+    if args.json is not None:
+        write_json_atomically(args.json, results)
+        print(f"JSON written to {args.json}")
+    return status

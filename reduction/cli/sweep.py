@@ -1,19 +1,129 @@
-"""``flexred sweep`` (under construction)."""
+"""``flexred sweep``: reduce a manipulator model over a grid of joint angles (the main job).
+
+With no arguments it sweeps the report's radial model (Example 2) over a default grid,
+``theta2 = 0:90:10``, ``theta3 = 0:180:37`` degrees, at order 7 and shift 0.2 1/s, and writes
+``flexred-sweep/radial.nc`` and ``flexred-sweep/radial.png`` (a few seconds).
+
+Examples
+--------
+``flexred sweep --model radial --theta2 0:90:19 --theta3 0:180:37 --order 7 --shift 0.2 --out radial.nc``
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
-from models.errors import FlexredError
+from models.errors import FlexredValueError
+
+DEFAULT_DIR = "flexred-sweep"
+
+
+def _parameter_assignments(items: list[str] | None) -> dict[str, float]:
+    values: dict[str, float] = {}
+    for item in items or []:
+        name, sep, text = item.partition("=")
+        if not sep or not name:
+            raise FlexredValueError(f"--param {item!r} must have the form NAME=VALUE")
+        try:
+            values[name.strip()] = float(text)
+        except ValueError:
+            raise FlexredValueError(f"--param {item!r}: VALUE must be a number, got {text!r}") from None
+    return values
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     from reduction.cli import SUBCOMMANDS
+    from reduction.sweep import DEFAULT_CHUNK_SIZE, EXECUTOR_CHOICES, MODEL_NAMES
 
-    parser = subparsers.add_parser("sweep", help=SUBCOMMANDS["sweep"][1])
+    parser = subparsers.add_parser(
+        "sweep",
+        help=SUBCOMMANDS["sweep"][1],
+        description=(
+            "Evaluate M(θ), K(θ) of a manipulator model over a grid of joint angles, reduce every "
+            "configuration by shifted balanced truncation (or --method), and write an xarray/NetCDF "
+            "dataset. Angles are in degrees, START:STOP:COUNT. An interrupted sweep resumes when "
+            "started again with the same command. See docs/sweep.md."
+        ),
+        epilog="example: flexred sweep --model radial --theta2 0:90:19 --theta3 0:180:37 --order 7 --shift 0.2 --out radial.nc",
+    )
+    parser.add_argument("--model", default="radial", choices=MODEL_NAMES, help="model to sweep (default: radial)")
+    parser.add_argument("--theta1", type=float, default=0.0, help="fixed base angle [deg] (default 0; no model depends on it)")
+    parser.add_argument("--theta2", default="0:90:10", metavar="START:STOP:COUNT", help="θ2 grid [deg] (default 0:90:10)")
+    parser.add_argument("--theta3", default="0:180:37", metavar="START:STOP:COUNT", help="θ3 grid [deg] (default 0:180:37)")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--order", type=int, default=None, help="reduced order (default: number of states - 1)")
+    group.add_argument("--tol", type=float, default=None, help="smallest order with bound 2·Σ truncated σ <= TOL")
+    parser.add_argument("--shift", type=float, default=0.2, help="shift a > 0 [1/s] (default 0.2)")
+    parser.add_argument("--method", default="shifted_bt", help="reduction method of reduction.methods (default shifted_bt)")
+    parser.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter (repeatable)")
+    parser.add_argument("--horizon", type=float, default=5.0, help="step-response horizon [s] of step_error (default 5)")
+    parser.add_argument("--n-time", type=int, default=501, help="samples on [0, horizon] (default 501)")
+    parser.add_argument("--out", default=None, help=f"output NetCDF file (default {DEFAULT_DIR}/<model>.nc)")
+    parser.add_argument("--plot", default=None, help="summary PNG (default: next to --out, same name .png)")
+    parser.add_argument("--no-plot", action="store_true", help="do not write the summary PNG")
+    parser.add_argument("--executor", default="auto", choices=EXECUTOR_CHOICES, help="auto (default), serial, processes, dask")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS", help="dask scheduler address (implies --executor dask)")
+    parser.add_argument("--workers", type=int, default=None, help="worker processes for --executor processes (default: cores)")
+    parser.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, help=argparse.SUPPRESS)
+    parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     parser.set_defaults(handler=run)
     return parser
 
 
+def _parameters(model_name: str, overrides: dict[str, float]):
+    if not overrides:
+        return None
+    import codegen
+    from codegen.evaluate import _as_mapping
+    from reduction.sweep import _default_parameters
+
+    model = codegen.load(model_name)
+    defaults = _default_parameters(model)
+    mapping = _as_mapping(defaults)
+    if mapping is None:
+        mapping = {name: getattr(defaults, name) for name in model.parameter_names}
+    unknown = sorted(set(overrides) - set(model.parameter_names))
+    if unknown:
+        raise FlexredValueError(
+            f"--param names {unknown} are not parameters of the {model_name} model; known: {', '.join(model.parameter_names)}"
+        )
+    values = {name: float(mapping[name]) for name in model.parameter_names}
+    values.update(overrides)
+    return values
+
+
 def run(args: argparse.Namespace) -> int:
-    raise FlexredError("'flexred sweep' is not available yet")
+    from reduction.sweep import plot_summary, summary_lines, sweep
+
+    overrides = _parameter_assignments(args.param)
+    out = Path(args.out) if args.out else Path(DEFAULT_DIR) / f"{args.model}.nc"
+    ds = sweep(
+        args.model,
+        theta2=args.theta2,
+        theta3=args.theta3,
+        theta1=args.theta1,
+        order=args.order,
+        tol=args.tol,
+        shift=args.shift,
+        params=_parameters(args.model, overrides),
+        method=args.method,
+        horizon=args.horizon,
+        n_time=args.n_time,
+        out=out,
+        executor=args.executor,
+        scheduler=args.scheduler,
+        max_workers=args.workers,
+        chunk_size=args.chunk_size,
+        progress=not args.quiet,
+    )
+    plot = None
+    if not args.no_plot:
+        plot = plot_summary(ds, Path(args.plot) if args.plot else out.with_suffix(".png"))
+    if not args.quiet:
+        for line in summary_lines(ds):
+            print(line)
+        print(f"dataset: {out}" + (f"\nsummary figure: {plot}" if plot else ""))
+    sys.stdout.flush()
+    return 0

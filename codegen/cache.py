@@ -1,0 +1,493 @@
+"""A safe on-disk cache of generated functions.
+
+Layout: one directory per model under the cache directory,
+
+.. code-block:: text
+
+    <cache>/<name>/manifest.json        metadata (orders, B, C, hashes of the artefacts)
+    <cache>/<name>/<key>.casadi         serialized casadi Function (SX)
+    <cache>/<name>/<key>_numpy.py       vectorized numpy evaluator (source)
+    <cache>/<name>/<key>.so             compiled C (optional)
+
+``key`` hashes the model's ``source_hash`` (energies and derivation version), the generator
+version and the casadi version, so a change of any of them makes a new entry. Every file is
+written to a temporary file in the same directory and moved into place with
+:func:`os.replace`; the manifest, written last, records the SHA-256 of each artefact. A
+reader trusts an artefact only if the manifest parses, matches the wanted ``source_hash``,
+the file's SHA-256 matches and the artefact loads; anything else is rebuilt
+(:func:`ensure_entry`), never trusted.
+
+The cache directory is ``$FLEXRED_CACHE_DIR`` if set, otherwise the platform's user cache
+directory (``$XDG_CACHE_HOME/flexred`` or ``~/.cache/flexred`` on Linux,
+``~/Library/Caches/flexred`` on macOS, ``%LOCALAPPDATA%\\flexred\\Cache`` on Windows).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping
+
+import casadi
+
+from models.errors import CacheError, FlexredValueError
+
+from .version import GENERATOR_VERSION, function_name
+
+__all__ = [
+    "MANIFEST_FORMAT",
+    "ARTEFACTS",
+    "CacheEntry",
+    "EnsureReport",
+    "default_cache_dir",
+    "resolve_cache_dir",
+    "cache_key",
+    "read_manifest",
+    "read_entry",
+    "entry_status",
+    "ensure_entry",
+    "load_artefact",
+    "load_verified",
+    "atomic_write",
+]
+
+MANIFEST_FORMAT = 1
+#: artefact kinds and their file suffixes
+ARTEFACTS: Mapping[str, str] = MappingProxyType({"function": ".casadi", "numpy": "_numpy.py", "library": ".so"})
+
+
+def default_cache_dir() -> Path:
+    """The platform's user cache directory for flexred (ignores ``FLEXRED_CACHE_DIR``)."""
+    if sys.platform == "win32":
+        base = os.environ.get("LOCALAPPDATA") or str(Path.home() / "AppData" / "Local")
+        return Path(base) / "flexred" / "Cache"
+    if sys.platform == "darwin":
+        return Path.home() / "Library" / "Caches" / "flexred"
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "flexred"
+
+
+def resolve_cache_dir(cache_dir: str | os.PathLike | None = None) -> Path:
+    """The cache directory to use: ``cache_dir`` if given, else ``$FLEXRED_CACHE_DIR``, else the default.
+
+    Raises
+    ------
+    FlexredValueError
+        ``cache_dir`` (or ``$FLEXRED_CACHE_DIR``) exists but is not a directory, or is empty.
+    """
+    if cache_dir is None:
+        env = os.environ.get("FLEXRED_CACHE_DIR")
+        if env is not None and env.strip() == "":
+            raise FlexredValueError("FLEXRED_CACHE_DIR is set but empty; set it to a directory path or unset it")
+        path = Path(env) if env is not None else default_cache_dir()
+        origin = "FLEXRED_CACHE_DIR" if env is not None else "the default cache directory"
+    else:
+        if str(cache_dir).strip() == "":
+            raise FlexredValueError("cache_dir is empty; give a directory path")
+        path = Path(cache_dir)
+        origin = "cache_dir"
+    path = path.expanduser()
+    if path.exists() and not path.is_dir():
+        raise FlexredValueError(f"{origin} = {str(path)!r} exists but is not a directory; give a directory path")
+    return path
+
+
+def cache_key(source_hash: str) -> str:
+    """Cache key of a model: hash of its ``source_hash``, the generator and the casadi version."""
+    if not isinstance(source_hash, str) or not source_hash:
+        raise FlexredValueError(f"source_hash = {source_hash!r} must be a non-empty string")
+    text = f"{source_hash}|generator={GENERATOR_VERSION}|casadi={casadi.__version__}|format={MANIFEST_FORMAT}"
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def _sha256_file(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for chunk in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same directory and :func:`os.replace`."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600; cache files are readable like ordinary files
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@dataclass(frozen=True)
+class CacheEntry:
+    """A verified cache entry of one model.
+
+    Attributes
+    ----------
+    name : str
+        Model name.
+    directory : pathlib.Path
+        The model's cache directory.
+    manifest : Mapping
+        The parsed manifest (read-only view).
+    paths : Mapping[str, pathlib.Path]
+        Verified artefacts present in the entry, by kind (``"function"``, ``"numpy"``,
+        ``"library"``); ``"library"`` is missing when compiled C was not built.
+    """
+
+    name: str
+    directory: Path
+    manifest: Mapping
+    paths: Mapping[str, Path]
+
+    @property
+    def source_hash(self) -> str:
+        return self.manifest["source_hash"]
+
+    @property
+    def key(self) -> str:
+        return self.manifest["key"]
+
+
+@dataclass(frozen=True)
+class EnsureReport:
+    """What :func:`ensure_entry` found and did for one model.
+
+    Attributes
+    ----------
+    entry : CacheEntry
+        The up-to-date entry.
+    status : str
+        ``"new"`` (no usable entry before), ``"changed"`` (an entry for another
+        ``source_hash``/generator existed), ``"unchanged"`` (everything asked for was valid)
+        ``"repaired"`` (same hash, but some artefacts were missing or corrupt) or ``"rebuilt"``
+        (same hash, everything rebuilt because ``force`` was given).
+    previous_hash : str or None
+        ``source_hash`` of the entry found before, if any.
+    rebuilt : tuple of str
+        Artefact kinds that were (re)built.
+    timings : Mapping[str, float]
+        Seconds spent per step (``"casadi"``, ``"numpy"``, ``"compile"``, ``"verify"``).
+    compile_error : str or None
+        Why compiled C is unavailable, when it was asked for and could not be built
+        because no compiler was found.
+    """
+
+    entry: CacheEntry
+    status: str
+    previous_hash: str | None
+    rebuilt: tuple[str, ...]
+    timings: Mapping[str, float] = field(default_factory=dict)
+    compile_error: str | None = None
+
+
+def _model_dir(root: Path, name: str) -> Path:
+    function_name(name)  # validates the name (an identifier, so a safe directory name)
+    return root / name
+
+
+def read_manifest(name: str, cache_dir: str | os.PathLike | None = None) -> dict | None:
+    """The parsed manifest of model ``name``, or None if it is missing or unreadable."""
+    path = _model_dir(resolve_cache_dir(cache_dir), name) / "manifest.json"
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+    if not isinstance(manifest, dict) or manifest.get("format") != MANIFEST_FORMAT or manifest.get("name") != name:
+        return None
+    return manifest
+
+
+def load_artefact(kind: str, path: Path, manifest: Mapping):
+    """Load one artefact and check it against the manifest.
+
+    Returns
+    -------
+    casadi.Function or callable
+        ``"function"``: the deserialized casadi Function; ``"library"``: the
+        ``casadi.external`` Function; ``"numpy"``: the ``evaluate(theta, p)`` callable.
+
+    Raises
+    ------
+    CacheError
+        The artefact does not load or does not fit the manifest (sizes, name).
+    """
+    fname = manifest["function_name"]
+    n = len(manifest["coordinates"])
+    n_p = len(manifest["parameters"])
+    try:
+        if kind == "function":
+            function = casadi.Function.deserialize(path.read_text(encoding="ascii"))
+        elif kind == "library":
+            function = casadi.external(fname, str(path))
+        elif kind == "numpy":
+            namespace: dict = {}
+            exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), namespace)  # noqa: S102 (own artefact)
+            evaluate = namespace.get("evaluate")
+            if not callable(evaluate):
+                raise CacheError(f"{path} defines no evaluate(theta, p)")
+            return evaluate
+        else:
+            raise FlexredValueError(f"kind = {kind!r} is not an artefact kind; allowed: {tuple(ARTEFACTS)}")
+    except (RuntimeError, OSError, SyntaxError, ValueError, UnicodeDecodeError) as exc:
+        if isinstance(exc, FlexredValueError):
+            raise
+        raise CacheError(f"cache artefact {path} ({kind}) failed to load: {exc}") from exc
+    expected = ([(3, 1), (n_p, 1)], [(n, n), (n, n)])
+    got = (
+        [function.size_in(i) for i in range(function.n_in())],
+        [function.size_out(i) for i in range(function.n_out())],
+    )
+    if function.name() != fname or [tuple(s) for s in got[0]] != expected[0] or [tuple(s) for s in got[1]] != expected[1]:
+        raise CacheError(
+            f"cache artefact {path} ({kind}) is {function}, expected {fname} with inputs {expected[0]} and "
+            f"outputs {expected[1]}"
+        )
+    return function
+
+
+def load_verified(kind: str, path: Path, manifest: Mapping):
+    """Load an artefact after checking its SHA-256 against ``manifest`` (see :func:`load_artefact`).
+
+    Raises
+    ------
+    CacheError
+        The file is missing, its checksum differs from the manifest's, or it does not load.
+    """
+    path = Path(path)
+    record = manifest.get("artefacts", {}).get(kind, {})
+    try:
+        digest = _sha256_file(path)
+    except OSError as exc:
+        raise CacheError(f"cache artefact {path} ({kind}) cannot be read: {exc}") from exc
+    if digest != record.get("sha256"):
+        raise CacheError(f"cache artefact {path} ({kind}) does not match its checksum in the manifest")
+    return load_artefact(kind, path, manifest)
+
+
+def _verified_paths(manifest: Mapping, directory: Path, load: bool) -> dict[str, Path]:
+    """Artefacts of ``manifest`` whose files exist, match their SHA-256 and (if ``load``) load."""
+    good: dict[str, Path] = {}
+    for kind, record in manifest.get("artefacts", {}).items():
+        if kind not in ARTEFACTS or not isinstance(record, dict):
+            continue
+        path = directory / str(record.get("file", ""))
+        if path.parent != directory or not path.is_file():
+            continue
+        try:
+            if _sha256_file(path) != record.get("sha256"):
+                continue
+        except OSError:
+            continue
+        if load:
+            try:
+                load_artefact(kind, path, manifest)
+            except CacheError:
+                continue
+        good[kind] = path
+    return good
+
+
+def read_entry(
+    name: str, source_hash: str, cache_dir: str | os.PathLike | None = None, *, load: bool = False
+) -> CacheEntry | None:
+    """The cache entry of ``name`` for ``source_hash`` with its verified artefacts, or None.
+
+    Parameters
+    ----------
+    name : str
+        Model name.
+    source_hash : str
+        The ``source_hash`` the entry must have been generated from.
+    cache_dir : path-like, optional
+        Cache directory (default: :func:`resolve_cache_dir`).
+    load : bool
+        Also load every artefact to check it (slower; checksums are always checked).
+
+    Returns
+    -------
+    CacheEntry or None
+        None when the manifest is missing, corrupt or for another key; otherwise the entry,
+        listing only the artefacts that passed the checks.
+    """
+    directory = _model_dir(resolve_cache_dir(cache_dir), name)
+    manifest = read_manifest(name, cache_dir)
+    if manifest is None or manifest.get("key") != cache_key(source_hash) or manifest.get("source_hash") != source_hash:
+        return None
+    paths = _verified_paths(manifest, directory, load)
+    return CacheEntry(name=name, directory=directory, manifest=MappingProxyType(manifest), paths=MappingProxyType(paths))
+
+
+def entry_status(
+    name: str, source_hash: str, cache_dir: str | os.PathLike | None = None, *, compiled: bool = True
+) -> str:
+    """``"unchanged"``, ``"new"``, ``"changed"`` or ``"incomplete"`` for the cache entry of ``name``.
+
+    ``"incomplete"`` means the manifest is current but an artefact (including the compiled
+    library when ``compiled``) is missing or corrupt.
+    """
+    manifest = read_manifest(name, cache_dir)
+    if manifest is None:
+        return "new"
+    entry = read_entry(name, source_hash, cache_dir, load=True)
+    if entry is None:
+        return "changed"
+    wanted = {"function", "numpy"} | ({"library"} if compiled else set())
+    return "unchanged" if wanted <= set(entry.paths) else "incomplete"
+
+
+def _manifest_for(model, key: str) -> dict:
+    from .generate import function_docstring
+
+    return {
+        "format": MANIFEST_FORMAT,
+        "name": model.name,
+        "source_hash": model.source_hash,
+        "generator_version": GENERATOR_VERSION,
+        "casadi_version": casadi.__version__,
+        "key": key,
+        "function_name": function_name(model.name),
+        "docstring": function_docstring(model),
+        "angles": [str(a) for a in model.angles],
+        "parameters": [str(p) for p in model.parameters],
+        "coordinates": list(model.coordinates),
+        "inputs": list(model.inputs),
+        "outputs": list(model.outputs),
+        "B": [[float(x) for x in row] for row in model.B],
+        "C": [[float(x) for x in row] for row in model.C],
+        "artefacts": {},
+    }
+
+
+def ensure_entry(
+    model,
+    cache_dir: str | os.PathLike | None = None,
+    *,
+    compile: bool = True,
+    force: bool = False,
+) -> EnsureReport:
+    """Make the cache entry of ``model`` current, rebuilding whatever is missing, stale or corrupt.
+
+    Parameters
+    ----------
+    model : models.manipulator.symbolic.SymbolicModel
+        The symbolic model.
+    cache_dir : path-like, optional
+        Cache directory (default: :func:`resolve_cache_dir`).
+    compile : bool
+        Also build the compiled C library. Without a C compiler this is skipped and the
+        reason is returned in :attr:`EnsureReport.compile_error` (the other artefacts are
+        still built).
+    force : bool
+        Rebuild every artefact even if it is valid.
+
+    Returns
+    -------
+    EnsureReport
+
+    Raises
+    ------
+    CacheError
+        An artefact cannot be written, or compilation fails for another reason than a
+        missing compiler.
+    """
+    from . import generate
+
+    root = resolve_cache_dir(cache_dir)
+    directory = _model_dir(root, model.name)
+    key = cache_key(model.source_hash)
+    timings: dict[str, float] = {}
+    previous = read_manifest(model.name, root)
+    previous_hash = previous.get("source_hash") if previous else None
+    same = previous is not None and previous.get("key") == key and previous_hash == model.source_hash
+    start = time.perf_counter()
+    good = {} if (force or not same) else _verified_paths(previous, directory, load=True)
+    timings["verify"] = time.perf_counter() - start
+    manifest = _manifest_for(model, key)
+    for kind, path in good.items():
+        manifest["artefacts"][kind] = previous["artefacts"][kind]
+    wanted = ["function", "numpy"] + (["library"] if compile else [])  # a valid library is kept anyway
+    rebuilt: list[str] = []
+    compile_error = None
+    function = None
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CacheError(f"cannot create the cache directory {directory}: {exc}") from exc
+
+    def record(kind: str, path: Path) -> None:
+        manifest["artefacts"][kind] = {"file": path.name, "sha256": _sha256_file(path)}
+        rebuilt.append(kind)
+
+    try:
+        for kind in ("function", "numpy", "library"):
+            if kind not in wanted or kind in good:
+                continue
+            path = directory / f"{key}{ARTEFACTS[kind]}"
+            if kind in ("function", "library") and function is None:
+                start = time.perf_counter()
+                function = generate.to_casadi_function(model)
+                timings["casadi"] = time.perf_counter() - start
+            if kind == "function":
+                atomic_write(path, function.serialize().encode("ascii"))
+                record(kind, path)
+            elif kind == "numpy":
+                start = time.perf_counter()
+                atomic_write(path, generate.numpy_source(model).encode("utf-8"))
+                timings["numpy"] = time.perf_counter() - start
+                record(kind, path)
+            else:
+                start = time.perf_counter()
+                try:
+                    generate.compile_shared_library(function, path)
+                except generate.CompilerUnavailableError as exc:
+                    compile_error = str(exc)
+                else:
+                    record(kind, path)
+                timings["compile"] = time.perf_counter() - start
+        atomic_write(directory / "manifest.json", json.dumps(manifest, indent=1).encode("utf-8"))
+    except OSError as exc:
+        raise CacheError(f"cannot write the cache entry of {model.name!r} in {directory}: {exc}") from exc
+    _remove_stale_files(directory, manifest)
+    if not same:
+        status = "new" if previous is None else "changed"
+    else:
+        status = "rebuilt" if force else ("repaired" if rebuilt else "unchanged")
+    paths = {kind: directory / record["file"] for kind, record in manifest["artefacts"].items()}
+    entry = CacheEntry(
+        name=model.name, directory=directory, manifest=MappingProxyType(manifest), paths=MappingProxyType(paths)
+    )
+    return EnsureReport(
+        entry=entry,
+        status=status,
+        previous_hash=previous_hash,
+        rebuilt=tuple(rebuilt),
+        timings=MappingProxyType(timings),
+        compile_error=compile_error,
+    )
+
+
+def _remove_stale_files(directory: Path, manifest: Mapping) -> None:
+    """Delete artefacts of other keys (old entries); leave unknown files alone."""
+    keep = {record["file"] for record in manifest["artefacts"].values()} | {"manifest.json"}
+    suffixes = tuple(ARTEFACTS.values())
+    for path in directory.iterdir():
+        if path.name not in keep and path.is_file() and path.name.endswith(suffixes) and not path.name.startswith("."):
+            try:
+                path.unlink()
+            except OSError:
+                pass  # another process may hold it; it is unreferenced and harmless

@@ -1,0 +1,434 @@
+"""Batched numeric evaluation of generated ``M(θ, p)``, ``K(θ, p)`` and the backend dispatcher.
+
+Back ends (all evaluate the same generated expressions):
+
+``"casadi-c"``
+    the compiled C library (``casadi.external``), mapped over the configurations;
+``"casadi"``
+    the casadi SX Function (casadi's virtual machine), mapped over the configurations;
+``"numpy"``
+    generated vectorized numpy code (common subexpressions once, over arrays of angles);
+``"auto"``
+    the first available of :data:`AUTO_PREFERENCE` (fastest first, as measured by
+    ``benchmarks/codegen.py``); the chosen one is :attr:`GeneratedModel.backend`.
+
+The casadi back ends are called through :meth:`casadi.Function.buffer` on the caller's numpy
+arrays, so no ``DM`` conversion copies the ``N n²`` results.
+"""
+
+from __future__ import annotations
+
+import json
+import numbers
+from dataclasses import dataclass, field, fields, is_dataclass
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from models.errors import (
+    DimensionError,
+    FlexredTypeError,
+    FlexredValueError,
+    NonFiniteError,
+    ParameterError,
+)
+
+__all__ = [
+    "BACKENDS",
+    "AUTO_PREFERENCE",
+    "GeneratedModel",
+    "check_backend",
+    "make_evaluator",
+    "validate_angles",
+    "parameter_vector",
+]
+
+#: Names of the concrete back ends.
+BACKENDS = ("casadi-c", "casadi", "numpy")
+#: The cache artefact each back end evaluates (see :mod:`codegen.cache`).
+KIND_OF_BACKEND = {"casadi-c": "library", "casadi": "function", "numpy": "numpy"}
+#: Order in which ``backend="auto"`` tries the back ends (fastest first, see benchmarks/codegen.py).
+AUTO_PREFERENCE = ("casadi-c", "numpy", "casadi")
+
+
+def check_backend(backend: str) -> str:
+    """Return ``backend`` if it is ``"auto"`` or one of :data:`BACKENDS`.
+
+    Raises
+    ------
+    FlexredValueError
+        Unknown backend name (the message lists the allowed ones).
+    """
+    if not isinstance(backend, str) or backend not in ("auto",) + BACKENDS:
+        raise FlexredValueError(
+            f"Unknown evaluation backend backend = {backend!r}; allowed: 'auto', "
+            + ", ".join(repr(b) for b in BACKENDS)
+        )
+    return backend
+
+
+class _CasadiEvaluator:
+    """Evaluate a casadi Function ``(theta[3], p[n_p]) -> (M[n,n], K[n,n])`` over N configurations.
+
+    The N configurations are cut into chunks of the sizes in :attr:`CHUNKS` (largest first),
+    each evaluated by a ``Function.map(size, "serial")`` built once per evaluator: building a
+    map costs time growing with its size, so one map per N would cost more than evaluating.
+    """
+
+    CHUNKS = (256, 16, 1)
+
+    def __init__(self, function, n: int):
+        self.function = function
+        self.n = n
+        self._maps: dict[int, object] = {}
+
+    def _mapped(self, size: int):
+        mapped = self._maps.get(size)
+        if mapped is None:
+            mapped = self.function if size == 1 else self.function.map(size, "serial")
+            self._maps[size] = mapped
+        return mapped
+
+    def __call__(self, angles: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        N = angles.shape[0]
+        n = self.n
+        # casadi stores dense matrices column-major: theta (3 x N) is angles (N, 3) row-major,
+        # and the block M_k (n x n) of the (n x nN) result is MT[k].T of an (N, n, n) array.
+        theta = np.ascontiguousarray(angles, dtype=float)
+        MT = np.empty((N, n, n))
+        KT = np.empty((N, n, n))
+        start = 0
+        for size in self.CHUNKS:
+            count = (N - start) // size
+            if count == 0:
+                continue
+            buffer, evaluate = self._mapped(size).buffer()
+            p_all = np.ascontiguousarray(np.broadcast_to(p, (size, p.shape[0])), dtype=float)
+            buffer.set_arg(1, memoryview(p_all))
+            for _ in range(count):
+                stop = start + size
+                views = (memoryview(theta[start:stop]), memoryview(MT[start:stop]), memoryview(KT[start:stop]))
+                buffer.set_arg(0, views[0])
+                buffer.set_res(0, views[1])
+                buffer.set_res(1, views[2])
+                evaluate()
+                status = buffer.ret()
+                if status:
+                    raise FlexredValueError(f"evaluation of {self.function.name()} failed (casadi status {status})")
+                start = stop
+        return MT.transpose(0, 2, 1), KT.transpose(0, 2, 1)
+
+
+class _NumpyEvaluator:
+    """Evaluate generated numpy code ``evaluate(theta_tuple, p) -> (M, K)`` over N configurations."""
+
+    def __init__(self, evaluate: Callable, n: int):
+        self.evaluate = evaluate
+        self.n = n
+
+    def __call__(self, angles: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # invalid operations give NaN/inf as in the casadi back ends; GeneratedModel checks the result
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            return self.evaluate(tuple(angles.T), tuple(float(x) for x in p))
+
+
+def make_evaluator(backend: str, artefacts: Mapping[str, Any], n: int):
+    """Build the evaluator of ``backend`` from loaded artefacts.
+
+    Parameters
+    ----------
+    backend : {"casadi-c", "casadi", "numpy"}
+        A concrete back end (resolve ``"auto"`` first).
+    artefacts : Mapping
+        Loaded artefacts by kind: ``"library"`` (casadi.external Function),
+        ``"function"`` (casadi Function), ``"numpy"`` (evaluate callable).
+    n : int
+        Number of coordinates.
+
+    Raises
+    ------
+    FlexredValueError
+        Unknown backend name, or its artefact is missing from ``artefacts``.
+    """
+    check_backend(backend)
+    kind = KIND_OF_BACKEND.get(backend)
+    if kind is None:
+        raise FlexredValueError(f"backend = {backend!r} must be resolved to one of {BACKENDS} first")
+    if kind not in artefacts:
+        raise FlexredValueError(f"backend = {backend!r} needs the artefact {kind!r}, which is not available")
+    if backend == "numpy":
+        return _NumpyEvaluator(artefacts[kind], n)
+    return _CasadiEvaluator(artefacts[kind], n)
+
+
+def validate_angles(angles, *, batch: bool = True) -> np.ndarray:
+    """Return ``angles`` as a C-contiguous float array of shape (N, 3) (or (3,) if not ``batch``).
+
+    Raises
+    ------
+    FlexredTypeError
+        Not convertible to a float array.
+    DimensionError
+        Wrong shape (or N = 0).
+    NonFiniteError
+        NaN or infinite entries.
+    """
+    expected = "(N, 3) with N >= 1" if batch else "(3,)"
+    try:
+        array = np.asarray(angles, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise FlexredTypeError(f"angles = {angles!r} is not a numeric array of shape {expected} [rad]") from exc
+    if (batch and (array.ndim != 2 or array.shape[1] != 3 or array.shape[0] < 1)) or (
+        not batch and array.shape != (3,)
+    ):
+        raise DimensionError(f"angles has shape {array.shape}; expected {expected} (θ1, θ2, θ3 in radians)")
+    if not np.all(np.isfinite(array)):
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(array))[0])
+        raise NonFiniteError(f"angles{list(bad)} = {array[bad]}; all angles must be finite [rad]")
+    return np.ascontiguousarray(array)
+
+
+def _as_mapping(params) -> Mapping[str, Any] | None:
+    if isinstance(params, Mapping):
+        return params
+    for method in ("as_dict", "to_dict"):
+        if callable(getattr(params, method, None)):
+            result = getattr(params, method)()
+            if isinstance(result, Mapping):
+                return result
+    if is_dataclass(params) and not isinstance(params, type):
+        return {f.name: getattr(params, f.name) for f in fields(params)}
+    return None
+
+
+def parameter_vector(params, parameter_names: tuple[str, ...]) -> np.ndarray:
+    """Return the parameter values in the order ``parameter_names`` as a read-only float array.
+
+    Parameters
+    ----------
+    params : models.manipulator.parameters parameter set, Mapping, or array_like
+        A parameter set (anything with ``as_dict()``/``to_dict()``, a dataclass, or an
+        object with one attribute per name), a mapping ``name -> value``, or a 1-D array
+        in ``parameter_names`` order.
+    parameter_names : tuple of str
+        The wanted names and order.
+
+    Raises
+    ------
+    ParameterError
+        Missing or unknown names, or a wrong number of values.
+    FlexredTypeError
+        Values that are not real numbers.
+    NonFiniteError
+        NaN or infinite values.
+    """
+    mapping = _as_mapping(params)
+    if mapping is None and not isinstance(params, (np.ndarray, list, tuple)) and not np.isscalar(params):
+        if all(hasattr(params, name) for name in parameter_names):
+            mapping = {name: getattr(params, name) for name in parameter_names}
+    if mapping is not None:
+        missing = [name for name in parameter_names if name not in mapping]
+        if missing:
+            raise ParameterError(
+                f"params ({type(params).__name__}) lacks {missing}; the model needs {list(parameter_names)}"
+            )
+        values = [mapping[name] for name in parameter_names]
+        for name, value in zip(parameter_names, values):
+            if not isinstance(value, numbers.Real) or isinstance(value, bool):
+                raise FlexredTypeError(f"params[{name!r}] = {value!r} is not a real number")
+        vector = np.array(values, dtype=float)
+    else:
+        try:
+            vector = np.array(params, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise FlexredTypeError(
+                f"params = {params!r} is neither a parameter set, a mapping nor a numeric 1-D array "
+                f"of the {len(parameter_names)} values {list(parameter_names)}"
+            ) from exc
+        if vector.shape != (len(parameter_names),):
+            raise ParameterError(
+                f"params has shape {vector.shape}; expected ({len(parameter_names)},) with the values of "
+                f"{list(parameter_names)} in this order"
+            )
+    if not np.all(np.isfinite(vector)):
+        bad = [name for name, x in zip(parameter_names, vector) if not np.isfinite(x)]
+        raise NonFiniteError(f"params has non-finite values for {bad}; all parameters must be finite")
+    vector.setflags(write=False)
+    return vector
+
+
+def _readonly(array) -> np.ndarray:
+    array = np.array(array, dtype=float)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True)
+class GeneratedModel:
+    """Numeric ``M(θ, p)``, ``K(θ, p)`` of one model, with its metadata, on one back end.
+
+    Attributes
+    ----------
+    name : str
+        Model name (``"full13"``, ``"tangential"``, ``"radial"``, ``"coupled"``, ...).
+    backend : str
+        The back end in use (``"casadi-c"``, ``"casadi"`` or ``"numpy"``).
+    coordinates, inputs, outputs : tuple of str
+        Names of the generalized coordinates (n), inputs (m) and outputs (p).
+    angle_names, parameter_names : tuple of str
+        Orders of the angles (3) and of the parameters of the generated function.
+    B : numpy.ndarray, shape (n, m)
+        Input matrix (read-only).
+    C : numpy.ndarray, shape (p, n)
+        Output matrix (read-only).
+    source_hash : str
+        The symbolic model's ``source_hash`` the code was generated from.
+    docstring : str
+        Description of the generated function's inputs and outputs.
+    """
+
+    name: str
+    backend: str
+    coordinates: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    angle_names: tuple[str, ...]
+    parameter_names: tuple[str, ...]
+    B: np.ndarray
+    C: np.ndarray
+    source_hash: str
+    docstring: str
+    _evaluator: Callable = field(repr=False, compare=False)
+    _manifest: Mapping = field(repr=False, compare=False)
+    _artefact_path: str = field(repr=False, compare=False)
+
+    @classmethod
+    def from_cache(cls, manifest: Mapping, backend: str, path) -> "GeneratedModel":
+        """Load the artefact of ``backend`` at ``path`` (checked against ``manifest``) into a model.
+
+        Parameters
+        ----------
+        manifest : Mapping
+            The cache manifest of the model (see :mod:`codegen.cache`).
+        backend : {"casadi-c", "casadi", "numpy"}
+            Concrete back end.
+        path : path-like
+            The artefact file of that back end.
+
+        Raises
+        ------
+        CacheError
+            The artefact is missing, does not match its checksum or does not load.
+        """
+        from .cache import load_verified
+
+        check_backend(backend)
+        if backend not in KIND_OF_BACKEND:
+            raise FlexredValueError(f"backend = {backend!r} must be resolved to one of {BACKENDS} first")
+        kind = KIND_OF_BACKEND[backend]
+        manifest = json.loads(json.dumps(dict(manifest)))  # a plain, picklable copy
+        n = len(manifest["coordinates"])
+        evaluator = make_evaluator(backend, {kind: load_verified(kind, path, manifest)}, n)
+        B = _readonly(manifest["B"]).reshape(n, len(manifest["inputs"]))
+        C = _readonly(manifest["C"]).reshape(len(manifest["outputs"]), n)
+        return cls(
+            name=manifest["name"],
+            backend=backend,
+            coordinates=tuple(manifest["coordinates"]),
+            inputs=tuple(manifest["inputs"]),
+            outputs=tuple(manifest["outputs"]),
+            angle_names=tuple(manifest["angles"]),
+            parameter_names=tuple(manifest["parameters"]),
+            B=B,
+            C=C,
+            source_hash=manifest["source_hash"],
+            docstring=manifest["docstring"],
+            _evaluator=evaluator,
+            _manifest=manifest,
+            _artefact_path=str(path),
+        )
+
+    def __reduce__(self):
+        # the evaluator (a casadi Function or generated code) does not pickle: reload it from the cache
+        return (GeneratedModel.from_cache, (self._manifest, self.backend, self._artefact_path))
+
+    @property
+    def n(self) -> int:
+        """Number of generalized coordinates."""
+        return len(self.coordinates)
+
+    def M_K_batch(self, angles, params) -> tuple[np.ndarray, np.ndarray]:
+        """Mass and stiffness matrices at many configurations.
+
+        Parameters
+        ----------
+        angles : array_like, shape (N, 3)
+            Joint angles θ1, θ2, θ3 [rad], one configuration per row.
+        params : parameter set, Mapping or array_like, shape (n_p,)
+            The model's parameters (see :func:`parameter_vector`), the same for all rows.
+
+        Returns
+        -------
+        M, K : numpy.ndarray, shape (N, n, n)
+            ``M[k]``, ``K[k]`` at ``angles[k]`` (rows/columns in :attr:`coordinates` order).
+
+        Raises
+        ------
+        FlexredTypeError, DimensionError, NonFiniteError, ParameterError
+            Invalid ``angles`` or ``params``.
+
+        Examples
+        --------
+        >>> import codegen, numpy as np                       # doctest: +SKIP
+        >>> model = codegen.load("tangential")                 # doctest: +SKIP
+        >>> M, K = model.M_K_batch(np.zeros((4, 3)), params)   # doctest: +SKIP
+        """
+        angles = validate_angles(angles, batch=True)
+        p = parameter_vector(params, self.parameter_names)
+        M, K = self._evaluator(angles, p)
+        for label, values in (("M", M), ("K", K)):
+            with np.errstate(over="ignore", invalid="ignore"):
+                if np.isfinite(values.sum(axis=(1, 2))).all():  # one pass; NaN/inf propagate into the sum
+                    continue
+            finite = np.isfinite(values).all(axis=(1, 2))
+            if not finite.all():
+                k = int(np.argmin(finite))
+                raise NonFiniteError(
+                    f"{label} of model {self.name!r} is not finite at angles[{k}] = {angles[k].tolist()} with "
+                    f"params = {dict(zip(self.parameter_names, p.tolist()))}; the parameters are outside the "
+                    f"model's domain (e.g. a zero length or stiffness)"
+                )
+        return M, K
+
+    def M_K(self, angles, params) -> tuple[np.ndarray, np.ndarray]:
+        """``M``, ``K`` (n, n) at one configuration ``angles`` (3,) [rad]; see :meth:`M_K_batch`."""
+        angles = validate_angles(angles, batch=False)
+        M, K = self.M_K_batch(angles[None, :], params)
+        return M[0], K[0]
+
+    def second_order(self, angles, params):
+        """The linear model ``M q'' + K q = B u``, ``y = C q`` at one configuration.
+
+        Parameters
+        ----------
+        angles : array_like, shape (3,)
+            θ1, θ2, θ3 [rad].
+        params : parameter set, Mapping or array_like
+            See :meth:`M_K_batch`.
+
+        Returns
+        -------
+        models.second_order.SecondOrderModel
+        """
+        from models.second_order import SecondOrderModel
+
+        M, K = self.M_K(angles, params)
+        return SecondOrderModel(  # checks symmetry and definiteness itself
+            M=M,
+            K=K,
+            B=self.B,
+            C=self.C,
+            coordinates=self.coordinates,
+            inputs=self.inputs,
+            outputs=self.outputs,
+        )

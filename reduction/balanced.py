@@ -1,0 +1,488 @@
+r"""Square-root balanced truncation of asymptotically stable systems (array level).
+
+The functions here work on plain arrays and are the inner loop of the configuration sweep, so
+they avoid building ``control.StateSpace`` objects. :func:`reduction.balanced_truncation` and
+:func:`reduction.shifted_balanced_truncation` wrap them for system objects.
+
+Method
+------
+For an asymptotically stable realization ``(A, B, C, D)`` the Gramians solve
+
+.. math::
+
+    A P + P A^T + B B^T = 0, \qquad A^T Q + Q A + C^T C = 0.
+
+With Cholesky factors :math:`P = L_c L_c^T`, :math:`Q = L_o L_o^T` and the singular value
+decomposition :math:`L_o^T L_c = U \Sigma V^T`, the balancing transformation and its inverse are
+
+.. math::
+
+    T = L_c V \Sigma^{-1/2}, \qquad T^{-1} = \Sigma^{-1/2} U^T L_o^T,
+
+and truncation keeps the first ``r`` columns of ``T`` and rows of ``T^{-1}``. The Hankel singular
+values are the diagonal of :math:`\Sigma`; the reduced model satisfies
+:math:`\|G - G_r\|_{\mathcal H_\infty} \le 2 \sum_{i > r} \sigma_i`.
+
+Choice of the Lyapunov solver
+-----------------------------
+The Cholesky factors come directly from Hammarling's method, SLICOT ``SB03OD`` through
+``slycot.sb03od``, never from the Gramians themselves (nor from the product ``P Q``):
+
+* the factor of a numerically semidefinite Gramian (fast-decaying Hankel singular values, few
+  inputs or outputs -- the normal case for flexible structures) is computed accurately, whereas
+  ``cholesky(solve_continuous_lyapunov(...))`` fails as soon as rounding makes the computed
+  Gramian indefinite (it does for a random 40-state, 2-input system) and squares the condition
+  number of the problem;
+* the small Hankel singular values are obtained as singular values of a product of factors, to
+  an absolute accuracy of about ``eps * sigma_1``, instead of square roots of eigenvalues of
+  ``P Q`` (accuracy about ``sqrt(eps) * sigma_1`` for the small ones);
+* one real Schur factorization of ``A`` (``scipy.linalg.schur``) is shared by both equations
+  (``fact='F'``), which makes the whole computation cheaper than two independent ``SB03OD``
+  calls, and its diagonal gives the real parts of the poles for the stability check.
+
+Every solution is checked by its relative Lyapunov residual; a Gramian that fails the check is
+reported (:class:`models.errors.StabilityError`), never returned.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from models.errors import FlexredValueError, MinimalityError, StabilityError
+from reduction._validation import check_order, check_state_space_arrays
+from reduction.result import read_only
+
+__all__ = [
+    "DEFAULT_LYAPUNOV_RTOL",
+    "DEFAULT_MINIMALITY_RTOL",
+    "DEFAULT_STABILITY_MARGIN_RTOL",
+    "BalancedTruncationArrays",
+    "GramianFactors",
+    "balanced_truncation_arrays",
+    "gramian_factors",
+    "hankel_singular_values",
+]
+
+#: Largest accepted relative Lyapunov residual
+#: ``||A P + P A^T + B B^T||_F / (2 ||A||_F ||P||_F + ||B||_F^2)`` (and the same for ``Q``).
+#: A backward-stable solver gives a few ``n * eps``; 1e-9 leaves room for n in the hundreds.
+DEFAULT_LYAPUNOV_RTOL = 1e-9
+
+#: ``A`` (already shifted) counts as asymptotically stable only if its stability margin
+#: ``-max Re λ(A)`` exceeds ``DEFAULT_STABILITY_MARGIN_RTOL * ||A||_F``. A rounding perturbation
+#: of relative size eps moves a defective eigenvalue (a rigid-body mode is a 2 x 2 Jordan block)
+#: by about ``sqrt(eps) * ||A||`` (1.5e-8 ||A||), so a smaller margin does not certify
+#: stability, and Hankel singular values computed with it lose all accuracy (for
+#: ``1/s^2 + 1/(s^2 + 4) + 1/(s^2 + 25)`` shifted by 1e-12 the computed sigma_1 is off by a factor
+#: 4e4 although the Lyapunov residuals are at rounding level; shifted by 1e-6 it is correct to
+#: 2e-7, checked against a 60-digit mpmath solution).
+DEFAULT_STABILITY_MARGIN_RTOL = 1e-8
+
+#: A Hankel singular value ``sigma_i < DEFAULT_MINIMALITY_RTOL * sigma_1`` counts as numerically
+#: zero. The square-root method computes sigma_i to an absolute accuracy of roughly
+#: ``n * eps * sigma_1`` (about 1e-14 sigma_1 here), so values below 1e-10 sigma_1 carry few or no
+#: correct digits and the state directions belonging to them are not determined.
+DEFAULT_MINIMALITY_RTOL = 1e-10
+
+
+@dataclass(frozen=True, eq=False)
+class GramianFactors:
+    """Cholesky factors of the Gramians of a stable system, and its Hankel singular values.
+
+    Attributes
+    ----------
+    Lc : numpy.ndarray, shape (n, n)
+        Upper triangular factor of the controllability Gramian, ``P = Lc @ Lc.T``.
+    Lo : numpy.ndarray, shape (n, n)
+        Lower triangular factor of the observability Gramian, ``Q = Lo @ Lo.T``.
+    U, hankel_singular_values, Vt : numpy.ndarray
+        The SVD ``Lo.T @ Lc = U @ diag(hankel_singular_values) @ Vt``, shapes (n, n), (n,),
+        (n, n); singular values descending.
+    """
+
+    Lc: np.ndarray
+    Lo: np.ndarray
+    U: np.ndarray
+    hankel_singular_values: np.ndarray
+    Vt: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("Lc", "Lo", "U", "hankel_singular_values", "Vt"):
+            object.__setattr__(self, name, read_only(getattr(self, name)))
+
+
+@dataclass(frozen=True, eq=False)
+class BalancedTruncationArrays:
+    """Result of :func:`balanced_truncation_arrays` (plain arrays, no system objects).
+
+    Attributes
+    ----------
+    A, B, C, D : numpy.ndarray
+        Reduced realization, shapes (r, r), (r, m), (p, r), (p, m). For a shifted reduction
+        ``A`` already has the shift added back.
+    hankel_singular_values : numpy.ndarray, shape (n,)
+        Of the (shifted) full system, descending.
+    error_bound : float
+        ``2 * sum(hankel_singular_values[r:])``.
+    shift : float
+        The shift ``a`` that was applied (0 for plain balanced truncation).
+    T, T_inv : numpy.ndarray or None
+        Full balancing transformation, shapes (n, n), when asked for (see
+        :class:`reduction.BalancingTransform`).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    hankel_singular_values: np.ndarray
+    error_bound: float
+    shift: float = 0.0
+    T: np.ndarray | None = None
+    T_inv: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("A", "B", "C", "D", "hankel_singular_values", "T", "T_inv"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, read_only(value))
+
+    @property
+    def order(self) -> int:
+        """Number of states of the reduced model."""
+        return self.A.shape[0]
+
+
+def _format_poles(poles: np.ndarray, limit: int = 8) -> str:
+    poles = np.asarray(poles)
+    shown = ", ".join(f"{complex(z).real:.6g}{complex(z).imag:+.6g}j" for z in poles[:limit])
+    if poles.size > limit:
+        shown += f", ... ({poles.size - limit} more)"
+    return "[" + shown + "]"
+
+
+def _unstable_message(A_shifted: np.ndarray, shift: float) -> str:
+    """Explain why ``A - shift I`` is not asymptotically stable, listing the offending poles."""
+    poles = np.linalg.eigvals(A_shifted) + shift
+    max_real = float(np.max(poles.real))
+    offending = poles[poles.real >= shift - 1e-12 * max(1.0, abs(shift))]
+    offending = offending[np.argsort(-offending.real)]
+    if shift == 0.0:
+        return (
+            "A must be asymptotically stable (all poles with Re < 0) for balanced truncation; "
+            f"poles with Re >= 0: {_format_poles(offending)}. For a marginally stable or unstable "
+            f"system use shifted_balanced_truncation with shift > max Re(pole) = {max_real:.6g}"
+        )
+    return (
+        f"shift={shift!r} does not make A - shift*I asymptotically stable: poles of A with "
+        f"Re >= shift: {_format_poles(offending)}. The shift must be > max Re(pole of A) = "
+        f"{max_real:.6g} (strictly, with some margin: the Gramians grow like 1/(shift - max Re))"
+    )
+
+
+def _relative_residual(A: np.ndarray, L: np.ndarray, BBt_norm: float, rhs: np.ndarray, transpose: bool) -> float:
+    """Relative residual of ``A X + X A^T + rhs = 0`` (or with ``A^T``) for ``X = L L^T``."""
+    X = L @ L.T
+    AX = (A.T @ X) if transpose else (A @ X)
+    residual = AX + AX.T + rhs
+    denom = 2.0 * np.linalg.norm(A) * np.linalg.norm(X) + BBt_norm
+    if denom == 0.0:
+        return 0.0
+    return float(np.linalg.norm(residual) / denom)
+
+
+def _sb03od_factor(S: np.ndarray, Z: np.ndarray, rhs_factor: np.ndarray, trans: str, shift: float, A: np.ndarray) -> np.ndarray:
+    """Upper triangular Cholesky factor from SLICOT SB03OD for a Schur-factored stable ``A``.
+
+    ``trans='T'``: ``A X + X A^T = -F F^T`` with ``rhs_factor = F`` (n, k), ``X = U U^T``.
+    ``trans='N'``: ``A^T X + X A = -F^T F`` with ``rhs_factor = F`` (k, n), ``X = U^T U``.
+    """
+    from slycot import sb03od
+    from slycot.exceptions import SlycotResultWarning
+
+    n = S.shape[0]
+    if trans == "T":
+        k = rhs_factor.shape[1]
+        if k > n:  # SB03OD needs at most n right-hand-side columns: compress F F^T = R^T R
+            rhs_factor = scipy.linalg.qr(rhs_factor.T, mode="r", check_finite=False)[0][:n].T
+            k = n
+        padded = np.zeros((n, n))
+        padded[:, :k] = rhs_factor
+    else:
+        k = rhs_factor.shape[0]
+        if k > n:
+            rhs_factor = scipy.linalg.qr(rhs_factor, mode="r", check_finite=False)[0][:n]
+            k = n
+        padded = np.zeros((n, n))
+        padded[:k, :] = rhs_factor
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SlycotResultWarning)
+        try:
+            factor, scale, _ = sb03od(n, k, S, Z, padded, "C", fact="F", trans=trans)
+        except SlycotResultWarning as exc:
+            raise StabilityError(
+                _nearly_singular_message(A, shift) + f" (SLICOT SB03OD: {str(exc).strip()})"
+            ) from exc
+    factor = np.triu(factor)
+    if scale != 1.0:
+        factor = factor / scale
+    return factor
+
+
+def _small_margin_message(A_shifted: np.ndarray, shift: float, max_real: float, required: float) -> str:
+    what = "A - shift*I" if shift else "A"
+    return (
+        f"{what} is not stable with a margin that rounding errors cannot destroy: "
+        f"-max Re(pole) = {-max_real:.3g} <= {DEFAULT_STABILITY_MARGIN_RTOL:g} * ||{what}||_F = "
+        f"{required:.3g} (defective poles such as rigid-body modes are only determined to about "
+        "sqrt(eps) * ||A||); "
+        + (
+            f"use shift > {shift - max_real + required:.3g}"
+            if shift
+            else "use shifted_balanced_truncation with a shift of at least that size"
+        )
+    )
+
+
+def _nearly_singular_message(A_shifted: np.ndarray, shift: float) -> str:
+    poles = np.linalg.eigvals(A_shifted)
+    closest = poles[np.argsort(-poles.real)][:4] + shift
+    what = "A - shift*I" if shift else "A"
+    return (
+        f"{what} is only just stable: its Lyapunov equations are numerically singular "
+        f"(poles of A closest to Re s = {shift:.6g}: {_format_poles(closest)}); "
+        + ("increase the shift" if shift else "the system is too close to marginal stability")
+    )
+
+
+def gramian_factors(
+    A: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    *,
+    shift: float = 0.0,
+    lyapunov_rtol: float = DEFAULT_LYAPUNOV_RTOL,
+) -> GramianFactors:
+    """Cholesky factors of the Gramians of ``(A, B, C)`` and the Hankel singular values.
+
+    No input validation beyond stability: callers pass arrays checked by
+    :func:`reduction._validation.check_state_space_arrays`.
+
+    Parameters
+    ----------
+    A : numpy.ndarray, shape (n, n)
+        State matrix, already shifted (``A_original - shift * I``); must be asymptotically stable.
+    B : numpy.ndarray, shape (n, m)
+    C : numpy.ndarray, shape (p, n)
+    shift : float, optional
+        Only used in error messages (to report poles of the unshifted system).
+    lyapunov_rtol : float, optional
+        Largest accepted relative Lyapunov residual (see :data:`DEFAULT_LYAPUNOV_RTOL`).
+
+    Returns
+    -------
+    GramianFactors
+
+    Raises
+    ------
+    StabilityError
+        If ``A`` is not asymptotically stable, its stability margin ``-max Re λ(A)`` is not
+        larger than ``DEFAULT_STABILITY_MARGIN_RTOL * ||A||_F``, SB03OD reports a (nearly)
+        singular Lyapunov equation, or a computed factor fails the residual check.
+    """
+    S, Z = scipy.linalg.schur(A, output="real", check_finite=False)
+    # LAPACK returns 2x2 blocks in standard form (equal diagonal entries), so diag(S) holds the
+    # real parts of all eigenvalues.
+    max_real = float(np.max(np.diag(S)))
+    if max_real >= 0.0:
+        raise StabilityError(_unstable_message(A, shift))
+    required_margin = DEFAULT_STABILITY_MARGIN_RTOL * float(np.linalg.norm(A))
+    if -max_real <= required_margin:
+        raise StabilityError(_small_margin_message(A, shift, max_real, required_margin))
+    Lc = _sb03od_factor(S, Z, B, "T", shift, A)  # P = Lc Lc^T, Lc upper triangular
+    Uo = _sb03od_factor(S, Z, C, "N", shift, A)  # Q = Uo^T Uo
+    Lo = Uo.T
+    BBt = B @ B.T
+    CtC = C.T @ C
+    res_c = _relative_residual(A, Lc, np.linalg.norm(BBt), BBt, transpose=False)
+    res_o = _relative_residual(A, Lo, np.linalg.norm(CtC), CtC, transpose=True)
+    if not (res_c <= lyapunov_rtol and res_o <= lyapunov_rtol):
+        raise StabilityError(
+            "the Gramian factors computed by SLICOT SB03OD fail the residual check: relative "
+            f"Lyapunov residuals {res_c:.3g} (controllability) and {res_o:.3g} (observability), "
+            f"allowed {lyapunov_rtol:.3g}. " + _nearly_singular_message(A, shift)
+        )
+    U, hsv, Vt = np.linalg.svd(Uo @ Lc)
+    return GramianFactors(Lc=Lc, Lo=Lo, U=U, hankel_singular_values=hsv, Vt=Vt)
+
+
+def hankel_singular_values(A, B, C, *, shift: float = 0.0) -> np.ndarray:
+    """Hankel singular values of ``(A - shift I, B, C)``, descending (square-root method).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+    C : array_like, shape (p, n)
+    shift : float, optional
+        The shift ``a`` >= 0 (1/s); ``A - a I`` must be asymptotically stable.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        Read-only.
+
+    Raises
+    ------
+    StabilityError, DimensionError, NonFiniteError, FlexredTypeError
+    """
+    A, B, C, _ = check_state_space_arrays(A, B, C, np.zeros((np.shape(C)[0], np.shape(B)[1])))
+    return gramian_factors(_shifted(A, shift), B, C, shift=shift).hankel_singular_values
+
+
+def _shifted(A: np.ndarray, shift: float) -> np.ndarray:
+    if shift == 0.0:
+        return A
+    A_shifted = A.copy()
+    A_shifted.flat[:: A.shape[0] + 1] -= shift
+    return A_shifted
+
+
+def _check_rtol(value: float, name: str) -> float:
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and 0.0 <= value < 1.0):
+        raise FlexredValueError(f"{name} must be a number in [0, 1), got {name}={value!r}")
+    return float(value)
+
+
+def balanced_truncation_arrays(
+    A,
+    B,
+    C,
+    D,
+    order: int,
+    *,
+    shift: float = 0.0,
+    return_transform: bool = False,
+    minimality_rtol: float = DEFAULT_MINIMALITY_RTOL,
+    lyapunov_rtol: float = DEFAULT_LYAPUNOV_RTOL,
+) -> BalancedTruncationArrays:
+    r"""Square-root balanced truncation of ``(A - shift I, B, C, D)``, shift added back.
+
+    The lean array-level entry point (used by the configuration sweep): inputs are validated
+    (cheap checks), but no system objects are built. ``shift`` is trusted to be a finite float
+    >= 0 here; :func:`reduction.shifted.shifted_balanced_truncation_arrays` checks it.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix (1/s). ``A - shift I`` must be asymptotically stable.
+    B : array_like, shape (n, m)
+    C : array_like, shape (p, n)
+    D : array_like, shape (p, m)
+        Feedthrough, copied unchanged into the reduced model.
+    order : int
+        Number of states kept, ``1 <= order <= n - 1``.
+    shift : float, optional
+        The shift ``a`` (1/s), default 0. The reduced state matrix is
+        :math:`A_r = A_{b,11} + a I` where :math:`A_b = T^{-1}(A - aI)T`.
+    return_transform : bool, optional
+        Also return the full balancing transformation ``T``, ``T_inv`` (n, n). Needs every
+        Hankel singular value to be numerically nonzero.
+    minimality_rtol : float, optional
+        Hankel singular values below ``minimality_rtol * sigma_1`` count as zero
+        (see :data:`DEFAULT_MINIMALITY_RTOL`).
+    lyapunov_rtol : float, optional
+        Largest accepted relative Lyapunov residual (see :data:`DEFAULT_LYAPUNOV_RTOL`).
+
+    Returns
+    -------
+    BalancedTruncationArrays
+
+    Raises
+    ------
+    FlexredTypeError
+        Non-numeric or complex matrices, non-integer ``order``.
+    DimensionError
+        Non-square ``A`` or shapes that do not fit together.
+    NonFiniteError
+        NaN or infinite entries.
+    FlexredValueError
+        ``order`` outside ``1 .. n - 1``.
+    StabilityError
+        ``A - shift I`` not asymptotically stable (the message lists the offending poles), or
+        the Gramian factors fail the residual check.
+    MinimalityError
+        ``sigma_order < minimality_rtol * sigma_1``: the requested order would keep states
+        that are numerically uncontrollable or unobservable.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from reduction.balanced import balanced_truncation_arrays
+    >>> A = np.diag([-1.0, -2.0, -50.0]); B = np.ones((3, 1)); C = np.ones((1, 3))
+    >>> out = balanced_truncation_arrays(A, B, C, np.zeros((1, 1)), 2)
+    >>> out.A.shape, bool(out.error_bound < 0.02)
+    ((2, 2), True)
+    """
+    A, B, C, D = check_state_space_arrays(A, B, C, D)
+    n = A.shape[0]
+    order = check_order(order, n)
+    minimality_rtol = _check_rtol(minimality_rtol, "minimality_rtol")
+    factors = gramian_factors(_shifted(A, shift), B, C, shift=shift, lyapunov_rtol=lyapunov_rtol)
+    hsv = factors.hankel_singular_values
+    threshold = minimality_rtol * hsv[0]
+    if not hsv[order - 1] > threshold or (return_transform and not hsv[-1] > threshold):
+        raise MinimalityError(_minimality_message(hsv, order, minimality_rtol, shift, return_transform))
+    keep = slice(0, order)
+    scaling = 1.0 / np.sqrt(hsv[keep])
+    T_r = (factors.Lc @ factors.Vt[keep].T) * scaling  # (n, r)
+    T_inv_r = scaling[:, None] * (factors.U[:, keep].T @ factors.Lo.T)  # (r, n)
+    A_r = T_inv_r @ _shifted(A, shift) @ T_r
+    if shift:
+        A_r.flat[:: order + 1] += shift
+    B_r = T_inv_r @ B
+    C_r = C @ T_r
+    T = T_inv = None
+    if return_transform:
+        scaling_all = 1.0 / np.sqrt(hsv)
+        T = (factors.Lc @ factors.Vt.T) * scaling_all
+        T_inv = scaling_all[:, None] * (factors.U.T @ factors.Lo.T)
+    return BalancedTruncationArrays(
+        A=A_r,
+        B=B_r,
+        C=C_r,
+        D=np.array(D, dtype=np.float64),
+        hankel_singular_values=hsv,
+        error_bound=float(2.0 * np.sum(hsv[order:])),
+        shift=float(shift),
+        T=T,
+        T_inv=T_inv,
+    )
+
+
+def _minimality_message(hsv: np.ndarray, order: int, rtol: float, shift: float, return_transform: bool) -> str:
+    n = hsv.size
+    n_nonzero = int(np.count_nonzero(hsv > rtol * hsv[0])) if hsv[0] > 0 else 0
+    system = "the shifted system (A - shift*I, B, C)" if shift else "the system (A, B, C)"
+    head = (
+        f"{system} is not minimal: only {n_nonzero} of its {n} Hankel singular values are "
+        f"numerically nonzero (sigma_i > {rtol:.1g} * sigma_1; sigma_1 = {hsv[0]:.6g}"
+        + (f", sigma_{order} = {hsv[order - 1]:.3g}" if 1 < order <= n else "")
+        + "). "
+    )
+    if n_nonzero == 0:
+        return head + "The transfer function is (numerically) zero: B or C vanishes."
+    if return_transform and hsv[order - 1] > rtol * hsv[0]:
+        return head + (
+            "return_transform=True needs a minimal system (the balancing transformation is "
+            "singular otherwise); remove the uncontrollable/unobservable part first "
+            "(control.minreal) or do not ask for the transform"
+        )
+    return head + (
+        f"order={order} would keep states that are numerically uncontrollable or unobservable; "
+        f"use order <= {n_nonzero}, or remove them first with control.minreal"
+    )

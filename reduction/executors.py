@@ -1,0 +1,182 @@
+"""Interchangeable executors for independent tasks: serial, local processes, a dask cluster.
+
+One dispatcher, :func:`get_executor`, picks a back end by name and imports it lazily; an unknown
+name raises :class:`~models.errors.FlexredValueError` listing the known ones. Every executor
+offers the same single operation, :meth:`Executor.run`, which applies a picklable top-level
+function to each task and yields ``(task_index, result)`` pairs *as they complete* (not in task
+order), so a caller can store each result the moment it exists.
+
+Examples
+--------
+>>> from reduction.executors import get_executor
+>>> with get_executor("serial") as ex:
+...     sorted(ex.run(abs, [-1, -2]))
+[(0, 1), (1, 2)]
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+from models.errors import FlexredTypeError, FlexredValueError
+
+__all__ = ["EXECUTORS", "Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "get_executor", "local_cores"]
+
+
+def local_cores() -> int:
+    """Number of cores this process may run on (at least 1)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class Executor:
+    """Base class: a context manager with :meth:`run`."""
+
+    name = "base"
+
+    def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any]) -> Iterator[tuple[int, Any]]:  # pragma: no cover
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release workers or connections (idempotent)."""
+
+    def __enter__(self) -> "Executor":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class SerialExecutor(Executor):
+    """Run the tasks one after the other in this process (no start-up cost)."""
+
+    name = "serial"
+
+    def run(self, fn, tasks):
+        for index, task in enumerate(tasks):
+            yield index, fn(task)
+
+
+class ProcessExecutor(Executor):
+    """Run the tasks in a :class:`concurrent.futures.ProcessPoolExecutor` on the local cores.
+
+    Parameters
+    ----------
+    max_workers : int, optional
+        Number of worker processes; default: the cores this process may use.
+    """
+
+    name = "processes"
+
+    def __init__(self, max_workers: int | None = None):
+        if max_workers is not None and (not isinstance(max_workers, int) or isinstance(max_workers, bool) or max_workers < 1):
+            raise FlexredValueError(f"max_workers must be a positive integer or None, got {max_workers!r}")
+        self.max_workers = max_workers or local_cores()
+        self._pool = None
+
+    def run(self, fn, tasks):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        methods = multiprocessing.get_all_start_methods()
+        context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        self._pool = ProcessPoolExecutor(max_workers=min(self.max_workers, max(1, len(tasks))), mp_context=context)
+        futures = {self._pool.submit(fn, task): index for index, task in enumerate(tasks)}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+class DaskExecutor(Executor):
+    """Run the tasks on a dask.distributed cluster.
+
+    Parameters
+    ----------
+    scheduler : str or distributed.Client
+        Address of a running scheduler (``"tcp://host:8786"``, or a ``LocalCluster``'s
+        ``scheduler_address``), or a connected client.
+    timeout : float
+        Seconds to wait for the connection.
+    """
+
+    name = "dask"
+
+    def __init__(self, scheduler: Any, timeout: float = 10.0):
+        if scheduler is None:
+            raise FlexredValueError("executor 'dask' needs a scheduler address (e.g. --scheduler tcp://host:8786), got None")
+        from distributed import Client
+
+        if isinstance(scheduler, Client):
+            self._client, self._owned = scheduler, False
+        elif isinstance(scheduler, str):
+            try:
+                self._client = Client(scheduler, timeout=f"{float(timeout)}s")
+            except (OSError, TimeoutError) as exc:
+                raise FlexredValueError(f"cannot connect to the dask scheduler at {scheduler!r}: {exc}") from exc
+            self._owned = True
+        else:
+            raise FlexredTypeError(
+                f"scheduler must be an address string or a distributed.Client, got {type(scheduler).__name__}"
+            )
+
+    def run(self, fn, tasks):
+        from distributed import as_completed
+
+        futures = [self._client.submit(fn, task, pure=False) for task in tasks]
+        index_of = {future.key: index for index, future in enumerate(futures)}
+        for future in as_completed(futures):
+            yield index_of[future.key], future.result()
+
+    def close(self) -> None:
+        if getattr(self, "_owned", False) and self._client is not None:
+            self._client.close()
+            self._client = None
+
+
+#: executor name -> class
+EXECUTORS: dict[str, type[Executor]] = {
+    "serial": SerialExecutor,
+    "processes": ProcessExecutor,
+    "dask": DaskExecutor,
+}
+
+
+def get_executor(name: str, *, max_workers: int | None = None, scheduler: Any = None, timeout: float = 10.0) -> Executor:
+    """Return the executor called ``name``.
+
+    Parameters
+    ----------
+    name : {"serial", "processes", "dask"}
+        Back end.
+    max_workers : int, optional
+        Worker processes for ``"processes"``.
+    scheduler : str or distributed.Client, optional
+        Scheduler for ``"dask"`` (required there).
+    timeout : float
+        Seconds to wait for the dask scheduler.
+
+    Raises
+    ------
+    FlexredValueError
+        Unknown name, or missing/unreachable scheduler for ``"dask"``.
+    FlexredTypeError
+        ``name`` is not a string.
+    """
+    if not isinstance(name, str):
+        raise FlexredTypeError(f"executor must be a string, one of {sorted(EXECUTORS)}, got {type(name).__name__}")
+    if name not in EXECUTORS:
+        raise FlexredValueError(f"unknown executor {name!r}; known executors: {', '.join(sorted(EXECUTORS))}")
+    if name == "processes":
+        return ProcessExecutor(max_workers=max_workers)
+    if name == "dask":
+        return DaskExecutor(scheduler, timeout=timeout)
+    return SerialExecutor()
+

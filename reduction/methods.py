@@ -1,0 +1,95 @@
+"""Registry of interchangeable reduction methods.
+
+Every registered method has the signature ``method(sys, order, shift, **options) ->
+ReductionResult`` and is looked up by name with :func:`get_method`. Other modules add their
+methods with :func:`register_method` (once, at import time of the module that defines them).
+
+Examples
+--------
+>>> from reduction.methods import get_method, METHODS
+>>> "shifted_bt" in METHODS
+True
+>>> get_method("shifted_bt").__name__
+'shifted_balanced_truncation'
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from models.errors import FlexredTypeError, FlexredValueError
+from reduction.result import ReductionResult
+from reduction.shifted import shifted_balanced_truncation
+from reduction.structure import (  # issue 4: structure- and rigid-body-preserving reductions
+    rigid_modal_truncation,
+    rigid_shifted_balanced_truncation,
+    structure_bt,
+    structure_bt_free,
+)
+
+__all__ = ["METHODS", "ReductionMethod", "get_method", "register_method"]
+
+#: ``(sys, order, shift, **options) -> ReductionResult``
+ReductionMethod = Callable[..., ReductionResult]
+
+#: Method name -> function. Read it freely; add entries only through :func:`register_method`.
+METHODS: dict[str, ReductionMethod] = {
+    "shifted_bt": shifted_balanced_truncation,
+    "rigid_modal": rigid_modal_truncation,
+    "rigid_shifted_bt": rigid_shifted_balanced_truncation,
+    "structure_bt": structure_bt,
+    "structure_bt_free": structure_bt_free,
+}
+
+
+def register_method(name: str, method: ReductionMethod, *, replace: bool = False) -> ReductionMethod:
+    """Register ``method`` under ``name`` and return it (usable as ``register_method(name, f)``).
+
+    Parameters
+    ----------
+    name : str
+        Non-empty method name, e.g. ``"modal_rigid"``; stored in ``ReductionResult.method``.
+    method : callable
+        ``method(sys, order, shift, **options) -> ReductionResult``.
+    replace : bool, optional
+        Allow replacing an existing entry (default False: registering a name twice is an error).
+
+    Raises
+    ------
+    FlexredTypeError
+        ``name`` not a string or ``method`` not callable.
+    FlexredValueError
+        Empty ``name``, or ``name`` already registered and ``replace`` is False.
+    """
+    if not isinstance(name, str):
+        raise FlexredTypeError(f"name must be a str, got {type(name).__name__} {name!r}")
+    if not name:
+        raise FlexredValueError("name must be a non-empty string, got ''")
+    if not callable(method):
+        raise FlexredTypeError(f"method must be callable, got {type(method).__name__} {method!r}")
+    if name in METHODS and not replace and METHODS[name] is not method:
+        raise FlexredValueError(
+            f"a reduction method named {name!r} is already registered ({METHODS[name].__module__}."
+            f"{METHODS[name].__qualname__}); pass replace=True to replace it"
+        )
+    METHODS[name] = method
+    return method
+
+
+def get_method(name: str) -> ReductionMethod:
+    """Return the reduction method registered as ``name``.
+
+    Raises
+    ------
+    FlexredTypeError
+        ``name`` is not a string.
+    FlexredValueError
+        Unknown name; the message lists the known names.
+    """
+    if not isinstance(name, str):
+        raise FlexredTypeError(f"method name must be a str, got {type(name).__name__} {name!r}")
+    try:
+        return METHODS[name]
+    except KeyError:
+        known = ", ".join(repr(key) for key in sorted(METHODS))
+        raise FlexredValueError(f"unknown reduction method {name!r}; known methods: {known}") from None

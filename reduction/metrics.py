@@ -1,0 +1,338 @@
+r"""Error measures of a reduced model against the full one.
+
+* :func:`step_error`, :func:`impulse_error`: time-domain errors on a horizon ``[0, T]``, from
+  responses that are exact at the sample times (zero-order-hold discretization of the state
+  equation with :func:`scipy.linalg.expm` of an augmented matrix), so they also work for
+  marginally stable and unstable systems whose responses grow;
+* :func:`shifted_hinf_error`: the frequency-domain error on the line ``Re s = a``,
+
+  .. math::
+
+      \| (G - G_r)(\,\cdot + a) \|_\infty
+      = \sup_{\omega \in \mathbb R} \bigl\| G(a + j\omega) - G_r(a + j\omega) \bigr\|_2 ,
+
+  the quantity bounded by shifted balanced truncation's ``error_bound``.
+
+The systems may be given as ``control.StateSpace``, ``control.TransferFunction``,
+``SecondOrderModel``, ``ReductionResult`` (its reduced model) or a tuple ``(A, B, C, D)``.
+"""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from models.errors import DimensionError, FlexredTypeError, FlexredValueError
+from reduction._validation import check_positive_real, check_real_scalar, system_arrays
+from reduction.result import read_only
+
+__all__ = [
+    "ResponseError",
+    "impulse_error",
+    "sampled_impulse_response",
+    "sampled_step_response",
+    "shifted_hinf_error",
+    "step_error",
+]
+
+#: Default number of samples on ``[0, T]`` (including both ends).
+DEFAULT_N_SAMPLES = 2001
+
+
+@dataclass(frozen=True, eq=False)
+class ResponseError:
+    """Error of a reduced model's step or impulse responses on a time horizon.
+
+    Responses are indexed ``[time, output, input]``: entry ``[k, i, j]`` is output ``i`` at
+    ``times[k]`` for a unit step (or impulse) on input ``j`` from zero initial state.
+
+    Attributes
+    ----------
+    kind : str
+        ``"step"`` or ``"impulse"``.
+    times : numpy.ndarray, shape (N,)
+        Uniform sample times on ``[0, T]`` (s).
+    full, reduced : numpy.ndarray, shape (N, p, m)
+        Responses of the full and reduced model (output units per input unit; for impulses per
+        input unit times second).
+    channel_max_abs_error : numpy.ndarray, shape (p, m)
+        ``max_k |full[k, i, j] - reduced[k, i, j]|``.
+    channel_peak : numpy.ndarray, shape (p, m)
+        ``max_k |full[k, i, j]|``.
+    max_abs_error : float
+        Largest absolute error over all channels and samples.
+    full_peak : float
+        Largest absolute full response over all channels and samples.
+    relative_error : float
+        ``max_abs_error / full_peak``.
+    """
+
+    kind: str
+    times: np.ndarray
+    full: np.ndarray
+    reduced: np.ndarray
+    channel_max_abs_error: np.ndarray
+    channel_peak: np.ndarray
+    max_abs_error: float
+    full_peak: float
+    relative_error: float
+
+    def __post_init__(self) -> None:
+        for name in ("times", "full", "reduced", "channel_max_abs_error", "channel_peak"):
+            object.__setattr__(self, name, read_only(getattr(self, name)))
+
+    @property
+    def horizon(self) -> float:
+        """End of the time horizon ``T`` (s)."""
+        return float(self.times[-1])
+
+
+def _time_grid(horizon: Any, n_samples: Any) -> np.ndarray:
+    horizon = check_positive_real(horizon, "horizon")
+    if isinstance(n_samples, bool) or not isinstance(n_samples, numbers.Integral):
+        raise FlexredTypeError(f"n_samples must be an integer, got {type(n_samples).__name__} {n_samples!r}")
+    if n_samples < 2:
+        raise FlexredValueError(f"n_samples must be >= 2, got n_samples={n_samples}")
+    return np.linspace(0.0, horizon, int(n_samples))
+
+
+def _sampled_response(A, B, C, D, times: np.ndarray, kind: str) -> np.ndarray:
+    """Exact samples of the step or impulse response on a uniform grid, shape (N, p, m)."""
+    n, m = B.shape
+    h = times[1] - times[0]
+    x = np.zeros((n, m)) if kind == "step" else B.copy()
+    if kind == "step":
+        # expm([[A, B], [0, 0]] h) = [[Ad, Bd], [0, I]]: exact zero-order hold of a constant input
+        augmented = np.zeros((n + m, n + m))
+        augmented[:n, :n] = A * h
+        augmented[:n, n:] = B * h
+        phi = scipy.linalg.expm(augmented)
+        Ad, Bd = phi[:n, :n], phi[:n, n:]
+        offset = D
+    else:
+        Ad = scipy.linalg.expm(A * h)
+        Bd = None
+        offset = 0.0  # the D * delta(t) part of the impulse response is not a function
+    out = np.empty((times.size, C.shape[0], m))
+    # overflow of a fast-growing (unstable) response is detected and reported by the caller
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(times.size):
+            out[k] = C @ x + offset
+            x = Ad @ x
+            if Bd is not None:
+                x += Bd
+    if not np.isfinite(out).all():
+        raise FlexredValueError(
+            f"the {kind} response overflows on the horizon T={times[-1]!r} s (an unstable model "
+            "grows too fast); use a shorter horizon"
+        )
+    return out
+
+
+def sampled_step_response(sys: Any, times_or_horizon: Any, n_samples: int = DEFAULT_N_SAMPLES):
+    """Exact samples of the unit step responses of ``sys`` on ``[0, T]``.
+
+    Parameters
+    ----------
+    sys : system-like
+        See the module docstring; continuous time.
+    times_or_horizon : float
+        The horizon ``T > 0`` (s).
+    n_samples : int, optional
+        Number of uniform samples including 0 and ``T``.
+
+    Returns
+    -------
+    times : numpy.ndarray, shape (N,)
+    response : numpy.ndarray, shape (N, p, m)
+        ``response[k, i, j]``: output ``i`` at ``times[k]`` for a unit step on input ``j``.
+    """
+    times = _time_grid(times_or_horizon, n_samples)
+    A, B, C, D = system_arrays(sys)
+    return times, _sampled_response(A, B, C, D, times, "step")
+
+
+def sampled_impulse_response(sys: Any, times_or_horizon: Any, n_samples: int = DEFAULT_N_SAMPLES):
+    """Exact samples of ``C exp(A t) B`` (the impulse response without its ``D delta(t)`` part).
+
+    Parameters and returns as :func:`sampled_step_response`.
+    """
+    times = _time_grid(times_or_horizon, n_samples)
+    A, B, C, D = system_arrays(sys)
+    return times, _sampled_response(A, B, C, D, times, "impulse")
+
+
+def _response_error(full: Any, reduced: Any, horizon: Any, n_samples: Any, kind: str) -> ResponseError:
+    times = _time_grid(horizon, n_samples)
+    full_arrays = system_arrays(full, "full")
+    reduced_arrays = system_arrays(reduced, "reduced")
+    p, m = full_arrays[3].shape
+    if reduced_arrays[3].shape != (p, m):
+        raise DimensionError(
+            f"reduced must have the same numbers of outputs and inputs as full, (p, m) = ({p}, {m}); "
+            f"got {reduced_arrays[3].shape}"
+        )
+    y_full = _sampled_response(*full_arrays, times, kind)
+    y_reduced = _sampled_response(*reduced_arrays, times, kind)
+    channel_error = np.max(np.abs(y_full - y_reduced), axis=0)
+    channel_peak = np.max(np.abs(y_full), axis=0)
+    max_abs_error = float(np.max(channel_error))
+    full_peak = float(np.max(channel_peak))
+    if full_peak == 0.0:
+        raise FlexredValueError(
+            f"the full model's {kind} response is identically zero on [0, {times[-1]!r}] s, so "
+            "the relative error is undefined; check B, C (and D)"
+        )
+    return ResponseError(
+        kind=kind,
+        times=times,
+        full=y_full,
+        reduced=y_reduced,
+        channel_max_abs_error=channel_error,
+        channel_peak=channel_peak,
+        max_abs_error=max_abs_error,
+        full_peak=full_peak,
+        relative_error=max_abs_error / full_peak,
+    )
+
+
+def step_error(full: Any, reduced: Any, horizon: float, *, n_samples: int = DEFAULT_N_SAMPLES) -> ResponseError:
+    r"""Step-response error of ``reduced`` against ``full`` on ``[0, horizon]``.
+
+    .. math::
+
+        e_\infty = \max_{k, i, j} |y_{ij}(t_k) - y_{r,ij}(t_k)|, \qquad
+        e_\mathrm{rel} = e_\infty / \max_{k, i, j} |y_{ij}(t_k)|,
+
+    where :math:`y_{ij}` is output ``i`` for a unit step on input ``j`` and the samples
+    :math:`t_k` are uniform. The samples are exact (zero-order-hold discretization with the
+    matrix exponential; only rounding errors), also for models with integrators whose step
+    responses grow; the error between samples is not checked.
+
+    Parameters
+    ----------
+    full, reduced : system-like
+        See the module docstring; same numbers of inputs ``m`` and outputs ``p``.
+    horizon : float
+        ``T > 0`` (s).
+    n_samples : int, optional
+        Number of samples including 0 and ``T``; default 2001.
+
+    Returns
+    -------
+    ResponseError
+
+    Raises
+    ------
+    DimensionError
+        Different numbers of inputs or outputs.
+    FlexredValueError
+        ``horizon <= 0``, ``n_samples < 2``, responses overflowing, or a full response that is
+        identically zero (relative error undefined).
+    FlexredTypeError, NonFiniteError
+        Bad systems or arguments.
+
+    Examples
+    --------
+    >>> import control
+    >>> from reduction.metrics import step_error
+    >>> full = control.tf([1.0], [1.0, 1.0]) * control.tf([1.0], [0.01, 1.0])
+    >>> err = step_error(full, control.tf([1.0], [1.0, 1.0]), horizon=5.0)
+    >>> err.full.shape, bool(0.005 < err.relative_error < 0.02)
+    ((2001, 1, 1), True)
+    """
+    return _response_error(full, reduced, horizon, n_samples, "step")
+
+
+def impulse_error(full: Any, reduced: Any, horizon: float, *, n_samples: int = DEFAULT_N_SAMPLES) -> ResponseError:
+    r"""Impulse-response error of ``reduced`` against ``full`` on ``[0, horizon]``.
+
+    As :func:`step_error` with the impulse responses :math:`C e^{At} B` (samples exact). The
+    distributional part :math:`D\,\delta(t)` is not included (it cannot be sampled); compare
+    ``D`` matrices separately if they may differ (balanced truncation keeps ``D``).
+
+    Parameters, Returns, Raises
+        As :func:`step_error`.
+
+    Examples
+    --------
+    >>> import control
+    >>> from reduction.metrics import impulse_error
+    >>> err = impulse_error(control.tf([1.0], [1.0, 0.0]), control.tf([1.0], [1.0, 0.0]), 1.0)
+    >>> err.max_abs_error, err.full_peak
+    (0.0, 1.0)
+    """
+    return _response_error(full, reduced, horizon, n_samples, "impulse")
+
+
+def shifted_hinf_error(full: Any, reduced: Any, shift: float, *, tol: float = 1e-10) -> float:
+    r"""Peak error gain on the line ``Re s = shift``: :math:`\|(G - G_r)(\cdot + a)\|_\infty`.
+
+    .. math::
+
+        \sup_{\omega \in \mathbb R}
+        \sigma_{\max}\bigl( G(a + j\omega) - G_r(a + j\omega) \bigr),
+
+    computed by SLICOT ``AB13DD`` (through ``slycot.ab13dd``, the routine behind
+    :func:`control.linfnorm`) on the error system
+    :math:`\bigl(\operatorname{diag}(A - aI, A_r - aI), [B; B_r], [C, -C_r], D - D_r\bigr)`.
+    When the shifted error system is stable (always so for shifted balanced truncation with
+    :math:`\sigma_r > \sigma_{r+1}`) this is its H-infinity norm; otherwise it is the L-infinity
+    norm on the line, and it is infinite if a pole lies on the line.
+
+    Parameters
+    ----------
+    full, reduced : system-like
+        See the module docstring; same numbers of inputs and outputs.
+    shift : float
+        The abscissa ``a`` (1/s) of the line; 0 gives the error on the imaginary axis.
+    tol : float, optional
+        Relative accuracy of ``AB13DD``, in (0, 1).
+
+    Returns
+    -------
+    float
+        The norm (units of the transfer function), ``inf`` if a pole lies on the line.
+
+    Raises
+    ------
+    DimensionError, FlexredTypeError, NonFiniteError, FlexredValueError
+        Bad systems or arguments.
+
+    Examples
+    --------
+    >>> import control
+    >>> from reduction.metrics import shifted_hinf_error
+    >>> G = control.tf([1.0], [1.0, 0.0])      # 1/s; on Re s = 1 the error to 0 is 1/|1 + jw|
+    >>> round(shifted_hinf_error(G, (0.0, 0.0, 0.0, 0.0), 1.0), 10)   # zero model, one state
+    1.0
+    """
+    from slycot import ab13dd
+
+    shift = check_real_scalar(shift, "shift")
+    tol = check_real_scalar(tol, "tol")
+    if not 0.0 < tol < 1.0:
+        raise FlexredValueError(f"tol must be in (0, 1), got tol={tol!r}")
+    A, B, C, D = system_arrays(full, "full")
+    Ar, Br, Cr, Dr = system_arrays(reduced, "reduced")
+    if Dr.shape != D.shape:
+        raise DimensionError(
+            f"reduced must have the same numbers of outputs and inputs as full, (p, m) = {D.shape}; "
+            f"got {Dr.shape}"
+        )
+    n, r = A.shape[0], Ar.shape[0]
+    Ae = scipy.linalg.block_diag(A, Ar)
+    Ae.flat[:: n + r + 1] -= shift
+    Be = np.vstack([B, Br])
+    Ce = np.hstack([C, -Cr])
+    De = D - Dr
+    if np.any(np.abs(np.linalg.eigvals(Ae).real) <= 1e-13 * max(1.0, np.linalg.norm(Ae, 1))):
+        return float("inf")
+    p, m = De.shape
+    jobd = "Z" if not De.any() else "D"
+    gpeak, _ = ab13dd("C", "I", "S", jobd, n + r, m, p, Ae, np.eye(n + r), Be, Ce, De, tol)
+    return float(gpeak)

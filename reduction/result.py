@@ -1,0 +1,95 @@
+"""Typed results of the reduction functions: :class:`ReductionResult`, :class:`BalancingTransform`.
+
+Both are frozen dataclasses whose arrays are read-only, so a result can be shared (cached, sent to
+another process, stored in a sweep) without anyone changing it behind the others' backs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["BalancingTransform", "ReductionResult", "read_only"]
+
+
+def read_only(array: np.ndarray) -> np.ndarray:
+    """Return a read-only float64 view of ``array`` (a copy if ``array`` is not float64).
+
+    The caller must not keep a writable reference to ``array`` itself; the functions of
+    :mod:`reduction` only pass arrays they created.
+    """
+    out = np.asarray(array, dtype=np.float64)
+    if out is array and array.flags.writeable:
+        out = array.view()
+    out.flags.writeable = False
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class BalancingTransform:
+    """State transformation that balances a (shifted) system.
+
+    With ``A`` the matrix of the original realization and ``a`` the shift,
+
+    .. math::
+
+        A_b = T^{-1} (A - a I) T, \\qquad B_b = T^{-1} B, \\qquad C_b = C T,
+
+    and the controllability and observability Gramians of ``(A_b, B_b, C_b)`` are both equal to
+    ``diag(hankel_singular_values)``. The reduced model of order ``r`` is
+    ``(A_b[:r, :r] + a I, B_b[:r], C_b[:, :r], D)``.
+
+    Attributes
+    ----------
+    T : numpy.ndarray, shape (n, n)
+        Balancing transformation (columns: balanced state directions in the original coordinates).
+    T_inv : numpy.ndarray, shape (n, n)
+        Its inverse, computed directly by the square-root formula (not by inverting ``T``).
+    """
+
+    T: np.ndarray
+    T_inv: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "T", read_only(self.T))
+        object.__setattr__(self, "T_inv", read_only(self.T_inv))
+
+
+@dataclass(frozen=True, eq=False)
+class ReductionResult:
+    """Outcome of one model reduction.
+
+    Attributes
+    ----------
+    reduced : control.StateSpace
+        The reduced model of the *original* (unshifted) system, continuous time, ``order``
+        states, same inputs and outputs as the full model.
+    hankel_singular_values : numpy.ndarray, shape (n,)
+        Hankel singular values of the shifted full system ``(A - shift I, B, C)``, descending.
+        Dimension: that of the transfer function (output unit / input unit).
+    shift : float
+        The shift ``a`` (1/s); 0 for plain balanced truncation.
+    order : int
+        Number of states kept.
+    error_bound : float or None
+        ``2 * sum(hankel_singular_values[order:])``, an upper bound of
+        ``sup_w ||G(a + jw) - G_r(a + jw)||_2``, i.e. of the error on the line
+        ``Re s = shift`` (not on the imaginary axis when ``shift > 0``). None for methods
+        without an a-priori bound.
+    method : str
+        Name of the method in :data:`reduction.methods.METHODS` (e.g. ``"shifted_bt"``).
+    transform : BalancingTransform or None
+        The balancing transformation, only when it was asked for.
+    """
+
+    reduced: object
+    hankel_singular_values: np.ndarray
+    shift: float
+    order: int
+    error_bound: float | None
+    method: str
+    transform: BalancingTransform | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "hankel_singular_values", read_only(self.hankel_singular_values))

@@ -1,0 +1,427 @@
+"""Batched shifted balanced truncation of second-order models, for the configuration sweep.
+
+A sweep reduces hundreds to hundreds of thousands of small models that differ only in their
+configuration. Calling a per-model routine (python-control's ``balred``, scipy's Lyapunov
+solver) costs 100-200 µs per model in call overhead and Schur decompositions alone. This module
+does the same mathematics for a whole stack of models with numpy's stacked linear algebra
+(``cholesky``, ``eigh``, ``svd``, ``solve``, ``matmul`` over a leading axis) and the structure of
+an undamped second-order model:
+
+1. *Modal form.* With ``M = L Lᵀ`` and ``L⁻¹ K L⁻ᵀ = V Ω² Vᵀ``, the mass-normalized modes
+   ``Φ = L⁻ᵀ V`` decouple ``M q'' + K q = B u`` into ``η_i'' + ω_i² η_i = β_i u`` with
+   ``β = Φᵀ B`` and ``y = γ η``, ``γ = C Φ``. In the state ``x = [η_1, η_1', η_2, η_2', ...]``
+   the shifted matrix ``A - aI`` is block diagonal with blocks
+   ``A_i = [[-a, 1], [-ω_i², -a]]`` (a Jordan block at ``-a`` for a rigid-body mode).
+2. *Gramians in closed form per block pair.* The (i, j) 2×2 blocks of the controllability and
+   observability Gramians of the shifted system are
+
+   .. math::
+
+      P_{ij} = (β_i·β_j)\\, G_{ij},\\quad A_i G_{ij} + G_{ij} A_j^T = -e_2 e_2^T, \\qquad
+      Q_{ij} = (γ_i·γ_j)\\, H_{ij},\\quad A_i^T H_{ij} + H_{ij} A_j = -e_1 e_1^T,
+
+   whose solutions are rational in ``a, ω_i², ω_j²`` (:func:`_block_pair_solutions`); they
+   exist because every eigenvalue of ``A - aI`` has real part ``-a < 0``.
+3. *Square-root balancing.* ``P = Lp Lpᵀ``, ``Q = Lq Lqᵀ`` (Cholesky factors; symmetric
+   square roots from ``eigh`` for a model with a nearly uncontrollable or unobservable mode), ``Lqᵀ Lp = U Σ Vᵀ``, and the order-``r``
+   truncation ``T = Lp V_r Σ_r^{-1/2}``, ``T⁻¹ = Σ_r^{-1/2} U_rᵀ Lqᵀ``; the reduced model is
+   ``(T⁻¹ (A - aI) T + aI, T⁻¹ B, C T, 0)`` and its H∞ error on ``Re s = a`` is at most
+   ``2 Σ_{k>r} σ_k``.
+
+The Hankel singular values and the reduced transfer function do not depend on the state
+coordinates of the full model, so they equal those of the report's algorithm applied to
+``A = [[0, I], [-M⁻¹K, 0]]``; ``tests/test_sweep.py`` checks this against scipy's Lyapunov
+solver and python-control. Each model of a stack is processed independently of the others
+(no reductions across the stack), so the numbers of one model do not depend on which other
+models share its batch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "ModalForm",
+    "BatchedReduction",
+    "modal_form",
+    "shifted_gramians",
+    "balance_and_truncate",
+    "orders_for_tolerance",
+    "full_step_responses",
+    "reduced_step_responses",
+    "batched_expm",
+    "count_rhp",
+]
+
+#: relative size below which an eigenvalue of L⁻¹KL⁻ᵀ is taken as a rigid-body mode (exactly 0)
+RIGID_TOLERANCE = 1e-10
+
+
+def _readonly(*arrays: np.ndarray) -> None:
+    for a in arrays:
+        a.flags.writeable = False
+
+
+@dataclass(frozen=True)
+class ModalForm:
+    """Mass-normalized modal form of a stack of undamped second-order models.
+
+    Attributes
+    ----------
+    omega2 : ndarray, shape (N, n)
+        Squared natural frequencies ω_i² [rad²/time²], ascending; rigid-body modes are exactly 0.
+    Phi : ndarray, shape (N, n, n)
+        Mass-normalized mode shapes (columns): ``Φᵀ M Φ = I``, ``Φᵀ K Φ = diag(ω²)``.
+    beta : ndarray, shape (N, n, m)
+        Modal input matrix ``Φᵀ B``.
+    gamma : ndarray, shape (N, p, n)
+        Modal output matrix ``C Φ``.
+    """
+
+    omega2: np.ndarray
+    Phi: np.ndarray
+    beta: np.ndarray
+    gamma: np.ndarray
+
+    @property
+    def n_rigid(self) -> np.ndarray:
+        """Number of rigid-body modes (ω = 0) per model, shape (N,)."""
+        return np.count_nonzero(self.omega2 == 0.0, axis=-1)
+
+    @property
+    def frequencies(self) -> np.ndarray:
+        """Natural frequencies ω_i [rad/time], shape (N, n), ascending."""
+        return np.sqrt(self.omega2)
+
+    def state_space(self, shift: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return the modal first-order realization ``(A - shift·I, B, C)`` of every model.
+
+        The state is ``x = [η_1, η_1', ..., η_n, η_n']``; shapes (N, 2n, 2n), (N, 2n, m), (N, p, 2n).
+        """
+        N, n = self.omega2.shape
+        A = np.zeros((N, 2 * n, 2 * n))
+        idx = np.arange(n)
+        A[:, 2 * idx, 2 * idx] = -shift
+        A[:, 2 * idx + 1, 2 * idx + 1] = -shift
+        A[:, 2 * idx, 2 * idx + 1] = 1.0
+        A[:, 2 * idx + 1, 2 * idx] = -self.omega2
+        B = np.zeros((N, 2 * n, self.beta.shape[-1]))
+        B[:, 2 * idx + 1, :] = self.beta
+        C = np.zeros((N, self.gamma.shape[1], 2 * n))
+        C[:, :, 2 * idx] = self.gamma
+        return A, B, C
+
+
+def modal_form(M: np.ndarray, K: np.ndarray, B: np.ndarray, C: np.ndarray) -> ModalForm:
+    """Modal decomposition of ``M q'' + K q = B u``, ``y = C q`` for a stack of models.
+
+    Parameters
+    ----------
+    M, K : ndarray, shape (N, n, n)
+        Symmetric positive definite mass and symmetric positive semidefinite stiffness
+        matrices (validated by the caller, see :func:`reduction.sweep.check_mass_stiffness`).
+    B : ndarray, shape (n, m)
+        Input matrix.
+    C : ndarray, shape (p, n)
+        Position output matrix.
+
+    Returns
+    -------
+    ModalForm
+    """
+    L = np.linalg.cholesky(M)
+    L_inv = np.linalg.inv(L)
+    K_tilde = L_inv @ K @ np.swapaxes(L_inv, -1, -2)
+    K_tilde = 0.5 * (K_tilde + np.swapaxes(K_tilde, -1, -2))
+    omega2, V = np.linalg.eigh(K_tilde)
+    scale = np.maximum(np.abs(omega2).max(axis=-1, keepdims=True), np.finfo(float).tiny)
+    omega2 = np.where(omega2 <= RIGID_TOLERANCE * scale, 0.0, omega2)
+    Phi = np.swapaxes(L_inv, -1, -2) @ V
+    beta = np.swapaxes(Phi, -1, -2) @ B
+    gamma = C @ Phi
+    _readonly(omega2, Phi, beta, gamma)
+    return ModalForm(omega2=omega2, Phi=Phi, beta=beta, gamma=gamma)
+
+
+def _block_pair_solutions(omega2: np.ndarray, shift: float) -> tuple[np.ndarray, np.ndarray]:
+    """Solve the 2×2 Sylvester equations of every mode pair in closed form.
+
+    With ``A_i = [[-a, 1], [-w_i, -a]]`` (``w_i = ω_i²``) and
+    ``d = 16a⁴ + 8a²(w_i + w_j) + (w_i - w_j)² > 0``, the solutions of
+    ``A_i G + G A_jᵀ = -e₂e₂ᵀ`` and ``A_iᵀ H + H A_j = -e₁e₁ᵀ`` are
+
+    .. math::
+
+        G = \\frac{1}{d}\\begin{bmatrix} 4a & 4a^2 + w_i - w_j \\\\
+                                     4a^2 - w_i + w_j & 2a(4a^2 + w_i + w_j) \\end{bmatrix},\\quad
+        H = \\frac{1}{d}\\begin{bmatrix} 2a(4a^2 + w_i + w_j) & 4a^2 - w_i + w_j \\\\
+                                     4a^2 + w_i - w_j & 4a \\end{bmatrix}
+
+    (derived with sympy; ``tests/test_sweep.py`` checks them against scipy's Lyapunov solver).
+
+    Returns
+    -------
+    G, H : ndarray, shape (N, n, n, 2, 2)
+    """
+    a = float(shift)
+    wi = omega2[:, :, None]
+    wj = omega2[:, None, :]
+    a2 = 4.0 * a * a
+    d = a2 * a2 + 2.0 * a2 * (wi + wj) + (wi - wj) ** 2
+    diff = wi - wj
+    diag_big = 2.0 * a * (a2 + wi + wj) / d
+    diag_small = np.broadcast_to(4.0 * a / d, diag_big.shape)
+    plus = (a2 + diff) / d
+    minus = (a2 - diff) / d
+    G = np.stack([np.stack([diag_small, plus], -1), np.stack([minus, diag_big], -1)], -2)
+    H = np.stack([np.stack([diag_big, minus], -1), np.stack([plus, diag_small], -1)], -2)
+    return G, H
+
+
+def shifted_gramians(modal: ModalForm, shift: float) -> tuple[np.ndarray, np.ndarray]:
+    """Controllability and observability Gramians of the shifted modal realization.
+
+    Parameters
+    ----------
+    modal : ModalForm
+        Stack of N models with n modes.
+    shift : float
+        The shift ``a > 0`` [1/time]; the Gramians are those of ``(A - aI, B, C)``.
+
+    Returns
+    -------
+    P, Q : ndarray, shape (N, 2n, 2n)
+        Solutions of ``Â P + P Âᵀ = -B Bᵀ`` and ``Âᵀ Q + Q Â = -Cᵀ C`` with ``Â = A - aI``
+        in the modal state ordering of :meth:`ModalForm.state_space`.
+    """
+    N, n = modal.omega2.shape
+    G, H = _block_pair_solutions(modal.omega2, shift)
+    bb = modal.beta @ np.swapaxes(modal.beta, -1, -2)  # (N, n, n): β_i·β_j
+    cc = np.swapaxes(modal.gamma, -1, -2) @ modal.gamma  # (N, n, n): γ_i·γ_j
+    P = (bb[..., None, None] * G).transpose(0, 1, 3, 2, 4).reshape(N, 2 * n, 2 * n)
+    Q = (cc[..., None, None] * H).transpose(0, 1, 3, 2, 4).reshape(N, 2 * n, 2 * n)
+    P = 0.5 * (P + np.swapaxes(P, -1, -2))
+    Q = 0.5 * (Q + np.swapaxes(Q, -1, -2))
+    return P, Q
+
+
+def _psd_sqrt(X: np.ndarray) -> np.ndarray:
+    """Factor ``X = F Fᵀ`` of a stack of symmetric positive semidefinite matrices.
+
+    Cholesky factors where they exist (fast and accurate); a model whose Gramian is not
+    numerically positive definite (a nearly uncontrollable or unobservable mode) gets the
+    symmetric square root from ``eigh`` instead. The choice is made per model, so the factor of
+    one model does not depend on the others in the stack.
+    """
+    try:
+        return np.linalg.cholesky(X)
+    except np.linalg.LinAlgError:
+        pass
+    out = np.empty_like(X)
+    for k in range(X.shape[0]):
+        try:
+            out[k] = np.linalg.cholesky(X[k])
+        except np.linalg.LinAlgError:
+            d, W = np.linalg.eigh(X[k])
+            out[k] = W * np.sqrt(np.clip(d, 0.0, None))[None, :]
+    return out
+
+
+@dataclass(frozen=True)
+class BatchedReduction:
+    """Shifted balanced truncation of a stack of models (NaN-padded to a common maximum order).
+
+    Attributes
+    ----------
+    hsv : ndarray, shape (N, 2n)
+        Hankel singular values of the shifted systems, descending.
+    order : ndarray of int, shape (N,)
+        Order of each reduced model.
+    A, B, C, D : ndarray, shapes (N, r_max, r_max), (N, r_max, m), (N, p, r_max), (N, p, m)
+        Reduced models (shifted back), entries beyond ``order`` are NaN.
+    bound : ndarray, shape (N,)
+        ``2 Σ_{k > order} σ_k``: H∞ bound of the error on ``Re s = shift``.
+    valid : ndarray of bool, shape (N,)
+        False where ``σ_order`` vanishes relative to ``σ_1`` (the truncation is not defined);
+        such models are NaN.
+    """
+
+    hsv: np.ndarray
+    order: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    bound: np.ndarray
+    valid: np.ndarray
+
+
+def orders_for_tolerance(hsv: np.ndarray, tol: float) -> np.ndarray:
+    """Smallest order ``r ≥ 1`` with ``2 Σ_{k>r} σ_k ≤ tol``, per model; shape (N,) of int.
+
+    The full order ``2n`` (bound 0) is returned where no smaller order meets ``tol``.
+    """
+    tails = 2.0 * np.cumsum(hsv[:, ::-1], axis=-1)[:, ::-1]  # tails[:, k] = 2 Σ_{i≥k} σ_i (0-based)
+    tails = np.concatenate([tails[:, 1:], np.zeros((hsv.shape[0], 1))], axis=-1)  # bound at order k+1
+    meets = tails <= tol
+    return np.argmax(meets, axis=-1) + 1
+
+
+def balance_and_truncate(
+    modal: ModalForm,
+    shift: float,
+    orders: np.ndarray | None,
+    r_max: int,
+    *,
+    tol: float | None = None,
+    singular_tolerance: float = 1e-13,
+) -> BatchedReduction:
+    """Shifted square-root balanced truncation of every model of ``modal``.
+
+    Parameters
+    ----------
+    modal : ModalForm
+        Stack of N models with n modes (2n states).
+    shift : float
+        Shift ``a > 0`` [1/time].
+    orders : ndarray of int, shape (N,), or None
+        Order of each reduced model, ``1 ≤ orders ≤ 2n``; None: chosen by ``tol``
+        (:func:`orders_for_tolerance`).
+    r_max : int
+        Size the reduced matrices are padded to (``≥ orders.max()``).
+    tol : float, optional
+        Bound tolerance, used when ``orders`` is None.
+    singular_tolerance : float
+        Models whose ``σ_order / σ_1`` is below this are marked invalid (NaN).
+
+    Returns
+    -------
+    BatchedReduction
+    """
+    A_hat, B_m, C_m = modal.state_space(shift)
+    P, Q = shifted_gramians(modal, shift)
+    Lp = _psd_sqrt(P)
+    Lq = _psd_sqrt(Q)
+    U, s, Vh = np.linalg.svd(np.swapaxes(Lq, -1, -2) @ Lp)
+    N = s.shape[0]
+    m, p = B_m.shape[-1], C_m.shape[-2]
+    orders = orders_for_tolerance(s, tol) if orders is None else np.asarray(orders, dtype=int)
+    A_r = np.full((N, r_max, r_max), np.nan)
+    B_r = np.full((N, r_max, m), np.nan)
+    C_r = np.full((N, p, r_max), np.nan)
+    D_r = np.zeros((N, p, m))
+    sigma_r = s[np.arange(N), orders - 1]
+    valid = sigma_r > singular_tolerance * s[:, 0]
+    for r in np.unique(orders):
+        sel = np.flatnonzero((orders == r) & valid)
+        if sel.size == 0:
+            continue
+        inv_sqrt = 1.0 / np.sqrt(s[sel, :r])
+        T = Lp[sel] @ np.swapaxes(Vh[sel, :r, :], -1, -2) * inv_sqrt[:, None, :]
+        T_inv = inv_sqrt[:, :, None] * (np.swapaxes(U[sel, :, :r], -1, -2) @ np.swapaxes(Lq[sel], -1, -2))
+        Br = T_inv @ B_m[sel]
+        Cr = C_m[sel] @ T
+        # fix the sign of each balanced state (largest |entry| of its B row positive): the
+        # balanced realization is then unique for distinct σ, whatever the full model's coordinates
+        pick = np.argmax(np.abs(Br), axis=-1)
+        signs = np.sign(np.take_along_axis(Br, pick[..., None], axis=-1))[..., 0]
+        signs[signs == 0] = 1.0
+        T = T * signs[:, None, :]
+        T_inv = T_inv * signs[:, :, None]
+        Ar = T_inv @ A_hat[sel] @ T + shift * np.eye(r)
+        A_r[sel, :r, :r] = Ar
+        B_r[sel, :r, :] = Br * signs[:, :, None]
+        C_r[sel, :, :r] = Cr * signs[:, None, :]
+    tails = np.concatenate([2.0 * np.cumsum(s[:, ::-1], axis=-1)[:, ::-1][:, 1:], np.zeros((N, 1))], axis=-1)
+    bound = tails[np.arange(N), orders - 1]
+    D_r[~valid] = np.nan
+    bound = np.where(valid, bound, np.nan)
+    for a in (s, orders, A_r, B_r, C_r, D_r, bound, valid):
+        a.flags.writeable = False
+    return BatchedReduction(hsv=s, order=orders, A=A_r, B=B_r, C=C_r, D=D_r, bound=bound, valid=valid)
+
+
+def full_step_responses(modal: ModalForm, times: np.ndarray) -> np.ndarray:
+    """Step responses of the full models, exact (closed form per mode).
+
+    Parameters
+    ----------
+    modal : ModalForm
+        Stack of N models.
+    times : ndarray, shape (nt,)
+        Time instants ≥ 0.
+
+    Returns
+    -------
+    ndarray, shape (N, nt, p, m)
+        ``y[k, t, i, j]``: output i at ``times[t]`` for a unit step on input j (zero initial state).
+    """
+    w2 = modal.omega2[:, None, :]  # (N, 1, n)
+    t = times[None, :, None]
+    w = np.sqrt(w2)
+    rigid = w2 == 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        flexible = (1.0 - np.cos(w * t)) / w2
+    shape = np.where(rigid, 0.5 * t**2, flexible)  # (N, nt, n)
+    return np.einsum("kpn,ktn,knm->ktpm", modal.gamma, shape, modal.beta)
+
+
+def batched_expm(X: np.ndarray) -> np.ndarray:
+    """Matrix exponential of a stack of small matrices (scaling and squaring, Taylor degree 18).
+
+    scipy's ``expm`` accepts stacks but loops over them at ~1 ms per 9×9 matrix; this is
+    ~100 times faster for the small, well-scaled arguments of a step-response discretization.
+    The truncation error of the Taylor series after scaling to ``‖X/2^s‖₁ ≤ 1/2`` is below
+    ``0.5^19 / 19! < 2e-22`` relative.
+    """
+    norms = np.abs(X).sum(axis=-2).max(axis=-1)
+    squarings = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.5))).astype(int)
+    Y = X / (2.0 ** squarings)[:, None, None]
+    eye = np.eye(X.shape[-1])
+    E = eye + Y / 18.0
+    for k in range(17, 0, -1):
+        E = eye + (Y @ E) / k
+    for level in range(int(squarings.max(initial=0))):
+        sel = squarings > level
+        E[sel] = E[sel] @ E[sel]
+    return E
+
+
+def reduced_step_responses(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Step responses of a stack of reduced models of one order, on a uniform time grid.
+
+    Exact zero-order-hold recursion ``x_{k+1} = e^{AΔt} x_k + ∫_0^{Δt} e^{As} ds B`` with the
+    exponential of the augmented matrix ``[[A, B], [0, 0]] Δt``.
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray, shapes (N, r, r), (N, r, m), (N, p, r), (N, p, m)
+    times : ndarray, shape (nt,)
+        Uniform grid starting at 0.
+
+    Returns
+    -------
+    ndarray, shape (N, nt, p, m)
+    """
+    N, r, m = B.shape
+    dt = float(times[1] - times[0]) if times.size > 1 else 0.0
+    aug = np.zeros((N, r + m, r + m))
+    aug[:, :r, :r] = A * dt
+    aug[:, :r, r:] = B * dt
+    E = batched_expm(aug)
+    Ad, Gd = E[:, :r, :r], E[:, :r, r:]
+    x = np.zeros((N, r, m))
+    out = np.empty((N, times.size, C.shape[1], m))
+    for k in range(times.size):
+        out[:, k] = C @ x + D
+        x = Ad @ x + Gd
+    return out
+
+
+def count_rhp(poles: np.ndarray, tolerance: np.ndarray | float) -> np.ndarray:
+    """Number of poles with ``Re λ > tolerance`` per model (NaN entries are not counted)."""
+    re = np.real(poles)
+    with np.errstate(invalid="ignore"):
+        return np.count_nonzero(np.nan_to_num(re, nan=-np.inf) > np.asarray(tolerance)[..., None], axis=-1)

@@ -1,0 +1,115 @@
+"""Tests of ``flexred regen`` in temporary cache directories."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+
+import codegen
+from codegen import cache
+from codegen.toy import toy_model
+from reduction.cli import main
+
+
+@pytest.fixture
+def toy_only(monkeypatch):
+    """Make the command see the toy model (fast) instead of the manipulator models."""
+    model = {"current": toy_model()}
+    monkeypatch.setattr(codegen, "MODEL_NAMES", ("toy",))
+    monkeypatch.setattr(codegen, "source_hash", lambda name: model["current"].source_hash)
+    monkeypatch.setattr(codegen, "symbolic_model", lambda name: model["current"])
+    return model
+
+
+def _rows(output: str) -> dict[str, list[str]]:
+    lines = output.strip().splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith("model"))
+    rows = {}
+    for line in lines[header + 1 :]:
+        if line.startswith("total"):
+            break
+        cells = line.split()
+        rows[cells[0]] = cells
+    return rows
+
+
+def test_cold_warm_check_and_changed(toy_only, tmp_path, capsys):
+    root = tmp_path / "c"
+    assert main(["regen", "--check", "--cache-dir", str(root)]) == 1
+    out = capsys.readouterr()
+    assert _rows(out.out)["toy"][1] == "new" and "stale cache entries: toy" in out.err
+
+    assert main(["regen", "--cache-dir", str(root)]) == 0
+    row = _rows(capsys.readouterr().out)["toy"]
+    assert row[1] == "new" and row[2] == "->" and row[3] == toy_only["current"].source_hash[:12]
+    assert cache.entry_status("toy", toy_only["current"].source_hash, root) == "unchanged"
+
+    assert main(["regen", "--cache-dir", str(root)]) == 0
+    row = _rows(capsys.readouterr().out)["toy"]
+    assert row[1] == "unchanged" and row[4] == "-"  # nothing derived
+
+    assert main(["regen", "--check", "--cache-dir", str(root)]) == 0
+    assert _rows(capsys.readouterr().out)["toy"][1] == "unchanged"
+
+    old = toy_only["current"].source_hash
+    toy_only["current"] = dataclasses.replace(toy_only["current"], source_hash="f" * 64)
+    assert main(["regen", "--check", "--cache-dir", str(root)]) == 1
+    assert _rows(capsys.readouterr().out)["toy"][1] == "changed"
+    assert main(["regen", "--cache-dir", str(root)]) == 0
+    row = _rows(capsys.readouterr().out)["toy"]
+    assert row[1:5] == ["changed", old[:12], "->", "f" * 12]
+
+
+def test_corrupt_entry_is_reported_and_repaired(toy_only, tmp_path, capsys):
+    root = tmp_path / "c"
+    assert main(["regen", "--cache-dir", str(root)]) == 0
+    manifest = json.loads((root / "toy" / "manifest.json").read_text())
+    (root / "toy" / manifest["artefacts"]["library"]["file"]).write_bytes(b"broken")
+    capsys.readouterr()
+    assert main(["regen", "--check", "--cache-dir", str(root)]) == 1
+    assert _rows(capsys.readouterr().out)["toy"][1] == "incomplete"
+    assert main(["regen", "--cache-dir", str(root)]) == 0
+    assert _rows(capsys.readouterr().out)["toy"][1] == "repaired"
+    assert main(["regen", "--check", "--cache-dir", str(root)]) == 0
+
+
+def test_no_compile_and_force(toy_only, tmp_path, capsys):
+    root = tmp_path / "c"
+    assert main(["regen", "--no-compile", "--cache-dir", str(root)]) == 0
+    row = _rows(capsys.readouterr().out)["toy"]
+    assert row[1] == "new" and row[-3] == "-"  # the compile column (before verify and total) is empty
+    assert main(["regen", "--check", "--no-compile", "--cache-dir", str(root)]) == 0
+    assert main(["regen", "--check", "--cache-dir", str(root)]) == 1  # compiled C is missing
+    capsys.readouterr()
+    assert main(["regen", "--force", "--no-compile", "--cache-dir", str(root)]) == 0
+    assert _rows(capsys.readouterr().out)["toy"][1] == "rebuilt"
+
+
+def test_cache_dir_from_environment(toy_only, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("FLEXRED_CACHE_DIR", str(tmp_path / "env"))
+    assert main(["regen", "--no-compile"]) == 0
+    assert f"cache {tmp_path / 'env'}" in capsys.readouterr().out
+    assert (tmp_path / "env" / "toy" / "manifest.json").is_file()
+
+
+def test_missing_compiler_is_a_warning_not_a_failure(toy_only, tmp_path, monkeypatch, capsys):
+    from codegen import generate
+
+    monkeypatch.setattr(generate, "find_c_compiler", lambda: None)
+    assert main(["regen", "--cache-dir", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    assert "warning: toy: compiled C unavailable: no C compiler found on PATH" in err
+
+
+def test_unknown_model_is_an_error(toy_only, tmp_path, capsys):
+    assert main(["regen", "--model", "full14", "--cache-dir", str(tmp_path)]) == 2
+    assert "flexred regen: error: --model 'full14' is not a model; allowed: toy" in capsys.readouterr().err
+
+
+def test_cache_dir_that_is_a_file_is_an_error(toy_only, tmp_path, capsys):
+    path = tmp_path / "file"
+    path.write_text("")
+    assert main(["regen", "--cache-dir", str(path)]) == 2
+    assert "is not a directory" in capsys.readouterr().err

@@ -1,0 +1,110 @@
+"""``flexred sweep`` on the command line: the default main job, options, and clear errors."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reduction.cli import main
+
+
+def _radial_available() -> bool:
+    try:
+        import codegen
+
+        codegen.load("radial")
+        from reduction.sweep import _default_parameters
+
+        _default_parameters(codegen.load("radial"))
+    except Exception:  # noqa: BLE001 - any failure means: the generated model is not there yet
+        return False
+    return True
+
+
+needs_radial = pytest.mark.skipif(not _radial_available(), reason="the generated radial model (codegen/models) is not available")
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "reduction.cli", "sweep", *args], cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--theta2", "0:90:0"], "COUNT must be >= 1"),
+        (["--theta3", "180:0:5"], "STOP (0.0) must not be smaller than START (180.0)"),
+        (["--theta2", "nan:1:2"], "must be finite"),
+        (["--shift", "0"], "shift = 0.0 must be > 0"),
+        (["--shift", "-0.5"], "shift = -0.5 must be > 0"),
+        (["--executor", "dask"], "needs scheduler"),
+        (["--method", "nope"], "unknown reduction method 'nope'"),
+        (["--param", "oops"], "NAME=VALUE"),
+    ],
+)
+def test_bad_input_is_a_clear_error_with_status_2(args, message, capsys, tmp_path):
+    status = main(["sweep", *args, "--out", str(tmp_path / "x.nc"), "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.startswith("flexred sweep: error: ") and message in err
+    assert not (tmp_path / "x.nc").exists() and not (tmp_path / "x.nc.partial").exists()
+
+
+def test_unknown_model_is_rejected_by_the_parser(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", "--model", "radiall"])
+    assert exc.value.code == 2
+    assert "invalid choice: 'radiall'" in capsys.readouterr().err
+
+
+def test_help_documents_the_options(capsys):
+    with pytest.raises(SystemExit):
+        main(["sweep", "--help"])
+    out = capsys.readouterr().out
+    for option in ("--model", "--theta2", "--theta3", "--order", "--tol", "--shift", "--method", "--out", "--scheduler", "--quiet"):
+        assert option in out
+
+
+@needs_radial
+def test_no_arguments_runs_the_default_sweep_into_flexred_sweep(tmp_path):
+    result = _cli(cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    out = tmp_path / "flexred-sweep" / "radial.nc"
+    assert out.is_file() and (tmp_path / "flexred-sweep" / "radial.png").is_file()
+    from reduction.sweep_store import open_sweep
+
+    ds = open_sweep(out)
+    assert ds.attrs["model"] == "radial" and ds.attrs["order_requested"] == 7 and ds.attrs["shift"] == 0.2
+    assert ds.sizes["theta2"] == 10 and ds.sizes["theta3"] == 37
+    assert "configurations" in result.stdout
+
+
+@needs_radial
+def test_brief_example_and_mismatch_refusal(tmp_path):
+    args = ["--model", "radial", "--theta2", "0:90:4", "--theta3", "0:180:7", "--order", "7", "--shift", "0.2", "--out", "r.nc", "--quiet"]
+    first = _cli(*args, cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    again = _cli(*args, cwd=tmp_path)  # the same sweep: done
+    assert again.returncode == 0, again.stderr
+    other = _cli(*[a if a != "7" else "6" for a in args], cwd=tmp_path)  # --order 6 into the same file
+    assert other.returncode == 2
+    assert "flexred sweep: error:" in other.stderr and "belongs to a different sweep" in other.stderr
+    from reduction.sweep_store import open_sweep
+
+    ds = open_sweep(tmp_path / "r.nc")
+    assert ds.attrs["order_requested"] == 7
+
+
+@needs_radial
+def test_radial_results_do_not_depend_on_theta2():
+    from reduction.sweep import sweep
+
+    ds = sweep("radial", theta2="0:90:4", theta3="0:180:7", order=7, shift=0.2, progress=False)
+    for var in ("hsv", "bound", "step_error", "poles_full"):
+        values = ds[var].values
+        ref = np.broadcast_to(values[:1], values.shape)
+        assert np.allclose(values, ref, rtol=1e-9, atol=1e-12 * np.nanmax(np.abs(values))), var
+    assert not np.allclose(ds.hsv.values[0, 0], ds.hsv.values[0, 3])  # but they do depend on θ3

@@ -1,0 +1,212 @@
+"""Tests of the generated-code cache (codegen.cache): keys, atomic writes, stale and corrupt entries."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import codegen
+from codegen import cache, generate
+from codegen.toy import TOY_PARAMETER_NAMES, toy_model
+from models.errors import CacheError, FlexredValueError
+
+P = np.linspace(1.0, 2.0, len(TOY_PARAMETER_NAMES))
+ANGLES = np.random.default_rng(7).uniform(-np.pi, np.pi, size=(4, 3))
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """A complete entry of the toy model (compiled once for this module); copied per test."""
+    root = tmp_path_factory.mktemp("cache-master")
+    report = cache.ensure_entry(toy_model(), root, compile=True)
+    assert report.status == "new" and set(report.rebuilt) == {"function", "numpy", "library"}
+    return root
+
+
+@pytest.fixture
+def root(built, tmp_path):
+    import shutil
+
+    target = tmp_path / "cache"
+    shutil.copytree(built, target)
+    return target
+
+
+def _reference(model_backend="casadi", cache_dir=None):
+    return codegen.from_symbolic(toy_model(), model_backend, cache_dir=cache_dir).M_K_batch(ANGLES, P)
+
+
+def _files(root: Path) -> dict[str, Path]:
+    entry_dir = root / "toy"
+    manifest = json.loads((entry_dir / "manifest.json").read_text())
+    return {kind: entry_dir / record["file"] for kind, record in manifest["artefacts"].items()}
+
+
+def test_second_ensure_is_unchanged_and_rebuilds_nothing(root):
+    before = {kind: path.stat().st_mtime_ns for kind, path in _files(root).items()}
+    report = cache.ensure_entry(toy_model(), root, compile=True)
+    assert report.status == "unchanged" and report.rebuilt == ()
+    assert {kind: path.stat().st_mtime_ns for kind, path in _files(root).items()} == before
+    assert cache.entry_status("toy", toy_model().source_hash, root) == "unchanged"
+
+
+def test_key_depends_on_source_hash_and_generator_version(monkeypatch):
+    key = cache.cache_key("abc")
+    assert cache.cache_key("abd") != key
+    monkeypatch.setattr(cache, "GENERATOR_VERSION", "999")
+    assert cache.cache_key("abc") != key
+
+
+def test_no_temporary_files_are_left_behind(root):
+    assert not [p.name for p in (root / "toy").iterdir() if p.name.startswith(".")]
+
+
+@pytest.mark.parametrize("kind", ["function", "numpy", "library"])
+@pytest.mark.parametrize("damage", ["truncate", "garbage"])
+def test_corrupt_artefact_is_rebuilt_not_trusted(root, kind, damage):
+    path = _files(root)[kind]
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2] if damage == "truncate" else b"\x00garbage" * 10)
+    entry = cache.read_entry("toy", toy_model().source_hash, root)
+    assert kind not in entry.paths  # the checksum no longer matches
+    assert cache.entry_status("toy", toy_model().source_hash, root) == "incomplete"
+    report = cache.ensure_entry(toy_model(), root, compile=True)
+    assert report.status == "repaired" and report.rebuilt == (kind,)
+    assert path.read_bytes() == data  # generation is deterministic
+    backend = {"function": "casadi", "numpy": "numpy", "library": "casadi-c"}[kind]
+    M, K = codegen.from_symbolic(toy_model(), backend, cache_dir=root).M_K_batch(ANGLES, P)
+    M_ref, K_ref = _reference("casadi", root)
+    np.testing.assert_allclose(M, M_ref, rtol=1e-13, atol=0)
+    np.testing.assert_allclose(K, K_ref, rtol=1e-13, atol=1e-13 * np.abs(K_ref).max())
+
+
+@pytest.mark.parametrize("backend", ["casadi", "numpy", "casadi-c"])
+def test_load_repairs_corrupt_artefact_by_itself(root, backend):
+    kind = {"casadi": "function", "numpy": "numpy", "casadi-c": "library"}[backend]
+    path = _files(root)[kind]
+    path.write_bytes(path.read_bytes()[:100])
+    model = codegen.from_symbolic(toy_model(), backend, cache_dir=root)
+    assert model.backend == backend
+    assert cache.entry_status("toy", toy_model().source_hash, root) == "unchanged"
+
+
+@pytest.mark.parametrize("kind", ["function", "numpy", "library"])
+def test_artefact_that_matches_its_checksum_but_does_not_load_is_rebuilt(root, kind):
+    """Garbage written together with a matching checksum in the manifest is still not trusted."""
+    path = _files(root)[kind]
+    path.write_bytes(b"not an artefact at all (\n")
+    manifest_path = root / "toy" / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    manifest["artefacts"][kind]["sha256"] = cache._sha256_file(path)
+    manifest_path.write_text(json.dumps(manifest))
+    assert kind in cache.read_entry("toy", toy_model().source_hash, root).paths  # checksum alone passes
+    assert kind not in cache.read_entry("toy", toy_model().source_hash, root, load=True).paths
+    report = cache.ensure_entry(toy_model(), root, compile=True)
+    assert report.rebuilt == (kind,)
+    backend = {"function": "casadi", "numpy": "numpy", "library": "casadi-c"}[kind]
+    path.write_bytes(b"again garbage")
+    manifest = json.loads(manifest_path.read_text())
+    manifest["artefacts"][kind]["sha256"] = cache._sha256_file(path)
+    manifest_path.write_text(json.dumps(manifest))
+    model = codegen.from_symbolic(toy_model(), backend, cache_dir=root)  # load notices and rebuilds
+    M, _ = model.M_K_batch(ANGLES, P)
+    np.testing.assert_allclose(M, _reference("casadi", root)[0], rtol=1e-13)
+
+
+@pytest.mark.parametrize("damage", ["truncate", "not-json", "wrong-format"])
+def test_corrupt_manifest_means_a_new_entry(root, damage):
+    manifest_path = root / "toy" / "manifest.json"
+    text = manifest_path.read_text()
+    if damage == "truncate":
+        manifest_path.write_text(text[: len(text) // 3])
+    elif damage == "not-json":
+        manifest_path.write_bytes(b"\xff\xfe\x00")
+    else:
+        manifest_path.write_text(json.dumps(json.loads(text) | {"format": 0}))
+    assert cache.read_manifest("toy", root) is None
+    assert cache.entry_status("toy", toy_model().source_hash, root) == "new"
+    report = cache.ensure_entry(toy_model(), root, compile=False)
+    assert report.status == "new" and set(report.rebuilt) == {"function", "numpy"}
+
+
+def test_stale_entry_of_another_source_hash_is_replaced(root):
+    old_files = set(_files(root).values())
+    changed = dataclasses.replace(toy_model(), source_hash="0" * 64)
+    assert cache.entry_status("toy", changed.source_hash, root) == "changed"
+    assert cache.read_entry("toy", changed.source_hash, root) is None
+    report = cache.ensure_entry(changed, root, compile=False)
+    assert report.status == "changed" and report.previous_hash == toy_model().source_hash
+    assert set(report.rebuilt) == {"function", "numpy"} and "library" not in report.entry.paths
+    assert not any(p.exists() for p in old_files)  # the stale artefacts were removed
+    assert cache.entry_status("toy", changed.source_hash, root, compiled=False) == "unchanged"
+    assert cache.entry_status("toy", changed.source_hash, root, compiled=True) == "incomplete"
+
+
+def test_manifest_records_orders_and_matrices(root):
+    manifest = cache.read_manifest("toy", root)
+    model = toy_model()
+    assert manifest["parameters"] == list(TOY_PARAMETER_NAMES)
+    assert manifest["angles"] == ["theta1", "theta2", "theta3"]
+    assert manifest["coordinates"] == list(model.coordinates)
+    assert np.array_equal(np.array(manifest["B"]), model.B) and np.array_equal(np.array(manifest["C"]), model.C)
+    assert manifest["source_hash"] == model.source_hash and manifest["generator_version"] == generate.GENERATOR_VERSION
+
+
+def test_cache_dir_from_environment(monkeypatch, tmp_path):
+    monkeypatch.setenv("FLEXRED_CACHE_DIR", str(tmp_path / "env-cache"))
+    assert cache.resolve_cache_dir() == tmp_path / "env-cache"
+    assert cache.resolve_cache_dir(tmp_path / "explicit") == tmp_path / "explicit"  # argument wins
+    monkeypatch.delenv("FLEXRED_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    if os.name == "posix" and not os.uname().sysname == "Darwin":
+        assert cache.resolve_cache_dir() == tmp_path / "xdg" / "flexred"
+
+
+def test_bad_cache_dirs_raise(monkeypatch, tmp_path):
+    not_a_dir = tmp_path / "file"
+    not_a_dir.write_text("x")
+    with pytest.raises(FlexredValueError, match="cache_dir = .*file.* is not a directory"):
+        cache.resolve_cache_dir(not_a_dir)
+    monkeypatch.setenv("FLEXRED_CACHE_DIR", str(not_a_dir))
+    with pytest.raises(FlexredValueError, match="FLEXRED_CACHE_DIR = .* is not a directory"):
+        cache.resolve_cache_dir()
+    monkeypatch.setenv("FLEXRED_CACHE_DIR", "")
+    with pytest.raises(FlexredValueError, match="FLEXRED_CACHE_DIR is set but empty"):
+        cache.resolve_cache_dir()
+
+
+def test_without_compiler_c_is_unavailable_but_sx_works(monkeypatch, tmp_path):
+    monkeypatch.setattr(generate, "find_c_compiler", lambda: None)
+    report = cache.ensure_entry(toy_model(), tmp_path, compile=True)
+    assert "library" not in report.entry.paths
+    assert "no C compiler found on PATH" in report.compile_error
+    with pytest.raises(CacheError, match="backend 'casadi-c' is unavailable for 'toy': no C compiler found"):
+        codegen.from_symbolic(toy_model(), "casadi-c", cache_dir=tmp_path)
+    model = codegen.from_symbolic(toy_model(), "auto", cache_dir=tmp_path)
+    assert model.backend == codegen.AUTO_PREFERENCE[1]  # the next one in the documented order
+    M, K = model.M_K_batch(ANGLES, P)
+    assert M.shape == (4, 5, 5)
+
+
+def test_compiler_failure_raises_with_its_output(monkeypatch, tmp_path):
+    monkeypatch.setattr(generate, "find_c_compiler", lambda: "/bin/false")
+    with pytest.raises(CacheError, match="compiling toy_MK failed"):
+        cache.ensure_entry(toy_model(), tmp_path, compile=True)
+    assert not (tmp_path / "toy" / "manifest.json").exists()
+
+
+def test_unwritable_cache_raises_cache_error(tmp_path):
+    blocker = tmp_path / "toy"
+    blocker.write_text("a file where the model directory should be")
+    with pytest.raises(CacheError, match="cannot create the cache directory"):
+        cache.ensure_entry(toy_model(), tmp_path, compile=False)
+
+
+def test_unknown_artefact_kind_raises(root):
+    with pytest.raises(FlexredValueError, match="kind = 'wheel' is not an artefact kind"):
+        cache.load_artefact("wheel", root / "toy" / "x", cache.read_manifest("toy", root))

@@ -1,0 +1,248 @@
+"""Cross-path agreement: sympy (30-digit mpmath), casadi SX, compiled C and numpy give the same M, K.
+
+Agreement is measured matrix-wise: ``max|X - X_ref| <= RTOL * max|X_ref|`` for each of M and K
+at each configuration (entries that cancel to ~0 make an entry-wise relative error meaningless).
+"""
+
+from __future__ import annotations
+
+import mpmath
+import numpy as np
+import pytest
+import sympy as sp
+
+import codegen
+from codegen.toy import toy_model
+from models.errors import (
+    DimensionError,
+    FlexredTypeError,
+    FlexredValueError,
+    NonFiniteError,
+    ParameterError,
+)
+
+RTOL = 1e-12
+BACKENDS = ("casadi", "casadi-c", "numpy")
+N_CONFIGS = 6
+
+
+def _real_model_names() -> list[str]:
+    from models.manipulator import symbolic
+
+    return list(codegen.MODEL_NAMES) if hasattr(symbolic, "symbolic_model") else []
+
+
+MODEL_NAMES = ["toy"] + _real_model_names()
+
+
+def _symbolic(name: str):
+    return toy_model() if name == "toy" else codegen.symbolic_model(name)
+
+
+@pytest.fixture(scope="module")
+def cache_root(tmp_path_factory):
+    return tmp_path_factory.mktemp("crosspath-cache")
+
+
+@pytest.fixture(scope="module", params=MODEL_NAMES)
+def case(request, cache_root):
+    """(symbolic model, {backend: GeneratedModel}, angles, params, reference M, reference K)."""
+    model = _symbolic(request.param)
+    generated = {b: codegen.from_symbolic(model, b, cache_dir=cache_root) for b in BACKENDS}
+    rng = np.random.default_rng(20260 + MODEL_NAMES.index(request.param))
+    angles = rng.uniform(-np.pi, np.pi, size=(N_CONFIGS, 3))
+    params = rng.uniform(0.5, 2.0, size=len(model.parameters))  # positive: masses, lengths, stiffnesses
+    symbols = list(model.angles) + list(model.parameters)
+    with mpmath.workdps(30):
+        f_M = sp.lambdify(symbols, model.M, modules="mpmath")
+        f_K = sp.lambdify(symbols, model.K, modules="mpmath")
+        args = [[mpmath.mpf(float(v)) for v in np.concatenate([a, params])] for a in angles]
+        M_ref = np.array([np.array(f_M(*arg).tolist(), dtype=float) for arg in args])
+        K_ref = np.array([np.array(f_K(*arg).tolist(), dtype=float) for arg in args])
+    return model, generated, angles, params, M_ref, K_ref
+
+
+def _matrixwise_error(X: np.ndarray, X_ref: np.ndarray) -> float:
+    scale = np.abs(X_ref).max(axis=(1, 2))
+    return float((np.abs(X - X_ref).max(axis=(1, 2)) / scale).max())
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_backends_agree_with_sympy(case, backend):
+    model, generated, angles, params, M_ref, K_ref = case
+    M, K = generated[backend].M_K_batch(angles, params)
+    assert generated[backend].backend == backend
+    assert M.shape == K.shape == (N_CONFIGS, len(model.coordinates), len(model.coordinates))
+    assert _matrixwise_error(M, M_ref) <= RTOL
+    assert _matrixwise_error(K, K_ref) <= RTOL
+
+
+def test_double_precision_lambdify_agrees(case):
+    """The plain sympy lambdify path (the benchmark baseline) is a fourth, independent path."""
+    model, generated, angles, params, M_ref, K_ref = case
+    f = sp.lambdify(list(model.angles) + list(model.parameters), [model.M, model.K], modules="numpy")
+    pairs = [f(*a, *params) for a in angles]
+    assert _matrixwise_error(np.array([np.array(m, dtype=float) for m, _ in pairs]), M_ref) <= RTOL
+    assert _matrixwise_error(np.array([np.array(k, dtype=float) for _, k in pairs]), K_ref) <= RTOL
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_matrices_symmetric_and_mass_positive_definite(case, backend):
+    model, generated, angles, params, M_ref, K_ref = case
+    M, K = generated[backend].M_K_batch(angles, params)
+    assert _matrixwise_error(M.transpose(0, 2, 1), M) <= 1e-14
+    assert _matrixwise_error(K.transpose(0, 2, 1), K) <= 1e-14
+    assert np.all(np.linalg.eigvalsh(M).min(axis=1) > 0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_batch_equals_one_by_one_and_inputs_untouched(case, backend):
+    model, generated, angles, params, M_ref, K_ref = case
+    angles_copy, params_copy = angles.copy(), params.copy()
+    M, K = generated[backend].M_K_batch(angles, params)
+    for k in range(N_CONFIGS):
+        M_k, K_k = generated[backend].M_K(angles[k], params)
+        np.testing.assert_array_equal(M_k, M[k])
+        np.testing.assert_array_equal(K_k, K[k])
+    # a non-contiguous view of the angles gives the same numbers
+    wide = np.zeros((N_CONFIGS, 6))
+    wide[:, ::2] = angles
+    M_view, _ = generated[backend].M_K_batch(wide[:, ::2], params)
+    np.testing.assert_array_equal(M_view, M)
+    np.testing.assert_array_equal(angles, angles_copy)
+    np.testing.assert_array_equal(params, params_copy)
+
+
+def test_parameter_mapping_equals_vector(case):
+    model, generated, angles, params, M_ref, K_ref = case
+    g = generated["casadi"]
+    by_name = dict(zip(g.parameter_names, params.tolist()))
+    M_map, K_map = g.M_K_batch(angles, by_name)
+    M_vec, K_vec = g.M_K_batch(angles, params)
+    np.testing.assert_array_equal(M_map, M_vec)
+    np.testing.assert_array_equal(K_map, K_vec)
+    assert g.parameter_names == tuple(str(s) for s in model.parameters)
+    assert g.coordinates == tuple(model.coordinates)
+    np.testing.assert_array_equal(g.B, model.B)
+    np.testing.assert_array_equal(g.C, model.C)
+
+
+# --- validation of user input -------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def toy(cache_root):
+    return codegen.from_symbolic(toy_model(), "casadi", cache_dir=cache_root)
+
+
+P_TOY = np.linspace(1.0, 2.0, 10)
+
+
+@pytest.mark.parametrize(
+    "angles, error, message",
+    [
+        (np.zeros(3), DimensionError, r"angles has shape \(3,\); expected \(N, 3\)"),
+        (np.zeros((2, 2)), DimensionError, r"angles has shape \(2, 2\)"),
+        (np.zeros((0, 3)), DimensionError, r"angles has shape \(0, 3\); expected \(N, 3\) with N >= 1"),
+        (np.array([[0.0, np.nan, 0.0]]), NonFiniteError, r"angles\[0, 1\] = nan; all angles must be finite"),
+        (np.array([[0.0, 0.0, np.inf]]), NonFiniteError, r"angles\[0, 2\] = inf"),
+        ([["a", "b", "c"]], FlexredTypeError, "is not a numeric array"),
+    ],
+    ids=["1d", "wrong-columns", "empty", "nan", "inf", "strings"],
+)
+def test_bad_angles_raise(toy, angles, error, message):
+    with pytest.raises(error, match=message):
+        toy.M_K_batch(angles, P_TOY)
+
+
+@pytest.mark.parametrize(
+    "params, error, message",
+    [
+        (np.ones(9), ParameterError, r"params has shape \(9,\); expected \(10,\)"),
+        (np.ones((1, 10)), ParameterError, r"params has shape \(1, 10\)"),
+        ({"J1": 1.0}, ParameterError, r"lacks \['J2'"),
+        (dict.fromkeys("J1 J2 J3 m2 m3 l2 l3 k2 k3 kc".split(), 1.0) | {"kc": "x"}, FlexredTypeError,
+         r"params\['kc'\] = 'x' is not a real number"),
+        (np.r_[np.ones(9), np.nan], NonFiniteError, r"non-finite values for \['kc'\]"),
+        ("ten values", FlexredTypeError, "is neither a parameter set"),
+    ],
+    ids=["short", "2d", "missing-names", "not-a-number", "nan", "string"],
+)
+def test_bad_params_raise(toy, params, error, message):
+    with pytest.raises(error, match=message):
+        toy.M_K_batch(np.zeros((1, 3)), params)
+
+
+def test_parameters_outside_the_domain_raise(toy):
+    p = P_TOY.copy()
+    p[5] = p[6] = 0.0  # l2 = l3 = 0: the toy's K contains l2 / sqrt(l2² + l3²)
+    with pytest.raises(NonFiniteError, match=r"K of model 'toy' is not finite at angles\[0\]"):
+        toy.M_K_batch(np.zeros((1, 3)), p)
+
+
+def test_single_configuration_needs_three_angles(toy):
+    with pytest.raises(DimensionError, match=r"angles has shape \(1, 3\); expected \(3,\)"):
+        toy.M_K(np.zeros((1, 3)), P_TOY)
+
+
+@pytest.mark.parametrize("backend", ["fortran", "", None, "CASADI"])
+def test_unknown_backend_raises(backend):
+    with pytest.raises(FlexredValueError, match="Unknown evaluation backend backend = .*; allowed: 'auto', 'casadi-c'"):
+        codegen.from_symbolic(toy_model(), backend)
+
+
+def test_unknown_model_name_raises():
+    with pytest.raises(FlexredValueError, match="name = 'full12' is not a manipulator model; allowed: full13"):
+        codegen.load("full12")
+
+
+def test_from_symbolic_needs_a_symbolic_model():
+    with pytest.raises(FlexredTypeError, match="expected a SymbolicModel"):
+        codegen.from_symbolic("toy")
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_second_order_model_at_one_configuration(case, backend):
+    from models.second_order import SecondOrderModel
+
+    model, generated, angles, params, M_ref, K_ref = case
+    linear = generated[backend].second_order(angles[0], params)
+    assert isinstance(linear, SecondOrderModel)
+    assert _matrixwise_error(linear.M[None], M_ref[:1]) <= RTOL
+    assert _matrixwise_error(linear.K[None], K_ref[:1]) <= RTOL
+    np.testing.assert_array_equal(linear.B, model.B)
+    np.testing.assert_array_equal(linear.C, model.C)
+    assert linear.coordinates == tuple(model.coordinates)
+    assert linear.inputs == tuple(model.inputs) and linear.outputs == tuple(model.outputs)
+    # the joint angles are rigid-body coordinates wherever K has zero rows and columns
+    zero_rows = int(np.sum(np.all(K_ref[0] == 0.0, axis=1)))
+    assert linear.n_rigid >= zero_rows
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_generated_model_pickles_by_reloading_from_the_cache(toy, cache_root, backend):
+    import pickle
+
+    model = codegen.from_symbolic(toy_model(), backend, cache_dir=cache_root)
+    clone = pickle.loads(pickle.dumps(model))
+    assert clone.backend == backend and clone == model
+    angles = np.random.default_rng(5).uniform(-3, 3, size=(3, 3))
+    for a, b in zip(clone.M_K_batch(angles, P_TOY), model.M_K_batch(angles, P_TOY)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_loading_cached_code_does_not_import_sympy(toy, cache_root):
+    """Worker processes that unpickle a GeneratedModel need numpy and casadi only."""
+    import pickle
+    import subprocess
+    import sys
+
+    payload = pickle.dumps(codegen.from_symbolic(toy_model(), "casadi", cache_dir=cache_root))
+    script = (
+        "import pickle, sys, numpy as np\n"
+        "m = pickle.loads(sys.stdin.buffer.read())\n"
+        "M, K = m.M_K_batch(np.zeros((2, 3)), np.linspace(1.0, 2.0, 10))\n"
+        "print(M.shape, 'sympy' in sys.modules)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], input=payload, capture_output=True, check=True)
+    assert done.stdout.decode().strip() == "(2, 5, 5) False"

@@ -1,0 +1,247 @@
+"""Structure- and rigid-body-preserving reductions (issue 4): each method's promised property.
+
+Test systems: random undamped ``M q'' + K q = B u``, ``y = C q`` with a chosen number of
+rigid modes (``K = Y Yᵀ`` with ``Y`` of rank ``n - n_rigid``), seeded.
+"""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from models.errors import FlexredTypeError, FlexredValueError
+from models.second_order import SecondOrderModel
+from reduction.methods import METHODS
+from reduction.structure import (
+    as_modal_form,
+    rigid_modal_truncation,
+    rigid_shifted_balanced_truncation,
+    structure_preserving_second_order,
+)
+from reduction.structure_modal import modal_form_from_statespace, modal_statespace
+
+ON_AXIS_RTOL = 1e-12  # |Re λ| <= ON_AXIS_RTOL * spectral radius
+
+
+def random_model(seed: int, n: int = 6, n_rigid: int = 1, m: int = 2, p: int = 3) -> SecondOrderModel:
+    """``M = L Lᵀ``, ``K = L diag(ω²) Lᵀ`` so that ``ω²`` (0 for the rigid modes, else in [0.1, 25]) are exact."""
+    rng = np.random.default_rng(seed)
+    L = rng.standard_normal((n, n)) + 2.0 * np.sqrt(n) * np.eye(n)
+    omega_squared = np.concatenate([np.zeros(n_rigid), rng.uniform(0.1, 25.0, n - n_rigid)])
+    M = L @ L.T
+    K = (L * omega_squared) @ L.T
+    return SecondOrderModel(M, (K + K.T) / 2, rng.standard_normal((n, m)), rng.standard_normal((p, n)))
+
+
+def _poles(result) -> np.ndarray:
+    return np.linalg.eigvals(result.reduced.A)
+
+
+def _flexible_dc(sys, n_rigid_states: int) -> np.ndarray:
+    """DC gain of the part of a block realization after its first ``n_rigid_states`` states."""
+    A = np.asarray(sys.A)[n_rigid_states:, n_rigid_states:]
+    B = np.asarray(sys.B)[n_rigid_states:]
+    C = np.asarray(sys.C)[:, n_rigid_states:]
+    return (-C @ np.linalg.solve(A, B) if A.size else 0.0) + np.asarray(sys.D)
+
+
+def _full_flexible_dc(model) -> np.ndarray:
+    form = as_modal_form(model)
+    f = slice(form.n_rigid, None)
+    return form.output_matrix[:, f] @ (form.input_matrix[f] / form.omega_squared[f, None])
+
+
+def _rigid_gain(sys, n_rigid_states: int) -> np.ndarray:
+    """``lim s² G_rigid(s)`` = C A B of the leading rigid block (Jordan blocks [[0, 1], [0, 0]])."""
+    A = np.asarray(sys.A)[:n_rigid_states, :n_rigid_states]
+    return np.asarray(sys.C)[:, :n_rigid_states] @ A @ np.asarray(sys.B)[:n_rigid_states]
+
+
+# ---------------------------------------------------------------------------------------------
+# rigid_modal
+
+
+@pytest.mark.parametrize("n_rigid", [0, 1, 2])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_rigid_modal_poles_are_full_model_poles_and_dc_is_kept(n_rigid, seed):
+    model = random_model(seed, n_rigid=n_rigid)
+    full_w = np.sqrt(np.clip(np.linalg.eigvals(np.linalg.solve(model.M, model.K)).real, 0, None))
+    for order in range(max(2 * n_rigid, 2), 2 * model.n, 2):
+        result = rigid_modal_truncation(model, order, 0.1)
+        poles = _poles(result)
+        assert result.order == order == result.reduced.nstates and result.method == "rigid_modal"
+        assert np.all(poles.real == 0.0)  # exactly on the axis by construction
+        assert np.count_nonzero(poles == 0.0) == 2 * n_rigid  # rigid double poles exact
+        for w in np.abs(poles.imag[poles.imag > 0]):
+            assert np.min(np.abs(full_w - w)) <= 1e-9 * full_w.max()
+        np.testing.assert_allclose(
+            _flexible_dc(result.reduced, 2 * n_rigid), _full_flexible_dc(model), rtol=1e-9, atol=1e-12
+        )
+
+
+def test_rigid_modal_keeps_largest_step_amplitude_modes():
+    model = SecondOrderModel(np.eye(4), np.diag([0.0, 1.0, 4.0, 400.0]), np.ones((4, 1)), np.ones((1, 4)))
+    result = rigid_modal_truncation(model, 4, 0.1)
+    poles = _poles(result)
+    # step amplitudes 1/ω²: 1 (ω = 1) > 1/4 > 1/400, so ω = 1 is kept; D = 1/4 + 1/400
+    np.testing.assert_allclose(np.sort(np.abs(poles.imag)), [0, 0, 1, 1], atol=1e-14)
+    np.testing.assert_allclose(result.reduced.D, [[0.25 + 0.0025]], rtol=1e-14)
+    result_hsv = rigid_modal_truncation(model, 4, 0.1, ranking="hsv")
+    assert result_hsv.reduced.nstates == 4
+
+
+def test_rigid_modal_rigid_gain_is_exact():
+    model = random_model(3, n_rigid=2)
+    result = rigid_modal_truncation(model, 6, 0.2)
+    form = as_modal_form(model)
+    np.testing.assert_allclose(
+        _rigid_gain(result.reduced, 4), form.output_matrix[:, :2] @ form.input_matrix[:2], rtol=1e-12, atol=1e-14
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# rigid_shifted_bt
+
+
+@pytest.mark.parametrize("n_rigid", [1, 2])
+def test_rigid_shifted_bt_keeps_rigid_poles_and_dc(n_rigid):
+    model = random_model(4, n_rigid=n_rigid)
+    for order in range(2 * n_rigid, 2 * model.n):
+        result = rigid_shifted_balanced_truncation(model, order, 0.05)
+        A = np.asarray(result.reduced.A)
+        rigid_block = A[: 2 * n_rigid, : 2 * n_rigid]
+        assert np.all(np.linalg.eigvals(rigid_block) == 0.0)
+        assert np.all(A[: 2 * n_rigid, 2 * n_rigid :] == 0.0) and np.all(A[2 * n_rigid :, : 2 * n_rigid] == 0.0)
+        np.testing.assert_allclose(
+            _flexible_dc(result.reduced, 2 * n_rigid), _full_flexible_dc(model), rtol=1e-8, atol=1e-11
+        )
+
+
+def test_rigid_shifted_bt_without_dc_correction_has_the_shifted_bound():
+    model = random_model(5, n_rigid=1)
+    result = rigid_shifted_balanced_truncation(model, 6, 0.05, dc_correction=False)
+    assert np.all(np.asarray(result.reduced.D) == 0.0) and result.error_bound > 0
+
+
+# ---------------------------------------------------------------------------------------------
+# structure_bt (rigid exact) and structure_bt_free
+
+
+@pytest.mark.parametrize("n_rigid", [0, 1, 2])
+@pytest.mark.parametrize("shift", [0.02, 0.5])
+def test_structure_bt_projects_M_K_definitely_and_keeps_rigid(n_rigid, shift):
+    model = random_model(6, n_rigid=n_rigid)
+    M, K = np.asarray(model.M), np.asarray(model.K)
+    for order in range(max(2 * n_rigid, 2), 2 * model.n, 2):
+        red = structure_preserving_second_order(model, order, shift)
+        W = red.projection
+        k = order // 2
+        assert red.M.shape == (k, k) and W.shape == (model.n, k)
+        # M_r = Wᵀ M W, K_r = Wᵀ K W (up to the exact zeros put into the rigid rows)
+        np.testing.assert_allclose(red.M, W.T @ M @ W, rtol=0, atol=1e-12 * np.abs(M).max())
+        np.testing.assert_allclose(red.K, W.T @ K @ W, rtol=0, atol=1e-10 * np.abs(K).max())
+        assert np.array_equal(red.M, red.M.T) and np.array_equal(red.K, red.K.T)
+        assert np.linalg.eigvalsh(red.M).min() > 1e-8 * np.linalg.eigvalsh(red.M).max()
+        eig_K = np.linalg.eigvalsh(red.K)
+        assert eig_K.min() >= -1e-12 * max(eig_K.max(), 1.0)
+        assert np.all(red.K[:n_rigid] == 0.0)
+        poles = _poles(red.result)
+        rho = np.abs(poles).max()
+        assert np.abs(poles.real).max() <= ON_AXIS_RTOL * rho
+        assert np.count_nonzero(poles == 0.0) == 2 * n_rigid
+        np.testing.assert_allclose(
+            _flexible_dc(red.result.reduced, 2 * n_rigid), _full_flexible_dc(model), rtol=1e-8, atol=1e-11
+        )
+
+
+def test_structure_bt_free_is_marginally_stable_below_the_rigid_dimension():
+    model = random_model(7, n_rigid=2)
+    red = structure_preserving_second_order(model, 2, 0.1, keep_rigid=False)
+    poles = _poles(red.result)
+    assert red.result.method == "structure_bt_free" and red.result.order == 2
+    assert np.abs(poles.real).max() <= ON_AXIS_RTOL * max(np.abs(poles).max(), 1.0)
+    assert np.linalg.eigvalsh(red.M).min() > 0 and np.linalg.eigvalsh(red.K).min() >= -1e-12 * np.abs(red.K).max()
+    assert np.all(np.asarray(red.result.reduced.D) == 0.0)
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    n=st.integers(3, 7),
+    n_rigid=st.integers(0, 2),
+    shift=st.floats(0.01, 2.0),
+    method=st.sampled_from(["rigid_modal", "rigid_shifted_bt", "structure_bt", "structure_bt_free"]),
+)
+def test_registered_methods_keep_their_promises(seed, n, n_rigid, shift, method):
+    model = random_model(seed, n=n, n_rigid=n_rigid, m=1 + seed % 2, p=1 + seed % 3)
+    even = method != "rigid_shifted_bt"
+    low = 2 if method == "structure_bt_free" else max(2 * n_rigid, 1 if not even else 2)
+    for order in range(low, 2 * n, 2 if even else 1):
+        result = METHODS[method](model, order, shift)
+        assert result.order == order and result.reduced.nstates == order and result.method == method
+        poles = np.linalg.eigvals(result.reduced.A)
+        rho = max(np.abs(poles).max(), 1.0)
+        if method != "rigid_shifted_bt":
+            assert np.abs(poles.real).max() <= ON_AXIS_RTOL * rho
+        if method != "structure_bt_free":
+            assert np.count_nonzero(poles == 0.0) >= 2 * n_rigid
+
+
+# ---------------------------------------------------------------------------------------------
+# state-space input, errors, and the motivation
+
+
+def test_statespace_input_gives_the_same_transfer_function():
+    model = random_model(8, n_rigid=1, m=2, p=2)
+    ss = model.to_statespace()
+    form = modal_form_from_statespace(ss)
+    modal = modal_statespace(form.omega_squared, form.input_matrix, form.output_matrix)
+    assert form.n_rigid == 1
+    for s in (0.3j, 1.7j, 0.5 + 2j):
+        np.testing.assert_allclose(modal(s), ss(s), rtol=1e-9, atol=1e-12)
+    a = rigid_modal_truncation(ss, 6, 0.1).reduced
+    b = rigid_modal_truncation(model, 6, 0.1).reduced
+    for s in (0.3j, 1.7j):
+        np.testing.assert_allclose(a(s), b(s), rtol=1e-8)
+
+
+def test_damped_or_velocity_output_statespace_is_rejected():
+    damped = control.ss([[0, 1], [-4, -0.1]], [[0], [1]], [[1, 0]], 0)
+    with pytest.raises(FlexredValueError, match="real part"):
+        rigid_modal_truncation(damped, 2, 0.1)
+    velocity = control.ss([[0, 1, 0, 0], [-4, 0, 0, 0], [0, 0, 0, 1], [0, 0, -9, 0]], [[0], [1], [0], [1]],
+                          [[1, 1, 1, 0]], 0)
+    with pytest.raises(FlexredValueError, match="velocity term"):
+        rigid_modal_truncation(velocity, 2, 0.1)
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "match"),
+    [
+        (lambda m: rigid_modal_truncation(m, 5, 0.1), FlexredValueError, "even"),
+        (lambda m: rigid_modal_truncation(m, 2, 0.1), FlexredValueError, r"order must be >= 4"),
+        (lambda m: rigid_modal_truncation(m, 6, 0.0), FlexredValueError, "shift"),
+        (lambda m: rigid_modal_truncation(m, 6, 0.1, ranking="energy"), FlexredValueError, "ranking"),
+        (lambda m: rigid_shifted_balanced_truncation(m, 3, 0.1), FlexredValueError, r"order must be >= 4"),
+        (lambda m: structure_preserving_second_order(m, 5, 0.1), FlexredValueError, "even"),
+        (lambda m: structure_preserving_second_order(m, 4, 0.1, keep_rigid=False, dc_correction=True),
+         FlexredValueError, "dc_correction"),
+        (lambda m: structure_preserving_second_order(m, 12, 0.1), FlexredValueError, "order must be in"),
+        (lambda m: rigid_modal_truncation("model", 4, 0.1), FlexredTypeError, "sys"),
+        (lambda m: rigid_modal_truncation(m, 4.0, 0.1), FlexredTypeError, "order"),
+    ],
+)
+def test_bad_arguments_raise(call, error, match):
+    with pytest.raises(error, match=match):
+        call(random_model(9, n_rigid=2))
+
+
+def test_balred_keeps_every_axis_pole_so_it_cannot_reduce():
+    """The motivation: python-control's balred returns the full order for undamped structures."""
+    model = random_model(10, n=4, n_rigid=1, m=1, p=1)
+    reduced = control.balred(model.to_statespace(), 2)
+    assert reduced.nstates == 8
+    assert rigid_modal_truncation(model, 2, 0.1).reduced.nstates == 2

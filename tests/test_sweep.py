@@ -1,0 +1,345 @@
+"""The configuration sweep: batched kernel against per-model references, dataset, bad input.
+
+Reference computations are independent of the batched kernel: scipy's Lyapunov solver on the
+contract's realization ``A = [[0, I], [-M⁻¹K, 0]]``, python-control, and the per-model
+``reduction.shifted_balanced_truncation`` / ``reduction.metrics.step_error``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import control
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import xarray as xr
+
+from models.errors import FlexredTypeError, FlexredValueError, NonFiniteError, ParameterError
+from reduction import sweep_kernel as kernel
+from reduction.sweep import parse_axis, sweep
+from reduction.sweep_store import open_sweep, write_dataset
+
+from _sweep_double import DEFAULT, RadialDouble, reference_statespace
+
+SHIFT = 0.2
+
+
+@pytest.fixture(scope="module")
+def double():
+    return RadialDouble()
+
+
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    """The codegen toy model (5 coordinates, depends on θ2 and θ3), through the real code generator."""
+    import codegen
+    from codegen.toy import toy_model
+
+    return codegen.from_symbolic(toy_model(), backend="numpy", cache_dir=tmp_path_factory.mktemp("cache"), compile=False)
+
+
+TOY_PARAMS = {"J1": 1.0, "J2": 0.8, "J3": 0.5, "m2": 1.2, "m3": 0.7, "l2": 1.0, "l3": 0.8, "k2": 30.0, "k3": 20.0, "kc": 5.0}
+
+
+def _stack(model, params, n=6, seed=0):
+    rng = np.random.default_rng(seed)
+    angles = rng.uniform(-np.pi, np.pi, size=(n, 3))
+    M, K = model.M_K_batch(angles, params)
+    return M, K, np.asarray(model.B, float), np.asarray(model.C, float)
+
+
+# ------------------------------------------------------------------ kernel against references
+
+
+def test_closed_form_block_solutions_solve_their_sylvester_equations():
+    rng = np.random.default_rng(1)
+    w2 = np.sort(np.concatenate([[0.0, 0.0], rng.uniform(0.1, 50.0, 4)]))[None, :]
+    for a in (0.05, 0.2, 3.0):
+        G, H = kernel._block_pair_solutions(w2, a)
+        for i in range(w2.shape[1]):
+            for j in range(w2.shape[1]):
+                Ai = np.array([[-a, 1.0], [-w2[0, i], -a]])
+                Aj = np.array([[-a, 1.0], [-w2[0, j], -a]])
+                res_g = Ai @ G[0, i, j] + G[0, i, j] @ Aj.T + np.diag([0.0, 1.0])
+                res_h = Ai.T @ H[0, i, j] + H[0, i, j] @ Aj + np.diag([1.0, 0.0])
+                assert np.abs(res_g).max() <= 1e-13 * max(1.0, np.abs(G[0, i, j]).max())
+                assert np.abs(res_h).max() <= 1e-13 * max(1.0, np.abs(H[0, i, j]).max())
+
+
+@pytest.mark.parametrize("which", ["double", "toy"])
+def test_gramians_and_hsv_match_scipy_on_the_contract_realization(which, double, toy):
+    model, params = (double, DEFAULT) if which == "double" else (toy, TOY_PARAMS)
+    M, K, B, C = _stack(model, params)
+    modal = kernel.modal_form(M, K, B, C)
+    P, Q = kernel.shifted_gramians(modal, SHIFT)
+    A_m, B_m, C_m = modal.state_space(SHIFT)
+    red = kernel.balance_and_truncate(modal, SHIFT, np.full(M.shape[0], 3), 3)
+    for k in range(M.shape[0]):
+        # Lyapunov residuals of the modal Gramians
+        assert np.abs(A_m[k] @ P[k] + P[k] @ A_m[k].T + B_m[k] @ B_m[k].T).max() <= 1e-11 * np.abs(P[k]).max()
+        assert np.abs(A_m[k].T @ Q[k] + Q[k] @ A_m[k] + C_m[k].T @ C_m[k]).max() <= 1e-11 * np.abs(Q[k]).max()
+        # HSVs from scipy on the physical-coordinate realization of the contract
+        A, Bp, Cp = reference_statespace(M[k], K[k], B, C)
+        As = A - SHIFT * np.eye(A.shape[0])
+        Pr = sla.solve_continuous_lyapunov(As, -Bp @ Bp.T)
+        Qr = sla.solve_continuous_lyapunov(As.T, -Cp.T @ Cp)
+        hsv_ref = np.sqrt(np.sort(np.abs(np.linalg.eigvals(Pr @ Qr)))[::-1])
+        assert np.allclose(red.hsv[k], hsv_ref, rtol=1e-8, atol=1e-10 * hsv_ref[0])
+
+
+@pytest.mark.parametrize("which", ["double", "toy"])
+def test_reduced_models_match_per_model_shifted_balanced_truncation(which, double, toy):
+    from reduction import shifted_balanced_truncation
+
+    model, params = (double, DEFAULT) if which == "double" else (toy, TOY_PARAMS)
+    M, K, B, C = _stack(model, params, n=4, seed=3)
+    n_states = 2 * M.shape[1]
+    order = n_states - 2
+    red = kernel.balance_and_truncate(kernel.modal_form(M, K, B, C), SHIFT, np.full(4, order), order)
+    for k in range(4):
+        A, Bp, Cp = reference_statespace(M[k], K[k], B, C)
+        ref = shifted_balanced_truncation(control.ss(A, Bp, Cp, 0), order, SHIFT)
+        assert np.allclose(red.hsv[k], ref.hankel_singular_values, rtol=1e-8, atol=1e-10 * red.hsv[k, 0])
+        assert red.bound[k] == pytest.approx(ref.error_bound, rel=1e-7)
+        mine = control.ss(red.A[k], red.B[k], red.C[k], red.D[k])
+        for s in (SHIFT + 0.7j, SHIFT + 3.1j, 1.0 + 0.0j, 0.5 + 12.0j):  # compare transfer functions, not realizations
+            G_ref, G_mine = ref.reduced(s), mine(s)
+            assert np.abs(G_mine - G_ref).max() <= 1e-8 * max(1.0, np.abs(G_ref).max())
+        # balanced: the reduced shifted Gramians are diag(σ_1..σ_r)
+        Ar_shift = red.A[k] - SHIFT * np.eye(order)
+        Wc = sla.solve_continuous_lyapunov(Ar_shift, -red.B[k] @ red.B[k].T)
+        assert np.allclose(Wc, np.diag(red.hsv[k, :order]), atol=1e-8 * red.hsv[k, 0])
+
+
+def test_step_errors_match_reduction_metrics(double):
+    from reduction.metrics import step_error
+    from reduction.sweep import _step_errors
+
+    M, K, B, C = _stack(double, DEFAULT, n=3, seed=5)
+    modal = kernel.modal_form(M, K, B, C)
+    red = kernel.balance_and_truncate(modal, SHIFT, np.full(3, 6), 6)
+    times = np.linspace(0.0, 4.0, 401)
+    err, rel = _step_errors(modal, red.A, red.B, red.C, red.D, red.order, times)
+    for k in range(3):
+        A, Bp, Cp = reference_statespace(M[k], K[k], B, C)
+        ref = step_error(control.ss(A, Bp, Cp, 0), control.ss(red.A[k], red.B[k], red.C[k], red.D[k]), 4.0, n_samples=401)
+        assert err[k] == pytest.approx(ref.max_abs_error, rel=1e-7)
+        assert rel[k] == pytest.approx(ref.relative_error, rel=1e-7)
+
+
+def test_batched_expm_matches_scipy():
+    rng = np.random.default_rng(7)
+    X = rng.standard_normal((20, 6, 6)) * np.geomspace(1e-3, 30.0, 20)[:, None, None]
+    E = kernel.batched_expm(X)
+    for k in range(20):
+        ref = sla.expm(X[k])
+        assert np.abs(E[k] - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
+def test_orders_for_tolerance_is_the_smallest_order_meeting_the_bound():
+    rng = np.random.default_rng(2)
+    hsv = np.sort(rng.uniform(0.0, 3.0, size=(50, 8)), axis=1)[:, ::-1]
+    for tol in (1e-3, 0.5, 2.0, 10.0):
+        orders = kernel.orders_for_tolerance(hsv, tol)
+        for k in range(50):
+            r = orders[k]
+            assert 2 * hsv[k, r:].sum() <= tol
+            if r > 1:
+                assert 2 * hsv[k, r - 1 :].sum() > tol
+
+
+# ------------------------------------------------------------------ the sweep and its dataset
+
+
+@pytest.fixture(scope="module")
+def ds_double(double):
+    return sweep(double, theta2="0:90:4", theta3="0:180:13", order=7, shift=SHIFT, progress=False)
+
+
+def test_dataset_has_named_dimensions_units_and_attributes(ds_double):
+    ds = ds_double
+    for dim in ("theta2", "theta3", "state", "input", "output", "hsv_index", "state_r", "pole", "pole_r"):
+        assert dim in ds.dims
+    for var in ("hsv", "poles_full", "poles_reduced", "A_r", "B_r", "C_r", "D_r", "bound", "step_error", "order", "n_rhp_poles"):
+        assert var in ds.data_vars
+        assert "units" in ds[var].attrs
+    assert ds.A_r.dims == ("theta2", "theta3", "state_r", "state_r_col")
+    assert ds.theta2.attrs["units"] == "degree"
+    for attr in ("model", "shift", "method", "order_requested", "parameters_json", "flexred_version", "fingerprint"):
+        assert attr in ds.attrs
+    assert ds.attrs["shift"] == SHIFT and ds.attrs["order_requested"] == 7 and ds.attrs["method"] == "shifted_bt"
+
+
+def test_dataset_agrees_with_a_per_configuration_computation(ds_double, double):
+    from reduction import shifted_balanced_truncation
+
+    point = ds_double.sel(theta2=30.0, theta3=60.0)
+    M, K = double.M_K_batch(np.deg2rad([[0.0, 30.0, 60.0]]), DEFAULT)
+    A, B, C = reference_statespace(M[0], K[0], double.B, double.C)
+    ref = shifted_balanced_truncation(control.ss(A, B, C, 0), 7, SHIFT)
+    assert np.allclose(point.hsv.values, ref.hankel_singular_values, rtol=1e-8)
+    assert np.allclose(np.sort_complex(point.poles_reduced.values), np.sort_complex(ref.reduced.poles()), atol=1e-6)
+    full_poles = np.linalg.eigvals(A)
+    assert np.allclose(np.sort(np.abs(point.poles_full.values.imag)), np.sort(np.abs(full_poles.imag)), atol=1e-6)
+    assert np.all(point.poles_full.values.real == 0.0)
+
+
+def test_rhp_count_is_the_number_of_reduced_poles_right_of_the_tolerance(ds_double):
+    poles = ds_double.poles_reduced.values
+    scale = np.maximum(1.0, np.abs(ds_double.poles_full.values).max(axis=-1))
+    expected = np.sum(poles.real > 1e-6 * scale[..., None], axis=-1)
+    assert np.array_equal(ds_double.n_rhp_poles.values, expected)
+    assert (ds_double.n_rhp_poles.values >= 1).all()  # shifted BT at order 7 moves a pole to Re s > 0 here
+
+
+def test_models_without_theta2_dependence_give_identical_results_over_theta2(ds_double):
+    """The double's M, K depend on θ3 only (as the radial model's); every θ2 row must be the same."""
+    for var in ("hsv", "A_r", "bound", "step_error", "poles_full", "poles_reduced"):
+        values = ds_double[var].values
+        assert np.array_equal(values, np.broadcast_to(values[:1], values.shape), equal_nan=True), var
+
+
+def test_toy_depends_on_theta2_and_theta3(toy):
+    ds = sweep(toy, theta2="0:90:3", theta3="0:180:3", order=6, shift=SHIFT, params=TOY_PARAMS, progress=False)
+    assert not np.allclose(ds.hsv.values[0], ds.hsv.values[1])  # along θ2
+    assert not np.allclose(ds.hsv.values[:, 0], ds.hsv.values[:, 1])  # along θ3
+    assert (ds.n_rigid.values == 3).all()
+    assert np.isfinite(ds.A_r.values).all()
+
+
+def test_tolerance_chooses_order_and_pads_with_nan(double):
+    tol = 1.5
+    ds = sweep(double, theta2=[0.0], theta3="0:180:7", tol=tol, shift=SHIFT, progress=False)
+    orders = ds.order.values[0]
+    assert ds.sizes["state_r"] == 8
+    for k, r in enumerate(orders):
+        assert ds.bound.values[0, k] <= tol
+        assert 2 * ds.hsv.values[0, k, r - 1 :].sum() > tol or r == 1
+        assert np.isfinite(ds.A_r.values[0, k, :r, :r]).all()
+        assert np.isnan(ds.A_r.values[0, k, r:, :]).all() and np.isnan(ds.poles_reduced.values[0, k, r:]).all()
+    assert ds.attrs["order_requested"] == -1 and ds.attrs["tol"] == tol
+
+
+def test_complex_poles_round_trip_through_netcdf(ds_double, tmp_path):
+    path = tmp_path / "s.nc"
+    write_dataset(ds_double, path)
+    back = open_sweep(path)
+    for var in ds_double.data_vars:
+        assert back[var].dtype == ds_double[var].dtype, var
+        assert np.array_equal(back[var].values, ds_double[var].values, equal_nan=True), var
+    assert np.iscomplexobj(back.poles_full.values)
+    with xr.open_dataset(path) as raw:  # on disk: real and imaginary parts, a plain NetCDF-4 file
+        assert raw.poles_full.dims[-1] == "complex_part"
+        assert np.array_equal(raw.poles_full.values[..., 1], ds_double.poles_full.values.imag)
+
+
+def test_processes_give_the_same_numbers_as_serial(double):
+    kw = dict(theta2=[0.0, 45.0], theta3="0:180:9", order=5, shift=SHIFT, progress=False, chunk_size=4)
+    serial = sweep(double, executor="serial", **kw)
+    procs = sweep(double, executor="processes", max_workers=2, **kw)
+    for var in serial.data_vars:
+        assert np.array_equal(serial[var].values, procs[var].values, equal_nan=True), var
+
+
+def _generic(sys, order, shift, **options):
+    from reduction import shifted_balanced_truncation
+
+    return shifted_balanced_truncation(sys, order, shift, **options)
+
+
+def _no_bound(sys, order, shift, **options):
+    return dataclasses.replace(_generic(sys, order, shift), error_bound=None, method="no_bound")
+
+
+def test_registered_methods_run_per_configuration_and_agree_with_the_kernel(double, monkeypatch):
+    from reduction import methods
+
+    monkeypatch.setitem(methods.METHODS, "generic_shifted_bt", _generic)
+    monkeypatch.setitem(methods.METHODS, "no_bound", _no_bound)
+    kw = dict(theta2=[0.0], theta3="0:180:5", order=6, shift=SHIFT, progress=False, executor="serial")
+    fast = sweep(double, **kw)
+    slow = sweep(double, method="generic_shifted_bt", **kw)
+    assert slow.attrs["method"] == "generic_shifted_bt"
+    assert np.allclose(slow.hsv.values, fast.hsv.values, rtol=1e-8)
+    assert np.allclose(slow.bound.values, fast.bound.values, rtol=1e-7)
+    assert np.allclose(slow.step_error.values, fast.step_error.values, rtol=1e-6)
+    assert np.allclose(np.sort_complex(slow.poles_reduced.values), np.sort_complex(fast.poles_reduced.values), atol=1e-6)
+    none = sweep(double, method="no_bound", **kw)
+    assert np.isnan(none.bound.values).all() and np.isfinite(none.step_error.values).all()
+    with pytest.raises(FlexredValueError, match="no a-priori error bound"):
+        sweep(double, method="no_bound", theta2=[0.0], theta3=[10.0], tol=1.0, progress=False, executor="serial")
+
+
+# ------------------------------------------------------------------ bad input, before any work
+
+
+def test_parse_axis_accepts_start_stop_count_and_single_values():
+    assert np.allclose(parse_axis("0:90:19", "theta2").degrees, np.linspace(0, 90, 19))
+    assert parse_axis("30", "theta2").degrees.tolist() == [30.0]
+    assert parse_axis("30:30:1", "theta2").degrees.tolist() == [30.0]
+    assert parse_axis([1.0, 2.0], "theta3").degrees.tolist() == [1.0, 2.0]
+
+
+@pytest.mark.parametrize(
+    "value, error, match",
+    [
+        ("0:90:0", FlexredValueError, "COUNT must be >= 1"),
+        ("0:90:-3", FlexredValueError, "COUNT must be >= 1"),
+        ("90:0:5", FlexredValueError, "STOP"),
+        ("nan:90:5", NonFiniteError, "finite"),
+        ([], FlexredValueError, "empty"),
+        ([0.0, np.nan], NonFiniteError, "NaN"),
+        ([10.0, 5.0], FlexredValueError, "strictly increasing"),
+        ("0:90", FlexredValueError, "START:STOP:COUNT"),
+        ("a:b:c", FlexredValueError, "numbers"),
+        ({"x": 1}, FlexredTypeError, "theta2"),
+    ],
+)
+def test_bad_grids_are_rejected(value, error, match, double):
+    with pytest.raises(error, match=match):
+        sweep(double, theta2=value, theta3=[0.0], progress=False)
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        ({"order": 8}, FlexredValueError, "order = 8 must satisfy 1 <= order < 8"),
+        ({"order": 0}, FlexredValueError, "order = 0"),
+        ({"order": 2.5}, FlexredTypeError, "order must be an integer"),
+        ({"shift": 0.0}, FlexredValueError, "shift = 0.0 must be > 0"),
+        ({"shift": -1.0}, FlexredValueError, "shift = -1.0"),
+        ({"shift": float("nan")}, NonFiniteError, "shift"),
+        ({"tol": -1.0}, FlexredValueError, "tol"),
+        ({"order": 3, "tol": 1.0}, FlexredValueError, "not both"),
+        ({"method": "nonsense"}, FlexredValueError, "unknown reduction method 'nonsense'"),
+        ({"executor": "threads"}, FlexredValueError, "unknown executor 'threads'"),
+        ({"executor": "dask"}, FlexredValueError, "needs scheduler"),
+        ({"horizon": 0.0}, FlexredValueError, "horizon"),
+        ({"n_time": 1}, FlexredValueError, "n_time"),
+    ],
+)
+def test_bad_arguments_are_rejected(kwargs, error, match, double):
+    with pytest.raises(error, match=match):
+        sweep(double, theta2=[0.0], theta3=[0.0], progress=False, **kwargs)
+
+
+def test_unknown_model_name_is_rejected():
+    with pytest.raises(FlexredValueError, match="unknown model 'radiall'"):
+        sweep("radiall", theta2=[0.0], theta3=[0.0])
+
+
+def test_parameters_making_M_not_positive_definite_are_rejected(double):
+    bad = dict(DEFAULT, j3=-1.5)  # M[2, 2] = 1 + j3 < 0
+    with pytest.raises(ParameterError, match="mass matrix M is singular or not positive definite"):
+        sweep(double, theta2=[0.0], theta3="0:180:5", params=bad, progress=False)
+    singular = dict(DEFAULT, j3=0.0, j2=0.0, m=0.0, l=0.0)
+    with pytest.raises(ParameterError, match="j3=0"):
+        sweep(double, theta2=[0.0], theta3=[0.0], params=singular, progress=False)
+
+
+def test_unknown_executor_name_from_the_dispatcher():
+    from reduction.executors import get_executor
+
+    with pytest.raises(FlexredValueError, match="unknown executor 'gpu'; known executors: dask, processes, serial"):
+        get_executor("gpu")

@@ -1,0 +1,123 @@
+"""Nothing lost: a sweep killed with SIGKILL resumes, and ends with the numbers of an uninterrupted run.
+
+The killed sweeps are real processes (``subprocess``). ``FLEXRED_SWEEP_CHUNK_DELAY`` makes the
+sweep sleep after each stored chunk, so the test can kill it deterministically after some chunk
+files exist (it polls for them) but before all do.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from models.errors import SweepMismatchError
+from reduction.sweep import CHUNK_DELAY_ENV, sweep
+from reduction.sweep_store import ChunkStore, open_sweep, partial_dir_for
+
+from _sweep_double import RadialDouble
+
+TESTS = Path(__file__).resolve().parent
+GRID = dict(theta2="0:90:4", theta3="0:180:25", order=6, shift=0.3)  # 100 configurations
+CHUNK = 8  # -> 13 chunks
+
+SCRIPT = f"""
+import sys
+sys.path.insert(0, {str(TESTS)!r})
+from _sweep_double import RadialDouble
+from reduction.sweep import sweep
+sweep(RadialDouble(), theta2={GRID['theta2']!r}, theta3={GRID['theta3']!r}, order={GRID['order']},
+      shift={GRID['shift']}, out=sys.argv[1], chunk_size={CHUNK}, executor="serial", progress=False)
+"""
+
+
+def _start(out: Path, delay: float | None) -> subprocess.Popen:
+    env = dict(os.environ)
+    env.pop(CHUNK_DELAY_ENV, None)
+    if delay is not None:
+        env[CHUNK_DELAY_ENV] = str(delay)
+    return subprocess.Popen([sys.executable, "-c", SCRIPT, str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def _kill_after_chunks(out: Path, at_least: int, timeout: float = 60.0) -> int:
+    """Run the sweep (slowed down) until ``at_least`` chunk files exist, then SIGKILL it."""
+    store = ChunkStore(partial_dir_for(out))
+    proc = _start(out, delay=0.25)
+    deadline = time.monotonic() + timeout
+    try:
+        while len(store.done_chunks()) < at_least:
+            if proc.poll() is not None:
+                raise AssertionError(f"sweep ended before it could be killed: {proc.stderr.read().decode()}")
+            if time.monotonic() > deadline:
+                raise AssertionError("no chunk files appeared in time")
+            time.sleep(0.02)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    return len(store.done_chunks())
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "ref.nc"
+    return sweep(RadialDouble(), out=out, chunk_size=CHUNK, progress=False, executor="serial", **GRID)
+
+
+def test_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path, reference):
+    out = tmp_path / "run.nc"
+    n_chunks = -(-100 // CHUNK)
+    first = _kill_after_chunks(out, at_least=3)
+    assert not out.exists() and 3 <= first < n_chunks
+    second = _kill_after_chunks(out, at_least=first + 2)  # the resumed run goes on from there...
+    assert not out.exists() and first + 2 <= second < n_chunks
+    leftovers = [p.name for p in partial_dir_for(out).iterdir() if p.suffix == ".tmp"]
+    finish = _start(out, delay=None)  # ...and a third run completes it
+    _, err = finish.communicate(timeout=120)
+    assert finish.returncode == 0, err.decode()
+    assert not partial_dir_for(out).exists()
+    resumed = open_sweep(out)
+    assert resumed.attrs["fingerprint"] == reference.attrs["fingerprint"]
+    assert resumed.sizes == reference.sizes
+    for var in reference.data_vars:  # the same numbers, bit for bit
+        assert np.array_equal(resumed[var].values, reference[var].values, equal_nan=True), var
+    assert np.array_equal(resumed.theta3.values, reference.theta3.values)
+    assert leftovers == [] or all(name.startswith(".") for name in leftovers)
+
+
+def test_finished_sweep_is_reported_done_without_work(tmp_path):
+    out = tmp_path / "done.nc"
+    first = sweep(RadialDouble(), out=out, chunk_size=CHUNK, progress=False, executor="serial", **GRID)
+    mtime = out.stat().st_mtime_ns
+    again = sweep(RadialDouble(), out=out, chunk_size=CHUNK, progress=False, executor="serial", **GRID)
+    assert out.stat().st_mtime_ns == mtime
+    assert np.array_equal(first.A_r.values, again.A_r.values, equal_nan=True)
+
+
+@pytest.mark.parametrize("change", [{"order": 5}, {"shift": 0.25}, {"theta3": "0:180:26"}, {"params": {"j2": 1.0, "j3": 0.5, "m": 1.0, "l": 1.0, "k": 1.1}}])
+def test_output_of_a_different_sweep_is_refused(tmp_path, change):
+    out = tmp_path / "other.nc"
+    sweep(RadialDouble(), out=out, progress=False, executor="serial", **GRID)
+    kwargs = dict(GRID, **change)
+    with pytest.raises(SweepMismatchError, match="belongs to a different sweep"):
+        sweep(RadialDouble(), out=out, progress=False, executor="serial", **kwargs)
+
+
+def test_partial_results_of_a_different_sweep_are_refused(tmp_path):
+    out = tmp_path / "p.nc"
+    _kill_after_chunks(out, at_least=1)
+    with pytest.raises(SweepMismatchError, match="partial-results directory .* belongs to a different sweep"):
+        sweep(RadialDouble(), out=out, progress=False, executor="serial", **dict(GRID, order=5))
+
+
+def test_a_file_that_is_not_a_sweep_is_refused(tmp_path):
+    out = tmp_path / "notes.nc"
+    out.write_text("not a sweep")
+    with pytest.raises(SweepMismatchError, match="is not a flexred sweep file"):
+        sweep(RadialDouble(), out=out, progress=False, **GRID)
