@@ -252,7 +252,8 @@ def load_artefact(kind: str, path: Path, manifest: Mapping):
         [function.size_in(i) for i in range(function.n_in())],
         [function.size_out(i) for i in range(function.n_out())],
     )
-    if function.name() != fname or [tuple(s) for s in got[0]] != expected[0] or [tuple(s) for s in got[1]] != expected[1]:
+    sizes = ([tuple(s) for s in got[0]], [tuple(s) for s in got[1]])
+    if function.name() != fname or sizes[0] != expected[0] or sizes[1] != expected[1]:
         raise CacheError(
             f"cache artefact {path} ({kind}) is {function}, expected {fname} with inputs {expected[0]} and "
             f"outputs {expected[1]}"
@@ -329,7 +330,9 @@ def read_entry(
     if manifest is None or manifest.get("key") != cache_key(source_hash) or manifest.get("source_hash") != source_hash:
         return None
     paths = _verified_paths(manifest, directory, load)
-    return CacheEntry(name=name, directory=directory, manifest=MappingProxyType(manifest), paths=MappingProxyType(paths))
+    return CacheEntry(
+        name=name, directory=directory, manifest=MappingProxyType(manifest), paths=MappingProxyType(paths)
+    )
 
 
 def entry_status(

@@ -263,7 +263,7 @@ def _readonly(array) -> np.ndarray:
     return array
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class GeneratedModel:
     """Numeric ``M(θ, p)``, ``K(θ, p)`` of one model, with its metadata, on one back end.
 

@@ -23,6 +23,8 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping
 
 import casadi
 import numpy as np
@@ -47,7 +49,7 @@ __all__ = [
 
 
 #: sympy function classes the translator supports, with their casadi (SX) counterparts.
-SUPPORTED_FUNCTIONS: dict[type, object] = {
+SUPPORTED_FUNCTIONS: Mapping[type, object] = MappingProxyType({
     sp.sin: casadi.sin,
     sp.cos: casadi.cos,
     sp.tan: casadi.tan,
@@ -60,7 +62,7 @@ SUPPORTED_FUNCTIONS: dict[type, object] = {
     sp.acos: casadi.acos,
     sp.atan: casadi.atan,
     sp.Abs: casadi.fabs,
-}
+})
 
 
 class CompilerUnavailableError(CacheError):
@@ -71,9 +73,13 @@ def _constant(expr: sp.Expr) -> float:
     try:
         value = float(expr)  # Integer, Rational, Float, pi, E, ... (exact -> nearest double)
     except TypeError as exc:
-        raise FlexredValueError(f"expression contains the non-real constant {expr!r}; only real constants are allowed") from exc
+        raise FlexredValueError(
+            f"expression contains the non-real constant {expr!r}; only real constants are allowed"
+        ) from exc
     if not np.isfinite(value):
-        raise FlexredValueError(f"expression contains the non-finite constant {expr!r}; only finite constants are allowed")
+        raise FlexredValueError(
+            f"expression contains the non-finite constant {expr!r}; only finite constants are allowed"
+        )
     return value
 
 
@@ -201,7 +207,9 @@ def _check_model(model) -> None:
                 f"{n} coordinates"
             )
     if len(model.angles) != 3:
-        raise FlexredValueError(f"model {model.name!r}: angles has {len(model.angles)} symbols, expected 3 (θ1, θ2, θ3)")
+        raise FlexredValueError(
+            f"model {model.name!r}: angles has {len(model.angles)} symbols, expected 3 (θ1, θ2, θ3)"
+        )
     inputs = tuple(model.angles) + tuple(model.parameters)
     if len(set(inputs)) != len(inputs):
         raise FlexredValueError(f"model {model.name!r}: the angle and parameter symbols {inputs} are not all distinct")

@@ -46,11 +46,13 @@ reported (:class:`models.errors.StabilityError`), never returned.
 
 from __future__ import annotations
 
-import warnings
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.lapack
+from slycot._wrapper import sb03od as _slicot_sb03od  # f2py layer, see _sb03od_factor
 
 from models.errors import FlexredValueError, MinimalityError, StabilityError
 from reduction._validation import check_order, check_state_space_arrays
@@ -67,8 +69,22 @@ __all__ = [
     "hankel_singular_values",
 ]
 
+_dgees = scipy.linalg.lapack.dgees
+_dgesdd = scipy.linalg.lapack.dgesdd
+
+
+@functools.lru_cache(maxsize=256)
+def _dgesdd_lwork(n: int) -> int:
+    """Optimal dgesdd workspace for an n x n SVD (the minimal default is 4x slower at n = 40)."""
+    return int(scipy.linalg.lapack.dgesdd_lwork(n, n, compute_uv=1, full_matrices=1)[0])
+
+
+def _no_sort(wr, wi):  # dgees needs a selection callback even when it does not sort
+    return None
+
+
 #: Largest accepted relative Lyapunov residual
-#: ``||A P + P A^T + B B^T||_F / (2 ||A||_F ||P||_F + ||B||_F^2)`` (and the same for ``Q``).
+#: ``||A P + P A^T + B B^T||_F / (2 ||A||_F ||P||_F + ||B B^T||_F)`` (and the same for ``Q``).
 #: A backward-stable solver gives a few ``n * eps``; 1e-9 leaves room for n in the hundreds.
 DEFAULT_LYAPUNOV_RTOL = 1e-9
 
@@ -184,12 +200,18 @@ def _unstable_message(A_shifted: np.ndarray, shift: float) -> str:
     )
 
 
-def _relative_residual(A: np.ndarray, L: np.ndarray, BBt_norm: float, rhs: np.ndarray, transpose: bool) -> float:
-    """Relative residual of ``A X + X A^T + rhs = 0`` (or with ``A^T``) for ``X = L L^T``."""
+def _relative_residual(A: np.ndarray, L: np.ndarray, F: np.ndarray, norm_A: float, transpose: bool) -> float:
+    """Relative residual of ``A X + X A^T + F F^T = 0`` (``A^T`` if ``transpose``), ``X = L L^T``.
+
+    ``||A X + X A^T + F F^T||_F / (2 ||A||_F ||X||_F + ||F F^T||_F)``, the normwise backward
+    error of the computed solution (about ``n * eps`` for a backward-stable solver).
+    """
     X = L @ L.T
     AX = (A.T @ X) if transpose else (A @ X)
-    residual = AX + AX.T + rhs
-    denom = 2.0 * np.linalg.norm(A) * np.linalg.norm(X) + BBt_norm
+    rhs = F @ F.T
+    residual = AX + AX.T
+    residual += rhs
+    denom = 2.0 * norm_A * np.linalg.norm(X) + np.linalg.norm(rhs)
     if denom == 0.0:
         return 0.0
     return float(np.linalg.norm(residual) / denom)
@@ -200,34 +222,38 @@ def _sb03od_factor(S: np.ndarray, Z: np.ndarray, rhs_factor: np.ndarray, trans: 
 
     ``trans='T'``: ``A X + X A^T = -F F^T`` with ``rhs_factor = F`` (n, k), ``X = U U^T``.
     ``trans='N'``: ``A^T X + X A = -F^T F`` with ``rhs_factor = F`` (k, n), ``X = U^T U``.
-    """
-    from slycot import sb03od
-    from slycot.exceptions import SlycotResultWarning
 
+    SB03OD is called through slycot's f2py layer ``slycot._wrapper.sb03od``, which returns
+    SLICOT's ``INFO`` directly. slycot's public ``sb03od`` reports ``INFO = 1`` ("nearly
+    singular, perturbed values used") only as a warning, returns the eigenvalues in single
+    precision and costs twice as much per call; here ``INFO != 0`` always raises. The result is
+    identical (``tests/test_balanced.py`` compares both). SB03OD returns zeros below the
+    diagonal; the Lyapunov residual check of the caller would catch anything else.
+    """
     n = S.shape[0]
     if trans == "T":
         k = rhs_factor.shape[1]
-        if k > n:  # SB03OD needs at most n right-hand-side columns: compress F F^T = R^T R
+        if k > n:  # SB03OD takes at most n right-hand-side columns: compress F F^T = R^T R
             rhs_factor = scipy.linalg.qr(rhs_factor.T, mode="r", check_finite=False)[0][:n].T
             k = n
-        padded = np.zeros((n, n))
+        padded = np.zeros((n, n), order="F")
         padded[:, :k] = rhs_factor
     else:
         k = rhs_factor.shape[0]
         if k > n:
             rhs_factor = scipy.linalg.qr(rhs_factor, mode="r", check_finite=False)[0][:n]
             k = n
-        padded = np.zeros((n, n))
+        padded = np.zeros((n, n), order="F")
         padded[:k, :] = rhs_factor
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", SlycotResultWarning)
-        try:
-            factor, scale, _ = sb03od(n, k, S, Z, padded, "C", fact="F", trans=trans)
-        except SlycotResultWarning as exc:
-            raise StabilityError(
-                _nearly_singular_message(A, shift) + f" (SLICOT SB03OD: {str(exc).strip()})"
-            ) from exc
-    factor = np.triu(factor)
+    factor, scale, _, _, info = _slicot_sb03od("C", n, k, S, Z, padded, fact="F", trans=trans, ldwork=max(1, 4 * n))
+    if info != 0:
+        detail = {
+            1: "the Lyapunov equation is (nearly) singular",
+            3: "the Schur factor is not stable",
+            4: "invalid Schur factor (block larger than 2 x 2)",
+            5: "invalid Schur factor (2 x 2 block with real eigenvalues)",
+        }.get(info, "see the SLICOT documentation")
+        raise StabilityError(_nearly_singular_message(A, shift) + f" (SLICOT SB03OD INFO={info}: {detail})")
     if scale != 1.0:
         factor = factor / scale
     return factor
@@ -257,6 +283,40 @@ def _nearly_singular_message(A_shifted: np.ndarray, shift: float) -> str:
         f"(poles of A closest to Re s = {shift:.6g}: {_format_poles(closest)}); "
         + ("increase the shift" if shift else "the system is too close to marginal stability")
     )
+
+
+def _factors_and_svd(A: np.ndarray, B: np.ndarray, C: np.ndarray, shift: float, lyapunov_rtol: float):
+    """The work of :func:`gramian_factors`, returning plain arrays (hot path, no dataclass)."""
+    # real Schur form A = Z S Z^T by LAPACK dgees directly (scipy.linalg.schur adds ~10 us of
+    # Python overhead per call, as much as the factorization itself for n = 8)
+    # (a generous workspace lets dgees use blocked Householder updates: 2x faster at n = 40)
+    S, _, real_parts, _, Z, _, info = _dgees(
+        _no_sort, A, compute_v=1, sort_t=0, overwrite_a=0, lwork=max(64, 64 * A.shape[0])
+    )
+    if info != 0:
+        raise StabilityError(f"the real Schur factorization of A failed (LAPACK dgees info={info})")
+    max_real = float(real_parts.max())
+    if max_real >= 0.0:
+        raise StabilityError(_unstable_message(A, shift))
+    required_margin = DEFAULT_STABILITY_MARGIN_RTOL * float(np.linalg.norm(A))
+    if -max_real <= required_margin:
+        raise StabilityError(_small_margin_message(A, shift, max_real, required_margin))
+    Lc = _sb03od_factor(S, Z, B, "T", shift, A)  # P = Lc Lc^T, Lc upper triangular
+    Uo = _sb03od_factor(S, Z, C, "N", shift, A)  # Q = Uo^T Uo = Lo Lo^T
+    Lo = Uo.T
+    norm_A = float(np.linalg.norm(A))
+    res_c = _relative_residual(A, Lc, B, norm_A, transpose=False)
+    res_o = _relative_residual(A, Lo, C.T, norm_A, transpose=True)
+    if not (res_c <= lyapunov_rtol and res_o <= lyapunov_rtol):
+        raise StabilityError(
+            "the Gramian factors computed by SLICOT SB03OD fail the residual check: relative "
+            f"Lyapunov residuals {res_c:.3g} (controllability) and {res_o:.3g} (observability), "
+            f"allowed {lyapunov_rtol:.3g}. " + _nearly_singular_message(A, shift)
+        )
+    U, hsv, Vt, info = _dgesdd(Uo @ Lc, compute_uv=1, full_matrices=1, lwork=_dgesdd_lwork(A.shape[0]))
+    if info != 0:
+        raise StabilityError(f"the SVD of the Gramian factors failed (LAPACK dgesdd info={info})")
+    return Lc, Lo, U, hsv, Vt
 
 
 def gramian_factors(
@@ -294,29 +354,7 @@ def gramian_factors(
         larger than ``DEFAULT_STABILITY_MARGIN_RTOL * ||A||_F``, SB03OD reports a (nearly)
         singular Lyapunov equation, or a computed factor fails the residual check.
     """
-    S, Z = scipy.linalg.schur(A, output="real", check_finite=False)
-    # LAPACK returns 2x2 blocks in standard form (equal diagonal entries), so diag(S) holds the
-    # real parts of all eigenvalues.
-    max_real = float(np.max(np.diag(S)))
-    if max_real >= 0.0:
-        raise StabilityError(_unstable_message(A, shift))
-    required_margin = DEFAULT_STABILITY_MARGIN_RTOL * float(np.linalg.norm(A))
-    if -max_real <= required_margin:
-        raise StabilityError(_small_margin_message(A, shift, max_real, required_margin))
-    Lc = _sb03od_factor(S, Z, B, "T", shift, A)  # P = Lc Lc^T, Lc upper triangular
-    Uo = _sb03od_factor(S, Z, C, "N", shift, A)  # Q = Uo^T Uo
-    Lo = Uo.T
-    BBt = B @ B.T
-    CtC = C.T @ C
-    res_c = _relative_residual(A, Lc, np.linalg.norm(BBt), BBt, transpose=False)
-    res_o = _relative_residual(A, Lo, np.linalg.norm(CtC), CtC, transpose=True)
-    if not (res_c <= lyapunov_rtol and res_o <= lyapunov_rtol):
-        raise StabilityError(
-            "the Gramian factors computed by SLICOT SB03OD fail the residual check: relative "
-            f"Lyapunov residuals {res_c:.3g} (controllability) and {res_o:.3g} (observability), "
-            f"allowed {lyapunov_rtol:.3g}. " + _nearly_singular_message(A, shift)
-        )
-    U, hsv, Vt = np.linalg.svd(Uo @ Lc)
+    Lc, Lo, U, hsv, Vt = _factors_and_svd(A, B, C, shift, lyapunov_rtol)
     return GramianFactors(Lc=Lc, Lo=Lo, U=U, hankel_singular_values=hsv, Vt=Vt)
 
 
@@ -432,25 +470,24 @@ def balanced_truncation_arrays(
     n = A.shape[0]
     order = check_order(order, n)
     minimality_rtol = _check_rtol(minimality_rtol, "minimality_rtol")
-    factors = gramian_factors(_shifted(A, shift), B, C, shift=shift, lyapunov_rtol=lyapunov_rtol)
-    hsv = factors.hankel_singular_values
+    A_shifted = _shifted(A, shift)
+    Lc, Lo, U, hsv, Vt = _factors_and_svd(A_shifted, B, C, shift, lyapunov_rtol)
     threshold = minimality_rtol * hsv[0]
     if not hsv[order - 1] > threshold or (return_transform and not hsv[-1] > threshold):
         raise MinimalityError(_minimality_message(hsv, order, minimality_rtol, shift, return_transform))
-    keep = slice(0, order)
-    scaling = 1.0 / np.sqrt(hsv[keep])
-    T_r = (factors.Lc @ factors.Vt[keep].T) * scaling  # (n, r)
-    T_inv_r = scaling[:, None] * (factors.U[:, keep].T @ factors.Lo.T)  # (r, n)
-    A_r = T_inv_r @ _shifted(A, shift) @ T_r
+    scaling = 1.0 / np.sqrt(hsv[:order])
+    T_r = (Lc @ Vt[:order].T) * scaling  # (n, r)
+    T_inv_r = scaling[:, None] * (U[:, :order].T @ Lo.T)  # (r, n)
+    A_r = T_inv_r @ A_shifted @ T_r  # A_b11 of the shifted system
     if shift:
-        A_r.flat[:: order + 1] += shift
+        A_r.flat[:: order + 1] += shift  # shift back: A_r = A_b11 + a I
     B_r = T_inv_r @ B
     C_r = C @ T_r
     T = T_inv = None
     if return_transform:
         scaling_all = 1.0 / np.sqrt(hsv)
-        T = (factors.Lc @ factors.Vt.T) * scaling_all
-        T_inv = scaling_all[:, None] * (factors.U.T @ factors.Lo.T)
+        T = (Lc @ Vt.T) * scaling_all
+        T_inv = scaling_all[:, None] * (U.T @ Lo.T)
     return BalancedTruncationArrays(
         A=A_r,
         B=B_r,

@@ -162,14 +162,75 @@ def _quad(c: np.ndarray, P: np.ndarray) -> float:
     return max(value, 0.0) + allowance
 
 
+#: relative regularizations ε / ‖h‖² tried by the energy route (S3, I3)
+ENERGY_REGULARIZATIONS = (1e-4, 1e-7, 1e-10)
+
+
+class _ShiftedLyapunov:
+    """Lyapunov equations of ``A - aI`` for many shifts ``a`` from one real Schur form ``A = V S Vᵀ``.
+
+    ``solve(a, Q)`` returns ``X`` with ``(A - aI) X + X (A - aI)ᵀ = -Q``; ``solve(a, Q, True)``
+    the one with ``(A - aI)ᵀ X + X (A - aI) = -Q`` (LAPACK ``dtrsyl`` on ``S - aI``, which stays
+    in Schur canonical form).
+    """
+
+    def __init__(self, A: np.ndarray) -> None:
+        self.S, self.V = sla.schur(A, output="real")
+        self.identity = np.eye(A.shape[0])
+
+    def solve(self, a: float, Q: np.ndarray, transpose: bool = False) -> np.ndarray:
+        from scipy.linalg.lapack import dtrsyl
+
+        Sa = self.S - a * self.identity
+        rhs = -(self.V.T @ Q @ self.V)
+        if transpose:
+            x, scale, info = dtrsyl(Sa, Sa, rhs, trana="T", tranb="N", isgn=1)
+        else:
+            x, scale, info = dtrsyl(Sa, Sa, rhs, trana="N", tranb="T", isgn=1)
+        if info < 0 or scale == 0.0:  # pragma: no cover - LAPACK argument errors
+            raise np.linalg.LinAlgError(f"dtrsyl failed (info={info})")
+        X = self.V @ (x / scale) @ self.V.T
+        return (X + X.T) / 2
+
+
+def _energy_bound(W_h: np.ndarray, W_identity: np.ndarray, x0: np.ndarray, h: np.ndarray) -> float:
+    """``min_ε sqrt(h W⁻¹ hᵀ · x0ᵀ W x0)``, ``W = W_h + ε‖h‖² W_I`` (route S3/I3).
+
+    ``W_h`` and ``W_I`` solve ``F̂ᵀ W + W F̂ = -hᵀh`` and ``= -I``, so ``W`` solves the equation
+    with ``-(hᵀh + ε‖h‖² I)``. Returns ``inf`` where ``W`` is numerically not positive definite;
+    the round-off allowance multiplies the result by ``1 + 1e3 N ε_mach κ(W)``.
+    """
+    n = W_h.shape[0]
+    scale = float(h @ h)
+    if scale == 0.0:
+        return 0.0
+    best = np.inf
+    for eta in ENERGY_REGULARIZATIONS:
+        W = W_h + (eta * scale) * W_identity
+        w = np.linalg.eigvalsh(W)
+        if w[0] <= 0.0:
+            continue
+        allowance = 1.0 + 1e3 * n * _EPS * (w[-1] / w[0])
+        if allowance >= 2.0:
+            continue
+        try:
+            factor = sla.cho_factor(W)
+        except np.linalg.LinAlgError:
+            continue
+        value = float(h @ sla.cho_solve(factor, h)) * float(x0 @ W @ x0)
+        if value >= 0.0:
+            best = min(best, np.sqrt(value) * allowance)
+    return best
+
+
 def _default_weights(abscissa: float, horizon: float, rho: float) -> np.ndarray:
     base = max(abscissa, 0.0)
-    offsets = np.logspace(-3.0, 2.0, 41) / horizon
+    offsets = np.logspace(-4.0, 2.0, 25) / horizon
     offsets = np.maximum(offsets, 1e-9 * max(rho, 1.0) + 1e-12)
     return base + offsets
 
 
-def horizon_certificate(full, reduced, horizon: float, *, weights=None) -> HorizonCertificate:
+def horizon_certificate(full, reduced, horizon: float, *, weights=None, energy: bool = True) -> HorizonCertificate:
     """Certified step and impulse response error bounds of ``reduced`` against ``full`` on ``[0, T]``.
 
     See the module docstring for the derivation (routes S1, S2, I1, I2).
@@ -182,7 +243,10 @@ def horizon_certificate(full, reduced, horizon: float, *, weights=None) -> Horiz
         ``T > 0``.
     weights : array_like, optional
         Candidate weights ``a``; those not exceeding the spectral abscissa of the error system
-        (plus a margin) are dropped. Default: ``max(0, abscissa) + logspace(-3, 2, 41) / T``.
+        (plus a margin) are dropped. Default: ``max(0, abscissa) + logspace(-4, 2, 25) / T``.
+    energy : bool, optional
+        Also use the energy routes S3/I3 (default; tighter for oscillating errors, 3 more
+        Lyapunov solves per channel and weight).
 
     Returns
     -------
@@ -204,11 +268,10 @@ def horizon_certificate(full, reduced, horizon: float, *, weights=None) -> Horiz
     """
     horizon = check_positive_real(horizon, "horizon")
     A_e, B_e, C_e, D_e = error_system(full, reduced)
-    N = A_e.shape[0]
     p, m = D_e.shape
-    eigenvalues = np.linalg.eigvals(A_e) if N else np.zeros(0)
-    rho = float(np.abs(eigenvalues).max()) if N else 0.0
-    abscissa = float(eigenvalues.real.max()) if N else 0.0
+    eigenvalues = np.linalg.eigvals(A_e)
+    rho = float(np.abs(eigenvalues).max())
+    abscissa = float(eigenvalues.real.max())
     margin = 1e-9 * max(rho, 1.0)
     if weights is None:
         weights = _default_weights(abscissa, horizon, rho)
@@ -218,51 +281,111 @@ def horizon_certificate(full, reduced, horizon: float, *, weights=None) -> Horiz
         raise FlexredValueError(
             f"weights: none exceeds the spectral abscissa {abscissa:.6g} of the error system (+{margin:.3g})"
         )
-    step = np.full((p, m), np.inf)
-    impulse = np.full((p, m), np.inf)
-    step_weight = np.full((p, m), np.nan)
-    impulse_weight = np.full((p, m), np.nan)
-    identity = np.eye(N)
-    for a in weights:
-        growth = np.sqrt(np.expm1(2 * a * horizon) / (2 * a))  # sqrt((e^{2aT} - 1) / 2a)
-        exp_aT = np.exp(a * horizon)
-        A_hat = A_e - a * identity
-        for j in range(m):
-            b = B_e[:, j]
-            if N:
-                P = sla.solve_continuous_lyapunov(A_hat, -np.outer(b, b))
-                P = (P + P.T) / 2
-            F_hat = np.zeros((N + 1, N + 1))
-            F_hat[:N, :N] = A_hat
-            F_hat[:N, N] = b
-            F_hat[N, N] = -a
-            x0 = np.zeros(N + 1)
-            x0[N] = 1.0
-            X = sla.solve_continuous_lyapunov(F_hat, -np.outer(x0, x0))
-            X = (X + X.T) / 2
-            for i in range(p):
-                c = C_e[i]
-                d = D_e[i, j]
-                # step, S1 and S2
-                s1 = abs(d) + growth * np.sqrt(_quad(c, P)) if N else abs(d)
-                h = np.append(c, d)
-                s2 = exp_aT * np.sqrt(2.0 * np.sqrt(_quad(h, X)) * np.sqrt(_quad(h @ F_hat, X)))
-                s_best = min(s1, s2)
-                if s_best < step[i, j]:
-                    step[i, j], step_weight[i, j] = s_best, a
-                # impulse (regular part), I1 and I2
-                if N:
-                    i1 = abs(float(c @ b)) + growth * np.sqrt(_quad(c @ A_e, P))
-                    i2 = exp_aT * np.sqrt(2.0 * np.sqrt(_quad(c, P)) * np.sqrt(_quad(c @ A_hat, P)))
-                    i_best = min(i1, i2)
-                else:
-                    i_best = 0.0
-                if i_best < impulse[i, j]:
-                    impulse[i, j], impulse_weight[i, j] = i_best, a
+    # the whole error realization, and (when it has a separated cluster at 0) the sum of the
+    # bounds of its two block-diagonal parts; the smaller is taken per channel
+    step, impulse, step_weight, impulse_weight = _route_bounds(A_e, B_e, C_e, D_e, horizon, weights, energy)
+    parts = _split_zero_cluster(A_e, B_e, C_e, rho)
+    if len(parts) == 2:
+        (A0, B0, C0), (A1, B1, C1) = parts
+        s0, i0, _, _ = _route_bounds(A0, B0, C0, np.zeros((p, m)), horizon, weights, energy)
+        s1, i1, sw1, iw1 = _route_bounds(A1, B1, C1, D_e, horizon, weights, energy)
+        better_s = s0 + s1 < step
+        better_i = i0 + i1 < impulse
+        step = np.where(better_s, s0 + s1, step)
+        step_weight = np.where(better_s, sw1, step_weight)
+        impulse = np.where(better_i, i0 + i1, impulse)
+        impulse_weight = np.where(better_i, iw1, impulse_weight)
     return HorizonCertificate(
         horizon=horizon, step_bound=step, impulse_bound=impulse, step_weight=step_weight,
         impulse_weight=impulse_weight, feedthrough_difference=D_e,
     )
+
+
+#: the zero cluster is split off when its radius is below ZERO_CLUSTER_RTOL ρ and the next eigenvalue
+#: modulus above ZERO_CLUSTER_GAP times that radius
+ZERO_CLUSTER_RTOL = 1e-6
+ZERO_CLUSTER_GAP = 1e3
+
+
+def _split_zero_cluster(A, B, C, rho):
+    """Split ``(A, B, C)`` into the eigenvalue cluster at 0 and the rest (exact similarity, block diagonal).
+
+    Ordered real Schur form (cluster first) and the Sylvester equation
+    :math:`T_{11}X - XT_{22} = -T_{12}` give :math:`S^{-1} A S = T_{11} \oplus T_{22}`. Returns
+    ``[(A, B, C)]`` unchanged when there is no well-separated cluster (or the transformation
+    would be ill-conditioned, ``‖X‖ > 1e8``). The rigid-body parts of a full and a reduced model
+    that cancel in ``G - G_r`` then meet in the small cluster part, where the Gramian-based routes
+    see their (round-off sized) difference, while the energy route (S3) works on the rest.
+    """
+    moduli = np.sort(np.abs(np.linalg.eigvals(A)))
+    radius = ZERO_CLUSTER_RTOL * max(rho, 1.0)
+    k = int(np.count_nonzero(moduli <= radius))
+    n = A.shape[0]
+    if k == 0 or k == n or moduli[k] <= ZERO_CLUSTER_GAP * max(moduli[k - 1], 1e-300):
+        if not (k and k < n and moduli[k - 1] == 0.0):
+            return [(A, B, C)]
+    T, Z, k_sorted = sla.schur(A, output="real", sort=lambda re, im: abs(complex(re, im)) <= radius)
+    if k_sorted != k:
+        return [(A, B, C)]
+    T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
+    X = sla.solve_sylvester(T11, -T22, -T12)
+    if not np.all(np.isfinite(X)) or np.abs(X).max() > 1e8:
+        return [(A, B, C)]
+    Bz = Z.T @ B
+    Cz = C @ Z
+    return [(T11, Bz[:k] - X @ Bz[k:], Cz[:, :k]), (T22, Bz[k:], Cz[:, k:] + Cz[:, :k] @ X)]
+
+
+def _route_bounds(A_e, B_e, C_e, D_e, horizon, weights, energy):
+    """Per-channel minimum over the weights and routes S1-S3 / I1-I3 for one realization."""
+    N = A_e.shape[0]
+    p, m = D_e.shape
+    step = np.full((p, m), np.inf)
+    impulse = np.full((p, m), np.inf)
+    step_weight = np.full((p, m), np.nan)
+    impulse_weight = np.full((p, m), np.nan)
+    lyap_A = _ShiftedLyapunov(A_e)
+    x0 = np.zeros(N + 1)
+    x0[N] = 1.0
+    for j in range(m):
+        b = B_e[:, j]
+        F = np.zeros((N + 1, N + 1))
+        F[:N, :N] = A_e
+        F[:N, N] = b
+        lyap_F = _ShiftedLyapunov(F)
+        for a in weights:
+            growth = np.sqrt(np.expm1(2 * a * horizon) / (2 * a))  # sqrt((e^{2aT} - 1) / 2a)
+            exp_aT = np.exp(a * horizon)
+            A_hat = A_e - a * np.eye(N)
+            F_hat = F - a * np.eye(N + 1)
+            P = lyap_A.solve(a, np.outer(b, b))
+            X = lyap_F.solve(a, np.outer(x0, x0))
+            if energy:
+                WF_identity = lyap_F.solve(a, np.eye(N + 1), transpose=True)
+                WA_identity = lyap_A.solve(a, np.eye(N), transpose=True)
+            for i in range(p):
+                c = C_e[i]
+                d = D_e[i, j]
+                h = np.append(c, d)
+                # step: S1, S2, S3
+                s1 = abs(d) + growth * np.sqrt(_quad(c, P))
+                s2 = exp_aT * np.sqrt(2.0 * np.sqrt(_quad(h, X)) * np.sqrt(_quad(h @ F_hat, X)))
+                s3 = np.inf
+                if energy:
+                    s3 = exp_aT * _energy_bound(lyap_F.solve(a, np.outer(h, h), transpose=True), WF_identity, x0, h)
+                s_best = min(s1, s2, s3)
+                if s_best < step[i, j]:
+                    step[i, j], step_weight[i, j] = s_best, a
+                # impulse (regular part): I1, I2, I3
+                i1 = abs(float(c @ b)) + growth * np.sqrt(_quad(c @ A_e, P))
+                i2 = exp_aT * np.sqrt(2.0 * np.sqrt(_quad(c, P)) * np.sqrt(_quad(c @ A_hat, P)))
+                i3 = np.inf
+                if energy:
+                    i3 = exp_aT * _energy_bound(lyap_A.solve(a, np.outer(c, c), transpose=True), WA_identity, b, c)
+                i_best = min(i1, i2, i3)
+                if i_best < impulse[i, j]:
+                    impulse[i, j], impulse_weight[i, j] = i_best, a
+    return step, impulse, step_weight, impulse_weight
 
 
 @dataclass(frozen=True, eq=False)

@@ -45,7 +45,14 @@ from models.errors import (
 )
 from reduction import sweep_kernel as kernel
 from reduction.executors import EXECUTORS, get_executor, local_cores
-from reduction.sweep_store import ChunkStore, open_sweep, partial_dir_for, read_fingerprint, write_dataset
+from reduction.sweep_store import (
+    ChunkStore,
+    open_sweep,
+    partial_dir_for,
+    read_fingerprint,
+    remove_stale_temporaries,
+    write_dataset,
+)
 
 __all__ = [
     "MODEL_NAMES",
@@ -879,6 +886,8 @@ def sweep(
             {"description": spec.describe(), "chunk_size": chunk_size, "n_configs": spec.n_configs},
         )
         chunk_size = int(manifest["chunk_size"])
+        store.remove_temporary_files()
+        remove_stale_temporaries(out_path)
         done = store.done_chunks()
     n_chunks = math.ceil(spec.n_configs / chunk_size)
     todo = [c for c in range(n_chunks) if c not in done]

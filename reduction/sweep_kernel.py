@@ -276,7 +276,7 @@ def balance_and_truncate(
     r_max: int,
     *,
     tol: float | None = None,
-    singular_tolerance: float = 1e-13,
+    singular_tolerance: float = 1e-10,
 ) -> BatchedReduction:
     """Shifted square-root balanced truncation of every model of ``modal``.
 
@@ -294,7 +294,9 @@ def balance_and_truncate(
     tol : float, optional
         Bound tolerance, used when ``orders`` is None.
     singular_tolerance : float
-        Models whose ``σ_order / σ_1`` is below this are marked invalid (NaN).
+        Models whose ``σ_order / σ_1`` is below this are marked invalid (NaN); the default is
+        ``reduction.balanced.DEFAULT_MINIMALITY_RTOL``, where the per-model
+        ``shifted_balanced_truncation`` raises ``MinimalityError``.
 
     Returns
     -------
@@ -365,7 +367,10 @@ def full_step_responses(modal: ModalForm, times: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         flexible = (1.0 - np.cos(w * t)) / w2
     shape = np.where(rigid, 0.5 * t**2, flexible)  # (N, nt, n)
-    return np.einsum("kpn,ktn,knm->ktpm", modal.gamma, shape, modal.beta)
+    N, p, n = modal.gamma.shape
+    m = modal.beta.shape[-1]
+    residues = (modal.gamma[:, :, :, None] * modal.beta[:, None, :, :]).transpose(0, 2, 1, 3).reshape(N, n, p * m)
+    return (shape @ residues).reshape(N, times.size, p, m)
 
 
 def batched_expm(X: np.ndarray) -> np.ndarray:
@@ -393,7 +398,9 @@ def reduced_step_responses(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.nd
     """Step responses of a stack of reduced models of one order, on a uniform time grid.
 
     Exact zero-order-hold recursion ``x_{k+1} = e^{AΔt} x_k + ∫_0^{Δt} e^{As} ds B`` with the
-    exponential of the augmented matrix ``[[A, B], [0, 0]] Δt``.
+    exponential of the augmented matrix ``[[A, B], [0, 0]] Δt``, evaluated in blocks: after the
+    first ``L ≈ √nt`` steps, ``x_{k+L} = e^{ALΔt} x_k + x_L`` gives ``L`` samples per batched
+    product (about ``2√nt`` products instead of ``nt``).
 
     Parameters
     ----------
@@ -412,12 +419,20 @@ def reduced_step_responses(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.nd
     aug[:, :r, r:] = B * dt
     E = batched_expm(aug)
     Ad, Gd = E[:, :r, :r], E[:, :r, r:]
-    x = np.zeros((N, r, m))
-    out = np.empty((N, times.size, C.shape[1], m))
-    for k in range(times.size):
-        out[:, k] = C @ x + D
-        x = Ad @ x + Gd
-    return out
+    nt = times.size
+    # x_{k+L} = Ad^L x_k + x_L (x_0 = 0): L steps of the recursion, then blocks of L samples at once
+    L = max(1, min(nt - 1, int(np.ceil(np.sqrt(nt)))))
+    X = np.empty((N, r, (nt + L) * m))  # sample k occupies columns k*m .. (k+1)*m - 1
+    X[:, :, :m] = 0.0
+    power = np.broadcast_to(np.eye(r), (N, r, r))
+    for k in range(L):
+        X[:, :, (k + 1) * m : (k + 2) * m] = Ad @ X[:, :, k * m : (k + 1) * m] + Gd
+        power = Ad @ power
+    x_L = np.tile(X[:, :, L * m : (L + 1) * m], (1, 1, L))
+    for start in range(L, nt, L):
+        X[:, :, start * m : (start + L) * m] = power @ X[:, :, (start - L) * m : start * m] + x_L
+    Y = (C @ X[:, :, : nt * m]).reshape(N, C.shape[1], nt, m).transpose(0, 2, 1, 3)  # a view, no copy
+    return Y + D[:, None] if np.any(D) else Y
 
 
 def count_rhp(poles: np.ndarray, tolerance: np.ndarray | float) -> np.ndarray:

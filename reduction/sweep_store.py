@@ -32,6 +32,7 @@ __all__ = [
     "encode_complex",
     "decode_complex",
     "netcdf_engine",
+    "remove_stale_temporaries",
 ]
 
 MANIFEST = "manifest.json"
@@ -96,6 +97,14 @@ class ChunkStore:
         manifest = {"fingerprint": fingerprint, **info}
         _atomic_write_bytes(manifest_path, json.dumps(manifest, indent=1, sort_keys=True).encode())
         return manifest
+
+    def remove_temporary_files(self) -> int:
+        """Delete temporary files left by a killed writer; returns how many."""
+        count = 0
+        for path in self.directory.glob(".*.tmp"):
+            path.unlink(missing_ok=True)
+            count += 1
+        return count
 
     def done_chunks(self) -> set[int]:
         """Ids of the chunks that are completely written (temporary files are ignored)."""
@@ -164,6 +173,13 @@ def decode_complex(ds):
     if COMPLEX_DIM in out.coords:
         out = out.drop_vars(COMPLEX_DIM)
     return out
+
+
+def remove_stale_temporaries(path: str | os.PathLike) -> None:
+    """Delete ``.<name>.<pid>.tmp`` files of ``path`` left by a writer that was killed."""
+    path = Path(path)
+    for tmp in path.parent.glob(f".{path.name}.*.tmp"):
+        tmp.unlink(missing_ok=True)
 
 
 def write_dataset(ds, path: str | os.PathLike) -> None:

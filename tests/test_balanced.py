@@ -163,3 +163,28 @@ def test_residual_check_raises_instead_of_returning_a_gramian():
 def test_docstring_examples_run(module):
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.failed == 0
+
+
+@pytest.mark.parametrize("trans", ["T", "N"])
+def test_private_sb03od_layer_matches_public_slycot_function(trans):
+    """balanced.py calls slycot's f2py layer for SB03OD; it must agree with slycot.sb03od."""
+    from slycot import sb03od
+
+    from reduction.balanced import _sb03od_factor
+
+    A, B, C, _ = random_stable(7, 2, 3, seed=9)
+    S, Z = scipy.linalg.schur(A, output="real")
+    n = 7
+    if trans == "T":
+        padded = np.zeros((n, n))
+        padded[:, :2] = B
+        public, scale, _ = sb03od(n, 2, S.copy(), Z.copy(), padded, "C", fact="F", trans="T")
+        ours = _sb03od_factor(S, Z, B, "T", 0.0, A)
+    else:
+        padded = np.zeros((n, n))
+        padded[:3] = C
+        public, scale, _ = sb03od(n, 3, S.copy(), Z.copy(), padded, "C", fact="F", trans="N")
+        ours = _sb03od_factor(S, Z, C, "N", 0.0, A)
+    assert scale == 1.0
+    np.testing.assert_allclose(ours, public, rtol=0, atol=0)
+    np.testing.assert_array_equal(np.tril(ours, -1), 0.0)

@@ -122,3 +122,34 @@ def test_bad_arguments_raise():
         horizon_certificate(full, control.ss([[1.0]], [[1.0]], [[1.0]], 0), 1.0, weights=[0.5])
     with pytest.raises(FlexredValueError, match="method"):
         certified_shift(full, 1, 1.0, method="nope")
+
+
+def _exact_channel_errors(full, reduced, horizon):
+    """Per-channel sup of the step and impulse errors on a grid of >= 40 samples per fastest period."""
+    from reduction._validation import system_arrays
+    from reduction.compare import _n_samples, sampled_impulse, sampled_step
+
+    Af, Bf, Cf, Df = system_arrays(full)
+    Ar, Br, Cr, Dr = system_arrays(reduced)
+    n = 2 * _n_samples(horizon, Af, Ar)
+    step = np.abs(sampled_step(Af, Bf, Cf, Df, horizon, n) - sampled_step(Ar, Br, Cr, Dr, horizon, n))
+    impulse = np.abs(sampled_impulse(Af, Bf, Cf, horizon, n) - sampled_impulse(Ar, Br, Cr, horizon, n))
+    peak = np.abs(sampled_step(Af, Bf, Cf, Df, horizon, n)).max()
+    return step.max(axis=0), impulse.max(axis=0), peak
+
+
+@pytest.mark.parametrize("name", ["example1", "example2"])
+def test_certificate_holds_on_the_report_examples(name):
+    from reduction.compare import build_case
+
+    case = build_case(name)
+    models = [("printed", case.printed)]
+    for method, order in (("shifted_bt", 2), ("shifted_bt", 7), ("rigid_modal", 4), ("structure_bt", 6),
+                          ("rigid_shifted_bt", 5)):
+        models.append((f"{method}/{order}", METHODS[method](case.full, order, case.shift).reduced))
+    for label, reduced in models:
+        for horizon in case.horizons:
+            cert = horizon_certificate(case.full, reduced, horizon)
+            step, impulse, peak = _exact_channel_errors(case.full, reduced, horizon)
+            assert np.all(step <= cert.step_bound * (1 + ROUND_OFF) + ROUND_OFF * peak), (label, horizon)
+            assert np.all(impulse <= cert.impulse_bound * (1 + ROUND_OFF) + ROUND_OFF * peak), (label, horizon)

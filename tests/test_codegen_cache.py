@@ -210,3 +210,23 @@ def test_unwritable_cache_raises_cache_error(tmp_path):
 def test_unknown_artefact_kind_raises(root):
     with pytest.raises(FlexredValueError, match="kind = 'wheel' is not an artefact kind"):
         cache.load_artefact("wheel", root / "toy" / "x", cache.read_manifest("toy", root))
+
+
+def test_load_verified_rejects_a_changed_file(root):
+    manifest = cache.read_manifest("toy", root)
+    path = _files(root)["function"]
+    cache.load_verified("function", path, manifest)  # intact: loads
+    path.write_bytes(path.read_bytes() + b" ")
+    with pytest.raises(CacheError, match="does not match its checksum"):
+        cache.load_verified("function", path, manifest)
+    path.unlink()
+    with pytest.raises(CacheError, match="cannot be read"):
+        cache.load_verified("function", path, manifest)
+
+
+def test_auto_prefers_compiled_c_and_builds_it_when_missing(tmp_path):
+    cache.ensure_entry(toy_model(), tmp_path, compile=False)
+    assert codegen.from_symbolic(toy_model(), "auto", cache_dir=tmp_path, compile=False).backend == "numpy"
+    model = codegen.from_symbolic(toy_model(), "auto", cache_dir=tmp_path)
+    assert model.backend == "casadi-c" == codegen.AUTO_PREFERENCE[0]
+    assert "library" in cache.read_entry("toy", toy_model().source_hash, tmp_path).paths

@@ -225,7 +225,9 @@ def test_generated_model_pickles_by_reloading_from_the_cache(toy, cache_root, ba
 
     model = codegen.from_symbolic(toy_model(), backend, cache_dir=cache_root)
     clone = pickle.loads(pickle.dumps(model))
-    assert clone.backend == backend and clone == model
+    for attribute in ("name", "backend", "source_hash", "parameter_names", "coordinates", "inputs", "outputs"):
+        assert getattr(clone, attribute) == getattr(model, attribute)
+    np.testing.assert_array_equal(clone.B, model.B)
     angles = np.random.default_rng(5).uniform(-3, 3, size=(3, 3))
     for a, b in zip(clone.M_K_batch(angles, P_TOY), model.M_K_batch(angles, P_TOY)):
         np.testing.assert_array_equal(a, b)

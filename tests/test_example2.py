@@ -224,3 +224,11 @@ def test_cli_reproduce_example2_writes_png_and_json(tmp_path, capsys):
     assert np.array(result["reduced"]["num"]).shape == (4, 2, 8)
     assert (tmp_path / "fig" / "example2_figure4.png").exists()
     assert "Recovered shift a =" in capsys.readouterr().out
+
+
+def test_reproduction_modules_do_not_import_sympy():
+    import subprocess
+    import sys
+
+    code = "import sys, reduction.reproduce.example2; sys.exit('sympy' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0

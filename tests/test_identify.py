@@ -252,3 +252,46 @@ def test_bad_fit_arguments_raise():
         idf.fit_to_printed_digits(fun, np.ones(2), np.array([5]), ("a", "b"), np.ones(2))
     with pytest.raises(FlexredValueError, match="printed"):
         idf.half_units(np.array([1.0, 0.0]), np.array([5, 5]))
+
+
+def test_closed_form_matches_a_sympy_derivation_by_difference():
+    """M̄_r = Hessian of T, K̄_r = static condensation of U over φ_z2, φ_z3 (sympy, simplify(diff) == 0)."""
+    sp = pytest.importorskip("sympy")
+    j2, j3, m, l, k, th3 = sp.symbols("j2 j3 m l k theta3", positive=True)
+    c = sp.cos(th3)
+    d = sp.symbols("th2d v2d th3d v3d")
+    a_ = l * d[0] + d[1]  # m2 velocity / l3 along link 2's normal
+    b_ = d[0] + d[2] + d[3]  # m3's extra velocity / l3 along link 3's normal
+    T = sp.Rational(1, 2) * (j2 * d[0] ** 2 + j3 * d[2] ** 2 + m * a_**2 + a_**2 + b_**2 + 2 * c * a_ * b_)
+    M = sp.hessian(T, d)
+    v2, v3, p2, p3 = sp.symbols("v2 v3 phi2 phi3")
+    v3rel = v3 - p2
+    U = 2 * k * (3 * v2**2 - 3 * l * v2 * p2 + l**2 * p2**2) + 2 * (3 * v3rel**2 - 3 * v3rel * p3 + p3**2)
+    H = sp.hessian(U, (v2, v3, p2, p3))
+    Kc = H[:2, :2] - H[:2, 2:] * H[2:, 2:].inv() * H[2:, :2]
+    delta2 = 4 * k * l**2 + 3
+    K_expected = sp.Matrix(
+        [[12 * k * (k * l**2 + 3) / delta2, -18 * k * l / delta2], [-18 * k * l / delta2, 12 * k * l**2 / delta2]]
+    )
+    assert sp.simplify(Kc - K_expected) == sp.zeros(2, 2)
+    # and the numeric closed form equals the symbolic matrices at a few points
+    rng = np.random.default_rng(5)
+    for _ in range(2):
+        vals = np.exp(rng.normal(0, 0.5, 5))
+        angle = float(rng.uniform(-3, 3))
+        subs = dict(zip((j2, j3, m, l, k), vals.tolist())) | {th3: angle}
+        Mn, Kn = idf.radial_matrices(angle, idf.RadialParameters(*vals))
+        np.testing.assert_allclose(np.array(M.subs(subs), dtype=float), Mn, rtol=1e-13, atol=1e-14)
+        np.testing.assert_allclose(np.array(Kc.subs(subs), dtype=float), Kn[np.ix_([1, 3], [1, 3])], rtol=1e-12)
+
+
+def test_second_order_model_matches_the_state_space_used_in_the_fits():
+    params = idf.RadialParameters(0.04, 0.013, 0.38, 1.0, 1.0)
+    model = idf.radial_second_order(THETA3, params)
+    assert model.n_rigid == 2 and model.outputs == ("theta2", "v_y2", "theta3", "v_y3")
+    A, B, C = idf.radial_state_space(THETA3, params)
+    A2, B2, C2, D2 = model.state_matrices()
+    for s in (0.2 + 1.0j, 3.0j + 0.05):
+        H1 = C @ np.linalg.solve(s * np.eye(8) - A, B)
+        H2 = C2 @ np.linalg.solve(s * np.eye(8) - A2, B2)
+        np.testing.assert_allclose(H1, H2, rtol=1e-12)

@@ -164,10 +164,15 @@ def test_truncations_converge_to_exact_transfer_function():
     arm = OneLinkArm()
     s = np.array([0.3j, 2.0 + 1.0j, 20.0, 7.0j])
     exact = arm.transfer_function(s)
-    product = arm.pole_zero_truncation(2000).evaluate(s)
-    modal = arm.modal_truncation(2000).evaluate(s)
-    assert np.all(np.abs(product - exact) <= 1e-5 * np.abs(exact))
-    assert np.all(np.abs(modal - exact) <= 1e-6 * np.abs(exact))
+    n = 2000
+    product = arm.pole_zero_truncation(n).evaluate(s)
+    modal = arm.modal_truncation(n).evaluate(s)
+    # tail of the product: |log| <= |s|^2 sum_{k>n} (1/sigma_k^2 + 1/omega_k^2), sigma_k ~ 2 (k pi)^2,
+    # omega_k ~ (k pi)^2, so ~ |s|^2 (5/4) / (3 n^3 pi^4); a factor 2 covers the asymptotics
+    tail = np.abs(s) ** 2 * 1.25 / (3 * n**3 * np.pi**4)
+    assert np.all(np.abs(product / exact - 1) <= 2 * tail)
+    # modal truncation converges more slowly (alternating residues ~ lambda_k over omega_k^2 ~ lambda_k^4)
+    assert np.all(np.abs(modal / exact - 1) <= 1e-8)
     # and the residues alternate in sign, R_n ~ (-1)^n 2 sqrt(2) lambda_n / (rho A l^2)
     residues = arm.modal_residues(50)
     lam = pinned_free_roots(50)
@@ -189,10 +194,10 @@ def test_report_model_realization_poles_and_zeros():
     sys = H.to_statespace()
     assert sys.nstates == 10 and H.order == 10
     poles = np.sort_complex(control.poles(sys))
-    assert np.allclose(poles, np.sort_complex(H.poles()), atol=1e-9 * 178.27)
+    assert np.max(np.abs(poles - np.sort_complex(H.poles()))) <= 1e-12 * 178.27
     zeros = np.sort(control.zeros(sys).real)
-    assert np.all(np.abs(control.zeros(sys).imag) <= 1e-8 * 445.35)
-    assert np.allclose(zeros, np.sort(H.transmission_zeros()), rtol=1e-9)
+    assert np.all(np.abs(control.zeros(sys).imag) <= 1e-10 * 445.35)
+    assert np.allclose(zeros, np.sort(H.transmission_zeros()), rtol=1e-10, atol=0)
     assert np.allclose(np.sort(H.zeros), [11.18, 60.45, 149.27, 277.58, 445.35], rtol=0, atol=0)
     assert H.feedthrough == pytest.approx(1.0, rel=1e-14)
 
@@ -204,10 +209,12 @@ def test_pole_zero_truncation_realization_poles_and_zeros_moderate_n():
     H = arm.pole_zero_truncation(6)
     sys = H.to_statespace()
     poles = control.poles(sys)
-    assert np.allclose(np.sort(np.abs(poles.imag)), np.sort(np.abs(H.poles().imag)), atol=1e-9 * H.frequencies[-1])
+    assert np.all(np.abs(poles.real) <= 1e-12 * H.frequencies[-1])
+    assert np.allclose(np.sort(np.abs(poles.imag)), np.sort(np.abs(H.poles().imag)), rtol=0, atol=1e-12 * H.frequencies[-1])
     zeros = control.zeros(sys)
     assert zeros.size == 12
-    assert np.allclose(np.sort(zeros.real), np.sort(H.transmission_zeros()), rtol=1e-8)
+    assert np.all(np.abs(zeros.imag) <= 1e-10 * H.zeros[-1])
+    assert np.allclose(np.sort(zeros.real), np.sort(H.transmission_zeros()), rtol=1e-10, atol=0)
 
 
 def test_large_n_realization_matches_product_form():
@@ -228,7 +235,7 @@ def test_modal_model_step_response_matches_python_control():
     H = report_tenth_order_model("printed")
     t = np.linspace(0.0, 2.0, 401)
     _, y = control.step_response(H.to_statespace(), T=t)
-    assert np.allclose(H.step_response(t), np.squeeze(y), rtol=1e-7, atol=1e-7 * np.max(np.abs(y)))
+    assert np.max(np.abs(H.step_response(t) - np.squeeze(y))) <= 1e-12 * np.max(np.abs(y))
 
 
 def test_polynomials_of_report_model_have_table_roots():
@@ -310,3 +317,31 @@ def test_modal_model_rejects_bad_input():
         ModalModel(1.0, [np.inf], [1.0])
     with pytest.raises(FlexredValueError, match="t must be >= 0"):
         ModalModel(1.0, [1.0], [1.0]).step_response([-1.0, 0.0])
+
+
+@pytest.mark.parametrize("extra_zeros", [-2, 0, 1])
+def test_partial_fractions_equal_product_form_random_models(extra_zeros):
+    rng = np.random.default_rng(42 + extra_zeros)
+    for _ in range(20):
+        n_f = int(rng.integers(2, 12))
+        frequencies = np.cumsum(rng.uniform(0.5, 30.0, size=n_f))
+        zeros = np.cumsum(rng.uniform(0.5, 30.0, size=n_f + extra_zeros))
+        H = PoleZeroModel.from_monic(float(rng.choice([-1.0, 1.0]) * rng.uniform(0.1, 10.0)), zeros, frequencies)
+        s = rng.normal(size=8) * 20 + 1j * rng.normal(size=8) * 20
+        modal = H.to_modal()
+        # rounding bound of the partial-fraction sum: eps-level times the sum of |terms|
+        terms = np.abs(modal.residues / (s[:, None] ** 2 + modal.frequencies**2)).sum(axis=1)
+        scale = abs(modal.feedthrough) + np.abs(modal.rigid_residue / s**2) + terms
+        assert np.all(np.abs(modal.evaluate(s) - H.evaluate(s)) <= 1e-14 * n_f * scale)
+        assert np.all(np.abs(_frequency_response(H.to_statespace(), s) - H.evaluate(s)) <= 1e-14 * n_f * scale)
+
+
+def test_numeric_modules_do_not_import_sympy():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, models.one_link, reduction.reproduce.example1, reduction.cli.reproduce; "
+        "sys.exit(1 if 'sympy' in sys.modules else 0)"
+    )
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0

@@ -212,3 +212,59 @@ def test_double_integrator_matches_closed_form_hankel_singular_values():
         # the bound 2 sigma_2 holds on Re s = a for the first-order model
         error = shifted_hinf_error(G, result.reduced, a)
         assert closed_form[1] * (1 - 1e-8) <= error <= 2.0 * closed_form[1] * (1 + 1e-8)
+
+
+# --- checks behind the errata of section 3 (docs/errata.md, "Section 3: the algorithm") -------
+def three_mode_system():
+    """1/s^2 + 1/(s^2 + 4) + 1/(s^2 + 25): rigid-body mode and two undamped flexible modes."""
+    return control.tf([1.0], [1.0, 0.0, 0.0]) + control.tf([1.0], [1.0, 0.0, 4.0]) + control.tf([1.0], [1.0, 0.0, 25.0])
+
+
+def test_minimality_is_kept_by_the_shift_although_rank_changes():
+    """Theorem 2's proof argues from rank(J) = rank(J - aI); that is false with a pole at 0, while
+    controllability/observability are invariant (PBH: [λI - (A - aI), B] = [(λ + a)I - A, B])."""
+    sys = control.ss(three_mode_system())
+    A, B, C = sys.A, sys.B, sys.C
+    n, a = A.shape[0], 0.5
+    assert np.linalg.matrix_rank(A) == n - 1  # the double pole at 0 is one Jordan block
+    assert np.linalg.matrix_rank(A - a * np.eye(n)) == n
+    for As in (A, A - a * np.eye(n)):
+        assert np.linalg.matrix_rank(control.ctrb(As, B)) == n
+        assert np.linalg.matrix_rank(control.obsv(As, C)) == n
+
+
+def test_bound_holds_on_re_s_equal_a_but_not_on_the_imaginary_axis():
+    G = control.tf([1.0], [1.0, 0.0, 0.0]) + control.tf([0.1], [1.0, 0.02, 100.0])
+    result = shifted_balanced_truncation(G, 2, 0.5)
+    assert shifted_hinf_error(G, result.reduced, 0.5) <= result.error_bound
+    # on Re s = 0 the error is unbounded (G has poles there, G_r does not): the computed value
+    # is limited only by the rounding of the double pole at 0
+    assert shifted_hinf_error(G, result.reduced, 0.0) > 1e6 * result.error_bound
+
+
+def test_imaginary_axis_poles_are_not_kept():
+    """Remark 3 claims the imaginary-axis poles are kept; for this system no reduced order keeps
+    any of them and every reduced model has poles in the open right half plane."""
+    G = three_mode_system()
+    for order in range(1, 6):
+        poles = shifted_balanced_truncation(G, order, 0.5).reduced.poles()
+        assert np.min(np.abs(poles.real)) > 1e-3, (order, poles)
+        assert np.max(poles.real) > 0.0, (order, poles)
+
+
+def test_example1_printed_reduced_model_has_a_right_half_plane_pole():
+    """Example 1 (section 4): printed H_r denominator s^2 + 3.3671e-3 s - 3.3552e-4 (5
+    significant digits): a negative constant term means one real pole in the right half plane."""
+    poles = np.roots([1.0, 3.3671e-3, -3.3552e-4])
+    np.testing.assert_allclose(np.sort(poles), [-0.020078, 0.016711], rtol=1e-4)
+
+
+def test_time_domain_error_grows_like_exp_at():
+    """Remark 2: H(t) - H_r(t) = e^{at} (Ĥ(t) - Ĥ_r(t)); a small shifted error does not give a
+    small error on long horizons."""
+    from reduction.metrics import impulse_error
+
+    G = control.tf([1.0], [1.0, 0.0, 0.0]) + control.tf([0.1], [1.0, 0.02, 100.0])
+    result = shifted_balanced_truncation(G, 2, 0.5)
+    assert impulse_error(G, result, 10.0, n_samples=2001).relative_error < 0.01
+    assert impulse_error(G, result, 100.0, n_samples=20001).relative_error > 0.5

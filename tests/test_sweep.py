@@ -343,3 +343,33 @@ def test_unknown_executor_name_from_the_dispatcher():
 
     with pytest.raises(FlexredValueError, match="unknown executor 'gpu'; known executors: dask, processes, serial"):
         get_executor("gpu")
+
+
+class _PartlyUncontrollable:
+    """Two decoupled masses; the second (spring-mounted, ω² = 4 + θ3-dependent) is not actuated."""
+
+    name = "partly-uncontrollable"
+    coordinates = ("q1", "q2")
+    inputs = ("u",)
+    outputs = ("q1", "q2")
+    parameter_names = ("k",)
+    B = np.array([[1.0], [0.0]])
+    C = np.eye(2)
+
+    def M_K_batch(self, angles, params):
+        N = angles.shape[0]
+        M = np.broadcast_to(np.eye(2), (N, 2, 2)).copy()
+        K = np.zeros((N, 2, 2))
+        K[:, 1, 1] = float(params[0]) * (2.0 + np.cos(angles[:, 2]))
+        return M, K
+
+
+def test_orders_that_keep_uncontrollable_states_are_flagged_not_fatal():
+    ds = sweep(_PartlyUncontrollable(), theta2=[0.0], theta3="0:90:3", order=3, shift=SHIFT, params=[4.0], progress=False)
+    # the actuated free mass gives 2 nonzero HSVs; order 3 would keep an uncontrollable state
+    hsv = ds.hsv.values[0]
+    assert (hsv[:, 2:] <= 1e-10 * hsv[:, :1]).all()
+    assert (ds.status.values == 1).all() and np.isnan(ds.A_r.values).all() and (ds.n_rhp_poles.values == -1).all()
+    ok = sweep(_PartlyUncontrollable(), theta2=[0.0], theta3="0:90:3", order=2, shift=SHIFT, params=[4.0], progress=False)
+    assert (ok.status.values == 0).all() and np.isfinite(ok.A_r.values).all()
+    assert np.allclose(ok.bound.values, 0.0, atol=1e-8 * hsv[:, 0].max())  # only zero HSVs truncated

@@ -77,7 +77,6 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path, reference):
     assert not out.exists() and 3 <= first < n_chunks
     second = _kill_after_chunks(out, at_least=first + 2)  # the resumed run goes on from there...
     assert not out.exists() and first + 2 <= second < n_chunks
-    leftovers = [p.name for p in partial_dir_for(out).iterdir() if p.suffix == ".tmp"]
     finish = _start(out, delay=None)  # ...and a third run completes it
     _, err = finish.communicate(timeout=120)
     assert finish.returncode == 0, err.decode()
@@ -88,7 +87,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path, reference):
     for var in reference.data_vars:  # the same numbers, bit for bit
         assert np.array_equal(resumed[var].values, reference[var].values, equal_nan=True), var
     assert np.array_equal(resumed.theta3.values, reference.theta3.values)
-    assert leftovers == [] or all(name.startswith(".") for name in leftovers)
+    assert list(tmp_path.glob(".*.tmp")) == []  # no temporary files left behind
 
 
 def test_finished_sweep_is_reported_done_without_work(tmp_path):

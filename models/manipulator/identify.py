@@ -71,6 +71,7 @@ __all__ = [
     "RoundingFit",
     "radial_matrices",
     "radial_state_space",
+    "radial_second_order",
     "second_order_transfer_coefficients",
     "state_space_transfer_coefficients",
     "half_units",
@@ -202,6 +203,22 @@ def radial_state_space(theta3: float, params: RadialParameters) -> tuple[np.ndar
     B = np.vstack([np.zeros((4, 2)), MinvB])
     C = np.hstack([RADIAL_C, np.zeros((4, 4))])
     return A, B, C
+
+
+def radial_second_order(theta3: float, params: RadialParameters):
+    """The radial model as a :class:`models.second_order.SecondOrderModel` (named coordinates).
+
+    Returns
+    -------
+    SecondOrderModel
+        ``M, K`` of :func:`radial_matrices`, ``B`` = inputs ``tau2, tau3``, ``C = I`` (outputs
+        ``theta2, v_y2, theta3, v_y3``), normalized units.
+    """
+    from models.second_order import SecondOrderModel
+
+    M, K = radial_matrices(theta3, params)
+    names = ("theta2", "v_y2", "theta3", "v_y3")
+    return SecondOrderModel(M=M, K=K, B=RADIAL_B, C=RADIAL_C, coordinates=names, inputs=("tau2", "tau3"), outputs=names)
 
 
 def second_order_transfer_coefficients(M, K, B, C) -> tuple[np.ndarray, np.ndarray]:

@@ -1,19 +1,89 @@
-"""``flexred compare`` (under construction)."""
+"""``flexred compare``: every reduction method at every order on the report's examples.
+
+Prints a table per case (Example 1, Example 2, the configuration sweep's worst case) with the
+short- and long-horizon step-response errors, right-half-plane poles, whether the rigid-body
+poles are kept and the certified long-horizon bound, then whether the issue-4 target is met
+per report model; writes a PNG (error against order) and, with ``--csv``, a CSV. See
+``docs/compare.md``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import time
 
-from models.errors import FlexredError
+from models.errors import FlexredValueError
+
+
+def _names(text: str, allowed, what: str) -> list[str]:
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [n for n in names if n not in allowed]
+    if not names or bad:
+        raise FlexredValueError(f"--{what}: got {text!r}; allowed: comma-separated names from {', '.join(allowed)}")
+    return names
+
+
+def _orders(text: str) -> list[int]:
+    orders: list[int] = []
+    try:
+        for part in text.split(","):
+            part = part.strip()
+            if "-" in part:
+                lo, hi = (int(x) for x in part.split("-", 1))
+                orders += list(range(lo, hi + 1))
+            elif part:
+                orders.append(int(part))
+    except ValueError:
+        raise FlexredValueError(f"--orders: got {text!r}; allowed: e.g. '1-9' or '2,4,7' (positive integers)") from None
+    if not orders or min(orders) < 1:
+        raise FlexredValueError(f"--orders: got {text!r}; allowed: positive integers, e.g. '1-9' or '2,4,7'")
+    return sorted(set(orders))
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     from reduction.cli import SUBCOMMANDS
 
-    parser = subparsers.add_parser("compare", help=SUBCOMMANDS["compare"][1])
+    parser = subparsers.add_parser(
+        "compare",
+        help=SUBCOMMANDS["compare"][1],
+        description=(
+            "Compare the report's shifted balanced truncation, its printed models, python-control's balred "
+            "and flexred's structure-preserving methods order by order on Example 1, Example 2 and the "
+            "worst configuration of the radial sweep."
+        ),
+    )
+    parser.add_argument("--examples", default="example1,example2,sweep",
+                        help="comma-separated cases: example1, example2, sweep (default: all)")
+    parser.add_argument("--orders", default=None, help="orders to run, e.g. '1-9' or '2,4' (default: 1 .. n-1)")
+    parser.add_argument("--methods", default=None,
+                        help="comma-separated methods (default: shifted_bt, printed, balred and every flexred method)")
+    parser.add_argument("--csv", metavar="PATH", default=None, help="also write the rows as CSV to PATH")
+    parser.add_argument("--png", metavar="PATH", default="flexred_compare.png",
+                        help="figure: error against order per method (default: %(default)s)")
+    parser.add_argument("--no-bound", action="store_true", help="skip the certified bounds (faster)")
+    parser.add_argument("--own-grid", action="store_true",
+                        help="find the sweep's worst case on flexred's own θ3 grid instead of calling reduction.sweep")
     parser.set_defaults(handler=run)
     return parser
 
 
 def run(args: argparse.Namespace) -> int:
-    raise FlexredError("'flexred compare' is not available yet")
+    from reduction import compare
+
+    start = time.perf_counter()
+    examples = _names(args.examples, compare.CASE_NAMES, "examples")
+    methods = compare.ALL_METHODS if args.methods is None else tuple(_names(args.methods, compare.ALL_METHODS, "methods"))
+    orders = None if args.orders is None else _orders(args.orders)
+    cases, rows = compare.run_comparison(
+        examples, methods=methods, orders=orders, with_bound=not args.no_bound, use_sweep_module=not args.own_grid,
+    )
+    print(compare.format_table(cases, rows))
+    print(compare.format_targets(compare.target_lines(rows)))
+    if args.png:
+        compare.plot_comparison(cases, rows, args.png)
+        print(f"figure: {args.png}")
+    if args.csv:
+        compare.write_csv(rows, args.csv)
+        print(f"csv: {args.csv}")
+    print(f"time: {time.perf_counter() - start:.1f} s")
+    return 0

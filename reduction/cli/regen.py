@@ -109,9 +109,12 @@ def run(args: argparse.Namespace) -> int:
             status = report.status
             if report.compile_error:
                 problems.append(f"{name}: compiled C unavailable: {report.compile_error}")
-        hash_cell = _short(current) if previous_hash in (None, current) else f"{_short(previous_hash)} -> {_short(current)}"
         if previous_hash is None and status != "unchanged":
             hash_cell = f"-> {_short(current)}"
+        elif previous_hash not in (None, current):
+            hash_cell = f"{_short(previous_hash)} -> {_short(current)}"
+        else:
+            hash_cell = _short(current)
         cells = [name, status, hash_cell] + [f"{timings[s]:.3f}" if s in timings else "-" for s in STEPS]
         cells.append(f"{sum(timings.values()):.3f}")
         rows.append(cells)

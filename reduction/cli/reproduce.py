@@ -153,6 +153,12 @@ def run(args: argparse.Namespace) -> int:
         if name not in names:
             raise FlexredValueError(f"EXAMPLE must be one of {', '.join(names)}, got {name!r}")
 
+    outdir = Path(args.outdir)
+    if outdir.exists() and not outdir.is_dir():
+        raise FlexredValueError(f"--outdir must be a directory, got {str(outdir)!r}, which is an existing file")
+    if args.json is not None and Path(args.json).is_dir():
+        raise FlexredValueError(f"--json must be a file path, got {str(args.json)!r}, which is a directory")
+
     results: dict[str, dict] = {}
     status = 0
     for name in requested:
@@ -167,7 +173,14 @@ def run(args: argparse.Namespace) -> int:
             print(f"flexred reproduce: error: {exc}", file=sys.stderr)
             status = 1
             continue
-        result = module.reproduce(Path(args.outdir))
+        try:
+            result = module.reproduce(outdir)
+        except FlexredError as exc:
+            if explicit:
+                raise
+            print(f"flexred reproduce: error: {name}: {exc}", file=sys.stderr)
+            status = 1
+            continue
         results[name] = result
         print(f"== {name} ==")
         print(module.format_text(result))

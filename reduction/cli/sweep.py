@@ -99,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
 
     overrides = _parameter_assignments(args.param)
     out = Path(args.out) if args.out else Path(DEFAULT_DIR) / f"{args.model}.nc"
+    existed = out.is_file()
     ds = sweep(
         args.model,
         theta2=args.theta2,
@@ -122,6 +123,8 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_plot:
         plot = plot_summary(ds, Path(args.plot) if args.plot else out.with_suffix(".png"))
     if not args.quiet:
+        if existed:
+            print(f"{out} already holds this sweep (same fingerprint); nothing recomputed")
         for line in summary_lines(ds):
             print(line)
         print(f"dataset: {out}" + (f"\nsummary figure: {plot}" if plot else ""))

@@ -21,7 +21,6 @@ The module follows the interface of :mod:`reduction.reproduce`: :func:`reproduce
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -268,17 +267,39 @@ def recover_shift(
 
 
 def step_responses(full: PoleZeroModel, reduced: Any, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit-step responses of the full model (exact, modal sum) and of the reduced state space.
+    r"""Unit-step responses of the full model (exact, modal sum) and of the reduced state space.
 
-    The reduced response is :math:`D + C A^{-1}(e^{At} - I)B` evaluated with the matrix
-    exponential of the augmented matrix (no inverse of ``A`` needed).
+    The reduced response is propagated exactly on the evenly spaced grid: with
+    :math:`z = [x; u]`, :math:`\dot z = M z`, :math:`M = [[A, B], [0, 0]]`, one matrix exponential
+    :math:`\Phi = e^{M\,\Delta t}` gives :math:`z_{k+1} = \Phi z_k` (no inverse of ``A``, which
+    may be singular, and one ``expm`` for the whole grid).
+
+    Parameters
+    ----------
+    full : PoleZeroModel
+        The full model.
+    reduced : control.StateSpace
+        SISO reduced model.
+    t : array_like, shape (K,)
+        Evenly spaced times starting at 0 (s), K >= 2.
 
     Returns
     -------
-    y_full, y_reduced : numpy.ndarray, shape of ``t``
+    y_full, y_reduced : numpy.ndarray, shape (K,)
+
+    Raises
+    ------
+    FlexredValueError
+        ``t`` not an evenly spaced grid starting at 0.
     """
     from scipy.linalg import expm
 
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2 or t[0] != 0.0:
+        raise FlexredValueError(f"t must be a 1-D grid of >= 2 times starting at 0, got shape {t.shape}")
+    dt = t[1] - t[0]
+    if dt <= 0.0 or not np.allclose(np.diff(t), dt, rtol=1e-9, atol=0.0):
+        raise FlexredValueError("t must be evenly spaced and increasing")
     y_full = full.step_response(t)
     A = np.asarray(reduced.A)
     B = np.asarray(reduced.B)
@@ -288,10 +309,13 @@ def step_responses(full: PoleZeroModel, reduced: Any, t: np.ndarray) -> tuple[np
     augmented = np.zeros((n + 1, n + 1))
     augmented[:n, :n] = A
     augmented[:n, n:] = B
-    y_reduced = np.empty_like(np.asarray(t, dtype=float))
-    for i, time in enumerate(np.asarray(t, dtype=float)):
-        state = expm(augmented * time)[:n, n]  # integral_0^t e^{A s} B ds
-        y_reduced[i] = (C @ state)[0] + D
+    transition = expm(augmented * dt)
+    state = np.zeros(n + 1)
+    state[n] = 1.0  # unit step input, zero initial state
+    y_reduced = np.empty(t.size)
+    for k in range(t.size):
+        y_reduced[k] = C[0] @ state[:n] + D
+        state = transition @ state
     return y_full, y_reduced
 
 
@@ -449,6 +473,16 @@ def _fmt_interval(interval) -> str:
     return f"[{interval[0]:.9f}, {interval[1]:.9f}] 1/s"
 
 
+def _second_order_text(n1: str, n0: str, d1: str, d0: str) -> str:
+    """``(s^2 + n1 s + n0) / (s^2 + d1 s + d0)`` with the signs pulled out of the numbers' text."""
+
+    def term(text: str, power: str) -> str:
+        sign = "-" if text.startswith("-") else "+"
+        return f" {sign} {text.lstrip('+-')}{power}"
+
+    return f"(s^2{term(n1, ' s')}{term(n0, '')}) / (s^2{term(d1, ' s')}{term(d0, '')})"
+
+
 def format_text(result: dict) -> str:
     """Human-readable report of :func:`reproduce`'s result (printed by ``flexred reproduce example1``)."""
     lines = ["Example 1: one-link flexible arm (pinned-free Euler-Bernoulli beam, a = l = 1,",
@@ -472,7 +506,13 @@ def format_text(result: dict) -> str:
     if result["shift_simplest_decimal"] is not None:
         lines.append(f"  simplest decimal in the interval: a = {result['shift_simplest_decimal']:g}")
     lines.append("")
-    lines.append("Reduced model (order 2) vs printed H_r(s):")
+    num, den = result["reduced"]["num"], result["reduced"]["den"]
+    pnum, pden = result["reduced"]["printed_num"], result["reduced"]["printed_den"]
+    lines.append(f"Reduced model (order 2) at a = {result['shift']:.9f} 1/s:")
+    computed_text = [f"{value:.5e}" for value in (num[1], num[2], den[1], den[2])]
+    lines.append(f"  computed: H_r(s) = {_second_order_text(*computed_text)}")
+    lines.append(f"  printed:  H_r(s) = {_second_order_text(pnum[1], pnum[2], pden[1], pden[2])}")
+    lines.append("Coefficients at their printed 5 significant digits:")
     lines.append(f"{'coefficient':>12} {'computed':>16} {'printed':>12} {'dev [half ulp]':>15}  match")
     for name, value, printed, dev, ok in zip(
         COEFFICIENT_NAMES, fit["coefficients"], result["reduced"]["printed_num"][1:] + result["reduced"]["printed_den"][1:],

@@ -30,7 +30,6 @@ from models.manipulator.identify import (
     RoundingFit,
     fit_to_printed_digits,
     full_model_coefficients,
-    half_units,
     identify_radial_parameters,
     printed_full_model_data,
     radial_state_space,

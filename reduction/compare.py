@@ -1,0 +1,641 @@
+r"""Order-by-order comparison of reduction methods on the report's examples (``flexred compare``).
+
+For each case (Example 1, Example 2, the configuration sweep's worst case) and each order
+``1 .. n-1``, every method is run and its reduced model is measured:
+
+``error_short``, ``error_long``
+    :math:`\max_{t_k, i, j} |y_{ij}(t_k) - y_{r,ij}(t_k)| / \max_{t_k,i,j} |y_{ij}(t_k)|`, unit
+    step responses sampled exactly (matrix exponential of the augmented system) on a uniform
+    grid of at least 20 samples per period of the fastest pole (at least 2001 samples), on
+    ``[0, T_short]`` and ``[0, T_long]``;
+``rhp_poles``
+    poles with :math:`\operatorname{Re}\lambda > 10^{-6}\rho` (:math:`\rho`: spectral radius of
+    the full model; the sweep's ``RHP_RTOL``);
+``rigid_kept``
+    the reduced model has at least as many poles with :math:`|\lambda| \le 10^{-6}\rho` as the
+    full one (the rigid-body double poles);
+``bound``
+    the certified bound :func:`reduction.certificate.horizon_certificate` on the long-horizon
+    step error, in the same normalization.
+
+Methods: the report's shifted balanced truncation (``shifted_bt``) and the flexred methods of
+:mod:`reduction.structure` at the case's shift, python-control's ``balred`` (slycot
+``ab09md``; it keeps every pole with ``Re λ >= 0``), and the report's printed model
+(``printed``, at its order only). A method that fails at an order (an exception, or a model of
+another order) is listed with its reason, never dropped.
+
+The target (issue 4): wherever the report's method (computed or printed) gives a model of
+order ``r``, the best flexred model of order ``<= r`` without right-half-plane poles has at
+most a tenth of its long-horizon error; :func:`target_lines` says per case and order whether
+this holds and, where not, by how much and why.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+import scipy.linalg as sla
+
+from models.errors import FlexredValueError
+from reduction._validation import system_arrays
+
+__all__ = [
+    "CASE_NAMES",
+    "FLEXRED_METHODS",
+    "CompareCase",
+    "CompareRow",
+    "TargetLine",
+    "build_case",
+    "compare_case",
+    "run_comparison",
+    "target_lines",
+    "format_table",
+    "format_targets",
+    "write_csv",
+    "plot_comparison",
+    "sampled_step",
+    "sampled_impulse",
+]
+
+CASE_NAMES = ("example1", "example2", "sweep")
+#: methods of flexred that promise marginal stability (closed left half plane, rigid modes kept)
+FLEXRED_METHODS = ("rigid_modal", "structure_bt", "structure_bt_free", "rigid_shifted_bt")
+REPORT_METHODS = ("shifted_bt", "printed")
+ALL_METHODS = ("shifted_bt", "printed", "balred", *FLEXRED_METHODS)
+RHP_RTOL = 1e-6
+RIGID_RTOL = 1e-6
+CSV_COLUMNS = ("example", "method", "order", "error_short", "error_long", "rhp_poles", "rigid_kept", "bound", "status")
+
+
+@dataclass(frozen=True, eq=False)
+class CompareCase:
+    """One system to compare methods on.
+
+    Attributes
+    ----------
+    name : str
+        ``"example1"``, ``"example2"`` or ``"sweep"``.
+    description : str
+        What the system is (for the table header).
+    full : object
+        The full model (control.StateSpace or SecondOrderModel).
+    n_states : int
+    shift : float
+        Shift ``a`` used by every method (the report's, recovered from its print).
+    horizons : (float, float)
+        ``(T_short, T_long)`` in the model's time unit.
+    printed : control.StateSpace or None
+        The report's printed reduced model, if any.
+    printed_order : int or None
+        Its order (the degree of its printed denominator).
+    printed_poles : ndarray or None
+        Its poles (roots of the printed denominator); the realization of a printed MIMO model
+        may repeat them (one companion block per input), so they are counted from here.
+    """
+
+    name: str
+    description: str
+    full: object
+    n_states: int
+    shift: float
+    horizons: tuple[float, float]
+    printed: object | None = None
+    printed_order: int | None = None
+    printed_poles: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class CompareRow:
+    """One (case, method, order) entry; numbers are None where the method failed."""
+
+    example: str
+    method: str
+    order: int
+    error_short: float | None = None
+    error_long: float | None = None
+    rhp_poles: int | None = None
+    rigid_kept: bool | None = None
+    bound: float | None = None
+    status: str = "ok"
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+@dataclass(frozen=True)
+class TargetLine:
+    """Whether the target holds for one report model (case, method, order)."""
+
+    example: str
+    order: int
+    report_method: str
+    report_error: float | None
+    best_method: str | None
+    best_order: int | None
+    best_error: float | None
+    met: bool
+    reason: str
+
+
+# ---------------------------------------------------------------------------------------------
+# exact step-response samples (vectorized block stepping)
+
+
+def _sampled_free_response(F: np.ndarray, Z0: np.ndarray, H: np.ndarray, horizon: float, n_samples: int) -> np.ndarray:
+    """``H expm(F t_k) Z0`` at ``n_samples`` uniform ``t_k`` on ``[0, horizon]``, shape (N, p, m).
+
+    Exact transition matrices ``expm(F h)`` and ``expm(F h L)`` advance blocks of ``L ≈ sqrt(N)``
+    samples (matrix products instead of a Python loop over all samples).
+    """
+    h = horizon / (n_samples - 1)
+    block = max(1, int(math.isqrt(n_samples)))
+    first = np.empty((block,) + Z0.shape)
+    z = Z0.copy()
+    step = sla.expm(F * h)
+    for k in range(block):
+        first[k] = z
+        z = step @ z
+    jump = sla.expm(F * (h * block))
+    out = np.empty((n_samples, H.shape[0], Z0.shape[1]))
+    current = first
+    for start in range(0, n_samples, block):
+        stop = min(start + block, n_samples)
+        out[start:stop] = np.einsum("pk,tkm->tpm", H, current[: stop - start])
+        current = np.einsum("jk,tkm->tjm", jump, current)
+    return out
+
+
+def sampled_step(A, B, C, D, horizon: float, n_samples: int) -> np.ndarray:
+    """Exact unit-step responses at ``n_samples`` uniform times on ``[0, horizon]``, shape (N, p, m).
+
+    The state ``z = [x; u]`` of ``z' = [[A, B], [0, 0]] z``, ``z(0) = [0; I]`` is advanced with
+    exact transition matrices (only round-off), so integrators and unstable poles are fine.
+    """
+    A, B, C, D = (np.asarray(x, dtype=float) for x in (A, B, C, D))
+    n, m = B.shape
+    F = np.zeros((n + m, n + m))
+    F[:n, :n] = A
+    F[:n, n:] = B
+    Z0 = np.vstack([np.zeros((n, m)), np.eye(m)])
+    return _sampled_free_response(F, Z0, np.hstack([C, D]), horizon, n_samples)
+
+
+def sampled_impulse(A, B, C, horizon: float, n_samples: int) -> np.ndarray:
+    """Exact samples of ``C expm(A t) B`` (impulse response without ``D δ(t)``), shape (N, p, m)."""
+    A, B, C = (np.asarray(x, dtype=float) for x in (A, B, C))
+    return _sampled_free_response(A, B.copy(), C, horizon, n_samples)
+
+
+def _n_samples(horizon: float, *systems_A) -> int:
+    rho = max(float(np.abs(np.linalg.eigvals(A)).max()) if A.size else 0.0 for A in systems_A)
+    return int(min(max(2001, math.ceil(20 * horizon * rho / (2 * math.pi)) + 1), 400_001))
+
+
+# ---------------------------------------------------------------------------------------------
+# cases
+
+
+def _example1_case() -> CompareCase:
+    import control
+
+    from models.one_link import report_tenth_order_model
+    from models.report.example1 import HR_DENOMINATOR, HR_NUMERATOR
+    from reduction.reproduce.example1 import recover_shift
+
+    model = report_tenth_order_model()
+    full = model.to_statespace()
+    shift = recover_shift(model).simplest_decimal
+    num = [p.value for p in HR_NUMERATOR]  # highest power first, the leading (exact) 1 included
+    den = [p.value for p in HR_DENOMINATOR]
+    printed = control.ss(control.tf(num, den))
+    return CompareCase(
+        name="example1",
+        description=f"one-link arm, 10th-order model of Table 1 (printed roots), a = {shift:g}",
+        full=full, n_states=full.nstates, shift=float(shift), horizons=(1.0, 50.0), printed=printed,
+        printed_order=2, printed_poles=np.roots(den),
+    )
+
+
+def _radial_model(theta3: float, params):
+    from models.manipulator.identify import RADIAL_B, RADIAL_C, radial_matrices
+    from models.second_order import SecondOrderModel
+
+    M, K = radial_matrices(theta3, params)
+    return SecondOrderModel(M, K, np.array(RADIAL_B), np.array(RADIAL_C))
+
+
+def _identified():
+    from models.manipulator.identify import RadialParameters
+    from reduction.reproduce.example2 import identify_parameters_and_shift
+
+    _, joint = identify_parameters_and_shift()
+    return RadialParameters.from_array(joint.x[:5]), float(joint.x[5])
+
+
+def _printed_example2():
+    from models.report import example2 as printed_report
+
+    den = printed_report.REDUCED_DENOMINATOR.coefficients()
+    nums = [[p.coefficients() for p in row] for row in printed_report.REDUCED_NUMERATORS]
+    return _common_denominator_realization(nums, den)
+
+
+def _common_denominator_realization(nums, den):
+    """Realization of ``N_ij(s) / d(s)``: one controllable companion block per input (m·deg states)."""
+    import control
+
+    den = np.asarray(den, dtype=float)
+    leading = den[0]
+    den = den / leading
+    r = den.size - 1
+    p, m = len(nums), len(nums[0])
+    companion = np.zeros((r, r))
+    companion[0] = -den[1:]
+    companion[1:, :-1] = np.eye(r - 1)
+    A = sla.block_diag(*([companion] * m))
+    B = np.zeros((r * m, m))
+    C = np.zeros((p, r * m))
+    D = np.zeros((p, m))
+    for j in range(m):
+        B[j * r, j] = 1.0
+        for i in range(p):
+            num = np.asarray(nums[i][j], dtype=float) / leading
+            num = np.concatenate([np.zeros(r + 1 - num.size), num])
+            D[i, j] = num[0]
+            C[i, j * r:(j + 1) * r] = num[1:] - num[0] * den[1:]
+    return control.ss(A, B, C, D)
+
+
+def _example2_case() -> CompareCase:
+    from models.report import example2 as printed_report
+    from reduction.reproduce.example2 import THETA3
+
+    params, shift = _identified()
+    full = _radial_model(THETA3, params)
+    return CompareCase(
+        name="example2",
+        description=(
+            f"radial model at θ2 = θ3 = 60°, identified parameters, a = {shift:.6g} "
+            "(printed NR/DENR realized with one companion block per input, 14 states, order 7)"
+        ),
+        full=full, n_states=2 * full.n, shift=shift, horizons=(5.0, 40.0), printed=_printed_example2(),
+        printed_order=printed_report.REDUCED_ORDER, printed_poles=np.roots(printed_report.REDUCED_DENOMINATOR.coefficients()),
+    )
+
+
+def _sweep_worst_theta3(params, shift: float, horizon: float, order: int, theta3_deg) -> tuple[float, float, str]:
+    """θ3 [deg] where the report's method has the largest long-horizon error, its error, source."""
+    from reduction.shifted import shifted_balanced_truncation
+
+    worst = (None, -1.0)
+    for deg in theta3_deg:
+        full = _radial_model(math.radians(deg), params)
+        try:
+            reduced = shifted_balanced_truncation(full, order, shift).reduced
+        except FlexredValueError:
+            continue
+        err = _step_relative_error(full, reduced, horizon)
+        if err > worst[1]:
+            worst = (float(deg), err)
+    return worst[0], worst[1], "own grid"
+
+
+def _sweep_case(use_sweep_module: bool = True) -> CompareCase:
+    """The configuration of the default radial sweep with the largest long-horizon error."""
+    params, shift = _identified()
+    horizon = 40.0
+    order = 7
+    source = None
+    theta3_deg = np.linspace(0.0, 180.0, 37)  # the default sweep's θ3 axis ("0:180:37")
+    theta_worst = None
+    if use_sweep_module:
+        try:
+            theta_worst, source = _worst_from_sweep(shift, horizon, order)
+        except Exception as exc:  # noqa: BLE001 -- reported: the fallback is named in the case description
+            source = f"own grid (reduction.sweep unavailable: {type(exc).__name__}: {str(exc)[:80]})"
+    if theta_worst is None:
+        theta_worst, _, own = _sweep_worst_theta3(params, shift, horizon, order, theta3_deg)
+        source = source or own
+    full = _radial_model(math.radians(theta_worst), params)
+    return CompareCase(
+        name="sweep",
+        description=(
+            f"radial model at θ3 = {theta_worst:g}° (largest T = {horizon:g} step error of the report's "
+            f"order-{order} model over θ3 = 0:180:37; {source}), a = {shift:.6g}"
+        ),
+        full=full, n_states=2 * full.n, shift=shift, horizons=(5.0, horizon), printed=None,
+    )
+
+
+def _worst_from_sweep(shift: float, horizon: float, order: int) -> tuple[float, str]:
+    """Use :func:`reduction.sweep.sweep` (default radial grid) and pick the worst configuration."""
+    from reduction.sweep import sweep
+
+    ds = sweep("radial", shift=shift, order=order, horizon=horizon, n_time=2001, progress=False, executor="serial")
+    name = next(v for v in ("step_error", "step_error_rel", "relative_step_error") if v in ds)
+    err = ds[name]
+    flat = err.stack(config=("theta2", "theta3"))
+    idx = int(np.nanargmax(flat.values))
+    theta3 = float(flat.config.values[idx][1])
+    return theta3, f"reduction.sweep default radial grid, variable {name}"
+
+
+def build_case(name: str, *, use_sweep_module: bool = True) -> CompareCase:
+    """Build the named case (``"example1"``, ``"example2"``, ``"sweep"``).
+
+    Raises
+    ------
+    FlexredValueError
+        Unknown name.
+    """
+    builders: dict[str, Callable[[], CompareCase]] = {
+        "example1": _example1_case,
+        "example2": _example2_case,
+        "sweep": lambda: _sweep_case(use_sweep_module),
+    }
+    if name not in builders:
+        raise FlexredValueError(f"example: unknown {name!r} (allowed: {', '.join(CASE_NAMES)})")
+    return builders[name]()
+
+
+# ---------------------------------------------------------------------------------------------
+# measurements
+
+
+def _step_relative_error(full, reduced, horizon: float) -> float:
+    Af, Bf, Cf, Df = system_arrays(full, "full")
+    Ar, Br, Cr, Dr = system_arrays(reduced, "reduced")
+    n = _n_samples(horizon, Af, Ar)
+    yf = sampled_step(Af, Bf, Cf, Df, horizon, n)
+    yr = sampled_step(Ar, Br, Cr, Dr, horizon, n)
+    if not (np.isfinite(yf).all() and np.isfinite(yr).all()):
+        return float("inf")
+    return float(np.abs(yf - yr).max() / np.abs(yf).max())
+
+
+def _full_peak(full, horizon: float) -> float:
+    A, B, C, D = system_arrays(full, "full")
+    return float(np.abs(sampled_step(A, B, C, D, horizon, _n_samples(horizon, A))).max())
+
+
+def _measure(case: CompareCase, method: str, order: int, reduced, rho_full: float, n_zero_full: int,
+             with_bound: bool, poles=None) -> CompareRow:
+    from reduction.certificate import horizon_certificate
+
+    if poles is None:
+        poles = np.linalg.eigvals(np.asarray(system_arrays(reduced, "reduced")[0]))
+    rhp = int(np.count_nonzero(poles.real > RHP_RTOL * rho_full))
+    rigid = int(np.count_nonzero(np.abs(poles) <= RIGID_RTOL * rho_full)) >= n_zero_full
+    short, long_ = case.horizons
+    e_short = _step_relative_error(case.full, reduced, short)
+    e_long = _step_relative_error(case.full, reduced, long_)
+    bound = None
+    if with_bound:
+        try:
+            cert = horizon_certificate(case.full, reduced, long_, weights=None)
+            bound = cert.step / _full_peak(case.full, long_)
+        except FlexredValueError:
+            bound = None
+    return CompareRow(case.name, method, order, e_short, e_long, rhp, rigid, bound, "ok")
+
+
+def _reduce(case: CompareCase, method: str, order: int):
+    """The reduced model, or raise FlexredValueError with the reason it is not one of ``order``."""
+    if method == "balred":
+        import control
+
+        full_ss = case.full if isinstance(case.full, control.StateSpace) else case.full.to_statespace()
+        try:
+            reduced = control.balred(full_ss, order)
+        except ValueError as exc:
+            raise FlexredValueError(f"balred: {exc}") from exc
+        if reduced.nstates != order:
+            raise FlexredValueError(f"balred returned order {reduced.nstates} (keeps every jω-axis pole)")
+        return reduced
+    from reduction.methods import METHODS
+
+    result = METHODS[method](case.full, order, case.shift)
+    return result.reduced
+
+
+def compare_case(case: CompareCase, *, methods: Sequence[str] = ALL_METHODS, orders: Sequence[int] | None = None,
+                 with_bound: bool = True) -> list[CompareRow]:
+    """Rows for every method and order of one case (failures included, with their reason)."""
+    A_full = np.asarray(system_arrays(case.full, "full")[0])
+    full_poles = np.linalg.eigvals(A_full)
+    rho = float(np.abs(full_poles).max())
+    n_zero = int(np.count_nonzero(np.abs(full_poles) <= RIGID_RTOL * rho))
+    orders = list(range(1, case.n_states)) if orders is None else list(orders)
+    rows: list[CompareRow] = []
+    for method in methods:
+        if method == "printed":
+            if case.printed is None:
+                continue
+            order = case.printed_order
+            if order in orders:
+                rows.append(_measure(case, "printed", order, case.printed, rho, n_zero, with_bound,
+                                     poles=case.printed_poles))
+            continue
+        for order in orders:
+            try:
+                reduced = _reduce(case, method, order)
+            except (FlexredValueError, np.linalg.LinAlgError) as exc:
+                rows.append(CompareRow(case.name, method, order, status=f"failed: {exc}"))
+                continue
+            rows.append(_measure(case, method, order, reduced, rho, n_zero, with_bound))
+    return rows
+
+
+def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] = ALL_METHODS,
+                   orders: Sequence[int] | None = None, with_bound: bool = True,
+                   use_sweep_module: bool = True) -> tuple[list[CompareCase], list[CompareRow]]:
+    """Build the cases and compare; returns ``(cases, rows)``.
+
+    Raises
+    ------
+    FlexredValueError
+        Unknown case or method names.
+    """
+    from reduction.methods import METHODS
+
+    unknown = [m for m in methods if m not in ALL_METHODS and m not in METHODS]
+    if unknown:
+        raise FlexredValueError(f"methods: unknown {unknown} (allowed: {', '.join(ALL_METHODS)})")
+    cases = [build_case(name, use_sweep_module=use_sweep_module) for name in names]
+    rows: list[CompareRow] = []
+    for case in cases:
+        case_orders = None if orders is None else [r for r in orders if 1 <= r < case.n_states]
+        rows += compare_case(case, methods=methods, orders=case_orders, with_bound=with_bound)
+    return cases, rows
+
+
+# ---------------------------------------------------------------------------------------------
+# the target
+
+
+def target_lines(rows: Sequence[CompareRow]) -> list[TargetLine]:
+    """Check the target for every model of the report's method (computed ``shifted_bt`` and ``printed``)."""
+    lines = []
+    for report in rows:
+        if report.method not in REPORT_METHODS or not report.ok:
+            continue
+        candidates = [
+            r for r in rows
+            if r.example == report.example and r.method in FLEXRED_METHODS and r.ok
+            and r.order <= report.order and r.rhp_poles == 0 and r.error_long is not None
+        ]
+        if not candidates:
+            lines.append(TargetLine(report.example, report.order, report.method, report.error_long, None, None, None,
+                                    False, _no_candidate_reason(rows, report)))
+            continue
+        best = min(candidates, key=lambda r: (r.error_long, r.order))
+        ratio = best.error_long / report.error_long if report.error_long else math.inf
+        met = ratio <= 0.1
+        if met:
+            reason = f"ratio {ratio:.2e}"
+        else:
+            reason = (
+                f"ratio {ratio:.3g} (needs <= 0.1, misses by a factor {ratio / 0.1:.3g}); "
+                + _why(rows, report, best)
+            )
+        lines.append(TargetLine(report.example, report.order, report.method, report.error_long, best.method,
+                                best.order, best.error_long, met, reason))
+    return lines
+
+
+def _no_candidate_reason(rows, report) -> str:
+    lower = sorted({r.order for r in rows if r.example == report.example and r.method in FLEXRED_METHODS and r.ok})
+    smallest = lower[0] if lower else None
+    return (
+        f"no flexred model of order <= {report.order}: keeping the rigid-body double poles exactly needs "
+        f"{smallest} states, and a second-order (jω-axis) model has an even order; a model of order "
+        f"{report.order} with poles in the closed left half plane cannot follow the t² growth of the rigid-body "
+        f"response (the report's model of this order has {report.rhp_poles} right-half-plane pole(s))"
+        if smallest else "no flexred model succeeded"
+    )
+
+
+def _why(rows, report, best) -> str:
+    if not best.rigid_kept:
+        return (
+            f"the best marginally stable model ({best.method}, order {best.order}) cannot keep all rigid-body "
+            "double poles at this order, so it misses the t² growth of the full response"
+        )
+    return (
+        f"the report's order-{report.order} model is already accurate on this horizon "
+        f"(error {report.error_long:.3g}); the best flexred model ({best.method}, order {best.order}) is "
+        "limited by the truncated flexible modes' oscillation"
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# output
+
+
+def _fmt(value, spec=".2e") -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    return format(value, spec)
+
+
+def format_table(cases: Sequence[CompareCase], rows: Sequence[CompareRow]) -> str:
+    """Text table, one block per case: rows = orders, one line per method."""
+    out = []
+    for case in cases:
+        short, long_ = case.horizons
+        out.append(f"== {case.name}: {case.description}")
+        out.append(
+            f"   errors: max |y - y_r| / max |y| of the unit step responses on [0, {short:g}] (short) and "
+            f"[0, {long_:g}] (long); bound: certified bound on the long-horizon error, same normalization"
+        )
+        header = f"{'order':>5}  {'method':<18} {'err_short':>10} {'err_long':>10} {'bound':>10} {'rhp':>4} {'rigid':>5}  status"
+        out.append(header)
+        out.append("-" * len(header))
+        case_rows = sorted((r for r in rows if r.example == case.name), key=lambda r: (r.order, ALL_METHODS.index(r.method) if r.method in ALL_METHODS else 99))
+        last_order = None
+        for r in case_rows:
+            if last_order is not None and r.order != last_order:
+                out.append("")
+            last_order = r.order
+            status = "ok" if r.ok else r.status[:90]
+            out.append(
+                f"{r.order:>5}  {r.method:<18} {_fmt(r.error_short):>10} {_fmt(r.error_long):>10} {_fmt(r.bound):>10} "
+                f"{_fmt(r.rhp_poles, 'd'):>4} {_fmt(r.rigid_kept):>5}  {status}"
+            )
+        out.append("")
+    return "\n".join(out)
+
+
+def format_targets(lines: Sequence[TargetLine]) -> str:
+    """One line per report model: met / not met, best flexred model and ratio, or the reason."""
+    out = ["Target: best flexred model of the same or lower order, no RHP pole, long-horizon error <= 0.1 x report's"]
+    for t in lines:
+        flag = "MET    " if t.met else "NOT MET"
+        best = f"{t.best_method} (order {t.best_order}) {t.best_error:.2e}" if t.best_method else "none"
+        out.append(
+            f"  {flag} {t.example:<9} order {t.order} {t.report_method:<10} error {_fmt(t.report_error)} | best {best} | {t.reason}"
+        )
+    n_met = sum(t.met for t in lines)
+    out.append(f"  {n_met} of {len(lines)} report models met the target")
+    return "\n".join(out)
+
+
+def write_csv(rows: Sequence[CompareRow], path) -> None:
+    """CSV with :data:`CSV_COLUMNS` (empty cells where a value does not exist)."""
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(CSV_COLUMNS)
+        for r in rows:
+            writer.writerow([
+                r.example, r.method, r.order,
+                "" if r.error_short is None else repr(r.error_short),
+                "" if r.error_long is None else repr(r.error_long),
+                "" if r.rhp_poles is None else r.rhp_poles,
+                "" if r.rigid_kept is None else int(r.rigid_kept),
+                "" if r.bound is None else repr(r.bound),
+                r.status,
+            ])
+
+
+def plot_comparison(cases: Sequence[CompareCase], rows: Sequence[CompareRow], path) -> None:
+    """PNG: long- (top) and short-horizon (bottom) error against order, one line per method, log scale."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, len(cases), figsize=(5 * len(cases), 7.5), squeeze=False)
+    styles = {"shifted_bt": "o-", "printed": "*", "balred": "x", "rigid_modal": "s-", "structure_bt": "^-",
+              "structure_bt_free": "v--", "rigid_shifted_bt": "d:"}
+    colors = {m: f"C{i}" for i, m in enumerate(ALL_METHODS)}
+    for col, case in enumerate(cases):
+        for row_index, (attr, horizon) in enumerate((("error_long", case.horizons[1]), ("error_short", case.horizons[0]))):
+            ax = axes[row_index][col]
+            for method in ALL_METHODS:
+                pts = [(r.order, getattr(r, attr)) for r in rows
+                       if r.example == case.name and r.method == method and r.ok and getattr(r, attr)]
+                if pts:
+                    x, y = zip(*sorted(pts))
+                    ax.semilogy(x, y, styles.get(method, "o-"), label=method, color=colors[method],
+                                markersize=9 if method == "printed" else 5)
+            if row_index == 0:
+                pts = [(r.order, r.bound) for r in rows if r.example == case.name and r.method == "structure_bt"
+                       and r.ok and r.bound]
+                if pts:
+                    x, y = zip(*sorted(pts))
+                    ax.semilogy(x, y, "^", color="gray", alpha=0.6, label="bound (structure_bt)")
+            ax.set_title(f"{case.name}, T = {horizon:g}")
+            ax.set_xlabel("order")
+            ax.set_ylabel("max |y - y_r| / max |y|")
+            ax.grid(True, which="both", alpha=0.3)
+        axes[0][col].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,156 @@
+"""`flexred reproduce`: the PNG, the JSON with the keys documented in docs/reproduce.md, dispatching."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import types
+from pathlib import Path
+
+import pytest
+
+import reduction.cli.reproduce as cli_reproduce
+from models.report.example1 import HR_DENOMINATOR, HR_NUMERATOR, TABLE1_POLES, TABLE1_ZEROS
+from reduction.cli import main
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "reproduce.md"
+
+
+@pytest.fixture(scope="module")
+def example1_run(tmp_path_factory):
+    outdir = tmp_path_factory.mktemp("out")
+    json_path = outdir / "sub" / "numbers.json"
+    cwd = os.getcwd()
+    os.chdir(outdir)  # the default --outdir is relative to the working directory
+    try:
+        status = main(["reproduce", "example1", "--json", str(json_path)])
+    finally:
+        os.chdir(cwd)
+    return status, outdir, json_path
+
+
+def test_example1_writes_png_into_default_outdir(example1_run):
+    status, outdir, _ = example1_run
+    assert status == 0
+    pngs = list((outdir / "flexred-output").glob("*.png"))
+    assert len(pngs) == 1
+    assert pngs[0].read_bytes()[:8] == PNG_MAGIC
+    assert pngs[0].stat().st_size > 10_000
+
+
+def test_example1_json_documented_keys(example1_run):
+    _, _, json_path = example1_run
+    data = json.loads(json_path.read_text())
+    assert list(data) == ["example1"]
+    ex1 = data["example1"]
+    assert len(ex1["poles"]) == len(TABLE1_POLES) and len(ex1["zeros"]) == len(TABLE1_ZEROS)
+    assert ex1["poles"][0] == 0.0
+    assert all(p.half_ulp * 4 > abs(p.value - v) for p, v in zip(TABLE1_POLES, ex1["poles"]))
+    assert all(p.half_ulp * 4 > abs(p.value - v) for p, v in zip(TABLE1_ZEROS, ex1["zeros"]))
+    lower, upper = ex1["shift_interval"]
+    assert lower <= ex1["shift"] <= upper
+    num, den = ex1["reduced"]["num"], ex1["reduced"]["den"]
+    assert len(num) == 3 and len(den) == 3 and den[0] == 1.0
+    for printed, value in zip(HR_NUMERATOR + HR_DENOMINATOR, num + den):
+        assert printed.contains(value)
+    assert Path(ex1["figure"]).name.endswith(".png")
+    # no temporary file left next to the JSON
+    assert [p.name for p in json_path.parent.iterdir()] == [json_path.name]
+
+
+def test_every_json_key_is_documented(example1_run):
+    _, _, json_path = example1_run
+    text = DOCS.read_text()
+    section = text.split("### Example 1", 1)[1].split("### Example 2", 1)[0]
+    documented = set(re.findall(r"`(example1\.[A-Za-z0-9_.\[\]]+)`", section))
+
+    def keys(prefix, value):
+        yield prefix
+        if isinstance(value, dict):
+            for key, item in value.items():
+                yield from keys(f"{prefix}.{key}", item)
+
+    ex1 = json.loads(json_path.read_text())["example1"]
+    top_and_second_level = {k for k in keys("example1", ex1) if k.count(".") <= 2 and k != "example1"}
+    # table1 rows and figure_errors entries are lists/dicts keyed by data: documented as a group
+    top_and_second_level = {k for k in top_and_second_level if not k.startswith("example1.figure_errors.")}
+    missing = sorted(k for k in top_and_second_level if k not in documented)
+    assert not missing, f"undocumented JSON keys: {missing}"
+
+
+def _stub_module(name):
+    return types.SimpleNamespace(
+        reproduce=lambda outdir: {"name": name, "outdir": str(outdir)},
+        format_text=lambda result: f"stub {result['name']}",
+    )
+
+
+def test_all_examples_skip_missing_ones(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(cli_reproduce, "known_examples", lambda: ("example1", "example2"))
+    monkeypatch.setattr(cli_reproduce, "is_available", lambda name: name == "example1")
+    monkeypatch.setattr(cli_reproduce, "load_example", lambda name: _stub_module(name))
+    status = main(["reproduce", "--outdir", str(tmp_path), "--json", str(tmp_path / "r.json")])
+    out = capsys.readouterr().out
+    assert status == 0
+    assert "stub example1" in out
+    assert "example2: not available" in out
+    assert list(json.loads((tmp_path / "r.json").read_text())) == ["example1"]
+
+
+def test_all_examples_run_every_available_one(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(cli_reproduce, "known_examples", lambda: ("example1", "example2"))
+    monkeypatch.setattr(cli_reproduce, "is_available", lambda name: True)
+    monkeypatch.setattr(cli_reproduce, "load_example", lambda name: _stub_module(name))
+    assert main(["reproduce", "--json", str(tmp_path / "r.json")]) == 0
+    assert list(json.loads((tmp_path / "r.json").read_text())) == ["example1", "example2"]
+
+
+def test_explicit_missing_example_is_an_error(monkeypatch, capsys):
+    monkeypatch.setattr(cli_reproduce, "known_examples", lambda: ("example1", "example2"))
+    monkeypatch.setattr(cli_reproduce, "is_available", lambda name: name == "example1")
+    assert main(["reproduce", "example2"]) == 2
+    err = capsys.readouterr().err
+    assert "flexred reproduce: error:" in err and "example2 is not available" in err
+
+
+def test_unknown_example_is_an_error(capsys):
+    assert main(["reproduce", "example9"]) == 2
+    assert "EXAMPLE must be one of" in capsys.readouterr().err
+
+
+def test_json_write_is_atomic(tmp_path):
+    target = tmp_path / "r.json"
+    cli_reproduce.write_json_atomically(target, {"a": 1})
+    assert json.loads(target.read_text()) == {"a": 1}
+    with pytest.raises(ValueError):
+        cli_reproduce.write_json_atomically(target, {"a": float("nan")})
+    assert json.loads(target.read_text()) == {"a": 1}  # old content intact
+    assert [p.name for p in tmp_path.iterdir()] == ["r.json"]
+
+
+def test_failing_example_does_not_stop_the_others(tmp_path, monkeypatch, capsys):
+    from models.errors import FlexredValueError
+
+    def failing(outdir):
+        raise FlexredValueError("shift: no fit")
+
+    def load(name):
+        return types.SimpleNamespace(reproduce=failing, format_text=str) if name == "example2" else _stub_module(name)
+
+    monkeypatch.setattr(cli_reproduce, "known_examples", lambda: ("example1", "example2"))
+    monkeypatch.setattr(cli_reproduce, "is_available", lambda name: True)
+    monkeypatch.setattr(cli_reproduce, "load_example", load)
+    assert main(["reproduce", "--json", str(tmp_path / "r.json")]) == 1
+    assert "example2: shift: no fit" in capsys.readouterr().err
+    assert list(json.loads((tmp_path / "r.json").read_text())) == ["example1"]
+
+
+def test_outdir_and_json_paths_are_checked(tmp_path, capsys):
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    assert main(["reproduce", "example1", "--outdir", str(a_file)]) == 2
+    assert "--outdir must be a directory" in capsys.readouterr().err
+    assert main(["reproduce", "example1", "--json", str(tmp_path)]) == 2
+    assert "--json must be a file path" in capsys.readouterr().err
