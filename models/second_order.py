@@ -181,6 +181,14 @@ class SecondOrderModel:
         object.__setattr__(self, "_cholesky", cholesky)
         object.__setattr__(self, "_n_rigid", int(np.count_nonzero(np.abs(eig_K) <= RIGID_RTOL * scale)))
 
+    def __reduce__(self):
+        # rebuild (and re-validate) through the constructor: arrays read-only again, caches fresh
+        return (
+            SecondOrderModel,
+            (np.array(self.M), np.array(self.K), np.array(self.B), np.array(self.C),
+             self.coordinates, self.inputs, self.outputs),
+        )
+
     # --- sizes -------------------------------------------------------------------------------
     @property
     def n(self) -> int:

@@ -25,8 +25,9 @@ values are the diagonal of :math:`\Sigma`; the reduced model satisfies
 
 Choice of the Lyapunov solver
 -----------------------------
-The Cholesky factors come directly from Hammarling's method, SLICOT ``SB03OD`` through
-``slycot.sb03od``, never from the Gramians themselves (nor from the product ``P Q``):
+The Cholesky factors come directly from Hammarling's method, SLICOT ``SB03OD`` (through
+slycot's f2py layer, see :func:`_sb03od_factor`), never from the Gramians themselves (nor from
+the product ``P Q``):
 
 * the factor of a numerically semidefinite Gramian (fast-decaying Hankel singular values, few
   inputs or outputs -- the normal case for flexible structures) is computed accurately, whereas
@@ -36,12 +37,19 @@ The Cholesky factors come directly from Hammarling's method, SLICOT ``SB03OD`` t
 * the small Hankel singular values are obtained as singular values of a product of factors, to
   an absolute accuracy of about ``eps * sigma_1``, instead of square roots of eigenvalues of
   ``P Q`` (accuracy about ``sqrt(eps) * sigma_1`` for the small ones);
-* one real Schur factorization of ``A`` (``scipy.linalg.schur``) is shared by both equations
+* one real Schur factorization of ``A`` (LAPACK ``dgees``) is shared by both equations
   (``fact='F'``), which makes the whole computation cheaper than two independent ``SB03OD``
-  calls, and its diagonal gives the real parts of the poles for the stability check.
+  calls, and it gives the real parts of the poles for the stability check.
 
-Every solution is checked by its relative Lyapunov residual; a Gramian that fails the check is
-reported (:class:`models.errors.StabilityError`), never returned.
+Checks, each raising :class:`models.errors.StabilityError` instead of returning a junk Gramian:
+the stability margin ``-max Re λ(A)`` must exceed :data:`DEFAULT_STABILITY_MARGIN_RTOL` times
+``||A||_F`` (the rounding resolution of defective poles), SB03OD must report no (near)
+singularity, and both factors must pass the relative Lyapunov residual test
+(:data:`DEFAULT_LYAPUNOV_RTOL`).
+
+Speed (``benchmarks/balanced.py``, one BLAS thread): for random systems with 8 and 40 states
+:func:`balanced_truncation_arrays` with all its checks takes about 1.5x and 0.8x the time of the
+bare work "two SB03OD solves + one SVD".
 """
 
 from __future__ import annotations
@@ -55,7 +63,7 @@ import scipy.linalg.lapack
 from slycot._wrapper import sb03od as _slicot_sb03od  # f2py layer, see _sb03od_factor
 
 from models.errors import FlexredValueError, MinimalityError, StabilityError
-from reduction._validation import check_order, check_state_space_arrays
+from reduction._validation import check_order, check_real_scalar, check_state_space_arrays
 from reduction.result import read_only
 
 __all__ = [
@@ -190,12 +198,12 @@ def _unstable_message(A_shifted: np.ndarray, shift: float) -> str:
     if shift == 0.0:
         return (
             "A must be asymptotically stable (all poles with Re < 0) for balanced truncation; "
-            f"poles with Re >= 0: {_format_poles(offending)}. For a marginally stable or unstable "
+            f"poles with Re >= 0 (to rounding): {_format_poles(offending)}. For a marginally stable or unstable "
             f"system use shifted_balanced_truncation with shift > max Re(pole) = {max_real:.6g}"
         )
     return (
         f"shift={shift!r} does not make A - shift*I asymptotically stable: poles of A with "
-        f"Re >= shift: {_format_poles(offending)}. The shift must be > max Re(pole of A) = "
+        f"Re >= shift (to rounding): {_format_poles(offending)}. The shift must be > max Re(pole of A) = "
         f"{max_real:.6g} (strictly, with some margin: the Gramians grow like 1/(shift - max Re))"
     )
 
@@ -379,7 +387,15 @@ def hankel_singular_values(A, B, C, *, shift: float = 0.0) -> np.ndarray:
     StabilityError, DimensionError, NonFiniteError, FlexredTypeError
     """
     A, B, C, _ = check_state_space_arrays(A, B, C, np.zeros((np.shape(C)[0], np.shape(B)[1])))
+    shift = _check_shift(shift)
     return gramian_factors(_shifted(A, shift), B, C, shift=shift).hankel_singular_values
+
+
+def _check_shift(shift) -> float:
+    shift = check_real_scalar(shift, "shift")
+    if shift < 0.0:
+        raise FlexredValueError(f"shift must be >= 0, got shift={shift!r}")
+    return shift
 
 
 def _shifted(A: np.ndarray, shift: float) -> np.ndarray:
@@ -411,8 +427,8 @@ def balanced_truncation_arrays(
     r"""Square-root balanced truncation of ``(A - shift I, B, C, D)``, shift added back.
 
     The lean array-level entry point (used by the configuration sweep): inputs are validated
-    (cheap checks), but no system objects are built. ``shift`` is trusted to be a finite float
-    >= 0 here; :func:`reduction.shifted.shifted_balanced_truncation_arrays` checks it.
+    (cheap checks), but no system objects are built. ``shift = 0`` is plain balanced truncation;
+    :func:`reduction.shifted.shifted_balanced_truncation_arrays` requires ``shift > 0``.
 
     Parameters
     ----------
@@ -457,6 +473,13 @@ def balanced_truncation_arrays(
         ``sigma_order < minimality_rtol * sigma_1``: the requested order would keep states
         that are numerically uncontrollable or unobservable.
 
+    Notes
+    -----
+    With a tie at the truncation point, ``sigma_order == sigma_{order+1}``, the split of the
+    balanced states is not unique and the reduced model need not be stable or minimal; the
+    bound still holds for the computed model only if it is stable. Check the returned Hankel
+    singular values when that matters.
+
     Examples
     --------
     >>> import numpy as np
@@ -469,6 +492,7 @@ def balanced_truncation_arrays(
     A, B, C, D = check_state_space_arrays(A, B, C, D)
     n = A.shape[0]
     order = check_order(order, n)
+    shift = _check_shift(shift)
     minimality_rtol = _check_rtol(minimality_rtol, "minimality_rtol")
     A_shifted = _shifted(A, shift)
     Lc, Lo, U, hsv, Vt = _factors_and_svd(A_shifted, B, C, shift, lyapunov_rtol)

@@ -61,10 +61,34 @@ to :math:`e(t) = e(0) + \int_0^t e'`, and to :math:`\hat e`:
     |e(t)| \le |c b| + \sqrt{\tfrac{e^{2aT}-1}{2a}}\sqrt{c A_e P A_e^T c^T}, \qquad
     |e(t)| \le e^{aT}\sqrt{2\sqrt{c P c^T}\sqrt{c \hat A P \hat A^T c^T}} .
 
-Every line holds for every admissible ``a``; the certificate is the minimum over the two
-routes and over a grid of weights ``a`` (a minimum of valid bounds is valid), separately per
-channel. The floating-point evaluation is protected by adding
-:math:`64 N \varepsilon \|c\|^2 \|P\|_2` to each computed quadratic form (``N`` states).
+**(S3), (I3) energy.** For any :math:`W \succ 0` with :math:`\hat F^T W + W \hat F \preceq 0`,
+:math:`\hat x^T W \hat x` does not increase along :math:`\hat x' = \hat F \hat x`, and by
+Cauchy–Schwarz in the ``W`` inner product :math:`|h\hat x| \le \sqrt{hW^{-1}h^T}\sqrt{\hat x^TW\hat x}`:
+
+.. math::
+
+    |s(t)| \le e^{aT}\sqrt{h W^{-1} h^T\; x_0^T W x_0},\qquad
+    \hat F^T W + W\hat F = -(h^T h + \epsilon\|h\|^2 I),\ \epsilon > 0,
+
+and the same with :math:`(\hat A, b, c)` for the impulse error. For an undamped error
+oscillation this is tight (``W`` is its energy), where S1/S2 lose a factor
+:math:`\sqrt{\omega T}`. It needs a realization without growing states whose outputs cancel,
+so the error system is also split (real Schur form + Sylvester equation, an exact similarity)
+into its eigenvalue cluster at 0 (the rigid-body blocks of ``G`` and ``G_r``, whose outputs
+cancel when the rigid modes are kept exactly) and the rest, and the per-channel bounds of the
+two parts are added; the smaller of the split and the unsplit bound is kept.
+
+Every line holds for every admissible ``a``; the certificate is the minimum over the routes
+and over a grid of weights ``a`` (a minimum of valid bounds is valid), separately per channel.
+
+**Floating point.** Lyapunov solutions are only approximate (badly so for tiny ``a`` and
+Jordan blocks), so none is trusted: with the residual norm ``r`` of the computed
+:math:`\tilde P` (its own rounding included) and :math:`P_I` computed for the right-hand side
+``I`` (residual :math:`r_I < 1/2`), monotonicity of the inverse Lyapunov operator gives
+:math:`|v(\tilde P - P)v^T| \le r\, vP_Iv^T/(1 - r_I)`, which is added (plus
+:math:`64N\varepsilon\|v\|^2\|\tilde P\|` for the quadratic form); for S3/I3 the computed
+``W`` is used only if its residual proves :math:`\hat F^T W + W\hat F \preceq 0` exactly
+(:math:`r_h + \epsilon\|h\|^2 r_I \le \epsilon\|h\|^2`). Weights failing the checks are skipped.
 The bounds grow with ``T`` like :math:`e^{aT}/\sqrt a` (optimum near :math:`a \approx 1/(2T)`
 for marginally stable error systems, later for unstable ones), so double poles at 0 that
 do not cancel, or right-half-plane poles of a reduced model, are reflected by the bound
@@ -155,13 +179,6 @@ def error_system(full, reduced) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     return sla.block_diag(A, Ar), np.vstack([B, Br]), np.hstack([C, -Cr]), D - Dr
 
 
-def _quad(c: np.ndarray, P: np.ndarray) -> float:
-    """``c P cᵀ`` plus a round-off allowance (never negative)."""
-    value = float(c @ P @ c)
-    allowance = 64.0 * P.shape[0] * _EPS * float(c @ c) * float(np.linalg.norm(P, 2))
-    return max(value, 0.0) + allowance
-
-
 #: relative regularizations ε / ‖h‖² tried by the energy route (S3, I3)
 ENERGY_REGULARIZATIONS = (1e-4, 1e-7, 1e-10)
 
@@ -175,8 +192,23 @@ class _ShiftedLyapunov:
     """
 
     def __init__(self, A: np.ndarray) -> None:
+        self.A = A
         self.S, self.V = sla.schur(A, output="real")
         self.identity = np.eye(A.shape[0])
+
+    def solve_checked(self, a: float, Q: np.ndarray, transpose: bool = False) -> tuple[np.ndarray, float]:
+        """``(X, r)``: the solution and an upper bound ``r`` of the 2-norm of its residual.
+
+        ``r = ‖R‖_F + (n + 2) ε (2 ‖Â‖_F ‖X‖_F + ‖Q‖_F)`` covers the rounding in computing the
+        residual ``R`` itself.
+        """
+        X = self.solve(a, Q, transpose)
+        A_hat = self.A - a * self.identity
+        R = (A_hat.T @ X + X @ A_hat + Q) if transpose else (A_hat @ X + X @ A_hat.T + Q)
+        n = X.shape[0]
+        fro = np.linalg.norm
+        r = fro(R) + (n + 2) * _EPS * (2 * fro(A_hat) * fro(X) + fro(Q))
+        return X, float(r)
 
     def solve(self, a: float, Q: np.ndarray, transpose: bool = False) -> np.ndarray:
         from scipy.linalg.lapack import dtrsyl
@@ -193,12 +225,16 @@ class _ShiftedLyapunov:
         return (X + X.T) / 2
 
 
-def _energy_bound(W_h: np.ndarray, W_identity: np.ndarray, x0: np.ndarray, h: np.ndarray) -> float:
-    """``min_ε sqrt(h W⁻¹ hᵀ · x0ᵀ W x0)``, ``W = W_h + ε‖h‖² W_I`` (route S3/I3).
+def _energy_bound(W_h: np.ndarray, r_h: float, W_identity: np.ndarray, r_identity: float,
+                  x0: np.ndarray, h: np.ndarray) -> float:
+    """``min_ε sqrt(h W⁻¹ hᵀ · x0ᵀ W x0)`` with ``W = W_h + ε‖h‖² W_I`` (route S3/I3).
 
-    ``W_h`` and ``W_I`` solve ``F̂ᵀ W + W F̂ = -hᵀh`` and ``= -I``, so ``W`` solves the equation
-    with ``-(hᵀh + ε‖h‖² I)``. Returns ``inf`` where ``W`` is numerically not positive definite;
-    the round-off allowance multiplies the result by ``1 + 1e3 N ε_mach κ(W)``.
+    ``W_h`` and ``W_I`` are computed solutions of ``F̂ᵀ W + W F̂ = -hᵀh`` and ``= -I`` with
+    residual norms at most ``r_h``, ``r_I``. Then ``F̂ᵀ W + W F̂ = -(hᵀh + ε‖h‖² I) + R`` with
+    ``‖R‖ <= r_h + ε‖h‖² r_I``, so ``W`` is an exact Lyapunov function (``F̂ᵀW + WF̂ ⪯ 0``)
+    whenever ``r_h + ε‖h‖² r_I <= ε‖h‖²``; only such ``ε`` are used, and only if ``W ≻ 0``.
+    The rounding of the Cholesky solve is covered by the factor ``1 + 1e3 N ε_mach κ(W)``.
+    Returns ``inf`` when no ``ε`` qualifies.
     """
     n = W_h.shape[0]
     scale = float(h @ h)
@@ -206,7 +242,10 @@ def _energy_bound(W_h: np.ndarray, W_identity: np.ndarray, x0: np.ndarray, h: np
         return 0.0
     best = np.inf
     for eta in ENERGY_REGULARIZATIONS:
-        W = W_h + (eta * scale) * W_identity
+        regularization = eta * scale
+        if r_h + regularization * r_identity > regularization:
+            continue
+        W = W_h + regularization * W_identity
         w = np.linalg.eigvalsh(W)
         if w[0] <= 0.0:
             continue
@@ -221,6 +260,30 @@ def _energy_bound(W_h: np.ndarray, W_identity: np.ndarray, x0: np.ndarray, h: np
         if value >= 0.0:
             best = min(best, np.sqrt(value) * allowance)
     return best
+
+
+class _GramianForm:
+    """Upper bounds of ``v P vᵀ`` for the exact Gramian ``P`` from a computed one.
+
+    With ``P̃`` computed (residual ``<= r``) and ``P_I`` computed for ``Q = I`` (residual
+    ``<= r_I < 1/2``), monotonicity of the inverse Lyapunov operator of a stable ``Â`` gives
+    ``|v (P̃ - P) vᵀ| <= r · v P_I,exact vᵀ <= r · v P_I vᵀ / (1 - r_I)``; the bound adds this
+    and the rounding of the quadratic form. ``valid`` is False when the check fails (the
+    weight is then skipped for the routes using ``P``).
+    """
+
+    def __init__(self, P: np.ndarray, r: float, P_identity: np.ndarray, r_identity: float) -> None:
+        self.P, self.r, self.P_identity, self.r_identity = P, r, P_identity, r_identity
+        self.valid = r_identity < 0.5 and np.linalg.eigvalsh(P_identity)[0] > 0.0
+        self.norm = float(np.linalg.norm(P, 2))
+
+    def quad(self, v: np.ndarray) -> float:
+        if not self.valid:
+            return np.inf
+        value = float(v @ self.P @ v)
+        correction = self.r * float(v @ self.P_identity @ v) / (1.0 - self.r_identity)
+        allowance = 64.0 * self.P.shape[0] * _EPS * float(v @ v) * self.norm
+        return max(value + correction, 0.0) + allowance
 
 
 def _default_weights(abscissa: float, horizon: float, rho: float) -> np.ndarray:
@@ -358,30 +421,32 @@ def _route_bounds(A_e, B_e, C_e, D_e, horizon, weights, energy):
             exp_aT = np.exp(a * horizon)
             A_hat = A_e - a * np.eye(N)
             F_hat = F - a * np.eye(N + 1)
-            P = lyap_A.solve(a, np.outer(b, b))
-            X = lyap_F.solve(a, np.outer(x0, x0))
+            P = _GramianForm(*lyap_A.solve_checked(a, np.outer(b, b)), *lyap_A.solve_checked(a, np.eye(N)))
+            X = _GramianForm(*lyap_F.solve_checked(a, np.outer(x0, x0)), *lyap_F.solve_checked(a, np.eye(N + 1)))
             if energy:
-                WF_identity = lyap_F.solve(a, np.eye(N + 1), transpose=True)
-                WA_identity = lyap_A.solve(a, np.eye(N), transpose=True)
+                WF_identity, rF_identity = lyap_F.solve_checked(a, np.eye(N + 1), transpose=True)
+                WA_identity, rA_identity = lyap_A.solve_checked(a, np.eye(N), transpose=True)
             for i in range(p):
                 c = C_e[i]
                 d = D_e[i, j]
                 h = np.append(c, d)
                 # step: S1, S2, S3
-                s1 = abs(d) + growth * np.sqrt(_quad(c, P))
-                s2 = exp_aT * np.sqrt(2.0 * np.sqrt(_quad(h, X)) * np.sqrt(_quad(h @ F_hat, X)))
+                s1 = abs(d) + growth * np.sqrt(P.quad(c))
+                s2 = exp_aT * np.sqrt(2.0 * np.sqrt(X.quad(h)) * np.sqrt(X.quad(h @ F_hat)))
                 s3 = np.inf
                 if energy:
-                    s3 = exp_aT * _energy_bound(lyap_F.solve(a, np.outer(h, h), transpose=True), WF_identity, x0, h)
+                    W_h, r_h = lyap_F.solve_checked(a, np.outer(h, h), transpose=True)
+                    s3 = exp_aT * _energy_bound(W_h, r_h, WF_identity, rF_identity, x0, h)
                 s_best = min(s1, s2, s3)
                 if s_best < step[i, j]:
                     step[i, j], step_weight[i, j] = s_best, a
                 # impulse (regular part): I1, I2, I3
-                i1 = abs(float(c @ b)) + growth * np.sqrt(_quad(c @ A_e, P))
-                i2 = exp_aT * np.sqrt(2.0 * np.sqrt(_quad(c, P)) * np.sqrt(_quad(c @ A_hat, P)))
+                i1 = abs(float(c @ b)) + growth * np.sqrt(P.quad(c @ A_e))
+                i2 = exp_aT * np.sqrt(2.0 * np.sqrt(P.quad(c)) * np.sqrt(P.quad(c @ A_hat)))
                 i3 = np.inf
                 if energy:
-                    i3 = exp_aT * _energy_bound(lyap_A.solve(a, np.outer(c, c), transpose=True), WA_identity, b, c)
+                    W_c, r_c = lyap_A.solve_checked(a, np.outer(c, c), transpose=True)
+                    i3 = exp_aT * _energy_bound(W_c, r_c, WA_identity, rA_identity, b, c)
                 i_best = min(i1, i2, i3)
                 if i_best < impulse[i, j]:
                     impulse[i, j], impulse_weight[i, j] = i_best, a

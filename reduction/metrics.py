@@ -28,6 +28,7 @@ import scipy.linalg
 
 from models.errors import DimensionError, FlexredTypeError, FlexredValueError
 from reduction._validation import check_positive_real, check_real_scalar, system_arrays
+from reduction.balanced import DEFAULT_STABILITY_MARGIN_RTOL
 from reduction.result import read_only
 
 __all__ = [
@@ -133,37 +134,75 @@ def _sampled_response(A, B, C, D, times: np.ndarray, kind: str) -> np.ndarray:
     return out
 
 
-def sampled_step_response(sys: Any, times_or_horizon: Any, n_samples: int = DEFAULT_N_SAMPLES):
-    """Exact samples of the unit step responses of ``sys`` on ``[0, T]``.
+def _uniform_times(times: Any) -> np.ndarray:
+    """Validate a uniform time grid starting at 0 and return it as a float64 array."""
+    if isinstance(times, (str, bytes)) or times is None:
+        raise FlexredTypeError(f"times must be a 1-d array of sample times, got {type(times).__name__} {times!r}")
+    grid = np.asarray(times)
+    if grid.dtype.kind not in "iuf":
+        raise FlexredTypeError(f"times must be real numbers, got dtype {grid.dtype}")
+    grid = grid.astype(np.float64)
+    if grid.ndim != 1 or grid.size < 2:
+        raise DimensionError(f"times must be a 1-d array with at least 2 samples, got shape {grid.shape}")
+    if not np.isfinite(grid).all():
+        raise FlexredValueError("times must be finite")
+    step = grid[1] - grid[0]
+    if grid[0] != 0.0 or not step > 0.0:
+        raise FlexredValueError(
+            f"times must start at 0 and increase, got times[0]={grid[0]!r}, times[1]={grid[1]!r}"
+        )
+    deviation = float(np.max(np.abs(np.diff(grid) - step)))
+    if deviation > 1e-9 * step:
+        raise FlexredValueError(
+            f"times must be uniformly spaced (the exact discretization uses one step), got step "
+            f"deviations up to {deviation:.3g} s for a step of {step:.6g} s; use np.linspace(0, T, N)"
+        )
+    return grid
+
+
+def sampled_step_response(sys: Any, times: Any) -> np.ndarray:
+    """Exact samples of the unit step responses of ``sys`` (zero initial state).
 
     Parameters
     ----------
     sys : system-like
         See the module docstring; continuous time.
-    times_or_horizon : float
-        The horizon ``T > 0`` (s).
-    n_samples : int, optional
-        Number of uniform samples including 0 and ``T``.
+    times : array_like, shape (N,)
+        Uniform sample times starting at 0 (s), e.g. ``np.linspace(0, T, N)``.
 
     Returns
     -------
-    times : numpy.ndarray, shape (N,)
-    response : numpy.ndarray, shape (N, p, m)
+    numpy.ndarray, shape (N, p, m)
         ``response[k, i, j]``: output ``i`` at ``times[k]`` for a unit step on input ``j``.
+
+    Raises
+    ------
+    FlexredValueError
+        Non-uniform grid, grid not starting at 0, or a response that overflows.
+    DimensionError, FlexredTypeError, NonFiniteError
+        Bad ``sys`` or ``times``.
+
+    Examples
+    --------
+    >>> import control, numpy as np
+    >>> from reduction.metrics import sampled_step_response
+    >>> y = sampled_step_response(control.tf([1.0], [1.0, 0.0]), np.linspace(0.0, 2.0, 5))
+    >>> y[:, 0, 0]
+    array([0. , 0.5, 1. , 1.5, 2. ])
     """
-    times = _time_grid(times_or_horizon, n_samples)
+    grid = _uniform_times(times)
     A, B, C, D = system_arrays(sys)
-    return times, _sampled_response(A, B, C, D, times, "step")
+    return _sampled_response(A, B, C, D, grid, "step")
 
 
-def sampled_impulse_response(sys: Any, times_or_horizon: Any, n_samples: int = DEFAULT_N_SAMPLES):
+def sampled_impulse_response(sys: Any, times: Any) -> np.ndarray:
     """Exact samples of ``C exp(A t) B`` (the impulse response without its ``D delta(t)`` part).
 
-    Parameters and returns as :func:`sampled_step_response`.
+    Parameters, Returns and Raises as :func:`sampled_step_response`.
     """
-    times = _time_grid(times_or_horizon, n_samples)
+    grid = _uniform_times(times)
     A, B, C, D = system_arrays(sys)
-    return times, _sampled_response(A, B, C, D, times, "impulse")
+    return _sampled_response(A, B, C, D, grid, "impulse")
 
 
 def _response_error(full: Any, reduced: Any, horizon: Any, n_samples: Any, kind: str) -> ResponseError:
@@ -282,7 +321,9 @@ def shifted_hinf_error(full: Any, reduced: Any, shift: float, *, tol: float = 1e
     :math:`\bigl(\operatorname{diag}(A - aI, A_r - aI), [B; B_r], [C, -C_r], D - D_r\bigr)`.
     When the shifted error system is stable (always so for shifted balanced truncation with
     :math:`\sigma_r > \sigma_{r+1}`) this is its H-infinity norm; otherwise it is the L-infinity
-    norm on the line, and it is infinite if a pole lies on the line.
+    norm on the line, and it is reported as infinite if a pole of the error system lies on the
+    line to within ``DEFAULT_STABILITY_MARGIN_RTOL * ||A_e - aI||_F`` (the rounding resolution
+    of defective poles).
 
     Parameters
     ----------
@@ -330,7 +371,9 @@ def shifted_hinf_error(full: Any, reduced: Any, shift: float, *, tol: float = 1e
     Be = np.vstack([B, Br])
     Ce = np.hstack([C, -Cr])
     De = D - Dr
-    if np.any(np.abs(np.linalg.eigvals(Ae).real) <= 1e-13 * max(1.0, np.linalg.norm(Ae, 1))):
+    # a pole within the rounding resolution of the line (defective poles such as a rigid-body
+    # double pole are determined only to about sqrt(eps) ||A||) counts as lying on it
+    if np.any(np.abs(np.linalg.eigvals(Ae).real) <= DEFAULT_STABILITY_MARGIN_RTOL * np.linalg.norm(Ae)):
         return float("inf")
     p, m = De.shape
     jobd = "Z" if not De.any() else "D"

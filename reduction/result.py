@@ -55,6 +55,10 @@ class BalancingTransform:
         object.__setattr__(self, "T", read_only(self.T))
         object.__setattr__(self, "T_inv", read_only(self.T_inv))
 
+    def __reduce__(self):
+        # rebuild through the constructor so that unpickled arrays are read-only again
+        return (BalancingTransform, (np.array(self.T), np.array(self.T_inv)))
+
 
 @dataclass(frozen=True, eq=False)
 class ReductionResult:
@@ -93,3 +97,39 @@ class ReductionResult:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hankel_singular_values", read_only(self.hankel_singular_values))
+
+    def __reduce__(self):
+        # control.StateSpace (python-control 0.10) cannot be pickled (it holds a lambda), which
+        # would keep results from crossing process boundaries; pickle its matrices and names.
+        reduced = self.reduced
+        state = (
+            np.array(reduced.A),
+            np.array(reduced.B),
+            np.array(reduced.C),
+            np.array(reduced.D),
+            list(reduced.state_labels),
+            list(reduced.input_labels),
+            list(reduced.output_labels),
+        )
+        return (
+            _rebuild_result,
+            (state, np.array(self.hankel_singular_values), self.shift, self.order, self.error_bound,
+             self.method, self.transform),
+        )
+
+
+def _rebuild_result(state, hankel_singular_values, shift, order, error_bound, method, transform):
+    """Unpickle a :class:`ReductionResult` (see ``ReductionResult.__reduce__``)."""
+    import control
+
+    A, B, C, D, states, inputs, outputs = state
+    reduced = control.ss(A, B, C, D, states=states, inputs=inputs, outputs=outputs)
+    return ReductionResult(
+        reduced=reduced,
+        hankel_singular_values=hankel_singular_values,
+        shift=shift,
+        order=order,
+        error_bound=error_bound,
+        method=method,
+        transform=transform,
+    )

@@ -9,6 +9,9 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
+from models.errors import FlexredTypeError
 from reduction._validation import check_positive_real, system_arrays
 from reduction.balanced import (
     DEFAULT_LYAPUNOV_RTOL,
@@ -74,10 +77,25 @@ def shifted_balanced_truncation_arrays(
     )
 
 
-def _to_result(arrays: BalancedTruncationArrays, method: str) -> ReductionResult:
+def _signal_labels(sys: Any) -> dict:
+    """Input and output names of ``sys`` (StateSpace, TransferFunction or SecondOrderModel)."""
+    from models.second_order import SecondOrderModel
+
+    if isinstance(sys, SecondOrderModel):
+        return {"inputs": list(sys.inputs), "outputs": list(sys.outputs)}
+    inputs, outputs = getattr(sys, "input_labels", None), getattr(sys, "output_labels", None)
+    if inputs is None or outputs is None:
+        return {}
+    return {"inputs": list(inputs), "outputs": list(outputs)}
+
+
+def _to_result(arrays: BalancedTruncationArrays, method: str, sys: Any) -> ReductionResult:
+    """Wrap array-level output in a ReductionResult; the reduced model keeps the signal names."""
     import control
 
-    reduced = control.ss(arrays.A, arrays.B, arrays.C, arrays.D)
+    labels = _signal_labels(sys)
+    states = [f"xb{i + 1}" for i in range(arrays.order)]
+    reduced = control.ss(arrays.A, arrays.B, arrays.C, arrays.D, states=states, **labels)
     transform = None
     if arrays.T is not None:
         transform = BalancingTransform(T=arrays.T, T_inv=arrays.T_inv)
@@ -90,6 +108,12 @@ def _to_result(arrays: BalancedTruncationArrays, method: str) -> ReductionResult
         method=method,
         transform=transform,
     )
+
+
+def _check_flag(value: Any, name: str) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise FlexredTypeError(f"{name} must be True or False, got {type(value).__name__} {value!r}")
+    return bool(value)
 
 
 def shifted_balanced_truncation(
@@ -194,6 +218,7 @@ def shifted_balanced_truncation(
     True
     """
     A, B, C, D = system_arrays(sys)
+    return_transform = _check_flag(return_transform, "return_transform")
     arrays = shifted_balanced_truncation_arrays(
         A,
         B,
@@ -205,7 +230,7 @@ def shifted_balanced_truncation(
         minimality_rtol=minimality_rtol,
         lyapunov_rtol=lyapunov_rtol,
     )
-    return _to_result(arrays, "shifted_bt")
+    return _to_result(arrays, "shifted_bt", sys)
 
 
 def balanced_truncation(
@@ -253,6 +278,7 @@ def balanced_truncation(
     (1, True)
     """
     A, B, C, D = system_arrays(sys)
+    return_transform = _check_flag(return_transform, "return_transform")
     arrays = balanced_truncation_arrays(
         A,
         B,
@@ -264,5 +290,5 @@ def balanced_truncation(
         minimality_rtol=minimality_rtol,
         lyapunov_rtol=lyapunov_rtol,
     )
-    return _to_result(arrays, "bt")
+    return _to_result(arrays, "bt", sys)
 

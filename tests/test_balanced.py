@@ -188,3 +188,10 @@ def test_private_sb03od_layer_matches_public_slycot_function(trans):
     assert scale == 1.0
     np.testing.assert_allclose(ours, public, rtol=0, atol=0)
     np.testing.assert_array_equal(np.tril(ours, -1), 0.0)
+
+
+def test_hankel_singular_values_match_control_hsvd():
+    """python-control's hsvd (Gramians by SLICOT SB03MD, then eigenvalues of W_c W_o)."""
+    A, B, C, D = random_stable(6, 2, 2, seed=21)
+    reference = control.hsvd(control.ss(A, B, C, D))
+    np.testing.assert_allclose(hankel_singular_values(A, B, C), reference, rtol=1e-8)

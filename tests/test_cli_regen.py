@@ -99,8 +99,12 @@ def test_missing_compiler_is_a_warning_not_a_failure(toy_only, tmp_path, monkeyp
 
     monkeypatch.setattr(generate, "find_c_compiler", lambda: None)
     assert main(["regen", "--cache-dir", str(tmp_path)]) == 0
-    err = capsys.readouterr().err
-    assert "warning: toy: compiled C unavailable: no C compiler found on PATH" in err
+    captured = capsys.readouterr()
+    assert "warning: compiled C unavailable: no C compiler found on PATH" in captured.err
+    assert _rows(captured.out)["toy"][1] == "new"
+    assert "library" not in cache.read_entry("toy", toy_only["current"].source_hash, tmp_path).paths
+    # without a compiler, compiled C is not required: the SX/numpy entry counts as current
+    assert main(["regen", "--check", "--cache-dir", str(tmp_path)]) == 0
 
 
 def test_unknown_model_is_an_error(toy_only, tmp_path, capsys):

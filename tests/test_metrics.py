@@ -39,11 +39,11 @@ def times():
 )
 def test_sampled_responses_match_closed_forms(num, den, step, impulse):
     G = control.tf(num, den)
-    t, y = sampled_step_response(G, T, N)
-    np.testing.assert_allclose(t, times(), rtol=0, atol=0)
+    t = times()
+    y = sampled_step_response(G, t)
     assert y.shape == (N, 1, 1)
     np.testing.assert_allclose(y[:, 0, 0], step(t), rtol=0, atol=1e-12 * max(1.0, np.abs(step(t)).max()))
-    t, h = sampled_impulse_response(G, T, N)
+    h = sampled_impulse_response(G, t)
     np.testing.assert_allclose(h[:, 0, 0], impulse(t), rtol=0, atol=1e-12 * max(1.0, np.abs(impulse(t)).max()))
 
 
@@ -51,7 +51,8 @@ def test_mimo_step_response_matches_control_step_response():
     rng = np.random.default_rng(0)
     sys = control.rss(6, 3, 2, strictly_proper=False)
     sys = control.ss(sys.A, sys.B, sys.C, rng.standard_normal((3, 2)))
-    t, y = sampled_step_response(sys, T, N)
+    t = times()
+    y = sampled_step_response(sys, t)
     ref = control.step_response(sys, T=t)  # independent: python-control's simulation
     np.testing.assert_allclose(y, np.moveaxis(ref.outputs, -1, 0), rtol=0, atol=1e-9 * np.abs(y).max())
 
@@ -69,7 +70,7 @@ def test_step_error_fields_and_definitions():
     np.testing.assert_array_equal(err.channel_max_abs_error, diff.max(axis=0))
     assert err.horizon == T
     assert not err.full.flags.writeable
-    _, y_reduced = sampled_step_response(reduced.reduced, T, N)
+    y_reduced = sampled_step_response(reduced.reduced, err.times)
     np.testing.assert_array_equal(err.reduced, y_reduced)
 
 
@@ -146,3 +147,9 @@ def test_metric_argument_errors():
         step_error(control.tf([1.0], [1.0, -0.5], dt=0.1), G, 1.0)
     with pytest.raises(FlexredValueError, match="overflow"):
         step_error(control.tf([1.0], [1.0, -200.0]), G, 10.0)
+    with pytest.raises(FlexredValueError, match="uniformly spaced"):
+        sampled_step_response(G, np.array([0.0, 1.0, 3.0]))
+    with pytest.raises(FlexredValueError, match="start at 0"):
+        sampled_impulse_response(G, np.array([1.0, 2.0, 3.0]))
+    with pytest.raises(DimensionError, match="at least 2 samples"):
+        sampled_step_response(G, np.array([0.0]))

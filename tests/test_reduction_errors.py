@@ -97,7 +97,7 @@ def test_shift_too_small_lists_poles_and_admissible_shift():
         shifted_balanced_truncation(G, 2, 0.5)
     message = str(info.value)
     assert "1+2j" in message and "1-2j" in message  # the offending poles
-    assert "-3" not in message.split("Re >= shift:")[1].split("]")[0]  # only the offending ones
+    assert "-3" not in message.split("Re >= shift (to rounding):")[1].split("]")[0]  # only the offending ones
     assert "must be > max Re(pole of A) = 1" in message
     result = shifted_balanced_truncation(G, 2, 1.5)  # above the bound it works
     assert result.reduced.nstates == 2
@@ -253,3 +253,11 @@ def test_register_method_refuses_duplicates_and_non_callables():
     with raises(FlexredValueError, "non-empty"):
         register_method("", shifted_balanced_truncation)
     assert "test_dummy" not in METHODS
+
+
+def test_array_level_shift_validated():
+    A, B, C, D = non_minimal_system()
+    with raises(FlexredValueError, "shift must be >= 0, got shift=-1.0"):
+        balanced_truncation_arrays(A - np.eye(4), B, C, D, 1, shift=-1.0)
+    with raises(FlexredTypeError, "shift must be a real number"):
+        balanced_truncation_arrays(A - np.eye(4), B, C, D, 1, shift="1")

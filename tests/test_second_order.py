@@ -109,3 +109,16 @@ def test_bad_input_raises_clear_errors(change, error, pattern):
     with pytest.raises(error, match=pattern) as info:
         SecondOrderModel(**data)
     assert isinstance(info.value, FlexredError)
+
+
+def test_pickle_round_trip_keeps_read_only_arrays():
+    import pickle
+
+    model = SecondOrderModel(**random_model(3, 1, 2, 1), coordinates=("a", "b", "c"))
+    model.natural_frequencies()  # fill the cache before pickling
+    clone = pickle.loads(pickle.dumps(model))
+    for key in ("M", "K", "B", "C"):
+        np.testing.assert_array_equal(getattr(clone, key), getattr(model, key))
+        assert not getattr(clone, key).flags.writeable
+    assert clone.coordinates == ("a", "b", "c") and clone.n_rigid == model.n_rigid
+    np.testing.assert_array_equal(clone.natural_frequencies(), model.natural_frequencies())

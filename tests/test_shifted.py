@@ -155,6 +155,8 @@ def test_inputs_not_mutated(model):
         np.testing.assert_array_equal(X, X0)
 
 
+# control.tf(ss) of the MIMO test models warns about tiny leading numerator coefficients
+@pytest.mark.filterwarnings("ignore:Badly conditioned filter coefficients")
 def test_transfer_function_tuple_and_model_inputs_agree(model):
     sys = model.to_statespace()
     shift, order = 0.5, 3
@@ -163,15 +165,17 @@ def test_transfer_function_tuple_and_model_inputs_agree(model):
         "tuple": shifted_balanced_truncation((sys.A, sys.B, sys.C, sys.D), order, shift),
         "model": shifted_balanced_truncation(model, order, shift),
     }
-    if sys.ninputs == 1 and sys.noutputs == 1:
-        # python-control's tf -> ss realization (slycot td04ad) is minimal for SISO; the
-        # resulting different realization has the same invariants
-        others["tf"] = shifted_balanced_truncation(control.tf(sys), order, shift)
+    # python-control realizes a transfer function with slycot td04ad: minimal for SISO, for MIMO
+    # a larger realization whose extra Hankel singular values are numerically zero
+    others["tf"] = shifted_balanced_truncation(control.tf(sys), order, shift)
+    n = sys.nstates
     for name, other in others.items():
+        hsv = other.hankel_singular_values
         np.testing.assert_allclose(
-            other.hankel_singular_values, reference.hankel_singular_values, rtol=1e-7,
+            hsv[:n], reference.hankel_singular_values, rtol=1e-7,
             atol=1e-9 * reference.hankel_singular_values[0], err_msg=name,
         )
+        assert np.all(hsv[n:] < 1e-12 * hsv[0]), name
         assert other.error_bound == pytest.approx(reference.error_bound, rel=1e-6, abs=1e-9 * reference.hankel_singular_values[0])
         for s in (shift + 0.7j, shift + 3.0j, 1j, 2.0):
             ours = freqresp(*(np.asarray(X) for X in (other.reduced.A, other.reduced.B, other.reduced.C, other.reduced.D)), s)
@@ -237,9 +241,10 @@ def test_bound_holds_on_re_s_equal_a_but_not_on_the_imaginary_axis():
     G = control.tf([1.0], [1.0, 0.0, 0.0]) + control.tf([0.1], [1.0, 0.02, 100.0])
     result = shifted_balanced_truncation(G, 2, 0.5)
     assert shifted_hinf_error(G, result.reduced, 0.5) <= result.error_bound
-    # on Re s = 0 the error is unbounded (G has poles there, G_r does not): the computed value
-    # is limited only by the rounding of the double pole at 0
-    assert shifted_hinf_error(G, result.reduced, 0.0) > 1e6 * result.error_bound
+    # on Re s = 0 the error is unbounded (G has poles there, G_r does not)
+    assert shifted_hinf_error(G, result.reduced, 0.0) == float("inf")
+    # and close to the axis it is already far above the bound
+    assert shifted_hinf_error(G, result.reduced, 0.1) > 100 * result.error_bound
 
 
 def test_imaginary_axis_poles_are_not_kept():
@@ -268,3 +273,68 @@ def test_time_domain_error_grows_like_exp_at():
     result = shifted_balanced_truncation(G, 2, 0.5)
     assert impulse_error(G, result, 10.0, n_samples=2001).relative_error < 0.01
     assert impulse_error(G, result, 100.0, n_samples=20001).relative_error > 0.5
+
+
+from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from models.errors import MinimalityError  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    n=st.integers(1, 5),
+    m=st.integers(1, 3),
+    p=st.integers(1, 3),
+    n_rigid=st.integers(0, 2),
+    shift=st.floats(0.05, 3.0),
+    order_fraction=st.floats(0.0, 1.0),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_property_bound_and_shifted_stability(n, m, p, n_rigid, shift, order_fraction, seed):
+    n_rigid = min(n_rigid, n)
+    model = random_second_order(n, m, p, n_rigid, seed)
+    sys = model.to_statespace()
+    order = 1 + int(order_fraction * (sys.nstates - 2))
+    try:
+        result = shifted_balanced_truncation(sys, order, shift)
+    except MinimalityError:
+        assume(False)  # numerically non-minimal draw: a documented error, not a property failure
+    hsv = result.hankel_singular_values
+    assume(hsv[order - 1] > hsv[order] * (1 + 1e-6))  # no tie at the truncation point
+    error = shifted_hinf_error(sys, result.reduced, shift)
+    # the computed error cannot go below rounding level (~eps * ||G||_H-inf <= eps * 2 sum sigma)
+    # even when the exact bound does (e.g. K = 0: two states carry sigma ~ 1e-34 and 1e-80)
+    rounding_floor = 1e-12 * hsv[0]
+    assert hsv[order] * (1 - 1e-8) <= error <= result.error_bound * (1 + 1e-8) + rounding_floor
+    assert np.max(result.reduced.poles().real) < shift
+
+
+def test_reduced_model_keeps_signal_names_and_flag_checked():
+    from models.errors import FlexredTypeError
+
+    model = random_second_order(3, 2, 2, 1, seed=5)
+    model = SecondOrderModel(M=model.M, K=model.K, B=model.B, C=model.C, inputs=("tau1", "tau2"), outputs=("th2", "th3"))
+    result = shifted_balanced_truncation(model, 3, 0.5)
+    assert result.reduced.input_labels == ["tau1", "tau2"]
+    assert result.reduced.output_labels == ["th2", "th3"]
+    assert result.reduced.state_labels == ["xb1", "xb2", "xb3"]
+    with pytest.raises(FlexredTypeError, match="return_transform must be True or False"):
+        shifted_balanced_truncation(model, 3, 0.5, return_transform="yes")
+
+
+def test_result_pickles_across_processes():
+    """ReductionResult must survive pickling (process-based sweeps), arrays read-only again."""
+    import pickle
+
+    model = random_second_order(3, 1, 2, 1, seed=8)
+    result = shifted_balanced_truncation(model, 3, 0.5, return_transform=True)
+    clone = pickle.loads(pickle.dumps(result))
+    for name in ("A", "B", "C", "D"):
+        np.testing.assert_array_equal(getattr(clone.reduced, name), getattr(result.reduced, name))
+    assert clone.reduced.output_labels == result.reduced.output_labels
+    np.testing.assert_array_equal(clone.hankel_singular_values, result.hankel_singular_values)
+    np.testing.assert_array_equal(clone.transform.T_inv, result.transform.T_inv)
+    assert (clone.shift, clone.order, clone.error_bound, clone.method) == (
+        result.shift, result.order, result.error_bound, result.method)
+    assert not clone.hankel_singular_values.flags.writeable and not clone.transform.T.flags.writeable

@@ -76,12 +76,17 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         if name not in codegen.MODEL_NAMES:
             raise FlexredValueError(f"--model {name!r} is not a model; allowed: {', '.join(codegen.MODEL_NAMES)}")
+    from codegen.generate import find_c_compiler
+
     root = cache.resolve_cache_dir(args.cache_dir)
     compiled = not args.no_compile
+    problems = []
+    if compiled and find_c_compiler() is None:
+        compiled = False  # compiled C cannot be built here: neither build nor require it
+        problems.append("compiled C unavailable: no C compiler found on PATH (looked for 'gcc' and 'cc')")
     print(f"cache {root} (generator {GENERATOR_VERSION}, casadi {cache.casadi.__version__})")
     header = ("model", "status", "source hash") + tuple(f"{s} [s]" for s in STEPS) + ("total [s]",)
     rows = []
-    problems = []
     stale = []
     start_all = time.perf_counter()
     for name in names:
