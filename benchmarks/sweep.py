@@ -10,8 +10,9 @@ All figures come from the same run on the same grid and the same M(θ), K(θ):
 * **flexred kernel**: the batched reduction of :mod:`reduction.sweep_kernel` (modal form,
   closed-form shifted Gramians, square-root balancing and truncation) for the whole grid,
   what ``flexred sweep`` does per chunk apart from poles and step responses;
-* **flexred sweep**: :func:`reduction.sweep.sweep` end to end (M, K evaluation, reduction, poles of
-  full and reduced models, step responses on the horizon, Dataset), serial and on processes;
+* **flexred sweep**: :func:`reduction.sweep.sweep` end to end (M, K evaluation, validation,
+  reduction, poles of full and reduced models, step responses on the horizon, Dataset), serial
+  and on processes, and without the step responses (``horizon=None``);
 * **python-control loop**: per configuration ``control.ss`` of ``(A - aI, B, C, 0)``,
   ``control.balred`` (slycot ab09ad) and the shift back ``control.ss(A_r + aI, ...)``;
 * **floor**: the bare LAPACK work of a per-configuration balanced truncation, two Lyapunov solves
@@ -29,9 +30,18 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+# running "python benchmarks/sweep.py" puts benchmarks/ first on sys.path, where benchmarks/codegen.py
+# would shadow the codegen package
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
 
 def _load_model(name: str):
+    if name == "toy":  # codegen's 5-coordinate toy model (3 rigid + 2 flexible modes), generated code
+        import codegen
+        from codegen.toy import TOY_PARAMETER_NAMES, toy_model
+
+        params = dict(zip(TOY_PARAMETER_NAMES, (1.0, 0.8, 0.5, 1.2, 0.7, 1.0, 0.8, 30.0, 20.0, 5.0)))
+        return codegen.from_symbolic(toy_model()), params, "codegen toy model (generated)"
     try:
         import codegen
         from reduction.sweep import _default_parameters
@@ -127,6 +137,7 @@ def main(argv=None) -> int:
     kw = dict(theta2=t2, theta3=t3, order=order, shift=a, params=params, progress=False)
     timings = {
         "flexred kernel (reduction only, serial)": _best(flexred_kernel, args.repeat),
+        "flexred sweep (no step responses, serial)": _best(lambda: sweep(model, executor="serial", horizon=None, **kw), args.repeat),
         "flexred sweep (everything, serial)": _best(lambda: sweep(model, executor="serial", **kw), args.repeat),
         f"flexred sweep (everything, {local_cores()} processes)": _best(
             lambda: sweep(model, executor="processes", chunk_size=max(16, -(-N // (4 * local_cores()))), **kw), args.repeat

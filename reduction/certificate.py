@@ -314,6 +314,8 @@ def horizon_certificate(full, reduced, horizon: float, *, weights=None, energy: 
     Returns
     -------
     HorizonCertificate
+        Infinite bounds when the error system grows faster than ``e^{300 t / T}`` (a
+        right-half-plane pole with ``Re λ · T > 300``).
 
     Raises
     ------
@@ -344,6 +346,14 @@ def horizon_certificate(full, reduced, horizon: float, *, weights=None, energy: 
         raise FlexredValueError(
             f"weights: none exceeds the spectral abscissa {abscissa:.6g} of the error system (+{margin:.3g})"
         )
+    # e^{aT} beyond e^{MAX_EXPONENT} only gives astronomically large bounds (and overflows)
+    weights = weights[weights * horizon <= MAX_EXPONENT]
+    if weights.size == 0:
+        infinite = np.full((p, m), np.inf)
+        return HorizonCertificate(
+            horizon=horizon, step_bound=infinite, impulse_bound=infinite, step_weight=np.full((p, m), np.nan),
+            impulse_weight=np.full((p, m), np.nan), feedthrough_difference=D_e,
+        )
     # the whole error realization, and (when it has a separated cluster at 0) the sum of the
     # bounds of its two block-diagonal parts; the smaller is taken per channel
     step, impulse, step_weight, impulse_weight = _route_bounds(A_e, B_e, C_e, D_e, horizon, weights, energy)
@@ -364,6 +374,9 @@ def horizon_certificate(full, reduced, horizon: float, *, weights=None, energy: 
     )
 
 
+#: largest ``a T`` used; a reduced pole with ``Re λ · T`` above it gives infinite bounds
+MAX_EXPONENT = 300.0
+
 #: the zero cluster is split off when its radius is below ZERO_CLUSTER_RTOL ρ and the next eigenvalue
 #: modulus above ZERO_CLUSTER_GAP times that radius
 ZERO_CLUSTER_RTOL = 1e-6
@@ -371,7 +384,7 @@ ZERO_CLUSTER_GAP = 1e3
 
 
 def _split_zero_cluster(A, B, C, rho):
-    """Split ``(A, B, C)`` into the eigenvalue cluster at 0 and the rest (exact similarity, block diagonal).
+    r"""Split ``(A, B, C)`` into the eigenvalue cluster at 0 and the rest (exact similarity, block diagonal).
 
     Ordered real Schur form (cluster first) and the Sylvester equation
     :math:`T_{11}X - XT_{22} = -T_{12}` give :math:`S^{-1} A S = T_{11} \oplus T_{22}`. Returns

@@ -65,7 +65,13 @@ CASE_NAMES = ("example1", "example2", "sweep")
 #: methods of flexred that promise marginal stability (closed left half plane, rigid modes kept)
 FLEXRED_METHODS = ("rigid_modal", "structure_bt", "structure_bt_free", "rigid_shifted_bt")
 REPORT_METHODS = ("shifted_bt", "printed")
+#: the report's algorithm at the shift that minimizes the certified long-horizon bound (optional)
+CERTIFIED_SHIFT_METHOD = "shifted_bt_cert"
+#: candidate shifts of CERTIFIED_SHIFT_METHOD, relative to the case's shift
+CERTIFIED_SHIFT_FACTORS = np.logspace(-2.0, 0.5, 8)
 ALL_METHODS = ("shifted_bt", "printed", "balred", *FLEXRED_METHODS)
+DEFAULT_METHODS = ALL_METHODS
+KNOWN_METHODS = (*ALL_METHODS, CERTIFIED_SHIFT_METHOD)
 RHP_RTOL = 1e-6
 RIGID_RTOL = 1e-6
 CSV_COLUMNS = ("example", "method", "order", "error_short", "error_long", "rhp_poles", "rigid_kept", "bound", "status")
@@ -337,7 +343,7 @@ def _worst_from_sweep(shift: float, horizon: float, order: int) -> tuple[float, 
     from reduction.sweep import sweep
 
     ds = sweep("radial", shift=shift, order=order, horizon=horizon, n_time=2001, progress=False, executor="serial")
-    name = next(v for v in ("step_error", "step_error_rel", "relative_step_error") if v in ds)
+    name = next(v for v in ("step_error_rel", "step_error") if v in ds)
     err = ds[name]
     flat = err.stack(config=("theta2", "theta3"))
     idx = int(np.nanargmax(flat.values))
@@ -417,6 +423,12 @@ def _reduce(case: CompareCase, method: str, order: int):
         if reduced.nstates != order:
             raise FlexredValueError(f"balred returned order {reduced.nstates} (keeps every jω-axis pole)")
         return reduced
+    if method == CERTIFIED_SHIFT_METHOD:
+        from reduction.certificate import certified_shift
+
+        choice = certified_shift(case.full, order, case.horizons[1], method="shifted_bt",
+                                 shifts=case.shift * CERTIFIED_SHIFT_FACTORS)
+        return choice.result.reduced
     from reduction.methods import METHODS
 
     result = METHODS[method](case.full, order, case.shift)
@@ -463,9 +475,9 @@ def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] 
     """
     from reduction.methods import METHODS
 
-    unknown = [m for m in methods if m not in ALL_METHODS and m not in METHODS]
+    unknown = [m for m in methods if m not in KNOWN_METHODS and m not in METHODS]
     if unknown:
-        raise FlexredValueError(f"methods: unknown {unknown} (allowed: {', '.join(ALL_METHODS)})")
+        raise FlexredValueError(f"methods: unknown {unknown} (allowed: {', '.join(KNOWN_METHODS)})")
     cases = [build_case(name, use_sweep_module=use_sweep_module) for name in names]
     rows: list[CompareRow] = []
     for case in cases:
@@ -558,7 +570,7 @@ def format_table(cases: Sequence[CompareCase], rows: Sequence[CompareRow]) -> st
         header = f"{'order':>5}  {'method':<18} {'err_short':>10} {'err_long':>10} {'bound':>10} {'rhp':>4} {'rigid':>5}  status"
         out.append(header)
         out.append("-" * len(header))
-        case_rows = sorted((r for r in rows if r.example == case.name), key=lambda r: (r.order, ALL_METHODS.index(r.method) if r.method in ALL_METHODS else 99))
+        case_rows = sorted((r for r in rows if r.example == case.name), key=lambda r: (r.order, KNOWN_METHODS.index(r.method) if r.method in KNOWN_METHODS else 99))
         last_order = None
         for r in case_rows:
             if last_order is not None and r.order != last_order:
@@ -613,12 +625,12 @@ def plot_comparison(cases: Sequence[CompareCase], rows: Sequence[CompareRow], pa
 
     fig, axes = plt.subplots(2, len(cases), figsize=(5 * len(cases), 7.5), squeeze=False)
     styles = {"shifted_bt": "o-", "printed": "*", "balred": "x", "rigid_modal": "s-", "structure_bt": "^-",
-              "structure_bt_free": "v--", "rigid_shifted_bt": "d:"}
-    colors = {m: f"C{i}" for i, m in enumerate(ALL_METHODS)}
+              "structure_bt_free": "v--", "rigid_shifted_bt": "d:", CERTIFIED_SHIFT_METHOD: "o:"}
+    colors = {m: f"C{i}" for i, m in enumerate(KNOWN_METHODS)}
     for col, case in enumerate(cases):
         for row_index, (attr, horizon) in enumerate((("error_long", case.horizons[1]), ("error_short", case.horizons[0]))):
             ax = axes[row_index][col]
-            for method in ALL_METHODS:
+            for method in KNOWN_METHODS:
                 pts = [(r.order, getattr(r, attr)) for r in rows
                        if r.example == case.name and r.method == method and r.ok and getattr(r, attr)]
                 if pts:

@@ -123,12 +123,12 @@ def _check_order_split(order, form: ModalForm, even: bool) -> tuple[int, int]:
     return order, flexible_order
 
 
-def _result(reduced, hsv, shift, order, method) -> ReductionResult:
+def _result(reduced, hsv, shift, order, method, error_bound=None) -> ReductionResult:
     if reduced.nstates != order:  # internal consistency, not user input
         raise RuntimeError(f"{method}: built {reduced.nstates} states instead of {order}")
     return ReductionResult(
         reduced=reduced, hankel_singular_values=hsv, shift=float(shift), order=int(order),
-        error_bound=None, method=method, transform=None,
+        error_bound=error_bound, method=method, transform=None,
     )
 
 
@@ -293,10 +293,8 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
             dc_reduced = -out.C @ sla.lu_solve(lu, out.B)
     D = (dc_full - dc_reduced if dc_correction else np.zeros((p, m))) + form.feedthrough
     reduced = _block_diag_ss(rigid_ss, reduced_flexible, D)
-    result = _result(reduced, _shifted_hsv(form, shift), shift, order, "rigid_shifted_bt")
-    if not dc_correction:
-        object.__setattr__(result, "error_bound", bound)
-    return result
+    return _result(reduced, _shifted_hsv(form, shift), shift, order, "rigid_shifted_bt",
+                   error_bound=None if dc_correction else bound)
 
 
 # ---------------------------------------------------------------------------------------------

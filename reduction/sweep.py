@@ -28,8 +28,7 @@ import math
 import numbers
 import os
 import time
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -233,6 +232,8 @@ class SweepSpec:
         Step-response horizon ``T`` [s].
     n_time : int
         Samples on ``[0, T]``.
+    certificate : bool
+        Whether the certified step-error bound on ``[0, T]`` is computed per configuration.
     """
 
     model: str
@@ -249,8 +250,9 @@ class SweepSpec:
     tol: float | None
     shift: float
     method: str
-    horizon: float
+    horizon: float | None
     n_time: int
+    certificate: bool = False
 
     @property
     def n_configs(self) -> int:
@@ -280,8 +282,9 @@ class SweepSpec:
             "tol": None if self.tol is None else float(self.tol).hex(),
             "shift": float(self.shift).hex(),
             "method": self.method,
-            "horizon": float(self.horizon).hex(),
+            "horizon": None if self.horizon is None else float(self.horizon).hex(),
             "n_time": self.n_time,
+            "certificate": self.certificate,
         }
 
     @property
@@ -353,16 +356,10 @@ def _default_parameters(model) -> Any:
 
 
 def _parameter_vector(model, params) -> np.ndarray:
-    try:
-        from codegen.evaluate import parameter_vector
-    except ImportError:  # pragma: no cover - codegen always ships evaluate
-        parameter_vector = None
-    names = tuple(model.parameter_names)
-    if parameter_vector is not None:
-        return np.asarray(parameter_vector(params, names), dtype=float)
-    if isinstance(params, Mapping):  # pragma: no cover
-        return np.array([float(params[n]) for n in names])
-    return np.asarray(params, dtype=float)  # pragma: no cover
+    """The parameter values in ``model.parameter_names`` order (validated by codegen)."""
+    from codegen.evaluate import parameter_vector
+
+    return np.asarray(parameter_vector(params, tuple(model.parameter_names)), dtype=float)
 
 
 def check_mass_stiffness(M: np.ndarray, K: np.ndarray, spec_text: str, angles_deg: np.ndarray) -> None:
@@ -436,9 +433,10 @@ class ChunkTask:
     tol: float | None
     shift: float
     method: str
-    horizon: float
+    horizon: float | None
     n_time: int
     r_max: int
+    certificate: bool = False
 
 
 def _poles_full(modal: kernel.ModalForm) -> np.ndarray:
@@ -461,16 +459,20 @@ def _reduced_poles(A_r: np.ndarray, orders: np.ndarray, r_max: int) -> np.ndarra
 
 
 def _step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, np.ndarray]:
-    y_full = kernel.full_step_responses(modal, times)
-    peak = np.abs(y_full).max(axis=(1, 2, 3))
-    err = np.full(A_r.shape[0], np.nan)
+    """``step_error`` and ``step_error_rel`` of every model (NaN where the reduced model is NaN)."""
+    N = A_r.shape[0]
+    err = np.full(N, np.nan)
+    peak = np.full(N, np.nan)
     for r in np.unique(orders):
         sel = np.flatnonzero(orders == r)
         ok = sel[np.isfinite(A_r[sel, :r, :r]).all(axis=(1, 2))]
         if ok.size == 0:
             continue
-        y_red = kernel.reduced_step_responses(A_r[ok, :r, :r], B_r[ok, :r], C_r[ok, :, :r], D_r[ok], times)
-        err[ok] = np.abs(y_full[ok] - y_red).max(axis=(1, 2, 3))
+        whole = ok.size == N
+        sub = modal if whole else kernel.ModalForm(*(np.asarray(a)[ok] for a in (modal.omega2, modal.Phi, modal.beta, modal.gamma)))
+        pick = slice(None) if whole else ok
+        e, pk = kernel.step_response_errors(sub, A_r[pick, :r, :r], B_r[pick, :r], C_r[pick, :, :r], D_r[pick], times)
+        err[ok], peak[ok] = e, pk
     with np.errstate(invalid="ignore", divide="ignore"):
         rel = np.where(peak > 0, err / peak, np.nan)
     return err, rel
@@ -545,6 +547,23 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
     return out
 
 
+def _certificates(modal, arrays, valid, horizon) -> np.ndarray:
+    """Certified bound of the step-response error on [0, horizon] (reduction.certificate), per model."""
+    from reduction.certificate import horizon_certificate
+
+    A, B, C = modal.state_space(0.0)
+    out = np.array(arrays["certificate"], dtype=float)
+    for k in np.flatnonzero(valid):
+        r = int(arrays["order"][k])
+        full = (A[k], B[k], C[k], np.zeros((C.shape[1], B.shape[2])))
+        reduced = (arrays["A_r"][k, :r, :r], arrays["B_r"][k, :r], arrays["C_r"][k, :, :r], arrays["D_r"][k])
+        try:
+            out[k] = horizon_certificate(full, reduced, horizon).step
+        except FlexredError:
+            out[k] = np.nan
+    return out
+
+
 def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     """Reduce every configuration of one chunk; returns ``{variable: array (chunk size, ...)}``."""
     modal = kernel.modal_form(task.M, task.K, task.B, task.C)
@@ -565,15 +584,21 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
         }
     else:
         arrays = _generic_reductions(task, modal)
-    times = np.linspace(0.0, task.horizon, task.n_time)
+    times = None if task.horizon is None else np.linspace(0.0, task.horizon, task.n_time)
     poles_full = _poles_full(modal)
     poles_red = _reduced_poles(arrays["A_r"], arrays["order"], task.r_max)
-    err, rel = _step_errors(modal, arrays["A_r"], arrays["B_r"], arrays["C_r"], arrays["D_r"], arrays["order"], times)
+    if task.horizon is None:
+        err = rel = np.full(N, np.nan)
+    else:
+        err, rel = _step_errors(modal, arrays["A_r"], arrays["B_r"], arrays["C_r"], arrays["D_r"], arrays["order"], times)
     scale = np.maximum(1.0, np.abs(poles_full).max(axis=1))
     n_rhp = kernel.count_rhp(poles_red, RHP_RTOL * scale)
-    with np.errstate(invalid="ignore"):
-        max_real = np.where(np.isfinite(poles_red.real).any(axis=1), np.nanmax(np.where(np.isfinite(poles_red.real), poles_red.real, -np.inf), axis=1), np.nan)
+    real = poles_red.real
+    finite = np.isfinite(real)
+    max_real = np.where(finite.any(axis=1), np.where(finite, real, -np.inf).max(axis=1), np.nan)
     valid = arrays["status"] == 0
+    if task.certificate:
+        arrays["certificate"] = _certificates(modal, arrays, valid, task.horizon)
     arrays.update(
         index=np.asarray(task.indices, dtype=np.int64),
         M=np.array(task.M),
@@ -609,7 +634,7 @@ _VARIABLES = {
     "D_r": (("output", "input"), "output unit / input unit", "reduced D"),
     "poles_reduced": (("pole_r",), "1/s", "poles of the reduced model (sorted by real, then imaginary part), NaN beyond order"),
     "bound": ((), "output unit / input unit", "a-priori H-infinity error bound on Re s = shift (NaN if the method has none)"),
-    "certificate": ((), "output unit", "error certificate of the method on the horizon (NaN if the method gives none)"),
+    "certificate": ((), "output unit", "certified bound of step_error on [0, horizon] (NaN unless asked for or given by the method)"),
     "step_error": ((), "output unit", "max over time, outputs, inputs of |y_full - y_reduced| for unit steps on [0, horizon]"),
     "step_error_rel": ((), "1", "step_error / max |y_full|"),
     "n_rhp_poles": ((), "1", "number of reduced poles with Re > rhp_tolerance (-1 where the reduction failed)"),
@@ -664,9 +689,10 @@ def _assemble(spec: SweepSpec, merged: dict[str, np.ndarray], elapsed: float | N
         "order_requested": -1 if spec.order is None else spec.order,
         "tol": np.nan if spec.tol is None else spec.tol,
         "n_states_full": spec.n_states,
-        "horizon": spec.horizon,
+        "horizon": np.nan if spec.horizon is None else spec.horizon,
         "horizon_units": "s",
         "n_time": spec.n_time,
+        "certificate_computed": int(spec.certificate),
         "rhp_tolerance": f"Re(pole) > {RHP_RTOL:g} * max(1, max|poles_full|)",
         "parameter_names": list(spec.parameter_names),
         "parameter_values": np.array(spec.parameter_values, dtype=float),
@@ -704,7 +730,8 @@ def _choose_executor(name: str, spec: SweepSpec, n_chunks: int, scheduler) -> st
         return "dask"
     if name != "auto":
         return name
-    estimated = spec.n_configs * _COST_PER_STATE_CUBED * spec.n_states**3 * (1 if spec.method == FAST_METHOD else 30)
+    per_config = _COST_PER_STATE_CUBED * spec.n_states**3 * (1 if spec.method == FAST_METHOD else 30)
+    estimated = spec.n_configs * (per_config + (2e-3 if spec.certificate else 0.0))
     if estimated < AUTO_SERIAL_SECONDS or n_chunks < 2 or local_cores() < 2:
         return "serial"
     return "processes"
@@ -721,8 +748,9 @@ def sweep(
     shift: float = 0.2,
     params: Any = None,
     method: str = FAST_METHOD,
-    horizon: float = 5.0,
+    horizon: float | None = 5.0,
     n_time: int = 501,
+    certificate: bool = False,
     out: str | os.PathLike | None = None,
     executor: str = "auto",
     scheduler: Any = None,
@@ -755,10 +783,15 @@ def sweep(
     method : str
         A method of :mod:`reduction.methods`; ``"shifted_bt"`` runs on the batched kernel
         :mod:`reduction.sweep_kernel`, other methods once per configuration.
-    horizon : float
-        Step-response horizon ``T > 0`` [s] of ``step_error``.
+    horizon : float or None
+        Step-response horizon ``T > 0`` [s] of ``step_error``; None: no step responses
+        (``step_error`` is NaN; the sweep is then about 4 times faster).
     n_time : int
         Samples on ``[0, T]`` (≥ 2).
+    certificate : bool
+        Also compute, per configuration, the certified bound of the step-response error on
+        ``[0, T]`` (:func:`reduction.certificate.horizon_certificate`; ~ms per configuration)
+        into ``certificate``.
     out : path, optional
         NetCDF output file. Results go to ``<out>.partial/`` while running; an interrupted
         sweep resumes when called again with the same arguments; a finished one is read back.
@@ -798,7 +831,10 @@ def sweep(
     if isinstance(theta1, bool) or not isinstance(theta1, numbers.Real) or not math.isfinite(float(theta1)):
         raise FlexredValueError(f"theta1 must be one finite angle [deg], got {theta1!r}")
     shift = _positive_real(shift, "shift")
-    horizon = _positive_real(horizon, "horizon")
+    if horizon is not None:
+        horizon = _positive_real(horizon, "horizon")
+    if certificate and horizon is None:
+        raise FlexredValueError("certificate=True needs a horizon (the certificate bounds the step error on [0, horizon])")
     n_time = _positive_int(n_time, "n_time", minimum=2)
     chunk_size = _positive_int(chunk_size, "chunk_size")
     if order is not None and tol is not None:
@@ -848,6 +884,7 @@ def sweep(
         method=method,
         horizon=horizon,
         n_time=n_time,
+        certificate=bool(certificate),
     )
 
     # ---- an existing result: done, or a different sweep
@@ -899,6 +936,7 @@ def sweep(
                 chunk_id=c, indices=idx, M=np.ascontiguousarray(M[idx]), K=np.ascontiguousarray(K[idx]), B=B, C=C,
                 coordinates=spec.coordinates, inputs=spec.inputs, outputs=spec.outputs,
                 order=order, tol=tol, shift=shift, method=method, horizon=horizon, n_time=n_time, r_max=spec.r_max,
+                certificate=spec.certificate,
             )
         )
 
@@ -959,7 +997,9 @@ def summary_lines(ds) -> list[str]:
         if np.isfinite(ds.bound.values).any()
         else "bound: none (method has no a-priori bound)",
         f"relative step error on [0, {ds.attrs['horizon']:g}] s: {float(ds.step_error_rel.min()):.3g} .. "
-        f"{float(ds.step_error_rel.max()):.3g}",
+        f"{float(ds.step_error_rel.max()):.3g}"
+        if np.isfinite(ds.step_error_rel.values).any()
+        else "step error: not computed",
         f"configurations whose reduced model has right-half-plane poles: {rhp} of {n2 * n3}; failed: {failed}",
     ]
     return lines

@@ -51,6 +51,7 @@ __all__ = [
     "orders_for_tolerance",
     "full_step_responses",
     "reduced_step_responses",
+    "step_response_errors",
     "batched_expm",
     "count_rhp",
 ]
@@ -345,6 +346,24 @@ def balance_and_truncate(
     return BatchedReduction(hsv=s, order=orders, A=A_r, B=B_r, C=C_r, D=D_r, bound=bound, valid=valid)
 
 
+def _modal_step_shapes(modal: ModalForm, times: np.ndarray) -> np.ndarray:
+    """Step response of each mode, ``(1 - cos ω t)/ω²`` (``t²/2`` for ω = 0); shape (N, n, nt)."""
+    w2 = modal.omega2[:, :, None]  # (N, n, 1)
+    t = times[None, None, :]
+    rigid = w2 == 0.0
+    safe = np.where(rigid, 1.0, w2)
+    shape = 2.0 * np.sin(0.5 * np.sqrt(w2) * t) ** 2 / safe  # = (1 - cos ωt)/ω², without cancellation
+    return np.where(rigid, 0.5 * t * t, shape)
+
+
+def _full_outputs(modal: ModalForm, times: np.ndarray) -> np.ndarray:
+    """Full step responses laid out as (N, p, m, nt): ``Σ_i γ_i β_iᵀ (1 - cos ω_i t)/ω_i²``."""
+    N, p, n = modal.gamma.shape
+    m = modal.beta.shape[-1]
+    residues = (modal.gamma[:, :, None, :] * np.swapaxes(modal.beta, -1, -2)[:, None, :, :]).reshape(N, p * m, n)
+    return (residues @ _modal_step_shapes(modal, times)).reshape(N, p, m, times.size)
+
+
 def full_step_responses(modal: ModalForm, times: np.ndarray) -> np.ndarray:
     """Step responses of the full models, exact (closed form per mode).
 
@@ -360,17 +379,7 @@ def full_step_responses(modal: ModalForm, times: np.ndarray) -> np.ndarray:
     ndarray, shape (N, nt, p, m)
         ``y[k, t, i, j]``: output i at ``times[t]`` for a unit step on input j (zero initial state).
     """
-    w2 = modal.omega2[:, None, :]  # (N, 1, n)
-    t = times[None, :, None]
-    w = np.sqrt(w2)
-    rigid = w2 == 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        flexible = (1.0 - np.cos(w * t)) / w2
-    shape = np.where(rigid, 0.5 * t**2, flexible)  # (N, nt, n)
-    N, p, n = modal.gamma.shape
-    m = modal.beta.shape[-1]
-    residues = (modal.gamma[:, :, :, None] * modal.beta[:, None, :, :]).transpose(0, 2, 1, 3).reshape(N, n, p * m)
-    return (shape @ residues).reshape(N, times.size, p, m)
+    return _full_outputs(modal, times).transpose(0, 3, 1, 2)
 
 
 def batched_expm(X: np.ndarray) -> np.ndarray:
@@ -394,24 +403,8 @@ def batched_expm(X: np.ndarray) -> np.ndarray:
     return E
 
 
-def reduced_step_responses(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Step responses of a stack of reduced models of one order, on a uniform time grid.
-
-    Exact zero-order-hold recursion ``x_{k+1} = e^{AΔt} x_k + ∫_0^{Δt} e^{As} ds B`` with the
-    exponential of the augmented matrix ``[[A, B], [0, 0]] Δt``, evaluated in blocks: after the
-    first ``L ≈ √nt`` steps, ``x_{k+L} = e^{ALΔt} x_k + x_L`` gives ``L`` samples per batched
-    product (about ``2√nt`` products instead of ``nt``).
-
-    Parameters
-    ----------
-    A, B, C, D : ndarray, shapes (N, r, r), (N, r, m), (N, p, r), (N, p, m)
-    times : ndarray, shape (nt,)
-        Uniform grid starting at 0.
-
-    Returns
-    -------
-    ndarray, shape (N, nt, p, m)
-    """
+def _reduced_state_samples(A: np.ndarray, B: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """States ``x(t_k)`` of unit step responses, laid out as (N, r, nt*m); see :func:`reduced_step_responses`."""
     N, r, m = B.shape
     dt = float(times[1] - times[0]) if times.size > 1 else 0.0
     aug = np.zeros((N, r + m, r + m))
@@ -431,8 +424,63 @@ def reduced_step_responses(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.nd
     x_L = np.tile(X[:, :, L * m : (L + 1) * m], (1, 1, L))
     for start in range(L, nt, L):
         X[:, :, start * m : (start + L) * m] = power @ X[:, :, (start - L) * m : start * m] + x_L
-    Y = (C @ X[:, :, : nt * m]).reshape(N, C.shape[1], nt, m).transpose(0, 2, 1, 3)  # a view, no copy
+    return X[:, :, : nt * m]
+
+
+def reduced_step_responses(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Step responses of a stack of reduced models of one order, on a uniform time grid.
+
+    Exact zero-order-hold recursion ``x_{k+1} = e^{AΔt} x_k + ∫_0^{Δt} e^{As} ds B`` with the
+    exponential of the augmented matrix ``[[A, B], [0, 0]] Δt``, evaluated in blocks: after the
+    first ``L ≈ √nt`` steps, ``x_{k+L} = e^{ALΔt} x_k + x_L`` gives ``L`` samples per batched
+    product (about ``2√nt`` products instead of ``nt``).
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray, shapes (N, r, r), (N, r, m), (N, p, r), (N, p, m)
+    times : ndarray, shape (nt,)
+        Uniform grid starting at 0.
+
+    Returns
+    -------
+    ndarray, shape (N, nt, p, m)
+    """
+    N, r, m = B.shape
+    Y = (C @ _reduced_state_samples(A, B, times)).reshape(N, C.shape[1], times.size, m).transpose(0, 2, 1, 3)
     return Y + D[:, None] if np.any(D) else Y
+
+
+def step_response_errors(
+    modal: ModalForm, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, times: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Largest step-response error and largest full response, per model, on ``times``.
+
+    The same numbers as ``max |full_step_responses - reduced_step_responses|`` and
+    ``max |full_step_responses|`` over samples, outputs and inputs, without building the two
+    (N, nt, p, m) response arrays in one layout.
+
+    Parameters
+    ----------
+    modal : ModalForm
+        The N full models.
+    A, B, C, D : ndarray
+        Their reduced models, all of one order r.
+    times : ndarray, shape (nt,)
+        Uniform grid starting at 0.
+
+    Returns
+    -------
+    error, peak : ndarray, shape (N,)
+    """
+    N, p, _ = modal.gamma.shape
+    m = B.shape[-1]
+    y_full = _full_outputs(modal, times)  # (N, p, m, nt)
+    peak = np.abs(y_full).reshape(N, -1).max(axis=1)
+    y_red = (C @ _reduced_state_samples(A, B, times)).reshape(N, p, times.size, m)
+    if np.any(D):
+        y_red = y_red + D[:, :, None, :]
+    diff = y_full - np.swapaxes(y_red, -1, -2)
+    return np.abs(diff).reshape(N, -1).max(axis=1), peak
 
 
 def count_rhp(poles: np.ndarray, tolerance: np.ndarray | float) -> np.ndarray:

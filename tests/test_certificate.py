@@ -18,7 +18,7 @@ from models.errors import DimensionError, FlexredValueError
 from reduction.certificate import certified_order, certified_shift, horizon_certificate
 from reduction.methods import METHODS
 from reduction.metrics import impulse_error, step_error
-from tests.test_structure import random_model
+from _structure_models import random_model  # tests/ is on sys.path under pytest
 
 ROUND_OFF = 1e-9
 
@@ -153,3 +153,12 @@ def test_certificate_holds_on_the_report_examples(name):
             step, impulse, peak = _exact_channel_errors(case.full, reduced, horizon)
             assert np.all(step <= cert.step_bound * (1 + ROUND_OFF) + ROUND_OFF * peak), (label, horizon)
             assert np.all(impulse <= cert.impulse_bound * (1 + ROUND_OFF) + ROUND_OFF * peak), (label, horizon)
+
+
+def test_fast_growing_reduced_model_gives_an_infinite_bound_without_overflow_warnings():
+    full = control.ss([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], 0)
+    reduced = control.ss([[20.0]], [[1.0]], [[1.0]], 0)  # e^{20 t} on T = 50: e^{1000}
+    with np.errstate(over="raise"):
+        cert = horizon_certificate(full, reduced, 50.0)
+    assert np.isinf(cert.step) and np.isinf(cert.impulse)
+    assert np.isfinite(horizon_certificate(full, reduced, 1.0).step)

@@ -112,3 +112,54 @@ def test_sampled_step_matches_the_closed_form():
 def test_bad_options_exit_with_status_2(argv, message, capsys):
     assert main(argv) == 2
     assert f"flexred compare: error: {message}" in capsys.readouterr().err
+
+
+def test_certified_shift_improves_the_reports_method_on_the_long_horizon(example1_rows):
+    case, rows = example1_rows
+    report = next(r for r in rows if r.method == "shifted_bt" and r.order == 2)
+    [cert] = compare_case(case, methods=("shifted_bt_cert",), orders=[2])
+    assert cert.ok and cert.error_long < report.error_long / 100
+    assert cert.bound < report.bound and cert.error_long <= cert.bound
+
+
+def test_sweep_case_on_the_own_grid_is_the_worst_configuration():
+    import math
+
+    from reduction.compare import _radial_model, _identified, _step_relative_error
+    from reduction.shifted import shifted_balanced_truncation
+
+    case = build_case("sweep", use_sweep_module=False)
+    theta3 = float(case.description.split("θ3 = ")[1].split("°")[0])
+    assert theta3 in np.linspace(0.0, 180.0, 37)
+    params, shift = _identified()
+    worst = _step_relative_error(case.full, shifted_balanced_truncation(case.full, 7, shift).reduced, 40.0)
+    for other in (theta3 - 30.0, theta3 + 20.0):
+        if 0.0 <= other <= 180.0:
+            model = _radial_model(math.radians(other), params)
+            err = _step_relative_error(model, shifted_balanced_truncation(model, 7, shift).reduced, 40.0)
+            assert err <= worst
+    rows = compare_case(case, methods=("shifted_bt", "rigid_modal"), orders=[4], with_bound=False)
+    [line] = target_lines(rows)
+    assert line.met and line.best_method == "rigid_modal"
+
+
+def test_worst_configuration_is_read_from_the_sweep_dataset(monkeypatch):
+    import xarray as xr
+
+    import reduction.sweep
+    from reduction.compare import _worst_from_sweep
+
+    theta2 = np.array([0.0, 45.0])
+    theta3 = np.array([30.0, 60.0, 150.0])
+    values = np.array([[0.1, 0.2, 0.3], [0.1, 2.5, 0.3]])  # largest at θ2 = 45°, θ3 = 60°
+    calls = {}
+
+    def fake_sweep(model, **kwargs):
+        calls.update(kwargs, model=model)
+        return xr.Dataset({"step_error_rel": (("theta2", "theta3"), values)},
+                          coords={"theta2": theta2, "theta3": theta3})
+
+    monkeypatch.setattr(reduction.sweep, "sweep", fake_sweep)
+    theta, source = _worst_from_sweep(0.2, 40.0, 7)
+    assert theta == 60.0 and "step_error_rel" in source
+    assert calls["model"] == "radial" and calls["horizon"] == 40.0 and calls["order"] == 7 and calls["shift"] == 0.2

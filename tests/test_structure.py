@@ -23,17 +23,9 @@ from reduction.structure import (
 )
 from reduction.structure_modal import modal_form_from_statespace, modal_statespace
 
+from _structure_models import random_model  # noqa: E402  (tests/ is on sys.path under pytest)
+
 ON_AXIS_RTOL = 1e-12  # |Re λ| <= ON_AXIS_RTOL * spectral radius
-
-
-def random_model(seed: int, n: int = 6, n_rigid: int = 1, m: int = 2, p: int = 3) -> SecondOrderModel:
-    """``M = L Lᵀ``, ``K = L diag(ω²) Lᵀ`` so that ``ω²`` (0 for the rigid modes, else in [0.1, 25]) are exact."""
-    rng = np.random.default_rng(seed)
-    L = rng.standard_normal((n, n)) + 2.0 * np.sqrt(n) * np.eye(n)
-    omega_squared = np.concatenate([np.zeros(n_rigid), rng.uniform(0.1, 25.0, n - n_rigid)])
-    M = L @ L.T
-    K = (L * omega_squared) @ L.T
-    return SecondOrderModel(M, (K + K.T) / 2, rng.standard_normal((n, m)), rng.standard_normal((p, n)))
 
 
 def _poles(result) -> np.ndarray:
@@ -155,6 +147,12 @@ def test_structure_bt_projects_M_K_definitely_and_keeps_rigid(n_rigid, shift):
         np.testing.assert_allclose(
             _flexible_dc(red.result.reduced, 2 * n_rigid), _full_flexible_dc(model), rtol=1e-8, atol=1e-11
         )
+        if n_rigid:  # lim s² G_r(s) = lim s² G(s): the rigid-body gain is exact
+            form = as_modal_form(model)
+            np.testing.assert_allclose(
+                _rigid_gain(red.result.reduced, 2 * n_rigid),
+                form.output_matrix[:, :n_rigid] @ form.input_matrix[:n_rigid], rtol=1e-12, atol=1e-14,
+            )
 
 
 def test_structure_bt_free_is_marginally_stable_below_the_rigid_dimension():
@@ -245,3 +243,21 @@ def test_balred_keeps_every_axis_pole_so_it_cannot_reduce():
     reduced = control.balred(model.to_statespace(), 2)
     assert reduced.nstates == 8
     assert rigid_modal_truncation(model, 2, 0.1).reduced.nstates == 2
+
+
+def test_statespace_with_repeated_frequencies_and_feedthrough():
+    rng = np.random.default_rng(13)
+    model = SecondOrderModel(np.eye(4), np.diag([0.0, 4.0, 4.0, 9.0]), rng.standard_normal((4, 2)),
+                             rng.standard_normal((3, 4)))
+    ss = model.to_statespace()
+    biproper = control.ss(ss.A, ss.B, ss.C, np.ones((3, 2)))
+    form = modal_form_from_statespace(biproper)
+    assert form.n_rigid == 1 and np.allclose(form.omega_squared, [0, 4, 4, 9], rtol=1e-10)
+    np.testing.assert_array_equal(form.feedthrough, np.ones((3, 2)))
+    modal = modal_statespace(form.omega_squared, form.input_matrix, form.output_matrix, form.feedthrough)
+    for s in (0.3j, 1.1 + 0.5j, 2.5j):
+        np.testing.assert_allclose(modal(s), biproper(s), rtol=1e-9, atol=1e-12)
+    # the feedthrough is carried into every reduced model
+    reduced = rigid_modal_truncation(biproper, 4, 0.1).reduced
+    dc_flexible = _full_flexible_dc(model)
+    np.testing.assert_allclose(_flexible_dc(reduced, 2), dc_flexible + 1.0, rtol=1e-9)

@@ -373,3 +373,56 @@ def test_orders_that_keep_uncontrollable_states_are_flagged_not_fatal():
     ok = sweep(_PartlyUncontrollable(), theta2=[0.0], theta3="0:90:3", order=2, shift=SHIFT, params=[4.0], progress=False)
     assert (ok.status.values == 0).all() and np.isfinite(ok.A_r.values).all()
     assert np.allclose(ok.bound.values, 0.0, atol=1e-8 * hsv[:, 0].max())  # only zero HSVs truncated
+
+
+def test_certificate_bounds_the_step_error(double):
+    ds = sweep(double, theta2=[0.0], theta3="0:180:4", order=6, shift=SHIFT, horizon=3.0, certificate=True, progress=False)
+    assert np.isfinite(ds.certificate.values).all()
+    # the certificate bounds the error at all t in [0, T], so also at the samples
+    assert (ds.step_error.values <= ds.certificate.values * (1 + 1e-9)).all()
+    assert ds.attrs["certificate_computed"] == 1
+
+
+def test_without_horizon_step_errors_are_nan_and_the_rest_is_unchanged(double, ds_double):
+    ds = sweep(double, theta2="0:90:4", theta3="0:180:13", order=7, shift=SHIFT, horizon=None, progress=False)
+    assert np.isnan(ds.step_error.values).all()
+    for var in ("hsv", "A_r", "bound", "poles_reduced"):
+        assert np.array_equal(ds[var].values, ds_double[var].values, equal_nan=True)
+    with pytest.raises(FlexredValueError, match="certificate=True needs a horizon"):
+        sweep(double, theta2=[0.0], theta3=[0.0], horizon=None, certificate=True)
+
+
+def test_fused_step_errors_equal_the_difference_of_the_responses(toy):
+    M, K, B, C = _stack(toy, TOY_PARAMS, n=5, seed=11)
+    modal = kernel.modal_form(M, K, B, C)
+    red = kernel.balance_and_truncate(modal, SHIFT, np.full(5, 7), 7)
+    times = np.linspace(0.0, 3.0, 301)
+    err, peak = kernel.step_response_errors(modal, red.A, red.B, red.C, red.D, times)
+    y_full = kernel.full_step_responses(modal, times)
+    y_red = kernel.reduced_step_responses(red.A, red.B, red.C, red.D, times)
+    assert np.allclose(err, np.abs(y_full - y_red).max(axis=(1, 2, 3)), rtol=1e-12, atol=0)
+    assert np.allclose(peak, np.abs(y_full).max(axis=(1, 2, 3)), rtol=1e-12, atol=0)
+
+
+def _registered_methods():
+    from reduction import methods
+
+    return sorted(methods.METHODS)
+
+
+@pytest.mark.parametrize("name", _registered_methods())
+def test_every_registered_method_sweeps_and_stores_its_bound_or_nan(name, double):
+    from models.second_order import SecondOrderModel
+    from reduction.methods import get_method
+
+    ds = sweep(double, theta2=[0.0], theta3=[30.0, 120.0], order=6, shift=SHIFT, method=name, progress=False, executor="serial")
+    assert ds.attrs["method"] == name and (ds.status.values == 0).all()
+    M, K = double.M_K_batch(np.deg2rad([[0.0, 0.0, 120.0]]), DEFAULT)
+    direct = get_method(name)(SecondOrderModel(M=M[0], K=K[0], B=double.B, C=double.C), 6, SHIFT)
+    stored = float(ds.bound.values[0, 1])
+    if direct.error_bound is None:
+        assert np.isnan(stored)
+    else:
+        assert stored == pytest.approx(direct.error_bound, rel=1e-7)
+    poles = np.sort_complex(ds.poles_reduced.values[0, 1])
+    assert np.allclose(poles, np.sort_complex(direct.reduced.poles()), atol=1e-6)

@@ -61,6 +61,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--png", metavar="PATH", default="flexred_compare.png",
                         help="figure: error against order per method (default: %(default)s)")
     parser.add_argument("--no-bound", action="store_true", help="skip the certified bounds (faster)")
+    parser.add_argument("--certified-shift", action="store_true",
+                        help="also run the report's method at the shift minimizing the certified long-horizon bound "
+                             "(method shifted_bt_cert; slower)")
     parser.add_argument("--own-grid", action="store_true",
                         help="find the sweep's worst case on flexred's own θ3 grid instead of calling reduction.sweep")
     parser.set_defaults(handler=run)
@@ -72,7 +75,9 @@ def run(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     examples = _names(args.examples, compare.CASE_NAMES, "examples")
-    methods = compare.ALL_METHODS if args.methods is None else tuple(_names(args.methods, compare.ALL_METHODS, "methods"))
+    methods = compare.DEFAULT_METHODS if args.methods is None else tuple(_names(args.methods, compare.KNOWN_METHODS, "methods"))
+    if args.certified_shift and compare.CERTIFIED_SHIFT_METHOD not in methods:
+        methods = (*methods, compare.CERTIFIED_SHIFT_METHOD)
     orders = None if args.orders is None else _orders(args.orders)
     cases, rows = compare.run_comparison(
         examples, methods=methods, orders=orders, with_bound=not args.no_bound, use_sweep_module=not args.own_grid,

@@ -59,7 +59,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--method", default="shifted_bt", help="reduction method of reduction.methods (default shifted_bt)")
     parser.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter (repeatable)")
     parser.add_argument("--horizon", type=float, default=5.0, help="step-response horizon [s] of step_error (default 5)")
+    parser.add_argument("--no-step-error", action="store_true", help="skip the step responses (step_error = NaN; faster)")
     parser.add_argument("--n-time", type=int, default=501, help="samples on [0, horizon] (default 501)")
+    parser.add_argument("--certificate", action="store_true", help="also compute the certified step-error bound per configuration (slower)")
     parser.add_argument("--out", default=None, help=f"output NetCDF file (default {DEFAULT_DIR}/<model>.nc)")
     parser.add_argument("--plot", default=None, help="summary PNG (default: next to --out, same name .png)")
     parser.add_argument("--no-plot", action="store_true", help="do not write the summary PNG")
@@ -110,8 +112,9 @@ def run(args: argparse.Namespace) -> int:
         shift=args.shift,
         params=_parameters(args.model, overrides),
         method=args.method,
-        horizon=args.horizon,
+        horizon=None if args.no_step_error else args.horizon,
         n_time=args.n_time,
+        certificate=args.certificate,
         out=out,
         executor=args.executor,
         scheduler=args.scheduler,
