@@ -95,7 +95,7 @@ def evaluation_table(models: list[str], N: int, N_baseline: int, repeat: int) ->
     angles = np.ascontiguousarray(rng.uniform(-np.pi, np.pi, size=(N, 3)))
     results = {}
     print(f"== batched evaluation of M and K, µs per configuration (N = {N}; baseline N = {N_baseline}) ==")
-    header = f"{'model':<12}{'n':>4}{'path':<34}{'µs/config':>12}{'vs baseline':>13}"
+    header = f"{'model':<12}{'n':>4}  {'path':<32}{'µs/config':>12}{'vs baseline':>13}"
     print(header)
     with tempfile.TemporaryDirectory(prefix="flexred-bench-eval-") as cache_dir:
         for name in models:

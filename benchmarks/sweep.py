@@ -12,7 +12,10 @@ All figures come from the same run on the same grid and the same M(θ), K(θ):
   what ``flexred sweep`` does per chunk apart from poles and step responses;
 * **flexred sweep**: :func:`reduction.sweep.sweep` end to end (M, K evaluation, validation,
   reduction, poles of full and reduced models, step responses on the horizon, Dataset), serial
-  and on processes, and without the step responses (``horizon=None``);
+  and on processes, and without the step responses (``horizon=None``). The sweep computes
+  bitwise-identical (M, K) of a chunk once (the radial model does not depend on θ2, so its grid
+  repeats every θ3 column); the kernel line and the tangential/coupled models show the speed
+  without that;
 * **python-control loop**: per configuration ``control.ss`` of ``(A - aI, B, C, 0)``,
   ``control.balred`` (slycot ab09ad) and the shift back ``control.ss(A_r + aI, ...)``;
 * **floor**: the bare LAPACK work of a per-configuration balanced truncation, two Lyapunov solves
@@ -42,19 +45,18 @@ def _load_model(name: str):
 
         params = dict(zip(TOY_PARAMETER_NAMES, (1.0, 0.8, 0.5, 1.2, 0.7, 1.0, 0.8, 30.0, 20.0, 5.0)))
         return codegen.from_symbolic(toy_model()), params, "codegen toy model (generated)"
+    import codegen
+    from reduction.sweep import _default_parameters
+
     try:
-        import codegen
-        from reduction.sweep import _default_parameters
-
         model = codegen.load(name)
-        return model, _default_parameters(model), f"{name} (generated)"
-    except Exception as exc:  # noqa: BLE001 - fall back to the test double, and say so
-        if name != "radial":
-            raise
-        sys.path.insert(0, str(ROOT / "tests"))
-        from _sweep_double import DEFAULT, RadialDouble
+        how = "codegen.load"
+    except Exception as exc:  # noqa: BLE001 - report it and generate from the symbolic model directly
+        from models.manipulator.symbolic import symbolic_model
 
-        return RadialDouble(), DEFAULT, f"radial TEST DOUBLE of eq. (12) (generated model unavailable: {exc})"
+        model = codegen.from_symbolic(symbolic_model(name))
+        how = f"codegen.from_symbolic (codegen.load failed: {type(exc).__name__}: {exc})"
+    return model, _default_parameters(model), f"{name}, generated ({how}, backend {model.backend})"
 
 
 def _best(fn, repeat: int) -> float:
@@ -113,7 +115,7 @@ def main(argv=None) -> int:
         for k in range(N):
             sys_k = control.ss(A_shift[k], B_all[k], C_all, 0)
             red = control.balred(sys_k, order)
-            control.ss(red.A + a * np.eye(order), red.B, red.C, red.D)
+            control.ss(red.A + a * np.eye(red.nstates), red.B, red.C, red.D)  # balred may stop at the minimal order
 
     def floor_scipy():
         for k in range(N):
@@ -151,6 +153,8 @@ def main(argv=None) -> int:
     hsv_ref = np.array([control.hankel_singular_values(control.ss(A_shift[k], B_all[k], C_all, 0)) for k in range(0, N, max(1, N // 20))])
     hsv_err = np.abs(red.hsv[:: max(1, N // 20)] - hsv_ref).max() / hsv_ref.max()
 
+    keys = np.concatenate([M.reshape(N, -1), K.reshape(N, -1)], axis=1)
+    print(f"distinct (M, K) among the {N} configurations: {np.unique(keys, axis=0).shape[0]}")
     width = max(len(k) for k in timings)
     print(f"\n{'':{width}}  {'time [s]':>9}  {'configs/s':>10}")
     for name, t in timings.items():

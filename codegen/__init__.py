@@ -52,18 +52,17 @@ def symbolic_model(name: str):
 
 
 def source_hash(name: str) -> str:
-    """``source_hash`` of model ``name`` without deriving it, if :mod:`models.manipulator.symbolic` can.
+    """``source_hash`` of model ``name`` without deriving it (a hash of the default energies).
 
-    Uses ``models.manipulator.symbolic.source_hash(name)`` when that function exists (a hash
-    of the energies, cheap), otherwise derives the model.
+    Equal to ``symbolic_model(name).source_hash``
+    (:func:`models.manipulator.symbolic.source_hash` of
+    :func:`~models.manipulator.energies.default_energies`), but costs only building the
+    energies, not the derivation; this is what makes a warm :func:`load` fast.
     """
     from models.manipulator import symbolic
+    from models.manipulator.energies import default_energies
 
-    _check_name(name)
-    cheap = getattr(symbolic, "source_hash", None)
-    if callable(cheap):
-        return cheap(name)
-    return symbolic_model(name).source_hash
+    return symbolic.source_hash(default_energies(), _check_name(name))
 
 
 def _wanted_kinds(backend: str) -> tuple[str, ...]:

@@ -75,7 +75,7 @@ class _CasadiEvaluator:
     map costs time growing with its size, so one map per N would cost more than evaluating.
     """
 
-    CHUNKS = (256, 16, 1)
+    CHUNKS = (1024, 32, 1)
 
     def __init__(self, function, n: int):
         self.function = function
@@ -229,8 +229,11 @@ def parameter_vector(params, parameter_names: tuple[str, ...]) -> np.ndarray:
     if mapping is not None:
         missing = [name for name in parameter_names if name not in mapping]
         if missing:
+            hint = ""
+            if getattr(params, "KIND", None) == "physical":
+                hint = " (this model takes normalized parameters: models.manipulator.parameters.normalize(params))"
             raise ParameterError(
-                f"params ({type(params).__name__}) lacks {missing}; the model needs {list(parameter_names)}"
+                f"params ({type(params).__name__}) lacks {missing}; the model needs {list(parameter_names)}{hint}"
             )
         values = [mapping[name] for name in parameter_names]
         for name, value in zip(parameter_names, values):

@@ -7,7 +7,7 @@ never retyped:
   built by :func:`to_casadi_function` (a recursive translator over the sympy expression
   tree into casadi ``SX``, sharing repeated subtrees);
 * C source of that function (casadi's ``CodeGenerator``), compiled into a shared library by
-  :func:`compile_shared_library` (``gcc -O2 -shared -fPIC``);
+  :func:`codegen.compiler.compile_shared_library` (``gcc -O2 -shared -fPIC``);
 * the source text of a vectorized numpy evaluator (:func:`numpy_source`; sympy's
   common-subexpression elimination and its numpy printer), which evaluates ``M`` and ``K``
   over arrays of configurations in one pass.
@@ -19,10 +19,6 @@ cannot carry arbitrary metadata.
 
 from __future__ import annotations
 
-import shutil
-import subprocess
-import tempfile
-from pathlib import Path
 from types import MappingProxyType
 from typing import Mapping
 
@@ -30,21 +26,18 @@ import casadi
 import numpy as np
 import sympy as sp
 
-from models.errors import CacheError, FlexredTypeError, FlexredValueError
+from models.errors import FlexredTypeError, FlexredValueError
 
 from .version import GENERATOR_VERSION, function_name
 
 __all__ = [
     "GENERATOR_VERSION",
     "SUPPORTED_FUNCTIONS",
-    "CompilerUnavailableError",
     "sympy_to_casadi",
     "to_casadi_function",
     "function_name",
     "function_docstring",
     "numpy_source",
-    "find_c_compiler",
-    "compile_shared_library",
 ]
 
 
@@ -63,10 +56,6 @@ SUPPORTED_FUNCTIONS: Mapping[type, object] = MappingProxyType({
     sp.atan: casadi.atan,
     sp.Abs: casadi.fabs,
 })
-
-
-class CompilerUnavailableError(CacheError):
-    """No C compiler was found, so compiled C evaluation is unavailable (the SX path still works)."""
 
 
 def _constant(expr: sp.Expr) -> float:
@@ -310,64 +299,3 @@ def numpy_source(model) -> str:
     source = "\n".join(lines)
     compile(source, f"<numpy evaluator of {model.name}>", "exec")  # fail here, not at load time
     return source
-
-
-def find_c_compiler() -> str | None:
-    """Path of the C compiler used for compiled evaluation (``$CC``-free: ``gcc`` then ``cc``), or None."""
-    for candidate in ("gcc", "cc"):
-        path = shutil.which(candidate)
-        if path is not None:
-            return path
-    return None
-
-
-def compile_shared_library(function: casadi.Function, target: Path) -> Path:
-    """Generate C for ``function`` and compile it into the shared library ``target``.
-
-    The library is built in a temporary directory next to ``target`` and moved into place
-    with :func:`os.replace`, so a reader never sees a half-written file.
-
-    Parameters
-    ----------
-    function : casadi.Function
-        The function to generate code for (its name is the C symbol).
-    target : pathlib.Path
-        Where to put the shared library.
-
-    Returns
-    -------
-    pathlib.Path
-        ``target``.
-
-    Raises
-    ------
-    CompilerUnavailableError
-        No C compiler (``gcc`` or ``cc``) on ``PATH``.
-    CacheError
-        The compiler failed (its output is in the message).
-    """
-    import os
-
-    compiler = find_c_compiler()
-    if compiler is None:
-        raise CompilerUnavailableError(
-            "no C compiler found on PATH (looked for 'gcc' and 'cc'); compiled C evaluation "
-            "(backend 'casadi-c') is unavailable, use backend 'casadi' or 'numpy'"
-        )
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as build:
-        c_name = f"{function.name()}.c"
-        generator = casadi.CodeGenerator(c_name, {"with_header": False, "casadi_real": "double"})
-        generator.add(function)
-        generator.generate(build + os.sep)
-        library = Path(build) / target.name
-        command = [compiler, "-O2", "-shared", "-fPIC", "-o", str(library), str(Path(build) / c_name), "-lm"]
-        try:
-            subprocess.run(command, check=True, capture_output=True, text=True)
-        except subprocess.CalledProcessError as exc:
-            raise CacheError(
-                f"compiling {function.name()} failed (exit status {exc.returncode}): {' '.join(command)}\n{exc.stderr}"
-            ) from exc
-        os.replace(library, target)
-    return target

@@ -22,6 +22,7 @@ Examples
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -86,12 +87,17 @@ AUTO_SERIAL_SECONDS = 2.0
 #: rough serial cost per configuration and (2n)³ [s], measured for the batched kernel
 _COST_PER_STATE_CUBED = 8e-8
 
+#: the time unit of the models' equations: the manipulator models of eqs. (11)-(12) are normalized
+#: to τ = ω t, ω = sqrt(Kb3 / m3), so frequencies are in rad per unit of τ
+TIME_UNIT = "normalized time τ = ω t, ω = sqrt(Kb3/m3) (eqs. 11-12), unless the model says otherwise"
+
 #: environment variable: seconds to sleep after each stored chunk (for tests that kill a sweep)
 CHUNK_DELAY_ENV = "FLEXRED_SWEEP_CHUNK_DELAY"
 
-#: a reduced pole counts as right-half-plane when Re λ > RHP_RTOL · max(1, max|λ_full|); a double
-#: pole at 0 kept by the reduction is perturbed by ~√ε·|λ| (Jordan block), hence not ε
-RHP_RTOL = 1e-6
+#: a reduced pole counts as right-half-plane when Re λ > RHP_RTOL · max(1, max|λ_full|). A double
+#: pole at 0 kept by the reduction is split by rounding into ±√(ε‖A_r‖) (a Jordan block; ~1e-8 for
+#: the radial model), hence not ε; Example 2's reduced model has a genuine pair at Re λ ≈ 7e-6
+RHP_RTOL = 1e-7
 
 
 # --------------------------------------------------------------------------------------------
@@ -225,11 +231,11 @@ class SweepSpec:
     tol : float or None
         Bound tolerance (``2 Σ truncated σ ≤ tol``).
     shift : float
-        Shift ``a`` [1/s].
+        Shift ``a`` [1/time].
     method : str
         Registered method name.
     horizon : float
-        Step-response horizon ``T`` [s].
+        Step-response horizon ``T`` [time].
     n_time : int
         Samples on ``[0, T]``.
     certificate : bool
@@ -343,16 +349,23 @@ def _resolve_model(model: Any):
 
 
 def _default_parameters(model) -> Any:
+    """The default parameter set for ``model``: its own ``default_parameters`` if it has one, else
+    the first of ``models.manipulator.parameters.DEFAULT_NORMALIZED`` (condensed models) and
+    ``DEFAULT_PHYSICAL`` (full13) that has every parameter the model needs."""
     own = getattr(model, "default_parameters", None)
     if own is not None:
         return own() if callable(own) else own
     from models.manipulator import parameters as parameter_module
 
-    for attr in ("DEFAULT_PARAMETERS", "DEFAULT", "default_parameters", "example2_parameters"):
-        value = getattr(parameter_module, attr, None)
-        if value is not None:
-            return value() if callable(value) else value
-    raise ParameterError("no default parameter set found in models.manipulator.parameters; pass params explicitly")
+    needed = set(model.parameter_names)
+    for attr in ("DEFAULT_NORMALIZED", "DEFAULT_PHYSICAL"):
+        candidate = getattr(parameter_module, attr, None)
+        if candidate is not None and needed <= set(candidate.as_dict()):
+            return candidate
+    raise ParameterError(
+        f"models.manipulator.parameters has no default set with the parameters {sorted(needed)} of the "
+        f"{model.name} model; pass params explicitly"
+    )
 
 
 def _parameter_vector(model, params) -> np.ndarray:
@@ -400,6 +413,12 @@ def check_mass_stiffness(M: np.ndarray, K: np.ndarray, spec_text: str, angles_de
             f"the mass matrix M is singular or not positive definite at (theta1, theta2, theta3) = "
             f"{angles_deg[k].tolist()} deg with {spec_text} (smallest eigenvalue {eig_M[k, 0]:.3g}, largest "
             f"{eig_M[k, -1]:.3g}); masses, inertias and lengths must be > 0"
+            + (
+                ". The full13 model's M is singular by construction (massless links, point masses): its six "
+                "tip rotations carry no mass; sweep the statically condensed 'coupled' model instead"
+                if "full13" in spec_text
+                else ""
+            )
         )
     eig_K = np.linalg.eigvalsh(K)
     scale_K = np.maximum(np.abs(eig_K).max(axis=1), np.finfo(float).tiny)
@@ -565,7 +584,28 @@ def _certificates(modal, arrays, valid, horizon) -> np.ndarray:
 
 
 def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
-    """Reduce every configuration of one chunk; returns ``{variable: array (chunk size, ...)}``."""
+    """Reduce every configuration of one chunk; returns ``{variable: array (chunk size, ...)}``.
+
+    Configurations whose ``M`` and ``K`` are bitwise identical (e.g. the radial model along θ2,
+    which it does not depend on) are computed once and copied: every model of a batch is
+    processed independently of the others, so the copies are the numbers a separate computation
+    would give, bit for bit.
+    """
+    keys = np.concatenate([task.M.reshape(task.M.shape[0], -1), task.K.reshape(task.K.shape[0], -1)], axis=1)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    if first.size == task.M.shape[0]:
+        return _reduce_unique(task)
+    unique_task = dataclasses.replace(
+        task, indices=task.indices[first], M=np.ascontiguousarray(task.M[first]), K=np.ascontiguousarray(task.K[first])
+    )
+    reduced = _reduce_unique(unique_task)
+    rows = inverse.reshape(-1)  # unique row of every configuration
+    out = {name: np.ascontiguousarray(value[rows]) for name, value in reduced.items()}
+    out["index"] = np.asarray(task.indices, dtype=np.int64)
+    return out
+
+
+def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
     modal = kernel.modal_form(task.M, task.K, task.B, task.C)
     N = task.M.shape[0]
     if task.method == FAST_METHOD:
@@ -623,22 +663,22 @@ _VARIABLES = {
     # name: (dims after (theta2, theta3), units, long name)
     "M": (("coordinate", "coordinate_col"), "model units", "mass matrix M(θ)"),
     "K": (("coordinate", "coordinate_col"), "model units", "stiffness matrix K(θ)"),
-    "frequencies": (("mode",), "rad/s", "natural frequencies of the full model, ascending (0 for rigid-body modes)"),
+    "frequencies": (("mode",), "rad/time", "natural frequencies of the full model, ascending (0 for rigid-body modes)"),
     "n_rigid": ((), "1", "number of rigid-body modes of the full model"),
-    "poles_full": (("pole",), "rad/s", "poles of the full model (±jω per mode)"),
+    "poles_full": (("pole",), "rad/time", "poles of the full model (±jω per mode)"),
     "hsv": (("hsv_index",), "output unit / input unit", "Hankel singular values of the shifted full model, descending"),
     "order": ((), "1", "order of the reduced model"),
-    "A_r": (("state_r", "state_r_col"), "1/s", "reduced A (shifted back), NaN beyond order"),
+    "A_r": (("state_r", "state_r_col"), "1/time", "reduced A (shifted back), NaN beyond order"),
     "B_r": (("state_r", "input"), "model units", "reduced B, NaN beyond order"),
     "C_r": (("output", "state_r"), "model units", "reduced C, NaN beyond order"),
     "D_r": (("output", "input"), "output unit / input unit", "reduced D"),
-    "poles_reduced": (("pole_r",), "1/s", "poles of the reduced model (sorted by real, then imaginary part), NaN beyond order"),
+    "poles_reduced": (("pole_r",), "1/time", "poles of the reduced model (sorted by real, then imaginary part), NaN beyond order"),
     "bound": ((), "output unit / input unit", "a-priori H-infinity error bound on Re s = shift (NaN if the method has none)"),
     "certificate": ((), "output unit", "certified bound of step_error on [0, horizon] (NaN unless asked for or given by the method)"),
     "step_error": ((), "output unit", "max over time, outputs, inputs of |y_full - y_reduced| for unit steps on [0, horizon]"),
     "step_error_rel": ((), "1", "step_error / max |y_full|"),
     "n_rhp_poles": ((), "1", "number of reduced poles with Re > rhp_tolerance (-1 where the reduction failed)"),
-    "max_real_pole_reduced": ((), "1/s", "largest real part of the reduced poles"),
+    "max_real_pole_reduced": ((), "1/time", "largest real part of the reduced poles"),
     "status": ((), "1", "0 reduced; 1 the reduction at this order is undefined or the method failed (NaN results)"),
 }
 
@@ -652,7 +692,7 @@ def _package_version() -> str:
         return "unknown"
 
 
-def _assemble(spec: SweepSpec, merged: dict[str, np.ndarray], elapsed: float | None = None):
+def _assemble(spec: SweepSpec, merged: dict[str, np.ndarray], elapsed: float | None = None, model=None):
     import xarray as xr
 
     n2, n3 = spec.theta2.degrees.size, spec.theta3.degrees.size
@@ -685,12 +725,13 @@ def _assemble(spec: SweepSpec, merged: dict[str, np.ndarray], elapsed: float | N
         "model_source_hash": spec.model_source_hash,
         "method": spec.method,
         "shift": spec.shift,
-        "shift_units": "1/s",
+        "shift_units": "1/time",
+        "time_unit": str(getattr(model, "time_unit", TIME_UNIT)),
         "order_requested": -1 if spec.order is None else spec.order,
         "tol": np.nan if spec.tol is None else spec.tol,
         "n_states_full": spec.n_states,
         "horizon": np.nan if spec.horizon is None else spec.horizon,
-        "horizon_units": "s",
+        "horizon_units": "time",
         "n_time": spec.n_time,
         "certificate_computed": int(spec.certificate),
         "rhp_tolerance": f"Re(pole) > {RHP_RTOL:g} * max(1, max|poles_full|)",
@@ -777,14 +818,14 @@ def sweep(
         Instead of ``order``: the smallest order with bound ``2 Σ_{k>r} σ_k ≤ tol`` per
         configuration (``2n`` where no smaller order meets it); results padded with NaN.
     shift : float
-        Shift ``a > 0`` [1/s] of shifted balanced truncation.
+        Shift ``a > 0`` [1/time] of shifted balanced truncation.
     params : parameter set, mapping or array, optional
         Model parameters; default: :mod:`models.manipulator.parameters`' default set.
     method : str
         A method of :mod:`reduction.methods`; ``"shifted_bt"`` runs on the batched kernel
         :mod:`reduction.sweep_kernel`, other methods once per configuration.
     horizon : float or None
-        Step-response horizon ``T > 0`` [s] of ``step_error``; None: no step responses
+        Step-response horizon ``T > 0`` [time] of ``step_error``; None: no step responses
         (``step_error`` is NaN; the sweep is then about 4 times faster).
     n_time : int
         Samples on ``[0, T]`` (≥ 2).
@@ -908,7 +949,7 @@ def sweep(
     angles_deg = np.stack([np.full(g2.size, spec.theta1), g2.ravel(), g3.ravel()], axis=1)
     M, K = model.M_K_batch(np.deg2rad(angles_deg), p)
     M, K = np.ascontiguousarray(M, dtype=float), np.ascontiguousarray(K, dtype=float)
-    param_text = "params " + ", ".join(f"{n}={v:g}" for n, v in zip(spec.parameter_names, spec.parameter_values))
+    param_text = f"model {spec.model}, params " + ", ".join(f"{n}={v:g}" for n, v in zip(spec.parameter_names, spec.parameter_values))
     check_mass_stiffness(M, K, param_text, angles_deg)
     B = np.array(model.B, dtype=float)
     C = np.array(model.C, dtype=float)
@@ -972,7 +1013,7 @@ def sweep(
         chunks = [store.read_chunk(c) for c in range(n_chunks)]
     else:
         chunks = [results[c] for c in range(n_chunks)]
-    ds = _assemble(spec, _merge_chunks(spec, chunks), elapsed)
+    ds = _assemble(spec, _merge_chunks(spec, chunks), elapsed, model)
     if out_path is not None:
         write_dataset(ds, out_path)
         store.remove()
@@ -992,11 +1033,11 @@ def summary_lines(ds) -> list[str]:
     orders = np.unique(ds.order.values)
     lines = [
         f"model {ds.attrs['model']}: {n2} x {n3} = {n2 * n3} configurations, method {ds.attrs['method']}, "
-        f"shift {ds.attrs['shift']:g} 1/s, reduced orders {', '.join(str(int(o)) for o in orders)} of {ds.attrs['n_states_full']}",
+        f"shift {ds.attrs['shift']:g}, reduced orders {', '.join(str(int(o)) for o in orders)} of {ds.attrs['n_states_full']}",
         f"bound (H-inf on Re s = shift): {float(ds.bound.min()):.4g} .. {float(ds.bound.max()):.4g}"
         if np.isfinite(ds.bound.values).any()
         else "bound: none (method has no a-priori bound)",
-        f"relative step error on [0, {ds.attrs['horizon']:g}] s: {float(ds.step_error_rel.min()):.3g} .. "
+        f"relative step error on [0, {ds.attrs['horizon']:g}]: {float(ds.step_error_rel.min()):.3g} .. "
         f"{float(ds.step_error_rel.max()):.3g}"
         if np.isfinite(ds.step_error_rel.values).any()
         else "step error: not computed",
@@ -1031,7 +1072,7 @@ def plot_summary(ds, path: str | os.PathLike) -> Path:
             ax.set_xlabel("θ3 [deg]" if th3.size > 1 else "θ2 [deg]")
         ax.set_title(title)
 
-    _map(axes[0, 0], first_flexible.values, "first flexible frequency [rad/s]")
+    _map(axes[0, 0], first_flexible.values, "first flexible frequency [rad/time]")
     hsv = ds.hsv.values.reshape(-1, ds.sizes["hsv_index"])
     axes[0, 1].semilogy(ds.hsv_index.values, hsv.T, color="C0", alpha=max(0.02, min(1.0, 5.0 / hsv.shape[0])))
     axes[0, 1].set_xlabel("index")

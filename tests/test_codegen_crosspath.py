@@ -22,6 +22,8 @@ from models.errors import (
 )
 
 RTOL = 1e-12
+#: models whose mass matrix is singular by construction (the 13-coordinate model: six massless tip rotations)
+SINGULAR_MASS = {"full13"}
 BACKENDS = ("casadi", "casadi-c", "numpy")
 N_CONFIGS = 6
 
@@ -92,7 +94,12 @@ def test_matrices_symmetric_and_mass_positive_definite(case, backend):
     M, K = generated[backend].M_K_batch(angles, params)
     assert _matrixwise_error(M.transpose(0, 2, 1), M) <= 1e-14
     assert _matrixwise_error(K.transpose(0, 2, 1), K) <= 1e-14
-    assert np.all(np.linalg.eigvalsh(M).min(axis=1) > 0)
+    eigenvalues = np.linalg.eigvalsh(M)
+    if model.name in SINGULAR_MASS:
+        # positive semidefinite: massless links and point masses leave directions without inertia
+        assert np.all(eigenvalues.min(axis=1) >= -1e-12 * np.abs(eigenvalues).max(axis=1))
+    else:
+        assert np.all(eigenvalues.min(axis=1) > 0)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -206,17 +213,21 @@ def test_second_order_model_at_one_configuration(case, backend):
     from models.second_order import SecondOrderModel
 
     model, generated, angles, params, M_ref, K_ref = case
-    linear = generated[backend].second_order(angles[0], params)
-    assert isinstance(linear, SecondOrderModel)
-    assert _matrixwise_error(linear.M[None], M_ref[:1]) <= RTOL
-    assert _matrixwise_error(linear.K[None], K_ref[:1]) <= RTOL
-    np.testing.assert_array_equal(linear.B, model.B)
-    np.testing.assert_array_equal(linear.C, model.C)
-    assert linear.coordinates == tuple(model.coordinates)
-    assert linear.inputs == tuple(model.inputs) and linear.outputs == tuple(model.outputs)
-    # the joint angles are rigid-body coordinates wherever K has zero rows and columns
-    zero_rows = int(np.sum(np.all(K_ref[0] == 0.0, axis=1)))
-    assert linear.n_rigid >= zero_rows
+    if model.name in SINGULAR_MASS:  # a SecondOrderModel needs a positive definite M
+        with pytest.raises(FlexredValueError, match="M must be positive definite"):
+            generated[backend].second_order(angles[0], params)
+    else:
+        linear = generated[backend].second_order(angles[0], params)
+        assert isinstance(linear, SecondOrderModel)
+        assert _matrixwise_error(linear.M[None], M_ref[:1]) <= RTOL
+        assert _matrixwise_error(linear.K[None], K_ref[:1]) <= RTOL
+        np.testing.assert_array_equal(linear.B, model.B)
+        np.testing.assert_array_equal(linear.C, model.C)
+        assert linear.coordinates == tuple(model.coordinates)
+        assert linear.inputs == tuple(model.inputs) and linear.outputs == tuple(model.outputs)
+        # the joint angles are rigid-body coordinates wherever K has zero rows and columns
+        zero_rows = int(np.sum(np.all(K_ref[0] == 0.0, axis=1)))
+        assert zero_rows >= 1 and linear.n_rigid >= zero_rows
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -248,3 +259,21 @@ def test_loading_cached_code_does_not_import_sympy(toy, cache_root):
     )
     done = subprocess.run([sys.executable, "-c", script], input=payload, capture_output=True, check=True)
     assert done.stdout.decode().strip() == "(2, 5, 5) False"
+
+
+@pytest.mark.parametrize("backend", ["casadi", "casadi-c"])
+def test_batches_longer_than_a_chunk(cache_root, backend):
+    """N spanning every chunk size of the casadi evaluator (1024, 32, 1) and a remainder."""
+    from codegen.evaluate import _CasadiEvaluator
+
+    sizes = _CasadiEvaluator.CHUNKS
+    N = sizes[0] + 2 * sizes[1] + 5
+    angles = np.random.default_rng(11).uniform(-np.pi, np.pi, size=(N, 3))
+    model = codegen.from_symbolic(toy_model(), backend, cache_dir=cache_root)
+    M, K = model.M_K_batch(angles, P_TOY)
+    M_np, K_np = codegen.from_symbolic(toy_model(), "numpy", cache_dir=cache_root).M_K_batch(angles, P_TOY)
+    assert _matrixwise_error(M, M_np) <= 1e-13 and _matrixwise_error(K, K_np) <= 1e-13
+    for k in (0, sizes[0] - 1, sizes[0], sizes[0] + sizes[1], N - 5, N - 1):  # first/last of each chunk
+        M_k, K_k = model.M_K(angles[k], P_TOY)
+        np.testing.assert_array_equal(M_k, M[k])
+        np.testing.assert_array_equal(K_k, K[k])

@@ -199,24 +199,33 @@ def test_transfer_coefficients_agree_with_state_space_evaluation():
         np.testing.assert_allclose(Hp, H, rtol=1e-9)
 
 
-def test_independent_radial_model_agrees_with_symbolic_derivation():
-    """Cross-check against H3's sympy derivation (models.manipulator.symbolic), once it exists."""
+def _h3_radial_model():
+    """H3's radial model: symbolic_model("radial") once it exists, else the condensation module."""
     symbolic = pytest.importorskip("models.manipulator.symbolic")
-    if not hasattr(symbolic, "symbolic_model"):
-        pytest.skip("models.manipulator.symbolic.symbolic_model not available yet")
-    model = symbolic.symbolic_model("radial")
+    if hasattr(symbolic, "symbolic_model"):
+        return symbolic.symbolic_model("radial")
+    condense = pytest.importorskip("models.manipulator.condense")
+    energies = pytest.importorskip("models.manipulator.energies")
+    if not hasattr(condense, "condensed_models"):
+        pytest.skip("neither symbolic_model nor condense.condensed_models available yet")
+    return condense.condensed_models(energies.default_energies())["radial"]
+
+
+def test_independent_radial_model_agrees_with_symbolic_derivation():
+    """Cross-check against H3's sympy derivation from the 13-coordinate energies (eqs. 6-12)."""
     import sympy as sp
 
+    model = _h3_radial_model()
+    symbols = {str(x): x for x in sp.Matrix(model.M).free_symbols | sp.Matrix(model.K).free_symbols}
+    assert set(symbols) <= set(idf.RADIAL_PARAMETER_NAMES) | {"theta1", "theta2", "theta3"}, symbols
     rng = np.random.default_rng(4)
-    names = [str(p) for p in model.parameters]
-    for _ in range(3):
-        values = dict(zip(idf.RADIAL_PARAMETER_NAMES, np.exp(rng.normal(0, 0.5, 5))))
-        angles = rng.uniform(-np.pi, np.pi, 3)
-        subs = {a: float(v) for a, v in zip(model.angles, angles)}
-        subs.update({p: float(values[n]) for p, n in zip(model.parameters, names) if n in values})
+    for _ in range(4):
+        values = dict(zip(idf.RADIAL_PARAMETER_NAMES, np.exp(rng.normal(0, 0.5, 5)).tolist()))
+        angles = dict(zip(("theta1", "theta2", "theta3"), rng.uniform(-np.pi, np.pi, 3).tolist()))
+        subs = {sym: (values | angles)[name] for name, sym in symbols.items()}
         M = np.array(sp.Matrix(model.M).subs(subs).evalf(), dtype=float)
         K = np.array(sp.Matrix(model.K).subs(subs).evalf(), dtype=float)
-        M_ref, K_ref = idf.radial_matrices(float(angles[2]), idf.RadialParameters(**values))
+        M_ref, K_ref = idf.radial_matrices(angles["theta3"], idf.RadialParameters(**values))
         np.testing.assert_allclose(M, M_ref, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(K, K_ref, rtol=1e-12, atol=1e-12)
 

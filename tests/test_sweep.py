@@ -188,7 +188,7 @@ def test_dataset_agrees_with_a_per_configuration_computation(ds_double, double):
 def test_rhp_count_is_the_number_of_reduced_poles_right_of_the_tolerance(ds_double):
     poles = ds_double.poles_reduced.values
     scale = np.maximum(1.0, np.abs(ds_double.poles_full.values).max(axis=-1))
-    expected = np.sum(poles.real > 1e-6 * scale[..., None], axis=-1)
+    expected = np.sum(poles.real > 1e-7 * scale[..., None], axis=-1)
     assert np.array_equal(ds_double.n_rhp_poles.values, expected)
     assert (ds_double.n_rhp_poles.values >= 1).all()  # shifted BT at order 7 moves a pole to Re s > 0 here
 
@@ -426,3 +426,13 @@ def test_every_registered_method_sweeps_and_stores_its_bound_or_nan(name, double
         assert stored == pytest.approx(direct.error_bound, rel=1e-7)
     poles = np.sort_complex(ds.poles_reduced.values[0, 1])
     assert np.allclose(poles, np.sort_complex(direct.reduced.poles()), atol=1e-6)
+
+
+def test_identical_configurations_are_computed_once_with_the_same_numbers(double):
+    """The double (like the radial model) does not depend on θ2, so a chunk holds repeated (M, K);
+    chunks of one configuration cannot share, and must give bitwise the same numbers."""
+    kw = dict(theta2="0:90:3", theta3="0:180:5", order=6, shift=SHIFT, progress=False, executor="serial")
+    shared = sweep(double, chunk_size=15, **kw)
+    separate = sweep(double, chunk_size=1, **kw)
+    for var in shared.data_vars:
+        assert np.array_equal(shared[var].values, separate[var].values, equal_nan=True), var

@@ -97,24 +97,26 @@ class EquationLinearization:
 def linearize_equations(equations: LagrangeEquations) -> EquationLinearization:
     """Linearize the nonlinear equations directly (cross-check of eq. 10).
 
-    The rest state is substituted *after* differentiating, so this does not rely on the argument
-    that the ``T`` terms are quadratic in the velocities; it checks it.
+    For each Jacobian the variables it is taken with respect to are set to their rest values
+    only *after* differentiating; the other (independent) variables are set to rest first,
+    which keeps the expressions small. This checks, rather than assumes, that the ``T`` terms
+    contribute nothing but ``M(θ) q̈`` to first order.
     """
     e = equations.energies
-    rest = {s: 0 for s in e.deflections}
-    rest.update({s: 0 for s in equations.velocities})
-    rest.update({s: 0 for s in equations.accelerations})
-    rest.update({s: 0 for s in e.inputs})
+    defl = {s: 0 for s in e.deflections}
+    vel = {s: 0 for s in equations.velocities}
+    acc = {s: 0 for s in equations.accelerations}
+    tau = {s: 0 for s in e.inputs}
     r = sp.Matrix(equations.residuals)
 
-    def jac(symbols):
-        cols = []
-        for s in symbols:
-            cols.append(sp.Matrix([sp.diff(ri, s).subs(rest) for ri in r]))
-        return sp.Matrix.hstack(*cols).applyfunc(sp.expand)
+    def jac(first, symbols, after):
+        reduced = r.xreplace({**first, **tau})
+        return reduced.jacobian(symbols).xreplace(after).applyfunc(sp.expand)
 
     return EquationLinearization(
-        mass=jac(equations.accelerations), damping=jac(equations.velocities), stiffness=jac(equations.coordinates)
+        mass=jac({**defl, **vel}, equations.accelerations, acc),
+        damping=jac({**defl, **acc}, equations.velocities, vel),
+        stiffness=jac({**vel, **acc}, equations.coordinates, defl),
     )
 
 

@@ -105,7 +105,7 @@ def linearize(energies: Energies) -> LinearizedModel:
             "so eq. 10 does not apply; allowed are potentials whose gradient vanishes at zero deflection"
         )
     # The velocity Hessian commutes with substituting q, so substitute first (much smaller tree).
-    M = sp.hessian(energies.T.subs(rest), qd)
+    M = sp.hessian(energies.T.xreplace(rest), qd)
     if M.free_symbols & set(qd):
         raise FlexredValueError(
             "energies.T is not a quadratic form in the velocities (its velocity Hessian depends on "

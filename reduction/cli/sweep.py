@@ -1,7 +1,7 @@
 """``flexred sweep``: reduce a manipulator model over a grid of joint angles (the main job).
 
 With no arguments it sweeps the report's radial model (Example 2) over a default grid,
-``theta2 = 0:90:10``, ``theta3 = 0:180:37`` degrees, at order 7 and shift 0.2 1/s, and writes
+``theta2 = 0:90:10``, ``theta3 = 0:180:37`` degrees, at order 7 and shift 0.2, and writes
 ``flexred-sweep/radial.nc`` and ``flexred-sweep/radial.png`` (a few seconds).
 
 Examples
@@ -55,10 +55,10 @@ def register(subparsers) -> argparse.ArgumentParser:
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--order", type=int, default=None, help="reduced order (default: number of states - 1)")
     group.add_argument("--tol", type=float, default=None, help="smallest order with bound 2·Σ truncated σ <= TOL")
-    parser.add_argument("--shift", type=float, default=0.2, help="shift a > 0 [1/s] (default 0.2)")
+    parser.add_argument("--shift", type=float, default=0.2, help="shift a > 0 [1/time unit of the model] (default 0.2)")
     parser.add_argument("--method", default="shifted_bt", help="reduction method of reduction.methods (default shifted_bt)")
     parser.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter (repeatable)")
-    parser.add_argument("--horizon", type=float, default=5.0, help="step-response horizon [s] of step_error (default 5)")
+    parser.add_argument("--horizon", type=float, default=5.0, help="step-response horizon [time unit of the model] of step_error (default 5)")
     parser.add_argument("--no-step-error", action="store_true", help="skip the step responses (step_error = NaN; faster)")
     parser.add_argument("--n-time", type=int, default=501, help="samples on [0, horizon] (default 501)")
     parser.add_argument("--certificate", action="store_true", help="also compute the certified step-error bound per configuration (slower)")

@@ -1,0 +1,265 @@
+"""Validated, immutable parameter sets of the manipulator (physical and normalized).
+
+Physical parameters (SI units; :data:`PHYSICAL_NAMES`, the order of the ``full13`` model):
+``J1, J2, J3`` joint (rotor-through-gear) inertias [kg m²], ``m2, m3`` point masses [kg],
+``l2, l3`` link lengths [m], ``Kb2, Kb3`` bending stiffnesses ``EI/ℓ³`` [N/m], ``Kt2, Kt3``
+torsional stiffnesses ``G I_p/ℓ`` [N m/rad].
+
+Normalized parameters (eqs. 11-12; :data:`NORMALIZED_NAMES`, the order of the condensed models):
+
+.. math::
+
+    j_i = \\frac{J_i}{m_3 \\ell_3^2},\\quad m = \\frac{m_2}{m_3},\\quad \\ell = \\frac{\\ell_2}{\\ell_3},\\quad
+    k = \\frac{K_{b2}}{K_{b3}},\\quad k_t = \\frac{K_{t2}}{K_{b3}\\ell_3^2},
+
+with time ``ωt``, ``ω = sqrt(Kb3/m3)`` [rad/s], and torques ``τ/(Kb3 ℓ3²)``. ``k_t`` is link 2's
+torsional stiffness: link 3's torsion moves no mass and drops out of every condensed model.
+
+Every value must be a finite real number > 0 (a zero inertia or mass makes the condensed mass
+matrix singular; a zero stiffness leaves a massless coordinate without stiffness).
+
+Examples
+--------
+>>> p = NormalizedParameters.from_mapping({"j1": 1, "j2": 1, "j3": 1, "m": 1, "l": 1, "k": 1, "kt": 1})
+>>> p["k"], p.as_array().shape
+(1.0, (7,))
+>>> normalize(physical_from_normalized(p))["kt"]
+1.0
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from models.errors import FlexredTypeError, ParameterError
+
+__all__ = [
+    "PHYSICAL_NAMES",
+    "NORMALIZED_NAMES",
+    "Parameters",
+    "PhysicalParameters",
+    "NormalizedParameters",
+    "normalize",
+    "physical_from_normalized",
+    "time_scale",
+    "torque_scale",
+    "validate_angles",
+    "DEFAULT_NORMALIZED",
+    "DEFAULT_PHYSICAL",
+]
+
+PHYSICAL_NAMES: tuple[str, ...] = ("J1", "J2", "J3", "m2", "m3", "l2", "l3", "Kb2", "Kb3", "Kt2", "Kt3")
+NORMALIZED_NAMES: tuple[str, ...] = ("j1", "j2", "j3", "m", "l", "k", "kt")
+
+
+def _check_value(kind: str, name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise FlexredTypeError(
+            f"{kind} parameter {name}={value!r} has type {type(value).__name__}; a real number is required"
+        )
+    v = float(value)
+    if not math.isfinite(v):
+        raise ParameterError(f"{kind} parameter {name}={value!r} is not finite; a finite number > 0 is required")
+    if v <= 0.0:
+        what = "zero" if v == 0.0 else "negative"
+        raise ParameterError(f"{kind} parameter {name}={value!r} is {what}; a finite number > 0 is required")
+    return v
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """A complete, validated parameter set (base class; use a subclass).
+
+    Attributes
+    ----------
+    values : numpy.ndarray, shape (n,)
+        Read-only values in the order of ``NAMES``.
+    """
+
+    NAMES: ClassVar[tuple[str, ...]] = ()
+    KIND: ClassVar[str] = ""
+    values: np.ndarray
+
+    def __post_init__(self):
+        arr = np.array(self.values, dtype=object).reshape(-1)
+        if arr.shape != (len(self.NAMES),):
+            raise ParameterError(
+                f"{self.KIND} parameters need {len(self.NAMES)} values {self.NAMES}, got {arr.shape[0]}"
+            )
+        checked = np.array([_check_value(self.KIND, n, v) for n, v in zip(self.NAMES, arr)], dtype=float)
+        checked.setflags(write=False)
+        object.__setattr__(self, "values", checked)
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping[str, float]):
+        """Build from ``{name: value}`` with exactly the names in ``NAMES``.
+
+        Raises
+        ------
+        ParameterError
+            A name is missing or unknown (the message names it and lists the allowed names), or
+            a value is not finite or not > 0.
+        FlexredTypeError
+            ``mapping`` is not a mapping, or a value is not a real number.
+        """
+        if not isinstance(mapping, Mapping):
+            raise FlexredTypeError(f"mapping={mapping!r} has type {type(mapping).__name__}; a mapping name -> value is required")
+        unknown = [n for n in mapping if n not in cls.NAMES]
+        if unknown:
+            raise ParameterError(f"unknown {cls.KIND} parameter(s) {unknown}; allowed names are {cls.NAMES}")
+        missing = [n for n in cls.NAMES if n not in mapping]
+        if missing:
+            raise ParameterError(f"missing {cls.KIND} parameter(s) {missing}; required names are {cls.NAMES}")
+        return cls(values=np.array([mapping[n] for n in cls.NAMES], dtype=object))
+
+    def __getitem__(self, name: str) -> float:
+        if name not in self.NAMES:
+            raise ParameterError(f"{name!r} is not a {self.KIND} parameter; allowed names are {self.NAMES}")
+        return float(self.values[self.NAMES.index(name)])
+
+    def as_dict(self) -> dict[str, float]:
+        """``{name: value}`` in the order of ``NAMES``."""
+        return {n: float(v) for n, v in zip(self.NAMES, self.values)}
+
+    def as_array(self, names=None) -> np.ndarray:
+        """Values as a float array, in the order of ``names`` (default ``NAMES``)."""
+        if names is None:
+            return np.array(self.values)
+        return np.array([self[str(n)] for n in names])
+
+    def replace(self, **changes):
+        """A copy with some values changed (validated again)."""
+        d = self.as_dict()
+        unknown = [n for n in changes if n not in self.NAMES]
+        if unknown:
+            raise ParameterError(f"unknown {self.KIND} parameter(s) {unknown}; allowed names are {self.NAMES}")
+        d.update(changes)
+        return type(self).from_mapping(d)
+
+    def __eq__(self, other):
+        return type(other) is type(self) and bool(np.array_equal(self.values, other.values))
+
+    def __hash__(self):
+        return hash((type(self).__name__, self.values.tobytes()))
+
+
+@dataclass(frozen=True, eq=False)
+class PhysicalParameters(Parameters):
+    """Physical parameters, names :data:`PHYSICAL_NAMES` (SI units, see the module docstring)."""
+
+    NAMES: ClassVar[tuple[str, ...]] = PHYSICAL_NAMES
+    KIND: ClassVar[str] = "physical"
+
+
+@dataclass(frozen=True, eq=False)
+class NormalizedParameters(Parameters):
+    """Normalized parameters of eqs. 11-12, names :data:`NORMALIZED_NAMES` (dimensionless)."""
+
+    NAMES: ClassVar[tuple[str, ...]] = NORMALIZED_NAMES
+    KIND: ClassVar[str] = "normalized"
+
+
+def _require(params, cls):
+    if not isinstance(params, cls):
+        raise FlexredTypeError(f"params={params!r} has type {type(params).__name__}; a {cls.__name__} is required")
+
+
+def normalize(physical: PhysicalParameters) -> NormalizedParameters:
+    """The normalized parameters of a physical set (``Kt3`` drops out)."""
+    _require(physical, PhysicalParameters)
+    p = physical.as_dict()
+    ref_inertia = p["m3"] * p["l3"] ** 2
+    return NormalizedParameters.from_mapping({
+        "j1": p["J1"] / ref_inertia,
+        "j2": p["J2"] / ref_inertia,
+        "j3": p["J3"] / ref_inertia,
+        "m": p["m2"] / p["m3"],
+        "l": p["l2"] / p["l3"],
+        "k": p["Kb2"] / p["Kb3"],
+        "kt": p["Kt2"] / (p["Kb3"] * p["l3"] ** 2),
+    })  # fmt: skip
+
+
+def physical_from_normalized(normalized: NormalizedParameters, *, m3: float = 1.0, l3: float = 1.0,
+                             Kb3: float = 1.0, Kt3: float | None = None) -> PhysicalParameters:  # fmt: skip
+    """A physical set with the given reference scales whose normalization is ``normalized``.
+
+    ``Kt3`` (which no condensed model sees) defaults to ``kt · Kb3 ℓ3²`` (same torsional
+    stiffness ratio as link 2).
+    """
+    _require(normalized, NormalizedParameters)
+    n = normalized.as_dict()
+    for name, v in (("m3", m3), ("l3", l3), ("Kb3", Kb3)):
+        _check_value("physical", name, v)
+    ref_inertia = m3 * l3**2
+    return PhysicalParameters.from_mapping({
+        "J1": n["j1"] * ref_inertia, "J2": n["j2"] * ref_inertia, "J3": n["j3"] * ref_inertia,
+        "m2": n["m"] * m3, "m3": m3, "l2": n["l"] * l3, "l3": l3, "Kb2": n["k"] * Kb3, "Kb3": Kb3,
+        "Kt2": n["kt"] * Kb3 * l3**2, "Kt3": n["kt"] * Kb3 * l3**2 if Kt3 is None else Kt3,
+    })  # fmt: skip
+
+
+def time_scale(physical: PhysicalParameters) -> float:
+    """``ω = sqrt(Kb3/m3)`` [rad/s]: normalized time is ``ω t``."""
+    _require(physical, PhysicalParameters)
+    return math.sqrt(physical["Kb3"] / physical["m3"])
+
+
+def torque_scale(physical: PhysicalParameters) -> float:
+    """``Kb3 ℓ3²`` [N m]: normalized torque is ``τ / (Kb3 ℓ3²)``."""
+    _require(physical, PhysicalParameters)
+    return physical["Kb3"] * physical["l3"] ** 2
+
+
+def validate_angles(angles, name: str = "angles") -> np.ndarray:
+    """Check joint angles ``(θ1, θ2, θ3)`` [rad], one configuration (3,) or a batch (N, 3).
+
+    Returns
+    -------
+    numpy.ndarray
+        Float copy, shape (3,) or (N, 3).
+
+    Raises
+    ------
+    FlexredTypeError
+        Not numeric.
+    ParameterError
+        Wrong shape, or a value that is NaN or infinite.
+    """
+    try:
+        arr = np.array(angles, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise FlexredTypeError(f"{name}={angles!r} is not an array of numbers ({exc})") from None
+    if arr.ndim not in (1, 2) or arr.shape[-1] != 3:
+        raise ParameterError(f"{name} has shape {arr.shape}; (3,) or (N, 3) joint angles [rad] are required")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ParameterError(f"{name}{list(where)}={arr[where]} is not finite; finite joint angles [rad] are required")
+    return arr
+
+
+# --- default values ---------------------------------------------------------------------------
+# PROVISIONAL (helper H5 replaces j2, j3, m, l, k with the values identified from Example 2, the
+# radial model at θ2 = θ3 = 60°; it may edit this block). Until then:
+#   * j2, j3, m, l, k: PROVISIONAL placeholders, not identified (see docs/errata.md, Section 2.2).
+#   * j1 (chosen default, not identifiable from Example 2, which is the radial model): joint 1 is
+#     the same kind of compact joint (motor and high reduction gearing) as joints 2 and 3, so its
+#     reflected rotor inertia is taken equal to joint 2's: j1 = j2.
+#   * kt (chosen default, not identifiable from Example 2): for a thin-walled round tube
+#     G I_p = 2 G I = E I / (1 + ν), so Kt2/(Kb2 ℓ2²) = 1/(1 + ν) ≈ 0.77 (ν ≈ 0.3), i.e.
+#     kt = k ℓ² / (1 + ν).
+_NU = 0.3
+_PROVISIONAL = {"j2": 1.0, "j3": 1.0, "m": 1.0, "l": 1.0, "k": 1.0}
+_PROVISIONAL["j1"] = _PROVISIONAL["j2"]
+_PROVISIONAL["kt"] = _PROVISIONAL["k"] * _PROVISIONAL["l"] ** 2 / (1.0 + _NU)
+#: Default normalized parameters (PROVISIONAL, see the comment above).
+DEFAULT_NORMALIZED = NormalizedParameters.from_mapping(_PROVISIONAL)
+#: Physical equivalent with m3 = ℓ3 = Kb3 = 1 (and Kt3 = kt).
+DEFAULT_PHYSICAL = physical_from_normalized(DEFAULT_NORMALIZED)
