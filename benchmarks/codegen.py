@@ -5,14 +5,15 @@ Run from the repository root::
     python benchmarks/codegen.py            # all four models, N = 20000 configurations
     python benchmarks/codegen.py --n 5000 --models full13
 
-Prints two tables:
+Prints three tables:
 
 1. regeneration: ``flexred regen`` in a fresh process and an empty cache directory (cold:
    derivation, code generation, compilation of all models), then again with the warm cache;
    targets 15 s and 1 s;
 2. batched evaluation of M and K per configuration [µs] for each back end, with the ratio
    against the baseline in the same run: sympy ``lambdify`` (numpy module) called once per
-   configuration; target 2 µs per configuration for ``full13``.
+   configuration; target 2 µs per configuration for ``full13``;
+3. the cost of one call of ``M_K_batch`` for small batches (N = 1, 10, 100) per back end.
 
 Timings are the best of ``--repeat`` runs (the machine is shared; the minimum is the least
 disturbed figure).
@@ -56,6 +57,10 @@ def regeneration_table(models: list[str]) -> None:
     print()
 
 
+#: batch sizes of the latency table
+SMALL_BATCHES = (1, 10, 100)
+
+
 def _best(function, repeat: int) -> float:
     best = np.inf
     for _ in range(repeat):
@@ -92,6 +97,7 @@ def evaluation_table(models: list[str], N: int, N_baseline: int, repeat: int) ->
     from codegen import cache
 
     rng = np.random.default_rng(0)
+    latency: dict = {}
     angles = np.ascontiguousarray(rng.uniform(-np.pi, np.pi, size=(N, 3)))
     results = {}
     print(f"== batched evaluation of M and K, µs per configuration (N = {N}; baseline N = {N_baseline}) ==")
@@ -128,6 +134,20 @@ def evaluation_table(models: list[str], N: int, N_baseline: int, repeat: int) ->
             for label, seconds in rows:
                 print(f"{name:<12}{n:>4}  {label:<32}{seconds * 1e6:>12.3f}{base / seconds:>12.1f}x")
             results[name] = dict(rows)
+            latency[name] = {}
+            for size in SMALL_BATCHES:
+                few = angles[:size]
+                latency[name][size] = {
+                    backend: _best(lambda m=generated[backend]: m.M_K_batch(few, params), 5 * repeat)
+                    for backend in codegen.BACKENDS
+                }
+    print()
+    print("== small batches: µs per call of load(backend).M_K_batch (what one-configuration users pay) ==")
+    print(f"{'model':<12}{'N':>6}" + "".join(f"{b:>12}" for b in codegen.BACKENDS) + f"{'numpy/casadi-c':>16}")
+    for name, by_size in latency.items():
+        for size, by_backend in by_size.items():
+            cells = "".join(f"{by_backend[b] * 1e6:>12.1f}" for b in codegen.BACKENDS)
+            print(f"{name:<12}{size:>6}{cells}{by_backend['numpy'] / by_backend['casadi-c']:>15.1f}x")
     print()
     return results
 

@@ -16,7 +16,6 @@ Examples
 from __future__ import annotations
 
 import os
-from functools import lru_cache
 
 from models.errors import CacheError, FlexredValueError
 
@@ -43,26 +42,32 @@ def _check_name(name: str) -> str:
     return name
 
 
-@lru_cache(maxsize=None)
 def symbolic_model(name: str):
-    """The symbolic model ``name`` (derived once per process by :mod:`models.manipulator.symbolic`)."""
+    """The symbolic model ``name`` (:func:`models.manipulator.symbolic.symbolic_model`, cached there)."""
     from models.manipulator.symbolic import symbolic_model as derive
 
     return derive(_check_name(name))
 
 
-def source_hash(name: str) -> str:
-    """``source_hash`` of model ``name`` without deriving it (a hash of the default energies).
+def source_hash(name: str, cache_dir: str | os.PathLike | None = None, *, write: bool = True) -> str:
+    """``source_hash`` of model ``name`` without deriving it.
 
     Equal to ``symbolic_model(name).source_hash``
     (:func:`models.manipulator.symbolic.source_hash` of
-    :func:`~models.manipulator.energies.default_energies`), but costs only building the
-    energies, not the derivation; this is what makes a warm :func:`load` fast.
+    :func:`~models.manipulator.energies.default_energies`). Computing it costs building the
+    energies (sympy), not the derivation; while the sources of :mod:`models.manipulator` are
+    unchanged it is taken from a memo in the cache directory
+    (:func:`codegen.cache.remembered_source_hash`), so a warm :func:`load` imports no sympy.
     """
-    from models.manipulator import symbolic
-    from models.manipulator.energies import default_energies
+    from .cache import remembered_source_hash
 
-    return symbolic.source_hash(default_energies(), _check_name(name))
+    def compute() -> str:
+        from models.manipulator import symbolic
+        from models.manipulator.energies import default_energies
+
+        return symbolic.source_hash(default_energies(), name)
+
+    return remembered_source_hash(_check_name(name), compute, cache_dir, write=write)
 
 
 def _wanted_kinds(backend: str) -> tuple[str, ...]:
@@ -90,16 +95,17 @@ def _load(get_model, name: str, current_hash: str, backend: str, cache_dir, comp
     entry = read_entry(name, current_hash, cache_dir)
     wanted = _wanted_kinds(backend)
     needs_build = entry is None or not any(kind in entry.paths for kind in wanted)
-    if entry is not None and backend == "auto" and compile and "library" not in entry.paths:
-        from .generate import find_c_compiler
+    if not needs_build and backend == "auto" and compile and "library" not in entry.paths:
+        from .compiler import find_c_compiler
 
         needs_build = find_c_compiler() is not None  # "auto" prefers compiled C: build it if possible
     if not needs_build:
         try:
             return _assemble(entry, backend)
         except CacheError:
-            pass  # corrupt but with a matching checksum: rebuild below, never trust it
-    report = ensure_entry(get_model(), cache_dir, compile=compile, force=not needs_build)
+            needs_build = True  # corrupt although its checksum matches: never trusted, rebuilt below
+    # ensure_entry loads every artefact it keeps, so whatever failed above is rebuilt
+    report = ensure_entry(get_model(), cache_dir, compile=compile)
     if backend == "casadi-c" and "library" not in report.entry.paths:
         raise CacheError(f"backend 'casadi-c' is unavailable for {name!r}: {report.compile_error}")
     return _assemble(report.entry, backend)
@@ -139,7 +145,17 @@ def load(
         The cache cannot be written, or ``"casadi-c"`` was asked for without a C compiler.
     """
     _check_name(name)
-    return _load(lambda: symbolic_model(name), name, source_hash(name), backend, cache_dir, compile)
+    current = source_hash(name, cache_dir)
+
+    def derive():
+        model = symbolic_model(name)
+        if model.source_hash != current:  # the memo was wrong (edited by hand?): correct it
+            from .cache import remember_source_hash
+
+            remember_source_hash(name, model.source_hash, cache_dir)
+        return model
+
+    return _load(derive, name, current, backend, cache_dir, compile)
 
 
 def from_symbolic(

@@ -49,6 +49,10 @@ __all__ = [
     "default_cache_dir",
     "resolve_cache_dir",
     "cache_key",
+    "HASH_MEMO",
+    "source_fingerprint",
+    "remembered_source_hash",
+    "remember_source_hash",
     "read_manifest",
     "read_entry",
     "entry_status",
@@ -193,6 +197,79 @@ class EnsureReport:
     rebuilt: tuple[str, ...]
     timings: Mapping[str, float] = field(default_factory=dict)
     compile_error: str | None = None
+
+
+#: file (in the cache directory) that remembers source hashes per fingerprint of their sources
+HASH_MEMO = "source-hashes.json"
+
+
+def source_fingerprint() -> str:
+    """SHA-256 of every module of :mod:`models.manipulator` and of the sympy version.
+
+    The default energies and their ``source_hash`` are a pure function of these sources, so
+    a ``source_hash`` remembered under this fingerprint (:func:`remembered_source_hash`) is
+    still the current one while the fingerprint is unchanged. Needs no sympy import.
+    """
+    from importlib.metadata import version
+
+    import models.manipulator
+
+    digest = hashlib.sha256(f"sympy={version('sympy')}|format={MANIFEST_FORMAT}".encode())
+    for path in sorted(Path(models.manipulator.__file__).parent.glob("*.py")):
+        digest.update(path.name.encode() + b"\x00" + path.read_bytes() + b"\x00")
+    return digest.hexdigest()
+
+
+def _read_hash_memo(root: Path, fingerprint: str) -> dict[str, str]:
+    try:
+        memo = json.loads((root / HASH_MEMO).read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError):
+        return {}
+    if not isinstance(memo, dict) or memo.get("fingerprint") != fingerprint or not isinstance(memo.get("hashes"), dict):
+        return {}
+    return {k: v for k, v in memo["hashes"].items() if isinstance(k, str) and isinstance(v, str) and v}
+
+
+def remembered_source_hash(name: str, compute, cache_dir=None, *, write: bool = True) -> str:
+    """The ``source_hash`` of model ``name``, from the memo when its sources are unchanged.
+
+    Parameters
+    ----------
+    name : str
+        Model name.
+    compute : callable
+        ``compute() -> str`` computes the hash (builds the energies; imports sympy).
+    cache_dir : path-like, optional
+        Cache directory holding the memo (default: :func:`resolve_cache_dir`).
+    write : bool
+        Store a newly computed hash in the memo (atomically).
+
+    Returns
+    -------
+    str
+        The hash; a missing, corrupt or outdated memo is recomputed, never trusted.
+    """
+    root = resolve_cache_dir(cache_dir)
+    fingerprint = source_fingerprint()
+    hashes = _read_hash_memo(root, fingerprint)
+    if name in hashes:
+        return hashes[name]
+    value = compute()
+    if write:
+        remember_source_hash(name, value, root, fingerprint=fingerprint)
+    return value
+
+
+def remember_source_hash(name: str, value: str, cache_dir=None, *, fingerprint: str | None = None) -> None:
+    """Store ``value`` as the ``source_hash`` of ``name`` for the current sources (see above)."""
+    root = resolve_cache_dir(cache_dir)
+    fingerprint = source_fingerprint() if fingerprint is None else fingerprint
+    hashes = _read_hash_memo(root, fingerprint)
+    hashes[name] = value
+    try:
+        atomic_write(root / HASH_MEMO, json.dumps({"fingerprint": fingerprint, "hashes": hashes}, indent=1).encode())
+    except OSError as exc:
+        raise CacheError(f"cannot write {root / HASH_MEMO}: {exc}") from exc
 
 
 def _model_dir(root: Path, name: str) -> Path:
@@ -408,7 +485,7 @@ def ensure_entry(
         An artefact cannot be written, or compilation fails for another reason than a
         missing compiler.
     """
-    from . import generate
+    from . import compiler, generate
 
     root = resolve_cache_dir(cache_dir)
     directory = _model_dir(root, model.name)
@@ -456,13 +533,14 @@ def ensure_entry(
             else:
                 start = time.perf_counter()
                 try:
-                    generate.compile_shared_library(function, path)
-                except generate.CompilerUnavailableError as exc:
+                    compiler.compile_shared_library(function, path)
+                except compiler.CompilerUnavailableError as exc:
                     compile_error = str(exc)
                 else:
                     record(kind, path)
                 timings["compile"] = time.perf_counter() - start
-        atomic_write(directory / "manifest.json", json.dumps(manifest, indent=1).encode("utf-8"))
+        if rebuilt or manifest != previous:  # leave a current manifest untouched (concurrent readers)
+            atomic_write(directory / "manifest.json", json.dumps(manifest, indent=1).encode("utf-8"))
     except OSError as exc:
         raise CacheError(f"cannot write the cache entry of {model.name!r} in {directory}: {exc}") from exc
     _remove_stale_files(directory, manifest)

@@ -11,6 +11,8 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+import casadi
+
 from models.errors import CacheError
 
 __all__ = ["CompilerUnavailableError", "find_c_compiler", "compile_shared_library"]
@@ -21,7 +23,7 @@ class CompilerUnavailableError(CacheError):
 
 
 def find_c_compiler() -> str | None:
-    """Path of the C compiler used for compiled evaluation (``$CC``-free: ``gcc`` then ``cc``), or None."""
+    """Path of the C compiler for compiled evaluation (``gcc``, else ``cc``, on ``PATH``), or None."""
     for candidate in ("gcc", "cc"):
         path = shutil.which(candidate)
         if path is not None:
@@ -54,8 +56,6 @@ def compile_shared_library(function, target: Path) -> Path:
     CacheError
         The compiler failed (its output is in the message).
     """
-    import casadi
-
     compiler = find_c_compiler()
     if compiler is None:
         raise CompilerUnavailableError(

@@ -47,7 +47,11 @@ __all__ = [
 BACKENDS = ("casadi-c", "casadi", "numpy")
 #: The cache artefact each back end evaluates (see :mod:`codegen.cache`).
 KIND_OF_BACKEND = {"casadi-c": "library", "casadi": "function", "numpy": "numpy"}
-#: Order in which ``backend="auto"`` tries the back ends (fastest first, see benchmarks/codegen.py).
+#: Order in which ``backend="auto"`` tries the back ends (see benchmarks/codegen.py): compiled C
+#: is the fastest for the 13-coordinate model at every N measured (tied with numpy for N >= 10⁴,
+#: 2-5x faster for N <= 100); numpy is faster for the small condensed models in large batches,
+#: but all back ends are below 1 µs per configuration there. One back end per model (not one per
+#: batch size) keeps results bit-identical however the configurations are batched.
 AUTO_PREFERENCE = ("casadi-c", "numpy", "casadi")
 
 
@@ -75,7 +79,7 @@ class _CasadiEvaluator:
     map costs time growing with its size, so one map per N would cost more than evaluating.
     """
 
-    CHUNKS = (1024, 32, 1)
+    CHUNKS = (1024, 64, 8, 1)
 
     def __init__(self, function, n: int):
         self.function = function

@@ -73,14 +73,16 @@ ax.set(xlabel="index", ylabel="σ", title="shifted Hankel singular values (colou
 # ## 3. Step responses at θ2 = θ3 = 60° (the configuration of Example 2)
 
 # %%
+import json
+
 import control
 
 import codegen
 from reduction.metrics import sampled_step_response
-from reduction.sweep import _default_parameters
 
 model = codegen.load("radial")
-full = model.second_order(np.deg2rad([0.0, 60.0, 60.0]), _default_parameters(model)).to_statespace()
+params = json.loads(ds.attrs["parameters_json"])  # the parameter values the sweep used
+full = model.second_order(np.deg2rad([0.0, 60.0, 60.0]), params).to_statespace()
 point = ds.sel(theta2=60.0, theta3=60.0)
 r = int(point.order)
 reduced = control.ss(point.A_r.values[:r, :r], point.B_r.values[:r], point.C_r.values[:, :r], point.D_r.values)
@@ -91,7 +93,7 @@ for j, name in enumerate(ds.input.values):
     for i, ax in zip((0, 2), axes[:, j]):  # outputs θ2 and θ3
         ax.plot(times, y_full[:, i, j], label="full (8 states)")
         ax.plot(times, y_red[:, i, j], "--", label=f"reduced ({r} states)")
-        ax.set(title=f"{ds.output.values[i]} for a unit step of {name}", xlabel="t [s]")
+        ax.set(title=f"{ds.output.values[i]} for a unit step of {name}", xlabel="normalized time τ = ωt")
 axes[0, 0].legend()
 print("step error (relative) at 60°/60°:", float(point.step_error_rel), "| right-half-plane poles:", int(point.n_rhp_poles))
 assert np.isclose(np.abs(y_full - y_red).max(), float(point.step_error), rtol=1e-6)

@@ -772,7 +772,7 @@ def _choose_executor(name: str, spec: SweepSpec, n_chunks: int, scheduler) -> st
     if name != "auto":
         return name
     per_config = _COST_PER_STATE_CUBED * spec.n_states**3 * (1 if spec.method == FAST_METHOD else 30)
-    estimated = spec.n_configs * (per_config + (2e-3 if spec.certificate else 0.0))
+    estimated = spec.n_configs * (per_config + (0.2 if spec.certificate else 0.0))
     if estimated < AUTO_SERIAL_SECONDS or n_chunks < 2 or local_cores() < 2:
         return "serial"
     return "processes"
@@ -831,7 +831,7 @@ def sweep(
         Samples on ``[0, T]`` (≥ 2).
     certificate : bool
         Also compute, per configuration, the certified bound of the step-response error on
-        ``[0, T]`` (:func:`reduction.certificate.horizon_certificate`; ~ms per configuration)
+        ``[0, T]`` (:func:`reduction.certificate.horizon_certificate`; ~0.1-0.3 s per configuration)
         into ``certificate``.
     out : path, optional
         NetCDF output file. Results go to ``<out>.partial/`` while running; an interrupted
@@ -889,6 +889,8 @@ def sweep(
         raise FlexredValueError(f"unknown executor {executor!r}; known executors: {', '.join(EXECUTOR_CHOICES)}")
     if executor == "dask" and scheduler is None:
         raise FlexredValueError("executor 'dask' needs scheduler (an address such as tcp://host:8786)")
+    if scheduler is not None and executor not in ("auto", "dask"):
+        raise FlexredValueError(f"scheduler = {scheduler!r} is only used by executor 'dask' (or 'auto'), not {executor!r}")
     if max_workers is not None:
         max_workers = _positive_int(max_workers, "max_workers")
 

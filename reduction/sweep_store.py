@@ -133,16 +133,12 @@ class ChunkStore:
 
 
 def netcdf_engine() -> str:
-    """The xarray engine to use: ``"netcdf4"`` if netCDF4 is importable, else ``"h5netcdf"``.
+    """The xarray engine used for sweep files: ``"netcdf4"`` (a declared dependency).
 
-    Both write NetCDF-4/HDF5 files; h5netcdf needs h5py (or pyfive) underneath, which not
-    every environment has.
+    Files are NetCDF-4/HDF5. The engine is fixed rather than picked from what happens to be
+    installed, so that every machine writes and reads sweep files the same way.
     """
-    import importlib.util
-
-    if importlib.util.find_spec("netCDF4") is not None:
-        return "netcdf4"
-    return "h5netcdf"
+    return "netcdf4"
 
 
 def encode_complex(ds):

@@ -18,7 +18,7 @@ def toy_only(monkeypatch):
     """Make the command see the toy model (fast) instead of the manipulator models."""
     model = {"current": toy_model()}
     monkeypatch.setattr(codegen, "MODEL_NAMES", ("toy",))
-    monkeypatch.setattr(codegen, "source_hash", lambda name: model["current"].source_hash)
+    monkeypatch.setattr(codegen, "source_hash", lambda name, *args, **kwargs: model["current"].source_hash)
     monkeypatch.setattr(codegen, "symbolic_model", lambda name: model["current"])
     return model
 
@@ -95,9 +95,9 @@ def test_cache_dir_from_environment(toy_only, tmp_path, monkeypatch, capsys):
 
 
 def test_missing_compiler_is_a_warning_not_a_failure(toy_only, tmp_path, monkeypatch, capsys):
-    from codegen import generate
+    from codegen import compiler
 
-    monkeypatch.setattr(generate, "find_c_compiler", lambda: None)
+    monkeypatch.setattr(compiler, "find_c_compiler", lambda: None)
     assert main(["regen", "--cache-dir", str(tmp_path)]) == 0
     captured = capsys.readouterr()
     assert "warning: compiled C unavailable: no C compiler found on PATH" in captured.err
@@ -117,3 +117,21 @@ def test_cache_dir_that_is_a_file_is_an_error(toy_only, tmp_path, capsys):
     path.write_text("")
     assert main(["regen", "--cache-dir", str(path)]) == 2
     assert "is not a directory" in capsys.readouterr().err
+
+
+def test_manipulator_models_end_to_end(tmp_path, capsys):
+    """The four real models: regen from the energies, then --check, then load by name."""
+    from models.manipulator import symbolic
+
+    assert codegen.MODEL_NAMES == symbolic.MODEL_NAMES
+    root = tmp_path / "c"
+    assert main(["regen", "--cache-dir", str(root)]) == 0
+    rows = _rows(capsys.readouterr().out)
+    assert sorted(rows) == sorted(codegen.MODEL_NAMES)
+    for name, row in rows.items():
+        assert row[1] == "new" and row[3] == codegen.symbolic_model(name).source_hash[:12]
+    assert main(["regen", "--check", "--cache-dir", str(root)]) == 0
+    assert {row[1] for row in _rows(capsys.readouterr().out).values()} == {"unchanged"}
+    for name in codegen.MODEL_NAMES:
+        model = codegen.load(name, cache_dir=root)
+        assert model.backend == "casadi-c" and model.coordinates == codegen.symbolic_model(name).coordinates

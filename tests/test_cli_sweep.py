@@ -108,3 +108,19 @@ def test_radial_results_do_not_depend_on_theta2():
         ref = np.broadcast_to(values[:1], values.shape)
         assert np.allclose(values, ref, rtol=1e-9, atol=1e-12 * np.nanmax(np.abs(values))), var
     assert not np.allclose(ds.hsv.values[0, 0], ds.hsv.values[0, 3])  # but they do depend on θ3
+
+
+@needs_radial
+@pytest.mark.parametrize(
+    "param, message",
+    [
+        ("j3=-2", "mass matrix M is singular or not positive definite"),
+        ("zz=1", "are not parameters of the radial model"),
+        ("k=nan", "non-finite"),
+    ],
+)
+def test_bad_parameter_values_are_rejected_before_work(param, message, capsys, tmp_path):
+    status = main(["sweep", "--param", param, "--theta2", "0", "--theta3", "0:180:3", "--out", str(tmp_path / "p.nc"), "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 2 and message in err, err
+    assert not (tmp_path / "p.nc").exists() and not (tmp_path / "p.nc.partial").exists()

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import codegen
-from codegen import cache, generate
+from codegen import cache, compiler, generate
 from codegen.toy import TOY_PARAMETER_NAMES, toy_model
 from models.errors import CacheError, FlexredValueError
 
@@ -48,10 +48,11 @@ def _files(root: Path) -> dict[str, Path]:
 
 
 def test_second_ensure_is_unchanged_and_rebuilds_nothing(root):
-    before = {kind: path.stat().st_mtime_ns for kind, path in _files(root).items()}
+    files = dict(_files(root), manifest=root / "toy" / "manifest.json")
+    before = {kind: path.stat().st_mtime_ns for kind, path in files.items()}
     report = cache.ensure_entry(toy_model(), root, compile=True)
     assert report.status == "unchanged" and report.rebuilt == ()
-    assert {kind: path.stat().st_mtime_ns for kind, path in _files(root).items()} == before
+    assert {kind: path.stat().st_mtime_ns for kind, path in files.items()} == before
     assert cache.entry_status("toy", toy_model().source_hash, root) == "unchanged"
 
 
@@ -181,7 +182,7 @@ def test_bad_cache_dirs_raise(monkeypatch, tmp_path):
 
 
 def test_without_compiler_c_is_unavailable_but_sx_works(monkeypatch, tmp_path):
-    monkeypatch.setattr(generate, "find_c_compiler", lambda: None)
+    monkeypatch.setattr(compiler, "find_c_compiler", lambda: None)
     report = cache.ensure_entry(toy_model(), tmp_path, compile=True)
     assert "library" not in report.entry.paths
     assert "no C compiler found on PATH" in report.compile_error
@@ -194,7 +195,7 @@ def test_without_compiler_c_is_unavailable_but_sx_works(monkeypatch, tmp_path):
 
 
 def test_compiler_failure_raises_with_its_output(monkeypatch, tmp_path):
-    monkeypatch.setattr(generate, "find_c_compiler", lambda: "/bin/false")
+    monkeypatch.setattr(compiler, "find_c_compiler", lambda: "/bin/false")
     with pytest.raises(CacheError, match="compiling toy_MK failed"):
         cache.ensure_entry(toy_model(), tmp_path, compile=True)
     assert not (tmp_path / "toy" / "manifest.json").exists()
@@ -230,3 +231,54 @@ def test_auto_prefers_compiled_c_and_builds_it_when_missing(tmp_path):
     model = codegen.from_symbolic(toy_model(), "auto", cache_dir=tmp_path)
     assert model.backend == "casadi-c" == codegen.AUTO_PREFERENCE[0]
     assert "library" in cache.read_entry("toy", toy_model().source_hash, tmp_path).paths
+
+
+# --- the memo of source hashes -------------------------------------------------------------
+
+
+def test_source_hash_is_remembered_per_fingerprint(tmp_path):
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return "h" * 64
+
+    assert cache.remembered_source_hash("toy", compute, tmp_path) == "h" * 64
+    assert cache.remembered_source_hash("toy", compute, tmp_path) == "h" * 64
+    assert len(calls) == 1  # the second call used the memo
+    memo = json.loads((tmp_path / cache.HASH_MEMO).read_text())
+    assert memo == {"fingerprint": cache.source_fingerprint(), "hashes": {"toy": "h" * 64}}
+
+
+@pytest.mark.parametrize("damage", ["truncate", "other-fingerprint", "not-a-dict"])
+def test_damaged_or_outdated_memo_is_recomputed(tmp_path, damage):
+    cache.remember_source_hash("toy", "old", tmp_path)
+    memo_path = tmp_path / cache.HASH_MEMO
+    if damage == "truncate":
+        memo_path.write_text(memo_path.read_text()[:10])
+    elif damage == "other-fingerprint":
+        memo_path.write_text(json.dumps({"fingerprint": "0" * 64, "hashes": {"toy": "old"}}))
+    else:
+        memo_path.write_text(json.dumps(["toy", "old"]))
+    assert cache.remembered_source_hash("toy", lambda: "new", tmp_path) == "new"
+    assert cache.remembered_source_hash("toy", lambda: "unused", tmp_path) == "new"
+
+
+def test_memo_is_not_written_when_asked_not_to(tmp_path):
+    assert cache.remembered_source_hash("toy", lambda: "x", tmp_path, write=False) == "x"
+    assert not (tmp_path / cache.HASH_MEMO).exists()
+
+
+def test_fingerprint_covers_the_manipulator_sources(monkeypatch, tmp_path):
+    import models.manipulator
+
+    before = cache.source_fingerprint()
+    fake_package = tmp_path / "manipulator"
+    fake_package.mkdir()
+    for path in Path(models.manipulator.__file__).parent.glob("*.py"):
+        (fake_package / path.name).write_bytes(path.read_bytes())
+    monkeypatch.setattr(models.manipulator, "__file__", str(fake_package / "__init__.py"))
+    assert cache.source_fingerprint() == before  # same sources, same fingerprint
+    energies = fake_package / "energies.py"
+    energies.write_bytes(energies.read_bytes() + b"\n# an edit\n")
+    assert cache.source_fingerprint() != before

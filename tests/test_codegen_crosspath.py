@@ -29,9 +29,7 @@ N_CONFIGS = 6
 
 
 def _real_model_names() -> list[str]:
-    from models.manipulator import symbolic
-
-    return list(codegen.MODEL_NAMES) if hasattr(symbolic, "symbolic_model") else []
+    return list(codegen.MODEL_NAMES)
 
 
 MODEL_NAMES = ["toy"] + _real_model_names()
@@ -263,17 +261,89 @@ def test_loading_cached_code_does_not_import_sympy(toy, cache_root):
 
 @pytest.mark.parametrize("backend", ["casadi", "casadi-c"])
 def test_batches_longer_than_a_chunk(cache_root, backend):
-    """N spanning every chunk size of the casadi evaluator (1024, 32, 1) and a remainder."""
+    """N spanning every chunk size of the casadi evaluator (twice each but the last)."""
     from codegen.evaluate import _CasadiEvaluator
 
     sizes = _CasadiEvaluator.CHUNKS
-    N = sizes[0] + 2 * sizes[1] + 5
+    N = 2 * sum(sizes) - 1
+    boundaries, start = [], 0
+    for size in sizes:  # first and last configuration of every chunk
+        while N - start >= size:
+            boundaries += [start, start + size - 1]
+            start += size
+    assert start == N and len(boundaries) == 2 * (2 * len(sizes) - 1)
     angles = np.random.default_rng(11).uniform(-np.pi, np.pi, size=(N, 3))
     model = codegen.from_symbolic(toy_model(), backend, cache_dir=cache_root)
     M, K = model.M_K_batch(angles, P_TOY)
     M_np, K_np = codegen.from_symbolic(toy_model(), "numpy", cache_dir=cache_root).M_K_batch(angles, P_TOY)
     assert _matrixwise_error(M, M_np) <= 1e-13 and _matrixwise_error(K, K_np) <= 1e-13
-    for k in (0, sizes[0] - 1, sizes[0], sizes[0] + sizes[1], N - 5, N - 1):  # first/last of each chunk
+    for k in boundaries:
         M_k, K_k = model.M_K(angles[k], P_TOY)
         np.testing.assert_array_equal(M_k, M[k])
         np.testing.assert_array_equal(K_k, K[k])
+
+
+# --- codegen.load of the manipulator models -------------------------------------------------
+
+
+@pytest.mark.parametrize("name", _real_model_names())
+def test_source_hash_without_derivation_matches_the_derived_model(name, tmp_path):
+    assert codegen.source_hash(name, tmp_path) == codegen.symbolic_model(name).source_hash
+    assert codegen.source_hash(name, tmp_path) == codegen.symbolic_model(name).source_hash  # from the memo
+
+
+@pytest.mark.parametrize("name", _real_model_names())
+def test_load_by_name_uses_the_entries_built_from_the_symbolic_model(name, case_dir_with_all):
+    model = codegen.load(name, cache_dir=case_dir_with_all)
+    assert model.backend == "casadi-c" and model.source_hash == codegen.symbolic_model(name).source_hash
+    assert model.n == len(codegen.symbolic_model(name).coordinates)
+
+
+@pytest.fixture(scope="module")
+def case_dir_with_all(cache_root):
+    for name in _real_model_names():
+        codegen.from_symbolic(codegen.symbolic_model(name), "casadi-c", cache_dir=cache_root)
+    return cache_root
+
+
+def test_warm_load_imports_no_sympy(case_dir_with_all):
+    import subprocess
+    import sys
+
+    script = (
+        "import sys, numpy as np, codegen\n"
+        f"m = codegen.load('radial', cache_dir={str(case_dir_with_all)!r})\n"
+        "M, K = m.M_K_batch(np.zeros((2, 3)), np.ones(7))\n"
+        "print(m.backend, M.shape, 'sympy' in sys.modules)\n"
+    )
+    codegen.source_hash("radial", case_dir_with_all)  # the memo exists after a first load
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, check=True, text=True)
+    assert done.stdout.strip() == "casadi-c (2, 4, 4) False"
+
+
+def test_a_wrong_memo_is_corrected_by_load(tmp_path):
+    from codegen import cache
+
+    true_hash = codegen.symbolic_model("radial").source_hash
+    cache.remember_source_hash("radial", "0" * 64, tmp_path)
+    model = codegen.load("radial", "casadi", cache_dir=tmp_path, compile=False)
+    assert model.source_hash == true_hash
+    assert codegen.source_hash("radial", tmp_path) == true_hash
+    assert cache.entry_status("radial", true_hash, tmp_path, compiled=False) == "unchanged"
+
+
+def test_parameter_sets_of_models_manipulator_are_accepted(case_dir_with_all):
+    from models.manipulator import parameters
+    from models.errors import ParameterError
+
+    radial = codegen.load("radial", "casadi", cache_dir=case_dir_with_all)
+    normalized = parameters.DEFAULT_NORMALIZED
+    M_set, K_set = radial.M_K_batch(np.zeros((2, 3)), normalized)
+    M_vec, K_vec = radial.M_K_batch(np.zeros((2, 3)), normalized.as_array(radial.parameter_names))
+    np.testing.assert_array_equal(M_set, M_vec)
+    np.testing.assert_array_equal(K_set, K_vec)
+    with pytest.raises(ParameterError, match=r"lacks \['j1'.*normalize\(params\)"):
+        radial.M_K_batch(np.zeros((2, 3)), parameters.DEFAULT_PHYSICAL)
+    full = codegen.load("full13", "casadi", cache_dir=case_dir_with_all)
+    M_full, _ = full.M_K_batch(np.zeros((1, 3)), parameters.DEFAULT_PHYSICAL)
+    assert M_full.shape == (1, 13, 13)

@@ -315,6 +315,7 @@ def test_bad_grids_are_rejected(value, error, match, double):
         ({"method": "nonsense"}, FlexredValueError, "unknown reduction method 'nonsense'"),
         ({"executor": "threads"}, FlexredValueError, "unknown executor 'threads'"),
         ({"executor": "dask"}, FlexredValueError, "needs scheduler"),
+        ({"executor": "processes", "scheduler": "tcp://x:1"}, FlexredValueError, "only used by executor 'dask'"),
         ({"horizon": 0.0}, FlexredValueError, "horizon"),
         ({"n_time": 1}, FlexredValueError, "n_time"),
     ],

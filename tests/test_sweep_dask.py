@@ -46,3 +46,23 @@ def test_dask_without_scheduler_is_a_clear_error():
 
     with pytest.raises(FlexredValueError, match="needs a scheduler address"):
         get_executor("dask")
+
+
+def test_cli_scheduler_option_runs_on_the_cluster(cluster, tmp_path, capsys):
+    try:
+        import codegen
+
+        codegen.load("radial")
+    except Exception:  # noqa: BLE001 - the generated model is not there yet
+        pytest.skip("the generated radial model is not available")
+    from reduction.cli import main
+    from reduction.sweep_store import open_sweep
+
+    out = tmp_path / "cli.nc"
+    args = ["sweep", "--theta2", "0:90:2", "--theta3", "0:180:5", "--chunk-size", "3", "--no-plot", "--quiet", "--out", str(out)]
+    assert main([*args, "--scheduler", cluster.scheduler_address]) == 0, capsys.readouterr().err
+    serial_out = tmp_path / "serial.nc"
+    assert main([*args[:-1], str(serial_out), "--executor", "serial"]) == 0
+    a, b = open_sweep(out), open_sweep(serial_out)
+    for var in a.data_vars:
+        assert np.array_equal(a[var].values, b[var].values, equal_nan=True), var

@@ -37,18 +37,25 @@ sweep(RadialDouble(), theta2={GRID['theta2']!r}, theta3={GRID['theta3']!r}, orde
 """
 
 
-def _start(out: Path, delay: float | None) -> subprocess.Popen:
+#: the same sweep through the command line, on the generated radial model
+CLI = ["-m", "reduction.cli", "sweep", "--model", "radial", "--theta2", GRID["theta2"], "--theta3", GRID["theta3"],
+       "--order", str(GRID["order"]), "--shift", str(GRID["shift"]), "--chunk-size", str(CHUNK), "--executor", "serial",
+       "--quiet", "--no-plot", "--out"]  # fmt: skip
+
+
+def _start(out: Path, delay: float | None, runner: str = "script") -> subprocess.Popen:
     env = dict(os.environ)
     env.pop(CHUNK_DELAY_ENV, None)
     if delay is not None:
         env[CHUNK_DELAY_ENV] = str(delay)
-    return subprocess.Popen([sys.executable, "-c", SCRIPT, str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    args = ["-c", SCRIPT, str(out)] if runner == "script" else [*CLI, str(out)]
+    return subprocess.Popen([sys.executable, *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
-def _kill_after_chunks(out: Path, at_least: int, timeout: float = 60.0) -> int:
+def _kill_after_chunks(out: Path, at_least: int, timeout: float = 60.0, runner: str = "script") -> int:
     """Run the sweep (slowed down) until ``at_least`` chunk files exist, then SIGKILL it."""
     store = ChunkStore(partial_dir_for(out))
-    proc = _start(out, delay=0.25)
+    proc = _start(out, delay=0.25, runner=runner)
     deadline = time.monotonic() + timeout
     try:
         while len(store.done_chunks()) < at_least:
@@ -70,19 +77,44 @@ def reference(tmp_path_factory):
     return sweep(RadialDouble(), out=out, chunk_size=CHUNK, progress=False, executor="serial", **GRID)
 
 
-def test_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path, reference):
+def _radial_available() -> bool:
+    try:
+        import codegen
+
+        codegen.load("radial")
+    except Exception:  # noqa: BLE001 - the generated model is not there yet
+        return False
+    return True
+
+
+@pytest.fixture(scope="module")
+def cli_reference(tmp_path_factory):
+    if not _radial_available():
+        pytest.skip("the generated radial model is not available")
+    out = tmp_path_factory.mktemp("cliref") / "ref.nc"
+    proc = _start(out, delay=None, runner="cli")
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err.decode()
+    return open_sweep(out)
+
+
+@pytest.mark.parametrize("runner", ["script", "cli"])
+def test_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path, runner, request):
+    """Kill twice with SIGKILL, start the same command a third time: every configuration once, same numbers."""
+    reference = request.getfixturevalue("reference" if runner == "script" else "cli_reference")
     out = tmp_path / "run.nc"
     n_chunks = -(-100 // CHUNK)
-    first = _kill_after_chunks(out, at_least=3)
+    first = _kill_after_chunks(out, at_least=3, runner=runner)
     assert not out.exists() and 3 <= first < n_chunks
-    second = _kill_after_chunks(out, at_least=first + 2)  # the resumed run goes on from there...
+    second = _kill_after_chunks(out, at_least=first + 2, runner=runner)  # the resumed run goes on from there...
     assert not out.exists() and first + 2 <= second < n_chunks
-    finish = _start(out, delay=None)  # ...and a third run completes it
+    finish = _start(out, delay=None, runner=runner)  # ...and a third run completes it
     _, err = finish.communicate(timeout=120)
     assert finish.returncode == 0, err.decode()
     assert not partial_dir_for(out).exists()
     resumed = open_sweep(out)
     assert resumed.attrs["fingerprint"] == reference.attrs["fingerprint"]
+    assert "elapsed_seconds" in resumed.attrs
     assert resumed.sizes == reference.sizes
     for var in reference.data_vars:  # the same numbers, bit for bit
         assert np.array_equal(resumed[var].values, reference[var].values, equal_nan=True), var

@@ -56,6 +56,7 @@ __all__ = [
     "normalize",
     "split",
     "angle_dependence",
+    "condensed_models",
 ]
 
 #: Coordinates of the tangential model (eq. 11), in the report's order.

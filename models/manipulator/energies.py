@@ -74,6 +74,7 @@ Examples
 from __future__ import annotations
 
 import functools
+import types
 from dataclasses import dataclass, field
 
 import sympy as sp
@@ -173,7 +174,7 @@ class Energies:
         Joint torques ``τ1, τ2, τ3`` [N m].
     generalized_forces : tuple of sympy.Expr
         ``f`` (13 entries, linear in ``inputs``), the right-hand side of eq. 8.
-    normalization : dict
+    normalization : mapping (read-only)
         ``{physical symbol: expression}`` writing each physical parameter in the normalized
         parameters of eqs. 11-12 times the reference scales ``m3, l3, Kb3`` (which stay as they
         are). A parameter mapped to itself is expected to drop out of the condensed models.
@@ -196,7 +197,10 @@ class Energies:
     normalized_parameters: tuple[sp.Symbol, ...] = ()
     reference_scales: tuple[sp.Symbol, ...] = ()
 
-    def __hash__(self) -> int:  # T and U identify the model; the dict is derived data
+    def __post_init__(self):
+        object.__setattr__(self, "normalization", types.MappingProxyType(dict(self.normalization)))
+
+    def __hash__(self) -> int:  # T and U identify the model; the mapping is derived data
         return hash((self.T, self.U, self.coordinates, self.parameters, self.generalized_forces))
 
     def __eq__(self, other) -> bool:

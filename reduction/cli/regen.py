@@ -70,13 +70,13 @@ def _format_row(cells, widths) -> str:
 def run(args: argparse.Namespace) -> int:
     import codegen
     from codegen import cache
-    from codegen.generate import GENERATOR_VERSION
+    from codegen.version import GENERATOR_VERSION
 
     names = args.model or list(codegen.MODEL_NAMES)
     for name in names:
         if name not in codegen.MODEL_NAMES:
             raise FlexredValueError(f"--model {name!r} is not a model; allowed: {', '.join(codegen.MODEL_NAMES)}")
-    from codegen.generate import find_c_compiler
+    from codegen.compiler import find_c_compiler
 
     root = cache.resolve_cache_dir(args.cache_dir)
     compiled = not args.no_compile
@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         timings: dict[str, float] = {}
         start = time.perf_counter()
-        current = codegen.source_hash(name)
+        current = codegen.source_hash(name, root, write=not args.check)
         timings["hash"] = time.perf_counter() - start
         previous = cache.read_manifest(name, root)
         previous_hash = previous.get("source_hash") if previous else None
@@ -106,6 +106,9 @@ def run(args: argparse.Namespace) -> int:
             start = time.perf_counter()
             model = codegen.symbolic_model(name)
             timings["derive"] = time.perf_counter() - start
+            if model.source_hash != current:  # a wrong memo of the hash: correct it, report the truth
+                cache.remember_source_hash(name, model.source_hash, root)
+                current = model.source_hash
             report = cache.ensure_entry(model, root, compile=compiled, force=args.force)
             for step in ("casadi", "numpy", "compile"):
                 if step in report.timings:
