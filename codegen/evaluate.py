@@ -10,7 +10,7 @@ Back ends (all evaluate the same generated expressions):
     generated vectorized numpy code (common subexpressions once, over arrays of angles);
 ``"auto"``
     the first available of :data:`AUTO_PREFERENCE` (fastest first, as measured by
-    ``benchmarks/codegen.py``); the chosen one is :attr:`GeneratedModel.backend`.
+    ``benchmarks/codegen_bench.py``); the chosen one is :attr:`GeneratedModel.backend`.
 
 The casadi back ends are called through :meth:`casadi.Function.buffer` on the caller's numpy
 arrays, so no ``DM`` conversion copies the ``N n²`` results.
@@ -47,7 +47,7 @@ __all__ = [
 BACKENDS = ("casadi-c", "casadi", "numpy")
 #: The cache artefact each back end evaluates (see :mod:`codegen.cache`).
 KIND_OF_BACKEND = {"casadi-c": "library", "casadi": "function", "numpy": "numpy"}
-#: Order in which ``backend="auto"`` tries the back ends (see benchmarks/codegen.py): compiled C
+#: Order in which ``backend="auto"`` tries the back ends (see benchmarks/codegen_bench.py): compiled C
 #: is the fastest for the 13-coordinate model at every N measured (tied with numpy for N >= 10⁴,
 #: 2-5x faster for N <= 100); numpy is faster for the small condensed models in large batches,
 #: but all back ends are below 1 µs per configuration there. One back end per model (not one per

@@ -28,11 +28,7 @@ BACKENDS = ("casadi", "casadi-c", "numpy")
 N_CONFIGS = 6
 
 
-def _real_model_names() -> list[str]:
-    return list(codegen.MODEL_NAMES)
-
-
-MODEL_NAMES = ["toy"] + _real_model_names()
+MODEL_NAMES = ["toy", *codegen.MODEL_NAMES]
 
 
 def _symbolic(name: str):
@@ -286,13 +282,13 @@ def test_batches_longer_than_a_chunk(cache_root, backend):
 # --- codegen.load of the manipulator models -------------------------------------------------
 
 
-@pytest.mark.parametrize("name", _real_model_names())
+@pytest.mark.parametrize("name", codegen.MODEL_NAMES)
 def test_source_hash_without_derivation_matches_the_derived_model(name, tmp_path):
     assert codegen.source_hash(name, tmp_path) == codegen.symbolic_model(name).source_hash
     assert codegen.source_hash(name, tmp_path) == codegen.symbolic_model(name).source_hash  # from the memo
 
 
-@pytest.mark.parametrize("name", _real_model_names())
+@pytest.mark.parametrize("name", codegen.MODEL_NAMES)
 def test_load_by_name_uses_the_entries_built_from_the_symbolic_model(name, case_dir_with_all):
     model = codegen.load(name, cache_dir=case_dir_with_all)
     assert model.backend == "casadi-c" and model.source_hash == codegen.symbolic_model(name).source_hash
@@ -301,7 +297,7 @@ def test_load_by_name_uses_the_entries_built_from_the_symbolic_model(name, case_
 
 @pytest.fixture(scope="module")
 def case_dir_with_all(cache_root):
-    for name in _real_model_names():
+    for name in codegen.MODEL_NAMES:
         codegen.from_symbolic(codegen.symbolic_model(name), "casadi-c", cache_dir=cache_root)
     return cache_root
 

@@ -216,6 +216,7 @@ def test_independent_radial_model_agrees_with_symbolic_derivation():
     import sympy as sp
 
     model = _h3_radial_model()
+    np.testing.assert_array_equal(np.asarray(model.B, dtype=float), idf.RADIAL_B)
     symbols = {str(x): x for x in sp.Matrix(model.M).free_symbols | sp.Matrix(model.K).free_symbols}
     assert set(symbols) <= set(idf.RADIAL_PARAMETER_NAMES) | {"theta1", "theta2", "theta3"}, symbols
     rng = np.random.default_rng(4)

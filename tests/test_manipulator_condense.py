@@ -289,3 +289,27 @@ def test_printed_vbar_z3_leaves_a_massive_tip_rotation():
     i = [s.name for s in E.coordinates].index("phi_x2")
     column = lin.M[:, i]
     assert not all(is_trig_zero(x, ANGLES) for x in column)
+
+
+def test_radial_model_agrees_with_the_independent_planar_derivation_of_identify():
+    # models/manipulator/identify.py derives the radial model by hand for a planar arm (helper H5);
+    # the 13-coordinate derivation condensed here must give the same numbers
+    from models.manipulator.identify import RadialParameters, radial_matrices
+
+    model = symbolic_model("radial")
+    f = sp.lambdify(list(model.angles) + list(model.parameters), [model.M, model.K], "numpy")
+    rng = np.random.default_rng(13)
+    for _ in range(5):
+        th = rng.uniform(-np.pi, np.pi, 3)
+        p = NormalizedParameters(values=rng.uniform(0.1, 3.0, 7))
+        M, Kn = (np.array(a, dtype=float) for a in f(*th, *p.as_array()))
+        Mh, Kh = radial_matrices(th[2], RadialParameters.from_array([p[n] for n in ("j2", "j3", "m", "l", "k")]))
+        np.testing.assert_allclose(M, Mh, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(Kn, Kh, rtol=1e-13, atol=1e-13)
+
+
+def test_derive_rejects_non_energies():
+    from models.errors import FlexredTypeError
+
+    with pytest.raises(FlexredTypeError, match="Energies is required"):
+        derive("T - U")

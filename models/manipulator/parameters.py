@@ -246,20 +246,28 @@ def validate_angles(angles, name: str = "angles") -> np.ndarray:
 
 
 # --- default values ---------------------------------------------------------------------------
-# PROVISIONAL (helper H5 replaces j2, j3, m, l, k with the values identified from Example 2, the
-# radial model at θ2 = θ3 = 60°; it may edit this block). Until then:
-#   * j2, j3, m, l, k: PROVISIONAL placeholders, not identified (see docs/errata.md, Section 2.2).
+# j2, j3, m, l, k: identified from Example 2 (the radial model at θ2 = θ3 = 60°) by helper H5:
+#   models/manipulator/identify.py, docs/errata.md E2-4 (every printed NUM/DEN/NR/DENR coefficient
+#   reproduced at its 5 printed digits; the centre values of the feasible ranges, 6 digits).
+#   H5 may refine this block.
+#   Ranges over which all 72 printed coefficients (with the shift a = 0.2000007) still round to
+#   the print (`flexred reproduce example2`, key example2.parameter_ranges):
+#     j2 [0.0372807, 0.0372809], j3 [0.01342110, 0.01342111], m [0.384607, 0.384641],
+#     l [0.999990, 1.000003], k [0.999995, 1.000020]  -- consistent with l = k = 1 (identical
+#     links and tubes) and m = m2/m3 = 5/13 (tests/test_example2.py::test_round_values_...).
 #   * j1 (chosen default, not identifiable from Example 2, which is the radial model): joint 1 is
 #     the same kind of compact joint (motor and high reduction gearing) as joints 2 and 3, so its
-#     reflected rotor inertia is taken equal to joint 2's: j1 = j2.
+#     reflected rotor inertia is taken equal to joint 2's: j1 = j2. Plausible range: from the
+#     smaller joint 3 to a larger base joint, [j3, 3 j2] = [0.013, 0.11].
 #   * kt (chosen default, not identifiable from Example 2): for a thin-walled round tube
 #     G I_p = 2 G I = E I / (1 + ν), so Kt2/(Kb2 ℓ2²) = 1/(1 + ν) ≈ 0.77 (ν ≈ 0.3), i.e.
-#     kt = k ℓ² / (1 + ν).
+#     kt = k ℓ² / (1 + ν). Range for isotropic metal tubes (ν in [0.25, 0.35]): kt in
+#     [0.74, 0.80]; a composite tube with a low shear modulus would have a smaller kt.
 _NU = 0.3
-_PROVISIONAL = {"j2": 1.0, "j3": 1.0, "m": 1.0, "l": 1.0, "k": 1.0}
-_PROVISIONAL["j1"] = _PROVISIONAL["j2"]
-_PROVISIONAL["kt"] = _PROVISIONAL["k"] * _PROVISIONAL["l"] ** 2 / (1.0 + _NU)
-#: Default normalized parameters (PROVISIONAL, see the comment above).
-DEFAULT_NORMALIZED = NormalizedParameters.from_mapping(_PROVISIONAL)
+_DEFAULT_VALUES = {"j2": 0.0372809, "j3": 0.0134211, "m": 0.384625, "l": 0.999994, "k": 1.000013}
+_DEFAULT_VALUES["j1"] = _DEFAULT_VALUES["j2"]
+_DEFAULT_VALUES["kt"] = _DEFAULT_VALUES["k"] * _DEFAULT_VALUES["l"] ** 2 / (1.0 + _NU)
+#: Default normalized parameters (Example 2's identified values plus chosen j1, kt; see above).
+DEFAULT_NORMALIZED = NormalizedParameters.from_mapping(_DEFAULT_VALUES)
 #: Physical equivalent with m3 = ℓ3 = Kb3 = 1 (and Kt3 = kt).
 DEFAULT_PHYSICAL = physical_from_normalized(DEFAULT_NORMALIZED)

@@ -2,12 +2,28 @@
 
 from __future__ import annotations
 
+import functools
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
 
-__all__ = ["SymbolicModel"]
+from models.errors import FlexredTypeError, FlexredValueError
+from models.manipulator import condense as _condense
+from models.manipulator.energies import COORDINATE_NAMES, Energies, default_energies
+from models.manipulator.linearize import LinearizedModel, linearize
+
+__all__ = [
+    "SymbolicModel",
+    "GENERATOR_VERSION",
+    "MODEL_NAMES",
+    "FULL13_OUTPUTS",
+    "Derivation",
+    "derive",
+    "symbolic_model",
+    "source_hash",
+]
 
 
 @dataclass(frozen=True)
@@ -50,18 +66,6 @@ class SymbolicModel:
 
 # --------------------------------------------------------------------------------------------
 # Derivation from the energies (the single source of truth) to the SymbolicModels.
-
-import functools as _functools  # noqa: E402
-import hashlib as _hashlib  # noqa: E402
-
-from models.errors import FlexredTypeError, FlexredValueError  # noqa: E402
-from models.manipulator import condense as _condense  # noqa: E402
-from models.manipulator.energies import COORDINATE_NAMES, Energies, default_energies  # noqa: E402
-from models.manipulator.linearize import LinearizedModel, linearize  # noqa: E402
-
-__all__ += ["GENERATOR_VERSION", "MODEL_NAMES", "FULL13_OUTPUTS", "Derivation", "derive", "symbolic_model",
-            "source_hash"]  # fmt: skip
-
 #: Version of this derivation; part of every ``source_hash`` (bump it when the derivation changes).
 GENERATOR_VERSION = "flexred.models.manipulator/1"
 
@@ -75,7 +79,7 @@ FULL13_OUTPUTS: tuple[str, ...] = ("theta1", "theta2", "theta3", "v_y2", "v_z2",
 
 def source_hash(energies: Energies, name: str) -> str:
     """sha256 of ``srepr`` of ``T``, ``U`` and ``f``, the model name and :data:`GENERATOR_VERSION`."""
-    h = _hashlib.sha256()
+    h = hashlib.sha256()
     for part in (GENERATOR_VERSION, name, sp.srepr(energies.T), sp.srepr(energies.U),
                  sp.srepr(sp.Tuple(*energies.generalized_forces))):  # fmt: skip
         h.update(part.encode())
@@ -112,7 +116,7 @@ def _readonly(a) -> np.ndarray:
     return arr
 
 
-@_functools.lru_cache(maxsize=8)
+@functools.lru_cache(maxsize=8)
 def derive(energies: Energies) -> Derivation:
     """Derive the linear models from the energies ``T`` and ``U``.
 
@@ -152,7 +156,7 @@ def derive(energies: Energies) -> Derivation:
     return Derivation(energies=energies, linearized=lin, condensed=condensed, condensation_error=error)
 
 
-@_functools.lru_cache(maxsize=32)
+@functools.lru_cache(maxsize=32)
 def _symbolic_model(name: str, energies: Energies) -> SymbolicModel:
     d = derive(energies)
     if name == "full13":

@@ -2,8 +2,8 @@
 
 Run from the repository root::
 
-    python benchmarks/codegen.py            # all four models, N = 20000 configurations
-    python benchmarks/codegen.py --n 5000 --models full13
+    python benchmarks/codegen_bench.py            # all four models, N = 20000 configurations
+    python benchmarks/codegen_bench.py --n 5000 --models full13
 
 Prints three tables:
 
