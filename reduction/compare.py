@@ -48,6 +48,8 @@ __all__ = [
     "FLEXRED_METHODS",
     "CompareCase",
     "CompareRow",
+    "SweepWorstCase",
+    "sweep_worst_configuration",
     "TargetLine",
     "build_case",
     "compare_case",
@@ -294,75 +296,160 @@ def _example2_case() -> CompareCase:
     )
 
 
-def _sweep_worst_theta3(params, shift: float, horizon: float, order: int, theta3_deg) -> tuple[float, float, str]:
-    """θ3 [deg] where the report's method has the largest long-horizon error, its error, source."""
-    from reduction.shifted import shifted_balanced_truncation
-
-    worst = (None, -1.0)
-    for deg in theta3_deg:
-        full = _radial_model(math.radians(deg), params)
-        try:
-            reduced = shifted_balanced_truncation(full, order, shift).reduced
-        except FlexredValueError:
-            continue
-        err = _step_relative_error(full, reduced, horizon)
-        if err > worst[1]:
-            worst = (float(deg), err)
-    return worst[0], worst[1], "own grid"
+#: the ``sweep`` case: the configuration grid [deg] searched for the worst case (``flexred sweep``'s
+#: default grid; the radial model depends on θ3 only, so θ2 repeats the same 37 models, which the
+#: sweep reduces once), the report's method and order there, the shift and the horizons
+SWEEP_THETA2 = "0:90:10"
+SWEEP_THETA3 = "0:180:37"
+SWEEP_ORDER = 7
+#: the report's shift a = 0.2 (section 3, Example 2), also ``flexred sweep``'s default
+SWEEP_SHIFT = 0.2
+SWEEP_HORIZONS = (5.0, 40.0)
+#: samples of the sweep's step responses on [0, T_long] (at least 20 per period of the fastest
+#: pole on the grid; raised and the sweep rerun when the grid needs more)
+SWEEP_MIN_SAMPLES = 2001
 
 
-def _sweep_case(use_sweep_module: bool = True) -> CompareCase:
-    """The configuration of the default radial sweep with the largest long-horizon error."""
-    params, shift = _identified()
-    horizon = 40.0
-    order = 7
-    source = None
-    theta3_deg = np.linspace(0.0, 180.0, 37)  # the default sweep's θ3 axis ("0:180:37")
-    theta_worst = None
-    if use_sweep_module:
-        try:
-            theta_worst, source = _worst_from_sweep(shift, horizon, order)
-        except Exception as exc:  # noqa: BLE001 -- reported: the fallback is named in the case description
-            source = f"own grid (reduction.sweep unavailable: {type(exc).__name__}: {str(exc)[:80]})"
-    if theta_worst is None:
-        theta_worst, _, own = _sweep_worst_theta3(params, shift, horizon, order, theta3_deg)
-        source = source or own
-    full = _radial_model(math.radians(theta_worst), params)
-    return CompareCase(
-        name="sweep",
-        description=(
-            f"radial model at θ3 = {theta_worst:g}° (largest T = {horizon:g} step error of the report's "
-            f"order-{order} model over θ3 = 0:180:37; {source}), a = {shift:.6g}"
-        ),
-        full=full, n_states=2 * full.n, shift=shift, horizons=(5.0, horizon), printed=None,
-    )
+@dataclass(frozen=True)
+class SweepWorstCase:
+    """The configuration of a radial sweep where the report's method has the largest long-horizon error.
+
+    Attributes
+    ----------
+    theta2, theta3 : float
+        The worst configuration [deg] (θ1 = 0); the first one in grid order among equal errors.
+    error : float
+        Its relative step error ``max |y - y_r| / max |y|`` on ``[0, T_long]`` (sweep variable
+        ``step_error_rel``).
+    n_configs : int
+        Configurations searched.
+    n_time : int
+        Samples on ``[0, T_long]`` (own grid: the largest number used, :func:`_n_samples`).
+    source : str
+        ``"reduction.sweep"`` or ``"own grid"`` (a loop over configurations with
+        :func:`reduction.shifted.shifted_balanced_truncation`, an independent cross-check).
+    """
+
+    theta2: float
+    theta3: float
+    error: float
+    n_configs: int
+    n_time: int
+    source: str
 
 
-def _worst_from_sweep(shift: float, horizon: float, order: int) -> tuple[float, str]:
-    """Use :func:`reduction.sweep.sweep` (default radial grid) and pick the worst configuration."""
-    from reduction.sweep import sweep
+def _sweep_parameters():
+    """The package default parameters (:data:`models.manipulator.parameters.DEFAULT_NORMALIZED`)."""
+    from models.manipulator.parameters import DEFAULT_NORMALIZED
 
-    ds = sweep("radial", shift=shift, order=order, horizon=horizon, n_time=2001, progress=False, executor="serial")
-    name = next(v for v in ("step_error_rel", "step_error") if v in ds)
-    err = ds[name]
-    flat = err.stack(config=("theta2", "theta3"))
-    idx = int(np.nanargmax(flat.values))
-    theta3 = float(flat.config.values[idx][1])
-    return theta3, f"reduction.sweep default radial grid, variable {name}"
+    return DEFAULT_NORMALIZED
 
 
-def build_case(name: str, *, use_sweep_module: bool = True) -> CompareCase:
-    """Build the named case (``"example1"``, ``"example2"``, ``"sweep"``).
+def _samples_for(horizon: float, rho: float) -> int:
+    """At least SWEEP_MIN_SAMPLES and 20 samples per period ``2π/ρ`` on ``[0, horizon]``."""
+    return int(max(SWEEP_MIN_SAMPLES, math.ceil(20 * horizon * rho / (2 * math.pi)) + 1))
+
+
+def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_grid: bool = False) -> SweepWorstCase:
+    """Find the worst configuration of the report's method (order 7, ``a = 0.2``) over a radial sweep.
+
+    The radial model is the generated one (:func:`codegen.load`) with the package default
+    parameters; with ``own_grid=False`` the grid runs through :func:`reduction.sweep.sweep`
+    (the batched kernel), with ``own_grid=True`` through a loop of
+    :func:`reduction.shifted.shifted_balanced_truncation` and this module's exact step
+    samples (the same definition of the error, an independent implementation).
+
+    Parameters
+    ----------
+    theta2, theta3 : str or sequence of float
+        Grid axes [deg], as for :func:`reduction.sweep.sweep` (``"START:STOP:COUNT"``).
 
     Raises
     ------
     FlexredValueError
-        Unknown name.
+        Bad grid axes; or no configuration gives an order-7 model.
+    """
+    import codegen
+    from reduction.sweep import parse_axis
+
+    axis2, axis3 = parse_axis(theta2, "theta2"), parse_axis(theta3, "theta3")
+    model = codegen.load("radial")
+    params = _sweep_parameters()
+    horizon = SWEEP_HORIZONS[1]
+    n_configs = axis2.degrees.size * axis3.degrees.size
+    if not own_grid:
+        from reduction.sweep import sweep
+
+        n_time = SWEEP_MIN_SAMPLES
+        while True:
+            ds = sweep(model, theta2=axis2, theta3=axis3, order=SWEEP_ORDER, shift=SWEEP_SHIFT, params=params,
+                       method="shifted_bt", horizon=horizon, n_time=n_time, progress=False, executor="serial")
+            needed = _samples_for(horizon, float(np.nanmax(ds.frequencies.values)))
+            if needed <= n_time:
+                break
+            n_time = needed
+        values = np.where(ds.status.values == 0, ds.step_error_rel.values, np.nan)  # (theta2, theta3)
+        if not np.isfinite(values).any():
+            raise FlexredValueError(f"the sweep over theta2={theta2!r}, theta3={theta3!r} gave no order-{SWEEP_ORDER} model")
+        i2, i3 = np.unravel_index(int(np.nanargmax(values)), values.shape)
+        return SweepWorstCase(float(axis2.degrees[i2]), float(axis3.degrees[i3]), float(values[i2, i3]), n_configs,
+                              n_time, "reduction.sweep")
+    from reduction.shifted import shifted_balanced_truncation
+
+    worst = None
+    n_time = SWEEP_MIN_SAMPLES
+    for d2 in axis2.degrees:
+        for d3 in axis3.degrees:
+            full = model.second_order(np.deg2rad([0.0, d2, d3]), params)
+            try:
+                reduced = shifted_balanced_truncation(full, SWEEP_ORDER, SWEEP_SHIFT).reduced
+            except FlexredValueError:
+                continue
+            n_time = max(n_time, _n_samples(horizon, np.asarray(system_arrays(full, "full")[0]),
+                                            np.asarray(system_arrays(reduced, "reduced")[0])))
+            err = _step_relative_error(full, reduced, horizon)
+            if worst is None or err > worst[2]:
+                worst = (float(d2), float(d3), err)
+    if worst is None:
+        raise FlexredValueError(f"no configuration of theta2={theta2!r}, theta3={theta3!r} gave an order-{SWEEP_ORDER} model")
+    return SweepWorstCase(*worst, n_configs, n_time, "own grid")
+
+
+def _sweep_case(use_sweep_module: bool = True, theta2=SWEEP_THETA2, theta3=SWEEP_THETA3) -> CompareCase:
+    """The radial model at the configuration of the sweep where the report's method is worst (long horizon)."""
+    import codegen
+
+    worst = sweep_worst_configuration(theta2, theta3, own_grid=not use_sweep_module)
+    full = codegen.load("radial").second_order(np.deg2rad([0.0, worst.theta2, worst.theta3]), _sweep_parameters())
+    grid = f"θ2 = {theta2}, θ3 = {theta3}" if isinstance(theta2, str) and isinstance(theta3, str) else f"{worst.n_configs} configurations"
+    return CompareCase(
+        name="sweep",
+        description=(
+            f"generated radial model (codegen.load) with the default parameters at θ2 = {worst.theta2:g}°, "
+            f"θ3 = {worst.theta3:g}°: the configuration of the sweep over {grid} [deg] ({worst.n_configs} "
+            f"configurations, {worst.source}) where the report's order-{SWEEP_ORDER} model has the largest "
+            f"T = {SWEEP_HORIZONS[1]:g} step error ({worst.error:.3g}), a = {SWEEP_SHIFT:g}"
+        ),
+        full=full, n_states=2 * full.n, shift=SWEEP_SHIFT, horizons=SWEEP_HORIZONS, printed=None,
+    )
+
+
+def build_case(name: str, *, use_sweep_module: bool = True, sweep_theta2=SWEEP_THETA2,
+               sweep_theta3=SWEEP_THETA3) -> CompareCase:
+    """Build the named case (``"example1"``, ``"example2"``, ``"sweep"``).
+
+    ``sweep_theta2``, ``sweep_theta3`` [deg] are the grid searched by the ``sweep`` case
+    (:func:`sweep_worst_configuration`; ``use_sweep_module=False``: the own-grid loop).
+
+    Raises
+    ------
+    FlexredValueError
+        Unknown name, or a bad grid.
     """
     builders: dict[str, Callable[[], CompareCase]] = {
         "example1": _example1_case,
         "example2": _example2_case,
-        "sweep": lambda: _sweep_case(use_sweep_module),
+        "sweep": lambda: _sweep_case(use_sweep_module, sweep_theta2, sweep_theta3),
     }
     if name not in builders:
         raise FlexredValueError(f"example: unknown {name!r} (allowed: {', '.join(CASE_NAMES)})")
@@ -465,8 +552,12 @@ def compare_case(case: CompareCase, *, methods: Sequence[str] = ALL_METHODS, ord
 
 def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] = ALL_METHODS,
                    orders: Sequence[int] | None = None, with_bound: bool = True,
-                   use_sweep_module: bool = True) -> tuple[list[CompareCase], list[CompareRow]]:
+                   use_sweep_module: bool = True, sweep_theta2=SWEEP_THETA2,
+                   sweep_theta3=SWEEP_THETA3) -> tuple[list[CompareCase], list[CompareRow]]:
     """Build the cases and compare; returns ``(cases, rows)``.
+
+    ``sweep_theta2``, ``sweep_theta3``: the grid [deg] searched for the ``sweep`` case's
+    configuration (see :func:`sweep_worst_configuration`).
 
     Raises
     ------
@@ -478,7 +569,8 @@ def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] 
     unknown = [m for m in methods if m not in KNOWN_METHODS and m not in METHODS]
     if unknown:
         raise FlexredValueError(f"methods: unknown {unknown} (allowed: {', '.join(KNOWN_METHODS)})")
-    cases = [build_case(name, use_sweep_module=use_sweep_module) for name in names]
+    cases = [build_case(name, use_sweep_module=use_sweep_module, sweep_theta2=sweep_theta2, sweep_theta3=sweep_theta3)
+             for name in names]
     rows: list[CompareRow] = []
     for case in cases:
         case_orders = None if orders is None else [r for r in orders if 1 <= r < case.n_states]

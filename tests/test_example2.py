@@ -159,6 +159,14 @@ def test_reproduce_writes_figure_and_documented_keys(reproduced):
         assert f"`example2.{key}" in doc, key
 
 
+def test_reported_models_from_generated_code_agree_with_the_closed_form(reproduced):
+    """The reported models come from codegen.load('radial') (H3's sympy derivation)."""
+    check = reproduced[0]["cross_check"]
+    assert check["max_abs_difference_M"] <= 1e-13 and check["max_abs_difference_K"] <= 1e-13
+    assert check["max_rel_difference_full_coefficients"] <= 1e-11
+    assert check["max_rel_difference_reduced_coefficients"] <= 1e-8
+
+
 def test_reproduce_step_responses_are_close(reproduced):
     result, _ = reproduced
     err = np.array(result["step"]["max_abs_error"])
@@ -186,7 +194,11 @@ def test_bad_input_raises():
     with pytest.raises(FlexredValueError, match="NUM_11"):
         ex2.compare_with_print(np.zeros((4, 2, 5)), np.zeros(9), rep.FULL_NUMERATORS, rep.FULL_DENOMINATOR)
     with pytest.raises(FlexredValueError, match="horizon"):
-        ex2.step_responses(params, None, horizon=-1.0)
+        ex2.step_responses(None, None, horizon=-1.0)
+    with pytest.raises(FlexredTypeError, match="full_model"):
+        ex2.step_responses(params, None)
+    with pytest.raises(FlexredTypeError, match="params"):
+        ex2.generated_full_model([1, 1, 1, 1, 1])
 
 
 def test_round_values_l1_k1_m5_13_a02_are_consistent_with_the_whole_print():

@@ -298,7 +298,7 @@ def test_closed_form_matches_a_sympy_derivation_by_difference():
 def test_second_order_model_matches_the_state_space_used_in_the_fits():
     params = idf.RadialParameters(0.04, 0.013, 0.38, 1.0, 1.0)
     model = idf.radial_second_order(THETA3, params)
-    assert model.n_rigid == 2 and model.outputs == ("theta2", "v_y2", "theta3", "v_y3")
+    assert model.n_rigid == 2 and model.outputs == ("theta2", "vbar_y2", "theta3", "vbar_y3")
     A, B, C = idf.radial_state_space(THETA3, params)
     A2, B2, C2, D2 = model.state_matrices()
     for s in (0.2 + 1.0j, 3.0j + 0.05):

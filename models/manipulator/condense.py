@@ -36,6 +36,7 @@ torsion carries no mass and drops out).
 from __future__ import annotations
 
 import functools
+import types
 from dataclasses import dataclass
 
 import sympy as sp
@@ -235,7 +236,8 @@ def condense(linear: LinearizedModel, change: CoordinateChange | None = None) ->
     for _ in range(len(change.condensed)):
         Kt = _eliminate(Kt, Kt.shape[0] - 1, angles)
     M_aa = Mt[:n_a, :n_a].applyfunc(lambda x: simplify_trig_rational(x, angles))
-    params = tuple(s for s in energies.parameters if (M_aa.free_symbols | Kt.free_symbols) & {s}) or ()
+    used = M_aa.free_symbols | Kt.free_symbols
+    params = tuple(s for s in energies.parameters if s in used)
     return CondensedModel(M=M_aa, K=Kt, B=Bt[:n_a, :], coordinates=change.retained,
                           inputs=tuple(s.name for s in energies.inputs), parameters=params,
                           normalized=False)  # fmt: skip
@@ -342,8 +344,8 @@ def angle_dependence(model: CondensedModel, energies: Energies) -> tuple[str, ..
 
 
 @functools.lru_cache(maxsize=8)
-def condensed_models(energies: Energies) -> dict[str, CondensedModel]:
-    """Coupled, tangential and radial normalized models (cached per energies)."""
+def condensed_models(energies: Energies) -> types.MappingProxyType:
+    """Coupled, tangential and radial normalized models (read-only mapping, cached per energies)."""
     coupled = normalize(condense(linearize(energies)), energies)
     parts = split(coupled, energies)
-    return {"coupled": coupled, **parts}
+    return types.MappingProxyType({"coupled": coupled, **parts})

@@ -50,7 +50,7 @@ Examples
 --------
 >>> import numpy as np
 >>> fit = identify_radial_parameters()
->>> [round(v, 4) for v in fit.x]
+>>> [round(v, 4) for v in fit.x.tolist()]
 [0.0373, 0.0134, 0.3846, 1.0, 1.0]
 >>> bool(fit.max_error <= 1.0)          # every printed coefficient reproduced at 5 digits
 True
@@ -211,14 +211,14 @@ def radial_second_order(theta3: float, params: RadialParameters):
     Returns
     -------
     SecondOrderModel
-        ``M, K`` of :func:`radial_matrices`, ``B`` = inputs ``tau2, tau3``, ``C = I`` (outputs
-        ``theta2, v_y2, theta3, v_y3``), normalized units.
+        ``M, K`` of :func:`radial_matrices`, ``B`` = inputs ``taubar2, taubar3``, ``C = I`` (outputs
+        ``theta2, vbar_y2, theta3, vbar_y3``, the names of :mod:`models.manipulator.condense`), normalized units.
     """
     from models.second_order import SecondOrderModel
 
     M, K = radial_matrices(theta3, params)
-    names = ("theta2", "v_y2", "theta3", "v_y3")
-    return SecondOrderModel(M=M, K=K, B=RADIAL_B, C=RADIAL_C, coordinates=names, inputs=("tau2", "tau3"), outputs=names)
+    names = ("theta2", "vbar_y2", "theta3", "vbar_y3")
+    return SecondOrderModel(M=M, K=K, B=RADIAL_B, C=RADIAL_C, coordinates=names, inputs=("taubar2", "taubar3"), outputs=names)
 
 
 def second_order_transfer_coefficients(M, K, B, C) -> tuple[np.ndarray, np.ndarray]:

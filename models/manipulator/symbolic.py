@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import types
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,7 +97,7 @@ class Derivation:
     energies : Energies
     linearized : LinearizedModel
         The 13-coordinate ``M(θ)``, ``K(θ)`` (physical).
-    condensed : dict
+    condensed : mapping (read-only)
         ``{"coupled", "tangential", "radial"}`` -> normalized
         :class:`~models.manipulator.condense.CondensedModel`; empty if the energies do not allow
         condensation (see ``condensation_error``).
@@ -106,7 +107,7 @@ class Derivation:
 
     energies: Energies
     linearized: LinearizedModel
-    condensed: dict
+    condensed: types.MappingProxyType
     condensation_error: str | None
 
 
@@ -152,7 +153,7 @@ def derive(energies: Energies) -> Derivation:
         condensed = _condense.condensed_models(energies)
         error = None
     except FlexredValueError as exc:  # recorded, and raised again when a condensed model is asked for
-        condensed, error = {}, str(exc)
+        condensed, error = types.MappingProxyType({}), str(exc)
     return Derivation(energies=energies, linearized=lin, condensed=condensed, condensation_error=error)
 
 

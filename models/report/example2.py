@@ -28,7 +28,7 @@ Examples
 --------
 >>> from models.report.example2 import FULL_NUMERATORS, FULL_DENOMINATOR
 >>> FULL_NUMERATORS[0][1].name, FULL_NUMERATORS[0][1].output, FULL_NUMERATORS[0][1].input
-('NUM_12', 'theta2', 'tau3')
+('NUM_12', 'theta2', 'taubar3')
 >>> FULL_DENOMINATOR.coefficients().tolist()
 [1.0, 0.0, 230.1, 0.0, 11032.0, 0.0, 0.0, 0.0, 0.0]
 >>> FULL_DENOMINATOR.significant_digits()
@@ -60,9 +60,9 @@ __all__ = [
 #: Configuration of Example 2: θ2 = θ3 = 60° (the only configuration printed).
 ANGLES_DEG: dict[str, float] = {"theta2": 60.0, "theta3": 60.0}
 #: Outputs in the order of the report's q̄_r (eq. 12): the row index i of NUM_ij.
-OUTPUTS: tuple[str, ...] = ("theta2", "v_y2", "theta3", "v_y3")
+OUTPUTS: tuple[str, ...] = ("theta2", "vbar_y2", "theta3", "vbar_y3")
 #: Inputs (normalized joint torques τ̄2, τ̄3): the column index j of NUM_ij.
-INPUTS: tuple[str, ...] = ("tau2", "tau3")
+INPUTS: tuple[str, ...] = ("taubar2", "taubar3")
 #: Order of the printed reduced model ("reduced to 7th order").
 REDUCED_ORDER: int = 7
 #: Where the numbers are printed.

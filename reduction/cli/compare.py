@@ -41,6 +41,7 @@ def _orders(text: str) -> list[int]:
 
 
 def register(subparsers) -> argparse.ArgumentParser:
+    from reduction import compare
     from reduction.cli import SUBCOMMANDS
 
     parser = subparsers.add_parser(
@@ -65,7 +66,12 @@ def register(subparsers) -> argparse.ArgumentParser:
                         help="also run the report's method at the shift minimizing the certified long-horizon bound "
                              "(method shifted_bt_cert; slower)")
     parser.add_argument("--own-grid", action="store_true",
-                        help="find the sweep's worst case on flexred's own θ3 grid instead of calling reduction.sweep")
+                        help="find the sweep case's worst configuration with a loop over the grid (shifted_bt and "
+                             "exact step samples per configuration) instead of reduction.sweep (a cross-check; slower)")
+    parser.add_argument("--sweep-theta2", default=compare.SWEEP_THETA2, metavar="START:STOP:COUNT",
+                        help="θ2 grid [deg] searched for the sweep case (default %(default)s)")
+    parser.add_argument("--sweep-theta3", default=compare.SWEEP_THETA3, metavar="START:STOP:COUNT",
+                        help="θ3 grid [deg] searched for the sweep case (default %(default)s)")
     parser.set_defaults(handler=run)
     return parser
 
@@ -81,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
     orders = None if args.orders is None else _orders(args.orders)
     cases, rows = compare.run_comparison(
         examples, methods=methods, orders=orders, with_bound=not args.no_bound, use_sweep_module=not args.own_grid,
+        sweep_theta2=args.sweep_theta2, sweep_theta3=args.sweep_theta3,
     )
     print(compare.format_table(cases, rows))
     print(compare.format_targets(compare.target_lines(rows)))

@@ -13,6 +13,13 @@ What the report prints and what is recovered here (``flexred reproduce example2`
    powers the report does not print must vanish (:func:`compare_with_print`).
 4. Figure 4: step responses of the full and the reduced model (:func:`plot_step_responses`).
 
+The identification evaluates the closed-form radial model of
+:func:`models.manipulator.identify.radial_matrices` (fast, derived independently); the models
+reported by :func:`reproduce` are evaluated from the generated code of the sympy derivation
+(:func:`generated_full_model`, ``codegen.load("radial")``) and reduced by
+:func:`reduction.shifted.shifted_balanced_truncation`; ``result["cross_check"]`` records that
+both paths agree.
+
 All quantities are normalized (time by ``ω = sqrt(K_b3/m3)``, torques by ``K_b3 ℓ3²``).
 """
 
@@ -32,11 +39,13 @@ from models.manipulator.identify import (
     full_model_coefficients,
     identify_radial_parameters,
     printed_full_model_data,
+    radial_matrices,
     radial_state_space,
+    second_order_transfer_coefficients,
     state_space_transfer_coefficients,
 )
 from models.report import example2 as printed_report
-from reduction.shifted import shifted_balanced_truncation_arrays
+from reduction.shifted import shifted_balanced_truncation, shifted_balanced_truncation_arrays
 
 __all__ = [
     "THETA3",
@@ -46,6 +55,7 @@ __all__ = [
     "shift_from_denominator",
     "identify_parameters_and_shift",
     "compare_with_print",
+    "generated_full_model",
     "step_responses",
     "plot_step_responses",
     "reproduce",
@@ -259,8 +269,53 @@ def compare_with_print(computed_num, computed_den, polys_grid, den_poly) -> list
     return rows
 
 
-def step_responses(params: RadialParameters, reduced: ReducedModel, horizon: float = FIGURE_HORIZON, n: int = 801):
+def generated_full_model(params: RadialParameters):
+    """The radial model at θ2 = θ3 = 60° from the generated code of the sympy derivation.
+
+    ``codegen.load("radial")`` evaluates :func:`models.manipulator.symbolic.symbolic_model`
+    ("radial", derived from the 13-coordinate energies) without recompiling; ``j1`` and ``kt``,
+    which the radial model does not contain, are taken from
+    :data:`models.manipulator.parameters.DEFAULT_NORMALIZED`.
+
+    Returns
+    -------
+    models.second_order.SecondOrderModel
+        Coordinates/outputs ``theta2, vbar_y2, theta3, vbar_y3``, inputs ``taubar2, taubar3``.
+
+    Raises
+    ------
+    FlexredValueError
+        If the generated model's coordinates or inputs are not those of Example 2.
+    """
+    import codegen
+    from models.manipulator.parameters import DEFAULT_NORMALIZED
+
+    if not isinstance(params, RadialParameters):
+        raise FlexredTypeError(f"params: got {type(params).__name__}, expected RadialParameters")
+    generated = codegen.load("radial", compile=False)
+    values = DEFAULT_NORMALIZED.replace(**params.__dict__)
+    angles = np.deg2rad([0.0, printed_report.ANGLES_DEG["theta2"], printed_report.ANGLES_DEG["theta3"]])
+    model = generated.second_order(angles, values)
+    if tuple(model.outputs) != printed_report.OUTPUTS or tuple(model.inputs) != printed_report.INPUTS:
+        raise FlexredValueError(
+            f"codegen radial model: outputs {model.outputs}, inputs {model.inputs}; expected "
+            f"{printed_report.OUTPUTS}, {printed_report.INPUTS}"
+        )
+    return model
+
+
+def step_responses(full_model, reduced: ReducedModel, horizon: float = FIGURE_HORIZON, n: int = 801):
     """Unit-step responses of the full (8 states) and the reduced model, both inputs.
+
+    Parameters
+    ----------
+    full_model : models.second_order.SecondOrderModel
+        The full radial model (e.g. :func:`generated_full_model`).
+    reduced : ReducedModel
+    horizon : float, optional
+        End of the normalized time interval (> 0).
+    n : int, optional
+        Number of time points.
 
     Returns
     -------
@@ -268,15 +323,23 @@ def step_responses(params: RadialParameters, reduced: ReducedModel, horizon: flo
         Normalized time.
     y_full, y_reduced : numpy.ndarray, shape (4, 2, n)
         ``y[i, j]``: output i for a unit step of input j.
+
+    Raises
+    ------
+    FlexredValueError
+        ``horizon`` not a finite number > 0.
+    FlexredTypeError
+        ``full_model`` without ``to_statespace()``.
     """
     import control
 
-    if not (isinstance(horizon, (int, float)) and np.isfinite(horizon) and horizon > 0):
+    if isinstance(horizon, bool) or not (isinstance(horizon, (int, float)) and np.isfinite(horizon) and horizon > 0):
         raise FlexredValueError(f"horizon: got {horizon!r}, expected a finite number > 0")
+    if not callable(getattr(full_model, "to_statespace", None)):
+        raise FlexredTypeError(f"full_model: got {type(full_model).__name__}, expected a SecondOrderModel")
     t = np.linspace(0.0, float(horizon), n)
-    A, B, C = radial_state_space(THETA3, params)
-    full = control.ss(A, B, C, np.zeros((4, 2)))
-    red = control.ss(reduced.A, reduced.B, reduced.C, np.zeros((4, 2)))
+    full = full_model.to_statespace()
+    red = control.ss(reduced.A, reduced.B, reduced.C, np.zeros((reduced.C.shape[0], reduced.B.shape[1])))
     y_full = np.asarray(control.step_response(full, T=t).outputs)
     y_red = np.asarray(control.step_response(red, T=t).outputs)
     return t, y_full, y_red
@@ -317,6 +380,13 @@ def plot_step_responses(t, y_full, y_reduced, path: pathlib.Path, *, shift: floa
     return path
 
 
+def _max_rel(a, b) -> float:
+    """Largest relative difference over the entries of ``b`` that are not structural zeros."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    keep = np.abs(b) > STRUCTURAL_ZERO_RTOL * np.max(np.abs(b))
+    return float(np.max(np.abs(a[keep] - b[keep]) / np.abs(b[keep])))
+
+
 def _fit_dict(fit: RoundingFit) -> dict:
     return {
         name: {"value": float(v), "lower": float(lo), "upper": float(hi)}
@@ -351,13 +421,31 @@ def reproduce(outdir) -> dict:
     params = RadialParameters.from_array(joint.x[:5])
     shift = float(joint.x[5])
     shift_from_den = shift_from_denominator(RadialParameters.from_array(full_fit.x))
-    num, den = full_model_coefficients(THETA3, params)
-    red = reduce_radial(params, shift)
+    # the reported models come from the generated code of the sympy derivation (H3); the
+    # identification used the closed form of identify.radial_matrices: both must agree
+    model = generated_full_model(params)
+    M_ref, K_ref = radial_matrices(THETA3, params)
+    num, den = second_order_transfer_coefficients(model.M, model.K, model.B, model.C)
+    reduction = shifted_balanced_truncation(model, order=printed_report.REDUCED_ORDER, shift=shift)
+    r_ss = reduction.reduced
+    r_num, r_den = state_space_transfer_coefficients(r_ss.A, r_ss.B, r_ss.C)
+    red = ReducedModel(np.asarray(r_ss.A), np.asarray(r_ss.B), np.asarray(r_ss.C), r_num, r_den,
+                       np.asarray(reduction.hankel_singular_values))  # fmt: skip
+    closed = reduce_radial(params, shift)
+    num_closed, den_closed = full_model_coefficients(THETA3, params)
+    cross_check = {
+        "model": "codegen.load('radial') (sympy derivation) vs identify.radial_matrices (closed form)",
+        "max_abs_difference_M": float(np.max(np.abs(model.M - M_ref))),
+        "max_abs_difference_K": float(np.max(np.abs(model.K - K_ref))),
+        "max_rel_difference_full_coefficients": _max_rel(np.r_[num.ravel(), den], np.r_[num_closed.ravel(), den_closed]),
+        "max_rel_difference_reduced_coefficients": _max_rel(np.r_[red.num.ravel(), red.den],
+                                                            np.r_[closed.num.ravel(), closed.den]),
+    }  # fmt: skip
     full_rows = compare_with_print(num, den, printed_report.FULL_NUMERATORS, printed_report.FULL_DENOMINATOR)
     red_rows = compare_with_print(red.num, red.den, printed_report.REDUCED_NUMERATORS, printed_report.REDUCED_DENOMINATOR)
     poles = np.linalg.eigvals(red.A)
     rhp = poles[np.real(poles) > 1e-6]
-    t, y_full, y_red = step_responses(params, red)
+    t, y_full, y_red = step_responses(model, red)
     fig = plot_step_responses(t, y_full, y_red, outdir / "example2_figure4.png", shift=shift)
     err = np.max(np.abs(y_red - y_full), axis=2)
     scale = np.max(np.abs(y_full), axis=2)
@@ -398,6 +486,7 @@ def reproduce(outdir) -> dict:
             "max_abs_error": err.tolist(),
             "max_abs_full": scale.tolist(),
         },
+        "cross_check": cross_check,
         "figure": str(fig),
     }  # fmt: skip
 
@@ -443,5 +532,11 @@ def format_text(result: dict) -> str:
     rhp = result["reduced"]["rhp_poles"]
     lines.append("")
     lines.append("Reduced-model poles with Re > 0: " + ", ".join(f"{re:+.6f}{im:+.6f}j" for re, im in rhp))
+    cc = result["cross_check"]
+    lines.append(
+        f"Cross-check {cc['model']}: max |dM| = {cc['max_abs_difference_M']:.1e}, max |dK| = "
+        f"{cc['max_abs_difference_K']:.1e}, coefficients rel. {cc['max_rel_difference_full_coefficients']:.1e} "
+        f"(full), {cc['max_rel_difference_reduced_coefficients']:.1e} (reduced)"
+    )
     lines.append(f"Figure 4: {result['figure']}")
     return "\n".join(lines)
