@@ -2,25 +2,29 @@
 
 Run from the repository root::
 
-    python benchmarks/sweep.py                       # radial model, 19 x 37 grid, order 7, shift 0.2
-    python benchmarks/sweep.py --model tangential --order 5
+    python benchmarks/sweep.py                          # radial, tangential, coupled on 19 x 37, then 91 x 181
+    python benchmarks/sweep.py --models coupled --large 0:90:46,0:180:91
 
-All figures come from the same run on the same grid and the same M(θ), K(θ):
+Every figure of a table comes from the same run, the same grid and the same M(θ), K(θ)
+(``codegen.load(name).M_K_batch``), shift 0.2, order 2n - 1 (the sweep's default). Each time is
+the best of ``--repeat`` runs (the machine is shared; expect ±30 % between runs).
 
-* **flexred kernel**: the batched reduction of :mod:`reduction.sweep_kernel` (modal form,
-  closed-form shifted Gramians, square-root balancing and truncation) for the whole grid,
-  what ``flexred sweep`` does per chunk apart from poles and step responses;
-* **flexred sweep**: :func:`reduction.sweep.sweep` end to end (M, K evaluation, validation,
-  reduction, poles of full and reduced models, step responses on the horizon, Dataset), serial
-  and on processes, and without the step responses (``horizon=None``). The sweep computes
-  bitwise-identical (M, K) of a chunk once (the radial model does not depend on θ2, so its grid
-  repeats every θ3 column); the kernel line and the tangential/coupled models show the speed
-  without that;
+* **flexred sweep, default**: :func:`reduction.sweep.sweep` as a user calls it (``executor="auto"``,
+  step responses on 501 samples of [0, 5], poles, the Dataset), without a file;
+* **flexred sweep, no step errors**: the same with ``horizon=None``;
+* **flexred reduction only**: the batched kernel of :mod:`reduction.sweep_kernel` (modal form,
+  closed-form shifted Gramians, square-root balancing and truncation) on *every* configuration
+  (no de-duplication), i.e. the same work as the python-control loop;
 * **python-control loop**: per configuration ``control.ss`` of ``(A - aI, B, C, 0)``,
   ``control.balred`` (slycot ab09ad) and the shift back ``control.ss(A_r + aI, ...)``;
-* **floor**: the bare LAPACK work of a per-configuration balanced truncation, two Lyapunov solves
-  and one SVD per configuration -- scipy ``solve_continuous_lyapunov`` (Bartels-Stewart) and
-  slycot ``sb03od`` (Hammarling, Cholesky factors directly).
+* **floor**: the bare LAPACK work of a per-configuration balanced truncation, two Lyapunov
+  solves (slycot ``sb03od``, Hammarling: Cholesky factors directly) and one numpy SVD of the
+  factor product per configuration, on precomputed first-order matrices.
+
+The sweep reduces bitwise-identical (M, K) of a chunk once: the radial model does not depend on
+θ2, so its 19 x 37 grid has only 37 distinct configurations ("distinct" column); the reduction-only
+line and the tangential / coupled models show the speed without that. The targets of issue 5
+are "at least 20 x the python-control loop" and "within 2 x the floor's time" (``t / t_floor ≤ 2``).
 """
 
 from __future__ import annotations
@@ -32,74 +36,55 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-# running "python benchmarks/sweep.py" puts benchmarks/ first on sys.path, where benchmarks/codegen.py
-# would shadow the codegen package
+# running "python benchmarks/sweep.py" puts benchmarks/ first on sys.path, where a benchmark
+# module named like a package (benchmarks/codegen*.py) could shadow it
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
-
-def _load_model(name: str):
-    if name == "toy":  # codegen's 5-coordinate toy model (3 rigid + 2 flexible modes), generated code
-        import codegen
-        from codegen.toy import TOY_PARAMETER_NAMES, toy_model
-
-        params = dict(zip(TOY_PARAMETER_NAMES, (1.0, 0.8, 0.5, 1.2, 0.7, 1.0, 0.8, 30.0, 20.0, 5.0)))
-        return codegen.from_symbolic(toy_model()), params, "codegen toy model (generated)"
-    import codegen
-    from reduction.sweep import _default_parameters
-
-    try:
-        model = codegen.load(name)
-        how = "codegen.load"
-    except Exception as exc:  # noqa: BLE001 - report it and generate from the symbolic model directly
-        from models.manipulator.symbolic import symbolic_model
-
-        model = codegen.from_symbolic(symbolic_model(name))
-        how = f"codegen.from_symbolic (codegen.load failed: {type(exc).__name__}: {exc})"
-    return model, _default_parameters(model), f"{name}, generated ({how}, backend {model.backend})"
+MODELS = ("radial", "tangential", "coupled")
 
 
 def _best(fn, repeat: int) -> float:
-    times = []
+    best = np.inf
     for _ in range(repeat):
         t0 = time.perf_counter()
         fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", default="radial")
-    parser.add_argument("--theta2", default="0:90:19")
-    parser.add_argument("--theta3", default="0:180:37")
-    parser.add_argument("--order", type=int, default=None)
-    parser.add_argument("--shift", type=float, default=0.2)
-    parser.add_argument("--repeat", type=int, default=3)
-    args = parser.parse_args(argv)
+def _grid(text: str):
+    from reduction.sweep import parse_axis
 
+    t2, t3 = text.split(",")
+    return parse_axis(t2, "theta2").degrees, parse_axis(t3, "theta3").degrees
+
+
+def _setup(name: str, t2, t3):
+    import codegen
+    from reduction.sweep import _default_parameters
+
+    model = codegen.load(name)
+    params = _default_parameters(model)
+    g2, g3 = np.meshgrid(t2, t3, indexing="ij")
+    angles = np.deg2rad(np.stack([np.zeros(g2.size), g2.ravel(), g3.ravel()], axis=1))
+    M, K = model.M_K_batch(angles, params)
+    return model, params, np.ascontiguousarray(M, float), np.ascontiguousarray(K, float)
+
+
+def bench_model(name: str, t2, t3, shift: float, repeat: int) -> dict:
+    """Configurations per second of every line of the table for one model."""
     import control
-    import scipy.linalg as sla
     from slycot import sb03od
 
     from reduction import sweep_kernel as kernel
-    from reduction.executors import local_cores
-    from reduction.sweep import parse_axis, sweep
+    from reduction.sweep import sweep
 
-    model, params, label = _load_model(args.model)
-    a = args.shift
-    t2, t3 = parse_axis(args.theta2, "theta2").degrees, parse_axis(args.theta3, "theta3").degrees
-    g2, g3 = np.meshgrid(t2, t3, indexing="ij")
-    angles = np.deg2rad(np.stack([np.zeros(g2.size), g2.ravel(), g3.ravel()], axis=1))
-    N = angles.shape[0]
-    M, K = model.M_K_batch(angles, params)
+    model, params, M, K = _setup(name, t2, t3)
+    N, n = M.shape[0], M.shape[1]
     B, C = np.asarray(model.B, float), np.asarray(model.C, float)
-    n = M.shape[1]
-    order = args.order if args.order is not None else 2 * n - 1
-    print(f"model: {label}; {t2.size} x {t3.size} = {N} configurations, {2 * n} states -> order {order}, shift {a}")
-    print(f"cores: {local_cores()}; numpy {np.__version__}, control {control.__version__}")
-
-    # first-order realizations of the contract, built once (not timed for the baselines)
+    order = 2 * n - 1
+    a = shift
+    # the contract's first-order realizations (not timed for the baselines)
     A_all = np.zeros((N, 2 * n, 2 * n))
     A_all[:, :n, n:] = np.eye(n)
     A_all[:, n:, :n] = -np.linalg.solve(M, K)
@@ -107,65 +92,125 @@ def main(argv=None) -> int:
     C_all = np.concatenate([C, np.zeros_like(C)], axis=1)
     A_shift = A_all - a * np.eye(2 * n)
 
-    def flexred_kernel():
+    def reduction_only():
         modal = kernel.modal_form(M, K, B, C)
         return kernel.balance_and_truncate(modal, a, np.full(N, order), order)
 
     def control_loop():
         for k in range(N):
-            sys_k = control.ss(A_shift[k], B_all[k], C_all, 0)
-            red = control.balred(sys_k, order)
-            control.ss(red.A + a * np.eye(red.nstates), red.B, red.C, red.D)  # balred may stop at the minimal order
-
-    def floor_scipy():
-        for k in range(N):
-            P = sla.solve_continuous_lyapunov(A_shift[k], -B_all[k] @ B_all[k].T)
-            Q = sla.solve_continuous_lyapunov(A_shift[k].T, -C_all.T @ C_all)
-            np.linalg.svd(P @ Q)  # one SVD of the same size as the square-root method's
+            red = control.balred(control.ss(A_shift[k], B_all[k], C_all, 0), order)
+            control.ss(red.A + a * np.eye(red.nstates), red.B, red.C, red.D)
 
     def _factor(Ak, Bt):
-        m_rows, nn = Bt.shape
-        padded = np.zeros((max(m_rows, nn), nn))
-        padded[:m_rows] = Bt
-        U, scale, _ = sb03od(nn, m_rows, Ak.copy(), np.zeros((nn, nn)), padded, dico="C")
+        rows, nn = Bt.shape
+        padded = np.zeros((max(rows, nn), nn))
+        padded[:rows] = Bt
+        U, scale, _ = sb03od(nn, rows, Ak.copy(), np.zeros((nn, nn)), padded, dico="C")
         return U / scale
 
-    def floor_slycot():
+    def floor():
         for k in range(N):
             Uc = _factor(A_shift[k].T, B_all[k].T)
             Uo = _factor(A_shift[k], C_all)
             np.linalg.svd(Uo @ Uc.T)
 
-    kw = dict(theta2=t2, theta3=t3, order=order, shift=a, params=params, progress=False)
-    timings = {
-        "flexred kernel (reduction only, serial)": _best(flexred_kernel, args.repeat),
-        "flexred sweep (no step responses, serial)": _best(lambda: sweep(model, executor="serial", horizon=None, **kw), args.repeat),
-        "flexred sweep (everything, serial)": _best(lambda: sweep(model, executor="serial", **kw), args.repeat),
-        f"flexred sweep (everything, {local_cores()} processes)": _best(
-            lambda: sweep(model, executor="processes", chunk_size=max(16, -(-N // (4 * local_cores()))), **kw), args.repeat
-        ),
-        "python-control loop (ss + balred + shift back)": _best(control_loop, max(1, args.repeat - 1)),
-        "floor: scipy Lyapunov x2 + SVD": _best(floor_scipy, max(1, args.repeat - 1)),
-        "floor: slycot sb03od x2 + SVD": _best(floor_slycot, max(1, args.repeat - 1)),
+    kw = dict(theta2=t2, theta3=t3, shift=a, params=params, progress=False)
+    sweep(model, theta2=t2[:1], theta3=t3[:2], shift=a, params=params, progress=False)  # warm-up
+    times = {
+        "default": _best(lambda: sweep(model, **kw), repeat),
+        "no step errors": _best(lambda: sweep(model, horizon=None, **kw), repeat),
+        "reduction only": _best(reduction_only, repeat),
+        "python-control": _best(control_loop, max(1, repeat - 1)),
+        "floor": _best(floor, max(1, repeat - 1)),
     }
-    # agreement of the kernel with the python-control loop (HSVs), so the speed is for the same numbers
-    red = flexred_kernel()
-    hsv_ref = np.array([control.hankel_singular_values(control.ss(A_shift[k], B_all[k], C_all, 0)) for k in range(0, N, max(1, N // 20))])
-    hsv_err = np.abs(red.hsv[:: max(1, N // 20)] - hsv_ref).max() / hsv_ref.max()
-
+    # the reduction-only line computes the same numbers as the loop: compare the HSVs
+    red = reduction_only()
+    step = max(1, N // 20)
+    ref = np.array([control.hankel_singular_values(control.ss(A_shift[k], B_all[k], C_all, 0)) for k in range(0, N, step)])
+    hsv_err = float(np.abs(red.hsv[::step] - ref).max() / ref.max())
     keys = np.concatenate([M.reshape(N, -1), K.reshape(N, -1)], axis=1)
-    print(f"distinct (M, K) among the {N} configurations: {np.unique(keys, axis=0).shape[0]}")
-    width = max(len(k) for k in timings)
-    print(f"\n{'':{width}}  {'time [s]':>9}  {'configs/s':>10}")
-    for name, t in timings.items():
-        print(f"{name:{width}}  {t:9.4f}  {N / t:10.0f}")
-    loop = timings["python-control loop (ss + balred + shift back)"]
-    floor = min(timings["floor: scipy Lyapunov x2 + SVD"], timings["floor: slycot sb03od x2 + SVD"])
-    print()
-    for name in [k for k in timings if k.startswith("flexred")]:
-        t = timings[name]
-        print(f"{name:{width}}  {loop / t:6.1f}x the python-control loop, {floor / t:6.2f}x the floor's speed")
-    print(f"\nmax relative HSV difference kernel vs python-control (hankel_singular_values), 20 configs: {hsv_err:.1e}")
+    distinct = np.unique(keys, axis=0).shape[0]
+    return {"name": name, "N": N, "states": 2 * n, "distinct": distinct, "times": times, "hsv_err": hsv_err}
+
+
+def print_table(rows: list[dict]) -> None:
+    lines = ("default", "no step errors", "reduction only", "python-control", "floor")
+    head = f"{'model':<11}{'states':>7}{'configs':>8}{'distinct':>9}  " + "".join(f"{x:>16}" for x in lines)
+    print("configurations per second")
+    print(head)
+    for r in rows:
+        cells = "".join(f"{r['N'] / r['times'][x]:16.0f}" for x in lines)
+        print(f"{r['name']:<11}{r['states']:>7}{r['N']:>8}{r['distinct']:>9}  {cells}")
+    print("\nspeed-up over the python-control loop (target >= 20) and time / floor time (target <= 2)")
+    print(f"{'model':<11}" + "".join(f"{x + ' x loop':>22}{'t/t_floor':>11}" for x in lines[:3]) + f"{'HSV rel. diff':>15}")
+    for r in rows:
+        t = r["times"]
+        cells = "".join(f"{t['python-control'] / t[x]:22.1f}{t[x] / t['floor']:11.2f}" for x in lines[:3])
+        print(f"{r['name']:<11}{cells}{r['hsv_err']:15.1e}")
+
+
+def bench_large(name: str, t2, t3, shift: float) -> None:
+    """Serial vs local processes vs auto for the default sweep on a larger grid (one run each)."""
+    import reduction.sweep as sweep_module
+    from reduction.executors import local_cores
+
+    model, params, _, _ = _setup(name, t2[:1], t3[:1])
+    N = t2.size * t3.size
+    kw = dict(theta2=t2, theta3=t3, shift=shift, params=params, progress=False)
+    picked = []
+    original = sweep_module.get_executor
+
+    def recording(chosen, **options):  # what "auto" picks
+        picked.append(chosen)
+        return original(chosen, **options)
+
+    results = {}
+    sweep_module.get_executor = recording
+    try:
+        for executor in ("serial", "processes", "auto"):
+            t0 = time.perf_counter()
+            sweep_module.sweep(model, executor=executor, **kw)
+            results[executor] = time.perf_counter() - t0
+    finally:
+        sweep_module.get_executor = original
+    picked = picked[-1] if picked else "?"
+    print(
+        f"{name:<11}{2 * len(model.coordinates):>7}{N:>8}  "
+        + "".join(f"{N / results[x]:14.0f}" for x in ("serial", "processes", "auto"))
+        + f"   processes/serial time {results['processes'] / results['serial']:.2f} ({local_cores()} cores){'' if picked == '?' else ', auto: ' + picked}"
+    )
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--models", default=",".join(MODELS), help="comma-separated model names")
+    parser.add_argument("--grid", default="0:90:19,0:180:37", help="THETA2,THETA3 of the main table [deg]")
+    parser.add_argument("--large", default="0:90:91,0:180:181", help="THETA2,THETA3 of the executor comparison; '' skips it")
+    parser.add_argument("--large-models", default="tangential,coupled")
+    parser.add_argument("--shift", type=float, default=0.2)
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args(argv)
+
+    import control
+
+    from reduction.executors import local_cores
+
+    t2, t3 = _grid(args.grid)
+    print(
+        f"grid theta2 {args.grid.split(',')[0]}, theta3 {args.grid.split(',')[1]} ({t2.size * t3.size} configurations), "
+        f"shift {args.shift}, order 2n-1; {local_cores()} cores; numpy {np.__version__}, control {control.__version__}\n"
+    )
+    started = time.perf_counter()
+    rows = [bench_model(name, t2, t3, args.shift, args.repeat) for name in args.models.split(",") if name]
+    print_table(rows)
+    if args.large:
+        L2, L3 = _grid(args.large)
+        print(f"\ndefault sweep on the larger grid {args.large} ({L2.size * L3.size} configurations), configs/s, one run each")
+        print(f"{'model':<11}{'states':>7}{'configs':>8}  {'serial':>14}{'processes':>14}{'auto':>14}")
+        for name in args.large_models.split(","):
+            if name:
+                bench_large(name, L2, L3, args.shift)
+    print(f"\nbenchmark time {time.perf_counter() - started:.0f} s")
     return 0
 
 

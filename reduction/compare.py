@@ -9,8 +9,11 @@ For each case (Example 1, Example 2, the configuration sweep's worst case) and e
     grid of at least 20 samples per period of the fastest pole (at least 2001 samples), on
     ``[0, T_short]`` and ``[0, T_long]``;
 ``rhp_poles``
-    poles with :math:`\operatorname{Re}\lambda > 10^{-6}\rho` (:math:`\rho`: spectral radius of
-    the full model; the sweep's ``RHP_RTOL``);
+    poles with :math:`\operatorname{Re}\lambda > 10^{-7}\max(1, \rho)` (:math:`\rho`: spectral
+    radius of the full model; the sweep's ``RHP_RTOL`` and scale, so both count the same poles:
+    a rigid double pole split by rounding into :math:`\pm\sqrt{\varepsilon\|A_r\|}` stays
+    below it, the printed Example 2 model's pair at :math:`\operatorname{Re}\lambda = +10^{-5}`
+    does not);
 ``rigid_kept``
     the reduced model has at least as many poles with :math:`|\lambda| \le 10^{-6}\rho` as the
     full one (the rigid-body double poles);
@@ -74,7 +77,8 @@ CERTIFIED_SHIFT_FACTORS = np.logspace(-2.0, 0.5, 8)
 ALL_METHODS = ("shifted_bt", "printed", "balred", *FLEXRED_METHODS)
 DEFAULT_METHODS = ALL_METHODS
 KNOWN_METHODS = (*ALL_METHODS, CERTIFIED_SHIFT_METHOD)
-RHP_RTOL = 1e-6
+#: a pole counts as right-half-plane when Re λ > RHP_RTOL · max(1, ρ_full) (= reduction.sweep.RHP_RTOL)
+RHP_RTOL = 1e-7
 RIGID_RTOL = 1e-6
 CSV_COLUMNS = ("example", "method", "order", "error_short", "error_long", "rhp_poles", "rigid_kept", "bound", "status")
 
@@ -103,6 +107,8 @@ class CompareCase:
     printed_poles : ndarray or None
         Its poles (roots of the printed denominator); the realization of a printed MIMO model
         may repeat them (one companion block per input), so they are counted from here.
+    title : str
+        Short title for the figure (default: ``name``).
     """
 
     name: str
@@ -114,6 +120,7 @@ class CompareCase:
     printed: object | None = None
     printed_order: int | None = None
     printed_poles: np.ndarray | None = None
+    title: str = ""
 
 
 @dataclass(frozen=True)
@@ -222,7 +229,7 @@ def _example1_case() -> CompareCase:
     den = [p.value for p in HR_DENOMINATOR]
     printed = control.ss(control.tf(num, den))
     return CompareCase(
-        name="example1",
+        name="example1", title="Example 1: one-link arm",
         description=f"one-link arm, 10th-order model of Table 1 (printed roots), a = {shift:g}",
         full=full, n_states=full.nstates, shift=float(shift), horizons=(1.0, 50.0), printed=printed,
         printed_order=2, printed_poles=np.roots(den),
@@ -286,7 +293,7 @@ def _example2_case() -> CompareCase:
     params, shift = _identified()
     full = _radial_model(THETA3, params)
     return CompareCase(
-        name="example2",
+        name="example2", title="Example 2: radial model, θ3 = 60°",
         description=(
             f"radial model at θ2 = θ3 = 60°, identified parameters, a = {shift:.6g} "
             "(printed NR/DENR realized with one companion block per input, 14 states, order 7)"
@@ -372,7 +379,7 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
     import codegen
     from reduction.sweep import parse_axis
 
-    axis2, axis3 = parse_axis(theta2, "theta2"), parse_axis(theta3, "theta3")
+    axis2, axis3 = parse_axis(theta2, "sweep_theta2"), parse_axis(theta3, "sweep_theta3")
     model = codegen.load("radial")
     params = _sweep_parameters()
     horizon = SWEEP_HORIZONS[1]
@@ -423,7 +430,7 @@ def _sweep_case(use_sweep_module: bool = True, theta2=SWEEP_THETA2, theta3=SWEEP
     full = codegen.load("radial").second_order(np.deg2rad([0.0, worst.theta2, worst.theta3]), _sweep_parameters())
     grid = f"θ2 = {theta2}, θ3 = {theta3}" if isinstance(theta2, str) and isinstance(theta3, str) else f"{worst.n_configs} configurations"
     return CompareCase(
-        name="sweep",
+        name="sweep", title=f"sweep worst case: radial, θ3 = {worst.theta3:g}°",
         description=(
             f"generated radial model (codegen.load) with the default parameters at θ2 = {worst.theta2:g}°, "
             f"θ3 = {worst.theta3:g}°: the configuration of the sweep over {grid} [deg] ({worst.n_configs} "
@@ -482,7 +489,7 @@ def _measure(case: CompareCase, method: str, order: int, reduced, rho_full: floa
 
     if poles is None:
         poles = np.linalg.eigvals(np.asarray(system_arrays(reduced, "reduced")[0]))
-    rhp = int(np.count_nonzero(poles.real > RHP_RTOL * rho_full))
+    rhp = int(np.count_nonzero(poles.real > RHP_RTOL * max(1.0, rho_full)))
     rigid = int(np.count_nonzero(np.abs(poles) <= RIGID_RTOL * rho_full)) >= n_zero_full
     short, long_ = case.horizons
     e_short = _step_relative_error(case.full, reduced, short)
@@ -562,13 +569,18 @@ def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] 
     Raises
     ------
     FlexredValueError
-        Unknown case or method names.
+        Unknown case or method names, or a bad sweep grid.
     """
     from reduction.methods import METHODS
 
     unknown = [m for m in methods if m not in KNOWN_METHODS and m not in METHODS]
     if unknown:
         raise FlexredValueError(f"methods: unknown {unknown} (allowed: {', '.join(KNOWN_METHODS)})")
+    if "sweep" in names:  # a bad grid is reported before any work
+        from reduction.sweep import parse_axis
+
+        parse_axis(sweep_theta2, "sweep_theta2")
+        parse_axis(sweep_theta3, "sweep_theta3")
     cases = [build_case(name, use_sweep_module=use_sweep_module, sweep_theta2=sweep_theta2, sweep_theta3=sweep_theta3)
              for name in names]
     rows: list[CompareRow] = []
@@ -709,37 +721,65 @@ def write_csv(rows: Sequence[CompareRow], path) -> None:
 
 
 def plot_comparison(cases: Sequence[CompareCase], rows: Sequence[CompareRow], path) -> None:
-    """PNG: long- (top) and short-horizon (bottom) error against order, one line per method, log scale."""
+    """PNG: long- (top) and short-horizon (bottom) error against order, one line per method, log scale.
+
+    Models with right-half-plane poles are circled; the certified bound of ``structure_bt`` is
+    drawn on the long horizon; one legend for all panels, below them.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
-    fig, axes = plt.subplots(2, len(cases), figsize=(5 * len(cases), 7.5), squeeze=False)
-    styles = {"shifted_bt": "o-", "printed": "*", "balred": "x", "rigid_modal": "s-", "structure_bt": "^-",
-              "structure_bt_free": "v--", "rigid_shifted_bt": "d:", CERTIFIED_SHIFT_METHOD: "o:"}
+    fig, axes = plt.subplots(2, len(cases), figsize=(5 * len(cases), 8.2), squeeze=False)
+    # rigid_modal and structure_bt often coincide: large open squares around small filled triangles
+    styles = {"shifted_bt": dict(marker="o", ls="-"), "printed": dict(marker="*", ls="none", ms=13),
+              "balred": dict(marker="x", ls="none"),
+              "rigid_modal": dict(marker="s", ls="-", ms=9, mfc="none", mew=1.5),
+              "structure_bt": dict(marker="^", ls="-", ms=5), "structure_bt_free": dict(marker="v", ls="--"),
+              "rigid_shifted_bt": dict(marker="d", ls=":"), CERTIFIED_SHIFT_METHOD: dict(marker="o", ls=":")}
     colors = {m: f"C{i}" for i, m in enumerate(KNOWN_METHODS)}
+    shown: dict[str, Line2D] = {}
     for col, case in enumerate(cases):
-        for row_index, (attr, horizon) in enumerate((("error_long", case.horizons[1]), ("error_short", case.horizons[0]))):
+        for row_index, (attr, horizon, which) in enumerate(
+            (("error_long", case.horizons[1], "long"), ("error_short", case.horizons[0], "short"))
+        ):
             ax = axes[row_index][col]
             for method in KNOWN_METHODS:
-                pts = [(r.order, getattr(r, attr)) for r in rows
+                pts = [(r.order, getattr(r, attr), r.rhp_poles) for r in rows
                        if r.example == case.name and r.method == method and r.ok and getattr(r, attr)]
-                if pts:
-                    x, y = zip(*sorted(pts))
-                    ax.semilogy(x, y, styles.get(method, "o-"), label=method, color=colors[method],
-                                markersize=9 if method == "printed" else 5)
+                if not pts:
+                    continue
+                x, y, rhp = zip(*sorted(pts))
+                style = {"ms": 6, **styles.get(method, dict(marker="o", ls="-"))}
+                (line,) = ax.semilogy(x, y, color=colors[method], label=method, **style)
+                shown.setdefault(method, line)
+                bad = [(xi, yi) for xi, yi, n in zip(x, y, rhp) if n]
+                if bad:
+                    bx, by = zip(*bad)
+                    ax.semilogy(bx, by, "o", ms=14, mfc="none", mec="black", mew=0.8, zorder=0)
             if row_index == 0:
                 pts = [(r.order, r.bound) for r in rows if r.example == case.name and r.method == "structure_bt"
                        and r.ok and r.bound]
                 if pts:
                     x, y = zip(*sorted(pts))
-                    ax.semilogy(x, y, "^", color="gray", alpha=0.6, label="bound (structure_bt)")
-            ax.set_title(f"{case.name}, T = {horizon:g}")
-            ax.set_xlabel("order")
-            ax.set_ylabel("max |y - y_r| / max |y|")
+                    shown.setdefault("bound", ax.semilogy(x, y, "_", ms=16, mew=2, color="gray")[0])
+            ax.set_title(f"{case.title or case.name}\n{which} horizon T = {horizon:g}", fontsize=10)
+            ax.set_xlabel("reduced order")
+            ax.set_ylabel("max |y - y_r| / max |y|  (unit steps)")
+            ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
             ax.grid(True, which="both", alpha=0.3)
-        axes[0][col].legend(fontsize=7)
-    fig.tight_layout()
+    handles = [shown[m] for m in KNOWN_METHODS if m in shown]
+    labels = [m for m in KNOWN_METHODS if m in shown]
+    if "bound" in shown:
+        handles.append(shown["bound"])
+        labels.append("certified bound (structure_bt)")
+    handles.append(Line2D([], [], ls="none", marker="o", ms=14, mfc="none", mec="black", mew=0.8))
+    labels.append("circled: right-half-plane pole(s)")
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 5), fontsize=9, frameon=False)
+    fig.suptitle("flexred compare: step-response error of the reduced models against their order "
+                 "(failed orders omitted)", fontsize=11)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.97))
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -81,10 +81,17 @@ EXECUTOR_CHOICES = ("auto", *EXECUTORS)
 DEFAULT_CHUNK_SIZE = 256
 
 #: "auto" runs serially when the estimated serial time is below this [s]: starting worker
-#: processes (~0.1-0.3 s each, plus pickling) would cost more than it saves
-AUTO_SERIAL_SECONDS = 2.0
+#: processes (~0.1-0.3 s, plus pickling the chunks' results back) would cost more than it saves
+AUTO_SERIAL_SECONDS = 1.0
 
-#: rough serial cost per configuration and (2n)³ [s], measured for the batched kernel
+#: rough serial cost per configuration of the batched kernel [s]: a constant plus a (2n)³ term
+#: (reduction), and for the step errors a constant plus a term in p·m·n_time·(2n + r) (the two
+#: block products of :func:`reduction.sweep_kernel.step_response_errors`); fitted to
+#: ``benchmarks/sweep.py`` on the radial, tangential and coupled models (2 shared cores)
+_COST_REDUCTION = (13e-6, 2.7e-8)
+_COST_STEP = (20e-6, 2e-10)
+
+#: rough serial cost per configuration and (2n)³ [s] of a method called once per configuration
 _COST_PER_STATE_CUBED = 8e-8
 
 #: the time unit of the models' equations: the manipulator models of eqs. (11)-(12) are normalized
@@ -578,7 +585,7 @@ def _certificates(modal, arrays, valid, horizon) -> np.ndarray:
         reduced = (arrays["A_r"][k, :r, :r], arrays["B_r"][k, :r], arrays["C_r"][k, :, :r], arrays["D_r"][k])
         try:
             out[k] = horizon_certificate(full, reduced, horizon).step
-        except FlexredError:
+        except (FlexredError, np.linalg.LinAlgError):  # documented in docs/sweep.md: NaN, never seen so far
             out[k] = np.nan
     return out
 
@@ -771,7 +778,13 @@ def _choose_executor(name: str, spec: SweepSpec, n_chunks: int, scheduler) -> st
         return "dask"
     if name != "auto":
         return name
-    per_config = _COST_PER_STATE_CUBED * spec.n_states**3 * (1 if spec.method == FAST_METHOD else 30)
+    if spec.method == FAST_METHOD:
+        per_config = _COST_REDUCTION[0] + _COST_REDUCTION[1] * spec.n_states**3
+    else:
+        per_config = 30 * _COST_PER_STATE_CUBED * spec.n_states**3
+    if spec.horizon is not None:
+        io = len(spec.outputs) * len(spec.inputs) * spec.n_time * (spec.n_states + spec.r_max)
+        per_config += _COST_STEP[0] + _COST_STEP[1] * io
     estimated = spec.n_configs * (per_config + (0.2 if spec.certificate else 0.0))
     if estimated < AUTO_SERIAL_SECONDS or n_chunks < 2 or local_cores() < 2:
         return "serial"
@@ -1045,6 +1058,10 @@ def summary_lines(ds) -> list[str]:
         else "step error: not computed",
         f"configurations whose reduced model has right-half-plane poles: {rhp} of {n2 * n3}; failed: {failed}",
     ]
+    if int(ds.attrs.get("certificate_computed", 0)) and np.isfinite(ds.certificate.values).any():
+        lines.insert(3, f"certified bound of the step error on [0, {ds.attrs['horizon']:g}]: "
+                        f"{float(ds.certificate.min()):.3g} .. {float(ds.certificate.max()):.3g} (absolute; the step "
+                        f"error itself: {float(ds.step_error.min()):.3g} .. {float(ds.step_error.max()):.3g})")
     return lines
 
 

@@ -42,6 +42,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from models.errors import FlexredValueError
+
 __all__ = [
     "ModalForm",
     "BatchedReduction",
@@ -55,6 +57,9 @@ __all__ = [
     "batched_expm",
     "count_rhp",
 ]
+
+#: size [bytes] of the response arrays of one batch of :func:`step_response_errors` (cache-sized)
+STEP_BATCH_BYTES = 1 << 20
 
 #: relative size below which an eigenvalue of L⁻¹KL⁻ᵀ is taken as a rigid-body mode (exactly 0)
 RIGID_TOLERANCE = 1e-10
@@ -356,12 +361,121 @@ def _modal_step_shapes(modal: ModalForm, times: np.ndarray) -> np.ndarray:
     return np.where(rigid, 0.5 * t * t, shape)
 
 
-def _full_outputs(modal: ModalForm, times: np.ndarray) -> np.ndarray:
-    """Full step responses laid out as (N, p, m, nt): ``Σ_i γ_i β_iᵀ (1 - cos ω_i t)/ω_i²``."""
-    N, p, n = modal.gamma.shape
-    m = modal.beta.shape[-1]
-    residues = (modal.gamma[:, :, None, :] * np.swapaxes(modal.beta, -1, -2)[:, None, :, :]).reshape(N, p * m, n)
-    return (residues @ _modal_step_shapes(modal, times)).reshape(N, p, m, times.size)
+def _uniform_step(times: np.ndarray) -> float | None:
+    """The step ``Δt`` of a uniform grid ``0, Δt, 2Δt, ...``; None for any other grid."""
+    if times.ndim != 1 or times.size < 2 or times[0] != 0.0:
+        return None
+    dt = float(times[-1]) / (times.size - 1)
+    if dt <= 0.0 or not np.allclose(np.diff(times), dt, rtol=1e-9, atol=0.0):
+        return None
+    return dt
+
+
+def _time_blocks(nt: int) -> tuple[int, int]:
+    """Split ``nt`` samples ``k = jL + l`` into ``J`` blocks of ``L`` (a power of 2, about √nt)."""
+    L = 1 << max(1, int(np.ceil(np.log2(max(2.0, np.ceil(np.sqrt(nt)))))))
+    return L, -(-nt // L)
+
+
+def _full_block_outputs(modal: ModalForm, dt: float, L: int, J: int) -> np.ndarray:
+    """Full step responses at ``t = (jL + l) Δt``, laid out (N, p, L, J, m) (closed form, one matmul).
+
+    Each mode's step response ``c(t) = (1 - cos ωt)/ω²`` with velocity ``s(t) = sin(ωt)/ω`` obeys
+    ``c(T + τ) = cos(ωτ) c(T) + s(τ) s(T) + c(τ)`` exactly (``(T + τ)²/2 = T²/2 + τT + τ²/2``
+    for a rigid mode), so ``y(T_j + τ_l) = Σ_i γ_i [cos(ω_iτ_l), s_i(τ_l)] [c_i(T_j); s_i(T_j)] β_iᵀ
+    + Σ_i γ_i c_i(τ_l) β_iᵀ``: one product of a (p·L × 2n+m) by a (2n+m × J·m) matrix per model,
+    with sines and cosines at only L + J instants.
+    """
+    w2 = modal.omega2
+    N, n = w2.shape
+    gamma, beta = modal.gamma, modal.beta
+    p, m = gamma.shape[1], beta.shape[-1]
+    rigid = (w2 == 0.0)[:, :, None]
+    w = np.sqrt(w2)[:, :, None]
+    safe_w = np.where(rigid, 1.0, w)
+
+    def shapes(t):  # c(t), s(t), each (N, n, len(t))
+        phase = w * t
+        c = np.where(rigid, 0.5 * t * t, 2.0 * np.sin(0.5 * phase) ** 2 / (safe_w * safe_w))
+        s = np.where(rigid, t, np.sin(phase) / safe_w)
+        return c, s
+
+    tau = dt * np.arange(L)
+    c_tau, s_tau = shapes(tau)
+    cos_tau = np.cos(w * tau)  # 1 for a rigid mode
+    c_T, s_T = shapes(dt * L * np.arange(J))
+    W = np.empty((N, p, L, 2 * n + m))
+    W[..., 0 : 2 * n : 2] = gamma[:, :, None, :] * np.swapaxes(cos_tau, -1, -2)[:, None, :, :]
+    W[..., 1 : 2 * n : 2] = gamma[:, :, None, :] * np.swapaxes(s_tau, -1, -2)[:, None, :, :]
+    W[..., 2 * n :] = (gamma @ (c_tau[:, :, :, None] * beta[:, :, None, :]).reshape(N, n, L * m)).reshape(N, p, L, m)
+    X = np.zeros((N, 2 * n + m, J, m))
+    X[:, 0 : 2 * n : 2] = c_T[:, :, :, None] * beta[:, :, None, :]
+    X[:, 1 : 2 * n : 2] = s_T[:, :, :, None] * beta[:, :, None, :]
+    X[:, 2 * n :] = np.eye(m)[:, None, :]
+    return (W.reshape(N, p * L, 2 * n + m) @ X.reshape(N, 2 * n + m, J * m)).reshape(N, p, L, J, m)
+
+
+def _reduced_block_outputs(A, B, C, D, dt: float, L: int, J: int) -> np.ndarray:
+    """Reduced step responses at ``t = (jL + l) Δt``, laid out (N, p, L, J, m); exact zero-order hold.
+
+    With ``Φ = e^{AΔt}`` and ``Γ = ∫_0^{Δt} e^{As} ds B`` (one exponential of ``[[A, B], [0, 0]]Δt``),
+    the step response's states obey ``x((k + h)Δt) = Φ^h x(kΔt) + x(hΔt)`` and the outputs
+    ``y(T_j + τ_l) = C Φ^l x(T_j) + C x(τ_l) + D``. The rows ``C Φ^l`` (l < L), the states
+    ``x(τ_l)`` (l ≤ L) and ``x(T_j)`` (j < J) are built by doubling (``log₂ L + log₂ J`` products
+    with the squares ``Φ^{2^s}``), then one (p·L × r+m) by (r+m × J·m) product gives all samples.
+    """
+    N, r, m = B.shape
+    p = C.shape[1]
+    aug = np.zeros((N, r + m, r + m))
+    aug[:, :r, :r] = A * dt
+    aug[:, :r, r:] = B * dt
+    E = batched_expm(aug)
+    power = np.ascontiguousarray(E[:, :r, :r])  # Φ^h, h = 1, 2, 4, ...
+    W = np.empty((N, L, p, r))  # rows C Φ^l
+    W[:, 0] = C
+    x_tau = np.zeros((N, r, L + 1, m))  # columns x(τ_l), l = 0..L
+    x_tau[:, :, 1] = E[:, :r, r:]
+    h = 1
+    while h < L:  # W[h:2h] = W[:h] Φ^h, x(τ_{h+l}) = Φ^h x(τ_l) + x(τ_h), l = 1..h
+        W[:, h : 2 * h] = (W[:, :h].reshape(N, h * p, r) @ power).reshape(N, h, p, r)
+        x_tau[:, :, h + 1 : 2 * h + 1] = (power @ x_tau[:, :, 1 : h + 1].reshape(N, r, h * m)).reshape(N, r, h, m) + x_tau[:, :, h : h + 1]
+        power = power @ power
+        h *= 2
+    # power = Φ^L now; block starts x(T_j), T_j = jLΔt, by doubling over j
+    x_T = np.zeros((N, r, J, m))
+    if J > 1:
+        x_T[:, :, 1] = x_tau[:, :, L]
+    h = 1
+    while h < J - 1:
+        k = min(h, J - 1 - h)  # x(T_{h+j}) = Φ^{hL} x(T_j) + x(T_h), j = 1..k
+        x_T[:, :, h + 1 : h + 1 + k] = (power @ x_T[:, :, 1 : k + 1].reshape(N, r, k * m)).reshape(N, r, k, m) + x_T[:, :, h : h + 1]
+        power = power @ power
+        h *= 2
+    Wfull = np.empty((N, p, L, r + m))
+    Wfull[..., :r] = np.swapaxes(W, 1, 2)
+    Wfull[..., r:] = (C @ x_tau[:, :, :L].reshape(N, r, L * m)).reshape(N, p, L, m) + D[:, :, None, :]
+    X = np.empty((N, r + m, J, m))
+    X[:, :r] = x_T
+    X[:, r:] = np.eye(m)[:, None, :]
+    return (Wfull.reshape(N, p * L, r + m) @ X.reshape(N, r + m, J * m)).reshape(N, p, L, J, m)
+
+
+def _samples(Y: np.ndarray, nt: int) -> np.ndarray:
+    """(N, p, L, J, m) block layout -> (N, nt, p, m) in time order."""
+    N, p, L, J, m = Y.shape
+    return Y.transpose(0, 3, 2, 1, 4).reshape(N, J * L, p, m)[:, :nt]
+
+
+def _abs_max_of_samples(Y: np.ndarray, nt: int) -> np.ndarray:
+    """Largest |entry| over the first ``nt`` samples of a block layout (N, p, L, J, m); shape (N,).
+
+    The samples beyond ``nt`` (the end of the last block) are set to 0 in place, so that the
+    reduction runs over contiguous memory.
+    """
+    N, p, L, J, m = Y.shape
+    Y[:, :, nt - (J - 1) * L :, J - 1, :] = 0.0
+    flat = Y.reshape(N, -1)
+    return np.maximum(flat.max(axis=1), -flat.min(axis=1))
 
 
 def full_step_responses(modal: ModalForm, times: np.ndarray) -> np.ndarray:
@@ -372,14 +486,24 @@ def full_step_responses(modal: ModalForm, times: np.ndarray) -> np.ndarray:
     modal : ModalForm
         Stack of N models.
     times : ndarray, shape (nt,)
-        Time instants ≥ 0.
+        Time instants ≥ 0. On a uniform grid ``0, Δt, ...`` the responses are evaluated as in
+        :func:`step_response_errors` (same numbers); otherwise mode by mode at each instant.
 
     Returns
     -------
     ndarray, shape (N, nt, p, m)
         ``y[k, t, i, j]``: output i at ``times[t]`` for a unit step on input j (zero initial state).
     """
-    return _full_outputs(modal, times).transpose(0, 3, 1, 2)
+    times = np.asarray(times, dtype=float)
+    dt = _uniform_step(times)
+    if dt is not None:
+        L, J = _time_blocks(times.size)
+        return _samples(_full_block_outputs(modal, dt, L, J), times.size)
+    N, p, n = modal.gamma.shape
+    m = modal.beta.shape[-1]
+    residues = (modal.gamma[:, :, None, :] * np.swapaxes(modal.beta, -1, -2)[:, None, :, :]).reshape(N, p * m, n)
+    y = (residues @ _modal_step_shapes(modal, times)).reshape(N, p, m, times.size)
+    return y.transpose(0, 3, 1, 2)
 
 
 def batched_expm(X: np.ndarray) -> np.ndarray:
@@ -403,37 +527,12 @@ def batched_expm(X: np.ndarray) -> np.ndarray:
     return E
 
 
-def _reduced_state_samples(A: np.ndarray, B: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """States ``x(t_k)`` of unit step responses, laid out as (N, r, nt*m); see :func:`reduced_step_responses`."""
-    N, r, m = B.shape
-    dt = float(times[1] - times[0]) if times.size > 1 else 0.0
-    aug = np.zeros((N, r + m, r + m))
-    aug[:, :r, :r] = A * dt
-    aug[:, :r, r:] = B * dt
-    E = batched_expm(aug)
-    Ad, Gd = E[:, :r, :r], E[:, :r, r:]
-    nt = times.size
-    # x_{k+L} = Ad^L x_k + x_L (x_0 = 0): L steps of the recursion, then blocks of L samples at once
-    L = max(1, min(nt - 1, int(np.ceil(np.sqrt(nt)))))
-    X = np.empty((N, r, (nt + L) * m))  # sample k occupies columns k*m .. (k+1)*m - 1
-    X[:, :, :m] = 0.0
-    power = np.broadcast_to(np.eye(r), (N, r, r))
-    for k in range(L):
-        X[:, :, (k + 1) * m : (k + 2) * m] = Ad @ X[:, :, k * m : (k + 1) * m] + Gd
-        power = Ad @ power
-    x_L = np.tile(X[:, :, L * m : (L + 1) * m], (1, 1, L))
-    for start in range(L, nt, L):
-        X[:, :, start * m : (start + L) * m] = power @ X[:, :, (start - L) * m : start * m] + x_L
-    return X[:, :, : nt * m]
-
-
 def reduced_step_responses(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, times: np.ndarray) -> np.ndarray:
     """Step responses of a stack of reduced models of one order, on a uniform time grid.
 
-    Exact zero-order-hold recursion ``x_{k+1} = e^{AΔt} x_k + ∫_0^{Δt} e^{As} ds B`` with the
-    exponential of the augmented matrix ``[[A, B], [0, 0]] Δt``, evaluated in blocks: after the
-    first ``L ≈ √nt`` steps, ``x_{k+L} = e^{ALΔt} x_k + x_L`` gives ``L`` samples per batched
-    product (about ``2√nt`` products instead of ``nt``).
+    Exact zero-order hold with the exponential of the augmented matrix ``[[A, B], [0, 0]] Δt``,
+    evaluated in blocks of ``L ≈ √nt`` samples (:func:`_reduced_block_outputs`): about ``2√nt``
+    small products per model for the states and one matrix product for all samples.
 
     Parameters
     ----------
@@ -444,10 +543,18 @@ def reduced_step_responses(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.nd
     Returns
     -------
     ndarray, shape (N, nt, p, m)
+
+    Raises
+    ------
+    FlexredValueError
+        ``times`` is not a uniform grid ``0, Δt, 2Δt, ...``.
     """
-    N, r, m = B.shape
-    Y = (C @ _reduced_state_samples(A, B, times)).reshape(N, C.shape[1], times.size, m).transpose(0, 2, 1, 3)
-    return Y + D[:, None] if np.any(D) else Y
+    times = np.asarray(times, dtype=float)
+    dt = _uniform_step(times)
+    if dt is None:
+        raise FlexredValueError(f"times must be a uniform grid 0, dt, 2 dt, ... with at least 2 samples, got {times!r}")
+    L, J = _time_blocks(times.size)
+    return _samples(_reduced_block_outputs(A, B, C, D, dt, L, J), times.size)
 
 
 def step_response_errors(
@@ -456,8 +563,9 @@ def step_response_errors(
     """Largest step-response error and largest full response, per model, on ``times``.
 
     The same numbers as ``max |full_step_responses - reduced_step_responses|`` and
-    ``max |full_step_responses|`` over samples, outputs and inputs, without building the two
-    (N, nt, p, m) response arrays in one layout.
+    ``max |full_step_responses|`` over samples, outputs and inputs, computed in the block layout
+    of :func:`_full_block_outputs` / :func:`_reduced_block_outputs` (no per-sample trigonometry,
+    no reordering).
 
     Parameters
     ----------
@@ -471,16 +579,34 @@ def step_response_errors(
     Returns
     -------
     error, peak : ndarray, shape (N,)
+
+    Raises
+    ------
+    FlexredValueError
+        ``times`` is not a uniform grid ``0, Δt, 2Δt, ...``.
     """
+    times = np.asarray(times, dtype=float)
+    dt = _uniform_step(times)
+    if dt is None:
+        raise FlexredValueError(f"times must be a uniform grid 0, dt, 2 dt, ... with at least 2 samples, got {times!r}")
+    L, J = _time_blocks(times.size)
     N, p, _ = modal.gamma.shape
     m = B.shape[-1]
-    y_full = _full_outputs(modal, times)  # (N, p, m, nt)
-    peak = np.abs(y_full).reshape(N, -1).max(axis=1)
-    y_red = (C @ _reduced_state_samples(A, B, times)).reshape(N, p, times.size, m)
-    if np.any(D):
-        y_red = y_red + D[:, :, None, :]
-    diff = y_full - np.swapaxes(y_red, -1, -2)
-    return np.abs(diff).reshape(N, -1).max(axis=1), peak
+    error, peak = np.empty(N), np.empty(N)
+    # batches of about STEP_BATCH_BYTES per response array: the arrays stay in cache, and each
+    # model's arithmetic does not depend on the batch it is in
+    batch = max(8, STEP_BATCH_BYTES // (8 * p * L * J * m))
+    for start in range(0, N, batch):
+        sel = slice(start, min(N, start + batch))
+        part = modal if (start == 0 and batch >= N) else ModalForm(
+            omega2=modal.omega2[sel], Phi=modal.Phi[sel], beta=modal.beta[sel], gamma=modal.gamma[sel]
+        )
+        y_full = _full_block_outputs(part, dt, L, J)
+        peak[sel] = _abs_max_of_samples(y_full, times.size)
+        diff = _reduced_block_outputs(A[sel], B[sel], C[sel], D[sel], dt, L, J)
+        np.subtract(y_full, diff, out=diff)
+        error[sel] = _abs_max_of_samples(diff, times.size)
+    return error, peak
 
 
 def count_rhp(poles: np.ndarray, tolerance: np.ndarray | float) -> np.ndarray:

@@ -78,7 +78,8 @@ def test_example2_printed_model_is_realized_with_its_printed_poles():
     assert case.n_states == 8 and case.printed_order == 7
     rows = compare_case(case, methods=("printed", "rigid_modal"), orders=[6, 7], with_bound=False)
     printed = next(r for r in rows if r.method == "printed")
-    assert printed.rhp_poles == 3 and not printed.rigid_kept  # DENR = s²(...) with 3 RHP roots
+    # DENR = s²·quintic with 5 RHP roots: +0.141 and the pairs at Re +8.1e-4, +1.0e-5 (docs/errata.md E2-9)
+    assert printed.rhp_poles == 5 and not printed.rigid_kept
     best = next(r for r in rows if r.method == "rigid_modal" and r.order == 6)
     assert best.rhp_poles == 0 and best.rigid_kept and best.error_long <= 0.1 * printed.error_long
 
@@ -122,44 +123,58 @@ def test_certified_shift_improves_the_reports_method_on_the_long_horizon(example
     assert cert.bound < report.bound and cert.error_long <= cert.bound
 
 
-def test_sweep_case_on_the_own_grid_is_the_worst_configuration():
-    import math
-
-    from reduction.compare import _radial_model, _identified, _step_relative_error
-    from reduction.shifted import shifted_balanced_truncation
-
-    case = build_case("sweep", use_sweep_module=False)
-    theta3 = float(case.description.split("θ3 = ")[1].split("°")[0])
-    assert theta3 in np.linspace(0.0, 180.0, 37)
-    params, shift = _identified()
-    worst = _step_relative_error(case.full, shifted_balanced_truncation(case.full, 7, shift).reduced, 40.0)
-    for other in (theta3 - 30.0, theta3 + 20.0):
-        if 0.0 <= other <= 180.0:
-            model = _radial_model(math.radians(other), params)
-            err = _step_relative_error(model, shifted_balanced_truncation(model, 7, shift).reduced, 40.0)
-            assert err <= worst
-    rows = compare_case(case, methods=("shifted_bt", "rigid_modal"), orders=[4], with_bound=False)
-    [line] = target_lines(rows)
-    assert line.met and line.best_method == "rigid_modal"
-
-
-def test_worst_configuration_is_read_from_the_sweep_dataset(monkeypatch):
-    import xarray as xr
-
+def test_compare_counts_right_half_plane_poles_like_the_sweep():
+    import reduction.compare
     import reduction.sweep
-    from reduction.compare import _worst_from_sweep
 
-    theta2 = np.array([0.0, 45.0])
-    theta3 = np.array([30.0, 60.0, 150.0])
-    values = np.array([[0.1, 0.2, 0.3], [0.1, 2.5, 0.3]])  # largest at θ2 = 45°, θ3 = 60°
-    calls = {}
+    assert reduction.compare.RHP_RTOL == reduction.sweep.RHP_RTOL
 
-    def fake_sweep(model, **kwargs):
-        calls.update(kwargs, model=model)
-        return xr.Dataset({"step_error_rel": (("theta2", "theta3"), values)},
-                          coords={"theta2": theta2, "theta3": theta3})
 
-    monkeypatch.setattr(reduction.sweep, "sweep", fake_sweep)
-    theta, source = _worst_from_sweep(0.2, 40.0, 7)
-    assert theta == 60.0 and "step_error_rel" in source
-    assert calls["model"] == "radial" and calls["horizon"] == 40.0 and calls["order"] == 7 and calls["shift"] == 0.2
+#: a tiny sweep grid for the ``sweep`` case: 2 x 7 configurations (θ2 does not matter for the radial model)
+TINY_THETA2 = "0:45:2"
+TINY_THETA3 = "0:180:7"
+
+
+def test_sweep_case_uses_the_real_sweep_and_its_worst_configuration():
+    import codegen
+    from models.manipulator.parameters import DEFAULT_NORMALIZED
+    from reduction.compare import SWEEP_ORDER, SWEEP_SHIFT, sweep_worst_configuration
+    from reduction.sweep import sweep
+
+    worst = sweep_worst_configuration(TINY_THETA2, TINY_THETA3)
+    assert worst.source == "reduction.sweep" and worst.n_configs == 14
+    # the worst configuration is the argmax of the sweep's relative long-horizon step error
+    ds = sweep("radial", theta2=TINY_THETA2, theta3=TINY_THETA3, order=SWEEP_ORDER, shift=SWEEP_SHIFT,
+               params=DEFAULT_NORMALIZED, horizon=40.0, n_time=worst.n_time, progress=False)
+    assert worst.error == float(ds.step_error_rel.max())
+    assert worst.error == float(ds.step_error_rel.sel(theta2=worst.theta2, theta3=worst.theta3))
+    assert worst.theta2 == 0.0  # first of the equal θ2 columns
+    # the independent loop (reduction.shifted + exact samples of this module) finds the same configuration
+    own = sweep_worst_configuration(TINY_THETA2, TINY_THETA3, own_grid=True)
+    assert (own.theta2, own.theta3) == (worst.theta2, worst.theta3)
+    assert own.error == pytest.approx(worst.error, rel=1e-9)
+    # the case is the generated radial model with the package default parameters at that configuration
+    case = build_case("sweep", sweep_theta2=TINY_THETA2, sweep_theta3=TINY_THETA3)
+    expected = codegen.load("radial").second_order(np.deg2rad([0.0, worst.theta2, worst.theta3]), DEFAULT_NORMALIZED)
+    np.testing.assert_array_equal(case.full.M, expected.M)
+    np.testing.assert_array_equal(case.full.K, expected.K)
+    assert case.shift == SWEEP_SHIFT == 0.2 and case.horizons == (5.0, 40.0)
+    assert f"θ3 = {worst.theta3:g}°" in case.description and "reduction.sweep" in case.description
+    # compare's own measurement of the report's order-7 model there is the sweep's number (same samples)
+    rows = compare_case(case, methods=("shifted_bt", "rigid_modal"), orders=[6, 7], with_bound=False)
+    report = next(r for r in rows if r.method == "shifted_bt" and r.order == 7)
+    assert report.error_long == pytest.approx(worst.error, rel=1e-9)
+    assert report.rhp_poles >= 1 and not report.rigid_kept
+    line = next(t for t in target_lines(rows) if t.order == 7)
+    assert line.met and line.best_method == "rigid_modal" and line.best_order == 6
+
+
+def test_sweep_grid_options_reach_the_sweep(capsys):
+    status = main(["compare", "--examples", "sweep", "--orders", "6", "--methods", "shifted_bt,rigid_modal",
+                   "--no-bound", "--png", "", "--sweep-theta2", "0", "--sweep-theta3", "0:180:7"])
+    out = capsys.readouterr().out
+    assert status == 0
+    assert "sweep over θ2 = 0, θ3 = 0:180:7 [deg] (7 configurations, reduction.sweep)" in out
+    assert main(["compare", "--examples", "sweep", "--sweep-theta3", "180:0:3"]) == 2
+    err = capsys.readouterr().err
+    assert "flexred compare: error: sweep_theta3 = '180:0:3'" in err
