@@ -504,17 +504,6 @@ def _step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, 
     return err, rel
 
 
-def _certificate_value(result) -> float:
-    cert = getattr(result, "certificate", None)
-    if cert is None:
-        return np.nan
-    for attr in ("bound", "value", "error_bound"):
-        value = getattr(cert, attr, None)
-        if isinstance(value, numbers.Real):
-            return float(value)
-    return float(cert) if isinstance(cert, numbers.Real) else np.nan
-
-
 def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
     """Call a registered method once per configuration; returns the padded arrays."""
     from models.second_order import SecondOrderModel
@@ -569,7 +558,6 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
         hsv = np.asarray(result.hankel_singular_values, dtype=float)
         out["hsv"][k, : min(hsv.size, n2)] = hsv[:n2]
         out["bound"][k] = np.nan if result.error_bound is None else float(result.error_bound)
-        out["certificate"][k] = _certificate_value(result)
     return out
 
 

@@ -38,6 +38,7 @@ models share its batch.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -506,21 +507,34 @@ def full_step_responses(modal: ModalForm, times: np.ndarray) -> np.ndarray:
     return y.transpose(0, 3, 1, 2)
 
 
+#: Taylor coefficients 1/k!, k = 0..18, of :func:`batched_expm`, as a (5, 4) Paterson-Stockmeyer table
+_TAYLOR_BLOCKS = np.array([1.0 / math.factorial(k) if k <= 18 else 0.0 for k in range(20)]).reshape(5, 4)
+
+
 def batched_expm(X: np.ndarray) -> np.ndarray:
     """Matrix exponential of a stack of small matrices (scaling and squaring, Taylor degree 18).
 
     scipy's ``expm`` accepts stacks but loops over them at ~1 ms per 9×9 matrix; this is
     ~100 times faster for the small, well-scaled arguments of a step-response discretization.
     The truncation error of the Taylor series after scaling to ``‖X/2^s‖₁ ≤ 1/2`` is below
-    ``0.5^19 / 19! < 2e-22`` relative.
+    ``0.5^19 / 19! < 2e-22`` relative. The polynomial is evaluated by the Paterson-Stockmeyer
+    scheme (``Y², Y³, Y⁴``, then Horner in ``Y⁴`` over blocks of 4 coefficients: 7 matrix
+    products instead of 17); each matrix's squarings depend on its own norm only.
     """
+    N, d, _ = X.shape
     norms = np.abs(X).sum(axis=-2).max(axis=-1)
     squarings = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.5))).astype(int)
     Y = X / (2.0 ** squarings)[:, None, None]
-    eye = np.eye(X.shape[-1])
-    E = eye + Y / 18.0
-    for k in range(17, 0, -1):
-        E = eye + (Y @ E) / k
+    Y2 = Y @ Y
+    Y3 = Y2 @ Y
+    Y4 = Y2 @ Y2
+    powers = np.stack([Y, Y2, Y3], axis=1).reshape(N, 3, d * d)
+    blocks = (_TAYLOR_BLOCKS[:, 1:] @ powers).reshape(N, 5, d, d)  # Σ_{i=1..3} c_{4k+i} Y^i
+    diag = np.arange(d)
+    blocks[:, :, diag, diag] += _TAYLOR_BLOCKS[:, 0, None]
+    E = blocks[:, 4]
+    for k in range(3, -1, -1):
+        E = blocks[:, k] + Y4 @ E
     for level in range(int(squarings.max(initial=0))):
         sel = squarings > level
         E[sel] = E[sel] @ E[sel]

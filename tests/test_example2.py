@@ -223,6 +223,29 @@ def test_round_values_l1_k1_m5_13_a02_are_consistent_with_the_whole_print():
     assert fit.margin > 0
 
 
+def test_package_defaults_reproduce_all_72_printed_coefficients():
+    """DEFAULT_NORMALIZED (and EXAMPLE2_SHIFT) as stored reproduce every printed NUM/DEN and
+    NR/DENR coefficient at its printed 5 significant digits (half-unit test on each)."""
+    from models.manipulator.parameters import DEFAULT_NORMALIZED, EXAMPLE2_SHIFT
+
+    pf, df, _, idx_f = idf.printed_full_model_data()
+    pr, dr, _, idx_r = ex2.printed_reduced_model_data()
+    d = DEFAULT_NORMALIZED
+    params = idf.RadialParameters(d["j2"], d["j3"], d["m"], d["l"], d["k"])
+    num, den = idf.full_model_coefficients(ex2.THETA3, params)
+    red = ex2.reduce_radial(params, EXAMPLE2_SHIFT)
+
+    def pick(num, den, index):
+        return np.array([den[e[1]] if e[0] == "den" else num[e[1], e[2], e[3]] for e in index])
+
+    computed = np.r_[pick(num, den, idx_f), pick(red.num, red.den, idx_r)]
+    printed = np.r_[pf, pr]
+    # deviation in half units of the last printed digit: rounds to the print iff <= 1
+    deviation = np.abs(computed - printed) / idf.half_units(printed, np.r_[df, dr])
+    assert computed.size == 72
+    assert np.all(deviation <= 1.0), np.max(deviation)
+
+
 def test_cli_reproduce_example2_writes_png_and_json(tmp_path, capsys):
     from reduction.cli import main
 

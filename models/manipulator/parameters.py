@@ -248,8 +248,11 @@ def validate_angles(angles, name: str = "angles") -> np.ndarray:
 # --- default values ---------------------------------------------------------------------------
 # j2, j3, m, l, k: identified from Example 2 (the radial model at θ2 = θ3 = 60°) by helper H5:
 #   models/manipulator/identify.py, docs/errata.md E2-4 (every printed NUM/DEN/NR/DENR coefficient
-#   reproduced at its 5 printed digits; the centre values of the feasible ranges, 6 digits).
-#   H5 may refine this block.
+#   reproduced at its 5 printed digits). The values are the joint identification of the five
+#   parameters and the shift from all 72 printed coefficients (`identify_parameters_and_shift`,
+#   rounding margin 0.015 half-units of the last printed digit), kept to 10 significant digits:
+#   6-digit values lose 4 of the 53 NR/DENR coefficients, because the feasible set is thin.
+#   tests/test_example2.py::test_package_defaults_reproduce_all_72_printed_coefficients.
 #   Ranges over which all 72 printed coefficients (with the shift a = 0.2000007) still round to
 #   the print (`flexred reproduce example2`, key example2.parameter_ranges):
 #     j2 [0.0372807, 0.0372809], j3 [0.01342110, 0.01342111], m [0.384607, 0.384641],
@@ -264,7 +267,16 @@ def validate_angles(angles, name: str = "angles") -> np.ndarray:
 #     kt = k ℓ² / (1 + ν). Range for isotropic metal tubes (ν in [0.25, 0.35]): kt in
 #     [0.74, 0.80]; a composite tube with a low shear modulus would have a smaller kt.
 _NU = 0.3
-_DEFAULT_VALUES = {"j2": 0.0372809, "j3": 0.0134211, "m": 0.384625, "l": 0.999994, "k": 1.000013}
+_DEFAULT_VALUES = {
+    "j2": 0.03728091007,
+    "j3": 0.01342110419,
+    "m": 0.3846253361,
+    "l": 0.9999942382,
+    "k": 1.000013482,
+}
+#: The shift a [1/normalized time] of the report's 7th-order Example 2 model, identified jointly
+#: with the values above (interval [0.1999996, 0.2000009]; Example 1 independently gives 0.2).
+EXAMPLE2_SHIFT = 0.2000006745
 _DEFAULT_VALUES["j1"] = _DEFAULT_VALUES["j2"]
 _DEFAULT_VALUES["kt"] = _DEFAULT_VALUES["k"] * _DEFAULT_VALUES["l"] ** 2 / (1.0 + _NU)
 #: Default normalized parameters (Example 2's identified values plus chosen j1, kt; see above).
