@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -96,10 +97,15 @@ def bench_model(name: str, t2, t3, shift: float, repeat: int) -> dict:
         modal = kernel.modal_form(M, K, B, C)
         return kernel.balance_and_truncate(modal, a, np.full(N, order), order)
 
+    short = []  # configurations where balred stops below the order (minimal realization smaller)
+
     def control_loop():
+        short.clear()
         for k in range(N):
             red = control.balred(control.ss(A_shift[k], B_all[k], C_all, 0), order)
             control.ss(red.A + a * np.eye(red.nstates), red.B, red.C, red.D)
+            if red.nstates < order:
+                short.append(k)
 
     def _factor(Ak, Bt):
         rows, nn = Bt.shape
@@ -116,13 +122,15 @@ def bench_model(name: str, t2, t3, shift: float, repeat: int) -> dict:
 
     kw = dict(theta2=t2, theta3=t3, shift=a, params=params, progress=False)
     sweep(model, theta2=t2[:1], theta3=t3[:2], shift=a, params=params, progress=False)  # warm-up
-    times = {
-        "default": _best(lambda: sweep(model, **kw), repeat),
-        "no step errors": _best(lambda: sweep(model, horizon=None, **kw), repeat),
-        "reduction only": _best(reduction_only, repeat),
-        "python-control": _best(control_loop, max(1, repeat - 1)),
-        "floor": _best(floor, max(1, repeat - 1)),
-    }
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # slycot's "selected order greater than the minimal order"
+        times = {
+            "default": _best(lambda: sweep(model, **kw), repeat),
+            "no step errors": _best(lambda: sweep(model, horizon=None, **kw), repeat),
+            "reduction only": _best(reduction_only, repeat),
+            "python-control": _best(control_loop, max(1, repeat - 1)),
+            "floor": _best(floor, max(1, repeat - 1)),
+        }
     # the reduction-only line computes the same numbers as the loop: compare the HSVs
     red = reduction_only()
     step = max(1, N // 20)
@@ -130,7 +138,11 @@ def bench_model(name: str, t2, t3, shift: float, repeat: int) -> dict:
     hsv_err = float(np.abs(red.hsv[::step] - ref).max() / ref.max())
     keys = np.concatenate([M.reshape(N, -1), K.reshape(N, -1)], axis=1)
     distinct = np.unique(keys, axis=0).shape[0]
-    return {"name": name, "N": N, "states": 2 * n, "distinct": distinct, "times": times, "hsv_err": hsv_err}
+    invalid = int(np.count_nonzero(~red.valid))
+    return {
+        "name": name, "N": N, "states": 2 * n, "distinct": distinct, "times": times, "hsv_err": hsv_err,
+        "balred_short": len(short), "flexred_invalid": invalid,
+    }
 
 
 def print_table(rows: list[dict]) -> None:
@@ -147,6 +159,13 @@ def print_table(rows: list[dict]) -> None:
         t = r["times"]
         cells = "".join(f"{t['python-control'] / t[x]:22.1f}{t[x] / t['floor']:11.2f}" for x in lines[:3])
         print(f"{r['name']:<11}{cells}{r['hsv_err']:15.1e}")
+    for r in rows:
+        if r["balred_short"] or r["flexred_invalid"]:
+            print(
+                f"note {r['name']}: balred stopped below order {r['states'] - 1} (minimal realization smaller) at "
+                f"{r['balred_short']} of {r['N']} configurations; flexred marks {r['flexred_invalid']} as status 1 "
+                "(sigma_order / sigma_1 < 1e-10)"
+            )
 
 
 def bench_large(name: str, t2, t3, shift: float) -> None:

@@ -320,15 +320,12 @@ def step_responses(full: PoleZeroModel, reduced: Any, t: np.ndarray) -> tuple[np
 
 
 def _plot_figure3(full: PoleZeroModel, reduced: Any, shift: float, path: Path) -> dict:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # the object-oriented API: no pyplot state, and the caller's backend is left alone
+    from matplotlib.figure import Figure
 
     horizons = HORIZONS
-    fig, axes = plt.subplots(
-        2, len(horizons), figsize=(5.2 * len(horizons), 7), sharex="col", gridspec_kw={"height_ratios": [2, 1]}
-    )
+    fig = Figure(figsize=(5.2 * len(horizons), 7))
+    axes = fig.subplots(2, len(horizons), sharex="col", gridspec_kw={"height_ratios": [2, 1]})
     summary = {}
     for column, horizon in enumerate(horizons):
         t = np.linspace(0.0, horizon, 1201)
@@ -366,7 +363,6 @@ def _plot_figure3(full: PoleZeroModel, reduced: Any, shift: float, path: Path) -
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(path.name + ".tmp.png")
     fig.savefig(temporary, dpi=130)
-    plt.close(fig)
     temporary.replace(path)
     return summary
 

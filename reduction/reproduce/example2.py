@@ -347,14 +347,13 @@ def step_responses(full_model, reduced: ReducedModel, horizon: float = FIGURE_HO
 
 def plot_step_responses(t, y_full, y_reduced, path: pathlib.Path, *, shift: float) -> pathlib.Path:
     """Draw Figure 4 (responses and their errors, 4 outputs x 2 inputs) into ``path`` (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    # the object-oriented API: no pyplot state, and the caller's backend is left alone
+    from matplotlib.figure import Figure
 
     names = ["θ2 [rad]", "v̄_y2 [-]", "θ3 [rad]", "v̄_y3 [-]"]
     inputs = ["τ̄2", "τ̄3"]
-    fig, axes = plt.subplots(4, 4, figsize=(13, 10), sharex=True, constrained_layout=True)
+    fig = Figure(figsize=(13, 10), layout="constrained")
+    axes = fig.subplots(4, 4, sharex=True)
     for j in range(2):
         for i in range(4):
             ax = axes[i, 2 * j]
@@ -376,7 +375,6 @@ def plot_step_responses(t, y_full, y_reduced, path: pathlib.Path, *, shift: floa
     fig.suptitle("Example 2 (Figure 4): radial model at θ2 = θ3 = 60°, unit steps of the normalized torques")
     path = pathlib.Path(path)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 
