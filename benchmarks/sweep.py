@@ -205,9 +205,9 @@ def main(argv=None) -> int:
     parser.add_argument("--models", default=",".join(MODELS), help="comma-separated model names")
     parser.add_argument("--grid", default="0:90:19,0:180:37", help="THETA2,THETA3 of the main table [deg]")
     parser.add_argument("--large", default="0:90:91,0:180:181", help="THETA2,THETA3 of the executor comparison; '' skips it")
-    parser.add_argument("--large-models", default="tangential,coupled")
+    parser.add_argument("--large-models", default="radial,tangential,coupled")
     parser.add_argument("--shift", type=float, default=0.2)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args(argv)
 
     import control

@@ -397,7 +397,9 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
             n_time = needed
         values = np.where(ds.status.values == 0, ds.step_error_rel.values, np.nan)  # (theta2, theta3)
         if not np.isfinite(values).any():
-            raise FlexredValueError(f"the sweep over theta2={theta2!r}, theta3={theta3!r} gave no order-{SWEEP_ORDER} model")
+            raise FlexredValueError(
+                f"sweep_theta2={theta2!r}, sweep_theta3={theta3!r}: the sweep gave no order-{SWEEP_ORDER} model"
+            )
         i2, i3 = np.unravel_index(int(np.nanargmax(values)), values.shape)
         return SweepWorstCase(float(axis2.degrees[i2]), float(axis3.degrees[i3]), float(values[i2, i3]), n_configs,
                               n_time, "reduction.sweep")
@@ -418,7 +420,9 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
             if worst is None or err > worst[2]:
                 worst = (float(d2), float(d3), err)
     if worst is None:
-        raise FlexredValueError(f"no configuration of theta2={theta2!r}, theta3={theta3!r} gave an order-{SWEEP_ORDER} model")
+        raise FlexredValueError(
+            f"sweep_theta2={theta2!r}, sweep_theta3={theta3!r}: no configuration gave an order-{SWEEP_ORDER} model"
+        )
     return SweepWorstCase(*worst, n_configs, n_time, "own grid")
 
 
@@ -428,7 +432,13 @@ def _sweep_case(use_sweep_module: bool = True, theta2=SWEEP_THETA2, theta3=SWEEP
 
     worst = sweep_worst_configuration(theta2, theta3, own_grid=not use_sweep_module)
     full = codegen.load("radial").second_order(np.deg2rad([0.0, worst.theta2, worst.theta3]), _sweep_parameters())
-    grid = f"θ2 = {theta2}, θ3 = {theta3}" if isinstance(theta2, str) and isinstance(theta3, str) else f"{worst.n_configs} configurations"
+    from reduction.sweep import parse_axis
+
+    def axis_text(label: str, value) -> str:
+        degrees = value if isinstance(value, str) else ", ".join(f"{d:g}" for d in parse_axis(value, label).degrees)
+        return f"{label} = {degrees}"
+
+    grid = f"{axis_text('θ2', theta2)}, {axis_text('θ3', theta3)}"
     return CompareCase(
         name="sweep", title=f"sweep worst case: radial, θ3 = {worst.theta3:g}°",
         description=(
