@@ -1,21 +1,30 @@
 """A safe on-disk cache of generated functions.
 
-Layout: one directory per model under the cache directory,
+Layout: one directory per model under the cache directory and, inside it, one directory per
+cache key (an *entry*), so that several variants of a model name (e.g. the default energies and
+modified ones, both named ``"radial"``) coexist without evicting each other,
 
 .. code-block:: text
 
-    <cache>/<name>/manifest.json        metadata (orders, B, C, hashes of the artefacts)
-    <cache>/<name>/<key>.casadi         serialized casadi Function (SX)
-    <cache>/<name>/<key>_numpy.py       vectorized numpy evaluator (source)
-    <cache>/<name>/<key>.so             compiled C (optional)
+    <cache>/<name>/latest.json                 the most recently used key of <name> (a record for reports)
+    <cache>/<name>/<key>/manifest.json         metadata (orders, B, C, hashes of the artefacts)
+    <cache>/<name>/<key>/<key>.casadi          serialized casadi Function (SX)
+    <cache>/<name>/<key>/<key>_numpy.py        vectorized numpy evaluator (source)
+    <cache>/<name>/<key>/<key>.so              compiled C (optional)
 
 ``key`` hashes the model's ``source_hash`` (energies and derivation version), the generator
-version and the casadi version, so a change of any of them makes a new entry. Every file is
-written to a temporary file in the same directory and moved into place with
-:func:`os.replace`; the manifest, written last, records the SHA-256 of each artefact. A
-reader trusts an artefact only if the manifest parses, matches the wanted ``source_hash``,
-the file's SHA-256 matches and the artefact loads; anything else is rebuilt
-(:func:`ensure_entry`), never trusted.
+version, the casadi version and :data:`MANIFEST_FORMAT`, so a change of any of them makes a new
+entry. Every file is written to a temporary file in the same directory and moved into place
+with :func:`os.replace`; the manifest, written last, records the SHA-256 of each artefact. A
+reader trusts an artefact only if the manifest parses, matches the wanted key and
+``source_hash``, the file's SHA-256 matches and the artefact loads; anything else is rebuilt
+(:func:`ensure_entry`), never trusted. ``latest.json`` only tells reports what the previous
+entry of a name was (:attr:`EnsureReport.status`, ``flexred regen``); it is never used to
+decide what to trust. Old entries stay until :func:`prune_entries` removes them.
+
+Entries of format 1 (one ``<cache>/<name>/manifest.json`` per name, artefacts beside it) are
+ignored (their keys differ: the format is part of the key) and their files are deleted when a
+new entry of that name is written.
 
 The cache directory is ``$FLEXRED_CACHE_DIR`` if set, otherwise the platform's user cache
 directory (``$XDG_CACHE_HOME/flexred`` or ``~/.cache/flexred`` on Linux,
@@ -44,7 +53,10 @@ from .version import GENERATOR_VERSION, function_name
 __all__ = [
     "MANIFEST_FORMAT",
     "ARTEFACTS",
+    "CACHE_STATUSES",
+    "LATEST_RECORD",
     "CacheEntry",
+    "CacheReport",
     "EnsureReport",
     "default_cache_dir",
     "resolve_cache_dir",
@@ -53,8 +65,12 @@ __all__ = [
     "source_fingerprint",
     "remembered_source_hash",
     "remember_source_hash",
+    "read_latest",
+    "record_latest",
     "read_manifest",
     "read_entry",
+    "entry_keys",
+    "prune_entries",
     "entry_status",
     "ensure_entry",
     "load_artefact",
@@ -62,7 +78,13 @@ __all__ = [
     "atomic_write",
 ]
 
-MANIFEST_FORMAT = 1
+#: format of the cache (2: one directory per key; 1: one manifest per model name, ignored)
+MANIFEST_FORMAT = 2
+#: file (in a model's cache directory) recording its most recently used key
+LATEST_RECORD = "latest.json"
+#: values of :attr:`CacheReport.status` / :attr:`EnsureReport.status`
+CACHE_STATUSES = ("new", "changed", "unchanged", "repaired", "rebuilt")
+_KEY_LENGTH = 24
 #: artefact kinds and their file suffixes
 ARTEFACTS: Mapping[str, str] = MappingProxyType({"function": ".casadi", "numpy": "_numpy.py", "library": ".so"})
 
@@ -108,7 +130,11 @@ def cache_key(source_hash: str) -> str:
     if not isinstance(source_hash, str) or not source_hash:
         raise FlexredValueError(f"source_hash = {source_hash!r} must be a non-empty string")
     text = f"{source_hash}|generator={GENERATOR_VERSION}|casadi={casadi.__version__}|format={MANIFEST_FORMAT}"
-    return hashlib.sha256(text.encode()).hexdigest()[:24]
+    return hashlib.sha256(text.encode()).hexdigest()[:_KEY_LENGTH]
+
+
+def _is_key(text) -> bool:
+    return isinstance(text, str) and len(text) == _KEY_LENGTH and all(c in "0123456789abcdef" for c in text)
 
 
 def _sha256_file(path: Path) -> str:
@@ -145,7 +171,7 @@ class CacheEntry:
     name : str
         Model name.
     directory : pathlib.Path
-        The model's cache directory.
+        The entry's directory ``<cache>/<name>/<key>``.
     manifest : Mapping
         The parsed manifest (read-only view).
     paths : Mapping[str, pathlib.Path]
@@ -168,6 +194,41 @@ class CacheEntry:
 
 
 @dataclass(frozen=True)
+class CacheReport:
+    """What the cache did when a :class:`~codegen.evaluate.GeneratedModel` was loaded.
+
+    Attributes
+    ----------
+    status : str
+        One of :data:`CACHE_STATUSES`: ``"new"`` (no usable entry of this key and no other
+        entry recorded for the name), ``"changed"`` (no usable entry of this key; the most
+        recent entry of the name was of another ``source_hash``), ``"unchanged"`` (the entry of
+        this key was complete and valid; nothing was built, whatever entry was most recent),
+        ``"repaired"`` (entry of this key found, but some artefacts were missing or corrupt and
+        were rebuilt) or ``"rebuilt"`` (everything rebuilt on request, ``force``).
+    key : str
+        The cache key (:func:`cache_key`) of the entry.
+    source_hash : str
+        The ``source_hash`` the entry was generated from.
+    previous_hash : str or None
+        ``source_hash`` of the most recent entry of the name before this load (from
+        ``latest.json``), None if none was recorded. Differs from ``source_hash`` when
+        switching between variants, also for ``"unchanged"``.
+    rebuilt : tuple of str
+        Artefact kinds built by this load (empty for ``"unchanged"``).
+    directory : str
+        The entry's directory.
+    """
+
+    status: str
+    key: str
+    source_hash: str
+    previous_hash: str | None
+    rebuilt: tuple[str, ...]
+    directory: str
+
+
+@dataclass(frozen=True)
 class EnsureReport:
     """What :func:`ensure_entry` found and did for one model.
 
@@ -176,12 +237,9 @@ class EnsureReport:
     entry : CacheEntry
         The up-to-date entry.
     status : str
-        ``"new"`` (no usable entry before), ``"changed"`` (an entry for another
-        ``source_hash``/generator existed), ``"unchanged"`` (everything asked for was valid)
-        ``"repaired"`` (same hash, but some artefacts were missing or corrupt) or ``"rebuilt"``
-        (same hash, everything rebuilt because ``force`` was given).
+        See :attr:`CacheReport.status`.
     previous_hash : str or None
-        ``source_hash`` of the entry found before, if any.
+        ``source_hash`` of the most recent entry of the name before this call, if recorded.
     rebuilt : tuple of str
         Artefact kinds that were (re)built.
     timings : Mapping[str, float]
@@ -197,6 +255,17 @@ class EnsureReport:
     rebuilt: tuple[str, ...]
     timings: Mapping[str, float] = field(default_factory=dict)
     compile_error: str | None = None
+
+    def cache_report(self) -> CacheReport:
+        """The :class:`CacheReport` of this call."""
+        return CacheReport(
+            status=self.status,
+            key=self.entry.key,
+            source_hash=self.entry.source_hash,
+            previous_hash=self.previous_hash,
+            rebuilt=self.rebuilt,
+            directory=str(self.entry.directory),
+        )
 
 
 #: file (in the cache directory) that remembers source hashes per fingerprint of their sources

@@ -82,7 +82,7 @@ DEFAULT_CHUNK_SIZE = 256
 
 #: "auto" runs serially when the estimated serial time is below this [s]: starting worker
 #: processes (~0.1-0.3 s, plus pickling the chunks' results back) would cost more than it saves
-AUTO_SERIAL_SECONDS = 1.0
+AUTO_SERIAL_SECONDS = 2.0
 
 #: rough serial cost per configuration of the batched kernel [s]: a constant plus a (2n)³ term
 #: (reduction), and for the step errors a constant plus a term in p·m·n_time·(2n + r) (the two

@@ -206,8 +206,7 @@ def test_round_values_l1_k1_m5_13_a02_are_consistent_with_the_whole_print():
     pf, df, lf, idx_f = idf.printed_full_model_data()
     pr, dr, lr, idx_r = ex2.printed_reduced_model_data()
 
-    def pick(num, den, index):
-        return np.array([den[e[1]] if e[0] == "den" else num[e[1], e[2], e[3]] for e in index])
+    pick = idf.pick_coefficients
 
     def fun(x):
         params = idf.RadialParameters(x[0], x[1], 5 / 13, 1.0, 1.0)
@@ -235,8 +234,7 @@ def test_package_defaults_reproduce_all_72_printed_coefficients():
     num, den = idf.full_model_coefficients(ex2.THETA3, params)
     red = ex2.reduce_radial(params, EXAMPLE2_SHIFT)
 
-    def pick(num, den, index):
-        return np.array([den[e[1]] if e[0] == "den" else num[e[1], e[2], e[3]] for e in index])
+    pick = idf.pick_coefficients
 
     computed = np.r_[pick(num, den, idx_f), pick(red.num, red.den, idx_r)]
     printed = np.r_[pf, pr]

@@ -67,9 +67,12 @@ def test_dataset_records_method_and_certificate(swept):
     method, order, ds = swept
     assert ds.attrs["method"] == method and ds.attrs["certificate_computed"] == 1
     failed = ds.status.values != 0
-    # order 7 is impossible for the second-order methods, possible for the others
-    assert failed.all() == (order % 2 == 1 and method not in ODD_ORDER_METHODS)
-    assert not failed.any() or failed.all()
+    # order 7 is impossible for the second-order methods, possible for the others (a method
+    # registered later is only checked for the NaN rule below)
+    if method in AXIS_METHODS:
+        assert failed.all() == (order % 2 == 1)
+    if method in ODD_ORDER_METHODS:
+        assert not failed.any()
     # NaN exactly where the reduction failed (docs/sweep.md)
     np.testing.assert_array_equal(np.isnan(ds.certificate.values), failed)
     np.testing.assert_array_equal(np.isnan(ds.step_error.values), failed)

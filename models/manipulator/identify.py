@@ -495,8 +495,26 @@ def printed_full_model_data():
     """
     from models.report import example2 as rep
 
+    return printed_polynomial_data(rep.FULL_NUMERATORS, rep.FULL_DENOMINATOR)
+
+
+def printed_polynomial_data(numerators, denominator):
+    """Flatten printed ``NUM_ij``-type polynomials and their denominator into arrays.
+
+    Parameters
+    ----------
+    numerators : sequence of sequences of PrintedPolynomial
+        ``numerators[i][j]``: output ``i``, input ``j`` (:mod:`models.report.example2`).
+    denominator : PrintedPolynomial
+        The common denominator.
+
+    Returns
+    -------
+    printed, digits, labels, index
+        As :func:`printed_full_model_data`.
+    """
     printed, digits, labels, index = [], [], [], []
-    for i, row in enumerate(rep.FULL_NUMERATORS):
+    for i, row in enumerate(numerators):
         for j, poly in enumerate(row):
             coef, dig = poly.coefficients(), poly.significant_digits()
             for p in poly.printed_powers():
@@ -504,14 +522,13 @@ def printed_full_model_data():
                 digits.append(dig[p])
                 labels.append(f"{poly.name} s^{p}")
                 index.append(("num", i, j, poly.degree - p))
-    poly = rep.FULL_DENOMINATOR
-    coef, dig = poly.coefficients(), poly.significant_digits()
-    for p in poly.printed_powers():
+    coef, dig = denominator.coefficients(), denominator.significant_digits()
+    for p in denominator.printed_powers():
         if p in dig:
-            printed.append(coef[poly.degree - p])
+            printed.append(coef[denominator.degree - p])
             digits.append(dig[p])
-            labels.append(f"DEN s^{p}")
-            index.append(("den", poly.degree - p))
+            labels.append(f"{denominator.name} s^{p}")
+            index.append(("den", denominator.degree - p))
     return np.array(printed), np.array(digits), tuple(labels), index
 
 
@@ -521,7 +538,8 @@ def full_model_coefficients(theta3: float, params: RadialParameters) -> tuple[np
     return second_order_transfer_coefficients(M, K, RADIAL_B, RADIAL_C)
 
 
-def _pick(num, den, index):
+def pick_coefficients(num, den, index) -> np.ndarray:
+    """The coefficients at ``index`` (from :func:`printed_polynomial_data`) of ``num``, ``den``."""
     return np.array([den[e[1]] if e[0] == "den" else num[e[1], e[2], e[3]] for e in index])
 
 
@@ -550,7 +568,7 @@ def identify_radial_parameters(theta3_deg: float = 60.0, x0: Sequence[float] | N
 
     def fun(x):
         num, den = full_model_coefficients(theta3, RadialParameters.from_array(x))
-        return _pick(num, den, index)
+        return pick_coefficients(num, den, index)
 
     start = np.ones(5) if x0 is None else np.asarray(x0, dtype=float)
     return fit_to_printed_digits(fun, printed, digits, RADIAL_PARAMETER_NAMES, start, labels=labels)

@@ -38,7 +38,9 @@ from models.manipulator.identify import (
     fit_to_printed_digits,
     full_model_coefficients,
     identify_radial_parameters,
+    pick_coefficients,
     printed_full_model_data,
+    printed_polynomial_data,
     radial_matrices,
     radial_state_space,
     second_order_transfer_coefficients,
@@ -121,26 +123,6 @@ def reduce_radial(params: RadialParameters, shift: float, order: int = printed_r
     return ReducedModel(red.A, red.B, red.C, num, den, np.asarray(red.hankel_singular_values))
 
 
-def _polynomial_data(polys_grid, den_poly):
-    printed, digits, labels, index = [], [], [], []
-    for i, row in enumerate(polys_grid):
-        for j, poly in enumerate(row):
-            coef, dig = poly.coefficients(), poly.significant_digits()
-            for p in poly.printed_powers():
-                printed.append(coef[poly.degree - p])
-                digits.append(dig[p])
-                labels.append(f"{poly.name} s^{p}")
-                index.append(("num", i, j, poly.degree - p))
-    coef, dig = den_poly.coefficients(), den_poly.significant_digits()
-    for p in den_poly.printed_powers():
-        if p in dig:
-            printed.append(coef[den_poly.degree - p])
-            digits.append(dig[p])
-            labels.append(f"{den_poly.name} s^{p}")
-            index.append(("den", den_poly.degree - p))
-    return np.array(printed), np.array(digits), tuple(labels), index
-
-
 def printed_reduced_model_data():
     """Printed non-zero coefficients of ``NR_ij`` and ``DENR`` (48 + 5 = 53 values).
 
@@ -149,11 +131,7 @@ def printed_reduced_model_data():
     printed (53,), digits (53,), labels, index
         As :func:`models.manipulator.identify.printed_full_model_data`, for degree 7.
     """
-    return _polynomial_data(printed_report.REDUCED_NUMERATORS, printed_report.REDUCED_DENOMINATOR)
-
-
-def _pick(num, den, index):
-    return np.array([den[e[1]] if e[0] == "den" else num[e[1], e[2], e[3]] for e in index])
+    return printed_polynomial_data(printed_report.REDUCED_NUMERATORS, printed_report.REDUCED_DENOMINATOR)
 
 
 def shift_from_denominator(params: RadialParameters, bracket: tuple[float, float] = (0.02, 2.0)) -> float:
@@ -217,7 +195,7 @@ def identify_parameters_and_shift(full_fit: RoundingFit | None = None) -> tuple[
         params = RadialParameters.from_array(x[:5])
         num, den = full_model_coefficients(THETA3, params)
         red = reduce_radial(params, x[5])
-        return np.concatenate([_pick(num, den, idx_f), _pick(red.num, red.den, idx_r)])
+        return np.concatenate([pick_coefficients(num, den, idx_f), pick_coefficients(red.num, red.den, idx_r)])
 
     joint = fit_to_printed_digits(
         fun, printed, digits, RADIAL_PARAMETER_NAMES + ("a",), np.r_[full_fit.x, a0],
