@@ -346,16 +346,133 @@ def _model_dir(root: Path, name: str) -> Path:
     return root / name
 
 
-def read_manifest(name: str, cache_dir: str | os.PathLike | None = None) -> dict | None:
-    """The parsed manifest of model ``name``, or None if it is missing or unreadable."""
-    path = _model_dir(resolve_cache_dir(cache_dir), name) / "manifest.json"
+def _entry_dir(root: Path, name: str, key: str) -> Path:
+    if not _is_key(key):
+        raise FlexredValueError(f"key = {key!r} is not a cache key; expected {_KEY_LENGTH} lowercase hex digits")
+    return _model_dir(root, name) / key
+
+
+@dataclass(frozen=True)
+class LatestRecord:
+    """The most recently used entry of a model name (``<cache>/<name>/latest.json``)."""
+
+    name: str
+    key: str
+    source_hash: str
+
+
+def read_latest(name: str, cache_dir: str | os.PathLike | None = None) -> LatestRecord | None:
+    """The record of the most recently used entry of ``name``, or None if missing or unreadable.
+
+    The record only serves reports (what changed); it says nothing about the entry's validity.
+    """
+    path = _model_dir(resolve_cache_dir(cache_dir), name) / LATEST_RECORD
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+    if (
+        not isinstance(record, dict)
+        or record.get("format") != MANIFEST_FORMAT
+        or record.get("name") != name
+        or not _is_key(record.get("key"))
+        or not isinstance(record.get("source_hash"), str)
+        or not record["source_hash"]
+    ):
+        return None
+    return LatestRecord(name=name, key=record["key"], source_hash=record["source_hash"])
+
+
+def record_latest(name: str, source_hash: str, cache_dir: str | os.PathLike | None = None) -> None:
+    """Record the entry of ``source_hash`` as the most recent one of ``name`` (atomically; only if it differs).
+
+    Raises
+    ------
+    CacheError
+        The record cannot be written.
+    """
+    root = resolve_cache_dir(cache_dir)
+    key = cache_key(source_hash)
+    previous = read_latest(name, root)
+    if previous is not None and previous.key == key and previous.source_hash == source_hash:
+        return
+    record = {"format": MANIFEST_FORMAT, "name": name, "key": key, "source_hash": source_hash}
+    path = _model_dir(root, name) / LATEST_RECORD
+    try:
+        atomic_write(path, json.dumps(record, indent=1).encode("utf-8"))
+    except OSError as exc:
+        raise CacheError(f"cannot write {path}: {exc}") from exc
+
+
+def read_manifest(
+    name: str, cache_dir: str | os.PathLike | None = None, *, key: str | None = None
+) -> dict | None:
+    """The parsed manifest of the entry ``key`` of model ``name``, or None if missing or unreadable.
+
+    ``key`` defaults to the most recently used entry of ``name`` (:func:`read_latest`).
+    """
+    root = resolve_cache_dir(cache_dir)
+    if key is None:
+        latest = read_latest(name, root)
+        if latest is None:
+            return None
+        key = latest.key
+    path = _entry_dir(root, name, key) / "manifest.json"
     try:
         manifest = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError, UnicodeDecodeError):
         return None
-    if not isinstance(manifest, dict) or manifest.get("format") != MANIFEST_FORMAT or manifest.get("name") != name:
+    if (
+        not isinstance(manifest, dict)
+        or manifest.get("format") != MANIFEST_FORMAT
+        or manifest.get("name") != name
+        or manifest.get("key") != key
+    ):
         return None
     return manifest
+
+
+def entry_keys(name: str, cache_dir: str | os.PathLike | None = None) -> tuple[str, ...]:
+    """Keys of the entry directories of ``name`` present in the cache (valid or not), sorted."""
+    directory = _model_dir(resolve_cache_dir(cache_dir), name)
+    try:
+        return tuple(sorted(p.name for p in directory.iterdir() if p.is_dir() and _is_key(p.name)))
+    except OSError:
+        return ()
+
+
+def prune_entries(
+    name: str, cache_dir: str | os.PathLike | None = None, *, keep: tuple[str, ...] = ()
+) -> tuple[str, ...]:
+    """Delete the entries of ``name`` except the most recent one and those of ``keep``.
+
+    Parameters
+    ----------
+    name : str
+        Model name.
+    cache_dir : path-like, optional
+        Cache directory (default: :func:`resolve_cache_dir`).
+    keep : tuple of str
+        Further keys to keep.
+
+    Returns
+    -------
+    tuple of str
+        The keys deleted.
+    """
+    import shutil
+
+    root = resolve_cache_dir(cache_dir)
+    for key in keep:
+        _entry_dir(root, name, key)  # validates
+    latest = read_latest(name, root)
+    kept = set(keep) | ({latest.key} if latest is not None else set())
+    removed = []
+    for key in entry_keys(name, root):
+        if key not in kept:
+            shutil.rmtree(_entry_dir(root, name, key), ignore_errors=True)
+            removed.append(key)
+    return tuple(removed)
 
 
 def load_artefact(kind: str, path: Path, manifest: Mapping):
@@ -468,12 +585,14 @@ def read_entry(
     Returns
     -------
     CacheEntry or None
-        None when the manifest is missing, corrupt or for another key; otherwise the entry,
-        listing only the artefacts that passed the checks.
+        None when the entry's manifest is missing, corrupt or for another ``source_hash``;
+        otherwise the entry, listing only the artefacts that passed the checks.
     """
-    directory = _model_dir(resolve_cache_dir(cache_dir), name)
-    manifest = read_manifest(name, cache_dir)
-    if manifest is None or manifest.get("key") != cache_key(source_hash) or manifest.get("source_hash") != source_hash:
+    root = resolve_cache_dir(cache_dir)
+    key = cache_key(source_hash)
+    directory = _entry_dir(root, name, key)
+    manifest = read_manifest(name, root, key=key)
+    if manifest is None or manifest.get("source_hash") != source_hash:
         return None
     paths = _verified_paths(manifest, directory, load)
     return CacheEntry(
@@ -481,20 +600,24 @@ def read_entry(
     )
 
 
+def _status_without_entry(latest: LatestRecord | None, source_hash: str) -> str:
+    return "changed" if latest is not None and latest.source_hash != source_hash else "new"
+
+
 def entry_status(
     name: str, source_hash: str, cache_dir: str | os.PathLike | None = None, *, compiled: bool = True
 ) -> str:
-    """``"unchanged"``, ``"new"``, ``"changed"`` or ``"incomplete"`` for the cache entry of ``name``.
+    """``"unchanged"``, ``"new"``, ``"changed"`` or ``"incomplete"`` for the cache entry of ``source_hash``.
 
-    ``"incomplete"`` means the manifest is current but an artefact (including the compiled
-    library when ``compiled``) is missing or corrupt.
+    ``"new"`` and ``"changed"`` mean there is no usable entry for ``source_hash``
+    (``"changed"``: the most recent entry of ``name`` is of another ``source_hash``);
+    ``"incomplete"`` means the entry's manifest is current but an artefact (including the
+    compiled library when ``compiled``) is missing or corrupt. Other entries of ``name`` do not
+    matter: a variant's entry is ``"unchanged"`` while it is complete, whichever was used last.
     """
-    manifest = read_manifest(name, cache_dir)
-    if manifest is None:
-        return "new"
     entry = read_entry(name, source_hash, cache_dir, load=True)
     if entry is None:
-        return "changed"
+        return _status_without_entry(read_latest(name, cache_dir), source_hash)
     wanted = {"function", "numpy"} | ({"library"} if compiled else set())
     return "unchanged" if wanted <= set(entry.paths) else "incomplete"
 
@@ -557,12 +680,13 @@ def ensure_entry(
     from . import compiler, generate
 
     root = resolve_cache_dir(cache_dir)
-    directory = _model_dir(root, model.name)
     key = cache_key(model.source_hash)
+    directory = _entry_dir(root, model.name, key)
     timings: dict[str, float] = {}
-    previous = read_manifest(model.name, root)
-    previous_hash = previous.get("source_hash") if previous else None
-    same = previous is not None and previous.get("key") == key and previous_hash == model.source_hash
+    latest = read_latest(model.name, root)
+    previous_hash = latest.source_hash if latest is not None else None
+    previous = read_manifest(model.name, root, key=key)
+    same = previous is not None and previous.get("source_hash") == model.source_hash
     start = time.perf_counter()
     good = {} if (force or not same) else _verified_paths(previous, directory, load=True)
     timings["verify"] = time.perf_counter() - start
@@ -612,9 +736,11 @@ def ensure_entry(
             atomic_write(directory / "manifest.json", json.dumps(manifest, indent=1).encode("utf-8"))
     except OSError as exc:
         raise CacheError(f"cannot write the cache entry of {model.name!r} in {directory}: {exc}") from exc
+    record_latest(model.name, model.source_hash, root)
     _remove_stale_files(directory, manifest)
+    _remove_format1_files(directory.parent)
     if not same:
-        status = "new" if previous is None else "changed"
+        status = _status_without_entry(latest, model.source_hash)
     else:
         status = "rebuilt" if force else ("repaired" if rebuilt else "unchanged")
     paths = {kind: directory / record["file"] for kind, record in manifest["artefacts"].items()}
@@ -632,11 +758,24 @@ def ensure_entry(
 
 
 def _remove_stale_files(directory: Path, manifest: Mapping) -> None:
-    """Delete artefacts of other keys (old entries); leave unknown files alone."""
+    """Delete artefacts in an entry's directory that its manifest does not list; leave unknown files alone."""
     keep = {record["file"] for record in manifest["artefacts"].values()} | {"manifest.json"}
     suffixes = tuple(ARTEFACTS.values())
     for path in directory.iterdir():
         if path.name not in keep and path.is_file() and path.name.endswith(suffixes) and not path.name.startswith("."):
+            try:
+                path.unlink()
+            except OSError:
+                pass  # another process may hold it; it is unreferenced and harmless
+
+
+def _remove_format1_files(model_dir: Path) -> None:
+    """Delete the files of a format-1 entry (manifest and artefacts directly in ``<cache>/<name>``)."""
+    suffixes = tuple(ARTEFACTS.values())
+    for path in model_dir.iterdir():
+        if path.is_file() and not path.name.startswith(".") and (
+            path.name == "manifest.json" or path.name.endswith(suffixes)
+        ):
             try:
                 path.unlink()
             except OSError:

@@ -827,7 +827,7 @@ def sweep(
         :mod:`reduction.sweep_kernel`, other methods once per configuration.
     horizon : float or None
         Step-response horizon ``T > 0`` [time] of ``step_error``; None: no step responses
-        (``step_error`` is NaN; the sweep is then about 4 times faster).
+        (``step_error`` is NaN; the sweep is then about 2-3 times faster).
     n_time : int
         Samples on ``[0, T]`` (≥ 2).
     certificate : bool

@@ -29,41 +29,15 @@ TH1, TH2, TH3 = E.angles
 ANGLES = E.angles
 J1, J2, J3, M_, L, K, KT = E.normalized_parameters
 
-# ---- the report's matrices, as printed (OCR read) --------------------------------------------
-LX = L * sp.cos(TH2) + sp.cos(TH2 + TH3)  # ℓ_x (eq. 11)
-PRINTED_MT = sp.Matrix([
-    [J1 + M_ * L**2 * sp.cos(TH2) ** 2 + LX**2, M_ * L * sp.cos(TH2) + LX, LX],
-    [M_ * L * sp.cos(TH2) + LX, M_ + 1, 1],
-    [LX, 1, 1],
-])  # fmt: skip
-DELTA1_PRINTED = sp.cos(TH3) ** 2 / (4 * K * L) + sp.sin(TH3) ** 2 / KT + sp.Rational(1, 3)
-PRINTED_KT = sp.Matrix([
-    [0, 0, 0],
-    [0, 3 * K * (sp.cos(TH3) ** 2 / (K * L**2) + sp.sin(TH3) ** 2 / KT + sp.Rational(1, 3)) / DELTA1_PRINTED,
-     -(6 * sp.cos(TH3) / (4 * L)) / DELTA1_PRINTED],
-    [0, -(6 * sp.cos(TH3) / (4 * L)) / DELTA1_PRINTED, 1 / DELTA1_PRINTED],
-])  # fmt: skip
-C3 = sp.cos(TH3)
-PRINTED_MR = sp.Matrix([
-    [J2 + M_ * L**2 + L**2 + 1 + 2 * L * C3, M_ * L + L + C3, 1 + L * C3, 1 + L * C3],
-    [M_ * L + L + C3, M_ + 1, C3, C3],
-    [1 + L * C3, C3, 1 + J3, 1],
-    [1 + L * C3, C3, 1, 1],
-])  # fmt: skip
-DELTA2 = 4 * K * L**2 + 3
-PRINTED_KR = sp.Matrix([
-    [0, 0, 0, 0],
-    [0, 12 * K * L * (K * L + 3) / DELTA2, 0, -18 * K * L / DELTA2],
-    [0, 0, 0, 0],
-    [0, -13 * K * L / DELTA2, 0, 12 * K * L**2 / DELTA2],
-])  # fmt: skip
-
-# ---- the corrections (docs/errata.md, Section 2.2) -------------------------------------------
-DELTA1 = sp.cos(TH3) ** 2 / (4 * K * L**2) + sp.sin(TH3) ** 2 / KT + sp.Rational(1, 3)  # 4kℓ -> 4kℓ²
-CORRECTED_KT = PRINTED_KT.subs(DELTA1_PRINTED, DELTA1)
-CORRECTED_KR = PRINTED_KR.copy()
-CORRECTED_KR[1, 1] = 12 * K * (K * L**2 + 3) / DELTA2  # 12kℓ(kℓ+3) -> 12k(kℓ²+3)
-CORRECTED_KR[3, 1] = -18 * K * L / DELTA2  # -13kℓ -> -18kℓ (OCR / symmetry)
+from models.report.section22 import (  # noqa: E402  (the printed and corrected eqs. 11-12)
+    CORRECTED_KR,
+    CORRECTED_KT,
+    DELTA2,
+    PRINTED_KR,
+    PRINTED_KT,
+    PRINTED_MR,
+    PRINTED_MT,
+)
 
 
 def _assert_matrix_equal(A, B):
