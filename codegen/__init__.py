@@ -76,18 +76,18 @@ def _wanted_kinds(backend: str) -> tuple[str, ...]:
     return (KIND_OF_BACKEND[backend],)
 
 
-def _assemble(entry, backend: str) -> GeneratedModel:
+def _assemble(entry, backend: str, report) -> GeneratedModel:
     """Load the artefact of ``backend`` (or the first available for "auto") from a verified entry."""
     candidates = AUTO_PREFERENCE if backend == "auto" else (backend,)
     for candidate in candidates:
         kind = KIND_OF_BACKEND[candidate]
         if kind in entry.paths:
-            return GeneratedModel.from_cache(entry.manifest, candidate, entry.paths[kind])
+            return GeneratedModel.from_cache(entry.manifest, candidate, entry.paths[kind], cache_report=report)
     raise CacheError(f"the cache entry of {entry.name!r} in {entry.directory} has no artefact for backend {backend!r}")
 
 
 def _load(get_model, name: str, current_hash: str, backend: str, cache_dir, compile: bool) -> GeneratedModel:
-    from .cache import ensure_entry, read_entry
+    from .cache import CacheReport, ensure_entry, read_entry, read_latest, record_latest
 
     check_backend(backend)
     if backend == "casadi-c":
@@ -100,15 +100,31 @@ def _load(get_model, name: str, current_hash: str, backend: str, cache_dir, comp
 
         needs_build = find_c_compiler() is not None  # "auto" prefers compiled C: build it if possible
     if not needs_build:
+        latest = read_latest(name, cache_dir)
+        report = CacheReport(
+            status="unchanged",
+            key=entry.key,
+            source_hash=entry.source_hash,
+            previous_hash=latest.source_hash if latest is not None else None,
+            rebuilt=(),
+            directory=str(entry.directory),
+        )
         try:
-            return _assemble(entry, backend)
+            model = _assemble(entry, backend, report)
         except CacheError:
             needs_build = True  # corrupt although its checksum matches: never trusted, rebuilt below
+        else:
+            if latest is None or latest.source_hash != current_hash:
+                try:
+                    record_latest(name, current_hash, cache_dir)
+                except CacheError:
+                    pass  # only a record for reports; a read-only cache still loads its valid entries
+            return model
     # ensure_entry loads every artefact it keeps, so whatever failed above is rebuilt
-    report = ensure_entry(get_model(), cache_dir, compile=compile)
-    if backend == "casadi-c" and "library" not in report.entry.paths:
-        raise CacheError(f"backend 'casadi-c' is unavailable for {name!r}: {report.compile_error}")
-    return _assemble(report.entry, backend)
+    ensured = ensure_entry(get_model(), cache_dir, compile=compile)
+    if backend == "casadi-c" and "library" not in ensured.entry.paths:
+        raise CacheError(f"backend 'casadi-c' is unavailable for {name!r}: {ensured.compile_error}")
+    return _assemble(ensured.entry, backend, ensured.cache_report())
 
 
 def load(
@@ -136,6 +152,11 @@ def load(
     Returns
     -------
     GeneratedModel
+        Its :attr:`~GeneratedModel.cache_status` says whether the cache entry was ``"new"``,
+        ``"changed"``, ``"unchanged"`` or ``"repaired"`` (:class:`codegen.cache.CacheReport`,
+        with the key and hashes, is :attr:`~GeneratedModel.cache_report`). Variants of a model
+        (other energies, same name) have their own entries, so alternating between them
+        rebuilds nothing.
 
     Raises
     ------

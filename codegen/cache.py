@@ -58,6 +58,7 @@ __all__ = [
     "CacheEntry",
     "CacheReport",
     "EnsureReport",
+    "LatestRecord",
     "default_cache_dir",
     "resolve_cache_dir",
     "cache_key",
@@ -653,6 +654,10 @@ def ensure_entry(
     force: bool = False,
 ) -> EnsureReport:
     """Make the cache entry of ``model`` current, rebuilding whatever is missing, stale or corrupt.
+
+    The entry of ``cache_key(model.source_hash)`` is checked and completed; entries of other
+    keys (variants of the same name) are left alone. The entry is then recorded as the most
+    recent one of the name (:func:`record_latest`).
 
     Parameters
     ----------

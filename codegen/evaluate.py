@@ -292,6 +292,10 @@ class GeneratedModel:
         The symbolic model's ``source_hash`` the code was generated from.
     docstring : str
         Description of the generated function's inputs and outputs.
+    cache_report : codegen.cache.CacheReport or None
+        What the cache did when this model was loaded (status, key, hashes, artefacts built);
+        None when built by :meth:`from_cache` without one. Kept through pickling (it describes
+        the original load).
     """
 
     name: str
@@ -308,9 +312,10 @@ class GeneratedModel:
     _evaluator: Callable = field(repr=False, compare=False)
     _manifest: Mapping = field(repr=False, compare=False)
     _artefact_path: str = field(repr=False, compare=False)
+    cache_report: Any = field(default=None, repr=False, compare=False)
 
     @classmethod
-    def from_cache(cls, manifest: Mapping, backend: str, path) -> "GeneratedModel":
+    def from_cache(cls, manifest: Mapping, backend: str, path, cache_report=None) -> "GeneratedModel":
         """Load the artefact of ``backend`` at ``path`` (checked against ``manifest``) into a model.
 
         Parameters
@@ -321,6 +326,8 @@ class GeneratedModel:
             Concrete back end.
         path : path-like
             The artefact file of that back end.
+        cache_report : codegen.cache.CacheReport, optional
+            What the cache did to provide the entry (becomes :attr:`cache_report`).
 
         Raises
         ------
@@ -353,11 +360,18 @@ class GeneratedModel:
             _evaluator=evaluator,
             _manifest=manifest,
             _artefact_path=str(path),
+            cache_report=cache_report,
         )
 
     def __reduce__(self):
         # the evaluator (a casadi Function or generated code) does not pickle: reload it from the cache
-        return (GeneratedModel.from_cache, (self._manifest, self.backend, self._artefact_path))
+        return (GeneratedModel.from_cache, (self._manifest, self.backend, self._artefact_path, self.cache_report))
+
+    @property
+    def cache_status(self) -> str | None:
+        """``"new"``, ``"changed"``, ``"unchanged"``, ``"repaired"`` or ``"rebuilt"`` (see
+        :class:`codegen.cache.CacheReport`); None without a :attr:`cache_report`."""
+        return None if self.cache_report is None else self.cache_report.status
 
     @property
     def n(self) -> int:

@@ -4,7 +4,11 @@ For each model (``full13``, ``tangential``, ``radial``, ``coupled``): compute th
 energies, compare it with the cache entry, and where the entry is missing, stale or corrupt
 derive the model (:mod:`models.manipulator.symbolic`), generate the casadi and numpy code and
 compile the C library (:mod:`codegen`). Prints one row per model with its status
-(``new``/``changed``/``repaired``/``unchanged``), its hash and the time of each step.
+(``new``/``changed``/``repaired``/``unchanged``/``rebuilt``), its hash (``old -> new`` when the
+most recently used entry of the model was of another hash) and the time of each step.
+
+The cache keeps one entry per hash, so entries of other variants (modified energies) stay;
+``--prune`` deletes every entry of the listed models except the current one.
 
 ``--check`` only reports and exits with status 1 if any entry is not current.
 
@@ -55,6 +59,11 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="regenerate only this model (repeatable; default: all of full13, tangential, radial, coupled)",
     )
     parser.add_argument("--force", action="store_true", help="rebuild every artefact even if the cache is current")
+    parser.add_argument(
+        "--prune",
+        action="store_true",
+        help="afterwards delete the cache entries of other hashes (variants, older versions) of these models",
+    )
     parser.set_defaults(handler=run)
     return parser
 
@@ -73,6 +82,8 @@ def run(args: argparse.Namespace) -> int:
     from codegen.version import GENERATOR_VERSION
 
     names = args.model or list(codegen.MODEL_NAMES)
+    if args.check and args.prune:
+        raise FlexredValueError("--prune cannot be combined with --check (which writes nothing); give one of them")
     for name in names:
         if name not in codegen.MODEL_NAMES:
             raise FlexredValueError(f"--model {name!r} is not a model; allowed: {', '.join(codegen.MODEL_NAMES)}")
@@ -88,14 +99,15 @@ def run(args: argparse.Namespace) -> int:
     header = ("model", "status", "source hash") + tuple(f"{s} [s]" for s in STEPS) + ("total [s]",)
     rows = []
     stale = []
+    pruned = []
     start_all = time.perf_counter()
     for name in names:
         timings: dict[str, float] = {}
         start = time.perf_counter()
         current = codegen.source_hash(name, root, write=not args.check)
         timings["hash"] = time.perf_counter() - start
-        previous = cache.read_manifest(name, root)
-        previous_hash = previous.get("source_hash") if previous else None
+        previous = cache.read_latest(name, root)
+        previous_hash = previous.source_hash if previous else None
         start = time.perf_counter()
         status = cache.entry_status(name, current, root, compiled=compiled)
         timings["verify"] = time.perf_counter() - start
@@ -117,6 +129,12 @@ def run(args: argparse.Namespace) -> int:
             status = report.status
             if report.compile_error:
                 problems.append(f"{name}: compiled C unavailable: {report.compile_error}")
+        else:
+            cache.record_latest(name, current, root)  # a variant's entry was current: it is the latest now
+        if args.prune:
+            removed = cache.prune_entries(name, root, keep=(cache.cache_key(current),))
+            if removed:
+                pruned.append(f"pruned {name}: {len(removed)} other entr{'y' if len(removed) == 1 else 'ies'}")
         if previous_hash is None and status != "unchanged":
             hash_cell = f"-> {_short(current)}"
         elif previous_hash not in (None, current):
@@ -131,6 +149,8 @@ def run(args: argparse.Namespace) -> int:
     for cells in rows:
         print(_format_row(cells, widths))
     print(f"total {time.perf_counter() - start_all:.3f} s")
+    for line in pruned:
+        print(line)
     for problem in problems:
         print(f"flexred regen: warning: {problem}", file=sys.stderr)
     if args.check and stale:
