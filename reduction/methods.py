@@ -27,7 +27,7 @@ from reduction.structure import (  # issue 4: structure- and rigid-body-preservi
     structure_bt_free,
 )
 
-__all__ = ["METHODS", "ReductionMethod", "get_method", "register_method"]
+__all__ = ["METHODS", "SECOND_ORDER_METHODS", "ReductionMethod", "default_order", "get_method", "register_method"]
 
 #: ``(sys, order, shift, **options) -> ReductionResult``
 ReductionMethod = Callable[..., ReductionResult]
@@ -74,6 +74,30 @@ def register_method(name: str, method: ReductionMethod, *, replace: bool = False
         )
     METHODS[name] = method
     return method
+
+
+#: Methods that reduce ``M q'' + K q = B u`` itself: their orders (state counts) are even.
+SECOND_ORDER_METHODS: frozenset[str] = frozenset({"rigid_modal", "structure_bt", "structure_bt_free"})
+
+
+def default_order(method: str, n_states: int) -> int:
+    """The largest order below ``n_states`` that ``method`` accepts (the report's 8 -> 7).
+
+    Parameters
+    ----------
+    method : str
+        A registered method name.
+    n_states : int
+        Number of states of the full first-order model (``2 n`` for ``n`` coordinates).
+
+    Returns
+    -------
+    int
+        ``n_states - 1``, or ``n_states - 2`` for the second-order methods of
+        :data:`SECOND_ORDER_METHODS` (which keep the states in position/velocity pairs).
+    """
+    get_method(method)
+    return n_states - 2 if method in SECOND_ORDER_METHODS else n_states - 1
 
 
 def get_method(name: str) -> ReductionMethod:

@@ -865,7 +865,7 @@ def sweep(
     SweepMismatchError
         ``out`` (or ``<out>.partial``) exists and belongs to a different sweep.
     """
-    from reduction.methods import get_method
+    from reduction.methods import default_order, get_method
 
     # ---- validation of everything that needs no model
     axis2 = parse_axis(theta2, "theta2")
@@ -899,7 +899,7 @@ def sweep(
     model = _resolve_model(model)
     n_states = 2 * len(model.coordinates)
     if order is None and tol is None:
-        order = n_states - 1
+        order = default_order(method, n_states)
     if order is not None:
         if isinstance(order, bool) or not isinstance(order, numbers.Integral):
             raise FlexredTypeError(f"order must be an integer, got {type(order).__name__} {order!r}")

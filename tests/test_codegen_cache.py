@@ -1,9 +1,11 @@
-"""Tests of the generated-code cache (codegen.cache): keys, atomic writes, stale and corrupt entries."""
+"""Tests of the generated-code cache (codegen.cache): keys, atomic writes, variants, stale and corrupt entries."""
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
+import pickle
 import os
 from pathlib import Path
 
@@ -41,14 +43,28 @@ def _reference(model_backend="casadi", cache_dir=None):
     return codegen.from_symbolic(toy_model(), model_backend, cache_dir=cache_dir).M_K_batch(ANGLES, P)
 
 
-def _files(root: Path) -> dict[str, Path]:
-    entry_dir = root / "toy"
+def _entry_dir(root: Path, model=None) -> Path:
+    return root / "toy" / cache.cache_key((model or toy_model()).source_hash)
+
+
+def _files(root: Path, model=None) -> dict[str, Path]:
+    entry_dir = _entry_dir(root, model)
     manifest = json.loads((entry_dir / "manifest.json").read_text())
     return {kind: entry_dir / record["file"] for kind, record in manifest["artefacts"].items()}
 
 
+def _stiff_toy():
+    """A variant of the toy model with the same name: doubled stiffness, its own source hash."""
+    model = toy_model()
+    return dataclasses.replace(model, K=2 * model.K, source_hash=hashlib.sha256(b"stiff toy").hexdigest())
+
+
+def _mtimes(root: Path) -> dict[str, int]:
+    return {str(p.relative_to(root)): p.stat().st_mtime_ns for p in root.rglob("*") if p.is_file()}
+
+
 def test_second_ensure_is_unchanged_and_rebuilds_nothing(root):
-    files = dict(_files(root), manifest=root / "toy" / "manifest.json")
+    files = dict(_files(root), manifest=_entry_dir(root) / "manifest.json")
     before = {kind: path.stat().st_mtime_ns for kind, path in files.items()}
     report = cache.ensure_entry(toy_model(), root, compile=True)
     assert report.status == "unchanged" and report.rebuilt == ()
@@ -64,7 +80,8 @@ def test_key_depends_on_source_hash_and_generator_version(monkeypatch):
 
 
 def test_no_temporary_files_are_left_behind(root):
-    assert not [p.name for p in (root / "toy").iterdir() if p.name.startswith(".")]
+    assert not [p.name for p in (root / "toy").rglob("*") if p.name.startswith(".")]
+    assert sorted(p.name for p in (root / "toy").iterdir()) == sorted([cache.LATEST_RECORD, _entry_dir(root).name])
 
 
 @pytest.mark.parametrize("kind", ["function", "numpy", "library"])
@@ -101,7 +118,7 @@ def test_artefact_that_matches_its_checksum_but_does_not_load_is_rebuilt(root, k
     """Garbage written together with a matching checksum in the manifest is still not trusted."""
     path = _files(root)[kind]
     path.write_bytes(b"not an artefact at all (\n")
-    manifest_path = root / "toy" / "manifest.json"
+    manifest_path = _entry_dir(root) / "manifest.json"
     manifest = json.loads(manifest_path.read_text())
     manifest["artefacts"][kind]["sha256"] = cache._sha256_file(path)
     manifest_path.write_text(json.dumps(manifest))
@@ -121,7 +138,7 @@ def test_artefact_that_matches_its_checksum_but_does_not_load_is_rebuilt(root, k
 
 @pytest.mark.parametrize("damage", ["truncate", "not-json", "wrong-format"])
 def test_corrupt_manifest_means_a_new_entry(root, damage):
-    manifest_path = root / "toy" / "manifest.json"
+    manifest_path = _entry_dir(root) / "manifest.json"
     text = manifest_path.read_text()
     if damage == "truncate":
         manifest_path.write_text(text[: len(text) // 3])
@@ -135,7 +152,7 @@ def test_corrupt_manifest_means_a_new_entry(root, damage):
     assert report.status == "new" and set(report.rebuilt) == {"function", "numpy"}
 
 
-def test_stale_entry_of_another_source_hash_is_replaced(root):
+def test_entry_of_another_source_hash_is_added_beside_the_old_one(root):
     old_files = set(_files(root).values())
     changed = dataclasses.replace(toy_model(), source_hash="0" * 64)
     assert cache.entry_status("toy", changed.source_hash, root) == "changed"
@@ -143,9 +160,129 @@ def test_stale_entry_of_another_source_hash_is_replaced(root):
     report = cache.ensure_entry(changed, root, compile=False)
     assert report.status == "changed" and report.previous_hash == toy_model().source_hash
     assert set(report.rebuilt) == {"function", "numpy"} and "library" not in report.entry.paths
-    assert not any(p.exists() for p in old_files)  # the stale artefacts were removed
+    assert report.entry.directory == _entry_dir(root, changed) != _entry_dir(root)
+    assert all(p.exists() for p in old_files)  # the other entry stays
+    assert cache.read_latest("toy", root).source_hash == changed.source_hash
+    assert cache.entry_keys("toy", root) == tuple(sorted([_entry_dir(root).name, _entry_dir(root, changed).name]))
     assert cache.entry_status("toy", changed.source_hash, root, compiled=False) == "unchanged"
     assert cache.entry_status("toy", changed.source_hash, root, compiled=True) == "incomplete"
+    assert cache.entry_status("toy", toy_model().source_hash, root) == "unchanged"
+
+
+def test_variants_alternate_without_rebuilding(tmp_path):
+    """Default, variant, default again: the third load finds its entry and writes nothing."""
+    default, stiff = toy_model(), _stiff_toy()
+    first = codegen.from_symbolic(default, "casadi-c", cache_dir=tmp_path)
+    assert first.cache_status == "new" and first.cache_report.previous_hash is None
+    assert set(first.cache_report.rebuilt) == {"function", "numpy", "library"}
+    second = codegen.from_symbolic(stiff, "casadi-c", cache_dir=tmp_path)
+    assert second.cache_status == "changed" and second.cache_report.previous_hash == default.source_hash
+    assert second.cache_report.key == cache.cache_key(stiff.source_hash) != first.cache_report.key
+    before = _mtimes(tmp_path)
+    artefacts = {k: v for k, v in before.items() if not k.endswith((cache.LATEST_RECORD, cache.HASH_MEMO))}
+    assert len(artefacts) == 8  # two entries of manifest + three artefacts each
+
+    third = codegen.from_symbolic(default, "casadi-c", cache_dir=tmp_path)
+    assert third.cache_status == "unchanged" and third.cache_report.rebuilt == ()
+    assert third.cache_report.previous_hash == stiff.source_hash  # it switched back from the variant
+    after = _mtimes(tmp_path)
+    assert {k: after[k] for k in artefacts} == artefacts  # no artefact or manifest was rewritten
+    assert cache.read_latest("toy", tmp_path).source_hash == default.source_hash  # only the record moved
+    fourth = codegen.from_symbolic(stiff, "casadi-c", cache_dir=tmp_path)
+    assert fourth.cache_status == "unchanged" and {k: _mtimes(tmp_path)[k] for k in artefacts} == artefacts
+    for report in (cache.ensure_entry(default, tmp_path), cache.ensure_entry(stiff, tmp_path)):
+        assert report.status == "unchanged" and report.rebuilt == ()
+
+    M, K = third.M_K_batch(ANGLES, P)  # each entry holds its own model
+    M_stiff, K_stiff = fourth.M_K_batch(ANGLES, P)
+    np.testing.assert_array_equal(M_stiff, M)
+    np.testing.assert_allclose(K_stiff, 2 * K, rtol=1e-14, atol=1e-14 * np.abs(K).max())
+    assert np.abs(K).max() > 0
+
+
+def test_cache_report_of_a_repair_and_after_pickling(root):
+    path = _files(root)["library"]
+    path.write_bytes(b"broken")
+    model = codegen.from_symbolic(toy_model(), "casadi-c", cache_dir=root)
+    report = model.cache_report
+    assert (report.status, report.rebuilt) == ("repaired", ("library",))
+    assert report.key == cache.cache_key(toy_model().source_hash) and report.source_hash == toy_model().source_hash
+    assert report.status in cache.CACHE_STATUSES and report.directory == str(_entry_dir(root))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        report.status = "unchanged"
+    assert pickle.loads(pickle.dumps(model)).cache_report == report
+    assert codegen.from_symbolic(toy_model(), "casadi-c", cache_dir=root).cache_status == "unchanged"
+
+
+def test_forced_rebuild_is_reported(root):
+    report = cache.ensure_entry(toy_model(), root, compile=True, force=True)
+    assert report.status == "rebuilt" and set(report.rebuilt) == {"function", "numpy", "library"}
+
+
+@pytest.mark.parametrize("damage", ["missing", "not-json", "traversal", "other-name"])
+def test_damaged_latest_record_is_ignored(root, damage):
+    record = root / "toy" / cache.LATEST_RECORD
+    if damage == "missing":
+        record.unlink()
+    elif damage == "not-json":
+        record.write_text("{")
+    else:
+        data = json.loads(record.read_text())
+        data |= {"key": "../../elsewhere"} if damage == "traversal" else {"name": "radial"}
+        record.write_text(json.dumps(data))
+    assert cache.read_latest("toy", root) is None and cache.read_manifest("toy", root) is None
+    # the record decides nothing about validity: the entry is still found and trusted after its checks
+    assert cache.entry_status("toy", toy_model().source_hash, root) == "unchanged"
+    model = codegen.from_symbolic(toy_model(), "casadi", cache_dir=root)
+    assert model.cache_status == "unchanged" and model.cache_report.previous_hash is None
+    assert cache.read_latest("toy", root).source_hash == toy_model().source_hash  # written again
+
+
+def test_record_of_another_hash_does_not_make_an_entry_trusted(root):
+    """A latest record naming a key does not make that key's manifest valid for another hash."""
+    other = dataclasses.replace(toy_model(), source_hash="1" * 64)
+    cache.record_latest("toy", other.source_hash, root)
+    assert cache.read_entry("toy", other.source_hash, root) is None
+    assert cache.read_manifest("toy", root) is None  # no entry of the recorded key
+    assert cache.entry_status("toy", toy_model().source_hash, root) == "unchanged"
+
+
+def test_bad_key_raises(root):
+    with pytest.raises(FlexredValueError, match="key = '../x' is not a cache key"):
+        cache.read_manifest("toy", root, key="../x")
+    with pytest.raises(FlexredValueError, match="key = 'zz' is not a cache key"):
+        cache.prune_entries("toy", root, keep=("zz",))
+
+
+def test_format1_entry_is_ignored_and_its_files_removed(tmp_path):
+    """An entry of the earlier layout (one manifest per name) is never read; writing a new entry deletes it."""
+    model_dir = tmp_path / "toy"
+    model_dir.mkdir()
+    key = cache.cache_key(toy_model().source_hash)
+    old = [model_dir / "manifest.json", model_dir / f"{'a' * 24}.casadi", model_dir / f"{'a' * 24}_numpy.py"]
+    old[0].write_text(json.dumps({"format": 1, "name": "toy", "key": key, "source_hash": toy_model().source_hash}))
+    for path in old[1:]:
+        path.write_text("old artefact")
+    (model_dir / "notes.txt").write_text("not ours")
+    assert cache.read_manifest("toy", tmp_path) is None
+    assert cache.entry_status("toy", toy_model().source_hash, tmp_path) == "new"
+    model = codegen.from_symbolic(toy_model(), "numpy", cache_dir=tmp_path, compile=False)
+    assert model.cache_status == "new"
+    assert not any(p.exists() for p in old) and (model_dir / "notes.txt").exists()
+
+
+def test_prune_keeps_the_latest_and_the_asked_entries(root):
+    variants = [dataclasses.replace(toy_model(), source_hash=c * 64) for c in "234"]
+    for variant in variants:
+        cache.ensure_entry(variant, root, compile=False)
+    keys = {m.source_hash: cache.cache_key(m.source_hash) for m in [toy_model(), *variants]}
+    assert set(cache.entry_keys("toy", root)) == set(keys.values())
+    removed = cache.prune_entries("toy", root, keep=(keys[toy_model().source_hash],))
+    assert set(removed) == {keys["2" * 64], keys["3" * 64]}  # "4"*64 is the latest
+    assert set(cache.entry_keys("toy", root)) == {keys[toy_model().source_hash], keys["4" * 64]}
+    assert cache.entry_status("toy", toy_model().source_hash, root) == "unchanged"
+    assert cache.prune_entries("toy", root) == (keys[toy_model().source_hash],)
+    assert cache.entry_keys("toy", root) == (keys["4" * 64],)
 
 
 def test_manifest_records_orders_and_matrices(root):
@@ -198,7 +335,8 @@ def test_compiler_failure_raises_with_its_output(monkeypatch, tmp_path):
     monkeypatch.setattr(compiler, "find_c_compiler", lambda: "/bin/false")
     with pytest.raises(CacheError, match="compiling toy_MK failed"):
         cache.ensure_entry(toy_model(), tmp_path, compile=True)
-    assert not (tmp_path / "toy" / "manifest.json").exists()
+    assert not (_entry_dir(tmp_path) / "manifest.json").exists()
+    assert cache.read_latest("toy", tmp_path) is None
 
 
 def test_unwritable_cache_raises_cache_error(tmp_path):
@@ -210,7 +348,7 @@ def test_unwritable_cache_raises_cache_error(tmp_path):
 
 def test_unknown_artefact_kind_raises(root):
     with pytest.raises(FlexredValueError, match="kind = 'wheel' is not an artefact kind"):
-        cache.load_artefact("wheel", root / "toy" / "x", cache.read_manifest("toy", root))
+        cache.load_artefact("wheel", _entry_dir(root) / "x", cache.read_manifest("toy", root))
 
 
 def test_load_verified_rejects_a_changed_file(root):

@@ -133,3 +133,17 @@ def test_cli_sweep_with_method_and_certificate(tmp_path, capsys):
     ds = open_sweep(out)
     assert ds.attrs["method"] == "structure_bt" and int(ds.n_rhp_poles.values.ravel()[0]) == 0
     assert ds.step_error.values.ravel()[0] <= ds.certificate.values.ravel()[0] * (1 + 1e-9)
+
+
+def test_default_order_is_the_largest_the_method_accepts():
+    """Without order/tol, second-order methods get 2n - 2 (even) and first-order ones 2n - 1."""
+    from reduction.methods import SECOND_ORDER_METHODS, default_order
+    from reduction.sweep import sweep
+
+    assert default_order("shifted_bt", 8) == 7
+    for name in SECOND_ORDER_METHODS:
+        assert default_order(name, 8) == 6
+    ds = sweep(model="radial", theta2="0:0:1", theta3="60:60:1", method="structure_bt", horizon=None,
+               progress=False)
+    assert int(ds.order.max()) == 6
+    assert int(ds.status.max()) == 0

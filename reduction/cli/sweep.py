@@ -53,7 +53,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--theta2", default="0:90:10", metavar="START:STOP:COUNT", help="θ2 grid [deg] (default 0:90:10)")
     parser.add_argument("--theta3", default="0:180:37", metavar="START:STOP:COUNT", help="θ3 grid [deg] (default 0:180:37)")
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--order", type=int, default=None, help="reduced order (default: number of states - 1)")
+    group.add_argument("--order", type=int, default=None, help="reduced order (default: the largest the method accepts: states - 1, or states - 2 for the second-order methods)")
     group.add_argument("--tol", type=float, default=None, help="smallest order with bound 2·Σ truncated σ <= TOL")
     parser.add_argument("--shift", type=float, default=0.2, help="shift a > 0 [1/time unit of the model] (default 0.2)")
     parser.add_argument("--method", default="shifted_bt", help="reduction method of reduction.methods (default shifted_bt)")
