@@ -274,34 +274,35 @@ assert differing_entries(radial_stiff.K, radial.K.subs(k, 2 * k)) == []  # stiff
 # **Generated code.** `codegen` translates a `SymbolicModel` into a casadi function of
 # $(\theta, p)$ and caches it under a key derived from the model's *source hash* (a hash of
 # $T$, $U$, $f$ and the generator version). The modified energies have a new hash, so loading
-# the modified model makes a new cache entry; the default entry's files are replaced (the cache
-# holds one current entry per model name) and `flexred regen --check` reports the entry as stale
-# until it is regenerated from the default energies.
+# the modified model makes a new cache entry *beside* the default one: the cache keeps one entry
+# per hash, so variants of the model "radial" do not evict each other. Every load says what the
+# cache did (`cache_status`: new, changed, unchanged, repaired or rebuilt; `cache_report` adds
+# the key, the previous hash and what was built). Loading the default model again finds its
+# entry unchanged and builds nothing, and `flexred regen --check` agrees.
 
 # %%
-import contextlib
-import io
-
 import codegen
-from codegen import cache
 from reduction.cli import main as flexred
 
+
+def show(label, generated_model):
+    report = generated_model.cache_report
+    previous = report.previous_hash[:16] if report.previous_hash else "-"
+    print(f"{label:<22} hash {generated_model.source_hash[:16]}  cache {report.status:<9} "
+          f"(previous hash {previous}, built: {', '.join(report.rebuilt) or 'nothing'})")
+
+
 generated = codegen.load("radial", backend="casadi", compile=False)  # default energies, into the temporary cache
-entry_dir = cache.resolve_cache_dir() / "radial"
-print("cache:", cache.resolve_cache_dir())
-print("default radial model:  hash", generated.source_hash[:16], " files", sorted(p.name for p in entry_dir.iterdir()))
-
+print("cache:", generated.cache_report.directory)
+show("default radial model:", generated)
 generated_stiff = codegen.from_symbolic(radial_stiff, backend="casadi", compile=False)
-print("stiffer link 2:        hash", generated_stiff.source_hash[:16], " files", sorted(p.name for p in entry_dir.iterdir()))
-assert generated_stiff.source_hash != generated.source_hash
-assert cache.read_manifest("radial")["source_hash"] == radial_stiff.source_hash
-
-with contextlib.redirect_stderr(io.StringIO()) as messages:  # the command's complaint, shown below
-    status = flexred(["regen", "--check", "--no-compile", "--model", "radial"])
-print("flexred regen --check exit status:", status, "|", messages.getvalue().strip())
-assert status == 1
-assert flexred(["regen", "--no-compile", "--model", "radial"]) == 0  # back to the default energies
-assert cache.read_manifest("radial")["source_hash"] == radial.source_hash
+show("stiffer link 2:", generated_stiff)
+generated_again = codegen.load("radial", backend="casadi", compile=False)
+show("default model again:", generated_again)
+assert generated.cache_status == "new" and generated_stiff.source_hash != generated.source_hash
+assert generated_stiff.cache_status == "changed" and generated_stiff.cache_report.previous_hash == generated.source_hash
+assert generated_again.cache_status == "unchanged" and generated_again.cache_report.rebuilt == ()
+assert flexred(["regen", "--check", "--no-compile", "--model", "radial"]) == 0  # the default entry is current
 
 # %% [markdown]
 # Both generated functions stay usable (each was loaded from its verified artefact). The

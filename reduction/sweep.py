@@ -578,24 +578,77 @@ def _certificates(modal, arrays, valid, horizon) -> np.ndarray:
     return out
 
 
+#: configurations whose results :func:`reduce_chunk` keeps for later chunks of the same sweep
+#: (per process; :func:`sweep` clears them before and after its work)
+SHARED_RESULT_ROWS = 4096
+
+#: settings digest + bytes of (M, K) -> (results of the batch that computed it, row in that batch)
+_SHARED_RESULTS: dict[bytes, tuple[dict[str, np.ndarray], int]] = {}
+
+
+def _task_settings_digest(task: ChunkTask) -> bytes:
+    """Digest of everything of a task but its configurations (what else determines the numbers)."""
+    h = hashlib.sha256()
+    for field in dataclasses.fields(task):
+        if field.name in ("chunk_id", "indices", "M", "K"):
+            continue
+        value = getattr(task, field.name)
+        h.update(field.name.encode() + b"=")
+        if isinstance(value, np.ndarray):
+            h.update(repr((value.dtype.str, value.shape)).encode() + np.ascontiguousarray(value).tobytes())
+        else:
+            h.update(repr(value).encode())
+        h.update(b";")
+    return h.digest()
+
+
 def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     """Reduce every configuration of one chunk; returns ``{variable: array (chunk size, ...)}``.
 
     Configurations whose ``M`` and ``K`` are bitwise identical (e.g. the radial model along θ2,
-    which it does not depend on) are computed once and copied: every model of a batch is
-    processed independently of the others, so the copies are the numbers a separate computation
-    would give, bit for bit.
+    which it does not depend on) are computed once and copied, within the chunk and across the
+    chunks of one sweep that run in the same process (up to :data:`SHARED_RESULT_ROWS`
+    configurations are kept): every model of a batch is processed independently of the others,
+    so the copies are the numbers a separate computation would give, bit for bit.
     """
-    keys = np.concatenate([task.M.reshape(task.M.shape[0], -1), task.K.reshape(task.K.shape[0], -1)], axis=1)
+    N = task.M.shape[0]
+    keys = np.concatenate([task.M.reshape(N, -1), task.K.reshape(N, -1)], axis=1)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    if first.size == task.M.shape[0]:
-        return _reduce_unique(task)
-    unique_task = dataclasses.replace(
-        task, indices=task.indices[first], M=np.ascontiguousarray(task.M[first]), K=np.ascontiguousarray(task.K[first])
-    )
-    reduced = _reduce_unique(unique_task)
-    rows = inverse.reshape(-1)  # unique row of every configuration
-    out = {name: np.ascontiguousarray(value[rows]) for name, value in reduced.items()}
+    settings = _task_settings_digest(task)
+    row_keys = [settings + keys[i].tobytes() for i in first]
+    found = [_SHARED_RESULTS.get(key) for key in row_keys]
+    missing = [j for j, hit in enumerate(found) if hit is None]
+    if len(missing) == N:  # nothing repeated, nothing known: the chunk as it is
+        reduced = _reduce_unique(task)
+        for j, i in enumerate(first):
+            if len(_SHARED_RESULTS) >= SHARED_RESULT_ROWS:
+                break
+            _SHARED_RESULTS[row_keys[j]] = (reduced, int(i))
+        return reduced
+    if missing:
+        sel = first[missing]
+        computed = _reduce_unique(
+            dataclasses.replace(task, indices=task.indices[sel], M=np.ascontiguousarray(task.M[sel]), K=np.ascontiguousarray(task.K[sel]))
+        )
+        for row, j in enumerate(missing):
+            found[j] = (computed, row)
+            if len(_SHARED_RESULTS) < SHARED_RESULT_ROWS:
+                _SHARED_RESULTS[row_keys[j]] = (computed, row)
+    # gather the distinct configurations' rows, one fancy index per source batch
+    sources: dict[int, tuple[dict[str, np.ndarray], list[int], list[int]]] = {}
+    for j, (arrays, row) in enumerate(found):
+        entry = sources.setdefault(id(arrays), (arrays, [], []))
+        entry[1].append(j)
+        entry[2].append(row)
+    template = found[0][0]
+    unique = {
+        name: np.empty((first.size,) + value.shape[1:], dtype=value.dtype) for name, value in template.items() if name != "index"
+    }
+    for arrays, positions, rows in sources.values():
+        for name, value in unique.items():
+            value[positions] = arrays[name][rows]
+    rows = inverse.reshape(-1)  # distinct configuration of every configuration
+    out = {name: np.ascontiguousarray(value[rows]) for name, value in unique.items()}
     out["index"] = np.asarray(task.indices, dtype=np.int64)
     return out
 
@@ -986,6 +1039,7 @@ def sweep(
 
     # ---- run
     started = time.perf_counter()
+    _SHARED_RESULTS.clear()  # results of earlier sweeps in this process are not reused
     delay = float(os.environ.get(CHUNK_DELAY_ENV, "0") or 0)
     results: dict[int, dict[str, np.ndarray]] = {}
     if tasks:
@@ -1009,6 +1063,7 @@ def sweep(
                         time.sleep(delay)
         finally:
             bar.close()
+    _SHARED_RESULTS.clear()
     elapsed = time.perf_counter() - started
 
     # ---- merge

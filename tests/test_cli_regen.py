@@ -61,12 +61,43 @@ def test_cold_warm_check_and_changed(toy_only, tmp_path, capsys):
     row = _rows(capsys.readouterr().out)["toy"]
     assert row[1:5] == ["changed", old[:12], "->", "f" * 12]
 
+    # back to the first energies: their entry is still there, so nothing is derived or built
+    toy_only["current"] = dataclasses.replace(toy_only["current"], source_hash=old)
+    assert main(["regen", "--check", "--cache-dir", str(root)]) == 0
+    assert _rows(capsys.readouterr().out)["toy"][1:5] == ["unchanged", "f" * 12, "->", old[:12]]
+    assert cache.read_latest("toy", root).source_hash == "f" * 64  # --check writes nothing
+    assert main(["regen", "--cache-dir", str(root)]) == 0
+    row = _rows(capsys.readouterr().out)["toy"]
+    assert row[1:5] == ["unchanged", "f" * 12, "->", old[:12]] and row[6] == "-"  # nothing derived
+    assert cache.read_latest("toy", root).source_hash == old
+    assert main(["regen", "--cache-dir", str(root)]) == 0
+    assert _rows(capsys.readouterr().out)["toy"][1:3] == ["unchanged", old[:12]]
+
+
+def test_prune_removes_the_other_entries(toy_only, tmp_path, capsys):
+    root = tmp_path / "c"
+    first = toy_only["current"]
+    assert main(["regen", "--no-compile", "--cache-dir", str(root)]) == 0
+    toy_only["current"] = dataclasses.replace(first, source_hash="e" * 64)
+    assert main(["regen", "--no-compile", "--cache-dir", str(root)]) == 0
+    assert len(cache.entry_keys("toy", root)) == 2
+    toy_only["current"] = first
+    capsys.readouterr()
+    assert main(["regen", "--no-compile", "--prune", "--cache-dir", str(root)]) == 0
+    out = capsys.readouterr().out
+    assert _rows(out)["toy"][1] == "unchanged" and "pruned toy: 1 other entry" in out
+    assert cache.entry_keys("toy", root) == (cache.cache_key(first.source_hash),)
+    assert main(["regen", "--check", "--no-compile", "--cache-dir", str(root)]) == 0
+    assert main(["regen", "--check", "--prune", "--cache-dir", str(root)]) == 2
+    assert "--prune cannot be combined with --check" in capsys.readouterr().err
+
 
 def test_corrupt_entry_is_reported_and_repaired(toy_only, tmp_path, capsys):
     root = tmp_path / "c"
     assert main(["regen", "--cache-dir", str(root)]) == 0
-    manifest = json.loads((root / "toy" / "manifest.json").read_text())
-    (root / "toy" / manifest["artefacts"]["library"]["file"]).write_bytes(b"broken")
+    entry_dir = root / "toy" / cache.cache_key(toy_only["current"].source_hash)
+    manifest = json.loads((entry_dir / "manifest.json").read_text())
+    (entry_dir / manifest["artefacts"]["library"]["file"]).write_bytes(b"broken")
     capsys.readouterr()
     assert main(["regen", "--check", "--cache-dir", str(root)]) == 1
     assert _rows(capsys.readouterr().out)["toy"][1] == "incomplete"
@@ -91,7 +122,9 @@ def test_cache_dir_from_environment(toy_only, tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("FLEXRED_CACHE_DIR", str(tmp_path / "env"))
     assert main(["regen", "--no-compile"]) == 0
     assert f"cache {tmp_path / 'env'}" in capsys.readouterr().out
-    assert (tmp_path / "env" / "toy" / "manifest.json").is_file()
+    key = cache.cache_key(toy_only["current"].source_hash)
+    assert (tmp_path / "env" / "toy" / key / "manifest.json").is_file()
+    assert cache.read_latest("toy", tmp_path / "env").key == key
 
 
 def test_missing_compiler_is_a_warning_not_a_failure(toy_only, tmp_path, monkeypatch, capsys):
