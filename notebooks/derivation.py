@@ -209,24 +209,13 @@ print("source hash of the radial model:", radial.source_hash[:16], "...")
 # The entries are compared exactly, modulo $\sin^2 + \cos^2 = 1$ (`is_trig_zero`).
 
 # %%
+# the printed (OCR-read) and corrected eq. 12, kept with their provenance in the package
 j1, j2, j3, m, l, k, kt = energies.normalized_parameters
-c3 = sp.cos(energies.angles[2])
-printed_Mr = sp.Matrix([
-    [j2 + m * l**2 + l**2 + 1 + 2 * l * c3, m * l + l + c3, 1 + l * c3, 1 + l * c3],
-    [m * l + l + c3, m + 1, c3, c3],
-    [1 + l * c3, c3, 1 + j3, 1],
-    [1 + l * c3, c3, 1, 1],
-])  # fmt: skip
-delta2 = 4 * k * l**2 + 3
-printed_Kr = sp.Matrix([
-    [0, 0, 0, 0],
-    [0, 12 * k * l * (k * l + 3) / delta2, 0, -18 * k * l / delta2],
-    [0, 0, 0, 0],
-    [0, -13 * k * l / delta2, 0, 12 * k * l**2 / delta2],
-])  # fmt: skip
-corrected_Kr = printed_Kr.copy()
-corrected_Kr[1, 1] = 12 * k * (k * l**2 + 3) / delta2  # errata S2.2-5
-corrected_Kr[3, 1] = -18 * k * l / delta2  # errata S2.2-6
+from models.report.section22 import CORRECTED_KR as corrected_Kr
+from models.report.section22 import PRINTED_KR as printed_Kr
+from models.report.section22 import PRINTED_MR as printed_Mr
+
+printed_Kr
 
 
 def differing_entries(A, B):
@@ -410,17 +399,20 @@ print("reduced poles with Re > 0:", np.array2string(poles[poles.real > 1e-6], pr
 
 # %% [markdown]
 # The feasible set of (parameters, shift) is tiny (relative size ~1e-5), and the reduced model's
-# coefficients are more sensitive than the full model's: with the *default* parameters, which are
-# the identified ones rounded to 6 digits, a few $\mathrm{NR}$ coefficients miss the print by one
-# unit in the 5th digit:
+# coefficients are more sensitive than the full model's: rounded to 6 digits, the identified values
+# lose 4 of the 53 $\mathrm{NR/DENR}$ coefficients. The package defaults
+# (`DEFAULT_NORMALIZED`, `EXAMPLE2_SHIFT`) therefore keep 10 digits, and reproduce all of them:
 
 # %%
+from models.manipulator.parameters import EXAMPLE2_SHIFT
+
+shift_identified = shift
+shift = EXAMPLE2_SHIFT
 _, _, _, rows_default = reduce_and_compare(model)
-misses = [r for r in rows_default if not r["ok"]]
-print(f"default (6-digit) parameters: {sum(r['ok'] for r in rows_default if r['digits'] is not None)}/{len(r_printed)} "
+shift = shift_identified
+print(f"package defaults: {sum(r['ok'] for r in rows_default if r['digits'] is not None)}/{len(r_printed)} "
       "printed NR/DENR coefficients equal at 5 digits")
-for r in misses:
-    print(f"  {r['name']} s^{r['power']}: printed {r['printed']: .4e}, computed {r['computed']: .8e}")
+assert all(r["ok"] for r in rows_default)
 
 # %% [markdown]
 # The full model has two double poles at 0 ($\mathrm{DEN} = s^4\cdot$quartic); the reduced one keeps

@@ -90,6 +90,8 @@ AUTO_SERIAL_SECONDS = 2.0
 #: ``benchmarks/sweep.py`` on the radial, tangential and coupled models (2 shared cores)
 _COST_REDUCTION = (13e-6, 2.7e-8)
 _COST_STEP = (20e-6, 2e-10)
+#: serial cost [s] of copying the results of a repeated configuration
+_COST_COPY = 2e-6
 
 #: rough serial cost per configuration and (2n)³ [s] of a method called once per configuration
 _COST_PER_STATE_CUBED = 8e-8
@@ -814,7 +816,16 @@ def _merge_chunks(spec: SweepSpec, chunks: list[dict[str, np.ndarray]]) -> dict[
 # the sweep
 
 
-def _choose_executor(name: str, spec: SweepSpec, n_chunks: int, scheduler) -> str:
+def _count_distinct(M: np.ndarray, K: np.ndarray) -> int:
+    """Number of bitwise-distinct (M, K) pairs of a stack."""
+    rows = np.ascontiguousarray(np.concatenate([M.reshape(M.shape[0], -1), K.reshape(K.shape[0], -1)], axis=1))
+    return int(np.unique(rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()).size)
+
+
+def _choose_executor(name: str, spec: SweepSpec, n_chunks: int, scheduler, count_distinct=None) -> str:
+    """The executor "auto" means here; ``count_distinct()`` (optional) gives the number of distinct
+    configurations, asked for only when the estimate without it is above the threshold (serial
+    runs compute each distinct configuration once, see :func:`reduce_chunk`)."""
     if scheduler is not None and name in ("auto", "dask"):
         return "dask"
     if name != "auto":
@@ -827,6 +838,9 @@ def _choose_executor(name: str, spec: SweepSpec, n_chunks: int, scheduler) -> st
         io = len(spec.outputs) * len(spec.inputs) * spec.n_time * (spec.n_states + spec.r_max)
         per_config += _COST_STEP[0] + _COST_STEP[1] * io
     estimated = spec.n_configs * (per_config + (0.2 if spec.certificate else 0.0))
+    if estimated >= AUTO_SERIAL_SECONDS and count_distinct is not None and n_chunks >= 2 and local_cores() >= 2:
+        distinct = count_distinct()
+        estimated = estimated * distinct / spec.n_configs + spec.n_configs * _COST_COPY
     if estimated < AUTO_SERIAL_SECONDS or n_chunks < 2 or local_cores() < 2:
         return "serial"
     return "processes"
@@ -1045,7 +1059,7 @@ def sweep(
     if tasks:
         from tqdm.auto import tqdm
 
-        chosen = _choose_executor(executor, spec, len(tasks), scheduler)
+        chosen = _choose_executor(executor, spec, len(tasks), scheduler, count_distinct=lambda: _count_distinct(M, K))
         bar = tqdm(
             total=sum(t.indices.size for t in tasks), unit="config", delay=1.0, disable=not progress,
             desc=f"flexred sweep {spec.model}",

@@ -68,3 +68,41 @@ def test_the_settings_digest_covers_everything_but_the_configurations():
         dict(method="structure_bt"), dict(B=double.B * 2.0), dict(C=double.C[:2]), dict(tol=1e-3),
     ):
         assert digest(dataclasses.replace(task, **change)) != digest(task), change
+
+
+def _spec(n2: int, n3: int):
+    double = RadialDouble()
+    return sweep_module.SweepSpec(
+        model="radial-double", model_source_hash="", coordinates=double.coordinates, inputs=double.inputs,
+        outputs=double.outputs, parameter_names=(), parameter_values=(), theta1=0.0,
+        theta2=sweep_module.parse_axis(f"0:90:{n2}", "theta2"), theta3=sweep_module.parse_axis(f"0:180:{n3}", "theta3"),
+        order=7, tol=None, shift=SHIFT, method="shifted_bt", horizon=5.0, n_time=501,
+    )
+
+
+def test_auto_counts_distinct_configurations_only_for_long_sweeps(monkeypatch):
+    monkeypatch.setattr(sweep_module, "local_cores", lambda: 2)
+    calls = []
+
+    def distinct(n):
+        return lambda: calls.append(n) or n
+
+    big = _spec(300, 300)  # 90 000 configurations: ~5 s estimated without duplicates
+    assert sweep_module._choose_executor("auto", big, 352, None, count_distinct=distinct(90_000)) == "processes"
+    assert sweep_module._choose_executor("auto", big, 352, None, count_distinct=distinct(300)) == "serial"
+    assert calls == [90_000, 300]
+    small = _spec(19, 37)
+    assert sweep_module._choose_executor("auto", small, 3, None, count_distinct=distinct(703)) == "serial"
+    assert calls == [90_000, 300]  # not counted: short anyway
+    assert sweep_module._choose_executor("serial", big, 352, None) == "serial"
+
+
+def test_count_distinct_is_bitwise():
+    rng = np.random.default_rng(4)
+    M = rng.standard_normal((6, 3, 3))
+    K = rng.standard_normal((6, 3, 3))
+    assert sweep_module._count_distinct(M, K) == 6
+    assert sweep_module._count_distinct(np.concatenate([M, M[:2]]), np.concatenate([K, K[:2]])) == 6
+    K2 = K.copy()
+    K2[0, 0, 0] = np.nextafter(K2[0, 0, 0], np.inf)
+    assert sweep_module._count_distinct(np.concatenate([M, M[:1]]), np.concatenate([K, K2[:1]])) == 7
