@@ -736,13 +736,13 @@ def plot_comparison(cases: Sequence[CompareCase], rows: Sequence[CompareRow], pa
     Models with right-half-plane poles are circled; the certified bound of ``structure_bt`` is
     drawn on the long horizon; one legend for all panels, below them.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # the object-oriented API: no pyplot state, and the caller's backend is left alone
+    from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
+    from matplotlib.ticker import MaxNLocator
 
-    fig, axes = plt.subplots(2, len(cases), figsize=(5 * len(cases), 8.2), squeeze=False)
+    fig = Figure(figsize=(5 * len(cases), 8.2))
+    axes = fig.subplots(2, len(cases), squeeze=False)
     # rigid_modal and structure_bt often coincide: large open squares around small filled triangles
     styles = {"shifted_bt": dict(marker="o", ls="-"), "printed": dict(marker="*", ls="none", ms=13),
               "balred": dict(marker="x", ls="none"),
@@ -778,7 +778,7 @@ def plot_comparison(cases: Sequence[CompareCase], rows: Sequence[CompareRow], pa
             ax.set_title(f"{case.title or case.name}\n{which} horizon T = {horizon:g}", fontsize=10)
             ax.set_xlabel("reduced order")
             ax.set_ylabel("max |y - y_r| / max |y|  (unit steps)")
-            ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
             ax.grid(True, which="both", alpha=0.3)
     handles = [shown[m] for m in KNOWN_METHODS if m in shown]
     labels = [m for m in KNOWN_METHODS if m in shown]
@@ -792,4 +792,3 @@ def plot_comparison(cases: Sequence[CompareCase], rows: Sequence[CompareRow], pa
                  "(failed orders omitted)", fontsize=11)
     fig.tight_layout(rect=(0, 0.08, 1, 0.97))
     fig.savefig(path, dpi=110)
-    plt.close(fig)

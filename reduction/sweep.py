@@ -1124,13 +1124,12 @@ def summary_lines(ds) -> list[str]:
 
 def plot_summary(ds, path: str | os.PathLike) -> Path:
     """Write a 2×2 summary figure (PNG) of a sweep: frequencies, HSVs, bound, step error."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    # the object-oriented API: no pyplot state, and the caller's backend is left alone
+    from matplotlib.figure import Figure
 
     path = Path(path)
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), constrained_layout=True)
+    fig = Figure(figsize=(10, 7.5), layout="constrained")
+    axes = fig.subplots(2, 2)
     n_rigid = int(ds.n_rigid.max())
     first_flexible = ds.frequencies.isel(mode=min(n_rigid, ds.sizes["mode"] - 1))
     th2, th3 = ds.theta2.values, ds.theta3.values
@@ -1157,5 +1156,4 @@ def plot_summary(ds, path: str | os.PathLike) -> Path:
     _map(axes[1, 1], ds.step_error_rel.values, "log10 relative step error", log=True)
     fig.suptitle(f"flexred sweep: {ds.attrs['model']} model, {ds.attrs['method']}, shift {ds.attrs['shift']:g}")
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
