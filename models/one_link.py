@@ -70,13 +70,13 @@ Examples
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
 
+from models.checks import check_integer, check_positive_real, check_real_scalar
 from models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = [
@@ -97,35 +97,6 @@ MAX_POLYNOMIAL_ORDER = 24
 
 
 # --------------------------------------------------------------------------- validation helpers
-
-
-def _check_count(value: Any, name: str, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise FlexredTypeError(f"{name} must be an integer >= {minimum}, got {value!r} ({type(value).__name__})")
-    value = int(value)
-    if value < minimum:
-        raise FlexredValueError(f"{name} must be an integer >= {minimum}, got {value}")
-    return value
-
-
-def _check_positive(value: Any, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise FlexredTypeError(f"{name} must be a positive real number, got {value!r} ({type(value).__name__})")
-    value = float(value)
-    if not math.isfinite(value):
-        raise NonFiniteError(f"{name} must be finite, got {value}")
-    if value <= 0.0:
-        raise FlexredValueError(f"{name} must be > 0, got {value}")
-    return value
-
-
-def _check_real(value: Any, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise FlexredTypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
-    value = float(value)
-    if not math.isfinite(value):
-        raise NonFiniteError(f"{name} must be finite, got {value}")
-    return value
 
 
 def _check_increasing_positive(values: Any, name: str, allow_empty: bool = True) -> np.ndarray:
@@ -263,7 +234,7 @@ def pinned_free_roots(count: int) -> np.ndarray:
     >>> [round(float(x), 4) for x in pinned_free_roots(3)]
     [3.9266, 7.0686, 10.2102]
     """
-    count = _check_count(count, "count")
+    count = check_integer(count, "count")
     return _read_only(_branch_roots(count, 0.25, -1.0))
 
 
@@ -296,7 +267,7 @@ def tip_zero_roots(count: int) -> np.ndarray:
     >>> [round(float(2 * c**2), 3) for c in tip_zero_roots(2)]
     [11.187, 60.452]
     """
-    count = _check_count(count, "count")
+    count = check_integer(count, "count")
     return _read_only(_branch_roots(count, -0.25, 1.0))
 
 
@@ -350,8 +321,8 @@ class ModalModel:
     def __post_init__(self) -> None:
         from models.errors import DimensionError
 
-        object.__setattr__(self, "rigid_residue", _check_real(self.rigid_residue, "rigid_residue"))
-        object.__setattr__(self, "feedthrough", _check_real(self.feedthrough, "feedthrough"))
+        object.__setattr__(self, "rigid_residue", check_real_scalar(self.rigid_residue, "rigid_residue"))
+        object.__setattr__(self, "feedthrough", check_real_scalar(self.feedthrough, "feedthrough"))
         frequencies = _check_increasing_positive(self.frequencies, "frequencies")
         try:
             residues = np.asarray(self.residues, dtype=float)
@@ -502,7 +473,7 @@ class PoleZeroModel:
     output_name: str = "tip displacement [m]"
 
     def __post_init__(self) -> None:
-        gain = _check_real(self.rigid_body_gain, "rigid_body_gain")
+        gain = check_real_scalar(self.rigid_body_gain, "rigid_body_gain")
         if gain == 0.0:
             raise FlexredValueError("rigid_body_gain must be nonzero, got 0.0")
         zeros = _check_increasing_positive(self.zeros, "zeros")
@@ -541,7 +512,7 @@ class PoleZeroModel:
         PoleZeroModel
             With :math:`g_0 = k (-1)^{N_z} \prod\sigma_i^2 / \prod\omega_j^2`.
         """
-        gain = _check_real(gain, "gain")
+        gain = check_real_scalar(gain, "gain")
         if gain == 0.0:
             raise FlexredValueError("gain must be nonzero, got 0.0")
         zeros = _check_increasing_positive(zeros, "zeros")
@@ -689,7 +660,7 @@ class OneLinkArm:
 
     def __post_init__(self) -> None:
         for name in ("flexural_rigidity", "mass_per_length", "length"):
-            object.__setattr__(self, name, _check_positive(getattr(self, name), name))
+            object.__setattr__(self, name, check_positive_real(getattr(self, name), name))
 
     @property
     def beam_constant(self) -> float:
@@ -795,7 +766,7 @@ class OneLinkArm:
         FlexredTypeError, FlexredValueError
             ``n_flexible`` not an integer >= 1.
         """
-        n_flexible = _check_count(n_flexible, "n_flexible")
+        n_flexible = check_integer(n_flexible, "n_flexible")
         return ModalModel(
             rigid_residue=self.rigid_body_gain,
             residues=self.modal_residues(n_flexible),
@@ -820,8 +791,8 @@ class OneLinkArm:
         FlexredTypeError, FlexredValueError
             Counts of the wrong type or range.
         """
-        n_flexible = _check_count(n_flexible, "n_flexible")
-        n_zeros = n_flexible if n_zeros is None else _check_count(n_zeros, "n_zeros", minimum=0)
+        n_flexible = check_integer(n_flexible, "n_flexible")
+        n_zeros = n_flexible if n_zeros is None else check_integer(n_zeros, "n_zeros", minimum=0)
         if n_zeros > n_flexible + 1:
             raise FlexredValueError(
                 f"n_zeros must be <= n_flexible + 1 = {n_flexible + 1} (proper model), got {n_zeros}"

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from models.checks import check_positive_real, check_real_scalar  # noqa: F401  (re-exported)
+from models.checks import describe as _describe
 from models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = [
@@ -24,16 +26,6 @@ __all__ = [
 ]
 
 _REAL_KINDS = frozenset("iuf")
-
-
-def _describe(value: Any) -> str:
-    """Short description of ``value`` for error messages (type and, for arrays, shape)."""
-    if isinstance(value, np.ndarray):
-        return f"array of dtype {value.dtype} and shape {value.shape}"
-    text = repr(value)
-    if len(text) > 60:
-        text = text[:57] + "..."
-    return f"{type(value).__name__} {text}"
 
 
 def as_real_matrix(value: Any, name: str) -> np.ndarray:
@@ -156,35 +148,6 @@ def check_order(order: Any, n_states: int, name: str = "order") -> int:
             allowed = f"1 .. {n_states - 1} for a system with {n_states} states"
         raise FlexredValueError(f"{name} must be in {allowed}; got {name}={order}")
     return order
-
-
-def check_real_scalar(value: Any, name: str) -> float:
-    """Return ``value`` as a finite float; reject booleans, complex numbers and non-numbers.
-
-    Raises
-    ------
-    FlexredTypeError
-        If ``value`` is not a real number.
-    NonFiniteError
-        If ``value`` is NaN or infinite.
-    """
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
-            value = value.item()
-        else:
-            raise FlexredTypeError(f"{name} must be a real number, got {_describe(value)}")
-    value = float(value)
-    if not np.isfinite(value):
-        raise NonFiniteError(f"{name} must be finite, got {name}={value!r}")
-    return value
-
-
-def check_positive_real(value: Any, name: str) -> float:
-    """Return ``value`` as a finite float after checking ``value > 0``."""
-    value = check_real_scalar(value, name)
-    if value <= 0.0:
-        raise FlexredValueError(f"{name} must be > 0, got {name}={value!r}")
-    return value
 
 
 def system_arrays(sys: Any, name: str = "sys") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

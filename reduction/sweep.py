@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from models.checks import check_integer, check_positive_real
 from models.errors import (
     FlexredError,
     FlexredTypeError,
@@ -319,25 +320,6 @@ class SweepSpec:
 
 # --------------------------------------------------------------------------------------------
 # validation
-
-
-def _positive_real(value: Any, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise FlexredTypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise NonFiniteError(f"{name} = {value} must be finite and > 0")
-    if value <= 0:
-        raise FlexredValueError(f"{name} = {value} must be > 0")
-    return value
-
-
-def _positive_int(value: Any, name: str, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise FlexredTypeError(f"{name} must be an integer, got {type(value).__name__} {value!r}")
-    if value < minimum:
-        raise FlexredValueError(f"{name} = {value} must be >= {minimum}")
-    return int(value)
 
 
 def _resolve_model(model: Any):
@@ -939,17 +921,17 @@ def sweep(
     axis3 = parse_axis(theta3, "theta3")
     if isinstance(theta1, bool) or not isinstance(theta1, numbers.Real) or not math.isfinite(float(theta1)):
         raise FlexredValueError(f"theta1 must be one finite angle [deg], got {theta1!r}")
-    shift = _positive_real(shift, "shift")
+    shift = check_positive_real(shift, "shift")
     if horizon is not None:
-        horizon = _positive_real(horizon, "horizon")
+        horizon = check_positive_real(horizon, "horizon")
     if certificate and horizon is None:
         raise FlexredValueError("certificate=True needs a horizon (the certificate bounds the step error on [0, horizon])")
-    n_time = _positive_int(n_time, "n_time", minimum=2)
-    chunk_size = _positive_int(chunk_size, "chunk_size")
+    n_time = check_integer(n_time, "n_time", minimum=2)
+    chunk_size = check_integer(chunk_size, "chunk_size")
     if order is not None and tol is not None:
         raise FlexredValueError(f"give either order ({order!r}) or tol ({tol!r}), not both")
     if tol is not None:
-        tol = _positive_real(tol, "tol")
+        tol = check_positive_real(tol, "tol")
     if not isinstance(method, str):
         raise FlexredTypeError(f"method must be a method name (str), got {type(method).__name__}")
     get_method(method)  # unknown names raise here, listing the known ones
@@ -960,7 +942,7 @@ def sweep(
     if scheduler is not None and executor not in ("auto", "dask"):
         raise FlexredValueError(f"scheduler = {scheduler!r} is only used by executor 'dask' (or 'auto'), not {executor!r}")
     if max_workers is not None:
-        max_workers = _positive_int(max_workers, "max_workers")
+        max_workers = check_integer(max_workers, "max_workers")
 
     # ---- the model
     model = _resolve_model(model)

@@ -32,7 +32,6 @@ J1, J2, J3, M_, L, K, KT = E.normalized_parameters
 from models.report.section22 import (  # noqa: E402  (the printed and corrected eqs. 11-12)
     CORRECTED_KR,
     CORRECTED_KT,
-    DELTA2,
     PRINTED_KR,
     PRINTED_KT,
     PRINTED_MR,
