@@ -1097,6 +1097,9 @@ def summary_lines(ds) -> list[str]:
         else "step error: not computed",
         f"configurations whose reduced model has right-half-plane poles: {rhp} of {n2 * n3}; failed: {failed}",
     ]
+    if rhp and ds.attrs.get("method") == "shifted_bt":
+        lines.append("  (the report's method does not keep the poles on the jω axis; --method structure_bt or "
+                     "rigid_modal does, see docs/compare.md)")
     if int(ds.attrs.get("certificate_computed", 0)) and np.isfinite(ds.certificate.values).any():
         lines.insert(3, f"certified bound of the step error on [0, {ds.attrs['horizon']:g}]: "
                         f"{float(ds.certificate.min()):.3g} .. {float(ds.certificate.max()):.3g} (absolute; the step "
