@@ -15,9 +15,11 @@ modified ones, both named ``"radial"``) coexist without evicting each other,
 ``key`` hashes the model's ``source_hash`` (energies and derivation version), the generator
 version, the casadi version and :data:`MANIFEST_FORMAT`, so a change of any of them makes a new
 entry. Every file is written to a temporary file in the same directory and moved into place
-with :func:`os.replace`; the manifest, written last, records the SHA-256 of each artefact. A
-reader trusts an artefact only if the manifest parses, matches the wanted key and
-``source_hash``, the file's SHA-256 matches and the artefact loads; anything else is rebuilt
+with :func:`os.replace`; the manifest, written last, records the SHA-256 of each artefact and of
+its own metadata (orders of angles, parameters and coordinates, B, C, ...: ``metadata_sha256``).
+A reader trusts an artefact only if the manifest parses, its metadata matches its checksum, it
+matches the wanted key and ``source_hash``, the file's SHA-256 matches and the artefact loads;
+anything else is rebuilt
 (:func:`ensure_entry`), never trusted. ``latest.json`` only tells reports what the previous
 entry of a name was (:attr:`EnsureReport.status`, ``flexred regen``); it is never used to
 decide what to trust. Old entries stay until :func:`prune_entries` removes them.
@@ -408,7 +410,8 @@ def record_latest(name: str, source_hash: str, cache_dir: str | os.PathLike | No
 def read_manifest(
     name: str, cache_dir: str | os.PathLike | None = None, *, key: str | None = None
 ) -> dict | None:
-    """The parsed manifest of the entry ``key`` of model ``name``, or None if missing or unreadable.
+    """The parsed manifest of the entry ``key`` of model ``name``, or None if missing, unreadable or
+    damaged (its metadata does not match its ``metadata_sha256``).
 
     ``key`` defaults to the most recently used entry of ``name`` (:func:`read_latest`).
     """
@@ -428,6 +431,7 @@ def read_manifest(
         or manifest.get("format") != MANIFEST_FORMAT
         or manifest.get("name") != name
         or manifest.get("key") != key
+        or manifest.get("metadata_sha256") != _metadata_digest(manifest)  # damaged or edited metadata
     ):
         return None
     return manifest
@@ -623,10 +627,16 @@ def entry_status(
     return "unchanged" if wanted <= set(entry.paths) else "incomplete"
 
 
+def _metadata_digest(manifest: Mapping) -> str:
+    """SHA-256 of a manifest's metadata: everything but the artefact records and this checksum."""
+    metadata = {k: v for k, v in manifest.items() if k not in ("artefacts", "metadata_sha256")}
+    return hashlib.sha256(json.dumps(metadata, sort_keys=True, separators=(",", ":")).encode("utf-8")).hexdigest()
+
+
 def _manifest_for(model, key: str) -> dict:
     from .generate import function_docstring
 
-    return {
+    manifest = {
         "format": MANIFEST_FORMAT,
         "name": model.name,
         "source_hash": model.source_hash,
@@ -637,6 +647,7 @@ def _manifest_for(model, key: str) -> dict:
         "docstring": function_docstring(model),
         "angles": [str(a) for a in model.angles],
         "parameters": [str(p) for p in model.parameters],
+        "positive_parameters": [str(p) for p in model.parameters if getattr(p, "is_positive", False)],
         "coordinates": list(model.coordinates),
         "inputs": list(model.inputs),
         "outputs": list(model.outputs),
@@ -644,6 +655,8 @@ def _manifest_for(model, key: str) -> dict:
         "C": [[float(x) for x in row] for row in model.C],
         "artefacts": {},
     }
+    manifest["metadata_sha256"] = _metadata_digest(manifest)
+    return manifest
 
 
 def ensure_entry(

@@ -205,22 +205,26 @@ def _as_mapping(params) -> Mapping[str, Any] | None:
     return None
 
 
-def parameter_vector(params, parameter_names: tuple[str, ...]) -> np.ndarray:
+def parameter_vector(params, parameter_names: tuple[str, ...], *, positive=()) -> np.ndarray:
     """Return the parameter values in the order ``parameter_names`` as a read-only float array.
 
     Parameters
     ----------
     params : models.manipulator.parameters parameter set, Mapping, or array_like
         A parameter set (anything with ``as_dict()``/``to_dict()``, a dataclass, or an
-        object with one attribute per name), a mapping ``name -> value``, or a 1-D array
-        in ``parameter_names`` order.
+        object with one attribute per name), a mapping ``name -> value`` (exactly the names
+        ``parameter_names``), or a 1-D array in ``parameter_names`` order.
     parameter_names : tuple of str
         The wanted names and order.
+    positive : iterable of str, optional
+        Names whose values must be > 0 (masses, inertias, lengths, stiffnesses: the symbols
+        the model was derived with ``positive=True``).
 
     Raises
     ------
     ParameterError
-        Missing or unknown names, or a wrong number of values.
+        Missing names, unknown names in a plain mapping, a wrong number of values, or a
+        value in ``positive`` that is zero or negative.
     FlexredTypeError
         Values that are not real numbers.
     NonFiniteError
@@ -239,6 +243,12 @@ def parameter_vector(params, parameter_names: tuple[str, ...]) -> np.ndarray:
             raise ParameterError(
                 f"params ({type(params).__name__}) lacks {missing}; the model needs {list(parameter_names)}{hint}"
             )
+        if isinstance(params, Mapping):  # a hand-written mapping: a name the model does not know is a mistake
+            unknown = [name for name in params if name not in parameter_names]
+            if unknown:
+                raise ParameterError(
+                    f"params has unknown name(s) {unknown}; the model's parameters are {list(parameter_names)}"
+                )
         values = [mapping[name] for name in parameter_names]
         for name, value in zip(parameter_names, values):
             if not isinstance(value, numbers.Real) or isinstance(value, bool):
@@ -260,6 +270,11 @@ def parameter_vector(params, parameter_names: tuple[str, ...]) -> np.ndarray:
     if not np.all(np.isfinite(vector)):
         bad = [name for name, x in zip(parameter_names, vector) if not np.isfinite(x)]
         raise NonFiniteError(f"params has non-finite values for {bad}; all parameters must be finite")
+    must_be_positive = set(positive)
+    for name, value in zip(parameter_names, vector):
+        if name in must_be_positive and not value > 0.0:
+            what = "zero" if value == 0.0 else "negative"
+            raise ParameterError(f"params[{name!r}] = {float(value)!r} is {what}; {name} must be a finite number > 0")
     vector.setflags(write=False)
     return vector
 
@@ -284,6 +299,9 @@ class GeneratedModel:
         Names of the generalized coordinates (n), inputs (m) and outputs (p).
     angle_names, parameter_names : tuple of str
         Orders of the angles (3) and of the parameters of the generated function.
+    positive_parameters : tuple of str
+        Parameters that must be > 0 (declared positive in the derivation; all of them for
+        cache entries written before this was recorded).
     B : numpy.ndarray, shape (n, m)
         Input matrix (read-only).
     C : numpy.ndarray, shape (p, n)
@@ -313,6 +331,7 @@ class GeneratedModel:
     _manifest: Mapping = field(repr=False, compare=False)
     _artefact_path: str = field(repr=False, compare=False)
     cache_report: Any = field(default=None, repr=False, compare=False)
+    positive_parameters: tuple[str, ...] = ()
 
     @classmethod
     def from_cache(cls, manifest: Mapping, backend: str, path, cache_report=None) -> "GeneratedModel":
@@ -361,6 +380,7 @@ class GeneratedModel:
             _manifest=manifest,
             _artefact_path=str(path),
             cache_report=cache_report,
+            positive_parameters=tuple(manifest.get("positive_parameters", manifest["parameters"])),
         )
 
     def __reduce__(self):
@@ -396,7 +416,8 @@ class GeneratedModel:
         Raises
         ------
         FlexredTypeError, DimensionError, NonFiniteError, ParameterError
-            Invalid ``angles`` or ``params``.
+            Invalid ``angles`` or ``params`` (non-finite, missing or unknown names, a value of
+            :attr:`positive_parameters` that is not > 0).
 
         Examples
         --------
@@ -405,7 +426,7 @@ class GeneratedModel:
         >>> M, K = model.M_K_batch(np.zeros((4, 3)), params)   # doctest: +SKIP
         """
         angles = validate_angles(angles, batch=True)
-        p = parameter_vector(params, self.parameter_names)
+        p = parameter_vector(params, self.parameter_names, positive=self.positive_parameters)
         M, K = self._evaluator(angles, p)
         for label, values in (("M", M), ("K", K)):
             with np.errstate(over="ignore", invalid="ignore"):
@@ -422,7 +443,24 @@ class GeneratedModel:
         return M, K
 
     def M_K(self, angles, params) -> tuple[np.ndarray, np.ndarray]:
-        """``M``, ``K`` (n, n) at one configuration ``angles`` (3,) [rad]; see :meth:`M_K_batch`."""
+        """Mass and stiffness matrices at one configuration.
+
+        Parameters
+        ----------
+        angles : array_like, shape (3,)
+            θ1, θ2, θ3 [rad].
+        params : parameter set, Mapping or array_like, shape (n_p,)
+            See :meth:`M_K_batch`.
+
+        Returns
+        -------
+        M, K : numpy.ndarray, shape (n, n)
+
+        Raises
+        ------
+        FlexredTypeError, DimensionError, NonFiniteError, ParameterError
+            As :meth:`M_K_batch`.
+        """
         angles = validate_angles(angles, batch=False)
         M, K = self.M_K_batch(angles[None, :], params)
         return M[0], K[0]

@@ -350,7 +350,17 @@ class ModalModel:
         return out
 
     def evaluate(self, s: Any) -> np.ndarray:
-        """:math:`H(s)` at complex ``s`` (rad/s, not 0); array of the shape of ``s``."""
+        """:math:`H(s)` at complex ``s`` (rad/s, not 0); array of the shape of ``s``.
+
+        Raises
+        ------
+        FlexredTypeError
+            ``s`` not convertible to complex numbers.
+        NonFiniteError
+            NaN or infinite ``s``.
+        FlexredValueError
+            ``s = 0`` (the rigid-body double pole).
+        """
         s = _check_frequencies_s(s)
         s2 = s**2
         total = self.feedthrough + self.rigid_residue / s2
@@ -511,6 +521,14 @@ class PoleZeroModel:
         -------
         PoleZeroModel
             With :math:`g_0 = k (-1)^{N_z} \prod\sigma_i^2 / \prod\omega_j^2`.
+
+        Raises
+        ------
+        FlexredTypeError, NonFiniteError
+            Non-numeric or non-finite ``gain``, ``zeros`` or ``frequencies``.
+        FlexredValueError
+            ``gain == 0``, values not positive and strictly increasing, or more than
+            ``len(frequencies) + 1`` zero pairs (improper).
         """
         gain = check_real_scalar(gain, "gain")
         if gain == 0.0:
@@ -554,7 +572,13 @@ class PoleZeroModel:
         return out
 
     def evaluate(self, s: Any) -> np.ndarray:
-        """:math:`H(s)` at complex ``s`` (rad/s, not 0) from the product; shape of ``s``."""
+        """:math:`H(s)` at complex ``s`` (rad/s, not 0) from the product; shape of ``s``.
+
+        Raises
+        ------
+        FlexredTypeError, NonFiniteError, FlexredValueError
+            As :meth:`ModalModel.evaluate` (non-numeric, non-finite or zero ``s``).
+        """
         s = _check_frequencies_s(s)
         s2 = s**2
         numerator = np.prod(1.0 - s2[..., None] / self.zeros**2, axis=-1)
@@ -711,6 +735,16 @@ class OneLinkArm:
 
         alternating in sign (:math:`\approx (-1)^n 2\sqrt2\lambda_n/(\rho A l^2)`): the output is
         not collocated with the input.
+
+        Returns
+        -------
+        numpy.ndarray, shape (count,)
+            Read-only.
+
+        Raises
+        ------
+        FlexredTypeError, FlexredValueError
+            ``count`` not an integer >= 1.
         """
         lam = pinned_free_roots(count)
         ratio = np.sin(lam) * 2.0 * np.exp(-lam) / (1.0 - np.exp(-2.0 * lam))  # sin/sinh, no overflow
@@ -728,6 +762,11 @@ class OneLinkArm:
             G = \frac{1}{2\rho A l^2 s^2}\,
                 \frac{\sum_m \lambda^{4m}/(4m+1)!}{\sum_m (-4\lambda^4)^m/(4m+3)!},
             \qquad \lambda^4 = -\frac{\rho A}{EI}\, l^4 s^2 .
+
+        Raises
+        ------
+        FlexredTypeError, NonFiniteError, FlexredValueError
+            Non-numeric, non-finite or zero ``s`` (the rigid-body double pole is at 0).
         """
         s = _check_frequencies_s(s)
         u = -(self.mass_per_length / self.flexural_rigidity) * self.length**4 * s**2  # lambda^4

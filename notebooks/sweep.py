@@ -51,7 +51,7 @@ n_rigid = int(ds.n_rigid.max())
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), constrained_layout=True)
 for ax, mode in zip(axes, (n_rigid, n_rigid + 1)):
     mesh = ax.pcolormesh(ds.theta3, ds.theta2, ds.frequencies.isel(mode=mode), shading="auto")
-    fig.colorbar(mesh, ax=ax, label="rad/s")
+    fig.colorbar(mesh, ax=ax, label="rad per unit of τ = ωt")
     ax.set(xlabel="θ3 [deg]", ylabel="θ2 [deg]", title=f"flexible frequency {mode - n_rigid + 1}")
 assert np.allclose(ds.frequencies, ds.frequencies.isel(theta2=0), rtol=1e-9)  # independent of θ2
 

@@ -150,6 +150,23 @@ def check_order(order: Any, n_states: int, name: str = "order") -> int:
     return order
 
 
+def _check_finite_transfer_function(sys: Any, name: str) -> None:
+    """Raise NonFiniteError if a numerator or denominator coefficient is NaN or infinite.
+
+    (``control.ss`` would otherwise fail with a bare ``numpy.linalg.LinAlgError``.)
+    """
+    for part, polynomials in (("numerator", sys.num), ("denominator", sys.den)):
+        for i, row in enumerate(polynomials):
+            for j, coefficients in enumerate(row):
+                coefficients = np.asarray(coefficients)
+                if coefficients.dtype.kind in "iufc" and not np.isfinite(coefficients).all():
+                    bad = coefficients[~np.isfinite(coefficients)][0].item()
+                    raise NonFiniteError(
+                        f"{name} must have only finite transfer-function coefficients, got {bad!r} in "
+                        f"the {part} of output {i}, input {j}: {coefficients.tolist()}"
+                    )
+
+
 def system_arrays(sys: Any, name: str = "sys") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return the validated ``(A, B, C, D)`` arrays of a continuous-time system.
 
@@ -175,7 +192,8 @@ def system_arrays(sys: Any, name: str = "sys") -> tuple[np.ndarray, np.ndarray, 
     FlexredValueError
         If ``sys`` is a discrete-time system (``dt`` not 0 or None).
     DimensionError, NonFiniteError
-        See :func:`check_state_space_arrays`.
+        See :func:`check_state_space_arrays`; NonFiniteError also for NaN or infinite
+        transfer-function coefficients.
     """
     import control  # local import keeps `import reduction._validation` cheap
 
@@ -192,6 +210,7 @@ def system_arrays(sys: Any, name: str = "sys") -> tuple[np.ndarray, np.ndarray, 
                 "discrete-time systems are not supported"
             )
         if isinstance(sys, control.TransferFunction):
+            _check_finite_transfer_function(sys, name)
             sys = control.ss(sys)
         return check_state_space_arrays(sys.A, sys.B, sys.C, sys.D)
     if isinstance(sys, tuple):

@@ -55,6 +55,7 @@ bare work "two SB03OD solves + one SVD".
 from __future__ import annotations
 
 import functools
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,7 +63,7 @@ import scipy.linalg
 import scipy.linalg.lapack
 from slycot._wrapper import sb03od as _slicot_sb03od  # f2py layer, see _sb03od_factor
 
-from models.errors import FlexredValueError, MinimalityError, StabilityError
+from models.errors import FlexredTypeError, FlexredValueError, MinimalityError, StabilityError
 from reduction._validation import check_order, check_real_scalar, check_state_space_arrays
 from reduction.result import read_only
 
@@ -380,11 +381,26 @@ def hankel_singular_values(A, B, C, *, shift: float = 0.0) -> np.ndarray:
     Returns
     -------
     numpy.ndarray, shape (n,)
-        Read-only.
+        Read-only; units of the transfer function (output unit / input unit).
 
     Raises
     ------
-    StabilityError, DimensionError, NonFiniteError, FlexredTypeError
+    FlexredTypeError
+        Non-numeric or complex matrices, ``shift`` not a real number.
+    FlexredValueError
+        ``shift < 0``.
+    DimensionError, NonFiniteError
+        Shapes that do not fit together; NaN or infinite entries or shift.
+    StabilityError
+        ``A - shift I`` not asymptotically stable (the message lists the offending poles).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from reduction.balanced import hankel_singular_values
+    >>> # 1/(s + 1): one state, sigma_1 = 1/2
+    >>> hankel_singular_values(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]])).round(12)
+    array([0.5])
     """
     A, B, C, _ = check_state_space_arrays(A, B, C, np.zeros((np.shape(C)[0], np.shape(B)[1])))
     shift = _check_shift(shift)
@@ -407,7 +423,9 @@ def _shifted(A: np.ndarray, shift: float) -> np.ndarray:
 
 
 def _check_rtol(value: float, name: str) -> float:
-    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and 0.0 <= value < 1.0):
+    if not isinstance(value, numbers.Real) or isinstance(value, (bool, np.bool_)):
+        raise FlexredTypeError(f"{name} must be a real number in [0, 1), got {type(value).__name__} {value!r}")
+    if not 0.0 <= value < 1.0:
         raise FlexredValueError(f"{name} must be a number in [0, 1), got {name}={value!r}")
     return float(value)
 
@@ -459,13 +477,15 @@ def balanced_truncation_arrays(
     Raises
     ------
     FlexredTypeError
-        Non-numeric or complex matrices, non-integer ``order``.
+        Non-numeric or complex matrices, non-integer ``order``, ``shift``, ``minimality_rtol`` or
+        ``lyapunov_rtol`` not a real number.
     DimensionError
         Non-square ``A`` or shapes that do not fit together.
     NonFiniteError
         NaN or infinite entries.
     FlexredValueError
-        ``order`` outside ``1 .. n - 1``.
+        ``order`` outside ``1 .. n - 1``, ``shift < 0``, ``minimality_rtol`` or
+        ``lyapunov_rtol`` not a number in ``[0, 1)``.
     StabilityError
         ``A - shift I`` not asymptotically stable (the message lists the offending poles), or
         the Gramian factors fail the residual check.
@@ -494,6 +514,7 @@ def balanced_truncation_arrays(
     order = check_order(order, n)
     shift = _check_shift(shift)
     minimality_rtol = _check_rtol(minimality_rtol, "minimality_rtol")
+    lyapunov_rtol = _check_rtol(lyapunov_rtol, "lyapunov_rtol")
     A_shifted = _shifted(A, shift)
     Lc, Lo, U, hsv, Vt = _factors_and_svd(A_shifted, B, C, shift, lyapunov_rtol)
     threshold = minimality_rtol * hsv[0]

@@ -296,7 +296,8 @@ def _default_weights(abscissa: float, horizon: float, rho: float) -> np.ndarray:
 def horizon_certificate(full, reduced, horizon: float, *, weights=None, energy: bool = True) -> HorizonCertificate:
     """Certified step and impulse response error bounds of ``reduced`` against ``full`` on ``[0, T]``.
 
-    See the module docstring for the derivation (routes S1, S2, I1, I2).
+    See the module docstring for the derivation (routes S1-S3 for the step error, I1-I3 for
+    the impulse error, each also on the split of the error system at its zero cluster).
 
     Parameters
     ----------
@@ -499,7 +500,8 @@ def certified_shift(sys, order: int, horizon: float, *, method: str = "shifted_b
         Name in :data:`reduction.methods.METHODS`.
     shifts : array_like, optional
         Candidate shifts; default ``logspace(-3, 1, 13) * max(1, ω_1)`` with ``ω_1`` the
-        smallest nonzero pole modulus.
+        smallest nonzero pole modulus, together with ``logspace(-1, 1, 5) / T`` (on long horizons
+        the bound's optimum lies near ``a ~ 1/T`` independently of ``ω_1``).
     **options
         Passed to the method.
 
@@ -518,7 +520,7 @@ def certified_shift(sys, order: int, horizon: float, *, method: str = "shifted_b
         moduli = np.abs(np.linalg.eigvals(A))
         nonzero = moduli[moduli > 1e-6 * max(moduli.max(), 1.0)]
         scale = float(nonzero.min()) if nonzero.size else 1.0
-        shifts = np.logspace(-3, 1, 13) * max(1.0, scale)
+        shifts = np.union1d(np.logspace(-3, 1, 13) * max(1.0, scale), np.logspace(-1, 1, 5) / horizon)
     full = sys
     best = None
     candidates = []
@@ -533,9 +535,17 @@ def certified_shift(sys, order: int, horizon: float, *, method: str = "shifted_b
         if best is None or cert.step < best[1].step:
             best = (result, cert)
     if best is None:
+        # one line per distinct reason (usually the same for every shift, e.g. an odd order)
+        reasons: dict[str, list[float]] = {}
+        for s, _, _, msg in candidates:
+            reasons.setdefault(msg, []).append(s)
         raise FlexredValueError(
             f"shifts: no candidate shift gives an order-{order} model with {method}: "
-            + "; ".join(f"a={s:.3g}: {msg}" for s, _, _, msg in candidates)
+            + "; ".join(
+                (f"all {len(shifts_)} shifts" if len(shifts_) == len(candidates) else
+                 "a=" + ", ".join(f"{x:.3g}" for x in shifts_)) + f": {msg}"
+                for msg, shifts_ in reasons.items()
+            )
         )
     return CertifiedChoice(result=best[0], certificate=best[1], candidates=tuple(candidates))
 

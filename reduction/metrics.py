@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from models.errors import DimensionError, FlexredTypeError, FlexredValueError
+from models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 from reduction._validation import check_positive_real, check_real_scalar, system_arrays
 from reduction.balanced import DEFAULT_STABILITY_MARGIN_RTOL
 from reduction.result import read_only
@@ -145,7 +145,8 @@ def _uniform_times(times: Any) -> np.ndarray:
     if grid.ndim != 1 or grid.size < 2:
         raise DimensionError(f"times must be a 1-d array with at least 2 samples, got shape {grid.shape}")
     if not np.isfinite(grid).all():
-        raise FlexredValueError("times must be finite")
+        bad = int(np.argmax(~np.isfinite(grid)))
+        raise NonFiniteError(f"times must contain only finite numbers, got times[{bad}]={float(grid[bad])!r}")
     step = grid[1] - grid[0]
     if grid[0] != 0.0 or not step > 0.0:
         raise FlexredValueError(
@@ -199,6 +200,14 @@ def sampled_impulse_response(sys: Any, times: Any) -> np.ndarray:
     """Exact samples of ``C exp(A t) B`` (the impulse response without its ``D delta(t)`` part).
 
     Parameters, Returns and Raises as :func:`sampled_step_response`.
+
+    Examples
+    --------
+    >>> import control, numpy as np
+    >>> from reduction.metrics import sampled_impulse_response
+    >>> h = sampled_impulse_response(control.tf([1.0], [1.0, 0.0, 0.0]), np.linspace(0.0, 2.0, 5))
+    >>> h[:, 0, 0]   # 1/s^2: h(t) = t
+    array([0. , 0.5, 1. , 1.5, 2. ])
     """
     grid = _uniform_times(times)
     A, B, C, D = system_arrays(sys)

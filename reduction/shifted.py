@@ -190,7 +190,8 @@ def shifted_balanced_truncation(
         ``sys`` of an unsupported type, non-numeric or complex matrices, ``order`` not an
         integer, ``shift`` not a real number.
     FlexredValueError
-        ``order`` outside ``1 .. n - 1``, ``shift <= 0``, discrete-time ``sys``.
+        ``order`` outside ``1 .. n - 1``, ``shift <= 0``, discrete-time ``sys``,
+        ``minimality_rtol`` or ``lyapunov_rtol`` not a number in ``[0, 1)``.
     DimensionError
         Non-square ``A`` or shapes that do not fit together.
     NonFiniteError

@@ -173,6 +173,8 @@ def parse_axis(value: Any, name: str) -> AngleAxis:
         return AngleAxis(name, _check_degrees(np.asarray(value.degrees, dtype=float), name))
     if isinstance(value, str):
         text = value.strip()
+        if not text:
+            raise FlexredValueError(f"{name} is empty; give at least one angle [deg] (e.g. '0:90:19' or '30')")
         parts = text.split(":")
         if len(parts) == 1:
             try:
@@ -516,12 +518,12 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
         result = None
         for r in orders:
             try:
-                result = method(model, r, task.shift)
-            except FlexredError:
-                result = None
+                candidate = method(model, r, task.shift)
+            except FlexredError:  # fixed order: failed; tol: try the next order, keep the last result
                 if task.order is not None:
                     break
                 continue
+            result = candidate
             if task.tol is None:
                 break
             if result.error_bound is None:
@@ -543,6 +545,35 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
         out["hsv"][k, : min(hsv.size, n2)] = hsv[:n2]
         out["bound"][k] = np.nan if result.error_bound is None else float(result.error_bound)
     return out
+
+
+def _check_method_gives_a_bound(method_name: str, M, K, B, C, model, shift: float, n_states: int) -> None:
+    """Reject ``tol`` with a method that has no a-priori bound, before any work is stored.
+
+    The method is called at its smallest accepted order on the first configuration (one small
+    reduction); if it accepts none there, the sweep itself will mark the configurations failed.
+
+    Raises
+    ------
+    FlexredValueError
+        The method's result has ``error_bound = None``.
+    """
+    from models.second_order import SecondOrderModel
+    from reduction.methods import get_method
+
+    method = get_method(method_name)
+    first = SecondOrderModel(M=M, K=K, B=B, C=C, coordinates=tuple(model.coordinates), inputs=tuple(model.inputs),
+                             outputs=tuple(model.outputs))  # fmt: skip
+    for r in range(1, n_states):
+        try:
+            result = method(first, r, shift)
+        except FlexredError:
+            continue
+        if result.error_bound is None:
+            raise FlexredValueError(
+                f"method {method_name!r} gives no a-priori error bound, so tol cannot choose the order; give order instead"
+            )
+        return
 
 
 def _certificates(modal, arrays, valid, horizon) -> np.ndarray:
@@ -1005,6 +1036,8 @@ def sweep(
     check_mass_stiffness(M, K, param_text, angles_deg)
     B = np.array(model.B, dtype=float)
     C = np.array(model.C, dtype=float)
+    if tol is not None and method != FAST_METHOD:
+        _check_method_gives_a_bound(method, M[0], K[0], B, C, model, shift, n_states)
 
     # ---- chunks still to do
     store = None
@@ -1120,7 +1153,13 @@ def plot_summary(ds, path: str | os.PathLike) -> Path:
     th2, th3 = ds.theta2.values, ds.theta3.values
 
     def _map(ax, values, title, log=False):
-        data = np.log10(values) if log else values
+        if log:  # zero (a bound at the full order, --tol) or NaN (failed) stays blank
+            values = np.asarray(values, dtype=float)
+            positive = np.isfinite(values) & (values > 0)
+            data = np.full(values.shape, np.nan)
+            data[positive] = np.log10(values[positive])
+        else:
+            data = values
         if th2.size > 1 and th3.size > 1:
             mesh = ax.pcolormesh(th3, th2, data, shading="auto")
             fig.colorbar(mesh, ax=ax)

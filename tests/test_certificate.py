@@ -99,6 +99,23 @@ def test_certified_shift_returns_the_smallest_bound_among_candidates():
     assert choice.result.shift in (0.05, 0.2, 1.0)
 
 
+def test_certified_shift_default_candidates_cover_the_horizon_scale():
+    model = random_model(11, n=5, n_rigid=1, m=1, p=1)
+    horizon = 20.0
+    choice = certified_shift(model, 6, horizon, method="structure_bt")
+    shifts = [c[0] for c in choice.candidates]
+    assert len(shifts) == 18 and shifts == sorted(shifts)
+    w2 = np.linalg.eigvals(np.linalg.solve(model.M, model.K)).real
+    omega_1 = np.sqrt(w2[w2 > 1e-9].min())  # smallest nonzero pole modulus
+    assert np.isclose(min(shifts), min(0.1 / horizon, 1e-3 * max(1.0, omega_1)))
+    bounds = [c[2] for c in choice.candidates if c[2] is not None]
+    assert choice.certificate.step == min(bounds) and choice.result.shift in shifts
+    # a failure at every shift is reported once, not once per shift
+    with pytest.raises(FlexredValueError, match=r"all 18 shifts: order must be even") as info:
+        certified_shift(model, 5, horizon, method="rigid_modal")
+    assert str(info.value).count("order must be even") == 1
+
+
 def test_certified_order_is_the_smallest_order_reaching_the_tolerance():
     model = random_model(12, n=5, n_rigid=1, m=1, p=1)
     bounds = {r: certified_shift(model, r, 10.0, method="rigid_modal", shifts=[0.1]).certificate.step

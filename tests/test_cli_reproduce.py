@@ -78,6 +78,42 @@ def test_every_json_key_is_documented(example1_run):
     top_and_second_level = {k for k in top_and_second_level if not k.startswith("example1.figure_errors.")}
     missing = sorted(k for k in top_and_second_level if k not in documented)
     assert not missing, f"undocumented JSON keys: {missing}"
+    # and the other way round: every documented key is produced (docs/reproduce.md lists exactly
+    # the keys of the JSON, no stale ones)
+    produced = set(keys("example1", ex1))
+    stale = sorted(k for k in documented if k not in produced)
+    assert not stale, f"documented but not produced: {stale}"
+
+
+def test_example1_grouped_json_entries_have_the_documented_fields(example1_run):
+    """table1 rows and figure_errors entries are documented as field lists in one table cell."""
+    _, _, json_path = example1_run
+    ex1 = json.loads(json_path.read_text())["example1"]
+    assert [row["pair"] for row in ex1["table1"]] == [1, 2, 3, 4, 5]
+    for row in ex1["table1"]:
+        assert set(row) == {"pair", "pole", "pole_printed", "pole_matches", "zero", "zero_printed", "zero_matches"}
+    assert [row["pole_printed"] for row in ex1["table1"]] == [p.text for p in TABLE1_POLES]
+    assert [row["zero_printed"] for row in ex1["table1"]] == [p.text for p in TABLE1_ZEROS]
+    assert list(ex1["figure_errors"]) == ["1", "50", "200"]
+    for key, entry in ex1["figure_errors"].items():
+        assert set(entry) == {"horizon", "max_abs_error", "max_abs_full", "relative_error", "relative_error_at_end"}
+        assert entry["horizon"] == float(key)
+        assert entry["relative_error"] == pytest.approx(entry["max_abs_error"] / entry["max_abs_full"], rel=1e-12)
+    assert len(ex1["reduced"]["hankel_singular_values"]) == 10
+    assert ex1["full"]["den"][0] == 1.0 and len(ex1["full"]["num"]) == len(ex1["full"]["den"]) == 11
+
+
+def test_example1_text_output_has_table_shift_reduced_model_and_figure(example1_run, capsys, tmp_path):
+    """What the issue asks `flexred reproduce example1` to print."""
+    assert main(["reproduce", "example1", "--outdir", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "Table 1" in out
+    for p in TABLE1_POLES + TABLE1_ZEROS:
+        assert p.text in out
+    assert re.search(r"Recovered shift a = 0\.(19999|20000)\d+ 1/s", out)
+    assert "printed:  H_r(s) = (s^2 + 1.6013e4 s - 7.6801e5) / (s^2 + 3.3671e-3 s - 3.3552e-4)" in out
+    assert re.search(r"computed: H_r\(s\) = \(s\^2 \+ 1\.6013\de\+04 s - 7\.6801\de\+05\)", out)
+    assert "Figure 3 written to" in out and (tmp_path / "example1_figure3_step_responses.png").is_file()
 
 
 def _stub_module(name):

@@ -136,16 +136,26 @@ def test_artefact_that_matches_its_checksum_but_does_not_load_is_rebuilt(root, k
     np.testing.assert_allclose(M, _reference("casadi", root)[0], rtol=1e-13)
 
 
-@pytest.mark.parametrize("damage", ["truncate", "not-json", "wrong-format"])
+@pytest.mark.parametrize(
+    "damage", ["truncate", "not-json", "wrong-format", "swapped-parameters", "changed-B", "no-checksum"]
+)
 def test_corrupt_manifest_means_a_new_entry(root, damage):
     manifest_path = _entry_dir(root) / "manifest.json"
     text = manifest_path.read_text()
+    manifest = json.loads(text)
     if damage == "truncate":
         manifest_path.write_text(text[: len(text) // 3])
     elif damage == "not-json":
         manifest_path.write_bytes(b"\xff\xfe\x00")
+    elif damage == "wrong-format":
+        manifest_path.write_text(json.dumps(manifest | {"format": 0}))
+    elif damage == "swapped-parameters":  # still valid JSON of the right sizes: only the checksum notices
+        manifest_path.write_text(json.dumps(manifest | {"parameters": manifest["parameters"][::-1]}))
+    elif damage == "changed-B":
+        manifest_path.write_text(json.dumps(manifest | {"B": np.flipud(np.array(manifest["B"])).tolist()}))
     else:
-        manifest_path.write_text(json.dumps(json.loads(text) | {"format": 0}))
+        del manifest["metadata_sha256"]
+        manifest_path.write_text(json.dumps(manifest))
     assert cache.read_manifest("toy", root) is None
     assert cache.entry_status("toy", toy_model().source_hash, root) == "new"
     report = cache.ensure_entry(toy_model(), root, compile=False)
@@ -289,6 +299,7 @@ def test_manifest_records_orders_and_matrices(root):
     manifest = cache.read_manifest("toy", root)
     model = toy_model()
     assert manifest["parameters"] == list(TOY_PARAMETER_NAMES)
+    assert manifest["positive_parameters"] == list(TOY_PARAMETER_NAMES)  # all declared positive=True
     assert manifest["angles"] == ["theta1", "theta2", "theta3"]
     assert manifest["coordinates"] == list(model.coordinates)
     assert np.array_equal(np.array(manifest["B"]), model.B) and np.array_equal(np.array(manifest["C"]), model.C)

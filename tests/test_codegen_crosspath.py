@@ -166,8 +166,15 @@ def test_bad_angles_raise(toy, angles, error, message):
          r"params\['kc'\] = 'x' is not a real number"),
         (np.r_[np.ones(9), np.nan], NonFiniteError, r"non-finite values for \['kc'\]"),
         ("ten values", FlexredTypeError, "is neither a parameter set"),
+        (np.r_[np.ones(5), -0.5, np.ones(4)], ParameterError, r"params\['l2'\] = -0.5 is negative; l2 must be .* > 0"),
+        (np.r_[np.ones(8), 0.0, 1.0], ParameterError, r"params\['k3'\] = 0.0 is zero; k3 must be .* > 0"),
+        (dict.fromkeys("J1 J2 J3 m2 m3 l2 l3 k2 k3 kc".split(), 1.0) | {"m2": -1.0}, ParameterError,
+         r"params\['m2'\] = -1.0 is negative"),
+        (dict.fromkeys("J1 J2 J3 m2 m3 l2 l3 k2 k3 kc".split(), 1.0) | {"k4": 1.0}, ParameterError,
+         r"params has unknown name\(s\) \['k4'\]; the model's parameters are \['J1'"),
     ],
-    ids=["short", "2d", "missing-names", "not-a-number", "nan", "string"],
+    ids=["short", "2d", "missing-names", "not-a-number", "nan", "string", "negative", "zero",
+         "negative-in-mapping", "unknown-name"],
 )
 def test_bad_params_raise(toy, params, error, message):
     with pytest.raises(error, match=message):
@@ -176,9 +183,22 @@ def test_bad_params_raise(toy, params, error, message):
 
 def test_parameters_outside_the_domain_raise(toy):
     p = P_TOY.copy()
-    p[5] = p[6] = 0.0  # l2 = l3 = 0: the toy's K contains l2 / sqrt(l2² + l3²)
+    p[7] = p[9] = 1e308  # k2 + kc cos²θ3 overflows: K[v2, v2] = inf although every value is finite and > 0
     with pytest.raises(NonFiniteError, match=r"K of model 'toy' is not finite at angles\[0\]"):
         toy.M_K_batch(np.zeros((1, 3)), p)
+
+
+def test_every_backend_rejects_non_positive_parameters_before_evaluating(case):
+    """Masses, inertias, lengths and stiffnesses (symbols declared positive) must be > 0, on every back end."""
+    model, generated, angles, params, _, _ = case
+    assert generated["casadi"].positive_parameters == tuple(str(s) for s in model.parameters)
+    for backend in BACKENDS:
+        for value, what in ((0.0, "zero"), (-1.0, "negative")):
+            bad = params.copy()
+            bad[-1] = value
+            name = str(model.parameters[-1])
+            with pytest.raises(ParameterError, match=rf"params\['{name}'\] = {value!r} is {what}"):
+                generated[backend].M_K_batch(angles, bad)
 
 
 def test_single_configuration_needs_three_angles(toy):
@@ -340,6 +360,10 @@ def test_parameter_sets_of_models_manipulator_are_accepted(case_dir_with_all):
     np.testing.assert_array_equal(K_set, K_vec)
     with pytest.raises(ParameterError, match=r"lacks \['j1'.*normalize\(params\)"):
         radial.M_K_batch(np.zeros((2, 3)), parameters.DEFAULT_PHYSICAL)
+    with pytest.raises(ParameterError, match=r"unknown name\(s\) \['Kt3'\]"):
+        radial.M_K_batch(np.zeros((2, 3)), normalized.as_dict() | {"Kt3": 1.0})
+    with pytest.raises(ParameterError, match=r"params\['kt'\] = -0.1 is negative"):
+        radial.M_K_batch(np.zeros((2, 3)), normalized.as_dict() | {"kt": -0.1})
     full = codegen.load("full13", "casadi", cache_dir=case_dir_with_all)
     M_full, _ = full.M_K_batch(np.zeros((1, 3)), parameters.DEFAULT_PHYSICAL)
     assert M_full.shape == (1, 13, 13)

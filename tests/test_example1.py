@@ -135,6 +135,15 @@ def test_error_bound_holds_on_the_shifted_line(full, recovery):
     reduced = np.array([(C @ np.linalg.solve(x * np.eye(2) - A, B) + D)[0, 0] for x in s])
     error = np.abs(full.evaluate(s) - reduced)
     assert np.max(error) <= result.error_bound * (1 + 1e-9)
+    # the grid only gives a lower estimate of the sup; AB13DD (reduction.metrics) gives the norm
+    # itself: sigma_3 <= ||(H - H_r)(. + a)||_inf <= 2 (sigma_3 + ... + sigma_10)
+    from reduction.metrics import shifted_hinf_error
+
+    hsv = result.hankel_singular_values
+    assert np.all(np.diff(hsv) < 0.0)
+    norm = shifted_hinf_error(full.to_statespace(), result.reduced, a)
+    assert np.max(error) <= norm * (1 + 1e-8)
+    assert hsv[2] * (1 - 1e-8) <= norm <= result.error_bound * (1 + 1e-8)
 
 
 def test_step_responses_match_python_control(full, recovery):
@@ -145,7 +154,10 @@ def test_step_responses_match_python_control(full, recovery):
     y_full, y_reduced = step_responses(full, result.reduced, t)
     _, y_control = control.step_response(result.reduced, T=t)
     assert np.max(np.abs(y_reduced - np.squeeze(y_control))) <= 1e-11 * np.max(np.abs(y_reduced))
-    assert np.allclose(y_full, full.step_response(t), rtol=0, atol=0)
+    # the full response is the closed-form modal sum; check it against python-control's
+    # simulation of the tenth-order realization (independent of PoleZeroModel.step_response)
+    _, y_full_control = control.step_response(full.to_statespace(), T=t)
+    assert np.max(np.abs(y_full - np.squeeze(y_full_control))) <= 1e-9 * np.max(np.abs(y_full))
 
 
 def test_simplest_decimal():
@@ -170,3 +182,25 @@ def test_printed_number_parsing_and_errors():
         PrintedNumber(1.5, "test")
     with pytest.raises(TypeError, match="x"):
         p.contains("1")
+
+
+def test_bad_arguments_of_the_reproduction_helpers_are_named(full):
+    import control
+
+    from models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
+
+    exact_one = HR_NUMERATOR[0]  # the implicit leading 1: exact, no rounding interval
+    with pytest.raises(FlexredValueError, match=r"printed\[0\] must be a rounded print.*'1'"):
+        recover_shift(full, printed=(exact_one,) + PRINTED_COEFFICIENTS[1:])
+    with pytest.raises(FlexredTypeError, match=r"printed\[2\] must be a PrintedNumber, got float"):
+        recover_shift(full, printed=PRINTED_COEFFICIENTS[:2] + (3.3671e-3,) + PRINTED_COEFFICIENTS[3:])
+    mimo = control.ss(-np.eye(3), np.ones((3, 2)), np.ones((1, 3)), np.zeros((1, 2)))
+    with pytest.raises(FlexredValueError, match="full must be a SISO model.*2 inputs"):
+        reduced_coefficients(mimo, 0.5, order=1)
+    reduced = shifted_balanced_truncation(full.to_statespace(), order=2, shift=0.2).reduced
+    with pytest.raises(FlexredValueError, match=r"starting at 0.*t\[0\]=1.0"):
+        step_responses(full, reduced, np.linspace(1.0, 2.0, 5))
+    with pytest.raises(FlexredValueError, match="evenly spaced.*deviations"):
+        step_responses(full, reduced, np.array([0.0, 1.0, 3.0]))
+    with pytest.raises(NonFiniteError, match="finite times, got nan"):
+        step_responses(full, reduced, np.array([0.0, 1.0, np.nan]))

@@ -126,6 +126,27 @@ def test_reduced_model_has_the_printed_right_half_plane_pole(fits):
     assert 0.14 < real_rhp[0].real < 0.143
 
 
+def test_printed_denr_is_unstable_whatever_its_rounding():
+    """Erratum E2-9: the printed quintic of DENR has roots in the right half plane. First-order
+    bound of each root's real part over the rounding box of its 5 printed coefficients (half a
+    unit of the 5th digit each): the real root and the pair near ±8.25j are in the RHP for every
+    polynomial that rounds to the print; the sign of the pair near ±12.73j is not fixed by it."""
+    quintic = rep.REDUCED_DENOMINATOR.coefficients()[:6]
+    h = idf.half_units(quintic[1:], np.full(5, 5))
+    dp = np.polyder(quintic)
+    roots = [z for z in np.roots(quintic) if z.imag >= 0]
+    bounds = {}
+    for z in roots:
+        sensitivity = np.array([z ** (5 - q) for q in range(1, 6)]) / np.polyval(dp, z)
+        bounds[round(float(z.imag))] = (float(z.real), float(np.sum(np.abs(sensitivity.real) * h)))
+    assert sorted(bounds) == [0, 8, 13]
+    for key in (0, 8):
+        re, bound = bounds[key]
+        assert re - bound > 0, (key, re, bound)
+    re, bound = bounds[13]
+    assert 0 < re < bound  # +1.0e-5 as printed, but within the rounding uncertainty (1.5e-5)
+
+
 def test_full_model_hankel_singular_values_are_distinct(fits):
     # distinct HSVs: the truncation to 7 states (and hence NR/DENR) is unique
     _, joint = fits
@@ -152,11 +173,21 @@ def test_reproduce_writes_figure_and_documented_keys(reproduced):
     assert red_num.shape == (4, 2, 8) and len(result["reduced"]["den"]) == 8
     assert result["full"]["den"][0] == pytest.approx(1.0) and result["reduced"]["den"][0] == pytest.approx(1.0)
     assert result["full"]["summary"]["matched"] == 19 and result["reduced"]["summary"]["matched"] == 53
-    # json key documentation is complete
+    # json key documentation is complete, in both directions
     doc = (pathlib.Path(__file__).parents[1] / "docs" / "reproduce.md").read_text(encoding="utf-8")
     doc = doc.split("### Example 2", 1)[1].split("\n## ", 1)[0]
     for key in result:
         assert f"`example2.{key}" in doc, key
+    for part in ("full", "reduced"):
+        for key in result[part]:
+            assert f"`example2.{part}.{key}" in doc, f"{part}.{key}"
+    documented = re.findall(r"`example2\.([A-Za-z0-9_.]+)(?:\[[ij]\])*`", doc)
+    assert len(documented) >= 20
+    for path in documented:
+        node = result
+        for name in path.split("."):
+            assert isinstance(node, dict) and name in node, f"documented key example2.{path} is not produced"
+            node = node[name]
 
 
 def test_reported_models_from_generated_code_agree_with_the_closed_form(reproduced):
@@ -199,6 +230,32 @@ def test_bad_input_raises():
         ex2.step_responses(params, None)
     with pytest.raises(FlexredTypeError, match="params"):
         ex2.generated_full_model([1, 1, 1, 1, 1])
+
+
+def test_package_defaults_and_documented_ranges_are_the_computed_ones(fits):
+    """DEFAULT_NORMALIZED, EXAMPLE2_SHIFT and the numbers of docs/errata.md (E2-4) come from the
+    joint identification (not typed in independently): the stored defaults are its centre (to
+    their 10 digits, 1e-9 relative), inside its ranges, and every value and range end point the
+    erratum prints is the computed one rounded to the printed decimals."""
+    from models.manipulator.parameters import DEFAULT_NORMALIZED, EXAMPLE2_SHIFT
+
+    _, joint = fits
+    stored = np.array([DEFAULT_NORMALIZED[n] for n in idf.RADIAL_PARAMETER_NAMES] + [EXAMPLE2_SHIFT])
+    np.testing.assert_allclose(stored, joint.x, rtol=1e-9)
+    assert np.all(joint.lower <= stored) and np.all(stored <= joint.upper)
+
+    errata = (pathlib.Path(__file__).parents[1] / "docs" / "errata.md").read_text(encoding="utf-8")
+    entry = errata.split("**E2-4", 1)[1].split("**E2-5", 1)[0]
+    number = r"(\d+\.\d+)"
+    pattern = rf"(j2|j3|m|ℓ|k|a) = {number} \[{number}, {number}\]"
+    found = {name: tuple(values) for name, *values in re.findall(pattern, entry.replace("**", ""))}
+    assert set(found) == {"j2", "j3", "m", "ℓ", "k", "a"}, found
+    names = {"ℓ": "l"}
+    for name, texts in found.items():
+        a = list(joint.names).index(names.get(name, name))
+        for text, computed in zip(texts, (joint.x[a], joint.lower[a], joint.upper[a])):
+            decimals = len(text.split(".")[1])
+            assert abs(computed - float(text)) <= 0.5 * 10.0**-decimals * (1 + 1e-9), (name, text, computed)
 
 
 def test_round_values_l1_k1_m5_13_a02_are_consistent_with_the_whole_print():

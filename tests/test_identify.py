@@ -187,6 +187,23 @@ def test_half_stiffness_convention_cannot_reproduce_the_print():
         idf.fit_to_printed_digits(fun, printed, digits, idf.RADIAL_PARAMETER_NAMES, np.ones(5), labels=labels)
 
 
+def test_stiffness_scale_as_a_sixth_unknown_is_two():
+    """Erratum E2-3: fitting the scale of K̄_r (in units of the Hessian of ½·U_printed) together with
+    the five parameters gives 2 (the exact cantilever energy), fixed to 1e-4 by the 19 NUM/DEN values."""
+    printed, digits, labels, index = idf.printed_full_model_data()
+
+    def fun(x):
+        M, K = idf.radial_matrices(THETA3, idf.RadialParameters.from_array(x[:5]))
+        num, den = idf.second_order_transfer_coefficients(M, K * x[5] / 2, idf.RADIAL_B, idf.RADIAL_C)
+        return idf.pick_coefficients(num, den, index)
+
+    fit = idf.fit_to_printed_digits(fun, printed, digits, idf.RADIAL_PARAMETER_NAMES + ("scale",), np.ones(6),
+                                    labels=labels)  # fmt: skip
+    assert fit.margin > 0
+    assert fit.lower[5] <= 2.0 <= fit.upper[5] and fit.upper[5] - fit.lower[5] < 2e-4
+    assert abs(fit.x[5] - 2.0) < 1e-4
+
+
 def test_transfer_coefficients_agree_with_state_space_evaluation():
     rng = np.random.default_rng(3)
     params = idf.RadialParameters(*np.exp(rng.normal(0, 0.5, 5)))
@@ -200,15 +217,10 @@ def test_transfer_coefficients_agree_with_state_space_evaluation():
 
 
 def _h3_radial_model():
-    """H3's radial model: symbolic_model("radial") once it exists, else the condensation module."""
-    symbolic = pytest.importorskip("models.manipulator.symbolic")
-    if hasattr(symbolic, "symbolic_model"):
-        return symbolic.symbolic_model("radial")
-    condense = pytest.importorskip("models.manipulator.condense")
-    energies = pytest.importorskip("models.manipulator.energies")
-    if not hasattr(condense, "condensed_models"):
-        pytest.skip("neither symbolic_model nor condense.condensed_models available yet")
-    return condense.condensed_models(energies.default_energies())["radial"]
+    """H3's radial model: ``symbolic_model("radial")`` (derived from the 13-coordinate energies)."""
+    from models.manipulator.symbolic import symbolic_model  # no skip: the cross-check must run
+
+    return symbolic_model("radial")
 
 
 def test_independent_radial_model_agrees_with_symbolic_derivation():
@@ -238,6 +250,12 @@ def test_independent_radial_model_agrees_with_symbolic_derivation():
 def test_bad_parameters_raise():
     with pytest.raises(ParameterError, match="j2"):
         idf.RadialParameters(-1.0, 1, 1, 1, 1)
+    with pytest.raises(ParameterError, match=r"l: got 0.0, expected a finite number > 0"):
+        idf.RadialParameters(1, 1, 1, 0.0, 1)
+    with pytest.raises(ParameterError, match="j3: got inf"):
+        idf.RadialParameters(1, float("inf"), 1, 1, 1)
+    with pytest.raises(FlexredValueError, match=r"theta3_deg: got nan, expected a finite angle \[deg\]"):
+        idf.identify_radial_parameters(theta3_deg=float("nan"))
     with pytest.raises(ParameterError, match="k"):
         idf.RadialParameters(1, 1, 1, 1, float("nan"))
     with pytest.raises(FlexredTypeError, match="m"):

@@ -153,3 +153,32 @@ def test_metric_argument_errors():
         sampled_impulse_response(G, np.array([1.0, 2.0, 3.0]))
     with pytest.raises(DimensionError, match="at least 2 samples"):
         sampled_step_response(G, np.array([0.0]))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_non_finite_times_rejected_naming_the_sample(bad):
+    from models.errors import NonFiniteError
+
+    grid = np.linspace(0.0, 1.0, 5)
+    grid[3] = bad
+    with pytest.raises(NonFiniteError, match=rf"times must contain only finite numbers, got times\[3\]={bad!r}"):
+        sampled_step_response(control.tf([1.0], [1.0, 1.0]), grid)
+
+
+def test_metrics_do_not_mutate_their_inputs():
+    rng = np.random.default_rng(7)
+    A = -np.diag([1.0, 2.0, 3.0]) + 0.1 * rng.standard_normal((3, 3))
+    B, C, D = rng.standard_normal((3, 2)), rng.standard_normal((2, 3)), rng.standard_normal((2, 2))
+    full = (A, B, C, D)
+    reduced = (A[:2, :2].copy(), B[:2].copy(), C[:, :2].copy(), D.copy())
+    copies = [X.copy() for X in full + reduced]
+    t = np.linspace(0.0, 2.0, 11)
+    t_copy = t.copy()
+    step_error(full, reduced, 2.0, n_samples=11)
+    impulse_error(full, reduced, 2.0, n_samples=11)
+    sampled_step_response(full, t)
+    sampled_impulse_response(full, t)
+    shifted_hinf_error(full, reduced, 0.5)
+    for X, X0 in zip(full + reduced, copies):
+        np.testing.assert_array_equal(X, X0)
+    np.testing.assert_array_equal(t, t_copy)

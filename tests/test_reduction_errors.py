@@ -218,6 +218,27 @@ def test_minimality_rtol_validated():
         balanced_truncation_arrays(*non_minimal_system(), 1, shift=0.5, minimality_rtol=2.0)
 
 
+@pytest.mark.parametrize("rtol", [-1e-9, 1.0, float("nan")])
+def test_lyapunov_rtol_validated(rtol):
+    # without the check a negative or NaN tolerance fails every residual test and is reported as
+    # a StabilityError (wrong diagnosis)
+    with raises(FlexredValueError, rf"lyapunov_rtol must be a number in \[0, 1\), got lyapunov_rtol="):
+        shifted_balanced_truncation(marginal_system(), 2, 0.5, lyapunov_rtol=rtol)
+
+
+@pytest.mark.parametrize("name", ["lyapunov_rtol", "minimality_rtol"])
+@pytest.mark.parametrize("rtol", ["1e-9", None, True])
+def test_tolerance_wrong_type(name, rtol):
+    # without the check a string or None raises a bare TypeError from a comparison
+    with raises(FlexredTypeError, rf"{name} must be a real number in \[0, 1\), got"):
+        shifted_balanced_truncation(marginal_system(), 2, 0.5, **{name: rtol})
+
+
+def test_tolerance_numpy_scalars_accepted():
+    result = shifted_balanced_truncation(marginal_system(), 2, 0.5, lyapunov_rtol=np.float32(1e-9), minimality_rtol=np.float64(1e-10))
+    assert result.order == 2
+
+
 def test_shift_below_rounding_level_of_the_poles():
     # a shift of 1e-300 leaves the double pole at 0 numerically on the imaginary axis
     with raises(StabilityError, "does not make A - shift\\*I asymptotically stable"):
@@ -261,3 +282,13 @@ def test_array_level_shift_validated():
         balanced_truncation_arrays(A - np.eye(4), B, C, D, 1, shift=-1.0)
     with raises(FlexredTypeError, "shift must be a real number"):
         balanced_truncation_arrays(A - np.eye(4), B, C, D, 1, shift="1")
+
+
+@pytest.mark.parametrize(
+    "num,den,bad,part",
+    [([np.nan, 1.0], [1.0, 0.0, 0.0], "nan", "numerator"), ([1.0], [1.0, np.inf, 0.0], "inf", "denominator")],
+)
+def test_non_finite_transfer_function_coefficients(num, den, bad, part):
+    # control.ss(tf) would raise a bare numpy LinAlgError
+    with raises(NonFiniteError, rf"sys must have only finite transfer-function coefficients, got {bad} in the {part}"):
+        shifted_balanced_truncation(control.tf(num, den), 1, 0.5)

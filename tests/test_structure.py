@@ -162,6 +162,11 @@ def test_structure_bt_free_is_marginally_stable_below_the_rigid_dimension():
     assert red.result.method == "structure_bt_free" and red.result.order == 2
     assert np.abs(poles.real).max() <= ON_AXIS_RTOL * max(np.abs(poles).max(), 1.0)
     assert np.linalg.eigvalsh(red.M).min() > 0 and np.linalg.eigvalsh(red.K).min() >= -1e-12 * np.abs(red.K).max()
+    # M_r = Wᵀ M W, K_r = Wᵀ K W exactly symmetric (Galerkin projection of the whole model)
+    W = red.projection
+    assert np.array_equal(red.M, red.M.T) and np.array_equal(red.K, red.K.T)
+    np.testing.assert_allclose(red.M, W.T @ np.asarray(model.M) @ W, rtol=0, atol=1e-12 * np.abs(model.M).max())
+    np.testing.assert_allclose(red.K, W.T @ np.asarray(model.K) @ W, rtol=0, atol=1e-10 * np.abs(model.K).max())
     assert np.all(np.asarray(red.result.reduced.D) == 0.0)
 
 

@@ -8,6 +8,8 @@ contract's realization ``A = [[0, I], [-M⁻¹K, 0]]``, python-control, and the 
 from __future__ import annotations
 
 import dataclasses
+import re
+from pathlib import Path
 
 import control
 import numpy as np
@@ -289,6 +291,7 @@ def test_parse_axis_accepts_start_stop_count_and_single_values():
         ("90:0:5", FlexredValueError, "STOP"),
         ("nan:90:5", NonFiniteError, "finite"),
         ([], FlexredValueError, "empty"),
+        ("  ", FlexredValueError, "theta2 is empty"),
         ([0.0, np.nan], NonFiniteError, "NaN"),
         ([10.0, 5.0], FlexredValueError, "strictly increasing"),
         ("0:90", FlexredValueError, "START:STOP:COUNT"),
@@ -437,3 +440,47 @@ def test_identical_configurations_are_computed_once_with_the_same_numbers(double
     separate = sweep(double, chunk_size=1, **kw)
     for var in shared.data_vars:
         assert np.array_equal(shared[var].values, separate[var].values, equal_nan=True), var
+
+
+# ------------------------------------------------------------------ docs/sweep.md describes the dataset
+
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "sweep.md"
+
+
+def _docs_section(title: str) -> str:
+    text = DOCS.read_text(encoding="utf-8")
+    start = text.index(f"## {title}")
+    end = text.find("\n## ", start + 3)
+    return text[start : end if end > 0 else None]
+
+
+def test_docs_list_every_variable_with_its_dimensions_and_units(ds_double):
+    documented = {}
+    for line in _docs_section("Dataset variables").splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) < 4 or not cells[0].startswith("`"):
+            continue
+        dims = () if cells[1] in ("–", "-", "") else tuple(d.strip() for d in cells[1].split(","))
+        for name in re.findall(r"`([A-Za-z_]+)`", cells[0]):
+            documented[name] = (dims, cells[2])
+    assert set(documented) == set(ds_double.data_vars)
+    for name, (dims, units) in documented.items():
+        assert ds_double[name].dims == ("theta2", "theta3", *dims), name
+        assert ds_double[name].attrs["units"] == units, name
+    attributes = set(re.findall(r"`([A-Za-z_]+)`", _docs_section("Dataset variables").split("Attributes:")[1].split("**Complex")[0]))
+    assert set(ds_double.attrs) <= attributes, set(ds_double.attrs) - attributes
+
+
+def test_tol_with_a_method_without_bound_is_refused_before_any_file_is_written(double, monkeypatch, tmp_path):
+    """Raised before the partial-results directory exists: otherwise the corrected command
+    (same --out, an order instead of tol) would be refused as "a different sweep"."""
+    from reduction import methods
+
+    monkeypatch.setitem(methods.METHODS, "no_bound", _no_bound)
+    out = tmp_path / "nb.nc"
+    kw = dict(theta2=[0.0], theta3="0:180:3", shift=SHIFT, method="no_bound", progress=False, executor="serial", out=out)
+    with pytest.raises(FlexredValueError, match="method 'no_bound' gives no a-priori error bound"):
+        sweep(double, tol=1.0, **kw)
+    assert not out.exists() and not (tmp_path / "nb.nc.partial").exists()
+    ds = sweep(double, order=6, **kw)  # the corrected command runs
+    assert (ds.status.values == 0).all() and np.isnan(ds.bound.values).all()

@@ -6,6 +6,9 @@ a private cache), independent of the default parameter set.
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -80,3 +83,40 @@ def test_example2_denominators_through_the_sweep(generated):
             assert _round_to_printed(value, literal), (polynomial.name, power, value, literal)
     # the real pole at +0.1412 and two flexible pairs with Re > 0 (about 7e-6 and 8e-4), as DENR's roots
     assert int(point.n_rhp_poles) == 5
+
+
+def _documented_dependence() -> dict[str, tuple[set[str], set[str]]]:
+    """model -> (angles it depends on, angles it does not), from the table of docs/sweep.md."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "sweep.md").read_text(encoding="utf-8")
+    section = text[text.index("## Which angles each model depends on") :].split("\n## ")[0]
+    table = {}
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        name = re.match(r"`(\w+)`", cells[0]) if cells and cells[0].startswith("`") else None
+        if name and len(cells) == 4:
+            depends = re.sub(r"\(.*?\)", "", cells[2])  # the explanations in brackets name other symbols
+            table[name.group(1)] = ({f"theta{d}" for d in re.findall(r"θ(\d)", depends)},
+                                    {f"theta{d}" for d in re.findall(r"θ(\d)", cells[3])})  # fmt: skip
+    return table
+
+
+@pytest.mark.parametrize("name", ["radial", "tangential", "coupled"])
+def test_docs_say_which_angles_each_model_depends_on(name, generated):
+    """The table of docs/sweep.md against M, K of the generated model: each angle turned alone
+    from random configurations changes M or K exactly when the table says the model depends on it."""
+    depends, independent = _documented_dependence()[name]
+    assert depends and depends.isdisjoint(independent) and depends | independent == {"theta1", "theta2", "theta3"}
+    model = generated[name]
+    rng = np.random.default_rng(17)
+    base = rng.uniform(-np.pi, np.pi, size=(8, 3))
+    M0, K0 = model.M_K_batch(base, PARAMS)
+    scale = max(np.abs(M0).max(), np.abs(K0).max())
+    for j, angle in enumerate(("theta1", "theta2", "theta3")):
+        turned = base.copy()
+        turned[:, j] += rng.uniform(0.3, 2.5, size=8)
+        M1, K1 = model.M_K_batch(turned, PARAMS)
+        change = max(np.abs(M1 - M0).max(), np.abs(K1 - K0).max())
+        if angle in depends:
+            assert change > 1e-6 * scale, (name, angle, change)
+        else:
+            assert change <= 1e-13 * scale, (name, angle, change)

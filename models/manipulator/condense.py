@@ -338,14 +338,41 @@ def split(coupled: CondensedModel, energies: Energies) -> dict[str, CondensedMod
 
 
 def angle_dependence(model: CondensedModel, energies: Energies) -> tuple[str, ...]:
-    """Names of the joint angles that ``M`` or ``K`` depend on (e.g. ``('theta3',)`` for radial)."""
+    """Names of the joint angles that ``M`` or ``K`` depend on (e.g. ``('theta3',)`` for radial).
+
+    Parameters
+    ----------
+    model : CondensedModel
+    energies : Energies
+        For the angle symbols.
+
+    Returns
+    -------
+    tuple of str
+        In the order θ1, θ2, θ3.
+    """
     used = model.M.free_symbols | model.K.free_symbols
     return tuple(a.name for a in energies.angles if a in used)
 
 
 @functools.lru_cache(maxsize=8)
 def condensed_models(energies: Energies) -> types.MappingProxyType:
-    """Coupled, tangential and radial normalized models (read-only mapping, cached per energies)."""
+    """Coupled, tangential and radial normalized models (read-only mapping, cached per energies).
+
+    Parameters
+    ----------
+    energies : Energies
+
+    Returns
+    -------
+    types.MappingProxyType
+        ``{"coupled", "tangential", "radial"}`` -> normalized :class:`CondensedModel`.
+
+    Raises
+    ------
+    FlexredValueError
+        The energies do not allow condensation or decoupling (see :func:`condense`, :func:`split`).
+    """
     coupled = normalize(condense(linearize(energies)), energies)
     parts = split(coupled, energies)
     return types.MappingProxyType({"coupled": coupled, **parts})

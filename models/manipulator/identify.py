@@ -129,11 +129,11 @@ class RadialParameters:
         return np.array([getattr(self, n) for n in RADIAL_PARAMETER_NAMES])
 
 
-def _check_angle(theta3) -> float:
+def _check_angle(theta3, name: str = "theta3", unit: str = "rad") -> float:
     if isinstance(theta3, bool) or not isinstance(theta3, (int, float, np.floating, np.integer)):
-        raise FlexredTypeError(f"theta3: got {theta3!r}, expected a real number [rad]")
+        raise FlexredTypeError(f"{name}: got {theta3!r}, expected a real number [{unit}]")
     if not np.isfinite(theta3):
-        raise FlexredValueError(f"theta3: got {theta3!r}, expected a finite angle [rad]")
+        raise FlexredValueError(f"{name}: got {theta3!r}, expected a finite angle [{unit}]")
     return float(theta3)
 
 
@@ -191,6 +191,12 @@ RADIAL_C.flags.writeable = False
 def radial_state_space(theta3: float, params: RadialParameters) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """State-space realization ``x = [q; q']`` of the radial model (8 states, 2 inputs, 4 outputs).
 
+    Parameters
+    ----------
+    theta3 : float
+        Joint angle θ3 [rad].
+    params : RadialParameters
+
     Returns
     -------
     A (8, 8), B (8, 2), C (4, 8) : numpy.ndarray
@@ -207,6 +213,12 @@ def radial_state_space(theta3: float, params: RadialParameters) -> tuple[np.ndar
 
 def radial_second_order(theta3: float, params: RadialParameters):
     """The radial model as a :class:`models.second_order.SecondOrderModel` (named coordinates).
+
+    Parameters
+    ----------
+    theta3 : float
+        Joint angle θ3 [rad].
+    params : RadialParameters
 
     Returns
     -------
@@ -266,6 +278,12 @@ def state_space_transfer_coefficients(A, B, C) -> tuple[np.ndarray, np.ndarray]:
     """Transfer matrix ``C (sI - A)⁻¹ B`` of a (small) realization as polynomial coefficients.
 
     Uses :math:`c^T (sI - A)^{-1} b = [\\det(sI - A + b c^T) - \\det(sI - A)] / \\det(sI - A)`.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+    C : array_like, shape (p, n)
 
     Returns
     -------
@@ -533,13 +551,39 @@ def printed_polynomial_data(numerators, denominator):
 
 
 def full_model_coefficients(theta3: float, params: RadialParameters) -> tuple[np.ndarray, np.ndarray]:
-    """``(num (4, 2, 9), den (9,))`` of the radial model at ``theta3`` [rad], highest power first."""
+    """Transfer matrix coefficients of the radial model (closed form of :func:`radial_matrices`).
+
+    Parameters
+    ----------
+    theta3 : float
+        Joint angle θ3 [rad].
+    params : RadialParameters
+
+    Returns
+    -------
+    num : numpy.ndarray, shape (4, 2, 9)
+        ``num[i, j]``: output i (θ2, v̄_y2, θ3, v̄_y3), input j (τ̄2, τ̄3), highest power first.
+    den : numpy.ndarray, shape (9,)
+        Monic denominator (normalized Laplace variable).
+    """
     M, K = radial_matrices(theta3, params)
     return second_order_transfer_coefficients(M, K, RADIAL_B, RADIAL_C)
 
 
 def pick_coefficients(num, den, index) -> np.ndarray:
-    """The coefficients at ``index`` (from :func:`printed_polynomial_data`) of ``num``, ``den``."""
+    """The coefficients at ``index`` (from :func:`printed_polynomial_data`) of ``num``, ``den``.
+
+    Parameters
+    ----------
+    num : numpy.ndarray, shape (p, m, d + 1)
+    den : numpy.ndarray, shape (d + 1,)
+    index : list of tuple
+        ``("den", position)`` or ``("num", i, j, position)``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (len(index),)
+    """
     return np.array([den[e[1]] if e[0] == "den" else num[e[1], e[2], e[3]] for e in index])
 
 
@@ -561,10 +605,12 @@ def identify_radial_parameters(theta3_deg: float = 60.0, x0: Sequence[float] | N
     Raises
     ------
     FlexredValueError
-        If no parameters reproduce every printed coefficient.
+        ``theta3_deg`` not finite, or no parameters reproduce every printed coefficient.
+    FlexredTypeError
+        ``theta3_deg`` not a real number.
     """
     printed, digits, labels, index = printed_full_model_data()
-    theta3 = np.deg2rad(_check_angle(theta3_deg))
+    theta3 = np.deg2rad(_check_angle(theta3_deg, "theta3_deg", "deg"))
 
     def fun(x):
         num, den = full_model_coefficients(theta3, RadialParameters.from_array(x))

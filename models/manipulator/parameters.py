@@ -171,7 +171,23 @@ def _require(params, cls):
 
 
 def normalize(physical: PhysicalParameters) -> NormalizedParameters:
-    """The normalized parameters of a physical set (``Kt3`` drops out)."""
+    """The normalized parameters of a physical set (``Kt3`` drops out).
+
+    Parameters
+    ----------
+    physical : PhysicalParameters
+        SI values (see the module docstring).
+
+    Returns
+    -------
+    NormalizedParameters
+        ``j1, j2, j3, m, l, k, kt`` (dimensionless).
+
+    Raises
+    ------
+    FlexredTypeError
+        ``physical`` is not a :class:`PhysicalParameters`.
+    """
     _require(physical, PhysicalParameters)
     p = physical.as_dict()
     ref_inertia = p["m3"] * p["l3"] ** 2
@@ -190,8 +206,29 @@ def physical_from_normalized(normalized: NormalizedParameters, *, m3: float = 1.
                              Kb3: float = 1.0, Kt3: float | None = None) -> PhysicalParameters:  # fmt: skip
     """A physical set with the given reference scales whose normalization is ``normalized``.
 
-    ``Kt3`` (which no condensed model sees) defaults to ``kt · Kb3 ℓ3²`` (same torsional
-    stiffness ratio as link 2).
+    Parameters
+    ----------
+    normalized : NormalizedParameters
+    m3 : float, optional
+        Tip mass [kg] (> 0).
+    l3 : float, optional
+        Length of link 3 [m] (> 0).
+    Kb3 : float, optional
+        Bending stiffness of link 3, ``EI/ℓ3³`` [N/m] (> 0).
+    Kt3 : float, optional
+        Torsional stiffness of link 3 [N m/rad]; no condensed model sees it. Default
+        ``kt · Kb3 ℓ3²`` (same torsional stiffness ratio as link 2).
+
+    Returns
+    -------
+    PhysicalParameters
+
+    Raises
+    ------
+    FlexredTypeError
+        ``normalized`` is not a :class:`NormalizedParameters`, or a scale is not a real number.
+    ParameterError
+        A scale is not finite or not > 0.
     """
     _require(normalized, NormalizedParameters)
     n = normalized.as_dict()
@@ -206,19 +243,46 @@ def physical_from_normalized(normalized: NormalizedParameters, *, m3: float = 1.
 
 
 def time_scale(physical: PhysicalParameters) -> float:
-    """``ω = sqrt(Kb3/m3)`` [rad/s]: normalized time is ``ω t``."""
+    """``ω = sqrt(Kb3/m3)`` [rad/s]: normalized time is ``ω t``.
+
+    Parameters
+    ----------
+    physical : PhysicalParameters
+
+    Returns
+    -------
+    float
+        ``ω`` [rad/s].
+    """
     _require(physical, PhysicalParameters)
     return math.sqrt(physical["Kb3"] / physical["m3"])
 
 
 def torque_scale(physical: PhysicalParameters) -> float:
-    """``Kb3 ℓ3²`` [N m]: normalized torque is ``τ / (Kb3 ℓ3²)``."""
+    """``Kb3 ℓ3²`` [N m]: normalized torque is ``τ / (Kb3 ℓ3²)``.
+
+    Parameters
+    ----------
+    physical : PhysicalParameters
+
+    Returns
+    -------
+    float
+        The torque scale [N m].
+    """
     _require(physical, PhysicalParameters)
     return physical["Kb3"] * physical["l3"] ** 2
 
 
 def validate_angles(angles, name: str = "angles") -> np.ndarray:
     """Check joint angles ``(θ1, θ2, θ3)`` [rad], one configuration (3,) or a batch (N, 3).
+
+    Parameters
+    ----------
+    angles : array_like, shape (3,) or (N, 3)
+        Joint angles [rad].
+    name : str, optional
+        Name of the argument in error messages.
 
     Returns
     -------

@@ -10,7 +10,10 @@ The corrections are decided in ``tests/test_manipulator_condense.py`` by invaria
 Attributes
 ----------
 PRINTED_MT, PRINTED_KT : sympy.Matrix, shape (3, 3)
-    M̄_t, K̄_t of eq. 11 (tangential model, q̄_t = [θ1, v̄_z2, v̄_z3]).
+    M̄_t, K̄_t of eq. 11 (tangential model, q̄_t = [θ1, v̄_z2, v̄_z3]). Two OCR readings are
+    applied already, both recorded in docs/errata.md: ``k_1`` in K̄_t(2,2) is ``k_t``, and
+    K̄_t(2,3), printed ``-6cos θ3/(4ℓ)`` without its ``/Δ1``, carries the ``/Δ1`` of K̄_t(3,2)
+    (S2.2-4; K̄_t is a Hessian, hence symmetric).
 PRINTED_MR, PRINTED_KR : sympy.Matrix, shape (4, 4)
     M̄_r, K̄_r of eq. 12 (radial model, q̄_r = [θ2, v̄_y2, θ3, v̄_y3]).
 CORRECTED_KT, CORRECTED_KR : sympy.Matrix

@@ -28,7 +28,7 @@ from typing import Any, Sequence
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from models.errors import FlexredValueError
+from models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
 from models.one_link import OneLinkArm, PoleZeroModel, report_tenth_order_model
 from models.report.example1 import (
     HR_DENOMINATOR,
@@ -107,12 +107,18 @@ def reduced_coefficients(full: Any, shift: float, order: int = 2) -> np.ndarray:
     Raises
     ------
     FlexredValueError, StabilityError, MinimalityError
-        From :func:`reduction.shifted.shifted_balanced_truncation`.
+        From :func:`reduction.shifted.shifted_balanced_truncation`; FlexredValueError also for a
+        model that is not SISO.
     """
     if isinstance(full, PoleZeroModel):
         full = full.to_statespace()
     result = shifted_balanced_truncation(full, order=order, shift=shift)
     reduced = result.reduced
+    if (reduced.noutputs, reduced.ninputs) != (1, 1):
+        raise FlexredValueError(
+            "full must be a SISO model (1 output, 1 input), got "
+            f"{reduced.noutputs} outputs and {reduced.ninputs} inputs"
+        )
     num, den = _transfer_coefficients(
         np.asarray(reduced.A), np.asarray(reduced.B), np.asarray(reduced.C), np.asarray(reduced.D)
     )
@@ -219,12 +225,28 @@ def recover_shift(
     Returns
     -------
     ShiftRecovery
+
+    Raises
+    ------
+    FlexredTypeError
+        An entry of ``printed`` that is not a :class:`PrintedNumber`.
+    FlexredValueError
+        ``printed`` not of length ``2 * order``, an entry marked exact (no rounding interval to
+        fit), or errors of :func:`reduced_coefficients`.
     """
     if isinstance(full, PoleZeroModel):
         full = full.to_statespace()
     printed = tuple(_printed_targets() if printed is None else printed)
     if len(printed) != 2 * order:
         raise FlexredValueError(f"printed must hold {2 * order} coefficients for order {order}, got {len(printed)}")
+    for index, item in enumerate(printed):
+        if not isinstance(item, PrintedNumber):
+            raise FlexredTypeError(f"printed[{index}] must be a PrintedNumber, got {type(item).__name__} {item!r}")
+        if item.half_ulp <= 0.0:
+            raise FlexredValueError(
+                f"printed[{index}] must be a rounded print with half_ulp > 0 (the fit is measured in its "
+                f"last digit), got the exact {item.text!r}"
+            )
     values = np.array([p.value for p in printed])
     half = np.array([p.half_ulp for p in printed])
 
@@ -291,15 +313,26 @@ def step_responses(full: PoleZeroModel, reduced: Any, t: np.ndarray) -> tuple[np
     ------
     FlexredValueError
         ``t`` not an evenly spaced grid starting at 0.
+    NonFiniteError
+        ``t`` with NaN or infinite entries.
     """
     from scipy.linalg import expm
 
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2 or t[0] != 0.0:
-        raise FlexredValueError(f"t must be a 1-D grid of >= 2 times starting at 0, got shape {t.shape}")
+        first = float(t.flat[0]) if t.size else None
+        raise FlexredValueError(
+            f"t must be a 1-D grid of >= 2 times starting at 0, got shape {t.shape} and t[0]={first!r}"
+        )
+    if not np.all(np.isfinite(t)):
+        raise NonFiniteError(f"t must contain only finite times, got {float(t[~np.isfinite(t)][0])!r}")
     dt = t[1] - t[0]
     if dt <= 0.0 or not np.allclose(np.diff(t), dt, rtol=1e-9, atol=0.0):
-        raise FlexredValueError("t must be evenly spaced and increasing")
+        deviation = float(np.max(np.abs(np.diff(t) - dt)))
+        raise FlexredValueError(
+            f"t must be evenly spaced and increasing (e.g. np.linspace(0, T, K)), got step t[1]-t[0]={dt!r} "
+            f"and step deviations up to {deviation:.3g} s"
+        )
     y_full = full.step_response(t)
     A = np.asarray(reduced.A)
     B = np.asarray(reduced.B)

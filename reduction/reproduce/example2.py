@@ -255,6 +255,11 @@ def generated_full_model(params: RadialParameters):
     which the radial model does not contain, are taken from
     :data:`models.manipulator.parameters.DEFAULT_NORMALIZED`.
 
+    Parameters
+    ----------
+    params : RadialParameters
+        ``j2, j3, m, l, k`` (normalized).
+
     Returns
     -------
     models.second_order.SecondOrderModel
@@ -324,7 +329,24 @@ def step_responses(full_model, reduced: ReducedModel, horizon: float = FIGURE_HO
 
 
 def plot_step_responses(t, y_full, y_reduced, path: pathlib.Path, *, shift: float) -> pathlib.Path:
-    """Draw Figure 4 (responses and their errors, 4 outputs x 2 inputs) into ``path`` (PNG)."""
+    """Draw Figure 4 (responses and their errors, 4 outputs x 2 inputs) into ``path`` (PNG).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (n,)
+        Normalized time.
+    y_full, y_reduced : numpy.ndarray, shape (4, 2, n)
+        Unit-step responses (:func:`step_responses`), ``y[i, j]``: output i, input j.
+    path : pathlib.Path
+        Output file (PNG).
+    shift : float
+        The shift ``a`` used for the reduced model (for the legend).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     # the object-oriented API: no pyplot state, and the caller's backend is left alone
     from matplotlib.figure import Figure
 
