@@ -88,7 +88,14 @@ Jordan blocks), so none is trusted: with the residual norm ``r`` of the computed
 :math:`|v(\tilde P - P)v^T| \le r\, vP_Iv^T/(1 - r_I)`, which is added (plus
 :math:`64N\varepsilon\|v\|^2\|\tilde P\|` for the quadratic form); for S3/I3 the computed
 ``W`` is used only if its residual proves :math:`\hat F^T W + W\hat F \preceq 0` exactly
-(:math:`r_h + \epsilon\|h\|^2 r_I \le \epsilon\|h\|^2`). Weights failing the checks are skipped.
+(:math:`r_h + \epsilon\|h\|^2 r_I \le \epsilon\|h\|^2`). The check :math:`P_I \succ 0` with
+:math:`\hat A P_I + P_I \hat A^T = -I + R`, :math:`\|R\| \le r_I < 1/2` also proves (Lyapunov's
+theorem) that :math:`\hat A` is stable, so a weight below the true abscissa (a pole whose
+computed real part is too small) is rejected rather than trusted. Weights failing the checks are skipped.
+The split at the zero cluster uses a computed Schur form and Sylvester solution; their rounding
+(backward error :math:`O(\varepsilon\|A_e\|)`, amplified by :math:`\|X\| \le 10^8`) is not
+accounted for. This is the one step that is not verified; the tests compare the result with exactly
+sampled errors.
 The bounds grow with ``T`` like :math:`e^{aT}/\sqrt a` (optimum near :math:`a \approx 1/(2T)`
 for marginally stable error systems, later for unstable ones), so double poles at 0 that
 do not cancel, or right-half-plane poles of a reduced model, are reflected by the bound

@@ -237,12 +237,17 @@ def test_package_defaults_and_documented_ranges_are_the_computed_ones(fits):
     joint identification (not typed in independently): the stored defaults are its centre (to
     their 10 digits, 1e-9 relative), inside its ranges, and every value and range end point the
     erratum prints is the computed one rounded to the printed decimals."""
-    from models.manipulator.parameters import DEFAULT_NORMALIZED, EXAMPLE2_SHIFT
+    from models.manipulator.parameters import CHOSEN_RANGES, DEFAULT_NORMALIZED, EXAMPLE2_RANGES, EXAMPLE2_SHIFT
 
     _, joint = fits
     stored = np.array([DEFAULT_NORMALIZED[n] for n in idf.RADIAL_PARAMETER_NAMES] + [EXAMPLE2_SHIFT])
     np.testing.assert_allclose(stored, joint.x, rtol=1e-9)
     assert np.all(joint.lower <= stored) and np.all(stored <= joint.upper)
+    assert tuple(EXAMPLE2_RANGES) == joint.names
+    np.testing.assert_allclose([EXAMPLE2_RANGES[n][0] for n in joint.names], joint.lower, rtol=1e-7)
+    np.testing.assert_allclose([EXAMPLE2_RANGES[n][1] for n in joint.names], joint.upper, rtol=1e-7)
+    for name, (lo, hi) in CHOSEN_RANGES.items():
+        assert lo < DEFAULT_NORMALIZED[name] < hi, name
 
     errata = (pathlib.Path(__file__).parents[1] / "docs" / "errata.md").read_text(encoding="utf-8")
     entry = errata.split("**E2-4", 1)[1].split("**E2-5", 1)[0]

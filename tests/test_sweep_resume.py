@@ -152,3 +152,32 @@ def test_a_file_that_is_not_a_sweep_is_refused(tmp_path):
     out.write_text("not a sweep")
     with pytest.raises(SweepMismatchError, match="is not a flexred sweep file"):
         sweep(RadialDouble(), out=out, progress=False, **GRID)
+
+
+def test_kills_at_random_moments_lose_nothing(tmp_path, reference):
+    """SIGKILL at seeded random moments (start-up, evaluation, chunk writes, the final merge), then
+    the same command until it finishes: the numbers of the uninterrupted run, nothing left behind."""
+    rng = np.random.default_rng(2026)
+    out = tmp_path / "random.nc"
+    kills = 0
+    for _ in range(8):
+        if out.exists():
+            break
+        proc = _start(out, delay=0.05)  # 13 chunks x 0.05 s after the ~1 s start-up
+        try:
+            proc.wait(timeout=float(rng.uniform(0.2, 2.0)))
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
+            kills += 1
+        else:
+            assert proc.returncode == 0, proc.stderr.read().decode()
+    assert kills >= 1
+    if not out.exists():
+        finish = _start(out, delay=None)
+        _, err = finish.communicate(timeout=120)
+        assert finish.returncode == 0, err.decode()
+    assert not partial_dir_for(out).exists() and list(tmp_path.glob(".*.tmp")) == []
+    resumed = open_sweep(out)
+    for var in reference.data_vars:
+        assert np.array_equal(resumed[var].values, reference[var].values, equal_nan=True), var

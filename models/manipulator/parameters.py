@@ -33,6 +33,7 @@ import math
 import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import ClassVar
 
 import numpy as np
@@ -52,6 +53,9 @@ __all__ = [
     "validate_angles",
     "DEFAULT_NORMALIZED",
     "DEFAULT_PHYSICAL",
+    "EXAMPLE2_SHIFT",
+    "EXAMPLE2_RANGES",
+    "CHOSEN_RANGES",
 ]
 
 PHYSICAL_NAMES: tuple[str, ...] = ("J1", "J2", "J3", "m2", "m3", "l2", "l3", "Kb2", "Kb3", "Kt2", "Kt3")
@@ -343,6 +347,24 @@ _DEFAULT_VALUES = {
 EXAMPLE2_SHIFT = 0.2000006745
 _DEFAULT_VALUES["j1"] = _DEFAULT_VALUES["j2"]
 _DEFAULT_VALUES["kt"] = _DEFAULT_VALUES["k"] * _DEFAULT_VALUES["l"] ** 2 / (1.0 + _NU)
+#: Ranges (lower, upper) of the identified values and of the shift ``a`` over which all 72 printed
+#: Example 2 coefficients still round to the print (8 significant digits of the computed ranges of
+#: ``reduction.reproduce.example2.identify_parameters_and_shift``; checked against that computation in
+#: tests/test_example2.py::test_package_defaults_and_documented_ranges_are_the_computed_ones).
+EXAMPLE2_RANGES = MappingProxyType({
+    "j2": (0.037280743, 0.037280923),
+    "j3": (0.013421103, 0.013421106),
+    "m": (0.38460694, 0.38464051),
+    "l": (0.99998988, 1.0000027),
+    "k": (0.99999522, 1.0000201),
+    "a": (0.19999965, 0.20000088),
+})  # fmt: skip
+#: Plausible ranges of the two chosen (not identifiable) defaults, argued above: j1 from the
+#: smaller joint 3 to a base joint three times joint 2; kt = k ℓ²/(1 + ν) for ν in [0.25, 0.35].
+CHOSEN_RANGES = MappingProxyType({
+    "j1": (_DEFAULT_VALUES["j3"], 3 * _DEFAULT_VALUES["j2"]),
+    "kt": (_DEFAULT_VALUES["k"] * _DEFAULT_VALUES["l"] ** 2 / 1.35, _DEFAULT_VALUES["k"] * _DEFAULT_VALUES["l"] ** 2 / 1.25),
+})  # fmt: skip
 #: Default normalized parameters (Example 2's identified values plus chosen j1, kt; see above).
 DEFAULT_NORMALIZED = NormalizedParameters.from_mapping(_DEFAULT_VALUES)
 #: Physical equivalent with m3 = ℓ3 = Kb3 = 1 (and Kt3 = kt).
