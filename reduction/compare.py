@@ -509,7 +509,7 @@ def _measure(case: CompareCase, method: str, order: int, reduced, rho_full: floa
         try:
             cert = horizon_certificate(case.full, reduced, long_, weights=None)
             bound = cert.step / _full_peak(case.full, long_)
-        except FlexredValueError:
+        except (FlexredValueError, np.linalg.LinAlgError):  # no admissible weight / a failed Schur form
             bound = None
     return CompareRow(case.name, method, order, e_short, e_long, rhp, rigid, bound, "ok")
 
