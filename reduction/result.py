@@ -97,6 +97,12 @@ class ReductionResult:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hankel_singular_values", read_only(self.hankel_singular_values))
+        # the reduced model's matrices are frozen too, so that the result cannot be changed
+        # behind the back of whoever else holds it (python-control copies before it writes)
+        for name in ("A", "B", "C", "D"):
+            matrix = getattr(self.reduced, name, None)
+            if isinstance(matrix, np.ndarray):
+                matrix.flags.writeable = False
 
     def __reduce__(self):
         # control.StateSpace (python-control 0.10) cannot be pickled (it holds a lambda), which

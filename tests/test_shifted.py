@@ -189,8 +189,12 @@ def test_result_is_frozen_and_read_only(model):
     assert result.method == "shifted_bt" and result.shift == 0.5 and result.order == 2
     with pytest.raises(AttributeError):
         result.order = 3
-    for array in (result.hankel_singular_values, result.transform.T, result.transform.T_inv):
+    reduced = result.reduced
+    for array in (result.hankel_singular_values, result.transform.T, result.transform.T_inv,
+                  reduced.A, reduced.B, reduced.C, reduced.D):
         assert not array.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        reduced.A[0, 0] = 1.0
 
 
 def test_registered_method_is_the_public_function(model):
