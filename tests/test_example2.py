@@ -191,7 +191,7 @@ def test_reproduce_writes_figure_and_documented_keys(reproduced):
 
 
 def test_reported_models_from_generated_code_agree_with_the_closed_form(reproduced):
-    """The reported models come from codegen.load('radial') (H3's sympy derivation)."""
+    """The reported models come from codegen.load('radial') (the sympy derivation)."""
     check = reproduced[0]["cross_check"]
     assert check["max_abs_difference_M"] <= 1e-13 and check["max_abs_difference_K"] <= 1e-13
     assert check["max_rel_difference_full_coefficients"] <= 1e-11

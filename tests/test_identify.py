@@ -217,14 +217,14 @@ def test_transfer_coefficients_agree_with_state_space_evaluation():
 
 
 def _h3_radial_model():
-    """H3's radial model: ``symbolic_model("radial")`` (derived from the 13-coordinate energies)."""
+    """The derived radial model: ``symbolic_model("radial")`` (derived from the 13-coordinate energies)."""
     from models.manipulator.symbolic import symbolic_model  # no skip: the cross-check must run
 
     return symbolic_model("radial")
 
 
 def test_independent_radial_model_agrees_with_symbolic_derivation():
-    """Cross-check against H3's sympy derivation from the 13-coordinate energies (eqs. 6-12)."""
+    """Cross-check against the sympy derivation from the 13-coordinate energies (eqs. 6-12)."""
     import sympy as sp
 
     model = _h3_radial_model()

@@ -265,7 +265,7 @@ def test_printed_vbar_z3_leaves_a_massive_tip_rotation():
 
 
 def test_radial_model_agrees_with_the_independent_planar_derivation_of_identify():
-    # models/manipulator/identify.py derives the radial model by hand for a planar arm (helper H5);
+    # models/manipulator/identify.py derives the radial model by hand for a planar arm;
     # the 13-coordinate derivation condensed here must give the same numbers
     from models.manipulator.identify import RadialParameters, radial_matrices
 

@@ -314,7 +314,7 @@ def validate_angles(angles, name: str = "angles") -> np.ndarray:
 
 
 # --- default values ---------------------------------------------------------------------------
-# j2, j3, m, l, k: identified from Example 2 (the radial model at θ2 = θ3 = 60°) by helper H5:
+# j2, j3, m, l, k: identified from Example 2 (the radial model at θ2 = θ3 = 60°):
 #   models/manipulator/identify.py, docs/errata.md E2-4 (every printed NUM/DEN/NR/DENR coefficient
 #   reproduced at its 5 printed digits). The values are the joint identification of the five
 #   parameters and the shift from all 72 printed coefficients (`identify_parameters_and_shift`,

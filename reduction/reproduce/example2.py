@@ -419,7 +419,7 @@ def reproduce(outdir) -> dict:
     params = RadialParameters.from_array(joint.x[:5])
     shift = float(joint.x[5])
     shift_from_den = shift_from_denominator(RadialParameters.from_array(full_fit.x))
-    # the reported models come from the generated code of the sympy derivation (H3); the
+    # the reported models come from the generated code of the sympy derivation; the
     # identification used the closed form of identify.radial_matrices: both must agree
     model = generated_full_model(params)
     M_ref, K_ref = radial_matrices(THETA3, params)
