@@ -202,12 +202,7 @@ def radial_state_space(theta3: float, params: RadialParameters) -> tuple[np.ndar
     A (8, 8), B (8, 2), C (4, 8) : numpy.ndarray
         ``A = [[0, I], [-M⁻¹K, 0]]``, ``B = [0; M⁻¹ B_r]``, ``C = [I, 0]`` (normalized time).
     """
-    M, K = radial_matrices(theta3, params)
-    MinvK = np.linalg.solve(M, K)
-    MinvB = np.linalg.solve(M, RADIAL_B)
-    A = np.block([[np.zeros((4, 4)), np.eye(4)], [-MinvK, np.zeros((4, 4))]])
-    B = np.vstack([np.zeros((4, 2)), MinvB])
-    C = np.hstack([RADIAL_C, np.zeros((4, 4))])
+    A, B, C, _ = radial_second_order(theta3, params).state_matrices()
     return A, B, C
 
 
