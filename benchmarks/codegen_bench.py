@@ -37,7 +37,7 @@ if str(REPO) not in sys.path:
 
 
 def _regen_seconds(cache_dir: str, extra: list[str]) -> tuple[float, str]:
-    command = [sys.executable, "-m", "reduction.cli", "regen", "--cache-dir", cache_dir, *extra]
+    command = [sys.executable, "-m", "flexred.reduction.cli", "regen", "--cache-dir", cache_dir, *extra]
     env = dict(os.environ, MPLBACKEND="Agg")
     start = time.perf_counter()
     done = subprocess.run(command, check=True, capture_output=True, text=True, cwd=REPO, env=env)
@@ -93,8 +93,8 @@ def _mapped_casadi(function, N: int, parallelization: str):
 def evaluation_table(models: list[str], N: int, N_baseline: int, repeat: int) -> dict:
     import sympy as sp
 
-    import codegen
-    from codegen import cache
+    from flexred import codegen
+    from flexred.codegen import cache
 
     rng = np.random.default_rng(0)
     latency: dict = {}

@@ -6,13 +6,13 @@ Run from the repository root::
     python benchmarks/sweep.py --models coupled --large 0:90:46,0:180:91
 
 Every figure of a table comes from the same run, the same grid and the same M(θ), K(θ)
-(``codegen.load(name).M_K_batch``), shift 0.2, order 2n - 1 (the sweep's default). Each time is
+(``flexred.codegen.load(name).M_K_batch``), shift 0.2, order 2n - 1 (the sweep's default). Each time is
 the best of ``--repeat`` runs (the machine is shared; expect ±30 % between runs).
 
-* **flexred sweep, default**: :func:`reduction.sweep.sweep` as a user calls it (``executor="auto"``,
+* **flexred sweep, default**: :func:`flexred.reduction.sweep.sweep` as a user calls it (``executor="auto"``,
   step responses on 501 samples of [0, 5], poles, the Dataset), without a file;
 * **flexred sweep, no step errors**: the same with ``horizon=None``;
-* **flexred reduction only**: the batched kernel of :mod:`reduction.sweep_kernel` (modal form,
+* **flexred reduction only**: the batched kernel of :mod:`flexred.reduction.sweep_kernel` (modal form,
   closed-form shifted Gramians, square-root balancing and truncation) on *every* configuration
   (no de-duplication), i.e. the same work as the python-control loop;
 * **python-control loop**: per configuration ``control.ss`` of ``(A - aI, B, C, 0)``,
@@ -54,15 +54,15 @@ def _best(fn, repeat: int) -> float:
 
 
 def _grid(text: str):
-    from reduction.sweep import parse_axis
+    from flexred.reduction.sweep import parse_axis
 
     t2, t3 = text.split(",")
     return parse_axis(t2, "theta2").degrees, parse_axis(t3, "theta3").degrees
 
 
 def _setup(name: str, t2, t3):
-    import codegen
-    from reduction.sweep import _default_parameters
+    from flexred import codegen
+    from flexred.reduction.sweep import _default_parameters
 
     model = codegen.load(name)
     params = _default_parameters(model)
@@ -77,8 +77,8 @@ def bench_model(name: str, t2, t3, shift: float, repeat: int) -> dict:
     import control
     from slycot import sb03od
 
-    from reduction import sweep_kernel as kernel
-    from reduction.sweep import sweep
+    from flexred.reduction import sweep_kernel as kernel
+    from flexred.reduction.sweep import sweep
 
     model, params, M, K = _setup(name, t2, t3)
     N, n = M.shape[0], M.shape[1]
@@ -170,8 +170,8 @@ def print_table(rows: list[dict]) -> None:
 
 def bench_large(name: str, t2, t3, shift: float) -> None:
     """Serial vs local processes vs auto for the default sweep on a larger grid (one run each)."""
-    import reduction.sweep as sweep_module
-    from reduction.executors import local_cores
+    import flexred.reduction.sweep as sweep_module
+    from flexred.reduction.executors import local_cores
 
     model, params, _, _ = _setup(name, t2[:1], t3[:1])
     N = t2.size * t3.size
@@ -212,7 +212,7 @@ def main(argv=None) -> int:
 
     import control
 
-    from reduction.executors import local_cores
+    from flexred.reduction.executors import local_cores
 
     t2, t3 = _grid(args.grid)
     print(

@@ -1,12 +1,12 @@
 """flexred code generation: casadi functions for configuration-dependent M(θ), K(θ).
 
-The symbolic models of :mod:`models.manipulator.symbolic` are translated into a casadi SX
-Function, compiled C and vectorized numpy code (:mod:`codegen.generate`), cached on disk
-(:mod:`codegen.cache`) and evaluated over many configurations (:mod:`codegen.evaluate`).
+The symbolic models of :mod:`flexred.models.manipulator.symbolic` are translated into a casadi SX
+Function, compiled C and vectorized numpy code (:mod:`flexred.codegen.generate`), cached on disk
+(:mod:`flexred.codegen.cache`) and evaluated over many configurations (:mod:`flexred.codegen.evaluate`).
 
 Examples
 --------
->>> import codegen, numpy as np                                   # doctest: +SKIP
+>>> import numpy as np; from flexred import codegen                                   # doctest: +SKIP
 >>> model = codegen.load("full13")                                 # doctest: +SKIP
 >>> M, K = model.M_K_batch(np.zeros((100, 3)), params)             # doctest: +SKIP
 >>> M.shape                                                        # doctest: +SKIP
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 
-from models.errors import CacheError, FlexredValueError
+from flexred.models.errors import CacheError, FlexredValueError
 
 from .evaluate import AUTO_PREFERENCE, BACKENDS, KIND_OF_BACKEND, GeneratedModel, check_backend
 
@@ -32,7 +32,7 @@ __all__ = [
     "source_hash",
 ]
 
-#: Names of the manipulator models provided by :func:`models.manipulator.symbolic.symbolic_model`.
+#: Names of the manipulator models provided by :func:`flexred.models.manipulator.symbolic.symbolic_model`.
 MODEL_NAMES = ("full13", "tangential", "radial", "coupled")
 
 
@@ -43,8 +43,8 @@ def _check_name(name: str) -> str:
 
 
 def symbolic_model(name: str):
-    """The symbolic model ``name`` (:func:`models.manipulator.symbolic.symbolic_model`, cached there)."""
-    from models.manipulator.symbolic import symbolic_model as derive
+    """The symbolic model ``name`` (:func:`flexred.models.manipulator.symbolic.symbolic_model`, cached there)."""
+    from flexred.models.manipulator.symbolic import symbolic_model as derive
 
     return derive(_check_name(name))
 
@@ -53,17 +53,17 @@ def source_hash(name: str, cache_dir: str | os.PathLike | None = None, *, write:
     """``source_hash`` of model ``name`` without deriving it.
 
     Equal to ``symbolic_model(name).source_hash``
-    (:func:`models.manipulator.symbolic.source_hash` of
-    :func:`~models.manipulator.energies.default_energies`). Computing it costs building the
-    energies (sympy), not the derivation; while the sources of :mod:`models.manipulator` are
+    (:func:`flexred.models.manipulator.symbolic.source_hash` of
+    :func:`~flexred.models.manipulator.energies.default_energies`). Computing it costs building the
+    energies (sympy), not the derivation; while the sources of :mod:`flexred.models.manipulator` are
     unchanged it is taken from a memo in the cache directory
-    (:func:`codegen.cache.remembered_source_hash`), so a warm :func:`load` imports no sympy.
+    (:func:`flexred.codegen.cache.remembered_source_hash`), so a warm :func:`load` imports no sympy.
     """
     from .cache import remembered_source_hash
 
     def compute() -> str:
-        from models.manipulator import symbolic
-        from models.manipulator.energies import default_energies
+        from flexred.models.manipulator import symbolic
+        from flexred.models.manipulator.energies import default_energies
 
         return symbolic.source_hash(default_energies(), name)
 
@@ -139,10 +139,10 @@ def load(
     Parameters
     ----------
     name : {"full13", "tangential", "radial", "coupled"}
-        Model name (see :func:`models.manipulator.symbolic.symbolic_model`).
+        Model name (see :func:`flexred.models.manipulator.symbolic.symbolic_model`).
     backend : {"auto", "casadi-c", "casadi", "numpy"}
         Evaluation back end; ``"auto"`` takes the first available of
-        :data:`~codegen.evaluate.AUTO_PREFERENCE` (compiled C when a C compiler exists).
+        :data:`~flexred.codegen.evaluate.AUTO_PREFERENCE` (compiled C when a C compiler exists).
     cache_dir : path-like, optional
         Cache directory (default: ``$FLEXRED_CACHE_DIR`` or the user cache directory).
     compile : bool
@@ -153,7 +153,7 @@ def load(
     -------
     GeneratedModel
         Its :attr:`~GeneratedModel.cache_status` says whether the cache entry was ``"new"``,
-        ``"changed"``, ``"unchanged"`` or ``"repaired"`` (:class:`codegen.cache.CacheReport`,
+        ``"changed"``, ``"unchanged"`` or ``"repaired"`` (:class:`flexred.codegen.cache.CacheReport`,
         with the key and hashes, is :attr:`~GeneratedModel.cache_report`). Variants of a model
         (other energies, same name) have their own entries, so alternating between them
         rebuilds nothing.
@@ -186,15 +186,15 @@ def from_symbolic(
     cache_dir: str | os.PathLike | None = None,
     compile: bool = True,
 ) -> GeneratedModel:
-    """Like :func:`load`, for a given :class:`~models.manipulator.symbolic.SymbolicModel`.
+    """Like :func:`load`, for a given :class:`~flexred.models.manipulator.symbolic.SymbolicModel`.
 
     Raises
     ------
     FlexredTypeError
         ``model`` is not a SymbolicModel.
     """
-    from models.errors import FlexredTypeError
-    from models.manipulator.symbolic import SymbolicModel
+    from flexred.models.errors import FlexredTypeError
+    from flexred.models.manipulator.symbolic import SymbolicModel
 
     if not isinstance(model, SymbolicModel):
         raise FlexredTypeError(f"model = {model!r} is a {type(model).__name__}, expected a SymbolicModel")

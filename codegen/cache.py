@@ -48,7 +48,7 @@ from typing import Mapping
 
 import casadi
 
-from models.errors import CacheError, FlexredValueError
+from flexred.models.errors import CacheError, FlexredValueError
 
 from .version import GENERATOR_VERSION, function_name
 
@@ -198,7 +198,7 @@ class CacheEntry:
 
 @dataclass(frozen=True)
 class CacheReport:
-    """What the cache did when a :class:`~codegen.evaluate.GeneratedModel` was loaded.
+    """What the cache did when a :class:`~flexred.codegen.evaluate.GeneratedModel` was loaded.
 
     Attributes
     ----------
@@ -276,7 +276,7 @@ HASH_MEMO = "source-hashes.json"
 
 
 def source_fingerprint() -> str:
-    """SHA-256 of every module of :mod:`models.manipulator` and of the sympy version.
+    """SHA-256 of every module of :mod:`flexred.models.manipulator` and of the sympy version.
 
     The default energies and their ``source_hash`` are a pure function of these sources, so
     a ``source_hash`` remembered under this fingerprint (:func:`remembered_source_hash`) is
@@ -284,7 +284,9 @@ def source_fingerprint() -> str:
     """
     from importlib.metadata import version
 
-    import models.manipulator
+    import flexred.models.manipulator
+
+    from flexred import models
 
     digest = hashlib.sha256(f"sympy={version('sympy')}|format={MANIFEST_FORMAT}".encode())
     for path in sorted(Path(models.manipulator.__file__).parent.glob("*.py")):

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import casadi
 
-from models.errors import CacheError
+from flexred.models.errors import CacheError
 
 __all__ = ["CompilerUnavailableError", "find_c_compiler", "compile_shared_library"]
 

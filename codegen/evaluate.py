@@ -25,7 +25,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from models.errors import (
+from flexred.models.errors import (
     DimensionError,
     FlexredTypeError,
     FlexredValueError,
@@ -45,7 +45,7 @@ __all__ = [
 
 #: Names of the concrete back ends.
 BACKENDS = ("casadi-c", "casadi", "numpy")
-#: The cache artefact each back end evaluates (see :mod:`codegen.cache`).
+#: The cache artefact each back end evaluates (see :mod:`flexred.codegen.cache`).
 KIND_OF_BACKEND = {"casadi-c": "library", "casadi": "function", "numpy": "numpy"}
 #: Order in which ``backend="auto"`` tries the back ends (see benchmarks/codegen_bench.py): compiled C
 #: is the fastest for the 13-coordinate model at every N measured (tied with numpy for N >= 10⁴,
@@ -340,7 +340,7 @@ class GeneratedModel:
         Parameters
         ----------
         manifest : Mapping
-            The cache manifest of the model (see :mod:`codegen.cache`).
+            The cache manifest of the model (see :mod:`flexred.codegen.cache`).
         backend : {"casadi-c", "casadi", "numpy"}
             Concrete back end.
         path : path-like
@@ -390,7 +390,7 @@ class GeneratedModel:
     @property
     def cache_status(self) -> str | None:
         """``"new"``, ``"changed"``, ``"unchanged"``, ``"repaired"`` or ``"rebuilt"`` (see
-        :class:`codegen.cache.CacheReport`); None without a :attr:`cache_report`."""
+        :class:`flexred.codegen.cache.CacheReport`); None without a :attr:`cache_report`."""
         return None if self.cache_report is None else self.cache_report.status
 
     @property
@@ -421,7 +421,7 @@ class GeneratedModel:
 
         Examples
         --------
-        >>> import codegen, numpy as np                       # doctest: +SKIP
+        >>> import numpy as np; from flexred import codegen                       # doctest: +SKIP
         >>> model = codegen.load("tangential")                 # doctest: +SKIP
         >>> M, K = model.M_K_batch(np.zeros((4, 3)), params)   # doctest: +SKIP
         """
@@ -479,7 +479,7 @@ class GeneratedModel:
         -------
         models.second_order.SecondOrderModel
         """
-        from models.second_order import SecondOrderModel
+        from flexred.models.second_order import SecondOrderModel
 
         M, K = self.M_K(angles, params)
         return SecondOrderModel(  # checks symmetry and definiteness itself

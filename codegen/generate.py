@@ -1,4 +1,4 @@
-"""Translate a :class:`~models.manipulator.symbolic.SymbolicModel` into numeric code.
+"""Translate a :class:`~flexred.models.manipulator.symbolic.SymbolicModel` into numeric code.
 
 Three artefacts are generated from the sympy expressions of ``M(θ, p)`` and ``K(θ, p)``,
 never retyped:
@@ -7,13 +7,13 @@ never retyped:
   built by :func:`to_casadi_function` (a recursive translator over the sympy expression
   tree into casadi ``SX``, sharing repeated subtrees);
 * C source of that function (casadi's ``CodeGenerator``), compiled into a shared library by
-  :func:`codegen.compiler.compile_shared_library` (``gcc -O2 -shared -fPIC``);
+  :func:`flexred.codegen.compiler.compile_shared_library` (``gcc -O2 -shared -fPIC``);
 * the source text of a vectorized numpy evaluator (:func:`numpy_source`; sympy's
   common-subexpression elimination and its numpy printer), which evaluates ``M`` and ``K``
   over arrays of configurations in one pass.
 
 The ordering of the inputs is recorded by :func:`function_docstring` and, with the rest of
-the model's metadata, in the cache manifest (:mod:`codegen.cache`), because casadi Functions
+the model's metadata, in the cache manifest (:mod:`flexred.codegen.cache`), because casadi Functions
 cannot carry arbitrary metadata.
 """
 
@@ -26,7 +26,7 @@ import casadi
 import numpy as np
 import sympy as sp
 
-from models.errors import FlexredTypeError, FlexredValueError
+from flexred.models.errors import FlexredTypeError, FlexredValueError
 
 from .version import GENERATOR_VERSION, function_name
 

@@ -1,11 +1,11 @@
-"""A small hand-built :class:`~models.manipulator.symbolic.SymbolicModel` for tests and benchmarks.
+"""A small hand-built :class:`~flexred.models.manipulator.symbolic.SymbolicModel` for tests and benchmarks.
 
 Two point masses on a spatial two-link arm with one flexible tip deflection per link
 (coordinates ``θ1, θ2, v2, θ3, v3``): ``M(θ)`` is the Hessian of the kinetic energy in the
 velocities at zero deflection and ``K(θ)`` the Hessian of the potential energy, so both
 depend on the angles through sines and cosines, and ``M`` is symmetric positive definite
 for positive masses, inertias and lengths. It exercises the code generator independently of
-the (slower) derivation of the manipulator in :mod:`models.manipulator`.
+the (slower) derivation of the manipulator in :mod:`flexred.models.manipulator`.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from functools import lru_cache
 import numpy as np
 import sympy as sp
 
-from models.manipulator.symbolic import SymbolicModel
+from flexred.models.manipulator.symbolic import SymbolicModel
 
 __all__ = ["toy_model", "TOY_PARAMETER_NAMES"]
 

@@ -1,10 +1,10 @@
 """flexred models: energies, symbolic derivations and numeric model objects of flexible arms.
 
-Importing :mod:`models` is cheap: the sympy-based derivations live in submodules that are
+Importing :mod:`flexred.models` is cheap: the sympy-based derivations live in submodules that are
 imported on demand.
 """
 
-from models.errors import (  # noqa: F401  (re-exported)
+from flexred.models.errors import (  # noqa: F401  (re-exported)
     FlexredError,
     FlexredTypeError,
     FlexredValueError,

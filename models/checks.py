@@ -1,11 +1,11 @@
-"""Validation of scalar arguments, shared by :mod:`models`, :mod:`codegen` and :mod:`reduction`.
+"""Validation of scalar arguments, shared by :mod:`flexred.models`, :mod:`flexred.codegen` and :mod:`flexred.reduction`.
 
 Each check returns the value converted to a plain Python number, or raises an error of
-:mod:`models.errors` whose message names the argument, the value it got and what is allowed.
+:mod:`flexred.models.errors` whose message names the argument, the value it got and what is allowed.
 
 Examples
 --------
->>> from models.checks import check_positive_real
+>>> from flexred.models.checks import check_positive_real
 >>> check_positive_real(0.2, "shift")
 0.2
 """
@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = ["describe", "check_real_scalar", "check_positive_real", "check_integer"]
 

@@ -1,4 +1,4 @@
-"""The exception hierarchy shared by :mod:`models`, :mod:`codegen` and :mod:`reduction`.
+"""The exception hierarchy shared by :mod:`flexred.models`, :mod:`flexred.codegen` and :mod:`flexred.reduction`.
 
 Every exception subclasses a builtin (``ValueError`` or ``TypeError``) so that callers who
 do not know flexred can still catch it, and every message names the offending argument,
@@ -6,7 +6,7 @@ the value it got and what is allowed.
 
 Examples
 --------
->>> from models.errors import FlexredValueError
+>>> from flexred.models.errors import FlexredValueError
 >>> issubclass(FlexredValueError, ValueError)
 True
 """

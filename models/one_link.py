@@ -59,7 +59,7 @@ Model objects:
 
 Examples
 --------
->>> from models.one_link import OneLinkArm
+>>> from flexred.models.one_link import OneLinkArm
 >>> arm = OneLinkArm()
 >>> [round(float(w), 2) for w in arm.natural_frequencies(4)]
 [15.42, 49.96, 104.25, 178.27]
@@ -76,8 +76,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq
 
-from models.checks import check_integer, check_positive_real, check_real_scalar
-from models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.models.checks import check_integer, check_positive_real, check_real_scalar
+from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = [
     "pinned_free_roots",
@@ -230,7 +230,7 @@ def pinned_free_roots(count: int) -> np.ndarray:
 
     Examples
     --------
-    >>> from models.one_link import pinned_free_roots
+    >>> from flexred.models.one_link import pinned_free_roots
     >>> [round(float(x), 4) for x in pinned_free_roots(3)]
     [3.9266, 7.0686, 10.2102]
     """
@@ -263,7 +263,7 @@ def tip_zero_roots(count: int) -> np.ndarray:
 
     Examples
     --------
-    >>> from models.one_link import tip_zero_roots
+    >>> from flexred.models.one_link import tip_zero_roots
     >>> [round(float(2 * c**2), 3) for c in tip_zero_roots(2)]
     [11.187, 60.452]
     """
@@ -319,7 +319,7 @@ class ModalModel:
     output_name: str = "tip displacement [m]"
 
     def __post_init__(self) -> None:
-        from models.errors import DimensionError
+        from flexred.models.errors import DimensionError
 
         object.__setattr__(self, "rigid_residue", check_real_scalar(self.rigid_residue, "rigid_residue"))
         object.__setattr__(self, "feedthrough", check_real_scalar(self.feedthrough, "feedthrough"))
@@ -469,7 +469,7 @@ class PoleZeroModel:
 
     Examples
     --------
-    >>> from models.one_link import PoleZeroModel
+    >>> from flexred.models.one_link import PoleZeroModel
     >>> H = PoleZeroModel.from_monic(1.0, zeros=[2.0, 3.0], frequencies=[1.0])
     >>> # H(s) = (s^2 - 4)(s^2 - 9) / (s^2 (s^2 + 1)): biproper
     >>> round(H.feedthrough, 12), round(H.rigid_body_gain, 12)
@@ -671,7 +671,7 @@ class OneLinkArm:
 
     Examples
     --------
-    >>> from models.one_link import OneLinkArm
+    >>> from flexred.models.one_link import OneLinkArm
     >>> arm = OneLinkArm()
     >>> H = arm.pole_zero_truncation(50)
     >>> bool(abs(H.evaluate(3.0j) / arm.transfer_function(3.0j) - 1) < 1e-3)
@@ -860,7 +860,7 @@ def report_tenth_order_model(values: str = "printed") -> PoleZeroModel:
     Parameters
     ----------
     values : {"printed", "exact"}
-        ``"printed"``: the numbers of Table 1 (:mod:`models.report.example1`);
+        ``"printed"``: the numbers of Table 1 (:mod:`flexred.models.report.example1`);
         ``"exact"``: the roots computed by :class:`OneLinkArm` (``a = l = 1``).
 
     Returns
@@ -874,7 +874,7 @@ def report_tenth_order_model(values: str = "printed") -> PoleZeroModel:
         Unknown ``values``.
     """
     if values == "printed":
-        from models.report.example1 import TABLE1_POLES, TABLE1_ZEROS
+        from flexred.models.report.example1 import TABLE1_POLES, TABLE1_ZEROS
 
         zeros = [p.value for p in TABLE1_ZEROS]
         frequencies = [p.value for p in TABLE1_POLES[1:]]
@@ -928,7 +928,7 @@ def symbolic_tip_transfer_function() -> SymbolicDerivation:
     The Laplace-transformed beam equation :math:`EI\,Y'''' + \rho A s^2 Y = 0` has the general
     solution :math:`Y = A\cosh\mu x + B\sinh\mu x + C\cos\mu x + D\sin\mu x`; the boundary
     conditions :math:`Y(0) = 0`, :math:`EI\,Y''(0) = -T`, :math:`Y''(l) = 0`, :math:`Y'''(l) = 0`
-    fix :math:`A..D`, and :math:`G = Y(l)/T`. (Imports sympy; not used by :mod:`reduction`.)
+    fix :math:`A..D`, and :math:`G = Y(l)/T`. (Imports sympy; not used by :mod:`flexred.reduction`.)
 
     Returns
     -------

@@ -1,7 +1,7 @@
 r"""Numeric second-order models :math:`M \ddot q + K q = B u`, :math:`y = C q`.
 
 :class:`SecondOrderModel` is the hand-over object between the model builders (Example 1, the
-manipulator's ``M(θ)``, ``K(θ)``) and :mod:`reduction`. It is immutable: the arrays are
+manipulator's ``M(θ)``, ``K(θ)``) and :mod:`flexred.reduction`. It is immutable: the arrays are
 read-only copies of what it was given, validated once.
 
 Examples
@@ -9,7 +9,7 @@ Examples
 A free mass (rigid-body mode) coupled by a spring to a second mass:
 
 >>> import numpy as np
->>> from models.second_order import SecondOrderModel
+>>> from flexred.models.second_order import SecondOrderModel
 >>> model = SecondOrderModel(
 ...     M=np.diag([1.0, 2.0]), K=np.array([[4.0, -4.0], [-4.0, 4.0]]),
 ...     B=np.array([[1.0], [0.0]]), C=np.array([[0.0, 1.0]]))
@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = ["SecondOrderModel", "SYMMETRY_RTOL", "RIGID_RTOL"]
 

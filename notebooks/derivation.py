@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -69,7 +69,7 @@ def show(label, expr):
 # sign conventions) are documented in `models/manipulator/energies.py`.
 
 # %%
-from models.manipulator.energies import default_energies, mass_positions
+from flexred.models.manipulator.energies import default_energies, mass_positions
 
 t0 = time.perf_counter()
 energies = default_energies()
@@ -105,7 +105,7 @@ print(f"p_3: {sp.count_ops(p3)} operations;  T: {sp.count_ops(energies.T)} opera
       f"{len(energies.T.free_symbols)} symbols")
 rigid = {s: 0 for s in energies.deflections}
 rigid.update({v: 0 for q, v in zip(energies.coordinates, energies.velocities) if q in energies.deflections})
-from models.manipulator.linearize import is_trig_zero, simplify_trig_rational
+from flexred.models.manipulator.linearize import is_trig_zero, simplify_trig_rational
 
 rates = [v for q, v in zip(energies.coordinates, energies.velocities) if q in energies.angles]
 M_rigid = sp.hessian(energies.T.xreplace(rigid), rates).applyfunc(lambda x: simplify_trig_rational(x, energies.angles))
@@ -131,12 +131,12 @@ for physical, normalized in energies.normalization.items():
 # $\frac{d}{dt}\frac{\partial T}{\partial\dot q_i} - \frac{\partial T}{\partial q_i} +
 # \frac{\partial U}{\partial q_i} = f_i$ for the 13 coordinates, with $q, \dot q, \ddot q$ as
 # independent symbols. They are long (the full nonlinear kinematics); nothing downstream needs
-# them, but they can be exported (`models.manipulator.lagrange.export_equations`). The last three
+# them, but they can be exported (`flexred.models.manipulator.lagrange.export_equations`). The last three
 # (link 3's tip rotations) contain no inertia at all: these coordinates carry no mass, their
 # equations are static constraints, which is why they can be condensed out exactly (section 2.3).
 
 # %%
-from models.manipulator.lagrange import lagrange_equations
+from flexred.models.manipulator.lagrange import lagrange_equations
 
 t0 = time.perf_counter()
 equations = lagrange_equations(energies)
@@ -155,7 +155,7 @@ for q, r in list(zip(equations.coordinates, equations.residuals))[-3:]:
 # depends on $\theta_2, \theta_3$ and is singular: the six tip rotations move no mass.
 
 # %%
-from models.manipulator.symbolic import derive, symbolic_model
+from flexred.models.manipulator.symbolic import derive, symbolic_model
 
 t0 = time.perf_counter()
 derivation = derive(energies)  # linearization + condensation + normalization, cached per energies
@@ -163,7 +163,7 @@ print(f"linearized and condensed in {time.perf_counter() - t0:.1f} s")
 lin = derivation.linearized
 show("K", lin.K)
 show(r"M_{\theta_3\theta_3}", simplify_trig_rational(lin.M[7, 7], energies.angles))
-from models.manipulator.parameters import DEFAULT_PHYSICAL
+from flexred.models.manipulator.parameters import DEFAULT_PHYSICAL
 
 values = {energies.symbol(n): v for n, v in DEFAULT_PHYSICAL.as_dict().items()}
 values.update(zip(energies.angles, (0.3, 0.7, 1.1)))  # a generic configuration [rad]
@@ -211,9 +211,9 @@ print("source hash of the radial model:", radial.source_hash[:16], "...")
 # %%
 # the printed (OCR-read) and corrected eq. 12, kept with their provenance in the package
 j1, j2, j3, m, l, k, kt = energies.normalized_parameters
-from models.report.section22 import CORRECTED_KR as corrected_Kr
-from models.report.section22 import PRINTED_KR as printed_Kr
-from models.report.section22 import PRINTED_MR as printed_Mr
+from flexred.models.report.section22 import CORRECTED_KR as corrected_Kr
+from flexred.models.report.section22 import PRINTED_KR as printed_Kr
+from flexred.models.report.section22 import PRINTED_MR as printed_Mr
 
 printed_Kr
 
@@ -270,8 +270,8 @@ assert differing_entries(radial_stiff.K, radial.K.subs(k, 2 * k)) == []  # stiff
 # entry unchanged and builds nothing, and `flexred regen --check` agrees.
 
 # %%
-import codegen
-from reduction.cli import main as flexred
+from flexred import codegen
+from flexred.reduction.cli import main as flexred
 
 
 def show(label, generated_model):
@@ -300,7 +300,7 @@ assert flexred(["regen", "--check", "--no-compile", "--model", "radial"]) == 0  
 # with $k \to 2k$.
 
 # %%
-from models.manipulator.parameters import DEFAULT_NORMALIZED
+from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
 
 params = DEFAULT_NORMALIZED
 angles = np.deg2rad([0.0, 60.0, 60.0])
@@ -320,7 +320,7 @@ assert np.allclose(model_stiff.M, M_k2, rtol=1e-13, atol=0) and np.allclose(mode
 # below) and order 7 (of 8 states):
 
 # %%
-from reduction import shifted_balanced_truncation
+from flexred.reduction import shifted_balanced_truncation
 
 for label, full in (("default link 2", model), ("stiffer link 2", model_stiff)):
     result = shifted_balanced_truncation(full, order=7, shift=0.2)
@@ -342,9 +342,9 @@ for label, full in (("default link 2", model), ("stiffer link 2", model_stiff)):
 # polynomial arithmetic (below 1e-8 of the largest coefficient).
 
 # %%
-from models.manipulator.identify import second_order_transfer_coefficients, state_space_transfer_coefficients
-from models.report import example2 as printed
-from reduction.reproduce import example2
+from flexred.models.manipulator.identify import second_order_transfer_coefficients, state_space_transfer_coefficients
+from flexred.models.report import example2 as printed
+from flexred.reduction.reproduce import example2
 
 num, den = second_order_transfer_coefficients(model.M, model.K, model.B, model.C)
 rows = example2.compare_with_print(num, den, printed.FULL_NUMERATORS, printed.FULL_DENOMINATOR)
@@ -404,7 +404,7 @@ print("reduced poles with Re > 0:", np.array2string(poles[poles.real > 1e-6], pr
 # (`DEFAULT_NORMALIZED`, `EXAMPLE2_SHIFT`) therefore keep 10 digits, and reproduce all of them:
 
 # %%
-from models.manipulator.parameters import EXAMPLE2_SHIFT
+from flexred.models.manipulator.parameters import EXAMPLE2_SHIFT
 
 shift_identified = shift
 shift = EXAMPLE2_SHIFT

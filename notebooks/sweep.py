@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -17,7 +17,7 @@
 # # The configuration sweep
 #
 # The linear models of the Self-Mobile Space Manipulator, $M(\theta)\,q'' + K(\theta)\,q = B\,u$,
-# $y = C\,q$, change with the joint angles. `reduction.sweep` evaluates $M$ and $K$ over a grid
+# $y = C\,q$, change with the joint angles. `flexred.reduction.sweep` evaluates $M$ and $K$ over a grid
 # of angles in one batched call, reduces every configuration by shifted balanced truncation
 # (section 3 of the report) and returns an xarray Dataset. This notebook runs a small sweep of
 # the report's radial model (Example 2: inputs τ2, τ3; outputs the four coordinates) and plots
@@ -33,7 +33,7 @@
 import matplotlib.pyplot as plt
 import numpy as np
 
-from reduction.sweep import sweep
+from flexred.reduction.sweep import sweep
 
 SHIFT, ORDER = 0.2, 7
 ds = sweep("radial", theta2="0:90:4", theta3="0:180:37", order=ORDER, shift=SHIFT, progress=False)
@@ -77,8 +77,8 @@ import json
 
 import control
 
-import codegen
-from reduction.metrics import sampled_step_response
+from flexred import codegen
+from flexred.reduction.metrics import sampled_step_response
 
 model = codegen.load("radial")
 params = json.loads(ds.attrs["parameters_json"])  # the parameter values the sweep used

@@ -1,6 +1,6 @@
 """Input checks shared by the reduction functions (private).
 
-Every check raises an exception from :mod:`models.errors` whose message names the argument, the
+Every check raises an exception from :mod:`flexred.models.errors` whose message names the argument, the
 value it got and what is allowed. The checks are cheap (a few microseconds for the small systems
 of a configuration sweep) so that even the array-level path runs them on every call.
 """
@@ -12,9 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from models.checks import check_positive_real, check_real_scalar  # noqa: F401  (re-exported)
-from models.checks import describe as _describe
-from models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.models.checks import check_positive_real, check_real_scalar  # noqa: F401  (re-exported)
+from flexred.models.checks import describe as _describe
+from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = [
     "as_real_matrix",
@@ -198,7 +198,7 @@ def system_arrays(sys: Any, name: str = "sys") -> tuple[np.ndarray, np.ndarray, 
     import control  # local import keeps `import reduction._validation` cheap
 
     # Imported here to avoid import cycles (result imports this module indirectly).
-    from reduction.result import ReductionResult
+    from flexred.reduction.result import ReductionResult
 
     if isinstance(sys, ReductionResult):
         sys = sys.reduced
@@ -219,7 +219,7 @@ def system_arrays(sys: Any, name: str = "sys") -> tuple[np.ndarray, np.ndarray, 
                 f"{name} given as a tuple must be (A, B, C, D) with 4 entries, got {len(sys)} entries"
             )
         return check_state_space_arrays(*sys)
-    from models.second_order import SecondOrderModel
+    from flexred.models.second_order import SecondOrderModel
 
     if isinstance(sys, SecondOrderModel):
         ss = sys.to_statespace()

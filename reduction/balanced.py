@@ -1,8 +1,8 @@
 r"""Square-root balanced truncation of asymptotically stable systems (array level).
 
 The functions here work on plain arrays and are the inner loop of the configuration sweep, so
-they avoid building ``control.StateSpace`` objects. :func:`reduction.balanced_truncation` and
-:func:`reduction.shifted_balanced_truncation` wrap them for system objects.
+they avoid building ``control.StateSpace`` objects. :func:`flexred.reduction.balanced_truncation` and
+:func:`flexred.reduction.shifted_balanced_truncation` wrap them for system objects.
 
 Method
 ------
@@ -41,7 +41,7 @@ the product ``P Q``):
   (``fact='F'``), which makes the whole computation cheaper than two independent ``SB03OD``
   calls, and it gives the real parts of the poles for the stability check.
 
-Checks, each raising :class:`models.errors.StabilityError` instead of returning a junk Gramian:
+Checks, each raising :class:`flexred.models.errors.StabilityError` instead of returning a junk Gramian:
 the stability margin ``-max Re λ(A)`` must exceed :data:`DEFAULT_STABILITY_MARGIN_RTOL` times
 ``||A||_F`` (the rounding resolution of defective poles), SB03OD must report no (near)
 singularity, and both factors must pass the relative Lyapunov residual test
@@ -63,9 +63,9 @@ import scipy.linalg
 import scipy.linalg.lapack
 from slycot._wrapper import sb03od as _slicot_sb03od  # f2py layer, see _sb03od_factor
 
-from models.errors import FlexredTypeError, FlexredValueError, MinimalityError, StabilityError
-from reduction._validation import check_order, check_real_scalar, check_state_space_arrays
-from reduction.result import read_only
+from flexred.models.errors import FlexredTypeError, FlexredValueError, MinimalityError, StabilityError
+from flexred.reduction._validation import check_order, check_real_scalar, check_state_space_arrays
+from flexred.reduction.result import read_only
 
 __all__ = [
     "DEFAULT_LYAPUNOV_RTOL",
@@ -157,7 +157,7 @@ class BalancedTruncationArrays:
         The shift ``a`` that was applied (0 for plain balanced truncation).
     T, T_inv : numpy.ndarray or None
         Full balancing transformation, shapes (n, n), when asked for (see
-        :class:`reduction.BalancingTransform`).
+        :class:`flexred.reduction.BalancingTransform`).
     """
 
     A: np.ndarray
@@ -339,7 +339,7 @@ def gramian_factors(
     """Cholesky factors of the Gramians of ``(A, B, C)`` and the Hankel singular values.
 
     No input validation beyond stability: callers pass arrays checked by
-    :func:`reduction._validation.check_state_space_arrays`.
+    :func:`flexred.reduction._validation.check_state_space_arrays`.
 
     Parameters
     ----------
@@ -397,7 +397,7 @@ def hankel_singular_values(A, B, C, *, shift: float = 0.0) -> np.ndarray:
     Examples
     --------
     >>> import numpy as np
-    >>> from reduction.balanced import hankel_singular_values
+    >>> from flexred.reduction.balanced import hankel_singular_values
     >>> # 1/(s + 1): one state, sigma_1 = 1/2
     >>> hankel_singular_values(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]])).round(12)
     array([0.5])
@@ -446,7 +446,7 @@ def balanced_truncation_arrays(
 
     The lean array-level entry point (used by the configuration sweep): inputs are validated
     (cheap checks), but no system objects are built. ``shift = 0`` is plain balanced truncation;
-    :func:`reduction.shifted.shifted_balanced_truncation_arrays` requires ``shift > 0``.
+    :func:`flexred.reduction.shifted.shifted_balanced_truncation_arrays` requires ``shift > 0``.
 
     Parameters
     ----------
@@ -503,7 +503,7 @@ def balanced_truncation_arrays(
     Examples
     --------
     >>> import numpy as np
-    >>> from reduction.balanced import balanced_truncation_arrays
+    >>> from flexred.reduction.balanced import balanced_truncation_arrays
     >>> A = np.diag([-1.0, -2.0, -50.0]); B = np.ones((3, 1)); C = np.ones((1, 3))
     >>> out = balanced_truncation_arrays(A, B, C, np.zeros((1, 1)), 2)
     >>> out.A.shape, bool(out.error_bound < 0.02)

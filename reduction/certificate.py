@@ -109,9 +109,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from models.errors import FlexredValueError
-from reduction._validation import check_positive_real, system_arrays
-from reduction.result import read_only
+from flexred.models.errors import FlexredValueError
+from flexred.reduction._validation import check_positive_real, system_arrays
+from flexred.reduction.result import read_only
 
 __all__ = [
     "HorizonCertificate",
@@ -175,7 +175,7 @@ def error_system(full, reduced) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     DimensionError
         If the input or output counts differ.
     """
-    from models.errors import DimensionError
+    from flexred.models.errors import DimensionError
 
     A, B, C, D = system_arrays(full, "full")
     Ar, Br, Cr, Dr = system_arrays(reduced, "reduced")
@@ -504,7 +504,7 @@ def certified_shift(sys, order: int, horizon: float, *, method: str = "shifted_b
     horizon : float
         ``T > 0``.
     method : str
-        Name in :data:`reduction.methods.METHODS`.
+        Name in :data:`flexred.reduction.methods.METHODS`.
     shifts : array_like, optional
         Candidate shifts; default ``logspace(-3, 1, 13) * max(1, ω_1)`` with ``ω_1`` the
         smallest nonzero pole modulus, together with ``logspace(-1, 1, 5) / T`` (on long horizons
@@ -517,7 +517,7 @@ def certified_shift(sys, order: int, horizon: float, *, method: str = "shifted_b
     FlexredValueError
         If no candidate shift gives a reduced model (the messages of the failures are listed).
     """
-    from reduction.methods import METHODS
+    from flexred.reduction.methods import METHODS
 
     if method not in METHODS:
         raise FlexredValueError(f"method: unknown {method!r} (allowed: {', '.join(sorted(METHODS))})")

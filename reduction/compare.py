@@ -18,11 +18,11 @@ For each case (Example 1, Example 2, the configuration sweep's worst case) and e
     the reduced model has at least as many poles with :math:`|\lambda| \le 10^{-6}\rho` as the
     full one (the rigid-body double poles);
 ``bound``
-    the certified bound :func:`reduction.certificate.horizon_certificate` on the long-horizon
+    the certified bound :func:`flexred.reduction.certificate.horizon_certificate` on the long-horizon
     step error, in the same normalization.
 
 Methods: the report's shifted balanced truncation (``shifted_bt``) and the flexred methods of
-:mod:`reduction.structure` at the case's shift, python-control's ``balred`` (slycot
+:mod:`flexred.reduction.structure` at the case's shift, python-control's ``balred`` (slycot
 ``ab09md``; it keeps every pole with ``Re λ >= 0``), and the report's printed model
 (``printed``, at its order only). A method that fails at an order (an exception, or a model of
 another order) is listed with its reason, never dropped.
@@ -43,8 +43,8 @@ from typing import Callable, Sequence
 import numpy as np
 import scipy.linalg as sla
 
-from models.errors import FlexredValueError
-from reduction._validation import system_arrays
+from flexred.models.errors import FlexredValueError
+from flexred.reduction._validation import system_arrays
 
 __all__ = [
     "CASE_NAMES",
@@ -218,9 +218,9 @@ def _n_samples(horizon: float, *systems_A) -> int:
 def _example1_case() -> CompareCase:
     import control
 
-    from models.one_link import report_tenth_order_model
-    from models.report.example1 import HR_DENOMINATOR, HR_NUMERATOR
-    from reduction.reproduce.example1 import recover_shift
+    from flexred.models.one_link import report_tenth_order_model
+    from flexred.models.report.example1 import HR_DENOMINATOR, HR_NUMERATOR
+    from flexred.reduction.reproduce.example1 import recover_shift
 
     model = report_tenth_order_model()
     full = model.to_statespace()
@@ -237,23 +237,23 @@ def _example1_case() -> CompareCase:
 
 
 def _radial_model(theta3: float, params):
-    from models.manipulator.identify import RADIAL_B, RADIAL_C, radial_matrices
-    from models.second_order import SecondOrderModel
+    from flexred.models.manipulator.identify import RADIAL_B, RADIAL_C, radial_matrices
+    from flexred.models.second_order import SecondOrderModel
 
     M, K = radial_matrices(theta3, params)
     return SecondOrderModel(M, K, np.array(RADIAL_B), np.array(RADIAL_C))
 
 
 def _identified():
-    from models.manipulator.identify import RadialParameters
-    from reduction.reproduce.example2 import identify_parameters_and_shift
+    from flexred.models.manipulator.identify import RadialParameters
+    from flexred.reduction.reproduce.example2 import identify_parameters_and_shift
 
     _, joint = identify_parameters_and_shift()
     return RadialParameters.from_array(joint.x[:5]), float(joint.x[5])
 
 
 def _printed_example2():
-    from models.report import example2 as printed_report
+    from flexred.models.report import example2 as printed_report
 
     den = printed_report.REDUCED_DENOMINATOR.coefficients()
     nums = [[p.coefficients() for p in row] for row in printed_report.REDUCED_NUMERATORS]
@@ -287,8 +287,8 @@ def _common_denominator_realization(nums, den):
 
 
 def _example2_case() -> CompareCase:
-    from models.report import example2 as printed_report
-    from reduction.reproduce.example2 import THETA3
+    from flexred.models.report import example2 as printed_report
+    from flexred.reduction.reproduce.example2 import THETA3
 
     params, shift = _identified()
     full = _radial_model(THETA3, params)
@@ -333,8 +333,8 @@ class SweepWorstCase:
     n_time : int
         Samples on ``[0, T_long]`` (own grid: the largest number used, :func:`_n_samples`).
     source : str
-        ``"reduction.sweep"`` or ``"own grid"`` (a loop over configurations with
-        :func:`reduction.shifted.shifted_balanced_truncation`, an independent cross-check).
+        ``"flexred.reduction.sweep"`` or ``"own grid"`` (a loop over configurations with
+        :func:`flexred.reduction.shifted.shifted_balanced_truncation`, an independent cross-check).
     """
 
     theta2: float
@@ -346,8 +346,8 @@ class SweepWorstCase:
 
 
 def _sweep_parameters():
-    """The package default parameters (:data:`models.manipulator.parameters.DEFAULT_NORMALIZED`)."""
-    from models.manipulator.parameters import DEFAULT_NORMALIZED
+    """The package default parameters (:data:`flexred.models.manipulator.parameters.DEFAULT_NORMALIZED`)."""
+    from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
 
     return DEFAULT_NORMALIZED
 
@@ -360,24 +360,24 @@ def _samples_for(horizon: float, rho: float) -> int:
 def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_grid: bool = False) -> SweepWorstCase:
     """Find the worst configuration of the report's method (order 7, ``a = 0.2``) over a radial sweep.
 
-    The radial model is the generated one (:func:`codegen.load`) with the package default
-    parameters; with ``own_grid=False`` the grid runs through :func:`reduction.sweep.sweep`
+    The radial model is the generated one (:func:`flexred.codegen.load`) with the package default
+    parameters; with ``own_grid=False`` the grid runs through :func:`flexred.reduction.sweep.sweep`
     (the batched kernel), with ``own_grid=True`` through a loop of
-    :func:`reduction.shifted.shifted_balanced_truncation` and this module's exact step
+    :func:`flexred.reduction.shifted.shifted_balanced_truncation` and this module's exact step
     samples (the same definition of the error, an independent implementation).
 
     Parameters
     ----------
     theta2, theta3 : str or sequence of float
-        Grid axes [deg], as for :func:`reduction.sweep.sweep` (``"START:STOP:COUNT"``).
+        Grid axes [deg], as for :func:`flexred.reduction.sweep.sweep` (``"START:STOP:COUNT"``).
 
     Raises
     ------
     FlexredValueError
         Bad grid axes; or no configuration gives an order-7 model.
     """
-    import codegen
-    from reduction.sweep import parse_axis
+    from flexred import codegen
+    from flexred.reduction.sweep import parse_axis
 
     axis2, axis3 = parse_axis(theta2, "sweep_theta2"), parse_axis(theta3, "sweep_theta3")
     model = codegen.load("radial")
@@ -385,7 +385,7 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
     horizon = SWEEP_HORIZONS[1]
     n_configs = axis2.degrees.size * axis3.degrees.size
     if not own_grid:
-        from reduction.sweep import sweep
+        from flexred.reduction.sweep import sweep
 
         n_time = SWEEP_MIN_SAMPLES
         while True:
@@ -402,8 +402,8 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
             )
         i2, i3 = np.unravel_index(int(np.nanargmax(values)), values.shape)
         return SweepWorstCase(float(axis2.degrees[i2]), float(axis3.degrees[i3]), float(values[i2, i3]), n_configs,
-                              n_time, "reduction.sweep")
-    from reduction.shifted import shifted_balanced_truncation
+                              n_time, "flexred.reduction.sweep")
+    from flexred.reduction.shifted import shifted_balanced_truncation
 
     worst = None
     n_time = SWEEP_MIN_SAMPLES
@@ -428,11 +428,11 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
 
 def _sweep_case(use_sweep_module: bool = True, theta2=SWEEP_THETA2, theta3=SWEEP_THETA3) -> CompareCase:
     """The radial model at the configuration of the sweep where the report's method is worst (long horizon)."""
-    import codegen
+    from flexred import codegen
 
     worst = sweep_worst_configuration(theta2, theta3, own_grid=not use_sweep_module)
     full = codegen.load("radial").second_order(np.deg2rad([0.0, worst.theta2, worst.theta3]), _sweep_parameters())
-    from reduction.sweep import parse_axis
+    from flexred.reduction.sweep import parse_axis
 
     def axis_text(label: str, value) -> str:
         degrees = value if isinstance(value, str) else ", ".join(f"{d:g}" for d in parse_axis(value, label).degrees)
@@ -442,7 +442,7 @@ def _sweep_case(use_sweep_module: bool = True, theta2=SWEEP_THETA2, theta3=SWEEP
     return CompareCase(
         name="sweep", title=f"sweep worst case: radial, θ3 = {worst.theta3:g}°",
         description=(
-            f"generated radial model (codegen.load) with the default parameters at θ2 = {worst.theta2:g}°, "
+            f"generated radial model (flexred.codegen.load) with the default parameters at θ2 = {worst.theta2:g}°, "
             f"θ3 = {worst.theta3:g}°: the configuration of the sweep over {grid} [deg] ({worst.n_configs} "
             f"configurations, {worst.source}) where the report's order-{SWEEP_ORDER} model has the largest "
             f"T = {SWEEP_HORIZONS[1]:g} step error ({worst.error:.3g}), a = {SWEEP_SHIFT:g}"
@@ -495,7 +495,7 @@ def _full_peak(full, horizon: float) -> float:
 
 def _measure(case: CompareCase, method: str, order: int, reduced, rho_full: float, n_zero_full: int,
              with_bound: bool, poles=None) -> CompareRow:
-    from reduction.certificate import horizon_certificate
+    from flexred.reduction.certificate import horizon_certificate
 
     if poles is None:
         poles = np.linalg.eigvals(np.asarray(system_arrays(reduced, "reduced")[0]))
@@ -528,12 +528,12 @@ def _reduce(case: CompareCase, method: str, order: int):
             raise FlexredValueError(f"balred returned order {reduced.nstates} (keeps every jω-axis pole)")
         return reduced
     if method == CERTIFIED_SHIFT_METHOD:
-        from reduction.certificate import certified_shift
+        from flexred.reduction.certificate import certified_shift
 
         choice = certified_shift(case.full, order, case.horizons[1], method="shifted_bt",
                                  shifts=case.shift * CERTIFIED_SHIFT_FACTORS)
         return choice.result.reduced
-    from reduction.methods import METHODS
+    from flexred.reduction.methods import METHODS
 
     result = METHODS[method](case.full, order, case.shift)
     return result.reduced
@@ -581,13 +581,13 @@ def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] 
     FlexredValueError
         Unknown case or method names, or a bad sweep grid.
     """
-    from reduction.methods import METHODS
+    from flexred.reduction.methods import METHODS
 
     unknown = [m for m in methods if m not in KNOWN_METHODS and m not in METHODS]
     if unknown:
         raise FlexredValueError(f"methods: unknown {unknown} (allowed: {', '.join(KNOWN_METHODS)})")
     if "sweep" in names:  # a bad grid is reported before any work
-        from reduction.sweep import parse_axis
+        from flexred.reduction.sweep import parse_axis
 
         parse_axis(sweep_theta2, "sweep_theta2")
         parse_axis(sweep_theta3, "sweep_theta3")

@@ -26,10 +26,10 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
-from reduction._validation import check_positive_real, check_real_scalar, system_arrays
-from reduction.balanced import DEFAULT_STABILITY_MARGIN_RTOL
-from reduction.result import read_only
+from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.reduction._validation import check_positive_real, check_real_scalar, system_arrays
+from flexred.reduction.balanced import DEFAULT_STABILITY_MARGIN_RTOL
+from flexred.reduction.result import read_only
 
 __all__ = [
     "ResponseError",
@@ -186,7 +186,7 @@ def sampled_step_response(sys: Any, times: Any) -> np.ndarray:
     Examples
     --------
     >>> import control, numpy as np
-    >>> from reduction.metrics import sampled_step_response
+    >>> from flexred.reduction.metrics import sampled_step_response
     >>> y = sampled_step_response(control.tf([1.0], [1.0, 0.0]), np.linspace(0.0, 2.0, 5))
     >>> y[:, 0, 0]
     array([0. , 0.5, 1. , 1.5, 2. ])
@@ -204,7 +204,7 @@ def sampled_impulse_response(sys: Any, times: Any) -> np.ndarray:
     Examples
     --------
     >>> import control, numpy as np
-    >>> from reduction.metrics import sampled_impulse_response
+    >>> from flexred.reduction.metrics import sampled_impulse_response
     >>> h = sampled_impulse_response(control.tf([1.0], [1.0, 0.0, 0.0]), np.linspace(0.0, 2.0, 5))
     >>> h[:, 0, 0]   # 1/s^2: h(t) = t
     array([0. , 0.5, 1. , 1.5, 2. ])
@@ -287,7 +287,7 @@ def step_error(full: Any, reduced: Any, horizon: float, *, n_samples: int = DEFA
     Examples
     --------
     >>> import control
-    >>> from reduction.metrics import step_error
+    >>> from flexred.reduction.metrics import step_error
     >>> full = control.tf([1.0], [1.0, 1.0]) * control.tf([1.0], [0.01, 1.0])
     >>> err = step_error(full, control.tf([1.0], [1.0, 1.0]), horizon=5.0)
     >>> err.full.shape, bool(0.005 < err.relative_error < 0.02)
@@ -309,7 +309,7 @@ def impulse_error(full: Any, reduced: Any, horizon: float, *, n_samples: int = D
     Examples
     --------
     >>> import control
-    >>> from reduction.metrics import impulse_error
+    >>> from flexred.reduction.metrics import impulse_error
     >>> err = impulse_error(control.tf([1.0], [1.0, 0.0]), control.tf([1.0], [1.0, 0.0]), 1.0)
     >>> err.max_abs_error, err.full_peak
     (0.0, 1.0)
@@ -356,7 +356,7 @@ def shifted_hinf_error(full: Any, reduced: Any, shift: float, *, tol: float = 1e
     Examples
     --------
     >>> import control
-    >>> from reduction.metrics import shifted_hinf_error
+    >>> from flexred.reduction.metrics import shifted_hinf_error
     >>> G = control.tf([1.0], [1.0, 0.0])      # 1/s; on Re s = 1 the error to 0 is 1/|1 + jw|
     >>> round(shifted_hinf_error(G, (0.0, 0.0, 0.0, 0.0), 1.0), 10)   # zero model, one state
     1.0

@@ -17,7 +17,7 @@ def read_only(array: np.ndarray) -> np.ndarray:
     """Return a read-only float64 view of ``array`` (a copy if ``array`` is not float64).
 
     The caller must not keep a writable reference to ``array`` itself; the functions of
-    :mod:`reduction` only pass arrays they created.
+    :mod:`flexred.reduction` only pass arrays they created.
     """
     out = np.asarray(array, dtype=np.float64)
     if out is array and array.flags.writeable:
@@ -82,7 +82,7 @@ class ReductionResult:
         ``Re s = shift`` (not on the imaginary axis when ``shift > 0``). None for methods
         without an a-priori bound.
     method : str
-        Name of the method in :data:`reduction.methods.METHODS` (e.g. ``"shifted_bt"``).
+        Name of the method in :data:`flexred.reduction.methods.METHODS` (e.g. ``"shifted_bt"``).
     transform : BalancingTransform or None
         The balancing transformation, only when it was asked for.
     """

@@ -11,15 +11,15 @@ from typing import Any
 
 import numpy as np
 
-from models.errors import FlexredTypeError
-from reduction._validation import check_positive_real, system_arrays
-from reduction.balanced import (
+from flexred.models.errors import FlexredTypeError
+from flexred.reduction._validation import check_positive_real, system_arrays
+from flexred.reduction.balanced import (
     DEFAULT_LYAPUNOV_RTOL,
     DEFAULT_MINIMALITY_RTOL,
     BalancedTruncationArrays,
     balanced_truncation_arrays,
 )
-from reduction.result import BalancingTransform, ReductionResult
+from flexred.reduction.result import BalancingTransform, ReductionResult
 
 __all__ = [
     "balanced_truncation",
@@ -51,7 +51,7 @@ def shifted_balanced_truncation_arrays(
     shift : float
         The shift ``a > 0`` (1/s); must exceed the largest real part of the poles.
     return_transform, minimality_rtol, lyapunov_rtol
-        See :func:`reduction.balanced.balanced_truncation_arrays`.
+        See :func:`flexred.reduction.balanced.balanced_truncation_arrays`.
 
     Returns
     -------
@@ -79,7 +79,7 @@ def shifted_balanced_truncation_arrays(
 
 def _signal_labels(sys: Any) -> dict:
     """Input and output names of ``sys`` (StateSpace, TransferFunction or SecondOrderModel)."""
-    from models.second_order import SecondOrderModel
+    from flexred.models.second_order import SecondOrderModel
 
     if isinstance(sys, SecondOrderModel):
         return {"inputs": list(sys.inputs), "outputs": list(sys.outputs)}
@@ -132,7 +132,7 @@ def shifted_balanced_truncation(
     1. shift: :math:`\hat A = A - aI`, i.e. :math:`\hat H(s) = H(s + a)`, asymptotically
        stable when :math:`a > \max \operatorname{Re} \lambda(A)`;
     2. balance :math:`(\hat A, B, C)` by the square-root method
-       (:func:`reduction.balanced.balanced_truncation_arrays`):
+       (:func:`flexred.reduction.balanced.balanced_truncation_arrays`):
        :math:`A_b = T^{-1} \hat A T`, :math:`B_b = T^{-1} B`, :math:`C_b = C T`;
     3. truncate to the leading ``order`` states: :math:`\hat A_r = A_{b,11}`,
        :math:`B_r = B_{b,1}`, :math:`C_r = C_{b,1}`, :math:`D_r = D`;
@@ -172,10 +172,10 @@ def shifted_balanced_truncation(
         shifted system.
     minimality_rtol : float, optional
         Hankel singular values below ``minimality_rtol * sigma_1`` count as zero; default
-        :data:`reduction.balanced.DEFAULT_MINIMALITY_RTOL` (1e-10).
+        :data:`flexred.reduction.balanced.DEFAULT_MINIMALITY_RTOL` (1e-10).
     lyapunov_rtol : float, optional
         Largest accepted relative Lyapunov residual; default
-        :data:`reduction.balanced.DEFAULT_LYAPUNOV_RTOL` (1e-9).
+        :data:`flexred.reduction.balanced.DEFAULT_LYAPUNOV_RTOL` (1e-9).
 
     Returns
     -------
@@ -209,8 +209,8 @@ def shifted_balanced_truncation(
     states; the error on the line Re s = 0.5 stays below the bound:
 
     >>> import control
-    >>> from reduction import shifted_balanced_truncation
-    >>> from reduction.metrics import shifted_hinf_error
+    >>> from flexred.reduction import shifted_balanced_truncation
+    >>> from flexred.reduction.metrics import shifted_hinf_error
     >>> G = control.tf([1.0], [1.0, 0.0, 0.0]) + control.tf([0.1], [1.0, 0.02, 100.0])
     >>> result = shifted_balanced_truncation(G, order=2, shift=0.5)
     >>> result.reduced.nstates, result.method
@@ -272,7 +272,7 @@ def balanced_truncation(
     Examples
     --------
     >>> import control
-    >>> from reduction import balanced_truncation
+    >>> from flexred.reduction import balanced_truncation
     >>> G = control.tf([1.0], [1.0, 1.0]) + control.tf([0.01], [1.0, 100.0])
     >>> result = balanced_truncation(G, 1)
     >>> result.reduced.nstates, bool(result.error_bound < 1e-3)

@@ -1,11 +1,11 @@
 r"""Reductions that keep the structure of an undamped flexible model (issue 4).
 
-The report's shifted balanced truncation (:mod:`reduction.shifted`) returns reduced models
+The report's shifted balanced truncation (:mod:`flexred.reduction.shifted`) returns reduced models
 whose poles need not lie in the closed left half plane and which lose the rigid-body
 (double) poles at ``s = 0``; python-control's ``balred`` keeps every ``jω``-axis pole and
 reduces nothing else. The methods here work on ``M q'' + K q = B u``, ``y = C q`` with
 ``M`` symmetric positive definite and ``K`` symmetric positive semidefinite, in the
-``M``-orthonormal modal coordinates of :mod:`reduction.structure_modal`, where the rigid part
+``M``-orthonormal modal coordinates of :mod:`flexred.reduction.structure_modal`, where the rigid part
 is split off exactly (``K φ = 0``, exact 2×2 Jordan blocks at 0) and the flexible part is
 
 .. math::
@@ -31,9 +31,9 @@ is split off exactly (``K φ = 0``, exact 2×2 Jordan blocks at 0) and the flexi
     even below the rigid dimension, rigid modes not guaranteed).
 
 Every function has the registry signature ``(sys, order, shift, **options) ->
-ReductionResult``; ``sys`` is a :class:`models.second_order.SecondOrderModel` (or any object
+ReductionResult``; ``sys`` is a :class:`flexred.models.second_order.SecondOrderModel` (or any object
 with ``M, K, B, C``) or a state-space / transfer-function model of an undamped structure
-(converted by :func:`reduction.structure_modal.modal_form_from_statespace`).
+(converted by :func:`flexred.reduction.structure_modal.modal_form_from_statespace`).
 """
 
 from __future__ import annotations
@@ -43,10 +43,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from models.errors import FlexredTypeError, FlexredValueError
-from reduction._validation import check_order, check_positive_real
-from reduction.result import ReductionResult, read_only
-from reduction.structure_modal import (
+from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.reduction._validation import check_order, check_positive_real
+from flexred.reduction.result import ReductionResult, read_only
+from flexred.reduction.structure_modal import (
     ModalForm,
     modal_form,
     modal_form_from_statespace,
@@ -75,7 +75,7 @@ def as_modal_form(sys) -> ModalForm:
         If ``sys`` is of none of these types.
     FlexredValueError
         If ``sys`` is not an undamped structure (see
-        :func:`reduction.structure_modal.modal_form_from_statespace`).
+        :func:`flexred.reduction.structure_modal.modal_form_from_statespace`).
     """
     import control
 
@@ -100,7 +100,7 @@ def _first_order(form: ModalForm):
 
 
 def _shifted_hsv(form: ModalForm, shift: float) -> np.ndarray:
-    from reduction.balanced import hankel_singular_values
+    from flexred.reduction.balanced import hankel_singular_values
 
     sys = _first_order(form)
     return hankel_singular_values(sys.A, sys.B, sys.C, shift=shift)
@@ -261,7 +261,7 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
         balanced truncation of the flexible part; singular reduced flexible ``A`` with
         ``dc_correction``.
     """
-    from reduction.balanced import balanced_truncation_arrays
+    from flexred.reduction.balanced import balanced_truncation_arrays
 
     shift = check_positive_real(shift, "shift")
     form = as_modal_form(sys)

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = ["ModalForm", "modal_form", "modal_form_from_statespace", "modal_statespace", "second_order_arrays"]
 
@@ -93,7 +93,7 @@ def second_order_arrays(model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     Parameters
     ----------
     model : object with attributes ``M (n, n)``, ``K (n, n)``, ``B (n, m)``, ``C (p, n)``
-        e.g. :class:`models.second_order.SecondOrderModel`.
+        e.g. :class:`flexred.models.second_order.SecondOrderModel`.
 
     Raises
     ------

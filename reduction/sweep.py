@@ -2,20 +2,20 @@ r"""The configuration sweep: reduce the manipulator's linear model over a grid o
 
 The linearized models of the manipulator, :math:`M(θ) q'' + K(θ) q = B u`, :math:`y = C q`,
 depend on the joint angles. :func:`sweep` evaluates ``M`` and ``K`` for the whole grid in one
-batched call of the generated functions (:func:`codegen.load`), reduces every configuration
-with shifted balanced truncation (or another registered method, :mod:`reduction.methods`) at a
+batched call of the generated functions (:func:`flexred.codegen.load`), reduces every configuration
+with shifted balanced truncation (or another registered method, :mod:`flexred.reduction.methods`) at a
 fixed order or at the smallest order whose bound meets a tolerance, and returns the results as
 an :class:`xarray.Dataset` with named dimensions, units and attributes. With ``out=`` the
 results are stored incrementally (atomic chunk files in ``<out>.partial/``), so a killed sweep
 resumes where it stopped when started again with the same arguments, and are merged into one
 NetCDF file at the end. The work runs serially, on local processes or on a dask cluster
-(:mod:`reduction.executors`).
+(:mod:`flexred.reduction.executors`).
 
 The variables of the dataset are listed in ``docs/sweep.md``.
 
 Examples
 --------
->>> from reduction.sweep import sweep                                    # doctest: +SKIP
+>>> from flexred.reduction.sweep import sweep                                    # doctest: +SKIP
 >>> ds = sweep("radial", theta2=[0.0], theta3="0:180:37", order=7, shift=0.2)  # doctest: +SKIP
 >>> ds.hsv.sel(theta2=0.0, theta3=60.0).values                           # doctest: +SKIP
 """
@@ -35,8 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from models.checks import check_integer, check_positive_real
-from models.errors import (
+from flexred.models.checks import check_integer, check_positive_real
+from flexred.models.errors import (
     FlexredError,
     FlexredTypeError,
     FlexredValueError,
@@ -44,9 +44,9 @@ from models.errors import (
     ParameterError,
     SweepMismatchError,
 )
-from reduction import sweep_kernel as kernel
-from reduction.executors import EXECUTORS, get_executor, local_cores
-from reduction.sweep_store import (
+from flexred.reduction import sweep_kernel as kernel
+from flexred.reduction.executors import EXECUTORS, get_executor, local_cores
+from flexred.reduction.sweep_store import (
     ChunkStore,
     open_sweep,
     partial_dir_for,
@@ -68,14 +68,14 @@ __all__ = [
     "open_sweep",
 ]
 
-#: models the sweep knows by name (see :func:`codegen.load`)
+#: models the sweep knows by name (see :func:`flexred.codegen.load`)
 MODEL_NAMES = ("radial", "tangential", "coupled", "full13")
 
-#: the method computed by the batched kernel :mod:`reduction.sweep_kernel`; other registered
+#: the method computed by the batched kernel :mod:`flexred.reduction.sweep_kernel`; other registered
 #: methods are called once per configuration
 FAST_METHOD = "shifted_bt"
 
-#: executors: the names of :data:`reduction.executors.EXECUTORS` and "auto"
+#: executors: the names of :data:`flexred.reduction.executors.EXECUTORS` and "auto"
 EXECUTOR_CHOICES = ("auto", *EXECUTORS)
 
 #: configurations per chunk file (fixed, so that a resumed sweep splits the work the same way)
@@ -87,7 +87,7 @@ AUTO_SERIAL_SECONDS = 2.0
 
 #: rough serial cost per configuration of the batched kernel [s]: a constant plus a (2n)³ term
 #: (reduction), and for the step errors a constant plus a term in p·m·n_time·(2n + r) (the two
-#: block products of :func:`reduction.sweep_kernel.step_response_errors`); fitted to
+#: block products of :func:`flexred.reduction.sweep_kernel.step_response_errors`); fitted to
 #: ``benchmarks/sweep.py`` on the radial, tangential and coupled models (2 shared cores)
 _COST_REDUCTION = (13e-6, 2.7e-8)
 _COST_STEP = (20e-6, 2e-10)
@@ -328,7 +328,7 @@ def _resolve_model(model: Any):
     if isinstance(model, str):
         if model not in MODEL_NAMES:
             raise FlexredValueError(f"unknown model {model!r}; known models: {', '.join(MODEL_NAMES)}")
-        import codegen
+        from flexred import codegen
 
         return codegen.load(model)
     needed = ("name", "coordinates", "inputs", "outputs", "B", "C", "parameter_names", "M_K_batch")
@@ -343,12 +343,12 @@ def _resolve_model(model: Any):
 
 def _default_parameters(model) -> Any:
     """The default parameter set for ``model``: its own ``default_parameters`` if it has one, else
-    the first of ``models.manipulator.parameters.DEFAULT_NORMALIZED`` (condensed models) and
+    the first of ``flexred.models.manipulator.parameters.DEFAULT_NORMALIZED`` (condensed models) and
     ``DEFAULT_PHYSICAL`` (full13) that has every parameter the model needs."""
     own = getattr(model, "default_parameters", None)
     if own is not None:
         return own() if callable(own) else own
-    from models.manipulator import parameters as parameter_module
+    from flexred.models.manipulator import parameters as parameter_module
 
     needed = set(model.parameter_names)
     for attr in ("DEFAULT_NORMALIZED", "DEFAULT_PHYSICAL"):
@@ -356,14 +356,14 @@ def _default_parameters(model) -> Any:
         if candidate is not None and needed <= set(candidate.as_dict()):
             return candidate
     raise ParameterError(
-        f"models.manipulator.parameters has no default set with the parameters {sorted(needed)} of the "
+        f"flexred.models.manipulator.parameters has no default set with the parameters {sorted(needed)} of the "
         f"{model.name} model; pass params explicitly"
     )
 
 
 def _parameter_vector(model, params) -> np.ndarray:
     """The parameter values in ``model.parameter_names`` order (validated by codegen)."""
-    from codegen.evaluate import parameter_vector
+    from flexred.codegen.evaluate import parameter_vector
 
     return np.asarray(parameter_vector(params, tuple(model.parameter_names)), dtype=float)
 
@@ -492,8 +492,8 @@ def _step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, 
 
 def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
     """Call a registered method once per configuration; returns the padded arrays."""
-    from models.second_order import SecondOrderModel
-    from reduction.methods import get_method
+    from flexred.models.second_order import SecondOrderModel
+    from flexred.reduction.methods import get_method
 
     method = get_method(task.method)
     N, n2, r_max = task.M.shape[0], 2 * task.M.shape[1], task.r_max
@@ -558,8 +558,8 @@ def _check_method_gives_a_bound(method_name: str, M, K, B, C, model, shift: floa
     FlexredValueError
         The method's result has ``error_bound = None``.
     """
-    from models.second_order import SecondOrderModel
-    from reduction.methods import get_method
+    from flexred.models.second_order import SecondOrderModel
+    from flexred.reduction.methods import get_method
 
     method = get_method(method_name)
     first = SecondOrderModel(M=M, K=K, B=B, C=C, coordinates=tuple(model.coordinates), inputs=tuple(model.inputs),
@@ -578,7 +578,7 @@ def _check_method_gives_a_bound(method_name: str, M, K, B, C, model, shift: floa
 
 def _certificates(modal, arrays, valid, horizon) -> np.ndarray:
     """Certified bound of the step-response error on [0, horizon] (reduction.certificate), per model."""
-    from reduction.certificate import horizon_certificate
+    from flexred.reduction.certificate import horizon_certificate
 
     A, B, C = modal.state_space(0.0)
     out = np.array(arrays["certificate"], dtype=float)
@@ -886,7 +886,7 @@ def sweep(
     ----------
     model : str or GeneratedModel
         ``"radial"`` (4 coordinates, Example 2 of the report), ``"tangential"``, ``"coupled"``,
-        ``"full13"``, or a loaded :class:`codegen.GeneratedModel`.
+        ``"full13"``, or a loaded :class:`flexred.codegen.GeneratedModel`.
     theta2, theta3 : str, float or sequence of float
         Grid axes in degrees: ``"START:STOP:COUNT"``, one angle, or increasing angles.
     theta1 : float
@@ -901,10 +901,10 @@ def sweep(
     shift : float
         Shift ``a > 0`` [1/time] of shifted balanced truncation.
     params : parameter set, mapping or array, optional
-        Model parameters; default: :mod:`models.manipulator.parameters`' default set.
+        Model parameters; default: :mod:`flexred.models.manipulator.parameters`' default set.
     method : str
-        A method of :mod:`reduction.methods`; ``"shifted_bt"`` runs on the batched kernel
-        :mod:`reduction.sweep_kernel`, other methods once per configuration.
+        A method of :mod:`flexred.reduction.methods`; ``"shifted_bt"`` runs on the batched kernel
+        :mod:`flexred.reduction.sweep_kernel`, other methods once per configuration.
     horizon : float or None
         Step-response horizon ``T > 0`` [time] of ``step_error``; None: no step responses
         (``step_error`` is NaN; the sweep is then about 2-3 times faster).
@@ -912,7 +912,7 @@ def sweep(
         Samples on ``[0, T]`` (≥ 2).
     certificate : bool
         Also compute, per configuration, the certified bound of the step-response error on
-        ``[0, T]`` (:func:`reduction.certificate.horizon_certificate`; ~0.1-0.3 s per configuration)
+        ``[0, T]`` (:func:`flexred.reduction.certificate.horizon_certificate`; ~0.1-0.3 s per configuration)
         into ``certificate``.
     out : path, optional
         NetCDF output file. Results go to ``<out>.partial/`` while running; an interrupted
@@ -945,7 +945,7 @@ def sweep(
     SweepMismatchError
         ``out`` (or ``<out>.partial``) exists and belongs to a different sweep.
     """
-    from reduction.methods import default_order, get_method
+    from flexred.reduction.methods import default_order, get_method
 
     # ---- validation of everything that needs no model
     axis2 = parse_axis(theta2, "theta2")

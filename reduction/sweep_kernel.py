@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.errors import FlexredValueError
+from flexred.models.errors import FlexredValueError
 
 __all__ = [
     "ModalForm",
@@ -128,7 +128,7 @@ def modal_form(M: np.ndarray, K: np.ndarray, B: np.ndarray, C: np.ndarray) -> Mo
     ----------
     M, K : ndarray, shape (N, n, n)
         Symmetric positive definite mass and symmetric positive semidefinite stiffness
-        matrices (validated by the caller, see :func:`reduction.sweep.check_mass_stiffness`).
+        matrices (validated by the caller, see :func:`flexred.reduction.sweep.check_mass_stiffness`).
     B : ndarray, shape (n, m)
         Input matrix.
     C : ndarray, shape (p, n)
@@ -302,7 +302,7 @@ def balance_and_truncate(
         Bound tolerance, used when ``orders`` is None.
     singular_tolerance : float
         Models whose ``σ_order / σ_1`` is below this are marked invalid (NaN); the default is
-        ``reduction.balanced.DEFAULT_MINIMALITY_RTOL``, where the per-model
+        ``flexred.reduction.balanced.DEFAULT_MINIMALITY_RTOL``, where the per-model
         ``shifted_balanced_truncation`` raises ``MinimalityError``.
 
     Returns

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.errors import FlexredValueError, SweepMismatchError
+from flexred.models.errors import FlexredValueError, SweepMismatchError
 
 __all__ = [
     "ChunkStore",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.second_order import SecondOrderModel
+from flexred.models.second_order import SecondOrderModel
 
 
 def random_model(seed: int, n: int = 6, n_rigid: int = 1, m: int = 2, p: int = 3) -> SecondOrderModel:

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from models.errors import StabilityError
-from reduction import balanced_truncation
-from reduction.balanced import balanced_truncation_arrays, gramian_factors, hankel_singular_values
-from reduction.metrics import shifted_hinf_error
+from flexred.models.errors import StabilityError
+from flexred.reduction import balanced_truncation
+from flexred.reduction.balanced import balanced_truncation_arrays, gramian_factors, hankel_singular_values
+from flexred.reduction.metrics import shifted_hinf_error
 
 SIZES = [(4, 1, 1), (8, 2, 3), (12, 3, 2), (16, 2, 2)]
 
@@ -157,8 +157,8 @@ def test_residual_check_raises_instead_of_returning_a_gramian():
 
 
 @pytest.mark.parametrize(
-    "module", ["reduction.balanced", "reduction.shifted", "reduction.metrics", "reduction.methods",
-               "reduction.result", "models.second_order"]
+    "module", ["flexred.reduction.balanced", "flexred.reduction.shifted", "flexred.reduction.metrics", "flexred.reduction.methods",
+               "flexred.reduction.result", "flexred.models.second_order"]
 )
 def test_docstring_examples_run(module):
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
@@ -170,7 +170,7 @@ def test_private_sb03od_layer_matches_public_slycot_function(trans):
     """balanced.py calls slycot's f2py layer for SB03OD; it must agree with slycot.sb03od."""
     from slycot import sb03od
 
-    from reduction.balanced import _sb03od_factor
+    from flexred.reduction.balanced import _sb03od_factor
 
     A, B, C, _ = random_stable(7, 2, 3, seed=9)
     S, Z = scipy.linalg.schur(A, output="real")

@@ -1,7 +1,7 @@
 """The horizon certificate (issue 4) is never below the exact error, and not uselessly loose.
 
 "Exact error": step and impulse responses sampled exactly (zero-order-hold / matrix
-exponential, :mod:`reduction.metrics`) on a fine uniform grid; the sampled maximum is a lower
+exponential, :mod:`flexred.reduction.metrics`) on a fine uniform grid; the sampled maximum is a lower
 bound of the true supremum, so ``sampled <= certified`` must hold up to float round-off
 (relative 1e-9).
 """
@@ -14,10 +14,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from models.errors import DimensionError, FlexredValueError
-from reduction.certificate import certified_order, certified_shift, horizon_certificate
-from reduction.methods import METHODS
-from reduction.metrics import impulse_error, step_error
+from flexred.models.errors import DimensionError, FlexredValueError
+from flexred.reduction.certificate import certified_order, certified_shift, horizon_certificate
+from flexred.reduction.methods import METHODS
+from flexred.reduction.metrics import impulse_error, step_error
 from _structure_models import random_model  # tests/ is on sys.path under pytest
 
 ROUND_OFF = 1e-9
@@ -143,8 +143,8 @@ def test_bad_arguments_raise():
 
 def _exact_channel_errors(full, reduced, horizon):
     """Per-channel sup of the step and impulse errors on a grid of >= 40 samples per fastest period."""
-    from reduction._validation import system_arrays
-    from reduction.compare import _n_samples, sampled_impulse, sampled_step
+    from flexred.reduction._validation import system_arrays
+    from flexred.reduction.compare import _n_samples, sampled_impulse, sampled_step
 
     Af, Bf, Cf, Df = system_arrays(full)
     Ar, Br, Cr, Dr = system_arrays(reduced)
@@ -157,7 +157,7 @@ def _exact_channel_errors(full, reduced, horizon):
 
 @pytest.mark.parametrize("name", ["example1", "example2"])
 def test_certificate_holds_on_the_report_examples(name):
-    from reduction.compare import build_case
+    from flexred.reduction.compare import build_case
 
     case = build_case(name)
     models = [("printed", case.printed)]

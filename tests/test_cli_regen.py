@@ -7,10 +7,10 @@ import json
 
 import pytest
 
-import codegen
-from codegen import cache
-from codegen.toy import toy_model
-from reduction.cli import main
+from flexred import codegen
+from flexred.codegen import cache
+from flexred.codegen.toy import toy_model
+from flexred.reduction.cli import main
 
 
 @pytest.fixture
@@ -128,7 +128,7 @@ def test_cache_dir_from_environment(toy_only, tmp_path, monkeypatch, capsys):
 
 
 def test_missing_compiler_is_a_warning_not_a_failure(toy_only, tmp_path, monkeypatch, capsys):
-    from codegen import compiler
+    from flexred.codegen import compiler
 
     monkeypatch.setattr(compiler, "find_c_compiler", lambda: None)
     assert main(["regen", "--cache-dir", str(tmp_path)]) == 0
@@ -154,7 +154,7 @@ def test_cache_dir_that_is_a_file_is_an_error(toy_only, tmp_path, capsys):
 
 def test_manipulator_models_end_to_end(tmp_path, capsys):
     """The four real models: regen from the energies, then --check, then load by name."""
-    from models.manipulator import symbolic
+    from flexred.models.manipulator import symbolic
 
     assert codegen.MODEL_NAMES == symbolic.MODEL_NAMES
     root = tmp_path / "c"

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-import reduction.cli.reproduce as cli_reproduce
-from models.report.example1 import HR_DENOMINATOR, HR_NUMERATOR, TABLE1_POLES, TABLE1_ZEROS
-from reduction.cli import main
+import flexred.reduction.cli.reproduce as cli_reproduce
+from flexred.models.report.example1 import HR_DENOMINATOR, HR_NUMERATOR, TABLE1_POLES, TABLE1_ZEROS
+from flexred.reduction.cli import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "reproduce.md"
@@ -167,7 +167,7 @@ def test_json_write_is_atomic(tmp_path):
 
 
 def test_failing_example_does_not_stop_the_others(tmp_path, monkeypatch, capsys):
-    from models.errors import FlexredValueError
+    from flexred.models.errors import FlexredValueError
 
     def failing(outdir):
         raise FlexredValueError("shift: no fit")

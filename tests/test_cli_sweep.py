@@ -9,15 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reduction.cli import main
+from flexred.reduction.cli import main
 
 
 def _radial_available() -> bool:
     try:
-        import codegen
+        from flexred import codegen
 
         codegen.load("radial")
-        from reduction.sweep import _default_parameters
+        from flexred.reduction.sweep import _default_parameters
 
         _default_parameters(codegen.load("radial"))
     except Exception:  # noqa: BLE001 - any failure means: the generated model is not there yet
@@ -29,7 +29,7 @@ needs_radial = pytest.mark.skipif(not _radial_available(), reason="the generated
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "reduction.cli", "sweep", *args], cwd=cwd, capture_output=True, text=True, timeout=300)
+    return subprocess.run([sys.executable, "-m", "flexred.reduction.cli", "sweep", *args], cwd=cwd, capture_output=True, text=True, timeout=300)
 
 
 @pytest.mark.parametrize(
@@ -78,7 +78,7 @@ def test_no_arguments_runs_the_default_sweep_into_flexred_sweep(tmp_path):
     assert result.returncode == 0, result.stderr
     out = tmp_path / "flexred-sweep" / "radial.nc"
     assert out.is_file() and (tmp_path / "flexred-sweep" / "radial.png").is_file()
-    from reduction.sweep_store import open_sweep
+    from flexred.reduction.sweep_store import open_sweep
 
     ds = open_sweep(out)
     assert ds.attrs["model"] == "radial" and ds.attrs["order_requested"] == 7 and ds.attrs["shift"] == 0.2
@@ -96,7 +96,7 @@ def test_brief_example_and_mismatch_refusal(tmp_path):
     other = _cli(*[a if a != "7" else "6" for a in args], cwd=tmp_path)  # --order 6 into the same file
     assert other.returncode == 2
     assert "flexred sweep: error:" in other.stderr and "belongs to a different sweep" in other.stderr
-    from reduction.sweep_store import open_sweep
+    from flexred.reduction.sweep_store import open_sweep
 
     ds = open_sweep(tmp_path / "r.nc")
     assert ds.attrs["order_requested"] == 7
@@ -104,7 +104,7 @@ def test_brief_example_and_mismatch_refusal(tmp_path):
 
 @needs_radial
 def test_radial_results_do_not_depend_on_theta2():
-    from reduction.sweep import sweep
+    from flexred.reduction.sweep import sweep
 
     ds = sweep("radial", theta2="0:90:4", theta3="0:180:7", order=7, shift=0.2, progress=False)
     for var in ("hsv", "bound", "step_error", "poles_full"):
@@ -139,7 +139,7 @@ def test_bad_parameter_values_are_rejected_before_work(param, message, capsys, t
 def test_tol_picks_the_smallest_order_whose_bound_meets_it(tol, tmp_path, capsys):
     """``--tol``: per configuration the smallest order with 2 Σ_{k>r} σ_k ≤ TOL (the full order 2n,
     bound 0, where none smaller does: then the "reduced" model is the full one, step error ~ 0)."""
-    from reduction.sweep_store import open_sweep
+    from flexred.reduction.sweep_store import open_sweep
 
     out = tmp_path / "tol.nc"
     assert main(["sweep", "--theta2", "0", "--theta3", "0:180:7", "--tol", tol, "--shift", "0.2", "--out", str(out),
@@ -164,13 +164,13 @@ def test_progress_bar_on_a_long_sweep_and_quiet_silences_everything(tmp_path):
     """A sweep longer than a second shows a tqdm bar on stderr; ``--quiet`` prints nothing at all."""
     import os
 
-    from reduction.sweep import CHUNK_DELAY_ENV
+    from flexred.reduction.sweep import CHUNK_DELAY_ENV
 
     args = ["--theta2", "0:90:2", "--theta3", "0:180:8", "--chunk-size", "2", "--executor", "serial", "--no-plot"]
     env = dict(os.environ, **{CHUNK_DELAY_ENV: "0.2"})  # 8 chunks x 0.2 s: about 1.6 s
 
     def run(*extra, out):
-        return subprocess.run([sys.executable, "-m", "reduction.cli", "sweep", *args, *extra, "--out", out], cwd=tmp_path,
+        return subprocess.run([sys.executable, "-m", "flexred.reduction.cli", "sweep", *args, *extra, "--out", out], cwd=tmp_path,
                               capture_output=True, text=True, timeout=300, env=env)  # fmt: skip
 
     loud = run(out="loud.nc")

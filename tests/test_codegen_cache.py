@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import codegen
-from codegen import cache, compiler, generate
-from codegen.toy import TOY_PARAMETER_NAMES, toy_model
-from models.errors import CacheError, FlexredValueError
+from flexred import codegen
+from flexred.codegen import cache, compiler, generate
+from flexred.codegen.toy import TOY_PARAMETER_NAMES, toy_model
+from flexred.models.errors import CacheError, FlexredValueError
 
 P = np.linspace(1.0, 2.0, len(TOY_PARAMETER_NAMES))
 ANGLES = np.random.default_rng(7).uniform(-np.pi, np.pi, size=(4, 3))
@@ -419,7 +419,8 @@ def test_memo_is_not_written_when_asked_not_to(tmp_path):
 
 
 def test_fingerprint_covers_the_manipulator_sources(monkeypatch, tmp_path):
-    import models.manipulator
+    import flexred.models.manipulator
+    from flexred import models
 
     before = cache.source_fingerprint()
     fake_package = tmp_path / "manipulator"

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-import codegen
-from codegen.toy import toy_model
-from models.errors import (
+from flexred import codegen
+from flexred.codegen.toy import toy_model
+from flexred.models.errors import (
     DimensionError,
     FlexredTypeError,
     FlexredValueError,
@@ -224,7 +224,7 @@ def test_from_symbolic_needs_a_symbolic_model():
 
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_second_order_model_at_one_configuration(case, backend):
-    from models.second_order import SecondOrderModel
+    from flexred.models.second_order import SecondOrderModel
 
     model, generated, angles, params, M_ref, K_ref = case
     if model.name in SINGULAR_MASS:  # a SecondOrderModel needs a positive definite M
@@ -278,7 +278,7 @@ def test_loading_cached_code_does_not_import_sympy(toy, cache_root):
 @pytest.mark.parametrize("backend", ["casadi", "casadi-c"])
 def test_batches_longer_than_a_chunk(cache_root, backend):
     """N spanning every chunk size of the casadi evaluator (twice each but the last)."""
-    from codegen.evaluate import _CasadiEvaluator
+    from flexred.codegen.evaluate import _CasadiEvaluator
 
     sizes = _CasadiEvaluator.CHUNKS
     N = 2 * sum(sizes) - 1
@@ -338,7 +338,7 @@ def test_warm_load_imports_no_sympy(case_dir_with_all):
 
 
 def test_a_wrong_memo_is_corrected_by_load(tmp_path):
-    from codegen import cache
+    from flexred.codegen import cache
 
     true_hash = codegen.symbolic_model("radial").source_hash
     cache.remember_source_hash("radial", "0" * 64, tmp_path)
@@ -349,8 +349,8 @@ def test_a_wrong_memo_is_corrected_by_load(tmp_path):
 
 
 def test_parameter_sets_of_models_manipulator_are_accepted(case_dir_with_all):
-    from models.manipulator import parameters
-    from models.errors import ParameterError
+    from flexred.models.manipulator import parameters
+    from flexred.models.errors import ParameterError
 
     radial = codegen.load("radial", "casadi", cache_dir=case_dir_with_all)
     normalized = parameters.DEFAULT_NORMALIZED

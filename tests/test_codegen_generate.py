@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from codegen.generate import (
+from flexred.codegen.generate import (
     SUPPORTED_FUNCTIONS,
     function_docstring,
     function_name,
@@ -17,8 +17,8 @@ from codegen.generate import (
     sympy_to_casadi,
     to_casadi_function,
 )
-from codegen.toy import TOY_PARAMETER_NAMES, toy_model
-from models.errors import FlexredTypeError, FlexredValueError
+from flexred.codegen.toy import TOY_PARAMETER_NAMES, toy_model
+from flexred.models.errors import FlexredTypeError, FlexredValueError
 
 x, y = sp.symbols("x y", real=True)
 XS, YS = casadi.SX.sym("x"), casadi.SX.sym("y")

@@ -7,8 +7,8 @@ import csv
 import numpy as np
 import pytest
 
-from reduction.cli import main
-from reduction.compare import (
+from flexred.reduction.cli import main
+from flexred.reduction.compare import (
     CSV_COLUMNS,
     _common_denominator_realization,
     build_case,
@@ -124,8 +124,10 @@ def test_certified_shift_improves_the_reports_method_on_the_long_horizon(example
 
 
 def test_compare_counts_right_half_plane_poles_like_the_sweep():
-    import reduction.compare
-    import reduction.sweep
+    import flexred.reduction.compare
+    from flexred import reduction
+    import flexred.reduction.sweep
+    from flexred import reduction
 
     assert reduction.compare.RHP_RTOL == reduction.sweep.RHP_RTOL
 
@@ -136,13 +138,13 @@ TINY_THETA3 = "0:180:7"
 
 
 def test_sweep_case_uses_the_real_sweep_and_its_worst_configuration():
-    import codegen
-    from models.manipulator.parameters import DEFAULT_NORMALIZED
-    from reduction.compare import SWEEP_ORDER, SWEEP_SHIFT, sweep_worst_configuration
-    from reduction.sweep import sweep
+    from flexred import codegen
+    from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
+    from flexred.reduction.compare import SWEEP_ORDER, SWEEP_SHIFT, sweep_worst_configuration
+    from flexred.reduction.sweep import sweep
 
     worst = sweep_worst_configuration(TINY_THETA2, TINY_THETA3)
-    assert worst.source == "reduction.sweep" and worst.n_configs == 14
+    assert worst.source == "flexred.reduction.sweep" and worst.n_configs == 14
     # the worst configuration is the argmax of the sweep's relative long-horizon step error
     ds = sweep("radial", theta2=TINY_THETA2, theta3=TINY_THETA3, order=SWEEP_ORDER, shift=SWEEP_SHIFT,
                params=DEFAULT_NORMALIZED, horizon=40.0, n_time=worst.n_time, progress=False)
@@ -159,7 +161,7 @@ def test_sweep_case_uses_the_real_sweep_and_its_worst_configuration():
     np.testing.assert_array_equal(case.full.M, expected.M)
     np.testing.assert_array_equal(case.full.K, expected.K)
     assert case.shift == SWEEP_SHIFT == 0.2 and case.horizons == (5.0, 40.0)
-    assert f"θ3 = {worst.theta3:g}°" in case.description and "reduction.sweep" in case.description
+    assert f"θ3 = {worst.theta3:g}°" in case.description and "flexred.reduction.sweep" in case.description
     # compare's own measurement of the report's order-7 model there is the sweep's number (same samples)
     rows = compare_case(case, methods=("shifted_bt", "rigid_modal"), orders=[6, 7], with_bound=False)
     report = next(r for r in rows if r.method == "shifted_bt" and r.order == 7)
@@ -174,7 +176,7 @@ def test_sweep_grid_options_reach_the_sweep(capsys):
                    "--no-bound", "--png", "", "--sweep-theta2", "0", "--sweep-theta3", "0:180:7"])
     out = capsys.readouterr().out
     assert status == 0
-    assert "sweep over θ2 = 0, θ3 = 0:180:7 [deg] (7 configurations, reduction.sweep)" in out
+    assert "sweep over θ2 = 0, θ3 = 0:180:7 [deg] (7 configurations, flexred.reduction.sweep)" in out
     assert main(["compare", "--examples", "sweep", "--sweep-theta3", "180:0:3"]) == 2
     err = capsys.readouterr().err
     assert "flexred compare: error: sweep_theta3 = '180:0:3'" in err

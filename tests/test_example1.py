@@ -10,16 +10,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from models.one_link import OneLinkArm, pinned_free_roots, report_tenth_order_model
-from models.report.example1 import HR_DENOMINATOR, HR_NUMERATOR, TABLE1_POLES, TABLE1_ZEROS, PrintedNumber
-from reduction.reproduce.example1 import (
+from flexred.models.one_link import OneLinkArm, pinned_free_roots, report_tenth_order_model
+from flexred.models.report.example1 import HR_DENOMINATOR, HR_NUMERATOR, TABLE1_POLES, TABLE1_ZEROS, PrintedNumber
+from flexred.reduction.reproduce.example1 import (
     COEFFICIENT_NAMES,
     recover_shift,
     reduced_coefficients,
     simplest_decimal,
     step_responses,
 )
-from reduction.shifted import shifted_balanced_truncation
+from flexred.reduction.shifted import shifted_balanced_truncation
 
 PRINTED_COEFFICIENTS = (HR_NUMERATOR[1], HR_NUMERATOR[2], HR_DENOMINATOR[1], HR_DENOMINATOR[2])
 
@@ -137,7 +137,7 @@ def test_error_bound_holds_on_the_shifted_line(full, recovery):
     assert np.max(error) <= result.error_bound * (1 + 1e-9)
     # the grid only gives a lower estimate of the sup; AB13DD (reduction.metrics) gives the norm
     # itself: sigma_3 <= ||(H - H_r)(. + a)||_inf <= 2 (sigma_3 + ... + sigma_10)
-    from reduction.metrics import shifted_hinf_error
+    from flexred.reduction.metrics import shifted_hinf_error
 
     hsv = result.hankel_singular_values
     assert np.all(np.diff(hsv) < 0.0)
@@ -187,7 +187,7 @@ def test_printed_number_parsing_and_errors():
 def test_bad_arguments_of_the_reproduction_helpers_are_named(full):
     import control
 
-    from models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
+    from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
 
     exact_one = HR_NUMERATOR[0]  # the implicit leading 1: exact, no rounding interval
     with pytest.raises(FlexredValueError, match=r"printed\[0\] must be a rounded print.*'1'"):

@@ -15,10 +15,10 @@ import re
 import numpy as np
 import pytest
 
-from models.errors import FlexredTypeError, FlexredValueError
-from models.manipulator import identify as idf
-from models.report import example2 as rep
-from reduction.reproduce import example2 as ex2
+from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.models.manipulator import identify as idf
+from flexred.models.report import example2 as rep
+from flexred.reduction.reproduce import example2 as ex2
 
 
 @pytest.fixture(scope="module")
@@ -237,7 +237,7 @@ def test_package_defaults_and_documented_ranges_are_the_computed_ones(fits):
     joint identification (not typed in independently): the stored defaults are its centre (to
     their 10 digits, 1e-9 relative), inside its ranges, and every value and range end point the
     erratum prints is the computed one rounded to the printed decimals."""
-    from models.manipulator.parameters import CHOSEN_RANGES, DEFAULT_NORMALIZED, EXAMPLE2_RANGES, EXAMPLE2_SHIFT
+    from flexred.models.manipulator.parameters import CHOSEN_RANGES, DEFAULT_NORMALIZED, EXAMPLE2_RANGES, EXAMPLE2_SHIFT
 
     _, joint = fits
     stored = np.array([DEFAULT_NORMALIZED[n] for n in idf.RADIAL_PARAMETER_NAMES] + [EXAMPLE2_SHIFT])
@@ -287,7 +287,7 @@ def test_round_values_l1_k1_m5_13_a02_are_consistent_with_the_whole_print():
 def test_package_defaults_reproduce_all_72_printed_coefficients():
     """DEFAULT_NORMALIZED (and EXAMPLE2_SHIFT) as stored reproduce every printed NUM/DEN and
     NR/DENR coefficient at its printed 5 significant digits (half-unit test on each)."""
-    from models.manipulator.parameters import DEFAULT_NORMALIZED, EXAMPLE2_SHIFT
+    from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED, EXAMPLE2_SHIFT
 
     pf, df, _, idx_f = idf.printed_full_model_data()
     pr, dr, _, idx_r = ex2.printed_reduced_model_data()
@@ -307,7 +307,7 @@ def test_package_defaults_reproduce_all_72_printed_coefficients():
 
 
 def test_cli_reproduce_example2_writes_png_and_json(tmp_path, capsys):
-    from reduction.cli import main
+    from flexred.reduction.cli import main
 
     status = main(["reproduce", "example2", "--outdir", str(tmp_path / "fig"), "--json", str(tmp_path / "r.json")])
     assert status == 0

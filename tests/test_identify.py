@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from models.errors import FlexredTypeError, FlexredValueError, ParameterError
-from models.manipulator import identify as idf
-from models.report import example2 as rep
+from flexred.models.errors import FlexredTypeError, FlexredValueError, ParameterError
+from flexred.models.manipulator import identify as idf
+from flexred.models.report import example2 as rep
 
 THETA3 = np.deg2rad(60.0)
 
@@ -218,7 +218,7 @@ def test_transfer_coefficients_agree_with_state_space_evaluation():
 
 def _h3_radial_model():
     """The derived radial model: ``symbolic_model("radial")`` (derived from the 13-coordinate energies)."""
-    from models.manipulator.symbolic import symbolic_model  # no skip: the cross-check must run
+    from flexred.models.manipulator.symbolic import symbolic_model  # no skip: the cross-check must run
 
     return symbolic_model("radial")
 

@@ -12,24 +12,24 @@ import pytest
 import scipy.linalg
 import sympy as sp
 
-from models.errors import FlexredValueError
-from models.manipulator import condense
-from models.manipulator.energies import default_energies
-from models.manipulator.linearize import is_trig_zero, linearize
-from models.manipulator.parameters import (
+from flexred.models.errors import FlexredValueError
+from flexred.models.manipulator import condense
+from flexred.models.manipulator.energies import default_energies
+from flexred.models.manipulator.linearize import is_trig_zero, linearize
+from flexred.models.manipulator.parameters import (
     NormalizedParameters,
     PhysicalParameters,
     normalize,
     time_scale,
 )
-from models.manipulator.symbolic import derive, symbolic_model
+from flexred.models.manipulator.symbolic import derive, symbolic_model
 
 E = default_energies()
 TH1, TH2, TH3 = E.angles
 ANGLES = E.angles
 J1, J2, J3, M_, L, K, KT = E.normalized_parameters
 
-from models.report.section22 import (  # noqa: E402  (the printed and corrected eqs. 11-12)
+from flexred.models.report.section22 import (  # noqa: E402  (the printed and corrected eqs. 11-12)
     CORRECTED_KR,
     CORRECTED_KT,
     PRINTED_KR,
@@ -267,7 +267,7 @@ def test_printed_vbar_z3_leaves_a_massive_tip_rotation():
 def test_radial_model_agrees_with_the_independent_planar_derivation_of_identify():
     # models/manipulator/identify.py derives the radial model by hand for a planar arm;
     # the 13-coordinate derivation condensed here must give the same numbers
-    from models.manipulator.identify import RadialParameters, radial_matrices
+    from flexred.models.manipulator.identify import RadialParameters, radial_matrices
 
     model = symbolic_model("radial")
     f = sp.lambdify(list(model.angles) + list(model.parameters), [model.M, model.K], "numpy")
@@ -282,7 +282,7 @@ def test_radial_model_agrees_with_the_independent_planar_derivation_of_identify(
 
 
 def test_derive_rejects_non_energies():
-    from models.errors import FlexredTypeError
+    from flexred.models.errors import FlexredTypeError
 
     with pytest.raises(FlexredTypeError, match="Energies is required"):
         derive("T - U")

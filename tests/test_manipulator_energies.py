@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from models.errors import FlexredValueError
-from models.manipulator.energies import (
+from flexred.models.errors import FlexredValueError
+from flexred.models.manipulator.energies import (
     COORDINATE_NAMES,
     PHYSICAL_PARAMETER_NAMES,
     cantilever_bending_energy,

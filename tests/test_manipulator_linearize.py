@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from models.errors import FlexredValueError
-from models.manipulator.energies import default_energies, mass_positions
-from models.manipulator.lagrange import export_equations, lagrange_equations, linearize_equations
-from models.manipulator.linearize import (
+from flexred.models.errors import FlexredValueError
+from flexred.models.manipulator.energies import default_energies, mass_positions
+from flexred.models.manipulator.lagrange import export_equations, lagrange_equations, linearize_equations
+from flexred.models.manipulator.linearize import (
     is_trig_zero,
     linearize,
     simplify_trig_rational,

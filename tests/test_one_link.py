@@ -13,8 +13,8 @@ import mpmath
 import numpy as np
 import pytest
 
-from models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
-from models.one_link import (
+from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.models.one_link import (
     MAX_POLYNOMIAL_ORDER,
     ModalModel,
     OneLinkArm,

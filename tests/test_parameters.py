@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from models.errors import FlexredTypeError, ParameterError
-from models.manipulator.parameters import (
+from flexred.models.errors import FlexredTypeError, ParameterError
+from flexred.models.manipulator.parameters import (
     DEFAULT_NORMALIZED,
     DEFAULT_PHYSICAL,
     NORMALIZED_NAMES,

@@ -27,10 +27,10 @@ def test_ci_runs_readme_test_command_verbatim():
 
 
 def test_cli_help_lists_every_subcommand():
-    from reduction.cli import SUBCOMMANDS
+    from flexred.reduction.cli import SUBCOMMANDS
 
     out = subprocess.run(
-        [sys.executable, "-m", "reduction.cli", "--help"], capture_output=True, text=True, check=True
+        [sys.executable, "-m", "flexred.reduction.cli", "--help"], capture_output=True, text=True, check=True
     ).stdout
     for name in SUBCOMMANDS:
         assert name in out

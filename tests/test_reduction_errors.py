@@ -6,7 +6,7 @@ import control
 import numpy as np
 import pytest
 
-from models.errors import (
+from flexred.models.errors import (
     DimensionError,
     FlexredError,
     FlexredTypeError,
@@ -15,10 +15,10 @@ from models.errors import (
     NonFiniteError,
     StabilityError,
 )
-from reduction import balanced_truncation, shifted_balanced_truncation
-from reduction.balanced import balanced_truncation_arrays
-from reduction.methods import METHODS, get_method, register_method
-from reduction.shifted import shifted_balanced_truncation_arrays
+from flexred.reduction import balanced_truncation, shifted_balanced_truncation
+from flexred.reduction.balanced import balanced_truncation_arrays
+from flexred.reduction.methods import METHODS, get_method, register_method
+from flexred.reduction.shifted import shifted_balanced_truncation_arrays
 
 
 def marginal_system():

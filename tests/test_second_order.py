@@ -6,8 +6,8 @@ import control
 import numpy as np
 import pytest
 
-from models.errors import DimensionError, FlexredError, FlexredTypeError, FlexredValueError, NonFiniteError
-from models.second_order import SecondOrderModel
+from flexred.models.errors import DimensionError, FlexredError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.models.second_order import SecondOrderModel
 
 
 def random_model(n: int, m: int, p: int, n_rigid: int, seed: int = 0) -> dict:

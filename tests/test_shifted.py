@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from models.second_order import SecondOrderModel
-from reduction import BalancingTransform, ReductionResult, shifted_balanced_truncation
-from reduction.metrics import shifted_hinf_error
-from reduction.methods import get_method
-from reduction.shifted import shifted_balanced_truncation_arrays
+from flexred.models.second_order import SecondOrderModel
+from flexred.reduction import BalancingTransform, ReductionResult, shifted_balanced_truncation
+from flexred.reduction.metrics import shifted_hinf_error
+from flexred.reduction.methods import get_method
+from flexred.reduction.shifted import shifted_balanced_truncation_arrays
 
 # (coordinates, inputs, outputs, rigid modes)
 CASES = [(2, 1, 1, 1), (3, 1, 2, 1), (4, 2, 2, 1), (5, 2, 3, 2), (6, 2, 4, 1)]
@@ -271,7 +271,7 @@ def test_example1_printed_reduced_model_has_a_right_half_plane_pole():
 def test_time_domain_error_grows_like_exp_at():
     """Remark 2: H(t) - H_r(t) = e^{at} (Ĥ(t) - Ĥ_r(t)); a small shifted error does not give a
     small error on long horizons."""
-    from reduction.metrics import impulse_error
+    from flexred.reduction.metrics import impulse_error
 
     G = control.tf([1.0], [1.0, 0.0, 0.0]) + control.tf([0.1], [1.0, 0.02, 100.0])
     result = shifted_balanced_truncation(G, 2, 0.5)
@@ -282,7 +282,7 @@ def test_time_domain_error_grows_like_exp_at():
 from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from models.errors import MinimalityError  # noqa: E402
+from flexred.models.errors import MinimalityError  # noqa: E402
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -315,7 +315,7 @@ def test_property_bound_and_shifted_stability(n, m, p, n_rigid, shift, order_fra
 
 
 def test_reduced_model_keeps_signal_names_and_flag_checked():
-    from models.errors import FlexredTypeError
+    from flexred.models.errors import FlexredTypeError
 
     model = random_second_order(3, 2, 2, 1, seed=5)
     model = SecondOrderModel(M=model.M, K=model.K, B=model.B, C=model.C, inputs=("tau1", "tau2"), outputs=("th2", "th3"))

@@ -12,16 +12,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from models.errors import FlexredTypeError, FlexredValueError
-from models.second_order import SecondOrderModel
-from reduction.methods import METHODS
-from reduction.structure import (
+from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.models.second_order import SecondOrderModel
+from flexred.reduction.methods import METHODS
+from flexred.reduction.structure import (
     as_modal_form,
     rigid_modal_truncation,
     rigid_shifted_balanced_truncation,
     structure_preserving_second_order,
 )
-from reduction.structure_modal import modal_form_from_statespace, modal_statespace
+from flexred.reduction.structure_modal import modal_form_from_statespace, modal_statespace
 
 from _structure_models import random_model  # noqa: E402  (tests/ is on sys.path under pytest)
 

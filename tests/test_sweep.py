@@ -2,7 +2,7 @@
 
 Reference computations are independent of the batched kernel: scipy's Lyapunov solver on the
 contract's realization ``A = [[0, I], [-M⁻¹K, 0]]``, python-control, and the per-model
-``reduction.shifted_balanced_truncation`` / ``reduction.metrics.step_error``.
+``flexred.reduction.shifted_balanced_truncation`` / ``flexred.reduction.metrics.step_error``.
 """
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ import pytest
 import scipy.linalg as sla
 import xarray as xr
 
-from models.errors import FlexredTypeError, FlexredValueError, NonFiniteError, ParameterError
-from reduction import sweep_kernel as kernel
-from reduction.sweep import parse_axis, sweep
-from reduction.sweep_store import open_sweep, write_dataset
+from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError, ParameterError
+from flexred.reduction import sweep_kernel as kernel
+from flexred.reduction.sweep import parse_axis, sweep
+from flexred.reduction.sweep_store import open_sweep, write_dataset
 
 from _sweep_double import DEFAULT, RadialDouble, reference_statespace
 
@@ -35,8 +35,8 @@ def double():
 @pytest.fixture(scope="module")
 def toy(tmp_path_factory):
     """The codegen toy model (5 coordinates, depends on θ2 and θ3), through the real code generator."""
-    import codegen
-    from codegen.toy import toy_model
+    from flexred import codegen
+    from flexred.codegen.toy import toy_model
 
     return codegen.from_symbolic(toy_model(), backend="numpy", cache_dir=tmp_path_factory.mktemp("cache"), compile=False)
 
@@ -92,7 +92,7 @@ def test_gramians_and_hsv_match_scipy_on_the_contract_realization(which, double,
 
 @pytest.mark.parametrize("which", ["double", "toy"])
 def test_reduced_models_match_per_model_shifted_balanced_truncation(which, double, toy):
-    from reduction import shifted_balanced_truncation
+    from flexred.reduction import shifted_balanced_truncation
 
     model, params = (double, DEFAULT) if which == "double" else (toy, TOY_PARAMS)
     M, K, B, C = _stack(model, params, n=4, seed=3)
@@ -115,8 +115,8 @@ def test_reduced_models_match_per_model_shifted_balanced_truncation(which, doubl
 
 
 def test_step_errors_match_reduction_metrics(double):
-    from reduction.metrics import step_error
-    from reduction.sweep import _step_errors
+    from flexred.reduction.metrics import step_error
+    from flexred.reduction.sweep import _step_errors
 
     M, K, B, C = _stack(double, DEFAULT, n=3, seed=5)
     modal = kernel.modal_form(M, K, B, C)
@@ -174,7 +174,7 @@ def test_dataset_has_named_dimensions_units_and_attributes(ds_double):
 
 
 def test_dataset_agrees_with_a_per_configuration_computation(ds_double, double):
-    from reduction import shifted_balanced_truncation
+    from flexred.reduction import shifted_balanced_truncation
 
     point = ds_double.sel(theta2=30.0, theta3=60.0)
     M, K = double.M_K_batch(np.deg2rad([[0.0, 30.0, 60.0]]), DEFAULT)
@@ -245,7 +245,7 @@ def test_processes_give_the_same_numbers_as_serial(double):
 
 
 def _generic(sys, order, shift, **options):
-    from reduction import shifted_balanced_truncation
+    from flexred.reduction import shifted_balanced_truncation
 
     return shifted_balanced_truncation(sys, order, shift, **options)
 
@@ -255,7 +255,7 @@ def _no_bound(sys, order, shift, **options):
 
 
 def test_registered_methods_run_per_configuration_and_agree_with_the_kernel(double, monkeypatch):
-    from reduction import methods
+    from flexred.reduction import methods
 
     monkeypatch.setitem(methods.METHODS, "generic_shifted_bt", _generic)
     monkeypatch.setitem(methods.METHODS, "no_bound", _no_bound)
@@ -343,7 +343,7 @@ def test_parameters_making_M_not_positive_definite_are_rejected(double):
 
 
 def test_unknown_executor_name_from_the_dispatcher():
-    from reduction.executors import get_executor
+    from flexred.reduction.executors import get_executor
 
     with pytest.raises(FlexredValueError, match="unknown executor 'gpu'; known executors: dask, processes, serial"):
         get_executor("gpu")
@@ -409,15 +409,15 @@ def test_fused_step_errors_equal_the_difference_of_the_responses(toy):
 
 
 def _registered_methods():
-    from reduction import methods
+    from flexred.reduction import methods
 
     return sorted(methods.METHODS)
 
 
 @pytest.mark.parametrize("name", _registered_methods())
 def test_every_registered_method_sweeps_and_stores_its_bound_or_nan(name, double):
-    from models.second_order import SecondOrderModel
-    from reduction.methods import get_method
+    from flexred.models.second_order import SecondOrderModel
+    from flexred.reduction.methods import get_method
 
     ds = sweep(double, theta2=[0.0], theta3=[30.0, 120.0], order=6, shift=SHIFT, method=name, progress=False, executor="serial")
     assert ds.attrs["method"] == name and (ds.status.values == 0).all()
@@ -474,7 +474,7 @@ def test_docs_list_every_variable_with_its_dimensions_and_units(ds_double):
 def test_tol_with_a_method_without_bound_is_refused_before_any_file_is_written(double, monkeypatch, tmp_path):
     """Raised before the partial-results directory exists: otherwise the corrected command
     (same --out, an order instead of tol) would be refused as "a different sweep"."""
-    from reduction import methods
+    from flexred.reduction import methods
 
     monkeypatch.setitem(methods.METHODS, "no_bound", _no_bound)
     out = tmp_path / "nb.nc"

@@ -1,13 +1,13 @@
 """The sweep with every registered method: certificate, method attribute, right-half-plane poles.
 
-Real generated radial model (``codegen.load``), package default parameters, a tiny grid
+Real generated radial model (``flexred.codegen.load``), package default parameters, a tiny grid
 (θ3 = 30°, 150°; θ2 does not matter for this model), horizon T = 40 (the long horizon of
-``flexred compare``). For every method of ``reduction.methods.METHODS`` at orders 6 (allowed
+``flexred compare``). For every method of ``flexred.reduction.methods.METHODS`` at orders 6 (allowed
 for every method) and 7 (odd: not allowed for the second-order methods):
 
 * the certified bound is never below the measured step error -- neither the sweep's
   ``step_error`` nor an independent, denser exact sampling of the dataset's reduced model
-  against the full model (``reduction.compare.sampled_step``, >= 40 samples per fastest period);
+  against the full model (``flexred.reduction.compare.sampled_step``, >= 40 samples per fastest period);
 * ``certificate`` is NaN exactly where the reduction failed (``status == 1``), and everywhere
   when it was not asked for;
 * ``n_rhp_poles`` equals an independent count of ``eigvals(A_r)`` with the sweep's tolerance,
@@ -21,11 +21,11 @@ import math
 import numpy as np
 import pytest
 
-import codegen
-from models.manipulator.parameters import DEFAULT_NORMALIZED
-from reduction.compare import sampled_step
-from reduction.methods import METHODS
-from reduction.sweep import RHP_RTOL, sweep
+from flexred import codegen
+from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
+from flexred.reduction.compare import sampled_step
+from flexred.reduction.methods import METHODS
+from flexred.reduction.sweep import RHP_RTOL, sweep
 
 THETA3 = [30.0, 150.0]
 HORIZON = 40.0
@@ -122,8 +122,8 @@ def test_no_certificate_unless_asked(radial):
 
 
 def test_cli_sweep_with_method_and_certificate(tmp_path, capsys):
-    from reduction.cli import main
-    from reduction.sweep import open_sweep
+    from flexred.reduction.cli import main
+    from flexred.reduction.sweep import open_sweep
 
     out = tmp_path / "r.nc"
     status = main(["sweep", "--method", "structure_bt", "--order", "6", "--theta2", "0", "--theta3", "150",
@@ -137,8 +137,8 @@ def test_cli_sweep_with_method_and_certificate(tmp_path, capsys):
 
 def test_default_order_is_the_largest_the_method_accepts():
     """Without order/tol, second-order methods get 2n - 2 (even) and first-order ones 2n - 1."""
-    from reduction.methods import SECOND_ORDER_METHODS, default_order
-    from reduction.sweep import sweep
+    from flexred.reduction.methods import SECOND_ORDER_METHODS, default_order
+    from flexred.reduction.sweep import sweep
 
     assert default_order("shifted_bt", 8) == 7
     for name in SECOND_ORDER_METHODS:

@@ -1,6 +1,6 @@
 """The sweep on the generated manipulator models: angle dependence, and Example 2 reproduced through it.
 
-These use ``models.manipulator.symbolic`` and ``codegen`` directly (``codegen.from_symbolic`` with
+These use ``flexred.models.manipulator.symbolic`` and ``codegen`` directly (``flexred.codegen.from_symbolic`` with
 a private cache), independent of the default parameter set.
 """
 
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reduction.sweep import sweep
+from flexred.reduction.sweep import sweep
 
 SHIFT = 0.2
 #: radial-only parameters do not matter for j1, kt; arbitrary positive values for the others
@@ -21,8 +21,8 @@ PARAMS = dict(j1=0.5, j2=0.037, j3=0.013, m=0.38, l=1.0, k=1.0, kt=0.7)
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory):
-    import codegen
-    from models.manipulator.symbolic import symbolic_model
+    from flexred import codegen
+    from flexred.models.manipulator.symbolic import symbolic_model
 
     cache = tmp_path_factory.mktemp("codegen-cache")
     return {name: codegen.from_symbolic(symbolic_model(name), backend="casadi", cache_dir=cache, compile=False)
@@ -65,8 +65,8 @@ def test_example2_denominators_through_the_sweep(generated):
     """At θ2 = θ3 = 60° with the parameters and shift identified from the print (reduction.reproduce),
     the sweep's full and reduced poles give DEN and DENR at the printed 5 significant digits
     (models/report/example2.py)."""
-    from models.report import example2 as printed
-    from reduction.reproduce.example2 import identify_parameters_and_shift
+    from flexred.models.report import example2 as printed
+    from flexred.reduction.reproduce.example2 import identify_parameters_and_shift
 
     _, joint = identify_parameters_and_shift()
     j2, j3, m, l, k, a = joint.x

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from models.errors import SweepMismatchError
-from reduction.sweep import CHUNK_DELAY_ENV, sweep
-from reduction.sweep_store import ChunkStore, open_sweep, partial_dir_for
+from flexred.models.errors import SweepMismatchError
+from flexred.reduction.sweep import CHUNK_DELAY_ENV, sweep
+from flexred.reduction.sweep_store import ChunkStore, open_sweep, partial_dir_for
 
 from _sweep_double import RadialDouble
 
@@ -31,14 +31,14 @@ SCRIPT = f"""
 import sys
 sys.path.insert(0, {str(TESTS)!r})
 from _sweep_double import RadialDouble
-from reduction.sweep import sweep
+from flexred.reduction.sweep import sweep
 sweep(RadialDouble(), theta2={GRID['theta2']!r}, theta3={GRID['theta3']!r}, order={GRID['order']},
       shift={GRID['shift']}, out=sys.argv[1], chunk_size={CHUNK}, executor="serial", progress=False)
 """
 
 
 #: the same sweep through the command line, on the generated radial model
-CLI = ["-m", "reduction.cli", "sweep", "--model", "radial", "--theta2", GRID["theta2"], "--theta3", GRID["theta3"],
+CLI = ["-m", "flexred.reduction.cli", "sweep", "--model", "radial", "--theta2", GRID["theta2"], "--theta3", GRID["theta3"],
        "--order", str(GRID["order"]), "--shift", str(GRID["shift"]), "--chunk-size", str(CHUNK), "--executor", "serial",
        "--quiet", "--no-plot", "--out"]  # fmt: skip
 
@@ -79,7 +79,7 @@ def reference(tmp_path_factory):
 
 def _radial_available() -> bool:
     try:
-        import codegen
+        from flexred import codegen
 
         codegen.load("radial")
     except Exception:  # noqa: BLE001 - the generated model is not there yet

@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-import reduction.sweep as sweep_module
-from reduction.sweep import sweep
+import flexred.reduction.sweep as sweep_module
+from flexred.reduction.sweep import sweep
 
 from _sweep_double import RadialDouble
 

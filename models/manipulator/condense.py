@@ -21,7 +21,7 @@ so the ``c`` equations are static, ``K_ca a + K_cc c = 0``, and eliminating them
     M_{aa} \\ddot a + (K_{aa} - K_{ac} K_{cc}^{-1} K_{ca})\\, a = B_a \\tau .
 
 The elimination is done one pivot at a time, cancelling each entry and reducing it modulo
-``sin² + cos² = 1`` (:func:`~models.manipulator.linearize.simplify_trig_rational`), which keeps
+``sin² + cos² = 1`` (:func:`~flexred.models.manipulator.linearize.simplify_trig_rational`), which keeps
 the rational expressions small; no matrix is inverted symbolically.
 
 The coordinate change is nonlinear (``sin θ3 φ_x2``), but at rest with zero deflection its
@@ -41,9 +41,9 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from models.errors import FlexredValueError
-from models.manipulator.energies import Energies
-from models.manipulator.linearize import LinearizedModel, is_trig_zero, linearize, simplify_trig_rational
+from flexred.models.errors import FlexredValueError
+from flexred.models.manipulator.energies import Energies
+from flexred.models.manipulator.linearize import LinearizedModel, is_trig_zero, linearize, simplify_trig_rational
 
 __all__ = [
     "TANGENTIAL_COORDINATES",

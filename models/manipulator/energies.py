@@ -60,7 +60,7 @@ both bending planes (round tubing, as in the report).
 
 Everything downstream (Lagrange's equations, M(θ), K(θ), the condensed models) is derived from
 the ``T`` and ``U`` held in an :class:`Energies` object: pass a modified one to
-:func:`models.manipulator.symbolic.derive` to change the model.
+:func:`flexred.models.manipulator.symbolic.derive` to change the model.
 
 Examples
 --------
@@ -217,7 +217,7 @@ class Energies:
             for s in group:
                 if s.name == name:
                     return s
-        from models.errors import FlexredValueError
+        from flexred.models.errors import FlexredValueError
 
         known = [s.name for g in (self.coordinates, self.velocities, self.parameters, self.inputs) for s in g]
         raise FlexredValueError(f"name={name!r} is not a symbol of these energies; known names: {known}")
@@ -293,7 +293,7 @@ def mass_positions(coordinates, parameters, *, frame: str = "base") -> tuple[sp.
     if frame == "base":
         R1 = rotation_z(th1)
         return R1 * p2, R1 * p3
-    from models.errors import FlexredValueError
+    from flexred.models.errors import FlexredValueError
 
     raise FlexredValueError(f"frame={frame!r} is not allowed; use 'base' or 'joint1'")
 

@@ -1,7 +1,7 @@
 r"""Identification of the radial model's normalized parameters from Example 2's printed numbers.
 
 The report prints no parameter values; it prints the transfer matrix ``NUM_ij / DEN`` of the
-radial model (eq. 12) at ``θ2 = θ3 = 60°`` (:mod:`models.report.example2`). The radial model has
+radial model (eq. 12) at ``θ2 = θ3 = 60°`` (:mod:`flexred.models.report.example2`). The radial model has
 five normalized parameters (``j2, j3, m, l, k``), the print has 19 non-zero coefficients of 5
 significant digits. This module finds the parameters for which **every** printed coefficient
 is reproduced when rounded to its printed digits, and the range of each parameter over the set
@@ -22,7 +22,7 @@ Method (:func:`fit_to_printed_digits`)
    programs each); the nonlinear rounding error at the end points of each range is recorded
    (``endpoint_errors``; ~1 within the linearization error).
 
-The radial model (:func:`radial_matrices`), derived independently of :mod:`models.manipulator.symbolic`
+The radial model (:func:`radial_matrices`), derived independently of :mod:`flexred.models.manipulator.symbolic`
 -----------------------------------------------------------------------------------------------------
 A planar two-link arm: massless Euler-Bernoulli links of lengths ``ℓ2, ℓ3``, a point mass ``m2`` at
 joint 3 and ``m3`` at the tip, joint (rotor) inertias ``J2, J3`` entering as ``½ J_j θ̇_j²``
@@ -63,7 +63,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from models.errors import FlexredTypeError, FlexredValueError, ParameterError
+from flexred.models.errors import FlexredTypeError, FlexredValueError, ParameterError
 
 __all__ = [
     "RADIAL_PARAMETER_NAMES",
@@ -207,7 +207,7 @@ def radial_state_space(theta3: float, params: RadialParameters) -> tuple[np.ndar
 
 
 def radial_second_order(theta3: float, params: RadialParameters):
-    """The radial model as a :class:`models.second_order.SecondOrderModel` (named coordinates).
+    """The radial model as a :class:`flexred.models.second_order.SecondOrderModel` (named coordinates).
 
     Parameters
     ----------
@@ -219,9 +219,9 @@ def radial_second_order(theta3: float, params: RadialParameters):
     -------
     SecondOrderModel
         ``M, K`` of :func:`radial_matrices`, ``B`` = inputs ``taubar2, taubar3``, ``C = I`` (outputs
-        ``theta2, vbar_y2, theta3, vbar_y3``, the names of :mod:`models.manipulator.condense`), normalized units.
+        ``theta2, vbar_y2, theta3, vbar_y3``, the names of :mod:`flexred.models.manipulator.condense`), normalized units.
     """
-    from models.second_order import SecondOrderModel
+    from flexred.models.second_order import SecondOrderModel
 
     M, K = radial_matrices(theta3, params)
     names = ("theta2", "vbar_y2", "theta3", "vbar_y3")
@@ -506,7 +506,7 @@ def printed_full_model_data():
         ``("den", position)`` or ``("num", i, j, position)``: where each value sits in the
         coefficient arrays of :func:`second_order_transfer_coefficients` (degree 8).
     """
-    from models.report import example2 as rep
+    from flexred.models.report import example2 as rep
 
     return printed_polynomial_data(rep.FULL_NUMERATORS, rep.FULL_DENOMINATOR)
 
@@ -517,7 +517,7 @@ def printed_polynomial_data(numerators, denominator):
     Parameters
     ----------
     numerators : sequence of sequences of PrintedPolynomial
-        ``numerators[i][j]``: output ``i``, input ``j`` (:mod:`models.report.example2`).
+        ``numerators[i][j]``: output ``i``, input ``j`` (:mod:`flexred.models.report.example2`).
     denominator : PrintedPolynomial
         The common denominator.
 

@@ -13,7 +13,7 @@ with the total time derivative written out by the chain rule in independent symb
 
 The expressions are large (the full nonlinear kinematics); they are built on demand and cached,
 and nothing downstream needs them: the linear models come from the Hessians of ``T`` and ``U``
-(:mod:`models.manipulator.linearize`). :func:`linearize_equations` linearizes these equations
+(:mod:`flexred.models.manipulator.linearize`). :func:`linearize_equations` linearizes these equations
 directly, which cross-checks those Hessians.
 """
 
@@ -25,8 +25,8 @@ from pathlib import Path
 
 import sympy as sp
 
-from models.errors import FlexredValueError
-from models.manipulator.energies import Energies
+from flexred.models.errors import FlexredValueError
+from flexred.models.manipulator.energies import Energies
 
 __all__ = ["LagrangeEquations", "lagrange_equations", "linearize_equations", "export_equations"]
 

@@ -11,7 +11,7 @@ linearized equations of motion are ``M(θ) δq̈ + K(θ) δq = f`` with
 
 The terms ``d/dt(∂T/∂q̇) - ∂T/∂q`` of Lagrange's equations contribute nothing else to first
 order, because they are at least linear in ``q̈`` or quadratic in ``q̇`` (``T`` is a quadratic
-form in the velocities); :func:`models.manipulator.lagrange.linearize_equations` checks this
+form in the velocities); :func:`flexred.models.manipulator.lagrange.linearize_equations` checks this
 by linearizing the nonlinear equations directly.
 
 No matrix is inverted and nothing is simplified here: the entries are polynomials in
@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from models.errors import FlexredValueError
-from models.manipulator.energies import Energies
+from flexred.models.errors import FlexredValueError
+from flexred.models.manipulator.energies import Energies
 
 __all__ = [
     "LinearizedModel",
@@ -90,7 +90,7 @@ def linearize(energies: Energies) -> LinearizedModel:
 
     Examples
     --------
-    >>> from models.manipulator.energies import default_energies
+    >>> from flexred.models.manipulator.energies import default_energies
     >>> lin = linearize(default_energies())
     >>> lin.M.shape, lin.K.is_symmetric()
     ((13, 13), True)

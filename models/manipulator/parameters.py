@@ -38,7 +38,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from models.errors import FlexredTypeError, ParameterError
+from flexred.models.errors import FlexredTypeError, ParameterError
 
 __all__ = [
     "PHYSICAL_NAMES",
@@ -349,7 +349,7 @@ _DEFAULT_VALUES["j1"] = _DEFAULT_VALUES["j2"]
 _DEFAULT_VALUES["kt"] = _DEFAULT_VALUES["k"] * _DEFAULT_VALUES["l"] ** 2 / (1.0 + _NU)
 #: Ranges (lower, upper) of the identified values and of the shift ``a`` over which all 72 printed
 #: Example 2 coefficients still round to the print (8 significant digits of the computed ranges of
-#: ``reduction.reproduce.example2.identify_parameters_and_shift``; checked against that computation in
+#: ``flexred.reduction.reproduce.example2.identify_parameters_and_shift``; checked against that computation in
 #: tests/test_example2.py::test_package_defaults_and_documented_ranges_are_the_computed_ones).
 EXAMPLE2_RANGES = MappingProxyType({
     "j2": (0.037280743, 0.037280923),

@@ -1,4 +1,4 @@
-"""The hand-over from the symbolic derivation (:mod:`models.manipulator`) to :mod:`codegen`."""
+"""The hand-over from the symbolic derivation (:mod:`flexred.models.manipulator`) to :mod:`flexred.codegen`."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from models.errors import FlexredTypeError, FlexredValueError
-from models.manipulator import condense as _condense
-from models.manipulator.energies import COORDINATE_NAMES, Energies, default_energies
-from models.manipulator.linearize import LinearizedModel, linearize
+from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.models.manipulator import condense as _condense
+from flexred.models.manipulator.energies import COORDINATE_NAMES, Energies, default_energies
+from flexred.models.manipulator.linearize import LinearizedModel, linearize
 
 __all__ = [
     "SymbolicModel",
@@ -90,7 +90,7 @@ def source_hash(energies: Energies, name: str) -> str:
 
 @dataclass(frozen=True)
 class Derivation:
-    """Everything derived from one :class:`~models.manipulator.energies.Energies`.
+    """Everything derived from one :class:`~flexred.models.manipulator.energies.Energies`.
 
     Attributes
     ----------
@@ -99,7 +99,7 @@ class Derivation:
         The 13-coordinate ``M(θ)``, ``K(θ)`` (physical).
     condensed : mapping (read-only)
         ``{"coupled", "tangential", "radial"}`` -> normalized
-        :class:`~models.manipulator.condense.CondensedModel`; empty if the energies do not allow
+        :class:`~flexred.models.manipulator.condense.CondensedModel`; empty if the energies do not allow
         condensation (see ``condensation_error``).
     condensation_error : str or None
         Why the condensed models are unavailable for these energies, if they are.
@@ -124,7 +124,7 @@ def derive(energies: Energies) -> Derivation:
     Parameters
     ----------
     energies : Energies
-        Default :func:`~models.manipulator.energies.default_energies`; a modified copy
+        Default :func:`~flexred.models.manipulator.energies.default_energies`; a modified copy
         (:meth:`Energies.with_energies`) changes every model downstream.
 
     Returns
@@ -141,7 +141,7 @@ def derive(energies: Energies) -> Derivation:
 
     Examples
     --------
-    >>> from models.manipulator.energies import default_energies
+    >>> from flexred.models.manipulator.energies import default_energies
     >>> d = derive(default_energies())
     >>> sorted(d.condensed)
     ['coupled', 'radial', 'tangential']
@@ -184,7 +184,7 @@ def _symbolic_model(name: str, energies: Energies) -> SymbolicModel:
 
 
 def symbolic_model(name: str, energies: Energies | None = None) -> SymbolicModel:
-    """The symbolic linear model ``name`` (the hand-over to :mod:`codegen`).
+    """The symbolic linear model ``name`` (the hand-over to :mod:`flexred.codegen`).
 
     Parameters
     ----------
@@ -192,7 +192,7 @@ def symbolic_model(name: str, energies: Energies | None = None) -> SymbolicModel
         * ``full13``: the 13 coordinates of eq. 8 (``COORDINATE_NAMES``), physical units and
           parameters ``(J1, J2, J3, m2, m3, l2, l3, Kb2, Kb3, Kt2, Kt3)``; inputs ``tau1..3``
           [N m]; outputs :data:`FULL13_OUTPUTS`. Its ``M`` is singular (massless links), so it
-          is not a :class:`~models.second_order.SecondOrderModel`; use it for checks.
+          is not a :class:`~flexred.models.second_order.SecondOrderModel`; use it for checks.
         * ``tangential`` (eq. 11): coordinates/outputs ``theta1, vbar_z2, vbar_z3``; input
           ``taubar1``; depends on ``θ2`` and ``θ3``.
         * ``radial`` (eq. 12): coordinates/outputs ``theta2, vbar_y2, theta3, vbar_y3`` (the
@@ -201,9 +201,9 @@ def symbolic_model(name: str, energies: Energies | None = None) -> SymbolicModel
 
         The condensed models are normalized: time ``ωt`` with ``ω = sqrt(Kb3/m3)``, torques
         ``τ/(Kb3 ℓ3²)``, parameters ``(j1, j2, j3, m, l, k, kt)`` (all seven for each model, in
-        this order; see :mod:`models.manipulator.parameters`). No model depends on ``θ1``.
+        this order; see :mod:`flexred.models.manipulator.parameters`). No model depends on ``θ1``.
     energies : Energies, optional
-        Default :func:`~models.manipulator.energies.default_energies`.
+        Default :func:`~flexred.models.manipulator.energies.default_energies`.
 
     Returns
     -------

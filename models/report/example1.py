@@ -26,7 +26,7 @@ Corrections are not applied here; see ``docs/errata.md`` ("Example 1").
 
 Examples
 --------
->>> from models.report.example1 import TABLE1_POLES
+>>> from flexred.models.report.example1 import TABLE1_POLES
 >>> TABLE1_POLES[1].text, TABLE1_POLES[1].decimals
 ('15.42', 2)
 >>> TABLE1_POLES[1].contains(15.4182)
@@ -40,7 +40,7 @@ import numbers
 import re
 from dataclasses import dataclass, field
 
-from models.errors import FlexredTypeError, FlexredValueError
+from flexred.models.errors import FlexredTypeError, FlexredValueError
 
 __all__ = [
     "PrintedNumber",

@@ -26,7 +26,7 @@ Provenance: CMU-RI-TR-92-08, section 4 "Model Reduction of Flexible manipulators
 
 Examples
 --------
->>> from models.report.example2 import FULL_NUMERATORS, FULL_DENOMINATOR
+>>> from flexred.models.report.example2 import FULL_NUMERATORS, FULL_DENOMINATOR
 >>> FULL_NUMERATORS[0][1].name, FULL_NUMERATORS[0][1].output, FULL_NUMERATORS[0][1].input
 ('NUM_12', 'theta2', 'taubar3')
 >>> FULL_DENOMINATOR.coefficients().tolist()
@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.errors import FlexredValueError
+from flexred.models.errors import FlexredValueError
 
 __all__ = [
     "ANGLES_DEG",

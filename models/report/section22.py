@@ -1,11 +1,11 @@
 """The matrices of eqs. 11-12 of CMU-RI-TR-92-08 (section 2.2), as printed, and as corrected.
 
 The printed matrices are written as read from the OCR text (``shared/seeds/000_6c9dde9a63676b45.txt``),
-in the normalized parameters and angle symbols of :func:`models.manipulator.energies.default_energies`.
+in the normalized parameters and angle symbols of :func:`flexred.models.manipulator.energies.default_energies`.
 The corrections are decided in ``tests/test_manipulator_condense.py`` by invariants (symmetry, the
 θ3 = 0 case, a rigid link) and the printed transfer functions of Example 2, and recorded in
 ``docs/errata.md`` (Section 2.2, entries S2.2-4 to S2.2-6; Example 2, E2-2). The derived models
-(:func:`models.manipulator.symbolic.symbolic_model`) equal the corrected matrices symbolically.
+(:func:`flexred.models.manipulator.symbolic.symbolic_model`) equal the corrected matrices symbolically.
 
 Attributes
 ----------
@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from models.manipulator.energies import default_energies
+from flexred.models.manipulator.energies import default_energies
 
 __all__ = [
     "PRINTED_MT", "PRINTED_KT", "PRINTED_MR", "PRINTED_KR",

@@ -18,14 +18,14 @@ import argparse
 import importlib
 import sys
 
-from models.errors import FlexredError
+from flexred.models.errors import FlexredError
 
 #: subcommand name -> (module, one-line summary); order is the order shown by --help
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "sweep": ("reduction.cli.sweep", "reduce the manipulator model over a grid of joint angles (main job)"),
-    "reproduce": ("reduction.cli.reproduce", "reproduce the report's Examples 1 and 2 (tables, models, figures)"),
-    "compare": ("reduction.cli.compare", "compare reduction methods order by order on the report's examples"),
-    "regen": ("reduction.cli.regen", "regenerate equations and compiled M(θ), K(θ) from the energy expressions"),
+    "sweep": ("flexred.reduction.cli.sweep", "reduce the manipulator model over a grid of joint angles (main job)"),
+    "reproduce": ("flexred.reduction.cli.reproduce", "reproduce the report's Examples 1 and 2 (tables, models, figures)"),
+    "compare": ("flexred.reduction.cli.compare", "compare reduction methods order by order on the report's examples"),
+    "regen": ("flexred.reduction.cli.regen", "regenerate equations and compiled M(θ), K(θ) from the energy expressions"),
 }
 
 

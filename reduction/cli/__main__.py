@@ -1,5 +1,5 @@
 import sys
 
-from reduction.cli import main
+from flexred.reduction.cli import main
 
 sys.exit(main())

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from models.errors import FlexredValueError
+from flexred.models.errors import FlexredValueError
 
 
 def _names(text: str, allowed, what: str) -> list[str]:
@@ -41,8 +41,8 @@ def _orders(text: str) -> list[int]:
 
 
 def register(subparsers) -> argparse.ArgumentParser:
-    from reduction import compare
-    from reduction.cli import SUBCOMMANDS
+    from flexred.reduction import compare
+    from flexred.reduction.cli import SUBCOMMANDS
 
     parser = subparsers.add_parser(
         "compare",
@@ -77,7 +77,7 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from reduction import compare
+    from flexred.reduction import compare
 
     start = time.perf_counter()
     examples = _names(args.examples, compare.CASE_NAMES, "examples")

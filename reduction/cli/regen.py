@@ -2,8 +2,8 @@
 
 For each model (``full13``, ``tangential``, ``radial``, ``coupled``): compute the hash of its
 energies, compare it with the cache entry, and where the entry is missing, stale or corrupt
-derive the model (:mod:`models.manipulator.symbolic`), generate the casadi and numpy code and
-compile the C library (:mod:`codegen`). Prints one row per model with its status
+derive the model (:mod:`flexred.models.manipulator.symbolic`), generate the casadi and numpy code and
+compile the C library (:mod:`flexred.codegen`). Prints one row per model with its status
 (``new``/``changed``/``repaired``/``unchanged``/``rebuilt``), its hash (``old -> new`` when the
 most recently used entry of the model was of another hash) and the time of each step.
 
@@ -22,13 +22,13 @@ import argparse
 import sys
 import time
 
-from models.errors import FlexredValueError
+from flexred.models.errors import FlexredValueError
 
 STEPS = ("hash", "derive", "casadi", "numpy", "compile", "verify")
 
 
 def register(subparsers) -> argparse.ArgumentParser:
-    from reduction.cli import SUBCOMMANDS
+    from flexred.reduction.cli import SUBCOMMANDS
 
     parser = subparsers.add_parser(
         "regen",
@@ -77,9 +77,9 @@ def _format_row(cells, widths) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    import codegen
-    from codegen import cache
-    from codegen.version import GENERATOR_VERSION
+    from flexred import codegen
+    from flexred.codegen import cache
+    from flexred.codegen.version import GENERATOR_VERSION
 
     names = args.model or list(codegen.MODEL_NAMES)
     if args.check and args.prune:
@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     for name in names:
         if name not in codegen.MODEL_NAMES:
             raise FlexredValueError(f"--model {name!r} is not a model; allowed: {', '.join(codegen.MODEL_NAMES)}")
-    from codegen.compiler import find_c_compiler
+    from flexred.codegen.compiler import find_c_compiler
 
     root = cache.resolve_cache_dir(args.cache_dir)
     compiled = not args.no_compile

@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from models.errors import FlexredValueError
+from flexred.models.errors import FlexredValueError
 
 DEFAULT_DIR = "flexred-sweep"
 
@@ -34,8 +34,8 @@ def _parameter_assignments(items: list[str] | None) -> dict[str, float]:
 
 
 def register(subparsers) -> argparse.ArgumentParser:
-    from reduction.cli import SUBCOMMANDS
-    from reduction.sweep import DEFAULT_CHUNK_SIZE, EXECUTOR_CHOICES, MODEL_NAMES
+    from flexred.reduction.cli import SUBCOMMANDS
+    from flexred.reduction.sweep import DEFAULT_CHUNK_SIZE, EXECUTOR_CHOICES, MODEL_NAMES
 
     parser = subparsers.add_parser(
         "sweep",
@@ -77,9 +77,9 @@ def register(subparsers) -> argparse.ArgumentParser:
 def _parameters(model_name: str, overrides: dict[str, float]):
     if not overrides:
         return None
-    import codegen
-    from codegen.evaluate import _as_mapping
-    from reduction.sweep import _default_parameters
+    from flexred import codegen
+    from flexred.codegen.evaluate import _as_mapping
+    from flexred.reduction.sweep import _default_parameters
 
     model = codegen.load(model_name)
     defaults = _default_parameters(model)
@@ -97,7 +97,7 @@ def _parameters(model_name: str, overrides: dict[str, float]):
 
 
 def run(args: argparse.Namespace) -> int:
-    from reduction.sweep import plot_summary, summary_lines, sweep
+    from flexred.reduction.sweep import plot_summary, summary_lines, sweep
 
     overrides = _parameter_assignments(args.param)
     out = Path(args.out) if args.out else Path(DEFAULT_DIR) / f"{args.model}.nc"

@@ -3,19 +3,19 @@ r"""Reproduction of Example 1 of CMU-RI-TR-92-08 (the one-link arm, Table 1, :ma
 What is reproduced, and how (details and evidence in ``docs/errata.md``, "Example 1"):
 
 * **Table 1** -- the poles and zeros of a pinned-free Euler-Bernoulli beam with hub-torque input
-  and tip-displacement output (:class:`models.one_link.OneLinkArm`, ``a = l = 1``), compared with
+  and tip-displacement output (:class:`flexred.models.one_link.OneLinkArm`, ``a = l = 1``), compared with
   the printed values at their 2 printed decimals.
-* **The tenth-order model** the report reduced -- :func:`models.one_link.report_tenth_order_model`:
+* **The tenth-order model** the report reduced -- :func:`flexred.models.one_link.report_tenth_order_model`:
   :math:`H(s) = \prod_{i=1}^5(s^2-\sigma_i^2)/(s^2\prod_{j=1}^4(s^2+\omega_j^2))` with Table 1's
   *printed* roots.
 * **The shift** ``a`` -- not printed; recovered by :func:`recover_shift`: fit ``a`` so that
-  :func:`reduction.shifted.shifted_balanced_truncation` (order 2) reproduces the printed
+  :func:`flexred.reduction.shifted.shifted_balanced_truncation` (order 2) reproduces the printed
   coefficients of :math:`H_r`, then bracket the interval of ``a`` for which every coefficient
   rounds to its printed 5 significant digits.
 * **Figure 3** -- step responses of the full and the reduced model, with their difference, on a
   short and a long horizon (PNG).
 
-The module follows the interface of :mod:`reduction.reproduce`: :func:`reproduce` and
+The module follows the interface of :mod:`flexred.reduction.reproduce`: :func:`reproduce` and
 :func:`format_text`.
 """
 
@@ -28,16 +28,16 @@ from typing import Any, Sequence
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
-from models.one_link import OneLinkArm, PoleZeroModel, report_tenth_order_model
-from models.report.example1 import (
+from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.models.one_link import OneLinkArm, PoleZeroModel, report_tenth_order_model
+from flexred.models.report.example1 import (
     HR_DENOMINATOR,
     HR_NUMERATOR,
     TABLE1_POLES,
     TABLE1_ZEROS,
     PrintedNumber,
 )
-from reduction.shifted import shifted_balanced_truncation
+from flexred.reduction.shifted import shifted_balanced_truncation
 
 __all__ = [
     "COEFFICIENT_NAMES",
@@ -107,7 +107,7 @@ def reduced_coefficients(full: Any, shift: float, order: int = 2) -> np.ndarray:
     Raises
     ------
     FlexredValueError, StabilityError, MinimalityError
-        From :func:`reduction.shifted.shifted_balanced_truncation`; FlexredValueError also for a
+        From :func:`flexred.reduction.shifted.shifted_balanced_truncation`; FlexredValueError also for a
         model that is not SISO.
     """
     if isinstance(full, PoleZeroModel):
@@ -218,7 +218,7 @@ def recover_shift(
         The full model.
     printed : sequence of PrintedNumber, optional
         The printed coefficients in the order of :data:`COEFFICIENT_NAMES` (default: the report's
-        :math:`H_r`, :mod:`models.report.example1`).
+        :math:`H_r`, :mod:`flexred.models.report.example1`).
     order : int, optional
         Reduced order, default 2.
 

@@ -3,7 +3,7 @@ r"""Example 2 of CMU-RI-TR-92-08: the radial model at θ2 = θ3 = 60° and its 7
 What the report prints and what is recovered here (``flexred reproduce example2``):
 
 1. The parameters ``j2, j3, m, l, k`` are not printed; they are identified from the printed
-   ``NUM_ij / DEN`` (:func:`models.manipulator.identify.identify_radial_parameters`).
+   ``NUM_ij / DEN`` (:func:`flexred.models.manipulator.identify.identify_radial_parameters`).
 2. The shift ``a`` of the shifted balanced truncation is not printed either; it is recovered from
    ``DENR`` with the identified parameters (:func:`shift_from_denominator`: the ``s^6``
    coefficient of ``DENR`` is ``-(sum of the reduced poles)``, monotone in ``a``), and then
@@ -14,10 +14,10 @@ What the report prints and what is recovered here (``flexred reproduce example2`
 4. Figure 4: step responses of the full and the reduced model (:func:`plot_step_responses`).
 
 The identification evaluates the closed-form radial model of
-:func:`models.manipulator.identify.radial_matrices` (fast, derived independently); the models
+:func:`flexred.models.manipulator.identify.radial_matrices` (fast, derived independently); the models
 reported by :func:`reproduce` are evaluated from the generated code of the sympy derivation
-(:func:`generated_full_model`, ``codegen.load("radial")``) and reduced by
-:func:`reduction.shifted.shifted_balanced_truncation`; ``result["cross_check"]`` records that
+(:func:`generated_full_model`, ``flexred.codegen.load("radial")``) and reduced by
+:func:`flexred.reduction.shifted.shifted_balanced_truncation`; ``result["cross_check"]`` records that
 both paths agree.
 
 All quantities are normalized (time by ``ω = sqrt(K_b3/m3)``, torques by ``K_b3 ℓ3²``).
@@ -30,8 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.errors import FlexredTypeError, FlexredValueError
-from models.manipulator.identify import (
+from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.models.manipulator.identify import (
     RADIAL_PARAMETER_NAMES,
     RadialParameters,
     RoundingFit,
@@ -46,8 +46,8 @@ from models.manipulator.identify import (
     second_order_transfer_coefficients,
     state_space_transfer_coefficients,
 )
-from models.report import example2 as printed_report
-from reduction.shifted import shifted_balanced_truncation, shifted_balanced_truncation_arrays
+from flexred.models.report import example2 as printed_report
+from flexred.reduction.shifted import shifted_balanced_truncation, shifted_balanced_truncation_arrays
 
 __all__ = [
     "THETA3",
@@ -115,7 +115,7 @@ def reduce_radial(params: RadialParameters, shift: float, order: int = printed_r
     Raises
     ------
     FlexredValueError, FlexredTypeError
-        From :func:`reduction.shifted.shifted_balanced_truncation_arrays` (e.g. ``shift <= 0``).
+        From :func:`flexred.reduction.shifted.shifted_balanced_truncation_arrays` (e.g. ``shift <= 0``).
     """
     A, B, C = radial_state_space(THETA3, params)
     red = shifted_balanced_truncation_arrays(A, B, C, np.zeros((C.shape[0], B.shape[1])), order, shift)
@@ -129,7 +129,7 @@ def printed_reduced_model_data():
     Returns
     -------
     printed (53,), digits (53,), labels, index
-        As :func:`models.manipulator.identify.printed_full_model_data`, for degree 7.
+        As :func:`flexred.models.manipulator.identify.printed_full_model_data`, for degree 7.
     """
     return printed_polynomial_data(printed_report.REDUCED_NUMERATORS, printed_report.REDUCED_DENOMINATOR)
 
@@ -250,10 +250,10 @@ def compare_with_print(computed_num, computed_den, polys_grid, den_poly) -> list
 def generated_full_model(params: RadialParameters):
     """The radial model at θ2 = θ3 = 60° from the generated code of the sympy derivation.
 
-    ``codegen.load("radial")`` evaluates :func:`models.manipulator.symbolic.symbolic_model`
+    ``flexred.codegen.load("radial")`` evaluates :func:`flexred.models.manipulator.symbolic.symbolic_model`
     ("radial", derived from the 13-coordinate energies) without recompiling; ``j1`` and ``kt``,
     which the radial model does not contain, are taken from
-    :data:`models.manipulator.parameters.DEFAULT_NORMALIZED`.
+    :data:`flexred.models.manipulator.parameters.DEFAULT_NORMALIZED`.
 
     Parameters
     ----------
@@ -270,8 +270,8 @@ def generated_full_model(params: RadialParameters):
     FlexredValueError
         If the generated model's coordinates or inputs are not those of Example 2.
     """
-    import codegen
-    from models.manipulator.parameters import DEFAULT_NORMALIZED
+    from flexred import codegen
+    from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
 
     if not isinstance(params, RadialParameters):
         raise FlexredTypeError(f"params: got {type(params).__name__}, expected RadialParameters")
@@ -432,7 +432,7 @@ def reproduce(outdir) -> dict:
     closed = reduce_radial(params, shift)
     num_closed, den_closed = full_model_coefficients(THETA3, params)
     cross_check = {
-        "model": "codegen.load('radial') (sympy derivation) vs identify.radial_matrices (closed form)",
+        "model": "flexred.codegen.load('radial') (sympy derivation) vs identify.radial_matrices (closed form)",
         "max_abs_difference_M": float(np.max(np.abs(model.M - M_ref))),
         "max_abs_difference_K": float(np.max(np.abs(model.K - K_ref))),
         "max_rel_difference_full_coefficients": _max_rel(np.r_[num.ravel(), den], np.r_[num_closed.ravel(), den_closed]),

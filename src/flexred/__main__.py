@@ -1,0 +1,5 @@
+"""``python -m flexred`` is the ``flexred`` command."""
+
+from flexred.reduction.cli import main
+
+raise SystemExit(main())
