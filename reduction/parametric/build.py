@@ -1,0 +1,383 @@
+r"""Build a parametric reduced model over a box of joint angles, and validate it between grid points.
+
+``method="global"`` (default, chosen by measurement in benchmarks/lpv.py and docs/lpv.md): one
+global basis ``V`` for the whole box, from the SVD of the local second-order balanced bases at
+greedily chosen sample configurations (Panzer, Mohring, Eid & Lohmann 2010; the greedy choice of
+Benner, Gugercin & Willcox 2015, sec. 5), projected onto the exact affine decomposition
+``M(θ) = Σ f_k(θ) M_k`` (:mod:`flexred.codegen.affine`). ``method="aligned"``: local bases aligned
+to a reference and interpolated on the matrix manifolds
+(:mod:`flexred.reduction.parametric.interpolated`).
+
+The greedy loop: start from the grid point nearest the centre; build ``V``; evaluate the error at
+every grid candidate and at held-out *check* configurations (random, never used in building);
+add the candidate with the largest error; stop when the check error meets ``tol`` (or, at a
+fixed order without ``tol``, when it has not improved for ``patience`` steps, keeping the best
+basis seen). The reported validation uses a third, denser random set.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flexred.codegen.affine import AffineModel
+from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.reduction.parametric.box import AngleBox
+from flexred.reduction.parametric.interpolated import InterpolatedROM, build_interpolated, multilinear_weights
+from flexred.reduction.parametric.local import (
+    full_state_matrices,
+    galerkin_state_matrices,
+    local_basis,
+    relative_hinf_error,
+    relative_step_error,
+    rigid_subspace,
+)
+from flexred.reduction.parametric.rom import ParametricROM
+
+__all__ = ["ValidationReport", "ParametricBuild", "build_parametric", "global_basis", "project", "METHODS",
+           "ToleranceNotMetError"]
+
+#: Ways to consistent coordinates.
+METHODS = ("global", "aligned")
+
+
+class ToleranceNotMetError(FlexredValueError):
+    """No allowed order meets the asked tolerance (the message says the best reached and where)."""
+
+
+@dataclass(frozen=True, eq=False)
+class ValidationReport:
+    """Errors of a parametric model at held-out random configurations, beside the two references.
+
+    Attributes
+    ----------
+    theta : ndarray (N_v, n_a)
+        Validation configurations [rad] (random in the box, never used in building).
+    parametric, local, elementwise : ndarray (N_v,)
+        Relative shifted H∞ errors (on ``Re s = shift``) of the parametric model, of local
+        reductions of the same order at the same configurations, and of element-wise
+        (multilinear) interpolation of independent per-configuration models on the box grid.
+    parametric_step, local_step, elementwise_step : ndarray (N_v,) or None
+        Relative step errors on ``[0, horizon]``.
+    order, method, shift, horizon, build_time, samples, history
+        Order (first-order states), ``"global"``/``"aligned"``, shift ``a``, horizon ``T``, build
+        time [s], the sample configurations used [rad], max check error after each greedy step.
+    """
+
+    theta: np.ndarray
+    parametric: np.ndarray
+    local: np.ndarray
+    elementwise: np.ndarray
+    parametric_step: np.ndarray | None
+    local_step: np.ndarray | None
+    elementwise_step: np.ndarray | None
+    order: int
+    method: str
+    shift: float
+    horizon: float
+    build_time: float
+    samples: np.ndarray
+    history: tuple[float, ...]
+    angle_names: tuple[str, ...] = ()
+
+    def summary(self) -> dict:
+        """JSON-ready summary (the CLI's validation report)."""
+        mx = lambda a: None if a is None else float(np.max(a))  # noqa: E731
+        return {
+            "order": self.order, "method": self.method, "shift": self.shift, "horizon": self.horizon,
+            "error_measure": "relative H-infinity error on Re s = shift",
+            "n_validation": int(self.theta.shape[0]),
+            "max_validation_error": mx(self.parametric),
+            "max_local_error": mx(self.local),
+            "max_elementwise_error": mx(self.elementwise),
+            "ratio_to_local": mx(self.parametric) / max(mx(self.local), 1e-300),
+            "max_validation_step_error": mx(self.parametric_step),
+            "max_local_step_error": mx(self.local_step),
+            "max_elementwise_step_error": mx(self.elementwise_step),
+            "build_time_s": self.build_time,
+            "n_samples": int(self.samples.shape[0]),
+            "samples_deg": np.degrees(self.samples).round(6).tolist(),
+            "angle_names": list(self.angle_names),
+            "greedy_history": list(self.history),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class ParametricBuild:
+    """What :func:`build_parametric` returns: the model and its validation."""
+
+    rom: ParametricROM | InterpolatedROM
+    report: ValidationReport
+
+
+def global_basis(rigid: np.ndarray, bases, k: int, weighting: str = "hsv") -> np.ndarray:
+    """Orthonormal ``V (n, k) = [R, U_{k - n_r}]`` from the local bases.
+
+    ``R``: the rigid subspace; ``U``: leading left singular vectors of the local flexible
+    directions (weighted by their position Hankel singular values, normalized per sample, for
+    ``weighting="hsv"``), with the rigid directions projected out.
+    """
+    nr = rigid.shape[1]
+    cols = []
+    for b in bases:
+        F = b.W[:, b.n_rigid:]
+        F = F / np.linalg.norm(F, axis=0, keepdims=True)
+        if weighting == "hsv" and b.sigma.size:
+            F = F * (b.sigma / b.sigma[0])[None, :]
+        cols.append(F)
+    F = np.hstack(cols) if cols else np.zeros((rigid.shape[0], 0))
+    F = F - rigid @ (rigid.T @ F)
+    U, s, _ = np.linalg.svd(F, full_matrices=False)
+    need = k - nr
+    if need > int(np.count_nonzero(s > 1e-12 * (s[0] if s.size else 1.0))):
+        raise FlexredValueError(f"the local bases span fewer than {need} flexible directions")
+    return np.hstack([rigid, U[:, :need]])
+
+
+def project(model: AffineModel, V: np.ndarray, box: AngleBox, n_rigid: int, shift: float, info: dict) -> ParametricROM:
+    """The Galerkin projection of the affine model with ``V`` as a :class:`ParametricROM`."""
+    red = model.galerkin(V)
+    K = np.array(red.K)
+    if n_rigid:
+        resid = np.abs(K[:, :n_rigid, :]).max()
+        scale = max(np.abs(K).max(), np.finfo(float).tiny)
+        if resid > 1e-9 * scale:  # internal: R was computed as the common null space
+            raise RuntimeError(f"rigid columns of V are not null vectors of every K_k ({resid / scale:.3g})")
+        K[:, :n_rigid, :] = 0.0
+        K[:, :, :n_rigid] = 0.0
+    r = V.shape[1]
+    coords = tuple(f"rigid{i + 1}" for i in range(n_rigid)) + tuple(f"xi{i + 1}" for i in range(r - n_rigid))
+    return ParametricROM(basis=red.basis, M=red.M, K=K, D=red.D, B=red.B, C=red.C, projection=V, box=box,
+                         n_rigid=n_rigid, coordinates=coords, inputs=model.inputs, outputs=model.outputs,
+                         shift=shift, method="global", model=f"{model.name}: {model.description}",
+                         info=json.dumps(info))
+
+
+class _Errors:
+    """Full models and their shifted norms at a set of configurations (cached)."""
+
+    def __init__(self, model: AffineModel, theta: np.ndarray, shift: float):
+        from flexred.reduction.parametric.local import _zero
+        from flexred.reduction.metrics import shifted_hinf_error
+
+        self.theta = theta
+        self.full = full_state_matrices(model, theta)
+        p, m = self.full[3].shape[1:]
+        self.norms = np.array([shifted_hinf_error(tuple(x[i] for x in self.full), _zero(p, m), shift)
+                               for i in range(theta.shape[0])])
+        self.shift = shift
+
+    def full_at(self, i):
+        return tuple(x[i] for x in self.full)
+
+    def of(self, state_matrices) -> np.ndarray:
+        return np.array([relative_hinf_error(self.full_at(i), tuple(x[i] for x in state_matrices), self.shift,
+                                             self.norms[i]) for i in range(self.theta.shape[0])])
+
+
+def _check_model_box(model: AffineModel, box: AngleBox):
+    if not isinstance(model, AffineModel):
+        raise FlexredTypeError(f"model is a {type(model).__name__}; an AffineModel is required "
+                               "(flexred.codegen.affine.affine_decomposition)")
+    if not isinstance(box, AngleBox):
+        raise FlexredTypeError(f"box is a {type(box).__name__}; an AngleBox is required")
+    if tuple(box.names) != tuple(model.angle_names):
+        raise FlexredValueError(f"box angles {list(box.names)} differ from the model's angles {list(model.angle_names)}")
+
+
+def _greedy(model, box, k, shift, rigid, tol, check, cands, cand_err, patience, max_samples, weighting, log):
+    cand_theta = cands.theta
+    bases: dict[int, object] = {}
+    ref = int(np.argmin(np.linalg.norm(cand_theta - box.center(), axis=1)))
+    samples = [ref]
+    best = (np.inf, None, None)
+    history = []
+    stale = 0
+    nr = rigid.shape[1]
+    while True:
+        for i in samples:
+            if i not in bases:
+                bases[i] = local_basis(model, cand_theta[i], k, shift)
+        V = global_basis(rigid, [bases[i] for i in samples], k, weighting)
+        rom = project(model, V, box, nr, shift, {})
+        err_check = check.of(rom.state_matrices(check.theta))
+        history.append(float(err_check.max()))
+        log(f"  order {2 * k}: {len(samples)} samples, max check error {history[-1]:.3g}")
+        if history[-1] < best[0] * (1 - 1e-3):
+            best, stale = (history[-1], V, list(samples)), 0
+        else:
+            stale += 1
+        if tol is not None and history[-1] <= tol:
+            break
+        if stale >= patience or len(samples) >= max_samples:
+            break
+        err_cand = cands.of(rom.state_matrices(cand_theta))
+        err_cand[samples] = -np.inf
+        nxt = int(np.argmax(err_cand))
+        if not np.isfinite(err_cand[nxt]):
+            break
+        samples.append(nxt)
+    return best, history
+
+
+def build_parametric(
+    model: AffineModel,
+    box: AngleBox,
+    *,
+    order: int | None = None,
+    tol: float | None = None,
+    shift: float = 0.2,
+    method: str = "global",
+    weighting: str = "hsv",
+    n_check: int = 32,
+    n_validation: int = 200,
+    patience: int = 3,
+    max_samples: int | None = None,
+    horizon: float = 40.0,
+    step_errors: bool = True,
+    seed: int = 0,
+    progress=None,
+) -> ParametricBuild:
+    r"""Build and validate a parametric reduced model of ``model`` over ``box``.
+
+    Parameters
+    ----------
+    model : AffineModel
+        The full model in affine form (:func:`flexred.codegen.affine.affine_decomposition`).
+    box : AngleBox
+        Angles (those of ``model``), bounds [rad] and the grid of candidate samples.
+    order : int, optional
+        First-order state count ``2 r`` (even, ``>= 2 n_rigid``, ``< 2 n``). Exactly one of
+        ``order`` and ``tol`` is required.
+    tol : float, optional
+        Largest allowed relative shifted H∞ error at the held-out check configurations; the
+        smallest order that meets it is taken.
+    shift : float
+        ``a > 0``: shift of the local balanced bases and of the error measure (1/time unit).
+    method : {"global", "aligned"}
+    weighting : {"hsv", "none"}
+        Weighting of the local directions in the SVD (``"global"`` only).
+    n_check, n_validation : int
+        Sizes of the held-out check set (stopping) and the reported validation set.
+    patience : int
+        Greedy steps without improvement before stopping (fixed order).
+    max_samples : int, optional
+        Largest number of greedy samples (default: all grid points).
+    horizon : float
+        ``T`` of the relative step error.
+    step_errors : bool
+        Also compute the step errors of the validation set.
+    seed : int
+        Seed of the random check and validation configurations.
+    progress : callable, optional
+        Called with one line of text per greedy step.
+
+    Returns
+    -------
+    ParametricBuild
+
+    Raises
+    ------
+    FlexredValueError
+        Neither or both of ``order``/``tol``, an odd order, an order below twice the number
+        of rigid modes or not below ``2 n``, ``shift <= 0``, unknown ``method``/``weighting``.
+    ToleranceNotMetError
+        No order below ``2 n`` meets ``tol`` (the message gives the best error and its order).
+    """
+    t0 = time.perf_counter()
+    _check_model_box(model, box)
+    log = progress or (lambda line: None)
+    if method not in METHODS:
+        raise FlexredValueError(f"method = {method!r}; allowed: {METHODS}")
+    if weighting not in ("hsv", "none"):
+        raise FlexredValueError(f"weighting = {weighting!r}; allowed: 'hsv', 'none'")
+    if not (isinstance(shift, (int, float)) and np.isfinite(shift) and shift > 0):
+        raise FlexredValueError(f"shift = {shift!r}; a positive finite number is required")
+    if (order is None) == (tol is None):
+        raise FlexredValueError(f"exactly one of order and tol is required, got order={order!r}, tol={tol!r}")
+    rigid = rigid_subspace(model)
+    nr, n = rigid.shape[1], model.n
+    if order is not None:
+        if isinstance(order, bool) or not isinstance(order, (int, np.integer)):
+            raise FlexredTypeError(f"order = {order!r} must be an integer")
+        if order % 2 or order < 2 * nr or order >= 2 * n:
+            raise FlexredValueError(
+                f"order = {order}: allowed are even orders from {2 * nr} (2 x {nr} rigid modes, kept exactly) "
+                f"to {2 * n - 2} (the full model has {2 * n} states)"
+            )
+        orders = [int(order)]
+    else:
+        if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol > 0):
+            raise FlexredValueError(f"tol = {tol!r}; a positive finite relative error is required")
+        orders = list(range(2 * nr + 2 if nr < n - 1 else 2 * nr, 2 * n, 2))
+    check = _Errors(model, box.random(n_check, seed + 1), shift)
+    grid = box.grid()
+    max_samples = grid.shape[0] if max_samples is None else int(max_samples)
+    cands = _Errors(model, grid, shift) if method == "global" else None
+    tried = []
+    for r2 in orders:
+        k = r2 // 2
+        if method == "global":
+            (err, V, samples), history = _greedy(model, box, k, shift, rigid, tol, check, cands, None, patience,
+                                                 max_samples, weighting, log)
+            rom = project(model, V, box, nr, shift, {})
+            sample_theta = grid[samples]
+        else:
+            rom = build_interpolated(model, box, k, shift)
+            err = float(check.of(rom.state_matrices(check.theta)).max())
+            history, sample_theta = [err], grid
+            log(f"  order {r2}: aligned on {grid.shape[0]} grid points, max check error {err:.3g}")
+        tried.append((err, r2))
+        if tol is None or err <= tol:
+            break
+    else:
+        best_err, best_order = min(tried)
+        raise ToleranceNotMetError(
+            f"tol = {tol:g} is not met by any order from {orders[0]} to {orders[-1]} (method {method!r}, "
+            f"{grid.shape[0]} grid candidates): the best max held-out error is {best_err:.3g}, at order {best_order}"
+        )
+    build_time = time.perf_counter() - t0
+    report = validate(model, rom, box, k, shift, n_validation, seed + 2, horizon, step_errors, build_time,
+                      sample_theta, history, method)
+    if isinstance(rom, ParametricROM):
+        info = {"samples_deg": np.degrees(sample_theta).tolist(), "history": list(history), "weighting": weighting,
+                "build_time_s": build_time, "max_validation_error": float(report.parametric.max())}
+        rom = project(model, rom.projection, box, nr, shift, info)
+    return ParametricBuild(rom=rom, report=report)
+
+
+def elementwise_baseline(model: AffineModel, box: AngleBox, k: int, shift: float):
+    """Independent local models (each in its own coordinates) on the grid, for interpolation."""
+    grid = box.grid()
+    mats = [galerkin_state_matrices(model, t, local_basis(model, t, k, shift).W) for t in grid]
+    return tuple(np.array([m[j] for m in mats]) for j in range(4))
+
+
+def elementwise_interpolate(baseline, box: AngleBox, theta: np.ndarray):
+    """Multilinear element-wise interpolation of ``(A, B, C, D)`` on the grid (the failing baseline)."""
+    idx, w = multilinear_weights(box.axes(), theta)
+    return tuple(np.einsum("nc,ncij->nij", w, X[idx]) for X in baseline)
+
+
+def validate(model, rom, box, k, shift, n_validation, seed, horizon, step_errors, build_time, samples, history,
+             method) -> ValidationReport:
+    """Errors at ``n_validation`` random configurations: parametric, local, element-wise."""
+    val = _Errors(model, box.random(n_validation, seed), shift)
+    par = rom.state_matrices(val.theta)
+    loc_list = [galerkin_state_matrices(model, t, local_basis(model, t, k, shift).W) for t in val.theta]
+    loc = tuple(np.array([m[j] for m in loc_list]) for j in range(4))
+    elem = elementwise_interpolate(elementwise_baseline(model, box, k, shift), box, val.theta)
+    errs = [val.of(x) for x in (par, loc, elem)]
+    steps = [None, None, None]
+    if step_errors:
+        steps = [np.array([relative_step_error(val.full_at(i), tuple(x[i] for x in X), horizon)
+                           for i in range(val.theta.shape[0])])
+                 for X in (par, loc, elem)]
+    return ValidationReport(theta=val.theta, parametric=errs[0], local=errs[1], elementwise=errs[2],
+                            parametric_step=steps[0], local_step=steps[1], elementwise_step=steps[2],
+                            order=2 * k, method=method, shift=float(shift), horizon=float(horizon),
+                            build_time=float(build_time), samples=np.array(samples), history=tuple(history),
+                            angle_names=tuple(box.names))

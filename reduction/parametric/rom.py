@@ -1,0 +1,365 @@
+r"""The parametric reduced model: ``M_r(θ) ξ'' + D_r(θ) ξ' + K_r(θ) ξ = B_r u``, ``y = C_r ξ``.
+
+Every matrix is an exact affine combination ``X_r(θ) = Σ_k f_k(θ) X_{r,k}`` of constant
+reduced coefficient matrices ``X_{r,k} = Vᵀ X_k V`` with the closed-form coefficient functions
+``f_k`` of :class:`flexred.codegen.affine.TrigBasis` (one global basis ``V``, so one set of
+coordinates ``ξ`` for the whole box). Since ``Σ_k f_k(θ) X_k`` *is* the full ``M(θ)`` (or
+``K(θ)``), ``M_r(θ) = Vᵀ M(θ) V`` is positive definite and ``K_r(θ) = Vᵀ K(θ) V`` positive
+semidefinite wherever the full model's are: every pole of the reduced model lies on the
+imaginary axis (undamped) or in the closed left half plane (damped).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from flexred.codegen.affine import TrigBasis
+from flexred.models.errors import DimensionError, FlexredValueError
+from flexred.reduction.parametric.box import AngleBox
+
+__all__ = ["ReducedMatrices", "ParametricROM", "FORMAT", "state_matrices_batch"]
+
+#: Format tag of the coefficient files written by :meth:`ParametricROM.save`.
+FORMAT = "flexred.ParametricROM/1"
+_ARRAYS = ("M", "K", "D", "B", "C", "projection")
+_BASIS = ("cos_powers", "sin_powers", "denominator", "den_coef", "den_cos_powers", "den_sin_powers")
+
+
+def _ro(a) -> np.ndarray:
+    arr = np.array(a, dtype=float, order="C")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class ReducedMatrices:
+    """The reduced matrices at N configurations.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (N, n_a)
+        The configurations [rad].
+    M, K, D : ndarray, shape (N, r, r)
+        Reduced mass (positive definite), stiffness (positive semidefinite, rows and columns of
+        the rigid coordinates exactly 0) and damping.
+    B : ndarray, shape (N, r, m)
+    C : ndarray, shape (N, p, r)
+    """
+
+    theta: np.ndarray
+    M: np.ndarray
+    K: np.ndarray
+    D: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("theta", "M", "K", "D", "B", "C"):
+            object.__setattr__(self, name, _ro(getattr(self, name)))
+
+
+def state_matrices_batch(M, K, D, B, C):
+    """First-order ``(A (N,2r,2r), B (N,2r,m), C (N,p,2r), D (N,p,m))`` with ``x = [ξ; ξ']``."""
+    N, r, _ = M.shape
+    m, p = B.shape[2], C.shape[1]
+    rhs = np.concatenate([K, D, B], axis=2)
+    sol = np.linalg.solve(M, rhs)
+    A = np.zeros((N, 2 * r, 2 * r))
+    A[:, :r, r:] = np.eye(r)
+    A[:, r:, :r] = -sol[:, :, :r]
+    A[:, r:, r:] = -sol[:, :, r:2 * r]
+    Bs = np.zeros((N, 2 * r, m))
+    Bs[:, r:] = sol[:, :, 2 * r:]
+    Cs = np.zeros((N, p, 2 * r))
+    Cs[:, :, :r] = C
+    return A, Bs, Cs, np.zeros((N, p, m))
+
+
+@dataclass(frozen=True, eq=False)
+class ParametricROM:
+    r"""A reduced model valid on a box of joint angles, in one set of coordinates.
+
+    Attributes
+    ----------
+    basis : TrigBasis
+        The coefficient functions ``f_k(θ)`` (``n_f``) of the angles ``box.names``.
+    M, K, D : ndarray, shape (n_f, r, r)
+        Reduced coefficient matrices ``Vᵀ X_k V``.
+    B : ndarray, shape (r, m)
+        ``Vᵀ B`` (constant).
+    C : ndarray, shape (p, r)
+        ``C V`` (constant).
+    projection : ndarray, shape (n, r)
+        The global basis ``V`` (full coordinates ``q ≈ V ξ``); its first ``n_rigid`` columns span
+        the null space of ``K(θ)`` at every θ of the box.
+    box : AngleBox
+        Where the model was built and validated.
+    n_rigid : int
+        Rigid coordinates (the first ``n_rigid`` of ``ξ``).
+    coordinates, inputs, outputs : tuple of str
+    shift : float
+        Shift ``a`` of the local balanced bases and of the error measure.
+    method : str
+        How the coordinates were made consistent (``"global"``).
+    model : str
+        Description of the full model (name, fixed angles, parameters).
+    info : str
+        JSON text with build details (samples, errors, times).
+
+    Notes
+    -----
+    The state-space form has state ``x = [ξ; ξ']`` and
+    ``A(θ) = [[0, I], [-M_r⁻¹K_r, -M_r⁻¹D_r]]``, ``B(θ) = [0; M_r⁻¹B_r]``, ``C = [C_r, 0]``,
+    ``D = 0`` (no feedthrough).
+    """
+
+    basis: TrigBasis
+    M: np.ndarray
+    K: np.ndarray
+    D: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    projection: np.ndarray
+    box: AngleBox
+    n_rigid: int
+    coordinates: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    shift: float
+    method: str = "global"
+    model: str = ""
+    info: str = field(default="{}")
+
+    def __post_init__(self) -> None:
+        for name in _ARRAYS:
+            object.__setattr__(self, name, _ro(getattr(self, name)))
+        nf, r = self.basis.size, self.B.shape[0]
+        for name in ("M", "K", "D"):
+            if getattr(self, name).shape != (nf, r, r):
+                raise DimensionError(f"ParametricROM: {name} has shape {getattr(self, name).shape}, expected ({nf}, {r}, {r})")
+        if self.C.shape[1] != r or self.projection.shape[1] != r:
+            raise DimensionError(f"ParametricROM: C {self.C.shape} / projection {self.projection.shape} do not have {r} columns")
+        if tuple(self.basis.angle_names) != tuple(self.box.names):
+            raise FlexredValueError(f"ParametricROM: basis angles {self.basis.angle_names} differ from box {self.box.names}")
+        for name in ("coordinates", "inputs", "outputs"):
+            object.__setattr__(self, name, tuple(str(x) for x in getattr(self, name)))
+
+    # --- sizes ---------------------------------------------------------------------------------
+    @property
+    def r(self) -> int:
+        """Number of reduced coordinates (the first-order order is ``2 r``)."""
+        return self.B.shape[0]
+
+    @property
+    def order(self) -> int:
+        """First-order state count ``2 r``."""
+        return 2 * self.r
+
+    @property
+    def angle_names(self) -> tuple[str, ...]:
+        return self.box.names
+
+    # --- evaluation ----------------------------------------------------------------------------
+    def matrices(self, theta, *, extrapolate: bool = False) -> ReducedMatrices:
+        """The reduced matrices at configurations ``theta``.
+
+        Parameters
+        ----------
+        theta : array_like, shape (N, n_a) or (n_a,)
+            Angles [rad] in the order of :attr:`angle_names`.
+        extrapolate : bool, optional
+            Outside the box: False (default) raises, True evaluates with an
+            :class:`~flexred.reduction.parametric.box.ExtrapolationWarning`.
+
+        Returns
+        -------
+        ReducedMatrices
+            Batched over the N configurations.
+
+        Raises
+        ------
+        DimensionError, NonFiniteError, FlexredTypeError
+            Bad ``theta``.
+        FlexredValueError
+            ``theta`` outside the box and ``extrapolate`` is False.
+        """
+        theta = self.basis.check_theta(theta)
+        self.box.check(theta, extrapolate)
+        f = self.basis(theta)
+        N = theta.shape[0]
+        return ReducedMatrices(
+            theta=theta, M=np.einsum("nk,kij->nij", f, self.M), K=np.einsum("nk,kij->nij", f, self.K),
+            D=np.einsum("nk,kij->nij", f, self.D), B=np.broadcast_to(self.B, (N,) + self.B.shape),
+            C=np.broadcast_to(self.C, (N,) + self.C.shape),
+        )  # fmt: skip
+
+    def state_matrices(self, theta, *, extrapolate: bool = False):
+        """First-order ``(A, B, C, D)``, shapes (N, 2r, 2r), (N, 2r, m), (N, p, 2r), (N, p, m)."""
+        mats = self.matrices(theta, extrapolate=extrapolate)
+        return state_matrices_batch(mats.M, mats.K, mats.D, mats.B, mats.C)
+
+    def state_names(self) -> list[str]:
+        return list(self.coordinates) + [f"d{c}/dt" for c in self.coordinates]
+
+    def statespace(self, theta, *, extrapolate: bool = False):
+        """The reduced model at one configuration as a named ``control.StateSpace``.
+
+        Parameters
+        ----------
+        theta : array_like, shape (n_a,)
+            Angles [rad].
+        extrapolate : bool, optional
+            As in :meth:`matrices`.
+        """
+        import control
+
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (len(self.angle_names),):
+            raise DimensionError(f"theta has shape {theta.shape}; statespace takes one configuration "
+                                 f"({len(self.angle_names)},) of {list(self.angle_names)} [rad]")
+        A, B, C, D = (x[0] for x in self.state_matrices(theta[None], extrapolate=extrapolate))
+        return control.ss(A, B, C, D, states=self.state_names(), inputs=list(self.inputs),
+                          outputs=list(self.outputs))
+
+    # --- storage -------------------------------------------------------------------------------
+    def _arrays(self) -> dict[str, np.ndarray]:
+        out = {name: np.ascontiguousarray(getattr(self, name), dtype=float) for name in _ARRAYS}
+        for name, arr in self.basis.as_arrays().items():
+            out["basis_" + name] = np.ascontiguousarray(arr)
+        return out
+
+    def _attrs(self) -> dict:
+        return {"box": self.box.to_dict(), "n_rigid": self.n_rigid, "coordinates": list(self.coordinates),
+                "inputs": list(self.inputs), "outputs": list(self.outputs), "shift": self.shift,
+                "method": self.method, "model": self.model, "info": self.info}
+
+    def checksum(self) -> str:
+        """sha256 of every array and attribute (detects damaged files)."""
+        h = hashlib.sha256()
+        for name, arr in sorted(self._arrays().items()):
+            h.update(name.encode())
+            h.update(str(arr.dtype.str).encode() + str(arr.shape).encode())
+            h.update(np.ascontiguousarray(arr).tobytes())
+        h.update(json.dumps(self._attrs(), sort_keys=True).encode())
+        return h.hexdigest()
+
+    def to_dataset(self):
+        """The coefficients as an ``xarray.Dataset`` (what :meth:`save` writes)."""
+        import xarray as xr
+
+        dims = {"M": ("term", "xi_row", "xi_col"), "K": ("term", "xi_row", "xi_col"),
+                "D": ("term", "xi_row", "xi_col"), "B": ("xi_row", "input"), "C": ("output", "xi_col"),
+                "projection": ("q", "xi_col"), "basis_cos_powers": ("term", "angle"),
+                "basis_sin_powers": ("term", "angle"), "basis_denominator": ("term",),
+                "basis_den_coef": ("den", "den_term"), "basis_den_cos_powers": ("den", "den_term", "angle"),
+                "basis_den_sin_powers": ("den", "den_term", "angle")}
+        data = {name: (dims[name], arr) for name, arr in self._arrays().items()}
+        coords = {"angle": list(self.angle_names), "input": list(self.inputs), "output": list(self.outputs),
+                  "xi_row": list(self.coordinates), "xi_col": list(self.coordinates)}
+        attrs = {"format": FORMAT, "attributes": json.dumps(self._attrs(), sort_keys=True),
+                 "checksum": self.checksum(),
+                 "description": ("parametric reduced model M_r(θ) = Σ_k f_k(θ) M[k] (same for K, D); "
+                                 "f_k = Π cos^p sin^q / den (basis_* arrays); see flexred docs/lpv.md")}
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    def save(self, path) -> Path:
+        """Write the coefficients to a NetCDF file (``.nc``), verified by :meth:`load`."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        self.to_dataset().to_netcdf(tmp)
+        tmp.replace(path)
+        return path
+
+    def save_mat(self, path) -> Path:
+        """Write the coefficients to a MATLAB ``.mat`` file (scipy.io.savemat, same array names)."""
+        import scipy.io
+
+        path = Path(path)
+        data = self._arrays()
+        data.update({"angle_names": np.array(self.angle_names, dtype=object), "format": FORMAT,
+                     "attributes": json.dumps(self._attrs(), sort_keys=True), "checksum": self.checksum()})
+        scipy.io.savemat(path, data, do_compression=True)
+        return path
+
+    @classmethod
+    def from_arrays(cls, arrays: dict, attrs: dict) -> "ParametricROM":
+        basis = TrigBasis(angle_names=tuple(attrs["box"]["names"]),
+                          **{name: arrays["basis_" + name] for name in _BASIS})
+        return cls(basis=basis, **{name: arrays[name] for name in _ARRAYS}, box=AngleBox(**attrs["box"]),
+                   n_rigid=int(attrs["n_rigid"]), coordinates=tuple(attrs["coordinates"]),
+                   inputs=tuple(attrs["inputs"]), outputs=tuple(attrs["outputs"]), shift=float(attrs["shift"]),
+                   method=attrs["method"], model=attrs["model"], info=attrs["info"])
+
+    @classmethod
+    def load(cls, path) -> "ParametricROM":
+        """Read a file written by :meth:`save` (NetCDF) or :meth:`save_mat` (``.mat``).
+
+        Raises
+        ------
+        FlexredValueError
+            The file does not exist, is not readable as NetCDF/MAT, is not a flexred parametric
+            model (foreign), or its checksum does not match its contents (damaged).
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise FlexredValueError(f"path = {str(path)!r} does not exist")
+        try:
+            if path.suffix == ".mat":
+                import scipy.io
+
+                raw = scipy.io.loadmat(path, squeeze_me=False)
+                fmt = str(np.squeeze(raw.get("format", np.array([""])))) if "format" in raw else ""
+                attrs_text = str(np.squeeze(raw["attributes"])) if "attributes" in raw else None
+                stored = str(np.squeeze(raw["checksum"])) if "checksum" in raw else None
+                arrays = {k: np.asarray(v) for k, v in raw.items() if not k.startswith("__")}
+            else:
+                import xarray as xr
+
+                with xr.open_dataset(path, engine="netcdf4") as ds:
+                    ds.load()
+                    fmt = ds.attrs.get("format", "")
+                    attrs_text = ds.attrs.get("attributes")
+                    stored = ds.attrs.get("checksum")
+                    arrays = {k: ds[k].values for k in ds.data_vars}
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise FlexredValueError(f"path = {str(path)!r} is not a readable NetCDF/MAT coefficient file: {exc}") from exc
+        if fmt != FORMAT or attrs_text is None or stored is None:
+            raise FlexredValueError(f"path = {str(path)!r} is not a flexred parametric model file "
+                                    f"(format {fmt!r}; expected {FORMAT!r})")
+        try:
+            attrs = json.loads(attrs_text)
+            shapes_from_attrs(arrays, attrs)
+            rom = cls.from_arrays(arrays, attrs)
+        except (ValueError, KeyError, TypeError) as exc:
+            raise FlexredValueError(f"path = {str(path)!r} is damaged: {exc}") from exc
+        if rom.checksum() != stored:
+            raise FlexredValueError(f"path = {str(path)!r} is damaged: its contents do not match the checksum it carries")
+        return rom
+
+
+def shapes_from_attrs(arrays: dict, attrs: dict) -> None:
+    """Bring arrays read from ``.mat`` (2-d at least, int types lost) back to their shapes/dtypes."""
+    na = len(attrs["box"]["names"])
+    r = len(attrs["coordinates"])
+    for name in list(arrays):
+        arr = np.asarray(arrays[name])
+        if name in ("basis_cos_powers", "basis_sin_powers", "basis_denominator", "basis_den_cos_powers",
+                    "basis_den_sin_powers"):
+            arr = arr.astype(np.int64)
+        if name == "basis_denominator":
+            arr = arr.reshape(-1)
+        if name in ("basis_cos_powers", "basis_sin_powers"):
+            arr = arr.reshape(-1, na)
+        if name in ("M", "K", "D"):
+            arr = arr.reshape(-1, r, r)
+        if name in ("basis_den_cos_powers", "basis_den_sin_powers"):
+            nd = np.asarray(arrays["basis_den_coef"]).shape[0] if np.asarray(arrays["basis_den_coef"]).size else 0
+            arr = arr.reshape(0, 0, na) if nd == 0 or arr.size == 0 else arr.reshape(nd, -1, na)
+        if name == "basis_den_coef" and arr.size == 0:
+            arr = arr.reshape(0, 0)
+        arrays[name] = arr
