@@ -94,6 +94,8 @@ class TrigBasis:
                 f"TrigBasis: den_coef {self.den_coef.shape}, den_cos_powers {self.den_cos_powers.shape}, "
                 f"den_sin_powers {self.den_sin_powers.shape} do not fit together"
             )
+        if nf and (self.sin_powers.min() < 0 or self.sin_powers.max() > 1 or self.cos_powers.min() < 0):
+            raise FlexredValueError("TrigBasis: cos powers must be >= 0 and sin powers 0 or 1 (sin² = 1 - cos²)")
         if nf and (self.denominator.min() < -1 or self.denominator.max() >= nd):
             raise FlexredValueError(f"TrigBasis: denominator indices must lie in [-1, {nd - 1}]")
 
@@ -132,7 +134,16 @@ class TrigBasis:
         """``f_k(θ)`` for every configuration, shape (N, n_f)."""
         theta = self.check_theta(theta)
         c, s = np.cos(theta), np.sin(theta)
-        mono = np.prod(c[:, None, :] ** self.cos_powers * s[:, None, :] ** self.sin_powers, axis=-1)
+        mono = None
+        for a in range(theta.shape[1]):
+            # tables of the powers that occur, indexed by the exponents (no float ** int per term)
+            top = int(self.cos_powers[:, a].max()) if self.size else 0
+            cpow = np.cumprod(np.concatenate([np.ones((theta.shape[0], 1)), np.repeat(c[:, a:a + 1], top, 1)], 1), 1)
+            factor = cpow[:, self.cos_powers[:, a]]
+            if self.sin_powers[:, a].any():
+                spow = np.stack([np.ones(theta.shape[0]), s[:, a], s[:, a] ** 2], axis=1)
+                factor = factor * spow[:, self.sin_powers[:, a]]
+            mono = factor if mono is None else mono * factor
         if self.den_coef.shape[0]:
             den = np.concatenate([self.denominators(theta), np.ones((theta.shape[0], 1))], axis=1)
             mono = mono / den[:, self.denominator]  # index -1 picks the column of ones

@@ -1,0 +1,228 @@
+r"""Export a :class:`~flexred.reduction.parametric.rom.ParametricROM` as casadi Functions for MPC.
+
+Written files (each a ``casadi.Function.save`` file that loads with casadi alone):
+
+``rom_matrices.casadi``
+    ``rom_matrices(theta[n_a]) -> (A[2r,2r], B[2r,m], C[p,2r], D[p,m])``, continuous time.
+``rom_dynamics.casadi``
+    ``rom_dynamics(x[2r], u[m], theta[n_a]) -> (xdot[2r], y[p])``.
+``rom_discrete.casadi`` (with a sample time ``h``)
+    ``rom_discrete(theta[n_a]) -> (Ad, Bd, C, D)``: zero-order hold of ``A(θ)``, ``B(θ)``.
+
+All are SX Functions in closed form: ``cos``/``sin`` of the angles, the coefficient functions
+``f_k(θ)``, ``M_r(θ) = Σ f_k M_k`` (and ``K_r``, ``D_r``), and ``M_r⁻¹ [K_r, D_r, B_r]`` by casadi's
+symbolic QR solve, so they expand to SX and generate C (acados style) without a lookup table.
+
+Discretization: the exact ZOH ``exp(h [[A, B], [0, 0]])`` has no closed form in SX; it is
+approximated by its Taylor polynomial of degree ``taylor_degree`` at ``h / 2^s`` followed by ``s``
+squarings (scaling and squaring with a fixed ``s`` chosen so that ``‖h Z(θ)‖₁ / 2^s <= 1/2`` at
+every grid point and at random points of the box, times a safety factor 1.5). The error
+against ``scipy.linalg.expm`` is measured by :func:`discrete_error`.
+
+A ``manifest.json`` records the sha256 of every file, the angle names, the box, the sample
+time, the signal names and the format tag; :func:`load_export` checks all of it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from flexred.models.errors import FlexredValueError
+from flexred.reduction.parametric.rom import ParametricROM
+
+__all__ = ["EXPORT_FORMAT", "casadi_functions", "discrete_function", "export_casadi", "load_export",
+           "discrete_error", "squarings_for", "Export"]
+
+EXPORT_FORMAT = "flexred.lpv-casadi/1"
+_IO = {"rom_matrices": (["theta"], ["A", "B", "C", "D"]), "rom_dynamics": (["x", "u", "theta"], ["xdot", "y"]),
+       "rom_discrete": (["theta"], ["Ad", "Bd", "C", "D"])}
+
+
+def _symbolic_matrices(rom: ParametricROM, theta):
+    import casadi as ca
+
+    f = rom.basis.casadi(theta)
+    r, m, p = rom.r, rom.B.shape[1], rom.C.shape[0]
+
+    def affine(X):
+        # column-major flattening: casadi reshape is column-major
+        stack = ca.DM(np.ascontiguousarray(X.transpose(0, 2, 1).reshape(X.shape[0], -1).T))
+        return ca.reshape(ca.mtimes(stack, f), r, r)
+
+    M, K, Dm = affine(rom.M), affine(rom.K), affine(rom.D)
+    rhs = ca.horzcat(K, Dm, ca.DM(rom.B)) if rom.D.any() else ca.horzcat(K, ca.DM(rom.B))
+    sol = ca.solve(M, rhs)
+    MK = sol[:, :r]
+    MD = sol[:, r:2 * r] if rom.D.any() else ca.SX.zeros(r, r)
+    MB = sol[:, -m:]
+    A = ca.vertcat(ca.horzcat(ca.SX.zeros(r, r), ca.SX.eye(r)), ca.horzcat(-MK, -MD))
+    B = ca.vertcat(ca.SX.zeros(r, m), MB)
+    C = ca.horzcat(ca.DM(rom.C), ca.DM.zeros(p, r))
+    return A, B, ca.SX(C), ca.SX.zeros(p, m)
+
+
+def casadi_functions(rom: ParametricROM) -> dict:
+    """``{"rom_matrices": Function, "rom_dynamics": Function}`` (SX, closed form)."""
+    import casadi as ca
+
+    na = len(rom.angle_names)
+    theta = ca.SX.sym("theta", na)
+    A, B, C, D = _symbolic_matrices(rom, theta)
+    x = ca.SX.sym("x", 2 * rom.r)
+    u = ca.SX.sym("u", rom.B.shape[1])
+    fm = ca.Function("rom_matrices", [theta], [A, B, C, D], *_IO["rom_matrices"])
+    fd = ca.Function("rom_dynamics", [x, u, theta], [ca.mtimes(A, x) + ca.mtimes(B, u), ca.mtimes(C, x) + ca.mtimes(D, u)],
+                     *_IO["rom_dynamics"])
+    return {"rom_matrices": fm, "rom_dynamics": fd}
+
+
+def squarings_for(rom: ParametricROM, sample_time: float, *, n_random: int = 256, seed: int = 0) -> int:
+    """Number ``s`` of squarings with ``1.5 max ‖h [[A, B], [0, 0]]‖₁ / 2^s <= 1/2`` over the box."""
+    theta = np.vstack([rom.box.grid(), rom.box.random(n_random, seed)])
+    A, B, _, _ = rom.state_matrices(theta)
+    Z = np.concatenate([A, B], axis=2)
+    norm = 1.5 * sample_time * np.abs(Z).sum(axis=1).max()
+    return max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
+
+
+def discrete_function(rom: ParametricROM, sample_time: float, *, taylor_degree: int = 10, squarings: int | None = None):
+    """``rom_discrete(theta) -> (Ad, Bd, C, D)`` (see module docstring); returns ``(Function, s)``."""
+    import casadi as ca
+
+    if not (np.isfinite(sample_time) and sample_time > 0):
+        raise FlexredValueError(f"sample_time = {sample_time!r}; a positive finite time is required")
+    if squarings is None:
+        squarings = squarings_for(rom, sample_time)
+    na, n, m = len(rom.angle_names), rom.order, rom.B.shape[1]
+    theta = ca.SX.sym("theta", na)
+    A, B, C, D = _symbolic_matrices(rom, theta)
+    Z = ca.vertcat(ca.horzcat(A, B), ca.SX.zeros(m, n + m)) * (sample_time / 2.0 ** squarings)
+    E = ca.SX.eye(n + m)
+    term = ca.SX.eye(n + m)
+    for i in range(1, taylor_degree + 1):
+        term = ca.mtimes(term, Z) / i
+        E = E + term
+    for _ in range(squarings):
+        E = ca.mtimes(E, E)
+    f = ca.Function("rom_discrete", [theta], [E[:n, :n], E[:n, n:], C, D], *_IO["rom_discrete"])
+    return f, squarings
+
+
+def discrete_error(rom: ParametricROM, function, sample_time: float, theta: np.ndarray) -> float:
+    """Largest ``‖[Ad, Bd] - expm-ZOH‖_max / ‖expm-ZOH‖_max`` at configurations ``theta``."""
+    import scipy.linalg as sla
+
+    A, B, _, _ = rom.state_matrices(theta)
+    n, m = A.shape[1], B.shape[2]
+    worst = 0.0
+    for i, t in enumerate(theta):
+        Z = np.zeros((n + m, n + m))
+        Z[:n, :n], Z[:n, n:] = A[i], B[i]
+        E = sla.expm(Z * sample_time)
+        Ad, Bd = (np.array(x) for x in function(t)[:2])
+        exact = E[:n, :]
+        worst = max(worst, float(np.abs(np.hstack([Ad, Bd]) - exact).max() / np.abs(exact).max()))
+    return worst
+
+
+@dataclass(frozen=True)
+class Export:
+    """Paths written by :func:`export_casadi` and the discretization used."""
+
+    directory: Path
+    files: dict
+    manifest: Path
+    sample_time: float | None
+    squarings: int | None
+    taylor_degree: int | None
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def export_casadi(rom: ParametricROM, directory, *, sample_time: float | None = None, taylor_degree: int = 10,
+                  overwrite_ok=lambda path: True) -> Export:
+    """Write the casadi Functions (and ``manifest.json``) into ``directory``.
+
+    Parameters
+    ----------
+    rom : ParametricROM
+    directory : path-like
+        Created if missing.
+    sample_time : float, optional
+        Also write ``rom_discrete.casadi`` for this sample time (time unit of the model).
+    taylor_degree : int
+        Degree of the Taylor polynomial of the discretization.
+    overwrite_ok : callable
+        ``overwrite_ok(path) -> bool`` for an existing file; False raises (the CLI uses it to
+        refuse overwriting files it did not write).
+    """
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    funcs = casadi_functions(rom)
+    squarings = None
+    if sample_time is not None:
+        funcs["rom_discrete"], squarings = discrete_function(rom, sample_time, taylor_degree=taylor_degree)
+    files = {}
+    for name, f in funcs.items():
+        path = directory / f"{name}.casadi"
+        if path.exists() and not overwrite_ok(path):
+            raise FlexredValueError(f"{path} exists and was not written by flexred lpv; refusing to overwrite it")
+        f.save(str(path))
+        files[name] = path
+    manifest = {
+        "format": EXPORT_FORMAT, "angle_names": list(rom.angle_names), "box": rom.box.to_dict(),
+        "order": rom.order, "states": rom.state_names(), "inputs": list(rom.inputs), "outputs": list(rom.outputs),
+        "sample_time": sample_time, "taylor_degree": taylor_degree if sample_time is not None else None,
+        "squarings": squarings, "rom_checksum": rom.checksum(),
+        "sha256": {p.name: _sha(p) for p in files.values()},
+    }
+    mpath = directory / "manifest.json"
+    if mpath.exists() and not overwrite_ok(mpath):
+        raise FlexredValueError(f"{mpath} exists and was not written by flexred lpv; refusing to overwrite it")
+    mpath.write_text(json.dumps(manifest, indent=2))
+    return Export(directory=directory, files=files, manifest=mpath, sample_time=sample_time, squarings=squarings,
+                  taylor_degree=taylor_degree if sample_time is not None else None)
+
+
+def load_export(path):
+    """Load one exported ``.casadi`` file, checked against the ``manifest.json`` beside it.
+
+    Raises
+    ------
+    FlexredValueError
+        Missing file or manifest, a file whose sha256 differs from the manifest (damaged), a
+        file casadi cannot load, or one that is not a flexred export (foreign: unknown name, other
+        inputs/outputs).
+    """
+    import casadi as ca
+
+    path = Path(path)
+    if not path.is_file():
+        raise FlexredValueError(f"path = {str(path)!r} does not exist")
+    mpath = path.parent / "manifest.json"
+    try:
+        manifest = json.loads(mpath.read_text())
+    except (OSError, ValueError) as exc:
+        raise FlexredValueError(f"path = {str(path)!r}: no readable manifest.json beside it ({exc}); "
+                                "not a flexred lpv export") from exc
+    if manifest.get("format") != EXPORT_FORMAT or path.name not in manifest.get("sha256", {}):
+        raise FlexredValueError(f"path = {str(path)!r} is not listed in a flexred lpv manifest (format "
+                                f"{manifest.get('format')!r}; expected {EXPORT_FORMAT!r}): a foreign file")
+    if _sha(path) != manifest["sha256"][path.name]:
+        raise FlexredValueError(f"path = {str(path)!r} is damaged: its sha256 differs from manifest.json")
+    try:
+        f = ca.Function.load(str(path))
+    except RuntimeError as exc:
+        raise FlexredValueError(f"path = {str(path)!r} is not a loadable casadi Function: {exc}") from exc
+    expected = _IO.get(f.name())
+    if expected is None or [f.name_in(i) for i in range(f.n_in())] != expected[0] or \
+            [f.name_out(i) for i in range(f.n_out())] != expected[1]:
+        raise FlexredValueError(f"path = {str(path)!r} holds casadi Function {f.name()!r}, not a flexred lpv export")
+    return f
