@@ -26,6 +26,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "reproduce": ("flexred.reduction.cli.reproduce", "reproduce the report's Examples 1 and 2 (tables, models, figures)"),
     "compare": ("flexred.reduction.cli.compare", "compare reduction methods order by order on the report's examples"),
     "regen": ("flexred.reduction.cli.regen", "regenerate equations and compiled M(θ), K(θ) from the energy expressions"),
+    "lpv": ("flexred.reduction.cli.lpv", "one parametric reduced model over a box of angles, exported for MPC (casadi)"),
 }
 
 

@@ -32,12 +32,11 @@ from flexred.reduction.parametric.local import (
     galerkin_state_matrices,
     local_basis,
     relative_hinf_error,
-    relative_step_error,
     rigid_subspace,
 )
 from flexred.reduction.parametric.rom import ParametricROM
 
-__all__ = ["ValidationReport", "ParametricBuild", "build_parametric", "global_basis", "project", "METHODS",
+__all__ = ["model_for_box", "ValidationReport", "ParametricBuild", "build_parametric", "global_basis", "project", "METHODS",
            "ToleranceNotMetError"]
 
 #: Ways to consistent coordinates.
@@ -176,6 +175,33 @@ class _Errors:
     def of(self, state_matrices) -> np.ndarray:
         return np.array([relative_hinf_error(self.full_at(i), tuple(x[i] for x in state_matrices), self.shift,
                                              self.norms[i]) for i in range(self.theta.shape[0])])
+
+
+def model_for_box(name: str, box: AngleBox, params, *, fixed=None) -> AffineModel:
+    """The affine form of manipulator model ``name`` in the angles of ``box`` (checked).
+
+    Raises
+    ------
+    FlexredValueError
+        A box angle that is not an angle of the model or that the model does not depend on (the
+        message lists the angles it depends on), or a box wider than one turn.
+    """
+    import numpy as np
+
+    from flexred.codegen.affine import affine_decomposition
+
+    full = affine_decomposition(name, ("theta1", "theta2", "theta3"), params, check=0)
+    used = tuple(a for i, a in enumerate(full.angle_names)
+                 if full.basis.cos_powers[:, i].any() or full.basis.sin_powers[:, i].any()
+                 or full.basis.den_cos_powers[..., i].any() or full.basis.den_sin_powers[..., i].any())
+    bad = [a for a in box.names if a not in used]
+    if bad:
+        raise FlexredValueError(f"angle box {bad}: the {name} model depends on the angles {list(used)} only")
+    for a, lo, hi in zip(box.names, box.lower, box.upper):
+        if hi - lo > 2 * np.pi + 1e-12:
+            raise FlexredValueError(f"angle {a}: the box [{np.degrees(lo):g}, {np.degrees(hi):g}] deg spans more "
+                                    "than one turn (360 deg)")
+    return affine_decomposition(name, box.names, params, fixed=fixed)
 
 
 def _check_model_box(model: AffineModel, box: AngleBox):
@@ -373,9 +399,15 @@ def validate(model, rom, box, k, shift, n_validation, seed, horizon, step_errors
     errs = [val.of(x) for x in (par, loc, elem)]
     steps = [None, None, None]
     if step_errors:
-        steps = [np.array([relative_step_error(val.full_at(i), tuple(x[i] for x in X), horizon)
-                           for i in range(val.theta.shape[0])])
-                 for X in (par, loc, elem)]
+        from flexred.reduction.metrics import sampled_step_response
+
+        times = np.linspace(0.0, horizon, 401)
+        steps = [np.empty(val.theta.shape[0]) for _ in range(3)]
+        for i in range(val.theta.shape[0]):
+            yf = sampled_step_response(val.full_at(i), times)  # once per configuration
+            peak = np.abs(yf).max()
+            for j, X in enumerate((par, loc, elem)):
+                steps[j][i] = np.abs(sampled_step_response(tuple(x[i] for x in X), times) - yf).max() / peak
     return ValidationReport(theta=val.theta, parametric=errs[0], local=errs[1], elementwise=errs[2],
                             parametric_step=steps[0], local_step=steps[1], elementwise_step=steps[2],
                             order=2 * k, method=method, shift=float(shift), horizon=float(horizon),

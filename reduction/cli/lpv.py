@@ -1,0 +1,155 @@
+"""``flexred lpv``: one parametric reduced model over a box of joint angles, exported for MPC.
+
+Writes into ``--out DIR``: ``rom_matrices.casadi``, ``rom_dynamics.casadi``,
+``rom_discrete.casadi`` (sample time ``--sample-time``), ``manifest.json`` (hashes of the casadi
+files), ``coefficients.nc`` (NetCDF) and ``coefficients.mat`` (MATLAB), ``report.json`` (order,
+method, errors, build time) and ``errors.png``. A file that exists in DIR and was not written by an
+earlier ``flexred lpv`` (recorded with its hash in ``DIR/.flexred-lpv.json``) is never overwritten.
+
+Examples
+--------
+``flexred lpv --model radial --order 6 --angle theta3=0:180:19 --out radial-lpv``
+``flexred lpv --model coupled --tol 0.5 --angle theta2=0:90:7 --angle theta3=0:180:13 --out coupled-lpv``
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import time
+from pathlib import Path
+
+from flexred.models.errors import FlexredValueError
+
+MODELS = ("radial", "tangential", "coupled")
+RECORD = ".flexred-lpv.json"
+OUTPUTS = ("rom_matrices.casadi", "rom_dynamics.casadi", "rom_discrete.casadi", "manifest.json", "coefficients.nc",
+           "coefficients.mat", "report.json", "errors.png")
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    from flexred.reduction.cli import SUBCOMMANDS
+
+    parser = subparsers.add_parser(
+        "lpv", help=SUBCOMMANDS["lpv"][1],
+        description=("Build one reduced model valid over a box of joint angles (consistent coordinates, matrices "
+                     "smooth closed-form functions of θ), validate it at random held-out configurations beside "
+                     "local reductions and element-wise interpolation, and export it as casadi Functions, NetCDF "
+                     "and MATLAB coefficients. Angles in degrees. See docs/lpv.md."),
+        epilog="example: flexred lpv --model radial --order 6 --angle theta3=0:180:19 --out radial-lpv",
+    )
+    parser.add_argument("--model", default="radial", choices=MODELS, help="manipulator model (default radial)")
+    group = parser.add_mutually_exclusive_group(required=True)
+    group.add_argument("--order", type=int, help="first-order states 2r (even, >= 2 x rigid modes)")
+    group.add_argument("--tol", type=float, help="smallest order whose held-out relative H∞ error is <= TOL")
+    parser.add_argument("--angle", action="append", required=True, metavar="NAME=START:STOP:COUNT",
+                        help="an angle of the box [deg] and its grid of candidate samples (repeat per angle)")
+    parser.add_argument("--fix", action="append", metavar="NAME=DEG", help="value of another angle of the model (default 0)")
+    parser.add_argument("--method", default="global", choices=("global", "aligned"),
+                        help="global basis on the affine decomposition (default, exportable) or aligned local bases "
+                             "interpolated on the matrix manifolds (validated only, not exportable)")
+    parser.add_argument("--shift", type=float, default=0.2, help="shift a of the bases and of the error measure (default 0.2)")
+    parser.add_argument("--sample-time", type=float, default=0.1, help="sample time of rom_discrete (default 0.1)")
+    parser.add_argument("--n-validation", type=int, default=200, help="random validation configurations (default 200)")
+    parser.add_argument("--horizon", type=float, default=40.0, help="horizon of the relative step error (default 40)")
+    parser.add_argument("--out", default="flexred-lpv", help="output directory (default flexred-lpv)")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.set_defaults(handler=run)
+    return parser
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+class _Outputs:
+    """Refuses to overwrite files in DIR that an earlier ``flexred lpv`` did not write."""
+
+    def __init__(self, directory: Path):
+        self.directory = directory
+        path = directory / RECORD
+        try:
+            self.record = json.loads(path.read_text()) if path.is_file() else {}
+        except ValueError:
+            self.record = {}
+
+    def ok(self, path: Path) -> bool:
+        path = Path(path)
+        return not path.exists() or self.record.get(path.name) == _sha(path)
+
+    def check_all(self) -> None:
+        foreign = [n for n in OUTPUTS if not self.ok(self.directory / n)]
+        if foreign:
+            raise FlexredValueError(
+                f"--out {str(self.directory)!r}: {foreign} exist and were not written by flexred lpv (or were changed "
+                "since); refusing to overwrite them. Choose another --out or remove them."
+            )
+
+    def commit(self) -> None:
+        for n in OUTPUTS:
+            p = self.directory / n
+            if p.exists():
+                self.record[n] = _sha(p)
+        (self.directory / RECORD).write_text(json.dumps(self.record, indent=2))
+
+
+def _fixed(items) -> dict[str, float]:
+    import numpy as np
+
+    out = {}
+    for item in items or []:
+        name, sep, text = item.partition("=")
+        try:
+            out[name.strip()] = float(np.radians(float(text)))
+        except ValueError:
+            raise FlexredValueError(f"--fix {item!r} must have the form NAME=DEG") from None
+        if not sep or not name.strip():
+            raise FlexredValueError(f"--fix {item!r} must have the form NAME=DEG")
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
+    from flexred.reduction.parametric import AngleBox, build_parametric, parse_angle_spec
+    from flexred.reduction.parametric.build import model_for_box
+    from flexred.reduction.parametric.export import discrete_error, export_casadi, load_export
+    from flexred.reduction.parametric.figure import plot_errors
+
+    t0 = time.perf_counter()
+    spec = parse_angle_spec(args.angle)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise FlexredValueError(f"--out {str(out)!r} exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    outputs = _Outputs(out)
+    outputs.check_all()
+    box = AngleBox.from_degrees(spec)
+    model = model_for_box(args.model, box, DEFAULT_NORMALIZED, fixed=_fixed(args.fix))
+    log = None if args.quiet else print
+    built = build_parametric(model, box, order=args.order, tol=args.tol, shift=args.shift, method=args.method,
+                             n_validation=args.n_validation, horizon=args.horizon, progress=log)
+    rom, report = built.rom, built.report
+    summary = report.summary()
+    summary.update({"model": args.model, "angles_deg": {k: list(v) for k, v in spec.items()}})
+    if args.method == "global":
+        exp = export_casadi(rom, out, sample_time=args.sample_time, overwrite_ok=outputs.ok)
+        rom.save(out / "coefficients.nc")
+        rom.save_mat(out / "coefficients.mat")
+        theta = box.random(20, 99)
+        summary["discrete"] = {"sample_time": args.sample_time, "method": "Taylor degree 10, scaling and squaring",
+                               "squarings": exp.squarings,
+                               "max_rel_error_vs_expm_zoh": discrete_error(rom, load_export(exp.files["rom_discrete"]),
+                                                                           args.sample_time, theta)}
+    else:
+        summary["export"] = "none: the aligned/interpolated model is a lookup table, not closed form"
+    summary["total_time_s"] = time.perf_counter() - t0
+    (out / "report.json").write_text(json.dumps(summary, indent=2))
+    plot_errors(report, out / "errors.png", title=f"{args.model}: order {report.order}, method {report.method}")
+    outputs.commit()
+    if not args.quiet:
+        print(f"order {report.order} ({args.method}): max validation error {summary['max_validation_error']:.3g} "
+              f"(local {summary['max_local_error']:.3g}, element-wise {summary['max_elementwise_error']:.3g}), "
+              f"build {summary['build_time_s']:.2f} s")
+        print(f"wrote {out}/: " + ", ".join(n for n in OUTPUTS if (out / n).exists()))
+    return 0
