@@ -65,41 +65,12 @@ class ReducedMatrices:
             object.__setattr__(self, name, arr)
 
 
-def spd_solve_batch(M: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """``M⁻¹ rhs`` for a batch of symmetric positive definite ``M`` (N, r, r), rhs (N, r, c).
-
-    Cholesky without pivoting (stable for SPD matrices) vectorized over the batch: ``O(r)``
-    numpy operations on whole ``(N, ...)`` arrays instead of one LAPACK call per matrix, which
-    is what makes small batched solves cost well under a microsecond per configuration.
-
-    Raises
-    ------
-    FlexredValueError
-        A matrix of the batch is not positive definite.
-    """
-    N, r, _ = M.shape
-    L = np.zeros_like(M)
-    for j in range(r):
-        d = M[:, j, j] - np.einsum("nk,nk->n", L[:, j, :j], L[:, j, :j])
-        if np.any(d <= 0):
-            raise FlexredValueError(f"M_r is not positive definite at configuration {int(np.argmax(d <= 0))}")
-        L[:, j, j] = np.sqrt(d)
-        L[:, j + 1:, j] = (M[:, j + 1:, j] - np.einsum("nik,nk->ni", L[:, j + 1:, :j], L[:, j, :j])) / L[:, j, j][:, None]
-    y = np.empty_like(rhs)
-    for j in range(r):  # L y = rhs
-        y[:, j] = (rhs[:, j] - np.einsum("nk,nkc->nc", L[:, j, :j], y[:, :j])) / L[:, j, j][:, None]
-    x = np.empty_like(rhs)
-    for j in range(r - 1, -1, -1):  # Lᵀ x = y
-        x[:, j] = (y[:, j] - np.einsum("nk,nkc->nc", L[:, j + 1:, j], x[:, j + 1:])) / L[:, j, j][:, None]
-    return x
-
-
 def state_matrices_batch(M, K, D, B, C):
     """First-order ``(A (N,2r,2r), B (N,2r,m), C (N,p,2r), D (N,p,m))`` with ``x = [ξ; ξ']``."""
     N, r, _ = M.shape
     m, p = B.shape[2], C.shape[1]
     rhs = np.concatenate([K, D, B], axis=2)
-    sol = spd_solve_batch(M, rhs)
+    sol = np.linalg.solve(M, rhs)  # batched LAPACK gesv; M_r is SPD, so LU without trouble
     A = np.zeros((N, 2 * r, 2 * r))
     A[:, :r, r:] = np.eye(r)
     A[:, r:, :r] = -sol[:, :, :r]
