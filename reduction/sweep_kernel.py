@@ -57,6 +57,10 @@ __all__ = [
     "step_response_errors",
     "batched_expm",
     "count_rhp",
+    "BatchedModalReduction",
+    "shifted_hsv",
+    "structure_bt",
+    "modal_step_response_errors",
 ]
 
 #: size [bytes] of the response arrays of one batch of :func:`step_response_errors` (cache-sized)
@@ -628,3 +632,231 @@ def count_rhp(poles: np.ndarray, tolerance: np.ndarray | float) -> np.ndarray:
     re = np.real(poles)
     with np.errstate(invalid="ignore"):
         return np.count_nonzero(np.nan_to_num(re, nan=-np.inf) > np.asarray(tolerance)[..., None], axis=-1)
+
+
+# --------------------------------------------------------------------------------------------
+# structure-preserving reduction (registry method "structure_bt") for a stack of models
+
+
+@dataclass(frozen=True)
+class BatchedModalReduction:
+    """Reduced models in modal form, ``ξ'' + diag(ω_r²) ξ = β_r u``, ``y = γ_r ξ + D u``, for a stack.
+
+    The first-order realization is that of :func:`flexred.reduction.structure_modal.modal_statespace`
+    (state ``[ξ_1, ξ_1', ξ_2, ξ_2', ...]``, blocks ``[[0, 1], [-ω_i², 0]]``): every pole is
+    ``±j ω_i``, exactly on the axis, and the rigid modes are exact Jordan blocks at 0.
+
+    Attributes
+    ----------
+    hsv : ndarray, shape (N, 2n)
+        Hankel singular values of the shifted full models, descending.
+    order : ndarray of int, shape (N,)
+        First-order state count ``2k`` of each reduced model.
+    omega2 : ndarray, shape (N, k)
+        Reduced squared frequencies [rad²/time²]: the full model's rigid modes (exactly 0), then the
+        reduced flexible ones, ascending. NaN where ``valid`` is False.
+    beta : ndarray, shape (N, k, m)
+    gamma : ndarray, shape (N, p, k)
+    D : ndarray, shape (N, p, m)
+        Feedthrough (the DC correction, or 0).
+    n_rigid : ndarray of int, shape (N,)
+        Rigid modes kept exactly (the first ``n_rigid`` of ``omega2``).
+    valid : ndarray of bool, shape (N,)
+        False where the reduction is not defined at this order (order below the rigid dimension,
+        or fewer nonzero position Hankel singular values than flexible modes asked for).
+    """
+
+    hsv: np.ndarray
+    order: np.ndarray
+    omega2: np.ndarray
+    beta: np.ndarray
+    gamma: np.ndarray
+    D: np.ndarray
+    n_rigid: np.ndarray
+    valid: np.ndarray
+
+    def modal(self) -> ModalForm:
+        """The reduced models as a :class:`ModalForm` (``Phi`` is the identity of ``k``)."""
+        N, k = self.omega2.shape
+        return ModalForm(omega2=self.omega2, Phi=np.broadcast_to(np.eye(k), (N, k, k)), beta=self.beta, gamma=self.gamma)
+
+    def state_space(self, r_max: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, B, C)`` of the modal first-order realizations, NaN-padded to ``r_max`` states."""
+        A, B, C = self.modal().state_space(0.0)
+        N, r = A.shape[0], A.shape[1]
+        A_r = np.full((N, r_max, r_max), np.nan)
+        B_r = np.full((N, r_max, B.shape[2]), np.nan)
+        C_r = np.full((N, C.shape[1], r_max), np.nan)
+        ok = self.valid
+        A_r[ok, :r, :r], B_r[ok, :r], C_r[ok, :, :r] = A[ok], B[ok], C[ok]
+        return A_r, B_r, C_r
+
+
+def shifted_hsv(modal: ModalForm, shift: float) -> np.ndarray:
+    """Hankel singular values of the shifted full models ``(A - aI, B, C)``, shape (N, 2n), descending."""
+    P, Q = shifted_gramians(modal, shift)
+    return np.linalg.svd(np.swapaxes(_psd_sqrt(Q), -1, -2) @ _psd_sqrt(P), compute_uv=False)
+
+
+def _sub_modal(modal: ModalForm, rows: np.ndarray, modes: slice) -> ModalForm:
+    return ModalForm(
+        omega2=modal.omega2[rows][:, modes], Phi=modal.Phi[rows][:, :, modes],
+        beta=modal.beta[rows][:, modes], gamma=modal.gamma[rows][:, :, modes],
+    )  # fmt: skip
+
+
+def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: bool,
+                 singular_tolerance: float = 1e-13) -> BatchedModalReduction:  # fmt: skip
+    r"""The registry method ``structure_bt`` (:func:`flexred.reduction.structure.structure_bt`) for a stack.
+
+    Per model, as the per-configuration method: the rigid modes are kept exactly; on the flexible
+    part, with the position blocks ``P_p = R Rᵀ``, ``Q_p = L Lᵀ`` of the shifted Gramians
+    (:func:`shifted_gramians`) and ``Lᵀ R = U Σ Zᵀ``, ``V`` is an orthonormal basis of
+    ``R Z_{:, :k}`` (``k = order/2 - n_rigid``) and the reduced flexible model is the Galerkin
+    projection ``K_r = Vᵀ Ω_f² V`` (``M_r = Vᵀ V = I``), ``B_r = Vᵀ β_f``, ``C_r = γ_f V``,
+    diagonalized by ``eigh(K_r)``. With ``dc_correction``,
+
+    .. math:: D = \sum_i γ_{f,i} β_{f,i}^T / ω_{f,i}^2 - \sum_j γ_{r,j} β_{r,j}^T / ω_{r,j}^2 .
+
+    ``span(R Z_{:, :k})`` does not depend on which square roots ``R``, ``L`` are used, so the
+    reduced transfer function is the per-configuration method's (``tests/test_sweep_fast_steps.py``
+    compares poles and step responses); the modal coordinates may differ in sign.
+
+    Parameters
+    ----------
+    modal : ModalForm
+        N full models.
+    shift : float
+        ``a > 0`` [1/time].
+    order : int
+        First-order state count ``2 n_rigid + 2k`` of every reduced model (even).
+    dc_correction : bool
+        Add the feedthrough that restores the DC gain of the flexible part.
+    singular_tolerance : float
+        A model whose ``σ_k / σ_1`` (position HSVs of the flexible part) is at most this is
+        invalid (the per-configuration method raises there).
+
+    Returns
+    -------
+    BatchedModalReduction
+    """
+    N, n = modal.omega2.shape
+    m, p = modal.beta.shape[-1], modal.gamma.shape[1]
+    if order % 2:
+        raise FlexredValueError(f"order must be even for a second-order (modal) reduction, got order={order}")
+    kk = order // 2
+    omega2 = np.full((N, kk), np.nan)
+    beta = np.full((N, kk, m), np.nan)
+    gamma = np.full((N, p, kk), np.nan)
+    D = np.full((N, p, m), np.nan)
+    valid = np.zeros(N, dtype=bool)
+    n_rigid = np.asarray(modal.n_rigid)
+    for nr in np.unique(n_rigid):
+        rows = np.flatnonzero(n_rigid == nr)
+        k = kk - int(nr)
+        if k < 0 or k > n - nr:
+            continue
+        flex = _sub_modal(modal, rows, slice(int(nr), None))
+        if k == 0:
+            ok = np.ones(rows.size, dtype=bool)
+            w2_r = np.zeros((rows.size, 0))
+            b_r, g_r = np.zeros((rows.size, 0, m)), np.zeros((rows.size, p, 0))
+        else:
+            P, Q = shifted_gramians(flex, shift)
+            R = _psd_sqrt(np.ascontiguousarray(P[:, ::2, ::2]))
+            L = _psd_sqrt(np.ascontiguousarray(Q[:, ::2, ::2]))
+            _, sigma, Zt = np.linalg.svd(np.swapaxes(L, -1, -2) @ R)
+            ok = sigma[:, k - 1] > singular_tolerance * sigma[:, 0]
+            V, _ = np.linalg.qr(R @ np.swapaxes(Zt[:, :k, :], -1, -2))
+            K_r = np.swapaxes(V, -1, -2) @ (flex.omega2[:, :, None] * V)
+            w2_r, Psi = np.linalg.eigh(0.5 * (K_r + np.swapaxes(K_r, -1, -2)))
+            w2_r = np.clip(w2_r, 0.0, None)
+            VPsi = V @ Psi
+            b_r = np.swapaxes(VPsi, -1, -2) @ flex.beta
+            g_r = flex.gamma @ VPsi
+        if dc_correction:
+            dc_full = (flex.gamma / flex.omega2[:, None, :]) @ flex.beta
+            with np.errstate(divide="ignore", invalid="ignore"):
+                dc_red = (g_r / w2_r[:, None, :]) @ b_r
+            D_g = dc_full - dc_red
+        else:
+            D_g = np.zeros((rows.size, p, m))
+        sel = rows[ok]
+        omega2[sel, : int(nr)] = 0.0
+        omega2[sel, int(nr) :] = w2_r[ok]
+        beta[sel, : int(nr)] = modal.beta[sel, : int(nr)]
+        beta[sel, int(nr) :] = b_r[ok]
+        gamma[sel, :, : int(nr)] = modal.gamma[sel, :, : int(nr)]
+        gamma[sel, :, int(nr) :] = g_r[ok]
+        D[sel] = D_g[ok]
+        valid[sel] = True
+    hsv = shifted_hsv(modal, shift)
+    orders = np.full(N, order, dtype=np.int64)
+    for a in (hsv, orders, omega2, beta, gamma, D, valid):
+        a.flags.writeable = False
+    return BatchedModalReduction(hsv=hsv, order=orders, omega2=omega2, beta=beta, gamma=gamma, D=D,
+                                 n_rigid=n_rigid, valid=valid)  # fmt: skip
+
+
+def _rigid_block_outputs(modal: ModalForm, n_rigid: int, dt: float, L: int, J: int) -> np.ndarray:
+    """Step responses of the first ``n_rigid`` modes, ``R_0 t²/2``, in the block layout (N, p, L, J, m)."""
+    R0 = modal.gamma[:, :, :n_rigid] @ modal.beta[:, :n_rigid, :]  # (N, p, m)
+    t = dt * (np.arange(J)[None, :] * L + np.arange(L)[:, None])  # (L, J)
+    return R0[:, :, None, None, :] * (0.5 * t * t)[None, None, :, :, None]
+
+
+def modal_step_response_errors(full: ModalForm, reduced: BatchedModalReduction, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Largest step-response error and largest full response of modal reduced models, per model.
+
+    Both step responses are closed forms, mode by mode (``(1 - cos ωt)/ω²``, ``t²/2`` for a rigid
+    mode), evaluated in the block layout of :func:`_full_block_outputs`. The rigid modes of the
+    full and the reduced models are the same (``reduced.n_rigid`` kept exactly), so they cancel
+    exactly in the error and only the flexible parts and ``D`` are evaluated for it:
+
+    .. math:: e(t) = \\sum_{flex} γ_i β_i^T c_i(t) - \\sum_{flex, r} γ_{r,j} β_{r,j}^T c_j(t) - D .
+
+    Parameters
+    ----------
+    full : ModalForm
+        The N full models.
+    reduced : BatchedModalReduction
+        Their reductions (invalid ones give NaN).
+    times : ndarray, shape (nt,)
+        Uniform grid ``0, Δt, 2Δt, ...``.
+
+    Returns
+    -------
+    error, peak : ndarray, shape (N,)
+        ``max |y - y_r|`` and ``max |y|`` over samples, outputs and inputs.
+
+    Raises
+    ------
+    FlexredValueError
+        ``times`` is not a uniform grid starting at 0.
+    """
+    times = np.asarray(times, dtype=float)
+    dt = _uniform_step(times)
+    if dt is None:
+        raise FlexredValueError(f"times must be a uniform grid 0, dt, 2 dt, ... with at least 2 samples, got {times!r}")
+    L, J = _time_blocks(times.size)
+    N, p, _ = full.gamma.shape
+    m = full.beta.shape[-1]
+    error, peak = np.full(N, np.nan), np.full(N, np.nan)
+    n_rigid = np.asarray(reduced.n_rigid)
+    batch = max(8, STEP_BATCH_BYTES // (8 * p * L * J * m))
+    for nr in np.unique(n_rigid[reduced.valid]):
+        rows_all = np.flatnonzero(reduced.valid & (n_rigid == nr))
+        nr = int(nr)
+        for start in range(0, rows_all.size, batch):
+            rows = rows_all[start : start + batch]
+            y_flex = _full_block_outputs(_sub_modal(full, rows, slice(nr, None)), dt, L, J)
+            red = ModalForm(omega2=reduced.omega2[rows, nr:], Phi=full.Phi[rows], beta=reduced.beta[rows, nr:],
+                            gamma=reduced.gamma[rows][:, :, nr:])  # fmt: skip
+            diff = _full_block_outputs(red, dt, L, J)
+            np.subtract(y_flex, diff, out=diff)
+            diff -= reduced.D[rows][:, :, None, None, :]
+            error[rows] = _abs_max_of_samples(diff, times.size)
+            if nr:
+                y_flex += _rigid_block_outputs(_sub_modal(full, rows, slice(0, nr)), nr, dt, L, J)
+            peak[rows] = _abs_max_of_samples(y_flex, times.size)
+    return error, peak

@@ -1,0 +1,128 @@
+"""The batched structure-preserving reduction and the closed-form step errors of the sweep kernel.
+
+``sweep_kernel.structure_bt`` reduces a stack of models at once and ``modal_step_response_errors``
+evaluates both step responses in closed form (modal models: ``(1 - cos ωt)/ω²`` per flexible mode,
+``t²/2`` per rigid mode). The references are independent of the kernel: the per-configuration
+registry method ``flexred.reduction.structure.structure_bt`` (scipy Lyapunov solver, scipy ``eigh``)
+and the sampled step responses of ``flexred.reduction.metrics.sampled_step_response`` (python-control,
+exact zero-order-hold discretization) of the full and reduced state-space models.
+
+Tolerances: the two routes compute the same mathematics with different factorizations, so they
+agree to rounding; the bounds below (1e-10 relative, 1e-9 for step errors) leave a factor ~1000 over
+the largest differences seen (1e-13).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexred.models.errors import FlexredValueError
+from flexred.reduction import sweep_kernel as kernel
+from flexred.reduction.metrics import sampled_step_response
+from flexred.reduction.methods import get_method
+
+SHIFT = 0.2
+RTOL = 1e-10
+STEP_RTOL = 1e-9
+
+
+@pytest.fixture(scope="module", params=[("radial", 6), ("tangential", 4), ("coupled", 12), ("coupled", 8)],
+                ids=lambda x: f"{x[0]}-{x[1]}")  # fmt: skip
+def case(request):
+    from flexred import codegen
+    from flexred.reduction.sweep import _default_parameters
+
+    name, order = request.param
+    model = codegen.load(name)
+    params = _default_parameters(model)
+    rng = np.random.default_rng(7)
+    angles = np.radians(np.c_[np.zeros(4), rng.uniform(0, 90, 4), rng.uniform(0, 180, 4)])
+    angles[0] = np.radians([0.0, 60.0, 60.0])  # Example 2's configuration
+    M, K = model.M_K_batch(angles, params)
+    B, C = np.asarray(model.B, float), np.asarray(model.C, float)
+    modal = kernel.modal_form(M, K, B, C)
+    red = kernel.structure_bt(modal, SHIFT, order, dc_correction=True)
+    seconds = [model.second_order(a, params) for a in angles]
+    refs = [get_method("structure_bt")(s, order, SHIFT, dc_correction=True) for s in seconds]
+    return model, order, modal, red, seconds, refs
+
+
+def test_batched_structure_bt_gives_the_per_configuration_models(case):
+    _, order, modal, red, _, refs = case
+    assert red.valid.all() and (red.order == order).all()
+    A, B, C = red.state_space(order)
+    for k, ref in enumerate(refs):
+        reduced = ref.reduced
+        # invariants, not realizations: poles, DC gain (D and the Markov-like moments C A^j B), HSVs
+        poles_ref = np.sort(np.abs(np.linalg.eigvals(np.asarray(reduced.A)).imag))
+        poles = np.sort(np.abs(np.linalg.eigvals(A[k]).imag))
+        assert np.abs(poles - poles_ref).max() <= RTOL * poles_ref.max()
+        assert np.all(np.linalg.eigvals(A[k]).real == 0.0)  # exactly on the axis (modal blocks)
+        np.testing.assert_allclose(red.D[k], reduced.D, rtol=0, atol=RTOL * np.abs(reduced.D).max())
+        np.testing.assert_allclose(red.hsv[k], ref.hankel_singular_values, rtol=0, atol=RTOL * red.hsv[k, 0])
+        for j in range(3):
+            ref_moment = np.asarray(reduced.C) @ np.linalg.matrix_power(np.asarray(reduced.A), 2 * j + 1) @ np.asarray(reduced.B)
+            moment = C[k] @ np.linalg.matrix_power(A[k], 2 * j + 1) @ B[k]
+            np.testing.assert_allclose(moment, ref_moment, rtol=0, atol=RTOL * max(1.0, np.abs(ref_moment).max()))
+
+
+def test_closed_form_step_errors_equal_the_sampled_route(case):
+    _, _, modal, red, seconds, refs = case
+    times = np.linspace(0.0, 5.0, 501)
+    error, peak = kernel.modal_step_response_errors(modal, red, times)
+    for k, (second, ref) in enumerate(zip(seconds, refs)):
+        y_full = sampled_step_response(second.to_statespace(), times)
+        y_red = sampled_step_response(ref.reduced, times)
+        assert abs(peak[k] - np.abs(y_full).max()) <= STEP_RTOL * np.abs(y_full).max()
+        assert abs(error[k] - np.abs(y_full - y_red).max()) <= STEP_RTOL * np.abs(y_full).max()
+
+
+def test_closed_form_step_errors_equal_the_zero_order_hold_route(case):
+    """The same reduced models through the generic route (exponential of the reduced A, doubling)."""
+    _, order, modal, red, _, _ = case
+    times = np.linspace(0.0, 12.0, 301)
+    A, B, C = red.state_space(order)
+    e_modal, p_modal = kernel.modal_step_response_errors(modal, red, times)
+    e_zoh, p_zoh = kernel.step_response_errors(modal, A, B, C, red.D, times)
+    np.testing.assert_allclose(p_modal, p_zoh, rtol=STEP_RTOL)
+    np.testing.assert_allclose(e_modal, e_zoh, rtol=0, atol=STEP_RTOL * p_zoh.max())
+
+
+def test_without_dc_correction_the_feedthrough_is_zero(case):
+    _, order, modal, _, seconds, _ = case
+    red = kernel.structure_bt(modal, SHIFT, order, dc_correction=False)
+    assert np.all(red.D == 0.0)
+    ref = get_method("structure_bt")(seconds[1], order, SHIFT, dc_correction=False).reduced
+    times = np.linspace(0.0, 5.0, 201)
+    error, _ = kernel.modal_step_response_errors(modal, red, times)
+    y_full = sampled_step_response(seconds[1].to_statespace(), times)
+    y_red = sampled_step_response(ref, times)
+    assert abs(error[1] - np.abs(y_full - y_red).max()) <= STEP_RTOL * np.abs(y_full).max()
+
+
+def test_each_model_of_a_stack_is_reduced_independently(case):
+    """Reducing a model alone or in a stack gives the same numbers (the sweep de-duplicates on this)."""
+    _, order, modal, red, _, _ = case
+    one = kernel.structure_bt(kernel._sub_modal(modal, np.array([2]), slice(None)), SHIFT, order, dc_correction=True)
+    for name in ("omega2", "beta", "gamma", "D", "hsv"):
+        np.testing.assert_array_equal(getattr(one, name)[0], getattr(red, name)[2])
+
+
+def test_orders_below_the_rigid_part_are_invalid_not_wrong():
+    rng = np.random.default_rng(0)
+    n = 4
+    M = np.broadcast_to(np.eye(n), (3, n, n)).copy()
+    K = np.zeros((3, n, n))
+    K[:, 1:, 1:] = np.diag([1.0, 4.0, 9.0])
+    K[2, 1:, 1:] = np.diag([0.0, 4.0, 9.0])  # the third model has two rigid modes
+    modal = kernel.modal_form(M, K, rng.standard_normal((n, 2)), rng.standard_normal((2, n)))
+    red = kernel.structure_bt(modal, SHIFT, 2, dc_correction=True)
+    assert red.valid.tolist() == [True, True, False]
+    assert np.isnan(red.omega2[2]).all() and np.isnan(red.D[2]).all()
+    error, peak = kernel.modal_step_response_errors(modal, red, np.linspace(0.0, 1.0, 11))
+    assert np.isfinite(error[:2]).all() and np.isnan(error[2]) and np.isnan(peak[2])
+    with pytest.raises(FlexredValueError, match="even"):
+        kernel.structure_bt(modal, SHIFT, 3, dc_correction=True)
+    with pytest.raises(FlexredValueError, match="uniform grid"):
+        kernel.modal_step_response_errors(modal, red, np.array([0.0, 0.1, 0.3]))
