@@ -33,6 +33,8 @@ __all__ = [
     "decode_complex",
     "netcdf_engine",
     "remove_stale_temporaries",
+    "finished_output",
+    "open_store",
 ]
 
 MANIFEST = "manifest.json"
@@ -220,3 +222,38 @@ def read_fingerprint(path: str | os.PathLike) -> str | None:
             return ds.attrs.get("fingerprint")
     except (OSError, ValueError):
         return None
+
+
+def finished_output(out: str | os.PathLike, fingerprint: str, description: str) -> bool:
+    """Whether ``out`` already holds the sweep with ``fingerprint`` (False: it does not exist).
+
+    Raises
+    ------
+    SweepMismatchError
+        ``out`` exists and is not this sweep's file.
+    """
+    out_path = Path(out)
+    if not out_path.exists():
+        return False
+    existing = read_fingerprint(out_path)
+    if existing != fingerprint:
+        what = "is not a flexred sweep file" if existing is None else f"belongs to a different sweep (fingerprint {existing})"
+        raise SweepMismatchError(
+            f"output file {str(out_path)!r} exists and {what}; this sweep ({description}) has fingerprint "
+            f"{fingerprint}. Choose another --out or remove the file"
+        )
+    if partial_dir_for(out_path).exists():  # killed after the final replace, before the clean-up
+        ChunkStore(partial_dir_for(out_path)).remove()
+    return True
+
+
+def open_store(out: str | os.PathLike, fingerprint: str, description: str, chunk_size: int, n_configs: int):
+    """Open (or start) the chunk store of ``out``; returns ``(store, chunk_size, done chunk ids)``.
+
+    A resumed sweep keeps the chunk size it started with (from the manifest).
+    """
+    store = ChunkStore(partial_dir_for(out))
+    manifest = store.open(fingerprint, {"description": description, "chunk_size": chunk_size, "n_configs": n_configs})
+    store.remove_temporary_files()
+    remove_stale_temporaries(out)
+    return store, int(manifest["chunk_size"]), store.done_chunks()

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 import flexred.reduction.sweep as sweep_module
+import flexred.reduction.sweep_chunk as chunk_module
+import flexred.reduction.sweep_plan as plan_module
 from flexred.reduction.sweep import sweep
 
 from _sweep_double import RadialDouble
@@ -20,13 +22,13 @@ KW = dict(theta2="0:90:6", theta3="0:180:7", order=6, shift=SHIFT, progress=Fals
 def counted(monkeypatch):
     """Count the configurations that _reduce_unique really computes."""
     rows = []
-    original = sweep_module._reduce_unique
+    original = chunk_module._reduce_unique
 
     def counting(task):
         rows.append(task.M.shape[0])
         return original(task)
 
-    monkeypatch.setattr(sweep_module, "_reduce_unique", counting)
+    monkeypatch.setattr(chunk_module, "_reduce_unique", counting)
     return rows
 
 
@@ -44,7 +46,7 @@ def test_shared_results_are_the_numbers_of_separate_computations(counted, monkey
     double = RadialDouble()
     shared = sweep(double, chunk_size=4, **KW)
     computed_shared = sum(counted)
-    monkeypatch.setattr(sweep_module, "SHARED_RESULT_ROWS", 0)  # every chunk computes its own
+    monkeypatch.setattr(chunk_module, "SHARED_RESULT_ROWS", 0)  # every chunk computes its own
     counted.clear()
     separate = sweep(double, chunk_size=4, **KW)
     assert sum(counted) > computed_shared
@@ -81,7 +83,7 @@ def _spec(n2: int, n3: int):
 
 
 def test_auto_counts_distinct_configurations_only_for_long_sweeps(monkeypatch):
-    monkeypatch.setattr(sweep_module, "local_cores", lambda: 2)
+    monkeypatch.setattr(plan_module, "local_cores", lambda: 2)
     calls = []
 
     def distinct(n):

@@ -1,0 +1,299 @@
+"""The work on one chunk of a sweep: reduce every configuration of the chunk (runs in a worker).
+
+:func:`reduce_chunk` is a top-level function of a picklable :class:`ChunkTask`, so it can be sent
+to worker processes or a dask cluster. Configurations whose ``M`` and ``K`` are bitwise identical
+are computed once and copied (within the chunk, and across the chunks of one sweep that run in the
+same process). Shifted balanced truncation runs on the batched kernel
+:mod:`flexred.reduction.sweep_kernel`; other registered methods are called once per configuration.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from flexred.models.errors import FlexredError, FlexredValueError
+from flexred.reduction import sweep_kernel as kernel
+
+__all__ = ["FAST_METHOD", "RHP_RTOL", "SHARED_RESULT_ROWS", "ChunkTask", "reduce_chunk", "clear_shared_results"]
+
+#: the method computed by the batched kernel :mod:`flexred.reduction.sweep_kernel`; other registered
+#: methods are called once per configuration
+FAST_METHOD = "shifted_bt"
+
+#: a reduced pole counts as right-half-plane when Re λ > RHP_RTOL · max(1, max|λ_full|). A double
+#: pole at 0 kept by the reduction is split by rounding into ±√(ε‖A_r‖) (a Jordan block; ~1e-8 for
+#: the radial model), hence not ε; Example 2's reduced model has a genuine pair at Re λ ≈ 7e-6
+RHP_RTOL = 1e-7
+
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """One chunk of configurations to reduce (arrays are the chunk's rows of the grid)."""
+
+    chunk_id: int
+    indices: np.ndarray
+    M: np.ndarray
+    K: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    coordinates: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    order: int | None
+    tol: float | None
+    shift: float
+    method: str
+    horizon: float | None
+    n_time: int
+    r_max: int
+    certificate: bool = False
+
+
+def _poles_full(modal: kernel.ModalForm) -> np.ndarray:
+    w = modal.frequencies
+    poles = np.empty((w.shape[0], 2 * w.shape[1]), dtype=complex)
+    poles[:, 0::2] = -1j * w
+    poles[:, 1::2] = 1j * w
+    return poles
+
+
+def _reduced_poles(A_r: np.ndarray, orders: np.ndarray, r_max: int) -> np.ndarray:
+    poles = np.full((A_r.shape[0], r_max), np.nan + 1j * np.nan, dtype=complex)
+    for r in np.unique(orders):
+        sel = np.flatnonzero(orders == r)
+        block = A_r[sel, :r, :r]
+        ok = np.isfinite(block).all(axis=(1, 2))
+        if ok.any():
+            poles[sel[ok], :r] = np.sort_complex(np.linalg.eigvals(block[ok]))
+    return poles
+
+
+def _step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, np.ndarray]:
+    """``step_error`` and ``step_error_rel`` of every model (NaN where the reduced model is NaN)."""
+    N = A_r.shape[0]
+    err = np.full(N, np.nan)
+    peak = np.full(N, np.nan)
+    for r in np.unique(orders):
+        sel = np.flatnonzero(orders == r)
+        ok = sel[np.isfinite(A_r[sel, :r, :r]).all(axis=(1, 2))]
+        if ok.size == 0:
+            continue
+        whole = ok.size == N
+        sub = modal if whole else kernel.ModalForm(*(np.asarray(a)[ok] for a in (modal.omega2, modal.Phi, modal.beta, modal.gamma)))
+        pick = slice(None) if whole else ok
+        e, pk = kernel.step_response_errors(sub, A_r[pick, :r, :r], B_r[pick, :r], C_r[pick, :, :r], D_r[pick], times)
+        err[ok], peak[ok] = e, pk
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.where(peak > 0, err / peak, np.nan)
+    return err, rel
+
+
+def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
+    """Call a registered method once per configuration; returns the padded arrays."""
+    from flexred.models.second_order import SecondOrderModel
+    from flexred.reduction.methods import get_method
+
+    method = get_method(task.method)
+    N, n2, r_max = task.M.shape[0], 2 * task.M.shape[1], task.r_max
+    m, p = task.B.shape[1], task.C.shape[0]
+    out = {
+        "hsv": np.full((N, n2), np.nan),
+        "order": np.zeros(N, dtype=np.int64),
+        "A_r": np.full((N, r_max, r_max), np.nan),
+        "B_r": np.full((N, r_max, m), np.nan),
+        "C_r": np.full((N, p, r_max), np.nan),
+        "D_r": np.full((N, p, m), np.nan),
+        "bound": np.full(N, np.nan),
+        "certificate": np.full(N, np.nan),
+        "status": np.zeros(N, dtype=np.int64),
+    }
+    for k in range(N):
+        model = SecondOrderModel(
+            M=task.M[k], K=task.K[k], B=task.B, C=task.C,
+            coordinates=task.coordinates, inputs=task.inputs, outputs=task.outputs,
+        )
+        orders = [task.order] if task.order is not None else range(1, n2)
+        result = None
+        for r in orders:
+            try:
+                candidate = method(model, r, task.shift)
+            except FlexredError:  # fixed order: failed; tol: try the next order, keep the last result
+                if task.order is not None:
+                    break
+                continue
+            result = candidate
+            if task.tol is None:
+                break
+            if result.error_bound is None:
+                raise FlexredValueError(
+                    f"method {task.method!r} gives no a-priori error bound, so tol cannot choose the order; give order instead"
+                )
+            if result.error_bound <= task.tol:
+                break
+        if result is None:
+            out["status"][k] = 1
+            out["order"][k] = task.order or n2 - 1
+            continue
+        reduced = result.reduced
+        A, B, C, D = (np.asarray(x, dtype=float) for x in (reduced.A, reduced.B, reduced.C, reduced.D))
+        r = A.shape[0]
+        out["order"][k] = r
+        out["A_r"][k, :r, :r], out["B_r"][k, :r], out["C_r"][k, :, :r], out["D_r"][k] = A, B, C, D
+        hsv = np.asarray(result.hankel_singular_values, dtype=float)
+        out["hsv"][k, : min(hsv.size, n2)] = hsv[:n2]
+        out["bound"][k] = np.nan if result.error_bound is None else float(result.error_bound)
+    return out
+
+
+
+def _certificates(modal, arrays, valid, horizon) -> np.ndarray:
+    """Certified bound of the step-response error on [0, horizon] (reduction.certificate), per model."""
+    from flexred.reduction.certificate import horizon_certificate
+
+    A, B, C = modal.state_space(0.0)
+    out = np.array(arrays["certificate"], dtype=float)
+    for k in np.flatnonzero(valid):
+        r = int(arrays["order"][k])
+        full = (A[k], B[k], C[k], np.zeros((C.shape[1], B.shape[2])))
+        reduced = (arrays["A_r"][k, :r, :r], arrays["B_r"][k, :r], arrays["C_r"][k, :, :r], arrays["D_r"][k])
+        try:
+            out[k] = horizon_certificate(full, reduced, horizon).step
+        except (FlexredError, np.linalg.LinAlgError):  # documented in docs/sweep.md: NaN, never seen so far
+            out[k] = np.nan
+    return out
+
+
+#: configurations whose results :func:`reduce_chunk` keeps for later chunks of the same sweep
+#: (per process; :func:`sweep` clears them before and after its work)
+SHARED_RESULT_ROWS = 4096
+
+#: settings digest + bytes of (M, K) -> (results of the batch that computed it, row in that batch)
+_SHARED_RESULTS: dict[bytes, tuple[dict[str, np.ndarray], int]] = {}
+
+
+def _task_settings_digest(task: ChunkTask) -> bytes:
+    """Digest of everything of a task but its configurations (what else determines the numbers)."""
+    h = hashlib.sha256()
+    for field in dataclasses.fields(task):
+        if field.name in ("chunk_id", "indices", "M", "K"):
+            continue
+        value = getattr(task, field.name)
+        h.update(field.name.encode() + b"=")
+        if isinstance(value, np.ndarray):
+            h.update(repr((value.dtype.str, value.shape)).encode() + np.ascontiguousarray(value).tobytes())
+        else:
+            h.update(repr(value).encode())
+        h.update(b";")
+    return h.digest()
+
+
+def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
+    """Reduce every configuration of one chunk; returns ``{variable: array (chunk size, ...)}``.
+
+    Configurations whose ``M`` and ``K`` are bitwise identical (e.g. the radial model along θ2,
+    which it does not depend on) are computed once and copied, within the chunk and across the
+    chunks of one sweep that run in the same process (up to :data:`SHARED_RESULT_ROWS`
+    configurations are kept): every model of a batch is processed independently of the others,
+    so the copies are the numbers a separate computation would give, bit for bit.
+    """
+    N = task.M.shape[0]
+    keys = np.concatenate([task.M.reshape(N, -1), task.K.reshape(N, -1)], axis=1)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    settings = _task_settings_digest(task)
+    row_keys = [settings + keys[i].tobytes() for i in first]
+    found = [_SHARED_RESULTS.get(key) for key in row_keys]
+    missing = [j for j, hit in enumerate(found) if hit is None]
+    if len(missing) == N:  # nothing repeated, nothing known: the chunk as it is
+        reduced = _reduce_unique(task)
+        for j, i in enumerate(first):
+            if len(_SHARED_RESULTS) >= SHARED_RESULT_ROWS:
+                break
+            _SHARED_RESULTS[row_keys[j]] = (reduced, int(i))
+        return reduced
+    if missing:
+        sel = first[missing]
+        computed = _reduce_unique(
+            dataclasses.replace(task, indices=task.indices[sel], M=np.ascontiguousarray(task.M[sel]), K=np.ascontiguousarray(task.K[sel]))
+        )
+        for row, j in enumerate(missing):
+            found[j] = (computed, row)
+            if len(_SHARED_RESULTS) < SHARED_RESULT_ROWS:
+                _SHARED_RESULTS[row_keys[j]] = (computed, row)
+    # gather the distinct configurations' rows, one fancy index per source batch
+    sources: dict[int, tuple[dict[str, np.ndarray], list[int], list[int]]] = {}
+    for j, (arrays, row) in enumerate(found):
+        entry = sources.setdefault(id(arrays), (arrays, [], []))
+        entry[1].append(j)
+        entry[2].append(row)
+    template = found[0][0]
+    unique = {
+        name: np.empty((first.size,) + value.shape[1:], dtype=value.dtype) for name, value in template.items() if name != "index"
+    }
+    for arrays, positions, rows in sources.values():
+        for name, value in unique.items():
+            value[positions] = arrays[name][rows]
+    rows = inverse.reshape(-1)  # distinct configuration of every configuration
+    out = {name: np.ascontiguousarray(value[rows]) for name, value in unique.items()}
+    out["index"] = np.asarray(task.indices, dtype=np.int64)
+    return out
+
+
+def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
+    modal = kernel.modal_form(task.M, task.K, task.B, task.C)
+    N = task.M.shape[0]
+    if task.method == FAST_METHOD:
+        orders = None if task.order is None else np.full(N, task.order)
+        red = kernel.balance_and_truncate(modal, task.shift, orders, task.r_max, tol=task.tol)
+        arrays = {
+            "hsv": np.array(red.hsv),
+            "order": np.array(red.order, dtype=np.int64),
+            "A_r": np.array(red.A),
+            "B_r": np.array(red.B),
+            "C_r": np.array(red.C),
+            "D_r": np.array(red.D),
+            "bound": np.array(red.bound),
+            "certificate": np.full(N, np.nan),
+            "status": np.where(red.valid, 0, 1).astype(np.int64),
+        }
+    else:
+        arrays = _generic_reductions(task, modal)
+    times = None if task.horizon is None else np.linspace(0.0, task.horizon, task.n_time)
+    poles_full = _poles_full(modal)
+    poles_red = _reduced_poles(arrays["A_r"], arrays["order"], task.r_max)
+    if task.horizon is None:
+        err = rel = np.full(N, np.nan)
+    else:
+        err, rel = _step_errors(modal, arrays["A_r"], arrays["B_r"], arrays["C_r"], arrays["D_r"], arrays["order"], times)
+    scale = np.maximum(1.0, np.abs(poles_full).max(axis=1))
+    n_rhp = kernel.count_rhp(poles_red, RHP_RTOL * scale)
+    real = poles_red.real
+    finite = np.isfinite(real)
+    max_real = np.where(finite.any(axis=1), np.where(finite, real, -np.inf).max(axis=1), np.nan)
+    valid = arrays["status"] == 0
+    if task.certificate:
+        arrays["certificate"] = _certificates(modal, arrays, valid, task.horizon)
+    arrays.update(
+        index=np.asarray(task.indices, dtype=np.int64),
+        M=np.array(task.M),
+        K=np.array(task.K),
+        frequencies=np.array(modal.frequencies),
+        n_rigid=np.array(modal.n_rigid, dtype=np.int64),
+        poles_full=poles_full,
+        poles_reduced=poles_red,
+        step_error=err,
+        step_error_rel=rel,
+        n_rhp_poles=np.where(valid, n_rhp, -1).astype(np.int64),
+        max_real_pole_reduced=np.where(valid, max_real, np.nan),
+    )
+    return arrays
+
+
+
+def clear_shared_results() -> None:
+    """Forget the results kept for later chunks (a sweep calls this before and after its work)."""
+    _SHARED_RESULTS.clear()
