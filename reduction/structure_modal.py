@@ -99,6 +99,9 @@ def second_order_arrays(model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     ------
     FlexredTypeError
         If ``model`` lacks one of the attributes.
+    FlexredValueError
+        If ``model`` has a nonzero ``damping`` matrix or velocity / acceleration outputs (they
+        would be ignored here).
     DimensionError, NonFiniteError
         If the shapes do not fit or an entry is not finite.
     """
@@ -108,6 +111,14 @@ def second_order_arrays(model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
         raise FlexredTypeError(
             f"model: expected a second-order model with attributes M, K, B, C, got {type(model).__name__}"
         ) from exc
+    damping = getattr(model, "damping", None)
+    extra_outputs = [name for name in ("C_velocity", "C_acceleration") if np.size(getattr(model, name, np.zeros((0, 0))))]
+    if (damping is not None and np.any(damping)) or extra_outputs:
+        what = "a damping matrix" if damping is not None and np.any(damping) else " and ".join(extra_outputs) + " outputs"
+        raise FlexredValueError(
+            f"model has {what}; the undamped modal form keeps M, K, B, C only "
+            "(use flexred.reduction.structure_damped for damped models and velocity/acceleration outputs)"
+        )
     n = M.shape[0] if M.ndim == 2 else -1
     if M.shape != (n, n) or K.shape != (n, n) or B.ndim != 2 or B.shape[0] != n or C.ndim != 2 or C.shape[1] != n:
         raise DimensionError(
