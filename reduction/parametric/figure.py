@@ -9,9 +9,11 @@ import numpy as np
 __all__ = ["plot_errors"]
 
 
-def plot_errors(report, path, title: str = ""):
+def plot_errors(report, path=None, title: str = ""):
     """Write a PNG of the relative H∞ errors of the parametric model, local models and element-wise
-    interpolation at the validation configurations (1 angle: lines over θ; 2 angles: three maps)."""
+    interpolation at the validation configurations (1 angle: lines over θ; 2 angles: three maps).
+
+    Returns the path written, or the ``matplotlib.figure.Figure`` when ``path`` is None."""
     from matplotlib.colors import LogNorm
     from matplotlib.figure import Figure
 
@@ -44,6 +46,8 @@ def plot_errors(report, path, title: str = ""):
         axes[0].set_ylabel(f"{names[1]} [deg]")
         fig.colorbar(sc, ax=axes, label=f"relative H∞ error on Re s = {report.shift:g}")
     fig.suptitle(title or f"order {report.order}, method {report.method}", fontsize=10)
+    if path is None:
+        return fig
     path = Path(path)
     fig.savefig(path, dpi=110)
     return path
