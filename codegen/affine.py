@@ -36,7 +36,7 @@ import numpy as np
 
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
-__all__ = ["TrigBasis", "AffineModel", "affine_decomposition", "RECONSTRUCTION_RTOL"]
+__all__ = ["TrigBasis", "AffineModel", "affine_decomposition", "affine_from_terms", "constant_term", "RECONSTRUCTION_RTOL"]
 
 #: Largest accepted ``max|Σ f_k X_k - X| / max|X|`` at the check configurations of
 #: :func:`affine_decomposition` (the decomposition is exact; this is rounding).
@@ -192,6 +192,42 @@ class TrigBasis:
                 ("cos_powers", "sin_powers", "denominator", "den_coef", "den_cos_powers", "den_sin_powers")}
 
 
+def constant_index(basis: TrigBasis) -> int | None:
+    """Index of the coefficient function ``f_k = 1`` of ``basis`` (None if it has none)."""
+    const = (~basis.cos_powers.any(axis=1)) & (~basis.sin_powers.any(axis=1)) & (basis.denominator < 0)
+    hits = np.flatnonzero(const)
+    return int(hits[0]) if hits.size else None
+
+
+def constant_term(basis: TrigBasis, X: np.ndarray) -> np.ndarray:
+    """Coefficient matrices (n_f, ...) of the constant matrix ``X`` (all in the term ``f_k = 1``).
+
+    Raises
+    ------
+    FlexredValueError
+        ``basis`` has no constant function.
+    """
+    k = constant_index(basis)
+    if k is None:
+        raise FlexredValueError("the coefficient functions have no constant term f_k = 1 for a constant matrix")
+    out = np.zeros((basis.size,) + np.shape(X))
+    out[k] = X
+    return out
+
+
+def with_constant(basis: TrigBasis, *stacks: np.ndarray):
+    """``basis`` with a constant function appended if it has none, and the stacks padded to match."""
+    if constant_index(basis) is not None:
+        return (basis,) + stacks
+    na = len(basis.angle_names)
+    new = TrigBasis(angle_names=basis.angle_names,
+                    cos_powers=np.vstack([basis.cos_powers, np.zeros((1, na), dtype=int)]),
+                    sin_powers=np.vstack([basis.sin_powers, np.zeros((1, na), dtype=int)]),
+                    denominator=np.concatenate([basis.denominator, [-1]]), den_coef=basis.den_coef,
+                    den_cos_powers=basis.den_cos_powers, den_sin_powers=basis.den_sin_powers)
+    return (new,) + tuple(np.concatenate([X, np.zeros((1,) + X.shape[1:])]) for X in stacks)
+
+
 @dataclass(frozen=True, eq=False)
 class AffineModel:
     r"""``M(θ) q'' + D(θ) q' + K(θ) q = B u``, ``y = C q`` with ``X(θ) = Σ_k f_k(θ) X_k``.
@@ -206,8 +242,9 @@ class AffineModel:
         Coefficient matrices of the damping (zeros for the undamped manipulator models).
     B : ndarray, shape (n, m)
         Constant input matrix.
-    C : ndarray, shape (p, n)
-        Constant output matrix.
+    C : ndarray, shape (n_f, p, n)
+        Coefficient matrices of the output matrix ``C(θ) = Σ_k f_k(θ) C_k`` (a constant ``(p, n)``
+        matrix given to the constructor goes into the term ``f_k = 1``).
     coordinates, inputs, outputs : tuple of str
     name : str
         Model name (with the fixed angles and parameters it was built at in ``description``).
@@ -234,9 +271,11 @@ class AffineModel:
         for name in ("M", "K", "D"):
             if getattr(self, name).shape != (nf, n, n):
                 raise DimensionError(f"AffineModel: {name} has shape {getattr(self, name).shape}, expected ({nf}, {n}, {n})")
-        if self.C.ndim != 2 or self.C.shape[1] != n:
-            raise DimensionError(f"AffineModel: C has shape {self.C.shape}, expected (p, {n})")
-        for name, count in (("coordinates", n), ("inputs", self.B.shape[1]), ("outputs", self.C.shape[0])):
+        if self.C.ndim == 2:
+            object.__setattr__(self, "C", _ro(constant_term(self.basis, self.C)))
+        if self.C.ndim != 3 or self.C.shape[0] != nf or self.C.shape[2] != n:
+            raise DimensionError(f"AffineModel: C has shape {self.C.shape}, expected (p, {n}) or ({nf}, p, {n})")
+        for name, count in (("coordinates", n), ("inputs", self.B.shape[1]), ("outputs", self.C.shape[1])):
             names = tuple(getattr(self, name))
             if len(names) != count:
                 raise DimensionError(f"AffineModel: {name} has {len(names)} names, expected {count}")
@@ -254,8 +293,13 @@ class AffineModel:
     def evaluate(self, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(M, K, D)`` at every configuration, each of shape (N, n, n)."""
         f = self.basis(theta)
-        return (np.einsum("nk,kij->nij", f, self.M), np.einsum("nk,kij->nij", f, self.K),
-                np.einsum("nk,kij->nij", f, self.D))
+        N, n = f.shape[0], self.n
+        return tuple((f @ X.reshape(X.shape[0], -1)).reshape(N, n, n) for X in (self.M, self.K, self.D))
+
+    def C_at(self, theta) -> np.ndarray:
+        """Output matrices ``C(θ)``, shape (N, p, n)."""
+        f = self.basis(theta)
+        return (f @ self.C.reshape(self.C.shape[0], -1)).reshape(f.shape[0], *self.C.shape[1:])
 
     def galerkin(self, V: np.ndarray) -> "AffineModel":
         """The projected model ``Vᵀ X_k V``, ``Vᵀ B``, ``C V`` (same basis; coordinates ``xi1..``)."""
@@ -266,9 +310,119 @@ class AffineModel:
         sym = lambda X: (X + X.transpose(0, 2, 1)) / 2  # noqa: E731
         return AffineModel(
             basis=self.basis, M=sym(proj(self.M)), K=sym(proj(self.K)), D=sym(proj(self.D)),
-            B=V.T @ self.B, C=self.C @ V, coordinates=tuple(f"xi{i + 1}" for i in range(V.shape[1])),
+            B=V.T @ self.B, C=np.einsum("kpi,ia->kpa", self.C, V), coordinates=tuple(f"xi{i + 1}" for i in range(V.shape[1])),
             inputs=self.inputs, outputs=self.outputs, name=self.name, description=self.description,
         )  # fmt: skip
+
+
+def _basis_from(keys: dict, dens: dict, angles, na: int) -> TrigBasis:
+    """The TrigBasis of collected ``{(den key, monomial): k}`` and ``{den key: j}``."""
+    nf = len(keys)
+    cos_p = np.zeros((nf, na), dtype=int)
+    sin_p = np.zeros((nf, na), dtype=int)
+    den_idx = np.full(nf, -1, dtype=int)
+    for (den_key, mono), k in keys.items():
+        cos_p[k] = mono[:na]
+        sin_p[k] = mono[na:]
+        den_idx[k] = -1 if den_key is None else dens[den_key]
+    nt = max((len(d) for d in dens), default=0)
+    den_coef = np.zeros((len(dens), nt))
+    den_cp = np.zeros((len(dens), nt, na), dtype=int)
+    den_sp = np.zeros((len(dens), nt, na), dtype=int)
+    for den_key, j in dens.items():
+        for t, (mono, coef) in enumerate(den_key):
+            den_coef[j, t] = float(coef)
+            den_cp[j, t] = mono[:na]
+            den_sp[j, t] = mono[na:]
+    return TrigBasis(angle_names=tuple(angles), cos_powers=cos_p, sin_powers=sin_p, denominator=den_idx,
+                     den_coef=den_coef, den_cos_powers=den_cp, den_sin_powers=den_sp)
+
+
+def affine_from_terms(
+    angles: Sequence[str],
+    *,
+    all_angles: Sequence,
+    M_terms,
+    K_terms,
+    B,
+    C_terms,
+    D_terms=(),
+    fixed: Mapping[str, float] | None = None,
+    coordinates: Sequence[str],
+    inputs: Sequence[str],
+    outputs: Sequence[str],
+    name: str = "affine",
+    description: str = "",
+) -> AffineModel:
+    r"""An :class:`AffineModel` from terms ``[(f_k, X_k), ...]`` with sympy scalar ``f_k``.
+
+    The form of ``ArmModel.from_matrices`` and of the finite-element arm
+    (``flexred.models.examples.fe_arm``): ``X(θ) = Σ f_k(θ) X_k`` with ``X_k`` numeric (dense or
+    ``scipy.sparse``; densified). Each ``f_k`` is expanded into the monomials of
+    :class:`TrigBasis` exactly as in :func:`affine_decomposition` and the ``X_k`` are collected
+    with the resulting coefficients.
+
+    Parameters
+    ----------
+    angles : sequence of str
+        Angles kept as variables (the others of ``all_angles`` are fixed).
+    all_angles : sequence of sympy.Symbol
+        Every angle symbol the ``f_k`` may contain.
+    M_terms, K_terms, D_terms, C_terms : sequences of (sympy expression, matrix)
+    B : array_like (n, m)
+        Constant input matrix.
+    fixed : mapping str -> float, optional
+        Values [rad] of the other angles (default 0).
+
+    Raises
+    ------
+    FlexredValueError
+        Unknown angle names, or an ``f_k`` that is not a rational function of cos/sin of the angles.
+    """
+    import scipy.sparse as sps
+    import sympy as sp
+
+    by_name = {str(a): a for a in all_angles}
+    angles = [str(a) for a in angles]
+    if not angles or any(a not in by_name for a in angles) or len(set(angles)) != len(angles):
+        raise FlexredValueError(f"angles = {angles!r}: expected distinct names among {list(by_name)}")
+    fixed = {str(k): float(v) for k, v in (fixed or {}).items()}
+    bad = [a for a in fixed if a not in by_name or a in angles]
+    if bad:
+        raise FlexredValueError(f"fixed = {fixed!r}: {bad} are not angles other than {angles}")
+    fixed_syms = {by_name[a]: fixed.get(a, 0.0) for a in by_name if a not in angles}
+    kept = [by_name[a] for a in angles]
+    na = len(kept)
+    B = np.asarray(B, dtype=float)
+    n = B.shape[0]
+    dense = lambda X: np.asarray(X.toarray() if sps.issparse(X) else X, dtype=float)  # noqa: E731
+    keys: dict[tuple, int] = {}
+    dens: dict[tuple, int] = {}
+    collected: dict[str, list] = {"M": [], "K": [], "D": [], "C": []}
+    for mat_name, terms in (("M", M_terms), ("K", K_terms), ("D", D_terms), ("C", C_terms)):
+        for f, X in terms:
+            num_d, den_d = _entry_terms(sp.sympify(f), kept, fixed_syms, {}, na)
+            num_d, den_key = _normalize_den(num_d, den_d)
+            if den_key is not None and den_key not in dens:
+                dens[den_key] = len(dens)
+            Xd = dense(X)
+            for mono, coef in num_d.items():
+                key = (den_key, mono)
+                if key not in keys:
+                    keys[key] = len(keys)
+                collected[mat_name].append((keys[key], float(coef), Xd))
+    basis = _basis_from(keys, dens, angles, na)
+    p = dense(C_terms[0][1]).shape[0]
+    shapes = {"M": (n, n), "K": (n, n), "D": (n, n), "C": (p, n)}
+    stacks = {}
+    for mat_name, items in collected.items():
+        X = np.zeros((basis.size,) + shapes[mat_name])
+        for k, coef, Xd in items:
+            X[k] += coef * Xd
+        stacks[mat_name] = X
+    basis, M, K, D, C = with_constant(basis, stacks["M"], stacks["K"], stacks["D"], stacks["C"])
+    return AffineModel(basis=basis, M=M, K=K, D=D, B=B, C=C, coordinates=tuple(coordinates), inputs=tuple(inputs),
+                       outputs=tuple(outputs), name=name, description=description)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -427,25 +581,8 @@ def affine_decomposition(
                     if key not in keys:
                         keys[key] = len(keys)
                     entries[mat_name][(i, j, keys[key])] = float(coef)
-    nf = len(keys)
-    cos_p = np.zeros((nf, na), dtype=int)
-    sin_p = np.zeros((nf, na), dtype=int)
-    den_idx = np.full(nf, -1, dtype=int)
-    for (den_key, mono), k in keys.items():
-        cos_p[k] = mono[:na]
-        sin_p[k] = mono[na:]
-        den_idx[k] = -1 if den_key is None else dens[den_key]
-    nt = max((len(d) for d in dens), default=0)
-    den_coef = np.zeros((len(dens), nt))
-    den_cp = np.zeros((len(dens), nt, na), dtype=int)
-    den_sp = np.zeros((len(dens), nt, na), dtype=int)
-    for den_key, j in dens.items():
-        for t, (mono, coef) in enumerate(den_key):
-            den_coef[j, t] = float(coef)
-            den_cp[j, t] = mono[:na]
-            den_sp[j, t] = mono[na:]
-    basis = TrigBasis(angle_names=tuple(angles), cos_powers=cos_p, sin_powers=sin_p, denominator=den_idx,
-                      den_coef=den_coef, den_cos_powers=den_cp, den_sin_powers=den_sp)
+    basis = _basis_from(keys, dens, angles, na)
+    nf = basis.size
     mats = {}
     for mat_name in ("M", "K"):
         X = np.zeros((nf, n, n))
@@ -453,6 +590,8 @@ def affine_decomposition(
             X[k, i, j] = v
             X[k, j, i] = v
         mats[mat_name] = X
+    basis, mats["M"], mats["K"] = with_constant(basis, mats["M"], mats["K"])
+    nf = basis.size
     desc = (f"{sym.name}: angles {angles}, fixed {{{', '.join(f'{s}={v:g}' for s, v in fixed_syms.items())}}} rad, "
             f"parameters {dict(zip(pnames, [float(x) for x in pvec]))}")
     result = AffineModel(basis=basis, M=mats["M"], K=mats["K"], D=np.zeros((nf, n, n)), B=np.array(sym.B),

@@ -140,7 +140,7 @@ for k in range(steps):
     Bc = np.vstack([np.zeros((n, nu)), np.linalg.solve(M[k], model.B)])
     Z = sla.expm(np.block([[Ac, Bc], [np.zeros((nu, 2 * n + nu))]]) * h)
     x = Z[:2 * n, :2 * n] @ x + Z[:2 * n, 2 * n:] @ u_plan[:, k]
-    y_full.append(model.C @ x[:n])
+    y_full.append(model.C_at(path[k:k + 1])[0] @ x[:n])
     y_rom.append(Cd[k] @ sol.value(X[:, k + 1]))
 y_full, y_rom = np.array(y_full), np.array(y_rom)
 fig = Figure(figsize=(11, 3.5), layout="constrained")

@@ -57,7 +57,7 @@ def test_rigid_modes_exact(coupled_build, coupled_model, coupled_box):
         M, K, _ = (x[0] for x in coupled_model.evaluate(t[None]))
         mats = rom.matrices(t)
         res = []
-        for Mx, Kx, Bx, Cx in ((M, K, coupled_model.B, coupled_model.C), (mats.M[0], mats.K[0], mats.B[0], mats.C[0])):
+        for Mx, Kx, Bx, Cx in ((M, K, coupled_model.B, coupled_model.C_at(t[None])[0]), (mats.M[0], mats.K[0], mats.B[0], mats.C[0])):
             w, Phi = sla.eigh(Kx, Mx)
             r = Phi[:, np.abs(w) <= 1e-9 * np.abs(w).max()]
             res.append(Cx @ r @ r.T @ Bx)
@@ -94,13 +94,21 @@ def test_save_load_roundtrip_and_damage(coupled_build, tmp_path):
         back = ParametricROM.load(path)
         assert back.checksum() == rom.checksum()
         np.testing.assert_array_equal(back.matrices(theta).M, rom.matrices(theta).M)
-    # damaged: flip bytes in the middle of the NetCDF file
-    raw = bytearray((tmp_path / "rom.nc").read_bytes())
+    # damaged: one coefficient changed in place (the file stays readable), and a truncated file
+    import shutil
+
+    import netCDF4
+
     bad = tmp_path / "damaged.nc"
-    raw[len(raw) // 2: len(raw) // 2 + 64] = b"\x00" * 64
-    bad.write_bytes(bytes(raw))
-    with pytest.raises(FlexredValueError, match="damaged|not a readable|not a flexred"):
+    shutil.copy(tmp_path / "rom.nc", bad)
+    with netCDF4.Dataset(bad, "a") as ds:
+        ds["M"][0, 0, 0] = ds["M"][0, 0, 0] * (1 + 1e-9)
+    with pytest.raises(FlexredValueError, match="is damaged"):
         ParametricROM.load(bad)
+    cut = tmp_path / "cut.nc"
+    cut.write_bytes((tmp_path / "rom.nc").read_bytes()[:2000])
+    with pytest.raises(FlexredValueError, match="not a readable"):
+        ParametricROM.load(cut)
     foreign = tmp_path / "foreign.nc"
     import xarray as xr
 

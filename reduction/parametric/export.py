@@ -47,12 +47,12 @@ def _symbolic_matrices(rom: ParametricROM, theta):
     import casadi as ca
 
     f = rom.basis.casadi(theta)
-    r, m, p = rom.r, rom.B.shape[1], rom.C.shape[0]
+    r, m, p = rom.r, rom.B.shape[1], rom.C.shape[1]
 
     def affine(X):
         # column-major flattening: casadi reshape is column-major
         stack = ca.DM(np.ascontiguousarray(X.transpose(0, 2, 1).reshape(X.shape[0], -1).T))
-        return ca.reshape(ca.mtimes(stack, f), r, r)
+        return ca.reshape(ca.mtimes(stack, f), X.shape[1], X.shape[2])
 
     M, K, Dm = affine(rom.M), affine(rom.K), affine(rom.D)
     rhs = ca.horzcat(K, Dm, ca.DM(rom.B)) if rom.D.any() else ca.horzcat(K, ca.DM(rom.B))
@@ -62,8 +62,8 @@ def _symbolic_matrices(rom: ParametricROM, theta):
     MB = sol[:, -m:]
     A = ca.vertcat(ca.horzcat(ca.SX.zeros(r, r), ca.SX.eye(r)), ca.horzcat(-MK, -MD))
     B = ca.vertcat(ca.SX.zeros(r, m), MB)
-    C = ca.horzcat(ca.DM(rom.C), ca.DM.zeros(p, r))
-    return A, B, ca.SX(C), ca.SX.zeros(p, m)
+    C = ca.horzcat(affine(rom.C), ca.SX.zeros(p, r))
+    return A, B, C, ca.SX.zeros(p, m)
 
 
 def casadi_functions(rom: ParametricROM) -> dict:

@@ -148,7 +148,7 @@ def build_interpolated(model: AffineModel, box: AngleBox, k: int, shift: float) 
         Kf = Wa[:, nr:].T @ K @ Wa[:, nr:]
         Ks.append(Kf)
         Bs.append(Wa.T @ model.B)
-        Cs.append(model.C @ Wa)
+        Cs.append(model.C_at(t[None])[0] @ Wa)
     Ms, Ks = np.array(Ms), np.array(Ks)
     M0h = _sym_fun(Ms[ref], np.sqrt)
     M0ih = _sym_fun(Ms[ref], lambda w: 1 / np.sqrt(w))

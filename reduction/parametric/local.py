@@ -60,7 +60,7 @@ def local_basis(model: AffineModel, theta: np.ndarray, k: int, shift: float) -> 
     from flexred.reduction.structure_modal import modal_form
 
     M, K, _ = (x[0] for x in model.evaluate(np.asarray(theta, dtype=float)[None]))
-    form = modal_form(M, K, model.B, model.C)
+    form = modal_form(M, K, model.B, model.C_at(np.asarray(theta, dtype=float)[None])[0])
     nr = form.n_rigid
     if not nr <= k <= form.n_modes:
         raise FlexredValueError(f"k = {k} reduced coordinates: allowed {nr} (rigid modes) to {form.n_modes}")
@@ -93,16 +93,17 @@ def full_state_matrices(model: AffineModel, theta: np.ndarray):
     M, K, D = model.evaluate(theta)
     N = M.shape[0]
     B = np.broadcast_to(model.B, (N,) + model.B.shape)
-    C = np.broadcast_to(model.C, (N,) + model.C.shape)
+    C = model.C_at(theta)
     return state_matrices_batch(M, K, D, B, C)
 
 
 def galerkin_state_matrices(model: AffineModel, theta: np.ndarray, W: np.ndarray):
     """First-order matrices of the Galerkin projection with ``W`` (n, k) at one configuration."""
     M, K, D = (x[0] for x in model.evaluate(np.asarray(theta, dtype=float)[None]))
+    Cq = model.C_at(np.asarray(theta, dtype=float)[None])[0]
     sym = lambda X: (X + X.T) / 2  # noqa: E731
     Mr, Kr, Dr = sym(W.T @ M @ W), sym(W.T @ K @ W), sym(W.T @ D @ W)
-    A, B, C, Dd = state_matrices_batch(Mr[None], Kr[None], Dr[None], (W.T @ model.B)[None], (model.C @ W)[None])
+    A, B, C, Dd = state_matrices_batch(Mr[None], Kr[None], Dr[None], (W.T @ model.B)[None], (Cq @ W)[None])
     return A[0], B[0], C[0], Dd[0]
 
 

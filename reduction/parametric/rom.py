@@ -25,7 +25,7 @@ from flexred.reduction.parametric.box import AngleBox
 __all__ = ["ReducedMatrices", "ParametricROM", "FORMAT", "state_matrices_batch"]
 
 #: Format tag of the coefficient files written by :meth:`ParametricROM.save`.
-FORMAT = "flexred.ParametricROM/1"
+FORMAT = "flexred.ParametricROM/2"
 _ARRAYS = ("M", "K", "D", "B", "C", "projection")
 _BASIS = ("cos_powers", "sin_powers", "denominator", "den_coef", "den_cos_powers", "den_sin_powers")
 
@@ -94,8 +94,8 @@ class ParametricROM:
         Reduced coefficient matrices ``Vᵀ X_k V``.
     B : ndarray, shape (r, m)
         ``Vᵀ B`` (constant).
-    C : ndarray, shape (p, r)
-        ``C V`` (constant).
+    C : ndarray, shape (n_f, p, r)
+        ``C_k V`` (output matrix ``C_r(θ) = Σ f_k(θ) C_k V``).
     projection : ndarray, shape (n, r)
         The global basis ``V`` (full coordinates ``q ≈ V ξ``); its first ``n_rigid`` columns span
         the null space of ``K(θ)`` at every θ of the box.
@@ -144,7 +144,7 @@ class ParametricROM:
         for name in ("M", "K", "D"):
             if getattr(self, name).shape != (nf, r, r):
                 raise DimensionError(f"ParametricROM: {name} has shape {getattr(self, name).shape}, expected ({nf}, {r}, {r})")
-        if self.C.shape[1] != r or self.projection.shape[1] != r:
+        if self.C.ndim != 3 or self.C.shape[0] != nf or self.C.shape[2] != r or self.projection.shape[1] != r:
             raise DimensionError(f"ParametricROM: C {self.C.shape} / projection {self.projection.shape} do not have {r} columns")
         if tuple(self.basis.angle_names) != tuple(self.box.names):
             raise FlexredValueError(f"ParametricROM: basis angles {self.basis.angle_names} differ from box {self.box.names}")
@@ -198,7 +198,8 @@ class ParametricROM:
         affine = lambda X: (f @ X.reshape(X.shape[0], -1)).reshape(N, r, r)  # noqa: E731
         return ReducedMatrices(
             theta=theta, M=affine(self.M), K=affine(self.K), D=affine(self.D),
-            B=np.broadcast_to(self.B, (N,) + self.B.shape), C=np.broadcast_to(self.C, (N,) + self.C.shape),
+            B=np.broadcast_to(self.B, (N,) + self.B.shape),
+            C=(f @ self.C.reshape(self.C.shape[0], -1)).reshape(N, *self.C.shape[1:]),
         )  # fmt: skip
 
     def state_matrices(self, theta, *, extrapolate: bool = False):
@@ -256,7 +257,7 @@ class ParametricROM:
         import xarray as xr
 
         dims = {"M": ("term", "xi_row", "xi_col"), "K": ("term", "xi_row", "xi_col"),
-                "D": ("term", "xi_row", "xi_col"), "B": ("xi_row", "input"), "C": ("output", "xi_col"),
+                "D": ("term", "xi_row", "xi_col"), "B": ("xi_row", "input"), "C": ("term", "output", "xi_col"),
                 "projection": ("q", "xi_col"), "basis_cos_powers": ("term", "angle"),
                 "basis_sin_powers": ("term", "angle"), "basis_denominator": ("term",),
                 "basis_den_coef": ("den", "den_term"), "basis_den_cos_powers": ("den", "den_term", "angle"),
@@ -360,6 +361,8 @@ def shapes_from_attrs(arrays: dict, attrs: dict) -> None:
             arr = arr.reshape(-1, na)
         if name in ("M", "K", "D"):
             arr = arr.reshape(-1, r, r)
+        if name == "C":
+            arr = arr.reshape(-1, len(attrs["outputs"]), r)
         if name in ("basis_den_cos_powers", "basis_den_sin_powers"):
             nd = np.asarray(arrays["basis_den_coef"]).shape[0] if np.asarray(arrays["basis_den_coef"]).size else 0
             arr = arr.reshape(0, 0, na) if nd == 0 or arr.size == 0 else arr.reshape(nd, -1, na)
