@@ -204,6 +204,39 @@ def model_for_box(name: str, box: AngleBox, params, *, fixed=None) -> AffineMode
     return affine_decomposition(name, box.names, params, fixed=fixed)
 
 
+class _GridErrors:
+    """As :class:`_Errors` for large models: modal responses on a frequency grid (undamped)."""
+
+    def __init__(self, model: AffineModel, theta: np.ndarray, shift: float, n_rigid: int):
+        from flexred.reduction.parametric.local import modal_response
+
+        if model.D.any():
+            raise FlexredValueError(f"model {model.name!r}: the large-model error path is for undamped models only")
+        self.theta = theta
+        self.shift = shift
+        self.responses = [modal_response(model, t, n_rigid) for t in theta]
+
+    def of(self, state_matrices) -> np.ndarray:
+        from flexred.reduction.parametric.local import relative_grid_error
+
+        return np.array([relative_grid_error(r, tuple(x[i] for x in state_matrices), self.shift)
+                         for i, r in enumerate(self.responses)])
+
+
+def _errors(model, theta, shift, n_rigid):
+    from flexred.reduction.parametric.local import LARGE_N
+
+    return _GridErrors(model, theta, shift, n_rigid) if model.n > LARGE_N else _Errors(model, theta, shift)
+
+
+def _local(model, theta, k, shift, n_rigid):
+    from flexred.reduction.parametric.local import LARGE_N, local_basis_large
+
+    if model.n > LARGE_N:
+        return local_basis_large(model, theta, k, shift, n_rigid)
+    return local_basis(model, theta, k, shift, n_rigid)
+
+
 def _check_model_box(model: AffineModel, box: AngleBox):
     if not isinstance(model, AffineModel):
         raise FlexredTypeError(f"model is a {type(model).__name__}; an AffineModel is required "
@@ -226,11 +259,14 @@ def _greedy(model, box, k, shift, rigid, tol, check, cands, cand_err, patience, 
     while True:
         for i in samples:
             if i not in bases:
-                bases[i] = local_basis(model, cand_theta[i], k, shift)
+                bases[i] = _local(model, cand_theta[i], k, shift, nr)
         V = global_basis(rigid, [bases[i] for i in samples], k, weighting)
         rom = project(model, V, box, nr, shift, {})
         err_check = check.of(rom.state_matrices(check.theta))
         history.append(float(err_check.max()))
+        if not np.isfinite(history[-1]):
+            raise FlexredValueError(f"order {2 * k}: the error at the check configurations is not finite "
+                                    f"({history[-1]}); a pole of the error system lies on Re s = {shift}")
         log(f"  order {2 * k}: {len(samples)} samples, max check error {history[-1]:.3g}")
         if history[-1] < best[0] * (1 - 1e-3):
             best, stale = (history[-1], V, list(samples)), 0
@@ -339,10 +375,10 @@ def build_parametric(
         if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol > 0):
             raise FlexredValueError(f"tol = {tol!r}; a positive finite relative error is required")
         orders = list(range(2 * nr + 2 if nr < n - 1 else 2 * nr, 2 * n, 2))
-    check = _Errors(model, box.random(n_check, seed + 1), shift)
+    check = _errors(model, box.random(n_check, seed + 1), shift, nr)
     grid = box.grid()
     max_samples = grid.shape[0] if max_samples is None else int(max_samples)
-    cands = _Errors(model, grid, shift) if method == "global" else None
+    cands = _errors(model, grid, shift, nr) if method == "global" else None
     tried = []
     for r2 in orders:
         k = r2 // 2
@@ -366,8 +402,8 @@ def build_parametric(
             f"{grid.shape[0]} grid candidates): the best max held-out error is {best_err:.3g}, at order {best_order}"
         )
     build_time = time.perf_counter() - t0
-    report = validate(model, rom, box, k, shift, n_validation, seed + 2, horizon, step_errors, build_time,
-                      sample_theta, history, method)
+    report = validate(model, rom, box, k, shift, n_validation, seed + 2, horizon,
+                      step_errors and model.n <= 100, build_time, sample_theta, history, method, nr)
     if isinstance(rom, ParametricROM):
         info = {"samples_deg": np.degrees(sample_theta).tolist(), "history": list(history), "weighting": weighting,
                 "build_time_s": build_time, "max_validation_error": float(report.parametric.max())}
@@ -375,10 +411,10 @@ def build_parametric(
     return ParametricBuild(rom=rom, report=report)
 
 
-def elementwise_baseline(model: AffineModel, box: AngleBox, k: int, shift: float):
+def elementwise_baseline(model: AffineModel, box: AngleBox, k: int, shift: float, n_rigid: int = 0):
     """Independent local models (each in its own coordinates) on the grid, for interpolation."""
     grid = box.grid()
-    mats = [galerkin_state_matrices(model, t, local_basis(model, t, k, shift).W) for t in grid]
+    mats = [galerkin_state_matrices(model, t, _local(model, t, k, shift, n_rigid).W) for t in grid]
     return tuple(np.array([m[j] for m in mats]) for j in range(4))
 
 
@@ -389,13 +425,13 @@ def elementwise_interpolate(baseline, box: AngleBox, theta: np.ndarray):
 
 
 def validate(model, rom, box, k, shift, n_validation, seed, horizon, step_errors, build_time, samples, history,
-             method) -> ValidationReport:
+             method, n_rigid=0) -> ValidationReport:
     """Errors at ``n_validation`` random configurations: parametric, local, element-wise."""
-    val = _Errors(model, box.random(n_validation, seed), shift)
+    val = _errors(model, box.random(n_validation, seed), shift, n_rigid)
     par = rom.state_matrices(val.theta)
-    loc_list = [galerkin_state_matrices(model, t, local_basis(model, t, k, shift).W) for t in val.theta]
+    loc_list = [galerkin_state_matrices(model, t, _local(model, t, k, shift, n_rigid).W) for t in val.theta]
     loc = tuple(np.array([m[j] for m in loc_list]) for j in range(4))
-    elem = elementwise_interpolate(elementwise_baseline(model, box, k, shift), box, val.theta)
+    elem = elementwise_interpolate(elementwise_baseline(model, box, k, shift, n_rigid), box, val.theta)
     errs = [val.of(x) for x in (par, loc, elem)]
     steps = [None, None, None]
     if step_errors:

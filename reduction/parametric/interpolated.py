@@ -132,7 +132,7 @@ def build_interpolated(model: AffineModel, box: AngleBox, k: int, shift: float) 
     Undamped models only (the manifold interpolation covers ``M_r`` and ``K_r``).
     """
     grid = box.grid()
-    bases = [local_basis(model, t, k, shift) for t in grid]
+    bases = [local_basis(model, t, k, shift) for t in grid]  # n_rigid from the common null space
     nr = bases[0].n_rigid
     ref = int(np.argmin(np.linalg.norm(grid - box.center(), axis=1)))
     W0 = bases[ref].W

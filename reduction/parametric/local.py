@@ -48,20 +48,30 @@ class LocalBasis:
     n_rigid: int
 
 
-def local_basis(model: AffineModel, theta: np.ndarray, k: int, shift: float) -> LocalBasis:
+def local_basis(model: AffineModel, theta: np.ndarray, k: int, shift: float, n_rigid: int | None = None) -> LocalBasis:
     """Local second-order balanced basis of ``k`` columns at ``theta`` (rigid modes included).
+
+    ``n_rigid`` (default: the dimension of :func:`rigid_subspace`) is the number of zero
+    eigenvalues of ``K(θ) φ = ω² M(θ) φ`` (the lowest ones are set to exact zeros; no relative
+    threshold, which finite-element spectra spanning 10+ decades would make ambiguous).
 
     Raises
     ------
     FlexredValueError
         ``k`` below the number of rigid modes or above ``n``.
     """
-    from flexred.reduction.structure import _position_balanced_basis, _sub_form
-    from flexred.reduction.structure_modal import modal_form
+    import scipy.linalg as sla
 
-    M, K, _ = (x[0] for x in model.evaluate(np.asarray(theta, dtype=float)[None]))
-    form = modal_form(M, K, model.B, model.C_at(np.asarray(theta, dtype=float)[None])[0])
-    nr = form.n_rigid
+    from flexred.reduction.structure import _position_balanced_basis, _sub_form
+    from flexred.reduction.structure_modal import ModalForm
+
+    theta = np.asarray(theta, dtype=float)
+    M, K, _ = (x[0] for x in model.evaluate(theta[None]))
+    nr = rigid_subspace(model).shape[1] if n_rigid is None else n_rigid
+    w2, Phi = sla.eigh((K + K.T) / 2, (M + M.T) / 2)
+    w2[:nr] = 0.0
+    C = model.C_at(theta[None])[0]
+    form = ModalForm(omega_squared=w2, input_matrix=Phi.T @ model.B, output_matrix=C @ Phi, basis=Phi, n_rigid=nr)
     if not nr <= k <= form.n_modes:
         raise FlexredValueError(f"k = {k} reduced coordinates: allowed {nr} (rigid modes) to {form.n_modes}")
     flex = _sub_form(form, np.arange(nr, form.n_modes))
@@ -126,3 +136,134 @@ def relative_step_error(full, reduced, horizon: float, n_samples: int = 401) -> 
     from flexred.reduction.metrics import step_error
 
     return float(step_error(full, reduced, horizon, n_samples=n_samples).relative_error)
+
+
+# ---------------------------------------------------------------------------------------------
+# large models (finite-element arms, n in the thousands): sparse lowest modes, frequency grid
+
+#: Above this many coordinates, local bases come from the lowest modes (sparse shift-invert
+#: Lanczos) and errors from a frequency grid instead of dense Lyapunov equations and AB13DD.
+LARGE_N = 100
+
+
+def _sparse_at(model: AffineModel, theta: np.ndarray):
+    import scipy.sparse as sps
+
+    M, K, _ = (x[0] for x in model.evaluate(np.asarray(theta, dtype=float)[None]))
+    return sps.csc_matrix(M), sps.csc_matrix(K), M, K
+
+
+def lowest_modes(model: AffineModel, theta: np.ndarray, count: int, n_rigid: int):
+    """The ``count`` lowest modes at ``theta``: ``(ω² (count,), Φ (n, count))``, M-orthonormal.
+
+    Shift-invert Lanczos (``scipy.sparse.linalg.eigsh``) at a negative shift below the rigid
+    zeros; the first ``n_rigid`` eigenvalues are set to exact zeros.
+    """
+    import scipy.sparse.linalg as spla
+
+    Ms, Ks, M, K = _sparse_at(model, theta)
+    scale = float(np.median(np.abs(np.diag(K))[np.diag(K) != 0]) / np.median(np.diag(M))) if np.any(np.diag(K)) else 1.0
+    sigma = -1e-4 * scale
+    w2, Phi = spla.eigsh(Ks, k=count, M=Ms, sigma=sigma, which="LM", tol=1e-12)
+    order = np.argsort(w2)
+    w2, Phi = w2[order], Phi[:, order]
+    # M-orthonormalize (eigsh returns M-orthogonal vectors up to scaling within clusters)
+    G = Phi.T @ M @ Phi
+    L = np.linalg.cholesky((G + G.T) / 2)
+    Phi = np.linalg.solve(L, Phi.T).T
+    w2 = np.array(w2)
+    w2[:n_rigid] = 0.0
+    return w2, Phi, Ms, Ks
+
+
+def local_basis_large(model: AffineModel, theta: np.ndarray, k: int, shift: float, n_rigid: int,
+                      n_modes: int | None = None) -> LocalBasis:
+    """Local basis of a large model: structure-preserving balanced basis of its lowest modes.
+
+    The flexible part is pre-truncated to its ``n_modes`` lowest modes (default
+    ``max(60, 3 (k - n_rigid))``), then reduced as in :func:`local_basis`.
+    """
+    from flexred.reduction.structure import _position_balanced_basis, _sub_form
+    from flexred.reduction.structure_modal import ModalForm
+
+    nf = n_modes or max(60, 3 * (k - n_rigid))
+    count = min(model.n - 1, n_rigid + nf)
+    w2, Phi, _, _ = lowest_modes(model, theta, count, n_rigid)
+    C = model.C_at(np.asarray(theta, dtype=float)[None])[0]
+    form = ModalForm(omega_squared=w2, input_matrix=Phi.T @ model.B, output_matrix=C @ Phi, basis=Phi, n_rigid=n_rigid)
+    flex = _sub_form(form, np.arange(n_rigid, form.n_modes))
+    if k > n_rigid:
+        V, sigma = _position_balanced_basis(flex, k - n_rigid, shift)
+        sigma = sigma[: k - n_rigid]
+    else:
+        V, sigma = np.zeros((flex.n_modes, 0)), np.zeros(0)
+    W = np.hstack([Phi[:, :n_rigid], flex.basis @ V])
+    return LocalBasis(theta=np.array(theta, dtype=float), W=W, sigma=np.array(sigma), n_rigid=n_rigid)
+
+
+@dataclass(frozen=True, eq=False)
+class ModalResponse:
+    """``G(s) ≈ Σ_{i < count} R_i / (s² + ω_i²) + G_static`` of a large undamped model at one θ.
+
+    The lowest ``count`` modes exactly; all higher modes by their static (DC) contribution
+    ``G_static = C [(K + M Φ_r Φ_rᵀ M)⁻¹ − Φ_r Φ_rᵀ] B − Σ_{kept flexible} R_i / ω_i²`` (one
+    sparse solve), so the response is exact at ``s = 0`` and off by ``O(|s|² / ω_count²)`` relative
+    to the truncated modes' contribution elsewhere.
+    """
+
+    omega_squared: np.ndarray
+    residues: np.ndarray  # (count, p, m)
+    static: np.ndarray    # (p, m)
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        """``G(s)`` at the complex points ``s`` (n_s,), shape (n_s, p, m)."""
+        den = s[:, None] ** 2 + self.omega_squared[None, :]
+        return np.einsum("si,ipm->spm", 1.0 / den, self.residues) + self.static[None]
+
+
+def modal_response(model: AffineModel, theta: np.ndarray, n_rigid: int, count: int = 150) -> ModalResponse:
+    """:class:`ModalResponse` of a large undamped model at ``theta``."""
+    import scipy.sparse.linalg as spla
+
+    count = min(model.n - 1, count)
+    w2, Phi, Ms, Ks = lowest_modes(model, theta, count, n_rigid)
+    C = model.C_at(np.asarray(theta, dtype=float)[None])[0]
+    Cp, Bp = C @ Phi, Phi.T @ model.B
+    R = np.einsum("pi,im->ipm", Cp, Bp)
+    Pr = Phi[:, :n_rigid]
+    MPr = Ms @ Pr
+    import scipy.sparse as sps
+
+    lu = spla.splu(sps.csc_matrix(Ks + sps.csc_matrix(MPr @ MPr.T)))
+    X = lu.solve(np.asarray(model.B, dtype=float))
+    total = C @ (X - Pr @ (Pr.T @ model.B))
+    static = total - np.einsum("ipm,i->pm", R[n_rigid:], 1.0 / w2[n_rigid:])
+    return ModalResponse(omega_squared=w2, residues=R, static=static)
+
+
+def statespace_response(A, B, C, D, s: np.ndarray) -> np.ndarray:
+    """``C (sI - A)⁻¹ B + D`` at the points ``s`` (n_s,), shape (n_s, p, m)."""
+    n = A.shape[0]
+    lhs = s[:, None, None] * np.eye(n)[None] - A[None]
+    return np.einsum("pi,sim->spm", C, np.linalg.solve(lhs, np.broadcast_to(B, (s.size,) + B.shape))) + D[None]
+
+
+def frequency_grid(response: ModalResponse, extra: np.ndarray, shift: float, points: int = 400) -> np.ndarray:
+    """Points ``s = a + jω``: ω = 0, a log grid to 1.5x the largest kept or ``extra`` frequency,
+    every modal frequency of ``response`` in that range, and ``extra`` (reduced models' frequencies)."""
+    w = np.sqrt(response.omega_squared[response.omega_squared > 0])
+    extra = np.asarray(extra, dtype=float)
+    top = 1.5 * max(w.max(), extra.max() if extra.size else 0.0)
+    grid = np.concatenate([[0.0], np.geomspace(w.min() / 100, top, points), w[w <= top], extra[extra <= top]])
+    return shift + 1j * np.unique(grid)
+
+
+def relative_grid_error(response: ModalResponse, reduced, shift: float) -> float:
+    """Relative H∞ error on ``Re s = a`` over :func:`frequency_grid` (a lower estimate of the sup)."""
+    A = reduced[0]
+    wr = np.abs(np.linalg.eigvals(A).imag)
+    s = frequency_grid(response, wr, shift)
+    G = response(s)
+    Gr = statespace_response(*reduced, s)
+    norm = np.linalg.norm(G, ord=2, axis=(1, 2)).max()
+    return float(np.linalg.norm(G - Gr, ord=2, axis=(1, 2)).max() / norm)
