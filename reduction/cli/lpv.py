@@ -22,7 +22,7 @@ from pathlib import Path
 
 from flexred.models.errors import FlexredValueError
 
-MODELS = ("radial", "tangential", "coupled")
+MODELS = ("radial", "tangential", "coupled", "fe_arm")
 RECORD = ".flexred-lpv.json"
 OUTPUTS = ("rom_matrices.casadi", "rom_dynamics.casadi", "rom_discrete.casadi", "manifest.json", "coefficients.nc",
            "coefficients.mat", "report.json", "errors.png")
@@ -45,6 +45,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     group.add_argument("--tol", type=float, help="smallest order whose held-out relative H∞ error is <= TOL")
     parser.add_argument("--angle", action="append", required=True, metavar="NAME=START:STOP:COUNT",
                         help="an angle of the box [deg] and its grid of candidate samples (repeat per angle)")
+    parser.add_argument("--elements", type=int, default=10,
+                        help="fe_arm only: finite elements per link (n = 2 + 4 N coordinates; default 10)")
     parser.add_argument("--fix", action="append", metavar="NAME=DEG", help="value of another angle of the model (default 0)")
     parser.add_argument("--method", default="global", choices=("global", "aligned"),
                         help="global basis on the affine decomposition (default, exportable) or aligned local bases "
@@ -125,7 +127,8 @@ def run(args: argparse.Namespace) -> int:
     outputs = _Outputs(out)
     outputs.check_all()
     box = AngleBox.from_degrees(spec)
-    model = model_for_box(args.model, box, DEFAULT_NORMALIZED, fixed=_fixed(args.fix))
+    params = {"n_elements": args.elements} if args.model == "fe_arm" else DEFAULT_NORMALIZED
+    model = model_for_box(args.model, box, params, fixed=_fixed(args.fix))
     log = None if args.quiet else print
     built = build_parametric(model, box, order=args.order, tol=args.tol, shift=args.shift, method=args.method,
                              n_validation=args.n_validation, horizon=args.horizon, progress=log)

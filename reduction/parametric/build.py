@@ -36,7 +36,7 @@ from flexred.reduction.parametric.local import (
 )
 from flexred.reduction.parametric.rom import ParametricROM
 
-__all__ = ["model_for_box", "ValidationReport", "ParametricBuild", "build_parametric", "global_basis", "project", "METHODS",
+__all__ = ["model_for_box", "fe_arm_model", "ValidationReport", "ParametricBuild", "build_parametric", "global_basis", "project", "METHODS",
            "ToleranceNotMetError"]
 
 #: Ways to consistent coordinates.
@@ -190,6 +190,8 @@ def model_for_box(name: str, box: AngleBox, params, *, fixed=None) -> AffineMode
 
     from flexred.codegen.affine import affine_decomposition
 
+    if name == "fe_arm":
+        return fe_arm_model(box, **({} if params is None else dict(params)), fixed=fixed)
     full = affine_decomposition(name, ("theta1", "theta2", "theta3"), params, check=0)
     used = tuple(a for i, a in enumerate(full.angle_names)
                  if full.basis.cos_powers[:, i].any() or full.basis.sin_powers[:, i].any()
@@ -235,6 +237,32 @@ def _local(model, theta, k, shift, n_rigid):
     if model.n > LARGE_N:
         return local_basis_large(model, theta, k, shift, n_rigid)
     return local_basis(model, theta, k, shift, n_rigid)
+
+
+def fe_arm_model(box: AngleBox, n_elements: int = 10, fixed=None) -> AffineModel:
+    """The finite-element two-link arm (``flexred.models.examples.fe_arm``) in affine form.
+
+    Position outputs only (``theta1, theta2, tip1, tip2``); it depends on ``theta2`` only.
+
+    Raises
+    ------
+    FlexredValueError
+        The installed flexred has no finite-element arm, or a box angle other than ``theta2``.
+    """
+    from flexred.codegen.affine import affine_from_terms
+
+    try:
+        from flexred.models.examples.fe_arm import fe_arm
+    except ImportError as exc:
+        raise FlexredValueError(f"model 'fe_arm' is not available in this installation ({exc})") from exc
+    if tuple(box.names) != ("theta2",):
+        raise FlexredValueError(f"angle box {list(box.names)}: the fe_arm model depends on the angles ['theta2'] only")
+    arm = fe_arm(n_elements)
+    p = len(arm.C_terms[0][1])
+    return affine_from_terms(list(box.names), all_angles=arm.angles, M_terms=arm.M_terms, K_terms=arm.K_terms,
+                             D_terms=arm.D_terms, B=arm.B, C_terms=arm.C_terms, fixed=fixed,
+                             coordinates=arm.coordinates, inputs=arm.inputs, outputs=arm.outputs[:p],
+                             name="fe_arm", description=f"{n_elements} elements per link, n = {len(arm.coordinates)}")
 
 
 def _check_model_box(model: AffineModel, box: AngleBox):

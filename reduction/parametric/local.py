@@ -249,11 +249,15 @@ def statespace_response(A, B, C, D, s: np.ndarray) -> np.ndarray:
 
 
 def frequency_grid(response: ModalResponse, extra: np.ndarray, shift: float, points: int = 400) -> np.ndarray:
-    """Points ``s = a + jω``: ω = 0, a log grid to 1.5x the largest kept or ``extra`` frequency,
-    every modal frequency of ``response`` in that range, and ``extra`` (reduced models' frequencies)."""
+    """Points ``s = a + jω``: ω = 0, a log grid up to 1.5x the largest ``extra`` frequency (the reduced
+    model's) but at most half the highest kept mode, the modal frequencies of ``response`` and
+    ``extra`` in that range."""
     w = np.sqrt(response.omega_squared[response.omega_squared > 0])
     extra = np.asarray(extra, dtype=float)
-    top = 1.5 * max(w.max(), extra.max() if extra.size else 0.0)
+    extra = extra[extra > 0]
+    # up to 1.5x the reduced model's highest frequency, and at most half the highest kept mode
+    # (beyond that the static correction of the omitted modes is no longer accurate)
+    top = 0.5 * w.max() if not extra.size else min(1.5 * extra.max(), 0.5 * w.max())
     grid = np.concatenate([[0.0], np.geomspace(w.min() / 100, top, points), w[w <= top], extra[extra <= top]])
     return shift + 1j * np.unique(grid)
 

@@ -1,0 +1,65 @@
+"""The large-model path of reduction/parametric (n > LARGE_N): lowest modes, modal responses, grid errors."""
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from flexred.codegen.affine import affine_from_terms
+from flexred.reduction.parametric.local import modal_response, relative_grid_error, statespace_response
+
+
+@pytest.fixture(scope="module")
+def chain():
+    """A free-free chain of n masses and springs (one rigid mode), mass M0 + cos θ2 Mc (Mc ⪰ 0 small)."""
+    n = 40  # the functions work for any n; small keeps the reference (dense solves) and Lanczos cheap
+    th = sp.symbols("theta1 theta2", real=True)
+    K = np.diag(np.r_[1.0, 2.0 * np.ones(n - 2), 1.0]) * 400.0 - 400.0 * (np.eye(n, k=1) + np.eye(n, k=-1))
+    M0 = np.diag(1.0 + 0.5 * np.linspace(0, 1, n))
+    e = np.zeros(n)
+    e[-1] = e[-2] = 1.0
+    Mc = 0.2 * np.outer(e, e)
+    B = np.zeros((n, 1))
+    B[0, 0] = 1.0
+    C = np.zeros((2, n))
+    C[0, 0] = C[1, -1] = 1.0
+    return affine_from_terms(["theta2"], all_angles=th, M_terms=[(sp.Integer(1), M0), (sp.cos(th[1]), Mc)],
+                             K_terms=[(sp.Integer(1), K)], B=B, C_terms=[(sp.Integer(1), C)],
+                             coordinates=[f"q{i}" for i in range(n)], inputs=["u"], outputs=["y0", "y1"])
+
+
+def _direct(model, theta, s):
+    M, K, _ = (x[0] for x in model.evaluate(np.array([[theta]])))
+    C = model.C_at(np.array([[theta]]))[0]
+    return np.array([C @ np.linalg.solve(z * z * M + K, model.B) for z in s])
+
+
+def test_modal_response_matches_direct_solves(chain):
+    """Modes + static correction of the rest converge to the direct solve as modes are added.
+
+    Theory: the error is O(|s|²/ω²) of the omitted modes' contribution; 39 of 40 modes leave
+    only the highest (ω ≈ 37), so at |s| <= 10 the error is below 1e-5 of the response.
+    """
+    s = 0.2 + 1j * np.array([0.0, 0.5, 3.0, 10.0])
+    ref = _direct(chain, 0.7, s)
+    errors = [np.abs(modal_response(chain, np.array([0.7]), n_rigid=1, count=c)(s) - ref).max() / np.abs(ref).max()
+              for c in (10, 20, 39)]
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[2] <= 1e-5
+    # at s = a (ω = 0) the static correction makes even 10 modes accurate
+    s0 = np.array([0.2 + 0j])
+    few = modal_response(chain, np.array([0.7]), n_rigid=1, count=10)
+    ref0 = _direct(chain, 0.7, s0)
+    assert np.abs(few(s0) - ref0).max() <= 1e-3 * np.abs(ref0).max()
+
+
+def test_grid_error_of_exact_and_zero_models(chain):
+    """The grid error of the full model against itself is ~0 and of a zero model exactly 1."""
+    from flexred.reduction.parametric.local import full_state_matrices
+
+    resp = modal_response(chain, np.array([0.3]), n_rigid=1, count=39)
+    A, B, C, D = (x[0] for x in full_state_matrices(chain, np.array([[0.3]])))
+    assert relative_grid_error(resp, (A, B, C, D), 0.2) <= 1e-5
+    zero = (np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((2, 1)), np.zeros((2, 1)))
+    assert relative_grid_error(resp, zero, 0.2) == pytest.approx(1.0, abs=1e-12)
+    s = np.array([0.2 + 1.0j])
+    np.testing.assert_allclose(statespace_response(A, B, C, D, s), resp(s), rtol=1e-5)
