@@ -35,7 +35,10 @@ CASES = {
     "radial": ({"theta3": (0, 180, 19)}, 6),
     "tangential": ({"theta2": (0, 90, 7), "theta3": (0, 180, 13)}, 4),
     "coupled": ({"theta2": (0, 90, 7), "theta3": (0, 180, 13)}, 10),
+    # the finite-element arm of flexred.models.examples.fe_arm, 500 elements per link: n = 2002
+    "fe_arm": ({"theta2": (0, 180, 7)}, 40),
 }
+FE_ELEMENTS = 500
 
 
 def _best(fn, repeat):
@@ -47,7 +50,7 @@ def _best(fn, repeat):
     return min(times)
 
 
-def _eval_times(name, rom, box, n, repeat):
+def _eval_times(name, rom, box, n, repeat, model=None):
     import casadi as ca
 
     from flexred import codegen
@@ -58,7 +61,6 @@ def _eval_times(name, rom, box, n, repeat):
     full_angles = np.zeros((n, 3))
     for i, a in enumerate(box.names):
         full_angles[:, int(a[-1]) - 1] = theta[:, i]
-    gen = codegen.load(name)
     f = casadi_functions(rom)["rom_matrices"]
     chunk = 1000
     fmap = f.map(chunk)
@@ -68,14 +70,22 @@ def _eval_times(name, rom, box, n, repeat):
         for b in blocks:
             fmap(b)
 
+    if name == "fe_arm":  # baseline: the full (dense, n = 2002) M(θ), K(θ) of the affine form, 10 configurations
+        baseline = _best(lambda: model.evaluate(theta[:10]), repeat) / 10 * 1e6
+    else:
+        gen = codegen.load(name)
+        baseline = _best(lambda: gen.M_K_batch(full_angles, DEFAULT_NORMALIZED), repeat) / n * 1e6
     out = {
-        "baseline_full_M_K_us": _best(lambda: gen.M_K_batch(full_angles, DEFAULT_NORMALIZED), repeat) / n * 1e6,
+        "baseline_full_M_K_us": baseline,
         "matrices_us": _best(lambda: rom.matrices(theta), repeat) / n * 1e6,
         "state_matrices_us": _best(lambda: rom.state_matrices(theta), repeat) / n * 1e6,
         "casadi_map_us": _best(run_casadi, repeat) / (len(blocks) * chunk) * 1e6,
-        "casadi_backend_full": gen.backend,
     }
     return out
+
+
+def _g(x) -> str:
+    return f"{'-':>9s}" if x is None else f"{x:9.3g}"
 
 
 def main(argv=None) -> int:
@@ -83,10 +93,17 @@ def main(argv=None) -> int:
     parser.add_argument("--cases", nargs="*", default=list(CASES))
     parser.add_argument("--methods", nargs="*", default=["global", "aligned"])
     parser.add_argument("--n-validation", type=int, default=200)
+    parser.add_argument("--n-validation-fe", type=int, default=8, help="validation angles of the FE arm (slow: n = 2002)")
     parser.add_argument("--n-eval", type=int, default=20000)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--json", default=None, help="also write the results to this JSON file")
     args = parser.parse_args(argv)
+    if "fe_arm" in args.cases:
+        try:
+            import flexred.models.examples.fe_arm  # noqa: F401
+        except ImportError:
+            print("fe_arm: flexred.models.examples.fe_arm is not installed; skipped", file=sys.stderr)
+            args.cases = [c for c in args.cases if c != "fe_arm"]
 
     from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
     from flexred.reduction.parametric import AngleBox, build_parametric
@@ -96,27 +113,35 @@ def main(argv=None) -> int:
     for name in args.cases:
         spec, order = CASES[name]
         box = AngleBox.from_degrees(spec)
-        model = model_for_box(name, box, DEFAULT_NORMALIZED)
-        for method in args.methods:
-            built = build_parametric(model, box, order=order, method=method, n_validation=args.n_validation)
+        if name == "fe_arm":
+            model = model_for_box(name, box, {"n_elements": FE_ELEMENTS})
+            methods, n_val, n_check = ["global"], args.n_validation_fe, 4
+        else:
+            model = model_for_box(name, box, DEFAULT_NORMALIZED)
+            methods, n_val, n_check = args.methods, args.n_validation, 32
+        for method in methods:
+            built = build_parametric(model, box, order=order, method=method, n_validation=n_val, n_check=n_check)
             s = built.report.summary()
             res = {k: s[k] for k in ("order", "max_validation_error", "max_local_error", "max_elementwise_error",
                                      "ratio_to_local", "max_validation_step_error", "max_local_step_error",
                                      "max_elementwise_step_error", "build_time_s", "n_samples")}
             if method == "global":
-                res.update(_eval_times(name, built.rom, box, args.n_eval, args.repeat))
+                res.update(_eval_times(name, built.rom, box, args.n_eval, args.repeat, model))
+                res["n"] = model.n
             results[f"{name}/{method}"] = res
             rows.append((name, method, res))
             print(f"{name:10s} {method:8s} done: {res['max_validation_error']:.3g} in {res['build_time_s']:.1f} s",
                   file=sys.stderr)
 
     print("\naccuracy (relative H∞ error on Re s = 0.2, max over the random validation set) and build time")
+    print("(the fe_arm errors are on a frequency grid from its lowest 80 modes plus the static part of the "
+          "others; no step errors for it)")
     print(f"{'model':10s} {'method':8s} {'order':>5s} {'param':>9s} {'local':>9s} {'elemwise':>9s} {'ratio':>6s} "
           f"{'step p':>9s} {'step loc':>9s} {'step elem':>9s} {'samples':>7s} {'build s':>7s}")
     for name, method, r in rows:
         print(f"{name:10s} {method:8s} {r['order']:5d} {r['max_validation_error']:9.3g} {r['max_local_error']:9.3g} "
-              f"{r['max_elementwise_error']:9.3g} {r['ratio_to_local']:6.2f} {r['max_validation_step_error']:9.3g} "
-              f"{r['max_local_step_error']:9.3g} {r['max_elementwise_step_error']:9.3g} {r['n_samples']:7d} "
+              f"{r['max_elementwise_error']:9.3g} {r['ratio_to_local']:6.2f} {_g(r['max_validation_step_error'])} "
+              f"{_g(r['max_local_step_error'])} {_g(r['max_elementwise_step_error'])} {r['n_samples']:7d} "
               f"{r['build_time_s']:7.2f}")
     print(f"\nevaluation per configuration [µs], N = {args.n_eval} batched, best of {args.repeat} "
           "(ratio = baseline full M(θ),K(θ) / this)")

@@ -221,7 +221,7 @@ class ModalResponse:
         return np.einsum("si,ipm->spm", 1.0 / den, self.residues) + self.static[None]
 
 
-def modal_response(model: AffineModel, theta: np.ndarray, n_rigid: int, count: int = 150) -> ModalResponse:
+def modal_response(model: AffineModel, theta: np.ndarray, n_rigid: int, count: int = 80) -> ModalResponse:
     """:class:`ModalResponse` of a large undamped model at ``theta``."""
     import scipy.sparse.linalg as spla
 
@@ -230,12 +230,15 @@ def modal_response(model: AffineModel, theta: np.ndarray, n_rigid: int, count: i
     C = model.C_at(np.asarray(theta, dtype=float)[None])[0]
     Cp, Bp = C @ Phi, Phi.T @ model.B
     R = np.einsum("pi,im->ipm", Cp, Bp)
-    Pr = Phi[:, :n_rigid]
-    MPr = Ms @ Pr
     import scipy.sparse as sps
 
-    lu = spla.splu(sps.csc_matrix(Ks + sps.csc_matrix(MPr @ MPr.T)))
-    X = lu.solve(np.asarray(model.B, dtype=float))
+    Pr = Phi[:, :n_rigid]
+    U = sps.csc_matrix(Ms @ Pr)
+    # (K + U Uᵀ) x = B through the sparse augmented system [[K, U], [Uᵀ, -I]] [x; Uᵀx] = [B; 0]
+    # (U Uᵀ itself is dense: forming it would make the sparse LU cubic)
+    aug = sps.bmat([[Ks, U], [U.T, -sps.identity(n_rigid)]], format="csc")
+    rhs = np.vstack([np.asarray(model.B, dtype=float), np.zeros((n_rigid, model.B.shape[1]))])
+    X = spla.splu(aug).solve(rhs)[: model.n]
     total = C @ (X - Pr @ (Pr.T @ model.B))
     static = total - np.einsum("ipm,i->pm", R[n_rigid:], 1.0 / w2[n_rigid:])
     return ModalResponse(omega_squared=w2, residues=R, static=static)
