@@ -23,6 +23,7 @@ __all__ = [
     "check_positive_real",
     "check_real_scalar",
     "system_arrays",
+    "transfer_function_to_statespace",
 ]
 
 _REAL_KINDS = frozenset("iuf")
@@ -167,6 +168,47 @@ def _check_finite_transfer_function(sys: Any, name: str) -> None:
                     )
 
 
+def _degree(coefficients) -> int:
+    """Degree of a polynomial given by its coefficients (highest power first), leading zeros ignored."""
+    coefficients = np.atleast_1d(np.asarray(coefficients))
+    nonzero = np.flatnonzero(coefficients != 0)
+    return -1 if nonzero.size == 0 else int(coefficients.size - 1 - nonzero[0])
+
+
+def transfer_function_to_statespace(sys: Any, name: str = "sys"):
+    """Realize a proper ``control.TransferFunction`` with :func:`control.ss`, after checking it.
+
+    Raises
+    ------
+    NonFiniteError
+        NaN or infinite coefficients.
+    FlexredValueError
+        An entry is improper (numerator degree above the denominator's, e.g. ``s² / (s + 1)``:
+        no state-space realization exists) or has a zero denominator.
+    """
+    import control
+
+    _check_finite_transfer_function(sys, name)
+    for i, (num_row, den_row) in enumerate(zip(sys.num, sys.den)):
+        for j, (num, den) in enumerate(zip(num_row, den_row)):
+            num_degree, den_degree = _degree(num), _degree(den)
+            if den_degree < 0:
+                raise FlexredValueError(
+                    f"{name} has a zero denominator in output {i}, input {j} (allowed: nonzero polynomials)"
+                )
+            if num_degree > den_degree:
+                raise FlexredValueError(
+                    f"{name} is improper: output {i}, input {j} has numerator degree {num_degree} > denominator "
+                    f"degree {den_degree} (numerator {np.asarray(num).tolist()}, denominator "
+                    f"{np.asarray(den).tolist()}); allowed: proper transfer functions (degree of numerator <= "
+                    "degree of denominator), which have a state-space realization"
+                )
+    try:
+        return control.ss(sys)
+    except (ValueError, np.linalg.LinAlgError) as exc:  # slycot/scipy realization failures
+        raise FlexredValueError(f"{name}: the transfer function could not be realized in state space: {exc}") from exc
+
+
 def system_arrays(sys: Any, name: str = "sys") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return the validated ``(A, B, C, D)`` arrays of a continuous-time system.
 
@@ -210,8 +252,7 @@ def system_arrays(sys: Any, name: str = "sys") -> tuple[np.ndarray, np.ndarray, 
                 "discrete-time systems are not supported"
             )
         if isinstance(sys, control.TransferFunction):
-            _check_finite_transfer_function(sys, name)
-            sys = control.ss(sys)
+            sys = transfer_function_to_statespace(sys, name)
         return check_state_space_arrays(sys.A, sys.B, sys.C, sys.D)
     if isinstance(sys, tuple):
         if len(sys) != 4:

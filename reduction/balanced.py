@@ -158,6 +158,10 @@ class BalancedTruncationArrays:
     T, T_inv : numpy.ndarray or None
         Full balancing transformation, shapes (n, n), when asked for (see
         :class:`flexred.reduction.BalancingTransform`).
+    V, W : numpy.ndarray or None
+        The truncated projection, shapes (n, r): ``V = T[:, :r]``, ``Wᵀ = T_inv[:r]``, so
+        ``A = Wᵀ A_full V`` (shift included), ``B = Wᵀ B_full``, ``C = C_full V``; always set
+        by :func:`balanced_truncation_arrays`.
     """
 
     A: np.ndarray
@@ -169,9 +173,11 @@ class BalancedTruncationArrays:
     shift: float = 0.0
     T: np.ndarray | None = None
     T_inv: np.ndarray | None = None
+    V: np.ndarray | None = None
+    W: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        for name in ("A", "B", "C", "D", "hankel_singular_values", "T", "T_inv"):
+        for name in ("A", "B", "C", "D", "hankel_singular_values", "T", "T_inv", "V", "W"):
             value = getattr(self, name)
             if value is not None:
                 object.__setattr__(self, name, read_only(value))
@@ -543,6 +549,8 @@ def balanced_truncation_arrays(
         shift=float(shift),
         T=T,
         T_inv=T_inv,
+        V=T_r,
+        W=T_inv_r.T,
     )
 
 

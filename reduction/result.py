@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["BalancingTransform", "ReductionResult", "read_only"]
+__all__ = ["BalancingTransform", "Projection", "ReductionResult", "read_only"]
 
 
 def read_only(array: np.ndarray) -> np.ndarray:
@@ -61,6 +61,50 @@ class BalancingTransform:
 
 
 @dataclass(frozen=True, eq=False)
+class Projection:
+    r"""The projection that maps the full model onto the reduced one.
+
+    In the states ``x`` of the full first-order model (for a
+    :class:`~flexred.models.second_order.SecondOrderModel`, ``x = [q; q']`` of its
+    :meth:`~flexred.models.second_order.SecondOrderModel.to_statespace`; for a state-space input, its
+    own states) and the reduced states ``x_r``:
+
+    .. math::
+
+        x \approx V x_r, \qquad x_r = W^T x, \qquad W^T V = I, \qquad
+        A_r = W^T A V, \quad B_r = W^T B, \quad C_r = C V
+
+    (``D_r = D`` plus the DC correction, where a method adds one). For shifted balanced truncation
+    ``V = T[:, :r]`` and ``W^T = T^{-1}[:r]`` of the balancing transformation (the shift cancels).
+
+    Attributes
+    ----------
+    V : numpy.ndarray, shape (n, r)
+        Trial (right) basis: the reduced states' directions in the full state space.
+    W : numpy.ndarray, shape (n, r)
+        Test (left) basis.
+    full_states : tuple of str
+        Names of the ``n`` full states (rows of ``V`` and ``W``).
+    reduced_states : tuple of str
+        Names of the ``r`` reduced states (columns), as in ``reduced.state_labels``.
+    """
+
+    V: np.ndarray
+    W: np.ndarray
+    full_states: tuple[str, ...]
+    reduced_states: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "V", read_only(self.V))
+        object.__setattr__(self, "W", read_only(self.W))
+        object.__setattr__(self, "full_states", tuple(str(s) for s in self.full_states))
+        object.__setattr__(self, "reduced_states", tuple(str(s) for s in self.reduced_states))
+
+    def __reduce__(self):
+        return (Projection, (np.array(self.V), np.array(self.W), self.full_states, self.reduced_states))
+
+
+@dataclass(frozen=True, eq=False)
 class ReductionResult:
     """Outcome of one model reduction.
 
@@ -84,7 +128,11 @@ class ReductionResult:
     method : str
         Name of the method in :data:`flexred.reduction.methods.METHODS` (e.g. ``"shifted_bt"``).
     transform : BalancingTransform or None
-        The balancing transformation, only when it was asked for.
+        The full balancing transformation (``shifted_bt``), only when it was asked for.
+    projection : Projection or None
+        ``V``, ``W`` of the reduction in the full model's states; set by every registered method
+        (None only for a state-space input whose modal coordinates are not a function of its
+        states, i.e. a non-minimal realization given to a second-order method).
     """
 
     reduced: object
@@ -94,6 +142,7 @@ class ReductionResult:
     error_bound: float | None
     method: str
     transform: BalancingTransform | None = None
+    projection: Projection | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hankel_singular_values", read_only(self.hankel_singular_values))
@@ -120,11 +169,11 @@ class ReductionResult:
         return (
             _rebuild_result,
             (state, np.array(self.hankel_singular_values), self.shift, self.order, self.error_bound,
-             self.method, self.transform),
+             self.method, self.transform, self.projection),
         )
 
 
-def _rebuild_result(state, hankel_singular_values, shift, order, error_bound, method, transform):
+def _rebuild_result(state, hankel_singular_values, shift, order, error_bound, method, transform, projection=None):
     """Unpickle a :class:`ReductionResult` (see ``ReductionResult.__reduce__``)."""
     import control
 
@@ -138,4 +187,5 @@ def _rebuild_result(state, hankel_singular_values, shift, order, error_bound, me
         error_bound=error_bound,
         method=method,
         transform=transform,
+        projection=projection,
     )

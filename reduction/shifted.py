@@ -19,7 +19,7 @@ from flexred.reduction.balanced import (
     BalancedTruncationArrays,
     balanced_truncation_arrays,
 )
-from flexred.reduction.result import BalancingTransform, ReductionResult
+from flexred.reduction.result import BalancingTransform, Projection, ReductionResult
 
 __all__ = [
     "balanced_truncation",
@@ -89,16 +89,36 @@ def _signal_labels(sys: Any) -> dict:
     return {"inputs": list(inputs), "outputs": list(outputs)}
 
 
+def _full_state_labels(sys: Any, n: int) -> tuple[str, ...]:
+    """State names of the full model's realization (``x = [q; q']`` of a SecondOrderModel)."""
+    from flexred.models.second_order import SecondOrderModel
+
+    if isinstance(sys, SecondOrderModel):
+        return tuple(sys.coordinates) + tuple(f"d{name}/dt" for name in sys.coordinates)
+    if isinstance(sys, ReductionResult):
+        sys = sys.reduced
+    labels = getattr(sys, "state_labels", None)
+    if labels is not None and len(labels) == n:
+        return tuple(str(x) for x in labels)
+    return tuple(f"x[{i}]" for i in range(n))
+
+
 def _to_result(arrays: BalancedTruncationArrays, method: str, sys: Any) -> ReductionResult:
-    """Wrap array-level output in a ReductionResult; the reduced model keeps the signal names."""
+    """Wrap array-level output in a ReductionResult; the reduced model keeps the signal names.
+
+    The reduced states are the leading balanced coordinates ``xb[0], xb[1], ...`` (in order of
+    decreasing Hankel singular value of the shifted system).
+    """
     import control
 
     labels = _signal_labels(sys)
-    states = [f"xb{i + 1}" for i in range(arrays.order)]
+    states = [f"xb[{i}]" for i in range(arrays.order)]
     reduced = control.ss(arrays.A, arrays.B, arrays.C, arrays.D, states=states, **labels)
     transform = None
     if arrays.T is not None:
         transform = BalancingTransform(T=arrays.T, T_inv=arrays.T_inv)
+    projection = Projection(V=arrays.V, W=arrays.W, full_states=_full_state_labels(sys, arrays.V.shape[0]),
+                            reduced_states=tuple(states))
     return ReductionResult(
         reduced=reduced,
         hankel_singular_values=arrays.hankel_singular_values,
@@ -107,6 +127,7 @@ def _to_result(arrays: BalancedTruncationArrays, method: str, sys: Any) -> Reduc
         error_bound=arrays.error_bound,
         method=method,
         transform=transform,
+        projection=projection,
     )
 
 
@@ -182,7 +203,9 @@ def shifted_balanced_truncation(
     ReductionResult
         ``reduced`` (control.StateSpace, ``order`` states), ``hankel_singular_values`` of the
         shifted system (n,), ``shift``, ``order``, ``error_bound`` (the bound above, valid on
-        ``Re s = shift``), ``method="shifted_bt"``, ``transform``.
+        ``Re s = shift``), ``method="shifted_bt"``, ``transform``, ``projection`` (``V = T[:, :r]``,
+        ``Wᵀ = T⁻¹[:r]``, always). Reduced states ``xb[0], xb[1], ...``: the leading balanced
+        coordinates of the shifted system; input and output names those of ``sys``.
 
     Raises
     ------

@@ -44,10 +44,11 @@ import numpy as np
 import scipy.linalg as sla
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError
-from flexred.reduction._validation import check_order, check_positive_real
-from flexred.reduction.result import ReductionResult, read_only
+from flexred.reduction._validation import check_order, check_positive_real, transfer_function_to_statespace
+from flexred.reduction.result import Projection, ReductionResult, read_only
 from flexred.reduction.structure_modal import (
     ModalForm,
+    canonical_modal_form,
     modal_form,
     modal_form_from_statespace,
     modal_statespace,
@@ -66,8 +67,32 @@ __all__ = [
 ]
 
 
+def _as_statespace(sys):
+    """``sys`` as a control.StateSpace, or None if it is a second-order model object."""
+    import control
+
+    if all(hasattr(sys, name) for name in ("M", "K", "B", "C")):
+        return None
+    if isinstance(sys, ReductionResult):
+        sys = sys.reduced
+    if isinstance(sys, control.TransferFunction):
+        return transfer_function_to_statespace(sys, "sys")
+    if isinstance(sys, tuple) and len(sys) == 4:
+        return control.ss(*sys)
+    if isinstance(sys, control.StateSpace):
+        return sys
+    raise FlexredTypeError(
+        f"sys: expected a SecondOrderModel, control.StateSpace, control.TransferFunction or (A, B, C, D), "
+        f"got {type(sys).__name__}"
+    )
+
+
 def as_modal_form(sys) -> ModalForm:
-    """Modal form of ``sys`` (second-order model object, StateSpace, TransferFunction or tuple).
+    """Canonical modal form of ``sys`` (second-order model object, StateSpace, TransferFunction or tuple).
+
+    A function of the transfer function only
+    (:func:`flexred.reduction.structure_modal.canonical_modal_form`), so that a second-order model and
+    its ``to_statespace()`` have the same form (up to rounding).
 
     Raises
     ------
@@ -75,24 +100,81 @@ def as_modal_form(sys) -> ModalForm:
         If ``sys`` is of none of these types.
     FlexredValueError
         If ``sys`` is not an undamped structure (see
-        :func:`flexred.reduction.structure_modal.modal_form_from_statespace`).
+        :func:`flexred.reduction.structure_modal.modal_form_from_statespace`), or an improper
+        transfer function.
     """
-    import control
+    return _prepare(sys).form
 
-    if all(hasattr(sys, name) for name in ("M", "K", "B", "C")):
-        return modal_form(*second_order_arrays(sys))
-    if isinstance(sys, ReductionResult):
-        sys = sys.reduced
-    if isinstance(sys, control.TransferFunction):
-        sys = control.ss(sys)
-    if isinstance(sys, tuple) and len(sys) == 4:
-        sys = control.ss(*sys)
-    if isinstance(sys, control.StateSpace):
-        return modal_form_from_statespace(sys)
-    raise FlexredTypeError(
-        f"sys: expected a SecondOrderModel, control.StateSpace, control.TransferFunction or (A, B, C, D), "
-        f"got {type(sys).__name__}"
+
+@dataclass(frozen=True, eq=False)
+class _Prepared:
+    """The canonical modal form of a full model and how its states map to the modal states."""
+
+    form: ModalForm
+    Sigma: np.ndarray | None  # (n_x, 2k): x ≈ Sigma ξ (ξ: modal state [η_1, η_1', ...])
+    Pi: np.ndarray | None  # (2k, n_x): ξ = Pi x
+    full_states: tuple[str, ...]
+    labels: dict
+    second_order: object | None  # the (M, K, B, C) model, if given as one
+
+
+def _signal_labels(sys, ss) -> dict:
+    inputs = getattr(sys, "inputs", None) if ss is None else getattr(ss, "input_labels", None)
+    outputs = getattr(sys, "outputs", None) if ss is None else getattr(ss, "output_labels", None)
+    if inputs is None or outputs is None:
+        return {}
+    return {"inputs": [str(x) for x in inputs], "outputs": [str(x) for x in outputs]}
+
+
+def _prepare(sys) -> _Prepared:
+    ss = _as_statespace(sys)
+    if ss is None:
+        M, K, B, C = second_order_arrays(sys)
+        form = canonical_modal_form(modal_form(M, K, B, C))
+        n_q, k = M.shape[0], form.n_modes
+        Sigma = np.zeros((2 * n_q, 2 * k))
+        Pi = np.zeros((2 * k, 2 * n_q))
+        ML = M @ form.left_basis
+        Sigma[:n_q, 0::2] = form.basis
+        Sigma[n_q:, 1::2] = form.basis
+        Pi[0::2, :n_q] = ML.T
+        Pi[1::2, n_q:] = ML.T
+        coordinates = getattr(sys, "coordinates", None) or [f"q[{i}]" for i in range(n_q)]
+        states = tuple(coordinates) + tuple(f"d{name}/dt" for name in coordinates)
+        return _Prepared(form, Sigma, Pi, states, _signal_labels(sys, None), sys)
+    form = modal_form_from_statespace(ss)
+    Sigma, Pi = _statespace_maps(ss, form)
+    return _Prepared(form, Sigma, Pi, tuple(str(x) for x in ss.state_labels), _signal_labels(sys, ss), None)
+
+
+def _statespace_maps(ss, form: ModalForm):
+    """``Sigma``, ``Pi`` with ``A Sigma = Sigma A_m``, ``C Sigma = C_m``, ``Pi A = A_m Pi``, ``Pi B = B_m``,
+    ``Pi Sigma = I`` between the states of ``ss`` and the modal states; None if no such maps exist
+    (a non-minimal realization). From cross Gramians at a shift ``a``: ``Y = Q Sigma``, ``X = Pi P``.
+    """
+    A, B, C = (np.asarray(x, dtype=float) for x in (ss.A, ss.B, ss.C))
+    modal = _first_order(form)
+    Am, Bm, Cm = (np.asarray(x, dtype=float) for x in (modal.A, modal.B, modal.C))
+    n, k2 = A.shape[0], Am.shape[0]
+    a = max(1.0, float(np.abs(np.linalg.eigvals(A)).max(initial=0.0)))
+    As, Ams = A - a * np.eye(n), Am - a * np.eye(k2)
+    try:
+        P = sla.solve_continuous_lyapunov(As, -B @ B.T)
+        Q = sla.solve_continuous_lyapunov(As.T, -C.T @ C)
+        X = sla.solve_sylvester(Ams, As.T, -Bm @ B.T)
+        Y = sla.solve_sylvester(As.T, Ams, -C.T @ Cm)
+        Pi = np.linalg.solve(P.T, X.T).T
+        Sigma = np.linalg.solve(Q, Y)
+    except (np.linalg.LinAlgError, ValueError):
+        return None, None
+    scale = max(np.abs(A).max(), 1.0)
+    ok = (
+        np.abs(Pi @ Sigma - np.eye(k2)).max() <= 1e-8
+        and np.abs(A @ Sigma - Sigma @ Am).max() <= 1e-8 * scale * max(np.abs(Sigma).max(), 1.0)
+        and np.abs(Pi @ B - Bm).max() <= 1e-8 * max(np.abs(Bm).max(), 1e-300)
+        and np.abs(C @ Sigma - Cm).max() <= 1e-8 * max(np.abs(Cm).max(), 1e-300)
     )
+    return (Sigma, Pi) if ok else (None, None)
 
 
 def _first_order(form: ModalForm):
@@ -106,48 +188,101 @@ def _shifted_hsv(form: ModalForm, shift: float) -> np.ndarray:
     return hankel_singular_values(sys.A, sys.B, sys.C, shift=shift)
 
 
+def _allowed(orders) -> str:
+    orders = list(orders)
+    if not orders:
+        return "none"
+    if len(orders) <= 6:
+        return ", ".join(str(o) for o in orders)
+    return f"{orders[0]}, {orders[1]}, ..., {orders[-1]}"
+
+
 def _check_order_split(order, form: ModalForm, even: bool) -> tuple[int, int]:
     """Return ``(order, flexible order)``; the rigid part takes ``2 n_rigid`` states."""
-    order = check_order(order, 2 * form.n_modes)
+    n_states = 2 * form.n_modes
     rigid_order = 2 * form.n_rigid
+    allowed = [o for o in range(rigid_order, n_states, 2 if even else 1) if o >= 1]
+    order = check_order(order, n_states)
     if order < rigid_order:
         raise FlexredValueError(
-            f"order must be >= {rigid_order} (2 x {form.n_rigid} rigid modes kept exactly), got order={order}"
+            f"order must be >= {rigid_order} (2 x {form.n_rigid} rigid modes kept exactly), got order={order} "
+            f"(allowed: {_allowed(allowed)})"
         )
     flexible_order = order - rigid_order
     if even and flexible_order % 2:
         raise FlexredValueError(
             f"order must be even for a second-order (modal) reduction, got order={order} "
-            f"(allowed: {rigid_order}, {rigid_order + 2}, ..., {2 * form.n_modes - 2})"
+            f"(allowed: {_allowed(allowed)})"
         )
     return order, flexible_order
 
 
-def _result(reduced, hsv, shift, order, method, error_bound=None) -> ReductionResult:
+def _check_even_order(order, form: ModalForm) -> int:
+    n_states = 2 * form.n_modes
+    order = check_order(order, n_states)
+    if order % 2:
+        raise FlexredValueError(
+            f"order must be even for a second-order reduction, got order={order} "
+            f"(allowed: {_allowed(range(2, n_states, 2))})"
+        )
+    return order
+
+
+def _check_flag(value, name: str) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise FlexredTypeError(f"{name} must be True or False, got {type(value).__name__} {value!r}")
+    return bool(value)
+
+
+def _mode_states(k: int) -> list[str]:
+    names = []
+    for i in range(k):
+        names += [f"q_r[{i}]", f"v_r[{i}]"]
+    return names
+
+
+def _mode_projection(trial: np.ndarray, test: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First-order ``(V_m, W_m)`` in the modal state ``ξ`` from position maps ``η ≈ trial ζ``, ``ζ = testᵀ η``."""
+    k, r = trial.shape
+    V = np.zeros((2 * k, 2 * r))
+    W = np.zeros((2 * k, 2 * r))
+    V[0::2, 0::2] = trial
+    V[1::2, 1::2] = trial
+    W[0::2, 0::2] = test
+    W[1::2, 1::2] = test
+    return V, W
+
+
+def _result(prepared: _Prepared, reduced_arrays, states, V_m, W_m, hsv, shift, order, method,
+            error_bound=None) -> ReductionResult:
+    import control
+
+    A, B, C, D = reduced_arrays
+    reduced = control.ss(A, B, C, np.asarray(D, dtype=float), states=list(states), **prepared.labels)
     if reduced.nstates != order:  # internal consistency, not user input
         raise RuntimeError(f"{method}: built {reduced.nstates} states instead of {order}")
+    projection = None
+    if prepared.Sigma is not None:
+        projection = Projection(V=prepared.Sigma @ V_m, W=prepared.Pi.T @ W_m,
+                                full_states=prepared.full_states, reduced_states=tuple(states))
     return ReductionResult(
         reduced=reduced, hankel_singular_values=hsv, shift=float(shift), order=int(order),
-        error_bound=error_bound, method=method, transform=None,
+        error_bound=error_bound, method=method, transform=None, projection=projection,
     )
 
 
-def _block_diag_ss(first, second, feedthrough):
-    import control
-
-    A = sla.block_diag(first.A, second.A)
-    B = np.vstack([first.B, second.B])
-    C = np.hstack([first.C, second.C])
-    return control.ss(A, B, C, np.asarray(feedthrough, dtype=float))
+def _modal_arrays(omega_squared, input_matrix, output_matrix, feedthrough):
+    ss = modal_statespace(omega_squared, input_matrix, output_matrix, feedthrough)
+    return ss.A, ss.B, ss.C, ss.D
 
 
 # ---------------------------------------------------------------------------------------------
 # rigid part exact + modal truncation of the flexible part
 
 
-def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool = True,
+def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool = False,
                            ranking: str = "step") -> ReductionResult:
-    r"""Keep the rigid modes exactly and the dominant flexible modes; DC-correct the rest.
+    r"""Keep the rigid modes exactly and the dominant flexible modes; optionally DC-correct the rest.
 
     Parameters
     ----------
@@ -160,8 +295,10 @@ def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool
         and, with ``ranking="hsv"``, to rank the modes.
     dc_correction : bool, optional
         Add the truncated modes' DC gain :math:`\sum_{trunc} R_i/\omega_i^2` as feedthrough
-        ``D`` (default). Then :math:`G_r(0) = G(0)` for the flexible part and the step error is
-        :math:`-\sum_{trunc} R_i\cos(\omega_i t)/\omega_i^2`, half the peak error without it.
+        ``D``. Then :math:`G_r(0) = G(0)` for the flexible part and the step error is
+        :math:`-\sum_{trunc} R_i\cos(\omega_i t)/\omega_i^2`, half the peak error without it,
+        but a strictly proper plant gets a feedthrough ``D != 0`` (a controller designed on such a
+        model may destabilize the real plant). Default False.
     ranking : {"step", "hsv"}
         ``"step"``: by :math:`\max |R_i| / \omega_i^2` (the step amplitude a mode leaves);
         ``"hsv"``: by the mode's Hankel singular value after the shift.
@@ -170,7 +307,9 @@ def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool
     -------
     ReductionResult
         ``method="rigid_modal"``; poles: the kept ones of the full model, exactly on the ``jω``
-        axis (double zeros for the rigid modes).
+        axis (double zeros for the rigid modes). State ``x_r = [q_r[0], v_r[0], q_r[1], ...]``:
+        ``q_r[i]`` is the amplitude of the ``i``-th kept mode of the canonical modal form
+        (:func:`as_modal_form`; rigid modes first, then ascending frequency), ``v_r[i]`` its rate.
 
     Raises
     ------
@@ -182,12 +321,14 @@ def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool
     >>> import numpy as np, types
     >>> model = types.SimpleNamespace(M=np.eye(3), K=np.diag([0.0, 4.0, 100.0]),
     ...                               B=np.ones((3, 1)), C=np.ones((1, 3)))
-    >>> result = rigid_modal_truncation(model, 4, 0.1)
+    >>> result = rigid_modal_truncation(model, 4, 0.1, dc_correction=True)
     >>> np.round(np.sort(np.abs(result.reduced.poles())), 6).tolist(), float(result.reduced.D[0, 0])
     ([0.0, 0.0, 2.0, 2.0], 0.01)
     """
     shift = check_positive_real(shift, "shift")
-    form = as_modal_form(sys)
+    dc_correction = _check_flag(dc_correction, "dc_correction")
+    prepared = _prepare(sys)
+    form = prepared.form
     order, flexible_order = _check_order_split(order, form, even=True)
     if ranking not in ("step", "hsv"):
         raise FlexredValueError(f"ranking must be 'step' or 'hsv', got ranking={ranking!r}")
@@ -210,8 +351,11 @@ def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool
     if dc_correction and truncated.size:
         D = np.einsum("ipm,i->pm", form.residues()[truncated], 1.0 / form.omega_squared[truncated])
     D = D + form.feedthrough
-    reduced = modal_statespace(form.omega_squared[kept], form.input_matrix[kept], form.output_matrix[:, kept], D)
-    return _result(reduced, _shifted_hsv(form, shift), shift, order, "rigid_modal")
+    arrays = _modal_arrays(form.omega_squared[kept], form.input_matrix[kept], form.output_matrix[:, kept], D)
+    selection = np.eye(form.n_modes)[:, kept]
+    V_m, W_m = _mode_projection(selection, selection)
+    return _result(prepared, arrays, _mode_states(kept.size), V_m, W_m, _shifted_hsv(form, shift), shift, order,
+                   "rigid_modal")
 
 
 def _sub_form(form: ModalForm, modes) -> ModalForm:
@@ -223,6 +367,7 @@ def _sub_form(form: ModalForm, modes) -> ModalForm:
         basis=read_only(form.basis[:, modes]),
         n_rigid=int(np.count_nonzero(form.omega_squared[modes] == 0.0)),
         feedthrough=np.zeros_like(form.feedthrough),
+        left_basis=read_only(form.left_basis[:, modes]),
     )
 
 
@@ -230,7 +375,7 @@ def _sub_form(form: ModalForm, modes) -> ModalForm:
 # rigid part exact + the report's shifted BT of the flexible part
 
 
-def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_correction: bool = True) -> ReductionResult:
+def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_correction: bool = False) -> ReductionResult:
     r"""Keep the rigid modes exactly; shifted balanced truncation of the flexible part only.
 
     The flexible part :math:`G_f(s) = \sum_i R_i/(s^2+\omega_i^2)` is reduced by the report's
@@ -247,12 +392,16 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
     shift : float
         ``a > 0`` (1/s).
     dc_correction : bool, optional
+        Default False (a strictly proper plant stays strictly proper; see
+        :func:`rigid_modal_truncation`).
 
     Returns
     -------
     ReductionResult
         ``method="rigid_shifted_bt"``, ``error_bound`` = the shifted-BT bound of the flexible part
-        without DC correction (on ``Re s = a``), None with it.
+        without DC correction (on ``Re s = a``), None with it. State
+        ``x_r = [q_r[0], v_r[0], ..., xb[0], xb[1], ...]``: the rigid modes of the canonical modal
+        form (:func:`as_modal_form`) and their rates, then the balanced states of the shifted flexible part.
 
     Raises
     ------
@@ -264,24 +413,27 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
     from flexred.reduction.balanced import balanced_truncation_arrays
 
     shift = check_positive_real(shift, "shift")
-    form = as_modal_form(sys)
+    dc_correction = _check_flag(dc_correction, "dc_correction")
+    prepared = _prepare(sys)
+    form = prepared.form
     order, flexible_order = _check_order_split(order, form, even=False)
     rigid_form = _sub_form(form, np.arange(form.n_rigid))
     flexible_form = _sub_form(form, np.arange(form.n_rigid, form.n_modes))
     rigid_ss = _first_order(rigid_form)
     flexible_ss = _first_order(flexible_form)
     p, m = form.output_matrix.shape[0], form.input_matrix.shape[1]
+    n_rigid_states, n_flexible_states = 2 * form.n_rigid, 2 * flexible_form.n_modes
     dc_full = np.einsum("ipm,i->pm", flexible_form.residues(), 1.0 / flexible_form.omega_squared)
-    import control
-
     bound = None
+    dc_reduced = np.zeros((p, m))
     if flexible_order == 0:
-        reduced_flexible = control.ss(np.zeros((0, 0)), np.zeros((0, m)), np.zeros((p, 0)), np.zeros((p, m)))
-        dc_reduced = np.zeros((p, m))
+        A_f, B_f, C_f = np.zeros((0, 0)), np.zeros((0, m)), np.zeros((p, 0))
+        T_r, T_inv_r = np.zeros((n_flexible_states, 0)), np.zeros((n_flexible_states, 0))
     else:
         out = balanced_truncation_arrays(flexible_ss.A, flexible_ss.B, flexible_ss.C, np.zeros((p, m)),
                                          flexible_order, shift=shift)
-        reduced_flexible = control.ss(out.A, out.B, out.C, np.zeros((p, m)))
+        A_f, B_f, C_f = out.A, out.B, out.C
+        T_r, T_inv_r = out.V, out.W
         bound = float(out.error_bound)
         if dc_correction:
             lu = sla.lu_factor(out.A)
@@ -292,9 +444,12 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
                 )
             dc_reduced = -out.C @ sla.lu_solve(lu, out.B)
     D = (dc_full - dc_reduced if dc_correction else np.zeros((p, m))) + form.feedthrough
-    reduced = _block_diag_ss(rigid_ss, reduced_flexible, D)
-    return _result(reduced, _shifted_hsv(form, shift), shift, order, "rigid_shifted_bt",
-                   error_bound=None if dc_correction else bound)
+    arrays = (sla.block_diag(rigid_ss.A, A_f), np.vstack([rigid_ss.B, B_f]), np.hstack([rigid_ss.C, C_f]), D)
+    V_m = sla.block_diag(np.eye(n_rigid_states), T_r)
+    W_m = sla.block_diag(np.eye(n_rigid_states), T_inv_r)
+    states = _mode_states(form.n_rigid) + [f"xb[{i}]" for i in range(flexible_order)]
+    return _result(prepared, arrays, states, V_m, W_m, _shifted_hsv(form, shift), shift, order,
+                   "rigid_shifted_bt", error_bound=None if dc_correction else bound)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -306,7 +461,9 @@ class StructuredReduction:
     r"""A structure-preserving reduction: the reduced second-order model and its projection.
 
     The reduced model is :math:`M_r \xi'' + K_r \xi = B_r u`, :math:`y = C_r \xi + D u` with
-    :math:`M_r = W^T M W`, :math:`K_r = W^T K W`, :math:`B_r = W^T B`, :math:`C_r = C W`.
+    :math:`M_r = W^T M V`, :math:`K_r = W^T K V`, :math:`B_r = W^T B`, :math:`C_r = C V`
+    (:math:`q \approx V \xi`; ``V``, ``W`` span the same subspace in the full model's modal
+    coordinates, where the projection is a one-sided Galerkin one).
 
     Attributes
     ----------
@@ -317,12 +474,13 @@ class StructuredReduction:
     C : ndarray, shape (p, k)
     D : ndarray, shape (p, m)
         DC correction (zero without it).
-    projection : ndarray, shape (n, k)
-        ``W`` in the coordinates ``q`` of the full model.
+    V, W : ndarray, shape (n_q, k)
+        Trial and test bases in the coordinates ``q`` of the full model (a second-order model) or
+        in its canonical modal coordinates (a state-space input, which has no ``q``).
     n_rigid : int
         Rigid modes kept exactly (0 for ``keep_rigid=False``).
     result : ReductionResult
-        The first-order reduced model (order ``2 k``) and bookkeeping.
+        The first-order reduced model (order ``2 k``, in its own modal coordinates) and bookkeeping.
     """
 
     M: np.ndarray
@@ -330,12 +488,13 @@ class StructuredReduction:
     B: np.ndarray
     C: np.ndarray
     D: np.ndarray
-    projection: np.ndarray
+    V: np.ndarray
+    W: np.ndarray
     n_rigid: int
     result: ReductionResult
 
     def __post_init__(self) -> None:
-        for name in ("M", "K", "B", "C", "D", "projection"):
+        for name in ("M", "K", "B", "C", "D", "V", "W"):
             object.__setattr__(self, name, read_only(getattr(self, name)))
 
 
@@ -366,11 +525,24 @@ def _position_balanced_basis(form: ModalForm, k: int, shift: float) -> tuple[np.
     return V, sigma
 
 
+def _canonical_signs(outputs: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+    """``±1`` per mode making the first significant entry of each output column (else input row) positive."""
+    signs = np.ones(outputs.shape[1])
+    for i in range(outputs.shape[1]):
+        vector = outputs[:, i] if np.any(outputs[:, i]) else inputs[i]
+        magnitude = np.abs(vector)
+        if magnitude.max(initial=0.0) > 0:
+            first = int(np.flatnonzero(magnitude > 1e-6 * magnitude.max())[0])
+            signs[i] = -1.0 if vector[first] < 0 else 1.0
+    return signs
+
+
 def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                      dc_correction: bool | None = None) -> StructuredReduction:
+                                      dc_correction: bool = False) -> StructuredReduction:
     r"""Shifted second-order balanced truncation with a one-sided (Galerkin) projection.
 
-    In modal coordinates (``M = I``), the shifted first-order system
+    In the canonical modal coordinates of :func:`as_modal_form` (``M = I``, a function of the
+    transfer function only), the shifted first-order system
     :math:`(A - aI, B, C)` with :math:`A = [[0, I], [-\Omega^2, 0]]` has Gramians
     :math:`P, Q`; the position Gramians are their position blocks :math:`P_p, Q_p`.
     With :math:`P_p = R R^T`, :math:`Q_p = L L^T` and :math:`L^T R = U \Sigma Z^T`, the
@@ -379,14 +551,22 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
 
     .. math::
 
-        M_r = V^T M V \succ 0, \qquad K_r = V^T K V \succeq 0, \qquad
-        B_r = V^T B, \qquad C_r = C V,
+        M_r = V^T V = I, \qquad K_r = V^T \Omega^2 V \succeq 0, \qquad
+        B_r = V^T B_m, \qquad C_r = C_m V,
 
     so :math:`\lambda(K_r, M_r) \ge 0` and every pole :math:`\pm j\sqrt{\lambda}` lies on the
-    ``jω`` axis. With ``keep_rigid`` the rigid modes are kept exactly (``W = [Φ_r, Φ_f V]``,
-    ``V`` from the flexible part only), and with ``dc_correction`` the feedthrough
+    ``jω`` axis. With ``keep_rigid`` the rigid modes are kept exactly (``V = [I_r, V_f]``,
+    ``V_f`` from the flexible part only), and with ``dc_correction`` the feedthrough
     :math:`D = C_f \Omega_f^{-2} B_f - C_r' K_r'^{-1} B_r'` (flexible parts) restores the DC
-    gain of the flexible part.
+    gain of the flexible part. For a second-order model the modal coordinates are ``M``-orthonormal
+    modes rescaled per mode (input and output vectors of equal norm), so in its coordinates ``q``
+    the projection is a Petrov–Galerkin one, ``Wᵀ(M q'' + K q - B u) = 0``, ``q = V ξ``, with
+    ``Wᵀ M V = I``.
+
+    The reduced first-order model is given in its own modal coordinates: state
+    ``[q_r[0], v_r[0], q_r[1], v_r[1], ...]``, ``q_r[i]`` the amplitude of the ``i``-th reduced mode
+    (rigid modes first, as in the full model, then the eigenvectors of ``K_r`` by ascending
+    frequency, signs canonical), ``v_r[i]`` its rate.
 
     Parameters
     ----------
@@ -397,8 +577,10 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
         ``a > 0`` (1/s).
     keep_rigid : bool, optional
         Keep the rigid modes exactly (default True).
-    dc_correction : bool or None, optional
-        Default: ``keep_rigid``. Not available without ``keep_rigid`` (infinite DC gain).
+    dc_correction : bool, optional
+        Add the feedthrough above (default False: it makes a strictly proper plant biproper, and an
+        LQG controller designed on such a model was unstable on the full plant). Needs ``keep_rigid``
+        (infinite DC gain otherwise).
 
     Returns
     -------
@@ -411,73 +593,67 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
         ``dc_correction`` without ``keep_rigid``, or too few nonzero position Hankel singular values.
     """
     shift = check_positive_real(shift, "shift")
-    if dc_correction is None:
-        dc_correction = keep_rigid
+    keep_rigid = _check_flag(keep_rigid, "keep_rigid")
+    dc_correction = _check_flag(dc_correction, "dc_correction")
     if dc_correction and not keep_rigid:
         raise FlexredValueError("dc_correction=True needs keep_rigid=True (the rigid part has infinite DC gain)")
-    form = as_modal_form(sys)
-    M, K, B, C = _physical_arrays(sys, form)
+    prepared = _prepare(sys)
+    form = prepared.form
     if keep_rigid:
         order, flexible_order = _check_order_split(order, form, even=True)
-        rigid = np.arange(form.n_rigid)
-        flex_form = _sub_form(form, np.arange(form.n_rigid, form.n_modes))
+        n_rigid = form.n_rigid
     else:
-        order = check_order(order, 2 * form.n_modes)
-        if order % 2:
-            raise FlexredValueError(f"order must be even for a second-order reduction, got order={order}")
-        flexible_order = order
-        rigid = np.arange(0)
-        flex_form = form
+        order = _check_even_order(order, form)
+        flexible_order, n_rigid = order, 0
+    flexible = np.arange(n_rigid, form.n_modes)
+    flex_form = _sub_form(form, flexible)
     k = flexible_order // 2
-    V, _ = _position_balanced_basis(flex_form, k, shift) if k else (np.zeros((flex_form.n_modes, 0)), None)
-    W = np.hstack([form.basis[:, rigid], flex_form.basis @ V])
-    M_r = W.T @ M @ W
-    K_r = W.T @ K @ W
+    V_f, _ = _position_balanced_basis(flex_form, k, shift) if k else (np.zeros((flex_form.n_modes, 0)), None)
+    n = form.n_modes
+    V = np.zeros((n, n_rigid + k))  # in the canonical modal coordinates
+    V[:n_rigid, :n_rigid] = np.eye(n_rigid)
+    V[n_rigid:, n_rigid:] = V_f
+    w2 = np.asarray(form.omega_squared)
+    M_r = V.T @ V
+    K_r = (V.T * w2) @ V
     M_r = (M_r + M_r.T) / 2
     K_r = (K_r + K_r.T) / 2
-    n_rigid = rigid.size
-    if n_rigid:
-        # K φ_r = 0 exactly in exact arithmetic; the computed products are O(ε ‖K‖)
-        K_r[:n_rigid, :] = 0.0
-        K_r[:, :n_rigid] = 0.0
-    B_r = W.T @ B
-    C_r = C @ W
-    p, m = C.shape[0], B.shape[1]
+    B_r = V.T @ form.input_matrix
+    C_r = form.output_matrix @ V
+    p, m = C_r.shape[0], B_r.shape[1]
+    f = slice(n_rigid, None)
     D = np.zeros((p, m))
     if dc_correction:
         dc_full = np.einsum("ipm,i->pm", flex_form.residues(), 1.0 / flex_form.omega_squared) if flex_form.n_modes else 0.0
-        f = slice(n_rigid, None)
         dc_reduced = C_r[:, f] @ np.linalg.solve(K_r[f, f], B_r[f]) if k else 0.0
         D = dc_full - dc_reduced
     D = D + form.feedthrough
     # first-order realization in the reduced modal coordinates (poles exactly on the axis):
     # rigid modes as they are, the flexible block diagonalized by eigh(K_r', M_r') (all >= 0)
-    f = slice(n_rigid, None)
     w2_r, Psi = sla.eigh(K_r[f, f], M_r[f, f]) if k else (np.zeros(0), np.zeros((0, 0)))
     if w2_r.size and w2_r.min() < -1e-10 * max(w2_r.max(), 1.0):
         raise RuntimeError(f"structure_bt: reduced stiffness indefinite ({w2_r.min():.3g})")
     w2_r = np.clip(w2_r, 0.0, None)
-    reduced = modal_statespace(
-        np.concatenate([np.zeros(n_rigid), w2_r]),
-        np.vstack([form.input_matrix[rigid], Psi.T @ B_r[f]]),
-        np.hstack([form.output_matrix[:, rigid], C_r[:, f] @ Psi]),
-        D,
-    )
+    if k:
+        Psi = Psi * _canonical_signs(C_r[:, f] @ Psi, Psi.T @ B_r[f])
+    modes = sla.block_diag(np.eye(n_rigid), Psi)  # ξ = modes ζ (reduced modal amplitudes ζ)
+    arrays = _modal_arrays(np.concatenate([np.zeros(n_rigid), w2_r]), modes.T @ B_r, C_r @ modes, D)
+    trial = V @ modes  # η ≈ trial ζ
+    test = trial @ np.linalg.inv(modes.T @ M_r @ modes) if k else trial  # ζ = testᵀ η (M = I in η)
+    V_m, W_m = _mode_projection(trial, test)
     method = "structure_bt" if keep_rigid else "structure_bt_free"
-    result = _result(reduced, _shifted_hsv(form, shift), shift, order, method)
-    return StructuredReduction(M=M_r, K=K_r, B=B_r, C=C_r, D=D, projection=W, n_rigid=n_rigid, result=result)
-
-
-def _physical_arrays(sys, form: ModalForm):
-    """``(M, K, B, C)`` in the coordinates ``form.basis`` refers to."""
-    if all(hasattr(sys, name) for name in ("M", "K", "B", "C")):
-        return second_order_arrays(sys)
-    n = form.n_modes
-    return np.eye(n), np.diag(form.omega_squared), np.array(form.input_matrix), np.array(form.output_matrix)
+    result = _result(prepared, arrays, _mode_states(n_rigid + k), V_m, W_m, _shifted_hsv(form, shift), shift,
+                     order, method)
+    if n_rigid:
+        # K φ_r = 0 exactly; the rigid rows of K_r are exact zeros already (Ω² = 0 there)
+        K_r[:n_rigid, :] = 0.0
+        K_r[:, :n_rigid] = 0.0
+    return StructuredReduction(M=M_r, K=K_r, B=B_r, C=C_r, D=D, V=form.basis @ V, W=form.left_basis @ V,
+                               n_rigid=n_rigid, result=result)
 
 
 def structure_preserving_reduction(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                   dc_correction: bool | None = None) -> ReductionResult:
+                                   dc_correction: bool = False) -> ReductionResult:
     """:func:`structure_preserving_second_order`, returning only its ReductionResult.
 
     Examples
@@ -486,18 +662,25 @@ def structure_preserving_reduction(sys, order: int, shift: float, *, keep_rigid:
     >>> model = types.SimpleNamespace(M=np.eye(3), K=np.diag([0.0, 4.0, 100.0]),
     ...                               B=np.ones((3, 1)), C=np.ones((1, 3)))
     >>> result = structure_preserving_reduction(model, 4, 0.1)
-    >>> result.method, bool(np.abs(result.reduced.poles().real).max() == 0.0)
-    ('structure_bt', True)
+    >>> result.method, bool(np.abs(result.reduced.poles().real).max() == 0.0), float(result.reduced.D[0, 0])
+    ('structure_bt', True, 0.0)
     """
     return structure_preserving_second_order(sys, order, shift, keep_rigid=keep_rigid,
                                              dc_correction=dc_correction).result
 
 
-def structure_bt(sys, order: int, shift: float, **options) -> ReductionResult:
-    """Registry entry ``"structure_bt"``: rigid modes exact, Galerkin SO-BT, DC correction."""
-    return structure_preserving_reduction(sys, order, shift, keep_rigid=True, **options)
+def structure_bt(sys, order: int, shift: float, *, dc_correction: bool = False) -> ReductionResult:
+    """Registry entry ``"structure_bt"``: rigid modes exact, Galerkin SO-BT; DC correction on request.
+
+    See :func:`structure_preserving_second_order` (``keep_rigid=True``) for the method, the state
+    coordinates and ``dc_correction`` (default False).
+    """
+    return structure_preserving_reduction(sys, order, shift, keep_rigid=True, dc_correction=dc_correction)
 
 
-def structure_bt_free(sys, order: int, shift: float, **options) -> ReductionResult:
-    """Registry entry ``"structure_bt_free"``: Galerkin SO-BT of the whole model (no rigid guarantee)."""
-    return structure_preserving_reduction(sys, order, shift, keep_rigid=False, dc_correction=False, **options)
+def structure_bt_free(sys, order: int, shift: float) -> ReductionResult:
+    """Registry entry ``"structure_bt_free"``: Galerkin SO-BT of the whole model (no rigid guarantee, no DC correction).
+
+    See :func:`structure_preserving_second_order` (``keep_rigid=False``).
+    """
+    return structure_preserving_reduction(sys, order, shift, keep_rigid=False, dc_correction=False)

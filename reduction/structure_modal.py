@@ -13,6 +13,17 @@ module.
 A control.StateSpace whose transfer function is a function of ``s²`` with poles on the
 ``jω`` axis (double at 0) can be brought to this form with :func:`modal_form_from_statespace`.
 
+The reductions use the *canonical* modal form (:func:`canonical_modal_form`), a function of the
+transfer function alone, so that a :class:`~flexred.models.second_order.SecondOrderModel` and its
+``to_statespace()`` give the same reduced model: modes of equal frequency are grouped, each
+group's residue ``R = Σ c_i b_iᵀ`` is factored by an SVD ``R = U S Vᵀ`` into ``rank R`` modes with
+output vectors ``U √S`` and input vectors ``√S Vᵀ`` (equal norms: the split between ``b`` and ``c``,
+which a transfer function does not fix, is balanced), modes without input-output effect are
+dropped (``s_k <= 1e-10 max s``), and each mode's sign makes the first entry of its output vector
+above ``1e-6`` of its largest positive. (An ``M``-orthonormal basis is not a function of the transfer
+function: ``M``, ``K``, ``B`` scaled per mode give the same ``G(s)``, and a one-sided projection
+depends on that scaling.)
+
 Examples
 --------
 >>> import numpy as np
@@ -31,10 +42,21 @@ import scipy.linalg as sla
 
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
-__all__ = ["ModalForm", "modal_form", "modal_form_from_statespace", "modal_statespace", "second_order_arrays"]
+__all__ = [
+    "ModalForm",
+    "canonical_modal_form",
+    "modal_form",
+    "modal_form_from_statespace",
+    "modal_statespace",
+    "second_order_arrays",
+]
 
 #: eigenvalues ω² with ω² <= RIGID_TOLERANCE * max(ω²) count as rigid (exactly 0)
 RIGID_TOLERANCE = 1e-9
+#: canonical form: singular values of the residues below RANK_TOLERANCE * (largest of all) are dropped
+RANK_TOLERANCE = 1e-10
+#: canonical form: frequencies within CLUSTER_TOLERANCE * max(1, ω_max) of each other are one group
+CLUSTER_TOLERANCE = 1e-8
 
 
 def _readonly(array: np.ndarray) -> np.ndarray:
@@ -55,14 +77,19 @@ class ModalForm:
         ``Φᵀ B``, the modal input matrix.
     output_matrix : ndarray, shape (p, n)
         ``C Φ``, the modal output matrix.
-    basis : ndarray, shape (n, n)
-        ``Φ``, ``M``-orthonormal mode shapes (columns); the identity when built from a
-        state-space realization.
+    basis : ndarray, shape (n_q, n)
+        Trial vectors: ``q ≈ basis @ η`` in the coordinates ``q`` of a second-order model
+        (``Φ``, ``M``-orthonormal mode shapes, for :func:`modal_form`); the identity when built from
+        a state-space realization (no physical coordinates).
     n_rigid : int
         Number of rigid-body modes (dimension of the null space of ``K``).
     feedthrough : ndarray, shape (p, m)
         ``D`` of ``y = C q + D u`` (zero for a second-order model; a biproper state-space
         model such as Example 1's keeps its ``D`` here).
+    left_basis : ndarray, shape (n_q, n), optional
+        Test vectors: ``η = left_basisᵀ M q`` and ``left_basisᵀ (M q'' + K q - B u) = 0`` gives the
+        modal equations, ``left_basisᵀ M basis = I``, ``left_basisᵀ K basis = Ω²``. Defaults to
+        ``basis`` (``Φ`` for :func:`modal_form`).
     """
 
     omega_squared: np.ndarray
@@ -71,11 +98,14 @@ class ModalForm:
     basis: np.ndarray
     n_rigid: int
     feedthrough: np.ndarray | None = None
+    left_basis: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.feedthrough is None:
             shape = (self.output_matrix.shape[0], self.input_matrix.shape[1])
             object.__setattr__(self, "feedthrough", _readonly(np.zeros(shape)))
+        if self.left_basis is None:
+            object.__setattr__(self, "left_basis", self.basis)
 
     @property
     def n_modes(self) -> int:
@@ -272,16 +302,7 @@ def modal_form_from_statespace(sys, rigid_tolerance: float = 1e-7, tolerance: fl
     B2 = Bz[n_rigid:]
     C1 = Cz[:, :n_rigid]
     C2 = Cz[:, n_rigid:] + C1 @ X
-    omega_squared, inputs, outputs = [], [], []
-
-    def _factor(residue: np.ndarray, w2: float) -> None:
-        U, s, Vt = np.linalg.svd(residue)
-        keep = s > tolerance * s.max(initial=0.0) if s.size and s.max() > 0 else np.zeros(0, dtype=bool)
-        for k in np.flatnonzero(keep):
-            omega_squared.append(w2)
-            outputs.append(U[:, k] * np.sqrt(s[k]))
-            inputs.append(Vt[k] * np.sqrt(s[k]))
-
+    groups: list[tuple[float, np.ndarray]] = []  # (ω², residue R of G = Σ R / (s² + ω²))
     if n_rigid:
         # rigid cluster: G_0(s) = C1 (sI - T11)^-1 B1 = C1 B1 / s + C1 T11 B1 / s² + ...
         if np.abs(C1 @ B1).max() > tolerance * scale_out * max(rho, 1.0):
@@ -289,29 +310,28 @@ def modal_form_from_statespace(sys, rigid_tolerance: float = 1e-7, tolerance: fl
         higher = C1 @ T11 @ T11 @ B1
         if np.abs(higher).max() > tolerance * scale_out * rho**2:
             raise FlexredValueError("sys: the rigid part has a 1/s³ term (allowed: double integrators only)")
-        _factor(C1 @ T11 @ B1, 0.0)
+        groups.append((0.0, C1 @ T11 @ B1))
     if n_rigid < n:
         lam, W = np.linalg.eig(T22)
         Winv = np.linalg.inv(W)
         positive = np.flatnonzero(lam.imag > 0)
-        freqs = lam.imag[positive]
-        order = np.argsort(freqs)
-        positive, freqs = positive[order], freqs[order]
-        # cluster equal frequencies (repeated modes), then one residue per cluster
-        clusters: list[list[int]] = []
-        for idx, w in zip(positive, freqs):
-            if clusters and abs(lam[clusters[-1][0]].imag - w) <= 1e-8 * rho:
-                clusters[-1].append(idx)
-            else:
-                clusters.append([idx])
-        for cluster in clusters:
-            w = float(np.mean(lam[cluster].imag))
-            residue = (C2 @ W[:, cluster]) @ (Winv[cluster] @ B2)  # R/(s - jω) + conj
+        for cluster in _frequency_clusters(lam.imag[positive]):
+            indices = positive[cluster]
+            w = float(np.mean(lam[indices].imag))
+            residue = (C2 @ W[:, indices]) @ (Winv[indices] @ B2)  # R/(s - jω) + conj
             if np.abs(residue.real).max() > tolerance * scale_out * rho:
                 raise FlexredValueError(
                     f"sys: velocity term s/(s² + ω²) at ω = {w:.6g} (allowed: transfer functions of s² only)"
                 )
-            _factor(-2.0 * w * residue.imag, w * w)
+            groups.append((w * w, -2.0 * w * residue.imag))
+    omega_squared, inputs, outputs = [], [], []
+    top = max((np.linalg.norm(R, 2) for _, R in groups), default=0.0)
+    for w2, residue in groups:
+        U, sv, Vt = _factor_residue(residue, top)
+        for k in range(sv.size):
+            omega_squared.append(w2)
+            outputs.append(U[:, k] * np.sqrt(sv[k]))
+            inputs.append(Vt[k] * np.sqrt(sv[k]))
     k = len(omega_squared)
     return ModalForm(
         omega_squared=_readonly(np.array(omega_squared)),
@@ -320,4 +340,90 @@ def modal_form_from_statespace(sys, rigid_tolerance: float = 1e-7, tolerance: fl
         basis=_readonly(np.eye(k)),
         n_rigid=int(sum(1 for w2 in omega_squared if w2 == 0.0)),
         feedthrough=_readonly(D),
+    )
+
+
+def _frequency_clusters(frequencies: np.ndarray) -> list[np.ndarray]:
+    """Indices of ``frequencies`` grouped by value (within ``CLUSTER_TOLERANCE * max(1, max ω)``), ascending."""
+    frequencies = np.asarray(frequencies, dtype=float)
+    if frequencies.size == 0:
+        return []
+    order = np.argsort(frequencies, kind="stable")
+    radius = CLUSTER_TOLERANCE * max(1.0, float(frequencies.max()))
+    clusters: list[list[int]] = []
+    for index in order:
+        if clusters and abs(frequencies[index] - frequencies[clusters[-1][0]]) <= radius:
+            clusters[-1].append(int(index))
+        else:
+            clusters.append([int(index)])
+    return [np.array(c, dtype=int) for c in clusters]
+
+
+def _factor_residue(residue: np.ndarray, top: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``U (p, r)``, ``s (r,)``, ``Vt (r, m)`` of ``residue``, singular values ``> RANK_TOLERANCE * top``.
+
+    Signs are canonical: the first entry of each ``U[:, k]`` with magnitude above ``1e-6`` of the
+    column's largest is positive (``Vt[k]`` flipped with it, so ``U S Vt`` is unchanged).
+    """
+    U, sv, Vt = np.linalg.svd(np.asarray(residue, dtype=float), full_matrices=False)
+    keep = sv > RANK_TOLERANCE * top if top > 0 else np.zeros(sv.size, dtype=bool)
+    U, sv, Vt = U[:, keep], sv[keep], Vt[keep]
+    for k in range(sv.size):
+        column = np.abs(U[:, k])
+        first = int(np.flatnonzero(column > 1e-6 * column.max())[0])
+        if U[first, k] < 0:
+            U[:, k] = -U[:, k]
+            Vt[k] = -Vt[k]
+    return U, sv, Vt
+
+
+def canonical_modal_form(form: ModalForm) -> ModalForm:
+    """The canonical modal form of ``form`` (see the module docstring): a function of ``G(s)`` only.
+
+    Modes of equal frequency are grouped; each group's residue ``R = C_c B_c`` (``C_c``,
+    ``B_c``: the group's output and input matrices) is factored as ``R = U S Vᵀ`` (rank ``r``),
+    and the new modes have input vectors ``√S Vᵀ``, output vectors ``U √S``, trial vectors
+    ``basis_c B_c V S^{-1/2}`` and test vectors ``left_c C_cᵀ U S^{-1/2}`` (so that
+    ``left'ᵀ M basis' = I`` still holds). Modes with no input-output effect are dropped.
+
+    Parameters
+    ----------
+    form : ModalForm
+        E.g. from :func:`modal_form`.
+
+    Returns
+    -------
+    ModalForm
+        ``n_modes <= form.n_modes``; rigid modes first, then ascending frequency.
+    """
+    w2 = np.asarray(form.omega_squared)
+    rigid = np.flatnonzero(w2 == 0.0)
+    flexible = np.flatnonzero(w2 != 0.0)
+    groups = [rigid] if rigid.size else []
+    groups += [flexible[c] for c in _frequency_clusters(np.sqrt(w2[flexible]))]
+    residues = [form.output_matrix[:, g] @ form.input_matrix[g] for g in groups]
+    top = max((np.linalg.norm(R, 2) for R in residues), default=0.0)
+    omega_squared, inputs, outputs, trial, test = [], [], [], [], []
+    for group, residue in zip(groups, residues):
+        U, sv, Vt = _factor_residue(residue, top)
+        if sv.size == 0:
+            continue
+        root = np.sqrt(sv)
+        value = 0.0 if w2[group[0]] == 0.0 else float(np.mean(w2[group]))
+        omega_squared += [value] * sv.size
+        outputs.append(U * root)
+        inputs.append(root[:, None] * Vt)
+        trial.append(form.basis[:, group] @ (form.input_matrix[group] @ Vt.T) / root)
+        test.append(form.left_basis[:, group] @ (form.output_matrix[:, group].T @ U) / root)
+    p, m = form.output_matrix.shape[0], form.input_matrix.shape[1]
+    n_q = form.basis.shape[0]
+    k = len(omega_squared)
+    return ModalForm(
+        omega_squared=_readonly(np.array(omega_squared, dtype=float).reshape(k)),
+        input_matrix=_readonly(np.vstack(inputs) if inputs else np.zeros((0, m))),
+        output_matrix=_readonly(np.hstack(outputs) if outputs else np.zeros((p, 0))),
+        basis=_readonly(np.hstack(trial) if trial else np.zeros((n_q, 0))),
+        n_rigid=int(sum(1 for value in omega_squared if value == 0.0)),
+        feedthrough=form.feedthrough,
+        left_basis=_readonly(np.hstack(test) if test else np.zeros((n_q, 0))),
     )

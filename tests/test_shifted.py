@@ -322,7 +322,7 @@ def test_reduced_model_keeps_signal_names_and_flag_checked():
     result = shifted_balanced_truncation(model, 3, 0.5)
     assert result.reduced.input_labels == ["tau1", "tau2"]
     assert result.reduced.output_labels == ["th2", "th3"]
-    assert result.reduced.state_labels == ["xb1", "xb2", "xb3"]
+    assert result.reduced.state_labels == ["xb[0]", "xb[1]", "xb[2]"]
     with pytest.raises(FlexredTypeError, match="return_transform must be True or False"):
         shifted_balanced_truncation(model, 3, 0.5, return_transform="yes")
 

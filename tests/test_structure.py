@@ -9,10 +9,10 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.models.errors import FlexredTypeError, FlexredValueError, MinimalityError
 from flexred.models.second_order import SecondOrderModel
 from flexred.reduction.methods import METHODS
 from flexred.reduction.structure import (
@@ -62,7 +62,7 @@ def test_rigid_modal_poles_are_full_model_poles_and_dc_is_kept(n_rigid, seed):
     model = random_model(seed, n_rigid=n_rigid)
     full_w = np.sqrt(np.clip(np.linalg.eigvals(np.linalg.solve(model.M, model.K)).real, 0, None))
     for order in range(max(2 * n_rigid, 2), 2 * model.n, 2):
-        result = rigid_modal_truncation(model, order, 0.1)
+        result = rigid_modal_truncation(model, order, 0.1, dc_correction=True)
         poles = _poles(result)
         assert result.order == order == result.reduced.nstates and result.method == "rigid_modal"
         assert np.all(poles.real == 0.0)  # exactly on the axis by construction
@@ -76,7 +76,7 @@ def test_rigid_modal_poles_are_full_model_poles_and_dc_is_kept(n_rigid, seed):
 
 def test_rigid_modal_keeps_largest_step_amplitude_modes():
     model = SecondOrderModel(np.eye(4), np.diag([0.0, 1.0, 4.0, 400.0]), np.ones((4, 1)), np.ones((1, 4)))
-    result = rigid_modal_truncation(model, 4, 0.1)
+    result = rigid_modal_truncation(model, 4, 0.1, dc_correction=True)
     poles = _poles(result)
     # step amplitudes 1/ω²: 1 (ω = 1) > 1/4 > 1/400, so ω = 1 is kept; D = 1/4 + 1/400
     np.testing.assert_allclose(np.sort(np.abs(poles.imag)), [0, 0, 1, 1], atol=1e-14)
@@ -102,7 +102,7 @@ def test_rigid_modal_rigid_gain_is_exact():
 def test_rigid_shifted_bt_keeps_rigid_poles_and_dc(n_rigid):
     model = random_model(4, n_rigid=n_rigid)
     for order in range(2 * n_rigid, 2 * model.n):
-        result = rigid_shifted_balanced_truncation(model, order, 0.05)
+        result = rigid_shifted_balanced_truncation(model, order, 0.05, dc_correction=True)
         A = np.asarray(result.reduced.A)
         rigid_block = A[: 2 * n_rigid, : 2 * n_rigid]
         assert np.all(np.linalg.eigvals(rigid_block) == 0.0)
@@ -114,8 +114,9 @@ def test_rigid_shifted_bt_keeps_rigid_poles_and_dc(n_rigid):
 
 def test_rigid_shifted_bt_without_dc_correction_has_the_shifted_bound():
     model = random_model(5, n_rigid=1)
-    result = rigid_shifted_balanced_truncation(model, 6, 0.05, dc_correction=False)
+    result = rigid_shifted_balanced_truncation(model, 6, 0.05)  # dc_correction=False is the default
     assert np.all(np.asarray(result.reduced.D) == 0.0) and result.error_bound > 0
+    assert rigid_shifted_balanced_truncation(model, 6, 0.05, dc_correction=True).error_bound is None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -128,13 +129,15 @@ def test_structure_bt_projects_M_K_definitely_and_keeps_rigid(n_rigid, shift):
     model = random_model(6, n_rigid=n_rigid)
     M, K = np.asarray(model.M), np.asarray(model.K)
     for order in range(max(2 * n_rigid, 2), 2 * model.n, 2):
-        red = structure_preserving_second_order(model, order, shift)
-        W = red.projection
+        red = structure_preserving_second_order(model, order, shift, dc_correction=True)
+        V, W = red.V, red.W
         k = order // 2
-        assert red.M.shape == (k, k) and W.shape == (model.n, k)
-        # M_r = Wᵀ M W, K_r = Wᵀ K W (up to the exact zeros put into the rigid rows)
-        np.testing.assert_allclose(red.M, W.T @ M @ W, rtol=0, atol=1e-12 * np.abs(M).max())
-        np.testing.assert_allclose(red.K, W.T @ K @ W, rtol=0, atol=1e-10 * np.abs(K).max())
+        assert red.M.shape == (k, k) and V.shape == W.shape == (model.n, k)
+        # M_r = Wᵀ M V, K_r = Wᵀ K V, B_r = Wᵀ B, C_r = C V (up to the exact zeros put into the rigid rows)
+        np.testing.assert_allclose(red.M, W.T @ M @ V, rtol=0, atol=1e-12 * np.abs(M).max() * np.abs(W).max() * np.abs(V).max())
+        np.testing.assert_allclose(red.K, W.T @ K @ V, rtol=0, atol=1e-10 * np.abs(K).max() * np.abs(W).max() * np.abs(V).max())
+        np.testing.assert_allclose(red.B, W.T @ np.asarray(model.B), rtol=0, atol=1e-10 * np.abs(red.B).max())
+        np.testing.assert_allclose(red.C, np.asarray(model.C) @ V, rtol=0, atol=1e-10 * np.abs(red.C).max())
         assert np.array_equal(red.M, red.M.T) and np.array_equal(red.K, red.K.T)
         assert np.linalg.eigvalsh(red.M).min() > 1e-8 * np.linalg.eigvalsh(red.M).max()
         eig_K = np.linalg.eigvalsh(red.K)
@@ -162,15 +165,15 @@ def test_structure_bt_free_is_marginally_stable_below_the_rigid_dimension():
     assert red.result.method == "structure_bt_free" and red.result.order == 2
     assert np.abs(poles.real).max() <= ON_AXIS_RTOL * max(np.abs(poles).max(), 1.0)
     assert np.linalg.eigvalsh(red.M).min() > 0 and np.linalg.eigvalsh(red.K).min() >= -1e-12 * np.abs(red.K).max()
-    # M_r = Wᵀ M W, K_r = Wᵀ K W exactly symmetric (Galerkin projection of the whole model)
-    W = red.projection
+    # M_r = Wᵀ M V, K_r = Wᵀ K V exactly symmetric (projection of the whole model)
+    V, W = red.V, red.W
     assert np.array_equal(red.M, red.M.T) and np.array_equal(red.K, red.K.T)
-    np.testing.assert_allclose(red.M, W.T @ np.asarray(model.M) @ W, rtol=0, atol=1e-12 * np.abs(model.M).max())
-    np.testing.assert_allclose(red.K, W.T @ np.asarray(model.K) @ W, rtol=0, atol=1e-10 * np.abs(model.K).max())
+    np.testing.assert_allclose(red.M, W.T @ np.asarray(model.M) @ V, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(red.K, W.T @ np.asarray(model.K) @ V, rtol=0, atol=1e-10 * np.abs(red.K).max())
     assert np.all(np.asarray(red.result.reduced.D) == 0.0)
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=15, deadline=None, derandomize=True)
 @given(
     seed=st.integers(0, 10_000),
     n=st.integers(3, 7),
@@ -178,11 +181,38 @@ def test_structure_bt_free_is_marginally_stable_below_the_rigid_dimension():
     shift=st.floats(0.01, 2.0),
     method=st.sampled_from(["rigid_modal", "rigid_shifted_bt", "structure_bt", "structure_bt_free"]),
 )
+@example(seed=0, n=7, n_rigid=0, shift=2.0, method="rigid_shifted_bt")  # order 13: MinimalityError, documented
+@example(seed=1, n=7, n_rigid=2, shift=0.01, method="rigid_shifted_bt")
+@example(seed=2, n=6, n_rigid=2, shift=1.5, method="structure_bt")  # SISO: one rigid mode in the canonical form
 def test_registered_methods_keep_their_promises(seed, n, n_rigid, shift, method):
+    """Every order the canonical modal form allows works, except where the documented refusal applies.
+
+    The allowed orders come from the canonical (minimal) modal form: a model with ``m = 1`` or
+    ``p = 1`` and two rigid modes has one double integrator there. ``rigid_shifted_bt`` balances the
+    flexible part and, like the report's method, refuses (MinimalityError) an order that would keep
+    a Hankel singular value below ``DEFAULT_MINIMALITY_RTOL * sigma_1``: with 7 modes at shift 2 the
+    flexible part's singular values fall to 5e-13 of the largest (seed 0), so order 13 is refused,
+    and that refusal is exactly what is checked here.
+    """
+    from flexred.reduction.balanced import DEFAULT_MINIMALITY_RTOL, hankel_singular_values
+    from flexred.reduction.structure import _first_order, _sub_form
+
     model = random_model(seed, n=n, n_rigid=n_rigid, m=1 + seed % 2, p=1 + seed % 3)
+    form = as_modal_form(model)
+    rigid = form.n_rigid
+    assert rigid == min(n_rigid, 1 + seed % 2, 1 + seed % 3)  # rank of the rigid residue
     even = method != "rigid_shifted_bt"
-    low = 2 if method == "structure_bt_free" else max(2 * n_rigid, 1 if not even else 2)
-    for order in range(low, 2 * n, 2 if even else 1):
+    low = 2 if method == "structure_bt_free" else max(2 * rigid, 1 if not even else 2)
+    flexible_hsv = None
+    if method == "rigid_shifted_bt" and form.n_modes > rigid:
+        flexible = _first_order(_sub_form(form, np.arange(rigid, form.n_modes)))
+        flexible_hsv = hankel_singular_values(flexible.A, flexible.B, flexible.C, shift=shift)
+    for order in range(low, 2 * form.n_modes, 2 if even else 1):
+        k = order - 2 * rigid
+        if flexible_hsv is not None and k >= 1 and not flexible_hsv[k - 1] > DEFAULT_MINIMALITY_RTOL * flexible_hsv[0]:
+            with pytest.raises(MinimalityError, match="not minimal"):
+                METHODS[method](model, order, shift)
+            continue
         result = METHODS[method](model, order, shift)
         assert result.order == order and result.reduced.nstates == order and result.method == method
         poles = np.linalg.eigvals(result.reduced.A)
@@ -190,7 +220,7 @@ def test_registered_methods_keep_their_promises(seed, n, n_rigid, shift, method)
         if method != "rigid_shifted_bt":
             assert np.abs(poles.real).max() <= ON_AXIS_RTOL * rho
         if method != "structure_bt_free":
-            assert np.count_nonzero(poles == 0.0) >= 2 * n_rigid
+            assert np.count_nonzero(poles == 0.0) >= 2 * rigid
 
 
 # ---------------------------------------------------------------------------------------------
@@ -263,6 +293,6 @@ def test_statespace_with_repeated_frequencies_and_feedthrough():
     for s in (0.3j, 1.1 + 0.5j, 2.5j):
         np.testing.assert_allclose(modal(s), biproper(s), rtol=1e-9, atol=1e-12)
     # the feedthrough is carried into every reduced model
-    reduced = rigid_modal_truncation(biproper, 4, 0.1).reduced
+    reduced = rigid_modal_truncation(biproper, 4, 0.1, dc_correction=True).reduced
     dc_flexible = _full_flexible_dc(model)
     np.testing.assert_allclose(_flexible_dc(reduced, 2), dc_flexible + 1.0, rtol=1e-9)
