@@ -31,6 +31,15 @@ new entry of that name is written.
 The cache directory is ``$FLEXRED_CACHE_DIR`` if set, otherwise the platform's user cache
 directory (``$XDG_CACHE_HOME/flexred`` or ``~/.cache/flexred`` on Linux,
 ``~/Library/Caches/flexred`` on macOS, ``%LOCALAPPDATA%\\flexred\\Cache`` on Windows).
+
+The cache holds code: the compiled library is loaded with ``casadi.external`` and the numpy
+evaluator is executed, and the checksums live beside them, so they detect corruption, not
+tampering. Whoever can write the cache can run code in every flexred process that uses it, so
+(on POSIX, as ssh does with its keys) the cache directory, its model and entry directories and
+every file read from them must be owned by the current user and not writable by group or others,
+and the directories above it must be owned by the user or root and not writable by group or
+others unless sticky (like ``/tmp``); otherwise :class:`CacheError` says what to fix
+(:func:`check_trusted`). The directories flexred creates get mode ``0o700``.
 """
 
 from __future__ import annotations
@@ -38,6 +47,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import stat
 import sys
 import tempfile
 import time
@@ -79,6 +89,8 @@ __all__ = [
     "load_artefact",
     "load_verified",
     "atomic_write",
+    "check_trusted",
+    "make_private_dirs",
 ]
 
 #: format of the cache (2: one directory per key; 1: one manifest per model name, ignored)
@@ -110,6 +122,8 @@ def resolve_cache_dir(cache_dir: str | os.PathLike | None = None) -> Path:
     ------
     FlexredValueError
         ``cache_dir`` (or ``$FLEXRED_CACHE_DIR``) exists but is not a directory, or is empty.
+    CacheError
+        The directory or one above it fails :func:`check_trusted`.
     """
     if cache_dir is None:
         env = os.environ.get("FLEXRED_CACHE_DIR")
@@ -125,6 +139,90 @@ def resolve_cache_dir(cache_dir: str | os.PathLike | None = None) -> Path:
     path = path.expanduser()
     if path.exists() and not path.is_dir():
         raise FlexredValueError(f"{origin} = {str(path)!r} exists but is not a directory; give a directory path")
+    try:
+        check_trusted(path, ancestors=True)
+    except CacheError as exc:
+        raise CacheError(f"{origin} = {str(path)!r}: {exc}") from None
+    return path
+
+
+def _fix_hint(path: Path) -> str:
+    return (
+        f"the cache holds code that flexred executes; fix: chmod go-w {path} (and check who changed it), "
+        "or use a cache directory that only you can write (FLEXRED_CACHE_DIR=DIR or --cache-dir DIR)"
+    )
+
+
+def _untrusted_reason(path: Path, *, ancestor: bool) -> str | None:
+    """Why ``path`` cannot be trusted, or None (POSIX only; see :func:`check_trusted`)."""
+    if os.name != "posix":
+        return None
+    try:
+        info = os.stat(path)
+    except (FileNotFoundError, NotADirectoryError):
+        return None  # nothing there to trust or distrust (creating it will fail or be private)
+    except OSError as exc:
+        return f"cannot be checked ({exc})"
+    uid = os.getuid()
+    owners = (uid, 0) if ancestor else (uid,)
+    if info.st_uid not in owners:
+        allowed = "you or root" if ancestor else "you"
+        return f"is owned by uid {info.st_uid}, not by {allowed} (uid {uid})"
+    mode = stat.S_IMODE(info.st_mode)
+    sticky_dir = stat.S_ISDIR(info.st_mode) and mode & stat.S_ISVTX
+    if mode & 0o022 and not (ancestor and sticky_dir):
+        who = " and ".join(w for w, bit in (("group", 0o020), ("others", 0o002)) if mode & bit)
+        return f"is writable by {who} (mode {mode:#o})"
+    return None
+
+
+def check_trusted(path: str | os.PathLike, *, ancestors: bool = False) -> None:
+    """Refuse a cache path that someone else could have written.
+
+    Parameters
+    ----------
+    path : path-like
+        A directory or file of the cache (a missing path passes: flexred creates it privately).
+    ancestors : bool
+        Also check every existing directory above ``path`` (owned by the user or root, not
+        writable by group or others unless sticky).
+
+    Raises
+    ------
+    CacheError
+        ``path`` is not owned by the current user or is writable by group or others, or an
+        ancestor fails its check; the message names the path and the fix.
+    """
+    path = Path(os.path.abspath(path))
+    reason = _untrusted_reason(path, ancestor=False)
+    if reason is not None:
+        raise CacheError(f"refusing to use the flexred cache: {path} {reason}; {_fix_hint(path)}")
+    if ancestors:
+        for parent in path.parents:
+            reason = _untrusted_reason(parent, ancestor=True)
+            if reason is not None:
+                raise CacheError(
+                    f"refusing to use the flexred cache {path}: the directory above it, {parent}, {reason}; "
+                    f"{_fix_hint(parent)}"
+                )
+
+
+def make_private_dirs(path: str | os.PathLike) -> Path:
+    """Create ``path`` and any missing parents with mode ``0o700``; return it (existing ones are left)."""
+    path = Path(path)
+    missing = []
+    probe = path
+    while not probe.exists():
+        missing.append(probe)
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    for directory in reversed(missing):
+        try:
+            os.mkdir(directory, 0o700)
+        except FileExistsError:
+            continue
+        os.chmod(directory, 0o700)  # whatever the umask
     return path
 
 
@@ -151,7 +249,7 @@ def _sha256_file(path: Path) -> str:
 def atomic_write(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same directory and :func:`os.replace`."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_private_dirs(path.parent)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as handle:
@@ -416,6 +514,11 @@ def read_manifest(
     damaged (its metadata does not match its ``metadata_sha256``).
 
     ``key`` defaults to the most recently used entry of ``name`` (:func:`read_latest`).
+
+    Raises
+    ------
+    CacheError
+        The model or entry directory or the manifest fails :func:`check_trusted`.
     """
     root = resolve_cache_dir(cache_dir)
     if key is None:
@@ -424,6 +527,8 @@ def read_manifest(
             return None
         key = latest.key
     path = _entry_dir(root, name, key) / "manifest.json"
+    for trusted in (path.parent.parent, path.parent, path):
+        check_trusted(trusted)
     try:
         manifest = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError, UnicodeDecodeError):
@@ -537,9 +642,12 @@ def load_verified(kind: str, path: Path, manifest: Mapping):
     Raises
     ------
     CacheError
-        The file is missing, its checksum differs from the manifest's, or it does not load.
+        The file is missing, its checksum differs from the manifest's, it does not load, or it or
+        its directory fails :func:`check_trusted` (the checksum detects damage, not tampering).
     """
     path = Path(path)
+    check_trusted(path.parent)
+    check_trusted(path)
     record = manifest.get("artefacts", {}).get(kind, {})
     try:
         digest = _sha256_file(path)
@@ -559,6 +667,7 @@ def _verified_paths(manifest: Mapping, directory: Path, load: bool) -> dict[str,
         path = directory / str(record.get("file", ""))
         if path.parent != directory or not path.is_file():
             continue
+        check_trusted(path)
         try:
             if _sha256_file(path) != record.get("sha256"):
                 continue
@@ -718,9 +827,11 @@ def ensure_entry(
     compile_error = None
     function = None
     try:
-        directory.mkdir(parents=True, exist_ok=True)
+        make_private_dirs(directory)
     except OSError as exc:
         raise CacheError(f"cannot create the cache directory {directory}: {exc}") from exc
+    for trusted in (directory.parent, directory):
+        check_trusted(trusted)
 
     def record(kind: str, path: Path) -> None:
         manifest["artefacts"][kind] = {"file": path.name, "sha256": _sha256_file(path)}
@@ -750,6 +861,7 @@ def ensure_entry(
                 except compiler.CompilerUnavailableError as exc:
                     compile_error = str(exc)
                 else:
+                    os.chmod(path, 0o755)  # the compiler's mode follows the umask (0o775 under umask 002)
                     record(kind, path)
                 timings["compile"] = time.perf_counter() - start
         if rebuilt or manifest != previous:  # leave a current manifest untouched (concurrent readers)
