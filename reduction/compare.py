@@ -539,9 +539,24 @@ def _reduce(case: CompareCase, method: str, order: int):
     return result.reduced
 
 
+def _case_tasks(case: CompareCase, methods: Sequence[str], orders: Sequence[int] | None) -> int:
+    """Number of rows :func:`compare_case` computes (for the progress bar)."""
+    orders = list(range(1, case.n_states)) if orders is None else list(orders)
+    count = 0
+    for method in methods:
+        if method == "printed":
+            count += int(case.printed is not None and case.printed_order in orders)
+        else:
+            count += len(orders)
+    return count
+
+
 def compare_case(case: CompareCase, *, methods: Sequence[str] = ALL_METHODS, orders: Sequence[int] | None = None,
-                 with_bound: bool = True) -> list[CompareRow]:
-    """Rows for every method and order of one case (failures included, with their reason)."""
+                 with_bound: bool = True, progress=None) -> list[CompareRow]:
+    """Rows for every method and order of one case (failures included, with their reason).
+
+    ``progress``: an object with ``update(n)`` (a tqdm bar) told of every finished row, or None.
+    """
     A_full = np.asarray(system_arrays(case.full, "full")[0])
     full_poles = np.linalg.eigvals(A_full)
     rho = float(np.abs(full_poles).max())
@@ -556,25 +571,30 @@ def compare_case(case: CompareCase, *, methods: Sequence[str] = ALL_METHODS, ord
             if order in orders:
                 rows.append(_measure(case, "printed", order, case.printed, rho, n_zero, with_bound,
                                      poles=case.printed_poles))
+                if progress is not None:
+                    progress.update(1)
             continue
         for order in orders:
             try:
                 reduced = _reduce(case, method, order)
             except (FlexredValueError, np.linalg.LinAlgError) as exc:
                 rows.append(CompareRow(case.name, method, order, status=f"failed: {exc}"))
-                continue
-            rows.append(_measure(case, method, order, reduced, rho, n_zero, with_bound))
+            else:
+                rows.append(_measure(case, method, order, reduced, rho, n_zero, with_bound))
+            if progress is not None:
+                progress.update(1)
     return rows
 
 
 def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] = ALL_METHODS,
                    orders: Sequence[int] | None = None, with_bound: bool = True,
                    use_sweep_module: bool = True, sweep_theta2=SWEEP_THETA2,
-                   sweep_theta3=SWEEP_THETA3) -> tuple[list[CompareCase], list[CompareRow]]:
+                   sweep_theta3=SWEEP_THETA3, progress: bool = False) -> tuple[list[CompareCase], list[CompareRow]]:
     """Build the cases and compare; returns ``(cases, rows)``.
 
     ``sweep_theta2``, ``sweep_theta3``: the grid [deg] searched for the ``sweep`` case's
-    configuration (see :func:`sweep_worst_configuration`).
+    configuration (see :func:`sweep_worst_configuration`). ``progress``: show a tqdm bar on
+    stderr (one step per case built and per row computed).
 
     Raises
     ------
@@ -591,12 +611,26 @@ def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] 
 
         parse_axis(sweep_theta2, "sweep_theta2")
         parse_axis(sweep_theta3, "sweep_theta3")
-    cases = [build_case(name, use_sweep_module=use_sweep_module, sweep_theta2=sweep_theta2, sweep_theta3=sweep_theta3)
-             for name in names]
+    import sys
+
+    from tqdm import tqdm
+
+    with tqdm(total=len(names), desc="compare: building cases", unit="case", file=sys.stderr,
+              disable=not progress, leave=False) as bar:
+        cases = []
+        for name in names:
+            bar.set_postfix_str(name)
+            cases.append(build_case(name, use_sweep_module=use_sweep_module, sweep_theta2=sweep_theta2,
+                                    sweep_theta3=sweep_theta3))
+            bar.update(1)
+    case_orders = {case.name: None if orders is None else [r for r in orders if 1 <= r < case.n_states] for case in cases}
+    total = sum(_case_tasks(case, methods, case_orders[case.name]) for case in cases)
     rows: list[CompareRow] = []
-    for case in cases:
-        case_orders = None if orders is None else [r for r in orders if 1 <= r < case.n_states]
-        rows += compare_case(case, methods=methods, orders=case_orders, with_bound=with_bound)
+    with tqdm(total=total, desc="compare", unit="model", file=sys.stderr, disable=not progress) as bar:
+        for case in cases:
+            bar.set_postfix_str(case.name)
+            rows += compare_case(case, methods=methods, orders=case_orders[case.name], with_bound=with_bound,
+                                 progress=bar)
     return cases, rows
 
 

@@ -187,6 +187,35 @@ def test_outdir_and_json_paths_are_checked(tmp_path, capsys):
     a_file = tmp_path / "file"
     a_file.write_text("x")
     assert main(["reproduce", "example1", "--outdir", str(a_file)]) == 2
-    assert "--outdir must be a directory" in capsys.readouterr().err
+    assert "--outdir" in (err := capsys.readouterr().err) and "is an existing file" in err
     assert main(["reproduce", "example1", "--json", str(tmp_path)]) == 2
-    assert "--json must be a file path" in capsys.readouterr().err
+    assert "--json" in (err := capsys.readouterr().err) and "is a directory" in err
+
+
+def test_figure3_error_numbers_are_pinned_and_recomputed_independently(example1_run):
+    """Figure 3's errors max|y - y_r| / max|y| (full model in the denominator) on [0, 1], [0, 50], [0, 200].
+
+    Pinned at the digits the command prints (5.0 %, 2.5 %, 118 %) and recomputed here with
+    python-control's simulation of the tenth-order realization and of the reduced H_r from the JSON
+    (independent of the command's responses); swapping full and reduced changes them.
+    """
+    import control
+    import numpy as np
+
+    from flexred.models.one_link import report_tenth_order_model
+
+    status, _, json_path = example1_run
+    assert status == 0
+    numbers = json.loads(json_path.read_text())["example1"]
+    errors = numbers["figure_errors"]
+    assert [round(100 * errors[h]["relative_error"], 1) for h in ("1", "50")] == [5.0, 2.5]
+    assert round(100 * errors["200"]["relative_error"]) == 118
+    full = report_tenth_order_model("printed").to_statespace()
+    reduced = control.tf(numbers["reduced"]["num"], numbers["reduced"]["den"])
+    for horizon in ("1", "50", "200"):
+        t = np.linspace(0.0, float(horizon), 1201)
+        y = np.squeeze(control.step_response(full, T=t).outputs)
+        y_r = np.squeeze(control.step_response(reduced, T=t).outputs)
+        relative = np.abs(y - y_r).max() / np.abs(y).max()
+        assert errors[horizon]["relative_error"] == pytest.approx(relative, rel=1e-5), horizon
+        assert errors[horizon]["max_abs_full"] == pytest.approx(np.abs(y).max(), rel=1e-6), horizon

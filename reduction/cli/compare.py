@@ -3,16 +3,23 @@
 Prints a table per case (Example 1, Example 2, the configuration sweep's worst case) with the
 short- and long-horizon step-response errors, right-half-plane poles, whether the rigid-body
 poles are kept and the certified long-horizon bound, then whether the issue-4 target is met
-per report model; writes a PNG (error against order) and, with ``--csv``, a CSV. See
+per report model; writes, with ``--csv``, a CSV and then a PNG (error against order). See
 ``docs/compare.md``.
+
+The output paths are checked before any work (bad input: exit status 2); the files are written
+before the table is printed, so ``flexred compare --csv r.csv | head`` still writes them, and a
+closed pipe ends the printing quietly. Progress goes to stderr (tqdm), off with ``--quiet``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 import time
 
 from flexred.models.errors import FlexredValueError
+from flexred.reduction.cli._paths import check_output_file, write_failed
 
 
 def _names(text: str, allowed, what: str) -> list[str]:
@@ -61,6 +68,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--csv", metavar="PATH", default=None, help="also write the rows as CSV to PATH")
     parser.add_argument("--png", metavar="PATH", default="flexred_compare.png",
                         help="figure: error against order per method (default: %(default)s)")
+    parser.add_argument("--no-png", action="store_true", help="do not draw the figure")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     parser.add_argument("--no-bound", action="store_true", help="skip the certified bounds (faster)")
     parser.add_argument("--certified-shift", action="store_true",
                         help="also run the report's method at the shift minimizing the certified long-horizon bound "
@@ -76,6 +85,19 @@ def register(subparsers) -> argparse.ArgumentParser:
     return parser
 
 
+def _print_quietly_on_broken_pipe(lines) -> None:
+    """Print ``lines``; if the reader closed the pipe (``| head``), stop without a traceback."""
+    try:
+        for line in lines:
+            print(line)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # Python flushes stdout again at exit; point it at /dev/null so that flush cannot fail
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+
+
 def run(args: argparse.Namespace) -> int:
     from flexred.reduction import compare
 
@@ -85,17 +107,30 @@ def run(args: argparse.Namespace) -> int:
     if args.certified_shift and compare.CERTIFIED_SHIFT_METHOD not in methods:
         methods = (*methods, compare.CERTIFIED_SHIFT_METHOD)
     orders = None if args.orders is None else _orders(args.orders)
+    png = None if args.no_png or not args.png else check_output_file(args.png, "--png")
+    csv_path = None if args.csv is None else check_output_file(args.csv, "--csv")
     cases, rows = compare.run_comparison(
         examples, methods=methods, orders=orders, with_bound=not args.no_bound, use_sweep_module=not args.own_grid,
-        sweep_theta2=args.sweep_theta2, sweep_theta3=args.sweep_theta3,
+        sweep_theta2=args.sweep_theta2, sweep_theta3=args.sweep_theta3, progress=not args.quiet,
     )
-    print(compare.format_table(cases, rows))
-    print(compare.format_targets(compare.target_lines(rows)))
-    if args.png:
-        compare.plot_comparison(cases, rows, args.png)
-        print(f"figure: {args.png}")
-    if args.csv:
-        compare.write_csv(rows, args.csv)
-        print(f"csv: {args.csv}")
-    print(f"time: {time.perf_counter() - start:.1f} s")
+    written = []
+    for option, path, write in (("--csv", csv_path, compare.write_csv), ("--png", png, compare.plot_comparison)):
+        if path is None:
+            continue
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            if option == "--csv":
+                write(rows, path)
+            else:
+                write(cases, rows, path)
+        except OSError as exc:
+            print(write_failed("compare", option, path, exc), file=sys.stderr)
+            return 1
+        written.append(f"{'csv' if option == '--csv' else 'figure'}: {path}")
+    _print_quietly_on_broken_pipe([
+        compare.format_table(cases, rows),
+        compare.format_targets(compare.target_lines(rows)),
+        *written,
+        f"time: {time.perf_counter() - start:.1f} s",
+    ])
     return 0

@@ -4,6 +4,12 @@ Each example is a module ``flexred.reduction.reproduce.exampleN`` with ``reprodu
 ``format_text(result) -> str``. The modules are found at run time, so an example whose module is
 not (yet) installed is reported as unavailable instead of breaking the command. The JSON keys are
 documented in ``docs/reproduce.md``.
+
+A module may also define ``reproduced(result) -> (bool, str)``: whether the computed numbers still
+reproduce the report's printed ones, and a one-line summary. The command prints every comparison
+and then exits with status 1 if any example no longer reproduces the print (for instance after an
+edit of the energies), 0 if all do; bad ``--outdir`` / ``--json`` paths are refused before any
+work (status 2), a failure while writing gives status 1.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from flexred.models.errors import FlexredError, FlexredValueError
+from flexred.reduction.cli._paths import check_output_dir, check_output_file, write_failed
 
 #: Examples of the report; modules ``flexred.reduction.reproduce.<name>``.
 KNOWN_EXAMPLES: tuple[str, ...] = ("example1", "example2")
@@ -153,13 +160,12 @@ def run(args: argparse.Namespace) -> int:
         if name not in names:
             raise FlexredValueError(f"EXAMPLE must be one of {', '.join(names)}, got {name!r}")
 
-    outdir = Path(args.outdir)
-    if outdir.exists() and not outdir.is_dir():
-        raise FlexredValueError(f"--outdir must be a directory, got {str(outdir)!r}, which is an existing file")
-    if args.json is not None and Path(args.json).is_dir():
-        raise FlexredValueError(f"--json must be a file path, got {str(args.json)!r}, which is a directory")
+    outdir = check_output_dir(args.outdir, "--outdir")
+    if args.json is not None:
+        check_output_file(args.json, "--json")
 
     results: dict[str, dict] = {}
+    not_reproduced: list[str] = []
     status = 0
     for name in requested:
         if not explicit and not is_available(name):
@@ -181,13 +187,33 @@ def run(args: argparse.Namespace) -> int:
             print(f"flexred reproduce: error: {name}: {exc}", file=sys.stderr)
             status = 1
             continue
+        except OSError as exc:  # e.g. the disk filled up while the figure was written
+            print(write_failed("reproduce", "--outdir", outdir, exc), file=sys.stderr)
+            return 1
         results[name] = result
         print(f"== {name} ==")
         print(module.format_text(result))
+        verdict = getattr(module, "reproduced", None)
+        if callable(verdict):
+            ok, summary = verdict(result)
+            print(f"{name}: {'reproduces' if ok else 'does NOT reproduce'} the report's printed numbers ({summary})")
+            if not ok:
+                not_reproduced.append(f"{name} ({summary})")
         print()
     if not results:
         raise FlexredValueError("no example could be run")
     if args.json is not None:
-        write_json_atomically(args.json, results)
+        try:
+            write_json_atomically(args.json, results)
+        except OSError as exc:
+            print(write_failed("reproduce", "--json", args.json, exc), file=sys.stderr)
+            return 1
         print(f"JSON written to {args.json}")
+    if not_reproduced:
+        print(
+            "flexred reproduce: error: the computed numbers no longer reproduce the report's printed ones: "
+            + "; ".join(not_reproduced),
+            file=sys.stderr,
+        )
+        return 1
     return status

@@ -47,6 +47,7 @@ __all__ = [
     "simplest_decimal",
     "step_responses",
     "reproduce",
+    "reproduced",
     "format_text",
     "FIGURE_NAME",
 ]
@@ -494,6 +495,24 @@ def reproduce(outdir: Path) -> dict:
         "figure": str(figure_path),
         "figure_errors": figure,
     }
+
+
+def reproduced(result: dict) -> tuple[bool, str]:
+    """Whether :func:`reproduce`'s result still reproduces the printed reduced model ``H_r``.
+
+    The criterion: every one of the four printed coefficients of ``H_r`` (section 4, 5
+    significant digits) is matched at the recovered shift. Table 1's printed roots are the input
+    of the full model (their own errata are in ``docs/errata.md``), so they are not part of it.
+
+    Returns
+    -------
+    (bool, str)
+        The verdict and a one-line summary, e.g. ``"4/4 printed H_r coefficients at 5 digits"``.
+    """
+    matches = list(result["reduced"]["matches"])
+    return all(matches) and len(matches) == len(COEFFICIENT_NAMES), (
+        f"{sum(bool(m) for m in matches)}/{len(COEFFICIENT_NAMES)} printed H_r coefficients at their printed 5 digits"
+    )
 
 
 def _fmt_interval(interval) -> str:

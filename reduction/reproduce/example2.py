@@ -61,6 +61,7 @@ __all__ = [
     "step_responses",
     "plot_step_responses",
     "reproduce",
+    "reproduced",
     "format_text",
 ]
 
@@ -487,6 +488,27 @@ def reproduce(outdir) -> dict:
         "cross_check": cross_check,
         "figure": str(fig),
     }  # fmt: skip
+
+
+def reproduced(result: dict) -> tuple[bool, str]:
+    """Whether :func:`reproduce`'s result still reproduces every printed coefficient of Example 2.
+
+    The criterion: all printed coefficients of NUM/DEN (full model, 19) and NR/DENR (reduced
+    model, 53) are reproduced at their printed digits, and every unprinted power vanishes. The
+    numbers come from the generated model (``flexred.codegen.load("radial")``, i.e. the energies),
+    so an edit of the energies that changes the model shows here.
+
+    Returns
+    -------
+    (bool, str)
+    """
+    parts, ok = [], True
+    for key, title in (("full", "NUM/DEN"), ("reduced", "NR/DENR")):
+        s = result[key]["summary"]
+        ok &= s["matched"] == s["printed_coefficients"] and s["structural_zeros_ok"] == s["structural_zeros"]
+        parts.append(f"{title} {s['matched']}/{s['printed_coefficients']} printed coefficients, "
+                     f"{s['structural_zeros_ok']}/{s['structural_zeros']} unprinted powers vanish")
+    return bool(ok), "; ".join(parts)
 
 
 def _poly_str(coefs) -> str:
