@@ -36,7 +36,7 @@ import numpy as np
 from flexred.reduction.sweep import sweep
 
 SHIFT, ORDER = 0.2, 7
-ds = sweep("radial", theta2="0:90:4", theta3="0:180:37", order=ORDER, shift=SHIFT, progress=False)
+ds = sweep("radial", theta2="0:90:4", theta3="0:180:37", order=ORDER, shift=SHIFT, method="shifted_bt", progress=False)
 print(ds.attrs["model"], dict(ds.sizes))
 print("parameters:", ds.attrs["parameters_json"])
 

@@ -3,7 +3,9 @@ r"""The configuration sweep: reduce the manipulator's linear model over a grid o
 The linearized models of the manipulator, :math:`M(θ) q'' + K(θ) q = B u`, :math:`y = C q`,
 depend on the joint angles. :func:`sweep` evaluates ``M`` and ``K`` for the whole grid in one
 batched call of the generated functions (:func:`flexred.codegen.load`), reduces every configuration
-with shifted balanced truncation (or another registered method, :mod:`flexred.reduction.methods`) at a
+with the structure-preserving method ``structure_bt`` (poles on the jω axis by construction; the
+report's shifted balanced truncation ``shifted_bt`` or another registered method,
+:mod:`flexred.reduction.methods`, is one argument away) at a
 fixed order or at the smallest order whose bound meets a tolerance, and returns the results as
 an :class:`xarray.Dataset` with named dimensions, units and attributes. With ``out=`` the
 results are stored incrementally (atomic chunk files in ``<out>.partial/``), so a killed sweep
@@ -22,7 +24,7 @@ layout (:mod:`~flexred.reduction.sweep_dataset`) and the summary (:mod:`~flexred
 Examples
 --------
 >>> from flexred.reduction.sweep import sweep                                    # doctest: +SKIP
->>> ds = sweep("radial", theta2=[0.0], theta3="0:180:37", order=7, shift=0.2)  # doctest: +SKIP
+>>> ds = sweep("radial", theta2=[0.0], theta3="0:180:37", order=6, shift=0.2)  # doctest: +SKIP
 >>> ds.hsv.sel(theta2=0.0, theta3=60.0).values                           # doctest: +SKIP
 """
 
@@ -53,6 +55,7 @@ from flexred.reduction.sweep_grid import AngleAxis, SweepSpec, parse_axis
 from flexred.reduction.sweep_plan import (  # noqa: F401
     AUTO_SERIAL_SECONDS,
     DEFAULT_CHUNK_SIZE,
+    DEFAULT_METHOD,
     EXECUTOR_CHOICES,
     MODEL_NAMES,
     _choose_executor,
@@ -69,6 +72,7 @@ from flexred.reduction.sweep_summary import plot_summary, summary_lines
 __all__ = [
     "MODEL_NAMES",
     "FAST_METHOD",
+    "DEFAULT_METHOD",
     "AngleAxis",
     "SweepSpec",
     "parse_axis",
@@ -90,10 +94,11 @@ def sweep(
     tol: float | None = None,
     shift: float = 0.2,
     params: Any = None,
-    method: str = FAST_METHOD,
+    method: str = DEFAULT_METHOD,
     horizon: float | None = 5.0,
     n_time: int = 501,
     certificate: bool = False,
+    dc_correction: bool = False,
     out: str | os.PathLike | None = None,
     executor: str = "auto",
     scheduler: Any = None,
@@ -114,8 +119,10 @@ def sweep(
         Fixed base angle [deg] (no model depends on it: there is no gravity, so turning the
         whole arm about the first joint's axis changes nothing).
     order : int, optional
-        Order of every reduced model, ``1 ≤ order < 2n``. Default: ``2n - 1`` when ``tol`` is
-        not given either (as Example 2 reduces 8 states to 7).
+        Order of every reduced model, ``1 ≤ order < 2n`` (even for the second-order methods such
+        as ``structure_bt``). Default when ``tol`` is not given either: the largest order the method
+        accepts, ``2n - 2`` for ``structure_bt``, ``2n - 1`` for ``shifted_bt`` (as Example 2
+        reduces 8 states to 7).
     tol : float, optional
         Instead of ``order``: the smallest order with bound ``2 Σ_{k>r} σ_k ≤ tol`` per
         configuration (``2n`` where no smaller order meets it); results padded with NaN.
@@ -124,8 +131,16 @@ def sweep(
     params : parameter set, mapping or array, optional
         Model parameters; default: :mod:`flexred.models.manipulator.parameters`' default set.
     method : str
-        A method of :mod:`flexred.reduction.methods`; ``"shifted_bt"`` runs on the batched kernel
+        A method of :mod:`flexred.reduction.methods`. Default ``"structure_bt"`` (structure
+        preserving: the reduced model is again ``M_r q'' + K_r q = B_r u``, marginally stable by
+        construction); ``"shifted_bt"`` (the report's method) runs on the batched kernel
         :mod:`flexred.reduction.sweep_kernel`, other methods once per configuration.
+    dc_correction : bool
+        For the methods with a DC correction (``structure_bt``, ``rigid_modal``,
+        ``rigid_shifted_bt``): add the feedthrough ``D`` that restores the DC gain of the flexible
+        part. Default False: the reduced model stays strictly proper, as the plant is (a controller
+        designed on a model with ``D != 0`` can destabilize the full plant). Recorded in the
+        attribute ``dc_correction``.
     horizon : float or None
         Step-response horizon ``T > 0`` [time] of ``step_error``; None: no step responses
         (``step_error`` is NaN; the sweep is then about 2-3 times faster).
@@ -169,6 +184,7 @@ def sweep(
     settings = plan.check_settings(
         theta1=theta1, shift=shift, horizon=horizon, certificate=certificate, n_time=n_time, chunk_size=chunk_size,
         order=order, tol=tol, method=method, executor=executor, scheduler=scheduler, max_workers=max_workers,
+        dc_correction=dc_correction,
     )  # fmt: skip
     axis2, axis3 = parse_axis(theta2, "theta2"), parse_axis(theta3, "theta3")
     model = plan.resolve_model(model)

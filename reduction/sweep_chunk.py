@@ -18,11 +18,15 @@ import numpy as np
 from flexred.models.errors import FlexredError, FlexredValueError
 from flexred.reduction import sweep_kernel as kernel
 
-__all__ = ["FAST_METHOD", "RHP_RTOL", "SHARED_RESULT_ROWS", "ChunkTask", "reduce_chunk", "clear_shared_results"]
+__all__ = ["FAST_METHOD", "DC_CORRECTION_METHODS", "RHP_RTOL", "SHARED_RESULT_ROWS", "ChunkTask", "reduce_chunk", "clear_shared_results"]
 
 #: the method computed by the batched kernel :mod:`flexred.reduction.sweep_kernel`; other registered
 #: methods are called once per configuration
 FAST_METHOD = "shifted_bt"
+
+#: methods with a ``dc_correction`` option (the feedthrough that restores the DC gain of the
+#: flexible part); the sweep passes its ``dc_correction`` to them, always explicitly
+DC_CORRECTION_METHODS = frozenset({"structure_bt", "rigid_modal", "rigid_shifted_bt"})
 
 #: a reduced pole counts as right-half-plane when Re λ > RHP_RTOL · max(1, max|λ_full|). A double
 #: pole at 0 kept by the reduction is split by rounding into ±√(ε‖A_r‖) (a Jordan block; ~1e-8 for
@@ -52,6 +56,7 @@ class ChunkTask:
     n_time: int
     r_max: int
     certificate: bool = False
+    dc_correction: bool = False
 
 
 def _poles_full(modal: kernel.ModalForm) -> np.ndarray:
@@ -99,6 +104,7 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
     from flexred.reduction.methods import get_method
 
     method = get_method(task.method)
+    options = {"dc_correction": task.dc_correction} if task.method in DC_CORRECTION_METHODS else {}
     N, n2, r_max = task.M.shape[0], 2 * task.M.shape[1], task.r_max
     m, p = task.B.shape[1], task.C.shape[0]
     out = {
@@ -121,7 +127,7 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
         result = None
         for r in orders:
             try:
-                candidate = method(model, r, task.shift)
+                candidate = method(model, r, task.shift, **options)
             except FlexredError:  # fixed order: failed; tol: try the next order, keep the last result
                 if task.order is not None:
                     break

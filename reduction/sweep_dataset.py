@@ -95,6 +95,7 @@ def _assemble(spec: SweepSpec, merged: dict[str, np.ndarray], elapsed: float | N
         "horizon_units": "time",
         "n_time": spec.n_time,
         "certificate_computed": int(spec.certificate),
+        "dc_correction": int(spec.dc_correction),
         "rhp_tolerance": f"Re(pole) > {RHP_RTOL:g} * max(1, max|poles_full|)",
         "parameter_names": list(spec.parameter_names),
         "parameter_values": np.array(spec.parameter_values, dtype=float),

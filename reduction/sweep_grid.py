@@ -158,6 +158,9 @@ class SweepSpec:
         Samples on ``[0, T]``.
     certificate : bool
         Whether the certified step-error bound on ``[0, T]`` is computed per configuration.
+    dc_correction : bool
+        Whether methods with a DC correction (:data:`flexred.reduction.sweep_chunk.DC_CORRECTION_METHODS`)
+        add the feedthrough that restores the DC gain of the flexible part.
     """
 
     model: str
@@ -177,6 +180,7 @@ class SweepSpec:
     horizon: float | None
     n_time: int
     certificate: bool = False
+    dc_correction: bool = False
 
     @property
     def n_configs(self) -> int:
@@ -209,6 +213,7 @@ class SweepSpec:
             "horizon": None if self.horizon is None else float(self.horizon).hex(),
             "n_time": self.n_time,
             "certificate": self.certificate,
+            "dc_correction": self.dc_correction,
         }
 
     @property
@@ -222,6 +227,7 @@ class SweepSpec:
         return (
             f"model {self.model}, {self.theta2.degrees.size}x{self.theta3.degrees.size} angles "
             f"(theta2 {self.theta2.degrees[0]:g}..{self.theta2.degrees[-1]:g} deg, theta3 "
-            f"{self.theta3.degrees[0]:g}..{self.theta3.degrees[-1]:g} deg), {self.method}, {what}, shift {self.shift:g}"
+            f"{self.theta3.degrees[0]:g}..{self.theta3.degrees[-1]:g} deg), {self.method}"
+            f"{' with DC correction' if self.dc_correction else ''}, {what}, shift {self.shift:g}"
         )
 

@@ -18,11 +18,15 @@ from flexred.models.errors import (
     ParameterError,
 )
 from flexred.reduction.executors import EXECUTORS, local_cores
-from flexred.reduction.sweep_chunk import FAST_METHOD, ChunkTask
+from flexred.reduction.sweep_chunk import DC_CORRECTION_METHODS, FAST_METHOD, ChunkTask
 from flexred.reduction.sweep_grid import SweepSpec
 
 #: models the sweep knows by name (see :func:`flexred.codegen.load`)
 MODEL_NAMES = ("radial", "tangential", "coupled", "full13")
+
+#: the method a sweep uses unless told otherwise: structure preserving, marginally stable by
+#: construction (the report's ``shifted_bt`` is one argument away)
+DEFAULT_METHOD = "structure_bt"
 
 
 #: executors: the names of :data:`flexred.reduction.executors.EXECUTORS` and "auto"
@@ -149,7 +153,8 @@ def check_mass_stiffness(M: np.ndarray, K: np.ndarray, spec_text: str, angles_de
 
 
 
-def _check_method_gives_a_bound(method_name: str, M, K, B, C, model, shift: float, n_states: int) -> None:
+def _check_method_gives_a_bound(method_name: str, M, K, B, C, model, shift: float, n_states: int,
+                                dc_correction: bool = False) -> None:
     """Reject ``tol`` with a method that has no a-priori bound, before any work is stored.
 
     The method is called at its smallest accepted order on the first configuration (one small
@@ -164,11 +169,12 @@ def _check_method_gives_a_bound(method_name: str, M, K, B, C, model, shift: floa
     from flexred.reduction.methods import get_method
 
     method = get_method(method_name)
+    options = {"dc_correction": dc_correction} if method_name in DC_CORRECTION_METHODS else {}
     first = SecondOrderModel(M=M, K=K, B=B, C=C, coordinates=tuple(model.coordinates), inputs=tuple(model.inputs),
                              outputs=tuple(model.outputs))  # fmt: skip
     for r in range(1, n_states):
         try:
-            result = method(first, r, shift)
+            result = method(first, r, shift, **options)
         except FlexredError:
             continue
         if result.error_bound is None:
@@ -215,7 +221,8 @@ def _choose_executor(name: str, spec: SweepSpec, n_chunks: int, scheduler, count
 
 
 def check_settings(
-    *, theta1, shift, horizon, certificate, n_time, chunk_size, order, tol, method, executor, scheduler, max_workers
+    *, theta1, shift, horizon, certificate, n_time, chunk_size, order, tol, method, executor, scheduler, max_workers,
+    dc_correction=False,
 ) -> dict[str, Any]:
     """The model-independent arguments of :func:`flexred.reduction.sweep.sweep`, checked (before any work).
 
@@ -248,6 +255,12 @@ def check_settings(
     if not isinstance(method, str):
         raise FlexredTypeError(f"method must be a method name (str), got {type(method).__name__}")
     get_method(method)  # unknown names raise here, listing the known ones
+    if not isinstance(dc_correction, (bool, np.bool_)):
+        raise FlexredTypeError(f"dc_correction must be True or False, got {type(dc_correction).__name__} {dc_correction!r}")
+    if dc_correction and method not in DC_CORRECTION_METHODS:
+        raise FlexredValueError(
+            f"dc_correction=True applies to the methods {', '.join(sorted(DC_CORRECTION_METHODS))}, not {method!r}"
+        )
     if executor not in EXECUTOR_CHOICES:
         raise FlexredValueError(f"unknown executor {executor!r}; known executors: {', '.join(EXECUTOR_CHOICES)}")
     if executor == "dask" and scheduler is None:
@@ -259,7 +272,7 @@ def check_settings(
     return dict(
         theta1=float(theta1), shift=shift, horizon=horizon, certificate=bool(certificate), n_time=n_time,
         chunk_size=chunk_size, order=order, tol=tol, method=method, executor=executor, scheduler=scheduler,
-        max_workers=max_workers,
+        max_workers=max_workers, dc_correction=bool(dc_correction),
     )  # fmt: skip
 
 
@@ -316,6 +329,7 @@ def build_spec(model, axis2, axis3, params, settings: dict[str, Any]) -> SweepSp
         horizon=s["horizon"],
         n_time=s["n_time"],
         certificate=s["certificate"],
+        dc_correction=s["dc_correction"],
     )
 
 
@@ -339,7 +353,7 @@ def evaluate_grid(model, spec: SweepSpec) -> tuple[np.ndarray, np.ndarray, np.nd
     B = np.array(model.B, dtype=float)
     C = np.array(model.C, dtype=float)
     if spec.tol is not None and spec.method != FAST_METHOD:
-        _check_method_gives_a_bound(spec.method, M[0], K[0], B, C, model, spec.shift, spec.n_states)
+        _check_method_gives_a_bound(spec.method, M[0], K[0], B, C, model, spec.shift, spec.n_states, spec.dc_correction)
     return M, K, B, C
 
 
@@ -357,7 +371,7 @@ def plan_tasks(spec: SweepSpec, M, K, B, C, chunk_size: int, done: set[int]) -> 
                 chunk_id=c, indices=idx, M=np.ascontiguousarray(M[idx]), K=np.ascontiguousarray(K[idx]), B=B, C=C,
                 coordinates=spec.coordinates, inputs=spec.inputs, outputs=spec.outputs,
                 order=spec.order, tol=spec.tol, shift=spec.shift, method=spec.method, horizon=spec.horizon,
-                n_time=spec.n_time, r_max=spec.r_max, certificate=spec.certificate,
+                n_time=spec.n_time, r_max=spec.r_max, certificate=spec.certificate, dc_correction=spec.dc_correction,
             )
         )  # fmt: skip
     return tasks

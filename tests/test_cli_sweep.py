@@ -81,14 +81,19 @@ def test_no_arguments_runs_the_default_sweep_into_flexred_sweep(tmp_path):
     from flexred.reduction.sweep_store import open_sweep
 
     ds = open_sweep(out)
-    assert ds.attrs["model"] == "radial" and ds.attrs["order_requested"] == 7 and ds.attrs["shift"] == 0.2
+    assert ds.attrs["model"] == "radial" and ds.attrs["shift"] == 0.2
+    # the default method is the structure-preserving one, at the largest order it accepts, no DC correction
+    assert ds.attrs["method"] == "structure_bt" and ds.attrs["order_requested"] == 6 and ds.attrs["dc_correction"] == 0
+    assert (ds.status.values == 0).all() and (ds.n_rhp_poles.values == 0).all()
+    assert np.all(ds.D_r.values == 0.0)  # strictly proper, as the plant
     assert ds.sizes["theta2"] == 10 and ds.sizes["theta3"] == 37
     assert "configurations" in result.stdout
 
 
 @needs_radial
 def test_brief_example_and_mismatch_refusal(tmp_path):
-    args = ["--model", "radial", "--theta2", "0:90:4", "--theta3", "0:180:7", "--order", "7", "--shift", "0.2", "--out", "r.nc", "--quiet"]
+    args = ["--model", "radial", "--theta2", "0:90:4", "--theta3", "0:180:7", "--method", "shifted_bt", "--order", "7", "--shift",
+            "0.2", "--out", "r.nc", "--quiet"]
     first = _cli(*args, cwd=tmp_path)
     assert first.returncode == 0, first.stderr
     again = _cli(*args, cwd=tmp_path)  # the same sweep: done
@@ -106,7 +111,7 @@ def test_brief_example_and_mismatch_refusal(tmp_path):
 def test_radial_results_do_not_depend_on_theta2():
     from flexred.reduction.sweep import sweep
 
-    ds = sweep("radial", theta2="0:90:4", theta3="0:180:7", order=7, shift=0.2, progress=False)
+    ds = sweep("radial", theta2="0:90:4", theta3="0:180:7", order=7, shift=0.2, method="shifted_bt", progress=False)
     for var in ("hsv", "bound", "step_error", "poles_full"):
         values = ds[var].values
         ref = np.broadcast_to(values[:1], values.shape)
@@ -142,7 +147,7 @@ def test_tol_picks_the_smallest_order_whose_bound_meets_it(tol, tmp_path, capsys
     from flexred.reduction.sweep_store import open_sweep
 
     out = tmp_path / "tol.nc"
-    assert main(["sweep", "--theta2", "0", "--theta3", "0:180:7", "--tol", tol, "--shift", "0.2", "--out", str(out),
+    assert main(["sweep", "--theta2", "0", "--theta3", "0:180:7", "--tol", tol, "--shift", "0.2", "--method", "shifted_bt", "--out", str(out),
                  "--quiet"]) == 0, capsys.readouterr().err  # fmt: skip
     assert out.with_suffix(".png").is_file()  # the summary's log maps skip the zero bounds of the full order
     ds = open_sweep(out)

@@ -147,7 +147,7 @@ def test_sweep_case_uses_the_real_sweep_and_its_worst_configuration():
     assert worst.source == "flexred.reduction.sweep" and worst.n_configs == 14
     # the worst configuration is the argmax of the sweep's relative long-horizon step error
     ds = sweep("radial", theta2=TINY_THETA2, theta3=TINY_THETA3, order=SWEEP_ORDER, shift=SWEEP_SHIFT,
-               params=DEFAULT_NORMALIZED, horizon=40.0, n_time=worst.n_time, progress=False)
+               params=DEFAULT_NORMALIZED, method="shifted_bt", horizon=40.0, n_time=worst.n_time, progress=False)
     assert worst.error == float(ds.step_error_rel.max())
     assert worst.error == float(ds.step_error_rel.sel(theta2=worst.theta2, theta3=worst.theta3))
     assert worst.theta2 == 0.0  # first of the equal θ2 columns

@@ -156,7 +156,7 @@ def test_orders_for_tolerance_is_the_smallest_order_meeting_the_bound():
 
 @pytest.fixture(scope="module")
 def ds_double(double):
-    return sweep(double, theta2="0:90:4", theta3="0:180:13", order=7, shift=SHIFT, progress=False)
+    return sweep(double, theta2="0:90:4", theta3="0:180:13", order=7, shift=SHIFT, method="shifted_bt", progress=False)
 
 
 def test_dataset_has_named_dimensions_units_and_attributes(ds_double):
@@ -203,7 +203,7 @@ def test_models_without_theta2_dependence_give_identical_results_over_theta2(ds_
 
 
 def test_toy_depends_on_theta2_and_theta3(toy):
-    ds = sweep(toy, theta2="0:90:3", theta3="0:180:3", order=6, shift=SHIFT, params=TOY_PARAMS, progress=False)
+    ds = sweep(toy, theta2="0:90:3", theta3="0:180:3", order=6, shift=SHIFT, method="shifted_bt", params=TOY_PARAMS, progress=False)
     assert not np.allclose(ds.hsv.values[0], ds.hsv.values[1])  # along θ2
     assert not np.allclose(ds.hsv.values[:, 0], ds.hsv.values[:, 1])  # along θ3
     assert (ds.n_rigid.values == 3).all()
@@ -212,7 +212,7 @@ def test_toy_depends_on_theta2_and_theta3(toy):
 
 def test_tolerance_chooses_order_and_pads_with_nan(double):
     tol = 1.5
-    ds = sweep(double, theta2=[0.0], theta3="0:180:7", tol=tol, shift=SHIFT, progress=False)
+    ds = sweep(double, theta2=[0.0], theta3="0:180:7", tol=tol, shift=SHIFT, method="shifted_bt", progress=False)
     orders = ds.order.values[0]
     assert ds.sizes["state_r"] == 8
     for k, r in enumerate(orders):
@@ -237,7 +237,7 @@ def test_complex_poles_round_trip_through_netcdf(ds_double, tmp_path):
 
 
 def test_processes_give_the_same_numbers_as_serial(double):
-    kw = dict(theta2=[0.0, 45.0], theta3="0:180:9", order=5, shift=SHIFT, progress=False, chunk_size=4)
+    kw = dict(theta2=[0.0, 45.0], theta3="0:180:9", order=5, shift=SHIFT, method="shifted_bt", progress=False, chunk_size=4)
     serial = sweep(double, executor="serial", **kw)
     procs = sweep(double, executor="processes", max_workers=2, **kw)
     for var in serial.data_vars:
@@ -260,7 +260,7 @@ def test_registered_methods_run_per_configuration_and_agree_with_the_kernel(doub
     monkeypatch.setitem(methods.METHODS, "generic_shifted_bt", _generic)
     monkeypatch.setitem(methods.METHODS, "no_bound", _no_bound)
     kw = dict(theta2=[0.0], theta3="0:180:5", order=6, shift=SHIFT, progress=False, executor="serial")
-    fast = sweep(double, **kw)
+    fast = sweep(double, method="shifted_bt", **kw)
     slow = sweep(double, method="generic_shifted_bt", **kw)
     assert slow.attrs["method"] == "generic_shifted_bt"
     assert np.allclose(slow.hsv.values, fast.hsv.values, rtol=1e-8)
@@ -369,18 +369,18 @@ class _PartlyUncontrollable:
 
 
 def test_orders_that_keep_uncontrollable_states_are_flagged_not_fatal():
-    ds = sweep(_PartlyUncontrollable(), theta2=[0.0], theta3="0:90:3", order=3, shift=SHIFT, params=[4.0], progress=False)
+    ds = sweep(_PartlyUncontrollable(), theta2=[0.0], theta3="0:90:3", order=3, shift=SHIFT, method="shifted_bt", params=[4.0], progress=False)
     # the actuated free mass gives 2 nonzero HSVs; order 3 would keep an uncontrollable state
     hsv = ds.hsv.values[0]
     assert (hsv[:, 2:] <= 1e-10 * hsv[:, :1]).all()
     assert (ds.status.values == 1).all() and np.isnan(ds.A_r.values).all() and (ds.n_rhp_poles.values == -1).all()
-    ok = sweep(_PartlyUncontrollable(), theta2=[0.0], theta3="0:90:3", order=2, shift=SHIFT, params=[4.0], progress=False)
+    ok = sweep(_PartlyUncontrollable(), theta2=[0.0], theta3="0:90:3", order=2, shift=SHIFT, method="shifted_bt", params=[4.0], progress=False)
     assert (ok.status.values == 0).all() and np.isfinite(ok.A_r.values).all()
     assert np.allclose(ok.bound.values, 0.0, atol=1e-8 * hsv[:, 0].max())  # only zero HSVs truncated
 
 
 def test_certificate_bounds_the_step_error(double):
-    ds = sweep(double, theta2=[0.0], theta3="0:180:4", order=6, shift=SHIFT, horizon=3.0, certificate=True, progress=False)
+    ds = sweep(double, theta2=[0.0], theta3="0:180:4", order=6, shift=SHIFT, method="shifted_bt", horizon=3.0, certificate=True, progress=False)
     assert np.isfinite(ds.certificate.values).all()
     # the certificate bounds the error at all t in [0, T], so also at the samples
     assert (ds.step_error.values <= ds.certificate.values * (1 + 1e-9)).all()
@@ -388,7 +388,7 @@ def test_certificate_bounds_the_step_error(double):
 
 
 def test_without_horizon_step_errors_are_nan_and_the_rest_is_unchanged(double, ds_double):
-    ds = sweep(double, theta2="0:90:4", theta3="0:180:13", order=7, shift=SHIFT, horizon=None, progress=False)
+    ds = sweep(double, theta2="0:90:4", theta3="0:180:13", order=7, shift=SHIFT, method="shifted_bt", horizon=None, progress=False)
     assert np.isnan(ds.step_error.values).all()
     for var in ("hsv", "A_r", "bound", "poles_reduced"):
         assert np.array_equal(ds[var].values, ds_double[var].values, equal_nan=True)
@@ -422,7 +422,10 @@ def test_every_registered_method_sweeps_and_stores_its_bound_or_nan(name, double
     ds = sweep(double, theta2=[0.0], theta3=[30.0, 120.0], order=6, shift=SHIFT, method=name, progress=False, executor="serial")
     assert ds.attrs["method"] == name and (ds.status.values == 0).all()
     M, K = double.M_K_batch(np.deg2rad([[0.0, 0.0, 120.0]]), DEFAULT)
-    direct = get_method(name)(SecondOrderModel(M=M[0], K=K[0], B=double.B, C=double.C), 6, SHIFT)
+    from flexred.reduction.sweep_chunk import DC_CORRECTION_METHODS
+
+    options = {"dc_correction": False} if name in DC_CORRECTION_METHODS else {}  # the sweep's default, always passed
+    direct = get_method(name)(SecondOrderModel(M=M[0], K=K[0], B=double.B, C=double.C), 6, SHIFT, **options)
     stored = float(ds.bound.values[0, 1])
     if direct.error_bound is None:
         assert np.isnan(stored)
@@ -435,7 +438,7 @@ def test_every_registered_method_sweeps_and_stores_its_bound_or_nan(name, double
 def test_identical_configurations_are_computed_once_with_the_same_numbers(double):
     """The double (like the radial model) does not depend on θ2, so a chunk holds repeated (M, K);
     chunks of one configuration cannot share, and must give bitwise the same numbers."""
-    kw = dict(theta2="0:90:3", theta3="0:180:5", order=6, shift=SHIFT, progress=False, executor="serial")
+    kw = dict(theta2="0:90:3", theta3="0:180:5", order=6, shift=SHIFT, method="shifted_bt", progress=False, executor="serial")
     shared = sweep(double, chunk_size=15, **kw)
     separate = sweep(double, chunk_size=1, **kw)
     for var in shared.data_vars:
@@ -484,3 +487,36 @@ def test_tol_with_a_method_without_bound_is_refused_before_any_file_is_written(d
     assert not out.exists() and not (tmp_path / "nb.nc.partial").exists()
     ds = sweep(double, order=6, **kw)  # the corrected command runs
     assert (ds.status.values == 0).all() and np.isnan(ds.bound.values).all()
+
+
+# ------------------------------------------------------------------ defaults that suit control (issue 8, item 7)
+
+
+def test_default_method_is_structure_bt_without_dc_correction(double):
+    ds = sweep(double, theta2=[0.0], theta3=[30.0, 120.0], shift=SHIFT, progress=False, executor="serial")
+    assert ds.attrs["method"] == "structure_bt" and ds.attrs["dc_correction"] == 0 and ds.attrs["order_requested"] == 6
+    assert (ds.status.values == 0).all() and (ds.n_rhp_poles.values == 0).all()
+    assert np.all(ds.D_r.values == 0.0)  # strictly proper, as the full model
+
+
+def test_dc_correction_is_passed_to_the_method_and_recorded(double):
+    from flexred.models.second_order import SecondOrderModel
+    from flexred.reduction.structure import structure_bt
+
+    kw = dict(theta2=[0.0], theta3=[30.0, 120.0], order=6, shift=SHIFT, progress=False, executor="serial")
+    off = sweep(double, **kw)
+    on = sweep(double, dc_correction=True, **kw)
+    assert on.attrs["dc_correction"] == 1 and on.attrs["fingerprint"] != off.attrs["fingerprint"]
+    M, K = double.M_K_batch(np.deg2rad([[0.0, 0.0, 120.0]]), DEFAULT)
+    model = SecondOrderModel(M=M[0], K=K[0], B=double.B, C=double.C)
+    for ds, flag in ((on, True), (off, False)):
+        direct = structure_bt(model, 6, SHIFT, dc_correction=flag)
+        assert np.allclose(ds.D_r.values[0, 1], np.asarray(direct.reduced.D), rtol=1e-9, atol=1e-12)
+    assert np.abs(on.D_r.values).max() > 1e-6  # the correction is a real feedthrough here
+
+
+def test_dc_correction_with_a_method_without_one_is_refused(double):
+    with pytest.raises(FlexredValueError, match=r"dc_correction=True applies to the methods .*not 'shifted_bt'"):
+        sweep(double, theta2=[0.0], theta3=[0.0], method="shifted_bt", dc_correction=True, progress=False)
+    with pytest.raises(FlexredTypeError, match="dc_correction must be True or False, got str 'yes'"):
+        sweep(double, theta2=[0.0], theta3=[0.0], dc_correction="yes", progress=False)

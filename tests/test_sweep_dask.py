@@ -12,7 +12,7 @@ from _sweep_double import RadialDouble
 
 distributed = pytest.importorskip("distributed")
 
-KW = dict(theta2=[0.0, 45.0], theta3="0:180:9", order=6, shift=0.2, chunk_size=5, progress=False)
+KW = dict(theta2=[0.0, 45.0], theta3="0:180:9", order=6, shift=0.2, method="shifted_bt", chunk_size=5, progress=False)
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +59,7 @@ def test_cli_scheduler_option_runs_on_the_cluster(cluster, tmp_path, capsys):
     from flexred.reduction.sweep_store import open_sweep
 
     out = tmp_path / "cli.nc"
-    args = ["sweep", "--theta2", "0:90:2", "--theta3", "0:180:5", "--chunk-size", "3", "--no-plot", "--quiet", "--out", str(out)]
+    args = ["sweep", "--method", "shifted_bt", "--theta2", "0:90:2", "--theta3", "0:180:5", "--chunk-size", "3", "--no-plot", "--quiet", "--out", str(out)]
     assert main([*args, "--scheduler", cluster.scheduler_address]) == 0, capsys.readouterr().err
     serial_out = tmp_path / "serial.nc"
     assert main([*args[:-1], str(serial_out), "--executor", "serial"]) == 0

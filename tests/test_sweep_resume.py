@@ -24,7 +24,7 @@ from flexred.reduction.sweep_store import ChunkStore, open_sweep, partial_dir_fo
 from _sweep_double import RadialDouble
 
 TESTS = Path(__file__).resolve().parent
-GRID = dict(theta2="0:90:4", theta3="0:180:25", order=6, shift=0.3)  # 100 configurations
+GRID = dict(theta2="0:90:4", theta3="0:180:25", order=6, shift=0.3, method="shifted_bt")  # 100 configurations
 CHUNK = 8  # -> 13 chunks
 
 SCRIPT = f"""
@@ -33,13 +33,13 @@ sys.path.insert(0, {str(TESTS)!r})
 from _sweep_double import RadialDouble
 from flexred.reduction.sweep import sweep
 sweep(RadialDouble(), theta2={GRID['theta2']!r}, theta3={GRID['theta3']!r}, order={GRID['order']},
-      shift={GRID['shift']}, out=sys.argv[1], chunk_size={CHUNK}, executor="serial", progress=False)
+      shift={GRID['shift']}, method={GRID['method']!r}, out=sys.argv[1], chunk_size={CHUNK}, executor="serial", progress=False)
 """
 
 
 #: the same sweep through the command line, on the generated radial model
 CLI = ["-m", "flexred.reduction.cli", "sweep", "--model", "radial", "--theta2", GRID["theta2"], "--theta3", GRID["theta3"],
-       "--order", str(GRID["order"]), "--shift", str(GRID["shift"]), "--chunk-size", str(CHUNK), "--executor", "serial",
+       "--order", str(GRID["order"]), "--shift", str(GRID["shift"]), "--method", GRID["method"], "--chunk-size", str(CHUNK), "--executor", "serial",
        "--quiet", "--no-plot", "--out"]  # fmt: skip
 
 

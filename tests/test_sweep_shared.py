@@ -15,7 +15,7 @@ from flexred.reduction.sweep import sweep
 from _sweep_double import RadialDouble
 
 SHIFT = 0.2
-KW = dict(theta2="0:90:6", theta3="0:180:7", order=6, shift=SHIFT, progress=False, executor="serial")
+KW = dict(theta2="0:90:6", theta3="0:180:7", order=6, shift=SHIFT, method="shifted_bt", progress=False, executor="serial")
 
 
 @pytest.fixture()

@@ -1,12 +1,14 @@
 """``flexred sweep``: reduce a manipulator model over a grid of joint angles (the main job).
 
 With no arguments it sweeps the report's radial model (Example 2) over a default grid,
-``theta2 = 0:90:10``, ``theta3 = 0:180:37`` degrees, at order 7 and shift 0.2, and writes
+``theta2 = 0:90:10``, ``theta3 = 0:180:37`` degrees, with the structure-preserving method
+``structure_bt`` at order 6 (the largest it accepts) and shift 0.2, and writes
 ``flexred-sweep/radial.nc`` and ``flexred-sweep/radial.png`` (a few seconds).
 
 Examples
 --------
-``flexred sweep --model radial --theta2 0:90:19 --theta3 0:180:37 --order 7 --shift 0.2 --out radial.nc``
+``flexred sweep --model radial --theta2 0:90:19 --theta3 0:180:37 --order 6 --shift 0.2 --out radial.nc``
+``flexred sweep --method shifted_bt --order 7`` (the report's method)
 """
 
 from __future__ import annotations
@@ -35,18 +37,19 @@ def _parameter_assignments(items: list[str] | None) -> dict[str, float]:
 
 def register(subparsers) -> argparse.ArgumentParser:
     from flexred.reduction.cli import SUBCOMMANDS
-    from flexred.reduction.sweep import DEFAULT_CHUNK_SIZE, EXECUTOR_CHOICES, MODEL_NAMES
+    from flexred.reduction.sweep import DEFAULT_CHUNK_SIZE, DEFAULT_METHOD, EXECUTOR_CHOICES, MODEL_NAMES
 
     parser = subparsers.add_parser(
         "sweep",
         help=SUBCOMMANDS["sweep"][1],
         description=(
             "Evaluate M(θ), K(θ) of a manipulator model over a grid of joint angles, reduce every "
-            "configuration by shifted balanced truncation (or --method), and write an xarray/NetCDF "
+            "configuration by the structure-preserving method structure_bt (or --method, e.g. the report's "
+            "shifted_bt), and write an xarray/NetCDF "
             "dataset. Angles are in degrees, START:STOP:COUNT. An interrupted sweep resumes when "
             "started again with the same command. See docs/sweep.md."
         ),
-        epilog="example: flexred sweep --model radial --theta2 0:90:19 --theta3 0:180:37 --order 7 --shift 0.2 --out radial.nc",
+        epilog="example: flexred sweep --model radial --theta2 0:90:19 --theta3 0:180:37 --order 6 --shift 0.2 --out radial.nc",
     )
     parser.add_argument("--model", default="radial", choices=MODEL_NAMES, help="model to sweep (default: radial)")
     parser.add_argument("--theta1", type=float, default=0.0, help="fixed base angle [deg] (default 0; no model depends on it)")
@@ -56,7 +59,12 @@ def register(subparsers) -> argparse.ArgumentParser:
     group.add_argument("--order", type=int, default=None, help="reduced order (default: the largest the method accepts: states - 1, or states - 2 for the second-order methods)")
     group.add_argument("--tol", type=float, default=None, help="smallest order with bound 2·Σ truncated σ <= TOL")
     parser.add_argument("--shift", type=float, default=0.2, help="shift a > 0 [1/time unit of the model] (default 0.2)")
-    parser.add_argument("--method", default="shifted_bt", help="reduction method of reduction.methods (default shifted_bt)")
+    parser.add_argument("--method", default=DEFAULT_METHOD,
+                        help=f"reduction method of flexred.reduction.methods (default {DEFAULT_METHOD}, structure "
+                             "preserving; the report's method: shifted_bt)")  # fmt: skip
+    parser.add_argument("--dc-correction", action="store_true",
+                        help="structure_bt, rigid_modal, rigid_shifted_bt: add the feedthrough D that restores the DC "
+                             "gain of the flexible part (default off: the reduced model stays strictly proper)")  # fmt: skip
     parser.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter (repeatable)")
     parser.add_argument("--horizon", type=float, default=5.0, help="step-response horizon [time unit of the model] of step_error (default 5)")
     parser.add_argument("--no-step-error", action="store_true", help="skip the step responses (step_error = NaN; faster)")
@@ -115,6 +123,7 @@ def run(args: argparse.Namespace) -> int:
         horizon=None if args.no_step_error else args.horizon,
         n_time=args.n_time,
         certificate=args.certificate,
+        dc_correction=args.dc_correction,
         out=out,
         executor=args.executor,
         scheduler=args.scheduler,
