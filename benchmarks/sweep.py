@@ -1,36 +1,47 @@
-"""Throughput of the configuration sweep against a python-control loop and the bare LAPACK floor.
+"""Throughput of the configuration sweep against the python-control loop a user would write.
 
 Run from the repository root::
 
-    python benchmarks/sweep.py                          # radial, tangential, coupled on 19 x 37, then 91 x 181
-    python benchmarks/sweep.py --models coupled --large 0:90:46,0:180:91
+    python benchmarks/sweep.py                                  # radial, tangential, coupled on 46 x 91
+    python benchmarks/sweep.py --models coupled --grid 0:90:91,0:180:181 --loop-sample 100
 
-Every figure of a table comes from the same run, the same grid and the same M(θ), K(θ)
-(``flexred.codegen.load(name).M_K_batch``), shift 0.2, order 2n - 1 (the sweep's default). Each time is
-the best of ``--repeat`` runs (the machine is shared; expect ±30 % between runs).
+For every model (radial, tangential, coupled) and method (the sweep's default and the report's
+``shifted_bt``), on one grid, shift 0.2, the method's default order, step responses on 501 samples
+of [0, 5] (the sweep's defaults), this prints **configurations per second per distinct
+configuration** (bitwise-distinct M, K; the radial model does not depend on θ2, so its 46 x 91 grid
+has 91: a sweep gets no credit for de-duplicating) for
 
-* **flexred sweep, default**: :func:`flexred.reduction.sweep.sweep` as a user calls it (``executor="auto"``,
-  step responses on 501 samples of [0, 5], poles, the Dataset), without a file;
-* **flexred sweep, no step errors**: the same with ``horizon=None``;
-* **flexred reduction only**: the batched kernel of :mod:`flexred.reduction.sweep_kernel` (modal form,
-  closed-form shifted Gramians, square-root balancing and truncation) on *every* configuration
-  (no de-duplication), i.e. the same work as the python-control loop;
-* **python-control loop**: per configuration ``control.ss`` of ``(A - aI, B, C, 0)``,
-  ``control.balred`` (slycot ab09ad) and the shift back ``control.ss(A_r + aI, ...)``;
-* **floor**: the bare LAPACK work of a per-configuration balanced truncation, two Lyapunov
-  solves (slycot ``sb03od``, Hammarling: Cholesky factors directly) and one numpy SVD of the
-  factor product per configuration, on precomputed first-order matrices.
+* **flexred sweep (CLI)**: the ``flexred sweep`` command as a subprocess, end to end: interpreter
+  start, imports, the sweep, the NetCDF file and the summary PNG;
+* **compute, step errors**: :func:`flexred.reduction.sweep.sweep` in-process, no file, no figure
+  (``executor="auto"``);
+* **compute, no step errors**: the same with ``horizon=None``;
+* **python-control loop, step errors**: what a user writes without flexred, per configuration:
+  ``control.ss`` of the contract's realization ``A = [[0, I], [-M⁻¹K, 0]]``, the report's shifted
+  balanced truncation through python-control (``control.balred`` of ``(A - aI, B, C)``, slycot
+  ab09ad, shifted back), ``control.step_response`` of the full and the reduced model on the same
+  501 samples, the largest difference, the reduced poles. Timed on ``--loop-sample`` configurations
+  spread over the grid (the loop does the same work for every configuration);
+* **python-control loop, no step errors**: the same without the step responses.
 
-The sweep reduces bitwise-identical (M, K) of a chunk once: the radial model does not depend on
-θ2, so its 19 x 37 grid has only 37 distinct configurations ("distinct" column); the reduction-only
-line and the tangential / coupled models show the speed without that. The targets of issue 5
-are "at least 20 x the python-control loop" and "within 2 x the floor's time" (``t / t_floor ≤ 2``).
+The ratios compare like with like: compute with step errors and the CLI against the loop with
+step errors, compute without against the loop without. python-control has no structure-preserving
+reduction, so the loop is the same for both methods (the report's algorithm). A breakdown of the
+CLI's time (interpreter and imports, M(θ) K(θ), the reduction kernel, poles, step errors, the rest
+of the sweep, the NetCDF write, the figure) follows for every model and method. Every time is the
+best of ``--repeat`` runs (the machine is shared; expect ±30 % between runs). The loop's step
+errors are compared with the sweep's at the sampled configurations (same numbers for shifted_bt).
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
+import os
+import shutil
+import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -42,6 +53,8 @@ import numpy as np
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
 MODELS = ("radial", "tangential", "coupled")
+SHIFT, HORIZON, N_TIME = 0.2, 5.0, 501
+LINES = ("CLI", "compute, steps", "compute, no steps", "loop, steps", "loop, no steps")
 
 
 def _best(fn, repeat: int) -> float:
@@ -60,6 +73,12 @@ def _grid(text: str):
     return parse_axis(t2, "theta2").degrees, parse_axis(t3, "theta3").degrees
 
 
+def default_method() -> str:
+    from flexred.reduction.sweep import sweep
+
+    return inspect.signature(sweep).parameters["method"].default
+
+
 def _setup(name: str, t2, t3):
     from flexred import codegen
     from flexred.reduction.sweep import _default_parameters
@@ -69,167 +88,230 @@ def _setup(name: str, t2, t3):
     g2, g3 = np.meshgrid(t2, t3, indexing="ij")
     angles = np.deg2rad(np.stack([np.zeros(g2.size), g2.ravel(), g3.ravel()], axis=1))
     M, K = model.M_K_batch(angles, params)
-    return model, params, np.ascontiguousarray(M, float), np.ascontiguousarray(K, float)
+    return model, params, angles, np.ascontiguousarray(M, float), np.ascontiguousarray(K, float)
 
 
-def bench_model(name: str, t2, t3, shift: float, repeat: int) -> dict:
-    """Configurations per second of every line of the table for one model."""
+def _flexred_command() -> list[str]:
+    script = Path(sys.executable).parent / "flexred"
+    if script.exists():
+        return [str(script)]
+    return [sys.executable, "-c", "import sys; from flexred.reduction.cli import main; sys.exit(main())"]
+
+
+def python_control_loop(M, K, B, C, order: int, rows, with_steps: bool):
+    """The per-configuration loop of the module docstring; returns {row: step error} (NaN if short)."""
     import control
-    from slycot import sb03od
 
+    n = M.shape[1]
+    times = np.linspace(0.0, HORIZON, N_TIME)
+    errors = {}
+    for k in rows:
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -np.linalg.solve(M[k], K[k])
+        Bf = np.vstack([np.zeros_like(B), np.linalg.solve(M[k], B)])
+        Cf = np.hstack([C, np.zeros_like(C)])
+        full = control.ss(A, Bf, Cf, 0)
+        shifted = control.balred(control.ss(A - SHIFT * np.eye(2 * n), Bf, Cf, 0), order)
+        reduced = control.ss(shifted.A + SHIFT * np.eye(shifted.nstates), shifted.B, shifted.C, shifted.D)
+        control.poles(reduced)
+        if with_steps:
+            y_full = control.step_response(full, times).outputs
+            y_red = control.step_response(reduced, times).outputs
+            errors[k] = float(np.abs(y_full - y_red).max()) if reduced.nstates == order else np.nan
+    return errors
+
+
+def _cli_breakdown(name: str, method: str, t2, t3, repeat: int, workdir: Path) -> dict[str, float]:
+    """Where the CLI's time goes: seconds per part (in-process, the sweep's own functions)."""
     from flexred.reduction import sweep_kernel as kernel
     from flexred.reduction.sweep import sweep
+    from flexred.reduction.sweep_chunk import _reduced_poles
+    from flexred.reduction.sweep_summary import plot_summary
 
-    model, params, M, K = _setup(name, t2, t3)
+    model, params, angles, M, K = _setup(name, t2[:1], t3[:1])
+    kw = dict(theta2=t2, theta3=t3, method=method, shift=SHIFT, progress=False)
+    parts = {}
+    env = dict(os.environ)
+    parts["interpreter + imports"] = _best(
+        lambda: subprocess.run([sys.executable, "-c", "import flexred.reduction.cli.sweep, flexred.reduction.sweep, "
+                                "flexred.reduction.sweep_summary, matplotlib.figure, xarray"], check=True, env=env),
+        repeat,
+    )  # fmt: skip
+    out = workdir / "b.nc"
+
+    def with_file():
+        for p in (out, out.with_suffix(".png")):
+            p.unlink(missing_ok=True)
+        return sweep(model, out=out, **kw)
+
+    t_file = _best(with_file, repeat)
+    t_mem = _best(lambda: sweep(model, **kw), repeat)
+    ds = with_file()
+    parts["figure (PNG)"] = _best(lambda: plot_summary(ds, workdir / "b.png"), repeat)
+    parts["NetCDF write + read-back"] = max(0.0, t_file - t_mem)
+    # the compute, by stage, on the distinct configurations (what the sweep computes)
+    _, _, _, M, K = _setup(name, t2, t3)
+    keys = np.concatenate([M.reshape(M.shape[0], -1), K.reshape(K.shape[0], -1)], axis=1)
+    _, first = np.unique(keys, axis=0, return_index=True)
+    M, K = M[np.sort(first)], K[np.sort(first)]
+    B, C = np.asarray(model.B, float), np.asarray(model.C, float)
+    g2, g3 = np.meshgrid(t2, t3, indexing="ij")
+    all_angles = np.deg2rad(np.stack([np.zeros(g2.size), g2.ravel(), g3.ravel()], axis=1))
+    parts["M(θ), K(θ) (codegen)"] = _best(lambda: model.M_K_batch(all_angles, params), repeat)
+    times = np.linspace(0.0, HORIZON, N_TIME)
+    from flexred.reduction.methods import default_order
+
+    order = default_order(method, 2 * M.shape[1])
+    modal = kernel.modal_form(M, K, B, C)
+    t_modal = _best(lambda: kernel.modal_form(M, K, B, C), repeat)
+    if method == "shifted_bt":
+        red = kernel.balance_and_truncate(modal, SHIFT, np.full(M.shape[0], order), order)
+        t_red = _best(lambda: kernel.balance_and_truncate(modal, SHIFT, np.full(M.shape[0], order), order), repeat)
+        ok = red.valid
+        sub = kernel.ModalForm(*(np.asarray(a)[ok] for a in (modal.omega2, modal.Phi, modal.beta, modal.gamma)))
+        parts["poles of the reduced models"] = _best(lambda: _reduced_poles(red.A, red.order, order), repeat)
+        parts["step errors"] = _best(
+            lambda: kernel.step_response_errors(sub, red.A[ok], red.B[ok], red.C[ok], red.D[ok], times), repeat
+        )
+    elif method == "structure_bt":
+        red = kernel.structure_bt(modal, SHIFT, order, dc_correction=True)
+        t_red = _best(lambda: kernel.structure_bt(modal, SHIFT, order, dc_correction=True), repeat)
+        parts["poles of the reduced models"] = 0.0  # ±jω_r, read off the modal form
+        parts["step errors"] = _best(lambda: kernel.modal_step_response_errors(modal, red, times), repeat)
+    else:
+        t_red = np.nan
+    parts["reduction kernel (modal form, Gramians, SVD)"] = t_modal + t_red
+    known = sum(parts[k] for k in ("M(θ), K(θ) (codegen)", "reduction kernel (modal form, Gramians, SVD)",
+                                   "poles of the reduced models", "step errors"))  # fmt: skip
+    parts["rest of sweep() (checks, de-duplication, chunks, Dataset)"] = max(0.0, t_mem - known)
+    return parts
+
+
+_LOOP_CACHE: dict[str, tuple] = {}
+
+
+def bench(name: str, method: str, t2, t3, repeat: int, loop_sample: int, workdir: Path) -> dict:
+    """Times [s] of every line for one model and method, plus the breakdown."""
+    from flexred.reduction.methods import default_order
+    from flexred.reduction.sweep import sweep
+
+    model, params, angles, M, K = _setup(name, t2, t3)
     N, n = M.shape[0], M.shape[1]
     B, C = np.asarray(model.B, float), np.asarray(model.C, float)
-    order = 2 * n - 1
-    a = shift
-    # the contract's first-order realizations (not timed for the baselines)
-    A_all = np.zeros((N, 2 * n, 2 * n))
-    A_all[:, :n, n:] = np.eye(n)
-    A_all[:, n:, :n] = -np.linalg.solve(M, K)
-    B_all = np.concatenate([np.zeros((N, n, B.shape[1])), np.linalg.solve(M, np.broadcast_to(B, (N,) + B.shape))], axis=1)
-    C_all = np.concatenate([C, np.zeros_like(C)], axis=1)
-    A_shift = A_all - a * np.eye(2 * n)
+    keys = np.concatenate([M.reshape(N, -1), K.reshape(N, -1)], axis=1)
+    distinct = np.unique(keys, axis=0).shape[0]
+    order = default_order(method, 2 * n)
+    grid = (f"{t2[0]:g}:{t2[-1]:g}:{t2.size}", f"{t3[0]:g}:{t3[-1]:g}:{t3.size}")
+    out = workdir / f"{name}-{method}.nc"
+    command = _flexred_command() + ["sweep", "--model", name, "--theta2", grid[0], "--theta3", grid[1],
+                                    "--method", method, "--order", str(order), "--shift", str(SHIFT), "--out", str(out),
+                                    "--quiet"]  # fmt: skip
 
-    def reduction_only():
-        modal = kernel.modal_form(M, K, B, C)
-        return kernel.balance_and_truncate(modal, a, np.full(N, order), order)
+    def cli():
+        for p in (out, out.with_suffix(".png")):
+            p.unlink(missing_ok=True)
+        subprocess.run(command, check=True)
 
-    short = []  # configurations where balred stops below the order (minimal realization smaller)
-
-    def control_loop():
-        short.clear()
-        for k in range(N):
-            red = control.balred(control.ss(A_shift[k], B_all[k], C_all, 0), order)
-            control.ss(red.A + a * np.eye(red.nstates), red.B, red.C, red.D)
-            if red.nstates < order:
-                short.append(k)
-
-    def _factor(Ak, Bt):
-        rows, nn = Bt.shape
-        padded = np.zeros((max(rows, nn), nn))
-        padded[:rows] = Bt
-        U, scale, _ = sb03od(nn, rows, Ak.copy(), np.zeros((nn, nn)), padded, dico="C")
-        return U / scale
-
-    def floor():
-        for k in range(N):
-            Uc = _factor(A_shift[k].T, B_all[k].T)
-            Uo = _factor(A_shift[k], C_all)
-            np.linalg.svd(Uo @ Uc.T)
-
-    kw = dict(theta2=t2, theta3=t3, shift=a, params=params, progress=False)
-    sweep(model, theta2=t2[:1], theta3=t3[:2], shift=a, params=params, progress=False)  # warm-up
+    kw = dict(theta2=t2, theta3=t3, method=method, order=order, shift=SHIFT, params=params, progress=False)
+    sweep(model, theta2=t2[:1], theta3=t3[:2], method=method, order=order, shift=SHIFT, params=params, progress=False)
+    rows = np.unique(np.linspace(0, N - 1, min(loop_sample, N)).round().astype(int))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # slycot's "selected order greater than the minimal order"
         times = {
-            "default": _best(lambda: sweep(model, **kw), repeat),
-            "no step errors": _best(lambda: sweep(model, horizon=None, **kw), repeat),
-            "reduction only": _best(reduction_only, repeat),
-            "python-control": _best(control_loop, max(1, repeat - 1)),
-            "floor": _best(floor, max(1, repeat - 1)),
+            "CLI": _best(cli, repeat),
+            "compute, steps": _best(lambda: sweep(model, **kw), repeat),
+            "compute, no steps": _best(lambda: sweep(model, horizon=None, **kw), repeat),
         }
-    # the reduction-only line computes the same numbers as the loop: compare the HSVs
-    red = reduction_only()
-    step = max(1, N // 20)
-    ref = np.array([control.hankel_singular_values(control.ss(A_shift[k], B_all[k], C_all, 0)) for k in range(0, N, step)])
-    hsv_err = float(np.abs(red.hsv[::step] - ref).max() / ref.max())
-    keys = np.concatenate([M.reshape(N, -1), K.reshape(N, -1)], axis=1)
-    distinct = np.unique(keys, axis=0).shape[0]
-    invalid = int(np.count_nonzero(~red.valid))
+        if name not in _LOOP_CACHE:  # the same loop for every method
+            _LOOP_CACHE[name] = (
+                _best(lambda: python_control_loop(M, K, B, C, 2 * n - 1, rows, True), max(1, repeat - 1)),
+                _best(lambda: python_control_loop(M, K, B, C, 2 * n - 1, rows, False), repeat),
+                python_control_loop(M, K, B, C, 2 * n - 1, rows, True),
+            )
+        times["loop, steps"], times["loop, no steps"], loop_errors = _LOOP_CACHE[name]
+    rates = {k: (distinct if not k.startswith("loop") else rows.size) / t for k, t in times.items()}
+    agreement = np.nan
+    if method == "shifted_bt":
+        ds = sweep(model, **kw)
+        ours = ds.step_error.values.reshape(-1)[rows]
+        theirs = np.array([loop_errors[k] for k in rows])
+        ok = np.isfinite(ours) & np.isfinite(theirs)
+        agreement = float(np.abs(ours[ok] - theirs[ok]).max() / np.abs(theirs[ok]).max()) if ok.any() else np.nan
     return {
-        "name": name, "N": N, "states": 2 * n, "distinct": distinct, "times": times, "hsv_err": hsv_err,
-        "balred_short": len(short), "flexred_invalid": invalid,
+        "name": name, "method": method, "order": order, "N": N, "distinct": distinct, "states": 2 * n,
+        "rates": rates, "loop_rows": rows.size, "agreement": agreement,
+        "breakdown": _cli_breakdown(name, method, t2, t3, repeat, workdir), "cli_seconds": times["CLI"],
     }
 
 
-def print_table(rows: list[dict]) -> None:
-    lines = ("default", "no step errors", "reduction only", "python-control", "floor")
-    head = f"{'model':<11}{'states':>7}{'configs':>8}{'distinct':>9}  " + "".join(f"{x:>16}" for x in lines)
-    print("configurations per second")
-    print(head)
-    for r in rows:
-        cells = "".join(f"{r['N'] / r['times'][x]:16.0f}" for x in lines)
-        print(f"{r['name']:<11}{r['states']:>7}{r['N']:>8}{r['distinct']:>9}  {cells}")
-    print("\nspeed-up over the python-control loop (target >= 20) and time / floor time (target <= 2)")
-    print(f"{'model':<11}" + "".join(f"{x + ' x loop':>22}{'t/t_floor':>11}" for x in lines[:3]) + f"{'HSV rel. diff':>15}")
-    for r in rows:
-        t = r["times"]
-        cells = "".join(f"{t['python-control'] / t[x]:22.1f}{t[x] / t['floor']:11.2f}" for x in lines[:3])
-        print(f"{r['name']:<11}{cells}{r['hsv_err']:15.1e}")
-    for r in rows:
-        if r["balred_short"] or r["flexred_invalid"]:
-            print(
-                f"note {r['name']}: balred stopped below order {r['states'] - 1} (minimal realization smaller) at "
-                f"{r['balred_short']} of {r['N']} configurations; flexred marks {r['flexred_invalid']} as status 1 "
-                "(sigma_order / sigma_1 < 1e-10)"
-            )
+def table(results: list[dict], default: str) -> str:
+    """The markdown table of docs/performance.md."""
+    head = ("| model | method | configs (distinct) | " + " | ".join(LINES) + " | CLI ÷ loop | compute ÷ loop, steps | "
+            "compute ÷ loop, no steps |")  # fmt: skip
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in results:
+        x = r["rates"]
+        method = r["method"] + (" (default)" if r["method"] == default else "")
+        lines.append(
+            f"| {r['name']} | {method}, order {r['order']} | {r['N']} ({r['distinct']}) | "
+            + " | ".join(f"{x[k]:,.0f}" for k in LINES)
+            + f" | **{x['CLI'] / x['loop, steps']:.0f}x** | {x['compute, steps'] / x['loop, steps']:.0f}x | "
+            f"{x['compute, no steps'] / x['loop, no steps']:.1f}x |"
+        )
+    return "\n".join(lines)
 
 
-def bench_large(name: str, t2, t3, shift: float) -> None:
-    """Serial vs local processes vs auto for the default sweep on a larger grid (one run each)."""
-    import flexred.reduction.sweep as sweep_module
-    from flexred.reduction.executors import local_cores
-
-    model, params, _, _ = _setup(name, t2[:1], t3[:1])
-    N = t2.size * t3.size
-    kw = dict(theta2=t2, theta3=t3, shift=shift, params=params, progress=False)
-    picked = []
-    original = sweep_module.get_executor
-
-    def recording(chosen, **options):  # what "auto" picks
-        picked.append(chosen)
-        return original(chosen, **options)
-
-    results = {}
-    sweep_module.get_executor = recording
-    try:
-        for executor in ("serial", "processes", "auto"):
-            t0 = time.perf_counter()
-            sweep_module.sweep(model, executor=executor, **kw)
-            results[executor] = time.perf_counter() - t0
-    finally:
-        sweep_module.get_executor = original
-    picked = picked[-1] if picked else "?"
-    print(
-        f"{name:<11}{2 * len(model.coordinates):>7}{N:>8}  "
-        + "".join(f"{N / results[x]:14.0f}" for x in ("serial", "processes", "auto"))
-        + f"   processes/serial time {results['processes'] / results['serial']:.2f} ({local_cores()} cores){'' if picked == '?' else ', auto: ' + picked}"
-    )
+def breakdown_table(results: list[dict]) -> str:
+    parts = list(results[0]["breakdown"])
+    order = [p for p in ("interpreter + imports", "M(θ), K(θ) (codegen)", "reduction kernel (modal form, Gramians, SVD)",
+                         "poles of the reduced models", "step errors", "rest of sweep() (checks, de-duplication, chunks, Dataset)",
+                         "NetCDF write + read-back", "figure (PNG)") if p in parts]  # fmt: skip
+    head = "| part [s] | " + " | ".join(f"{r['name']} {r['method']}" for r in results) + " |"
+    lines = [head, "|" + "---|" * (len(results) + 1)]
+    for p in order:
+        lines.append(f"| {p} | " + " | ".join(f"{r['breakdown'][p]:.3f}" for r in results) + " |")
+    lines.append("| **CLI end to end (measured)** | " + " | ".join(f"**{r['cli_seconds']:.2f}**" for r in results) + " |")
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", default=",".join(MODELS), help="comma-separated model names")
-    parser.add_argument("--grid", default="0:90:19,0:180:37", help="THETA2,THETA3 of the main table [deg]")
-    parser.add_argument("--large", default="0:90:91,0:180:181", help="THETA2,THETA3 of the executor comparison; '' skips it")
-    parser.add_argument("--large-models", default="radial,tangential,coupled")
-    parser.add_argument("--shift", type=float, default=0.2)
-    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--methods", default=None, help="comma-separated methods (default: the sweep's default and shifted_bt)")
+    parser.add_argument("--grid", default="0:90:46,0:180:91", help="THETA2,THETA3 [deg] (default 0:90:46,0:180:91)")
+    parser.add_argument("--loop-sample", type=int, default=60, help="configurations timed in the python-control loop")
+    parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args(argv)
 
     import control
 
     from flexred.reduction.executors import local_cores
 
+    default = default_method()
+    methods = args.methods.split(",") if args.methods else list(dict.fromkeys([default, "shifted_bt"]))
     t2, t3 = _grid(args.grid)
     print(
         f"grid theta2 {args.grid.split(',')[0]}, theta3 {args.grid.split(',')[1]} ({t2.size * t3.size} configurations), "
-        f"shift {args.shift}, order 2n-1; {local_cores()} cores; numpy {np.__version__}, control {control.__version__}\n"
+        f"shift {SHIFT}, step responses on {N_TIME} samples of [0, {HORIZON:g}]; the loop on {args.loop_sample} "
+        f"configurations; best of {args.repeat}; {local_cores()} cores; numpy {np.__version__}, control {control.__version__}\n"
     )
     started = time.perf_counter()
-    rows = [bench_model(name, t2, t3, args.shift, args.repeat) for name in args.models.split(",") if name]
-    print_table(rows)
-    if args.large:
-        L2, L3 = _grid(args.large)
-        print(f"\ndefault sweep on the larger grid {args.large} ({L2.size * L3.size} configurations), configs/s, one run each")
-        print(f"{'model':<11}{'states':>7}{'configs':>8}  {'serial':>14}{'processes':>14}{'auto':>14}")
-        for name in args.large_models.split(","):
-            if name:
-                bench_large(name, L2, L3, args.shift)
-    print(f"\nbenchmark time {time.perf_counter() - started:.0f} s")
+    workdir = Path(tempfile.mkdtemp(prefix="flexred-bench-"))
+    try:
+        results = [bench(name, method, t2, t3, args.repeat, args.loop_sample, workdir)
+                   for name in args.models.split(",") if name for method in methods]  # fmt: skip
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+    print("configurations per second per distinct configuration (the loop: per configuration)\n")
+    print(table(results, default))
+    print("\nwhere the time of `flexred sweep` goes [s] (in-process, best of the repeats; the parts overlap a little)\n")
+    print(breakdown_table(results))
+    for r in results:
+        if np.isfinite(r["agreement"]):
+            print(f"\n{r['name']} {r['method']}: step errors of the loop and the sweep at {r['loop_rows']} configurations "
+                  f"agree to {r['agreement']:.1e} (largest difference / largest error)", end="")  # fmt: skip
+    print(f"\n\nbenchmark time {time.perf_counter() - started:.0f} s")
     return 0
 
 

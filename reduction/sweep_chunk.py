@@ -3,8 +3,10 @@
 :func:`reduce_chunk` is a top-level function of a picklable :class:`ChunkTask`, so it can be sent
 to worker processes or a dask cluster. Configurations whose ``M`` and ``K`` are bitwise identical
 are computed once and copied (within the chunk, and across the chunks of one sweep that run in the
-same process). Shifted balanced truncation runs on the batched kernel
-:mod:`flexred.reduction.sweep_kernel`; other registered methods are called once per configuration.
+same process). Shifted balanced truncation and, at a fixed order, the structure-preserving
+``structure_bt`` run on the batched kernel :mod:`flexred.reduction.sweep_kernel` (the latter with
+closed-form step responses of its modal reduced models); other registered methods are called
+once per configuration.
 """
 
 from __future__ import annotations
@@ -29,6 +31,9 @@ FAST_METHOD = "shifted_bt"
 #: the radial model), hence not ε; Example 2's reduced model has a genuine pair at Re λ ≈ 7e-6
 RHP_RTOL = 1e-7
 
+#: methods that the batched kernel computes at a fixed order (``tol`` needs an a-priori bound,
+#: which structure_bt does not have)
+BATCHED_FIXED_ORDER_METHODS = ("structure_bt",)
 
 
 @dataclass(frozen=True)
@@ -151,6 +156,42 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
 
 
 
+def _structure_dc_correction(task: ChunkTask) -> bool:
+    """Whether ``structure_bt`` adds its DC correction: the task's choice, else the method's default."""
+    value = getattr(task, "dc_correction", None)
+    if value is not None:
+        return bool(value)
+    import inspect
+
+    from flexred.reduction.structure import structure_preserving_reduction
+
+    default = inspect.signature(structure_preserving_reduction).parameters["dc_correction"].default
+    return True if default is None else bool(default)  # None: "as keep_rigid", True for structure_bt
+
+
+def _structure_reductions(task: ChunkTask, modal: kernel.ModalForm):
+    """``structure_bt`` of every configuration on the batched kernel: (arrays, modal reduction, poles)."""
+    red = kernel.structure_bt(modal, task.shift, task.order, dc_correction=_structure_dc_correction(task))
+    N = modal.omega2.shape[0]
+    A_r, B_r, C_r = red.state_space(task.r_max)
+    w = np.sqrt(red.omega2)  # the poles ±jω_r, exactly on the axis (NaN where invalid)
+    poles = np.full((N, task.r_max), np.nan + 1j * np.nan, dtype=complex)
+    both = np.concatenate([-1j * w, 1j * w], axis=1)
+    poles[red.valid, : both.shape[1]] = np.sort_complex(both[red.valid])
+    arrays = {
+        "hsv": np.array(red.hsv),
+        "order": np.array(red.order, dtype=np.int64),
+        "A_r": A_r,
+        "B_r": B_r,
+        "C_r": C_r,
+        "D_r": np.array(red.D),
+        "bound": np.full(N, np.nan),
+        "certificate": np.full(N, np.nan),
+        "status": np.where(red.valid, 0, 1).astype(np.int64),
+    }
+    return arrays, red, poles
+
+
 def _certificates(modal, arrays, valid, horizon) -> np.ndarray:
     """Certified bound of the step-response error on [0, horizon] (reduction.certificate), per model."""
     from flexred.reduction.certificate import horizon_certificate
@@ -246,6 +287,7 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
 def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
     modal = kernel.modal_form(task.M, task.K, task.B, task.C)
     N = task.M.shape[0]
+    modal_red = None
     if task.method == FAST_METHOD:
         orders = None if task.order is None else np.full(N, task.order)
         red = kernel.balance_and_truncate(modal, task.shift, orders, task.r_max, tol=task.tol)
@@ -260,13 +302,20 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
             "certificate": np.full(N, np.nan),
             "status": np.where(red.valid, 0, 1).astype(np.int64),
         }
+    elif task.method in BATCHED_FIXED_ORDER_METHODS and task.order is not None:
+        arrays, modal_red, poles_red = _structure_reductions(task, modal)
     else:
         arrays = _generic_reductions(task, modal)
     times = None if task.horizon is None else np.linspace(0.0, task.horizon, task.n_time)
     poles_full = _poles_full(modal)
-    poles_red = _reduced_poles(arrays["A_r"], arrays["order"], task.r_max)
+    if modal_red is None:
+        poles_red = _reduced_poles(arrays["A_r"], arrays["order"], task.r_max)
     if task.horizon is None:
         err = rel = np.full(N, np.nan)
+    elif modal_red is not None:  # closed forms for both responses
+        err, peak = kernel.modal_step_response_errors(modal, modal_red, times)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rel = np.where(peak > 0, err / peak, np.nan)
     else:
         err, rel = _step_errors(modal, arrays["A_r"], arrays["B_r"], arrays["C_r"], arrays["D_r"], arrays["order"], times)
     scale = np.maximum(1.0, np.abs(poles_full).max(axis=1))

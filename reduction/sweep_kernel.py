@@ -662,8 +662,9 @@ class BatchedModalReduction:
     n_rigid : ndarray of int, shape (N,)
         Rigid modes kept exactly (the first ``n_rigid`` of ``omega2``).
     valid : ndarray of bool, shape (N,)
-        False where the reduction is not defined at this order (order below the rigid dimension,
-        or fewer nonzero position Hankel singular values than flexible modes asked for).
+        False where the reduction is not defined at this order (an odd order, an order below the
+        rigid dimension, or fewer nonzero position Hankel singular values than flexible modes
+        asked for); such models are NaN.
     """
 
     hsv: np.ndarray
@@ -729,7 +730,8 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
     shift : float
         ``a > 0`` [1/time].
     order : int
-        First-order state count ``2 n_rigid + 2k`` of every reduced model (even).
+        First-order state count ``2 n_rigid + 2k`` of every reduced model; an odd order, or one
+        below ``2 n_rigid``, makes the model invalid (the per-configuration method raises there).
     dc_correction : bool
         Add the feedthrough that restores the DC gain of the flexible part.
     singular_tolerance : float
@@ -742,8 +744,6 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
     """
     N, n = modal.omega2.shape
     m, p = modal.beta.shape[-1], modal.gamma.shape[1]
-    if order % 2:
-        raise FlexredValueError(f"order must be even for a second-order (modal) reduction, got order={order}")
     kk = order // 2
     omega2 = np.full((N, kk), np.nan)
     beta = np.full((N, kk, m), np.nan)
@@ -754,7 +754,7 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
     for nr in np.unique(n_rigid):
         rows = np.flatnonzero(n_rigid == nr)
         k = kk - int(nr)
-        if k < 0 or k > n - nr:
+        if k < 0 or k > n - nr or order % 2:
             continue
         flex = _sub_modal(modal, rows, slice(int(nr), None))
         if k == 0:

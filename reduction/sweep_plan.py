@@ -18,7 +18,7 @@ from flexred.models.errors import (
     ParameterError,
 )
 from flexred.reduction.executors import EXECUTORS, local_cores
-from flexred.reduction.sweep_chunk import FAST_METHOD, ChunkTask
+from flexred.reduction.sweep_chunk import BATCHED_FIXED_ORDER_METHODS, FAST_METHOD, ChunkTask
 from flexred.reduction.sweep_grid import SweepSpec
 
 #: models the sweep knows by name (see :func:`flexred.codegen.load`)
@@ -193,7 +193,7 @@ def _choose_executor(name: str, spec: SweepSpec, n_chunks: int, scheduler, count
         return "dask"
     if name != "auto":
         return name
-    if spec.method == FAST_METHOD:
+    if spec.method == FAST_METHOD or (spec.method in BATCHED_FIXED_ORDER_METHODS and spec.order is not None):
         per_config = _COST_REDUCTION[0] + _COST_REDUCTION[1] * spec.n_states**3
     else:
         per_config = 30 * _COST_PER_STATE_CUBED * spec.n_states**3

@@ -1,4 +1,32 @@
-"""Summary of a sweep dataset: a few lines of text and a summary figure (PNG)."""
+r"""Summary of a sweep dataset: a few lines of text, and a figure whose cost does not grow with the grid.
+
+:func:`summary_lines` gives the text `flexred sweep` prints; :func:`summary_figure` /
+:func:`plot_summary` the figure it writes.
+
+One matplotlib artist per configuration (a line per HSV curve) costs about 0.4 ms each to build
+and draw: 40,000 configurations took 17 s, more than the sweep. Every panel here is a fixed
+number of artists whatever the grid size:
+
+* the decay of the shifted Hankel singular values as percentile bands over the configurations
+  (median line, 5-95 % band, min-max band: three artists);
+* maps only over the angles the model depends on -- one image over (θ2, θ3) when it depends on
+  both, curves over the one angle otherwise (the radial model: over θ3) -- read from the
+  dataset's ``M`` and ``K`` (a model that does not depend on an angle has bitwise-equal ``M``,
+  ``K`` along it, see ``docs/sweep.md``);
+* a panel only for what was computed: no bound panel for a method without an a-priori bound,
+  no step-error panel for a sweep without step responses.
+
+Axes end where the grid ends; titles say the units (the manipulator models run in normalized time
+τ = ωt, so frequencies are in rad per unit of τ) and the step-response horizon.
+
+Examples
+--------
+>>> from flexred.reduction.sweep import sweep                                  # doctest: +SKIP
+>>> from flexred.reduction.sweep_summary import summary_figure, plot_summary    # doctest: +SKIP
+>>> ds = sweep("radial", theta2="0:90:10", theta3="0:180:37", progress=False)  # doctest: +SKIP
+>>> fig = summary_figure(ds)               # a matplotlib Figure (object-oriented API, no pyplot)
+>>> plot_summary(ds, "radial.png")         # the same figure as a PNG file
+"""
 
 from __future__ import annotations
 
@@ -7,7 +35,19 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["summary_lines", "plot_summary"]
+__all__ = ["ANGLE_AXES", "HSV_PERCENTILES", "summary_lines", "dependent_angles", "time_symbol", "summary_figure", "plot_summary"]
+
+#: the grid axes of a sweep dataset, in the order of the dataset's dimensions
+ANGLE_AXES = ("theta2", "theta3")
+
+#: the percentiles of the HSV bands (outer band, inner band, median)
+HSV_PERCENTILES = (0.0, 5.0, 50.0, 95.0, 100.0)
+
+#: relative difference below which M, K count as equal along an angle (the sweep's models that
+#: do not depend on an angle give bitwise-equal M, K along it)
+_EQUAL_RTOL = 1e-12
+
+_LABELS = {"theta2": "θ2 [deg]", "theta3": "θ3 [deg]"}
 
 
 def summary_lines(ds) -> list[str]:
@@ -38,44 +78,221 @@ def summary_lines(ds) -> list[str]:
     return lines
 
 
-def plot_summary(ds, path: str | os.PathLike) -> Path:
-    """Write a 2×2 summary figure (PNG) of a sweep: frequencies, HSVs, bound, step error."""
-    # the object-oriented API: no pyplot state, and the caller's backend is left alone
+def dependent_angles(ds) -> tuple[str, ...]:
+    """The grid angles along which the sweep's model changes (``"theta2"``, ``"theta3"``).
+
+    An angle counts when the grid has more than one value of it and ``M`` or ``K`` differ along
+    it by more than ``1e-12`` relative (datasets without ``M``, ``K`` are judged by their
+    ``frequencies`` and ``hsv``).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep dataset (:func:`flexred.reduction.sweep.sweep`).
+
+    Returns
+    -------
+    tuple of str
+        A sub-sequence of :data:`ANGLE_AXES`; ``("theta3",)`` for the radial model.
+    """
+    names = [v for v in ("M", "K") if v in ds] or [v for v in ("frequencies", "hsv") if v in ds]
+    out = []
+    for axis in ANGLE_AXES:
+        if ds.sizes.get(axis, 1) < 2:
+            continue
+        for name in names:
+            values = np.asarray(ds[name].transpose(axis, ...).values, dtype=float)
+            first = values[:1]
+            scale = max(float(np.nanmax(np.abs(first), initial=0.0)), np.finfo(float).tiny)
+            with np.errstate(invalid="ignore"):
+                diff = np.abs(values - first)
+            same_nan = np.isnan(values) == np.isnan(first)
+            if not same_nan.all() or np.nanmax(diff, initial=0.0) > _EQUAL_RTOL * scale:
+                out.append(axis)
+                break
+    return tuple(out)
+
+
+def time_symbol(ds) -> str:
+    """``"τ"`` for a model in normalized time τ = ωt (the manipulator models), else ``"t"``."""
+    return "τ" if "τ" in str(ds.attrs.get("time_unit", "τ")) else "t"
+
+
+def _uniform(x: np.ndarray) -> bool:
+    if x.size < 3:
+        return True
+    d = np.diff(x)
+    return bool(np.allclose(d, d[0], rtol=1e-6, atol=0.0))
+
+
+def _positive(values: np.ndarray) -> np.ndarray:
+    """Finite positive values as they are, everything else NaN (blank on a log scale)."""
+    values = np.asarray(values, dtype=float)
+    with np.errstate(invalid="ignore"):
+        return np.where(np.isfinite(values) & (values > 0), values, np.nan)
+
+
+def _log_norm(values: np.ndarray):
+    from matplotlib.colors import LogNorm, Normalize
+
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return Normalize(0.0, 1.0)
+    lo, hi = float(finite.min()), float(finite.max())
+    if lo == hi:
+        lo, hi = lo / 2.0, hi * 2.0
+    return LogNorm(lo, hi)
+
+
+class _Panels:
+    """Draws quantities of one sweep over the angles its model depends on (fixed artist count)."""
+
+    def __init__(self, fig, ds):
+        self.fig = fig
+        self.ds = ds
+        self.axes = dependent_angles(ds)
+        if not self.axes:  # nothing varies: curves over the longest grid axis (flat), or one point
+            longest = max(ANGLE_AXES, key=lambda a: ds.sizes.get(a, 1))
+            self.axes = (longest,)
+
+    def _slice(self, da):
+        """``da`` restricted to the dependent angles (first value of the others)."""
+        drop = {a: 0 for a in ANGLE_AXES if a not in self.axes and a in da.dims}
+        return da.isel(drop)
+
+    def draw(self, ax, da, title: str, unit: str, log: bool = False, *, every_column: bool = False):
+        """A map over (θ2, θ3) or curves over one angle of ``da`` (dims: the angles [, one more])."""
+        da = self._slice(da)
+        if len(self.axes) == 2:
+            values = np.asarray(da.transpose("theta2", "theta3").values, dtype=float)
+            self._map(ax, values, unit, log)
+        else:
+            axis = self.axes[0]
+            x = np.asarray(self.ds[axis].values, dtype=float)
+            values = np.asarray(da.transpose(axis, ...).values, dtype=float).reshape(x.size, -1)
+            if not every_column:
+                values = values[:, :1]
+            if log:
+                values = _positive(values)
+            ax.plot(x, values, ".-" if x.size <= 60 else "-", color=None if every_column else "C0")
+            if log:
+                ax.set_yscale("log")
+            ax.set_xlabel(_LABELS[axis])
+            ax.set_ylabel(unit)
+            if x.size > 1:
+                ax.set_xlim(x[0], x[-1])
+        ax.set_title(title, fontsize=10)
+
+    def _map(self, ax, values: np.ndarray, unit: str, log: bool):
+        th2 = np.asarray(self.ds.theta2.values, dtype=float)
+        th3 = np.asarray(self.ds.theta3.values, dtype=float)
+        norm = None
+        if log:
+            values = _positive(values)
+            norm = _log_norm(values)
+        if _uniform(th2) and _uniform(th3):  # an image: drawing cost set by the pixels, not the grid
+            d3 = (th3[-1] - th3[0]) / (th3.size - 1)
+            d2 = (th2[-1] - th2[0]) / (th2.size - 1)
+            mappable = ax.imshow(
+                values, origin="lower", aspect="auto", interpolation="nearest", norm=norm,
+                extent=(th3[0] - d3 / 2, th3[-1] + d3 / 2, th2[0] - d2 / 2, th2[-1] + d2 / 2),
+            )  # fmt: skip
+        else:
+            mappable = ax.pcolormesh(th3, th2, values, shading="nearest", norm=norm)
+        self.fig.colorbar(mappable, ax=ax, label=unit)
+        ax.set_xlim(th3[0], th3[-1])
+        ax.set_ylim(th2[0], th2[-1])
+        ax.set_xlabel(_LABELS["theta3"])
+        ax.set_ylabel(_LABELS["theta2"])
+
+
+def _hsv_bands(ax, ds, tau: str) -> None:
+    """Median, 5-95 % and min-max of the shifted HSVs over all configurations (three artists)."""
+    hsv = np.asarray(ds.hsv.values, dtype=float).reshape(-1, ds.sizes["hsv_index"])
+    index = np.asarray(ds.hsv_index.values)
+    rows = np.isfinite(hsv).all(axis=1)
+    if rows.any():
+        floor = np.finfo(float).eps * float(hsv[rows].max())
+        lo, p5, med, p95, hi = np.maximum(np.percentile(hsv[rows], HSV_PERCENTILES, axis=0), floor)
+        ax.fill_between(index, lo, hi, color="C0", alpha=0.18, lw=0, label="min-max")
+        ax.fill_between(index, p5, p95, color="C0", alpha=0.40, lw=0, label="5-95 %")
+        ax.semilogy(index, med, ".-", color="C0", label="median")
+        order = int(ds.attrs.get("order_requested", -1))
+        if 0 < order < index[-1]:
+            ax.axvline(order + 0.5, color="k", ls="--", lw=0.8, label=f"order {order}")
+        ax.legend(fontsize=8, loc="lower left")
+    ax.set_xlim(index[0], index[-1])
+    ax.set_xlabel("index k")
+    ax.set_ylabel("σ_k [output unit / input unit]")
+    n = int(rows.sum())
+    ax.set_title(
+        f"shifted Hankel singular values (a = {float(ds.attrs['shift']):g} per unit of {tau}), {n} configurations",
+        fontsize=10,
+    )
+
+
+def summary_figure(ds):
+    """The summary figure of a sweep dataset as a :class:`matplotlib.figure.Figure`.
+
+    Panels: the first flexible frequency, the HSV decay (percentile bands), the a-priori bound
+    (only if the method has one) and the relative step error (only if step responses were
+    computed), each over the angles the model depends on (:func:`dependent_angles`). The number of
+    artists does not depend on the number of configurations.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A sweep dataset (:func:`flexred.reduction.sweep.sweep`, :func:`flexred.reduction.sweep.open_sweep`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Not attached to pyplot (no global state, the caller's backend is left alone).
+    """
     from matplotlib.figure import Figure
 
+    tau = time_symbol(ds)
+    panels = ["frequency", "hsv"]
+    has_bound = "bound" in ds and bool(np.isfinite(ds.bound.values).any())
+    horizon = float(ds.attrs.get("horizon", np.nan))
+    has_step = "step_error_rel" in ds and bool(np.isfinite(ds.step_error_rel.values).any())
+    panels += ["bound"] * has_bound + ["step"] * has_step
+    shape = (2, 2) if len(panels) == 4 else (1, len(panels))
+    fig = Figure(figsize=(11, 8) if shape == (2, 2) else (5.5 * len(panels), 4.2), layout="constrained")
+    axes = np.ravel(fig.subplots(*shape, squeeze=False))
+    drawer = _Panels(fig, ds)
+    freq_unit = f"rad per unit of {tau}"
+    for ax, panel in zip(axes, panels):
+        if panel == "frequency":
+            n_rigid = int(ds.n_rigid.max())
+            flexible = ds.frequencies.isel(mode=slice(min(n_rigid, ds.sizes["mode"] - 1), None))
+            if len(drawer.axes) == 2:
+                drawer.draw(ax, flexible.isel(mode=0), f"first flexible frequency [{freq_unit}]", freq_unit)
+            else:
+                drawer.draw(ax, flexible, f"flexible frequencies [{freq_unit}]", freq_unit, every_column=True)
+        elif panel == "hsv":
+            _hsv_bands(ax, ds, tau)
+        elif panel == "bound":
+            drawer.draw(ax, ds.bound, "a-priori bound 2Σσ of the H∞ error on Re s = a", "output unit / input unit", log=True)
+        else:
+            drawer.draw(
+                ax, ds.step_error_rel, f"relative step error, max over 0 ≤ {tau} ≤ {horizon:g}",
+                "max|y - y_r| / max|y|", log=True,
+            )  # fmt: skip
+    n = int(ds.sizes["theta2"] * ds.sizes["theta3"])
+    failed = int((ds.status != 0).sum()) if "status" in ds else 0
+    rhp = int((ds.n_rhp_poles > 0).sum()) if "n_rhp_poles" in ds else 0
+    depends = " and ".join(a.replace("theta", "θ") for a in dependent_angles(ds)) or "neither grid angle"
+    fig.suptitle(
+        f"flexred sweep: {ds.attrs.get('model', '?')} model (depends on {depends}), {ds.attrs.get('method', '?')}, "
+        f"shift {float(ds.attrs['shift']):g}; {n} configurations, {rhp} with right-half-plane poles, {failed} failed",
+        fontsize=11,
+    )
+    return fig
+
+
+def plot_summary(ds, path: str | os.PathLike) -> Path:
+    """Write :func:`summary_figure` of ``ds`` to ``path`` (PNG, 110 dpi); returns the path."""
     path = Path(path)
-    fig = Figure(figsize=(10, 7.5), layout="constrained")
-    axes = fig.subplots(2, 2)
-    n_rigid = int(ds.n_rigid.max())
-    first_flexible = ds.frequencies.isel(mode=min(n_rigid, ds.sizes["mode"] - 1))
-    th2, th3 = ds.theta2.values, ds.theta3.values
-
-    def _map(ax, values, title, log=False):
-        if log:  # zero (a bound at the full order, --tol) or NaN (failed) stays blank
-            values = np.asarray(values, dtype=float)
-            positive = np.isfinite(values) & (values > 0)
-            data = np.full(values.shape, np.nan)
-            data[positive] = np.log10(values[positive])
-        else:
-            data = values
-        if th2.size > 1 and th3.size > 1:
-            mesh = ax.pcolormesh(th3, th2, data, shading="auto")
-            fig.colorbar(mesh, ax=ax)
-            ax.set_xlabel("θ3 [deg]")
-            ax.set_ylabel("θ2 [deg]")
-        else:
-            x = th3 if th3.size > 1 else th2
-            ax.plot(x, np.ravel(data), ".-")
-            ax.set_xlabel("θ3 [deg]" if th3.size > 1 else "θ2 [deg]")
-        ax.set_title(title)
-
-    _map(axes[0, 0], first_flexible.values, "first flexible frequency [rad/time]")
-    hsv = ds.hsv.values.reshape(-1, ds.sizes["hsv_index"])
-    axes[0, 1].semilogy(ds.hsv_index.values, hsv.T, color="C0", alpha=max(0.02, min(1.0, 5.0 / hsv.shape[0])))
-    axes[0, 1].set_xlabel("index")
-    axes[0, 1].set_title("shifted Hankel singular values, all configurations")
-    _map(axes[1, 0], ds.bound.values, "log10 bound (H∞ on Re s = a)", log=True)
-    _map(axes[1, 1], ds.step_error_rel.values, "log10 relative step error", log=True)
-    fig.suptitle(f"flexred sweep: {ds.attrs['model']} model, {ds.attrs['method']}, shift {ds.attrs['shift']:g}")
-    fig.savefig(path, dpi=110)
+    summary_figure(ds).savefig(path, dpi=110, format="png")
     return path

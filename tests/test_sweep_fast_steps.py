@@ -122,7 +122,62 @@ def test_orders_below_the_rigid_part_are_invalid_not_wrong():
     assert np.isnan(red.omega2[2]).all() and np.isnan(red.D[2]).all()
     error, peak = kernel.modal_step_response_errors(modal, red, np.linspace(0.0, 1.0, 11))
     assert np.isfinite(error[:2]).all() and np.isnan(error[2]) and np.isnan(peak[2])
-    with pytest.raises(FlexredValueError, match="even"):
-        kernel.structure_bt(modal, SHIFT, 3, dc_correction=True)
+    odd = kernel.structure_bt(modal, SHIFT, 3, dc_correction=True)  # the per-configuration method raises
+    assert not odd.valid.any() and np.isnan(odd.omega2).all()
     with pytest.raises(FlexredValueError, match="uniform grid"):
         kernel.modal_step_response_errors(modal, red, np.array([0.0, 0.1, 0.3]))
+
+
+# ------------------------------------------------------------------ through sweep()
+
+
+@pytest.fixture(scope="module")
+def coupled_sweeps():
+    """The same coupled sweep with structure_bt on the batched kernel and through the per-configuration method."""
+    import flexred.reduction.sweep_chunk as chunk
+    from flexred.reduction.sweep import sweep
+
+    kw = dict(theta2="0:90:3", theta3="0:180:4", method="structure_bt", order=10, shift=SHIFT, executor="serial", progress=False)
+    batched = sweep("coupled", **kw)
+    original = chunk.BATCHED_FIXED_ORDER_METHODS
+    chunk.BATCHED_FIXED_ORDER_METHODS = ()
+    try:
+        generic = sweep("coupled", **kw)
+    finally:
+        chunk.BATCHED_FIXED_ORDER_METHODS = original
+    return batched, generic
+
+
+def test_sweep_structure_bt_on_the_kernel_equals_the_per_configuration_route(coupled_sweeps):
+    batched, generic = coupled_sweeps
+    assert (batched.status == 0).all() and (generic.status == 0).all()
+    for name in ("hsv", "D_r", "step_error", "step_error_rel"):
+        a, b = batched[name].values, generic[name].values
+        assert np.abs(a - b).max() <= STEP_RTOL * np.abs(b).max(), name
+    pa, pb = np.sort(np.abs(batched.poles_reduced.values.imag), -1), np.sort(np.abs(generic.poles_reduced.values.imag), -1)
+    assert np.abs(pa - pb).max() <= RTOL * pb.max()
+    assert np.all(batched.poles_reduced.values.real == 0.0) and (batched.n_rhp_poles == 0).all()
+    np.testing.assert_array_equal(batched.order.values, generic.order.values)
+    assert np.isnan(batched.bound.values).all()
+
+
+def test_sweep_structure_bt_step_error_against_python_control(coupled_sweeps):
+    """At two grid points: the dataset's step error against python-control step responses of the
+    per-configuration method's reduced model and the full model (rtol 1e-9 of the peak)."""
+    import json
+
+    from flexred import codegen
+
+    batched, _ = coupled_sweeps
+    model = codegen.load("coupled")
+    params = json.loads(batched.attrs["parameters_json"])
+    times = np.linspace(0.0, float(batched.attrs["horizon"]), int(batched.attrs["n_time"]))
+    for t2, t3 in ((45.0, 60.0), (90.0, 180.0)):
+        second = model.second_order(np.radians([0.0, t2, t3]), params)
+        reduced = get_method("structure_bt")(second, 10, SHIFT).reduced
+        y_full = sampled_step_response(second.to_statespace(), times)
+        y_red = sampled_step_response(reduced, times)
+        point = batched.sel(theta2=t2, theta3=t3)
+        peak = np.abs(y_full).max()
+        assert abs(float(point.step_error) - np.abs(y_full - y_red).max()) <= STEP_RTOL * peak
+        assert abs(float(point.step_error_rel) * peak - float(point.step_error)) <= STEP_RTOL * peak

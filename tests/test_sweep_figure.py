@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.image import AxesImage
 from matplotlib.lines import Line2D
 
-from flexred.reduction.sweep_figure import dependent_angles, plot_summary, summary_figure, time_symbol
+from flexred.reduction.sweep_summary import dependent_angles, plot_summary, summary_figure, time_symbol
 
 ROOT = Path(__file__).resolve().parent.parent
 
