@@ -46,6 +46,12 @@ import scipy.linalg as sla
 from flexred.models.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction._validation import check_order, check_positive_real
 from flexred.reduction.result import ReductionResult, read_only
+from flexred.reduction.structure_damped import (  # issue 9: damped models, velocity/acceleration outputs
+    damped_rigid_modal_truncation,
+    damped_rigid_shifted_balanced_truncation,
+    damped_structure_preserving_second_order,
+    needs_damped_form,
+)
 from flexred.reduction.structure_modal import (
     ModalForm,
     modal_form,
@@ -186,6 +192,8 @@ def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool
     >>> np.round(np.sort(np.abs(result.reduced.poles())), 6).tolist(), float(result.reduced.D[0, 0])
     ([0.0, 0.0, 2.0, 2.0], 0.01)
     """
+    if needs_damped_form(sys):
+        return damped_rigid_modal_truncation(sys, order, shift, dc_correction=dc_correction, ranking=ranking)
     shift = check_positive_real(shift, "shift")
     form = as_modal_form(sys)
     order, flexible_order = _check_order_split(order, form, even=True)
@@ -263,6 +271,8 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
     """
     from flexred.reduction.balanced import balanced_truncation_arrays
 
+    if needs_damped_form(sys):
+        return damped_rigid_shifted_balanced_truncation(sys, order, shift, dc_correction=dc_correction)
     shift = check_positive_real(shift, "shift")
     form = as_modal_form(sys)
     order, flexible_order = _check_order_split(order, form, even=False)
@@ -367,7 +377,7 @@ def _position_balanced_basis(form: ModalForm, k: int, shift: float) -> tuple[np.
 
 
 def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                      dc_correction: bool | None = None) -> StructuredReduction:
+                                      dc_correction: bool | None = None, gramians: str = "position"):
     r"""Shifted second-order balanced truncation with a one-sided (Galerkin) projection.
 
     In modal coordinates (``M = I``), the shifted first-order system
@@ -399,10 +409,14 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
         Keep the rigid modes exactly (default True).
     dc_correction : bool or None, optional
         Default: ``keep_rigid``. Not available without ``keep_rigid`` (infinite DC gain).
+    gramians : {"position", "velocity", "position-velocity"}, optional
+        The second-order Gramian pair; other than ``"position"``, and for damped models or
+        velocity / acceleration outputs, the work is done by
+        :func:`flexred.reduction.structure_damped.damped_structure_preserving_second_order`.
 
     Returns
     -------
-    StructuredReduction
+    StructuredReduction or flexred.reduction.structure_damped.DampedStructuredReduction
 
     Raises
     ------
@@ -410,6 +424,9 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
         Odd order, order below ``2 n_rigid`` (with ``keep_rigid``), ``shift <= 0``,
         ``dc_correction`` without ``keep_rigid``, or too few nonzero position Hankel singular values.
     """
+    if needs_damped_form(sys) or gramians != "position":
+        return damped_structure_preserving_second_order(sys, order, shift, keep_rigid=keep_rigid,
+                                                        dc_correction=dc_correction, gramians=gramians)
     shift = check_positive_real(shift, "shift")
     if dc_correction is None:
         dc_correction = keep_rigid
@@ -477,7 +494,7 @@ def _physical_arrays(sys, form: ModalForm):
 
 
 def structure_preserving_reduction(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                   dc_correction: bool | None = None) -> ReductionResult:
+                                   dc_correction: bool | None = None, gramians: str = "position") -> ReductionResult:
     """:func:`structure_preserving_second_order`, returning only its ReductionResult.
 
     Examples
@@ -490,7 +507,7 @@ def structure_preserving_reduction(sys, order: int, shift: float, *, keep_rigid:
     ('structure_bt', True)
     """
     return structure_preserving_second_order(sys, order, shift, keep_rigid=keep_rigid,
-                                             dc_correction=dc_correction).result
+                                             dc_correction=dc_correction, gramians=gramians).result
 
 
 def structure_bt(sys, order: int, shift: float, **options) -> ReductionResult:
