@@ -10,4 +10,19 @@ from flexred.models.errors import (  # noqa: F401  (re-exported)
     FlexredValueError,
 )
 
-__all__ = ["FlexredError", "FlexredTypeError", "FlexredValueError"]
+__all__ = ["FlexredError", "FlexredTypeError", "FlexredValueError", "nonlinear_plant", "NonlinearPlant"]
+
+#: Public names resolved on first use (they import casadi).
+_LAZY = {
+    "nonlinear_plant": ("flexred.models.nonlinear", "nonlinear_plant"),
+    "NonlinearPlant": ("flexred.models.nonlinear", "NonlinearPlant"),
+}
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'flexred.models' has no attribute {name!r}")
+    import importlib
+
+    module_name, attribute = _LAZY[name]
+    return getattr(importlib.import_module(module_name), attribute)

@@ -24,6 +24,7 @@ __all__ = [
     "ParameterError",
     "CacheError",
     "SweepMismatchError",
+    "IntegrationError",
 ]
 
 
@@ -65,3 +66,13 @@ class CacheError(FlexredError, RuntimeError):
 
 class SweepMismatchError(FlexredValueError):
     """An existing sweep output file belongs to a different sweep and is not mixed with."""
+
+
+class IntegrationError(FlexredError, RuntimeError):
+    """A time integration failed; ``time``, ``state`` and ``input`` say where (never a NaN trajectory)."""
+
+    def __init__(self, message: str, *, time: float | None = None, state=None, input=None):
+        super().__init__(message)
+        self.time = time
+        self.state = state
+        self.input = input

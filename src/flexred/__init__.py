@@ -37,6 +37,9 @@ _LAZY: dict[str, tuple[str, str]] = {
     "FlexredValueError": ("flexred.models.errors", "FlexredValueError"),
     "FlexredTypeError": ("flexred.models.errors", "FlexredTypeError"),
     "DEFAULT_NORMALIZED": ("flexred.models.manipulator.parameters", "DEFAULT_NORMALIZED"),
+    "nonlinear_plant": ("flexred.models.nonlinear", "nonlinear_plant"),
+    "NonlinearPlant": ("flexred.models.nonlinear", "NonlinearPlant"),
+    "IntegrationError": ("flexred.models.errors", "IntegrationError"),
     # code generation
     "load": ("flexred.codegen", "load"),
     "GeneratedModel": ("flexred.codegen", "GeneratedModel"),

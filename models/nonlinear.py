@@ -1,0 +1,784 @@
+r"""The nonlinear plant: equations of motion from ``T`` and ``U`` by automatic differentiation.
+
+The energies (sympy) are translated once into casadi ``SX``
+(:func:`flexred.codegen.generate.sympy_to_casadi`, a fraction of a second); everything else is
+automatic differentiation, never the sympy Lagrange equations of
+:mod:`flexred.models.manipulator.lagrange` (19 s to derive, a 3.5 MB export).
+
+Massless coordinates
+--------------------
+The links are massless, so the mass matrix ``∂²T/∂q̇²`` of the 13 coordinates is singular. It is
+worse than singular: its rank *changes*. At zero deflection it has rank 7 (the six tip rotations
+of :mod:`flexred.models.manipulator.condense`, in the adapted coordinates, are massless); at a
+deflected state its rank is 8 (the tip mass's distance from joint 3, ``sqrt(ℓ3² + v_y3² + v_z3²)``,
+varies with the deflection and the 8th singular value grows like ``m3 (v/ℓ3)²``; measured in
+``tests/test_nonlinear.py::test_literal_mass_matrix_changes_rank``). The literal equations of eq. 8
+are therefore not a semi-explicit index-1 DAE, and no ODE solver can integrate them as they are.
+
+This plant uses the adapted coordinates ``q = q(a, c)`` (retained ``a``, massless ``c``) and
+imposes the massless coordinates' static equilibrium as a holonomic constraint,
+
+.. math::
+
+    \frac{\partial U}{\partial c}(a, c) = 0 \quad\Longrightarrow\quad
+    c = c(a) = -H_{cc}(a)^{-1} g_c(a),
+
+(``U`` is quadratic in ``c`` at fixed ``a``: ``H_cc`` is the algebraic Jacobian, checked
+nonsingular), which is exact static condensation extended to large motion. What is neglected is
+the inertia force on the ``c`` directions, ``(M_ca ä + M_cc c̈ + ...)``, which vanishes at zero
+deflection and is of first order in the deflection elsewhere. The reduced Lagrangian
+
+.. math::
+
+    L(a, \dot a) = T\big(q(a), J(a)\dot a\big) - U\big(q(a)\big), \qquad
+    q(a) = q(a, c(a)),\quad J = \partial q/\partial a,
+
+is regular and gives the ODE
+
+.. math::
+
+    M(a)\, \ddot a = J^T f(\tau) - \frac{\partial U}{\partial a}
+        - \Big(\frac{\partial (M \dot a)}{\partial a}\, \dot a - \frac{\partial T}{\partial a}\Big),
+    \qquad M(a) = \frac{\partial^2 T}{\partial \dot a^2},
+
+integrated by CVODES. Its linearization at rest is exactly the condensed model
+(``M(a) = S_aᵀ M S_a``, ``K = K_aa - K_ac K_cc⁻¹ K_ca``), and ``T + U`` is conserved in free
+motion (both tested).
+
+Units: physical (SI). With :data:`~flexred.models.manipulator.parameters.DEFAULT_PHYSICAL`
+(``m3 = ℓ3 = Kb3 = 1``) the time unit is the report's normalized time ``τ = ω t``
+(``ω = sqrt(Kb3/m3) = 1``) and the torques are normalized torques.
+
+Examples
+--------
+>>> import numpy as np
+>>> plant = nonlinear_plant()
+>>> t = np.linspace(0.0, 1.0, 11)
+>>> ds = plant.simulate(t, np.zeros((11, 3)), np.radians([0.0, 60.0, 60.0]))
+>>> float(abs(ds["theta3"][-1] - np.radians(60.0))) < 1e-12
+True
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import numbers
+from dataclasses import dataclass, field
+from typing import Callable, Mapping, Sequence
+
+import casadi
+import numpy as np
+
+from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, IntegrationError, NonFiniteError
+
+__all__ = [
+    "NonlinearPlant",
+    "nonlinear_plant",
+    "nonlinear_plant_from_energies",
+    "manipulator_outputs",
+    "DEFAULT_RTOL",
+    "DEFAULT_ATOL",
+]
+
+#: Default relative and absolute tolerances of the CVODES integrator.
+DEFAULT_RTOL = 1e-8
+DEFAULT_ATOL = 1e-10
+#: Most integrator steps per output interval before the integration counts as failed.
+MAX_STEPS = 5000
+
+
+def _check_real_array(value, name: str, shape: tuple | None = None) -> np.ndarray:
+    if isinstance(value, (str, bytes)) or value is None:
+        raise FlexredTypeError(f"{name}={value!r} has type {type(value).__name__}; an array of real numbers is required")
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise FlexredTypeError(f"{name}={value!r} is not an array of real numbers ({exc})") from None
+    if shape is not None and arr.shape != shape:
+        raise DimensionError(f"{name} has shape {arr.shape}; shape {shape} is required")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        where = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise NonFiniteError(f"{name}{list(where)}={arr[where]} is not finite; finite values are required")
+    return arr
+
+
+def check_time_grid(t) -> np.ndarray:
+    """Validate a time grid: 1-d, at least two finite, strictly increasing values [s].
+
+    Raises
+    ------
+    FlexredTypeError, DimensionError, NonFiniteError, FlexredValueError
+    """
+    arr = _check_real_array(t, "t")
+    if arr.ndim != 1 or arr.size < 2:
+        raise DimensionError(f"t has shape {arr.shape}; a 1-d grid of at least 2 times [s] is required")
+    dt = np.diff(arr)
+    if not (dt > 0).all():
+        k = int(np.argmin(dt > 0))
+        raise FlexredValueError(
+            f"t is not strictly increasing: t[{k + 1}] - t[{k}] = {dt[k]!r} (dt <= 0); strictly increasing times are required"
+        )
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class NonlinearPlant:
+    """A nonlinear Lagrangian plant ``M(a) ä + h(a, ȧ) + ∂U/∂a = B(a) u`` with named outputs.
+
+    Built by :func:`nonlinear_plant` (the manipulator) or :func:`nonlinear_plant_from_energies`
+    (any ``T``, ``U``). The state is ``x = [a; ȧ]``.
+
+    Attributes
+    ----------
+    name : str
+        Label of the plant.
+    coordinates : tuple of str
+        The retained (differential) coordinates ``a`` (n).
+    condensed : tuple of str
+        The massless coordinates ``c`` solved from ``∂U/∂c = 0`` (may be empty).
+    original_coordinates : tuple of str
+        The coordinates the energies are written in (``q = q(a, c)``).
+    inputs : tuple of str
+        Input names (m).
+    outputs : tuple of str
+        Output names (p), see :attr:`output_units`.
+    output_units : tuple of str
+        Unit of each output.
+    coordinate_units : tuple of str
+        Unit of each retained coordinate.
+    angles : tuple of str
+        The coordinates that define a configuration at rest (all others are zero there).
+    parameter_names : tuple of str
+        Parameters of the casadi functions, in order.
+    parameters : numpy.ndarray, shape (n_p,)
+        The parameter values used by :meth:`simulate` (read-only).
+    mass_matrix_function, rhs_function, ode_function, output_function, energy_function, algebraic_jacobian_function : casadi.Function
+        ``M(a, p)``; ``rhs(a, ȧ, u, p)`` (the right-hand side of ``M ä = rhs``); ``ode(x, u, p) -> ẋ``;
+        ``y(x, p)`` (outputs, then the original coordinates ``q``); ``E(x, p) -> (T, U)``;
+        ``H_cc(a, p)`` (the algebraic Jacobian; 0 x 0 without massless coordinates).
+    """
+
+    name: str
+    coordinates: tuple[str, ...]
+    condensed: tuple[str, ...]
+    original_coordinates: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    output_units: tuple[str, ...]
+    coordinate_units: tuple[str, ...]
+    angles: tuple[str, ...]
+    parameter_names: tuple[str, ...]
+    parameters: np.ndarray
+    mass_matrix_function: casadi.Function = field(repr=False)
+    rhs_function: casadi.Function = field(repr=False)
+    ode_function: casadi.Function = field(repr=False)
+    output_function: casadi.Function = field(repr=False)
+    energy_function: casadi.Function = field(repr=False)
+    algebraic_jacobian_function: casadi.Function = field(repr=False)
+    stiffness_function: casadi.Function = field(repr=False)
+    _integrators: dict = field(default_factory=dict, repr=False, compare=False)
+
+    # ------------------------------------------------------------------ sizes and states
+    @property
+    def n(self) -> int:
+        """Number of retained coordinates (the state has ``2 n`` entries)."""
+        return len(self.coordinates)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """``a`` then ``ȧ`` (``<name>_dot``)."""
+        return self.coordinates + tuple(f"{c}_dot" for c in self.coordinates)
+
+    def rest_state(self, angles) -> np.ndarray:
+        """The state at rest with zero deflection at the configuration ``angles`` [rad].
+
+        Parameters
+        ----------
+        angles : array_like, shape (len(self.angles),)
+            Values of :attr:`angles`, in that order [rad].
+
+        Returns
+        -------
+        numpy.ndarray, shape (2 n,)
+        """
+        ang = _check_real_array(angles, "angles", (len(self.angles),))
+        x = np.zeros(2 * self.n)
+        for name, value in zip(self.angles, ang):
+            x[self.coordinates.index(name)] = value
+        return x
+
+    def _check_state(self, x, name: str = "x0") -> np.ndarray:
+        return _check_real_array(x, name, (2 * self.n,))
+
+    # ------------------------------------------------------------------ evaluations
+    def mass_matrix(self, a) -> np.ndarray:
+        """``M(a) = ∂²T/∂ȧ²`` (n x n) at the retained coordinates ``a``."""
+        a = _check_real_array(a, "a", (self.n,))
+        return np.array(self.mass_matrix_function(a, self.parameters))
+
+    def linearize(self, angles) -> tuple[np.ndarray, np.ndarray]:
+        """Mass and stiffness matrices of the linearization at rest at ``angles``.
+
+        ``M = ∂²T/∂ȧ²`` and ``K = ∂²U/∂a²`` at ``a = rest_state(angles)[:n]``, ``ȧ = 0``, by
+        automatic differentiation of the reduced energies (the velocity terms are quadratic in
+        ``ȧ`` and contribute nothing at rest).
+
+        Parameters
+        ----------
+        angles : array_like, shape (len(self.angles),)
+            Configuration [rad].
+
+        Returns
+        -------
+        M, K : numpy.ndarray, shape (n, n)
+            Rows and columns in the order of :attr:`coordinates`.
+        """
+        a = self.rest_state(angles)[: self.n]
+        return np.array(self.mass_matrix_function(a, self.parameters)), np.array(
+            self.stiffness_function(a, self.parameters)
+        )
+
+    def algebraic_jacobian(self, a) -> np.ndarray:
+        """``H_cc = ∂²U/∂c²`` at the retained coordinates ``a`` (nonsingular for a well-posed plant)."""
+        a = _check_real_array(a, "a", (self.n,))
+        return np.array(self.algebraic_jacobian_function(a, self.parameters))
+
+    def ode(self, x, u) -> np.ndarray:
+        """``ẋ = f(x, u)`` at one state and input."""
+        x = self._check_state(x, "x")
+        u = _check_real_array(u, "u", (len(self.inputs),))
+        return np.array(self.ode_function(x, u, self.parameters)).ravel()
+
+    def energy(self, x) -> tuple[float, float]:
+        """Kinetic and potential energy ``(T, U)`` [J] at the state ``x`` (2 n,)."""
+        x = self._check_state(x, "x")
+        T, U = self.energy_function(x, self.parameters)
+        return float(T), float(U)
+
+    def output(self, x) -> dict[str, float]:
+        """The named outputs at the state ``x`` (2 n,)."""
+        x = self._check_state(x, "x")
+        y = np.array(self.output_function(x, self.parameters)).ravel()
+        return dict(zip(self.outputs, y[: len(self.outputs)].tolist()))
+
+    # ------------------------------------------------------------------ integration
+    def _integrator(self, grid: tuple[float, ...] | None, rtol: float, atol: float):
+        key = (grid, rtol, atol)
+        F = self._integrators.get(key)
+        if F is None:
+            x = casadi.MX.sym("x", 2 * self.n)
+            u = casadi.MX.sym("u", len(self.inputs))
+            p = casadi.MX.sym("p", len(self.parameter_names))
+            # Adams with functional iteration: the plant is not stiff (no Jacobian, cheap restarts)
+            opts = {"abstol": atol, "reltol": rtol, "max_num_steps": MAX_STEPS,
+                    "linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}
+            if grid is None:  # one step of unit length; dt enters as a parameter (time scaling)
+                dt = casadi.MX.sym("dt")
+                dae = {"x": x, "p": casadi.vertcat(p, dt), "u": u, "ode": dt * self.ode_function(x, u, p)}
+                F = casadi.integrator("step", "cvodes", dae, 0.0, 1.0, opts)
+            else:
+                dae = {"x": x, "p": p, "u": u, "ode": self.ode_function(x, u, p)}
+                F = casadi.integrator("grid", "cvodes", dae, grid[0], list(grid[1:]), opts)
+            self._integrators[key] = F
+        return F
+
+    def step(self, x, u, dt: float, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, t: float = 0.0) -> np.ndarray:
+        """Integrate one interval of length ``dt`` with the input held constant.
+
+        Parameters
+        ----------
+        x : array_like, shape (2 n,)
+            State at the start of the interval.
+        u : array_like, shape (m,)
+            Input over the interval [N m].
+        dt : float
+            Length of the interval [s] (> 0, finite).
+        rtol, atol : float, optional
+            CVODES tolerances.
+        t : float, optional
+            Start time, only for the error message.
+
+        Returns
+        -------
+        numpy.ndarray, shape (2 n,)
+            The state at the end.
+
+        Raises
+        ------
+        IntegrationError
+            The integrator fails or the state becomes non-finite (the message gives the time and
+            the state where it happened).
+        """
+        x = self._check_state(x, "x")
+        u = _check_real_array(u, "u", (len(self.inputs),))
+        dt = _check_positive(dt, "dt")
+        F = self._integrator(None, float(rtol), float(atol))
+        try:
+            res = F(x0=x, p=np.r_[self.parameters, dt], u=u)
+        except RuntimeError as exc:
+            raise self._failure(t, x, u, str(exc)) from None
+        xf = np.array(res["xf"]).ravel()
+        if not np.isfinite(xf).all():
+            raise self._failure(t, x, u, "non-finite state at the end of the step")
+        return xf
+
+    def _failure(self, t: float, x: np.ndarray, u: np.ndarray, detail: str) -> IntegrationError:
+        state = ", ".join(f"{n}={v:.6g}" for n, v in zip(self.state_names, x))
+        first = detail.strip().splitlines()[-1] if detail.strip() else detail
+        return IntegrationError(
+            f"the integration of plant {self.name!r} failed in the interval starting at t = {t:.6g} s, "
+            f"with the input u = {np.array2string(u, precision=6)} [{', '.join(self.inputs)}] and the state at "
+            f"its start {state} ({first}); the trajectory is not computed past this point (smaller torques, "
+            f"or a plant model valid for such motion, are needed)",
+            time=float(t), state=np.array(x), input=np.array(u),
+        )
+
+    def simulate(
+        self,
+        t,
+        u,
+        theta0_rad=None,
+        *,
+        x0=None,
+        rtol: float = DEFAULT_RTOL,
+        atol: float = DEFAULT_ATOL,
+    ):
+        """Simulate the plant on the time grid ``t`` with the inputs held over each interval.
+
+        Parameters
+        ----------
+        t : array_like, shape (N,)
+            Strictly increasing times [s] (N >= 2; with the default parameters the unit is the
+            report's normalized time).
+        u : array_like, shape (N, m) or (N - 1, m) or (m,), or callable
+            Inputs [N m] in the order of :attr:`inputs`: ``u[k]`` is held on ``[t[k], t[k+1])``
+            (zero-order hold; a last row is ignored); a 1-d array is a constant input. A
+            callable ``u(t_k, x_k) -> (m,)`` is sampled at each ``t[k]`` with the state there
+            (a controller in the loop).
+        theta0_rad : array_like, shape (len(self.angles),), optional
+            Initial configuration at rest with zero deflection [rad] (values of :attr:`angles`).
+        x0 : array_like, shape (2 n,), optional
+            Initial state ``[a; ȧ]`` instead of ``theta0_rad`` (exactly one of the two is given).
+        rtol, atol : float, optional
+            CVODES tolerances (on the state, in SI units).
+
+        Returns
+        -------
+        xarray.Dataset
+            Dimension ``time`` [s] and ``coordinate`` (:attr:`coordinates`); variables
+            ``position`` and ``velocity`` (time, coordinate), ``u`` (time, input; the value
+            held from each time on, NaN at the last), ``kinetic_energy``, ``potential_energy``
+            [J], one variable per output (:attr:`outputs`, with ``units``), and ``q``
+            (time, original_coordinate): all coordinates of the energies. ``attrs`` record the
+            tolerances and the formulation.
+
+        Raises
+        ------
+        FlexredTypeError, DimensionError, NonFiniteError, FlexredValueError
+            Bad ``t`` (``dt <= 0``, NaN), ``u`` of the wrong shape or non-finite, or a bad initial
+            state.
+        IntegrationError
+            The integrator fails (e.g. huge torques): the message gives the time and the state.
+        """
+        import xarray as xr
+
+        t = check_time_grid(t)
+        N = t.size
+        m = len(self.inputs)
+        if (theta0_rad is None) == (x0 is None):
+            raise FlexredValueError(
+                f"give exactly one of theta0_rad and x0 (got theta0_rad={theta0_rad!r}, x0={x0!r})"
+            )
+        x_start = self.rest_state(theta0_rad) if x0 is None else self._check_state(x0, "x0")
+        rtol, atol = _check_positive(rtol, "rtol"), _check_positive(atol, "atol")
+        X = np.empty((N, 2 * self.n))
+        X[0] = x_start
+        U = np.full((N, m), np.nan)
+        if callable(u):
+            x = x_start
+            for k in range(N - 1):
+                uk = _check_real_array(u(float(t[k]), x.copy()), f"u({t[k]!r}, x)", (m,))
+                U[k] = uk
+                x = self.step(x, uk, t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]))
+                X[k + 1] = x
+        else:
+            U[:-1] = self._input_table(u, N, m)
+            F = self._integrator(tuple(t.tolist()), rtol, atol)
+            try:
+                res = F(x0=x_start, p=self.parameters, u=U[:-1].T)
+                Xg = np.array(res["xf"]).T
+                ok = np.isfinite(Xg).all()
+            except RuntimeError:
+                ok = False
+            if ok:
+                X[1:] = Xg
+            else:  # locate the failing interval step by step, then raise with its time and state
+                x = x_start
+                for k in range(N - 1):
+                    x = self.step(x, U[k], t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]))
+                    X[k + 1] = x
+                raise IntegrationError(  # pragma: no cover - the grid failed but the steps did not
+                    "the integrator failed on the whole grid but not step by step; use a callable u",
+                    time=float(t[0]), state=x_start, input=U[0],
+                )
+        Y = np.array(self.output_function.map(N)(X.T, self.parameters)).T
+        Tk, Uk = self.energy_function.map(N)(X.T, self.parameters)
+        n = self.n
+        ds = xr.Dataset(
+            {
+                "position": (("time", "coordinate"), X[:, :n], {"units": "see coordinate_units"}),
+                "velocity": (("time", "coordinate"), X[:, n:], {"units": "coordinate units per s"}),
+                "u": (("time", "input"), U, {"units": "N m", "note": "held from each time on; NaN at the last time"}),
+                "kinetic_energy": ("time", np.array(Tk).ravel(), {"units": "J"}),
+                "potential_energy": ("time", np.array(Uk).ravel(), {"units": "J"}),
+                "q": (("time", "original_coordinate"), Y[:, len(self.outputs):], {"units": "rad or m"}),
+            },
+            coords={
+                "time": ("time", t, {"units": "s"}),
+                "coordinate": list(self.coordinates),
+                "coordinate_units": ("coordinate", list(self.coordinate_units)),
+                "input": list(self.inputs),
+                "original_coordinate": list(self.original_coordinates),
+            },
+            attrs={
+                "plant": self.name,
+                "rtol": rtol,
+                "atol": atol,
+                "integrator": "casadi cvodes",
+                "input_hold": "zero-order hold on each interval of t",
+                "condensed_coordinates": ", ".join(self.condensed),
+                "formulation": "massless coordinates from dU/dc = 0 (holonomic static condensation)",
+                "parameters": ", ".join(f"{k}={v:.10g}" for k, v in zip(self.parameter_names, self.parameters)),
+            },
+        )
+        for j, (name, unit) in enumerate(zip(self.outputs, self.output_units)):
+            ds[name] = ("time", Y[:, j], {"units": unit})
+        return ds
+
+    def _input_table(self, u, N: int, m: int) -> np.ndarray:
+        arr = _check_real_array(u, "u")
+        if arr.ndim == 1:
+            if arr.shape != (m,):
+                raise DimensionError(
+                    f"u has shape {arr.shape}; allowed are ({m},) (constant), ({N}, {m}) or ({N - 1}, {m}) "
+                    f"for the inputs {self.inputs}"
+                )
+            return np.broadcast_to(arr, (N - 1, m))
+        if arr.ndim == 2 and arr.shape[1] == m and arr.shape[0] in (N, N - 1):
+            return arr[: N - 1]
+        raise DimensionError(
+            f"u has shape {arr.shape}; allowed are ({m},) (constant), ({N}, {m}) or ({N - 1}, {m}) "
+            f"for the inputs {self.inputs} on a grid of {N} times"
+        )
+
+
+def _check_positive(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise FlexredTypeError(f"{name}={value!r} has type {type(value).__name__}; a real number > 0 is required")
+    v = float(value)
+    if not math.isfinite(v) or v <= 0.0:
+        raise FlexredValueError(f"{name}={value!r} is not allowed; a finite number > 0 is required")
+    return v
+
+
+# ---------------------------------------------------------------------------------------- building
+def nonlinear_plant_from_energies(
+    T,
+    U,
+    coordinates: Sequence,
+    velocities: Sequence,
+    parameters: Sequence,
+    parameter_values,
+    inputs: Sequence,
+    generalized_forces: Sequence,
+    *,
+    angles: Sequence[str],
+    outputs: Mapping[str, tuple] | None = None,
+    retained: Sequence | None = None,
+    condensed: Sequence | None = None,
+    coordinate_map: Mapping | None = None,
+    coordinate_units: Sequence[str] | None = None,
+    name: str = "plant",
+) -> NonlinearPlant:
+    """Build a :class:`NonlinearPlant` from a kinetic and a potential energy (sympy).
+
+    Parameters
+    ----------
+    T : sympy.Expr
+        Kinetic energy [J], a quadratic form in ``velocities``.
+    U : sympy.Expr
+        Potential energy [J] in ``coordinates``.
+    coordinates, velocities : sequence of sympy.Symbol
+        Generalized coordinates ``q`` and their rates (same order).
+    parameters : sequence of sympy.Symbol
+        Parameter symbols; ``parameter_values`` gives their values (same order).
+    parameter_values : array_like, shape (len(parameters),)
+    inputs : sequence of sympy.Symbol
+        Input symbols (e.g. joint torques [N m]).
+    generalized_forces : sequence of sympy.Expr
+        ``f`` (one per coordinate), linear in ``inputs``: the virtual work is ``f · δq``.
+    angles : sequence of str
+        Names of the retained coordinates that define a configuration at rest.
+    outputs : mapping name -> (sympy.Expr, unit), optional
+        Named outputs in ``coordinates`` and ``parameters``; default: the coordinates.
+    retained : sequence of sympy.Symbol, optional
+        New coordinates ``a`` (the state); default ``coordinates`` minus ``condensed``.
+    condensed : sequence of sympy.Symbol, optional
+        Massless coordinates ``c`` (entries of ``coordinates``), solved from ``∂U/∂c = 0``.
+    coordinate_map : mapping, optional
+        ``{q_i: expression in retained, condensed}`` for each coordinate that is not itself
+        retained or condensed (a coordinate change ``q = q(a, c)``).
+    coordinate_units : sequence of str, optional
+        Unit of each retained coordinate (default ``"rad"`` for ``angles``, else ``"m"``).
+    name : str
+
+    Returns
+    -------
+    NonlinearPlant
+
+    Raises
+    ------
+    FlexredValueError
+        ``U`` is not quadratic in the condensed coordinates, the algebraic Jacobian ``∂²U/∂c²`` is
+        singular at rest, the mass matrix is not positive definite at rest, or the names do not fit.
+    """
+    import sympy as sp
+
+    from flexred.codegen.generate import sympy_to_casadi
+
+    q_syms = list(coordinates)
+    qd_syms = list(velocities)
+    p_syms = list(parameters)
+    u_syms = list(inputs)
+    if len(q_syms) != len(qd_syms) or len(generalized_forces) != len(q_syms):
+        raise DimensionError(
+            f"coordinates ({len(q_syms)}), velocities ({len(qd_syms)}) and generalized_forces "
+            f"({len(generalized_forces)}) must have the same length"
+        )
+    pvals = _check_real_array(parameter_values, "parameter_values", (len(p_syms),))
+    c_syms = list(condensed or ())
+    for c in c_syms:
+        if c not in q_syms:
+            raise FlexredValueError(f"condensed coordinate {c} is not among the coordinates {[str(s) for s in q_syms]}")
+    a_syms = list(retained) if retained is not None else [s for s in q_syms if s not in c_syms]
+    cmap = dict(coordinate_map or {})
+    q_of = []
+    for s in q_syms:
+        if s in cmap:
+            q_of.append(sp.sympify(cmap[s]))
+        elif s in a_syms or s in c_syms:
+            q_of.append(s)
+        else:
+            raise FlexredValueError(
+                f"coordinate {s} is neither retained nor condensed and has no entry in coordinate_map"
+            )
+    a_names = tuple(str(s) for s in a_syms)
+    for ang in angles:
+        if ang not in a_names:
+            raise FlexredValueError(f"angle {ang!r} is not a retained coordinate; retained are {a_names}")
+    na, nc, npar, nu = len(a_syms), len(c_syms), len(p_syms), len(u_syms)
+    if outputs is None:
+        outputs = {str(s): (s, "rad" if str(s) in angles else "m") for s in q_syms}
+
+    # --- translation to SX (once) ---
+    q = casadi.SX.sym("q", len(q_syms))
+    qd = casadi.SX.sym("qd", len(q_syms))
+    p = casadi.SX.sym("p", npar)
+    tau = casadi.SX.sym("u", nu)
+    a = casadi.SX.sym("a", na)
+    ad = casadi.SX.sym("ad", na)
+    c = casadi.SX.sym("c", nc)
+    base_syms = q_syms + qd_syms + p_syms + u_syms
+    base_sx = [q[i] for i in range(q.numel())] + [qd[i] for i in range(qd.numel())] + [p[i] for i in range(npar)] + [tau[i] for i in range(nu)]
+    out_exprs = [sp.sympify(v[0]) for v in outputs.values()]
+    T_sx, U_sx, *rest = sympy_to_casadi([T, U, *generalized_forces, *out_exprs], base_syms, base_sx)
+    f_sx = casadi.vertcat(*rest[: len(q_syms)])
+    y_sx = casadi.vertcat(*rest[len(q_syms):])
+    map_sx = casadi.vertcat(*sympy_to_casadi(q_of, a_syms + c_syms + p_syms,
+                                             [a[i] for i in range(na)] + [c[i] for i in range(nc)] + [p[i] for i in range(npar)]))
+
+    # --- massless coordinates from dU/dc = 0 ---
+    U_ac = casadi.substitute(U_sx, q, map_sx)
+    if nc:
+        g = casadi.gradient(U_ac, c)
+        H = casadi.jacobian(g, c)
+        if casadi.depends_on(H, c):
+            raise FlexredValueError(
+                f"U is not quadratic in the condensed coordinates {[str(s) for s in c_syms]} (its Hessian in "
+                "them depends on them); only massless coordinates entering U quadratically can be condensed"
+            )
+        g0 = casadi.substitute(g, c, casadi.SX.zeros(nc))
+        c_of_a = -casadi.solve(H, g0)
+        q_a = casadi.substitute(map_sx, c, c_of_a)
+    else:
+        H = casadi.SX.zeros(0, 0)
+        q_a = map_sx
+    q_a = casadi.densify(q_a)
+    J = casadi.jacobian(q_a, a)
+    qd_a = casadi.densify(casadi.mtimes(J, ad))
+    T_red = casadi.substitute(T_sx, casadi.vertcat(q, qd), casadi.vertcat(q_a, qd_a))
+    U_red = casadi.substitute(U_sx, q, q_a)
+    Mr = casadi.hessian(T_red, ad)[0]
+    Kr = casadi.hessian(U_red, a)[0]
+    mom = casadi.gradient(T_red, ad)
+    velocity_terms = casadi.mtimes(casadi.jacobian(mom, a), ad) - casadi.gradient(T_red, a)
+    force = casadi.mtimes(J.T, casadi.substitute(f_sx, q, q_a))
+    rhs = force - casadi.gradient(U_red, a) - velocity_terms
+
+    fM = casadi.Function("M", [a, p], [Mr], ["a", "p"], ["M"])
+    fK = casadi.Function("K", [a, p], [casadi.substitute(Kr, ad, casadi.SX.zeros(na))], ["a", "p"], ["K"])
+    frhs = casadi.Function("rhs", [a, ad, tau, p], [rhs], ["a", "a_dot", "u", "p"], ["rhs"])
+    fH = casadi.Function("H_cc", [a, p], [H], ["a", "p"], ["H_cc"])
+    x = casadi.vertcat(a, ad)
+    fE = casadi.Function("energy", [x, p], [T_red, U_red], ["x", "p"], ["T", "U"])
+    fy = casadi.Function("y", [x, p], [casadi.vertcat(casadi.substitute(y_sx, q, q_a), q_a)], ["x", "p"], ["y"])
+    # ODE: ẋ = [ȧ; M⁻¹ rhs]; the n x n solve is a (small) SX expression, common subexpressions shared
+    xs = casadi.vertcat(a, ad)
+    acc = casadi.solve(fM(a, p), frhs(a, ad, tau, p))
+    fode = casadi.Function("ode", [xs, tau, p], [casadi.cse(casadi.vertcat(ad, acc))], ["x", "u", "p"], ["x_dot"])
+
+    units = tuple(coordinate_units) if coordinate_units is not None else tuple(
+        "rad" if n in angles else "m" for n in a_names
+    )
+    plant = NonlinearPlant(
+        name=name,
+        coordinates=a_names,
+        condensed=tuple(str(s) for s in c_syms),
+        original_coordinates=tuple(str(s) for s in q_syms),
+        inputs=tuple(str(s) for s in u_syms),
+        outputs=tuple(outputs),
+        output_units=tuple(str(v[1]) for v in outputs.values()),
+        coordinate_units=units,
+        angles=tuple(angles),
+        parameter_names=tuple(str(s) for s in p_syms),
+        parameters=_readonly(pvals),
+        mass_matrix_function=fM,
+        rhs_function=frhs,
+        ode_function=fode,
+        output_function=fy,
+        energy_function=fE,
+        algebraic_jacobian_function=fH,
+        stiffness_function=fK,
+    )
+    _check_well_posed(plant)
+    return plant
+
+
+def _readonly(arr) -> np.ndarray:
+    arr = np.array(arr, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+def _check_well_posed(plant: NonlinearPlant) -> None:
+    """The algebraic Jacobian is nonsingular and the mass matrix positive definite at a rest state."""
+    x = plant.rest_state(np.full(len(plant.angles), 0.3))  # a generic configuration
+    a = x[: plant.n]
+    if plant.condensed:
+        H = plant.algebraic_jacobian(a)
+        s = np.linalg.svd(H, compute_uv=False)
+        if s[-1] <= 1e-12 * s[0]:
+            raise FlexredValueError(
+                f"the algebraic Jacobian ∂²U/∂c² of the condensed coordinates {plant.condensed} is singular "
+                f"(singular values {s}); every massless coordinate needs stiffness"
+            )
+    M = plant.mass_matrix(a)
+    w = np.linalg.eigvalsh(0.5 * (M + M.T))
+    if w[0] <= 1e-12 * w[-1]:
+        raise FlexredValueError(
+            f"the mass matrix of the retained coordinates {plant.coordinates} is not positive definite at rest "
+            f"(eigenvalues {w}); declare the massless coordinates as condensed"
+        )
+
+
+def manipulator_outputs(energies=None) -> dict:
+    """Named outputs of the manipulator: joint angles [rad], tip deflections [m], positions [m].
+
+    ``theta1..3``; ``v_y2, v_z2, v_y3, v_z3`` (tip deflections of links 2 and 3 in their root
+    frames); ``vbar_y3, vbar_z3`` (the tip's displacement from link 3's undeformed line through
+    joint 3 plus that of link 2's tip rotations, in units of ``ℓ3``; dimensionless); ``x2, y2,
+    z2`` (joint 3) and ``x3, y3, z3`` (the tip) in the base frame.
+    """
+    import sympy as sp
+
+    from flexred.models.manipulator.energies import default_energies, mass_positions
+
+    e = default_energies() if energies is None else energies
+    V = {s.name: s for s in e.coordinates}
+    l3 = e.symbol("l3")
+    p2, p3 = mass_positions(e.coordinates, e.parameters, frame="base")
+    out = {n: (V[n], "rad") for n in ("theta1", "theta2", "theta3")}
+    out.update({n: (V[n], "m") for n in ("v_y2", "v_z2", "v_y3", "v_z3")})
+    out["vbar_y3"] = ((V["v_y3"] + l3 * V["phi_z2"]) / l3, "1")
+    out["vbar_z3"] = ((V["v_z3"] + l3 * sp.sin(V["theta3"]) * V["phi_x2"] - l3 * sp.cos(V["theta3"]) * V["phi_y2"]) / l3, "1")
+    for label, pos in (("2", p2), ("3", p3)):
+        for axis, expr in zip("xyz", pos):
+            out[f"{axis}{label}"] = (expr, "m")
+    return out
+
+
+@functools.lru_cache(maxsize=8)
+def _manipulator_plant(values: tuple[float, ...]) -> NonlinearPlant:
+    import sympy as sp
+
+    from flexred.models.manipulator.condense import default_coordinate_change
+    from flexred.models.manipulator.energies import default_energies
+
+    e = default_energies()
+    change = default_coordinate_change(e)
+    by_name = {s.name: s for s in e.coordinates}
+    a_syms = [by_name.get(n, sp.Symbol(n, real=True)) for n in change.retained]
+    c_syms = [by_name[n] for n in change.condensed]
+    others = [s for s in e.coordinates if s not in a_syms and s not in c_syms]
+    # invert the definitions a = a(q) (linear in the deflections at fixed angles)
+    (solution,) = sp.solve([d - s for d, s in zip(change.definitions, a_syms)], others, dict=True)
+    units = tuple("rad" if n.startswith("theta") else "1" for n in change.retained)
+    return nonlinear_plant_from_energies(
+        e.T, e.U, e.coordinates, e.velocities, e.parameters, np.array(values), e.inputs, e.generalized_forces,
+        angles=("theta1", "theta2", "theta3"), outputs=manipulator_outputs(e), retained=a_syms,
+        condensed=c_syms, coordinate_map=solution, coordinate_units=units, name="manipulator",
+    )
+
+
+def nonlinear_plant(params=None) -> NonlinearPlant:
+    """The nonlinear plant of the 13-coordinate manipulator (energies of eqs. 6-7).
+
+    Parameters
+    ----------
+    params : PhysicalParameters or NormalizedParameters, optional
+        Default :data:`~flexred.models.manipulator.parameters.DEFAULT_PHYSICAL`
+        (``m3 = ℓ3 = Kb3 = 1``: time is normalized time, torques are normalized torques). A
+        normalized set is turned into physical values with ``m3 = ℓ3 = Kb3 = 1``.
+
+    Returns
+    -------
+    NonlinearPlant
+        State ``[a; ȧ]`` with the retained coordinates
+        :data:`~flexred.models.manipulator.condense.COUPLED_COORDINATES` (``θ1, v̄_z2, v̄_z3, θ2,
+        v̄_y2, θ3, v̄_y3``; angles [rad], ``v̄`` in units of ``ℓ3``); the six tip rotations are
+        condensed (see the module docstring); inputs ``tau1..3`` [N m]; outputs
+        :func:`manipulator_outputs`. Cached per parameter set (building takes about a second).
+
+    Raises
+    ------
+    FlexredTypeError
+        ``params`` is not a parameter set.
+    """
+    from flexred.models.manipulator.parameters import (
+        DEFAULT_PHYSICAL,
+        NormalizedParameters,
+        PhysicalParameters,
+        physical_from_normalized,
+    )
+
+    if params is None:
+        params = DEFAULT_PHYSICAL
+    if isinstance(params, NormalizedParameters):
+        params = physical_from_normalized(params)
+    if not isinstance(params, PhysicalParameters):
+        raise FlexredTypeError(
+            f"params={params!r} has type {type(params).__name__}; PhysicalParameters or NormalizedParameters is required"
+        )
+    return _manipulator_plant(tuple(float(v) for v in params.values))
