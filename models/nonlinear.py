@@ -264,27 +264,40 @@ class NonlinearPlant:
         return dict(zip(self.outputs, y[: len(self.outputs)].tolist()))
 
     # ------------------------------------------------------------------ integration
-    def _integrator(self, grid: tuple[float, ...] | None, rtol: float, atol: float):
-        key = (grid, rtol, atol)
+    def _integrator(self, steps: int | None, rtol: float, atol: float, method: str = "adams"):
+        """The one-interval integrator (``steps=None``) or its accumulation over ``steps`` intervals.
+
+        Each interval is integrated from a fresh start of CVODES (the held input jumps between
+        intervals; stepping over the jumps without a restart is ten times less accurate).
+        """
+        key = (steps, rtol, atol, method)
         F = self._integrators.get(key)
         if F is None:
-            x = casadi.MX.sym("x", 2 * self.n)
-            u = casadi.MX.sym("u", len(self.inputs))
-            p = casadi.MX.sym("p", len(self.parameter_names))
-            # Adams with functional iteration: the plant is not stiff (no Jacobian, cheap restarts)
-            opts = {"abstol": atol, "reltol": rtol, "max_num_steps": MAX_STEPS,
-                    "linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}
-            if grid is None:  # one step of unit length; dt enters as a parameter (time scaling)
+            if steps is None:
+                x = casadi.MX.sym("x", 2 * self.n)
+                u = casadi.MX.sym("u", len(self.inputs))
+                p = casadi.MX.sym("p", len(self.parameter_names))
                 dt = casadi.MX.sym("dt")
+                opts = {"abstol": atol, "reltol": rtol, "max_num_steps": MAX_STEPS}
+                if _check_method(method) == "adams":  # the plant is not stiff: no Jacobian, cheap restarts
+                    opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
+                # one step of unit length; dt enters as a parameter (time scaling)
                 dae = {"x": x, "p": casadi.vertcat(p, dt), "u": u, "ode": dt * self.ode_function(x, u, p)}
                 F = casadi.integrator("step", "cvodes", dae, 0.0, 1.0, opts)
             else:
-                dae = {"x": x, "p": p, "u": u, "ode": self.ode_function(x, u, p)}
-                F = casadi.integrator("grid", "cvodes", dae, grid[0], list(grid[1:]), opts)
+                S = self._integrator(None, rtol, atol, method)
+                x = casadi.MX.sym("x", 2 * self.n)
+                pdt = casadi.MX.sym("p_dt", len(self.parameter_names) + 1)
+                u = casadi.MX.sym("u", len(self.inputs))
+                G = casadi.Function("interval", [x, pdt, u], [S(x0=x, p=pdt, u=u)["xf"]])
+                F = G.mapaccum(steps)
+            if len(self._integrators) >= 16:  # a bounded cache
+                self._integrators.pop(next(iter(self._integrators)))
             self._integrators[key] = F
         return F
 
-    def step(self, x, u, dt: float, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, t: float = 0.0) -> np.ndarray:
+    def step(self, x, u, dt: float, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, t: float = 0.0,
+             method: str = "adams") -> np.ndarray:
         """Integrate one interval of length ``dt`` with the input held constant.
 
         Parameters
@@ -299,6 +312,9 @@ class NonlinearPlant:
             CVODES tolerances.
         t : float, optional
             Start time, only for the error message.
+        method : {"adams", "bdf"}, optional
+            CVODES method: Adams with functional iteration (default; the plant is not stiff), or
+            BDF with Newton iteration (casadi's default).
 
         Returns
         -------
@@ -314,7 +330,7 @@ class NonlinearPlant:
         x = self._check_state(x, "x")
         u = _check_real_array(u, "u", (len(self.inputs),))
         dt = _check_positive(dt, "dt")
-        F = self._integrator(None, float(rtol), float(atol))
+        F = self._integrator(None, float(rtol), float(atol), method)
         try:
             res = F(x0=x, p=np.r_[self.parameters, dt], u=u)
         except RuntimeError as exc:
@@ -344,6 +360,7 @@ class NonlinearPlant:
         x0=None,
         rtol: float = DEFAULT_RTOL,
         atol: float = DEFAULT_ATOL,
+        method: str = "adams",
     ):
         """Simulate the plant on the time grid ``t`` with the inputs held over each interval.
 
@@ -363,6 +380,8 @@ class NonlinearPlant:
             Initial state ``[a; ȧ]`` instead of ``theta0_rad`` (exactly one of the two is given).
         rtol, atol : float, optional
             CVODES tolerances (on the state, in SI units).
+        method : {"adams", "bdf"}, optional
+            See :meth:`step`.
 
         Returns
         -------
@@ -393,6 +412,7 @@ class NonlinearPlant:
             )
         x_start = self.rest_state(theta0_rad) if x0 is None else self._check_state(x0, "x0")
         rtol, atol = _check_positive(rtol, "rtol"), _check_positive(atol, "atol")
+        _check_method(method)
         X = np.empty((N, 2 * self.n))
         X[0] = x_start
         U = np.full((N, m), np.nan)
@@ -401,15 +421,15 @@ class NonlinearPlant:
             for k in range(N - 1):
                 uk = _check_real_array(u(float(t[k]), x.copy()), f"u({t[k]!r}, x)", (m,))
                 U[k] = uk
-                x = self.step(x, uk, t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]))
+                x = self.step(x, uk, t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method)
                 X[k + 1] = x
         else:
             U[:-1] = self._input_table(u, N, m)
-            F = self._integrator(tuple(t.tolist()), rtol, atol)
+            F = self._integrator(N - 1, rtol, atol, method)
+            P = np.vstack([np.tile(self.parameters[:, None], (1, N - 1)), np.diff(t)[None, :]])
             try:
-                res = F(x0=x_start, p=self.parameters, u=U[:-1].T)
-                Xg = np.array(res["xf"]).T
-                ok = np.isfinite(Xg).all()
+                Xg = np.array(F(x_start, P, U[:-1].T)).T
+                ok = bool(np.isfinite(Xg).all())
             except RuntimeError:
                 ok = False
             if ok:
@@ -417,10 +437,10 @@ class NonlinearPlant:
             else:  # locate the failing interval step by step, then raise with its time and state
                 x = x_start
                 for k in range(N - 1):
-                    x = self.step(x, U[k], t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]))
+                    x = self.step(x, U[k], t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method)
                     X[k + 1] = x
-                raise IntegrationError(  # pragma: no cover - the grid failed but the steps did not
-                    "the integrator failed on the whole grid but not step by step; use a callable u",
+                raise IntegrationError(  # pragma: no cover - the accumulated steps failed, the single ones not
+                    "the integrator failed over the whole grid but not step by step; use a callable u",
                     time=float(t[0]), state=x_start, input=U[0],
                 )
         Y = np.array(self.output_function.map(N)(X.T, self.parameters)).T
@@ -446,7 +466,7 @@ class NonlinearPlant:
                 "plant": self.name,
                 "rtol": rtol,
                 "atol": atol,
-                "integrator": "casadi cvodes",
+                "integrator": f"casadi cvodes ({method})",
                 "input_hold": "zero-order hold on each interval of t",
                 "condensed_coordinates": ", ".join(self.condensed),
                 "formulation": "massless coordinates from dU/dc = 0 (holonomic static condensation)",
@@ -472,6 +492,12 @@ class NonlinearPlant:
             f"u has shape {arr.shape}; allowed are ({m},) (constant), ({N}, {m}) or ({N - 1}, {m}) "
             f"for the inputs {self.inputs} on a grid of {N} times"
         )
+
+
+def _check_method(method) -> str:
+    if method not in ("adams", "bdf"):
+        raise FlexredValueError(f"method={method!r} is not allowed; use 'adams' or 'bdf'")
+    return method
 
 
 def _check_positive(value, name: str) -> float:

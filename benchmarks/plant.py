@@ -1,0 +1,100 @@
+"""Benchmark of the nonlinear plant (issue 11 item 1): build time and real-time factor.
+
+Run from the repository root::
+
+    python benchmarks/plant.py                 # default parameters, horizon 100
+    python benchmarks/plant.py --horizon 50 --lagrange   # also time the sympy Lagrange baseline
+
+Time is the report's **normalized time** ``τ = ω t`` (the default parameters have
+``m3 = ℓ3 = Kb3 = 1``, so ``ω = 1`` and one time unit of the plant is one unit of ``τ``). The
+real-time factor is simulated ``τ`` per wall-clock second; the ratio column compares each case
+with the baseline measured in the same run: CVODES with its default BDF/Newton method on the same
+grid. Cases:
+
+* ``free``: free vibration from a deflected, moving state (zero torque table);
+* ``slew``: the rigid computed-torque slew of θ3 from 30° to 120° in 20 τ, then 20 τ at rest;
+* ``loop``: the same slew with the torque given by a Python callable at every sample (what a
+  controller in the loop costs: one integrator call per sample).
+
+Sample time 0.1 τ, tolerances rtol 1e-8, atol 1e-10. Timings are the best of ``--repeat`` runs
+(the machine is shared).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def best(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--horizon", type=float, default=100.0, help="free-vibration horizon [τ]")
+    parser.add_argument("--dt", type=float, default=0.1, help="sample time [τ]")
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--lagrange", action="store_true", help="also time the sympy Lagrange equations (about 20 s)")
+    args = parser.parse_args(argv)
+
+    code = ("import time; t=time.perf_counter(); from flexred.models.nonlinear import nonlinear_plant; "
+            "p=nonlinear_plant(); print(time.perf_counter()-t)")
+    build = float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout)
+    print("== build (fresh process: imports, sympy -> casadi translation, automatic differentiation) ==")
+    print(f"nonlinear_plant(): {build:.2f} s")
+    if args.lagrange:
+        code = ("import time; t=time.perf_counter(); from flexred.models.manipulator.lagrange import lagrange_equations; "
+                "from flexred.models.manipulator.energies import default_energies; lagrange_equations(default_energies()); "
+                "print(time.perf_counter()-t)")
+        lag = float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout)
+        print(f"sympy Lagrange equations (baseline, not used): {lag:.2f} s  (ratio {build / lag:.3f})")
+    print()
+
+    from flexred.models.nonlinear import nonlinear_plant
+    from flexred.models.nonlinear_slews import rigid_slew_torques
+
+    plant = nonlinear_plant()
+    n = plant.n
+    x0 = plant.rest_state(np.radians([10.0, 60.0, 60.0]))
+    x0[n + plant.coordinates.index("theta1")] = 0.2
+    x0[n + plant.coordinates.index("theta3")] = 0.3
+    x0[plant.coordinates.index("vbar_y3")] = 0.01
+    t_free = np.arange(0.0, args.horizon + args.dt / 2, args.dt)
+    start, stop = np.radians([0.0, 60.0, 30.0]), np.radians([0.0, 60.0, 120.0])
+    t_slew = np.arange(0.0, 40.0 + args.dt / 2, args.dt)
+    U = rigid_slew_torques(plant, 0.5 * (t_slew[1:] + t_slew[:-1]), start, stop, 20.0)
+    table = {round(v, 9): U[k] for k, v in enumerate(t_slew[:-1])}
+
+    def controller(tk, x):
+        return table[round(tk, 9)]
+
+    cases = {
+        "free": lambda method: plant.simulate(t_free, np.zeros(3), x0=x0, method=method),
+        "slew": lambda method: plant.simulate(t_slew, U, start, method=method),
+        "loop": lambda method: plant.simulate(t_slew, controller, start, method=method),
+    }
+    span = {"free": t_free[-1], "slew": t_slew[-1], "loop": t_slew[-1]}
+    print(f"== real-time factor (normalized time τ per wall second; dt = {args.dt} τ, rtol 1e-8) ==")
+    print(f"{'case':<8}{'method':<8}{'horizon [τ]':>12}{'wall [s]':>10}{'RTF':>10}{'ratio to bdf':>14}")
+    for name, run in cases.items():
+        run("adams"), run("bdf")  # build and cache the integrators
+        walls = {m: best(lambda: run(m), args.repeat) for m in ("bdf", "adams")}
+        for m, w in walls.items():
+            print(f"{name:<8}{m:<8}{span[name]:>12.1f}{w:>10.3f}{span[name] / w:>10.1f}{walls['bdf'] / w:>14.2f}")
+
+
+if __name__ == "__main__":
+    main()
