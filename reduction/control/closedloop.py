@@ -1,0 +1,234 @@
+r"""Close a controller around a plant model: stability, closed-loop cost, spillover.
+
+The loop is ``plant -> measured outputs (controller.inputs) -> controller -> torques
+(controller.outputs) -> plant``, matched by signal name. A discrete controller is closed around the
+zero-order-hold sampling of the continuous plant at its sample time.
+
+Closed-loop cost (both the design on the reduced model and the same design on the full model are
+scored with it, on the full plant):
+
+.. math::
+
+    J = \lim_{t\to\infty} \mathbb E\left[y^T W_y y + u^T R u\right]
+
+for white torque disturbance ``w`` (intensity ``W``) at the plant input and white noise ``v``
+(intensity ``V``) on the measured outputs: the LQG criterion, i.e. the squared H2 norm of the closed
+loop from ``(W^{1/2} w, V^{1/2} v)`` to ``(W_y^{1/2} y, R^{1/2} u)``. In discrete time the noises are
+sampled (variances ``W/dt``, ``V/dt``, ``w`` held over a sample) and ``J = E[z^T z]`` at the samples.
+For the design on the full model with ``alpha = 0`` this is the optimal LQG cost, so the
+cost ratio of a design on a reduced model is >= 1 (continuous time).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError
+from flexred.reduction.control.design import Controller, discretize, signal_names
+from flexred.reduction.result import read_only
+
+__all__ = ["ClosedLoop", "ModeSpillover", "close_loop", "spillover"]
+
+
+@dataclass(frozen=True, eq=False)
+class ModeSpillover:
+    """What a controller does to one flexible mode of the full model.
+
+    Attributes
+    ----------
+    frequency : float
+        Natural frequency ω of the mode in the full model [rad/s].
+    kept : bool
+        The reduced design model has a pole within 2 % of ``jω`` (the mode is modelled).
+    predicted_real_part : float
+        First-order estimate of the closed-loop real part of the mode,
+        :math:`\\operatorname{Re}\\, b^T H(j\\omega) c / (2 j \\omega)` [1/s], ``H`` the controller,
+        ``b``, ``c`` the modal input and measured-output vectors (valid for small loop gain at ω).
+    closed_loop_real_part : float
+        Real part [1/s] of the exact closed-loop pole nearest to ``jω``.
+    """
+
+    frequency: float
+    kept: bool
+    predicted_real_part: float
+    closed_loop_real_part: float
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoop:
+    """A controller closed around a plant.
+
+    Attributes
+    ----------
+    A : ndarray (n + k, n + k)
+        Closed-loop matrix, state ``[plant; controller]`` (discrete when ``dt`` is set).
+    dt : float or None
+    poles : ndarray (n + k,)
+        Continuous: eigenvalues of ``A``; discrete: eigenvalues of ``A`` (the ``z`` plane).
+    max_real_part : float
+        Largest real part of the poles in the ``s`` plane [1/s] (discrete: ``max log|z| / dt``).
+    spectral_radius : float or None
+        ``max |z|`` (discrete only).
+    stable : bool
+        ``max_real_part < 0`` (continuous) or ``spectral_radius < 1`` (discrete).
+    cost : float
+        The closed-loop cost of the module docstring; ``inf`` if unstable.
+    """
+
+    A: np.ndarray
+    dt: float | None
+    poles: np.ndarray
+    max_real_part: float
+    spectral_radius: float | None
+    stable: bool
+    cost: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "A", read_only(self.A))
+        poles = np.array(self.poles, dtype=complex)
+        poles.flags.writeable = False
+        object.__setattr__(self, "poles", poles)
+
+
+def _matched(plant, controller: Controller):
+    import control
+
+    if not isinstance(controller, Controller):
+        raise FlexredTypeError(f"controller must be a flexred Controller, got {type(controller).__name__}")
+    if not isinstance(plant, control.StateSpace) or not plant.isctime():
+        raise FlexredTypeError(f"plant must be a continuous-time control.StateSpace, got {plant!r:.80}")
+    outputs = signal_names(plant, "outputs")
+    inputs = signal_names(plant, "inputs")
+    A, B, C, D = (np.asarray(getattr(plant, n), dtype=float) for n in "ABCD")
+    if len(controller.outputs) != B.shape[1] or len(controller.inputs) > C.shape[0]:
+        raise DimensionError(
+            f"controller with {controller.B.shape[1]} inputs and {controller.C.shape[0]} outputs does not fit a plant "
+            f"with {C.shape[0]} outputs and {B.shape[1]} inputs (controller drives {list(controller.outputs)}, "
+            f"plant inputs {list(inputs)})"
+        )
+    missing = [name for name in controller.inputs if name not in outputs]
+    if missing or set(controller.outputs) != set(inputs):
+        raise DimensionError(
+            f"controller signals do not match the plant: it reads {list(controller.inputs)} (plant outputs "
+            f"{list(outputs)}) and drives {list(controller.outputs)} (plant inputs {list(inputs)})"
+        )
+    rows = np.array([outputs.index(name) for name in controller.inputs], dtype=int)
+    order = np.array([controller.outputs.index(name) for name in inputs], dtype=int)
+    if np.abs(D).max(initial=0.0) > 0:
+        raise FlexredValueError("plant must be strictly proper (D = 0) to be closed with these functions")
+    # controller outputs permuted to the plant's input order
+    return A, B, C, rows, controller.C[order], controller.D[order], outputs
+
+
+def close_loop(plant, controller: Controller) -> ClosedLoop:
+    """Close ``controller`` around the continuous-time ``plant`` (sampled with ZOH if discrete).
+
+    Parameters
+    ----------
+    plant : control.StateSpace
+        Continuous-time, ``D = 0``, labelled outputs (containing ``controller.inputs``) and inputs
+        (exactly ``controller.outputs``, any order).
+    controller : Controller
+
+    Returns
+    -------
+    ClosedLoop
+
+    Raises
+    ------
+    DimensionError
+        Controller dimensions or signal names that do not match the plant.
+    FlexredTypeError
+        Wrong object types.
+    """
+    A, B, C, rows, Ck, Dk, outputs = _matched(plant, controller)
+    w = controller.weights
+    wy = np.sqrt(w.output_weight_vector(outputs))
+    Cm = C[rows]
+    n, m = B.shape
+    k = controller.n_states
+    r_half = math.sqrt(w.input_weight)
+    dt = controller.dt
+    if dt is None:
+        Ap, Bp, sw, sv = A, B, math.sqrt(w.process_noise), math.sqrt(w.measurement_noise)
+    else:
+        Ap, Bp = discretize(A, B, dt)
+        sw, sv = math.sqrt(w.process_noise / dt), math.sqrt(w.measurement_noise / dt)
+    Acl = np.block([[Ap + Bp @ Dk @ Cm, Bp @ Ck], [controller.B @ Cm, controller.A]])
+    ms = rows.size
+    Bcl = np.block([[sw * Bp, sv * Bp @ Dk], [np.zeros((k, m)), sv * controller.B]])
+    Ccl = np.block([[wy[:, None] * C, np.zeros((C.shape[0], k))], [r_half * Dk @ Cm, r_half * Ck]])
+    Dcl = np.block([[np.zeros((C.shape[0], m + ms))], [np.zeros((m, m)), r_half * sv * Dk]])
+    poles = np.linalg.eigvals(Acl)
+    if dt is None:
+        max_real = float(poles.real.max())
+        radius = None
+        stable = max_real < 0.0
+    else:
+        radius = float(np.abs(poles).max())
+        max_real = float(math.log(radius) / dt) if radius > 0 else -math.inf
+        stable = radius < 1.0
+    cost = math.inf
+    if stable:
+        if dt is None:
+            if np.abs(Dk).max(initial=0.0) > 0:
+                cost = math.inf  # white noise through a feedthrough: infinite variance
+            else:
+                P = sla.solve_continuous_lyapunov(Acl, -Bcl @ Bcl.T)
+                cost = float(np.trace(Ccl @ P @ Ccl.T))
+        else:
+            P = sla.solve_discrete_lyapunov(Acl, Bcl @ Bcl.T)
+            cost = float(np.trace(Ccl @ P @ Ccl.T + Dcl @ Dcl.T))
+    return ClosedLoop(Acl, dt, poles, max_real, radius, bool(stable), cost)
+
+
+def _frequency_response(controller: Controller, omega: float) -> np.ndarray:
+    s = 1j * omega if controller.dt is None else np.exp(1j * omega * controller.dt)
+    k = controller.n_states
+    H = controller.C @ np.linalg.solve(s * np.eye(k) - controller.A, controller.B) + controller.D
+    if controller.dt is not None:  # zero-order hold and sampler: the hold's half-sample delay
+        x = omega * controller.dt / 2
+        H = H * np.exp(-1j * x) * (np.sin(x) / x if x else 1.0)
+    return H
+
+
+def spillover(model, controller: Controller, loop: ClosedLoop, reduced=None) -> tuple[ModeSpillover, ...]:
+    """Per flexible mode of the full second-order ``model``: is it modelled, and what the loop does to it.
+
+    Parameters
+    ----------
+    model : SecondOrderModel
+        The full model (``M, K, B, C`` and signal names) the loop was closed around.
+    controller : Controller
+    loop : ClosedLoop
+        ``close_loop(model.to_statespace(), controller)``.
+    reduced : control.StateSpace, optional
+        The design model (for ``kept``); without it ``kept`` is False for every mode.
+    """
+    from flexred.reduction.structure_modal import modal_form
+
+    form = modal_form(model.M, model.K, model.B, model.C)
+    outputs = tuple(model.outputs)
+    rows = np.array([outputs.index(name) for name in controller.inputs], dtype=int)
+    inputs = tuple(model.inputs)
+    order = np.array([controller.outputs.index(name) for name in inputs], dtype=int)
+    if loop.dt is None:
+        s_poles = loop.poles
+    else:
+        s_poles = np.log(loop.poles.astype(complex)) / loop.dt
+    reduced_poles = np.asarray(reduced.poles(), dtype=complex) if reduced is not None else np.zeros(0)
+    out = []
+    for i in range(form.n_rigid, form.n_modes):
+        omega = float(math.sqrt(form.omega_squared[i]))
+        b = form.input_matrix[i]
+        c = form.output_matrix[rows, i]
+        H = _frequency_response(controller, omega)[order]
+        predicted = (b @ H @ c) / (2j * omega)
+        nearest = s_poles[np.argmin(np.abs(s_poles - 1j * omega))]
+        kept = bool(reduced_poles.size and np.min(np.abs(reduced_poles - 1j * omega)) < 0.02 * omega)
+        out.append(ModeSpillover(omega, kept, float(predicted.real), float(nearest.real)))
+    return tuple(out)
