@@ -25,6 +25,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sweep": ("flexred.reduction.cli.sweep", "reduce the manipulator model over a grid of joint angles (main job)"),
     "reproduce": ("flexred.reduction.cli.reproduce", "reproduce the report's Examples 1 and 2 (tables, models, figures)"),
     "compare": ("flexred.reduction.cli.compare", "compare reduction methods order by order on the report's examples"),
+    "closedloop": ("flexred.reduction.cli.closedloop", "close controllers designed on reduced models around the full model over a grid"),
     "regen": ("flexred.reduction.cli.regen", "regenerate equations and compiled M(θ), K(θ) from the energy expressions"),
 }
 

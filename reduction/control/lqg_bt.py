@@ -35,7 +35,7 @@ def lqg_balanced_truncation(sys, order: int, shift: float = 0.0, *, weights=None
     sys : control.StateSpace or SecondOrderModel
         Continuous-time model with labelled outputs and inputs.
     order : int
-        States kept, ``1 <= order <= n``.
+        States kept, ``1 <= order <= n`` (``n``: the balanced realization, nothing truncated).
     shift : float
         ``a >= 0`` [1/s]: Riccati equations for ``A + a I`` (the design's prescribed degree of stability).
     weights : LQGWeights, optional
@@ -65,7 +65,7 @@ def lqg_balanced_truncation(sys, order: int, shift: float = 0.0, *, weights=None
     weights = weights or LQGWeights()
     A, B, C, D = (np.asarray(getattr(sys, n), float) for n in "ABCD")
     n, m = B.shape
-    order = check_order(order, n)
+    order = n if (order == n and not isinstance(order, bool)) else check_order(order, n)  # n: balanced only
     outputs = signal_names(sys, "outputs")
     rows = weights.sensor_rows(outputs)
     wy = weights.output_weight_vector(outputs)

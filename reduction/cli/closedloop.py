@@ -1,0 +1,146 @@
+"""``flexred closedloop``: controllers designed on reduced models, closed around the full model."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from flexred.models.errors import FlexredValueError
+
+MARK = "flexred closedloop"
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    from flexred.reduction.cli import SUBCOMMANDS
+
+    parser = subparsers.add_parser(
+        "closedloop", help=SUBCOMMANDS["closedloop"][1],
+        description=(
+            "At every configuration of a grid of one joint angle, reduce the full model, design a controller "
+            "(LQG, discrete LQG or MPC) on the reduced model and the same design on the full model, close both "
+            "around the full model, and write a JSON summary, a NetCDF file with the controllers and design "
+            "models, and a PNG. See docs/control.md."
+        ),
+        epilog="example: flexred closedloop --model radial --method shifted_bt --order 7 --design lqg "
+               "--angle theta3=0:180:181 --json out/closedloop.json",
+    )
+    parser.add_argument("--model", default="radial", help="generated model (default radial)")
+    parser.add_argument("--method", default="shifted_bt", help="reduction method (default shifted_bt)")
+    parser.add_argument("--order", type=int, default=7, help="reduced order (default 7)")
+    parser.add_argument("--shift", type=float, default=0.2, help="reduction shift a [1/s] (default 0.2; lqg_bt uses --alpha)")
+    parser.add_argument("--design", default="lqg", choices=("lqg", "dlqg", "mpc"), help="controller design (default lqg)")
+    parser.add_argument("--dt", type=float, default=0.05, help="sample time [s] of dlqg and mpc (default 0.05)")
+    parser.add_argument("--horizon", type=int, default=30, help="MPC horizon [samples] (default 30)")
+    parser.add_argument("--u-max", type=float, default=2.0, help="MPC torque bound (default 2)")
+    parser.add_argument("--alpha", type=float, default=0.0, help="margin: prescribed degree of stability [1/s] (default 0)")
+    parser.add_argument("--sensors", default="theta2,theta3", help="measured outputs, comma separated (default theta2,theta3)")
+    parser.add_argument("--angle", default="theta3=0:180:19", metavar="NAME=START:STOP:COUNT", help="swept angle [deg] (default theta3=0:180:19)")
+    parser.add_argument("--fixed", default="0,60,60", metavar="T1,T2,T3", help="angles not swept [deg] (default 0,60,60)")
+    parser.add_argument("--json", required=True, metavar="PATH", help="JSON summary; the NetCDF and PNG are written beside it")
+    parser.add_argument("--overwrite", action="store_true", help="replace outputs that an earlier flexred closedloop wrote")
+    parser.set_defaults(handler=run)
+    return parser
+
+
+def _written_by_us(path: Path) -> bool:
+    try:
+        if path.suffix == ".json":
+            return json.loads(path.read_text()).get("written_by") == MARK
+        if path.suffix == ".nc":
+            import xarray as xr
+
+            with xr.open_dataset(path) as ds:
+                return ds.attrs.get("written_by") == MARK
+        if path.suffix == ".png":
+            from PIL import Image
+
+            with Image.open(path) as image:
+                return image.info.get("Software", "").startswith(MARK)
+    except Exception:  # unreadable or foreign: not ours
+        return False
+    return False
+
+
+def _check_outputs(paths, overwrite: bool) -> None:
+    for path in paths:
+        if path.exists() and not (overwrite and _written_by_us(path)):
+            why = "pass --overwrite to replace it" if _written_by_us(path) else "it was not written by flexred closedloop"
+            raise FlexredValueError(f"{path} exists; not overwritten ({why})")
+
+
+def plot(grid, path: Path) -> Path:
+    from matplotlib.figure import Figure
+
+    import numpy as np
+
+    axis = ("theta1", "theta2", "theta3").index(grid.axis)
+    x = grid.angles_deg[:, axis]
+    fig = Figure(figsize=(7, 5), constrained_layout=True)
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    if grid.dt is None:
+        ax1.plot(x, [c.loop.max_real_part for c in grid.configurations], label="design on reduced model")
+        ax1.plot(x, [c.full_loop.max_real_part for c in grid.configurations], "--", label="design on full model")
+        ax1.set_ylabel("max Re(s) closed loop [1/s]")
+        ax1.axhline(0, color="k", lw=0.5)
+    else:
+        ax1.plot(x, [c.loop.spectral_radius for c in grid.configurations], label="design on reduced model")
+        ax1.plot(x, [c.full_loop.spectral_radius for c in grid.configurations], "--", label="design on full model")
+        ax1.set_ylabel("spectral radius closed loop")
+        ax1.axhline(1, color="k", lw=0.5)
+    ax1.legend()
+    ax1.set_title(f"{grid.design} on {grid.method} order {grid.order}, closed around the full {grid.model} model")
+    ratio = np.array([c.cost_ratio for c in grid.configurations])
+    ax2.semilogy(x, np.where(np.isfinite(ratio), ratio, np.nan), "o-", ms=3)
+    ax2.set_ylabel("cost ratio (reduced / full design)")
+    ax2.set_xlabel(f"{grid.axis} [deg]")
+    fig.savefig(path, metadata={"Software": f"{MARK} (matplotlib)"})
+    return path
+
+
+def run(args: argparse.Namespace) -> int:
+    from flexred.reduction.control.design import LQGWeights
+    from flexred.reduction.control.grid import closed_loop_grid
+    from flexred.reduction.control.store import controllers_dataset
+
+    json_path = Path(args.json)
+    nc_path = json_path.with_suffix(".nc")
+    png_path = json_path.with_suffix(".png")
+    if "=" not in args.angle:
+        raise FlexredValueError(f"--angle must be NAME=START:STOP:COUNT, got {args.angle!r}")
+    axis, values = args.angle.split("=", 1)
+    try:
+        fixed = [float(v) for v in args.fixed.split(",")]
+    except ValueError:
+        raise FlexredValueError(f"--fixed must be three angles T1,T2,T3 [deg], got {args.fixed!r}") from None
+    if len(fixed) != 3:
+        raise FlexredValueError(f"--fixed must be three angles T1,T2,T3 [deg], got {args.fixed!r}")
+    _check_outputs((json_path, nc_path, png_path), args.overwrite)
+    weights = LQGWeights(sensors=tuple(s.strip() for s in args.sensors.split(",") if s.strip()), alpha=args.alpha)
+    grid = closed_loop_grid(args.model, axis.strip(), values, fixed, args.method, args.order, args.shift,
+                            args.design, weights, None if args.design == "lqg" else args.dt,
+                            args.horizon, args.u_max)
+    json_path.parent.mkdir(parents=True, exist_ok=True)
+    ds = controllers_dataset(grid)
+    ds.attrs["written_by"] = MARK
+    ds["stable"] = ds["stable"].astype("i1")
+    tmp = nc_path.with_name(nc_path.name + ".tmp")
+    ds.to_netcdf(tmp)
+    tmp.replace(nc_path)
+    plot(grid, png_path)
+    summary = grid.summary()
+    summary.update({
+        "written_by": MARK,
+        "controllers": nc_path.name,
+        "figure": png_path.name,
+        "nonlinear_slew": {"stable": None, "max_tip_deflection": None,
+                           "note": "not run: no nonlinear plant in this installation (flexred.models.nonlinear_plant)"},
+    })
+    json_path.write_text(json.dumps(summary, indent=2, allow_nan=False, default=lambda o: None))
+    key = "max_real_part" if grid.dt is None else "max_spectral_radius"
+    ratio = summary["cost_ratio_max"]
+    print(f"{grid.design} on {grid.method} order {grid.order}: stable at {summary['stable_fraction']:.1%} of "
+          f"{len(grid.configurations)} configurations, {key} {summary[key]:.4g}, cost ratio max "
+          f"{'inf' if ratio is None else format(ratio, '.4g')}; wrote {json_path}, {nc_path}, {png_path}")
+    return 0

@@ -1,0 +1,96 @@
+"""The controllers of a closed-loop grid as NetCDF, self-contained: anyone can close them again.
+
+Layout (xarray): dimension ``configuration`` (with coordinates ``theta1``, ``theta2``, ``theta3``
+[deg]); controller ``controller_A (configuration, xk, xk_)``, ``controller_B (configuration, xk,
+sensor)``, ``controller_C (configuration, torque, xk)``, ``controller_D (configuration, torque,
+sensor)``; the design model ``reduced_A/B/C/D`` over ``xr``, ``torque``, ``output``; coordinates
+``sensor`` (measured signal names), ``torque`` (input names), ``output`` (design-model outputs).
+Attributes: ``dt`` (sample time [s]; 0 = continuous, ``x' = A x + B y``; else ``x[t+1] = A x[t] + B y[t]``,
+``u = C x + D y``, the plant sampled with a zero-order hold), ``design``, ``method``, ``order``,
+``shift``, ``model``, ``weights`` (JSON) and ``cost_definition``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from flexred.models.errors import FlexredValueError
+from flexred.reduction.control.closedloop import __doc__ as _COST_DOC
+from flexred.reduction.control.design import Controller, LQGWeights
+
+__all__ = ["controllers_dataset", "write_controllers", "read_controllers"]
+
+
+def controllers_dataset(grid):
+    """The :class:`GridResult` ``grid``'s controllers and design models as an ``xarray.Dataset``."""
+    import xarray as xr
+
+    cfgs = grid.configurations
+    first = cfgs[0].controller
+    stack = lambda f: np.stack([f(c) for c in cfgs])  # noqa: E731
+    angles = grid.angles_deg
+    ds = xr.Dataset(
+        {
+            "controller_A": (("configuration", "xk", "xk_"), stack(lambda c: c.controller.A)),
+            "controller_B": (("configuration", "xk", "sensor"), stack(lambda c: c.controller.B)),
+            "controller_C": (("configuration", "torque", "xk"), stack(lambda c: c.controller.C)),
+            "controller_D": (("configuration", "torque", "sensor"), stack(lambda c: c.controller.D)),
+            "reduced_A": (("configuration", "xr", "xr_"), stack(lambda c: np.asarray(c.reduced.A))),
+            "reduced_B": (("configuration", "xr", "torque"), stack(lambda c: np.asarray(c.reduced.B))),
+            "reduced_C": (("configuration", "output", "xr"), stack(lambda c: np.asarray(c.reduced.C))),
+            "reduced_D": (("configuration", "output", "torque"), stack(lambda c: np.asarray(c.reduced.D))),
+            "stable": (("configuration",), np.array([c.loop.stable for c in cfgs])),
+            "max_real_part": (("configuration",), np.array([c.loop.max_real_part for c in cfgs])),
+            "cost": (("configuration",), np.array([c.loop.cost for c in cfgs])),
+            "cost_full_design": (("configuration",), np.array([c.full_loop.cost for c in cfgs])),
+        },
+        coords={
+            "theta1": (("configuration",), angles[:, 0]), "theta2": (("configuration",), angles[:, 1]),
+            "theta3": (("configuration",), angles[:, 2]),
+            "sensor": list(first.inputs), "torque": list(first.outputs),
+            "output": [str(s) for s in cfgs[0].reduced.output_labels],
+        },
+        attrs={
+            "dt": 0.0 if grid.dt is None else float(grid.dt), "design": grid.design, "method": grid.method,
+            "order": int(grid.order), "shift": float(grid.shift), "model": grid.model,
+            "weights": json.dumps(grid.weights.as_dict()), "margin": grid.weights.margin(),
+            "cost_definition": _COST_DOC.strip(),
+        },
+    )
+    if grid.dt is not None:
+        ds["spectral_radius"] = (("configuration",), np.array([c.loop.spectral_radius for c in cfgs]))
+    for name in ("theta1", "theta2", "theta3"):
+        ds[name].attrs["units"] = "deg"
+    return ds
+
+
+def write_controllers(grid, path, *, overwrite: bool = False) -> Path:
+    """Write :func:`controllers_dataset` to ``path`` (refuses to replace a file unless ``overwrite``)."""
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise FlexredValueError(f"{path} exists; refusing to overwrite a file this run did not write")
+    ds = controllers_dataset(grid)
+    ds["stable"] = ds["stable"].astype("i1")
+    tmp = path.with_name(path.name + ".tmp")
+    ds.to_netcdf(tmp)
+    tmp.replace(path)
+    return path
+
+
+def read_controllers(path) -> list[Controller]:
+    """The controllers of a file written by :func:`write_controllers`, one per configuration."""
+    import xarray as xr
+
+    with xr.open_dataset(path) as ds:
+        dt = float(ds.attrs["dt"])
+        weights = LQGWeights(**{k: (tuple(v) if k == "sensors" else v) for k, v in json.loads(ds.attrs["weights"]).items()})
+        out = []
+        for i in range(ds.sizes["configuration"]):
+            out.append(Controller(ds.controller_A.values[i], ds.controller_B.values[i], ds.controller_C.values[i],
+                                  ds.controller_D.values[i], None if dt == 0 else dt,
+                                  tuple(str(s) for s in ds.sensor.values), tuple(str(s) for s in ds.torque.values),
+                                  str(ds.attrs["design"]), weights))
+    return out

@@ -1,0 +1,58 @@
+"""``flexred closedloop``: the JSON's numbers are reproduced from the NetCDF with plain numpy."""
+
+import json
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from flexred.reduction.cli import main
+
+
+def _full_model(theta_deg):
+    from flexred import codegen
+    from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
+
+    return codegen.load("radial").second_order(np.radians(theta_deg), DEFAULT_NORMALIZED)
+
+
+def test_closedloop_json_is_reproduced_from_the_netcdf_with_plain_numpy(tmp_path):
+    import xarray as xr
+
+    out = tmp_path / "cl.json"
+    assert main(["closedloop", "--method", "shifted_bt", "--order", "7", "--design", "dlqg", "--dt", "0.05",
+                 "--angle", "theta3=30:90:3", "--json", str(out)]) == 0
+    summary = json.loads(out.read_text())
+    for key in ("stable_fraction", "max_spectral_radius", "cost_ratio_max", "nonlinear_slew", "controllers", "margin"):
+        assert key in summary
+    assert (tmp_path / "cl.png").stat().st_size > 0
+    radii = []
+    with xr.open_dataset(tmp_path / summary["controllers"]) as ds:
+        dt = float(ds.attrs["dt"])
+        sensors = [str(s) for s in ds.sensor.values]
+        for i in range(ds.sizes["configuration"]):
+            model = _full_model([float(ds.theta1[i]), float(ds.theta2[i]), float(ds.theta3[i])])
+            n, m = model.n, model.n_inputs
+            # independent first-order form and ZOH sampling (not the package's)
+            A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(model.M, model.K), np.zeros((n, n))]])
+            B = np.vstack([np.zeros((n, m)), np.linalg.solve(model.M, model.B)])
+            E = sla.expm(np.block([[A, B], [np.zeros((m, 2 * n + m))]]) * dt)
+            Ad, Bd = E[:2 * n, :2 * n], E[:2 * n, 2 * n:]
+            rows = [list(model.outputs).index(s) for s in sensors]
+            Cm = np.hstack([model.C, np.zeros_like(model.C)])[rows]
+            Ak, Bk, Ck, Dk = (ds[f"controller_{x}"].values[i] for x in "ABCD")
+            Acl = np.block([[Ad + Bd @ Dk @ Cm, Bd @ Ck], [Bk @ Cm, Ak]])
+            radii.append(np.abs(np.linalg.eigvals(Acl)).max())
+    assert max(radii) == pytest.approx(summary["max_spectral_radius"], rel=1e-9)
+    assert summary["stable_fraction"] == pytest.approx(np.mean(np.array(radii) < 1))
+
+
+def test_closedloop_never_overwrites_a_file_it_did_not_write(tmp_path, capsys):
+    out = tmp_path / "cl.json"
+    out.write_text("{\"mine\": 1}")
+    assert main(["closedloop", "--angle", "theta3=60:60:1", "--json", str(out)]) == 2
+    assert "not written by flexred closedloop" in capsys.readouterr().err
+    assert json.loads(out.read_text()) == {"mine": 1}
+    (tmp_path / "b.png").write_bytes(b"not a png")
+    assert main(["closedloop", "--angle", "theta3=60:60:1", "--json", str(tmp_path / "b.json"), "--overwrite"]) == 2
+    assert (tmp_path / "b.png").read_bytes() == b"not a png"
