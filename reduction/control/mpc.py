@@ -91,8 +91,13 @@ class MPC:
         if not np.isfinite(x0).all():
             raise NonFiniteError(f"x0 contains NaN or infinity: {x0}")
         m = self.Bd.shape[1]
-        sol = self._qp(h=self.H, g=self.F @ x0, a=np.zeros((0, self.H.shape[0])),
-                       lbx=-self.u_max, ubx=self.u_max, lba=np.zeros(0), uba=np.zeros(0))
+        try:
+            sol = self._qp(h=self.H, g=self.F @ x0, a=np.zeros((0, self.H.shape[0])),
+                           lbx=-self.u_max, ubx=self.u_max, lba=np.zeros(0), uba=np.zeros(0))
+        except RuntimeError as exc:
+            raise FlexredValueError(
+                f"the MPC's QP ({self.solver}) failed from the state estimate x0 = {x0.tolist()}"
+            ) from exc
         return np.asarray(sol["x"], dtype=float).reshape(-1)[:m]
 
     def observe(self, x: np.ndarray, y: np.ndarray, u: np.ndarray) -> np.ndarray:
