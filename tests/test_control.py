@@ -85,6 +85,9 @@ def test_lqg_bt_reduced_design_is_the_truncated_full_design(radial60):
     for omega in (0.3, 3.0, 12.7):
         np.testing.assert_allclose(c_bal(1j * omega), c_full(1j * omega), rtol=1e-6)
     # order 6: the design on the truncation is the truncation of the balanced design
+    from flexred.reduction.control.lqg_bt import register
+
+    register()
     reduced = get_method("lqg_bt")(full, 6, 0.2, weights=w).reduced
     c6 = design_lqg(reduced, w)
     cb = design_lqg(balanced.reduced, w)

@@ -11,7 +11,6 @@
 from flexred.reduction.control.closedloop import ClosedLoop, ModeSpillover, close_loop, spillover
 from flexred.reduction.control.design import Controller, LQGWeights, design_dlqg, design_lqg
 from flexred.reduction.control.mpc import MPC, design_mpc
-from flexred.reduction.control import lqg_bt as _lqg_bt  # noqa: F401  (registers the method "lqg_bt")
 
 __all__ = ["ClosedLoop", "Controller", "LQGWeights", "MPC", "ModeSpillover", "close_loop", "design_dlqg",
            "design_lqg", "design_mpc", "spillover"]

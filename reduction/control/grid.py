@@ -145,7 +145,9 @@ def reduce_for_control(full_model, method: str, order: int, shift: float, weight
     import control
 
     from flexred.reduction.methods import get_method
-    import flexred.reduction.control.lqg_bt  # noqa: F401  (registers "lqg_bt")
+    from flexred.reduction.control.lqg_bt import register
+
+    register()
 
     full = full_model.to_statespace()
     function = get_method(method)

@@ -24,7 +24,7 @@ from flexred.reduction._validation import check_order
 from flexred.reduction.methods import METHODS, register_method
 from flexred.reduction.result import ReductionResult
 
-__all__ = ["lqg_balanced_truncation"]
+__all__ = ["lqg_balanced_truncation", "register"]
 
 
 def lqg_balanced_truncation(sys, order: int, shift: float = 0.0, *, weights=None) -> ReductionResult:
@@ -39,7 +39,8 @@ def lqg_balanced_truncation(sys, order: int, shift: float = 0.0, *, weights=None
     shift : float
         ``a >= 0`` [1/s]: Riccati equations for ``A + a I`` (the design's prescribed degree of stability).
     weights : LQGWeights, optional
-        Default ``LQGWeights()``; its ``alpha`` is ignored (``shift`` is used).
+        Default ``LQGWeights()`` restricted to the model's signals (all outputs measured and weighted 1
+        if it has none of them); its ``alpha`` is ignored (``shift`` is used).
 
     Returns
     -------
@@ -62,11 +63,15 @@ def lqg_balanced_truncation(sys, order: int, shift: float = 0.0, *, weights=None
         raise FlexredTypeError(f"sys must be a control.StateSpace or SecondOrderModel, got {type(sys).__name__}")
     if isinstance(shift, bool) or not isinstance(shift, numbers.Real) or not np.isfinite(shift) or shift < 0:
         raise FlexredValueError(f"shift must be a finite number >= 0 [1/s] for lqg_bt, got shift={shift!r}")
-    weights = weights or LQGWeights()
     A, B, C, D = (np.asarray(getattr(sys, n), float) for n in "ABCD")
     n, m = B.shape
     order = n if (order == n and not isinstance(order, bool)) else check_order(order, n)  # n: balanced only
     outputs = signal_names(sys, "outputs")
+    if weights is None:  # the default weights where the model has their signals, else every output
+        default = LQGWeights()
+        sensors = tuple(s for s in default.sensors if s in outputs) or outputs
+        output_weights = {k: v for k, v in default.output_weights.items() if k in outputs} or dict.fromkeys(outputs, 1.0)
+        weights = LQGWeights(sensors=sensors, output_weights=output_weights)
     rows = weights.sensor_rows(outputs)
     wy = weights.output_weight_vector(outputs)
     Cz = np.sqrt(wy)[:, None] * C
@@ -89,5 +94,11 @@ def lqg_balanced_truncation(sys, order: int, shift: float = 0.0, *, weights=None
                            error_bound=None, method="lqg_bt", transform=None)
 
 
-if "lqg_bt" not in METHODS:
-    register_method("lqg_bt", lqg_balanced_truncation)
+def register() -> None:
+    """Register ``"lqg_bt"`` in :data:`flexred.reduction.methods.METHODS` (idempotent).
+
+    Called by :mod:`flexred.reduction.control.grid` when a closed-loop grid is built, not at import:
+    the method needs the LQG weights and signal names, which the generic method tests do not give.
+    """
+    if "lqg_bt" not in METHODS:
+        register_method("lqg_bt", lqg_balanced_truncation)
