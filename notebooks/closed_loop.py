@@ -31,13 +31,6 @@
 # (the test suite runs it short).
 
 # %%
-import os
-import sys
-
-# this notebook's own twin, notebooks/control.py, would shadow python-control ("import control")
-# for a kernel started in notebooks/: take that directory off the import path
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != os.path.abspath(".")]
-
 import matplotlib.pyplot as plt
 import numpy as np
 
