@@ -228,7 +228,13 @@ class _GridErrors:
 def _errors(model, theta, shift, n_rigid):
     from flexred.reduction.parametric.local import LARGE_N
 
-    return _GridErrors(model, theta, shift, n_rigid) if model.n > LARGE_N else _Errors(model, theta, shift)
+    if model.n <= LARGE_N:
+        errors = _Errors(model, theta, shift)
+        # a stiff spectrum (finite elements) makes AB13DD see the shifted rigid poles as lying on the
+        # line (its rounding resolution grows with ||A||): use the frequency grid there as well
+        if np.all(np.isfinite(errors.norms)):
+            return errors
+    return _GridErrors(model, theta, shift, n_rigid)
 
 
 def _local(model, theta, k, shift, n_rigid):
@@ -462,7 +468,7 @@ def validate(model, rom, box, k, shift, n_validation, seed, horizon, step_errors
     elem = elementwise_interpolate(elementwise_baseline(model, box, k, shift, n_rigid), box, val.theta)
     errs = [val.of(x) for x in (par, loc, elem)]
     steps = [None, None, None]
-    if step_errors:
+    if step_errors and isinstance(val, _Errors):  # (the grid path of large/stiff models has no step errors)
         from flexred.reduction.metrics import sampled_step_response
 
         times = np.linspace(0.0, horizon, 401)

@@ -162,6 +162,12 @@ def lowest_modes(model: AffineModel, theta: np.ndarray, count: int, n_rigid: int
     import scipy.sparse.linalg as spla
 
     Ms, Ks, M, K = _sparse_at(model, theta)
+    if model.n <= 500:  # dense is cheaper (and eigsh needs count < n - 1)
+        import scipy.linalg as sla
+
+        w2, Phi = sla.eigh((K + K.T) / 2, (M + M.T) / 2, subset_by_index=[0, count - 1])
+        w2[:n_rigid] = 0.0
+        return w2, Phi, Ms, Ks
     scale = float(np.median(np.abs(np.diag(K))[np.diag(K) != 0]) / np.median(np.diag(M))) if np.any(np.diag(K)) else 1.0
     sigma = -1e-4 * scale
     w2, Phi = spla.eigsh(Ks, k=count, M=Ms, sigma=sigma, which="LM", tol=1e-12)
