@@ -63,3 +63,19 @@ def test_grid_error_of_exact_and_zero_models(chain):
     assert relative_grid_error(resp, zero, 0.2) == pytest.approx(1.0, abs=1e-12)
     s = np.array([0.2 + 1.0j])
     np.testing.assert_allclose(statespace_response(A, B, C, D, s), resp(s), rtol=1e-5)
+
+
+def test_fe_arm_parametric_model():
+    """The finite-element arm (stiff spectrum: frequency-grid errors) over θ2: structure and accuracy."""
+    from flexred.reduction.parametric import AngleBox, build_parametric
+    from flexred.reduction.parametric.build import model_for_box
+
+    box = AngleBox.from_degrees({"theta2": (0.0, 180.0, 4)})
+    model = model_for_box("fe_arm", box, {"n_elements": 4})
+    built = build_parametric(model, box, order=8, n_check=3, n_validation=5, max_samples=2)
+    rom, rep = built.rom, built.report
+    assert rom.n_rigid == 2 and rom.outputs == ("theta1", "theta2", "tip1", "tip2")
+    mats = rom.matrices(box.random(50, seed=3))
+    assert np.linalg.eigvalsh(mats.M).min() > 0 and not mats.K[:, :2].any()
+    assert np.all(np.isfinite(rep.parametric)) and rep.parametric_step is None
+    assert rep.parametric.max() < rep.elementwise.max()
