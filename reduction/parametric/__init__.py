@@ -22,7 +22,8 @@ from flexred.reduction.parametric.build import (
     ValidationReport,
     build_parametric,
 )
+from flexred.reduction.parametric.export import export_casadi, load_export
 from flexred.reduction.parametric.rom import ParametricROM, ReducedMatrices
 
 __all__ = ["AngleBox", "ExtrapolationWarning", "parse_angle_spec", "build_parametric", "ParametricBuild",
-           "ValidationReport", "ToleranceNotMetError", "METHODS", "ParametricROM", "ReducedMatrices"]
+           "ValidationReport", "ToleranceNotMetError", "METHODS", "ParametricROM", "ReducedMatrices", "export_casadi", "load_export"]
