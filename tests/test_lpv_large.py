@@ -79,3 +79,24 @@ def test_fe_arm_parametric_model():
     assert np.linalg.eigvalsh(mats.M).min() > 0 and not mats.K[:, :2].any()
     assert np.all(np.isfinite(rep.parametric)) and rep.parametric_step is None
     assert rep.parametric.max() < rep.elementwise.max()
+
+
+def test_damped_parametric_model(chain):
+    """Rayleigh damping D(θ) = 0.01 M(θ) + 1e-3 K is projected too: poles in the closed left half plane."""
+    from flexred.codegen.affine import AffineModel
+    from flexred.reduction.parametric import AngleBox, build_parametric
+
+    damped = AffineModel(basis=chain.basis, M=chain.M, K=chain.K, D=0.01 * chain.M + 1e-3 * chain.K, B=chain.B,
+                         C=chain.C, coordinates=chain.coordinates, inputs=chain.inputs, outputs=chain.outputs)
+    box = AngleBox.from_degrees({"theta2": (0.0, 90.0, 3)})
+    built = build_parametric(damped, box, order=8, n_check=3, n_validation=4, max_samples=2, step_errors=False)
+    rom = built.rom
+    theta = box.random(20, seed=1)
+    A = rom.state_matrices(theta)[0]
+    poles = np.linalg.eigvals(A)
+    assert poles.real.max() <= 1e-9 * np.abs(poles).max()
+    mats = rom.matrices(theta)
+    V = rom.projection
+    M, K, D = damped.evaluate(theta)
+    np.testing.assert_allclose(mats.D, np.einsum("ia,nij,jb->nab", V, D, V), atol=1e-12 * np.abs(D).max())
+    assert np.isfinite(built.report.parametric).all()

@@ -69,14 +69,16 @@ def state_matrices_batch(M, K, D, B, C):
     """First-order ``(A (N,2r,2r), B (N,2r,m), C (N,p,2r), D (N,p,m))`` with ``x = [ξ; ξ']``."""
     N, r, _ = M.shape
     m, p = B.shape[2], C.shape[1]
-    rhs = np.concatenate([K, D, B], axis=2)
+    damped = D is not None and bool(np.any(D))
+    rhs = np.concatenate([K, D, B] if damped else [K, B], axis=2)
     sol = np.linalg.solve(M, rhs)  # batched LAPACK gesv; M_r is SPD, so LU without trouble
     A = np.zeros((N, 2 * r, 2 * r))
     A[:, :r, r:] = np.eye(r)
     A[:, r:, :r] = -sol[:, :, :r]
-    A[:, r:, r:] = -sol[:, :, r:2 * r]
+    if damped:
+        A[:, r:, r:] = -sol[:, :, r:2 * r]
     Bs = np.zeros((N, 2 * r, m))
-    Bs[:, r:] = sol[:, :, 2 * r:]
+    Bs[:, r:] = sol[:, :, -m:]
     Cs = np.zeros((N, p, 2 * r))
     Cs[:, :, :r] = C
     return A, Bs, Cs, np.zeros((N, p, m))
@@ -205,7 +207,7 @@ class ParametricROM:
     def state_matrices(self, theta, *, extrapolate: bool = False):
         """First-order ``(A, B, C, D)``, shapes (N, 2r, 2r), (N, 2r, m), (N, p, 2r), (N, p, m)."""
         mats = self.matrices(theta, extrapolate=extrapolate)
-        return state_matrices_batch(mats.M, mats.K, mats.D, mats.B, mats.C)
+        return state_matrices_batch(mats.M, mats.K, mats.D if self.D.any() else None, mats.B, mats.C)
 
     def state_names(self) -> list[str]:
         return list(self.coordinates) + [f"d{c}/dt" for c in self.coordinates]
