@@ -76,6 +76,8 @@ __all__ = [
     "damped_rigid_shifted_balanced_truncation",
     "damped_structure_preserving_second_order",
     "needs_damped_form",
+    "second_order_balanced_basis",
+    "shifted_gramians",
 ]
 
 #: ``||Δ_rf|| <= COUPLING_RTOL * ||Δ||`` counts as uncoupled rigid and flexible modes.
@@ -226,11 +228,37 @@ def _form_arrays(form: DampedModalForm, feedthrough=None):
                         form.velocity_output, form.acceleration_output, feedthrough)
 
 
-def _shifted_hsv(form: DampedModalForm, shift: float) -> np.ndarray:
-    from flexred.reduction.balanced import hankel_singular_values
+def shifted_gramians(form: DampedModalForm, shift: float) -> tuple[np.ndarray, np.ndarray]:
+    """Gramians ``(P, Q)`` of the shifted first-order modal system, state ``[η; η']``.
+
+    Closed form (:func:`flexred.reduction.large.modal_gramians`) when ``Δ`` is diagonal, else
+    Bartels–Stewart (``scipy.linalg.solve_continuous_lyapunov``). In modal coordinates the rigid
+    blocks are exact (``[[0, 1], [0, -d]]``, no rounding-perturbed defective poles), so the
+    rounding-margin check of :mod:`flexred.reduction.balanced` (which refuses models whose
+    ``||A||`` is large against the shift, e.g. finite-element models) is not needed here.
+    """
+    from flexred.reduction.large import modal_gramians
 
     A, B, C, _ = _form_arrays(form)
-    return hankel_singular_values(A, B, C, shift=shift)
+    k = form.n_modes
+    Delta = form.damping
+    if np.linalg.norm(Delta - np.diag(np.diag(Delta))) <= 1e-8 * max(np.linalg.norm(Delta), 1e-300):
+        perm = np.empty(2 * k, dtype=int)  # [η; η'] -> interleaved
+        perm[0::2] = np.arange(k)
+        perm[1::2] = k + np.arange(k)
+        Pi, Qi = modal_gramians(form.omega_squared, np.diag(Delta), form.input_matrix, C[:, perm], shift)
+        inverse = np.argsort(perm)
+        return Pi[np.ix_(inverse, inverse)], Qi[np.ix_(inverse, inverse)]
+    As = A - shift * np.eye(2 * k)
+    P = sla.solve_continuous_lyapunov(As, -B @ B.T)
+    Q = sla.solve_continuous_lyapunov(As.T, -C.T @ C)
+    return (P + P.T) / 2, (Q + Q.T) / 2
+
+
+def _shifted_hsv(form: DampedModalForm, shift: float) -> np.ndarray:
+    P, Q = shifted_gramians(form, shift)
+    R, L = _psd_sqrt_factor(P), _psd_sqrt_factor(Q)
+    return np.linalg.svd(L.T @ R, compute_uv=False)
 
 
 def _check_uncoupled(form: DampedModalForm, method: str) -> None:
@@ -455,16 +483,13 @@ def _psd_sqrt_factor(S: np.ndarray) -> np.ndarray:
 def second_order_balanced_basis(form: DampedModalForm, k: int, shift: float, gramians: str = "position"):
     """Orthonormal ``V (n, k)`` (modal coordinates of ``form``) and the second-order HSVs.
 
-    The Gramians of the shifted first-order system ``(A - aI, B, C)`` (all output kinds) are
-    solved densely; ``gramians`` picks the pair of blocks that is balanced.
+    The Gramians of the shifted first-order system ``(A - aI, B, C)`` (all output kinds) come
+    from :func:`shifted_gramians`; ``gramians`` picks the pair of blocks that is balanced.
     """
     if gramians not in GRAMIAN_VARIANTS:
         raise FlexredValueError(f"gramians must be one of {GRAMIAN_VARIANTS}, got gramians={gramians!r}")
-    A, B, C, _ = _form_arrays(form)
     n = form.n_modes
-    As = A - shift * np.eye(2 * n)
-    P = sla.solve_continuous_lyapunov(As, -B @ B.T)
-    Q = sla.solve_continuous_lyapunov(As.T, -C.T @ C)
+    P, Q = shifted_gramians(form, shift)
     pos, vel = slice(0, n), slice(n, 2 * n)
     Pc = P[pos, pos] if gramians in ("position", "position-velocity") else P[vel, vel]
     Qo = Q[pos, pos] if gramians == "position" else Q[vel, vel]

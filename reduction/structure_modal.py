@@ -270,7 +270,8 @@ def modal_form_from_statespace(sys, rigid_tolerance: float = 1e-7, tolerance: fl
     if np.abs(eigenvalues.real).max() > 1e-6 * rho:
         raise FlexredValueError(
             f"sys: pole with real part {eigenvalues.real[np.argmax(np.abs(eigenvalues.real))]:.3g} "
-            "(allowed: poles on the jω axis only)"
+            "(allowed: poles on the jω axis only; a damped model cannot be recovered from a state-space "
+            "realization: pass the SecondOrderModel with its damping matrix instead)"
         )
     radius = rigid_tolerance * rho
     T, Z, n_rigid = sla.schur(A, output="real", sort=lambda re, im: abs(complex(re, im)) <= radius)
