@@ -310,7 +310,7 @@ def _join(rigid: DampedModalForm, flexible_arrays, form: DampedModalForm, positi
     return _statespace((sla.block_diag(Ar, Af), np.vstack([Br, Bf]), np.hstack([Cr, Cf]), D), form)
 
 
-def damped_rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool = True,
+def damped_rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool = False,
                                   ranking: str = "step") -> ReductionResult:
     r"""Damped ``rigid_modal``: rigid block exact, dominant flexible modes, DC correction.
 
@@ -369,7 +369,7 @@ def damped_rigid_modal_truncation(sys, order: int, shift: float, *, dc_correctio
 
 
 def damped_rigid_shifted_balanced_truncation(sys, order: int, shift: float, *,
-                                             dc_correction: bool = True) -> ReductionResult:
+                                             dc_correction: bool = False) -> ReductionResult:
     r"""Damped ``rigid_shifted_bt``: rigid block exact, shifted BT of the flexible part, DC correction.
 
     The flexible part's first-order realization (position, velocity and acceleration outputs,
@@ -510,7 +510,7 @@ def _balanced_directions(Pc: np.ndarray, Qo: np.ndarray, k: int, shift: float):
 
 
 def damped_structure_preserving_second_order(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                             dc_correction: bool | None = None,
+                                             dc_correction: bool = False,
                                              gramians: str = "position") -> DampedStructuredReduction:
     r"""Shifted second-order balanced truncation of a damped model with a one-sided (Galerkin) projection.
 
@@ -537,8 +537,8 @@ def damped_structure_preserving_second_order(sys, order: int, shift: float, *, k
         ``a > 0`` (1/s).
     keep_rigid : bool, optional
         Keep the rigid modes exactly (default True; needs uncoupled damping).
-    dc_correction : bool or None, optional
-        Default: ``keep_rigid``.
+    dc_correction : bool, optional
+        Add the DC-restoring feedthrough (default False, as for the undamped methods).
     gramians : {"position", "velocity", "position-velocity"}
 
     Returns
@@ -553,8 +553,6 @@ def damped_structure_preserving_second_order(sys, order: int, shift: float, *, k
         second-order Hankel singular values.
     """
     shift = check_positive_real(shift, "shift")
-    if dc_correction is None:
-        dc_correction = keep_rigid
     if dc_correction and not keep_rigid:
         raise FlexredValueError("dc_correction=True needs keep_rigid=True (the rigid part has infinite DC gain)")
     if gramians not in GRAMIAN_VARIANTS:
