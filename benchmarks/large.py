@@ -17,9 +17,11 @@ states), one reduction to ``ORDER`` states with the shift ``SHIFT`` by
   ``(A - aE, B, C, D, E)``, ``E = diag(I, M)`` (pyMOR chooses its Lyapunov solver: low-rank ADI
   above 1000 states), shifted back; only if pyMOR is installed (``pip install -e ".[crosscheck]"``).
 
-Every route runs in a fresh process (``multiprocessing`` spawn), which reports the wall time of
-the reduction alone (model assembly excluded) and its peak resident memory (``ru_maxrss``) minus
-the resident memory just before the reduction. The error of each reduced model is measured
+Every route runs in a fresh process (``multiprocessing`` spawn, one BLAS thread), which reports
+the wall and CPU time of the reduction alone (model assembly and a warm-up on a tiny arm
+excluded) and its peak resident memory (``ru_maxrss``) minus the resident memory just before the
+reduction; the speed-up ``x dense`` is the ratio of CPU times (robust on a shared machine). A route
+that exceeds ``TIMEOUT`` seconds of wall time is stopped and reported as such. The error of each reduced model is measured
 against the full sparse model on the line ``Re s = SHIFT``: the largest singular value of
 ``G - G_r`` on 0, 300 log-spaced frequencies in [0.1, 1e4] rad/s and every natural frequency of
 the full model (the resonance peaks on the line), one sparse LU per frequency. Ratios are against
@@ -41,6 +43,7 @@ THETA = (0.0, 1.0)
 ORDER = 20
 SHIFT = 2.0
 N_MODES = 100
+TIMEOUT = 1500.0  # s of wall time per route (the machine may be shared)
 RAYLEIGH = (0.0, 1e-4)  # structural damping D = beta K: zeta = 0.26 % at the first mode, 5 % at 1 krad/s
 
 
@@ -83,18 +86,18 @@ def _run(route: str, N: int, queue) -> None:
             del dense
             balanced.DEFAULT_STABILITY_MARGIN_RTOL = 0.0  # see the module docstring
             before = _rss_kb()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             out = shifted_balanced_truncation_arrays(A, B, C, D, ORDER, SHIFT)
-            elapsed = time.perf_counter() - t0
+            elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
             reduced = (np.array(out.A), np.array(out.B), np.array(out.C), np.array(out.D))
             bound = float(out.error_bound)
         elif route == "modal":
             from flexred.reduction.large import modal_shifted_balanced_truncation
 
             before = _rss_kb()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             out = modal_shifted_balanced_truncation(model, ORDER, SHIFT, n_modes=N_MODES)
-            elapsed = time.perf_counter() - t0
+            elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
             r = out.result.reduced
             reduced = tuple(np.array(x) for x in (r.A, r.B, r.C, r.D))
             bound = float(out.result.error_bound)
@@ -116,9 +119,9 @@ def _run(route: str, N: int, queue) -> None:
                 raise RuntimeError("acceleration outputs are not set up for the pyMOR route")
             fom = LTIModel.from_matrices(A, Bf, Cf, E=E)
             before = _rss_kb()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             rom = BTReductor(fom).reduce(ORDER)
-            elapsed = time.perf_counter() - t0
+            elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
             Ar, Br, Cr, Dr, Er = rom.to_matrices()
             Er = np.eye(ORDER) if Er is None else np.asarray(Er)
             Ar = np.linalg.solve(Er, np.asarray(Ar)) + SHIFT * np.eye(ORDER)
@@ -129,7 +132,7 @@ def _run(route: str, N: int, queue) -> None:
         else:
             raise ValueError(route)
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-        queue.put(dict(route=route, N=N, time=elapsed, memory_mb=(peak - before) / 1024.0, reduced=reduced,
+        queue.put(dict(route=route, N=N, time=elapsed, cpu=cpu, memory_mb=(peak - before) / 1024.0, reduced=reduced,
                        bound=bound, error=None))
     except Exception as exc:  # reported in the table, the benchmark goes on
         queue.put(dict(route=route, N=N, error=f"{type(exc).__name__}: {str(exc)[:160]}"))
@@ -141,11 +144,17 @@ class _Discard:
 
 
 def _in_fresh_process(route: str, N: int) -> dict:
+    import queue as queue_module
+
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
     proc = ctx.Process(target=_run, args=(route, N, queue))
     proc.start()
-    out = queue.get()
+    try:
+        out = queue.get(timeout=TIMEOUT)
+    except queue_module.Empty:
+        proc.terminate()
+        out = dict(route=route, N=N, error=f"timed out after {TIMEOUT:.0f} s wall time")
     proc.join()
     return out
 
@@ -174,6 +183,12 @@ def _peak(model) -> float:
 
 
 def main() -> None:
+    import os
+
+    # one BLAS thread in every route (inherited by the spawned processes): CPU time is then the
+    # work itself, comparable across routes even on a loaded machine
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[name] = "1"
     try:
         import pymor  # noqa: F401
 
@@ -182,7 +197,8 @@ def main() -> None:
         print("pyMOR is not installed: the pymor route is skipped (pip install -e '.[crosscheck]')")
         routes = ("dense", "modal")
     print(f"FE arm, theta={THETA}, order={ORDER}, shift={SHIFT}, modal route with k={N_MODES} modes")
-    header = f"{'states':>7} {'route':>6} {'time s':>9} {'x dense':>8} {'mem MB':>8} {'error':>11} {'bound':>11} {'err/dense':>9}"
+    header = (f"{'states':>7} {'route':>6} {'wall s':>9} {'cpu s':>9} {'x dense':>8} {'mem MB':>8} {'error':>11} "
+              f"{'bound':>11} {'err/dense':>9}")
     print(header)
     print("-" * len(header))
     for N in SIZES:
@@ -200,10 +216,10 @@ def main() -> None:
             if out.get("error"):
                 print(f"{2 * model.n:>7} {route:>6}  failed: {out['error']}")
                 continue
-            speed = base["time"] / out["time"] if base.get("time") else float("nan")
+            speed = base["cpu"] / out["cpu"] if base.get("cpu") else float("nan")
             rel = out["err"] / base["err"] if base.get("err") else float("nan")
-            print(f"{2 * model.n:>7} {route:>6} {out['time']:>9.3f} {speed:>8.1f} {out['memory_mb']:>8.1f} "
-                  f"{out['err']:>11.4e} {out['bound']:>11.4e} {rel:>9.3f}")
+            print(f"{2 * model.n:>7} {route:>6} {out['time']:>9.3f} {out['cpu']:>9.3f} {speed:>8.1f} "
+                  f"{out['memory_mb']:>8.1f} {out['err']:>11.4e} {out['bound']:>11.4e} {rel:>9.3f}")
         sys.stdout.flush()
 
 

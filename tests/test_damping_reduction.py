@@ -78,15 +78,28 @@ MODELS = damped_models()
     [
         (damped_rigid_modal_truncation, rigid_modal_truncation),
         (damped_rigid_shifted_balanced_truncation, rigid_shifted_balanced_truncation),
-        (lambda *a: damped_structure_preserving_second_order(*a).result,
-         lambda *a: structure_preserving_second_order(*a).result),
     ],
 )
 def test_damped_code_without_damping_is_the_undamped_code(damped, undamped):
+    # (structure_bt is not in this list: the undamped form balances in per-mode rescaled modal
+    # coordinates and projects Petrov-Galerkin; the damped form projects Galerkin in M-orthonormal
+    # coordinates, which keeps D_r >= 0 for every damping matrix. See the next test.)
     model = random_model(5, n=6, n_rigid=1)
     a, b = damped(model, 6, SHIFT).reduced, undamped(model, 6, SHIFT).reduced
     for s in SAMPLES:
         np.testing.assert_allclose(tf(a, s), tf(b, s), rtol=1e-9, atol=1e-12 * np.abs(tf(b, s)).max())
+
+
+def test_damped_structure_bt_without_damping_is_close_to_the_undamped_one():
+    model = random_model(5, n=6, n_rigid=1)
+    a = damped_structure_preserving_second_order(model, 6, SHIFT).result.reduced
+    b = structure_preserving_second_order(model, 6, SHIFT).result.reduced
+    full = model.to_statespace()
+    for s in SAMPLES:
+        # the two projections differ by less than either one's error
+        difference = np.abs(tf(a, s) - tf(b, s)).max()
+        assert difference <= 2.0 * max(np.abs(tf(full, s) - tf(x, s)).max() for x in (a, b))
+    np.testing.assert_allclose(np.sort(np.abs(np.linalg.eigvals(a.A).real)), 0.0, atol=1e-12)  # undamped: on the axis
 
 
 @pytest.mark.parametrize("name", sorted(MODELS))
@@ -106,7 +119,7 @@ def test_every_method_reduces_damped_models(name, method):
         s = 1e-4j
         G, E = tf(full, s), tf(full, s) - tf(reduced, s)
         assert np.abs(G[:p]).max() > 1e3  # 1/s² or, with alpha M damping, 1/(alpha s)
-        assert np.abs(E[:p]).max() <= 1e-6 * np.abs(G[:p]).max()  # DC correction: position error -> 0
+        assert np.abs(E[:p]).max() <= 1e-6 * np.abs(G[:p]).max()  # the rigid 1/s² (or 1/(alpha s)) part is exact
         assert np.abs(E).max() <= 1e-3 * np.abs(G).max()
     # a reduction, not junk: keeping more modes gives a smaller error on the line Re s = shift
     grid = SHIFT + 1j * np.linspace(0.0, 8.0, 41)
