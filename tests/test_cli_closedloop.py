@@ -16,12 +16,14 @@ def _full_model(theta_deg):
     return codegen.load("radial").second_order(np.radians(theta_deg), DEFAULT_NORMALIZED)
 
 
-def test_closedloop_json_is_reproduced_from_the_netcdf_with_plain_numpy(tmp_path):
+@pytest.mark.parametrize("servo", [None, "1,3"])
+def test_closedloop_json_is_reproduced_from_the_netcdf_with_plain_numpy(tmp_path, servo):
     import xarray as xr
 
     out = tmp_path / "cl.json"
+    extra = [] if servo is None else ["--servo", servo, "--order", "6"]
     assert main(["closedloop", "--method", "shifted_bt", "--order", "7", "--design", "dlqg", "--dt", "0.05",
-                 "--angle", "theta3=30:90:3", "--json", str(out)]) == 0
+                 "--angle", "theta3=30:90:3", "--json", str(out)] + extra) == 0
     summary = json.loads(out.read_text())
     for key in ("stable_fraction", "max_spectral_radius", "cost_ratio_max", "nonlinear_slew", "controllers", "margin"):
         assert key in summary
@@ -29,12 +31,15 @@ def test_closedloop_json_is_reproduced_from_the_netcdf_with_plain_numpy(tmp_path
     radii = []
     with xr.open_dataset(tmp_path / summary["controllers"]) as ds:
         dt = float(ds.attrs["dt"])
+        kp, kd = float(ds.attrs["servo_kp"]), float(ds.attrs["servo_kd"])
         sensors = [str(s) for s in ds.sensor.values]
         for i in range(ds.sizes["configuration"]):
             model = _full_model([float(ds.theta1[i]), float(ds.theta2[i]), float(ds.theta3[i])])
             n, m = model.n, model.n_inputs
             # independent first-order form and ZOH sampling (not the package's)
-            A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(model.M, model.K), np.zeros((n, n))]])
+            BBt = model.B @ model.B.T  # the joint servo u = v - kp B^T q - kd B^T q' (none: kp = kd = 0)
+            A = np.block([[np.zeros((n, n)), np.eye(n)],
+                          [-np.linalg.solve(model.M, model.K + kp * BBt), -np.linalg.solve(model.M, kd * BBt)]])
             B = np.vstack([np.zeros((n, m)), np.linalg.solve(model.M, model.B)])
             E = sla.expm(np.block([[A, B], [np.zeros((m, 2 * n + m))]]) * dt)
             Ad, Bd = E[:2 * n, :2 * n], E[:2 * n, 2 * n:]
@@ -45,6 +50,8 @@ def test_closedloop_json_is_reproduced_from_the_netcdf_with_plain_numpy(tmp_path
             radii.append(np.abs(np.linalg.eigvals(Acl)).max())
     assert max(radii) == pytest.approx(summary["max_spectral_radius"], rel=1e-9)
     assert summary["stable_fraction"] == pytest.approx(np.mean(np.array(radii) < 1))
+    if servo is not None:  # the margin: designs on the 6-state model stay stable on the full model
+        assert summary["stable_fraction"] == 1.0 and summary["cost_ratio_max"] < 1.1
 
 
 def test_closedloop_never_overwrites_a_file_it_did_not_write(tmp_path, capsys):

@@ -127,3 +127,18 @@ def test_bad_input_is_a_clear_error(radial60):
         check_sample_time("0.1")
     with pytest.raises(FlexredValueError, match="sensors"):
         design_lqg(full, LQGWeights(sensors=("theta9",)))
+
+
+def test_joint_servo_damps_every_mode_and_its_structured_reduction_stays_passive(radial60):
+    from flexred.reduction.control.design import JointServo, servoed
+    from flexred.reduction.control.grid import reduce_for_control
+
+    model, _ = radial60
+    arm = servoed(model, JointServo(1.0, 3.0))
+    assert arm.to_statespace().poles().real.max() < -0.1
+    reduced = reduce_for_control(arm, "structure_bt", 4, 0.2, LQGWeights())
+    assert reduced.nstates == 4 and reduced.poles().real.max() < 0
+    with pytest.raises(FlexredValueError, match="kd"):
+        JointServo(1.0, 0.0)
+    with pytest.raises(FlexredValueError, match="kp"):
+        JointServo(float("nan"), 1.0)

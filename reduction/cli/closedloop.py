@@ -35,6 +35,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--horizon", type=int, default=30, help="MPC horizon [samples] (default 30)")
     parser.add_argument("--u-max", type=float, default=2.0, help="MPC torque bound (default 2)")
     parser.add_argument("--alpha", type=float, default=0.0, help="margin: prescribed degree of stability [1/s] (default 0)")
+    parser.add_argument("--servo", default=None, metavar="KP,KD",
+                        help="close the collocated joint servo u = v - KP q_j - KD q_j' first (the margin; e.g. 1,3; default none)")
     parser.add_argument("--sensors", default="theta2,theta3", help="measured outputs, comma separated (default theta2,theta3)")
     parser.add_argument("--angle", default="theta3=0:180:19", metavar="NAME=START:STOP:COUNT", help="swept angle [deg] (default theta3=0:180:19)")
     parser.add_argument("--fixed", default="0,60,60", metavar="T1,T2,T3", help="angles not swept [deg] (default 0,60,60)")
@@ -100,7 +102,7 @@ def plot(grid, path: Path) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flexred.reduction.control.design import LQGWeights
+    from flexred.reduction.control.design import JointServo, LQGWeights
     from flexred.reduction.control.grid import closed_loop_grid
     from flexred.reduction.control.store import controllers_dataset
 
@@ -116,11 +118,18 @@ def run(args: argparse.Namespace) -> int:
         raise FlexredValueError(f"--fixed must be three angles T1,T2,T3 [deg], got {args.fixed!r}") from None
     if len(fixed) != 3:
         raise FlexredValueError(f"--fixed must be three angles T1,T2,T3 [deg], got {args.fixed!r}")
+    servo = None
+    if args.servo is not None:
+        try:
+            kp, kd = (float(v) for v in args.servo.split(","))
+        except ValueError:
+            raise FlexredValueError(f"--servo must be KP,KD (two numbers), got {args.servo!r}") from None
+        servo = JointServo(kp, kd)
     _check_outputs((json_path, nc_path, png_path), args.overwrite)
     weights = LQGWeights(sensors=tuple(s.strip() for s in args.sensors.split(",") if s.strip()), alpha=args.alpha)
     grid = closed_loop_grid(args.model, axis.strip(), values, fixed, args.method, args.order, args.shift,
                             args.design, weights, None if args.design == "lqg" else args.dt,
-                            args.horizon, args.u_max)
+                            args.horizon, args.u_max, servo=servo)
     json_path.parent.mkdir(parents=True, exist_ok=True)
     ds = controllers_dataset(grid)
     ds.attrs["written_by"] = MARK

@@ -42,7 +42,7 @@ import scipy.linalg as sla
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 from flexred.reduction.result import read_only
 
-__all__ = ["LQGWeights", "Controller", "check_sample_time", "design_lqg", "design_dlqg", "discretize", "signal_names"]
+__all__ = ["JointServo", "servoed", "LQGWeights", "Controller", "check_sample_time", "design_lqg", "design_dlqg", "discretize", "signal_names"]
 
 
 def check_sample_time(dt: Any, name: str = "dt") -> float:
@@ -71,6 +71,52 @@ def signal_names(sys, kind: str) -> tuple[str, ...]:
     """The ``"inputs"`` or ``"outputs"`` labels of a ``control.StateSpace``."""
     labels = sys.input_labels if kind == "inputs" else sys.output_labels
     return tuple(str(label) for label in labels)
+
+
+@dataclass(frozen=True)
+class JointServo:
+    r"""Collocated joint servo (the inner loop): :math:`u = v - k_p B^T q - k_d B^T \dot q`.
+
+    ``B^T q`` are the coordinates the torques act on (the joint angles θ2, θ3 of the radial model),
+    so the servoed arm :math:`M\ddot q + k_d B B^T \dot q + (K + k_p B B^T) q = B v` is passive
+    and damped: every mode that moves a joint gets damping, whatever the controller designed on a
+    reduced model does. This is the margin that makes designs on reduced models safe on the full
+    undamped plant. Joint rates are assumed measured (tachometers or a fast differentiating
+    servo drive), noise-free; ``v`` is the torque the outer controller commands.
+
+    Attributes
+    ----------
+    kp : float
+        Joint stiffness gain >= 0 (torque / rad).
+    kd : float
+        Joint rate gain > 0 (torque s / rad).
+    """
+
+    kp: float = 1.0
+    kd: float = 3.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kd"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 0:
+                raise FlexredValueError(f"servo gain {name} must be a finite number >= 0, got {name}={value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.kd == 0:
+            raise FlexredValueError("servo gain kd must be > 0 (the rate loop is what damps the flexible modes)")
+
+    def describe(self) -> str:
+        return f"joint servo u = v - {self.kp:g} B^T q - {self.kd:g} B^T q' (collocated, damps every joint-coupled mode)"
+
+
+def servoed(model, servo: JointServo):
+    """The :class:`~flexred.models.second_order.SecondOrderModel` ``model`` with the inner loop ``servo`` closed."""
+    from flexred.models.second_order import SecondOrderModel
+
+    B = np.asarray(model.B, dtype=float)
+    BBt = B @ B.T
+    damping = np.asarray(model.damping, dtype=float) if getattr(model, "damping", None) is not None else 0.0
+    return SecondOrderModel(model.M, model.K + servo.kp * BBt, model.B, model.C, coordinates=model.coordinates,
+                            inputs=model.inputs, outputs=model.outputs, damping=damping + servo.kd * BBt)
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,15 @@ import numpy as np
 
 from flexred.models.errors import FlexredValueError
 from flexred.reduction.control.closedloop import ClosedLoop, ModeSpillover, close_loop, spillover
-from flexred.reduction.control.design import Controller, LQGWeights, check_sample_time, design_dlqg, design_lqg
+from flexred.reduction.control.design import (
+    Controller,
+    JointServo,
+    LQGWeights,
+    check_sample_time,
+    design_dlqg,
+    design_lqg,
+    servoed,
+)
 from flexred.reduction.control.mpc import design_mpc
 
 __all__ = ["DESIGNS", "GridConfiguration", "GridResult", "closed_loop_grid", "design"]
@@ -68,6 +76,12 @@ class GridResult:
     weights: LQGWeights
     axis: str
     configurations: tuple[GridConfiguration, ...]
+    servo: JointServo | None = None
+
+    @property
+    def margin(self) -> str:
+        text = self.weights.margin()
+        return text if self.servo is None else f"{self.servo.describe()}; {text}"
 
     @property
     def angles_deg(self) -> np.ndarray:
@@ -103,7 +117,8 @@ class GridResult:
             "stable_fraction": self.stable_fraction,
             "cost_ratio_max": _finite_or_none(self.cost_ratio_max),
             "full_design_max_real_part": self.full_design_max_real_part,
-            "margin": self.weights.margin(), "weights": self.weights.as_dict(),
+            "margin": self.margin, "weights": self.weights.as_dict(),
+            "servo": None if self.servo is None else {"kp": self.servo.kp, "kd": self.servo.kd},
         }
         if self.dt is None:
             out["max_real_part"] = self.max_real_part
@@ -150,6 +165,8 @@ def reduce_for_control(full_model, method: str, order: int, shift: float, weight
     register()
 
     full = full_model.to_statespace()
+    if getattr(full_model, "is_damped", False) and method in ("structure_bt", "structure_bt_free"):
+        return _damped_structure_bt(full_model, method, order, shift, full)
     function = get_method(method)
     options = {}
     parameters = inspect.signature(function).parameters
@@ -163,11 +180,35 @@ def reduce_for_control(full_model, method: str, order: int, shift: float, weight
                       outputs=list(full.output_labels))
 
 
+def _damped_structure_bt(model, method: str, order: int, shift: float, full):
+    """Galerkin projection of a damped model on the structure-preserving basis of its undamped twin.
+
+    ``W`` from :func:`flexred.reduction.structure.structure_preserving_second_order` of
+    ``(M, K, B, C)``; the reduced model is ``(W^T M W, W^T D W, W^T K W, W^T B, C W)``: symmetric,
+    ``M_r > 0``, ``D_r >= 0``, ``K_r >= 0``, so it is passive and stable like the full one.
+    """
+    import control
+
+    from flexred.models.second_order import SecondOrderModel
+    from flexred.reduction.structure import structure_preserving_second_order
+
+    undamped = SecondOrderModel(model.M, model.K, model.B, model.C, coordinates=model.coordinates,
+                                inputs=model.inputs, outputs=model.outputs)
+    W = structure_preserving_second_order(undamped, order, shift, keep_rigid=(method == "structure_bt"),
+                                          dc_correction=False).projection
+    sym = lambda X: (X + X.T) / 2  # noqa: E731
+    reduced = SecondOrderModel(sym(W.T @ model.M @ W), sym(W.T @ model.K @ W), W.T @ np.asarray(model.B),
+                               np.asarray(model.C) @ W, inputs=model.inputs, outputs=model.outputs,
+                               damping=sym(W.T @ model.damping @ W)).to_statespace()
+    return control.ss(reduced.A, reduced.B, reduced.C, reduced.D, inputs=list(full.input_labels),
+                      outputs=list(full.output_labels))
+
+
 def closed_loop_grid(model: str = "radial", axis: str = "theta3", values="0:180:19",
                      fixed_deg=(0.0, 60.0, 60.0), method: str = "structure_bt", order: int = 6,
                      shift: float = 0.2, kind: str = "lqg", weights: LQGWeights | None = None,
                      dt: float | None = None, horizon: int = 30, u_max: float = 2.0,
-                     params=None) -> GridResult:
+                     params=None, servo: JointServo | None = None) -> GridResult:
     """Close designs on reduced models around the full model over a 1-D grid of one joint angle.
 
     Parameters
@@ -190,6 +231,9 @@ def closed_loop_grid(model: str = "radial", axis: str = "theta3", values="0:180:
         MPC horizon (samples) and torque bound.
     params : optional
         Model parameters (default: the report's normalized set).
+    servo : JointServo, optional
+        Inner joint loop closed on the full model before anything else (the margin that damps
+        the flexible modes); the reduction, both designs and both loops then use the servoed arm.
 
     Raises
     ------
@@ -225,6 +269,8 @@ def closed_loop_grid(model: str = "radial", axis: str = "theta3", values="0:180:
         angles = np.array(fixed_deg, dtype=float)
         angles[names.index(axis)] = value
         full_model = generated.second_order(np.radians(angles), params)
+        if servo is not None:
+            full_model = servoed(full_model, servo)
         full = full_model.to_statespace()
         reduced = reduce_for_control(full_model, method, order, shift, weights)
         controller = design(reduced, kind, weights, dt, horizon, u_max)
@@ -233,4 +279,4 @@ def closed_loop_grid(model: str = "radial", axis: str = "theta3", values="0:180:
         ratio = loop.cost / full_loop.cost if loop.stable else math.inf
         configurations.append(GridConfiguration(angles, loop, full_loop, float(ratio),
                                                 spillover(full_model, controller, loop, reduced), controller, reduced))
-    return GridResult(model, method, int(order), float(shift), kind, dt, weights, axis, tuple(configurations))
+    return GridResult(model, method, int(order), float(shift), kind, dt, weights, axis, tuple(configurations), servo)

@@ -7,7 +7,8 @@ sensor)``; the design model ``reduced_A/B/C/D`` over ``xr``, ``torque``, ``outpu
 ``sensor`` (measured signal names), ``torque`` (input names), ``output`` (design-model outputs).
 Attributes: ``dt`` (sample time [s]; 0 = continuous, ``x' = A x + B y``; else ``x[t+1] = A x[t] + B y[t]``,
 ``u = C x + D y``, the plant sampled with a zero-order hold), ``design``, ``method``, ``order``,
-``shift``, ``model``, ``weights`` (JSON) and ``cost_definition``.
+``shift``, ``model``, ``weights`` (JSON), ``cost_definition``, and ``servo_kp``, ``servo_kd`` (the
+inner joint loop ``u = v - kp B^T q - kd B^T q'`` closed on the full model first; 0, 0 = none).
 """
 
 from __future__ import annotations
@@ -56,7 +57,12 @@ def controllers_dataset(grid):
         attrs={
             "dt": 0.0 if grid.dt is None else float(grid.dt), "design": grid.design, "method": grid.method,
             "order": int(grid.order), "shift": float(grid.shift), "model": grid.model,
-            "weights": json.dumps(grid.weights.as_dict()), "margin": grid.weights.margin(),
+            "weights": json.dumps(grid.weights.as_dict()), "margin": grid.margin,
+            "servo_kp": float(grid.servo.kp) if grid.servo else 0.0,
+            "servo_kd": float(grid.servo.kd) if grid.servo else 0.0,
+            "servo": "none" if grid.servo is None else (
+                "the controllers command v; the plant they were closed around is the full model with the "
+                "collocated joint servo u = v - servo_kp B^T q - servo_kd B^T q' closed first"),
             "cost_definition": _COST_DOC.strip(),
         },
     )
