@@ -1,0 +1,54 @@
+"""Slews of the nonlinear plant under controllers designed on reduced models (issue 11 items 3b, 6)."""
+
+import numpy as np
+import pytest
+
+from flexred.models.errors import FlexredValueError, IntegrationError
+from flexred.reduction.control import LQGWeights, design_dlqg
+from flexred.reduction.control.design import Controller, JointServo, servoed
+
+
+@pytest.fixture(scope="module")
+def setup():
+    from flexred import codegen
+    from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
+    from flexred.models.nonlinear import nonlinear_plant
+    from flexred.reduction.control.grid import reduce_for_control
+
+    servo = JointServo(1.0, 3.0)
+    model = servoed(codegen.load("radial").second_order(np.radians([0.0, 60.0, 40.0]), DEFAULT_NORMALIZED), servo)
+    weights = LQGWeights(alpha=0.3)
+    controller = design_dlqg(reduce_for_control(model, "shifted_bt", 6, 0.2, weights), weights, 0.1)
+    return nonlinear_plant(), servo, controller
+
+
+def test_short_slew_tracks_the_reference_and_stays_small(setup):
+    from flexred.reduction.control.slew import nonlinear_slew
+
+    plant, servo, controller = setup
+    r = nonlinear_slew(plant, controller, start_deg=[0, 60, 30], target_deg=[0, 60, 40], duration=4.0, ramp=2.0,
+                       servo=servo)
+    assert r.time[-1] == pytest.approx(4.0)
+    assert np.isfinite(r.coordinates["vbar_y3"]).all()
+    assert abs(np.degrees(r.coordinates["theta3"][-1]) - 40.0) < 1.0   # tracked to within 1 deg
+    assert 0 < r.max_tip_deflection < 0.1
+    assert set(r.torques) == {"tau1", "tau2", "tau3"} and np.all(r.torques["tau1"] == 0)
+
+
+def test_slew_outside_the_angle_box_is_refused(setup):
+    from flexred.reduction.control.slew import nonlinear_slew
+
+    plant, servo, controller = setup
+    with pytest.raises(FlexredValueError, match="theta3=200.*outside the model's angle box"):
+        nonlinear_slew(plant, controller, start_deg=[0, 60, 30], target_deg=[0, 60, 200], duration=1.0, servo=servo)
+
+
+def test_integrator_failure_reports_time_and_state_never_nan(setup):
+    from flexred.reduction.control.slew import nonlinear_slew
+
+    plant, servo, controller = setup
+    brutal = Controller(controller.A, controller.B, controller.C, -1e9 * np.ones_like(controller.D), controller.dt,
+                        controller.inputs, controller.outputs, "dlqg", controller.weights)
+    with pytest.raises(IntegrationError, match=r"t = \d.*theta3=") as info:
+        nonlinear_slew(plant, brutal, start_deg=[0, 60, 30], target_deg=[0, 60, 40], duration=1.0, servo=servo)
+    assert info.value.time is not None and np.isfinite(info.value.state).all()
