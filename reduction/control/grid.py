@@ -195,7 +195,7 @@ def _damped_structure_bt(model, method: str, order: int, shift: float, full):
     undamped = SecondOrderModel(model.M, model.K, model.B, model.C, coordinates=model.coordinates,
                                 inputs=model.inputs, outputs=model.outputs)
     W = structure_preserving_second_order(undamped, order, shift, keep_rigid=(method == "structure_bt"),
-                                          dc_correction=False).projection
+                                          dc_correction=False).V  # trial basis in q: Galerkin q = W xi
     sym = lambda X: (X + X.T) / 2  # noqa: E731
     reduced = SecondOrderModel(sym(W.T @ model.M @ W), sym(W.T @ model.K @ W), W.T @ np.asarray(model.B),
                                np.asarray(model.C) @ W, inputs=model.inputs, outputs=model.outputs,
