@@ -23,7 +23,7 @@ def test_closedloop_json_is_reproduced_from_the_netcdf_with_plain_numpy(tmp_path
     out = tmp_path / "cl.json"
     extra = [] if servo is None else ["--servo", servo, "--order", "6"]
     assert main(["closedloop", "--method", "shifted_bt", "--order", "7", "--design", "dlqg", "--dt", "0.05",
-                 "--angle", "theta3=30:90:3", "--json", str(out)] + extra) == 0
+                 "--angle", "theta3=30:90:3", "--no-slew", "--json", str(out)] + extra) == 0
     summary = json.loads(out.read_text())
     for key in ("stable_fraction", "max_spectral_radius", "cost_ratio_max", "nonlinear_slew", "controllers", "margin"):
         assert key in summary
@@ -57,9 +57,9 @@ def test_closedloop_json_is_reproduced_from_the_netcdf_with_plain_numpy(tmp_path
 def test_closedloop_never_overwrites_a_file_it_did_not_write(tmp_path, capsys):
     out = tmp_path / "cl.json"
     out.write_text("{\"mine\": 1}")
-    assert main(["closedloop", "--angle", "theta3=60:60:1", "--json", str(out)]) == 2
+    assert main(["closedloop", "--angle", "theta3=60:60:1", "--no-slew", "--json", str(out)]) == 2
     assert "not written by flexred closedloop" in capsys.readouterr().err
     assert json.loads(out.read_text()) == {"mine": 1}
     (tmp_path / "b.png").write_bytes(b"not a png")
-    assert main(["closedloop", "--angle", "theta3=60:60:1", "--json", str(tmp_path / "b.json"), "--overwrite"]) == 2
+    assert main(["closedloop", "--angle", "theta3=60:60:1", "--no-slew", "--json", str(tmp_path / "b.json"), "--overwrite"]) == 2
     assert (tmp_path / "b.png").read_bytes() == b"not a png"

@@ -40,6 +40,11 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--sensors", default="theta2,theta3", help="measured outputs, comma separated (default theta2,theta3)")
     parser.add_argument("--angle", default="theta3=0:180:19", metavar="NAME=START:STOP:COUNT", help="swept angle [deg] (default theta3=0:180:19)")
     parser.add_argument("--fixed", default="0,60,60", metavar="T1,T2,T3", help="angles not swept [deg] (default 0,60,60)")
+    parser.add_argument("--slew", default=None, metavar="START:TARGET",
+                        help="slew of the nonlinear plant along the swept angle [deg] (default: a 90-degree slew inside the grid, e.g. 30:120 for theta3=0:180)")
+    parser.add_argument("--slew-ramp", type=float, default=10.0, help="duration of the minimum-jerk reference [s] (default 10)")
+    parser.add_argument("--slew-duration", type=float, default=25.0, help="simulated time [s] (default 25)")
+    parser.add_argument("--no-slew", action="store_true", help="skip the nonlinear slew")
     parser.add_argument("--json", required=True, metavar="PATH", help="JSON summary; the NetCDF and PNG are written beside it")
     parser.add_argument("--overwrite", action="store_true", help="replace outputs that an earlier flexred closedloop wrote")
     parser.set_defaults(handler=run)
@@ -72,15 +77,76 @@ def _check_outputs(paths, overwrite: bool) -> None:
             raise FlexredValueError(f"{path} exists; not overwritten ({why})")
 
 
-def plot(grid, path: Path) -> Path:
+def _slew(args, grid, axis: str, fixed: list[float], servo):
+    """The nonlinear slew of the JSON (controller designed at the target on the reduced model)."""
+    import numpy as np
+
+    from flexred import codegen
+    from flexred.models.nonlinear import nonlinear_plant
+    from flexred.reduction.control.design import design_dlqg, design_lqg, servoed
+    from flexred.reduction.control.grid import reduce_for_control
+    from flexred.reduction.control.mpc import design_mpc
+    from flexred.reduction.control.slew import RADIAL_ANGLE_BOX, nonlinear_slew
+    from flexred.reduction.sweep import _default_parameters
+
+    names = ("theta1", "theta2", "theta3")
+    index = names.index(axis)
+    grid_values = grid.angles_deg[:, index]
+    lo, hi = float(grid_values.min()), float(grid_values.max())
+    if args.slew is None:
+        if hi - lo < 90:
+            raise FlexredValueError(f"the grid {axis}={lo:g}..{hi:g} deg is shorter than a 90-degree slew; give --slew START:TARGET")
+        start, target = lo + (hi - lo - 90) / 2, lo + (hi - lo - 90) / 2 + 90
+    else:
+        try:
+            start, target = (float(v) for v in args.slew.split(":"))
+        except ValueError:
+            raise FlexredValueError(f"--slew must be START:TARGET [deg], got {args.slew!r}") from None
+    start_deg, target_deg = list(fixed), list(fixed)
+    start_deg[index], target_deg[index] = start, target
+    box = {name: ((lo, hi) if name == axis else (fixed[i], fixed[i])) for i, name in enumerate(names)}
+    for name, (a, b) in RADIAL_ANGLE_BOX.items():  # and inside the model's box
+        box[name] = (max(box[name][0], a), min(box[name][1], b)) if name == axis else box[name]
+    generated = codegen.load(args.model)
+    model = generated.second_order(np.radians(target_deg), _default_parameters(generated))
+    if servo is not None:
+        model = servoed(model, servo)
+    shift = grid.weights.alpha if grid.method == "lqg_bt" else args.shift
+    reduced = reduce_for_control(model, grid.method, grid.order, shift, grid.weights)
+    if args.design == "mpc":
+        controller = design_mpc(reduced, grid.weights, args.dt, args.horizon, args.u_max)
+    elif args.design == "dlqg":
+        controller = design_dlqg(reduced, grid.weights, args.dt)
+    else:
+        controller = design_lqg(reduced, grid.weights)  # run sampled at --dt
+    result = nonlinear_slew(nonlinear_plant(), controller, start_deg=start_deg, target_deg=target_deg,
+                            duration=args.slew_duration, ramp=args.slew_ramp, servo=servo, dt=args.dt, angle_box=box)
+    return result, {
+        "stable": result.stable,
+        "max_tip_deflection": result.max_tip_deflection,
+        "tip_deflection": "max |vbar_y3| (tip of link 3, units of l3), nonlinear plant coordinates",
+        "final_joint_error_deg": result.final_joint_error_deg,
+        "max_abs_torque": float(max(np.abs(v).max() for v in result.torques.values())),
+        "start_deg": start_deg, "target_deg": target_deg, "ramp": args.slew_ramp,
+        "duration": args.slew_duration, "dt": args.dt,
+        "controller": f"{args.design} on {grid.method} order {grid.order} at the target"
+                      + (" (continuous LQG run sampled at dt)" if args.design == "lqg" else ""),
+        "stable_definition": "no integration failure, final joint error <= 2 % of the slew, tip-deflection "
+                             "amplitude over the last 20 % of the horizon <= 20 % of its maximum",
+    }
+
+
+def plot(grid, path: Path, slew=None) -> Path:
     from matplotlib.figure import Figure
 
     import numpy as np
 
     axis = ("theta1", "theta2", "theta3").index(grid.axis)
     x = grid.angles_deg[:, axis]
-    fig = Figure(figsize=(7, 5), constrained_layout=True)
-    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    fig = Figure(figsize=(7, 7.5 if slew is not None else 5), constrained_layout=True)
+    axes = fig.subplots(3 if slew is not None else 2, 1)
+    ax1, ax2 = axes[0], axes[1]
+    ax2.sharex(ax1)
     if grid.dt is None:
         ax1.plot(x, [c.loop.max_real_part for c in grid.configurations], label="design on reduced model")
         ax1.plot(x, [c.full_loop.max_real_part for c in grid.configurations], "--", label="design on full model")
@@ -97,6 +163,15 @@ def plot(grid, path: Path) -> Path:
     ax2.semilogy(x, np.where(np.isfinite(ratio), ratio, np.nan), "o-", ms=3)
     ax2.set_ylabel("cost ratio (reduced / full design)")
     ax2.set_xlabel(f"{grid.axis} [deg]")
+    if slew is not None:
+        ax3 = axes[2]
+        ax3.plot(slew.time, slew.coordinates["vbar_y3"], label="tip deflection v̄_y3 [ℓ3]")
+        ax3.plot(slew.time, np.radians(1) * 0 + (slew.coordinates[grid.axis] - np.radians(slew.target_deg[axis])),
+                 label=f"{grid.axis} - target [rad]")
+        ax3.set_xlabel("t [s]")
+        ax3.legend()
+        ax3.set_title(f"nonlinear plant: slew {slew.start_deg[axis]:g} -> {slew.target_deg[axis]:g} deg"
+                      f" ({'stable' if slew.stable else 'NOT settled'})")
     fig.savefig(path, metadata={"Software": f"{MARK} (matplotlib)"})
     return path
 
@@ -137,19 +212,23 @@ def run(args: argparse.Namespace) -> int:
     tmp = nc_path.with_name(nc_path.name + ".tmp")
     ds.to_netcdf(tmp)
     tmp.replace(nc_path)
-    plot(grid, png_path)
+    slew, slew_summary = (None, {"stable": None, "max_tip_deflection": None, "note": "not run (--no-slew)"})
+    if not args.no_slew:
+        slew, slew_summary = _slew(args, grid, axis.strip(), fixed, servo)
+    plot(grid, png_path, slew)
     summary = grid.summary()
     summary.update({
         "written_by": MARK,
         "controllers": nc_path.name,
         "figure": png_path.name,
-        "nonlinear_slew": {"stable": None, "max_tip_deflection": None,
-                           "note": "not run: no nonlinear plant in this installation (flexred.models.nonlinear_plant)"},
+        "nonlinear_slew": slew_summary,
     })
     json_path.write_text(json.dumps(summary, indent=2, allow_nan=False, default=lambda o: None))
     key = "max_real_part" if grid.dt is None else "max_spectral_radius"
     ratio = summary["cost_ratio_max"]
     print(f"{grid.design} on {grid.method} order {grid.order}: stable at {summary['stable_fraction']:.1%} of "
           f"{len(grid.configurations)} configurations, {key} {summary[key]:.4g}, cost ratio max "
-          f"{'inf' if ratio is None else format(ratio, '.4g')}; wrote {json_path}, {nc_path}, {png_path}")
+          f"{'inf' if ratio is None else format(ratio, '.4g')}; nonlinear slew "
+          f"{'not run' if slew is None else ('stable' if slew.stable else 'NOT settled') + f', max tip deflection {slew.max_tip_deflection:.3g}'}"
+          f"; wrote {json_path}, {nc_path}, {png_path}")
     return 0
