@@ -14,21 +14,26 @@
 # ---
 
 # %% [markdown]
-# # A slew under MPC built on a reduced model
+# # A slew of the nonlinear manipulator under MPC built on a reduced model
 #
-# A point-to-point slew of the report's radial model (joint 3 by 90°, to θ = (0°, 60°, 90°)) under a
-# casadi MPC (QP solver osqp, shipped with casadi; qpOASES works too), torque bound |u| ≤ 2, sample
-# time 0.05 s, horizon 30, joint encoders θ2, θ3 measured. Three MPCs, each with the same weights
-# and its own Kalman filter, built on
+# A point-to-point slew of joint 3 by 90° (θ3 from 30° to 120°, θ2 = 60°) of the **nonlinear plant**
+# (`flexred.models.nonlinear.nonlinear_plant`, CVODES), under a casadi MPC (QP solver osqp, which
+# casadi ships; qpOASES works too: `solver="qpoases"`), torque bound |v| ≤ 2, sample time 0.1 s,
+# horizon 20, joint encoders θ2, θ3 measured, its own Kalman filter. The MPC is built on
 #
-# 1. the reduced model (the report's shifted balanced truncation, 8 → 7 states),
-# 2. the rigid-body model alone (4 states, flexible modes dropped),
-# 3. the full model (reference).
+# 1. a reduced model (the report's shifted balanced truncation, 8 → 6 states),
+# 2. the rigid-body model alone (4 states: the flexibility ignored),
+# 3. the full linear model (reference),
 #
-# **Plant:** the full *linear* model at the target configuration, sampled exactly (zero-order hold).
-# The nonlinear plant (issue 11, items 1–2) is not in this installation yet, so the slew is the
-# linear model's response to the initial offset of −90° in θ3. Set `DURATION` longer for a longer slew
-# (the test suite runs it short).
+# each linearized at the target. The margins that make a design on a reduced model safe on this
+# undamped plant (see docs/control.md): a collocated joint servo `u = v − kp (θ − θ_ref) − kd (θ̇ − θ̇_ref)`
+# (continuous, inside the integration) damps every joint-coupled flexible mode, and the MPC
+# weights have a prescribed degree of stability α = 0.3 1/s. The servo tracks a minimum-jerk
+# reference; the MPC reads θ − θ_ref. Without the servo, MPCs on reduced or rigid-body models
+# destabilise the full model (docs/control.md, first table).
+#
+# The test suite runs this notebook on a short horizon (`DURATION = 12` s); set 25 s to see the
+# vibration settle completely.
 
 # %%
 import os
@@ -43,48 +48,57 @@ import numpy as np
 
 from flexred import codegen
 from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
+from flexred.models.nonlinear import nonlinear_plant
 from flexred.reduction.control import LQGWeights, close_loop, design_mpc
+from flexred.reduction.control.design import JointServo, rigid_body_model, servoed
 from flexred.reduction.control.grid import reduce_for_control
-from flexred.reduction.control.slew import linear_slew
+from flexred.reduction.control.slew import nonlinear_slew
 
-DURATION = 6.0   # [s]
-model = codegen.load("radial").second_order(np.radians([0.0, 60.0, 90.0]), DEFAULT_NORMALIZED)
-full = model.to_statespace()
-weights = LQGWeights()
+DURATION, RAMP, DT = 12.0, 6.0, 0.1        # [s] (normalized time of the report's model)
+START, TARGET = [0.0, 60.0, 30.0], [0.0, 60.0, 120.0]   # θ1, θ2, θ3 [deg]
+servo = JointServo(kp=1.0, kd=3.0)
+weights = LQGWeights(alpha=0.3)
+raw = codegen.load("radial").second_order(np.radians(TARGET), DEFAULT_NORMALIZED)
+arm = servoed(raw, servo)                  # the full linear model with the joint servo closed
 designs = {
-    "reduced (shifted_bt, 7 states)": reduce_for_control(model, "shifted_bt", 7, 0.2, weights),
-    "rigid body (4 states)": reduce_for_control(model, "rigid_modal", 4, 0.2, weights),
-    "full (8 states)": full,
+    "reduced (shifted_bt, 6 states)": reduce_for_control(arm, "shifted_bt", 6, 0.2, weights),
+    "rigid body (4 states)": servoed(rigid_body_model(raw), servo).to_statespace(),
+    "full (8 states)": arm.to_statespace(),
 }
-slews, radii = {}, {}
+plant = nonlinear_plant()
+
+# %%
+slews = {}
 for name, design_model in designs.items():
-    mpc = design_mpc(design_model, weights, dt=0.05, horizon=30, u_max=2.0, solver="osqp")
-    radii[name] = close_loop(full, mpc.linear_controller()).spectral_radius
-    slews[name] = linear_slew(full, mpc, {"theta3": -np.pi / 2}, DURATION)
-for name, slew in slews.items():
-    print(f"{name:32s} spectral radius (unconstrained law on the full model) {radii[name]:.4f}; "
-          f"max |tip deflection 3| {slew.max_abs('vbar_y3'):.3g}, after 4 s {slew.max_abs('vbar_y3', 4.0):.3g}")
+    mpc = design_mpc(design_model, weights, dt=DT, horizon=20, u_max=2.0, solver="osqp")
+    radius = close_loop(arm.to_statespace(), mpc.linear_controller()).spectral_radius
+    slews[name] = slew = nonlinear_slew(plant, mpc, start_deg=START, target_deg=TARGET, duration=DURATION,
+                                        ramp=RAMP, servo=servo)
+    late = slew.time >= DURATION - 3.0
+    print(f"{name:32s} linear loop on the full model: spectral radius {radius:.4f}; nonlinear slew: "
+          f"max |tip deflection| {slew.max_tip_deflection:.3f} l3, over the last 3 s "
+          f"{np.abs(slew.coordinates['vbar_y3'][late]).max():.3f} l3, max |torque| "
+          f"{max(np.abs(u).max() for u in slew.torques.values()):.3f}")
 
 # %% [markdown]
-# Tip vibration (deviation of the tip-deflection coordinate of link 3) and joint angle:
+# Tip vibration of link 3 (the coordinate v̄_y3, in units of ℓ3), joint angle and the total joint-3
+# torque (servo + MPC):
 
 # %%
 fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True, constrained_layout=True)
 for name, slew in slews.items():
-    axes[0].plot(slew.time, np.degrees(slew.outputs["theta3"]), label=name)
-    axes[1].plot(slew.time, slew.outputs["vbar_y3"], label=name)
-    axes[2].step(slew.time, slew.torques["taubar3"], where="post", label=name)
-axes[0].set_ylabel("θ3 - target [deg]")
-axes[1].set_ylabel("tip deflection v̄_y3")
-axes[1].set_ylim(-3, 3)
-axes[2].set_ylabel("torque τ̄3")
+    axes[0].plot(slew.time, np.degrees(slew.coordinates["theta3"]), label=name)
+    axes[1].plot(slew.time, slew.coordinates["vbar_y3"], label=name)
+    axes[2].step(slew.time[:-1], slew.torques["tau3"], where="post", label=name)
+axes[0].set_ylabel("θ3 [deg]")
+axes[1].set_ylabel("tip deflection v̄_y3 [ℓ3]")
+axes[2].set_ylabel("torque τ3")
 axes[2].set_xlabel("t [s]")
 axes[0].legend()
 plt.show()
 
 # %% [markdown]
-# What this shows (numbers printed above): on this undamped plant the MPC built on the rigid-body
-# model destabilises the flexible modes at once; the one built on the 7-state model slews, but its
-# unconstrained law leaves the full loop with a spectral radius just above 1 (a slowly growing
-# vibration), as the issue measured; only the full-model MPC damps the vibration. See
-# docs/control.md for the grid over θ3 and the margins.
+# The MPC built on the 6-state model behaves like the one built on the full model (their
+# deflections and torques nearly coincide); the one built on the rigid-body model leaves a
+# larger vibration that decays only through the servo. `flexred closedloop` checks the same
+# designs over a 1° grid of θ3 on the full linear model.

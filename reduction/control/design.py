@@ -42,7 +42,7 @@ import scipy.linalg as sla
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 from flexred.reduction.result import read_only
 
-__all__ = ["JointServo", "servoed", "LQGWeights", "Controller", "check_sample_time", "design_lqg", "design_dlqg", "discretize", "signal_names"]
+__all__ = ["JointServo", "servoed", "rigid_body_model", "LQGWeights", "Controller", "check_sample_time", "design_lqg", "design_dlqg", "discretize", "signal_names"]
 
 
 def check_sample_time(dt: Any, name: str = "dt") -> float:
@@ -117,6 +117,23 @@ def servoed(model, servo: JointServo):
     damping = np.asarray(model.damping, dtype=float) if getattr(model, "damping", None) is not None else 0.0
     return SecondOrderModel(model.M, model.K + servo.kp * BBt, model.B, model.C, coordinates=model.coordinates,
                             inputs=model.inputs, outputs=model.outputs, damping=damping + servo.kd * BBt)
+
+
+def rigid_body_model(model):
+    """The rigid-body part of ``model`` alone: Galerkin projection on the null space of ``K``.
+
+    ``M_r = Φᵀ M Φ``, ``K_r = 0``, ``B_r = Φᵀ B``, ``C_r = C Φ`` with ``Φ`` the rigid-body modes
+    (``K Φ = 0``): the model a controller "that ignores the flexibility" is designed on.
+    """
+    from flexred.models.second_order import SecondOrderModel
+
+    w2, Phi = sla.eigh(np.asarray(model.K, float), np.asarray(model.M, float))
+    rigid = Phi[:, : model.n_rigid]
+    if rigid.shape[1] == 0:
+        raise FlexredValueError("model has no rigid-body modes (K is positive definite)")
+    sym = lambda X: (X + X.T) / 2  # noqa: E731
+    return SecondOrderModel(sym(rigid.T @ model.M @ rigid), np.zeros((rigid.shape[1],) * 2), rigid.T @ model.B,
+                            model.C @ rigid, inputs=model.inputs, outputs=model.outputs)
 
 
 @dataclass(frozen=True)
