@@ -142,3 +142,15 @@ def test_joint_servo_damps_every_mode_and_its_structured_reduction_stays_passive
         JointServo(1.0, 0.0)
     with pytest.raises(FlexredValueError, match="kp"):
         JointServo(float("nan"), 1.0)
+
+
+def test_rigid_body_model_keeps_only_the_rigid_modes(radial60):
+    from flexred.reduction.control.design import rigid_body_model
+
+    model, full = radial60
+    rigid = rigid_body_model(model)
+    assert rigid.n == model.n_rigid == 2 and not np.any(rigid.K)
+    # the rigid-body transfer function is the R0 / s^2 term of the full model, which dominates the
+    # joint-angle outputs at low frequency (flexible terms O(1) against O(1/s^2) = 1e6)
+    s = 1e-3j
+    np.testing.assert_allclose(rigid.to_statespace()(s)[[0, 2]], full(s)[[0, 2]], rtol=1e-5)
