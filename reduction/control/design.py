@@ -304,10 +304,20 @@ def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.
 
 
 def _riccati(solver, A, B, Q, R, what: str):
+    """Stabilizing Riccati solution by scipy (QZ); SLICOT (python-control ``care``/``dare``) when QZ
+    reordering fails, as it does for the repeated rigid-body eigenvalues scaled by ``e^{alpha dt}``."""
     try:
         X = solver(A, B, Q, R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise FlexredValueError(f"{what}: the Riccati equation has no stabilizing solution ({exc})") from exc
+    except (np.linalg.LinAlgError, ValueError) as first:
+        import control
+
+        fallback = control.dare if solver is sla.solve_discrete_are else control.care
+        try:
+            X = np.asarray(fallback(A, B, Q, R)[0], dtype=float)
+        except Exception as exc:  # slycot raises its own error types
+            raise FlexredValueError(
+                f"{what}: the Riccati equation has no stabilizing solution (scipy: {first}; SLICOT: {exc})"
+            ) from exc
     return (X + X.T) / 2
 
 
