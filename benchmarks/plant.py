@@ -16,6 +16,9 @@ grid. Cases:
 * ``loop``: the same slew with the torque given by a Python callable at every sample (what a
   controller in the loop costs: one integrator call per sample).
 
+Right-hand sides: ``casadi`` (the SX virtual machine, what the tests use) and ``jit`` (compiled to
+C by casadi's JIT, ``nonlinear_plant(compile=True)``, when a C compiler exists).
+
 Sample time 0.1 τ, tolerances rtol 1e-8, atol 1e-10. Timings are the best of ``--repeat`` runs
 (the machine is shared).
 """
@@ -47,6 +50,7 @@ def main(argv=None) -> None:
     parser.add_argument("--horizon", type=float, default=100.0, help="free-vibration horizon [τ]")
     parser.add_argument("--dt", type=float, default=0.1, help="sample time [τ]")
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--no-compile", action="store_true", help="skip the compiled (JIT) right-hand side")
     parser.add_argument("--lagrange", action="store_true", help="also time the sympy Lagrange equations (about 20 s)")
     args = parser.parse_args(argv)
 
@@ -66,7 +70,15 @@ def main(argv=None) -> None:
     from flexred.models.nonlinear import nonlinear_plant
     from flexred.models.nonlinear_slews import rigid_slew_torques
 
-    plant = nonlinear_plant()
+    plants = {"casadi": nonlinear_plant()}
+    from flexred.codegen.compiler import find_c_compiler
+
+    if find_c_compiler() is not None and not args.no_compile:
+        start_jit = time.perf_counter()
+        plants["jit"] = nonlinear_plant(compile=True)
+        print(f"nonlinear_plant(compile=True): {time.perf_counter() - start_jit:.2f} s more (C compilation)")
+        print()
+    plant = plants["casadi"]
     n = plant.n
     x0 = plant.rest_state(np.radians([10.0, 60.0, 60.0]))
     x0[n + plant.coordinates.index("theta1")] = 0.2
@@ -82,18 +94,23 @@ def main(argv=None) -> None:
         return table[round(tk, 9)]
 
     cases = {
-        "free": lambda method: plant.simulate(t_free, np.zeros(3), x0=x0, method=method),
-        "slew": lambda method: plant.simulate(t_slew, U, start, method=method),
-        "loop": lambda method: plant.simulate(t_slew, controller, start, method=method),
+        "free": lambda p, method: p.simulate(t_free, np.zeros(3), x0=x0, method=method),
+        "slew": lambda p, method: p.simulate(t_slew, U, start, method=method),
+        "loop": lambda p, method: p.simulate(t_slew, controller, start, method=method),
     }
     span = {"free": t_free[-1], "slew": t_slew[-1], "loop": t_slew[-1]}
     print(f"== real-time factor (normalized time τ per wall second; dt = {args.dt} τ, rtol 1e-8) ==")
-    print(f"{'case':<8}{'method':<8}{'horizon [τ]':>12}{'wall [s]':>10}{'RTF':>10}{'ratio to bdf':>14}")
+    print("baseline: CVODES BDF/Newton (casadi's default), casadi SX virtual machine, same grid")
+    print(f"{'case':<8}{'rhs':<8}{'method':<8}{'horizon [τ]':>12}{'wall [s]':>10}{'RTF':>10}{'ratio':>8}")
     for name, run in cases.items():
-        run("adams"), run("bdf")  # build and cache the integrators
-        walls = {m: best(lambda: run(m), args.repeat) for m in ("bdf", "adams")}
-        for m, w in walls.items():
-            print(f"{name:<8}{m:<8}{span[name]:>12.1f}{w:>10.3f}{span[name] / w:>10.1f}{walls['bdf'] / w:>14.2f}")
+        base = None
+        for label, p in plants.items():
+            for method in (("bdf", "adams") if label == "casadi" else ("adams",)):
+                run(p, method)  # build and cache the integrators
+                wall = best(lambda: run(p, method), args.repeat)
+                base = wall if base is None else base
+                print(f"{name:<8}{label:<8}{method:<8}{span[name]:>12.1f}{wall:>10.3f}{span[name] / wall:>10.1f}"
+                      f"{base / wall:>8.2f}")
 
 
 if __name__ == "__main__":

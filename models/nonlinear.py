@@ -527,6 +527,7 @@ def nonlinear_plant_from_energies(
     coordinate_map: Mapping | None = None,
     coordinate_units: Sequence[str] | None = None,
     name: str = "plant",
+    compile: bool = False,
 ) -> NonlinearPlant:
     """Build a :class:`NonlinearPlant` from a kinetic and a potential energy (sympy).
 
@@ -559,6 +560,9 @@ def nonlinear_plant_from_energies(
     coordinate_units : sequence of str, optional
         Unit of each retained coordinate (default ``"rad"`` for ``angles``, else ``"m"``).
     name : str
+    compile : bool, optional
+        Compile the ODE right-hand side to C (casadi JIT, a few seconds; about ten times faster
+        evaluation). Needs a C compiler.
 
     Returns
     -------
@@ -649,7 +653,7 @@ def nonlinear_plant_from_energies(
     Mr = casadi.hessian(T_red, ad)[0]
     Kr = casadi.hessian(U_red, a)[0]
     mom = casadi.gradient(T_red, ad)
-    velocity_terms = casadi.mtimes(casadi.jacobian(mom, a), ad) - casadi.gradient(T_red, a)
+    velocity_terms = casadi.jtimes(mom, a, ad) - casadi.gradient(T_red, a)  # (∂(M ȧ)/∂a) ȧ, one forward sweep
     force = casadi.mtimes(J.T, casadi.substitute(f_sx, q, q_a))
     rhs = force - casadi.gradient(U_red, a) - velocity_terms
 
@@ -663,7 +667,16 @@ def nonlinear_plant_from_energies(
     # ODE: ẋ = [ȧ; M⁻¹ rhs]; the n x n solve is a (small) SX expression, common subexpressions shared
     xs = casadi.vertcat(a, ad)
     acc = casadi.solve(fM(a, p), frhs(a, ad, tau, p))
-    fode = casadi.Function("ode", [xs, tau, p], [casadi.cse(casadi.vertcat(ad, acc))], ["x", "u", "p"], ["x_dot"])
+    fopts = {}
+    if compile:
+        from flexred.codegen.compiler import find_c_compiler
+        from flexred.models.errors import CacheError
+
+        compiler = find_c_compiler()
+        if compiler is None:
+            raise CacheError("compile=True needs a C compiler (gcc or cc on PATH); none was found: use compile=False")
+        fopts = {"jit": True, "compiler": "shell", "jit_options": {"compiler": compiler, "flags": ["-O2"]}}
+    fode = casadi.Function("ode", [xs, tau, p], [casadi.cse(casadi.vertcat(ad, acc))], ["x", "u", "p"], ["x_dot"], fopts)
 
     units = tuple(coordinate_units) if coordinate_units is not None else tuple(
         "rad" if n in angles else "m" for n in a_names
@@ -746,7 +759,7 @@ def manipulator_outputs(energies=None) -> dict:
 
 
 @functools.lru_cache(maxsize=8)
-def _manipulator_plant(values: tuple[float, ...]) -> NonlinearPlant:
+def _manipulator_plant(values: tuple[float, ...], compile: bool = False) -> NonlinearPlant:
     import sympy as sp
 
     from flexred.models.manipulator.condense import default_coordinate_change
@@ -764,11 +777,11 @@ def _manipulator_plant(values: tuple[float, ...]) -> NonlinearPlant:
     return nonlinear_plant_from_energies(
         e.T, e.U, e.coordinates, e.velocities, e.parameters, np.array(values), e.inputs, e.generalized_forces,
         angles=("theta1", "theta2", "theta3"), outputs=manipulator_outputs(e), retained=a_syms,
-        condensed=c_syms, coordinate_map=solution, coordinate_units=units, name="manipulator",
+        condensed=c_syms, coordinate_map=solution, coordinate_units=units, name="manipulator", compile=compile,
     )
 
 
-def nonlinear_plant(params=None) -> NonlinearPlant:
+def nonlinear_plant(params=None, *, compile: bool = False) -> NonlinearPlant:
     """The nonlinear plant of the 13-coordinate manipulator (energies of eqs. 6-7).
 
     Parameters
@@ -777,6 +790,8 @@ def nonlinear_plant(params=None) -> NonlinearPlant:
         Default :data:`~flexred.models.manipulator.parameters.DEFAULT_PHYSICAL`
         (``m3 = ℓ3 = Kb3 = 1``: time is normalized time, torques are normalized torques). A
         normalized set is turned into physical values with ``m3 = ℓ3 = Kb3 = 1``.
+    compile : bool, optional
+        Compile the right-hand side to C (see :func:`nonlinear_plant_from_energies`).
 
     Returns
     -------
@@ -791,6 +806,8 @@ def nonlinear_plant(params=None) -> NonlinearPlant:
     ------
     FlexredTypeError
         ``params`` is not a parameter set.
+    CacheError
+        ``compile=True`` without a C compiler.
     """
     from flexred.models.manipulator.parameters import (
         DEFAULT_PHYSICAL,
@@ -807,4 +824,4 @@ def nonlinear_plant(params=None) -> NonlinearPlant:
         raise FlexredTypeError(
             f"params={params!r} has type {type(params).__name__}; PhysicalParameters or NormalizedParameters is required"
         )
-    return _manipulator_plant(tuple(float(v) for v in params.values))
+    return _manipulator_plant(tuple(float(v) for v in params.values), bool(compile))
