@@ -16,8 +16,8 @@ grid. Cases:
 * ``loop``: the same slew with the torque given by a Python callable at every sample (what a
   controller in the loop costs: one integrator call per sample).
 
-Right-hand sides: ``casadi`` (the SX virtual machine, what the tests use) and ``jit`` (compiled to
-C by casadi's JIT, ``nonlinear_plant(compile=True)``, when a C compiler exists).
+Right-hand sides: ``casadi`` (the SX virtual machine, what the tests use) and ``C`` (compiled to
+C, ``nonlinear_plant(compile=True)``, when a C compiler exists).
 
 Sample time 0.1 τ, tolerances rtol 1e-8, atol 1e-10. Timings are the best of ``--repeat`` runs
 (the machine is shared).
@@ -50,7 +50,7 @@ def main(argv=None) -> None:
     parser.add_argument("--horizon", type=float, default=100.0, help="free-vibration horizon [τ]")
     parser.add_argument("--dt", type=float, default=0.1, help="sample time [τ]")
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--no-compile", action="store_true", help="skip the compiled (JIT) right-hand side")
+    parser.add_argument("--no-compile", action="store_true", help="skip the right-hand side compiled to C")
     parser.add_argument("--lagrange", action="store_true", help="also time the sympy Lagrange equations (about 20 s)")
     args = parser.parse_args(argv)
 
@@ -75,8 +75,8 @@ def main(argv=None) -> None:
 
     if find_c_compiler() is not None and not args.no_compile:
         start_jit = time.perf_counter()
-        plants["jit"] = nonlinear_plant(compile=True)
-        print(f"nonlinear_plant(compile=True): {time.perf_counter() - start_jit:.2f} s more (C compilation)")
+        plants["C"] = nonlinear_plant(compile=True)
+        print(f"nonlinear_plant(compile=True): {time.perf_counter() - start_jit:.2f} s more (gcc -O2)")
         print()
     plant = plants["casadi"]
     n = plant.n

@@ -281,8 +281,14 @@ class NonlinearPlant:
                 opts = {"abstol": atol, "reltol": rtol, "max_num_steps": MAX_STEPS}
                 if _check_method(method) == "adams":  # the plant is not stiff: no Jacobian, cheap restarts
                     opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
+                f = self.ode_function
+                if method == "adams" and not f.is_a("External"):
+                    # no Jacobian is ever used: do not let the integrator's set-up differentiate f
+                    f = casadi.Function("ode_nojac", f.sx_in(), f.call(f.sx_in()), f.name_in(), f.name_out(),
+                                        {"enable_fd": True, "enable_forward": False, "enable_reverse": False,
+                                         "enable_jacobian": False})  # fmt: skip
                 # one step of unit length; dt enters as a parameter (time scaling)
-                dae = {"x": x, "p": casadi.vertcat(p, dt), "u": u, "ode": dt * self.ode_function(x, u, p)}
+                dae = {"x": x, "p": casadi.vertcat(p, dt), "u": u, "ode": dt * f(x, u, p)}
                 F = casadi.integrator("step", "cvodes", dae, 0.0, 1.0, opts)
             else:
                 S = self._integrator(None, rtol, atol, method)
@@ -561,8 +567,8 @@ def nonlinear_plant_from_energies(
         Unit of each retained coordinate (default ``"rad"`` for ``angles``, else ``"m"``).
     name : str
     compile : bool, optional
-        Compile the ODE right-hand side to C (casadi JIT, a few seconds; about ten times faster
-        evaluation). Needs a C compiler.
+        Compile the ODE right-hand side to C (``gcc -O2``, several seconds; about ten times faster
+        evaluation; its derivatives, which only ``method="bdf"`` needs, by finite differences).
 
     Returns
     -------
@@ -667,16 +673,9 @@ def nonlinear_plant_from_energies(
     # ODE: ẋ = [ȧ; M⁻¹ rhs]; the n x n solve is a (small) SX expression, common subexpressions shared
     xs = casadi.vertcat(a, ad)
     acc = casadi.solve(fM(a, p), frhs(a, ad, tau, p))
-    fopts = {}
+    fode = casadi.Function("ode", [xs, tau, p], [casadi.cse(casadi.vertcat(ad, acc))], ["x", "u", "p"], ["x_dot"])
     if compile:
-        from flexred.codegen.compiler import find_c_compiler
-        from flexred.models.errors import CacheError
-
-        compiler = find_c_compiler()
-        if compiler is None:
-            raise CacheError("compile=True needs a C compiler (gcc or cc on PATH); none was found: use compile=False")
-        fopts = {"jit": True, "compiler": "shell", "jit_options": {"compiler": compiler, "flags": ["-O2"]}}
-    fode = casadi.Function("ode", [xs, tau, p], [casadi.cse(casadi.vertcat(ad, acc))], ["x", "u", "p"], ["x_dot"], fopts)
+        fode = _compiled(fode)
 
     units = tuple(coordinate_units) if coordinate_units is not None else tuple(
         "rad" if n in angles else "m" for n in a_names
@@ -703,6 +702,20 @@ def nonlinear_plant_from_energies(
     )
     _check_well_posed(plant)
     return plant
+
+
+def _compiled(function: casadi.Function) -> casadi.Function:
+    """``function`` compiled to C and loaded back (derivatives by finite differences, which the
+    default Adams/functional integration never asks for)."""
+    import tempfile
+    from pathlib import Path
+
+    from flexred.codegen.compiler import compile_shared_library
+
+    with tempfile.TemporaryDirectory(prefix="flexred-plant-") as directory:
+        library = compile_shared_library(function, Path(directory) / f"{function.name()}.so")
+        # loaded now; the mapping outlives the file
+        return casadi.external(function.name(), str(library), {"enable_fd": True})
 
 
 def _readonly(arr) -> np.ndarray:
@@ -806,7 +819,7 @@ def nonlinear_plant(params=None, *, compile: bool = False) -> NonlinearPlant:
     ------
     FlexredTypeError
         ``params`` is not a parameter set.
-    CacheError
+    CompilerUnavailableError
         ``compile=True`` without a C compiler.
     """
     from flexred.models.manipulator.parameters import (

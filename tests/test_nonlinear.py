@@ -232,3 +232,17 @@ def test_generic_energies_pendulum_on_a_massless_spring():
     with pytest.raises(FlexredValueError, match="not positive definite"):
         nonlinear_plant_from_energies(T, U, (th, phi), (thd, phid), (J, k1, k2), [2.0, 3.0, 6.0], (tau,),
                                       (tau, 0), angles=("th",))  # fmt: skip
+
+
+@pytest.mark.slow
+def test_compiled_right_hand_side_agrees_with_the_sx_one(plant):
+    from flexred.codegen.compiler import find_c_compiler
+
+    if find_c_compiler() is None:
+        pytest.skip("no C compiler")
+    compiled = nonlinear_plant(PHYSICAL, compile=True)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        x = plant.rest_state(rng.uniform(-3, 3, 3)) + 1e-2 * rng.standard_normal(2 * plant.n)
+        u = rng.standard_normal(3)
+        assert np.abs(compiled.ode(x, u) - plant.ode(x, u)).max() < 1e-12 * (1 + np.abs(plant.ode(x, u)).max())
