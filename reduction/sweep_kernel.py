@@ -44,7 +44,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexred.models.errors import FlexredValueError
-from flexred.reduction.structure_modal import RANK_TOLERANCE
 
 __all__ = [
     "ModalForm",
@@ -700,27 +699,6 @@ def shifted_hsv(modal: ModalForm, shift: float) -> np.ndarray:
     return np.linalg.svd(np.swapaxes(_psd_sqrt(Q), -1, -2) @ _psd_sqrt(P), compute_uv=False)
 
 
-def _balanced_mode_scaling(modal: ModalForm, effect: np.ndarray) -> ModalForm:
-    """Rescale every mode so that its input and output vectors have equal norms.
-
-    The per-configuration method works in the canonical modal form of
-    :func:`flexred.reduction.structure_modal.canonical_modal_form` (a function of the transfer
-    function only: mode ``i`` gets input ``β_i √(‖γ_i‖/‖β_i‖)`` and output ``γ_i √(‖β_i‖/‖γ_i‖)``,
-    so both have norm ``√(‖β_i‖‖γ_i‖)``). A one-sided (Galerkin) second-order projection depends
-    on these coordinates, so the stack uses the same ones. ``β_i γ_iᵀ`` is unchanged; a mode with
-    no input-output effect (``effect`` False, shape (N, n)) gets zero vectors (the per-configuration
-    form drops it; either way it has no Gramian). Distinct frequencies are assumed (clusters of
-    equal frequency are rotated by an SVD there; the results agree where frequencies differ).
-    """
-    nb = np.linalg.norm(modal.beta, axis=-1)  # (N, n)
-    nc = np.linalg.norm(modal.gamma, axis=1)  # (N, n)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        to_input = np.where(effect, np.sqrt(nc / nb), 0.0)
-        to_output = np.where(effect, np.sqrt(nb / nc), 0.0)
-    return ModalForm(omega2=modal.omega2, Phi=modal.Phi, beta=modal.beta * to_input[..., None],
-                     gamma=modal.gamma * to_output[:, None, :])  # fmt: skip
-
-
 def _sub_modal(modal: ModalForm, rows: np.ndarray, modes: slice) -> ModalForm:
     return ModalForm(
         omega2=modal.omega2[rows][:, modes], Phi=modal.Phi[rows][:, :, modes],
@@ -779,18 +757,6 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
         if k < 0 or k > n - nr or order % 2:
             continue
         flex = _sub_modal(modal, rows, slice(int(nr), None))
-        # As the per-configuration method (canonical_modal_form): a mode has an input-output
-        # effect when its residue exceeds RANK_TOLERANCE times the largest residue, and the order
-        # must stay below the McMillan degree (at some configurations modes are uncontrollable,
-        # e.g. two flexible modes of the coupled model at θ2 = 90°).
-        residue = np.linalg.norm(flex.beta, axis=-1) * np.linalg.norm(flex.gamma, axis=1)
-        rigid_residue = (modal.gamma[rows][:, :, : int(nr)] @ modal.beta[rows][:, : int(nr)]) if nr else None
-        top = residue.max(axis=-1, initial=0.0)
-        if rigid_residue is not None:
-            top = np.maximum(top, np.linalg.norm(rigid_residue, ord=2, axis=(-2, -1)))
-        effect = residue > RANK_TOLERANCE * top[:, None]
-        minimal = k < np.count_nonzero(effect, axis=-1)
-        flex = _balanced_mode_scaling(flex, effect)
         if k == 0:
             ok = np.ones(rows.size, dtype=bool)
             w2_r = np.zeros((rows.size, 0))
@@ -808,7 +774,6 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
             VPsi = V @ Psi
             b_r = np.swapaxes(VPsi, -1, -2) @ flex.beta
             g_r = flex.gamma @ VPsi
-        ok = ok & minimal
         if dc_correction:
             dc_full = (flex.gamma / flex.omega2[:, None, :]) @ flex.beta
             with np.errstate(divide="ignore", invalid="ignore"):

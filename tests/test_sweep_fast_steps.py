@@ -150,20 +150,14 @@ def coupled_sweeps():
 
 def test_sweep_structure_bt_on_the_kernel_equals_the_per_configuration_route(coupled_sweeps):
     batched, generic = coupled_sweeps
-    # At θ2 = 90°, θ3 = 0 and 180° two flexible modes have no input vector (the coupled model is
-    # not minimal there: McMillan degree 10 < 14 states), so order 10 is no reduction and both
-    # routes refuse it; everywhere else both reduce.
-    np.testing.assert_array_equal(batched.status.values, generic.status.values)
-    ok = batched.status.values == 0
-    np.testing.assert_array_equal(~ok, [[False] * 4, [False] * 4, [True, False, False, True]])
+    assert (batched.status == 0).all() and (generic.status == 0).all()
     for name in ("hsv", "D_r", "step_error", "step_error_rel"):
-        a, b = batched[name].values[ok], generic[name].values[ok]
+        a, b = batched[name].values, generic[name].values
         assert np.abs(a - b).max() <= STEP_RTOL * np.abs(b).max(), name
-    pa = np.sort(np.abs(batched.poles_reduced.values.imag), -1)[ok]
-    pb = np.sort(np.abs(generic.poles_reduced.values.imag), -1)[ok]
+    pa, pb = np.sort(np.abs(batched.poles_reduced.values.imag), -1), np.sort(np.abs(generic.poles_reduced.values.imag), -1)
     assert np.abs(pa - pb).max() <= RTOL * pb.max()
-    assert np.all(batched.poles_reduced.values[ok].real == 0.0) and (batched.n_rhp_poles.values[ok] == 0).all()
-    np.testing.assert_array_equal(batched.order.values[ok], generic.order.values[ok])
+    assert np.all(batched.poles_reduced.values.real == 0.0) and (batched.n_rhp_poles == 0).all()
+    np.testing.assert_array_equal(batched.order.values, generic.order.values)
     assert np.isnan(batched.bound.values).all()
 
 
@@ -178,7 +172,7 @@ def test_sweep_structure_bt_step_error_against_python_control(coupled_sweeps):
     model = codegen.load("coupled")
     params = json.loads(batched.attrs["parameters_json"])
     times = np.linspace(0.0, float(batched.attrs["horizon"]), int(batched.attrs["n_time"]))
-    for t2, t3 in ((45.0, 60.0), (0.0, 180.0)):
+    for t2, t3 in ((45.0, 60.0), (90.0, 180.0)):
         second = model.second_order(np.radians([0.0, t2, t3]), params)
         reduced = get_method("structure_bt")(second, 10, SHIFT).reduced
         y_full = sampled_step_response(second.to_statespace(), times)
