@@ -96,21 +96,25 @@ def dependent_angles(ds) -> tuple[str, ...]:
         A sub-sequence of :data:`ANGLE_AXES`; ``("theta3",)`` for the radial model.
     """
     names = [v for v in ("M", "K") if v in ds] or [v for v in ("frequencies", "hsv") if v in ds]
-    out = []
-    for axis in ANGLE_AXES:
-        if ds.sizes.get(axis, 1) < 2:
-            continue
-        for name in names:
-            values = np.asarray(ds[name].transpose(axis, ...).values, dtype=float)
-            first = values[:1]
-            scale = max(float(np.nanmax(np.abs(first), initial=0.0)), np.finfo(float).tiny)
-            with np.errstate(invalid="ignore"):
-                diff = np.abs(values - first)
-            same_nan = np.isnan(values) == np.isnan(first)
-            if not same_nan.all() or np.nanmax(diff, initial=0.0) > _EQUAL_RTOL * scale:
-                out.append(axis)
-                break
-    return tuple(out)
+    return tuple(
+        axis for axis in ANGLE_AXES if ds.sizes.get(axis, 1) > 1 and any(_varies(ds[name], axis) for name in names)
+    )
+
+
+def _varies(da, axis: str, block_values: int = 1 << 22) -> bool:
+    """Whether ``da`` differs along ``axis`` from its first slice (read in blocks of ~32 MB)."""
+    da = da.transpose(axis, ...)
+    first = np.asarray(da.isel({axis: 0}).values, dtype=float)
+    scale = max(float(np.nanmax(np.abs(first), initial=0.0)), np.finfo(float).tiny)
+    step = max(1, block_values // max(first.size, 1))
+    for start in range(1, da.sizes[axis], step):
+        block = np.asarray(da.isel({axis: slice(start, start + step)}).values, dtype=float)
+        if not (np.isnan(block) == np.isnan(first)).all():
+            return True
+        with np.errstate(invalid="ignore"):
+            if np.nanmax(np.abs(block - first), initial=0.0) > _EQUAL_RTOL * scale:
+                return True
+    return False
 
 
 def time_symbol(ds) -> str:

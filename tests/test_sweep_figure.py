@@ -115,6 +115,20 @@ def test_dependent_angles_are_read_from_M_and_K():
     assert dependent_angles(synthetic(1, 4, depends=("theta2", "theta3"))) == ("theta3",)  # one θ2 value
 
 
+def test_dependence_is_found_in_any_block_of_the_grid():
+    """Read in blocks (bounded memory for large sweeps): a change in the last θ2 slice only is found."""
+    from flexred.reduction.sweep_summary import _varies
+
+    ds = synthetic(9, 4, depends=("theta3",))
+    M = ds.M.values.copy()
+    M[-1, 2] *= 1.0 + 1e-9
+    changed = ds.assign(M=(ds.M.dims, M))
+    for block in (1, 16, 1 << 22):
+        assert not _varies(ds.M, "theta2", block_values=block)
+        assert _varies(changed.M, "theta2", block_values=block)
+    assert dependent_angles(changed) == ("theta2", "theta3")
+
+
 def test_a_model_depending_on_one_angle_is_drawn_as_curves_over_that_angle():
     fig = summary_figure(synthetic(6, 11, depends=("theta3",)))
     panels = data_axes(fig)
