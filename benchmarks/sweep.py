@@ -5,7 +5,7 @@ Run from the repository root::
     python benchmarks/sweep.py                                  # radial, tangential, coupled on 46 x 91
     python benchmarks/sweep.py --models coupled --grid 0:90:91,0:180:181 --loop-sample 100
 
-For every model (radial, tangential, coupled) and method (the sweep's default and the report's
+For every model (radial, tangential, coupled) and method (the sweep's default, ``structure_bt`` and the report's
 ``shifted_bt``), on one grid, shift 0.2, the method's default order, step responses on 501 samples
 of [0, 5] (the sweep's defaults), this prints **configurations per second per distinct
 configuration** (bitwise-distinct M, K; the radial model does not depend on θ2, so its 46 x 91 grid
@@ -278,7 +278,7 @@ def breakdown_table(results: list[dict]) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", default=",".join(MODELS), help="comma-separated model names")
-    parser.add_argument("--methods", default=None, help="comma-separated methods (default: the sweep's default and shifted_bt)")
+    parser.add_argument("--methods", default=None, help="comma-separated methods (default: the sweep's default, structure_bt and shifted_bt)")
     parser.add_argument("--grid", default="0:90:46,0:180:91", help="THETA2,THETA3 [deg] (default 0:90:46,0:180:91)")
     parser.add_argument("--loop-sample", type=int, default=60, help="configurations timed in the python-control loop")
     parser.add_argument("--repeat", type=int, default=3)
@@ -289,7 +289,7 @@ def main(argv=None) -> int:
     from flexred.reduction.executors import local_cores
 
     default = default_method()
-    methods = args.methods.split(",") if args.methods else list(dict.fromkeys([default, "shifted_bt"]))
+    methods = args.methods.split(",") if args.methods else list(dict.fromkeys([default, "structure_bt", "shifted_bt"]))
     t2, t3 = _grid(args.grid)
     print(
         f"grid theta2 {args.grid.split(',')[0]}, theta3 {args.grid.split(',')[1]} ({t2.size * t3.size} configurations), "

@@ -162,22 +162,9 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
 
 
 
-def _structure_dc_correction(task: ChunkTask) -> bool:
-    """Whether ``structure_bt`` adds its DC correction: the task's choice, else the method's default."""
-    value = getattr(task, "dc_correction", None)
-    if value is not None:
-        return bool(value)
-    import inspect
-
-    from flexred.reduction.structure import structure_preserving_reduction
-
-    default = inspect.signature(structure_preserving_reduction).parameters["dc_correction"].default
-    return True if default is None else bool(default)  # None: "as keep_rigid", True for structure_bt
-
-
 def _structure_reductions(task: ChunkTask, modal: kernel.ModalForm):
     """``structure_bt`` of every configuration on the batched kernel: (arrays, modal reduction, poles)."""
-    red = kernel.structure_bt(modal, task.shift, task.order, dc_correction=_structure_dc_correction(task))
+    red = kernel.structure_bt(modal, task.shift, task.order, dc_correction=task.dc_correction)
     N = modal.omega2.shape[0]
     A_r, B_r, C_r = red.state_space(task.r_max)
     w = np.sqrt(red.omega2)  # the poles ±jω_r, exactly on the axis (NaN where invalid)
@@ -195,6 +182,14 @@ def _structure_reductions(task: ChunkTask, modal: kernel.ModalForm):
         "certificate": np.full(N, np.nan),
         "status": np.where(red.valid, 0, 1).astype(np.int64),
     }
+    irregular = np.flatnonzero(red.irregular)
+    if irregular.size:  # not one canonical mode per mode: the per-configuration method
+        sub = dataclasses.replace(task, indices=task.indices[irregular], M=np.ascontiguousarray(task.M[irregular]),
+                                  K=np.ascontiguousarray(task.K[irregular]))  # fmt: skip
+        generic = _generic_reductions(sub, None)
+        for name, value in generic.items():
+            arrays[name][irregular] = value
+        poles[irregular] = _reduced_poles(generic["A_r"], generic["order"], task.r_max)
     return arrays, red, poles
 
 
@@ -308,7 +303,7 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
             "certificate": np.full(N, np.nan),
             "status": np.where(red.valid, 0, 1).astype(np.int64),
         }
-    elif task.method in BATCHED_FIXED_ORDER_METHODS and task.order is not None and not task.dc_correction:
+    elif task.method in BATCHED_FIXED_ORDER_METHODS and task.order is not None:
         arrays, modal_red, poles_red = _structure_reductions(task, modal)
     else:
         arrays = _generic_reductions(task, modal)
@@ -322,6 +317,12 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
         err, peak = kernel.modal_step_response_errors(modal, modal_red, times)
         with np.errstate(invalid="ignore", divide="ignore"):
             rel = np.where(peak > 0, err / peak, np.nan)
+        irregular = np.flatnonzero(modal_red.irregular)
+        if irregular.size:  # reduced by the per-configuration method: the zero-order-hold route
+            sub = kernel._sub_modal(modal, irregular, slice(None))
+            err[irregular], rel[irregular] = _step_errors(
+                sub, *(arrays[v][irregular] for v in ("A_r", "B_r", "C_r", "D_r", "order")), times
+            )
     else:
         err, rel = _step_errors(modal, arrays["A_r"], arrays["B_r"], arrays["C_r"], arrays["D_r"], arrays["order"], times)
     scale = np.maximum(1.0, np.abs(poles_full).max(axis=1))

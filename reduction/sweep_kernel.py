@@ -661,6 +661,8 @@ class BatchedModalReduction:
         Feedthrough (the DC correction, or 0).
     n_rigid : ndarray of int, shape (N,)
         Rigid modes kept exactly (the first ``n_rigid`` of ``omega2``).
+    irregular : ndarray of bool, shape (N,)
+        Models left to the per-configuration method (not valid here; see :func:`structure_bt`).
     valid : ndarray of bool, shape (N,)
         False where the reduction is not defined at this order (an odd order, an order below the
         rigid dimension, or fewer nonzero position Hankel singular values than flexible modes
@@ -675,6 +677,7 @@ class BatchedModalReduction:
     D: np.ndarray
     n_rigid: np.ndarray
     valid: np.ndarray
+    irregular: np.ndarray
 
     def modal(self) -> ModalForm:
         """The reduced models as a :class:`ModalForm` (``Phi`` is the identity of ``k``)."""
@@ -706,22 +709,64 @@ def _sub_modal(modal: ModalForm, rows: np.ndarray, modes: slice) -> ModalForm:
     )  # fmt: skip
 
 
+#: the canonical modal form's tolerances (:mod:`flexred.reduction.structure_modal`): residues below
+#: RANK_TOLERANCE x the largest are dropped, frequencies within CLUSTER_TOLERANCE x max(1, ω_max) grouped
+RANK_TOLERANCE = 1e-10
+CLUSTER_TOLERANCE = 1e-8
+
+
+def _first_significant_sign(vectors: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """``±1`` per column of ``vectors (N, p, k)``: the sign of its first entry above 1e-6 of its largest
+    (of the row ``fallback (N, k, m)`` where the column is zero), as ``structure._canonical_signs``."""
+
+    def first_sign(v):  # v: (N, k, d)
+        magnitude = np.abs(v)
+        top = magnitude.max(axis=-1, keepdims=True)
+        first = np.argmax(magnitude > 1e-6 * top, axis=-1)
+        value = np.take_along_axis(v, first[..., None], axis=-1)[..., 0]
+        return np.where(value < 0, -1.0, 1.0), top[..., 0] > 0
+
+    sign_out, has_out = first_sign(np.swapaxes(vectors, -1, -2))
+    sign_in, _ = first_sign(fallback)
+    return np.where(has_out, sign_out, sign_in)
+
+
+def _canonical_rigid(modal: ModalForm, rows: np.ndarray, nr: int):
+    """Rigid modes in canonical form (SVD of the rigid residue ``R_0 = U S Vᵀ``: inputs ``√S Vᵀ``,
+    outputs ``U √S``, first significant entry of each ``U`` column positive); rank per model."""
+    R0 = modal.gamma[rows][:, :, :nr] @ modal.beta[rows][:, :nr, :]
+    U, sv, Vt = np.linalg.svd(R0, full_matrices=False)
+    U, sv, Vt = U[:, :, :nr], sv[:, :nr], Vt[:, :nr, :]
+    column = np.abs(U)
+    first = np.argmax(column > 1e-6 * column.max(axis=1, keepdims=True), axis=1)  # (N, nr)
+    signs = np.where(np.take_along_axis(U, first[:, None, :], axis=1)[:, 0, :] < 0, -1.0, 1.0)
+    root = np.sqrt(sv) * signs  # U and Vᵀ flipped together: U S Vᵀ unchanged
+    return U * root[:, None, :], root[:, :, None] * Vt, sv
+
+
 def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: bool,
                  singular_tolerance: float = 1e-13) -> BatchedModalReduction:  # fmt: skip
     r"""The registry method ``structure_bt`` (:func:`flexred.reduction.structure.structure_bt`) for a stack.
 
-    Per model, as the per-configuration method: the rigid modes are kept exactly; on the flexible
-    part, with the position blocks ``P_p = R Rᵀ``, ``Q_p = L Lᵀ`` of the shifted Gramians
-    (:func:`shifted_gramians`) and ``Lᵀ R = U Σ Zᵀ``, ``V`` is an orthonormal basis of
-    ``R Z_{:, :k}`` (``k = order/2 - n_rigid``) and the reduced flexible model is the Galerkin
-    projection ``K_r = Vᵀ Ω_f² V`` (``M_r = Vᵀ V = I``), ``B_r = Vᵀ β_f``, ``C_r = γ_f V``,
-    diagonalized by ``eigh(K_r)``. With ``dc_correction``,
+    Per model, as the per-configuration method, in the canonical modal coordinates of
+    :func:`flexred.reduction.structure_modal.canonical_modal_form` (a function of the transfer function
+    only): each flexible mode rescaled so that its input and output vectors have equal norm
+    (``β_i ← β_i s_i``, ``γ_i ← γ_i / s_i``, ``s_i = √(|γ_i| / |β_i|)``), the rigid modes replaced by
+    the factors of their residue. The rigid modes are kept exactly; on the flexible part, with the
+    position blocks ``P_p = R Rᵀ``, ``Q_p = L Lᵀ`` of the shifted Gramians (:func:`shifted_gramians`)
+    and ``Lᵀ R = U Σ Zᵀ``, ``V`` is an orthonormal basis of ``R Z_{:, :k}``
+    (``k = order/2 - n_rigid``) and the reduced flexible model is the Galerkin projection
+    ``K_r = Vᵀ Ω_f² V`` (``M_r = I``), ``B_r = Vᵀ β_f``, ``C_r = γ_f V``, diagonalized by
+    ``eigh(K_r)`` (eigenvector signs as the per-configuration method's). With ``dc_correction``,
 
     .. math:: D = \sum_i γ_{f,i} β_{f,i}^T / ω_{f,i}^2 - \sum_j γ_{r,j} β_{r,j}^T / ω_{r,j}^2 .
 
     ``span(R Z_{:, :k})`` does not depend on which square roots ``R``, ``L`` are used, so the
-    reduced transfer function is the per-configuration method's (``tests/test_sweep_fast_steps.py``
-    compares poles and step responses); the modal coordinates may differ in sign.
+    reduced model is the per-configuration method's up to rounding (``tests/test_sweep_fast_steps.py``).
+    Models where the canonical form is not one mode per mode (two flexible frequencies within
+    :data:`CLUSTER_TOLERANCE`, a residue below :data:`RANK_TOLERANCE` -- a mode without input-output
+    effect, which the canonical form drops -- or a rigid residue of lower rank) are marked in
+    ``irregular`` and left to the per-configuration method.
 
     Parameters
     ----------
@@ -750,13 +795,38 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
     gamma = np.full((N, p, kk), np.nan)
     D = np.full((N, p, m), np.nan)
     valid = np.zeros(N, dtype=bool)
+    irregular = np.zeros(N, dtype=bool)
     n_rigid = np.asarray(modal.n_rigid)
     for nr in np.unique(n_rigid):
         rows = np.flatnonzero(n_rigid == nr)
-        k = kk - int(nr)
+        nr = int(nr)
+        flex = _sub_modal(modal, rows, slice(nr, None))
+        # canonical modal coordinates, and the models where they are not one mode per mode
+        b_norm = np.linalg.norm(flex.beta, axis=-1)  # (R, n_f)
+        g_norm = np.linalg.norm(flex.gamma, axis=-2)
+        residue = b_norm * g_norm
+        top = residue.max(axis=-1, initial=0.0)
+        if nr:
+            g_rigid, b_rigid, sv_rigid = _canonical_rigid(modal, rows, nr)
+            top = np.maximum(top, sv_rigid[:, 0])
+            odd = sv_rigid[:, -1] <= RANK_TOLERANCE * top
+        else:
+            odd = np.zeros(rows.size, dtype=bool)
+        odd |= (residue <= RANK_TOLERANCE * top[:, None]).any(axis=-1)
+        # a flexible ω² near the rigid threshold of structure_modal.modal_form (1e-9, ambiguous to 1e-6)
+        odd |= (flex.omega2 <= 1e-6 * np.maximum(flex.omega2.max(axis=-1, initial=0.0), np.finfo(float).tiny)[:, None]).any(axis=-1)
+        w = np.sqrt(flex.omega2)
+        if n - nr > 1:
+            odd |= (np.diff(w, axis=-1) <= CLUSTER_TOLERANCE * np.maximum(1.0, w[:, -1:])).any(axis=-1)
+        irregular[rows[odd]] = True
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = np.sqrt(g_norm / b_norm)
+        scale = np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
+        flex = ModalForm(omega2=flex.omega2, Phi=flex.Phi, beta=flex.beta * scale[:, :, None],
+                         gamma=flex.gamma / scale[:, None, :])  # fmt: skip
+        k = kk - nr
         if k < 0 or k > n - nr or order % 2:
             continue
-        flex = _sub_modal(modal, rows, slice(int(nr), None))
         if k == 0:
             ok = np.ones(rows.size, dtype=bool)
             w2_r = np.zeros((rows.size, 0))
@@ -774,6 +844,8 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
             VPsi = V @ Psi
             b_r = np.swapaxes(VPsi, -1, -2) @ flex.beta
             g_r = flex.gamma @ VPsi
+            signs = _first_significant_sign(g_r, b_r)
+            b_r, g_r = b_r * signs[:, :, None], g_r * signs[:, None, :]
         if dc_correction:
             dc_full = (flex.gamma / flex.omega2[:, None, :]) @ flex.beta
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -781,21 +853,23 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
             D_g = dc_full - dc_red
         else:
             D_g = np.zeros((rows.size, p, m))
+        ok &= ~odd
         sel = rows[ok]
-        omega2[sel, : int(nr)] = 0.0
-        omega2[sel, int(nr) :] = w2_r[ok]
-        beta[sel, : int(nr)] = modal.beta[sel, : int(nr)]
-        beta[sel, int(nr) :] = b_r[ok]
-        gamma[sel, :, : int(nr)] = modal.gamma[sel, :, : int(nr)]
-        gamma[sel, :, int(nr) :] = g_r[ok]
+        omega2[sel, :nr] = 0.0
+        omega2[sel, nr:] = w2_r[ok]
+        if nr:
+            beta[sel, :nr] = b_rigid[ok]
+            gamma[sel, :, :nr] = g_rigid[ok]
+        beta[sel, nr:] = b_r[ok]
+        gamma[sel, :, nr:] = g_r[ok]
         D[sel] = D_g[ok]
         valid[sel] = True
     hsv = shifted_hsv(modal, shift)
     orders = np.full(N, order, dtype=np.int64)
-    for a in (hsv, orders, omega2, beta, gamma, D, valid):
+    for a in (hsv, orders, omega2, beta, gamma, D, valid, irregular):
         a.flags.writeable = False
     return BatchedModalReduction(hsv=hsv, order=orders, omega2=omega2, beta=beta, gamma=gamma, D=D,
-                                 n_rigid=n_rigid, valid=valid)  # fmt: skip
+                                 n_rigid=n_rigid, valid=valid, irregular=irregular)  # fmt: skip
 
 
 def _rigid_block_outputs(modal: ModalForm, n_rigid: int, dt: float, L: int, J: int) -> np.ndarray:

@@ -199,7 +199,7 @@ def _choose_executor(name: str, spec: SweepSpec, n_chunks: int, scheduler, count
         return "dask"
     if name != "auto":
         return name
-    batched = spec.method in BATCHED_FIXED_ORDER_METHODS and spec.order is not None and not spec.dc_correction
+    batched = spec.method in BATCHED_FIXED_ORDER_METHODS and spec.order is not None
     if spec.method == FAST_METHOD or batched:
         per_config = _COST_REDUCTION[0] + _COST_REDUCTION[1] * spec.n_states**3
     else:

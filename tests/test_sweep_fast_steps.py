@@ -61,6 +61,10 @@ def test_batched_structure_bt_gives_the_per_configuration_models(case):
         assert np.all(np.linalg.eigvals(A[k]).real == 0.0)  # exactly on the axis (modal blocks)
         np.testing.assert_allclose(red.D[k], reduced.D, rtol=0, atol=RTOL * np.abs(reduced.D).max())
         np.testing.assert_allclose(red.hsv[k], ref.hankel_singular_values, rtol=0, atol=RTOL * red.hsv[k, 0])
+        # the same realization (canonical modal coordinates, signs as the per-configuration method's)
+        for ours, theirs in ((A[k], reduced.A), (B[k], reduced.B), (C[k], reduced.C)):
+            theirs = np.asarray(theirs)
+            np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-8 * max(1.0, np.abs(theirs).max()))
         for j in range(3):
             ref_moment = np.asarray(reduced.C) @ np.linalg.matrix_power(np.asarray(reduced.A), 2 * j + 1) @ np.asarray(reduced.B)
             moment = C[k] @ np.linalg.matrix_power(A[k], 2 * j + 1) @ B[k]
@@ -137,26 +141,39 @@ def coupled_sweeps():
     import flexred.reduction.sweep_chunk as chunk
     from flexred.reduction.sweep import sweep
 
-    kw = dict(theta2="0:90:3", theta3="0:180:4", method="structure_bt", order=10, shift=SHIFT, executor="serial", progress=False)
-    batched = sweep("coupled", **kw)
-    original = chunk.BATCHED_FIXED_ORDER_METHODS
-    chunk.BATCHED_FIXED_ORDER_METHODS = ()
-    try:
-        generic = sweep("coupled", **kw)
-    finally:
-        chunk.BATCHED_FIXED_ORDER_METHODS = original
-    return batched, generic
+    out = {}
+    for dc in (False, True):
+        kw = dict(theta2="0:90:3", theta3="0:180:4", method="structure_bt", order=10, shift=SHIFT, executor="serial",
+                  progress=False, dc_correction=dc)  # fmt: skip
+        batched = sweep("coupled", **kw)
+        original = chunk.BATCHED_FIXED_ORDER_METHODS
+        chunk.BATCHED_FIXED_ORDER_METHODS = ()
+        try:
+            generic = sweep("coupled", **kw)
+        finally:
+            chunk.BATCHED_FIXED_ORDER_METHODS = original
+        out[dc] = (batched, generic)
+    return out
 
 
-def test_sweep_structure_bt_on_the_kernel_equals_the_per_configuration_route(coupled_sweeps):
-    batched, generic = coupled_sweeps
-    assert (batched.status == 0).all() and (generic.status == 0).all()
-    for name in ("hsv", "D_r", "step_error", "step_error_rel"):
+@pytest.mark.parametrize("dc", [False, True], ids=["no-dc", "dc"])
+def test_sweep_structure_bt_on_the_kernel_equals_the_per_configuration_route(coupled_sweeps, dc):
+    batched, generic = coupled_sweeps[dc]
+    # at θ2 = 90°, θ3 = 0° and 180° two modes have no input-output effect: the canonical form drops them,
+    # 10 states remain and order 10 is not a reduction there (status 1 on both routes)
+    np.testing.assert_array_equal(batched.status.values, generic.status.values)
+    assert int((batched.status != 0).sum()) == 2
+    assert (np.nanmax(np.abs(batched.D_r.values)) > 0) == dc
+    for name in ("hsv", "D_r", "A_r", "B_r", "C_r", "step_error", "step_error_rel"):
         a, b = batched[name].values, generic[name].values
-        assert np.abs(a - b).max() <= STEP_RTOL * np.abs(b).max(), name
-    pa, pb = np.sort(np.abs(batched.poles_reduced.values.imag), -1), np.sort(np.abs(generic.poles_reduced.values.imag), -1)
+        assert np.array_equal(np.isnan(a), np.isnan(b)), name
+        a, b = np.nan_to_num(a), np.nan_to_num(b)
+        assert np.abs(a - b).max() <= 1e-8 * max(1.0, np.abs(b).max()), name
+    ok = batched.status.values == 0
+    pa = np.sort(np.abs(batched.poles_reduced.values[ok].imag), -1)
+    pb = np.sort(np.abs(generic.poles_reduced.values[ok].imag), -1)
     assert np.abs(pa - pb).max() <= RTOL * pb.max()
-    assert np.all(batched.poles_reduced.values.real == 0.0) and (batched.n_rhp_poles == 0).all()
+    assert np.all(batched.poles_reduced.values[ok].real == 0.0) and (batched.n_rhp_poles.values[ok] == 0).all()
     np.testing.assert_array_equal(batched.order.values, generic.order.values)
     assert np.isnan(batched.bound.values).all()
 
@@ -168,11 +185,11 @@ def test_sweep_structure_bt_step_error_against_python_control(coupled_sweeps):
 
     from flexred import codegen
 
-    batched, _ = coupled_sweeps
+    batched, _ = coupled_sweeps[False]
     model = codegen.load("coupled")
     params = json.loads(batched.attrs["parameters_json"])
     times = np.linspace(0.0, float(batched.attrs["horizon"]), int(batched.attrs["n_time"]))
-    for t2, t3 in ((45.0, 60.0), (90.0, 180.0)):
+    for t2, t3 in ((45.0, 60.0), (90.0, 120.0)):
         second = model.second_order(np.radians([0.0, t2, t3]), params)
         reduced = get_method("structure_bt")(second, 10, SHIFT).reduced
         y_full = sampled_step_response(second.to_statespace(), times)

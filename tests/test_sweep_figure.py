@@ -207,10 +207,13 @@ def test_real_radial_sweep_is_drawn_over_theta3(radial_sweep, tmp_path):
 def test_real_coupled_sweep_is_drawn_over_both_angles():
     from flexred.reduction.sweep import sweep
 
-    ds = sweep("coupled", theta2="0:90:3", theta3="0:180:4", horizon=None, progress=False)
+    ds = sweep("coupled", theta2="0:90:3", theta3="0:180:4", method="shifted_bt", horizon=None, progress=False)
     assert dependent_angles(ds) == ("theta2", "theta3")
     axes = data_axes(summary_figure(ds))
     assert len(axes) == 3  # frequency, HSVs, bound; no step-error panel without step responses
+    ds = sweep("coupled", theta2="0:90:3", theta3="0:180:4", method="structure_bt", order=10, progress=False)
+    titles = [ax.get_title() for ax in data_axes(summary_figure(ds))]
+    assert len(titles) == 3 and not any("bound" in t for t in titles)  # structure_bt has no a-priori bound
 
 
 @pytest.mark.slow
