@@ -175,8 +175,8 @@ def _cli_breakdown(name: str, method: str, t2, t3, repeat: int, workdir: Path) -
             lambda: kernel.step_response_errors(sub, red.A[ok], red.B[ok], red.C[ok], red.D[ok], times), repeat
         )
     elif method == "structure_bt":
-        red = kernel.structure_bt(modal, SHIFT, order, dc_correction=True)
-        t_red = _best(lambda: kernel.structure_bt(modal, SHIFT, order, dc_correction=True), repeat)
+        red = kernel.structure_bt(modal, SHIFT, order, dc_correction=False)  # the sweep's default
+        t_red = _best(lambda: kernel.structure_bt(modal, SHIFT, order, dc_correction=False), repeat)
         parts["poles of the reduced models"] = 0.0  # ±jω_r, read off the modal form
         parts["step errors"] = _best(lambda: kernel.modal_step_response_errors(modal, red, times), repeat)
     else:

@@ -31,7 +31,12 @@ an undamped second-order model:
 The Hankel singular values and the reduced transfer function do not depend on the state
 coordinates of the full model, so they equal those of the report's algorithm applied to
 ``A = [[0, I], [-M⁻¹K, 0]]``; ``tests/test_sweep.py`` checks this against scipy's Lyapunov
-solver and python-control. Each model of a stack is processed independently of the others
+solver and python-control.
+
+The registry method ``structure_bt`` (second-order balanced truncation with a Galerkin projection,
+poles on the jω axis) is here too, :func:`structure_bt`, with the closed-form step responses of its
+modal reduced models, :func:`modal_step_response_errors` (``tests/test_sweep_fast_steps.py``).
+Each model of a stack is processed independently of the others
 (no reductions across the stack), so the numbers of one model do not depend on which other
 models share its batch.
 """
