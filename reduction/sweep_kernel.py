@@ -705,12 +705,28 @@ def _sub_modal(modal: ModalForm, rows: np.ndarray, modes: slice) -> ModalForm:
     )  # fmt: skip
 
 
+def _balanced_modes(modal: ModalForm) -> ModalForm:
+    """Each mode rescaled so that its input and output vectors have equal norms (``|β_i| = |γ_i|``).
+
+    The scaling of the canonical modal form of :func:`flexred.reduction.structure_modal.canonical_modal_form`,
+    which the per-configuration ``structure_bt`` projects in (a function of the transfer function
+    only); for distinct frequencies and rank-1 residues it is exactly this per-mode scaling.
+    """
+    nb = np.linalg.norm(modal.beta, axis=-1)
+    ng = np.linalg.norm(modal.gamma, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where((nb > 0) & (ng > 0), np.sqrt(ng / nb), 1.0)
+    return ModalForm(omega2=modal.omega2, Phi=modal.Phi * (1.0 / scale)[:, None, :],
+                     beta=modal.beta * scale[:, :, None], gamma=modal.gamma / scale[:, None, :])  # fmt: skip
+
+
 def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: bool,
                  singular_tolerance: float = 1e-13) -> BatchedModalReduction:  # fmt: skip
     r"""The registry method ``structure_bt`` (:func:`flexred.reduction.structure.structure_bt`) for a stack.
 
     Per model, as the per-configuration method: the rigid modes are kept exactly; on the flexible
-    part, with the position blocks ``P_p = R Rᵀ``, ``Q_p = L Lᵀ`` of the shifted Gramians
+    part, in modal coordinates scaled per mode to ``|β_i| = |γ_i|`` (as the per-configuration
+    method's canonical modal form), with the position blocks ``P_p = R Rᵀ``, ``Q_p = L Lᵀ`` of the shifted Gramians
     (:func:`shifted_gramians`) and ``Lᵀ R = U Σ Zᵀ``, ``V`` is an orthonormal basis of
     ``R Z_{:, :k}`` (``k = order/2 - n_rigid``) and the reduced flexible model is the Galerkin
     projection ``K_r = Vᵀ Ω_f² V`` (``M_r = Vᵀ V = I``), ``B_r = Vᵀ β_f``, ``C_r = γ_f V``,
@@ -756,7 +772,7 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
         k = kk - int(nr)
         if k < 0 or k > n - nr:
             continue
-        flex = _sub_modal(modal, rows, slice(int(nr), None))
+        flex = _balanced_modes(_sub_modal(modal, rows, slice(int(nr), None)))
         if k == 0:
             ok = np.ones(rows.size, dtype=bool)
             w2_r = np.zeros((rows.size, 0))
