@@ -15,25 +15,39 @@ is split off exactly (``K φ = 0``, exact 2×2 Jordan blocks at 0) and the flexi
 
 ``rigid_modal`` (:func:`rigid_modal_truncation`)
     rigid part exact; keep the flexible modes with the largest step-response amplitude
-    :math:`\max_{jk} |R_{i,jk}| / \omega_i^2`; the truncated modes' DC gain
-    :math:`\sum_{\text{truncated}} R_i/\omega_i^2` becomes the feedthrough ``D``. Every
-    reduced pole is a pole of the full model (exactly on the axis), the DC gain of the
-    flexible part is exact, and the step error is :math:`-\sum_{\text{trunc}} R_i \cos(\omega_i t)/\omega_i^2`.
+    :math:`\max_{jk} |R_{i,jk}| / \omega_i^2`; with ``dc_correction=True`` the truncated modes' DC
+    gain :math:`\sum_{\text{truncated}} R_i/\omega_i^2` becomes the feedthrough ``D`` (then the DC
+    gain of the flexible part is exact and the step error is
+    :math:`-\sum_{\text{trunc}} R_i \cos(\omega_i t)/\omega_i^2`). Every reduced pole is a pole of
+    the full model (exactly on the axis).
 ``rigid_shifted_bt`` (:func:`rigid_shifted_balanced_truncation`)
     rigid part exact; the report's shifted balanced truncation of the flexible part only;
-    DC correction. Rigid poles exact, but flexible poles may leave the axis (both ways).
+    DC correction on request. Rigid poles exact, but flexible poles may leave the axis (both ways).
 ``structure_bt`` / ``structure_bt_free`` (:func:`structure_preserving_reduction`)
     shifted second-order (position–position) balanced truncation with a one-sided
-    (Galerkin) projection :math:`M_r = V^T M V`, :math:`K_r = V^T K V`, so :math:`M_r \succ 0`,
-    :math:`K_r \succeq 0` and every reduced pole is :math:`\pm j\sqrt{\lambda(K_r, M_r)}`,
-    on the axis by construction; ``structure_bt`` keeps the rigid modes exactly and adds the
-    DC correction, ``structure_bt_free`` projects the whole model (allowed orders 2, 4, ...
-    even below the rigid dimension, rigid modes not guaranteed).
+    (Galerkin) projection in the canonical modal coordinates, :math:`M_r = V^T V`,
+    :math:`K_r = V^T \Omega^2 V`, so :math:`M_r \succ 0`, :math:`K_r \succeq 0` and every reduced
+    pole is :math:`\pm j\sqrt{\lambda(K_r, M_r)}`, on the axis by construction; ``structure_bt``
+    keeps the rigid modes exactly (DC correction on request), ``structure_bt_free`` projects the
+    whole model (allowed orders 2, 4, ... even below the rigid dimension, rigid modes not guaranteed).
 
 Every function has the registry signature ``(sys, order, shift, **options) ->
 ReductionResult``; ``sys`` is a :class:`flexred.models.second_order.SecondOrderModel` (or any object
 with ``M, K, B, C``) or a state-space / transfer-function model of an undamped structure
-(converted by :func:`flexred.reduction.structure_modal.modal_form_from_statespace`).
+(converted by :func:`flexred.reduction.structure_modal.modal_form_from_statespace`). Both go
+through the canonical modal form (:func:`flexred.reduction.structure_modal.canonical_modal_form`, a
+function of the transfer function only), so a second-order model and its ``to_statespace()`` give
+the same reduced model.
+
+Common to every method here:
+
+* ``dc_correction`` is False by default: the correction adds a feedthrough ``D != 0`` to a strictly
+  proper plant, and an LQG loop designed on such a model was unstable on the full plant;
+* the reduced model keeps the full model's input and output names; its states are
+  ``q_r[i]``, ``v_r[i]`` (amplitude and rate of reduced mode ``i``: rigid modes first, then by
+  ascending frequency) and, for ``rigid_shifted_bt``, ``xb[j]`` (balanced states of the flexible part);
+* ``result.projection`` (:class:`flexred.reduction.result.Projection`) holds ``V``, ``W`` in the full
+  model's states (``x = [q; q']`` of a second-order model, a state-space input's own states).
 """
 
 from __future__ import annotations

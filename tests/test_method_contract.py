@@ -145,3 +145,17 @@ def test_improper_transfer_function_is_refused_clearly(method, sys):
 def test_non_lti_object_is_refused_clearly(method, sys):
     with pytest.raises(FlexredTypeError, match="sys"):
         METHODS[method](sys, 2, 0.2)
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_projection_survives_pickling(method):
+    import pickle
+
+    model = _named_model(seed=5)
+    result = METHODS[method](model, _order(method, model), 0.2)
+    clone = pickle.loads(pickle.dumps(result))
+    np.testing.assert_array_equal(clone.projection.V, result.projection.V)
+    np.testing.assert_array_equal(clone.projection.W, result.projection.W)
+    assert clone.projection.full_states == result.projection.full_states
+    assert clone.reduced.state_labels == result.reduced.state_labels
+    assert not clone.projection.V.flags.writeable
