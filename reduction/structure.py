@@ -60,6 +60,12 @@ import scipy.linalg as sla
 from flexred.models.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction._validation import check_order, check_positive_real, transfer_function_to_statespace
 from flexred.reduction.result import Projection, ReductionResult, read_only
+from flexred.reduction.structure_damped import (  # issue 9: damped models, velocity/acceleration outputs
+    damped_rigid_modal_truncation,
+    damped_rigid_shifted_balanced_truncation,
+    damped_structure_preserving_second_order,
+    needs_damped_form,
+)
 from flexred.reduction.structure_modal import (
     ModalForm,
     canonical_modal_form,
@@ -339,6 +345,8 @@ def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool
     >>> np.round(np.sort(np.abs(result.reduced.poles())), 6).tolist(), float(result.reduced.D[0, 0])
     ([0.0, 0.0, 2.0, 2.0], 0.01)
     """
+    if needs_damped_form(sys):
+        return damped_rigid_modal_truncation(sys, order, shift, dc_correction=dc_correction, ranking=ranking)
     shift = check_positive_real(shift, "shift")
     dc_correction = _check_flag(dc_correction, "dc_correction")
     prepared = _prepare(sys)
@@ -426,6 +434,8 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
     """
     from flexred.reduction.balanced import balanced_truncation_arrays
 
+    if needs_damped_form(sys):
+        return damped_rigid_shifted_balanced_truncation(sys, order, shift, dc_correction=dc_correction)
     shift = check_positive_real(shift, "shift")
     dc_correction = _check_flag(dc_correction, "dc_correction")
     prepared = _prepare(sys)
@@ -552,7 +562,7 @@ def _canonical_signs(outputs: np.ndarray, inputs: np.ndarray) -> np.ndarray:
 
 
 def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                      dc_correction: bool = False) -> StructuredReduction:
+                                      dc_correction: bool = False, gramians: str = "position") -> StructuredReduction:
     r"""Shifted second-order balanced truncation with a one-sided (Galerkin) projection.
 
     In the canonical modal coordinates of :func:`as_modal_form` (``M = I``, a function of the
@@ -595,10 +605,14 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
         Add the feedthrough above (default False: it makes a strictly proper plant biproper, and an
         LQG controller designed on such a model was unstable on the full plant). Needs ``keep_rigid``
         (infinite DC gain otherwise).
+    gramians : {"position", "velocity", "position-velocity"}, optional
+        The second-order Gramian pair; other than ``"position"``, and for damped models or
+        velocity / acceleration outputs, the work is done by
+        :func:`flexred.reduction.structure_damped.damped_structure_preserving_second_order`.
 
     Returns
     -------
-    StructuredReduction
+    StructuredReduction or flexred.reduction.structure_damped.DampedStructuredReduction
 
     Raises
     ------
@@ -606,6 +620,9 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
         Odd order, order below ``2 n_rigid`` (with ``keep_rigid``), ``shift <= 0``,
         ``dc_correction`` without ``keep_rigid``, or too few nonzero position Hankel singular values.
     """
+    if needs_damped_form(sys) or gramians != "position":
+        return damped_structure_preserving_second_order(sys, order, shift, keep_rigid=keep_rigid,
+                                                        dc_correction=dc_correction, gramians=gramians)
     shift = check_positive_real(shift, "shift")
     keep_rigid = _check_flag(keep_rigid, "keep_rigid")
     dc_correction = _check_flag(dc_correction, "dc_correction")
@@ -667,7 +684,7 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
 
 
 def structure_preserving_reduction(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                   dc_correction: bool = False) -> ReductionResult:
+                                   dc_correction: bool = False, gramians: str = "position") -> ReductionResult:
     """:func:`structure_preserving_second_order`, returning only its ReductionResult.
 
     Examples
@@ -680,7 +697,7 @@ def structure_preserving_reduction(sys, order: int, shift: float, *, keep_rigid:
     ('structure_bt', True, 0.0)
     """
     return structure_preserving_second_order(sys, order, shift, keep_rigid=keep_rigid,
-                                             dc_correction=dc_correction).result
+                                             dc_correction=dc_correction, gramians=gramians).result
 
 
 def structure_bt(sys, order: int, shift: float, *, dc_correction: bool = False) -> ReductionResult:
