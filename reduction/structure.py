@@ -168,31 +168,51 @@ def _prepare(sys) -> _Prepared:
 
 
 def _statespace_maps(ss, form: ModalForm):
-    """``Sigma``, ``Pi`` with ``A Sigma = Sigma A_m``, ``C Sigma = C_m``, ``Pi A = A_m Pi``, ``Pi B = B_m``,
-    ``Pi Sigma = I`` between the states of ``ss`` and the modal states; None if no such maps exist
-    (a non-minimal realization). From cross Gramians at a shift ``a``: ``Y = Q Sigma``, ``X = Pi P``.
+    """``Sigma``, ``Pi`` with ``Pi A = A_m Pi``, ``Pi B = B_m``, ``A Sigma = Sigma A_m``, ``C Sigma = C_m``,
+    ``Pi Sigma = I`` between the states of ``ss`` and the modal states ``ξ``; (None, None) if no such
+    maps exist (a realization whose modal coordinates are not a function of its state).
+
+    From resolvents at points ``s_j`` near every pole (two per frequency): ``Pi (s_j - A)⁻¹ B =
+    (s_j - A_m)⁻¹ B_m`` and ``C (s_j - A)⁻¹ Sigma = C_m (s_j - A_m)⁻¹`` (real and imaginary parts,
+    least squares); each point excites its own mode, so the systems are as well conditioned as the
+    modes are separated (cross Gramians were not: their inverse amplified round-off by ~1e9 on
+    Example 1-like spectra). The residuals of all five relations are checked.
     """
     A, B, C = (np.asarray(x, dtype=float) for x in (ss.A, ss.B, ss.C))
     modal = _first_order(form)
     Am, Bm, Cm = (np.asarray(x, dtype=float) for x in (modal.A, modal.B, modal.C))
     n, k2 = A.shape[0], Am.shape[0]
-    a = max(1.0, float(np.abs(np.linalg.eigvals(A)).max(initial=0.0)))
-    As, Ams = A - a * np.eye(n), Am - a * np.eye(k2)
-    try:
-        P = sla.solve_continuous_lyapunov(As, -B @ B.T)
-        Q = sla.solve_continuous_lyapunov(As.T, -C.T @ C)
-        X = sla.solve_sylvester(Ams, As.T, -Bm @ B.T)
-        Y = sla.solve_sylvester(As.T, Ams, -C.T @ Cm)
-        Pi = np.linalg.solve(P.T, X.T).T
-        Sigma = np.linalg.solve(Q, Y)
-    except (np.linalg.LinAlgError, ValueError):
-        return None, None
-    scale = max(np.abs(A).max(), 1.0)
+    if k2 == 0:
+        return np.zeros((n, 0)), np.zeros((0, n))
+    omegas = np.unique(np.sqrt(np.asarray(form.omega_squared)))
+    top = max(1.0, float(omegas.max(initial=0.0)))
+    points = []
+    for w in omegas:
+        d = 0.05 * max(w, 0.05 * top)
+        points += [1j * w + d, 1j * w + 2 * d]
+    right, right_m, left, left_m = [], [], [], []
+    I_n, I_k = np.eye(n), np.eye(k2)
+    for z in points:
+        R = np.linalg.solve(z * I_n - A, np.hstack([B, I_n]))
+        Rm = np.linalg.solve(z * I_k - Am, np.hstack([Bm, I_k]))
+        m = B.shape[1]
+        right += [R[:, :m].real, R[:, :m].imag]
+        right_m += [Rm[:, :m].real, Rm[:, :m].imag]
+        left += [(C @ R[:, m:]).real, (C @ R[:, m:]).imag]
+        left_m += [(Cm @ Rm[:, m:]).real, (Cm @ Rm[:, m:]).imag]
+    K, Km = np.hstack(right), np.hstack(right_m)
+    L, Lm = np.vstack(left), np.vstack(left_m)
+    Pi = np.linalg.lstsq(K.T, Km.T, rcond=None)[0].T
+    Sigma = np.linalg.lstsq(L, Lm, rcond=None)[0]
+    size = max(np.abs(Sigma).max(), 1.0) * max(np.abs(Pi).max(), 1.0)
+    scale = max(np.abs(A).max(), np.abs(Am).max(), 1.0) * size
+    tol = 1e-9
     ok = (
-        np.abs(Pi @ Sigma - np.eye(k2)).max() <= 1e-8
-        and np.abs(A @ Sigma - Sigma @ Am).max() <= 1e-8 * scale * max(np.abs(Sigma).max(), 1.0)
-        and np.abs(Pi @ B - Bm).max() <= 1e-8 * max(np.abs(Bm).max(), 1e-300)
-        and np.abs(C @ Sigma - Cm).max() <= 1e-8 * max(np.abs(Cm).max(), 1e-300)
+        np.abs(Pi @ Sigma - I_k).max() <= tol * size
+        and np.abs(A @ Sigma - Sigma @ Am).max() <= tol * scale
+        and np.abs(Pi @ A - Am @ Pi).max() <= tol * scale
+        and np.abs(Pi @ B - Bm).max() <= tol * max(np.abs(Bm).max(), np.abs(B).max()) * size
+        and np.abs(C @ Sigma - Cm).max() <= tol * max(np.abs(Cm).max(), np.abs(C).max()) * size
     )
     return (Sigma, Pi) if ok else (None, None)
 

@@ -159,3 +159,19 @@ def test_projection_survives_pickling(method):
     assert clone.projection.full_states == result.projection.full_states
     assert clone.reduced.state_labels == result.reduced.state_labels
     assert not clone.projection.V.flags.writeable
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_projection_of_a_transfer_function_and_of_example1(method):
+    """Inputs with no second-order coordinates: a transfer function, Example 1's 10th-order model (D = 1)."""
+    from flexred.models.one_link import report_tenth_order_model
+
+    G = control.tf([1.0], [1.0, 0.0, 0.0]) + control.tf([1.0], [1.0, 0.0, 4.0]) + control.tf([0.1], [1.0, 0.0, 100.0])
+    for sys, order in ((G, 4), (report_tenth_order_model("printed").to_statespace(), 6)):
+        full = control.ss(sys) if isinstance(sys, control.TransferFunction) else sys
+        result = METHODS[method](sys, order - (method == "shifted_bt"), 0.2)
+        V, W = result.projection.V, result.projection.W
+        red = result.reduced
+        np.testing.assert_allclose(W.T @ V, np.eye(red.nstates), atol=1e-8)
+        np.testing.assert_allclose(W.T @ np.asarray(full.A) @ V, red.A, atol=1e-8 * np.abs(red.A).max())
+        np.testing.assert_allclose(np.asarray(full.C) @ V, red.C, atol=1e-8 * np.abs(red.C).max())
