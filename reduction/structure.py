@@ -137,6 +137,11 @@ class _Prepared:
     labels: dict
     second_order: object | None  # the (M, K, B, C) model, if given as one
 
+    @property
+    def n_states(self) -> int:
+        """State count of the full model as given (``2 n_q``, or the state-space order)."""
+        return len(self.full_states)
+
 
 def _signal_labels(sys, ss) -> dict:
     inputs = getattr(sys, "inputs", None) if ss is None else getattr(ss, "input_labels", None)
@@ -237,12 +242,29 @@ def _allowed(orders) -> str:
     return f"{orders[0]}, {orders[1]}, ..., {orders[-1]}"
 
 
-def _check_order_split(order, form: ModalForm, even: bool) -> tuple[int, int]:
-    """Return ``(order, flexible order)``; the rigid part takes ``2 n_rigid`` states."""
-    n_states = 2 * form.n_modes
-    rigid_order = 2 * form.n_rigid
-    allowed = [o for o in range(rigid_order, n_states, 2 if even else 1) if o >= 1]
+def _check_order_range(order, form: ModalForm, n_states: int, allowed) -> int:
+    """``order`` in ``1 .. n_states - 1`` (the model as given) and at most the minimal order ``2 n_modes``."""
     order = check_order(order, n_states)
+    minimal = 2 * form.n_modes
+    if order > minimal:
+        raise FlexredValueError(
+            f"order={order} exceeds the minimal order {minimal} of the model: only {form.n_modes} of its modes "
+            f"have an input-output effect (allowed: {_allowed(allowed)})"
+        )
+    return order
+
+
+def _check_order_split(order, form: ModalForm, even: bool, n_states: int) -> tuple[int, int]:
+    """Return ``(order, flexible order)``; the rigid part takes ``2 n_rigid`` states.
+
+    Orders up to the minimal order ``2 n_modes`` of the canonical form are allowed, as long as they
+    are below the state count ``n_states`` of the model as given (the minimal order itself when the
+    given realization has states without input-output effect: the reduced model is then exact).
+    """
+    rigid_order = 2 * form.n_rigid
+    top = min(2 * form.n_modes, n_states - 1)
+    allowed = [o for o in range(rigid_order, top + 1, 2 if even else 1) if o >= 1]
+    order = _check_order_range(order, form, n_states, allowed)
     if order < rigid_order:
         raise FlexredValueError(
             f"order must be >= {rigid_order} (2 x {form.n_rigid} rigid modes kept exactly), got order={order} "
@@ -257,13 +279,12 @@ def _check_order_split(order, form: ModalForm, even: bool) -> tuple[int, int]:
     return order, flexible_order
 
 
-def _check_even_order(order, form: ModalForm) -> int:
-    n_states = 2 * form.n_modes
-    order = check_order(order, n_states)
+def _check_even_order(order, form: ModalForm, n_states: int) -> int:
+    allowed = list(range(2, min(2 * form.n_modes, n_states - 1) + 1, 2))
+    order = _check_order_range(order, form, n_states, allowed)
     if order % 2:
         raise FlexredValueError(
-            f"order must be even for a second-order reduction, got order={order} "
-            f"(allowed: {_allowed(range(2, n_states, 2))})"
+            f"order must be even for a second-order reduction, got order={order} (allowed: {_allowed(allowed)})"
         )
     return order
 
@@ -296,6 +317,10 @@ def _mode_projection(trial: np.ndarray, test: np.ndarray) -> tuple[np.ndarray, n
 def _result(prepared: _Prepared, reduced_arrays, states, V_m, W_m, hsv, shift, order, method,
             error_bound=None) -> ReductionResult:
     import control
+
+    # the states without input-output effect (dropped by the canonical form) have Hankel singular
+    # value 0: pad, so that there is one value per state of the model as given
+    hsv = np.concatenate([np.asarray(hsv, dtype=float), np.zeros(max(prepared.n_states - np.size(hsv), 0))])
 
     A, B, C, D = reduced_arrays
     reduced = control.ss(A, B, C, np.asarray(D, dtype=float), states=list(states), **prepared.labels)
@@ -371,7 +396,7 @@ def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool
     dc_correction = _check_flag(dc_correction, "dc_correction")
     prepared = _prepare(sys)
     form = prepared.form
-    order, flexible_order = _check_order_split(order, form, even=True)
+    order, flexible_order = _check_order_split(order, form, even=True, n_states=prepared.n_states)
     if ranking not in ("step", "hsv"):
         raise FlexredValueError(f"ranking must be 'step' or 'hsv', got ranking={ranking!r}")
     rigid = np.arange(form.n_rigid)
@@ -460,7 +485,7 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
     dc_correction = _check_flag(dc_correction, "dc_correction")
     prepared = _prepare(sys)
     form = prepared.form
-    order, flexible_order = _check_order_split(order, form, even=False)
+    order, flexible_order = _check_order_split(order, form, even=False, n_states=prepared.n_states)
     rigid_form = _sub_form(form, np.arange(form.n_rigid))
     flexible_form = _sub_form(form, np.arange(form.n_rigid, form.n_modes))
     rigid_ss = _first_order(rigid_form)
@@ -473,6 +498,12 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
     if flexible_order == 0:
         A_f, B_f, C_f = np.zeros((0, 0)), np.zeros((0, m)), np.zeros((p, 0))
         T_r, T_inv_r = np.zeros((n_flexible_states, 0)), np.zeros((n_flexible_states, 0))
+    elif flexible_order == n_flexible_states:  # the minimal order: nothing to truncate (exact)
+        A_f, B_f, C_f = (np.asarray(x, dtype=float) for x in (flexible_ss.A, flexible_ss.B, flexible_ss.C))
+        T_r = T_inv_r = np.eye(n_flexible_states)
+        bound = 0.0
+        if dc_correction:
+            dc_reduced = dc_full
     else:
         out = balanced_truncation_arrays(flexible_ss.A, flexible_ss.B, flexible_ss.C, np.zeros((p, m)),
                                          flexible_order, shift=shift)
@@ -491,7 +522,10 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
     arrays = (sla.block_diag(rigid_ss.A, A_f), np.vstack([rigid_ss.B, B_f]), np.hstack([rigid_ss.C, C_f]), D)
     V_m = sla.block_diag(np.eye(n_rigid_states), T_r)
     W_m = sla.block_diag(np.eye(n_rigid_states), T_inv_r)
-    states = _mode_states(form.n_rigid) + [f"xb[{i}]" for i in range(flexible_order)]
+    if flexible_order and flexible_order == n_flexible_states:  # exact: the flexible states are modal too
+        states = _mode_states(form.n_modes)
+    else:
+        states = _mode_states(form.n_rigid) + [f"xb[{i}]" for i in range(flexible_order)]
     return _result(prepared, arrays, states, V_m, W_m, _shifted_hsv(form, shift), shift, order,
                    "rigid_shifted_bt", error_bound=None if dc_correction else bound)
 
@@ -651,10 +685,10 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
     prepared = _prepare(sys)
     form = prepared.form
     if keep_rigid:
-        order, flexible_order = _check_order_split(order, form, even=True)
+        order, flexible_order = _check_order_split(order, form, even=True, n_states=prepared.n_states)
         n_rigid = form.n_rigid
     else:
-        order = _check_even_order(order, form)
+        order = _check_even_order(order, form, prepared.n_states)
         flexible_order, n_rigid = order, 0
     flexible = np.arange(n_rigid, form.n_modes)
     flex_form = _sub_form(form, flexible)

@@ -175,3 +175,22 @@ def test_projection_of_a_transfer_function_and_of_example1(method):
         np.testing.assert_allclose(W.T @ V, np.eye(red.nstates), atol=1e-8)
         np.testing.assert_allclose(W.T @ np.asarray(full.A) @ V, red.A, atol=1e-8 * np.abs(red.A).max())
         np.testing.assert_allclose(np.asarray(full.C) @ V, red.C, atol=1e-8 * np.abs(red.C).max())
+
+
+@pytest.mark.parametrize("method", ["rigid_modal", "rigid_shifted_bt", "structure_bt", "structure_bt_free"])
+def test_modes_without_input_output_effect_do_not_take_away_orders(method):
+    """A second-order model with a mode that is neither excited nor seen (the coupled model at θ2 = 90°
+    has two): its canonical form drops the mode, and the minimal order stays allowed (the reduced
+    model is then exact), from the model and from its state space alike."""
+    rng = np.random.default_rng(21)
+    B = rng.standard_normal((4, 2))
+    C = rng.standard_normal((2, 4))
+    B[3], C[:, 3] = 0.0, 0.0  # mode 4 (ω² = 9) has no input-output effect
+    model = SecondOrderModel(np.eye(4), np.diag([0.0, 1.0, 4.0, 9.0]), B, C)
+    for sys in (model, model.to_statespace()):
+        result = METHODS[method](sys, 6, 0.2)
+        full = model.to_statespace()
+        for s in (0.3j, 1.5j, 2.5j):
+            np.testing.assert_allclose(result.reduced(s), full(s), rtol=1e-9)
+        with pytest.raises(FlexredValueError, match="exceeds the minimal order 6"):
+            METHODS[method](sys, 7, 0.2)
