@@ -151,11 +151,15 @@ def _signal_labels(sys, ss) -> dict:
     return {"inputs": [str(x) for x in inputs], "outputs": [str(x) for x in outputs]}
 
 
-def _prepare(sys) -> _Prepared:
+def _prepare(sys, modal_scaling: str = "balanced") -> _Prepared:
+    if modal_scaling not in ("balanced", "mass"):
+        raise FlexredValueError(f"modal_scaling must be 'balanced' or 'mass', got modal_scaling={modal_scaling!r}")
     ss = _as_statespace(sys)
     if ss is None:
         M, K, B, C = second_order_arrays(sys)
-        form = canonical_modal_form(modal_form(M, K, B, C))
+        form = modal_form(M, K, B, C)
+        if modal_scaling == "balanced":
+            form = canonical_modal_form(form)
         n_q, k = M.shape[0], form.n_modes
         Sigma = np.zeros((2 * n_q, 2 * k))
         Pi = np.zeros((2 * k, 2 * n_q))
@@ -167,6 +171,11 @@ def _prepare(sys) -> _Prepared:
         coordinates = getattr(sys, "coordinates", None) or [f"q[{i}]" for i in range(n_q)]
         states = tuple(coordinates) + tuple(f"d{name}/dt" for name in coordinates)
         return _Prepared(form, Sigma, Pi, states, _signal_labels(sys, None), sys)
+    if modal_scaling != "balanced":
+        raise FlexredValueError(
+            "modal_scaling='mass' needs a second-order model with M, K, B, C (a state-space model has no mass "
+            f"matrix), got {type(sys).__name__}"
+        )
     form = modal_form_from_statespace(ss)
     Sigma, Pi = _statespace_maps(ss, form)
     return _Prepared(form, Sigma, Pi, tuple(str(x) for x in ss.state_labels), _signal_labels(sys, ss), None)
@@ -616,7 +625,8 @@ def _canonical_signs(outputs: np.ndarray, inputs: np.ndarray) -> np.ndarray:
 
 
 def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                      dc_correction: bool = False, gramians: str = "position") -> StructuredReduction:
+                                      dc_correction: bool = False, modal_scaling: str = "balanced",
+                                      gramians: str = "position") -> StructuredReduction:
     r"""Shifted second-order balanced truncation with a one-sided (Galerkin) projection.
 
     In the canonical modal coordinates of :func:`as_modal_form` (``M = I``, a function of the
@@ -663,6 +673,14 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
         The second-order Gramian pair; other than ``"position"``, and for damped models or
         velocity / acceleration outputs, the work is done by
         :func:`flexred.reduction.structure_damped.damped_structure_preserving_second_order`.
+    modal_scaling : {"balanced", "mass"}, optional
+        The modal coordinates the one-sided projection is done in. ``"balanced"`` (default): the
+        canonical form (each mode's input and output vectors of equal norm), a function of the
+        transfer function only, so that a second-order model and its ``to_statespace()`` give the
+        same reduced model. ``"mass"``: the ``M``-orthonormal modes of a second-order model (a
+        Galerkin projection in its own coordinates, ``M_r = VᵀMV``, the energy inner product; what the
+        damped code does); it depends on ``M`` beyond the transfer function and is refused for
+        state-space input.
 
     Returns
     -------
@@ -682,7 +700,7 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
     dc_correction = _check_flag(dc_correction, "dc_correction")
     if dc_correction and not keep_rigid:
         raise FlexredValueError("dc_correction=True needs keep_rigid=True (the rigid part has infinite DC gain)")
-    prepared = _prepare(sys)
+    prepared = _prepare(sys, modal_scaling)
     form = prepared.form
     if keep_rigid:
         order, flexible_order = _check_order_split(order, form, even=True, n_states=prepared.n_states)
@@ -738,7 +756,8 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
 
 
 def structure_preserving_reduction(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                   dc_correction: bool = False, gramians: str = "position") -> ReductionResult:
+                                   dc_correction: bool = False, gramians: str = "position",
+                                   modal_scaling: str = "balanced") -> ReductionResult:
     """:func:`structure_preserving_second_order`, returning only its ReductionResult.
 
     Examples
@@ -750,22 +769,25 @@ def structure_preserving_reduction(sys, order: int, shift: float, *, keep_rigid:
     >>> result.method, bool(np.abs(result.reduced.poles().real).max() == 0.0), float(result.reduced.D[0, 0])
     ('structure_bt', True, 0.0)
     """
-    return structure_preserving_second_order(sys, order, shift, keep_rigid=keep_rigid,
-                                             dc_correction=dc_correction, gramians=gramians).result
+    return structure_preserving_second_order(sys, order, shift, keep_rigid=keep_rigid, dc_correction=dc_correction,
+                                             gramians=gramians, modal_scaling=modal_scaling).result
 
 
-def structure_bt(sys, order: int, shift: float, *, dc_correction: bool = False) -> ReductionResult:
+def structure_bt(sys, order: int, shift: float, *, dc_correction: bool = False,
+                 modal_scaling: str = "balanced") -> ReductionResult:
     """Registry entry ``"structure_bt"``: rigid modes exact, Galerkin SO-BT; DC correction on request.
 
     See :func:`structure_preserving_second_order` (``keep_rigid=True``) for the method, the state
-    coordinates and ``dc_correction`` (default False).
+    coordinates, ``dc_correction`` (default False) and ``modal_scaling``.
     """
-    return structure_preserving_reduction(sys, order, shift, keep_rigid=True, dc_correction=dc_correction)
+    return structure_preserving_reduction(sys, order, shift, keep_rigid=True, dc_correction=dc_correction,
+                                          modal_scaling=modal_scaling)
 
 
-def structure_bt_free(sys, order: int, shift: float) -> ReductionResult:
+def structure_bt_free(sys, order: int, shift: float, *, modal_scaling: str = "balanced") -> ReductionResult:
     """Registry entry ``"structure_bt_free"``: Galerkin SO-BT of the whole model (no rigid guarantee, no DC correction).
 
     See :func:`structure_preserving_second_order` (``keep_rigid=False``).
     """
-    return structure_preserving_reduction(sys, order, shift, keep_rigid=False, dc_correction=False)
+    return structure_preserving_reduction(sys, order, shift, keep_rigid=False, dc_correction=False,
+                                          modal_scaling=modal_scaling)

@@ -79,7 +79,7 @@ MODELS = damped_models()
         (damped_rigid_modal_truncation, rigid_modal_truncation),
         (damped_rigid_shifted_balanced_truncation, rigid_shifted_balanced_truncation),
         (lambda *a: damped_structure_preserving_second_order(*a).result,
-         lambda *a: structure_preserving_second_order(*a).result),
+         lambda *a: structure_preserving_second_order(*a, modal_scaling="mass").result),  # M-orthonormal Galerkin, as the damped code
     ],
 )
 def test_damped_code_without_damping_is_the_undamped_code(damped, undamped):

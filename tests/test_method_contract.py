@@ -194,3 +194,18 @@ def test_modes_without_input_output_effect_do_not_take_away_orders(method):
             np.testing.assert_allclose(result.reduced(s), full(s), rtol=1e-9)
         with pytest.raises(FlexredValueError, match="exceeds the minimal order 6"):
             METHODS[method](sys, 7, 0.2)
+
+
+def test_mass_scaling_is_the_galerkin_projection_in_q_and_needs_a_second_order_model():
+    from flexred.reduction.structure import structure_preserving_second_order
+
+    model = random_model(14, n=5, n_rigid=1)
+    mass = structure_preserving_second_order(model, 6, 0.2, modal_scaling="mass")
+    np.testing.assert_allclose(mass.W, mass.V, atol=1e-14)  # one-sided in q
+    np.testing.assert_allclose(mass.M, mass.V.T @ np.asarray(model.M) @ mass.V, atol=1e-10)
+    balanced = structure_preserving_second_order(model, 6, 0.2)
+    assert np.abs(mass.result.reduced(1j) - balanced.result.reduced(1j)).max() > 1e-8  # a different projection
+    with pytest.raises(FlexredValueError, match="modal_scaling='mass' needs a second-order model"):
+        structure_preserving_second_order(model.to_statespace(), 6, 0.2, modal_scaling="mass")
+    with pytest.raises(FlexredValueError, match="modal_scaling must be"):
+        structure_preserving_second_order(model, 6, 0.2, modal_scaling="unit")
