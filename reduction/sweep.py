@@ -30,8 +30,8 @@ Examples
 
 from __future__ import annotations
 
-import math
 import os
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -66,7 +66,9 @@ from flexred.reduction.sweep_plan import (  # noqa: F401
     check_mass_stiffness,
 )
 from flexred.reduction.sweep_run import CHUNK_DELAY_ENV, run_tasks  # noqa: F401
-from flexred.reduction.sweep_store import finished_output, open_store, open_sweep, write_dataset
+from flexred.reduction.sweep_output import OutputLock, check_output_path, finished_output, open_store
+from flexred.reduction.sweep_store import open_sweep, write_dataset  # noqa: F401
+from flexred.reduction.sweep_write import write_output
 from flexred.reduction.sweep_summary import plot_summary, summary_lines
 
 __all__ = [
@@ -186,35 +188,41 @@ def sweep(
         order=order, tol=tol, method=method, executor=executor, scheduler=scheduler, max_workers=max_workers,
         dc_correction=dc_correction,
     )  # fmt: skip
-    axis2, axis3 = parse_axis(theta2, "theta2"), parse_axis(theta3, "theta3")
     model = plan.resolve_model(model)
+    plan.check_resources(model, theta2, theta3, settings, out)  # before the grid exists
+    axis2, axis3 = parse_axis(theta2, "theta2"), parse_axis(theta3, "theta3")
     spec = plan.build_spec(model, axis2, axis3, params, settings)
-    out_path = None if out is None else Path(out)
-    if out_path is not None:
+    run = dict(executor=settings["executor"], scheduler=scheduler, max_workers=settings["max_workers"], progress=progress)
+    if out is None:
+        results, elapsed = _compute(model, spec, None, settings["chunk_size"], run)
+        chunks = [results[c] for c in sorted(results)]
+        failure = next((str(c["failure"][0]) for c in chunks if str(c["failure"][0])), "")
+        return assemble(spec, merge_chunks(spec, chunks), elapsed, model, failure)
+    out_path = check_output_path(out)
+    with OutputLock(out_path):
         if finished_output(out_path, spec.fingerprint, spec.describe()):
             return open_sweep(out_path)
-        out_path.parent.mkdir(parents=True, exist_ok=True)
-    M, K, B, C = plan.evaluate_grid(model, spec)
-
-    store, done = None, set()
-    if out_path is not None:
-        store, chunk_size, done = open_store(out_path, spec.fingerprint, spec.describe(), settings["chunk_size"], spec.n_configs)
-    else:
-        chunk_size = settings["chunk_size"]
-    tasks = plan.plan_tasks(spec, M, K, B, C, chunk_size, done)
-
-    started = time.perf_counter()
-    results = run_tasks(
-        tasks, spec, store, executor=settings["executor"], scheduler=scheduler, max_workers=settings["max_workers"],
-        progress=progress, count_distinct=lambda: plan._count_distinct(M, K),
-    )  # fmt: skip
-    elapsed = time.perf_counter() - started
-
-    n_chunks = math.ceil(spec.n_configs / chunk_size)
-    chunks = [store.read_chunk(c) if store is not None else results[c] for c in range(n_chunks)]
-    ds = assemble(spec, merge_chunks(spec, chunks), elapsed, model)
-    if out_path is None:
-        return ds
-    write_dataset(ds, out_path)
-    store.remove()
+        store = (spec.fingerprint, spec.describe(), settings["chunk_size"], spec.n_configs)
+        _, elapsed = _compute(model, spec, (out_path, store), settings["chunk_size"], run)
+        store, chunk_size, _ = open_store(out_path, *store)
+        write_output(store, spec, out_path, chunk_size, elapsed, model)
+        store.remove()
     return open_sweep(out_path)
+
+
+def _compute(model, spec: SweepSpec, to_file, chunk_size: int, run: dict):
+    """Evaluate the grid and compute the chunks not done yet (into the chunk store of
+    ``to_file = (out, store arguments)``, or in memory); returns ``(results, seconds)``."""
+    M, K, B, C = plan.evaluate_grid(model, spec)
+    store, done = None, set()
+    if to_file is not None:
+        store, chunk_size, done = open_store(to_file[0], *to_file[1], report=_say)
+    tasks = plan.plan_tasks(spec, M, K, B, C, chunk_size, done)
+    started = time.perf_counter()
+    results = run_tasks(tasks, spec, store, count_distinct=lambda: plan._count_distinct(M, K), **run)
+    return results, time.perf_counter() - started
+
+
+def _say(text: str) -> None:
+    """One line on stderr (damaged chunks found on resuming)."""
+    print(text, file=sys.stderr, flush=True)

@@ -98,16 +98,21 @@ def _step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, 
     return err, rel
 
 
-def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
-    """Call a registered method once per configuration; returns the padded arrays."""
-    from flexred.models.second_order import SecondOrderModel
-    from flexred.reduction.methods import get_method
+#: what a reduction method may raise for one configuration (marked failed, the sweep goes on)
+_METHOD_FAILURES = (FlexredError, ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError)
 
-    method = get_method(task.method)
-    options = {"dc_correction": task.dc_correction} if task.method in DC_CORRECTION_METHODS else {}
+
+def _note_failure(arrays: dict, reason: str) -> None:
+    """Keep the first failure's reason of a batch (one line) in ``arrays["failure"]``."""
+    if not str(arrays["failure"][0]):
+        arrays["failure"] = np.array([" ".join(reason.split())[:300]])
+
+
+def _empty_reduction(task: ChunkTask) -> dict[str, np.ndarray]:
+    """The reduction arrays of a batch, NaN (status 0, order 0) until filled."""
     N, n2, r_max = task.M.shape[0], 2 * task.M.shape[1], task.r_max
     m, p = task.B.shape[1], task.C.shape[0]
-    out = {
+    return {
         "hsv": np.full((N, n2), np.nan),
         "order": np.zeros(N, dtype=np.int64),
         "A_r": np.full((N, r_max, r_max), np.nan),
@@ -117,7 +122,67 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
         "bound": np.full(N, np.nan),
         "certificate": np.full(N, np.nan),
         "status": np.zeros(N, dtype=np.int64),
+        "failure": np.array([""]),
     }
+
+
+def _kernel_reductions(task: ChunkTask, modal: kernel.ModalForm) -> dict[str, np.ndarray]:
+    """Shifted balanced truncation of every configuration on the batched kernel; where LAPACK fails
+    for the batch (e.g. an SVD that does not converge at an extreme shift), configuration by
+    configuration, the failing ones marked failed."""
+    N = task.M.shape[0]
+    orders = None if task.order is None else np.full(N, task.order)
+    out = _empty_reduction(task)
+    try:
+        parts = [(np.arange(N), kernel.balance_and_truncate(modal, task.shift, orders, task.r_max, tol=task.tol))]
+    except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
+        parts = []
+        for k in range(N):
+            sub = kernel.ModalForm(*(np.asarray(a)[k : k + 1] for a in (modal.omega2, modal.Phi, modal.beta, modal.gamma)))
+            try:
+                parts.append((np.array([k]), kernel.balance_and_truncate(sub, task.shift, None if orders is None else orders[k : k + 1],
+                                                                        task.r_max, tol=task.tol)))  # fmt: skip
+            except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc_k:
+                out["status"][k] = 1
+                out["order"][k] = task.order or task.r_max
+                _note_failure(out, f"shifted_bt at shift {task.shift:g}: {type(exc_k).__name__}: {exc_k}")
+        if not parts:
+            _note_failure(out, f"shifted_bt at shift {task.shift:g}: {type(exc).__name__}: {exc}")
+    for rows, red in parts:
+        out["hsv"][rows], out["order"][rows], out["bound"][rows] = red.hsv, red.order, red.bound
+        out["A_r"][rows], out["B_r"][rows], out["C_r"][rows], out["D_r"][rows] = red.A, red.B, red.C, red.D
+        out["status"][rows] = np.where(red.valid, 0, 1)
+        if not np.all(red.valid):
+            _note_failure(out, f"shifted_bt: the truncation at order {task.order} is undefined (Hankel singular values "
+                               "≈ 0: the shifted model is not minimal there)")  # fmt: skip
+    return out
+
+
+def _finite_results(arrays: dict[str, np.ndarray], horizon) -> np.ndarray:
+    """Per configuration: the reduced model (within its order), its poles and (with a horizon) the
+    step error are finite numbers."""
+    orders = arrays["order"]
+    r_max = arrays["A_r"].shape[1]
+    inside = np.arange(r_max)[None, :] < orders[:, None]
+    ok = np.all(np.isfinite(arrays["A_r"]) | ~(inside[:, :, None] & inside[:, None, :]), axis=(1, 2))
+    ok &= np.all(np.isfinite(arrays["B_r"]) | ~inside[:, :, None], axis=(1, 2))
+    ok &= np.all(np.isfinite(arrays["C_r"]) | ~inside[:, None, :], axis=(1, 2))
+    ok &= np.isfinite(arrays["D_r"]).all(axis=(1, 2))
+    ok &= np.all(np.isfinite(arrays["poles_reduced"]) | ~inside, axis=1)
+    if horizon is not None:
+        ok &= np.isfinite(arrays["step_error"])
+    return ok
+
+
+def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
+    """Call a registered method once per configuration; returns the padded arrays."""
+    from flexred.models.second_order import SecondOrderModel
+    from flexred.reduction.methods import get_method
+
+    method = get_method(task.method)
+    options = {"dc_correction": task.dc_correction} if task.method in DC_CORRECTION_METHODS else {}
+    N, n2 = task.M.shape[0], 2 * task.M.shape[1]
+    out = _empty_reduction(task)
     for k in range(N):
         model = SecondOrderModel(
             M=task.M[k], K=task.K[k], B=task.B, C=task.C,
@@ -128,7 +193,8 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
         for r in orders:
             try:
                 candidate = method(model, r, task.shift, **options)
-            except FlexredError:  # fixed order: failed; tol: try the next order, keep the last result
+            except _METHOD_FAILURES as exc:  # fixed order: failed; tol: try the next order, keep the last result
+                _note_failure(out, f"{task.method} at order {r}: {type(exc).__name__}: {exc}")
                 if task.order is not None:
                     break
                 continue
@@ -238,14 +304,17 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
         entry[2].append(row)
     template = found[0][0]
     unique = {
-        name: np.empty((first.size,) + value.shape[1:], dtype=value.dtype) for name, value in template.items() if name != "index"
-    }
+        name: np.empty((first.size,) + value.shape[1:], dtype=value.dtype)
+        for name, value in template.items() if name not in ("index", "failure")
+    }  # fmt: skip
     for arrays, positions, rows in sources.values():
         for name, value in unique.items():
             value[positions] = arrays[name][rows]
     rows = inverse.reshape(-1)  # distinct configuration of every configuration
     out = {name: np.ascontiguousarray(value[rows]) for name, value in unique.items()}
     out["index"] = np.asarray(task.indices, dtype=np.int64)
+    reasons = [str(arrays["failure"][0]) for arrays, _, _ in sources.values() if str(arrays["failure"][0])]
+    out["failure"] = np.array([reasons[0] if reasons else ""])
     return out
 
 
@@ -253,19 +322,7 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
     modal = kernel.modal_form(task.M, task.K, task.B, task.C)
     N = task.M.shape[0]
     if task.method == FAST_METHOD:
-        orders = None if task.order is None else np.full(N, task.order)
-        red = kernel.balance_and_truncate(modal, task.shift, orders, task.r_max, tol=task.tol)
-        arrays = {
-            "hsv": np.array(red.hsv),
-            "order": np.array(red.order, dtype=np.int64),
-            "A_r": np.array(red.A),
-            "B_r": np.array(red.B),
-            "C_r": np.array(red.C),
-            "D_r": np.array(red.D),
-            "bound": np.array(red.bound),
-            "certificate": np.full(N, np.nan),
-            "status": np.where(red.valid, 0, 1).astype(np.int64),
-        }
+        arrays = _kernel_reductions(task, modal)
     else:
         arrays = _generic_reductions(task, modal)
     times = None if task.horizon is None else np.linspace(0.0, task.horizon, task.n_time)
@@ -274,7 +331,14 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
     if task.horizon is None:
         err = rel = np.full(N, np.nan)
     else:
-        err, rel = _step_errors(modal, arrays["A_r"], arrays["B_r"], arrays["C_r"], arrays["D_r"], arrays["order"], times)
+        with np.errstate(over="ignore", invalid="ignore"):
+            err, rel = _step_errors(modal, arrays["A_r"], arrays["B_r"], arrays["C_r"], arrays["D_r"], arrays["order"], times)
+    arrays.update(poles_reduced=poles_red, step_error=err)
+    not_finite = (arrays["status"] == 0) & ~_finite_results(arrays, task.horizon)
+    if not_finite.any():
+        arrays["status"][not_finite] = 2
+        _note_failure(arrays, f"{task.method}: results not finite (NaN or infinite) at shift {task.shift:g}"
+                              + ("" if task.horizon is None else f", horizon {task.horizon:g}"))  # fmt: skip
     scale = np.maximum(1.0, np.abs(poles_full).max(axis=1))
     n_rhp = kernel.count_rhp(poles_red, RHP_RTOL * scale)
     real = poles_red.real

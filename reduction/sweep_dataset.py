@@ -13,7 +13,10 @@ from flexred.models.errors import FlexredError
 from flexred.reduction.sweep_chunk import RHP_RTOL
 from flexred.reduction.sweep_grid import SweepSpec
 
-__all__ = ["TIME_UNIT", "assemble", "merge_chunks"]
+__all__ = ["TIME_UNIT", "STATUS_MEANINGS", "assemble", "merge_chunks", "coordinates", "attributes", "variable_layout"]
+
+#: the values of the variable ``status``
+STATUS_MEANINGS = {0: "reduced", 1: "the method failed or the truncation is undefined at this order", 2: "results not finite"}
 
 #: the time unit of the models' equations: the manipulator models of eqs. (11)-(12) are normalized
 #: to τ = ω t, ω = sqrt(Kb3 / m3), so frequencies are in rad per unit of τ
@@ -40,7 +43,8 @@ _VARIABLES = {
     "step_error_rel": ((), "1", "step_error / max |y_full|"),
     "n_rhp_poles": ((), "1", "number of reduced poles with Re > rhp_tolerance (-1 where the reduction failed)"),
     "max_real_pole_reduced": ((), "1/time", "largest real part of the reduced poles"),
-    "status": ((), "1", "0 reduced; 1 the reduction at this order is undefined or the method failed (NaN results)"),
+    "status": ((), "1", "0 reduced; 1 the reduction at this order is undefined or the method failed (NaN results); "
+                        "2 the results are not finite (NaN or infinite numbers)"),
 }
 
 
@@ -53,33 +57,30 @@ def _package_version() -> str:
         return "unknown"
 
 
-def _assemble(spec: SweepSpec, merged: dict[str, np.ndarray], elapsed: float | None = None, model=None):
-    import xarray as xr
-
-    n2, n3 = spec.theta2.degrees.size, spec.theta3.degrees.size
+def coordinates(spec: SweepSpec) -> dict[str, tuple]:
+    """``name -> (dims, values, attrs)`` of the dataset's coordinates."""
     n = len(spec.coordinates)
-    data_vars = {}
-    for name, (dims, units, long_name) in _VARIABLES.items():
-        values = merged[name]
-        values = values.reshape((n2, n3) + values.shape[1:])
-        data_vars[name] = xr.Variable(("theta2", "theta3") + dims, values, {"units": units, "long_name": long_name})
     states = [f"{c}" for c in spec.coordinates] + [f"d({c})/dt" for c in spec.coordinates]
-    coords = {
-        "theta2": ("theta2", np.array(spec.theta2.degrees), {"units": "degree", "long_name": "joint angle θ2"}),
-        "theta3": ("theta3", np.array(spec.theta3.degrees), {"units": "degree", "long_name": "joint angle θ3"}),
-        "theta1": ((), float(spec.theta1), {"units": "degree", "long_name": "joint angle θ1 (fixed)"}),
-        "coordinate": ("coordinate", list(spec.coordinates)),
-        "coordinate_col": ("coordinate_col", list(spec.coordinates)),
-        "state": ("state", states, {"long_name": "state of the full first-order model x = [q; dq/dt]"}),
-        "input": ("input", list(spec.inputs)),
-        "output": ("output", list(spec.outputs)),
-        "mode": ("mode", np.arange(n)),
-        "pole": ("pole", np.arange(2 * n)),
-        "hsv_index": ("hsv_index", np.arange(1, 2 * n + 1)),
-        "state_r": ("state_r", np.arange(1, spec.r_max + 1)),
-        "state_r_col": ("state_r_col", np.arange(1, spec.r_max + 1)),
-        "pole_r": ("pole_r", np.arange(spec.r_max)),
+    return {
+        "theta2": (("theta2",), np.array(spec.theta2.degrees), {"units": "degree", "long_name": "joint angle θ2"}),
+        "theta3": (("theta3",), np.array(spec.theta3.degrees), {"units": "degree", "long_name": "joint angle θ3"}),
+        "theta1": ((), np.float64(spec.theta1), {"units": "degree", "long_name": "joint angle θ1 (fixed)"}),
+        "coordinate": (("coordinate",), np.array(list(spec.coordinates)), {}),
+        "coordinate_col": (("coordinate_col",), np.array(list(spec.coordinates)), {}),
+        "state": (("state",), np.array(states), {"long_name": "state of the full first-order model x = [q; dq/dt]"}),
+        "input": (("input",), np.array(list(spec.inputs)), {}),
+        "output": (("output",), np.array(list(spec.outputs)), {}),
+        "mode": (("mode",), np.arange(n), {}),
+        "pole": (("pole",), np.arange(2 * n), {}),
+        "hsv_index": (("hsv_index",), np.arange(1, 2 * n + 1), {}),
+        "state_r": (("state_r",), np.arange(1, spec.r_max + 1), {}),
+        "state_r_col": (("state_r_col",), np.arange(1, spec.r_max + 1), {}),
+        "pole_r": (("pole_r",), np.arange(spec.r_max), {}),
     }
+
+
+def attributes(spec: SweepSpec, elapsed: float | None = None, model=None, first_failure: str = "") -> dict:
+    """The dataset's global attributes (``docs/sweep.md``)."""
     attrs = {
         "title": f"flexred configuration sweep of the {spec.model} model",
         "model": spec.model,
@@ -97,6 +98,8 @@ def _assemble(spec: SweepSpec, merged: dict[str, np.ndarray], elapsed: float | N
         "certificate_computed": int(spec.certificate),
         "dc_correction": int(spec.dc_correction),
         "rhp_tolerance": f"Re(pole) > {RHP_RTOL:g} * max(1, max|poles_full|)",
+        "status_meanings": "; ".join(f"{k} {v}" for k, v in STATUS_MEANINGS.items()),
+        "first_failure": first_failure,
         "parameter_names": list(spec.parameter_names),
         "parameter_values": np.array(spec.parameter_values, dtype=float),
         "parameters_json": json.dumps(dict(zip(spec.parameter_names, spec.parameter_values))),
@@ -107,7 +110,29 @@ def _assemble(spec: SweepSpec, merged: dict[str, np.ndarray], elapsed: float | N
     }
     if elapsed is not None:
         attrs["elapsed_seconds"] = float(elapsed)
-    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+    return attrs
+
+
+def variable_layout(template: dict[str, np.ndarray]) -> dict[str, tuple]:
+    """``name -> (dims, trailing shape, dtype, attrs)`` of the grid variables, from one chunk's arrays."""
+    layout = {}
+    for name, (dims, units, long_name) in _VARIABLES.items():
+        values = template[name]
+        layout[name] = (("theta2", "theta3") + dims, values.shape[1:], values.dtype, {"units": units, "long_name": long_name})
+    return layout
+
+
+def _assemble(spec: SweepSpec, merged: dict[str, np.ndarray], elapsed: float | None = None, model=None,
+              first_failure: str = ""):  # fmt: skip
+    import xarray as xr
+
+    n2, n3 = spec.theta2.degrees.size, spec.theta3.degrees.size
+    data_vars = {}
+    for name, (dims, _, _, attrs) in variable_layout(merged).items():
+        values = merged[name]
+        data_vars[name] = xr.Variable(dims, values.reshape((n2, n3) + values.shape[1:]), attrs)
+    coords = {name: (dims, values, attrs) for name, (dims, values, attrs) in coordinates(spec).items()}
+    return xr.Dataset(data_vars, coords=coords, attrs=attributes(spec, elapsed, model, first_failure))
 
 
 def _merge_chunks(spec: SweepSpec, chunks: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
@@ -121,8 +146,7 @@ def _merge_chunks(spec: SweepSpec, chunks: list[dict[str, np.ndarray]]) -> dict[
             f"({missing} missing, {repeated} repeated)"
         )
     order = np.argsort(indices, kind="stable")
-    return {name: np.concatenate([c[name] for c in chunks])[order] for name in chunks[0] if name != "index"}
-
+    return {name: np.concatenate([c[name] for c in chunks])[order] for name in chunks[0] if name not in ("index", "failure")}
 
 
 assemble = _assemble

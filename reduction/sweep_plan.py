@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 from typing import Any
 
 import numpy as np
@@ -186,9 +187,26 @@ def _check_method_gives_a_bound(method_name: str, M, K, B, C, model, shift: floa
 
 
 def _count_distinct(M: np.ndarray, K: np.ndarray) -> int:
-    """Number of bitwise-distinct (M, K) pairs of a stack."""
-    rows = np.ascontiguousarray(np.concatenate([M.reshape(M.shape[0], -1), K.reshape(K.shape[0], -1)], axis=1))
-    return int(np.unique(rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()).size)
+    """Number of bitwise-distinct (M, K) pairs of a stack (for the executor's time estimate).
+
+    Each configuration's bits are hashed to 128 bits (two sums of the 64-bit words times odd
+    random multipliers, modulo 2^64: any change of one bit changes both) in blocks, so the
+    memory needed stays a few MB above the grid itself.
+    """
+    N = M.shape[0]
+    width = M[0].size + K[0].size
+    multipliers = np.random.default_rng(20261215).integers(1, 2**63, size=(width, 2), dtype=np.uint64) | np.uint64(1)
+    keys = np.empty((N, 2), dtype=np.uint64)
+    block = max(1, (1 << 22) // max(1, width * 8))
+    for start in range(0, N, block):
+        stop = min(N, start + block)
+        bits = np.concatenate(
+            [np.ascontiguousarray(M[start:stop], dtype=np.float64).reshape(stop - start, -1),
+             np.ascontiguousarray(K[start:stop], dtype=np.float64).reshape(stop - start, -1)], axis=1,
+        ).view(np.uint64)  # fmt: skip
+        for column in range(2):
+            keys[start:stop, column] = (bits * multipliers[:, column]).sum(axis=1, dtype=np.uint64)
+    return int(np.unique(keys.view(np.dtype((np.void, 16))).ravel()).size)
 
 
 def _choose_executor(name: str, spec: SweepSpec, n_chunks: int, scheduler, count_distinct=None) -> str:
@@ -365,13 +383,128 @@ def plan_tasks(spec: SweepSpec, M, K, B, C, chunk_size: int, done: set[int]) -> 
     for c in range(n_chunks):
         if c in done:
             continue
-        idx = np.arange(c * chunk_size, min((c + 1) * chunk_size, spec.n_configs))
+        rows = slice(c * chunk_size, min((c + 1) * chunk_size, spec.n_configs))
+        idx = np.arange(rows.start, rows.stop)
         tasks.append(
-            ChunkTask(
-                chunk_id=c, indices=idx, M=np.ascontiguousarray(M[idx]), K=np.ascontiguousarray(K[idx]), B=B, C=C,
+            ChunkTask(  # M[rows], K[rows] are views: the tasks hold no copy of the grid
+                chunk_id=c, indices=idx, M=M[rows], K=K[rows], B=B, C=C,
                 coordinates=spec.coordinates, inputs=spec.inputs, outputs=spec.outputs,
                 order=spec.order, tol=spec.tol, shift=spec.shift, method=spec.method, horizon=spec.horizon,
                 n_time=spec.n_time, r_max=spec.r_max, certificate=spec.certificate, dc_correction=spec.dc_correction,
             )
         )  # fmt: skip
     return tasks
+
+
+# --------------------------------------------------------------------------------------------
+# memory and disk, estimated before any work
+
+#: memory [bytes] of the interpreter with numpy, xarray, casadi and the model loaded
+_BASE_MEMORY = 300 * 2**20
+#: the largest number of angles on one axis (beyond it the axis alone takes hundreds of MB)
+MAX_AXIS_COUNT = 10_000_000
+
+
+def axis_size(value: Any) -> int | None:
+    """The number of angles a grid specification gives, without building it (None if malformed)."""
+    if isinstance(value, str):
+        parts = value.strip().split(":")
+        if len(parts) == 3:
+            try:
+                return int(parts[2])
+            except ValueError:
+                return None
+        return 1 if len(parts) == 1 and parts[0] else None
+    if isinstance(value, numbers.Real):
+        return 1
+    degrees = getattr(value, "degrees", value)
+    try:
+        return int(np.size(degrees))
+    except (TypeError, ValueError):
+        return None
+
+
+def bytes_per_configuration(n: int, m: int, p: int, r_max: int) -> int:
+    """Bytes of the results of one configuration (all dataset variables and the chunk index)."""
+    floats = 2 * n * n + n + 1 + 2 * 2 * n + 2 * n + 1 + r_max * r_max + r_max * m + p * r_max + p * m + 2 * r_max + 5 + 2 + 1
+    return 8 * floats
+
+
+def estimate_resources(n_configs: int, n: int, m: int, p: int, r_max: int, to_file: bool) -> tuple[int, int]:
+    """``(memory, disk)`` [bytes] a sweep needs: ``M``, ``K`` and the angles over the grid, plus,
+    without a file, the results twice (chunks and merged); with one, the chunk files and the
+    final file on disk (at most the results' size each) and the returned dataset (loaded up to
+    :data:`flexred.reduction.sweep_netcdf.LOAD_LIMIT_BYTES`)."""
+    from flexred.reduction.sweep_netcdf import LOAD_LIMIT_BYTES
+
+    results = n_configs * bytes_per_configuration(n, m, p, r_max)
+    grid = n_configs * (2 * n * n + 5) * 8
+    if to_file:
+        return _BASE_MEMORY + grid + min(results, LOAD_LIMIT_BYTES), 2 * results
+    return _BASE_MEMORY + grid + 2 * results, 0
+
+
+def _available_memory() -> int | None:
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover
+        return None
+
+
+def _gib(value: float) -> str:
+    return f"{value / 2**30:.3g} GiB"
+
+
+def check_resources(model, theta2: Any, theta3: Any, settings: dict, out) -> None:
+    """Refuse, before any work and with the estimate, a grid whose sweep will not fit.
+
+    Raises
+    ------
+    FlexredValueError
+        An axis with more than :data:`MAX_AXIS_COUNT` angles, or the estimated memory (disk)
+        exceeds the available memory (the free space where ``out`` goes).
+    """
+    sizes = (axis_size(theta2), axis_size(theta3))
+    for name, size in zip(("theta2", "theta3"), sizes):
+        if size is not None and size > MAX_AXIS_COUNT:
+            raise FlexredValueError(
+                f"{name} has {size:,} angles; at most {MAX_AXIS_COUNT:,} per axis are allowed (the axis alone would "
+                f"take {_gib(size * 8 * 3)}); use a coarser grid or split the sweep"
+            )
+    if any(size is None or size < 1 for size in sizes):
+        return  # malformed: parse_axis says why
+    n_configs = sizes[0] * sizes[1]
+    n, m, p = len(model.coordinates), len(model.inputs), len(model.outputs)
+    r_max = settings["order"] if isinstance(settings["order"], int) and not isinstance(settings["order"], bool) else 2 * n
+    r_max = max(1, min(int(r_max), 2 * n))
+    memory, disk = estimate_resources(n_configs, n, m, p, r_max, out is not None)
+    available = _available_memory()
+    what = f"{sizes[0]:,} x {sizes[1]:,} = {n_configs:,} configurations of the {model.name} model"
+    if available is not None and memory > available:
+        raise FlexredValueError(
+            f"the grid is too large for this machine: {what} need about {_gib(memory)} of memory "
+            f"(available: {_gib(available)}); use a coarser grid or split the sweep into parts"
+        )
+    if out is not None:
+        import shutil
+        from pathlib import Path
+
+        directory = Path(out).parent
+        while not directory.exists() and directory != directory.parent:
+            directory = directory.parent
+        try:
+            free = shutil.disk_usage(directory).free
+        except OSError:
+            return
+        if disk > free:
+            raise FlexredValueError(
+                f"the grid is too large for the disk: {what} need about {_gib(disk)} in {str(directory)!r} (chunk files "
+                f"and the final file; free: {_gib(free)}); use a coarser grid, split the sweep or choose another --out"
+            )

@@ -1,30 +1,47 @@
-"""Storage of sweep results: atomic chunk files while running, one NetCDF file at the end.
+"""Storage of sweep results while running: atomic, checksummed chunk files in ``<out>.partial/``.
 
 While a sweep runs, every finished chunk of configurations goes into its own file in the
 sidecar directory ``<out>.partial/`` (``chunk_00012.npz``), written to a temporary name and moved
 into place with :func:`os.replace`, so a file either exists completely or not at all, whatever
 moment the process is killed. ``manifest.json`` in the same directory records the sweep's
-fingerprint and chunking. At the end the chunks are merged into ``<out>`` (written the same
-atomic way) and the sidecar directory is removed.
+fingerprint and chunking; ``chunks.sha256`` (the format of ``sha256sum``, one line appended per
+chunk before the chunk is moved into place) records the SHA-256 of every chunk file. A chunk whose
+file does not match its recorded digest (damaged, truncated, altered, or without a digest) is
+reported and computed again; a directory without this sweep's manifest is never adopted, and
+removing the directory at the end deletes only the files the sweep writes there.
 
-NetCDF has no complex type; complex variables (poles) are written with an extra trailing
-dimension ``complex_part = ["real", "imag"]`` and the attribute ``flexred_complex = 1``;
-:func:`open_sweep` turns them back into complex variables (bit for bit).
+The final NetCDF file is written by :mod:`flexred.reduction.sweep_netcdf`; :func:`open_sweep`,
+:func:`write_dataset`, :func:`read_fingerprint`, :func:`encode_complex` and
+:func:`decode_complex` are re-exported from there.
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 import os
-import shutil
+import re
+import socket
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from flexred.models.errors import FlexredValueError, SweepMismatchError
+from flexred.models.errors import FlexredError, SweepMismatchError
+from flexred.reduction.sweep_netcdf import (
+    COMPLEX_DIM,
+    decode_complex,
+    encode_complex,
+    netcdf_engine,
+    open_sweep,
+    read_fingerprint,
+    write_dataset,
+)
 
 __all__ = [
     "ChunkStore",
+    "DamagedChunkError",
     "partial_dir_for",
     "write_dataset",
     "open_sweep",
@@ -33,12 +50,18 @@ __all__ = [
     "decode_complex",
     "netcdf_engine",
     "remove_stale_temporaries",
-    "finished_output",
-    "open_store",
+    "COMPLEX_DIM",
+    "temporary_name",
 ]
 
 MANIFEST = "manifest.json"
-COMPLEX_DIM = "complex_part"
+DIGESTS = "chunks.sha256"
+_CHUNK_RE = re.compile(r"^chunk_(\d{5,})\.npz$")
+_TMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<host>[^.]+)\.(?P<pid>\d+)\.tmp$")
+
+
+class DamagedChunkError(FlexredError, RuntimeError):
+    """A chunk file changed after it was checked (its SHA-256 no longer matches)."""
 
 
 def partial_dir_for(out: str | os.PathLike) -> Path:
@@ -47,13 +70,62 @@ def partial_dir_for(out: str | os.PathLike) -> Path:
     return out.with_name(out.name + ".partial")
 
 
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9_-]", "_", socket.gethostname()) or "host"
+
+
+def temporary_name(path: Path) -> Path:
+    """``.<name>.<host>.<pid>.tmp`` beside ``path``: the temporary file this process writes for it."""
+    return path.with_name(f".{path.name}.{_host()}.{os.getpid()}.tmp")
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    try:  # a zombie is dead
+        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
+
+
+def _is_stale(tmp: Path) -> bool:
+    """Whether a temporary file was left by a process of this host that no longer runs."""
+    match = _TMP_RE.match(tmp.name)
+    if match is None:
+        return False
+    return match["host"] == _host() and not _pid_alive(int(match["pid"]))
+
+
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    tmp = temporary_name(path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def remove_stale_temporaries(path: str | os.PathLike) -> int:
+    """Delete ``.<name>.<host>.<pid>.tmp`` files of ``path`` whose writer (on this host) has ended.
+
+    Returns the number deleted; files of live processes and of other hosts are left alone.
+    """
+    path = Path(path)
+    count = 0
+    for tmp in path.parent.glob(f".{path.name}.*.tmp"):
+        if _is_stale(tmp):
+            tmp.unlink(missing_ok=True)
+            count += 1
+    return count
 
 
 class ChunkStore:
@@ -63,13 +135,19 @@ class ChunkStore:
     ----------
     directory : path
         ``<out>.partial``.
+    report : callable, optional
+        Called with one line of text for every damaged chunk found (default: :func:`warnings.warn`).
     """
 
-    def __init__(self, directory: str | os.PathLike):
+    def __init__(self, directory: str | os.PathLike, report: Callable[[str], None] | None = None):
         self.directory = Path(directory)
+        self.report = report
+        self._digests: dict[int, str] | None = None
 
     def chunk_path(self, chunk_id: int) -> Path:
         return self.directory / f"chunk_{chunk_id:05d}.npz"
+
+    # ---------------------------------------------------------------- manifest
 
     def open(self, fingerprint: str, info: dict) -> dict:
         """Create the directory and manifest, or check an existing manifest; return it.
@@ -77,10 +155,22 @@ class ChunkStore:
         Raises
         ------
         SweepMismatchError
-            The directory holds chunks of a different sweep (another fingerprint).
+            The directory holds chunks of a different sweep (another fingerprint), or it exists
+            without a readable manifest (it was not written by a sweep: never adopted), or
+            ``<out>.partial`` is not a directory.
         """
         manifest_path = self.directory / MANIFEST
-        if manifest_path.exists():
+        if self.directory.exists() or self.directory.is_symlink():
+            if not self.directory.is_dir():
+                raise SweepMismatchError(
+                    f"{str(self.directory)!r} exists and is not a directory; the sweep keeps its partial results "
+                    "there: move it away or choose another --out"
+                )
+            if not manifest_path.is_file():
+                raise SweepMismatchError(
+                    f"the directory {str(self.directory)!r} exists but holds no sweep manifest ({MANIFEST}), so it was "
+                    "not written by a flexred sweep; it is left untouched: move it away or choose another --out"
+                )
             try:
                 manifest = json.loads(manifest_path.read_text())
             except (OSError, ValueError) as exc:
@@ -88,172 +178,144 @@ class ChunkStore:
                     f"the partial-results directory {str(self.directory)!r} has an unreadable manifest ({exc}); "
                     "remove the directory to start this sweep afresh"
                 ) from exc
-            if manifest.get("fingerprint") != fingerprint:
+            if not isinstance(manifest, dict) or manifest.get("fingerprint") != fingerprint:
+                theirs = manifest.get("fingerprint") if isinstance(manifest, dict) else None
+                description = manifest.get("description", "?") if isinstance(manifest, dict) else "?"
                 raise SweepMismatchError(
                     f"the partial-results directory {str(self.directory)!r} belongs to a different sweep "
-                    f"(fingerprint {manifest.get('fingerprint')!r}, this sweep {fingerprint!r}: "
-                    f"{manifest.get('description', '?')}); use another --out, or remove the directory"
+                    f"(fingerprint {theirs!r}, this sweep {fingerprint!r}: {description}); use another --out, "
+                    "or remove the directory"
                 )
             return manifest
-        self.directory.mkdir(parents=True, exist_ok=True)
+        self.directory.mkdir(parents=True)
         manifest = {"fingerprint": fingerprint, **info}
         _atomic_write_bytes(manifest_path, json.dumps(manifest, indent=1, sort_keys=True).encode())
         return manifest
 
+    # ---------------------------------------------------------------- digests
+
+    def _read_digests(self) -> dict[int, str]:
+        """Chunk id -> recorded SHA-256 (the last line for a chunk wins; malformed lines are ignored)."""
+        digests: dict[int, str] = {}
+        try:
+            text = (self.directory / DIGESTS).read_text(encoding="ascii", errors="replace")
+        except FileNotFoundError:
+            return digests
+        for line in text.splitlines():
+            parts = line.split()
+            if len(parts) != 2 or len(parts[0]) != 64:
+                continue
+            match = _CHUNK_RE.match(parts[1].lstrip("*"))
+            if match is not None:
+                digests[int(match[1])] = parts[0].lower()
+        return digests
+
+    def _record_digest(self, chunk_id: int, digest: str) -> None:
+        line = f"{digest}  {self.chunk_path(chunk_id).name}\n".encode("ascii")
+        with open(self.directory / DIGESTS, "ab") as fh:
+            fh.write(line)
+            fh.flush()
+            os.fsync(fh.fileno())
+        if self._digests is not None:
+            self._digests[chunk_id] = digest
+
+    def _say(self, text: str) -> None:
+        if self.report is not None:
+            self.report(text)
+        else:
+            import warnings
+
+            warnings.warn(text, RuntimeWarning, stacklevel=3)
+
+    # ---------------------------------------------------------------- chunks
+
     def remove_temporary_files(self) -> int:
-        """Delete temporary files left by a killed writer; returns how many."""
+        """Delete temporary files left by killed writers (only of processes that have ended)."""
         count = 0
         for path in self.directory.glob(".*.tmp"):
-            path.unlink(missing_ok=True)
-            count += 1
+            if _is_stale(path):
+                path.unlink(missing_ok=True)
+                count += 1
         return count
 
-    def done_chunks(self) -> set[int]:
-        """Ids of the chunks that are completely written (temporary files are ignored)."""
+    def done_chunks(self, n_chunks: int | None = None) -> set[int]:
+        """Ids of the chunks that are completely written and match their recorded SHA-256.
+
+        A chunk file that does not match (or has no recorded digest, or an id ``>= n_chunks``)
+        is reported in one line, deleted (it is the sweep's own file) and will be computed again.
+        """
+        self._digests = self._read_digests()
         done = set()
-        for path in self.directory.glob("chunk_*.npz"):
-            try:
-                done.add(int(path.stem.split("_")[1]))
-            except ValueError:
+        for path in sorted(self.directory.glob("chunk_*.npz")):
+            match = _CHUNK_RE.match(path.name)
+            if match is None:
                 continue
+            chunk_id = int(match[1])
+            expected = self._digests.get(chunk_id)
+            try:
+                actual = hashlib.sha256(path.read_bytes()).hexdigest()
+            except OSError as exc:
+                actual, expected = f"unreadable ({exc.strerror})", expected or ""
+            if n_chunks is not None and chunk_id >= n_chunks:
+                problem = f"is not a chunk of this sweep (it has {n_chunks} chunks)"
+            elif expected is None:
+                problem = "has no recorded SHA-256"
+            elif actual != expected:
+                problem = "does not match its recorded SHA-256 (damaged or altered)"
+            else:
+                done.add(chunk_id)
+                continue
+            self._say(f"flexred sweep: chunk file {path} {problem}; computing it again")
+            path.unlink(missing_ok=True)
         return done
 
     def write_chunk(self, chunk_id: int, arrays: dict[str, np.ndarray]) -> None:
-        """Write one chunk atomically (temporary file, fsync, :func:`os.replace`)."""
-        import io
-
+        """Write one chunk: its SHA-256 appended to ``chunks.sha256``, then the file atomically
+        (temporary file, fsync, :func:`os.replace`)."""
         buffer = io.BytesIO()
         np.savez(buffer, **arrays)
-        _atomic_write_bytes(self.chunk_path(chunk_id), buffer.getvalue())
+        data = buffer.getvalue()
+        self._record_digest(chunk_id, hashlib.sha256(data).hexdigest())
+        _atomic_write_bytes(self.chunk_path(chunk_id), data)
 
     def read_chunk(self, chunk_id: int) -> dict[str, np.ndarray]:
-        with np.load(self.chunk_path(chunk_id), allow_pickle=False) as data:
-            return {name: data[name] for name in data.files}
+        """The arrays of one chunk, checked against its recorded SHA-256.
 
-    def remove(self) -> None:
-        shutil.rmtree(self.directory, ignore_errors=True)
+        Raises
+        ------
+        DamagedChunkError
+            The file changed since the sweep checked it (or cannot be read as a chunk).
+        """
+        if self._digests is None:
+            self._digests = self._read_digests()
+        path = self.chunk_path(chunk_id)
+        data = path.read_bytes()
+        if hashlib.sha256(data).hexdigest() != self._digests.get(chunk_id):
+            raise DamagedChunkError(
+                f"chunk file {path} changed while the sweep ran (SHA-256 mismatch); run the same command again: "
+                "it computes that chunk again"
+            )
+        try:
+            with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+                return {name: npz[name] for name in npz.files}
+        except (ValueError, OSError, EOFError, KeyError) as exc:  # pragma: no cover - digest matched
+            raise DamagedChunkError(f"chunk file {path} cannot be read ({exc})") from exc
 
-
-def netcdf_engine() -> str:
-    """The xarray engine used for sweep files: ``"netcdf4"`` (a declared dependency).
-
-    Files are NetCDF-4/HDF5. The engine is fixed rather than picked from what happens to be
-    installed, so that every machine writes and reads sweep files the same way.
-    """
-    return "netcdf4"
-
-
-def encode_complex(ds):
-    """Replace complex variables by real ones with a trailing ``complex_part`` dimension."""
-    import xarray as xr
-
-    out = ds.copy()
-    for name, var in ds.data_vars.items():
-        if np.iscomplexobj(var.values):
-            stacked = np.stack([var.values.real, var.values.imag], axis=-1)
-            attrs = dict(var.attrs, flexred_complex=1)
-            out[name] = xr.Variable(var.dims + (COMPLEX_DIM,), stacked, attrs)
-    if COMPLEX_DIM in out.dims:
-        out = out.assign_coords({COMPLEX_DIM: ["real", "imag"]})
-    return out
-
-
-def decode_complex(ds):
-    """Inverse of :func:`encode_complex`."""
-    import xarray as xr
-
-    out = ds.copy()
-    for name, var in ds.data_vars.items():
-        if var.attrs.get("flexred_complex") == 1 and var.dims and var.dims[-1] == COMPLEX_DIM:
-            values = var.values[..., 0] + 1j * var.values[..., 1]
-            attrs = {k: v for k, v in var.attrs.items() if k != "flexred_complex"}
-            out[name] = xr.Variable(var.dims[:-1], values, attrs)
-    if COMPLEX_DIM in out.coords:
-        out = out.drop_vars(COMPLEX_DIM)
-    return out
-
-
-def remove_stale_temporaries(path: str | os.PathLike) -> None:
-    """Delete ``.<name>.<pid>.tmp`` files of ``path`` left by a writer that was killed."""
-    path = Path(path)
-    for tmp in path.parent.glob(f".{path.name}.*.tmp"):
-        tmp.unlink(missing_ok=True)
-
-
-def write_dataset(ds, path: str | os.PathLike) -> None:
-    """Write a sweep dataset to NetCDF-4 (engine :func:`netcdf_engine`) atomically."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    encoded = encode_complex(ds)
-    encoding = {name: {"zlib": True, "complevel": 1} for name, v in encoded.data_vars.items() if v.dtype.kind == "f"}
-    encoded.to_netcdf(tmp, engine=netcdf_engine(), encoding=encoding, format="NETCDF4")
-    os.replace(tmp, path)
-
-
-def open_sweep(path: str | os.PathLike):
-    """Open a sweep NetCDF file (complex variables restored), fully loaded into memory.
-
-    Raises
-    ------
-    FlexredValueError
-        The file does not exist or is not a flexred sweep file.
-    """
-    import xarray as xr
-
-    path = Path(path)
-    if not path.is_file():
-        raise FlexredValueError(f"sweep file {str(path)!r} does not exist")
-    try:
-        with xr.open_dataset(path, engine=netcdf_engine()) as ds:
-            loaded = ds.load()
-    except (OSError, ValueError) as exc:
-        raise FlexredValueError(f"{str(path)!r} is not a readable NetCDF file: {exc}") from exc
-    if "fingerprint" not in loaded.attrs:
-        raise FlexredValueError(f"{str(path)!r} is not a flexred sweep file (no 'fingerprint' attribute)")
-    return decode_complex(loaded)
-
-
-def read_fingerprint(path: str | os.PathLike) -> str | None:
-    """The ``fingerprint`` attribute of an existing output file, or None if it has none."""
-    import xarray as xr
-
-    try:
-        with xr.open_dataset(path, engine=netcdf_engine()) as ds:
-            return ds.attrs.get("fingerprint")
-    except (OSError, ValueError):
-        return None
-
-
-def finished_output(out: str | os.PathLike, fingerprint: str, description: str) -> bool:
-    """Whether ``out`` already holds the sweep with ``fingerprint`` (False: it does not exist).
-
-    Raises
-    ------
-    SweepMismatchError
-        ``out`` exists and is not this sweep's file.
-    """
-    out_path = Path(out)
-    if not out_path.exists():
-        return False
-    existing = read_fingerprint(out_path)
-    if existing != fingerprint:
-        what = "is not a flexred sweep file" if existing is None else f"belongs to a different sweep (fingerprint {existing})"
-        raise SweepMismatchError(
-            f"output file {str(out_path)!r} exists and {what}; this sweep ({description}) has fingerprint "
-            f"{fingerprint}. Choose another --out or remove the file"
-        )
-    if partial_dir_for(out_path).exists():  # killed after the final replace, before the clean-up
-        ChunkStore(partial_dir_for(out_path)).remove()
-    return True
-
-
-def open_store(out: str | os.PathLike, fingerprint: str, description: str, chunk_size: int, n_configs: int):
-    """Open (or start) the chunk store of ``out``; returns ``(store, chunk_size, done chunk ids)``.
-
-    A resumed sweep keeps the chunk size it started with (from the manifest).
-    """
-    store = ChunkStore(partial_dir_for(out))
-    manifest = store.open(fingerprint, {"description": description, "chunk_size": chunk_size, "n_configs": n_configs})
-    store.remove_temporary_files()
-    remove_stale_temporaries(out)
-    return store, int(manifest["chunk_size"]), store.done_chunks()
+    def remove(self) -> list[Path]:
+        """Delete the files the sweep writes here (manifest, digests, chunks, its stale temporary
+        files), then the directory if it is empty; returns the other entries, left untouched."""
+        if not self.directory.is_dir():
+            return []
+        left = []
+        for path in self.directory.iterdir():
+            ours = path.name in (MANIFEST, DIGESTS) or _CHUNK_RE.match(path.name) or (path.suffix == ".tmp" and _is_stale(path))
+            if ours and path.is_file() and not path.is_symlink():
+                path.unlink(missing_ok=True)
+            else:
+                left.append(path)
+        if not left:
+            try:
+                self.directory.rmdir()
+            except OSError:
+                pass
+        return left

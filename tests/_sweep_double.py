@@ -64,3 +64,22 @@ def reference_statespace(M, K, B, C):
     Minv_B = np.linalg.solve(M, B)
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv_K, np.zeros((n, n))]])
     return A, np.vstack([np.zeros_like(B), Minv_B]), np.hstack([C, np.zeros((C.shape[0], n))])
+
+
+def load_generated(name: str):
+    """``flexred.codegen.load(name)``, skipping the calling test only when no C compiler exists.
+
+    ``load`` falls back to casadi's own evaluation when it cannot compile, so it raises
+    :class:`flexred.codegen.compiler.CompilerUnavailableError` only where a compiled library is
+    demanded; that is the one case a test may skip. Any other failure (a broken derivation, a
+    corrupt cache, a bug) propagates and fails the test.
+    """
+    import pytest
+
+    from flexred import codegen
+    from flexred.codegen.compiler import CompilerUnavailableError
+
+    try:
+        return codegen.load(name)
+    except CompilerUnavailableError as exc:
+        pytest.skip(f"no C compiler for the generated {name} model: {exc}")

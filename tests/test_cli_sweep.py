@@ -11,21 +11,16 @@ import pytest
 
 from flexred.reduction.cli import main
 
-
-def _radial_available() -> bool:
-    try:
-        from flexred import codegen
-
-        codegen.load("radial")
-        from flexred.reduction.sweep import _default_parameters
-
-        _default_parameters(codegen.load("radial"))
-    except Exception:  # noqa: BLE001 - any failure means: the generated model is not there yet
-        return False
-    return True
+from _sweep_double import load_generated
 
 
-needs_radial = pytest.mark.skipif(not _radial_available(), reason="the generated radial model (codegen/models) is not available")
+@pytest.fixture(scope="module")
+def radial_model():
+    """The generated radial model; the test is skipped only when no C compiler exists (any other failure fails)."""
+    return load_generated("radial")
+
+
+needs_radial = pytest.mark.usefixtures("radial_model")
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:

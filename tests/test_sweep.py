@@ -520,3 +520,30 @@ def test_dc_correction_with_a_method_without_one_is_refused(double):
         sweep(double, theta2=[0.0], theta3=[0.0], method="shifted_bt", dc_correction=True, progress=False)
     with pytest.raises(FlexredTypeError, match="dc_correction must be True or False, got str 'yes'"):
         sweep(double, theta2=[0.0], theta3=[0.0], dc_correction="yes", progress=False)
+
+
+# ------------------------------------------------------------------ tests that could not fail (issue 8, item 9)
+
+
+def test_generated_model_tests_skip_only_without_a_c_compiler(monkeypatch):
+    """``load_generated`` (used by test_cli_sweep, test_sweep_resume, test_sweep_dask) skips on
+    CompilerUnavailableError only; every other failure of ``codegen.load`` reaches the test."""
+    from flexred import codegen
+    from flexred.codegen.compiler import CompilerUnavailableError
+    from flexred.models.errors import CacheError
+
+    from _sweep_double import load_generated
+
+    def raising(error):
+        def load(name, *args, **kwargs):
+            raise error
+
+        return load
+
+    monkeypatch.setattr(codegen, "load", raising(CompilerUnavailableError("no C compiler found on PATH")))
+    with pytest.raises(pytest.skip.Exception, match="no C compiler"):
+        load_generated("radial")
+    for error in (CacheError("corrupt cache entry"), FlexredValueError("bad derivation"), RuntimeError("bug")):
+        monkeypatch.setattr(codegen, "load", raising(error))
+        with pytest.raises(type(error), match=str(error)):
+            load_generated("radial")

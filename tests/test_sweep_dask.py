@@ -8,7 +8,7 @@ import pytest
 from flexred.models.errors import FlexredValueError
 from flexred.reduction.sweep import sweep
 
-from _sweep_double import RadialDouble
+from _sweep_double import RadialDouble, load_generated
 
 distributed = pytest.importorskip("distributed")
 
@@ -49,12 +49,7 @@ def test_dask_without_scheduler_is_a_clear_error():
 
 
 def test_cli_scheduler_option_runs_on_the_cluster(cluster, tmp_path, capsys):
-    try:
-        from flexred import codegen
-
-        codegen.load("radial")
-    except Exception:  # noqa: BLE001 - the generated model is not there yet
-        pytest.skip("the generated radial model is not available")
+    load_generated("radial")  # skips only when no C compiler exists; any other failure fails
     from flexred.reduction.cli import main
     from flexred.reduction.sweep_store import open_sweep
 

@@ -21,7 +21,7 @@ from flexred.models.errors import SweepMismatchError
 from flexred.reduction.sweep import CHUNK_DELAY_ENV, sweep
 from flexred.reduction.sweep_store import ChunkStore, open_sweep, partial_dir_for
 
-from _sweep_double import RadialDouble
+from _sweep_double import RadialDouble, load_generated
 
 TESTS = Path(__file__).resolve().parent
 GRID = dict(theta2="0:90:4", theta3="0:180:25", order=6, shift=0.3, method="shifted_bt")  # 100 configurations
@@ -30,7 +30,7 @@ CHUNK = 8  # -> 13 chunks
 SCRIPT = f"""
 import sys
 sys.path.insert(0, {str(TESTS)!r})
-from _sweep_double import RadialDouble
+from _sweep_double import RadialDouble, load_generated
 from flexred.reduction.sweep import sweep
 sweep(RadialDouble(), theta2={GRID['theta2']!r}, theta3={GRID['theta3']!r}, order={GRID['order']},
       shift={GRID['shift']}, method={GRID['method']!r}, out=sys.argv[1], chunk_size={CHUNK}, executor="serial", progress=False)
@@ -77,20 +77,9 @@ def reference(tmp_path_factory):
     return sweep(RadialDouble(), out=out, chunk_size=CHUNK, progress=False, executor="serial", **GRID)
 
 
-def _radial_available() -> bool:
-    try:
-        from flexred import codegen
-
-        codegen.load("radial")
-    except Exception:  # noqa: BLE001 - the generated model is not there yet
-        return False
-    return True
-
-
 @pytest.fixture(scope="module")
 def cli_reference(tmp_path_factory):
-    if not _radial_available():
-        pytest.skip("the generated radial model is not available")
+    load_generated("radial")  # skips only when no C compiler exists; any other failure fails
     out = tmp_path_factory.mktemp("cliref") / "ref.nc"
     proc = _start(out, delay=None, runner="cli")
     _, err = proc.communicate(timeout=120)
