@@ -22,7 +22,8 @@ from typing import Any
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError
 
-__all__ = ["EXECUTORS", "Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "get_executor", "local_cores"]
+__all__ = ["EXECUTORS", "Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "get_executor", "local_cores",
+           "worker_initializer"]
 
 
 def local_cores() -> int:
@@ -47,8 +48,15 @@ class Executor:
     def __enter__(self) -> "Executor":
         return self
 
-    def __exit__(self, *exc) -> None:
+    def abort(self) -> None:
+        """Stop at once: cancel pending work, end workers without waiting (idempotent)."""
         self.close()
+
+    def __exit__(self, exc_type, *exc) -> None:
+        if exc_type is None:
+            self.close()
+        else:  # an error or an interrupt: do not wait for running tasks
+            self.abort()
 
 
 class SerialExecutor(Executor):
@@ -59,6 +67,55 @@ class SerialExecutor(Executor):
     def run(self, fn, tasks):
         for index, task in enumerate(tasks):
             yield index, fn(task)
+
+
+#: seconds between two checks of a worker that its parent still lives
+WATCHDOG_SECONDS = 0.5
+
+
+def _set_parent_death_signal() -> None:
+    """Linux: have the kernel send SIGKILL to this process when its parent ends (prctl)."""
+    import ctypes
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):  # pragma: no cover - no prctl: the watchdog alone
+        pass
+
+
+def _watch_parent(parent: int) -> None:
+    import time
+
+    while True:
+        if os.getppid() != parent:
+            os._exit(1)
+        time.sleep(WATCHDOG_SECONDS)
+
+
+def worker_initializer(parent: int) -> None:
+    """Set up a worker process: it dies with its parent, and leaves Ctrl-C to the parent.
+
+    The kernel's parent-death signal (Linux) kills the worker the moment its parent ends, however
+    it ends (SIGKILL included); a watchdog thread checks the parent pid as well, for other systems
+    and for a parent that died before the signal was set. SIGINT is ignored (a Ctrl-C in the
+    terminal reaches the whole process group; the parent handles it and ends the workers), and
+    SIGTERM gets its default action.
+    """
+    import signal
+    import threading
+
+    _set_parent_death_signal()
+    if os.getppid() != parent:
+        os._exit(1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threading.Thread(target=_watch_parent, args=(parent,), name="flexred-parent-watchdog", daemon=True).start()
 
 
 class ProcessExecutor(Executor):
@@ -84,7 +141,10 @@ class ProcessExecutor(Executor):
 
         methods = multiprocessing.get_all_start_methods()
         context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-        self._pool = ProcessPoolExecutor(max_workers=min(self.max_workers, max(1, len(tasks))), mp_context=context)
+        self._pool = ProcessPoolExecutor(
+            max_workers=min(self.max_workers, max(1, len(tasks))), mp_context=context,
+            initializer=worker_initializer, initargs=(os.getpid(),),
+        )  # fmt: skip
         futures = {self._pool.submit(fn, task): index for index, task in enumerate(tasks)}
         for future in as_completed(futures):
             yield futures[future], future.result()
@@ -93,6 +153,22 @@ class ProcessExecutor(Executor):
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+
+    def abort(self) -> None:
+        """Cancel pending tasks and terminate the workers (SIGTERM, then SIGKILL after 1 s)."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        processes = list(getattr(pool, "_processes", {}).values())  # the pool's own record of its workers
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+        for process in processes:
+            process.join(timeout=1.0)
+            if process.is_alive():
+                process.kill()
+                process.join(timeout=1.0)
 
 
 class DaskExecutor(Executor):

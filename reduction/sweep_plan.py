@@ -25,6 +25,15 @@ from flexred.reduction.sweep_grid import SweepSpec
 #: models the sweep knows by name (see :func:`flexred.codegen.load`)
 MODEL_NAMES = ("radial", "tangential", "coupled", "full13")
 
+#: shifts a sweep accepts [1/time unit of the model]: outside, the shifted Gramians of the bundled
+#: (normalized, frequencies ~1-100) models lose all digits (1e-300 and 1e300 made the SVD fail,
+#: 1e4 gave a reduced pole at +4456)
+SHIFT_RANGE = (1e-6, 1e3)
+#: the longest step-response horizon [time unit of the model] (1e6 gave NaN step errors)
+HORIZON_MAX = 1e4
+#: the most samples of a step response
+N_TIME_MAX = 1_000_000
+
 #: the method a sweep uses unless told otherwise: structure preserving, marginally stable by
 #: construction (the report's ``shifted_bt`` is one argument away)
 DEFAULT_METHOD = "structure_bt"
@@ -260,11 +269,24 @@ def check_settings(
     if isinstance(theta1, bool) or not isinstance(theta1, numbers.Real) or not math.isfinite(float(theta1)):
         raise FlexredValueError(f"theta1 must be one finite angle [deg], got {theta1!r}")
     shift = check_positive_real(shift, "shift")
+    if not SHIFT_RANGE[0] <= shift <= SHIFT_RANGE[1]:
+        raise FlexredValueError(
+            f"shift = {shift:g} is outside the range {SHIFT_RANGE[0]:g} <= shift <= {SHIFT_RANGE[1]:g} [1/time unit of the "
+            "model] the sweep accepts (beyond it the shifted Gramians lose all digits: no trustworthy reduction)"
+        )
     if horizon is not None:
         horizon = check_positive_real(horizon, "horizon")
+        if horizon > HORIZON_MAX:
+            raise FlexredValueError(
+                f"horizon = {horizon:g} is above the largest horizon the sweep accepts, {HORIZON_MAX:g} [time unit of the "
+                "model] (longer step responses overflow or are sampled too coarsely); give 0 < horizon <= "
+                f"{HORIZON_MAX:g}, or no step errors (horizon=None, --no-step-error)"
+            )
     if certificate and horizon is None:
         raise FlexredValueError("certificate=True needs a horizon (the certificate bounds the step error on [0, horizon])")
     n_time = check_integer(n_time, "n_time", minimum=2)
+    if n_time > N_TIME_MAX:
+        raise FlexredValueError(f"n_time = {n_time} is above {N_TIME_MAX}; give 2 <= n_time <= {N_TIME_MAX}")
     chunk_size = check_integer(chunk_size, "chunk_size")
     if order is not None and tol is not None:
         raise FlexredValueError(f"give either order ({order!r}) or tol ({tol!r}), not both")
@@ -472,12 +494,6 @@ def check_resources(model, theta2: Any, theta3: Any, settings: dict, out) -> Non
         exceeds the available memory (the free space where ``out`` goes).
     """
     sizes = (axis_size(theta2), axis_size(theta3))
-    for name, size in zip(("theta2", "theta3"), sizes):
-        if size is not None and size > MAX_AXIS_COUNT:
-            raise FlexredValueError(
-                f"{name} has {size:,} angles; at most {MAX_AXIS_COUNT:,} per axis are allowed (the axis alone would "
-                f"take {_gib(size * 8 * 3)}); use a coarser grid or split the sweep"
-            )
     if any(size is None or size < 1 for size in sizes):
         return  # malformed: parse_axis says why
     n_configs = sizes[0] * sizes[1]
@@ -487,6 +503,13 @@ def check_resources(model, theta2: Any, theta3: Any, settings: dict, out) -> Non
     memory, disk = estimate_resources(n_configs, n, m, p, r_max, out is not None)
     available = _available_memory()
     what = f"{sizes[0]:,} x {sizes[1]:,} = {n_configs:,} configurations of the {model.name} model"
+    for name, size in zip(("theta2", "theta3"), sizes):
+        if size > MAX_AXIS_COUNT and not (available is not None and memory > available):
+            raise FlexredValueError(
+                f"{name} has {size:,} angles; at most {MAX_AXIS_COUNT:,} per axis are allowed (the axis alone would "
+                f"take {_gib(size * 8 * 3)}; the sweep of {what} about {_gib(memory)} of memory); use a coarser grid "
+                "or split the sweep"
+            )
     if available is not None and memory > available:
         raise FlexredValueError(
             f"the grid is too large for this machine: {what} need about {_gib(memory)} of memory "

@@ -57,7 +57,7 @@ __all__ = [
 MANIFEST = "manifest.json"
 DIGESTS = "chunks.sha256"
 _CHUNK_RE = re.compile(r"^chunk_(\d{5,})\.npz$")
-_TMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<host>[^.]+)\.(?P<pid>\d+)\.tmp$")
+_TMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<host>[^.]+)\.(?P<pid>\d+)\.tmp(\.png)?$")
 
 
 class DamagedChunkError(FlexredError, RuntimeError):
@@ -121,7 +121,7 @@ def remove_stale_temporaries(path: str | os.PathLike) -> int:
     """
     path = Path(path)
     count = 0
-    for tmp in path.parent.glob(f".{path.name}.*.tmp"):
+    for tmp in [*path.parent.glob(f".{path.name}.*.tmp"), *path.with_suffix(".png").parent.glob(f".{path.with_suffix('.png').name}.*.tmp.png")]:
         if _is_stale(tmp):
             tmp.unlink(missing_ok=True)
             count += 1

@@ -65,9 +65,42 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args.handler(args) or 0)
-    except FlexredError as exc:
-        print(f"flexred {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    except BrokenPipeError:  # the reader went away (``flexred ... | head``): stop quietly
+        import os
+
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_FAILED
+    except (FlexredError, OSError) as exc:
+        status = exit_status(exc)
+        print(f"flexred {args.command}: error: {one_line(exc)}", file=sys.stderr)
+        return status
+    except KeyboardInterrupt:
+        print(f"flexred {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+#: exit status of bad input (the command line or its files) and of work that failed
+EXIT_BAD_INPUT = 2
+EXIT_FAILED = 1
+
+
+def exit_status(exc: BaseException) -> int:
+    """The exit status for an error: 2 for bad input (FlexredValueError, FlexredTypeError), 1 for
+    failed work (OSError: a file that cannot be written, a full disk; other FlexredErrors)."""
+    if isinstance(exc, FlexredError) and isinstance(exc, (ValueError, TypeError)):
+        return EXIT_BAD_INPUT
+    return EXIT_FAILED
+
+
+def one_line(exc: BaseException) -> str:
+    """The message of an error on one line (an OSError says what and where)."""
+    if isinstance(exc, OSError) and not isinstance(exc, FlexredError) and exc.strerror:
+        where = f": {exc.filename}" if exc.filename else ""
+        text = f"{exc.strerror}{where}"
+    else:
+        text = str(exc) or type(exc).__name__
+    return " ".join(text.split())
 
 
 if __name__ == "__main__":  # pragma: no cover

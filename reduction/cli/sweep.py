@@ -17,7 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from flexred.models.errors import FlexredValueError
+from flexred.models.errors import FlexredError, FlexredValueError
 
 DEFAULT_DIR = "flexred-sweep"
 
@@ -104,13 +104,155 @@ def _parameters(model_name: str, overrides: dict[str, float]):
     return values
 
 
+#: marker (PNG text chunk) of the summary figures ``flexred sweep`` writes; only such a file is replaced
+PNG_MARKER_KEY = "flexred"
+PNG_MARKER_TEXT = "flexred sweep summary figure"
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _png_chunks(data: bytes):
+    position = len(_PNG_SIGNATURE)
+    while position + 8 <= len(data):
+        length = int.from_bytes(data[position : position + 4], "big")
+        kind = data[position + 4 : position + 8]
+        yield kind, data[position + 8 : position + 8 + length], position
+        position += 12 + length
+        if kind == b"IEND":
+            return
+
+
+def written_by_flexred(path: Path) -> bool:
+    """Whether ``path`` is a PNG carrying the marker of :func:`mark_png` (a figure this command wrote)."""
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(1 << 16)
+    except OSError:
+        return False
+    if not data.startswith(_PNG_SIGNATURE):
+        return False
+    wanted = PNG_MARKER_KEY.encode() + b"\0" + PNG_MARKER_TEXT.encode()
+    return any(kind == b"tEXt" and body == wanted for kind, body, _ in _png_chunks(data))
+
+
+def mark_png(path: Path) -> None:
+    """Insert the flexred text chunk after the PNG header chunk of ``path`` (rewritten in place)."""
+    import zlib
+
+    data = path.read_bytes()
+    ihdr_end = len(_PNG_SIGNATURE) + 12 + int.from_bytes(data[8:12], "big")
+    body = b"tEXt" + PNG_MARKER_KEY.encode() + b"\0" + PNG_MARKER_TEXT.encode()
+    chunk = (len(body) - 4).to_bytes(4, "big") + body + zlib.crc32(body).to_bytes(4, "big")
+    path.write_bytes(data[:ihdr_end] + chunk + data[ihdr_end:])
+
+
+def _plot_path(args: argparse.Namespace, out: Path) -> Path | None:
+    """The summary figure's path, checked before any work: a PNG, never the dataset, never a file
+    this command did not write, in a directory that can hold it."""
+    from flexred.reduction.sweep_output import check_writable_directory
+
+    if args.no_plot:
+        return None
+    plot = Path(args.plot) if args.plot else out.with_suffix(".png")
+    if plot.suffix.lower() != ".png":
+        raise FlexredValueError(f"--plot {str(plot)!r}: the summary figure is a PNG; give a path ending in .png, or --no-plot")
+    if plot.is_dir():
+        raise FlexredValueError(f"--plot {str(plot)!r} is a directory; give a file name ending in .png, or --no-plot")
+    if plot.resolve() == out.resolve():
+        raise FlexredValueError(
+            f"the summary figure {str(plot)!r} would replace the dataset --out {str(out)!r}; give --out a name ending in "
+            ".nc, or --plot OTHER.png, or --no-plot"
+        )
+    if plot.exists() and not written_by_flexred(plot):
+        raise FlexredValueError(
+            f"{str(plot)!r} exists and was not written by flexred sweep; it is left untouched: give --plot OTHER.png or "
+            "--no-plot, or move the file away"
+        )
+    check_writable_directory(plot.parent if str(plot.parent) else Path("."), f"the summary figure {str(plot)!r}")
+    return plot
+
+
+def _write_plot(ds, plot: Path) -> Path:
+    """The summary figure into ``plot`` atomically (temporary PNG, marked, then moved into place)."""
+    import os
+
+    from flexred.reduction.sweep_store import temporary_name
+    from flexred.reduction.sweep_summary import plot_summary
+
+    tmp = temporary_name(plot).with_suffix(".tmp.png")
+    try:
+        plot_summary(ds, tmp)
+        mark_png(tmp)
+        os.replace(tmp, plot)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return plot
+
+
+def _on_signal(partial: Path, bar: bool):
+    """A handler for SIGINT and SIGTERM: one line saying how to resume, then exit at once
+    (128 + signal number) — whatever the process is doing (workers die with it, temporary files
+    are cleaned by the next run, finished chunks stay)."""
+    import os
+    import signal
+
+    def handler(signum, frame):  # noqa: ARG001 - signal handler signature
+        name = signal.Signals(signum).name
+        text = (f"flexred sweep: interrupted ({name}); the finished chunks are kept in {partial}{os.sep}: run the same "
+                "command again to resume")  # fmt: skip
+        os.write(2, (("\n" if bar else "") + text + "\n").encode())
+        os._exit(128 + signum)
+
+    return handler
+
+
 def run(args: argparse.Namespace) -> int:
-    from flexred.reduction.sweep import plot_summary, summary_lines, sweep
+    import signal
+    import threading
+
+    from flexred.reduction.sweep import summary_lines, sweep
+    from flexred.reduction.sweep_output import check_output_path
+    from flexred.reduction.sweep_store import partial_dir_for
 
     overrides = _parameter_assignments(args.param)
     out = Path(args.out) if args.out else Path(DEFAULT_DIR) / f"{args.model}.nc"
+    plot = _plot_path(args, out)
+    check_output_path(out)
     existed = out.is_file()
-    ds = sweep(
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        handler = _on_signal(partial_dir_for(out), bar=not args.quiet)
+        previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        ds = _sweep(sweep, args, out, overrides)
+        total, failed = int(ds.status.size), int((ds.status.values != 0).sum())
+        if failed == total:
+            raise SweepFailed(
+                f"every configuration failed ({failed} of {total}; {ds.attrs.get('status_meanings', '')}): "
+                f"{ds.attrs.get('first_failure') or 'no reason recorded'}; the dataset is in {out}"
+            )
+        if plot is not None:
+            _write_plot(ds, plot)
+        if not args.quiet:
+            if existed:
+                print(f"{out} already holds this sweep (same fingerprint, content checked); nothing recomputed")
+            for line in summary_lines(ds):
+                print(line)
+            if failed:
+                print(f"first failure: {ds.attrs.get('first_failure', '')}")
+            print(f"dataset: {out}" + (f"\nsummary figure: {plot}" if plot else ""))
+        sys.stdout.flush()
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+    return 0
+
+
+class SweepFailed(FlexredError, RuntimeError):
+    """Every configuration of the sweep failed (exit status 1)."""
+
+
+def _sweep(sweep, args: argparse.Namespace, out: Path, overrides: dict[str, float]):
+    return sweep(
         args.model,
         theta2=args.theta2,
         theta3=args.theta3,
@@ -131,14 +273,3 @@ def run(args: argparse.Namespace) -> int:
         chunk_size=args.chunk_size,
         progress=not args.quiet,
     )
-    plot = None
-    if not args.no_plot:
-        plot = plot_summary(ds, Path(args.plot) if args.plot else out.with_suffix(".png"))
-    if not args.quiet:
-        if existed:
-            print(f"{out} already holds this sweep (same fingerprint); nothing recomputed")
-        for line in summary_lines(ds):
-            print(line)
-        print(f"dataset: {out}" + (f"\nsummary figure: {plot}" if plot else ""))
-    sys.stdout.flush()
-    return 0
