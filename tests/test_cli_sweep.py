@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -42,6 +43,15 @@ def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
         (["--executor", "dask"], "needs scheduler"),
         (["--method", "nope"], "unknown reduction method 'nope'"),
         (["--param", "oops"], "NAME=VALUE"),
+        # extreme settings, refused up front with the allowed range (before: an SVD traceback, a pole
+        # at +4456 with NaN step errors and status 0, NaN with status 0)
+        (["--shift", "1e-300"], "shift = 1e-300 is outside the range 1e-06 <= shift <= 1000"),
+        (["--shift", "1e300"], "shift = 1e+300 is outside the range 1e-06 <= shift <= 1000"),
+        (["--shift", "1e4"], "shift = 10000 is outside the range"),
+        (["--horizon", "1e6"], "horizon = 1e+06 is above the largest horizon the sweep accepts, 10000"),
+        # the grid estimated before any work (before: an attempt to allocate 27.6 GiB)
+        (["--theta2", "0:90:100000000"], "need about 1.02e+03 GiB of memory"),
+        (["--dc-correction", "--method", "shifted_bt"], "dc_correction=True applies to the methods"),
     ],
 )
 def test_bad_input_is_a_clear_error_with_status_2(args, message, capsys, tmp_path):
@@ -181,3 +191,126 @@ def test_progress_bar_on_a_long_sweep_and_quiet_silences_everything(tmp_path):
     assert quiet.returncode == 0, quiet.stderr
     assert quiet.stdout == "" and quiet.stderr == ""
     assert (tmp_path / "quiet.nc").is_file()
+
+
+# ------------------------------------------------------------------ nothing lost, clear errors (issue 8, items 1 and 3)
+
+
+def _main(capsys, *args):
+    status = main(["sweep", "--quiet", "--theta2", "0", "--theta3", "0:180:3", *args])
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return status, err
+
+
+@needs_radial
+def test_the_figure_never_replaces_the_dataset(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    status, err = _main(capsys, "--out", "data.png")
+    assert status == 2 and "would replace the dataset --out 'data.png'" in err
+    assert not (tmp_path / "data.png").exists()
+
+
+@needs_radial
+def test_an_unrelated_png_beside_the_output_is_left_alone(tmp_path, capsys):
+    photo = tmp_path / "r.png"
+    photo.write_bytes(b"\x89PNG\r\n\x1a\n holiday photo")
+    status, err = _main(capsys, "--out", str(tmp_path / "r.nc"))
+    assert status == 2 and "exists and was not written by flexred sweep; it is left untouched" in err
+    assert photo.read_bytes() == b"\x89PNG\r\n\x1a\n holiday photo" and not (tmp_path / "r.nc").exists()
+    assert _main(capsys, "--out", str(tmp_path / "r.nc"), "--plot", str(tmp_path / "summary.png"))[0] == 0
+    from flexred.reduction.cli.sweep import written_by_flexred
+
+    assert written_by_flexred(tmp_path / "summary.png") and not written_by_flexred(photo)
+    again = _main(capsys, "--out", str(tmp_path / "r.nc"), "--plot", str(tmp_path / "summary.png"))  # its own: replaced
+    assert again[0] == 0, again[1]
+
+
+@needs_radial
+@pytest.mark.parametrize(
+    "args, status, message",
+    [
+        (["--plot", "x.pdf"], 2, "the summary figure is a PNG"),
+        (["--plot", "/proc/flexred-x.png"], 1, "cannot write the summary figure '/proc/flexred-x.png' in '/proc'"),
+        (["--no-plot", "--out", "/proc/flexred-x.nc"], 1, "cannot write the sweep output '/proc/flexred-x.nc' in '/proc'"),
+        (["--no-plot", "--out", "afile/x.nc"], 1, "'afile' is a file, not a directory"),
+        (["--plot", "afile/x.png"], 1, "'afile' is a file, not a directory"),
+    ],
+)
+def test_unwritable_outputs_are_refused_before_any_work(args, status, message, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("")
+    got, err = _main(capsys, *[a if a.startswith(("/", "-", "afile")) else str(tmp_path / a) for a in args])
+    assert got == status and err.startswith("flexred sweep: error: ") and message in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.glob("*.nc*")) and not (tmp_path / "flexred-sweep" / "radial.nc").exists()
+
+
+@needs_radial
+def test_read_only_output_directory(tmp_path, capsys, monkeypatch):
+    import errno
+    import pathlib
+
+    target = tmp_path / "ro"
+    if os.geteuid() != 0:  # a real read-only directory (root may write it anyway)
+        target.mkdir(mode=0o555)
+    else:  # simulate the file system refusing, as a read-only mount does
+        original = pathlib.Path.mkdir
+
+        def mkdir(self, *args, **kwargs):
+            if self == target:
+                raise OSError(errno.EROFS, "Read-only file system", str(self))
+            return original(self, *args, **kwargs)
+
+        monkeypatch.setattr(pathlib.Path, "mkdir", mkdir)
+    status, err = _main(capsys, "--out", str(target / "r.nc"))
+    assert status == 1 and "cannot write" in err and ("read-only file system" in err or "permission denied" in err), err
+    assert len(err.strip().splitlines()) == 1
+
+
+@needs_radial
+def test_disk_full_during_chunks_and_during_the_final_write(tmp_path, capsys, monkeypatch):
+    import errno
+
+    import flexred.reduction.sweep_netcdf as netcdf_module
+    import flexred.reduction.sweep_store as store_module
+    from flexred.reduction.sweep_store import partial_dir_for
+
+    out = tmp_path / "r.nc"
+    original = store_module._atomic_write_bytes
+
+    def full(path, data):
+        if path.name.startswith("chunk_00001"):
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        original(path, data)
+
+    monkeypatch.setattr(store_module, "_atomic_write_bytes", full)
+    status, err = _main(capsys, "--out", str(out), "--chunk-size", "1")
+    assert status == 1 and err.strip() == f"flexred sweep: error: No space left on device: {partial_dir_for(out) / 'chunk_00001.npz'}"
+    monkeypatch.undo()
+
+    def full_at_the_end(self, start, arrays):
+        raise OSError(errno.ENOSPC, "No space left on device", str(self.tmp))
+
+    monkeypatch.setattr(netcdf_module.SweepFileWriter, "write", full_at_the_end)
+    status, err = _main(capsys, "--out", str(out), "--chunk-size", "1")
+    assert status == 1 and "No space left on device" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists() and not list(tmp_path.glob(".*.tmp")) and len(list(partial_dir_for(out).glob("chunk_*"))) == 3
+    monkeypatch.undo()
+    assert _main(capsys, "--out", str(out), "--chunk-size", "1", "--no-plot")[0] == 0  # space again: it finishes
+
+
+@needs_radial
+def test_a_sweep_whose_every_configuration_failed_exits_1(tmp_path, capsys):
+    status, err = _main(capsys, "--method", "structure_bt", "--order", "5", "--out", str(tmp_path / "f.nc"))
+    assert status == 1 and "every configuration failed (3 of 3" in err and "order must be even" in err, err
+    assert not (tmp_path / "f.png").exists()
+
+
+@needs_radial
+def test_dc_correction_option_reaches_the_dataset(tmp_path, capsys):
+    from flexred.reduction.sweep_store import open_sweep
+
+    assert _main(capsys, "--dc-correction", "--out", str(tmp_path / "dc.nc"), "--no-plot")[0] == 0
+    ds = open_sweep(tmp_path / "dc.nc")
+    assert ds.attrs["method"] == "structure_bt" and ds.attrs["dc_correction"] == 1 and np.abs(ds.D_r.values).max() > 0
