@@ -54,6 +54,8 @@ WRITE_DELAY_ENV = "FLEXRED_SWEEP_WRITE_DELAY"
 
 #: target size [bytes] of one HDF5 chunk of a grid variable
 _HDF5_CHUNK_BYTES = 1 << 20
+#: the most result bytes the writer buffers before writing them (whole rows where possible)
+WRITE_BUFFER_BYTES = 16 << 20
 
 
 def netcdf_engine() -> str:
@@ -221,6 +223,7 @@ class SweepFileWriter:
         self.attrs = dict(attrs)
         self._digest = _Digest()
         self._next = 0
+        self._buffered, self._pending_bytes, self._pending = 0, 0, {}
         self._delay = float(os.environ.get(WRITE_DELAY_ENV, "0") or 0)
         self._nc = netCDF4.Dataset(self.tmp, "w", format="NETCDF4")
         try:
@@ -290,33 +293,48 @@ class SweepFileWriter:
         """Write configurations ``start, start + 1, ...`` (flat, row-major) of every variable.
 
         Ranges must come in order, without gaps (so the digest follows the file's row order).
+        They are buffered up to :data:`WRITE_BUFFER_BYTES` and written in whole rows of
+        the grid where possible (few, large writes).
         """
-        if start != self._next:
-            raise FlexredError(f"internal error: rows written out of order (expected {self._next}, got {start})")
-        n3 = self.grid_shape[1]
-        count = None
+        if start != self._next + self._buffered:
+            raise FlexredError(f"internal error: rows written out of order (expected {self._next + self._buffered}, got {start})")
+        count = 0
         for name, (var, is_complex) in self._variables.items():
             values = _encode_array(np.asarray(arrays[name])) if is_complex else np.asarray(arrays[name])
             count = values.shape[0]
             self._digest.update(name, values)
-            position = 0
-            while position < count:  # pieces within one theta2 row each
-                flat = start + position
-                i, j = divmod(flat, n3)
-                take = min(count - position, n3 - j)
-                if j == 0 and take == n3 and count - position >= n3:  # whole rows at once
+            self._pending.setdefault(name, []).append(values)
+            self._pending_bytes += values.nbytes
+        self._buffered += count
+        if self._pending_bytes >= WRITE_BUFFER_BYTES:
+            self._flush()
+        if self._delay > 0:
+            time.sleep(self._delay)
+
+    def _flush(self) -> None:
+        if not self._buffered:
+            return
+        n3 = self.grid_shape[1]
+        for name, (var, _) in self._variables.items():
+            values = np.concatenate(self._pending[name]) if len(self._pending[name]) > 1 else self._pending[name][0]
+            count, position, start = values.shape[0], 0, self._next
+            while position < count:  # pieces: the rest of a row, whole rows, the start of a row
+                i, j = divmod(start + position, n3)
+                if j == 0 and count - position >= n3:
                     rows = (count - position) // n3
                     var[i : i + rows] = values[position : position + rows * n3].reshape((rows, n3) + values.shape[1:])
                     position += rows * n3
                 else:
+                    take = min(count - position, n3 - j)
                     var[i, j : j + take] = values[position : position + take]
                     position += take
-        self._next += count or 0
-        if self._delay > 0:
-            time.sleep(self._delay)
+        self._next += self._buffered
+        self._buffered, self._pending_bytes = 0, 0
+        self._pending = {}
 
     def commit(self) -> None:
         """Write the attributes (with ``content_sha256``), close, and move the file into place."""
+        self._flush()
         total = self.grid_shape[0] * self.grid_shape[1]
         if self._next != total:
             raise FlexredError(f"internal error: {self._next} of {total} configurations written")

@@ -212,10 +212,10 @@ class ChunkStore:
 
     def _record_digest(self, chunk_id: int, digest: str) -> None:
         line = f"{digest}  {self.chunk_path(chunk_id).name}\n".encode("ascii")
+        # appended before the chunk is moved into place; not fsync'ed: after a power loss a chunk
+        # without its line is reported and computed again, never trusted
         with open(self.directory / DIGESTS, "ab") as fh:
             fh.write(line)
-            fh.flush()
-            os.fsync(fh.fileno())
         if self._digests is not None:
             self._digests[chunk_id] = digest
 

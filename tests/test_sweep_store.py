@@ -249,3 +249,32 @@ def test_disk_full_while_storing_chunks_keeps_the_finished_ones(tmp_path, monkey
     assert ChunkStore(partial_dir_for(out)).done_chunks() == {0, 1} and not list(tmp_path.glob(".*.tmp"))
     sweep(RadialDouble(), out=out, **GRID)
     assert out.is_file()
+
+
+# ------------------------------------------------------------------ memory (issue 8, item 4)
+
+
+def test_memory_does_not_grow_with_the_results_of_every_configuration(tmp_path, monkeypatch):
+    """tracemalloc peak of a sweep into a file at two grid sizes: the difference per added
+    configuration is what the grid's M and K take with their checks (2 n² floats = 256 B for the
+    4-coordinate double, and a few temporaries of that size while they are evaluated and checked)
+    plus the angles: below the ~1.3 kB of results of one configuration, which are never all held
+    (chunks stream to disk, the final file is written from a bounded buffer; before: results held
+    several times over, about 6 kB per configuration)."""
+    import tracemalloc
+
+    import flexred.reduction.sweep_netcdf as netcdf_module
+
+    monkeypatch.setattr(netcdf_module, "LOAD_LIMIT_BYTES", 0)  # the returned dataset stays on disk
+    monkeypatch.setattr(netcdf_module, "WRITE_BUFFER_BYTES", 64 << 10)
+    kw = dict(GRID, theta2="0:90:4", chunk_size=64)
+    peaks = {}
+    for n3 in (100, 1000):
+        sweep(RadialDouble(), out=tmp_path / f"warm{n3}.nc", **dict(kw, theta3="0:180:3")).close()
+        tracemalloc.start()
+        ds = sweep(RadialDouble(), out=tmp_path / f"m{n3}.nc", **dict(kw, theta3=f"0:180:{n3}"))
+        peaks[n3] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        ds.close()
+    per_config = (peaks[1000] - peaks[100]) / (4 * 900)
+    assert per_config < 1000, (peaks, per_config)
