@@ -56,6 +56,24 @@ WRITE_DELAY_ENV = "FLEXRED_SWEEP_WRITE_DELAY"
 _HDF5_CHUNK_BYTES = 1 << 20
 #: the most result bytes the writer buffers before writing them (whole rows where possible)
 WRITE_BUFFER_BYTES = 16 << 20
+#: HDF5 chunk cache per variable [bytes] while writing or checking a file. netCDF's default is
+#: 64 MiB per variable: with 20 variables that alone grew a 10^6-configuration write to 2.2 GB
+_VAR_CACHE_BYTES = 4 << 20
+
+
+class _small_chunk_cache:
+    """Open files with a small HDF5 chunk cache (netCDF4's global default, restored on exit)."""
+
+    def __enter__(self):
+        import netCDF4
+
+        self._previous = netCDF4.get_chunk_cache()
+        netCDF4.set_chunk_cache(_VAR_CACHE_BYTES, 1009, 0.75)
+
+    def __exit__(self, *exc):
+        import netCDF4
+
+        netCDF4.set_chunk_cache(*self._previous)
 
 
 def netcdf_engine() -> str:
@@ -162,7 +180,9 @@ def content_digest(path: str | os.PathLike) -> tuple[str | None, str]:
     """
     import netCDF4
 
-    with netCDF4.Dataset(path, "r") as nc:
+    with _small_chunk_cache():
+        nc = netCDF4.Dataset(path, "r")
+    with nc:
         nc.set_auto_mask(False)
         digest = _Digest()
         for name, var in nc.variables.items():
@@ -225,7 +245,8 @@ class SweepFileWriter:
         self._next = 0
         self._buffered, self._pending_bytes, self._pending = 0, 0, {}
         self._delay = float(os.environ.get(WRITE_DELAY_ENV, "0") or 0)
-        self._nc = netCDF4.Dataset(self.tmp, "w", format="NETCDF4")
+        with _small_chunk_cache():
+            self._nc = netCDF4.Dataset(self.tmp, "w", format="NETCDF4")
         try:
             self._define(coords, variables)
         except BaseException:
@@ -262,6 +283,7 @@ class SweepFileWriter:
                 kwargs = dict(zlib=True, complevel=1, shuffle=True, chunksizes=(rows, cols) + shape[2:], fill_value=np.nan)
             var = nc.createVariable(name, store, full_dims, **kwargs)
             var.set_auto_mask(False)
+            var.set_var_chunk_cache(size=_VAR_CACHE_BYTES)
             for key, value in attrs.items():
                 _set_attribute(var, key, value)
             if dtype.kind == "c":
@@ -406,7 +428,8 @@ def open_sweep(path: str | os.PathLike, load: bool | None = None):
     if not path.is_file():
         raise FlexredValueError(f"sweep file {str(path)!r} does not exist")
     try:
-        ds = xr.open_dataset(path, engine=netcdf_engine())
+        with _small_chunk_cache():
+            ds = xr.open_dataset(path, engine=netcdf_engine())
     except (OSError, ValueError) as exc:
         raise FlexredValueError(f"{str(path)!r} is not a readable NetCDF file: {exc}") from exc
     if "fingerprint" not in ds.attrs:

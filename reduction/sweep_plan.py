@@ -34,6 +34,9 @@ HORIZON_MAX = 1e4
 #: the most samples of a step response
 N_TIME_MAX = 1_000_000
 
+#: configurations whose M, K are evaluated and checked at once (bounds the temporaries)
+EVALUATION_BLOCK = 1 << 15
+
 #: the method a sweep uses unless told otherwise: structure preserving, marginally stable by
 #: construction (the report's ``shifted_bt`` is one argument away)
 DEFAULT_METHOD = "structure_bt"
@@ -383,13 +386,19 @@ def evaluate_grid(model, spec: SweepSpec) -> tuple[np.ndarray, np.ndarray, np.nd
     B : ndarray, shape (n, m)
     C : ndarray, shape (p, n)
     """
-    g2, g3 = np.meshgrid(spec.theta2.degrees, spec.theta3.degrees, indexing="ij")
-    angles_deg = np.stack([np.full(g2.size, spec.theta1), g2.ravel(), g3.ravel()], axis=1)
     p = np.asarray(spec.parameter_values, dtype=float)
-    M, K = model.M_K_batch(np.deg2rad(angles_deg), p)
-    M, K = np.ascontiguousarray(M, dtype=float), np.ascontiguousarray(K, dtype=float)
     param_text = f"model {spec.model}, params " + ", ".join(f"{n}={v:g}" for n, v in zip(spec.parameter_names, spec.parameter_values))
-    check_mass_stiffness(M, K, param_text, angles_deg)
+    n, n3 = len(spec.coordinates), spec.theta3.degrees.size
+    M = np.empty((spec.n_configs, n, n))
+    K = np.empty((spec.n_configs, n, n))
+    for start in range(0, spec.n_configs, EVALUATION_BLOCK):  # blocks: the evaluation's temporaries stay small
+        flat = np.arange(start, min(start + EVALUATION_BLOCK, spec.n_configs))
+        angles_deg = np.stack(
+            [np.full(flat.size, spec.theta1), spec.theta2.degrees[flat // n3], spec.theta3.degrees[flat % n3]], axis=1
+        )
+        M_block, K_block = model.M_K_batch(np.deg2rad(angles_deg), p)
+        M[flat[0] : flat[-1] + 1], K[flat[0] : flat[-1] + 1] = M_block, K_block
+        check_mass_stiffness(M[flat[0] : flat[-1] + 1], K[flat[0] : flat[-1] + 1], param_text, angles_deg)
     B = np.array(model.B, dtype=float)
     C = np.array(model.C, dtype=float)
     if spec.tol is not None and spec.method != FAST_METHOD:

@@ -211,15 +211,15 @@ def test_two_sweep_processes_on_one_output(tmp_path):
     script = (f"import sys; sys.path.insert(0, {tests!r})\nfrom _sweep_double import RadialDouble\n"
               "from flexred.reduction.sweep import sweep\n"
               f"sweep(RadialDouble(), out=sys.argv[1], **{GRID!r})\n")  # fmt: skip
-    env = dict(os.environ, **{CHUNK_DELAY_ENV: "0.3"})
     out = tmp_path / "r.nc"
-    first = subprocess.Popen([sys.executable, "-c", script, str(out)], env=env, stderr=subprocess.PIPE)
+    slow = dict(os.environ, **{CHUNK_DELAY_ENV: "1.0"})  # 6 chunks: the first run lasts > 6 s
+    first = subprocess.Popen([sys.executable, "-c", script, str(out)], env=slow, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60
         while not any(partial_dir_for(out).glob("chunk_*.npz")):
             assert first.poll() is None and time.monotonic() < deadline, first.stderr.read().decode()
             time.sleep(0.02)
-        second = subprocess.run([sys.executable, "-c", script, str(out)], env=env, capture_output=True, text=True, timeout=60)
+        second = subprocess.run([sys.executable, "-c", script, str(out)], capture_output=True, text=True, timeout=60)
         assert second.returncode == 1 and f"pid {first.pid} on " in second.stderr and "started " in second.stderr
         _, err = first.communicate(timeout=60)
         assert first.returncode == 0, err.decode()
