@@ -70,8 +70,8 @@ def _eval_times(name, rom, box, n, repeat, model=None):
         for b in blocks:
             fmap(b)
 
-    if name == "fe_arm":  # baseline: the full (dense, n = 2002) M(θ), K(θ) of the affine form, 10 configurations
-        baseline = _best(lambda: model.evaluate(theta[:10]), repeat) / 10 * 1e6
+    if name == "fe_arm":  # baseline: the full (dense, n = 2002) M(θ), K(θ), D(θ) of the affine form, one configuration
+        baseline = _best(lambda: model.evaluate(theta[:1]), repeat) * 1e6
     else:
         gen = codegen.load(name)
         baseline = _best(lambda: gen.M_K_batch(full_angles, DEFAULT_NORMALIZED), repeat) / n * 1e6

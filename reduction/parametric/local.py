@@ -84,18 +84,40 @@ def local_basis(model: AffineModel, theta: np.ndarray, k: int, shift: float, n_r
     return LocalBasis(theta=np.array(theta, dtype=float), W=W, sigma=np.array(sigma), n_rigid=nr)
 
 
-def rigid_subspace(model: AffineModel, rtol: float = 1e-10) -> np.ndarray:
+def rigid_subspace(model: AffineModel, rtol: float | None = None) -> np.ndarray:
     """Orthonormal basis (n, n_r) of ``∩_k null(K_k)``: null vectors of ``K(θ)`` at every θ.
 
     The ``f_k`` of one :class:`~flexred.codegen.affine.TrigBasis` are linearly independent, so
-    a vector ``x`` with ``K(θ) x = 0`` for all θ has ``K_k x = 0`` for every ``k``.
+    a vector ``x`` with ``K(θ) x = 0`` for all θ has ``K_k x = 0`` for every ``k``. Coordinates
+    whose columns are exactly zero in every ``K_k`` (the joint angles of the manipulator and of
+    the finite-element arm) are taken exactly; the rest by an SVD with the rounding threshold
+    ``rtol = n·ε`` (default: a finite-element stiffness spans ten decades and more, so a
+    larger threshold would count its softest bending directions as rigid).
     """
-    stacked = model.K.reshape(-1, model.n)
+    n = model.n
+    stacked = model.K.reshape(-1, n)
     if not np.any(stacked):
-        return np.eye(model.n)
-    _, s, Vt = np.linalg.svd(stacked)
-    rank = int(np.count_nonzero(s > rtol * s[0]))
-    return Vt[rank:].T
+        return np.eye(n)
+    zero = ~np.any(stacked != 0.0, axis=0)
+    rest = np.flatnonzero(~zero)
+    R = [np.eye(n)[:, np.flatnonzero(zero)]]
+    if rest.size and zero.any():
+        # the structural zeros are all of the null space if the rest of K is positive definite
+        # (Cholesky at θ = 0; a Cholesky succeeds or fails without any relative threshold)
+        K0 = model.evaluate(np.zeros((1, len(model.angle_names))))[1][0][np.ix_(rest, rest)]
+        try:
+            np.linalg.cholesky((K0 + K0.T) / 2)
+            return R[0]
+        except np.linalg.LinAlgError:
+            pass
+    if rest.size:
+        _, s, Vt = np.linalg.svd(stacked[:, rest], full_matrices=True)
+        tol = (n * np.finfo(float).eps if rtol is None else rtol) * s[0]
+        rank = int(np.count_nonzero(s > tol))
+        null = np.zeros((n, rest.size - rank))
+        null[rest] = Vt[rank:].T
+        R.append(null)
+    return np.hstack(R)
 
 
 def full_state_matrices(model: AffineModel, theta: np.ndarray):
