@@ -11,7 +11,6 @@ from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValue
 from flexred.reduction.control import LQGWeights, close_loop, design_dlqg, design_lqg, design_mpc, spillover
 from flexred.reduction.control.design import Controller, check_sample_time
 from flexred.reduction.control.lqg_bt import lqg_balanced_truncation
-from flexred.reduction.methods import get_method
 
 
 @pytest.fixture(scope="module")
@@ -85,10 +84,7 @@ def test_lqg_bt_reduced_design_is_the_truncated_full_design(radial60):
     for omega in (0.3, 3.0, 12.7):
         np.testing.assert_allclose(c_bal(1j * omega), c_full(1j * omega), rtol=1e-6)
     # order 6: the design on the truncation is the truncation of the balanced design
-    from flexred.reduction.control.lqg_bt import register
-
-    register()
-    reduced = get_method("lqg_bt")(full, 6, 0.2, weights=w).reduced
+    reduced = lqg_balanced_truncation(full, 6, 0.2, weights=w).reduced
     c6 = design_lqg(reduced, w)
     cb = design_lqg(balanced.reduced, w)
     np.testing.assert_allclose(c6.A, cb.A[:6, :6], atol=1e-6 * np.abs(cb.A).max())
@@ -106,6 +102,20 @@ def test_spillover_flags_kept_modes_and_predicts_the_sign_for_a_weak_loop(radial
     assert [m.kept for m in spillover(model, weak, loop, None)] == [False, False]
     for m in modes:  # weak loop: the first-order estimate is the exact shift to O(gain^2)
         assert m.predicted_real_part == pytest.approx(m.closed_loop_real_part, rel=1e-2)
+
+
+def test_lqg_bt_registers_on_demand_only():
+    from flexred.reduction.control.lqg_bt import register
+    from flexred.reduction.methods import METHODS
+
+    had = "lqg_bt" in METHODS
+    try:
+        register()
+        register()  # idempotent
+        assert METHODS["lqg_bt"] is lqg_balanced_truncation
+    finally:
+        if not had:
+            del METHODS["lqg_bt"]
 
 
 def test_bad_input_is_a_clear_error(radial60):

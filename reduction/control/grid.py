@@ -160,14 +160,13 @@ def reduce_for_control(full_model, method: str, order: int, shift: float, weight
     import control
 
     from flexred.reduction.methods import get_method
-    from flexred.reduction.control.lqg_bt import register
-
-    register()
+    from flexred.reduction.control.lqg_bt import lqg_balanced_truncation
 
     full = full_model.to_statespace()
     if getattr(full_model, "is_damped", False) and method in ("structure_bt", "structure_bt_free"):
         return _damped_structure_bt(full_model, method, order, shift, full)
-    function = get_method(method)
+    # lqg_bt is resolved here, not through the registry (see flexred.reduction.control.lqg_bt.register)
+    function = lqg_balanced_truncation if method == "lqg_bt" else get_method(method)
     options = {}
     parameters = inspect.signature(function).parameters
     if "dc_correction" in parameters or method in ("structure_bt", "rigid_modal", "rigid_shifted_bt"):

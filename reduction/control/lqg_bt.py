@@ -22,7 +22,7 @@ import scipy.linalg as sla
 from flexred.models.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction._validation import check_order
 from flexred.reduction.methods import METHODS, register_method
-from flexred.reduction.result import ReductionResult
+from flexred.reduction.result import Projection, ReductionResult
 
 __all__ = ["lqg_balanced_truncation", "register"]
 
@@ -88,17 +88,22 @@ def lqg_balanced_truncation(sys, order: int, shift: float = 0.0, *, weights=None
     scale = 1.0 / np.sqrt(mu[:order])
     T = Ly @ Vt[:order].T * scale          # x = T x_r  (first `order` balanced directions)
     Ti = (U[:, :order] * scale).T @ Lx.T    # x_r = Ti x
+    states = [f"xb[{i}]" for i in range(order)]
     reduced = control.ss(Ti @ A @ T, Ti @ B, C @ T, D, inputs=list(signal_names(sys, "inputs")),
-                         outputs=list(outputs), states=[f"xi{i + 1}" for i in range(order)])
+                         outputs=list(outputs), states=states)
+    projection = Projection(V=T, W=Ti.T, full_states=tuple(str(s) for s in sys.state_labels), reduced_states=tuple(states))
     return ReductionResult(reduced=reduced, hankel_singular_values=mu, shift=float(shift), order=order,
-                           error_bound=None, method="lqg_bt", transform=None)
+                           error_bound=None, method="lqg_bt", transform=None, projection=projection)
 
 
 def register() -> None:
     """Register ``"lqg_bt"`` in :data:`flexred.reduction.methods.METHODS` (idempotent).
 
-    Called by :mod:`flexred.reduction.control.grid` when a closed-loop grid is built, not at import:
-    the method needs the LQG weights and signal names, which the generic method tests do not give.
+    Not called at import, and the closed-loop grid resolves ``"lqg_bt"`` without it: the method needs
+    LQG weights and a stabilizable, detectable model with named signals, and it does not (yet) meet
+    the registry-wide contract of ``tests/test_method_contract.py`` (rigid-mode state names,
+    ``improper`` messages for transfer functions, models whose Riccati solutions are singular).
+    Call it to use ``lqg_bt`` in ``sweep`` or ``compare``.
     """
     if "lqg_bt" not in METHODS:
         register_method("lqg_bt", lqg_balanced_truncation)
