@@ -41,15 +41,17 @@ class ModeSpillover:
     Attributes
     ----------
     frequency : float
-        Natural frequency ω of the mode in the full model [rad/s].
+        Natural frequency ω of the mode in the full model [rad/s] (of ``M, K``; for a damped model,
+        its open-loop pole nearest to ``jω`` stands for the mode below).
     kept : bool
-        The reduced design model has a pole within 2 % of ``jω`` (the mode is modelled).
+        The reduced design model has a pole within 2 % of the mode's open-loop pole (it is modelled).
     predicted_real_part : float
         First-order estimate of the closed-loop real part of the mode,
         :math:`\\operatorname{Re}\\, b^T H(j\\omega) c / (2 j \\omega)` [1/s], ``H`` the controller,
-        ``b``, ``c`` the modal input and measured-output vectors (valid for small loop gain at ω).
+        ``b``, ``c`` the modal input and measured-output vectors (valid for small loop gain at ω;
+        NaN for a damped model).
     closed_loop_real_part : float
-        Real part [1/s] of the exact closed-loop pole nearest to ``jω``.
+        Real part [1/s] of the exact closed-loop pole nearest to the mode's open-loop pole.
     """
 
     frequency: float
@@ -221,14 +223,22 @@ def spillover(model, controller: Controller, loop: ClosedLoop, reduced=None) -> 
     else:
         s_poles = np.log(loop.poles.astype(complex)) / loop.dt
     reduced_poles = np.asarray(reduced.poles(), dtype=complex) if reduced is not None else np.zeros(0)
+    damped = bool(getattr(model, "is_damped", False))
+    open_loop = np.asarray(model.to_statespace().poles(), dtype=complex) if damped else np.zeros(0)
     out = []
     for i in range(form.n_rigid, form.n_modes):
         omega = float(math.sqrt(form.omega_squared[i]))
-        b = form.input_matrix[i]
-        c = form.output_matrix[rows, i]
-        H = _frequency_response(controller, omega)[order]
-        predicted = (b @ H @ c) / (2j * omega)
-        nearest = s_poles[np.argmin(np.abs(s_poles - 1j * omega))]
-        kept = bool(reduced_poles.size and np.min(np.abs(reduced_poles - 1j * omega)) < 0.02 * omega)
-        out.append(ModeSpillover(omega, kept, float(predicted.real), float(nearest.real)))
+        # the mode's open-loop pole: jω, or (damped model) the open-loop pole nearest to jω
+        pole = 1j * omega if not damped else open_loop[np.argmin(np.abs(open_loop - 1j * omega))]
+        scale = max(abs(pole), omega)
+        if damped:  # the undamped first-order formula does not apply
+            predicted = math.nan
+        else:
+            b = form.input_matrix[i]
+            c = form.output_matrix[rows, i]
+            H = _frequency_response(controller, omega)[order]
+            predicted = float(((b @ H @ c) / (2j * omega)).real)
+        nearest = s_poles[np.argmin(np.abs(s_poles - pole))]
+        kept = bool(reduced_poles.size and np.min(np.abs(reduced_poles - pole)) < 0.02 * scale)
+        out.append(ModeSpillover(omega, kept, predicted, float(nearest.real)))
     return tuple(out)

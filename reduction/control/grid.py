@@ -132,7 +132,7 @@ class GridResult:
                 "mode": i + 1,
                 "frequency_min": min(r.frequency for r in rows), "frequency_max": max(r.frequency for r in rows),
                 "kept_fraction": float(np.mean([r.kept for r in rows])),
-                "predicted_real_part_max": max(r.predicted_real_part for r in rows),
+                "predicted_real_part_max": _finite_or_none(max(r.predicted_real_part for r in rows)),
                 "closed_loop_real_part_max": max(r.closed_loop_real_part for r in rows),
             })
         out["spillover"] = modes
