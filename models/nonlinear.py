@@ -281,8 +281,14 @@ class NonlinearPlant:
                 opts = {"abstol": atol, "reltol": rtol, "max_num_steps": MAX_STEPS}
                 if _check_method(method) == "adams":  # the plant is not stiff: no Jacobian, cheap restarts
                     opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
+                f = self.ode_function
+                if method == "adams" and not f.is_a("External"):
+                    # no Jacobian is ever used: do not let the integrator's set-up differentiate f
+                    f = casadi.Function("ode_nojac", f.sx_in(), f.call(f.sx_in()), f.name_in(), f.name_out(),
+                                        {"enable_fd": True, "enable_forward": False, "enable_reverse": False,
+                                         "enable_jacobian": False})  # fmt: skip
                 # one step of unit length; dt enters as a parameter (time scaling)
-                dae = {"x": x, "p": casadi.vertcat(p, dt), "u": u, "ode": dt * self.ode_function(x, u, p)}
+                dae = {"x": x, "p": casadi.vertcat(p, dt), "u": u, "ode": dt * f(x, u, p)}
                 F = casadi.integrator("step", "cvodes", dae, 0.0, 1.0, opts)
             else:
                 S = self._integrator(None, rtol, atol, method)
@@ -527,6 +533,7 @@ def nonlinear_plant_from_energies(
     coordinate_map: Mapping | None = None,
     coordinate_units: Sequence[str] | None = None,
     name: str = "plant",
+    compile: bool = False,
 ) -> NonlinearPlant:
     """Build a :class:`NonlinearPlant` from a kinetic and a potential energy (sympy).
 
@@ -559,6 +566,9 @@ def nonlinear_plant_from_energies(
     coordinate_units : sequence of str, optional
         Unit of each retained coordinate (default ``"rad"`` for ``angles``, else ``"m"``).
     name : str
+    compile : bool, optional
+        Compile the ODE right-hand side to C (``gcc -O2``, several seconds; about ten times faster
+        evaluation; its derivatives, which only ``method="bdf"`` needs, by finite differences).
 
     Returns
     -------
@@ -649,7 +659,7 @@ def nonlinear_plant_from_energies(
     Mr = casadi.hessian(T_red, ad)[0]
     Kr = casadi.hessian(U_red, a)[0]
     mom = casadi.gradient(T_red, ad)
-    velocity_terms = casadi.mtimes(casadi.jacobian(mom, a), ad) - casadi.gradient(T_red, a)
+    velocity_terms = casadi.jtimes(mom, a, ad) - casadi.gradient(T_red, a)  # (∂(M ȧ)/∂a) ȧ, one forward sweep
     force = casadi.mtimes(J.T, casadi.substitute(f_sx, q, q_a))
     rhs = force - casadi.gradient(U_red, a) - velocity_terms
 
@@ -664,6 +674,8 @@ def nonlinear_plant_from_energies(
     xs = casadi.vertcat(a, ad)
     acc = casadi.solve(fM(a, p), frhs(a, ad, tau, p))
     fode = casadi.Function("ode", [xs, tau, p], [casadi.cse(casadi.vertcat(ad, acc))], ["x", "u", "p"], ["x_dot"])
+    if compile:
+        fode = _compiled(fode)
 
     units = tuple(coordinate_units) if coordinate_units is not None else tuple(
         "rad" if n in angles else "m" for n in a_names
@@ -690,6 +702,20 @@ def nonlinear_plant_from_energies(
     )
     _check_well_posed(plant)
     return plant
+
+
+def _compiled(function: casadi.Function) -> casadi.Function:
+    """``function`` compiled to C and loaded back (derivatives by finite differences, which the
+    default Adams/functional integration never asks for)."""
+    import tempfile
+    from pathlib import Path
+
+    from flexred.codegen.compiler import compile_shared_library
+
+    with tempfile.TemporaryDirectory(prefix="flexred-plant-") as directory:
+        library = compile_shared_library(function, Path(directory) / f"{function.name()}.so")
+        # loaded now; the mapping outlives the file
+        return casadi.external(function.name(), str(library), {"enable_fd": True})
 
 
 def _readonly(arr) -> np.ndarray:
@@ -746,7 +772,7 @@ def manipulator_outputs(energies=None) -> dict:
 
 
 @functools.lru_cache(maxsize=8)
-def _manipulator_plant(values: tuple[float, ...]) -> NonlinearPlant:
+def _manipulator_plant(values: tuple[float, ...], compile: bool = False) -> NonlinearPlant:
     import sympy as sp
 
     from flexred.models.manipulator.condense import default_coordinate_change
@@ -764,11 +790,11 @@ def _manipulator_plant(values: tuple[float, ...]) -> NonlinearPlant:
     return nonlinear_plant_from_energies(
         e.T, e.U, e.coordinates, e.velocities, e.parameters, np.array(values), e.inputs, e.generalized_forces,
         angles=("theta1", "theta2", "theta3"), outputs=manipulator_outputs(e), retained=a_syms,
-        condensed=c_syms, coordinate_map=solution, coordinate_units=units, name="manipulator",
+        condensed=c_syms, coordinate_map=solution, coordinate_units=units, name="manipulator", compile=compile,
     )
 
 
-def nonlinear_plant(params=None) -> NonlinearPlant:
+def nonlinear_plant(params=None, *, compile: bool = False) -> NonlinearPlant:
     """The nonlinear plant of the 13-coordinate manipulator (energies of eqs. 6-7).
 
     Parameters
@@ -777,6 +803,8 @@ def nonlinear_plant(params=None) -> NonlinearPlant:
         Default :data:`~flexred.models.manipulator.parameters.DEFAULT_PHYSICAL`
         (``m3 = ℓ3 = Kb3 = 1``: time is normalized time, torques are normalized torques). A
         normalized set is turned into physical values with ``m3 = ℓ3 = Kb3 = 1``.
+    compile : bool, optional
+        Compile the right-hand side to C (see :func:`nonlinear_plant_from_energies`).
 
     Returns
     -------
@@ -791,6 +819,8 @@ def nonlinear_plant(params=None) -> NonlinearPlant:
     ------
     FlexredTypeError
         ``params`` is not a parameter set.
+    CompilerUnavailableError
+        ``compile=True`` without a C compiler.
     """
     from flexred.models.manipulator.parameters import (
         DEFAULT_PHYSICAL,
@@ -807,4 +837,4 @@ def nonlinear_plant(params=None) -> NonlinearPlant:
         raise FlexredTypeError(
             f"params={params!r} has type {type(params).__name__}; PhysicalParameters or NormalizedParameters is required"
         )
-    return _manipulator_plant(tuple(float(v) for v in params.values))
+    return _manipulator_plant(tuple(float(v) for v in params.values), bool(compile))
