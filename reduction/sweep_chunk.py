@@ -250,8 +250,14 @@ def _structure_reductions(task: ChunkTask, modal: kernel.ModalForm):
         "failure": np.array([""]),
     }
     if not np.all(red.valid | red.irregular):
-        _note_failure(arrays, f"structure_bt: the truncation at order {task.order} is undefined (odd, below twice the "
-                              "number of rigid modes, or Hankel singular values ≈ 0)")  # fmt: skip
+        n_rigid = int(np.max(modal.n_rigid))
+        if task.order % 2:
+            why = f"order must be even for a second-order method, got order={task.order}"
+        elif task.order < 2 * n_rigid:
+            why = f"order={task.order} is below twice the number of rigid modes ({n_rigid})"
+        else:
+            why = f"the truncation at order {task.order} is undefined (Hankel singular values ≈ 0)"
+        _note_failure(arrays, f"structure_bt: {why}")
     irregular = np.flatnonzero(red.irregular)
     if irregular.size:  # not one canonical mode per mode: the per-configuration method
         sub = dataclasses.replace(task, indices=task.indices[irregular], M=np.ascontiguousarray(task.M[irregular]),
