@@ -99,6 +99,14 @@ def main(argv=None) -> None:
         "loop": lambda p, method: p.simulate(t_slew, controller, start, method=method),
     }
     span = {"free": t_free[-1], "slew": t_slew[-1], "loop": t_slew[-1]}
+    print("== energy drift in free motion (zero torque), max |E(t) - E(0)| / E(0) ==")
+    print(f"{'rtol':>8}{'atol':>10}{'horizon [τ]':>13}{'drift':>12}{'drift / rtol':>14}")
+    for rtol in (1e-6, 1e-8, 1e-10):
+        ds = plant.simulate(t_free, np.zeros(3), x0=x0, rtol=rtol, atol=1e-2 * rtol)
+        E = (ds.kinetic_energy + ds.potential_energy).values
+        drift = float(np.abs(E - E[0]).max() / E[0])
+        print(f"{rtol:>8.0e}{1e-2 * rtol:>10.0e}{t_free[-1]:>13.1f}{drift:>12.2e}{drift / rtol:>14.1f}")
+    print()
     print(f"== real-time factor (normalized time τ per wall second; dt = {args.dt} τ, rtol 1e-8) ==")
     print("baseline: CVODES BDF/Newton (casadi's default), casadi SX virtual machine, same grid")
     print(f"{'case':<8}{'rhs':<8}{'method':<8}{'horizon [τ]':>12}{'wall [s]':>10}{'RTF':>10}{'ratio':>8}")

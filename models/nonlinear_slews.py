@@ -37,7 +37,8 @@ import scipy.linalg
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError
 
-__all__ = ["SlewValidity", "slew_validity", "rigid_slew_torques", "quintic", "DEFAULT_BOX_DEG", "plot_slew_validity"]
+__all__ = ["SlewValidity", "slew_validity", "rigid_slew_torques", "quintic", "DEFAULT_BOX_DEG", "plot_slew_validity",
+           "scheduled_from_parametric"]
 
 #: Default angle box [deg] the slews must stay in: the configuration sweep's default ``θ3`` range
 #: (``reduction.sweep``: 0:180), ``θ2`` likewise, ``θ1`` one turn.
@@ -324,7 +325,8 @@ def slew_validity(
             mats = [f(th) for th in th_mid]
             r = mats[0][0].shape[0]
             Xe = _simulate_scheduled(lambda k: mats[k][:3], t, U, r, frozen=False)
-            responses[name] = Xe[:, :r] @ np.asarray(mats[0][3])
+            rows = np.array([np.asarray(mats[0][3])] + [np.asarray(mk[3]) for mk in mats])  # c at each sample
+            responses[name] = np.einsum("kr,kr->k", Xe[:, :r], rows)
         scale = np.abs(y_nl).max()
         for jm, name in enumerate(models):
             errors[i, jm] = np.abs(responses[name] - y_nl).max() / scale
@@ -350,6 +352,58 @@ def slew_validity(
     )
     return SlewValidity(joint=joint, start_deg=start_deg, stop_deg=stop_deg, base_deg=tuple(base), output=output,
                         dataset=dataset)
+
+
+def scheduled_from_parametric(rom, plant, output: str = "vbar_y3") -> Callable:
+    """A parametric reduced model (:class:`flexred.reduction.parametric.ParametricROM`) as an
+    ``extra_models`` entry of :func:`slew_validity`.
+
+    Its matrices are normalized (eqs. 11-12); they are scaled to the plant's units (``M`` by
+    ``m3 ℓ3²``, ``K`` by ``Kb3 ℓ3²``; ``B`` is unchanged) and its inputs ``taubar<j>`` are mapped
+    to the plant's ``tau<j>`` (zero columns for the plant's other inputs). Outside its box it
+    raises (``rom.matrices``).
+
+    Parameters
+    ----------
+    rom : ParametricROM
+        Anything with ``matrices(theta) -> (M, K, B, C)`` batched, ``inputs``, ``outputs`` and
+        ``box.names``.
+    plant : NonlinearPlant
+        The plant the torques belong to (for the parameters and input names).
+    output : str
+        One of ``rom.outputs``.
+
+    Returns
+    -------
+    callable
+        ``f(theta (3,) [rad]) -> (M, K, B, c)``.
+
+    Raises
+    ------
+    FlexredValueError
+        ``output`` is not an output of ``rom`` or an input of ``rom`` is not one of the plant's.
+    """
+    if output not in tuple(rom.outputs):
+        raise FlexredValueError(f"output={output!r} is not an output of the parametric model {tuple(rom.outputs)}")
+    p = dict(zip(plant.parameter_names, plant.parameters))
+    mscale, kscale = p["m3"] * p["l3"] ** 2, p["Kb3"] * p["l3"] ** 2
+    cols = []
+    for name in rom.inputs:
+        physical = name.replace("taubar", "tau")
+        if physical not in plant.inputs:
+            raise FlexredValueError(f"input {name!r} of the parametric model is not an input of the plant {plant.inputs}")
+        cols.append(plant.inputs.index(physical))
+    angle_index = [("theta1", "theta2", "theta3").index(n) for n in rom.box.names]
+    io = tuple(rom.outputs).index(output)
+
+    def matrices(theta):
+        mats = rom.matrices(np.asarray(theta, dtype=float)[angle_index][None, :])
+        r = mats.M.shape[1]
+        B = np.zeros((r, len(plant.inputs)))
+        B[:, cols] = mats.B[0]
+        return mscale * mats.M[0], kscale * mats.K[0], B, mats.C[0][io]
+
+    return matrices
 
 
 def plot_slew_validity(validity: SlewValidity, path=None, *, example: int | None = None):
@@ -379,6 +433,9 @@ def plot_slew_validity(validity: SlewValidity, path=None, *, example: int | None
     ax1.set_ylabel(f"max |Δ {validity.output}| / max |{validity.output}|")
     ax1.set_title(f"{validity.joint}: {validity.start_deg:g}° → {validity.stop_deg:g}°, "
                   f"base {tuple(round(b) for b in validity.base_deg)}°")
+    from matplotlib.ticker import NullFormatter
+
+    ax1.xaxis.set_minor_formatter(NullFormatter())
     ax1.grid(True, which="both", alpha=0.3)
     ax1.legend()
     t = ds[f"time_{k}"].values

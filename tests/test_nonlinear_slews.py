@@ -84,3 +84,32 @@ def test_extra_scheduled_model_equal_to_local_gives_the_same_error(plant):
 def test_bad_slews_are_rejected(plant, kwargs, error, match):
     with pytest.raises(error, match=match):
         slew_validity(plant, **kwargs)
+
+
+def test_parametric_adapter_maps_inputs_angles_and_output(plant):
+    """With a stand-in for a ParametricROM (the radial model itself, unreduced)."""
+    from types import SimpleNamespace
+
+    from flexred import codegen
+    from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
+    from flexred.models.nonlinear_slews import scheduled_from_parametric
+
+    radial = codegen.load("radial", "casadi", compile=False)
+
+    def matrices(theta):
+        assert theta.shape == (1, 1)  # only θ3, the box's angle
+        M, K = radial.M_K(np.r_[0.0, 0.0, theta[0, 0]], DEFAULT_NORMALIZED)
+        return SimpleNamespace(M=M[None], K=K[None], B=np.array(radial.B)[None], C=np.eye(4)[None])
+
+    rom = SimpleNamespace(matrices=matrices, inputs=radial.inputs, outputs=radial.coordinates,
+                          box=SimpleNamespace(names=("theta3",)))  # fmt: skip
+    f = scheduled_from_parametric(rom, plant, "vbar_y3")
+    M, K, B, c = f(np.radians([0.0, 60.0, 45.0]))
+    assert B.shape == (4, 3) and np.all(B[:, 0] == 0.0) and np.array_equal(B[:, 1:], radial.B)
+    assert c.tolist() == [0.0, 0.0, 0.0, 1.0]
+    v = slew_validity(plant, durations=(10.0,), settle=0.0, dt=0.2, extra_models={"radial": f}, rtol=1e-7, atol=1e-9)
+    e = v.errors.sel(duration=10.0)
+    # in-plane slew: the radial model is the coupled model's in-plane part, so it matches "local"
+    assert float(e.sel(model="radial")) == pytest.approx(float(e.sel(model="local")), rel=1e-9)
+    with pytest.raises(FlexredValueError, match="output"):
+        scheduled_from_parametric(rom, plant, "tip")
