@@ -10,6 +10,9 @@ states), one reduction to ``ORDER`` states with the shift ``SHIFT`` by
   ``2 n``). Its rounding-margin check (``-max Re λ(A - aI) > 1e-8 ||A||_F``) refuses every FE
   model here (``||A||_F`` grows like ``N^4``), so this benchmark sets the margin to 0 for the
   dense route, i.e. measures the work it would do;
+* ``dense_modal`` the same balanced truncation on the first-order realization in *all* modal
+  coordinates (dense ``eigh(K, M)``, then the same SLICOT code, margin check off: the rigid
+  Jordan blocks are exact there): the dense route done well-conditioned, ``O(n^3)``;
 * ``modal``  :func:`flexred.reduction.large.modal_shifted_balanced_truncation`: lowest ``k``
   modes by sparse shift-invert Lanczos, closed-form modal Gramians, square-root BT (``k`` =
   ``N_MODES``);
@@ -87,6 +90,26 @@ def _run(route: str, N: int, queue) -> None:
             balanced.DEFAULT_STABILITY_MARGIN_RTOL = 0.0  # see the module docstring
             before = _rss_kb()
             t0, c0 = time.perf_counter(), time.process_time()
+            out = shifted_balanced_truncation_arrays(A, B, C, D, ORDER, SHIFT)
+            elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
+            reduced = (np.array(out.A), np.array(out.B), np.array(out.C), np.array(out.D))
+            bound = float(out.error_bound)
+        elif route == "dense_modal":
+            import scipy.linalg as sla
+
+            from flexred.reduction import balanced
+            from flexred.reduction.shifted import shifted_balanced_truncation_arrays
+            from flexred.reduction.structure_damped import _first_order
+
+            Kd, Md = model.K.toarray(), model.M.toarray()
+            Dd = model.damping.toarray()
+            balanced.DEFAULT_STABILITY_MARGIN_RTOL = 0.0  # modal blocks: the rigid Jordan blocks are exact
+            before = _rss_kb()
+            t0, c0 = time.perf_counter(), time.process_time()
+            w2, Phi = sla.eigh(Kd, Md)
+            w2[np.abs(w2) <= 1e-9 * np.abs(Kd).sum(axis=0).max() / np.abs(Md).sum(axis=0).max()] = 0.0
+            A, B, C, D = _first_order(w2, Phi.T @ Dd @ Phi, Phi.T @ model.B, model.C @ Phi,
+                                      model.C_velocity @ Phi, model.C_acceleration @ Phi)
             out = shifted_balanced_truncation_arrays(A, B, C, D, ORDER, SHIFT)
             elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
             reduced = (np.array(out.A), np.array(out.B), np.array(out.C), np.array(out.D))
@@ -192,13 +215,14 @@ def main() -> None:
     try:
         import pymor  # noqa: F401
 
-        routes = ("dense", "modal", "pymor")
+        routes = ("dense", "dense_modal", "modal", "pymor")
     except ImportError:
         print("pyMOR is not installed: the pymor route is skipped (pip install -e '.[crosscheck]')")
-        routes = ("dense", "modal")
+        routes = ("dense", "dense_modal", "modal")
     print(f"FE arm, theta={THETA}, order={ORDER}, shift={SHIFT}, modal route with k={N_MODES} modes")
-    header = (f"{'states':>7} {'route':>6} {'wall s':>9} {'cpu s':>9} {'x dense':>8} {'mem MB':>8} {'error':>11} "
-              f"{'bound':>11} {'err/dense':>9}")
+    print("x base, err/base: against 'dense', or 'dense_modal' where 'dense' failed")
+    header = (f"{'states':>7} {'route':>11} {'wall s':>9} {'cpu s':>9} {'x base':>8} {'mem MB':>8} {'error':>11} "
+              f"{'bound':>11} {'err/base':>9}")
     print(header)
     print("-" * len(header))
     for N in SIZES:
@@ -210,15 +234,15 @@ def main() -> None:
             if out.get("error") is None:
                 out["err"] = _frequency_error(model, out["reduced"])
             rows[route] = out
-        base = rows.get("dense", {})
+        base = rows["dense"] if rows["dense"].get("error") is None else rows["dense_modal"]
         for route in routes:
             out = rows[route]
             if out.get("error"):
-                print(f"{2 * model.n:>7} {route:>6}  failed: {out['error']}")
+                print(f"{2 * model.n:>7} {route:>11}  failed: {out['error']}")
                 continue
             speed = base["cpu"] / out["cpu"] if base.get("cpu") else float("nan")
             rel = out["err"] / base["err"] if base.get("err") else float("nan")
-            print(f"{2 * model.n:>7} {route:>6} {out['time']:>9.3f} {out['cpu']:>9.3f} {speed:>8.1f} "
+            print(f"{2 * model.n:>7} {route:>11} {out['time']:>9.3f} {out['cpu']:>9.3f} {speed:>8.1f} "
                   f"{out['memory_mb']:>8.1f} {out['err']:>11.4e} {out['bound']:>11.4e} {rel:>9.3f}")
         sys.stdout.flush()
 
