@@ -42,7 +42,7 @@ import scipy.linalg as sla
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 from flexred.reduction.result import read_only
 
-__all__ = ["LQGWeights", "Controller", "check_sample_time", "design_lqg", "design_dlqg", "discretize", "signal_names"]
+__all__ = ["JointServo", "servoed", "rigid_body_model", "LQGWeights", "Controller", "check_sample_time", "design_lqg", "design_dlqg", "discretize", "signal_names"]
 
 
 def check_sample_time(dt: Any, name: str = "dt") -> float:
@@ -71,6 +71,69 @@ def signal_names(sys, kind: str) -> tuple[str, ...]:
     """The ``"inputs"`` or ``"outputs"`` labels of a ``control.StateSpace``."""
     labels = sys.input_labels if kind == "inputs" else sys.output_labels
     return tuple(str(label) for label in labels)
+
+
+@dataclass(frozen=True)
+class JointServo:
+    r"""Collocated joint servo (the inner loop): :math:`u = v - k_p B^T q - k_d B^T \dot q`.
+
+    ``B^T q`` are the coordinates the torques act on (the joint angles θ2, θ3 of the radial model),
+    so the servoed arm :math:`M\ddot q + k_d B B^T \dot q + (K + k_p B B^T) q = B v` is passive
+    and damped: every mode that moves a joint gets damping, whatever the controller designed on a
+    reduced model does. This is the margin that makes designs on reduced models safe on the full
+    undamped plant. Joint rates are assumed measured (tachometers or a fast differentiating
+    servo drive), noise-free; ``v`` is the torque the outer controller commands.
+
+    Attributes
+    ----------
+    kp : float
+        Joint stiffness gain >= 0 (torque / rad).
+    kd : float
+        Joint rate gain > 0 (torque s / rad).
+    """
+
+    kp: float = 1.0
+    kd: float = 3.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kd"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 0:
+                raise FlexredValueError(f"servo gain {name} must be a finite number >= 0, got {name}={value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.kd == 0:
+            raise FlexredValueError("servo gain kd must be > 0 (the rate loop is what damps the flexible modes)")
+
+    def describe(self) -> str:
+        return f"joint servo u = v - {self.kp:g} B^T q - {self.kd:g} B^T q' (collocated, damps every joint-coupled mode)"
+
+
+def servoed(model, servo: JointServo):
+    """The :class:`~flexred.models.second_order.SecondOrderModel` ``model`` with the inner loop ``servo`` closed."""
+    from flexred.models.second_order import SecondOrderModel
+
+    B = np.asarray(model.B, dtype=float)
+    BBt = B @ B.T
+    damping = np.asarray(model.damping, dtype=float) if getattr(model, "damping", None) is not None else 0.0
+    return SecondOrderModel(model.M, model.K + servo.kp * BBt, model.B, model.C, coordinates=model.coordinates,
+                            inputs=model.inputs, outputs=model.outputs, damping=damping + servo.kd * BBt)
+
+
+def rigid_body_model(model):
+    """The rigid-body part of ``model`` alone: Galerkin projection on the null space of ``K``.
+
+    ``M_r = Φᵀ M Φ``, ``K_r = 0``, ``B_r = Φᵀ B``, ``C_r = C Φ`` with ``Φ`` the rigid-body modes
+    (``K Φ = 0``): the model a controller "that ignores the flexibility" is designed on.
+    """
+    from flexred.models.second_order import SecondOrderModel
+
+    w2, Phi = sla.eigh(np.asarray(model.K, float), np.asarray(model.M, float))
+    rigid = Phi[:, : model.n_rigid]
+    if rigid.shape[1] == 0:
+        raise FlexredValueError("model has no rigid-body modes (K is positive definite)")
+    sym = lambda X: (X + X.T) / 2  # noqa: E731
+    return SecondOrderModel(sym(rigid.T @ model.M @ rigid), np.zeros((rigid.shape[1],) * 2), rigid.T @ model.B,
+                            model.C @ rigid, inputs=model.inputs, outputs=model.outputs)
 
 
 @dataclass(frozen=True)
@@ -241,10 +304,20 @@ def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.
 
 
 def _riccati(solver, A, B, Q, R, what: str):
+    """Stabilizing Riccati solution by scipy (QZ); SLICOT (python-control ``care``/``dare``) when QZ
+    reordering fails, as it does for the repeated rigid-body eigenvalues scaled by ``e^{alpha dt}``."""
     try:
         X = solver(A, B, Q, R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise FlexredValueError(f"{what}: the Riccati equation has no stabilizing solution ({exc})") from exc
+    except (np.linalg.LinAlgError, ValueError) as first:
+        import control
+
+        fallback = control.dare if solver is sla.solve_discrete_are else control.care
+        try:
+            X = np.asarray(fallback(A, B, Q, R)[0], dtype=float)
+        except Exception as exc:  # slycot raises its own error types
+            raise FlexredValueError(
+                f"{what}: the Riccati equation has no stabilizing solution (scipy: {first}; SLICOT: {exc})"
+            ) from exc
     return (X + X.T) / 2
 
 
