@@ -160,9 +160,10 @@ def coupled_sweeps():
 def test_sweep_structure_bt_on_the_kernel_equals_the_per_configuration_route(coupled_sweeps, dc):
     batched, generic = coupled_sweeps[dc]
     # at θ2 = 90°, θ3 = 0° and 180° two modes have no input-output effect: the canonical form drops them,
-    # 10 states remain and order 10 is not a reduction there (status 1 on both routes)
+    # 10 states remain and order 10 (below the 14 states of the model as given) gives the exact minimal
+    # model there (the per-configuration method on both routes; docs/compare.md, canonical modal form)
     np.testing.assert_array_equal(batched.status.values, generic.status.values)
-    assert int((batched.status != 0).sum()) == 2
+    assert int((batched.status != 0).sum()) == 0
     assert (np.nanmax(np.abs(batched.D_r.values)) > 0) == dc
     for name in ("hsv", "D_r", "A_r", "B_r", "C_r", "step_error", "step_error_rel"):
         a, b = batched[name].values, generic[name].values
