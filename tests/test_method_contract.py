@@ -22,6 +22,8 @@ from flexred.reduction.result import Projection
 
 from _structure_models import random_model  # noqa: E402  (tests/ is on sys.path under pytest)
 
+#: the methods of this contract (the registry may hold more, registered by other modules)
+CORE_METHODS = ("rigid_modal", "rigid_shifted_bt", "shifted_bt", "structure_bt", "structure_bt_free")
 SECOND_ORDER = ("rigid_modal", "structure_bt", "structure_bt_free")
 DC_METHODS = ("rigid_modal", "structure_bt", "rigid_shifted_bt")
 
@@ -52,7 +54,7 @@ def test_no_feedthrough_by_default_and_dc_correction_on_request(method):
     np.testing.assert_allclose(corrected.reduced(s), full(s), rtol=1e-5)
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method", CORE_METHODS)
 def test_signal_names_kept_and_state_names_say_what_they_are(method):
     model = _named_model()
     result = METHODS[method](model, _order(method, model), 0.2)
@@ -71,7 +73,7 @@ def test_signal_names_kept_and_state_names_say_what_they_are(method):
     assert again.reduced.input_labels == ["tau1", "tau2"] and list(again.reduced.state_labels) == states
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method", CORE_METHODS)
 @pytest.mark.parametrize("dc_correction", [False, True])
 def test_second_order_model_and_its_statespace_give_the_same_reduced_model(method, dc_correction):
     if dc_correction and method not in DC_METHODS:
@@ -91,7 +93,7 @@ def test_second_order_model_and_its_statespace_give_the_same_reduced_model(metho
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-7 * max(np.abs(x).max(), 1.0), err_msg=f"{method} {name}")
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method", CORE_METHODS)
 @pytest.mark.parametrize("as_statespace", [False, True])
 def test_projection_on_every_result_reproduces_the_reduced_model(method, as_statespace):
     model = _named_model(seed=4)
@@ -133,21 +135,21 @@ IMPROPER = [
 ]
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method", CORE_METHODS)
 @pytest.mark.parametrize("sys", IMPROPER)
 def test_improper_transfer_function_is_refused_clearly(method, sys):
     with pytest.raises(FlexredValueError, match="improper"):
         METHODS[method](sys, 2, 0.2)
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method", CORE_METHODS)
 @pytest.mark.parametrize("sys", ["plant", 3.0, None, {"A": 1}, np.eye(2)])
 def test_non_lti_object_is_refused_clearly(method, sys):
     with pytest.raises(FlexredTypeError, match="sys"):
         METHODS[method](sys, 2, 0.2)
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method", CORE_METHODS)
 def test_projection_survives_pickling(method):
     import pickle
 
@@ -161,7 +163,7 @@ def test_projection_survives_pickling(method):
     assert not clone.projection.V.flags.writeable
 
 
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method", CORE_METHODS)
 def test_projection_of_a_transfer_function_and_of_example1(method):
     """Inputs with no second-order coordinates: a transfer function, Example 1's 10th-order model (D = 1)."""
     from flexred.models.one_link import report_tenth_order_model
