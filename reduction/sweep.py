@@ -171,17 +171,29 @@ def sweep(
     -------
     xarray.Dataset
         Dimensions ``theta2``, ``theta3``, ``state``, ``input``, ``output``, ``hsv_index``, ...;
-        variables and attributes as in ``docs/sweep.md``.
+        variables and attributes as in ``docs/sweep.md``. With ``out``: read back from the file,
+        in memory up to :data:`flexred.reduction.sweep_netcdf.LOAD_LIMIT_BYTES`, file-backed
+        (dask arrays) above. Configurations that failed have ``status`` 1 (the method failed)
+        or 2 (results not finite), the attribute ``first_failure`` says why.
 
     Raises
     ------
     FlexredValueError, FlexredTypeError, NonFiniteError
-        Bad grid (empty, NaN, ``COUNT < 1``, ``STOP < START``), ``order`` out of range, ``shift ≤ 0``,
-        unknown model, method or executor -- all before any work.
+        Bad grid (empty, NaN, ``COUNT < 1``, ``STOP < START``), ``order`` out of range, ``shift``
+        or ``horizon`` outside the accepted range, unknown model, method or executor, a grid
+        whose estimated memory or disk exceeds what is available -- all before any work.
     ParameterError
         Parameters making ``M`` singular or not positive definite (or ``K`` indefinite).
     SweepMismatchError
-        ``out`` (or ``<out>.partial``) exists and belongs to a different sweep.
+        ``out`` (or ``<out>.partial``) exists and belongs to a different sweep, was not written by
+        a sweep, or its content does not match its recorded ``content_sha256``.
+    OutputError
+        ``out`` cannot be written (before any work: a parent that is a file, a read-only or
+        pseudo file system, no permission).
+    SweepBusyError
+        Another process is working on ``out`` (the message names it).
+    OSError
+        Writing failed while running (a full disk): the stored chunks stay, the same call resumes.
     """
     settings = plan.check_settings(
         theta1=theta1, shift=shift, horizon=horizon, certificate=certificate, n_time=n_time, chunk_size=chunk_size,

@@ -547,3 +547,41 @@ def test_generated_model_tests_skip_only_without_a_c_compiler(monkeypatch):
         monkeypatch.setattr(codegen, "load", raising(error))
         with pytest.raises(type(error), match=str(error)):
             load_generated("radial")
+
+
+# ------------------------------------------------------------------ failures per configuration (issue 8, item 3)
+
+
+def test_a_nan_result_never_carries_status_0(double):
+    """Order 7 of shifted_bt keeps an unstable pole (Example 2's DENR has one): over the longest
+    accepted horizon its step response overflows; such configurations get status 2 and a reason."""
+    ds = sweep(double, theta2=[0.0], theta3="0:180:5", order=7, shift=SHIFT, method="shifted_bt", horizon=1e4,
+               n_time=1001, progress=False, executor="serial")  # fmt: skip
+    bad = ~np.isfinite(ds.step_error.values)
+    assert bad.any() and (ds.status.values[bad] == 2).all() and (ds.status.values[~bad] == 0).all()
+    assert (ds.n_rhp_poles.values[bad] == -1).all()
+    assert "results not finite" in ds.attrs["first_failure"] and "2 results not finite" in ds.attrs["status_meanings"]
+
+
+def test_lapack_failure_fails_only_its_configuration(double, monkeypatch):
+    """An SVD that does not converge (before: a raw LinAlgError traceback for the whole sweep at
+    --shift 1e-300) marks the configurations it fails for, with the reason; the others are reduced."""
+    original = kernel.balance_and_truncate
+
+    def flaky(modal, shift, orders, r_max, tol=None):
+        if np.any(np.isclose(modal.omega2[:, -1], bad_omega2)):
+            raise np.linalg.LinAlgError("SVD did not converge")
+        return original(modal, shift, orders, r_max, tol=tol)
+
+    M, K = double.M_K_batch(np.deg2rad([[0.0, 0.0, 90.0]]), DEFAULT)
+    bad_omega2 = kernel.modal_form(M, K, double.B, double.C).omega2[0, -1]
+    ds = sweep(double, theta2=[0.0], theta3="0:180:5", order=6, shift=SHIFT, method="shifted_bt", progress=False,
+               executor="serial")  # fmt: skip
+    monkeypatch.setattr(kernel, "balance_and_truncate", flaky)
+    failed = sweep(double, theta2=[0.0], theta3="0:180:5", order=6, shift=SHIFT, method="shifted_bt", progress=False,
+                   executor="serial")  # fmt: skip
+    assert failed.status.values.tolist() == [[0, 0, 1, 0, 0]]
+    assert "LinAlgError: SVD did not converge" in failed.attrs["first_failure"]
+    ok = failed.status.values[0] == 0
+    assert np.array_equal(failed.A_r.values[0, ok], ds.A_r.values[0, ok], equal_nan=True)
+    assert np.isnan(failed.A_r.values[0, 2]).all()
