@@ -15,25 +15,39 @@ is split off exactly (``K φ = 0``, exact 2×2 Jordan blocks at 0) and the flexi
 
 ``rigid_modal`` (:func:`rigid_modal_truncation`)
     rigid part exact; keep the flexible modes with the largest step-response amplitude
-    :math:`\max_{jk} |R_{i,jk}| / \omega_i^2`; the truncated modes' DC gain
-    :math:`\sum_{\text{truncated}} R_i/\omega_i^2` becomes the feedthrough ``D``. Every
-    reduced pole is a pole of the full model (exactly on the axis), the DC gain of the
-    flexible part is exact, and the step error is :math:`-\sum_{\text{trunc}} R_i \cos(\omega_i t)/\omega_i^2`.
+    :math:`\max_{jk} |R_{i,jk}| / \omega_i^2`; with ``dc_correction=True`` the truncated modes' DC
+    gain :math:`\sum_{\text{truncated}} R_i/\omega_i^2` becomes the feedthrough ``D`` (then the DC
+    gain of the flexible part is exact and the step error is
+    :math:`-\sum_{\text{trunc}} R_i \cos(\omega_i t)/\omega_i^2`). Every reduced pole is a pole of
+    the full model (exactly on the axis).
 ``rigid_shifted_bt`` (:func:`rigid_shifted_balanced_truncation`)
     rigid part exact; the report's shifted balanced truncation of the flexible part only;
-    DC correction. Rigid poles exact, but flexible poles may leave the axis (both ways).
+    DC correction on request. Rigid poles exact, but flexible poles may leave the axis (both ways).
 ``structure_bt`` / ``structure_bt_free`` (:func:`structure_preserving_reduction`)
     shifted second-order (position–position) balanced truncation with a one-sided
-    (Galerkin) projection :math:`M_r = V^T M V`, :math:`K_r = V^T K V`, so :math:`M_r \succ 0`,
-    :math:`K_r \succeq 0` and every reduced pole is :math:`\pm j\sqrt{\lambda(K_r, M_r)}`,
-    on the axis by construction; ``structure_bt`` keeps the rigid modes exactly and adds the
-    DC correction, ``structure_bt_free`` projects the whole model (allowed orders 2, 4, ...
-    even below the rigid dimension, rigid modes not guaranteed).
+    (Galerkin) projection in the canonical modal coordinates, :math:`M_r = V^T V`,
+    :math:`K_r = V^T \Omega^2 V`, so :math:`M_r \succ 0`, :math:`K_r \succeq 0` and every reduced
+    pole is :math:`\pm j\sqrt{\lambda(K_r, M_r)}`, on the axis by construction; ``structure_bt``
+    keeps the rigid modes exactly (DC correction on request), ``structure_bt_free`` projects the
+    whole model (allowed orders 2, 4, ... even below the rigid dimension, rigid modes not guaranteed).
 
 Every function has the registry signature ``(sys, order, shift, **options) ->
 ReductionResult``; ``sys`` is a :class:`flexred.models.second_order.SecondOrderModel` (or any object
 with ``M, K, B, C``) or a state-space / transfer-function model of an undamped structure
-(converted by :func:`flexred.reduction.structure_modal.modal_form_from_statespace`).
+(converted by :func:`flexred.reduction.structure_modal.modal_form_from_statespace`). Both go
+through the canonical modal form (:func:`flexred.reduction.structure_modal.canonical_modal_form`, a
+function of the transfer function only), so a second-order model and its ``to_statespace()`` give
+the same reduced model.
+
+Common to every method here:
+
+* ``dc_correction`` is False by default: the correction adds a feedthrough ``D != 0`` to a strictly
+  proper plant, and an LQG loop designed on such a model was unstable on the full plant;
+* the reduced model keeps the full model's input and output names; its states are
+  ``q_r[i]``, ``v_r[i]`` (amplitude and rate of reduced mode ``i``: rigid modes first, then by
+  ascending frequency) and, for ``rigid_shifted_bt``, ``xb[j]`` (balanced states of the flexible part);
+* ``result.projection`` (:class:`flexred.reduction.result.Projection`) holds ``V``, ``W`` in the full
+  model's states (``x = [q; q']`` of a second-order model, a state-space input's own states).
 """
 
 from __future__ import annotations
@@ -123,6 +137,11 @@ class _Prepared:
     labels: dict
     second_order: object | None  # the (M, K, B, C) model, if given as one
 
+    @property
+    def n_states(self) -> int:
+        """State count of the full model as given (``2 n_q``, or the state-space order)."""
+        return len(self.full_states)
+
 
 def _signal_labels(sys, ss) -> dict:
     inputs = getattr(sys, "inputs", None) if ss is None else getattr(ss, "input_labels", None)
@@ -132,11 +151,15 @@ def _signal_labels(sys, ss) -> dict:
     return {"inputs": [str(x) for x in inputs], "outputs": [str(x) for x in outputs]}
 
 
-def _prepare(sys) -> _Prepared:
+def _prepare(sys, modal_scaling: str = "balanced") -> _Prepared:
+    if modal_scaling not in ("balanced", "mass"):
+        raise FlexredValueError(f"modal_scaling must be 'balanced' or 'mass', got modal_scaling={modal_scaling!r}")
     ss = _as_statespace(sys)
     if ss is None:
         M, K, B, C = second_order_arrays(sys)
-        form = canonical_modal_form(modal_form(M, K, B, C))
+        form = modal_form(M, K, B, C)
+        if modal_scaling == "balanced":
+            form = canonical_modal_form(form)
         n_q, k = M.shape[0], form.n_modes
         Sigma = np.zeros((2 * n_q, 2 * k))
         Pi = np.zeros((2 * k, 2 * n_q))
@@ -148,37 +171,62 @@ def _prepare(sys) -> _Prepared:
         coordinates = getattr(sys, "coordinates", None) or [f"q[{i}]" for i in range(n_q)]
         states = tuple(coordinates) + tuple(f"d{name}/dt" for name in coordinates)
         return _Prepared(form, Sigma, Pi, states, _signal_labels(sys, None), sys)
+    if modal_scaling != "balanced":
+        raise FlexredValueError(
+            "modal_scaling='mass' needs a second-order model with M, K, B, C (a state-space model has no mass "
+            f"matrix), got {type(sys).__name__}"
+        )
     form = modal_form_from_statespace(ss)
     Sigma, Pi = _statespace_maps(ss, form)
     return _Prepared(form, Sigma, Pi, tuple(str(x) for x in ss.state_labels), _signal_labels(sys, ss), None)
 
 
 def _statespace_maps(ss, form: ModalForm):
-    """``Sigma``, ``Pi`` with ``A Sigma = Sigma A_m``, ``C Sigma = C_m``, ``Pi A = A_m Pi``, ``Pi B = B_m``,
-    ``Pi Sigma = I`` between the states of ``ss`` and the modal states; None if no such maps exist
-    (a non-minimal realization). From cross Gramians at a shift ``a``: ``Y = Q Sigma``, ``X = Pi P``.
+    """``Sigma``, ``Pi`` with ``Pi A = A_m Pi``, ``Pi B = B_m``, ``A Sigma = Sigma A_m``, ``C Sigma = C_m``,
+    ``Pi Sigma = I`` between the states of ``ss`` and the modal states ``ξ``; (None, None) if no such
+    maps exist (a realization whose modal coordinates are not a function of its state).
+
+    From resolvents at points ``s_j`` near every pole (two per frequency): ``Pi (s_j - A)⁻¹ B =
+    (s_j - A_m)⁻¹ B_m`` and ``C (s_j - A)⁻¹ Sigma = C_m (s_j - A_m)⁻¹`` (real and imaginary parts,
+    least squares); each point excites its own mode, so the systems are as well conditioned as the
+    modes are separated (cross Gramians were not: their inverse amplified round-off by ~1e9 on
+    Example 1-like spectra). The residuals of all five relations are checked.
     """
     A, B, C = (np.asarray(x, dtype=float) for x in (ss.A, ss.B, ss.C))
     modal = _first_order(form)
     Am, Bm, Cm = (np.asarray(x, dtype=float) for x in (modal.A, modal.B, modal.C))
     n, k2 = A.shape[0], Am.shape[0]
-    a = max(1.0, float(np.abs(np.linalg.eigvals(A)).max(initial=0.0)))
-    As, Ams = A - a * np.eye(n), Am - a * np.eye(k2)
-    try:
-        P = sla.solve_continuous_lyapunov(As, -B @ B.T)
-        Q = sla.solve_continuous_lyapunov(As.T, -C.T @ C)
-        X = sla.solve_sylvester(Ams, As.T, -Bm @ B.T)
-        Y = sla.solve_sylvester(As.T, Ams, -C.T @ Cm)
-        Pi = np.linalg.solve(P.T, X.T).T
-        Sigma = np.linalg.solve(Q, Y)
-    except (np.linalg.LinAlgError, ValueError):
-        return None, None
-    scale = max(np.abs(A).max(), 1.0)
+    if k2 == 0:
+        return np.zeros((n, 0)), np.zeros((0, n))
+    omegas = np.unique(np.sqrt(np.asarray(form.omega_squared)))
+    top = max(1.0, float(omegas.max(initial=0.0)))
+    points = []
+    for w in omegas:
+        d = 0.05 * max(w, 0.05 * top)
+        points += [1j * w + d, 1j * w + 2 * d]
+    right, right_m, left, left_m = [], [], [], []
+    I_n, I_k = np.eye(n), np.eye(k2)
+    for z in points:
+        R = np.linalg.solve(z * I_n - A, np.hstack([B, I_n]))
+        Rm = np.linalg.solve(z * I_k - Am, np.hstack([Bm, I_k]))
+        m = B.shape[1]
+        right += [R[:, :m].real, R[:, :m].imag]
+        right_m += [Rm[:, :m].real, Rm[:, :m].imag]
+        left += [(C @ R[:, m:]).real, (C @ R[:, m:]).imag]
+        left_m += [(Cm @ Rm[:, m:]).real, (Cm @ Rm[:, m:]).imag]
+    K, Km = np.hstack(right), np.hstack(right_m)
+    L, Lm = np.vstack(left), np.vstack(left_m)
+    Pi = np.linalg.lstsq(K.T, Km.T, rcond=None)[0].T
+    Sigma = np.linalg.lstsq(L, Lm, rcond=None)[0]
+    size = max(np.abs(Sigma).max(), 1.0) * max(np.abs(Pi).max(), 1.0)
+    scale = max(np.abs(A).max(), np.abs(Am).max(), 1.0) * size
+    tol = 1e-9
     ok = (
-        np.abs(Pi @ Sigma - np.eye(k2)).max() <= 1e-8
-        and np.abs(A @ Sigma - Sigma @ Am).max() <= 1e-8 * scale * max(np.abs(Sigma).max(), 1.0)
-        and np.abs(Pi @ B - Bm).max() <= 1e-8 * max(np.abs(Bm).max(), 1e-300)
-        and np.abs(C @ Sigma - Cm).max() <= 1e-8 * max(np.abs(Cm).max(), 1e-300)
+        np.abs(Pi @ Sigma - I_k).max() <= tol * size
+        and np.abs(A @ Sigma - Sigma @ Am).max() <= tol * scale
+        and np.abs(Pi @ A - Am @ Pi).max() <= tol * scale
+        and np.abs(Pi @ B - Bm).max() <= tol * max(np.abs(Bm).max(), np.abs(B).max()) * size
+        and np.abs(C @ Sigma - Cm).max() <= tol * max(np.abs(Cm).max(), np.abs(C).max()) * size
     )
     return (Sigma, Pi) if ok else (None, None)
 
@@ -203,12 +251,29 @@ def _allowed(orders) -> str:
     return f"{orders[0]}, {orders[1]}, ..., {orders[-1]}"
 
 
-def _check_order_split(order, form: ModalForm, even: bool) -> tuple[int, int]:
-    """Return ``(order, flexible order)``; the rigid part takes ``2 n_rigid`` states."""
-    n_states = 2 * form.n_modes
-    rigid_order = 2 * form.n_rigid
-    allowed = [o for o in range(rigid_order, n_states, 2 if even else 1) if o >= 1]
+def _check_order_range(order, form: ModalForm, n_states: int, allowed) -> int:
+    """``order`` in ``1 .. n_states - 1`` (the model as given) and at most the minimal order ``2 n_modes``."""
     order = check_order(order, n_states)
+    minimal = 2 * form.n_modes
+    if order > minimal:
+        raise FlexredValueError(
+            f"order={order} exceeds the minimal order {minimal} of the model: only {form.n_modes} of its modes "
+            f"have an input-output effect (allowed: {_allowed(allowed)})"
+        )
+    return order
+
+
+def _check_order_split(order, form: ModalForm, even: bool, n_states: int) -> tuple[int, int]:
+    """Return ``(order, flexible order)``; the rigid part takes ``2 n_rigid`` states.
+
+    Orders up to the minimal order ``2 n_modes`` of the canonical form are allowed, as long as they
+    are below the state count ``n_states`` of the model as given (the minimal order itself when the
+    given realization has states without input-output effect: the reduced model is then exact).
+    """
+    rigid_order = 2 * form.n_rigid
+    top = min(2 * form.n_modes, n_states - 1)
+    allowed = [o for o in range(rigid_order, top + 1, 2 if even else 1) if o >= 1]
+    order = _check_order_range(order, form, n_states, allowed)
     if order < rigid_order:
         raise FlexredValueError(
             f"order must be >= {rigid_order} (2 x {form.n_rigid} rigid modes kept exactly), got order={order} "
@@ -223,13 +288,12 @@ def _check_order_split(order, form: ModalForm, even: bool) -> tuple[int, int]:
     return order, flexible_order
 
 
-def _check_even_order(order, form: ModalForm) -> int:
-    n_states = 2 * form.n_modes
-    order = check_order(order, n_states)
+def _check_even_order(order, form: ModalForm, n_states: int) -> int:
+    allowed = list(range(2, min(2 * form.n_modes, n_states - 1) + 1, 2))
+    order = _check_order_range(order, form, n_states, allowed)
     if order % 2:
         raise FlexredValueError(
-            f"order must be even for a second-order reduction, got order={order} "
-            f"(allowed: {_allowed(range(2, n_states, 2))})"
+            f"order must be even for a second-order reduction, got order={order} (allowed: {_allowed(allowed)})"
         )
     return order
 
@@ -262,6 +326,10 @@ def _mode_projection(trial: np.ndarray, test: np.ndarray) -> tuple[np.ndarray, n
 def _result(prepared: _Prepared, reduced_arrays, states, V_m, W_m, hsv, shift, order, method,
             error_bound=None) -> ReductionResult:
     import control
+
+    # the states without input-output effect (dropped by the canonical form) have Hankel singular
+    # value 0: pad, so that there is one value per state of the model as given
+    hsv = np.concatenate([np.asarray(hsv, dtype=float), np.zeros(max(prepared.n_states - np.size(hsv), 0))])
 
     A, B, C, D = reduced_arrays
     reduced = control.ss(A, B, C, np.asarray(D, dtype=float), states=list(states), **prepared.labels)
@@ -337,7 +405,7 @@ def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool
     dc_correction = _check_flag(dc_correction, "dc_correction")
     prepared = _prepare(sys)
     form = prepared.form
-    order, flexible_order = _check_order_split(order, form, even=True)
+    order, flexible_order = _check_order_split(order, form, even=True, n_states=prepared.n_states)
     if ranking not in ("step", "hsv"):
         raise FlexredValueError(f"ranking must be 'step' or 'hsv', got ranking={ranking!r}")
     rigid = np.arange(form.n_rigid)
@@ -426,7 +494,7 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
     dc_correction = _check_flag(dc_correction, "dc_correction")
     prepared = _prepare(sys)
     form = prepared.form
-    order, flexible_order = _check_order_split(order, form, even=False)
+    order, flexible_order = _check_order_split(order, form, even=False, n_states=prepared.n_states)
     rigid_form = _sub_form(form, np.arange(form.n_rigid))
     flexible_form = _sub_form(form, np.arange(form.n_rigid, form.n_modes))
     rigid_ss = _first_order(rigid_form)
@@ -439,6 +507,12 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
     if flexible_order == 0:
         A_f, B_f, C_f = np.zeros((0, 0)), np.zeros((0, m)), np.zeros((p, 0))
         T_r, T_inv_r = np.zeros((n_flexible_states, 0)), np.zeros((n_flexible_states, 0))
+    elif flexible_order == n_flexible_states:  # the minimal order: nothing to truncate (exact)
+        A_f, B_f, C_f = (np.asarray(x, dtype=float) for x in (flexible_ss.A, flexible_ss.B, flexible_ss.C))
+        T_r = T_inv_r = np.eye(n_flexible_states)
+        bound = 0.0
+        if dc_correction:
+            dc_reduced = dc_full
     else:
         out = balanced_truncation_arrays(flexible_ss.A, flexible_ss.B, flexible_ss.C, np.zeros((p, m)),
                                          flexible_order, shift=shift)
@@ -457,7 +531,10 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
     arrays = (sla.block_diag(rigid_ss.A, A_f), np.vstack([rigid_ss.B, B_f]), np.hstack([rigid_ss.C, C_f]), D)
     V_m = sla.block_diag(np.eye(n_rigid_states), T_r)
     W_m = sla.block_diag(np.eye(n_rigid_states), T_inv_r)
-    states = _mode_states(form.n_rigid) + [f"xb[{i}]" for i in range(flexible_order)]
+    if flexible_order and flexible_order == n_flexible_states:  # exact: the flexible states are modal too
+        states = _mode_states(form.n_modes)
+    else:
+        states = _mode_states(form.n_rigid) + [f"xb[{i}]" for i in range(flexible_order)]
     return _result(prepared, arrays, states, V_m, W_m, _shifted_hsv(form, shift), shift, order,
                    "rigid_shifted_bt", error_bound=None if dc_correction else bound)
 
@@ -548,7 +625,8 @@ def _canonical_signs(outputs: np.ndarray, inputs: np.ndarray) -> np.ndarray:
 
 
 def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                      dc_correction: bool = False, gramians: str = "position") -> StructuredReduction:
+                                      dc_correction: bool = False, modal_scaling: str = "balanced",
+                                      gramians: str = "position") -> StructuredReduction:
     r"""Shifted second-order balanced truncation with a one-sided (Galerkin) projection.
 
     In the canonical modal coordinates of :func:`as_modal_form` (``M = I``, a function of the
@@ -595,6 +673,14 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
         The second-order Gramian pair; other than ``"position"``, and for damped models or
         velocity / acceleration outputs, the work is done by
         :func:`flexred.reduction.structure_damped.damped_structure_preserving_second_order`.
+    modal_scaling : {"balanced", "mass"}, optional
+        The modal coordinates the one-sided projection is done in. ``"balanced"`` (default): the
+        canonical form (each mode's input and output vectors of equal norm), a function of the
+        transfer function only, so that a second-order model and its ``to_statespace()`` give the
+        same reduced model. ``"mass"``: the ``M``-orthonormal modes of a second-order model (a
+        Galerkin projection in its own coordinates, ``M_r = VᵀMV``, the energy inner product; what the
+        damped code does); it depends on ``M`` beyond the transfer function and is refused for
+        state-space input.
 
     Returns
     -------
@@ -614,13 +700,13 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
     dc_correction = _check_flag(dc_correction, "dc_correction")
     if dc_correction and not keep_rigid:
         raise FlexredValueError("dc_correction=True needs keep_rigid=True (the rigid part has infinite DC gain)")
-    prepared = _prepare(sys)
+    prepared = _prepare(sys, modal_scaling)
     form = prepared.form
     if keep_rigid:
-        order, flexible_order = _check_order_split(order, form, even=True)
+        order, flexible_order = _check_order_split(order, form, even=True, n_states=prepared.n_states)
         n_rigid = form.n_rigid
     else:
-        order = _check_even_order(order, form)
+        order = _check_even_order(order, form, prepared.n_states)
         flexible_order, n_rigid = order, 0
     flexible = np.arange(n_rigid, form.n_modes)
     flex_form = _sub_form(form, flexible)
@@ -670,7 +756,8 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
 
 
 def structure_preserving_reduction(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                   dc_correction: bool = False, gramians: str = "position") -> ReductionResult:
+                                   dc_correction: bool = False, gramians: str = "position",
+                                   modal_scaling: str = "balanced") -> ReductionResult:
     """:func:`structure_preserving_second_order`, returning only its ReductionResult.
 
     Examples
@@ -682,22 +769,25 @@ def structure_preserving_reduction(sys, order: int, shift: float, *, keep_rigid:
     >>> result.method, bool(np.abs(result.reduced.poles().real).max() == 0.0), float(result.reduced.D[0, 0])
     ('structure_bt', True, 0.0)
     """
-    return structure_preserving_second_order(sys, order, shift, keep_rigid=keep_rigid,
-                                             dc_correction=dc_correction, gramians=gramians).result
+    return structure_preserving_second_order(sys, order, shift, keep_rigid=keep_rigid, dc_correction=dc_correction,
+                                             gramians=gramians, modal_scaling=modal_scaling).result
 
 
-def structure_bt(sys, order: int, shift: float, *, dc_correction: bool = False) -> ReductionResult:
+def structure_bt(sys, order: int, shift: float, *, dc_correction: bool = False,
+                 modal_scaling: str = "balanced") -> ReductionResult:
     """Registry entry ``"structure_bt"``: rigid modes exact, Galerkin SO-BT; DC correction on request.
 
     See :func:`structure_preserving_second_order` (``keep_rigid=True``) for the method, the state
-    coordinates and ``dc_correction`` (default False).
+    coordinates, ``dc_correction`` (default False) and ``modal_scaling``.
     """
-    return structure_preserving_reduction(sys, order, shift, keep_rigid=True, dc_correction=dc_correction)
+    return structure_preserving_reduction(sys, order, shift, keep_rigid=True, dc_correction=dc_correction,
+                                          modal_scaling=modal_scaling)
 
 
-def structure_bt_free(sys, order: int, shift: float) -> ReductionResult:
+def structure_bt_free(sys, order: int, shift: float, *, modal_scaling: str = "balanced") -> ReductionResult:
     """Registry entry ``"structure_bt_free"``: Galerkin SO-BT of the whole model (no rigid guarantee, no DC correction).
 
     See :func:`structure_preserving_second_order` (``keep_rigid=False``).
     """
-    return structure_preserving_reduction(sys, order, shift, keep_rigid=False, dc_correction=False)
+    return structure_preserving_reduction(sys, order, shift, keep_rigid=False, dc_correction=False,
+                                          modal_scaling=modal_scaling)

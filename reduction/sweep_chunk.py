@@ -228,22 +228,9 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
 
 
 
-def _structure_dc_correction(task: ChunkTask) -> bool:
-    """Whether ``structure_bt`` adds its DC correction: the task's choice, else the method's default."""
-    value = getattr(task, "dc_correction", None)
-    if value is not None:
-        return bool(value)
-    import inspect
-
-    from flexred.reduction.structure import structure_preserving_reduction
-
-    default = inspect.signature(structure_preserving_reduction).parameters["dc_correction"].default
-    return True if default is None else bool(default)  # None: "as keep_rigid", True for structure_bt
-
-
 def _structure_reductions(task: ChunkTask, modal: kernel.ModalForm):
     """``structure_bt`` of every configuration on the batched kernel: (arrays, modal reduction, poles)."""
-    red = kernel.structure_bt(modal, task.shift, task.order, dc_correction=_structure_dc_correction(task))
+    red = kernel.structure_bt(modal, task.shift, task.order, dc_correction=task.dc_correction)
     N = modal.omega2.shape[0]
     A_r, B_r, C_r = red.state_space(task.r_max)
     w = np.sqrt(red.omega2)  # the poles ±jω_r, exactly on the axis (NaN where invalid)
@@ -260,7 +247,29 @@ def _structure_reductions(task: ChunkTask, modal: kernel.ModalForm):
         "bound": np.full(N, np.nan),
         "certificate": np.full(N, np.nan),
         "status": np.where(red.valid, 0, 1).astype(np.int64),
+        "failure": np.array([""]),
     }
+    if not np.all(red.valid | red.irregular):
+        n_rigid = int(np.max(modal.n_rigid))
+        if task.order % 2:
+            why = f"order must be even for a second-order method, got order={task.order}"
+        elif task.order < 2 * n_rigid:
+            why = f"order={task.order} is below twice the number of rigid modes ({n_rigid})"
+        else:
+            why = f"the truncation at order {task.order} is undefined (Hankel singular values ≈ 0)"
+        _note_failure(arrays, f"structure_bt: {why}")
+    irregular = np.flatnonzero(red.irregular)
+    if irregular.size:  # not one canonical mode per mode: the per-configuration method
+        sub = dataclasses.replace(task, indices=task.indices[irregular], M=np.ascontiguousarray(task.M[irregular]),
+                                  K=np.ascontiguousarray(task.K[irregular]))  # fmt: skip
+        generic = _generic_reductions(sub, None)
+        for name, value in generic.items():
+            if name == "failure":
+                if str(value[0]):
+                    _note_failure(arrays, str(value[0]))
+            else:
+                arrays[name][irregular] = value
+        poles[irregular] = _reduced_poles(generic["A_r"], generic["order"], task.r_max)
     return arrays, red, poles
 
 
@@ -365,7 +374,7 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
     modal_red = None
     if task.method == FAST_METHOD:
         arrays = _kernel_reductions(task, modal)
-    elif task.method in BATCHED_FIXED_ORDER_METHODS and task.order is not None and not task.dc_correction:
+    elif task.method in BATCHED_FIXED_ORDER_METHODS and task.order is not None:
         arrays, modal_red, poles_red = _structure_reductions(task, modal)
         arrays["failure"] = np.array([""])
         if not np.all(arrays["status"] == 0):
@@ -384,6 +393,12 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             err, peak = kernel.modal_step_response_errors(modal, modal_red, times)
             rel = np.where(peak > 0, err / peak, np.nan)
+        irregular = np.flatnonzero(modal_red.irregular)
+        if irregular.size:  # reduced by the per-configuration method: the zero-order-hold route
+            sub = kernel._sub_modal(modal, irregular, slice(None))
+            err[irregular], rel[irregular] = _step_errors(
+                sub, *(arrays[v][irregular] for v in ("A_r", "B_r", "C_r", "D_r", "order")), times
+            )
     else:
         with np.errstate(over="ignore", invalid="ignore"):
             err, rel = _step_errors(modal, arrays["A_r"], arrays["B_r"], arrays["C_r"], arrays["D_r"], arrays["order"], times)
