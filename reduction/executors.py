@@ -69,6 +69,9 @@ class SerialExecutor(Executor):
             yield index, fn(task)
 
 
+#: tasks submitted at a time per worker process (bounds the results waiting in memory)
+IN_FLIGHT_PER_WORKER = 2
+
 #: seconds between two checks of a worker that its parent still lives
 WATCHDOG_SECONDS = 0.5
 
@@ -136,18 +139,32 @@ class ProcessExecutor(Executor):
         self._pool = None
 
     def run(self, fn, tasks):
+        """Keep at most :data:`IN_FLIGHT_PER_WORKER` tasks per worker submitted: results wait in
+        memory only until the caller takes them, so a caller slower than the workers (writing
+        files) never holds more than a few results."""
         import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
         methods = multiprocessing.get_all_start_methods()
         context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        workers = min(self.max_workers, max(1, len(tasks)))
         self._pool = ProcessPoolExecutor(
-            max_workers=min(self.max_workers, max(1, len(tasks))), mp_context=context,
-            initializer=worker_initializer, initargs=(os.getpid(),),
+            max_workers=workers, mp_context=context, initializer=worker_initializer, initargs=(os.getpid(),),
         )  # fmt: skip
-        futures = {self._pool.submit(fn, task): index for index, task in enumerate(tasks)}
-        for future in as_completed(futures):
-            yield futures[future], future.result()
+        window = IN_FLIGHT_PER_WORKER * workers
+        pending: dict = {}
+        next_task = 0
+        while next_task < len(tasks) or pending:
+            while next_task < len(tasks) and len(pending) < window:
+                pending[self._pool.submit(fn, tasks[next_task])] = next_task
+                next_task += 1
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                index = pending.pop(future)
+                result = future.result()
+                del future
+                yield index, result
+                del result
 
     def close(self) -> None:
         if self._pool is not None:
@@ -208,8 +225,15 @@ class DaskExecutor(Executor):
 
         futures = [self._client.submit(fn, task, pure=False) for task in tasks]
         index_of = {future.key: index for index, future in enumerate(futures)}
-        for future in as_completed(futures):
-            yield index_of[future.key], future.result()
+        completed = as_completed(futures)
+        del futures  # the results are not kept: each is released once gathered
+        for future in completed:
+            result = future.result()
+            index = index_of.pop(future.key)
+            future.release()
+            del future
+            yield index, result
+            del result
 
     def close(self) -> None:
         if getattr(self, "_owned", False) and self._client is not None:
