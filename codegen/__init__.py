@@ -28,6 +28,7 @@ __all__ = [
     "GeneratedModel",
     "load",
     "from_symbolic",
+    "load_arm",
     "symbolic_model",
     "source_hash",
 ]
@@ -199,3 +200,11 @@ def from_symbolic(
     if not isinstance(model, SymbolicModel):
         raise FlexredTypeError(f"model = {model!r} is a {type(model).__name__}, expected a SymbolicModel")
     return _load(lambda: model, model.name, model.source_hash, backend, cache_dir, compile)
+
+
+def load_arm(arm, backend: str = "auto", *, cache_dir: str | os.PathLike | None = None, compile: bool = True):
+    """The generated, cached, batched evaluator of an :class:`~flexred.models.arm.ArmModel`
+    (:func:`flexred.codegen.arm.load_arm`), keyed by the arm's own ``source_hash``."""
+    from .arm import load_arm as _load_arm
+
+    return _load_arm(arm, backend, cache_dir=cache_dir, compile=compile)

@@ -10,4 +10,17 @@ from flexred.models.errors import (  # noqa: F401  (re-exported)
     FlexredValueError,
 )
 
-__all__ = ["FlexredError", "FlexredTypeError", "FlexredValueError"]
+__all__ = ["ArmModel", "Damping", "FlexredError", "FlexredTypeError", "FlexredValueError"]
+
+#: public names imported on first use (they import sympy)
+_LAZY = {"ArmModel": "flexred.models.arm", "Damping": "flexred.models.arm_spec"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'flexred.models' has no attribute {name!r}")

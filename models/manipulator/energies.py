@@ -234,19 +234,29 @@ class Energies:
         parameters : tuple of sympy.Symbol, optional
             Extra physical parameter symbols appended to ``parameters``.
         normalization : dict, optional
-            Normalization of the extra parameters (see the class attribute).
+            Normalization of the extra parameters (see the class attribute): each written in
+            the reference scales and a new dimensionless symbol, which becomes a normalized
+            parameter of the condensed models (appended to ``normalized_parameters``).
         """
         import dataclasses
 
         extra = tuple(parameters or ())
         norm = dict(self.normalization)
         norm.update(normalization or {})
+        # symbols that the new normalizations introduce are new normalized parameters (in order)
+        known = set(self.parameters) | set(extra) | set(self.normalized_parameters) | set(self.reference_scales)
+        new_normalized: list[sp.Symbol] = []
+        for value in (normalization or {}).values():
+            for s in sorted(sp.sympify(value).free_symbols - known, key=lambda s: s.name):
+                if s not in new_normalized:
+                    new_normalized.append(s)
         return dataclasses.replace(
             self,
             T=self.T if T is None else sp.sympify(T),
             U=self.U if U is None else sp.sympify(U),
             parameters=self.parameters + extra,
             normalization=norm,
+            normalized_parameters=self.normalized_parameters + tuple(new_normalized),
         )
 
 

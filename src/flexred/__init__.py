@@ -33,12 +33,16 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree wi
 _LAZY: dict[str, tuple[str, str]] = {
     # models
     "SecondOrderModel": ("flexred.models.second_order", "SecondOrderModel"),
+    "ArmModel": ("flexred.models.arm", "ArmModel"),
+    "Damping": ("flexred.models.arm_spec", "Damping"),
+    "report_arm": ("flexred.models.manipulator.arms", "report_arm"),
     "FlexredError": ("flexred.models.errors", "FlexredError"),
     "FlexredValueError": ("flexred.models.errors", "FlexredValueError"),
     "FlexredTypeError": ("flexred.models.errors", "FlexredTypeError"),
     "DEFAULT_NORMALIZED": ("flexred.models.manipulator.parameters", "DEFAULT_NORMALIZED"),
     # code generation
     "load": ("flexred.codegen", "load"),
+    "load_arm": ("flexred.codegen", "load_arm"),
     "GeneratedModel": ("flexred.codegen", "GeneratedModel"),
     "MODEL_NAMES": ("flexred.codegen", "MODEL_NAMES"),
     # reduction
