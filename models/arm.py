@@ -464,14 +464,9 @@ class ArmModel:
         M, K, C = (np.asarray(mats[k], dtype=float) for k in ("M", "K", "C"))
         D = self.damping_matrix(M, K, mats.get("D"))
         kwargs = dict(coordinates=self.coordinates, inputs=self.inputs, outputs=self.outputs)
-        fields_ = getattr(SecondOrderModel, "__dataclass_fields__", {})
         if D is not None:
-            if "D" not in fields_:
-                raise FlexredValueError(
-                    f"arm {self.name!r} is damped, but this SecondOrderModel has no damping matrix; undamped models only"
-                )
-            kwargs["D"] = D
-        if "units" in fields_:
+            kwargs["damping"] = D
+        if "units" in getattr(SecondOrderModel, "__dataclass_fields__", {}):
             kwargs["units"] = self.units
         return SecondOrderModel(M=M, K=K, B=self.B, C=C, **kwargs)
 

@@ -218,7 +218,13 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
         C_red = G[na:, :na].applyfunc(lambda x: simplify_trig_rational(x, angle_syms) if x != 0 else x)
         M_red = M.extract(retained, retained).applyfunc(lambda x: simplify_trig_rational(x, angle_syms) if x != 0 else x)
     else:
-        K_red, C_red, M_red = K, C, M
+        def tidy(x):
+            try:
+                return simplify_trig_rational(x, angle_syms) if x != 0 else x
+            except FlexredValueError:  # an angle outside sin/cos: keep the expression as it is
+                return x
+
+        K_red, C_red, M_red = K.applyfunc(tidy), C.applyfunc(tidy), M.applyfunc(tidy)
     return EnergyDerivation(
         M=M_red, K=K_red, B=Bmat[retained], C=C_red, angles=tuple(angle_syms), parameters=parameters_arg,
         coordinates=tuple(names[i] for i in retained), inputs=tuple(input_names), outputs=out_names,

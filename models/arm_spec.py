@@ -112,7 +112,8 @@ class Damping:
         Rayleigh coefficients ``α`` [1/time] and ``β`` [time] (``kind="rayleigh"``), both ≥ 0.
     ratios : tuple of float
         Modal damping ratios ``ζ_i ≥ 0`` of the flexible modes in ascending frequency
-        (``kind="modal"``; one value applies to all; rigid modes stay undamped).
+        (``kind="modal"``; one value applies to all; rigid modes stay undamped), applied by
+        :func:`flexred.models.second_order.modal_damping` at each configuration.
     """
 
     kind: str
@@ -139,20 +140,11 @@ class Damping:
 
     def matrix(self, M: np.ndarray, K: np.ndarray) -> np.ndarray:
         """The damping matrix ``D`` (n, n) at one configuration (numeric ``M``, ``K``)."""
-        if self.kind == "rayleigh":
-            return self.alpha * M + self.beta * K
-        import scipy.linalg
+        from flexred.models.second_order import modal_damping, rayleigh_damping
 
-        w2, Phi = scipy.linalg.eigh(K, M)  # Phi.T M Phi = I
-        w = np.sqrt(np.clip(w2, 0.0, None))
-        rigid = w2 <= 1e-9 * max(float(np.abs(w2).max()), np.finfo(float).tiny)
-        zeta = np.zeros_like(w)
-        flexible = np.flatnonzero(~rigid)
-        ratios = np.array(self.ratios, dtype=float)
-        zeta[flexible] = ratios[np.minimum(np.arange(flexible.size), ratios.size - 1)]
-        MPhi = M @ Phi
-        D = (MPhi * (2.0 * zeta * w)) @ MPhi.T
-        return 0.5 * (D + D.T)
+        if self.kind == "rayleigh":
+            return rayleigh_damping(M, K, self.alpha, self.beta)
+        return modal_damping(M, K, self.ratios[0] if len(self.ratios) == 1 else np.array(self.ratios))
 
 
 def _nonnegative(value, label: str) -> float:

@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 # the names below are re-exported: tests, benchmarks and notebooks import them from here
+from flexred.models.errors import FlexredValueError
 from flexred.reduction import sweep_plan as plan
 from flexred.reduction.executors import get_executor, local_cores  # noqa: F401
 from flexred.reduction.sweep_chunk import (  # noqa: F401
@@ -100,14 +101,18 @@ def sweep(
     max_workers: int | None = None,
     chunk_size: int = DEFAULT_CHUNK_SIZE,
     progress: bool = True,
+    grid: Any = None,
+    fixed: Any = None,
 ):
     r"""Reduce a manipulator model at every configuration of a grid of joint angles.
 
     Parameters
     ----------
-    model : str or GeneratedModel
+    model : str, GeneratedModel, ArmModel or GeneratedArm
         ``"radial"`` (4 coordinates, Example 2 of the report), ``"tangential"``, ``"coupled"``,
-        ``"full13"``, or a loaded :class:`flexred.codegen.GeneratedModel`.
+        ``"full13"``, a loaded :class:`flexred.codegen.GeneratedModel`, or a user-defined arm
+        (:class:`flexred.models.arm.ArmModel`, or its :func:`flexred.codegen.load_arm`), which
+        is swept over ``grid`` (:mod:`flexred.reduction.sweep_arm`).
     theta2, theta3 : str, float or sequence of float
         Grid axes in degrees: ``"START:STOP:COUNT"``, one angle, or increasing angles.
     theta1 : float
@@ -149,6 +154,12 @@ def sweep(
         Configurations per task and chunk file (a resumed sweep keeps the chunking it started with).
     progress : bool
         Show a tqdm progress bar (it appears only after one second).
+    grid : mapping, optional
+        ``{"angle name": "START:STOP:COUNT", ...}`` [deg], any angles of the model (the
+        dataset's dimensions, in this order); replaces ``theta2``, ``theta3``. For the built-in
+        models the names are ``theta2`` and ``theta3`` (a missing one is fixed at 0).
+    fixed : mapping, optional
+        For an arm: angles not in ``grid`` -> their value [deg] (default 0).
 
     Returns
     -------
@@ -170,6 +181,22 @@ def sweep(
         theta1=theta1, shift=shift, horizon=horizon, certificate=certificate, n_time=n_time, chunk_size=chunk_size,
         order=order, tol=tol, method=method, executor=executor, scheduler=scheduler, max_workers=max_workers,
     )  # fmt: skip
+    from flexred.reduction.sweep_arm import is_arm, sweep_arm
+
+    if is_arm(model):
+        if grid is None:
+            raise FlexredValueError(
+                f"sweeping the arm {getattr(model, 'name', model)!r} needs grid={{'angle': 'START:STOP:COUNT', ...}} [deg]; "
+                f"its angles are {list(model.angle_names)}"
+            )
+        return sweep_arm(model, grid, fixed=fixed, params=params, settings=settings, out=out, progress=progress)
+    if fixed is not None:
+        raise FlexredValueError("fixed= is for arms; the built-in models take theta1= (and grid= or theta2=, theta3=)")
+    if grid is not None:
+        from flexred.reduction.sweep_arm import parse_grid
+
+        axes = {a.name: a for a in parse_grid(grid, ("theta2", "theta3"))}
+        theta2, theta3 = axes.get("theta2", 0.0), axes.get("theta3", 0.0)
     axis2, axis3 = parse_axis(theta2, "theta2"), parse_axis(theta3, "theta3")
     model = plan.resolve_model(model)
     spec = plan.build_spec(model, axis2, axis3, params, settings)

@@ -40,7 +40,7 @@ class ChunkTask:
     M: np.ndarray
     K: np.ndarray
     B: np.ndarray
-    C: np.ndarray
+    C: np.ndarray  # (p, n), or (N, p, n) when the output matrix depends on the configuration
     coordinates: tuple[str, ...]
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
@@ -100,7 +100,7 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
 
     method = get_method(task.method)
     N, n2, r_max = task.M.shape[0], 2 * task.M.shape[1], task.r_max
-    m, p = task.B.shape[1], task.C.shape[0]
+    m, p = task.B.shape[1], task.C.shape[-2]
     out = {
         "hsv": np.full((N, n2), np.nan),
         "order": np.zeros(N, dtype=np.int64),
@@ -114,7 +114,7 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
     }
     for k in range(N):
         model = SecondOrderModel(
-            M=task.M[k], K=task.K[k], B=task.B, C=task.C,
+            M=task.M[k], K=task.K[k], B=task.B, C=task.C[k] if task.C.ndim == 3 else task.C,
             coordinates=task.coordinates, inputs=task.inputs, outputs=task.outputs,
         )
         orders = [task.order] if task.order is not None else range(1, n2)
@@ -183,6 +183,8 @@ def _task_settings_digest(task: ChunkTask) -> bytes:
         if field.name in ("chunk_id", "indices", "M", "K"):
             continue
         value = getattr(task, field.name)
+        if field.name == "C" and value.ndim == 3:  # per configuration: in the row keys instead
+            continue
         h.update(field.name.encode() + b"=")
         if isinstance(value, np.ndarray):
             h.update(repr((value.dtype.str, value.shape)).encode() + np.ascontiguousarray(value).tobytes())
@@ -202,7 +204,10 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     so the copies are the numbers a separate computation would give, bit for bit.
     """
     N = task.M.shape[0]
-    keys = np.concatenate([task.M.reshape(N, -1), task.K.reshape(N, -1)], axis=1)
+    parts = [task.M.reshape(N, -1), task.K.reshape(N, -1)]
+    if task.C.ndim == 3:  # a configuration-dependent output matrix (user arms) is part of the key
+        parts.append(task.C.reshape(N, -1))
+    keys = np.concatenate(parts, axis=1)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     settings = _task_settings_digest(task)
     row_keys = [settings + keys[i].tobytes() for i in first]
@@ -218,7 +223,8 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     if missing:
         sel = first[missing]
         computed = _reduce_unique(
-            dataclasses.replace(task, indices=task.indices[sel], M=np.ascontiguousarray(task.M[sel]), K=np.ascontiguousarray(task.K[sel]))
+            dataclasses.replace(task, indices=task.indices[sel], M=np.ascontiguousarray(task.M[sel]), K=np.ascontiguousarray(task.K[sel]),
+                                C=np.ascontiguousarray(task.C[sel]) if task.C.ndim == 3 else task.C)
         )
         for row, j in enumerate(missing):
             found[j] = (computed, row)

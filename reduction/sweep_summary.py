@@ -10,9 +10,20 @@ import numpy as np
 __all__ = ["summary_lines", "plot_summary"]
 
 
+def grid_axes(ds) -> list[str]:
+    """The grid dimensions of a sweep dataset (``theta2``, ``theta3`` for the built-in models)."""
+    axes = ds.attrs.get("grid_axes", ["theta2", "theta3"])
+    return [axes] if isinstance(axes, str) else [str(a) for a in np.atleast_1d(axes)]
+
+
+def _angle_label(name: str) -> str:
+    return {"theta1": "θ1", "theta2": "θ2", "theta3": "θ3"}.get(name, name)
+
+
 def summary_lines(ds) -> list[str]:
     """A few lines describing a sweep dataset (for the CLI)."""
-    n2, n3 = ds.sizes["theta2"], ds.sizes["theta3"]
+    sizes = [ds.sizes[a] for a in grid_axes(ds)]
+    n2, n3 = (sizes[0], 1) if len(sizes) == 1 else (sizes[0], int(np.prod(sizes[1:])))
     failed = int((ds.status != 0).sum())
     rhp = int((ds.n_rhp_poles > 0).sum())
     orders = np.unique(ds.order.values)
@@ -48,7 +59,16 @@ def plot_summary(ds, path: str | os.PathLike) -> Path:
     axes = fig.subplots(2, 2)
     n_rigid = int(ds.n_rigid.max())
     first_flexible = ds.frequencies.isel(mode=min(n_rigid, ds.sizes["mode"] - 1))
-    th2, th3 = ds.theta2.values, ds.theta3.values
+    names = grid_axes(ds)
+    extra = {a: 0 for a in names[2:]}  # a grid of more than two axes: the first slice of the others
+    if extra:
+        ds = ds.isel(extra)
+        first_flexible = first_flexible.isel(extra)
+    a2, a3 = (names[0], None) if len(names) == 1 else (names[0], names[1])
+    th2 = ds[a2].values
+    th3 = ds[a3].values if a3 is not None else np.zeros(1)
+    l2, l3 = _angle_label(a2), _angle_label(a3 or "")
+    time_unit = "time" if "grid_axes" not in ds.attrs else str(ds.attrs.get("time_unit", "time"))
 
     def _map(ax, values, title, log=False):
         if log:  # zero (a bound at the full order, --tol) or NaN (failed) stays blank
@@ -61,21 +81,24 @@ def plot_summary(ds, path: str | os.PathLike) -> Path:
         if th2.size > 1 and th3.size > 1:
             mesh = ax.pcolormesh(th3, th2, data, shading="auto")
             fig.colorbar(mesh, ax=ax)
-            ax.set_xlabel("θ3 [deg]")
-            ax.set_ylabel("θ2 [deg]")
+            ax.set_xlabel(f"{l3} [deg]")
+            ax.set_ylabel(f"{l2} [deg]")
         else:
             x = th3 if th3.size > 1 else th2
             ax.plot(x, np.ravel(data), ".-")
-            ax.set_xlabel("θ3 [deg]" if th3.size > 1 else "θ2 [deg]")
+            ax.set_xlabel(f"{l3} [deg]" if th3.size > 1 else f"{l2} [deg]")
         ax.set_title(title)
 
-    _map(axes[0, 0], first_flexible.values, "first flexible frequency [rad/time]")
+    _map(axes[0, 0], first_flexible.values, f"first flexible frequency [rad/{time_unit}]")
     hsv = ds.hsv.values.reshape(-1, ds.sizes["hsv_index"])
     axes[0, 1].semilogy(ds.hsv_index.values, hsv.T, color="C0", alpha=max(0.02, min(1.0, 5.0 / hsv.shape[0])))
     axes[0, 1].set_xlabel("index")
     axes[0, 1].set_title("shifted Hankel singular values, all configurations")
     _map(axes[1, 0], ds.bound.values, "log10 bound (H∞ on Re s = a)", log=True)
     _map(axes[1, 1], ds.step_error_rel.values, "log10 relative step error", log=True)
-    fig.suptitle(f"flexred sweep: {ds.attrs['model']} model, {ds.attrs['method']}, shift {ds.attrs['shift']:g}")
+    outputs = ", ".join(str(o) for o in ds.output.values)
+    inputs = ", ".join(str(i) for i in ds.input.values)
+    fig.suptitle(f"flexred sweep: {ds.attrs['model']} model ({inputs} -> {outputs}), {ds.attrs['method']}, "
+                 f"shift {ds.attrs['shift']:g}")
     fig.savefig(path, dpi=110)
     return path

@@ -1,0 +1,283 @@
+r"""The sweep of a user-defined arm over a grid of any of its angles (``grid={"name": "START:STOP:COUNT"}``).
+
+The same work as the built-in sweep (:mod:`flexred.reduction.sweep_plan`, ``sweep_chunk``,
+``sweep_run``, ``sweep_store``), on an :class:`~flexred.models.arm.ArmModel`: the grid is the
+Cartesian product of the named axes [deg] (the dataset's dimensions, in the order given), the
+other angles are fixed (``fixed=``, default 0 deg), ``C`` may change with the configuration, and
+the dataset says the arm's units (time, inputs, outputs) and names.
+
+Examples
+--------
+>>> from flexred.reduction.sweep import sweep                                         # doctest: +SKIP
+>>> ds = sweep(arm, grid={"q2": "0:180:19"}, order=4, shift=5.0)                  # doctest: +SKIP
+>>> ds.step_error.plot()                                                          # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.reduction.sweep_grid import AngleAxis, parse_axis
+
+__all__ = ["ArmSweepSpec", "sweep_arm", "is_arm", "parse_grid"]
+
+
+def is_arm(model) -> bool:
+    """Whether ``model`` is an ArmModel or a GeneratedArm (without importing them: no sympy)."""
+    import sys
+
+    classes = [getattr(sys.modules.get(m), c, None) for m, c in
+               (("flexred.models.arm", "ArmModel"), ("flexred.codegen.arm", "GeneratedArm"))]  # fmt: skip
+    return any(c is not None and isinstance(model, c) for c in classes)
+
+
+def parse_grid(grid, angle_names) -> tuple[AngleAxis, ...]:
+    """The axes of ``grid`` (mapping angle name -> ``"START:STOP:COUNT"``, an angle or angles [deg]).
+
+    Raises
+    ------
+    FlexredValueError
+        Not a mapping, empty, or a name that is not an angle of the model.
+    """
+    if not hasattr(grid, "items") or not grid:
+        raise FlexredTypeError(f"grid = {grid!r} must be a non-empty mapping angle name -> 'START:STOP:COUNT' [deg]")
+    unknown = [k for k in grid if k not in angle_names]
+    if unknown:
+        raise FlexredValueError(f"grid names {unknown}, which are not angles of the model; allowed: {list(angle_names)}")
+    return tuple(parse_axis(v, str(k)) for k, v in grid.items())
+
+
+@dataclass(frozen=True)
+class ArmSweepSpec:
+    """Everything that determines an arm sweep's numbers (its fingerprint covers all of it)."""
+
+    model: str
+    model_source_hash: str
+    coordinates: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    parameter_names: tuple[str, ...]
+    parameter_values: tuple[float, ...]
+    angle_names: tuple[str, ...]
+    axes: tuple[AngleAxis, ...]
+    fixed: tuple[tuple[str, float], ...]
+    order: int | None
+    tol: float | None
+    shift: float
+    method: str
+    horizon: float | None
+    n_time: int
+    certificate: bool = False
+
+    @property
+    def n_configs(self) -> int:
+        return int(np.prod([a.degrees.size for a in self.axes]))
+
+    @property
+    def n_states(self) -> int:
+        return 2 * len(self.coordinates)
+
+    @property
+    def r_max(self) -> int:
+        return self.order if self.order is not None else self.n_states
+
+    def as_json(self) -> dict:
+        return {
+            "kind": "arm", "model": self.model, "model_source_hash": self.model_source_hash,
+            "coordinates": list(self.coordinates), "inputs": list(self.inputs), "outputs": list(self.outputs),
+            "parameters": {n: float(v).hex() for n, v in zip(self.parameter_names, self.parameter_values)},
+            "angles": list(self.angle_names),
+            "grid": {a.name: [float(x).hex() for x in a.degrees] for a in self.axes},
+            "fixed": {n: float(v).hex() for n, v in self.fixed},
+            "order": self.order, "tol": None if self.tol is None else float(self.tol).hex(),
+            "shift": float(self.shift).hex(), "method": self.method,
+            "horizon": None if self.horizon is None else float(self.horizon).hex(), "n_time": self.n_time,
+            "certificate": self.certificate,
+        }  # fmt: skip
+
+    @property
+    def fingerprint(self) -> str:
+        text = json.dumps(self.as_json(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+    def describe(self) -> str:
+        what = f"order {self.order}" if self.order is not None else f"tol {self.tol:g}"
+        axes = ", ".join(f"{a.name} {a.degrees[0]:g}..{a.degrees[-1]:g} deg ({a.degrees.size})" for a in self.axes)
+        return f"arm {self.model}, {axes}, {self.method}, {what}, shift {self.shift:g}"
+
+    def angles_deg(self) -> np.ndarray:
+        """The configurations (n_configs, n_angles) [deg], row-major over the axes."""
+        grids = np.meshgrid(*[a.degrees for a in self.axes], indexing="ij")
+        out = np.zeros((self.n_configs, len(self.angle_names)))
+        fixed = dict(self.fixed)
+        for j, name in enumerate(self.angle_names):
+            out[:, j] = fixed.get(name, 0.0)
+        for axis, g in zip(self.axes, grids):
+            out[:, self.angle_names.index(axis.name)] = g.ravel()
+        return out
+
+
+def _generated(model):
+    from flexred.codegen.arm import GeneratedArm, load_arm
+
+    return model if isinstance(model, GeneratedArm) else load_arm(model)
+
+
+def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any], out=None, progress: bool = True):
+    """The sweep of an arm (called by :func:`flexred.reduction.sweep.sweep` with ``grid=``).
+
+    Raises
+    ------
+    FlexredValueError
+        Bad grid or ``fixed``; a damped arm (the batched sweep reduces undamped models; damped
+        arms go through :meth:`ArmModel.second_order`, the reduction methods and ``compare``).
+    """
+    from flexred.reduction import sweep_plan as plan
+    from flexred.reduction.sweep_dataset import merge_chunks
+    from flexred.reduction.sweep_run import run_tasks
+    from flexred.reduction.sweep_store import finished_output, open_store, open_sweep, write_dataset
+
+    gen = _generated(model)
+    arm = gen.arm
+    if arm.damping is not None or arm.D is not None:
+        raise FlexredValueError(
+            f"arm {arm.name!r} is damped; the sweep reduces undamped models (its batched kernel is modal): "
+            "sweep arm.with_damping(None), or reduce the damped model of one configuration with the reduction methods"
+        )
+    axes = parse_grid(grid, arm.angle_names)
+    fixed = dict(fixed or {})
+    bad = [k for k in fixed if k not in arm.angle_names or k in grid]
+    if bad:
+        raise FlexredValueError(f"fixed names {bad}; allowed: angles of the model not in grid ({list(arm.angle_names)})")
+    for k, v in fixed.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+            raise FlexredValueError(f"fixed[{k!r}] = {v!r} must be one finite angle [deg]")
+    order = plan._checked_order(settings["order"], settings["tol"], settings["method"], gen)
+    p = arm.parameter_vector(params)
+    spec = ArmSweepSpec(
+        model=arm.name, model_source_hash=arm.source_hash, coordinates=arm.coordinates, inputs=arm.inputs,
+        outputs=arm.outputs, parameter_names=arm.parameter_names, parameter_values=tuple(float(x) for x in p),
+        angle_names=arm.angle_names, axes=axes, fixed=tuple((k, float(v)) for k, v in fixed.items()), order=order,
+        tol=settings["tol"], shift=settings["shift"], method=settings["method"], horizon=settings["horizon"],
+        n_time=settings["n_time"], certificate=settings["certificate"],
+    )  # fmt: skip
+    out_path = None if out is None else Path(out)
+    if out_path is not None:
+        if finished_output(out_path, spec.fingerprint, spec.describe()):
+            return open_sweep(out_path)
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+    angles_deg = spec.angles_deg()
+    mats = gen.evaluate_batch(np.deg2rad(angles_deg), p)
+    M, K, C = (np.ascontiguousarray(mats[k], dtype=float) for k in ("M", "K", "C"))
+    text = f"arm {arm.name} (angles {list(arm.angle_names)}), params " + ", ".join(
+        f"{n}={v:g}" for n, v in zip(spec.parameter_names, spec.parameter_values))  # fmt: skip
+    plan.check_mass_stiffness(M, K, text, angles_deg)
+    B = np.array(arm.B, dtype=float)
+    if np.array_equal(C, np.broadcast_to(C[:1], C.shape)):
+        C = np.ascontiguousarray(C[0])
+    if spec.tol is not None and spec.method != plan.FAST_METHOD:
+        plan._check_method_gives_a_bound(spec.method, M[0], K[0], B, C if C.ndim == 2 else C[0], gen, spec.shift,
+                                         spec.n_states)  # fmt: skip
+    chunk_size = settings["chunk_size"]
+    store, done = None, set()
+    if out_path is not None:
+        store, chunk_size, done = open_store(out_path, spec.fingerprint, spec.describe(), chunk_size, spec.n_configs)
+    tasks = _tasks(spec, M, K, B, C, chunk_size, done)
+    started = time.perf_counter()
+    results = run_tasks(tasks, spec, store, executor=settings["executor"], scheduler=settings["scheduler"],
+                        max_workers=settings["max_workers"], progress=progress,
+                        count_distinct=lambda: plan._count_distinct(M, K))  # fmt: skip
+    elapsed = time.perf_counter() - started
+    n_chunks = math.ceil(spec.n_configs / chunk_size)
+    chunks = [store.read_chunk(c) if store is not None else results[c] for c in range(n_chunks)]
+    ds = assemble_arm(spec, merge_chunks(spec, chunks), arm, C, elapsed)
+    if out_path is None:
+        return ds
+    write_dataset(ds, out_path)
+    store.remove()
+    return open_sweep(out_path)
+
+
+def _tasks(spec, M, K, B, C, chunk_size, done):
+    from flexred.reduction.sweep_chunk import ChunkTask
+
+    tasks = []
+    for c in range(math.ceil(spec.n_configs / chunk_size)):
+        if c in done:
+            continue
+        idx = np.arange(c * chunk_size, min((c + 1) * chunk_size, spec.n_configs))
+        tasks.append(ChunkTask(
+            chunk_id=c, indices=idx, M=np.ascontiguousarray(M[idx]), K=np.ascontiguousarray(K[idx]), B=B,
+            C=np.ascontiguousarray(C[idx]) if C.ndim == 3 else C, coordinates=spec.coordinates, inputs=spec.inputs,
+            outputs=spec.outputs, order=spec.order, tol=spec.tol, shift=spec.shift, method=spec.method,
+            horizon=spec.horizon, n_time=spec.n_time, r_max=spec.r_max, certificate=spec.certificate,
+        ))  # fmt: skip
+    return tasks
+
+
+def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: float | None = None):
+    """The dataset of an arm sweep: dimensions = the grid's axes, the arm's names and units."""
+    import xarray as xr
+
+    from flexred.reduction.sweep_dataset import _VARIABLES, _package_version
+    from flexred.reduction.sweep_chunk import RHP_RTOL
+
+    shape = tuple(a.degrees.size for a in spec.axes)
+    dims0 = tuple(a.name for a in spec.axes)
+    n = len(spec.coordinates)
+    units = arm.units
+    time_u = units.time or "time"
+    out_units = ", ".join(f"{o}: {u}" for o, u in zip(arm.outputs, units.outputs) if u) or "model units"
+    in_units = ", ".join(f"{i}: {u}" for i, u in zip(arm.inputs, units.inputs) if u) or "model units"
+    data_vars = {}
+    for name, (dims, unit, long_name) in _VARIABLES.items():
+        values = merged[name].reshape(shape + merged[name].shape[1:])
+        unit = unit.replace("rad/time", f"rad/{time_u}").replace("1/time", f"1/{time_u}")
+        data_vars[name] = xr.Variable(dims0 + dims, values, {"units": unit, "long_name": long_name})
+    if C.ndim == 3:
+        data_vars["C"] = xr.Variable(dims0 + ("output", "coordinate"), C.reshape(shape + C.shape[1:]),
+                                     {"units": "output unit / coordinate unit", "long_name": "output matrix C(θ)"})  # fmt: skip
+    else:
+        data_vars["C"] = xr.Variable(("output", "coordinate"), C, {"units": "output unit / coordinate unit", "long_name": "output matrix C"})
+    coords = {a.name: (a.name, np.array(a.degrees), {"units": "degree", "long_name": f"angle {a.name}"}) for a in spec.axes}
+    for k, v in spec.fixed:
+        coords[k] = ((), float(v), {"units": "degree", "long_name": f"angle {k} (fixed)"})
+    states = list(spec.coordinates) + [f"d({c})/dt" for c in spec.coordinates]
+    coords.update({
+        "coordinate": ("coordinate", list(spec.coordinates), {"units": list(units.coordinates)}),
+        "coordinate_col": ("coordinate_col", list(spec.coordinates)),
+        "state": ("state", states), "input": ("input", list(spec.inputs), {"units": list(units.inputs)}),
+        "output": ("output", list(spec.outputs), {"units": list(units.outputs)}),
+        "mode": ("mode", np.arange(n)), "pole": ("pole", np.arange(2 * n)),
+        "hsv_index": ("hsv_index", np.arange(1, 2 * n + 1)), "state_r": ("state_r", np.arange(1, spec.r_max + 1)),
+        "state_r_col": ("state_r_col", np.arange(1, spec.r_max + 1)), "pole_r": ("pole_r", np.arange(spec.r_max)),
+    })  # fmt: skip
+    for cname in ("coordinate", "input", "output"):  # NetCDF attributes: strings, not lists
+        name, values, attrs = coords[cname]
+        coords[cname] = (name, values, {"units": "; ".join(f"{v}: {u}" for v, u in zip(values, attrs["units"]) if u) or ""})
+    attrs = {
+        "title": f"flexred configuration sweep of the arm {spec.model}", "model": spec.model, "model_kind": "arm",
+        "model_source_hash": spec.model_source_hash, "grid_axes": list(dims0), "method": spec.method,
+        "shift": spec.shift, "shift_units": f"1/{time_u}", "time_unit": time_u,
+        "input_units": in_units, "output_units": out_units,
+        "order_requested": -1 if spec.order is None else spec.order, "tol": np.nan if spec.tol is None else spec.tol,
+        "n_states_full": spec.n_states, "horizon": np.nan if spec.horizon is None else spec.horizon,
+        "horizon_units": time_u, "n_time": spec.n_time, "certificate_computed": int(spec.certificate),
+        "rhp_tolerance": f"Re(pole) > {RHP_RTOL:g} * max(1, max|poles_full|)",
+        "parameter_names": list(spec.parameter_names), "parameter_values": np.array(spec.parameter_values, dtype=float),
+        "parameters_json": json.dumps(dict(zip(spec.parameter_names, spec.parameter_values))),
+        "flexred_version": _package_version(), "fingerprint": spec.fingerprint,
+        "spec_json": json.dumps(spec.as_json(), sort_keys=True), "Conventions": "CF-1.8",
+    }  # fmt: skip
+    if elapsed is not None:
+        attrs["elapsed_seconds"] = float(elapsed)
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
