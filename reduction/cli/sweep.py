@@ -33,6 +33,17 @@ def _parameter_assignments(items: list[str] | None) -> dict[str, float]:
     return values
 
 
+def _model_choice(names):
+    def check(value: str) -> str:
+        from flexred.reduction.cli.arm_option import is_arm_reference
+
+        if value in names or is_arm_reference(value):
+            return value
+        raise argparse.ArgumentTypeError(f"invalid choice: {value!r} (choose from {', '.join(names)}, or FILE.py:NAME)")
+
+    return check
+
+
 def register(subparsers) -> argparse.ArgumentParser:
     from flexred.reduction.cli import SUBCOMMANDS
     from flexred.reduction.sweep import DEFAULT_CHUNK_SIZE, EXECUTOR_CHOICES, MODEL_NAMES
@@ -48,7 +59,11 @@ def register(subparsers) -> argparse.ArgumentParser:
         ),
         epilog="example: flexred sweep --model radial --theta2 0:90:19 --theta3 0:180:37 --order 7 --shift 0.2 --out radial.nc",
     )
-    parser.add_argument("--model", default="radial", choices=MODEL_NAMES, help="model to sweep (default: radial)")
+    parser.add_argument("--model", default="radial", type=_model_choice(MODEL_NAMES), metavar="{" + ",".join(MODEL_NAMES) + "} or FILE.py:NAME",
+                        help="model to sweep (default: radial), or the arm NAME defined in the Python file FILE.py (docs/own-arm.md)")
+    parser.add_argument("--angle", action="append", metavar="NAME=START:STOP:COUNT",
+                        help="grid of any angle of the model [deg] (repeatable; --theta2, --theta3 are shorthands for the built-in models); "
+                             "for an arm, NAME=ANGLE fixes an angle")
     parser.add_argument("--theta1", type=float, default=0.0, help="fixed base angle [deg] (default 0; no model depends on it)")
     parser.add_argument("--theta2", default="0:90:10", metavar="START:STOP:COUNT", help="θ2 grid [deg] (default 0:90:10)")
     parser.add_argument("--theta3", default="0:180:37", metavar="START:STOP:COUNT", help="θ3 grid [deg] (default 0:180:37)")
@@ -96,21 +111,57 @@ def _parameters(model_name: str, overrides: dict[str, float]):
     return values
 
 
+def _arm_sweep_arguments(args, overrides):
+    """``(arm, grid, fixed, params)`` of ``--model FILE.py:NAME`` with ``--angle`` and ``--param``."""
+    from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles
+    from flexred.reduction.sweep_grid import parse_axis
+
+    arm = load_arm_reference(args.model)
+    angles = parse_angles(args.angle)
+    unknown = [n for n in angles if n not in arm.angle_names]
+    if unknown:
+        raise FlexredValueError(f"--angle names {unknown}, which are not angles of the arm {arm.name!r}; allowed: {list(arm.angle_names)}")
+    grid = {n: v for n, v in angles.items() if parse_axis(v, n).degrees.size > 1 or ":" in v}
+    fixed = {n: float(v) for n, v in angles.items() if n not in grid}
+    if not grid:
+        raise FlexredValueError(f"--model {args.model}: give at least one --angle NAME=START:STOP:COUNT (angles: {list(arm.angle_names)})")
+    unknown = sorted(set(overrides) - set(arm.parameter_names))
+    if unknown:
+        raise FlexredValueError(f"--param names {unknown} are not parameters of the arm {arm.name!r}; known: {', '.join(arm.parameter_names)}")
+    return arm, grid, fixed, (overrides or None)
+
+
 def run(args: argparse.Namespace) -> int:
+    from flexred.reduction.cli.arm_option import is_arm_reference, parse_angles
     from flexred.reduction.sweep import plot_summary, summary_lines, sweep
 
     overrides = _parameter_assignments(args.param)
-    out = Path(args.out) if args.out else Path(DEFAULT_DIR) / f"{args.model}.nc"
+    grid = fixed = None
+    if is_arm_reference(args.model):
+        model, grid, fixed, params = _arm_sweep_arguments(args, overrides)
+        default_out = Path(DEFAULT_DIR) / f"{model.name}.nc"
+    else:
+        model, params = args.model, _parameters(args.model, overrides)
+        angles = parse_angles(args.angle)
+        unknown = [n for n in angles if n not in ("theta2", "theta3")]
+        if unknown:
+            raise FlexredValueError(f"--angle names {unknown}; the {args.model} model's grid angles are theta2, theta3 (--theta1 fixes theta1)")
+        args.theta2 = angles.get("theta2", args.theta2)
+        args.theta3 = angles.get("theta3", args.theta3)
+        default_out = Path(DEFAULT_DIR) / f"{args.model}.nc"
+    out = Path(args.out) if args.out else default_out
     existed = out.is_file()
     ds = sweep(
-        args.model,
+        model,
+        grid=grid,
+        fixed=fixed,
         theta2=args.theta2,
         theta3=args.theta3,
         theta1=args.theta1,
         order=args.order,
         tol=args.tol,
         shift=args.shift,
-        params=_parameters(args.model, overrides),
+        params=params,
         method=args.method,
         horizon=None if args.no_step_error else args.horizon,
         n_time=args.n_time,

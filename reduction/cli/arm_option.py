@@ -1,0 +1,73 @@
+"""``--model FILE.py:NAME`` and ``--angle NAME=...`` of the ``flexred`` subcommands (user-defined arms).
+
+``FILE.py`` is a Python file that defines the arm: ``NAME`` is an
+:class:`~flexred.models.arm.ArmModel`, or a function without arguments returning one.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+from flexred.models.errors import FlexredTypeError, FlexredValueError
+
+__all__ = ["is_arm_reference", "load_arm_reference", "parse_angles"]
+
+
+def is_arm_reference(text: str) -> bool:
+    """Whether a ``--model`` value names a file (``FILE.py:NAME``) rather than a built-in model."""
+    return isinstance(text, str) and ":" in text and text.rsplit(":", 1)[0].endswith(".py")
+
+
+def load_arm_reference(text: str):
+    """The arm ``NAME`` defined in ``FILE.py`` (``--model FILE.py:NAME``).
+
+    Raises
+    ------
+    FlexredValueError
+        Malformed text, no such file, no such name, or the file fails to run.
+    FlexredTypeError
+        ``NAME`` is not an ArmModel (nor a function returning one).
+    """
+    from flexred.models.arm import ArmModel
+
+    path_text, sep, name = text.rpartition(":")
+    if not sep or not path_text.endswith(".py") or not name.isidentifier():
+        raise FlexredValueError(f"--model {text!r} must be FILE.py:NAME (a Python file and the name of the arm in it)")
+    path = Path(path_text)
+    if not path.is_file():
+        raise FlexredValueError(f"--model {text!r}: the file {str(path)!r} does not exist")
+    module_name = f"_flexred_user_arm_{abs(hash(str(path.resolve())))}"
+    spec = importlib.util.spec_from_file_location(module_name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[module_name] = module  # dataclasses and pickling look the module up
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:  # noqa: BLE001 - any error of the user's file, reported with its type
+        raise FlexredValueError(f"--model {text!r}: running {str(path)!r} failed: {type(exc).__name__}: {exc}") from exc
+    if not hasattr(module, name):
+        names = [k for k, v in vars(module).items() if isinstance(v, ArmModel)]
+        raise FlexredValueError(f"--model {text!r}: {str(path)!r} defines no {name!r}; arms defined there: {names}")
+    value = getattr(module, name)
+    if callable(value) and not isinstance(value, ArmModel):
+        value = value()
+    if not isinstance(value, ArmModel):
+        raise FlexredTypeError(
+            f"--model {text!r}: {name!r} is a {type(value).__name__}, not an ArmModel (nor a function returning one)"
+        )
+    return value
+
+
+def parse_angles(items: list[str] | None, option: str = "--angle") -> dict[str, str]:
+    """``["q2=0:90:10", ...]`` -> ``{"q2": "0:90:10"}`` (values checked later, with the model)."""
+    out: dict[str, str] = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name or not value.strip():
+            raise FlexredValueError(f"{option} {item!r} must have the form NAME=START:STOP:COUNT (degrees) or NAME=ANGLE")
+        if name in out:
+            raise FlexredValueError(f"{option}: the angle {name!r} is given twice")
+        out[name] = value.strip()
+    return out
