@@ -473,6 +473,33 @@ def build_case(name: str, *, use_sweep_module: bool = True, sweep_theta2=SWEEP_T
     return builders[name]()
 
 
+def arm_case(arm, *, theta_deg, params=None, shift: float, horizons: tuple[float, float]) -> CompareCase:
+    """A case of a user-defined arm at one configuration (``flexred compare --model FILE.py:NAME``).
+
+    Parameters
+    ----------
+    arm : ArmModel
+    theta_deg : mapping or sequence
+        The configuration [deg] (see :meth:`ArmModel.second_order`).
+    params : optional
+        Parameter values (default: the arm's defaults).
+    shift : float
+        Shift ``a > 0`` [1/time unit of the arm].
+    horizons : (float, float)
+        Short and long step-response horizons [time unit of the arm].
+    """
+    full = arm.second_order(theta_deg=theta_deg, params=params)
+    where = ", ".join(f"{k} = {v:g}°" for k, v in (theta_deg.items() if hasattr(theta_deg, "items")
+                                                  else zip(arm.angle_names, theta_deg)))  # fmt: skip
+    unit = arm.units.time
+    return CompareCase(
+        name=arm.name, title=f"{arm.name}: {where}",
+        description=(f"arm {arm.name} ({', '.join(arm.inputs)} -> {', '.join(arm.outputs)}) at {where}, time in {unit}, "
+                     f"a = {shift:g} 1/{unit}, horizons {horizons[0]:g} and {horizons[1]:g} {unit}"),
+        full=full, n_states=2 * full.n, shift=float(shift), horizons=(float(horizons[0]), float(horizons[1])),
+    )  # fmt: skip
+
+
 # ---------------------------------------------------------------------------------------------
 # measurements
 

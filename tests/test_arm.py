@@ -290,3 +290,16 @@ def test_cli_sweep_of_an_arm_file_and_its_errors(tmp_path, capsys):
         assert message in capsys.readouterr().err
     assert main(["sweep", "--model", f"{path}:arm", "--angle", "theta9=0:90:3", "--no-plot", "--quiet"]) == 2
     assert "not angles of the arm" in capsys.readouterr().err
+
+
+def test_cli_compare_on_an_arm(tmp_path, capsys):
+    from flexred.reduction.cli import main
+
+    path = tmp_path / "my_arm.py"
+    path.write_text(ARM_FILE)
+    assert main(["compare", "--model", f"{path}:arm", "--angle", "q2=60", "--shift", "5", "--horizons", "0.2,2",
+                 "--orders", "4,6", "--methods", "shifted_bt,structure_bt", "--no-bound", "--png", str(tmp_path / "c.png")]) == 0  # fmt: skip
+    text = capsys.readouterr().out
+    assert "elastic_two_link" in text and "structure_bt" in text and (tmp_path / "c.png").is_file()
+    assert main(["compare", "--model", f"{path}:arm", "--angle", "q2=60"]) == 2
+    assert "--shift" in capsys.readouterr().err

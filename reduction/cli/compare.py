@@ -72,8 +72,42 @@ def register(subparsers) -> argparse.ArgumentParser:
                         help="θ2 grid [deg] searched for the sweep case (default %(default)s)")
     parser.add_argument("--sweep-theta3", default=compare.SWEEP_THETA3, metavar="START:STOP:COUNT",
                         help="θ3 grid [deg] searched for the sweep case (default %(default)s)")
+    parser.add_argument("--model", default=None, metavar="FILE.py:NAME",
+                        help="compare on the arm NAME defined in FILE.py instead of the report's examples (docs/own-arm.md)")
+    parser.add_argument("--angle", action="append", metavar="NAME=DEG", help="the arm's configuration [deg] (repeatable; others 0)")
+    parser.add_argument("--shift", type=float, default=None, help="shift a > 0 for --model [1/time unit of the arm]")
+    parser.add_argument("--horizons", default=None, metavar="SHORT,LONG", help="step horizons for --model [time unit of the arm]")
     parser.set_defaults(handler=run)
     return parser
+
+
+def _arm_comparison(args, methods, orders):
+    from flexred.reduction import compare
+    from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles
+
+    arm = load_arm_reference(args.model)
+    angles = parse_angles(args.angle)
+    unknown = [n for n in angles if n not in arm.angle_names]
+    if unknown:
+        raise FlexredValueError(f"--angle names {unknown}, which are not angles of the arm {arm.name!r}; allowed: {list(arm.angle_names)}")
+    try:
+        theta = {n: float(angles.get(n, 0.0)) for n in arm.angle_names}
+    except ValueError:
+        raise FlexredValueError(f"--angle values must be single angles [deg] for compare, got {angles}") from None
+    if args.shift is None or args.horizons is None:
+        raise FlexredValueError("--model needs --shift A and --horizons SHORT,LONG (in the arm's time unit)")
+    try:
+        horizons = tuple(float(x) for x in args.horizons.split(","))
+    except ValueError:
+        horizons = ()
+    if len(horizons) != 2 or not all(h > 0 for h in horizons):
+        raise FlexredValueError(f"--horizons {args.horizons!r} must be SHORT,LONG with two positive numbers")
+    if not args.shift > 0:
+        raise FlexredValueError(f"--shift {args.shift!r} must be > 0")
+    case = compare.arm_case(arm, theta_deg=theta, shift=args.shift, horizons=horizons)
+    methods = tuple(m for m in methods if m != "printed")
+    case_orders = None if orders is None else [r for r in orders if 1 <= r < case.n_states]
+    return [case], compare.compare_case(case, methods=methods, orders=case_orders, with_bound=not args.no_bound)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -85,10 +119,13 @@ def run(args: argparse.Namespace) -> int:
     if args.certified_shift and compare.CERTIFIED_SHIFT_METHOD not in methods:
         methods = (*methods, compare.CERTIFIED_SHIFT_METHOD)
     orders = None if args.orders is None else _orders(args.orders)
-    cases, rows = compare.run_comparison(
-        examples, methods=methods, orders=orders, with_bound=not args.no_bound, use_sweep_module=not args.own_grid,
-        sweep_theta2=args.sweep_theta2, sweep_theta3=args.sweep_theta3,
-    )
+    if args.model is not None:
+        cases, rows = _arm_comparison(args, methods, orders)
+    else:
+        cases, rows = compare.run_comparison(
+            examples, methods=methods, orders=orders, with_bound=not args.no_bound, use_sweep_module=not args.own_grid,
+            sweep_theta2=args.sweep_theta2, sweep_theta3=args.sweep_theta3,
+        )
     print(compare.format_table(cases, rows))
     print(compare.format_targets(compare.target_lines(rows)))
     if args.png:
