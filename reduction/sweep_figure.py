@@ -47,6 +47,18 @@ _EQUAL_RTOL = 1e-12
 _LABELS = {"theta2": "θ2 [deg]", "theta3": "θ3 [deg]"}
 
 
+def grid_axes(ds) -> tuple[str, ...]:
+    """The grid dimensions of a sweep dataset: :data:`ANGLE_AXES`, or an arm sweep's own (``grid_axes``)."""
+    axes = ds.attrs.get("grid_axes")
+    if axes is None:
+        return ANGLE_AXES
+    return (axes,) if isinstance(axes, str) else tuple(str(a) for a in np.atleast_1d(axes))
+
+
+def _label(axis: str) -> str:
+    return _LABELS.get(axis, f"{axis} [deg]")
+
+
 def dependent_angles(ds) -> tuple[str, ...]:
     """The grid angles along which the sweep's model changes (``"theta2"``, ``"theta3"``).
 
@@ -65,11 +77,15 @@ def dependent_angles(ds) -> tuple[str, ...]:
         A sub-sequence of :data:`ANGLE_AXES`; ``("theta3",)`` for the radial model.
     """
     names = [v for v in ("M", "K") if v in ds] or [v for v in ("frequencies", "hsv") if v in ds]
+    if "C" in ds and ds.C.ndim > 2:  # an arm whose sensors move with the configuration
+        names.append("C")
     out = []
-    for axis in ANGLE_AXES:
+    for axis in grid_axes(ds):
         if ds.sizes.get(axis, 1) < 2:
             continue
         for name in names:
+            if axis not in ds[name].dims:
+                continue
             values = np.asarray(ds[name].transpose(axis, ...).values, dtype=float)
             first = values[:1]
             scale = max(float(np.nanmax(np.abs(first), initial=0.0)), np.finfo(float).tiny)
@@ -121,19 +137,21 @@ class _Panels:
         self.ds = ds
         self.axes = dependent_angles(ds)
         if not self.axes:  # nothing varies: curves over the longest grid axis (flat), or one point
-            longest = max(ANGLE_AXES, key=lambda a: ds.sizes.get(a, 1))
+            longest = max(grid_axes(ds), key=lambda a: ds.sizes.get(a, 1))
             self.axes = (longest,)
+        elif len(self.axes) > 2:  # an arm swept over more than two angles: maps over the first two
+            self.axes = self.axes[:2]
 
     def _slice(self, da):
         """``da`` restricted to the dependent angles (first value of the others)."""
-        drop = {a: 0 for a in ANGLE_AXES if a not in self.axes and a in da.dims}
+        drop = {a: 0 for a in grid_axes(self.ds) if a not in self.axes and a in da.dims}
         return da.isel(drop)
 
     def draw(self, ax, da, title: str, unit: str, log: bool = False, *, every_column: bool = False):
         """A map over (θ2, θ3) or curves over one angle of ``da`` (dims: the angles [, one more])."""
         da = self._slice(da)
         if len(self.axes) == 2:
-            values = np.asarray(da.transpose("theta2", "theta3").values, dtype=float)
+            values = np.asarray(da.transpose(*self.axes).values, dtype=float)
             self._map(ax, values, unit, log)
         else:
             axis = self.axes[0]
@@ -146,15 +164,16 @@ class _Panels:
             ax.plot(x, values, ".-" if x.size <= 60 else "-", color=None if every_column else "C0")
             if log:
                 ax.set_yscale("log")
-            ax.set_xlabel(_LABELS[axis])
+            ax.set_xlabel(_label(axis))
             ax.set_ylabel(unit)
             if x.size > 1:
                 ax.set_xlim(x[0], x[-1])
         ax.set_title(title, fontsize=10)
 
     def _map(self, ax, values: np.ndarray, unit: str, log: bool):
-        th2 = np.asarray(self.ds.theta2.values, dtype=float)
-        th3 = np.asarray(self.ds.theta3.values, dtype=float)
+        a2, a3 = self.axes
+        th2 = np.asarray(self.ds[a2].values, dtype=float)
+        th3 = np.asarray(self.ds[a3].values, dtype=float)
         norm = None
         if log:
             values = _positive(values)
@@ -171,8 +190,8 @@ class _Panels:
         self.fig.colorbar(mappable, ax=ax, label=unit)
         ax.set_xlim(th3[0], th3[-1])
         ax.set_ylim(th2[0], th2[-1])
-        ax.set_xlabel(_LABELS["theta3"])
-        ax.set_ylabel(_LABELS["theta2"])
+        ax.set_xlabel(_label(a3))
+        ax.set_ylabel(_label(a2))
 
 
 def _hsv_bands(ax, ds, tau: str) -> None:
@@ -231,6 +250,8 @@ def summary_figure(ds):
     axes = np.ravel(fig.subplots(*shape, squeeze=False))
     drawer = _Panels(fig, ds)
     freq_unit = f"rad per unit of {tau}"
+    if "grid_axes" in ds.attrs:  # an arm in its own units (e.g. rad/s)
+        freq_unit = f"rad/{ds.attrs.get('time_unit', 'time')}"
     for ax, panel in zip(axes, panels):
         if panel == "frequency":
             n_rigid = int(ds.n_rigid.max())
@@ -248,12 +269,15 @@ def summary_figure(ds):
                 ax, ds.step_error_rel, f"relative step error, max over 0 ≤ {tau} ≤ {horizon:g}",
                 "max|y - y_r| / max|y|", log=True,
             )  # fmt: skip
-    n = int(ds.sizes["theta2"] * ds.sizes["theta3"])
+    n = int(np.prod([ds.sizes[a] for a in grid_axes(ds)]))
     failed = int((ds.status != 0).sum()) if "status" in ds else 0
     rhp = int((ds.n_rhp_poles > 0).sum()) if "n_rhp_poles" in ds else 0
     depends = " and ".join(a.replace("theta", "θ") for a in dependent_angles(ds)) or "neither grid angle"
+    signals = ""
+    if "grid_axes" in ds.attrs:  # an arm: its named inputs and sensors
+        signals = f" ({', '.join(map(str, ds.input.values))} → {', '.join(map(str, ds.output.values))})"
     fig.suptitle(
-        f"flexred sweep: {ds.attrs.get('model', '?')} model (depends on {depends}), {ds.attrs.get('method', '?')}, "
+        f"flexred sweep: {ds.attrs.get('model', '?')} model{signals} (depends on {depends}), {ds.attrs.get('method', '?')}, "
         f"shift {float(ds.attrs['shift']):g}; {n} configurations, {rhp} with right-half-plane poles, {failed} failed",
         fontsize=11,
     )

@@ -303,3 +303,16 @@ def test_cli_compare_on_an_arm(tmp_path, capsys):
     assert "elastic_two_link" in text and "structure_bt" in text and (tmp_path / "c.png").is_file()
     assert main(["compare", "--model", f"{path}:arm", "--angle", "q2=60"]) == 2
     assert "--shift" in capsys.readouterr().err
+
+
+def test_summary_figures_of_an_arm_sweep_name_its_angles_and_signals(energy_arm, tmp_path):
+    from flexred.reduction.sweep import sweep
+    from flexred.reduction.sweep_figure import summary_figure
+    from flexred.reduction.sweep_summary import plot_summary
+
+    ds = sweep(energy_arm, grid={"q2": "0:180:3", "q1": "0:90:2"}, order=6, shift=5.0, horizon=0.5, progress=False)
+    fig = summary_figure(ds)
+    assert "tau1, tau2 → tip_x, tip_y" in fig._suptitle.get_text()
+    labels = {ax.get_xlabel() for ax in fig.axes} | {ax.get_ylabel() for ax in fig.axes}
+    assert {"q1 [deg]", "q2 [deg]"} <= labels and "rad/s" in " ".join(ax.get_title() for ax in fig.axes)
+    assert plot_summary(ds, tmp_path / "s.png").is_file()
