@@ -43,6 +43,12 @@ class ArmUnits:
     outputs: tuple[str, ...]
     parameters: Mapping = field(default_factory=lambda: MappingProxyType({}))
 
+    def __reduce__(self):
+        return (ArmUnits, (self.time, self.coordinates, self.inputs, self.outputs, dict(self.parameters)))
+
+    def __post_init__(self):
+        object.__setattr__(self, "parameters", MappingProxyType(dict(self.parameters)))
+
     def label(self, kind: str, names: Sequence[str]) -> list[str]:
         """``name [unit]`` for each name of ``kind`` (``"coordinates"``, ``"inputs"``, ``"outputs"``)."""
         units = getattr(self, kind)

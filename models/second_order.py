@@ -251,6 +251,10 @@ class SecondOrderModel:
         Velocity output matrix (default: no velocity outputs).
     C_acceleration : array_like, shape (p_a, n), optional
         Acceleration output matrix (default: no acceleration outputs).
+    units : ArmUnits, optional
+        Units of time, coordinates, inputs and outputs (:class:`flexred.models.arm_spec.ArmUnits`;
+        models of an :class:`~flexred.models.arm.ArmModel` carry them); they label the signals
+        of :meth:`to_statespace`.
 
     Raises
     ------
@@ -282,6 +286,7 @@ class SecondOrderModel:
     damping: np.ndarray | None = field(default=None)
     C_velocity: np.ndarray | None = field(default=None)
     C_acceleration: np.ndarray | None = field(default=None)
+    units: Any = field(default=None)
 
     def __post_init__(self) -> None:
         M = _real_matrix(self.M, "M")
@@ -344,7 +349,7 @@ class SecondOrderModel:
             SecondOrderModel,
             (np.array(self.M), np.array(self.K), np.array(self.B), np.array(self.C),
              self.coordinates, self.inputs, self.outputs, np.array(self.damping),
-             np.array(self.C_velocity), np.array(self.C_acceleration)),
+             np.array(self.C_velocity), np.array(self.C_acceleration), self.units),
         )
 
     # --- sizes -------------------------------------------------------------------------------
@@ -567,5 +572,26 @@ class SecondOrderModel:
         import control
 
         A, B, C, D = self.state_matrices()
-        states = list(self.coordinates) + [f"d{name}/dt" for name in self.coordinates]
-        return control.ss(A, B, C, D, states=states, inputs=list(self.inputs), outputs=list(self.outputs))
+        coordinates, inputs, outputs = self.labels()
+        rates = [f"d{name}/dt" for name in self.coordinates]
+        if self.units is not None:
+            time = getattr(self.units, "time", "")
+            rates = [_with_unit(r, f"{u}/{time}" if u and time else "") for r, u in zip(rates, self.units.coordinates)]
+        return control.ss(A, B, C, D, states=coordinates + rates, inputs=inputs, outputs=outputs)
+
+    def labels(self) -> tuple[list[str], list[str], list[str]]:
+        """Signal labels of :meth:`to_statespace`: ``name [unit]`` when the model carries units
+        (coordinates, inputs, outputs), else the names."""
+        if self.units is None:
+            return list(self.coordinates), list(self.inputs), list(self.outputs)
+        return ([_with_unit(n, u) for n, u in zip(self.coordinates, self.units.coordinates)],
+                [_with_unit(n, u) for n, u in zip(self.inputs, self.units.inputs)],
+                [_with_unit(n, u) for n, u in zip(self.outputs, self.units.outputs)])  # fmt: skip
+
+
+def _with_unit(name: str, unit: str) -> str:
+    """``name [unit]``; a unit of digits only (``"1"``) is left out: python-control reads ``x[1]`` as an index."""
+    unit = str(unit or "")
+    if not unit or unit.replace(":", "").isdigit():
+        return name
+    return f"{name} [{unit}]"

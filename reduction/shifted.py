@@ -81,8 +81,9 @@ def _signal_labels(sys: Any) -> dict:
     """Input and output names of ``sys`` (StateSpace, TransferFunction or SecondOrderModel)."""
     from flexred.models.second_order import SecondOrderModel
 
-    if isinstance(sys, SecondOrderModel):
-        return {"inputs": list(sys.inputs), "outputs": list(sys.outputs)}
+    if isinstance(sys, SecondOrderModel):  # names, with their units when the model carries them
+        _, inputs, outputs = sys.labels()
+        return {"inputs": inputs, "outputs": outputs}
     inputs, outputs = getattr(sys, "input_labels", None), getattr(sys, "output_labels", None)
     if inputs is None or outputs is None:
         return {}

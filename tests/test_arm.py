@@ -202,7 +202,22 @@ def test_every_reduction_method_takes_an_arm_model(matrix_arm):
         result = method(full, order, 5.0)
         assert result.reduced.nstates == order
         if name == "shifted_bt":  # (the other methods name their signals once issue 8 item 3 lands)
-            assert list(result.reduced.output_labels) == ["tip_x", "tip_y"]
+            assert list(result.reduced.output_labels) == ["tip_x [m]", "tip_y [m]"]
+            assert list(result.reduced.input_labels) == ["tau1 [N m]", "tau2 [N m]"]
+
+
+def test_statespace_labels_say_the_units(energy_arm):
+    import pickle
+
+    model = energy_arm.second_order(theta_deg=[0.0, 30.0])
+    sys = model.to_statespace()
+    assert list(sys.input_labels) == ["tau1 [N m]", "tau2 [N m]"] and list(sys.output_labels) == ["tip_x [m]", "tip_y [m]"]
+    assert sys.state_labels[0] == "q1 [rad]" and sys.state_labels[4] == "dq1/dt [rad/s]"
+    assert pickle.loads(pickle.dumps(model)).units == model.units
+    from flexred.models.manipulator.arms import report_arm
+
+    radial = report_arm("radial").second_order(theta_deg=[0, 0, 60]).to_statespace()
+    assert radial.input_labels[0] == "taubar2 [1 (torque / (Kb3 l3^2))]"
 
 
 def test_damping_reaches_the_numeric_model(energy_arm):
