@@ -123,7 +123,9 @@ class ArmModel:
     B : numpy.ndarray, shape (n, m)
         Constant generalized forces per unit input (read-only).
     C : AffineMatrix, shape (p, n)
-        Output matrix (may depend on the angles and parameters).
+        Position output matrix (may depend on the angles and parameters).
+    C_velocity, C_acceleration : AffineMatrix or None
+        Velocity (``y = C_v q'``) and acceleration (``y = C_a q''``) output matrices.
     angles : tuple of sympy.Symbol
         The configuration angles [rad]; :attr:`angle_names` their names.
     parameters : tuple of sympy.Symbol
@@ -155,6 +157,8 @@ class ArmModel:
     damping: Damping | None
     units: ArmUnits
     description: str = ""
+    C_velocity: AffineMatrix | None = None
+    C_acceleration: AffineMatrix | None = None
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     # ---------------------------------------------------------------------------------------
@@ -162,7 +166,7 @@ class ArmModel:
     @classmethod
     def from_matrices(cls, M, K, B, C, *, angles, D=None, coordinates=None, inputs=None, outputs=None,
                       parameters=(), damping=None, units=None, name: str = "arm", description: str = "",
-                      check: bool = True) -> "ArmModel":  # fmt: skip
+                      check: bool = True, C_velocity=None, C_acceleration=None) -> "ArmModel":  # fmt: skip
         r"""An arm from its matrices.
 
         Parameters
@@ -181,9 +185,13 @@ class ArmModel:
         D : like M, optional
             Damping matrix.
         coordinates, inputs, outputs : sequence of str, optional
-            Names (default ``q1..``, ``u1..``, ``y1..``).
+            Names (default ``q1..``, ``u1..``, ``y1..``); ``outputs`` names the position
+            outputs, then the velocity, then the acceleration outputs.
         parameters : sequence of sympy.Symbol, or mapping symbol -> default value
             The parameter symbols (every other free symbol is an error).
+        C_velocity, C_acceleration : like C, optional
+            Velocity and acceleration sensors (``y = C_v q'``, ``y = C_a q''``: these have a
+            feedthrough ``C_a M⁻¹ B``).
         damping : Damping, mapping or tuple, optional
             Rayleigh ``{"rayleigh": (alpha, beta)}`` or modal ``{"modal": ratios}`` damping.
         units : ArmUnits or mapping, optional
@@ -219,7 +227,14 @@ class ArmModel:
         Ca = affine_matrix(C, "C")
         if Ca.shape[1] != n:
             raise DimensionError(f"C has shape {Ca.shape}; (p, {n}) is required")
+        Cv = None if C_velocity is None else affine_matrix(C_velocity, "C_velocity")
+        Cacc = None if C_acceleration is None else affine_matrix(C_acceleration, "C_acceleration")
+        for label, X in (("C_velocity", Cv), ("C_acceleration", Cacc)):
+            if X is not None and X.shape[1] != n:
+                raise DimensionError(f"{label} has shape {X.shape}; (p, {n}) is required")
         free = Ma.free_symbols | Ka.free_symbols | Ca.free_symbols | (Da.free_symbols if Da else set())
+        for X in (Cv, Cacc):
+            free |= X.free_symbols if X is not None else set()
         known = {s.name: s for s in free}
         angle_syms = _symbol_list(angles, "angles", known)
         if not angle_syms:
@@ -229,7 +244,7 @@ class ArmModel:
         if clash:
             raise FlexredValueError(f"angles and parameters share the names {sorted(clash)}")
         allowed = set(angle_syms) | set(param_syms)
-        for label, X in (("M", Ma), ("K", Ka), ("D", Da), ("C", Ca)):
+        for label, X in (("M", Ma), ("K", Ka), ("D", Da), ("C", Ca), ("C_velocity", Cv), ("C_acceleration", Cacc)):
             if X is None:
                 continue
             unknown = X.free_symbols - allowed
@@ -241,13 +256,14 @@ class ArmModel:
                 )
         coordinates = _names(coordinates, n, "coordinates", "q")
         inputs = _names(inputs, Barr.shape[1], "inputs", "u")
-        outputs = _names(outputs, Ca.shape[0], "outputs", "y")
+        n_out = Ca.shape[0] + sum(X.shape[0] for X in (Cv, Cacc) if X is not None)
+        outputs = _names(outputs, n_out, "outputs", "y")
         arm = cls(
             name=_check_name(name), M=Ma, K=Ka, D=Da, B=Barr, C=Ca, angles=angle_syms, parameters=param_syms,
             parameter_defaults=defaults, coordinates=coordinates, inputs=inputs, outputs=outputs,
             damping=damping_spec(damping),
             units=units_spec(units, coordinates, inputs, outputs, [s.name for s in angle_syms], [s.name for s in param_syms]),
-            description=str(description),
+            description=str(description), C_velocity=Cv, C_acceleration=Cacc,
         )  # fmt: skip
         if check:
             arm._check_matrices()
@@ -255,7 +271,8 @@ class ArmModel:
 
     @classmethod
     def from_energies(cls, T, U, *, coordinates, angles, inputs, outputs=None, velocities=None, parameters=None,
-                      damping=None, units=None, name: str = "arm", description: str = "") -> "ArmModel":  # fmt: skip
+                      damping=None, units=None, name: str = "arm", description: str = "", velocity_outputs=None,
+                      acceleration_outputs=None) -> "ArmModel":  # fmt: skip
         r"""An arm from its kinetic energy ``T(q, q̇)`` and potential energy ``U(q)``.
 
         Parameters
@@ -275,6 +292,10 @@ class ArmModel:
             Sensor signals as expressions of the coordinates and parameters (e.g. a tip position
             in the base frame); linearized, ``C = ∂y/∂q`` at rest. Default: every retained
             coordinate.
+        velocity_outputs, acceleration_outputs : mapping name -> sympy.Expr, optional
+            Sensors of the first and second time derivative of an expression of the
+            coordinates (``C_v = C_a = ∂g/∂q`` at rest; a tip velocity, an accelerometer).
+            Output order: positions, velocities, accelerations.
         velocities : sequence of sympy.Symbol, optional
             The symbols of ``q̇`` in ``T`` (default: ``<name>_dot`` of each coordinate).
         parameters : sequence of sympy.Symbol, or mapping symbol -> default value, optional
@@ -299,10 +320,12 @@ class ArmModel:
         from flexred.models.arm_derive import derive_from_energies
 
         parts = derive_from_energies(T, U, coordinates=coordinates, angles=angles, inputs=inputs, outputs=outputs,
-                                     velocities=velocities, parameters=parameters)  # fmt: skip
+                                     velocities=velocities, parameters=parameters, velocity_outputs=velocity_outputs,
+                                     acceleration_outputs=acceleration_outputs)  # fmt: skip
         return cls.from_matrices(
             parts.M, parts.K, parts.B, parts.C, angles=parts.angles, coordinates=parts.coordinates,
             inputs=parts.inputs, outputs=parts.outputs, parameters=parts.parameters, damping=damping, units=units,
+            C_velocity=parts.C_velocity, C_acceleration=parts.C_acceleration,
             name=name, description=description or f"from energies ({len(parts.condensed)} massless coordinates condensed: {', '.join(parts.condensed) or 'none'})",
         )  # fmt: skip
 
@@ -326,7 +349,9 @@ class ArmModel:
     @property
     def used_angles(self) -> tuple[str, ...]:
         """The angles ``M``, ``K``, ``D`` or ``C`` depend on."""
-        used = self.M.free_symbols | self.K.free_symbols | self.C.free_symbols | (self.D.free_symbols if self.D else set())
+        used = set()
+        for X in self.matrices().values():
+            used |= X.free_symbols
         return tuple(s.name for s in self.angles if s in used)
 
     @property
@@ -343,6 +368,10 @@ class ArmModel:
         if self.D is not None:
             out["D"] = self.D
         out["C"] = self.C
+        if self.C_velocity is not None:
+            out["C_velocity"] = self.C_velocity
+        if self.C_acceleration is not None:
+            out["C_acceleration"] = self.C_acceleration
         return out
 
     @functools.cached_property
@@ -370,7 +399,8 @@ class ArmModel:
     def __reduce__(self):
         return (_rebuild, (self.name, self.M, self.K, self.D, self.B, self.C, self.angles, self.parameters,
                            self.parameter_defaults and dict(self.parameter_defaults), self.coordinates, self.inputs,
-                           self.outputs, self.damping, self.units.as_dict(), self.description))  # fmt: skip
+                           self.outputs, self.damping, self.units.as_dict(), self.description, self.C_velocity,
+                           self.C_acceleration))  # fmt: skip
 
     def with_damping(self, damping) -> "ArmModel":
         """A copy with other damping (``None`` removes it)."""
@@ -466,6 +496,9 @@ class ArmModel:
         kwargs = dict(coordinates=self.coordinates, inputs=self.inputs, outputs=self.outputs)
         if D is not None:
             kwargs["damping"] = D
+        for label in ("C_velocity", "C_acceleration"):
+            if label in mats:
+                kwargs[label] = np.asarray(mats[label], dtype=float)
         if "units" in getattr(SecondOrderModel, "__dataclass_fields__", {}):
             kwargs["units"] = self.units
         return SecondOrderModel(M=M, K=K, B=self.B, C=C, **kwargs)
@@ -519,8 +552,10 @@ def _check_name(name) -> str:
     return name
 
 
-def _rebuild(name, M, K, D, B, C, angles, parameters, defaults, coordinates, inputs, outputs, damping, units, description):
+def _rebuild(name, M, K, D, B, C, angles, parameters, defaults, coordinates, inputs, outputs, damping, units, description,
+             C_velocity=None, C_acceleration=None):  # fmt: skip
     return ArmModel(name=name, M=M, K=K, D=D, B=B, C=C, angles=angles, parameters=parameters,
                     parameter_defaults=None if defaults is None else MappingProxyType(defaults), coordinates=coordinates,
                     inputs=inputs, outputs=outputs, damping=damping,
-                    units=units_spec(units, coordinates, inputs, outputs), description=description)  # fmt: skip
+                    units=units_spec(units, coordinates, inputs, outputs), description=description,
+                    C_velocity=C_velocity, C_acceleration=C_acceleration)  # fmt: skip

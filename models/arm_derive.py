@@ -35,6 +35,8 @@ class EnergyDerivation:
     K: sp.Matrix
     B: np.ndarray
     C: sp.Matrix
+    C_velocity: sp.Matrix | None
+    C_acceleration: sp.Matrix | None
     angles: tuple[sp.Symbol, ...]
     parameters: object
     coordinates: tuple[str, ...]
@@ -70,7 +72,7 @@ def _is_zero(expr, angles) -> bool:
 
 
 def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, velocities=None,
-                         parameters=None) -> EnergyDerivation:  # fmt: skip
+                         parameters=None, velocity_outputs=None, acceleration_outputs=None) -> EnergyDerivation:  # fmt: skip
     """See :meth:`flexred.models.arm.ArmModel.from_energies`."""
     from flexred.models.arm import _parameters_spec, _symbol_list
     from flexred.models.manipulator.condense import _eliminate
@@ -84,8 +86,18 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
     if isinstance(coordinates, (str, sp.Basic)) or not coordinates:
         raise FlexredTypeError(f"coordinates = {coordinates!r} must be a non-empty sequence of sympy Symbols")
     coordinates = list(coordinates)
-    if outputs is not None and not isinstance(outputs, Mapping):
-        raise FlexredTypeError(f"outputs = {outputs!r} must be a mapping name -> sympy expression")
+    for label, value in (("outputs", outputs), ("velocity_outputs", velocity_outputs),
+                         ("acceleration_outputs", acceleration_outputs)):  # fmt: skip
+        if value is not None and not isinstance(value, Mapping):
+            raise FlexredTypeError(f"{label} = {value!r} must be a mapping name -> sympy expression")
+    kinds = {"position": dict(outputs or {}), "velocity": dict(velocity_outputs or {}),
+             "acceleration": dict(acceleration_outputs or {})}  # fmt: skip
+    if outputs is None and (velocity_outputs or acceleration_outputs):
+        outputs = {}
+    if outputs is not None:
+        outputs = {**kinds["position"], **kinds["velocity"], **kinds["acceleration"]}
+        if len(outputs) != sum(len(v) for v in kinds.values()):
+            raise FlexredValueError("outputs, velocity_outputs and acceleration_outputs must have distinct names")
     if all(isinstance(c, sp.Function) or (isinstance(c, sp.Basic) and c.is_Function) for c in coordinates):
         T, U, q, qd, outputs = _from_dynamicsymbols(T, U, coordinates, outputs)
     else:
@@ -168,8 +180,10 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
         for oname, e in out_exprs.items():
             unknown = e.free_symbols - allowed
             if unknown:
+                arg = next(k for k, v in (("outputs", kinds["position"]), ("velocity_outputs", kinds["velocity"]),
+                                          ("acceleration_outputs", kinds["acceleration"])) if oname in v)  # fmt: skip
                 raise FlexredValueError(
-                    f"outputs[{oname!r}] = {e} depends on {sorted(map(str, unknown))}, which are neither coordinates "
+                    f"{arg}[{oname!r}] = {e} depends on {sorted(map(str, unknown))}, which are neither coordinates "
                     f"{names} nor parameters {[s.name for s in param_syms]}"
                 )
 
@@ -218,14 +232,30 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
         C_red = G[na:, :na].applyfunc(lambda x: simplify_trig_rational(x, angle_syms) if x != 0 else x)
         M_red = M.extract(retained, retained).applyfunc(lambda x: simplify_trig_rational(x, angle_syms) if x != 0 else x)
     else:
-        def tidy(x):
+        from flexred.models.manipulator.linearize import _reduce_polynomial, from_sin_cos_symbols, to_sin_cos_symbols
+
+        def tidy(x):  # polynomial in sin/cos: reduce modulo sin² + cos² = 1 (cheap, exact)
+            if x == 0 or not (x.free_symbols & set(angle_syms)):
+                return x
             try:
-                return simplify_trig_rational(x, angle_syms) if x != 0 else x
+                y = to_sin_cos_symbols(x, angle_syms)
             except FlexredValueError:  # an angle outside sin/cos: keep the expression as it is
                 return x
+            if not y.is_polynomial(*y.free_symbols):
+                return x
+            return from_sin_cos_symbols(_reduce_polynomial(y, angle_syms), angle_syms)
 
         K_red, C_red, M_red = K.applyfunc(tidy), C.applyfunc(tidy), M.applyfunc(tidy)
+    n_pos, n_vel = len(kinds["position"]), len(kinds["velocity"])
+    C_vel = C_acc = None
+    if out_exprs is not None and (n_vel or len(kinds["acceleration"])):
+        rows = C_red.shape[0]
+        C_vel = C_red.extract(list(range(n_pos, n_pos + n_vel)), list(range(C_red.shape[1]))) if n_vel else None
+        acc_rows = list(range(n_pos + n_vel, rows))
+        C_acc = C_red.extract(acc_rows, list(range(C_red.shape[1]))) if acc_rows else None
+        C_red = C_red.extract(list(range(n_pos)), list(range(C_red.shape[1]))) if n_pos else sp.zeros(0, C_red.shape[1])
     return EnergyDerivation(
+        C_velocity=C_vel, C_acceleration=C_acc,
         M=M_red, K=K_red, B=Bmat[retained], C=C_red, angles=tuple(angle_syms), parameters=parameters_arg,
         coordinates=tuple(names[i] for i in retained), inputs=tuple(input_names), outputs=out_names,
         condensed=tuple(names[i] for i in massless),

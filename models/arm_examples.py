@@ -37,7 +37,7 @@ import functools
 import numpy as np
 import sympy as sp
 
-__all__ = ["ELASTIC_TWO_LINK_DEFAULTS", "elastic_two_link", "elastic_two_link_matrices"]
+__all__ = ["ELASTIC_TWO_LINK_DEFAULTS", "elastic_two_link", "elastic_two_link_energies", "elastic_two_link_matrices"]
 
 #: SI defaults: lengths [m], masses [kg], inertias [kg m²], stiffnesses [N m/rad], gear ratios [1]
 ELASTIC_TWO_LINK_DEFAULTS = {
@@ -64,18 +64,8 @@ def _symbols():
     return (q1, q2, d1, d2), qd, P
 
 
-@functools.lru_cache(maxsize=4)
-def elastic_two_link(name: str = "elastic_two_link"):
-    """The elastic-joint planar two-link arm from its energies (SI units, tip-position sensors).
-
-    Returns
-    -------
-    ArmModel
-        Coordinates ``q1, q2, d1, d2`` [rad], inputs ``tau1, tau2`` [N m], outputs ``tip_x,
-        tip_y`` [m], angles ``q1, q2``, parameters :data:`ELASTIC_TWO_LINK_DEFAULTS`.
-    """
-    from flexred.models.arm import ArmModel
-
+def elastic_two_link_energies():
+    """``(T, U, coordinates, velocities, parameters {name: symbol}, (tip_x, tip_y))`` of the arm (sympy)."""
     (q1, q2, d1, d2), (q1d, q2d, d1d, d2d), P = _symbols()
     qs = [q1, q2, d1, d2]
     qds = [q1d, q2d, d1d, d2d]
@@ -92,6 +82,23 @@ def elastic_two_link(name: str = "elastic_two_link"):
          + half * P["n2"] ** 2 * P["Jm2"] * (q2d + d2d) ** 2)  # fmt: skip
     U = half * P["k1"] * d1**2 + half * P["k2"] * d2**2
     tip = (P["l1"] * sp.cos(q1) + P["l2"] * sp.cos(q1 + q2), P["l1"] * sp.sin(q1) + P["l2"] * sp.sin(q1 + q2))
+    return T, U, qs, qds, P, tip
+
+
+@functools.lru_cache(maxsize=4)
+def elastic_two_link(name: str = "elastic_two_link"):
+    """The elastic-joint planar two-link arm from its energies (SI units, tip-position sensors).
+
+    Returns
+    -------
+    ArmModel
+        Coordinates ``q1, q2, d1, d2`` [rad], inputs ``tau1, tau2`` [N m], outputs ``tip_x,
+        tip_y`` [m], angles ``q1, q2``, parameters :data:`ELASTIC_TWO_LINK_DEFAULTS`.
+    """
+    from flexred.models.arm import ArmModel
+
+    T, U, qs, qds, P, tip = elastic_two_link_energies()
+    q1, q2, d1, d2 = qs
     return ArmModel.from_energies(
         T, U, coordinates=qs, velocities=qds, angles=[q1, q2],
         inputs={"tau1": {q1: 1, d1: 1}, "tau2": {q2: 1, d2: 1}},

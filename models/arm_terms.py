@@ -155,7 +155,7 @@ def affine_matrix(value, label: str, shape: tuple[int, int] | None = None) -> Af
     if isinstance(value, AffineMatrix):
         result = value
     elif isinstance(value, sp.MatrixBase):
-        if value.shape[0] == 0 or value.shape[1] == 0:
+        if value.shape[1] == 0 or (value.shape[0] == 0 and not label.startswith("C")):
             raise DimensionError(f"{label} has shape {value.shape}; at least one row and column are required")
         bad = [x for x in value if not isinstance(x, sp.Expr)]
         if bad:

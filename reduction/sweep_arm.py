@@ -153,6 +153,11 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
             f"arm {arm.name!r} is damped; the sweep reduces undamped models (its batched kernel is modal): "
             "sweep arm.with_damping(None), or reduce the damped model of one configuration with the reduction methods"
         )
+    if arm.C_velocity is not None or arm.C_acceleration is not None:
+        raise FlexredValueError(
+            f"arm {arm.name!r} has velocity or acceleration outputs; the sweep's batched kernel reduces position "
+            "outputs y = C q: sweep an arm with position sensors, or reduce single configurations with the methods"
+        )
     axes = parse_grid(grid, arm.angle_names)
     fixed = dict(fixed or {})
     bad = [k for k in fixed if k not in arm.angle_names or k in grid]

@@ -49,6 +49,32 @@ def test_output_matrix_depends_on_configuration_and_is_the_tip_jacobian(energy_a
     assert not np.allclose(C, energy_arm.second_order(theta_rad=[0.0, 0.0]).C)
 
 
+def test_velocity_and_acceleration_sensors_from_energies():
+    from flexred.models.arm_examples import elastic_two_link_energies
+
+    T, U, qs, qds, P, (tip_x, _) = elastic_two_link_energies()
+    q1, q2, d1, d2 = qs
+    arm = ArmModel.from_energies(
+        T, U, coordinates=qs, velocities=qds, angles=[q1, q2], inputs={"tau1": {q1: 1, d1: 1}, "tau2": {q2: 1, d2: 1}},
+        outputs={"tip_x": tip_x}, velocity_outputs={"tip_vx": tip_x}, acceleration_outputs={"tip_ax": tip_x},
+        parameters={P[n]: v for n, v in ELASTIC_TWO_LINK_DEFAULTS.items()},
+        units={"outputs": {"tip_x": "m", "tip_vx": "m/s", "tip_ax": "m/s^2"}}, name="sensors",
+    )  # fmt: skip
+    model = arm.second_order(theta_deg=[20.0, 50.0])
+    assert model.output_kinds == ("position", "velocity", "acceleration")
+    np.testing.assert_allclose(model.C_velocity, model.C, atol=1e-15)
+    np.testing.assert_allclose(model.C_acceleration, model.C, atol=1e-15)
+    sys = model.to_statespace()
+    assert list(sys.output_labels) == ["tip_x [m]", "tip_vx [m/s]", "tip_ax [m/s^2]"]
+    # elastic joints: a motor torque accelerates the rotor, not the link, at t = 0+, so the
+    # accelerometer's feedthrough C_a M^-1 B is zero (here to rounding)
+    assert np.abs(sys.D).max() < 1e-12
+    from flexred.reduction.sweep import sweep
+
+    with pytest.raises(FlexredValueError, match="velocity or acceleration outputs"):
+        sweep(arm, grid={"q2": "0:90:2"}, progress=False)
+
+
 def test_angles_need_their_unit(energy_arm):
     a = energy_arm.second_order(theta_deg={"q1": 30.0, "q2": 60.0})
     b = energy_arm.second_order(theta_rad=np.radians([30.0, 60.0]))
