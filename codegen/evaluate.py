@@ -40,6 +40,7 @@ __all__ = [
     "check_backend",
     "make_evaluator",
     "validate_angles",
+    "one_configuration",
     "parameter_vector",
 ]
 
@@ -190,6 +191,43 @@ def validate_angles(angles, *, batch: bool = True) -> np.ndarray:
         bad = tuple(int(i) for i in np.argwhere(~np.isfinite(array))[0])
         raise NonFiniteError(f"angles{list(bad)} = {array[bad]}; all angles must be finite [rad]")
     return np.ascontiguousarray(array)
+
+
+#: a positional configuration with an angle beyond this [rad] is refused as probably degrees
+UNIT_GUARD_RAD = 2 * np.pi
+
+
+def one_configuration(angles=None, theta_rad=None, theta_deg=None) -> np.ndarray:
+    """The angles (3,) [rad] of one configuration, given positionally or with their unit.
+
+    The CLI takes degrees and the Python API radians. A positional ``angles`` is radians; since
+    ``second_order([0, 0, 60], ...)`` would otherwise silently mean 60 rad, a positional angle
+    beyond ``2π`` (no configuration needs one) is refused with a message to say the unit:
+    ``theta_rad=`` (any radians) or ``theta_deg=``.
+
+    Raises
+    ------
+    FlexredTypeError
+        More than one of ``angles``, ``theta_rad``, ``theta_deg``, or none.
+    FlexredValueError
+        A positional angle beyond 2π rad.
+    """
+    given = [x is not None for x in (angles, theta_rad, theta_deg)]
+    if sum(given) != 1:
+        raise FlexredTypeError(
+            "give the configuration once: positional angles [rad], theta_rad= [rad] or theta_deg= [deg]"
+        )
+    if theta_deg is not None:
+        return np.deg2rad(validate_angles(theta_deg, batch=False))
+    if theta_rad is not None:
+        return validate_angles(theta_rad, batch=False)
+    out = validate_angles(angles, batch=False)
+    if np.abs(out).max() > UNIT_GUARD_RAD:
+        raise FlexredValueError(
+            f"angles = {out.tolist()} are radians and {np.abs(out).max():g} rad is beyond 2π: if these are "
+            f"degrees, pass theta_deg={out.tolist()}; if you mean radians, pass theta_rad= explicitly"
+        )
+    return out
 
 
 def _as_mapping(params) -> Mapping[str, Any] | None:
@@ -442,15 +480,17 @@ class GeneratedModel:
                 )
         return M, K
 
-    def M_K(self, angles, params) -> tuple[np.ndarray, np.ndarray]:
+    def M_K(self, angles=None, params=None, *, theta_rad=None, theta_deg=None) -> tuple[np.ndarray, np.ndarray]:
         """Mass and stiffness matrices at one configuration.
 
         Parameters
         ----------
         angles : array_like, shape (3,)
-            θ1, θ2, θ3 [rad].
+            θ1, θ2, θ3 [rad] (positional; see :func:`one_configuration` for the unit check).
         params : parameter set, Mapping or array_like, shape (n_p,)
             See :meth:`M_K_batch`.
+        theta_rad, theta_deg : array_like, shape (3,), keyword only
+            Instead of ``angles``: the configuration with its unit written down.
 
         Returns
         -------
@@ -461,19 +501,22 @@ class GeneratedModel:
         FlexredTypeError, DimensionError, NonFiniteError, ParameterError
             As :meth:`M_K_batch`.
         """
-        angles = validate_angles(angles, batch=False)
+        angles = one_configuration(angles, theta_rad, theta_deg)
         M, K = self.M_K_batch(angles[None, :], params)
         return M[0], K[0]
 
-    def second_order(self, angles, params):
+    def second_order(self, angles=None, params=None, *, theta_rad=None, theta_deg=None):
         """The linear model ``M q'' + K q = B u``, ``y = C q`` at one configuration.
 
         Parameters
         ----------
         angles : array_like, shape (3,)
-            θ1, θ2, θ3 [rad].
+            θ1, θ2, θ3 [rad] (positional; see :func:`one_configuration` for the unit check).
         params : parameter set, Mapping or array_like
             See :meth:`M_K_batch`.
+        theta_rad, theta_deg : array_like, shape (3,), keyword only
+            Instead of ``angles``: the configuration with its unit written down
+            (``second_order(theta_deg=[0, 60, 60], params=...)``).
 
         Returns
         -------
@@ -481,7 +524,7 @@ class GeneratedModel:
         """
         from flexred.models.second_order import SecondOrderModel
 
-        M, K = self.M_K(angles, params)
+        M, K = self.M_K(one_configuration(angles, theta_rad, theta_deg), params)
         return SecondOrderModel(  # checks symmetry and definiteness itself
             M=M,
             K=K,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -190,7 +192,7 @@ def test_generated_arm_matches_lambdified_and_is_cached_by_its_own_hash(energy_a
     assert stiffer.source_hash != energy_arm.source_hash
     assert load_arm(stiffer, "casadi", cache_dir=tmp_path, compile=False).cache_status == "new"
     # a corrupted artefact is rebuilt, never trusted
-    path = next((tmp_path / f"arm-{energy_arm.name}").glob("*/*.casadi"))
+    path = next(Path(again.directory).glob("*.casadi"))
     path.write_text("garbage")
     fixed = load_arm(energy_arm, "casadi", cache_dir=tmp_path, compile=False)
     assert fixed.cache_status == "repaired"
@@ -357,3 +359,19 @@ def test_summary_figures_of_an_arm_sweep_name_its_angles_and_signals(energy_arm,
     labels = {ax.get_xlabel() for ax in fig.axes} | {ax.get_ylabel() for ax in fig.axes}
     assert {"q1 [deg]", "q2 [deg]"} <= labels and "rad/s" in " ".join(ax.get_title() for ax in fig.axes)
     assert plot_summary(ds, tmp_path / "s.png").is_file()
+
+
+def test_built_in_models_make_the_angle_unit_explicit():
+    # before: second_order([0, 0, 60], p) silently meant 60 rad
+    from flexred import codegen
+    from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED as P
+
+    radial = codegen.load("radial", backend="casadi", compile=False)
+    with pytest.raises(FlexredValueError, match="theta_deg=\\[0.0, 0.0, 60.0\\]"):
+        radial.second_order([0.0, 0.0, 60.0], P)
+    a = radial.second_order(theta_deg=[0.0, 0.0, 60.0], params=P)
+    b = radial.second_order(np.radians([0.0, 0.0, 60.0]), P)
+    np.testing.assert_array_equal(a.K, b.K)
+    np.testing.assert_array_equal(radial.M_K(theta_rad=[0.0, 0.0, 60.0], params=P)[0], radial.M_K_batch([[0.0, 0.0, 60.0]], P)[0][0])
+    with pytest.raises(FlexredTypeError, match="once"):
+        radial.second_order([0.0, 0.0, 1.0], P, theta_deg=[0, 0, 1])
