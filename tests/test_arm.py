@@ -375,3 +375,19 @@ def test_built_in_models_make_the_angle_unit_explicit():
     np.testing.assert_array_equal(radial.M_K(theta_rad=[0.0, 0.0, 60.0], params=P)[0], radial.M_K_batch([[0.0, 0.0, 60.0]], P)[0][0])
     with pytest.raises(FlexredTypeError, match="once"):
         radial.second_order([0.0, 0.0, 1.0], P, theta_deg=[0, 0, 1])
+
+
+def test_public_names_and_a_damping_matrix_given_as_a_matrix():
+    import subprocess
+    import sys
+
+    code = ("import sys, flexred, flexred.models; assert 'sympy' not in sys.modules; "
+            "from flexred.models import ArmModel, Damping; assert flexred.ArmModel is ArmModel; "
+            "assert flexred.load_arm.__module__ == 'flexred.codegen'")  # fmt: skip
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+    t = sp.Symbol("t", real=True)
+    K = np.array([[2.0, -1.0], [-1.0, 1.0]])
+    arm = ArmModel.from_matrices(np.eye(2), K, [[1.0], [0.0]], [[0.0, 1.0]], angles=[t], D=0.05 * K,
+                                 damping={"rayleigh": (0.1, 0.0)})  # fmt: skip
+    model = arm.second_order(theta_rad=[0.0])
+    np.testing.assert_allclose(model.damping, 0.05 * K + 0.1 * np.eye(2))
