@@ -391,3 +391,33 @@ def test_public_names_and_a_damping_matrix_given_as_a_matrix():
                                  damping={"rayleigh": (0.1, 0.0)})  # fmt: skip
     model = arm.second_order(theta_rad=[0.0])
     np.testing.assert_allclose(model.damping, 0.05 * K + 0.1 * np.eye(2))
+
+
+def test_the_report_energies_through_from_energies_condense_link_3_tip_rotations():
+    # the report's T, U through the public constructor: phi_x3, phi_y3, phi_z3 move no mass and are
+    # condensed; K equals the numeric Schur complement of the full13 K (independent computation)
+    from flexred.models.manipulator.energies import default_energies
+    from flexred.models.manipulator.parameters import DEFAULT_PHYSICAL
+    from flexred.models.manipulator.symbolic import FULL13_OUTPUTS, symbolic_model
+
+    E = default_energies()
+    by = {s.name: s for s in E.coordinates}
+    arm = ArmModel.from_energies(E.T, E.U, coordinates=E.coordinates, velocities=E.velocities, angles=E.angles,
+                                 inputs={"tau1": "theta1", "tau2": "theta2", "tau3": "theta3"},
+                                 outputs={n: by[n] for n in FULL13_OUTPUTS}, parameters=E.parameters,
+                                 name="report_energies")  # fmt: skip
+    kept = [n for n in by if n not in ("phi_x3", "phi_y3", "phi_z3")]
+    assert arm.coordinates == tuple(kept)
+    full = symbolic_model("full13")
+    theta = np.radians([10.0, 35.0, 70.0])
+    values = {**dict(zip(full.angles, theta)), **{s: DEFAULT_PHYSICAL[s.name] for s in full.parameters}}
+    M13 = np.array(full.M.subs(values).tolist(), dtype=float)
+    K13 = np.array(full.K.subs(values).tolist(), dtype=float)
+    a = [list(by).index(n) for n in kept]
+    c = [list(by).index(n) for n in ("phi_x3", "phi_y3", "phi_z3")]
+    K_schur = K13[np.ix_(a, a)] - K13[np.ix_(a, c)] @ np.linalg.solve(K13[np.ix_(c, c)], K13[np.ix_(c, a)])
+    mats = arm.evaluate(theta[None, :], DEFAULT_PHYSICAL.as_dict())
+    np.testing.assert_allclose(mats["M"][0], M13[np.ix_(a, a)], atol=1e-13)
+    np.testing.assert_allclose(mats["K"][0], K_schur, rtol=1e-10, atol=1e-10 * np.abs(K_schur).max())
+    # the rest of the massless directions are combinations (the report's adapted coordinates): M stays singular
+    assert np.linalg.eigvalsh(mats["M"][0])[0] < 1e-12 * np.linalg.eigvalsh(mats["M"][0])[-1]
