@@ -10,17 +10,22 @@ from flexred.models.errors import (  # noqa: F401  (re-exported)
     FlexredValueError,
 )
 
-__all__ = ["ArmModel", "Damping", "FlexredError", "FlexredTypeError", "FlexredValueError"]
+__all__ = ["ArmModel", "Damping", "FlexredError", "FlexredTypeError", "FlexredValueError", "nonlinear_plant",
+           "NonlinearPlant"]
 
-#: public names imported on first use (they import sympy)
-_LAZY = {"ArmModel": "flexred.models.arm", "Damping": "flexred.models.arm_spec"}
+#: Public names resolved on first use (they import casadi or sympy).
+_LAZY = {
+    "nonlinear_plant": ("flexred.models.nonlinear", "nonlinear_plant"),
+    "NonlinearPlant": ("flexred.models.nonlinear", "NonlinearPlant"),
+    "ArmModel": ("flexred.models.arm", "ArmModel"),
+    "Damping": ("flexred.models.arm_spec", "Damping"),
+}
 
 
 def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
+    if name not in _LAZY:
+        raise AttributeError(f"module 'flexred.models' has no attribute {name!r}")
+    import importlib
 
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'flexred.models' has no attribute {name!r}")
+    module_name, attribute = _LAZY[name]
+    return getattr(importlib.import_module(module_name), attribute)

@@ -77,6 +77,7 @@ class ArmSweepSpec:
     horizon: float | None
     n_time: int
     certificate: bool = False
+    dc_correction: bool = False
 
     @property
     def n_configs(self) -> int:
@@ -101,7 +102,7 @@ class ArmSweepSpec:
             "order": self.order, "tol": None if self.tol is None else float(self.tol).hex(),
             "shift": float(self.shift).hex(), "method": self.method,
             "horizon": None if self.horizon is None else float(self.horizon).hex(), "n_time": self.n_time,
-            "certificate": self.certificate,
+            "certificate": self.certificate, "dc_correction": self.dc_correction,
         }  # fmt: skip
 
     @property
@@ -112,7 +113,8 @@ class ArmSweepSpec:
     def describe(self) -> str:
         what = f"order {self.order}" if self.order is not None else f"tol {self.tol:g}"
         axes = ", ".join(f"{a.name} {a.degrees[0]:g}..{a.degrees[-1]:g} deg ({a.degrees.size})" for a in self.axes)
-        return f"arm {self.model}, {axes}, {self.method}, {what}, shift {self.shift:g}"
+        dc = " with DC correction" if self.dc_correction else ""
+        return f"arm {self.model}, {axes}, {self.method}{dc}, {what}, shift {self.shift:g}"
 
     def angles_deg(self) -> np.ndarray:
         """The configurations (n_configs, n_angles) [deg], row-major over the axes."""
@@ -174,6 +176,7 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
         angle_names=arm.angle_names, axes=axes, fixed=tuple((k, float(v)) for k, v in fixed.items()), order=order,
         tol=settings["tol"], shift=settings["shift"], method=settings["method"], horizon=settings["horizon"],
         n_time=settings["n_time"], certificate=settings["certificate"],
+        dc_correction=bool(settings.get("dc_correction", False)),
     )  # fmt: skip
     out_path = None if out is None else Path(out)
     if out_path is not None:
@@ -191,7 +194,7 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
         C = np.ascontiguousarray(C[0])
     if spec.tol is not None and spec.method != plan.FAST_METHOD:
         plan._check_method_gives_a_bound(spec.method, M[0], K[0], B, C if C.ndim == 2 else C[0], gen, spec.shift,
-                                         spec.n_states)  # fmt: skip
+                                         spec.n_states, spec.dc_correction)  # fmt: skip
     chunk_size = settings["chunk_size"]
     store, done = None, set()
     if out_path is not None:
@@ -225,6 +228,7 @@ def _tasks(spec, M, K, B, C, chunk_size, done):
             C=np.ascontiguousarray(C[idx]) if C.ndim == 3 else C, coordinates=spec.coordinates, inputs=spec.inputs,
             outputs=spec.outputs, order=spec.order, tol=spec.tol, shift=spec.shift, method=spec.method,
             horizon=spec.horizon, n_time=spec.n_time, r_max=spec.r_max, certificate=spec.certificate,
+            dc_correction=spec.dc_correction,
         ))  # fmt: skip
     return tasks
 
@@ -277,6 +281,7 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
         "order_requested": -1 if spec.order is None else spec.order, "tol": np.nan if spec.tol is None else spec.tol,
         "n_states_full": spec.n_states, "horizon": np.nan if spec.horizon is None else spec.horizon,
         "horizon_units": time_u, "n_time": spec.n_time, "certificate_computed": int(spec.certificate),
+        "dc_correction": int(spec.dc_correction),
         "rhp_tolerance": f"Re(pole) > {RHP_RTOL:g} * max(1, max|poles_full|)",
         "parameter_names": list(spec.parameter_names), "parameter_values": np.array(spec.parameter_values, dtype=float),
         "parameters_json": json.dumps(dict(zip(spec.parameter_names, spec.parameter_values))),

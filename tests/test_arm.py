@@ -350,7 +350,7 @@ def test_cli_compare_on_an_arm(tmp_path, capsys):
 
 def test_summary_figures_of_an_arm_sweep_name_its_angles_and_signals(energy_arm, tmp_path):
     from flexred.reduction.sweep import sweep
-    from flexred.reduction.sweep_figure import summary_figure
+    from flexred.reduction.sweep_summary import summary_figure
     from flexred.reduction.sweep_summary import plot_summary
 
     ds = sweep(energy_arm, grid={"q2": "0:180:3", "q1": "0:90:2"}, order=6, shift=5.0, horizon=0.5, progress=False)
@@ -421,3 +421,17 @@ def test_the_report_energies_through_from_energies_condense_link_3_tip_rotations
     np.testing.assert_allclose(mats["K"][0], K_schur, rtol=1e-10, atol=1e-10 * np.abs(K_schur).max())
     # the rest of the massless directions are combinations (the report's adapted coordinates): M stays singular
     assert np.linalg.eigvalsh(mats["M"][0])[0] < 1e-12 * np.linalg.eigvalsh(mats["M"][0])[-1]
+
+
+def test_configuration_dependent_C_in_the_batched_structure_bt_sweep(energy_arm):
+    # C changes along q1 (M, K do not): the stacked-C kernel path must give, at q1 = 90°, the numbers
+    # of a sweep with q1 fixed at 90° (one constant C)
+    from flexred.reduction.sweep import sweep
+
+    settings = dict(method="structure_bt", order=6, shift=5.0, horizon=0.5, progress=False)
+    varying = sweep(energy_arm, grid={"q1": [0.0, 90.0], "q2": [30.0]}, **settings)
+    fixed = sweep(energy_arm, grid={"q2": [30.0]}, fixed={"q1": 90.0}, **settings)
+    assert varying.C.dims == ("q1", "q2", "output", "coordinate") and fixed.C.dims == ("output", "coordinate")
+    for name in ("C_r", "step_error", "hsv", "A_r"):
+        np.testing.assert_allclose(varying[name].sel(q1=90.0).values, fixed[name].values, rtol=1e-12, atol=1e-15)
+    assert not np.allclose(varying.C_r.sel(q1=0.0).values, fixed.C_r.values)
