@@ -122,6 +122,8 @@ def _scalar(value, label: str) -> sp.Expr:
 
 
 def _numeric(value, label: str) -> np.ndarray:
+    if hasattr(value, "toarray") and callable(value.toarray):  # scipy.sparse (finite-element matrices)
+        value = value.toarray()
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -149,6 +151,11 @@ def affine_matrix(value, label: str, shape: tuple[int, int] | None = None) -> Af
     ------
     DimensionError
         Terms of mismatched shapes (the message names the term), or not ``shape``.
+
+    Notes
+    -----
+    ``scipy.sparse`` matrices are accepted and stored dense (the numeric models per
+    configuration are dense).
     FlexredTypeError
         A coefficient that is not a scalar, a matrix that is not numeric.
     """

@@ -435,3 +435,12 @@ def test_configuration_dependent_C_in_the_batched_structure_bt_sweep(energy_arm)
     for name in ("C_r", "step_error", "hsv", "A_r"):
         np.testing.assert_allclose(varying[name].sel(q1=90.0).values, fixed[name].values, rtol=1e-12, atol=1e-15)
     assert not np.allclose(varying.C_r.sel(q1=0.0).values, fixed.C_r.values)
+
+
+def test_affine_terms_accept_sparse_element_matrices():
+    import scipy.sparse
+
+    t = sp.Symbol("t", real=True)
+    K1 = scipy.sparse.csr_matrix(np.array([[1.0, -1.0], [-1.0, 1.0]]))
+    arm = ArmModel.from_matrices(np.eye(2), [(1, K1), (sp.cos(t) ** 2, K1)], [[1.0], [0.0]], [[0.0, 1.0]], angles=[t])
+    np.testing.assert_allclose(arm.second_order(theta_deg=[60.0]).K, 1.25 * K1.toarray())
