@@ -145,8 +145,9 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
     """
     from flexred.reduction import sweep_plan as plan
     from flexred.reduction.sweep_dataset import merge_chunks
+    from flexred.reduction.sweep_output import OutputLock, check_output_path, finished_output, open_store
     from flexred.reduction.sweep_run import run_tasks
-    from flexred.reduction.sweep_store import finished_output, open_store, open_sweep, write_dataset
+    from flexred.reduction.sweep_store import open_sweep
 
     gen = _generated(model)
     arm = gen.arm
@@ -178,41 +179,67 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
         n_time=settings["n_time"], certificate=settings["certificate"],
         dc_correction=bool(settings.get("dc_correction", False)),
     )  # fmt: skip
-    out_path = None if out is None else Path(out)
-    if out_path is not None:
+    run = dict(executor=settings["executor"], scheduler=settings["scheduler"], max_workers=settings["max_workers"],
+               progress=progress)  # fmt: skip
+
+    def compute(to_file):
+        angles_deg = spec.angles_deg()
+        mats = gen.evaluate_batch(np.deg2rad(angles_deg), p)
+        M, K, C = (np.ascontiguousarray(mats[k], dtype=float) for k in ("M", "K", "C"))
+        text = f"arm {arm.name} (angles {list(arm.angle_names)}), params " + ", ".join(
+            f"{n}={v:g}" for n, v in zip(spec.parameter_names, spec.parameter_values))  # fmt: skip
+        plan.check_mass_stiffness(M, K, text, angles_deg)
+        B = np.array(arm.B, dtype=float)
+        if np.array_equal(C, np.broadcast_to(C[:1], C.shape)):
+            C = np.ascontiguousarray(C[0])
+        if spec.tol is not None and spec.method != plan.FAST_METHOD:
+            plan._check_method_gives_a_bound(spec.method, M[0], K[0], B, C if C.ndim == 2 else C[0], gen, spec.shift,
+                                             spec.n_states, spec.dc_correction)  # fmt: skip
+        chunk_size, store, done = settings["chunk_size"], None, set()
+        if to_file is not None:
+            store, chunk_size, done = open_store(to_file, spec.fingerprint, spec.describe(), chunk_size, spec.n_configs)
+        tasks = _tasks(spec, M, K, B, C, chunk_size, done)
+        started = time.perf_counter()
+        results = run_tasks(tasks, spec, store, count_distinct=lambda: plan._count_distinct(M, K), **run)
+        elapsed = time.perf_counter() - started
+        n_chunks = math.ceil(spec.n_configs / chunk_size)
+        chunks = [store.read_chunk(c) if store is not None else results[c] for c in range(n_chunks)]
+        failure = next((str(c["failure"][0]) for c in chunks if "failure" in c and str(c["failure"][0])), "")
+        return assemble_arm(spec, merge_chunks(spec, chunks), arm, C, elapsed, failure), store
+
+    if out is None:
+        return compute(None)[0]
+    out_path = check_output_path(out)
+    with OutputLock(out_path):
         if finished_output(out_path, spec.fingerprint, spec.describe()):
             return open_sweep(out_path)
-        out_path.parent.mkdir(parents=True, exist_ok=True)
-    angles_deg = spec.angles_deg()
-    mats = gen.evaluate_batch(np.deg2rad(angles_deg), p)
-    M, K, C = (np.ascontiguousarray(mats[k], dtype=float) for k in ("M", "K", "C"))
-    text = f"arm {arm.name} (angles {list(arm.angle_names)}), params " + ", ".join(
-        f"{n}={v:g}" for n, v in zip(spec.parameter_names, spec.parameter_values))  # fmt: skip
-    plan.check_mass_stiffness(M, K, text, angles_deg)
-    B = np.array(arm.B, dtype=float)
-    if np.array_equal(C, np.broadcast_to(C[:1], C.shape)):
-        C = np.ascontiguousarray(C[0])
-    if spec.tol is not None and spec.method != plan.FAST_METHOD:
-        plan._check_method_gives_a_bound(spec.method, M[0], K[0], B, C if C.ndim == 2 else C[0], gen, spec.shift,
-                                         spec.n_states, spec.dc_correction)  # fmt: skip
-    chunk_size = settings["chunk_size"]
-    store, done = None, set()
-    if out_path is not None:
-        store, chunk_size, done = open_store(out_path, spec.fingerprint, spec.describe(), chunk_size, spec.n_configs)
-    tasks = _tasks(spec, M, K, B, C, chunk_size, done)
-    started = time.perf_counter()
-    results = run_tasks(tasks, spec, store, executor=settings["executor"], scheduler=settings["scheduler"],
-                        max_workers=settings["max_workers"], progress=progress,
-                        count_distinct=lambda: plan._count_distinct(M, K))  # fmt: skip
-    elapsed = time.perf_counter() - started
-    n_chunks = math.ceil(spec.n_configs / chunk_size)
-    chunks = [store.read_chunk(c) if store is not None else results[c] for c in range(n_chunks)]
-    ds = assemble_arm(spec, merge_chunks(spec, chunks), arm, C, elapsed)
-    if out_path is None:
-        return ds
-    write_dataset(ds, out_path)
-    store.remove()
+        ds, store = compute(out_path)
+        write_arm_dataset(ds, out_path)
+        store.remove()
     return open_sweep(out_path)
+
+
+def write_arm_dataset(ds, path) -> None:
+    """Write an arm sweep's dataset to NetCDF-4 atomically, with its ``content_sha256`` (as the
+    built-in sweeps' files, so that :func:`~flexred.reduction.sweep_output.finished_output` checks it)."""
+    import os
+
+    import netCDF4
+
+    from flexred.reduction.sweep_netcdf import DIGEST_ATTR, content_digest, encode_complex, netcdf_engine
+    from flexred.reduction.sweep_store import temporary_name
+
+    path = Path(path)
+    tmp = temporary_name(path)
+    try:
+        encode_complex(ds).to_netcdf(tmp, engine=netcdf_engine())
+        _, actual = content_digest(tmp)
+        with netCDF4.Dataset(tmp, "a") as nc:
+            nc.setncattr(DIGEST_ATTR, actual)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def _tasks(spec, M, K, B, C, chunk_size, done):
@@ -233,11 +260,12 @@ def _tasks(spec, M, K, B, C, chunk_size, done):
     return tasks
 
 
-def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: float | None = None):
+def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: float | None = None,
+                 first_failure: str = ""):  # fmt: skip
     """The dataset of an arm sweep: dimensions = the grid's axes, the arm's names and units."""
     import xarray as xr
 
-    from flexred.reduction.sweep_dataset import _VARIABLES, _package_version
+    from flexred.reduction.sweep_dataset import _VARIABLES, STATUS_MEANINGS, _package_version
     from flexred.reduction.sweep_chunk import RHP_RTOL
 
     shape = tuple(a.degrees.size for a in spec.axes)
@@ -288,6 +316,8 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
         "flexred_version": _package_version(), "fingerprint": spec.fingerprint,
         "spec_json": json.dumps(spec.as_json(), sort_keys=True), "Conventions": "CF-1.8",
     }  # fmt: skip
+    attrs["status_meanings"] = "; ".join(f"{k}: {v}" for k, v in STATUS_MEANINGS.items())
+    attrs["first_failure"] = first_failure
     if elapsed is not None:
         attrs["elapsed_seconds"] = float(elapsed)
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)

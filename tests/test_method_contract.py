@@ -145,3 +145,67 @@ def test_improper_transfer_function_is_refused_clearly(method, sys):
 def test_non_lti_object_is_refused_clearly(method, sys):
     with pytest.raises(FlexredTypeError, match="sys"):
         METHODS[method](sys, 2, 0.2)
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_projection_survives_pickling(method):
+    import pickle
+
+    model = _named_model(seed=5)
+    result = METHODS[method](model, _order(method, model), 0.2)
+    clone = pickle.loads(pickle.dumps(result))
+    np.testing.assert_array_equal(clone.projection.V, result.projection.V)
+    np.testing.assert_array_equal(clone.projection.W, result.projection.W)
+    assert clone.projection.full_states == result.projection.full_states
+    assert clone.reduced.state_labels == result.reduced.state_labels
+    assert not clone.projection.V.flags.writeable
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_projection_of_a_transfer_function_and_of_example1(method):
+    """Inputs with no second-order coordinates: a transfer function, Example 1's 10th-order model (D = 1)."""
+    from flexred.models.one_link import report_tenth_order_model
+
+    G = control.tf([1.0], [1.0, 0.0, 0.0]) + control.tf([1.0], [1.0, 0.0, 4.0]) + control.tf([0.1], [1.0, 0.0, 100.0])
+    for sys, order in ((G, 4), (report_tenth_order_model("printed").to_statespace(), 6)):
+        full = control.ss(sys) if isinstance(sys, control.TransferFunction) else sys
+        result = METHODS[method](sys, order - (method == "shifted_bt"), 0.2)
+        V, W = result.projection.V, result.projection.W
+        red = result.reduced
+        np.testing.assert_allclose(W.T @ V, np.eye(red.nstates), atol=1e-8)
+        np.testing.assert_allclose(W.T @ np.asarray(full.A) @ V, red.A, atol=1e-8 * np.abs(red.A).max())
+        np.testing.assert_allclose(np.asarray(full.C) @ V, red.C, atol=1e-8 * np.abs(red.C).max())
+
+
+@pytest.mark.parametrize("method", ["rigid_modal", "rigid_shifted_bt", "structure_bt", "structure_bt_free"])
+def test_modes_without_input_output_effect_do_not_take_away_orders(method):
+    """A second-order model with a mode that is neither excited nor seen (the coupled model at θ2 = 90°
+    has two): its canonical form drops the mode, and the minimal order stays allowed (the reduced
+    model is then exact), from the model and from its state space alike."""
+    rng = np.random.default_rng(21)
+    B = rng.standard_normal((4, 2))
+    C = rng.standard_normal((2, 4))
+    B[3], C[:, 3] = 0.0, 0.0  # mode 4 (ω² = 9) has no input-output effect
+    model = SecondOrderModel(np.eye(4), np.diag([0.0, 1.0, 4.0, 9.0]), B, C)
+    for sys in (model, model.to_statespace()):
+        result = METHODS[method](sys, 6, 0.2)
+        full = model.to_statespace()
+        for s in (0.3j, 1.5j, 2.5j):
+            np.testing.assert_allclose(result.reduced(s), full(s), rtol=1e-9)
+        with pytest.raises(FlexredValueError, match="exceeds the minimal order 6"):
+            METHODS[method](sys, 7, 0.2)
+
+
+def test_mass_scaling_is_the_galerkin_projection_in_q_and_needs_a_second_order_model():
+    from flexred.reduction.structure import structure_preserving_second_order
+
+    model = random_model(14, n=5, n_rigid=1)
+    mass = structure_preserving_second_order(model, 6, 0.2, modal_scaling="mass")
+    np.testing.assert_allclose(mass.W, mass.V, atol=1e-14)  # one-sided in q
+    np.testing.assert_allclose(mass.M, mass.V.T @ np.asarray(model.M) @ mass.V, atol=1e-10)
+    balanced = structure_preserving_second_order(model, 6, 0.2)
+    assert np.abs(mass.result.reduced(1j) - balanced.result.reduced(1j)).max() > 1e-8  # a different projection
+    with pytest.raises(FlexredValueError, match="modal_scaling='mass' needs a second-order model"):
+        structure_preserving_second_order(model.to_statespace(), 6, 0.2, modal_scaling="mass")
+    with pytest.raises(FlexredValueError, match="modal_scaling must be"):
+        structure_preserving_second_order(model, 6, 0.2, modal_scaling="unit")
