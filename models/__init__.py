@@ -10,12 +10,15 @@ from flexred.models.errors import (  # noqa: F401  (re-exported)
     FlexredValueError,
 )
 
-__all__ = ["FlexredError", "FlexredTypeError", "FlexredValueError", "nonlinear_plant", "NonlinearPlant"]
+__all__ = ["ArmModel", "Damping", "FlexredError", "FlexredTypeError", "FlexredValueError", "nonlinear_plant",
+           "NonlinearPlant"]
 
-#: Public names resolved on first use (they import casadi).
+#: Public names resolved on first use (they import casadi or sympy).
 _LAZY = {
     "nonlinear_plant": ("flexred.models.nonlinear", "nonlinear_plant"),
     "NonlinearPlant": ("flexred.models.nonlinear", "NonlinearPlant"),
+    "ArmModel": ("flexred.models.arm", "ArmModel"),
+    "Damping": ("flexred.models.arm_spec", "Damping"),
 }
 
 
