@@ -18,7 +18,7 @@ import pytest
 from flexred.models.errors import FlexredValueError
 from flexred.models.second_order import SecondOrderModel
 from flexred.reduction.certificate import horizon_certificate
-from flexred.reduction.methods import METHODS, get_method
+from flexred.reduction.methods import get_method
 from flexred.reduction.metrics import impulse_error, step_error
 from flexred.reduction.structure import (
     rigid_modal_truncation,
@@ -34,6 +34,9 @@ from flexred.reduction.structure_damped import (
 from _structure_models import random_model  # tests/ is on sys.path under pytest
 
 SHIFT = 0.1
+#: the methods of issues 4 and 9 (an explicit list: other modules register more methods when
+#: they are imported, so METHODS depends on what ran before)
+METHOD_NAMES = ("rigid_modal", "rigid_shifted_bt", "shifted_bt", "structure_bt", "structure_bt_free")
 SAMPLES = (0.3j, 1.1j, 0.5 + 2.0j, 4.0j)
 
 
@@ -105,7 +108,7 @@ def test_damped_structure_bt_without_damping_is_close_to_the_undamped_one():
 
 
 @pytest.mark.parametrize("name", sorted(MODELS))
-@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("method", METHOD_NAMES)
 def test_every_method_reduces_damped_models(name, method):
     model = MODELS[name]
     full = model.to_statespace()
@@ -179,7 +182,7 @@ def test_velocity_outputs_of_rigid_modes_are_accepted_by_every_method():
     base = random_model(8, n=6, n_rigid=2, m=2, p=2)
     model = base.with_outputs(C=np.zeros((0, base.n)), C_velocity=np.asarray(base.C), outputs=("v1", "v2"))
     full = model.to_statespace()
-    for method in sorted(METHODS):
+    for method in METHOD_NAMES:
         order = 8 if method != "shifted_bt" else 7
         reduced = get_method(method)(model, order, SHIFT).reduced
         s = 1e-4j
