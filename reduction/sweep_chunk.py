@@ -49,7 +49,7 @@ class ChunkTask:
     M: np.ndarray
     K: np.ndarray
     B: np.ndarray
-    C: np.ndarray
+    C: np.ndarray  # (p, n), or (N, p, n) when the output matrix depends on the configuration
     coordinates: tuple[str, ...]
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
@@ -116,7 +116,7 @@ def _note_failure(arrays: dict, reason: str) -> None:
 def _empty_reduction(task: ChunkTask) -> dict[str, np.ndarray]:
     """The reduction arrays of a batch, NaN (status 0, order 0) until filled."""
     N, n2, r_max = task.M.shape[0], 2 * task.M.shape[1], task.r_max
-    m, p = task.B.shape[1], task.C.shape[0]
+    m, p = task.B.shape[1], task.C.shape[-2]
     return {
         "hsv": np.full((N, n2), np.nan),
         "order": np.zeros(N, dtype=np.int64),
@@ -190,7 +190,7 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
     out = _empty_reduction(task)
     for k in range(N):
         model = SecondOrderModel(
-            M=task.M[k], K=task.K[k], B=task.B, C=task.C,
+            M=task.M[k], K=task.K[k], B=task.B, C=task.C[k] if task.C.ndim == 3 else task.C,
             coordinates=task.coordinates, inputs=task.inputs, outputs=task.outputs,
         )
         orders = [task.order] if task.order is not None else range(1, n2)
@@ -305,6 +305,8 @@ def _task_settings_digest(task: ChunkTask) -> bytes:
         if field.name in ("chunk_id", "indices", "M", "K"):
             continue
         value = getattr(task, field.name)
+        if field.name == "C" and value.ndim == 3:  # per configuration: in the row keys instead
+            continue
         h.update(field.name.encode() + b"=")
         if isinstance(value, np.ndarray):
             h.update(repr((value.dtype.str, value.shape)).encode() + np.ascontiguousarray(value).tobytes())
@@ -324,7 +326,10 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     so the copies are the numbers a separate computation would give, bit for bit.
     """
     N = task.M.shape[0]
-    keys = np.concatenate([task.M.reshape(N, -1), task.K.reshape(N, -1)], axis=1)
+    parts = [task.M.reshape(N, -1), task.K.reshape(N, -1)]
+    if task.C.ndim == 3:  # a configuration-dependent output matrix (user arms) is part of the key
+        parts.append(task.C.reshape(N, -1))
+    keys = np.concatenate(parts, axis=1)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     settings = _task_settings_digest(task)
     row_keys = [settings + keys[i].tobytes() for i in first]
@@ -340,7 +345,8 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     if missing:
         sel = first[missing]
         computed = _reduce_unique(
-            dataclasses.replace(task, indices=task.indices[sel], M=np.ascontiguousarray(task.M[sel]), K=np.ascontiguousarray(task.K[sel]))
+            dataclasses.replace(task, indices=task.indices[sel], M=np.ascontiguousarray(task.M[sel]), K=np.ascontiguousarray(task.K[sel]),
+                                C=np.ascontiguousarray(task.C[sel]) if task.C.ndim == 3 else task.C)
         )
         for row, j in enumerate(missing):
             found[j] = (computed, row)
@@ -376,6 +382,11 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
         arrays = _kernel_reductions(task, modal)
     elif task.method in BATCHED_FIXED_ORDER_METHODS and task.order is not None:
         arrays, modal_red, poles_red = _structure_reductions(task, modal)
+        arrays["failure"] = np.array([""])
+        if not np.all(arrays["status"] == 0):
+            why = ("order must be even (the method keeps position/velocity pairs)" if task.order % 2 else
+                   "the configuration is not minimal at this order (too few nonzero position Hankel singular values)")
+            _note_failure(arrays, f"{task.method} at order {task.order}: {why}")  # fmt: skip
     else:
         arrays = _generic_reductions(task, modal)
     times = None if task.horizon is None else np.linspace(0.0, task.horizon, task.n_time)
@@ -385,8 +396,8 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
     if task.horizon is None:
         err = rel = np.full(N, np.nan)
     elif modal_red is not None:  # closed forms for both responses
-        err, peak = kernel.modal_step_response_errors(modal, modal_red, times)
-        with np.errstate(invalid="ignore", divide="ignore"):
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            err, peak = kernel.modal_step_response_errors(modal, modal_red, times)
             rel = np.where(peak > 0, err / peak, np.nan)
         irregular = np.flatnonzero(modal_red.irregular)
         if irregular.size:  # reduced by the per-configuration method: the zero-order-hold route
