@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from flexred.models.errors import CacheError, DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.models.errors import CacheError, DimensionError, FlexredTypeError, NonFiniteError
 
 __all__ = ["ARM_ARTEFACTS", "GeneratedArm", "load_arm", "arm_function", "arm_numpy_source"]
 

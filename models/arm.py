@@ -38,7 +38,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -98,10 +98,8 @@ def _parameters_spec(parameters, known: Mapping[str, sp.Symbol]):
     if isinstance(parameters, Mapping):
         symbols = _symbol_list(list(parameters), "parameters", known)
         defaults = {s.name: v for s, v in zip(symbols, parameters.values())}
-        from flexred.models.arm_spec import parameter_values as _pv
-
         positive = [s.name for s in symbols if s.is_positive]
-        _pv(defaults, [s.name for s in symbols], None, positive=positive)  # validates the defaults
+        parameter_values(defaults, [s.name for s in symbols], None, positive=positive)  # validates the defaults
         return symbols, MappingProxyType({k: float(v) for k, v in defaults.items()})
     if isinstance(parameters, (str, sp.Basic)):
         raise FlexredTypeError(f"parameters = {parameters!r} must be a sequence of symbols or a mapping symbol -> default")

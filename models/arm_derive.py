@@ -16,7 +16,7 @@ coordinates ``C_a - C_c K_cc⁻¹ K_ca`` (the massless coordinates follow the ot
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -156,7 +156,6 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
     forces = tuple(sum((Bmat[i, j] * u[j] for j in range(len(u)) if Bmat[i, j]), sp.Integer(0)) for i in range(len(q)))
 
     # outputs and parameters
-    out_exprs = {n: n for n in ()}  # placeholder (filled below)
     out_exprs = None if outputs is None else {str(k): sp.sympify(v) for k, v in outputs.items()}
     known = {s.name: s for s in (free_T | free_U)}
     if out_exprs:
