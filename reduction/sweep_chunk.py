@@ -250,8 +250,14 @@ def _structure_reductions(task: ChunkTask, modal: kernel.ModalForm):
         "failure": np.array([""]),
     }
     if not np.all(red.valid | red.irregular):
-        _note_failure(arrays, f"structure_bt: the truncation at order {task.order} is undefined (odd, below twice the "
-                              "number of rigid modes, or Hankel singular values ≈ 0)")  # fmt: skip
+        n_rigid = int(np.max(modal.n_rigid))
+        if task.order % 2:
+            why = f"order must be even for a second-order method, got order={task.order}"
+        elif task.order < 2 * n_rigid:
+            why = f"order={task.order} is below twice the number of rigid modes ({n_rigid})"
+        else:
+            why = f"the truncation at order {task.order} is undefined (Hankel singular values ≈ 0)"
+        _note_failure(arrays, f"structure_bt: {why}")
     irregular = np.flatnonzero(red.irregular)
     if irregular.size:  # not one canonical mode per mode: the per-configuration method
         sub = dataclasses.replace(task, indices=task.indices[irregular], M=np.ascontiguousarray(task.M[irregular]),
@@ -376,6 +382,11 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
         arrays = _kernel_reductions(task, modal)
     elif task.method in BATCHED_FIXED_ORDER_METHODS and task.order is not None:
         arrays, modal_red, poles_red = _structure_reductions(task, modal)
+        arrays["failure"] = np.array([""])
+        if not np.all(arrays["status"] == 0):
+            why = ("order must be even (the method keeps position/velocity pairs)" if task.order % 2 else
+                   "the configuration is not minimal at this order (too few nonzero position Hankel singular values)")
+            _note_failure(arrays, f"{task.method} at order {task.order}: {why}")  # fmt: skip
     else:
         arrays = _generic_reductions(task, modal)
     times = None if task.horizon is None else np.linspace(0.0, task.horizon, task.n_time)
@@ -385,8 +396,8 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
     if task.horizon is None:
         err = rel = np.full(N, np.nan)
     elif modal_red is not None:  # closed forms for both responses
-        err, peak = kernel.modal_step_response_errors(modal, modal_red, times)
-        with np.errstate(invalid="ignore", divide="ignore"):
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            err, peak = kernel.modal_step_response_errors(modal, modal_red, times)
             rel = np.where(peak > 0, err / peak, np.nan)
         irregular = np.flatnonzero(modal_red.irregular)
         if irregular.size:  # reduced by the per-configuration method: the zero-order-hold route

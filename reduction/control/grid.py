@@ -132,7 +132,7 @@ class GridResult:
                 "mode": i + 1,
                 "frequency_min": min(r.frequency for r in rows), "frequency_max": max(r.frequency for r in rows),
                 "kept_fraction": float(np.mean([r.kept for r in rows])),
-                "predicted_real_part_max": max(r.predicted_real_part for r in rows),
+                "predicted_real_part_max": _finite_or_none(max(r.predicted_real_part for r in rows)),
                 "closed_loop_real_part_max": max(r.closed_loop_real_part for r in rows),
             })
         out["spillover"] = modes
@@ -160,14 +160,13 @@ def reduce_for_control(full_model, method: str, order: int, shift: float, weight
     import control
 
     from flexred.reduction.methods import get_method
-    from flexred.reduction.control.lqg_bt import register
-
-    register()
+    from flexred.reduction.control.lqg_bt import lqg_balanced_truncation
 
     full = full_model.to_statespace()
     if getattr(full_model, "is_damped", False) and method in ("structure_bt", "structure_bt_free"):
         return _damped_structure_bt(full_model, method, order, shift, full)
-    function = get_method(method)
+    # lqg_bt is resolved here, not through the registry (see flexred.reduction.control.lqg_bt.register)
+    function = lqg_balanced_truncation if method == "lqg_bt" else get_method(method)
     options = {}
     parameters = inspect.signature(function).parameters
     if "dc_correction" in parameters or method in ("structure_bt", "rigid_modal", "rigid_shifted_bt"):
