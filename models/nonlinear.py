@@ -76,6 +76,7 @@ __all__ = [
     "NonlinearPlant",
     "nonlinear_plant",
     "nonlinear_plant_from_energies",
+    "nonlinear_plant_from_arm_energies",
     "manipulator_outputs",
     "DEFAULT_RTOL",
     "DEFAULT_ATOL",
@@ -702,6 +703,65 @@ def nonlinear_plant_from_energies(
     )
     _check_well_posed(plant)
     return plant
+
+
+def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, parameters, outputs=None, velocities=None,
+                                      name: str = "arm", compile: bool = False) -> NonlinearPlant:  # fmt: skip
+    """The nonlinear plant of an arm given as :meth:`flexred.models.arm.ArmModel.from_energies` takes it.
+
+    Same arguments and conventions as ``ArmModel.from_energies`` (``inputs`` as a mapping name ->
+    generalized-force direction, ``velocities`` default ``<name>_dot``, ``outputs`` a mapping name ->
+    expression); the massless coordinates it condenses (rows of ``M`` zero at rest) are the
+    plant's condensed coordinates, solved from ``∂U/∂c = 0`` (see the module docstring). So the
+    linearization of this plant at rest is that ``ArmModel``'s ``M(θ)``, ``K(θ)``.
+
+    Parameters
+    ----------
+    parameters : mapping symbol -> value
+        Required here: the plant is numeric.
+
+    Returns
+    -------
+    NonlinearPlant
+        Retained coordinates in the order of ``coordinates``; output units are not known and are
+        recorded as ``""``.
+
+    Raises
+    ------
+    FlexredTypeError, FlexredValueError
+        As ``ArmModel.from_energies``; ``parameters`` without values.
+    """
+    import sympy as sp
+
+    from flexred.models.arm_derive import derive_from_energies
+
+    if not isinstance(parameters, Mapping):
+        raise FlexredTypeError(f"parameters={parameters!r} must be a mapping symbol -> value for a numeric plant")
+    parts = derive_from_energies(T, U, coordinates=coordinates, angles=angles, inputs=inputs, velocities=velocities,
+                                 parameters=parameters)  # fmt: skip
+    T, U = sp.sympify(T), sp.sympify(U)
+    q = list(coordinates)
+    if velocities is None:
+        by_name = {s.name: s for s in T.free_symbols}
+        qd = [by_name.get(f"{s.name}_dot", sp.Symbol(f"{s.name}_dot", real=True)) for s in q]
+    else:
+        qd = list(velocities)
+    p_syms = [k if isinstance(k, sp.Symbol) else next(s for s in (T.free_symbols | U.free_symbols) if s.name == k)
+              for k in parameters]  # fmt: skip
+    values = [float(v) for v in parameters.values()]
+    u_syms = [sp.Symbol(n, real=True) for n in parts.inputs]
+    index = {s.name: i for i, s in enumerate(q)}
+    forces = [sp.Integer(0)] * len(q)
+    for r, cname in enumerate(parts.coordinates):
+        forces[index[cname]] = sum((float(parts.B[r, j]) * u_syms[j] for j in range(len(u_syms)) if parts.B[r, j]),
+                                   sp.Integer(0))  # fmt: skip
+    out = None if outputs is None else {str(k): (sp.sympify(v), "") for k, v in outputs.items()}
+    angle_names = tuple(str(a.name if isinstance(a, sp.Symbol) else a) for a in parts.angles)
+    condensed = [q[index[c]] for c in parts.condensed]
+    return nonlinear_plant_from_energies(
+        T, U, q, qd, p_syms, values, u_syms, forces, angles=angle_names, outputs=out,
+        retained=[s for s in q if s not in condensed], condensed=condensed, name=name, compile=compile,
+    )
 
 
 def _compiled(function: casadi.Function) -> casadi.Function:

@@ -246,3 +246,31 @@ def test_compiled_right_hand_side_agrees_with_the_sx_one(plant):
         x = plant.rest_state(rng.uniform(-3, 3, 3)) + 1e-2 * rng.standard_normal(2 * plant.n)
         u = rng.standard_normal(3)
         assert np.abs(compiled.ode(x, u) - plant.ode(x, u)).max() < 1e-12 * (1 + np.abs(plant.ode(x, u)).max())
+
+
+def test_arm_energies_entry_linearizes_to_the_arm_model():
+    """The ArmModel.from_energies conventions: the plant's linearization is the ArmModel's M, K."""
+    import sympy as sp
+
+    from flexred.models.arm import ArmModel
+    from flexred.models.nonlinear import nonlinear_plant_from_arm_energies
+
+    th, w, phi = sp.symbols("th w phi", real=True)
+    thd, wd, phid = sp.symbols("th_dot w_dot phi_dot", real=True)
+    J, m, L, k, kt = sp.symbols("J m L k kt", positive=True)
+    # a hub with a massless beam carrying a tip mass m at (L, w) in the rotating frame; phi: massless tip slope
+    x, y = L * sp.cos(th) - w * sp.sin(th), L * sp.sin(th) + w * sp.cos(th)
+    T = J * thd**2 / 2 + m * (sp.diff(x, th) * thd + sp.diff(x, w) * wd) ** 2 / 2 \
+        + m * (sp.diff(y, th) * thd + sp.diff(y, w) * wd) ** 2 / 2
+    U = 2 * k * (3 * w**2 - 3 * L * w * phi + L**2 * phi**2) + kt * phi**2 / 2
+    values = {J: 0.5, m: 1.0, L: 1.2, k: 2.0, kt: 0.7}
+    spec = dict(coordinates=[th, w, phi], angles=[th], inputs={"tau": th}, parameters=values)
+    arm = ArmModel.from_energies(T, U, **spec)
+    plant = nonlinear_plant_from_arm_energies(T, U, **spec)
+    assert plant.condensed == ("phi",) and plant.coordinates == arm.coordinates
+    for angle in (0.0, 0.7, 2.0):
+        ref = arm.second_order(theta_rad=[angle])
+        M, K = plant.linearize([angle])
+        assert _rel(M, ref.M) < 1e-12 and _rel(K, ref.K) < 1e-12
+    ds = plant.simulate(np.linspace(0.0, 2.0, 11), np.array([0.1]), [0.0])
+    assert ds.th.values[-1] > 0.0
