@@ -11,12 +11,15 @@ from flexred.models.errors import (  # noqa: F401  (re-exported)
 )
 
 __all__ = ["ArmModel", "Damping", "FlexredError", "FlexredTypeError", "FlexredValueError", "nonlinear_plant",
-           "NonlinearPlant"]
+           "NonlinearPlant", "nonlinear_plant_from_energies", "nonlinear_plant_from_arm_energies", "slew_validity"]
 
 #: Public names resolved on first use (they import casadi or sympy).
 _LAZY = {
     "nonlinear_plant": ("flexred.models.nonlinear", "nonlinear_plant"),
     "NonlinearPlant": ("flexred.models.nonlinear", "NonlinearPlant"),
+    "nonlinear_plant_from_energies": ("flexred.models.nonlinear", "nonlinear_plant_from_energies"),
+    "nonlinear_plant_from_arm_energies": ("flexred.models.nonlinear", "nonlinear_plant_from_arm_energies"),
+    "slew_validity": ("flexred.models.nonlinear_slews", "slew_validity"),
     "ArmModel": ("flexred.models.arm", "ArmModel"),
     "Damping": ("flexred.models.arm_spec", "Damping"),
 }
