@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -34,3 +35,20 @@ def test_cli_help_lists_every_subcommand():
     ).stdout
     for name in SUBCOMMANDS:
         assert name in out
+
+
+def test_readme_python_examples_print_what_the_readme_says(tmp_path):
+    """The README's Python blocks run in order (one namespace) and print its ```text blocks.
+
+    The own-arm block is a sketch with placeholders (T, U, q, ...) and is run by its notebook
+    (notebooks/own_arm.ipynb) instead.
+    """
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    blocks = [b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "from_energies" not in b]
+    expected = "".join(re.findall(r"```text\n(.*?)```", text, flags=re.S))
+    script = tmp_path / "readme_examples.py"
+    script.write_text("\n".join(blocks), encoding="utf-8")
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    result = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=600, env=env)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout == expected
