@@ -215,8 +215,8 @@ def run(args: argparse.Namespace) -> int:
 
     overrides = _parameter_assignments(args.param)
     out = Path(args.out) if args.out else Path(DEFAULT_DIR) / f"{args.model}.nc"
-    plot = _plot_path(args, out)
     check_output_path(out)
+    plot = _plot_path(args, out)
     existed = out.is_file()
     previous = {}
     if threading.current_thread() is threading.main_thread():
