@@ -263,8 +263,8 @@ def run(args: argparse.Namespace) -> int:
         args.theta3 = angles.get("theta3", args.theta3)
         model, grid, fixed, params, name = args.model, None, None, _parameters(args.model, overrides), args.model
     out = Path(args.out) if args.out else Path(DEFAULT_DIR) / f"{name}.nc"
-    plot = _plot_path(args, out)
     check_output_path(out)
+    plot = _plot_path(args, out)
     existed = out.is_file()
     previous = {}
     if threading.current_thread() is threading.main_thread():
