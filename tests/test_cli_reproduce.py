@@ -56,8 +56,8 @@ def test_example1_json_documented_keys(example1_run):
     for printed, value in zip(HR_NUMERATOR + HR_DENOMINATOR, num + den):
         assert printed.contains(value)
     assert Path(ex1["figure"]).name.endswith(".png")
-    # no temporary file left next to the JSON
-    assert [p.name for p in json_path.parent.iterdir()] == [json_path.name]
+    # no temporary file left next to the JSON; beside it only the record of what flexred wrote
+    assert sorted(p.name for p in json_path.parent.iterdir()) == sorted([json_path.name, ".flexred-written.json"])
 
 
 def test_every_json_key_is_documented(example1_run):

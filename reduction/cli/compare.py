@@ -19,6 +19,7 @@ import sys
 import time
 
 from flexred.models.errors import FlexredValueError
+from flexred.reduction.cli._ownership import check_may_replace, record_written
 from flexred.reduction.cli._paths import check_output_file, write_failed
 
 
@@ -141,8 +142,8 @@ def run(args: argparse.Namespace) -> int:
     if args.certified_shift and compare.CERTIFIED_SHIFT_METHOD not in methods:
         methods = (*methods, compare.CERTIFIED_SHIFT_METHOD)
     orders = None if args.orders is None else _orders(args.orders)
-    png = None if args.no_png or not args.png else check_output_file(args.png, "--png")
-    csv_path = None if args.csv is None else check_output_file(args.csv, "--csv")
+    png = None if args.no_png or not args.png else check_may_replace(check_output_file(args.png, "--png"), "--png")
+    csv_path = None if args.csv is None else check_may_replace(check_output_file(args.csv, "--csv"), "--csv")
     if args.model is not None:
         cases, rows = _arm_comparison(args, methods, orders)
     else:
@@ -160,6 +161,7 @@ def run(args: argparse.Namespace) -> int:
                 write(rows, path)
             else:
                 write(cases, rows, path)
+            record_written(path)
         except OSError as exc:
             print(write_failed("compare", option, path, exc), file=sys.stderr)
             return 1

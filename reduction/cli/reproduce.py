@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from flexred.models.errors import FlexredError, FlexredValueError
+from flexred.reduction.cli._ownership import check_may_replace, record_written
 from flexred.reduction.cli._paths import check_output_dir, check_output_file, write_failed
 
 #: Examples of the report; modules ``flexred.reduction.reproduce.<name>``.
@@ -162,7 +163,13 @@ def run(args: argparse.Namespace) -> int:
 
     outdir = check_output_dir(args.outdir, "--outdir")
     if args.json is not None:
-        check_output_file(args.json, "--json")
+        check_may_replace(check_output_file(args.json, "--json"), "--json")
+    figures = {}
+    for name in requested:  # the figures each example will write, checked before any work
+        if is_available(name):
+            figure = getattr(load_example(name), "FIGURE_NAME", None)
+            if figure is not None:
+                figures[name] = check_may_replace(outdir / figure, "--outdir")
 
     results: dict[str, dict] = {}
     not_reproduced: list[str] = []
@@ -191,6 +198,8 @@ def run(args: argparse.Namespace) -> int:
             print(write_failed("reproduce", "--outdir", outdir, exc), file=sys.stderr)
             return 1
         results[name] = result
+        if name in figures and figures[name].exists():
+            record_written(figures[name])
         print(f"== {name} ==")
         print(module.format_text(result))
         verdict = getattr(module, "reproduced", None)
@@ -205,6 +214,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json is not None:
         try:
             write_json_atomically(args.json, results)
+            record_written(args.json)
         except OSError as exc:
             print(write_failed("reproduce", "--json", args.json, exc), file=sys.stderr)
             return 1

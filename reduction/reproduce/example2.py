@@ -72,6 +72,8 @@ THETA3 = float(np.deg2rad(printed_report.ANGLES_DEG["theta3"]))
 STRUCTURAL_ZERO_RTOL = 1e-8
 #: Normalized time horizon of Figure 4.
 FIGURE_HORIZON = 10.0
+#: The file :func:`reproduce` writes into ``outdir``.
+FIGURE_NAME = "example2_figure4.png"
 
 
 @dataclass(frozen=True, eq=False)
@@ -445,7 +447,7 @@ def reproduce(outdir) -> dict:
     poles = np.linalg.eigvals(red.A)
     rhp = poles[np.real(poles) > 1e-6]
     t, y_full, y_red = step_responses(model, red)
-    fig = plot_step_responses(t, y_full, y_red, outdir / "example2_figure4.png", shift=shift)
+    fig = plot_step_responses(t, y_full, y_red, outdir / FIGURE_NAME, shift=shift)
     err = np.max(np.abs(y_red - y_full), axis=2)
     scale = np.max(np.abs(y_full), axis=2)
 
