@@ -47,7 +47,8 @@ import scipy.sparse.linalg as spla
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction._validation import check_order, check_positive_real
-from flexred.reduction.result import ReductionResult, read_only
+from flexred.reduction.result import ReductionResult
+from flexred.reduction.structure_damped import DampedModalForm
 
 __all__ = [
     "ModalTruncation",
@@ -83,7 +84,7 @@ def _check_sparse_model(model):
 
 
 @dataclass(frozen=True, eq=False)
-class ModalTruncation:
+class ModalTruncation(DampedModalForm):
     r"""The lowest ``k`` undamped modes of a sparse model and the modal (Galerkin) model on them.
 
     Attributes
@@ -98,28 +99,10 @@ class ModalTruncation:
         ``M``-orthonormal mode shapes.
     n_rigid : int
     inputs, outputs : tuple of str
+
+    The fields and their validation are those of
+    :class:`~flexred.reduction.structure_damped.DampedModalForm`, here with ``k <= n`` modes.
     """
-
-    omega_squared: np.ndarray
-    damping: np.ndarray
-    input_matrix: np.ndarray
-    position_output: np.ndarray
-    velocity_output: np.ndarray
-    acceleration_output: np.ndarray
-    basis: np.ndarray
-    n_rigid: int
-    inputs: tuple
-    outputs: tuple
-
-    def __post_init__(self) -> None:
-        for name in ("omega_squared", "damping", "input_matrix", "position_output", "velocity_output",
-                     "acceleration_output", "basis"):
-            object.__setattr__(self, name, read_only(np.asarray(getattr(self, name), dtype=float)))
-
-    @property
-    def n_modes(self) -> int:
-        """Number of modes ``k``."""
-        return int(self.omega_squared.size)
 
     @property
     def diagonal_damping(self) -> bool:
