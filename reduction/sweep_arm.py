@@ -140,8 +140,13 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
     Raises
     ------
     FlexredValueError
-        Bad grid or ``fixed``; a damped arm (the batched sweep reduces undamped models; damped
-        arms go through :meth:`ArmModel.second_order`, the reduction methods and ``compare``).
+        Bad grid or ``fixed``.
+
+    Notes
+    -----
+    A damped arm (``damping=`` or a damping matrix ``D(θ)``) or one with velocity or acceleration
+    outputs is reduced on the general per-configuration path (:mod:`flexred.reduction.sweep_general`),
+    an undamped arm with position outputs on the batched modal kernel.
     """
     from flexred.reduction import sweep_plan as plan
     from flexred.reduction.sweep_dataset import merge_chunks
@@ -151,16 +156,6 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
 
     gen = _generated(model)
     arm = gen.arm
-    if arm.damping is not None or arm.D is not None:
-        raise FlexredValueError(
-            f"arm {arm.name!r} is damped; the sweep reduces undamped models (its batched kernel is modal): "
-            "sweep arm.with_damping(None), or reduce the damped model of one configuration with the reduction methods"
-        )
-    if arm.C_velocity is not None or arm.C_acceleration is not None:
-        raise FlexredValueError(
-            f"arm {arm.name!r} has velocity or acceleration outputs; the sweep's batched kernel reduces position "
-            "outputs y = C q: sweep an arm with position sensors, or reduce single configurations with the methods"
-        )
     axes = parse_grid(grid, arm.angle_names)
     fixed = dict(fixed or {})
     bad = [k for k in fixed if k not in arm.angle_names or k in grid]
@@ -192,20 +187,21 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
         B = np.array(arm.B, dtype=float)
         if np.array_equal(C, np.broadcast_to(C[:1], C.shape)):
             C = np.ascontiguousarray(C[0])
+        general = _general_matrices(arm, mats, M, K)
         if spec.tol is not None and spec.method != plan.FAST_METHOD:
             plan._check_method_gives_a_bound(spec.method, M[0], K[0], B, C if C.ndim == 2 else C[0], gen, spec.shift,
                                              spec.n_states, spec.dc_correction)  # fmt: skip
         chunk_size, store, done = settings["chunk_size"], None, set()
         if to_file is not None:
             store, chunk_size, done = open_store(to_file, spec.fingerprint, spec.describe(), chunk_size, spec.n_configs)
-        tasks = _tasks(spec, M, K, B, C, chunk_size, done)
+        tasks = _tasks(spec, M, K, B, C, chunk_size, done, general)
         started = time.perf_counter()
         results = run_tasks(tasks, spec, store, count_distinct=lambda: plan._count_distinct(M, K), **run)
         elapsed = time.perf_counter() - started
         n_chunks = math.ceil(spec.n_configs / chunk_size)
         chunks = [store.read_chunk(c) if store is not None else results[c] for c in range(n_chunks)]
         failure = next((str(c["failure"][0]) for c in chunks if "failure" in c and str(c["failure"][0])), "")
-        return assemble_arm(spec, merge_chunks(spec, chunks), arm, C, elapsed, failure), store
+        return assemble_arm(spec, merge_chunks(spec, chunks), arm, C, elapsed, failure, general), store
 
     if out is None:
         return compute(None)[0]
@@ -242,8 +238,28 @@ def write_arm_dataset(ds, path) -> None:
         raise
 
 
-def _tasks(spec, M, K, B, C, chunk_size, done):
+def _general_matrices(arm, mats, M, K) -> dict:
+    """``{"D", "C_velocity", "C_acceleration"}`` of the general path (present ones only; empty for an
+    undamped arm with position outputs): the total damping (N, n, n) of every configuration
+    (``D(θ)`` plus the Rayleigh or modal part) and the velocity / acceleration output matrices
+    ((p, n), or (N, p, n) when they depend on the configuration)."""
+    out = {}
+    if arm.damping is not None or "D" in mats:
+        D0 = mats.get("D")
+        out["D"] = np.ascontiguousarray(np.stack([
+            arm.damping_matrix(M[k], K[k], None if D0 is None else np.asarray(D0[k], dtype=float)) for k in range(M.shape[0])
+        ]))  # fmt: skip
+    for label in ("C_velocity", "C_acceleration"):
+        if label in mats:
+            X = np.ascontiguousarray(mats[label], dtype=float)
+            out[label] = np.ascontiguousarray(X[0]) if np.array_equal(X, np.broadcast_to(X[:1], X.shape)) else X
+    return out
+
+
+def _tasks(spec, M, K, B, C, chunk_size, done, general=None):
     from flexred.reduction.sweep_chunk import ChunkTask
+
+    general = general or {}
 
     tasks = []
     for c in range(math.ceil(spec.n_configs / chunk_size)):
@@ -256,12 +272,13 @@ def _tasks(spec, M, K, B, C, chunk_size, done):
             outputs=spec.outputs, order=spec.order, tol=spec.tol, shift=spec.shift, method=spec.method,
             horizon=spec.horizon, n_time=spec.n_time, r_max=spec.r_max, certificate=spec.certificate,
             dc_correction=spec.dc_correction,
+            **{k: (np.ascontiguousarray(X[idx]) if X.ndim == 3 else X) for k, X in general.items()},
         ))  # fmt: skip
     return tasks
 
 
 def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: float | None = None,
-                 first_failure: str = ""):  # fmt: skip
+                 first_failure: str = "", general: dict | None = None):  # fmt: skip
     """The dataset of an arm sweep: dimensions = the grid's axes, the arm's names and units."""
     import xarray as xr
 
@@ -280,20 +297,40 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
         values = merged[name].reshape(shape + merged[name].shape[1:])
         unit = unit.replace("rad/time", f"rad/{time_u}").replace("1/time", f"1/{time_u}")
         data_vars[name] = xr.Variable(dims0 + dims, values, {"units": unit, "long_name": long_name})
+    general = general or {}
+    out_dim = "output_position" if ("C_velocity" in general or "C_acceleration" in general) else "output"
     if C.ndim == 3:
-        data_vars["C"] = xr.Variable(dims0 + ("output", "coordinate"), C.reshape(shape + C.shape[1:]),
+        data_vars["C"] = xr.Variable(dims0 + (out_dim, "coordinate"), C.reshape(shape + C.shape[1:]),
                                      {"units": "output unit / coordinate unit", "long_name": "output matrix C(θ)"})  # fmt: skip
     else:
-        data_vars["C"] = xr.Variable(("output", "coordinate"), C, {"units": "output unit / coordinate unit", "long_name": "output matrix C"})
+        data_vars["C"] = xr.Variable((out_dim, "coordinate"), C, {"units": "output unit / coordinate unit", "long_name": "output matrix C"})
+    kinds = _output_kinds(C, general)
+    for label, what in (("C_velocity", "velocity"), ("C_acceleration", "acceleration")):
+        X = general.get(label)
+        if X is None:
+            continue
+        dim = f"output_{what}"
+        long_name = f"{what} output matrix C_{what[0]}" + ("(θ)" if X.ndim == 3 else "")
+        attrs_x = {"units": f"output unit / (coordinate unit/{time_u}{'^2' if what == 'acceleration' else ''})",
+                   "long_name": long_name}  # fmt: skip
+        data_vars[label] = xr.Variable((dims0 if X.ndim == 3 else ()) + (dim, "coordinate"),
+                                       X.reshape(shape + X.shape[1:]) if X.ndim == 3 else X, attrs_x)  # fmt: skip
+    if general:
+        data_vars["poles_full"].attrs["long_name"] = "poles of the full model (eigenvalues of its first-order realization A)"
+        data_vars["frequencies"].attrs["long_name"] = "undamped natural frequencies of (M, K), ascending (0 for rigid-body modes)"
     coords = {a.name: (a.name, np.array(a.degrees), {"units": "degree", "long_name": f"angle {a.name}"}) for a in spec.axes}
     for k, v in spec.fixed:
         coords[k] = ((), float(v), {"units": "degree", "long_name": f"angle {k} (fixed)"})
     states = list(spec.coordinates) + [f"d({c})/dt" for c in spec.coordinates]
+    for what in ("position", "velocity", "acceleration"):
+        if out_dim != "output" and (what == "position" or f"C_{what}" in general):
+            coords[f"output_{what}"] = (f"output_{what}", [o for o, k in zip(spec.outputs, kinds) if k == what])
     coords.update({
         "coordinate": ("coordinate", list(spec.coordinates), {"units": list(units.coordinates)}),
         "coordinate_col": ("coordinate_col", list(spec.coordinates)),
         "state": ("state", states), "input": ("input", list(spec.inputs), {"units": list(units.inputs)}),
         "output": ("output", list(spec.outputs), {"units": list(units.outputs)}),
+        "output_kind": ("output", kinds),
         "mode": ("mode", np.arange(n)), "pole": ("pole", np.arange(2 * n)),
         "hsv_index": ("hsv_index", np.arange(1, 2 * n + 1)), "state_r": ("state_r", np.arange(1, spec.r_max + 1)),
         "state_r_col": ("state_r_col", np.arange(1, spec.r_max + 1)), "pole_r": ("pole_r", np.arange(spec.r_max)),
@@ -316,8 +353,38 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
         "flexred_version": _package_version(), "fingerprint": spec.fingerprint,
         "spec_json": json.dumps(spec.as_json(), sort_keys=True), "Conventions": "CF-1.8",
     }  # fmt: skip
+    attrs.update(_damping_attributes(arm, general))
+    attrs["output_kinds"] = ", ".join(f"{o}: {k}" for o, k in zip(spec.outputs, kinds))
     attrs["status_meanings"] = "; ".join(f"{k}: {v}" for k, v in STATUS_MEANINGS.items())
     attrs["first_failure"] = first_failure
     if elapsed is not None:
         attrs["elapsed_seconds"] = float(elapsed)
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def _output_kinds(C: np.ndarray, general: dict) -> list[str]:
+    """``"position"``, ``"velocity"`` or ``"acceleration"`` per output (in the order of the outputs)."""
+    kinds = ["position"] * C.shape[-2]
+    for label, what in (("C_velocity", "velocity"), ("C_acceleration", "acceleration")):
+        if label in general:
+            kinds += [what] * general[label].shape[-2]
+    return kinds
+
+
+def _damping_attributes(arm, general: dict) -> dict:
+    """The dataset attributes that say the damping and the reduction path."""
+    d = arm.damping
+    kind = "none" if d is None else d.kind
+    if arm.D is not None:
+        kind = "matrix D(θ)" if d is None else f"matrix D(θ) + {kind}"
+    return {
+        "damping_kind": kind,
+        "damping_rayleigh_alpha": float(d.alpha) if d is not None and d.kind == "rayleigh" else np.nan,
+        "damping_rayleigh_beta": float(d.beta) if d is not None and d.kind == "rayleigh" else np.nan,
+        "damping_modal_ratios": np.array(d.ratios if d is not None and d.kind == "modal" else [], dtype=float),
+        "damping_json": json.dumps(None if d is None else {"kind": d.kind, "alpha": d.alpha, "beta": d.beta,
+                                                           "ratios": list(d.ratios)}),  # fmt: skip
+        "reduction_path": ("general per-configuration path (damped model or velocity/acceleration outputs: "
+                           "first-order poles, per-configuration method, zero-order-hold step responses)"
+                           if general else "batched undamped modal kernel"),
+    }  # fmt: skip

@@ -62,6 +62,12 @@ class ChunkTask:
     r_max: int
     certificate: bool = False
     dc_correction: bool = False
+    #: the general path (:mod:`flexred.reduction.sweep_general`): the total damping matrices
+    #: (N, n, n) and the velocity / acceleration output matrices ((p_v, n) or (N, p_v, n)); the
+    #: output names are the position, then velocity, then acceleration outputs
+    D: np.ndarray | None = None
+    C_velocity: np.ndarray | None = None
+    C_acceleration: np.ndarray | None = None
 
 
 def _poles_full(modal: kernel.ModalForm) -> np.ndarray:
@@ -116,7 +122,8 @@ def _note_failure(arrays: dict, reason: str) -> None:
 def _empty_reduction(task: ChunkTask) -> dict[str, np.ndarray]:
     """The reduction arrays of a batch, NaN (status 0, order 0) until filled."""
     N, n2, r_max = task.M.shape[0], 2 * task.M.shape[1], task.r_max
-    m, p = task.B.shape[1], task.C.shape[-2]
+    m = task.B.shape[1]
+    p = sum(X.shape[-2] for X in (task.C, task.C_velocity, task.C_acceleration) if X is not None)
     return {
         "hsv": np.full((N, n2), np.nan),
         "order": np.zeros(N, dtype=np.int64),
@@ -179,8 +186,9 @@ def _finite_results(arrays: dict[str, np.ndarray], horizon) -> np.ndarray:
     return ok
 
 
-def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
-    """Call a registered method once per configuration; returns the padded arrays."""
+def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm, models=None):
+    """Call a registered method once per configuration; returns the padded arrays (``models``:
+    the configurations' SecondOrderModels when given, else built from ``task.M``, ``K``, ``C``)."""
     from flexred.models.second_order import SecondOrderModel
     from flexred.reduction.methods import get_method
 
@@ -189,10 +197,10 @@ def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm):
     N, n2 = task.M.shape[0], 2 * task.M.shape[1]
     out = _empty_reduction(task)
     for k in range(N):
-        model = SecondOrderModel(
+        model = models[k] if models is not None else SecondOrderModel(
             M=task.M[k], K=task.K[k], B=task.B, C=task.C[k] if task.C.ndim == 3 else task.C,
             coordinates=task.coordinates, inputs=task.inputs, outputs=task.outputs,
-        )
+        )  # fmt: skip
         orders = [task.order] if task.order is not None else range(1, n2)
         result = None
         for r in orders:
@@ -323,8 +331,14 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     which it does not depend on) are computed once and copied, within the chunk and across the
     chunks of one sweep that run in the same process (up to :data:`SHARED_RESULT_ROWS`
     configurations are kept): every model of a batch is processed independently of the others,
-    so the copies are the numbers a separate computation would give, bit for bit.
+    so the copies are the numbers a separate computation would give, bit for bit. Damped models
+    and models with velocity or acceleration outputs go through the general path
+    (:mod:`flexred.reduction.sweep_general`, no copies).
     """
+    from flexred.reduction.sweep_general import is_general, reduce_general
+
+    if is_general(task):
+        return reduce_general(task)
     N = task.M.shape[0]
     parts = [task.M.reshape(N, -1), task.K.reshape(N, -1)]
     if task.C.ndim == 3:  # a configuration-dependent output matrix (user arms) is part of the key

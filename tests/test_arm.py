@@ -73,8 +73,8 @@ def test_velocity_and_acceleration_sensors_from_energies():
     assert np.abs(sys.D).max() < 1e-12
     from flexred.reduction.sweep import sweep
 
-    with pytest.raises(FlexredValueError, match="velocity or acceleration outputs"):
-        sweep(arm, grid={"q2": "0:90:2"}, progress=False)
+    ds = sweep(arm, grid={"q2": "0:90:2"}, order=4, horizon=0.5, n_time=101, progress=False)  # the general path
+    assert list(ds.output_kind.values) == ["position", "velocity", "acceleration"] and (ds.status == 0).all()
 
 
 def test_angles_need_their_unit(energy_arm):
@@ -258,8 +258,9 @@ def test_damping_reaches_the_numeric_model(energy_arm):
     np.testing.assert_allclose(modal.modal_damping_ratios()[plain.n_rigid:], 0.05, rtol=1e-9)
     from flexred.reduction.sweep import sweep
 
-    with pytest.raises(FlexredValueError, match="damped"):
-        sweep(energy_arm.with_damping(Damping.modal(0.05)), grid={"q2": "0:90:2"}, progress=False)
+    ds = sweep(energy_arm.with_damping(Damping.modal(0.05)), grid={"q2": "0:90:2"}, order=4, horizon=0.5, n_time=101,
+               progress=False)  # the general path (tests/test_sweep_damped_arm.py checks its numbers)  # fmt: skip
+    assert ds.attrs["damping_kind"] == "modal" and (ds.status == 0).all()
 
 
 # --- bad input: each a clear error naming the argument -------------------------------------------
