@@ -86,7 +86,8 @@ def test_damped_si_arm_with_named_sensors_through_every_stage(source, tmp_path):
     ds = open_sweep(out)
     assert (ds.status == 0).all() and ds.attrs["damping_kind"] in ("modal", "rayleigh")
     assert list(ds.output.values)[: len(model.outputs)] == list(model.outputs)
-    assert "units" in " ".join(ds.attrs) or any("[m]" in str(v) or "N m" in str(v) for v in ds.attrs.values())
+    assert ds.attrs["time_unit"] == "s" and ds.attrs["shift_units"] == "1/s"
+    assert "tau1: N m" in ds.attrs["input_units"] and "tip_x: m" in ds.attrs["output_units"]
     at45 = arm.second_order(theta_deg=[0.0, 45.0])
     expected = step_error(at45.to_statespace(), get_method("structure_bt")(at45, ORDER, SHIFT).reduced, horizon=HORIZON,
                           n_samples=int(ds.attrs["n_time"])).max_abs_error  # fmt: skip
