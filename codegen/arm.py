@@ -28,7 +28,6 @@ Examples
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from dataclasses import dataclass, field
@@ -37,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from flexred._files import sha256_file
 from flexred.models.errors import CacheError, DimensionError, FlexredTypeError, NonFiniteError
 
 __all__ = ["ARM_ARTEFACTS", "GeneratedArm", "load_arm", "arm_function", "arm_numpy_source"]
@@ -100,10 +100,6 @@ def arm_numpy_source(arm) -> str:
     return source
 
 
-def _sha(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _load_kind(kind: str, path: Path, manifest: dict):
     import casadi
 
@@ -157,7 +153,7 @@ def _ensure(arm, root: Path, key: str, kinds: tuple[str, ...]) -> tuple[dict, st
         if record is not None:
             path = directory / record["file"]
             try:
-                if path.is_file() and _sha(path) == record["sha256"]:
+                if path.is_file() and sha256_file(path) == record["sha256"]:
                     _load_kind(kind, path, manifest)
                     continue
             except (CacheError, OSError):
@@ -178,7 +174,7 @@ def _ensure(arm, root: Path, key: str, kinds: tuple[str, ...]) -> tuple[dict, st
                         continue
         except OSError as exc:
             raise CacheError(f"cannot write the cache entry of arm {arm.name!r} in {directory}: {exc}") from exc
-        manifest["artefacts"][kind] = {"file": path.name, "sha256": _sha(path)}
+        manifest["artefacts"][kind] = {"file": path.name, "sha256": sha256_file(path)}
         rebuilt.append(kind)
     if rebuilt:
         if status == "unchanged":

@@ -53,6 +53,8 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from flexred._files import sha256_file
 from types import MappingProxyType
 from typing import Mapping
 
@@ -236,14 +238,6 @@ def cache_key(source_hash: str) -> str:
 
 def _is_key(text) -> bool:
     return isinstance(text, str) and len(text) == _KEY_LENGTH and all(c in "0123456789abcdef" for c in text)
-
-
-def _sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for chunk in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
 
 
 def atomic_write(path: Path, data: bytes) -> None:
@@ -650,7 +644,7 @@ def load_verified(kind: str, path: Path, manifest: Mapping):
     check_trusted(path)
     record = manifest.get("artefacts", {}).get(kind, {})
     try:
-        digest = _sha256_file(path)
+        digest = sha256_file(path)
     except OSError as exc:
         raise CacheError(f"cache artefact {path} ({kind}) cannot be read: {exc}") from exc
     if digest != record.get("sha256"):
@@ -669,7 +663,7 @@ def _verified_paths(manifest: Mapping, directory: Path, load: bool) -> dict[str,
             continue
         check_trusted(path)
         try:
-            if _sha256_file(path) != record.get("sha256"):
+            if sha256_file(path) != record.get("sha256"):
                 continue
         except OSError:
             continue
@@ -834,7 +828,7 @@ def ensure_entry(
         check_trusted(trusted)
 
     def record(kind: str, path: Path) -> None:
-        manifest["artefacts"][kind] = {"file": path.name, "sha256": _sha256_file(path)}
+        manifest["artefacts"][kind] = {"file": path.name, "sha256": sha256_file(path)}
         rebuilt.append(kind)
 
     try:

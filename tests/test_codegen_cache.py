@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from flexred import codegen
+from flexred._files import sha256_file
 from flexred.codegen import cache, compiler, generate
 from flexred.codegen.toy import TOY_PARAMETER_NAMES, toy_model
 from flexred.models.errors import CacheError, FlexredValueError
@@ -120,7 +121,7 @@ def test_artefact_that_matches_its_checksum_but_does_not_load_is_rebuilt(root, k
     path.write_bytes(b"not an artefact at all (\n")
     manifest_path = _entry_dir(root) / "manifest.json"
     manifest = json.loads(manifest_path.read_text())
-    manifest["artefacts"][kind]["sha256"] = cache._sha256_file(path)
+    manifest["artefacts"][kind]["sha256"] = sha256_file(path)
     manifest_path.write_text(json.dumps(manifest))
     assert kind in cache.read_entry("toy", toy_model().source_hash, root).paths  # checksum alone passes
     assert kind not in cache.read_entry("toy", toy_model().source_hash, root, load=True).paths
@@ -129,7 +130,7 @@ def test_artefact_that_matches_its_checksum_but_does_not_load_is_rebuilt(root, k
     backend = {"function": "casadi", "numpy": "numpy", "library": "casadi-c"}[kind]
     path.write_bytes(b"again garbage")
     manifest = json.loads(manifest_path.read_text())
-    manifest["artefacts"][kind]["sha256"] = cache._sha256_file(path)
+    manifest["artefacts"][kind]["sha256"] = sha256_file(path)
     manifest_path.write_text(json.dumps(manifest))
     model = codegen.from_symbolic(toy_model(), backend, cache_dir=root)  # load notices and rebuilds
     M, _ = model.M_K_batch(ANGLES, P)

@@ -10,26 +10,18 @@ The record is advisory bookkeeping, not security: it detects mistakes, not tampe
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import tempfile
 from pathlib import Path
 
+from flexred._files import sha256_file
 from flexred.models.errors import FlexredValueError
 
 __all__ = ["RECORD_NAME", "check_may_replace", "record_written", "written_by_flexred"]
 
 #: the record of written files, one per directory
 RECORD_NAME = ".flexred-written.json"
-
-
-def _digest(path: Path) -> str:
-    sha = hashlib.sha256()
-    with open(path, "rb") as stream:
-        for block in iter(lambda: stream.read(1 << 20), b""):
-            sha.update(block)
-    return sha.hexdigest()
 
 
 def _record(directory: Path) -> dict[str, str]:
@@ -47,7 +39,7 @@ def written_by_flexred(path) -> bool:
     if not path.is_file():
         return False
     expected = _record(path.parent if str(path.parent) else Path(".")).get(path.name)
-    return expected is not None and expected == _digest(path)
+    return expected is not None and expected == sha256_file(path)
 
 
 def check_may_replace(path, option: str) -> Path:
@@ -72,7 +64,7 @@ def record_written(path) -> None:
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     files = _record(directory)
-    files[path.name] = _digest(path)
+    files[path.name] = sha256_file(path)
     handle, temporary = tempfile.mkstemp(prefix=".flexred-written-", suffix=".tmp", dir=directory)
     try:
         with os.fdopen(handle, "w", encoding="utf-8") as stream:

@@ -4,7 +4,8 @@ Writes into ``--out DIR``: ``rom_matrices.casadi``, ``rom_dynamics.casadi``,
 ``rom_discrete.casadi`` (sample time ``--sample-time``), ``manifest.json`` (hashes of the casadi
 files), ``coefficients.nc`` (NetCDF) and ``coefficients.mat`` (MATLAB), ``report.json`` (order,
 method, errors, build time) and ``errors.png``. A file that exists in DIR and was not written by an
-earlier ``flexred lpv`` (recorded with its hash in ``DIR/.flexred-lpv.json``) is never overwritten.
+earlier ``flexred lpv`` (recorded with its hash in ``DIR/.flexred-written.json``,
+:mod:`flexred.reduction.cli._ownership`) is never overwritten.
 
 Examples
 --------
@@ -15,15 +16,14 @@ Examples
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import time
 from pathlib import Path
 
+from flexred.reduction.cli._ownership import record_written, written_by_flexred
 from flexred.models.errors import FlexredValueError
 
 MODELS = ("radial", "tangential", "coupled", "fe_arm")
-RECORD = ".flexred-lpv.json"
 OUTPUTS = ("rom_matrices.casadi", "rom_dynamics.casadi", "rom_discrete.casadi", "manifest.json", "coefficients.nc",
            "coefficients.mat", "report.json", "errors.png")
 
@@ -61,39 +61,24 @@ def register(subparsers) -> argparse.ArgumentParser:
     return parser
 
 
-def _sha(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+def _check_outputs(directory: Path) -> None:
+    """Refuse, before any work, outputs in ``directory`` that flexred did not write (or that changed since)."""
+    foreign = [n for n in OUTPUTS if (directory / n).exists() and not written_by_flexred(directory / n)]
+    if foreign:
+        raise FlexredValueError(
+            f"--out {str(directory)!r}: {foreign} exist and were not written by flexred lpv (or were changed "
+            "since); refusing to overwrite them. Choose another --out or remove them."
+        )
 
 
-class _Outputs:
-    """Refuses to overwrite files in DIR that an earlier ``flexred lpv`` did not write."""
+def _may_write(path: Path) -> bool:
+    return not Path(path).exists() or written_by_flexred(path)
 
-    def __init__(self, directory: Path):
-        self.directory = directory
-        path = directory / RECORD
-        try:
-            self.record = json.loads(path.read_text()) if path.is_file() else {}
-        except ValueError:
-            self.record = {}
 
-    def ok(self, path: Path) -> bool:
-        path = Path(path)
-        return not path.exists() or self.record.get(path.name) == _sha(path)
-
-    def check_all(self) -> None:
-        foreign = [n for n in OUTPUTS if not self.ok(self.directory / n)]
-        if foreign:
-            raise FlexredValueError(
-                f"--out {str(self.directory)!r}: {foreign} exist and were not written by flexred lpv (or were changed "
-                "since); refusing to overwrite them. Choose another --out or remove them."
-            )
-
-    def commit(self) -> None:
-        for n in OUTPUTS:
-            p = self.directory / n
-            if p.exists():
-                self.record[n] = _sha(p)
-        (self.directory / RECORD).write_text(json.dumps(self.record, indent=2))
+def _record_outputs(directory: Path) -> None:
+    for n in OUTPUTS:
+        if (directory / n).exists():
+            record_written(directory / n)
 
 
 def _fixed(items) -> dict[str, float]:
@@ -124,8 +109,7 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise FlexredValueError(f"--out {str(out)!r} exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
-    outputs = _Outputs(out)
-    outputs.check_all()
+    _check_outputs(out)
     box = AngleBox.from_degrees(spec)
     params = {"n_elements": args.elements} if args.model == "fe_arm" else DEFAULT_NORMALIZED
     model = model_for_box(args.model, box, params, fixed=_fixed(args.fix))
@@ -136,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
     summary = report.summary()
     summary.update({"model": args.model, "angles_deg": {k: list(v) for k, v in spec.items()}})
     if args.method == "global":
-        exp = export_casadi(rom, out, sample_time=args.sample_time, overwrite_ok=outputs.ok)
+        exp = export_casadi(rom, out, sample_time=args.sample_time, overwrite_ok=_may_write)
         rom.save(out / "coefficients.nc")
         rom.save_mat(out / "coefficients.mat")
         theta = box.random(20, 99)
@@ -149,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
     summary["total_time_s"] = time.perf_counter() - t0
     (out / "report.json").write_text(json.dumps(summary, indent=2))
     plot_errors(report, out / "errors.png", title=f"{args.model}: order {report.order}, method {report.method}")
-    outputs.commit()
+    _record_outputs(out)
     if not args.quiet:
         print(f"order {report.order} ({args.method}): max validation error {summary['max_validation_error']:.3g} "
               f"(local {summary['max_local_error']:.3g}, element-wise {summary['max_elementwise_error']:.3g}), "

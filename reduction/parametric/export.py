@@ -25,13 +25,13 @@ time, the signal names and the format tag; :func:`load_export` checks all of it.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from flexred._files import sha256_file
 from flexred.models.errors import FlexredValueError
 from flexred.reduction.parametric.rom import ParametricROM
 
@@ -142,10 +142,6 @@ class Export:
     taylor_degree: int | None
 
 
-def _sha(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def export_casadi(rom: ParametricROM, directory, *, sample_time: float | None = None, taylor_degree: int = 10,
                   overwrite_ok=lambda path: True) -> Export:
     """Write the casadi Functions (and ``manifest.json``) into ``directory``.
@@ -181,7 +177,7 @@ def export_casadi(rom: ParametricROM, directory, *, sample_time: float | None = 
         "order": rom.order, "states": rom.state_names(), "inputs": list(rom.inputs), "outputs": list(rom.outputs),
         "sample_time": sample_time, "taylor_degree": taylor_degree if sample_time is not None else None,
         "squarings": squarings, "rom_checksum": rom.checksum(),
-        "sha256": {p.name: _sha(p) for p in files.values()},
+        "sha256": {p.name: sha256_file(p) for p in files.values()},
     }
     mpath = directory / "manifest.json"
     if mpath.exists() and not overwrite_ok(mpath):
@@ -215,7 +211,7 @@ def load_export(path):
     if manifest.get("format") != EXPORT_FORMAT or path.name not in manifest.get("sha256", {}):
         raise FlexredValueError(f"path = {str(path)!r} is not listed in a flexred lpv manifest (format "
                                 f"{manifest.get('format')!r}; expected {EXPORT_FORMAT!r}): a foreign file")
-    if _sha(path) != manifest["sha256"][path.name]:
+    if sha256_file(path) != manifest["sha256"][path.name]:
         raise FlexredValueError(f"path = {str(path)!r} is damaged: its sha256 differs from manifest.json")
     try:
         f = ca.Function.load(str(path))
