@@ -422,6 +422,22 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
     else:
         with np.errstate(over="ignore", invalid="ignore"):
             err, rel = _step_errors(modal, arrays["A_r"], arrays["B_r"], arrays["C_r"], arrays["D_r"], arrays["order"], times)
+    return finish_arrays(task, arrays, poles_full=poles_full, poles_red=poles_red, err=err, rel=rel,
+                         frequencies=np.array(modal.frequencies), n_rigid=np.array(modal.n_rigid, dtype=np.int64),
+                         certify=lambda valid: _certificates(modal, arrays, valid, task.horizon))  # fmt: skip
+
+
+
+def clear_shared_results() -> None:
+    """Forget the results kept for later chunks (a sweep calls this before and after its work)."""
+    _SHARED_RESULTS.clear()
+
+
+def finish_arrays(task: ChunkTask, arrays: dict, *, poles_full, poles_red, err, rel, frequencies, n_rigid,
+                  certify) -> dict[str, np.ndarray]:
+    """The common end of every reduction path of a chunk: status of non-finite results, RHP counts,
+    certificates (``certify(valid) -> (N,)``, called only with ``task.certificate``) and the per-configuration
+    arrays of :func:`reduce_chunk`."""
     arrays.update(poles_reduced=poles_red, step_error=err)
     not_finite = (arrays["status"] == 0) & ~_finite_results(arrays, task.horizon)
     if not_finite.any():
@@ -435,13 +451,13 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
     max_real = np.where(finite.any(axis=1), np.where(finite, real, -np.inf).max(axis=1), np.nan)
     valid = arrays["status"] == 0
     if task.certificate:
-        arrays["certificate"] = _certificates(modal, arrays, valid, task.horizon)
+        arrays["certificate"] = certify(valid)
     arrays.update(
         index=np.asarray(task.indices, dtype=np.int64),
         M=np.array(task.M),
         K=np.array(task.K),
-        frequencies=np.array(modal.frequencies),
-        n_rigid=np.array(modal.n_rigid, dtype=np.int64),
+        frequencies=frequencies,
+        n_rigid=n_rigid,
         poles_full=poles_full,
         poles_reduced=poles_red,
         step_error=err,
@@ -450,9 +466,3 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
         max_real_pole_reduced=np.where(valid, max_real, np.nan),
     )
     return arrays
-
-
-
-def clear_shared_results() -> None:
-    """Forget the results kept for later chunks (a sweep calls this before and after its work)."""
-    _SHARED_RESULTS.clear()

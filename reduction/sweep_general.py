@@ -93,7 +93,6 @@ def reduce_general(task) -> dict[str, np.ndarray]:
     """Every configuration of a chunk on the general path; the arrays of ``reduce_chunk``."""
     from flexred.reduction import sweep_chunk as chunk
     from flexred.reduction.certificate import horizon_certificate
-    from flexred.reduction.sweep_kernel import count_rhp
 
     models = second_order_models(task)
     N = len(models)
@@ -105,19 +104,8 @@ def reduce_general(task) -> dict[str, np.ndarray]:
         err = rel = np.full(N, np.nan)
     else:
         err, rel = _step_errors(full_ss, arrays, np.linspace(0.0, task.horizon, task.n_time))
-    arrays.update(poles_reduced=poles_red, step_error=err)
-    not_finite = (arrays["status"] == 0) & ~chunk._finite_results(arrays, task.horizon)
-    if not_finite.any():
-        arrays["status"][not_finite] = 2
-        chunk._note_failure(arrays, f"{task.method}: results not finite (NaN or infinite) at shift {task.shift:g}"
-                                    + ("" if task.horizon is None else f", horizon {task.horizon:g}"))  # fmt: skip
-    scale = np.maximum(1.0, np.abs(poles_full).max(axis=1))
-    n_rhp = count_rhp(poles_red, chunk.RHP_RTOL * scale)
-    real = poles_red.real
-    finite = np.isfinite(real)
-    max_real = np.where(finite.any(axis=1), np.where(finite, real, -np.inf).max(axis=1), np.nan)
-    valid = arrays["status"] == 0
-    if task.certificate:
+
+    def certify(valid):
         cert = np.array(arrays["certificate"], dtype=float)
         for k in np.flatnonzero(valid):
             r = int(arrays["order"][k])
@@ -126,19 +114,9 @@ def reduce_general(task) -> dict[str, np.ndarray]:
                 cert[k] = horizon_certificate(full_ss[k], reduced, task.horizon).step
             except (FlexredError, np.linalg.LinAlgError):
                 cert[k] = np.nan
-        arrays["certificate"] = cert
-    arrays.update(
-        index=np.asarray(task.indices, dtype=np.int64),
-        M=np.array(task.M),
-        K=np.array(task.K),
-        frequencies=np.stack([_natural_frequencies(m) for m in models]),
-        n_rigid=np.array([m.n_rigid for m in models], dtype=np.int64),
-        poles_full=poles_full,
-        poles_reduced=poles_red,
-        step_error=err,
-        step_error_rel=rel,
-        n_rhp_poles=np.where(valid, n_rhp, -1).astype(np.int64),
-        max_real_pole_reduced=np.where(valid, max_real, np.nan),
-    )
-    return arrays
+        return cert
+
+    return chunk.finish_arrays(task, arrays, poles_full=poles_full, poles_red=poles_red, err=err, rel=rel,
+                               frequencies=np.stack([_natural_frequencies(m) for m in models]),
+                               n_rigid=np.array([m.n_rigid for m in models], dtype=np.int64), certify=certify)  # fmt: skip
 
