@@ -11,11 +11,9 @@ The record is advisory bookkeeping, not security: it detects mistakes, not tampe
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
-from flexred._files import sha256_file
+from flexred._files import atomic_write_text, sha256_file
 from flexred.models.errors import FlexredValueError
 
 __all__ = ["RECORD_NAME", "check_may_replace", "record_written", "written_by_flexred"]
@@ -65,14 +63,4 @@ def record_written(path) -> None:
     directory = path.parent if str(path.parent) else Path(".")
     files = _record(directory)
     files[path.name] = sha256_file(path)
-    handle, temporary = tempfile.mkstemp(prefix=".flexred-written-", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            json.dump({"written_by": "flexred", "files": files}, stream, indent=1, sort_keys=True)
-        os.replace(temporary, directory / RECORD_NAME)
-    except BaseException:
-        try:
-            os.unlink(temporary)
-        except FileNotFoundError:
-            pass
-        raise
+    atomic_write_text(directory / RECORD_NAME, json.dumps({"written_by": "flexred", "files": files}, indent=1, sort_keys=True))

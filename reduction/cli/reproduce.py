@@ -18,15 +18,14 @@ import argparse
 import importlib
 import importlib.util
 import json
-import os
 import pkgutil
 import re
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from flexred.models.errors import FlexredError, FlexredValueError
+from flexred._files import atomic_write_text
 from flexred.reduction.cli._ownership import check_may_replace, record_written
 from flexred.reduction.cli._paths import check_output_dir, check_output_file, write_failed
 
@@ -131,24 +130,7 @@ def write_json_atomically(path: Path, data: dict) -> None:
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     directory.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(data, indent=2, default=_json_default, allow_nan=False)
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-            stream.write("\n")
-            stream.flush()
-            os.fsync(stream.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)  # mkstemp creates 0600; give the file ordinary permissions
-        os.replace(temporary, path)
-    except BaseException:
-        try:
-            os.unlink(temporary)
-        except FileNotFoundError:
-            pass
-        raise
+    atomic_write_text(path, json.dumps(data, indent=2, default=_json_default, allow_nan=False) + "\n")
 
 
 def run(args: argparse.Namespace) -> int:
