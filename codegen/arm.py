@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from flexred._files import sha256_file
+from flexred.output import sha256_file
 from flexred.models.errors import CacheError, DimensionError, FlexredTypeError, NonFiniteError
 
 __all__ = ["ARM_ARTEFACTS", "GeneratedArm", "load_arm", "arm_function", "arm_numpy_source"]

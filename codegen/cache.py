@@ -54,7 +54,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from flexred._files import sha256_file
+from flexred.output import sha256_file
 from types import MappingProxyType
 from typing import Mapping
 

@@ -448,5 +448,7 @@ def plot_slew_validity(validity: SlewValidity, path=None, *, example: int | None
     ax2.grid(True, alpha=0.3)
     ax2.legend()
     if path is not None:
-        fig.savefig(path, dpi=120)
+        from flexred.output import save_figure
+
+        save_figure(fig, path, dpi=120)
     return fig

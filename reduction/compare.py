@@ -776,7 +776,9 @@ def format_targets(lines: Sequence[TargetLine]) -> str:
 
 def write_csv(rows: Sequence[CompareRow], path) -> None:
     """CSV with :data:`CSV_COLUMNS` (empty cells where a value does not exist)."""
-    with open(path, "w", newline="") as handle:
+    from flexred.output import open_atomic
+
+    with open_atomic(path, "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(CSV_COLUMNS)
         for r in rows:
@@ -852,4 +854,6 @@ def plot_comparison(cases: Sequence[CompareCase], rows: Sequence[CompareRow], pa
     fig.suptitle("flexred compare: step-response error of the reduced models against their order "
                  "(failed orders omitted)", fontsize=11)
     fig.tight_layout(rect=(0, 0.08, 1, 0.97))
-    fig.savefig(path, dpi=110)
+    from flexred.output import save_figure
+
+    save_figure(fig, path, dpi=110)

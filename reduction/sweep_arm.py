@@ -218,24 +218,11 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
 def write_arm_dataset(ds, path) -> None:
     """Write an arm sweep's dataset to NetCDF-4 atomically, with its ``content_sha256`` (as the
     built-in sweeps' files, so that :func:`~flexred.reduction.sweep_output.finished_output` checks it)."""
-    import os
-
-    import netCDF4
-
+    from flexred.output import write_netcdf_atomically
     from flexred.reduction.sweep_netcdf import DIGEST_ATTR, content_digest, encode_complex, netcdf_engine
-    from flexred.reduction.sweep_store import temporary_name
 
-    path = Path(path)
-    tmp = temporary_name(path)
-    try:
-        encode_complex(ds).to_netcdf(tmp, engine=netcdf_engine())
-        _, actual = content_digest(tmp)
-        with netCDF4.Dataset(tmp, "a") as nc:
-            nc.setncattr(DIGEST_ATTR, actual)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_netcdf_atomically(path, encode_complex(ds), engine=netcdf_engine(),
+                            extra_attributes=lambda tmp: {DIGEST_ATTR: content_digest(tmp)[1]})
 
 
 def _general_matrices(arm, mats, M, K) -> dict:

@@ -216,8 +216,8 @@ class SweepFileWriter:
     Parameters
     ----------
     path : path
-        The final file; the data go to :func:`flexred.reduction.sweep_store.temporary_name`
-        until :meth:`commit`.
+        The final file; the data go to a unique temporary beside it
+        (:class:`flexred.output.AtomicFile`) until :meth:`commit`.
     coords : dict
         ``name -> (dims, values, attrs)`` of the coordinate variables (small).
     variables : dict
@@ -233,25 +233,25 @@ class SweepFileWriter:
     """
 
     def __init__(self, path, coords: dict, variables: dict, attrs: dict, grid_shape: tuple[int, int]):
-        import netCDF4
-
-        from flexred.reduction.sweep_store import temporary_name
+        from flexred.output import AtomicFile
 
         self.path = Path(path)
-        self.tmp = temporary_name(self.path)
+        self._file = AtomicFile(self.path)
+        self.tmp = self._file.tmp
         self.grid_shape = (int(grid_shape[0]), int(grid_shape[1]))
         self.attrs = dict(attrs)
         self._digest = _Digest()
         self._next = 0
         self._buffered, self._pending_bytes, self._pending = 0, 0, {}
         self._delay = float(os.environ.get(WRITE_DELAY_ENV, "0") or 0)
+        self._nc = None
         with _small_chunk_cache():
-            self._nc = netCDF4.Dataset(self.tmp, "w", format="NETCDF4")
+            self._nc = self._file.open_netcdf4(format="NETCDF4")
         try:
             self._define(coords, variables)
-        except BaseException:
+        except BaseException as exc:
             self.abort()
-            raise
+            raise self._file.failure(exc) or exc
 
     def _define(self, coords: dict, variables: dict) -> None:
         nc = self._nc
@@ -363,9 +363,13 @@ class SweepFileWriter:
         for key, value in self.attrs.items():
             _set_attribute(self._nc, key, value)
         self._nc.setncattr(DIGEST_ATTR, self._digest.hexdigest(self.attrs))
-        self._nc.close()
-        self._nc = None
-        os.replace(self.tmp, self.path)
+        nc, self._nc = self._nc, None
+        try:
+            nc.close()
+        except BaseException as exc:
+            self._file.abort()
+            raise self._file.failure(exc) or exc
+        self._file.commit()
 
     def abort(self) -> None:
         """Close and delete the temporary file (idempotent)."""
@@ -375,14 +379,18 @@ class SweepFileWriter:
             except Exception:  # noqa: BLE001 - already broken; the file goes anyway
                 pass
             self._nc = None
-        self.tmp.unlink(missing_ok=True)
+        self._file.abort()
 
     def __enter__(self) -> "SweepFileWriter":
         return self
 
-    def __exit__(self, *exc) -> None:
-        if self._nc is not None:
+    def __exit__(self, kind, exc, traceback) -> None:
+        if self._nc is not None or not self._file.done:
             self.abort()
+        if exc is not None:
+            translated = self._file.failure(exc)  # a full disk: one line naming the file
+            if translated is not None:
+                raise translated from exc
 
 
 def write_dataset(ds, path: str | os.PathLike) -> None:

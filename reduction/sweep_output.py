@@ -11,14 +11,12 @@
 
 from __future__ import annotations
 
-import errno
-import json
 import os
-import socket
-import time
 from pathlib import Path
 
-from flexred.models.errors import FlexredError, SweepMismatchError
+from flexred.models.errors import SweepMismatchError
+from flexred.output import OutputBusyError, OutputError, check_writable_directory, lock_path_for
+from flexred.output import OutputLock as _Lock
 from flexred.reduction.sweep_netcdf import content_digest, read_fingerprint
 from flexred.reduction.sweep_store import ChunkStore, partial_dir_for, remove_stale_temporaries
 
@@ -34,61 +32,8 @@ __all__ = [
 ]
 
 
-class SweepBusyError(FlexredError, RuntimeError):
+class SweepBusyError(OutputBusyError):
     """Another sweep is working on the same output."""
-
-
-class OutputError(FlexredError, OSError):
-    """The output cannot be written (one line: what, where and why)."""
-
-    def __str__(self) -> str:
-        return str(self.args[0]) if self.args else "output error"
-
-
-def lock_path_for(out: str | os.PathLike) -> Path:
-    """The lock file ``.<name>.lock`` beside the output."""
-    out = Path(out)
-    return out.with_name(f".{out.name}.lock")
-
-
-def _owner_path(out: Path) -> Path:
-    return out.with_name(f".{out.name}.lock.owner")
-
-
-def _explain(exc: OSError) -> str:
-    reasons = {
-        errno.EROFS: "read-only file system",
-        errno.EACCES: "permission denied",
-        errno.EPERM: "operation not permitted",
-        errno.ENOSPC: "no space left on device",
-        errno.ENOTDIR: "a parent is not a directory",
-        errno.ENOENT: "no such file or directory (a pseudo file system such as /proc or /sys cannot hold files)",
-        errno.EDQUOT: "disk quota exceeded",
-    }
-    return reasons.get(exc.errno, exc.strerror or str(exc))
-
-
-def check_writable_directory(directory: Path, what: str) -> None:
-    """Create ``directory`` (with parents) if needed and check that a file can be created in it.
-
-    Raises
-    ------
-    OutputError
-        A parent is a file, the file system is read-only or does not hold files, no permission.
-    """
-    for parent in (directory, *directory.parents):
-        if parent.exists():
-            if not parent.is_dir():
-                raise OutputError(f"cannot write {what}: {str(parent)!r} is a file, not a directory")
-            break
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-        probe = directory / f".flexred-probe.{socket.gethostname()}.{os.getpid()}.tmp"
-        with open(probe, "wb"):
-            pass
-        probe.unlink()
-    except OSError as exc:
-        raise OutputError(f"cannot write {what} in {str(directory)!r}: {_explain(exc)}") from exc
 
 
 def check_output_path(out: str | os.PathLike) -> Path:
@@ -106,54 +51,13 @@ def check_output_path(out: str | os.PathLike) -> Path:
     return out
 
 
-class OutputLock:
-    """An exclusive lock on one output (``.<name>.lock``), with the holder's pid, host and start
-    time in ``.<name>.lock.owner``; released when the process ends, however it ends.
-
-    Raises
-    ------
-    SweepBusyError
-        (on entering) another process holds the lock; the message names it.
-    OutputError
-        The lock file cannot be created.
-    """
+class OutputLock(_Lock):
+    """The lock of one sweep output (:class:`flexred.output.OutputLock`): ``.<name>.lock`` beside
+    it, the holder in ``.<name>.lock.owner``; a second sweep gets :class:`SweepBusyError`."""
 
     def __init__(self, out: str | os.PathLike):
-        from filelock import FileLock
-
-        self.out = Path(out)
-        self._lock = FileLock(str(lock_path_for(self.out)), timeout=0)
-        self._owner = _owner_path(self.out)
-
-    def __enter__(self) -> "OutputLock":
-        from filelock import Timeout
-
-        try:
-            self._lock.acquire()
-        except Timeout:
-            raise SweepBusyError(
-                f"another sweep is working on {str(self.out)!r} ({self._holder()}); wait for it to finish, or "
-                "choose another --out"
-            ) from None
-        except OSError as exc:
-            raise OutputError(f"cannot create the lock file of {str(self.out)!r}: {_explain(exc)}") from exc
-        info = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
-        try:
-            self._owner.write_text(json.dumps(info))
-        except OSError:
-            pass  # only for the message of a second sweep
-        return self
-
-    def _holder(self) -> str:
-        try:
-            info = json.loads(self._owner.read_text())
-            return f"pid {info['pid']} on {info['host']}, started {info['started']}"
-        except (OSError, ValueError, KeyError, TypeError):
-            return "holder unknown"
-
-    def __exit__(self, *exc) -> None:
-        self._owner.unlink(missing_ok=True)
-        self._lock.release()
+        super().__init__(out, busy="another sweep is working on", advice="wait for it to finish, or choose another --out",
+                         error=SweepBusyError)
 
 
 def finished_output(out: str | os.PathLike, fingerprint: str, description: str) -> bool:

@@ -536,8 +536,38 @@ def check_resources(model, theta2: Any, theta3: Any, settings: dict, out) -> Non
             free = shutil.disk_usage(directory).free
         except OSError:
             return
-        if disk > free:
+        stored, ratio = stored_chunks(out)  # a resumed sweep: these chunks are on the disk already
+        chunks_left = max(0, disk // 2 - stored)
+        need = chunks_left + int(disk // 2 * ratio)  # and the final (compressed) file
+        if need > free:
+            credit = f"; {_gib(stored)} of chunks already stored are counted" if stored else ""
             raise FlexredValueError(
-                f"the grid is too large for the disk: {what} need about {_gib(disk)} in {str(directory)!r} (chunk files "
-                f"and the final file; free: {_gib(free)}); use a coarser grid, split the sweep or choose another --out"
+                f"the grid is too large for the disk: {what} need about {_gib(need)} more in {str(directory)!r} (chunk "
+                f"files and the final file{credit}; free: {_gib(free)}); use a coarser grid, split the sweep or choose "
+                "another --out"
             )
+
+
+def stored_chunks(out) -> tuple[int, float]:
+    """``(bytes, ratio)``: the size of the chunk files a previous run of the sweep of ``out`` stored
+    in ``<out>.partial/`` (0 without such a directory), and the expected size of the final file
+    relative to the results: 1 without stored chunks, else 1.5 x the zlib (level 1) compression
+    ratio of the first stored chunk, at most 1 (the final file is written with zlib level 1 and
+    shuffle, which compresses at least as well)."""
+    import zlib
+
+    from flexred.reduction.sweep_store import partial_dir_for
+
+    total, ratio = 0, 1.0
+    try:
+        paths = sorted(partial_dir_for(out).glob("chunk_*.npz"))
+        for path in paths:
+            total += path.stat().st_size
+        if paths:
+            with open(paths[0], "rb") as handle:
+                sample = handle.read(16 * 2**20)
+            if sample:
+                ratio = min(1.0, 1.5 * len(zlib.compress(sample, 1)) / len(sample))
+    except OSError:
+        pass
+    return total, ratio

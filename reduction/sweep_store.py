@@ -22,13 +22,15 @@ import io
 import json
 import os
 import re
-import socket
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from flexred import output
 from flexred.models.errors import FlexredError, SweepMismatchError
+from flexred.output import atomic_write_bytes as _atomic_write_bytes
+from flexred.output import is_stale_temporary as _is_stale
 from flexred.reduction.sweep_netcdf import (
     COMPLEX_DIM,
     decode_complex,
@@ -51,13 +53,11 @@ __all__ = [
     "netcdf_engine",
     "remove_stale_temporaries",
     "COMPLEX_DIM",
-    "temporary_name",
 ]
 
 MANIFEST = "manifest.json"
 DIGESTS = "chunks.sha256"
 _CHUNK_RE = re.compile(r"^chunk_(\d{5,})\.npz$")
-_TMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<host>[^.]+)\.(?P<pid>\d+)\.tmp(\.png)?$")
 
 
 class DamagedChunkError(FlexredError, RuntimeError):
@@ -70,62 +70,11 @@ def partial_dir_for(out: str | os.PathLike) -> Path:
     return out.with_name(out.name + ".partial")
 
 
-def _host() -> str:
-    return re.sub(r"[^A-Za-z0-9_-]", "_", socket.gethostname()) or "host"
-
-
-def temporary_name(path: Path) -> Path:
-    """``.<name>.<host>.<pid>.tmp`` beside ``path``: the temporary file this process writes for it."""
-    return path.with_name(f".{path.name}.{_host()}.{os.getpid()}.tmp")
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # exists, owned by someone else
-        return True
-    try:  # a zombie is dead
-        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return True
-
-
-def _is_stale(tmp: Path) -> bool:
-    """Whether a temporary file was left by a process of this host that no longer runs."""
-    match = _TMP_RE.match(tmp.name)
-    if match is None:
-        return False
-    return match["host"] == _host() and not _pid_alive(int(match["pid"]))
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = temporary_name(path)
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
 def remove_stale_temporaries(path: str | os.PathLike) -> int:
-    """Delete ``.<name>.<host>.<pid>.tmp`` files of ``path`` whose writer (on this host) has ended.
-
-    Returns the number deleted; files of live processes and of other hosts are left alone.
-    """
+    """Delete the temporaries of ``path`` (and of its summary figure ``.png``) whose writer (on
+    this host) has ended; returns the number deleted (see :func:`flexred.output.remove_stale_temporaries`)."""
     path = Path(path)
-    count = 0
-    for tmp in [*path.parent.glob(f".{path.name}.*.tmp"), *path.with_suffix(".png").parent.glob(f".{path.with_suffix('.png').name}.*.tmp.png")]:
-        if _is_stale(tmp):
-            tmp.unlink(missing_ok=True)
-            count += 1
-    return count
+    return output.remove_stale_temporaries(path) + output.remove_stale_temporaries(path.with_suffix(".png"))
 
 
 class ChunkStore:
@@ -178,13 +127,19 @@ class ChunkStore:
                     f"the partial-results directory {str(self.directory)!r} has an unreadable manifest ({exc}); "
                     "remove the directory to start this sweep afresh"
                 ) from exc
-            if not isinstance(manifest, dict) or manifest.get("fingerprint") != fingerprint:
-                theirs = manifest.get("fingerprint") if isinstance(manifest, dict) else None
-                description = manifest.get("description", "?") if isinstance(manifest, dict) else "?"
+            if not isinstance(manifest, dict) or not isinstance(manifest.get("fingerprint"), str):
                 raise SweepMismatchError(
-                    f"the partial-results directory {str(self.directory)!r} belongs to a different sweep "
-                    f"(fingerprint {theirs!r}, this sweep {fingerprint!r}: {description}); use another --out, "
-                    "or remove the directory"
+                    f"the directory {str(self.directory)!r} holds a {MANIFEST} that is not a flexred sweep manifest (it "
+                    "records no sweep fingerprint), so it was not written by a flexred sweep; it is left untouched: move "
+                    "it away or choose another output file"
+                )
+            if manifest["fingerprint"] != fingerprint:
+                theirs = manifest.get("description")
+                raise SweepMismatchError(
+                    f"the partial-results directory {str(self.directory)!r} belongs to a different sweep"
+                    + (f" ({theirs})" if isinstance(theirs, str) and theirs else "")
+                    + f", not to this one ({info.get('description', fingerprint)}); choose another output file, or "
+                    "remove the directory to start afresh"
                 )
             return manifest
         self.directory.mkdir(parents=True)
@@ -214,8 +169,7 @@ class ChunkStore:
         line = f"{digest}  {self.chunk_path(chunk_id).name}\n".encode("ascii")
         # appended before the chunk is moved into place; not fsync'ed: after a power loss a chunk
         # without its line is reported and computed again, never trusted
-        with open(self.directory / DIGESTS, "ab") as fh:
-            fh.write(line)
+        output.append_bytes(self.directory / DIGESTS, line)
         if self._digests is not None:
             self._digests[chunk_id] = digest
 
@@ -232,7 +186,7 @@ class ChunkStore:
     def remove_temporary_files(self) -> int:
         """Delete temporary files left by killed writers (only of processes that have ended)."""
         count = 0
-        for path in self.directory.glob(".*.tmp"):
+        for path in self.directory.glob(".*.tmp*"):
             if _is_stale(path):
                 path.unlink(missing_ok=True)
                 count += 1
@@ -272,9 +226,7 @@ class ChunkStore:
     def write_chunk(self, chunk_id: int, arrays: dict[str, np.ndarray]) -> None:
         """Write one chunk: its SHA-256 appended to ``chunks.sha256``, then the file atomically
         (temporary file, fsync, :func:`os.replace`)."""
-        buffer = io.BytesIO()
-        np.savez(buffer, **arrays)
-        data = buffer.getvalue()
+        data = output.npz_bytes(arrays)
         self._record_digest(chunk_id, hashlib.sha256(data).hexdigest())
         _atomic_write_bytes(self.chunk_path(chunk_id), data)
 
@@ -308,7 +260,7 @@ class ChunkStore:
             return []
         left = []
         for path in self.directory.iterdir():
-            ours = path.name in (MANIFEST, DIGESTS) or _CHUNK_RE.match(path.name) or (path.suffix == ".tmp" and _is_stale(path))
+            ours = path.name in (MANIFEST, DIGESTS) or _CHUNK_RE.match(path.name) or _is_stale(path)
             if ours and path.is_file() and not path.is_symlink():
                 path.unlink(missing_ok=True)
             else:

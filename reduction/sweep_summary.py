@@ -320,7 +320,7 @@ def summary_figure(ds):
 
 
 def plot_summary(ds, path: str | os.PathLike) -> Path:
-    """Write :func:`summary_figure` of ``ds`` to ``path`` (PNG, 110 dpi); returns the path."""
-    path = Path(path)
-    summary_figure(ds).savefig(path, dpi=110, format="png")
-    return path
+    """Write :func:`summary_figure` of ``ds`` to ``path`` (PNG, 110 dpi, atomically); returns the path."""
+    from flexred.output import save_figure
+
+    return save_figure(summary_figure(ds), path, dpi=110, format="png")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import pytest
 
 from flexred.reduction.cli import main
-from flexred.reduction.cli._ownership import RECORD_NAME, check_may_replace, record_written, written_by_flexred
+from flexred.output import RECORD_NAME, check_may_replace, record_written, written_by_flexred
 from flexred.models.errors import FlexredValueError
 from flexred.reduction.reproduce.example1 import FIGURE_NAME
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from flexred import codegen
-from flexred._files import sha256_file
+from flexred.output import sha256_file
 from flexred.codegen import cache, compiler, generate
 from flexred.codegen.toy import TOY_PARAMETER_NAMES, toy_model
 from flexred.models.errors import CacheError, FlexredValueError

@@ -69,7 +69,7 @@ def test_damaged_and_foreign_files(exported, tmp_path):
     raw[len(raw) // 2] ^= 0xFF
     damaged.write_bytes(bytes(raw))
     (tmp_path / "manifest.json").write_text(exported.manifest.read_text())
-    with pytest.raises(FlexredValueError, match="damaged"):
+    with pytest.raises(FlexredValueError, match="its sha256 differs from manifest.json"):
         load_export(damaged)
     other = tmp_path / "other"
     other.mkdir()
@@ -79,6 +79,12 @@ def test_damaged_and_foreign_files(exported, tmp_path):
         load_export(other / "something.casadi")
     manifest = json.loads(exported.manifest.read_text())
     manifest["sha256"]["something.casadi"] = __import__("hashlib").sha256((other / "something.casadi").read_bytes()).hexdigest()
+    (other / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(FlexredValueError, match="was changed since flexred lpv wrote it"):
+        load_export(other / "something.casadi")  # the hand edit is refused by the manifest's digest
+    from flexred.reduction.parametric.export import manifest_digest
+
+    manifest["manifest_sha256"] = manifest_digest(manifest)  # a deliberate forgery recomputes it
     (other / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(FlexredValueError, match="holds casadi Function 'something'"):
         load_export(other / "something.casadi")

@@ -151,6 +151,8 @@ def export_equations(equations: LagrangeEquations, path, fmt: str = "srepr") -> 
             lines.append(f"% equation for {q.name}\n0 &= {printer(r)} \\\\")
         else:
             lines.append(f"# {q.name}\n{printer(r)}")
+    from flexred.output import atomic_write_text
+
     out = Path(path)
-    out.write_text("\n".join(lines) + "\n")
+    atomic_write_text(out, "\n".join(lines) + "\n")
     return out

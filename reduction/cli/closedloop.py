@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
@@ -51,30 +50,19 @@ def register(subparsers) -> argparse.ArgumentParser:
     return parser
 
 
-def _written_by_us(path: Path) -> bool:
-    try:
-        if path.suffix == ".json":
-            return json.loads(path.read_text()).get("written_by") == MARK
-        if path.suffix == ".nc":
-            import xarray as xr
-
-            with xr.open_dataset(path) as ds:
-                return ds.attrs.get("written_by") == MARK
-        if path.suffix == ".png":
-            from PIL import Image
-
-            with Image.open(path) as image:
-                return image.info.get("Software", "").startswith(MARK)
-    except Exception:  # unreadable or foreign: not ours
-        return False
-    return False
-
-
 def _check_outputs(paths, overwrite: bool) -> None:
+    """Refuse, before any work, an output that exists and was not written by flexred (recorded in
+    ``.flexred-written.json`` with its SHA-256), or, without ``--overwrite``, one that was."""
+    from flexred.output import check_output_file, check_record, written_by_flexred
+
     for path in paths:
-        if path.exists() and not (overwrite and _written_by_us(path)):
-            why = "pass --overwrite to replace it" if _written_by_us(path) else "it was not written by flexred closedloop"
-            raise FlexredValueError(f"{path} exists; not overwritten ({why})")
+        check_output_file(path, "--json")
+        if path.exists():
+            ours = written_by_flexred(path)
+            if not (ours and overwrite):
+                why = "pass --overwrite to replace it" if ours else "it was not written by flexred closedloop, or was changed since"
+                raise FlexredValueError(f"{path} exists; not overwritten ({why})")
+    check_record(paths[0].parent if str(paths[0].parent) else Path("."), "--json")
 
 
 def _slew(args, grid, axis: str, fixed: list[float], servo):
@@ -172,8 +160,9 @@ def plot(grid, path: Path, slew=None) -> Path:
         ax3.legend()
         ax3.set_title(f"nonlinear plant: slew {slew.start_deg[axis]:g} -> {slew.target_deg[axis]:g} deg"
                       f" ({'stable' if slew.stable else 'NOT settled'})")
-    fig.savefig(path, metadata={"Software": f"{MARK} (matplotlib)"})
-    return path
+    from flexred.output import save_figure
+
+    return save_figure(fig, path, metadata={"Software": f"{MARK} (matplotlib)"})
 
 
 def run(args: argparse.Namespace) -> int:
@@ -205,17 +194,19 @@ def run(args: argparse.Namespace) -> int:
     grid = closed_loop_grid(args.model, axis.strip(), values, fixed, args.method, args.order, args.shift,
                             args.design, weights, None if args.design == "lqg" else args.dt,
                             args.horizon, args.u_max, servo=servo)
+    slew, slew_summary = (None, {"stable": None, "max_tip_deflection": None, "note": "not run (--no-slew)"})
+    if not args.no_slew:
+        slew, slew_summary = _slew(args, grid, axis.strip(), fixed, servo)
+    # every result is computed: only now is anything written (a failure above writes nothing)
+    from flexred.output import atomic_write_json, record_written, write_netcdf_atomically
+
     json_path.parent.mkdir(parents=True, exist_ok=True)
     ds = controllers_dataset(grid)
     ds.attrs["written_by"] = MARK
     ds["stable"] = ds["stable"].astype("i1")
-    tmp = nc_path.with_name(nc_path.name + ".tmp")
-    ds.to_netcdf(tmp)
-    tmp.replace(nc_path)
-    slew, slew_summary = (None, {"stable": None, "max_tip_deflection": None, "note": "not run (--no-slew)"})
-    if not args.no_slew:
-        slew, slew_summary = _slew(args, grid, axis.strip(), fixed, servo)
+    write_netcdf_atomically(nc_path, ds, record=True)
     plot(grid, png_path, slew)
+    record_written(png_path)
     summary = grid.summary()
     summary.update({
         "written_by": MARK,
@@ -223,7 +214,7 @@ def run(args: argparse.Namespace) -> int:
         "figure": png_path.name,
         "nonlinear_slew": slew_summary,
     })
-    json_path.write_text(json.dumps(summary, indent=2, allow_nan=False, default=lambda o: None))
+    atomic_write_json(json_path, summary, record=True, indent=2, allow_nan=False, default=lambda o: None)
     key = "max_real_part" if grid.dt is None else "max_spectral_radius"
     ratio = summary["cost_ratio_max"]
     print(f"{grid.design} on {grid.method} order {grid.order}: stable at {summary['stable_fraction']:.1%} of "

@@ -19,8 +19,7 @@ import sys
 import time
 
 from flexred.models.errors import FlexredValueError
-from flexred.reduction.cli._ownership import check_may_replace, record_written
-from flexred.reduction.cli._paths import check_output_file, write_failed
+from flexred.output import check_may_replace, check_output_file, record_written, write_failed
 
 
 def _names(text: str, allowed, what: str) -> list[str]:

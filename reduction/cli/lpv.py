@@ -3,9 +3,12 @@
 Writes into ``--out DIR``: ``rom_matrices.casadi``, ``rom_dynamics.casadi``,
 ``rom_discrete.casadi`` (sample time ``--sample-time``), ``manifest.json`` (hashes of the casadi
 files), ``coefficients.nc`` (NetCDF) and ``coefficients.mat`` (MATLAB), ``report.json`` (order,
-method, errors, build time) and ``errors.png``. A file that exists in DIR and was not written by an
-earlier ``flexred lpv`` (recorded with its hash in ``DIR/.flexred-written.json``,
-:mod:`flexred.reduction.cli._ownership`) is never overwritten.
+method, errors, build time) and ``errors.png``, all through :mod:`flexred.output`: checked before
+any work (a read-only or unwritable DIR, and a build too large for the memory, are refused at
+once), one ``flexred lpv`` at a time per DIR (a lock), every file written atomically under a unique
+temporary name and recorded with its SHA-256 in ``DIR/.flexred-written.json`` as soon as it is in
+place, ``manifest.json`` last. A file that exists in DIR and was not written by flexred is never
+overwritten; rerunning after an interrupt needs no option.
 
 Examples
 --------
@@ -16,11 +19,9 @@ Examples
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
-from flexred.reduction.cli._ownership import record_written, written_by_flexred
 from flexred.models.errors import FlexredValueError
 
 MODELS = ("radial", "tangential", "coupled", "fe_arm")
@@ -62,7 +63,11 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def _check_outputs(directory: Path) -> None:
-    """Refuse, before any work, outputs in ``directory`` that flexred did not write (or that changed since)."""
+    """Refuse, before any work, outputs in ``directory`` that flexred did not write (or that
+    changed since), and a ``.flexred-written.json`` there that is not flexred's record."""
+    from flexred.output import check_record, written_by_flexred
+
+    check_record(directory, "--out")
     foreign = [n for n in OUTPUTS if (directory / n).exists() and not written_by_flexred(directory / n)]
     if foreign:
         raise FlexredValueError(
@@ -72,13 +77,9 @@ def _check_outputs(directory: Path) -> None:
 
 
 def _may_write(path: Path) -> bool:
+    from flexred.output import written_by_flexred
+
     return not Path(path).exists() or written_by_flexred(path)
-
-
-def _record_outputs(directory: Path) -> None:
-    for n in OUTPUTS:
-        if (directory / n).exists():
-            record_written(directory / n)
 
 
 def _fixed(items) -> dict[str, float]:
@@ -103,37 +104,43 @@ def run(args: argparse.Namespace) -> int:
     from flexred.reduction.parametric.export import discrete_error, export_casadi, load_export
     from flexred.reduction.parametric.figure import plot_errors
 
+    from flexred.output import OutputLock, atomic_write_json, check_output_dir, remove_stale_temporaries
+    from flexred.reduction.parametric.resources import check_lpv_resources
+
     t0 = time.perf_counter()
     spec = parse_angle_spec(args.angle)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise FlexredValueError(f"--out {str(out)!r} exists and is not a directory")
+    out = check_output_dir(args.out, "--out")  # read-only, a file, /proc: refused before any work
+    check_lpv_resources(args.model, args.elements, {k: v[2] for k, v in spec.items()}, args.n_validation, args.order)
     out.mkdir(parents=True, exist_ok=True)
-    _check_outputs(out)
-    box = AngleBox.from_degrees(spec)
-    params = {"n_elements": args.elements} if args.model == "fe_arm" else DEFAULT_NORMALIZED
-    model = model_for_box(args.model, box, params, fixed=_fixed(args.fix))
-    log = None if args.quiet else print
-    built = build_parametric(model, box, order=args.order, tol=args.tol, shift=args.shift, method=args.method,
-                             n_validation=args.n_validation, horizon=args.horizon, progress=log)
-    rom, report = built.rom, built.report
-    summary = report.summary()
-    summary.update({"model": args.model, "angles_deg": {k: list(v) for k, v in spec.items()}})
-    if args.method == "global":
-        exp = export_casadi(rom, out, sample_time=args.sample_time, overwrite_ok=_may_write)
-        rom.save(out / "coefficients.nc")
-        rom.save_mat(out / "coefficients.mat")
-        theta = box.random(20, 99)
-        summary["discrete"] = {"sample_time": args.sample_time, "method": "Taylor degree 10, scaling and squaring",
-                               "squarings": exp.squarings,
-                               "max_rel_error_vs_expm_zoh": discrete_error(rom, load_export(exp.files["rom_discrete"]),
-                                                                           args.sample_time, theta)}
-    else:
-        summary["export"] = "none: the aligned/interpolated model is a lookup table, not closed form"
-    summary["total_time_s"] = time.perf_counter() - t0
-    (out / "report.json").write_text(json.dumps(summary, indent=2))
-    plot_errors(report, out / "errors.png", title=f"{args.model}: order {report.order}, method {report.method}")
-    _record_outputs(out)
+    with OutputLock(out, busy="another flexred lpv is writing into", advice="wait for it to finish, or choose another --out"):
+        _check_outputs(out)
+        for name in OUTPUTS:
+            remove_stale_temporaries(out / name)  # of writers that were killed
+        box = AngleBox.from_degrees(spec)
+        params = {"n_elements": args.elements} if args.model == "fe_arm" else DEFAULT_NORMALIZED
+        model = model_for_box(args.model, box, params, fixed=_fixed(args.fix))
+        log = None if args.quiet else print
+        built = build_parametric(model, box, order=args.order, tol=args.tol, shift=args.shift, method=args.method,
+                                 n_validation=args.n_validation, horizon=args.horizon, progress=log)
+        rom, report = built.rom, built.report
+        summary = report.summary()
+        summary.update({"model": args.model, "angles_deg": {k: list(v) for k, v in spec.items()}})
+        if args.method == "global":
+            # every file is written atomically and recorded at once; the manifest goes last (an
+            # interrupted run leaves no manifest, never one that does not match the files)
+            exp = export_casadi(rom, out, sample_time=args.sample_time, overwrite_ok=_may_write, record=True,
+                                coefficients=True)
+            theta = box.random(20, 99)
+            summary["discrete"] = {"sample_time": args.sample_time, "method": "Taylor degree 10, scaling and squaring",
+                                   "squarings": exp.squarings,
+                                   "max_rel_error_vs_expm_zoh": discrete_error(rom, load_export(exp.files["rom_discrete"]),
+                                                                               args.sample_time, theta)}
+        else:
+            summary["export"] = "none: the aligned/interpolated model is a lookup table, not closed form"
+        summary["total_time_s"] = time.perf_counter() - t0
+        atomic_write_json(out / "report.json", summary, record=True, indent=2)
+        plot_errors(report, out / "errors.png", title=f"{args.model}: order {report.order}, method {report.method}",
+                    record=True)
     if not args.quiet:
         print(f"order {report.order} ({args.method}): max validation error {summary['max_validation_error']:.3g} "
               f"(local {summary['max_local_error']:.3g}, element-wise {summary['max_elementwise_error']:.3g}), "

@@ -25,9 +25,8 @@ from pathlib import Path
 from typing import Any
 
 from flexred.models.errors import FlexredError, FlexredValueError
-from flexred._files import atomic_write_text
-from flexred.reduction.cli._ownership import check_may_replace, record_written
-from flexred.reduction.cli._paths import check_output_dir, check_output_file, write_failed
+from flexred.output import (atomic_write_text, check_may_replace, check_output_dir, check_output_file, check_record,
+                            record_written, write_failed)
 
 #: Examples of the report; modules ``flexred.reduction.reproduce.<name>``.
 KNOWN_EXAMPLES: tuple[str, ...] = ("example1", "example2")

@@ -119,51 +119,18 @@ def _parameters(model_name: str, overrides: dict[str, float]):
     return values
 
 
-#: marker (PNG text chunk) of the summary figures ``flexred sweep`` writes; only such a file is replaced
-PNG_MARKER_KEY = "flexred"
-PNG_MARKER_TEXT = "flexred sweep summary figure"
-_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
-def _png_chunks(data: bytes):
-    position = len(_PNG_SIGNATURE)
-    while position + 8 <= len(data):
-        length = int.from_bytes(data[position : position + 4], "big")
-        kind = data[position + 4 : position + 8]
-        yield kind, data[position + 8 : position + 8 + length], position
-        position += 12 + length
-        if kind == b"IEND":
-            return
-
-
 def written_by_flexred(path: Path) -> bool:
-    """Whether ``path`` is a PNG carrying the marker of :func:`mark_png` (a figure this command wrote)."""
-    try:
-        with open(path, "rb") as fh:
-            data = fh.read(1 << 16)
-    except OSError:
-        return False
-    if not data.startswith(_PNG_SIGNATURE):
-        return False
-    wanted = PNG_MARKER_KEY.encode() + b"\0" + PNG_MARKER_TEXT.encode()
-    return any(kind == b"tEXt" and body == wanted for kind, body, _ in _png_chunks(data))
+    """Whether ``path`` is a file flexred wrote (recorded with its SHA-256 beside it,
+    :func:`flexred.output.written_by_flexred`): only such a summary figure is replaced."""
+    from flexred.output import written_by_flexred as recorded
 
-
-def mark_png(path: Path) -> None:
-    """Insert the flexred text chunk after the PNG header chunk of ``path`` (rewritten in place)."""
-    import zlib
-
-    data = path.read_bytes()
-    ihdr_end = len(_PNG_SIGNATURE) + 12 + int.from_bytes(data[8:12], "big")
-    body = b"tEXt" + PNG_MARKER_KEY.encode() + b"\0" + PNG_MARKER_TEXT.encode()
-    chunk = (len(body) - 4).to_bytes(4, "big") + body + zlib.crc32(body).to_bytes(4, "big")
-    path.write_bytes(data[:ihdr_end] + chunk + data[ihdr_end:])
+    return recorded(path)
 
 
 def _plot_path(args: argparse.Namespace, out: Path) -> Path | None:
     """The summary figure's path, checked before any work: a PNG, never the dataset, never a file
     this command did not write, in a directory that can hold it."""
-    from flexred.reduction.sweep_output import check_writable_directory
+    from flexred.output import check_record, check_writable_directory
 
     if args.no_plot:
         return None
@@ -183,24 +150,28 @@ def _plot_path(args: argparse.Namespace, out: Path) -> Path | None:
             "--no-plot, or move the file away"
         )
     check_writable_directory(plot.parent if str(plot.parent) else Path("."), f"the summary figure {str(plot)!r}")
+    check_record(plot.parent if str(plot.parent) else Path("."), "--plot")
     return plot
 
 
 def _write_plot(ds, plot: Path) -> Path:
-    """The summary figure into ``plot`` atomically (temporary PNG, marked, then moved into place)."""
-    import os
+    """The summary figure into ``plot`` atomically, recorded as written by flexred."""
+    from flexred.output import save_figure
+    from flexred.reduction.sweep_summary import summary_figure
 
-    from flexred.reduction.sweep_store import temporary_name
-    from flexred.reduction.sweep_summary import plot_summary
+    return save_figure(summary_figure(ds), plot, dpi=110, record=True)
 
-    tmp = temporary_name(plot).with_suffix(".tmp.png")
-    try:
-        plot_summary(ds, tmp)
-        mark_png(tmp)
-        os.replace(tmp, plot)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return plot
+
+def _check_existing_output(out: Path) -> None:
+    """Refuse, before any work, an ``--out`` that exists and is not a flexred sweep file (one line,
+    in the language of the command line)."""
+    from flexred.reduction.sweep_store import read_fingerprint
+
+    if out.exists() and read_fingerprint(out) is None:
+        raise FlexredValueError(
+            f"--out {str(out)!r} exists and is not a flexred sweep file (a sweep writes a NetCDF file, e.g. --out "
+            f"{out.with_suffix('.nc').name}); it is left untouched: give another --out, or move the file away"
+        )
 
 
 def _on_signal(partial: Path, bar: bool):
@@ -264,6 +235,7 @@ def run(args: argparse.Namespace) -> int:
         model, grid, fixed, params, name = args.model, None, None, _parameters(args.model, overrides), args.model
     out = Path(args.out) if args.out else Path(DEFAULT_DIR) / f"{name}.nc"
     check_output_path(out)
+    _check_existing_output(out)
     plot = _plot_path(args, out)
     existed = out.is_file()
     previous = {}

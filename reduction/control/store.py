@@ -80,10 +80,9 @@ def write_controllers(grid, path, *, overwrite: bool = False) -> Path:
         raise FlexredValueError(f"{path} exists; refusing to overwrite a file this run did not write")
     ds = controllers_dataset(grid)
     ds["stable"] = ds["stable"].astype("i1")
-    tmp = path.with_name(path.name + ".tmp")
-    ds.to_netcdf(tmp)
-    tmp.replace(path)
-    return path
+    from flexred.output import write_netcdf_atomically
+
+    return write_netcdf_atomically(path, ds)
 
 
 def read_controllers(path) -> list[Controller]:

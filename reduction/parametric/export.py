@@ -20,18 +20,21 @@ every grid point and at random points of the box, times a safety factor 1.5). Th
 against ``scipy.linalg.expm`` is measured by :func:`discrete_error`.
 
 A ``manifest.json`` records the sha256 of every file, the angle names, the box, the sample
-time, the signal names and the format tag; :func:`load_export` checks all of it.
+time, the signal names, the format tag and a digest over itself (``manifest_sha256``);
+:func:`load_export` checks all of it, and the manifest against ``coefficients.nc`` when it lists
+that file. What this protects and what it does not: docs/lpv.md.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from flexred._files import sha256_file
+from flexred.output import sha256_file
 from flexred.models.errors import FlexredValueError
 from flexred.reduction.parametric.rom import ParametricROM
 
@@ -142,9 +145,26 @@ class Export:
     taylor_degree: int | None
 
 
+MANIFEST = "manifest.json"
+#: the coefficient files that :func:`export_casadi` writes with ``coefficients=True``
+COEFFICIENT_FILES = ("coefficients.nc", "coefficients.mat")
+_DIGEST_KEY = "manifest_sha256"
+
+
+def manifest_digest(manifest: dict) -> str:
+    """SHA-256 over the manifest's content (canonical JSON, every key but ``manifest_sha256``)."""
+    body = {k: v for k, v in manifest.items() if k != _DIGEST_KEY}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
 def export_casadi(rom: ParametricROM, directory, *, sample_time: float | None = None, taylor_degree: int = 10,
-                  overwrite_ok=lambda path: True) -> Export:
-    """Write the casadi Functions (and ``manifest.json``) into ``directory``.
+                  overwrite_ok=lambda path: True, record: bool = False, coefficients: bool = False) -> Export:
+    """Write the casadi Functions (and ``manifest.json``, last) into ``directory``.
+
+    Every file is written atomically (:mod:`flexred.output`): an interrupt leaves each file either
+    complete or absent. An existing ``manifest.json`` is removed before the first new file is
+    written, and the new one is written after all of them, so a directory never holds a manifest
+    that does not describe its files.
 
     Parameters
     ----------
@@ -158,61 +178,137 @@ def export_casadi(rom: ParametricROM, directory, *, sample_time: float | None = 
     overwrite_ok : callable
         ``overwrite_ok(path) -> bool`` for an existing file; False raises (the CLI uses it to
         refuse overwriting files it did not write).
+    record : bool
+        Record every file as written by flexred (``.flexred-written.json``) as soon as it is in place.
+    coefficients : bool
+        Also write ``coefficients.nc`` (:meth:`ParametricROM.save`) and ``coefficients.mat``
+        (:meth:`ParametricROM.save_mat`), listed in the manifest.
     """
+    from flexred.output import atomic_write_text, forget_written, save_casadi
+
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     funcs = casadi_functions(rom)
     squarings = None
     if sample_time is not None:
         funcs["rom_discrete"], squarings = discrete_function(rom, sample_time, taylor_degree=taylor_degree)
-    files = {}
-    for name, f in funcs.items():
-        path = directory / f"{name}.casadi"
+    targets = [directory / f"{name}.casadi" for name in funcs] + [directory / MANIFEST]
+    if coefficients:
+        targets += [directory / name for name in COEFFICIENT_FILES]
+    for path in targets:
         if path.exists() and not overwrite_ok(path):
             raise FlexredValueError(f"{path} exists and was not written by flexred lpv; refusing to overwrite it")
-        f.save(str(path))
-        files[name] = path
+    mpath = directory / MANIFEST
+    if mpath.exists():  # the old export is being replaced: no manifest until the new one is complete
+        mpath.unlink()
+        if record:
+            forget_written(mpath)
+    written = []
+    if coefficients:
+        written.append(rom.save(directory / COEFFICIENT_FILES[0], record=record))
+        written.append(rom.save_mat(directory / COEFFICIENT_FILES[1], record=record))
+    files = {}
+    for name, f in funcs.items():
+        files[name] = save_casadi(f, directory / f"{name}.casadi", record=record)
+        written.append(files[name])
     manifest = {
         "format": EXPORT_FORMAT, "angle_names": list(rom.angle_names), "box": rom.box.to_dict(),
         "order": rom.order, "states": rom.state_names(), "inputs": list(rom.inputs), "outputs": list(rom.outputs),
         "sample_time": sample_time, "taylor_degree": taylor_degree if sample_time is not None else None,
         "squarings": squarings, "rom_checksum": rom.checksum(),
-        "sha256": {p.name: sha256_file(p) for p in files.values()},
+        "sha256": {p.name: sha256_file(p) for p in written},
     }
-    mpath = directory / "manifest.json"
-    if mpath.exists() and not overwrite_ok(mpath):
-        raise FlexredValueError(f"{mpath} exists and was not written by flexred lpv; refusing to overwrite it")
-    mpath.write_text(json.dumps(manifest, indent=2))
+    manifest[_DIGEST_KEY] = manifest_digest(manifest)
+    atomic_write_text(mpath, json.dumps(manifest, indent=2) + "\n", record=record)
     return Export(directory=directory, files=files, manifest=mpath, sample_time=sample_time, squarings=squarings,
                   taylor_degree=taylor_degree if sample_time is not None else None)
+
+
+def read_manifest(directory, what: str) -> dict:
+    """``manifest.json`` of an export in ``directory``, checked against its own digest.
+
+    Parameters
+    ----------
+    directory : path
+    what : str
+        How the message names the file being loaded (``"path = 'x/rom_matrices.casadi'"``).
+
+    Raises
+    ------
+    FlexredValueError
+        No readable manifest, another format, or a manifest changed since it was written (its
+        ``manifest_sha256`` does not match its content: hand-edited or damaged).
+    """
+    mpath = Path(directory) / MANIFEST
+    try:
+        manifest = json.loads(mpath.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise FlexredValueError(f"{what}: no readable manifest.json beside it ({exc}); not a flexred lpv export") from exc
+    if not isinstance(manifest, dict) or manifest.get("format") != EXPORT_FORMAT or not isinstance(manifest.get("sha256"), dict):
+        found = manifest.get("format") if isinstance(manifest, dict) else None
+        raise FlexredValueError(f"{what}: {str(mpath)!r} is not a flexred lpv manifest (format {found!r}; expected "
+                                f"{EXPORT_FORMAT!r}): a foreign file")
+    if manifest.get(_DIGEST_KEY) != manifest_digest(manifest):
+        raise FlexredValueError(
+            f"{what}: {str(mpath)!r} was changed since flexred lpv wrote it (its manifest_sha256 does not match its "
+            "content: hand-edited or damaged); the export is refused: run flexred lpv again"
+        )
+    return manifest
+
+
+def check_rom_against_manifest(rom: ParametricROM, manifest: dict, what: str) -> None:
+    """Refuse a manifest that does not describe ``rom`` (its ``rom_checksum``, box, order, angles).
+
+    Raises
+    ------
+    FlexredValueError
+    """
+    described = {"rom_checksum": rom.checksum(), "box": rom.box.to_dict(), "order": rom.order,
+                 "angle_names": list(rom.angle_names)}
+    wrong = [key for key, value in described.items() if json.loads(json.dumps(value)) != manifest.get(key)]
+    if wrong:
+        raise FlexredValueError(
+            f"{what}: manifest.json does not describe coefficients.nc beside it ({', '.join(wrong)} differ): the files "
+            "do not belong together (edited or mixed from two exports); run flexred lpv again"
+        )
+
+
+def _check_listed_file(path: Path, manifest: dict, what: str) -> None:
+    if path.name not in manifest["sha256"]:
+        raise FlexredValueError(f"{what} is not listed in the flexred lpv manifest beside it: a foreign file")
+    if sha256_file(path) != manifest["sha256"][path.name]:
+        raise FlexredValueError(f"{what} differs from the file flexred lpv wrote: its sha256 differs from manifest.json "
+                                "(damaged or altered)")
 
 
 def load_export(path):
     """Load one exported ``.casadi`` file, checked against the ``manifest.json`` beside it.
 
+    The manifest is checked against its own digest; when it lists ``coefficients.nc`` (as
+    ``flexred lpv`` writes it), that file is loaded and the manifest's ``rom_checksum``, box,
+    order and angles are checked against it.
+
     Raises
     ------
     FlexredValueError
-        Missing file or manifest, a file whose sha256 differs from the manifest (damaged), a
-        file casadi cannot load, or one that is not a flexred export (foreign: unknown name, other
-        inputs/outputs).
+        Missing file or manifest, a manifest changed since it was written, a file whose sha256
+        differs from the manifest (damaged), a manifest that does not describe the coefficients
+        beside it, a file casadi cannot load, or one that is not a flexred export (foreign:
+        unknown name, other inputs/outputs).
     """
     import casadi as ca
 
     path = Path(path)
     if not path.is_file():
         raise FlexredValueError(f"path = {str(path)!r} does not exist")
-    mpath = path.parent / "manifest.json"
-    try:
-        manifest = json.loads(mpath.read_text())
-    except (OSError, ValueError) as exc:
-        raise FlexredValueError(f"path = {str(path)!r}: no readable manifest.json beside it ({exc}); "
-                                "not a flexred lpv export") from exc
-    if manifest.get("format") != EXPORT_FORMAT or path.name not in manifest.get("sha256", {}):
-        raise FlexredValueError(f"path = {str(path)!r} is not listed in a flexred lpv manifest (format "
-                                f"{manifest.get('format')!r}; expected {EXPORT_FORMAT!r}): a foreign file")
-    if sha256_file(path) != manifest["sha256"][path.name]:
-        raise FlexredValueError(f"path = {str(path)!r} is damaged: its sha256 differs from manifest.json")
+    what = f"path = {str(path)!r}"
+    manifest = read_manifest(path.parent, what)
+    _check_listed_file(path, manifest, what)
+    if COEFFICIENT_FILES[0] in manifest["sha256"]:
+        coefficients = path.parent / COEFFICIENT_FILES[0]
+        if not coefficients.is_file():
+            raise FlexredValueError(f"{what}: coefficients.nc, listed in manifest.json, is missing")
+        check_rom_against_manifest(ParametricROM.load(coefficients), manifest, what)
     try:
         f = ca.Function.load(str(path))
     except RuntimeError as exc:

@@ -9,7 +9,7 @@ import numpy as np
 __all__ = ["plot_errors"]
 
 
-def plot_errors(report, path=None, title: str = ""):
+def plot_errors(report, path=None, title: str = "", *, record: bool = False):
     """Write a PNG of the relative H∞ errors of the parametric model, local models and element-wise
     interpolation at the validation configurations (1 angle: lines over θ; 2 angles: three maps).
 
@@ -48,6 +48,6 @@ def plot_errors(report, path=None, title: str = ""):
     fig.suptitle(title or f"order {report.order}, method {report.method}", fontsize=10)
     if path is None:
         return fig
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    return path
+    from flexred.output import save_figure
+
+    return save_figure(fig, Path(path), dpi=110, record=record)

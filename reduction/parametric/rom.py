@@ -273,24 +273,23 @@ class ParametricROM:
                                  "f_k = Π cos^p sin^q / den (basis_* arrays); see flexred docs/lpv.md")}
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
-    def save(self, path) -> Path:
-        """Write the coefficients to a NetCDF file (``.nc``), verified by :meth:`load`."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        self.to_dataset().to_netcdf(tmp)
-        tmp.replace(path)
-        return path
+    def save(self, path, *, record: bool = False) -> Path:
+        """Write the coefficients to a NetCDF file (``.nc``, atomically; with ``record``, recorded as
+        written by flexred), verified by :meth:`load`."""
+        from flexred.output import write_netcdf_atomically
 
-    def save_mat(self, path) -> Path:
-        """Write the coefficients to a MATLAB ``.mat`` file (scipy.io.savemat, same array names)."""
-        import scipy.io
+        return write_netcdf_atomically(Path(path), self.to_dataset(), engine="netcdf4", record=record)
+
+    def save_mat(self, path, *, record: bool = False) -> Path:
+        """Write the coefficients to a MATLAB ``.mat`` file (scipy.io.savemat, same array names;
+        atomically, with ``record`` recorded as written by flexred)."""
+        from flexred.output import save_mat
 
         path = Path(path)
         data = self._arrays()
         data.update({"angle_names": np.array(self.angle_names, dtype=object), "format": FORMAT,
                      "attributes": json.dumps(self._attrs(), sort_keys=True), "checksum": self.checksum()})
-        scipy.io.savemat(path, data, do_compression=True)
-        return path
+        return save_mat(path, data, record=record, do_compression=True)
 
     @classmethod
     def from_arrays(cls, arrays: dict, attrs: dict) -> "ParametricROM":
@@ -305,15 +304,32 @@ class ParametricROM:
     def load(cls, path) -> "ParametricROM":
         """Read a file written by :meth:`save` (NetCDF) or :meth:`save_mat` (``.mat``).
 
+        When a ``manifest.json`` of an lpv export beside the file lists it, the manifest is checked
+        too (its own digest, the file's sha256, and that it describes this model).
+
         Raises
         ------
         FlexredValueError
-            The file does not exist, is not readable as NetCDF/MAT, is not a flexred parametric
-            model (foreign), or its checksum does not match its contents (damaged).
+            The file does not exist, is not readable as NetCDF/MAT (a damaged compressed block
+            included), is not a flexred parametric model (foreign), its checksum does not match
+            its contents (damaged), or the manifest beside it does not match it.
         """
         path = Path(path)
         if not path.is_file():
             raise FlexredValueError(f"path = {str(path)!r} does not exist")
+        manifest = _listing_manifest(path)
+        rom = cls._load_checked(path)
+        if manifest is not None:
+            from flexred.reduction.parametric.export import check_rom_against_manifest
+
+            check_rom_against_manifest(rom, manifest, f"path = {str(path)!r}")
+        return rom
+
+    @classmethod
+    def _load_checked(cls, path: Path) -> "ParametricROM":
+        import struct
+        import zlib
+
         try:
             if path.suffix == ".mat":
                 import scipy.io
@@ -332,8 +348,15 @@ class ParametricROM:
                     attrs_text = ds.attrs.get("attributes")
                     stored = ds.attrs.get("checksum")
                     arrays = {k: ds[k].values for k in ds.data_vars}
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise FlexredValueError(f"path = {str(path)!r} is not a readable NetCDF/MAT coefficient file: {exc}") from exc
+        except (OSError, ValueError, KeyError, TypeError, zlib.error, struct.error, OverflowError, UnicodeDecodeError,
+                EOFError, IndexError) as exc:
+            raise FlexredValueError(f"path = {str(path)!r} is not a readable NetCDF/MAT coefficient file (damaged or "
+                                    f"foreign): {type(exc).__name__}: {exc}") from exc
+        except Exception as exc:  # scipy.io's MatReadError and the like: a file it cannot read
+            if type(exc).__module__.startswith("scipy.io"):
+                raise FlexredValueError(f"path = {str(path)!r} is not a readable MAT coefficient file (damaged or "
+                                        f"foreign): {exc}") from exc
+            raise
         if fmt != FORMAT or attrs_text is None or stored is None:
             raise FlexredValueError(f"path = {str(path)!r} is not a flexred parametric model file "
                                     f"(format {fmt!r}; expected {FORMAT!r})")
@@ -346,6 +369,28 @@ class ParametricROM:
         if rom.checksum() != stored:
             raise FlexredValueError(f"path = {str(path)!r} is damaged: its contents do not match the checksum it carries")
         return rom
+
+
+def _listing_manifest(path: Path) -> dict | None:
+    """The checked manifest of the lpv export that lists ``path`` (None: no manifest lists it)."""
+    mpath = path.parent / "manifest.json"
+    if not mpath.is_file():
+        return None
+    from flexred.output import sha256_file
+    from flexred.reduction.parametric.export import read_manifest
+
+    what = f"path = {str(path)!r}"
+    try:
+        listed = path.name in json.loads(mpath.read_text(encoding="utf-8")).get("sha256", {})
+    except (OSError, ValueError, AttributeError, TypeError):
+        listed = False
+    if not listed:
+        return None
+    manifest = read_manifest(path.parent, what)
+    if sha256_file(path) != manifest["sha256"][path.name]:
+        raise FlexredValueError(f"{what} differs from the file flexred lpv wrote: its sha256 differs from manifest.json "
+                                "(damaged or altered)")
+    return manifest
 
 
 def shapes_from_attrs(arrays: dict, attrs: dict) -> None:

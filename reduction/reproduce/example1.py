@@ -394,10 +394,10 @@ def _plot_figure3(full: PoleZeroModel, reduced: Any, shift: float, path: Path) -
         fontsize=12,
     )
     fig.tight_layout()
+    from flexred.output import save_figure
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(path.name + ".tmp.png")
-    fig.savefig(temporary, dpi=130)
-    temporary.replace(path)
+    save_figure(fig, path, dpi=130)
     return summary
 
 

@@ -376,9 +376,9 @@ def plot_step_responses(t, y_full, y_reduced, path: pathlib.Path, *, shift: floa
         ax.set_xlabel("normalized time ω t")
     axes[0, 0].legend(loc="upper left", fontsize=8)
     fig.suptitle("Example 2 (Figure 4): radial model at θ2 = θ3 = 60°, unit steps of the normalized torques")
-    path = pathlib.Path(path)
-    fig.savefig(path, dpi=120)
-    return path
+    from flexred.output import save_figure
+
+    return save_figure(fig, pathlib.Path(path), dpi=120)
 
 
 def _max_rel(a, b) -> float:
