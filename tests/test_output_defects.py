@@ -109,7 +109,7 @@ def test_a_second_lpv_into_the_same_directory_is_refused_and_the_export_stays_wh
 
     out = tmp_path / "radial"
     first = _start(LPV + ["--out", str(out)], processes, {output.WRITE_DELAY_ENV: "1"})
-    _wait_for(lambda: any(p.name.startswith(".coefficients.nc.") for p in out.glob(".*")), first)
+    _wait_for(lambda: out.is_dir() and any(out.iterdir()), first)  # its lock (before: its first file)
     second = _start(LPV + ["--out", str(out)], processes)
     assert second.wait(timeout=300) == 1
     err = second.stderr.read()
@@ -129,8 +129,9 @@ def test_an_interrupted_lpv_export_leaves_recorded_files_and_the_rerun_finishes(
 
     out = tmp_path / "radial"
     proc = _start(LPV + ["--out", str(out)], processes, {output.WRITE_DELAY_ENV: "2"})
-    _wait_for(lambda: (out / "coefficients.nc").exists() or any(out.glob(".rom_*.tmp")), proc)
-    time.sleep(0.5)
+    # the first file of the export in place (coefficients.nc; before: rom_matrices.casadi), the next
+    # one being written
+    _wait_for(lambda: out.is_dir() and any(p.suffix in (".nc", ".casadi") for p in out.iterdir()), proc)
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=60) == 130
     assert "interrupted" in proc.stderr.read()
@@ -421,3 +422,14 @@ def test_sweep_out_on_a_foreign_file_is_refused_in_the_language_of_the_command_l
     err = capsys.readouterr().err
     assert status == 2 and "None" not in err and ": ?" not in err and "is not a flexred sweep manifest" in err, err
     assert photo.read_bytes() == b"\x89PNG not a sweep"
+
+
+def test_closedloop_writes_only_while_it_holds_the_lock_of_its_json(tmp_path, capsys):
+    json_path = tmp_path / "cl.json"
+    argv = ["closedloop", "--angle", "theta3=60:60:1", "--no-slew", "--json", str(json_path)]
+    with output.OutputLock(json_path):  # another closedloop writing the same outputs
+        status = main(argv)
+    err = capsys.readouterr().err
+    assert status == 1 and "another flexred closedloop is writing" in err and f"pid {os.getpid()}" in err, err
+    assert not json_path.exists() and not json_path.with_suffix(".nc").exists()
+    assert main(argv) == 0

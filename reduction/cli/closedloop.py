@@ -165,10 +165,31 @@ def plot(grid, path: Path, slew=None) -> Path:
     return save_figure(fig, path, metadata={"Software": f"{MARK} (matplotlib)"})
 
 
+def _write_outputs(args, grid, slew, slew_summary, json_path: Path, nc_path: Path, png_path: Path) -> dict:
+    """Write the NetCDF, the PNG and then the JSON summary (each atomically, recorded as flexred's)."""
+    from flexred.output import atomic_write_json, record_written, write_netcdf_atomically
+    from flexred.reduction.control.store import controllers_dataset
+
+    ds = controllers_dataset(grid)
+    ds.attrs["written_by"] = MARK
+    ds["stable"] = ds["stable"].astype("i1")
+    write_netcdf_atomically(nc_path, ds, record=True)
+    plot(grid, png_path, slew)
+    record_written(png_path)
+    summary = grid.summary()
+    summary.update({
+        "written_by": MARK,
+        "controllers": nc_path.name,
+        "figure": png_path.name,
+        "nonlinear_slew": slew_summary,
+    })
+    atomic_write_json(json_path, summary, record=True, indent=2, allow_nan=False, default=lambda o: None)
+    return summary
+
+
 def run(args: argparse.Namespace) -> int:
     from flexred.reduction.control.design import JointServo, LQGWeights
     from flexred.reduction.control.grid import closed_loop_grid
-    from flexred.reduction.control.store import controllers_dataset
 
     json_path = Path(args.json)
     nc_path = json_path.with_suffix(".nc")
@@ -197,24 +218,15 @@ def run(args: argparse.Namespace) -> int:
     slew, slew_summary = (None, {"stable": None, "max_tip_deflection": None, "note": "not run (--no-slew)"})
     if not args.no_slew:
         slew, slew_summary = _slew(args, grid, axis.strip(), fixed, servo)
-    # every result is computed: only now is anything written (a failure above writes nothing)
-    from flexred.output import atomic_write_json, record_written, write_netcdf_atomically
+    # every result is computed: only now is anything written (a failure above writes nothing), by
+    # one closedloop at a time per --json (a lock), the outputs checked again under the lock
+    from flexred.output import OutputLock
 
     json_path.parent.mkdir(parents=True, exist_ok=True)
-    ds = controllers_dataset(grid)
-    ds.attrs["written_by"] = MARK
-    ds["stable"] = ds["stable"].astype("i1")
-    write_netcdf_atomically(nc_path, ds, record=True)
-    plot(grid, png_path, slew)
-    record_written(png_path)
-    summary = grid.summary()
-    summary.update({
-        "written_by": MARK,
-        "controllers": nc_path.name,
-        "figure": png_path.name,
-        "nonlinear_slew": slew_summary,
-    })
-    atomic_write_json(json_path, summary, record=True, indent=2, allow_nan=False, default=lambda o: None)
+    lock = OutputLock(json_path, busy="another flexred closedloop is writing", advice="wait for it, or give another --json")
+    with lock:
+        _check_outputs((json_path, nc_path, png_path), args.overwrite)
+        summary = _write_outputs(args, grid, slew, slew_summary, json_path, nc_path, png_path)
     key = "max_real_part" if grid.dt is None else "max_spectral_radius"
     ratio = summary["cost_ratio_max"]
     print(f"{grid.design} on {grid.method} order {grid.order}: stable at {summary['stable_fraction']:.1%} of "
