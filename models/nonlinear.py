@@ -71,6 +71,7 @@ import casadi
 import numpy as np
 
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, IntegrationError, NonFiniteError
+from flexred.models.solver_calls import solver_call
 
 __all__ = [
     "NonlinearPlant",
@@ -85,8 +86,59 @@ __all__ = [
 #: Default relative and absolute tolerances of the CVODES integrator.
 DEFAULT_RTOL = 1e-8
 DEFAULT_ATOL = 1e-10
-#: Most integrator steps per output interval before the integration counts as failed.
+#: The step budget of CVODES per output interval of length ``dt``: ``MAX_STEPS`` plus
+#: ``STEPS_PER_TIME_UNIT`` per time unit of ``dt`` (rounded up to ``MAX_STEPS`` times a power of
+#: two), unless ``max_steps=`` says otherwise. It only stops a runaway integration (an
+#: interval that would need more steps fails with ``IntegrationError`` saying so); a benign
+#: motion on long output intervals gets the steps it needs.
 MAX_STEPS = 5000
+STEPS_PER_TIME_UNIT = 100_000
+
+
+def step_budget(dt_max: float, max_steps: int | None = None) -> int:
+    """The CVODES step budget of an output interval of length ``dt_max`` [s] (see :data:`MAX_STEPS`).
+
+    Parameters
+    ----------
+    dt_max : float
+        The longest output interval [s] the integrator is used for (> 0).
+    max_steps : int, optional
+        An explicit budget (>= 1) instead of the one scaled with ``dt_max``.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    FlexredTypeError, FlexredValueError
+        ``max_steps`` is not an integer >= 1.
+    """
+    if max_steps is not None:
+        if isinstance(max_steps, bool) or not isinstance(max_steps, numbers.Integral) or max_steps < 1:
+            raise FlexredValueError(f"max_steps={max_steps!r} is not allowed; an integer >= 1 (CVODES steps per output interval) is required")
+        return int(max_steps)
+    scaled = MAX_STEPS + STEPS_PER_TIME_UNIT * float(dt_max)
+    return MAX_STEPS * 2 ** max(0, math.ceil(math.log2(scaled / MAX_STEPS)))
+
+
+def cvodes_options(rtol: float, atol: float, max_steps: int) -> dict:
+    """casadi options of a CVODES integrator: tolerances, step budget, and no printing of its own
+    (SUNDIALS warnings, statistics; failures are reported by the caller's exception)."""
+    return {"abstol": atol, "reltol": rtol, "max_num_steps": int(max_steps), "disable_internal_warnings": True,
+            "print_stats": False, "verbose": False, "show_eval_warnings": False}
+
+
+def integration_failure_detail(detail: str, max_steps: int, u=None) -> str:
+    """What a CVODES failure message means, in words (the last line of casadi's message kept)."""
+    text = detail.strip().splitlines()[-1] if detail.strip() else detail
+    if "CV_TOO_MUCH_WORK" in detail:
+        return (f"CVODES used up its step budget of {max_steps} steps in this interval (CV_TOO_MUCH_WORK): the motion "
+                "needs more steps at these tolerances; pass a larger max_steps=, looser rtol/atol, or shorter "
+                "output intervals")
+    if u is not None and np.any(np.asarray(u) != 0):
+        return f"{text}; smaller torques, or a plant model valid for such motion, may be needed"
+    return text
 
 
 def _check_real_array(value, name: str, shape: tuple | None = None) -> np.ndarray:
@@ -265,13 +317,15 @@ class NonlinearPlant:
         return dict(zip(self.outputs, y[: len(self.outputs)].tolist()))
 
     # ------------------------------------------------------------------ integration
-    def _integrator(self, steps: int | None, rtol: float, atol: float, method: str = "adams"):
+    def _integrator(self, steps: int | None, rtol: float, atol: float, method: str = "adams",
+                    max_steps: int = MAX_STEPS):
         """The one-interval integrator (``steps=None``) or its accumulation over ``steps`` intervals.
 
         Each interval is integrated from a fresh start of CVODES (the held input jumps between
-        intervals; stepping over the jumps without a restart is ten times less accurate).
+        intervals; stepping over the jumps without a restart is ten times less accurate), with
+        at most ``max_steps`` CVODES steps.
         """
-        key = (steps, rtol, atol, method)
+        key = (steps, rtol, atol, method, max_steps)
         F = self._integrators.get(key)
         if F is None:
             if steps is None:
@@ -279,7 +333,7 @@ class NonlinearPlant:
                 u = casadi.MX.sym("u", len(self.inputs))
                 p = casadi.MX.sym("p", len(self.parameter_names))
                 dt = casadi.MX.sym("dt")
-                opts = {"abstol": atol, "reltol": rtol, "max_num_steps": MAX_STEPS}
+                opts = cvodes_options(rtol, atol, max_steps)
                 if _check_method(method) == "adams":  # the plant is not stiff: no Jacobian, cheap restarts
                     opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
                 f = self.ode_function
@@ -292,7 +346,7 @@ class NonlinearPlant:
                 dae = {"x": x, "p": casadi.vertcat(p, dt), "u": u, "ode": dt * f(x, u, p)}
                 F = casadi.integrator("step", "cvodes", dae, 0.0, 1.0, opts)
             else:
-                S = self._integrator(None, rtol, atol, method)
+                S = self._integrator(None, rtol, atol, method, max_steps)
                 x = casadi.MX.sym("x", 2 * self.n)
                 pdt = casadi.MX.sym("p_dt", len(self.parameter_names) + 1)
                 u = casadi.MX.sym("u", len(self.inputs))
@@ -304,7 +358,7 @@ class NonlinearPlant:
         return F
 
     def step(self, x, u, dt: float, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, t: float = 0.0,
-             method: str = "adams") -> np.ndarray:
+             method: str = "adams", max_steps: int | None = None) -> np.ndarray:
         """Integrate one interval of length ``dt`` with the input held constant.
 
         Parameters
@@ -322,6 +376,9 @@ class NonlinearPlant:
         method : {"adams", "bdf"}, optional
             CVODES method: Adams with functional iteration (default; the plant is not stiff), or
             BDF with Newton iteration (casadi's default).
+        max_steps : int, optional
+            Most CVODES steps in the interval (default :func:`step_budget` of ``dt``: scaled with
+            the interval's length).
 
         Returns
         -------
@@ -337,24 +394,25 @@ class NonlinearPlant:
         x = self._check_state(x, "x")
         u = _check_real_array(u, "u", (len(self.inputs),))
         dt = _check_positive(dt, "dt")
-        F = self._integrator(None, float(rtol), float(atol), method)
+        budget = step_budget(dt, max_steps)
+        F = self._integrator(None, float(rtol), float(atol), method, budget)
         try:
-            res = F(x0=x, p=np.r_[self.parameters, dt], u=u)
+            with solver_call():
+                res = F(x0=x, p=np.r_[self.parameters, dt], u=u)
         except RuntimeError as exc:
-            raise self._failure(t, x, u, str(exc)) from None
+            raise self._failure(t, x, u, str(exc), budget) from None
         xf = np.array(res["xf"]).ravel()
         if not np.isfinite(xf).all():
-            raise self._failure(t, x, u, "non-finite state at the end of the step")
+            raise self._failure(t, x, u, "non-finite state at the end of the step", budget)
         return xf
 
-    def _failure(self, t: float, x: np.ndarray, u: np.ndarray, detail: str) -> IntegrationError:
+    def _failure(self, t: float, x: np.ndarray, u: np.ndarray, detail: str, max_steps: int) -> IntegrationError:
         state = ", ".join(f"{n}={v:.6g}" for n, v in zip(self.state_names, x))
-        first = detail.strip().splitlines()[-1] if detail.strip() else detail
         return IntegrationError(
             f"the integration of plant {self.name!r} failed in the interval starting at t = {t:.6g} s, "
             f"with the input u = {np.array2string(u, precision=6)} [{', '.join(self.inputs)}] and the state at "
-            f"its start {state} ({first}); the trajectory is not computed past this point (smaller torques, "
-            f"or a plant model valid for such motion, are needed)",
+            f"its start {state}: {integration_failure_detail(detail, max_steps, u)}; the trajectory is not "
+            "computed past this point",
             time=float(t), state=np.array(x), input=np.array(u),
         )
 
@@ -368,6 +426,7 @@ class NonlinearPlant:
         rtol: float = DEFAULT_RTOL,
         atol: float = DEFAULT_ATOL,
         method: str = "adams",
+        max_steps: int | None = None,
     ):
         """Simulate the plant on the time grid ``t`` with the inputs held over each interval.
 
@@ -389,6 +448,9 @@ class NonlinearPlant:
             CVODES tolerances (on the state, in SI units).
         method : {"adams", "bdf"}, optional
             See :meth:`step`.
+        max_steps : int, optional
+            Most CVODES steps per interval of ``t`` (default :func:`step_budget` of the longest
+            interval: :data:`MAX_STEPS` plus :data:`STEPS_PER_TIME_UNIT` per time unit).
 
         Returns
         -------
@@ -406,7 +468,10 @@ class NonlinearPlant:
             Bad ``t`` (``dt <= 0``, NaN), ``u`` of the wrong shape or non-finite, or a bad initial
             state.
         IntegrationError
-            The integrator fails (e.g. huge torques): the message gives the time and the state.
+            The integrator fails (e.g. huge torques, or an interval needs more than ``max_steps``
+            steps): the message gives the time, the state and what happened.
+        KeyboardInterrupt
+            SIGINT during the integration (never turned into an ``IntegrationError``).
         """
         import xarray as xr
 
@@ -420,6 +485,7 @@ class NonlinearPlant:
         x_start = self.rest_state(theta0_rad) if x0 is None else self._check_state(x0, "x0")
         rtol, atol = _check_positive(rtol, "rtol"), _check_positive(atol, "atol")
         _check_method(method)
+        budget = step_budget(float(np.diff(t).max()), max_steps)
         X = np.empty((N, 2 * self.n))
         X[0] = x_start
         U = np.full((N, m), np.nan)
@@ -428,14 +494,16 @@ class NonlinearPlant:
             for k in range(N - 1):
                 uk = _check_real_array(u(float(t[k]), x.copy()), f"u({t[k]!r}, x)", (m,))
                 U[k] = uk
-                x = self.step(x, uk, t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method)
+                x = self.step(x, uk, t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method,
+                              max_steps=budget)
                 X[k + 1] = x
         else:
             U[:-1] = self._input_table(u, N, m)
-            F = self._integrator(N - 1, rtol, atol, method)
+            F = self._integrator(N - 1, rtol, atol, method, budget)
             P = np.vstack([np.tile(self.parameters[:, None], (1, N - 1)), np.diff(t)[None, :]])
             try:
-                Xg = np.array(F(x_start, P, U[:-1].T)).T
+                with solver_call():
+                    Xg = np.array(F(x_start, P, U[:-1].T)).T
                 ok = bool(np.isfinite(Xg).all())
             except RuntimeError:
                 ok = False
@@ -444,7 +512,8 @@ class NonlinearPlant:
             else:  # locate the failing interval step by step, then raise with its time and state
                 x = x_start
                 for k in range(N - 1):
-                    x = self.step(x, U[k], t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method)
+                    x = self.step(x, U[k], t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method,
+                                  max_steps=budget)
                     X[k + 1] = x
                 raise IntegrationError(  # pragma: no cover - the accumulated steps failed, the single ones not
                     "the integrator failed over the whole grid but not step by step; use a callable u",
@@ -552,7 +621,10 @@ def nonlinear_plant_from_energies(
     inputs : sequence of sympy.Symbol
         Input symbols (e.g. joint torques [N m]).
     generalized_forces : sequence of sympy.Expr
-        ``f`` (one per coordinate), linear in ``inputs``: the virtual work is ``f · δq``.
+        ``f(q, q̇, u)`` (one per coordinate): the virtual work is ``f · δq``. It may depend on the
+        velocities (a viscous joint torque ``tau1 - c q1_dot``): they are ``q̇ = J(a) ȧ`` of the
+        retained velocities. :meth:`NonlinearPlant.linearize` gives ``M``, ``K`` only (such
+        damping is not in them).
     angles : sequence of str
         Names of the retained coordinates that define a configuration at rest.
     outputs : mapping name -> (sympy.Expr, unit), optional
@@ -579,7 +651,9 @@ def nonlinear_plant_from_energies(
     ------
     FlexredValueError
         ``U`` is not quadratic in the condensed coordinates, the algebraic Jacobian ``∂²U/∂c²`` is
-        singular at rest, the mass matrix is not positive definite at rest, or the names do not fit.
+        singular at rest, the mass matrix is not positive definite at rest, the configurations at
+        rest are not equilibria (``U`` with a nonzero gradient at zero deflection, e.g. gravity:
+        not supported yet, as in :func:`nonlinear_plant_from_arm_energies`), or the names do not fit.
     """
     import sympy as sp
 
@@ -661,10 +735,12 @@ def nonlinear_plant_from_energies(
     Kr = casadi.hessian(U_red, a)[0]
     mom = casadi.gradient(T_red, ad)
     velocity_terms = casadi.jtimes(mom, a, ad) - casadi.gradient(T_red, a)  # (∂(M ȧ)/∂a) ȧ, one forward sweep
-    force = casadi.mtimes(J.T, casadi.substitute(f_sx, q, q_a))
+    # f(q, q̇, u) with q = q(a), q̇ = J(a) ȧ: velocity-dependent forces (viscous friction) included
+    force = casadi.mtimes(J.T, casadi.substitute(f_sx, casadi.vertcat(q, qd), casadi.vertcat(q_a, qd_a)))
     rhs = force - casadi.gradient(U_red, a) - velocity_terms
 
     fM = casadi.Function("M", [a, p], [Mr], ["a", "p"], ["M"])
+    potential_gradient = casadi.Function("dU_da", [a, p], [casadi.gradient(U_red, a)], ["a", "p"], ["dU_da"])
     fK = casadi.Function("K", [a, p], [casadi.substitute(Kr, ad, casadi.SX.zeros(na))], ["a", "p"], ["K"])
     frhs = casadi.Function("rhs", [a, ad, tau, p], [rhs], ["a", "a_dot", "u", "p"], ["rhs"])
     fH = casadi.Function("H_cc", [a, p], [H], ["a", "p"], ["H_cc"])
@@ -702,6 +778,7 @@ def nonlinear_plant_from_energies(
         stiffness_function=fK,
     )
     _check_well_posed(plant)
+    _check_rest_is_equilibrium(plant, potential_gradient)
     return plant
 
 
@@ -729,7 +806,8 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
     Raises
     ------
     FlexredTypeError, FlexredValueError
-        As ``ArmModel.from_energies``; ``parameters`` without values.
+        As ``ArmModel.from_energies``; ``parameters`` without values; ``U`` with a nonzero gradient
+        at zero deflection (gravity; the same error as :func:`nonlinear_plant_from_energies`).
     """
     import sympy as sp
 
@@ -737,6 +815,7 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
 
     if not isinstance(parameters, Mapping):
         raise FlexredTypeError(f"parameters={parameters!r} must be a mapping symbol -> value for a numeric plant")
+    _check_symbolic_rest_is_equilibrium(U, coordinates, angles)
     parts = derive_from_energies(T, U, coordinates=coordinates, angles=angles, inputs=inputs, velocities=velocities,
                                  parameters=parameters)  # fmt: skip
     T, U = sp.sympify(T), sp.sympify(U)
@@ -803,6 +882,54 @@ def _check_well_posed(plant: NonlinearPlant) -> None:
             f"the mass matrix of the retained coordinates {plant.coordinates} is not positive definite at rest "
             f"(eigenvalues {w}); declare the massless coordinates as condensed"
         )
+
+
+def _not_at_equilibrium(where: str) -> FlexredValueError:
+    """The one error of both plant builders for a potential whose gradient does not vanish at rest."""
+    return FlexredValueError(
+        f"U has a nonzero gradient at rest with zero deflection ({where}): the configurations at rest are not "
+        "equilibria (a potential such as gravity), which flexred's plants do not support yet; U must have zero "
+        "gradient at zero deflection"
+    )
+
+
+#: configurations [rad] (every angle at this value) where the gradient of U at rest is checked
+_EQUILIBRIUM_PROBES = (0.0, 0.3, 1.1, -2.0)
+
+
+def _check_rest_is_equilibrium(plant: NonlinearPlant, potential_gradient) -> None:
+    """``∂U/∂a = 0`` at rest with zero deflection, at a few configurations (numerically)."""
+    for value in _EQUILIBRIUM_PROBES:
+        angles = np.full(len(plant.angles), value)
+        a = plant.rest_state(angles)[: plant.n]
+        g = np.array(potential_gradient(a, plant.parameters)).ravel()
+        K = np.array(plant.stiffness_function(a, plant.parameters))
+        scale = 1.0 + float(np.abs(K).max(initial=0.0))
+        if not np.isfinite(g).all() or np.abs(g).max(initial=0.0) > 1e-9 * scale:
+            k = int(np.argmax(np.abs(np.nan_to_num(g, nan=np.inf))))
+            where = f"∂U/∂{plant.coordinates[k]} = {g[k]:.6g} at {dict(zip(plant.angles, angles.tolist()))} rad"
+            raise _not_at_equilibrium(where)
+
+
+def _check_symbolic_rest_is_equilibrium(U, coordinates, angles) -> None:
+    """``∂U/∂q = 0`` at zero deflection (the coordinates not in ``angles`` zero), symbolically."""
+    import sympy as sp
+
+    U = sp.sympify(U)
+    names = {str(a) for a in angles}
+
+    def is_angle(c) -> bool:  # a Symbol, or a dynamicsymbol theta(t) named by "theta" or by itself
+        return str(c) in names or (getattr(c, "args", None) and str(getattr(c, "func", "")) in names)
+
+    q = [c for c in coordinates if isinstance(c, sp.Basic)]
+    rest = {c: 0 for c in q if not is_angle(c)}
+    bad = []
+    for c in q:
+        g = sp.simplify(sp.diff(U, c).subs(rest))
+        if g != 0:
+            bad.append(f"∂U/∂{c} = {g}")
+    if bad:
+        raise _not_at_equilibrium(", ".join(bad))
 
 
 def manipulator_outputs(energies=None) -> dict:

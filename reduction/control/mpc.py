@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.models.solver_calls import solver_call
 from flexred.reduction.control.design import Controller, LQGWeights, check_sample_time, discrete_lqg_gains, signal_names
 
 __all__ = ["MPC", "design_mpc", "QP_SOLVERS"]
@@ -92,8 +93,9 @@ class MPC:
             raise NonFiniteError(f"x0 contains NaN or infinity: {x0}")
         m = self.Bd.shape[1]
         try:
-            sol = self._qp(h=self.H, g=self.F @ x0, a=np.zeros((0, self.H.shape[0])),
-                           lbx=-self.u_max, ubx=self.u_max, lba=np.zeros(0), uba=np.zeros(0))
+            with solver_call():  # a SIGINT during the solve is a KeyboardInterrupt, not a failed QP
+                sol = self._qp(h=self.H, g=self.F @ x0, a=np.zeros((0, self.H.shape[0])),
+                               lbx=-self.u_max, ubx=self.u_max, lba=np.zeros(0), uba=np.zeros(0))
         except RuntimeError as exc:
             raise FlexredValueError(
                 f"the MPC's QP ({self.solver}) failed from the state estimate x0 = {x0.tolist()}"

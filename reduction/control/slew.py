@@ -13,8 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexred.models.errors import FlexredValueError, NonFiniteError
-
-MAX_STEPS = 5000  # CVODES steps per sample before the integration counts as failed
+from flexred.models.solver_calls import solver_call
 from flexred.reduction.control.design import discretize, signal_names
 from flexred.reduction.control.mpc import MPC
 
@@ -160,12 +159,16 @@ def minimum_jerk(tau):
     return 10 * tau**3 - 15 * tau**4 + 6 * tau**5, 30 * tau**2 - 60 * tau**3 + 30 * tau**4
 
 
-def _servo_integrator(plant, servo, start_rad, target_rad, joints, ramp: float, rtol: float, atol: float):
+def _servo_integrator(plant, servo, start_rad, target_rad, joints, ramp: float, rtol: float, atol: float,
+                      max_steps: int):
     """CVODES over one sample: ``x' = f(x, v + u_servo(x, t))``, the servo continuous, ``v`` held.
 
-    The servo tracks the minimum-jerk reference from ``start_rad`` to ``target_rad`` in ``ramp`` s.
+    The servo tracks the minimum-jerk reference from ``start_rad`` to ``target_rad`` in ``ramp`` s;
+    at most ``max_steps`` CVODES steps per sample.
     """
     import casadi
+
+    from flexred.models.nonlinear import cvodes_options
 
     n = plant.n
     f = plant.ode_function
@@ -186,7 +189,7 @@ def _servo_integrator(plant, servo, start_rad, target_rad, joints, ramp: float, 
             corrections[i_in] = -servo.kp * (x[i_coord] - ref) - servo.kd * (x[n + i_coord] - dref)
         u = v + casadi.vertcat(*corrections)
     ode = h * f(x, u, plant.parameters)
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": MAX_STEPS}
+    opts = cvodes_options(rtol, atol, max_steps)
     F = casadi.integrator("slew_step", "cvodes", {"x": x, "t": t, "p": casadi.vertcat(v, h, t0), "ode": ode}, 0.0, 1.0, opts)
     torque = casadi.Function("torque", [x, v, t0, h, t], [u])
     return F, torque
@@ -239,8 +242,11 @@ def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float,
         Start or target outside the angle box; names that do not map; bad ``duration``/``dt``.
     IntegrationError
         The integrator failed (the message gives the time and the state); never a NaN trajectory.
+    KeyboardInterrupt
+        SIGINT during an integration or a QP solve (never turned into an ``IntegrationError``).
     """
     from flexred.models.errors import IntegrationError
+    from flexred.models.nonlinear import integration_failure_detail, step_budget
     from flexred.reduction.control.design import Controller, check_sample_time, discretize
 
     box = RADIAL_ANGLE_BOX if angle_box is None else angle_box
@@ -280,7 +286,8 @@ def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float,
     if not (isinstance(ramp, (int, float)) and np.isfinite(ramp) and 0 <= ramp):
         raise FlexredValueError(f"ramp must be a finite duration >= 0 [s], got ramp={ramp!r}")
     start_rad = x.copy()
-    F, torque_fn = _servo_integrator(plant, servo, start_rad, target_rad, joints, float(ramp), rtol, atol)
+    budget = step_budget(dt)
+    F, torque_fn = _servo_integrator(plant, servo, start_rad, target_rad, joints, float(ramp), rtol, atol, budget)
 
     def reference(t):
         s_t = minimum_jerk(t / ramp)[0] if ramp > 0 else 1.0
@@ -307,11 +314,12 @@ def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float,
         v = np.zeros(len(plant.inputs))
         v[out_index] = u_c
         try:
-            res = F(x0=x, p=np.r_[v, dt, k * dt])
+            with solver_call():
+                res = F(x0=x, p=np.r_[v, dt, k * dt])
             x_next = np.array(res["xf"]).ravel()
         except RuntimeError as exc:
             x_next = None
-            detail = str(exc).strip().splitlines()[-1]
+            detail = integration_failure_detail(str(exc), budget)
         if x_next is None or not np.isfinite(x_next).all():
             state = ", ".join(f"{n}={val:.6g}" for n, val in zip(plant.state_names, x))
             raise IntegrationError(

@@ -1,0 +1,189 @@
+"""Running casadi's solvers: an interrupt is never swallowed, and nothing is printed behind the caller's back.
+
+casadi runs user-interruptible work (CVODES and IDAS integrations, the QP solvers osqp and
+qpOASES) in C++. It checks for Python signals while it works, and when the Python handler raises
+``KeyboardInterrupt`` there, casadi turns it into its own failure: CVODES reports
+``rhs failed: KeyboardInterrupt ... CV_RHSFUNC_FAIL`` and the call raises a ``RuntimeError``
+(or returns a failure status) that the caller reports as a failed integration. An interrupted
+command would then exit 1 as if its work had failed, or carry on. And when a call fails, casadi
+prints the inputs of every Function on the failing call chain to the standard error (tens of
+lines of matrices), whatever the caller does with the error.
+
+:func:`solver_call` wraps every such call in flexred:
+
+* :func:`interruptible`: while the call runs, SIGINT and SIGTERM are recorded (and casadi is
+  asked to stop at its next check); when the call returns or fails, a recorded signal is
+  delivered to the handler that was installed before (``KeyboardInterrupt`` for SIGINT by
+  default; the default action of SIGTERM), so the interrupt reaches the caller as if it had
+  arrived just after the call, and the call's own failure (caused by the interrupt) is dropped;
+* :func:`captured_stderr`: file descriptor 2 is redirected to a temporary file during the call;
+  what casadi (or a solver) printed there is available as ``.text`` (the caller's exception says
+  what failed instead).
+
+Examples
+--------
+>>> import casadi
+>>> x = casadi.SX.sym("x")
+>>> F = casadi.integrator("F", "cvodes", {"x": x, "ode": -x}, 0.0, 1.0)
+>>> with solver_call():
+...     xf = float(F(x0=1.0)["xf"])
+>>> round(xf, 6)
+0.367879
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import tempfile
+import threading
+from dataclasses import dataclass
+from typing import Iterator
+
+__all__ = ["solver_call", "interruptible", "captured_stderr", "CapturedOutput", "INTERRUPT_SIGNALS"]
+
+#: The signals deferred while casadi runs (SIGTERM where the platform has it).
+INTERRUPT_SIGNALS = tuple(s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None)) if s is not None)
+
+_state = threading.local()
+
+
+def _deliver(signum: int, previous) -> None:
+    """Deliver ``signum`` to the handler ``previous`` that was installed before the call."""
+    if callable(previous):
+        previous(signum, None)  # default_int_handler raises KeyboardInterrupt; others do what they do
+    elif previous == signal.SIG_DFL:
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)  # the default action (SIGTERM: the process ends)
+    # SIG_IGN (or an unknown handler object): the signal is ignored, as it would have been
+
+
+@contextlib.contextmanager
+def interruptible() -> Iterator[None]:
+    """Run a casadi call so that a SIGINT or SIGTERM during it is delivered after it.
+
+    While the body runs, SIGINT and SIGTERM (unless ignored) are recorded and ``KeyboardInterrupt``
+    is raised in the signal check casadi performs, so the solver stops early. When the body
+    ends, a recorded signal goes to the handler installed before: ``KeyboardInterrupt`` for
+    SIGINT under Python's default handler (whatever error casadi made of the interrupt is
+    dropped), the default action for SIGTERM, or the caller's own handler. Without a recorded
+    signal the body's result or error passes through unchanged.
+
+    Outside the main thread (where Python cannot install signal handlers) and when nested, the
+    body runs as it is.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        A SIGINT arrived during the call (with Python's default SIGINT handler), or the handler
+        installed before raised it.
+    """
+    if threading.current_thread() is not threading.main_thread() or getattr(_state, "active", False):
+        yield
+        return
+    pending: list[int] = []
+
+    def record(signum, frame):  # noqa: ARG001 - signal handler signature
+        pending.append(signum)
+        raise KeyboardInterrupt  # casadi's signal check sees it and stops the solver
+
+    previous = {}
+    for signum in INTERRUPT_SIGNALS:
+        handler = signal.getsignal(signum)
+        if handler == signal.SIG_IGN:
+            continue
+        previous[signum] = signal.signal(signum, record)
+    _state.active = True
+    failure: BaseException | None = None
+    try:
+        yield
+    except BaseException as exc:  # noqa: BLE001 - re-raised below unless an interrupt caused it
+        failure = exc
+    finally:
+        _state.active = False
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    if pending:
+        signum = pending[0]
+        _deliver(signum, previous[signum])
+        raise KeyboardInterrupt  # the handler returned, but the call was stopped: it has no result
+    if failure is not None:
+        raise failure
+
+
+@dataclass
+class CapturedOutput:
+    """What was written to file descriptor 2 during a :func:`captured_stderr` block (``text``,
+    filled when the block ends)."""
+
+    text: str = ""
+
+
+@contextlib.contextmanager
+def captured_stderr() -> Iterator[CapturedOutput]:
+    """Redirect file descriptor 2 and ``sys.stderr`` (C and Python writes alike) to a temporary file
+    during the block.
+
+    Yields
+    ------
+    CapturedOutput
+        Its ``text`` holds what was written (decoded as UTF-8, undecodable bytes replaced) once
+        the block has ended. Where file descriptor 2 cannot be duplicated the block runs
+        unchanged and ``text`` stays empty.
+    """
+    captured = CapturedOutput()
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield captured
+        return
+    try:
+        with tempfile.TemporaryFile() as sink:
+            try:
+                sys.stderr.flush()
+            except (AttributeError, OSError, ValueError):
+                pass
+            os.dup2(sink.fileno(), 2)
+            python_stderr = sys.stderr  # casadi also writes through Python's sys.stderr
+            sys.stderr = open(sink.fileno(), "w", encoding="utf-8", errors="replace", closefd=False)  # noqa: SIM115
+            try:
+                yield captured
+            finally:
+                try:
+                    sys.stderr.flush()
+                    sys.stderr.close()
+                except (AttributeError, OSError, ValueError):
+                    pass
+                sys.stderr = python_stderr
+                os.dup2(saved, 2)
+                sink.seek(0)
+                captured.text = sink.read().decode("utf-8", "replace")
+    finally:
+        os.close(saved)
+
+
+@contextlib.contextmanager
+def solver_call() -> Iterator[CapturedOutput]:
+    """A casadi solver call: :func:`interruptible` around :func:`captured_stderr`.
+
+    Every call of a casadi integrator or QP solver in flexred runs inside it. A signal that
+    arrives during the call is delivered after the standard error is restored (so a handler's
+    message is seen).
+
+    Yields
+    ------
+    CapturedOutput
+        What the call printed to the standard error (see :func:`captured_stderr`).
+
+    Raises
+    ------
+    KeyboardInterrupt
+        SIGINT during the call (see :func:`interruptible`).
+    """
+    with interruptible():
+        with captured_stderr() as captured:
+            yield captured
