@@ -17,7 +17,11 @@ Cache layout (beside the built-in models' entries, same directory)::
 ``key = cache_key(arm.source_hash)`` (:func:`flexred.codegen.cache.cache_key`): the arm's own hash
 of its symbolic and numeric parts, names and units, plus the generator and casadi versions.
 An artefact is used only when its SHA-256 matches the manifest and it loads with the expected
-sizes; anything else is rebuilt.
+sizes; anything else is rebuilt. The checksums detect damage, not tampering: like the built-in
+entries (:func:`flexred.codegen.cache.check_trusted`), the ``arm-<name>`` and entry directories,
+the manifest and every artefact must belong to the current user and not be writable by group or
+others, or :class:`~flexred.models.errors.CacheError` refuses the entry; flexred creates these
+directories with mode ``0o700``.
 
 Examples
 --------
@@ -126,12 +130,19 @@ def _entry_dir(root: Path, arm, key: str) -> Path:
 
 
 def _ensure(arm, root: Path, key: str, kinds: tuple[str, ...]) -> tuple[dict, str, tuple[str, ...]]:
-    """Make the entry hold valid artefacts of ``kinds``; returns (manifest, status, rebuilt)."""
-    from .cache import atomic_write
+    """Make the entry hold valid artefacts of ``kinds``; returns (manifest, status, rebuilt).
+
+    The arm's directory, the entry directory, the manifest and every artefact read must pass
+    :func:`flexred.codegen.cache.check_trusted` (as the built-in models' entries): an entry that
+    someone else could have written is refused with :class:`CacheError`, not used nor rebuilt.
+    """
+    from .cache import atomic_write, check_trusted, make_private_dirs
     from .compiler import CompilerUnavailableError, compile_shared_library
 
     directory = _entry_dir(root, arm, key)
     manifest_path = directory / "manifest.json"
+    for trusted in (directory.parent, directory, manifest_path):
+        check_trusted(trusted)
     try:
         manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
         if manifest.get("source_hash") != arm.source_hash or manifest.get("key") != key or manifest.get("format") != _FORMAT:
@@ -152,6 +163,9 @@ def _ensure(arm, root: Path, key: str, kinds: tuple[str, ...]) -> tuple[dict, st
         record = manifest["artefacts"].get(kind)
         if record is not None:
             path = directory / record["file"]
+            if path.parent != directory:
+                raise CacheError(f"the manifest {manifest_path} names {record['file']!r}, which is not a file of its entry")
+            check_trusted(path)
             try:
                 if path.is_file() and sha256_file(path) == record["sha256"]:
                     _load_kind(kind, path, manifest)
@@ -160,7 +174,7 @@ def _ensure(arm, root: Path, key: str, kinds: tuple[str, ...]) -> tuple[dict, st
                 pass
         path = directory / f"{key}{ARM_ARTEFACTS[kind]}"
         try:
-            directory.mkdir(parents=True, exist_ok=True)
+            make_private_dirs(directory)  # 0o700, like the built-in entries
             if kind == "numpy":
                 atomic_write(path, arm_numpy_source(arm).encode("utf-8"))
             else:
@@ -321,11 +335,13 @@ def load_arm(arm, backend: str = "auto", *, cache_dir: str | os.PathLike | None 
     FlexredValueError
         Unknown backend.
     CacheError
-        The cache cannot be written; ``"casadi-c"`` without a C compiler.
+        The cache cannot be written; ``"casadi-c"`` without a C compiler; the entry (its
+        directories, manifest or artefacts) is owned by another user or writable by group or
+        others (the same checks as the built-in models' entries, docs/cache.md).
     """
     from flexred.models.arm import ArmModel
 
-    from .cache import cache_key, resolve_cache_dir
+    from .cache import cache_key, check_trusted, resolve_cache_dir
     from .compiler import find_c_compiler
     from .evaluate import check_backend
 
@@ -341,7 +357,10 @@ def load_arm(arm, backend: str = "auto", *, cache_dir: str | os.PathLike | None 
     if kind not in manifest["artefacts"]:
         raise CacheError(f"backend 'casadi-c' is unavailable for arm {arm.name!r}: no C compiler found")
     directory = _entry_dir(root, arm, key)
-    loaded = _load_kind(kind, directory / manifest["artefacts"][kind]["file"], manifest)
+    path = directory / manifest["artefacts"][kind]["file"]
+    check_trusted(directory)
+    check_trusted(path)
+    loaded = _load_kind(kind, path, manifest)
     evaluator = _numpy_evaluator(loaded) if kind == "numpy" else _casadi_evaluator(loaded)
     return GeneratedArm(arm=arm, backend=backend, cache_status=status, directory=str(directory), _evaluate=evaluator)
 
