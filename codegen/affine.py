@@ -34,7 +34,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError
 
 __all__ = ["TrigBasis", "AffineModel", "affine_decomposition", "affine_from_terms", "constant_term", "RECONSTRUCTION_RTOL"]
 
@@ -118,9 +118,9 @@ class TrigBasis:
                 f"theta has shape {arr.shape}; expected (N, {na}) or ({na},) with the angles "
                 f"{list(self.angle_names)} in radians"
             )
-        if not np.all(np.isfinite(arr)):
-            raise NonFiniteError(f"theta contains non-finite values: {arr[~np.isfinite(arr)][:3]}")
-        return arr
+        from flexred.models.angles import finite_angles
+
+        return finite_angles(arr, "theta", "rad")  # NaN, inf: NonFiniteError
 
     def denominators(self, theta) -> np.ndarray:
         """Values of the denominators ``d_j(θ)``, shape (N, n_d)."""

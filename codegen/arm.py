@@ -244,16 +244,13 @@ class GeneratedArm:
 
     def evaluate_batch(self, theta_rad, params=None) -> dict[str, np.ndarray]:
         """``{"M", "K", "C"[, "D"]}`` at N configurations ``theta_rad`` (N, n_angles) [rad]."""
-        try:
-            theta = np.ascontiguousarray(np.asarray(theta_rad, dtype=float))
-        except (TypeError, ValueError):
-            raise FlexredTypeError(f"theta_rad = {theta_rad!r} is not numeric (N, {len(self.angle_names)}) [rad]") from None
+        from flexred.models.angles import finite_angles
+
+        theta = np.ascontiguousarray(finite_angles(theta_rad, "theta_rad", "rad"))  # numbers, finite
         if theta.ndim != 2 or theta.shape[1] != len(self.angle_names) or theta.shape[0] < 1:
             raise DimensionError(
                 f"theta_rad has shape {theta.shape}; (N, {len(self.angle_names)}) angles {list(self.angle_names)} [rad] are required"
             )
-        if not np.isfinite(theta).all():
-            raise NonFiniteError("theta_rad has NaN or infinite values; finite angles [rad] are required")
         p = self.arm.parameter_vector(params)
         values = self._evaluate(theta, p)
         if not np.isfinite(values).all():

@@ -25,6 +25,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from flexred.models.angles import finite_angles
 from flexred.models.errors import (
     DimensionError,
     FlexredTypeError,
@@ -187,10 +188,7 @@ def validate_angles(angles, *, batch: bool = True) -> np.ndarray:
         not batch and array.shape != (3,)
     ):
         raise DimensionError(f"angles has shape {array.shape}; expected {expected} (θ1, θ2, θ3 in radians)")
-    if not np.all(np.isfinite(array)):
-        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(array))[0])
-        raise NonFiniteError(f"angles{list(bad)} = {array[bad]}; all angles must be finite [rad]")
-    return np.ascontiguousarray(array)
+    return np.ascontiguousarray(finite_angles(array, "angles", "rad"))  # NaN, inf: NonFiniteError
 
 
 #: a positional configuration with an angle beyond this [rad] is refused as probably degrees
@@ -524,7 +522,7 @@ class GeneratedModel:
         """
         from flexred.models.second_order import SecondOrderModel
 
-        M, K = self.M_K(one_configuration(angles, theta_rad, theta_deg), params)
+        M, K = self.M_K(theta_rad=one_configuration(angles, theta_rad, theta_deg), params=params)  # radians now
         return SecondOrderModel(  # checks symmetry and definiteness itself
             M=M,
             K=K,

@@ -45,9 +45,10 @@ from types import MappingProxyType
 import numpy as np
 import sympy as sp
 
+from flexred.models.angles import finite_angles
 from flexred.models.arm_spec import ArmUnits, Damping, angle_values, damping_spec, parameter_values, units_spec
 from flexred.models.arm_terms import AffineMatrix, affine_matrix
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError
+from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = ["ArmModel", "ARM_VERSION", "Damping", "ArmUnits"]
 
@@ -206,6 +207,10 @@ class ArmModel:
             Non-symmetric or indefinite ``M``, ``K`` with negative eigenvalues, symbols that
             are neither angles nor parameters, affine terms of mismatched shapes (each message
             names the argument), a negative damping ratio.
+        NonFiniteError
+            NaN or infinity in ``B`` or in any numeric or symbolic entry of ``M``, ``K``, ``D``,
+            ``C``, ``C_velocity``, ``C_acceleration`` (``sympy.nan``, ``oo``, ``zoo``), or in the
+            damping.
         """
         Ma = affine_matrix(M, "M")
         n = Ma.shape[0]
@@ -221,6 +226,9 @@ class ArmModel:
             Barr = Barr[:, None]
         if Barr.ndim != 2 or Barr.shape[0] != n or Barr.shape[1] == 0:
             raise DimensionError(f"B has shape {Barr.shape}; ({n}, m) with m >= 1 is required")
+        if not np.isfinite(Barr).all():
+            where = tuple(int(i) for i in np.argwhere(~np.isfinite(Barr))[0])
+            raise NonFiniteError(f"B{list(where)} = {Barr[where]}: B has NaN or infinite entries; finite numbers are required")
         Barr.setflags(write=False)
         Ca = affine_matrix(C, "C")
         if Ca.shape[1] != n:
@@ -433,7 +441,7 @@ class ArmModel:
         dict
             ``{"M": (N, n, n), "K": ..., "C": (N, p, n), ["D": ...]}``.
         """
-        theta = np.atleast_2d(np.asarray(theta_rad, dtype=float))
+        theta = np.atleast_2d(finite_angles(theta_rad, "theta_rad", "rad"))
         if theta.ndim != 2 or theta.shape[1] != len(self.angles):
             raise DimensionError(f"theta_rad has shape {theta.shape}; (N, {len(self.angles)}) angles [rad] are required")
         p = self.parameter_vector(params)

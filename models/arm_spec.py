@@ -18,6 +18,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from flexred.models.angles import finite_angles
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, ParameterError
 
 __all__ = ["ArmUnits", "Damping", "damping_spec", "angle_values", "parameter_values", "units_spec"]
@@ -226,8 +227,7 @@ def angle_values(angle_names: Sequence[str], theta_rad=None, theta_deg=None, *, 
         raise FlexredTypeError(f"{label} = {value!r} must be numbers (a sequence in the order {names} or a mapping)") from None
     if arr.shape != (len(names),):
         raise DimensionError(f"{label} has {arr.size} values; {len(names)} are required, in the order {names}")
-    if not np.isfinite(arr).all():
-        raise FlexredValueError(f"{label} = {arr.tolist()} has NaN or infinite values; finite angles are required")
+    arr = finite_angles(arr, label, "deg" if theta_deg is not None else "rad")  # NaN, inf: NonFiniteError
     return np.deg2rad(arr) if theta_deg is not None else arr
 
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError
+from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = ["AffineMatrix", "affine_matrix", "is_affine_terms"]
 
@@ -131,8 +131,19 @@ def _numeric(value, label: str) -> np.ndarray:
     if array.ndim != 2:
         raise DimensionError(f"{label} must be a 2-D matrix, got shape {array.shape}")
     if not np.isfinite(array).all():
-        raise FlexredValueError(f"{label} has NaN or infinite entries; finite numbers are required")
+        where = tuple(int(i) for i in np.argwhere(~np.isfinite(array))[0])
+        raise NonFiniteError(f"{label}{list(where)} = {array[where]}: {label} has NaN or infinite entries; finite numbers are required")
     return _readonly(array)
+
+
+_NON_FINITE = (sp.nan, sp.zoo, sp.oo, -sp.oo)
+
+
+def _check_finite_expr(expr: sp.Expr, label: str) -> sp.Expr:
+    """Refuse a symbolic entry that is or contains NaN or infinity (``nan``, ``oo``, ``zoo``, a float NaN)."""
+    if expr.has(*_NON_FINITE) or any(isinstance(a, sp.Float) and not np.isfinite(float(a)) for a in expr.atoms(sp.Float)):
+        raise NonFiniteError(f"{label} = {expr} contains NaN or infinity; finite expressions are required")
+    return expr
 
 
 def affine_matrix(value, label: str, shape: tuple[int, int] | None = None) -> AffineMatrix:
@@ -151,6 +162,8 @@ def affine_matrix(value, label: str, shape: tuple[int, int] | None = None) -> Af
     ------
     DimensionError
         Terms of mismatched shapes (the message names the term), or not ``shape``.
+    NonFiniteError
+        NaN or infinity in a numeric matrix, a symbolic entry or a coefficient.
 
     Notes
     -----
@@ -167,6 +180,9 @@ def affine_matrix(value, label: str, shape: tuple[int, int] | None = None) -> Af
         bad = [x for x in value if not isinstance(x, sp.Expr)]
         if bad:
             raise FlexredTypeError(f"{label} has entries that are not scalar expressions: {bad[:3]}")
+        cols = value.shape[1]
+        for k, x in enumerate(value):
+            _check_finite_expr(x, f"{label}[{k // cols}, {k % cols}]")
         result = AffineMatrix(tuple(value.shape), sp.ImmutableMatrix(value), ())
     elif is_affine_terms(value):
         terms = []
@@ -180,7 +196,7 @@ def affine_matrix(value, label: str, shape: tuple[int, int] | None = None) -> Af
                     f"{label}: affine term {k} has a matrix of shape {arr.shape}, term 0 has {first}; "
                     "all terms (f_k, {label}_k) of one matrix must have the same shape"
                 )
-            terms.append((_scalar(f, f"{label} term {k} coefficient"), arr))
+            terms.append((_check_finite_expr(_scalar(f, f"{label} term {k} coefficient"), f"{label} term {k} coefficient"), arr))
         result = AffineMatrix(first, None, tuple(terms))
     else:
         arr = _numeric(value, label)

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import numbers
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from flexred.models.angles import finite_angles
 from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = ["AngleAxis", "parse_axis", "SweepSpec"]
@@ -45,8 +45,7 @@ def _check_degrees(values: np.ndarray, name: str) -> np.ndarray:
         raise FlexredValueError(f"{name} must be a 1-D sequence of angles [deg], got shape {values.shape}")
     if values.size == 0:
         raise FlexredValueError(f"{name} is empty; give at least one angle [deg] (e.g. '0:90:19' or '30')")
-    if not np.all(np.isfinite(values)):
-        raise NonFiniteError(f"{name} = {values.tolist()} contains NaN or infinity; angles must be finite [deg]")
+    values = finite_angles(values, name, "deg")  # NaN, inf: NonFiniteError
     if values.size > 1 and not np.all(np.diff(values) > 0):
         raise FlexredValueError(f"{name} = {values.tolist()} must be strictly increasing (no repeated angles)")
     values = np.array(values, dtype=float)
@@ -99,8 +98,10 @@ def parse_axis(value: Any, name: str) -> AngleAxis:
             count = int(parts[2])
         except ValueError:
             raise FlexredValueError(f"{name} = {value!r}: COUNT must be an integer >= 1, got {parts[2]!r}") from None
-        if not (math.isfinite(start) and math.isfinite(stop)):
-            raise NonFiniteError(f"{name} = {value!r}: START and STOP must be finite, got {start} and {stop}")
+        try:
+            finite_angles([start, stop], name, "deg")
+        except NonFiniteError:
+            raise NonFiniteError(f"{name} = {value!r}: START and STOP must be finite angles [deg], got {start} and {stop}") from None
         if count < 1:
             raise FlexredValueError(f"{name} = {value!r}: COUNT must be >= 1, got {count}")
         if stop < start:

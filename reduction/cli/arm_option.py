@@ -60,7 +60,21 @@ def load_arm_reference(text: str):
 
 
 def parse_angles(items: list[str] | None, option: str = "--angle") -> dict[str, str]:
-    """``["q2=0:90:10", ...]`` -> ``{"q2": "0:90:10"}`` (values checked later, with the model)."""
+    """``["q2=0:90:10", ...]`` -> ``{"q2": "0:90:10"}``.
+
+    Each value is checked at once, in the command line's terms: a grid ``START:STOP:COUNT``
+    (:func:`flexred.reduction.sweep_grid.parse_axis`) or one angle, in degrees, finite (the
+    names are checked later, with the model).
+
+    Raises
+    ------
+    FlexredValueError
+        Not ``NAME=VALUE``, a name given twice, a malformed grid, NaN or infinity (the message
+        names ``option`` and the angle).
+    """
+    from flexred.reduction.cli._options import angle_degrees
+    from flexred.reduction.sweep_grid import parse_axis
+
     out: dict[str, str] = {}
     for item in items or []:
         name, sep, value = item.partition("=")
@@ -69,5 +83,10 @@ def parse_angles(items: list[str] | None, option: str = "--angle") -> dict[str, 
             raise FlexredValueError(f"{option} {item!r} must have the form NAME=START:STOP:COUNT (degrees) or NAME=ANGLE")
         if name in out:
             raise FlexredValueError(f"{option}: the angle {name!r} is given twice")
-        out[name] = value.strip()
+        value = value.strip()
+        if ":" in value:
+            parse_axis(value, f"{option} {name}")
+        else:
+            angle_degrees(value, f"{option} {name}")
+        out[name] = value
     return out

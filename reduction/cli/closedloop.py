@@ -38,7 +38,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--servo", default=None, metavar="KP,KD",
                         help="close the collocated joint servo u = v - KP q_j - KD q_j' first (the margin; e.g. 1,3; default none)")
     parser.add_argument("--sensors", default="theta2,theta3", help="measured outputs, comma separated (default theta2,theta3)")
-    parser.add_argument("--angle", default="theta3=0:180:19", metavar="NAME=START:STOP:COUNT", help="swept angle [deg] (default theta3=0:180:19)")
+    parser.add_argument("--angle", action="append", default=None, metavar="NAME=START:STOP:COUNT",
+                        help="swept angle [deg] (once; default theta3=0:180:19)")
     parser.add_argument("--fixed", default="0,60,60", metavar="T1,T2,T3", help="angles not swept [deg] (default 0,60,60)")
     parser.add_argument("--slew", default=None, metavar="START:TARGET",
                         help="slew of the nonlinear plant along the swept angle [deg] (default: a 90-degree slew inside the grid, e.g. 30:120 for theta3=0:180)")
@@ -77,6 +78,85 @@ def _check_outputs(paths, overwrite: bool) -> None:
             raise FlexredValueError(f"{path} exists; not overwritten ({why})")
 
 
+DEFAULT_ANGLE = "theta3=0:180:19"
+
+
+def _checked_options(args: argparse.Namespace):
+    """Every option checked before any work, in the command line's terms: ``(axis, values, fixed, servo)``.
+
+    Raises
+    ------
+    FlexredValueError
+        A repeated ``--angle``, a malformed or non-finite angle, grid, ``--fixed`` or ``--slew``;
+        ``--dt`` (used by every design: the slew runs the controller sampled at it), ``--u-max``,
+        ``--slew-duration`` not finite and > 0; ``--order``, ``--horizon`` < 1; ``--alpha``,
+        ``--slew-ramp`` negative or not finite; ``--shift`` not finite and > 0; a bad ``--servo``.
+    """
+    from flexred.reduction.cli._options import (angle_degrees, angle_list, finite_number, integer_at_least,
+                                                nonnegative_number, one_option, positive_number)
+    from flexred.reduction.cli.arm_option import parse_angles
+    from flexred.reduction.control.design import JointServo
+
+    angle = one_option(args.angle, "--angle", DEFAULT_ANGLE)
+    if "=" not in angle:
+        raise FlexredValueError(f"--angle must be NAME=START:STOP:COUNT, got {angle!r}")
+    ((axis, values),) = parse_angles([angle]).items()  # the grid checked: form, finite, increasing
+    names = ("theta1", "theta2", "theta3")
+    if axis not in names:
+        raise FlexredValueError(f"--angle {angle!r}: the swept angle must be one of {', '.join(names)}")
+    fixed = angle_list(args.fixed, "--fixed", 3, names)
+    if not args.no_slew:
+        _check_slew(args.slew, axis, values)
+    positive_number(args.dt, "--dt", "a sample time [s]")
+    integer_at_least(args.order, "--order", 1, "a reduced order")
+    integer_at_least(args.horizon, "--horizon", 1, "an MPC horizon [samples]")
+    positive_number(args.u_max, "--u-max", "a torque bound")
+    positive_number(args.shift, "--shift", "a shift [1/s]")
+    nonnegative_number(args.alpha, "--alpha", "a margin [1/s]")
+    nonnegative_number(args.slew_ramp, "--slew-ramp", "a ramp duration [s]")
+    positive_number(args.slew_duration, "--slew-duration", "a simulated time [s]")
+    if not [s for s in args.sensors.split(",") if s.strip()]:
+        raise FlexredValueError(f"--sensors {args.sensors!r} names no output; give e.g. theta2,theta3")
+    servo = None
+    if args.servo is not None:
+        parts = args.servo.split(",")
+        if len(parts) != 2:
+            raise FlexredValueError(f"--servo must be KP,KD (two numbers), got {args.servo!r}")
+        kp = nonnegative_number(parts[0], "--servo KP", "a gain")
+        kd = positive_number(parts[1], "--servo KD", "a rate gain (the rate loop damps the flexible modes)")
+        servo = JointServo(kp, kd)
+    return axis, values, fixed, servo
+
+
+def _check_slew(slew: str | None, axis: str, values: str) -> None:
+    """``--slew START:TARGET`` (or the default 90-degree slew) inside the grid and the model's angle box."""
+    from flexred.reduction.cli._options import angle_degrees
+    from flexred.reduction.control.slew import RADIAL_ANGLE_BOX
+    from flexred.reduction.sweep_grid import parse_axis
+
+    grid = parse_axis(values, f"--angle {axis}").degrees
+    lo, hi = float(grid.min()), float(grid.max())
+    box_lo, box_hi = RADIAL_ANGLE_BOX.get(axis, (-math.inf, math.inf))
+    allowed = (max(lo, box_lo), min(hi, box_hi))
+    if slew is None:
+        if hi - lo < 90:
+            raise FlexredValueError(f"the grid {axis}={lo:g}..{hi:g} deg is shorter than a 90-degree slew; give --slew START:TARGET")
+        start = lo + (hi - lo - 90) / 2
+        points, what = (start, start + 90), f"the default slew {start:g}:{start + 90:g} (the middle of the grid)"
+    else:
+        parts = slew.split(":")
+        if len(parts) != 2:
+            raise FlexredValueError(f"--slew must be START:TARGET [deg], got {slew!r}")
+        points = tuple(angle_degrees(text, f"--slew {label}") for label, text in zip(("START", "TARGET"), parts))
+        what = f"--slew {slew}"
+    if not all(allowed[0] - 1e-9 <= v <= allowed[1] + 1e-9 for v in points):
+        raise FlexredValueError(
+            f"{what} [deg] leaves {allowed[0]:g}..{allowed[1]:g} deg, where {axis} must stay (the grid --angle and "
+            f"the model's angle box {box_lo:g}..{box_hi:g} deg, where the controllers are checked); give --slew "
+            "START:TARGET inside it, or --no-slew"
+        )
+
+
 def _slew(args, grid, axis: str, fixed: list[float], servo):
     """The nonlinear slew of the JSON (controller designed at the target on the reduced model)."""
     import numpy as np
@@ -108,7 +188,7 @@ def _slew(args, grid, axis: str, fixed: list[float], servo):
     for name, (a, b) in RADIAL_ANGLE_BOX.items():  # and inside the model's box
         box[name] = (max(box[name][0], a), min(box[name][1], b)) if name == axis else box[name]
     generated = codegen.load(args.model)
-    model = generated.second_order(np.radians(target_deg), _default_parameters(generated))
+    model = generated.second_order(theta_rad=np.radians(target_deg), params=_default_parameters(generated))
     if servo is not None:
         model = servoed(model, servo)
     shift = grid.weights.alpha if grid.method == "lqg_bt" else args.shift
@@ -177,29 +257,14 @@ def plot(grid, path: Path, slew=None) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flexred.reduction.control.design import JointServo, LQGWeights
+    from flexred.reduction.control.design import LQGWeights
     from flexred.reduction.control.grid import closed_loop_grid
     from flexred.reduction.control.store import controllers_dataset
 
     json_path = Path(args.json)
     nc_path = json_path.with_suffix(".nc")
     png_path = json_path.with_suffix(".png")
-    if "=" not in args.angle:
-        raise FlexredValueError(f"--angle must be NAME=START:STOP:COUNT, got {args.angle!r}")
-    axis, values = args.angle.split("=", 1)
-    try:
-        fixed = [float(v) for v in args.fixed.split(",")]
-    except ValueError:
-        raise FlexredValueError(f"--fixed must be three angles T1,T2,T3 [deg], got {args.fixed!r}") from None
-    if len(fixed) != 3:
-        raise FlexredValueError(f"--fixed must be three angles T1,T2,T3 [deg], got {args.fixed!r}")
-    servo = None
-    if args.servo is not None:
-        try:
-            kp, kd = (float(v) for v in args.servo.split(","))
-        except ValueError:
-            raise FlexredValueError(f"--servo must be KP,KD (two numbers), got {args.servo!r}") from None
-        servo = JointServo(kp, kd)
+    axis, values, fixed, servo = _checked_options(args)
     _check_outputs((json_path, nc_path, png_path), args.overwrite)
     weights = LQGWeights(sensors=tuple(s.strip() for s in args.sensors.split(",") if s.strip()), alpha=args.alpha)
     grid = closed_loop_grid(args.model, axis.strip(), values, fixed, args.method, args.order, args.shift,

@@ -81,19 +81,39 @@ def _record_outputs(directory: Path) -> None:
             record_written(directory / n)
 
 
-def _fixed(items) -> dict[str, float]:
+def _fixed(items, box_names=()) -> dict[str, float]:
+    """``--fix NAME=DEG`` (repeatable) -> ``{name: radians}``: each angle finite, given once, not in the box."""
     import numpy as np
+
+    from flexred.reduction.cli._options import angle_degrees
 
     out = {}
     for item in items or []:
         name, sep, text = item.partition("=")
-        try:
-            out[name.strip()] = float(np.radians(float(text)))
-        except ValueError:
-            raise FlexredValueError(f"--fix {item!r} must have the form NAME=DEG") from None
-        if not sep or not name.strip():
+        name = name.strip()
+        if not sep or not name:
             raise FlexredValueError(f"--fix {item!r} must have the form NAME=DEG")
+        if name in out:
+            raise FlexredValueError(f"--fix: the angle {name!r} is given twice")
+        if name in box_names:
+            raise FlexredValueError(f"--fix {item!r}: {name} is an angle of the box (--angle); fix only other angles")
+        out[name] = float(np.radians(angle_degrees(text.strip(), f"--fix {name}")))
     return out
+
+
+def _check_options(args: argparse.Namespace) -> None:
+    """The numeric options, before any work (the export's sample time used to be checked after the build)."""
+    from flexred.reduction.cli._options import integer_at_least, positive_number
+
+    if args.order is not None:
+        integer_at_least(args.order, "--order", 2, "a number of first-order states")
+    if args.tol is not None:
+        positive_number(args.tol, "--tol", "a relative error tolerance")
+    integer_at_least(args.elements, "--elements", 1, "a number of finite elements per link")
+    positive_number(args.shift, "--shift", "a shift")
+    positive_number(args.sample_time, "--sample-time", "a sample time")
+    integer_at_least(args.n_validation, "--n-validation", 1, "a number of validation configurations")
+    positive_number(args.horizon, "--horizon", "a horizon")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -105,6 +125,8 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     spec = parse_angle_spec(args.angle)
+    _check_options(args)
+    fixed = _fixed(args.fix, tuple(spec))
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise FlexredValueError(f"--out {str(out)!r} exists and is not a directory")
@@ -112,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
     _check_outputs(out)
     box = AngleBox.from_degrees(spec)
     params = {"n_elements": args.elements} if args.model == "fe_arm" else DEFAULT_NORMALIZED
-    model = model_for_box(args.model, box, params, fixed=_fixed(args.fix))
+    model = model_for_box(args.model, box, params, fixed=fixed)
     log = None if args.quiet else print
     built = build_parametric(model, box, order=args.order, tol=args.tol, shift=args.shift, method=args.method,
                              n_validation=args.n_validation, horizon=args.horizon, progress=log)

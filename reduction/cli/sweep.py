@@ -240,6 +240,17 @@ def _arm_sweep_arguments(args, overrides):
     return arm, grid, fixed, (overrides or None)
 
 
+def _check_angle_options(args: argparse.Namespace) -> None:
+    """``--theta1``, ``--theta2``, ``--theta3`` checked in the command line's terms (finite degrees,
+    well-formed grids) before any work; ``--angle`` is checked by :func:`parse_angles`."""
+    from flexred.reduction.cli._options import angle_degrees
+    from flexred.reduction.sweep_grid import parse_axis
+
+    angle_degrees(args.theta1, "--theta1")
+    for option in ("theta2", "theta3"):
+        parse_axis(getattr(args, option), f"--{option}")
+
+
 def run(args: argparse.Namespace) -> int:
     import signal
     import threading
@@ -251,6 +262,7 @@ def run(args: argparse.Namespace) -> int:
     from flexred.reduction.cli.arm_option import is_arm_reference, parse_angles
 
     overrides = _parameter_assignments(args.param)
+    _check_angle_options(args)
     if is_arm_reference(args.model):
         model, grid, fixed, params = _arm_sweep_arguments(args, overrides)
         name = model.name

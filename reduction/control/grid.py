@@ -267,7 +267,7 @@ def closed_loop_grid(model: str = "radial", axis: str = "theta3", values="0:180:
     for value in grid:
         angles = np.array(fixed_deg, dtype=float)
         angles[names.index(axis)] = value
-        full_model = generated.second_order(np.radians(angles), params)
+        full_model = generated.second_order(theta_rad=np.radians(angles), params=params)  # the unit is known
         if servo is not None:
             full_model = servoed(full_model, servo)
         full = full_model.to_statespace()

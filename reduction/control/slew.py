@@ -249,9 +249,11 @@ def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float,
     from flexred.models.nonlinear import integration_failure_detail, step_budget
     from flexred.reduction.control.design import Controller, check_sample_time, discretize
 
+    from flexred.models.angles import finite_angles
+
     box = RADIAL_ANGLE_BOX if angle_box is None else angle_box
-    start = np.asarray(start_deg, dtype=float).reshape(-1)
-    target = np.asarray(target_deg, dtype=float).reshape(-1)
+    start = finite_angles(start_deg, "start_deg", "deg").reshape(-1)
+    target = finite_angles(target_deg, "target_deg", "deg").reshape(-1)
     if start.shape != (3,) or target.shape != (3,):
         raise FlexredValueError(f"start_deg and target_deg must be 3 angles [deg], got {start_deg!r}, {target_deg!r}")
     _check_box(start, box, "start_deg")

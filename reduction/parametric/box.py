@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexred.models.angles import finite_angles
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = ["AngleBox", "ExtrapolationWarning", "parse_angle_spec", "BOX_ATOL"]
@@ -53,8 +54,10 @@ class AngleBox:
         if not (len(lower) == len(upper) == len(counts) == k):
             raise DimensionError(f"angle box: {k} names but {len(lower)} lower, {len(upper)} upper, {len(counts)} counts")
         for n, lo, hi, c in zip(names, lower, upper, counts):
-            if not (np.isfinite(lo) and np.isfinite(hi)):
-                raise NonFiniteError(f"angle {n}: bounds {lo}, {hi} must be finite [rad]")
+            try:
+                finite_angles([lo, hi], f"angle {n}", "rad")
+            except NonFiniteError:
+                raise NonFiniteError(f"angle {n}: bounds {lo}, {hi} must be finite [rad]") from None
             if c < 1:
                 raise FlexredValueError(f"angle {n}: COUNT = {c}; at least 1 grid point is needed")
             if hi < lo or (hi == lo and c != 1) or (hi > lo and c < 2):
@@ -91,6 +94,7 @@ class AngleBox:
 
     def check(self, theta: np.ndarray, extrapolate: bool) -> None:
         """Refuse (``FlexredValueError``) or warn (:class:`ExtrapolationWarning`) for θ outside the box."""
+        theta = finite_angles(theta, "theta", "rad")  # NaN compares False: it would pass as inside
         lo, hi = np.array(self.lower), np.array(self.upper)
         outside = (theta < lo - BOX_ATOL) | (theta > hi + BOX_ATOL)
         if outside.any():
@@ -121,6 +125,8 @@ def parse_angle_spec(items) -> dict[str, tuple[float, float, int]]:
     ------
     FlexredValueError
         Not of the form ``NAME=START:STOP:COUNT``, non-numeric parts, a repeated name.
+    NonFiniteError
+        NaN or infinite START or STOP.
     """
     out: dict[str, tuple[float, float, int]] = {}
     for item in items or []:
@@ -133,6 +139,10 @@ def parse_angle_spec(items) -> dict[str, tuple[float, float, int]]:
         except ValueError:
             raise FlexredValueError(f"--angle {item!r}: START, STOP must be numbers and COUNT an integer") from None
         name = name.strip()
+        try:
+            finite_angles([start, stop], "--angle", "deg")
+        except NonFiniteError:
+            raise NonFiniteError(f"--angle {item!r}: START and STOP must be finite angles [deg], got {start} and {stop}") from None
         if name in out:
             raise FlexredValueError(f"--angle {item!r}: angle {name!r} given twice")
         out[name] = (start, stop, count)
