@@ -48,7 +48,8 @@ def _refused(argv, capsys, *options):
     assert len(lines) == 1 and "Traceback" not in err, err
     for option in options:
         assert option in err, (option, err)
-    for keyword in ("theta_deg", "theta_rad", "fixed_deg", "dt=", "n_validation"):
+    for keyword in ("theta_deg", "theta_rad", "fixed_deg", "dt=", "n_validation", "n_time", "max_workers", "shift=",
+                    "horizon=", "tol="):
         assert keyword not in err, (keyword, err)
     return err
 
@@ -200,3 +201,20 @@ def test_cli_angle_errors_name_the_option_not_the_python_keyword(no_work, capsys
 def test_docstring_examples_run(module):
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.failed == 0 and result.attempted > 0
+
+
+@pytest.mark.parametrize("extra, option", [
+    (["--shift", "0"], "--shift"),
+    (["--shift", "nan"], "--shift"),
+    (["--horizon", "inf"], "--horizon"),
+    (["--n-time", "1"], "--n-time"),
+    (["--workers", "0"], "--workers"),
+    (["--tol", "-1"], "--tol"),
+    (["--param", "m=nan"], "--param"),
+    (["--param", "m=1", "--param", "m=2"], "--param"),
+])
+def test_sweep_options_are_refused_in_the_command_lines_terms(no_work, capsys, tmp_path, extra, option):
+    """Issue 14 4.5: the sweep's own checks named its Python arguments (``n_time must be ...``,
+    ``max_workers``); the command line now checks its options first."""
+    _refused(["sweep", "--no-plot", "--quiet", "--out", str(tmp_path / "s.nc"), *extra], capsys, option)
+    assert not list(tmp_path.iterdir())

@@ -14,6 +14,7 @@ Examples
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -28,10 +29,14 @@ def _parameter_assignments(items: list[str] | None) -> dict[str, float]:
         name, sep, text = item.partition("=")
         if not sep or not name:
             raise FlexredValueError(f"--param {item!r} must have the form NAME=VALUE")
+        if name.strip() in values:
+            raise FlexredValueError(f"--param: {name.strip()!r} is given twice")
         try:
             values[name.strip()] = float(text)
         except ValueError:
             raise FlexredValueError(f"--param {item!r}: VALUE must be a number, got {text!r}") from None
+        if not math.isfinite(values[name.strip()]):
+            raise FlexredValueError(f"--param {item!r}: VALUE must be a finite number")
     return values
 
 
@@ -251,6 +256,24 @@ def _check_angle_options(args: argparse.Namespace) -> None:
         parse_axis(getattr(args, option), f"--{option}")
 
 
+def _check_numeric_options(args: argparse.Namespace) -> None:
+    """The numeric options in the command line's terms, before any work (the sweep's own checks
+    name its Python arguments: ``n_time``, ``max_workers``)."""
+    from flexred.reduction.cli._options import integer_at_least, positive_number
+
+    if args.order is not None:
+        integer_at_least(args.order, "--order", 1, "a reduced order")
+    if args.tol is not None:
+        positive_number(args.tol, "--tol", "a bound tolerance")
+    positive_number(args.shift, "--shift", "a shift [1/time unit]")
+    if not args.no_step_error:
+        positive_number(args.horizon, "--horizon", "a step-response horizon")
+    integer_at_least(args.n_time, "--n-time", 2, "a number of samples")
+    if args.workers is not None:
+        integer_at_least(args.workers, "--workers", 1, "a number of worker processes")
+    integer_at_least(args.chunk_size, "--chunk-size", 1, "a chunk size")
+
+
 def run(args: argparse.Namespace) -> int:
     import signal
     import threading
@@ -263,6 +286,7 @@ def run(args: argparse.Namespace) -> int:
 
     overrides = _parameter_assignments(args.param)
     _check_angle_options(args)
+    _check_numeric_options(args)
     if is_arm_reference(args.model):
         model, grid, fixed, params = _arm_sweep_arguments(args, overrides)
         name = model.name
