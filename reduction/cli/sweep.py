@@ -36,7 +36,7 @@ def _parameter_assignments(items: list[str] | None) -> dict[str, float]:
         except ValueError:
             raise FlexredValueError(f"--param {item!r}: VALUE must be a number, got {text!r}") from None
         if not math.isfinite(values[name.strip()]):
-            raise FlexredValueError(f"--param {item!r}: VALUE must be a finite number")
+            raise FlexredValueError(f"--param {item!r}: VALUE is non-finite; a finite number is required")
     return values
 
 
