@@ -35,6 +35,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 import scipy.linalg
 
+from flexred.models.angles import finite_angle, finite_angles
 from flexred.models.errors import FlexredTypeError, FlexredValueError
 
 __all__ = ["SlewValidity", "slew_validity", "rigid_slew_torques", "quintic", "DEFAULT_BOX_DEG", "plot_slew_validity",
@@ -262,14 +263,14 @@ def slew_validity(
     names = ("theta1", "theta2", "theta3")
     if joint not in names:
         raise FlexredValueError(f"joint={joint!r} is not allowed; use one of {names}")
-    start_deg, stop_deg = _finite_real(start_deg, "start_deg"), _finite_real(stop_deg, "stop_deg")
+    start_deg, stop_deg = finite_angle(start_deg, "start_deg", "deg"), finite_angle(stop_deg, "stop_deg", "deg")
     dt = _finite_real(dt, "dt")
     if dt <= 0:
         raise FlexredValueError(f"dt={dt!r} is not allowed; a sample time > 0 is required")
     settle = _finite_real(settle, "settle")
     if settle < 0:
         raise FlexredValueError(f"settle={settle!r} is not allowed; a time >= 0 is required")
-    base = [_finite_real(v, f"base_deg[{i}]") for i, v in enumerate(base_deg)]
+    base = finite_angles(base_deg, "base_deg", "deg").reshape(-1).tolist()
     if len(base) != 3:
         raise FlexredValueError(f"base_deg={base_deg!r} must have 3 entries (θ1, θ2, θ3 [deg])")
     durations = [_finite_real(d, "durations[]") for d in durations]

@@ -146,6 +146,10 @@ def test_nan_angles_are_refused_by_the_python_api():
         AngleBox(("theta3",), (0.0,), (1.0,), (3,)).check(np.array([[np.nan]]), extrapolate=False)
     with pytest.raises(NonFiniteError, match="start_deg"):  # was "outside the model's angle box"
         nonlinear_slew(None, None, start_deg=[0.0, 60.0, np.nan], target_deg=[0.0, 60.0, 120.0], duration=1.0)
+    from flexred.models.nonlinear_slews import slew_validity
+
+    with pytest.raises(NonFiniteError, match=r"base_deg\[1\] = nan"):
+        slew_validity(object(), base_deg=(0.0, np.nan, 30.0))
 
 
 # ------------------------------------------------------------------------- 4.4 closedloop
