@@ -222,3 +222,26 @@ def test_sweep_options_are_refused_in_the_command_lines_terms(no_work, capsys, t
     ``max_workers``); the command line now checks its options first."""
     _refused(["sweep", "--no-plot", "--quiet", "--out", str(tmp_path / "s.nc"), *extra], capsys, option)
     assert not list(tmp_path.iterdir())
+
+
+ARM_FILE = '''
+import numpy as np, sympy as sp
+from flexred.models.arm import ArmModel
+q = sp.Symbol("q", real=True)
+arm = ArmModel.from_matrices(sp.Matrix([[2 + sp.cos(q), 0], [0, 1]]), np.diag([0.0, 4.0]), [[1.0], [0.0]],
+                             [[1.0, 1.0]], angles=[q], name="bad_input_arm")
+'''
+
+
+@pytest.mark.parametrize("command", ["compare", "sweep"])
+def test_nan_angles_of_a_user_arm_are_refused_by_the_command_line(monkeypatch, capsys, tmp_path, command):
+    import flexred.reduction.compare as compare
+
+    monkeypatch.setattr(compare, "arm_case", _sentinel)
+    import flexred.reduction.sweep as sweep
+
+    monkeypatch.setattr(sweep, "sweep", _sentinel)
+    (tmp_path / "my_arm.py").write_text(ARM_FILE)
+    argv = [command, "--model", f"{tmp_path / 'my_arm.py'}:arm", "--angle", "q=nan"]
+    argv += ["--shift", "1", "--horizons", "1,2", "--no-png"] if command == "compare" else ["--no-plot", "--out", str(tmp_path / "s.nc")]
+    _refused(argv, capsys, "--angle q")

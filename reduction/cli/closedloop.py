@@ -92,8 +92,8 @@ def _checked_options(args: argparse.Namespace):
         ``--slew-duration`` not finite and > 0; ``--order``, ``--horizon`` < 1; ``--alpha``,
         ``--slew-ramp`` negative or not finite; ``--shift`` not finite and > 0; a bad ``--servo``.
     """
-    from flexred.reduction.cli._options import (angle_degrees, angle_list, finite_number, integer_at_least,
-                                                nonnegative_number, one_option, positive_number)
+    from flexred.reduction.cli._options import (angle_list, integer_at_least, nonnegative_number, one_option,
+                                                positive_number)
     from flexred.reduction.cli.arm_option import parse_angles
     from flexred.reduction.control.design import JointServo
 
