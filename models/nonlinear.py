@@ -231,6 +231,7 @@ class NonlinearPlant:
     energy_function: casadi.Function = field(repr=False)
     algebraic_jacobian_function: casadi.Function = field(repr=False)
     stiffness_function: casadi.Function = field(repr=False)
+    potential_gradient_function: casadi.Function | None = field(default=None, repr=False)
     _integrators: dict = field(default_factory=dict, repr=False, compare=False)
 
     # ------------------------------------------------------------------ sizes and states
@@ -287,11 +288,23 @@ class NonlinearPlant:
         -------
         M, K : numpy.ndarray, shape (n, n)
             Rows and columns in the order of :attr:`coordinates`.
+
+        Raises
+        ------
+        FlexredValueError
+            The rest state at ``angles`` is no equilibrium (``∂U/∂a ≠ 0``, e.g. gravity: not
+            supported yet), so there is no linearization "at rest" there.
         """
         a = self.rest_state(angles)[: self.n]
+        self._check_equilibrium(a)
         return np.array(self.mass_matrix_function(a, self.parameters)), np.array(
             self.stiffness_function(a, self.parameters)
         )
+
+    def _check_equilibrium(self, a: np.ndarray) -> None:
+        """Refuse a rest state that is no equilibrium (``∂U/∂a ≠ 0``: gravity, not supported yet)."""
+        if self.potential_gradient_function is not None:
+            _check_gradient_vanishes(self, self.potential_gradient_function, a)
 
     def algebraic_jacobian(self, a) -> np.ndarray:
         """``H_cc = ∂²U/∂c²`` at the retained coordinates ``a`` (nonsingular for a well-posed plant)."""
@@ -465,8 +478,8 @@ class NonlinearPlant:
         Raises
         ------
         FlexredTypeError, DimensionError, NonFiniteError, FlexredValueError
-            Bad ``t`` (``dt <= 0``, NaN), ``u`` of the wrong shape or non-finite, or a bad initial
-            state.
+            Bad ``t`` (``dt <= 0``, NaN), ``u`` of the wrong shape or non-finite, a bad initial
+            state, or a start at rest (``theta0_rad``) that is no equilibrium (gravity).
         IntegrationError
             The integrator fails (e.g. huge torques, or an interval needs more than ``max_steps``
             steps): the message gives the time, the state and what happened.
@@ -482,7 +495,11 @@ class NonlinearPlant:
             raise FlexredValueError(
                 f"give exactly one of theta0_rad and x0 (got theta0_rad={theta0_rad!r}, x0={x0!r})"
             )
-        x_start = self.rest_state(theta0_rad) if x0 is None else self._check_state(x0, "x0")
+        if x0 is None:
+            x_start = self.rest_state(theta0_rad)
+            self._check_equilibrium(x_start[: self.n])  # "at rest" must be at rest
+        else:
+            x_start = self._check_state(x0, "x0")
         rtol, atol = _check_positive(rtol, "rtol"), _check_positive(atol, "atol")
         _check_method(method)
         budget = step_budget(float(np.diff(t).max()), max_steps)
@@ -651,9 +668,11 @@ def nonlinear_plant_from_energies(
     ------
     FlexredValueError
         ``U`` is not quadratic in the condensed coordinates, the algebraic Jacobian ``∂²U/∂c²`` is
-        singular at rest, the mass matrix is not positive definite at rest, the configurations at
-        rest are not equilibria (``U`` with a nonzero gradient at zero deflection, e.g. gravity:
-        not supported yet, as in :func:`nonlinear_plant_from_arm_energies`), or the names do not fit.
+        singular at rest, the mass matrix is not positive definite at rest, the rest state with
+        every angle zero is no equilibrium (``U`` with a nonzero gradient there, e.g. gravity: not
+        supported yet, the same error as :func:`nonlinear_plant_from_arm_energies`; other rest
+        states are checked by :meth:`NonlinearPlant.linearize` and ``simulate(theta0_rad=)``), or
+        the names do not fit.
     """
     import sympy as sp
 
@@ -776,6 +795,7 @@ def nonlinear_plant_from_energies(
         energy_function=fE,
         algebraic_jacobian_function=fH,
         stiffness_function=fK,
+        potential_gradient_function=potential_gradient,
     )
     _check_well_posed(plant)
     _check_rest_is_equilibrium(plant, potential_gradient)
@@ -893,22 +913,22 @@ def _not_at_equilibrium(where: str) -> FlexredValueError:
     )
 
 
-#: configurations [rad] (every angle at this value) where the gradient of U at rest is checked
-_EQUILIBRIUM_PROBES = (0.0, 0.3, 1.1, -2.0)
+def _check_gradient_vanishes(plant: NonlinearPlant, potential_gradient, a: np.ndarray) -> None:
+    """``∂U/∂a = 0`` at the retained coordinates ``a`` (a rest state), or :func:`_not_at_equilibrium`."""
+    g = np.array(potential_gradient(a, plant.parameters)).ravel()
+    K = np.array(plant.stiffness_function(a, plant.parameters))
+    scale = 1.0 + float(np.abs(K).max(initial=0.0))
+    if not np.isfinite(g).all() or np.abs(g).max(initial=0.0) > 1e-9 * scale:
+        k = int(np.argmax(np.abs(np.nan_to_num(g, nan=np.inf))))
+        angles = {name: float(a[plant.coordinates.index(name)]) for name in plant.angles}
+        raise _not_at_equilibrium(f"∂U/∂{plant.coordinates[k]} = {g[k]:.6g} at rest at {angles} rad")
 
 
 def _check_rest_is_equilibrium(plant: NonlinearPlant, potential_gradient) -> None:
-    """``∂U/∂a = 0`` at rest with zero deflection, at a few configurations (numerically)."""
-    for value in _EQUILIBRIUM_PROBES:
-        angles = np.full(len(plant.angles), value)
-        a = plant.rest_state(angles)[: plant.n]
-        g = np.array(potential_gradient(a, plant.parameters)).ravel()
-        K = np.array(plant.stiffness_function(a, plant.parameters))
-        scale = 1.0 + float(np.abs(K).max(initial=0.0))
-        if not np.isfinite(g).all() or np.abs(g).max(initial=0.0) > 1e-9 * scale:
-            k = int(np.argmax(np.abs(np.nan_to_num(g, nan=np.inf))))
-            where = f"∂U/∂{plant.coordinates[k]} = {g[k]:.6g} at {dict(zip(plant.angles, angles.tolist()))} rad"
-            raise _not_at_equilibrium(where)
+    """At build time: the rest state with every angle zero is an equilibrium. (Other rest states
+    are checked where they are used: :meth:`NonlinearPlant.linearize`, ``simulate(theta0_rad=)``;
+    a plant whose angles carry springs of their own is at rest only at its spring's zero.)"""
+    _check_gradient_vanishes(plant, potential_gradient, plant.rest_state(np.zeros(len(plant.angles)))[: plant.n])
 
 
 def _check_symbolic_rest_is_equilibrium(U, coordinates, angles) -> None:

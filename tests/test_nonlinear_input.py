@@ -105,6 +105,23 @@ def test_gravity_is_refused_by_both_builders_with_the_same_error():
         assert "gravity" in str(info.value) and "not support" in str(info.value)
 
 
+def test_a_rest_state_that_is_no_equilibrium_is_refused_where_it_is_used():
+    """``U = g (1 - cos th)``: at rest at th = 0 an equilibrium (the plant builds and linearizes
+    there), at th = 0.3 not: linearize and a start at rest there are refused with the same error;
+    an explicit x0 (the caller's choice) still simulates."""
+    th, w, thd, wd, g, T, _ = _gravity_energies()
+    tau = sp.Symbol("tau", real=True)
+    U = 2 * w**2 + g * (1 - sp.cos(th))
+    plant = nonlinear_plant_from_energies(T, U, (th, w), (thd, wd), (g,), [9.81], (tau,), (tau, 0), angles=("th",))
+    assert plant.linearize([0.0])[1][0, 0] == pytest.approx(9.81)
+    for call in (lambda: plant.linearize([0.3]), lambda: plant.simulate(np.linspace(0, 1, 3), np.zeros(1), [0.3])):
+        with pytest.raises(FlexredValueError, match="nonzero gradient at rest") as info:
+            call()
+        assert "gravity" in str(info.value)
+    ds = plant.simulate(np.linspace(0.0, 1.0, 3), np.zeros(1), x0=[0.3, 0.0, 0.0, 0.0])
+    assert ds.th.values[-1] < 0.3  # it falls back towards th = 0
+
+
 def test_a_potential_without_gravity_still_builds():
     th, w, thd, wd, g, T, _ = _gravity_energies()
     tau = sp.Symbol("tau", real=True)
