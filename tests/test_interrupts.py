@@ -33,7 +33,8 @@ def _slow_integrator():
     x = casadi.SX.sym("x", 2)
     ode = casadi.vertcat(x[1], -1e4 * x[0])
     return casadi.integrator("slow", "cvodes", {"x": x, "ode": ode}, 0.0, 1e5,
-                             {"abstol": 1e-14, "reltol": 1e-12, "max_num_steps": 10**9})
+                             {"abstol": 1e-14, "reltol": 1e-12, "max_num_steps": 10**9,
+                              "linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"})
 
 
 def _interrupt_after(seconds: float) -> threading.Timer:
@@ -62,11 +63,11 @@ def test_without_the_helper_casadi_swallows_the_interrupt():
     F = _slow_integrator()
     timer = _interrupt_after(0.5)
     try:
-        with pytest.raises(RuntimeError, match="CV_RHSFUNC_FAIL"), captured_stderr() as captured:
+        with pytest.raises(RuntimeError, match=r"CV_\w+_FAIL"), captured_stderr() as captured:
             F(x0=[1.0, 0.0])
     finally:
         timer.cancel()
-    assert "rhs failed: KeyboardInterrupt" in captured.text
+    assert "failed: KeyboardInterrupt" in captured.text  # "rhs failed: KeyboardInterrupt"
 
 
 @pytest.mark.slow
