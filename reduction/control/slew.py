@@ -245,11 +245,10 @@ def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float,
     KeyboardInterrupt
         SIGINT during an integration or a QP solve (never turned into an ``IntegrationError``).
     """
+    from flexred.models.angles import finite_angles
     from flexred.models.errors import IntegrationError
     from flexred.models.nonlinear import integration_failure_detail, step_budget
     from flexred.reduction.control.design import Controller, check_sample_time, discretize
-
-    from flexred.models.angles import finite_angles
 
     box = RADIAL_ANGLE_BOX if angle_box is None else angle_box
     start = finite_angles(start_deg, "start_deg", "deg").reshape(-1)
