@@ -27,7 +27,8 @@ The same model with 2 % modal damping of its flexible mode and a velocity sensor
 >>> damped = model.with_modal_damping(0.02).with_outputs(C_velocity=[[1.0, 0.0]], outputs=("x2", "v1"))
 >>> damped.output_kinds
 ('position', 'velocity')
->>> np.round(np.sort(np.linalg.eigvals(damped.to_statespace().A).real), 4).tolist()
+>>> real_parts = np.sort(np.linalg.eigvals(damped.to_statespace().A).real)
+>>> (np.round(real_parts, 4) + 0.0).tolist()  # the rigid mode's double zero: digits of ~1e-8 and a sign of noise
 [-0.049, -0.049, 0.0, 0.0]
 """
 

@@ -244,8 +244,22 @@ def test_package_defaults_and_documented_ranges_are_the_computed_ones(fits):
     np.testing.assert_allclose(stored, joint.x, rtol=1e-9)
     assert np.all(joint.lower <= stored) and np.all(stored <= joint.upper)
     assert tuple(EXAMPLE2_RANGES) == joint.names
-    np.testing.assert_allclose([EXAMPLE2_RANGES[n][0] for n in joint.names], joint.lower, rtol=1e-7)
-    np.testing.assert_allclose([EXAMPLE2_RANGES[n][1] for n in joint.names], joint.upper, rtol=1e-7)
+    # The end points are vertices of a linear program on the linearization at the centre; they are
+    # defined only to that linearization's error: the nonlinear rounding error at them exceeds one
+    # half unit by up to max(endpoint_errors) - 1 (3.2e-3 here), and bisecting the nonlinear
+    # boundary along each centre-to-vertex segment moves the vertex by up to 1.3 (max ee - 1)
+    # times the range's width (j2 lower; measured under Prescott and Haswell). The vertices
+    # themselves move with the BLAS kernel's rounding in the finite-difference Jacobian (1e-10 to
+    # 3e-8 relative). So each stored 8-digit end point is compared at 2 (max ee - 1) * width plus
+    # half a unit of its 8th digit. Before: rtol 1e-7, failed under OPENBLAS_CORETYPE=Haswell on
+    # another EPYC (m lower: stored 0.38460694, computed 0.3846068932; 1.2e-7 relative). Now
+    # 1.4e-9 (j3) to 5.6e-7 (m, whose range is 8.7e-5 wide) relative: tighter than before for
+    # j2, j3, l, a, looser for m, k; an end point wrong by 1.3 % of its range's width fails.
+    linearization = 2.0 * (float(joint.endpoint_errors.max()) - 1.0) * (joint.upper - joint.lower)
+    for bound, stored_side in ((joint.lower, 0), (joint.upper, 1)):
+        stored_bound = np.array([EXAMPLE2_RANGES[n][stored_side] for n in joint.names])
+        eighth_digit = 0.5 * 10.0 ** (np.floor(np.log10(np.abs(stored_bound))) - 7)
+        assert np.all(np.abs(stored_bound - bound) <= linearization + eighth_digit), (stored_bound, bound, linearization)
     for name, (lo, hi) in CHOSEN_RANGES.items():
         assert lo < DEFAULT_NORMALIZED[name] < hi, name
 

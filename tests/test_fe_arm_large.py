@@ -101,15 +101,52 @@ def test_fewer_modes_cost_little_accuracy_on_the_fe_arm():
     assert errors[40] <= 1.2 * errors[model.n]
 
 
+def _resolvent_reference(M, D, K, B, s, dps=40):
+    """``(s^2 M + s D + K)^{-1} B`` in 40-digit arithmetic (mpmath), rounded once to double."""
+    import mpmath
+
+    with mpmath.workdps(dps):
+        sm = mpmath.mpc(s)
+        Z = sm * sm * mpmath.matrix(M.tolist()) + sm * mpmath.matrix(D.tolist()) + mpmath.matrix(K.tolist())
+        cols = [mpmath.lu_solve(Z, mpmath.matrix(B[:, j].tolist())) for j in range(B.shape[1])]
+        return np.array([[complex(v) for v in col] for col in cols]).T
+
+
 def test_frequency_response_matches_the_dense_realization():
+    """Both routes against a 40-digit solve of the second-order resolvent, each at the forward-error
+    bound of its own conditioning.
+
+    Before: sparse vs dense at rtol 1e-6; failed under OPENBLAS_CORETYPE=Prescott (1.05e-6): the dense
+    first-order realization (``M^-1 K``, ``cond(sI - A)`` up to 1.3e11 here) carries errors up to
+    ``cond(sI - A) eps`` (~3e-5 of an output row's scale), measured 1.0e-6 (Prescott) and 4.8e-7
+    (Haswell/default) on the small tip2 row at s = 400j. Now each output row i is compared with the
+    reference at ``cond * eps * ||C_i|| ||x||`` (a backward-stable solve's forward-error bound; the norm
+    factors make it a bound for rows smaller than the largest): the sparse route with
+    ``cond(s^2 M + s D + K)`` (<= 1e7; measured errors ~1e-12, bound ~1e-9 relative) and the dense one with
+    ``cond(sI - A)``. The reference itself is exact to ~1e-16 relative.
+    """
     arm = fe_arm(6, rayleigh=(0.01, 1e-4))
     model = arm.sparse_model([0.0, 0.8])
     sys = model.to_dense().to_statespace()
+    A, Css = np.asarray(sys.A), np.asarray(sys.C)
+    M, D, K = (x.toarray() for x in (model.M, model.damping, model.K))
+    B = np.asarray(model.B)
+    C_pos, C_vel, C_acc = (np.asarray(x) for x in (model.C, model.C_velocity, model.C_acceleration))
+    eps = np.finfo(float).eps
     s_values = [0.5j, 2.0 + 30.0j, 400.0j]
     G = sparse_frequency_response(model, s_values)
     for s, Gs in zip(s_values, G):
-        # the dense first-order realization (M^-1 K, cond ~1e8 here) is the less accurate side
-        np.testing.assert_allclose(Gs, np.asarray(sys(s)).reshape(Gs.shape), rtol=1e-6, atol=1e-12 * np.abs(Gs).max())
+        X = _resolvent_reference(M, D, K, B, s)
+        reference = np.vstack([C_pos @ X, s * (C_vel @ X), s * s * (C_acc @ X)])
+        # sparse route: X = Z^-1 B, rows C X, s C_v X, s^2 C_a X
+        C_rows = np.vstack([C_pos, abs(s) * C_vel, abs(s) ** 2 * C_acc])
+        bound = np.linalg.cond(s * s * M + s * D + K) * eps * np.linalg.norm(C_rows, axis=1) * np.linalg.norm(X)
+        assert np.all(np.abs(Gs - reference).max(axis=1) <= bound), (s, np.abs(Gs - reference).max(axis=1), bound)
+        # dense first-order route: state x = [X; s X], G = C_ss x + D_ss
+        Gd = np.asarray(sys(s)).reshape(Gs.shape)
+        state = np.vstack([X, s * X])
+        bound = np.linalg.cond(s * np.eye(A.shape[0]) - A) * eps * np.linalg.norm(Css, axis=1) * np.linalg.norm(state)
+        assert np.all(np.abs(Gd - reference).max(axis=1) <= bound), (s, np.abs(Gd - reference).max(axis=1), bound)
 
 
 def test_large_route_with_the_structure_preserving_method_keeps_rigid_modes_and_stability():
