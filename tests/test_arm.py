@@ -225,13 +225,22 @@ def test_every_reduction_method_takes_an_arm_model(matrix_arm):
     from flexred.reduction.methods import METHODS, default_order
 
     full = matrix_arm.second_order(theta_deg=[10.0, 70.0])
+    G = full.to_statespace()
     for name, method in METHODS.items():
         order = default_order(name, 2 * full.n)
         result = method(full, order, 5.0)
-        assert result.reduced.nstates == order
-        if name == "shifted_bt":  # (the other methods name their signals once issue 8 item 3 lands)
-            assert list(result.reduced.output_labels) == ["tip_x [m]", "tip_y [m]"]
-            assert list(result.reduced.input_labels) == ["tau1 [N m]", "tau2 [N m]"]
+        reduced = result.reduced
+        assert reduced.nstates == order
+        # every method keeps the signal names (the units only shifted_bt so far: issue 8 item 3)
+        units = name == "shifted_bt"
+        assert list(reduced.output_labels) == (["tip_x [m]", "tip_y [m]"] if units else ["tip_x", "tip_y"]), name
+        assert list(reduced.input_labels) == (["tau1 [N m]", "tau2 [N m]"] if units else ["tau1", "tau2"]), name
+        # and approximates the arm on the shifted axis Re s = 5 (measured: 0.2 % to 1.5 % at s = 5)
+        assert np.linalg.norm(G(5.0) - reduced(5.0), 2) <= 0.05 * np.linalg.norm(G(5.0), 2), name
+        if name == "shifted_bt":  # the balanced-truncation bound on Re s = a: 2 Σ of the dropped σ_i
+            bound = 2 * np.sum(result.hankel_singular_values[order:])
+            for s in (5.0, 5.0 + 10.0j, 5.0 + 40.0j):
+                assert np.linalg.norm(G(s) - reduced(s), 2) <= bound * (1 + 1e-9)
 
 
 def test_statespace_labels_say_the_units(energy_arm):

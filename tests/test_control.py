@@ -56,7 +56,10 @@ def test_discrete_lqg_margin_bounds_the_spectral_radius(radial60):
     dt, alpha = 0.05, 0.5
     loop = close_loop(full, design_dlqg(full, LQGWeights(alpha=alpha), dt))
     assert loop.spectral_radius < math.exp(-alpha * dt) + 1e-12
-    assert loop.max_real_part == pytest.approx(math.log(loop.spectral_radius) / dt)
+    # the s-plane real part from the z-plane poles computed here (not from the result's own radius);
+    # poles, radius and cost against an independently assembled loop: tests/test_control_references.py
+    assert loop.max_real_part == pytest.approx(np.log(np.abs(np.linalg.eigvals(loop.A))).max() / dt, rel=1e-9)
+    assert loop.max_real_part < -alpha
 
 
 @pytest.mark.parametrize("solver", ["osqp", "qpoases"])
@@ -102,6 +105,21 @@ def test_spillover_flags_kept_modes_and_predicts_the_sign_for_a_weak_loop(radial
     assert [m.kept for m in spillover(model, weak, loop, None)] == [False, False]
     for m in modes:  # weak loop: the first-order estimate is the exact shift to O(gain^2)
         assert m.predicted_real_part == pytest.approx(m.closed_loop_real_part, rel=1e-2)
+
+
+@pytest.mark.parametrize("frequency_factor, kept", [(1.005, True), (1.1, False)])
+def test_spillover_keeps_a_mode_only_if_the_design_model_has_a_pole_within_2_percent(radial60, frequency_factor, kept):
+    """Design model = the full model with every frequency scaled by ``frequency_factor`` (K by its
+    square): its poles lie 0.5 % (kept) or 10 % (not kept: the documented threshold is 2 %) from the
+    full model's. Kills the threshold 2 % -> 50 % of closedloop.spillover."""
+    import dataclasses
+
+    model, full = radial60
+    c = design_lqg(full)
+    loop = close_loop(full, c)
+    scaled = dataclasses.replace(model, K=frequency_factor**2 * np.asarray(model.K)).to_statespace()
+    modes = spillover(model, c, loop, scaled)
+    assert len(modes) == 2 and [m.kept for m in modes] == [kept, kept]
 
 
 def test_lqg_bt_registers_on_demand_only():

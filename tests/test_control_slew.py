@@ -43,6 +43,39 @@ def test_slew_outside_the_angle_box_is_refused(setup):
         nonlinear_slew(plant, controller, start_deg=[0, 60, 30], target_deg=[0, 60, 200], duration=1.0, servo=servo)
 
 
+@pytest.mark.parametrize(
+    "start, axis",
+    [([0, 60, -10], "theta3=-10"), ([0, -5, 30], "theta2=-5"), ([5, 60, 30], "theta1=5"), ([0, 95, 30], "theta2=95")],
+)
+def test_slew_starting_below_or_above_the_angle_box_is_refused(setup, start, axis):
+    """Both bounds of the box (θ1 in [0, 0], θ2 in [0, 90], θ3 in [0, 180] deg), before any work.
+    Kills the box check without its lower bound (slew.py _check_box)."""
+    from flexred.reduction.control.slew import nonlinear_slew
+
+    plant, servo, controller = setup
+    with pytest.raises(FlexredValueError, match=f"start_deg {axis} deg is outside the model's angle box"):
+        nonlinear_slew(plant, controller, start_deg=start, target_deg=[0, 60, 40], duration=1.0, servo=servo)
+
+
+def test_stable_verdict_needs_the_joints_within_2_percent_of_the_slew(setup):
+    """A 10 s slew of 10 deg ends 0.67 deg (6.7 %) short on θ2 with the tip vibration decayed (last 20 %
+    of the horizon below 20 % of the maximum): not stable by the documented 2 % rule. Kills the
+    threshold 2 % -> 20 % (slew.py). At rest at the target the verdict is stable."""
+    from flexred.reduction.control.slew import nonlinear_slew
+
+    plant, servo, controller = setup
+    r = nonlinear_slew(plant, controller, start_deg=[0, 60, 30], target_deg=[0, 60, 40], duration=10.0, ramp=2.0,
+                       servo=servo)
+    errors = np.abs(np.degrees([r.coordinates["theta2"][-1], r.coordinates["theta3"][-1]]) - [60.0, 40.0])
+    assert r.final_joint_error_deg == pytest.approx(errors.max(), rel=1e-12)
+    assert 0.02 * 10.0 < errors.max() < 0.2 * 10.0  # measured 0.67 deg
+    tip = np.abs(r.coordinates["vbar_y3"])
+    assert tip[r.time >= 8.0].max() < 0.2 * tip.max()  # measured 0.06: the tip criterion alone would pass
+    assert r.stable is False
+    rest = nonlinear_slew(plant, controller, start_deg=[0, 60, 40], target_deg=[0, 60, 40], duration=1.0, servo=servo)
+    assert rest.stable is True and rest.final_joint_error_deg == 0.0
+
+
 def test_integrator_failure_reports_time_and_state_never_nan(setup):
     from flexred.reduction.control.slew import nonlinear_slew
 

@@ -188,7 +188,8 @@ def test_velocity_outputs_of_rigid_modes_are_accepted_by_every_method():
         s = 1e-4j
         if method in ("rigid_modal", "rigid_shifted_bt", "structure_bt"):  # the 1/s part exact
             assert np.abs(tf(full, s) - tf(reduced, s)).max() <= 1e-3 * np.abs(tf(full, s)).max()
-        assert reduced.noutputs == 2 and reduced.output_labels == ["v1", "v2"] or method == "shifted_bt"
+        # every method names its outputs (the old "... or method == 'shifted_bt'" could not fail for it)
+        assert reduced.noutputs == 2 and reduced.output_labels == ["v1", "v2"], (method, reduced.output_labels)
 
 
 def test_coupled_damping_is_refused_by_the_rigid_methods_and_reduced_by_the_others():

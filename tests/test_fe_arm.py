@@ -82,6 +82,26 @@ def test_tip_outputs_of_a_rigid_motion():
     np.testing.assert_allclose(y[3], 1e-3 * (par.L1 * np.cos(theta2) + par.L2), rtol=1e-14)
 
 
+@pytest.mark.parametrize("theta2", [0.6, 2.0, -1.2])
+def test_tip_acceleration_is_the_second_derivative_of_the_tip_position(theta2):
+    """``acc_tip2`` (C_acceleration) at three elbow angles (cos θ2 > 0 and < 0): (1) a rigid angular
+    acceleration of joint 1 accelerates the tip of link 2 by ``(L1 cos θ2 + L2) θ1''`` and one of the
+    elbow by ``L2 θ2''`` (geometry, as the position test above); (2) the accelerometer measures the
+    second derivative of ``tip2`` (linear kinematics at the frozen θ2), so its row is the ``tip2``
+    row, deflection entries included. Kills the acceleration output losing its cos θ2 term
+    (examples/fe_arm.py). The whole acceleration channel of the first-order realization is checked
+    against a 40-digit reference in tests/test_fe_arm_large.py."""
+    arm = fe_arm(5, rayleigh=(0.01, 1e-4))
+    par = arm.parameters
+    mats = arm.matrices([0.0, theta2])
+    C_acc = np.asarray(mats["C_acceleration"])
+    assert C_acc.shape == (1, arm.n)
+    assert C_acc[0, 0] == pytest.approx(par.L1 * np.cos(theta2) + par.L2, rel=1e-14)
+    assert C_acc[0, 1] == pytest.approx(par.L2, rel=1e-14)
+    tip2 = list(arm.second_order([0.0, theta2]).outputs).index("tip2")
+    np.testing.assert_allclose(C_acc[0], np.asarray(mats["C"])[tip2], rtol=1e-15, atol=0)
+
+
 def test_large_mesh_assembles_sparse():
     arm = fe_arm(500)
     assert arm.n == 2002

@@ -1,5 +1,7 @@
 """The large-model path of reduction/parametric (n > LARGE_N): lowest modes, modal responses, grid errors."""
 
+import json
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -11,7 +13,10 @@ from flexred.reduction.parametric.local import modal_response, relative_grid_err
 @pytest.fixture(scope="module")
 def chain():
     """A free-free chain of n masses and springs (one rigid mode), mass M0 + cos θ2 Mc (Mc ⪰ 0 small)."""
-    n = 40  # the functions work for any n; small keeps the reference (dense solves) and Lanczos cheap
+    return _chain(40)  # the functions work for any n; small keeps the reference (dense solves) and Lanczos cheap
+
+
+def _chain(n):
     th = sp.symbols("theta1 theta2", real=True)
     K = np.diag(np.r_[1.0, 2.0 * np.ones(n - 2), 1.0]) * 400.0 - 400.0 * (np.eye(n, k=1) + np.eye(n, k=-1))
     M0 = np.diag(1.0 + 0.5 * np.linspace(0, 1, n))
@@ -100,3 +105,37 @@ def test_damped_parametric_model(chain):
     M, K, D = damped.evaluate(theta)
     np.testing.assert_allclose(mats.D, np.einsum("ia,nij,jb->nab", V, D, V), atol=1e-12 * np.abs(D).max())
     assert np.isfinite(built.report.parametric).all()
+    # the first-order realization carries the damping: its response is C_r (s²M_r + s D_r + K_r)^-1 B_r
+    # of the reduced matrices (one LU each; measured 1e-15), and every flexible pole is damped
+    # (Rayleigh: Re p = -(0.01 + 1e-3 ω²)/2 <= -0.005; the two rigid poles at 0 and -0.01).
+    # Kills ParametricROM.state_matrices dropping D (rom.py).
+    A, B, C, Dss = rom.state_matrices(theta)
+    for i in (0, 7, 19):
+        for s in (0.2 + 1.0j, 0.2 + 10.0j):
+            second_order = mats.C[i] @ np.linalg.solve(s * s * mats.M[i] + s * mats.D[i] + mats.K[i], mats.B[i])
+            first_order = C[i] @ np.linalg.solve(s * np.eye(A.shape[1]) - A[i], B[i]) + Dss[i]
+            np.testing.assert_allclose(first_order, second_order, rtol=1e-9, atol=1e-12 * np.abs(second_order).max())
+    flexible = poles[np.abs(poles) > 0.05]
+    assert flexible.real.max() < -0.004
+
+
+def test_tol_path_returns_the_smallest_adequate_order():
+    """With ``tol``, build_parametric returns the smallest order whose held-out error meets it.
+
+    A 12-mass chain over θ2 in [0, 180] deg: the fixed-order builds give the max check error
+    0.0222 (order 4), 0.0137 (6), 0.0094 (8), 0.0066 (10) (measured); so tol = 0.0115 must give
+    order 8, and order 6 built on its own must miss it. Kills the tol path skipping the smallest
+    adequate order (parametric/build.py)."""
+    from flexred.reduction.parametric import AngleBox, build_parametric
+
+    model = _chain(12)
+    box = AngleBox.from_degrees({"theta2": (0.0, 180.0, 5)})
+    options = dict(n_check=4, n_validation=4, step_errors=False)
+    tol = 0.0115
+    built = build_parametric(model, box, tol=tol, **options)
+    assert 2 * built.rom.M.shape[1] == 8
+    assert json.loads(built.rom.info)["history"][-1] <= tol
+    below = build_parametric(model, box, order=6, **options)
+    assert min(json.loads(below.rom.info)["history"]) > tol
+    # the smallest allowed order (2 x 1 rigid + 2) when it is adequate
+    assert 2 * build_parametric(model, box, tol=0.03, **options).rom.M.shape[1] == 4
