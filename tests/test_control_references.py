@@ -51,7 +51,8 @@ def test_discrete_lqr_gain_is_python_controls_dlqr_on_the_scaled_model(radial60,
     rho = math.exp(alpha * DT)
     K, _, _ = control.dlqr(rho * Ad, rho * Bd, Qd, Rd)
     c = design_dlqg(full, w, DT)
-    # both are backward-stable DARE solutions; measured agreement 4e-12 (α = 0) and 2e-11 (α = 0.5)
+    # both are backward-stable DARE solutions (scipy's QZ vs SLICOT's); measured agreement 4e-12
+    # (α = 0) and 1.7e-11 (α = 0.5) of max |K|; 1e-9 keeps a 60-fold margin
     np.testing.assert_allclose(c.C, -K, rtol=0, atol=1e-9 * np.abs(K).max())
 
 
@@ -93,7 +94,7 @@ def test_discrete_loop_poles_and_cost_from_an_independent_assembly(radial60, alp
     """Poles, spectral radius, s-plane real part and the cost E[z^T z] of the sampled loop.
 
     The cost is the brute-force sum ``Σ_t tr(C A^t B B^T A^tT C^T)`` (the covariance recursion,
-    summed until the terms are 1e-16 of the total; ρ(A) = 0.997 needs ~15000 terms). Kills the
+    summed until a term is 1e-16 of the total: 4275 terms at α = 0 (ρ(A) = 0.997), 409 at α = 0.5). Kills the
     swapped noise pair (``sw``, ``sv``) of closedloop.py's discrete cost: W = 1 and V = 0.01 differ
     100-fold. Replaces the old check that recomputed ``log(radius) / dt`` from the result itself."""
     _, full = radial60
@@ -115,9 +116,10 @@ def test_discrete_loop_poles_and_cost_from_an_independent_assembly(radial60, alp
         X = Acl @ X @ Acl.T
     else:
         pytest.fail("the covariance sum did not converge")
-    # the truncated geometric tail is <= term / (1 - ρ²) ~ 1e-14 relative; the Lyapunov solve of the
-    # package is accurate to ~cond eps; measured agreement 1e-10
-    assert loop.cost == pytest.approx(total, rel=1e-7)
+    # the truncated geometric tail is <= 1e-16 / (1 - ρ²) ~ 2e-14 relative and the sum's rounding
+    # ~terms * eps ~ 1e-12; measured agreement 3e-12 (α = 0) and 1.6e-10 (α = 0.5, the package's
+    # Lyapunov solve); rel 1e-8 keeps a 60-fold margin over the worst
+    assert loop.cost == pytest.approx(total, rel=1e-8)
 
 
 def _stacked_qp_first_move(full, w, dt, horizon, u_max):
@@ -166,9 +168,9 @@ def test_mpc_receding_horizon_is_the_stacked_qp_solution(radial60, alpha):
     saturated = interior = 0
     for _ in range(30):
         u_ref = reference(x)
-        # two QP solvers on two formulations (condensed vs stacked) of a QP with cond(H) ~ 1e6:
-        # measured agreement 1e-10 of u_max
-        np.testing.assert_allclose(mpc.control(x), u_ref, rtol=0, atol=1e-6 * u_max)
+        # qpOASES on two formulations (condensed, cond(H) = 335 / 821, vs stacked) of one QP:
+        # measured agreement 3e-12 (α = 0) and 1.4e-11 (α = 0.5) of u_max; 1e-9 keeps a 70-fold margin
+        np.testing.assert_allclose(mpc.control(x), u_ref, rtol=0, atol=1e-9 * u_max)
         saturated += int(np.isclose(np.abs(u_ref), u_max).any())
         interior += int((np.abs(u_ref) < 0.99 * u_max).all())
         x = Ad @ x + Bd @ u_ref
@@ -181,14 +183,14 @@ def test_mpc_without_active_bounds_is_the_discrete_lqg_with_margin(radial60):
     w = LQGWeights(alpha=0.5)
     mpc = design_mpc(full, w, dt=DT, horizon=10, u_max=2.0)
     K, _, _ = control.dlqr(*(math.exp(w.alpha * DT) * x for x in _sampled(full, DT)), *_weights_matrices(full, w, DT)[2:])
-    # measured 1e-11 relative (both are DARE solutions, the MPC's through H^{-1} F, cond(H) ~ 1e6)
-    np.testing.assert_allclose(mpc.unconstrained_gain(), K, rtol=0, atol=1e-8 * np.abs(K).max())
+    # measured 8e-12 relative (both are DARE solutions, the MPC's through H^{-1} F, cond(H) ~ 800)
+    np.testing.assert_allclose(mpc.unconstrained_gain(), K, rtol=0, atol=1e-9 * np.abs(K).max())
 
 
 def test_grid_cost_ratio_is_the_reduced_design_cost_over_the_optimal_lqg_cost():
     """Continuous LQG, α = 0: the denominator is the optimal LQG cost tr(X B W B^T) + tr(Y K^T R K)
     (two Riccati equations solved here), so the ratio is >= 1 for any design; a 4-state design on the
-    servoed arm (the inner loop keeps it stable) is measurably worse (ratio > 1.001). Kills the
+    servoed arm (the inner loop keeps it stable) is measurably worse (measured 1.093 and 1.116). Kills the
     inverted ratio of grid.py."""
     from flexred import codegen
     from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
@@ -211,5 +213,5 @@ def test_grid_cost_ratio_is_the_reduced_design_cost_over_the_optimal_lqg_cost():
         assert cfg.full_loop.cost == pytest.approx(optimal, rel=1e-7)
         assert cfg.loop.stable
         assert cfg.cost_ratio == pytest.approx(cfg.loop.cost / optimal, rel=1e-7)
-        assert cfg.cost_ratio > 1.001
+        assert cfg.cost_ratio > 1.01
     assert result.cost_ratio_max == max(c.cost_ratio for c in result.configurations)
