@@ -158,6 +158,8 @@ class DampedModalForm:
 def damped_modal_form(model) -> DampedModalForm:
     """Undamped modal coordinates of a damped :class:`~flexred.models.second_order.SecondOrderModel`.
 
+    A :class:`DampedModalForm` is returned unchanged (its rigid/flexible split was decided already).
+
     Raises
     ------
     FlexredTypeError
@@ -167,6 +169,8 @@ def damped_modal_form(model) -> DampedModalForm:
     """
     from flexred.reduction.structure_modal import modal_form
 
+    if isinstance(model, DampedModalForm):  # already modal (e.g. the large route's lowest modes): kept as is
+        return model
     if not all(hasattr(model, name) for name in ("M", "K", "B", "C")):
         raise FlexredTypeError(
             f"sys: a damped model or velocity/acceleration outputs need a SecondOrderModel, got {type(model).__name__}"

@@ -129,7 +129,8 @@ def test_large_route_with_the_structure_preserving_method_keeps_rigid_modes_and_
         (lambda m: lowest_modes(m.to_dense(), 4), FlexredTypeError, "SparseSecondOrderModel"),
         (lambda m: lowest_modes(m, 4, sigma=1.0), FlexredValueError, "sigma must be < 0"),
         (lambda m: lowest_modes(m, m.n + 1), FlexredValueError, "n_modes must be in"),
-        (lambda m: modal_shifted_balanced_truncation(m, 4, -1.0), FlexredValueError, "shift must be > 0"),
+        (lambda m: modal_shifted_balanced_truncation(m, 4, -1.0), FlexredValueError, "shift must be >= 0"),
+        (lambda m: modal_shifted_balanced_truncation(m, 4, 0.0), FlexredValueError, "shift=0 needs every mode damped"),
         (lambda m: large_reduction(m, 4, SHIFT, method="nope"), FlexredValueError, "unknown reduction method"),
     ],
 )
