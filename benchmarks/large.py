@@ -1,68 +1,74 @@
-"""Large finite-element arm: scalable modal reduction against the dense route and pyMOR.
+"""Large second-order benchmarks: flexred's scalable routes against pyMOR, at orders 20 and 40.
 
-For the two-link finite-element arm (:mod:`flexred.models.examples.fe_arm`) at ``theta = (0, 1)``
-with structural (stiffness-proportional Rayleigh) damping ``D = 1e-4 s * K`` and ``N`` elements
-per link (``2 (2 + 4 N)`` states: N = 25, 125, 250 give 204, 1004, 2004
-states), one reduction to ``ORDER`` states with the shift ``SHIFT`` by
+Models (generated here from their published definitions, see docs/large.md):
 
-* ``dense``  today's route: :func:`flexred.reduction.shifted.shifted_balanced_truncation_arrays`
-  on the dense first-order realization (real Schur form, two SLICOT Lyapunov solves of order
-  ``2 n``). Its rounding-margin check (``-max Re λ(A - aI) > 1e-8 ||A||_F``) refuses every FE
-  model here (``||A||_F`` grows like ``N^4``), so this benchmark sets the margin to 0 for the
-  dense route, i.e. measures the work it would do;
-* ``dense_modal`` the same balanced truncation on the first-order realization in *all* modal
-  coordinates (dense ``eigh(K, M)``, then the same SLICOT code, margin check off: the rigid
-  Jordan blocks are exact there): the dense route done well-conditioned, ``O(n^3)``;
-* ``modal``  :func:`flexred.reduction.large.modal_shifted_balanced_truncation`: lowest ``k``
-  modes by sparse shift-invert Lanczos, closed-form modal Gramians, square-root BT (``k`` =
-  ``N_MODES``);
-* ``pymor``  pyMOR's ``BTReductor`` on the shifted sparse descriptor system
-  ``(A - aE, B, C, D, E)``, ``E = diag(I, M)`` (pyMOR chooses its Lyapunov solver: low-rank ADI
-  above 1000 states), shifted back; only if pyMOR is installed (``pip install -e ".[crosscheck]"``).
+* ``triple_chain`` — the triple chain oscillator (Truhar & Veselić 2009, example 2) as M-M.E.S.S.'s
+  ``triplechain_MSD(500, 0.002, 0.002, 5)`` builds it: n = 1,501 coordinates (3,002 states),
+  ``B = ones``, ``C = onesᵀ``, Rayleigh damping plus three dampers (not diagonal in the modes);
+  error on the imaginary axis;
+* ``msd_chain`` — the same with ``v = 0`` (Rayleigh damping only; M.E.S.S.'s second-order demos);
+  imaginary axis;
+* ``fe_arm`` — flexred's two-link finite-element arm, 500 elements per link: n = 2,002
+  coordinates (4,004 states), ``D = 1e-4 s · K``, torques in, (θ1, θ2, tip1, tip2) out, two rigid
+  modes; error on the line ``Re s = 2`` (the report's shifted balanced truncation).
 
-Every route runs in a fresh process (``multiprocessing`` spawn, one BLAS thread), which reports
-the wall and CPU time of the reduction alone (model assembly and a warm-up on a tiny arm
-excluded) and its peak resident memory (``ru_maxrss``) minus the resident memory just before the
-reduction; the speed-up ``x dense`` is the ratio of CPU times (robust on a shared machine). A route
-that exceeds ``TIMEOUT`` seconds of wall time is stopped and reported as such. The error of each reduced model is measured
-against the full sparse model on the line ``Re s = SHIFT``: the largest singular value of
-``G - G_r`` on 0, 300 log-spaced frequencies in [0.1, 1e4] rad/s and every natural frequency of
-the full model (the resonance peaks on the line), one sparse LU per frequency. Ratios are against
-the dense route of the same size, measured in the same run.
+Routes, each model and route in a fresh process (``multiprocessing`` spawn, one BLAS thread; a
+warm-up reduction of a small model of the same kind first, so imports are not timed):
 
-Run: ``python benchmarks/large.py`` (a few minutes: the dense route at 2004 states dominates).
+* ``flexred_bt``  :func:`flexred.reduction.large.large_reduction` ``method="modal_shifted_bt"``
+  (certified lowest modes, modal Gramians, square-root BT; default ``k = max(6 r, 40)`` modes);
+* ``flexred_sobt`` the same with ``method="structure_bt"`` (second-order, rigid modes exact; needs
+  a shift > 0, so only on the FE arm);
+* ``pymor_bt``  pyMOR's ``BTReductor`` on the first-order descriptor system ``E = diag(I, M)``
+  (shifted by ``a`` for the FE arm), pyMOR's default Lyapunov solver (low-rank ADI above 1000 states);
+* ``pymor_sobt`` pyMOR's ``SOBTReductor`` (position–position second-order BT) on the second-order
+  model; for the FE arm on the shifted second-order model ``M, D + 2aM, K + aD + a²M`` (the same
+  transfer function at ``s + a``), shifted back;
+* ``dense``  dense ``eigh(K, M)`` of all modes and SLICOT's balanced truncation of the full modal
+  realization (the accurate ``O(n³)`` route), only for ``n <= DENSE_MAX`` coordinates.
+
+Reported: wall and CPU time of the reduction (order 20 and 40 are separate reductions: a fresh
+reductor each), peak resident memory minus the resident memory before the reduction, the relative
+H∞ error ``max σ(G - G_r) / max σ(G)`` on a frequency grid (imaginary axis or ``Re s = 2``;
+log-spaced points plus every natural frequency of the model, one sparse LU per point), its ratio
+to ``pymor_bt`` and the speed-up against it (wall time), and flexred's error estimate. The machine
+load (``os.getloadavg``) is printed with the table.
+
+Run: ``python benchmarks/large.py [model ...]`` (several minutes: pyMOR's routes dominate).
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import sys
 import time
 
 import numpy as np
 
-SIZES = tuple(int(x) for x in sys.argv[1:]) or (25, 125, 250)  # elements per link -> 204, 1004, 2004 states
-THETA = (0.0, 1.0)
-ORDER = 20
-SHIFT = 2.0
-N_MODES = 100
-TIMEOUT = 1500.0  # s of wall time per route (the machine may be shared)
-RAYLEIGH = (0.0, 1e-4)  # structural damping D = beta K: zeta = 0.26 % at the first mode, 5 % at 1 krad/s
+MODELS = ("triple_chain", "msd_chain", "fe_arm")
+ORDERS = (20, 40)
+FE_SHIFT = 2.0
+DENSE_MAX = 1200  # coordinates: above, the dense route (eigh + SLICOT on 2n states) is left out
+TIMEOUT = 1500.0  # s of wall time per route and model
 
 
-def _model(N: int):
-    """The arm's sparse model with its four position outputs (theta1, theta2, tip1, tip2).
-
-    Velocity and acceleration outputs are left out: a descriptor system for pyMOR cannot express
-    ``C_a M^-1`` sparsely, and a collocated velocity output keeps a peak ``|r_i| / (2a)`` of every
-    mode on the line ``Re s = a`` (see docs/large.md), which no reduction removes.
-    """
+def _model(name: str, small: bool = False):
     from dataclasses import replace
 
     from flexred.models.examples.fe_arm import fe_arm
+    from flexred.models.examples.mess_benchmarks import mass_spring_damper_chain, triple_chain
 
-    model = fe_arm(N, rayleigh=RAYLEIGH).sparse_model(THETA)
+    if name == "triple_chain":
+        return triple_chain(20 if small else 500)
+    if name == "msd_chain":
+        return mass_spring_damper_chain(20 if small else 500)
+    model = fe_arm(10 if small else 500, rayleigh=(0.0, 1e-4)).sparse_model([0.0, 1.0])
     return replace(model, C_velocity=None, C_acceleration=None, outputs=model.outputs[:4])
+
+
+def _shift(name: str) -> float:
+    return FE_SHIFT if name == "fe_arm" else 0.0
 
 
 def _rss_kb() -> int:
@@ -73,178 +79,189 @@ def _rss_kb() -> int:
     return 0
 
 
-def _run(route: str, N: int, queue) -> None:
+def _reduce(route: str, model, order: int, shift: float):
+    """``(A, B, C, D)`` of the reduced model (unshifted) and flexred's error estimate (or nan)."""
+    import scipy.sparse as sp
+
+    if route in ("flexred_bt", "flexred_sobt"):
+        from flexred.reduction.large import large_reduction
+
+        method = "modal_shifted_bt" if route == "flexred_bt" else "structure_bt"
+        out = large_reduction(model, order, shift, method=method)
+        r = out.result.reduced
+        return tuple(np.array(x) for x in (r.A, r.B, r.C, r.D)), out.error_estimate.total
+    if route == "dense":
+        import scipy.linalg as sla
+
+        from flexred.reduction import balanced
+        from flexred.reduction.shifted import shifted_balanced_truncation_arrays
+        from flexred.reduction.structure_damped import _first_order
+
+        Kd, Md = model.K.toarray(), model.M.toarray()
+        Dd = model.damping.toarray() if model.is_damped else np.zeros_like(Kd)
+        balanced.DEFAULT_STABILITY_MARGIN_RTOL = 0.0  # modal blocks: the rigid Jordan blocks are exact
+        w2, Phi = sla.eigh(Kd, Md)
+        w2[np.abs(w2) <= 1e-9 * np.abs(Kd).sum(axis=0).max() / np.abs(Md).sum(axis=0).max()] = 0.0
+        A, B, C, D = _first_order(w2, Phi.T @ Dd @ Phi, Phi.T @ model.B, model.C @ Phi,
+                                  model.C_velocity @ Phi, model.C_acceleration @ Phi)
+        if shift > 0:
+            out = shifted_balanced_truncation_arrays(A, B, C, D, order, shift)
+            return (np.array(out.A), np.array(out.B), np.array(out.C), np.array(out.D)), float("nan")
+        from flexred.reduction.balanced import balanced_truncation_arrays
+
+        out = balanced_truncation_arrays(A, B, C, D, order)
+        return (np.array(out.A), np.array(out.B), np.array(out.C), np.array(out.D)), float("nan")
+    n, m, p = model.n, model.B.shape[1], model.C.shape[0]
+    D_mat = model.damping if model.is_damped else sp.csr_matrix((n, n))
+    if route == "pymor_bt":
+        from pymor.models.iosys import LTIModel
+        from pymor.reductors.bt import BTReductor
+
+        I = sp.identity(n, format="csr")
+        E = sp.block_diag([I, model.M], format="csc")
+        A = sp.bmat([[None, I], [-model.K, -D_mat]], format="csc")
+        A = (A - shift * E).tocsc()
+        Bf = np.vstack([np.zeros((n, m)), model.B])
+        Cf = np.hstack([model.C, np.zeros((p, n))])
+        rom = BTReductor(LTIModel.from_matrices(A, Bf, Cf, E=E)).reduce(order)
+        Ar, Br, Cr, Dr, Er = rom.to_matrices()
+        Er = np.eye(order) if Er is None else np.asarray(Er)
+        Ar = np.linalg.solve(Er, np.asarray(Ar)) + shift * np.eye(order)
+        Br = np.linalg.solve(Er, np.asarray(Br))
+        Dr = np.zeros((p, m)) if Dr is None else np.asarray(Dr)
+        return (Ar, Br, np.asarray(Cr), Dr), float("nan")
+    if route == "pymor_sobt":
+        from pymor.models.iosys import SecondOrderModel
+        from pymor.reductors.sobt import SOBTReductor
+
+        M, K = model.M.tocsc(), model.K.tocsc()
+        Ds = (D_mat + 2 * shift * M).tocsc()
+        Ks = (K + shift * D_mat + shift**2 * M).tocsc()
+        rom = SOBTReductor(SecondOrderModel.from_matrices(M, Ds, Ks, model.B, model.C)).reduce(order // 2)
+        Mr, Er, Kr, Br, Cpr, Cvr, Dr = rom.to_matrices()
+        Mr, Er, Kr = (np.asarray(x) for x in (Mr, Er, Kr))
+        Er = Er - 2 * shift * Mr  # back to the unshifted damping and stiffness
+        Kr = Kr - shift * Er - shift**2 * Mr
+        k = Mr.shape[0]
+        A = np.block([[np.zeros((k, k)), np.eye(k)], [-np.linalg.solve(Mr, Kr), -np.linalg.solve(Mr, Er)]])
+        B = np.vstack([np.zeros((k, m)), np.linalg.solve(Mr, np.asarray(Br))])
+        C = np.hstack([np.asarray(Cpr), np.zeros((p, k)) if Cvr is None else np.asarray(Cvr)])
+        return (A, B, C, np.zeros((p, m))), float("nan")
+    raise ValueError(route)
+
+
+def _run(route: str, name: str, queue) -> None:
     import resource
 
     try:
-        if N > 3:  # warm-up on a tiny arm: imports and first-call set-up are not timed
-            _run(route, 3, _Discard())
-        model = _model(N)
-        if route == "dense":
-            from flexred.reduction import balanced
-            from flexred.reduction.shifted import shifted_balanced_truncation_arrays
+        if route.startswith("pymor"):
+            from pymor.core.logger import set_log_levels
 
-            dense = model.to_dense()
-            A, B, C, D = dense.state_matrices()
-            del dense
-            balanced.DEFAULT_STABILITY_MARGIN_RTOL = 0.0  # see the module docstring
+            set_log_levels({"pymor": "WARNING"})  # no per-iteration log lines in the table
+        shift = _shift(name)
+        _reduce(route, _model(name, small=True), 6, shift)  # warm-up: imports and first calls not timed
+        model = _model(name)
+        rows = []
+        for order in ORDERS:
             before = _rss_kb()
             t0, c0 = time.perf_counter(), time.process_time()
-            out = shifted_balanced_truncation_arrays(A, B, C, D, ORDER, SHIFT)
+            reduced, estimate = _reduce(route, model, order, shift)
             elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
-            reduced = (np.array(out.A), np.array(out.B), np.array(out.C), np.array(out.D))
-            bound = float(out.error_bound)
-        elif route == "dense_modal":
-            import scipy.linalg as sla
-
-            from flexred.reduction import balanced
-            from flexred.reduction.shifted import shifted_balanced_truncation_arrays
-            from flexred.reduction.structure_damped import _first_order
-
-            Kd, Md = model.K.toarray(), model.M.toarray()
-            Dd = model.damping.toarray()
-            balanced.DEFAULT_STABILITY_MARGIN_RTOL = 0.0  # modal blocks: the rigid Jordan blocks are exact
-            before = _rss_kb()
-            t0, c0 = time.perf_counter(), time.process_time()
-            w2, Phi = sla.eigh(Kd, Md)
-            w2[np.abs(w2) <= 1e-9 * np.abs(Kd).sum(axis=0).max() / np.abs(Md).sum(axis=0).max()] = 0.0
-            A, B, C, D = _first_order(w2, Phi.T @ Dd @ Phi, Phi.T @ model.B, model.C @ Phi,
-                                      model.C_velocity @ Phi, model.C_acceleration @ Phi)
-            out = shifted_balanced_truncation_arrays(A, B, C, D, ORDER, SHIFT)
-            elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
-            reduced = (np.array(out.A), np.array(out.B), np.array(out.C), np.array(out.D))
-            bound = float(out.error_bound)
-        elif route == "modal":
-            from flexred.reduction.large import modal_shifted_balanced_truncation
-
-            before = _rss_kb()
-            t0, c0 = time.perf_counter(), time.process_time()
-            out = modal_shifted_balanced_truncation(model, ORDER, SHIFT, n_modes=N_MODES)
-            elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
-            r = out.result.reduced
-            reduced = tuple(np.array(x) for x in (r.A, r.B, r.C, r.D))
-            bound = float(out.result.error_bound)
-        elif route == "pymor":
-            import scipy.sparse as sp
-            from pymor.models.iosys import LTIModel
-            from pymor.reductors.bt import BTReductor
-
-            n = model.n
-            I = sp.identity(n, format="csr")
-            E = sp.block_diag([I, model.M], format="csc")
-            A = sp.bmat([[None, I], [-model.K, -model.damping]], format="csc")
-            A = (A - SHIFT * E).tocsc()
-            Bf = np.vstack([np.zeros((n, 2)), model.B])
-            Cf = np.hstack([np.vstack([model.C, np.zeros((model.C_velocity.shape[0], n))]),
-                            np.vstack([np.zeros((model.C.shape[0], n)), model.C_velocity])])
-            Cf = np.vstack([Cf, np.zeros((model.C_acceleration.shape[0], 2 * n))])
-            if model.C_acceleration.shape[0]:
-                raise RuntimeError("acceleration outputs are not set up for the pyMOR route")
-            fom = LTIModel.from_matrices(A, Bf, Cf, E=E)
-            before = _rss_kb()
-            t0, c0 = time.perf_counter(), time.process_time()
-            rom = BTReductor(fom).reduce(ORDER)
-            elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
-            Ar, Br, Cr, Dr, Er = rom.to_matrices()
-            Er = np.eye(ORDER) if Er is None else np.asarray(Er)
-            Ar = np.linalg.solve(Er, np.asarray(Ar)) + SHIFT * np.eye(ORDER)
-            Br = np.linalg.solve(Er, np.asarray(Br))
-            Dr = np.zeros((Cf.shape[0], 2)) if Dr is None else np.asarray(Dr)
-            reduced = (Ar, Br, np.asarray(Cr), Dr)
-            bound = float("nan")
-        else:
-            raise ValueError(route)
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-        queue.put(dict(route=route, N=N, time=elapsed, cpu=cpu, memory_mb=(peak - before) / 1024.0, reduced=reduced,
-                       bound=bound, error=None))
+            peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+            rows.append(dict(order=order, time=elapsed, cpu=cpu, memory_mb=max(peak - before, 0) / 1024.0,
+                             reduced=reduced, estimate=estimate))
+        queue.put(dict(route=route, rows=rows, error=None))
     except Exception as exc:  # reported in the table, the benchmark goes on
-        queue.put(dict(route=route, N=N, error=f"{type(exc).__name__}: {str(exc)[:160]}"))
+        queue.put(dict(route=route, rows=[], error=f"{type(exc).__name__}: {str(exc)[:160]}"))
 
 
-class _Discard:
-    def put(self, item) -> None:
-        pass
-
-
-def _in_fresh_process(route: str, N: int) -> dict:
+def _in_fresh_process(route: str, name: str) -> dict:
     import queue as queue_module
 
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
-    proc = ctx.Process(target=_run, args=(route, N, queue))
+    proc = ctx.Process(target=_run, args=(route, name, queue))
     proc.start()
     try:
         out = queue.get(timeout=TIMEOUT)
     except queue_module.Empty:
         proc.terminate()
-        out = dict(route=route, N=N, error=f"timed out after {TIMEOUT:.0f} s wall time")
+        out = dict(route=route, rows=[], error=f"timed out after {TIMEOUT:.0f} s wall time")
     proc.join()
     return out
 
 
-def _frequency_error(model, reduced) -> float:
-    import control
-
-    from flexred.reduction.large import shifted_frequency_error
-
-    return shifted_frequency_error(model, control.ss(*reduced), SHIFT, _grid(model))
-
-
-def _grid(model) -> np.ndarray:
-    """0, log-spaced frequencies and every natural frequency of the full model (the peaks on the line)."""
+def _grid(name: str, model) -> np.ndarray:
+    """Log-spaced frequencies and every natural frequency of the model (the resonance peaks)."""
     import scipy.linalg as sla
 
-    omega_n = np.sqrt(np.clip(sla.eigh(model.K.toarray(), model.M.toarray(), eigvals_only=True), 0.0, None))  # dense: reference only
-    return np.unique(np.concatenate([[0.0], np.geomspace(0.1, 1e4, 300), omega_n]))
+    w2 = sla.eigh(model.K.toarray(), model.M.toarray(), eigvals_only=True)  # dense: reference only
+    natural = np.sqrt(np.clip(w2, 0.0, None))
+    if name == "fe_arm":
+        return np.unique(np.concatenate([[0.0], np.geomspace(0.1, 1e4, 300), natural]))
+    return np.unique(np.concatenate([np.geomspace(1e-4, 10.0, 2000), natural]))
 
 
-def _peak(model) -> float:
-    from flexred.reduction.large import sparse_frequency_response
-
-    G = sparse_frequency_response(model, SHIFT + 1j * _grid(model))
-    return float(max(np.linalg.norm(g, 2) for g in G))
+def _response(reduced, s_values) -> np.ndarray:
+    A, B, C, D = reduced
+    I = np.eye(A.shape[0])
+    return np.array([C @ np.linalg.solve(s * I - A, B) + D for s in s_values])
 
 
 def main() -> None:
-    import os
+    from flexred.reduction.large import sparse_frequency_response
 
-    # one BLAS thread in every route (inherited by the spawned processes): CPU time is then the
-    # work itself, comparable across routes even on a loaded machine
-    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[name] = "1"
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = "1"  # inherited by the spawned processes
+    names = tuple(sys.argv[1:]) or MODELS
     try:
-        import pymor  # noqa: F401
+        import pymor
 
-        routes = ("dense", "dense_modal", "modal", "pymor")
+        have_pymor = True
+        print(f"pyMOR {pymor.__version__}")
     except ImportError:
-        print("pyMOR is not installed: the pymor route is skipped (pip install -e '.[crosscheck]')")
-        routes = ("dense", "dense_modal", "modal")
-    print(f"FE arm, theta={THETA}, order={ORDER}, shift={SHIFT}, modal route with k={N_MODES} modes")
-    print("x base, err/base: against 'dense', or 'dense_modal' where 'dense' failed")
-    header = (f"{'states':>7} {'route':>11} {'wall s':>9} {'cpu s':>9} {'x base':>8} {'mem MB':>8} {'error':>11} "
-              f"{'bound':>11} {'err/base':>9}")
-    print(header)
-    print("-" * len(header))
-    for N in SIZES:
-        model = _model(N)
-        print(f"{2 * model.n} states: full model peak on Re s = {SHIFT}: {_peak(model):.4e}")
-        rows = {}
+        have_pymor = False
+        print("pyMOR is not installed: its routes are skipped (pip install -e '.[crosscheck]')")
+    print(f"load average at start (1, 5, 15 min): {os.getloadavg()} on {os.cpu_count()} cores")
+    header = (f"{'model':>12} {'n':>5} {'r':>3} {'route':>12} {'wall s':>8} {'cpu s':>8} {'x pymor':>8} "
+              f"{'mem MB':>7} {'rel. error':>11} {'/pymor_bt':>9} {'estimate':>10}")
+    for name in names:
+        model = _model(name)
+        shift = _shift(name)
+        routes = ["flexred_bt"] + (["flexred_sobt"] if shift > 0 else [])
+        routes += ["pymor_bt", "pymor_sobt"] if have_pymor else []
+        routes += ["dense"] if model.n <= DENSE_MAX else []
+        s_values = shift + 1j * _grid(name, model)
+        G = sparse_frequency_response(model, s_values)
+        peak = float(max(np.linalg.norm(g, 2) for g in G))
+        results = {route: _in_fresh_process(route, name) for route in routes}
+        line = "imaginary axis" if shift == 0 else f"Re s = {shift}"
+        print(f"\n{name}: n = {model.n} coordinates ({2 * model.n} states), error on the {line}, "
+              f"peak of G there {peak:.4e}; load now {os.getloadavg()[0]:.2f}")
+        print(header)
+        print("-" * len(header))
+        errors = {}
         for route in routes:
-            out = _in_fresh_process(route, N)
-            if out.get("error") is None:
-                out["err"] = _frequency_error(model, out["reduced"])
-            rows[route] = out
-        base = rows["dense"] if rows["dense"].get("error") is None else rows["dense_modal"]
-        for route in routes:
-            out = rows[route]
-            if out.get("error"):
-                print(f"{2 * model.n:>7} {route:>11}  failed: {out['error']}")
-                continue
-            speed = base["cpu"] / out["cpu"] if base.get("cpu") else float("nan")
-            rel = out["err"] / base["err"] if base.get("err") else float("nan")
-            print(f"{2 * model.n:>7} {route:>11} {out['time']:>9.3f} {out['cpu']:>9.3f} {speed:>8.1f} "
-                  f"{out['memory_mb']:>8.1f} {out['err']:>11.4e} {out['bound']:>11.4e} {rel:>9.3f}")
+            for row in results[route]["rows"]:
+                Gr = _response(row["reduced"], s_values)
+                errors[route, row["order"]] = max(np.linalg.norm(g - gr, 2) for g, gr in zip(G, Gr)) / peak
+        for order in ORDERS:
+            ref = next((r for r in results.get("pymor_bt", {}).get("rows", []) if r["order"] == order), None)
+            for route in routes:
+                out = results[route]
+                if out["error"]:
+                    if order == ORDERS[0]:
+                        print(f"{name:>12} {model.n:>5} {'':>3} {route:>12}  failed: {out['error']}")
+                    continue
+                row = next(r for r in out["rows"] if r["order"] == order)
+                err = errors[route, order]
+                speed = ref["time"] / row["time"] if ref else float("nan")
+                rel = err / errors["pymor_bt", order] if ref else float("nan")
+                est = row["estimate"] / peak
+                print(f"{name:>12} {model.n:>5} {order:>3} {route:>12} {row['time']:>8.3f} {row['cpu']:>8.3f} "
+                      f"{speed:>8.1f} {row['memory_mb']:>7.1f} {err:>11.3e} {rel:>9.2f} {est:>10.2e}")
         sys.stdout.flush()
+    print(f"\nload average at end (1, 5, 15 min): {os.getloadavg()}")
 
 
 if __name__ == "__main__":

@@ -100,3 +100,27 @@ def test_damped_parametric_model(chain):
     M, K, D = damped.evaluate(theta)
     np.testing.assert_allclose(mats.D, np.einsum("ia,nij,jb->nab", V, D, V), atol=1e-12 * np.abs(D).max())
     assert np.isfinite(built.report.parametric).all()
+
+
+def test_large_lowest_modes_find_repeated_eigenvalues():
+    """Above 500 coordinates: 4 identical chains (every eigenvalue 4-fold) against dense eigh.
+
+    The former single-vector Lanczos (eigsh) returns one vector per eigenspace of such a model.
+    """
+    import scipy.linalg as sla
+    import scipy.sparse as sps
+
+    from flexred.reduction.parametric.local import lowest_modes
+
+    th = sp.symbols("theta1 theta2", real=True)
+    n1 = 130
+    chain = sps.diags([-np.ones(n1 - 1), np.r_[2.0 * np.ones(n1 - 1), 1.0], -np.ones(n1 - 1)], [-1, 0, 1])
+    K = sps.block_diag([100.0 * chain] * 4).toarray()
+    n = K.shape[0]
+    model = affine_from_terms(["theta2"], all_angles=th, M_terms=[(sp.Integer(1), np.eye(n))],
+                              K_terms=[(sp.Integer(1), K)], B=np.ones((n, 1)), C_terms=[(sp.Integer(1), np.ones((1, n)))],
+                              coordinates=[f"q{i}" for i in range(n)], inputs=["u"], outputs=["y"])
+    w2, Phi, _, _ = lowest_modes(model, np.array([0.3]), 24, 0)
+    reference = sla.eigh(K, eigvals_only=True, subset_by_index=(0, 23))
+    np.testing.assert_allclose(w2, reference, rtol=1e-10)
+    np.testing.assert_allclose(Phi.T @ Phi, np.eye(24), atol=1e-12)

@@ -178,8 +178,9 @@ def _sparse_at(model: AffineModel, theta: np.ndarray):
 def lowest_modes(model: AffineModel, theta: np.ndarray, count: int, n_rigid: int):
     """The ``count`` lowest modes at ``theta``: ``(ω² (count,), Φ (n, count))``, M-orthonormal.
 
-    Shift-invert Lanczos (``scipy.sparse.linalg.eigsh``) at a negative shift below the rigid
-    zeros; the first ``n_rigid`` eigenvalues are set to exact zeros.
+    Above 500 coordinates :func:`flexred.reduction.large_modes.certified_lowest_modes` (block
+    shift-invert Krylov at a negative shift below the rigid zeros, residual-checked, counted
+    complete); the first ``n_rigid`` eigenvalues are set to exact zeros.
     """
     import scipy.sparse.linalg as spla
 
@@ -190,15 +191,14 @@ def lowest_modes(model: AffineModel, theta: np.ndarray, count: int, n_rigid: int
         w2, Phi = sla.eigh((K + K.T) / 2, (M + M.T) / 2, subset_by_index=[0, count - 1])
         w2[:n_rigid] = 0.0
         return w2, Phi, Ms, Ks
+    from flexred.reduction.large_modes import certified_lowest_modes
+
     scale = float(np.median(np.abs(np.diag(K))[np.diag(K) != 0]) / np.median(np.diag(M))) if np.any(np.diag(K)) else 1.0
     sigma = -1e-4 * scale
-    w2, Phi = spla.eigsh(Ks, k=count, M=Ms, sigma=sigma, which="LM", tol=1e-12)
-    order = np.argsort(w2)
-    w2, Phi = w2[order], Phi[:, order]
-    # M-orthonormalize (eigsh returns M-orthogonal vectors up to scaling within clusters)
-    G = Phi.T @ M @ Phi
-    L = np.linalg.cholesky((G + G.T) / 2)
-    Phi = np.linalg.solve(L, Phi.T).T
+    # block Krylov, residual-checked, counted complete by the inertia of K - τM (a single-vector
+    # Lanczos run misses nearly repeated eigenpairs silently; issue 16)
+    zero_below = 1e-9 * float(spla.norm(Ks, 1) / spla.norm(Ms, 1))
+    w2, Phi, _ = certified_lowest_modes(Ks, Ms, count, sigma, dense=False, zero_below=zero_below)
     w2 = np.array(w2)
     w2[:n_rigid] = 0.0
     return w2, Phi, Ms, Ks
