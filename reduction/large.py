@@ -70,8 +70,10 @@ __all__ = [
 #: closed-form Gramians then use its diagonal (a relative perturbation of the damping of that size)
 DIAGONAL_RTOL = 1e-8
 
-#: below this many coordinates (or for k > n / 4) the modes come from a dense ``eigh``
+#: below this many coordinates (or for k > n / DENSE_MODES_FRACTION) the modes come from a dense
+#: ``eigh``: the block Krylov space (about 4 k columns) would then be a large part of the space
 DENSE_EIGH_BELOW = 400
+DENSE_MODES_FRACTION = 8
 
 #: default eigensolver shift ``sigma = -SIGMA_RTOL ||K||_1 / ||M||_1`` (see :func:`lowest_modes`)
 SIGMA_RTOL = 1e-8
@@ -166,7 +168,7 @@ def lowest_modes(model, n_modes: int, *, sigma: float | None = None) -> ModalTru
     r"""The lowest ``n_modes`` undamped modes of a sparse model, residual-checked and counted complete.
 
     :func:`flexred.reduction.large_modes.certified_lowest_modes`: block shift-invert Krylov (dense
-    ``eigh`` for ``n <`` :data:`DENSE_EIGH_BELOW` or ``4 k > n``), every pair's relative residual
+    ``eigh`` for ``n <`` :data:`DENSE_EIGH_BELOW` or ``8 k > n``), every pair's relative residual
     checked, and the number of eigenvalues below a cutoff in the first gap after the ``k``-th
     counted by the inertia of :math:`K - \tau M` (symmetric indefinite factorization). The
     rigid/flexible split is relative to ``||K||_1 / ||M||_1`` (about the largest ω²):
@@ -209,7 +211,7 @@ def lowest_modes(model, n_modes: int, *, sigma: float | None = None) -> ModalTru
         raise FlexredValueError(f"sigma must be < 0 (K - sigma M positive definite), got sigma={sigma!r}")
     threshold = RIGID_RTOL * scale
     values, Phi, certificate = certified_lowest_modes(
-        K, M, k, sigma, dense=bool(n < DENSE_EIGH_BELOW or 4 * k > n), zero_below=threshold)
+        K, M, k, sigma, dense=bool(n < DENSE_EIGH_BELOW or DENSE_MODES_FRACTION * k > n), zero_below=threshold)
     # rounding puts the rigid ω² at about eps ||K|| / ||M||; the threshold is relative to that scale
     # (not to the largest computed ω², which grows with k)
     if values[0] < -threshold:

@@ -6,7 +6,8 @@ without any sign of it. :func:`certified_lowest_modes` therefore
 
 1. computes the modes by **block shift-invert Krylov** (Rayleigh–Ritz on
    :math:`\mathrm{span}\{X, TX, T^2X, \dots\}`, :math:`T = (K - \sigma M)^{-1}M`, a random block
-   ``X`` of ``k + max(MIN_BLOCK, k / 2)`` columns, full ``M``-orthogonalization, restarted; one
+   ``X`` of ``k + max(MIN_BLOCK, k / 4)`` columns, full ``M``-orthogonalization, restarted with
+   the converged columns no longer extended; one
    sparse LU of :math:`K - \sigma M`, ``σ < 0`` so that it is positive definite even with rigid
    modes, and from the second cycle on a rational block with a shift at the top of the wanted
    range, which resolves the stiff upper modes that ``σ < 0`` resolves slowly; Rayleigh–Ritz with
@@ -21,7 +22,7 @@ without any sign of it. :func:`certified_lowest_modes` therefore
 3. certifies **completeness by an independent count**: Sylvester's law of inertia says that the
    number of negative eigenvalues of :math:`K - \tau M` is the number of eigenvalues of the pencil
    below ``τ``; it is read from a symmetric indefinite factorization (:func:`inertia_count`: the
-   ``1 × 1`` / ``2 × 2`` blocks of ``scipy.linalg.ldl``, Bunch–Kaufman, for ``n <=``
+   ``1 × 1`` / ``2 × 2`` blocks of LAPACK's Bunch–Kaufman ``dsytrf``, for ``n <=``
    :data:`DENSE_INERTIA_MAX`; above, SuperLU in symmetric mode with diagonal pivots, accepted only
    when its factorization residual is measured small). ``τ`` is put in the middle of the first
    clear gap (relative :data:`GAP_RTOL`) after the wanted eigenvalues. If the count exceeds the
@@ -120,17 +121,23 @@ class ModeCertificate:
         return self.count == self.found
 
 
-def _block_inertia(d: np.ndarray) -> int:
-    """Negative eigenvalues of the block-diagonal ``D`` of ``scipy.linalg.ldl`` (1 × 1 and 2 × 2 blocks)."""
-    diag, sub = np.diag(d), np.r_[np.diag(d, -1), 0.0]
-    negative, i, n = 0, 0, d.shape[0]
-    while i < n:
-        if sub[i] != 0.0:
-            negative += int(np.count_nonzero(np.linalg.eigvalsh(d[i:i + 2, i:i + 2]) < 0.0))
-            i += 2
+def _block_inertia(factor: np.ndarray, ipiv: np.ndarray) -> int:
+    """Negative eigenvalues of ``D`` from LAPACK ``dsytrf`` (lower).
+
+    ``ipiv[k] > 0``: a 1 × 1 pivot ``D[k, k]``; ``ipiv[k] = ipiv[k + 1] < 0``: the 2 × 2 block
+    ``D[k:k+2, k:k+2]`` (``det < 0``: one negative eigenvalue; ``det > 0``: two of the sign of ``D[k, k]``).
+    """
+    diag, sub = factor.diagonal(), factor.diagonal(-1)
+    negative, k, n = 0, 0, diag.size
+    while k < n:
+        if ipiv[k] < 0 and k + 1 < n:
+            a, b, c = diag[k], sub[k], diag[k + 1]
+            det = a * c - b * b
+            negative += 1 if det < 0.0 else (2 if (det > 0.0 and a + c < 0.0) else 0)
+            k += 2
         else:
-            negative += int(diag[i] < 0.0)
-            i += 1
+            negative += int(diag[k] < 0.0)
+            k += 1
     return negative
 
 
@@ -161,8 +168,10 @@ def inertia_count(K, M, tau: float) -> tuple[int, str, float]:
     A = (sp.csr_matrix(K) - tau * sp.csr_matrix(M)).tocsc()
     n = A.shape[0]
     if n <= DENSE_INERTIA_MAX:
-        _, d, _ = sla.ldl(A.toarray(), lower=True, hermitian=True, overwrite_a=True, check_finite=False)
-        return _block_inertia(d), "dense LDLT (Bunch-Kaufman)", float("nan")
+        factor, ipiv, info = sla.lapack.dsytrf(A.toarray(), lower=1, overwrite_a=1)
+        if info < 0:  # pragma: no cover - an argument error of the LAPACK call
+            raise ModesNotCertifiedError(f"inertia of K - tau M: dsytrf failed (info={info})")
+        return _block_inertia(factor, ipiv), "dense LDLT (Bunch-Kaufman)", float("nan")
     lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
     if not np.array_equal(lu.perm_r, lu.perm_c):
         raise ModesNotCertifiedError(
@@ -239,9 +248,10 @@ def _block_krylov(K, M, k: int, sigma: float, block: int, rng, gamma: float, sca
     lu = spla.splu((K - sigma * M).tocsc())
     X = _m_orthonormalize(rng.standard_normal((n, block)), M, None)
     top = None  # Ritz value of the highest wanted pair: the second shift after the first cycle
+    start = 0  # first column not yet converged: only those (and the guard columns) are extended
     for _ in range(MAX_CYCLES):
         blocks = [X]
-        W = X
+        W = X[:, start:]
         for _step in range(KRYLOV_STEPS):
             W = _m_orthonormalize(lu.solve(M @ W), M, np.hstack(blocks))
             if W.shape[1] == 0:
@@ -251,7 +261,7 @@ def _block_krylov(K, M, k: int, sigma: float, block: int, rng, gamma: float, sca
             # a rational Krylov block at the top of the wanted range: the solves with K - σM (σ < 0)
             # err along the low modes and resolve the stiff upper ones slowly; this shift does the opposite
             lu_top = spla.splu((K - top * M).tocsc())
-            W = _m_orthonormalize(lu_top.solve(M @ X[:, k // 2:check]), M, np.hstack(blocks))
+            W = _m_orthonormalize(lu_top.solve(M @ X[:, max(start, k // 2):check]), M, np.hstack(blocks))
             if W.shape[1]:
                 blocks.append(W)
         V = np.hstack(blocks)
@@ -265,6 +275,8 @@ def _block_krylov(K, M, k: int, sigma: float, block: int, rng, gamma: float, sca
         rho, limit = _residuals(K, M, values[:check], X[:, :check], gamma, zero_below, norm_K)
         if values.size >= k and j is not None and np.all(rho <= limit):
             return values, X
+        bad = np.flatnonzero(rho > limit)
+        start = int(bad[0]) if bad.size else check
         top = float(values[check - 1]) * (1.0 + 1e-3) + 1e-3 * abs(sigma)
     return values, X
 
@@ -314,7 +326,7 @@ def certified_lowest_modes(K, M, k: int, sigma: float, *, dense: bool, zero_belo
     else:
         attempts = None
     rng = np.random.default_rng(seed)
-    block = min(n, k + max(MIN_BLOCK, k // 2))
+    block = min(n, k + max(MIN_BLOCK, k // 4))
     for attempt in range(MAX_ENLARGE + 1):
         if attempts is not None:
             method, used_block, values, vectors = attempts[0]
