@@ -18,6 +18,7 @@ from __future__ import annotations
 from typing import Callable
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.reduction.ncf import ncf_balanced_truncation  # issue 17: normalized coprime factor BT
 from flexred.reduction.result import ReductionResult
 from flexred.reduction.shifted import shifted_balanced_truncation
 from flexred.reduction.structure import (  # issue 4: structure- and rigid-body-preserving reductions
@@ -39,6 +40,7 @@ METHODS: dict[str, ReductionMethod] = {
     "rigid_shifted_bt": rigid_shifted_balanced_truncation,
     "structure_bt": structure_bt,
     "structure_bt_free": structure_bt_free,
+    "ncf_bt": ncf_balanced_truncation,
 }
 
 
