@@ -73,8 +73,11 @@ from flexred.reduction.ncf import NormalizedCoprimeFactors, normalized_coprime_f
 
 __all__ = ["NuGapResult", "StabilityMargin", "chordal_distance", "nu_gap", "stability_margin"]
 
-#: default: a zero of det(G2~ G1) with |Re z| <= AXIS_RTOL * max(1, |z|) counts as on the axis (undecided)
-AXIS_RTOL = 1e-9
+#: default: a zero of det(G2~ G1) with |Re z| <= AXIS_RTOL * max(1, |z|) counts as on the axis (undecided),
+#: and so does a pole in the counts η, η̄. Rounding moves a double eigenvalue (a rigid-body Jordan block,
+#: a double zero where κ touches 1) by about sqrt(eps) |z| = 1.5e-8 |z|: a smaller tolerance would count
+#: such a pole in the open right half plane, or decide a winding number from rounding errors.
+AXIS_RTOL = 1e-6
 #: a closed loop counts as internally stable when max Re λ < -STABLE_RTOL * max(1, ||A_cl||)
 STABLE_RTOL = 1e-8
 
