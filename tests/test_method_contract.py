@@ -23,7 +23,7 @@ from flexred.reduction.result import Projection
 from _structure_models import random_model  # noqa: E402  (tests/ is on sys.path under pytest)
 
 #: the methods of this contract (the registry may hold more, registered by other modules)
-CORE_METHODS = ("rigid_modal", "rigid_shifted_bt", "shifted_bt", "structure_bt", "structure_bt_free")
+CORE_METHODS = ("rigid_modal", "rigid_shifted_bt", "shifted_bt", "structure_bt", "structure_bt_free", "ncf_bt")
 SECOND_ORDER = ("rigid_modal", "structure_bt", "structure_bt_free")
 DC_METHODS = ("rigid_modal", "structure_bt", "rigid_shifted_bt")
 
@@ -64,7 +64,7 @@ def test_signal_names_kept_and_state_names_say_what_they_are(method):
     assert not any(name.startswith("x[") for name in states), states
     if method in SECOND_ORDER:
         assert states[:4] == ["q_r[0]", "v_r[0]", "q_r[1]", "v_r[1]"]
-    elif method == "shifted_bt":
+    elif method in ("shifted_bt", "ncf_bt"):  # balanced coordinates (of the shifted system, of the factor)
         assert states == [f"xb[{i}]" for i in range(5)]
     else:  # rigid modes, then balanced states of the flexible part
         assert states == ["q_r[0]", "v_r[0]", "xb[0]", "xb[1]", "xb[2]"]
@@ -171,7 +171,7 @@ def test_projection_of_a_transfer_function_and_of_example1(method):
     G = control.tf([1.0], [1.0, 0.0, 0.0]) + control.tf([1.0], [1.0, 0.0, 4.0]) + control.tf([0.1], [1.0, 0.0, 100.0])
     for sys, order in ((G, 4), (report_tenth_order_model("printed").to_statespace(), 6)):
         full = control.ss(sys) if isinstance(sys, control.TransferFunction) else sys
-        result = METHODS[method](sys, order - (method == "shifted_bt"), 0.2)
+        result = METHODS[method](sys, order - (method in ("shifted_bt", "ncf_bt")), 0.2)
         V, W = result.projection.V, result.projection.W
         red = result.reduced
         np.testing.assert_allclose(W.T @ V, np.eye(red.nstates), atol=1e-8)
