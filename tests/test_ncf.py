@@ -184,3 +184,19 @@ def test_bad_arguments():
     with pytest.raises(FlexredTypeError, match="sys"):
         ncf_balanced_truncation("plant", 1)
     assert METHODS["ncf_bt"] is ncf_balanced_truncation
+
+
+def test_numbers_printed_in_docs_robust(radial):
+    """docs/robust.md's example and table (1 % damping; outputs unweighted and scaled by 0.01), 3 digits."""
+    full = radial.with_modal_damping(0.01).to_statespace()
+    result = get_method("ncf_bt")(full, 7, 0.0)
+    gap = nu_gap(full, result.reduced)
+    assert (round(result.gap_bound, 3), round(gap.value, 3)) == (0.837, 0.760)
+    assert gap.frequency < 1e-6 and gap.winding_condition is True
+    scaled = (np.asarray(full.A), np.asarray(full.B), 0.01 * np.asarray(full.C), np.asarray(full.D))
+    for order, bound, value in ((5, 0.922, 0.484), (6, 0.423, 0.210), (7, 0.209, 0.208)):
+        result = ncf_balanced_truncation(scaled, order)
+        assert (round(result.gap_bound, 3), round(nu_gap(scaled, result.reduced).value, 3)) == (bound, value)
+    from flexred.reduction.ncf import optimal_stability_margin
+
+    assert round(optimal_stability_margin(ncf_balanced_truncation(scaled, 6).reduced), 3) == 0.383
