@@ -40,11 +40,13 @@ import hashlib
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
 import sympy as sp
 
+from flexred.models.arm_io import read_arm_fields, write_arm_file
 from flexred.models.arm_spec import ArmUnits, Damping, angle_values, damping_spec, parameter_values, units_spec
 from flexred.models.arm_terms import AffineMatrix, affine_matrix
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError
@@ -399,6 +401,51 @@ class ArmModel:
                            self.parameter_defaults and dict(self.parameter_defaults), self.coordinates, self.inputs,
                            self.outputs, self.damping, self.units.as_dict(), self.description, self.C_velocity,
                            self.C_acceleration))  # fmt: skip
+
+    # ---------------------------------------------------------------------------------------
+    # saved arms (flexred.models.arm_io)
+    def save(self, path) -> "Path":
+        """Save the arm to a NetCDF file ``path`` (``.nc``) that :meth:`load` reads back exactly.
+
+        The file holds the symbolic parts as ``sympy.srepr`` text, the numeric matrices as
+        float64, the names, units, damping, parameter defaults, the :attr:`source_hash` and a
+        digest of its content (layout: :mod:`flexred.models.arm_io`). Written through a
+        temporary file in the same directory and :func:`os.replace`.
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
+
+        Raises
+        ------
+        FlexredValueError
+            ``path`` does not end in ``.nc``, its directory does not exist, or it is an existing
+            file that is not a saved arm (flexred never replaces a file it did not write).
+        """
+        return write_arm_file(self, path)
+
+    @classmethod
+    def load(cls, path) -> "ArmModel":
+        """The arm saved by :meth:`save` in ``path``: equal matrices bit for bit, the same names,
+        units, damping, parameters and :attr:`source_hash` (so the codegen cache and the sweeps
+        recognise it). Nothing in the file is executed (no pickle, no ``eval``).
+
+        Raises
+        ------
+        FlexredValueError
+            No such file; not an arm file; a wrong format version; a damaged file (flipped byte,
+            truncated, an edited value: the digest differs); a rebuilt arm whose hash differs
+            from the recorded one. Each message names the file and what is wrong.
+        """
+        fields, recorded_hash = read_arm_fields(path)
+        arm = cls(**fields)
+        if arm.source_hash != recorded_hash:
+            raise FlexredValueError(
+                f"saved arm {str(path)!r}: the rebuilt arm has source hash {arm.source_hash[:16]}..., the file records "
+                f"{recorded_hash[:16]}... (saved by a flexred with another arm hash, {ARM_VERSION} here); re-save the arm"
+            )
+        return arm
 
     def with_damping(self, damping) -> "ArmModel":
         """A copy with other damping (``None`` removes it)."""

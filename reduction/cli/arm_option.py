@@ -1,7 +1,9 @@
-"""``--model FILE.py:NAME`` and ``--angle NAME=...`` of the ``flexred`` subcommands (user-defined arms).
+"""``--model FILE.py:NAME`` / ``--model FILE.nc`` and ``--angle NAME=...`` of the ``flexred`` subcommands (user-defined arms).
 
 ``FILE.py`` is a Python file that defines the arm: ``NAME`` is an
-:class:`~flexred.models.arm.ArmModel`, or a function without arguments returning one.
+:class:`~flexred.models.arm.ArmModel`, or a function without arguments returning one (the file
+is run on every call). ``FILE.nc`` is an arm saved by :meth:`ArmModel.save
+<flexred.models.arm.ArmModel.save>`: read, digest checked, without running anything.
 """
 
 from __future__ import annotations
@@ -10,31 +12,43 @@ import importlib.util
 import sys
 from pathlib import Path
 
+from flexred.models.arm_io import ARM_FILE_SUFFIX
 from flexred.models.errors import FlexredTypeError, FlexredValueError
 
 __all__ = ["is_arm_reference", "load_arm_reference", "parse_angles"]
 
 
 def is_arm_reference(text: str) -> bool:
-    """Whether a ``--model`` value names a file (``FILE.py:NAME``) rather than a built-in model."""
-    return isinstance(text, str) and ":" in text and text.rsplit(":", 1)[0].endswith(".py")
+    """Whether a ``--model`` value names a file (``FILE.py:NAME`` or a saved arm ``FILE.nc``) rather than a built-in model."""
+    if not isinstance(text, str):
+        return False
+    return text.endswith(ARM_FILE_SUFFIX) or (":" in text and text.rsplit(":", 1)[0].endswith(".py"))
 
 
 def load_arm_reference(text: str):
-    """The arm ``NAME`` defined in ``FILE.py`` (``--model FILE.py:NAME``).
+    """The arm ``NAME`` defined in ``FILE.py`` (``--model FILE.py:NAME``) or saved in ``FILE.nc``.
 
     Raises
     ------
     FlexredValueError
-        Malformed text, no such file, no such name, or the file fails to run.
+        Malformed text, no such file, no such name, the file fails to run; a ``.nc`` file that
+        is not a saved arm or is damaged (see :meth:`ArmModel.load <flexred.models.arm.ArmModel.load>`).
     FlexredTypeError
         ``NAME`` is not an ArmModel (nor a function returning one).
     """
     from flexred.models.arm import ArmModel
 
+    if isinstance(text, str) and text.endswith(ARM_FILE_SUFFIX):
+        try:
+            return ArmModel.load(text)
+        except FlexredValueError as exc:
+            raise FlexredValueError(f"--model {text!r}: {exc}") from None
+
     path_text, sep, name = text.rpartition(":")
     if not sep or not path_text.endswith(".py") or not name.isidentifier():
-        raise FlexredValueError(f"--model {text!r} must be FILE.py:NAME (a Python file and the name of the arm in it)")
+        raise FlexredValueError(
+            f"--model {text!r} must be FILE.py:NAME (a Python file and the name of the arm in it) or FILE.nc (a saved arm)"
+        )
     path = Path(path_text)
     if not path.is_file():
         raise FlexredValueError(f"--model {text!r}: the file {str(path)!r} does not exist")

@@ -82,8 +82,8 @@ def register(subparsers) -> argparse.ArgumentParser:
                         help="θ2 grid [deg] searched for the sweep case (default %(default)s)")
     parser.add_argument("--sweep-theta3", default=compare.SWEEP_THETA3, metavar="START:STOP:COUNT",
                         help="θ3 grid [deg] searched for the sweep case (default %(default)s)")
-    parser.add_argument("--model", default=None, metavar="FILE.py:NAME",
-                        help="compare on the arm NAME defined in FILE.py instead of the report's examples (docs/own-arm.md)")
+    parser.add_argument("--model", default=None, metavar="FILE.py:NAME|FILE.nc",
+                        help="compare on the arm NAME defined in FILE.py, or saved in FILE.nc, instead of the report's examples (docs/own-arm.md)")
     parser.add_argument("--angle", action="append", metavar="NAME=DEG", help="the arm's configuration [deg] (repeatable; others 0)")
     parser.add_argument("--shift", type=float, default=None, help="shift a > 0 for --model [1/time unit of the arm]")
     parser.add_argument("--horizons", default=None, metavar="SHORT,LONG", help="step horizons for --model [time unit of the arm]")

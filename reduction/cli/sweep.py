@@ -41,7 +41,7 @@ def _model_choice(names):
 
         if value in names or is_arm_reference(value):
             return value
-        raise argparse.ArgumentTypeError(f"invalid choice: {value!r} (choose from {', '.join(names)}, or FILE.py:NAME)")
+        raise argparse.ArgumentTypeError(f"invalid choice: {value!r} (choose from {', '.join(names)}, FILE.py:NAME or FILE.nc)")
 
     return check
 
@@ -62,8 +62,8 @@ def register(subparsers) -> argparse.ArgumentParser:
         ),
         epilog="example: flexred sweep --model radial --theta2 0:90:19 --theta3 0:180:37 --order 6 --shift 0.2 --out radial.nc",
     )
-    parser.add_argument("--model", default="radial", type=_model_choice(MODEL_NAMES), metavar="{" + ",".join(MODEL_NAMES) + "} or FILE.py:NAME",
-                        help="model to sweep (default: radial), or the arm NAME defined in the Python file FILE.py (docs/own-arm.md)")
+    parser.add_argument("--model", default="radial", type=_model_choice(MODEL_NAMES), metavar="{" + ",".join(MODEL_NAMES) + "}, FILE.py:NAME or FILE.nc",
+                        help="model to sweep (default: radial), the arm NAME defined in the Python file FILE.py, or an arm saved by ArmModel.save (FILE.nc; docs/own-arm.md)")
     parser.add_argument("--angle", action="append", metavar="NAME=START:STOP:COUNT",
                         help="grid of any angle of the model [deg] (repeatable; --theta2, --theta3 are shorthands for the built-in models); "
                              "for an arm, NAME=ANGLE fixes an angle")
@@ -221,7 +221,7 @@ def _on_signal(partial: Path, bar: bool):
 
 
 def _arm_sweep_arguments(args, overrides):
-    """``(arm, grid, fixed, params)`` of ``--model FILE.py:NAME`` with ``--angle`` and ``--param``."""
+    """``(arm, grid, fixed, params)`` of ``--model FILE.py:NAME`` (or ``FILE.nc``) with ``--angle`` and ``--param``."""
     from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles
     from flexred.reduction.sweep_grid import parse_axis
 
