@@ -314,3 +314,12 @@ def test_cli_sweep_with_a_saved_arm_gives_the_same_dataset_as_the_python_file(tm
     assert main(["sweep", "--model", str(damaged), "--angle", "q2=0:90:3", "--no-plot", "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "damaged.nc" in err and "Traceback" not in err
+
+
+def test_srepr_text_docstring_example_runs():
+    import doctest
+
+    import flexred.models.srepr_text as module
+
+    result = doctest.testmod(module)
+    assert result.failed == 0 and result.attempted > 0
