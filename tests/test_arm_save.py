@@ -323,3 +323,17 @@ def test_srepr_text_docstring_example_runs():
 
     result = doctest.testmod(module)
     assert result.failed == 0 and result.attempted > 0
+
+
+def test_cli_compare_with_a_saved_arm_prints_the_same_table_as_the_python_file(tmp_path, capsys):
+    from flexred.reduction.cli import main
+
+    source = tmp_path / "my_arm.py"
+    source.write_text(ARM_FILE)
+    elastic_two_link().with_damping({"modal": 0.02}).save(tmp_path / "my_arm.nc")
+    common = ["--angle", "q2=60", "--shift", "5", "--horizons", "0.2,2", "--orders", "4", "--methods", "structure_bt", "--no-bound"]
+    outputs = []
+    for model in (f"{source}:arm", str(tmp_path / "my_arm.nc")):
+        assert main(["compare", "--model", model, *common]) == 0
+        outputs.append([line for line in capsys.readouterr().out.splitlines() if not line.startswith("time:")])
+    assert outputs[0] == outputs[1] and any("elastic_two_link" in line for line in outputs[0])
