@@ -395,7 +395,10 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
             if needed <= n_time:
                 break
             n_time = needed
-        values = np.where(ds.status.values == 0, ds.step_error_rel.values, np.nan)  # (theta2, theta3)
+        # this module's definition (_step_relative_error): the largest error over the largest response
+        with np.errstate(invalid="ignore", divide="ignore"):
+            relative = ds.step_error.values / ds.step_peak_channel.max(("output", "input")).values
+        values = np.where(ds.status.values == 0, relative, np.nan)  # (theta2, theta3)
         if not np.isfinite(values).any():
             raise FlexredValueError(
                 f"sweep_theta2={theta2!r}, sweep_theta3={theta3!r}: the sweep gave no order-{SWEEP_ORDER} model"

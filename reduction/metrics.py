@@ -32,6 +32,9 @@ from flexred.reduction.balanced import DEFAULT_STABILITY_MARGIN_RTOL
 from flexred.reduction.result import read_only
 
 __all__ = [
+    "CHANNEL_PEAK_RTOL",
+    "channel_relative_errors",
+    "responding_channels",
     "ResponseError",
     "impulse_error",
     "sampled_impulse_response",
@@ -42,6 +45,29 @@ __all__ = [
 
 #: Default number of samples on ``[0, T]`` (including both ends).
 DEFAULT_N_SAMPLES = 2001
+
+
+#: a channel whose peak is at most this fraction of the largest peak in its output row or input
+#: column is taken as not responding (its response is rounding: e.g. a mode without effect on an
+#: output at a symmetric configuration); its relative error is NaN
+CHANNEL_PEAK_RTOL = 1e-10
+
+
+def responding_channels(peak: np.ndarray) -> np.ndarray:
+    """Which channels of ``peak`` (..., p, m), the largest |full response| per output and input,
+    respond: ``peak > CHANNEL_PEAK_RTOL * max(largest peak of the row, of the column)`` (False for NaN)."""
+    peak = np.asarray(peak, dtype=float)
+    with np.errstate(invalid="ignore"):
+        row = peak.max(axis=-1, keepdims=True, initial=0.0) if peak.shape[-1] else peak
+        col = peak.max(axis=-2, keepdims=True, initial=0.0) if peak.shape[-2] else peak
+        return peak > CHANNEL_PEAK_RTOL * np.maximum(row, col)
+
+
+def channel_relative_errors(error: np.ndarray, peak: np.ndarray) -> np.ndarray:
+    """``error / peak`` per channel (..., p, m) where the channel responds (:func:`responding_channels`), else NaN."""
+    responds = responding_channels(peak)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(responds, np.asarray(error, dtype=float) / np.where(responds, peak, 1.0), np.nan)
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,7 +95,8 @@ class ResponseError:
     full_peak : float
         Largest absolute full response over all channels and samples.
     relative_error : float
-        ``max_abs_error / full_peak``.
+        ``max_abs_error / full_peak`` (mixes the units of the outputs; see
+        :attr:`channel_relative_error` and :attr:`max_channel_relative_error`).
     """
 
     kind: str
@@ -90,6 +117,18 @@ class ResponseError:
     def horizon(self) -> float:
         """End of the time horizon ``T`` (s)."""
         return float(self.times[-1])
+
+    @property
+    def channel_relative_error(self) -> np.ndarray:
+        """``channel_max_abs_error / channel_peak`` per output and input, shape (p, m); NaN where
+        the channel does not respond (:func:`responding_channels`). Each channel is relative to
+        its own peak, so outputs (and inputs) of different units do not mix."""
+        return read_only(channel_relative_errors(self.channel_max_abs_error, self.channel_peak))
+
+    @property
+    def max_channel_relative_error(self) -> float:
+        """The largest :attr:`channel_relative_error` over the responding channels."""
+        return float(np.max(self.channel_relative_error[responding_channels(self.channel_peak)]))
 
 
 def _time_grid(horizon: Any, n_samples: Any) -> np.ndarray:

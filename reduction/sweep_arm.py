@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError
-from flexred.reduction.sweep_grid import AngleAxis, parse_axis
+from flexred.reduction.sweep_grid import DATASET_LAYOUT, AngleAxis, parse_axis
 
 __all__ = ["ArmSweepSpec", "sweep_arm", "is_arm", "parse_grid"]
 
@@ -93,7 +93,7 @@ class ArmSweepSpec:
 
     def as_json(self) -> dict:
         return {
-            "kind": "arm", "model": self.model, "model_source_hash": self.model_source_hash,
+            "kind": "arm", "dataset_layout": DATASET_LAYOUT, "model": self.model, "model_source_hash": self.model_source_hash,
             "coordinates": list(self.coordinates), "inputs": list(self.inputs), "outputs": list(self.outputs),
             "parameters": {n: float(v).hex() for n, v in zip(self.parameter_names, self.parameter_values)},
             "angles": list(self.angle_names),

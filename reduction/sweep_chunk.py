@@ -89,11 +89,13 @@ def _reduced_poles(A_r: np.ndarray, orders: np.ndarray, r_max: int) -> np.ndarra
     return poles
 
 
-def _step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, np.ndarray]:
-    """``step_error`` and ``step_error_rel`` of every model (NaN where the reduced model is NaN)."""
+def _step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``step_error``, ``step_error_rel``, ``step_error_rel_channel`` and ``step_peak_channel`` of every
+    model (NaN where the reduced model is NaN); see :func:`~flexred.reduction.sweep_kernel.channel_step_errors`."""
     N = A_r.shape[0]
-    err = np.full(N, np.nan)
-    peak = np.full(N, np.nan)
+    p, m = modal.gamma.shape[1], modal.beta.shape[-1]
+    err = np.full((N, p, m), np.nan)
+    peak = np.full((N, p, m), np.nan)
     for r in np.unique(orders):
         sel = np.flatnonzero(orders == r)
         ok = sel[np.isfinite(A_r[sel, :r, :r]).all(axis=(1, 2))]
@@ -102,11 +104,10 @@ def _step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, 
         whole = ok.size == N
         sub = modal if whole else kernel.ModalForm(*(np.asarray(a)[ok] for a in (modal.omega2, modal.Phi, modal.beta, modal.gamma)))
         pick = slice(None) if whole else ok
-        e, pk = kernel.step_response_errors(sub, A_r[pick, :r, :r], B_r[pick, :r], C_r[pick, :, :r], D_r[pick], times)
+        e, pk = kernel.step_response_errors(sub, A_r[pick, :r, :r], B_r[pick, :r], C_r[pick, :, :r], D_r[pick], times,
+                                            per_channel=True)  # fmt: skip
         err[ok], peak[ok] = e, pk
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rel = np.where(peak > 0, err / peak, np.nan)
-    return err, rel
+    return (*kernel.channel_step_errors(err, peak), peak)
 
 
 #: what a reduction method may raise for one configuration (marked failed, the sweep goes on)
@@ -409,19 +410,22 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
         poles_red = _reduced_poles(arrays["A_r"], arrays["order"], task.r_max)
     if task.horizon is None:
         err = rel = np.full(N, np.nan)
+        rel_channel = peak_channel = np.full((N, modal.gamma.shape[1], modal.beta.shape[-1]), np.nan)
     elif modal_red is not None:  # closed forms for both responses
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            err, peak = kernel.modal_step_response_errors(modal, modal_red, times)
-            rel = np.where(peak > 0, err / peak, np.nan)
+            error_channel, peak_channel = kernel.modal_step_response_errors(modal, modal_red, times, per_channel=True)
+            err, rel, rel_channel = kernel.channel_step_errors(error_channel, peak_channel)
         irregular = np.flatnonzero(modal_red.irregular)
         if irregular.size:  # reduced by the per-configuration method: the zero-order-hold route
             sub = kernel._sub_modal(modal, irregular, slice(None))
-            err[irregular], rel[irregular] = _step_errors(
+            err[irregular], rel[irregular], rel_channel[irregular], peak_channel[irregular] = _step_errors(
                 sub, *(arrays[v][irregular] for v in ("A_r", "B_r", "C_r", "D_r", "order")), times
             )
     else:
         with np.errstate(over="ignore", invalid="ignore"):
-            err, rel = _step_errors(modal, arrays["A_r"], arrays["B_r"], arrays["C_r"], arrays["D_r"], arrays["order"], times)
+            err, rel, rel_channel, peak_channel = _step_errors(modal, arrays["A_r"], arrays["B_r"], arrays["C_r"],
+                                                               arrays["D_r"], arrays["order"], times)  # fmt: skip
+    arrays.update(step_error_rel_channel=rel_channel, step_peak_channel=peak_channel)
     return finish_arrays(task, arrays, poles_full=poles_full, poles_red=poles_red, err=err, rel=rel,
                          frequencies=np.array(modal.frequencies), n_rigid=np.array(modal.n_rigid, dtype=np.int64),
                          certify=lambda valid: _certificates(modal, arrays, valid, task.horizon))  # fmt: skip

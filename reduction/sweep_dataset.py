@@ -40,7 +40,12 @@ _VARIABLES = {
     "bound": ((), "output unit / input unit", "a-priori H-infinity error bound on Re s = shift (NaN if the method has none)"),
     "certificate": ((), "output unit", "certified bound of step_error on [0, horizon] (NaN unless asked for or given by the method)"),
     "step_error": ((), "output unit", "max over time, outputs, inputs of |y_full - y_reduced| for unit steps on [0, horizon]"),
-    "step_error_rel": ((), "1", "step_error / max |y_full|"),
+    "step_error_rel": ((), "1", "max over input-output channels of step_error_rel_channel (each channel relative to its own peak)"),
+    "step_error_rel_channel": (("output", "input"), "1", "max over time of |y_full - y_reduced| of output i for a unit step on "
+                               "input j on [0, horizon], divided by that channel's step_peak_channel (NaN where the "
+                               "channel does not respond)"),
+    "step_peak_channel": (("output", "input"), "output unit / input unit", "max over time of |y_full| of output i for a unit "
+                          "step on input j on [0, horizon]"),
     "n_rhp_poles": ((), "1", "number of reduced poles with Re > rhp_tolerance (-1 where the reduction failed)"),
     "max_real_pole_reduced": ((), "1/time", "largest real part of the reduced poles"),
     "status": ((), "1", "0 reduced; 1 the reduction at this order is undefined or the method failed (NaN results); "

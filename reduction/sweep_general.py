@@ -65,15 +65,17 @@ def _natural_frequencies(model) -> np.ndarray:
     return np.sqrt(w2)
 
 
-def _step_errors(full_ss, arrays, times) -> tuple[np.ndarray, np.ndarray]:
-    from flexred.reduction.sweep_kernel import reduced_step_responses
+def _step_errors(full_ss, arrays, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``step_error``, ``step_error_rel``, ``step_error_rel_channel``, ``step_peak_channel`` (see
+    :func:`~flexred.reduction.sweep_kernel.channel_step_errors`) from the full models' state matrices."""
+    from flexred.reduction.sweep_kernel import channel_step_errors, reduced_step_responses
 
     A, B, C, D = (np.stack([s[i] for s in full_ss]) for i in range(4))
     with np.errstate(over="ignore", invalid="ignore"):
         y_full = reduced_step_responses(A, B, C, D, times)
     N = A.shape[0]
-    err = np.full(N, np.nan)
-    peak = np.abs(y_full).reshape(N, -1).max(axis=1)
+    err = np.full(y_full.shape[:1] + y_full.shape[2:], np.nan)  # (N, p, m)
+    peak = np.abs(y_full).max(axis=1)
     orders = arrays["order"]
     for r in np.unique(orders):
         sel = np.flatnonzero(orders == r)
@@ -83,10 +85,8 @@ def _step_errors(full_ss, arrays, times) -> tuple[np.ndarray, np.ndarray]:
         with np.errstate(over="ignore", invalid="ignore"):
             y_red = reduced_step_responses(arrays["A_r"][ok, :r, :r], arrays["B_r"][ok, :r], arrays["C_r"][ok, :, :r],
                                            arrays["D_r"][ok], times)  # fmt: skip
-        err[ok] = np.abs(y_full[ok] - y_red).reshape(ok.size, -1).max(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rel = np.where(peak > 0, err / peak, np.nan)
-    return err, rel
+        err[ok] = np.abs(y_full[ok] - y_red).max(axis=1)
+    return (*channel_step_errors(err, peak), peak)
 
 
 def reduce_general(task) -> dict[str, np.ndarray]:
@@ -102,8 +102,10 @@ def reduce_general(task) -> dict[str, np.ndarray]:
     poles_red = chunk._reduced_poles(arrays["A_r"], arrays["order"], task.r_max)
     if task.horizon is None:
         err = rel = np.full(N, np.nan)
+        rel_channel = peak_channel = np.full((N,) + full_ss[0][3].shape, np.nan)
     else:
-        err, rel = _step_errors(full_ss, arrays, np.linspace(0.0, task.horizon, task.n_time))
+        err, rel, rel_channel, peak_channel = _step_errors(full_ss, arrays, np.linspace(0.0, task.horizon, task.n_time))
+    arrays.update(step_error_rel_channel=rel_channel, step_peak_channel=peak_channel)
 
     def certify(valid):
         cert = np.array(arrays["certificate"], dtype=float)

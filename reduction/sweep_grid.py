@@ -17,6 +17,11 @@ import numpy as np
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
 
+#: version of the dataset's variables and their definitions, part of every fingerprint, so that a
+#: stored sweep or partial result of another layout is computed again rather than reused
+#: (2: per-channel step error, issue 15)
+DATASET_LAYOUT = 2
+
 __all__ = ["AngleAxis", "parse_axis", "SweepSpec"]
 
 
@@ -197,6 +202,7 @@ class SweepSpec:
     def as_json(self) -> dict:
         """Exact, JSON-serializable description (floats as ``float.hex``)."""
         return {
+            "dataset_layout": DATASET_LAYOUT,
             "model": self.model,
             "model_source_hash": self.model_source_hash,
             "coordinates": list(self.coordinates),

@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexred.models.errors import FlexredValueError
+from flexred.reduction.metrics import channel_relative_errors, responding_channels
 
 __all__ = [
     "ModalForm",
@@ -66,6 +67,7 @@ __all__ = [
     "shifted_hsv",
     "structure_bt",
     "modal_step_response_errors",
+    "channel_step_errors",
 ]
 
 #: size [bytes] of the response arrays of one batch of :func:`step_response_errors` (cache-sized)
@@ -488,6 +490,14 @@ def _abs_max_of_samples(Y: np.ndarray, nt: int) -> np.ndarray:
     return np.maximum(flat.max(axis=1), -flat.min(axis=1))
 
 
+def _abs_max_per_channel(Y: np.ndarray, nt: int) -> np.ndarray:
+    """Largest |entry| over the first ``nt`` samples of a block layout (N, p, L, J, m), per output
+    and input; shape (N, p, m). Zeroes the samples beyond ``nt`` in place (as :func:`_abs_max_of_samples`)."""
+    N, p, L, J, m = Y.shape
+    Y[:, :, nt - (J - 1) * L :, J - 1, :] = 0.0
+    return np.maximum(Y.max(axis=(2, 3)), -Y.min(axis=(2, 3)))
+
+
 def full_step_responses(modal: ModalForm, times: np.ndarray) -> np.ndarray:
     """Step responses of the full models, exact (closed form per mode).
 
@@ -581,7 +591,8 @@ def reduced_step_responses(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.nd
 
 
 def step_response_errors(
-    modal: ModalForm, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, times: np.ndarray
+    modal: ModalForm, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, times: np.ndarray, *,
+    per_channel: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Largest step-response error and largest full response, per model, on ``times``.
 
@@ -598,10 +609,12 @@ def step_response_errors(
         Their reduced models, all of one order r.
     times : ndarray, shape (nt,)
         Uniform grid starting at 0.
+    per_channel : bool
+        Per output and input instead of the largest over all of them.
 
     Returns
     -------
-    error, peak : ndarray, shape (N,)
+    error, peak : ndarray, shape (N,), or (N, p, m) with ``per_channel``
 
     Raises
     ------
@@ -615,7 +628,9 @@ def step_response_errors(
     L, J = _time_blocks(times.size)
     N, p, _ = modal.gamma.shape
     m = B.shape[-1]
-    error, peak = np.empty(N), np.empty(N)
+    reduce = _abs_max_per_channel if per_channel else _abs_max_of_samples
+    shape = (N, p, m) if per_channel else (N,)
+    error, peak = np.empty(shape), np.empty(shape)
     # batches of about STEP_BATCH_BYTES per response array: the arrays stay in cache, and each
     # model's arithmetic does not depend on the batch it is in
     batch = max(8, STEP_BATCH_BYTES // (8 * p * L * J * m))
@@ -625,11 +640,36 @@ def step_response_errors(
             omega2=modal.omega2[sel], Phi=modal.Phi[sel], beta=modal.beta[sel], gamma=modal.gamma[sel]
         )
         y_full = _full_block_outputs(part, dt, L, J)
-        peak[sel] = _abs_max_of_samples(y_full, times.size)
+        peak[sel] = reduce(y_full, times.size)
         diff = _reduced_block_outputs(A[sel], B[sel], C[sel], D[sel], dt, L, J)
         np.subtract(y_full, diff, out=diff)
-        error[sel] = _abs_max_of_samples(diff, times.size)
+        error[sel] = reduce(diff, times.size)
     return error, peak
+
+
+def channel_step_errors(error: np.ndarray, peak: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sweep's step-error numbers from per-channel errors and peaks (N, p, m).
+
+    Returns
+    -------
+    step_error : ndarray, shape (N,)
+        ``max |y - y_r|`` over outputs and inputs (NaN where any channel is NaN).
+    step_error_rel : ndarray, shape (N,)
+        The largest relative error over the responding channels; NaN where ``step_error`` is NaN
+        or no channel responds.
+    step_error_rel_channel : ndarray, shape (N, p, m)
+        ``max |y_ij - y_r,ij| / max |y_ij|`` per output i and input j, NaN where the channel does
+        not respond (:func:`flexred.reduction.metrics.responding_channels`: its peak is rounding
+        next to the others of its row or column): each channel relative to its own peak, so
+        outputs of different units do not mix.
+    """
+    N = error.shape[0]
+    step_error = error.reshape(N, -1).max(axis=1) if error[0].size else np.full(N, np.nan)
+    rel = channel_relative_errors(error, peak)
+    responds = responding_channels(peak).reshape(N, -1)
+    flat = np.where(responds, rel.reshape(N, -1), -np.inf)
+    rel_max = np.where(responds.any(axis=1) & np.isfinite(step_error), flat.max(axis=1, initial=-np.inf), np.nan)
+    return step_error, rel_max, rel
 
 
 def count_rhp(poles: np.ndarray, tolerance: np.ndarray | float) -> np.ndarray:
@@ -884,7 +924,8 @@ def _rigid_block_outputs(modal: ModalForm, n_rigid: int, dt: float, L: int, J: i
     return R0[:, :, None, None, :] * (0.5 * t * t)[None, None, :, :, None]
 
 
-def modal_step_response_errors(full: ModalForm, reduced: BatchedModalReduction, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def modal_step_response_errors(full: ModalForm, reduced: BatchedModalReduction, times: np.ndarray, *,
+                               per_channel: bool = False) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Largest step-response error and largest full response of modal reduced models, per model.
 
     Both step responses are closed forms, mode by mode (``(1 - cos ωt)/ω²``, ``t²/2`` for a rigid
@@ -902,11 +943,13 @@ def modal_step_response_errors(full: ModalForm, reduced: BatchedModalReduction, 
         Their reductions (invalid ones give NaN).
     times : ndarray, shape (nt,)
         Uniform grid ``0, Δt, 2Δt, ...``.
+    per_channel : bool
+        Per output and input instead of the largest over all of them.
 
     Returns
     -------
-    error, peak : ndarray, shape (N,)
-        ``max |y - y_r|`` and ``max |y|`` over samples, outputs and inputs.
+    error, peak : ndarray, shape (N,), or (N, p, m) with ``per_channel``
+        ``max |y - y_r|`` and ``max |y|`` over samples, outputs and inputs (or samples only).
 
     Raises
     ------
@@ -920,7 +963,9 @@ def modal_step_response_errors(full: ModalForm, reduced: BatchedModalReduction, 
     L, J = _time_blocks(times.size)
     N, p, _ = full.gamma.shape
     m = full.beta.shape[-1]
-    error, peak = np.full(N, np.nan), np.full(N, np.nan)
+    reduce = _abs_max_per_channel if per_channel else _abs_max_of_samples
+    shape = (N, p, m) if per_channel else (N,)
+    error, peak = np.full(shape, np.nan), np.full(shape, np.nan)
     n_rigid = np.asarray(reduced.n_rigid)
     batch = max(8, STEP_BATCH_BYTES // (8 * p * L * J * m))
     for nr in np.unique(n_rigid[reduced.valid]):
@@ -934,8 +979,8 @@ def modal_step_response_errors(full: ModalForm, reduced: BatchedModalReduction, 
             diff = _full_block_outputs(red, dt, L, J)
             np.subtract(y_flex, diff, out=diff)
             diff -= reduced.D[rows][:, :, None, None, :]
-            error[rows] = _abs_max_of_samples(diff, times.size)
+            error[rows] = reduce(diff, times.size)
             if nr:
                 y_flex += _rigid_block_outputs(_sub_modal(full, rows, slice(0, nr)), nr, dt, L, J)
-            peak[rows] = _abs_max_of_samples(y_flex, times.size)
+            peak[rows] = reduce(y_flex, times.size)
     return error, peak

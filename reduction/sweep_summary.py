@@ -76,7 +76,7 @@ def summary_lines(ds) -> list[str]:
         if np.isfinite(ds.bound.values).any()
         else "bound: none (method has no a-priori bound)",
         f"relative step error on [0, {ds.attrs['horizon']:g}]: {float(ds.step_error_rel.min()):.3g} .. "
-        f"{float(ds.step_error_rel.max()):.3g}"
+        f"{float(ds.step_error_rel.max()):.3g}{_worst_channel(ds)}"
         if np.isfinite(ds.step_error_rel.values).any()
         else "step error: not computed",
         f"configurations whose reduced model has right-half-plane poles: {rhp} of {n2 * n3}; failed: {failed}",
@@ -89,6 +89,19 @@ def summary_lines(ds) -> list[str]:
                         f"{float(ds.certificate.min()):.3g} .. {float(ds.certificate.max()):.3g} (absolute; the step "
                         f"error itself: {float(ds.step_error.min()):.3g} .. {float(ds.step_error.max()):.3g})")
     return lines
+
+
+def _worst_channel(ds) -> str:
+    """`` (per channel, each relative to its own peak; largest: tau -> y)`` for the summary line."""
+    if "step_error_rel_channel" not in ds:
+        return ""
+    values = np.asarray(ds.step_error_rel_channel.transpose(..., "output", "input").values, dtype=float)
+    flat = values.reshape(-1, values.shape[-2] * values.shape[-1])
+    if not np.isfinite(flat).any():
+        return ""
+    _, channel = np.unravel_index(int(np.nanargmax(flat)), flat.shape)
+    i, j = np.unravel_index(int(channel), values.shape[-2:])
+    return f" (per input-output channel, each relative to its own peak; largest: {ds.input.values[j]} -> {ds.output.values[i]})"
 
 
 def dependent_angles(ds) -> tuple[str, ...]:
@@ -254,6 +267,32 @@ def _hsv_bands(ax, ds, tau: str) -> None:
     )
 
 
+def step_error_by_output_kind(ds):
+    """The relative step error per output kind: ``step_error_rel_channel`` maximized over the inputs
+    and the outputs of each kind (``output_kind`` of an arm: position, velocity, acceleration; for
+    a dataset without output kinds, each output is its own kind). Dims: the grid axes, ``kind``."""
+    import xarray as xr
+
+    channel = ds.step_error_rel_channel
+    outputs = [str(o) for o in ds.output.values]
+    kinds = [str(k) for k in ds.output_kind.values] if "output_kind" in ds.coords else outputs
+    groups = list(dict.fromkeys(kinds))
+    parts = [channel.isel(output=[i for i, k in enumerate(kinds) if k == g]).max(dim=("output", "input"), skipna=True) for g in groups]
+    return xr.concat(parts, dim="kind").assign_coords(kind=groups)
+
+
+def _step_error_panel(drawer, ax, ds, tau: str, horizon: float) -> None:
+    """The relative step error: a map of the max over channels (two angles) or one curve per output kind."""
+    title = f"relative step error per channel (each to its own peak), max over 0 ≤ {tau} ≤ {horizon:g}"
+    unit = "max|y_ij - y_r,ij| / max|y_ij|"
+    if len(drawer.axes) == 2 or "step_error_rel_channel" not in ds:
+        drawer.draw(ax, ds.step_error_rel, title + ", max over channels", unit, log=True)
+        return
+    by_kind = step_error_by_output_kind(ds)
+    drawer.draw(ax, by_kind, title, unit, log=True, every_column=True)
+    ax.legend([str(k) for k in by_kind.kind.values], fontsize=8, title="outputs", title_fontsize=8)
+
+
 def summary_figure(ds):
     """The summary figure of a sweep dataset as a :class:`matplotlib.figure.Figure`.
 
@@ -300,10 +339,7 @@ def summary_figure(ds):
         elif panel == "bound":
             drawer.draw(ax, ds.bound, "a-priori bound 2Σσ of the H∞ error on Re s = a", "output unit / input unit", log=True)
         else:
-            drawer.draw(
-                ax, ds.step_error_rel, f"relative step error, max over 0 ≤ {tau} ≤ {horizon:g}",
-                "max|y - y_r| / max|y|", log=True,
-            )  # fmt: skip
+            _step_error_panel(drawer, ax, ds, tau, horizon)
     n = int(np.prod([ds.sizes[a] for a in grid_axes(ds)]))
     failed = int((ds.status != 0).sum()) if "status" in ds else 0
     rhp = int((ds.n_rhp_poles > 0).sum()) if "n_rhp_poles" in ds else 0

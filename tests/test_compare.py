@@ -145,11 +145,13 @@ def test_sweep_case_uses_the_real_sweep_and_its_worst_configuration():
 
     worst = sweep_worst_configuration(TINY_THETA2, TINY_THETA3)
     assert worst.source == "flexred.reduction.sweep" and worst.n_configs == 14
-    # the worst configuration is the argmax of the sweep's relative long-horizon step error
+    # the worst configuration is the argmax of the sweep's long-horizon step error relative to the
+    # largest full response (compare's own definition; the sweep's step_error_rel is per channel)
     ds = sweep("radial", theta2=TINY_THETA2, theta3=TINY_THETA3, order=SWEEP_ORDER, shift=SWEEP_SHIFT,
                params=DEFAULT_NORMALIZED, method="shifted_bt", horizon=40.0, n_time=worst.n_time, progress=False)
-    assert worst.error == float(ds.step_error_rel.max())
-    assert worst.error == float(ds.step_error_rel.sel(theta2=worst.theta2, theta3=worst.theta3))
+    relative = ds.step_error / ds.step_peak_channel.max(("output", "input"))
+    assert worst.error == float(relative.max())
+    assert worst.error == float(relative.sel(theta2=worst.theta2, theta3=worst.theta3))
     assert worst.theta2 == 0.0  # first of the equal θ2 columns
     # the independent loop (reduction.shifted + exact samples of this module) finds the same configuration
     own = sweep_worst_configuration(TINY_THETA2, TINY_THETA3, own_grid=True)

@@ -122,12 +122,16 @@ def test_step_errors_match_reduction_metrics(double):
     modal = kernel.modal_form(M, K, B, C)
     red = kernel.balance_and_truncate(modal, SHIFT, np.full(3, 6), 6)
     times = np.linspace(0.0, 4.0, 401)
-    err, rel = _step_errors(modal, red.A, red.B, red.C, red.D, red.order, times)
+    err, rel, rel_channel, peak_channel = _step_errors(modal, red.A, red.B, red.C, red.D, red.order, times)
     for k in range(3):
         A, Bp, Cp = reference_statespace(M[k], K[k], B, C)
         ref = step_error(control.ss(A, Bp, Cp, 0), control.ss(red.A[k], red.B[k], red.C[k], red.D[k]), 4.0, n_samples=401)
         assert err[k] == pytest.approx(ref.max_abs_error, rel=1e-7)
-        assert rel[k] == pytest.approx(ref.relative_error, rel=1e-7)
+        # each input-output channel relative to its own peak; the summary is their largest
+        np.testing.assert_allclose(rel_channel[k], ref.channel_relative_error, rtol=1e-7)
+        np.testing.assert_allclose(peak_channel[k], ref.channel_peak, rtol=1e-9)
+        assert rel[k] == pytest.approx(ref.max_channel_relative_error, rel=1e-7)
+        assert rel[k] >= ref.relative_error * (1 - 1e-12)  # never below the old max-error-over-max-peak
 
 
 def test_batched_expm_matches_scipy():

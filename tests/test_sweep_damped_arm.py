@@ -61,7 +61,13 @@ def _check_against_reference(arm, ds, method, q2_values, *, options=None):
         ref_err = np.abs(y_full - y_red).max()
         peak = np.abs(y_full).max()
         np.testing.assert_allclose(float(row.step_error), ref_err, rtol=1e-9, atol=1e-10 * peak)
-        np.testing.assert_allclose(float(row.step_error_rel), ref_err / peak, rtol=1e-9, atol=1e-10)
+        # per input-output channel, each relative to its own peak (NaN: no response, e.g. tip_x at q2 = 0)
+        channel_peak = np.abs(y_full).max(axis=2)  # y: (output, input, time)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ref_channel = np.where(channel_peak > 0, np.abs(y_full - y_red).max(axis=2) / channel_peak, np.nan)
+        got_channel = row.step_error_rel_channel.transpose("output", "input").values
+        np.testing.assert_allclose(got_channel, ref_channel, rtol=1e-9, atol=1e-10)
+        np.testing.assert_allclose(float(row.step_error_rel), np.nanmax(ref_channel), rtol=1e-9, atol=1e-10)
         worst["poles_full"] = max(worst["poles_full"], np.abs(got_full - ref_full).max() / scale)
         worst["poles_reduced"] = max(worst["poles_reduced"], np.abs(got_red - ref_red).max() / scale)
         worst["step_error"] = max(worst["step_error"], abs(float(row.step_error) - ref_err) / max(ref_err, 1e-300))

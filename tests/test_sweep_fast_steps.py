@@ -201,4 +201,12 @@ def test_sweep_structure_bt_step_error_against_python_control(coupled_sweeps):
         point = batched.sel(theta2=t2, theta3=t3)
         peak = np.abs(y_full).max()
         assert abs(float(point.step_error) - np.abs(y_full - y_red).max()) <= STEP_RTOL * peak
-        assert abs(float(point.step_error_rel) * peak - float(point.step_error)) <= STEP_RTOL * peak
+        # per channel, relative to the channel's peak; channels without response (the radial and
+        # tangential subsystems are decoupled at these angles: zero blocks) are NaN
+        channel_peak = np.abs(y_full).max(axis=0)
+        channel_error = np.abs(y_full - y_red).max(axis=0)
+        got = point.step_error_rel_channel.transpose("output", "input").values
+        responds = channel_peak > 1e-10 * peak
+        assert np.array_equal(np.isfinite(got), responds)
+        assert np.all(np.abs(got[responds] * channel_peak[responds] - channel_error[responds]) <= STEP_RTOL * peak)
+        assert float(point.step_error_rel) == np.nanmax(got)
