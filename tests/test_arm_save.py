@@ -325,8 +325,10 @@ def test_srepr_text_docstring_example_runs():
     assert result.failed == 0 and result.attempted > 0
 
 
-def test_cli_compare_with_a_saved_arm_prints_the_same_table_as_the_python_file(tmp_path, capsys):
+def test_cli_compare_with_a_saved_arm_prints_the_same_table_as_the_python_file(tmp_path, capsys, monkeypatch):
     from flexred.reduction.cli import main
+
+    monkeypatch.chdir(tmp_path)  # compare writes its figure into the working directory
 
     source = tmp_path / "my_arm.py"
     source.write_text(ARM_FILE)
