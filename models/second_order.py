@@ -574,24 +574,27 @@ class SecondOrderModel:
         A, B, C, D = self.state_matrices()
         coordinates, inputs, outputs = self.labels()
         rates = [f"d{name}/dt" for name in self.coordinates]
-        if self.units is not None:
-            time = getattr(self.units, "time", "")
-            rates = [_with_unit(r, f"{u}/{time}" if u and time else "") for r, u in zip(rates, self.units.coordinates)]
         return control.ss(A, B, C, D, states=coordinates + rates, inputs=inputs, outputs=outputs)
 
     def labels(self) -> tuple[list[str], list[str], list[str]]:
-        """Signal labels of :meth:`to_statespace`: ``name [unit]`` when the model carries units
-        (coordinates, inputs, outputs), else the names."""
+        """Signal names of :meth:`to_statespace` (coordinates, inputs, outputs): bare names, so that
+        matching by name never depends on units; the units are :meth:`signal_units`."""
+        return list(self.coordinates), list(self.inputs), list(self.outputs)
+
+    def signal_units(self) -> dict[str, tuple[str, ...]]:
+        """The units beside the signal names of :meth:`to_statespace` (``""``: unknown).
+
+        Returns
+        -------
+        dict
+            ``{"states": (2 n,), "inputs": (m,), "outputs": (p,)}``: the coordinates' units, then
+            the rates' (``<unit>/<time unit>``), the inputs' and the outputs'.
+        """
+        n, m, p = len(self.coordinates), len(self.inputs), len(self.outputs)
         if self.units is None:
-            return list(self.coordinates), list(self.inputs), list(self.outputs)
-        return ([_with_unit(n, u) for n, u in zip(self.coordinates, self.units.coordinates)],
-                [_with_unit(n, u) for n, u in zip(self.inputs, self.units.inputs)],
-                [_with_unit(n, u) for n, u in zip(self.outputs, self.units.outputs)])  # fmt: skip
-
-
-def _with_unit(name: str, unit: str) -> str:
-    """``name [unit]``; a unit of digits only (``"1"``) is left out: python-control reads ``x[1]`` as an index."""
-    unit = str(unit or "")
-    if not unit or unit.replace(":", "").isdigit():
-        return name
-    return f"{name} [{unit}]"
+            return {"states": ("",) * (2 * n), "inputs": ("",) * m, "outputs": ("",) * p}
+        time = getattr(self.units, "time", "")
+        coordinates = tuple(str(u or "") for u in self.units.coordinates)
+        rates = tuple(f"{u}/{time}" if u and time else "" for u in coordinates)
+        return {"states": coordinates + rates, "inputs": tuple(str(u or "") for u in self.units.inputs),
+                "outputs": tuple(str(u or "") for u in self.units.outputs)}  # fmt: skip

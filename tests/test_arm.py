@@ -67,7 +67,8 @@ def test_velocity_and_acceleration_sensors_from_energies():
     np.testing.assert_allclose(model.C_velocity, model.C, atol=1e-15)
     np.testing.assert_allclose(model.C_acceleration, model.C, atol=1e-15)
     sys = model.to_statespace()
-    assert list(sys.output_labels) == ["tip_x [m]", "tip_vx [m/s]", "tip_ax [m/s^2]"]
+    assert list(sys.output_labels) == ["tip_x", "tip_vx", "tip_ax"]  # bare names; units beside them
+    assert model.signal_units()["outputs"] == ("m", "m/s", "m/s^2")
     # elastic joints: a motor torque accelerates the rotor, not the link, at t = 0+, so the
     # accelerometer's feedthrough C_a M^-1 B is zero (here to rounding)
     assert np.abs(sys.D).max() < 1e-12
@@ -230,22 +231,38 @@ def test_every_reduction_method_takes_an_arm_model(matrix_arm):
         result = method(full, order, 5.0)
         assert result.reduced.nstates == order
         if name == "shifted_bt":  # (the other methods name their signals once issue 8 item 3 lands)
-            assert list(result.reduced.output_labels) == ["tip_x [m]", "tip_y [m]"]
-            assert list(result.reduced.input_labels) == ["tau1 [N m]", "tau2 [N m]"]
+            assert list(result.reduced.output_labels) == ["tip_x", "tip_y"]
+            assert list(result.reduced.input_labels) == ["tau1", "tau2"]
 
 
-def test_statespace_labels_say_the_units(energy_arm):
+def test_statespace_labels_are_bare_names_with_the_units_beside_them(energy_arm):
+    """Issue 15 item 3: matching by name never depends on units (the labels were 'tau1 [N m]')."""
     import pickle
 
     model = energy_arm.second_order(theta_deg=[0.0, 30.0])
     sys = model.to_statespace()
-    assert list(sys.input_labels) == ["tau1 [N m]", "tau2 [N m]"] and list(sys.output_labels) == ["tip_x [m]", "tip_y [m]"]
-    assert sys.state_labels[0] == "q1 [rad]" and sys.state_labels[4] == "dq1/dt [rad/s]"
+    assert list(sys.input_labels) == ["tau1", "tau2"] and list(sys.output_labels) == ["tip_x", "tip_y"]
+    assert sys.state_labels[0] == "q1" and sys.state_labels[4] == "dq1/dt"
+    units = model.signal_units()
+    assert units["inputs"] == ("N m", "N m") and units["outputs"] == ("m", "m")
+    assert units["states"][0] == "rad" and units["states"][4] == "rad/s" and len(units["states"]) == sys.nstates
     assert pickle.loads(pickle.dumps(model)).units == model.units
     from flexred.models.manipulator.arms import report_arm
 
-    radial = report_arm("radial").second_order(theta_deg=[0, 0, 60]).to_statespace()
-    assert radial.input_labels[0] == "taubar2 [1 (torque / (Kb3 l3^2))]"
+    radial = report_arm("radial").second_order(theta_deg=[0, 0, 60])
+    assert radial.to_statespace().input_labels[0] == "taubar2"
+    assert radial.signal_units()["inputs"][0] == "1 (torque / (Kb3 l3^2))"
+
+
+def test_controller_weights_name_the_arms_signals_without_units(energy_arm):
+    from flexred.reduction.control.design import LQGWeights, design_lqg
+    from flexred.reduction.methods import get_method
+
+    model = energy_arm.second_order(theta_deg=[0.0, 30.0])
+    reduced = get_method("shifted_bt")(model, 6, 5.0).reduced
+    weights = LQGWeights(sensors=("tip_x", "tip_y"), output_weights={"tip_x": 1.0, "tip_y": 1.0})
+    controller = design_lqg(reduced, weights)  # refused before: the outputs were 'tip_x [m]', ...
+    assert tuple(controller.inputs) == ("tip_x", "tip_y") and tuple(controller.outputs) == ("tau1", "tau2")
 
 
 def test_damping_reaches_the_numeric_model(energy_arm):

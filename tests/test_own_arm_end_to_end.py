@@ -71,7 +71,8 @@ def test_damped_si_arm_with_named_sensors_through_every_stage(source, tmp_path):
     # one configuration in Python: names, units, damping, reduction and its certificate
     model = arm.second_order(theta_deg=[0.0, 60.0])
     full = model.to_statespace()
-    assert any("[N m]" in name for name in full.input_labels) and any("[m" in name for name in full.output_labels)
+    assert list(full.input_labels) == list(arm.inputs) and list(full.output_labels) == list(arm.outputs)  # bare names
+    assert "N m" in model.signal_units()["inputs"] and "m" in model.signal_units()["outputs"]
     assert np.abs(model.damping).max() > 0 and np.all(full.poles().real < 1e-9)
     result = get_method("structure_bt")(model, ORDER, SHIFT)
     assert np.all(result.reduced.poles().real <= 1e-9)
