@@ -39,7 +39,8 @@ from flexred.models.arm_terms import AffineMatrix
 from flexred.models.errors import FlexredValueError
 from flexred.models.srepr_text import expression_from_srepr
 
-__all__ = ["ARM_FILE_KIND", "ARM_FILE_SUFFIX", "ARM_FILE_VERSION", "is_arm_file", "read_arm_fields", "write_arm_file"]
+__all__ = ["ARM_FILE_KIND", "ARM_FILE_SUFFIX", "ARM_FILE_VERSION", "arm_content", "content_digest", "is_arm_file",
+           "read_arm_fields", "write_arm_file"]
 
 #: value of the global attribute ``flexred_file`` of a saved arm
 ARM_FILE_KIND = "flexred arm"
@@ -56,7 +57,7 @@ def _hex(value) -> str:
     return float(value).hex()
 
 
-def _matrix_entry(label: str, X: AffineMatrix) -> dict:
+def _matrix_entry(X: AffineMatrix) -> dict:
     entry = {"shape": list(X.shape), "symbolic": None if X.symbolic is None else sp.srepr(X.symbolic),
              "coefficients": [sp.srepr(f) for f, _ in X.terms]}  # fmt: skip
     for text in ([entry["symbolic"]] if entry["symbolic"] else []) + entry["coefficients"]:
@@ -70,7 +71,7 @@ def arm_content(arm) -> tuple[dict, dict[str, np.ndarray]]:
     arrays = {"B": np.ascontiguousarray(arm.B, dtype="<f8")}
     entries = {}
     for label, X in matrices.items():
-        entries[label] = _matrix_entry(label, X)
+        entries[label] = _matrix_entry(X)
         if X.terms:
             arrays[f"{label}_terms"] = np.ascontiguousarray(np.stack([Xk for _, Xk in X.terms]), dtype="<f8")
     defaults = arm.parameter_defaults
