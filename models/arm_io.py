@@ -33,7 +33,7 @@ from types import MappingProxyType
 import numpy as np
 import sympy as sp
 
-from flexred.output import write_netcdf_atomically
+from flexred.output import AtomicFile
 from flexred.models.arm_spec import ArmUnits, Damping
 from flexred.models.arm_terms import AffineMatrix
 from flexred.models.errors import FlexredValueError
@@ -132,16 +132,17 @@ def write_arm_file(arm, path) -> Path:
         ``path`` does not end in ``.nc``, its directory does not exist, or it names an existing
         file that is not a saved arm (never overwritten); an expression that would not load back.
     """
-    import netCDF4
-
     path = Path(os.fspath(path))
     _check_target(path)
     document, arrays = arm_content(arm)
     text = json.dumps(document, sort_keys=True, ensure_ascii=True)
     digest = content_digest(text, arrays)
 
-    def write(temporary: Path) -> None:
-        with netCDF4.Dataset(temporary, "w", format="NETCDF4") as ds:
+    # the output layer: unique temporary, atomic replace (a saved arm is recognised by its own marker
+    # and digest, as a sweep dataset by its fingerprint, so it needs no entry in the record)
+    target = AtomicFile(path)
+    try:
+        with target.open_netcdf4(format="NETCDF4") as ds:
             ds.setncatts({"flexred_file": ARM_FILE_KIND, "format_version": np.int32(ARM_FILE_VERSION),
                           "content_sha256": digest, "name": arm.name, "source_hash": arm.source_hash,
                           "title": f"flexred saved arm {arm.name}"})  # fmt: skip
@@ -151,8 +152,13 @@ def write_arm_file(arm, path) -> Path:
                 for dim, size in zip(dims, array.shape):
                     ds.createDimension(dim, size)
                 ds.createVariable(name, "f8", dims)[...] = array
-
-    write_netcdf_atomically(path, write, record=True)
+        target.commit()
+    except BaseException as exc:
+        target.abort()
+        failure = target.failure(exc)
+        if failure is not None:
+            raise failure from exc
+        raise
     return path
 
 

@@ -34,6 +34,7 @@ Examples
 from __future__ import annotations
 
 import contextlib
+import io
 import os
 import signal
 import sys
@@ -149,13 +150,14 @@ def captured_stderr() -> Iterator[CapturedOutput]:
                 pass
             os.dup2(sink.fileno(), 2)
             python_stderr = sys.stderr  # casadi also writes through Python's sys.stderr
-            sys.stderr = open(sink.fileno(), "w", encoding="utf-8", errors="replace", closefd=False)  # noqa: SIM115
+            wrapper = io.TextIOWrapper(sink, encoding="utf-8", errors="replace", write_through=True)
+            sys.stderr = wrapper
             try:
                 yield captured
             finally:
                 try:
-                    sys.stderr.flush()
-                    sys.stderr.close()
+                    wrapper.flush()
+                    wrapper.detach()  # the sink stays open for reading below
                 except (AttributeError, OSError, ValueError):
                     pass
                 sys.stderr = python_stderr
