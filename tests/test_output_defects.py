@@ -197,6 +197,16 @@ def test_lpv_refuses_a_build_too_large_for_the_memory_at_once(extra, message, tm
     assert not (tmp_path / "x").exists()
 
 
+def test_the_lpv_estimate_knows_the_sizes_of_the_models():
+    from flexred.models.manipulator import condense
+    from flexred.reduction.parametric.resources import GENERATED_COORDINATES, model_size
+
+    assert GENERATED_COORDINATES == {"tangential": len(condense.TANGENTIAL_COORDINATES),
+                                     "radial": len(condense.RADIAL_COORDINATES),
+                                     "coupled": len(condense.COUPLED_COORDINATES), "full13": 13}
+    assert model_size("fe_arm", 10)[0] == 42
+
+
 def test_the_lpv_estimate_grows_with_the_grid_and_the_model():
     from flexred.reduction.parametric.resources import estimate_lpv_memory
 

@@ -16,6 +16,7 @@ import ast
 import errno
 import json
 import os
+import time
 from pathlib import Path
 
 import pytest
@@ -185,3 +186,20 @@ def test_the_record_is_the_one_mark_of_ownership(tmp_path):
     assert not output.written_by_flexred(mine)
     with pytest.raises(FlexredValueError, match="exists and was not written by flexred"):
         output.check_may_replace(mine, "--csv")
+
+
+def test_an_interrupt_between_the_replace_and_the_record_waits_for_the_record(tmp_path):
+    """SIGINT inside the critical section (replace + record) is handled after it."""
+    import signal
+
+    path = tmp_path / "a.txt"
+    path.write_text("new")
+    reached = []
+    with pytest.raises(KeyboardInterrupt):
+        with output._signals_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler has run: it only noted the signal
+            output.record_written(path)
+            reached.append(True)
+    assert reached == [True] and output.written_by_flexred(path)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

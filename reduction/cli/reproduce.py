@@ -25,8 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from flexred.models.errors import FlexredError, FlexredValueError
-from flexred.output import (atomic_write_text, check_may_replace, check_output_dir, check_output_file, check_record,
-                            record_written, write_failed)
+from flexred.output import atomic_write_text, check_may_replace, check_output_dir, check_output_file, record_written, write_failed
 
 #: Examples of the report; modules ``flexred.reduction.reproduce.<name>``.
 KNOWN_EXAMPLES: tuple[str, ...] = ("example1", "example2")

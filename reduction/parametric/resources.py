@@ -28,15 +28,17 @@ __all__ = ["BASE_MEMORY", "MAX_TERMS", "check_lpv_resources", "estimate_lpv_memo
 BASE_MEMORY = 300 * 2**20
 #: the most affine terms per matrix a model of the package has (for the estimate)
 MAX_TERMS = 16
-#: coordinates of the generated models (the largest is ``full13``); fe_arm: ``2 + 4 N``
-_GENERATED_COORDINATES = {"radial": 8, "tangential": 8, "coupled": 12, "full13": 13}
+#: coordinates of the generated models (``TANGENTIAL_COORDINATES``, ``RADIAL_COORDINATES``,
+#: ``COUPLED_COORDINATES`` of flexred.models.manipulator.condense, which imports sympy and is not
+#: imported here; tests/test_output_defects.py checks them); fe_arm: ``2 + 4 N``
+GENERATED_COORDINATES = {"tangential": 3, "radial": 4, "coupled": 7, "full13": 13}
 
 
 def model_size(model: str, elements: int) -> tuple[int, int, int]:
-    """``(n, m, p)``: coordinates, inputs and outputs of model ``model`` (upper bounds)."""
+    """``(n, m, p)``: coordinates (exact), inputs and outputs (upper bounds) of model ``model``."""
     if model == "fe_arm":
         return 2 + 4 * int(elements), 2, 4
-    return _GENERATED_COORDINATES.get(model, 13), 3, 6
+    return GENERATED_COORDINATES.get(model, 13), 3, 6
 
 
 def estimate_lpv_memory(model: str, elements: int, n_candidates: int, n_validation: int, order: int | None) -> int:

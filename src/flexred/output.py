@@ -336,18 +336,34 @@ class AtomicFile:
 
 @contextlib.contextmanager
 def _signals_deferred(active: bool = True):
-    """Block SIGINT and SIGTERM (main thread, POSIX) inside the block; they are delivered after it."""
+    """Hold SIGINT and SIGTERM back inside the block (main thread): a signal that arrives is
+    handled by the previous handler when the block ends. (A Python handler, not a signal mask:
+    a process-directed signal would reach another thread, e.g. of the BLAS, despite a mask of the
+    main thread, and Python would still raise KeyboardInterrupt in the main thread.)"""
     import signal
     import threading
 
-    if not active or not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+    if not active or threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    caught: list[int] = []
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, lambda signum, frame: caught.append(signum))
+        except (ValueError, OSError):  # pragma: no cover - not settable here
+            pass
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+        for signum in dict.fromkeys(caught):
+            old = previous.get(signum)
+            if callable(old):
+                old(signum, None)  # default_int_handler raises KeyboardInterrupt
+            elif old == signal.SIG_DFL:
+                os.kill(os.getpid(), signum)
 
 
 @contextlib.contextmanager
