@@ -7,9 +7,11 @@ undamped modes diagonalize (none, Rayleigh :math:`\alpha M + \beta K`, modal rat
 controllable and observable part on the line ``Re s = a`` is carried by the lowest modes, so
 
 1. a sparse partial eigendecomposition :math:`K\phi = \omega^2 M\phi` gives the lowest ``k``
-   modes (``scipy.sparse.linalg.eigsh`` in shift-invert mode about ``sigma < 0``, one sparse
-   ``LDLᵀ``/LU factorization of :math:`K - \sigma M`, which is positive definite even with
-   rigid-body modes): :math:`O(n k^2)` time, :math:`O(n k)` memory;
+   modes, certified (:mod:`flexred.reduction.large_modes`: block shift-invert Krylov about
+   ``sigma < 0``, one sparse LU of :math:`K - \sigma M`, positive definite even with rigid-body
+   modes; every pair residual-checked; the count below a cutoff confirmed by the inertia of
+   :math:`K - \tau M`): :math:`O(n k^2)` time, :math:`O(n k)` memory, plus the count's
+   factorization (dense Bunch–Kaufman up to 4,000 coordinates);
 2. the Galerkin projection onto these modes is a modal model with ``M = I``,
    :math:`K = \Omega^2`, :math:`\Delta = \Phi^T D \Phi` (diagonal for Rayleigh / modal damping);
 3. its shifted Gramians are known in closed form, mode pair by mode pair
@@ -21,9 +23,10 @@ controllable and observable part on the line ``Re s = a`` is carried by the lowe
    added back; or any registered method applied to the small modal model.
 
 The error is that of the balanced truncation of the ``k``-mode model plus the contribution of the
-modes not computed; ``k`` is chosen so that the latter is far below the former (the benchmark
-``benchmarks/large.py`` measures both against the full sparse model on a dense frequency grid,
-:func:`shifted_frequency_error`). For damping that the modes do not diagonalize the modal model
+modes not computed; both are estimated on the result (:class:`ErrorEstimate`: a bound for
+undamped and Rayleigh-damped models, :func:`dropped_modes_bound`), and ``benchmarks/large.py``
+measures the error against the full sparse model on a dense frequency grid
+(:func:`shifted_frequency_error`). For damping that the modes do not diagonalize the modal model
 has a full ``Δ``; its Gramians are then solved densely at size ``2 k`` (still no :math:`O(n^3)`
 step).
 
@@ -48,7 +51,8 @@ import scipy.sparse.linalg as spla
 from flexred.models.errors import FlexredTypeError, FlexredValueError
 from flexred.models.checks import check_real_scalar
 from flexred.reduction._validation import check_order, check_positive_real
-from flexred.reduction.large_modes import ModeCertificate, ModesNotCertifiedError, certified_lowest_modes
+from flexred.reduction.large_modes import (RESIDUAL_RTOL, ModeCertificate, ModesNotCertifiedError,
+                                           certified_lowest_modes)
 from flexred.reduction.result import ReductionResult
 from flexred.reduction.structure_damped import DampedModalForm
 
@@ -504,9 +508,17 @@ def _with_estimate(model, result: ReductionResult, modes: ModalTruncation, shift
     bt = result.method == "modal_shifted_bt"
     note = dropped.note + ("; truncation: balanced-truncation bound of the k-mode model" if bt else
                            f"; truncation: 2 Σ tail Hankel singular values (an estimate for {result.method})")
+    # the bound assumes exact modes: it is claimed only when every pair meets the nominal residual
+    # tolerance, not merely its rounding level (stiff FE spectra: the modes are accurate only to
+    # ~1e-5 there, and the k-mode model's own error can then exceed the estimate)
+    cert = modes.certificate
+    exact_enough = cert is not None and bool(np.all(cert.residuals <= RESIDUAL_RTOL))
+    if dropped.is_bound and bt and not exact_enough:
+        note += (f"; not a bound: mode residuals up to {cert.residuals.max():.2g} (rounding level of this "
+                 f"spectrum) exceed {RESIDUAL_RTOL:g}, and the bound assumes exact modes")
     estimate = ErrorEstimate(shift=shift, band=dropped.band, dropped=dropped.dropped,
                              dropped_whole_line=dropped.dropped_whole_line, truncation=truncation,
-                             is_bound=bool(dropped.is_bound and bt), note=note)
+                             is_bound=bool(dropped.is_bound and bt and exact_enough), note=note)
     return LargeReduction(result=result, modes=modes, error_estimate=estimate)
 
 

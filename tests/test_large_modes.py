@@ -160,3 +160,23 @@ def test_triple_chain_reduces_within_1p2_of_pymor(order):
     relative = np.abs(G - Gr).max() / np.abs(G).max()
     assert relative <= 1.2 * PYMOR_BT_ERROR[order]
     assert out.modes.certificate.complete
+
+
+def test_bound_claimed_only_for_modes_at_the_nominal_residual():
+    """The in-band bound assumes exact modes: on the stiff FE arm (residuals at their rounding level,
+    far above RESIDUAL_RTOL) it is reported as an estimate, on the chain as a bound."""
+    from dataclasses import replace
+
+    from flexred.models.examples.fe_arm import fe_arm
+    from flexred.models.examples.mess_benchmarks import mass_spring_damper_chain
+    from flexred.reduction.large_modes import RESIDUAL_RTOL
+
+    arm = fe_arm(120, rayleigh=(0.0, 1e-4)).sparse_model([0.0, 1.0])
+    arm = replace(arm, C_velocity=None, C_acceleration=None, outputs=arm.outputs[:4])
+    out = large_reduction(arm, 12, 2.0, n_modes=40)
+    assert out.modes.certificate.residuals.max() > RESIDUAL_RTOL
+    assert not out.error_estimate.is_bound and "not a bound" in out.error_estimate.note
+    chain = mass_spring_damper_chain(150)
+    out = large_reduction(chain, 12, 0.0, n_modes=60)
+    assert out.modes.certificate.residuals.max() <= RESIDUAL_RTOL
+    assert out.error_estimate.is_bound
