@@ -31,7 +31,7 @@ Reported: wall and CPU time of the reduction (order 20 and 40 are separate reduc
 reductor each), peak resident memory minus the resident memory before the reduction, the relative
 H∞ error ``max σ(G - G_r) / max σ(G)`` on a frequency grid (imaginary axis or ``Re s = 2``;
 log-spaced points plus every natural frequency of the model, one sparse LU per point), its ratio
-to ``pymor_bt`` and the speed-up against it (wall time), and flexred's error estimate. The machine
+to ``pymor_bt`` and the speed-up against it (wall and CPU time), and flexred's error estimate. The machine
 load (``os.getloadavg``) is printed with the table.
 
 Run: ``python benchmarks/large.py [model ...]`` (several minutes: pyMOR's routes dominate).
@@ -223,7 +223,7 @@ def main() -> None:
         have_pymor = False
         print("pyMOR is not installed: its routes are skipped (pip install -e '.[crosscheck]')")
     print(f"load average at start (1, 5, 15 min): {os.getloadavg()} on {os.cpu_count()} cores")
-    header = (f"{'model':>12} {'n':>5} {'r':>3} {'route':>12} {'wall s':>8} {'cpu s':>8} {'x pymor':>8} "
+    header = (f"{'model':>12} {'n':>5} {'r':>3} {'route':>12} {'wall s':>8} {'cpu s':>8} {'x pymor':>8} {'x cpu':>6} "
               f"{'mem MB':>7} {'rel. error':>11} {'/pymor_bt':>9} {'estimate':>10}")
     for name in names:
         model = _model(name)
@@ -256,10 +256,11 @@ def main() -> None:
                 row = next(r for r in out["rows"] if r["order"] == order)
                 err = errors[route, order]
                 speed = ref["time"] / row["time"] if ref else float("nan")
+                speed_cpu = ref["cpu"] / row["cpu"] if ref else float("nan")
                 rel = err / errors["pymor_bt", order] if ref else float("nan")
                 est = row["estimate"] / peak
                 print(f"{name:>12} {model.n:>5} {order:>3} {route:>12} {row['time']:>8.3f} {row['cpu']:>8.3f} "
-                      f"{speed:>8.1f} {row['memory_mb']:>7.1f} {err:>11.3e} {rel:>9.2f} {est:>10.2e}")
+                      f"{speed:>8.1f} {speed_cpu:>6.1f} {row['memory_mb']:>7.1f} {err:>11.3e} {rel:>9.2f} {est:>10.2e}")
         sys.stdout.flush()
     print(f"\nload average at end (1, 5, 15 min): {os.getloadavg()}")
 
