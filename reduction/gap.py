@@ -24,7 +24,7 @@ at a frequency is
     (I + P_1^* P_1)^{-1/2}\bigr) = \bar\sigma\bigl(\tilde G_2(j\omega) G_1(j\omega)\bigr),
 
 finite and continuous also at poles on the axis (where :math:`P_i` itself is infinite), and
-(Vinnicombe 1993, 2001 Def. 3.1)
+(Vinnicombe 1993; 2001, ch. 3)
 
 .. math::
 
@@ -38,7 +38,7 @@ right-half-plane poles (imaginary axis included), and wno the winding number (ze
 enclosed) of :math:`\det(I + P_2^\sim P_1)` on the Nyquist contour indented into the right half
 plane around the poles on the axis. Because :math:`I + P_2^\sim P_1` factors as :math:`M_2^{\sim -1} (G_2^\sim G_1) M_1^{-1}`, the condition is equivalent to
 :math:`\det G_2^\sim G_1 \ne 0` on the axis (including :math:`\omega = \infty`) and
-:math:`\operatorname{wno} \det G_2^\sim G_1 = 0` (Vinnicombe 2001, §3.3). This module counts that
+:math:`\operatorname{wno} \det G_2^\sim G_1 = 0` (Vinnicombe 2001, ch. 3). This module counts that
 winding number exactly, from a realization of :math:`G_2^\sim G_1` (stable part from
 :math:`G_1`, :math:`n_2` poles in the right half plane from :math:`G_2^\sim`): wno = (zeros of
 :math:`\det G_2^\sim G_1` in the open right half plane) :math:`- n_2`. No indentation is needed
@@ -238,11 +238,11 @@ def _seed_frequencies(*systems) -> np.ndarray:
     roots = []
     for A, B, C, D in systems:
         roots.append(np.linalg.eigvals(A))
-        try:
+        try:  # transmission zeros (SLICOT AB08ND) only seed the grid: a failure costs no correctness
             import control
 
             roots.append(np.asarray(control.ss(A, B, C, D).zeros()))
-        except Exception:  # noqa: BLE001 -- transmission zeros only seed the grid
+        except (ValueError, np.linalg.LinAlgError, ArithmeticError):
             pass
     roots = np.concatenate(roots) if roots else np.zeros(0)
     roots = roots[np.isfinite(roots)]
@@ -270,7 +270,7 @@ def _supremum(pair: _Pair, grid: np.ndarray) -> tuple[float, float]:
     best_value, best_omega = float(pair.kappa([np.inf])[0]), float("inf")
     candidates = [i for i in range(grid.size)
                   if (i == 0 or values[i] >= values[i - 1]) and (i == grid.size - 1 or values[i] >= values[i + 1])]
-    candidates = sorted(candidates, key=lambda i: -values[i])[:60]
+    candidates = sorted(candidates, key=lambda i: -values[i])[:100]  # the 100 highest local maxima
     for i in candidates:
         omega, value = float(grid[i]), float(values[i])
         lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]

@@ -13,7 +13,7 @@ solutions of the control and filter Riccati equations
 
 With :math:`F = -S^{-1}(B^T X + D^T C)` and :math:`H = -(Z C^T + B D^T) R^{-1}` the normalized
 right and left coprime factorizations :math:`G = N M^{-1} = \tilde M^{-1} \tilde N` are
-(McFarlane and Glover 1990, ch. 4; Zhou, Doyle and Glover 1996, Thm. 13.37)
+(McFarlane and Glover 1990; Zhou, Doyle and Glover 1996, ch. 13)
 
 .. math::
 
@@ -48,7 +48,7 @@ stable factor (Enns 1984, Glover 1984); the middle one is Georgiou's formula for
 (the directed gap from :math:`G` to :math:`G_r` is :math:`\inf_Q \|[\tilde N\ \tilde M] -
 Q [\tilde N_r\ \tilde M_r]\|_\infty` over :math:`Q \in H_\infty` for any coprime factors of
 :math:`G_r`, and the two directed gaps agree when one is below 1; Georgiou 1988, Meyer 1990,
-Vinnicombe 2001 §2-3); the first is Vinnicombe's (1993) :math:`\delta_\nu \le \delta_g`.
+Vinnicombe 2001, chs. 2-3); the first is Vinnicombe's (1993) :math:`\delta_\nu \le \delta_g`.
 
 References: D. C. McFarlane, K. Glover, *Robust Controller Design Using Normalized Coprime Factor
 Plant Descriptions*, LNCIS 138, Springer 1990; D. G. Meyer, "Fractional balanced reduction: model

@@ -107,6 +107,7 @@ PAIRS = {
     "unstable": (_random_plant(2), 0.3),
     "unstable-far": (_random_plant(3), 1.5),
     "feedthrough": (_random_plant(4, d=True), 0.4),
+    "nonsquare": (_random_plant(6, n=5, m=2, p=3), 0.3),
 }
 
 
