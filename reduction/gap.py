@@ -275,10 +275,13 @@ def _supremum(pair: _Pair, grid: np.ndarray) -> tuple[float, float]:
         omega, value = float(grid[i]), float(values[i])
         lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
         if hi > lo:
-            res = minimize_scalar(lambda w: -float(pair.kappa([w])[0]), bounds=(lo, hi), method="bounded",
-                                  options={"xatol": 1e-12 * max(hi, 1.0)})
+            # in t = (ω - lo) / (hi - lo): the bounded search's relative tolerance sqrt(eps) |x| then
+            # applies to t in [0, 1], i.e. sqrt(eps) (hi - lo) in ω, not sqrt(eps) ω (too coarse for a
+            # peak of relative width 1e-6)
+            res = minimize_scalar(lambda t: -float(pair.kappa([lo + t * (hi - lo)])[0]), bounds=(0.0, 1.0),
+                                  method="bounded", options={"xatol": 1e-12})
             if -res.fun > value:
-                omega, value = float(res.x), float(-res.fun)
+                omega, value = float(lo + res.x * (hi - lo)), float(-res.fun)
         if value > best_value:
             best_value, best_omega = value, omega
     return min(best_value, 1.0), best_omega

@@ -163,7 +163,9 @@ def test_lightly_damped_peak_is_found():
     brute = chordal_direct(P1, rigid, local)
     assert brute.max() > 0.99
     assert chordal_direct(P1, rigid, np.geomspace(1e-2, 1e3, 400)).max() < 0.5
-    assert result.max_chordal_distance >= brute.max() - 1e-9
+    # 1e-7: near a factor pole of damping 1e-6 the graph symbols are evaluated to about 1e-8 (measured
+    # 1.6e-8 against the direct formula, which is accurate to eps |P|² = 1e-12 here)
+    assert result.max_chordal_distance >= brute.max() - 1e-7
     assert abs(result.frequency - 37.0) < 1e-3
 
 
