@@ -192,7 +192,14 @@ def test_numbers_printed_in_docs_robust(radial):
     result = get_method("ncf_bt")(full, 7, 0.0)
     gap = nu_gap(full, result.reduced)
     assert (round(result.gap_bound, 3), round(gap.value, 3)) == (0.837, 0.760)
-    assert gap.frequency < 1e-6 and gap.winding_condition is True
+    # the chordal distance is flat to 1e-12 from ω = 0 to about 0.2 rad/s: the worst frequency is not
+    # well determined there (0 with the default BLAS, 0.216 with OPENBLAS_CORETYPE=Prescott)
+    assert gap.frequency < 0.5 and gap.winding_condition is True
+    for plant, rows in ((radial.to_statespace(), ((5, 1.0, 0.971), (6, 1.0, 0.800), (7, 0.841, 0.763))),
+                        (full, ((5, 1.0, 0.969), (6, 1.0, 0.797), (7, 0.837, 0.760)))):
+        for order, bound, value in rows:
+            result = ncf_balanced_truncation(plant, order)
+            assert (round(result.gap_bound, 3), round(nu_gap(plant, result.reduced).value, 3)) == (bound, value)
     scaled = (np.asarray(full.A), np.asarray(full.B), 0.01 * np.asarray(full.C), np.asarray(full.D))
     for order, bound, value in ((5, 0.922, 0.484), (6, 0.423, 0.210), (7, 0.209, 0.208)):
         result = ncf_balanced_truncation(scaled, order)

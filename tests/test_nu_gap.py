@@ -52,7 +52,7 @@ def test_integrator_against_stable_and_unstable_first_order(eps, sign):
     G2 = tf([1.0], [1.0, sign * eps])
     result = nu_gap(tf([1.0], [1.0, 0.0]), G2)
     np.testing.assert_allclose(result.value, eps / np.sqrt(1 + eps**2), rtol=1e-9)
-    assert result.frequency <= 1e-6
+    assert result.frequency <= 1e-3  # κ is flat at 0 (κ(ω)/κ(0) = 1 - O(ω²)): ω is known to sqrt(rounding)
     assert result.winding_condition is True
     assert result.winding_number == (0 if sign > 0 else 1)
     assert (result.eta_1, result.eta_bar_2) == (0, 0 if sign > 0 else 1)
