@@ -52,7 +52,7 @@ def test_integrator_against_stable_and_unstable_first_order(eps, sign):
     G2 = tf([1.0], [1.0, sign * eps])
     result = nu_gap(tf([1.0], [1.0, 0.0]), G2)
     np.testing.assert_allclose(result.value, eps / np.sqrt(1 + eps**2), rtol=1e-9)
-    assert result.frequency <= 1e-6
+    assert result.frequency <= 1e-3  # κ is flat at 0 (κ(ω)/κ(0) = 1 - O(ω²)): ω is known to sqrt(rounding)
     assert result.winding_condition is True
     assert result.winding_number == (0 if sign > 0 else 1)
     assert (result.eta_1, result.eta_bar_2) == (0, 0 if sign > 0 else 1)
@@ -107,6 +107,7 @@ PAIRS = {
     "unstable": (_random_plant(2), 0.3),
     "unstable-far": (_random_plant(3), 1.5),
     "feedthrough": (_random_plant(4, d=True), 0.4),
+    "nonsquare": (_random_plant(6, n=5, m=2, p=3), 0.3),
 }
 
 
@@ -162,7 +163,9 @@ def test_lightly_damped_peak_is_found():
     brute = chordal_direct(P1, rigid, local)
     assert brute.max() > 0.99
     assert chordal_direct(P1, rigid, np.geomspace(1e-2, 1e3, 400)).max() < 0.5
-    assert result.max_chordal_distance >= brute.max() - 1e-9
+    # 1e-7: near a factor pole of damping 1e-6 the graph symbols are evaluated to about 1e-8 (measured
+    # 1.6e-8 against the direct formula, which is accurate to eps |P|² = 1e-12 here)
+    assert result.max_chordal_distance >= brute.max() - 1e-7
     assert abs(result.frequency - 37.0) < 1e-3
 
 
