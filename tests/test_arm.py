@@ -235,6 +235,11 @@ def test_every_reduction_method_takes_an_arm_model(matrix_arm):
         # every method keeps the signal names, bare (units are metadata beside them: issue 15 item 3)
         assert list(reduced.output_labels) == ["tip_x", "tip_y"], name
         assert list(reduced.input_labels) == ["tau1", "tau2"], name
+        if name == "ncf_bt":  # no shift: its error is a gap, bounded by 2 Σ of the factors' dropped σ_i
+            from flexred.reduction.gap import nu_gap
+
+            assert nu_gap(G, reduced).value <= result.gap_bound * (1 + 1e-9), name
+            continue
         # and approximates the arm on the shifted axis Re s = 5 (measured: 0.2 % to 1.5 % at s = 5)
         assert np.linalg.norm(G(5.0) - reduced(5.0), 2) <= 0.05 * np.linalg.norm(G(5.0), 2), name
         if name == "shifted_bt":  # the balanced-truncation bound on Re s = a: 2 Σ of the dropped σ_i

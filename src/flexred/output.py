@@ -820,12 +820,18 @@ class OutputLock:
             pass  # only for the message of a second process
         return self
 
-    def _holder(self) -> str:
-        try:
-            info = json.loads(self._owner.read_text())
-            return f"pid {info['pid']} on {info['host']}, started {info['started']}"
-        except (OSError, ValueError, KeyError, TypeError):
-            return "holder unknown"
+    def _holder(self, wait_s: float = 1.0) -> str:
+        """The holder, from ``<lock>.owner``; the holder writes that file just after it took the
+        lock, so a missing file is read again for up to ``wait_s`` seconds before "unknown"."""
+        deadline = time.monotonic() + wait_s
+        while True:
+            try:
+                info = json.loads(self._owner.read_text())
+                return f"pid {info['pid']} on {info['host']}, started {info['started']}"
+            except (OSError, ValueError, KeyError, TypeError):
+                if time.monotonic() >= deadline:
+                    return "holder unknown"
+                time.sleep(0.05)
 
     def __exit__(self, *exc) -> None:
         self._owner.unlink(missing_ok=True)
