@@ -33,7 +33,7 @@ from types import MappingProxyType
 import numpy as np
 import sympy as sp
 
-from flexred.output import AtomicFile
+from flexred.output import open_netcdf4_atomically
 from flexred.models.arm_spec import ArmUnits, Damping
 from flexred.models.arm_terms import AffineMatrix
 from flexred.models.errors import FlexredValueError
@@ -140,25 +140,16 @@ def write_arm_file(arm, path) -> Path:
 
     # the output layer: unique temporary, atomic replace (a saved arm is recognised by its own marker
     # and digest, as a sweep dataset by its fingerprint, so it needs no entry in the record)
-    target = AtomicFile(path)
-    try:
-        with target.open_netcdf4(format="NETCDF4") as ds:
-            ds.setncatts({"flexred_file": ARM_FILE_KIND, "format_version": np.int32(ARM_FILE_VERSION),
-                          "content_sha256": digest, "name": arm.name, "source_hash": arm.source_hash,
-                          "title": f"flexred saved arm {arm.name}"})  # fmt: skip
-            ds.createVariable("arm_document", str, ())[...] = np.array(text, dtype=object)
-            for name, array in arrays.items():
-                dims = tuple(f"{name}_dim{k}" for k in range(array.ndim))
-                for dim, size in zip(dims, array.shape):
-                    ds.createDimension(dim, size)
-                ds.createVariable(name, "f8", dims)[...] = array
-        target.commit()
-    except BaseException as exc:
-        target.abort()
-        failure = target.failure(exc)
-        if failure is not None:
-            raise failure from exc
-        raise
+    with open_netcdf4_atomically(path, format="NETCDF4") as ds:
+        ds.setncatts({"flexred_file": ARM_FILE_KIND, "format_version": np.int32(ARM_FILE_VERSION),
+                      "content_sha256": digest, "name": arm.name, "source_hash": arm.source_hash,
+                      "title": f"flexred saved arm {arm.name}"})  # fmt: skip
+        ds.createVariable("arm_document", str, ())[...] = np.array(text, dtype=object)
+        for name, array in arrays.items():
+            dims = tuple(f"{name}_dim{k}" for k in range(array.ndim))
+            for dim, size in zip(dims, array.shape):
+                ds.createDimension(dim, size)
+            ds.createVariable(name, "f8", dims)[...] = array
     return path
 
 

@@ -65,6 +65,7 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_text",
+    "open_netcdf4_atomically",
     "check_may_replace",
     "check_output_dir",
     "check_output_file",
@@ -386,6 +387,18 @@ def atomic_path(path: str | os.PathLike, *, keep_suffix: bool = False, record: b
             raise translated from exc
         raise
     target.commit()
+
+
+@contextlib.contextmanager
+def open_netcdf4_atomically(path: str | os.PathLike, *, record: bool = False, **dataset) -> Iterator:
+    """A ``netCDF4.Dataset`` opened for writing on a unique temporary of ``path`` (:func:`atomic_path`),
+    closed and moved onto ``path`` when the block ends without an exception; keyword arguments go
+    to ``netCDF4.Dataset`` (e.g. ``format="NETCDF4"``)."""
+    import netCDF4
+
+    with atomic_path(path, record=record) as tmp:
+        with netCDF4.Dataset(tmp, "w", **dataset) as nc:
+            yield nc
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, record: bool = False) -> None:
