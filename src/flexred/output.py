@@ -49,6 +49,7 @@ import tempfile
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import NoReturn
 
 from flexred.models.errors import FlexredError, FlexredValueError
 
@@ -298,8 +299,7 @@ class AtomicFile:
         try:
             return netCDF4.Dataset(self.tmp, "w", **kwargs)
         except BaseException as exc:
-            self.abort()
-            raise self.failure(exc) or exc
+            self.abort_and_raise(exc)
 
     def failure(self, exc: BaseException) -> OutputError | None:
         """The one-line :class:`OutputError` for ``exc`` raised while writing (None: not a write failure)."""
@@ -321,12 +321,17 @@ class AtomicFile:
                 if self.record:
                     record_written(self.path)
         except BaseException as exc:
-            self.abort()
-            translated = self.failure(exc)
-            if translated is not None:
-                raise translated from exc
-            raise
+            self.abort_and_raise(exc)
         return self.path
+
+    def abort_and_raise(self, exc: BaseException) -> NoReturn:
+        """Delete the temporary and raise ``exc`` (called in its ``except`` block), as the one-line
+        :class:`OutputError` when it is a write failure (:meth:`failure`)."""
+        self.abort()
+        translated = self.failure(exc)
+        if translated is not None:
+            raise translated from exc
+        raise exc
 
     def abort(self) -> None:
         """Delete the temporary (idempotent)."""
@@ -381,11 +386,7 @@ def atomic_path(path: str | os.PathLike, *, keep_suffix: bool = False, record: b
     try:
         yield target.tmp
     except BaseException as exc:
-        target.abort()
-        translated = target.failure(exc)
-        if translated is not None:
-            raise translated from exc
-        raise
+        target.abort_and_raise(exc)
     target.commit()
 
 
