@@ -28,6 +28,16 @@ from flexred.models.solver_calls import captured_stderr, interruptible, solver_c
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
 
 
+@pytest.fixture(autouse=True)
+def python_sigint_handler():
+    """Python's own SIGINT handler during each test, as in a terminal. A suite started as a
+    background job has SIGINT ignored; the in-process tests would then wait for a signal that
+    never arrives."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 def _slow_integrator():
     """A CVODES integration that takes seconds: a stiff oscillator over a long horizon, tight tolerances."""
     x = casadi.SX.sym("x", 2)
@@ -149,15 +159,26 @@ def test_nothing_printed_to_stderr_by_a_failing_integration(capfd):
     assert capfd.readouterr().err == ""
 
 
+def _terminal_sigint() -> None:
+    """In the child before exec: SIGINT at its default action, as in a terminal's foreground job.
+
+    A suite started as a background job of a non-interactive shell has SIGINT ignored, and an
+    ignored disposition is inherited across exec (flexred honours it, as every program does)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 _DRIVER = textwrap.dedent(
     """
     import runpy, sys
     import flexred.reduction.control.slew as slew
-    original = slew.nonlinear_slew
-    def announced(*args, **kwargs):
-        print("slew started", flush=True)
-        return original(*args, **kwargs)
-    slew.nonlinear_slew = announced
+    original = slew.solver_call
+    calls = [0]
+    def counted():
+        calls[0] += 1
+        if calls[0] == 40:  # the slew's 40th sample: its integrator is built and stepping
+            print("slew running", flush=True)
+        return original()
+    slew.solver_call = counted
     sys.argv = ["flexred", *sys.argv[1:]]
     runpy.run_module("flexred", run_name="__main__", alter_sys=True)
     """
@@ -167,17 +188,19 @@ _DRIVER = textwrap.dedent(
 @pytest.mark.slow
 def test_sigint_during_the_closedloop_slew_exits_130_and_writes_nothing_half(tmp_path):
     """``flexred closedloop`` in a real process (the CLI's own ``python -m flexred``, with one
-    line printed when the nonlinear slew starts), SIGINT two seconds into the slew."""
+    line printed at the slew's 40th of 1,600 samples), SIGINT half a second later: inside the slew
+    on any machine (the 1,560 samples left take 14 s here; before, the signal was sent two seconds
+    after the slew's start, which on a fast enough machine may already be past it)."""
     out = tmp_path / "out"
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
     command = [sys.executable, "-c", _DRIVER, "closedloop", "--angle", "theta3=30:120:2", "--servo", "1,3",
                "--slew-duration", "400", "--dt", "0.25", "--json", str(out / "cl.json")]
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_terminal_sigint)
     try:
         line = proc.stdout.readline()
-        assert line.strip() == "slew started", (line, proc.stderr.read() if proc.poll() is not None else "")
-        time.sleep(2.0)
+        assert line.strip() == "slew running", (line, proc.stderr.read() if proc.poll() is not None else "")
+        time.sleep(0.5)
         assert proc.poll() is None
         proc.send_signal(signal.SIGINT)
         sent = time.perf_counter()
@@ -187,7 +210,7 @@ def test_sigint_during_the_closedloop_slew_exits_130_and_writes_nothing_half(tmp
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == 130, (proc.returncode, stderr)
+    assert proc.returncode == 130, (proc.returncode, stderr, stdout, elapsed)
     assert "flexred closedloop: interrupted" in stderr, stderr
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr and "CV_" not in stderr, stderr
     assert elapsed < 10.0
