@@ -74,13 +74,18 @@ REPORT_METHODS = ("shifted_bt", "printed")
 CERTIFIED_SHIFT_METHOD = "shifted_bt_cert"
 #: candidate shifts of CERTIFIED_SHIFT_METHOD, relative to the case's shift
 CERTIFIED_SHIFT_FACTORS = np.logspace(-2.0, 0.5, 8)
-ALL_METHODS = ("shifted_bt", "printed", "balred", *FLEXRED_METHODS)
+#: methods bounded in the gap metric instead of on a shifted axis (no shift, any pole location)
+GAP_METHODS = ("ncf_bt",)
+#: LQG balanced truncation (no shift: the plain LQG Riccati pair, default weights), on request
+LQG_METHOD = "lqg_bt"
+ALL_METHODS = ("shifted_bt", "printed", "balred", *FLEXRED_METHODS, *GAP_METHODS)
 DEFAULT_METHODS = ALL_METHODS
-KNOWN_METHODS = (*ALL_METHODS, CERTIFIED_SHIFT_METHOD)
+KNOWN_METHODS = (*ALL_METHODS, CERTIFIED_SHIFT_METHOD, LQG_METHOD)
 #: a pole counts as right-half-plane when Re λ > RHP_RTOL · max(1, ρ_full) (= reduction.sweep.RHP_RTOL)
 RHP_RTOL = 1e-7
 RIGID_RTOL = 1e-6
-CSV_COLUMNS = ("example", "method", "order", "error_short", "error_long", "rhp_poles", "rigid_kept", "bound", "status")
+CSV_COLUMNS = ("example", "method", "order", "error_short", "error_long", "rhp_poles", "rigid_kept", "bound",
+               "gap_bound", "nu_gap", "nu_gap_frequency", "status")
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,6 +141,12 @@ class CompareRow:
     rigid_kept: bool | None = None
     bound: float | None = None
     status: str = "ok"
+    #: a-priori bound on the ν-gap δν(G, G_r) (``ncf_bt``: min(1, 2 Σ discarded σ)), else None
+    gap_bound: float | None = None
+    #: measured ν-gap δν(G, G_r) (``with_gap``); 1 where the winding condition fails
+    nu_gap: float | None = None
+    #: frequency [rad / time unit] of the largest chordal distance (None where the gap is 1 by winding)
+    nu_gap_frequency: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -524,7 +535,7 @@ def _full_peak(full, horizon: float) -> float:
 
 
 def _measure(case: CompareCase, method: str, order: int, reduced, rho_full: float, n_zero_full: int,
-             with_bound: bool, poles=None) -> CompareRow:
+             with_bound: bool, poles=None, gap_bound: float | None = None, with_gap: bool = False) -> CompareRow:
     from flexred.reduction.certificate import horizon_certificate
 
     if poles is None:
@@ -541,11 +552,19 @@ def _measure(case: CompareCase, method: str, order: int, reduced, rho_full: floa
             bound = cert.step / _full_peak(case.full, long_)
         except (FlexredValueError, np.linalg.LinAlgError):  # no admissible weight / a failed Schur form
             bound = None
-    return CompareRow(case.name, method, order, e_short, e_long, rhp, rigid, bound, "ok")
+    nu, nu_frequency = None, None
+    if with_gap:
+        from flexred.reduction.gap import nu_gap
+
+        gap = nu_gap(case.full, reduced)
+        nu = float(gap.value)
+        nu_frequency = float(gap.frequency) if gap.winding_condition and np.isfinite(gap.frequency) else None
+    return CompareRow(case.name, method, order, e_short, e_long, rhp, rigid, bound, "ok", gap_bound, nu, nu_frequency)
 
 
 def _reduce(case: CompareCase, method: str, order: int):
-    """The reduced model, or raise FlexredValueError with the reason it is not one of ``order``."""
+    """The reduced model and its a-priori ν-gap bound (None where the method has none), or raise
+    FlexredValueError with the reason it is not one of ``order``."""
     if method == "balred":
         import control
 
@@ -556,17 +575,25 @@ def _reduce(case: CompareCase, method: str, order: int):
             raise FlexredValueError(f"balred: {exc}") from exc
         if reduced.nstates != order:
             raise FlexredValueError(f"balred returned order {reduced.nstates} (keeps every jω-axis pole)")
-        return reduced
+        return reduced, None
+    if method == LQG_METHOD:
+        from flexred.models.errors import StabilityError
+        from flexred.reduction.control.lqg_bt import lqg_balanced_truncation
+
+        try:
+            return lqg_balanced_truncation(case.full, order, 0.0).reduced, None
+        except (StabilityError, ValueError) as exc:
+            raise FlexredValueError(f"lqg_bt: {exc}") from exc
     if method == CERTIFIED_SHIFT_METHOD:
         from flexred.reduction.certificate import certified_shift
 
         choice = certified_shift(case.full, order, case.horizons[1], method="shifted_bt",
                                  shifts=case.shift * CERTIFIED_SHIFT_FACTORS)
-        return choice.result.reduced
+        return choice.result.reduced, None
     from flexred.reduction.methods import METHODS
 
     result = METHODS[method](case.full, order, case.shift)
-    return result.reduced
+    return result.reduced, getattr(result, "gap_bound", None)
 
 
 def _case_tasks(case: CompareCase, methods: Sequence[str], orders: Sequence[int] | None) -> int:
@@ -582,8 +609,12 @@ def _case_tasks(case: CompareCase, methods: Sequence[str], orders: Sequence[int]
 
 
 def compare_case(case: CompareCase, *, methods: Sequence[str] = ALL_METHODS, orders: Sequence[int] | None = None,
-                 with_bound: bool = True, progress=None) -> list[CompareRow]:
+                 with_bound: bool = True, with_gap: bool = False, progress=None) -> list[CompareRow]:
     """Rows for every method and order of one case (failures included, with their reason).
+
+    ``with_gap``: also measure the ν-gap δν(full, reduced) of every row
+    (:func:`flexred.reduction.gap.nu_gap`; about 0.5-5 s per row). The a-priori gap bound of the
+    methods that have one (``ncf_bt``) is always reported.
 
     ``progress``: an object with ``update(n)`` (a tqdm bar) told of every finished row, or None.
     """
@@ -600,24 +631,25 @@ def compare_case(case: CompareCase, *, methods: Sequence[str] = ALL_METHODS, ord
             order = case.printed_order
             if order in orders:
                 rows.append(_measure(case, "printed", order, case.printed, rho, n_zero, with_bound,
-                                     poles=case.printed_poles))
+                                     poles=case.printed_poles, with_gap=with_gap))
                 if progress is not None:
                     progress.update(1)
             continue
         for order in orders:
             try:
-                reduced = _reduce(case, method, order)
+                reduced, gap_bound = _reduce(case, method, order)
             except (FlexredValueError, np.linalg.LinAlgError) as exc:
                 rows.append(CompareRow(case.name, method, order, status=f"failed: {exc}"))
             else:
-                rows.append(_measure(case, method, order, reduced, rho, n_zero, with_bound))
+                rows.append(_measure(case, method, order, reduced, rho, n_zero, with_bound, gap_bound=gap_bound,
+                                     with_gap=with_gap))
             if progress is not None:
                 progress.update(1)
     return rows
 
 
 def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] = ALL_METHODS,
-                   orders: Sequence[int] | None = None, with_bound: bool = True,
+                   orders: Sequence[int] | None = None, with_bound: bool = True, with_gap: bool = False,
                    use_sweep_module: bool = True, sweep_theta2=SWEEP_THETA2,
                    sweep_theta3=SWEEP_THETA3, progress: bool = False) -> tuple[list[CompareCase], list[CompareRow]]:
     """Build the cases and compare; returns ``(cases, rows)``.
@@ -660,7 +692,7 @@ def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] 
         for case in cases:
             bar.set_postfix_str(case.name)
             rows += compare_case(case, methods=methods, orders=case_orders[case.name], with_bound=with_bound,
-                                 progress=bar)
+                                 with_gap=with_gap, progress=bar)
     return cases, rows
 
 
@@ -743,9 +775,11 @@ def format_table(cases: Sequence[CompareCase], rows: Sequence[CompareRow]) -> st
         out.append(f"== {case.name}: {case.description}")
         out.append(
             f"   errors: max |y - y_r| / max |y| of the unit step responses on [0, {short:g}] (short) and "
-            f"[0, {long_:g}] (long); bound: certified bound on the long-horizon error, same normalization"
+            f"[0, {long_:g}] (long); bound: certified bound on the long-horizon error, same normalization; "
+            "gap_bnd: a-priori bound on the nu-gap (ncf_bt); nu_gap: measured nu-gap (--gap)"
         )
-        header = f"{'order':>5}  {'method':<18} {'err_short':>10} {'err_long':>10} {'bound':>10} {'rhp':>4} {'rigid':>5}  status"
+        header = (f"{'order':>5}  {'method':<18} {'err_short':>10} {'err_long':>10} {'bound':>10} {'gap_bnd':>9} "
+                  f"{'nu_gap':>9} {'rhp':>4} {'rigid':>5}  status")
         out.append(header)
         out.append("-" * len(header))
         case_rows = sorted((r for r in rows if r.example == case.name), key=lambda r: (r.order, KNOWN_METHODS.index(r.method) if r.method in KNOWN_METHODS else 99))
@@ -757,6 +791,7 @@ def format_table(cases: Sequence[CompareCase], rows: Sequence[CompareRow]) -> st
             status = "ok" if r.ok else r.status[:90]
             out.append(
                 f"{r.order:>5}  {r.method:<18} {_fmt(r.error_short):>10} {_fmt(r.error_long):>10} {_fmt(r.bound):>10} "
+                f"{_fmt(r.gap_bound, '.3g'):>9} {_fmt(r.nu_gap, '.3g'):>9} "
                 f"{_fmt(r.rhp_poles, 'd'):>4} {_fmt(r.rigid_kept):>5}  {status}"
             )
         out.append("")
@@ -792,6 +827,9 @@ def write_csv(rows: Sequence[CompareRow], path) -> None:
                 "" if r.rhp_poles is None else r.rhp_poles,
                 "" if r.rigid_kept is None else int(r.rigid_kept),
                 "" if r.bound is None else repr(r.bound),
+                "" if r.gap_bound is None else repr(r.gap_bound),
+                "" if r.nu_gap is None else repr(r.nu_gap),
+                "" if r.nu_gap_frequency is None else repr(r.nu_gap_frequency),
                 r.status,
             ])
 

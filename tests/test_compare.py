@@ -182,3 +182,25 @@ def test_sweep_grid_options_reach_the_sweep(capsys):
     assert main(["compare", "--examples", "sweep", "--sweep-theta3", "180:0:3"]) == 2
     err = capsys.readouterr().err
     assert "flexred compare: error: sweep_theta3 = '180:0:3'" in err
+
+
+def test_gap_columns_ncf_bound_holds_and_the_cli_writes_them(tmp_path, capsys):
+    """ncf_bt's row carries its a-priori bound, equal to the method's own; the measured ν-gap is
+    below it (Vinnicombe's bound min(1, 2 Σ σ) is a theorem: a violation is a bug in one of the
+    two); the CLI's ``--gap`` writes the columns. Example 1, order 7: bound 0.0038, gap 0.0032."""
+    from flexred.reduction.methods import METHODS
+
+    csv_path = tmp_path / "gap.csv"
+    status = main(["compare", "--examples", "example1", "--orders", "7", "--methods", "ncf_bt,shifted_bt", "--gap",
+                   "--no-bound", "--no-png", "--quiet", "--csv", str(csv_path)])
+    out = capsys.readouterr().out
+    assert status == 0 and "gap_bnd" in out and "nu_gap" in out
+    with open(csv_path) as handle:
+        rows = {r["method"]: r for r in csv.DictReader(handle)}
+    ncf = rows["ncf_bt"]
+    expected = METHODS["ncf_bt"](build_case("example1").full, 7, 0.0).gap_bound
+    assert float(ncf["gap_bound"]) == expected
+    assert 0.0 < float(ncf["nu_gap"]) <= float(ncf["gap_bound"]) * (1 + 1e-6)
+    assert float(ncf["nu_gap_frequency"]) > 0.0
+    # a dropped undamped mode is a resonance the reduced model lacks: chordal distance 1
+    assert rows["shifted_bt"]["gap_bound"] == "" and float(rows["shifted_bt"]["nu_gap"]) == pytest.approx(1.0, abs=1e-6)

@@ -64,13 +64,17 @@ def register(subparsers) -> argparse.ArgumentParser:
                         help="comma-separated cases: example1, example2, sweep (default: all)")
     parser.add_argument("--orders", default=None, help="orders to run, e.g. '1-9' or '2,4' (default: 1 .. n-1)")
     parser.add_argument("--methods", default=None,
-                        help="comma-separated methods (default: shifted_bt, printed, balred and every flexred method)")
+                        help="comma-separated methods (default: shifted_bt, printed, balred and every flexred method; "
+                             "lqg_bt on request)")
     parser.add_argument("--csv", metavar="PATH", default=None, help="also write the rows as CSV to PATH")
     parser.add_argument("--png", metavar="PATH", default="flexred_compare.png",
                         help="figure: error against order per method (default: %(default)s)")
     parser.add_argument("--no-png", action="store_true", help="do not draw the figure")
     parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     parser.add_argument("--no-bound", action="store_true", help="skip the certified bounds (faster)")
+    parser.add_argument("--gap", action="store_true",
+                        help="also measure the nu-gap between the full and every reduced model (slower: 0.5-5 s per row); "
+                             "ncf_bt's a-priori gap bound is always shown")
     parser.add_argument("--certified-shift", action="store_true",
                         help="also run the report's method at the shift minimizing the certified long-horizon bound "
                              "(method shifted_bt_cert; slower)")
@@ -129,7 +133,8 @@ def _arm_comparison(args, methods, orders):
     case = compare.arm_case(arm, theta_deg=theta, shift=args.shift, horizons=horizons)
     methods = tuple(m for m in methods if m != "printed")
     case_orders = None if orders is None else [r for r in orders if 1 <= r < case.n_states]
-    return [case], compare.compare_case(case, methods=methods, orders=case_orders, with_bound=not args.no_bound)
+    return [case], compare.compare_case(case, methods=methods, orders=case_orders, with_bound=not args.no_bound,
+                                        with_gap=args.gap)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -147,7 +152,8 @@ def run(args: argparse.Namespace) -> int:
         cases, rows = _arm_comparison(args, methods, orders)
     else:
         cases, rows = compare.run_comparison(
-            examples, methods=methods, orders=orders, with_bound=not args.no_bound, use_sweep_module=not args.own_grid,
+            examples, methods=methods, orders=orders, with_bound=not args.no_bound, with_gap=args.gap,
+            use_sweep_module=not args.own_grid,
             sweep_theta2=args.sweep_theta2, sweep_theta3=args.sweep_theta3, progress=not args.quiet,
         )
     written = []
