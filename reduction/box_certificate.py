@@ -1,0 +1,424 @@
+r"""Closed-loop stability proven for every angle of a box, not only at grid points (issue 17, item 3).
+
+A grid certificate says the loop is stable at the grid's configurations. Between them, this
+module proves it with two rigorous ingredients:
+
+1. **Interval enclosures of the affine form.** The coefficient functions of
+   :class:`flexred.codegen.affine.TrigBasis` (products of cosines and sines over trigonometric
+   denominators) are evaluated in interval arithmetic over a cell
+   :math:`[\theta_a, \theta_b]` of the swept angle: for every :math:`\theta` in the cell,
+   :math:`|f_k(\theta) - f_k(\theta_c)| \le \phi_k` with :math:`\theta_c` the cell's centre. So
+   :math:`\|M(\theta) - M(\theta_c)\|_2 \le \sum_k \phi_k \|M_k\|_2`, and the same for ``K``, ``D``, ``C``
+   (computed in the centre's modal coordinates, where the bounds are tightest).
+2. **The small-gain theorem.** In the centre's modal coordinates the change of the plant over
+   the cell enters in two channels only, the acceleration rows and the measurement
+   (:func:`_uncertainty_channels`), as two norm-bounded blocks with bounds
+   :math:`\varepsilon_1, \varepsilon_2` from the enclosures (perturbation bounds of the inverse mass
+   matrix and of the products, :func:`_perturbation_bounds`). The loop at the centre is stable
+   and :math:`\|\mathrm{diag}(\varepsilon_1, \varepsilon_2)\, G_{vw}\|_\infty < 1` (:math:`G_{vw}`: the
+   closed loop from the perturbations' outputs to their inputs) prove it stable for every frozen
+   :math:`\theta` of the cell (small-gain theorem; Zhou, Doyle and Glover 1996, ch. 9).
+
+A cell that fails is bisected (the halves keep the controller of their cell) up to ``max_depth``
+times; the certified fraction is the measure of the proven part of the box. The statement is for
+every *frozen* θ in the box, not for a time-varying θ(t) (the nonlinear slews check motion).
+
+The plant is ``M(θ) q'' + (D(θ) + D_s) q' + (K(θ) + K_s) q = B u``, ``y = C(θ) q`` with the affine
+``M, K, D, C`` of an :class:`~flexred.codegen.affine.AffineModel` and optional constant ``D_s``,
+``K_s`` (a joint servo's, or Rayleigh damping's constant part); the controller is fixed
+per cell, positive feedback ``u = K y`` as in :mod:`flexred.reduction.gap`. Damping that is not
+affine in θ (modal ratios) is not covered: its matrix varies through the modes; use Rayleigh
+damping (affine when M and K are) for a box certificate.
+
+The H∞ norm is SLICOT ``AB13DD`` at relative tolerance 1e-10; the gain used is raised by 1e-6
+relative to cover it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from flexred.models.errors import DimensionError, FlexredValueError
+
+__all__ = ["interval_basis", "CellCertificate", "BoxCertificate", "certify_box"]
+
+#: relative safety factor on the H∞ norm (AB13DD's tolerance is 1e-10)
+RADIUS_SAFETY = 1e-6
+
+
+# ------------------------------------------------------------------------------ interval arithmetic
+
+
+def _interval_cos(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact range of cos over [lo, hi] (elementwise; hi - lo < 2π)."""
+    c_lo, c_hi = np.minimum(np.cos(lo), np.cos(hi)), np.maximum(np.cos(lo), np.cos(hi))
+    # a maximum at 2πk inside, a minimum at π + 2πk inside
+    has_max = np.floor(hi / (2 * np.pi)) >= np.ceil(lo / (2 * np.pi))
+    has_min = np.floor((hi - np.pi) / (2 * np.pi)) >= np.ceil((lo - np.pi) / (2 * np.pi))
+    return np.where(has_min, -1.0, c_lo), np.where(has_max, 1.0, c_hi)
+
+
+def _interval_sin(lo, hi):
+    return _interval_cos(lo - np.pi / 2, hi - np.pi / 2)
+
+
+def _imul(a, b):
+    """Interval product (a = (lo, hi), b = (lo, hi), arrays broadcast)."""
+    p = np.stack([a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]])
+    return p.min(axis=0), p.max(axis=0)
+
+
+def _ipow(a, k: np.ndarray):
+    """Interval a**k for integer arrays k >= 0 (elementwise, by repeated multiplication)."""
+    lo, hi = np.ones_like(a[0] * k, dtype=float), np.ones_like(a[0] * k, dtype=float)
+    out = (lo, hi)
+    for j in range(int(np.max(k)) if np.size(k) else 0):
+        step = _imul(out, a)
+        use = k > j
+        out = (np.where(use, step[0], out[0]), np.where(use, step[1], out[1]))
+    return out
+
+
+def interval_basis(basis, lower: Sequence[float], upper: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    r"""Enclosure of every :math:`f_k(\theta)` for :math:`\theta` in the box ``[lower, upper]`` [rad].
+
+    Parameters
+    ----------
+    basis : flexred.codegen.affine.TrigBasis
+    lower, upper : sequence of float, shape (n_a,)
+        The box (one interval per angle of the basis; a point where lower = upper).
+
+    Returns
+    -------
+    (lo, hi) : ndarray, shape (n_f,) each
+        ``lo[k] <= f_k(θ) <= hi[k]`` for every θ in the box (rounding aside: the enclosure is
+        widened by 8 ulp of its magnitude).
+
+    Raises
+    ------
+    FlexredValueError
+        A denominator's enclosure contains 0 (the box is too wide for a bound: split it).
+    """
+    lower = np.asarray(lower, dtype=float)
+    upper = np.asarray(upper, dtype=float)
+    na = len(basis.angle_names)
+    if lower.shape != (na,) or upper.shape != (na,):
+        raise DimensionError(f"lower and upper must have shape ({na},) (angles {list(basis.angle_names)}), "
+                             f"got {lower.shape} and {upper.shape}")
+    if not (np.isfinite(lower).all() and np.isfinite(upper).all()) or (upper < lower).any() or (upper - lower >= 2 * np.pi).any():
+        raise FlexredValueError(f"the box [{lower}, {upper}] rad must be finite, lower <= upper, narrower than 2π")
+    cos_i, sin_i = _interval_cos(lower, upper), _interval_sin(lower, upper)
+
+    def monomials(cos_powers, sin_powers):
+        out = (np.ones(cos_powers.shape[:-1]), np.ones(cos_powers.shape[:-1]))
+        for a in range(na):
+            out = _imul(out, _ipow((cos_i[0][a], cos_i[1][a]), cos_powers[..., a]))
+            out = _imul(out, _ipow((sin_i[0][a], sin_i[1][a]), sin_powers[..., a]))
+        return out
+
+    num = monomials(basis.cos_powers, basis.sin_powers)
+    if basis.den_coef.shape[0]:
+        terms = monomials(basis.den_cos_powers, basis.den_sin_powers)  # (nd, nt)
+        scaled = _imul(terms, (basis.den_coef, basis.den_coef))
+        den = (scaled[0].sum(axis=1), scaled[1].sum(axis=1))
+        if ((den[0] <= 0) & (den[1] >= 0)).any():
+            raise FlexredValueError("a denominator of the affine form is not bounded away from 0 on the box "
+                                    f"[{lower}, {upper}] rad; split the box")
+        inv = (1.0 / den[1], 1.0 / den[0])
+        inv = (np.concatenate([inv[0], [1.0]]), np.concatenate([inv[1], [1.0]]))
+        num = _imul(num, (inv[0][basis.denominator], inv[1][basis.denominator]))
+    pad = 8 * np.finfo(float).eps * np.maximum(np.abs(num[0]), np.abs(num[1])) + np.finfo(float).tiny
+    return num[0] - pad, num[1] + pad
+
+
+# ------------------------------------------------------------------------------ the closed loop
+
+
+def _controller_arrays(controller: Any):
+    """(A, B, C, D) of a controller; a real matrix is a static gain."""
+    from flexred.reduction._validation import system_arrays
+
+    if isinstance(controller, np.ndarray) or (isinstance(controller, (list, tuple)) and controller
+                                              and not isinstance(controller[0], np.ndarray) and np.ndim(controller) == 2):
+        D = np.asarray(controller, dtype=float)
+        if D.ndim != 2 or not np.isfinite(D).all():
+            raise FlexredValueError(f"a static controller gain must be a finite 2-D array, got shape {D.shape}")
+        return np.zeros((0, 0)), np.zeros((0, D.shape[1])), np.zeros((D.shape[0], 0)), D
+    return system_arrays(controller, "controller")
+
+
+@dataclass(frozen=True)
+class _Plant:
+    """The plant at a cell's centre, in the centre's modal coordinates, and its coefficient norms."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    norm_M: np.ndarray  # ‖Φᵀ M_k Φ‖ per term
+    norm_KS: np.ndarray  # ‖Φᵀ K_k Φ S⁻¹‖
+    norm_D: np.ndarray
+    norm_CS: np.ndarray  # ‖C_k Φ S⁻¹‖
+    norm_B: float  # ‖Φᵀ B‖
+    norm_Omega: float  # ‖(K_c) S⁻¹‖ in modal coordinates
+    norm_Dc: float
+
+
+def _plant_at(model, theta: np.ndarray, K_extra: np.ndarray, D_extra: np.ndarray) -> _Plant:
+    """State space x = [S η; η'] with q = Φ η (Φ: mass-normalized modes at θ, S = diag(max(ω, ω_ref)))."""
+    from scipy.linalg import eigh
+
+    M, K, D = (x[0] for x in model.evaluate(theta[None, :]))
+    K = K + K_extra
+    D = D + D_extra
+    C = model.C_at(theta[None, :])[0]
+    w2, Phi = eigh(K, M)
+    omega = np.sqrt(np.clip(w2, 0.0, None))
+    ref = max(float(omega.max()) * 1e-3, 1e-12) if omega.max() > 0 else 1.0
+    s = np.maximum(omega, ref)
+    S_inv = np.diag(1.0 / s)
+    n = M.shape[0]
+    Kt = Phi.T @ K @ Phi
+    Dt = Phi.T @ D @ Phi
+    Bt = Phi.T @ model.B
+    Ct = C @ Phi
+    A = np.block([[np.zeros((n, n)), np.diag(s)], [-Kt @ S_inv, -Dt]])
+    Bp = np.vstack([np.zeros_like(Bt), Bt])
+    Cp = np.hstack([Ct @ S_inv, np.zeros_like(Ct)])
+    two = lambda X: float(np.linalg.norm(X, 2)) if X.size else 0.0  # noqa: E731
+    return _Plant(
+        A=A, B=Bp, C=Cp,
+        norm_M=np.array([two(Phi.T @ Mk @ Phi) for Mk in model.M]),
+        norm_KS=np.array([two(Phi.T @ Kk @ Phi @ S_inv) for Kk in model.K]),
+        norm_D=np.array([two(Phi.T @ Dk @ Phi) for Dk in model.D]),
+        norm_CS=np.array([two(Ck @ Phi @ S_inv) for Ck in model.C]),
+        norm_B=two(Bt), norm_Omega=two(Kt @ S_inv), norm_Dc=two(Dt),
+    )  # fmt: skip
+
+
+def _closed_loop(plant: _Plant, ctrl) -> np.ndarray:
+    Ak, Bk, Ck, Dk = ctrl
+    return np.block([[plant.A + plant.B @ Dk @ plant.C, plant.B @ Ck], [Bk @ plant.C, Ak]])
+
+
+def _uncertainty_channels(plant: _Plant, ctrl):
+    r"""The closed loop at the centre seen from the perturbations (state space ``(A, B_w, C_v, D_vw)``).
+
+    In the centre's modal coordinates (``z1 = S η``, ``z2 = η'``) the change over the cell enters in
+    two places only: the acceleration rows, ``z2' += w1`` with ``w1 = Δ1 [z1; z2; u]``,
+    :math:`\Delta_1 = [-\Delta(	ilde M^{-1}	ilde K S^{-1}),\ -\Delta(	ilde M^{-1}	ilde D),\ \Delta(	ilde M^{-1})	ilde B]`,
+    and the measurement, ``y += w2`` with ``w2 = Δ2 z1``, :math:`\Delta_2 = \Delta	ilde C S^{-1}`.
+    """
+    Ak, Bk, Ck, Dk = ctrl
+    n = plant.A.shape[0] // 2
+    nk = Ak.shape[0]
+    m, p = plant.B.shape[1], plant.C.shape[0]
+    A = _closed_loop(plant, ctrl)
+    Bw1 = np.vstack([np.zeros((n, n)), np.eye(n), np.zeros((nk, n))])
+    Bw2 = np.vstack([plant.B @ Dk, Bk])
+    Cu = np.hstack([Dk @ plant.C, Ck])  # u = Ck xk + Dk (y + w2)
+    Cv1 = np.vstack([np.hstack([np.eye(2 * n), np.zeros((2 * n, nk))]), Cu])
+    Cv2 = np.hstack([np.eye(n), np.zeros((n, n + nk))])
+    Dv = np.zeros((2 * n + m + n, n + p))
+    Dv[2 * n:2 * n + m, n:] = Dk
+    return A, np.hstack([Bw1, Bw2]), np.vstack([Cv1, Cv2]), Dv, (2 * n + m, n)
+
+
+def _perturbation_bounds(plant: _Plant, phi: np.ndarray) -> tuple[float, float]:
+    r"""Upper bounds :math:`(arepsilon_1, arepsilon_2)` of :math:`\|\Delta_1\|_2`, :math:`\|\Delta_2\|_2` over the cell.
+
+    With :math:`	ilde M(	heta) = I + \Delta_M` (modal coordinates of the centre, :math:`\|\Delta_M\| \le \mu < 1`),
+    :math:`\|	ilde M^{-1} - I\| \le \mu / (1 - \mu) = e`;
+    :math:`\|\Delta(	ilde M^{-1}	ilde K S^{-1})\| \le e(\|\Omega\| + \kappa) + \kappa`,
+    :math:`\|\Delta(	ilde M^{-1}	ilde D)\| \le e(\|D_c\| + \delta) + \delta`,
+    :math:`\|\Delta(	ilde M^{-1})	ilde B\| \le e\|	ilde B\|`, :math:`\|\Delta_2\| \le \gamma`, with
+    :math:`\mu, \kappa, \delta, \gamma` the sums :math:`\sum_k \phi_k \|X_k\|` of the M, K, D and C terms
+    (``phi``: the enclosures' half-widths about the centre). A block row's norm is bounded by the sum
+    of its blocks' norms.
+    """
+    mu = float(phi @ plant.norm_M)
+    if mu >= 1.0:
+        return float("inf"), float("inf")
+    e = mu / (1.0 - mu)
+    kappa = float(phi @ plant.norm_KS)
+    delta = float(phi @ plant.norm_D)
+    gamma = float(phi @ plant.norm_CS)
+    eps1 = e * (plant.norm_Omega + kappa) + kappa + e * (plant.norm_Dc + delta) + delta + e * plant.norm_B
+    return eps1, gamma
+
+
+def _small_gain(plant: _Plant, ctrl, eps1: float, eps2: float) -> float:
+    r""":math:`\|\mathrm{diag}(arepsilon_1 I, arepsilon_2 I)\, G_{vw}\|_\infty` (< 1 proves stability for
+    every :math:`\|\Delta_1\| \le arepsilon_1`, :math:`\|\Delta_2\| \le arepsilon_2`; ``inf`` when the loop
+    at the centre is unstable)."""
+    import control
+
+    A, Bw, Cv, Dv, (r1, r2) = _uncertainty_channels(plant, ctrl)
+    if np.linalg.eigvals(A).real.max() >= 0:
+        return float("inf")
+    if not (np.isfinite(eps1) and np.isfinite(eps2)):
+        return float("inf")
+    scale = np.concatenate([np.full(r1, eps1), np.full(r2, eps2)])
+    if not scale.any():
+        return 0.0
+    gain, _ = control.linfnorm(control.ss(A, Bw, scale[:, None] * Cv, scale[:, None] * Dv), tol=1e-10)
+    return float(gain) * (1.0 + RADIUS_SAFETY)
+
+
+# ------------------------------------------------------------------------------ results
+
+
+@dataclass(frozen=True)
+class CellCertificate:
+    """One proven (or not proven) interval of the swept angle.
+
+    Attributes
+    ----------
+    lower, upper : float
+        The interval [rad].
+    centre : float
+        Where the closed loop was evaluated [rad].
+    stable_at_centre : bool
+        The closed loop at the centre is stable.
+    perturbation : (float, float)
+        Bounds of the change over the interval in the acceleration rows and in the measurement.
+    small_gain : float
+        The small-gain product (``inf`` where the loop is unstable at the centre).
+    certified : bool
+        ``small_gain < 1``.
+    """
+
+    lower: float
+    upper: float
+    centre: float
+    stable_at_centre: bool
+    perturbation: tuple[float, float]
+    small_gain: float
+    certified: bool
+
+
+@dataclass(frozen=True)
+class BoxCertificate:
+    """The certificate of a box, cell by cell.
+
+    Attributes
+    ----------
+    angle : str
+        The swept angle.
+    cells : tuple of CellCertificate
+        The final (after bisection) intervals, in order, covering the box.
+    certified_fraction : float
+        Measure of the certified intervals / measure of the box, in [0, 1].
+    statement : str
+        What is proven, and how.
+    """
+
+    angle: str
+    cells: tuple[CellCertificate, ...]
+    certified_fraction: float
+    statement: str
+
+
+def certify_box(model, controllers: Sequence[Any] | Callable[[float], Any], *, angle: str, grid_deg: Sequence[float],
+                fixed_deg: dict | None = None, stiffness: np.ndarray | None = None, damping: np.ndarray | None = None,
+                box_deg: tuple[float, float] | None = None, max_depth: int = 6) -> BoxCertificate:
+    r"""Prove closed-loop stability for every frozen angle of a 1-D box.
+
+    Parameters
+    ----------
+    model : flexred.codegen.affine.AffineModel
+        Affine form of the full model in the swept angle (its basis may have more angles: the
+        others are fixed at ``fixed_deg``).
+    controllers : sequence or callable
+        One controller per grid point (control.StateSpace, (A, B, C, D) or a static gain;
+        positive feedback ``u = K y``, inputs the model's outputs), or a function of the angle
+        [deg] returning one (one controller for the box: ``lambda a: K``).
+    angle : str
+        The swept angle (one of ``model.basis.angle_names``).
+    grid_deg : sequence of float
+        The grid [deg], increasing; each grid point's cell reaches to the midpoints of its
+        neighbours (the box ends at ``box_deg`` or at the first and last grid points).
+    fixed_deg : mapping, optional
+        Values [deg] of the basis's other angles (default 0).
+    stiffness, damping : ndarray (n, n), optional
+        Constant terms added to ``K(θ)`` and ``D(θ)`` (a joint servo; Rayleigh damping's
+        constant part).
+    box_deg : (float, float), optional
+        The box [deg] (default: the grid's range).
+    max_depth : int
+        Bisections of a cell that is not proven at once (each halves it).
+
+    Returns
+    -------
+    BoxCertificate
+    """
+    names = tuple(model.basis.angle_names)
+    if angle not in names:
+        raise FlexredValueError(f"angle must be one of the model's angles {list(names)}, got angle={angle!r}")
+    grid = np.asarray(grid_deg, dtype=float)
+    if grid.ndim != 1 or grid.size < 1 or not np.isfinite(grid).all() or (np.diff(grid) <= 0).any():
+        raise FlexredValueError(f"grid_deg must be finite, increasing angles [deg], got {grid_deg!r}")
+    if not isinstance(max_depth, (int, np.integer)) or max_depth < 0:
+        raise FlexredValueError(f"max_depth must be an integer >= 0, got max_depth={max_depth!r}")
+    fixed = dict(fixed_deg or {})
+    unknown = [k for k in fixed if k not in names or k == angle]
+    if unknown:
+        raise FlexredValueError(f"fixed_deg names {unknown}; allowed: the other angles {[a for a in names if a != angle]}")
+    n = model.n
+    K_extra = np.zeros((n, n)) if stiffness is None else np.asarray(stiffness, dtype=float)
+    D_extra = np.zeros((n, n)) if damping is None else np.asarray(damping, dtype=float)
+    for label, X in (("stiffness", K_extra), ("damping", D_extra)):
+        if X.shape != (n, n):
+            raise DimensionError(f"{label} must have shape ({n}, {n}), got {X.shape}")
+    if callable(controllers):
+        pick = controllers
+    else:
+        if len(controllers) != grid.size:
+            raise DimensionError(f"controllers: one per grid point ({grid.size}), got {len(controllers)}")
+        table = list(controllers)
+        pick = lambda deg: table[int(np.argmin(np.abs(grid - deg)))]  # noqa: E731
+    lo_box, hi_box = (float(grid[0]), float(grid[-1])) if box_deg is None else (float(box_deg[0]), float(box_deg[1]))
+    if not (lo_box <= grid[0] and grid[-1] <= hi_box):
+        raise FlexredValueError(f"box_deg {box_deg!r} must contain the grid [{grid[0]:g}, {grid[-1]:g}] deg")
+    edges = np.concatenate([[lo_box], (grid[1:] + grid[:-1]) / 2, [hi_box]])
+    index = names.index(angle)
+    base = np.radians([fixed.get(a, 0.0) for a in names])
+
+    def prove(a_deg: float, b_deg: float, ctrl, depth: int) -> list[CellCertificate]:
+        c_deg = 0.5 * (a_deg + b_deg)
+        theta_c = base.copy()
+        theta_c[index] = np.radians(c_deg)
+        lower, upper = base.copy(), base.copy()
+        lower[index], upper[index] = np.radians(a_deg), np.radians(b_deg)
+        f_c = model.basis(theta_c[None, :])[0]
+        lo, hi = interval_basis(model.basis, lower, upper)
+        phi = np.maximum(np.abs(lo - f_c), np.abs(hi - f_c))
+        plant = _plant_at(model, theta_c, K_extra, D_extra)
+        if ctrl[3].shape != (plant.B.shape[1], plant.C.shape[0]):
+            raise DimensionError(f"the controller must have {plant.B.shape[1]} outputs and {plant.C.shape[0]} inputs, "
+                                 f"got {ctrl[3].shape[0]} and {ctrl[3].shape[1]}")
+        stable = bool(np.linalg.eigvals(_closed_loop(plant, ctrl)).real.max() < 0)
+        eps = _perturbation_bounds(plant, phi)
+        gain = _small_gain(plant, ctrl, *eps) if stable else float("inf")
+        cell = CellCertificate(np.radians(a_deg), np.radians(b_deg), np.radians(c_deg), stable, eps, gain, gain < 1.0)
+        if cell.certified or depth >= max_depth or not stable:
+            return [cell]
+        return prove(a_deg, c_deg, ctrl, depth + 1) + prove(c_deg, b_deg, ctrl, depth + 1)
+
+    cells: list[CellCertificate] = []
+    for g, a, b in zip(grid, edges[:-1], edges[1:]):
+        ctrl = tuple(np.asarray(x, dtype=float) for x in _controller_arrays(pick(float(g))))
+        if b > a:
+            cells += prove(float(a), float(b), ctrl, 0)
+    total = sum(c.upper - c.lower for c in cells)
+    proven = sum(c.upper - c.lower for c in cells if c.certified)
+    fraction = float(proven / total) if total > 0 else float(all(c.certified for c in cells))
+    statement = (
+        f"closed-loop stability proven for every frozen {angle} in {fraction:.1%} of "
+        f"[{lo_box:g}, {hi_box:g}] deg (fixed: {fixed or 'others 0'}): per interval, a bound of the closed-loop "
+        "plant's change from interval enclosures of the affine form passes the small-gain test with the closed "
+        "loop at the interval's centre (stable there); not a statement about a time-varying angle"
+    )
+    return BoxCertificate(angle, tuple(cells), fraction, statement)
