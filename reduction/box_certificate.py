@@ -415,9 +415,11 @@ def certify_box(model, controllers: Sequence[Any] | Callable[[float], Any], *, a
     total = sum(c.upper - c.lower for c in cells)
     proven = sum(c.upper - c.lower for c in cells if c.certified)
     fraction = float(proven / total) if total > 0 else float(all(c.certified for c in cells))
+    others = [a for a in names if a != angle]
+    held = f" (other angles held at {', '.join(f'{a} = {fixed.get(a, 0.0):g}' for a in others)} deg)" if others else ""
     statement = (
         f"closed-loop stability proven for every frozen {angle} in {fraction:.1%} of "
-        f"[{lo_box:g}, {hi_box:g}] deg (fixed: {fixed or 'others 0'}): per interval, a bound of the closed-loop "
+        f"[{lo_box:g}, {hi_box:g}] deg{held}: per interval, a bound of the closed-loop "
         "plant's change from interval enclosures of the affine form passes the small-gain test with the closed "
         "loop at the interval's centre (stable there); not a statement about a time-varying angle"
     )
