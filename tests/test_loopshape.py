@@ -102,6 +102,11 @@ def test_bad_input_is_named():
         loop_shaping_design(G, W2=[1.0])
     with pytest.raises(FlexredValueError, match="bandwidth must be a finite number > 0"):
         roll_off(0.0)
+    # an ill-posed weight: its zero at s = 0 cancels the rigid-body pole, nothing controls it
+    from flexred.models.errors import StabilityError
+
+    with pytest.raises(StabilityError, match=r"shaped plant: .*\(A, B\) is not stabilizable"):
+        loop_shaping_design(G, W1={"u[0]": control.tf([1.0, 0.0], [1.0, 1.0])})
 
 
 def test_certified_without_a_servo_on_the_damped_radial_arm():
