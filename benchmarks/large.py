@@ -95,14 +95,14 @@ def _reduce(route: str, model, order: int, shift: float):
 
         from flexred.reduction import balanced
         from flexred.reduction.shifted import shifted_balanced_truncation_arrays
-        from flexred.reduction.structure_damped import _first_order
+        from flexred.reduction.modal_state_space import modal_first_order
 
         Kd, Md = model.K.toarray(), model.M.toarray()
         Dd = model.damping.toarray() if model.is_damped else np.zeros_like(Kd)
         balanced.DEFAULT_STABILITY_MARGIN_RTOL = 0.0  # modal blocks: the rigid Jordan blocks are exact
         w2, Phi = sla.eigh(Kd, Md)
         w2[np.abs(w2) <= 1e-9 * np.abs(Kd).sum(axis=0).max() / np.abs(Md).sum(axis=0).max()] = 0.0
-        A, B, C, D = _first_order(w2, Phi.T @ Dd @ Phi, Phi.T @ model.B, model.C @ Phi,
+        A, B, C, D = modal_first_order(w2, Phi.T @ Dd @ Phi, Phi.T @ model.B, model.C @ Phi,
                                   model.C_velocity @ Phi, model.C_acceleration @ Phi)
         if shift > 0:
             out = shifted_balanced_truncation_arrays(A, B, C, D, order, shift)

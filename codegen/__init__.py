@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 
-from flexred.models.errors import CacheError, FlexredValueError
+from flexred.errors import CacheError, FlexredValueError
 
 from .evaluate import AUTO_PREFERENCE, BACKENDS, KIND_OF_BACKEND, GeneratedModel, check_backend
 
@@ -194,7 +194,7 @@ def from_symbolic(
     FlexredTypeError
         ``model`` is not a SymbolicModel.
     """
-    from flexred.models.errors import FlexredTypeError
+    from flexred.errors import FlexredTypeError
     from flexred.models.manipulator.symbolic import SymbolicModel
 
     if not isinstance(model, SymbolicModel):

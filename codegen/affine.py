@@ -34,19 +34,15 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError
+from flexred.arrays import read_only_copy
 
-__all__ = ["TrigBasis", "AffineModel", "affine_decomposition", "affine_from_terms", "constant_term", "RECONSTRUCTION_RTOL"]
+__all__ = ["TrigBasis", "AffineModel", "affine_decomposition", "affine_from_arm", "affine_from_terms", "constant_term",
+           "RECONSTRUCTION_RTOL"]
 
 #: Largest accepted ``max|Σ f_k X_k - X| / max|X|`` at the check configurations of
 #: :func:`affine_decomposition` (the decomposition is exact; this is rounding).
 RECONSTRUCTION_RTOL = 1e-12
-
-
-def _ro(a, dtype=float) -> np.ndarray:
-    arr = np.array(a, dtype=dtype, order="C")
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,8 +75,8 @@ class TrigBasis:
         object.__setattr__(self, "angle_names", tuple(str(a) for a in self.angle_names))
         na = len(self.angle_names)
         for name in ("cos_powers", "sin_powers", "denominator", "den_cos_powers", "den_sin_powers"):
-            object.__setattr__(self, name, _ro(getattr(self, name), dtype=np.int64))
-        object.__setattr__(self, "den_coef", _ro(self.den_coef))
+            object.__setattr__(self, name, read_only_copy(getattr(self, name), dtype=np.int64))
+        object.__setattr__(self, "den_coef", read_only_copy(self.den_coef))
         nf = self.cos_powers.shape[0] if self.cos_powers.ndim == 2 else -1
         if self.cos_powers.shape != (nf, na) or self.sin_powers.shape != (nf, na) or self.denominator.shape != (nf,):
             raise DimensionError(
@@ -265,14 +261,14 @@ class AffineModel:
 
     def __post_init__(self) -> None:
         for name in ("M", "K", "D", "B", "C"):
-            object.__setattr__(self, name, _ro(getattr(self, name)))
+            object.__setattr__(self, name, read_only_copy(getattr(self, name)))
         nf = self.basis.size
         n = self.B.shape[0]
         for name in ("M", "K", "D"):
             if getattr(self, name).shape != (nf, n, n):
                 raise DimensionError(f"AffineModel: {name} has shape {getattr(self, name).shape}, expected ({nf}, {n}, {n})")
         if self.C.ndim == 2:
-            object.__setattr__(self, "C", _ro(constant_term(self.basis, self.C)))
+            object.__setattr__(self, "C", read_only_copy(constant_term(self.basis, self.C)))
         if self.C.ndim != 3 or self.C.shape[0] != nf or self.C.shape[2] != n:
             raise DimensionError(f"AffineModel: C has shape {self.C.shape}, expected (p, {n}) or ({nf}, p, {n})")
         for name, count in (("coordinates", n), ("inputs", self.B.shape[1]), ("outputs", self.C.shape[1])):
@@ -614,3 +610,65 @@ def affine_decomposition(
                     f"{RECONSTRUCTION_RTOL:g}"
                 )
     return result
+
+
+def affine_from_arm(arm, params=None) -> AffineModel | None:
+    r"""The exact affine form of an :class:`~flexred.models.arm.ArmModel` at given parameters, or None.
+
+    Every matrix of the arm is ``S(θ, p) + Σ_k f_k(θ, p) X_k``; with the parameters substituted
+    (exact rationals of the floats) each entry of ``S`` becomes the term ``(S_ij, E_ij)`` and the
+    whole is collected by :func:`affine_from_terms` over all the arm's angles. Rayleigh damping
+    ``α M(θ) + β K(θ)`` is affine when ``M`` and ``K`` are and enters ``D``; modal damping is not
+    affine in the coefficient functions, so an arm with modal damping has no affine form here.
+
+    Parameters
+    ----------
+    arm : ArmModel
+    params : mapping, parameter set or sequence, optional
+        Parameter values (default the arm's ``parameter_defaults``).
+
+    Returns
+    -------
+    AffineModel or None
+        ``D`` includes the arm's ``D`` matrix and its Rayleigh damping; ``C`` is the position
+        output matrix (velocity and acceleration outputs are not part of an :class:`AffineModel`;
+        ``outputs`` names the position outputs only). None when an entry is not a rational function
+        of the cosines and sines of the angles, or the damping is modal.
+    """
+    import sympy as sp
+
+    if arm.damping is not None and arm.damping.kind != "rayleigh":
+        return None
+    values = arm.parameter_vector(params)
+    subs = {s: _exact(v) for s, v in zip(arm.parameters, values)}
+
+    def terms(X):
+        if X is None:
+            return []
+        out = []
+        if X.symbolic is not None:
+            rows, cols = X.shape
+            for i in range(rows):
+                for j in range(cols):
+                    entry = X.symbolic[i, j]
+                    if entry != 0:
+                        unit = np.zeros((rows, cols))
+                        unit[i, j] = 1.0
+                        out.append((sp.sympify(entry).subs(subs), unit))
+        return out + [(sp.sympify(f).subs(subs), Xk) for f, Xk in X.terms]
+
+    M_terms, K_terms, C_terms = terms(arm.M), terms(arm.K), terms(arm.C)
+    D_terms = terms(arm.D)
+    if arm.damping is not None:  # Rayleigh: D += α M + β K
+        alpha, beta = _exact(arm.damping.alpha), _exact(arm.damping.beta)
+        D_terms += [(alpha * f, X) for f, X in M_terms] + [(beta * f, X) for f, X in K_terms]
+    if not C_terms:  # affine_from_terms reads the output count from the first C term
+        C_terms = [(sp.Integer(1), np.zeros(arm.C.shape))]
+    try:
+        return affine_from_terms(
+            arm.angle_names, all_angles=arm.angles, M_terms=M_terms, K_terms=K_terms, D_terms=D_terms, B=arm.B,
+            C_terms=C_terms, coordinates=arm.coordinates, inputs=arm.inputs, outputs=arm.outputs[: arm.C.shape[0]],
+            name=arm.name, description=f"affine form of the arm {arm.name!r} at {dict(zip(arm.parameter_names, values.tolist()))}",
+        )
+    except (FlexredValueError, sp.PolynomialError):
+        return None

@@ -20,7 +20,7 @@ An artefact is used only when its SHA-256 matches the manifest and it loads with
 sizes; anything else is rebuilt. The checksums detect damage, not tampering: like the built-in
 entries (:func:`flexred.codegen.cache.check_trusted`), the ``arm-<name>`` and entry directories,
 the manifest and every artefact must belong to the current user and not be writable by group or
-others, or :class:`~flexred.models.errors.CacheError` refuses the entry; flexred creates these
+others, or :class:`~flexred.errors.CacheError` refuses the entry; flexred creates these
 directories with mode ``0o700``.
 
 Examples
@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from flexred.output import sha256_file
-from flexred.models.errors import CacheError, DimensionError, FlexredTypeError, NonFiniteError
+from flexred.errors import CacheError, DimensionError, FlexredTypeError, NonFiniteError
 
 __all__ = ["ARM_ARTEFACTS", "GeneratedArm", "load_arm", "arm_function", "arm_numpy_source"]
 

@@ -60,7 +60,7 @@ from typing import Mapping
 
 import casadi
 
-from flexred.models.errors import CacheError, FlexredValueError
+from flexred.errors import CacheError, FlexredValueError
 
 from .version import GENERATOR_VERSION, function_name
 

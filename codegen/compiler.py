@@ -13,13 +13,9 @@ from pathlib import Path
 
 import casadi
 
-from flexred.models.errors import CacheError
+from flexred.errors import CompilerUnavailableError
 
 __all__ = ["CompilerUnavailableError", "find_c_compiler", "compile_shared_library"]
-
-
-class CompilerUnavailableError(CacheError):
-    """No C compiler was found, so compiled C evaluation is unavailable (the SX path still works)."""
 
 
 def find_c_compiler() -> str | None:

@@ -26,13 +26,14 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from flexred.models.angles import finite_angles
-from flexred.models.errors import (
+from flexred.errors import (
     DimensionError,
     FlexredTypeError,
     FlexredValueError,
     NonFiniteError,
     ParameterError,
 )
+from flexred.arrays import read_only_copy
 
 __all__ = [
     "BACKENDS",
@@ -228,7 +229,8 @@ def one_configuration(angles=None, theta_rad=None, theta_deg=None) -> np.ndarray
     return out
 
 
-def _as_mapping(params) -> Mapping[str, Any] | None:
+def as_mapping(params) -> Mapping[str, Any] | None:
+    """``params`` as a mapping name -> value (a Mapping, ``as_dict()``/``to_dict()``, a dataclass), or None."""
     if isinstance(params, Mapping):
         return params
     for method in ("as_dict", "to_dict"):
@@ -266,7 +268,7 @@ def parameter_vector(params, parameter_names: tuple[str, ...], *, positive=()) -
     NonFiniteError
         NaN or infinite values.
     """
-    mapping = _as_mapping(params)
+    mapping = as_mapping(params)
     if mapping is None and not isinstance(params, (np.ndarray, list, tuple)) and not np.isscalar(params):
         if all(hasattr(params, name) for name in parameter_names):
             mapping = {name: getattr(params, name) for name in parameter_names}
@@ -313,12 +315,6 @@ def parameter_vector(params, parameter_names: tuple[str, ...], *, positive=()) -
             raise ParameterError(f"params[{name!r}] = {float(value)!r} is {what}; {name} must be a finite number > 0")
     vector.setflags(write=False)
     return vector
-
-
-def _readonly(array) -> np.ndarray:
-    array = np.array(array, dtype=float)
-    array.setflags(write=False)
-    return array
 
 
 @dataclass(frozen=True, eq=False)
@@ -398,8 +394,8 @@ class GeneratedModel:
         manifest = json.loads(json.dumps(dict(manifest)))  # a plain, picklable copy
         n = len(manifest["coordinates"])
         evaluator = make_evaluator(backend, {kind: load_verified(kind, path, manifest)}, n)
-        B = _readonly(manifest["B"]).reshape(n, len(manifest["inputs"]))
-        C = _readonly(manifest["C"]).reshape(len(manifest["outputs"]), n)
+        B = read_only_copy(manifest["B"]).reshape(n, len(manifest["inputs"]))
+        C = read_only_copy(manifest["C"]).reshape(len(manifest["outputs"]), n)
         return cls(
             name=manifest["name"],
             backend=backend,
@@ -433,6 +429,28 @@ class GeneratedModel:
     def n(self) -> int:
         """Number of generalized coordinates."""
         return len(self.coordinates)
+
+    def default_parameters(self):
+        """The default parameter set: the first of
+        :data:`~flexred.models.manipulator.parameters.DEFAULT_NORMALIZED` (the condensed models) and
+        :data:`~flexred.models.manipulator.parameters.DEFAULT_PHYSICAL` (``full13``) that has every
+        parameter of :attr:`parameter_names`.
+
+        Raises
+        ------
+        ParameterError
+            Neither has all of them.
+        """
+        from flexred.models.manipulator import parameters as parameter_module
+
+        needed = set(self.parameter_names)
+        for candidate in (parameter_module.DEFAULT_NORMALIZED, parameter_module.DEFAULT_PHYSICAL):
+            if needed <= set(candidate.as_dict()):
+                return candidate
+        raise ParameterError(
+            f"flexred.models.manipulator.parameters has no default set with the parameters {sorted(needed)} of the "
+            f"model {self.name!r}; pass params= explicitly"
+        )
 
     def M_K_batch(self, angles, params) -> tuple[np.ndarray, np.ndarray]:
         """Mass and stiffness matrices at many configurations.

@@ -26,7 +26,7 @@ import casadi
 import numpy as np
 import sympy as sp
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 
 from .version import GENERATOR_VERSION, function_name
 

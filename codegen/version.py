@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 
 __all__ = ["GENERATOR_VERSION", "function_name"]
 

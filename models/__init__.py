@@ -4,14 +4,15 @@ Importing :mod:`flexred.models` is cheap: the sympy-based derivations live in su
 imported on demand.
 """
 
-from flexred.models.errors import (  # noqa: F401  (re-exported)
+from flexred.errors import (  # noqa: F401  (re-exported)
     FlexredError,
     FlexredTypeError,
     FlexredValueError,
 )
 
 __all__ = ["ArmModel", "Damping", "FlexredError", "FlexredTypeError", "FlexredValueError", "nonlinear_plant",
-           "NonlinearPlant", "nonlinear_plant_from_energies", "nonlinear_plant_from_arm_energies", "slew_validity"]
+           "NonlinearPlant", "nonlinear_plant_from_energies", "nonlinear_plant_from_arm_energies", "slew_validity",
+           "ParametricSecondOrder", "resolve_model"]
 
 #: Public names resolved on first use (they import casadi or sympy).
 _LAZY = {
@@ -22,6 +23,8 @@ _LAZY = {
     "slew_validity": ("flexred.models.nonlinear_slews", "slew_validity"),
     "ArmModel": ("flexred.models.arm", "ArmModel"),
     "Damping": ("flexred.models.arm_spec", "Damping"),
+    "ParametricSecondOrder": ("flexred.models.protocol", "ParametricSecondOrder"),
+    "resolve_model": ("flexred.models.resolve", "resolve_model"),
 }
 
 

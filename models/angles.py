@@ -14,14 +14,14 @@ Examples
 >>> finite_angles([0.0, float("nan")], "theta_deg", "deg")
 Traceback (most recent call last):
     ...
-flexred.models.errors.NonFiniteError: theta_deg[1] = nan; all angles must be finite numbers (no NaN or infinity) [deg]
+flexred.errors.NonFiniteError: theta_deg[1] = nan; all angles must be finite numbers (no NaN or infinity) [deg]
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from flexred.models.errors import FlexredTypeError, NonFiniteError
+from flexred.errors import FlexredTypeError, NonFiniteError
 
 __all__ = ["finite_angles", "finite_angle"]
 

@@ -49,8 +49,9 @@ import sympy as sp
 from flexred.models.angles import finite_angles
 from flexred.models.arm_io import read_arm_fields, write_arm_file
 from flexred.models.arm_spec import ArmUnits, Damping, angle_values, damping_spec, parameter_values, units_spec
+from flexred.models.arm_symbols import parameters_spec, symbol_list
 from flexred.models.arm_terms import AffineMatrix, affine_matrix
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = ["ArmModel", "ARM_VERSION", "Damping", "ArmUnits"]
 
@@ -75,38 +76,6 @@ def _names(value, count: int, label: str, prefix: str) -> tuple[str, ...]:
         if not n.isidentifier():
             raise FlexredValueError(f"{label}: {n!r} is not a valid name (letters, digits, _; not starting with a digit)")
     return names
-
-
-def _symbol_list(value, label: str, known: Mapping[str, sp.Symbol] | None = None) -> tuple[sp.Symbol, ...]:
-    out = []
-    for item in value:
-        if isinstance(item, sp.Symbol):
-            out.append(item)
-        elif isinstance(item, str) and known is not None and item in known:
-            out.append(known[item])
-        elif isinstance(item, str):
-            out.append(sp.Symbol(item, real=True))
-        else:
-            raise FlexredTypeError(f"{label}: {item!r} is neither a sympy Symbol nor a name")
-    names = [s.name for s in out]
-    if len(set(names)) != len(names):
-        raise FlexredValueError(f"{label} = {names} has repeated names")
-    return tuple(out)
-
-
-def _parameters_spec(parameters, known: Mapping[str, sp.Symbol]):
-    """``(symbols, defaults or None)`` from a sequence of symbols/names or a mapping symbol/name -> value."""
-    if parameters is None:
-        return (), None
-    if isinstance(parameters, Mapping):
-        symbols = _symbol_list(list(parameters), "parameters", known)
-        defaults = {s.name: v for s, v in zip(symbols, parameters.values())}
-        positive = [s.name for s in symbols if s.is_positive]
-        parameter_values(defaults, [s.name for s in symbols], None, positive=positive)  # validates the defaults
-        return symbols, MappingProxyType({k: float(v) for k, v in defaults.items()})
-    if isinstance(parameters, (str, sp.Basic)):
-        raise FlexredTypeError(f"parameters = {parameters!r} must be a sequence of symbols or a mapping symbol -> default")
-    return _symbol_list(parameters, "parameters", known), None
 
 
 @dataclass(frozen=True, eq=False)
@@ -244,10 +213,10 @@ class ArmModel:
         for X in (Cv, Cacc):
             free |= X.free_symbols if X is not None else set()
         known = {s.name: s for s in free}
-        angle_syms = _symbol_list(angles, "angles", known)
+        angle_syms = symbol_list(angles, "angles", known)
         if not angle_syms:
             raise FlexredValueError("angles is empty; give at least one configuration angle (it may be one M does not depend on)")
-        param_syms, defaults = _parameters_spec(parameters, known)
+        param_syms, defaults = parameters_spec(parameters, known)
         clash = {s.name for s in angle_syms} & {s.name for s in param_syms}
         if clash:
             raise FlexredValueError(f"angles and parameters share the names {sorted(clash)}")
@@ -365,6 +334,53 @@ class ArmModel:
     @property
     def time_unit(self) -> str:
         return self.units.time
+
+    @property
+    def angle_units(self) -> tuple[str, ...]:
+        """Unit of each angle of :attr:`angle_names` (always ``"rad"``; ``theta_deg=`` converts)."""
+        return ("rad",) * len(self.angles)
+
+    @property
+    def parameter_units(self) -> tuple[str, ...]:
+        """Unit of each parameter of :attr:`parameter_names` (``""`` when not given)."""
+        return tuple(self.units.parameters.get(name, "") for name in self.parameter_names)
+
+    @property
+    def coordinate_units(self) -> tuple[str, ...]:
+        return tuple(self.units.coordinates)
+
+    @property
+    def input_units(self) -> tuple[str, ...]:
+        return tuple(self.units.inputs)
+
+    @property
+    def output_units(self) -> tuple[str, ...]:
+        return tuple(self.units.outputs)
+
+    @property
+    def output_kinds(self) -> tuple[str, ...]:
+        """``"position"``, ``"velocity"`` or ``"acceleration"`` for each name of :attr:`outputs`."""
+        counts = [("position", self.C.shape[0])]
+        for kind, X in (("velocity", self.C_velocity), ("acceleration", self.C_acceleration)):
+            counts.append((kind, 0 if X is None else X.shape[0]))
+        return tuple(kind for kind, count in counts for _ in range(count))
+
+    def at(self, *, theta_rad=None, theta_deg=None, params=None):
+        """The numeric model at one configuration (the protocol's name for :meth:`second_order`).
+
+        See :class:`flexred.models.protocol.ParametricSecondOrder`.
+        """
+        return self.second_order(theta_rad=theta_rad, theta_deg=theta_deg, params=params)
+
+    def affine(self, params=None):
+        """The exact affine form ``X(θ) = Σ_k f_k(θ) X_k`` at ``params`` (default the defaults), or None.
+
+        :func:`flexred.codegen.affine.affine_from_arm`: None when an entry is not a rational function of
+        the cosines and sines of the angles, or the damping is modal.
+        """
+        from flexred.codegen.affine import affine_from_arm
+
+        return affine_from_arm(self, params)
 
     def default_parameters(self):
         """The default parameter values (mapping name -> value), or None."""

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError
 
 __all__ = ["EnergyDerivation", "derive_from_energies"]
 
@@ -74,8 +74,8 @@ def _is_zero(expr, angles) -> bool:
 def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, velocities=None,
                          parameters=None, velocity_outputs=None, acceleration_outputs=None) -> EnergyDerivation:  # fmt: skip
     """See :meth:`flexred.models.arm.ArmModel.from_energies`."""
-    from flexred.models.arm import _parameters_spec, _symbol_list
-    from flexred.models.manipulator.condense import _eliminate
+    from flexred.models.arm_symbols import parameters_spec, symbol_list
+    from flexred.models.manipulator.condense import eliminate
     from flexred.models.manipulator.energies import Energies
     from flexred.models.manipulator.linearize import linearize, simplify_trig_rational
 
@@ -101,12 +101,12 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
     if all(isinstance(c, sp.Function) or (isinstance(c, sp.Basic) and c.is_Function) for c in coordinates):
         T, U, q, qd, outputs = _from_dynamicsymbols(T, U, coordinates, outputs)
     else:
-        q = list(_symbol_list(coordinates, "coordinates", {s.name: s for s in (T.free_symbols | U.free_symbols)}))
+        q = list(symbol_list(coordinates, "coordinates", {s.name: s for s in (T.free_symbols | U.free_symbols)}))
         if velocities is None:
             by_name = {s.name: s for s in T.free_symbols}
             qd = [by_name.get(f"{s.name}_dot", sp.Symbol(f"{s.name}_dot", real=True)) for s in q]
         else:
-            qd = list(_symbol_list(velocities, "velocities", {s.name: s for s in T.free_symbols}))
+            qd = list(symbol_list(velocities, "velocities", {s.name: s for s in T.free_symbols}))
             if len(qd) != len(q):
                 raise DimensionError(f"velocities has {len(qd)} symbols; one per coordinate ({len(q)}) is required")
     names = [s.name for s in q]
@@ -161,7 +161,7 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
     if out_exprs:
         for e in out_exprs.values():
             known.update({s.name: s for s in e.free_symbols})
-    param_syms, defaults = _parameters_spec(parameters, known) if parameters is not None else (None, None)
+    param_syms, defaults = parameters_spec(parameters, known) if parameters is not None else (None, None)
     energy_symbols = (free_T | free_U) - set(q) - set(qd)
     if param_syms is None:
         extra = set().union(*(e.free_symbols for e in out_exprs.values())) - set(q) if out_exprs else set()
@@ -225,13 +225,13 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
         G[:n, n:] = Cp.T
         G[n:, :n] = Cp
         for idx in range(n - 1, len(retained) - 1, -1):
-            G = _eliminate(G, idx, angle_syms)
+            G = eliminate(G, idx, angle_syms)
         na = len(retained)
         K_red = G[:na, :na]
         C_red = G[na:, :na].applyfunc(lambda x: simplify_trig_rational(x, angle_syms) if x != 0 else x)
         M_red = M.extract(retained, retained).applyfunc(lambda x: simplify_trig_rational(x, angle_syms) if x != 0 else x)
     else:
-        from flexred.models.manipulator.linearize import _reduce_polynomial, from_sin_cos_symbols, to_sin_cos_symbols
+        from flexred.models.manipulator.linearize import reduce_polynomial, from_sin_cos_symbols, to_sin_cos_symbols
 
         def tidy(x):  # polynomial in sin/cos: reduce modulo sin² + cos² = 1 (cheap, exact)
             if x == 0 or not (x.free_symbols & set(angle_syms)):
@@ -242,7 +242,7 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
                 return x
             if not y.is_polynomial(*y.free_symbols):
                 return x
-            return from_sin_cos_symbols(_reduce_polynomial(y, angle_syms), angle_syms)
+            return from_sin_cos_symbols(reduce_polynomial(y, angle_syms), angle_syms)
 
         K_red, C_red, M_red = K.applyfunc(tidy), C.applyfunc(tidy), M.applyfunc(tidy)
     n_pos, n_vel = len(kinds["position"]), len(kinds["velocity"])

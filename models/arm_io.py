@@ -36,7 +36,7 @@ import sympy as sp
 from flexred.output import open_netcdf4_atomically
 from flexred.models.arm_spec import ArmUnits, Damping
 from flexred.models.arm_terms import AffineMatrix
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.models.srepr_text import expression_from_srepr
 
 __all__ = ["ARM_FILE_KIND", "ARM_FILE_SUFFIX", "ARM_FILE_VERSION", "arm_content", "content_digest", "is_arm_file",

@@ -19,7 +19,7 @@ from types import MappingProxyType
 import numpy as np
 
 from flexred.models.angles import finite_angles
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, ParameterError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, ParameterError
 
 __all__ = ["ArmUnits", "Damping", "damping_spec", "angle_values", "parameter_values", "units_spec"]
 

@@ -23,15 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.arrays import read_only_copy
 
 __all__ = ["AffineMatrix", "affine_matrix", "is_affine_terms"]
-
-
-def _readonly(array) -> np.ndarray:
-    out = np.array(array, dtype=float)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,7 +128,7 @@ def _numeric(value, label: str) -> np.ndarray:
     if not np.isfinite(array).all():
         where = tuple(int(i) for i in np.argwhere(~np.isfinite(array))[0])
         raise NonFiniteError(f"{label}{list(where)} = {array[where]}: {label} has NaN or infinite entries; finite numbers are required")
-    return _readonly(array)
+    return read_only_copy(array)
 
 
 _NON_FINITE = (sp.nan, sp.zoo, sp.oo, -sp.oo)

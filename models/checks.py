@@ -1,7 +1,7 @@
 """Validation of scalar arguments, shared by :mod:`flexred.models`, :mod:`flexred.codegen` and :mod:`flexred.reduction`.
 
 Each check returns the value converted to a plain Python number, or raises an error of
-:mod:`flexred.models.errors` whose message names the argument, the value it got and what is allowed.
+:mod:`flexred.errors` whose message names the argument, the value it got and what is allowed.
 
 Examples
 --------
@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.errors import FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = ["describe", "check_real_scalar", "check_positive_real", "check_integer"]
 

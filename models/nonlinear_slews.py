@@ -36,7 +36,7 @@ import numpy as np
 import scipy.linalg
 
 from flexred.models.angles import finite_angle, finite_angles
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 
 __all__ = ["SlewValidity", "slew_validity", "rigid_slew_torques", "quintic", "DEFAULT_BOX_DEG", "plot_slew_validity",
            "scheduled_from_parametric"]

@@ -77,7 +77,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from flexred.models.checks import check_integer, check_positive_real, check_real_scalar
-from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.errors import FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.arrays import read_only_copy
 
 __all__ = [
     "pinned_free_roots",
@@ -128,12 +129,6 @@ def _check_frequencies_s(s: Any) -> np.ndarray:
         raise NonFiniteError(f"s must be finite, got {s!r}")
     if np.any(array == 0):
         raise FlexredValueError("s must not be 0: the rigid-body mode puts a double pole at s = 0")
-    return array
-
-
-def _read_only(array: np.ndarray) -> np.ndarray:
-    array = np.array(array, dtype=float)
-    array.flags.writeable = False
     return array
 
 
@@ -235,7 +230,7 @@ def pinned_free_roots(count: int) -> np.ndarray:
     [3.9266, 7.0686, 10.2102]
     """
     count = check_integer(count, "count")
-    return _read_only(_branch_roots(count, 0.25, -1.0))
+    return read_only_copy(_branch_roots(count, 0.25, -1.0))
 
 
 def tip_zero_roots(count: int) -> np.ndarray:
@@ -268,7 +263,7 @@ def tip_zero_roots(count: int) -> np.ndarray:
     [11.187, 60.452]
     """
     count = check_integer(count, "count")
-    return _read_only(_branch_roots(count, -0.25, 1.0))
+    return read_only_copy(_branch_roots(count, -0.25, 1.0))
 
 
 # --------------------------------------------------------------------------- model objects
@@ -319,7 +314,7 @@ class ModalModel:
     output_name: str = "tip displacement [m]"
 
     def __post_init__(self) -> None:
-        from flexred.models.errors import DimensionError
+        from flexred.errors import DimensionError
 
         object.__setattr__(self, "rigid_residue", check_real_scalar(self.rigid_residue, "rigid_residue"))
         object.__setattr__(self, "feedthrough", check_real_scalar(self.feedthrough, "feedthrough"))
@@ -335,7 +330,7 @@ class ModalModel:
         if not np.all(np.isfinite(residues)):
             raise NonFiniteError(f"residues must be finite, got {residues}")
         object.__setattr__(self, "frequencies", frequencies)
-        object.__setattr__(self, "residues", _read_only(residues))
+        object.__setattr__(self, "residues", read_only_copy(residues))
 
     @property
     def order(self) -> int:
@@ -644,7 +639,7 @@ class PoleZeroModel:
         den = np.poly(self.poles()).real
         k = self.rigid_body_gain * float(np.prod(-1.0 / self.zeros**2)) * float(np.prod(self.frequencies**2))
         num = k * np.poly(self.transmission_zeros()).real  # np.poly([]) == [1.0]
-        return _read_only(num), _read_only(den)
+        return read_only_copy(num), read_only_copy(den)
 
 
 @dataclass(frozen=True)
@@ -710,7 +705,7 @@ class OneLinkArm:
         FlexredTypeError, FlexredValueError
             ``count`` not an integer >= 1.
         """
-        return _read_only(self.frequency_scale * pinned_free_roots(count) ** 2)
+        return read_only_copy(self.frequency_scale * pinned_free_roots(count) ** 2)
 
     def zeros(self, count: int) -> np.ndarray:
         r"""The first ``count`` zero values :math:`\sigma_n = 2(a/l^2)c_n^2` (1/s); zeros at :math:`\pm\sigma_n`.
@@ -720,7 +715,7 @@ class OneLinkArm:
         FlexredTypeError, FlexredValueError
             ``count`` not an integer >= 1.
         """
-        return _read_only(2.0 * self.frequency_scale * tip_zero_roots(count) ** 2)
+        return read_only_copy(2.0 * self.frequency_scale * tip_zero_roots(count) ** 2)
 
     def modal_residues(self, count: int) -> np.ndarray:
         r"""Residues :math:`R_n` of the flexible modes (m/(N m s²)), :math:`n = 1..` ``count``.
@@ -748,7 +743,7 @@ class OneLinkArm:
         """
         lam = pinned_free_roots(count)
         ratio = np.sin(lam) * 2.0 * np.exp(-lam) / (1.0 - np.exp(-2.0 * lam))  # sin/sinh, no overflow
-        return _read_only(2.0 * lam * (1.0 + ratio) / (self.mass_per_length * self.length**2 * np.sin(lam)))
+        return read_only_copy(2.0 * lam * (1.0 + ratio) / (self.mass_per_length * self.length**2 * np.sin(lam)))
 
     def transfer_function(self, s: Any) -> np.ndarray:
         r"""Exact :math:`G(s)` (m/(N m)) at complex ``s`` (rad/s, not 0), shape of ``s``.

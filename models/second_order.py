@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = ["SecondOrderModel", "SYMMETRY_RTOL", "RIGID_RTOL", "OUTPUT_KINDS", "rayleigh_damping", "modal_damping"]
 
@@ -80,7 +80,9 @@ def _real_matrix(value: Any, name: str) -> np.ndarray:
     return array
 
 
-def _names(value: Any, count: int, name: str, prefix: str) -> tuple[str, ...]:
+def names_or_default(value: Any, count: int, name: str, prefix: str) -> tuple[str, ...]:
+    """``count`` distinct signal names: ``value`` checked, or ``prefix1 ... prefixN`` when it is None
+    (``name`` is the argument named in the errors)."""
     if value is None:
         return tuple(f"{prefix}{i + 1}" for i in range(count))
     if isinstance(value, str) or not all(isinstance(item, str) for item in value):
@@ -337,9 +339,9 @@ class SecondOrderModel:
         object.__setattr__(self, "C_velocity", C_v)
         object.__setattr__(self, "C_acceleration", C_a)
         p_all = C.shape[0] + C_v.shape[0] + C_a.shape[0]
-        object.__setattr__(self, "coordinates", _names(self.coordinates, n, "coordinates", "q"))
-        object.__setattr__(self, "inputs", _names(self.inputs, B.shape[1], "inputs", "u"))
-        object.__setattr__(self, "outputs", _names(self.outputs, p_all, "outputs", "y"))
+        object.__setattr__(self, "coordinates", names_or_default(self.coordinates, n, "coordinates", "q"))
+        object.__setattr__(self, "inputs", names_or_default(self.inputs, B.shape[1], "inputs", "u"))
+        object.__setattr__(self, "outputs", names_or_default(self.outputs, p_all, "outputs", "y"))
         # private caches (not dataclass fields)
         object.__setattr__(self, "_cholesky", cholesky)
         object.__setattr__(self, "_n_rigid", int(np.count_nonzero(np.abs(eig_K) <= RIGID_RTOL * scale)))

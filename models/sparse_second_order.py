@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 from flexred.models.second_order import SYMMETRY_RTOL, SecondOrderModel
 
 __all__ = ["SparseSecondOrderModel"]
@@ -109,11 +109,11 @@ class SparseSecondOrderModel:
             object.__setattr__(self, name, value)
         # names validated the same way as the dense model (cheap: a 1 x 1 stand-in would not do)
         p_all = C.shape[0] + C_v.shape[0] + C_a.shape[0]
-        from flexred.models.second_order import _names
+        from flexred.models.second_order import names_or_default
 
-        object.__setattr__(self, "coordinates", _names(self.coordinates, n, "coordinates", "q"))
-        object.__setattr__(self, "inputs", _names(self.inputs, B.shape[1], "inputs", "u"))
-        object.__setattr__(self, "outputs", _names(self.outputs, p_all, "outputs", "y"))
+        object.__setattr__(self, "coordinates", names_or_default(self.coordinates, n, "coordinates", "q"))
+        object.__setattr__(self, "inputs", names_or_default(self.inputs, B.shape[1], "inputs", "u"))
+        object.__setattr__(self, "outputs", names_or_default(self.outputs, p_all, "outputs", "y"))
 
     @property
     def n(self) -> int:

@@ -26,7 +26,7 @@ import ast
 import sympy as sp
 from sympy.functions.elementary.piecewise import ExprCondPair  # printed by srepr, not exported by sympy
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 
 __all__ = ["expression_from_srepr"]
 

@@ -1,6 +1,6 @@
 """Input checks shared by the reduction functions (private).
 
-Every check raises an exception from :mod:`flexred.models.errors` whose message names the argument, the
+Every check raises an exception from :mod:`flexred.errors` whose message names the argument, the
 value it got and what is allowed. The checks are cheap (a few microseconds for the small systems
 of a configuration sweep) so that even the array-level path runs them on every call.
 """
@@ -14,7 +14,7 @@ import numpy as np
 
 from flexred.models.checks import check_positive_real, check_real_scalar  # noqa: F401  (re-exported)
 from flexred.models.checks import describe as _describe
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = [
     "as_real_matrix",

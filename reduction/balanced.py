@@ -41,7 +41,7 @@ the product ``P Q``):
   (``fact='F'``), which makes the whole computation cheaper than two independent ``SB03OD``
   calls, and it gives the real parts of the poles for the stability check.
 
-Checks, each raising :class:`flexred.models.errors.StabilityError` instead of returning a junk Gramian:
+Checks, each raising :class:`flexred.errors.StabilityError` instead of returning a junk Gramian:
 the stability margin ``-max Re λ(A)`` must exceed :data:`DEFAULT_STABILITY_MARGIN_RTOL` times
 ``||A||_F`` (the rounding resolution of defective poles), SB03OD must report no (near)
 singularity, and both factors must pass the relative Lyapunov residual test
@@ -63,7 +63,7 @@ import scipy.linalg
 import scipy.linalg.lapack
 from slycot._wrapper import sb03od as _slicot_sb03od  # f2py layer, see _sb03od_factor
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError, MinimalityError, StabilityError
+from flexred.errors import FlexredTypeError, FlexredValueError, MinimalityError, StabilityError
 from flexred.reduction._validation import check_order, check_real_scalar, check_state_space_arrays
 from flexred.reduction.result import read_only
 

@@ -109,7 +109,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.reduction._validation import check_positive_real, system_arrays
 from flexred.reduction.result import read_only
 
@@ -175,7 +175,7 @@ def error_system(full, reduced) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     DimensionError
         If the input or output counts differ.
     """
-    from flexred.models.errors import DimensionError
+    from flexred.errors import DimensionError
 
     A, B, C, D = system_arrays(full, "full")
     Ar, Br, Cr, Dr = system_arrays(reduced, "reduced")

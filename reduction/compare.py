@@ -43,7 +43,7 @@ from typing import Callable, Sequence
 import numpy as np
 import scipy.linalg as sla
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.reduction._validation import system_arrays
 
 __all__ = [

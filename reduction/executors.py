@@ -1,7 +1,7 @@
 """Interchangeable executors for independent tasks: serial, local processes, a dask cluster.
 
 One dispatcher, :func:`get_executor`, picks a back end by name and imports it lazily; an unknown
-name raises :class:`~flexred.models.errors.FlexredValueError` listing the known ones. Every executor
+name raises :class:`~flexred.errors.FlexredValueError` listing the known ones. Every executor
 offers the same single operation, :meth:`Executor.run`, which applies a picklable top-level
 function to each task and yields ``(task_index, result)`` pairs *as they complete* (not in task
 order), so a caller can store each result the moment it exists.
@@ -20,7 +20,7 @@ import os
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 
 __all__ = ["EXECUTORS", "Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "get_executor", "local_cores",
            "worker_initializer"]

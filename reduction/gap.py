@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError
 from flexred.reduction._validation import system_arrays
 from flexred.reduction.ncf import NormalizedCoprimeFactors, normalized_coprime_factors
 

@@ -48,12 +48,15 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.checks import check_real_scalar
 from flexred.reduction._validation import check_order, check_positive_real
 from flexred.reduction.large_modes import (RESIDUAL_RTOL, ModeCertificate, ModesNotCertifiedError,
                                            certified_lowest_modes)
 from flexred.reduction.result import ReductionResult
+from flexred.reduction import structure_damped as sd
+from flexred.reduction.methods import get_method
+from flexred.reduction.modal_state_space import modal_first_order, modal_gramians
 from flexred.reduction.structure_damped import DampedModalForm
 
 __all__ = [
@@ -162,10 +165,8 @@ class ModalTruncation(DampedModalForm):
 
     def first_order(self):
         """``(A, B, C, D)`` of the modal model, state ``[η (k), η' (k)]``."""
-        from flexred.reduction.structure_damped import _first_order
-
-        return _first_order(self.omega_squared, self.damping, self.input_matrix, self.position_output,
-                            self.velocity_output, self.acceleration_output)
+        return modal_first_order(self.omega_squared, self.damping, self.input_matrix, self.position_output,
+                                 self.velocity_output, self.acceleration_output)
 
 
 def lowest_modes(model, n_modes: int, *, sigma: float | None = None) -> ModalTruncation:
@@ -238,64 +239,6 @@ def lowest_modes(model, n_modes: int, *, sigma: float | None = None) -> ModalTru
         n_rigid=int(rigid.sum()), inputs=model.inputs, outputs=model.outputs, certificate=certificate,
         rigid_threshold=threshold, rigid_rounding=rounding,
     )
-
-
-def modal_gramians(omega_squared, damping_diagonal, input_matrix, output_first_order, shift: float):
-    r"""Closed-form shifted Gramians ``(P, Q)`` of a modal model with diagonal damping.
-
-    State order ``[η_1, η_1', η_2, η_2', ...]`` (interleaved). Block ``(i, j)`` of ``P`` solves
-    :math:`(A_i - aI)P_{ij} + P_{ij}(A_j - aI)^T + b_i b_j^T = 0` with
-    :math:`A_i = [[0, 1], [-\omega_i^2, -d_i]]`, :math:`b_i = [0; \beta_i^T]`; by
-    :math:`\mathrm{vec}(AXB^T) = (B\otimes A)\mathrm{vec}X` this is the 4 × 4 system
-    :math:`(I\otimes\hat A_i + \hat A_j\otimes I)\,\mathrm{vec}P_{ij} = -\mathrm{vec}(b_ib_j^T)`,
-    solved for all pairs at once. ``Q`` likewise with :math:`\hat A^T` and the output columns.
-
-    Parameters
-    ----------
-    omega_squared, damping_diagonal : array_like, shape (k,)
-        :math:`\omega_i^2` (1/s²) and :math:`d_i` (1/s) of each mode.
-    input_matrix : array_like, shape (k, m)
-        Modal input rows :math:`\beta_i`.
-    output_first_order : array_like, shape (p, 2 k)
-        Output matrix in the interleaved state order.
-    shift : float
-        ``a > 0`` (1/s), larger than every ``-Re`` pole margin needed (any ``a > 0`` for ``d_i >= 0``).
-
-    Returns
-    -------
-    P, Q : ndarray, shape (2 k, 2 k)
-    """
-    w2 = np.asarray(omega_squared, dtype=float)
-    d = np.asarray(damping_diagonal, dtype=float)
-    beta = np.asarray(input_matrix, dtype=float)
-    Cf = np.asarray(output_first_order, dtype=float)
-    k = w2.size
-    A = np.zeros((k, 2, 2))
-    A[:, 0, 1] = 1.0
-    A[:, 1, 0] = -w2
-    A[:, 1, 1] = -d
-    A[:, 0, 0] -= shift
-    A[:, 1, 1] -= shift
-    I2 = np.eye(2)
-
-    def solve(Ablocks, rhs_blocks):
-        # L[i, j] = I ⊗ A_i + A_j ⊗ I (column-major vec), shape (k, k, 4, 4)
-        left = np.einsum("ab,icd->iacbd", I2, Ablocks).reshape(k, 4, 4)  # I ⊗ A_i
-        right = np.einsum("jab,cd->jacbd", Ablocks, I2).reshape(k, 4, 4)  # A_j ⊗ I
-        L = left[:, None] + right[None, :]
-        rhs = -rhs_blocks.transpose(0, 1, 3, 2).reshape(k, k, 4)  # column-major vec of each 2x2 block
-        X = np.linalg.solve(L, rhs[..., None])[..., 0]
-        X = X.reshape(k, k, 2, 2).transpose(0, 1, 3, 2)
-        return X.transpose(0, 2, 1, 3).reshape(2 * k, 2 * k)
-
-    Bf = np.zeros((k, 2, beta.shape[1]))
-    Bf[:, 1] = beta
-    rhs_P = np.einsum("iam,jbm->ijab", Bf, Bf)
-    P = solve(A, rhs_P)
-    Cb = Cf.reshape(Cf.shape[0], k, 2).transpose(1, 2, 0)  # (k, 2, p): column blocks of C
-    rhs_Q = np.einsum("iap,jbp->ijab", Cb, Cb)
-    Q = solve(A.transpose(0, 2, 1), rhs_Q)
-    return (P + P.T) / 2, (Q + Q.T) / 2
 
 
 @dataclass(frozen=True)
@@ -634,10 +577,6 @@ def large_reduction(model, order: int, shift: float, *, method: str = "modal_shi
     """
     if method == "modal_shifted_bt":
         return modal_shifted_balanced_truncation(model, order, shift, n_modes=n_modes, sigma=sigma, **options)
-    from flexred.reduction.methods import get_method
-
-    from flexred.reduction import structure_damped as sd
-
     get_method(method)  # unknown names: the registry's error
     second_order = {
         "rigid_modal": sd.damped_rigid_modal_truncation,

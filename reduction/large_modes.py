@@ -43,7 +43,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError, ModesNotCertifiedError
 
 __all__ = ["ModeCertificate", "ModesNotCertifiedError", "certified_lowest_modes", "inertia_count"]
 
@@ -68,10 +68,6 @@ MAX_ENLARGE = 2
 #: Krylov blocks ``T X, T² X`` added to the block ``X`` per restart cycle, and the most cycles
 KRYLOV_STEPS = 2
 MAX_CYCLES = 60
-
-
-class ModesNotCertifiedError(FlexredValueError):
-    """The computed modes could not be certified complete (count of eigenvalues and found pairs disagree)."""
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction.ncf import ncf_balanced_truncation  # issue 17: normalized coprime factor BT
 from flexred.reduction.result import ReductionResult
 from flexred.reduction.shifted import shifted_balanced_truncation

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 from flexred.reduction._validation import check_positive_real, check_real_scalar, system_arrays
 from flexred.reduction.balanced import DEFAULT_STABILITY_MARGIN_RTOL
 from flexred.reduction.result import read_only

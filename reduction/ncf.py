@@ -66,7 +66,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError, StabilityError
+from flexred.errors import FlexredTypeError, FlexredValueError, StabilityError
 from flexred.reduction._validation import system_arrays
 from flexred.reduction.balanced import DEFAULT_LYAPUNOV_RTOL, DEFAULT_MINIMALITY_RTOL, balanced_truncation_arrays
 from flexred.reduction.result import Projection, ReductionResult, read_only
@@ -291,9 +291,9 @@ class NCFReductionResult(ReductionResult):
 
 
 def _rebuild_ncf_result(base_args, factor_error_bound, gap_bound):
-    from flexred.reduction.result import _rebuild_result
+    from flexred.reduction.result import rebuild_result
 
-    base = _rebuild_result(*base_args)
+    base = rebuild_result(*base_args)
     return NCFReductionResult(reduced=base.reduced, hankel_singular_values=base.hankel_singular_values,
                               shift=base.shift, order=base.order, error_bound=base.error_bound, method=base.method,
                               transform=base.transform, projection=base.projection,
@@ -348,7 +348,7 @@ def ncf_balanced_truncation(sys: Any, order: int, shift: float = 0.0, *,
     >>> result.reduced.nstates, bool(result.gap_bound < 0.01)
     (4, True)
     """
-    from flexred.reduction.shifted import _full_state_labels, _signal_labels
+    from flexred.reduction.shifted import full_state_labels, signal_labels
 
     if isinstance(shift, bool) or not isinstance(shift, numbers.Real) or not np.isfinite(shift) or shift < 0:
         raise FlexredValueError(f"shift must be a finite number >= 0 (not used by ncf_bt), got shift={shift!r}")
@@ -363,8 +363,8 @@ def ncf_balanced_truncation(sys: Any, order: int, shift: float = 0.0, *,
 
     states = [f"xb[{i}]" for i in range(arrays.order)]
     reduced = control.ss(W.T @ ncf.A @ V, W.T @ ncf.B, ncf.C @ V, np.array(ncf.D), states=states,
-                         **_signal_labels(sys))
-    projection = Projection(V=V, W=W, full_states=_full_state_labels(sys, V.shape[0]), reduced_states=tuple(states))
+                         **signal_labels(sys))
+    projection = Projection(V=V, W=W, full_states=full_state_labels(sys, V.shape[0]), reduced_states=tuple(states))
     factor_bound = float(arrays.error_bound)
     return NCFReductionResult(reduced=reduced, hankel_singular_values=arrays.hankel_singular_values, shift=0.0,
                               order=arrays.order, error_bound=None, method="ncf_bt", transform=None,

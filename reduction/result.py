@@ -167,13 +167,13 @@ class ReductionResult:
             list(reduced.output_labels),
         )
         return (
-            _rebuild_result,
+            rebuild_result,
             (state, np.array(self.hankel_singular_values), self.shift, self.order, self.error_bound,
              self.method, self.transform, self.projection),
         )
 
 
-def _rebuild_result(state, hankel_singular_values, shift, order, error_bound, method, transform, projection=None):
+def rebuild_result(state, hankel_singular_values, shift, order, error_bound, method, transform, projection=None):
     """Unpickle a :class:`ReductionResult` (see ``ReductionResult.__reduce__``)."""
     import control
 

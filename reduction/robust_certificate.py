@@ -20,7 +20,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from flexred.models.errors import DimensionError, FlexredTypeError
+from flexred.errors import DimensionError, FlexredTypeError
 from flexred.reduction.gap import nu_gap, stability_margin
 from flexred.reduction.result import read_only
 

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from flexred.models.errors import FlexredTypeError
+from flexred.errors import FlexredTypeError
 from flexred.reduction._validation import check_positive_real, system_arrays
 from flexred.reduction.balanced import (
     DEFAULT_LYAPUNOV_RTOL,
@@ -77,7 +77,7 @@ def shifted_balanced_truncation_arrays(
     )
 
 
-def _signal_labels(sys: Any) -> dict:
+def signal_labels(sys: Any) -> dict:
     """Input and output names of ``sys`` (StateSpace, TransferFunction or SecondOrderModel)."""
     from flexred.models.second_order import SecondOrderModel
 
@@ -90,7 +90,7 @@ def _signal_labels(sys: Any) -> dict:
     return {"inputs": list(inputs), "outputs": list(outputs)}
 
 
-def _full_state_labels(sys: Any, n: int) -> tuple[str, ...]:
+def full_state_labels(sys: Any, n: int) -> tuple[str, ...]:
     """State names of the full model's realization (``x = [q; q']`` of a SecondOrderModel)."""
     from flexred.models.second_order import SecondOrderModel
 
@@ -112,13 +112,13 @@ def _to_result(arrays: BalancedTruncationArrays, method: str, sys: Any) -> Reduc
     """
     import control
 
-    labels = _signal_labels(sys)
+    labels = signal_labels(sys)
     states = [f"xb[{i}]" for i in range(arrays.order)]
     reduced = control.ss(arrays.A, arrays.B, arrays.C, arrays.D, states=states, **labels)
     transform = None
     if arrays.T is not None:
         transform = BalancingTransform(T=arrays.T, T_inv=arrays.T_inv)
-    projection = Projection(V=arrays.V, W=arrays.W, full_states=_full_state_labels(sys, arrays.V.shape[0]),
+    projection = Projection(V=arrays.V, W=arrays.W, full_states=full_state_labels(sys, arrays.V.shape[0]),
                             reduced_states=tuple(states))
     return ReductionResult(
         reduced=reduced,

@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction._validation import check_order, check_positive_real, transfer_function_to_statespace
 from flexred.reduction.result import Projection, ReductionResult, read_only
 from flexred.reduction.structure_damped import (  # issue 9: damped models, velocity/acceleration outputs
@@ -416,7 +416,7 @@ def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool
         score = np.abs(residues).reshape(len(flexible), -1).max(axis=1) / w2
     else:
         score = np.array([
-            _shifted_hsv(_sub_form(form, [i]), shift)[0] if np.any(form.input_matrix[i]) else 0.0
+            _shifted_hsv(sub_form(form, [i]), shift)[0] if np.any(form.input_matrix[i]) else 0.0
             for i in flexible
         ])
     kept_flexible = flexible[np.argsort(-score, kind="stable")[: flexible_order // 2]]
@@ -434,7 +434,8 @@ def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool
                    "rigid_modal")
 
 
-def _sub_form(form: ModalForm, modes) -> ModalForm:
+def sub_form(form: ModalForm, modes) -> ModalForm:
+    """The modal form restricted to the modes with indices ``modes``."""
     modes = np.asarray(modes, dtype=int)
     return ModalForm(
         omega_squared=read_only(form.omega_squared[modes]),
@@ -495,8 +496,8 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
     prepared = _prepare(sys)
     form = prepared.form
     order, flexible_order = _check_order_split(order, form, even=False, n_states=prepared.n_states)
-    rigid_form = _sub_form(form, np.arange(form.n_rigid))
-    flexible_form = _sub_form(form, np.arange(form.n_rigid, form.n_modes))
+    rigid_form = sub_form(form, np.arange(form.n_rigid))
+    flexible_form = sub_form(form, np.arange(form.n_rigid, form.n_modes))
     rigid_ss = _first_order(rigid_form)
     flexible_ss = _first_order(flexible_form)
     p, m = form.output_matrix.shape[0], form.input_matrix.shape[1]
@@ -591,7 +592,7 @@ def _psd_sqrt_factor(S: np.ndarray) -> np.ndarray:
     return U * np.sqrt(np.clip(w, 0.0, None))
 
 
-def _position_balanced_basis(form: ModalForm, k: int, shift: float) -> tuple[np.ndarray, np.ndarray]:
+def position_balanced_basis(form: ModalForm, k: int, shift: float) -> tuple[np.ndarray, np.ndarray]:
     """Orthonormal ``V (n, k)`` from the shifted position Gramians, and the position HSVs."""
     n = form.n_modes
     ss = modal_statespace(form.omega_squared, form.input_matrix, form.output_matrix)
@@ -709,9 +710,9 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
         order = _check_even_order(order, form, prepared.n_states)
         flexible_order, n_rigid = order, 0
     flexible = np.arange(n_rigid, form.n_modes)
-    flex_form = _sub_form(form, flexible)
+    flex_form = sub_form(form, flexible)
     k = flexible_order // 2
-    V_f, _ = _position_balanced_basis(flex_form, k, shift) if k else (np.zeros((flex_form.n_modes, 0)), None)
+    V_f, _ = position_balanced_basis(flex_form, k, shift) if k else (np.zeros((flex_form.n_modes, 0)), None)
     n = form.n_modes
     V = np.zeros((n, n_rigid + k))  # in the canonical modal coordinates
     V[:n_rigid, :n_rigid] = np.eye(n_rigid)

@@ -62,8 +62,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction._validation import check_order, check_positive_real
+from flexred.reduction.modal_state_space import modal_first_order, modal_gramians
 from flexred.reduction.result import ReductionResult, read_only
 
 __all__ = [
@@ -193,32 +194,6 @@ def damped_modal_form(model) -> DampedModalForm:
     )
 
 
-def _first_order(w2: np.ndarray, Delta: np.ndarray, Bm: np.ndarray, Cp: np.ndarray, Cv: np.ndarray,
-                 Ca: np.ndarray, position_feedthrough: np.ndarray | None = None):
-    """Arrays ``(A, B, C, D)`` of ``ξ'' + Δ ξ' + diag/sym(w2) ξ = Bm u`` with stacked outputs.
-
-    ``w2`` is either the vector of ``ω²`` (diagonal stiffness) or a symmetric stiffness matrix.
-    """
-    k, m = Bm.shape
-    Kr = np.diag(w2) if np.ndim(w2) == 1 else np.asarray(w2)
-    A = np.zeros((2 * k, 2 * k))
-    A[:k, k:] = np.eye(k)
-    A[k:, :k] = -Kr
-    A[k:, k:] = -Delta
-    B = np.zeros((2 * k, m))
-    B[k:] = Bm
-    p, p_v, p_a = Cp.shape[0], Cv.shape[0], Ca.shape[0]
-    C = np.zeros((p + p_v + p_a, 2 * k))
-    C[:p, :k] = Cp
-    C[p:p + p_v, k:] = Cv
-    C[p + p_v:] = Ca @ A[k:]
-    D = np.zeros((p + p_v + p_a, m))
-    D[p + p_v:] = Ca @ Bm
-    if position_feedthrough is not None:
-        D[:p] += position_feedthrough
-    return A, B, C, D
-
-
 def _statespace(arrays, form: DampedModalForm):
     import control
 
@@ -228,8 +203,8 @@ def _statespace(arrays, form: DampedModalForm):
 
 
 def _form_arrays(form: DampedModalForm, feedthrough=None):
-    return _first_order(form.omega_squared, form.damping, form.input_matrix, form.position_output,
-                        form.velocity_output, form.acceleration_output, feedthrough)
+    return modal_first_order(form.omega_squared, form.damping, form.input_matrix, form.position_output,
+                             form.velocity_output, form.acceleration_output, feedthrough)
 
 
 def shifted_gramians(form: DampedModalForm, shift: float) -> tuple[np.ndarray, np.ndarray]:
@@ -241,8 +216,6 @@ def shifted_gramians(form: DampedModalForm, shift: float) -> tuple[np.ndarray, n
     rounding-margin check of :mod:`flexred.reduction.balanced` (which refuses models whose
     ``||A||`` is large against the shift, e.g. finite-element models) is not needed here.
     """
-    from flexred.reduction.large import modal_gramians
-
     A, B, C, _ = _form_arrays(form)
     k = form.n_modes
     Delta = form.damping
@@ -599,7 +572,7 @@ def damped_structure_preserving_second_order(sys, order: int, shift: float, *, k
         f = slice(r, None)
         dc_reduced = Cp_r[:, f] @ np.linalg.solve(K_r[f, f], B_r[f]) if k else 0.0
         feedthrough = _flexible_dc_position(form) - dc_reduced
-    reduced = _statespace(_first_order(K_r, D_r, B_r, Cp_r, Cv_r, Ca_r, feedthrough), form)
+    reduced = _statespace(modal_first_order(K_r, D_r, B_r, Cp_r, Cv_r, Ca_r, feedthrough), form)
     method = "structure_bt" if keep_rigid else "structure_bt_free"
     result = _result(reduced, _shifted_hsv(form, shift), shift, order, method)
     return DampedStructuredReduction(

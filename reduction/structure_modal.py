@@ -40,7 +40,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.arrays import read_only_copy
 
 __all__ = [
     "ModalForm",
@@ -57,12 +58,6 @@ RIGID_TOLERANCE = 1e-9
 RANK_TOLERANCE = 1e-10
 #: canonical form: frequencies within CLUSTER_TOLERANCE * max(1, ω_max) of each other are one group
 CLUSTER_TOLERANCE = 1e-8
-
-
-def _readonly(array: np.ndarray) -> np.ndarray:
-    array = np.array(array, dtype=float, copy=True)
-    array.setflags(write=False)
-    return array
 
 
 @dataclass(frozen=True)
@@ -103,7 +98,7 @@ class ModalForm:
     def __post_init__(self) -> None:
         if self.feedthrough is None:
             shape = (self.output_matrix.shape[0], self.input_matrix.shape[1])
-            object.__setattr__(self, "feedthrough", _readonly(np.zeros(shape)))
+            object.__setattr__(self, "feedthrough", read_only_copy(np.zeros(shape)))
         if self.left_basis is None:
             object.__setattr__(self, "left_basis", self.basis)
 
@@ -211,10 +206,10 @@ def modal_form(M, K, B, C, rigid_tolerance: float = RIGID_TOLERANCE) -> ModalFor
     rigid = np.abs(omega_squared) <= threshold
     omega_squared = np.where(rigid, 0.0, omega_squared)
     return ModalForm(
-        omega_squared=_readonly(omega_squared),
-        input_matrix=_readonly(basis.T @ B),
-        output_matrix=_readonly(C @ basis),
-        basis=_readonly(basis),
+        omega_squared=read_only_copy(omega_squared),
+        input_matrix=read_only_copy(basis.T @ B),
+        output_matrix=read_only_copy(C @ basis),
+        basis=read_only_copy(basis),
         n_rigid=int(rigid.sum()),
     )
 
@@ -346,12 +341,12 @@ def modal_form_from_statespace(sys, rigid_tolerance: float = 1e-7, tolerance: fl
             inputs.append(Vt[k] * np.sqrt(sv[k]))
     k = len(omega_squared)
     return ModalForm(
-        omega_squared=_readonly(np.array(omega_squared)),
-        input_matrix=_readonly(np.array(inputs).reshape(k, B.shape[1])),
-        output_matrix=_readonly(np.array(outputs).reshape(k, C.shape[0]).T),
-        basis=_readonly(np.eye(k)),
+        omega_squared=read_only_copy(np.array(omega_squared)),
+        input_matrix=read_only_copy(np.array(inputs).reshape(k, B.shape[1])),
+        output_matrix=read_only_copy(np.array(outputs).reshape(k, C.shape[0]).T),
+        basis=read_only_copy(np.eye(k)),
         n_rigid=int(sum(1 for w2 in omega_squared if w2 == 0.0)),
-        feedthrough=_readonly(D),
+        feedthrough=read_only_copy(D),
     )
 
 
@@ -431,11 +426,11 @@ def canonical_modal_form(form: ModalForm) -> ModalForm:
     n_q = form.basis.shape[0]
     k = len(omega_squared)
     return ModalForm(
-        omega_squared=_readonly(np.array(omega_squared, dtype=float).reshape(k)),
-        input_matrix=_readonly(np.vstack(inputs) if inputs else np.zeros((0, m))),
-        output_matrix=_readonly(np.hstack(outputs) if outputs else np.zeros((p, 0))),
-        basis=_readonly(np.hstack(trial) if trial else np.zeros((n_q, 0))),
+        omega_squared=read_only_copy(np.array(omega_squared, dtype=float).reshape(k)),
+        input_matrix=read_only_copy(np.vstack(inputs) if inputs else np.zeros((0, m))),
+        output_matrix=read_only_copy(np.hstack(outputs) if outputs else np.zeros((p, 0))),
+        basis=read_only_copy(np.hstack(trial) if trial else np.zeros((n_q, 0))),
         n_rigid=int(sum(1 for value in omega_squared if value == 0.0)),
         feedthrough=form.feedthrough,
-        left_basis=_readonly(np.hstack(test) if test else np.zeros((n_q, 0))),
+        left_basis=read_only_copy(np.hstack(test) if test else np.zeros((n_q, 0))),
     )

@@ -14,8 +14,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from flexred.models.errors import SweepMismatchError
-from flexred.output import OutputBusyError, OutputError, check_writable_directory, lock_path_for
+from flexred.errors import SweepBusyError, SweepMismatchError
+from flexred.output import OutputError, check_writable_directory, lock_path_for
 from flexred.output import OutputLock as _Lock
 from flexred.reduction.sweep_netcdf import content_digest, read_fingerprint
 from flexred.reduction.sweep_store import ChunkStore, partial_dir_for, remove_stale_temporaries
@@ -30,10 +30,6 @@ __all__ = [
     "lock_path_for",
     "open_store",
 ]
-
-
-class SweepBusyError(OutputBusyError):
-    """Another sweep is working on the same output."""
 
 
 def check_output_path(out: str | os.PathLike) -> Path:

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from flexred import output
-from flexred.models.errors import FlexredError, SweepMismatchError
+from flexred.errors import DamagedChunkError, SweepMismatchError
 from flexred.output import atomic_write_bytes as _atomic_write_bytes
 from flexred.output import is_stale_temporary as _is_stale
 from flexred.reduction.sweep_netcdf import (
@@ -58,10 +58,6 @@ __all__ = [
 MANIFEST = "manifest.json"
 DIGESTS = "chunks.sha256"
 _CHUNK_RE = re.compile(r"^chunk_(\d{5,})\.npz$")
-
-
-class DamagedChunkError(FlexredError, RuntimeError):
-    """A chunk file changed after it was checked (its SHA-256 no longer matches)."""
 
 
 def partial_dir_for(out: str | os.PathLike) -> Path:

@@ -5,7 +5,7 @@ import pytest
 
 from flexred import codegen
 from flexred.codegen.affine import AffineModel, TrigBasis, affine_decomposition
-from flexred.models.errors import DimensionError, FlexredValueError
+from flexred.errors import DimensionError, FlexredValueError
 from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
 
 

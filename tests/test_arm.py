@@ -10,7 +10,7 @@ import sympy as sp
 
 from flexred.models.arm import ArmModel
 from flexred.models.arm_examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link, elastic_two_link_matrices
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, ParameterError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, ParameterError
 
 CONFIGS_RAD = ([0.0, 0.0], [0.3, 1.1], [2.0, -1.0], [-0.7, 2.9])
 

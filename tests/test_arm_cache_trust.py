@@ -24,7 +24,7 @@ import sympy as sp
 
 from flexred.codegen.arm import load_arm
 from flexred.models.arm import ArmModel
-from flexred.models.errors import CacheError
+from flexred.errors import CacheError
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="POSIX permissions")
 

@@ -14,7 +14,7 @@ import sympy as sp
 from flexred.models.arm import ArmModel
 from flexred.models.arm_examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link, elastic_two_link_energies, elastic_two_link_matrices
 from flexred.models.arm_io import content_digest
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.models.srepr_text import expression_from_srepr
 
 CONFIGS_RAD = ([0.0, 0.0], [0.3, 1.1], [2.0, -1.0], [-0.7, 2.9])

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from flexred.models.errors import FlexredValueError, NonFiniteError
+from flexred.errors import FlexredValueError, NonFiniteError
 from flexred.reduction.cli import main
 
 

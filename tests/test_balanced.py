@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from flexred.models.errors import StabilityError
+from flexred.errors import StabilityError
 from flexred.reduction import balanced_truncation
 from flexred.reduction.balanced import balanced_truncation_arrays, gramian_factors, hankel_singular_values
 from flexred.reduction.metrics import shifted_hinf_error

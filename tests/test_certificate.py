@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flexred.models.errors import DimensionError, FlexredValueError
+from flexred.errors import DimensionError, FlexredValueError
 from flexred.reduction.certificate import certified_order, certified_shift, horizon_certificate
 from flexred.reduction.methods import METHODS
 from flexred.reduction.metrics import impulse_error, step_error

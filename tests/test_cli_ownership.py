@@ -12,7 +12,7 @@ import pytest
 
 from flexred.reduction.cli import main
 from flexred.output import RECORD_NAME, check_may_replace, record_written, written_by_flexred
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.reduction.reproduce.example1 import FIGURE_NAME
 
 

@@ -167,7 +167,7 @@ def test_json_write_is_atomic(tmp_path):
 
 
 def test_failing_example_does_not_stop_the_others(tmp_path, monkeypatch, capsys):
-    from flexred.models.errors import FlexredValueError
+    from flexred.errors import FlexredValueError
 
     def failing(outdir):
         raise FlexredValueError("shift: no fit")

@@ -16,7 +16,7 @@ from flexred import codegen
 from flexred.output import sha256_file
 from flexred.codegen import cache, compiler, generate
 from flexred.codegen.toy import TOY_PARAMETER_NAMES, toy_model
-from flexred.models.errors import CacheError, FlexredValueError
+from flexred.errors import CacheError, FlexredValueError
 
 P = np.linspace(1.0, 2.0, len(TOY_PARAMETER_NAMES))
 ANGLES = np.random.default_rng(7).uniform(-np.pi, np.pi, size=(4, 3))

@@ -20,7 +20,7 @@ import pytest
 from flexred import codegen
 from flexred.codegen import cache
 from flexred.codegen.toy import toy_model
-from flexred.models.errors import CacheError
+from flexred.errors import CacheError
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="POSIX permissions")
 

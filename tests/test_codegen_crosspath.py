@@ -13,7 +13,7 @@ import sympy as sp
 
 from flexred import codegen
 from flexred.codegen.toy import toy_model
-from flexred.models.errors import (
+from flexred.errors import (
     DimensionError,
     FlexredTypeError,
     FlexredValueError,
@@ -350,7 +350,7 @@ def test_a_wrong_memo_is_corrected_by_load(tmp_path):
 
 def test_parameter_sets_of_models_manipulator_are_accepted(case_dir_with_all):
     from flexred.models.manipulator import parameters
-    from flexred.models.errors import ParameterError
+    from flexred.errors import ParameterError
 
     radial = codegen.load("radial", "casadi", cache_dir=case_dir_with_all)
     normalized = parameters.DEFAULT_NORMALIZED

@@ -18,7 +18,7 @@ from flexred.codegen.generate import (
     to_casadi_function,
 )
 from flexred.codegen.toy import TOY_PARAMETER_NAMES, toy_model
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 
 x, y = sp.symbols("x y", real=True)
 XS, YS = casadi.SX.sym("x"), casadi.SX.sym("y")

@@ -12,7 +12,7 @@ import pickle
 import numpy as np
 import pytest
 
-from flexred.models.errors import DimensionError, FlexredError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.errors import DimensionError, FlexredError, FlexredTypeError, FlexredValueError, NonFiniteError
 from flexred.models.second_order import SecondOrderModel, modal_damping, rayleigh_damping
 
 

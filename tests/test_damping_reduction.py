@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.models.second_order import SecondOrderModel
 from flexred.reduction.certificate import horizon_certificate
 from flexred.reduction.methods import get_method

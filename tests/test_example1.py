@@ -187,7 +187,7 @@ def test_printed_number_parsing_and_errors():
 def test_bad_arguments_of_the_reproduction_helpers_are_named(full):
     import control
 
-    from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
+    from flexred.errors import FlexredTypeError, FlexredValueError, NonFiniteError
 
     exact_one = HR_NUMERATOR[0]  # the implicit leading 1: exact, no rounding interval
     with pytest.raises(FlexredValueError, match=r"printed\[0\] must be a rounded print.*'1'"):

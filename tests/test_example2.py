@@ -15,7 +15,7 @@ import re
 import numpy as np
 import pytest
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.manipulator import identify as idf
 from flexred.models.report import example2 as rep
 from flexred.reduction.reproduce import example2 as ex2

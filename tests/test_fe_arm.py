@@ -14,7 +14,7 @@ import scipy.linalg as sla
 import scipy.optimize
 import sympy
 
-from flexred.models.errors import DimensionError, FlexredError, FlexredTypeError, FlexredValueError
+from flexred.errors import DimensionError, FlexredError, FlexredTypeError, FlexredValueError
 from flexred.models.examples.fe_arm import FEArmParameters, fe_arm
 
 

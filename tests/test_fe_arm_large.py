@@ -12,7 +12,7 @@ import pytest
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.examples.fe_arm import fe_arm
 from flexred.models.sparse_second_order import SparseSecondOrderModel
 from flexred.reduction.large import (

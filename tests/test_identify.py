@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError, ParameterError
+from flexred.errors import FlexredTypeError, FlexredValueError, ParameterError
 from flexred.models.manipulator import identify as idf
 from flexred.models.report import example2 as rep
 

@@ -149,7 +149,7 @@ def test_a_signal_is_delivered_to_the_previous_handler_after_the_call():
 
 
 def test_nothing_printed_to_stderr_by_a_failing_integration(capfd):
-    from flexred.models.errors import IntegrationError
+    from flexred.errors import IntegrationError
     from flexred.models.nonlinear import nonlinear_plant
 
     plant = nonlinear_plant()

@@ -12,7 +12,7 @@ import pytest
 import scipy.linalg
 import sympy as sp
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.models.manipulator import condense
 from flexred.models.manipulator.energies import default_energies
 from flexred.models.manipulator.linearize import is_trig_zero, linearize
@@ -282,7 +282,7 @@ def test_radial_model_agrees_with_the_independent_planar_derivation_of_identify(
 
 
 def test_derive_rejects_non_energies():
-    from flexred.models.errors import FlexredTypeError
+    from flexred.errors import FlexredTypeError
 
     with pytest.raises(FlexredTypeError, match="Energies is required"):
         derive("T - U")

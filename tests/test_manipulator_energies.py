@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.models.manipulator.energies import (
     COORDINATE_NAMES,
     PHYSICAL_PARAMETER_NAMES,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.models.manipulator.energies import default_energies, mass_positions
 from flexred.models.manipulator.lagrange import export_equations, lagrange_equations, linearize_equations
 from flexred.models.manipulator.linearize import (

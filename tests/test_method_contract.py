@@ -15,7 +15,7 @@ import control
 import numpy as np
 import pytest
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.second_order import SecondOrderModel
 from flexred.reduction.methods import METHODS
 from flexred.reduction.result import Projection

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import scipy.optimize
 
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError
 from flexred.reduction import shifted_balanced_truncation
 from flexred.reduction.metrics import (
     ResponseError,
@@ -157,7 +157,7 @@ def test_metric_argument_errors():
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
 def test_non_finite_times_rejected_naming_the_sample(bad):
-    from flexred.models.errors import NonFiniteError
+    from flexred.errors import NonFiniteError
 
     grid = np.linspace(0.0, 1.0, 5)
     grid[3] = bad

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from _gap_reference import chordal_direct
-from flexred.models.errors import FlexredTypeError, FlexredValueError, MinimalityError, StabilityError
+from flexred.errors import FlexredTypeError, FlexredValueError, MinimalityError, StabilityError
 from flexred.reduction.gap import nu_gap
 from flexred.reduction.methods import METHODS, get_method
 from flexred.reduction.ncf import NCFReductionResult, ncf_balanced_truncation, normalized_coprime_factors

@@ -13,7 +13,7 @@ import mpmath
 import numpy as np
 import pytest
 
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 from flexred.models.one_link import (
     MAX_POLYNOMIAL_ORDER,
     ModalModel,

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from flexred import output
-from flexred.models.errors import FlexredError, FlexredValueError
+from flexred.errors import FlexredError, FlexredValueError
 from flexred.reduction.cli import main
 
 from _sweep_double import load_generated

@@ -23,7 +23,7 @@ import pytest
 
 import flexred
 from flexred import output
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE_DIRS = ("src/flexred", "models", "codegen", "reduction")

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from flexred.models.errors import FlexredTypeError, ParameterError
+from flexred.errors import FlexredTypeError, ParameterError
 from flexred.models.manipulator.parameters import (
     DEFAULT_NORMALIZED,
     DEFAULT_PHYSICAL,

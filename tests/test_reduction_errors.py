@@ -6,7 +6,7 @@ import control
 import numpy as np
 import pytest
 
-from flexred.models.errors import (
+from flexred.errors import (
     DimensionError,
     FlexredError,
     FlexredTypeError,

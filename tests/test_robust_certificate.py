@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexred.models.errors import DimensionError
+from flexred.errors import DimensionError
 from flexred.reduction.gap import stability_margin
 from flexred.reduction.ncf import ncf_balanced_truncation, normalized_coprime_factors, optimal_stability_margin
 from flexred.reduction.robust_certificate import certify_configuration, certify_grid

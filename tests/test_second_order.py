@@ -6,7 +6,7 @@ import control
 import numpy as np
 import pytest
 
-from flexred.models.errors import DimensionError, FlexredError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.errors import DimensionError, FlexredError, FlexredTypeError, FlexredValueError, NonFiniteError
 from flexred.models.second_order import SecondOrderModel
 
 

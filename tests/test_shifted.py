@@ -282,7 +282,7 @@ def test_time_domain_error_grows_like_exp_at():
 from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from flexred.models.errors import MinimalityError  # noqa: E402
+from flexred.errors import MinimalityError  # noqa: E402
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -315,7 +315,7 @@ def test_property_bound_and_shifted_stability(n, m, p, n_rigid, shift, order_fra
 
 
 def test_reduced_model_keeps_signal_names_and_flag_checked():
-    from flexred.models.errors import FlexredTypeError
+    from flexred.errors import FlexredTypeError
 
     model = random_second_order(3, 2, 2, 1, seed=5)
     model = SecondOrderModel(M=model.M, K=model.K, B=model.B, C=model.C, inputs=("tau1", "tau2"), outputs=("th2", "th3"))

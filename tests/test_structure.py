@@ -12,7 +12,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError, MinimalityError
+from flexred.errors import FlexredTypeError, FlexredValueError, MinimalityError
 from flexred.models.second_order import SecondOrderModel
 from flexred.reduction.methods import METHODS
 from flexred.reduction.structure import (
@@ -195,7 +195,7 @@ def test_registered_methods_keep_their_promises(seed, n, n_rigid, shift, method)
     and that refusal is exactly what is checked here.
     """
     from flexred.reduction.balanced import DEFAULT_MINIMALITY_RTOL, hankel_singular_values
-    from flexred.reduction.structure import _first_order, _sub_form
+    from flexred.reduction.structure import _first_order, sub_form
 
     model = random_model(seed, n=n, n_rigid=n_rigid, m=1 + seed % 2, p=1 + seed % 3)
     form = as_modal_form(model)
@@ -205,7 +205,7 @@ def test_registered_methods_keep_their_promises(seed, n, n_rigid, shift, method)
     low = 2 if method == "structure_bt_free" else max(2 * rigid, 1 if not even else 2)
     flexible_hsv = None
     if method == "rigid_shifted_bt" and form.n_modes > rigid:
-        flexible = _first_order(_sub_form(form, np.arange(rigid, form.n_modes)))
+        flexible = _first_order(sub_form(form, np.arange(rigid, form.n_modes)))
         flexible_hsv = hankel_singular_values(flexible.A, flexible.B, flexible.C, shift=shift)
     for order in range(low, 2 * form.n_modes, 2 if even else 1):
         k = order - 2 * rigid

@@ -67,7 +67,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from flexred.models.checks import check_integer, check_positive_real, check_real_scalar
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError
 
 __all__ = ["FEArmParameters", "FiniteElementArm", "fe_arm", "beam_element_matrices"]
 

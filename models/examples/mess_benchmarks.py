@@ -28,7 +28,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from flexred.models.checks import check_integer, check_real_scalar
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.models.sparse_second_order import SparseSecondOrderModel
 
 __all__ = ["triple_chain_matrices", "triple_chain", "mass_spring_damper_chain"]

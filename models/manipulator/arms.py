@@ -31,9 +31,9 @@ import math
 
 import numpy as np
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 
-__all__ = ["REPORT_ARMS", "report_arm", "physical_parameters"]
+__all__ = ["REPORT_ARMS", "report_arm", "report_units", "physical_parameters"]
 
 #: the report's models available as arms
 REPORT_ARMS = ("full13", "tangential", "radial", "coupled")
@@ -51,6 +51,40 @@ def _coordinate_units(coords, si: bool) -> dict:
         else:
             out[c] = "m"
     return out
+
+
+def report_units(name: str, coordinates, outputs, parameters=(), *, si: bool) -> dict:
+    """The units of the report's model ``name`` (the ``units`` mapping of :func:`report_arm`).
+
+    Parameters
+    ----------
+    name : {"full13", "tangential", "radial", "coupled"}
+    coordinates, outputs : sequence of str
+        The model's coordinate and output names (units follow from the names: angles ``rad``,
+        normalized deflections ``1 (deflection / l3)``, other deflections ``m``).
+    parameters : sequence of str
+        The parameter names of a normalized model (each ``"1"``); the SI models' parameters are
+        ``PHYSICAL_NAMES`` with their units.
+    si : bool
+        SI (always for ``full13``) or the report's normalization.
+
+    Returns
+    -------
+    dict
+        Keys ``time``, ``coordinates``, ``inputs``, ``outputs``, ``parameters`` (see
+        :func:`flexred.models.arm_spec.units_spec`).
+    """
+    from flexred.models.manipulator.parameters import PHYSICAL_NAMES
+
+    if si or name == "full13":
+        return {
+            "time": "s", "coordinates": _coordinate_units(coordinates, True), "inputs": "N m",
+            "outputs": {o: ("rad" if o.startswith("theta") else "m") for o in outputs} if name == "full13" else _coordinate_units(coordinates, True),
+            "parameters": {n: u for n, u in zip(PHYSICAL_NAMES, ("kg m^2",) * 3 + ("kg",) * 2 + ("m",) * 2 + ("N/m",) * 2 + ("N m/rad",) * 2)},
+        }  # fmt: skip
+    return {"time": _NORMALIZED_TIME, "coordinates": _coordinate_units(coordinates, False),
+            "inputs": "1 (torque / (Kb3 l3^2))", "outputs": _coordinate_units(outputs, False),
+            "parameters": {p: "1" for p in parameters}}  # fmt: skip
 
 
 @functools.lru_cache(maxsize=16)
@@ -75,7 +109,7 @@ def report_arm(name: str = "radial", units: str = "normalized"):
         Unknown ``name`` or ``units``.
     """
     from flexred.models.arm import ArmModel
-    from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED, DEFAULT_PHYSICAL, PHYSICAL_NAMES
+    from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED, DEFAULT_PHYSICAL
     from flexred.models.manipulator.symbolic import symbolic_model
 
     if name not in REPORT_ARMS:
@@ -89,11 +123,7 @@ def report_arm(name: str = "radial", units: str = "normalized"):
         outputs = sym.outputs if name == "full13" else coords
         defaults = DEFAULT_PHYSICAL.as_dict()
         pdefaults = {p: defaults[p.name] for p in params}
-        unit_map = {
-            "time": "s", "coordinates": _coordinate_units(coords, True), "inputs": "N m",
-            "outputs": {o: ("rad" if o.startswith("theta") else "m") for o in outputs} if name == "full13" else _coordinate_units(coords, True),
-            "parameters": {n: u for n, u in zip(PHYSICAL_NAMES, ("kg m^2",) * 3 + ("kg",) * 2 + ("m",) * 2 + ("N/m",) * 2 + ("N m/rad",) * 2)},
-        }  # fmt: skip
+        unit_map = report_units(name, coords, outputs, si=True)
         return ArmModel.from_matrices(
             M, K, B, C, angles=sym.angles, coordinates=coords, inputs=inputs, outputs=outputs, parameters=pdefaults,
             units=unit_map, name=f"report_{name}_si" if name != "full13" else "report_full13",
@@ -105,9 +135,7 @@ def report_arm(name: str = "radial", units: str = "normalized"):
     return ArmModel.from_matrices(
         sym.M, sym.K, sym.B, sym.C, angles=sym.angles, coordinates=sym.coordinates, inputs=sym.inputs,
         outputs=sym.outputs, parameters=pdefaults, name=f"report_{name}",
-        units={"time": _NORMALIZED_TIME, "coordinates": _coordinate_units(sym.coordinates, False),
-               "inputs": "1 (torque / (Kb3 l3^2))", "outputs": _coordinate_units(sym.outputs, False),
-               "parameters": {p.name: "1" for p in sym.parameters}},
+        units=report_units(name, sym.coordinates, sym.outputs, [p.name for p in sym.parameters], si=False),
         description=f"the report's {name} model, normalized (eqs. 11-12)",
     )  # fmt: skip
 

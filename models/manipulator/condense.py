@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.models.manipulator.energies import Energies
 from flexred.models.manipulator.linearize import LinearizedModel, is_trig_zero, linearize, simplify_trig_rational
 
@@ -168,7 +168,7 @@ def default_coordinate_change(energies: Energies) -> CoordinateChange:
                             definitions=definitions)  # fmt: skip
 
 
-def _eliminate(K: sp.Matrix, index: int, angles) -> sp.Matrix:
+def eliminate(K: sp.Matrix, index: int, angles) -> sp.Matrix:
     """Schur complement of the pivot ``K[index, index]`` (symmetric ``K``), simplified entrywise."""
     pivot = K[index, index]
     if is_trig_zero(pivot, angles):
@@ -234,7 +234,7 @@ def condense(linear: LinearizedModel, change: CoordinateChange | None = None) ->
         )
     Kt = (S.T * linear.K * S).applyfunc(sp.expand)
     for _ in range(len(change.condensed)):
-        Kt = _eliminate(Kt, Kt.shape[0] - 1, angles)
+        Kt = eliminate(Kt, Kt.shape[0] - 1, angles)
     M_aa = Mt[:n_a, :n_a].applyfunc(lambda x: simplify_trig_rational(x, angles))
     used = M_aa.free_symbols | Kt.free_symbols
     params = tuple(s for s in energies.parameters if s in used)

@@ -217,7 +217,7 @@ class Energies:
             for s in group:
                 if s.name == name:
                     return s
-        from flexred.models.errors import FlexredValueError
+        from flexred.errors import FlexredValueError
 
         known = [s.name for g in (self.coordinates, self.velocities, self.parameters, self.inputs) for s in g]
         raise FlexredValueError(f"name={name!r} is not a symbol of these energies; known names: {known}")
@@ -303,7 +303,7 @@ def mass_positions(coordinates, parameters, *, frame: str = "base") -> tuple[sp.
     if frame == "base":
         R1 = rotation_z(th1)
         return R1 * p2, R1 * p3
-    from flexred.models.errors import FlexredValueError
+    from flexred.errors import FlexredValueError
 
     raise FlexredValueError(f"frame={frame!r} is not allowed; use 'base' or 'joint1'")
 

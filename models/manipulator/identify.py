@@ -63,7 +63,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError, ParameterError
+from flexred.arrays import read_only_copy
+from flexred.errors import FlexredTypeError, FlexredValueError, ParameterError
 
 __all__ = [
     "RADIAL_PARAMETER_NAMES",
@@ -357,9 +358,7 @@ class RoundingFit:
 
     def __post_init__(self) -> None:
         for name in ("x", "lower", "upper", "errors", "endpoint_errors", "least_squares_x"):
-            arr = np.array(getattr(self, name), dtype=float)
-            arr.flags.writeable = False
-            object.__setattr__(self, name, arr)
+            object.__setattr__(self, name, read_only_copy(getattr(self, name)))
 
     @property
     def max_error(self) -> float:

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import sympy as sp
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.models.manipulator.energies import Energies
 
 __all__ = ["LagrangeEquations", "lagrange_equations", "linearize_equations", "export_equations"]

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.models.manipulator.energies import Energies
 
 __all__ = [
@@ -152,7 +152,7 @@ def from_sin_cos_symbols(expr, angles):
     return sp.sympify(expr).subs({v: k for k, v in mapping.items()})
 
 
-def _reduce_polynomial(poly_expr, angles):
+def reduce_polynomial(poly_expr, angles):
     """Reduce a polynomial in the sin/cos symbols modulo ``s² + c² - 1`` (degree ≤ 1 in each ``s``)."""
     mapping = trig_symbols(angles)
     out = sp.expand(poly_expr)
@@ -177,7 +177,7 @@ def is_trig_zero(expr, angles) -> bool:
     (True, False)
     """
     numerator, _ = sp.fraction(sp.together(to_sin_cos_symbols(expr, angles)))
-    return _reduce_polynomial(numerator, angles) == 0
+    return reduce_polynomial(numerator, angles) == 0
 
 
 def simplify_trig_rational(expr, angles):
@@ -188,8 +188,8 @@ def simplify_trig_rational(expr, angles):
     """
     x = sp.cancel(sp.together(to_sin_cos_symbols(expr, angles)))
     numerator, denominator = sp.fraction(x)
-    numerator = _reduce_polynomial(numerator, angles)
-    denominator = _reduce_polynomial(denominator, angles)
+    numerator = reduce_polynomial(numerator, angles)
+    denominator = reduce_polynomial(denominator, angles)
     if numerator == 0:
         return sp.Integer(0)
     result = sp.factor(numerator) / sp.factor(denominator)

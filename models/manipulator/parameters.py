@@ -38,7 +38,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from flexred.models.errors import FlexredTypeError, ParameterError
+from flexred.errors import FlexredTypeError, ParameterError
 
 __all__ = [
     "PHYSICAL_NAMES",

@@ -10,10 +10,11 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.manipulator import condense as _condense
 from flexred.models.manipulator.energies import COORDINATE_NAMES, Energies, default_energies
 from flexred.models.manipulator.linearize import LinearizedModel, linearize
+from flexred.arrays import read_only_copy
 
 __all__ = [
     "SymbolicModel",
@@ -111,12 +112,6 @@ class Derivation:
     condensation_error: str | None
 
 
-def _readonly(a) -> np.ndarray:
-    arr = np.array(a, dtype=float)
-    arr.setflags(write=False)
-    return arr
-
-
 @functools.lru_cache(maxsize=8)
 def derive(energies: Energies) -> Derivation:
     """Derive the linear models from the energies ``T`` and ``U``.
@@ -167,7 +162,7 @@ def _symbolic_model(name: str, energies: Energies) -> SymbolicModel:
         for r, n in enumerate(FULL13_OUTPUTS):
             C[r, index[n]] = 1.0
         return SymbolicModel(
-            name=name, M=lin.M, K=lin.K, B=_readonly(lin.force_matrix.tolist()), C=_readonly(C),
+            name=name, M=lin.M, K=lin.K, B=read_only_copy(lin.force_matrix.tolist()), C=read_only_copy(C),
             angles=tuple(energies.angles), parameters=tuple(energies.parameters),
             coordinates=tuple(s.name for s in energies.coordinates),
             inputs=tuple(s.name for s in energies.inputs), outputs=FULL13_OUTPUTS,
@@ -177,7 +172,7 @@ def _symbolic_model(name: str, energies: Energies) -> SymbolicModel:
         raise FlexredValueError(f"model {name!r} is not available for these energies: {d.condensation_error}")
     m = d.condensed[name]
     return SymbolicModel(
-        name=name, M=m.M, K=m.K, B=_readonly(m.B.tolist()), C=_readonly(np.eye(len(m.coordinates))),
+        name=name, M=m.M, K=m.K, B=read_only_copy(m.B.tolist()), C=read_only_copy(np.eye(len(m.coordinates))),
         angles=tuple(energies.angles), parameters=tuple(m.parameters), coordinates=m.coordinates,
         inputs=m.inputs, outputs=m.coordinates, source_hash=source_hash(energies, name),
     )  # fmt: skip

@@ -40,7 +40,7 @@ import numbers
 import re
 from dataclasses import dataclass, field
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 
 __all__ = [
     "PrintedNumber",

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 
 __all__ = [
     "ANGLES_DEG",

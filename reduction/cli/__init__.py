@@ -18,7 +18,7 @@ import argparse
 import importlib
 import sys
 
-from flexred.models.errors import FlexredError
+from flexred.errors import FlexredError
 
 #: subcommand name -> (module, one-line summary); order is the order shown by --help
 SUBCOMMANDS: dict[str, tuple[str, str]] = {

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from flexred.models.errors import FlexredValueError, NonFiniteError
+from flexred.errors import FlexredValueError, NonFiniteError
 
 __all__ = ["finite_number", "positive_number", "nonnegative_number", "integer_at_least", "angle_degrees",
            "angle_list", "one_option"]

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from flexred.models.arm_io import ARM_FILE_SUFFIX
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 
 __all__ = ["is_arm_reference", "load_arm_reference", "parse_angles"]
 

@@ -18,7 +18,7 @@ import os
 import sys
 import time
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 from flexred.output import check_may_replace, check_output_file, record_written, write_failed
 
 

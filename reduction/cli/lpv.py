@@ -22,7 +22,7 @@ import argparse
 import time
 from pathlib import Path
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 
 MODELS = ("radial", "tangential", "coupled", "fe_arm")
 OUTPUTS = ("rom_matrices.casadi", "rom_dynamics.casadi", "rom_discrete.casadi", "manifest.json", "coefficients.nc",

@@ -22,7 +22,7 @@ import argparse
 import sys
 import time
 
-from flexred.models.errors import FlexredValueError
+from flexred.errors import FlexredValueError
 
 STEPS = ("hash", "derive", "casadi", "numpy", "compile", "verify")
 

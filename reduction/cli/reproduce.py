@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from flexred.models.errors import FlexredError, FlexredValueError
+from flexred.errors import FlexredError, FlexredValueError
 from flexred.output import atomic_write_text, check_may_replace, check_output_dir, check_output_file, record_written, write_failed
 
 #: Examples of the report; modules ``flexred.reduction.reproduce.<name>``.

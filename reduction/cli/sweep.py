@@ -18,7 +18,7 @@ import math
 import sys
 from pathlib import Path
 
-from flexred.models.errors import FlexredError, FlexredValueError
+from flexred.errors import FlexredError, FlexredValueError
 
 DEFAULT_DIR = "flexred-sweep"
 
@@ -106,12 +106,11 @@ def _parameters(model_name: str, overrides: dict[str, float]):
     if not overrides:
         return None
     from flexred import codegen
-    from flexred.codegen.evaluate import _as_mapping
-    from flexred.reduction.sweep import _default_parameters
+    from flexred.codegen.evaluate import as_mapping
 
     model = codegen.load(model_name)
-    defaults = _default_parameters(model)
-    mapping = _as_mapping(defaults)
+    defaults = model.default_parameters()
+    mapping = as_mapping(defaults)
     if mapping is None:
         mapping = {name: getattr(defaults, name) for name in model.parameter_names}
     unknown = sorted(set(overrides) - set(model.parameter_names))

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexred.codegen.affine import AffineModel
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError, ToleranceNotMetError
 from flexred.reduction.parametric.box import AngleBox
 from flexred.reduction.parametric.interpolated import InterpolatedROM, build_interpolated, multilinear_weights
 from flexred.reduction.parametric.local import (
@@ -41,10 +41,6 @@ __all__ = ["model_for_box", "fe_arm_model", "ValidationReport", "ParametricBuild
 
 #: Ways to consistent coordinates.
 METHODS = ("global", "aligned")
-
-
-class ToleranceNotMetError(FlexredValueError):
-    """No allowed order meets the asked tolerance (the message says the best reached and where)."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -62,7 +62,7 @@ def local_basis(model: AffineModel, theta: np.ndarray, k: int, shift: float, n_r
     """
     import scipy.linalg as sla
 
-    from flexred.reduction.structure import _position_balanced_basis, _sub_form
+    from flexred.reduction.structure import position_balanced_basis as _position_balanced_basis, sub_form as _sub_form
     from flexred.reduction.structure_modal import ModalForm
 
     theta = np.asarray(theta, dtype=float)
@@ -211,7 +211,7 @@ def local_basis_large(model: AffineModel, theta: np.ndarray, k: int, shift: floa
     The flexible part is pre-truncated to its ``n_modes`` lowest modes (default
     ``max(60, 3 (k - n_rigid))``), then reduced as in :func:`local_basis`.
     """
-    from flexred.reduction.structure import _position_balanced_basis, _sub_form
+    from flexred.reduction.structure import position_balanced_basis as _position_balanced_basis, sub_form as _sub_form
     from flexred.reduction.structure_modal import ModalForm
 
     nf = n_modes or max(60, 3 * (k - n_rigid))

@@ -28,7 +28,7 @@ from typing import Any, Sequence
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.errors import FlexredTypeError, FlexredValueError, NonFiniteError
 from flexred.models.one_link import OneLinkArm, PoleZeroModel, report_tenth_order_model
 from flexred.models.report.example1 import (
     HR_DENOMINATOR,

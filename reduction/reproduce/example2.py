@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.manipulator.identify import (
     RADIAL_PARAMETER_NAMES,
     RadialParameters,

@@ -5,7 +5,7 @@ What it guarantees, for every command (``sweep``, ``lpv``, ``closedloop``, ``rep
 rules):
 
 * **Checks before work.** :func:`check_output_file`, :func:`check_output_dir` (bad input:
-  :class:`~flexred.models.errors.FlexredValueError`) and :func:`check_writable_directory`
+  :class:`~flexred.errors.FlexredValueError`) and :func:`check_writable_directory`
   (:class:`OutputError`) refuse a path that cannot be written (a parent that is a file, a
   read-only or pseudo file system such as ``/proc``, no permission) by creating and removing a
   probe file, so a command never computes for a minute and then fails to write.
@@ -51,7 +51,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import NoReturn
 
-from flexred.models.errors import FlexredError, FlexredValueError
+from flexred.errors import FlexredError, FlexredValueError, OutputBusyError, OutputError
 
 __all__ = [
     "AtomicFile",
@@ -95,17 +95,6 @@ WRITE_DELAY_ENV = "FLEXRED_OUTPUT_WRITE_DELAY"
 #: the record of written files, one per directory
 RECORD_NAME = ".flexred-written.json"
 _RECORD_MARK = "flexred"
-
-
-class OutputError(FlexredError, OSError):
-    """An output cannot be written (one line: what, where and why)."""
-
-    def __str__(self) -> str:
-        return str(self.args[0]) if self.args else "output error"
-
-
-class OutputBusyError(FlexredError, RuntimeError):
-    """Another process is writing the same output."""
 
 
 # --------------------------------------------------------------------------------------------
