@@ -18,7 +18,7 @@ import math
 import sys
 from pathlib import Path
 
-from flexred.errors import FlexredError, FlexredValueError
+from flexred.errors import FlexredValueError, SweepFailed
 
 DEFAULT_DIR = "flexred-sweep"
 
@@ -300,10 +300,6 @@ def run(args: argparse.Namespace) -> int:
         for sig, old in previous.items():
             signal.signal(sig, old)
     return 0
-
-
-class SweepFailed(FlexredError, RuntimeError):
-    """Every configuration of the sweep failed (exit status 1)."""
 
 
 def _sweep(sweep, args: argparse.Namespace, out: Path, model, params, grid=None, fixed=None):

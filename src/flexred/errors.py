@@ -15,6 +15,7 @@ every message names the offending argument, the value it got and what is allowed
     │   └── CompilerUnavailableError     no C compiler (codegen.compiler)
     ├── IntegrationError(RuntimeError)   a time integration failed (time, state, input)
     ├── DamagedChunkError(RuntimeError)  a sweep chunk file changed after it was checked
+    ├── SweepFailed(RuntimeError)        every configuration of a sweep failed (``flexred sweep`` exits 1)
     ├── OutputError(OSError)             an output cannot be written (flexred.output)
     └── OutputBusyError(RuntimeError)    another process writes the same output
         └── SweepBusyError               another sweep works on the same output
@@ -47,6 +48,7 @@ __all__ = [
     "ModesNotCertifiedError",
     "ToleranceNotMetError",
     "DamagedChunkError",
+    "SweepFailed",
     "OutputError",
     "OutputBusyError",
     "SweepBusyError",
@@ -117,6 +119,10 @@ class IntegrationError(FlexredError, RuntimeError):
 
 class DamagedChunkError(FlexredError, RuntimeError):
     """A chunk file changed after it was checked (its SHA-256 no longer matches)."""
+
+
+class SweepFailed(FlexredError, RuntimeError):
+    """Every configuration of the sweep failed (exit status 1)."""
 
 
 class OutputError(FlexredError, OSError):
