@@ -36,8 +36,9 @@
 # vibration settle completely.
 
 # %%
-import matplotlib.pyplot as plt
+# %matplotlib inline
 import numpy as np
+from matplotlib.figure import Figure
 
 from flexred import codegen
 from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
@@ -78,7 +79,8 @@ for name, design_model in designs.items():
 # torque (servo + MPC):
 
 # %%
-fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True, constrained_layout=True)
+fig = Figure(figsize=(8, 8), layout="constrained")
+axes = fig.subplots(3, 1, sharex=True)
 for name, slew in slews.items():
     axes[0].plot(slew.time, np.degrees(slew.coordinates["theta3"]), label=name)
     axes[1].plot(slew.time, slew.coordinates["vbar_y3"], label=name)
@@ -88,7 +90,7 @@ axes[1].set_ylabel("tip deflection v̄_y3 [ℓ3]")
 axes[2].set_ylabel("torque τ3")
 axes[2].set_xlabel("t [s]")
 axes[0].legend()
-plt.show()
+fig
 
 # %% [markdown]
 # The MPC built on the 6-state model behaves like the one built on the full model (their

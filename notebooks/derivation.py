@@ -172,15 +172,17 @@ print(f"M is {M_numeric.shape[0]}x{M_numeric.shape[1]}, rank {np.linalg.matrix_r
       "configuration: 13 - 6 massless tip rotations")
 
 # %%
-import matplotlib.pyplot as plt
+# %matplotlib inline
+from matplotlib.figure import Figure
 
-fig, ax = plt.subplots(figsize=(4.2, 4.2))
+fig = Figure(figsize=(4.2, 4.2), layout="constrained")
+ax = fig.subplots()
 ax.spy(np.array([[x != 0 for x in lin.M.row(i)] for i in range(13)]), markersize=9)
 names = [s.name for s in energies.coordinates]
 ax.set_xticks(range(13), names, rotation=90)
 ax.set_yticks(range(13), names)
 ax.set_title("non-zero entries of M(θ)")
-plt.show()
+fig
 
 # %% [markdown]
 # ### 2.3 Static condensation: the radial model (eq. 12)

@@ -73,16 +73,23 @@ for theta in ([0, 0], [30, 60], [90, 150]):
 # A sweep over the elbow angle (degrees), and the reduction of one configuration:
 
 # %%
+# %matplotlib inline
+from matplotlib.figure import Figure
+
 from flexred.reduction.methods import get_method
 from flexred.reduction.metrics import step_error
 from flexred.reduction.sweep import sweep
 
 ds = sweep(arm, grid={"q2": "0:180:13"}, order=6, shift=5.0, horizon=0.5, progress=False)
 print(ds.attrs["time_unit"], ds.attrs["output_units"], list(ds.output.values))
-ax = ds.frequencies.isel(mode=[2, 3]).plot.line(x="q2")[0].axes
-ax.set_ylabel("natural frequency [rad/s]")
 
 full = arm.second_order(theta_deg={"q1": 0.0, "q2": 60.0})
 for method in ("shifted_bt", "structure_bt"):
     red = get_method(method)(full, 6, 5.0).reduced
     print(method, "step error on [0, 0.5] s [m/(N m)]:", f"{step_error(full, red, horizon=0.5).max_abs_error:.3g}")
+
+fig = Figure(figsize=(6, 3.5), layout="constrained")
+ax = fig.subplots()
+ds.frequencies.isel(mode=[2, 3]).plot.line(x="q2", ax=ax)
+ax.set_ylabel("natural frequency [rad/s]")
+fig

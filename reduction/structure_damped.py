@@ -210,7 +210,7 @@ def _form_arrays(form: DampedModalForm, feedthrough=None):
 def shifted_gramians(form: DampedModalForm, shift: float) -> tuple[np.ndarray, np.ndarray]:
     """Gramians ``(P, Q)`` of the shifted first-order modal system, state ``[η; η']``.
 
-    Closed form (:func:`flexred.reduction.large.modal_gramians`) when ``Δ`` is diagonal, else
+    Closed form (:func:`flexred.reduction.modal_state_space.modal_gramians`) when ``Δ`` is diagonal, else
     Bartels–Stewart (``scipy.linalg.solve_continuous_lyapunov``). In modal coordinates the rigid
     blocks are exact (``[[0, 1], [0, -d]]``, no rounding-perturbed defective poles), so the
     rounding-margin check of :mod:`flexred.reduction.balanced` (which refuses models whose
