@@ -13,7 +13,7 @@ from pathlib import Path
 
 import casadi
 
-from flexred.errors import CompilerUnavailableError
+from flexred.errors import CacheError, CompilerUnavailableError
 
 __all__ = ["CompilerUnavailableError", "find_c_compiler", "compile_shared_library"]
 

@@ -43,7 +43,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from flexred.errors import FlexredValueError, ModesNotCertifiedError
+from flexred.errors import ModesNotCertifiedError
 
 __all__ = ["ModeCertificate", "ModesNotCertifiedError", "certified_lowest_modes", "inertia_count"]
 

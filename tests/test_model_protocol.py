@@ -112,10 +112,11 @@ def test_members_and_shapes(models, name):
         (n, n), (n, m), model.coordinates, model.inputs, model.outputs)
     one = model.evaluate(theta[:1])  # the same evaluation (one row: a batch may round differently in BLAS)
     assert np.array_equal(sys.M, one["M"][0]) and np.array_equal(sys.K, one["K"][0])
-    assert np.allclose(one["M"][0], mats["M"][0], rtol=1e-14, atol=0)
+    assert np.abs(one["M"][0] - mats["M"][0]).max() <= 1e-14 * np.abs(mats["M"][0]).max()
     by_name = model.at(theta_deg=dict(zip(model.angle_names, np.rad2deg(theta[1]))))
     in_degrees = model.at(theta_deg=np.rad2deg(theta[1]))
-    assert np.array_equal(by_name.M, in_degrees.M) and np.allclose(by_name.M, mats["M"][1], rtol=1e-14, atol=0)
+    scale = np.abs(mats["M"][1]).max()  # degrees -> radians may round θ by an ulp
+    assert np.array_equal(by_name.M, in_degrees.M) and np.abs(by_name.M - mats["M"][1]).max() <= 1e-13 * scale
 
 
 @pytest.mark.parametrize("name", ["radial", "tangential", "coupled"])

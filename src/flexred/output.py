@@ -51,7 +51,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import NoReturn
 
-from flexred.errors import FlexredError, FlexredValueError, OutputBusyError, OutputError
+from flexred.errors import FlexredValueError, OutputBusyError, OutputError
 
 __all__ = [
     "AtomicFile",
