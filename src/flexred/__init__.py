@@ -36,6 +36,8 @@ _LAZY: dict[str, tuple[str, str]] = {
     "ArmModel": ("flexred.models.arm", "ArmModel"),
     "Damping": ("flexred.models.arm_spec", "Damping"),
     "report_arm": ("flexred.models.manipulator.arms", "report_arm"),
+    "ParametricSecondOrder": ("flexred.models.protocol", "ParametricSecondOrder"),
+    "resolve_model": ("flexred.models.resolve", "resolve_model"),
     "FlexredError": ("flexred.errors", "FlexredError"),
     "FlexredValueError": ("flexred.errors", "FlexredValueError"),
     "FlexredTypeError": ("flexred.errors", "FlexredTypeError"),
