@@ -508,9 +508,11 @@ def affine_decomposition(
 
     Parameters
     ----------
-    model : str or SymbolicModel
+    model : str, SymbolicModel or ArmModel
         A model name of :func:`flexred.models.manipulator.symbolic.symbolic_model` (e.g.
-        ``"radial"``) or a :class:`~flexred.models.manipulator.symbolic.SymbolicModel`.
+        ``"radial"``), a :class:`~flexred.models.manipulator.symbolic.SymbolicModel`, or an
+        :class:`~flexred.models.arm.ArmModel` (:func:`affine_from_arm`: its ``D`` and Rayleigh
+        damping included; ``check`` is not used, the terms are collected exactly).
     angles : sequence of str
         The angles kept as variables (e.g. ``["theta3"]``), in the order of ``theta``.
     params : NormalizedParameters, mapping or array
@@ -539,9 +541,20 @@ def affine_decomposition(
     from flexred.codegen.evaluate import parameter_vector
     from flexred.models.manipulator.symbolic import SymbolicModel, symbolic_model
 
+    from flexred.models.arm_terms import AffineMatrix
+
+    if isinstance(getattr(model, "M", None), AffineMatrix):  # an ArmModel (flexred.models.arm imports this module)
+        out = affine_from_arm(model, params, angles=angles, fixed=fixed)
+        if out is None:
+            raise FlexredValueError(
+                f"the arm {model.name!r} has no affine form: an entry is not a rational function of the cosines and "
+                f"sines of its angles {list(model.angle_names)}, or its damping is modal"
+            )
+        return out
     sym = symbolic_model(model) if isinstance(model, str) else model
     if not isinstance(sym, SymbolicModel):
-        raise FlexredTypeError(f"model = {model!r} is a {type(model).__name__}; a model name or SymbolicModel is required")
+        raise FlexredTypeError(f"model is a {type(model).__module__}.{type(model).__qualname__}; a model name, "
+                               f"SymbolicModel or ArmModel is required")
     by_name = {str(a): a for a in sym.angles}
     angles = [str(a) for a in angles]
     unknown = [a for a in angles if a not in by_name]
@@ -612,7 +625,7 @@ def affine_decomposition(
     return result
 
 
-def affine_from_arm(arm, params=None) -> AffineModel | None:
+def affine_from_arm(arm, params=None, *, angles=None, fixed=None) -> AffineModel | None:
     r"""The exact affine form of an :class:`~flexred.models.arm.ArmModel` at given parameters, or None.
 
     Every matrix of the arm is ``S(θ, p) + Σ_k f_k(θ, p) X_k``; with the parameters substituted
@@ -626,6 +639,10 @@ def affine_from_arm(arm, params=None) -> AffineModel | None:
     arm : ArmModel
     params : mapping, parameter set or sequence, optional
         Parameter values (default the arm's ``parameter_defaults``).
+    angles : sequence of str, optional
+        The angles kept as variables (default all of ``arm.angle_names``).
+    fixed : mapping str -> float, optional
+        Values [rad] of the other angles (default 0).
 
     Returns
     -------
@@ -637,6 +654,12 @@ def affine_from_arm(arm, params=None) -> AffineModel | None:
     """
     import sympy as sp
 
+    kept = list(arm.angle_names) if angles is None else [str(a) for a in angles]
+    if not kept or len(set(kept)) != len(kept) or any(a not in arm.angle_names for a in kept):
+        raise FlexredValueError(f"angles = {kept!r}: expected distinct names among the arm's angles {list(arm.angle_names)}")
+    bad = [a for a in (fixed or {}) if a not in arm.angle_names or a in kept]
+    if bad:
+        raise FlexredValueError(f"fixed = {dict(fixed)!r}: {bad} are not angles of the arm other than {kept}")
     if arm.damping is not None and arm.damping.kind != "rayleigh":
         return None
     values = arm.parameter_vector(params)
@@ -666,7 +689,7 @@ def affine_from_arm(arm, params=None) -> AffineModel | None:
         C_terms = [(sp.Integer(1), np.zeros(arm.C.shape))]
     try:
         return affine_from_terms(
-            arm.angle_names, all_angles=arm.angles, M_terms=M_terms, K_terms=K_terms, D_terms=D_terms, B=arm.B,
+            kept, all_angles=arm.angles, fixed=fixed, M_terms=M_terms, K_terms=K_terms, D_terms=D_terms, B=arm.B,
             C_terms=C_terms, coordinates=arm.coordinates, inputs=arm.inputs, outputs=arm.outputs[: arm.C.shape[0]],
             name=arm.name, description=f"affine form of the arm {arm.name!r} at {dict(zip(arm.parameter_names, values.tolist()))}",
         )

@@ -241,3 +241,26 @@ def test_resolve_model_refuses_clearly():
     with pytest.raises(FlexredTypeError) as info:
         resolve_model(np.zeros((500, 500)))
     assert len(str(info.value)) < 300 and "numpy.ndarray" in str(info.value)
+
+
+def test_affine_decomposition_takes_an_arm_and_refuses_other_objects_in_one_line(models):
+    """Before: ``affine_decomposition(arm, ...)`` raised a FlexredTypeError of thousands of characters
+    (the arm's repr); now an arm goes through its affine terms, and the refusal names the type."""
+    from flexred.codegen.affine import affine_decomposition
+
+    arm = models["report_radial"]
+    kept = affine_decomposition(arm, ["theta3"], None, fixed={"theta2": 0.5})
+    assert kept.angle_names == ("theta3",)
+    theta3 = np.array([[0.2], [-0.9]])
+    full = np.column_stack([np.zeros(2), np.full(2, 0.5), theta3[:, 0]])
+    M, K, _ = kept.evaluate(theta3)
+    mats = arm.evaluate(full)
+    assert np.abs(M - mats["M"]).max() <= 1e-12 * np.abs(mats["M"]).max()
+    assert np.abs(K - mats["K"]).max() <= 1e-12 * np.abs(mats["K"]).max()
+    with pytest.raises(FlexredValueError, match="has no affine form"):
+        affine_decomposition(models["own_modal"], ["q2"], None)
+    with pytest.raises(FlexredValueError, match="expected distinct names among the arm's angles"):
+        affine_decomposition(arm, ["q9"], None)
+    with pytest.raises(FlexredTypeError) as info:
+        affine_decomposition(np.zeros((300, 300)), ["theta3"], None)
+    assert len(str(info.value)) < 200
