@@ -48,6 +48,7 @@ import sympy as sp
 
 from flexred.models.angles import finite_angles
 from flexred.models.arm_io import read_arm_fields, write_arm_file
+from flexred.models.arm_derive import derive_from_energies
 from flexred.models.arm_spec import ArmUnits, Damping, angle_values, damping_spec, parameter_values, units_spec
 from flexred.models.arm_symbols import parameters_spec, symbol_list
 from flexred.models.arm_terms import AffineMatrix, affine_matrix
@@ -294,8 +295,6 @@ class ArmModel:
             coordinate, an output expression in unknown symbols, an input acting on a massless
             coordinate, energies that admit no linearization.
         """
-        from flexred.models.arm_derive import derive_from_energies
-
         parts = derive_from_energies(T, U, coordinates=coordinates, angles=angles, inputs=inputs, outputs=outputs,
                                      velocities=velocities, parameters=parameters, velocity_outputs=velocity_outputs,
                                      acceleration_outputs=acceleration_outputs)  # fmt: skip
