@@ -34,19 +34,15 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError
+from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError
+from flexred.arrays import read_only_copy
 
-__all__ = ["TrigBasis", "AffineModel", "affine_decomposition", "affine_from_terms", "constant_term", "RECONSTRUCTION_RTOL"]
+__all__ = ["TrigBasis", "AffineModel", "affine_decomposition", "affine_from_arm", "affine_from_terms", "constant_term",
+           "RECONSTRUCTION_RTOL"]
 
 #: Largest accepted ``max|Σ f_k X_k - X| / max|X|`` at the check configurations of
 #: :func:`affine_decomposition` (the decomposition is exact; this is rounding).
 RECONSTRUCTION_RTOL = 1e-12
-
-
-def _ro(a, dtype=float) -> np.ndarray:
-    arr = np.array(a, dtype=dtype, order="C")
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,8 +75,8 @@ class TrigBasis:
         object.__setattr__(self, "angle_names", tuple(str(a) for a in self.angle_names))
         na = len(self.angle_names)
         for name in ("cos_powers", "sin_powers", "denominator", "den_cos_powers", "den_sin_powers"):
-            object.__setattr__(self, name, _ro(getattr(self, name), dtype=np.int64))
-        object.__setattr__(self, "den_coef", _ro(self.den_coef))
+            object.__setattr__(self, name, read_only_copy(getattr(self, name), dtype=np.int64))
+        object.__setattr__(self, "den_coef", read_only_copy(self.den_coef))
         nf = self.cos_powers.shape[0] if self.cos_powers.ndim == 2 else -1
         if self.cos_powers.shape != (nf, na) or self.sin_powers.shape != (nf, na) or self.denominator.shape != (nf,):
             raise DimensionError(
@@ -265,14 +261,14 @@ class AffineModel:
 
     def __post_init__(self) -> None:
         for name in ("M", "K", "D", "B", "C"):
-            object.__setattr__(self, name, _ro(getattr(self, name)))
+            object.__setattr__(self, name, read_only_copy(getattr(self, name)))
         nf = self.basis.size
         n = self.B.shape[0]
         for name in ("M", "K", "D"):
             if getattr(self, name).shape != (nf, n, n):
                 raise DimensionError(f"AffineModel: {name} has shape {getattr(self, name).shape}, expected ({nf}, {n}, {n})")
         if self.C.ndim == 2:
-            object.__setattr__(self, "C", _ro(constant_term(self.basis, self.C)))
+            object.__setattr__(self, "C", read_only_copy(constant_term(self.basis, self.C)))
         if self.C.ndim != 3 or self.C.shape[0] != nf or self.C.shape[2] != n:
             raise DimensionError(f"AffineModel: C has shape {self.C.shape}, expected (p, {n}) or ({nf}, p, {n})")
         for name, count in (("coordinates", n), ("inputs", self.B.shape[1]), ("outputs", self.C.shape[1])):
@@ -512,9 +508,11 @@ def affine_decomposition(
 
     Parameters
     ----------
-    model : str or SymbolicModel
+    model : str, SymbolicModel or ArmModel
         A model name of :func:`flexred.models.manipulator.symbolic.symbolic_model` (e.g.
-        ``"radial"``) or a :class:`~flexred.models.manipulator.symbolic.SymbolicModel`.
+        ``"radial"``), a :class:`~flexred.models.manipulator.symbolic.SymbolicModel`, or an
+        :class:`~flexred.models.arm.ArmModel` (:func:`affine_from_arm`: its ``D`` and Rayleigh
+        damping included; ``check`` is not used, the terms are collected exactly).
     angles : sequence of str
         The angles kept as variables (e.g. ``["theta3"]``), in the order of ``theta``.
     params : NormalizedParameters, mapping or array
@@ -543,9 +541,20 @@ def affine_decomposition(
     from flexred.codegen.evaluate import parameter_vector
     from flexred.models.manipulator.symbolic import SymbolicModel, symbolic_model
 
+    from flexred.models.arm_terms import AffineMatrix
+
+    if isinstance(getattr(model, "M", None), AffineMatrix):  # an ArmModel (flexred.models.arm imports this module)
+        out = affine_from_arm(model, params, angles=angles, fixed=fixed)
+        if out is None:
+            raise FlexredValueError(
+                f"the arm {model.name!r} has no affine form: an entry is not a rational function of the cosines and "
+                f"sines of its angles {list(model.angle_names)}, or its damping is modal"
+            )
+        return out
     sym = symbolic_model(model) if isinstance(model, str) else model
     if not isinstance(sym, SymbolicModel):
-        raise FlexredTypeError(f"model = {model!r} is a {type(model).__name__}; a model name or SymbolicModel is required")
+        raise FlexredTypeError(f"model is a {type(model).__module__}.{type(model).__qualname__}; a model name, "
+                               f"SymbolicModel or ArmModel is required")
     by_name = {str(a): a for a in sym.angles}
     angles = [str(a) for a in angles]
     unknown = [a for a in angles if a not in by_name]
@@ -614,3 +623,75 @@ def affine_decomposition(
                     f"{RECONSTRUCTION_RTOL:g}"
                 )
     return result
+
+
+def affine_from_arm(arm, params=None, *, angles=None, fixed=None) -> AffineModel | None:
+    r"""The exact affine form of an :class:`~flexred.models.arm.ArmModel` at given parameters, or None.
+
+    Every matrix of the arm is ``S(θ, p) + Σ_k f_k(θ, p) X_k``; with the parameters substituted
+    (exact rationals of the floats) each entry of ``S`` becomes the term ``(S_ij, E_ij)`` and the
+    whole is collected by :func:`affine_from_terms` over all the arm's angles. Rayleigh damping
+    ``α M(θ) + β K(θ)`` is affine when ``M`` and ``K`` are and enters ``D``; modal damping is not
+    affine in the coefficient functions, so an arm with modal damping has no affine form here.
+
+    Parameters
+    ----------
+    arm : ArmModel
+    params : mapping, parameter set or sequence, optional
+        Parameter values (default the arm's ``parameter_defaults``).
+    angles : sequence of str, optional
+        The angles kept as variables (default all of ``arm.angle_names``).
+    fixed : mapping str -> float, optional
+        Values [rad] of the other angles (default 0).
+
+    Returns
+    -------
+    AffineModel or None
+        ``D`` includes the arm's ``D`` matrix and its Rayleigh damping; ``C`` is the position
+        output matrix (velocity and acceleration outputs are not part of an :class:`AffineModel`;
+        ``outputs`` names the position outputs only). None when an entry is not a rational function
+        of the cosines and sines of the angles, or the damping is modal.
+    """
+    import sympy as sp
+
+    kept = list(arm.angle_names) if angles is None else [str(a) for a in angles]
+    if not kept or len(set(kept)) != len(kept) or any(a not in arm.angle_names for a in kept):
+        raise FlexredValueError(f"angles = {kept!r}: expected distinct names among the arm's angles {list(arm.angle_names)}")
+    bad = [a for a in (fixed or {}) if a not in arm.angle_names or a in kept]
+    if bad:
+        raise FlexredValueError(f"fixed = {dict(fixed)!r}: {bad} are not angles of the arm other than {kept}")
+    if arm.damping is not None and arm.damping.kind != "rayleigh":
+        return None
+    values = arm.parameter_vector(params)
+    subs = {s: _exact(v) for s, v in zip(arm.parameters, values)}
+
+    def terms(X):
+        if X is None:
+            return []
+        out = []
+        if X.symbolic is not None:
+            rows, cols = X.shape
+            for i in range(rows):
+                for j in range(cols):
+                    entry = X.symbolic[i, j]
+                    if entry != 0:
+                        unit = np.zeros((rows, cols))
+                        unit[i, j] = 1.0
+                        out.append((sp.sympify(entry).subs(subs), unit))
+        return out + [(sp.sympify(f).subs(subs), Xk) for f, Xk in X.terms]
+
+    M_terms, K_terms, C_terms = terms(arm.M), terms(arm.K), terms(arm.C)
+    D_terms = terms(arm.D)
+    if arm.damping is not None:  # Rayleigh: D += α M + β K
+        alpha, beta = _exact(arm.damping.alpha), _exact(arm.damping.beta)
+        D_terms += [(alpha * f, X) for f, X in M_terms] + [(beta * f, X) for f, X in K_terms]
+    if not C_terms:  # affine_from_terms reads the output count from the first C term
+        C_terms = [(sp.Integer(1), np.zeros(arm.C.shape))]
+    try:
+        return affine_from_terms(
+            kept, all_angles=arm.angles, fixed=fixed, M_terms=M_terms, K_terms=K_terms, D_terms=D_terms, B=arm.B,
+            C_terms=C_terms, coordinates=arm.coordinates, inputs=arm.inputs, outputs=arm.outputs[: arm.C.shape[0]],
+            name=arm.name, description=f"affine form of the arm {arm.name!r} at {dict(zip(arm.parameter_names, values.tolist()))}",
+        )
+    except (FlexredValueError, sp.PolynomialError):
+        return None
