@@ -246,9 +246,19 @@ class AffineModel:
         Coefficient matrices of the output matrix ``C(θ) = Σ_k f_k(θ) C_k`` (a constant ``(p, n)``
         matrix given to the constructor goes into the term ``f_k = 1``).
     coordinates, inputs, outputs : tuple of str
+        ``outputs`` names the position outputs (rows of ``C``), then the velocity outputs (rows
+        of ``C_velocity``).
     name : str
         Model name (with the fixed angles and parameters it was built at in ``description``).
     description : str
+    C_velocity : ndarray, shape (n_f, p_v, n), optional
+        Coefficient matrices of velocity outputs ``y_v = C_v(θ) q'`` (default none: ``p_v = 0``).
+    units : mapping, optional
+        ``{"time": str, "coordinates": [...], "inputs": [...], "outputs": [...]}`` (one unit per
+        name; default None: not known, e.g. the report's normalized models).
+    damping : mapping, optional
+        JSON-ready account of how ``D`` was made (exact Rayleigh, or an affine fit of modal
+        damping with its measured error: :mod:`flexred.reduction.parametric.arm_affine`).
     """
 
     basis: TrigBasis
@@ -262,12 +272,19 @@ class AffineModel:
     outputs: tuple[str, ...]
     name: str = "affine"
     description: str = ""
+    C_velocity: np.ndarray | None = None
+    units: Mapping | None = None
+    damping: Mapping | None = None
 
     def __post_init__(self) -> None:
         for name in ("M", "K", "D", "B", "C"):
             object.__setattr__(self, name, _ro(getattr(self, name)))
         nf = self.basis.size
         n = self.B.shape[0]
+        Cv = np.zeros((nf, 0, n)) if self.C_velocity is None else np.asarray(self.C_velocity, dtype=float)
+        if Cv.ndim != 3 or Cv.shape[0] != nf or Cv.shape[2] != n:
+            raise DimensionError(f"AffineModel: C_velocity has shape {Cv.shape}, expected ({nf}, p_v, {n})")
+        object.__setattr__(self, "C_velocity", _ro(Cv))
         for name in ("M", "K", "D"):
             if getattr(self, name).shape != (nf, n, n):
                 raise DimensionError(f"AffineModel: {name} has shape {getattr(self, name).shape}, expected ({nf}, {n}, {n})")
@@ -275,7 +292,8 @@ class AffineModel:
             object.__setattr__(self, "C", _ro(constant_term(self.basis, self.C)))
         if self.C.ndim != 3 or self.C.shape[0] != nf or self.C.shape[2] != n:
             raise DimensionError(f"AffineModel: C has shape {self.C.shape}, expected (p, {n}) or ({nf}, p, {n})")
-        for name, count in (("coordinates", n), ("inputs", self.B.shape[1]), ("outputs", self.C.shape[1])):
+        for name, count in (("coordinates", n), ("inputs", self.B.shape[1]),
+                            ("outputs", self.C.shape[1] + self.C_velocity.shape[1])):
             names = tuple(getattr(self, name))
             if len(names) != count:
                 raise DimensionError(f"AffineModel: {name} has {len(names)} names, expected {count}")
@@ -297,12 +315,18 @@ class AffineModel:
         return tuple((f @ X.reshape(X.shape[0], -1)).reshape(N, n, n) for X in (self.M, self.K, self.D))
 
     def C_at(self, theta) -> np.ndarray:
-        """Output matrices ``C(θ)``, shape (N, p, n)."""
+        """Position output matrices ``C(θ)``, shape (N, p, n)."""
         f = self.basis(theta)
         return (f @ self.C.reshape(self.C.shape[0], -1)).reshape(f.shape[0], *self.C.shape[1:])
 
+    def C_velocity_at(self, theta) -> np.ndarray:
+        """Velocity output matrices ``C_v(θ)``, shape (N, p_v, n) (``p_v = 0``: none)."""
+        f = self.basis(theta)
+        Cv = self.C_velocity
+        return (f @ Cv.reshape(Cv.shape[0], -1)).reshape(f.shape[0], *Cv.shape[1:])
+
     def galerkin(self, V: np.ndarray) -> "AffineModel":
-        """The projected model ``Vᵀ X_k V``, ``Vᵀ B``, ``C V`` (same basis; coordinates ``xi1..``)."""
+        """The projected model ``Vᵀ X_k V``, ``Vᵀ B``, ``C V`` (same basis; coordinates ``xi1..``, units not carried)."""
         V = np.asarray(V, dtype=float)
         if V.ndim != 2 or V.shape[0] != self.n:
             raise DimensionError(f"V has shape {V.shape}; expected ({self.n}, r)")
@@ -312,6 +336,7 @@ class AffineModel:
             basis=self.basis, M=sym(proj(self.M)), K=sym(proj(self.K)), D=sym(proj(self.D)),
             B=V.T @ self.B, C=np.einsum("kpi,ia->kpa", self.C, V), coordinates=tuple(f"xi{i + 1}" for i in range(V.shape[1])),
             inputs=self.inputs, outputs=self.outputs, name=self.name, description=self.description,
+            C_velocity=np.einsum("kpi,ia->kpa", self.C_velocity, V), damping=self.damping,
         )  # fmt: skip
 
 
@@ -353,6 +378,7 @@ def affine_from_terms(
     outputs: Sequence[str],
     name: str = "affine",
     description: str = "",
+    C_velocity_terms=(),
 ) -> AffineModel:
     r"""An :class:`AffineModel` from terms ``[(f_k, X_k), ...]`` with sympy scalar ``f_k``.
 
@@ -369,6 +395,8 @@ def affine_from_terms(
     all_angles : sequence of sympy.Symbol
         Every angle symbol the ``f_k`` may contain.
     M_terms, K_terms, D_terms, C_terms : sequences of (sympy expression, matrix)
+    C_velocity_terms : sequence of (sympy expression, matrix), optional
+        Velocity outputs ``y_v = C_v(θ) q'`` (their names follow the position outputs in ``outputs``).
     B : array_like (n, m)
         Constant input matrix.
     fixed : mapping str -> float, optional
@@ -398,8 +426,8 @@ def affine_from_terms(
     dense = lambda X: np.asarray(X.toarray() if sps.issparse(X) else X, dtype=float)  # noqa: E731
     keys: dict[tuple, int] = {}
     dens: dict[tuple, int] = {}
-    collected: dict[str, list] = {"M": [], "K": [], "D": [], "C": []}
-    for mat_name, terms in (("M", M_terms), ("K", K_terms), ("D", D_terms), ("C", C_terms)):
+    collected: dict[str, list] = {"M": [], "K": [], "D": [], "C": [], "Cv": []}
+    for mat_name, terms in (("M", M_terms), ("K", K_terms), ("D", D_terms), ("C", C_terms), ("Cv", C_velocity_terms)):
         for f, X in terms:
             num_d, den_d = _entry_terms(sp.sympify(f), kept, fixed_syms, {}, na)
             num_d, den_key = _normalize_den(num_d, den_d)
@@ -413,16 +441,17 @@ def affine_from_terms(
                 collected[mat_name].append((keys[key], float(coef), Xd))
     basis = _basis_from(keys, dens, angles, na)
     p = dense(C_terms[0][1]).shape[0]
-    shapes = {"M": (n, n), "K": (n, n), "D": (n, n), "C": (p, n)}
+    pv = dense(C_velocity_terms[0][1]).shape[0] if len(C_velocity_terms) else 0
+    shapes = {"M": (n, n), "K": (n, n), "D": (n, n), "C": (p, n), "Cv": (pv, n)}
     stacks = {}
     for mat_name, items in collected.items():
         X = np.zeros((basis.size,) + shapes[mat_name])
         for k, coef, Xd in items:
             X[k] += coef * Xd
         stacks[mat_name] = X
-    basis, M, K, D, C = with_constant(basis, stacks["M"], stacks["K"], stacks["D"], stacks["C"])
+    basis, M, K, D, C, Cv = with_constant(basis, stacks["M"], stacks["K"], stacks["D"], stacks["C"], stacks["Cv"])
     return AffineModel(basis=basis, M=M, K=K, D=D, B=B, C=C, coordinates=tuple(coordinates), inputs=tuple(inputs),
-                       outputs=tuple(outputs), name=name, description=description)
+                       outputs=tuple(outputs), name=name, description=description, C_velocity=Cv)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -512,9 +541,11 @@ def affine_decomposition(
 
     Parameters
     ----------
-    model : str or SymbolicModel
+    model : str, SymbolicModel or ArmModel
         A model name of :func:`flexred.models.manipulator.symbolic.symbolic_model` (e.g.
-        ``"radial"``) or a :class:`~flexred.models.manipulator.symbolic.SymbolicModel`.
+        ``"radial"``), a :class:`~flexred.models.manipulator.symbolic.SymbolicModel`, or an
+        :class:`~flexred.models.arm.ArmModel` (:func:`flexred.codegen.affine_arm.affine_from_arm`,
+        its damping fitted over ``[-π, π]``; ``model_for_box`` fits it over the box instead).
     angles : sequence of str
         The angles kept as variables (e.g. ``["theta3"]``), in the order of ``theta``.
     params : NormalizedParameters, mapping or array
@@ -543,9 +574,16 @@ def affine_decomposition(
     from flexred.codegen.evaluate import parameter_vector
     from flexred.models.manipulator.symbolic import SymbolicModel, symbolic_model
 
+    from flexred.models.arm import ArmModel
+
+    if isinstance(model, ArmModel):
+        from flexred.codegen.affine_arm import affine_from_arm
+
+        return affine_from_arm(model, angles, params=params, fixed=fixed)
+    if not isinstance(model, (str, SymbolicModel)):
+        raise FlexredTypeError(f"model is a {type(model).__name__}; allowed: a model name (e.g. 'radial'), a "
+                               "SymbolicModel or an ArmModel")
     sym = symbolic_model(model) if isinstance(model, str) else model
-    if not isinstance(sym, SymbolicModel):
-        raise FlexredTypeError(f"model = {model!r} is a {type(model).__name__}; a model name or SymbolicModel is required")
     by_name = {str(a): a for a in sym.angles}
     angles = [str(a) for a in angles]
     unknown = [a for a in angles if a not in by_name]

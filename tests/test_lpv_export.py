@@ -78,11 +78,13 @@ def test_damaged_and_foreign_files(exported, tmp_path):
     with pytest.raises(FlexredValueError, match="not a flexred lpv export|foreign"):
         load_export(other / "something.casadi")
     manifest = json.loads(exported.manifest.read_text())
+    for name in ("coefficients.nc", "coefficients.mat"):  # (not copied into other/)
+        manifest["sha256"].pop(name)
     manifest["sha256"]["something.casadi"] = __import__("hashlib").sha256((other / "something.casadi").read_bytes()).hexdigest()
     (other / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(FlexredValueError, match="was changed since flexred lpv wrote it"):
         load_export(other / "something.casadi")  # the hand edit is refused by the manifest's digest
-    from flexred.reduction.parametric.export import manifest_digest
+    from flexred.reduction.parametric.manifest import manifest_digest
 
     manifest["manifest_sha256"] = manifest_digest(manifest)  # a deliberate forgery recomputes it
     (other / "manifest.json").write_text(json.dumps(manifest))

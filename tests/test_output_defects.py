@@ -360,7 +360,8 @@ def test_a_hand_edited_manifest_is_refused_by_every_loader(edit, export_dir, tmp
 
 def test_a_recomputed_digest_is_still_cross_checked_against_the_coefficients(export_dir, tmp_path):
     from flexred.reduction.parametric import ParametricROM
-    from flexred.reduction.parametric.export import load_export, manifest_digest
+    from flexred.reduction.parametric.export import load_export
+    from flexred.reduction.parametric.manifest import manifest_digest
 
     out = _copy(export_dir, tmp_path)
     manifest = json.loads((out / "manifest.json").read_text())
@@ -374,7 +375,8 @@ def test_a_recomputed_digest_is_still_cross_checked_against_the_coefficients(exp
 
 
 def test_the_manifest_checksum_is_checked_against_coefficients_nc(export_dir, tmp_path):
-    from flexred.reduction.parametric.export import load_export, manifest_digest
+    from flexred.reduction.parametric.export import load_export
+    from flexred.reduction.parametric.manifest import manifest_digest
 
     out = _copy(export_dir, tmp_path)
     manifest = json.loads((out / "manifest.json").read_text())

@@ -33,7 +33,7 @@ import numpy as np
 
 from flexred.models.errors import FlexredValueError
 
-__all__ = ["REPORT_ARMS", "report_arm", "physical_parameters"]
+__all__ = ["REPORT_ARMS", "report_arm", "physical_parameters", "normalized_units"]
 
 #: the report's models available as arms
 REPORT_ARMS = ("full13", "tangential", "radial", "coupled")
@@ -51,6 +51,19 @@ def _coordinate_units(coords, si: bool) -> dict:
         else:
             out[c] = "m"
     return out
+
+
+def normalized_units(coordinates, outputs) -> dict:
+    """The units of the report's normalized models (time ``ω t``, torques ``τ/(Kb3 ℓ3²)``, deflections ``/ℓ3``).
+
+    Returns
+    -------
+    dict
+        ``{"time", "coordinates": {name: unit}, "inputs": unit, "outputs": {name: unit}}`` (the
+        ``units`` mapping of :meth:`ArmModel.from_matrices <flexred.models.arm.ArmModel.from_matrices>`).
+    """
+    return {"time": _NORMALIZED_TIME, "coordinates": _coordinate_units(coordinates, False),
+            "inputs": "1 (torque / (Kb3 l3^2))", "outputs": _coordinate_units(outputs, False)}
 
 
 @functools.lru_cache(maxsize=16)
@@ -105,9 +118,7 @@ def report_arm(name: str = "radial", units: str = "normalized"):
     return ArmModel.from_matrices(
         sym.M, sym.K, sym.B, sym.C, angles=sym.angles, coordinates=sym.coordinates, inputs=sym.inputs,
         outputs=sym.outputs, parameters=pdefaults, name=f"report_{name}",
-        units={"time": _NORMALIZED_TIME, "coordinates": _coordinate_units(sym.coordinates, False),
-               "inputs": "1 (torque / (Kb3 l3^2))", "outputs": _coordinate_units(sym.outputs, False),
-               "parameters": {p.name: "1" for p in sym.parameters}},
+        units={**normalized_units(sym.coordinates, sym.outputs), "parameters": {p.name: "1" for p in sym.parameters}},
         description=f"the report's {name} model, normalized (eqs. 11-12)",
     )  # fmt: skip
 

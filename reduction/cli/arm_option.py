@@ -15,7 +15,19 @@ from pathlib import Path
 from flexred.models.arm_io import ARM_FILE_SUFFIX
 from flexred.models.errors import FlexredTypeError, FlexredValueError
 
-__all__ = ["is_arm_reference", "load_arm_reference", "parse_angles"]
+__all__ = ["is_arm_reference", "load_arm_reference", "parse_angles", "model_choice"]
+
+
+def model_choice(names):
+    """An argparse ``type`` for ``--model``: one of the built-in ``names``, ``FILE.py:NAME`` or ``FILE.nc``."""
+    import argparse
+
+    def check(value: str) -> str:
+        if value in names or is_arm_reference(value):
+            return value
+        raise argparse.ArgumentTypeError(f"invalid choice: {value!r} (choose from {', '.join(names)}, FILE.py:NAME or FILE.nc)")
+
+    return check
 
 
 def is_arm_reference(text: str) -> bool:

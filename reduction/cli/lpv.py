@@ -1,8 +1,15 @@
 """``flexred lpv``: one parametric reduced model over a box of joint angles, exported for MPC.
 
+``--model`` is a built-in name or your own arm, ``FILE.py:NAME`` or ``FILE.nc``
+(:mod:`flexred.reduction.cli.arm_option`), with ``--angle NAME=START:STOP:COUNT`` in the arm's
+own angle names (``--angle NAME=DEG`` or ``--fix NAME=DEG`` fixes another angle) and its
+damping: Rayleigh exactly, modal damping by an affine fit whose error is measured and reported,
+refused above ``--damping-fit-tol`` (:mod:`flexred.codegen.affine_arm`).
+
 Writes into ``--out DIR``: ``rom_matrices.casadi``, ``rom_dynamics.casadi``,
-``rom_discrete.casadi`` (sample time ``--sample-time``), ``manifest.json`` (hashes of the casadi
-files), ``coefficients.nc`` (NetCDF) and ``coefficients.mat`` (MATLAB), ``report.json`` (order,
+``rom_discrete.casadi`` (sample time ``--sample-time``), ``rom_projection.casadi`` and
+``rom_lift.casadi`` (full state to reduced and back), ``manifest.json`` (hashes of the files,
+signal names and units, the projection with the full model's coordinate names), ``coefficients.nc`` (NetCDF) and ``coefficients.mat`` (MATLAB), ``report.json`` (order,
 method, errors, build time) and ``errors.png``, all through :mod:`flexred.output`: checked before
 any work (a read-only or unwritable DIR, and a build too large for the memory, are refused at
 once), one ``flexred lpv`` at a time per DIR (a lock), every file written atomically under a unique
@@ -14,6 +21,7 @@ Examples
 --------
 ``flexred lpv --model radial --order 6 --angle theta3=0:180:19 --out radial-lpv``
 ``flexred lpv --model coupled --tol 0.5 --angle theta2=0:90:7 --angle theta3=0:180:13 --out coupled-lpv``
+``flexred lpv --model my_arm.py:arm --order 6 --angle q2=0:90:7 --angle q1=0 --shift 5 --horizon 0.5 --out arm-lpv``
 """
 
 from __future__ import annotations
@@ -25,8 +33,8 @@ from pathlib import Path
 from flexred.models.errors import FlexredValueError
 
 MODELS = ("radial", "tangential", "coupled", "fe_arm")
-OUTPUTS = ("rom_matrices.casadi", "rom_dynamics.casadi", "rom_discrete.casadi", "manifest.json", "coefficients.nc",
-           "coefficients.mat", "report.json", "errors.png")
+OUTPUTS = ("rom_matrices.casadi", "rom_dynamics.casadi", "rom_discrete.casadi", "rom_projection.casadi",
+           "rom_lift.casadi", "manifest.json", "coefficients.nc", "coefficients.mat", "report.json", "errors.png")
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -40,15 +48,26 @@ def register(subparsers) -> argparse.ArgumentParser:
                      "and MATLAB coefficients. Angles in degrees. See docs/lpv.md."),
         epilog="example: flexred lpv --model radial --order 6 --angle theta3=0:180:19 --out radial-lpv",
     )
-    parser.add_argument("--model", default="radial", choices=MODELS, help="manipulator model (default radial)")
+    from flexred.codegen.affine_arm import DAMPING_FIT_RTOL
+    from flexred.reduction.cli.arm_option import model_choice
+
+    parser.add_argument("--model", default="radial", type=model_choice(MODELS),
+                        metavar="{" + ",".join(MODELS) + "}, FILE.py:NAME or FILE.nc",
+                        help="built-in model (default radial), the arm NAME defined in FILE.py, or an arm saved by "
+                             "ArmModel.save (FILE.nc; docs/own-arm.md)")
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument("--order", type=int, help="first-order states 2r (even, >= 2 x rigid modes)")
     group.add_argument("--tol", type=float, help="smallest order whose held-out relative H∞ error is <= TOL")
     parser.add_argument("--angle", action="append", required=True, metavar="NAME=START:STOP:COUNT",
-                        help="an angle of the box [deg] and its grid of candidate samples (repeat per angle)")
+                        help="an angle of the box [deg] and its grid of candidate samples (repeat per angle); "
+                             "for an arm, in its own angle names, and NAME=DEG fixes an angle")
     parser.add_argument("--elements", type=int, default=10,
                         help="fe_arm only: finite elements per link (n = 2 + 4 N coordinates; default 10)")
-    parser.add_argument("--fix", action="append", metavar="NAME=DEG", help="value of another angle of the model (default 0)")
+    parser.add_argument("--fix", "--fixed", dest="fix", action="append", metavar="NAME=DEG",
+                        help="value of another angle of the model (default 0)")
+    parser.add_argument("--damping-fit-tol", type=float, default=DAMPING_FIT_RTOL,
+                        help="an arm with modal damping: largest accepted relative error max ||D_fit - D|| / ||D|| of "
+                             f"its affine fit over the box (default {DAMPING_FIT_RTOL:g}; docs/lpv.md)")
     parser.add_argument("--method", default="global", choices=("global", "aligned"),
                         help="global basis on the affine decomposition (default, exportable) or aligned local bases "
                              "interpolated on the matrix manifolds (validated only, not exportable)")
@@ -115,6 +134,38 @@ def _check_options(args: argparse.Namespace) -> None:
     positive_number(args.sample_time, "--sample-time", "a sample time")
     integer_at_least(args.n_validation, "--n-validation", 1, "a number of validation configurations")
     positive_number(args.horizon, "--horizon", "a horizon")
+    positive_number(args.damping_fit_tol, "--damping-fit-tol", "a relative error")
+
+
+def _arm_box(args: argparse.Namespace):
+    """``(arm, spec {name: (start, stop, count)} [deg], fixed {name: rad})`` of ``--model FILE.py:NAME|FILE.nc``."""
+    import numpy as np
+
+    from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles
+    from flexred.reduction.sweep_grid import parse_axis
+
+    angles = parse_angles(args.angle)
+    arm = load_arm_reference(args.model)
+    unknown = [n for n in angles if n not in arm.angle_names]
+    if unknown:
+        raise FlexredValueError(f"--angle names {unknown} are not angles of the arm {arm.name!r}; allowed: "
+                                f"{list(arm.angle_names)}")
+    spec = {}
+    for name, value in angles.items():
+        if ":" in value:
+            deg = parse_axis(value, f"--angle {name}").degrees
+            spec[name] = (float(deg[0]), float(deg[-1]), int(deg.size))
+    if not spec:
+        raise FlexredValueError(f"--model {args.model}: give at least one --angle NAME=START:STOP:COUNT (angles of the "
+                                f"arm {arm.name!r}: {list(arm.angle_names)})")
+    fixed = {n: float(np.radians(float(v))) for n, v in angles.items() if n not in spec}
+    for name, value in _fixed(args.fix, tuple(spec)).items():
+        if name not in arm.angle_names:
+            raise FlexredValueError(f"--fix {name}: not an angle of the arm {arm.name!r}; allowed: {list(arm.angle_names)}")
+        if name in fixed:
+            raise FlexredValueError(f"--fix {name}: the angle is fixed by --angle {name}= already")
+        fixed[name] = value
+    return arm, spec, fixed
 
 
 def run(args: argparse.Namespace) -> int:
@@ -127,26 +178,41 @@ def run(args: argparse.Namespace) -> int:
     from flexred.output import OutputLock, atomic_write_json, check_output_dir, remove_stale_temporaries
     from flexred.reduction.parametric.resources import check_lpv_resources
 
+    from flexred.reduction.cli.arm_option import is_arm_reference
+
     t0 = time.perf_counter()
-    spec = parse_angle_spec(args.angle)
     _check_options(args)
-    fixed = _fixed(args.fix, tuple(spec))
+    if is_arm_reference(args.model):
+        arm, spec, fixed = _arm_box(args)
+        name, size = arm.name, arm
+    else:
+        spec = parse_angle_spec(args.angle)
+        fixed = _fixed(args.fix, tuple(spec))
+        arm, name, size = None, args.model, args.model
     out = check_output_dir(args.out, "--out")  # read-only, a file, /proc: refused before any work
-    check_lpv_resources(args.model, args.elements, {k: v[2] for k, v in spec.items()}, args.n_validation, args.order)
+    check_lpv_resources(size, args.elements, {k: v[2] for k, v in spec.items()}, args.n_validation, args.order)
     out.mkdir(parents=True, exist_ok=True)
     with OutputLock(out, busy="another flexred lpv is writing into", advice="wait for it to finish, or choose another --out"):
         _check_outputs(out)
         for name in OUTPUTS:
             remove_stale_temporaries(out / name)  # of writers that were killed
         box = AngleBox.from_degrees(spec)
-        params = {"n_elements": args.elements} if args.model == "fe_arm" else DEFAULT_NORMALIZED
-        model = model_for_box(args.model, box, params, fixed=fixed)
+        if arm is not None:
+            model = model_for_box(arm, box, fixed=fixed, damping_fit_tol=args.damping_fit_tol)
+        else:
+            params = {"n_elements": args.elements} if args.model == "fe_arm" else DEFAULT_NORMALIZED
+            model = model_for_box(args.model, box, params, fixed=fixed)
         log = None if args.quiet else print
         built = build_parametric(model, box, order=args.order, tol=args.tol, shift=args.shift, method=args.method,
                                  n_validation=args.n_validation, horizon=args.horizon, progress=log)
         rom, report = built.rom, built.report
         summary = report.summary()
         summary.update({"model": args.model, "angles_deg": {k: list(v) for k, v in spec.items()}})
+        if arm is not None:
+            import numpy as np
+
+            summary.update({"arm": {"name": arm.name, "source_hash": arm.source_hash, "n": arm.n},
+                            "fixed_deg": {k: float(np.degrees(v)) for k, v in fixed.items()}})
         if args.method == "global":
             # every file is written atomically and recorded at once; the manifest goes last (an
             # interrupted run leaves no manifest, never one that does not match the files)
@@ -161,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
             summary["export"] = "none: the aligned/interpolated model is a lookup table, not closed form"
         summary["total_time_s"] = time.perf_counter() - t0
         atomic_write_json(out / "report.json", summary, record=True, indent=2)
-        plot_errors(report, out / "errors.png", title=f"{args.model}: order {report.order}, method {report.method}",
+        plot_errors(report, out / "errors.png", title=f"{name}: order {report.order}, method {report.method}",
                     record=True)
     if not args.quiet:
         print(f"order {report.order} ({args.method}): max validation error {summary['max_validation_error']:.3g} "

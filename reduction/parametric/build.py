@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexred.codegen.affine import AffineModel
+from flexred.codegen.affine_arm import DAMPING_FIT_RTOL, DampingFitError
 from flexred.models.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction.parametric.box import AngleBox
 from flexred.reduction.parametric.interpolated import InterpolatedROM, build_interpolated, multilinear_weights
@@ -36,7 +37,7 @@ from flexred.reduction.parametric.local import (
 )
 from flexred.reduction.parametric.rom import ParametricROM
 
-__all__ = ["model_for_box", "fe_arm_model", "ValidationReport", "ParametricBuild", "build_parametric", "global_basis", "project", "METHODS",
+__all__ = ["model_for_box", "fe_arm_model", "BUILTIN_MODELS", "DampingFitError", "ValidationReport", "ParametricBuild", "build_parametric", "global_basis", "project", "METHODS",
            "ToleranceNotMetError"]
 
 #: Ways to consistent coordinates.
@@ -64,6 +65,9 @@ class ValidationReport:
     order, method, shift, horizon, build_time, samples, history
         Order (first-order states), ``"global"``/``"aligned"``, shift ``a``, horizon ``T``, build
         time [s], the sample configurations used [rad], max check error after each greedy step.
+    damping : dict or None
+        How the model's damping was made (an arm's: exact Rayleigh, or the modal fit with its
+        measured error; :class:`flexred.codegen.affine_arm.DampingAccount`).
     """
 
     theta: np.ndarray
@@ -81,6 +85,7 @@ class ValidationReport:
     samples: np.ndarray
     history: tuple[float, ...]
     angle_names: tuple[str, ...] = ()
+    damping: dict | None = None
 
     def summary(self) -> dict:
         """JSON-ready summary (the CLI's validation report)."""
@@ -101,6 +106,7 @@ class ValidationReport:
             "samples_deg": np.degrees(self.samples).round(6).tolist(),
             "angle_names": list(self.angle_names),
             "greedy_history": list(self.history),
+            **({} if self.damping is None else {"damping": dict(self.damping)}),
         }
 
 
@@ -149,10 +155,13 @@ def project(model: AffineModel, V: np.ndarray, box: AngleBox, n_rigid: int, shif
         K[:, :, :n_rigid] = 0.0
     r = V.shape[1]
     coords = tuple(f"rigid{i + 1}" for i in range(n_rigid)) + tuple(f"xi{i + 1}" for i in range(r - n_rigid))
+    if model.damping is not None:
+        info = dict(info, damping=model.damping)
     return ParametricROM(basis=red.basis, M=red.M, K=K, D=red.D, B=red.B, C=red.C, projection=V, box=box,
                          n_rigid=n_rigid, coordinates=coords, inputs=model.inputs, outputs=model.outputs,
                          shift=shift, method="global", model=f"{model.name}: {model.description}",
-                         info=json.dumps(info))
+                         info=json.dumps(info), C_velocity=red.C_velocity, full_coordinates=model.coordinates,
+                         units=None if model.units is None else dict(model.units))
 
 
 class _Errors:
@@ -177,33 +186,99 @@ class _Errors:
                                              self.norms[i]) for i in range(self.theta.shape[0])])
 
 
-def model_for_box(name: str, box: AngleBox, params, *, fixed=None) -> AffineModel:
-    """The affine form of manipulator model ``name`` in the angles of ``box`` (checked).
+#: The built-in model names :func:`model_for_box` takes.
+BUILTIN_MODELS = ("radial", "tangential", "coupled", "fe_arm")
+
+
+def model_for_box(model, box: AngleBox, params=None, *, fixed=None, damping_fit_tol=DAMPING_FIT_RTOL) -> AffineModel:
+    """The affine form of a model in the angles of ``box`` (checked).
+
+    Parameters
+    ----------
+    model : str or ArmModel
+        A built-in name (:data:`BUILTIN_MODELS`) or your own arm (:class:`~flexred.models.arm.ArmModel`,
+        in its own angle names: ``box`` over e.g. ``q2``). An arm's affine terms become the model
+        (:func:`flexred.codegen.affine_arm.affine_from_arm`), with its inputs, position and velocity
+        outputs, units and damping: Rayleigh exactly, modal damping fitted over the box's grid and
+        random points and measured at other random points of the box.
+    box : AngleBox
+    params : mapping, optional
+        Parameter values (built-in models: the normalized parameters; an arm: default its defaults;
+        ``fe_arm``: ``{"n_elements": N}``).
+    fixed : mapping str -> float, optional
+        Values [rad] of the model's other angles (default 0).
+    damping_fit_tol : float or None
+        An arm with modal damping: the largest accepted relative error of the damping fit
+        (None: accept any; the error is still measured and reported).
 
     Raises
     ------
+    FlexredTypeError
+        ``model`` is neither a built-in name nor an ArmModel, ``box`` not an AngleBox.
     FlexredValueError
         A box angle that is not an angle of the model or that the model does not depend on (the
         message lists the angles it depends on), or a box wider than one turn.
+    DampingFitError
+        The modal-damping fit error exceeds ``damping_fit_tol``.
     """
-    import numpy as np
-
     from flexred.codegen.affine import affine_decomposition
+    from flexred.models.arm import ArmModel
 
+    if not isinstance(box, AngleBox):
+        raise FlexredTypeError(f"box is a {type(box).__name__}; an AngleBox is required")
+    if isinstance(model, ArmModel):
+        return _arm_model_for_box(model, box, params, fixed, damping_fit_tol)
+    if not isinstance(model, str):
+        raise FlexredTypeError(f"model is a {type(model).__name__}; allowed: a built-in name {BUILTIN_MODELS} or an "
+                               "ArmModel (flexred.ArmModel)")
+    if model not in BUILTIN_MODELS:
+        raise FlexredValueError(f"model = {model!r}; allowed: a built-in name {BUILTIN_MODELS} or an ArmModel")
+    name = model
     if name == "fe_arm":
         return fe_arm_model(box, **({} if params is None else dict(params)), fixed=fixed)
+    if params is None:
+        from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED as params
     full = affine_decomposition(name, ("theta1", "theta2", "theta3"), params, check=0)
     used = tuple(a for i, a in enumerate(full.angle_names)
                  if full.basis.cos_powers[:, i].any() or full.basis.sin_powers[:, i].any()
                  or full.basis.den_cos_powers[..., i].any() or full.basis.den_sin_powers[..., i].any())
+    _check_box_angles(box, used, f"the {name} model")
+    return _with_normalized_units(affine_decomposition(name, box.names, params, fixed=fixed))
+
+
+def _with_normalized_units(model: AffineModel) -> AffineModel:
+    """A built-in model with the report's normalized units (``units`` of the ``AffineModel``)."""
+    import dataclasses
+
+    from flexred.models.manipulator.arms import normalized_units
+
+    u = normalized_units(model.coordinates, model.outputs)
+    return dataclasses.replace(model, units={"time": u["time"], "coordinates": [u["coordinates"][c] for c in model.coordinates],
+                                             "inputs": [u["inputs"]] * len(model.inputs),
+                                             "outputs": [u["outputs"][o] for o in model.outputs]})
+
+
+def _check_box_angles(box: AngleBox, used, what: str) -> None:
     bad = [a for a in box.names if a not in used]
     if bad:
-        raise FlexredValueError(f"angle box {bad}: the {name} model depends on the angles {list(used)} only")
+        raise FlexredValueError(f"angle box {bad}: {what} depends on the angles {list(used)} only")
     for a, lo, hi in zip(box.names, box.lower, box.upper):
         if hi - lo > 2 * np.pi + 1e-12:
             raise FlexredValueError(f"angle {a}: the box [{np.degrees(lo):g}, {np.degrees(hi):g}] deg spans more "
                                     "than one turn (360 deg)")
-    return affine_decomposition(name, box.names, params, fixed=fixed)
+
+
+#: Random configurations of the box where an arm's modal damping is fitted (beside the grid) and measured.
+DAMPING_FIT_RANDOM, DAMPING_CHECK_RANDOM = 32, 64
+
+
+def _arm_model_for_box(arm, box: AngleBox, params, fixed, damping_fit_tol) -> AffineModel:
+    from flexred.codegen.affine_arm import affine_from_arm
+
+    _check_box_angles(box, arm.used_angles, f"the arm {arm.name!r}")
+    fit = np.vstack([box.grid(), box.random(DAMPING_FIT_RANDOM, 101)])
+    return affine_from_arm(arm, box.names, params=params, fixed=fixed, fit_theta=fit,
+                           check_theta=box.random(DAMPING_CHECK_RANDOM, 102), damping_fit_tol=damping_fit_tol)
 
 
 class _GridErrors:
@@ -212,8 +287,9 @@ class _GridErrors:
     def __init__(self, model: AffineModel, theta: np.ndarray, shift: float, n_rigid: int):
         from flexred.reduction.parametric.local import modal_response
 
-        if model.D.any():
-            raise FlexredValueError(f"model {model.name!r}: the large-model error path is for undamped models only")
+        if model.D.any() or model.C_velocity.shape[1]:
+            raise FlexredValueError(f"model {model.name!r}: the large-model error path is for undamped models with "
+                                    "position outputs only")
         self.theta = theta
         self.shift = shift
         self.responses = [modal_response(model, t, n_rigid) for t in theta]
@@ -273,8 +349,8 @@ def fe_arm_model(box: AngleBox, n_elements: int = 10, fixed=None) -> AffineModel
 
 def _check_model_box(model: AffineModel, box: AngleBox):
     if not isinstance(model, AffineModel):
-        raise FlexredTypeError(f"model is a {type(model).__name__}; an AffineModel is required "
-                               "(flexred.codegen.affine.affine_decomposition)")
+        raise FlexredTypeError(f"model is a {type(model).__name__}; allowed: an AffineModel "
+                               f"(flexred.codegen.affine.affine_decomposition), an ArmModel or a name {BUILTIN_MODELS}")
     if not isinstance(box, AngleBox):
         raise FlexredTypeError(f"box is a {type(box).__name__}; an AngleBox is required")
     if tuple(box.names) != tuple(model.angle_names):
@@ -320,7 +396,7 @@ def _greedy(model, box, k, shift, rigid, tol, check, cands, cand_err, patience, 
 
 
 def build_parametric(
-    model: AffineModel,
+    model,
     box: AngleBox,
     *,
     order: int | None = None,
@@ -336,13 +412,18 @@ def build_parametric(
     step_errors: bool = True,
     seed: int = 0,
     progress=None,
+    params=None,
+    fixed=None,
+    damping_fit_tol: float | None = DAMPING_FIT_RTOL,
 ) -> ParametricBuild:
     r"""Build and validate a parametric reduced model of ``model`` over ``box``.
 
     Parameters
     ----------
-    model : AffineModel
-        The full model in affine form (:func:`flexred.codegen.affine.affine_decomposition`).
+    model : AffineModel, ArmModel or str
+        The full model in affine form (:func:`flexred.codegen.affine.affine_decomposition`), or
+        an arm or a built-in name, turned into it by :func:`model_for_box` (with ``params``,
+        ``fixed`` and ``damping_fit_tol``, used only then).
     box : AngleBox
         Angles (those of ``model``), bounds [rad] and the grid of candidate samples.
     order : int, optional
@@ -384,10 +465,17 @@ def build_parametric(
         No order below ``2 n`` meets ``tol`` (the message gives the best error and its order).
     """
     t0 = time.perf_counter()
+    from flexred.models.arm import ArmModel
+
+    if isinstance(model, (ArmModel, str)):
+        model = model_for_box(model, box, params, fixed=fixed, damping_fit_tol=damping_fit_tol)
     _check_model_box(model, box)
     log = progress or (lambda line: None)
     if method not in METHODS:
         raise FlexredValueError(f"method = {method!r}; allowed: {METHODS}")
+    if method == "aligned" and model.C_velocity.shape[1]:
+        raise FlexredValueError(f"method = 'aligned': model {model.name!r} has velocity outputs, which the aligned "
+                                "interpolation does not carry; allowed: method='global'")
     if weighting not in ("hsv", "none"):
         raise FlexredValueError(f"weighting = {weighting!r}; allowed: 'hsv', 'none'")
     if not (isinstance(shift, (int, float)) and np.isfinite(shift) and shift > 0):
@@ -482,4 +570,4 @@ def validate(model, rom, box, k, shift, n_validation, seed, horizon, step_errors
                             parametric_step=steps[0], local_step=steps[1], elementwise_step=steps[2],
                             order=2 * k, method=method, shift=float(shift), horizon=float(horizon),
                             build_time=float(build_time), samples=np.array(samples), history=tuple(history),
-                            angle_names=tuple(box.names))
+                            angle_names=tuple(box.names), damping=None if model.damping is None else dict(model.damping))

@@ -8,6 +8,10 @@ Written files (each a ``casadi.Function.save`` file that loads with casadi alone
     ``rom_dynamics(x[2r], u[m], theta[n_a]) -> (xdot[2r], y[p])``.
 ``rom_discrete.casadi`` (with a sample time ``h``)
     ``rom_discrete(theta[n_a]) -> (Ad, Bd, C, D)``: zero-order hold of ``A(θ)``, ``B(θ)``.
+``rom_projection.casadi``
+    ``rom_projection(q[n], qdot[n]) -> x[2r]`` (``x = [Vᵀq; Vᵀq̇]``: a plant state onto the
+    reduced one) and ``rom_lift.casadi``: ``rom_lift(x[2r]) -> (q[n], qdot[n])`` (``q = V ξ``).
+    ``V`` is orthonormal and the projection Galerkin (test basis ``W = V``).
 
 All are SX Functions in closed form: ``cos``/``sin`` of the angles, the coefficient functions
 ``f_k(θ)``, ``M_r(θ) = Σ f_k M_k`` (and ``K_r``, ``D_r``), and ``M_r⁻¹ [K_r, D_r, B_r]`` by casadi's
@@ -20,14 +24,15 @@ every grid point and at random points of the box, times a safety factor 1.5). Th
 against ``scipy.linalg.expm`` is measured by :func:`discrete_error`.
 
 A ``manifest.json`` records the sha256 of every file, the angle names, the box, the sample
-time, the signal names, the format tag and a digest over itself (``manifest_sha256``);
+time, the states, inputs and outputs with their units, the projection ``V`` with the full
+model's coordinate names (which row is which coordinate), how the damping was made, the format
+tag and a digest over itself (``manifest_sha256``);
 :func:`load_export` checks all of it, and the manifest against ``coefficients.nc`` when it lists
 that file. What this protects and what it does not: docs/lpv.md.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,14 +41,24 @@ import numpy as np
 
 from flexred.output import sha256_file
 from flexred.models.errors import FlexredValueError
+from flexred.reduction.parametric.manifest import (
+    COEFFICIENT_FILES,
+    DIGEST_KEY,
+    EXPORT_FORMAT,
+    MANIFEST,
+    check_listed_file,
+    check_rom_against_manifest,
+    manifest_digest,
+    read_manifest,
+)
 from flexred.reduction.parametric.rom import ParametricROM
 
 __all__ = ["EXPORT_FORMAT", "casadi_functions", "discrete_function", "export_casadi", "load_export",
            "discrete_error", "squarings_for", "Export"]
 
-EXPORT_FORMAT = "flexred.lpv-casadi/1"
 _IO = {"rom_matrices": (["theta"], ["A", "B", "C", "D"]), "rom_dynamics": (["x", "u", "theta"], ["xdot", "y"]),
-       "rom_discrete": (["theta"], ["Ad", "Bd", "C", "D"])}
+       "rom_discrete": (["theta"], ["Ad", "Bd", "C", "D"]), "rom_projection": (["q", "qdot"], ["x"]),
+       "rom_lift": (["x"], ["q", "qdot"])}
 
 
 def _symbolic_matrices(rom: ParametricROM, theta):
@@ -66,7 +81,10 @@ def _symbolic_matrices(rom: ParametricROM, theta):
     A = ca.vertcat(ca.horzcat(ca.SX.zeros(r, r), ca.SX.eye(r)), ca.horzcat(-MK, -MD))
     B = ca.vertcat(ca.SX.zeros(r, m), MB)
     C = ca.horzcat(affine(rom.C), ca.SX.zeros(p, r))
-    return A, B, C, ca.SX.zeros(p, m)
+    pv = rom.C_velocity.shape[1]
+    if pv:  # velocity outputs act on ξ'
+        C = ca.vertcat(C, ca.horzcat(ca.SX.zeros(pv, r), affine(rom.C_velocity)))
+    return A, B, C, ca.SX.zeros(p + pv, m)
 
 
 def casadi_functions(rom: ParametricROM) -> dict:
@@ -82,6 +100,47 @@ def casadi_functions(rom: ParametricROM) -> dict:
     fd = ca.Function("rom_dynamics", [x, u, theta], [ca.mtimes(A, x) + ca.mtimes(B, u), ca.mtimes(C, x) + ca.mtimes(D, u)],
                      *_IO["rom_dynamics"])
     return {"rom_matrices": fm, "rom_dynamics": fd}
+
+
+def projection_functions(rom: ParametricROM) -> dict:
+    """``{"rom_projection": (q, qdot) -> x, "rom_lift": x -> (q, qdot)}`` with the constant ``V``.
+
+    ``x = [Vᵀ q; Vᵀ q̇]`` is the orthogonal projection of a full state (``V`` orthonormal), and
+    ``q = V ξ``, ``q̇ = V ξ'`` the full coordinates of a reduced state; the rows of ``V`` are the
+    full model's coordinates :attr:`ParametricROM.full_coordinates` (named in the manifest).
+    """
+    import casadi as ca
+
+    n, r = rom.projection.shape
+    V = ca.DM(rom.projection)
+    q, qdot, x = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("x", 2 * r)
+    fp = ca.Function("rom_projection", [q, qdot], [ca.vertcat(ca.mtimes(V.T, q), ca.mtimes(V.T, qdot))],
+                     *_IO["rom_projection"])
+    fl = ca.Function("rom_lift", [x], [ca.mtimes(V, x[:r]), ca.mtimes(V, x[r:])], *_IO["rom_lift"])
+    return {"rom_projection": fp, "rom_lift": fl}
+
+
+def signal_description(rom: ParametricROM) -> dict:
+    """What the manifest says about the signals and coordinates of ``rom`` (JSON-ready).
+
+    ``states``, ``inputs``, ``outputs``: lists of ``{"name", "unit"}`` (``""``: unit not known;
+    ``"mixed"``: a reduced coordinate combining full coordinates of different units), outputs
+    with their ``kind`` (``"position"`` or ``"velocity"``); ``projection``: ``V`` as a list of
+    rows, each row named by its full coordinate (``rows``) with that coordinate's unit, the
+    columns by the reduced coordinates; ``time_unit``.
+    """
+    units = rom.signal_units()
+    p = rom.C.shape[1]
+    kinds = ["position"] * p + ["velocity"] * rom.C_velocity.shape[1]
+    return {
+        "time_unit": units["time"],
+        "states": [{"name": n, "unit": u} for n, u in zip(rom.state_names(), units["states"])],
+        "inputs": [{"name": n, "unit": u} for n, u in zip(rom.inputs, units["inputs"])],
+        "outputs": [{"name": n, "unit": u, "kind": k} for n, u, k in zip(rom.outputs, units["outputs"], kinds)],
+        "projection": {"description": "full coordinates q = V xi; xi = V^T q (V orthonormal, Galerkin: W = V)",
+                       "rows": [{"name": n, "unit": u} for n, u in zip(rom.full_coordinates, units["coordinates"])],
+                       "columns": list(rom.coordinates), "V": rom.projection.tolist(), "W": "V"},
+    }
 
 
 def squarings_for(rom: ParametricROM, sample_time: float, *, n_random: int = 256, seed: int = 0) -> int:
@@ -145,20 +204,8 @@ class Export:
     taylor_degree: int | None
 
 
-MANIFEST = "manifest.json"
-#: the coefficient files that :func:`export_casadi` writes with ``coefficients=True``
-COEFFICIENT_FILES = ("coefficients.nc", "coefficients.mat")
-_DIGEST_KEY = "manifest_sha256"
-
-
-def manifest_digest(manifest: dict) -> str:
-    """SHA-256 over the manifest's content (canonical JSON, every key but ``manifest_sha256``)."""
-    body = {k: v for k, v in manifest.items() if k != _DIGEST_KEY}
-    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
-
-
 def export_casadi(rom: ParametricROM, directory, *, sample_time: float | None = None, taylor_degree: int = 10,
-                  overwrite_ok=lambda path: True, record: bool = False, coefficients: bool = False) -> Export:
+                  overwrite_ok=lambda path: True, record: bool = False, coefficients: bool = True) -> Export:
     """Write the casadi Functions (and ``manifest.json``, last) into ``directory``.
 
     Every file is written atomically (:mod:`flexred.output`): an interrupt leaves each file either
@@ -181,8 +228,8 @@ def export_casadi(rom: ParametricROM, directory, *, sample_time: float | None = 
     record : bool
         Record every file as written by flexred (``.flexred-written.json``) as soon as it is in place.
     coefficients : bool
-        Also write ``coefficients.nc`` (:meth:`ParametricROM.save`) and ``coefficients.mat``
-        (:meth:`ParametricROM.save_mat`), listed in the manifest.
+        Write ``coefficients.nc`` (:meth:`ParametricROM.save`) and ``coefficients.mat``
+        (:meth:`ParametricROM.save_mat`), listed in the manifest (default True).
     """
     from flexred.output import atomic_write_text, forget_written, save_casadi
 
@@ -192,6 +239,7 @@ def export_casadi(rom: ParametricROM, directory, *, sample_time: float | None = 
     squarings = None
     if sample_time is not None:
         funcs["rom_discrete"], squarings = discrete_function(rom, sample_time, taylor_degree=taylor_degree)
+    funcs.update(projection_functions(rom))
     targets = [directory / f"{name}.casadi" for name in funcs] + [directory / MANIFEST]
     if coefficients:
         targets += [directory / name for name in COEFFICIENT_FILES]
@@ -215,70 +263,14 @@ def export_casadi(rom: ParametricROM, directory, *, sample_time: float | None = 
         "format": EXPORT_FORMAT, "angle_names": list(rom.angle_names), "box": rom.box.to_dict(),
         "order": rom.order, "states": rom.state_names(), "inputs": list(rom.inputs), "outputs": list(rom.outputs),
         "sample_time": sample_time, "taylor_degree": taylor_degree if sample_time is not None else None,
-        "squarings": squarings, "rom_checksum": rom.checksum(),
+        "squarings": squarings, "rom_checksum": rom.checksum(), "model": rom.model,
+        "damping": json.loads(rom.info).get("damping"), "signals": signal_description(rom),
         "sha256": {p.name: sha256_file(p) for p in written},
     }
-    manifest[_DIGEST_KEY] = manifest_digest(manifest)
+    manifest[DIGEST_KEY] = manifest_digest(manifest)
     atomic_write_text(mpath, json.dumps(manifest, indent=2) + "\n", record=record)
     return Export(directory=directory, files=files, manifest=mpath, sample_time=sample_time, squarings=squarings,
                   taylor_degree=taylor_degree if sample_time is not None else None)
-
-
-def read_manifest(directory, what: str) -> dict:
-    """``manifest.json`` of an export in ``directory``, checked against its own digest.
-
-    Parameters
-    ----------
-    directory : path
-    what : str
-        How the message names the file being loaded (``"path = 'x/rom_matrices.casadi'"``).
-
-    Raises
-    ------
-    FlexredValueError
-        No readable manifest, another format, or a manifest changed since it was written (its
-        ``manifest_sha256`` does not match its content: hand-edited or damaged).
-    """
-    mpath = Path(directory) / MANIFEST
-    try:
-        manifest = json.loads(mpath.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise FlexredValueError(f"{what}: no readable manifest.json beside it ({exc}); not a flexred lpv export") from exc
-    if not isinstance(manifest, dict) or manifest.get("format") != EXPORT_FORMAT or not isinstance(manifest.get("sha256"), dict):
-        found = manifest.get("format") if isinstance(manifest, dict) else None
-        raise FlexredValueError(f"{what}: {str(mpath)!r} is not a flexred lpv manifest (format {found!r}; expected "
-                                f"{EXPORT_FORMAT!r}): a foreign file")
-    if manifest.get(_DIGEST_KEY) != manifest_digest(manifest):
-        raise FlexredValueError(
-            f"{what}: {str(mpath)!r} was changed since flexred lpv wrote it (its manifest_sha256 does not match its "
-            "content: hand-edited or damaged); the export is refused: run flexred lpv again"
-        )
-    return manifest
-
-
-def check_rom_against_manifest(rom: ParametricROM, manifest: dict, what: str) -> None:
-    """Refuse a manifest that does not describe ``rom`` (its ``rom_checksum``, box, order, angles).
-
-    Raises
-    ------
-    FlexredValueError
-    """
-    described = {"rom_checksum": rom.checksum(), "box": rom.box.to_dict(), "order": rom.order,
-                 "angle_names": list(rom.angle_names)}
-    wrong = [key for key, value in described.items() if json.loads(json.dumps(value)) != manifest.get(key)]
-    if wrong:
-        raise FlexredValueError(
-            f"{what}: manifest.json does not describe coefficients.nc beside it ({', '.join(wrong)} differ): the files "
-            "do not belong together (edited or mixed from two exports); run flexred lpv again"
-        )
-
-
-def _check_listed_file(path: Path, manifest: dict, what: str) -> None:
-    if path.name not in manifest["sha256"]:
-        raise FlexredValueError(f"{what} is not listed in the flexred lpv manifest beside it: a foreign file")
-    if sha256_file(path) != manifest["sha256"][path.name]:
-        raise FlexredValueError(f"{what} differs from the file flexred lpv wrote: its sha256 differs from manifest.json "
-                                "(damaged or altered)")
 
 
 def load_export(path):
@@ -303,7 +295,7 @@ def load_export(path):
         raise FlexredValueError(f"path = {str(path)!r} does not exist")
     what = f"path = {str(path)!r}"
     manifest = read_manifest(path.parent, what)
-    _check_listed_file(path, manifest, what)
+    check_listed_file(path, manifest, what)
     if COEFFICIENT_FILES[0] in manifest["sha256"]:
         coefficients = path.parent / COEFFICIENT_FILES[0]
         if not coefficients.is_file():

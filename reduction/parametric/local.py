@@ -70,7 +70,7 @@ def local_basis(model: AffineModel, theta: np.ndarray, k: int, shift: float, n_r
     nr = rigid_subspace(model).shape[1] if n_rigid is None else n_rigid
     w2, Phi = sla.eigh((K + K.T) / 2, (M + M.T) / 2)
     w2[:nr] = 0.0
-    C = model.C_at(theta[None])[0]
+    C = _basis_outputs(model, theta)
     form = ModalForm(omega_squared=w2, input_matrix=Phi.T @ model.B, output_matrix=C @ Phi, basis=Phi, n_rigid=nr)
     if not nr <= k <= form.n_modes:
         raise FlexredValueError(f"k = {k} reduced coordinates: allowed {nr} (rigid modes) to {form.n_modes}")
@@ -82,6 +82,18 @@ def local_basis(model: AffineModel, theta: np.ndarray, k: int, shift: float, n_r
         V, sigma = np.zeros((flex.n_modes, 0)), np.zeros(0)
     W = np.hstack([form.basis[:, :nr], flex.basis @ V])
     return LocalBasis(theta=np.array(theta, dtype=float), W=W, sigma=np.array(sigma), n_rigid=nr)
+
+
+def _basis_outputs(model: AffineModel, theta: np.ndarray) -> np.ndarray:
+    """The output rows that choose the local basis: position outputs, then velocity outputs.
+
+    The local basis is the position-balanced basis of the undamped modal form; a velocity sensor
+    enters it as a position row of the same coefficients (it observes the same mode shapes). The
+    choice of subspace only: the errors are measured on the full model, damping and velocity
+    outputs included.
+    """
+    theta = np.asarray(theta, dtype=float)[None]
+    return np.vstack([model.C_at(theta)[0], model.C_velocity_at(theta)[0]])
 
 
 def rigid_subspace(model: AffineModel, rtol: float | None = None) -> np.ndarray:
@@ -126,16 +138,18 @@ def full_state_matrices(model: AffineModel, theta: np.ndarray):
     N = M.shape[0]
     B = np.broadcast_to(model.B, (N,) + model.B.shape)
     C = model.C_at(theta)
-    return state_matrices_batch(M, K, D, B, C)
+    Cv = model.C_velocity_at(theta) if model.C_velocity.shape[1] else None
+    return state_matrices_batch(M, K, D, B, C, Cv)
 
 
 def galerkin_state_matrices(model: AffineModel, theta: np.ndarray, W: np.ndarray):
     """First-order matrices of the Galerkin projection with ``W`` (n, k) at one configuration."""
     M, K, D = (x[0] for x in model.evaluate(np.asarray(theta, dtype=float)[None]))
     Cq = model.C_at(np.asarray(theta, dtype=float)[None])[0]
+    Cv = (model.C_velocity_at(np.asarray(theta, dtype=float)[None])[0] @ W)[None] if model.C_velocity.shape[1] else None
     sym = lambda X: (X + X.T) / 2  # noqa: E731
     Mr, Kr, Dr = sym(W.T @ M @ W), sym(W.T @ K @ W), sym(W.T @ D @ W)
-    A, B, C, Dd = state_matrices_batch(Mr[None], Kr[None], Dr[None], (W.T @ model.B)[None], (Cq @ W)[None])
+    A, B, C, Dd = state_matrices_batch(Mr[None], Kr[None], Dr[None], (W.T @ model.B)[None], (Cq @ W)[None], Cv)
     return A[0], B[0], C[0], Dd[0]
 
 

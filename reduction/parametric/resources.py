@@ -34,8 +34,11 @@ MAX_TERMS = 16
 GENERATED_COORDINATES = {"tangential": 3, "radial": 4, "coupled": 7, "full13": 13}
 
 
-def model_size(model: str, elements: int) -> tuple[int, int, int]:
-    """``(n, m, p)``: coordinates (exact), inputs and outputs (upper bounds) of model ``model``."""
+def model_size(model, elements: int) -> tuple[int, int, int]:
+    """``(n, m, p)``: coordinates (exact), inputs and outputs (upper bounds) of model ``model``
+    (a built-in name or an :class:`~flexred.models.arm.ArmModel`, whose sizes are exact)."""
+    if not isinstance(model, str):
+        return model.n, len(model.inputs), len(model.outputs)
     if model == "fe_arm":
         return 2 + 4 * int(elements), 2, 4
     return GENERATED_COORDINATES.get(model, 13), 3, 6
@@ -55,8 +58,8 @@ def check_lpv_resources(model: str, elements: int, counts: dict[str, int], n_val
 
     Parameters
     ----------
-    model : str
-        ``radial``, ``tangential``, ``coupled`` or ``fe_arm``.
+    model : str or ArmModel
+        ``radial``, ``tangential``, ``coupled``, ``fe_arm`` or an arm.
     elements : int
         Finite elements per link (fe_arm).
     counts : dict
@@ -79,10 +82,11 @@ def check_lpv_resources(model: str, elements: int, counts: dict[str, int], n_val
     if need <= available:
         return
     n = model_size(model, elements)[0]
+    label = model if isinstance(model, str) else f"arm {model.name!r}"
     grid = " x ".join(f"{c:,}" for c in counts.values())
     what = f"{grid} = {n_candidates:,} grid candidates" if len(counts) > 1 else f"{n_candidates:,} grid candidates"
     raise FlexredValueError(
-        f"the build is too large for this machine: the {model} model (n = {n:,} coordinates) with {what} needs about "
+        f"the build is too large for this machine: the {label} model (n = {n:,} coordinates) with {what} needs about "
         f"{_gib(need)} of memory (available: {_gib(available)}); use fewer samples per --angle"
         + (" or fewer --elements" if model == "fe_arm" else "")
     )

@@ -49,6 +49,9 @@ class ReducedMatrices:
         the rigid coordinates exactly 0) and damping.
     B : ndarray, shape (N, r, m)
     C : ndarray, shape (N, p, r)
+        Position outputs.
+    C_velocity : ndarray, shape (N, p_v, r)
+        Velocity outputs (``p_v = 0``: none).
     """
 
     theta: np.ndarray
@@ -57,18 +60,26 @@ class ReducedMatrices:
     D: np.ndarray
     B: np.ndarray
     C: np.ndarray
+    C_velocity: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        for name in ("theta", "M", "K", "D", "B", "C"):
+        if self.C_velocity is None:
+            object.__setattr__(self, "C_velocity", np.zeros((self.C.shape[0], 0, self.C.shape[2])))
+        for name in ("theta", "M", "K", "D", "B", "C", "C_velocity"):
             arr = np.asarray(getattr(self, name), dtype=float).view()  # fresh results: no copy
             arr.flags.writeable = False
             object.__setattr__(self, name, arr)
 
 
-def state_matrices_batch(M, K, D, B, C):
-    """First-order ``(A (N,2r,2r), B (N,2r,m), C (N,p,2r), D (N,p,m))`` with ``x = [ξ; ξ']``."""
+def state_matrices_batch(M, K, D, B, C, C_velocity=None):
+    """First-order ``(A (N,2r,2r), B (N,2r,m), C (N,p+p_v,2r), D (N,p+p_v,m))`` with ``x = [ξ; ξ']``.
+
+    ``C`` (N, p, r) are the position outputs, ``C_velocity`` (N, p_v, r), optional, the velocity
+    outputs (rows below the position rows, acting on ``ξ'``).
+    """
     N, r, _ = M.shape
     m, p = B.shape[2], C.shape[1]
+    pv = 0 if C_velocity is None else C_velocity.shape[1]
     damped = D is not None and bool(np.any(D))
     rhs = np.concatenate([K, D, B] if damped else [K, B], axis=2)
     sol = np.linalg.solve(M, rhs)  # batched LAPACK gesv; M_r is SPD, so LU without trouble
@@ -79,9 +90,11 @@ def state_matrices_batch(M, K, D, B, C):
         A[:, r:, r:] = -sol[:, :, r:2 * r]
     Bs = np.zeros((N, 2 * r, m))
     Bs[:, r:] = sol[:, :, -m:]
-    Cs = np.zeros((N, p, 2 * r))
-    Cs[:, :, :r] = C
-    return A, Bs, Cs, np.zeros((N, p, m))
+    Cs = np.zeros((N, p + pv, 2 * r))
+    Cs[:, :p, :r] = C
+    if pv:
+        Cs[:, p:, r:] = C_velocity
+    return A, Bs, Cs, np.zeros((N, p + pv, m))
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,7 +110,7 @@ class ParametricROM:
     B : ndarray, shape (r, m)
         ``Vᵀ B`` (constant).
     C : ndarray, shape (n_f, p, r)
-        ``C_k V`` (output matrix ``C_r(θ) = Σ f_k(θ) C_k V``).
+        ``C_k V`` (position output matrix ``C_r(θ) = Σ f_k(θ) C_k V``).
     projection : ndarray, shape (n, r)
         The global basis ``V`` (full coordinates ``q ≈ V ξ``); its first ``n_rigid`` columns span
         the null space of ``K(θ)`` at every θ of the box.
@@ -114,12 +127,21 @@ class ParametricROM:
         Description of the full model (name, fixed angles, parameters).
     info : str
         JSON text with build details (samples, errors, times).
+    C_velocity : ndarray, shape (n_f, p_v, r)
+        ``C_{v,k} V`` of the velocity outputs (``p_v = 0``: none); ``outputs`` names the ``p``
+        position outputs, then the ``p_v`` velocity outputs.
+    full_coordinates : tuple of str
+        Names of the full model's coordinates, the rows of ``projection`` (default ``q1..qn``).
+    units : mapping or None
+        ``{"time", "coordinates" (of the full model), "inputs", "outputs"}``, one unit per name
+        (None: not known).
 
     Notes
     -----
     The state-space form has state ``x = [ξ; ξ']`` and
-    ``A(θ) = [[0, I], [-M_r⁻¹K_r, -M_r⁻¹D_r]]``, ``B(θ) = [0; M_r⁻¹B_r]``, ``C = [C_r, 0]``,
-    ``D = 0`` (no feedthrough).
+    ``A(θ) = [[0, I], [-M_r⁻¹K_r, -M_r⁻¹D_r]]``, ``B(θ) = [0; M_r⁻¹B_r]``,
+    ``C = [[C_r, 0], [0, C_{v,r}]]``, ``D = 0`` (no feedthrough). The full coordinates are
+    ``q ≈ V ξ`` and, ``V`` being orthonormal, ``ξ = Vᵀ q`` maps a plant state onto the reduced one.
     """
 
     basis: TrigBasis
@@ -138,11 +160,25 @@ class ParametricROM:
     method: str = "global"
     model: str = ""
     info: str = field(default="{}")
+    C_velocity: np.ndarray | None = None
+    full_coordinates: tuple[str, ...] = ()
+    units: dict | None = None
 
     def __post_init__(self) -> None:
         for name in _ARRAYS:
             object.__setattr__(self, name, _ro(getattr(self, name)))
         nf, r = self.basis.size, self.B.shape[0]
+        Cv = np.zeros((nf, 0, r)) if self.C_velocity is None else np.asarray(self.C_velocity, dtype=float)
+        if Cv.ndim != 3 or Cv.shape[0] != nf or Cv.shape[2] != r:
+            raise DimensionError(f"ParametricROM: C_velocity has shape {Cv.shape}, expected ({nf}, p_v, {r})")
+        object.__setattr__(self, "C_velocity", _ro(Cv))
+        n_full = self.projection.shape[0]
+        full = tuple(str(x) for x in self.full_coordinates) or tuple(f"q{i + 1}" for i in range(n_full))
+        if len(full) != n_full:
+            raise DimensionError(f"ParametricROM: {len(full)} full_coordinates for a projection of {n_full} rows")
+        object.__setattr__(self, "full_coordinates", full)
+        if self.units is not None:
+            object.__setattr__(self, "units", json.loads(json.dumps(dict(self.units))))
         for name in ("M", "K", "D"):
             if getattr(self, name).shape != (nf, r, r):
                 raise DimensionError(f"ParametricROM: {name} has shape {getattr(self, name).shape}, expected ({nf}, {r}, {r})")
@@ -152,6 +188,9 @@ class ParametricROM:
             raise FlexredValueError(f"ParametricROM: basis angles {self.basis.angle_names} differ from box {self.box.names}")
         for name in ("coordinates", "inputs", "outputs"):
             object.__setattr__(self, name, tuple(str(x) for x in getattr(self, name)))
+        if len(self.outputs) != self.C.shape[1] + Cv.shape[1]:
+            raise DimensionError(f"ParametricROM: {len(self.outputs)} output names for {self.C.shape[1]} position and "
+                                 f"{Cv.shape[1]} velocity outputs")
 
     # --- sizes ---------------------------------------------------------------------------------
     @property
@@ -195,22 +234,46 @@ class ParametricROM:
         theta = self.basis.check_theta(theta)
         self.box.check(theta, extrapolate)
         f = self.basis(theta)
-        N = theta.shape[0]
+        N, nf = theta.shape[0], self.basis.size
         r = self.r
         affine = lambda X: (f @ X.reshape(X.shape[0], -1)).reshape(N, r, r)  # noqa: E731
         return ReducedMatrices(
             theta=theta, M=affine(self.M), K=affine(self.K), D=affine(self.D),
             B=np.broadcast_to(self.B, (N,) + self.B.shape),
             C=(f @ self.C.reshape(self.C.shape[0], -1)).reshape(N, *self.C.shape[1:]),
+            C_velocity=(f @ self.C_velocity.reshape(nf, -1)).reshape(N, *self.C_velocity.shape[1:]),
         )  # fmt: skip
 
     def state_matrices(self, theta, *, extrapolate: bool = False):
-        """First-order ``(A, B, C, D)``, shapes (N, 2r, 2r), (N, 2r, m), (N, p, 2r), (N, p, m)."""
+        """First-order ``(A, B, C, D)``, shapes (N, 2r, 2r), (N, 2r, m), (N, p + p_v, 2r), (N, p + p_v, m)."""
         mats = self.matrices(theta, extrapolate=extrapolate)
-        return state_matrices_batch(mats.M, mats.K, mats.D if self.D.any() else None, mats.B, mats.C)
+        return state_matrices_batch(mats.M, mats.K, mats.D if self.D.any() else None, mats.B, mats.C,
+                                    mats.C_velocity if mats.C_velocity.shape[1] else None)
 
     def state_names(self) -> list[str]:
         return list(self.coordinates) + [f"d{c}/dt" for c in self.coordinates]
+
+    def signal_units(self) -> dict:
+        """Units of the states, inputs and outputs (``""``: not known).
+
+        A reduced coordinate ``ξ_j = V[:, j]ᵀ q`` has the unit of the full coordinates it combines
+        (the rows where ``V[:, j]`` is nonzero) when they all have the same unit, else
+        ``"mixed"`` (see :attr:`projection` and :attr:`full_coordinates`); its rate that unit per
+        time unit.
+        """
+        if self.units is None:
+            return {"time": "", "states": [""] * self.order, "inputs": [""] * len(self.inputs),
+                    "outputs": [""] * len(self.outputs), "coordinates": [""] * len(self.full_coordinates)}
+        full = list(self.units.get("coordinates", [""] * len(self.full_coordinates)))
+        time = str(self.units.get("time", ""))
+        scale = np.abs(self.projection).max(initial=0.0)
+        xi = []
+        for j in range(self.r):
+            used = {full[i] for i in np.flatnonzero(np.abs(self.projection[:, j]) > 1e-12 * scale)}
+            xi.append(used.pop() if len(used) == 1 else ("mixed" if used else ""))
+        rates = [f"{u}/{time}" if u and u != "mixed" and time else ("mixed" if u == "mixed" else "") for u in xi]
+        return {"time": time, "states": xi + rates, "inputs": list(self.units.get("inputs", [""] * len(self.inputs))),
+                "outputs": list(self.units.get("outputs", [""] * len(self.outputs))), "coordinates": full}
 
     def statespace(self, theta, *, extrapolate: bool = False):
         """The reduced model at one configuration as a named ``control.StateSpace``.
@@ -235,6 +298,8 @@ class ParametricROM:
     # --- storage -------------------------------------------------------------------------------
     def _arrays(self) -> dict[str, np.ndarray]:
         out = {name: np.ascontiguousarray(getattr(self, name), dtype=float) for name in _ARRAYS}
+        if self.C_velocity.shape[1]:  # (absent without velocity outputs: files as before)
+            out["C_velocity"] = np.ascontiguousarray(self.C_velocity, dtype=float)
         for name, arr in self.basis.as_arrays().items():
             out["basis_" + name] = np.ascontiguousarray(arr)
         return out
@@ -242,7 +307,9 @@ class ParametricROM:
     def _attrs(self) -> dict:
         return {"box": self.box.to_dict(), "n_rigid": self.n_rigid, "coordinates": list(self.coordinates),
                 "inputs": list(self.inputs), "outputs": list(self.outputs), "shift": self.shift,
-                "method": self.method, "model": self.model, "info": self.info}
+                "method": self.method, "model": self.model, "info": self.info,
+                "full_coordinates": list(self.full_coordinates), "units": self.units,
+                "n_velocity_outputs": int(self.C_velocity.shape[1])}
 
     def checksum(self) -> str:
         """sha256 of every array and attribute (detects damaged files)."""
@@ -259,19 +326,30 @@ class ParametricROM:
         import xarray as xr
 
         dims = {"M": ("term", "xi_row", "xi_col"), "K": ("term", "xi_row", "xi_col"),
-                "D": ("term", "xi_row", "xi_col"), "B": ("xi_row", "input"), "C": ("term", "output", "xi_col"),
-                "projection": ("q", "xi_col"), "basis_cos_powers": ("term", "angle"),
+                "D": ("term", "xi_row", "xi_col"), "B": ("xi_row", "input"), "C": ("term", "position_output", "xi_col"),
+                "C_velocity": ("term", "velocity_output", "xi_col"), "projection": ("q", "xi_col"), "basis_cos_powers": ("term", "angle"),
                 "basis_sin_powers": ("term", "angle"), "basis_denominator": ("term",),
                 "basis_den_coef": ("den", "den_term"), "basis_den_cos_powers": ("den", "den_term", "angle"),
                 "basis_den_sin_powers": ("den", "den_term", "angle")}
         data = {name: (dims[name], arr) for name, arr in self._arrays().items()}
-        coords = {"angle": list(self.angle_names), "input": list(self.inputs), "output": list(self.outputs),
-                  "xi_row": list(self.coordinates), "xi_col": list(self.coordinates)}
+        p = self.C.shape[1]
+        coords = {"angle": list(self.angle_names), "input": list(self.inputs),
+                  "position_output": list(self.outputs[:p]), "xi_row": list(self.coordinates),
+                  "xi_col": list(self.coordinates), "q": list(self.full_coordinates)}
+        if self.C_velocity.shape[1]:
+            coords["velocity_output"] = list(self.outputs[p:])
         attrs = {"format": FORMAT, "attributes": json.dumps(self._attrs(), sort_keys=True),
                  "checksum": self.checksum(),
                  "description": ("parametric reduced model M_r(θ) = Σ_k f_k(θ) M[k] (same for K, D); "
                                  "f_k = Π cos^p sin^q / den (basis_* arrays); see flexred docs/lpv.md")}
-        return xr.Dataset(data, coords=coords, attrs=attrs)
+        ds = xr.Dataset(data, coords=coords, attrs=attrs)
+        units = self.signal_units()
+        for name, values in (("input", units["inputs"]), ("q", units["coordinates"]),
+                             ("position_output", units["outputs"][:p]), ("velocity_output", units["outputs"][p:])):
+            if name in ds.coords:
+                ds.coords[name].attrs["units"] = json.dumps(list(values))
+        ds["projection"].attrs["description"] = "V: full coordinates q (rows, coordinate q) ≈ V ξ (columns, xi_col)"
+        return ds
 
     def save(self, path, *, record: bool = False) -> Path:
         """Write the coefficients to a NetCDF file (``.nc``, atomically; with ``record``, recorded as
@@ -298,7 +376,9 @@ class ParametricROM:
         return cls(basis=basis, **{name: arrays[name] for name in _ARRAYS}, box=AngleBox(**attrs["box"]),
                    n_rigid=int(attrs["n_rigid"]), coordinates=tuple(attrs["coordinates"]),
                    inputs=tuple(attrs["inputs"]), outputs=tuple(attrs["outputs"]), shift=float(attrs["shift"]),
-                   method=attrs["method"], model=attrs["model"], info=attrs["info"])
+                   method=attrs["method"], model=attrs["model"], info=attrs["info"],
+                   C_velocity=arrays.get("C_velocity"), full_coordinates=tuple(attrs.get("full_coordinates", ())),
+                   units=attrs.get("units"))
 
     @classmethod
     def load(cls, path) -> "ParametricROM":
@@ -320,7 +400,7 @@ class ParametricROM:
         manifest = _listing_manifest(path)
         rom = cls._load_checked(path)
         if manifest is not None:
-            from flexred.reduction.parametric.export import check_rom_against_manifest
+            from flexred.reduction.parametric.manifest import check_rom_against_manifest
 
             check_rom_against_manifest(rom, manifest, f"path = {str(path)!r}")
         return rom
@@ -377,7 +457,7 @@ def _listing_manifest(path: Path) -> dict | None:
     if not mpath.is_file():
         return None
     from flexred.output import sha256_file
-    from flexred.reduction.parametric.export import read_manifest
+    from flexred.reduction.parametric.manifest import read_manifest
 
     what = f"path = {str(path)!r}"
     try:
@@ -409,7 +489,9 @@ def shapes_from_attrs(arrays: dict, attrs: dict) -> None:
         if name in ("M", "K", "D"):
             arr = arr.reshape(-1, r, r)
         if name == "C":
-            arr = arr.reshape(-1, len(attrs["outputs"]), r)
+            arr = arr.reshape(-1, len(attrs["outputs"]) - int(attrs.get("n_velocity_outputs", 0)), r)
+        if name == "C_velocity":
+            arr = arr.reshape(-1, int(attrs["n_velocity_outputs"]), r)
         if name in ("basis_den_cos_powers", "basis_den_sin_powers"):
             nd = np.asarray(arrays["basis_den_coef"]).shape[0] if np.asarray(arrays["basis_den_coef"]).size else 0
             arr = arr.reshape(0, 0, na) if nd == 0 or arr.size == 0 else arr.reshape(nd, -1, na)
