@@ -90,3 +90,15 @@ def test_damaged_and_foreign_files(exported, tmp_path):
     (other / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(FlexredValueError, match="holds casadi Function 'something'"):
         load_export(other / "something.casadi")
+
+
+def test_export_writes_the_coefficient_files_by_default(rom, exported):
+    """docs/lpv.md lists coefficients.nc / .mat in every export: export_casadi writes them unless told not to."""
+    from flexred.reduction.parametric import ParametricROM
+
+    manifest = json.loads(exported.manifest.read_text())
+    assert {"coefficients.nc", "coefficients.mat"} <= set(manifest["sha256"])
+    assert ParametricROM.load(exported.directory / "coefficients.nc").checksum() == rom.checksum()
+    rows = manifest["signals"]["projection"]["rows"]
+    assert [r["name"] for r in rows] == list(rom.full_coordinates) == ["theta1", "vbar_z2", "vbar_z3"]
+    assert np.array_equal(np.array(manifest["signals"]["projection"]["V"]), rom.projection)
