@@ -347,6 +347,14 @@ def fe_arm_model(box: AngleBox, n_elements: int = 10, fixed=None) -> AffineModel
                              name="fe_arm", description=f"{n_elements} elements per link, n = {len(arm.coordinates)}")
 
 
+def _is_arm(model) -> bool:
+    """Whether ``model`` is an ArmModel (without importing sympy: an arm exists only once its module is imported)."""
+    import sys
+
+    module = sys.modules.get("flexred.models.arm")
+    return module is not None and isinstance(model, module.ArmModel)
+
+
 def _check_model_box(model: AffineModel, box: AngleBox):
     if not isinstance(model, AffineModel):
         raise FlexredTypeError(f"model is a {type(model).__name__}; allowed: an AffineModel "
@@ -465,9 +473,7 @@ def build_parametric(
         No order below ``2 n`` meets ``tol`` (the message gives the best error and its order).
     """
     t0 = time.perf_counter()
-    from flexred.models.arm import ArmModel
-
-    if isinstance(model, (ArmModel, str)):
+    if _is_arm(model) or isinstance(model, str):  # into the affine form (sympy, once)
         model = model_for_box(model, box, params, fixed=fixed, damping_fit_tol=damping_fit_tol)
     _check_model_box(model, box)
     log = progress or (lambda line: None)
