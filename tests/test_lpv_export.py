@@ -102,3 +102,17 @@ def test_export_writes_the_coefficient_files_by_default(rom, exported):
     rows = manifest["signals"]["projection"]["rows"]
     assert [r["name"] for r in rows] == list(rom.full_coordinates) == ["theta1", "vbar_z2", "vbar_z3"]
     assert np.array_equal(np.array(manifest["signals"]["projection"]["V"]), rom.projection)
+
+
+def test_coefficients_of_an_older_format_are_refused_as_such(rom, tmp_path):
+    """A coefficient file of format /2 (before the names, units and velocity outputs) is named as
+    written by another version, not as damaged."""
+    import xarray as xr
+
+    from flexred.reduction.parametric import ParametricROM
+
+    ds = rom.to_dataset()
+    ds.attrs["format"] = "flexred.ParametricROM/2"
+    ds.to_netcdf(tmp_path / "old.nc", engine="netcdf4")
+    with pytest.raises(FlexredValueError, match=r"written by another version of flexred \(format 'flexred.ParametricROM/2'"):
+        ParametricROM.load(tmp_path / "old.nc")

@@ -25,7 +25,7 @@ from flexred.reduction.parametric.box import AngleBox
 __all__ = ["ReducedMatrices", "ParametricROM", "FORMAT", "state_matrices_batch"]
 
 #: Format tag of the coefficient files written by :meth:`ParametricROM.save`.
-FORMAT = "flexred.ParametricROM/2"
+FORMAT = "flexred.ParametricROM/3"  # /3: full coordinate names, units, velocity outputs
 _ARRAYS = ("M", "K", "D", "B", "C", "projection")
 _BASIS = ("cos_powers", "sin_powers", "denominator", "den_coef", "den_cos_powers", "den_sin_powers")
 
@@ -437,6 +437,9 @@ class ParametricROM:
                 raise FlexredValueError(f"path = {str(path)!r} is not a readable MAT coefficient file (damaged or "
                                         f"foreign): {exc}") from exc
             raise
+        if isinstance(fmt, str) and fmt.startswith("flexred.ParametricROM/") and fmt != FORMAT:
+            raise FlexredValueError(f"path = {str(path)!r} was written by another version of flexred (format {fmt!r}; "
+                                    f"this one reads {FORMAT!r}); run flexred lpv again")
         if fmt != FORMAT or attrs_text is None or stored is None:
             raise FlexredValueError(f"path = {str(path)!r} is not a flexred parametric model file "
                                     f"(format {fmt!r}; expected {FORMAT!r})")
