@@ -37,7 +37,7 @@ import numpy as np
 from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError
 from flexred.arrays import read_only_copy
 
-__all__ = ["TrigBasis", "AffineModel", "affine_decomposition", "affine_from_arm", "affine_from_terms", "constant_term",
+__all__ = ["TrigBasis", "AffineModel", "affine_decomposition", "affine_from_terms", "constant_term",
            "RECONSTRUCTION_RTOL"]
 
 #: Largest accepted ``max|Σ f_k X_k - X| / max|X|`` at the check configurations of
@@ -242,9 +242,19 @@ class AffineModel:
         Coefficient matrices of the output matrix ``C(θ) = Σ_k f_k(θ) C_k`` (a constant ``(p, n)``
         matrix given to the constructor goes into the term ``f_k = 1``).
     coordinates, inputs, outputs : tuple of str
+        ``outputs`` names the position outputs (rows of ``C``), then the velocity outputs (rows
+        of ``C_velocity``).
     name : str
         Model name (with the fixed angles and parameters it was built at in ``description``).
     description : str
+    C_velocity : ndarray, shape (n_f, p_v, n), optional
+        Coefficient matrices of velocity outputs ``y_v = C_v(θ) q'`` (default none: ``p_v = 0``).
+    units : mapping, optional
+        ``{"time": str, "coordinates": [...], "inputs": [...], "outputs": [...]}`` (one unit per
+        name; default None: not known, e.g. the report's normalized models).
+    damping : mapping, optional
+        JSON-ready account of how ``D`` was made (exact Rayleigh, or an affine fit of modal
+        damping with its measured error: :mod:`flexred.reduction.parametric.arm_affine`).
     """
 
     basis: TrigBasis
@@ -258,12 +268,19 @@ class AffineModel:
     outputs: tuple[str, ...]
     name: str = "affine"
     description: str = ""
+    C_velocity: np.ndarray | None = None
+    units: Mapping | None = None
+    damping: Mapping | None = None
 
     def __post_init__(self) -> None:
         for name in ("M", "K", "D", "B", "C"):
             object.__setattr__(self, name, read_only_copy(getattr(self, name)))
         nf = self.basis.size
         n = self.B.shape[0]
+        Cv = np.zeros((nf, 0, n)) if self.C_velocity is None else np.asarray(self.C_velocity, dtype=float)
+        if Cv.ndim != 3 or Cv.shape[0] != nf or Cv.shape[2] != n:
+            raise DimensionError(f"AffineModel: C_velocity has shape {Cv.shape}, expected ({nf}, p_v, {n})")
+        object.__setattr__(self, "C_velocity", read_only_copy(Cv))
         for name in ("M", "K", "D"):
             if getattr(self, name).shape != (nf, n, n):
                 raise DimensionError(f"AffineModel: {name} has shape {getattr(self, name).shape}, expected ({nf}, {n}, {n})")
@@ -271,7 +288,8 @@ class AffineModel:
             object.__setattr__(self, "C", read_only_copy(constant_term(self.basis, self.C)))
         if self.C.ndim != 3 or self.C.shape[0] != nf or self.C.shape[2] != n:
             raise DimensionError(f"AffineModel: C has shape {self.C.shape}, expected (p, {n}) or ({nf}, p, {n})")
-        for name, count in (("coordinates", n), ("inputs", self.B.shape[1]), ("outputs", self.C.shape[1])):
+        for name, count in (("coordinates", n), ("inputs", self.B.shape[1]),
+                            ("outputs", self.C.shape[1] + self.C_velocity.shape[1])):
             names = tuple(getattr(self, name))
             if len(names) != count:
                 raise DimensionError(f"AffineModel: {name} has {len(names)} names, expected {count}")
@@ -293,12 +311,18 @@ class AffineModel:
         return tuple((f @ X.reshape(X.shape[0], -1)).reshape(N, n, n) for X in (self.M, self.K, self.D))
 
     def C_at(self, theta) -> np.ndarray:
-        """Output matrices ``C(θ)``, shape (N, p, n)."""
+        """Position output matrices ``C(θ)``, shape (N, p, n)."""
         f = self.basis(theta)
         return (f @ self.C.reshape(self.C.shape[0], -1)).reshape(f.shape[0], *self.C.shape[1:])
 
+    def C_velocity_at(self, theta) -> np.ndarray:
+        """Velocity output matrices ``C_v(θ)``, shape (N, p_v, n) (``p_v = 0``: none)."""
+        f = self.basis(theta)
+        Cv = self.C_velocity
+        return (f @ Cv.reshape(Cv.shape[0], -1)).reshape(f.shape[0], *Cv.shape[1:])
+
     def galerkin(self, V: np.ndarray) -> "AffineModel":
-        """The projected model ``Vᵀ X_k V``, ``Vᵀ B``, ``C V`` (same basis; coordinates ``xi1..``)."""
+        """The projected model ``Vᵀ X_k V``, ``Vᵀ B``, ``C V`` (same basis; coordinates ``xi1..``, units not carried)."""
         V = np.asarray(V, dtype=float)
         if V.ndim != 2 or V.shape[0] != self.n:
             raise DimensionError(f"V has shape {V.shape}; expected ({self.n}, r)")
@@ -308,6 +332,7 @@ class AffineModel:
             basis=self.basis, M=sym(proj(self.M)), K=sym(proj(self.K)), D=sym(proj(self.D)),
             B=V.T @ self.B, C=np.einsum("kpi,ia->kpa", self.C, V), coordinates=tuple(f"xi{i + 1}" for i in range(V.shape[1])),
             inputs=self.inputs, outputs=self.outputs, name=self.name, description=self.description,
+            C_velocity=np.einsum("kpi,ia->kpa", self.C_velocity, V), damping=self.damping,
         )  # fmt: skip
 
 
@@ -349,6 +374,7 @@ def affine_from_terms(
     outputs: Sequence[str],
     name: str = "affine",
     description: str = "",
+    C_velocity_terms=(),
 ) -> AffineModel:
     r"""An :class:`AffineModel` from terms ``[(f_k, X_k), ...]`` with sympy scalar ``f_k``.
 
@@ -365,6 +391,8 @@ def affine_from_terms(
     all_angles : sequence of sympy.Symbol
         Every angle symbol the ``f_k`` may contain.
     M_terms, K_terms, D_terms, C_terms : sequences of (sympy expression, matrix)
+    C_velocity_terms : sequence of (sympy expression, matrix), optional
+        Velocity outputs ``y_v = C_v(θ) q'`` (their names follow the position outputs in ``outputs``).
     B : array_like (n, m)
         Constant input matrix.
     fixed : mapping str -> float, optional
@@ -394,8 +422,8 @@ def affine_from_terms(
     dense = lambda X: np.asarray(X.toarray() if sps.issparse(X) else X, dtype=float)  # noqa: E731
     keys: dict[tuple, int] = {}
     dens: dict[tuple, int] = {}
-    collected: dict[str, list] = {"M": [], "K": [], "D": [], "C": []}
-    for mat_name, terms in (("M", M_terms), ("K", K_terms), ("D", D_terms), ("C", C_terms)):
+    collected: dict[str, list] = {"M": [], "K": [], "D": [], "C": [], "Cv": []}
+    for mat_name, terms in (("M", M_terms), ("K", K_terms), ("D", D_terms), ("C", C_terms), ("Cv", C_velocity_terms)):
         for f, X in terms:
             num_d, den_d = _entry_terms(sp.sympify(f), kept, fixed_syms, {}, na)
             num_d, den_key = _normalize_den(num_d, den_d)
@@ -409,23 +437,24 @@ def affine_from_terms(
                 collected[mat_name].append((keys[key], float(coef), Xd))
     basis = _basis_from(keys, dens, angles, na)
     p = dense(C_terms[0][1]).shape[0]
-    shapes = {"M": (n, n), "K": (n, n), "D": (n, n), "C": (p, n)}
+    pv = dense(C_velocity_terms[0][1]).shape[0] if len(C_velocity_terms) else 0
+    shapes = {"M": (n, n), "K": (n, n), "D": (n, n), "C": (p, n), "Cv": (pv, n)}
     stacks = {}
     for mat_name, items in collected.items():
         X = np.zeros((basis.size,) + shapes[mat_name])
         for k, coef, Xd in items:
             X[k] += coef * Xd
         stacks[mat_name] = X
-    basis, M, K, D, C = with_constant(basis, stacks["M"], stacks["K"], stacks["D"], stacks["C"])
+    basis, M, K, D, C, Cv = with_constant(basis, stacks["M"], stacks["K"], stacks["D"], stacks["C"], stacks["Cv"])
     return AffineModel(basis=basis, M=M, K=K, D=D, B=B, C=C, coordinates=tuple(coordinates), inputs=tuple(inputs),
-                       outputs=tuple(outputs), name=name, description=description)
+                       outputs=tuple(outputs), name=name, description=description, C_velocity=Cv)
 
 
 # ---------------------------------------------------------------------------------------------
 # extraction from sympy
 
 
-def _exact(value: float):
+def exact_rational(value: float):
     import sympy as sp
 
     return sp.Rational(float(value))
@@ -465,8 +494,8 @@ def _entry_terms(expr, angles, fixed, params, na):
         trig[sp.cos(th)] = c[a]
         trig[sp.sin(th)] = s[a]
     for th, value in fixed.items():
-        trig[sp.cos(th)] = _exact(np.cos(value))
-        trig[sp.sin(th)] = _exact(np.sin(value))
+        trig[sp.cos(th)] = exact_rational(np.cos(value))
+        trig[sp.sin(th)] = exact_rational(np.sin(value))
     expr = expr.subs(trig)
     leftover = expr.free_symbols - set(c) - set(s)
     if leftover:
@@ -511,8 +540,8 @@ def affine_decomposition(
     model : str, SymbolicModel or ArmModel
         A model name of :func:`flexred.models.manipulator.symbolic.symbolic_model` (e.g.
         ``"radial"``), a :class:`~flexred.models.manipulator.symbolic.SymbolicModel`, or an
-        :class:`~flexred.models.arm.ArmModel` (:func:`affine_from_arm`: its ``D`` and Rayleigh
-        damping included; ``check`` is not used, the terms are collected exactly).
+        :class:`~flexred.models.arm.ArmModel` (:func:`flexred.codegen.affine_arm.affine_from_arm`,
+        its damping fitted over ``[-π, π]``; ``model_for_box`` fits it over the box instead).
     angles : sequence of str
         The angles kept as variables (e.g. ``["theta3"]``), in the order of ``theta``.
     params : NormalizedParameters, mapping or array
@@ -541,20 +570,16 @@ def affine_decomposition(
     from flexred.codegen.evaluate import parameter_vector
     from flexred.models.manipulator.symbolic import SymbolicModel, symbolic_model
 
-    from flexred.models.arm_terms import AffineMatrix
+    from flexred.models.arm import ArmModel
 
-    if isinstance(getattr(model, "M", None), AffineMatrix):  # an ArmModel (flexred.models.arm imports this module)
-        out = affine_from_arm(model, params, angles=angles, fixed=fixed)
-        if out is None:
-            raise FlexredValueError(
-                f"the arm {model.name!r} has no affine form: an entry is not a rational function of the cosines and "
-                f"sines of its angles {list(model.angle_names)}, or its damping is modal"
-            )
-        return out
+    if isinstance(model, ArmModel):
+        from flexred.codegen.affine_arm import affine_from_arm
+
+        return affine_from_arm(model, angles, params=params, fixed=fixed)
+    if not isinstance(model, (str, SymbolicModel)):
+        raise FlexredTypeError(f"model is a {type(model).__name__}; allowed: a model name (e.g. 'radial'), a "
+                               "SymbolicModel or an ArmModel")
     sym = symbolic_model(model) if isinstance(model, str) else model
-    if not isinstance(sym, SymbolicModel):
-        raise FlexredTypeError(f"model is a {type(model).__module__}.{type(model).__qualname__}; a model name, "
-                               f"SymbolicModel or ArmModel is required")
     by_name = {str(a): a for a in sym.angles}
     angles = [str(a) for a in angles]
     unknown = [a for a in angles if a not in by_name]
@@ -569,7 +594,7 @@ def affine_decomposition(
     fixed_syms = {by_name[a]: fixed.get(a, 0.0) for a in by_name if a not in angles}
     pnames = tuple(str(p) for p in sym.parameters)
     pvec = parameter_vector(params, pnames)
-    subs = {p: _exact(v) for p, v in zip(sym.parameters, pvec)}
+    subs = {p: exact_rational(v) for p, v in zip(sym.parameters, pvec)}
     kept = [by_name[a] for a in angles]
     na = len(kept)
     n = sym.M.shape[0]
@@ -623,75 +648,3 @@ def affine_decomposition(
                     f"{RECONSTRUCTION_RTOL:g}"
                 )
     return result
-
-
-def affine_from_arm(arm, params=None, *, angles=None, fixed=None) -> AffineModel | None:
-    r"""The exact affine form of an :class:`~flexred.models.arm.ArmModel` at given parameters, or None.
-
-    Every matrix of the arm is ``S(θ, p) + Σ_k f_k(θ, p) X_k``; with the parameters substituted
-    (exact rationals of the floats) each entry of ``S`` becomes the term ``(S_ij, E_ij)`` and the
-    whole is collected by :func:`affine_from_terms` over all the arm's angles. Rayleigh damping
-    ``α M(θ) + β K(θ)`` is affine when ``M`` and ``K`` are and enters ``D``; modal damping is not
-    affine in the coefficient functions, so an arm with modal damping has no affine form here.
-
-    Parameters
-    ----------
-    arm : ArmModel
-    params : mapping, parameter set or sequence, optional
-        Parameter values (default the arm's ``parameter_defaults``).
-    angles : sequence of str, optional
-        The angles kept as variables (default all of ``arm.angle_names``).
-    fixed : mapping str -> float, optional
-        Values [rad] of the other angles (default 0).
-
-    Returns
-    -------
-    AffineModel or None
-        ``D`` includes the arm's ``D`` matrix and its Rayleigh damping; ``C`` is the position
-        output matrix (velocity and acceleration outputs are not part of an :class:`AffineModel`;
-        ``outputs`` names the position outputs only). None when an entry is not a rational function
-        of the cosines and sines of the angles, or the damping is modal.
-    """
-    import sympy as sp
-
-    kept = list(arm.angle_names) if angles is None else [str(a) for a in angles]
-    if not kept or len(set(kept)) != len(kept) or any(a not in arm.angle_names for a in kept):
-        raise FlexredValueError(f"angles = {kept!r}: expected distinct names among the arm's angles {list(arm.angle_names)}")
-    bad = [a for a in (fixed or {}) if a not in arm.angle_names or a in kept]
-    if bad:
-        raise FlexredValueError(f"fixed = {dict(fixed)!r}: {bad} are not angles of the arm other than {kept}")
-    if arm.damping is not None and arm.damping.kind != "rayleigh":
-        return None
-    values = arm.parameter_vector(params)
-    subs = {s: _exact(v) for s, v in zip(arm.parameters, values)}
-
-    def terms(X):
-        if X is None:
-            return []
-        out = []
-        if X.symbolic is not None:
-            rows, cols = X.shape
-            for i in range(rows):
-                for j in range(cols):
-                    entry = X.symbolic[i, j]
-                    if entry != 0:
-                        unit = np.zeros((rows, cols))
-                        unit[i, j] = 1.0
-                        out.append((sp.sympify(entry).subs(subs), unit))
-        return out + [(sp.sympify(f).subs(subs), Xk) for f, Xk in X.terms]
-
-    M_terms, K_terms, C_terms = terms(arm.M), terms(arm.K), terms(arm.C)
-    D_terms = terms(arm.D)
-    if arm.damping is not None:  # Rayleigh: D += α M + β K
-        alpha, beta = _exact(arm.damping.alpha), _exact(arm.damping.beta)
-        D_terms += [(alpha * f, X) for f, X in M_terms] + [(beta * f, X) for f, X in K_terms]
-    if not C_terms:  # affine_from_terms reads the output count from the first C term
-        C_terms = [(sp.Integer(1), np.zeros(arm.C.shape))]
-    try:
-        return affine_from_terms(
-            kept, all_angles=arm.angles, fixed=fixed, M_terms=M_terms, K_terms=K_terms, D_terms=D_terms, B=arm.B,
-            C_terms=C_terms, coordinates=arm.coordinates, inputs=arm.inputs, outputs=arm.outputs[: arm.C.shape[0]],
-            name=arm.name, description=f"affine form of the arm {arm.name!r} at {dict(zip(arm.parameter_names, values.tolist()))}",
-        )
-    except (FlexredValueError, sp.PolynomialError):
-        return None

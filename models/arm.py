@@ -374,12 +374,21 @@ class ArmModel:
     def affine(self, params=None):
         """The exact affine form ``X(θ) = Σ_k f_k(θ) X_k`` at ``params`` (default the defaults), or None.
 
-        :func:`flexred.codegen.affine.affine_from_arm`: None when an entry is not a rational function of
-        the cosines and sines of the angles, or the damping is modal.
+        :func:`flexred.codegen.affine_arm.affine_from_arm`: None when an entry is not a rational function of
+        the cosines and sines of the angles, with acceleration outputs, or when the damping is modal (lpv fits
+        modal damping instead, with its error measured).
         """
-        from flexred.codegen.affine import affine_from_arm
+        from flexred.codegen.affine_arm import affine_from_arm
+        from flexred.errors import DimensionError, FlexredValueError, ParameterError
 
-        return affine_from_arm(self, params)
+        if self.damping is not None and self.damping.kind != "rayleigh":
+            return None  # modal damping: fitted by lpv (its error measured), not exact
+        try:
+            return affine_from_arm(self, self.angle_names, params=params)
+        except (ParameterError, DimensionError):
+            raise
+        except FlexredValueError:  # an entry not rational in cos/sin of the angles, acceleration outputs
+            return None
 
     def default_parameters(self):
         """The default parameter values (mapping name -> value), or None."""

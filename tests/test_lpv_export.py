@@ -78,13 +78,41 @@ def test_damaged_and_foreign_files(exported, tmp_path):
     with pytest.raises(FlexredValueError, match="not a flexred lpv export|foreign"):
         load_export(other / "something.casadi")
     manifest = json.loads(exported.manifest.read_text())
+    for name in ("coefficients.nc", "coefficients.mat"):  # (not copied into other/)
+        manifest["sha256"].pop(name)
     manifest["sha256"]["something.casadi"] = __import__("hashlib").sha256((other / "something.casadi").read_bytes()).hexdigest()
     (other / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(FlexredValueError, match="was changed since flexred lpv wrote it"):
         load_export(other / "something.casadi")  # the hand edit is refused by the manifest's digest
-    from flexred.reduction.parametric.export import manifest_digest
+    from flexred.reduction.parametric.manifest import manifest_digest
 
     manifest["manifest_sha256"] = manifest_digest(manifest)  # a deliberate forgery recomputes it
     (other / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(FlexredValueError, match="holds casadi Function 'something'"):
         load_export(other / "something.casadi")
+
+
+def test_export_writes_the_coefficient_files_by_default(rom, exported):
+    """docs/lpv.md lists coefficients.nc / .mat in every export: export_casadi writes them unless told not to."""
+    from flexred.reduction.parametric import ParametricROM
+
+    manifest = json.loads(exported.manifest.read_text())
+    assert {"coefficients.nc", "coefficients.mat"} <= set(manifest["sha256"])
+    assert ParametricROM.load(exported.directory / "coefficients.nc").checksum() == rom.checksum()
+    rows = manifest["signals"]["projection"]["rows"]
+    assert [r["name"] for r in rows] == list(rom.full_coordinates) == ["theta1", "vbar_z2", "vbar_z3"]
+    assert np.array_equal(np.array(manifest["signals"]["projection"]["V"]), rom.projection)
+
+
+def test_coefficients_of_an_older_format_are_refused_as_such(rom, tmp_path):
+    """A coefficient file of format /2 (before the names, units and velocity outputs) is named as
+    written by another version, not as damaged."""
+    import xarray as xr
+
+    from flexred.reduction.parametric import ParametricROM
+
+    ds = rom.to_dataset()
+    ds.attrs["format"] = "flexred.ParametricROM/2"
+    ds.to_netcdf(tmp_path / "old.nc", engine="netcdf4")
+    with pytest.raises(FlexredValueError, match=r"written by another version of flexred \(format 'flexred.ParametricROM/2'"):
+        ParametricROM.load(tmp_path / "old.nc")

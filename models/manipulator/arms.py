@@ -33,7 +33,7 @@ import numpy as np
 
 from flexred.errors import FlexredValueError
 
-__all__ = ["REPORT_ARMS", "report_arm", "report_units", "physical_parameters"]
+__all__ = ["REPORT_ARMS", "report_arm", "report_units", "normalized_units", "physical_parameters"]
 
 #: the report's models available as arms
 REPORT_ARMS = ("full13", "tangential", "radial", "coupled")
@@ -85,6 +85,21 @@ def report_units(name: str, coordinates, outputs, parameters=(), *, si: bool) ->
     return {"time": _NORMALIZED_TIME, "coordinates": _coordinate_units(coordinates, False),
             "inputs": "1 (torque / (Kb3 l3^2))", "outputs": _coordinate_units(outputs, False),
             "parameters": {p: "1" for p in parameters}}  # fmt: skip
+
+
+def normalized_units(coordinates, outputs) -> dict:
+    """The units of the report's normalized models (time ``ω t``, torques ``τ/(Kb3 ℓ3²)``, deflections ``/ℓ3``).
+
+    Returns
+    -------
+    dict
+        ``{"time", "coordinates": {name: unit}, "inputs": unit, "outputs": {name: unit}}`` (the
+        ``units`` mapping of :meth:`ArmModel.from_matrices <flexred.models.arm.ArmModel.from_matrices>`
+        without parameters: :func:`report_units` of a normalized model).
+    """
+    units = report_units("radial", coordinates, outputs, (), si=False)
+    del units["parameters"]
+    return units
 
 
 @functools.lru_cache(maxsize=16)

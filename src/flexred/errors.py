@@ -41,6 +41,7 @@ __all__ = [
     "StabilityError",
     "MinimalityError",
     "ParameterError",
+    "DampingFitError",
     "CacheError",
     "CompilerUnavailableError",
     "SweepMismatchError",
@@ -97,6 +98,10 @@ class ModesNotCertifiedError(FlexredValueError):
 
 class ToleranceNotMetError(FlexredValueError):
     """No allowed order meets the asked tolerance (the message says the best reached and where)."""
+
+
+class DampingFitError(FlexredValueError):
+    """The affine fit of modal damping is worse than the accepted error (the message gives both)."""
 
 
 class CacheError(FlexredError, RuntimeError):
