@@ -187,29 +187,40 @@ def test_mpc_without_active_bounds_is_the_discrete_lqg_with_margin(radial60):
     np.testing.assert_allclose(mpc.unconstrained_gain(), K, rtol=0, atol=1e-9 * np.abs(K).max())
 
 
-def test_grid_cost_ratio_is_the_reduced_design_cost_over_the_optimal_lqg_cost():
-    """Continuous LQG, α = 0: the denominator is the optimal LQG cost tr(X B W B^T) + tr(Y K^T R K)
-    (two Riccati equations solved here), so the ratio is >= 1 for any design; a 4-state design on the
-    servoed arm (the inner loop keeps it stable) is measurably worse (measured 1.093 and 1.116). Kills the
-    inverted ratio of grid.py."""
+@pytest.mark.parametrize("rate_noise", [None, 0.0])
+def test_grid_cost_ratio_is_the_reduced_design_cost_over_the_optimal_lqg_cost(rate_noise):
+    """Continuous LQG, α = 0, joint servo: the cost counts the torque the motors apply,
+    u = v - kp Bᵀq - kd Bᵀ(q' + n), the rate noise n with the design's measurement noise (or none),
+    and the denominator is the optimal LQG cost for it, tr(X W_tot) + tr(Y Kᵀ R K) with the LQR's cross
+    term Sᵀ = R T_x and W_tot = W B Bᵀ + N G Gᵀ (two Riccati equations solved here, the servo's matrices
+    written out here), so the ratio is >= 1 for any design; a 4-state design is measurably worse (measured
+    1.017 and 1.020 at θ3 = 30°, 90°, with and without the rate noise). Kills the cost of v alone (the old
+    cost, 1.96 at θ3 = 30°, where this one is 18.43; 16.95 without the rate noise), a noise-free servo when
+    the noise is the design's, and the inverted ratio of grid.py."""
     from flexred import codegen
     from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
     from flexred.reduction.control.design import JointServo, servoed
     from flexred.reduction.control.grid import closed_loop_grid
 
-    w, servo = LQGWeights(), JointServo(1.0, 3.0)
+    w, servo = LQGWeights(), JointServo(1.0, 3.0, rate_noise=rate_noise)
     result = closed_loop_grid(axis="theta3", values=[30.0, 90.0], method="shifted_bt", order=4, shift=0.2,
                               kind="lqg", weights=w, servo=servo)
+    N = w.measurement_noise if rate_noise is None else rate_noise
     for cfg in result.configurations:
         arm = codegen.load("radial").second_order(np.radians(cfg.angles_deg), DEFAULT_NORMALIZED)
         full = servoed(arm, servo).to_statespace()
         A, B, C = (np.asarray(x) for x in (full.A, full.B, full.C))
+        Bq = np.asarray(arm.B)
+        Tx = -np.hstack([servo.kp * Bq.T, servo.kd * Bq.T])  # applied torque u = v + Tx x - kd n
+        G = np.vstack([np.zeros_like(Bq), np.linalg.solve(arm.M, -servo.kd * Bq)])  # n enters the state
         Cz, Cm, _, _ = _weights_matrices(full, w, 1.0)
         R = w.input_weight * np.eye(2)
-        X = sla.solve_continuous_are(A, B, Cz.T @ Cz, R)
-        Y = sla.solve_continuous_are(A.T, Cm.T, w.process_noise * B @ B.T, w.measurement_noise * np.eye(2))
-        K = np.linalg.solve(R, B.T @ X)
-        optimal = w.process_noise * np.trace(X @ B @ B.T) + np.trace(Y @ K.T @ R @ K)
+        S = Tx.T @ R
+        X = sla.solve_continuous_are(A, B, Cz.T @ Cz + Tx.T @ R @ Tx, R, s=S)
+        W_tot = w.process_noise * B @ B.T + N * G @ G.T
+        Y = sla.solve_continuous_are(A.T, Cm.T, W_tot, w.measurement_noise * np.eye(2))
+        K = np.linalg.solve(R, B.T @ X + S.T)
+        optimal = np.trace(X @ W_tot) + np.trace(Y @ K.T @ R @ K)
         assert cfg.full_loop.cost == pytest.approx(optimal, rel=1e-7)
         assert cfg.loop.stable
         assert cfg.cost_ratio == pytest.approx(cfg.loop.cost / optimal, rel=1e-7)

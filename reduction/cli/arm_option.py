@@ -8,6 +8,7 @@ is run on every call). ``FILE.nc`` is an arm saved by :meth:`ArmModel.save
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import sys
 from pathlib import Path
@@ -15,7 +16,7 @@ from pathlib import Path
 from flexred.models.arm_io import ARM_FILE_SUFFIX
 from flexred.models.errors import FlexredTypeError, FlexredValueError
 
-__all__ = ["is_arm_reference", "load_arm_reference", "parse_angles"]
+__all__ = ["is_arm_reference", "load_arm_reference", "load_python_object", "parse_angles"]
 
 
 def is_arm_reference(text: str) -> bool:
@@ -44,31 +45,49 @@ def load_arm_reference(text: str):
         except FlexredValueError as exc:
             raise FlexredValueError(f"--model {text!r}: {exc}") from None
 
-    path_text, sep, name = text.rpartition(":")
+    return load_python_object(text, "--model", ArmModel, "ArmModel",
+                              advice="FILE.py:NAME (a Python file and the name of the arm in it) or FILE.nc (a saved arm)")
+
+
+def load_python_object(text: str, option: str, cls: type, what: str, advice: str | None = None):
+    """The object ``NAME`` of type ``cls`` defined in ``FILE.py`` (``option FILE.py:NAME``), or returned by
+    the function ``NAME`` (called without arguments). The file is run as a module.
+
+    Raises
+    ------
+    FlexredValueError
+        Malformed text, no such file, no such name, the file fails to run.
+    FlexredTypeError
+        ``NAME`` is not a ``cls`` (nor a function returning one).
+    """
+    path_text, sep, name = str(text).rpartition(":")
     if not sep or not path_text.endswith(".py") or not name.isidentifier():
-        raise FlexredValueError(
-            f"--model {text!r} must be FILE.py:NAME (a Python file and the name of the arm in it) or FILE.nc (a saved arm)"
-        )
+        raise FlexredValueError(f"{option} {text!r} must be {advice or f'FILE.py:NAME (a Python file and the name of the {what} in it)'}")
     path = Path(path_text)
     if not path.is_file():
-        raise FlexredValueError(f"--model {text!r}: the file {str(path)!r} does not exist")
-    module_name = f"_flexred_user_arm_{abs(hash(str(path.resolve())))}"
-    spec = importlib.util.spec_from_file_location(module_name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[module_name] = module  # dataclasses and pickling look the module up
-    try:
-        spec.loader.exec_module(module)
-    except Exception as exc:  # noqa: BLE001 - any error of the user's file, reported with its type
-        raise FlexredValueError(f"--model {text!r}: running {str(path)!r} failed: {type(exc).__name__}: {exc}") from exc
+        raise FlexredValueError(f"{option} {text!r}: the file {str(path)!r} does not exist")
+    # one run per file content in a process (--model and --plant may name the same file)
+    digest = hashlib.sha256(str(path.resolve()).encode() + b"\x00" + path.read_bytes()).hexdigest()[:20]
+    module_name = f"_flexred_user_arm_{digest}"
+    module = sys.modules.get(module_name)
+    if module is None:
+        spec = importlib.util.spec_from_file_location(module_name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[module_name] = module  # dataclasses and pickling look the module up
+        try:
+            spec.loader.exec_module(module)
+        except Exception as exc:  # noqa: BLE001 - any error of the user's file, reported with its type
+            del sys.modules[module_name]
+            raise FlexredValueError(f"{option} {text!r}: running {str(path)!r} failed: {type(exc).__name__}: {exc}") from exc
     if not hasattr(module, name):
-        names = [k for k, v in vars(module).items() if isinstance(v, ArmModel)]
-        raise FlexredValueError(f"--model {text!r}: {str(path)!r} defines no {name!r}; arms defined there: {names}")
+        names = [k for k, v in vars(module).items() if isinstance(v, cls)]
+        raise FlexredValueError(f"{option} {text!r}: {str(path)!r} defines no {name!r}; {what}s defined there: {names}")
     value = getattr(module, name)
-    if callable(value) and not isinstance(value, ArmModel):
+    if callable(value) and not isinstance(value, cls):
         value = value()
-    if not isinstance(value, ArmModel):
+    if not isinstance(value, cls):
         raise FlexredTypeError(
-            f"--model {text!r}: {name!r} is a {type(value).__name__}, not an ArmModel (nor a function returning one)"
+            f"{option} {text!r}: {name!r} is a {type(value).__name__}, not a {what} (nor a function returning one)"
         )
     return value
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 from flexred.models.errors import FlexredValueError
@@ -25,9 +27,12 @@ def register(subparsers) -> argparse.ArgumentParser:
         epilog="example: flexred closedloop --model radial --method shifted_bt --order 7 --design lqg "
                "--angle theta3=0:180:181 --json out/closedloop.json",
     )
-    parser.add_argument("--model", default="radial", help="generated model (default radial)")
+    parser.add_argument("--model", default="radial",
+                        help="built-in model (default radial), your own arm FILE.py:NAME, or a saved arm FILE.nc")
     parser.add_argument("--method", default="shifted_bt", help="reduction method (default shifted_bt)")
     parser.add_argument("--order", type=int, default=7, help="reduced order (default 7)")
+    parser.add_argument("--orders", default=None, metavar="N,N,...",
+                        help="further reduced orders checked for stability at every configuration (the JSON's stable_orders)")
     parser.add_argument("--shift", type=float, default=0.2, help="reduction shift a [1/s] (default 0.2; lqg_bt uses --alpha)")
     parser.add_argument("--design", default="lqg", choices=("lqg", "dlqg", "mpc"), help="controller design (default lqg)")
     parser.add_argument("--dt", type=float, default=0.05, help="sample time [s] of dlqg and mpc (default 0.05)")
@@ -36,10 +41,20 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--alpha", type=float, default=0.0, help="margin: prescribed degree of stability [1/s] (default 0)")
     parser.add_argument("--servo", default=None, metavar="KP,KD",
                         help="close the collocated joint servo u = v - KP q_j - KD q_j' first (the margin; e.g. 1,3; default none)")
-    parser.add_argument("--sensors", default="theta2,theta3", help="measured outputs, comma separated (default theta2,theta3)")
+    parser.add_argument("--servo-joints", default=None, metavar="NAME,...",
+                        help="the joints the servo closes, by the model's coordinate names (default: every input)")
+    parser.add_argument("--servo-rate-noise", default=None, metavar="N",
+                        help="noise intensity on the servo's rate measurement (default: the design's measurement noise)")
+    parser.add_argument("--sensors", default=None, metavar="NAME,...",
+                        help="measured outputs, comma separated (default theta2,theta3; an arm: its outputs named like its angles)")
+    parser.add_argument("--output-weights", default=None, metavar="NAME=W,...",
+                        help="weights of outputs in the cost (default: the built-in weights; an arm: 1 on every position output)")
     parser.add_argument("--angle", action="append", default=None, metavar="NAME=START:STOP:COUNT",
-                        help="swept angle [deg] (once; default theta3=0:180:19)")
-    parser.add_argument("--fixed", default="0,60,60", metavar="T1,T2,T3", help="angles not swept [deg] (default 0,60,60)")
+                        help="swept angle [deg], in the model's angle names (once; default theta3=0:180:19 for the built-in models)")
+    parser.add_argument("--fixed", default=None, metavar="T1,T2,T3 | NAME=DEG,...",
+                        help="angles not swept [deg]: one per angle, or NAME=DEG pairs (default 0,60,60; an arm: 0)")
+    parser.add_argument("--plant", default=None, metavar="FILE.py:NAME",
+                        help="the nonlinear plant of your arm for the slew (a NonlinearPlant, or a function returning one)")
     parser.add_argument("--slew", default=None, metavar="START:TARGET",
                         help="slew of the nonlinear plant along the swept angle [deg] (default: a 90-degree slew inside the grid, e.g. 30:120 for theta3=0:180)")
     parser.add_argument("--slew-ramp", type=float, default=10.0, help="duration of the minimum-jerk reference [s] (default 10)")
@@ -67,64 +82,194 @@ def _check_outputs(paths, overwrite: bool) -> None:
 
 
 DEFAULT_ANGLE = "theta3=0:180:19"
+BUILTIN_ANGLES = ("theta1", "theta2", "theta3")
 
 
-def _checked_options(args: argparse.Namespace):
-    """Every option checked before any work, in the command line's terms: ``(axis, values, fixed, servo)``.
+@dataclass(frozen=True)
+class _Options:
+    """The checked options of one ``flexred closedloop`` run, in the model's terms."""
+
+    model: object  # a built-in name or an ArmModel
+    angle_names: tuple[str, ...]
+    axis: str
+    values: str
+    fixed: list[float]
+    servo: object
+    weights: object
+    orders: tuple[int, ...]
+    plant: object = None  # the arm's NonlinearPlant for the slew
+
+    @property
+    def is_arm(self) -> bool:
+        return not isinstance(self.model, str)
+
+    @property
+    def box(self) -> dict:
+        """The angle box [deg] a slew must stay in: the radial model's for the built-in models, none for an arm."""
+        from flexred.reduction.control.slew import RADIAL_ANGLE_BOX
+
+        return {} if self.is_arm else dict(RADIAL_ANGLE_BOX)
+
+
+def _checked_options(args: argparse.Namespace) -> _Options:
+    """Every option checked before any work, in the command line's terms.
 
     Raises
     ------
     FlexredValueError
         A repeated ``--angle``, a malformed or non-finite angle, grid, ``--fixed`` or ``--slew``;
-        ``--dt`` (used by every design: the slew runs the controller sampled at it), ``--u-max``,
-        ``--slew-duration`` not finite and > 0; ``--order``, ``--horizon`` < 1; ``--alpha``,
-        ``--slew-ramp`` negative or not finite; ``--shift`` not finite and > 0; a bad ``--servo``.
+        an angle, sensor, output or servo joint the model does not have (the message lists the
+        allowed names); ``--dt`` (used by every design: the slew runs the controller sampled at
+        it), ``--u-max``, ``--slew-duration`` not finite and > 0; ``--order``, ``--orders``,
+        ``--horizon`` < 1; ``--alpha``, ``--slew-ramp`` negative or not finite; ``--shift`` not
+        finite and > 0; a bad ``--servo``; an arm's slew without ``--plant``.
     """
-    from flexred.reduction.cli._options import (angle_list, integer_at_least, nonnegative_number, one_option,
-                                                positive_number)
-    from flexred.reduction.cli.arm_option import parse_angles
-    from flexred.reduction.control.design import JointServo
+    from flexred.reduction.cli._options import integer_at_least, nonnegative_number, one_option, positive_number
+    from flexred.reduction.cli.arm_option import is_arm_reference, load_arm_reference, parse_angles
 
-    angle = one_option(args.angle, "--angle", DEFAULT_ANGLE)
+    model = load_arm_reference(args.model) if is_arm_reference(args.model) else args.model
+    names = BUILTIN_ANGLES if isinstance(model, str) else model.angle_names
+    angle = one_option(args.angle, "--angle", DEFAULT_ANGLE if isinstance(model, str) else None)
+    if angle is None:
+        raise FlexredValueError(f"--angle is required for --model {args.model}: NAME=START:STOP:COUNT with NAME one of {', '.join(names)}")
     if "=" not in angle:
         raise FlexredValueError(f"--angle must be NAME=START:STOP:COUNT, got {angle!r}")
     ((axis, values),) = parse_angles([angle]).items()  # the grid checked: form, finite, increasing
-    names = ("theta1", "theta2", "theta3")
     if axis not in names:
         raise FlexredValueError(f"--angle {angle!r}: the swept angle must be one of {', '.join(names)}")
-    fixed = angle_list(args.fixed, "--fixed", 3, names)
-    if not args.no_slew:
-        _check_slew(args.slew, axis, values)
+    fixed = _fixed(args.fixed, names, isinstance(model, str))
     positive_number(args.dt, "--dt", "a sample time [s]")
     integer_at_least(args.order, "--order", 1, "a reduced order")
+    orders = () if args.orders is None else tuple(
+        integer_at_least(p.strip(), "--orders", 1, "a reduced order") for p in str(args.orders).split(","))
     integer_at_least(args.horizon, "--horizon", 1, "an MPC horizon [samples]")
     positive_number(args.u_max, "--u-max", "a torque bound")
     positive_number(args.shift, "--shift", "a shift [1/s]")
     nonnegative_number(args.alpha, "--alpha", "a margin [1/s]")
     nonnegative_number(args.slew_ramp, "--slew-ramp", "a ramp duration [s]")
     positive_number(args.slew_duration, "--slew-duration", "a simulated time [s]")
-    if not [s for s in args.sensors.split(",") if s.strip()]:
-        raise FlexredValueError(f"--sensors {args.sensors!r} names no output; give e.g. theta2,theta3")
-    servo = None
-    if args.servo is not None:
-        parts = args.servo.split(",")
-        if len(parts) != 2:
-            raise FlexredValueError(f"--servo must be KP,KD (two numbers), got {args.servo!r}")
-        kp = nonnegative_number(parts[0], "--servo KP", "a gain")
-        kd = positive_number(parts[1], "--servo KD", "a rate gain (the rate loop damps the flexible modes)")
-        servo = JointServo(kp, kd)
-    return axis, values, fixed, servo
+    weights = _weights(args, model)
+    servo = _servo(args, model)
+    options = _Options(model, tuple(names), axis, values, fixed, servo, weights, orders)
+    if not args.no_slew:
+        _check_slew(args.slew, axis, values, options.box)
+        if options.is_arm:
+            options = dataclasses.replace(options, plant=_plant(args))
+    return options
 
 
-def _check_slew(slew: str | None, axis: str, values: str) -> None:
+def _fixed(text, names, builtin: bool) -> list[float]:
+    """``--fixed``: one angle per model angle (``0,60,60``) or ``NAME=DEG`` pairs; default 0,60,60 / zeros."""
+    from flexred.reduction.cli._options import angle_degrees, angle_list
+
+    if text is None:
+        return [0.0, 60.0, 60.0] if builtin else [0.0] * len(names)
+    if "=" not in text:
+        return angle_list(text, "--fixed", len(names), list(names))
+    fixed = [0.0, 60.0, 60.0] if builtin else [0.0] * len(names)
+    for item in text.split(","):
+        name, sep, value = (part.strip() for part in item.partition("="))
+        if not sep or name not in names:
+            raise FlexredValueError(f"--fixed {text!r}: {item.strip()!r} must be NAME=DEG with NAME one of {', '.join(names)}")
+        fixed[list(names).index(name)] = angle_degrees(value, f"--fixed {name}")
+    return fixed
+
+
+def _model_outputs(model) -> tuple[str, ...]:
+    if not isinstance(model, str):
+        return tuple(model.outputs)
+    from flexred import codegen
+
+    return tuple(codegen.load(model).outputs)
+
+
+def _weights(args, model):
+    """``LQGWeights`` from ``--sensors``, ``--output-weights``, ``--alpha``, the names checked against the model's outputs."""
+    from flexred.reduction.cli._options import nonnegative_number
+    from flexred.reduction.control.design import LQGWeights
+    from flexred.reduction.control.grid import default_weights
+
+    base = LQGWeights() if isinstance(model, str) else None
+    outputs = _model_outputs(model)
+    if args.sensors is not None:
+        sensors = tuple(s.strip() for s in args.sensors.split(",") if s.strip())
+        if not sensors:
+            raise FlexredValueError(f"--sensors {args.sensors!r} names no output; give e.g. {','.join(outputs[:2])}")
+    elif base is not None:
+        sensors = base.sensors
+    else:
+        try:
+            sensors = default_weights(model).sensors
+        except FlexredValueError:
+            raise FlexredValueError(f"--sensors is required for --model {args.model}: outputs of the arm: {', '.join(outputs)}") from None
+    for name in sensors:
+        if name not in outputs:
+            raise FlexredValueError(f"--sensors {args.sensors!r}: {name!r} is not an output of the model; allowed: {', '.join(outputs)}")
+    if args.output_weights is not None:
+        output_weights = {}
+        for item in args.output_weights.split(","):
+            name, sep, value = (part.strip() for part in item.partition("="))
+            if not sep or name not in outputs:
+                raise FlexredValueError(
+                    f"--output-weights {args.output_weights!r}: {item.strip()!r} must be NAME=W with NAME one of {', '.join(outputs)}")
+            output_weights[name] = nonnegative_number(value, f"--output-weights {name}", "a weight")
+    elif base is not None:
+        output_weights = base.output_weights
+    else:
+        output_weights = {name: 1.0 for name in outputs[: model.C.shape[0]]}
+    return LQGWeights(sensors=sensors, output_weights=output_weights, alpha=args.alpha)
+
+
+def _servo(args, model):
+    """``JointServo`` from ``--servo``, ``--servo-joints``, ``--servo-rate-noise`` (joints checked against the model)."""
+    import numpy as np
+
+    from flexred.reduction.cli._options import nonnegative_number, positive_number
+    from flexred.reduction.control.design import JointServo
+
+    if args.servo is None:
+        for option, value in (("--servo-joints", args.servo_joints), ("--servo-rate-noise", args.servo_rate_noise)):
+            if value is not None:
+                raise FlexredValueError(f"{option} {value!r} is given without --servo KP,KD")
+        return None
+    parts = args.servo.split(",")
+    if len(parts) != 2:
+        raise FlexredValueError(f"--servo must be KP,KD (two numbers), got {args.servo!r}")
+    kp = nonnegative_number(parts[0], "--servo KP", "a gain")
+    kd = positive_number(parts[1], "--servo KD", "a rate gain (the rate loop damps the flexible modes)")
+    joints = None
+    if args.servo_joints is not None:
+        joints = tuple(j.strip() for j in args.servo_joints.split(",") if j.strip())
+        coordinates = BUILTIN_ANGLES if isinstance(model, str) else model.coordinates
+        allowed = [c for c in coordinates if isinstance(model, str) or np.any(np.asarray(model.B)[list(coordinates).index(c)] != 0)]
+        bad = [j for j in joints if j not in allowed]
+        if bad or not joints:
+            raise FlexredValueError(f"--servo-joints {args.servo_joints!r}: {bad[0] if bad else ''!r} is not a joint an input acts on; allowed: {', '.join(allowed)}")
+    noise = None if args.servo_rate_noise is None else nonnegative_number(args.servo_rate_noise, "--servo-rate-noise", "a noise intensity")
+    return JointServo(kp, kd, joints, noise)
+
+
+def _plant(args):
+    """The arm's nonlinear plant (``--plant FILE.py:NAME``), required for its slew."""
+    from flexred.models.nonlinear import NonlinearPlant
+    from flexred.reduction.cli.arm_option import load_python_object
+
+    if args.plant is None:
+        raise FlexredValueError(
+            f"the nonlinear slew of --model {args.model} needs the arm's nonlinear plant: give --plant FILE.py:NAME "
+            "(e.g. nonlinear_plant_from_arm_energies(...) with the arm's damping), or --no-slew"
+        )
+    return load_python_object(args.plant, "--plant", NonlinearPlant, "NonlinearPlant")
+
+
+def _check_slew(slew: str | None, axis: str, values: str, box: dict) -> None:
     """``--slew START:TARGET`` (or the default 90-degree slew) inside the grid and the model's angle box."""
     from flexred.reduction.cli._options import angle_degrees
-    from flexred.reduction.control.slew import RADIAL_ANGLE_BOX
     from flexred.reduction.sweep_grid import parse_axis
 
     grid = parse_axis(values, f"--angle {axis}").degrees
     lo, hi = float(grid.min()), float(grid.max())
-    box_lo, box_hi = RADIAL_ANGLE_BOX.get(axis, (-math.inf, math.inf))
+    box_lo, box_hi = box.get(axis, (-math.inf, math.inf))
     allowed = (max(lo, box_lo), min(hi, box_hi))
     if slew is None:
         if hi - lo < 90:
@@ -145,54 +290,34 @@ def _check_slew(slew: str | None, axis: str, values: str) -> None:
         )
 
 
-def _slew(args, grid, axis: str, fixed: list[float], servo):
+def _slew(args, grid, options: _Options):
     """The nonlinear slew of the JSON (controller designed at the target on the reduced model)."""
     import numpy as np
 
-    from flexred import codegen
-    from flexred.models.nonlinear import nonlinear_plant
-    from flexred.reduction.control.design import design_dlqg, design_lqg, servoed
-    from flexred.reduction.control.grid import reduce_for_control
-    from flexred.reduction.control.mpc import design_mpc
-    from flexred.reduction.control.slew import RADIAL_ANGLE_BOX, nonlinear_slew
-    from flexred.reduction.sweep import _default_parameters
+    from flexred.reduction.control.slew import slew_at_target
 
-    names = ("theta1", "theta2", "theta3")
-    index = names.index(axis)
+    index = options.angle_names.index(options.axis)
     grid_values = grid.angles_deg[:, index]
     lo, hi = float(grid_values.min()), float(grid_values.max())
     if args.slew is None:
-        if hi - lo < 90:
-            raise FlexredValueError(f"the grid {axis}={lo:g}..{hi:g} deg is shorter than a 90-degree slew; give --slew START:TARGET")
         start, target = lo + (hi - lo - 90) / 2, lo + (hi - lo - 90) / 2 + 90
     else:
-        try:
-            start, target = (float(v) for v in args.slew.split(":"))
-        except ValueError:
-            raise FlexredValueError(f"--slew must be START:TARGET [deg], got {args.slew!r}") from None
-    start_deg, target_deg = list(fixed), list(fixed)
+        start, target = (float(v) for v in args.slew.split(":"))
+    start_deg, target_deg = list(options.fixed), list(options.fixed)
     start_deg[index], target_deg[index] = start, target
-    box = {name: ((lo, hi) if name == axis else (fixed[i], fixed[i])) for i, name in enumerate(names)}
-    for name, (a, b) in RADIAL_ANGLE_BOX.items():  # and inside the model's box
-        box[name] = (max(box[name][0], a), min(box[name][1], b)) if name == axis else box[name]
-    generated = codegen.load(args.model)
-    model = generated.second_order(theta_rad=np.radians(target_deg), params=_default_parameters(generated))
-    if servo is not None:
-        model = servoed(model, servo)
-    shift = grid.weights.alpha if grid.method == "lqg_bt" else args.shift
-    reduced = reduce_for_control(model, grid.method, grid.order, shift, grid.weights)
-    if args.design == "mpc":
-        controller = design_mpc(reduced, grid.weights, args.dt, args.horizon, args.u_max)
-    elif args.design == "dlqg":
-        controller = design_dlqg(reduced, grid.weights, args.dt)
-    else:
-        controller = design_lqg(reduced, grid.weights)  # run sampled at --dt
-    result = nonlinear_slew(nonlinear_plant(), controller, start_deg=start_deg, target_deg=target_deg,
-                            duration=args.slew_duration, ramp=args.slew_ramp, servo=servo, dt=args.dt, angle_box=box)
+    box = {name: ((lo, hi) if name == options.axis else (options.fixed[i], options.fixed[i]))
+           for i, name in enumerate(options.angle_names)}
+    for name, (a, b) in options.box.items():  # and inside the model's box
+        if name == options.axis:
+            box[name] = (max(box[name][0], a), min(box[name][1], b))
+    result = slew_at_target(grid, options.model, options.plant, start_deg, target_deg, design=args.design, dt=args.dt,
+                            horizon=args.horizon, u_max=args.u_max, shift=args.shift, duration=args.slew_duration,
+                            ramp=args.slew_ramp, angle_box=box)
     return result, {
         "stable": result.stable,
         "max_tip_deflection": result.max_tip_deflection,
-        "tip_deflection": "max |vbar_y3| (tip of link 3, units of l3), nonlinear plant coordinates",
+        "tip_deflection": ("max |vbar_y3| (tip of link 3, units of l3), nonlinear plant coordinates" if not options.is_arm
+                           else f"max |{result.deflection}| (nonlinear plant coordinate)"),
         "final_joint_error_deg": result.final_joint_error_deg,
         "max_abs_torque": float(max(np.abs(v).max() for v in result.torques.values())),
         "start_deg": start_deg, "target_deg": target_deg, "ramp": args.slew_ramp,
@@ -205,11 +330,10 @@ def _slew(args, grid, axis: str, fixed: list[float], servo):
 
 
 def plot(grid, path: Path, slew=None) -> Path:
+    import numpy as np
     from matplotlib.figure import Figure
 
-    import numpy as np
-
-    axis = ("theta1", "theta2", "theta3").index(grid.axis)
+    axis = grid.angle_names.index(grid.axis)
     x = grid.angles_deg[:, axis]
     fig = Figure(figsize=(7, 7.5 if slew is not None else 5), constrained_layout=True)
     axes = fig.subplots(3 if slew is not None else 2, 1)
@@ -233,7 +357,8 @@ def plot(grid, path: Path, slew=None) -> Path:
     ax2.set_xlabel(f"{grid.axis} [deg]")
     if slew is not None:
         ax3 = axes[2]
-        ax3.plot(slew.time, slew.coordinates["vbar_y3"], label="tip deflection v̄_y3 [ℓ3]")
+        label = "tip deflection v̄_y3 [ℓ3]" if slew.deflection == "vbar_y3" else f"{slew.deflection}"
+        ax3.plot(slew.time, slew.coordinates[slew.deflection], label=label)
         ax3.plot(slew.time, np.radians(1) * 0 + (slew.coordinates[grid.axis] - np.radians(slew.target_deg[axis])),
                  label=f"{grid.axis} - target [rad]")
         ax3.set_xlabel("t [s]")
@@ -268,21 +393,19 @@ def _write_outputs(args, grid, slew, slew_summary, json_path: Path, nc_path: Pat
 
 
 def run(args: argparse.Namespace) -> int:
-    from flexred.reduction.control.design import LQGWeights
     from flexred.reduction.control.grid import closed_loop_grid
 
     json_path = Path(args.json)
     nc_path = json_path.with_suffix(".nc")
     png_path = json_path.with_suffix(".png")
-    axis, values, fixed, servo = _checked_options(args)
+    options = _checked_options(args)
     _check_outputs((json_path, nc_path, png_path), args.overwrite)
-    weights = LQGWeights(sensors=tuple(s.strip() for s in args.sensors.split(",") if s.strip()), alpha=args.alpha)
-    grid = closed_loop_grid(args.model, axis.strip(), values, fixed, args.method, args.order, args.shift,
-                            args.design, weights, None if args.design == "lqg" else args.dt,
-                            args.horizon, args.u_max, servo=servo)
+    grid = closed_loop_grid(options.model, options.axis, options.values, options.fixed, args.method, args.order,
+                            args.shift, args.design, options.weights, None if args.design == "lqg" else args.dt,
+                            args.horizon, args.u_max, servo=options.servo, orders=options.orders)
     slew, slew_summary = (None, {"stable": None, "max_tip_deflection": None, "note": "not run (--no-slew)"})
     if not args.no_slew:
-        slew, slew_summary = _slew(args, grid, axis.strip(), fixed, servo)
+        slew, slew_summary = _slew(args, grid, options)
     # every result is computed: only now is anything written (a failure above writes nothing), by
     # one closedloop at a time per --json (a lock), the outputs checked again under the lock
     from flexred.output import OutputLock

@@ -17,6 +17,14 @@ loop from ``(W^{1/2} w, V^{1/2} v)`` to ``(W_y^{1/2} y, R^{1/2} u)``. In discret
 sampled (variances ``W/dt``, ``V/dt``, ``w`` held over a sample) and ``J = E[z^T z]`` at the samples.
 For the design on the full model with ``alpha = 0`` this is the optimal LQG cost, so the
 cost ratio of a design on a reduced model is >= 1 (continuous time).
+
+With a joint servo (:class:`~flexred.reduction.control.design.ServoTorque`, the plant being the
+servoed arm) ``u`` is the torque the motors apply, ``u = v + T_x x + T_n n``: the controller's
+``v`` plus the servo's part, and the servo's rate measurement carries white noise ``n``
+(intensity ``N``, by default the design's ``V``) that enters the plant through ``G_n``. In
+continuous time the direct term ``T_n n`` of white noise has infinite variance for every
+controller alike and is left out of ``J`` (its state response is in); in discrete time the noise
+is sampled like the others (variance ``N/dt``, held over a sample) and the term is in ``J``.
 """
 
 from __future__ import annotations
@@ -126,7 +134,7 @@ def _matched(plant, controller: Controller):
     return A, B, C, rows, controller.C[order], controller.D[order], outputs
 
 
-def close_loop(plant, controller: Controller) -> ClosedLoop:
+def close_loop(plant, controller: Controller, servo=None) -> ClosedLoop:
     """Close ``controller`` around the continuous-time ``plant`` (sampled with ZOH if discrete).
 
     Parameters
@@ -135,6 +143,9 @@ def close_loop(plant, controller: Controller) -> ClosedLoop:
         Continuous-time, ``D = 0``, labelled outputs (containing ``controller.inputs``) and inputs
         (exactly ``controller.outputs``, any order).
     controller : Controller
+    servo : ServoTorque, optional
+        The joint servo closed inside ``plant`` (the servoed arm, state ``[q; q']``): the cost then
+        counts the applied torque and the rate noise (module docstring).
 
     Returns
     -------
@@ -155,16 +166,29 @@ def close_loop(plant, controller: Controller) -> ClosedLoop:
     k = controller.n_states
     r_half = math.sqrt(w.input_weight)
     dt = controller.dt
+    if servo is not None and servo.torque_state.shape != (m, n):
+        raise DimensionError(f"servo torque has shape {servo.torque_state.shape}; the plant needs ({m}, {n})")
+    G = np.zeros((n, 0)) if servo is None else servo.noise_input
     if dt is None:
-        Ap, Bp, sw, sv = A, B, math.sqrt(w.process_noise), math.sqrt(w.measurement_noise)
+        Ap, Bp, Gp, sw, sv = A, B, G, math.sqrt(w.process_noise), math.sqrt(w.measurement_noise)
+        sn = 0.0 if servo is None else math.sqrt(servo.noise_intensity)
     else:
-        Ap, Bp = discretize(A, B, dt)
+        Ap, BG = discretize(A, np.hstack([B, G]), dt)
+        Bp, Gp = BG[:, :m], BG[:, m:]
         sw, sv = math.sqrt(w.process_noise / dt), math.sqrt(w.measurement_noise / dt)
+        sn = 0.0 if servo is None else math.sqrt(servo.noise_intensity / dt)
     Acl = np.block([[Ap + Bp @ Dk @ Cm, Bp @ Ck], [controller.B @ Cm, controller.A]])
     ms = rows.size
     Bcl = np.block([[sw * Bp, sv * Bp @ Dk], [np.zeros((k, m)), sv * controller.B]])
     Ccl = np.block([[wy[:, None] * C, np.zeros((C.shape[0], k))], [r_half * Dk @ Cm, r_half * Ck]])
     Dcl = np.block([[np.zeros((C.shape[0], m + ms))], [np.zeros((m, m)), r_half * sv * Dk]])
+    if servo is not None:  # the applied torque u = v + T_x x + T_n n, and the rate noise n
+        s = G.shape[1]
+        Bcl = np.hstack([Bcl, np.vstack([sn * Gp, np.zeros((k, s))])])
+        Ccl = Ccl + np.vstack([np.zeros((C.shape[0], n + k)),
+                               np.hstack([r_half * servo.torque_state, np.zeros((m, k))])])
+        direct = r_half * sn * servo.noise_torque if dt is not None else np.zeros((m, s))  # module docstring
+        Dcl = np.hstack([Dcl, np.vstack([np.zeros((C.shape[0], s)), direct])])
     poles = np.linalg.eigvals(Acl)
     if dt is None:
         max_real = float(poles.real.max())

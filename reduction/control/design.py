@@ -42,7 +42,7 @@ import scipy.linalg as sla
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 from flexred.reduction.result import read_only
 
-__all__ = ["JointServo", "servoed", "rigid_body_model", "LQGWeights", "Controller", "check_sample_time", "design_lqg", "design_dlqg", "discretize", "signal_names"]
+__all__ = ["JointServo", "ServoTorque", "servo_columns", "servo_directions", "servo_torque", "servoed", "rigid_body_model", "LQGWeights", "Controller", "check_sample_time", "design_lqg", "design_dlqg", "discretize", "signal_names"]
 
 
 def check_sample_time(dt: Any, name: str = "dt") -> float:
@@ -75,14 +75,15 @@ def signal_names(sys, kind: str) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class JointServo:
-    r"""Collocated joint servo (the inner loop): :math:`u = v - k_p B^T q - k_d B^T \dot q`.
+    r"""Collocated joint servo (the inner loop): :math:`u_j = v_j - k_p b_j^T q - k_d b_j^T (\dot q + n)`.
 
-    ``B^T q`` are the coordinates the torques act on (the joint angles θ2, θ3 of the radial model),
-    so the servoed arm :math:`M\ddot q + k_d B B^T \dot q + (K + k_p B B^T) q = B v` is passive
-    and damped: every mode that moves a joint gets damping, whatever the controller designed on a
+    ``b_j^T q`` is the coordinate the torque ``j`` does work on (the joint angle θ2, θ3 of the
+    radial model; the motor angle ``q_i + d_i`` of an elastic joint), so the servoed arm
+    :math:`M\ddot q + k_d B_s B_s^T \dot q + (K + k_p B_s B_s^T) q = B v` is passive and damped:
+    every mode that moves a servoed joint gets damping, whatever the controller designed on a
     reduced model does. This is the margin that makes designs on reduced models safe on the full
-    undamped plant. Joint rates are assumed measured (tachometers or a fast differentiating
-    servo drive), noise-free; ``v`` is the torque the outer controller commands.
+    undamped plant. ``v`` is the torque the outer controller commands; ``u`` the torque the motors
+    apply (``v`` plus the servo's part), which is what the closed-loop cost counts.
 
     Attributes
     ----------
@@ -90,10 +91,20 @@ class JointServo:
         Joint stiffness gain >= 0 (torque / rad).
     kd : float
         Joint rate gain > 0 (torque s / rad).
+    joints : tuple of str or None
+        The servoed joints, by the model's coordinate (angle) names, e.g. ``("q2",)``; each is
+        driven by the inputs whose generalized-force direction moves it. ``None``: every input
+        is servoed (``B_s = B``).
+    rate_noise : float or None
+        Intensity [(rad/time unit)² · time unit] of the white noise ``n`` on the measured joint
+        rate. ``None``: the design's measurement noise (``LQGWeights.measurement_noise``); ``0``:
+        a noise-free rate measurement.
     """
 
     kp: float = 1.0
     kd: float = 3.0
+    joints: tuple[str, ...] | None = None
+    rate_noise: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd"):
@@ -103,20 +114,108 @@ class JointServo:
             object.__setattr__(self, name, float(value))
         if self.kd == 0:
             raise FlexredValueError("servo gain kd must be > 0 (the rate loop is what damps the flexible modes)")
+        if self.joints is not None:
+            joints = (self.joints,) if isinstance(self.joints, str) else tuple(self.joints)
+            if not joints or not all(isinstance(j, str) and j for j in joints) or len(set(joints)) != len(joints):
+                raise FlexredValueError(f"servo joints must be distinct joint names, e.g. ('q2',), got joints={self.joints!r}")
+            object.__setattr__(self, "joints", joints)
+        if self.rate_noise is not None:
+            value = self.rate_noise
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 0:
+                raise FlexredValueError(f"servo rate_noise must be a finite intensity >= 0 (or None), got rate_noise={value!r}")
+            object.__setattr__(self, "rate_noise", float(value))
 
     def describe(self) -> str:
-        return f"joint servo u = v - {self.kp:g} B^T q - {self.kd:g} B^T q' (collocated, damps every joint-coupled mode)"
+        where = "" if self.joints is None else " on " + ", ".join(self.joints)
+        return f"joint servo u = v - {self.kp:g} B^T q - {self.kd:g} B^T q'{where} (collocated, damps every joint-coupled mode)"
+
+    def noise_intensity(self, weights: "LQGWeights") -> float:
+        """The rate noise intensity used: :attr:`rate_noise`, or the design's measurement noise."""
+        return weights.measurement_noise if self.rate_noise is None else self.rate_noise
+
+
+def servo_columns(model, servo: JointServo) -> np.ndarray:
+    """Indices of the inputs of ``model`` that ``servo`` closes (all of them when ``servo.joints`` is None).
+
+    Raises
+    ------
+    FlexredValueError
+        A joint that is not a coordinate of the model, or that no input moves (the message names
+        the joint and the allowed names).
+    """
+    B = np.asarray(model.B, dtype=float)
+    if servo.joints is None:
+        return np.arange(B.shape[1])
+    coordinates = tuple(model.coordinates)
+    driven = [c for i, c in enumerate(coordinates) if np.any(B[i] != 0)]
+    columns: list[int] = []
+    for joint in servo.joints:
+        if joint not in coordinates or joint not in driven:
+            raise FlexredValueError(
+                f"servo joints={servo.joints!r}: {joint!r} is not a joint an input acts on; allowed: {', '.join(driven)}"
+            )
+        columns += [j for j in np.flatnonzero(B[coordinates.index(joint)] != 0) if j not in columns]
+    return np.array(sorted(columns), dtype=int)
 
 
 def servoed(model, servo: JointServo):
     """The :class:`~flexred.models.second_order.SecondOrderModel` ``model`` with the inner loop ``servo`` closed."""
-    from flexred.models.second_order import SecondOrderModel
+    import dataclasses
 
-    B = np.asarray(model.B, dtype=float)
-    BBt = B @ B.T
+    Bs = np.asarray(model.B, dtype=float)[:, servo_columns(model, servo)]
+    BBt = Bs @ Bs.T
     damping = np.asarray(model.damping, dtype=float) if getattr(model, "damping", None) is not None else 0.0
-    return SecondOrderModel(model.M, model.K + servo.kp * BBt, model.B, model.C, coordinates=model.coordinates,
-                            inputs=model.inputs, outputs=model.outputs, damping=damping + servo.kd * BBt)
+    # every other field (names, units, velocity and acceleration sensors) kept
+    return dataclasses.replace(model, K=model.K + servo.kp * BBt, damping=damping + servo.kd * BBt)
+
+
+@dataclass(frozen=True, eq=False)
+class ServoTorque:
+    r"""The torque the motors apply in the servoed arm, in its first-order state ``x = [q; q']``.
+
+    .. math::
+
+        u = v + T_x\, x + T_n\, n, \qquad \dot x = A_s x + B v + G_n n,
+
+    ``v`` the outer controller's torque, ``n`` the white noise (intensity ``noise_intensity``) on
+    the servoed joints' rate measurements, ``A_s`` the servoed arm (:func:`servoed`).
+
+    Attributes
+    ----------
+    torque_state : ndarray (m, 2 n)
+        ``T_x = -[k_p B_s^T, k_d B_s^T]`` in the rows of the servoed inputs (0 elsewhere).
+    noise_torque : ndarray (m, s)
+        ``T_n = -k_d`` in the rows of the ``s`` servoed inputs.
+    noise_input : ndarray (2 n, s)
+        ``G_n = [0; M^{-1} B T_n]``: how the rate noise enters the state.
+    noise_intensity : float
+        Intensity of ``n`` (0: noise-free rate measurement).
+    """
+
+    torque_state: np.ndarray
+    noise_torque: np.ndarray
+    noise_input: np.ndarray
+    noise_intensity: float
+
+    def __post_init__(self) -> None:
+        for name in ("torque_state", "noise_torque", "noise_input"):
+            object.__setattr__(self, name, read_only(np.asarray(getattr(self, name), dtype=float)))
+
+
+def servo_torque(model, servo: JointServo, weights: "LQGWeights") -> ServoTorque:
+    """The :class:`ServoTorque` of ``servo`` on the (unservoed) :class:`SecondOrderModel` ``model``."""
+    B = np.asarray(model.B, dtype=float)
+    n, m = B.shape
+    columns = servo_columns(model, servo)
+    Bs = B[:, columns]
+    torque_state = np.zeros((m, 2 * n))
+    torque_state[columns, :n] = -servo.kp * Bs.T
+    torque_state[columns, n:] = -servo.kd * Bs.T
+    noise_torque = np.zeros((m, columns.size))
+    noise_torque[columns, np.arange(columns.size)] = -servo.kd
+    noise_input = np.zeros((2 * n, columns.size))
+    noise_input[n:] = np.linalg.solve(np.asarray(model.M, dtype=float), B @ noise_torque)
+    return ServoTorque(torque_state, noise_torque, noise_input, servo.noise_intensity(weights))
 
 
 def rigid_body_model(model):
@@ -303,17 +402,18 @@ def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.
     return E[:n, :n], E[:n, n:]
 
 
-def _riccati(solver, A, B, Q, R, what: str):
+def _riccati(solver, A, B, Q, R, what: str, S=None):
     """Stabilizing Riccati solution by scipy (QZ); SLICOT (python-control ``care``/``dare``) when QZ
-    reordering fails, as it does for the repeated rigid-body eigenvalues scaled by ``e^{alpha dt}``."""
+    reordering fails, as it does for the repeated rigid-body eigenvalues scaled by ``e^{alpha dt}``.
+    ``S``: the cross term ``2 xᵀ S u`` of the cost (None: none)."""
     try:
-        X = solver(A, B, Q, R)
+        X = solver(A, B, Q, R) if S is None else solver(A, B, Q, R, s=S)
     except (np.linalg.LinAlgError, ValueError) as first:
         import control
 
         fallback = control.dare if solver is sla.solve_discrete_are else control.care
         try:
-            X = np.asarray(fallback(A, B, Q, R)[0], dtype=float)
+            X = np.asarray((fallback(A, B, Q, R) if S is None else fallback(A, B, Q, R, S))[0], dtype=float)
         except Exception as exc:  # slycot raises its own error types
             raise FlexredValueError(
                 f"{what}: the Riccati equation has no stabilizing solution (scipy: {first}; SLICOT: {exc})"
@@ -321,7 +421,7 @@ def _riccati(solver, A, B, Q, R, what: str):
     return (X + X.T) / 2
 
 
-def design_lqg(plant, weights: LQGWeights | None = None) -> Controller:
+def design_lqg(plant, weights: LQGWeights | None = None, servo: ServoTorque | None = None) -> Controller:
     r"""Continuous-time LQG (Kalman filter + LQR) on ``plant``, with the margin ``weights.alpha``.
 
     Parameters
@@ -330,6 +430,11 @@ def design_lqg(plant, weights: LQGWeights | None = None) -> Controller:
         Continuous-time design model (full or reduced) with output labels containing
         ``weights.sensors`` and the weighted outputs.
     weights : LQGWeights, optional
+    servo : ServoTorque, optional
+        For ``plant`` the full servoed arm (state ``[q; q']``): the regulator weighs the applied
+        torque ``v + T_x x`` (``Q + T_xᵀ R T_x`` and the cross term ``T_xᵀ R``) and the filter
+        knows the rate noise (``W B Bᵀ + N G_n G_nᵀ``), so with ``alpha = 0`` the design is the
+        optimal one for the cost of :func:`~flexred.reduction.control.closedloop.close_loop`.
 
     Returns
     -------
@@ -352,9 +457,19 @@ def design_lqg(plant, weights: LQGWeights | None = None) -> Controller:
     shifted = A + weights.alpha * np.eye(n)
     R = weights.input_weight * np.eye(m)
     V = weights.measurement_noise * np.eye(rows.size)
-    X = _riccati(sla.solve_continuous_are, shifted, B, Cz.T @ Cz, R, "LQR")
-    Y = _riccati(sla.solve_continuous_are, shifted.T, Cm.T, weights.process_noise * B @ B.T, V, "Kalman filter")
-    K = np.linalg.solve(R, B.T @ X)
+    Q, W = Cz.T @ Cz, weights.process_noise * B @ B.T
+    if servo is None:
+        X = _riccati(sla.solve_continuous_are, shifted, B, Q, R, "LQR")
+        K = np.linalg.solve(R, B.T @ X)
+    else:
+        if servo.torque_state.shape != (m, n):
+            raise DimensionError(f"servo torque has shape {servo.torque_state.shape}; the plant needs ({m}, {n})")
+        S = servo.torque_state.T @ R
+        X = _riccati(sla.solve_continuous_are, shifted, B, Q + servo.torque_state.T @ R @ servo.torque_state, R,
+                     "LQR", S=S)
+        K = np.linalg.solve(R, B.T @ X + S.T)
+        W = W + servo.noise_intensity * servo.noise_input @ servo.noise_input.T
+    Y = _riccati(sla.solve_continuous_are, shifted.T, Cm.T, W, V, "Kalman filter")
     L = Y @ Cm.T / weights.measurement_noise
     Ak = A - B @ K - L @ (Cm - Dm @ K)
     return Controller(Ak, L, -K, np.zeros((m, rows.size)), None, weights.sensors, inputs, "lqg", weights)
@@ -407,3 +522,12 @@ def design_dlqg(plant, weights: LQGWeights | None = None, dt: float = 0.05) -> C
     Ak = Ad - Bd @ K - L @ (Cm - Dm @ K)
     return Controller(Ak, L, -K, np.zeros((K.shape[0], Cm.shape[0])), dt, weights.sensors,
                       signal_names(plant, "inputs"), "dlqg", weights)
+
+
+def servo_directions(model, servo: JointServo) -> dict[str, dict[str, float]]:
+    """What the servo of each servoed input measures: input name -> {coordinate: coefficient} (its
+    column of ``B``, the generalized-force direction, so ``b^T q`` is the collocated coordinate), for
+    :func:`flexred.reduction.control.slew.nonlinear_slew` on a plant with the same coordinate names."""
+    B = np.asarray(model.B, dtype=float)
+    return {model.inputs[j]: {c: float(B[i, j]) for i, c in enumerate(model.coordinates) if B[i, j] != 0}
+            for j in servo_columns(model, servo)}

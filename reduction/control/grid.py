@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import inspect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from flexred.models.errors import FlexredValueError
+from flexred.models.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction.control.closedloop import ClosedLoop, ModeSpillover, close_loop, spillover
 from flexred.reduction.control.design import (
     Controller,
@@ -25,11 +25,12 @@ from flexred.reduction.control.design import (
     check_sample_time,
     design_dlqg,
     design_lqg,
+    servo_torque,
     servoed,
 )
 from flexred.reduction.control.mpc import design_mpc
 
-__all__ = ["DESIGNS", "GridConfiguration", "GridResult", "closed_loop_grid", "design"]
+__all__ = ["DESIGNS", "GridConfiguration", "GridResult", "closed_loop_grid", "default_weights", "design"]
 
 DESIGNS = ("lqg", "dlqg", "mpc")
 
@@ -40,8 +41,8 @@ class GridConfiguration:
 
     Attributes
     ----------
-    angles_deg : ndarray (3,)
-        θ1, θ2, θ3 [deg].
+    angles_deg : ndarray (n_angles,)
+        The configuration [deg], in the order of :attr:`GridResult.angle_names`.
     loop : ClosedLoop
         The controller designed on the reduced model, closed around the full model.
     full_loop : ClosedLoop
@@ -65,7 +66,18 @@ class GridConfiguration:
 
 @dataclass(frozen=True, eq=False)
 class GridResult:
-    """All configurations of a closed-loop grid, with the summary numbers of ``flexred closedloop``."""
+    """All configurations of a closed-loop grid, with the summary numbers of ``flexred closedloop``.
+
+    Attributes
+    ----------
+    model : str
+        The model's name (a built-in name or the arm's ``name``).
+    angle_names : tuple of str
+        The model's angles (columns of :attr:`angles_deg`); ``axis`` is one of them.
+    order_stability : mapping int -> bool
+        For ``order`` and every extra order checked: the design on the reduced model of that
+        order closed around the full model is stable at every configuration of the grid.
+    """
 
     model: str
     method: str
@@ -77,6 +89,13 @@ class GridResult:
     axis: str
     configurations: tuple[GridConfiguration, ...]
     servo: JointServo | None = None
+    angle_names: tuple[str, ...] = ("theta1", "theta2", "theta3")
+    order_stability: dict = field(default_factory=dict)
+
+    @property
+    def stable_orders(self) -> tuple[int, ...]:
+        """The reduced orders (of those checked) whose designs were stable at every configuration."""
+        return tuple(sorted(order for order, stable in self.order_stability.items() if stable))
 
     @property
     def margin(self) -> str:
@@ -109,6 +128,14 @@ class GridResult:
     def full_design_max_real_part(self) -> float:
         return float(max(c.full_loop.max_real_part for c in self.configurations))
 
+    def servo_summary(self) -> dict:
+        """The servo's gains (and, when given, its joints and rate noise) for the JSON summary."""
+        out = {"kp": self.servo.kp, "kd": self.servo.kd}
+        if self.servo.joints is not None:
+            out["joints"] = list(self.servo.joints)
+        out["rate_noise"] = self.servo.noise_intensity(self.weights)
+        return out
+
     def summary(self) -> dict:
         out = {
             "model": self.model, "method": self.method, "order": self.order, "shift": self.shift,
@@ -118,7 +145,9 @@ class GridResult:
             "cost_ratio_max": _finite_or_none(self.cost_ratio_max),
             "full_design_max_real_part": self.full_design_max_real_part,
             "margin": self.margin, "weights": self.weights.as_dict(),
-            "servo": None if self.servo is None else {"kp": self.servo.kp, "kd": self.servo.kd},
+            "servo": None if self.servo is None else self.servo_summary(),
+            "stable_orders": list(self.stable_orders),
+            "orders_checked": sorted(self.order_stability),
         }
         if self.dt is None:
             out["max_real_part"] = self.max_real_part
@@ -198,84 +227,211 @@ def _damped_structure_bt(model, method: str, order: int, shift: float, full):
     sym = lambda X: (X + X.T) / 2  # noqa: E731
     reduced = SecondOrderModel(sym(W.T @ model.M @ W), sym(W.T @ model.K @ W), W.T @ np.asarray(model.B),
                                np.asarray(model.C) @ W, inputs=model.inputs, outputs=model.outputs,
-                               damping=sym(W.T @ model.damping @ W)).to_statespace()
+                               damping=sym(W.T @ model.damping @ W), C_velocity=np.asarray(model.C_velocity) @ W,
+                               C_acceleration=np.asarray(model.C_acceleration) @ W).to_statespace()
     return control.ss(reduced.A, reduced.B, reduced.C, reduced.D, inputs=list(full.input_labels),
                       outputs=list(full.output_labels))
 
 
-def closed_loop_grid(model: str = "radial", axis: str = "theta3", values="0:180:19",
-                     fixed_deg=(0.0, 60.0, 60.0), method: str = "structure_bt", order: int = 6,
-                     shift: float = 0.2, kind: str = "lqg", weights: LQGWeights | None = None,
-                     dt: float | None = None, horizon: int = 30, u_max: float = 2.0,
-                     params=None, servo: JointServo | None = None) -> GridResult:
-    """Close designs on reduced models around the full model over a 1-D grid of one joint angle.
+@dataclass(frozen=True, eq=False)
+class _GridModel:
+    """The full linear model of a grid: a built-in generated model or an :class:`ArmModel`."""
 
-    Parameters
-    ----------
-    model : str
-        Generated model name (``codegen.load``), e.g. ``"radial"``.
-    axis : {"theta1", "theta2", "theta3"}
-        The angle swept; the others stay at ``fixed_deg``.
-    values : str or sequence
-        ``"START:STOP:COUNT"`` [deg] or angles (as :func:`flexred.reduction.sweep.parse_axis`).
-    fixed_deg : (3,) floats
-        The angles [deg] not swept.
-    method, order, shift
-        Reduction (``shift`` is replaced by ``weights.alpha`` for ``lqg_bt``).
-    kind : {"lqg", "dlqg", "mpc"}
-    weights : LQGWeights, optional
-    dt : float, optional
-        Sample time [s] of ``dlqg`` / ``mpc`` (required for them).
-    horizon, u_max
-        MPC horizon (samples) and torque bound.
-    params : optional
-        Model parameters (default: the report's normalized set).
-    servo : JointServo, optional
-        Inner joint loop closed on the full model before anything else (the margin that damps
-        the flexible modes); the reduction, both designs and both loops then use the servoed arm.
+    name: str
+    angle_names: tuple[str, ...]
+    default_fixed_deg: tuple[float, ...]
+    at: object  # angles_deg (n_angles,) -> SecondOrderModel
+    arm: object = None
+
+
+def _grid_model(model, params) -> _GridModel:
+    """``model`` (a built-in name or an ArmModel) as a :class:`_GridModel`."""
+    from flexred.models.arm import ArmModel
+
+    if isinstance(model, ArmModel):
+        names = model.angle_names
+        return _GridModel(model.name, names, (0.0,) * len(names),
+                          lambda deg: model.second_order(theta_deg=dict(zip(names, deg)), params=params), model)
+    if not isinstance(model, str):
+        raise FlexredTypeError(f"model must be a built-in model name or an ArmModel, got model={type(model).__name__}")
+    from flexred import codegen
+    from flexred.reduction.sweep_plan import _default_parameters
+
+    generated = codegen.load(model)
+    values = _default_parameters(generated) if params is None else params
+    return _GridModel(model, ("theta1", "theta2", "theta3"), (0.0, 60.0, 60.0),
+                      lambda deg: generated.second_order(theta_rad=np.radians(deg), params=values))  # the unit is known
+
+
+def _fixed_angles(source: _GridModel, fixed) -> np.ndarray:
+    """The angles [deg] not swept: a sequence in the model's angle order, or a mapping name -> deg."""
+    from collections.abc import Mapping
+
+    from flexred.models.angles import finite_angles
+
+    names = source.angle_names
+    if fixed is None:
+        return np.array(source.default_fixed_deg, dtype=float)
+    if isinstance(fixed, Mapping):
+        unknown = [k for k in fixed if k not in names]
+        if unknown:
+            raise FlexredValueError(f"fixed={dict(fixed)!r}: {unknown[0]!r} is not an angle of {source.name}; allowed: {', '.join(names)}")
+        angles = np.array(source.default_fixed_deg, dtype=float)
+        for key, value in fixed.items():
+            angles[names.index(key)] = finite_angles(value, f"fixed[{key!r}]", "deg").reshape(())
+        return angles
+    angles = finite_angles(fixed, "fixed", "deg").reshape(-1)
+    if angles.shape != (len(names),):
+        raise FlexredValueError(f"fixed={fixed!r} must give {len(names)} angles [deg] ({', '.join(names)}) or a mapping name -> deg")
+    return angles
+
+
+def default_weights(arm) -> LQGWeights:
+    """Weights for an :class:`ArmModel` without given ones: its outputs named like its angles as the
+    sensors (joint encoders), every position output weighed 1 (1/unit²).
 
     Raises
     ------
     FlexredValueError
-        Unknown design, axis or method; ``dt`` missing, <= 0 or NaN for a discrete design.
+        No output of the arm is named like one of its angles (give ``LQGWeights(sensors=...)``).
     """
-    from flexred import codegen
-    from flexred.reduction.sweep import parse_axis
+    sensors = tuple(name for name in arm.outputs if name in arm.angle_names)
+    if not sensors:
+        raise FlexredValueError(
+            f"weights: arm {arm.name!r} has no output named like an angle {list(arm.angle_names)} to measure by default; "
+            f"give weights=LQGWeights(sensors=..., output_weights=...) from its outputs: {', '.join(arm.outputs)}"
+        )
+    n_position = arm.C.shape[0]
+    return LQGWeights(sensors=sensors, output_weights={name: 1.0 for name in arm.outputs[:n_position]})
 
-    weights = weights or LQGWeights()
+
+def _check_design(kind: str, dt):
     if kind not in DESIGNS:
         raise FlexredValueError(f"design must be one of {DESIGNS}, got design={kind!r}")
     if kind == "lqg":
         if dt is not None:
             raise FlexredValueError(f"dt={dt!r} given for the continuous design 'lqg'; use design 'dlqg' or 'mpc'")
-    else:
-        if dt is None:
-            raise FlexredValueError(f"design {kind!r} needs a sample time dt > 0 [s]")
-        dt = check_sample_time(dt)
-    names = ("theta1", "theta2", "theta3")
-    if axis not in names:
-        raise FlexredValueError(f"axis must be one of {names}, got axis={axis!r}")
-    grid = parse_axis(values, axis).degrees
-    if method == "lqg_bt":
-        shift = weights.alpha
-    generated = codegen.load(model)
-    if params is None:
-        from flexred.reduction.sweep import _default_parameters
+        return None
+    if dt is None:
+        raise FlexredValueError(f"design {kind!r} needs a sample time dt > 0 [s]")
+    return check_sample_time(dt)
 
-        params = _default_parameters(generated)
-    configurations = []
+
+def _check_orders(order, orders) -> tuple[int, ...]:
+    extra = () if orders is None else tuple(orders)
+    for value in (order, *extra):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise FlexredValueError(f"orders={orders!r}, order={order!r}: every reduced order must be an integer >= 1")
+    return tuple(sorted({int(v) for v in extra} - {int(order)}))
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What every configuration of a grid does (the checked options)."""
+
+    method: str
+    order: int
+    shift: float
+    kind: str
+    weights: LQGWeights
+    dt: float | None
+    horizon: int
+    u_max: float
+    servo: JointServo | None
+
+
+def _configuration(plan: _Plan, raw_model, angles: np.ndarray, extra_orders: tuple[int, ...]):
+    """One configuration: reduce, design on the reduced and on the full model, close both around the
+    full model; and whether the designs of ``extra_orders`` are stable there (a dict order -> bool)."""
+    full_model = raw_model if plan.servo is None else servoed(raw_model, plan.servo)
+    torque = None if plan.servo is None else servo_torque(raw_model, plan.servo, plan.weights)
+    full = full_model.to_statespace()
+
+    def reduced_design(order: int):
+        reduced = reduce_for_control(full_model, plan.method, order, plan.shift, plan.weights)
+        controller = design(reduced, plan.kind, plan.weights, plan.dt, plan.horizon, plan.u_max)
+        return reduced, controller, close_loop(full, controller, torque)
+
+    reduced, controller, loop = reduced_design(plan.order)
+    if plan.kind == "lqg":  # the full design knows the servo's torque and rate noise: optimal for the cost
+        full_controller = design_lqg(full, plan.weights, torque)
+    else:
+        full_controller = design(full, plan.kind, plan.weights, plan.dt, plan.horizon, plan.u_max)
+    full_loop = close_loop(full, full_controller, torque)
+    ratio = loop.cost / full_loop.cost if loop.stable else math.inf
+    config = GridConfiguration(angles, loop, full_loop, float(ratio), spillover(full_model, controller, loop, reduced),
+                               controller, reduced)
+    return config, {order: reduced_design(order)[2].stable for order in extra_orders}
+
+
+def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fixed=None,
+                     method: str = "structure_bt", order: int = 6, shift: float = 0.2, kind: str = "lqg",
+                     weights: LQGWeights | None = None, dt: float | None = None, horizon: int = 30, u_max: float = 2.0,
+                     params=None, servo: JointServo | None = None, orders=None) -> GridResult:
+    """Close designs on reduced models around the full model over a 1-D grid of one joint angle.
+
+    Parameters
+    ----------
+    model : str or ArmModel
+        A built-in generated model name (``codegen.load``), e.g. ``"radial"``, or your own arm
+        (:class:`flexred.models.arm.ArmModel`); sensors, torques and servo joints are then its
+        own signal names (bare names such as ``q1``, ``tip_defl``).
+    axis : str
+        The angle swept (one of the model's angle names: ``theta1..3`` for the built-in models);
+        the others stay at ``fixed``.
+    values : str or sequence
+        ``"START:STOP:COUNT"`` [deg] or angles (as :func:`flexred.reduction.sweep_grid.parse_axis`).
+    fixed : sequence or mapping, optional
+        The angles [deg] not swept: one per angle of the model, in its order, or a mapping
+        name -> deg. Default ``(0, 60, 60)`` for the built-in models, 0 for an arm.
+    method, order, shift
+        Reduction (``shift`` is replaced by ``weights.alpha`` for ``lqg_bt``).
+    kind : {"lqg", "dlqg", "mpc"}
+    weights : LQGWeights, optional
+        Default :class:`LQGWeights` (built-in models) or :func:`default_weights` (an arm).
+    dt : float, optional
+        Sample time [s] of ``dlqg`` / ``mpc`` (required for them).
+    horizon, u_max
+        MPC horizon (samples) and torque bound.
+    params : optional
+        Model parameters (default: the report's normalized set; an arm's own defaults).
+    servo : JointServo, optional
+        Inner joint loop closed on the full model before anything else (the margin that damps
+        the flexible modes); the reduction, both designs and both loops then use the servoed arm.
+        The cost counts the torque the motors apply (servo included) and the rate noise
+        (:mod:`flexred.reduction.control.closedloop`); the continuous design on the full model
+        knows both (:func:`design_lqg` with the servo torque), so it stays the optimal one.
+    orders : sequence of int, optional
+        Further reduced orders whose designs are closed around the full model at every
+        configuration for :attr:`GridResult.order_stability` (which orders are safe).
+
+    Raises
+    ------
+    FlexredValueError
+        Unknown design, axis, fixed angle, servo joint or method; ``dt`` missing, <= 0 or NaN
+        for a discrete design (each message names the argument, the value and what is allowed).
+    """
+    from flexred.reduction.sweep_grid import parse_axis
+
+    dt = _check_design(kind, dt)
+    extra_orders = _check_orders(order, orders)
+    source = _grid_model(model, params)
+    if axis not in source.angle_names:
+        raise FlexredValueError(f"axis={axis!r} is not an angle of {source.name}; allowed: {', '.join(source.angle_names)}")
+    grid = parse_axis(values, axis).degrees
+    base = _fixed_angles(source, fixed)
+    if weights is None:
+        weights = LQGWeights() if source.arm is None else default_weights(source.arm)
+    plan = _Plan(method, int(order), float(weights.alpha if method == "lqg_bt" else shift), kind, weights, dt,
+                 horizon, u_max, servo)
+    configurations, stability = [], {plan.order: True, **{o: True for o in extra_orders}}
     for value in grid:
-        angles = np.array(fixed_deg, dtype=float)
-        angles[names.index(axis)] = value
-        full_model = generated.second_order(theta_rad=np.radians(angles), params=params)  # the unit is known
-        if servo is not None:
-            full_model = servoed(full_model, servo)
-        full = full_model.to_statespace()
-        reduced = reduce_for_control(full_model, method, order, shift, weights)
-        controller = design(reduced, kind, weights, dt, horizon, u_max)
-        loop = close_loop(full, controller)
-        full_loop = close_loop(full, design(full, kind, weights, dt, horizon, u_max))
-        ratio = loop.cost / full_loop.cost if loop.stable else math.inf
-        configurations.append(GridConfiguration(angles, loop, full_loop, float(ratio),
-                                                spillover(full_model, controller, loop, reduced), controller, reduced))
-    return GridResult(model, method, int(order), float(shift), kind, dt, weights, axis, tuple(configurations), servo)
+        angles = base.copy()
+        angles[source.angle_names.index(axis)] = value
+        config, extra = _configuration(plan, source.at(angles), angles, extra_orders)
+        configurations.append(config)
+        stability[plan.order] &= config.loop.stable
+        for o, stable in extra.items():
+            stability[o] &= stable
+    return GridResult(source.name, method, plan.order, plan.shift, kind, dt, weights, axis, tuple(configurations),
+                      servo, source.angle_names, {o: bool(v) for o, v in sorted(stability.items())})

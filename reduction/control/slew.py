@@ -17,7 +17,7 @@ from flexred.models.solver_calls import solver_call
 from flexred.reduction.control.design import discretize, signal_names
 from flexred.reduction.control.mpc import MPC
 
-__all__ = ["SlewResult", "linear_slew", "NonlinearSlewResult", "nonlinear_slew", "RADIAL_ANGLE_BOX"]
+__all__ = ["SlewResult", "linear_slew", "NonlinearSlewResult", "nonlinear_slew", "slew_at_target", "RADIAL_ANGLE_BOX"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,13 +119,16 @@ class NonlinearSlewResult:
         The plant's retained coordinates (angles [rad], deflections v̄ [units of ℓ3]) at the samples.
     torques : dict str -> ndarray (k - 1,)
         Total joint torque (outer controller + servo) at the start of each sample interval.
-    start_deg, target_deg : ndarray (3,)
+    start_deg, target_deg : ndarray (n_angles,)
+        In the order of the plant's ``angles``.
     stable : bool
         The stability verdict of :func:`nonlinear_slew`.
     max_tip_deflection : float
-        ``max |v̄_y3|`` over the slew (the tip of link 3, units of ℓ3).
+        ``max |deflection|`` over the slew (for the manipulator ``v̄_y3``, the tip of link 3, units of ℓ3).
     final_joint_error_deg : float
-        ``max_j |θ_j - target_j|`` at the last sample [deg].
+        ``max_j |θ_j - target_j|`` at the last sample [deg], over the driven joints.
+    deflection : str
+        The plant coordinate of ``max_tip_deflection``.
     """
 
     time: np.ndarray
@@ -136,16 +139,38 @@ class NonlinearSlewResult:
     stable: bool
     max_tip_deflection: float
     final_joint_error_deg: float
+    deflection: str = "vbar_y3"
 
 
-def _check_box(angles_deg: np.ndarray, box: dict, name: str) -> None:
-    for axis, value in zip(("theta1", "theta2", "theta3"), angles_deg):
+def _check_box(angles_deg: np.ndarray, box: dict, name: str, names=("theta1", "theta2", "theta3")) -> None:
+    for axis, value in zip(names, angles_deg):
         lo, hi = box.get(axis, (-np.inf, np.inf))
         if not (lo - 1e-9 <= value <= hi + 1e-9):
             raise FlexredValueError(
                 f"{name} {axis}={value:g} deg is outside the model's angle box [{lo:g}, {hi:g}] deg "
                 f"(the range the controllers were checked on)"
             )
+
+
+def _slew_angles(value, name: str, names: tuple[str, ...]) -> np.ndarray:
+    """``start_deg`` / ``target_deg``: one angle per plant angle (in ``names`` order) or a mapping name -> deg."""
+    from collections.abc import Mapping
+
+    from flexred.models.angles import finite_angles
+
+    if isinstance(value, Mapping):
+        unknown = [k for k in value if k not in names]
+        missing = [k for k in names if k not in value]
+        if unknown or missing:
+            raise FlexredValueError(
+                f"{name}={dict(value)!r} must give every angle of the plant, {', '.join(names)}"
+                + (f"; {unknown[0]!r} is not one of them" if unknown else f"; {missing[0]!r} is missing")
+            )
+        value = [value[k] for k in names]
+    angles = finite_angles(value, name, "deg").reshape(-1)
+    if angles.shape != (len(names),):
+        raise FlexredValueError(f"{name}={value!r} must be {len(names)} angles [deg] ({', '.join(names)}) or a mapping name -> deg")
+    return angles
 
 
 def minimum_jerk(tau):
@@ -163,8 +188,9 @@ def _servo_integrator(plant, servo, start_rad, target_rad, joints, ramp: float, 
                       max_steps: int):
     """CVODES over one sample: ``x' = f(x, v + u_servo(x, t))``, the servo continuous, ``v`` held.
 
-    The servo tracks the minimum-jerk reference from ``start_rad`` to ``target_rad`` in ``ramp`` s;
-    at most ``max_steps`` CVODES steps per sample.
+    ``joints``: ``(input index, {coordinate index: coefficient})`` per servoed input, the servo
+    measuring ``Σ c_i q_i`` (its collocated coordinate). The servo tracks the minimum-jerk reference
+    from ``start_rad`` to ``target_rad`` in ``ramp`` s; at most ``max_steps`` CVODES steps per sample.
     """
     import casadi
 
@@ -183,10 +209,20 @@ def _servo_integrator(plant, servo, start_rad, target_rad, joints, ramp: float, 
     if servo is not None:
         sr, dsr = minimum_jerk((t0 + h * t) / ramp) if ramp > 0 else (1.0, 0.0)
         corrections = [0] * len(plant.inputs)
-        for i_in, i_coord in joints:
-            delta = float(target_rad[i_coord] - start_rad[i_coord])
-            ref, dref = float(start_rad[i_coord]) + delta * sr, (delta * dsr / ramp if ramp > 0 else 0.0)
-            corrections[i_in] = -servo.kp * (x[i_coord] - ref) - servo.kd * (x[n + i_coord] - dref)
+        for i_in, direction in joints:
+            if len(direction) == 1 and next(iter(direction.values())) == 1:  # one joint coordinate (the manipulator)
+                (i_coord,) = direction
+                delta = float(target_rad[i_coord] - start_rad[i_coord])
+                ref, dref = float(start_rad[i_coord]) + delta * sr, (delta * dsr / ramp if ramp > 0 else 0.0)
+                corrections[i_in] = -servo.kp * (x[i_coord] - ref) - servo.kd * (x[n + i_coord] - dref)
+                continue
+            position, rate, ref, dref = 0, 0, 0.0, 0.0
+            for i_coord, c in direction.items():
+                delta = float(target_rad[i_coord] - start_rad[i_coord])
+                position, rate = position + c * x[i_coord], rate + c * x[n + i_coord]
+                ref = ref + c * (float(start_rad[i_coord]) + delta * sr)
+                dref = dref + c * (delta * dsr / ramp if ramp > 0 else 0.0)
+            corrections[i_in] = -servo.kp * (position - ref) - servo.kd * (rate - dref)
         u = v + casadi.vertcat(*corrections)
     ode = h * f(x, u, plant.parameters)
     opts = cvodes_options(rtol, atol, max_steps)
@@ -195,28 +231,81 @@ def _servo_integrator(plant, servo, start_rad, target_rad, joints, ramp: float, 
     return F, torque
 
 
+def _input_mapping(plant, controller, input_map) -> dict:
+    """Controller output -> plant input: ``input_map``, else the same name, else :data:`DEFAULT_INPUT_MAP`."""
+    if input_map is not None:
+        return dict(input_map)
+    return {s: (s if s in plant.inputs else DEFAULT_INPUT_MAP.get(s)) for s in controller.outputs}
+
+
+def _servo_joints(plant, servo, driven: list[str], coords: list[str], servo_directions) -> list:
+    """``(input index, {coordinate index: coefficient})`` of every servoed plant input.
+
+    Default (``servo_directions`` None): the input ``tau<j>`` of the manipulator acts on ``theta<j>``.
+    ``servo_directions``: plant input -> {coordinate: coefficient} (its generalized-force direction,
+    e.g. :func:`flexred.reduction.control.design.servo_directions` of the linear model).
+    """
+    inputs = list(plant.inputs)
+    if servo_directions is not None:
+        out = []
+        for name, direction in servo_directions.items():
+            if name not in inputs:
+                raise FlexredValueError(f"servo_directions names {name!r}, not an input of the plant; allowed: {', '.join(inputs)}")
+            unknown = [c for c in direction if c not in coords]
+            if unknown:
+                raise FlexredValueError(
+                    f"servo_directions[{name!r}] names {unknown[0]!r}, not a coordinate of the plant; allowed: {', '.join(coords)}")
+            out.append((inputs.index(name), {coords.index(c): float(v) for c, v in direction.items()}))
+        return out
+    out = []
+    for name in driven:
+        joint = "theta" + name[-1]
+        if joint not in coords:
+            raise FlexredValueError(
+                f"servo: the plant input {name!r} has no joint coordinate {joint!r} (coordinates: {', '.join(coords)}); "
+                "give servo_directions={input: {coordinate: coefficient}}, e.g. servo_directions(model, servo)"
+            )
+        if servo is None or servo.joints is None or joint in servo.joints:
+            out.append((inputs.index(name), {coords.index(joint): 1.0}))
+    return out
+
+
+def _default_deflection(plant, coords: list[str]) -> str:
+    if "vbar_y3" in coords:
+        return "vbar_y3"
+    flexible = [c for c in coords if c not in plant.angles]
+    if not flexible:
+        raise FlexredValueError(f"the plant has no deflection coordinate (coordinates: {', '.join(coords)})")
+    return flexible[-1]
+
+
 def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float, ramp: float = 0.0,
                    servo=None, dt: float | None = None,
                    angle_box: dict | None = None, input_map: dict | None = None, rtol: float = 1e-8,
-                   atol: float = 1e-10) -> NonlinearSlewResult:
+                   atol: float = 1e-10, servo_directions: dict | None = None,
+                   deflection: str | None = None) -> NonlinearSlewResult:
     """Slew the nonlinear plant from ``start_deg`` to ``target_deg`` under a sampled controller.
 
     The controller was designed on a linear model at the *target* configuration and regulates
-    the deviation from it: it reads the measured joint angles minus their targets (its
-    ``inputs``, coordinates of the plant) and commands torques (its ``outputs``, mapped to the
-    plant's inputs by ``input_map``). With ``servo`` the collocated joint servo
-    ``u = v - kp (θ_j - θ_j*) - kd θ̇_j`` runs in continuous time inside the integration.
+    the deviation from it: it reads the measured signals minus their values on the reference
+    (its ``inputs``: coordinates or outputs of the plant) and commands torques (its ``outputs``,
+    mapped to the plant's inputs by ``input_map``). With ``servo`` the collocated joint servo
+    ``u = v - kp (b^T q - ref) - kd (b^T q̇ - ref')`` runs in continuous time inside the integration.
 
     Parameters
     ----------
     plant : flexred.models.nonlinear.NonlinearPlant
+        The manipulator (:func:`~flexred.models.nonlinear.nonlinear_plant`) or any plant from
+        energies (:func:`~flexred.models.nonlinear.nonlinear_plant_from_arm_energies`, with the
+        arm's damping).
     controller : MPC or Controller
         An :class:`~flexred.reduction.control.mpc.MPC` (solves its QP each sample), a discrete
         :class:`~flexred.reduction.control.design.Controller`, or a continuous one (run as a
         sampled controller at ``dt``: its state equation integrated exactly over each sample
         with the measurement held).
-    start_deg, target_deg : (3,) floats
-        θ1, θ2, θ3 [deg] at rest at the start, and the target.
+    start_deg, target_deg : sequence or mapping
+        The plant's ``angles`` [deg] at rest at the start, and the target: one per angle, in
+        the order of ``plant.angles`` (θ1, θ2, θ3 for the manipulator), or a mapping name -> deg.
     duration : float
         [s] > 0.
     ramp : float, optional
@@ -226,40 +315,44 @@ def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float,
     dt : float, optional
         Sample time [s] (default the controller's; required for a continuous controller).
     angle_box : dict, optional
-        ``name -> (lo, hi)`` [deg]; default :data:`RADIAL_ANGLE_BOX`.
+        ``name -> (lo, hi)`` [deg]; default :data:`RADIAL_ANGLE_BOX` (angles it does not name are free).
     input_map : dict, optional
-        Controller output name -> plant input name (default :data:`DEFAULT_INPUT_MAP`).
+        Controller output name -> plant input name (default: the same name when the plant has
+        it, else :data:`DEFAULT_INPUT_MAP`).
+    servo_directions : dict, optional
+        Plant input -> {coordinate: coefficient}: what the servo of each servoed input measures
+        (default: ``tau<j>`` measures ``theta<j>``, the manipulator's joints);
+        :func:`~flexred.reduction.control.design.servo_directions` gives it for a linear model.
+    deflection : str, optional
+        The plant coordinate of ``max_tip_deflection`` and of the stability verdict (default
+        ``vbar_y3`` when the plant has it, else its last coordinate that is not an angle).
 
     Returns
     -------
     NonlinearSlewResult
         ``stable``: no integration failure, the final joint error below 2 % of the slew, and
-        the tip-deflection amplitude over the last 20 % of the horizon below 20 % of its maximum.
+        the deflection amplitude over the last 20 % of the horizon below 20 % of its maximum.
 
     Raises
     ------
     FlexredValueError
-        Start or target outside the angle box; names that do not map; bad ``duration``/``dt``.
+        Start or target outside the angle box; names that do not map (the message names the
+        argument, the name and the allowed names); bad ``duration``/``dt``.
     IntegrationError
         The integrator failed (the message gives the time and the state); never a NaN trajectory.
     KeyboardInterrupt
         SIGINT during an integration or a QP solve (never turned into an ``IntegrationError``).
     """
-    from flexred.models.angles import finite_angles
-    from flexred.models.errors import IntegrationError
-    from flexred.models.nonlinear import integration_failure_detail, step_budget
-    from flexred.reduction.control.design import Controller, check_sample_time, discretize
+    from flexred.reduction.control.design import Controller, check_sample_time
 
+    names = tuple(plant.angles) if hasattr(plant, "angles") else ("theta1", "theta2", "theta3")
+    start = _slew_angles(start_deg, "start_deg", names)
+    target = _slew_angles(target_deg, "target_deg", names)
     box = RADIAL_ANGLE_BOX if angle_box is None else angle_box
-    start = finite_angles(start_deg, "start_deg", "deg").reshape(-1)
-    target = finite_angles(target_deg, "target_deg", "deg").reshape(-1)
-    if start.shape != (3,) or target.shape != (3,):
-        raise FlexredValueError(f"start_deg and target_deg must be 3 angles [deg], got {start_deg!r}, {target_deg!r}")
-    _check_box(start, box, "start_deg")
-    _check_box(target, box, "target_deg")
+    _check_box(start, box, "start_deg", names)
+    _check_box(target, box, "target_deg", names)
     if not (isinstance(duration, (int, float)) and np.isfinite(duration) and duration > 0):
         raise FlexredValueError(f"duration must be a finite number > 0 [s], got duration={duration!r}")
-    mapping = DEFAULT_INPUT_MAP if input_map is None else input_map
     is_mpc = isinstance(controller, MPC)
     if not is_mpc and not isinstance(controller, Controller):
         raise FlexredValueError(f"controller must be an MPC or a Controller, got {type(controller).__name__}")
@@ -270,43 +363,108 @@ def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float,
     dt = check_sample_time(dt)
     if controller.dt is not None and abs(dt - controller.dt) > 1e-12 * dt:
         raise FlexredValueError(f"dt={dt!r} differs from the controller's sample time {controller.dt!r}")
+    mapping = _input_mapping(plant, controller, input_map)
     coords = list(plant.coordinates)
-    missing = [s for s in controller.inputs if s not in coords]
+    missing = [s for s in controller.inputs if s not in coords and s not in plant.outputs]
     unmapped = [s for s in controller.outputs if mapping.get(s) not in plant.inputs]
     if missing or unmapped:
         raise FlexredValueError(
-            f"controller signals do not fit the plant: reads {list(controller.inputs)} (plant coordinates {coords}), "
-            f"drives {list(controller.outputs)} (mapped by {mapping} to plant inputs {list(plant.inputs)})"
+            f"controller signals do not fit the plant: reads {list(controller.inputs)} (allowed: plant coordinates {coords} "
+            f"and outputs {list(plant.outputs)}), drives {list(controller.outputs)} (mapped by {mapping} to plant inputs "
+            f"{list(plant.inputs)})"
         )
-    sensor_index = [coords.index(s) for s in controller.inputs]
-    out_index = [list(plant.inputs).index(mapping[s]) for s in controller.outputs]
-    # collocated joints: the torque tau_j acts on theta_j
-    joints = [(list(plant.inputs).index(mapping[s]), coords.index("theta" + mapping[s][-1])) for s in controller.outputs]
-    x = plant.rest_state(np.radians(start))
-    target_rad = plant.rest_state(np.radians(target))
     if not (isinstance(ramp, (int, float)) and np.isfinite(ramp) and 0 <= ramp):
         raise FlexredValueError(f"ramp must be a finite duration >= 0 [s], got ramp={ramp!r}")
-    start_rad = x.copy()
+    deflection = _default_deflection(plant, coords) if deflection is None else deflection
+    if deflection not in coords:
+        raise FlexredValueError(f"deflection={deflection!r} is not a coordinate of the plant; allowed: {', '.join(coords)}")
+    joints = _servo_joints(plant, servo, [mapping[s] for s in controller.outputs], coords, servo_directions)
+    setup = _SlewSetup(plant, controller, is_mpc, dt, float(ramp), np.radians(start), np.radians(target), mapping,
+                       joints, servo, rtol, atol)
+    X, U = _run_slew(setup, int(round(duration / dt)))
+    time = dt * np.arange(X.shape[0])
+    coordinates = {name: X[:, i] for i, name in enumerate(coords)}
+    tip = np.abs(coordinates[deflection])
+    tail = time >= 0.8 * time[-1]
+    if servo_directions is None:  # the manipulator: the joints the controller drives
+        checked = [j for _, direction in joints for j in direction] or [coords.index(a) for a in names]
+    else:
+        checked = [coords.index(a) for a in names]
+    target_rad = setup.target_state
+    final_error = float(np.degrees(np.max(np.abs(X[-1, checked] - target_rad[checked]))))
+    amplitude = float(np.max(np.abs(target - start)))
+    stable = bool(final_error <= 0.02 * max(amplitude, 1e-9) and tip[tail].max() <= 0.2 * max(tip.max(), 1e-300))
+    torques = {plant.inputs[i]: U[:, i] for i in range(len(plant.inputs))}
+    return NonlinearSlewResult(time, coordinates, torques, start, target, stable, float(tip.max()), final_error, deflection)
+
+
+@dataclass(frozen=True, eq=False)
+class _SlewSetup:
+    """The checked inputs of one :func:`nonlinear_slew` (start and target in radians)."""
+
+    plant: object
+    controller: object
+    is_mpc: bool
+    dt: float
+    ramp: float
+    start_angles: np.ndarray
+    target_angles: np.ndarray
+    mapping: dict
+    joints: list
+    servo: object
+    rtol: float
+    atol: float
+
+    @property
+    def start_state(self) -> np.ndarray:
+        return self.plant.rest_state(self.start_angles)
+
+    @property
+    def target_state(self) -> np.ndarray:
+        return self.plant.rest_state(self.target_angles)
+
+
+def _run_slew(setup: _SlewSetup, steps: int):
+    """The sampled loop: ``(X (steps + 1, 2 n), U (steps, m))`` (states at the samples, applied torques)."""
+    from flexred.models.errors import IntegrationError
+    from flexred.models.nonlinear import integration_failure_detail, step_budget
+    from flexred.reduction.control.design import discretize
+
+    plant, controller, dt = setup.plant, setup.controller, setup.dt
+    coords = list(plant.coordinates)
+    x = setup.start_state
+    start_rad, target_rad = x.copy(), setup.target_state
     budget = step_budget(dt)
-    F, torque_fn = _servo_integrator(plant, servo, start_rad, target_rad, joints, float(ramp), rtol, atol, budget)
+    F, torque_fn = _servo_integrator(plant, setup.servo, start_rad, target_rad, setup.joints, setup.ramp, setup.rtol,
+                                     setup.atol, budget)
+    ramp = setup.ramp
 
     def reference(t):
         s_t = minimum_jerk(t / ramp)[0] if ramp > 0 else 1.0
         return start_rad + (target_rad - start_rad) * s_t
-    if is_mpc:
-        xk = np.zeros(controller.n_states)
-    else:
-        xk = np.zeros(controller.n_states)
+
+    sensor_index = [coords.index(s) if s in coords else None for s in controller.inputs]
+    output_index = [None if i is not None else list(plant.outputs).index(s) for s, i in zip(controller.inputs, sensor_index)]
+    by_output = any(i is not None for i in output_index)
+
+    def measured(x, t):
+        ref = reference(t)
+        if not by_output:
+            return x[sensor_index] - ref[sensor_index]
+        y, y_ref = (np.array(plant.output_function(z, plant.parameters)).ravel() for z in (x, ref))
+        return np.array([x[i] - ref[i] if i is not None else y[j] - y_ref[j] for i, j in zip(sensor_index, output_index)])
+
+    out_index = [list(plant.inputs).index(setup.mapping[s]) for s in controller.outputs]
+    xk = np.zeros(controller.n_states)
+    if not setup.is_mpc:
         if controller.dt is None:  # sampled implementation of the continuous controller
             Ak, Bk = discretize(controller.A, controller.B, dt)
         else:
             Ak, Bk = controller.A, controller.B
-    steps = int(round(duration / dt))
-    X = [x]
-    U = []
+    X, U = [x], []
     for k in range(steps):
-        y = x[sensor_index] - reference(k * dt)[sensor_index]
-        if is_mpc:
+        y = measured(x, k * dt)
+        if setup.is_mpc:
             u_c = controller.control(xk)
             xk = controller.observe(xk, y, u_c)
         else:
@@ -332,14 +490,46 @@ def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float,
         U.append(np.array(torque_fn(x, v, k * dt, dt, 0.0)).ravel())
         x = x_next
         X.append(x)
-    X = np.array(X)
-    U = np.array(U)
-    time = dt * np.arange(steps + 1)
-    coordinates = {name: X[:, i] for i, name in enumerate(coords)}
-    tip = np.abs(coordinates["vbar_y3"])
-    tail = time >= 0.8 * time[-1]
-    final_error = float(np.degrees(np.max(np.abs(X[-1, [j for _, j in joints]] - target_rad[[j for _, j in joints]]))))
-    amplitude = float(np.max(np.abs(target - start)))
-    stable = bool(final_error <= 0.02 * max(amplitude, 1e-9) and tip[tail].max() <= 0.2 * max(tip.max(), 1e-300))
-    torques = {plant.inputs[i]: U[:, i] for i in range(len(plant.inputs))}
-    return NonlinearSlewResult(time, coordinates, torques, start, target, stable, float(tip.max()), final_error)
+    return np.array(X), np.array(U).reshape(len(U), len(plant.inputs))
+
+
+def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt: float, horizon: int, u_max: float,
+                   shift: float, duration: float, ramp: float, angle_box: dict | None = None) -> NonlinearSlewResult:
+    """The slew of ``flexred closedloop``: the grid's design (``design`` on ``grid.method`` of ``grid.order``)
+    done at the *target* on the (servoed) reduced model and run on the nonlinear ``plant``.
+
+    Parameters
+    ----------
+    grid : GridResult
+        Gives the method, order, weights and servo.
+    model : str or ArmModel
+        The linear model (a built-in name, the manipulator's plant then by default) or the arm.
+    plant : NonlinearPlant or None
+        The nonlinear plant (None: :func:`flexred.models.nonlinear.nonlinear_plant`, built-in models only).
+    start_deg, target_deg : sequence of float
+        In the model's angle order [deg].
+    """
+    from flexred.models.nonlinear import nonlinear_plant
+    from flexred.reduction.control.design import design_dlqg, design_lqg, servo_directions, servoed
+    from flexred.reduction.control.grid import _grid_model, reduce_for_control
+    from flexred.reduction.control.mpc import design_mpc
+
+    source = _grid_model(model, None)
+    linear = source.at(np.asarray(target_deg, dtype=float))
+    servo = grid.servo
+    designed_on = linear if servo is None else servoed(linear, servo)
+    shift = grid.weights.alpha if grid.method == "lqg_bt" else shift
+    reduced = reduce_for_control(designed_on, grid.method, grid.order, shift, grid.weights)
+    if design == "mpc":
+        controller = design_mpc(reduced, grid.weights, dt, horizon, u_max)
+    elif design == "dlqg":
+        controller = design_dlqg(reduced, grid.weights, dt)
+    else:
+        controller = design_lqg(reduced, grid.weights)  # run sampled at dt
+    if source.arm is None:
+        return nonlinear_slew(nonlinear_plant() if plant is None else plant, controller, start_deg=start_deg,
+                              target_deg=target_deg, duration=duration, ramp=ramp, servo=servo, dt=dt, angle_box=angle_box)
+    directions = None if servo is None else servo_directions(linear, servo)
+    return nonlinear_slew(plant, controller, start_deg=dict(zip(source.angle_names, start_deg)),
+                          target_deg=dict(zip(source.angle_names, target_deg)), duration=duration, ramp=ramp, servo=servo,
+                          dt=dt, angle_box=angle_box or {}, servo_directions=directions)

@@ -1,14 +1,16 @@
 """The controllers of a closed-loop grid as NetCDF, self-contained: anyone can close them again.
 
-Layout (xarray): dimension ``configuration`` (with coordinates ``theta1``, ``theta2``, ``theta3``
-[deg]); controller ``controller_A (configuration, xk, xk_)``, ``controller_B (configuration, xk,
+Layout (xarray): dimension ``configuration`` (with one coordinate per angle of the model,
+``theta1``, ``theta2``, ``theta3`` for the built-in ones, named in the attribute ``angles`` [deg]); controller ``controller_A (configuration, xk, xk_)``, ``controller_B (configuration, xk,
 sensor)``, ``controller_C (configuration, torque, xk)``, ``controller_D (configuration, torque,
 sensor)``; the design model ``reduced_A/B/C/D`` over ``xr``, ``torque``, ``output``; coordinates
 ``sensor`` (measured signal names), ``torque`` (input names), ``output`` (design-model outputs).
 Attributes: ``dt`` (sample time [s]; 0 = continuous, ``x' = A x + B y``; else ``x[t+1] = A x[t] + B y[t]``,
 ``u = C x + D y``, the plant sampled with a zero-order hold), ``design``, ``method``, ``order``,
 ``shift``, ``model``, ``weights`` (JSON), ``cost_definition``, and ``servo_kp``, ``servo_kd`` (the
-inner joint loop ``u = v - kp B^T q - kd B^T q'`` closed on the full model first; 0, 0 = none).
+inner joint loop ``u = v - kp B_s^T q - kd B_s^T q'`` closed on the full model first; 0, 0 = none;
+``servo_joints``: the servoed joints when not all inputs are; ``servo_rate_noise``: the intensity of
+the noise on the servo's rate measurement that the cost assumes).
 """
 
 from __future__ import annotations
@@ -49,8 +51,7 @@ def controllers_dataset(grid):
             "cost_full_design": (("configuration",), np.array([c.full_loop.cost for c in cfgs])),
         },
         coords={
-            "theta1": (("configuration",), angles[:, 0]), "theta2": (("configuration",), angles[:, 1]),
-            "theta3": (("configuration",), angles[:, 2]),
+            **{name: (("configuration",), angles[:, i]) for i, name in enumerate(grid.angle_names)},
             "sensor": list(first.inputs), "torque": list(first.outputs),
             "output": [str(s) for s in cfgs[0].reduced.output_labels],
         },
@@ -62,13 +63,19 @@ def controllers_dataset(grid):
             "servo_kd": float(grid.servo.kd) if grid.servo else 0.0,
             "servo": "none" if grid.servo is None else (
                 "the controllers command v; the plant they were closed around is the full model with the "
-                "collocated joint servo u = v - servo_kp B^T q - servo_kd B^T q' closed first"),
+                "collocated joint servo u = v - servo_kp B_s^T q - servo_kd B_s^T q' closed first (B_s: the "
+                "columns of B of the inputs that move servo_joints; all of them when that attribute is absent)"),
             "cost_definition": _COST_DOC.strip(),
         },
     )
     if grid.dt is not None:
         ds["spectral_radius"] = (("configuration",), np.array([c.loop.spectral_radius for c in cfgs]))
-    for name in ("theta1", "theta2", "theta3"):
+    if grid.servo is not None:
+        ds.attrs["servo_rate_noise"] = grid.servo.noise_intensity(grid.weights)
+        if grid.servo.joints is not None:
+            ds.attrs["servo_joints"] = ",".join(grid.servo.joints)
+    ds.attrs["angles"] = ",".join(grid.angle_names)
+    for name in grid.angle_names:
         ds[name].attrs["units"] = "deg"
     return ds
 
