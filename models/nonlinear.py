@@ -211,6 +211,8 @@ class NonlinearPlant:
         ``M(a, p)``; ``rhs(a, ȧ, u, p)`` (the right-hand side of ``M ä = rhs``); ``ode(x, u, p) -> ẋ``;
         ``y(x, p)`` (outputs, then the original coordinates ``q``); ``E(x, p) -> (T, U)``;
         ``H_cc(a, p)`` (the algebraic Jacobian; 0 x 0 without massless coordinates).
+    damping_function : casadi.Function or None
+        ``D(a, p)``, the damping matrix of the force ``-D(a) ȧ`` in ``rhs`` (None: undamped).
     """
 
     name: str
@@ -232,6 +234,7 @@ class NonlinearPlant:
     algebraic_jacobian_function: casadi.Function = field(repr=False)
     stiffness_function: casadi.Function = field(repr=False)
     potential_gradient_function: casadi.Function | None = field(default=None, repr=False)
+    damping_function: casadi.Function | None = field(default=None, repr=False)
     _integrators: dict = field(default_factory=dict, repr=False, compare=False)
 
     # ------------------------------------------------------------------ sizes and states
@@ -300,6 +303,13 @@ class NonlinearPlant:
         return np.array(self.mass_matrix_function(a, self.parameters)), np.array(
             self.stiffness_function(a, self.parameters)
         )
+
+    def damping_matrix(self, angles) -> np.ndarray:
+        """The damping matrix ``D`` (n, n) of the linearization at rest at ``angles`` [rad] (zeros if undamped)."""
+        a = self.rest_state(angles)[: self.n]
+        if self.damping_function is None:
+            return np.zeros((self.n, self.n))
+        return np.array(self.damping_function(a, self.parameters))
 
     def _check_equilibrium(self, a: np.ndarray) -> None:
         """Refuse a rest state that is no equilibrium (``∂U/∂a ≠ 0``: gravity, not supported yet)."""
@@ -621,6 +631,8 @@ def nonlinear_plant_from_energies(
     coordinate_units: Sequence[str] | None = None,
     name: str = "plant",
     compile: bool = False,
+    damping=None,
+    freeze_damping_at: Sequence[float] | None = None,
 ) -> NonlinearPlant:
     """Build a :class:`NonlinearPlant` from a kinetic and a potential energy (sympy).
 
@@ -659,6 +671,17 @@ def nonlinear_plant_from_energies(
     compile : bool, optional
         Compile the ODE right-hand side to C (``gcc -O2``, several seconds; about ten times faster
         evaluation; its derivatives, which only ``method="bdf"`` needs, by finite differences).
+    damping : Damping, mapping or tuple, optional
+        The damping force ``-D(a) ȧ`` of the linear model (:class:`flexred.models.arm.Damping` or
+        its specs ``{"rayleigh": (alpha, beta)}``, ``{"modal": ratios}``), from the *current*
+        configuration: Rayleigh ``D = α M(a) + β K(a)``; modal ``D = M Φ_f diag(2 ζ_i ω_i) Φ_fᵀ M``
+        with the modes of ``K(a) φ = ω² M(a) φ`` at the current ``a``, computed inside the casadi
+        expression (:func:`modal_damping_sx`: Cholesky ``M = RᵀR``, cyclic Jacobi sweeps on
+        ``R⁻ᵀ K R⁻¹``, the ratios assigned by frequency rank). ``K(a) = ∂²U/∂a²``. At rest the
+        plant's linearization has the linear model's ``M``, ``D``, ``K``.
+    freeze_damping_at : sequence of float, optional
+        Angles [rad] (of ``angles``): the damping matrix computed once at that rest configuration
+        and held constant (to compare with the damping that follows the configuration).
 
     Returns
     -------
@@ -757,6 +780,11 @@ def nonlinear_plant_from_energies(
     # f(q, q̇, u) with q = q(a), q̇ = J(a) ȧ: velocity-dependent forces (viscous friction) included
     force = casadi.mtimes(J.T, casadi.substitute(f_sx, casadi.vertcat(q, qd), casadi.vertcat(q_a, qd_a)))
     rhs = force - casadi.gradient(U_red, a) - velocity_terms
+    D_sx = _damping_sx(damping, Mr, Kr, a, p, pvals, a_names, angles, freeze_damping_at)
+    fD = None
+    if D_sx is not None:
+        rhs = rhs - casadi.mtimes(D_sx, ad)
+        fD = casadi.Function("D", [a, p], [casadi.substitute(D_sx, ad, casadi.SX.zeros(na))], ["a", "p"], ["D"])
 
     fM = casadi.Function("M", [a, p], [Mr], ["a", "p"], ["M"])
     potential_gradient = casadi.Function("dU_da", [a, p], [casadi.gradient(U_red, a)], ["a", "p"], ["dU_da"])
@@ -796,6 +824,7 @@ def nonlinear_plant_from_energies(
         algebraic_jacobian_function=fH,
         stiffness_function=fK,
         potential_gradient_function=potential_gradient,
+        damping_function=fD,
     )
     _check_well_posed(plant)
     _check_rest_is_equilibrium(plant, potential_gradient)
@@ -803,7 +832,8 @@ def nonlinear_plant_from_energies(
 
 
 def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, parameters, outputs=None, velocities=None,
-                                      name: str = "arm", compile: bool = False) -> NonlinearPlant:  # fmt: skip
+                                      name: str = "arm", compile: bool = False, damping=None,
+                                      freeze_damping_at=None) -> NonlinearPlant:  # fmt: skip
     """The nonlinear plant of an arm given as :meth:`flexred.models.arm.ArmModel.from_energies` takes it.
 
     Same arguments and conventions as ``ArmModel.from_energies`` (``inputs`` as a mapping name ->
@@ -816,6 +846,9 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
     ----------
     parameters : mapping symbol -> value
         Required here: the plant is numeric.
+    damping, freeze_damping_at
+        As :func:`nonlinear_plant_from_energies`; give the ``damping`` of the ``ArmModel`` so that
+        the plant has the linear model's damping (``arm.damping``).
 
     Returns
     -------
@@ -860,7 +893,114 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
     return nonlinear_plant_from_energies(
         T, U, q, qd, p_syms, values, u_syms, forces, angles=angle_names, outputs=out,
         retained=[s for s in q if s not in condensed], condensed=condensed, name=name, compile=compile,
+        damping=damping, freeze_damping_at=freeze_damping_at,
     )
+
+
+#: Cyclic Jacobi sweeps of :func:`modal_damping_sx` (quadratic convergence: 10 sweeps reach
+#: rounding for the small retained models; the build checks the result against numpy's eigh).
+JACOBI_SWEEPS = 10
+
+
+def modal_damping_sx(M, K, ratios: Sequence[float], n_rigid: int, sweeps: int = JACOBI_SWEEPS):
+    r"""The modal damping matrix ``D = M Φ_f diag(2 ζ_i ω_i) Φ_fᵀ M`` as a casadi SX expression of ``M``, ``K``.
+
+    ``M = RᵀR`` (casadi ``chol``); the symmetric ``A = R⁻ᵀ K R⁻¹ = V Λ Vᵀ`` by ``sweeps`` cyclic
+    Jacobi sweeps (each rotation ``t = sign(d) 2a_pq / (|d| + sqrt(d² + 4a_pq²))``, ``d = a_qq - a_pp``;
+    no branch on the data, so the expression is smooth wherever the eigenvalues are distinct); then
+    ``Φ = R⁻¹ V`` and ``M Φ = Rᵀ V``, so ``D = Rᵀ V diag(2 ζ_i ω_i) Vᵀ R``. The ratio of each
+    eigenpair is picked by its rank among the eigenvalues (the lowest ``n_rigid`` are the rigid
+    modes, undamped), as :func:`flexred.models.second_order.modal_damping` does in ascending
+    frequency.
+
+    Parameters
+    ----------
+    M, K : casadi.SX, shape (n, n)
+        Mass (positive definite) and stiffness (positive semidefinite) matrices.
+    ratios : sequence of float
+        One ratio for every flexible mode, or one per flexible mode (ascending frequency).
+    n_rigid : int
+        Number of rigid-body modes (zero eigenvalues of ``K``).
+    """
+    n = M.shape[0]
+    R = casadi.chol(M)  # upper triangular, M = R^T R
+    Z = casadi.solve(R.T, K)  # R^-T K
+    A_sx = casadi.solve(R.T, Z.T)  # R^-T K R^-1
+    A = [[A_sx[i, j] for j in range(n)] for i in range(n)]
+    V = [[casadi.SX(1.0 if i == j else 0.0) for j in range(n)] for i in range(n)]
+    for _ in range(sweeps):
+        for p_ in range(n - 1):
+            for q_ in range(p_ + 1, n):
+                apq, d = A[p_][q_], A[q_][q_] - A[p_][p_]
+                sign = casadi.if_else(d >= 0, 1.0, -1.0)
+                t = sign * 2 * apq / (casadi.fabs(d) + casadi.sqrt(d * d + 4 * apq * apq) + 1e-300)
+                c = 1 / casadi.sqrt(1 + t * t)
+                s_ = t * c
+                for k in range(n):  # A <- A J (columns p, q)
+                    akp, akq = A[k][p_], A[k][q_]
+                    A[k][p_], A[k][q_] = c * akp - s_ * akq, s_ * akp + c * akq
+                for k in range(n):  # A <- J^T A (rows p, q)
+                    apk, aqk = A[p_][k], A[q_][k]
+                    A[p_][k], A[q_][k] = c * apk - s_ * aqk, s_ * apk + c * aqk
+                for k in range(n):  # V <- V J
+                    vkp, vkq = V[k][p_], V[k][q_]
+                    V[k][p_], V[k][q_] = c * vkp - s_ * vkq, s_ * vkp + c * vkq
+    lam = [A[i][i] for i in range(n)]
+    zetas = list(ratios) * (n - n_rigid) if len(ratios) == 1 else list(ratios)
+    weights = []
+    for i in range(n):
+        rank = 0
+        for j in range(n):
+            if j != i:
+                rank = rank + (casadi.if_else(lam[j] < lam[i], 1, 0) if j > i else casadi.if_else(lam[j] <= lam[i], 1, 0))
+        zeta = 0
+        for k, z in enumerate(zetas):
+            zeta = zeta + float(z) * casadi.if_else(rank == n_rigid + k, 1, 0)
+        omega = casadi.sqrt(casadi.fmax(lam[i], 0) + 1e-300)  # finite derivative at a rigid mode
+        weights.append(2 * zeta * omega)
+    Vm = casadi.SX(n, n)
+    for i in range(n):
+        for j in range(n):
+            Vm[i, j] = V[i][j]
+    RtV = casadi.mtimes(R.T, Vm)
+    D = casadi.mtimes(casadi.mtimes(RtV, casadi.diag(casadi.vertcat(*weights))), RtV.T)
+    return (D + D.T) / 2
+
+
+def _damping_sx(damping, Mr, Kr, a, p, pvals, a_names, angles, freeze_at):
+    """The damping matrix of :func:`nonlinear_plant_from_energies` as SX in ``a`` (or frozen), or None."""
+    from flexred.models.arm_spec import damping_spec
+    from flexred.models.second_order import RIGID_RTOL, modal_damping
+
+    spec = damping_spec(damping)
+    if spec is None:
+        if freeze_at is not None:
+            raise FlexredValueError(f"freeze_damping_at={freeze_at!r} is given without damping")
+        return None
+    fMK = casadi.Function("MK", [a, p], [Mr, Kr])
+    rest = np.zeros(len(a_names))
+    for ang, value in zip(angles, np.full(len(angles), 0.3) if freeze_at is None else freeze_at):
+        rest[a_names.index(ang)] = value
+    M0, K0 = (np.array(X) for X in fMK(rest, pvals))
+    lam = np.linalg.eigvalsh(np.linalg.solve(np.linalg.cholesky(M0), np.linalg.solve(np.linalg.cholesky(M0), K0).T))
+    n_rigid = int(np.sum(np.abs(lam) <= RIGID_RTOL * np.abs(lam).max(initial=0.0)))
+    if spec.kind == "modal" and len(spec.ratios) not in (1, len(a_names) - n_rigid):
+        raise FlexredValueError(
+            f"damping ratios {list(spec.ratios)}: one ratio, or one per flexible mode ({len(a_names) - n_rigid}), is required")
+    if freeze_at is not None:  # the damping of the rest configuration freeze_at, held
+        _check_real_array(freeze_at, "freeze_damping_at", (len(angles),))
+        return casadi.SX(spec.matrix(M0, K0))
+    if spec.kind == "rayleigh":
+        return spec.alpha * Mr + spec.beta * Kr
+    D = modal_damping_sx(Mr, Kr, spec.ratios, n_rigid)
+    # the expression checked against numpy's eigh at a generic configuration (10 Jacobi sweeps enough?)
+    D0 = np.array(casadi.Function("D0", [a, p], [D])(rest, pvals))
+    reference = modal_damping(M0, K0, spec.ratios[0] if len(spec.ratios) == 1 else np.array(spec.ratios))
+    if np.abs(D0 - reference).max() > 1e-9 * max(np.abs(reference).max(), 1e-300):
+        raise FlexredValueError(
+            f"the modal damping of the plant differs from numpy's by {np.abs(D0 - reference).max():.3g} at rest "
+            f"(relative to {np.abs(reference).max():.3g}): Jacobi sweeps did not converge (JACOBI_SWEEPS={JACOBI_SWEEPS})")
+    return D
 
 
 def _compiled(function: casadi.Function) -> casadi.Function:

@@ -173,8 +173,8 @@ def close_loop(plant, controller: Controller, servo=None) -> ClosedLoop:
         Ap, Bp, Gp, sw, sv = A, B, G, math.sqrt(w.process_noise), math.sqrt(w.measurement_noise)
         sn = 0.0 if servo is None else math.sqrt(servo.noise_intensity)
     else:
-        Ap, BG = discretize(A, np.hstack([B, G]), dt)
-        Bp, Gp = BG[:, :m], BG[:, m:]
+        Ap, Bp = discretize(A, B, dt)
+        Gp = discretize(A, G, dt)[1] if servo is not None else G
         sw, sv = math.sqrt(w.process_noise / dt), math.sqrt(w.measurement_noise / dt)
         sn = 0.0 if servo is None else math.sqrt(servo.noise_intensity / dt)
     Acl = np.block([[Ap + Bp @ Dk @ Cm, Bp @ Ck], [controller.B @ Cm, controller.A]])

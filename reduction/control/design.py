@@ -475,11 +475,13 @@ def design_lqg(plant, weights: LQGWeights | None = None, servo: ServoTorque | No
     return Controller(Ak, L, -K, np.zeros((m, rows.size)), None, weights.sensors, inputs, "lqg", weights)
 
 
-def discrete_lqg_gains(plant, weights: LQGWeights, dt: float):
+def discrete_lqg_gains(plant, weights: LQGWeights, dt: float, servo: ServoTorque | None = None):
     """``(A_d, B_d, C_m, D_m, K, L, P)`` of the discrete LQG (predictor form) at sample time ``dt``.
 
     ``P`` is the regulator's Riccati solution (the MPC's terminal cost). Costs are the
-    continuous ones sampled: ``Q_d = Q dt``, ``R_d = R dt``, ``W_d = B_d W B_d^T / dt``, ``V_d = V / dt``.
+    continuous ones sampled: ``Q_d = Q dt``, ``R_d = R dt``, ``W_d = B_d W B_d^T / dt``, ``V_d = V / dt``;
+    with ``servo`` (the full servoed arm) also the applied torque's ``T_xᵀ R T_x dt``, the cross
+    term ``T_xᵀ R dt`` and the rate noise ``G_d N G_dᵀ / dt``, as :func:`design_lqg`.
     """
     dt = check_sample_time(dt)
     A, B, C, D, inputs, outputs = _plant_arrays(plant)
@@ -494,14 +496,24 @@ def discrete_lqg_gains(plant, weights: LQGWeights, dt: float):
     Rd = weights.input_weight * dt * np.eye(m)
     Wd = weights.process_noise * Bd @ Bd.T / dt
     Vd = weights.measurement_noise / dt * np.eye(rows.size)
-    P = _riccati(sla.solve_discrete_are, rho * Ad, rho * Bd, Qd, Rd, "discrete LQR")
-    K = np.linalg.solve(Rd + (rho * Bd).T @ P @ (rho * Bd), (rho * Bd).T @ P @ (rho * Ad))
+    if servo is None:
+        P = _riccati(sla.solve_discrete_are, rho * Ad, rho * Bd, Qd, Rd, "discrete LQR")
+        K = np.linalg.solve(Rd + (rho * Bd).T @ P @ (rho * Bd), (rho * Bd).T @ P @ (rho * Ad))
+    else:
+        if servo.torque_state.shape != (m, n):
+            raise DimensionError(f"servo torque has shape {servo.torque_state.shape}; the plant needs ({m}, {n})")
+        Tx = servo.torque_state
+        Sd = Tx.T @ Rd
+        P = _riccati(sla.solve_discrete_are, rho * Ad, rho * Bd, Qd + Tx.T @ Rd @ Tx, Rd, "discrete LQR", S=Sd)
+        K = np.linalg.solve(Rd + (rho * Bd).T @ P @ (rho * Bd), (rho * Bd).T @ P @ (rho * Ad) + Sd.T)
+        Gd = discretize(A, servo.noise_input, dt)[1]
+        Wd = Wd + servo.noise_intensity * Gd @ Gd.T / dt
     Y = _riccati(sla.solve_discrete_are, (rho * Ad).T, rho * Cm.T, Wd, Vd, "discrete Kalman filter")
     L = Ad @ Y @ Cm.T @ np.linalg.inv(Cm @ Y @ Cm.T + Vd)
     return Ad, Bd, Cm, Dm, K, L, P
 
 
-def design_dlqg(plant, weights: LQGWeights | None = None, dt: float = 0.05) -> Controller:
+def design_dlqg(plant, weights: LQGWeights | None = None, dt: float = 0.05, servo: ServoTorque | None = None) -> Controller:
     r"""Discrete-time LQG at sample time ``dt`` (ZOH), predictor-form observer, margin ``alpha``.
 
     .. math::
@@ -509,7 +521,8 @@ def design_dlqg(plant, weights: LQGWeights | None = None, dt: float = 0.05) -> C
         x_k[t+1] = (A_d - B_d K - L (C_m - D_m K))\, x_k[t] + L\, y_m[t], \qquad u[t] = -K x_k[t]
 
     (a one-sample predictor: ``u[t]`` needs only measurements up to ``t - 1``). With ``alpha > 0``
-    every closed-loop pole of the design model has ``|z| < exp(-alpha dt)``.
+    every closed-loop pole of the design model has ``|z| < exp(-alpha dt)``. ``servo``: for the full
+    servoed arm, the applied torque and the rate noise in the design (:func:`discrete_lqg_gains`).
 
     Raises
     ------
@@ -518,7 +531,7 @@ def design_dlqg(plant, weights: LQGWeights | None = None, dt: float = 0.05) -> C
     """
     weights = weights or LQGWeights()
     dt = check_sample_time(dt)
-    Ad, Bd, Cm, Dm, K, L, _ = discrete_lqg_gains(plant, weights, dt)
+    Ad, Bd, Cm, Dm, K, L, _ = discrete_lqg_gains(plant, weights, dt, servo)
     Ak = Ad - Bd @ K - L @ (Cm - Dm @ K)
     return Controller(Ak, L, -K, np.zeros((K.shape[0], Cm.shape[0])), dt, weights.sensors,
                       signal_names(plant, "inputs"), "dlqg", weights)

@@ -353,8 +353,11 @@ def _configuration(plan: _Plan, raw_model, angles: np.ndarray, extra_orders: tup
         return reduced, controller, close_loop(full, controller, torque)
 
     reduced, controller, loop = reduced_design(plan.order)
-    if plan.kind == "lqg":  # the full design knows the servo's torque and rate noise: optimal for the cost
+    # the full (d)LQG design knows the servo's torque and rate noise: (near) optimal for the cost; the MPC does not
+    if plan.kind == "lqg":
         full_controller = design_lqg(full, plan.weights, torque)
+    elif plan.kind == "dlqg":
+        full_controller = design_dlqg(full, plan.weights, plan.dt, torque)
     else:
         full_controller = design(full, plan.kind, plan.weights, plan.dt, plan.horizon, plan.u_max)
     full_loop = close_loop(full, full_controller, torque)
