@@ -221,7 +221,7 @@ def _damped_structure_bt(model, method: str, order: int, shift: float, full):
     from flexred.reduction.structure import structure_preserving_second_order
 
     undamped = SecondOrderModel(model.M, model.K, model.B, model.C, coordinates=model.coordinates,
-                                inputs=model.inputs, outputs=model.outputs)
+                                inputs=model.inputs, outputs=model.position_outputs)  # the basis from the position outputs
     W = structure_preserving_second_order(undamped, order, shift, keep_rigid=(method == "structure_bt"),
                                           dc_correction=False).V  # trial basis in q: Galerkin q = W xi
     sym = lambda X: (X + X.T) / 2  # noqa: E731
