@@ -56,12 +56,11 @@ WEIGHTS = dict(output_weights={"q1": 1.0, "q2": 1.0, "tip_y": 10.0})
 @pytest.fixture(scope="module")
 def own(tmp_path_factory):
     """``(path of the user's file, its arm)``; the file is run once (the CLI reuses the run of the same content)."""
-    from flexred.models.arm import ArmModel
-    from flexred.reduction.cli.arm_option import load_python_object
+    from flexred.reduction.cli.arm_option import load_arm_reference
 
     path = tmp_path_factory.mktemp("own_arm") / "my_arm.py"
     path.write_text(ARM_SOURCE, encoding="utf-8")
-    return path, load_python_object(f"{path}:arm", "--model", ArmModel, "ArmModel")
+    return path, load_arm_reference(f"{path}:arm")
 
 
 def _plant(path, name="plant"):
