@@ -87,7 +87,8 @@ def load_python_object(text: str, option: str, cls: type, what: str, advice: str
         value = value()
     if not isinstance(value, cls):
         raise FlexredTypeError(
-            f"{option} {text!r}: {name!r} is a {type(value).__name__}, not a {what} (nor a function returning one)"
+            f"{option} {text!r}: {name!r} is a {type(value).__name__}, not {'an' if what[0] in 'AEIOU' else 'a'} {what} "
+            "(nor a function returning one)"
         )
     return value
 
