@@ -234,7 +234,7 @@ def _damped_structure_bt(model, method: str, order: int, shift: float, full):
 
 
 @dataclass(frozen=True, eq=False)
-class _GridModel:
+class GridModel:
     """The full linear model of a grid: a built-in generated model or an :class:`ArmModel`."""
 
     name: str
@@ -244,13 +244,13 @@ class _GridModel:
     arm: object = None
 
 
-def _grid_model(model, params) -> _GridModel:
-    """``model`` (a built-in name or an ArmModel) as a :class:`_GridModel`."""
+def grid_model(model, params) -> GridModel:
+    """``model`` (a built-in name or an ArmModel) as a :class:`GridModel`."""
     from flexred.models.arm import ArmModel
 
     if isinstance(model, ArmModel):
         names = model.angle_names
-        return _GridModel(model.name, names, (0.0,) * len(names),
+        return GridModel(model.name, names, (0.0,) * len(names),
                           lambda deg: model.second_order(theta_deg=dict(zip(names, deg)), params=params), model)
     if not isinstance(model, str):
         raise FlexredTypeError(f"model must be a built-in model name or an ArmModel, got model={type(model).__name__}")
@@ -259,11 +259,11 @@ def _grid_model(model, params) -> _GridModel:
 
     generated = codegen.load(model)
     values = _default_parameters(generated) if params is None else params
-    return _GridModel(model, ("theta1", "theta2", "theta3"), (0.0, 60.0, 60.0),
+    return GridModel(model, ("theta1", "theta2", "theta3"), (0.0, 60.0, 60.0),
                       lambda deg: generated.second_order(theta_rad=np.radians(deg), params=values))  # the unit is known
 
 
-def _fixed_angles(source: _GridModel, fixed) -> np.ndarray:
+def _fixed_angles(source: GridModel, fixed) -> np.ndarray:
     """The angles [deg] not swept: a sequence in the model's angle order, or a mapping name -> deg."""
     from collections.abc import Mapping
 
@@ -418,7 +418,7 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
 
     dt = _check_design(kind, dt)
     extra_orders = _check_orders(order, orders)
-    source = _grid_model(model, params)
+    source = grid_model(model, params)
     if axis not in source.angle_names:
         raise FlexredValueError(f"axis={axis!r} is not an angle of {source.name}; allowed: {', '.join(source.angle_names)}")
     grid = parse_axis(values, axis).degrees

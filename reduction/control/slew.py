@@ -511,10 +511,10 @@ def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt
     """
     from flexred.models.nonlinear import nonlinear_plant
     from flexred.reduction.control.design import design_dlqg, design_lqg, servo_directions, servoed
-    from flexred.reduction.control.grid import _grid_model, reduce_for_control
+    from flexred.reduction.control.grid import grid_model, reduce_for_control
     from flexred.reduction.control.mpc import design_mpc
 
-    source = _grid_model(model, None)
+    source = grid_model(model, None)
     linear = source.at(np.asarray(target_deg, dtype=float))
     servo = grid.servo
     designed_on = linear if servo is None else servoed(linear, servo)
