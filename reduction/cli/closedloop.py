@@ -239,9 +239,13 @@ def _servo(args, model):
     kd = positive_number(parts[1], "--servo KD", "a rate gain (the rate loop damps the flexible modes)")
     joints = None
     if args.servo_joints is not None:
+        from flexred.reduction.control.grid import grid_model
+
         joints = tuple(j.strip() for j in args.servo_joints.split(",") if j.strip())
-        coordinates = BUILTIN_ANGLES if isinstance(model, str) else model.coordinates
-        allowed = [c for c in coordinates if isinstance(model, str) or np.any(np.asarray(model.B)[list(coordinates).index(c)] != 0)]
+        source = grid_model(model, None)
+        sample = source.at(np.array(source.default_fixed_deg))  # the coordinates and B of the model
+        B = np.asarray(sample.B)
+        allowed = [c for i, c in enumerate(sample.coordinates) if np.any(B[i] != 0)]
         bad = [j for j in joints if j not in allowed]
         if bad or not joints:
             raise FlexredValueError(f"--servo-joints {args.servo_joints!r}: {bad[0] if bad else ''!r} is not a joint an input acts on; allowed: {', '.join(allowed)}")
