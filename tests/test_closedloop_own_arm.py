@@ -97,7 +97,11 @@ def _independent_cost(arm, theta_deg, controller, weights, rate_noise):
     r = np.sqrt(weights.input_weight)
     Ccl = np.block([[np.sqrt(wy)[:, None] * C, np.zeros((len(outputs), k))], [r * Tx, r * Ck]])
     P = sla.solve_continuous_lyapunov(Acl, -Bcl @ Bcl.T)
-    return float(np.trace(Ccl @ P @ Ccl.T)), float(np.linalg.eigvals(Acl).real.max())
+    # the rightmost pole, and how far rounding may move it: cond(λ) ‖δA‖ with ‖δA‖ <= 1e-13 ‖A‖
+    w, vl, vr = sla.eig(Acl, left=True, right=True)
+    i = int(np.argmax(w.real))
+    cond = np.linalg.norm(vl[:, i]) * np.linalg.norm(vr[:, i]) / abs(vl[:, i].conj() @ vr[:, i])
+    return float(np.trace(Ccl @ P @ Ccl.T)), float(w[i].real), cond * 1e-13 * np.linalg.norm(Acl, 2)
 
 
 def test_closed_loop_grid_takes_the_arm_in_its_own_names_and_says_which_orders_are_safe(own):
@@ -117,8 +121,8 @@ def test_closed_loop_grid_takes_the_arm_in_its_own_names_and_says_which_orders_a
     assert result.model == "cl_own_arm" and result.angle_names == ("q1", "q2") and result.axis == "q2"
     np.testing.assert_array_equal(result.angles_deg, [[10.0, 0.0], [10.0, 90.0]])
     for cfg in result.configurations:
-        cost, max_real = _independent_cost(arm, cfg.angles_deg, cfg.controller, weights, weights.measurement_noise)
-        assert cfg.loop.max_real_part == pytest.approx(max_real, rel=1e-9, abs=1e-12)
+        cost, max_real, tol = _independent_cost(arm, cfg.angles_deg, cfg.controller, weights, weights.measurement_noise)
+        assert abs(cfg.loop.max_real_part - max_real) <= tol
         assert cfg.loop.stable and cfg.loop.cost == pytest.approx(cost, rel=1e-8)
         assert cfg.cost_ratio >= 1.0 - 1e-9  # the full design is the optimal one for this cost
     assert result.order_stability == {4: True, 5: True} and result.stable_orders == (4, 5)
