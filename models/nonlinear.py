@@ -612,6 +612,113 @@ def _check_positive(value, name: str) -> float:
     return v
 
 
+# ---------------------------------------------------------------------------------------- damping
+#: Cyclic Jacobi sweeps of :func:`modal_damping_sx` (quadratic convergence: 10 sweeps reach
+#: rounding for the small retained models; the build checks the result against numpy's eigh).
+JACOBI_SWEEPS = 10
+
+
+def modal_damping_sx(M, K, ratios: Sequence[float], n_rigid: int, sweeps: int = JACOBI_SWEEPS):
+    r"""The modal damping matrix ``D = M Φ_f diag(2 ζ_i ω_i) Φ_fᵀ M`` as a casadi SX expression of ``M``, ``K``.
+
+    ``M = RᵀR`` (casadi ``chol``); the symmetric ``A = R⁻ᵀ K R⁻¹ = V Λ Vᵀ`` by ``sweeps`` cyclic
+    Jacobi sweeps (each rotation ``t = sign(d) 2a_pq / (|d| + sqrt(d² + 4a_pq²))``, ``d = a_qq - a_pp``;
+    no branch on the data, so the expression is smooth wherever the eigenvalues are distinct); then
+    ``Φ = R⁻¹ V`` and ``M Φ = Rᵀ V``, so ``D = Rᵀ V diag(2 ζ_i ω_i) Vᵀ R``. The ratio of each
+    eigenpair is picked by its rank among the eigenvalues (the lowest ``n_rigid`` are the rigid
+    modes, undamped), as :func:`flexred.models.second_order.modal_damping` does in ascending
+    frequency.
+
+    Parameters
+    ----------
+    M, K : casadi.SX, shape (n, n)
+        Mass (positive definite) and stiffness (positive semidefinite) matrices.
+    ratios : sequence of float
+        One ratio for every flexible mode, or one per flexible mode (ascending frequency).
+    n_rigid : int
+        Number of rigid-body modes (zero eigenvalues of ``K``).
+    """
+    n = M.shape[0]
+    R = casadi.chol(M)  # upper triangular, M = R^T R
+    Z = casadi.solve(R.T, K)  # R^-T K
+    A_sx = casadi.solve(R.T, Z.T)  # R^-T K R^-1
+    A = [[A_sx[i, j] for j in range(n)] for i in range(n)]
+    V = [[casadi.SX(1.0 if i == j else 0.0) for j in range(n)] for i in range(n)]
+    for _ in range(sweeps):
+        for p_ in range(n - 1):
+            for q_ in range(p_ + 1, n):
+                apq, d = A[p_][q_], A[q_][q_] - A[p_][p_]
+                sign = casadi.if_else(d >= 0, 1.0, -1.0)
+                t = sign * 2 * apq / (casadi.fabs(d) + casadi.sqrt(d * d + 4 * apq * apq) + 1e-300)
+                c = 1 / casadi.sqrt(1 + t * t)
+                s_ = t * c
+                for k in range(n):  # A <- A J (columns p, q)
+                    akp, akq = A[k][p_], A[k][q_]
+                    A[k][p_], A[k][q_] = c * akp - s_ * akq, s_ * akp + c * akq
+                for k in range(n):  # A <- J^T A (rows p, q)
+                    apk, aqk = A[p_][k], A[q_][k]
+                    A[p_][k], A[q_][k] = c * apk - s_ * aqk, s_ * apk + c * aqk
+                for k in range(n):  # V <- V J
+                    vkp, vkq = V[k][p_], V[k][q_]
+                    V[k][p_], V[k][q_] = c * vkp - s_ * vkq, s_ * vkp + c * vkq
+    lam = [A[i][i] for i in range(n)]
+    zetas = list(ratios) * (n - n_rigid) if len(ratios) == 1 else list(ratios)
+    weights = []
+    for i in range(n):
+        rank = 0
+        for j in range(n):
+            if j != i:
+                rank = rank + (casadi.if_else(lam[j] < lam[i], 1, 0) if j > i else casadi.if_else(lam[j] <= lam[i], 1, 0))
+        zeta = 0
+        for k, z in enumerate(zetas):
+            zeta = zeta + float(z) * casadi.if_else(rank == n_rigid + k, 1, 0)
+        omega = casadi.sqrt(casadi.fmax(lam[i], 0) + 1e-300)  # finite derivative at a rigid mode
+        weights.append(2 * zeta * omega)
+    Vm = casadi.SX(n, n)
+    for i in range(n):
+        for j in range(n):
+            Vm[i, j] = V[i][j]
+    RtV = casadi.mtimes(R.T, Vm)
+    D = casadi.mtimes(casadi.mtimes(RtV, casadi.diag(casadi.vertcat(*weights))), RtV.T)
+    return (D + D.T) / 2
+
+
+def _damping_sx(damping, Mr, Kr, a, p, pvals, a_names, angles, freeze_at):
+    """The damping matrix of :func:`nonlinear_plant_from_energies` as SX in ``a`` (or frozen), or None."""
+    from flexred.models.arm_spec import damping_spec
+    from flexred.models.second_order import RIGID_RTOL, modal_damping
+
+    spec = damping_spec(damping)
+    if spec is None:
+        if freeze_at is not None:
+            raise FlexredValueError(f"freeze_damping_at={freeze_at!r} is given without damping")
+        return None
+    fMK = casadi.Function("MK", [a, p], [Mr, Kr])
+    rest = np.zeros(len(a_names))
+    for ang, value in zip(angles, np.full(len(angles), 0.3) if freeze_at is None else freeze_at):
+        rest[a_names.index(ang)] = value
+    M0, K0 = (np.array(X) for X in fMK(rest, pvals))
+    lam = np.linalg.eigvalsh(np.linalg.solve(np.linalg.cholesky(M0), np.linalg.solve(np.linalg.cholesky(M0), K0).T))
+    n_rigid = int(np.sum(np.abs(lam) <= RIGID_RTOL * np.abs(lam).max(initial=0.0)))
+    if spec.kind == "modal" and len(spec.ratios) not in (1, len(a_names) - n_rigid):
+        raise FlexredValueError(
+            f"damping ratios {list(spec.ratios)}: one ratio, or one per flexible mode ({len(a_names) - n_rigid}), is required")
+    if freeze_at is not None:  # the damping of the rest configuration freeze_at, held
+        _check_real_array(freeze_at, "freeze_damping_at", (len(angles),))
+        return casadi.SX(spec.matrix(M0, K0))
+    if spec.kind == "rayleigh":
+        return spec.alpha * Mr + spec.beta * Kr
+    D = modal_damping_sx(Mr, Kr, spec.ratios, n_rigid)
+    # the expression checked against numpy's eigh at a generic configuration (10 Jacobi sweeps enough?)
+    D0 = np.array(casadi.Function("D0", [a, p], [D])(rest, pvals))
+    reference = modal_damping(M0, K0, spec.ratios[0] if len(spec.ratios) == 1 else np.array(spec.ratios))
+    if np.abs(D0 - reference).max() > 1e-9 * max(np.abs(reference).max(), 1e-300):
+        raise FlexredValueError(
+            f"the modal damping of the plant differs from numpy's by {np.abs(D0 - reference).max():.3g} at rest "
+            f"(relative to {np.abs(reference).max():.3g}): Jacobi sweeps did not converge (JACOBI_SWEEPS={JACOBI_SWEEPS})")
+    return D
+
+
 # ---------------------------------------------------------------------------------------- building
 def nonlinear_plant_from_energies(
     T,
@@ -629,10 +736,10 @@ def nonlinear_plant_from_energies(
     condensed: Sequence | None = None,
     coordinate_map: Mapping | None = None,
     coordinate_units: Sequence[str] | None = None,
-    name: str = "plant",
-    compile: bool = False,
     damping=None,
     freeze_damping_at: Sequence[float] | None = None,
+    name: str = "plant",
+    compile: bool = False,
 ) -> NonlinearPlant:
     """Build a :class:`NonlinearPlant` from a kinetic and a potential energy (sympy).
 
@@ -667,10 +774,6 @@ def nonlinear_plant_from_energies(
         retained or condensed (a coordinate change ``q = q(a, c)``).
     coordinate_units : sequence of str, optional
         Unit of each retained coordinate (default ``"rad"`` for ``angles``, else ``"m"``).
-    name : str
-    compile : bool, optional
-        Compile the ODE right-hand side to C (``gcc -O2``, several seconds; about ten times faster
-        evaluation; its derivatives, which only ``method="bdf"`` needs, by finite differences).
     damping : Damping, mapping or tuple, optional
         The damping force ``-D(a) ȧ`` of the linear model (:class:`flexred.models.arm.Damping` or
         its specs ``{"rayleigh": (alpha, beta)}``, ``{"modal": ratios}``), from the *current*
@@ -682,6 +785,10 @@ def nonlinear_plant_from_energies(
     freeze_damping_at : sequence of float, optional
         Angles [rad] (of ``angles``): the damping matrix computed once at that rest configuration
         and held constant (to compare with the damping that follows the configuration).
+    name : str
+    compile : bool, optional
+        Compile the ODE right-hand side to C (``gcc -O2``, several seconds; about ten times faster
+        evaluation; its derivatives, which only ``method="bdf"`` needs, by finite differences).
 
     Returns
     -------
@@ -832,8 +939,8 @@ def nonlinear_plant_from_energies(
 
 
 def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, parameters, outputs=None, velocities=None,
-                                      name: str = "arm", compile: bool = False, damping=None,
-                                      freeze_damping_at=None) -> NonlinearPlant:  # fmt: skip
+                                      damping=None, freeze_damping_at=None,
+                                      name: str = "arm", compile: bool = False) -> NonlinearPlant:  # fmt: skip
     """The nonlinear plant of an arm given as :meth:`flexred.models.arm.ArmModel.from_energies` takes it.
 
     Same arguments and conventions as ``ArmModel.from_energies`` (``inputs`` as a mapping name ->
@@ -892,115 +999,9 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
     condensed = [q[index[c]] for c in parts.condensed]
     return nonlinear_plant_from_energies(
         T, U, q, qd, p_syms, values, u_syms, forces, angles=angle_names, outputs=out,
-        retained=[s for s in q if s not in condensed], condensed=condensed, name=name, compile=compile,
         damping=damping, freeze_damping_at=freeze_damping_at,
+        retained=[s for s in q if s not in condensed], condensed=condensed, name=name, compile=compile,
     )
-
-
-#: Cyclic Jacobi sweeps of :func:`modal_damping_sx` (quadratic convergence: 10 sweeps reach
-#: rounding for the small retained models; the build checks the result against numpy's eigh).
-JACOBI_SWEEPS = 10
-
-
-def modal_damping_sx(M, K, ratios: Sequence[float], n_rigid: int, sweeps: int = JACOBI_SWEEPS):
-    r"""The modal damping matrix ``D = M Φ_f diag(2 ζ_i ω_i) Φ_fᵀ M`` as a casadi SX expression of ``M``, ``K``.
-
-    ``M = RᵀR`` (casadi ``chol``); the symmetric ``A = R⁻ᵀ K R⁻¹ = V Λ Vᵀ`` by ``sweeps`` cyclic
-    Jacobi sweeps (each rotation ``t = sign(d) 2a_pq / (|d| + sqrt(d² + 4a_pq²))``, ``d = a_qq - a_pp``;
-    no branch on the data, so the expression is smooth wherever the eigenvalues are distinct); then
-    ``Φ = R⁻¹ V`` and ``M Φ = Rᵀ V``, so ``D = Rᵀ V diag(2 ζ_i ω_i) Vᵀ R``. The ratio of each
-    eigenpair is picked by its rank among the eigenvalues (the lowest ``n_rigid`` are the rigid
-    modes, undamped), as :func:`flexred.models.second_order.modal_damping` does in ascending
-    frequency.
-
-    Parameters
-    ----------
-    M, K : casadi.SX, shape (n, n)
-        Mass (positive definite) and stiffness (positive semidefinite) matrices.
-    ratios : sequence of float
-        One ratio for every flexible mode, or one per flexible mode (ascending frequency).
-    n_rigid : int
-        Number of rigid-body modes (zero eigenvalues of ``K``).
-    """
-    n = M.shape[0]
-    R = casadi.chol(M)  # upper triangular, M = R^T R
-    Z = casadi.solve(R.T, K)  # R^-T K
-    A_sx = casadi.solve(R.T, Z.T)  # R^-T K R^-1
-    A = [[A_sx[i, j] for j in range(n)] for i in range(n)]
-    V = [[casadi.SX(1.0 if i == j else 0.0) for j in range(n)] for i in range(n)]
-    for _ in range(sweeps):
-        for p_ in range(n - 1):
-            for q_ in range(p_ + 1, n):
-                apq, d = A[p_][q_], A[q_][q_] - A[p_][p_]
-                sign = casadi.if_else(d >= 0, 1.0, -1.0)
-                t = sign * 2 * apq / (casadi.fabs(d) + casadi.sqrt(d * d + 4 * apq * apq) + 1e-300)
-                c = 1 / casadi.sqrt(1 + t * t)
-                s_ = t * c
-                for k in range(n):  # A <- A J (columns p, q)
-                    akp, akq = A[k][p_], A[k][q_]
-                    A[k][p_], A[k][q_] = c * akp - s_ * akq, s_ * akp + c * akq
-                for k in range(n):  # A <- J^T A (rows p, q)
-                    apk, aqk = A[p_][k], A[q_][k]
-                    A[p_][k], A[q_][k] = c * apk - s_ * aqk, s_ * apk + c * aqk
-                for k in range(n):  # V <- V J
-                    vkp, vkq = V[k][p_], V[k][q_]
-                    V[k][p_], V[k][q_] = c * vkp - s_ * vkq, s_ * vkp + c * vkq
-    lam = [A[i][i] for i in range(n)]
-    zetas = list(ratios) * (n - n_rigid) if len(ratios) == 1 else list(ratios)
-    weights = []
-    for i in range(n):
-        rank = 0
-        for j in range(n):
-            if j != i:
-                rank = rank + (casadi.if_else(lam[j] < lam[i], 1, 0) if j > i else casadi.if_else(lam[j] <= lam[i], 1, 0))
-        zeta = 0
-        for k, z in enumerate(zetas):
-            zeta = zeta + float(z) * casadi.if_else(rank == n_rigid + k, 1, 0)
-        omega = casadi.sqrt(casadi.fmax(lam[i], 0) + 1e-300)  # finite derivative at a rigid mode
-        weights.append(2 * zeta * omega)
-    Vm = casadi.SX(n, n)
-    for i in range(n):
-        for j in range(n):
-            Vm[i, j] = V[i][j]
-    RtV = casadi.mtimes(R.T, Vm)
-    D = casadi.mtimes(casadi.mtimes(RtV, casadi.diag(casadi.vertcat(*weights))), RtV.T)
-    return (D + D.T) / 2
-
-
-def _damping_sx(damping, Mr, Kr, a, p, pvals, a_names, angles, freeze_at):
-    """The damping matrix of :func:`nonlinear_plant_from_energies` as SX in ``a`` (or frozen), or None."""
-    from flexred.models.arm_spec import damping_spec
-    from flexred.models.second_order import RIGID_RTOL, modal_damping
-
-    spec = damping_spec(damping)
-    if spec is None:
-        if freeze_at is not None:
-            raise FlexredValueError(f"freeze_damping_at={freeze_at!r} is given without damping")
-        return None
-    fMK = casadi.Function("MK", [a, p], [Mr, Kr])
-    rest = np.zeros(len(a_names))
-    for ang, value in zip(angles, np.full(len(angles), 0.3) if freeze_at is None else freeze_at):
-        rest[a_names.index(ang)] = value
-    M0, K0 = (np.array(X) for X in fMK(rest, pvals))
-    lam = np.linalg.eigvalsh(np.linalg.solve(np.linalg.cholesky(M0), np.linalg.solve(np.linalg.cholesky(M0), K0).T))
-    n_rigid = int(np.sum(np.abs(lam) <= RIGID_RTOL * np.abs(lam).max(initial=0.0)))
-    if spec.kind == "modal" and len(spec.ratios) not in (1, len(a_names) - n_rigid):
-        raise FlexredValueError(
-            f"damping ratios {list(spec.ratios)}: one ratio, or one per flexible mode ({len(a_names) - n_rigid}), is required")
-    if freeze_at is not None:  # the damping of the rest configuration freeze_at, held
-        _check_real_array(freeze_at, "freeze_damping_at", (len(angles),))
-        return casadi.SX(spec.matrix(M0, K0))
-    if spec.kind == "rayleigh":
-        return spec.alpha * Mr + spec.beta * Kr
-    D = modal_damping_sx(Mr, Kr, spec.ratios, n_rigid)
-    # the expression checked against numpy's eigh at a generic configuration (10 Jacobi sweeps enough?)
-    D0 = np.array(casadi.Function("D0", [a, p], [D])(rest, pvals))
-    reference = modal_damping(M0, K0, spec.ratios[0] if len(spec.ratios) == 1 else np.array(spec.ratios))
-    if np.abs(D0 - reference).max() > 1e-9 * max(np.abs(reference).max(), 1e-300):
-        raise FlexredValueError(
-            f"the modal damping of the plant differs from numpy's by {np.abs(D0 - reference).max():.3g} at rest "
-            f"(relative to {np.abs(reference).max():.3g}): Jacobi sweeps did not converge (JACOBI_SWEEPS={JACOBI_SWEEPS})")
-    return D
 
 
 def _compiled(function: casadi.Function) -> casadi.Function:
