@@ -255,7 +255,7 @@ def grid_model(model, params) -> GridModel:
     if not isinstance(model, str):
         raise FlexredTypeError(f"model must be a built-in model name or an ArmModel, got model={type(model).__name__}")
     from flexred import codegen
-    from flexred.reduction.sweep_plan import _default_parameters
+    from flexred.reduction.sweep import _default_parameters
 
     generated = codegen.load(model)
     values = _default_parameters(generated) if params is None else params
@@ -383,7 +383,7 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
         The angle swept (one of the model's angle names: ``theta1..3`` for the built-in models);
         the others stay at ``fixed``.
     values : str or sequence
-        ``"START:STOP:COUNT"`` [deg] or angles (as :func:`flexred.reduction.sweep_grid.parse_axis`).
+        ``"START:STOP:COUNT"`` [deg] or angles (as :func:`flexred.reduction.sweep.parse_axis`).
     fixed : sequence or mapping, optional
         The angles [deg] not swept: one per angle of the model, in its order, or a mapping
         name -> deg. Default ``(0, 60, 60)`` for the built-in models, 0 for an arm.
@@ -414,7 +414,7 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
         Unknown design, axis, fixed angle, servo joint or method; ``dt`` missing, <= 0 or NaN
         for a discrete design (each message names the argument, the value and what is allowed).
     """
-    from flexred.reduction.sweep_grid import parse_axis
+    from flexred.reduction.sweep import parse_axis
 
     dt = _check_design(kind, dt)
     extra_orders = _check_orders(order, orders)
