@@ -570,12 +570,10 @@ def affine_decomposition(
     from flexred.codegen.evaluate import parameter_vector
     from flexred.models.manipulator.symbolic import SymbolicModel, symbolic_model
 
-    from flexred.models.arm import ArmModel
-
-    if isinstance(model, ArmModel):
-        from flexred.codegen.affine_arm import affine_from_arm
-
-        return affine_from_arm(model, angles, params=params, fixed=fixed)
+    if not isinstance(model, (str, SymbolicModel)) and callable(getattr(model, "affine_form", None)):
+        # an ArmModel: its own method (flexred.codegen.affine_arm.affine_from_arm); this module does
+        # not import the arm (which builds on it)
+        return model.affine_form(angles, params=params, fixed=fixed)
     if not isinstance(model, (str, SymbolicModel)):
         raise FlexredTypeError(f"model is a {type(model).__name__}; allowed: a model name (e.g. 'radial'), a "
                                "SymbolicModel or an ArmModel")

@@ -182,9 +182,10 @@ def affine_from_arm(arm, angles, *, params=None, fixed=None, fit_theta=None, che
         Modal damping whose fit error exceeds ``damping_fit_tol``, or whose fit is not dissipative.
     """
     from flexred.codegen.affine import exact_rational
-    from flexred.models.arm import ArmModel
+    from flexred.models.arm_terms import AffineMatrix
 
-    if not isinstance(arm, ArmModel):
+    if not isinstance(getattr(arm, "M", None), AffineMatrix) or not hasattr(arm, "parameter_vector"):
+        # (an ArmModel; flexred.models.arm builds on this module, so it is not imported here)
         raise FlexredTypeError(f"arm is a {type(arm).__name__}; an ArmModel is required")
     angles, fixed = _check_arguments(arm, angles, fixed)
     pvec = arm.parameter_vector(params)

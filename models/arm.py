@@ -371,6 +371,17 @@ class ArmModel:
         """
         return self.second_order(theta_rad=theta_rad, theta_deg=theta_deg, params=params)
 
+    def affine_form(self, angles, *, params=None, fixed=None, **options):
+        """The exact affine form in the kept ``angles`` (the others ``fixed`` [rad]), damping included.
+
+        :func:`flexred.codegen.affine_arm.affine_from_arm` (``options``: its ``fit_theta``,
+        ``check_theta``, ``damping_fit_tol``, ``check``, ``seed``); modal damping is fitted there with
+        its error measured. Raises where there is no affine form (use :meth:`affine` for None instead).
+        """
+        from flexred.codegen.affine_arm import affine_from_arm
+
+        return affine_from_arm(self, angles, params=params, fixed=fixed, **options)
+
     def affine(self, params=None):
         """The exact affine form ``X(θ) = Σ_k f_k(θ) X_k`` at ``params`` (default the defaults), or None.
 
@@ -378,13 +389,12 @@ class ArmModel:
         the cosines and sines of the angles, with acceleration outputs, or when the damping is modal (lpv fits
         modal damping instead, with its error measured).
         """
-        from flexred.codegen.affine_arm import affine_from_arm
         from flexred.errors import DimensionError, FlexredValueError, ParameterError
 
         if self.damping is not None and self.damping.kind != "rayleigh":
             return None  # modal damping: fitted by lpv (its error measured), not exact
         try:
-            return affine_from_arm(self, self.angle_names, params=params)
+            return self.affine_form(self.angle_names, params=params)
         except (ParameterError, DimensionError):
             raise
         except FlexredValueError:  # an entry not rational in cos/sin of the angles, acceleration outputs

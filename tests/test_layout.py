@@ -24,7 +24,6 @@ PACKAGE_ROOTS = {"src/flexred": "flexred", "models": "flexred.models", "codegen"
 # entry when their branches are merged. Nothing else belongs here.
 ALLOWED_CYCLES = {
     frozenset({"flexred.reduction.sweep_chunk", "flexred.reduction.sweep_general"}),  # s4-sweepfast
-    frozenset({"flexred.reduction.parametric.export", "flexred.reduction.parametric.rom"}),  # s4-lpvarm
 }
 # Private names imported inside those helpers' own files (reduction/sweep*.py: s4-sweepfast;
 # reduction/parametric/*: s4-lpvarm; reduction/control/*, reduction/cli/closedloop.py: s4-clarm),
@@ -44,7 +43,6 @@ ALLOWED_PRIVATE_IMPORTS = {
     ("reduction/sweep_arm.py", "flexred.reduction.sweep_dataset", "_package_version"),
     ("reduction/control/lqg_bt.py", "flexred.reduction.control.design", "_riccati"),
     ("reduction/control/grid.py", "flexred.reduction.sweep", "_default_parameters"),
-    ("reduction/cli/closedloop.py", "flexred.reduction.sweep", "_default_parameters"),
     ("reduction/parametric/resources.py", "flexred.reduction.sweep_plan", "_available_memory"),
     ("reduction/parametric/resources.py", "flexred.reduction.sweep_plan", "_gib"),
     ("reduction/parametric/build.py", "flexred.reduction.parametric.local", "_zero"),

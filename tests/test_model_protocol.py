@@ -257,9 +257,11 @@ def test_affine_decomposition_takes_an_arm_and_refuses_other_objects_in_one_line
     mats = arm.evaluate(full)
     assert np.abs(M - mats["M"]).max() <= 1e-12 * np.abs(mats["M"]).max()
     assert np.abs(K - mats["K"]).max() <= 1e-12 * np.abs(mats["K"]).max()
-    with pytest.raises(FlexredValueError, match="has no affine form"):
-        affine_decomposition(models["own_modal"], ["q2"], None)
-    with pytest.raises(FlexredValueError, match="expected distinct names among the arm's angles"):
+    # modal damping is not affine in θ: fitted (codegen.affine_arm), its error measured and reported
+    fitted = affine_decomposition(models["own_modal"], ["q2"], None)
+    assert fitted.damping["kind"] == "modal" and not fitted.damping["exact"] and 0 < fitted.damping["relative_error"] <= 0.05
+    assert models["own_modal"].affine() is None  # the protocol's affine form is the exact one only
+    with pytest.raises(FlexredValueError, match="expected distinct angles of the arm"):
         affine_decomposition(arm, ["q9"], None)
     with pytest.raises(FlexredTypeError) as info:
         affine_decomposition(np.zeros((300, 300)), ["theta3"], None)
