@@ -65,13 +65,16 @@ import functools
 import math
 import numbers
 from dataclasses import dataclass, field
-from typing import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Callable, Mapping, Sequence
 
 import casadi
 import numpy as np
 
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, IntegrationError, NonFiniteError
 from flexred.models.solver_calls import solver_call
+
+if TYPE_CHECKING:
+    from flexred.codegen.library_cache import CompiledFunction
 
 __all__ = [
     "NonlinearPlant",
@@ -210,7 +213,11 @@ class NonlinearPlant:
     mass_matrix_function, rhs_function, ode_function, output_function, energy_function, algebraic_jacobian_function : casadi.Function
         ``M(a, p)``; ``rhs(a, ȧ, u, p)`` (the right-hand side of ``M ä = rhs``); ``ode(x, u, p) -> ẋ``;
         ``y(x, p)`` (outputs, then the original coordinates ``q``); ``E(x, p) -> (T, U)``;
-        ``H_cc(a, p)`` (the algebraic Jacobian; 0 x 0 without massless coordinates).
+        ``H_cc(a, p)`` (the algebraic Jacobian; 0 x 0 without massless coordinates). All casadi SX,
+        with exact derivatives by automatic differentiation (for an MPC or an observer).
+    compiled_ode : flexred.codegen.library_cache.CompiledFunction or None
+        ``ode_function`` compiled to C (from the cache), which :meth:`simulate`, :meth:`step`
+        and :meth:`ode` evaluate; None: they evaluate ``ode_function`` (see :attr:`right_hand_side`).
     """
 
     name: str
@@ -232,6 +239,7 @@ class NonlinearPlant:
     algebraic_jacobian_function: casadi.Function = field(repr=False)
     stiffness_function: casadi.Function = field(repr=False)
     potential_gradient_function: casadi.Function | None = field(default=None, repr=False)
+    compiled_ode: CompiledFunction | None = field(default=None, repr=False)
     _integrators: dict = field(default_factory=dict, repr=False, compare=False)
 
     # ------------------------------------------------------------------ sizes and states
@@ -265,6 +273,15 @@ class NonlinearPlant:
 
     def _check_state(self, x, name: str = "x0") -> np.ndarray:
         return _check_real_array(x, name, (2 * self.n,))
+
+    @property
+    def right_hand_side(self) -> str:
+        """What :meth:`simulate` evaluates: ``"compiled C (<library>)"`` or ``"casadi SX"``."""
+        return "casadi SX" if self.compiled_ode is None else f"compiled C ({self.compiled_ode.path})"
+
+    def _integrated_ode(self) -> casadi.Function:
+        """The function the integrators evaluate: the compiled library, else ``ode_function``."""
+        return self.ode_function if self.compiled_ode is None else self.compiled_ode.function
 
     # ------------------------------------------------------------------ evaluations
     def mass_matrix(self, a) -> np.ndarray:
@@ -312,10 +329,10 @@ class NonlinearPlant:
         return np.array(self.algebraic_jacobian_function(a, self.parameters))
 
     def ode(self, x, u) -> np.ndarray:
-        """``ẋ = f(x, u)`` at one state and input."""
+        """``ẋ = f(x, u)`` at one state and input (the right-hand side :meth:`simulate` integrates)."""
         x = self._check_state(x, "x")
         u = _check_real_array(u, "u", (len(self.inputs),))
-        return np.array(self.ode_function(x, u, self.parameters)).ravel()
+        return np.array(self._integrated_ode()(x, u, self.parameters)).ravel()
 
     def energy(self, x) -> tuple[float, float]:
         """Kinetic and potential energy ``(T, U)`` [J] at the state ``x`` (2 n,)."""
@@ -349,7 +366,7 @@ class NonlinearPlant:
                 opts = cvodes_options(rtol, atol, max_steps)
                 if _check_method(method) == "adams":  # the plant is not stiff: no Jacobian, cheap restarts
                     opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
-                f = self.ode_function
+                f = self._integrated_ode()
                 if method == "adams" and not f.is_a("External"):
                     # no Jacobian is ever used: do not let the integrator's set-up differentiate f
                     f = casadi.Function("ode_nojac", f.sx_in(), f.call(f.sx_in()), f.name_in(), f.name_out(),
@@ -560,6 +577,7 @@ class NonlinearPlant:
                 "rtol": rtol,
                 "atol": atol,
                 "integrator": f"casadi cvodes ({method})",
+                "right_hand_side": self.right_hand_side,
                 "input_hold": "zero-order hold on each interval of t",
                 "condensed_coordinates": ", ".join(self.condensed),
                 "formulation": "massless coordinates from dU/dc = 0 (holonomic static condensation)",
@@ -620,7 +638,7 @@ def nonlinear_plant_from_energies(
     coordinate_map: Mapping | None = None,
     coordinate_units: Sequence[str] | None = None,
     name: str = "plant",
-    compile: bool = False,
+    compile: bool | None = None,
 ) -> NonlinearPlant:
     """Build a :class:`NonlinearPlant` from a kinetic and a potential energy (sympy).
 
@@ -656,9 +674,16 @@ def nonlinear_plant_from_energies(
     coordinate_units : sequence of str, optional
         Unit of each retained coordinate (default ``"rad"`` for ``angles``, else ``"m"``).
     name : str
-    compile : bool, optional
-        Compile the ODE right-hand side to C (``gcc -O2``, several seconds; about ten times faster
-        evaluation; its derivatives, which only ``method="bdf"`` needs, by finite differences).
+    compile : bool or None, optional
+        Evaluate the ODE right-hand side compiled to C in :meth:`~NonlinearPlant.simulate`
+        (about six times faster than casadi SX). ``None`` (default): compiled where a C compiler
+        exists (:func:`flexred.codegen.compiler.find_c_compiler`), casadi SX otherwise; ``True``:
+        compiled, or :class:`~flexred.codegen.compiler.CompilerUnavailableError`; ``False``: SX.
+        The library is cached (:mod:`flexred.codegen.library_cache`: ``$FLEXRED_CACHE_DIR``, keyed
+        by the generated C source, verified before loading), so only the first construction of
+        a right-hand side compiles it (``gcc -O2``, a few seconds for the manipulator). The
+        compiled function's derivatives, which only ``method="bdf"`` asks for, are casadi's finite
+        differences; ``ode_function`` stays SX (exact derivatives).
 
     Returns
     -------
@@ -673,10 +698,17 @@ def nonlinear_plant_from_energies(
         supported yet, the same error as :func:`nonlinear_plant_from_arm_energies`; other rest
         states are checked by :meth:`NonlinearPlant.linearize` and ``simulate(theta0_rad=)``), or
         the names do not fit.
+    CompilerUnavailableError
+        ``compile=True`` and no C compiler on ``PATH``.
+    CacheError
+        The compiled library's cache entry fails the trust checks or cannot be written, or the
+        compiler fails.
     """
     import sympy as sp
 
     from flexred.codegen.generate import sympy_to_casadi
+
+    use_compiler = _resolve_compile(compile)
 
     q_syms = list(coordinates)
     qd_syms = list(velocities)
@@ -770,8 +802,7 @@ def nonlinear_plant_from_energies(
     xs = casadi.vertcat(a, ad)
     acc = casadi.solve(fM(a, p), frhs(a, ad, tau, p))
     fode = casadi.Function("ode", [xs, tau, p], [casadi.cse(casadi.vertcat(ad, acc))], ["x", "u", "p"], ["x_dot"])
-    if compile:
-        fode = _compiled(fode)
+    compiled_ode = _compiled(fode) if use_compiler else None
 
     units = tuple(coordinate_units) if coordinate_units is not None else tuple(
         "rad" if n in angles else "m" for n in a_names
@@ -796,6 +827,7 @@ def nonlinear_plant_from_energies(
         algebraic_jacobian_function=fH,
         stiffness_function=fK,
         potential_gradient_function=potential_gradient,
+        compiled_ode=compiled_ode,
     )
     _check_well_posed(plant)
     _check_rest_is_equilibrium(plant, potential_gradient)
@@ -803,7 +835,7 @@ def nonlinear_plant_from_energies(
 
 
 def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, parameters, outputs=None, velocities=None,
-                                      name: str = "arm", compile: bool = False) -> NonlinearPlant:  # fmt: skip
+                                      name: str = "arm", compile: bool | None = None) -> NonlinearPlant:  # fmt: skip
     """The nonlinear plant of an arm given as :meth:`flexred.models.arm.ArmModel.from_energies` takes it.
 
     Same arguments and conventions as ``ArmModel.from_energies`` (``inputs`` as a mapping name ->
@@ -863,18 +895,38 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
     )
 
 
-def _compiled(function: casadi.Function) -> casadi.Function:
-    """``function`` compiled to C and loaded back (derivatives by finite differences, which the
-    default Adams/functional integration never asks for)."""
-    import tempfile
-    from pathlib import Path
+def _resolve_compile(compile) -> bool:
+    """Whether to compile: ``compile`` (True, False, or None: where a C compiler exists).
 
-    from flexred.codegen.compiler import compile_shared_library
+    Raises
+    ------
+    FlexredTypeError
+        ``compile`` is not a bool or None.
+    CompilerUnavailableError
+        ``compile=True`` without a C compiler on ``PATH``.
+    """
+    from flexred.codegen import compiler
 
-    with tempfile.TemporaryDirectory(prefix="flexred-plant-") as directory:
-        library = compile_shared_library(function, Path(directory) / f"{function.name()}.so")
-        # loaded now; the mapping outlives the file
-        return casadi.external(function.name(), str(library), {"enable_fd": True})
+    if compile is not None and not isinstance(compile, (bool, np.bool_)):
+        raise FlexredTypeError(
+            f"compile={compile!r} has type {type(compile).__name__}; True (compiled C), False (casadi SX) or None "
+            "(compiled where a C compiler exists) is required"
+        )
+    found = compiler.find_c_compiler() is not None
+    if compile and not found:
+        raise compiler.CompilerUnavailableError(
+            "compile=True needs a C compiler, but none is on PATH (looked for 'gcc' and 'cc'); install one, or pass "
+            "compile=None (compiled where a compiler exists, else casadi SX) or compile=False (casadi SX)"
+        )
+    return found if compile is None else bool(compile)
+
+
+def _compiled(function: casadi.Function):
+    """``function`` compiled to C, from the cache (:func:`flexred.codegen.library_cache.compiled_function`;
+    derivatives by finite differences, which the default Adams/functional integration never asks for)."""
+    from flexred.codegen.library_cache import compiled_function
+
+    return compiled_function(function)
 
 
 def _readonly(arr) -> np.ndarray:
@@ -979,7 +1031,7 @@ def manipulator_outputs(energies=None) -> dict:
 
 
 @functools.lru_cache(maxsize=8)
-def _manipulator_plant(values: tuple[float, ...], compile: bool = False) -> NonlinearPlant:
+def _manipulator_plant(values: tuple[float, ...], compile: bool) -> NonlinearPlant:
     import sympy as sp
 
     from flexred.models.manipulator.condense import default_coordinate_change
@@ -1001,7 +1053,7 @@ def _manipulator_plant(values: tuple[float, ...], compile: bool = False) -> Nonl
     )
 
 
-def nonlinear_plant(params=None, *, compile: bool = False) -> NonlinearPlant:
+def nonlinear_plant(params=None, *, compile: bool | None = None) -> NonlinearPlant:
     """The nonlinear plant of the 13-coordinate manipulator (energies of eqs. 6-7).
 
     Parameters
@@ -1010,8 +1062,10 @@ def nonlinear_plant(params=None, *, compile: bool = False) -> NonlinearPlant:
         Default :data:`~flexred.models.manipulator.parameters.DEFAULT_PHYSICAL`
         (``m3 = ℓ3 = Kb3 = 1``: time is normalized time, torques are normalized torques). A
         normalized set is turned into physical values with ``m3 = ℓ3 = Kb3 = 1``.
-    compile : bool, optional
-        Compile the right-hand side to C (see :func:`nonlinear_plant_from_energies`).
+    compile : bool or None, optional
+        The right-hand side compiled to C (default None: where a C compiler exists, else casadi
+        SX; see :func:`nonlinear_plant_from_energies`). The library is cached, so only the first
+        construction on a machine compiles it.
 
     Returns
     -------
@@ -1028,6 +1082,8 @@ def nonlinear_plant(params=None, *, compile: bool = False) -> NonlinearPlant:
         ``params`` is not a parameter set.
     CompilerUnavailableError
         ``compile=True`` without a C compiler.
+    CacheError
+        The compiled library's cache entry fails the trust checks or cannot be written.
     """
     from flexred.models.manipulator.parameters import (
         DEFAULT_PHYSICAL,
@@ -1044,4 +1100,4 @@ def nonlinear_plant(params=None, *, compile: bool = False) -> NonlinearPlant:
         raise FlexredTypeError(
             f"params={params!r} has type {type(params).__name__}; PhysicalParameters or NormalizedParameters is required"
         )
-    return _manipulator_plant(tuple(float(v) for v in params.values), bool(compile))
+    return _manipulator_plant(tuple(float(v) for v in params.values), _resolve_compile(compile))

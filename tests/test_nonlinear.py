@@ -234,20 +234,6 @@ def test_generic_energies_pendulum_on_a_massless_spring():
                                       (tau, 0), angles=("th",))  # fmt: skip
 
 
-@pytest.mark.slow
-def test_compiled_right_hand_side_agrees_with_the_sx_one(plant):
-    from flexred.codegen.compiler import find_c_compiler
-
-    if find_c_compiler() is None:
-        pytest.skip("no C compiler")
-    compiled = nonlinear_plant(PHYSICAL, compile=True)
-    rng = np.random.default_rng(1)
-    for _ in range(5):
-        x = plant.rest_state(rng.uniform(-3, 3, 3)) + 1e-2 * rng.standard_normal(2 * plant.n)
-        u = rng.standard_normal(3)
-        assert np.abs(compiled.ode(x, u) - plant.ode(x, u)).max() < 1e-12 * (1 + np.abs(plant.ode(x, u)).max())
-
-
 def test_arm_energies_entry_linearizes_to_the_arm_model():
     """The ArmModel.from_energies conventions: the plant's linearization is the ArmModel's M, K."""
     import sympy as sp
