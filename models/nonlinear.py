@@ -353,7 +353,8 @@ class NonlinearPlant:
 
         Each interval is integrated from a fresh start of CVODES (the held input jumps between
         intervals; stepping over the jumps without a restart is ten times less accurate), with
-        at most ``max_steps`` CVODES steps.
+        at most ``max_steps`` CVODES steps. Both are ``(x, [p; dt], u) -> x_end`` (positional:
+        casadi converts fewer arguments than for the integrator's own keyword call).
         """
         key = (steps, rtol, atol, method, max_steps)
         F = self._integrators.get(key)
@@ -373,15 +374,14 @@ class NonlinearPlant:
                                         {"enable_fd": True, "enable_forward": False, "enable_reverse": False,
                                          "enable_jacobian": False})  # fmt: skip
                 # one step of unit length; dt enters as a parameter (time scaling)
-                dae = {"x": x, "p": casadi.vertcat(p, dt), "u": u, "ode": dt * f(x, u, p)}
-                F = casadi.integrator("step", "cvodes", dae, 0.0, 1.0, opts)
+                pdt = casadi.vertcat(p, dt)
+                S = casadi.integrator("step", "cvodes", {"x": x, "p": pdt, "u": u, "ode": dt * f(x, u, p)}, 0.0, 1.0,
+                                      opts)  # fmt: skip
+                xs, ps, us = (casadi.MX.sym(n_, k) for n_, k in (("x", 2 * self.n), ("p_dt", pdt.numel()),
+                                                                 ("u", len(self.inputs))))  # fmt: skip
+                F = casadi.Function("interval", [xs, ps, us], [S(x0=xs, p=ps, u=us)["xf"]])
             else:
-                S = self._integrator(None, rtol, atol, method, max_steps)
-                x = casadi.MX.sym("x", 2 * self.n)
-                pdt = casadi.MX.sym("p_dt", len(self.parameter_names) + 1)
-                u = casadi.MX.sym("u", len(self.inputs))
-                G = casadi.Function("interval", [x, pdt, u], [S(x0=x, p=pdt, u=u)["xf"]])
-                F = G.mapaccum(steps)
+                F = self._integrator(None, rtol, atol, method, max_steps).mapaccum(steps)
             if len(self._integrators) >= 16:  # a bounded cache
                 self._integrators.pop(next(iter(self._integrators)))
             self._integrators[key] = F
@@ -426,15 +426,20 @@ class NonlinearPlant:
         dt = _check_positive(dt, "dt")
         budget = step_budget(dt, max_steps)
         F = self._integrator(None, float(rtol), float(atol), method, budget)
+        return self._advance(F, x, u, np.r_[self.parameters, dt], float(t), budget)
+
+    def _advance(self, F, x, u: np.ndarray, p_dt, t: float, budget: int) -> np.ndarray:
+        """One interval with the one-interval integrator ``F`` (``x``: array or casadi DM; ``p_dt``:
+        parameters, then ``dt``); the arguments are checked by the caller."""
         try:
             with solver_call():
-                res = F(x0=x, p=np.r_[self.parameters, dt], u=u)
+                xf = F(x, p_dt, u)
         except RuntimeError as exc:
-            raise self._failure(t, x, u, str(exc), budget) from None
-        xf = np.array(res["xf"]).ravel()
-        if not np.isfinite(xf).all():
-            raise self._failure(t, x, u, "non-finite state at the end of the step", budget)
-        return xf
+            raise self._failure(t, np.array(x).ravel(), u, str(exc), budget) from None
+        end = np.array(xf.nonzeros())
+        if not np.isfinite(end).all():
+            raise self._failure(t, np.array(x).ravel(), u, "non-finite state at the end of the step", budget)
+        return end
 
     def _failure(self, t: float, x: np.ndarray, u: np.ndarray, detail: str, max_steps: int) -> IntegrationError:
         state = ", ".join(f"{n}={v:.6g}" for n, v in zip(self.state_names, x))
@@ -524,12 +529,19 @@ class NonlinearPlant:
         X[0] = x_start
         U = np.full((N, m), np.nan)
         if callable(u):
+            interval = _IntervalCall(self._integrator(None, rtol, atol, method, budget), self.parameters, 2 * self.n, m)
             x = x_start
             for k in range(N - 1):
-                uk = _check_real_array(u(float(t[k]), x.copy()), f"u({t[k]!r}, x)", (m,))
+                tk = float(t[k])
+                uk = _check_real_array(u(tk, x.copy()), f"u({tk!r}, x)", (m,))
                 U[k] = uk
-                x = self.step(x, uk, t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method,
-                              max_steps=budget)
+                try:
+                    with solver_call():
+                        x = interval(x, uk, t[k + 1] - t[k])
+                except RuntimeError as exc:
+                    raise self._failure(tk, x, uk, str(exc), budget) from None
+                if not np.isfinite(x).all():
+                    raise self._failure(tk, X[k], uk, "non-finite state at the end of the step", budget)
                 X[k + 1] = x
         else:
             U[:-1] = self._input_table(u, N, m)
@@ -603,6 +615,34 @@ class NonlinearPlant:
             f"u has shape {arr.shape}; allowed are ({m},) (constant), ({N}, {m}) or ({N - 1}, {m}) "
             f"for the inputs {self.inputs} on a grid of {N} times"
         )
+
+
+class _IntervalCall:
+    """One interval of the one-interval integrator ``(x, [p; dt], u) -> x_end`` through casadi's
+    ``Function.buffer`` (arguments in numpy arrays it reads in place: no conversion per call,
+    which costs as much as a tenth of an interval's integration). One per :meth:`NonlinearPlant.simulate`
+    call, so concurrent simulations do not share the arrays."""
+
+    def __init__(self, function: casadi.Function, parameters: np.ndarray, nx: int, nu: int):
+        self._buffer, self._evaluate = function.buffer()
+        self._x, self._p, self._u, self._out = np.zeros(nx), np.append(parameters, 0.0), np.zeros(nu), np.zeros(nx)
+        for i, arg in enumerate((self._x, self._p, self._u)):
+            self._buffer.set_arg(i, memoryview(arg))
+        self._buffer.set_res(0, memoryview(self._out))
+
+    def __call__(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """The state at the end of an interval of length ``dt`` from ``x`` with ``u`` held.
+
+        Raises
+        ------
+        RuntimeError
+            The integrator failed (casadi's message).
+        """
+        self._x[:], self._u[:], self._p[-1] = x, u, dt
+        self._evaluate()
+        if self._buffer.ret() != 0:
+            raise RuntimeError(f"the integrator returned status {self._buffer.ret()}")
+        return self._out.copy()
 
 
 def _check_method(method) -> str:

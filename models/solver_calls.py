@@ -125,6 +125,30 @@ class CapturedOutput:
 
 
 @contextlib.contextmanager
+def _sink() -> Iterator:
+    """A temporary file to capture into: one per thread, kept open and emptied after each use (a
+    plant's controller loop captures once per sample, and creating a file each time cost a third
+    of the per-sample overhead); a nested capture gets a file of its own."""
+    sink = getattr(_state, "sink", None)
+    if getattr(_state, "sink_busy", False):
+        with tempfile.TemporaryFile() as fresh:
+            yield fresh
+        return
+    if sink is None:
+        sink = _state.sink = tempfile.TemporaryFile()
+    _state.sink_busy = True
+    try:
+        yield sink
+    finally:
+        try:
+            sink.seek(0)
+            sink.truncate()
+        except (OSError, ValueError):  # unusable: the next capture makes a new one
+            _state.sink = None
+        _state.sink_busy = False
+
+
+@contextlib.contextmanager
 def captured_stderr() -> Iterator[CapturedOutput]:
     """Redirect file descriptor 2 and ``sys.stderr`` (C and Python writes alike) to a temporary file
     during the block.
@@ -143,7 +167,7 @@ def captured_stderr() -> Iterator[CapturedOutput]:
         yield captured
         return
     try:
-        with tempfile.TemporaryFile() as sink:
+        with _sink() as sink:
             try:
                 sys.stderr.flush()
             except (AttributeError, OSError, ValueError):
@@ -162,8 +186,10 @@ def captured_stderr() -> Iterator[CapturedOutput]:
                     pass
                 sys.stderr = python_stderr
                 os.dup2(saved, 2)
-                sink.seek(0)
-                captured.text = sink.read().decode("utf-8", "replace")
+                sink.flush()
+                if os.fstat(sink.fileno()).st_size:  # read only what was written
+                    sink.seek(0)
+                    captured.text = sink.read().decode("utf-8", "replace")
     finally:
         os.close(saved)
 

@@ -114,6 +114,26 @@ def test_bdf_with_finite_difference_jacobian_agrees_with_sx(plants):
         assert (np.abs(x - reference).max(axis=0) <= bound).all()
 
 
+def test_controller_in_the_loop_failure_names_its_sample_and_prints_nothing(plants, capfd):
+    """The loop calls the integrator through a casadi buffer: a failure is still an
+    IntegrationError at the failing sample, with the state at its start, and nothing printed."""
+    from flexred.models.errors import IntegrationError
+
+    compiled, _ = plants
+    t = np.linspace(0.0, 1.0, 6)
+    start = np.radians([0.0, 60.0, 60.0])
+    calm = compiled.simulate(t, np.zeros(3), start)
+
+    def controller(tk, x):
+        return np.array([0.0, 1e9, 1e9]) if tk > 0.5 else np.zeros(3)
+
+    with pytest.raises(IntegrationError, match="t = 0.6 s") as info:
+        compiled.simulate(t, controller, start)
+    assert info.value.time == pytest.approx(0.6)
+    assert info.value.state == pytest.approx(np.r_[calm.position.values[3], calm.velocity.values[3]], abs=1e-12)
+    assert capfd.readouterr().err == ""
+
+
 # ------------------------------------------------------------------------- the library cache
 def _spring_energies(k: float = 3.0):
     """A rotor on a torsion spring: T = J θ̇²/2, U = k θ²/2 (one coordinate, no condensation)."""
