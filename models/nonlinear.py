@@ -349,17 +349,22 @@ class NonlinearPlant:
     # ------------------------------------------------------------------ integration
     def _integrator(self, steps: int | None, rtol: float, atol: float, method: str = "adams",
                     max_steps: int = MAX_STEPS):
-        """The one-interval integrator (``steps=None``) or its accumulation over ``steps`` intervals.
+        """The one-interval integrator (``steps=None``), its accumulation over ``steps > 0``
+        intervals, or one integration over ``-steps`` intervals of one input (``steps < 0``).
 
-        Each interval is integrated from a fresh start of CVODES (the held input jumps between
-        intervals; stepping over the jumps without a restart is ten times less accurate), with
-        at most ``max_steps`` CVODES steps. Both are ``(x, [p; dt], u) -> x_end`` (positional:
-        casadi converts fewer arguments than for the integrator's own keyword call).
+        With ``steps=None`` or ``> 0`` each interval is integrated from a fresh start of CVODES
+        (the held input jumps between intervals; stepping over the jumps without a restart is ten
+        times less accurate). With ``steps = -L``, ``(x, [p; dt], u) -> x(dt), ..., x(L dt)``
+        (n x L): one CVODES run through ``L`` intervals of length ``dt`` with the same input,
+        which needs no restart (three times fewer steps, and ten times more accurate in free
+        vibration than restarting at every sample). At most ``max_steps`` CVODES steps per
+        interval. All are positional (casadi converts fewer arguments than for the integrator's
+        own keyword call).
         """
         key = (steps, rtol, atol, method, max_steps)
         F = self._integrators.get(key)
         if F is None:
-            if steps is None:
+            if steps is None or steps < 0:
                 x = casadi.MX.sym("x", 2 * self.n)
                 u = casadi.MX.sym("u", len(self.inputs))
                 p = casadi.MX.sym("p", len(self.parameter_names))
@@ -375,7 +380,8 @@ class NonlinearPlant:
                                          "enable_jacobian": False})  # fmt: skip
                 # one step of unit length; dt enters as a parameter (time scaling)
                 pdt = casadi.vertcat(p, dt)
-                S = casadi.integrator("step", "cvodes", {"x": x, "p": pdt, "u": u, "ode": dt * f(x, u, p)}, 0.0, 1.0,
+                grid = 1.0 if steps is None else [float(k) for k in range(1, 1 - steps)]  # in units of dt
+                S = casadi.integrator("step", "cvodes", {"x": x, "p": pdt, "u": u, "ode": dt * f(x, u, p)}, 0.0, grid,
                                       opts)  # fmt: skip
                 xs, ps, us = (casadi.MX.sym(n_, k) for n_, k in (("x", 2 * self.n), ("p_dt", pdt.numel()),
                                                                  ("u", len(self.inputs))))  # fmt: skip
@@ -545,17 +551,24 @@ class NonlinearPlant:
                 X[k + 1] = x
         else:
             U[:-1] = self._input_table(u, N, m)
-            F = self._integrator(N - 1, rtol, atol, method, budget)
             P = np.vstack([np.tile(self.parameters[:, None], (1, N - 1)), np.diff(t)[None, :]])
+            ok = True
             try:
                 with solver_call():
-                    Xg = np.array(F(x_start, P, U[:-1].T)).T
-                ok = bool(np.isfinite(Xg).all())
+                    for continuous, a, b in held_input_segments(t, U[:-1]):
+                        if continuous:  # one input over [t[a], t[b]]: no restart at the samples inside
+                            G = self._integrator(-(b - a), rtol, atol, method, budget)
+                            p_run = np.r_[self.parameters, (t[b] - t[a]) / (b - a)]
+                            X[a + 1 : b + 1] = np.array(G(X[a], p_run, U[a])).T
+                        else:  # the input changes at every sample: a restart per interval
+                            F = self._integrator(b - a, rtol, atol, method, budget)
+                            X[a + 1 : b + 1] = np.array(F(X[a], P[:, a:b], U[a:b].T)).T
+                        if not np.isfinite(X[a + 1 : b + 1]).all():
+                            ok = False
+                            break
             except RuntimeError:
                 ok = False
-            if ok:
-                X[1:] = Xg
-            else:  # locate the failing interval step by step, then raise with its time and state
+            if not ok:  # locate the failing interval step by step, then raise with its time and state
                 x = x_start
                 for k in range(N - 1):
                     x = self.step(x, U[k], t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method,
@@ -615,6 +628,46 @@ class NonlinearPlant:
             f"u has shape {arr.shape}; allowed are ({m},) (constant), ({N}, {m}) or ({N - 1}, {m}) "
             f"for the inputs {self.inputs} on a grid of {N} times"
         )
+
+
+def held_input_segments(t: np.ndarray, table: np.ndarray) -> list[tuple[bool, int, int]]:
+    """Split the intervals of ``t`` into segments ``(continuous, a, b)`` (intervals ``a .. b-1``).
+
+    ``continuous``: at least two intervals with the same input row and of one length ``dt``
+    (``t[a] + i dt`` equal to ``t[a + i]`` within 1e-12 of the grid's largest time), integrated in
+    one CVODES run; otherwise intervals whose input changes at every sample, each restarted.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+        The time grid [s].
+    table : numpy.ndarray, shape (N - 1, m)
+        The input held on each interval.
+
+    Returns
+    -------
+    list of (bool, int, int)
+        Covering ``0 .. N-1`` in order.
+    """
+    dt = np.diff(t)
+    scale = 1e-12 * max(1.0, float(np.abs(t).max()))
+    same = np.all(table[1:] == table[:-1], axis=1) & (np.abs(dt[1:] - dt[:-1]) <= scale)  # interval k+1 joins k
+    segments: list[tuple[bool, int, int]] = []
+    k, count = 0, dt.size
+    while k < count:
+        b = k + 1
+        while b < count and same[b - 1]:
+            b += 1
+        steps = np.arange(b - k + 1)
+        uniform = np.abs(t[k : b + 1] - t[k] - steps * (t[b] - t[k]) / (b - k)).max() <= scale  # t[k] + i dt exactly
+        if b - k >= 2 and uniform:
+            segments.append((True, k, b))
+        elif segments and not segments[-1][0]:
+            segments[-1] = (False, segments[-1][1], b)
+        else:
+            segments.append((False, k, b))
+        k = b
+    return segments
 
 
 class _IntervalCall:

@@ -134,6 +134,40 @@ def test_controller_in_the_loop_failure_names_its_sample_and_prints_nothing(plan
     assert capfd.readouterr().err == ""
 
 
+# ------------------------------------------------------------------------- held inputs without restarts
+def test_held_input_segments_restart_only_where_the_input_changes():
+    from flexred.models.nonlinear import held_input_segments
+
+    t = np.arange(0.0, 1.0 + 0.05, 0.1)  # arange: interval lengths equal to rounding only
+    assert held_input_segments(t, np.zeros((10, 2))) == [(True, 0, 10)]
+    ramp = np.arange(20.0).reshape(10, 2)
+    assert held_input_segments(t, ramp) == [(False, 0, 10)]
+    ramp[5:] = 0.0
+    ramp[9] = 1.0
+    assert held_input_segments(t, ramp) == [(False, 0, 5), (True, 5, 9), (False, 9, 10)]
+    geometric = np.cumsum(np.r_[0.0, 1.001 ** np.arange(10)])  # unequal intervals: no common dt
+    assert held_input_segments(geometric, np.zeros((10, 1))) == [(False, 0, 10)]
+
+
+def test_a_table_with_a_constant_stretch_agrees_with_restarting_every_sample(plants):
+    """Torque for 1 τ, then 4 τ at zero torque (one CVODES run): against the controller-in-the-loop
+    form of the same torques (a restart at every sample), within the rtol-derived bound."""
+    compiled, sx = plants
+    t = np.arange(0.0, 5.0 + 0.05, 0.1)
+    table = np.zeros((t.size, 3))
+    table[:10, 2] = 0.02 * np.arange(1, 11) / 10
+    start = np.radians([0.0, 60.0, 30.0])
+
+    def as_controller(tk, x):
+        return table[int(round(tk / 0.1))]
+
+    reference = _states(sx.simulate(t, table, start, rtol=1e-11, atol=1e-13))
+    bound = ERROR_PER_INTERVAL * (t.size - 1) * (DEFAULT_RTOL * np.abs(reference).max(axis=0) + DEFAULT_ATOL)
+    for plant in (compiled, sx):
+        for u in (table, as_controller):
+            assert (np.abs(_states(plant.simulate(t, u, start)) - reference).max(axis=0) <= bound).all()
+
+
 # ------------------------------------------------------------------------- the library cache
 def _spring_energies(k: float = 3.0):
     """A rotor on a torsion spring: T = J θ̇²/2, U = k θ²/2 (one coordinate, no condensation)."""
