@@ -581,7 +581,9 @@ class NonlinearPlant:
         Y = np.array(self.output_function.map(N)(X.T, self.parameters)).T
         Tk, Uk = self.energy_function.map(N)(X.T, self.parameters)
         n = self.n
-        ds = xr.Dataset(
+        outputs = {name: ("time", Y[:, j], {"units": unit})
+                   for j, (name, unit) in enumerate(zip(self.outputs, self.output_units))}  # fmt: skip
+        ds = xr.Dataset(  # in one construction: adding the outputs one by one cost more than the integration
             {
                 "position": (("time", "coordinate"), X[:, :n], {"units": "see coordinate_units"}),
                 "velocity": (("time", "coordinate"), X[:, n:], {"units": "coordinate units per s"}),
@@ -589,6 +591,7 @@ class NonlinearPlant:
                 "kinetic_energy": ("time", np.array(Tk).ravel(), {"units": "J"}),
                 "potential_energy": ("time", np.array(Uk).ravel(), {"units": "J"}),
                 "q": (("time", "original_coordinate"), Y[:, len(self.outputs):], {"units": "rad or m"}),
+                **outputs,
             },
             coords={
                 "time": ("time", t, {"units": "s"}),
@@ -609,8 +612,6 @@ class NonlinearPlant:
                 "parameters": ", ".join(f"{k}={v:.10g}" for k, v in zip(self.parameter_names, self.parameters)),
             },
         )
-        for j, (name, unit) in enumerate(zip(self.outputs, self.output_units)):
-            ds[name] = ("time", Y[:, j], {"units": unit})
         return ds
 
     def _input_table(self, u, N: int, m: int) -> np.ndarray:
