@@ -26,7 +26,8 @@ the same held inputs, the same controller and tolerances: one call over the whol
 
 Sample time 0.1 τ, tolerances rtol 1e-8, atol 1e-10. Timings are the best of ``--repeat`` runs;
 the machine's load average is printed with each table (the machine may be shared: a load above
-its number of cores slows every figure).
+its number of cores slows every figure). ``RTF cpu`` divides by this process's CPU time instead
+of the wall time: less sensitive to other processes (not insensitive: they share caches and cores).
 """
 
 from __future__ import annotations
@@ -45,12 +46,18 @@ RTOL, ATOL = 1e-8, 1e-10
 
 
 def best(fn, repeat: int) -> float:
-    times = []
+    return best_wall_cpu(fn, repeat)[0]
+
+
+def best_wall_cpu(fn, repeat: int) -> tuple[float, float]:
+    """Best wall-clock and best CPU time (this process) of ``repeat`` runs of ``fn`` [s]."""
+    walls, cpus = [], []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
+        walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - cpu)
+    return min(walls), min(cpus)
 
 
 def load_line() -> str:
@@ -185,7 +192,7 @@ def main(argv=None) -> None:
     print(f"== real-time factor (normalized time τ per wall second; dt = {args.dt} τ, rtol {RTOL:g}, atol {ATOL:g}) ==")
     print(load_line())
     print(f"{'case':<6}{'right-hand side':<17}{'method':<8}{'horizon [τ]':>12}{'wall [s]':>10}{'RTF':>9}"
-          f"{'vs SX':>8}{'vs linear':>11}")  # fmt: skip
+          f"{'RTF cpu':>9}{'vs SX':>8}{'vs linear':>11}")  # fmt: skip
     rtf = {}
     for case in cases:
         span = cases[case][0][-1]
@@ -194,13 +201,14 @@ def main(argv=None) -> None:
         if args.bdf:
             rows.append(("SX", "bdf", lambda c=case: run_plant(sx, c, "bdf")))
         rows.append(("linear RK45", "rk45", lambda c=case: run_linear(c)))
-        walls = {}
+        walls, cpus = {}, {}
         for label, method, run in rows:
             run()  # build and cache the integrators
-            walls[(label, method)] = best(run, args.repeat)
+            walls[(label, method)], cpus[(label, method)] = best_wall_cpu(run, args.repeat)
         for (label, method), wall in walls.items():
             rtf[(case, label, method)] = span / wall
             print(f"{case:<6}{label:<17}{method:<8}{span:>12.1f}{wall:>10.3f}{span / wall:>9.1f}"
+                  f"{span / cpus[(label, method)]:>9.1f}"
                   f"{walls[('SX', 'adams')] / wall:>8.2f}{walls[('linear RK45', 'rk45')] / wall:>11.2f}")
     print(load_line())
     print()
@@ -209,14 +217,16 @@ def main(argv=None) -> None:
         verdict = "met" if value >= TARGET_RTF else f"missed by {TARGET_RTF / value:.2f}x"
         print(f"target RTF >= {TARGET_RTF:.0f} for the default path, {case}: {value:.0f} ({verdict})")
 
-    # where the loop's time goes: the same intervals with the torques as a table (one casadi call)
-    loop_per_sample = 40.0 / rtf[("loop", "default", "adams")] / (t_slew.size - 1)
+    # where the loop's time goes: the same intervals with the loop's own torques as a table (one
+    # casadi call, the same restart at every sample); CPU times, measured one after the other
     ds = run_plant(default, "loop")
     table = ds.u.values[:-1]
-    t_table = best(lambda: default.simulate(t_slew, table, x0=cases["loop"][2]), args.repeat) / (t_slew.size - 1)
-    print(f"loop, default path: {1e3 * loop_per_sample:.3f} ms per sample, of which integration {1e3 * t_table:.3f} ms "
-          f"(the loop's own torques as a table) and the per-sample call of the controller and the integrator "
-          f"{1e3 * (loop_per_sample - t_table):.3f} ms")  # fmt: skip
+    samples = t_slew.size - 1
+    _, cpu_loop = best_wall_cpu(lambda: run_plant(default, "loop"), args.repeat)
+    _, cpu_table = best_wall_cpu(lambda: default.simulate(t_slew, table, x0=cases["loop"][2]), args.repeat)
+    print(f"loop, default path, CPU time per sample: {1e3 * cpu_loop / samples:.3f} ms, of which the integration "
+          f"{1e3 * cpu_table / samples:.3f} ms (the loop's torques as a table) and the per-sample calls of the "
+          f"controller and the integrator {1e3 * (cpu_loop - cpu_table) / samples:.3f} ms")  # fmt: skip
     print("In physical time the factor is divided by ω = sqrt(Kb3/m3).")
 
 

@@ -50,6 +50,12 @@ INTERRUPT_SIGNALS = tuple(s for s in (signal.SIGINT, getattr(signal, "SIGTERM", 
 
 _state = threading.local()
 
+try:  # the C functions behind signal.getsignal / signal.signal, without their enum conversions
+    # (which cost 20 of the 25 microseconds of the four calls per solver call)
+    from _signal import getsignal as _getsignal, signal as _setsignal
+except ImportError:  # pragma: no cover - not CPython
+    _getsignal, _setsignal = signal.getsignal, signal.signal
+
 
 def _deliver(signum: int, previous) -> None:
     """Deliver ``signum`` to the handler ``previous`` that was installed before the call."""
@@ -94,10 +100,10 @@ def interruptible() -> Iterator[None]:
 
     previous = {}
     for signum in INTERRUPT_SIGNALS:
-        handler = signal.getsignal(signum)
+        handler = _getsignal(signum)
         if handler == signal.SIG_IGN:
             continue
-        previous[signum] = signal.signal(signum, record)
+        previous[signum] = _setsignal(signum, record)
     _state.active = True
     failure: BaseException | None = None
     try:
@@ -107,7 +113,7 @@ def interruptible() -> Iterator[None]:
     finally:
         _state.active = False
         for signum, handler in previous.items():
-            signal.signal(signum, handler)
+            _setsignal(signum, handler)
     if pending:
         signum = pending[0]
         _deliver(signum, previous[signum])
