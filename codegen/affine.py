@@ -254,7 +254,7 @@ class AffineModel:
         name; default None: not known, e.g. the report's normalized models).
     damping : mapping, optional
         JSON-ready account of how ``D`` was made (exact Rayleigh, or an affine fit of modal
-        damping with its measured error: :mod:`flexred.reduction.parametric.arm_affine`).
+        damping with its measured error: :mod:`flexred.codegen.affine_arm`).
     """
 
     basis: TrigBasis

@@ -65,13 +65,16 @@ import functools
 import math
 import numbers
 from dataclasses import dataclass, field
-from typing import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Callable, Mapping, Sequence
 
 import casadi
 import numpy as np
 
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, IntegrationError, NonFiniteError
 from flexred.models.solver_calls import solver_call
+
+if TYPE_CHECKING:
+    from flexred.codegen.library_cache import CompiledFunction
 
 __all__ = [
     "NonlinearPlant",
@@ -210,9 +213,13 @@ class NonlinearPlant:
     mass_matrix_function, rhs_function, ode_function, output_function, energy_function, algebraic_jacobian_function : casadi.Function
         ``M(a, p)``; ``rhs(a, ȧ, u, p)`` (the right-hand side of ``M ä = rhs``); ``ode(x, u, p) -> ẋ``;
         ``y(x, p)`` (outputs, then the original coordinates ``q``); ``E(x, p) -> (T, U)``;
-        ``H_cc(a, p)`` (the algebraic Jacobian; 0 x 0 without massless coordinates).
+        ``H_cc(a, p)`` (the algebraic Jacobian; 0 x 0 without massless coordinates). All casadi SX,
+        with exact derivatives by automatic differentiation (for an MPC or an observer).
     damping_function : casadi.Function or None
         ``D(a, p)``, the damping matrix of the force ``-D(a) ȧ`` in ``rhs`` (None: undamped).
+    compiled_ode : flexred.codegen.library_cache.CompiledFunction or None
+        ``ode_function`` compiled to C (from the cache), which :meth:`simulate`, :meth:`step`
+        and :meth:`ode` evaluate; None: they evaluate ``ode_function`` (see :attr:`right_hand_side`).
     """
 
     name: str
@@ -235,6 +242,7 @@ class NonlinearPlant:
     stiffness_function: casadi.Function = field(repr=False)
     potential_gradient_function: casadi.Function | None = field(default=None, repr=False)
     damping_function: casadi.Function | None = field(default=None, repr=False)
+    compiled_ode: CompiledFunction | None = field(default=None, repr=False)
     _integrators: dict = field(default_factory=dict, repr=False, compare=False)
 
     # ------------------------------------------------------------------ sizes and states
@@ -268,6 +276,15 @@ class NonlinearPlant:
 
     def _check_state(self, x, name: str = "x0") -> np.ndarray:
         return _check_real_array(x, name, (2 * self.n,))
+
+    @property
+    def right_hand_side(self) -> str:
+        """What :meth:`simulate` evaluates: ``"compiled C (<library>)"`` or ``"casadi SX"``."""
+        return "casadi SX" if self.compiled_ode is None else f"compiled C ({self.compiled_ode.path})"
+
+    def _integrated_ode(self) -> casadi.Function:
+        """The function the integrators evaluate: the compiled library, else ``ode_function``."""
+        return self.ode_function if self.compiled_ode is None else self.compiled_ode.function
 
     # ------------------------------------------------------------------ evaluations
     def mass_matrix(self, a) -> np.ndarray:
@@ -322,10 +339,10 @@ class NonlinearPlant:
         return np.array(self.algebraic_jacobian_function(a, self.parameters))
 
     def ode(self, x, u) -> np.ndarray:
-        """``ẋ = f(x, u)`` at one state and input."""
+        """``ẋ = f(x, u)`` at one state and input (the right-hand side :meth:`simulate` integrates)."""
         x = self._check_state(x, "x")
         u = _check_real_array(u, "u", (len(self.inputs),))
-        return np.array(self.ode_function(x, u, self.parameters)).ravel()
+        return np.array(self._integrated_ode()(x, u, self.parameters)).ravel()
 
     def energy(self, x) -> tuple[float, float]:
         """Kinetic and potential energy ``(T, U)`` [J] at the state ``x`` (2 n,)."""
@@ -342,16 +359,22 @@ class NonlinearPlant:
     # ------------------------------------------------------------------ integration
     def _integrator(self, steps: int | None, rtol: float, atol: float, method: str = "adams",
                     max_steps: int = MAX_STEPS):
-        """The one-interval integrator (``steps=None``) or its accumulation over ``steps`` intervals.
+        """The one-interval integrator (``steps=None``), its accumulation over ``steps > 0``
+        intervals, or one integration over ``-steps`` intervals of one input (``steps < 0``).
 
-        Each interval is integrated from a fresh start of CVODES (the held input jumps between
-        intervals; stepping over the jumps without a restart is ten times less accurate), with
-        at most ``max_steps`` CVODES steps.
+        With ``steps=None`` or ``> 0`` each interval is integrated from a fresh start of CVODES
+        (the held input jumps between intervals; stepping over the jumps without a restart is ten
+        times less accurate). With ``steps = -L``, ``(x, [p; dt], u) -> x(dt), ..., x(L dt)``
+        (n x L): one CVODES run through ``L`` intervals of length ``dt`` with the same input,
+        which needs no restart (three times fewer steps, and ten times more accurate in free
+        vibration than restarting at every sample). At most ``max_steps`` CVODES steps per
+        interval. All are positional (casadi converts fewer arguments than for the integrator's
+        own keyword call).
         """
         key = (steps, rtol, atol, method, max_steps)
         F = self._integrators.get(key)
         if F is None:
-            if steps is None:
+            if steps is None or steps < 0:
                 x = casadi.MX.sym("x", 2 * self.n)
                 u = casadi.MX.sym("u", len(self.inputs))
                 p = casadi.MX.sym("p", len(self.parameter_names))
@@ -359,22 +382,22 @@ class NonlinearPlant:
                 opts = cvodes_options(rtol, atol, max_steps)
                 if _check_method(method) == "adams":  # the plant is not stiff: no Jacobian, cheap restarts
                     opts.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
-                f = self.ode_function
+                f = self._integrated_ode()
                 if method == "adams" and not f.is_a("External"):
                     # no Jacobian is ever used: do not let the integrator's set-up differentiate f
                     f = casadi.Function("ode_nojac", f.sx_in(), f.call(f.sx_in()), f.name_in(), f.name_out(),
                                         {"enable_fd": True, "enable_forward": False, "enable_reverse": False,
                                          "enable_jacobian": False})  # fmt: skip
                 # one step of unit length; dt enters as a parameter (time scaling)
-                dae = {"x": x, "p": casadi.vertcat(p, dt), "u": u, "ode": dt * f(x, u, p)}
-                F = casadi.integrator("step", "cvodes", dae, 0.0, 1.0, opts)
+                pdt = casadi.vertcat(p, dt)
+                grid = 1.0 if steps is None else [float(k) for k in range(1, 1 - steps)]  # in units of dt
+                S = casadi.integrator("step", "cvodes", {"x": x, "p": pdt, "u": u, "ode": dt * f(x, u, p)}, 0.0, grid,
+                                      opts)  # fmt: skip
+                xs, ps, us = (casadi.MX.sym(n_, k) for n_, k in (("x", 2 * self.n), ("p_dt", pdt.numel()),
+                                                                 ("u", len(self.inputs))))  # fmt: skip
+                F = casadi.Function("interval", [xs, ps, us], [S(x0=xs, p=ps, u=us)["xf"]])
             else:
-                S = self._integrator(None, rtol, atol, method, max_steps)
-                x = casadi.MX.sym("x", 2 * self.n)
-                pdt = casadi.MX.sym("p_dt", len(self.parameter_names) + 1)
-                u = casadi.MX.sym("u", len(self.inputs))
-                G = casadi.Function("interval", [x, pdt, u], [S(x0=x, p=pdt, u=u)["xf"]])
-                F = G.mapaccum(steps)
+                F = self._integrator(None, rtol, atol, method, max_steps).mapaccum(steps)
             if len(self._integrators) >= 16:  # a bounded cache
                 self._integrators.pop(next(iter(self._integrators)))
             self._integrators[key] = F
@@ -419,15 +442,20 @@ class NonlinearPlant:
         dt = _check_positive(dt, "dt")
         budget = step_budget(dt, max_steps)
         F = self._integrator(None, float(rtol), float(atol), method, budget)
+        return self._advance(F, x, u, np.r_[self.parameters, dt], float(t), budget)
+
+    def _advance(self, F, x, u: np.ndarray, p_dt, t: float, budget: int) -> np.ndarray:
+        """One interval with the one-interval integrator ``F`` (``x``: array or casadi DM; ``p_dt``:
+        parameters, then ``dt``); the arguments are checked by the caller."""
         try:
             with solver_call():
-                res = F(x0=x, p=np.r_[self.parameters, dt], u=u)
+                xf = F(x, p_dt, u)
         except RuntimeError as exc:
-            raise self._failure(t, x, u, str(exc), budget) from None
-        xf = np.array(res["xf"]).ravel()
-        if not np.isfinite(xf).all():
-            raise self._failure(t, x, u, "non-finite state at the end of the step", budget)
-        return xf
+            raise self._failure(t, np.array(x).ravel(), u, str(exc), budget) from None
+        end = np.array(xf.nonzeros())
+        if not np.isfinite(end).all():
+            raise self._failure(t, np.array(x).ravel(), u, "non-finite state at the end of the step", budget)
+        return end
 
     def _failure(self, t: float, x: np.ndarray, u: np.ndarray, detail: str, max_steps: int) -> IntegrationError:
         state = ", ".join(f"{n}={v:.6g}" for n, v in zip(self.state_names, x))
@@ -517,26 +545,40 @@ class NonlinearPlant:
         X[0] = x_start
         U = np.full((N, m), np.nan)
         if callable(u):
+            interval = _IntervalCall(self._integrator(None, rtol, atol, method, budget), self.parameters, 2 * self.n, m)
             x = x_start
             for k in range(N - 1):
-                uk = _check_real_array(u(float(t[k]), x.copy()), f"u({t[k]!r}, x)", (m,))
+                tk = float(t[k])
+                uk = _check_real_array(u(tk, x.copy()), f"u({tk!r}, x)", (m,))
                 U[k] = uk
-                x = self.step(x, uk, t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method,
-                              max_steps=budget)
+                try:
+                    with solver_call():
+                        x = interval(x, uk, t[k + 1] - t[k])
+                except RuntimeError as exc:
+                    raise self._failure(tk, x, uk, str(exc), budget) from None
+                if not np.isfinite(x).all():
+                    raise self._failure(tk, X[k], uk, "non-finite state at the end of the step", budget)
                 X[k + 1] = x
         else:
             U[:-1] = self._input_table(u, N, m)
-            F = self._integrator(N - 1, rtol, atol, method, budget)
             P = np.vstack([np.tile(self.parameters[:, None], (1, N - 1)), np.diff(t)[None, :]])
+            ok = True
             try:
                 with solver_call():
-                    Xg = np.array(F(x_start, P, U[:-1].T)).T
-                ok = bool(np.isfinite(Xg).all())
+                    for continuous, a, b in held_input_segments(t, U[:-1]):
+                        if continuous:  # one input over [t[a], t[b]]: no restart at the samples inside
+                            G = self._integrator(-(b - a), rtol, atol, method, budget)
+                            p_run = np.r_[self.parameters, (t[b] - t[a]) / (b - a)]
+                            X[a + 1 : b + 1] = np.array(G(X[a], p_run, U[a])).T
+                        else:  # the input changes at every sample: a restart per interval
+                            F = self._integrator(b - a, rtol, atol, method, budget)
+                            X[a + 1 : b + 1] = np.array(F(X[a], P[:, a:b], U[a:b].T)).T
+                        if not np.isfinite(X[a + 1 : b + 1]).all():
+                            ok = False
+                            break
             except RuntimeError:
                 ok = False
-            if ok:
-                X[1:] = Xg
-            else:  # locate the failing interval step by step, then raise with its time and state
+            if not ok:  # locate the failing interval step by step, then raise with its time and state
                 x = x_start
                 for k in range(N - 1):
                     x = self.step(x, U[k], t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method,
@@ -549,7 +591,9 @@ class NonlinearPlant:
         Y = np.array(self.output_function.map(N)(X.T, self.parameters)).T
         Tk, Uk = self.energy_function.map(N)(X.T, self.parameters)
         n = self.n
-        ds = xr.Dataset(
+        outputs = {name: ("time", Y[:, j], {"units": unit})
+                   for j, (name, unit) in enumerate(zip(self.outputs, self.output_units))}  # fmt: skip
+        ds = xr.Dataset(  # in one construction: adding the outputs one by one cost more than the integration
             {
                 "position": (("time", "coordinate"), X[:, :n], {"units": "see coordinate_units"}),
                 "velocity": (("time", "coordinate"), X[:, n:], {"units": "coordinate units per s"}),
@@ -557,6 +601,7 @@ class NonlinearPlant:
                 "kinetic_energy": ("time", np.array(Tk).ravel(), {"units": "J"}),
                 "potential_energy": ("time", np.array(Uk).ravel(), {"units": "J"}),
                 "q": (("time", "original_coordinate"), Y[:, len(self.outputs):], {"units": "rad or m"}),
+                **outputs,
             },
             coords={
                 "time": ("time", t, {"units": "s"}),
@@ -570,14 +615,13 @@ class NonlinearPlant:
                 "rtol": rtol,
                 "atol": atol,
                 "integrator": f"casadi cvodes ({method})",
+                "right_hand_side": self.right_hand_side,
                 "input_hold": "zero-order hold on each interval of t",
                 "condensed_coordinates": ", ".join(self.condensed),
                 "formulation": "massless coordinates from dU/dc = 0 (holonomic static condensation)",
                 "parameters": ", ".join(f"{k}={v:.10g}" for k, v in zip(self.parameter_names, self.parameters)),
             },
         )
-        for j, (name, unit) in enumerate(zip(self.outputs, self.output_units)):
-            ds[name] = ("time", Y[:, j], {"units": unit})
         return ds
 
     def _input_table(self, u, N: int, m: int) -> np.ndarray:
@@ -595,6 +639,74 @@ class NonlinearPlant:
             f"u has shape {arr.shape}; allowed are ({m},) (constant), ({N}, {m}) or ({N - 1}, {m}) "
             f"for the inputs {self.inputs} on a grid of {N} times"
         )
+
+
+def held_input_segments(t: np.ndarray, table: np.ndarray) -> list[tuple[bool, int, int]]:
+    """Split the intervals of ``t`` into segments ``(continuous, a, b)`` (intervals ``a .. b-1``).
+
+    ``continuous``: at least two intervals with the same input row and of one length ``dt``
+    (``t[a] + i dt`` equal to ``t[a + i]`` within 1e-12 of the grid's largest time), integrated in
+    one CVODES run; otherwise intervals whose input changes at every sample, each restarted.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+        The time grid [s].
+    table : numpy.ndarray, shape (N - 1, m)
+        The input held on each interval.
+
+    Returns
+    -------
+    list of (bool, int, int)
+        Covering ``0 .. N-1`` in order.
+    """
+    dt = np.diff(t)
+    scale = 1e-12 * max(1.0, float(np.abs(t).max()))
+    same = np.all(table[1:] == table[:-1], axis=1) & (np.abs(dt[1:] - dt[:-1]) <= scale)  # interval k+1 joins k
+    segments: list[tuple[bool, int, int]] = []
+    k, count = 0, dt.size
+    while k < count:
+        b = k + 1
+        while b < count and same[b - 1]:
+            b += 1
+        steps = np.arange(b - k + 1)
+        uniform = np.abs(t[k : b + 1] - t[k] - steps * (t[b] - t[k]) / (b - k)).max() <= scale  # t[k] + i dt exactly
+        if b - k >= 2 and uniform:
+            segments.append((True, k, b))
+        elif segments and not segments[-1][0]:
+            segments[-1] = (False, segments[-1][1], b)
+        else:
+            segments.append((False, k, b))
+        k = b
+    return segments
+
+
+class _IntervalCall:
+    """One interval of the one-interval integrator ``(x, [p; dt], u) -> x_end`` through casadi's
+    ``Function.buffer`` (arguments in numpy arrays it reads in place: no conversion per call,
+    which costs as much as a tenth of an interval's integration). One per :meth:`NonlinearPlant.simulate`
+    call, so concurrent simulations do not share the arrays."""
+
+    def __init__(self, function: casadi.Function, parameters: np.ndarray, nx: int, nu: int):
+        self._buffer, self._evaluate = function.buffer()
+        self._x, self._p, self._u, self._out = np.zeros(nx), np.append(parameters, 0.0), np.zeros(nu), np.zeros(nx)
+        for i, arg in enumerate((self._x, self._p, self._u)):
+            self._buffer.set_arg(i, memoryview(arg))
+        self._buffer.set_res(0, memoryview(self._out))
+
+    def __call__(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """The state at the end of an interval of length ``dt`` from ``x`` with ``u`` held.
+
+        Raises
+        ------
+        RuntimeError
+            The integrator failed (casadi's message).
+        """
+        self._x[:], self._u[:], self._p[-1] = x, u, dt
+        self._evaluate()
+        if self._buffer.ret() != 0:
+            raise RuntimeError(f"the integrator returned status {self._buffer.ret()}")
+        return self._out.copy()
 
 
 def _check_method(method) -> str:
@@ -739,7 +851,7 @@ def nonlinear_plant_from_energies(
     damping=None,
     freeze_damping_at: Sequence[float] | None = None,
     name: str = "plant",
-    compile: bool = False,
+    compile: bool | None = None,
 ) -> NonlinearPlant:
     """Build a :class:`NonlinearPlant` from a kinetic and a potential energy (sympy).
 
@@ -786,9 +898,16 @@ def nonlinear_plant_from_energies(
         Angles [rad] (of ``angles``): the damping matrix computed once at that rest configuration
         and held constant (to compare with the damping that follows the configuration).
     name : str
-    compile : bool, optional
-        Compile the ODE right-hand side to C (``gcc -O2``, several seconds; about ten times faster
-        evaluation; its derivatives, which only ``method="bdf"`` needs, by finite differences).
+    compile : bool or None, optional
+        Evaluate the ODE right-hand side compiled to C in :meth:`~NonlinearPlant.simulate`
+        (about six times faster than casadi SX). ``None`` (default): compiled where a C compiler
+        exists (:func:`flexred.codegen.compiler.find_c_compiler`), casadi SX otherwise; ``True``:
+        compiled, or :class:`~flexred.codegen.compiler.CompilerUnavailableError`; ``False``: SX.
+        The library is cached (:mod:`flexred.codegen.library_cache`: ``$FLEXRED_CACHE_DIR``, keyed
+        by the generated C source, verified before loading), so only the first construction of
+        a right-hand side compiles it (``gcc -O2``, a few seconds for the manipulator). The
+        compiled function's derivatives, which only ``method="bdf"`` asks for, are casadi's finite
+        differences; ``ode_function`` stays SX (exact derivatives).
 
     Returns
     -------
@@ -803,10 +922,17 @@ def nonlinear_plant_from_energies(
         supported yet, the same error as :func:`nonlinear_plant_from_arm_energies`; other rest
         states are checked by :meth:`NonlinearPlant.linearize` and ``simulate(theta0_rad=)``), or
         the names do not fit.
+    CompilerUnavailableError
+        ``compile=True`` and no C compiler on ``PATH``.
+    CacheError
+        The compiled library's cache entry fails the trust checks or cannot be written, or the
+        compiler fails.
     """
     import sympy as sp
 
     from flexred.codegen.generate import sympy_to_casadi
+
+    use_compiler = _resolve_compile(compile)
 
     q_syms = list(coordinates)
     qd_syms = list(velocities)
@@ -905,8 +1031,7 @@ def nonlinear_plant_from_energies(
     xs = casadi.vertcat(a, ad)
     acc = casadi.solve(fM(a, p), frhs(a, ad, tau, p))
     fode = casadi.Function("ode", [xs, tau, p], [casadi.cse(casadi.vertcat(ad, acc))], ["x", "u", "p"], ["x_dot"])
-    if compile:
-        fode = _compiled(fode)
+    compiled_ode = _compiled(fode) if use_compiler else None
 
     units = tuple(coordinate_units) if coordinate_units is not None else tuple(
         "rad" if n in angles else "m" for n in a_names
@@ -932,6 +1057,7 @@ def nonlinear_plant_from_energies(
         stiffness_function=fK,
         potential_gradient_function=potential_gradient,
         damping_function=fD,
+        compiled_ode=compiled_ode,
     )
     _check_well_posed(plant)
     _check_rest_is_equilibrium(plant, potential_gradient)
@@ -940,7 +1066,7 @@ def nonlinear_plant_from_energies(
 
 def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, parameters, outputs=None, velocities=None,
                                       damping=None, freeze_damping_at=None,
-                                      name: str = "arm", compile: bool = False) -> NonlinearPlant:  # fmt: skip
+                                      name: str = "arm", compile: bool | None = None) -> NonlinearPlant:  # fmt: skip
     """The nonlinear plant of an arm given as :meth:`flexred.models.arm.ArmModel.from_energies` takes it.
 
     Same arguments and conventions as ``ArmModel.from_energies`` (``inputs`` as a mapping name ->
@@ -1004,18 +1130,38 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
     )
 
 
-def _compiled(function: casadi.Function) -> casadi.Function:
-    """``function`` compiled to C and loaded back (derivatives by finite differences, which the
-    default Adams/functional integration never asks for)."""
-    import tempfile
-    from pathlib import Path
+def _resolve_compile(compile) -> bool:
+    """Whether to compile: ``compile`` (True, False, or None: where a C compiler exists).
 
-    from flexred.codegen.compiler import compile_shared_library
+    Raises
+    ------
+    FlexredTypeError
+        ``compile`` is not a bool or None.
+    CompilerUnavailableError
+        ``compile=True`` without a C compiler on ``PATH``.
+    """
+    from flexred.codegen import compiler
 
-    with tempfile.TemporaryDirectory(prefix="flexred-plant-") as directory:
-        library = compile_shared_library(function, Path(directory) / f"{function.name()}.so")
-        # loaded now; the mapping outlives the file
-        return casadi.external(function.name(), str(library), {"enable_fd": True})
+    if compile is not None and not isinstance(compile, (bool, np.bool_)):
+        raise FlexredTypeError(
+            f"compile={compile!r} has type {type(compile).__name__}; True (compiled C), False (casadi SX) or None "
+            "(compiled where a C compiler exists) is required"
+        )
+    found = compiler.find_c_compiler() is not None
+    if compile and not found:
+        raise compiler.CompilerUnavailableError(
+            "compile=True needs a C compiler, but none is on PATH (looked for 'gcc' and 'cc'); install one, or pass "
+            "compile=None (compiled where a compiler exists, else casadi SX) or compile=False (casadi SX)"
+        )
+    return found if compile is None else bool(compile)
+
+
+def _compiled(function: casadi.Function):
+    """``function`` compiled to C, from the cache (:func:`flexred.codegen.library_cache.compiled_function`;
+    derivatives by finite differences, which the default Adams/functional integration never asks for)."""
+    from flexred.codegen.library_cache import compiled_function
+
+    return compiled_function(function)
 
 
 def _readonly(arr) -> np.ndarray:
@@ -1120,7 +1266,7 @@ def manipulator_outputs(energies=None) -> dict:
 
 
 @functools.lru_cache(maxsize=8)
-def _manipulator_plant(values: tuple[float, ...], compile: bool = False) -> NonlinearPlant:
+def _manipulator_plant(values: tuple[float, ...], compile: bool) -> NonlinearPlant:
     import sympy as sp
 
     from flexred.models.manipulator.condense import default_coordinate_change
@@ -1142,7 +1288,7 @@ def _manipulator_plant(values: tuple[float, ...], compile: bool = False) -> Nonl
     )
 
 
-def nonlinear_plant(params=None, *, compile: bool = False) -> NonlinearPlant:
+def nonlinear_plant(params=None, *, compile: bool | None = None) -> NonlinearPlant:
     """The nonlinear plant of the 13-coordinate manipulator (energies of eqs. 6-7).
 
     Parameters
@@ -1151,8 +1297,10 @@ def nonlinear_plant(params=None, *, compile: bool = False) -> NonlinearPlant:
         Default :data:`~flexred.models.manipulator.parameters.DEFAULT_PHYSICAL`
         (``m3 = ℓ3 = Kb3 = 1``: time is normalized time, torques are normalized torques). A
         normalized set is turned into physical values with ``m3 = ℓ3 = Kb3 = 1``.
-    compile : bool, optional
-        Compile the right-hand side to C (see :func:`nonlinear_plant_from_energies`).
+    compile : bool or None, optional
+        The right-hand side compiled to C (default None: where a C compiler exists, else casadi
+        SX; see :func:`nonlinear_plant_from_energies`). The library is cached, so only the first
+        construction on a machine compiles it.
 
     Returns
     -------
@@ -1169,6 +1317,8 @@ def nonlinear_plant(params=None, *, compile: bool = False) -> NonlinearPlant:
         ``params`` is not a parameter set.
     CompilerUnavailableError
         ``compile=True`` without a C compiler.
+    CacheError
+        The compiled library's cache entry fails the trust checks or cannot be written.
     """
     from flexred.models.manipulator.parameters import (
         DEFAULT_PHYSICAL,
@@ -1185,4 +1335,4 @@ def nonlinear_plant(params=None, *, compile: bool = False) -> NonlinearPlant:
         raise FlexredTypeError(
             f"params={params!r} has type {type(params).__name__}; PhysicalParameters or NormalizedParameters is required"
         )
-    return _manipulator_plant(tuple(float(v) for v in params.values), bool(compile))
+    return _manipulator_plant(tuple(float(v) for v in params.values), _resolve_compile(compile))

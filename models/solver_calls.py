@@ -50,6 +50,12 @@ INTERRUPT_SIGNALS = tuple(s for s in (signal.SIGINT, getattr(signal, "SIGTERM", 
 
 _state = threading.local()
 
+try:  # the C functions behind signal.getsignal / signal.signal, without their enum conversions
+    # (which cost 20 of the 25 microseconds of the four calls per solver call)
+    from _signal import getsignal as _getsignal, signal as _setsignal
+except ImportError:  # pragma: no cover - not CPython
+    _getsignal, _setsignal = signal.getsignal, signal.signal
+
 
 def _deliver(signum: int, previous) -> None:
     """Deliver ``signum`` to the handler ``previous`` that was installed before the call."""
@@ -94,10 +100,10 @@ def interruptible() -> Iterator[None]:
 
     previous = {}
     for signum in INTERRUPT_SIGNALS:
-        handler = signal.getsignal(signum)
+        handler = _getsignal(signum)
         if handler == signal.SIG_IGN:
             continue
-        previous[signum] = signal.signal(signum, record)
+        previous[signum] = _setsignal(signum, record)
     _state.active = True
     failure: BaseException | None = None
     try:
@@ -107,7 +113,7 @@ def interruptible() -> Iterator[None]:
     finally:
         _state.active = False
         for signum, handler in previous.items():
-            signal.signal(signum, handler)
+            _setsignal(signum, handler)
     if pending:
         signum = pending[0]
         _deliver(signum, previous[signum])
@@ -122,6 +128,30 @@ class CapturedOutput:
     filled when the block ends)."""
 
     text: str = ""
+
+
+@contextlib.contextmanager
+def _sink() -> Iterator:
+    """A temporary file to capture into: one per thread, kept open and emptied after each use (a
+    plant's controller loop captures once per sample, and creating a file each time cost a third
+    of the per-sample overhead); a nested capture gets a file of its own."""
+    sink = getattr(_state, "sink", None)
+    if getattr(_state, "sink_busy", False):
+        with tempfile.TemporaryFile() as fresh:
+            yield fresh
+        return
+    if sink is None:
+        sink = _state.sink = tempfile.TemporaryFile()
+    _state.sink_busy = True
+    try:
+        yield sink
+    finally:
+        try:
+            sink.seek(0)
+            sink.truncate()
+        except (OSError, ValueError):  # unusable: the next capture makes a new one
+            _state.sink = None
+        _state.sink_busy = False
 
 
 @contextlib.contextmanager
@@ -143,7 +173,7 @@ def captured_stderr() -> Iterator[CapturedOutput]:
         yield captured
         return
     try:
-        with tempfile.TemporaryFile() as sink:
+        with _sink() as sink:
             try:
                 sys.stderr.flush()
             except (AttributeError, OSError, ValueError):
@@ -162,8 +192,10 @@ def captured_stderr() -> Iterator[CapturedOutput]:
                     pass
                 sys.stderr = python_stderr
                 os.dup2(saved, 2)
-                sink.seek(0)
-                captured.text = sink.read().decode("utf-8", "replace")
+                sink.flush()
+                if os.fstat(sink.fileno()).st_size:  # read only what was written
+                    sink.seek(0)
+                    captured.text = sink.read().decode("utf-8", "replace")
     finally:
         os.close(saved)
 
