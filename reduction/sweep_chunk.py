@@ -17,23 +17,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexred.models.errors import FlexredError, FlexredValueError
+from flexred.models.errors import FlexredError
 from flexred.reduction import sweep_kernel as kernel
+from flexred.reduction.sweep_arrays import (  # noqa: F401  (re-exported: the sweep's tests and benchmarks import them from here)
+    DC_CORRECTION_METHODS,
+    RHP_RTOL,
+    empty_reduction as _empty_reduction,
+    finish_arrays,
+    generic_reductions as _generic_reductions,
+    note_failure as _note_failure,
+    reduced_poles as _reduced_poles,
+)
+from flexred.reduction.sweep_general import is_general, reduce_general
 
 __all__ = ["FAST_METHOD", "DC_CORRECTION_METHODS", "RHP_RTOL", "SHARED_RESULT_ROWS", "ChunkTask", "reduce_chunk", "clear_shared_results"]
 
 #: the method computed by the batched kernel :mod:`flexred.reduction.sweep_kernel`; other registered
 #: methods are called once per configuration
 FAST_METHOD = "shifted_bt"
-
-#: methods with a ``dc_correction`` option (the feedthrough that restores the DC gain of the
-#: flexible part); the sweep passes its ``dc_correction`` to them, always explicitly
-DC_CORRECTION_METHODS = frozenset({"structure_bt", "rigid_modal", "rigid_shifted_bt"})
-
-#: a reduced pole counts as right-half-plane when Re λ > RHP_RTOL · max(1, max|λ_full|). A double
-#: pole at 0 kept by the reduction is split by rounding into ±√(ε‖A_r‖) (a Jordan block; ~1e-8 for
-#: the radial model), hence not ε; Example 2's reduced model has a genuine pair at Re λ ≈ 7e-6
-RHP_RTOL = 1e-7
 
 #: methods that the batched kernel computes at a fixed order (``tol`` needs an a-priori bound,
 #: which structure_bt does not have)
@@ -78,17 +79,6 @@ def _poles_full(modal: kernel.ModalForm) -> np.ndarray:
     return poles
 
 
-def _reduced_poles(A_r: np.ndarray, orders: np.ndarray, r_max: int) -> np.ndarray:
-    poles = np.full((A_r.shape[0], r_max), np.nan + 1j * np.nan, dtype=complex)
-    for r in np.unique(orders):
-        sel = np.flatnonzero(orders == r)
-        block = A_r[sel, :r, :r]
-        ok = np.isfinite(block).all(axis=(1, 2))
-        if ok.any():
-            poles[sel[ok], :r] = np.sort_complex(np.linalg.eigvals(block[ok]))
-    return poles
-
-
 def _step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``step_error``, ``step_error_rel``, ``step_error_rel_channel`` and ``step_peak_channel`` of every
     model (NaN where the reduced model is NaN); see :func:`~flexred.reduction.sweep_kernel.channel_step_errors`."""
@@ -108,35 +98,6 @@ def _step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, 
                                             per_channel=True)  # fmt: skip
         err[ok], peak[ok] = e, pk
     return (*kernel.channel_step_errors(err, peak), peak)
-
-
-#: what a reduction method may raise for one configuration (marked failed, the sweep goes on)
-_METHOD_FAILURES = (FlexredError, ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError)
-
-
-def _note_failure(arrays: dict, reason: str) -> None:
-    """Keep the first failure's reason of a batch (one line) in ``arrays["failure"]``."""
-    if not str(arrays["failure"][0]):
-        arrays["failure"] = np.array([" ".join(reason.split())[:300]])
-
-
-def _empty_reduction(task: ChunkTask) -> dict[str, np.ndarray]:
-    """The reduction arrays of a batch, NaN (status 0, order 0) until filled."""
-    N, n2, r_max = task.M.shape[0], 2 * task.M.shape[1], task.r_max
-    m = task.B.shape[1]
-    p = sum(X.shape[-2] for X in (task.C, task.C_velocity, task.C_acceleration) if X is not None)
-    return {
-        "hsv": np.full((N, n2), np.nan),
-        "order": np.zeros(N, dtype=np.int64),
-        "A_r": np.full((N, r_max, r_max), np.nan),
-        "B_r": np.full((N, r_max, m), np.nan),
-        "C_r": np.full((N, p, r_max), np.nan),
-        "D_r": np.full((N, p, m), np.nan),
-        "bound": np.full(N, np.nan),
-        "certificate": np.full(N, np.nan),
-        "status": np.zeros(N, dtype=np.int64),
-        "failure": np.array([""]),
-    }
 
 
 def _kernel_reductions(task: ChunkTask, modal: kernel.ModalForm) -> dict[str, np.ndarray]:
@@ -169,72 +130,6 @@ def _kernel_reductions(task: ChunkTask, modal: kernel.ModalForm) -> dict[str, np
             _note_failure(out, f"shifted_bt: the truncation at order {task.order} is undefined (Hankel singular values "
                                "≈ 0: the shifted model is not minimal there)")  # fmt: skip
     return out
-
-
-def _finite_results(arrays: dict[str, np.ndarray], horizon) -> np.ndarray:
-    """Per configuration: the reduced model (within its order), its poles and (with a horizon) the
-    step error are finite numbers."""
-    orders = arrays["order"]
-    r_max = arrays["A_r"].shape[1]
-    inside = np.arange(r_max)[None, :] < orders[:, None]
-    ok = np.all(np.isfinite(arrays["A_r"]) | ~(inside[:, :, None] & inside[:, None, :]), axis=(1, 2))
-    ok &= np.all(np.isfinite(arrays["B_r"]) | ~inside[:, :, None], axis=(1, 2))
-    ok &= np.all(np.isfinite(arrays["C_r"]) | ~inside[:, None, :], axis=(1, 2))
-    ok &= np.isfinite(arrays["D_r"]).all(axis=(1, 2))
-    ok &= np.all(np.isfinite(arrays["poles_reduced"]) | ~inside, axis=1)
-    if horizon is not None:
-        ok &= np.isfinite(arrays["step_error"])
-    return ok
-
-
-def _generic_reductions(task: ChunkTask, modal: kernel.ModalForm, models=None):
-    """Call a registered method once per configuration; returns the padded arrays (``models``:
-    the configurations' SecondOrderModels when given, else built from ``task.M``, ``K``, ``C``)."""
-    from flexred.models.second_order import SecondOrderModel
-    from flexred.reduction.methods import get_method
-
-    method = get_method(task.method)
-    options = {"dc_correction": task.dc_correction} if task.method in DC_CORRECTION_METHODS else {}
-    N, n2 = task.M.shape[0], 2 * task.M.shape[1]
-    out = _empty_reduction(task)
-    for k in range(N):
-        model = models[k] if models is not None else SecondOrderModel(
-            M=task.M[k], K=task.K[k], B=task.B, C=task.C[k] if task.C.ndim == 3 else task.C,
-            coordinates=task.coordinates, inputs=task.inputs, outputs=task.outputs,
-        )  # fmt: skip
-        orders = [task.order] if task.order is not None else range(1, n2)
-        result = None
-        for r in orders:
-            try:
-                candidate = method(model, r, task.shift, **options)
-            except _METHOD_FAILURES as exc:  # fixed order: failed; tol: try the next order, keep the last result
-                _note_failure(out, f"{task.method} at order {r}: {type(exc).__name__}: {exc}")
-                if task.order is not None:
-                    break
-                continue
-            result = candidate
-            if task.tol is None:
-                break
-            if result.error_bound is None:
-                raise FlexredValueError(
-                    f"method {task.method!r} gives no a-priori error bound, so tol cannot choose the order; give order instead"
-                )
-            if result.error_bound <= task.tol:
-                break
-        if result is None:
-            out["status"][k] = 1
-            out["order"][k] = task.order or n2 - 1
-            continue
-        reduced = result.reduced
-        A, B, C, D = (np.asarray(x, dtype=float) for x in (reduced.A, reduced.B, reduced.C, reduced.D))
-        r = A.shape[0]
-        out["order"][k] = r
-        out["A_r"][k, :r, :r], out["B_r"][k, :r], out["C_r"][k, :, :r], out["D_r"][k] = A, B, C, D
-        hsv = np.asarray(result.hankel_singular_values, dtype=float)
-        out["hsv"][k, : min(hsv.size, n2)] = hsv[:n2]
-        out["bound"][k] = np.nan if result.error_bound is None else float(result.error_bound)
-    return out
-
 
 
 def _structure_reductions(task: ChunkTask, modal: kernel.ModalForm):
@@ -336,8 +231,6 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     and models with velocity or acceleration outputs go through the general path
     (:mod:`flexred.reduction.sweep_general`, no copies).
     """
-    from flexred.reduction.sweep_general import is_general, reduce_general
-
     if is_general(task):
         return reduce_general(task)
     N = task.M.shape[0]
@@ -435,38 +328,3 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
 def clear_shared_results() -> None:
     """Forget the results kept for later chunks (a sweep calls this before and after its work)."""
     _SHARED_RESULTS.clear()
-
-
-def finish_arrays(task: ChunkTask, arrays: dict, *, poles_full, poles_red, err, rel, frequencies, n_rigid,
-                  certify) -> dict[str, np.ndarray]:
-    """The common end of every reduction path of a chunk: status of non-finite results, RHP counts,
-    certificates (``certify(valid) -> (N,)``, called only with ``task.certificate``) and the per-configuration
-    arrays of :func:`reduce_chunk`."""
-    arrays.update(poles_reduced=poles_red, step_error=err)
-    not_finite = (arrays["status"] == 0) & ~_finite_results(arrays, task.horizon)
-    if not_finite.any():
-        arrays["status"][not_finite] = 2
-        _note_failure(arrays, f"{task.method}: results not finite (NaN or infinite) at shift {task.shift:g}"
-                              + ("" if task.horizon is None else f", horizon {task.horizon:g}"))  # fmt: skip
-    scale = np.maximum(1.0, np.abs(poles_full).max(axis=1))
-    n_rhp = kernel.count_rhp(poles_red, RHP_RTOL * scale)
-    real = poles_red.real
-    finite = np.isfinite(real)
-    max_real = np.where(finite.any(axis=1), np.where(finite, real, -np.inf).max(axis=1), np.nan)
-    valid = arrays["status"] == 0
-    if task.certificate:
-        arrays["certificate"] = certify(valid)
-    arrays.update(
-        index=np.asarray(task.indices, dtype=np.int64),
-        M=np.array(task.M),
-        K=np.array(task.K),
-        frequencies=frequencies,
-        n_rigid=n_rigid,
-        poles_full=poles_full,
-        poles_reduced=poles_red,
-        step_error=err,
-        step_error_rel=rel,
-        n_rhp_poles=np.where(valid, n_rhp, -1).astype(np.int64),
-        max_real_pole_reduced=np.where(valid, max_real, np.nan),
-    )
-    return arrays

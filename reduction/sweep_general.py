@@ -25,6 +25,7 @@ import numpy as np
 import scipy.linalg
 
 from flexred.models.errors import FlexredError
+from flexred.reduction.sweep_arrays import finish_arrays, generic_reductions, reduced_poles
 
 __all__ = ["is_general", "reduce_general"]
 
@@ -91,15 +92,14 @@ def _step_errors(full_ss, arrays, times) -> tuple[np.ndarray, np.ndarray, np.nda
 
 def reduce_general(task) -> dict[str, np.ndarray]:
     """Every configuration of a chunk on the general path; the arrays of ``reduce_chunk``."""
-    from flexred.reduction import sweep_chunk as chunk
     from flexred.reduction.certificate import horizon_certificate
 
     models = second_order_models(task)
     N = len(models)
-    arrays = chunk._generic_reductions(task, None, models=models)
+    arrays = generic_reductions(task, None, models=models)
     full_ss = [m.state_matrices() for m in models]
     poles_full = np.stack([np.sort_complex(np.linalg.eigvals(s[0])) for s in full_ss])
-    poles_red = chunk._reduced_poles(arrays["A_r"], arrays["order"], task.r_max)
+    poles_red = reduced_poles(arrays["A_r"], arrays["order"], task.r_max)
     if task.horizon is None:
         err = rel = np.full(N, np.nan)
         rel_channel = peak_channel = np.full((N,) + full_ss[0][3].shape, np.nan)
@@ -118,7 +118,7 @@ def reduce_general(task) -> dict[str, np.ndarray]:
                 cert[k] = np.nan
         return cert
 
-    return chunk.finish_arrays(task, arrays, poles_full=poles_full, poles_red=poles_red, err=err, rel=rel,
+    return finish_arrays(task, arrays, poles_full=poles_full, poles_red=poles_red, err=err, rel=rel,
                                frequencies=np.stack([_natural_frequencies(m) for m in models]),
                                n_rigid=np.array([m.n_rigid for m in models], dtype=np.int64), certify=certify)  # fmt: skip
 

@@ -492,10 +492,54 @@ def _abs_max_of_samples(Y: np.ndarray, nt: int) -> np.ndarray:
 
 def _abs_max_per_channel(Y: np.ndarray, nt: int) -> np.ndarray:
     """Largest |entry| over the first ``nt`` samples of a block layout (N, p, L, J, m), per output
-    and input; shape (N, p, m). Zeroes the samples beyond ``nt`` in place (as :func:`_abs_max_of_samples`)."""
+    and input; shape (N, p, m). Zeroes the samples beyond ``nt`` in place (as :func:`_abs_max_of_samples`).
+
+    The extremes are taken over ``L`` first (rows of ``J·m`` contiguous numbers), then over ``J``:
+    a reduction over both axes at once runs an inner loop of length ``m`` and was 20x slower.
+    """
     N, p, L, J, m = Y.shape
     Y[:, :, nt - (J - 1) * L :, J - 1, :] = 0.0
-    return np.maximum(Y.max(axis=(2, 3)), -Y.min(axis=(2, 3)))
+    top, bottom = _block_extremes(Y)
+    return np.maximum(top.max(axis=2), -bottom.min(axis=2))
+
+
+def _block_extremes(Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Largest and smallest entry of every block of a block layout (N, p, L, J, m) over its ``L`` samples;
+    shapes (N, p, J, m)."""
+    N, p, L, J, m = Y.shape
+    Z = Y.reshape(N, p, L, J * m)
+    return Z.max(axis=2).reshape(N, p, J, m), Z.min(axis=2).reshape(N, p, J, m)
+
+
+def _peaks_with_rigid(y_flex: np.ndarray, R0: np.ndarray, dt: float, nt: int) -> np.ndarray:
+    """``max |R_0 t²/2 + y_flex(t)|`` over the first ``nt`` samples, per output and input, (N, p, m).
+
+    The rigid part ``R_0 t²/2`` is monotone in ``t``, so each block of ``L`` samples bounds the
+    full response from above and below with its flexible extremes (:func:`_block_extremes`) and the
+    rigid part at the block's ends (rounding is monotone, so the bounds hold in floating point);
+    the sum is evaluated only in the blocks whose upper bound exceeds the largest lower bound
+    (about one block per channel when the rigid part dominates). The result is the largest
+    ``|R_0 t²/2 + y_flex(t)|`` over all samples, bit for bit (the lower bounds are values at samples).
+    ``y_flex`` (N, p, L, J, m) gets the samples beyond ``nt`` set to its last one, in place.
+    """
+    N, p, L, J, m = y_flex.shape
+    last = nt - 1 - (J - 1) * L  # last sample of the last block
+    y_flex[:, :, last + 1 :, J - 1, :] = y_flex[:, :, last : last + 1, J - 1, :]
+    k = np.minimum(np.arange(J)[None, :] * L + np.arange(L)[:, None], nt - 1)  # (L, J), past the end: the last sample
+    t = dt * k
+    half_t2 = 0.5 * t * t  # (L, J), ascending in both axes
+    top, bottom = _block_extremes(y_flex)
+    q_first = R0[:, :, None, :] * half_t2[0][None, None, :, None]  # (N, p, J, m)
+    q_last = R0[:, :, None, :] * half_t2[-1][None, None, :, None]
+    q_max, q_min = np.maximum(q_first, q_last), np.minimum(q_first, q_last)
+    upper = np.maximum(q_max + top, -(q_min + bottom))
+    lower = np.maximum(q_min + top, -(q_max + bottom))
+    peak = lower.max(axis=2)
+    n_i, p_i, j_i, m_i = np.nonzero(upper > peak[:, :, None, :])
+    if n_i.size:
+        y = y_flex[n_i, p_i, :, j_i, m_i] + R0[n_i, p_i, m_i][:, None] * half_t2[:, j_i].T  # (K, L)
+        np.maximum.at(peak, (n_i, p_i, m_i), np.abs(y).max(axis=1))
+    return peak
 
 
 def full_step_responses(modal: ModalForm, times: np.ndarray) -> np.ndarray:
@@ -789,6 +833,42 @@ def _canonical_rigid(modal: ModalForm, rows: np.ndarray, nr: int):
     return U * root[:, None, :], root[:, :, None] * Vt, sv
 
 
+def _flexible_reduction(flex: ModalForm, k: int, shift: float, dc_correction: bool, singular_tolerance: float):
+    """The flexible part of :func:`structure_bt` for a stack in canonical modal coordinates (every mode kept).
+
+    Returns ``ok (R,)``, ``ω_r² (R, k)``, ``β_r (R, k, m)``, ``γ_r (R, p, k)`` and the DC correction
+    ``D (R, p, m)`` (zeros without ``dc_correction``).
+    """
+    R, m, p = flex.omega2.shape[0], flex.beta.shape[-1], flex.gamma.shape[1]
+    if k == 0:
+        ok = np.ones(R, dtype=bool)
+        w2_r = np.zeros((R, 0))
+        b_r, g_r = np.zeros((R, 0, m)), np.zeros((R, p, 0))
+    else:
+        P, Q = shifted_gramians(flex, shift)
+        Rp = _psd_sqrt(np.ascontiguousarray(P[:, ::2, ::2]))
+        Lq = _psd_sqrt(np.ascontiguousarray(Q[:, ::2, ::2]))
+        _, sigma, Zt = np.linalg.svd(np.swapaxes(Lq, -1, -2) @ Rp)
+        ok = sigma[:, k - 1] > singular_tolerance * sigma[:, 0]
+        V, _ = np.linalg.qr(Rp @ np.swapaxes(Zt[:, :k, :], -1, -2))
+        K_r = np.swapaxes(V, -1, -2) @ (flex.omega2[:, :, None] * V)
+        w2_r, Psi = np.linalg.eigh(0.5 * (K_r + np.swapaxes(K_r, -1, -2)))
+        w2_r = np.clip(w2_r, 0.0, None)
+        VPsi = V @ Psi
+        b_r = np.swapaxes(VPsi, -1, -2) @ flex.beta
+        g_r = flex.gamma @ VPsi
+        signs = _first_significant_sign(g_r, b_r)
+        b_r, g_r = b_r * signs[:, :, None], g_r * signs[:, None, :]
+    if dc_correction:
+        dc_full = (flex.gamma / flex.omega2[:, None, :]) @ flex.beta
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dc_red = (g_r / w2_r[:, None, :]) @ b_r
+        D_g = dc_full - dc_red
+    else:
+        D_g = np.zeros((R, p, m))
+    return ok, w2_r, b_r, g_r, D_g
+
+
 def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: bool,
                  singular_tolerance: float = 1e-13) -> BatchedModalReduction:  # fmt: skip
     r"""The registry method ``structure_bt`` (:func:`flexred.reduction.structure.structure_bt`) for a stack.
@@ -808,10 +888,14 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
 
     ``span(R Z_{:, :k})`` does not depend on which square roots ``R``, ``L`` are used, so the
     reduced model is the per-configuration method's up to rounding (``tests/test_sweep_fast_steps.py``).
-    Models where the canonical form is not one mode per mode (two flexible frequencies within
-    :data:`CLUSTER_TOLERANCE`, a residue below :data:`RANK_TOLERANCE` -- a mode without input-output
-    effect, which the canonical form drops -- or a rigid residue of lower rank) are marked in
-    ``irregular`` and left to the per-configuration method.
+    Flexible modes without input-output effect (a residue ``|γ_i| |β_i|`` at most :data:`RANK_TOLERANCE` x
+    the largest, e.g. at θ2 = 90° of the coupled model) are dropped, as the canonical form drops
+    them: the models with the same dropped modes are reduced as one stack, their Hankel singular
+    values are those of the remaining modes padded with zeros, and an order above the remaining
+    modes' minimal order makes the model invalid (with NaN HSVs; the per-configuration method
+    raises there). Models where the canonical form is still not one mode per mode (two flexible
+    frequencies within :data:`CLUSTER_TOLERANCE`, a rigid residue of lower rank, a flexible ω² near
+    the rigid threshold) are marked in ``irregular`` and left to the per-configuration method.
 
     Parameters
     ----------
@@ -841,6 +925,7 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
     D = np.full((N, p, m), np.nan)
     valid = np.zeros(N, dtype=bool)
     irregular = np.zeros(N, dtype=bool)
+    hsv = shifted_hsv(modal, shift)
     n_rigid = np.asarray(modal.n_rigid)
     for nr in np.unique(n_rigid):
         rows = np.flatnonzero(n_rigid == nr)
@@ -857,7 +942,8 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
             odd = sv_rigid[:, -1] <= RANK_TOLERANCE * top
         else:
             odd = np.zeros(rows.size, dtype=bool)
-        odd |= (residue <= RANK_TOLERANCE * top[:, None]).any(axis=-1)
+        # modes without input-output effect, which the canonical form drops (e.g. θ2 = 90° of the coupled model)
+        dropped = residue <= RANK_TOLERANCE * top[:, None]
         # a flexible ω² near the rigid threshold of structure_modal.modal_form (1e-9, ambiguous to 1e-6)
         odd |= (flex.omega2 <= 1e-6 * np.maximum(flex.omega2.max(axis=-1, initial=0.0), np.finfo(float).tiny)[:, None]).any(axis=-1)
         w = np.sqrt(flex.omega2)
@@ -870,58 +956,40 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
         flex = ModalForm(omega2=flex.omega2, Phi=flex.Phi, beta=flex.beta * scale[:, :, None],
                          gamma=flex.gamma / scale[:, None, :])  # fmt: skip
         k = kk - nr
-        if k < 0 or k > n - nr or order % 2:
+        if k < 0 or order % 2:
             continue
-        if k == 0:
-            ok = np.ones(rows.size, dtype=bool)
-            w2_r = np.zeros((rows.size, 0))
-            b_r, g_r = np.zeros((rows.size, 0, m)), np.zeros((rows.size, p, 0))
-        else:
-            P, Q = shifted_gramians(flex, shift)
-            R = _psd_sqrt(np.ascontiguousarray(P[:, ::2, ::2]))
-            L = _psd_sqrt(np.ascontiguousarray(Q[:, ::2, ::2]))
-            _, sigma, Zt = np.linalg.svd(np.swapaxes(L, -1, -2) @ R)
-            ok = sigma[:, k - 1] > singular_tolerance * sigma[:, 0]
-            V, _ = np.linalg.qr(R @ np.swapaxes(Zt[:, :k, :], -1, -2))
-            K_r = np.swapaxes(V, -1, -2) @ (flex.omega2[:, :, None] * V)
-            w2_r, Psi = np.linalg.eigh(0.5 * (K_r + np.swapaxes(K_r, -1, -2)))
-            w2_r = np.clip(w2_r, 0.0, None)
-            VPsi = V @ Psi
-            b_r = np.swapaxes(VPsi, -1, -2) @ flex.beta
-            g_r = flex.gamma @ VPsi
-            signs = _first_significant_sign(g_r, b_r)
-            b_r, g_r = b_r * signs[:, :, None], g_r * signs[:, None, :]
-        if dc_correction:
-            dc_full = (flex.gamma / flex.omega2[:, None, :]) @ flex.beta
-            with np.errstate(divide="ignore", invalid="ignore"):
-                dc_red = (g_r / w2_r[:, None, :]) @ b_r
-            D_g = dc_full - dc_red
-        else:
-            D_g = np.zeros((rows.size, p, m))
-        ok &= ~odd
-        sel = rows[ok]
-        omega2[sel, :nr] = 0.0
-        omega2[sel, nr:] = w2_r[ok]
-        if nr:
-            beta[sel, :nr] = b_rigid[ok]
-            gamma[sel, :, :nr] = g_rigid[ok]
-        beta[sel, nr:] = b_r[ok]
-        gamma[sel, :, nr:] = g_r[ok]
-        D[sel] = D_g[ok]
-        valid[sel] = True
-    hsv = shifted_hsv(modal, shift)
+        patterns, which = np.unique(dropped, axis=0, return_inverse=True)
+        for index, pattern in enumerate(patterns):  # one batch per set of dropped modes (usually none)
+            part = np.flatnonzero(which.reshape(-1) == index)
+            kept = np.flatnonzero(~pattern)
+            if pattern.any():  # the canonical form of these models: the modes with an input-output effect
+                sub = _sub_modal(flex, part, kept)
+                modes = np.concatenate([np.arange(nr), nr + kept])
+                hsv_kept = shifted_hsv(_sub_modal(modal, rows[part], modes), shift)
+                hsv[rows[part]] = np.concatenate([hsv_kept, np.zeros((part.size, 2 * (n - modes.size)))], axis=1)
+            else:
+                sub = flex if part.size == rows.size else _sub_modal(flex, part, slice(None))
+            if k > kept.size:  # above the minimal order: the per-configuration method raises, no HSVs
+                if pattern.any():
+                    hsv[rows[part]] = np.nan
+                continue
+            ok, w2_r, b_r, g_r, D_g = _flexible_reduction(sub, k, shift, dc_correction, singular_tolerance)
+            ok &= ~odd[part]
+            sel = rows[part[ok]]
+            omega2[sel, :nr] = 0.0
+            omega2[sel, nr:] = w2_r[ok]
+            if nr:
+                beta[sel, :nr] = b_rigid[part[ok]]
+                gamma[sel, :, :nr] = g_rigid[part[ok]]
+            beta[sel, nr:] = b_r[ok]
+            gamma[sel, :, nr:] = g_r[ok]
+            D[sel] = D_g[ok]
+            valid[sel] = True
     orders = np.full(N, order, dtype=np.int64)
     for a in (hsv, orders, omega2, beta, gamma, D, valid, irregular):
         a.flags.writeable = False
     return BatchedModalReduction(hsv=hsv, order=orders, omega2=omega2, beta=beta, gamma=gamma, D=D,
                                  n_rigid=n_rigid, valid=valid, irregular=irregular)  # fmt: skip
-
-
-def _rigid_block_outputs(modal: ModalForm, n_rigid: int, dt: float, L: int, J: int) -> np.ndarray:
-    """Step responses of the first ``n_rigid`` modes, ``R_0 t²/2``, in the block layout (N, p, L, J, m)."""
-    R0 = modal.gamma[:, :, :n_rigid] @ modal.beta[:, :n_rigid, :]  # (N, p, m)
-    t = dt * (np.arange(J)[None, :] * L + np.arange(L)[:, None])  # (L, J)
-    return R0[:, :, None, None, :] * (0.5 * t * t)[None, None, :, :, None]
 
 
 def modal_step_response_errors(full: ModalForm, reduced: BatchedModalReduction, times: np.ndarray, *,
@@ -931,7 +999,9 @@ def modal_step_response_errors(full: ModalForm, reduced: BatchedModalReduction, 
     Both step responses are closed forms, mode by mode (``(1 - cos ωt)/ω²``, ``t²/2`` for a rigid
     mode), evaluated in the block layout of :func:`_full_block_outputs`. The rigid modes of the
     full and the reduced models are the same (``reduced.n_rigid`` kept exactly), so they cancel
-    exactly in the error and only the flexible parts and ``D`` are evaluated for it:
+    exactly in the error and only the flexible parts and ``D`` are evaluated for it; the peaks of
+    the full responses add the rigid part ``R_0 t²/2`` only in the blocks of samples that can hold
+    the peak (:func:`_peaks_with_rigid`, the same numbers as adding it everywhere):
 
     .. math:: e(t) = \\sum_{flex} γ_i β_i^T c_i(t) - \\sum_{flex, r} γ_{r,j} β_{r,j}^T c_j(t) - D .
 
@@ -980,7 +1050,10 @@ def modal_step_response_errors(full: ModalForm, reduced: BatchedModalReduction, 
             np.subtract(y_flex, diff, out=diff)
             diff -= reduced.D[rows][:, :, None, None, :]
             error[rows] = reduce(diff, times.size)
-            if nr:
-                y_flex += _rigid_block_outputs(_sub_modal(full, rows, slice(0, nr)), nr, dt, L, J)
-            peak[rows] = reduce(y_flex, times.size)
+            if nr:  # the peaks of the full responses, the rigid part only where it can decide them
+                R0 = full.gamma[rows][:, :, :nr] @ full.beta[rows][:, :nr, :]
+                peaks = _peaks_with_rigid(y_flex, R0, dt, times.size)
+                peak[rows] = peaks if per_channel else peaks.reshape(rows.size, -1).max(axis=1)
+            else:
+                peak[rows] = reduce(y_flex, times.size)
     return error, peak

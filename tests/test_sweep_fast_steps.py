@@ -210,3 +210,107 @@ def test_sweep_structure_bt_step_error_against_python_control(coupled_sweeps):
         assert np.array_equal(np.isfinite(got), responds)
         assert np.all(np.abs(got[responds] * channel_peak[responds] - channel_error[responds]) <= STEP_RTOL * peak)
         assert float(point.step_error_rel) == np.nanmax(got)
+
+
+# ------------------------------------------------------------------ modes without input-output effect
+
+
+@pytest.fixture(scope="module")
+def right_angle():
+    """The coupled model at θ2 = 90°, θ3 = 0° and 180° (two flexible modes without input-output effect
+    each) and at θ2 = 45°, θ3 = 60° (a regular configuration in the same stack)."""
+    from flexred import codegen
+    from flexred.reduction.sweep import _default_parameters
+
+    model = codegen.load("coupled")
+    params = _default_parameters(model)
+    angles = np.radians([[0.0, 90.0, 0.0], [0.0, 45.0, 60.0], [0.0, 90.0, 180.0]])
+    M, K = model.M_K_batch(angles, params)
+    modal = kernel.modal_form(M, K, np.asarray(model.B, float), np.asarray(model.C, float))
+    return modal, [model.second_order(a, params) for a in angles]
+
+
+@pytest.mark.parametrize("order", [6, 8, 10, 12])
+def test_modes_without_input_output_effect_are_reduced_on_the_kernel(right_angle, order):
+    """Before, these configurations were handed to the per-configuration method (which imports
+    python-control); now the kernel drops the modes as the canonical form does, with the same
+    numbers. At order 12 (above the minimal order 10 there) both refuse: invalid, no HSVs."""
+    modal, seconds = right_angle
+    red = kernel.structure_bt(modal, SHIFT, order, dc_correction=True)
+    assert not red.irregular.any()
+    A, B, C = red.state_space(order)
+    times = np.linspace(0.0, 5.0, 201)
+    error, peak = kernel.modal_step_response_errors(modal, red, times, per_channel=True)
+    for k, second in enumerate(seconds):
+        try:
+            ref = get_method("structure_bt")(second, order, SHIFT, dc_correction=True)
+        except FlexredValueError:
+            assert k != 1 and order == 12
+            assert not red.valid[k] and np.isnan(red.hsv[k]).all() and np.isnan(error[k]).all()
+            continue
+        assert red.valid[k]
+        reduced = ref.reduced
+        np.testing.assert_allclose(red.hsv[k], ref.hankel_singular_values, rtol=0, atol=RTOL * red.hsv[k, 0])
+        for ours, theirs in ((A[k], reduced.A), (B[k], reduced.B), (C[k], reduced.C), (red.D[k], reduced.D)):
+            theirs = np.asarray(theirs)
+            np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-8 * max(1.0, np.abs(theirs).max()))
+        y_full = sampled_step_response(second.to_statespace(), times)
+        y_red = sampled_step_response(reduced, times)
+        scale = np.abs(y_full).max()
+        np.testing.assert_allclose(peak[k], np.abs(y_full).max(axis=0), rtol=0, atol=STEP_RTOL * scale)
+        np.testing.assert_allclose(error[k], np.abs(y_full - y_red).max(axis=0), rtol=0, atol=STEP_RTOL * scale)
+
+
+# ------------------------------------------------------------------ the peaks without the rigid blocks
+
+
+@pytest.mark.parametrize("nt", [2, 37, 501])
+def test_peaks_with_the_rigid_part_only_where_it_decides_are_the_peaks_of_the_sum(nt):
+    """``_peaks_with_rigid`` adds R0 t²/2 only in the blocks that can hold the peak; the result is
+    the largest |R0 t²/2 + y_flex| over all samples bit for bit (the same floating-point sums).
+    Channels where the rigid part dominates, where the flexible part does (small R0, of either
+    sign), and without rigid part (R0 = 0); sample counts that do not fill the last block."""
+    rng = np.random.default_rng(3)
+    dt = 0.01
+    L, J = kernel._time_blocks(nt)
+    N, p, m = 5, 3, 4
+    y_flex = rng.standard_normal((N, p, L, J, m)) * np.linspace(0.1, 3.0, L * J).reshape(1, 1, L, J, 1)
+    R0 = rng.standard_normal((N, p, m)) * np.array([1e3, 1.0, 1e-4])[None, :, None]
+    R0[:, :, 0] = 0.0
+    R0[0, 1] *= -1.0
+    k = (np.arange(J)[None, :] * L + np.arange(L)[:, None]).T.reshape(-1)[:nt]  # sample index in block order (j, l)
+    t = dt * k
+    blocks = y_flex.transpose(0, 1, 3, 2, 4).reshape(N, p, J * L, m)[:, :, :nt]
+    brute = np.abs(blocks + R0[:, :, None, :] * (0.5 * t * t)[None, None, :, None]).max(axis=2)
+    got = kernel._peaks_with_rigid(y_flex.copy(), R0, dt, nt)
+    np.testing.assert_array_equal(got, brute)
+
+
+def test_closed_form_step_errors_against_a_scipy_simulation():
+    """A small model (one rigid and three flexible modes, two inputs, two outputs): the kernel's
+    per-channel step errors and peaks against scipy.signal.lsim of the full and the reduced
+    first-order models (a time-domain simulation, exact for a constant input up to its expm)."""
+    import scipy.signal
+
+    rng = np.random.default_rng(11)
+    n = 4
+    M = np.eye(n) + 0.1 * np.diag(rng.uniform(size=n))
+    K = np.diag([0.0, 2.0, 7.0, 20.0])
+    K[1:, 1:] += 0.3 * np.ones((3, 3))
+    Bq, Cq = rng.standard_normal((n, 2)), rng.standard_normal((2, n))
+    modal = kernel.modal_form(M[None], K[None], Bq, Cq)
+    red = kernel.structure_bt(modal, SHIFT, 4, dc_correction=False)
+    assert red.valid[0] and red.n_rigid[0] == 1
+    times = np.linspace(0.0, 6.0, 301)
+    error, peak = kernel.modal_step_response_errors(modal, red, times, per_channel=True)
+    A_full = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(M, K), np.zeros((n, n))]])
+    B_full = np.vstack([np.zeros((n, 2)), np.linalg.solve(M, Bq)])
+    C_full = np.hstack([Cq, np.zeros((2, n))])
+    A_r, B_r, C_r = (x[0] for x in red.state_space(4))
+    ones = np.ones_like(times)
+    for j in range(2):
+        _, y, _ = scipy.signal.lsim((A_full, B_full[:, j : j + 1], C_full, np.zeros((2, 1))), ones, times)
+        _, y_r, _ = scipy.signal.lsim((A_r, B_r[:, j : j + 1], C_r, red.D[0][:, j : j + 1]), ones, times)
+        scale = np.abs(y).max()
+        np.testing.assert_allclose(peak[0, :, j], np.abs(y).max(axis=0), rtol=0, atol=1e-9 * scale)
+        np.testing.assert_allclose(error[0, :, j], np.abs(y - y_r).max(axis=0), rtol=0, atol=1e-9 * scale)

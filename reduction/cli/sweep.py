@@ -42,9 +42,11 @@ def _parameter_assignments(items: list[str] | None) -> dict[str, float]:
 
 def _model_choice(names):
     def check(value: str) -> str:
+        if value in names:  # a built-in model: the arms' modules (sympy) are not imported
+            return value
         from flexred.reduction.cli.arm_option import is_arm_reference
 
-        if value in names or is_arm_reference(value):
+        if is_arm_reference(value):
             return value
         raise argparse.ArgumentTypeError(f"invalid choice: {value!r} (choose from {', '.join(names)}, FILE.py:NAME or FILE.nc)")
 
@@ -249,20 +251,21 @@ def run(args: argparse.Namespace) -> int:
     import signal
     import threading
 
-    from flexred.reduction.sweep import summary_lines, sweep
+    from flexred.reduction.sweep import MODEL_NAMES, summary_lines, sweep
     from flexred.reduction.sweep_output import check_output_path
     from flexred.reduction.sweep_store import partial_dir_for
-
-    from flexred.reduction.cli.arm_option import is_arm_reference, parse_angles
 
     overrides = _parameter_assignments(args.param)
     _check_angle_options(args)
     _check_numeric_options(args)
-    if is_arm_reference(args.model):
+    # the arms' modules (models.arm_io imports sympy, 0.3 s) only for an arm or --angle
+    if args.model not in MODEL_NAMES or args.angle:
+        from flexred.reduction.cli.arm_option import is_arm_reference, parse_angles
+    if args.model not in MODEL_NAMES and is_arm_reference(args.model):
         model, grid, fixed, params = _arm_sweep_arguments(args, overrides)
         name = model.name
     else:
-        angles = parse_angles(args.angle)
+        angles = parse_angles(args.angle) if args.angle else {}
         unknown = [n for n in angles if n not in ("theta2", "theta3")]
         if unknown:
             raise FlexredValueError(f"--angle names {unknown}; the {args.model} model's grid angles are theta2, theta3 (--theta1 fixes theta1)")
