@@ -24,6 +24,18 @@ has 91: a sweep gets no credit for de-duplicating) for
   spread over the grid (the loop does the same work for every configuration);
 * **python-control loop, no step errors**: the same without the step responses.
 
+* **closed-form floor, steps**: the least work any step-error sweep of these models does, in-process
+  on the distinct configurations: the modal form (Cholesky of M, ``eigh``, modal gains) and the
+  closed-form step response of the modes a modal truncation of the same order drops, on the same
+  samples, with its largest value per channel (:func:`closed_form_floor`); printed beside
+  "compute, steps" with their ratio;
+* **fixed cost**: ``flexred sweep`` on a one-configuration grid (θ2 = 45°, θ3 = 90°, and θ2 = 90°,
+  θ3 = 0°, a configuration with modes without input-output effect), warm code cache, NetCDF file and
+  summary PNG included.
+
+The machine's load average (``os.getloadavg``) is printed with every table: on a shared machine
+the figures are under that load, not idle ones.
+
 The ratios compare like with like: compute with step errors and the CLI against the loop with
 step errors, compute without against the loop without. python-control has no structure-preserving
 reduction, so the loop is the same for both methods (the report's algorithm). A breakdown of the
@@ -38,6 +50,7 @@ from __future__ import annotations
 import argparse
 import inspect
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -55,6 +68,12 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__)
 MODELS = ("radial", "tangential", "coupled")
 SHIFT, HORIZON, N_TIME = 0.2, 5.0, 501
 LINES = ("CLI", "compute, steps", "compute, no steps", "loop, steps", "loop, no steps")
+
+
+def load_line() -> str:
+    """The machine's load average, for the line above every table."""
+    one, five, fifteen = os.getloadavg()
+    return f"load average {one:.2f} {five:.2f} {fifteen:.2f} (1, 5, 15 min) on {os.cpu_count()} cores"
 
 
 def _best(fn, repeat: int) -> float:
@@ -188,6 +207,71 @@ def _cli_breakdown(name: str, method: str, t2, t3, repeat: int, workdir: Path) -
     return parts
 
 
+def closed_form_floor(modal, order: int, times) -> tuple[np.ndarray, np.ndarray]:
+    """The floor of a step-error sweep: the closed-form step error of the modes that a modal truncation
+    to ``order`` states drops (the highest ones), largest per channel, (N, p, m); the modal form is timed
+    separately by the caller."""
+    from flexred.reduction import sweep_kernel as kernel
+
+    keep = order // 2
+    dropped = kernel.ModalForm(omega2=modal.omega2[:, keep:], Phi=modal.Phi[:, :, keep:], beta=modal.beta[:, keep:],
+                               gamma=modal.gamma[:, :, keep:])  # fmt: skip
+    dt = float(times[1] - times[0])
+    L, J = kernel._time_blocks(times.size)
+    Y = kernel._full_block_outputs(dropped, dt, L, J)  # (N, p, L, J, m), the closed form of the kernel
+    N, p, _, _, m = Y.shape
+    Y[:, :, times.size - (J - 1) * L :, J - 1, :] = 0.0  # beyond the last sample
+    Z = Y.reshape(N, p, L, J * m)  # extremes over L first (contiguous rows), then over J
+    top = Z.max(axis=2).reshape(N, p, J, m).max(axis=2)
+    bottom = Z.min(axis=2).reshape(N, p, J, m).min(axis=2)
+    return np.maximum(top, -bottom)
+
+
+def floor_seconds(name: str, order: int, t2, t3, repeat: int) -> float:
+    """Seconds of the closed-form floor (modal form + :func:`closed_form_floor`) on the distinct configurations."""
+    from flexred.reduction import sweep_kernel as kernel
+
+    model, _, _, M, K = _setup(name, t2, t3)
+    keys = np.concatenate([M.reshape(M.shape[0], -1), K.reshape(K.shape[0], -1)], axis=1)
+    _, first = np.unique(keys, axis=0, return_index=True)
+    M, K = M[np.sort(first)], K[np.sort(first)]
+    B, C = np.asarray(model.B, float), np.asarray(model.C, float)
+    times = np.linspace(0.0, HORIZON, N_TIME)
+    batch = 256  # the sweep's chunks: arrays of a few MB
+
+    def run():
+        for start in range(0, M.shape[0], batch):
+            modal = kernel.modal_form(M[start : start + batch], K[start : start + batch], B, C)
+            closed_form_floor(modal, order, times)
+
+    return _best(run, repeat)
+
+
+def fixed_cost(name: str, repeat: int, workdir: Path) -> dict[str, float]:
+    """Wall seconds of ``flexred sweep`` on one-configuration grids (warm cache, file and figure included)."""
+    out = workdir / f"fixed-{name}.nc"
+    seconds = {}
+    for t2, t3 in (("45:45:1", "90:90:1"), ("90:90:1", "0:0:1")):
+        command = _flexred_command() + ["sweep", "--model", name, "--theta2", t2, "--theta3", t3, "--out", str(out), "--quiet"]
+
+        cpu = []
+
+        def cli():
+            for p in (out, out.with_suffix(".png")):
+                p.unlink(missing_ok=True)
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            subprocess.run(command, check=False, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+
+        cli()  # warm the code cache
+        cpu.clear()
+        where = f"theta2={t2.split(':')[0]}, theta3={t3.split(':')[0]}"
+        seconds[where] = _best(cli, repeat)
+        seconds[where + " (CPU)"] = min(cpu)
+    return seconds
+
+
 _LOOP_CACHE: dict[str, tuple] = {}
 
 
@@ -230,6 +314,7 @@ def bench(name: str, method: str, t2, t3, repeat: int, loop_sample: int, workdir
                 python_control_loop(M, K, B, C, 2 * n - 1, rows, True),
             )
         times["loop, steps"], times["loop, no steps"], loop_errors = _LOOP_CACHE[name]
+    times["floor, steps"] = floor_seconds(name, order, t2, t3, repeat)
     rates = {k: (distinct if not k.startswith("loop") else rows.size) / t for k, t in times.items()}
     agreement = np.nan
     if method == "shifted_bt":
@@ -247,8 +332,8 @@ def bench(name: str, method: str, t2, t3, repeat: int, loop_sample: int, workdir
 
 def table(results: list[dict], default: str) -> str:
     """The markdown table of docs/performance.md."""
-    head = ("| model | method | configs (distinct) | " + " | ".join(LINES) + " | CLI ÷ loop | compute ÷ loop, steps | "
-            "compute ÷ loop, no steps |")  # fmt: skip
+    head = ("| model | method | configs (distinct) | " + " | ".join(LINES) + " | closed-form floor, steps | CLI ÷ loop | "
+            "compute ÷ loop, steps | compute ÷ loop, no steps | compute ÷ floor, steps (time) |")  # fmt: skip
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in results:
         x = r["rates"]
@@ -256,8 +341,8 @@ def table(results: list[dict], default: str) -> str:
         lines.append(
             f"| {r['name']} | {method}, order {r['order']} | {r['N']} ({r['distinct']}) | "
             + " | ".join(f"{x[k]:,.0f}" for k in LINES)
-            + f" | **{x['CLI'] / x['loop, steps']:.0f}x** | {x['compute, steps'] / x['loop, steps']:.0f}x | "
-            f"{x['compute, no steps'] / x['loop, no steps']:.1f}x |"
+            + f" | {x['floor, steps']:,.0f} | **{x['CLI'] / x['loop, steps']:.0f}x** | {x['compute, steps'] / x['loop, steps']:.0f}x | "
+            f"{x['compute, no steps'] / x['loop, no steps']:.1f}x | {x['floor, steps'] / x['compute, steps']:.2f}x |"
         )
     return "\n".join(lines)
 
@@ -301,12 +386,20 @@ def main(argv=None) -> int:
     try:
         results = [bench(name, method, t2, t3, args.repeat, args.loop_sample, workdir)
                    for name in args.models.split(",") if name for method in methods]  # fmt: skip
+        fixed = {name: fixed_cost(name, args.repeat, workdir) for name in args.models.split(",") if name}
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
-    print("configurations per second per distinct configuration (the loop: per configuration)\n")
+    print("configurations per second per distinct configuration (the loop: per configuration)")
+    print(load_line() + "\n")
     print(table(results, default))
-    print("\nwhere the time of `flexred sweep` goes [s] (in-process, best of the repeats; the parts overlap a little)\n")
+    print("\nwhere the time of `flexred sweep` goes [s] (in-process, best of the repeats; the parts overlap a little)")
+    print(load_line() + "\n")
     print(breakdown_table(results))
+    print("\nfixed cost: `flexred sweep` on a one-configuration grid, warm cache, NetCDF and PNG included [s];")
+    print("wall time (best of the repeats) and the child's CPU time (user + system), which load inflates less")
+    print(load_line() + "\n")
+    for name, seconds in fixed.items():
+        print(f"{name}: " + ", ".join(f"{where}: {value:.2f}" for where, value in seconds.items()))
     for r in results:
         if np.isfinite(r["agreement"]):
             print(f"\n{r['name']} {r['method']}: step errors of the loop and the sweep at {r['loop_rows']} configurations "

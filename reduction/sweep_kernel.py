@@ -389,14 +389,15 @@ def _time_blocks(nt: int) -> tuple[int, int]:
     return L, -(-nt // L)
 
 
-def _full_block_outputs(modal: ModalForm, dt: float, L: int, J: int) -> np.ndarray:
+def _full_block_outputs(modal: ModalForm, dt: float, L: int, J: int, feedthrough: np.ndarray | None = None) -> np.ndarray:
     """Full step responses at ``t = (jL + l) Δt``, laid out (N, p, L, J, m) (closed form, one matmul).
 
     Each mode's step response ``c(t) = (1 - cos ωt)/ω²`` with velocity ``s(t) = sin(ωt)/ω`` obeys
     ``c(T + τ) = cos(ωτ) c(T) + s(τ) s(T) + c(τ)`` exactly (``(T + τ)²/2 = T²/2 + τT + τ²/2``
     for a rigid mode), so ``y(T_j + τ_l) = Σ_i γ_i [cos(ω_iτ_l), s_i(τ_l)] [c_i(T_j); s_i(T_j)] β_iᵀ
     + Σ_i γ_i c_i(τ_l) β_iᵀ``: one product of a (p·L × 2n+m) by a (2n+m × J·m) matrix per model,
-    with sines and cosines at only L + J instants.
+    with sines and cosines at only L + J instants. A ``feedthrough`` ``D`` (N, p, m) is added to the
+    constant part of the product (the response of ``y = γ η + D u``, no extra pass over the samples).
     """
     w2 = modal.omega2
     N, n = w2.shape
@@ -420,6 +421,8 @@ def _full_block_outputs(modal: ModalForm, dt: float, L: int, J: int) -> np.ndarr
     W[..., 0 : 2 * n : 2] = gamma[:, :, None, :] * np.swapaxes(cos_tau, -1, -2)[:, None, :, :]
     W[..., 1 : 2 * n : 2] = gamma[:, :, None, :] * np.swapaxes(s_tau, -1, -2)[:, None, :, :]
     W[..., 2 * n :] = (gamma @ (c_tau[:, :, :, None] * beta[:, :, None, :]).reshape(N, n, L * m)).reshape(N, p, L, m)
+    if feedthrough is not None:
+        W[..., 2 * n :] += feedthrough[:, :, None, :]
     X = np.zeros((N, 2 * n + m, J, m))
     X[:, 0 : 2 * n : 2] = c_T[:, :, :, None] * beta[:, :, None, :]
     X[:, 1 : 2 * n : 2] = s_T[:, :, :, None] * beta[:, :, None, :]
@@ -1003,7 +1006,9 @@ def modal_step_response_errors(full: ModalForm, reduced: BatchedModalReduction, 
     the full responses add the rigid part ``R_0 t²/2`` only in the blocks of samples that can hold
     the peak (:func:`_peaks_with_rigid`, the same numbers as adding it everywhere):
 
-    .. math:: e(t) = \\sum_{flex} γ_i β_i^T c_i(t) - \\sum_{flex, r} γ_{r,j} β_{r,j}^T c_j(t) - D .
+    .. math:: e(t) = \\sum_{flex} γ_i β_i^T c_i(t) - \\Big(\\sum_{flex, r} γ_{r,j} β_{r,j}^T c_j(t) + D\\Big)
+
+    (``D`` in the constant part of the reduced product, :func:`_full_block_outputs`).
 
     Parameters
     ----------
@@ -1046,9 +1051,8 @@ def modal_step_response_errors(full: ModalForm, reduced: BatchedModalReduction, 
             y_flex = _full_block_outputs(_sub_modal(full, rows, slice(nr, None)), dt, L, J)
             red = ModalForm(omega2=reduced.omega2[rows, nr:], Phi=full.Phi[rows], beta=reduced.beta[rows, nr:],
                             gamma=reduced.gamma[rows][:, :, nr:])  # fmt: skip
-            diff = _full_block_outputs(red, dt, L, J)
+            diff = _full_block_outputs(red, dt, L, J, feedthrough=reduced.D[rows])
             np.subtract(y_flex, diff, out=diff)
-            diff -= reduced.D[rows][:, :, None, None, :]
             error[rows] = reduce(diff, times.size)
             if nr:  # the peaks of the full responses, the rigid part only where it can decide them
                 R0 = full.gamma[rows][:, :, :nr] @ full.beta[rows][:, :nr, :]
