@@ -202,15 +202,25 @@ SHARED_RESULT_ROWS = 4096
 _SHARED_RESULTS: dict[bytes, tuple[dict[str, np.ndarray], int]] = {}
 
 
+def _configuration_fields(task: ChunkTask) -> tuple[str, ...]:
+    """The task's arrays with one row per configuration: ``M``, ``K``, the damping ``D`` and the output
+    matrices that depend on the configuration (user arms); they make up the de-duplication keys."""
+    names = ["M", "K"] + (["D"] if task.D is not None else [])
+    for name in ("C", "C_velocity", "C_acceleration"):
+        value = getattr(task, name)
+        if value is not None and value.ndim == 3:
+            names.append(name)
+    return tuple(names)
+
+
 def _task_settings_digest(task: ChunkTask) -> bytes:
     """Digest of everything of a task but its configurations (what else determines the numbers)."""
     h = hashlib.sha256()
+    per_configuration = _configuration_fields(task)
     for field in dataclasses.fields(task):
-        if field.name in ("chunk_id", "indices", "M", "K"):
+        if field.name in ("chunk_id", "indices") or field.name in per_configuration:  # in the row keys instead
             continue
         value = getattr(task, field.name)
-        if field.name == "C" and value.ndim == 3:  # per configuration: in the row keys instead
-            continue
         h.update(field.name.encode() + b"=")
         if isinstance(value, np.ndarray):
             h.update(repr((value.dtype.str, value.shape)).encode() + np.ascontiguousarray(value).tobytes())
@@ -229,15 +239,12 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     configurations are kept): every model of a batch is processed independently of the others,
     so the copies are the numbers a separate computation would give, bit for bit. Damped models
     and models with velocity or acceleration outputs go through the general path
-    (:mod:`flexred.reduction.sweep_general`, no copies).
+    (:mod:`flexred.reduction.sweep_general`), de-duplicated the same way (the damping matrix and
+    the configuration-dependent output matrices are part of the keys).
     """
-    if is_general(task):
-        return reduce_general(task)
     N = task.M.shape[0]
-    parts = [task.M.reshape(N, -1), task.K.reshape(N, -1)]
-    if task.C.ndim == 3:  # a configuration-dependent output matrix (user arms) is part of the key
-        parts.append(task.C.reshape(N, -1))
-    keys = np.concatenate(parts, axis=1)
+    per_configuration = _configuration_fields(task)
+    keys = np.concatenate([getattr(task, name).reshape(N, -1) for name in per_configuration], axis=1)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     settings = _task_settings_digest(task)
     row_keys = [settings + keys[i].tobytes() for i in first]
@@ -252,10 +259,8 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
         return reduced
     if missing:
         sel = first[missing]
-        computed = _reduce_unique(
-            dataclasses.replace(task, indices=task.indices[sel], M=np.ascontiguousarray(task.M[sel]), K=np.ascontiguousarray(task.K[sel]),
-                                C=np.ascontiguousarray(task.C[sel]) if task.C.ndim == 3 else task.C)
-        )
+        rows_of = {name: np.ascontiguousarray(getattr(task, name)[sel]) for name in per_configuration}
+        computed = _reduce_unique(dataclasses.replace(task, indices=task.indices[sel], **rows_of))
         for row, j in enumerate(missing):
             found[j] = (computed, row)
             if len(_SHARED_RESULTS) < SHARED_RESULT_ROWS:
@@ -283,6 +288,8 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
 
 
 def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
+    if is_general(task):
+        return reduce_general(task)
     modal = kernel.modal_form(task.M, task.K, task.B, task.C)
     N = task.M.shape[0]
     modal_red = None

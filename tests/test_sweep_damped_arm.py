@@ -144,3 +144,38 @@ def test_cli_sweeps_a_damped_arm_file_and_resumes(tmp_path):
     stamp = out.stat().st_mtime_ns
     assert main(args) == 0  # finished file: reused, not recomputed
     assert out.stat().st_mtime_ns == stamp
+
+
+def test_the_general_path_computes_repeated_configurations_once(monkeypatch):
+    """A damped arm with a rate gyro whose matrices do not depend on q1: a grid over q1 repeats every
+    configuration, and the general path computes each distinct one once (as the undamped kernel
+    does), the copies bit for bit the numbers of a sweep without repetitions."""
+    import flexred.reduction.sweep_chunk as chunk
+    import flexred.reduction.sweep_general as general
+
+    base = elastic_two_link_matrices()
+    arm = ArmModel.from_matrices(
+        base.M, base.K, base.B, [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]], angles=list(base.angles),
+        coordinates=base.coordinates, inputs=base.inputs, outputs=("q1", "d1", "rate_q2"),
+        C_velocity=[[0.0, 1.0, 0.0, 0.0]], damping={"modal": 0.05}, name="q1_free_arm",
+    )  # fmt: skip
+    computed = []
+    reduce_general = general.reduce_general
+
+    def counting(task):
+        computed.append(task.M.shape[0])
+        return reduce_general(task)
+
+    monkeypatch.setattr(general, "reduce_general", counting)
+    monkeypatch.setattr(chunk, "reduce_general", counting, raising=False)  # the name the chunk module calls
+    kw = dict(order=ORDER, shift=SHIFT, horizon=HORIZON, n_time=N_TIME, progress=False, executor="serial")
+    repeated = sweep(arm, grid={"q1": "0:90:3", "q2": "0:90:2"}, **kw)
+    assert sum(computed) == 2  # 6 configurations, 2 distinct (q2 = 0, 90)
+    once = sweep(arm, grid={"q1": "0:0:1", "q2": "0:90:2"}, **kw)
+    for name, value in once.data_vars.items():
+        if "q1" not in value.dims:  # e.g. the constant output matrix
+            np.testing.assert_array_equal(repeated[name].values, value.values, err_msg=name)
+            continue
+        for q1 in (0.0, 45.0, 90.0):
+            np.testing.assert_array_equal(repeated[name].sel(q1=q1).values, value.sel(q1=0.0).values, err_msg=name)
+    assert (repeated.status.values == 0).all()
