@@ -76,12 +76,23 @@ def load_line() -> str:
     return f"load average {one:.2f} {five:.2f} {fifteen:.2f} (1, 5, 15 min) on {os.cpu_count()} cores"
 
 
+def _cpu_seconds() -> float:
+    """CPU time [s] of this process and of its finished children (user + system)."""
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + children.ru_utime + children.ru_stime
+
+
+#: the clock of every time: wall (``time.perf_counter``) or CPU (``--clock cpu``: this process and its
+#: children, user + system; on a loaded shared machine it is inflated much less than the wall time)
+CLOCK = {"now": time.perf_counter}
+
+
 def _best(fn, repeat: int) -> float:
     best = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = CLOCK["now"]()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, CLOCK["now"]() - t0)
     return best
 
 
@@ -367,7 +378,11 @@ def main(argv=None) -> int:
     parser.add_argument("--grid", default="0:90:46,0:180:91", help="THETA2,THETA3 [deg] (default 0:90:46,0:180:91)")
     parser.add_argument("--loop-sample", type=int, default=60, help="configurations timed in the python-control loop")
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                        help="time on the wall clock (default) or in CPU seconds of the process and its children")
     args = parser.parse_args(argv)
+    if args.clock == "cpu":
+        CLOCK["now"] = _cpu_seconds
 
     import control
 
@@ -379,7 +394,7 @@ def main(argv=None) -> int:
     print(
         f"grid theta2 {args.grid.split(',')[0]}, theta3 {args.grid.split(',')[1]} ({t2.size * t3.size} configurations), "
         f"shift {SHIFT}, step responses on {N_TIME} samples of [0, {HORIZON:g}]; the loop on {args.loop_sample} "
-        f"configurations; best of {args.repeat}; {local_cores()} cores; numpy {np.__version__}, control {control.__version__}\n"
+        f"configurations; best of {args.repeat}; {args.clock} clock; {local_cores()} cores; numpy {np.__version__}, control {control.__version__}\n"
     )
     started = time.perf_counter()
     workdir = Path(tempfile.mkdtemp(prefix="flexred-bench-"))
@@ -396,7 +411,7 @@ def main(argv=None) -> int:
     print(load_line() + "\n")
     print(breakdown_table(results))
     print("\nfixed cost: `flexred sweep` on a one-configuration grid, warm cache, NetCDF and PNG included [s];")
-    print("wall time (best of the repeats) and the child's CPU time (user + system), which load inflates less")
+    print(f"time on the {args.clock} clock (best of the repeats) and the child's CPU time (user + system), which load inflates less")
     print(load_line() + "\n")
     for name, seconds in fixed.items():
         print(f"{name}: " + ", ".join(f"{where}: {value:.2f}" for where, value in seconds.items()))
