@@ -30,8 +30,8 @@ has 91: a sweep gets no credit for de-duplicating) for
   samples, with its largest value per channel (:func:`closed_form_floor`); printed beside
   "compute, steps" with their ratio;
 * **fixed cost**: ``flexred sweep`` on a one-configuration grid (θ2 = 45°, θ3 = 90°, and θ2 = 90°,
-  θ3 = 0°, a configuration with modes without input-output effect), warm code cache, NetCDF file and
-  summary PNG included.
+  θ3 = 0° at order 10, a configuration with modes without input-output effect), warm code cache,
+  NetCDF file and summary PNG included.
 
 The machine's load average (``os.getloadavg``) is printed with every table: on a shared machine
 the figures are under that load, not idle ones.
@@ -262,8 +262,10 @@ def fixed_cost(name: str, repeat: int, workdir: Path) -> dict[str, float]:
     """Wall seconds of ``flexred sweep`` on one-configuration grids (warm cache, file and figure included)."""
     out = workdir / f"fixed-{name}.nc"
     seconds = {}
-    for t2, t3 in (("45:45:1", "90:90:1"), ("90:90:1", "0:0:1")):
-        command = _flexred_command() + ["sweep", "--model", name, "--theta2", t2, "--theta3", t3, "--out", str(out), "--quiet"]
+    # the second: modes without input-output effect, order 10 (the minimal order there; the default 12 fails)
+    for t2, t3, extra in (("45:45:1", "90:90:1", []), ("90:90:1", "0:0:1", ["--order", "10"])):
+        command = _flexred_command() + ["sweep", "--model", name, "--theta2", t2, "--theta3", t3, "--out", str(out), "--quiet",
+                                        *extra]  # fmt: skip
 
         cpu = []
 
@@ -277,7 +279,7 @@ def fixed_cost(name: str, repeat: int, workdir: Path) -> dict[str, float]:
 
         cli()  # warm the code cache
         cpu.clear()
-        where = f"theta2={t2.split(':')[0]}, theta3={t3.split(':')[0]}"
+        where = f"theta2={t2.split(':')[0]}, theta3={t3.split(':')[0]}" + (f", order {extra[1]}" if extra else "")
         seconds[where] = _best(cli, repeat)
         seconds[where + " (CPU)"] = min(cpu)
     return seconds
