@@ -202,13 +202,13 @@ def _cli_breakdown(name: str, method: str, t2, t3, repeat: int, workdir: Path) -
         sub = kernel.ModalForm(*(np.asarray(a)[ok] for a in (modal.omega2, modal.Phi, modal.beta, modal.gamma)))
         parts["poles of the reduced models"] = _best(lambda: _reduced_poles(red.A, red.order, order), repeat)
         parts["step errors"] = _best(
-            lambda: kernel.step_response_errors(sub, red.A[ok], red.B[ok], red.C[ok], red.D[ok], times), repeat
+            lambda: kernel.step_response_errors(sub, red.A[ok], red.B[ok], red.C[ok], red.D[ok], times, per_channel=True), repeat
         )
     elif method == "structure_bt":
         red = kernel.structure_bt(modal, SHIFT, order, dc_correction=False)  # the sweep's default
         t_red = _best(lambda: kernel.structure_bt(modal, SHIFT, order, dc_correction=False), repeat)
         parts["poles of the reduced models"] = 0.0  # ±jω_r, read off the modal form
-        parts["step errors"] = _best(lambda: kernel.modal_step_response_errors(modal, red, times), repeat)
+        parts["step errors"] = _best(lambda: kernel.modal_step_response_errors(modal, red, times, per_channel=True), repeat)
     else:
         t_red = np.nan
     parts["reduction kernel (modal form, Gramians, SVD)"] = t_modal + t_red
