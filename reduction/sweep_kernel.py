@@ -794,7 +794,7 @@ def shifted_hsv(modal: ModalForm, shift: float) -> np.ndarray:
     return np.linalg.svd(np.swapaxes(_psd_sqrt(Q), -1, -2) @ _psd_sqrt(P), compute_uv=False)
 
 
-def _sub_modal(modal: ModalForm, rows: np.ndarray, modes: slice) -> ModalForm:
+def _sub_modal(modal: ModalForm, rows: np.ndarray, modes: slice | np.ndarray) -> ModalForm:
     return ModalForm(
         omega2=modal.omega2[rows][:, modes], Phi=modal.Phi[rows][:, :, modes],
         beta=modal.beta[rows][:, modes], gamma=modal.gamma[rows][:, :, modes],
