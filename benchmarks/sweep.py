@@ -111,10 +111,10 @@ def default_method() -> str:
 
 def _setup(name: str, t2, t3):
     from flexred import codegen
-    from flexred.reduction.sweep import _default_parameters
+    from flexred.reduction.sweep import default_parameters
 
     model = codegen.load(name)
-    params = _default_parameters(model)
+    params = default_parameters(model)
     g2, g3 = np.meshgrid(t2, t3, indexing="ij")
     angles = np.deg2rad(np.stack([np.zeros(g2.size), g2.ravel(), g3.ravel()], axis=1))
     M, K = model.M_K_batch(angles, params)

@@ -532,7 +532,7 @@ def read_manifest(
         or manifest.get("format") != MANIFEST_FORMAT
         or manifest.get("name") != name
         or manifest.get("key") != key
-        or manifest.get("metadata_sha256") != _metadata_digest(manifest)  # damaged or edited metadata
+        or manifest.get("metadata_sha256") != metadata_digest(manifest)  # damaged or edited metadata
     ):
         return None
     return manifest
@@ -732,7 +732,7 @@ def entry_status(
     return "unchanged" if wanted <= set(entry.paths) else "incomplete"
 
 
-def _metadata_digest(manifest: Mapping) -> str:
+def metadata_digest(manifest: Mapping) -> str:
     """SHA-256 of a manifest's metadata: everything but the artefact records and this checksum."""
     metadata = {k: v for k, v in manifest.items() if k not in ("artefacts", "metadata_sha256")}
     return hashlib.sha256(json.dumps(metadata, sort_keys=True, separators=(",", ":")).encode("utf-8")).hexdigest()
@@ -760,7 +760,7 @@ def _manifest_for(model, key: str) -> dict:
         "C": [[float(x) for x in row] for row in model.C],
         "artefacts": {},
     }
-    manifest["metadata_sha256"] = _metadata_digest(manifest)
+    manifest["metadata_sha256"] = metadata_digest(manifest)
     return manifest
 
 

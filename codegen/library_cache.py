@@ -117,7 +117,7 @@ def _signature(function: casadi.Function) -> dict:
 
 
 def _manifest(function: casadi.Function, key: str, source: str, library: Path) -> dict:
-    from .cache import _metadata_digest
+    from .cache import metadata_digest
 
     manifest = {
         "format": LIBRARY_FORMAT,
@@ -129,7 +129,7 @@ def _manifest(function: casadi.Function, key: str, source: str, library: Path) -
         **_signature(function),
         "artefacts": {},
     }
-    manifest["metadata_sha256"] = _metadata_digest(manifest)
+    manifest["metadata_sha256"] = metadata_digest(manifest)
     manifest["artefacts"]["library"] = {"file": library.name, "sha256": sha256_file(library)}
     return manifest
 
@@ -143,7 +143,7 @@ def _load(directory: Path, key: str, function: casadi.Function, source: str) -> 
         The entry directory, the manifest or the library fails
         :func:`~flexred.codegen.cache.check_trusted`.
     """
-    from .cache import _metadata_digest, check_trusted
+    from .cache import metadata_digest, check_trusted
 
     manifest_path = directory / "manifest.json"
     for trusted in (directory.parent, directory, manifest_path):
@@ -159,7 +159,7 @@ def _load(directory: Path, key: str, function: casadi.Function, source: str) -> 
     if (
         not isinstance(manifest, dict)
         or any(manifest.get(k) != v for k, v in wanted.items())
-        or manifest.get("metadata_sha256") != _metadata_digest(manifest)
+        or manifest.get("metadata_sha256") != metadata_digest(manifest)
     ):
         return None, True
     record = manifest.get("artefacts", {}).get("library")

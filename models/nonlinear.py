@@ -72,6 +72,7 @@ import numpy as np
 
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, IntegrationError, NonFiniteError
 from flexred.models.solver_calls import solver_call
+from flexred.arrays import read_only_copy
 
 if TYPE_CHECKING:
     from flexred.codegen.library_cache import CompiledFunction
@@ -1047,7 +1048,7 @@ def nonlinear_plant_from_energies(
         coordinate_units=units,
         angles=tuple(angles),
         parameter_names=tuple(str(s) for s in p_syms),
-        parameters=_readonly(pvals),
+        parameters=read_only_copy(pvals),
         mass_matrix_function=fM,
         rhs_function=frhs,
         ode_function=fode,
@@ -1162,12 +1163,6 @@ def _compiled(function: casadi.Function):
     from flexred.codegen.library_cache import compiled_function
 
     return compiled_function(function)
-
-
-def _readonly(arr) -> np.ndarray:
-    arr = np.array(arr, dtype=float)
-    arr.setflags(write=False)
-    return arr
 
 
 def _check_well_posed(plant: NonlinearPlant) -> None:

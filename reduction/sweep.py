@@ -41,14 +41,14 @@ from flexred.models.errors import FlexredValueError
 from flexred.reduction import sweep_plan as plan
 from flexred.reduction.executors import get_executor, local_cores  # noqa: F401
 from flexred.reduction.sweep_chunk import (  # noqa: F401
-    _SHARED_RESULTS,
+    SHARED_RESULTS,
     FAST_METHOD,
     RHP_RTOL,
     SHARED_RESULT_ROWS,
     ChunkTask,
-    _reduce_unique,
-    _step_errors,
-    _task_settings_digest,
+    reduce_unique,
+    chunk_step_errors,
+    task_settings_digest,
     reduce_chunk,
 )
 from flexred.reduction.sweep_dataset import TIME_UNIT, assemble, merge_chunks  # noqa: F401
@@ -59,11 +59,11 @@ from flexred.reduction.sweep_plan import (  # noqa: F401
     DEFAULT_METHOD,
     EXECUTOR_CHOICES,
     MODEL_NAMES,
-    _choose_executor,
-    _count_distinct,
-    _default_parameters,
-    _parameter_vector,
-    _resolve_model,
+    choose_executor,
+    count_distinct_configurations,
+    default_parameters,
+    plan_parameter_vector,
+    resolve_sweep_model,
     check_mass_stiffness,
 )
 from flexred.reduction.sweep_run import CHUNK_DELAY_ENV, run_tasks  # noqa: F401
@@ -258,7 +258,7 @@ def _compute(model, spec: SweepSpec, to_file, chunk_size: int, run: dict):
         store, chunk_size, done = open_store(to_file[0], *to_file[1], report=_say)
     tasks = plan.plan_tasks(spec, M, K, B, C, chunk_size, done)
     started = time.perf_counter()
-    results = run_tasks(tasks, spec, store, count_distinct=lambda: plan._count_distinct(M, K), **run)
+    results = run_tasks(tasks, spec, store, count_distinct=lambda: plan.count_distinct_configurations(M, K), **run)
     return results, time.perf_counter() - started
 
 

@@ -195,7 +195,7 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
             store, chunk_size, done = open_store(to_file, spec.fingerprint, spec.describe(), chunk_size, spec.n_configs)
         tasks = _tasks(spec, M, K, B, C, chunk_size, done, general)
         started = time.perf_counter()
-        results = run_tasks(tasks, spec, store, count_distinct=lambda: plan._count_distinct(M, K), **run)
+        results = run_tasks(tasks, spec, store, count_distinct=lambda: plan.count_distinct_configurations(M, K), **run)
         elapsed = time.perf_counter() - started
         n_chunks = math.ceil(spec.n_configs / chunk_size)
         chunks = [store.read_chunk(c) if store is not None else results[c] for c in range(n_chunks)]
@@ -268,7 +268,7 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
     """The dataset of an arm sweep: dimensions = the grid's axes, the arm's names and units."""
     import xarray as xr
 
-    from flexred.reduction.sweep_dataset import _VARIABLES, STATUS_MEANINGS, _package_version
+    from flexred.reduction.sweep_dataset import DATASET_VARIABLES, STATUS_MEANINGS, package_version
     from flexred.reduction.sweep_chunk import RHP_RTOL
 
     shape = tuple(a.degrees.size for a in spec.axes)
@@ -279,7 +279,7 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
     out_units = ", ".join(f"{o}: {u}" for o, u in zip(arm.outputs, units.outputs) if u) or "model units"
     in_units = ", ".join(f"{i}: {u}" for i, u in zip(arm.inputs, units.inputs) if u) or "model units"
     data_vars = {}
-    for name, (dims, unit, long_name) in _VARIABLES.items():
+    for name, (dims, unit, long_name) in DATASET_VARIABLES.items():
         values = merged[name].reshape(shape + merged[name].shape[1:])
         unit = unit.replace("rad/time", f"rad/{time_u}").replace("1/time", f"1/{time_u}")
         data_vars[name] = xr.Variable(dims0 + dims, values, {"units": unit, "long_name": long_name})
@@ -336,7 +336,7 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
         "rhp_tolerance": f"Re(pole) > {RHP_RTOL:g} * max(1, max|poles_full|)",
         "parameter_names": list(spec.parameter_names), "parameter_values": np.array(spec.parameter_values, dtype=float),
         "parameters_json": json.dumps(dict(zip(spec.parameter_names, spec.parameter_values))),
-        "flexred_version": _package_version(), "fingerprint": spec.fingerprint,
+        "flexred_version": package_version(), "fingerprint": spec.fingerprint,
         "spec_json": json.dumps(spec.as_json(), sort_keys=True), "Conventions": "CF-1.8",
     }  # fmt: skip
     attrs.update(_damping_attributes(arm, general))

@@ -79,7 +79,7 @@ def _poles_full(modal: kernel.ModalForm) -> np.ndarray:
     return poles
 
 
-def _step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def chunk_step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``step_error``, ``step_error_rel``, ``step_error_rel_channel`` and ``step_peak_channel`` of every
     model (NaN where the reduced model is NaN); see :func:`~flexred.reduction.sweep_kernel.channel_step_errors`."""
     N = A_r.shape[0]
@@ -199,7 +199,7 @@ def _certificates(modal, arrays, valid, horizon) -> np.ndarray:
 SHARED_RESULT_ROWS = 4096
 
 #: settings digest + bytes of (M, K) -> (results of the batch that computed it, row in that batch)
-_SHARED_RESULTS: dict[bytes, tuple[dict[str, np.ndarray], int]] = {}
+SHARED_RESULTS: dict[bytes, tuple[dict[str, np.ndarray], int]] = {}
 
 
 def _configuration_fields(task: ChunkTask) -> tuple[str, ...]:
@@ -213,7 +213,7 @@ def _configuration_fields(task: ChunkTask) -> tuple[str, ...]:
     return tuple(names)
 
 
-def _task_settings_digest(task: ChunkTask) -> bytes:
+def task_settings_digest(task: ChunkTask) -> bytes:
     """Digest of everything of a task but its configurations (what else determines the numbers)."""
     h = hashlib.sha256()
     per_configuration = _configuration_fields(task)
@@ -246,25 +246,25 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     per_configuration = _configuration_fields(task)
     keys = np.concatenate([getattr(task, name).reshape(N, -1) for name in per_configuration], axis=1)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    settings = _task_settings_digest(task)
+    settings = task_settings_digest(task)
     row_keys = [settings + keys[i].tobytes() for i in first]
-    found = [_SHARED_RESULTS.get(key) for key in row_keys]
+    found = [SHARED_RESULTS.get(key) for key in row_keys]
     missing = [j for j, hit in enumerate(found) if hit is None]
     if len(missing) == N:  # nothing repeated, nothing known: the chunk as it is
-        reduced = _reduce_unique(task)
+        reduced = reduce_unique(task)
         for j, i in enumerate(first):
-            if len(_SHARED_RESULTS) >= SHARED_RESULT_ROWS:
+            if len(SHARED_RESULTS) >= SHARED_RESULT_ROWS:
                 break
-            _SHARED_RESULTS[row_keys[j]] = (reduced, int(i))
+            SHARED_RESULTS[row_keys[j]] = (reduced, int(i))
         return reduced
     if missing:
         sel = first[missing]
         rows_of = {name: np.ascontiguousarray(getattr(task, name)[sel]) for name in per_configuration}
-        computed = _reduce_unique(dataclasses.replace(task, indices=task.indices[sel], **rows_of))
+        computed = reduce_unique(dataclasses.replace(task, indices=task.indices[sel], **rows_of))
         for row, j in enumerate(missing):
             found[j] = (computed, row)
-            if len(_SHARED_RESULTS) < SHARED_RESULT_ROWS:
-                _SHARED_RESULTS[row_keys[j]] = (computed, row)
+            if len(SHARED_RESULTS) < SHARED_RESULT_ROWS:
+                SHARED_RESULTS[row_keys[j]] = (computed, row)
     # gather the distinct configurations' rows, one fancy index per source batch
     sources: dict[int, tuple[dict[str, np.ndarray], list[int], list[int]]] = {}
     for j, (arrays, row) in enumerate(found):
@@ -287,7 +287,7 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     return out
 
 
-def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
+def reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
     if is_general(task):
         return reduce_general(task)
     modal = kernel.modal_form(task.M, task.K, task.B, task.C)
@@ -318,12 +318,12 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
         irregular = np.flatnonzero(modal_red.irregular)
         if irregular.size:  # reduced by the per-configuration method: the zero-order-hold route
             sub = kernel._sub_modal(modal, irregular, slice(None))
-            err[irregular], rel[irregular], rel_channel[irregular], peak_channel[irregular] = _step_errors(
+            err[irregular], rel[irregular], rel_channel[irregular], peak_channel[irregular] = chunk_step_errors(
                 sub, *(arrays[v][irregular] for v in ("A_r", "B_r", "C_r", "D_r", "order")), times
             )
     else:
         with np.errstate(over="ignore", invalid="ignore"):
-            err, rel, rel_channel, peak_channel = _step_errors(modal, arrays["A_r"], arrays["B_r"], arrays["C_r"],
+            err, rel, rel_channel, peak_channel = chunk_step_errors(modal, arrays["A_r"], arrays["B_r"], arrays["C_r"],
                                                                arrays["D_r"], arrays["order"], times)  # fmt: skip
     arrays.update(step_error_rel_channel=rel_channel, step_peak_channel=peak_channel)
     return finish_arrays(task, arrays, poles_full=poles_full, poles_red=poles_red, err=err, rel=rel,
@@ -334,4 +334,4 @@ def _reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
 
 def clear_shared_results() -> None:
     """Forget the results kept for later chunks (a sweep calls this before and after its work)."""
-    _SHARED_RESULTS.clear()
+    SHARED_RESULTS.clear()

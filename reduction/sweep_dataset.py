@@ -23,7 +23,7 @@ STATUS_MEANINGS = {0: "reduced", 1: "the method failed or the truncation is unde
 TIME_UNIT = "normalized time τ = ω t, ω = sqrt(Kb3/m3) (eqs. 11-12), unless the model says otherwise"
 
 
-_VARIABLES = {
+DATASET_VARIABLES = {
     # name: (dims after (theta2, theta3), units, long name)
     "M": (("coordinate", "coordinate_col"), "model units", "mass matrix M(θ)"),
     "K": (("coordinate", "coordinate_col"), "model units", "stiffness matrix K(θ)"),
@@ -53,7 +53,7 @@ _VARIABLES = {
 }
 
 
-def _package_version() -> str:
+def package_version() -> str:
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -108,7 +108,7 @@ def attributes(spec: SweepSpec, elapsed: float | None = None, model=None, first_
         "parameter_names": list(spec.parameter_names),
         "parameter_values": np.array(spec.parameter_values, dtype=float),
         "parameters_json": json.dumps(dict(zip(spec.parameter_names, spec.parameter_values))),
-        "flexred_version": _package_version(),
+        "flexred_version": package_version(),
         "fingerprint": spec.fingerprint,
         "spec_json": json.dumps(spec.as_json(), sort_keys=True),
         "Conventions": "CF-1.8",
@@ -121,7 +121,7 @@ def attributes(spec: SweepSpec, elapsed: float | None = None, model=None, first_
 def variable_layout(template: dict[str, np.ndarray]) -> dict[str, tuple]:
     """``name -> (dims, trailing shape, dtype, attrs)`` of the grid variables, from one chunk's arrays."""
     layout = {}
-    for name, (dims, units, long_name) in _VARIABLES.items():
+    for name, (dims, units, long_name) in DATASET_VARIABLES.items():
         values = template[name]
         layout[name] = (("theta2", "theta3") + dims, values.shape[1:], values.dtype, {"units": units, "long_name": long_name})
     return layout

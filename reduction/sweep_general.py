@@ -66,7 +66,7 @@ def _natural_frequencies(model) -> np.ndarray:
     return np.sqrt(w2)
 
 
-def _step_errors(full_ss, arrays, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def chunk_step_errors(full_ss, arrays, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``step_error``, ``step_error_rel``, ``step_error_rel_channel``, ``step_peak_channel`` (see
     :func:`~flexred.reduction.sweep_kernel.channel_step_errors`) from the full models' state matrices."""
     from flexred.reduction.sweep_kernel import channel_step_errors, reduced_step_responses
@@ -104,7 +104,7 @@ def reduce_general(task) -> dict[str, np.ndarray]:
         err = rel = np.full(N, np.nan)
         rel_channel = peak_channel = np.full((N,) + full_ss[0][3].shape, np.nan)
     else:
-        err, rel, rel_channel, peak_channel = _step_errors(full_ss, arrays, np.linspace(0.0, task.horizon, task.n_time))
+        err, rel, rel_channel, peak_channel = chunk_step_errors(full_ss, arrays, np.linspace(0.0, task.horizon, task.n_time))
     arrays.update(step_error_rel_channel=rel_channel, step_peak_channel=peak_channel)
 
     def certify(valid):

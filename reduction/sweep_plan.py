@@ -65,7 +65,7 @@ _COST_COPY = 2e-6
 _COST_PER_STATE_CUBED = 8e-8
 
 
-def _resolve_model(model: Any):
+def resolve_sweep_model(model: Any):
     if isinstance(model, str):
         if model not in MODEL_NAMES:
             raise FlexredValueError(f"unknown model {model!r}; known models: {', '.join(MODEL_NAMES)}")
@@ -82,7 +82,7 @@ def _resolve_model(model: Any):
     return model
 
 
-def _default_parameters(model) -> Any:
+def default_parameters(model) -> Any:
     """The default parameter set for ``model``: its own ``default_parameters`` if it has one, else
     the first of ``flexred.models.manipulator.parameters.DEFAULT_NORMALIZED`` (condensed models) and
     ``DEFAULT_PHYSICAL`` (full13) that has every parameter the model needs."""
@@ -102,7 +102,7 @@ def _default_parameters(model) -> Any:
     )
 
 
-def _parameter_vector(model, params) -> np.ndarray:
+def plan_parameter_vector(model, params) -> np.ndarray:
     """The parameter values in ``model.parameter_names`` order (validated by codegen)."""
     from flexred.codegen.evaluate import parameter_vector
 
@@ -198,7 +198,7 @@ def _check_method_gives_a_bound(method_name: str, M, K, B, C, model, shift: floa
 
 
 
-def _count_distinct(M: np.ndarray, K: np.ndarray) -> int:
+def count_distinct_configurations(M: np.ndarray, K: np.ndarray) -> int:
     """Number of bitwise-distinct (M, K) pairs of a stack (for the executor's time estimate).
 
     Each configuration's bits are hashed to 128 bits (two sums of the 64-bit words times odd
@@ -221,7 +221,7 @@ def _count_distinct(M: np.ndarray, K: np.ndarray) -> int:
     return int(np.unique(keys.view(np.dtype((np.void, 16))).ravel()).size)
 
 
-def _choose_executor(name: str, spec: SweepSpec, n_chunks: int, scheduler, count_distinct=None) -> str:
+def choose_executor(name: str, spec: SweepSpec, n_chunks: int, scheduler, count_distinct=None) -> str:
     """The executor "auto" means here; ``count_distinct()`` (optional) gives the number of distinct
     configurations, asked for only when the estimate without it is above the threshold (serial
     runs compute each distinct configuration once, see :func:`reduce_chunk`)."""
@@ -322,7 +322,7 @@ def check_settings(
 
 def resolve_model(model: Any):
     """The generated model a sweep runs on: a name of :data:`MODEL_NAMES` or a loaded model."""
-    return _resolve_model(model)
+    return resolve_sweep_model(model)
 
 
 def _checked_order(order: Any, tol: float | None, method: str, model) -> int | None:
@@ -354,7 +354,7 @@ def build_spec(model, axis2, axis3, params, settings: dict[str, Any]) -> SweepSp
     """
     s = settings
     order = _checked_order(s["order"], s["tol"], s["method"], model)
-    p = _parameter_vector(model, _default_parameters(model) if params is None else params)
+    p = plan_parameter_vector(model, default_parameters(model) if params is None else params)
     return SweepSpec(
         model=str(model.name),
         model_source_hash=str(getattr(model, "source_hash", "")),
@@ -476,7 +476,7 @@ def estimate_resources(n_configs: int, n: int, m: int, p: int, r_max: int, to_fi
     return _BASE_MEMORY + grid + 2 * results, 0
 
 
-def _available_memory() -> int | None:
+def available_memory() -> int | None:
     try:
         with open("/proc/meminfo", encoding="ascii") as fh:
             for line in fh:
@@ -490,7 +490,7 @@ def _available_memory() -> int | None:
         return None
 
 
-def _gib(value: float) -> str:
+def gib(value: float) -> str:
     return f"{value / 2**30:.3g} GiB"
 
 
@@ -511,19 +511,19 @@ def check_resources(model, theta2: Any, theta3: Any, settings: dict, out) -> Non
     r_max = settings["order"] if isinstance(settings["order"], int) and not isinstance(settings["order"], bool) else 2 * n
     r_max = max(1, min(int(r_max), 2 * n))
     memory, disk = estimate_resources(n_configs, n, m, p, r_max, out is not None)
-    available = _available_memory()
+    available = available_memory()
     what = f"{sizes[0]:,} x {sizes[1]:,} = {n_configs:,} configurations of the {model.name} model"
     for name, size in zip(("theta2", "theta3"), sizes):
         if size > MAX_AXIS_COUNT and not (available is not None and memory > available):
             raise FlexredValueError(
                 f"{name} has {size:,} angles; at most {MAX_AXIS_COUNT:,} per axis are allowed (the axis alone would "
-                f"take {_gib(size * 8 * 3)}; the sweep of {what} about {_gib(memory)} of memory); use a coarser grid "
+                f"take {gib(size * 8 * 3)}; the sweep of {what} about {gib(memory)} of memory); use a coarser grid "
                 "or split the sweep"
             )
     if available is not None and memory > available:
         raise FlexredValueError(
-            f"the grid is too large for this machine: {what} need about {_gib(memory)} of memory "
-            f"(available: {_gib(available)}); use a coarser grid or split the sweep into parts"
+            f"the grid is too large for this machine: {what} need about {gib(memory)} of memory "
+            f"(available: {gib(available)}); use a coarser grid or split the sweep into parts"
         )
     if out is not None:
         import shutil
@@ -540,10 +540,10 @@ def check_resources(model, theta2: Any, theta3: Any, settings: dict, out) -> Non
         chunks_left = max(0, disk // 2 - stored)
         need = chunks_left + int(disk // 2 * ratio)  # and the final (compressed) file
         if need > free:
-            credit = f"; {_gib(stored)} of chunks already stored are counted" if stored else ""
+            credit = f"; {gib(stored)} of chunks already stored are counted" if stored else ""
             raise FlexredValueError(
-                f"the grid is too large for the disk: {what} need about {_gib(need)} more in {str(directory)!r} (chunk "
-                f"files and the final file{credit}; free: {_gib(free)}); use a coarser grid, split the sweep or choose "
+                f"the grid is too large for the disk: {what} need about {gib(need)} more in {str(directory)!r} (chunk "
+                f"files and the final file{credit}; free: {gib(free)}); use a coarser grid, split the sweep or choose "
                 "another --out"
             )
 

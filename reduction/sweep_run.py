@@ -12,7 +12,7 @@ import numpy as np
 from flexred.reduction.executors import get_executor
 from flexred.reduction.sweep_chunk import ChunkTask, clear_shared_results, reduce_chunk
 from flexred.reduction.sweep_grid import SweepSpec
-from flexred.reduction.sweep_plan import _choose_executor
+from flexred.reduction.sweep_plan import choose_executor
 from flexred.reduction.sweep_store import ChunkStore
 
 __all__ = ["CHUNK_DELAY_ENV", "run_tasks"]
@@ -34,7 +34,7 @@ def run_tasks(
 ) -> dict[int, dict[str, np.ndarray]]:
     """Run ``tasks``; write each result to ``store`` (or return them, by chunk id, without one).
 
-    ``executor`` may be "auto" (:func:`flexred.reduction.sweep_plan._choose_executor` decides,
+    ``executor`` may be "auto" (:func:`flexred.reduction.sweep_plan.choose_executor` decides,
     asking ``count_distinct()`` for the number of distinct configurations when that matters).
     """
     clear_shared_results()  # results of earlier sweeps in this process are not reused
@@ -43,7 +43,7 @@ def run_tasks(
     if tasks:
         from tqdm.auto import tqdm
 
-        chosen = _choose_executor(executor, spec, len(tasks), scheduler, count_distinct=count_distinct)
+        chosen = choose_executor(executor, spec, len(tasks), scheduler, count_distinct=count_distinct)
         bar = tqdm(
             total=sum(t.indices.size for t in tasks), unit="config", delay=1.0, disable=not progress,
             desc=f"flexred sweep {spec.model}",

@@ -184,10 +184,10 @@ def test_radians_given_with_their_unit_are_never_refused_as_degrees():
     beyond 2π (``closedloop --fixed 0,60,400``) was refused with 'pass theta_deg=' to a shell user."""
     from flexred import codegen
 
-    from flexred.reduction.sweep import _default_parameters
+    from flexred.reduction.sweep import default_parameters
 
     radial = codegen.load("radial")
-    params = _default_parameters(radial)
+    params = default_parameters(radial)
     beyond = radial.second_order(theta_rad=np.radians([0.0, 60.0, 400.0]), params=params)
     same = radial.second_order(theta_rad=np.radians([0.0, 60.0, 40.0]), params=params)
     assert np.abs(beyond.K - same.K).max() < 1e-12 * np.abs(same.K).max()  # 400° = 40° (periodic)

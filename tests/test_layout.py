@@ -20,35 +20,11 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE_ROOTS = {"src/flexred": "flexred", "models": "flexred.models", "codegen": "flexred.codegen",
                  "reduction": "flexred.reduction"}
 
-# Left to the helpers that work on these files in parallel (issue 15); the lead removes each
-# entry when their branches are merged. Nothing else belongs here.
-ALLOWED_CYCLES = {
-    frozenset({"flexred.reduction.sweep_chunk", "flexred.reduction.sweep_general"}),  # s4-sweepfast
-}
-# Private names imported inside those helpers' own files (reduction/sweep*.py: s4-sweepfast;
-# reduction/parametric/*: s4-lpvarm; reduction/control/*, reduction/cli/closedloop.py: s4-clarm),
-# where this task may touch import lines only. (importing file, imported module, name)
-ALLOWED_PRIVATE_IMPORTS = {
-    ("reduction/sweep_run.py", "flexred.reduction.sweep_plan", "_choose_executor"),
-    ("reduction/sweep.py", "flexred.reduction.sweep_chunk", "_SHARED_RESULTS"),
-    ("reduction/sweep.py", "flexred.reduction.sweep_chunk", "_reduce_unique"),
-    ("reduction/sweep.py", "flexred.reduction.sweep_chunk", "_step_errors"),
-    ("reduction/sweep.py", "flexred.reduction.sweep_chunk", "_task_settings_digest"),
-    ("reduction/sweep.py", "flexred.reduction.sweep_plan", "_choose_executor"),
-    ("reduction/sweep.py", "flexred.reduction.sweep_plan", "_count_distinct"),
-    ("reduction/sweep.py", "flexred.reduction.sweep_plan", "_default_parameters"),
-    ("reduction/sweep.py", "flexred.reduction.sweep_plan", "_parameter_vector"),
-    ("reduction/sweep.py", "flexred.reduction.sweep_plan", "_resolve_model"),
-    ("reduction/sweep_arm.py", "flexred.reduction.sweep_dataset", "_VARIABLES"),
-    ("reduction/sweep_arm.py", "flexred.reduction.sweep_dataset", "_package_version"),
-    ("reduction/control/lqg_bt.py", "flexred.reduction.control.design", "_riccati"),
-    ("reduction/control/grid.py", "flexred.reduction.sweep", "_default_parameters"),
-    ("reduction/parametric/resources.py", "flexred.reduction.sweep_plan", "_available_memory"),
-    ("reduction/parametric/resources.py", "flexred.reduction.sweep_plan", "_gib"),
-    ("reduction/parametric/build.py", "flexred.reduction.parametric.local", "_zero"),
-}
-# Read-only copy helpers left in those helpers' files (they switch to flexred.arrays.read_only_copy).
-ALLOWED_READ_ONLY_COPIES = {("reduction/parametric/rom.py", "_ro"), ("models/nonlinear.py", "_readonly")}
+# Empty since the merge of the parallel branches (issue 15); an entry here would need its reason.
+ALLOWED_CYCLES: set = set()
+# (importing file, imported module, name)
+ALLOWED_PRIVATE_IMPORTS: set = set()
+ALLOWED_READ_ONLY_COPIES: set = set()
 
 
 def package_modules(root: Path = ROOT) -> dict[str, tuple[Path, bool]]:

@@ -116,13 +116,13 @@ def test_reduced_models_match_per_model_shifted_balanced_truncation(which, doubl
 
 def test_step_errors_match_reduction_metrics(double):
     from flexred.reduction.metrics import step_error
-    from flexred.reduction.sweep import _step_errors
+    from flexred.reduction.sweep import chunk_step_errors
 
     M, K, B, C = _stack(double, DEFAULT, n=3, seed=5)
     modal = kernel.modal_form(M, K, B, C)
     red = kernel.balance_and_truncate(modal, SHIFT, np.full(3, 6), 6)
     times = np.linspace(0.0, 4.0, 401)
-    err, rel, rel_channel, peak_channel = _step_errors(modal, red.A, red.B, red.C, red.D, red.order, times)
+    err, rel, rel_channel, peak_channel = chunk_step_errors(modal, red.A, red.B, red.C, red.D, red.order, times)
     for k in range(3):
         A, Bp, Cp = reference_statespace(M[k], K[k], B, C)
         ref = step_error(control.ss(A, Bp, Cp, 0), control.ss(red.A[k], red.B[k], red.C[k], red.D[k]), 4.0, n_samples=401)

@@ -31,11 +31,11 @@ STEP_RTOL = 1e-9
                 ids=lambda x: f"{x[0]}-{x[1]}")  # fmt: skip
 def case(request):
     from flexred import codegen
-    from flexred.reduction.sweep import _default_parameters
+    from flexred.reduction.sweep import default_parameters
 
     name, order = request.param
     model = codegen.load(name)
-    params = _default_parameters(model)
+    params = default_parameters(model)
     rng = np.random.default_rng(7)
     angles = np.radians(np.c_[np.zeros(4), rng.uniform(0, 90, 4), rng.uniform(0, 180, 4)])
     angles[0] = np.radians([0.0, 60.0, 60.0])  # Example 2's configuration
@@ -220,10 +220,10 @@ def right_angle():
     """The coupled model at θ2 = 90°, θ3 = 0° and 180° (two flexible modes without input-output effect
     each) and at θ2 = 45°, θ3 = 60° (a regular configuration in the same stack)."""
     from flexred import codegen
-    from flexred.reduction.sweep import _default_parameters
+    from flexred.reduction.sweep import default_parameters
 
     model = codegen.load("coupled")
-    params = _default_parameters(model)
+    params = default_parameters(model)
     angles = np.radians([[0.0, 90.0, 0.0], [0.0, 45.0, 60.0], [0.0, 90.0, 180.0]])
     M, K = model.M_K_batch(angles, params)
     modal = kernel.modal_form(M, K, np.asarray(model.B, float), np.asarray(model.C, float))

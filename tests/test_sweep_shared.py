@@ -20,15 +20,15 @@ KW = dict(theta2="0:90:6", theta3="0:180:7", order=6, shift=SHIFT, method="shift
 
 @pytest.fixture()
 def counted(monkeypatch):
-    """Count the configurations that _reduce_unique really computes."""
+    """Count the configurations that reduce_unique really computes."""
     rows = []
-    original = chunk_module._reduce_unique
+    original = chunk_module.reduce_unique
 
     def counting(task):
         rows.append(task.M.shape[0])
         return original(task)
 
-    monkeypatch.setattr(chunk_module, "_reduce_unique", counting)
+    monkeypatch.setattr(chunk_module, "reduce_unique", counting)
     return rows
 
 
@@ -36,7 +36,7 @@ def test_repeated_configurations_of_later_chunks_are_not_recomputed(counted):
     double = RadialDouble()  # depends on θ3 only: 7 distinct configurations among 6 x 7
     ds = sweep(double, chunk_size=4, **KW)
     assert sum(counted) == 7
-    assert not sweep_module._SHARED_RESULTS  # nothing kept after the sweep
+    assert not sweep_module.SHARED_RESULTS  # nothing kept after the sweep
     for var in ("hsv", "A_r", "step_error", "poles_reduced"):
         values = ds[var].values
         assert np.array_equal(values, np.broadcast_to(values[:1], values.shape), equal_nan=True), var
@@ -62,7 +62,7 @@ def test_the_settings_digest_covers_everything_but_the_configurations():
         coordinates=double.coordinates, inputs=double.inputs, outputs=double.outputs,
         order=6, tol=None, shift=SHIFT, method="shifted_bt", horizon=5.0, n_time=501, r_max=6,
     )
-    digest = sweep_module._task_settings_digest
+    digest = sweep_module.task_settings_digest
     same = dataclasses.replace(task, chunk_id=3, indices=np.arange(5, 6), M=M * 2.0, K=K * 3.0)
     assert digest(same) == digest(task)
     for change in (
@@ -90,21 +90,21 @@ def test_auto_counts_distinct_configurations_only_for_long_sweeps(monkeypatch):
         return lambda: calls.append(n) or n
 
     big = _spec(300, 300)  # 90 000 configurations: ~5 s estimated without duplicates
-    assert sweep_module._choose_executor("auto", big, 352, None, count_distinct=distinct(90_000)) == "processes"
-    assert sweep_module._choose_executor("auto", big, 352, None, count_distinct=distinct(300)) == "serial"
+    assert sweep_module.choose_executor("auto", big, 352, None, count_distinct=distinct(90_000)) == "processes"
+    assert sweep_module.choose_executor("auto", big, 352, None, count_distinct=distinct(300)) == "serial"
     assert calls == [90_000, 300]
     small = _spec(19, 37)
-    assert sweep_module._choose_executor("auto", small, 3, None, count_distinct=distinct(703)) == "serial"
+    assert sweep_module.choose_executor("auto", small, 3, None, count_distinct=distinct(703)) == "serial"
     assert calls == [90_000, 300]  # not counted: short anyway
-    assert sweep_module._choose_executor("serial", big, 352, None) == "serial"
+    assert sweep_module.choose_executor("serial", big, 352, None) == "serial"
 
 
 def test_count_distinct_is_bitwise():
     rng = np.random.default_rng(4)
     M = rng.standard_normal((6, 3, 3))
     K = rng.standard_normal((6, 3, 3))
-    assert sweep_module._count_distinct(M, K) == 6
-    assert sweep_module._count_distinct(np.concatenate([M, M[:2]]), np.concatenate([K, K[:2]])) == 6
+    assert sweep_module.count_distinct_configurations(M, K) == 6
+    assert sweep_module.count_distinct_configurations(np.concatenate([M, M[:2]]), np.concatenate([K, K[:2]])) == 6
     K2 = K.copy()
     K2[0, 0, 0] = np.nextafter(K2[0, 0, 0], np.inf)
-    assert sweep_module._count_distinct(np.concatenate([M, M[:1]]), np.concatenate([K, K2[:1]])) == 7
+    assert sweep_module.count_distinct_configurations(np.concatenate([M, M[:1]]), np.concatenate([K, K2[:1]])) == 7

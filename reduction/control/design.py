@@ -402,7 +402,7 @@ def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.
     return E[:n, :n], E[:n, n:]
 
 
-def _riccati(solver, A, B, Q, R, what: str, S=None):
+def stabilizing_riccati(solver, A, B, Q, R, what: str, S=None):
     """Stabilizing Riccati solution by scipy (QZ); SLICOT (python-control ``care``/``dare``) when QZ
     reordering fails, as it does for the repeated rigid-body eigenvalues scaled by ``e^{alpha dt}``.
     ``S``: the cross term ``2 xᵀ S u`` of the cost (None: none)."""
@@ -459,17 +459,17 @@ def design_lqg(plant, weights: LQGWeights | None = None, servo: ServoTorque | No
     V = weights.measurement_noise * np.eye(rows.size)
     Q, W = Cz.T @ Cz, weights.process_noise * B @ B.T
     if servo is None:
-        X = _riccati(sla.solve_continuous_are, shifted, B, Q, R, "LQR")
+        X = stabilizing_riccati(sla.solve_continuous_are, shifted, B, Q, R, "LQR")
         K = np.linalg.solve(R, B.T @ X)
     else:
         if servo.torque_state.shape != (m, n):
             raise DimensionError(f"servo torque has shape {servo.torque_state.shape}; the plant needs ({m}, {n})")
         S = servo.torque_state.T @ R
-        X = _riccati(sla.solve_continuous_are, shifted, B, Q + servo.torque_state.T @ R @ servo.torque_state, R,
+        X = stabilizing_riccati(sla.solve_continuous_are, shifted, B, Q + servo.torque_state.T @ R @ servo.torque_state, R,
                      "LQR", S=S)
         K = np.linalg.solve(R, B.T @ X + S.T)
         W = W + servo.noise_intensity * servo.noise_input @ servo.noise_input.T
-    Y = _riccati(sla.solve_continuous_are, shifted.T, Cm.T, W, V, "Kalman filter")
+    Y = stabilizing_riccati(sla.solve_continuous_are, shifted.T, Cm.T, W, V, "Kalman filter")
     L = Y @ Cm.T / weights.measurement_noise
     Ak = A - B @ K - L @ (Cm - Dm @ K)
     return Controller(Ak, L, -K, np.zeros((m, rows.size)), None, weights.sensors, inputs, "lqg", weights)
@@ -497,18 +497,18 @@ def discrete_lqg_gains(plant, weights: LQGWeights, dt: float, servo: ServoTorque
     Wd = weights.process_noise * Bd @ Bd.T / dt
     Vd = weights.measurement_noise / dt * np.eye(rows.size)
     if servo is None:
-        P = _riccati(sla.solve_discrete_are, rho * Ad, rho * Bd, Qd, Rd, "discrete LQR")
+        P = stabilizing_riccati(sla.solve_discrete_are, rho * Ad, rho * Bd, Qd, Rd, "discrete LQR")
         K = np.linalg.solve(Rd + (rho * Bd).T @ P @ (rho * Bd), (rho * Bd).T @ P @ (rho * Ad))
     else:
         if servo.torque_state.shape != (m, n):
             raise DimensionError(f"servo torque has shape {servo.torque_state.shape}; the plant needs ({m}, {n})")
         Tx = servo.torque_state
         Sd = Tx.T @ Rd
-        P = _riccati(sla.solve_discrete_are, rho * Ad, rho * Bd, Qd + Tx.T @ Rd @ Tx, Rd, "discrete LQR", S=Sd)
+        P = stabilizing_riccati(sla.solve_discrete_are, rho * Ad, rho * Bd, Qd + Tx.T @ Rd @ Tx, Rd, "discrete LQR", S=Sd)
         K = np.linalg.solve(Rd + (rho * Bd).T @ P @ (rho * Bd), (rho * Bd).T @ P @ (rho * Ad) + Sd.T)
         Gd = discretize(A, servo.noise_input, dt)[1]
         Wd = Wd + servo.noise_intensity * Gd @ Gd.T / dt
-    Y = _riccati(sla.solve_discrete_are, (rho * Ad).T, rho * Cm.T, Wd, Vd, "discrete Kalman filter")
+    Y = stabilizing_riccati(sla.solve_discrete_are, (rho * Ad).T, rho * Cm.T, Wd, Vd, "discrete Kalman filter")
     L = Ad @ Y @ Cm.T @ np.linalg.inv(Cm @ Y @ Cm.T + Vd)
     return Ad, Bd, Cm, Dm, K, L, P
 

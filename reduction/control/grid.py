@@ -255,10 +255,10 @@ def grid_model(model, params) -> GridModel:
     if not isinstance(model, str):
         raise FlexredTypeError(f"model must be a built-in model name or an ArmModel, got model={type(model).__name__}")
     from flexred import codegen
-    from flexred.reduction.sweep import _default_parameters
+    from flexred.reduction.sweep import default_parameters
 
     generated = codegen.load(model)
-    values = _default_parameters(generated) if params is None else params
+    values = default_parameters(generated) if params is None else params
     return GridModel(model, ("theta1", "theta2", "theta3"), (0.0, 60.0, 60.0),
                       lambda deg: generated.second_order(theta_rad=np.radians(deg), params=values))  # the unit is known
 

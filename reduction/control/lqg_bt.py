@@ -55,7 +55,7 @@ def lqg_balanced_truncation(sys, order: int, shift: float = 0.0, *, weights=None
     """
     import control
 
-    from flexred.reduction.control.design import LQGWeights, _riccati, signal_names
+    from flexred.reduction.control.design import LQGWeights, stabilizing_riccati, signal_names
 
     if all(hasattr(sys, name) for name in ("M", "K", "B", "C")) and hasattr(sys, "to_statespace"):
         sys = sys.to_statespace()
@@ -76,8 +76,8 @@ def lqg_balanced_truncation(sys, order: int, shift: float = 0.0, *, weights=None
     wy = weights.output_weight_vector(outputs)
     Cz = np.sqrt(wy)[:, None] * C
     shifted = A + float(shift) * np.eye(n)
-    X = _riccati(sla.solve_continuous_are, shifted, B, Cz.T @ Cz, weights.input_weight * np.eye(m), "LQR")
-    Y = _riccati(sla.solve_continuous_are, shifted.T, C[rows].T, weights.process_noise * B @ B.T,
+    X = stabilizing_riccati(sla.solve_continuous_are, shifted, B, Cz.T @ Cz, weights.input_weight * np.eye(m), "LQR")
+    Y = stabilizing_riccati(sla.solve_continuous_are, shifted.T, C[rows].T, weights.process_noise * B @ B.T,
                  weights.measurement_noise * np.eye(rows.size), "Kalman filter")
     try:
         Lx = np.linalg.cholesky(X)

@@ -164,13 +164,13 @@ class _Errors:
     """Full models and their shifted norms at a set of configurations (cached)."""
 
     def __init__(self, model: AffineModel, theta: np.ndarray, shift: float):
-        from flexred.reduction.parametric.local import _zero
+        from flexred.reduction.parametric.local import zero_feedthrough
         from flexred.reduction.metrics import shifted_hinf_error
 
         self.theta = theta
         self.full = full_state_matrices(model, theta)
         p, m = self.full[3].shape[1:]
-        self.norms = np.array([shifted_hinf_error(tuple(x[i] for x in self.full), _zero(p, m), shift)
+        self.norms = np.array([shifted_hinf_error(tuple(x[i] for x in self.full), zero_feedthrough(p, m), shift)
                                for i in range(theta.shape[0])])
         self.shift = shift
 

@@ -153,7 +153,7 @@ def galerkin_state_matrices(model: AffineModel, theta: np.ndarray, W: np.ndarray
     return A[0], B[0], C[0], Dd[0]
 
 
-def _zero(p: int, m: int):
+def zero_feedthrough(p: int, m: int):
     return (np.zeros((1, 1)), np.zeros((1, m)), np.zeros((p, 1)), np.zeros((p, m)))
 
 
@@ -163,7 +163,7 @@ def relative_hinf_error(full, reduced, shift: float, full_norm: float | None = N
 
     if full_norm is None:
         p, m = full[3].shape
-        full_norm = shifted_hinf_error(full, _zero(p, m), shift)
+        full_norm = shifted_hinf_error(full, zero_feedthrough(p, m), shift)
     return float(shifted_hinf_error(full, reduced, shift) / full_norm)
 
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 
 from flexred.models.errors import FlexredValueError
-from flexred.reduction.sweep_plan import _available_memory, _gib
+from flexred.reduction.sweep_plan import available_memory, gib
 
 __all__ = ["BASE_MEMORY", "MAX_TERMS", "check_lpv_resources", "estimate_lpv_memory", "model_size"]
 
@@ -74,7 +74,7 @@ def check_lpv_resources(model: str, elements: int, counts: dict[str, int], n_val
     FlexredValueError
         The estimate exceeds the available memory; the message gives both.
     """
-    available = _available_memory()
+    available = available_memory()
     if available is None:
         return
     n_candidates = math.prod(max(1, int(c)) for c in counts.values())
@@ -87,6 +87,6 @@ def check_lpv_resources(model: str, elements: int, counts: dict[str, int], n_val
     what = f"{grid} = {n_candidates:,} grid candidates" if len(counts) > 1 else f"{n_candidates:,} grid candidates"
     raise FlexredValueError(
         f"the build is too large for this machine: the {label} model (n = {n:,} coordinates) with {what} needs about "
-        f"{_gib(need)} of memory (available: {_gib(available)}); use fewer samples per --angle"
+        f"{gib(need)} of memory (available: {gib(available)}); use fewer samples per --angle"
         + (" or fewer --elements" if model == "fe_arm" else "")
     )

@@ -21,6 +21,7 @@ import numpy as np
 from flexred.codegen.affine import TrigBasis
 from flexred.models.errors import DimensionError, FlexredValueError
 from flexred.reduction.parametric.box import AngleBox
+from flexred.arrays import read_only_copy
 
 __all__ = ["ReducedMatrices", "ParametricROM", "FORMAT", "state_matrices_batch"]
 
@@ -28,12 +29,6 @@ __all__ = ["ReducedMatrices", "ParametricROM", "FORMAT", "state_matrices_batch"]
 FORMAT = "flexred.ParametricROM/3"  # /3: full coordinate names, units, velocity outputs
 _ARRAYS = ("M", "K", "D", "B", "C", "projection")
 _BASIS = ("cos_powers", "sin_powers", "denominator", "den_coef", "den_cos_powers", "den_sin_powers")
-
-
-def _ro(a) -> np.ndarray:
-    arr = np.array(a, dtype=float, order="C")
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,12 +161,12 @@ class ParametricROM:
 
     def __post_init__(self) -> None:
         for name in _ARRAYS:
-            object.__setattr__(self, name, _ro(getattr(self, name)))
+            object.__setattr__(self, name, read_only_copy(getattr(self, name)))
         nf, r = self.basis.size, self.B.shape[0]
         Cv = np.zeros((nf, 0, r)) if self.C_velocity is None else np.asarray(self.C_velocity, dtype=float)
         if Cv.ndim != 3 or Cv.shape[0] != nf or Cv.shape[2] != r:
             raise DimensionError(f"ParametricROM: C_velocity has shape {Cv.shape}, expected ({nf}, p_v, {r})")
-        object.__setattr__(self, "C_velocity", _ro(Cv))
+        object.__setattr__(self, "C_velocity", read_only_copy(Cv))
         n_full = self.projection.shape[0]
         full = tuple(str(x) for x in self.full_coordinates) or tuple(f"q{i + 1}" for i in range(n_full))
         if len(full) != n_full:
