@@ -61,6 +61,7 @@ True
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import numbers
@@ -896,7 +897,6 @@ def nonlinear_plant_from_energies(
     xs = casadi.vertcat(a, ad)
     acc = casadi.solve(fM(a, p), frhs(a, ad, tau, p))
     fode = casadi.Function("ode", [xs, tau, p], [casadi.cse(casadi.vertcat(ad, acc))], ["x", "u", "p"], ["x_dot"])
-    compiled_ode = _compiled(fode) if use_compiler else None
 
     units = tuple(coordinate_units) if coordinate_units is not None else tuple(
         "rad" if n in angles else "m" for n in a_names
@@ -921,10 +921,11 @@ def nonlinear_plant_from_energies(
         algebraic_jacobian_function=fH,
         stiffness_function=fK,
         potential_gradient_function=potential_gradient,
-        compiled_ode=compiled_ode,
     )
     _check_well_posed(plant)
     _check_rest_is_equilibrium(plant, potential_gradient)
+    if use_compiler:  # only a well-posed plant is compiled (and enters the cache)
+        plant = dataclasses.replace(plant, compiled_ode=_compiled(fode))
     return plant
 
 
