@@ -84,13 +84,20 @@ def test_without_the_helper_casadi_swallows_the_interrupt():
 def test_the_plant_raises_keyboard_interrupt_not_integration_error():
     from flexred.models.nonlinear import nonlinear_plant
 
-    plant = nonlinear_plant()
+    plant = nonlinear_plant()  # the default right-hand side (compiled where a C compiler exists)
     x0 = plant.rest_state(np.radians([0.0, 60.0, 60.0]))
     x0[plant.coordinates.index("vbar_y3")] = 0.01  # a ringing tip: CVODES has work to do
-    t = np.linspace(0.0, 100.0, 101)  # about 4 s of CVODES work at these tolerances
-    settings = dict(x0=x0, rtol=1e-12, atol=1e-14, max_steps=10**6)
-    plant.simulate(t / 100.0, np.zeros(3), **settings)  # builds the integrator (same grid size and budget)
-    timer = _interrupt_after(0.5)  # so the signal arrives inside CVODES
+    settings = dict(x0=x0, rtol=1e-12, atol=1e-14, max_steps=10**9)
+    probe = np.linspace(0.0, 10.0, 101)  # the same number of samples: the same integrator
+    plant.simulate(probe, np.zeros(3), **settings)  # builds the integrator
+    start = time.perf_counter()
+    plant.simulate(probe, np.zeros(3), **settings)  # this machine's speed, the integrator built
+    seconds_per_unit = (time.perf_counter() - start) / probe[-1]
+    # a horizon of at least 4 s of CVODES work on this machine (CVODES work grows with the horizon),
+    # so that the signal 0.5 s in arrives inside the integration whatever the machine's speed
+    horizon = max(100.0, 4.0 / seconds_per_unit)
+    t = np.linspace(0.0, horizon, 101)
+    timer = _interrupt_after(0.5)
     start = time.perf_counter()
     try:
         with pytest.raises(KeyboardInterrupt):

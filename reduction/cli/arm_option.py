@@ -13,7 +13,6 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from flexred.models.arm_io import ARM_FILE_SUFFIX
 from flexred.errors import FlexredTypeError, FlexredValueError
 
 __all__ = ["is_arm_reference", "load_arm_reference", "load_python_object", "parse_angles", "model_choice"]
@@ -35,6 +34,8 @@ def is_arm_reference(text: str) -> bool:
     """Whether a ``--model`` value names a file (``FILE.py:NAME`` or a saved arm ``FILE.nc``) rather than a built-in model."""
     if not isinstance(text, str):
         return False
+    from flexred.models.arm_io import ARM_FILE_SUFFIX  # (not at import: it loads sympy, which a plain sweep never needs)
+
     return text.endswith(ARM_FILE_SUFFIX) or (":" in text and text.rsplit(":", 1)[0].endswith(".py"))
 
 
@@ -50,6 +51,7 @@ def load_arm_reference(text: str):
         ``NAME`` is not an ArmModel (nor a function returning one).
     """
     from flexred.models.arm import ArmModel
+    from flexred.models.arm_io import ARM_FILE_SUFFIX
 
     if isinstance(text, str) and text.endswith(ARM_FILE_SUFFIX):
         try:
