@@ -133,8 +133,10 @@ def test_an_interrupted_lpv_export_leaves_recorded_files_and_the_rerun_finishes(
     # one being written
     _wait_for(lambda: out.is_dir() and any(p.suffix in (".nc", ".casadi") for p in out.iterdir()), proc)
     proc.send_signal(signal.SIGINT)
-    assert proc.wait(timeout=60) == 130
-    assert "interrupted" in proc.stderr.read()
+    status = proc.wait(timeout=60)
+    err = proc.stderr.read()
+    assert status == 130, (status, err, sorted(p.name for p in out.iterdir()))
+    assert "interrupted" in err
     left = sorted(p.name for p in out.iterdir())
     assert not [n for n in left if ".tmp" in n], left  # temporaries removed
     assert "manifest.json" not in left  # written last: an interrupted export has none

@@ -203,3 +203,27 @@ def test_an_interrupt_between_the_replace_and_the_record_waits_for_the_record(tm
             reached.append(True)
     assert reached == [True] and output.written_by_flexred(path)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_ctrl_c_that_python_swallowed_is_honoured_at_the_next_commit(tmp_path):
+    """Python raises KeyboardInterrupt in whatever runs when SIGINT arrives; in a weakref callback of
+    the import system (seen: an interrupted lpv export went on to write its manifest and exit 0) it
+    is "ignored". Under the commands' handler the interrupt is noted, and the next commit raises it."""
+    import signal
+
+    from flexred import output
+
+    target = tmp_path / "late.txt"
+    with output.noting_interrupts():
+        assert signal.getsignal(signal.SIGINT) is output.interrupt_handler
+        try:  # what an "Exception ignored in: ..." callback does with the interrupt
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):
+                time.sleep(0.001)
+        except KeyboardInterrupt:
+            pass
+        assert output.interrupt_noted()
+        with pytest.raises(KeyboardInterrupt):
+            output.atomic_write_text(target, "written after the Ctrl-C")
+    assert not target.exists() and not list(tmp_path.iterdir())  # nothing written, no temporary left
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler and not output.interrupt_noted()

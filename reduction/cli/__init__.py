@@ -65,8 +65,11 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "handler", None) is None:
         parser.print_help()
         return 2
+    from flexred.output import noting_interrupts
+
     try:
-        return int(args.handler(args) or 0)
+        with noting_interrupts():
+            return int(args.handler(args) or 0)
     except BrokenPipeError:  # the reader went away (``flexred ... | head``): stop quietly
         import os
 

@@ -46,6 +46,7 @@ import secrets
 import shutil
 import socket
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -66,6 +67,9 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_text",
+    "interrupt_handler",
+    "interrupt_noted",
+    "noting_interrupts",
     "open_netcdf4_atomically",
     "check_may_replace",
     "check_output_dir",
@@ -302,6 +306,8 @@ class AtomicFile:
             seconds = float(os.environ.get(WRITE_DELAY_ENV, "0") or 0) if delay else 0.0
             if seconds > 0:
                 time.sleep(seconds)
+            if _INTERRUPT_NOTED.is_set():  # a Ctrl-C that Python swallowed somewhere: honoured here
+                raise KeyboardInterrupt
             _fsync(self.tmp)
             os.chmod(self.tmp, _umask_mode())
             with _signals_deferred(self.record):
@@ -327,6 +333,46 @@ class AtomicFile:
         if not self.done:
             with contextlib.suppress(OSError):
                 self.tmp.unlink()
+
+
+#: set by :func:`interrupt_handler` when SIGINT arrives (cleared by :func:`noting_interrupts`)
+_INTERRUPT_NOTED = threading.Event()
+
+
+def interrupt_handler(signum, frame):  # noqa: ARG001 - signal handler signature
+    """SIGINT handler of the ``flexred`` commands: note the interrupt, then raise ``KeyboardInterrupt``.
+
+    Python raises the interrupt in whatever code runs when it arrives; where that code cannot
+    propagate it (a weakref callback of the import system, a finalizer), Python prints "Exception
+    ignored" and the work goes on as if nothing had happened. The note makes the next commit of
+    any output file raise it again (:meth:`AtomicFile.commit`), so a command never completes its
+    outputs after a Ctrl-C."""
+    _INTERRUPT_NOTED.set()
+    raise KeyboardInterrupt
+
+
+def interrupt_noted() -> bool:
+    """Whether a SIGINT arrived under :func:`interrupt_handler` since :func:`noting_interrupts` began."""
+    return _INTERRUPT_NOTED.is_set()
+
+
+@contextlib.contextmanager
+def noting_interrupts():
+    """Run a command with :func:`interrupt_handler` for SIGINT (main thread, where SIGINT has
+    Python's default handler: an ignored or custom disposition is left alone)."""
+    import signal
+
+    installed = (threading.current_thread() is threading.main_thread()
+                 and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+    _INTERRUPT_NOTED.clear()
+    if installed:
+        signal.signal(signal.SIGINT, interrupt_handler)
+    try:
+        yield
+    finally:
+        if installed:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+        _INTERRUPT_NOTED.clear()
 
 
 @contextlib.contextmanager
