@@ -145,7 +145,8 @@ def test_a_file_that_is_not_a_sweep_is_refused(tmp_path):
 
 def test_kills_at_random_moments_lose_nothing(tmp_path, reference):
     """SIGKILL at seeded random moments (start-up, evaluation, chunk writes, the final merge), then
-    the same command until it finishes: the numbers of the uninterrupted run, nothing left behind."""
+    the same command until it finishes and once more: the numbers of the uninterrupted run, nothing
+    left behind (a kill just after the final replace leaves ``<out>.partial`` until the next run)."""
     rng = np.random.default_rng(2026)
     out = tmp_path / "random.nc"
     kills = 0
@@ -162,10 +163,11 @@ def test_kills_at_random_moments_lose_nothing(tmp_path, reference):
         else:
             assert proc.returncode == 0, proc.stderr.read().decode()
     assert kills >= 1
-    if not out.exists():
-        finish = _start(out, delay=None)
-        _, err = finish.communicate(timeout=120)
-        assert finish.returncode == 0, err.decode()
+    # the same command once more, also when the output exists: a kill between the final file's replace
+    # and the clean-up leaves <out>.partial, which the next run of the command removes
+    finish = _start(out, delay=None)
+    _, err = finish.communicate(timeout=120)
+    assert finish.returncode == 0, err.decode()
     assert not partial_dir_for(out).exists() and list(tmp_path.glob(".*.tmp")) == []
     resumed = open_sweep(out)
     for var in reference.data_vars:
