@@ -93,6 +93,7 @@ __all__ = [
     "atomic_write",
     "check_trusted",
     "make_private_dirs",
+    "prepare_entry_dir",
 ]
 
 #: format of the cache (2: one directory per key; 1: one manifest per model name, ignored)
@@ -226,6 +227,22 @@ def make_private_dirs(path: str | os.PathLike) -> Path:
             continue
         os.chmod(directory, 0o700)  # whatever the umask
     return path
+
+
+def prepare_entry_dir(directory: Path) -> None:
+    """Create a cache entry directory (mode ``0o700``) and check it and its parent are trusted.
+
+    Raises
+    ------
+    CacheError
+        It cannot be created, or it or its parent fails :func:`check_trusted`.
+    """
+    try:
+        make_private_dirs(directory)
+    except OSError as exc:
+        raise CacheError(f"cannot create the cache directory {directory}: {exc}") from exc
+    for trusted in (directory.parent, directory):
+        check_trusted(trusted)
 
 
 def cache_key(source_hash: str) -> str:
@@ -820,12 +837,7 @@ def ensure_entry(
     rebuilt: list[str] = []
     compile_error = None
     function = None
-    try:
-        make_private_dirs(directory)
-    except OSError as exc:
-        raise CacheError(f"cannot create the cache directory {directory}: {exc}") from exc
-    for trusted in (directory.parent, directory):
-        check_trusted(trusted)
+    prepare_entry_dir(directory)
 
     def record(kind: str, path: Path) -> None:
         manifest["artefacts"][kind] = {"file": path.name, "sha256": sha256_file(path)}

@@ -206,7 +206,7 @@ def compiled_function(function: casadi.Function, cache_dir: str | os.PathLike | 
     from filelock import FileLock, Timeout
 
     from . import compiler
-    from .cache import check_trusted, make_private_dirs, resolve_cache_dir
+    from .cache import prepare_entry_dir, resolve_cache_dir
 
     if not isinstance(function, casadi.Function):
         raise FlexredTypeError(f"function={function!r} has type {type(function).__name__}; a casadi.Function is required")
@@ -221,12 +221,7 @@ def compiled_function(function: casadi.Function, cache_dir: str | os.PathLike | 
         raise compiler.CompilerUnavailableError(
             f"no C compiler found on PATH (looked for 'gcc' and 'cc') to compile {function.name()!r} into {library}"
         )
-    try:
-        make_private_dirs(directory)
-    except OSError as exc:
-        raise CacheError(f"cannot create the cache directory {directory}: {exc}") from exc
-    for trusted in (directory.parent, directory):
-        check_trusted(trusted)
+    prepare_entry_dir(directory)
     try:
         with FileLock(str(directory / ".build.lock"), timeout=LOCK_TIMEOUT_S):
             loaded, existed_now = _load(directory, key, function, source)  # built by another process meanwhile?

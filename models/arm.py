@@ -49,7 +49,7 @@ import sympy as sp
 from flexred.models.angles import finite_angles
 from flexred.models.arm_io import read_arm_fields, write_arm_file
 from flexred.models.arm_derive import derive_from_energies
-from flexred.models.arm_spec import ArmUnits, Damping, angle_values, damping_spec, parameter_values, units_spec
+from flexred.models.arm_spec import ArmUnits, Damping, UnitsFromArmUnits, angle_values, damping_spec, parameter_values, units_spec
 from flexred.models.arm_symbols import parameters_spec, symbol_list
 from flexred.models.arm_terms import AffineMatrix, affine_matrix
 from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
@@ -80,7 +80,7 @@ def _names(value, count: int, label: str, prefix: str) -> tuple[str, ...]:
 
 
 @dataclass(frozen=True, eq=False)
-class ArmModel:
+class ArmModel(UnitsFromArmUnits):
     r"""A configuration-dependent linear arm model (build it with :meth:`from_energies` or :meth:`from_matrices`).
 
     Attributes
@@ -329,32 +329,6 @@ class ArmModel:
         for X in self.matrices().values():
             used |= X.free_symbols
         return tuple(s.name for s in self.angles if s in used)
-
-    @property
-    def time_unit(self) -> str:
-        return self.units.time
-
-    @property
-    def angle_units(self) -> tuple[str, ...]:
-        """Unit of each angle of :attr:`angle_names` (always ``"rad"``; ``theta_deg=`` converts)."""
-        return ("rad",) * len(self.angles)
-
-    @property
-    def parameter_units(self) -> tuple[str, ...]:
-        """Unit of each parameter of :attr:`parameter_names` (``""`` when not given)."""
-        return tuple(self.units.parameters.get(name, "") for name in self.parameter_names)
-
-    @property
-    def coordinate_units(self) -> tuple[str, ...]:
-        return tuple(self.units.coordinates)
-
-    @property
-    def input_units(self) -> tuple[str, ...]:
-        return tuple(self.units.inputs)
-
-    @property
-    def output_units(self) -> tuple[str, ...]:
-        return tuple(self.units.outputs)
 
     @property
     def output_kinds(self) -> tuple[str, ...]:

@@ -21,7 +21,39 @@ import numpy as np
 from flexred.models.angles import finite_angles
 from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, ParameterError
 
-__all__ = ["ArmUnits", "Damping", "damping_spec", "angle_values", "parameter_values", "units_spec"]
+__all__ = ["ArmUnits", "UnitsFromArmUnits", "Damping", "damping_spec", "angle_values", "parameter_values", "units_spec"]
+
+
+class UnitsFromArmUnits:
+    """The unit attributes of :class:`~flexred.models.protocol.ParametricSecondOrder` read from an
+    :class:`ArmUnits` attribute ``units`` (a mixin: the class has ``units``, ``angle_names`` and
+    ``parameter_names``)."""
+
+    @property
+    def angle_units(self) -> tuple[str, ...]:
+        """Unit of each angle of ``angle_names`` (always ``"rad"``; ``theta_deg=`` converts)."""
+        return ("rad",) * len(self.angle_names)
+
+    @property
+    def coordinate_units(self) -> tuple[str, ...]:
+        return tuple(self.units.coordinates)
+
+    @property
+    def input_units(self) -> tuple[str, ...]:
+        return tuple(self.units.inputs)
+
+    @property
+    def output_units(self) -> tuple[str, ...]:
+        return tuple(self.units.outputs)
+
+    @property
+    def parameter_units(self) -> tuple[str, ...]:
+        """Unit of each parameter of ``parameter_names`` (``""`` when not given)."""
+        return tuple(self.units.parameters.get(name, "") for name in self.parameter_names)
+
+    @property
+    def time_unit(self) -> str:
+        return self.units.time
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ import numpy as np
 from flexred.arrays import read_only_copy
 from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError
 from flexred.models.angles import finite_angles
-from flexred.models.arm_spec import angle_values, units_spec
+from flexred.models.arm_spec import UnitsFromArmUnits, angle_values, units_spec
 
 __all__ = ["BUILTIN_MODELS", "BuiltinModel", "FiniteElementModel", "ReducedModel", "resolve_model"]
 
@@ -59,35 +59,7 @@ def _no_parameters(params, name: str) -> None:
                                 f"when it was built); pass params=None")
 
 
-class _Units:
-    """The unit attributes of the protocol from an :class:`~flexred.models.arm_spec.ArmUnits` ``units``."""
-
-    @property
-    def angle_units(self) -> tuple[str, ...]:
-        return ("rad",) * len(self.angle_names)
-
-    @property
-    def coordinate_units(self) -> tuple[str, ...]:
-        return tuple(self.units.coordinates)
-
-    @property
-    def input_units(self) -> tuple[str, ...]:
-        return tuple(self.units.inputs)
-
-    @property
-    def output_units(self) -> tuple[str, ...]:
-        return tuple(self.units.outputs)
-
-    @property
-    def parameter_units(self) -> tuple[str, ...]:
-        return tuple(self.units.parameters.get(name, "") for name in self.parameter_names)
-
-    @property
-    def time_unit(self) -> str:
-        return self.units.time
-
-
-class BuiltinModel(_Units):
+class BuiltinModel(UnitsFromArmUnits):
     """A built-in generated model (:class:`~flexred.codegen.evaluate.GeneratedModel`) as a
     :class:`~flexred.models.protocol.ParametricSecondOrder`.
 
@@ -148,7 +120,7 @@ class BuiltinModel(_Units):
         return affine_decomposition(self.name, self.angle_names, self._params(params), check=0)
 
 
-class FiniteElementModel(_Units):
+class FiniteElementModel(UnitsFromArmUnits):
     """The finite-element arm (:class:`~flexred.models.examples.fe_arm.FiniteElementArm`) as a
     :class:`~flexred.models.protocol.ParametricSecondOrder` (SI units; no free parameters: they
     are fixed by :func:`~flexred.models.examples.fe_arm.fe_arm`)."""
