@@ -4,7 +4,8 @@ Under Agg, ``plt.show()`` draws nothing into the notebook, so a figure must be t
 cell's last line (a :class:`matplotlib.figure.Figure`, which IPython renders as PNG). The fast test
 reads every notebook's cells; the slow one executes the two that kept no figure before
 (closed_loop, own_arm; ``sweep.ipynb`` is executed by tests/test_sweep_figure.py) and checks
-that each plotting cell has a PNG output.
+that each plotting cell has a PNG output. Those notebooks are executed here instead of by nbmake
+(notebooks/conftest.py), once per suite.
 """
 
 from __future__ import annotations
@@ -33,6 +34,18 @@ def plotting_cells(cells):
 def last_line(cell) -> str:
     lines = [line for line in cell.source.rstrip().splitlines() if line.strip() and not line.lstrip().startswith("#")]
     return lines[-1] if lines else ""
+
+
+#: notebooks executed by the tests of their figures (here and tests/test_sweep_figure.py) instead of nbmake
+EXECUTED_BY_FIGURE_TESTS = {"closed_loop.ipynb", "own_arm.ipynb", "sweep.ipynb"}
+
+
+def test_every_notebook_is_executed_exactly_once_by_the_suite():
+    import runpy
+
+    ignored = set(runpy.run_path(str(NOTEBOOK_DIR / "conftest.py"))["collect_ignore"])
+    assert ignored == EXECUTED_BY_FIGURE_TESTS  # not executed by nbmake, but here
+    assert ignored <= {p.name for p in NOTEBOOKS}  # every other notebook: by nbmake
 
 
 def test_there_are_notebooks_with_figures():

@@ -15,7 +15,7 @@ import pytest
 
 NOTEBOOK_DIR = Path(__file__).resolve().parent.parent / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
-SCRIPTS = sorted(NOTEBOOK_DIR.glob("*.py"))
+SCRIPTS = sorted(p for p in NOTEBOOK_DIR.glob("*.py") if p.name != "conftest.py")  # conftest.py: pytest's, no notebook
 PAIRING = "ipynb,py:percent"
 
 
