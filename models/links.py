@@ -64,7 +64,8 @@ import sympy as sp
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.link_shapes import BOUNDARIES, ShapeIntegrals, shape_integrals
 
-__all__ = ["ChainEnergies", "FlexibleLink", "Joint", "RigidLink", "flexible_link", "joint", "planar_chain", "rigid_link"]
+__all__ = ["ChainEnergies", "FlexibleLink", "Joint", "LockedLinearization", "RigidLink", "flexible_link", "joint", "locked_linearization",
+           "planar_chain", "rigid_link"]
 
 
 def _quantity(value: Any, name: str, *, positive: bool) -> sp.Expr:
@@ -313,6 +314,107 @@ class ChainEnergies:
             inputs=self.inputs, parameters={} if parameters is None else parameters,
             outputs=self.outputs if outputs is None else outputs, name=name, **options,
         )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class LockedLinearization:
+    r"""Small vibrations of a chain's links with the joints locked (or turning at constant rates).
+
+    ``M ë + G ė + K e = 0`` in the link coordinates ``e`` (the frame turning with the joints),
+    with ``K = ∂²(U - T)/∂e²`` at ``e = ė = 0``: the bending stiffness plus the geometric
+    stiffness of the axial loads (gravity preload, centrifugal tension) and the centrifugal
+    softening.
+
+    Attributes
+    ----------
+    coordinates : tuple of str
+        The link coordinates ``e`` (n).
+    M, G, K : numpy.ndarray, shape (n, n)
+        Mass (symmetric), gyroscopic (skew) and stiffness (symmetric) matrices (SI).
+    """
+
+    coordinates: tuple[str, ...]
+    M: Any = field(repr=False)
+    G: Any = field(repr=False)
+    K: Any = field(repr=False)
+
+    def frequencies(self, count: int | None = None):
+        """The natural frequencies [rad/s], ascending (of ``K φ = ω² M φ`` when ``G = 0``;
+        otherwise the positive imaginary parts of the quadratic eigenvalues). A negative value
+        ``-sqrt(|ω²|)`` marks a divergence (a buckled or overspun link)."""
+        import numpy as np
+        import scipy.linalg
+
+        if not np.any(self.G):
+            w2 = scipy.linalg.eigh(self.K, self.M, eigvals_only=True)
+            w = np.sign(w2) * np.sqrt(np.abs(w2))
+        else:
+            n = self.M.shape[0]
+            A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(self.M, self.K), -np.linalg.solve(self.M, self.G)]])
+            lam = np.linalg.eigvals(A)
+            w = np.sort(np.abs(lam.imag[lam.imag > 0]))
+        return w if count is None else w[:count]
+
+
+def locked_linearization(chain: "ChainEnergies", angles_rad: Sequence[float], rates: Sequence[float] | None = None,
+                         *, parameters: Mapping | None = None) -> LockedLinearization:  # fmt: skip
+    r"""Linearize a chain's link coordinates about zero deflection with the joints held.
+
+    The joint angles are prescribed, ``q_i(t) = angles_rad[i] + rates[i] t`` (a locked joint,
+    or a hub turning at a constant rate), and the equations of the link coordinates are
+    linearized about ``e = 0`` in the frames turning with them. Used for the rotating-beam
+    (Southwell) and the gravity-loaded (hanging, standing) checks.
+
+    Parameters
+    ----------
+    chain : ChainEnergies
+    angles_rad : sequence of float
+        Joint angles [rad], in the order of ``chain.angles``.
+    rates : sequence of float, optional
+        Constant joint rates [rad/s] (default zeros).
+    parameters : mapping symbol -> value, optional
+        Values of the energies' free symbols.
+
+    Returns
+    -------
+    LockedLinearization
+
+    Raises
+    ------
+    FlexredValueError
+        Zero deflection is no equilibrium there (e.g. gravity across a link): ``∂(U - T)/∂e ≠ 0``.
+    """
+    import casadi
+    import numpy as np
+
+    from flexred.codegen.generate import sympy_to_casadi
+
+    angle_syms = [chain.coordinate(a) for a in chain.angles]
+    rate_of = dict(zip(chain.coordinates, chain.velocities))
+    rates = [0.0] * len(angle_syms) if rates is None else list(rates)
+    if len(angles_rad) != len(angle_syms) or len(rates) != len(angle_syms):
+        raise FlexredValueError(f"give {len(angle_syms)} joint angles and rates, got angles_rad={angles_rad!r}, rates={rates!r}")
+    params = dict(parameters or {})
+    e = [c for c in chain.coordinates if c not in angle_syms]
+    ed = [rate_of[c] for c in e]
+    held = angle_syms + [rate_of[s] for s in angle_syms] + list(params)
+    held_values = [float(v) for v in angles_rad] + [float(r) for r in rates] + [float(v) for v in params.values()]
+    x, xd, h = casadi.SX.sym("e", len(e)), casadi.SX.sym("e_dot", len(e)), casadi.SX.sym("held", len(held))
+    T, U = sympy_to_casadi([chain.T, chain.U], e + ed + held,
+                           [x[i] for i in range(len(e))] + [xd[i] for i in range(len(e))] + [h[i] for i in range(len(held))])  # fmt: skip
+    Lag = T - U
+    parts = casadi.Function("lin", [x, xd, h], [casadi.gradient(Lag, x), casadi.hessian(T, xd)[0],
+                                                casadi.jacobian(casadi.gradient(T, xd), x), casadi.hessian(Lag, x)[0]])  # fmt: skip
+    grad, M, C, H = (np.array(v) for v in parts(np.zeros(len(e)), np.zeros(len(e)), held_values))
+    values = grad.ravel()
+    scale = max(1.0, float(np.abs(H).max()))
+    if np.any(np.abs(values) > 1e-9 * scale):
+        raise FlexredValueError(
+            f"zero deflection is no equilibrium at angles_rad={list(angles_rad)!r}, rates={rates!r}: ∂(U - T)/∂e = "
+            f"{values.tolist()!r} (a load across a link); no linearization about e = 0 there"
+        )
+    K = -H
+    return LockedLinearization(tuple(s.name for s in e), M, C - C.T, K)
 
 
 def _rotate(c, s, vec):

@@ -15,7 +15,7 @@ polynomial loads below). Loads (:func:`axial_force`):
 
 * ``"centrifugal"``: a beam on a hub of zero radius turning at ``Ω`` [rad/s],
   ``N = ρA Ω² (L² - x²)/2 + m_t Ω² L``; in the plane of rotation the centrifugal softening
-  ``-Ω² M_⊥`` (the transverse mass, tip mass included) is added (``in_plane=True``); frequencies
+  ``-Ω² M`` (every mass of the model moves transversely, the tip mass included) is added (``in_plane=True``); frequencies
   in the rotating frame.
 * ``"gravity"``: a link along the vertical, ``N = ± g (ρA (L - x) + m_t)``: ``+`` hanging
   (tension), ``-`` standing up (compression).
@@ -39,7 +39,7 @@ import scipy.linalg
 from flexred.errors import FlexredValueError
 from flexred.models.examples.fe_arm import beam_element_matrices
 
-__all__ = ["axial_force", "loaded_cantilever_frequencies"]
+__all__ = ["axial_force", "loaded_cantilever_frequencies", "loaded_cantilever_matrices"]
 
 
 def axial_force(x, L: float, rhoA: float, *, load: str, rate: float = 0.0, g: float = 9.81, tip_mass: float = 0.0,
@@ -53,35 +53,15 @@ def axial_force(x, L: float, rhoA: float, *, load: str, rate: float = 0.0, g: fl
     raise FlexredValueError(f"load={load!r} is not allowed; 'centrifugal' or 'gravity' is required")
 
 
-def loaded_cantilever_frequencies(L: float, EI: float, rhoA: float, *, n_elements: int, load: str, rate: float = 0.0,
-                                  in_plane: bool = False, g: float = 9.81, hanging: bool = True,
-                                  tip_mass: float = 0.0, count: int = 3) -> np.ndarray:  # fmt: skip
-    """The lowest ``count`` bending frequencies [rad/s] of the loaded cantilever (ascending).
-
-    Parameters
-    ----------
-    L, EI, rhoA : float
-        Length [m], bending stiffness [N m²], mass per length [kg/m].
-    n_elements : int
-        Hermite elements (the frequencies converge as ``h⁴``).
-    load : {"centrifugal", "gravity"}
-    rate : float
-        ``Ω`` [rad/s] (centrifugal).
-    in_plane : bool
-        Bending in the plane of rotation (adds the centrifugal softening ``-Ω² M_⊥``).
-    g : float
-        [m/s²] (gravity).
-    hanging : bool
-        Gravity pulls toward the tip (tension) or toward the root (standing up: compression).
-    tip_mass : float
-        [kg].
-    count : int
-
-    Returns
-    -------
-    numpy.ndarray, shape (count,)
-    """
+def loaded_cantilever_matrices(L: float, EI: float, rhoA: float, *, n_elements: int, load: str, rate: float = 0.0,
+                               in_plane: bool = False, g: float = 9.81, hanging: bool = True,
+                               tip_mass: float = 0.0) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Mass and effective stiffness ``(M, K + K_G [- Ω² M])`` of the loaded cantilever, (2 N, 2 N),
+    coordinates ``w_1, w'_1, ..., w_N, w'_N`` (the clamped root removed). Arguments as
+    :func:`loaded_cantilever_frequencies`."""
     N = int(n_elements)
+    if N < 1:
+        raise FlexredValueError(f"n_elements must be >= 1, got {n_elements!r}")
     h = L / N
     Me, Ke, _ = beam_element_matrices(h, rhoA, EI)
     size = 2 * (N + 1)
@@ -100,12 +80,44 @@ def loaded_cantilever_frequencies(L: float, EI: float, rhoA: float, *, n_element
             dN = np.array([(-6 * s + 6 * s**2) / h, 1 - 4 * s + 3 * s**2, (6 * s - 6 * s**2) / h, -2 * s + 3 * s**2])
             KG[dofs, dofs] += wgt * h / 2.0 * axial_force(x, L, rhoA, load=load, rate=rate, g=g, tip_mass=tip_mass,
                                                            hanging=hanging) * np.outer(dN, dN)  # fmt: skip
-    M_perp = M.copy()
-    M[-2, -2] += tip_mass
-    M_perp[-2, -2] += tip_mass
+    M[-2, -2] += tip_mass  # the tip mass moves with the tip deflection w_N
     A = K + KG
     if load == "centrifugal" and in_plane:
-        A = A - rate**2 * M_perp
+        A = A - rate**2 * M  # every mass of the model moves transversely
     keep = slice(2, size)  # clamped root
-    w2 = scipy.linalg.eigh(A[keep, keep], M[keep, keep], eigvals_only=True)
-    return np.sqrt(np.abs(w2[:count])) * np.sign(w2[:count])
+    return M[keep, keep], A[keep, keep]
+
+
+def loaded_cantilever_frequencies(L: float, EI: float, rhoA: float, *, n_elements: int, load: str, rate: float = 0.0,
+                                  in_plane: bool = False, g: float = 9.81, hanging: bool = True,
+                                  tip_mass: float = 0.0, count: int = 3) -> np.ndarray:  # fmt: skip
+    """The lowest ``count`` bending frequencies [rad/s] of the loaded cantilever (ascending).
+
+    Parameters
+    ----------
+    L, EI, rhoA : float
+        Length [m], bending stiffness [N m²], mass per length [kg/m].
+    n_elements : int
+        Hermite elements (the frequencies converge as ``h⁴``).
+    load : {"centrifugal", "gravity"}
+    rate : float
+        ``Ω`` [rad/s] (centrifugal).
+    in_plane : bool
+        Bending in the plane of rotation (adds the centrifugal softening ``-Ω² M``).
+    g : float
+        [m/s²] (gravity).
+    hanging : bool
+        Gravity pulls toward the tip (tension) or toward the root (standing up: compression).
+    tip_mass : float
+        [kg].
+    count : int
+
+    Returns
+    -------
+    numpy.ndarray, shape (count,)
+        A negative entry ``-sqrt(|ω²|)`` is a divergence (buckled).
+    """
+    M, A = loaded_cantilever_matrices(L, EI, rhoA, n_elements=n_elements, load=load, rate=rate, in_plane=in_plane, g=g,
+                                      hanging=hanging, tip_mass=tip_mass)  # fmt: skip
+    w2 = scipy.linalg.eigh(A, M, eigvals_only=True)[:count]
+    return np.sqrt(np.abs(w2)) * np.sign(w2)
