@@ -293,13 +293,19 @@ class ChainEnergies:
                 return c
         raise FlexredValueError(f"{name!r} is not a coordinate of the chain; coordinates are {[c.name for c in self.coordinates]}")
 
-    def arm_model(self, *, name: str = "planar_chain", outputs=None, parameters=None, damping=None, **options):
-        """``ArmModel.from_energies`` of these energies (outputs default :attr:`outputs`)."""
+    def arm_model(self, *, name: str = "planar_chain", outputs=None, units=None, parameters=None, damping=None, **options):
+        """``ArmModel.from_energies`` of these energies.
+
+        ``outputs`` default :attr:`outputs` (the tip positions cost most of the derivation's time:
+        pass fewer for a faster one); ``units`` default :attr:`units` with every output in m.
+        Other keywords go to ``ArmModel.from_energies``.
+        """
         from flexred.models.arm import ArmModel
 
         outs = self.outputs if outputs is None else outputs
-        units = dict(self.units)
-        units["outputs"] = {k: "m" for k in outs} if outputs is None else units.get("outputs", "m")
+        if units is None:
+            units = dict(self.units)
+            units["outputs"] = {str(k): "m" for k in outs}
         return ArmModel.from_energies(
             self.T, self.U, coordinates=list(self.coordinates), velocities=list(self.velocities), angles=list(self.angles),
             inputs=self.inputs, outputs=outs, parameters=parameters, damping=damping, units=units, name=name, **options,

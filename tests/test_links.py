@@ -67,7 +67,8 @@ def test_chain_of_elements_is_the_finite_element_arm():
     """The same discretization written two ways: planar_chain (energies, exact kinematics, sympy)
     and fe_arm (assembled matrices, a separate derivation) give the same frequencies."""
     p = FEArmParameters()
-    arm = _fe_geometry_chain(p, n_elements=1).arm_model()
+    chain = _fe_geometry_chain(p, n_elements=1)
+    arm = chain.arm_model(outputs={"defl2": chain.outputs["defl2"]})  # one cheap sensor: a fast derivation
     theta = [0.0, 0.5]
     ours = arm.second_order(theta_rad=theta)
     ref = fe_arm(1, p).second_order(theta)
@@ -99,7 +100,7 @@ def test_pinned_and_clamped_frames_span_the_same_motions():
     for boundary in ("clamped", "pinned"):
         chain = planar_chain([flexible_link(0.9, 30.0, 1.1, tip_mass=0.3, tip_inertia=0.002, n_modes=3, boundary=boundary)],
                              [joint(motor_inertia=2e-4, gear_ratio=10.0)])  # fmt: skip
-        model = chain.arm_model().second_order(theta_rad=[0.0])
+        model = chain.arm_model(outputs={"defl1": chain.outputs["defl1"]}).second_order(theta_rad=[0.0])
         freqs.append(_flexible_frequencies(model.M, model.K, 1))
     np.testing.assert_allclose(freqs[0], freqs[1], rtol=1e-10)
 
@@ -169,7 +170,7 @@ def test_without_foreshortening_the_linear_model_at_rest_is_unchanged():
     for fs in (True, False):
         chain = planar_chain([rigid_link(0.4, 1.0), flexible_link(0.6, 20.0, 0.8, tip_mass=0.1, n_modes=2, foreshortening=fs)],
                              [joint(motor_inertia=1e-3), joint(motor_inertia=1e-4, gear_ratio=5.0, mass=0.3)])  # fmt: skip
-        model = chain.arm_model().second_order(theta_rad=[0.2, 0.7])
+        model = chain.arm_model(outputs={"defl2": chain.outputs["defl2"]}).second_order(theta_rad=[0.2, 0.7])
         mats.append((np.asarray(model.M), np.asarray(model.K)))
     np.testing.assert_allclose(mats[0][0], mats[1][0], rtol=1e-13)
     np.testing.assert_allclose(mats[0][1], mats[1][1], rtol=1e-13)
@@ -205,3 +206,12 @@ def test_spin_up_stays_bounded_only_with_geometric_stiffening():
             assert abs(float(ds["velocity"][-1, 0]) - 6.0) < 1e-3  # the hub reached the rate
     assert peak[True] < 2.0 and after[True] < 0.15
     assert after[False] > 100.0
+
+
+@pytest.mark.parametrize("module", ["flexred.models.link_shapes", "flexred.models.links", "flexred.models.examples.loaded_beam_fe"])
+def test_docstring_examples_run(module):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
+    assert result.failed == 0 and result.attempted > 0
