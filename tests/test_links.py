@@ -93,16 +93,41 @@ def test_assumed_modes_converge_to_the_finite_element_arm():
     assert np.all(errors[1] < [1e-7, 1e-7, 2e-5])
 
 
-def test_pinned_and_clamped_frames_span_the_same_motions():
+@pytest.mark.parametrize("count", [{"n_modes": 3}, {"n_elements": 2}])
+def test_pinned_and_clamped_frames_span_the_same_motions(count):
     """Polynomial shapes: the pinned (chord) frame with its free root slope spans the same
     displacements as the clamped (tangent) frame, so the frequencies are equal (hub and tip mass)."""
     freqs = []
     for boundary in ("clamped", "pinned"):
-        chain = planar_chain([flexible_link(0.9, 30.0, 1.1, tip_mass=0.3, tip_inertia=0.002, n_modes=3, boundary=boundary)],
+        chain = planar_chain([flexible_link(0.9, 30.0, 1.1, tip_mass=0.3, tip_inertia=0.002, boundary=boundary, **count)],
                              [joint(motor_inertia=2e-4, gear_ratio=10.0)])  # fmt: skip
         model = chain.arm_model(outputs={"defl1": chain.outputs["defl1"]}).second_order(theta_rad=[0.0])
         freqs.append(_flexible_frequencies(model.M, model.K, 1))
     np.testing.assert_allclose(freqs[0], freqs[1], rtol=1e-10)
+
+
+def test_rigid_chain_is_the_textbook_two_link_arm():
+    """Two rigid links with geared motors and a stator mass: M(q2) and the gravity torques against the
+    formulas written by hand (rotor 2 turns at q1' + n2 q2', its stator on link 1)."""
+    import sympy as sp
+
+    l1, lc1, lc2, m1, m2, I1, I2, Jm1, Jm2, n1, n2, mj, g = 0.5, 0.2, 0.3, 2.0, 1.5, 0.05, 0.03, 1e-4, 2e-4, 50.0, 30.0, 0.4, 9.81
+    chain = planar_chain([rigid_link(l1, m1, center_of_mass=lc1, inertia=I1), rigid_link(0.6, m2, center_of_mass=lc2, inertia=I2)],
+                         [joint(Jm1, n1), joint(Jm2, n2, mass=mj)], gravity=(0.0, -g))  # fmt: skip
+    q1, q2 = chain.coordinates
+    v1, v2 = chain.velocities
+    M = sp.hessian(chain.T, [v1, v2])
+    a = m1 * lc1**2 + I1 + m2 * (l1**2 + lc2**2) + I2 + mj * l1**2
+    b, c = m2 * l1 * lc2, m2 * lc2**2 + I2
+    for angle in (0.0, 0.7, 2.5):
+        expected = np.array([[a + 2 * b * np.cos(angle) + n1**2 * Jm1 + Jm2, c + b * np.cos(angle) + n2 * Jm2],
+                             [c + b * np.cos(angle) + n2 * Jm2, c + n2**2 * Jm2]])  # fmt: skip
+        np.testing.assert_allclose(np.array(M.subs(q2, angle), dtype=float), expected, rtol=1e-13)
+    U = g * ((m1 * lc1 + (m2 + mj) * l1) * sp.sin(q1) + m2 * lc2 * sp.sin(q1 + q2))
+    difference = sp.lambdify((q1, q2), chain.U_gravity - U)
+    for angles in np.random.default_rng(0).uniform(-np.pi, np.pi, (5, 2)):
+        assert abs(difference(*angles)) < 1e-13 * g * (m1 + m2 + mj)
+    assert {k: {c: float(v) for c, v in d.items()} for k, d in chain.inputs.items()} == {"tau1": {q1: n1}, "tau2": {q2: n2}}
 
 
 @pytest.mark.parametrize("rate", [1.0, 4.0, 10.0])
@@ -147,6 +172,21 @@ def test_southwell_coefficients_and_the_published_table():
         ours[in_plane] = southwell(lin0.M[idx], lin0.K[idx], lin1.K[idx])
     assert abs(fe[False] - 1.193) < 5e-4 and abs(fe[True] - 0.193) < 5e-4
     assert abs(ours[False] - fe[False]) < 1e-5 and abs(ours[True] - fe[True]) < 1e-5
+
+
+def test_tip_mass_and_an_outer_link_load_the_link_alike():
+    """The centrifugal tension of a tip mass stiffens the link (FE reference with N = ρAΩ²(L² - x²)/2
+    + m_t Ω² L); a point mass carried as the next link of the chain (a rigid link with its mass at its
+    root, joint 2 held at 0) is the same load: the foreshortening of link 1 moves the next link's
+    root (the hand-over between links)."""
+    rate, m_t = 3.0, 0.5
+    tip = planar_chain([flexible_link(1.0, 1.0, 1.0, tip_mass=m_t, n_modes=6)])
+    outer = planar_chain([flexible_link(1.0, 1.0, 1.0, n_modes=6), rigid_link(0.3, m_t, center_of_mass=0.0, inertia=0.0)])
+    w_tip = locked_linearization(tip, [0.0], [rate]).frequencies(3)
+    w_outer = locked_linearization(outer, [0.0, 0.0], [rate, 0.0]).frequencies(3)
+    ref = loaded_cantilever_frequencies(1.0, 1.0, 1.0, n_elements=40, load="centrifugal", rate=rate, in_plane=True, tip_mass=m_t)
+    np.testing.assert_allclose(w_tip, ref, rtol=1e-3)
+    np.testing.assert_allclose(w_outer, w_tip, rtol=1e-12)
 
 
 @pytest.mark.parametrize("hanging", [True, False])
