@@ -54,6 +54,7 @@ Examples
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import numbers
 from dataclasses import dataclass, field
@@ -523,7 +524,12 @@ def planar_chain(links: Sequence, joints: Sequence | None = None, *, gravity=Non
         if isinstance(gravity, (str, bytes)) or not hasattr(gravity, "__len__") or len(gravity) != 2:
             raise FlexredValueError(f"gravity must be a pair (gx, gy) [m/s²] in the plane of the chain, got {gravity!r}")
         g = tuple(_signed(v, f"gravity[{k}]") for k, v in enumerate(gravity))
-    return _chain(links, joints, g)
+    cached = _chain(links, joints, g)
+    # the expressions are immutable; the mappings are copied so that a caller cannot change the cache
+    return dataclasses.replace(
+        cached, inputs={k: dict(v) for k, v in cached.inputs.items()}, outputs=dict(cached.outputs),
+        units={k: dict(v) if isinstance(v, dict) else v for k, v in cached.units.items()},
+    )  # fmt: skip
 
 
 @functools.lru_cache(maxsize=32)

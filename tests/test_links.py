@@ -53,6 +53,11 @@ def test_bad_link_arguments_are_refused():
         planar_chain([flexible_link(1.0, 1.0, 1.0, n_modes=1, EI_out=1.0), rigid_link(1.0, 1.0)])
     with pytest.raises(FlexredValueError, match="one joint per link"):
         planar_chain([rigid_link(1.0, 1.0)], [joint(), joint()])
+    chain = planar_chain([rigid_link(1.0, 1.0)])
+    chain.outputs.clear()  # the caller's copy: the cached energies keep theirs
+    assert planar_chain([rigid_link(1.0, 1.0)]).outputs and planar_chain([rigid_link(1.0, 1.0)]).T is chain.T
+    with pytest.raises(FlexredTypeError, match="gravity"):
+        planar_chain([rigid_link(1.0, 1.0)], gravity=(0.0, "down"))
     with pytest.raises(FlexredValueError, match="no equilibrium"):  # gravity across the link
         locked_linearization(planar_chain([flexible_link(1.0, 1.0, 1.0, n_modes=1)], gravity=(0.0, -9.81)), [0.0])
 
