@@ -260,3 +260,16 @@ def test_docstring_examples_run(module):
 
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.failed == 0 and result.attempted > 0
+
+
+def test_symbolic_link_properties_are_parameters_of_the_arm():
+    """A sympy symbol as EI (or length) stays a parameter: doubling EI scales every frequency by √2."""
+    import sympy as sp
+
+    EI, L = sp.Symbol("EI", positive=True), sp.Symbol("L", positive=True)
+    chain = planar_chain([flexible_link(L, EI, 1.2, n_modes=3)], [joint(0.05)])
+    arm = chain.arm_model(outputs={"defl1": chain.outputs["defl1"]}, parameters={EI: 60.0, L: 1.0})
+    assert arm.parameter_names == ("EI", "L")
+    base, stiffer = (arm.second_order(theta_rad=[0.0], params={"EI": value}) for value in (60.0, 120.0))
+    np.testing.assert_allclose(_flexible_frequencies(stiffer.M, stiffer.K, 1) / _flexible_frequencies(base.M, base.K, 1),
+                               np.sqrt(2.0), rtol=1e-12)  # fmt: skip
