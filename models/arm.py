@@ -305,6 +305,65 @@ class ArmModel(UnitsFromArmUnits):
             name=name, description=description or f"from energies ({len(parts.condensed)} massless coordinates condensed: {', '.join(parts.condensed) or 'none'})",
         )  # fmt: skip
 
+    @classmethod
+    def from_urdf(cls, urdf, *, flexible=None, joints=None, locked=None, gravity=None, base=None, tip=None,
+                  damping=None, name: str | None = None) -> "ArmModel":  # fmt: skip
+        r"""An arm from a URDF robot description, some links made flexible (needs ``flexred[urdf]``).
+
+        The serial chain from ``base`` to ``tip`` (masses, inertias, origins, joint axes, limits;
+        links fixed to a chain link, and branches locked at zero, lumped into it), its energies
+        in sympy (:func:`flexred.models.urdf.urdf_energies`, docs/urdf.md), then
+        :meth:`from_energies`. Coordinates: the free joint angles [rad] named as the URDF joints,
+        then each flexible link's modal coordinates ``<link>_e1..`` [m]; inputs ``tau_<joint>``
+        [N m]; outputs ``tip_x, tip_y, tip_z``, the tip link's origin in the base frame [m].
+
+        Parameters
+        ----------
+        urdf : str or os.PathLike
+            A URDF file or its XML text.
+        flexible : mapping link name -> spec, optional
+            ``{"upper_arm_link": {"EI": 2.4e4, "mass_per_length": 2.0, "n_modes": 2}}``: the link
+            becomes a uniform beam from its joint to the next joint, clamped at its joint, bending
+            in the plane of its joint's motion (:class:`~flexred.models.urdf_beam.FlexibleLinkSpec`).
+        joints : sequence of str, optional
+            The free joints (the configuration angles); default every movable joint of the chain.
+        locked : mapping joint -> angle [rad], optional
+            Angles of the other joints (default 0).
+        gravity : array_like of 3, optional
+            Gravity [m/s²] in the base frame. Not zero: refused for now (the configurations at
+            rest are then no equilibria; the gravity-loaded linearization is issue 18's); the
+            energies with gravity are :func:`flexred.models.urdf.urdf_energies`.
+        base, tip : str, optional
+            The fixed base link (default: the root) and the last link (default: the only leaf).
+        damping, name
+            As :meth:`from_energies` (default name: the URDF robot's).
+
+        Raises
+        ------
+        FlexredValueError
+            (:class:`~flexred.errors.UrdfError`) a missing inertia, a flexible link not in the
+            URDF, a closed kinematic loop, a prismatic joint on the chain, a base and tip not
+            connected (each naming the element); a nonzero gravity.
+        """
+        import numpy as _np
+
+        from flexred.models.urdf import urdf_energies, urdf_units
+
+        E = urdf_energies(urdf, base=base, tip=tip, flexible=flexible, joints=joints, locked=locked, gravity=gravity)
+        if _np.any(E.gravity != 0):
+            raise FlexredValueError(
+                f"gravity = {E.gravity.tolist()}: an arm under gravity has no equilibrium at every configuration at rest, "
+                "which ArmModel's linearization needs (gravity-loaded equilibria are issue 18's work); use "
+                "flexred.models.urdf.urdf_energies(..., gravity=...) for the energies and the gravity torques, or gravity=None"
+            )
+        robot = E.robot_name
+        flex = ", ".join(f"{k} ({b.n_modes} modes)" for k, b in E.beams.items()) or "none"
+        return cls.from_energies(
+            E.T, E.U, coordinates=E.coordinates, velocities=E.velocities, angles=E.angles, inputs=E.inputs,
+            outputs=E.outputs, parameters={}, damping=damping, units=urdf_units(E), name=_urdf_name(robot) if name is None else name,
+            description=f"from URDF {robot!r}, joints {[s.name for s in E.angles]}, flexible links: {flex}",
+        )  # fmt: skip
+
     # ---------------------------------------------------------------------------------------
     @property
     def n(self) -> int:
@@ -605,6 +664,14 @@ class ArmModel(UnitsFromArmUnits):
                     f"{label} {what} at {dict(zip(self.angle_names, samples[k].round(4).tolist()))} rad with the default "
                     f"parameters: smallest eigenvalue {eig[k, 0]:.4g}; {label} must be positive semidefinite"
                 )
+
+
+def _urdf_name(robot: str) -> str:
+    """An identifier from a URDF robot name (other characters become ``_``)."""
+    import re
+
+    text = re.sub(r"[^A-Za-z0-9_]", "_", robot)
+    return text if text.isidentifier() else f"urdf_{text}"
 
 
 def _check_name(name) -> str:

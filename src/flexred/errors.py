@@ -9,7 +9,8 @@ every message names the offending argument, the value it got and what is allowed
     │   ├── DimensionError, NonFiniteError, StabilityError, MinimalityError, ParameterError
     │   ├── SweepMismatchError           an existing sweep output belongs to another sweep
     │   ├── ModesNotCertifiedError       lowest modes not certified complete (reduction.large_modes)
-    │   └── ToleranceNotMetError         no allowed order meets the tolerance (reduction.parametric)
+    │   ├── ToleranceNotMetError         no allowed order meets the tolerance (reduction.parametric)
+    │   └── UrdfError                    a URDF that flexred cannot take (names the link or joint)
     ├── FlexredTypeError(TypeError)
     ├── CacheError(RuntimeError)
     │   └── CompilerUnavailableError     no C compiler (codegen.compiler)
@@ -48,6 +49,7 @@ __all__ = [
     "IntegrationError",
     "ModesNotCertifiedError",
     "ToleranceNotMetError",
+    "UrdfError",
     "DamagedChunkError",
     "SweepFailed",
     "OutputError",
@@ -98,6 +100,10 @@ class ModesNotCertifiedError(FlexredValueError):
 
 class ToleranceNotMetError(FlexredValueError):
     """No allowed order meets the asked tolerance (the message says the best reached and where)."""
+
+
+class UrdfError(FlexredValueError):
+    """A URDF robot flexred cannot take: a missing inertia, a loop, an unsupported joint, an unknown link (named)."""
 
 
 class DampingFitError(FlexredValueError):

@@ -1,0 +1,292 @@
+r"""Sympy energies of a URDF serial chain, some links flexible, with gravity (input of ``ArmModel.from_energies``).
+
+Each rigid body (a :class:`~flexred.models.urdf_chain.ChainBody`: mass ``m``, centre of mass ``c``
+and inertia ``I_c`` in its joint's child frame) contributes
+
+.. math::
+
+    T_i = \tfrac12 m\,|v + ω × c|^2 + \tfrac12 ω^T I_c\, ω, \qquad U_{g,i} = -m\, g · (p + R c),
+
+with ``v``, ``ω`` the linear velocity of the frame's origin and the angular velocity, both in
+the body's own frame (propagated joint by joint: the frame ``G = F·(p_o, R_o)`` has
+``v_G = R_oᵀ(v_F + ω_F × p_o + ṗ_o)``, ``ω_G = R_oᵀ ω_F + ω_rel``), and ``(p, R)`` its pose in
+the base frame. ``g`` is the gravity vector in the base link's frame [m/s²] (e.g. ``(0, 0,
+-9.81)``); ``∂U_g/∂q`` are the gravity torques (Pinocchio's ``computeGeneralizedGravity``).
+
+A **flexible link** is a uniform beam from its joint to the next joint, clamped at its joint,
+bending in the plane of its joint's motion: along ``e_x`` (towards the next joint's origin), with
+deflection ``w(s) e_b``, ``e_b = a × e_x / |a × e_x|`` (``a`` the link's joint axis), about the
+bending normal ``n = e_x × e_b``. Its energies are exact for the assumed modes
+(:mod:`flexred.models.urdf_beam`): with ``A = v``, ``B = ω × e_x``, ``C = ω × e_b``,
+
+.. math::
+
+    2T = ρL\,A·A + 2 S_1 A·B + S_2 B·B + 2(aᵀδ) A·C + 2(bᵀδ) B·C + (δᵀcδ) C·C
+         + 2(aᵀ\dotδ) A·e_b + 2(bᵀ\dotδ) B·e_b + 2(δᵀc\dotδ) C·e_b + \dotδᵀ c \dotδ,
+
+``U_e = ½ δᵀ K δ`` and ``U_g = -g·(ρL p + R(S_1 e_x + (aᵀδ) e_b))``. The next joint sits on
+the beam's tip: moved by ``L e_x + w(L) e_b`` and turned by the tip slope ``w'(L)`` about ``n``.
+The link's own URDF ``<inertial>`` is replaced by the beam (links fixed to it stay rigid at its
+joint). No foreshortening (the axial shortening from bending) is modelled: the energies are those
+of the linear beam theory, as the report's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+import sympy as sp
+
+from flexred.errors import FlexredTypeError, FlexredValueError, UrdfError
+from flexred.models.urdf_beam import BeamModalIntegrals, flexible_link_spec, polynomial_beam
+from flexred.models.urdf_chain import UrdfChain
+
+__all__ = ["UrdfEnergies", "chain_energies", "gravity_vector"]
+
+
+@dataclass(frozen=True)
+class UrdfEnergies:
+    """The energies of a URDF chain in sympy, and what :meth:`ArmModel.from_energies` needs with them.
+
+    Attributes
+    ----------
+    T : sympy.Expr
+        Kinetic energy [J].
+    U_elastic, U_gravity : sympy.Expr
+        Strain energy of the flexible links and gravity potential [J] (``U = U_elastic + U_gravity``).
+    coordinates, velocities : tuple of sympy.Symbol
+        The free joint angles [rad] (named as the URDF joints), then each flexible link's modal
+        coordinates ``<link>_e1..`` [m]; their velocities ``<name>_dot``.
+    angles : tuple of sympy.Symbol
+        The free joint angles.
+    inputs : dict
+        ``"tau_<joint>" -> {angle: 1}``: a torque [N m] on each free joint.
+    outputs : dict
+        ``"tip_x", "tip_y", "tip_z"`` -> the tip link origin in the base frame [m].
+    beams : dict
+        Flexible link name -> its :class:`BeamModalIntegrals`.
+    gravity : numpy.ndarray, shape (3,)
+        The gravity vector used [m/s²] (zeros without gravity).
+    robot_name : str
+        The URDF's ``<robot name=...>``.
+    """
+
+    T: sp.Expr
+    U_elastic: sp.Expr
+    U_gravity: sp.Expr
+    coordinates: tuple
+    velocities: tuple
+    angles: tuple
+    inputs: dict
+    outputs: dict
+    beams: dict
+    gravity: np.ndarray
+    robot_name: str = ""
+
+    @property
+    def U(self) -> sp.Expr:
+        return self.U_elastic + self.U_gravity
+
+
+def gravity_vector(gravity) -> np.ndarray:
+    """``None`` -> zeros; otherwise a finite 3-vector [m/s²] in the base frame (e.g. ``(0, 0, -9.81)``)."""
+    if gravity is None:
+        return np.zeros(3)
+    try:
+        g = np.asarray(gravity, dtype=float)
+    except (TypeError, ValueError):
+        raise FlexredTypeError(f"gravity = {gravity!r} must be None or a vector (gx, gy, gz) [m/s²] in the base frame") from None
+    if g.shape != (3,) or not np.isfinite(g).all():
+        raise FlexredValueError(f"gravity = {gravity!r} must be a finite vector of 3 numbers (gx, gy, gz) [m/s²] in the base frame")
+    return g
+
+
+def _num(x: float):
+    """A float as sympy: exact 0 and ±1 where the float is that up to rounding (|error| < 1e-14)."""
+    x = float(x)
+    if abs(x) < 1e-14:
+        return sp.Integer(0)
+    if abs(abs(x) - 1.0) < 1e-14:
+        return sp.Integer(1 if x > 0 else -1)
+    return sp.Float(x)
+
+
+def _vec(x) -> sp.Matrix:
+    return sp.Matrix([_num(v) for v in np.asarray(x, dtype=float).ravel()])
+
+
+def _mat(X) -> sp.Matrix:
+    X = np.asarray(X, dtype=float)
+    return sp.Matrix(X.shape[0], X.shape[1], [_num(v) for v in X.ravel()])
+
+
+def _rotation(axis: sp.Matrix, angle) -> sp.Matrix:
+    """Rodrigues: the rotation by ``angle`` about the unit ``axis``."""
+    c, s = sp.cos(angle), sp.sin(angle)
+    K = sp.Matrix([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return sp.eye(3) + s * K + (1 - c) * (K * K)
+
+
+def _dot(x: sp.Matrix, y: sp.Matrix):
+    return (x.T * y)[0]
+
+
+def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=None, locked: Mapping | None = None,
+                   gravity=None) -> UrdfEnergies:
+    """The energies of ``chain`` with the links named in ``flexible`` made flexible.
+
+    Parameters
+    ----------
+    chain : UrdfChain
+        From :func:`flexred.models.urdf_chain.read_chain` (read with the flexible links'
+        ``<inertial>`` dropped).
+    flexible : mapping link name -> spec, optional
+        Each a :class:`~flexred.models.urdf_beam.FlexibleLinkSpec`, a mapping or ``(EI,
+        mass_per_length, n_modes)``, or already a
+        :class:`~flexred.models.urdf_beam.BeamModalIntegrals`.
+    joints : sequence of str, optional
+        The free joints (the configuration angles); default every movable joint of the chain.
+    locked : mapping joint -> angle [rad], optional
+        Angles of the joints not in ``joints`` (default 0).
+    gravity : array_like of 3 or None
+        Gravity vector in the base frame [m/s²].
+
+    Raises
+    ------
+    FlexredValueError
+        (:class:`~flexred.errors.UrdfError`) a flexible link or joint not on the chain, a
+        flexible link whose joint axis points along the link or with no next joint, a given
+        length that is not the URDF's; a locked angle outside its joint's limits.
+    """
+    flexible = dict(flexible or {})
+    g = gravity_vector(gravity)
+    names = chain.joint_names
+    if joints is None:
+        joints = names
+    elif isinstance(joints, str):
+        raise FlexredTypeError(f"joints = {joints!r} must be a sequence of joint names, not one string")
+    joints = tuple(joints)
+    for name in joints:
+        chain.joint(name)
+    if len(set(joints)) != len(joints):
+        raise FlexredValueError(f"joints = {list(joints)} names a joint twice")
+    locked = dict(locked or {})
+    for name, value in locked.items():
+        j = chain.joint(name)
+        if name in joints:
+            raise FlexredValueError(f"locked names {name!r}, which is a free joint (in joints=); lock only the others")
+        if not (np.isfinite(value) and j.lower <= value <= j.upper):
+            raise FlexredValueError(f"locked[{name!r}] = {value} rad is outside the joint's limits [{j.lower}, {j.upper}] rad")
+    link_joint = {}
+    for link in flexible:
+        if link not in chain.links:
+            raise UrdfError(f"flexible link {link!r} is not a link of the URDF; its links: {list(chain.links)}")
+        index = next((i for i, j in enumerate(chain.joints) if j.link == link), None)
+        if index is None:
+            raise UrdfError(f"flexible link {link!r} is not moved directly by a movable joint of the chain "
+                            f"{chain.base!r} -> {chain.tip!r}; links that can be flexible: {[j.link for j in chain.joints]}")
+        link_joint[index] = link
+
+    q = {}  # joint name -> symbol or number
+    coordinates, velocities, qdot = [], [], {}
+    for name in names:
+        if name in joints:
+            q[name] = sp.Symbol(name, real=True)
+            qdot[name] = sp.Symbol(f"{name}_dot", real=True)
+            coordinates.append(q[name])
+            velocities.append(qdot[name])
+        else:
+            q[name], qdot[name] = _num(locked.get(name, 0.0)), sp.Integer(0)
+    angles = tuple(coordinates)
+
+    T = sp.Integer(0)
+    U_e = sp.Integer(0)
+    U_g = sp.Integer(0)
+    gs = _vec(g)
+    use_gravity = bool(np.any(g != 0))
+    R = sp.eye(3)  # pose of the current frame in the base frame
+    p = sp.zeros(3, 1)
+    v = sp.zeros(3, 1)  # body-frame velocities of the current frame
+    w = sp.zeros(3, 1)
+    skip_translation = False  # the beam's tip already moved the frame to the next joint's origin
+    beams = {}
+    for i, joint in enumerate(chain.joints):
+        Ro, po = _mat(joint.origin[:3, :3]), (sp.zeros(3, 1) if skip_translation else _vec(joint.origin[:3, 3]))
+        RoT = Ro.T
+        v, w = RoT * (v + w.cross(po)), RoT * w
+        R, p = R * Ro, p + R * po
+        a = _vec(joint.axis)
+        Rq = _rotation(a, q[joint.name])
+        RqT = Rq.T
+        v, w = RqT * v, RqT * w + a * qdot[joint.name]
+        R = R * Rq
+        body = joint.body
+        if body.mass > 0 or np.any(body.inertia != 0):
+            m, c, I = _num(body.mass), _vec(body.com), _mat(body.inertia)
+            vc = v + w.cross(c)
+            T += sp.Rational(1, 2) * m * _dot(vc, vc) + sp.Rational(1, 2) * _dot(w, I * w)
+            if use_gravity:
+                U_g += -m * _dot(gs, p + R * c)
+        skip_translation = False
+        if i not in link_joint:
+            continue
+        link = link_joint[i]
+        nxt = chain.joints[i + 1].origin if i + 1 < len(chain.joints) else chain.tip_origin
+        to_next = nxt[:3, 3]
+        L_urdf = float(np.linalg.norm(to_next))
+        if L_urdf == 0.0:
+            raise UrdfError(f"flexible link {link!r}: the next joint (or the tip) sits at its joint's origin; "
+                            "a flexible link needs a length along which it bends")
+        spec = flexible[link]
+        if isinstance(spec, BeamModalIntegrals):
+            beam = spec
+        else:
+            spec = flexible_link_spec(spec, name=f"flexible[{link!r}]")
+            if spec.length is not None and abs(spec.length - L_urdf) > 1e-9 * L_urdf:
+                raise UrdfError(f"flexible link {link!r}: length = {spec.length} m, but the URDF puts the next joint "
+                                f"{L_urdf} m from its joint; leave length out or give {L_urdf}")
+            beam = polynomial_beam(spec, L_urdf)
+        if abs(beam.length - L_urdf) > 1e-9 * L_urdf:
+            raise UrdfError(f"flexible link {link!r}: the beam is {beam.length} m long, the URDF link {L_urdf} m")
+        beams[link] = beam
+        ex_n = to_next / L_urdf
+        eb_n = np.cross(joint.axis, ex_n)
+        if np.linalg.norm(eb_n) < 1e-9:
+            raise UrdfError(f"flexible link {link!r}: its joint {joint.name!r} turns about the link's own axis "
+                            f"({joint.axis.tolist()} along {ex_n.tolist()}); bending in the plane of the joint's motion is undefined")
+        eb_n /= np.linalg.norm(eb_n)
+        ex, eb, n_axis = _vec(ex_n), _vec(eb_n), _vec(np.cross(ex_n, eb_n))
+        d = [sp.Symbol(f"{link}_e{k + 1}", real=True) for k in range(beam.n_modes)]
+        dd = [sp.Symbol(f"{link}_e{k + 1}_dot", real=True) for k in range(beam.n_modes)]
+        coordinates += d
+        velocities += dd
+        dv, ddv = sp.Matrix(d), sp.Matrix(dd)
+        av, bv = _vec(beam.a), _vec(beam.b)
+        cm, Km = _mat(beam.c), _mat(beam.stiffness)
+        A, B, C = v, w.cross(ex), w.cross(eb)
+        a_d, b_d = _dot(av, dv), _dot(bv, dv)
+        T += sp.Rational(1, 2) * (
+            _num(beam.mass) * _dot(A, A) + 2 * _num(beam.first_moment) * _dot(A, B) + _num(beam.second_moment) * _dot(B, B)
+            + 2 * a_d * _dot(A, C) + 2 * b_d * _dot(B, C) + _dot(dv, cm * dv) * _dot(C, C)
+            + 2 * _dot(av, ddv) * _dot(A, eb) + 2 * _dot(bv, ddv) * _dot(B, eb) + 2 * _dot(dv, cm * ddv) * _dot(C, eb)
+            + _dot(ddv, cm * ddv)
+        )  # fmt: skip
+        U_e += sp.Rational(1, 2) * _dot(dv, Km * dv)
+        if use_gravity:
+            U_g += -_dot(gs, _num(beam.mass) * p + R * (_num(beam.first_moment) * ex + a_d * eb))
+        # the frame at the beam's tip (the next joint's origin, before its rotation)
+        w_tip, wd_tip = _dot(_vec(beam.tip_deflection), dv), _dot(_vec(beam.tip_deflection), ddv)
+        slope, slope_d = _dot(_vec(beam.tip_slope), dv), _dot(_vec(beam.tip_slope), ddv)
+        P = _num(L_urdf) * ex + w_tip * eb
+        Rn = _rotation(n_axis, slope)
+        v, w = Rn.T * (v + w.cross(P) + wd_tip * eb), Rn.T * w + n_axis * slope_d
+        p, R = p + R * P, R * Rn
+        skip_translation = True
+    tip = chain.tip_origin
+    p_tip = p + R * (sp.zeros(3, 1) if skip_translation else _vec(tip[:3, 3]))
+    outputs = {"tip_x": p_tip[0], "tip_y": p_tip[1], "tip_z": p_tip[2]}
+    inputs = {f"tau_{name}": {q[name]: 1} for name in joints}
+    return UrdfEnergies(T=T, U_elastic=U_e, U_gravity=U_g, coordinates=tuple(coordinates), velocities=tuple(velocities),
+                        angles=angles, inputs=inputs, outputs=outputs, beams=beams, gravity=g, robot_name=chain.robot_name)

@@ -1,0 +1,190 @@
+"""Arms from URDF (issue 19, items 2 and 4): small hand-written URDF strings, references in closed form.
+
+* the rigid planar two-link arm: M(q) and the gravity torques equal the textbook formulas;
+* one flexible link on a free joint with nothing else is the pinned-free uniform beam: its
+  frequencies ``(βL)² sqrt(EI/(ρL⁴))``, ``βL = 3.926602, 7.068583`` (Blevins, Formulas for natural
+  frequency and mode shape, table 8-1), approached from above by the Ritz shapes;
+* a flexible first link carrying a rigid second link: at zero deflection the joint block of M is
+  the rigid arm's with the beam as a uniform rod, and the gravity torques likewise;
+* bad input: each a UrdfError naming the element.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sl
+import sympy as sp
+
+pytest.importorskip("yourdfpy", reason="URDF tests need yourdfpy (pip install 'flexred[urdf]')")
+
+from flexred import ArmModel  # noqa: E402
+from flexred.errors import FlexredValueError, UrdfError  # noqa: E402
+from flexred.models.urdf import urdf_energies  # noqa: E402
+
+L1, LC1, M1, I1 = 1.0, 0.4, 2.0, 0.1
+LC2, M2, I2, L2 = 0.3, 1.0, 0.05, 0.8
+
+
+def link(name, mass=None, com=0.0, izz=0.0, inertia=True):
+    if mass is None:
+        return f'<link name="{name}"/>'
+    tensor = f'<inertia ixx="0.01" iyy="0.02" izz="{izz}" ixy="0" ixz="0" iyz="0"/>' if inertia else ""
+    return f'<link name="{name}"><inertial><origin xyz="{com} 0 0"/><mass value="{mass}"/>{tensor}</inertial></link>'
+
+
+def joint(name, parent, child, kind="revolute", x=0.0, axis="0 0 1"):
+    limit = '<limit lower="-3" upper="3" effort="10" velocity="1"/>' if kind in ("revolute", "prismatic") else ""
+    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+            f'<origin xyz="{x} 0 0"/><axis xyz="{axis}"/>{limit}</joint>')
+
+
+def robot(*parts):
+    return '<robot name="planar">' + "".join(parts) + "</robot>"
+
+
+def two_link(kind2="revolute", inertia=True):
+    return robot(link("base"), link("link1", M1, LC1, I1), link("link2", M2, LC2, I2, inertia=inertia), link("tip"),
+                 joint("j1", "base", "link1"), joint("j2", "link1", "link2", kind2, x=L1),
+                 joint("tool", "link2", "tip", "fixed", x=L2))
+
+
+def rigid_M(q2, m1=M1, lc1=LC1, i1=I1):
+    c2 = np.cos(q2)
+    m11 = i1 + m1 * lc1**2 + I2 + M2 * (L1**2 + LC2**2 + 2 * L1 * LC2 * c2)
+    m12 = I2 + M2 * (LC2**2 + L1 * LC2 * c2)
+    return np.array([[m11, m12], [m12, I2 + M2 * LC2**2]])
+
+
+def rigid_gravity(q1, q2, g=9.81, m1=M1, lc1=LC1):
+    """∂U/∂q for gravity -g along y (U = g Σ m y_c)."""
+    return g * np.array([m1 * lc1 * np.cos(q1) + M2 * (L1 * np.cos(q1) + LC2 * np.cos(q1 + q2)), M2 * LC2 * np.cos(q1 + q2)])
+
+
+def numeric(E, expr_list):
+    return sp.lambdify([E.coordinates], expr_list)
+
+
+def test_rigid_two_link_mass_matrix_and_gravity_torques():
+    E = urdf_energies(two_link(), gravity=(0.0, -9.81, 0.0))
+    q1, q2 = E.coordinates
+    M = numeric(E, sp.hessian(E.T, E.velocities))
+    g = numeric(E, [sp.diff(E.U, s) for s in E.coordinates])
+    tip = numeric(E, list(E.outputs.values()))
+    rng = np.random.default_rng(1)
+    for qv in rng.uniform(-np.pi, np.pi, (10, 2)):
+        np.testing.assert_allclose(np.array(M(qv), float), rigid_M(qv[1]), rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(np.array(g(qv), float).ravel(), rigid_gravity(*qv), rtol=1e-13, atol=1e-13)
+        expected = [L1 * np.cos(qv[0]) + L2 * np.cos(qv.sum()), L1 * np.sin(qv[0]) + L2 * np.sin(qv.sum()), 0.0]
+        np.testing.assert_allclose(np.array(tip(qv), float), expected, atol=1e-14)
+    arm = ArmModel.from_urdf(two_link())
+    assert arm.coordinates == ("j1", "j2") and arm.inputs == ("tau_j1", "tau_j2") and arm.name == "planar"
+    np.testing.assert_allclose(arm.second_order(theta_deg=[10.0, 70.0]).M, rigid_M(np.radians(70.0)), rtol=1e-13)
+
+
+@pytest.mark.parametrize("n_modes, rtol", [(4, (2e-3, 3e-2)), (6, (2e-6, 3e-4))])
+def test_one_flexible_link_is_the_pinned_free_beam(n_modes, rtol):
+    EI, rho, L = 12.0, 0.7, 1.3
+    urdf = robot(link("base"), link("beam"), link("tip"), joint("hub", "base", "beam"),
+                 joint("tool", "beam", "tip", "fixed", x=L))
+    arm = ArmModel.from_urdf(urdf, flexible={"beam": {"EI": EI, "mass_per_length": rho, "n_modes": n_modes}})
+    assert arm.coordinates == ("hub",) + tuple(f"beam_e{k}" for k in range(1, n_modes + 1))
+    model = arm.second_order(theta_rad=[0.3])
+    w = np.sqrt(np.clip(sl.eigh(model.K, model.M, eigvals_only=True), 0, None))
+    exact = np.array([3.926602312, 7.068582745]) ** 2 * np.sqrt(EI / (rho * L**4))
+    assert w[0] < 1e-6 * exact[0]  # the rigid rotation
+    err = (w[1:3] - exact) / exact
+    assert (err > -1e-9).all(), err  # Ritz: from above
+    assert (err < np.array(rtol)).all(), err
+    C = arm.evaluate(np.array([[0.0]]))["C"][0]
+    np.testing.assert_allclose(C[1], [L] + [1.0] * n_modes, atol=1e-14)  # tip_y = L q + w(L)
+
+
+def test_flexible_first_link_carries_the_second():
+    EI, rho = 500.0, 1.5
+    spec = {"link1": {"EI": EI, "mass_per_length": rho, "n_modes": 2}}
+    E = urdf_energies(two_link(), flexible=spec, gravity=(0.0, -9.81, 0.0))
+    assert [s.name for s in E.coordinates] == ["j1", "j2", "link1_e1", "link1_e2"]
+    rest = {s: 0 for s in E.coordinates[2:]}
+    M = numeric(E, sp.hessian(E.T, E.velocities).subs(rest))
+    g = numeric(E, [sp.diff(E.U, s).subs(rest) for s in E.coordinates])
+    rod = dict(m1=rho * L1, lc1=L1 / 2, i1=rho * L1**3 / 12)
+    for qv in np.random.default_rng(2).uniform(-np.pi, np.pi, (3, 2)):
+        x = np.concatenate([qv, [0.0, 0.0]])
+        Mq = np.array(M(x), float)
+        np.testing.assert_allclose(Mq[:2, :2], rigid_M(qv[1], **rod), rtol=1e-13)
+        gq = np.array(g(x), float).ravel()
+        np.testing.assert_allclose(gq[:2], rigid_gravity(*qv, m1=rod["m1"], lc1=rod["lc1"]), rtol=1e-12, atol=1e-12)
+    # at q = 0 the beam bends along y, against gravity: ∂U/∂δ_k = 9.81 (∫ρφ_k + m2 (φ_k(L) + lc2 φ_k'(L)))
+    gq = np.array(g(np.zeros(4)), float).ravel()
+    k = np.array([1, 2])
+    np.testing.assert_allclose(gq[2:], 9.81 * (rho * L1 / (k + 2) + M2 * (1 + LC2 * (k + 1) / L1)), rtol=1e-13)
+    # the tip deflection moves link 2 and its tip: tip_y picks up w(L) + L2 w'(L) at q = 0
+    C = ArmModel.from_urdf(two_link(), flexible=spec).evaluate(np.zeros((1, 2)))["C"][0]
+    np.testing.assert_allclose(C[1], [L1 + L2, L2, 1 + 2 * L2 / L1, 1 + 3 * L2 / L1], rtol=1e-13)
+
+
+def test_locked_and_free_joints():
+    arm = ArmModel.from_urdf(two_link(), joints=["j2"], locked={"j1": 0.5})
+    assert arm.angle_names == ("j2",)
+    np.testing.assert_allclose(arm.second_order(theta_rad=[1.0]).M, [[I2 + M2 * LC2**2]], rtol=1e-13)
+
+
+# ------------------------------------------------------------------------------------------
+# bad input (item 4): each a UrdfError naming the element
+
+
+def test_missing_inertia_names_the_link():
+    no_inertial = two_link().replace(link("link2", M2, LC2, I2), link("link2"))
+    with pytest.raises(UrdfError, match="link 'link2' has no <inertial>"):
+        urdf_energies(no_inertial)
+    with pytest.raises(UrdfError, match="link 'link2': its <inertial> has no <inertia"):
+        urdf_energies(two_link(inertia=False))
+
+
+def test_flexible_link_not_in_the_urdf():
+    with pytest.raises(UrdfError, match="flexible link 'forearm' is not a link of the URDF; its links: .*link1"):
+        ArmModel.from_urdf(two_link(), flexible={"forearm": (1.0, 1.0, 2)})
+    with pytest.raises(UrdfError, match="flexible link 'tip' is not moved directly"):
+        ArmModel.from_urdf(two_link(), flexible={"tip": (1.0, 1.0, 2)})
+
+
+def test_closed_kinematic_loop():
+    loop = two_link().replace("</robot>", joint("back", "link2", "link1") + "</robot>")
+    with pytest.raises(UrdfError, match="link 'link1' is the child of two joints \\('j1' and 'back'\\): a closed kinematic loop"):
+        urdf_energies(loop)
+
+
+def test_prismatic_joint_on_the_chain():
+    with pytest.raises(UrdfError, match="joint 'j2' is 'prismatic'; the chain 'base' -> 'tip' may hold only revolute, continuous"):
+        urdf_energies(two_link(kind2="prismatic"))
+    # a continuous joint is a revolute joint without limits: accepted
+    E = urdf_energies(two_link(kind2="continuous"))
+    assert [s.name for s in E.angles] == ["j1", "j2"]
+
+
+def test_base_and_tip_not_connected():
+    with pytest.raises(UrdfError, match="chain from base='link2' to tip='link1' is not connected"):
+        urdf_energies(two_link(), base="link2", tip="link1")
+    with pytest.raises(UrdfError, match="tip='hand' is not a link of the URDF"):
+        urdf_energies(two_link(), tip="hand")
+
+
+def test_other_bad_input():
+    with pytest.raises(FlexredValueError, match="gravity = \\[0.0, -9.81, 0.0\\]: an arm under gravity"):
+        ArmModel.from_urdf(two_link(), gravity=(0.0, -9.81, 0.0))
+    with pytest.raises(FlexredValueError, match="gravity = .* must be a finite vector of 3 numbers"):
+        urdf_energies(two_link(), gravity=(0.0, 9.81))
+    with pytest.raises(UrdfError, match="joint 'j3' is not a movable joint of the chain"):
+        urdf_energies(two_link(), joints=["j1", "j3"])
+    with pytest.raises(FlexredValueError, match="n_modes = 0 must be an integer from 1 to 8"):
+        urdf_energies(two_link(), flexible={"link1": (1.0, 1.0, 0)})
+    with pytest.raises(UrdfError, match="flexible link 'link1': length = 2.0 m, but the URDF puts the next joint 1.0 m"):
+        urdf_energies(two_link(), flexible={"link1": {"EI": 1.0, "mass_per_length": 1.0, "length": 2.0}})
+    along = two_link().replace(joint("j1", "base", "link1"), joint("j1", "base", "link1", axis="1 0 0"))
+    with pytest.raises(UrdfError, match="flexible link 'link1': its joint 'j1' turns about the link's own axis"):
+        urdf_energies(along, flexible={"link1": (1.0, 1.0, 2)})
+    with pytest.raises(UrdfError, match="urdf 'no_such.urdf': no such file"):
+        urdf_energies("no_such.urdf")
+    with pytest.raises(FlexredValueError, match="locked\\['j1'\\] = 4.0 rad is outside the joint's limits"):
+        urdf_energies(two_link(), joints=["j2"], locked={"j1": 4.0})
