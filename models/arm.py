@@ -307,7 +307,7 @@ class ArmModel(UnitsFromArmUnits):
 
     @classmethod
     def from_urdf(cls, urdf, *, flexible=None, joints=None, locked=None, gravity=None, base=None, tip=None,
-                  damping=None, name: str | None = None) -> "ArmModel":  # fmt: skip
+                  outputs=("tip_x", "tip_y", "tip_z"), damping=None, name: str | None = None) -> "ArmModel":  # fmt: skip
         r"""An arm from a URDF robot description, some links made flexible (needs ``flexred[urdf]``).
 
         The serial chain from ``base`` to ``tip`` (masses, inertias, origins, joint axes, limits;
@@ -335,6 +335,8 @@ class ArmModel(UnitsFromArmUnits):
             energies with gravity are :func:`flexred.models.urdf.urdf_energies`.
         base, tip : str, optional
             The fixed base link (default: the root) and the last link (default: the only leaf).
+        outputs : sequence of str
+            Which of ``tip_x, tip_y, tip_z`` to measure (e.g. the two in the plane of a planar arm).
         damping, name
             As :meth:`from_energies` (default name: the URDF robot's).
 
@@ -356,11 +358,13 @@ class ArmModel(UnitsFromArmUnits):
                 "which ArmModel's linearization needs (gravity-loaded equilibria are issue 18's work); use "
                 "flexred.models.urdf.urdf_energies(..., gravity=...) for the energies and the gravity torques, or gravity=None"
             )
+        if isinstance(outputs, str) or not outputs or any(o not in E.outputs for o in outputs) or len(set(outputs)) != len(outputs):
+            raise FlexredValueError(f"outputs = {outputs!r} must be distinct names among {list(E.outputs)}")
         robot = E.robot_name
         flex = ", ".join(f"{k} ({b.n_modes} modes)" for k, b in E.beams.items()) or "none"
         return cls.from_energies(
             E.T, E.U, coordinates=E.coordinates, velocities=E.velocities, angles=E.angles, inputs=E.inputs,
-            outputs=E.outputs, parameters={}, damping=damping, units=urdf_units(E), name=_urdf_name(robot) if name is None else name,
+            outputs={o: E.outputs[o] for o in outputs}, parameters={}, damping=damping, units=urdf_units(E), name=_urdf_name(robot) if name is None else name,
             description=f"from URDF {robot!r}, joints {[s.name for s in E.angles]}, flexible links: {flex}",
         )  # fmt: skip
 
