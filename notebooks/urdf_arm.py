@@ -1,0 +1,103 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.8
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # A URDF robot with one flexible link
+#
+# The UR5 of `example-robot-data` (the `crosscheck` extra; nothing downloaded), its upper arm
+# made a flexible aluminium tube, the shoulder-lift and elbow joints free, the others locked at 0;
+# swept over the two free joints on a short grid and reduced. See `docs/urdf.md`. The link's own
+# URDF inertia (8.4 kg on the UR5, its motors included) is replaced by the tube's (1.3 kg).
+#
+# **Gravity is off** here: `ArmModel.from_urdf` refuses a nonzero gravity until the gravity-loaded
+# equilibria (issue 18) are merged; the energies with gravity are `urdf_energies(..., gravity=)`.
+#
+# Without `example-robot-data` (the suite's `test` extra does not install it: about 400 MB of
+# meshes) the notebook takes a planar two-link URDF written below instead, and says so.
+
+# %%
+import numpy as np
+from matplotlib.figure import Figure
+
+from flexred import ArmModel
+from flexred.errors import FlexredValueError
+from flexred.models.urdf import example_robot_urdf
+
+# an aluminium tube, 80 mm outside, 4 mm wall: EI = E π (D⁴ - d⁴) / 64, mass per length ρ π (D² - d²) / 4
+E_alu, rho_alu, D, d = 70e9, 2700.0, 0.080, 0.072
+tube = {"EI": E_alu * np.pi * (D**4 - d**4) / 64, "mass_per_length": rho_alu * np.pi * (D**2 - d**2) / 4, "n_modes": 2}
+
+PLANAR = """<robot name="planar_two_link">
+  <link name="base"/>
+  <link name="upper_arm_link"/>
+  <link name="forearm_link"><inertial><origin xyz="0.2 0 0"/><mass value="2.3"/>
+    <inertia ixx="0.004" iyy="0.05" izz="0.05" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="tool0"/>
+  <joint name="shoulder_lift_joint" type="revolute"><parent link="base"/><child link="upper_arm_link"/>
+    <axis xyz="0 0 1"/><limit lower="-3.1" upper="3.1" effort="150" velocity="3"/></joint>
+  <joint name="elbow_joint" type="revolute"><parent link="upper_arm_link"/><child link="forearm_link"/>
+    <origin xyz="0.425 0 0"/><axis xyz="0 0 1"/><limit lower="-3.1" upper="3.1" effort="150" velocity="3"/></joint>
+  <joint name="tool" type="fixed"><parent link="forearm_link"/><child link="tool0"/><origin xyz="0.39 0 0"/></joint>
+</robot>"""
+
+try:
+    urdf = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
+    print("UR5 from example-robot-data:", urdf.split("site-packages/")[-1])
+except FlexredValueError as exc:
+    urdf = PLANAR
+    print(f"{exc}: the planar two-link URDF instead")
+
+arm = ArmModel.from_urdf(urdf, tip="tool0", joints=["shoulder_lift_joint", "elbow_joint"],
+                         flexible={"upper_arm_link": tube}, damping={"modal": 0.02})
+print(arm.description)
+print("coordinates:", arm.coordinates, "\ninputs:", arm.inputs, "\noutputs:", arm.outputs)
+
+# %% [markdown]
+# One configuration: the flexible link's lowest natural frequencies, and the reduced model.
+
+# %%
+import scipy.linalg as sl
+
+from flexred.reduction.methods import get_method
+from flexred.reduction.metrics import step_error
+
+model = arm.second_order(theta_deg={"shoulder_lift_joint": -45.0, "elbow_joint": 60.0})
+w = np.sqrt(np.clip(sl.eigh(model.K, model.M, eigvals_only=True), 0, None))
+print("natural frequencies [rad/s]:", np.round(w, 1))
+reduced = get_method("shifted_bt")(model, 4, 50.0).reduced
+print("shifted_bt, order 4: step error on [0, 0.2] s [m/(N m)]:",
+      f"{step_error(model.to_statespace(), reduced, horizon=0.2).max_abs_error:.3g}")
+
+# %% [markdown]
+# The sweep over the two free joints (a short grid: 3 x 3 configurations). The shift, 50 rad/s, is
+# beyond what the rigid modes need against the stiff flexible mode (its ratio to ||A|| sets the margin).
+
+# %%
+from flexred.reduction.sweep import sweep
+
+ds = sweep(arm, grid={"elbow_joint": "0:120:3", "shoulder_lift_joint": "-90:0:3"}, order=4, shift=50.0,
+           method="shifted_bt", horizon=0.2, progress=False)
+print("status:", ds.status.values.ravel().tolist())
+ds.step_error.to_dataframe().unstack()
+
+# %%
+fig = Figure(figsize=(9, 3.5), layout="constrained")
+ax1, ax2 = fig.subplots(1, 2)
+ds.step_error.plot(x="elbow_joint", ax=ax1)
+ax1.set_title("step error of the order-4 model [m/(N m)]")
+first = ds.frequencies.isel(mode=2)  # the two rigid modes first
+first.plot.line(x="elbow_joint", ax=ax2)
+ax2.set_ylabel("first flexible frequency [rad/s]")
+fig
