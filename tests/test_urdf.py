@@ -5,7 +5,9 @@
   frequencies ``(βL)² sqrt(EI/(ρL⁴))``, ``βL = 3.926602, 7.068583`` (Blevins, Formulas for natural
   frequency and mode shape, table 8-1), approached from above by the Ritz shapes;
 * a flexible first link carrying a rigid second link: at zero deflection the joint block of M is
-  the rigid arm's with the beam as a uniform rod, and the gravity torques likewise;
+  the rigid arm's with the beam as a uniform rod, and the gravity torques likewise; with the first
+  joint locked, the frequencies equal an independent finite-element model (cubic Hermite beam
+  elements, clamped, the second link on a free hinge at the tip);
 * bad input: each a UrdfError naming the element.
 """
 
@@ -106,13 +108,12 @@ def test_flexible_first_link_carries_the_second():
     E = urdf_energies(two_link(), flexible=spec, gravity=(0.0, -9.81, 0.0))
     assert [s.name for s in E.coordinates] == ["j1", "j2", "link1_e1", "link1_e2"]
     rest = {s: 0 for s in E.coordinates[2:]}
-    M = numeric(E, sp.hessian(E.T, E.velocities).subs(rest))
+    M = numeric(E, sp.hessian(E.T, E.velocities[:2]).subs(rest))  # the joint block
     g = numeric(E, [sp.diff(E.U, s).subs(rest) for s in E.coordinates])
     rod = dict(m1=rho * L1, lc1=L1 / 2, i1=rho * L1**3 / 12)
     for qv in np.random.default_rng(2).uniform(-np.pi, np.pi, (3, 2)):
         x = np.concatenate([qv, [0.0, 0.0]])
-        Mq = np.array(M(x), float)
-        np.testing.assert_allclose(Mq[:2, :2], rigid_M(qv[1], **rod), rtol=1e-13)
+        np.testing.assert_allclose(np.array(M(x), float), rigid_M(qv[1], **rod), rtol=1e-13)
         gq = np.array(g(x), float).ravel()
         np.testing.assert_allclose(gq[:2], rigid_gravity(*qv, m1=rod["m1"], lc1=rod["lc1"]), rtol=1e-12, atol=1e-12)
     # at q = 0 the beam bends along y, against gravity: ∂U/∂δ_k = 9.81 (∫ρφ_k + m2 (φ_k(L) + lc2 φ_k'(L)))
@@ -120,8 +121,8 @@ def test_flexible_first_link_carries_the_second():
     k = np.array([1, 2])
     np.testing.assert_allclose(gq[2:], 9.81 * (rho * L1 / (k + 2) + M2 * (1 + LC2 * (k + 1) / L1)), rtol=1e-13)
     # the tip deflection moves link 2 and its tip: tip_y picks up w(L) + L2 w'(L) at q = 0
-    C = ArmModel.from_urdf(two_link(), flexible=spec).evaluate(np.zeros((1, 2)))["C"][0]
-    np.testing.assert_allclose(C[1], [L1 + L2, L2, 1 + 2 * L2 / L1, 1 + 3 * L2 / L1], rtol=1e-13)
+    C = sp.Matrix(list(E.outputs.values())).jacobian(E.coordinates).subs({s: 0 for s in E.coordinates})
+    np.testing.assert_allclose(np.array(C, float)[1], [L1 + L2, L2, 1 + 2 * L2 / L1, 1 + 3 * L2 / L1], rtol=1e-13)
 
 
 def test_locked_and_free_joints():
@@ -188,3 +189,56 @@ def test_other_bad_input():
         urdf_energies("no_such.urdf")
     with pytest.raises(FlexredValueError, match="locked\\['j1'\\] = 4.0 rad is outside the joint's limits"):
         urdf_energies(two_link(), joints=["j2"], locked={"j1": 4.0})
+
+
+def hermite_beam_with_body(EI, rho, L, n_el, m2, lc2, i2, theta0, *, hinged):
+    """An independent finite-element reference: a beam of ``n_el`` cubic Hermite elements with a rigid
+    body at its tip, at ``theta0`` from the beam's axis.
+
+    ``hinged=True``: the beam is clamped and the body turns on a free hinge (angle ``q2``);
+    ``hinged=False``: the beam is pinned at its root (its root slope is the joint angle) and the
+    body is clamped to its tip. Linear about rest: the body's angle is ``φ = w'(L) (+ q2)``; its
+    centre of mass moves by ``w(L)`` across the beam and ``lc2 φ`` across the body, so
+    ``T_body = ½ m2 (ẇ_L² + 2 lc2 cos θ0 ẇ_L φ̇ + lc2² φ̇²) + ½ i2 φ̇²``. Returns the natural
+    frequencies [rad/s].
+    """
+    h = L / n_el
+    me = rho * h / 420 * np.array([[156, 22 * h, 54, -13 * h], [22 * h, 4 * h**2, 13 * h, -3 * h**2],
+                                   [54, 13 * h, 156, -22 * h], [-13 * h, -3 * h**2, -22 * h, 4 * h**2]])
+    ke = EI / h**3 * np.array([[12, 6 * h, -12, 6 * h], [6 * h, 4 * h**2, -6 * h, 2 * h**2],
+                               [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h**2, -6 * h, 4 * h**2]])
+    n = 2 * (n_el + 1) + 1  # nodes' (w, w'), then q2
+    M, K = np.zeros((n, n)), np.zeros((n, n))
+    for e in range(n_el):
+        idx = slice(2 * e, 2 * e + 4)
+        M[idx, idx] += me
+        K[idx, idx] += ke
+    G = np.zeros((2, n))  # (ẇ_L, φ̇) = G q̇
+    G[0, 2 * n_el], G[1, 2 * n_el + 1] = 1.0, 1.0
+    if hinged:
+        G[1, n - 1] = 1.0
+    Mb = np.array([[m2, m2 * lc2 * np.cos(theta0)], [m2 * lc2 * np.cos(theta0), m2 * lc2**2 + i2]])
+    M += G.T @ Mb @ G
+    keep = np.arange(2, n) if hinged else np.arange(1, n - 1)  # clamped root / pinned root, no hinge
+    w2 = sl.eigh(K[np.ix_(keep, keep)], M[np.ix_(keep, keep)], eigvals_only=True)
+    return np.sqrt(np.clip(w2, 0, None))
+
+
+@pytest.mark.parametrize("case", ["hinged at 0 deg", "clamped at 70 deg"])
+def test_flexible_link_carrying_a_body_against_finite_elements(case):
+    """The second link on a free hinge at the beam's tip (first joint locked), or clamped to it at 70
+    deg (second joint locked, first free). Measured: the first two flexible frequencies agree to
+    5e-10 and 4e-6 (hinged), 1.5e-9 and 4.1e-6 (clamped); the second is the Ritz error of 6 polynomial
+    modes (40 elements converge further)."""
+    EI, rho = 30.0, 1.2
+    hinged = case.startswith("hinged")
+    theta0 = 0.0 if hinged else np.radians(70.0)
+    free, locked = (["j2"], {}) if hinged else (["j1"], {"j2": theta0})
+    arm = ArmModel.from_urdf(two_link(), joints=free, locked=locked,
+                             flexible={"link1": {"EI": EI, "mass_per_length": rho, "n_modes": 6}})
+    model = arm.second_order(theta_rad=[theta0 if hinged else 0.0])
+    w = np.sqrt(np.clip(sl.eigh(model.K, model.M, eigvals_only=True), 0, None))
+    fe = hermite_beam_with_body(EI, rho, L1, 40, M2, LC2, I2, theta0, hinged=hinged)
+    assert w[0] < 1e-6 * w[1] and fe[0] < 1e-3 * fe[1]  # the free joint (a zero eigenvalue: sqrt of rounding)
+    err = (w[1:3] - fe[1:3]) / fe[1:3]
+    assert (np.abs(err) < 1e-4).all(), err
