@@ -160,7 +160,7 @@ def load_urdf(source):
     """
     try:
         import yourdfpy
-    except ImportError as exc:  # pragma: no cover - depends on the environment
+    except ImportError as exc:
         raise ImportError("reading URDF files needs yourdfpy: pip install 'flexred[urdf]' (or pip install yourdfpy)") from exc
     if isinstance(source, (str, os.PathLike)) and not (isinstance(source, str) and source.lstrip().startswith("<")):
         path = Path(source)

@@ -125,10 +125,13 @@ def test_flexible_first_link_carries_the_second():
     np.testing.assert_allclose(np.array(C, float)[1], [L1 + L2, L2, 1 + 2 * L2 / L1, 1 + 3 * L2 / L1], rtol=1e-13)
 
 
-def test_locked_and_free_joints():
+def test_locked_and_free_joints_and_the_saved_arm(tmp_path):
     arm = ArmModel.from_urdf(two_link(), joints=["j2"], locked={"j1": 0.5})
     assert arm.angle_names == ("j2",)
     np.testing.assert_allclose(arm.second_order(theta_rad=[1.0]).M, [[I2 + M2 * LC2**2]], rtol=1e-13)
+    # saved once, the arm is read back without the URDF or sympy derivation (--model robot.nc)
+    loaded = ArmModel.load(arm.save(tmp_path / "planar.nc"))
+    assert loaded.source_hash == arm.source_hash and loaded.coordinates == arm.coordinates
 
 
 # ------------------------------------------------------------------------------------------
@@ -154,6 +157,20 @@ def test_closed_kinematic_loop():
     loop = two_link().replace("</robot>", joint("back", "link2", "link1") + "</robot>")
     with pytest.raises(UrdfError, match="link 'link1' is the child of two joints \\('j1' and 'back'\\): a closed kinematic loop"):
         urdf_energies(loop)
+
+
+def test_closed_loop_without_a_double_parent():
+    cycle = robot(link("a", 1.0, 0.1, 0.1), link("b", 1.0, 0.1, 0.1), joint("ab", "a", "b"), joint("ba", "b", "a"))
+    with pytest.raises(UrdfError, match="the joints .* form a closed kinematic loop"):
+        urdf_energies(cycle)
+
+
+def test_missing_yourdfpy_names_the_extra(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "yourdfpy", None)  # import yourdfpy -> ImportError
+    with pytest.raises(ImportError, match="pip install 'flexred\\[urdf\\]'"):
+        urdf_energies(two_link())
 
 
 def test_prismatic_joint_on_the_chain():
