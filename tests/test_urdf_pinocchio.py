@@ -1,4 +1,5 @@
-"""The rigid URDF chain against Pinocchio (issue 19, item 3): UR5 from example-robot-data, 6 joints.
+"""The rigid URDF chain against Pinocchio (issue 19, item 3): the UR5 (6 joints) and the Panda (7 joints,
+its fingers locked) from example-robot-data.
 
 ``M(q)`` is the Hessian of the sympy kinetic energy in the velocities (by polarization of the
 lambdified ``T``, exact for a quadratic form: ``M_ii = 2T(e_i)``, ``M_ij = T(e_i + e_j) - T(e_i) -
@@ -47,17 +48,31 @@ def mass_matrix_by_polarization(fT, q):
     return M
 
 
-def test_ur5_rigid_mass_matrix_and_gravity_match_pinocchio():
-    E = urdf_energies(UR5, tip="tool0", gravity=GRAVITY)
-    assert [s.name for s in E.coordinates] == ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint",
-                                               "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
+ROBOTS = {
+    # the UR5 to its tool flange (fixed ee_link, tool0 lumped into wrist_3_link)
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0"),
+    # the Panda to its flange: the hand is fixed to it, its two prismatic fingers hang off the
+    # chain and are locked at 0 (lumped), as Pinocchio's buildReducedModel does
+    "panda": ("panda_description/urdf/panda.urdf", "panda_link8"),
+}
+
+
+@pytest.mark.parametrize("robot", sorted(ROBOTS))
+def test_rigid_mass_matrix_and_gravity_match_pinocchio(robot):
+    relative, tip = ROBOTS[robot]
+    path = example_robot_urdf(relative)
+    E = urdf_energies(path, tip=tip, gravity=GRAVITY)
     fT = sp.lambdify([E.coordinates, E.velocities], E.T, cse=True)
     fg = sp.lambdify([E.coordinates], [sp.diff(E.U, s) for s in E.coordinates], cse=True)
-    model = pin.buildModelFromUrdf(UR5)
+    full = pin.buildModelFromUrdf(path)
+    off_chain = [full.getJointId(n) for n in full.names[1:] if n not in {s.name for s in E.coordinates}]
+    model = pin.buildReducedModel(full, off_chain, pin.neutral(full)) if off_chain else full
     data = model.createData()
-    assert model.nq == 6 and tuple(model.names)[1:] == tuple(s.name for s in E.coordinates)
+    n = len(E.coordinates)
+    assert n == {"ur5": 6, "panda": 7}[robot] and len(off_chain) == {"ur5": 0, "panda": 2}[robot]
+    assert tuple(model.names)[1:] == tuple(s.name for s in E.coordinates)
     rng = np.random.default_rng(0)
-    q = rng.uniform(-np.pi, np.pi, (100, 6))
+    q = rng.uniform(-np.pi, np.pi, (100, n))
     M = mass_matrix_by_polarization(fT, q)
     g = np.stack([np.broadcast_to(np.asarray(x, dtype=float), (len(q),)) for x in fg(q.T)], axis=1)  # constant entries too
     errors_M, errors_g = [], []
