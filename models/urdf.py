@@ -26,7 +26,8 @@ from __future__ import annotations
 
 from typing import Mapping
 
-from flexred.models.urdf_chain import read_chain
+from flexred.errors import UrdfError
+from flexred.models.urdf_chain import load_urdf, read_chain
 from flexred.models.urdf_energies import UrdfEnergies, chain_energies
 
 __all__ = ["example_robot_urdf", "urdf_energies", "urdf_units"]
@@ -74,7 +75,12 @@ def urdf_energies(urdf, *, base: str | None = None, tip: str | None = None, flex
         element.
     """
     flexible = dict(flexible or {})
-    chain = read_chain(urdf, base=base, tip=tip, drop_inertia=tuple(flexible))
+    parsed = load_urdf(urdf)
+    links = [link.name for link in parsed.robot.links]
+    for link in flexible:  # before the chain's own checks (a misspelt flexible link is the first thing to say)
+        if link not in links:
+            raise UrdfError(f"flexible link {link!r} is not a link of the URDF; its links: {links}")
+    chain = read_chain(parsed, base=base, tip=tip, drop_inertia=tuple(flexible))
     return chain_energies(chain, flexible=flexible, joints=joints, locked=locked, gravity=gravity)
 
 

@@ -54,3 +54,33 @@ def test_urdf_arm_from_a_python_file_through_the_sweep(tmp_path):
     reduced = get_method("shifted_bt")(at45, ORDER, SHIFT).reduced
     expected = step_error(at45.to_statespace(), reduced, horizon=HORIZON, n_samples=int(ds.attrs["n_time"])).max_abs_error
     np.testing.assert_allclose(float(ds.sel(j2=45.0).step_error), expected, rtol=1e-6)
+
+
+URDF_FILE = ROBOT.split('URDF = """')[1].split('"""')[0]
+
+
+def test_urdf_shortcut_options_are_checked_before_any_work(tmp_path, capsys):
+    path = tmp_path / "planar.urdf"
+    path.write_text(URDF_FILE, encoding="utf-8")
+    out = str(tmp_path / "s.nc")
+    assert main(["sweep", "--model", str(path), "--flexible", "link1=400,1.5", "--angle", "j2=0:90:3", "--out", out]) == 2
+    assert "--flexible 'link1=400,1.5' must have the form LINK=EI,MASS_PER_LENGTH,N_MODES" in capsys.readouterr().err
+    assert main(["sweep", "--model", "radial", "--flexible", "link1=400,1.5,2", "--out", out]) == 2
+    assert "apply to --model FILE.urdf only" in capsys.readouterr().err
+    assert main(["sweep", "--model", str(path), "--flexible", "forearm=400,1.5,2", "--angle", "j2=0:90:3", "--out", out]) == 2
+    assert "flexible link 'forearm' is not a link of the URDF" in capsys.readouterr().err
+    assert not (tmp_path / "s.nc").exists()
+
+
+def test_urdf_shortcut_makes_the_same_arm_as_from_urdf(tmp_path):
+    from flexred import ArmModel
+    from flexred.reduction.cli.arm_option import load_arm_reference, urdf_options
+    from flexred.reduction.cli import build_parser
+
+    path = tmp_path / "planar.urdf"
+    path.write_text(URDF_FILE, encoding="utf-8")
+    args = build_parser().parse_args(["sweep", "--model", str(path), "--flexible", "link1=400,1.5,1", "--urdf-tip", "tip",
+                                      "--urdf-joints", "j2", "--angle", "j2=0:90:3"])  # fmt: skip
+    arm = load_arm_reference(args.model, urdf_options(args))
+    expected = ArmModel.from_urdf(str(path), flexible={"link1": (400.0, 1.5, 1)}, tip="tip", joints=["j2"])
+    assert arm.source_hash == expected.source_hash and arm.coordinates == ("j2", "link1_e1")

@@ -69,6 +69,10 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         with noting_interrupts():
+            if getattr(args, "flexible", None) or getattr(args, "urdf_tip", None) or getattr(args, "urdf_joints", None):
+                from flexred.reduction.cli.arm_option import urdf_options
+
+                urdf_options(args)  # before any work: malformed, or given without --model FILE.urdf
             return int(args.handler(args) or 0)
     except BrokenPipeError:  # the reader went away (``flexred ... | head``): stop quietly
         import os

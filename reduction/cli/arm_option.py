@@ -1,9 +1,13 @@
-"""``--model FILE.py:NAME`` / ``--model FILE.nc`` and ``--angle NAME=...`` of the ``flexred`` subcommands (user-defined arms).
+"""``--model FILE.py:NAME`` / ``--model FILE.nc`` / ``--model FILE.urdf`` and ``--angle NAME=...`` of the
+``flexred`` subcommands (user-defined arms).
 
 ``FILE.py`` is a Python file that defines the arm: ``NAME`` is an
 :class:`~flexred.models.arm.ArmModel`, or a function without arguments returning one (the file
 is run on every call). ``FILE.nc`` is an arm saved by :meth:`ArmModel.save
 <flexred.models.arm.ArmModel.save>`: read, digest checked, without running anything.
+``FILE.urdf`` is a URDF robot (:meth:`ArmModel.from_urdf <flexred.models.arm.ArmModel.from_urdf>`),
+with ``--flexible LINK=EI,MASS_PER_LENGTH,N_MODES`` (repeatable), ``--urdf-tip LINK`` and
+``--urdf-joints J1,J2`` (the free joints; the others are locked at 0).
 """
 
 from __future__ import annotations
@@ -15,7 +19,11 @@ from pathlib import Path
 
 from flexred.errors import FlexredTypeError, FlexredValueError
 
-__all__ = ["is_arm_reference", "load_arm_reference", "load_python_object", "parse_angles", "model_choice"]
+__all__ = ["add_urdf_arguments", "is_arm_reference", "load_arm_reference", "load_python_object", "parse_angles",
+           "model_choice", "urdf_options"]
+
+#: ``--model FILE.urdf``: a URDF robot description
+URDF_SUFFIX = ".urdf"
 
 
 def model_choice(names):
@@ -25,22 +33,67 @@ def model_choice(names):
     def check(value: str) -> str:
         if value in names or is_arm_reference(value):
             return value
-        raise argparse.ArgumentTypeError(f"invalid choice: {value!r} (choose from {', '.join(names)}, FILE.py:NAME or FILE.nc)")
+        raise argparse.ArgumentTypeError(f"invalid choice: {value!r} (choose from {', '.join(names)}, FILE.py:NAME, FILE.nc or FILE.urdf)")
 
     return check
 
 
 def is_arm_reference(text: str) -> bool:
-    """Whether a ``--model`` value names a file (``FILE.py:NAME`` or a saved arm ``FILE.nc``) rather than a built-in model."""
+    """Whether a ``--model`` value names a file (``FILE.py:NAME``, a saved arm ``FILE.nc``, a ``FILE.urdf``) rather than a built-in model."""
     if not isinstance(text, str):
         return False
     from flexred.models.arm_io import ARM_FILE_SUFFIX  # (not at import: it loads sympy, which a plain sweep never needs)
 
-    return text.endswith(ARM_FILE_SUFFIX) or (":" in text and text.rsplit(":", 1)[0].endswith(".py"))
+    return (text.endswith(ARM_FILE_SUFFIX) or text.endswith(URDF_SUFFIX)
+            or (":" in text and text.rsplit(":", 1)[0].endswith(".py")))
 
 
-def load_arm_reference(text: str):
-    """The arm ``NAME`` defined in ``FILE.py`` (``--model FILE.py:NAME``) or saved in ``FILE.nc``.
+def add_urdf_arguments(parser) -> None:
+    """``--flexible``, ``--urdf-tip``, ``--urdf-joints``: how ``--model FILE.urdf`` makes its arm."""
+    parser.add_argument("--flexible", action="append", default=None, metavar="LINK=EI,MASS_PER_LENGTH,N_MODES",
+                        help="with --model FILE.urdf: make LINK a flexible beam (EI [N m^2], mass per length [kg/m], "
+                             "number of assumed modes); repeatable")
+    parser.add_argument("--urdf-tip", default=None, metavar="LINK", help="with --model FILE.urdf: the last link of the chain")
+    parser.add_argument("--urdf-joints", default=None, metavar="J1,J2,...",
+                        help="with --model FILE.urdf: the free joints (default all; the others are locked at 0)")
+
+
+def urdf_options(args) -> dict:
+    """``{"flexible": {link: (EI, mass_per_length, n_modes)}, "tip": ..., "joints": ...}`` from the parsed options.
+
+    Raises
+    ------
+    FlexredValueError
+        A ``--flexible`` that is not ``LINK=EI,MASS_PER_LENGTH,N_MODES`` (numbers; an integer count)
+        or names a link twice; any of the options without ``--model FILE.urdf``.
+    """
+    flexible_items = getattr(args, "flexible", None) or []
+    tip, joints = getattr(args, "urdf_tip", None), getattr(args, "urdf_joints", None)
+    if (flexible_items or tip or joints) and not str(getattr(args, "model", "")).endswith(URDF_SUFFIX):
+        raise FlexredValueError(f"--flexible, --urdf-tip and --urdf-joints apply to --model FILE{URDF_SUFFIX} only "
+                                f"(got --model {getattr(args, 'model', None)!r})")
+    flexible = {}
+    for item in flexible_items:
+        link, sep, values = item.partition("=")
+        parts = values.split(",")
+        link = link.strip()
+        try:
+            if not sep or not link or len(parts) != 3:
+                raise ValueError
+            spec = (float(parts[0]), float(parts[1]), int(parts[2]))
+        except ValueError:
+            raise FlexredValueError(f"--flexible {item!r} must have the form LINK=EI,MASS_PER_LENGTH,N_MODES "
+                                    "(e.g. upper_arm_link=2e4,3.0,2)") from None
+        if link in flexible:
+            raise FlexredValueError(f"--flexible: the link {link!r} is given twice")
+        flexible[link] = spec
+    names = None if joints is None else tuple(j.strip() for j in joints.split(",") if j.strip())
+    return {"flexible": flexible, "tip": tip, "joints": names}
+
+
+def load_arm_reference(text: str, urdf: dict | None = None):
+    """The arm ``NAME`` defined in ``FILE.py`` (``--model FILE.py:NAME``), saved in ``FILE.nc``, or made
+    from ``FILE.urdf`` with the options ``urdf`` (:func:`urdf_options`).
 
     Raises
     ------
@@ -56,7 +109,14 @@ def load_arm_reference(text: str):
     if isinstance(text, str) and text.endswith(ARM_FILE_SUFFIX):
         try:
             return ArmModel.load(text)
-        except FlexredValueError as exc:
+        except (FlexredValueError, ImportError) as exc:
+            raise FlexredValueError(f"--model {text!r}: {exc}") from None
+    if isinstance(text, str) and text.endswith(URDF_SUFFIX):
+        options = urdf or {}
+        try:
+            return ArmModel.from_urdf(text, flexible=options.get("flexible"), tip=options.get("tip"),
+                                      joints=options.get("joints"))
+        except (FlexredValueError, ImportError) as exc:
             raise FlexredValueError(f"--model {text!r}: {exc}") from None
 
     return load_python_object(text, "--model", ArmModel, "ArmModel",

@@ -29,6 +29,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("--model", default="radial",
                         help="built-in model (default radial), your own arm FILE.py:NAME, or a saved arm FILE.nc")
+    from flexred.reduction.cli.arm_option import add_urdf_arguments
+
+    add_urdf_arguments(parser)  # --flexible, --urdf-tip, --urdf-joints for --model FILE.urdf
     parser.add_argument("--method", default="shifted_bt", help="reduction method (default shifted_bt)")
     parser.add_argument("--order", type=int, default=7, help="reduced order (default 7)")
     parser.add_argument("--orders", default=None, metavar="N,N,...",
@@ -125,9 +128,9 @@ def _checked_options(args: argparse.Namespace) -> _Options:
         finite and > 0; a bad ``--servo``; an arm's slew without ``--plant``.
     """
     from flexred.reduction.cli._options import integer_at_least, nonnegative_number, one_option, positive_number
-    from flexred.reduction.cli.arm_option import is_arm_reference, load_arm_reference, parse_angles
+    from flexred.reduction.cli.arm_option import is_arm_reference, load_arm_reference, parse_angles, urdf_options
 
-    model = load_arm_reference(args.model) if is_arm_reference(args.model) else args.model
+    model = load_arm_reference(args.model, urdf_options(args)) if is_arm_reference(args.model) else args.model
     names = BUILTIN_ANGLES if isinstance(model, str) else model.angle_names
     angle = one_option(args.angle, "--angle", DEFAULT_ANGLE if isinstance(model, str) else None)
     if angle is None:

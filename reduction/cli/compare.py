@@ -87,6 +87,9 @@ def register(subparsers) -> argparse.ArgumentParser:
                         help="θ3 grid [deg] searched for the sweep case (default %(default)s)")
     parser.add_argument("--model", default=None, metavar="FILE.py:NAME|FILE.nc",
                         help="compare on the arm NAME defined in FILE.py, or saved in FILE.nc, instead of the report's examples (docs/own-arm.md)")
+    from flexred.reduction.cli.arm_option import add_urdf_arguments
+
+    add_urdf_arguments(parser)  # --flexible, --urdf-tip, --urdf-joints for --model FILE.urdf
     parser.add_argument("--angle", action="append", metavar="NAME=DEG", help="the arm's configuration [deg] (repeatable; others 0)")
     parser.add_argument("--shift", type=float, default=None, help="shift a > 0 for --model [1/time unit of the arm]")
     parser.add_argument("--horizons", default=None, metavar="SHORT,LONG", help="step horizons for --model [time unit of the arm]")
@@ -109,9 +112,9 @@ def _print_quietly_on_broken_pipe(lines) -> None:
 
 def _arm_comparison(args, methods, orders):
     from flexred.reduction import compare
-    from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles
+    from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles, urdf_options
 
-    arm = load_arm_reference(args.model)
+    arm = load_arm_reference(args.model, urdf_options(args))
     angles = parse_angles(args.angle)
     unknown = [n for n in angles if n not in arm.angle_names]
     if unknown:

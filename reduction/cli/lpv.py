@@ -58,6 +58,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument("--order", type=int, help="first-order states 2r (even, >= 2 x rigid modes)")
     group.add_argument("--tol", type=float, help="smallest order whose held-out relative H∞ error is <= TOL")
+    from flexred.reduction.cli.arm_option import add_urdf_arguments
+
+    add_urdf_arguments(parser)  # --flexible, --urdf-tip, --urdf-joints for --model FILE.urdf
     parser.add_argument("--angle", action="append", required=True, metavar="NAME=START:STOP:COUNT",
                         help="an angle of the box [deg] and its grid of candidate samples (repeat per angle); "
                              "for an arm, in its own angle names, and NAME=DEG fixes an angle")
@@ -141,11 +144,11 @@ def _arm_box(args: argparse.Namespace):
     """``(arm, spec {name: (start, stop, count)} [deg], fixed {name: rad})`` of ``--model FILE.py:NAME|FILE.nc``."""
     import numpy as np
 
-    from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles
+    from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles, urdf_options
     from flexred.reduction.sweep_grid import parse_axis
 
     angles = parse_angles(args.angle)
-    arm = load_arm_reference(args.model)
+    arm = load_arm_reference(args.model, urdf_options(args))
     unknown = [n for n in angles if n not in arm.angle_names]
     if unknown:
         raise FlexredValueError(f"--angle names {unknown} are not angles of the arm {arm.name!r}; allowed: "

@@ -71,6 +71,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("--model", default="radial", type=_model_choice(MODEL_NAMES), metavar="{" + ",".join(MODEL_NAMES) + "}, FILE.py:NAME or FILE.nc",
                         help="model to sweep (default: radial), the arm NAME defined in the Python file FILE.py, or an arm saved by ArmModel.save (FILE.nc; docs/own-arm.md)")
+    from flexred.reduction.cli.arm_option import add_urdf_arguments
+
+    add_urdf_arguments(parser)  # --flexible, --urdf-tip, --urdf-joints for --model FILE.urdf
     parser.add_argument("--angle", action="append", metavar="NAME=START:STOP:COUNT",
                         help="grid of any angle of the model [deg] (repeatable; --theta2, --theta3 are shorthands for the built-in models); "
                              "for an arm, NAME=ANGLE fixes an angle")
@@ -199,10 +202,10 @@ def _on_signal(partial: Path, bar: bool):
 
 def _arm_sweep_arguments(args, overrides):
     """``(arm, grid, fixed, params)`` of ``--model FILE.py:NAME`` (or ``FILE.nc``) with ``--angle`` and ``--param``."""
-    from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles
+    from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles, urdf_options
     from flexred.reduction.sweep_grid import parse_axis
 
-    arm = load_arm_reference(args.model)
+    arm = load_arm_reference(args.model, urdf_options(args))
     angles = parse_angles(args.angle)
     unknown = [n for n in angles if n not in arm.angle_names]
     if unknown:
