@@ -28,7 +28,7 @@ def register(subparsers) -> argparse.ArgumentParser:
                "--angle theta3=0:180:181 --json out/closedloop.json",
     )
     parser.add_argument("--model", default="radial",
-                        help="built-in model (default radial), your own arm FILE.py:NAME, or a saved arm FILE.nc")
+                        help="built-in model (default radial), your own arm FILE.py:NAME, a saved arm FILE.nc, or a URDF robot FILE.urdf")
     from flexred.reduction.cli.arm_option import add_urdf_arguments
 
     add_urdf_arguments(parser)  # --flexible, --urdf-tip, --urdf-joints for --model FILE.urdf

@@ -85,7 +85,7 @@ def register(subparsers) -> argparse.ArgumentParser:
                         help="θ2 grid [deg] searched for the sweep case (default %(default)s)")
     parser.add_argument("--sweep-theta3", default=compare.SWEEP_THETA3, metavar="START:STOP:COUNT",
                         help="θ3 grid [deg] searched for the sweep case (default %(default)s)")
-    parser.add_argument("--model", default=None, metavar="FILE.py:NAME|FILE.nc",
+    parser.add_argument("--model", default=None, metavar="FILE.py:NAME|FILE.nc|FILE.urdf",
                         help="compare on the arm NAME defined in FILE.py, or saved in FILE.nc, instead of the report's examples (docs/own-arm.md)")
     from flexred.reduction.cli.arm_option import add_urdf_arguments
 

@@ -52,7 +52,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     from flexred.reduction.cli.arm_option import model_choice
 
     parser.add_argument("--model", default="radial", type=model_choice(MODELS),
-                        metavar="{" + ",".join(MODELS) + "}, FILE.py:NAME or FILE.nc",
+                        metavar="{" + ",".join(MODELS) + "}, FILE.py:NAME, FILE.nc or FILE.urdf",
                         help="built-in model (default radial), the arm NAME defined in FILE.py, or an arm saved by "
                              "ArmModel.save (FILE.nc; docs/own-arm.md)")
     group = parser.add_mutually_exclusive_group(required=True)

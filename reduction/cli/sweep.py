@@ -69,8 +69,8 @@ def register(subparsers) -> argparse.ArgumentParser:
         ),
         epilog="example: flexred sweep --model radial --theta2 0:90:19 --theta3 0:180:37 --order 6 --shift 0.2 --out radial.nc",
     )
-    parser.add_argument("--model", default="radial", type=_model_choice(MODEL_NAMES), metavar="{" + ",".join(MODEL_NAMES) + "}, FILE.py:NAME or FILE.nc",
-                        help="model to sweep (default: radial), the arm NAME defined in the Python file FILE.py, or an arm saved by ArmModel.save (FILE.nc; docs/own-arm.md)")
+    parser.add_argument("--model", default="radial", type=_model_choice(MODEL_NAMES), metavar="{" + ",".join(MODEL_NAMES) + "}, FILE.py:NAME, FILE.nc or FILE.urdf",
+                        help="model to sweep (default: radial), the arm NAME defined in the Python file FILE.py, an arm saved by ArmModel.save (FILE.nc; docs/own-arm.md), or a URDF robot (FILE.urdf with --flexible; docs/urdf.md)")
     from flexred.reduction.cli.arm_option import add_urdf_arguments
 
     add_urdf_arguments(parser)  # --flexible, --urdf-tip, --urdf-joints for --model FILE.urdf
