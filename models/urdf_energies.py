@@ -177,6 +177,10 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
         j = chain.joint(name)
         if name in joints:
             raise FlexredValueError(f"locked names {name!r}, which is a free joint (in joints=); lock only the others")
+        try:
+            value = locked[name] = float(value)
+        except (TypeError, ValueError):
+            raise FlexredTypeError(f"locked[{name!r}] = {value!r} must be an angle [rad]") from None
         if not (np.isfinite(value) and j.lower <= value <= j.upper):
             raise FlexredValueError(f"locked[{name!r}] = {value} rad is outside the joint's limits [{j.lower}, {j.upper}] rad")
     link_joint = {}

@@ -21,7 +21,7 @@ import sympy as sp
 pytest.importorskip("yourdfpy", reason="URDF tests need yourdfpy (pip install 'flexred[urdf]')")
 
 from flexred import ArmModel  # noqa: E402
-from flexred.errors import FlexredValueError, UrdfError  # noqa: E402
+from flexred.errors import FlexredTypeError, FlexredValueError, UrdfError  # noqa: E402
 from flexred.models.urdf import urdf_energies  # noqa: E402
 
 L1, LC1, M1, I1 = 1.0, 0.4, 2.0, 0.1
@@ -206,6 +206,8 @@ def test_other_bad_input():
         urdf_energies("no_such.urdf")
     with pytest.raises(FlexredValueError, match="locked\\['j1'\\] = 4.0 rad is outside the joint's limits"):
         urdf_energies(two_link(), joints=["j2"], locked={"j1": 4.0})
+    with pytest.raises(FlexredTypeError, match="locked\\['j1'\\] = 'up' must be an angle"):
+        urdf_energies(two_link(), joints=["j2"], locked={"j1": "up"})
 
 
 def hermite_beam_with_body(EI, rho, L, n_el, m2, lc2, i2, theta0, *, hinged):
