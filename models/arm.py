@@ -52,6 +52,7 @@ from flexred.models.arm_derive import derive_from_energies
 from flexred.models.arm_spec import ArmUnits, Damping, UnitsFromArmUnits, angle_values, damping_spec, parameter_values, units_spec
 from flexred.models.arm_symbols import parameters_spec, symbol_list
 from flexred.models.arm_terms import AffineMatrix, affine_matrix
+from flexred.models.gravity import GravityEquilibrium, check_equilibrium_arm
 from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = ["ArmModel", "ARM_VERSION", "Damping", "ArmUnits"]
@@ -130,6 +131,7 @@ class ArmModel(UnitsFromArmUnits):
     description: str = ""
     C_velocity: AffineMatrix | None = None
     C_acceleration: AffineMatrix | None = None
+    equilibrium: GravityEquilibrium | None = None
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     # ---------------------------------------------------------------------------------------
@@ -250,14 +252,15 @@ class ArmModel(UnitsFromArmUnits):
     @classmethod
     def from_energies(cls, T, U, *, coordinates, angles, inputs, outputs=None, velocities=None, parameters=None,
                       damping=None, units=None, name: str = "arm", description: str = "", velocity_outputs=None,
-                      acceleration_outputs=None) -> "ArmModel":  # fmt: skip
+                      acceleration_outputs=None, gravity=None) -> "ArmModel":  # fmt: skip
         r"""An arm from its kinetic energy ``T(q, q̇)`` and potential energy ``U(q)``.
 
         Parameters
         ----------
         T, U : sympy.Expr
             Energies [J]: ``T`` a quadratic form in the velocities, ``U`` with zero gradient at
-            zero deflection (every configuration at rest is an equilibrium: no gravity).
+            zero deflection (every configuration at rest is an equilibrium), or, with ``gravity``,
+            with a gravity potential in :data:`flexred.models.gravity.GRAVITY_SYMBOLS`.
         coordinates : sequence of sympy.Symbol
             Generalized coordinates ``q`` (or sympy ``dynamicsymbols`` of ``t``).
         angles : sequence of sympy.Symbol or str
@@ -280,6 +283,13 @@ class ArmModel(UnitsFromArmUnits):
             Default: every other free symbol of ``T``, ``U`` and the outputs, sorted by name.
         damping, units, name, description
             As :meth:`from_matrices`.
+        gravity : sequence of 2 or 3 float, Gravity or mapping, optional
+            The free-fall acceleration vector in the base frame [m/s²], pointing down, e.g.
+            ``(0, -9.81, 0)`` for y up (:func:`flexred.models.gravity.gravity_spec`;
+            ``Gravity.from_direction(unit_vector, magnitude)`` too). The model is then linearized
+            about the static equilibrium at every configuration (joints held by the constant
+            holding torques, deflections ``e*(θ)``; :attr:`equilibrium`), and ``K`` may be
+            indefinite (a joint above horizontal). See ``docs/own-arm.md`` (*Gravity*).
 
         Returns
         -------
@@ -297,13 +307,20 @@ class ArmModel(UnitsFromArmUnits):
         """
         parts = derive_from_energies(T, U, coordinates=coordinates, angles=angles, inputs=inputs, outputs=outputs,
                                      velocities=velocities, parameters=parameters, velocity_outputs=velocity_outputs,
-                                     acceleration_outputs=acceleration_outputs)  # fmt: skip
-        return cls.from_matrices(
+                                     acceleration_outputs=acceleration_outputs, gravity=gravity)  # fmt: skip
+        arm = cls.from_matrices(
             parts.M, parts.K, parts.B, parts.C, angles=parts.angles, coordinates=parts.coordinates,
             inputs=parts.inputs, outputs=parts.outputs, parameters=parts.parameters, damping=damping, units=units,
-            C_velocity=parts.C_velocity, C_acceleration=parts.C_acceleration,
+            C_velocity=parts.C_velocity, C_acceleration=parts.C_acceleration, check=parts.equilibrium is None,
             name=name, description=description or f"from energies ({len(parts.condensed)} massless coordinates condensed: {', '.join(parts.condensed) or 'none'})",
         )  # fmt: skip
+        if parts.equilibrium is None:
+            return arm
+        import dataclasses
+
+        arm = dataclasses.replace(arm, equilibrium=parts.equilibrium, _cache={})
+        check_equilibrium_arm(arm)  # M symmetric, positive semidefinite; K symmetric (it may be indefinite)
+        return arm
 
     # ---------------------------------------------------------------------------------------
     @property
@@ -403,6 +420,8 @@ class ArmModel(UnitsFromArmUnits):
             "coordinates": self.coordinates, "inputs": self.inputs, "outputs": self.outputs,
             "damping": None if self.damping is None else self.damping.as_json(), "units": self.units.as_dict(),
         }  # fmt: skip
+        if self.equilibrium is not None:  # only then, so the hash of every arm without gravity is unchanged
+            meta["equilibrium"] = self.equilibrium.digest()
         h.update(json.dumps(meta, sort_keys=True).encode())
         return h.hexdigest()
 
@@ -416,7 +435,7 @@ class ArmModel(UnitsFromArmUnits):
         return (_rebuild, (self.name, self.M, self.K, self.D, self.B, self.C, self.angles, self.parameters,
                            self.parameter_defaults and dict(self.parameter_defaults), self.coordinates, self.inputs,
                            self.outputs, self.damping, self.units.as_dict(), self.description, self.C_velocity,
-                           self.C_acceleration))  # fmt: skip
+                           self.C_acceleration, self.equilibrium))  # fmt: skip
 
     # ---------------------------------------------------------------------------------------
     # saved arms (flexred.models.arm_io)
@@ -437,8 +456,14 @@ class ArmModel(UnitsFromArmUnits):
         ------
         FlexredValueError
             ``path`` does not end in ``.nc``, its directory does not exist, or it is an existing
-            file that is not a saved arm (flexred never replaces a file it did not write).
+            file that is not a saved arm (flexred never replaces a file it did not write), or
+            the arm has gravity (its equilibrium is not saved yet: keep the Python file).
         """
+        if self.equilibrium is not None:
+            raise FlexredValueError(
+                f"arm {self.name!r} has gravity (a static equilibrium e*(θ), τ*(θ)); saving it is not supported yet: "
+                "load it from its Python file (--model FILE.py:NAME)"
+            )
         return write_arm_file(self, path)
 
     @classmethod
@@ -614,9 +639,9 @@ def _check_name(name) -> str:
 
 
 def _rebuild(name, M, K, D, B, C, angles, parameters, defaults, coordinates, inputs, outputs, damping, units, description,
-             C_velocity=None, C_acceleration=None):  # fmt: skip
+             C_velocity=None, C_acceleration=None, equilibrium=None):  # fmt: skip
     return ArmModel(name=name, M=M, K=K, D=D, B=B, C=C, angles=angles, parameters=parameters,
                     parameter_defaults=None if defaults is None else MappingProxyType(defaults), coordinates=coordinates,
                     inputs=inputs, outputs=outputs, damping=damping,
                     units=units_spec(units, coordinates, inputs, outputs), description=description,
-                    C_velocity=C_velocity, C_acceleration=C_acceleration)  # fmt: skip
+                    C_velocity=C_velocity, C_acceleration=C_acceleration, equilibrium=equilibrium)  # fmt: skip

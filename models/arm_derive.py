@@ -43,6 +43,7 @@ class EnergyDerivation:
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
     condensed: tuple[str, ...]
+    equilibrium: object = None  # flexred.models.gravity.GravityEquilibrium when gravity is given
 
 
 def _from_dynamicsymbols(T, U, coordinates, outputs):
@@ -72,8 +73,11 @@ def _is_zero(expr, angles) -> bool:
 
 
 def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, velocities=None,
-                         parameters=None, velocity_outputs=None, acceleration_outputs=None) -> EnergyDerivation:  # fmt: skip
-    """See :meth:`flexred.models.arm.ArmModel.from_energies`."""
+                         parameters=None, velocity_outputs=None, acceleration_outputs=None,
+                         gravity=None) -> EnergyDerivation:  # fmt: skip
+    """See :meth:`flexred.models.arm.ArmModel.from_energies` (``gravity``: :func:`flexred.models.gravity.gravity_spec`)."""
+    from flexred.models.gravity import check_gravity_symbols, equilibrium_linearization, gravity_spec, velocity_hessian
+
     from flexred.models.arm_symbols import parameters_spec, symbol_list
     from flexred.models.manipulator.condense import eliminate
     from flexred.models.manipulator.energies import Energies
@@ -83,6 +87,8 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
         if not isinstance(sp.sympify(e), sp.Expr):
             raise FlexredTypeError(f"{label} = {e!r} must be a sympy scalar expression")
     T, U = sp.sympify(T), sp.sympify(U)
+    gravity = gravity_spec(gravity)
+    check_gravity_symbols(T, U, gravity)
     if isinstance(coordinates, (str, sp.Basic)) or not coordinates:
         raise FlexredTypeError(f"coordinates = {coordinates!r} must be a non-empty sequence of sympy Symbols")
     coordinates = list(coordinates)
@@ -163,6 +169,10 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
             known.update({s.name: s for s in e.free_symbols})
     param_syms, defaults = parameters_spec(parameters, known) if parameters is not None else (None, None)
     energy_symbols = (free_T | free_U) - set(q) - set(qd)
+    if gravity is not None:
+        from flexred.models.gravity import GRAVITY_SYMBOLS
+
+        energy_symbols -= set(GRAVITY_SYMBOLS)
     if param_syms is None:
         extra = set().union(*(e.free_symbols for e in out_exprs.values())) - set(q) if out_exprs else set()
         param_syms = tuple(sorted(energy_symbols | extra, key=lambda s: s.name))
@@ -189,18 +199,26 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
     energies = Energies(T=T, U=U, coordinates=tuple(q), velocities=tuple(qd), angles=tuple(angle_syms),
                         deflections=deflections, parameters=tuple(param_syms), inputs=tuple(u),
                         generalized_forces=forces, normalization={})  # fmt: skip
-    lin = linearize(energies)
-    M, K = lin.M, lin.K
-    rest = {d: 0 for d in deflections}
+    equilibrium = None
+    if gravity is None:
+        lin = linearize(energies)
+        M, K = lin.M, lin.K
+        rest = {d: 0 for d in deflections}
+    else:  # about the static equilibrium e*(θ) held by the inputs (flexred.models.gravity)
+        M, K, rest, equilibrium = equilibrium_linearization(T, U, q, qd, angle_syms, deflections, Bmat, input_names, gravity)
     if out_exprs is None:
         out_names = None
         C = None
     else:
         out_names = tuple(out_exprs)
-        C = sp.Matrix([list(e for e in out_exprs.values())]).T.jacobian(q).subs(rest).applyfunc(sp.expand)
+        C = sp.Matrix([list(e for e in out_exprs.values())]).T.jacobian(q)
+        C = C.subs(rest).applyfunc(sp.expand) if equilibrium is None or equilibrium.polynomial else C.xreplace(rest)
 
     n = len(q)
-    massless = [i for i in range(n) if all(_is_zero(M[i, j], angle_syms) for j in range(n))]
+    # massless: a row of M that vanishes identically (with gravity judged at zero deflection, where M is a
+    # polynomial in sin/cos: the rows of T's velocity Hessian that vanish do so at every deflection in practice)
+    M_rows = M if equilibrium is None else velocity_hessian(T.xreplace({d: 0 for d in deflections}), qd)
+    massless = [i for i in range(n) if all(_is_zero(M_rows[i, j], angle_syms) for j in range(n))]
     retained = [i for i in range(n) if i not in massless]
     if not retained:
         raise FlexredValueError("every coordinate is massless (M vanishes); the energies describe no dynamics")
@@ -244,7 +262,10 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
                 return x
             return from_sin_cos_symbols(reduce_polynomial(y, angle_syms), angle_syms)
 
-        K_red, C_red, M_red = K.applyfunc(tidy), C.applyfunc(tidy), M.applyfunc(tidy)
+        if equilibrium is None or equilibrium.polynomial:
+            K_red, C_red, M_red = K.applyfunc(tidy), C.applyfunc(tidy), M.applyfunc(tidy)
+        else:  # rational in sin/cos (a geometric stiffness from gravity): left as derived
+            K_red, C_red, M_red = K, C, M
     n_pos, n_vel = len(kinds["position"]), len(kinds["velocity"])
     C_vel = C_acc = None
     if out_exprs is not None and (n_vel or len(kinds["acceleration"])):
@@ -257,5 +278,5 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
         C_velocity=C_vel, C_acceleration=C_acc,
         M=M_red, K=K_red, B=Bmat[retained], C=C_red, angles=tuple(angle_syms), parameters=parameters_arg,
         coordinates=tuple(names[i] for i in retained), inputs=tuple(input_names), outputs=out_names,
-        condensed=tuple(names[i] for i in massless),
+        condensed=tuple(names[i] for i in massless), equilibrium=equilibrium,
     )  # fmt: skip

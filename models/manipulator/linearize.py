@@ -102,7 +102,9 @@ def linearize(energies: Energies) -> LinearizedModel:
         raise FlexredValueError(
             "energies.U has a nonzero gradient at zero deflection "
             f"({[str(g) for g in gradient if g != 0]}): the configurations at rest are not equilibria, "
-            "so eq. 10 does not apply; allowed are potentials whose gradient vanishes at zero deflection"
+            "so eq. 10 does not apply; allowed are potentials whose gradient vanishes at zero deflection (for gravity, "
+            "write U with flexred.models.gravity.gravity_potential and pass gravity= to ArmModel.from_energies: the "
+            "arm is then linearized about its static equilibrium)"
         )
     # The velocity Hessian commutes with substituting q, so substitute first (much smaller tree).
     M = sp.hessian(energies.T.xreplace(rest), qd)

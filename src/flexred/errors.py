@@ -42,6 +42,7 @@ __all__ = [
     "MinimalityError",
     "ParameterError",
     "DampingFitError",
+    "EquilibriumError",
     "CacheError",
     "CompilerUnavailableError",
     "SweepMismatchError",
@@ -102,6 +103,10 @@ class ToleranceNotMetError(FlexredValueError):
 
 class DampingFitError(FlexredValueError):
     """The affine fit of modal damping is worse than the accepted error (the message gives both)."""
+
+
+class EquilibriumError(FlexredValueError):
+    """No static equilibrium found at a configuration (the message names the configuration and the residual)."""
 
 
 class CacheError(FlexredError, RuntimeError):
