@@ -182,6 +182,12 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
         M, K, C = (np.ascontiguousarray(mats[k], dtype=float) for k in ("M", "K", "C"))
         text = f"arm {arm.name} (angles {list(arm.angle_names)}), params " + ", ".join(
             f"{n}={v:g}" for n, v in zip(spec.parameter_names, spec.parameter_values))  # fmt: skip
+        gravity = None
+        if getattr(arm, "equilibrium", None) is not None:  # equilibrium, stability, which methods apply
+            from flexred.reduction.gravity_sweep import check_method_under_gravity, gravity_sweep_data
+
+            gravity = gravity_sweep_data(arm, np.deg2rad(angles_deg), p, M, K)
+            check_method_under_gravity(spec.method, spec.shift, gravity, arm.angle_names, angles_deg, arm.units.time or "time")
         plan.check_mass_stiffness(M, K, text, angles_deg)
         B = np.array(arm.B, dtype=float)
         if np.array_equal(C, np.broadcast_to(C[:1], C.shape)):
@@ -200,7 +206,7 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
         n_chunks = math.ceil(spec.n_configs / chunk_size)
         chunks = [store.read_chunk(c) if store is not None else results[c] for c in range(n_chunks)]
         failure = next((str(c["failure"][0]) for c in chunks if "failure" in c and str(c["failure"][0])), "")
-        return assemble_arm(spec, merge_chunks(spec, chunks), arm, C, elapsed, failure, general), store
+        return assemble_arm(spec, merge_chunks(spec, chunks), arm, C, elapsed, failure, general, gravity), store
 
     if out is None:
         return compute(None)[0]
@@ -264,7 +270,7 @@ def _tasks(spec, M, K, B, C, chunk_size, done, general=None):
 
 
 def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: float | None = None,
-                 first_failure: str = "", general: dict | None = None):  # fmt: skip
+                 first_failure: str = "", general: dict | None = None, gravity: dict | None = None):  # fmt: skip
     """The dataset of an arm sweep: dimensions = the grid's axes, the arm's names and units."""
     import xarray as xr
 
@@ -340,6 +346,13 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
         "spec_json": json.dumps(spec.as_json(), sort_keys=True), "Conventions": "CF-1.8",
     }  # fmt: skip
     attrs.update(_damping_attributes(arm, general))
+    if gravity is not None:  # a gravity-loaded arm: equilibrium and open-loop stability per configuration
+        from flexred.reduction.gravity_sweep import gravity_dataset_variables
+
+        g_vars, g_coords, g_attrs = gravity_dataset_variables(arm, gravity, dims0, shape, time_u)
+        data_vars.update(g_vars)
+        coords.update(g_coords)
+        attrs.update(g_attrs)
     attrs["output_kinds"] = ", ".join(f"{o}: {k}" for o, k in zip(spec.outputs, kinds))
     attrs["status_meanings"] = "; ".join(f"{k}: {v}" for k, v in STATUS_MEANINGS.items())
     attrs["first_failure"] = first_failure
