@@ -219,6 +219,11 @@ class NonlinearPlant:
         with exact derivatives by automatic differentiation (for an MPC or an observer).
     damping_function : casadi.Function or None
         ``D(a, p)``, the damping matrix of the force ``-D(a) ȧ`` in ``rhs`` (None: undamped).
+    gravity : tuple of 3 float or None
+        The free-fall vector [m/s²] when the plant has gravity: it then starts and is linearized at the
+        static equilibrium (:meth:`equilibrium`; :mod:`flexred.models.plant_gravity`).
+    input_matrix_function : casadi.Function or None
+        ``B(a, p) = ∂rhs/∂u`` at rest (for the equilibrium's holding inputs).
     compiled_ode : flexred.codegen.library_cache.CompiledFunction or None
         ``ode_function`` compiled to C (from the cache), which :meth:`simulate`, :meth:`step`
         and :meth:`ode` evaluate; None: they evaluate ``ode_function`` (see :attr:`right_hand_side`).
@@ -245,6 +250,8 @@ class NonlinearPlant:
     potential_gradient_function: casadi.Function | None = field(default=None, repr=False)
     damping_function: casadi.Function | None = field(default=None, repr=False)
     compiled_ode: CompiledFunction | None = field(default=None, repr=False)
+    gravity: tuple[float, float, float] | None = None
+    input_matrix_function: casadi.Function | None = field(default=None, repr=False)
     _integrators: dict = field(default_factory=dict, repr=False, compare=False)
 
     # ------------------------------------------------------------------ sizes and states
@@ -275,6 +282,26 @@ class NonlinearPlant:
         for name, value in zip(self.angles, ang):
             x[self.coordinates.index(name)] = value
         return x
+
+    def equilibrium(self, angles) -> tuple[np.ndarray, np.ndarray]:
+        """The static equilibrium at ``angles`` [rad]: the state ``x*`` (2 n,) at rest and the holding input
+        ``u*`` (m,) that keeps it there (the input offset of the linear model). Without gravity the rest state
+        (zero deflection) and zero input, checked to be an equilibrium.
+
+        Raises
+        ------
+        EquilibriumError
+            Newton's method fails at ``angles`` (gravity plants; the configuration named).
+        FlexredValueError
+            A plant without gravity whose rest state at ``angles`` is no equilibrium.
+        """
+        if self.gravity is None:
+            x = self.rest_state(angles)
+            self._check_equilibrium(x[: self.n])
+            return x, np.zeros(len(self.inputs))
+        from flexred.models.plant_gravity import plant_equilibrium
+
+        return plant_equilibrium(self, angles)
 
     def _check_state(self, x, name: str = "x0") -> np.ndarray:
         return _check_real_array(x, name, (2 * self.n,))
@@ -314,24 +341,25 @@ class NonlinearPlant:
         Raises
         ------
         FlexredValueError
-            The rest state at ``angles`` is no equilibrium (``∂U/∂a ≠ 0``, e.g. gravity: not
-            supported yet), so there is no linearization "at rest" there.
+            The rest state at ``angles`` is no equilibrium (``∂U/∂a ≠ 0``) of a plant built without
+            ``gravity=``, so there is no linearization "at rest" there. With gravity the linearization
+            is about the static equilibrium (:meth:`equilibrium`).
         """
-        a = self.rest_state(angles)[: self.n]
-        self._check_equilibrium(a)
+        a = self.equilibrium(angles)[0][: self.n]  # rest state, or the static equilibrium under gravity
         return np.array(self.mass_matrix_function(a, self.parameters)), np.array(
             self.stiffness_function(a, self.parameters)
         )
 
     def damping_matrix(self, angles) -> np.ndarray:
-        """The damping matrix ``D`` (n, n) of the linearization at rest at ``angles`` [rad] (zeros if undamped)."""
-        a = self.rest_state(angles)[: self.n]
+        """The damping matrix ``D`` (n, n) of the linearization at rest at ``angles`` [rad] (zeros if undamped;
+        at the static equilibrium under gravity)."""
+        a = (self.rest_state(angles) if self.gravity is None else self.equilibrium(angles)[0])[: self.n]
         if self.damping_function is None:
             return np.zeros((self.n, self.n))
         return np.array(self.damping_function(a, self.parameters))
 
     def _check_equilibrium(self, a: np.ndarray) -> None:
-        """Refuse a rest state that is no equilibrium (``∂U/∂a ≠ 0``: gravity, not supported yet)."""
+        """Refuse a rest state that is no equilibrium (``∂U/∂a ≠ 0``; a plant without ``gravity=``)."""
         if self.potential_gradient_function is not None:
             _check_gradient_vanishes(self, self.potential_gradient_function, a)
 
@@ -535,9 +563,8 @@ class NonlinearPlant:
             raise FlexredValueError(
                 f"give exactly one of theta0_rad and x0 (got theta0_rad={theta0_rad!r}, x0={x0!r})"
             )
-        if x0 is None:
-            x_start = self.rest_state(theta0_rad)
-            self._check_equilibrium(x_start[: self.n])  # "at rest" must be at rest
+        if x0 is None:  # at rest: zero deflection, or the static equilibrium under gravity (checked / solved)
+            x_start = self.equilibrium(theta0_rad)[0]
         else:
             x_start = self._check_state(x0, "x0")
         rtol, atol = _check_positive(rtol, "rtol"), _check_positive(atol, "atol")
@@ -854,6 +881,7 @@ def nonlinear_plant_from_energies(
     freeze_damping_at: Sequence[float] | None = None,
     name: str = "plant",
     compile: bool | None = None,
+    gravity=None,
 ) -> NonlinearPlant:
     """Build a :class:`NonlinearPlant` from a kinetic and a potential energy (sympy).
 
@@ -920,8 +948,8 @@ def nonlinear_plant_from_energies(
     FlexredValueError
         ``U`` is not quadratic in the condensed coordinates, the algebraic Jacobian ``∂²U/∂c²`` is
         singular at rest, the mass matrix is not positive definite at rest, the rest state with
-        every angle zero is no equilibrium (``U`` with a nonzero gradient there, e.g. gravity: not
-        supported yet, the same error as :func:`nonlinear_plant_from_arm_energies`; other rest
+        every angle zero is no equilibrium without ``gravity=`` (``U`` with a nonzero gradient there, the
+        same error as :func:`nonlinear_plant_from_arm_energies`; other rest
         states are checked by :meth:`NonlinearPlant.linearize` and ``simulate(theta0_rad=)``), or
         the names do not fit.
     CompilerUnavailableError
@@ -929,10 +957,22 @@ def nonlinear_plant_from_energies(
     CacheError
         The compiled library's cache entry fails the trust checks or cannot be written, or the
         compiler fails.
+
+    Notes
+    -----
+    ``gravity`` (the free-fall vector [m/s²], as :meth:`flexred.models.arm.ArmModel.from_energies`): ``U``
+    holds the gravity symbols :data:`flexred.models.gravity.GRAVITY_SYMBOLS`; the plant then starts at
+    the static equilibrium (:meth:`NonlinearPlant.equilibrium`, the holding input its input offset).
     """
     import sympy as sp
 
     from flexred.codegen.generate import sympy_to_casadi
+    from flexred.models.gravity import check_gravity_symbols, gravity_spec
+
+    gravity = gravity_spec(gravity)
+    check_gravity_symbols(T, U, gravity)
+    if gravity is not None:
+        U = sp.sympify(U).xreplace(gravity.substitution())
 
     use_compiler = _resolve_compile(compile)
 
@@ -1025,6 +1065,7 @@ def nonlinear_plant_from_energies(
     potential_gradient = casadi.Function("dU_da", [a, p], [casadi.gradient(U_red, a)], ["a", "p"], ["dU_da"])
     fK = casadi.Function("K", [a, p], [casadi.substitute(Kr, ad, casadi.SX.zeros(na))], ["a", "p"], ["K"])
     frhs = casadi.Function("rhs", [a, ad, tau, p], [rhs], ["a", "a_dot", "u", "p"], ["rhs"])
+    fB = casadi.Function("B", [a, p], [casadi.substitute(casadi.jacobian(force, tau), ad, casadi.SX.zeros(na))], ["a", "p"], ["B"])
     fH = casadi.Function("H_cc", [a, p], [H], ["a", "p"], ["H_cc"])
     x = casadi.vertcat(a, ad)
     fE = casadi.Function("energy", [x, p], [T_red, U_red], ["x", "p"], ["T", "U"])
@@ -1058,9 +1099,12 @@ def nonlinear_plant_from_energies(
         stiffness_function=fK,
         potential_gradient_function=potential_gradient,
         damping_function=fD,
+        gravity=None if gravity is None else gravity.vector,
+        input_matrix_function=fB,
     )
     _check_well_posed(plant)
-    _check_rest_is_equilibrium(plant, potential_gradient)
+    if gravity is None:
+        _check_rest_is_equilibrium(plant, potential_gradient)
     if use_compiler:  # only a well-posed plant is compiled (and enters the cache)
         plant = dataclasses.replace(plant, compiled_ode=_compiled(fode))
     return plant
@@ -1068,7 +1112,8 @@ def nonlinear_plant_from_energies(
 
 def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, parameters, outputs=None, velocities=None,
                                       damping=None, freeze_damping_at=None,
-                                      name: str = "arm", compile: bool | None = None) -> NonlinearPlant:  # fmt: skip
+                                      name: str = "arm", compile: bool | None = None, gravity=None,
+                                      friction=None) -> NonlinearPlant:  # fmt: skip
     """The nonlinear plant of an arm given as :meth:`flexred.models.arm.ArmModel.from_energies` takes it.
 
     Same arguments and conventions as ``ArmModel.from_energies`` (``inputs`` as a mapping name ->
@@ -1084,6 +1129,11 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
     damping, freeze_damping_at
         As :func:`nonlinear_plant_from_energies`; give the ``damping`` of the ``ArmModel`` so that
         the plant has the linear model's damping (``arm.damping``).
+    gravity
+        As ``ArmModel.from_energies``: the plant starts at the static equilibrium (any ``U``: Newton).
+    friction : mapping input name -> JointFriction or mapping, optional
+        Joint viscous and smoothed Coulomb friction on the motion each input drives
+        (:mod:`flexred.models.plant_gravity`).
 
     Returns
     -------
@@ -1103,9 +1153,18 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
 
     if not isinstance(parameters, Mapping):
         raise FlexredTypeError(f"parameters={parameters!r} must be a mapping symbol -> value for a numeric plant")
-    _check_symbolic_rest_is_equilibrium(U, coordinates, angles)
-    parts = derive_from_energies(T, U, coordinates=coordinates, angles=angles, inputs=inputs, velocities=velocities,
-                                 parameters=parameters)  # fmt: skip
+    from flexred.models.gravity import GRAVITY_SYMBOLS, check_gravity_symbols, gravity_spec
+    from flexred.models.plant_gravity import friction_forces, friction_spec
+
+    gravity = gravity_spec(gravity)
+    check_gravity_symbols(T, U, gravity)
+    U_structure = sp.sympify(U)  # the names, B and the massless coordinates: from the energies without gravity
+    if gravity is None:
+        _check_symbolic_rest_is_equilibrium(U, coordinates, angles)
+    else:
+        U_structure = U_structure.xreplace({g: 0 for g in GRAVITY_SYMBOLS})
+    parts = derive_from_energies(T, U_structure, coordinates=coordinates, angles=angles, inputs=inputs,
+                                 velocities=velocities, parameters=parameters)  # fmt: skip
     T, U = sp.sympify(T), sp.sympify(U)
     q = list(coordinates)
     if velocities is None:
@@ -1122,6 +1181,12 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
     for r, cname in enumerate(parts.coordinates):
         forces[index[cname]] = sum((float(parts.B[r, j]) * u_syms[j] for j in range(len(u_syms)) if parts.B[r, j]),
                                    sp.Integer(0))  # fmt: skip
+    friction = friction_spec(friction, parts.inputs)
+    if friction:
+        B_full = np.zeros((len(q), len(parts.inputs)))
+        for r, cname in enumerate(parts.coordinates):
+            B_full[index[cname]] = parts.B[r]
+        forces = [f + g for f, g in zip(forces, friction_forces(friction, B_full, parts.inputs, qd))]
     out = None if outputs is None else {str(k): (sp.sympify(v), "") for k, v in outputs.items()}
     angle_names = tuple(str(a.name if isinstance(a, sp.Symbol) else a) for a in parts.angles)
     condensed = [q[index[c]] for c in parts.condensed]
@@ -1129,6 +1194,7 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
         T, U, q, qd, p_syms, values, u_syms, forces, angles=angle_names, outputs=out,
         damping=damping, freeze_damping_at=freeze_damping_at,
         retained=[s for s in q if s not in condensed], condensed=condensed, name=name, compile=compile,
+        gravity=gravity,
     )
 
 
@@ -1191,8 +1257,9 @@ def _not_at_equilibrium(where: str) -> FlexredValueError:
     """The one error of both plant builders for a potential whose gradient does not vanish at rest."""
     return FlexredValueError(
         f"U has a nonzero gradient at rest with zero deflection ({where}): the configurations at rest are not "
-        "equilibria (a potential such as gravity), which flexred's plants do not support yet; U must have zero "
-        "gradient at zero deflection"
+        "equilibria (a potential such as gravity); U must have zero gradient at zero deflection, or, for gravity, "
+        "be written with flexred.models.gravity.gravity_potential and the plant built with gravity= (it then starts "
+        "at the static equilibrium, NonlinearPlant.equilibrium)"
     )
 
 
