@@ -258,6 +258,11 @@ class SecondOrderModel:
         Units of time, coordinates, inputs and outputs (:class:`flexred.models.arm_spec.ArmUnits`;
         models of an :class:`~flexred.models.arm.ArmModel` carry them); they label the signals
         of :meth:`to_statespace`.
+    allow_indefinite_stiffness : bool, keyword only
+        Accept a ``K`` with negative eigenvalues (a gravity-loaded arm held open loop above
+        horizontal; default False: ``K >= 0`` is required). Such a model is unstable; only
+        ``shifted_bt`` with a shift beyond its largest real pole reduces it (the structure-preserving
+        methods refuse it).
 
     Raises
     ------
@@ -290,6 +295,7 @@ class SecondOrderModel:
     C_velocity: np.ndarray | None = field(default=None)
     C_acceleration: np.ndarray | None = field(default=None)
     units: Any = field(default=None)
+    allow_indefinite_stiffness: bool = field(default=False, kw_only=True)
 
     def __post_init__(self) -> None:
         M = _real_matrix(self.M, "M")
@@ -327,7 +333,9 @@ class SecondOrderModel:
                 f"M must be positive definite (its Cholesky factorization failed); smallest "
                 f"eigenvalue of M = {eig_min:.6g}"
             ) from exc
-        eig_K = _check_psd(K, "K")
+        # an indefinite K (a gravity-loaded arm held open loop above horizontal) only when asked for: such a
+        # model is unstable, and only the first-order methods (shifted_bt with a shift beyond its poles) apply
+        eig_K = np.linalg.eigvalsh(K) if self.allow_indefinite_stiffness else _check_psd(K, "K")
         scale = float(np.max(np.abs(eig_K))) if eig_K.size else 0.0
         if self.damping is not None:
             _check_psd(D, "damping")
@@ -348,12 +356,12 @@ class SecondOrderModel:
 
     def __reduce__(self):
         # rebuild (and re-validate) through the constructor: arrays read-only again, caches fresh
-        return (
-            SecondOrderModel,
-            (np.array(self.M), np.array(self.K), np.array(self.B), np.array(self.C),
-             self.coordinates, self.inputs, self.outputs, np.array(self.damping),
-             np.array(self.C_velocity), np.array(self.C_acceleration), self.units),
-        )
+        args = (np.array(self.M), np.array(self.K), np.array(self.B), np.array(self.C),
+                self.coordinates, self.inputs, self.outputs, np.array(self.damping),
+                np.array(self.C_velocity), np.array(self.C_acceleration), self.units)
+        if self.allow_indefinite_stiffness:
+            return (_rebuild_indefinite, args)
+        return (SecondOrderModel, args)
 
     # --- sizes -------------------------------------------------------------------------------
     @property
@@ -601,3 +609,8 @@ class SecondOrderModel:
         rates = tuple(f"{u}/{time}" if u and time else "" for u in coordinates)
         return {"states": coordinates + rates, "inputs": tuple(str(u or "") for u in self.units.inputs),
                 "outputs": tuple(str(u or "") for u in self.units.outputs)}  # fmt: skip
+
+
+def _rebuild_indefinite(*args) -> SecondOrderModel:
+    """Unpickle a :class:`SecondOrderModel` built with ``allow_indefinite_stiffness=True``."""
+    return SecondOrderModel(*args, allow_indefinite_stiffness=True)

@@ -13,8 +13,7 @@ refused with the reason, never silently reduced):
 ``K`` at every point      methods
 ========================  ===================================================================
 indefinite somewhere      ``shifted_bt`` with ``shift`` beyond the largest unstable real pole
-(standing, buckled)       (the sweep's per-configuration models need ``K >= 0``, so it is
-                          refused here too, saying so; sweep the servoed arm instead)
+(standing, buckled)       (on the sweep's general path, models with ``allow_indefinite_stiffness``)
 positive semidefinite     ``shifted_bt``, ``structure_bt``, ``structure_bt_free``, ``ncf_bt``;
 with a null space         ``rigid_modal``, ``rigid_shifted_bt`` (rigid modes kept exact)
 positive definite         ``shifted_bt``, ``structure_bt``, ``structure_bt_free``, ``ncf_bt``;
@@ -90,8 +89,14 @@ def _where(angle_names, angles_deg_row) -> str:
 
 
 def check_method_under_gravity(method: str, shift: float, data: dict, angle_names, angles_deg: np.ndarray,
-                               time_unit: str = "s") -> None:  # fmt: skip
+                               time_unit: str = "s") -> bool:  # fmt: skip
     """Refuse a method that does not apply to the gravity-loaded arm at every configuration (module table).
+
+    Returns
+    -------
+    bool
+        ``K`` is indefinite somewhere (the method is ``shifted_bt`` with a shift beyond every unstable pole):
+        the sweep reduces those configurations on its general path with ``allow_indefinite_stiffness``.
 
     Raises
     ------
@@ -118,14 +123,7 @@ def check_method_under_gravity(method: str, shift: float, data: dict, angle_name
                 f"shifted_bt needs shift > {sigma:.6g} 1/{time_unit}, the largest unstable real pole of the open loop "
                 f"(at {_where(angle_names, angles_deg[kmax])}); got shift={shift:g}"
             )
-        raise FlexredValueError(
-            f"the open loop of this gravity-loaded arm is unstable at {_where(angle_names, angles_deg[k])} (K indefinite: "
-            f"{what}); shifted_bt with shift={shift:g} > {sigma:.6g} would apply, but the sweep's per-configuration models "
-            "(SecondOrderModel) need K >= 0, so the sweep does not reduce it yet: sweep the servoed arm "
-            "(servoed_arm(arm, kp, kd)), or reduce one configuration with shifted_balanced_truncation on the state space "
-            "of open_loop(arm, theta_deg=...)'s matrices (equilibrium_dataset(arm, grid) lists every configuration's "
-            "stability)"
-        )
+        return True  # shifted_bt beyond every unstable pole: reduced on the general path with K indefinite
     if method in RIGID_EXACT_METHODS:
         full = np.flatnonzero(data["stiffness_zero_count"] == 0)
         if full.size:
@@ -135,6 +133,7 @@ def check_method_under_gravity(method: str, shift: float, data: dict, angle_name
                 "null space (gravity or the servo gives every joint a stiffness: there is no rigid mode); use "
                 "structure_bt, structure_bt_free or shifted_bt"
             )
+    return False
 
 
 def gravity_dataset_variables(arm, data: dict, dims0: tuple, shape: tuple, time_unit: str) -> tuple[dict, dict, dict]:

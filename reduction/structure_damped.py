@@ -168,7 +168,7 @@ def damped_modal_form(model) -> DampedModalForm:
     FlexredValueError
         ``M``, ``K`` not a valid pair (see :func:`flexred.reduction.structure_modal.modal_form`).
     """
-    from flexred.reduction.structure_modal import modal_form
+    from flexred.reduction.structure_modal import modal_form, refuse_indefinite_stiffness
 
     if isinstance(model, DampedModalForm):  # already modal (e.g. the large route's lowest modes): kept as is
         return model
@@ -176,6 +176,7 @@ def damped_modal_form(model) -> DampedModalForm:
         raise FlexredTypeError(
             f"sys: a damped model or velocity/acceleration outputs need a SecondOrderModel, got {type(model).__name__}"
         )
+    refuse_indefinite_stiffness(model)
     M, K, B, C = (np.asarray(getattr(model, name), dtype=float) for name in ("M", "K", "B", "C"))
     n = M.shape[0]
     form = modal_form(M, K, B, C if C.shape[0] else np.zeros((1, n)))

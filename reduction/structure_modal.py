@@ -112,6 +112,20 @@ class ModalForm:
         return np.einsum("pi,im->ipm", self.output_matrix, self.input_matrix)
 
 
+def refuse_indefinite_stiffness(model) -> None:
+    """Refuse a second-order model whose ``K`` has negative eigenvalues (``allow_indefinite_stiffness``: a
+    gravity-loaded arm held open loop): the structure-preserving methods need ``K >= 0``."""
+    if getattr(model, "allow_indefinite_stiffness", False):
+        K = np.asarray(model.K, dtype=float)
+        lam = np.linalg.eigvalsh(0.5 * (K + K.T))
+        if lam.size and lam[0] < -1e-9 * max(float(np.abs(lam).max()), np.finfo(float).tiny):
+            raise FlexredValueError(
+                f"the model's K is indefinite (smallest eigenvalue {lam[0]:.6g}: an unstable open loop, e.g. an arm held "
+                "above horizontal against gravity); structure-preserving and rigid-mode-exact methods need K >= 0: use "
+                "shifted_bt with a shift beyond the largest unstable real pole, or close a joint servo first"
+            )
+
+
 def second_order_arrays(model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return ``(M, K, B, C)`` of a second-order model object, validated.
 
@@ -136,6 +150,7 @@ def second_order_arrays(model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
         raise FlexredTypeError(
             f"model: expected a second-order model with attributes M, K, B, C, got {type(model).__name__}"
         ) from exc
+    refuse_indefinite_stiffness(model)
     damping = getattr(model, "damping", None)
     extra_outputs = [name for name in ("C_velocity", "C_acceleration") if np.size(getattr(model, name, np.zeros((0, 0))))]
     if (damping is not None and np.any(damping)) or extra_outputs:

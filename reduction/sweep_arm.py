@@ -182,13 +182,14 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
         M, K, C = (np.ascontiguousarray(mats[k], dtype=float) for k in ("M", "K", "C"))
         text = f"arm {arm.name} (angles {list(arm.angle_names)}), params " + ", ".join(
             f"{n}={v:g}" for n, v in zip(spec.parameter_names, spec.parameter_values))  # fmt: skip
-        gravity = None
+        gravity, indefinite = None, False
         if getattr(arm, "equilibrium", None) is not None:  # equilibrium, stability, which methods apply
             from flexred.reduction.gravity_sweep import check_method_under_gravity, gravity_sweep_data
 
             gravity = gravity_sweep_data(arm, np.deg2rad(angles_deg), p, M, K)
-            check_method_under_gravity(spec.method, spec.shift, gravity, arm.angle_names, angles_deg, arm.units.time or "time")
-        plan.check_mass_stiffness(M, K, text, angles_deg)
+            indefinite = check_method_under_gravity(spec.method, spec.shift, gravity, arm.angle_names, angles_deg,
+                                                    arm.units.time or "time")  # fmt: skip
+        plan.check_mass_stiffness(M, K, text, angles_deg, allow_indefinite_stiffness=indefinite)
         B = np.array(arm.B, dtype=float)
         if np.array_equal(C, np.broadcast_to(C[:1], C.shape)):
             C = np.ascontiguousarray(C[0])
@@ -199,7 +200,7 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
         chunk_size, store, done = settings["chunk_size"], None, set()
         if to_file is not None:
             store, chunk_size, done = open_store(to_file, spec.fingerprint, spec.describe(), chunk_size, spec.n_configs)
-        tasks = _tasks(spec, M, K, B, C, chunk_size, done, general)
+        tasks = _tasks(spec, M, K, B, C, chunk_size, done, general, indefinite)
         started = time.perf_counter()
         results = run_tasks(tasks, spec, store, count_distinct=lambda: plan.count_distinct_configurations(M, K), **run)
         elapsed = time.perf_counter() - started
@@ -248,7 +249,7 @@ def _general_matrices(arm, mats, M, K) -> dict:
     return out
 
 
-def _tasks(spec, M, K, B, C, chunk_size, done, general=None):
+def _tasks(spec, M, K, B, C, chunk_size, done, general=None, indefinite_stiffness: bool = False):
     from flexred.reduction.sweep_chunk import ChunkTask
 
     general = general or {}
@@ -263,7 +264,7 @@ def _tasks(spec, M, K, B, C, chunk_size, done, general=None):
             C=np.ascontiguousarray(C[idx]) if C.ndim == 3 else C, coordinates=spec.coordinates, inputs=spec.inputs,
             outputs=spec.outputs, order=spec.order, tol=spec.tol, shift=spec.shift, method=spec.method,
             horizon=spec.horizon, n_time=spec.n_time, r_max=spec.r_max, certificate=spec.certificate,
-            dc_correction=spec.dc_correction,
+            dc_correction=spec.dc_correction, indefinite_stiffness=indefinite_stiffness,
             **{k: (np.ascontiguousarray(X[idx]) if X.ndim == 3 else X) for k, X in general.items()},
         ))  # fmt: skip
     return tasks
@@ -353,6 +354,9 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
         data_vars.update(g_vars)
         coords.update(g_coords)
         attrs.update(g_attrs)
+        if (gravity["stiffness_negative_count"] > 0).any():
+            attrs["reduction_path"] = ("general per-configuration path (K indefinite at some configurations: the open "
+                                       "loop held by constant torques is unstable there; first-order poles)")
     attrs["output_kinds"] = ", ".join(f"{o}: {k}" for o, k in zip(spec.outputs, kinds))
     attrs["status_meanings"] = "; ".join(f"{k}: {v}" for k, v in STATUS_MEANINGS.items())
     attrs["first_failure"] = first_failure

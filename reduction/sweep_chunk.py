@@ -69,6 +69,8 @@ class ChunkTask:
     D: np.ndarray | None = None
     C_velocity: np.ndarray | None = None
     C_acceleration: np.ndarray | None = None
+    #: a gravity-loaded arm's open loop: K may be indefinite (general path, shifted_bt only)
+    indefinite_stiffness: bool = False
 
 
 def _poles_full(modal: kernel.ModalForm) -> np.ndarray:

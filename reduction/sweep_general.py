@@ -32,7 +32,8 @@ __all__ = ["is_general", "reduce_general"]
 
 def is_general(task) -> bool:
     """Whether a chunk task needs the general path (damping, velocity or acceleration outputs)."""
-    return task.D is not None or task.C_velocity is not None or task.C_acceleration is not None
+    return (task.D is not None or task.C_velocity is not None or task.C_acceleration is not None
+            or getattr(task, "indefinite_stiffness", False))
 
 
 def _row(X, k):
@@ -54,6 +55,8 @@ def second_order_models(task) -> list:
             X = _row(getattr(task, label), k)
             if X is not None:
                 kwargs[label] = X
+        if getattr(task, "indefinite_stiffness", False):
+            kwargs["allow_indefinite_stiffness"] = True
         models.append(SecondOrderModel(M=task.M[k], K=task.K[k], B=task.B, C=_row(task.C, k), coordinates=task.coordinates,
                                        inputs=task.inputs, outputs=task.outputs, **kwargs))  # fmt: skip
     return models

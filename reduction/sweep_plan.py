@@ -109,7 +109,8 @@ def plan_parameter_vector(model, params) -> np.ndarray:
     return np.asarray(parameter_vector(params, tuple(model.parameter_names)), dtype=float)
 
 
-def check_mass_stiffness(M: np.ndarray, K: np.ndarray, spec_text: str, angles_deg: np.ndarray) -> None:
+def check_mass_stiffness(M: np.ndarray, K: np.ndarray, spec_text: str, angles_deg: np.ndarray, *,
+                         allow_indefinite_stiffness: bool = False) -> None:
     """Reject mass/stiffness matrices that are not symmetric, M positive definite, K semidefinite.
 
     Parameters
@@ -157,7 +158,7 @@ def check_mass_stiffness(M: np.ndarray, K: np.ndarray, spec_text: str, angles_de
     eig_K = np.linalg.eigvalsh(K)
     scale_K = np.maximum(np.abs(eig_K).max(axis=1), np.finfo(float).tiny)
     indefinite = eig_K[:, 0] < -1e-9 * scale_K
-    if indefinite.any():
+    if indefinite.any() and not allow_indefinite_stiffness:  # allowed: a gravity arm's open loop (gravity_sweep)
         k = int(np.argmax(indefinite))
         raise ParameterError(
             f"the stiffness matrix K is indefinite at {angles_deg[k].tolist()} deg with {spec_text} "

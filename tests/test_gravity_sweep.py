@@ -41,8 +41,6 @@ def test_open_loop_methods_under_gravity_are_refused_with_the_reason(arm):
         sweep(arm, grid=GRID, order=4, shift=1.0, method="structure_bt", horizon=0.5, progress=False)
     with pytest.raises(FlexredValueError, match=f"shifted_bt needs shift > {sigma:.6g}"):
         sweep(arm, grid=GRID, order=4, shift=0.5 * sigma, method="shifted_bt", horizon=0.5, progress=False)
-    with pytest.raises(FlexredValueError, match="does not reduce it yet"):
-        sweep(arm, grid=GRID, order=4, shift=2 * sigma, method="shifted_bt", horizon=0.5, progress=False)
     servo = servoed_arm(arm, kp=300.0, kd=5.0)
     with pytest.raises(FlexredValueError, match="no null space"):
         sweep(servo, grid=GRID, order=4, shift=1.0, method="rigid_modal", horizon=0.5, progress=False)
@@ -59,3 +57,28 @@ def test_equilibrium_dataset_flags_unstable_and_buckled_configurations():
     assert ds.flexible_stiffness_min.values[0] > 0 > ds.flexible_stiffness_min.values[2]
     stiff = equilibrium_dataset(soft, {"q1": "-90:90:3"})
     assert stiff.buckled.values.tolist() == [0, 0, 0] and stiff.open_loop_unstable.values.tolist() == [0, 0, 1]
+
+
+def test_open_loop_sweep_by_shifted_bt_beyond_the_unstable_pole(arm):
+    _, standing = open_loop(arm, theta_deg=[90.0, 0.0])
+    sigma = standing.largest_real_part
+    ds = sweep(arm, grid=GRID, order=5, shift=1.3 * sigma, method="shifted_bt", horizon=0.5, progress=False)
+    assert (ds.status.values == 0).all() and ds.open_loop_unstable.values.tolist() == [0, 0, 1]
+    assert ds.poles_full.values[2].real.max() == pytest.approx(sigma, rel=1e-9)
+    assert ds.open_loop_max_real_pole.values[2] == pytest.approx(sigma, rel=1e-12)
+    assert np.isfinite(ds.step_error.values).all() and "K indefinite" in ds.attrs["reduction_path"]
+
+
+def test_structure_methods_refuse_a_model_with_indefinite_stiffness(arm):
+    from flexred.models.second_order import SecondOrderModel
+    from flexred.reduction.methods import get_method
+
+    m = arm.evaluate(np.radians([[90.0, 0.0]]))
+    with pytest.raises(FlexredValueError, match="positive semidefinite"):
+        SecondOrderModel(m["M"][0], m["K"][0], arm.B, m["C"][0])  # unchanged default: K >= 0 required
+    model = SecondOrderModel(m["M"][0], m["K"][0], arm.B, m["C"][0], allow_indefinite_stiffness=True)
+    for name in ("structure_bt", "structure_bt_free", "rigid_modal", "rigid_shifted_bt"):
+        with pytest.raises(FlexredValueError, match="K is indefinite"):
+            get_method(name)(model, 4, 10.0)
+    result = get_method("shifted_bt")(model, 5, 10.0)
+    assert result.order == 5
