@@ -30,7 +30,7 @@ import numpy as np
 from flexred.errors import FlexredValueError
 
 __all__ = ["GRAVITY_VARIABLES", "RIGID_EXACT_METHODS", "gravity_sweep_data", "check_method_under_gravity",
-           "gravity_dataset_variables", "equilibrium_dataset"]  # fmt: skip
+           "gravity_dataset_variables", "equilibrium_dataset", "refuse_gravity_arm"]  # fmt: skip
 
 #: Methods that keep the rigid-body modes exactly: they need a null space of ``K``.
 RIGID_EXACT_METHODS = frozenset({"rigid_modal", "rigid_shifted_bt"})
@@ -207,3 +207,27 @@ def equilibrium_dataset(arm, grid, *, fixed=None, params=None):
     coords["input"] = ("input", list(arm.inputs))
     attrs.update(title=f"static equilibria of the arm {arm.name}", model=arm.name, model_source_hash=arm.source_hash)
     return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def refuse_gravity_arm(model, stage: str) -> None:
+    """Refuse a gravity-loaded arm in a stage that does not handle its equilibrium yet (``lpv``, ``closedloop``).
+
+    Raises
+    ------
+    FlexredValueError
+        ``model`` has gravity (``equilibrium`` set): the message says why and what applies instead.
+    """
+    eq = getattr(model, "equilibrium", None)
+    if eq is None:
+        return
+    reason = {
+        "lpv": "its M(θ), K(θ) are those of deviations from the static equilibrium e*(θ), τ*(θ), which the parametric "
+               "model and its casadi export do not carry yet (and with a geometric stiffness from gravity e*(θ) is "
+               "rational, not affine, in sin/cos θ)",
+        "closedloop": "the controllers would be designed on deviations from the static equilibrium, but the closed loops "
+                      "and the nonlinear slew do not add the holding torques τ*(θ) yet",
+    }[stage]
+    raise FlexredValueError(
+        f"{stage}: the arm {getattr(model, 'name', model)!r} has gravity {eq.gravity.vector} m/s^2: {reason}; gravity arms "
+        "are not supported here yet (sweep them: flexred.reduction.sweep.sweep, with the open loop or servoed_arm)"
+    )

@@ -414,8 +414,10 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
         Unknown design, axis, fixed angle, servo joint or method; ``dt`` missing, <= 0 or NaN
         for a discrete design (each message names the argument, the value and what is allowed).
     """
+    from flexred.reduction.gravity_sweep import refuse_gravity_arm
     from flexred.reduction.sweep import parse_axis
 
+    refuse_gravity_arm(model, "closedloop")  # issue 18: the holding torques are not in the loops yet
     dt = _check_design(kind, dt)
     extra_orders = _check_orders(order, orders)
     source = grid_model(model, params)

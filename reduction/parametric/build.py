@@ -469,6 +469,9 @@ def build_parametric(
         No order below ``2 n`` meets ``tol`` (the message gives the best error and its order).
     """
     t0 = time.perf_counter()
+    from flexred.reduction.gravity_sweep import refuse_gravity_arm
+
+    refuse_gravity_arm(model, "lpv")  # issue 18: deviations from the equilibrium not exported yet
     if _is_arm(model) or isinstance(model, str):  # into the affine form (sympy, once)
         model = model_for_box(model, box, params, fixed=fixed, damping_fit_tol=damping_fit_tol)
     _check_model_box(model, box)
