@@ -92,3 +92,16 @@ def test_lpv_and_closedloop_refuse_gravity_arms_with_the_reason(arm):
         build_parametric(arm, AngleBox.from_degrees({"q1": (-90, -60, 3)}), order=4, shift=5.0)
     with pytest.raises(FlexredValueError, match="closedloop: .*holding torques"):
         closed_loop_grid(arm, axis="q1", values="-90:-60:2")
+
+
+def test_lpv_command_refuses_a_gravity_arm(tmp_path, capsys):
+    """The command line converts an arm to its affine form before build_parametric: the refusal is there too."""
+    from flexred.reduction.cli import main
+
+    (tmp_path / "arm_g.py").write_text("from flexred.models.gravity_examples import gravity_two_link\n"
+                                       "arm = gravity_two_link(n_modes=1)\n")
+    status = main(["lpv", "--model", f"{tmp_path / 'arm_g.py'}:arm", "--order", "4", "--angle", "q1=-90:-60:3",
+                   "--shift", "5", "--out", str(tmp_path / "lpv")])
+    assert status == 2
+    assert "has gravity" in capsys.readouterr().err
+    assert not (tmp_path / "lpv" / "manifest.json").exists()

@@ -217,6 +217,9 @@ def model_for_box(model, box: AngleBox, params=None, *, fixed=None, damping_fit_
     DampingFitError
         The modal-damping fit error exceeds ``damping_fit_tol``.
     """
+    from flexred.reduction.gravity_sweep import refuse_gravity_arm
+
+    refuse_gravity_arm(model, "lpv")  # issue 18: deviations from the equilibrium not exported yet
     from flexred.codegen.affine import affine_decomposition
     from flexred.models.arm import ArmModel
 
@@ -469,9 +472,6 @@ def build_parametric(
         No order below ``2 n`` meets ``tol`` (the message gives the best error and its order).
     """
     t0 = time.perf_counter()
-    from flexred.reduction.gravity_sweep import refuse_gravity_arm
-
-    refuse_gravity_arm(model, "lpv")  # issue 18: deviations from the equilibrium not exported yet
     if _is_arm(model) or isinstance(model, str):  # into the affine form (sympy, once)
         model = model_for_box(model, box, params, fixed=fixed, damping_fit_tol=damping_fit_tol)
     _check_model_box(model, box)
