@@ -25,7 +25,7 @@ import numpy as np
 from flexred.errors import FlexredTypeError, FlexredValueError
 
 __all__ = ["StaticEquilibrium", "OpenLoopStability", "equilibria", "static_equilibrium", "open_loop_stability",
-           "open_loop", "servoed_arm", "locked_joint_stiffness", "UNSTABLE_RTOL"]  # fmt: skip
+           "open_loop", "servoed_arm", "locked_joint_stiffness", "modal_safe_damping", "UNSTABLE_RTOL"]  # fmt: skip
 
 #: A pole counts as unstable when ``Re s > UNSTABLE_RTOL * max(1, max |s|)`` (as the sweep's RHP test).
 UNSTABLE_RTOL = 1e-8
@@ -200,12 +200,30 @@ def open_loop(arm, *, theta_rad=None, theta_deg=None, params=None) -> tuple[dict
     _require_gravity(arm)
     theta = angle_values(arm.angle_names, theta_rad, theta_deg, required=())
     mats = {k: v[0] for k, v in arm.evaluate(theta[None, :], params).items()}
-    D = arm.damping_matrix(mats["M"], mats["K"], mats.get("D")) if arm.damping is None or arm.damping.kind == "rayleigh" else None
-    if arm.damping is not None and arm.damping.kind != "rayleigh":
-        D = mats.get("D")  # modal ratios need definite K: not applied to the open loop
+    D = modal_safe_damping(arm, mats["M"], mats["K"], mats.get("D"), dict(zip(arm.angle_names, theta.tolist())))
     if D is not None:
         mats["D"] = D
     return mats, open_loop_stability(mats["M"], mats["K"], arm.B, D)
+
+
+def modal_safe_damping(arm, M, K, D=None, where=None):
+    """``arm.damping_matrix(M, K, D)``, with a clear error where modal ratios meet an indefinite ``K``.
+
+    Raises
+    ------
+    FlexredValueError
+        Modal damping at a configuration whose ``K`` has a negative eigenvalue: the ratios are defined
+        by the modes of a definite ``K`` (use Rayleigh damping, or the servoed arm).
+    """
+    if arm.damping is not None and arm.damping.kind == "modal":
+        lam = np.linalg.eigvalsh(0.5 * (K + K.T))
+        if lam[0] < -1e-9 * max(float(np.abs(lam).max()), np.finfo(float).tiny):
+            raise FlexredValueError(
+                f"arm {arm.name!r}: modal damping ratios are defined by the modes of a positive semidefinite K, but at "
+                f"{where} rad K has the eigenvalue {lam[0]:.6g} (the open loop held against gravity is unstable there); "
+                "use Rayleigh damping ({'rayleigh': (alpha, beta)}) or the servoed arm (servoed_arm)"
+            )
+    return arm.damping_matrix(M, K, D)
 
 
 def _gain(value, name: str, positive: bool) -> float:

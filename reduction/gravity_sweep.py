@@ -46,7 +46,7 @@ GRAVITY_VARIABLES = {
 }  # fmt: skip
 
 
-def gravity_sweep_data(arm, theta_rad: np.ndarray, params, M: np.ndarray, K: np.ndarray) -> dict:
+def gravity_sweep_data(arm, theta_rad: np.ndarray, params, M: np.ndarray, K: np.ndarray, D: np.ndarray | None = None) -> dict:
     """The equilibrium and open-loop stability at every configuration (arrays over the flat grid, N first).
 
     Parameters
@@ -57,13 +57,15 @@ def gravity_sweep_data(arm, theta_rad: np.ndarray, params, M: np.ndarray, K: np.
     params : parameter values (as ``arm.parameter_vector``)
     M, K : ndarray (N, n, n)
         The arm's matrices at those configurations.
+    D : ndarray (N, n, n), optional
+        The arm's damping matrix ``D(θ)`` there (``arm.evaluate(...)["D"]``; the Rayleigh or modal part is added).
 
     Returns
     -------
     dict
         ``holding_torque`` (N, m), ``static_deflection`` (N, n_e) and the :data:`GRAVITY_VARIABLES`.
     """
-    from flexred.models.gravity_views import equilibria, open_loop_stability
+    from flexred.models.gravity_views import equilibria, modal_safe_damping, open_loop_stability
 
     e_star, tau_star = equilibria(arm, theta_rad, params)
     N = M.shape[0]
@@ -71,10 +73,8 @@ def gravity_sweep_data(arm, theta_rad: np.ndarray, params, M: np.ndarray, K: np.
            **{k: np.zeros(N, dtype=float if k in ("open_loop_max_real_pole", "flexible_stiffness_min") else np.int8)
               for k in GRAVITY_VARIABLES}}  # fmt: skip
     for k in range(N):
-        D = None
-        if arm.D is not None or (arm.damping is not None and arm.damping.kind == "rayleigh"):
-            D = arm.damping_matrix(M[k], K[k], None)
-        s = open_loop_stability(M[k], K[k], arm.B, D)
+        Dk = modal_safe_damping(arm, M[k], K[k], None if D is None else D[k], dict(zip(arm.angle_names, theta_rad[k].tolist())))
+        s = open_loop_stability(M[k], K[k], arm.B, Dk)
         out["open_loop_max_real_pole"][k] = s.largest_real_part
         out["open_loop_unstable"][k] = s.unstable
         out["stiffness_negative_count"][k] = s.n_negative_stiffness
@@ -199,7 +199,7 @@ def equilibrium_dataset(arm, grid, *, fixed=None, params=None):
     for axis, g in zip(axes, meshes):
         deg[:, arm.angle_names.index(axis.name)] = g.ravel()
     mats = arm.evaluate(np.deg2rad(deg), params)
-    data = gravity_sweep_data(arm, np.deg2rad(deg), params, mats["M"], mats["K"])
+    data = gravity_sweep_data(arm, np.deg2rad(deg), params, mats["M"], mats["K"], mats.get("D"))
     dims0 = tuple(a.name for a in axes)
     time_u = arm.units.time or "time"
     data_vars, coords, attrs = gravity_dataset_variables(arm, data, dims0, shape, time_u)

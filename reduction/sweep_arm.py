@@ -186,7 +186,7 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
         if getattr(arm, "equilibrium", None) is not None:  # equilibrium, stability, which methods apply
             from flexred.reduction.gravity_sweep import check_method_under_gravity, gravity_sweep_data
 
-            gravity = gravity_sweep_data(arm, np.deg2rad(angles_deg), p, M, K)
+            gravity = gravity_sweep_data(arm, np.deg2rad(angles_deg), p, M, K, mats.get("D"))
             indefinite = check_method_under_gravity(spec.method, spec.shift, gravity, arm.angle_names, angles_deg,
                                                     arm.units.time or "time")  # fmt: skip
         plan.check_mass_stiffness(M, K, text, angles_deg, allow_indefinite_stiffness=indefinite)

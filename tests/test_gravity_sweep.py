@@ -27,6 +27,10 @@ def test_servoed_sweep_holds_the_equilibrium_and_stability(arm):
         np.testing.assert_allclose(ds.holding_torque.values[k], list(eq.holding_torques.values()), rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(ds.static_deflection.values[k], list(eq.deflections.values()), rtol=1e-12, atol=1e-15)
     assert not ds.open_loop_unstable.values.any() and not ds.buckled.values.any()
+    for k, q1 in enumerate((-90.0, 0.0, 90.0)):  # the servo's damping counted: the loop's poles are damped
+        _, stab = open_loop(servo, theta_deg=[q1, 0.0])
+        assert stab.largest_real_part < 0
+        assert ds.open_loop_max_real_pole.values[k] == pytest.approx(stab.largest_real_part, rel=1e-9)
     assert list(ds.deflection.values) == ["e1"] and tuple(ds.attrs["gravity_vector"]) == (0.0, -9.80665, 0.0)
     # horizontal link 2: it holds its own weight and the payload (rigid part by hand; the deflection changes it by <1 %)
     p = GRAVITY_TWO_LINK_DEFAULTS
