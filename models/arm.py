@@ -112,6 +112,9 @@ class ArmModel(UnitsFromArmUnits):
         Units of time, coordinates, inputs, outputs and parameters.
     description : str
         Free text (how the model was made).
+    equilibrium : GravityEquilibrium or None
+        With gravity (``from_energies(..., gravity=...)``): the static equilibrium ``e*(θ)``, ``τ*(θ)``
+        about which ``M``, ``K`` are linearized (the model is one of deviations from it); None otherwise.
     """
 
     name: str

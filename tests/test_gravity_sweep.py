@@ -8,7 +8,14 @@ from flexred.errors import FlexredValueError
 from flexred.models.gravity_examples import GRAVITY_TWO_LINK_DEFAULTS, gravity_two_link
 from flexred.models.gravity_views import open_loop, servoed_arm, static_equilibrium
 from flexred.reduction.gravity_sweep import equilibrium_dataset
-from flexred.reduction.sweep import sweep
+from flexred.reduction.sweep import sweep as _sweep
+
+
+def sweep(model, **kwargs):
+    """The sweep on the numpy back end of the generated arm (no C compile in the tests)."""
+    from flexred.codegen import load_arm
+
+    return _sweep(load_arm(model, backend="numpy"), **kwargs)
 
 GRID = {"q1": "-90:90:3"}  # hanging, horizontal, standing (q2 = 0)
 
