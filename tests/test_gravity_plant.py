@@ -86,3 +86,11 @@ def test_bad_friction_and_gravity_input():
         nonlinear_plant_from_arm_energies(T, U, coordinates=qs, velocities=qds, angles=qs[:2],
                                           inputs={"tau1": qs[0], "tau2": qs[1]},
                                           parameters={P[k]: v for k, v in GRAVITY_TWO_LINK_DEFAULTS.items()})
+
+
+def test_nonlinear_slew_refuses_a_gravity_plant():
+    from flexred.reduction.control.slew import nonlinear_slew
+
+    p = plant({"tau1": {"viscous": 0.1}})
+    with pytest.raises(FlexredValueError, match="holding torques"):
+        nonlinear_slew(p, None, start_deg=[-90.0, 0.0], target_deg=[-60.0, 0.0], duration=0.1)

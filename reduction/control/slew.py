@@ -337,7 +337,8 @@ def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float,
     ------
     FlexredValueError
         Start or target outside the angle box; names that do not map (the message names the
-        argument, the name and the allowed names); bad ``duration``/``dt``.
+        argument, the name and the allowed names); bad ``duration``/``dt``; a plant with gravity
+        (the holding torques are not in the loop yet).
     IntegrationError
         The integrator failed (the message gives the time and the state); never a NaN trajectory.
     KeyboardInterrupt
@@ -345,6 +346,12 @@ def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float,
     """
     from flexred.reduction.control.design import Controller, check_sample_time
 
+    if getattr(plant, "gravity", None) is not None:  # issue 18: no holding torque in the loop yet
+        raise FlexredValueError(
+            f"plant {getattr(plant, 'name', '')!r} has gravity {tuple(plant.gravity)} m/s^2: the slew's controller regulates "
+            "deviations from the target, but the loop does not add the holding torques u*(θ) (plant.equilibrium) yet, so "
+            "the arm would sag; gravity plants are not supported in nonlinear_slew yet (simulate them with plant.simulate)"
+        )
     names = tuple(plant.angles) if hasattr(plant, "angles") else ("theta1", "theta2", "theta3")
     start = _slew_angles(start_deg, "start_deg", names)
     target = _slew_angles(target_deg, "target_deg", names)
