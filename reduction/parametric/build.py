@@ -217,6 +217,9 @@ def model_for_box(model, box: AngleBox, params=None, *, fixed=None, damping_fit_
     DampingFitError
         The modal-damping fit error exceeds ``damping_fit_tol``.
     """
+    from flexred.reduction.gravity_sweep import refuse_gravity_arm
+
+    refuse_gravity_arm(model, "lpv")  # issue 18: deviations from the equilibrium not exported yet
     from flexred.codegen.affine import affine_decomposition
     from flexred.models.arm import ArmModel
 

@@ -43,6 +43,7 @@ __all__ = [
     "MinimalityError",
     "ParameterError",
     "DampingFitError",
+    "EquilibriumError",
     "CacheError",
     "CompilerUnavailableError",
     "SweepMismatchError",
@@ -108,6 +109,10 @@ class UrdfError(FlexredValueError):
 
 class DampingFitError(FlexredValueError):
     """The affine fit of modal damping is worse than the accepted error (the message gives both)."""
+
+
+class EquilibriumError(FlexredValueError):
+    """No static equilibrium found at a configuration (the message names the configuration and the residual)."""
 
 
 class CacheError(FlexredError, RuntimeError):
