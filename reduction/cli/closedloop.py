@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,6 +61,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--slew-ramp", type=float, default=10.0, help="duration of the minimum-jerk reference [s] (default 10)")
     parser.add_argument("--slew-duration", type=float, default=25.0, help="simulated time [s] (default 25)")
     parser.add_argument("--no-slew", action="store_true", help="skip the nonlinear slew")
+    from flexred.reduction.cli.damping_option import add_damping_options
+
+    add_damping_options(parser)
     parser.add_argument("--json", required=True, metavar="PATH", help="JSON summary; the NetCDF and PNG are written beside it")
     parser.add_argument("--overwrite", action="store_true", help="replace outputs that an earlier flexred closedloop wrote")
     parser.set_defaults(handler=run)
@@ -98,6 +102,7 @@ class _Options:
     weights: object
     orders: tuple[int, ...]
     plant: object = None  # the arm's NonlinearPlant for the slew
+    damping: object = None  # a built-in model's Damping (--modal-damping, --rayleigh)
 
     @property
     def is_arm(self) -> bool:
@@ -122,7 +127,8 @@ def _checked_options(args: argparse.Namespace) -> _Options:
         allowed names); ``--dt`` (used by every design: the slew runs the controller sampled at
         it), ``--u-max``, ``--slew-duration`` not finite and > 0; ``--order``, ``--orders``,
         ``--horizon`` < 1; ``--alpha``, ``--slew-ramp`` negative or not finite; ``--shift`` not
-        finite and > 0; a bad ``--servo``; an arm's slew without ``--plant``.
+        finite and > 0; a bad ``--servo``; an arm's slew without ``--plant``; ``--modal-damping``
+        with ``--rayleigh``, either negative or not finite, or given for an arm.
     """
     from flexred.reduction.cli._options import integer_at_least, nonnegative_number, one_option, positive_number
     from flexred.reduction.cli.arm_option import is_arm_reference, load_arm_reference, parse_angles
@@ -148,9 +154,12 @@ def _checked_options(args: argparse.Namespace) -> _Options:
     nonnegative_number(args.alpha, "--alpha", "a margin [1/s]")
     nonnegative_number(args.slew_ramp, "--slew-ramp", "a ramp duration [s]")
     positive_number(args.slew_duration, "--slew-duration", "a simulated time [s]")
+    from flexred.reduction.cli.damping_option import damping_option
+
+    damping = damping_option(args, args.model if isinstance(model, str) else f"{args.model} (an arm)")
     weights = _weights(args, model)
     servo = _servo(args, model)
-    options = _Options(model, tuple(names), axis, values, fixed, servo, weights, orders)
+    options = _Options(model, tuple(names), axis, values, fixed, servo, weights, orders, damping=damping)
     if not args.no_slew:
         _check_slew(args.slew, axis, values, options.box)
         if options.is_arm:
@@ -381,6 +390,10 @@ def _write_outputs(args, grid, slew, slew_summary, json_path: Path, nc_path: Pat
 
     ds = controllers_dataset(grid)
     ds.attrs["written_by"] = MARK
+    from flexred.reduction.cli.damping_option import damping_record, damping_text
+
+    ds.attrs["damping"] = damping_text(grid.damping)
+    ds.attrs["damping_json"] = json.dumps(damping_record(grid.damping))
     ds["stable"] = ds["stable"].astype("i1")
     write_netcdf_atomically(nc_path, ds, record=True)
     plot(grid, png_path, slew)
@@ -391,6 +404,7 @@ def _write_outputs(args, grid, slew, slew_summary, json_path: Path, nc_path: Pat
         "controllers": nc_path.name,
         "figure": png_path.name,
         "nonlinear_slew": slew_summary,
+        "damping": damping_record(grid.damping),
     })
     atomic_write_json(json_path, summary, record=True, indent=2, allow_nan=False, default=lambda o: None)
     return summary
@@ -406,7 +420,8 @@ def run(args: argparse.Namespace) -> int:
     _check_outputs((json_path, nc_path, png_path), args.overwrite)
     grid = closed_loop_grid(options.model, options.axis, options.values, options.fixed, args.method, args.order,
                             args.shift, args.design, options.weights, None if args.design == "lqg" else args.dt,
-                            args.horizon, args.u_max, servo=options.servo, orders=options.orders)
+                            args.horizon, args.u_max, servo=options.servo, orders=options.orders,
+                            damping=options.damping)
     slew, slew_summary = (None, {"stable": None, "max_tip_deflection": None, "note": "not run (--no-slew)"})
     if not args.no_slew:
         slew, slew_summary = _slew(args, grid, options)

@@ -77,6 +77,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--horizon", type=float, default=40.0, help="horizon of the relative step error (default 40)")
     parser.add_argument("--out", default="flexred-lpv", help="output directory (default flexred-lpv)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    from flexred.reduction.cli.damping_option import add_damping_options
+
+    add_damping_options(parser)
     parser.set_defaults(handler=run)
     return parser
 
@@ -180,8 +183,11 @@ def run(args: argparse.Namespace) -> int:
 
     from flexred.reduction.cli.arm_option import is_arm_reference
 
+    from flexred.reduction.cli.damping_option import damped_report_arm, damping_option, damping_record
+
     t0 = time.perf_counter()
     _check_options(args)
+    damping = damping_option(args, f"{args.model} (an arm)" if is_arm_reference(args.model) else args.model)
     if is_arm_reference(args.model):
         arm, spec, fixed = _arm_box(args)
         name, size = arm.name, arm
@@ -189,6 +195,8 @@ def run(args: argparse.Namespace) -> int:
         spec = parse_angle_spec(args.angle)
         fixed = _fixed(args.fix, tuple(spec))
         arm, name, size = None, args.model, args.model
+        if damping is not None:  # the built-in model as the report's ArmModel with that damping
+            arm = damped_report_arm(args.model, damping)
     out = check_output_dir(args.out, "--out")  # read-only, a file, /proc: refused before any work
     check_lpv_resources(size, args.elements, {k: v[2] for k, v in spec.items()}, args.n_validation, args.order)
     out.mkdir(parents=True, exist_ok=True)
@@ -208,6 +216,8 @@ def run(args: argparse.Namespace) -> int:
         rom, report = built.rom, built.report
         summary = report.summary()
         summary.update({"model": args.model, "angles_deg": {k: list(v) for k, v in spec.items()}})
+        if damping is not None:
+            summary["damping_option"] = damping_record(damping)
         if arm is not None:
             import numpy as np
 

@@ -100,6 +100,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--workers", type=int, default=None, help="worker processes for --executor processes (default: cores)")
     parser.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, help=argparse.SUPPRESS)
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    from flexred.reduction.cli.damping_option import add_damping_options
+
+    add_damping_options(parser)
     parser.set_defaults(handler=run)
     return parser
 
@@ -217,6 +220,19 @@ def _arm_sweep_arguments(args, overrides):
     return arm, grid, fixed, (overrides or None)
 
 
+def _damped_builtin(args, model, grid, fixed, params):
+    """``--modal-damping`` / ``--rayleigh``: the built-in model as the report's ArmModel with that damping,
+    swept over the same grid (the arm path records the damping in the dataset's attributes)."""
+    from flexred.reduction.cli.damping_option import damped_report_arm, damping_option
+
+    damping = damping_option(args, model if isinstance(model, str) else f"{args.model} (an arm)")
+    if damping is None:
+        return model, grid, fixed, params
+    arm = damped_report_arm(model, damping)
+    overrides = _parameter_assignments(args.param)
+    return arm, {"theta2": args.theta2, "theta3": args.theta3}, {"theta1": args.theta1}, (overrides or None)
+
+
 def _check_angle_options(args: argparse.Namespace) -> None:
     """``--theta1``, ``--theta2``, ``--theta3`` checked in the command line's terms (finite degrees,
     well-formed grids) before any work; ``--angle`` is checked by :func:`parse_angles`."""
@@ -271,6 +287,7 @@ def run(args: argparse.Namespace) -> int:
         args.theta2 = angles.get("theta2", args.theta2)
         args.theta3 = angles.get("theta3", args.theta3)
         model, grid, fixed, params, name = args.model, None, None, _parameters(args.model, overrides), args.model
+    model, grid, fixed, params = _damped_builtin(args, model, grid, fixed, params)
     out = Path(args.out) if args.out else Path(DEFAULT_DIR) / f"{name}.nc"
     check_output_path(out)
     _check_existing_output(out)

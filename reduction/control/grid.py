@@ -91,6 +91,7 @@ class GridResult:
     servo: JointServo | None = None
     angle_names: tuple[str, ...] = ("theta1", "theta2", "theta3")
     order_stability: dict = field(default_factory=dict)
+    damping: object = None  # the built-in model's Damping (None: undamped or an arm's own)
 
     @property
     def stable_orders(self) -> tuple[int, ...]:
@@ -147,6 +148,7 @@ class GridResult:
             "margin": self.margin, "weights": self.weights.as_dict(),
             "servo": None if self.servo is None else self.servo_summary(),
             "stable_orders": list(self.stable_orders),
+            "damping": _damping_json(self.damping),
             "orders_checked": sorted(self.order_stability),
         }
         if self.dt is None:
@@ -166,6 +168,14 @@ class GridResult:
             })
         out["spillover"] = modes
         return out
+
+
+def _damping_json(damping):
+    if damping is None:
+        return None
+    if damping.kind == "modal":
+        return {"kind": "modal", "ratios": [float(z) for z in damping.ratios]}
+    return {"kind": "rayleigh", "alpha": float(damping.alpha), "beta": float(damping.beta)}
 
 
 def _finite_or_none(x: float):
@@ -244,10 +254,13 @@ class GridModel:
     arm: object = None
 
 
-def grid_model(model, params) -> GridModel:
-    """``model`` (a built-in name or an ArmModel) as a :class:`GridModel`."""
+def grid_model(model, params, damping=None) -> GridModel:
+    """``model`` (a built-in name or an ArmModel) as a :class:`GridModel`; ``damping``
+    (:class:`~flexred.models.arm_spec.Damping`, built-in models only) is added at every configuration."""
     from flexred.models.arm import ArmModel
 
+    if damping is not None and not isinstance(model, str):
+        raise FlexredValueError(f"damping={damping!r} is for the built-in models; an ArmModel carries its own (with_damping)")
     if isinstance(model, ArmModel):
         names = model.angle_names
         return GridModel(model.name, names, (0.0,) * len(names),
@@ -259,8 +272,11 @@ def grid_model(model, params) -> GridModel:
 
     generated = codegen.load(model)
     values = default_parameters(generated) if params is None else params
-    return GridModel(model, ("theta1", "theta2", "theta3"), (0.0, 60.0, 60.0),
-                      lambda deg: generated.second_order(theta_rad=np.radians(deg), params=values))  # the unit is known
+    def at(deg):
+        linear = generated.second_order(theta_rad=np.radians(deg), params=values)  # the unit is known
+        return linear if damping is None else linear.with_damping(damping.matrix(linear.M, linear.K))
+
+    return GridModel(model, ("theta1", "theta2", "theta3"), (0.0, 60.0, 60.0), at)
 
 
 def _fixed_angles(source: GridModel, fixed) -> np.ndarray:
@@ -370,7 +386,7 @@ def _configuration(plan: _Plan, raw_model, angles: np.ndarray, extra_orders: tup
 def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fixed=None,
                      method: str = "structure_bt", order: int = 6, shift: float = 0.2, kind: str = "lqg",
                      weights: LQGWeights | None = None, dt: float | None = None, horizon: int = 30, u_max: float = 2.0,
-                     params=None, servo: JointServo | None = None, orders=None) -> GridResult:
+                     params=None, servo: JointServo | None = None, orders=None, damping=None) -> GridResult:
     """Close designs on reduced models around the full model over a 1-D grid of one joint angle.
 
     Parameters
@@ -407,6 +423,9 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
     orders : sequence of int, optional
         Further reduced orders whose designs are closed around the full model at every
         configuration for :attr:`GridResult.order_stability` (which orders are safe).
+    damping : Damping, optional
+        Structural damping of a built-in model (:class:`flexred.models.arm_spec.Damping`: modal
+        ratios or Rayleigh), added at every configuration (an ArmModel carries its own).
 
     Raises
     ------
@@ -418,7 +437,7 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
 
     dt = _check_design(kind, dt)
     extra_orders = _check_orders(order, orders)
-    source = grid_model(model, params)
+    source = grid_model(model, params, damping)
     if axis not in source.angle_names:
         raise FlexredValueError(f"axis={axis!r} is not an angle of {source.name}; allowed: {', '.join(source.angle_names)}")
     grid = parse_axis(values, axis).degrees
@@ -437,4 +456,4 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
         for o, stable in extra.items():
             stability[o] &= stable
     return GridResult(source.name, method, plan.order, plan.shift, kind, dt, weights, axis, tuple(configurations),
-                      servo, source.angle_names, {o: bool(v) for o, v in sorted(stability.items())})
+                      servo, source.angle_names, {o: bool(v) for o, v in sorted(stability.items())}, damping)

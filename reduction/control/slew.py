@@ -514,7 +514,8 @@ def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt
     from flexred.reduction.control.grid import grid_model, reduce_for_control
     from flexred.reduction.control.mpc import design_mpc
 
-    source = grid_model(model, None)
+    damping = getattr(grid, "damping", None)
+    source = grid_model(model, None, damping)
     linear = source.at(np.asarray(target_deg, dtype=float))
     servo = grid.servo
     designed_on = linear if servo is None else servoed(linear, servo)
@@ -527,7 +528,11 @@ def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt
     else:
         controller = design_lqg(reduced, grid.weights)  # run sampled at dt
     if source.arm is None:
-        return nonlinear_slew(nonlinear_plant() if plant is None else plant, controller, start_deg=start_deg,
+        if plant is None:  # the built-in model's damping on the nonlinear plant too
+            from flexred.models.nonlinear_damped import damped_nonlinear_plant
+
+            plant = nonlinear_plant() if damping is None else damped_nonlinear_plant(damping)
+        return nonlinear_slew(plant, controller, start_deg=start_deg,
                               target_deg=target_deg, duration=duration, ramp=ramp, servo=servo, dt=dt, angle_box=angle_box)
     directions = None if servo is None else servo_directions(linear, servo)
     return nonlinear_slew(plant, controller, start_deg=dict(zip(source.angle_names, start_deg)),
