@@ -27,8 +27,9 @@ The plant is ``M(θ) q'' + (D(θ) + D_s) q' + (K(θ) + K_s) q = B u``, ``y = C(�
 ``M, K, D, C`` of an :class:`~flexred.codegen.affine.AffineModel` and optional constant ``D_s``,
 ``K_s`` (a joint servo's, or Rayleigh damping's constant part); the controller is fixed
 per cell, positive feedback ``u = K y`` as in :mod:`flexred.reduction.gap`. Damping that is not
-affine in θ (modal ratios) is not covered: its matrix varies through the modes; use Rayleigh
-damping (affine when M and K are) for a box certificate.
+affine in θ (modal ratios) is covered for one ratio ζ of every flexible mode (``modal_damping=ζ``):
+it is 2ζ times the matrix geometric mean ``M # K``, and its change over a cell is bounded by the
+monotonicity of that mean (:func:`modal_damping_bound`).
 
 The H∞ norm is SLICOT ``AB13DD`` at relative tolerance 1e-10; the gain used is raised by 1e-6
 relative to cover it.
@@ -43,7 +44,7 @@ import numpy as np
 
 from flexred.models.errors import DimensionError, FlexredValueError
 
-__all__ = ["interval_basis", "CellCertificate", "BoxCertificate", "certify_box"]
+__all__ = ["interval_basis", "CellCertificate", "BoxCertificate", "certify_box", "modal_damping_bound"]
 
 #: relative safety factor on the H∞ norm (AB13DD's tolerance is 1e-10)
 RADIUS_SAFETY = 1e-6
@@ -164,10 +165,15 @@ class _Plant:
     norm_B: float  # ‖Φᵀ B‖
     norm_Omega: float  # ‖(K_c) S⁻¹‖ in modal coordinates
     norm_Dc: float
+    norm_K: np.ndarray | None = None  # ‖Φᵀ K_k Φ‖ per term (modal damping's bound)
+    omega_max: float = 0.0  # largest natural frequency at the centre
+    omega_flexible_min: float | None = None  # smallest flexible one, when the rigid modes are exact over the box
+    modal_zeta: float | None = None  # uniform modal damping ratio (None: none)
 
 
-def _plant_at(model, theta: np.ndarray, K_extra: np.ndarray, D_extra: np.ndarray) -> _Plant:
-    """State space x = [S η; η'] with q = Φ η (Φ: mass-normalized modes at θ, S = diag(max(ω, ω_ref)))."""
+def _plant_at(model, theta: np.ndarray, K_extra: np.ndarray, D_extra: np.ndarray, modal_zeta: float | None = None) -> _Plant:
+    """State space x = [S η; η'] with q = Φ η (Φ: mass-normalized modes at θ, S = diag(max(ω, ω_ref)));
+    with ``modal_zeta`` the modal damping ``2 ζ diag(ω)`` is added in these coordinates."""
     from scipy.linalg import eigh
 
     M, K, D = (x[0] for x in model.evaluate(theta[None, :]))
@@ -182,6 +188,8 @@ def _plant_at(model, theta: np.ndarray, K_extra: np.ndarray, D_extra: np.ndarray
     n = M.shape[0]
     Kt = Phi.T @ K @ Phi
     Dt = Phi.T @ D @ Phi
+    if modal_zeta is not None:  # D_modal = M Φ diag(2 ζ ω) Φᵀ M: diag(2 ζ ω) in the modal coordinates
+        Dt = Dt + np.diag(2.0 * modal_zeta * omega)
     Bt = Phi.T @ model.B
     Ct = C @ Phi
     A = np.block([[np.zeros((n, n)), np.diag(s)], [-Kt @ S_inv, -Dt]])
@@ -195,7 +203,29 @@ def _plant_at(model, theta: np.ndarray, K_extra: np.ndarray, D_extra: np.ndarray
         norm_D=np.array([two(Phi.T @ Dk @ Phi) for Dk in model.D]),
         norm_CS=np.array([two(Ck @ Phi @ S_inv) for Ck in model.C]),
         norm_B=two(Bt), norm_Omega=two(Kt @ S_inv), norm_Dc=two(Dt),
+        norm_K=np.array([two(Phi.T @ Kk @ Phi) for Kk in model.K]), omega_max=float(omega.max()), modal_zeta=modal_zeta,
+        omega_flexible_min=_exact_rigid_gap(model, Phi, omega, K_extra),
     )  # fmt: skip
+
+
+#: a term K_k "annihilates" the rigid modes when ‖K_k Φ_r‖ <= RIGID_TERM_RTOL ‖K_k‖ (round-off of the terms)
+RIGID_TERM_RTOL = 1e-10
+
+
+def _exact_rigid_gap(model, Phi: np.ndarray, omega: np.ndarray, K_extra: np.ndarray) -> float | None:
+    """The smallest flexible ω at the centre when every stiffness term annihilates the centre's rigid modes
+    (so K(θ) keeps that null space for every θ); None otherwise (then only the square-root bound is used)."""
+    from flexred.models.second_order import RIGID_RTOL
+
+    rigid = omega**2 <= RIGID_RTOL * float(omega.max()) ** 2
+    if rigid.all() or np.any(K_extra != 0):
+        return None
+    Phi_r = Phi[:, rigid]
+    for Kk in model.K:
+        scale = float(np.linalg.norm(Kk, 2))
+        if scale > 0 and float(np.linalg.norm(Kk @ Phi_r, 2)) > RIGID_TERM_RTOL * scale * float(np.linalg.norm(Phi_r, 2)):
+            return None
+    return float(omega[~rigid].min())
 
 
 def _closed_loop(plant: _Plant, ctrl) -> np.ndarray:
@@ -244,9 +274,59 @@ def _perturbation_bounds(plant: _Plant, phi: np.ndarray) -> tuple[float, float]:
     e = mu / (1.0 - mu)
     kappa = float(phi @ plant.norm_KS)
     delta = float(phi @ plant.norm_D)
+    if plant.modal_zeta is not None:
+        delta += modal_damping_bound(plant.modal_zeta, mu, float(phi @ plant.norm_K), plant.omega_max,
+                                     plant.omega_flexible_min)
     gamma = float(phi @ plant.norm_CS)
     eps1 = e * (plant.norm_Omega + kappa) + kappa + e * (plant.norm_Dc + delta) + delta + e * plant.norm_B
     return eps1, gamma
+
+
+def modal_damping_bound(zeta: float, mu: float, kappa: float, omega_max: float,
+                        omega_flexible_min: float | None = None) -> float:
+    r"""A rigorous bound of :math:`\|\tilde D(\theta) - \tilde D(\theta_c)\|_2` for uniform modal damping.
+
+    With one ratio :math:`\zeta` for every flexible mode and undamped rigid modes (:math:`\omega = 0`),
+    modal damping is :math:`2\zeta` times the matrix geometric mean of ``M`` and ``K``,
+    :math:`D = 2\zeta\, M \# K = 2\zeta\, M^{1/2} (M^{-1/2} K M^{-1/2})^{1/2} M^{1/2}` (the unique
+    :math:`D \succeq 0` with :math:`D M^{-1} D = 4\zeta^2 K`; with the modes :math:`\Psi^T M \Psi = I`,
+    :math:`\Psi^T K \Psi = \Omega^2` it is :math:`M \Psi\, 2\zeta\Omega\, \Psi^T M`), in any coordinates. In the
+    centre's modal coordinates :math:`\tilde M = I + \Delta_M` (:math:`\|\Delta_M\| \le \mu < 1`),
+    :math:`\tilde K = \Omega_c^2 + \Delta_K` (:math:`\|\Delta_K\| \le \kappa`), :math:`\tilde D_c = 2\zeta\Omega_c`.
+
+    * **Exact rigid modes** (``omega_flexible_min`` given: every stiffness term annihilates the centre's
+      rigid modes, so :math:`\tilde K` has their null space for every θ) and :math:`\kappa < \omega_1^2`:
+      :math:`(1 - \mu) I \preceq \tilde M \preceq (1 + \mu) I` and, on the flexible block,
+      :math:`\Omega_f^2 - \kappa I \succeq (1 - c)\Omega_f^2` with :math:`c = \kappa / \omega_1^2`, so
+      :math:`(1 - c)\Omega_c^2 \preceq \tilde K \preceq (1 + c)\Omega_c^2`. The geometric mean is jointly
+      monotone and :math:`(aA)\#(bB) = \sqrt{ab}\, A \# B` (Kubo and Ando 1980; Bhatia, *Positive Definite
+      Matrices*, 2007, ch. 4), and :math:`I \# \Omega_c^2 = \Omega_c`, so
+      :math:`\sqrt{(1-\mu)(1-c)}\,\Omega_c \preceq \tilde M \# \tilde K \preceq \sqrt{(1+\mu)(1+c)}\,\Omega_c` and
+
+      .. math:: \|\tilde D - \tilde D_c\| \le 2\zeta\,\omega_{\max}\max\big(1 - \sqrt{(1-\mu)(1-c)},\ \sqrt{(1+\mu)(1+c)} - 1\big).
+
+    * **Otherwise** (only ``K(θ) ⪰ 0``): :math:`\|\tilde M^{\pm 1/2} - I\|` are at most
+      :math:`e = 1 - \sqrt{1 - \mu}`, :math:`s = 1/\sqrt{1 - \mu} - 1`; :math:`H = \tilde M^{-1/2} \tilde K \tilde M^{-1/2}`
+      has :math:`\|H - \Omega_c^2\| \le h = (2s + s^2)(\omega_{\max}^2 + \kappa) + \kappa`; the square root is
+      operator monotone, so :math:`\|H^{1/2} - \Omega_c\| \le \sqrt{h}` (Bhatia, *Matrix Analysis*, 1997,
+      Theorem X.1.1), and :math:`\|\tilde D - \tilde D_c\| \le 2\zeta[\sqrt h + (2e + e^2)(\omega_{\max} + \sqrt h)]`.
+
+    Returns
+    -------
+    float
+        The bound (``inf`` if :math:`\mu \ge 1`).
+    """
+    if mu >= 1.0:
+        return float("inf")
+    if omega_flexible_min is not None and omega_flexible_min > 0 and kappa < omega_flexible_min**2:
+        c = kappa / omega_flexible_min**2
+        factor = max(1.0 - np.sqrt((1.0 - mu) * (1.0 - c)), np.sqrt((1.0 + mu) * (1.0 + c)) - 1.0)
+        return float(2.0 * zeta * omega_max * factor)
+    e = 1.0 - np.sqrt(1.0 - mu)
+    s = 1.0 / np.sqrt(1.0 - mu) - 1.0
+    h = (2.0 * s + s * s) * (omega_max**2 + kappa) + kappa
+    f = float(np.sqrt(h))
+    return float(2.0 * zeta * (f + (2.0 * e + e * e) * (omega_max + f)))
 
 
 def _small_gain(plant: _Plant, ctrl, eps1: float, eps2: float) -> float:
@@ -323,7 +403,8 @@ class BoxCertificate:
 
 def certify_box(model, controllers: Sequence[Any] | Callable[[float], Any], *, angle: str, grid_deg: Sequence[float],
                 fixed_deg: dict | None = None, stiffness: np.ndarray | None = None, damping: np.ndarray | None = None,
-                box_deg: tuple[float, float] | None = None, max_depth: int = 6) -> BoxCertificate:
+                box_deg: tuple[float, float] | None = None, max_depth: int = 6,
+                modal_damping: float | None = None) -> BoxCertificate:
     r"""Prove closed-loop stability for every frozen angle of a 1-D box.
 
     Parameters
@@ -349,6 +430,12 @@ def certify_box(model, controllers: Sequence[Any] | Callable[[float], Any], *, a
         The box [deg] (default: the grid's range).
     max_depth : int
         Bisections of a cell that is not proven at once (each halves it).
+    modal_damping : float, optional
+        One modal damping ratio ``ζ >= 0`` for every flexible mode, added to ``D(θ)``:
+        ``D_modal(θ) = M Φ_f diag(2 ζ ω_i) Φ_fᵀ M`` from the modes at each θ (not affine in θ). Its
+        change over a cell is bounded rigorously by :func:`modal_damping_bound` (assumes
+        ``K(θ) ⪰ 0`` and exactly rigid rigid modes, ``K φ_r = 0``, as :func:`modal_damping` does).
+        Not with ``stiffness`` (the modes would be the servoed arm's, not the arm's).
 
     Returns
     -------
@@ -372,6 +459,14 @@ def certify_box(model, controllers: Sequence[Any] | Callable[[float], Any], *, a
     for label, X in (("stiffness", K_extra), ("damping", D_extra)):
         if X.shape != (n, n):
             raise DimensionError(f"{label} must have shape ({n}, {n}), got {X.shape}")
+    zeta = None
+    if modal_damping is not None:
+        zeta = float(modal_damping)
+        if not np.isfinite(zeta) or zeta < 0:
+            raise FlexredValueError(f"modal_damping must be a finite ratio >= 0, got modal_damping={modal_damping!r}")
+        if np.any(K_extra != 0):
+            raise FlexredValueError("modal_damping with stiffness: the modal damping of the arm is not the one of the "
+                                    "servoed modes this certificate works in; give the damping as a matrix (damping=)")
     if callable(controllers):
         pick = controllers
     else:
@@ -395,7 +490,7 @@ def certify_box(model, controllers: Sequence[Any] | Callable[[float], Any], *, a
         f_c = model.basis(theta_c[None, :])[0]
         lo, hi = interval_basis(model.basis, lower, upper)
         phi = np.maximum(np.abs(lo - f_c), np.abs(hi - f_c))
-        plant = _plant_at(model, theta_c, K_extra, D_extra)
+        plant = _plant_at(model, theta_c, K_extra, D_extra, zeta)
         if ctrl[3].shape != (plant.B.shape[1], plant.C.shape[0]):
             raise DimensionError(f"the controller must have {plant.B.shape[1]} outputs and {plant.C.shape[0]} inputs, "
                                  f"got {ctrl[3].shape[0]} and {ctrl[3].shape[1]}")
