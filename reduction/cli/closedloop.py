@@ -35,7 +35,18 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--orders", default=None, metavar="N,N,...",
                         help="further reduced orders checked for stability at every configuration (the JSON's stable_orders)")
     parser.add_argument("--shift", type=float, default=0.2, help="reduction shift a [1/s] (default 0.2; lqg_bt uses --alpha)")
-    parser.add_argument("--design", default="lqg", choices=("lqg", "dlqg", "mpc"), help="controller design (default lqg)")
+    parser.add_argument("--design", default="lqg", choices=("lqg", "dlqg", "mpc", "loopshape"),
+                        help="controller design (default lqg; loopshape: McFarlane-Glover H-infinity loop shaping on the "
+                             "ncf_bt-reduced shaped plant, see docs/robust.md)")
+    parser.add_argument("--roll-off", type=float, default=3.0, metavar="W_B",
+                        help="loopshape: roll-off frequency of the weight on every torque [rad/time unit] (default 3)")
+    parser.add_argument("--roll-off-order", type=int, default=2, choices=(1, 2), help="loopshape: roll-off order (default 2)")
+    parser.add_argument("--shaping-gain", default="0.3", metavar="G | NAME=G,...",
+                        help="loopshape: gain of the torque weights, one for all or per torque name (default 0.3)")
+    parser.add_argument("--gamma-factor", type=float, default=1.1,
+                        help="loopshape: gamma / gamma_min of the central controller, > 1 (default 1.1)")
+    parser.add_argument("--box-depth", type=int, default=5,
+                        help="bisections of a grid cell in the box certificate (default 5)")
     parser.add_argument("--dt", type=float, default=0.05, help="sample time [s] of dlqg and mpc (default 0.05)")
     parser.add_argument("--horizon", type=int, default=30, help="MPC horizon [samples] (default 30)")
     parser.add_argument("--u-max", type=float, default=2.0, help="MPC torque bound (default 2)")
@@ -102,6 +113,7 @@ class _Options:
     weights: object
     orders: tuple[int, ...]
     plant: object = None  # the arm's NonlinearPlant for the slew
+    shaping: object = None  # loopshape: ShapingWeights
     damping: object = None  # a built-in model's Damping (--modal-damping, --rayleigh)
 
     @property
@@ -159,12 +171,47 @@ def _checked_options(args: argparse.Namespace) -> _Options:
     damping = damping_option(args, args.model if isinstance(model, str) else f"{args.model} (an arm)")
     weights = _weights(args, model)
     servo = _servo(args, model)
-    options = _Options(model, tuple(names), axis, values, fixed, servo, weights, orders, damping=damping)
+    integer_at_least(args.box_depth, "--box-depth", 0, "a number of bisections")
+    shaping = _shaping(args, model) if args.design == "loopshape" else None
+    options = _Options(model, tuple(names), axis, values, fixed, servo, weights, orders, damping=damping, shaping=shaping)
     if not args.no_slew:
         _check_slew(args.slew, axis, values, options.box)
         if options.is_arm:
             options = dataclasses.replace(options, plant=_plant(args))
     return options
+
+
+def _shaping(args, model):
+    """``ShapingWeights`` of ``--roll-off``, ``--roll-off-order``, ``--shaping-gain``, ``--gamma-factor`` (loopshape)."""
+    from flexred.reduction.cli._options import positive_number
+    from flexred.reduction.control.loopshape_grid import ShapingWeights
+
+    if args.method != "ncf_bt":
+        raise FlexredValueError(f"--design loopshape reduces the shaped plant by ncf_bt; got --method {args.method}")
+    bandwidth = positive_number(args.roll_off, "--roll-off", "a roll-off frequency [rad/time unit]")
+    factor = positive_number(args.gamma_factor, "--gamma-factor", "gamma / gamma_min")
+    if factor <= 1:
+        raise FlexredValueError(f"--gamma-factor {args.gamma_factor!r} must be > 1 (the central controller needs gamma > gamma_min)")
+    text, gains, gain = str(args.shaping_gain), {}, 0.3
+    torques = _model_inputs(model)
+    what = "a weight gain (a zero or negative weight makes the loop-shaping problem ill-posed)"
+    if "=" in text:
+        for item in text.split(","):
+            name, sep, value = (part.strip() for part in item.partition("="))
+            if not sep or name not in torques:
+                raise FlexredValueError(f"--shaping-gain {text!r}: {item.strip()!r} must be NAME=G with NAME one of {', '.join(torques)}")
+            gains[name] = positive_number(value, f"--shaping-gain {name}", what)
+    else:
+        gain = positive_number(text, "--shaping-gain", what)
+    return ShapingWeights(bandwidth, gain, gains, args.roll_off_order, factor)
+
+
+def _model_inputs(model) -> tuple[str, ...]:
+    if not isinstance(model, str):
+        return tuple(model.inputs)
+    from flexred import codegen
+
+    return tuple(codegen.load(model).inputs)
 
 
 def _fixed(text, names, builtin: bool) -> list[float]:
@@ -342,6 +389,14 @@ def _slew(args, grid, options: _Options):
     }
 
 
+def _finite(x):
+    return float(x) if math.isfinite(x) else None
+
+
+def _text(x) -> str:
+    return "not computed" if x is None else format(x, ".3g")
+
+
 def plot(grid, path: Path, slew=None) -> Path:
     import numpy as np
     from matplotlib.figure import Figure
@@ -383,8 +438,25 @@ def plot(grid, path: Path, slew=None) -> Path:
     return save_figure(fig, path, metadata={"Software": f"{MARK} (matplotlib)"})
 
 
-def _write_outputs(args, grid, slew, slew_summary, json_path: Path, nc_path: Path, png_path: Path) -> dict:
+def _certificates(grid, options: _Options, depth: int):
+    """The per-configuration and box certificates of the grid (:mod:`flexred.reduction.control.certify_grid`)."""
+    from flexred.reduction.control.certify_grid import grid_certificates
+    from flexred.reduction.control.design import servoed
+    from flexred.reduction.control.grid import grid_model
+
+    source = grid_model(options.model, None, options.damping)
+    full = [source.at(c.angles_deg) for c in grid.configurations]
+    if grid.servo is not None:
+        full = [servoed(m, grid.servo) for m in full]
+    index = options.angle_names.index(options.axis)
+    fixed = {name: float(options.fixed[i]) for i, name in enumerate(options.angle_names) if i != index}
+    return grid_certificates(grid, options.model, fixed, full, max_depth=depth)
+
+
+def _write_outputs(args, grid, slew, slew_summary, json_path: Path, nc_path: Path, png_path: Path, certificates) -> dict:
     """Write the NetCDF, the PNG and then the JSON summary (each atomically, recorded as flexred's)."""
+    import numpy as np
+
     from flexred.output import atomic_write_json, record_written, write_netcdf_atomically
     from flexred.reduction.control.store import controllers_dataset
 
@@ -394,6 +466,17 @@ def _write_outputs(args, grid, slew, slew_summary, json_path: Path, nc_path: Pat
 
     ds.attrs["damping"] = damping_text(grid.damping)
     ds.attrs["damping_json"] = json.dumps(damping_record(grid.damping))
+    ds["stability_margin"] = (("configuration",), certificates.stability_margin)
+    ds["nu_gap"] = (("configuration",), certificates.nu_gap)
+    ds["nu_gap_frequency"] = (("configuration",), certificates.nu_gap_frequency)
+    ds["nu_gap_certified"] = (("configuration",), certificates.certified.astype("i1"))
+    ds["stability_margin"].attrs["description"] = f"b(G_r, K) {certificates.on}"
+    ds["nu_gap"].attrs["description"] = "delta_nu(G, G_r) of the same pair (Vinnicombe's nu-gap)"
+    ds["nu_gap_frequency"].attrs["units"] = "rad per time unit of the model"
+    if grid.design == "loopshape":
+        ds["ncf_gap_bound"] = (("configuration",), np.array([c.gap_bound for c in grid.configurations]))
+        ds.attrs["shaping"] = json.dumps(grid.shaping.as_dict())
+    ds.attrs["certificate"] = json.dumps(certificates.summary())
     ds["stable"] = ds["stable"].astype("i1")
     write_netcdf_atomically(nc_path, ds, record=True)
     plot(grid, png_path, slew)
@@ -405,7 +488,23 @@ def _write_outputs(args, grid, slew, slew_summary, json_path: Path, nc_path: Pat
         "figure": png_path.name,
         "nonlinear_slew": slew_summary,
         "damping": damping_record(grid.damping),
+        "certificate": certificates.summary(),
+        "certified_fraction": certificates.summary()["certified_fraction"],
+        "min_stability_margin": certificates.summary()["min_stability_margin"],
+        "max_nu_gap": certificates.summary()["max_nu_gap"],
+        "certified_without_servo": (grid.servo is None and certificates.box is not None
+                                    and certificates.box.certified_fraction == 1.0),
+        "cost_reference": ("the optimal design for the cost on the full model: the LQG with the same weights and no "
+                           "margin (alpha = 0)" if grid.dt is None else
+                           f"the discrete LQG with the same weights, no margin, at the same sample time dt = {grid.dt:g}"),
+        "cost": {"max": _finite(max(c.loop.cost for c in grid.configurations)),
+                 "optimal_full_max": _finite(max(c.full_loop.cost for c in grid.configurations)),
+                 "counted": "every torque the motors apply (the servo's included) and the noises of the model"},
     })
+    if grid.design == "loopshape":
+        summary["shaping"] = grid.shaping.as_dict()
+        summary["ncf_gap_bound_max"] = float(max(c.gap_bound for c in grid.configurations))
+
     atomic_write_json(json_path, summary, record=True, indent=2, allow_nan=False, default=lambda o: None)
     return summary
 
@@ -419,9 +518,11 @@ def run(args: argparse.Namespace) -> int:
     options = _checked_options(args)
     _check_outputs((json_path, nc_path, png_path), args.overwrite)
     grid = closed_loop_grid(options.model, options.axis, options.values, options.fixed, args.method, args.order,
-                            args.shift, args.design, options.weights, None if args.design == "lqg" else args.dt,
+                            args.shift, args.design, options.weights,
+                            None if args.design in ("lqg", "loopshape") else args.dt,
                             args.horizon, args.u_max, servo=options.servo, orders=options.orders,
-                            damping=options.damping)
+                            damping=options.damping, shaping=options.shaping)
+    certificates = _certificates(grid, options, args.box_depth)
     slew, slew_summary = (None, {"stable": None, "max_tip_deflection": None, "note": "not run (--no-slew)"})
     if not args.no_slew:
         slew, slew_summary = _slew(args, grid, options)
@@ -433,12 +534,14 @@ def run(args: argparse.Namespace) -> int:
     lock = OutputLock(json_path, busy="another flexred closedloop is writing", advice="wait for it, or give another --json")
     with lock:
         _check_outputs((json_path, nc_path, png_path), args.overwrite)
-        summary = _write_outputs(args, grid, slew, slew_summary, json_path, nc_path, png_path)
+        summary = _write_outputs(args, grid, slew, slew_summary, json_path, nc_path, png_path, certificates)
     key = "max_real_part" if grid.dt is None else "max_spectral_radius"
     ratio = summary["cost_ratio_max"]
     print(f"{grid.design} on {grid.method} order {grid.order}: stable at {summary['stable_fraction']:.1%} of "
           f"{len(grid.configurations)} configurations, {key} {summary[key]:.4g}, cost ratio max "
           f"{'inf' if ratio is None else format(ratio, '.4g')}; nonlinear slew "
           f"{'not run' if slew is None else ('stable' if slew.stable else 'NOT settled') + f', max tip deflection {slew.max_tip_deflection:.3g}'}"
+          f"; box certified {'not computed' if summary['certified_fraction'] is None else format(summary['certified_fraction'], '.1%')}"
+          f" (min b {_text(summary['min_stability_margin'])}, max nu-gap {_text(summary['max_nu_gap'])})"
           f"; wrote {json_path}, {nc_path}, {png_path}")
     return 0

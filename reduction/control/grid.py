@@ -10,6 +10,7 @@ and the spillover to every flexible mode.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
 from dataclasses import dataclass, field
@@ -32,7 +33,7 @@ from flexred.reduction.control.mpc import design_mpc
 
 __all__ = ["DESIGNS", "GridConfiguration", "GridResult", "closed_loop_grid", "default_weights", "design"]
 
-DESIGNS = ("lqg", "dlqg", "mpc")
+DESIGNS = ("lqg", "dlqg", "mpc", "loopshape")
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,9 +47,15 @@ class GridConfiguration:
     loop : ClosedLoop
         The controller designed on the reduced model, closed around the full model.
     full_loop : ClosedLoop
-        The same design done on the full model, closed around the full model.
+        The optimal design for the cost on the full model, closed around it: the LQG with the same
+        weights and no margin (``alpha = 0``); for the discrete designs the discrete LQG at the
+        same sample time.
     cost_ratio : float
-        ``loop.cost / full_loop.cost`` (inf if the loop is unstable).
+        ``loop.cost / full_loop.cost`` (inf if the loop is unstable; >= 1 up to round-off).
+    certificate : ConfigurationCertificate or None
+        ``loopshape``: the ν-gap certificate on the shaped plant, made with the design.
+    gap_bound : float
+        ``loopshape``: the a-priori bound of the NCF truncation of the shaped plant (NaN otherwise).
     spillover : tuple of ModeSpillover
     controller : Controller
     reduced : control.StateSpace
@@ -62,6 +69,8 @@ class GridConfiguration:
     spillover: tuple[ModeSpillover, ...]
     controller: Controller
     reduced: object
+    certificate: object = None  # ConfigurationCertificate of the design (loopshape: on the shaped plant)
+    gap_bound: float = math.nan  # the a-priori NCF bound of the loopshape design's truncation
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,6 +101,7 @@ class GridResult:
     angle_names: tuple[str, ...] = ("theta1", "theta2", "theta3")
     order_stability: dict = field(default_factory=dict)
     damping: object = None  # the built-in model's Damping (None: undamped or an arm's own)
+    shaping: object = None  # the loopshape design's ShapingWeights
 
     @property
     def stable_orders(self) -> tuple[int, ...]:
@@ -191,6 +201,8 @@ def design(plant, kind: str, weights: LQGWeights, dt: float | None = None, horiz
         return design_dlqg(plant, weights, dt)
     if kind == "mpc":
         return design_mpc(plant, weights, dt, horizon, u_max).linear_controller()
+    if kind == "loopshape":
+        raise FlexredValueError("design 'loopshape' shapes and reduces the full model itself: use design_loopshape")
     raise FlexredValueError(f"design must be one of {DESIGNS}, got design={kind!r}")
 
 
@@ -324,9 +336,9 @@ def default_weights(arm) -> LQGWeights:
 def _check_design(kind: str, dt):
     if kind not in DESIGNS:
         raise FlexredValueError(f"design must be one of {DESIGNS}, got design={kind!r}")
-    if kind == "lqg":
+    if kind in ("lqg", "loopshape"):
         if dt is not None:
-            raise FlexredValueError(f"dt={dt!r} given for the continuous design 'lqg'; use design 'dlqg' or 'mpc'")
+            raise FlexredValueError(f"dt={dt!r} given for the continuous design {kind!r}; use design 'dlqg' or 'mpc'")
         return None
     if dt is None:
         raise FlexredValueError(f"design {kind!r} needs a sample time dt > 0 [s]")
@@ -354,6 +366,7 @@ class _Plan:
     horizon: int
     u_max: float
     servo: JointServo | None
+    shaping: object = None
 
 
 def _configuration(plan: _Plan, raw_model, angles: np.ndarray, extra_orders: tuple[int, ...]):
@@ -368,25 +381,38 @@ def _configuration(plan: _Plan, raw_model, angles: np.ndarray, extra_orders: tup
         controller = design(reduced, plan.kind, plan.weights, plan.dt, plan.horizon, plan.u_max)
         return reduced, controller, close_loop(full, controller, torque)
 
-    reduced, controller, loop = reduced_design(plan.order)
-    # the full (d)LQG design knows the servo's torque and rate noise: (near) optimal for the cost; the MPC does not
-    if plan.kind == "lqg":
-        full_controller = design_lqg(full, plan.weights, torque)
-    elif plan.kind == "dlqg":
-        full_controller = design_dlqg(full, plan.weights, plan.dt, torque)
+    if plan.kind == "loopshape":
+        from flexred.reduction.control.loopshape_grid import design_loopshape
+
+        def reduced_design(order: int):  # noqa: F811 - the loop-shaping design on the reduced shaped plant
+            shaped = design_loopshape(full_model, plan.method, order, plan.weights, plan.shaping)
+            return shaped, shaped.controller, close_loop(full, shaped.controller, torque)
+
+        shaped, controller, loop = reduced_design(plan.order)
+        reduced, certificate, gap_bound = shaped.reduced, shaped.certificate, shaped.gap_bound
     else:
-        full_controller = design(full, plan.kind, plan.weights, plan.dt, plan.horizon, plan.u_max)
-    full_loop = close_loop(full, full_controller, torque)
+        reduced, controller, loop = reduced_design(plan.order)
+        certificate, gap_bound = None, math.nan
+    # the reference is the optimal design on the full model for the cost: the (d)LQG with the same weights
+    # and no margin (alpha = 0), knowing the servo's torque and rate noise; discrete designs (dlqg, mpc):
+    # the discrete LQG at the same sample time. No controller beats it on that cost, so a ratio is >= 1.
+    optimal = dataclasses.replace(plan.weights, alpha=0.0)
+    if plan.dt is None:
+        full_controller = design_lqg(full, optimal, torque)
+    else:
+        full_controller = design_dlqg(full, optimal, plan.dt, torque)
+    full_loop = close_loop(full, dataclasses.replace(full_controller, weights=plan.weights), torque)
     ratio = loop.cost / full_loop.cost if loop.stable else math.inf
     config = GridConfiguration(angles, loop, full_loop, float(ratio), spillover(full_model, controller, loop, reduced),
-                               controller, reduced)
+                               controller, reduced, certificate, gap_bound)
     return config, {order: reduced_design(order)[2].stable for order in extra_orders}
 
 
 def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fixed=None,
                      method: str = "structure_bt", order: int = 6, shift: float = 0.2, kind: str = "lqg",
                      weights: LQGWeights | None = None, dt: float | None = None, horizon: int = 30, u_max: float = 2.0,
-                     params=None, servo: JointServo | None = None, orders=None, damping=None) -> GridResult:
+                     params=None, servo: JointServo | None = None, orders=None, damping=None,
+                     shaping=None) -> GridResult:
     """Close designs on reduced models around the full model over a 1-D grid of one joint angle.
 
     Parameters
@@ -444,8 +470,12 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
     base = _fixed_angles(source, fixed)
     if weights is None:
         weights = LQGWeights() if source.arm is None else default_weights(source.arm)
+    if kind == "loopshape" and shaping is None:
+        from flexred.reduction.control.loopshape_grid import ShapingWeights
+
+        shaping = ShapingWeights()
     plan = _Plan(method, int(order), float(weights.alpha if method == "lqg_bt" else shift), kind, weights, dt,
-                 horizon, u_max, servo)
+                 horizon, u_max, servo, shaping if kind == "loopshape" else None)
     configurations, stability = [], {plan.order: True, **{o: True for o in extra_orders}}
     for value in grid:
         angles = base.copy()
@@ -456,4 +486,5 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
         for o, stable in extra.items():
             stability[o] &= stable
     return GridResult(source.name, method, plan.order, plan.shift, kind, dt, weights, axis, tuple(configurations),
-                      servo, source.angle_names, {o: bool(v) for o, v in sorted(stability.items())}, damping)
+                      servo, source.angle_names, {o: bool(v) for o, v in sorted(stability.items())}, damping,
+                      plan.shaping)

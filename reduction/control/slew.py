@@ -520,8 +520,12 @@ def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt
     servo = grid.servo
     designed_on = linear if servo is None else servoed(linear, servo)
     shift = grid.weights.alpha if grid.method == "lqg_bt" else shift
-    reduced = reduce_for_control(designed_on, grid.method, grid.order, shift, grid.weights)
-    if design == "mpc":
+    reduced = None if design == "loopshape" else reduce_for_control(designed_on, grid.method, grid.order, shift, grid.weights)
+    if design == "loopshape":
+        from flexred.reduction.control.loopshape_grid import design_loopshape
+
+        controller = design_loopshape(designed_on, grid.method, grid.order, grid.weights, grid.shaping).controller
+    elif design == "mpc":
         controller = design_mpc(reduced, grid.weights, dt, horizon, u_max)
     elif design == "dlqg":
         controller = design_dlqg(reduced, grid.weights, dt)
