@@ -110,3 +110,24 @@ def test_shaping_weights_refuse_ill_posed_values():
         ShapingWeights(gains={"taubar2": 0.0})
     with pytest.raises(FlexredValueError, match="not torques of the model"):
         ShapingWeights(gains={"tau9": 1.0}).W1(("taubar2", "taubar3"))
+
+
+@pytest.mark.slow
+def test_the_target_command_certifies_its_box_without_a_servo_and_records_everything(tmp_path):
+    import xarray as xr
+
+    out = tmp_path / "ls.json"
+    assert main(["closedloop", "--model", "radial", "--modal-damping", "0.01", "--method", "ncf_bt", "--order", "6",
+                 "--design", "loopshape", "--angle", "theta3=80:100:5", "--slew", "80:100", "--json", str(out)]) == 0
+    summary = json.loads(out.read_text())
+    assert summary["servo"] is None and summary["certified_without_servo"] is True
+    assert summary["certified_fraction"] == 1.0 and "FROZEN" in summary["certificate"]["theorem"]
+    assert summary["min_stability_margin"] > summary["max_nu_gap"] > 0
+    assert summary["damping"]["kind"] == "modal" and summary["damping"]["ratios"] == [0.01]
+    assert summary["stable_fraction"] == 1.0 and summary["cost_ratio_max"] >= 1.0
+    assert summary["nonlinear_slew"]["stable"] is True
+    with xr.open_dataset(tmp_path / summary["controllers"]) as ds:
+        b, gap = ds["stability_margin"].values, ds["nu_gap"].values
+        assert b.shape == gap.shape == (5,) and (b > gap).all() and (ds["nu_gap_certified"].values == 1).all()
+        assert (ds["ncf_gap_bound"].values >= gap - 1e-9).all()
+        assert json.loads(ds.attrs["damping_json"])["kind"] == "modal"

@@ -38,11 +38,11 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--design", default="lqg", choices=("lqg", "dlqg", "mpc", "loopshape"),
                         help="controller design (default lqg; loopshape: McFarlane-Glover H-infinity loop shaping on the "
                              "ncf_bt-reduced shaped plant, see docs/robust.md)")
-    parser.add_argument("--roll-off", type=float, default=3.0, metavar="W_B",
-                        help="loopshape: roll-off frequency of the weight on every torque [rad/time unit] (default 3)")
+    parser.add_argument("--roll-off", type=float, default=8.0, metavar="W_B",
+                        help="loopshape: roll-off frequency of the weight on every torque [rad/time unit] (default 8)")
     parser.add_argument("--roll-off-order", type=int, default=2, choices=(1, 2), help="loopshape: roll-off order (default 2)")
-    parser.add_argument("--shaping-gain", default="0.3", metavar="G | NAME=G,...",
-                        help="loopshape: gain of the torque weights, one for all or per torque name (default 0.3)")
+    parser.add_argument("--shaping-gain", default="1.5", metavar="G | NAME=G,...",
+                        help="loopshape: gain of the torque weights, one for all or per torque name (default 1.5)")
     parser.add_argument("--gamma-factor", type=float, default=1.1,
                         help="loopshape: gamma / gamma_min of the central controller, > 1 (default 1.1)")
     parser.add_argument("--box-depth", type=int, default=5,
@@ -192,7 +192,7 @@ def _shaping(args, model):
     factor = positive_number(args.gamma_factor, "--gamma-factor", "gamma / gamma_min")
     if factor <= 1:
         raise FlexredValueError(f"--gamma-factor {args.gamma_factor!r} must be > 1 (the central controller needs gamma > gamma_min)")
-    text, gains, gain = str(args.shaping_gain), {}, 0.3
+    text, gains, gain = str(args.shaping_gain), {}, 1.5
     torques = _model_inputs(model)
     what = "a weight gain (a zero or negative weight makes the loop-shaping problem ill-posed)"
     if "=" in text:

@@ -243,7 +243,7 @@ def _box(grid, model, fixed_deg, max_depth):
         B = np.asarray(affine.B, dtype=float)
         Bs = B[:, servo_columns(SimpleNamespace(B=B, coordinates=tuple(affine.coordinates)), grid.servo)]
         stiffness, damping = grid.servo.kp * Bs @ Bs.T, grid.servo.kd * Bs @ Bs.T
-    outputs = tuple(affine.outputs)
+    outputs = tuple(affine.outputs)[: np.asarray(affine.C).shape[1]]  # the position outputs (the box's measurement)
     controllers = [_embedded(c.controller, outputs) for c in grid.configurations]
     grid_deg = grid.angles_deg[:, grid.angle_names.index(grid.axis)]
     return certify_box(affine, controllers, angle=grid.axis, grid_deg=grid_deg, stiffness=stiffness, damping=damping,

@@ -13,10 +13,11 @@ At each configuration (the controller of a cell is the one designed at its grid 
 5. its per-configuration certificate on the shaped plant, :math:`b(G_{s,r}, K_\\infty) > \\delta_\\nu(G_s, G_{s,r})`
    (:func:`flexred.reduction.robust_certificate.certify_configuration`).
 
-Defaults (:class:`ShapingWeights`): roll-off at ``ω_b = 3`` rad per time unit (above the rigid-body
-crossover, below the first flexible mode of the radial arm, ω ≈ 8.2 in normalized time), gain
-``g = 0.3`` on every torque (the loop's crossover is near 0.5, where the slew's reference moves),
-``gamma_factor = 1.1``.
+Defaults (:class:`ShapingWeights`): roll-off at ``ω_b = 8`` rad per time unit (at the first flexible
+mode of the radial arm, ω ≈ 8.3 in normalized time, so the controller still acts on it and damps the
+slew's vibration), gain ``g = 1.5`` on every torque, ``gamma_factor = 1.1``: measured on the radial
+arm with ζ = 0.01 (docs/robust.md) -- lower gains or roll-offs (``g = 0.3``, ``ω_b = 3``) certify as
+well but leave the slew's tip vibration above the settling criterion within the default 25 s.
 """
 
 from __future__ import annotations
@@ -49,8 +50,8 @@ class ShapingWeights:
         ``γ / γ_min > 1``.
     """
 
-    bandwidth: float = 3.0
-    gain: float = 0.3
+    bandwidth: float = 8.0
+    gain: float = 1.5
     gains: Mapping[str, float] = field(default_factory=dict)
     roll_off_order: int = 2
     gamma_factor: float = 1.1

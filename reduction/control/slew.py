@@ -510,7 +510,7 @@ def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt
         In the model's angle order [deg].
     """
     from flexred.models.nonlinear import nonlinear_plant
-    from flexred.reduction.control.design import design_dlqg, design_lqg, servo_directions, servoed
+    from flexred.reduction.control.design import JointServo, design_dlqg, design_lqg, servo_directions, servoed
     from flexred.reduction.control.grid import grid_model, reduce_for_control
     from flexred.reduction.control.mpc import design_mpc
 
@@ -538,7 +538,9 @@ def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt
             plant = nonlinear_plant() if damping is None else damped_nonlinear_plant(damping)
         return nonlinear_slew(plant, controller, start_deg=start_deg,
                               target_deg=target_deg, duration=duration, ramp=ramp, servo=servo, dt=dt, angle_box=angle_box)
-    directions = None if servo is None else servo_directions(linear, servo)
+    # the directions of the inputs (which coordinate each torque drives) also without a servo: an arm's
+    # torques have no manipulator names (tau<j> -> theta<j>) to fall back on
+    directions = servo_directions(linear, servo if servo is not None else JointServo(0.0, 1.0))
     return nonlinear_slew(plant, controller, start_deg=dict(zip(source.angle_names, start_deg)),
                           target_deg=dict(zip(source.angle_names, target_deg)), duration=duration, ramp=ramp, servo=servo,
                           dt=dt, angle_box=angle_box or {}, servo_directions=directions)
