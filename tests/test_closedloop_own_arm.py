@@ -286,3 +286,19 @@ def test_nonlinear_slew_names_a_bad_servo_mapping_instead_of_a_bare_value_error(
                        input_map={"tau1": "tau1", "tau2": "tau2"}, angle_box={})
     with pytest.raises(FlexredValueError, match=r"start_deg=.* must be 2 angles \[deg\] \(q1, q2\)"):
         nonlinear_slew(_plant(path), controller, start_deg=[0, 0, 0], target_deg=[0, 30], duration=0.1, dt=0.05)
+
+
+def test_an_arms_slew_runs_without_a_servo(own):
+    """Without a servo the slew needs each torque's joint from the arm's ``B`` (there are no manipulator
+    names tau<j> -> theta<j> to fall back on; before, this was refused with 'no joint coordinate theta1')."""
+    from flexred.reduction.control.design import LQGWeights
+    from flexred.reduction.control.grid import closed_loop_grid
+    from flexred.reduction.control.slew import slew_at_target
+
+    path, arm = own
+    weights = LQGWeights(sensors=("q1", "q2"), **WEIGHTS)
+    grid = closed_loop_grid(arm, "q2", [30.0], {"q1": 0.0}, "shifted_bt", 6, 1.0, "lqg", weights)
+    result = slew_at_target(grid, arm, _plant(path), [0.0, 20.0], [0.0, 30.0], design="lqg", dt=0.05, horizon=30,
+                            u_max=2.0, shift=1.0, duration=0.5, ramp=0.25, angle_box={"q1": (0, 0), "q2": (20, 30)})
+    assert set(result.torques) == {"tau1", "tau2"} and result.time[-1] == pytest.approx(0.5)
+    assert np.isfinite(result.final_joint_error_deg)
