@@ -85,6 +85,24 @@ def test_grid_certificates_prove_the_box_of_the_loopshape_design(loopshape_grid)
     assert summary["min_stability_margin"] > summary["max_nu_gap"]
 
 
+def test_a_controller_that_does_not_stabilize_the_reduced_model_is_reported_with_b_0_and_why():
+    import control
+
+    from flexred.reduction.control.certify_grid import GridCertificates
+    from flexred.reduction.robust_certificate import certify_configuration
+
+    G = control.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0]], 0.0)  # 1/s^2
+    bad = certify_configuration(G, G, control.ss([], [], [], [[1.0]]))  # u = +y: destabilizing
+    good = certify_configuration(G, G, control.ss([[-10.0]], [[1.0]], [[180.0]], [[-20.0]]))  # lead 20 (s+1)/(s+10)
+    certs = GridCertificates(np.array([bad.stability_margin, good.stability_margin]), np.array([bad.nu_gap, good.nu_gap]),
+                             np.zeros(2), np.array([bad.certified, good.certified]), None, "none", "test",
+                             (bad.reason, good.reason))
+    summary = certs.summary()
+    assert bad.stability_margin == 0.0 and not bad.certified
+    assert summary["grid_certified_fraction"] == 0.5 and summary["min_stability_margin"] == 0.0
+    assert any("does not stabilize the reduced model" in r for r in summary["uncertified_reasons"])
+
+
 @pytest.mark.parametrize("options, message", [
     (["--shaping-gain", "0"], "--shaping-gain '0' is not allowed; a weight gain (a zero or negative weight makes the loop-shaping problem ill-posed)"),
     (["--shaping-gain", "taubar2=0.3,tau9=1"], "must be NAME=G with NAME one of"),

@@ -78,6 +78,7 @@ class GridCertificates:
             "grid_certified_fraction": float(self.certified.mean()),
             "nu_gap_reaches_1": bool(computed.any() and self.nu_gap[computed].max() >= 1.0 - 1e-9),
             "not_computed": [r for r, ok in zip(self.reasons, computed) if not ok][:3],
+            "uncertified_reasons": list(dict.fromkeys(r for r, ok in zip(self.reasons, self.certified) if not ok))[:3],
             "theorem": theorem,
             "controller_per_cell": "the controller designed at the cell's grid point (cells reach to the midpoints)",
         }
