@@ -21,9 +21,10 @@ def register(subparsers) -> argparse.ArgumentParser:
         "closedloop", help=SUBCOMMANDS["closedloop"][1],
         description=(
             "At every configuration of a grid of one joint angle, reduce the full model, design a controller "
-            "(LQG, discrete LQG or MPC) on the reduced model and the same design on the full model, close both "
-            "around the full model, and write a JSON summary, a NetCDF file with the controllers and design "
-            "models, and a PNG. See docs/control.md."
+            "(LQG, discrete LQG, MPC or H-infinity loop shaping) on the reduced model and the optimal (d)LQG on the "
+            "full model (the cost reference), close both around the full model, certify the design (nu-gap per "
+            "configuration, stability for every frozen angle of the box), and write a JSON summary, a NetCDF file "
+            "with the controllers, design models and certificates, and a PNG. See docs/control.md, docs/robust.md."
         ),
         epilog="example: flexred closedloop --model radial --method shifted_bt --order 7 --design lqg "
                "--angle theta3=0:180:181 --json out/closedloop.json",
@@ -409,19 +410,19 @@ def plot(grid, path: Path, slew=None) -> Path:
     ax2.sharex(ax1)
     if grid.dt is None:
         ax1.plot(x, [c.loop.max_real_part for c in grid.configurations], label="design on reduced model")
-        ax1.plot(x, [c.full_loop.max_real_part for c in grid.configurations], "--", label="design on full model")
+        ax1.plot(x, [c.full_loop.max_real_part for c in grid.configurations], "--", label="optimal LQG on full model")
         ax1.set_ylabel("max Re(s) closed loop [1/s]")
         ax1.axhline(0, color="k", lw=0.5)
     else:
         ax1.plot(x, [c.loop.spectral_radius for c in grid.configurations], label="design on reduced model")
-        ax1.plot(x, [c.full_loop.spectral_radius for c in grid.configurations], "--", label="design on full model")
+        ax1.plot(x, [c.full_loop.spectral_radius for c in grid.configurations], "--", label="optimal dLQG on full model")
         ax1.set_ylabel("spectral radius closed loop")
         ax1.axhline(1, color="k", lw=0.5)
     ax1.legend()
     ax1.set_title(f"{grid.design} on {grid.method} order {grid.order}, closed around the full {grid.model} model")
     ratio = np.array([c.cost_ratio for c in grid.configurations])
     ax2.semilogy(x, np.where(np.isfinite(ratio), ratio, np.nan), "o-", ms=3)
-    ax2.set_ylabel("cost ratio (reduced / full design)")
+    ax2.set_ylabel("cost ratio (design / optimal on full model)")
     ax2.set_xlabel(f"{grid.axis} [deg]")
     if slew is not None:
         ax3 = axes[2]
