@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,9 +21,10 @@ def register(subparsers) -> argparse.ArgumentParser:
         "closedloop", help=SUBCOMMANDS["closedloop"][1],
         description=(
             "At every configuration of a grid of one joint angle, reduce the full model, design a controller "
-            "(LQG, discrete LQG or MPC) on the reduced model and the same design on the full model, close both "
-            "around the full model, and write a JSON summary, a NetCDF file with the controllers and design "
-            "models, and a PNG. See docs/control.md."
+            "(LQG, discrete LQG, MPC or H-infinity loop shaping) on the reduced model and the optimal (d)LQG on the "
+            "full model (the cost reference), close both around the full model, certify the design (nu-gap per "
+            "configuration, stability for every frozen angle of the box), and write a JSON summary, a NetCDF file "
+            "with the controllers, design models and certificates, and a PNG. See docs/control.md, docs/robust.md."
         ),
         epilog="example: flexred closedloop --model radial --method shifted_bt --order 7 --design lqg "
                "--angle theta3=0:180:181 --json out/closedloop.json",
@@ -37,7 +39,18 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--orders", default=None, metavar="N,N,...",
                         help="further reduced orders checked for stability at every configuration (the JSON's stable_orders)")
     parser.add_argument("--shift", type=float, default=0.2, help="reduction shift a [1/s] (default 0.2; lqg_bt uses --alpha)")
-    parser.add_argument("--design", default="lqg", choices=("lqg", "dlqg", "mpc"), help="controller design (default lqg)")
+    parser.add_argument("--design", default="lqg", choices=("lqg", "dlqg", "mpc", "loopshape"),
+                        help="controller design (default lqg; loopshape: McFarlane-Glover H-infinity loop shaping on the "
+                             "ncf_bt-reduced shaped plant, see docs/robust.md)")
+    parser.add_argument("--roll-off", type=float, default=8.0, metavar="W_B",
+                        help="loopshape: roll-off frequency of the weight on every torque [rad/time unit] (default 8)")
+    parser.add_argument("--roll-off-order", type=int, default=2, choices=(1, 2), help="loopshape: roll-off order (default 2)")
+    parser.add_argument("--shaping-gain", default="1.5", metavar="G | NAME=G,...",
+                        help="loopshape: gain of the torque weights, one for all or per torque name (default 1.5)")
+    parser.add_argument("--gamma-factor", type=float, default=1.1,
+                        help="loopshape: gamma / gamma_min of the central controller, > 1 (default 1.1)")
+    parser.add_argument("--box-depth", type=int, default=5,
+                        help="bisections of a grid cell in the box certificate (default 5)")
     parser.add_argument("--dt", type=float, default=0.05, help="sample time [s] of dlqg and mpc (default 0.05)")
     parser.add_argument("--horizon", type=int, default=30, help="MPC horizon [samples] (default 30)")
     parser.add_argument("--u-max", type=float, default=2.0, help="MPC torque bound (default 2)")
@@ -63,6 +76,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--slew-ramp", type=float, default=10.0, help="duration of the minimum-jerk reference [s] (default 10)")
     parser.add_argument("--slew-duration", type=float, default=25.0, help="simulated time [s] (default 25)")
     parser.add_argument("--no-slew", action="store_true", help="skip the nonlinear slew")
+    from flexred.reduction.cli.damping_option import add_damping_options
+
+    add_damping_options(parser)
     parser.add_argument("--json", required=True, metavar="PATH", help="JSON summary; the NetCDF and PNG are written beside it")
     parser.add_argument("--overwrite", action="store_true", help="replace outputs that an earlier flexred closedloop wrote")
     parser.set_defaults(handler=run)
@@ -101,6 +117,8 @@ class _Options:
     weights: object
     orders: tuple[int, ...]
     plant: object = None  # the arm's NonlinearPlant for the slew
+    shaping: object = None  # loopshape: ShapingWeights
+    damping: object = None  # a built-in model's Damping (--modal-damping, --rayleigh)
 
     @property
     def is_arm(self) -> bool:
@@ -125,7 +143,8 @@ def _checked_options(args: argparse.Namespace) -> _Options:
         allowed names); ``--dt`` (used by every design: the slew runs the controller sampled at
         it), ``--u-max``, ``--slew-duration`` not finite and > 0; ``--order``, ``--orders``,
         ``--horizon`` < 1; ``--alpha``, ``--slew-ramp`` negative or not finite; ``--shift`` not
-        finite and > 0; a bad ``--servo``; an arm's slew without ``--plant``.
+        finite and > 0; a bad ``--servo``; an arm's slew without ``--plant``; ``--modal-damping``
+        with ``--rayleigh``, either negative or not finite, or given for an arm.
     """
     from flexred.reduction.cli._options import integer_at_least, nonnegative_number, one_option, positive_number
     from flexred.reduction.cli.arm_option import is_arm_reference, load_arm_reference, parse_angles, urdf_options
@@ -151,14 +170,52 @@ def _checked_options(args: argparse.Namespace) -> _Options:
     nonnegative_number(args.alpha, "--alpha", "a margin [1/s]")
     nonnegative_number(args.slew_ramp, "--slew-ramp", "a ramp duration [s]")
     positive_number(args.slew_duration, "--slew-duration", "a simulated time [s]")
+    from flexred.reduction.cli.damping_option import damping_option
+
+    damping = damping_option(args, args.model if isinstance(model, str) else f"{args.model} (an arm)")
     weights = _weights(args, model)
     servo = _servo(args, model)
-    options = _Options(model, tuple(names), axis, values, fixed, servo, weights, orders)
+    integer_at_least(args.box_depth, "--box-depth", 0, "a number of bisections")
+    shaping = _shaping(args, model) if args.design == "loopshape" else None
+    options = _Options(model, tuple(names), axis, values, fixed, servo, weights, orders, damping=damping, shaping=shaping)
     if not args.no_slew:
         _check_slew(args.slew, axis, values, options.box)
         if options.is_arm:
             options = dataclasses.replace(options, plant=_plant(args))
     return options
+
+
+def _shaping(args, model):
+    """``ShapingWeights`` of ``--roll-off``, ``--roll-off-order``, ``--shaping-gain``, ``--gamma-factor`` (loopshape)."""
+    from flexred.reduction.cli._options import positive_number
+    from flexred.reduction.control.loopshape_grid import ShapingWeights
+
+    if args.method != "ncf_bt":
+        raise FlexredValueError(f"--design loopshape reduces the shaped plant by ncf_bt; got --method {args.method}")
+    bandwidth = positive_number(args.roll_off, "--roll-off", "a roll-off frequency [rad/time unit]")
+    factor = positive_number(args.gamma_factor, "--gamma-factor", "gamma / gamma_min")
+    if factor <= 1:
+        raise FlexredValueError(f"--gamma-factor {args.gamma_factor!r} must be > 1 (the central controller needs gamma > gamma_min)")
+    text, gains, gain = str(args.shaping_gain), {}, 1.5
+    torques = _model_inputs(model)
+    what = "a weight gain (a zero or negative weight makes the loop-shaping problem ill-posed)"
+    if "=" in text:
+        for item in text.split(","):
+            name, sep, value = (part.strip() for part in item.partition("="))
+            if not sep or name not in torques:
+                raise FlexredValueError(f"--shaping-gain {text!r}: {item.strip()!r} must be NAME=G with NAME one of {', '.join(torques)}")
+            gains[name] = positive_number(value, f"--shaping-gain {name}", what)
+    else:
+        gain = positive_number(text, "--shaping-gain", what)
+    return ShapingWeights(bandwidth, gain, gains, args.roll_off_order, factor)
+
+
+def _model_inputs(model) -> tuple[str, ...]:
+    if not isinstance(model, str):
+        return tuple(model.inputs)
+    from flexred import codegen
+
+    return tuple(codegen.load(model).inputs)
 
 
 def _fixed(text, names, builtin: bool) -> list[float]:
@@ -336,6 +393,14 @@ def _slew(args, grid, options: _Options):
     }
 
 
+def _finite(x):
+    return float(x) if math.isfinite(x) else None
+
+
+def _text(x) -> str:
+    return "not computed" if x is None else format(x, ".3g")
+
+
 def plot(grid, path: Path, slew=None) -> Path:
     import numpy as np
     from matplotlib.figure import Figure
@@ -348,19 +413,19 @@ def plot(grid, path: Path, slew=None) -> Path:
     ax2.sharex(ax1)
     if grid.dt is None:
         ax1.plot(x, [c.loop.max_real_part for c in grid.configurations], label="design on reduced model")
-        ax1.plot(x, [c.full_loop.max_real_part for c in grid.configurations], "--", label="design on full model")
+        ax1.plot(x, [c.full_loop.max_real_part for c in grid.configurations], "--", label="optimal LQG on full model")
         ax1.set_ylabel("max Re(s) closed loop [1/s]")
         ax1.axhline(0, color="k", lw=0.5)
     else:
         ax1.plot(x, [c.loop.spectral_radius for c in grid.configurations], label="design on reduced model")
-        ax1.plot(x, [c.full_loop.spectral_radius for c in grid.configurations], "--", label="design on full model")
+        ax1.plot(x, [c.full_loop.spectral_radius for c in grid.configurations], "--", label="optimal dLQG on full model")
         ax1.set_ylabel("spectral radius closed loop")
         ax1.axhline(1, color="k", lw=0.5)
     ax1.legend()
     ax1.set_title(f"{grid.design} on {grid.method} order {grid.order}, closed around the full {grid.model} model")
     ratio = np.array([c.cost_ratio for c in grid.configurations])
     ax2.semilogy(x, np.where(np.isfinite(ratio), ratio, np.nan), "o-", ms=3)
-    ax2.set_ylabel("cost ratio (reduced / full design)")
+    ax2.set_ylabel("cost ratio (design / optimal on full model)")
     ax2.set_xlabel(f"{grid.axis} [deg]")
     if slew is not None:
         ax3 = axes[2]
@@ -377,13 +442,45 @@ def plot(grid, path: Path, slew=None) -> Path:
     return save_figure(fig, path, metadata={"Software": f"{MARK} (matplotlib)"})
 
 
-def _write_outputs(args, grid, slew, slew_summary, json_path: Path, nc_path: Path, png_path: Path) -> dict:
+def _certificates(grid, options: _Options, depth: int):
+    """The per-configuration and box certificates of the grid (:mod:`flexred.reduction.control.certify_grid`)."""
+    from flexred.reduction.control.certify_grid import grid_certificates
+    from flexred.reduction.control.design import servoed
+    from flexred.reduction.control.grid import grid_model
+
+    source = grid_model(options.model, None, options.damping)
+    full = [source.at(c.angles_deg) for c in grid.configurations]
+    if grid.servo is not None:
+        full = [servoed(m, grid.servo) for m in full]
+    index = options.angle_names.index(options.axis)
+    fixed = {name: float(options.fixed[i]) for i, name in enumerate(options.angle_names) if i != index}
+    return grid_certificates(grid, options.model, fixed, full, max_depth=depth)
+
+
+def _write_outputs(args, grid, slew, slew_summary, json_path: Path, nc_path: Path, png_path: Path, certificates) -> dict:
     """Write the NetCDF, the PNG and then the JSON summary (each atomically, recorded as flexred's)."""
+    import numpy as np
+
     from flexred.output import atomic_write_json, record_written, write_netcdf_atomically
     from flexred.reduction.control.store import controllers_dataset
 
     ds = controllers_dataset(grid)
     ds.attrs["written_by"] = MARK
+    from flexred.reduction.cli.damping_option import damping_record, damping_text
+
+    ds.attrs["damping"] = damping_text(grid.damping)
+    ds.attrs["damping_json"] = json.dumps(damping_record(grid.damping))
+    ds["stability_margin"] = (("configuration",), certificates.stability_margin)
+    ds["nu_gap"] = (("configuration",), certificates.nu_gap)
+    ds["nu_gap_frequency"] = (("configuration",), certificates.nu_gap_frequency)
+    ds["nu_gap_certified"] = (("configuration",), certificates.certified.astype("i1"))
+    ds["stability_margin"].attrs["description"] = f"b(G_r, K) {certificates.on}"
+    ds["nu_gap"].attrs["description"] = "delta_nu(G, G_r) of the same pair (Vinnicombe's nu-gap)"
+    ds["nu_gap_frequency"].attrs["units"] = "rad per time unit of the model"
+    if grid.design == "loopshape":
+        ds["ncf_gap_bound"] = (("configuration",), np.array([c.gap_bound for c in grid.configurations]))
+        ds.attrs["shaping"] = json.dumps(grid.shaping.as_dict())
+    ds.attrs["certificate"] = json.dumps(certificates.summary())
     ds["stable"] = ds["stable"].astype("i1")
     write_netcdf_atomically(nc_path, ds, record=True)
     plot(grid, png_path, slew)
@@ -394,7 +491,24 @@ def _write_outputs(args, grid, slew, slew_summary, json_path: Path, nc_path: Pat
         "controllers": nc_path.name,
         "figure": png_path.name,
         "nonlinear_slew": slew_summary,
+        "damping": damping_record(grid.damping),
+        "certificate": certificates.summary(),
+        "certified_fraction": certificates.summary()["certified_fraction"],
+        "min_stability_margin": certificates.summary()["min_stability_margin"],
+        "max_nu_gap": certificates.summary()["max_nu_gap"],
+        "certified_without_servo": (grid.servo is None and certificates.box is not None
+                                    and certificates.box.certified_fraction == 1.0),
+        "cost_reference": ("the optimal design for the cost on the full model: the LQG with the same weights and no "
+                           "margin (alpha = 0)" if grid.dt is None else
+                           f"the discrete LQG with the same weights, no margin, at the same sample time dt = {grid.dt:g}"),
+        "cost": {"max": _finite(max(c.loop.cost for c in grid.configurations)),
+                 "optimal_full_max": _finite(max(c.full_loop.cost for c in grid.configurations)),
+                 "counted": "every torque the motors apply (the servo's included) and the noises of the model"},
     })
+    if grid.design == "loopshape":
+        summary["shaping"] = grid.shaping.as_dict()
+        summary["ncf_gap_bound_max"] = float(max(c.gap_bound for c in grid.configurations))
+
     atomic_write_json(json_path, summary, record=True, indent=2, allow_nan=False, default=lambda o: None)
     return summary
 
@@ -408,8 +522,11 @@ def run(args: argparse.Namespace) -> int:
     options = _checked_options(args)
     _check_outputs((json_path, nc_path, png_path), args.overwrite)
     grid = closed_loop_grid(options.model, options.axis, options.values, options.fixed, args.method, args.order,
-                            args.shift, args.design, options.weights, None if args.design == "lqg" else args.dt,
-                            args.horizon, args.u_max, servo=options.servo, orders=options.orders)
+                            args.shift, args.design, options.weights,
+                            None if args.design in ("lqg", "loopshape") else args.dt,
+                            args.horizon, args.u_max, servo=options.servo, orders=options.orders,
+                            damping=options.damping, shaping=options.shaping)
+    certificates = _certificates(grid, options, args.box_depth)
     slew, slew_summary = (None, {"stable": None, "max_tip_deflection": None, "note": "not run (--no-slew)"})
     if not args.no_slew:
         slew, slew_summary = _slew(args, grid, options)
@@ -421,12 +538,14 @@ def run(args: argparse.Namespace) -> int:
     lock = OutputLock(json_path, busy="another flexred closedloop is writing", advice="wait for it, or give another --json")
     with lock:
         _check_outputs((json_path, nc_path, png_path), args.overwrite)
-        summary = _write_outputs(args, grid, slew, slew_summary, json_path, nc_path, png_path)
+        summary = _write_outputs(args, grid, slew, slew_summary, json_path, nc_path, png_path, certificates)
     key = "max_real_part" if grid.dt is None else "max_spectral_radius"
     ratio = summary["cost_ratio_max"]
     print(f"{grid.design} on {grid.method} order {grid.order}: stable at {summary['stable_fraction']:.1%} of "
           f"{len(grid.configurations)} configurations, {key} {summary[key]:.4g}, cost ratio max "
           f"{'inf' if ratio is None else format(ratio, '.4g')}; nonlinear slew "
           f"{'not run' if slew is None else ('stable' if slew.stable else 'NOT settled') + f', max tip deflection {slew.max_tip_deflection:.3g}'}"
+          f"; box certified {'not computed' if summary['certified_fraction'] is None else format(summary['certified_fraction'], '.1%')}"
+          f" (min b {_text(summary['min_stability_margin'])}, max nu-gap {_text(summary['max_nu_gap'])})"
           f"; wrote {json_path}, {nc_path}, {png_path}")
     return 0

@@ -517,26 +517,37 @@ def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt
         In the model's angle order [deg].
     """
     from flexred.models.nonlinear import nonlinear_plant
-    from flexred.reduction.control.design import design_dlqg, design_lqg, servo_directions, servoed
+    from flexred.reduction.control.design import JointServo, design_dlqg, design_lqg, servo_directions, servoed
     from flexred.reduction.control.grid import grid_model, reduce_for_control
     from flexred.reduction.control.mpc import design_mpc
 
-    source = grid_model(model, None)
+    damping = getattr(grid, "damping", None)
+    source = grid_model(model, None, damping)
     linear = source.at(np.asarray(target_deg, dtype=float))
     servo = grid.servo
     designed_on = linear if servo is None else servoed(linear, servo)
     shift = grid.weights.alpha if grid.method == "lqg_bt" else shift
-    reduced = reduce_for_control(designed_on, grid.method, grid.order, shift, grid.weights)
-    if design == "mpc":
+    reduced = None if design == "loopshape" else reduce_for_control(designed_on, grid.method, grid.order, shift, grid.weights)
+    if design == "loopshape":
+        from flexred.reduction.control.loopshape_grid import design_loopshape
+
+        controller = design_loopshape(designed_on, grid.method, grid.order, grid.weights, grid.shaping).controller
+    elif design == "mpc":
         controller = design_mpc(reduced, grid.weights, dt, horizon, u_max)
     elif design == "dlqg":
         controller = design_dlqg(reduced, grid.weights, dt)
     else:
         controller = design_lqg(reduced, grid.weights)  # run sampled at dt
     if source.arm is None:
-        return nonlinear_slew(nonlinear_plant() if plant is None else plant, controller, start_deg=start_deg,
+        if plant is None:  # the built-in model's damping on the nonlinear plant too
+            from flexred.models.nonlinear_damped import damped_nonlinear_plant
+
+            plant = nonlinear_plant() if damping is None else damped_nonlinear_plant(damping)
+        return nonlinear_slew(plant, controller, start_deg=start_deg,
                               target_deg=target_deg, duration=duration, ramp=ramp, servo=servo, dt=dt, angle_box=angle_box)
-    directions = None if servo is None else servo_directions(linear, servo)
+    # the directions of the inputs (which coordinate each torque drives) also without a servo: an arm's
+    # torques have no manipulator names (tau<j> -> theta<j>) to fall back on
+    directions = servo_directions(linear, servo if servo is not None else JointServo(0.0, 1.0))
     return nonlinear_slew(plant, controller, start_deg=dict(zip(source.angle_names, start_deg)),
                           target_deg=dict(zip(source.angle_names, target_deg)), duration=duration, ramp=ramp, servo=servo,
                           dt=dt, angle_box=angle_box or {}, servo_directions=directions)
