@@ -361,7 +361,7 @@ class ArmModel(UnitsFromArmUnits):
         if isinstance(outputs, str) or not outputs or any(o not in E.outputs for o in outputs) or len(set(outputs)) != len(outputs):
             raise FlexredValueError(f"outputs = {outputs!r} must be distinct names among {list(E.outputs)}")
         robot = E.robot_name
-        flex = ", ".join(f"{k} ({b.n_modes} modes)" for k, b in E.beams.items()) or "none"
+        flex = ", ".join(f"{k} ({b.describe()})" for k, b in E.beams.items()) or "none"
         return cls.from_energies(
             E.T, E.U, coordinates=E.coordinates, velocities=E.velocities, angles=E.angles, inputs=E.inputs,
             outputs={o: E.outputs[o] for o in outputs}, parameters={}, damping=damping, units=urdf_units(E), name=_urdf_name(robot) if name is None else name,

@@ -1,107 +1,119 @@
-r"""A flexible link's modal integrals from a small spec (EI, mass per length, number of modes).
+r"""A URDF link made flexible: the link builder's spec, and its integrals in SI units for the URDF energies.
 
-A uniform Euler-Bernoulli beam of length ``L`` clamped at its joint, bending in one plane, with the
-assumed-mode shapes ``φ_k(s) = (s/L)^(k+1)``, ``k = 1..n`` (each satisfies ``φ(0) = φ'(0) = 0``
-and ``φ(L) = 1``): ``w(s, t) = Σ_k φ_k(s) δ_k(t)``. Every integral the energies need is a closed
-form (a rational number times a power of ``L``):
+The flexible link is the one of :func:`flexred.models.links.flexible_link` (the same spec a
+:func:`~flexred.models.links.planar_chain` takes): shifted-Legendre assumed modes or cubic
+Hermite elements, clamped or pinned, with or without foreshortening, a tip mass and inertia; its
+integrals are the exact rationals of :func:`flexred.models.link_shapes.shape_integrals`. This
+module keeps what is URDF-specific:
 
-.. math::
-
-    a_k = ∫_0^L ρ φ_k\,ds = \frac{ρL}{k+2}, \qquad b_k = ∫_0^L ρ s φ_k\,ds = \frac{ρL^2}{k+3}, \qquad
-    c_{kl} = ∫_0^L ρ φ_k φ_l\,ds = \frac{ρL}{k+l+3},
-
-.. math::
-
-    K_{kl} = EI ∫_0^L φ_k'' φ_l''\,ds = EI\,\frac{k(k+1)\,l(l+1)}{(k+l-1)\,L^3},
-
-and the beam's mass ``ρL``, first moment ``ρL²/2`` and second moment ``ρL³/3``. The tip deflection is
-``w(L) = Σ δ_k`` and the tip slope ``w'(L) = Σ (k+1) δ_k / L``.
-
-The energies of :mod:`flexred.models.urdf_energies` use only a :class:`BeamModalIntegrals`, so a
-richer link builder (other shapes, tip masses) can hand over its own integrals instead.
+* :func:`urdf_flexible_link` — a spec from the URDF shorthand ``{"EI", "mass_per_length",
+  "n_modes"[, "length", "foreshortening"]}`` or ``(EI, mass_per_length, n_modes)`` (the CLI's
+  ``--flexible LINK=EI,MASS_PER_LENGTH,N_MODES``), mapped onto ``flexible_link`` with the URDF's
+  length; a ``FlexibleLink`` is checked against it (its length must be the URDF's).
+* :class:`BeamModalIntegrals` — the shape integrals scaled by the link's length, mass per length
+  and stiffness (floats, SI), in the form :mod:`flexred.models.urdf_energies` uses: with the
+  deflection :math:`w(s) = \sum_k φ_k(s) δ_k` (:math:`φ_k(s) = L^{p_k}ψ_k(s/L)`),
+  ``a = ∫ρφ``, ``b = ∫ρ s φ``, ``c = ∫ρφφᵀ``, ``K = EI ∫φ''φ''ᵀ``, and the foreshortening
+  :math:`u(s) = -\tfrac12\int_0^s w'^2`: ``u(L) = -½ δᵀ S_L δ``, ``∫ρu = -½ δᵀ S_0 δ``,
+  ``∫ρ s u = -½ δᵀ S_1 δ``.
 """
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
-from fractions import Fraction
 from typing import Mapping
 
 import numpy as np
 
-from flexred.errors import FlexredTypeError, FlexredValueError
+from flexred.errors import FlexredTypeError, FlexredValueError, UrdfError
+from flexred.models.links import FlexibleLink, flexible_link
 
-__all__ = ["BeamModalIntegrals", "FlexibleLinkSpec", "flexible_link_spec", "polynomial_beam"]
+__all__ = ["BeamModalIntegrals", "beam_integrals", "urdf_flexible_link"]
+
+_SHORTHAND_KEYS = ("EI", "mass_per_length", "n_modes", "length", "foreshortening")
 
 
-@dataclass(frozen=True)
-class FlexibleLinkSpec:
-    """A uniform flexible link, clamped at its joint, bending in the plane of its joint's motion.
+def _positive(value, key: str, name: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise FlexredTypeError(f"{name}: {key} = {value!r} is not a number") from None
+    if not (np.isfinite(x) and x > 0):
+        raise FlexredValueError(f"{name}: {key} = {x} must be positive and finite")
+    return x
 
-    Attributes
+
+def urdf_flexible_link(spec, length: float, *, name: str = "flexible link") -> FlexibleLink:
+    """The :class:`~flexred.models.links.FlexibleLink` of a URDF link ``length`` [m] long.
+
+    Parameters
     ----------
-    EI : float
-        Bending stiffness [N m²].
-    mass_per_length : float
-        [kg/m].
-    n_modes : int
-        Number of assumed modes (polynomial shapes, 1..8).
-    length : float or None
-        [m]; None: the distance from the link's joint to the next joint in the URDF (a given
-        length must equal it).
-    """
-
-    EI: float
-    mass_per_length: float
-    n_modes: int = 2
-    length: float | None = None
-
-
-def flexible_link_spec(spec, *, name: str = "flexible link") -> FlexibleLinkSpec:
-    """A :class:`FlexibleLinkSpec` from itself, a mapping ``{"EI", "mass_per_length", "n_modes"[, "length"]}``
-    or a tuple ``(EI, mass_per_length, n_modes)``.
+    spec : FlexibleLink, mapping or tuple
+        ``flexible_link(length, EI, mass_per_length, n_modes=... | n_elements=..., ...)`` (its
+        length must be the URDF's, to 1e-9 relative); a mapping ``{"EI": [N m²],
+        "mass_per_length": [kg/m], "n_modes": int (default 2), "length": [m] (optional, must be the
+        URDF's), "foreshortening": bool (default True)}``; or ``(EI, mass_per_length, n_modes)``.
+        The shorthand gives clamped assumed modes.
+    length : float
+        The distance from the link's joint to the next joint in the URDF [m].
+    name : str
+        How messages name the spec (e.g. ``"flexible['link1']"``).
 
     Raises
     ------
     FlexredValueError
-        A value that is not positive and finite, ``n_modes`` not an integer in 1..8, unknown keys.
+        Unknown or missing keys, a value that is not positive and finite, ``n_modes`` not an
+        integer in 1..8; (:class:`~flexred.errors.UrdfError`) a length that is not the URDF's;
+        out-of-plane bending (``EI_out``), which the URDF energies do not model.
     FlexredTypeError
-        Another type.
+        Another type; a link with symbolic (sympy) parameters.
     """
-    if isinstance(spec, FlexibleLinkSpec):
-        values = dict(EI=spec.EI, mass_per_length=spec.mass_per_length, n_modes=spec.n_modes, length=spec.length)
-    elif isinstance(spec, Mapping):
-        unknown = set(spec) - {"EI", "mass_per_length", "n_modes", "length"}
+    if isinstance(spec, FlexibleLink):
+        link = spec
+        for key in ("length", "EI", "mass_per_length", "tip_mass", "tip_inertia"):
+            value = getattr(link, key)
+            if not value.is_number:
+                raise FlexredTypeError(f"{name}: {key} = {value} is symbolic; a URDF link needs numbers (parameters are not "
+                                       "supported on URDF arms)")
+        if link.EI_out is not None:
+            raise FlexredValueError(f"{name}: EI_out = {link.EI_out} (out-of-plane bending) is not supported on a URDF link; "
+                                    "give EI_out=None (the link bends in the plane of its joint's motion)")
+        given = float(link.length)
+        if abs(given - length) > 1e-9 * length:
+            raise UrdfError(f"{name}: length = {given} m, but the URDF puts the next joint {length} m from its joint; "
+                            f"give flexible_link(length={length}, ...)")
+        return link
+    if isinstance(spec, Mapping):
+        unknown = set(spec) - set(_SHORTHAND_KEYS)
         if unknown:
-            raise FlexredValueError(f"{name}: unknown keys {sorted(unknown)}; allowed: EI, mass_per_length, n_modes, length")
+            raise FlexredValueError(f"{name}: unknown keys {sorted(unknown)}; allowed: {', '.join(_SHORTHAND_KEYS)}")
         missing = {"EI", "mass_per_length"} - set(spec)
         if missing:
             raise FlexredValueError(f"{name}: missing {sorted(missing)} (EI [N m²] and mass_per_length [kg/m] are required)")
-        values = dict(EI=spec["EI"], mass_per_length=spec["mass_per_length"], n_modes=spec.get("n_modes", 2),
-                      length=spec.get("length"))
+        EI, rho, n, given = spec["EI"], spec["mass_per_length"], spec.get("n_modes", 2), spec.get("length")
+        foreshortening = spec.get("foreshortening", True)
     elif isinstance(spec, (tuple, list)) and len(spec) == 3:
-        values = dict(EI=spec[0], mass_per_length=spec[1], n_modes=spec[2], length=None)
+        (EI, rho, n), given, foreshortening = spec, None, True
     else:
-        raise FlexredTypeError(f"{name}: expected a FlexibleLinkSpec, a mapping or (EI, mass_per_length, n_modes), "
+        raise FlexredTypeError(f"{name}: expected flexible_link(...), a mapping or (EI, mass_per_length, n_modes), "
                                f"got {type(spec).__name__}")
-    for key in ("EI", "mass_per_length") + (("length",) if values["length"] is not None else ()):
-        try:
-            x = float(values[key])
-        except (TypeError, ValueError):
-            raise FlexredTypeError(f"{name}: {key} = {values[key]!r} is not a number") from None
-        if not (np.isfinite(x) and x > 0):
-            raise FlexredValueError(f"{name}: {key} = {x} must be positive and finite")
-        values[key] = x
-    n = values["n_modes"]
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= int(n) <= 8:
+    EI, rho = _positive(EI, "EI", name), _positive(rho, "mass_per_length", name)
+    if isinstance(n, bool) or not isinstance(n, (numbers.Integral, np.integer)) or not 1 <= int(n) <= 8:
         raise FlexredValueError(f"{name}: n_modes = {n!r} must be an integer from 1 to 8")
-    values["n_modes"] = int(n)
-    return FlexibleLinkSpec(**values)
+    if given is not None:
+        given = _positive(given, "length", name)
+        if abs(given - length) > 1e-9 * length:
+            raise UrdfError(f"{name}: length = {given} m, but the URDF puts the next joint {length} m from its joint; "
+                            f"leave length out or give {length}")
+    if not isinstance(foreshortening, bool):
+        raise FlexredTypeError(f"{name}: foreshortening = {foreshortening!r} must be True or False")
+    return flexible_link(length, EI, rho, n_modes=int(n), foreshortening=foreshortening)
 
 
 @dataclass(frozen=True)
 class BeamModalIntegrals:
-    """The closed-form integrals of a clamped beam's assumed modes (see the module docstring).
+    """A flexible link's shape integrals in SI units (see the module docstring); ``n`` coordinates.
 
     Attributes
     ----------
@@ -110,13 +122,22 @@ class BeamModalIntegrals:
     mass, first_moment, second_moment : float
         ``∫ρ ds`` [kg], ``∫ρ s ds`` [kg m], ``∫ρ s² ds`` [kg m²].
     a, b : numpy.ndarray, shape (n,)
-        ``∫ρ φ_k ds`` [kg], ``∫ρ s φ_k ds`` [kg m].
+        ``∫ρ φ_k ds``, ``∫ρ s φ_k ds``.
     c : numpy.ndarray, shape (n, n)
-        ``∫ρ φ_k φ_l ds`` [kg].
+        ``∫ρ φ_k φ_l ds``.
     stiffness : numpy.ndarray, shape (n, n)
-        ``EI ∫ φ_k'' φ_l'' ds`` [N/m].
-    tip_deflection, tip_slope : numpy.ndarray, shape (n,)
-        ``φ_k(L)`` [1] and ``φ_k'(L)`` [1/m].
+        ``EI ∫ φ_k'' φ_l'' ds``.
+    tip_deflection, tip_slope, root_slope : numpy.ndarray, shape (n,)
+        ``φ_k(L)``, ``φ_k'(L)``, ``φ_k'(0)``.
+    shortening_tip, shortening_mean, shortening_moment : numpy.ndarray, shape (n, n)
+        ``S_L``, ``S_0``, ``S_1`` of the module docstring (zeros when ``foreshortening`` is False).
+    labels : tuple of str
+        The coordinates' labels (``e1..`` modes [m]; ``w<j>`` [m], ``s<j>`` [rad] elements).
+    kind, boundary : str
+        ``"modes"`` or ``"elements"``; ``"clamped"`` or ``"pinned"``.
+    foreshortening : bool
+    tip_mass, tip_inertia : float
+        [kg], [kg m²] (the inertia about the bending normal).
     """
 
     length: float
@@ -129,19 +150,48 @@ class BeamModalIntegrals:
     stiffness: np.ndarray
     tip_deflection: np.ndarray
     tip_slope: np.ndarray
+    root_slope: np.ndarray
+    shortening_tip: np.ndarray
+    shortening_mean: np.ndarray
+    shortening_moment: np.ndarray
+    labels: tuple
+    kind: str
+    boundary: str
+    foreshortening: bool
+    tip_mass: float = 0.0
+    tip_inertia: float = 0.0
 
     @property
     def n_modes(self) -> int:
+        """The number of the link's coordinates."""
         return len(self.a)
 
+    def describe(self) -> str:
+        """E.g. ``"2 modes, clamped"``."""
+        count = self.n_modes if self.kind == "modes" else self.n_modes // 2
+        return f"{count} {self.kind}, {self.boundary}" + ("" if self.foreshortening else ", no foreshortening")
 
-def polynomial_beam(spec: FlexibleLinkSpec, length: float) -> BeamModalIntegrals:
-    """The integrals of the shapes ``(s/L)^(k+1)``, ``k = 1..spec.n_modes``, for a link of ``length`` [m]."""
-    rho, L, n = spec.mass_per_length, float(length), spec.n_modes
-    ks = range(1, n + 1)
-    a = np.array([rho * L * float(Fraction(1, k + 2)) for k in ks])
-    b = np.array([rho * L**2 * float(Fraction(1, k + 3)) for k in ks])
-    c = np.array([[rho * L * float(Fraction(1, k + l + 3)) for l in ks] for k in ks])
-    K = np.array([[spec.EI * float(Fraction(k * (k + 1) * l * (l + 1), k + l - 1)) / L**3 for l in ks] for k in ks])
-    return BeamModalIntegrals(length=L, mass=rho * L, first_moment=rho * L**2 / 2, second_moment=rho * L**3 / 3, a=a, b=b,
-                              c=c, stiffness=K, tip_deflection=np.ones(n), tip_slope=np.array([(k + 1) / L for k in ks]))
+
+def beam_integrals(link: FlexibleLink) -> BeamModalIntegrals:
+    """The integrals of ``link`` (numeric parameters) in SI units, from its exact shape integrals."""
+    s = link.integrals
+    L, rho, EI = float(link.length), float(link.mass_per_length), float(link.EI)
+    P = np.array(s.powers)
+    Lp = L**P
+    Lpp = np.outer(Lp, Lp)
+
+    def m(A):
+        return np.array([[float(x) for x in row] for row in A]) * Lpp
+
+    def v(b):
+        return np.array([float(x) for x in b]) * Lp
+
+    fs = 1.0 if link.foreshortening else 0.0
+    return BeamModalIntegrals(
+        length=L, mass=rho * L, first_moment=rho * L**2 / 2, second_moment=rho * L**3 / 3,
+        a=rho * L * v(s.mean), b=rho * L**2 * v(s.moment), c=rho * L * m(s.mass), stiffness=EI / L**3 * m(s.stiffness),
+        tip_deflection=v(s.tip), tip_slope=v(s.tip_slope) / L, root_slope=v(s.root_slope) / L,
+        shortening_tip=fs * m(s.shortening) / L, shortening_mean=fs * rho * m(s.shortening_mean),
+        shortening_moment=fs * rho * L * m(s.shortening_moment), labels=s.labels, kind=s.kind, boundary=s.boundary,
+        foreshortening=link.foreshortening, tip_mass=float(link.tip_mass), tip_inertia=float(link.tip_inertia),
+    )  # fmt: skip

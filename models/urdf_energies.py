@@ -40,7 +40,7 @@ import numpy as np
 import sympy as sp
 
 from flexred.errors import FlexredTypeError, FlexredValueError, UrdfError
-from flexred.models.urdf_beam import BeamModalIntegrals, flexible_link_spec, polynomial_beam
+from flexred.models.urdf_beam import BeamModalIntegrals, beam_integrals, urdf_flexible_link
 from flexred.models.urdf_chain import UrdfChain
 
 __all__ = ["UrdfEnergies", "chain_energies", "gravity_vector"]
@@ -244,14 +244,8 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
             raise UrdfError(f"flexible link {link!r}: the next joint (or the tip) sits at its joint's origin; "
                             "a flexible link needs a length along which it bends")
         spec = flexible[link]
-        if isinstance(spec, BeamModalIntegrals):
-            beam = spec
-        else:
-            spec = flexible_link_spec(spec, name=f"flexible[{link!r}]")
-            if spec.length is not None and abs(spec.length - L_urdf) > 1e-9 * L_urdf:
-                raise UrdfError(f"flexible link {link!r}: length = {spec.length} m, but the URDF puts the next joint "
-                                f"{L_urdf} m from its joint; leave length out or give {L_urdf}")
-            beam = polynomial_beam(spec, L_urdf)
+        beam = spec if isinstance(spec, BeamModalIntegrals) else beam_integrals(
+            urdf_flexible_link(spec, L_urdf, name=f"flexible link {link!r}"))
         if abs(beam.length - L_urdf) > 1e-9 * L_urdf:
             raise UrdfError(f"flexible link {link!r}: the beam is {beam.length} m long, the URDF link {L_urdf} m")
         beams[link] = beam
@@ -262,11 +256,16 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
                             f"({joint.axis.tolist()} along {ex_n.tolist()}); bending in the plane of the joint's motion is undefined")
         eb_n /= np.linalg.norm(eb_n)
         ex, eb, n_axis = _vec(ex_n), _vec(eb_n), _vec(np.cross(ex_n, eb_n))
-        d = [sp.Symbol(f"{link}_e{k + 1}", real=True) for k in range(beam.n_modes)]
-        dd = [sp.Symbol(f"{link}_e{k + 1}_dot", real=True) for k in range(beam.n_modes)]
+        d = [sp.Symbol(f"{link}_{label}", real=True) for label in beam.labels]
+        dd = [sp.Symbol(f"{link}_{label}_dot", real=True) for label in beam.labels]
         coordinates += d
         velocities += dd
         dv, ddv = sp.Matrix(d), sp.Matrix(dd)
+        if beam.boundary == "pinned":  # the beam's frame is the chord: turned back by the root slope
+            root, root_d = _dot(_vec(beam.root_slope), dv), _dot(_vec(beam.root_slope), ddv)
+            Rr = _rotation(n_axis, -root)
+            v, w = Rr.T * v, Rr.T * w - n_axis * root_d
+            R = R * Rr
         av, bv = _vec(beam.a), _vec(beam.b)
         cm, Km = _mat(beam.c), _mat(beam.stiffness)
         A, B, C = v, w.cross(ex), w.cross(eb)
@@ -278,14 +277,26 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
             + _dot(ddv, cm * ddv)
         )  # fmt: skip
         U_e += sp.Rational(1, 2) * _dot(dv, Km * dv)
+        u_tip = u_tip_d = u_mean = 0
+        if beam.foreshortening:  # u(s) = -½∫w'²: ∫ρu, ∫ρ s u, ∫ρ u̇ and u(L) (first order in u, as planar_chain)
+            S0, S1, SL = _mat(beam.shortening_mean), _mat(beam.shortening_moment), _mat(beam.shortening_tip)
+            u_mean, u_moment, u_mean_d = -_dot(dv, S0 * dv) / 2, -_dot(dv, S1 * dv) / 2, -_dot(dv, S0 * ddv)
+            u_tip, u_tip_d = -_dot(dv, SL * dv) / 2, -_dot(dv, SL * ddv)
+            T += u_mean * _dot(A, B) + u_moment * _dot(B, B) + u_mean_d * _dot(A, ex)
         if use_gravity:
-            U_g += -_dot(gs, _num(beam.mass) * p + R * (_num(beam.first_moment) * ex + a_d * eb))
+            U_g += -_dot(gs, _num(beam.mass) * p + R * ((_num(beam.first_moment) + u_mean) * ex + a_d * eb))
         # the frame at the beam's tip (the next joint's origin, before its rotation)
         w_tip, wd_tip = _dot(_vec(beam.tip_deflection), dv), _dot(_vec(beam.tip_deflection), ddv)
         slope, slope_d = _dot(_vec(beam.tip_slope), dv), _dot(_vec(beam.tip_slope), ddv)
-        P = _num(L_urdf) * ex + w_tip * eb
+        P = (_num(L_urdf) + u_tip) * ex + w_tip * eb
+        v_tip, w_tip_frame = v + w.cross(P) + u_tip_d * ex + wd_tip * eb, w + n_axis * slope_d
+        if beam.tip_mass or beam.tip_inertia:  # a point mass and a rotary inertia (about n) at the tip
+            T += sp.Rational(1, 2) * (_num(beam.tip_mass) * _dot(v_tip, v_tip)
+                                      + _num(beam.tip_inertia) * _dot(n_axis, w_tip_frame) ** 2)  # fmt: skip
+            if use_gravity:
+                U_g += -_num(beam.tip_mass) * _dot(gs, p + R * P)
         Rn = _rotation(n_axis, slope)
-        v, w = Rn.T * (v + w.cross(P) + wd_tip * eb), Rn.T * w + n_axis * slope_d
+        v, w = Rn.T * v_tip, Rn.T * w_tip_frame
         p, R = p + R * P, R * Rn
         skip_translation = True
     tip = chain.tip_origin

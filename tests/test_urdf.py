@@ -99,7 +99,8 @@ def test_one_flexible_link_is_the_pinned_free_beam(n_modes, rtol):
     assert (err > -1e-9).all(), err  # Ritz: from above
     assert (err < np.array(rtol)).all(), err
     C = arm.evaluate(np.array([[0.0]]))["C"][0]
-    np.testing.assert_allclose(C[1], [L] + [1.0] * n_modes, atol=1e-14)  # tip_y = L q + w(L)
+    tip = [1.0, 1.0] + [0.0] * (n_modes - 2)  # Legendre-curvature shapes: the first two move the tip by 1, the others not
+    np.testing.assert_allclose(C[1], [L] + tip, atol=1e-14)  # tip_y = L q + w(L)
 
 
 def test_flexible_first_link_carries_the_second():
@@ -116,13 +117,14 @@ def test_flexible_first_link_carries_the_second():
         np.testing.assert_allclose(np.array(M(x), float), rigid_M(qv[1], **rod), rtol=1e-13)
         gq = np.array(g(x), float).ravel()
         np.testing.assert_allclose(gq[:2], rigid_gravity(*qv, m1=rod["m1"], lc1=rod["lc1"]), rtol=1e-12, atol=1e-12)
-    # at q = 0 the beam bends along y, against gravity: ∂U/∂δ_k = 9.81 (∫ρφ_k + m2 (φ_k(L) + lc2 φ_k'(L)))
+    # at q = 0 the beam bends along y, against gravity: ∂U/∂δ_k = 9.81 (∫ρφ_k + m2 (φ_k(L) + lc2 φ_k'(L))),
+    # with the two clamped shapes φ_1 = (s/L)², φ_2 = 3(s/L)² - 2(s/L)³: ∫φ = L/3, L/2; φ(L) = 1, 1; φ'(L) = 2/L, 0
     gq = np.array(g(np.zeros(4)), float).ravel()
-    k = np.array([1, 2])
-    np.testing.assert_allclose(gq[2:], 9.81 * (rho * L1 / (k + 2) + M2 * (1 + LC2 * (k + 1) / L1)), rtol=1e-13)
+    mean, slope = np.array([1 / 3, 1 / 2]), np.array([2.0, 0.0])
+    np.testing.assert_allclose(gq[2:], 9.81 * (rho * L1 * mean + M2 * (1 + LC2 * slope / L1)), rtol=1e-13)
     # the tip deflection moves link 2 and its tip: tip_y picks up w(L) + L2 w'(L) at q = 0
     C = sp.Matrix(list(E.outputs.values())).jacobian(E.coordinates).subs({s: 0 for s in E.coordinates})
-    np.testing.assert_allclose(np.array(C, float)[1], [L1 + L2, L2, 1 + 2 * L2 / L1, 1 + 3 * L2 / L1], rtol=1e-13)
+    np.testing.assert_allclose(np.array(C, float)[1], [L1 + L2, L2, 1 + 2 * L2 / L1, 1.0], rtol=1e-13)
 
 
 def test_locked_and_free_joints_and_the_saved_arm(tmp_path):
