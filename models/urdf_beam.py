@@ -27,7 +27,7 @@ from typing import Mapping
 import numpy as np
 
 from flexred.errors import FlexredTypeError, FlexredValueError, UrdfError
-from flexred.models.links import FlexibleLink, flexible_link
+from flexred.models.link_specs import FlexibleLink, flexible_link
 
 __all__ = ["BeamModalIntegrals", "beam_integrals", "urdf_flexible_link"]
 

@@ -253,7 +253,7 @@ def test_spin_up_stays_bounded_only_with_geometric_stiffening():
     assert after[False] > 100.0
 
 
-@pytest.mark.parametrize("module", ["flexred.models.link_shapes", "flexred.models.links", "flexred.models.examples.loaded_beam_fe"])
+@pytest.mark.parametrize("module", ["flexred.models.link_shapes", "flexred.models.link_specs", "flexred.models.links", "flexred.models.examples.loaded_beam_fe"])
 def test_docstring_examples_run(module):
     import doctest
     import importlib
