@@ -52,9 +52,10 @@ def urdf_energies(urdf, *, base: str | None = None, tip: str | None = None, flex
         The fixed base link (default: the root) and the last link (default: the only leaf).
     flexible : mapping link name -> spec, optional
         Links replaced by uniform flexible beams from their joint to the next joint:
-        :class:`~flexred.models.urdf_beam.FlexibleLinkSpec`, ``{"EI": [N m²], "mass_per_length":
-        [kg/m], "n_modes": int}`` or ``(EI, mass_per_length, n_modes)``. The link's own
-        ``<inertial>`` is replaced by the beam's.
+        :func:`flexred.models.links.flexible_link` ``(...)``, ``{"EI": [N m²], "mass_per_length":
+        [kg/m], "n_modes": int}`` or ``(EI, mass_per_length, n_modes)``
+        (:func:`flexred.models.urdf_beam.urdf_flexible_link`). The link's own ``<inertial>`` is
+        replaced by the beam's.
     joints : sequence of str, optional
         The free joints (configuration angles); default every movable joint of the chain.
     locked : mapping joint name -> angle [rad], optional

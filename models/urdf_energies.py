@@ -13,22 +13,27 @@ the body's own frame (propagated joint by joint: the frame ``G = F·(p_o, R_o)``
 the base frame. ``g`` is the gravity vector in the base link's frame [m/s²] (e.g. ``(0, 0,
 -9.81)``); ``∂U_g/∂q`` are the gravity torques (Pinocchio's ``computeGeneralizedGravity``).
 
-A **flexible link** is a uniform beam from its joint to the next joint, clamped at its joint,
-bending in the plane of its joint's motion: along ``e_x`` (towards the next joint's origin), with
-deflection ``w(s) e_b``, ``e_b = a × e_x / |a × e_x|`` (``a`` the link's joint axis), about the
-bending normal ``n = e_x × e_b``. Its energies are exact for the assumed modes
-(:mod:`flexred.models.urdf_beam`): with ``A = v``, ``B = ω × e_x``, ``C = ω × e_b``,
+A **flexible link** is a uniform beam from its joint to the next joint (a
+:func:`flexred.models.links.flexible_link`, its integrals
+:class:`~flexred.models.urdf_beam.BeamModalIntegrals`), bending in the plane of its joint's
+motion: along ``e_x`` (towards the next joint's origin), with deflection ``w(s) e_b``, ``e_b = a ×
+e_x / |a × e_x|`` (``a`` the link's joint axis), about the bending normal ``n = e_x × e_b``; a
+pinned link's frame is turned back about ``n`` by the root slope (the chord). Its energies, with
+``A = v``, ``B = ω × e_x``, ``C = ω × e_b``:
 
 .. math::
 
     2T = ρL\,A·A + 2 S_1 A·B + S_2 B·B + 2(aᵀδ) A·C + 2(bᵀδ) B·C + (δᵀcδ) C·C
-         + 2(aᵀ\dotδ) A·e_b + 2(bᵀ\dotδ) B·e_b + 2(δᵀc\dotδ) C·e_b + \dotδᵀ c \dotδ,
+         + 2(aᵀ\dotδ) A·e_b + 2(bᵀ\dotδ) B·e_b + 2(δᵀc\dotδ) C·e_b + \dotδᵀ c \dotδ
+         + 2∫ρu\,A·B + 2∫ρ s u\,B·B + 2∫ρ\dot u\,A·e_x,
 
-``U_e = ½ δᵀ K δ`` and ``U_g = -g·(ρL p + R(S_1 e_x + (aᵀδ) e_b))``. The next joint sits on
-the beam's tip: moved by ``L e_x + w(L) e_b`` and turned by the tip slope ``w'(L)`` about ``n``.
-The link's own URDF ``<inertial>`` is replaced by the beam (links fixed to it stay rigid at its
-joint). No foreshortening (the axial shortening from bending) is modelled: the energies are those
-of the linear beam theory, as the report's.
+``U_e = ½ δᵀ K δ`` and ``U_g = -g·(ρL p + R((S_1 + ∫ρu) e_x + (aᵀδ) e_b))``. The last three
+terms of ``T`` are the foreshortening ``u(s) = -½∫_0^s w'²`` (with ``foreshortening=True``), to
+first order in ``u`` as in :func:`~flexred.models.links.planar_chain`: they make axial loads
+stiffen the link. The next joint sits on the beam's tip: moved by ``(L + u(L)) e_x + w(L) e_b``
+and turned by the tip slope ``w'(L)`` about ``n``; a tip mass and inertia (about ``n``) move
+with it. The link's own URDF ``<inertial>`` is replaced by the beam (links fixed to it stay rigid
+at its joint).
 """
 
 from __future__ import annotations
@@ -58,7 +63,8 @@ class UrdfEnergies:
         Strain energy of the flexible links and gravity potential [J] (``U = U_elastic + U_gravity``).
     coordinates, velocities : tuple of sympy.Symbol
         The free joint angles [rad] (named as the URDF joints), then each flexible link's modal
-        coordinates ``<link>_e1..`` [m]; their velocities ``<name>_dot``.
+        coordinates ``<link>_e1..`` [m] (assumed modes) or ``<link>_w1, <link>_s1, ..`` [m], [rad]
+        (elements); their velocities ``<name>_dot``.
     angles : tuple of sympy.Symbol
         The free joint angles.
     inputs : dict
@@ -143,9 +149,9 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
         From :func:`flexred.models.urdf_chain.read_chain` (read with the flexible links'
         ``<inertial>`` dropped).
     flexible : mapping link name -> spec, optional
-        Each a :class:`~flexred.models.urdf_beam.FlexibleLinkSpec`, a mapping or ``(EI,
-        mass_per_length, n_modes)``, or already a
-        :class:`~flexred.models.urdf_beam.BeamModalIntegrals`.
+        Each a :func:`~flexred.models.links.flexible_link`, a mapping or ``(EI,
+        mass_per_length, n_modes)`` (:func:`~flexred.models.urdf_beam.urdf_flexible_link`), or
+        already a :class:`~flexred.models.urdf_beam.BeamModalIntegrals`.
     joints : sequence of str, optional
         The free joints (the configuration angles); default every movable joint of the chain.
     locked : mapping joint -> angle [rad], optional
