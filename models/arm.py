@@ -322,9 +322,10 @@ class ArmModel(UnitsFromArmUnits):
         urdf : str or os.PathLike
             A URDF file or its XML text.
         flexible : mapping link name -> spec, optional
-            ``{"upper_arm_link": flexible_link(0.425, 2.4e4, 2.0, n_modes=2)}``
-            (:func:`flexred.models.links.flexible_link`, the spec a planar chain takes; its length
-            must be the URDF's), or the shorthand ``{"EI": 2.4e4, "mass_per_length": 2.0,
+            ``{"upper_arm_link": flexible_link(L, 2.4e4, 2.0, n_modes=2)}``
+            (:func:`flexred.models.links.flexible_link`, the spec a planar chain takes; ``L`` must
+            be the URDF's distance from the link's joint to the next joint, which a wrong length's
+            error names), or the shorthand ``{"EI": 2.4e4, "mass_per_length": 2.0,
             "n_modes": 2}``: the link becomes a uniform beam from its joint to the next joint,
             bending in the plane of its joint's motion (:mod:`flexred.models.urdf_beam`).
         joints : sequence of str, optional
