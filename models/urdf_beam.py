@@ -169,7 +169,8 @@ class BeamModalIntegrals:
     def describe(self) -> str:
         """E.g. ``"2 modes, clamped"``."""
         count = self.n_modes if self.kind == "modes" else self.n_modes // 2
-        return f"{count} {self.kind}, {self.boundary}" + ("" if self.foreshortening else ", no foreshortening")
+        kind = self.kind if count != 1 else self.kind[:-1]
+        return f"{count} {kind}, {self.boundary}" + ("" if self.foreshortening else ", no foreshortening")
 
 
 def beam_integrals(link: FlexibleLink) -> BeamModalIntegrals:

@@ -16,6 +16,7 @@ import sympy as sp
 
 pytest.importorskip("yourdfpy", reason="URDF tests need yourdfpy (pip install 'flexred[urdf]')")
 
+from flexred import ArmModel  # noqa: E402
 from flexred.errors import FlexredTypeError, FlexredValueError, UrdfError  # noqa: E402
 from flexred.models.links import ChainEnergies, flexible_link, locked_linearization, planar_chain, rigid_link  # noqa: E402
 from flexred.models.urdf import urdf_energies  # noqa: E402
@@ -114,3 +115,20 @@ def test_the_shorthand_is_flexible_link_and_bad_links_are_refused():
         urdf_energies(two_link_urdf(), flexible={"link1": flexible_link(L1, sp.Symbol("EI", positive=True), RHO, n_modes=2)})
     with pytest.raises(FlexredTypeError, match=r"flexible link 'link1': foreshortening = 'yes' must be True or False"):
         urdf_energies(two_link_urdf(), flexible={"link1": {"EI": EI, "mass_per_length": RHO, "foreshortening": "yes"}})
+
+
+def test_from_urdf_takes_the_link_builders_elements():
+    """``ArmModel.from_urdf`` with a pinned Hermite element: the coordinates are the element's nodal
+    deflection and slopes, and the locked-j1 arm's frequency at j2 = 0.7 rad is the planar chain's."""
+    link = flexible_link(L1, EI, RHO, n_elements=1, boundary="pinned")
+    arm = ArmModel.from_urdf(two_link_urdf(), joints=["j2"], flexible={"link1": link}, outputs=("tip_x", "tip_y"))
+    assert arm.coordinates == ("j2", "link1_s0", "link1_s1") and "link1 (1 element, pinned)" in arm.description
+    model = arm.second_order(theta_rad=[0.7])
+    import scipy.linalg as sl
+
+    w2 = np.sort(sl.eigh(model.K, model.M, eigvals_only=True))
+    _, planar = both(link)
+    shift = {planar.coordinate("q2"): planar.coordinate("q2") + 0.7}
+    reference = as_chain(planar.T.subs(shift), planar.U.subs(shift), planar.coordinates, planar.velocities, ("q1",))
+    w_ref = locked_linearization(reference, [0.0]).frequencies()
+    np.testing.assert_allclose(np.sqrt(w2[1:]), w_ref[1:], rtol=1e-10)
