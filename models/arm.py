@@ -342,9 +342,12 @@ class ArmModel(UnitsFromArmUnits):
         urdf : str or os.PathLike
             A URDF file or its XML text.
         flexible : mapping link name -> spec, optional
-            ``{"upper_arm_link": {"EI": 2.4e4, "mass_per_length": 2.0, "n_modes": 2}}``: the link
-            becomes a uniform beam from its joint to the next joint, clamped at its joint, bending
-            in the plane of its joint's motion (:class:`~flexred.models.urdf_beam.FlexibleLinkSpec`).
+            ``{"upper_arm_link": flexible_link(L, 2.4e4, 2.0, n_modes=2)}``
+            (:func:`flexred.models.links.flexible_link`, the spec a planar chain takes; ``L`` must
+            be the URDF's distance from the link's joint to the next joint, which a wrong length's
+            error names), or the shorthand ``{"EI": 2.4e4, "mass_per_length": 2.0,
+            "n_modes": 2}``: the link becomes a uniform beam from its joint to the next joint,
+            bending in the plane of its joint's motion (:mod:`flexred.models.urdf_beam`).
         joints : sequence of str, optional
             The free joints (the configuration angles); default every movable joint of the chain.
         locked : mapping joint -> angle [rad], optional
@@ -381,7 +384,7 @@ class ArmModel(UnitsFromArmUnits):
         if isinstance(outputs, str) or not outputs or any(o not in E.outputs for o in outputs) or len(set(outputs)) != len(outputs):
             raise FlexredValueError(f"outputs = {outputs!r} must be distinct names among {list(E.outputs)}")
         robot = E.robot_name
-        flex = ", ".join(f"{k} ({b.n_modes} modes)" for k, b in E.beams.items()) or "none"
+        flex = ", ".join(f"{k} ({b.describe()})" for k, b in E.beams.items()) or "none"
         return cls.from_energies(
             E.T, E.U, coordinates=E.coordinates, velocities=E.velocities, angles=E.angles, inputs=E.inputs,
             outputs={o: E.outputs[o] for o in outputs}, parameters={}, damping=damping, units=urdf_units(E), name=_urdf_name(robot) if name is None else name,

@@ -13,22 +13,27 @@ the body's own frame (propagated joint by joint: the frame ``G = F·(p_o, R_o)``
 the base frame. ``g`` is the gravity vector in the base link's frame [m/s²] (e.g. ``(0, 0,
 -9.81)``); ``∂U_g/∂q`` are the gravity torques (Pinocchio's ``computeGeneralizedGravity``).
 
-A **flexible link** is a uniform beam from its joint to the next joint, clamped at its joint,
-bending in the plane of its joint's motion: along ``e_x`` (towards the next joint's origin), with
-deflection ``w(s) e_b``, ``e_b = a × e_x / |a × e_x|`` (``a`` the link's joint axis), about the
-bending normal ``n = e_x × e_b``. Its energies are exact for the assumed modes
-(:mod:`flexred.models.urdf_beam`): with ``A = v``, ``B = ω × e_x``, ``C = ω × e_b``,
+A **flexible link** is a uniform beam from its joint to the next joint (a
+:func:`flexred.models.links.flexible_link`, its integrals
+:class:`~flexred.models.urdf_beam.BeamModalIntegrals`), bending in the plane of its joint's
+motion: along ``e_x`` (towards the next joint's origin), with deflection ``w(s) e_b``, ``e_b = a ×
+e_x / |a × e_x|`` (``a`` the link's joint axis), about the bending normal ``n = e_x × e_b``; a
+pinned link's frame is turned back about ``n`` by the root slope (the chord). Its energies, with
+``A = v``, ``B = ω × e_x``, ``C = ω × e_b``:
 
 .. math::
 
     2T = ρL\,A·A + 2 S_1 A·B + S_2 B·B + 2(aᵀδ) A·C + 2(bᵀδ) B·C + (δᵀcδ) C·C
-         + 2(aᵀ\dotδ) A·e_b + 2(bᵀ\dotδ) B·e_b + 2(δᵀc\dotδ) C·e_b + \dotδᵀ c \dotδ,
+         + 2(aᵀ\dotδ) A·e_b + 2(bᵀ\dotδ) B·e_b + 2(δᵀc\dotδ) C·e_b + \dotδᵀ c \dotδ
+         + 2∫ρu\,A·B + 2∫ρ s u\,B·B + 2∫ρ\dot u\,A·e_x,
 
-``U_e = ½ δᵀ K δ`` and ``U_g = -g·(ρL p + R(S_1 e_x + (aᵀδ) e_b))``. The next joint sits on
-the beam's tip: moved by ``L e_x + w(L) e_b`` and turned by the tip slope ``w'(L)`` about ``n``.
-The link's own URDF ``<inertial>`` is replaced by the beam (links fixed to it stay rigid at its
-joint). No foreshortening (the axial shortening from bending) is modelled: the energies are those
-of the linear beam theory, as the report's.
+``U_e = ½ δᵀ K δ`` and ``U_g = -g·(ρL p + R((S_1 + ∫ρu) e_x + (aᵀδ) e_b))``. The last three
+terms of ``T`` are the foreshortening ``u(s) = -½∫_0^s w'²`` (with ``foreshortening=True``), to
+first order in ``u`` as in :func:`~flexred.models.links.planar_chain`: they make axial loads
+stiffen the link. The next joint sits on the beam's tip: moved by ``(L + u(L)) e_x + w(L) e_b``
+and turned by the tip slope ``w'(L)`` about ``n``; a tip mass and inertia (about ``n``) move
+with it. The link's own URDF ``<inertial>`` is replaced by the beam (links fixed to it stay rigid
+at its joint).
 """
 
 from __future__ import annotations
@@ -40,7 +45,7 @@ import numpy as np
 import sympy as sp
 
 from flexred.errors import FlexredTypeError, FlexredValueError, UrdfError
-from flexred.models.urdf_beam import BeamModalIntegrals, flexible_link_spec, polynomial_beam
+from flexred.models.urdf_beam import BeamModalIntegrals, beam_integrals, urdf_flexible_link
 from flexred.models.urdf_chain import UrdfChain
 
 __all__ = ["UrdfEnergies", "chain_energies", "gravity_vector"]
@@ -58,7 +63,8 @@ class UrdfEnergies:
         Strain energy of the flexible links and gravity potential [J] (``U = U_elastic + U_gravity``).
     coordinates, velocities : tuple of sympy.Symbol
         The free joint angles [rad] (named as the URDF joints), then each flexible link's modal
-        coordinates ``<link>_e1..`` [m]; their velocities ``<name>_dot``.
+        coordinates ``<link>_e1..`` [m] (assumed modes) or ``<link>_w1, <link>_s1, ..`` [m], [rad]
+        (elements); their velocities ``<name>_dot``.
     angles : tuple of sympy.Symbol
         The free joint angles.
     inputs : dict
@@ -143,9 +149,9 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
         From :func:`flexred.models.urdf_chain.read_chain` (read with the flexible links'
         ``<inertial>`` dropped).
     flexible : mapping link name -> spec, optional
-        Each a :class:`~flexred.models.urdf_beam.FlexibleLinkSpec`, a mapping or ``(EI,
-        mass_per_length, n_modes)``, or already a
-        :class:`~flexred.models.urdf_beam.BeamModalIntegrals`.
+        Each a :func:`~flexred.models.links.flexible_link`, a mapping or ``(EI,
+        mass_per_length, n_modes)`` (:func:`~flexred.models.urdf_beam.urdf_flexible_link`), or
+        already a :class:`~flexred.models.urdf_beam.BeamModalIntegrals`.
     joints : sequence of str, optional
         The free joints (the configuration angles); default every movable joint of the chain.
     locked : mapping joint -> angle [rad], optional
@@ -244,14 +250,8 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
             raise UrdfError(f"flexible link {link!r}: the next joint (or the tip) sits at its joint's origin; "
                             "a flexible link needs a length along which it bends")
         spec = flexible[link]
-        if isinstance(spec, BeamModalIntegrals):
-            beam = spec
-        else:
-            spec = flexible_link_spec(spec, name=f"flexible[{link!r}]")
-            if spec.length is not None and abs(spec.length - L_urdf) > 1e-9 * L_urdf:
-                raise UrdfError(f"flexible link {link!r}: length = {spec.length} m, but the URDF puts the next joint "
-                                f"{L_urdf} m from its joint; leave length out or give {L_urdf}")
-            beam = polynomial_beam(spec, L_urdf)
+        beam = spec if isinstance(spec, BeamModalIntegrals) else beam_integrals(
+            urdf_flexible_link(spec, L_urdf, name=f"flexible link {link!r}"))
         if abs(beam.length - L_urdf) > 1e-9 * L_urdf:
             raise UrdfError(f"flexible link {link!r}: the beam is {beam.length} m long, the URDF link {L_urdf} m")
         beams[link] = beam
@@ -262,11 +262,16 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
                             f"({joint.axis.tolist()} along {ex_n.tolist()}); bending in the plane of the joint's motion is undefined")
         eb_n /= np.linalg.norm(eb_n)
         ex, eb, n_axis = _vec(ex_n), _vec(eb_n), _vec(np.cross(ex_n, eb_n))
-        d = [sp.Symbol(f"{link}_e{k + 1}", real=True) for k in range(beam.n_modes)]
-        dd = [sp.Symbol(f"{link}_e{k + 1}_dot", real=True) for k in range(beam.n_modes)]
+        d = [sp.Symbol(f"{link}_{label}", real=True) for label in beam.labels]
+        dd = [sp.Symbol(f"{link}_{label}_dot", real=True) for label in beam.labels]
         coordinates += d
         velocities += dd
         dv, ddv = sp.Matrix(d), sp.Matrix(dd)
+        if beam.boundary == "pinned":  # the beam's frame is the chord: turned back by the root slope
+            root, root_d = _dot(_vec(beam.root_slope), dv), _dot(_vec(beam.root_slope), ddv)
+            Rr = _rotation(n_axis, -root)
+            v, w = Rr.T * v, Rr.T * w - n_axis * root_d
+            R = R * Rr
         av, bv = _vec(beam.a), _vec(beam.b)
         cm, Km = _mat(beam.c), _mat(beam.stiffness)
         A, B, C = v, w.cross(ex), w.cross(eb)
@@ -278,14 +283,26 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
             + _dot(ddv, cm * ddv)
         )  # fmt: skip
         U_e += sp.Rational(1, 2) * _dot(dv, Km * dv)
+        u_tip = u_tip_d = u_mean = 0
+        if beam.foreshortening:  # u(s) = -½∫w'²: ∫ρu, ∫ρ s u, ∫ρ u̇ and u(L) (first order in u, as planar_chain)
+            S0, S1, SL = _mat(beam.shortening_mean), _mat(beam.shortening_moment), _mat(beam.shortening_tip)
+            u_mean, u_moment, u_mean_d = -_dot(dv, S0 * dv) / 2, -_dot(dv, S1 * dv) / 2, -_dot(dv, S0 * ddv)
+            u_tip, u_tip_d = -_dot(dv, SL * dv) / 2, -_dot(dv, SL * ddv)
+            T += u_mean * _dot(A, B) + u_moment * _dot(B, B) + u_mean_d * _dot(A, ex)
         if use_gravity:
-            U_g += -_dot(gs, _num(beam.mass) * p + R * (_num(beam.first_moment) * ex + a_d * eb))
+            U_g += -_dot(gs, _num(beam.mass) * p + R * ((_num(beam.first_moment) + u_mean) * ex + a_d * eb))
         # the frame at the beam's tip (the next joint's origin, before its rotation)
         w_tip, wd_tip = _dot(_vec(beam.tip_deflection), dv), _dot(_vec(beam.tip_deflection), ddv)
         slope, slope_d = _dot(_vec(beam.tip_slope), dv), _dot(_vec(beam.tip_slope), ddv)
-        P = _num(L_urdf) * ex + w_tip * eb
+        P = (_num(L_urdf) + u_tip) * ex + w_tip * eb
+        v_tip, w_tip_frame = v + w.cross(P) + u_tip_d * ex + wd_tip * eb, w + n_axis * slope_d
+        if beam.tip_mass or beam.tip_inertia:  # a point mass and a rotary inertia (about n) at the tip
+            T += sp.Rational(1, 2) * (_num(beam.tip_mass) * _dot(v_tip, v_tip)
+                                      + _num(beam.tip_inertia) * _dot(n_axis, w_tip_frame) ** 2)  # fmt: skip
+            if use_gravity:
+                U_g += -_num(beam.tip_mass) * _dot(gs, p + R * P)
         Rn = _rotation(n_axis, slope)
-        v, w = Rn.T * (v + w.cross(P) + wd_tip * eb), Rn.T * w + n_axis * slope_d
+        v, w = Rn.T * v_tip, Rn.T * w_tip_frame
         p, R = p + R * P, R * Rn
         skip_translation = True
     tip = chain.tip_origin
