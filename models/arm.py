@@ -353,9 +353,10 @@ class ArmModel(UnitsFromArmUnits):
         locked : mapping joint -> angle [rad], optional
             Angles of the other joints (default 0).
         gravity : array_like of 3, optional
-            Gravity [m/s²] in the base frame. Not zero: refused for now (the configurations at
-            rest are then no equilibria; the gravity-loaded linearization is issue 18's); the
-            energies with gravity are :func:`flexred.models.urdf.urdf_energies`.
+            The acceleration of free fall [m/s²] in the base frame (URDF's convention, e.g.
+            ``(0, 0, -9.81)`` for z up). Not zero: the arm is linearized about its static
+            equilibrium under gravity, held by constant joint torques (``from_energies(...,
+            gravity=)``, docs/own-arm.md "Gravity").
         base, tip : str, optional
             The fixed base link (default: the root) and the last link (default: the only leaf).
         outputs : sequence of str
@@ -368,19 +369,15 @@ class ArmModel(UnitsFromArmUnits):
         FlexredValueError
             (:class:`~flexred.errors.UrdfError`) a missing inertia, a flexible link not in the
             URDF, a closed kinematic loop, a prismatic joint on the chain, a base and tip not
-            connected (each naming the element); a nonzero gravity.
+            connected (each naming the element); a gravity that is not a finite 3-vector.
         """
         import numpy as _np
 
         from flexred.models.urdf import urdf_energies, urdf_units
 
-        E = urdf_energies(urdf, base=base, tip=tip, flexible=flexible, joints=joints, locked=locked, gravity=gravity)
-        if _np.any(E.gravity != 0):
-            raise FlexredValueError(
-                f"gravity = {E.gravity.tolist()}: an arm under gravity has no equilibrium at every configuration at rest, "
-                "which ArmModel's linearization needs (gravity-loaded equilibria are issue 18's work); use "
-                "flexred.models.urdf.urdf_energies(..., gravity=...) for the energies and the gravity torques, or gravity=None"
-            )
+        E = urdf_energies(urdf, base=base, tip=tip, flexible=flexible, joints=joints, locked=locked, gravity=gravity,
+                          symbolic_gravity=True)
+        loaded = bool(_np.any(E.gravity != 0))  # then linearized about the static equilibrium (from_energies)
         if isinstance(outputs, str) or not outputs or any(o not in E.outputs for o in outputs) or len(set(outputs)) != len(outputs):
             raise FlexredValueError(f"outputs = {outputs!r} must be distinct names among {list(E.outputs)}")
         robot = E.robot_name
@@ -389,6 +386,7 @@ class ArmModel(UnitsFromArmUnits):
             E.T, E.U, coordinates=E.coordinates, velocities=E.velocities, angles=E.angles, inputs=E.inputs,
             outputs={o: E.outputs[o] for o in outputs}, parameters={}, damping=damping, units=urdf_units(E), name=_urdf_name(robot) if name is None else name,
             description=f"from URDF {robot!r}, joints {[s.name for s in E.angles]}, flexible links: {flex}",
+            gravity=tuple(E.gravity) if loaded else None,
         )  # fmt: skip
 
     # ---------------------------------------------------------------------------------------

@@ -41,7 +41,7 @@ def urdf_units(energies: UrdfEnergies) -> dict:
 
 
 def urdf_energies(urdf, *, base: str | None = None, tip: str | None = None, flexible: Mapping | None = None,
-                  joints=None, locked: Mapping | None = None, gravity=None) -> UrdfEnergies:
+                  joints=None, locked: Mapping | None = None, gravity=None, symbolic_gravity: bool = False) -> UrdfEnergies:
     """The sympy energies of a URDF robot's chain from ``base`` to ``tip``, the links in ``flexible`` flexible.
 
     Parameters
@@ -82,7 +82,8 @@ def urdf_energies(urdf, *, base: str | None = None, tip: str | None = None, flex
         if link not in links:
             raise UrdfError(f"flexible link {link!r} is not a link of the URDF; its links: {links}")
     chain = read_chain(parsed, base=base, tip=tip, drop_inertia=tuple(flexible))
-    return chain_energies(chain, flexible=flexible, joints=joints, locked=locked, gravity=gravity)
+    return chain_energies(chain, flexible=flexible, joints=joints, locked=locked, gravity=gravity,
+                          symbolic_gravity=symbolic_gravity)
 
 
 def example_robot_urdf(relative: str = "ur_description/urdf/ur5_robot.urdf") -> str:

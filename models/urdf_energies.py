@@ -45,6 +45,7 @@ import numpy as np
 import sympy as sp
 
 from flexred.errors import FlexredTypeError, FlexredValueError, UrdfError
+from flexred.models.gravity import GRAVITY_SYMBOLS
 from flexred.models.urdf_beam import BeamModalIntegrals, beam_integrals, urdf_flexible_link
 from flexred.models.urdf_chain import UrdfChain
 
@@ -140,7 +141,7 @@ def _dot(x: sp.Matrix, y: sp.Matrix):
 
 
 def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=None, locked: Mapping | None = None,
-                   gravity=None) -> UrdfEnergies:
+                   gravity=None, symbolic_gravity: bool = False) -> UrdfEnergies:
     """The energies of ``chain`` with the links named in ``flexible`` made flexible.
 
     Parameters
@@ -158,6 +159,9 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
         Angles of the joints not in ``joints`` (default 0).
     gravity : array_like of 3 or None
         Gravity vector in the base frame [m/s²].
+    symbolic_gravity : bool
+        Write ``U_gravity`` in the symbols :data:`flexred.models.gravity.GRAVITY_SYMBOLS` instead of
+        the numbers of ``gravity`` (the form ``ArmModel.from_energies(..., gravity=)`` takes).
 
     Raises
     ------
@@ -214,8 +218,9 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
     T = sp.Integer(0)
     U_e = sp.Integer(0)
     U_g = sp.Integer(0)
-    gs = _vec(g)
     use_gravity = bool(np.any(g != 0))
+    # symbolic_gravity: U_gravity in the symbols g_x, g_y, g_z (what ArmModel.from_energies(gravity=) takes)
+    gs = sp.Matrix(GRAVITY_SYMBOLS) if symbolic_gravity and use_gravity else _vec(g)
     R = sp.eye(3)  # pose of the current frame in the base frame
     p = sp.zeros(3, 1)
     v = sp.zeros(3, 1)  # body-frame velocities of the current frame

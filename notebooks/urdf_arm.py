@@ -21,8 +21,9 @@
 # swept over the two free joints on a short grid and reduced. See `docs/urdf.md`. The link's own
 # URDF inertia (8.4 kg on the UR5, its motors included) is replaced by the tube's (1.3 kg).
 #
-# **Gravity is off** here: `ArmModel.from_urdf` refuses a nonzero gravity until the gravity-loaded
-# equilibria (issue 18) are merged; the energies with gravity are `urdf_energies(..., gravity=)`.
+# **Gravity is off** here, so the plain sweep applies. With `from_urdf(..., gravity=(0, 0, -9.81))`
+# the arm is linearized about its static equilibrium, whose open loop is unstable wherever a link is
+# held above horizontal: sweep it servoed or with `shifted_bt` beyond its unstable pole (docs/own-arm.md).
 #
 # Without `example-robot-data` (the suite's `test` extra does not install it: about 400 MB of
 # meshes) the notebook takes a planar two-link URDF written below instead, and says so.

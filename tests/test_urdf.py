@@ -190,9 +190,25 @@ def test_base_and_tip_not_connected():
         urdf_energies(two_link(), tip="hand")
 
 
+def test_urdf_arm_under_gravity_is_linearized_about_its_static_equilibrium():
+    """ArmModel.from_urdf(gravity=): the holding torques are the textbook gravity torques of the rigid
+    two-link arm, and K (the gravity stiffness ∂²U/∂q², no elastic part) its Jacobian, at four configurations."""
+    from flexred.models.gravity_views import open_loop, static_equilibrium
+
+    arm = ArmModel.from_urdf(two_link(), gravity=(0.0, -9.81, 0.0), outputs=("tip_x", "tip_y"))
+    for q in ((0.0, 0.0), (0.4, -1.1), (-np.pi / 2, 0.3), (2.0, 2.5)):
+        held = static_equilibrium(arm, theta_rad=q)
+        np.testing.assert_allclose([held.holding_torques[n] for n in ("tau_j1", "tau_j2")], rigid_gravity(*q),
+                                   rtol=1e-12, atol=1e-12)
+        h = 1e-6  # K = ∂τ*/∂q by central differences of the textbook torques (error ~h² |τ'''|)
+        jac = np.column_stack([(rigid_gravity(*(np.array(q) + h * e)) - rigid_gravity(*(np.array(q) - h * e))) / (2 * h)
+                               for e in np.eye(2)])
+        matrices, stability = open_loop(arm, theta_rad=q)  # K may be indefinite (a joint above horizontal)
+        np.testing.assert_allclose(matrices["K"], jac, rtol=1e-7, atol=1e-7)
+        assert stability.unstable == bool(np.linalg.eigvalsh(jac).min() < -1e-9)
+
+
 def test_other_bad_input():
-    with pytest.raises(FlexredValueError, match="gravity = \\[0.0, -9.81, 0.0\\]: an arm under gravity"):
-        ArmModel.from_urdf(two_link(), gravity=(0.0, -9.81, 0.0))
     with pytest.raises(FlexredValueError, match="gravity = .* must be a finite vector of 3 numbers"):
         urdf_energies(two_link(), gravity=(0.0, 9.81))
     with pytest.raises(UrdfError, match="joint 'j3' is not a movable joint of the chain"):
