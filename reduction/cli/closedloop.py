@@ -34,7 +34,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     from flexred.reduction.cli.arm_option import add_urdf_arguments
 
     add_urdf_arguments(parser)  # --flexible, --urdf-tip, --urdf-joints for --model FILE.urdf
-    parser.add_argument("--method", default="shifted_bt", help="reduction method (default shifted_bt)")
+    parser.add_argument("--method", default=None,
+                        help="reduction method (default shifted_bt; ncf_bt with --design loopshape, which needs it)")
     parser.add_argument("--order", type=int, default=7, help="reduced order (default 7)")
     parser.add_argument("--orders", default=None, metavar="N,N,...",
                         help="further reduced orders checked for stability at every configuration (the JSON's stable_orders)")
@@ -519,6 +520,8 @@ def run(args: argparse.Namespace) -> int:
     json_path = Path(args.json)
     nc_path = json_path.with_suffix(".nc")
     png_path = json_path.with_suffix(".png")
+    if args.method is None:  # loop shaping reduces the shaped plant by ncf_bt, every other design by the report's method
+        args.method = "ncf_bt" if args.design == "loopshape" else "shifted_bt"
     options = _checked_options(args)
     _check_outputs((json_path, nc_path, png_path), args.overwrite)
     grid = closed_loop_grid(options.model, options.axis, options.values, options.fixed, args.method, args.order,

@@ -110,7 +110,13 @@ class GridResult:
 
     @property
     def margin(self) -> str:
-        text = self.weights.margin()
+        if self.design == "loopshape" and self.shaping is not None:
+            text = (f"H-infinity loop shaping (McFarlane-Glover central controller at gamma = "
+                    f"{self.shaping.gamma_factor:g} gamma_min): a robust stability margin b(G_s,r, K_inf) on the "
+                    f"shaped reduced plant (roll-off {self.shaping.bandwidth:g} rad/s, order {self.shaping.roll_off_order}); "
+                    "the LQG weights only price the cost")
+        else:
+            text = self.weights.margin()
         return text if self.servo is None else f"{self.servo.describe()}; {text}"
 
     @property
