@@ -32,7 +32,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from flexred.errors import FlexredValueError
+from flexred.errors import FlexredValueError, IntegrationError
 
 __all__ = ["PrescribedMotion", "prescribed_joint_motion", "quintic_angle"]
 
@@ -103,10 +103,13 @@ def prescribed_joint_motion(chain, angles_of_time: Callable, t: Sequence[float],
     ------
     FlexredValueError
         A bad time grid, a wrong number of angle expressions or initial values.
+    IntegrationError
+        CVODES fails (e.g. too much work for tolerances too tight for the stiffest mode).
     """
     import casadi
 
     from flexred.codegen.generate import sympy_to_casadi
+    from flexred.models.solver_calls import solver_call
 
     grid = np.asarray(t, dtype=float)
     if grid.ndim != 1 or grid.size < 2 or not np.all(np.isfinite(grid)) or np.any(np.diff(grid) <= 0):
@@ -148,7 +151,13 @@ def prescribed_joint_motion(chain, angles_of_time: Callable, t: Sequence[float],
     F = casadi.integrator("prescribed", "cvodes", {"x": state, "ode": ode}, float(grid[0]), grid[1:],
                           {"abstol": atol, "reltol": rtol, "max_num_steps": 100000})  # fmt: skip
     x0 = np.concatenate([e0, e_dot0, [grid[0]]])
-    xf = np.array(F(x0=x0)["xf"], dtype=float)
+    try:
+        with solver_call():  # interrupts delivered, casadi's failure printout captured
+            xf = np.array(F(x0=x0)["xf"], dtype=float)
+    except RuntimeError as exc:  # CVODES: too much work, convergence failures
+        detail = str(exc).strip().splitlines()[-1]
+        raise IntegrationError(f"the prescribed joint motion could not be integrated over t = [{grid[0]:g}, {grid[-1]:g}] s "
+                               f"(rtol={rtol:g}, atol={atol:g}): {detail}") from None  # fmt: skip
     X = np.column_stack([x0, xf]).T  # (N, 2n + 1)
     angles = casadi.Function("angles", [time], [q])
     A = np.array([np.array(angles(tk), dtype=float).ravel() for tk in grid])

@@ -55,13 +55,15 @@ def test_the_cross_check_sees_the_gravity_preload():
 
 def test_slew_tip_deflection_history_agrees_with_exudyn():
     """Both joints slewed from the horizontal sag (q = 0, 0) to (60°, -30°) in 0.5 s by a quintic, then held;
-    link 2's tip deflection history over 1 s, RMS relative difference."""
+    link 2's tip deflection history over 1 s, RMS relative difference: measured 7.1e-3 (the tip swings to 7 %
+    of the length, where the second-order link and Exudyn's exact one differ by ~(0.07)²; finer meshes, steps
+    and tolerances do not lower it: benchmarks/gravity_exudyn.py). Issue 18 asks for a few percent."""
     start, stop, duration, t_end, dt = (0.0, 0.0), np.deg2rad([60.0, -30.0]), 0.5, 1.0, 2e-3
     chain = gravity_arm_chain(n_modes=4)
     grid = np.arange(0.0, t_end + dt / 2, dt)
     ours = prescribed_joint_motion(
         chain, lambda t: [quintic_angle(t, start[k], stop[k], duration) for k in range(2)], grid,
-        e0=loaded_equilibrium(chain, start).deflection, rtol=1e-8, atol=1e-11,
+        e0=loaded_equilibrium(chain, start).deflection, rtol=1e-6, atol=1e-9,
     ).outputs["defl2"]
 
     def angles(t):
