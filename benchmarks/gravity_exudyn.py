@@ -85,11 +85,11 @@ if __name__ == "__main__":
         print(f"  g = {p.g:.4g}: sag/L = {sag:.2e}, rel. diff sag {_rel(theirs.deflection, ours.outputs['defl2']):.2e}, "
               f"ω1 {_rel(theirs.frequencies[0], ours.frequencies(1)[0]):.2e}, (sag/L)² = {sag**2:.2e}")
     print()
-    print("| slew (q1, q2) [deg] | modes / elements | step [ms] | max |defl2| flexred [mm] | Exudyn [mm] | RMS rel. diff "
+    print("| slew (q1, q2) [deg] | modes / elements | step [ms] | max \\|defl2\\| flexred [mm] | Exudyn [mm] | RMS rel. diff "
           "| time flexred / Exudyn [s] |")
     print("|---|---|---|---|---|---|---|")
     slew((0.0, 0.0), (60.0, -30.0), 0.5, 1.0, 4, 8, 2e-3)  # the test's
-    slew((0.0, 0.0), (60.0, -30.0), 0.5, 1.0, 6, 16, 1e-3, rtol=1e-8)  # finer
-    slew((0.0, 0.0), (60.0, -30.0), 1.0, 2.0, 6, 16, 1e-3)  # slower: a quarter of the inertial load
-    slew((0.0, 0.0), (90.0, -45.0), 1.0, 2.0, 6, 16, 1e-3)
-    slew((0.0, 0.0), (90.0, -45.0), 1.0, 2.0, 6, 16, 1e-3, gravity=False)
+    slew((0.0, 0.0), (60.0, -30.0), 0.5, 1.0, 5, 16, 1e-3, rtol=1e-7)  # finer
+    slew((0.0, 0.0), (60.0, -30.0), 1.0, 2.0, 5, 16, 1e-3)  # slower: a quarter of the inertial load
+    slew((0.0, 0.0), (90.0, -45.0), 1.0, 2.0, 5, 16, 1e-3)
+    slew((0.0, 0.0), (90.0, -45.0), 1.0, 2.0, 5, 16, 1e-3, gravity=False)
