@@ -69,3 +69,14 @@ def test_prescribed_motion_refuses_bad_input():
 def test_docstring_examples_run(module):
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.failed == 0 and result.attempted > 0
+
+
+def test_the_exudyn_model_says_what_is_missing(monkeypatch):
+    """Without exudyn the cross-check model names the extra to install (the import is lazy)."""
+    import sys
+
+    from flexred.models.examples import gravity_arm_exudyn
+
+    monkeypatch.setitem(sys.modules, "exudyn", None)
+    with pytest.raises(ImportError, match=r"crosscheck"):
+        gravity_arm_exudyn.exudyn_loaded_equilibrium((0.0, 0.0), 2)

@@ -129,7 +129,7 @@ class _Arm:
                                                     bendingStiffness=p.EI2, axialStiffness=axial_ratio * p.EI2 / p.L2**2))  # fmt: skip
             mbs.AddLoad(LoadMassProportional(markerNumber=mbs.AddMarker(MarkerBodyMass(bodyNumber=cable)), loadVector=g))
         tip = p.L2 * direction + root
-        tip_node = mbs.AddNode(NodePoint2D(referenceCoordinates=list(tip)))
+        tip_node = self.tip_node = mbs.AddNode(NodePoint2D(referenceCoordinates=list(tip)))
         tip_body = mbs.AddObject(ObjectMassPoint2D(nodeNumber=tip_node, mass=p.tip_mass))
         mbs.AddLoad(LoadMassProportional(markerNumber=mbs.AddMarker(MarkerBodyMass(bodyNumber=tip_body)), loadVector=g))
         for k in (0, 1):
@@ -246,9 +246,8 @@ def _frequencies_with_held_root(arm: _Arm) -> np.ndarray:
     solver.FinalizeSolver(mbs, settings)
     # the tip tie (x_tipmass = x_tipnode, y likewise) and the held root, as a coordinate map q = P r
     tip_node_start = mbs.GetNodeODE2Index(arm.nodes[-1])
-    keep = [i for i in range(n2) if i not in arm.root_coordinate_indices()]
-    mass_point = [i for i in range(n2) if i >= tip_node_start + 4 and i < n2]
-    free = [i for i in keep if i not in mass_point]
+    mass_point = [mbs.GetNodeODE2Index(arm.tip_node) + k for k in (0, 1)]
+    free = [i for i in range(n2) if i not in arm.root_coordinate_indices() and i not in mass_point]
     P = np.zeros((n2, len(free)))
     for j, i in enumerate(free):
         P[i, j] = 1.0
