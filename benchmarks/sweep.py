@@ -154,10 +154,10 @@ def python_control_loop(M, K, B, C, order: int, rows, with_steps: bool):
 
 def _cli_breakdown(name: str, method: str, t2, t3, repeat: int, workdir: Path) -> dict[str, float]:
     """Where the CLI's time goes: seconds per part (in-process, the sweep's own functions)."""
-    from flexred.reduction import sweep_kernel as kernel
+    from flexred.reduction.sweep import kernel
     from flexred.reduction.sweep import sweep
-    from flexred.reduction.sweep_chunk import _reduced_poles
-    from flexred.reduction.sweep_summary import plot_summary
+    from flexred.reduction.sweep.chunk import _reduced_poles
+    from flexred.reduction.sweep.summary import plot_summary
 
     model, params, angles, M, K = _setup(name, t2[:1], t3[:1])
     kw = dict(theta2=t2, theta3=t3, method=method, shift=SHIFT, progress=False)
@@ -165,7 +165,7 @@ def _cli_breakdown(name: str, method: str, t2, t3, repeat: int, workdir: Path) -
     env = dict(os.environ)
     parts["interpreter + imports"] = _best(
         lambda: subprocess.run([sys.executable, "-c", "import flexred.reduction.cli.sweep, flexred.reduction.sweep, "
-                                "flexred.reduction.sweep_summary, matplotlib.figure, xarray"], check=True, env=env),
+                                "flexred.reduction.sweep.summary, matplotlib.figure, xarray"], check=True, env=env),
         repeat,
     )  # fmt: skip
     out = workdir / "b.nc"
@@ -222,7 +222,7 @@ def closed_form_floor(modal, order: int, times) -> tuple[np.ndarray, np.ndarray]
     """The floor of a step-error sweep: the closed-form step error of the modes that a modal truncation
     to ``order`` states drops (the highest ones), largest per channel, (N, p, m); the modal form is timed
     separately by the caller."""
-    from flexred.reduction import sweep_kernel as kernel
+    from flexred.reduction.sweep import kernel
 
     keep = order // 2
     dropped = kernel.ModalForm(omega2=modal.omega2[:, keep:], Phi=modal.Phi[:, :, keep:], beta=modal.beta[:, keep:],
@@ -240,7 +240,7 @@ def closed_form_floor(modal, order: int, times) -> tuple[np.ndarray, np.ndarray]
 
 def floor_seconds(name: str, order: int, t2, t3, repeat: int) -> float:
     """Seconds of the closed-form floor (modal form + :func:`closed_form_floor`) on the distinct configurations."""
-    from flexred.reduction import sweep_kernel as kernel
+    from flexred.reduction.sweep import kernel
 
     model, _, _, M, K = _setup(name, t2, t3)
     keys = np.concatenate([M.reshape(M.shape[0], -1), K.reshape(K.shape[0], -1)], axis=1)
@@ -388,7 +388,7 @@ def main(argv=None) -> int:
 
     import control
 
-    from flexred.reduction.executors import local_cores
+    from flexred.reduction.sweep.executors import local_cores
 
     default = default_method()
     methods = args.methods.split(",") if args.methods else list(dict.fromkeys([default, "structure_bt", "shifted_bt"]))

@@ -41,7 +41,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from flexred.reduction.sweep import sweep
-from flexred.reduction.sweep_summary import dependent_angles, summary_figure
+from flexred.reduction.sweep.summary import dependent_angles, summary_figure
 
 SHIFT, ORDER = 0.2, 7
 ds = sweep("radial", theta2="0:90:4", theta3="0:180:37", method="shifted_bt", order=ORDER, shift=SHIFT, progress=False)

@@ -388,7 +388,7 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
         Bad grid axes; or no configuration gives an order-7 model.
     """
     from flexred import codegen
-    from flexred.reduction.sweep import parse_axis
+    from flexred.reduction.sweep.api import parse_axis
 
     axis2, axis3 = parse_axis(theta2, "sweep_theta2"), parse_axis(theta3, "sweep_theta3")
     model = codegen.load("radial")
@@ -396,7 +396,7 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
     horizon = SWEEP_HORIZONS[1]
     n_configs = axis2.degrees.size * axis3.degrees.size
     if not own_grid:
-        from flexred.reduction.sweep import sweep
+        from flexred.reduction.sweep.api import sweep
 
         n_time = SWEEP_MIN_SAMPLES
         while True:
@@ -446,7 +446,7 @@ def _sweep_case(use_sweep_module: bool = True, theta2=SWEEP_THETA2, theta3=SWEEP
 
     worst = sweep_worst_configuration(theta2, theta3, own_grid=not use_sweep_module)
     full = codegen.load("radial").second_order(np.deg2rad([0.0, worst.theta2, worst.theta3]), _sweep_parameters())
-    from flexred.reduction.sweep import parse_axis
+    from flexred.reduction.sweep.api import parse_axis
 
     def axis_text(label: str, value) -> str:
         degrees = value if isinstance(value, str) else ", ".join(f"{d:g}" for d in parse_axis(value, label).degrees)
@@ -669,7 +669,7 @@ def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] 
     if unknown:
         raise FlexredValueError(f"methods: unknown {unknown} (allowed: {', '.join(KNOWN_METHODS)})")
     if "sweep" in names:  # a bad grid is reported before any work
-        from flexred.reduction.sweep import parse_axis
+        from flexred.reduction.sweep.api import parse_axis
 
         parse_axis(sweep_theta2, "sweep_theta2")
         parse_axis(sweep_theta3, "sweep_theta3")

@@ -381,8 +381,8 @@ def test_cli_compare_on_an_arm(tmp_path, capsys):
 
 def test_summary_figures_of_an_arm_sweep_name_its_angles_and_signals(energy_arm, tmp_path):
     from flexred.reduction.sweep import sweep
-    from flexred.reduction.sweep_summary import summary_figure
-    from flexred.reduction.sweep_summary import plot_summary
+    from flexred.reduction.sweep.summary import summary_figure
+    from flexred.reduction.sweep.summary import plot_summary
 
     ds = sweep(energy_arm, grid={"q2": "0:180:3", "q1": "0:90:2"}, order=6, shift=5.0, horizon=0.5, progress=False)
     fig = summary_figure(ds)

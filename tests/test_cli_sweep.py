@@ -83,7 +83,7 @@ def test_no_arguments_runs_the_default_sweep_into_flexred_sweep(tmp_path):
     assert result.returncode == 0, result.stderr
     out = tmp_path / "flexred-sweep" / "radial.nc"
     assert out.is_file() and (tmp_path / "flexred-sweep" / "radial.png").is_file()
-    from flexred.reduction.sweep_store import open_sweep
+    from flexred.reduction.sweep.store import open_sweep
 
     ds = open_sweep(out)
     assert ds.attrs["model"] == "radial" and ds.attrs["shift"] == 0.2
@@ -106,7 +106,7 @@ def test_brief_example_and_mismatch_refusal(tmp_path):
     other = _cli(*[a if a != "7" else "6" for a in args], cwd=tmp_path)  # --order 6 into the same file
     assert other.returncode == 2
     assert "flexred sweep: error:" in other.stderr and "belongs to a different sweep" in other.stderr
-    from flexred.reduction.sweep_store import open_sweep
+    from flexred.reduction.sweep.store import open_sweep
 
     ds = open_sweep(tmp_path / "r.nc")
     assert ds.attrs["order_requested"] == 7
@@ -149,7 +149,7 @@ def test_bad_parameter_values_are_rejected_before_work(param, message, capsys, t
 def test_tol_picks_the_smallest_order_whose_bound_meets_it(tol, tmp_path, capsys):
     """``--tol``: per configuration the smallest order with 2 Σ_{k>r} σ_k ≤ TOL (the full order 2n,
     bound 0, where none smaller does: then the "reduced" model is the full one, step error ~ 0)."""
-    from flexred.reduction.sweep_store import open_sweep
+    from flexred.reduction.sweep.store import open_sweep
 
     out = tmp_path / "tol.nc"
     assert main(["sweep", "--theta2", "0", "--theta3", "0:180:7", "--tol", tol, "--shift", "0.2", "--method", "shifted_bt", "--out", str(out),
@@ -272,9 +272,9 @@ def test_read_only_output_directory(tmp_path, capsys, monkeypatch):
 def test_disk_full_during_chunks_and_during_the_final_write(tmp_path, capsys, monkeypatch):
     import errno
 
-    import flexred.reduction.sweep_netcdf as netcdf_module
-    import flexred.reduction.sweep_store as store_module
-    from flexred.reduction.sweep_store import partial_dir_for
+    import flexred.reduction.sweep.netcdf as netcdf_module
+    import flexred.reduction.sweep.store as store_module
+    from flexred.reduction.sweep.store import partial_dir_for
 
     out = tmp_path / "r.nc"
     original = store_module._atomic_write_bytes
@@ -309,7 +309,7 @@ def test_a_sweep_whose_every_configuration_failed_exits_1(tmp_path, capsys):
 
 @needs_radial
 def test_dc_correction_option_reaches_the_dataset(tmp_path, capsys):
-    from flexred.reduction.sweep_store import open_sweep
+    from flexred.reduction.sweep.store import open_sweep
 
     assert _main(capsys, "--dc-correction", "--out", str(tmp_path / "dc.nc"), "--no-plot")[0] == 0
     ds = open_sweep(tmp_path / "dc.nc")

@@ -196,8 +196,8 @@ def test_the_old_names_are_the_same_classes():
     from flexred.output import OutputBusyError, OutputError
     from flexred.reduction.large import ModesNotCertifiedError
     from flexred.reduction.parametric.build import ToleranceNotMetError
-    from flexred.reduction.sweep_output import SweepBusyError
-    from flexred.reduction.sweep_store import DamagedChunkError
+    from flexred.reduction.sweep.output import SweepBusyError
+    from flexred.reduction.sweep.store import DamagedChunkError
 
     for name in model_errors.__all__:
         assert getattr(model_errors, name) is getattr(errors, name)

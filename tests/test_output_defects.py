@@ -223,9 +223,9 @@ def test_the_lpv_estimate_grows_with_the_grid_and_the_model():
 
 def test_a_full_disk_at_the_final_write_is_one_line_and_the_resume_credits_the_stored_chunks(tmp_path, capsys,
                                                                                              monkeypatch):
-    import flexred.reduction.sweep_netcdf as netcdf_module
-    from flexred.reduction import sweep_plan
-    from flexred.reduction.sweep_store import partial_dir_for
+    import flexred.reduction.sweep.netcdf as netcdf_module
+    from flexred.reduction.sweep import plan as sweep_plan
+    from flexred.reduction.sweep.store import partial_dir_for
 
     load_generated("radial")
     out = tmp_path / "r.nc"
@@ -261,7 +261,7 @@ def test_a_full_disk_at_the_final_write_is_one_line_and_the_resume_credits_the_s
 
 def test_the_disk_estimate_of_a_fresh_sweep_is_unchanged(tmp_path, monkeypatch, capsys):
     load_generated("radial")
-    from flexred.reduction import sweep_plan
+    from flexred.reduction.sweep import plan as sweep_plan
 
     model = load_generated("radial")
     n, m, p = len(model.coordinates), len(model.inputs), len(model.outputs)

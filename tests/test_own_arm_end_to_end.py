@@ -22,7 +22,7 @@ from flexred.reduction.certificate import horizon_certificate
 from flexred.reduction.cli import main
 from flexred.reduction.metrics import step_error
 from flexred.reduction.methods import get_method
-from flexred.reduction.sweep_store import open_sweep
+from flexred.reduction.sweep.store import open_sweep
 
 ENERGIES_ARM = """
 import sympy as sp

@@ -18,9 +18,9 @@ import scipy.linalg as sla
 import xarray as xr
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError, ParameterError
-from flexred.reduction import sweep_kernel as kernel
+from flexred.reduction.sweep import kernel
 from flexred.reduction.sweep import parse_axis, sweep
-from flexred.reduction.sweep_store import open_sweep, write_dataset
+from flexred.reduction.sweep.store import open_sweep, write_dataset
 
 from _sweep_double import DEFAULT, RadialDouble, reference_statespace
 
@@ -347,7 +347,7 @@ def test_parameters_making_M_not_positive_definite_are_rejected(double):
 
 
 def test_unknown_executor_name_from_the_dispatcher():
-    from flexred.reduction.executors import get_executor
+    from flexred.reduction.sweep.executors import get_executor
 
     with pytest.raises(FlexredValueError, match="unknown executor 'gpu'; known executors: dask, processes, serial"):
         get_executor("gpu")
@@ -426,7 +426,7 @@ def test_every_registered_method_sweeps_and_stores_its_bound_or_nan(name, double
     ds = sweep(double, theta2=[0.0], theta3=[30.0, 120.0], order=6, shift=SHIFT, method=name, progress=False, executor="serial")
     assert ds.attrs["method"] == name and (ds.status.values == 0).all()
     M, K = double.M_K_batch(np.deg2rad([[0.0, 0.0, 120.0]]), DEFAULT)
-    from flexred.reduction.sweep_chunk import DC_CORRECTION_METHODS
+    from flexred.reduction.sweep.chunk import DC_CORRECTION_METHODS
 
     options = {"dc_correction": False} if name in DC_CORRECTION_METHODS else {}  # the sweep's default, always passed
     direct = get_method(name)(SecondOrderModel(M=M[0], K=K[0], B=double.B, C=double.C), 6, SHIFT, **options)

@@ -11,7 +11,7 @@ from flexred.models.arm_examples import elastic_two_link_matrices
 from flexred.reduction.metrics import CHANNEL_PEAK_RTOL, channel_relative_errors, responding_channels, step_error
 from flexred.reduction.methods import get_method
 from flexred.reduction.sweep import sweep
-from flexred.reduction.sweep_summary import step_error_by_output_kind, summary_figure, summary_lines
+from flexred.reduction.sweep.summary import step_error_by_output_kind, summary_figure, summary_lines
 
 HORIZON, N_TIME, SHIFT, ORDER = 0.5, 201, 1.0, 6
 

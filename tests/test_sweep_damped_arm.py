@@ -127,7 +127,7 @@ def test_coupling_damping_fails_those_configurations_with_the_reason():
 
 def test_cli_sweeps_a_damped_arm_file_and_resumes(tmp_path):
     from flexred.reduction.cli import main
-    from flexred.reduction.sweep_store import open_sweep
+    from flexred.reduction.sweep.store import open_sweep
 
     source = tmp_path / "my_arm.py"
     source.write_text(
@@ -150,8 +150,8 @@ def test_the_general_path_computes_repeated_configurations_once(monkeypatch):
     """A damped arm with a rate gyro whose matrices do not depend on q1: a grid over q1 repeats every
     configuration, and the general path computes each distinct one once (as the undamped kernel
     does), the copies bit for bit the numbers of a sweep without repetitions."""
-    import flexred.reduction.sweep_chunk as chunk
-    import flexred.reduction.sweep_general as general
+    import flexred.reduction.sweep.chunk as chunk
+    import flexred.reduction.sweep.general as general
 
     base = elastic_two_link_matrices()
     arm = ArmModel.from_matrices(

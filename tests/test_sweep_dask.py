@@ -35,14 +35,14 @@ def test_dask_client_object_is_accepted(cluster):
 
 
 def test_unreachable_scheduler_is_a_clear_error():
-    from flexred.reduction.executors import get_executor
+    from flexred.reduction.sweep.executors import get_executor
 
     with pytest.raises(FlexredValueError, match="cannot connect to the dask scheduler at 'tcp://127.0.0.1:1'"):
         get_executor("dask", scheduler="tcp://127.0.0.1:1", timeout=1.0)
 
 
 def test_dask_without_scheduler_is_a_clear_error():
-    from flexred.reduction.executors import get_executor
+    from flexred.reduction.sweep.executors import get_executor
 
     with pytest.raises(FlexredValueError, match="needs a scheduler address"):
         get_executor("dask")
@@ -51,7 +51,7 @@ def test_dask_without_scheduler_is_a_clear_error():
 def test_cli_scheduler_option_runs_on_the_cluster(cluster, tmp_path, capsys):
     load_generated("radial")  # skips only when no C compiler exists; any other failure fails
     from flexred.reduction.cli import main
-    from flexred.reduction.sweep_store import open_sweep
+    from flexred.reduction.sweep.store import open_sweep
 
     out = tmp_path / "cli.nc"
     args = ["sweep", "--method", "shifted_bt", "--theta2", "0:90:2", "--theta3", "0:180:5", "--chunk-size", "3", "--no-plot", "--quiet", "--out", str(out)]

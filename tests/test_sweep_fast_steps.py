@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from flexred.models.errors import FlexredValueError
-from flexred.reduction import sweep_kernel as kernel
+from flexred.reduction.sweep import kernel
 from flexred.reduction.metrics import sampled_step_response
 from flexred.reduction.methods import get_method
 
@@ -138,7 +138,7 @@ def test_orders_below_the_rigid_part_are_invalid_not_wrong():
 @pytest.fixture(scope="module")
 def coupled_sweeps():
     """The same coupled sweep with structure_bt on the batched kernel and through the per-configuration method."""
-    import flexred.reduction.sweep_chunk as chunk
+    import flexred.reduction.sweep.chunk as chunk
     from flexred.reduction.sweep import sweep
 
     out = {}

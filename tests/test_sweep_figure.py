@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.image import AxesImage
 from matplotlib.lines import Line2D
 
-from flexred.reduction.sweep_summary import dependent_angles, plot_summary, summary_figure, time_symbol
+from flexred.reduction.sweep.summary import dependent_angles, plot_summary, summary_figure, time_symbol
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -117,7 +117,7 @@ def test_dependent_angles_are_read_from_M_and_K():
 
 def test_dependence_is_found_in_any_block_of_the_grid():
     """Read in blocks (bounded memory for large sweeps): a change in the last θ2 slice only is found."""
-    from flexred.reduction.sweep_summary import _varies
+    from flexred.reduction.sweep.summary import _varies
 
     ds = synthetic(9, 4, depends=("theta3",))
     M = ds.M.values.copy()

@@ -51,8 +51,8 @@ def _imported_modules(path: Path) -> set[str]:
 
 def test_the_general_path_does_not_import_the_chunk_module():
     """sweep_chunk -> sweep_general only (the shared arrays live in sweep_arrays): no import cycle."""
-    import flexred.reduction.sweep_general as general
+    import flexred.reduction.sweep.general as general
 
     imported = _imported_modules(Path(general.__file__))
-    assert not any(name.startswith("flexred.reduction.sweep_chunk") for name in imported), imported
-    assert "flexred.reduction.sweep_arrays" in imported
+    assert not any(name.startswith("flexred.reduction.sweep.chunk") for name in imported), imported
+    assert "flexred.reduction.sweep.arrays" in imported

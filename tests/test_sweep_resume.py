@@ -19,7 +19,7 @@ import pytest
 
 from flexred.models.errors import SweepMismatchError
 from flexred.reduction.sweep import CHUNK_DELAY_ENV, sweep
-from flexred.reduction.sweep_store import ChunkStore, open_sweep, partial_dir_for
+from flexred.reduction.sweep.store import ChunkStore, open_sweep, partial_dir_for
 
 from _sweep_double import RadialDouble, load_generated
 

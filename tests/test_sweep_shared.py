@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import flexred.reduction.sweep as sweep_module
-import flexred.reduction.sweep_chunk as chunk_module
-import flexred.reduction.sweep_plan as plan_module
+import flexred.reduction.sweep.chunk as chunk_module
+import flexred.reduction.sweep.plan as plan_module
 from flexred.reduction.sweep import sweep
 
 from _sweep_double import RadialDouble

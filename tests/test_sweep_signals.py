@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 from flexred.reduction.sweep import CHUNK_DELAY_ENV
-from flexred.reduction.sweep_netcdf import WRITE_DELAY_ENV
-from flexred.reduction.sweep_store import open_sweep, partial_dir_for
+from flexred.reduction.sweep.netcdf import WRITE_DELAY_ENV
+from flexred.reduction.sweep.store import open_sweep, partial_dir_for
 
 from _sweep_double import load_generated
 

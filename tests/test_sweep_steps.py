@@ -2,7 +2,7 @@
 
 The kernel evaluates the full models' step responses at ``t = (jL + l)Δt`` by the addition
 theorem of the modal closed form and the reduced models' by a zero-order-hold recursion with
-doubling (``flexred.reduction.sweep_kernel``). The references here evaluate every sample on its own:
+doubling (``flexred.reduction.sweep.kernel``). The references here evaluate every sample on its own:
 the full model from ``scipy.linalg.eigh`` of ``(K, M)`` and the closed form
 ``Σ_i φ_i φ_iᵀ (1 - cos ω_i t)/ω_i²`` at each instant; the reduced model from ``scipy.linalg.expm``
 of the augmented matrix ``[[A, B], [0, 0]] t`` at each instant (no recursion).
@@ -15,7 +15,7 @@ import pytest
 import scipy.linalg as sla
 
 from flexred.models.errors import FlexredValueError
-from flexred.reduction import sweep_kernel as kernel
+from flexred.reduction.sweep import kernel
 
 SHIFT = 0.2
 

@@ -17,11 +17,11 @@ import netCDF4
 import numpy as np
 import pytest
 
-import flexred.reduction.sweep_run as sweep_run
+import flexred.reduction.sweep.run as sweep_run
 from flexred.models.errors import SweepMismatchError
 from flexred.reduction.sweep import sweep
-from flexred.reduction.sweep_output import OutputLock, SweepBusyError, lock_path_for
-from flexred.reduction.sweep_store import ChunkStore, open_sweep, partial_dir_for, remove_stale_temporaries
+from flexred.reduction.sweep.output import OutputLock, SweepBusyError, lock_path_for
+from flexred.reduction.sweep.store import ChunkStore, open_sweep, partial_dir_for, remove_stale_temporaries
 
 from _sweep_double import RadialDouble
 
@@ -129,7 +129,7 @@ def test_resume_does_not_recompute_finished_chunks(tmp_path, monkeypatch, refere
 def test_damaged_and_altered_chunks_are_reported_and_recomputed(tmp_path, monkeypatch, capsys, reference):
     out = tmp_path / "r.nc"
     _stop_after(monkeypatch, N_CHUNKS)  # every chunk stored, then stopped before the final file
-    monkeypatch.setattr("flexred.reduction.sweep.write_output", lambda *a, **k: (_ for _ in ()).throw(Stop()))
+    monkeypatch.setattr("flexred.reduction.sweep.api.write_output", lambda *a, **k: (_ for _ in ()).throw(Stop()))
     with pytest.raises(Stop):
         sweep(RadialDouble(), out=out, **GRID)
     monkeypatch.undo()
@@ -230,7 +230,7 @@ def test_two_sweep_processes_on_one_output(tmp_path):
 
 
 def test_disk_full_while_storing_chunks_keeps_the_finished_ones(tmp_path, monkeypatch):
-    import flexred.reduction.sweep_store as store_module
+    import flexred.reduction.sweep.store as store_module
 
     out = tmp_path / "r.nc"
     original = store_module._atomic_write_bytes
@@ -263,7 +263,7 @@ def test_memory_does_not_grow_with_the_results_of_every_configuration(tmp_path, 
     several times over, about 6 kB per configuration)."""
     import tracemalloc
 
-    import flexred.reduction.sweep_netcdf as netcdf_module
+    import flexred.reduction.sweep.netcdf as netcdf_module
 
     monkeypatch.setattr(netcdf_module, "LOAD_LIMIT_BYTES", 0)  # the returned dataset stays on disk
     monkeypatch.setattr(netcdf_module, "WRITE_BUFFER_BYTES", 64 << 10)

@@ -111,7 +111,7 @@ def parse_angles(items: list[str] | None, option: str = "--angle") -> dict[str, 
     """``["q2=0:90:10", ...]`` -> ``{"q2": "0:90:10"}``.
 
     Each value is checked at once, in the command line's terms: a grid ``START:STOP:COUNT``
-    (:func:`flexred.reduction.sweep_grid.parse_axis`) or one angle, in degrees, finite (the
+    (:func:`flexred.reduction.sweep.spec.parse_axis`) or one angle, in degrees, finite (the
     names are checked later, with the model).
 
     Raises
@@ -121,7 +121,7 @@ def parse_angles(items: list[str] | None, option: str = "--angle") -> dict[str, 
         names ``option`` and the angle).
     """
     from flexred.reduction.cli._options import angle_degrees
-    from flexred.reduction.sweep_grid import parse_axis
+    from flexred.reduction.sweep.spec import parse_axis
 
     out: dict[str, str] = {}
     for item in items or []:

@@ -269,7 +269,7 @@ def _plant(args):
 def _check_slew(slew: str | None, axis: str, values: str, box: dict) -> None:
     """``--slew START:TARGET`` (or the default 90-degree slew) inside the grid and the model's angle box."""
     from flexred.reduction.cli._options import angle_degrees
-    from flexred.reduction.sweep_grid import parse_axis
+    from flexred.reduction.sweep.spec import parse_axis
 
     grid = parse_axis(values, f"--angle {axis}").degrees
     lo, hi = float(grid.min()), float(grid.max())

@@ -142,7 +142,7 @@ def _arm_box(args: argparse.Namespace):
     import numpy as np
 
     from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles
-    from flexred.reduction.sweep_grid import parse_axis
+    from flexred.reduction.sweep.spec import parse_axis
 
     angles = parse_angles(args.angle)
     arm = load_arm_reference(args.model)

@@ -55,7 +55,7 @@ def _model_choice(names):
 
 def register(subparsers) -> argparse.ArgumentParser:
     from flexred.reduction.cli import SUBCOMMANDS
-    from flexred.reduction.sweep import DEFAULT_CHUNK_SIZE, DEFAULT_METHOD, EXECUTOR_CHOICES, MODEL_NAMES
+    from flexred.reduction.sweep.api import DEFAULT_CHUNK_SIZE, DEFAULT_METHOD, EXECUTOR_CHOICES, MODEL_NAMES
 
     parser = subparsers.add_parser(
         "sweep",
@@ -163,7 +163,7 @@ def _plot_path(args: argparse.Namespace, out: Path) -> Path | None:
 def _write_plot(ds, plot: Path) -> Path:
     """The summary figure into ``plot`` atomically, recorded as written by flexred."""
     from flexred.output import save_figure
-    from flexred.reduction.sweep_summary import summary_figure
+    from flexred.reduction.sweep.summary import summary_figure
 
     return save_figure(summary_figure(ds), plot, dpi=110, record=True)
 
@@ -171,7 +171,7 @@ def _write_plot(ds, plot: Path) -> Path:
 def _check_existing_output(out: Path) -> None:
     """Refuse, before any work, an ``--out`` that exists and is not a flexred sweep file (one line,
     in the language of the command line)."""
-    from flexred.reduction.sweep_store import read_fingerprint
+    from flexred.reduction.sweep.store import read_fingerprint
 
     if out.exists() and read_fingerprint(out) is None:
         raise FlexredValueError(
@@ -200,7 +200,7 @@ def _on_signal(partial: Path, bar: bool):
 def _arm_sweep_arguments(args, overrides):
     """``(arm, grid, fixed, params)`` of ``--model FILE.py:NAME`` (or ``FILE.nc``) with ``--angle`` and ``--param``."""
     from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles
-    from flexred.reduction.sweep_grid import parse_axis
+    from flexred.reduction.sweep.spec import parse_axis
 
     arm = load_arm_reference(args.model)
     angles = parse_angles(args.angle)
@@ -221,7 +221,7 @@ def _check_angle_options(args: argparse.Namespace) -> None:
     """``--theta1``, ``--theta2``, ``--theta3`` checked in the command line's terms (finite degrees,
     well-formed grids) before any work; ``--angle`` is checked by :func:`parse_angles`."""
     from flexred.reduction.cli._options import angle_degrees
-    from flexred.reduction.sweep_grid import parse_axis
+    from flexred.reduction.sweep.spec import parse_axis
 
     angle_degrees(args.theta1, "--theta1")
     for option in ("theta2", "theta3"):
@@ -250,9 +250,9 @@ def run(args: argparse.Namespace) -> int:
     import signal
     import threading
 
-    from flexred.reduction.sweep import MODEL_NAMES, summary_lines, sweep
-    from flexred.reduction.sweep_output import check_output_path
-    from flexred.reduction.sweep_store import partial_dir_for
+    from flexred.reduction.sweep.api import MODEL_NAMES, summary_lines, sweep
+    from flexred.reduction.sweep.output import check_output_path
+    from flexred.reduction.sweep.store import partial_dir_for
 
     overrides = _parameter_assignments(args.param)
     _check_angle_options(args)

@@ -255,7 +255,7 @@ def grid_model(model, params) -> GridModel:
     if not isinstance(model, str):
         raise FlexredTypeError(f"model must be a built-in model name or an ArmModel, got model={type(model).__name__}")
     from flexred import codegen
-    from flexred.reduction.sweep import default_parameters
+    from flexred.reduction.sweep.api import default_parameters
 
     generated = codegen.load(model)
     values = default_parameters(generated) if params is None else params
@@ -414,7 +414,7 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
         Unknown design, axis, fixed angle, servo joint or method; ``dt`` missing, <= 0 or NaN
         for a discrete design (each message names the argument, the value and what is allowed).
     """
-    from flexred.reduction.sweep import parse_axis
+    from flexred.reduction.sweep.api import parse_axis
 
     dt = _check_design(kind, dt)
     extra_orders = _check_orders(order, orders)

@@ -4,7 +4,7 @@ Before this check, ``flexred lpv --angle theta3=0:180:100000000`` or ``--model f
 100000000`` ran for one to three minutes and was then killed by the kernel's out-of-memory killer
 (24 GB resident). :func:`check_lpv_resources` estimates, from the command line alone, the memory
 of the largest arrays the build holds and refuses a build that does not fit in the available
-memory, with the estimate, as the sweep does (:func:`flexred.reduction.sweep_plan.check_resources`).
+memory, with the estimate, as the sweep does (:func:`flexred.reduction.sweep.plan.check_resources`).
 
 The estimate (an upper bound of the order of magnitude, not a measurement):
 
@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 
 from flexred.models.errors import FlexredValueError
-from flexred.reduction.sweep_plan import available_memory, gib
+from flexred.reduction.sweep.plan import available_memory, gib
 
 __all__ = ["BASE_MEMORY", "MAX_TERMS", "check_lpv_resources", "estimate_lpv_memory", "model_size"]
 

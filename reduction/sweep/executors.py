@@ -8,7 +8,7 @@ order), so a caller can store each result the moment it exists.
 
 Examples
 --------
->>> from flexred.reduction.executors import get_executor
+>>> from flexred.reduction.sweep.executors import get_executor
 >>> with get_executor("serial") as ex:
 ...     sorted(ex.run(abs, [-1, -2]))
 [(0, 1), (1, 2)]

@@ -10,7 +10,7 @@ file does not match its recorded digest (damaged, truncated, altered, or without
 reported and computed again; a directory without this sweep's manifest is never adopted, and
 removing the directory at the end deletes only the files the sweep writes there.
 
-The final NetCDF file is written by :mod:`flexred.reduction.sweep_netcdf`; :func:`open_sweep`,
+The final NetCDF file is written by :mod:`flexred.reduction.sweep.netcdf`; :func:`open_sweep`,
 :func:`write_dataset`, :func:`read_fingerprint`, :func:`encode_complex` and
 :func:`decode_complex` are re-exported from there.
 """
@@ -31,7 +31,7 @@ from flexred import output
 from flexred.errors import DamagedChunkError, SweepMismatchError
 from flexred.output import atomic_write_bytes as _atomic_write_bytes
 from flexred.output import is_stale_temporary as _is_stale
-from flexred.reduction.sweep_netcdf import (
+from flexred.reduction.sweep.netcdf import (
     COMPLEX_DIM,
     decode_complex,
     encode_complex,

@@ -396,7 +396,7 @@ class SweepFileWriter:
 def write_dataset(ds, path: str | os.PathLike) -> None:
     """Write an in-memory sweep dataset to NetCDF-4 atomically (with ``content_sha256``).
 
-    ``ds`` has the layout of :func:`flexred.reduction.sweep_dataset.assemble`: grid variables
+    ``ds`` has the layout of :func:`flexred.reduction.sweep.dataset.assemble`: grid variables
     with the dimensions ``(theta2, theta3, ...)``, coordinates and attributes.
     """
     n2, n3 = ds.sizes["theta2"], ds.sizes["theta3"]

@@ -17,8 +17,8 @@ from pathlib import Path
 from flexred.errors import SweepBusyError, SweepMismatchError
 from flexred.output import OutputError, check_writable_directory, lock_path_for
 from flexred.output import OutputLock as _Lock
-from flexred.reduction.sweep_netcdf import content_digest, read_fingerprint
-from flexred.reduction.sweep_store import ChunkStore, partial_dir_for, remove_stale_temporaries
+from flexred.reduction.sweep.netcdf import content_digest, read_fingerprint
+from flexred.reduction.sweep.store import ChunkStore, partial_dir_for, remove_stale_temporaries
 
 __all__ = [
     "SweepBusyError",

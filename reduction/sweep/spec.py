@@ -165,7 +165,7 @@ class SweepSpec:
     certificate : bool
         Whether the certified step-error bound on ``[0, T]`` is computed per configuration.
     dc_correction : bool
-        Whether methods with a DC correction (:data:`flexred.reduction.sweep_chunk.DC_CORRECTION_METHODS`)
+        Whether methods with a DC correction (:data:`flexred.reduction.sweep.chunk.DC_CORRECTION_METHODS`)
         add the feedthrough that restores the DC gain of the flexible part.
     """
 

@@ -1,5 +1,5 @@
 """Execution of a sweep's chunk tasks: on the chosen executor, with a progress bar, each result
-stored the moment it arrives (:mod:`flexred.reduction.sweep_store`) or kept in memory."""
+stored the moment it arrives (:mod:`flexred.reduction.sweep.store`) or kept in memory."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from flexred.reduction.executors import get_executor
-from flexred.reduction.sweep_chunk import ChunkTask, clear_shared_results, reduce_chunk
-from flexred.reduction.sweep_grid import SweepSpec
-from flexred.reduction.sweep_plan import choose_executor
-from flexred.reduction.sweep_store import ChunkStore
+from flexred.reduction.sweep.executors import get_executor
+from flexred.reduction.sweep.chunk import ChunkTask, clear_shared_results, reduce_chunk
+from flexred.reduction.sweep.spec import SweepSpec
+from flexred.reduction.sweep.plan import choose_executor
+from flexred.reduction.sweep.store import ChunkStore
 
 __all__ = ["CHUNK_DELAY_ENV", "run_tasks"]
 
@@ -34,7 +34,7 @@ def run_tasks(
 ) -> dict[int, dict[str, np.ndarray]]:
     """Run ``tasks``; write each result to ``store`` (or return them, by chunk id, without one).
 
-    ``executor`` may be "auto" (:func:`flexred.reduction.sweep_plan.choose_executor` decides,
+    ``executor`` may be "auto" (:func:`flexred.reduction.sweep.plan.choose_executor` decides,
     asking ``count_distinct()`` for the number of distinct configurations when that matters).
     """
     clear_shared_results()  # results of earlier sweeps in this process are not reused

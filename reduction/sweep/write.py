@@ -1,7 +1,7 @@
 """The end of a sweep with a file: the checked chunks streamed into the final NetCDF file.
 
 Chunks are read one at a time (each checked against its SHA-256) and written into the file's
-variables with :class:`flexred.reduction.sweep_netcdf.SweepFileWriter`, so the merge holds one
+variables with :class:`flexred.reduction.sweep.netcdf.SweepFileWriter`, so the merge holds one
 chunk, never the whole grid.
 """
 
@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from flexred.models.errors import FlexredError
-from flexred.reduction.sweep_dataset import attributes, coordinates, variable_layout
-from flexred.reduction.sweep_grid import SweepSpec
-from flexred.reduction.sweep_netcdf import SweepFileWriter
-from flexred.reduction.sweep_store import ChunkStore
+from flexred.reduction.sweep.dataset import attributes, coordinates, variable_layout
+from flexred.reduction.sweep.spec import SweepSpec
+from flexred.reduction.sweep.netcdf import SweepFileWriter
+from flexred.reduction.sweep.store import ChunkStore
 
 __all__ = ["write_output"]
 

@@ -18,9 +18,9 @@ from flexred.models.errors import (
     NonFiniteError,
     ParameterError,
 )
-from flexred.reduction.executors import EXECUTORS, local_cores
-from flexred.reduction.sweep_chunk import BATCHED_FIXED_ORDER_METHODS, DC_CORRECTION_METHODS, FAST_METHOD, ChunkTask
-from flexred.reduction.sweep_grid import SweepSpec
+from flexred.reduction.sweep.executors import EXECUTORS, local_cores
+from flexred.reduction.sweep.chunk import BATCHED_FIXED_ORDER_METHODS, DC_CORRECTION_METHODS, FAST_METHOD, ChunkTask
+from flexred.reduction.sweep.spec import SweepSpec
 
 #: models the sweep knows by name (see :func:`flexred.codegen.load`)
 MODEL_NAMES = ("radial", "tangential", "coupled", "full13")
@@ -42,7 +42,7 @@ EVALUATION_BLOCK = 1 << 15
 DEFAULT_METHOD = "structure_bt"
 
 
-#: executors: the names of :data:`flexred.reduction.executors.EXECUTORS` and "auto"
+#: executors: the names of :data:`flexred.reduction.sweep.executors.EXECUTORS` and "auto"
 EXECUTOR_CHOICES = ("auto", *EXECUTORS)
 
 #: configurations per chunk file (fixed, so that a resumed sweep splits the work the same way)
@@ -54,7 +54,7 @@ AUTO_SERIAL_SECONDS = 2.0
 
 #: rough serial cost per configuration of the batched kernel [s]: a constant plus a (2n)³ term
 #: (reduction), and for the step errors a constant plus a term in p·m·n_time·(2n + r) (the two
-#: block products of :func:`flexred.reduction.sweep_kernel.step_response_errors`); fitted to
+#: block products of :func:`flexred.reduction.sweep.kernel.step_response_errors`); fitted to
 #: ``benchmarks/sweep.py`` on the radial, tangential and coupled models (2 shared cores)
 _COST_REDUCTION = (13e-6, 2.7e-8)
 _COST_STEP = (20e-6, 2e-10)
@@ -466,8 +466,8 @@ def estimate_resources(n_configs: int, n: int, m: int, p: int, r_max: int, to_fi
     """``(memory, disk)`` [bytes] a sweep needs: ``M``, ``K`` and the angles over the grid, plus,
     without a file, the results twice (chunks and merged); with one, the chunk files and the
     final file on disk (at most the results' size each) and the returned dataset (loaded up to
-    :data:`flexred.reduction.sweep_netcdf.LOAD_LIMIT_BYTES`)."""
-    from flexred.reduction.sweep_netcdf import LOAD_LIMIT_BYTES
+    :data:`flexred.reduction.sweep.netcdf.LOAD_LIMIT_BYTES`)."""
+    from flexred.reduction.sweep.netcdf import LOAD_LIMIT_BYTES
 
     results = n_configs * bytes_per_configuration(n, m, p, r_max)
     grid = n_configs * (2 * n * n + 5) * 8
@@ -556,7 +556,7 @@ def stored_chunks(out) -> tuple[int, float]:
     shuffle, which compresses at least as well)."""
     import zlib
 
-    from flexred.reduction.sweep_store import partial_dir_for
+    from flexred.reduction.sweep.store import partial_dir_for
 
     total, ratio = 0, 1.0
     try:

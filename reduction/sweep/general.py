@@ -1,6 +1,6 @@
 """The sweep of damped models and of models with velocity or acceleration outputs (one chunk).
 
-The batched kernel (:mod:`flexred.reduction.sweep_kernel`) works in the undamped modal form with
+The batched kernel (:mod:`flexred.reduction.sweep.kernel`) works in the undamped modal form with
 position outputs; a damped model (``D(θ) ≠ 0``) or one with velocity outputs ``y = C_v q'`` or
 acceleration outputs ``y = C_a q''`` (feedthrough ``C_a M⁻¹ B``) goes through this general path
 instead, configuration by configuration:
@@ -11,7 +11,7 @@ instead, configuration by configuration:
 - ``frequencies``, ``n_rigid``: of the undamped ``(M, K)`` (the natural frequencies);
 - ``hsv``: those the method reports (for ``shifted_bt``, of the shifted full model);
 - ``step_error``: full and reduced step responses by the exact zero-order hold of
-  :func:`~flexred.reduction.sweep_kernel.reduced_step_responses` (the full model's first-order
+  :func:`~flexred.reduction.sweep.kernel.reduced_step_responses` (the full model's first-order
   realization in the same routine), max over samples, outputs, inputs, as the kernel.
 
 Cost: one ``2 n``-state eigenvalue problem, one reduction and one ``2 n``-state matrix
@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg
 
 from flexred.models.errors import FlexredError
-from flexred.reduction.sweep_arrays import finish_arrays, generic_reductions, reduced_poles
+from flexred.reduction.sweep.arrays import finish_arrays, generic_reductions, reduced_poles
 
 __all__ = ["is_general", "reduce_general"]
 
@@ -68,8 +68,8 @@ def _natural_frequencies(model) -> np.ndarray:
 
 def chunk_step_errors(full_ss, arrays, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``step_error``, ``step_error_rel``, ``step_error_rel_channel``, ``step_peak_channel`` (see
-    :func:`~flexred.reduction.sweep_kernel.channel_step_errors`) from the full models' state matrices."""
-    from flexred.reduction.sweep_kernel import channel_step_errors, reduced_step_responses
+    :func:`~flexred.reduction.sweep.kernel.channel_step_errors`) from the full models' state matrices."""
+    from flexred.reduction.sweep.kernel import channel_step_errors, reduced_step_responses
 
     A, B, C, D = (np.stack([s[i] for s in full_ss]) for i in range(4))
     with np.errstate(over="ignore", invalid="ignore"):

@@ -4,7 +4,7 @@
 to worker processes or a dask cluster. Configurations whose ``M`` and ``K`` are bitwise identical
 are computed once and copied (within the chunk, and across the chunks of one sweep that run in the
 same process). Shifted balanced truncation and, at a fixed order, the structure-preserving
-``structure_bt`` run on the batched kernel :mod:`flexred.reduction.sweep_kernel` (the latter with
+``structure_bt`` run on the batched kernel :mod:`flexred.reduction.sweep.kernel` (the latter with
 closed-form step responses of its modal reduced models); other registered methods are called
 once per configuration.
 """
@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexred.models.errors import FlexredError
-from flexred.reduction import sweep_kernel as kernel
-from flexred.reduction.sweep_arrays import (  # noqa: F401  (re-exported: the sweep's tests and benchmarks import them from here)
+from flexred.reduction.sweep import kernel
+from flexred.reduction.sweep.arrays import (  # noqa: F401  (re-exported: the sweep's tests and benchmarks import them from here)
     DC_CORRECTION_METHODS,
     RHP_RTOL,
     empty_reduction as _empty_reduction,
@@ -28,11 +28,11 @@ from flexred.reduction.sweep_arrays import (  # noqa: F401  (re-exported: the sw
     note_failure as _note_failure,
     reduced_poles as _reduced_poles,
 )
-from flexred.reduction.sweep_general import is_general, reduce_general
+from flexred.reduction.sweep.general import is_general, reduce_general
 
 __all__ = ["FAST_METHOD", "DC_CORRECTION_METHODS", "RHP_RTOL", "SHARED_RESULT_ROWS", "ChunkTask", "reduce_chunk", "clear_shared_results"]
 
-#: the method computed by the batched kernel :mod:`flexred.reduction.sweep_kernel`; other registered
+#: the method computed by the batched kernel :mod:`flexred.reduction.sweep.kernel`; other registered
 #: methods are called once per configuration
 FAST_METHOD = "shifted_bt"
 
@@ -63,7 +63,7 @@ class ChunkTask:
     r_max: int
     certificate: bool = False
     dc_correction: bool = False
-    #: the general path (:mod:`flexred.reduction.sweep_general`): the total damping matrices
+    #: the general path (:mod:`flexred.reduction.sweep.general`): the total damping matrices
     #: (N, n, n) and the velocity / acceleration output matrices ((p_v, n) or (N, p_v, n)); the
     #: output names are the position, then velocity, then acceleration outputs
     D: np.ndarray | None = None
@@ -81,7 +81,7 @@ def _poles_full(modal: kernel.ModalForm) -> np.ndarray:
 
 def chunk_step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``step_error``, ``step_error_rel``, ``step_error_rel_channel`` and ``step_peak_channel`` of every
-    model (NaN where the reduced model is NaN); see :func:`~flexred.reduction.sweep_kernel.channel_step_errors`."""
+    model (NaN where the reduced model is NaN); see :func:`~flexred.reduction.sweep.kernel.channel_step_errors`."""
     N = A_r.shape[0]
     p, m = modal.gamma.shape[1], modal.beta.shape[-1]
     err = np.full((N, p, m), np.nan)
@@ -239,7 +239,7 @@ def reduce_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     configurations are kept): every model of a batch is processed independently of the others,
     so the copies are the numbers a separate computation would give, bit for bit. Damped models
     and models with velocity or acceleration outputs go through the general path
-    (:mod:`flexred.reduction.sweep_general`), de-duplicated the same way (the damping matrix and
+    (:mod:`flexred.reduction.sweep.general`), de-duplicated the same way (the damping matrix and
     the configuration-dependent output matrices are part of the keys).
     """
     N = task.M.shape[0]

@@ -1,7 +1,7 @@
 """The per-configuration arrays of one chunk of a sweep, shared by every reduction path of a chunk.
 
-:mod:`flexred.reduction.sweep_chunk` (undamped models, the batched kernel) and
-:mod:`flexred.reduction.sweep_general` (damping, velocity or acceleration outputs) both fill the same
+:mod:`flexred.reduction.sweep.chunk` (undamped models, the batched kernel) and
+:mod:`flexred.reduction.sweep.general` (damping, velocity or acceleration outputs) both fill the same
 arrays: empty ones (:func:`empty_reduction`), the first failure's reason (:func:`note_failure`),
 the registered method called once per configuration (:func:`generic_reductions`), the reduced
 poles (:func:`reduced_poles`) and the common end (:func:`finish_arrays`: status of non-finite
@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexred.models.errors import FlexredError, FlexredValueError
-from flexred.reduction.sweep_kernel import count_rhp
+from flexred.reduction.sweep.kernel import count_rhp
 
 __all__ = [
     "DC_CORRECTION_METHODS",

@@ -1,6 +1,6 @@
 r"""The sweep of a user-defined arm over a grid of any of its angles (``grid={"name": "START:STOP:COUNT"}``).
 
-The same work as the built-in sweep (:mod:`flexred.reduction.sweep_plan`, ``sweep_chunk``,
+The same work as the built-in sweep (:mod:`flexred.reduction.sweep.plan`, ``sweep_chunk``,
 ``sweep_run``, ``sweep_store``), on an :class:`~flexred.models.arm.ArmModel`: the grid is the
 Cartesian product of the named axes [deg] (the dataset's dimensions, in the order given), the
 other angles are fixed (``fixed=``, default 0 deg), ``C`` may change with the configuration, and
@@ -8,7 +8,7 @@ the dataset says the arm's units (time, inputs, outputs) and names.
 
 Examples
 --------
->>> from flexred.reduction.sweep import sweep                                         # doctest: +SKIP
+>>> from flexred.reduction.sweep.api import sweep                                         # doctest: +SKIP
 >>> ds = sweep(arm, grid={"q2": "0:180:19"}, order=4, shift=5.0)                  # doctest: +SKIP
 >>> ds.step_error.plot()                                                          # doctest: +SKIP
 """
@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError
-from flexred.reduction.sweep_grid import DATASET_LAYOUT, AngleAxis, parse_axis
+from flexred.reduction.sweep.spec import DATASET_LAYOUT, AngleAxis, parse_axis
 
 __all__ = ["ArmSweepSpec", "sweep_arm", "is_arm", "parse_grid"]
 
@@ -144,14 +144,14 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
     Notes
     -----
     A damped arm (``damping=`` or a damping matrix ``D(θ)``) or one with velocity or acceleration
-    outputs is reduced on the general per-configuration path (:mod:`flexred.reduction.sweep_general`),
+    outputs is reduced on the general per-configuration path (:mod:`flexred.reduction.sweep.general`),
     an undamped arm with position outputs on the batched modal kernel.
     """
-    from flexred.reduction import sweep_plan as plan
-    from flexred.reduction.sweep_dataset import merge_chunks
-    from flexred.reduction.sweep_output import OutputLock, check_output_path, finished_output, open_store
-    from flexred.reduction.sweep_run import run_tasks
-    from flexred.reduction.sweep_store import open_sweep
+    from flexred.reduction.sweep import plan
+    from flexred.reduction.sweep.dataset import merge_chunks
+    from flexred.reduction.sweep.output import OutputLock, check_output_path, finished_output, open_store
+    from flexred.reduction.sweep.run import run_tasks
+    from flexred.reduction.sweep.store import open_sweep
 
     gen = _generated(model)
     arm = gen.arm
@@ -216,9 +216,9 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
 
 def write_arm_dataset(ds, path) -> None:
     """Write an arm sweep's dataset to NetCDF-4 atomically, with its ``content_sha256`` (as the
-    built-in sweeps' files, so that :func:`~flexred.reduction.sweep_output.finished_output` checks it)."""
+    built-in sweeps' files, so that :func:`~flexred.reduction.sweep.output.finished_output` checks it)."""
     from flexred.output import write_netcdf_atomically
-    from flexred.reduction.sweep_netcdf import DIGEST_ATTR, content_digest, encode_complex, netcdf_engine
+    from flexred.reduction.sweep.netcdf import DIGEST_ATTR, content_digest, encode_complex, netcdf_engine
 
     write_netcdf_atomically(path, encode_complex(ds), engine=netcdf_engine(),
                             extra_attributes=lambda tmp: {DIGEST_ATTR: content_digest(tmp)[1]})
@@ -243,7 +243,7 @@ def _general_matrices(arm, mats, M, K) -> dict:
 
 
 def _tasks(spec, M, K, B, C, chunk_size, done, general=None):
-    from flexred.reduction.sweep_chunk import ChunkTask
+    from flexred.reduction.sweep.chunk import ChunkTask
 
     general = general or {}
 
@@ -268,8 +268,8 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
     """The dataset of an arm sweep: dimensions = the grid's axes, the arm's names and units."""
     import xarray as xr
 
-    from flexred.reduction.sweep_dataset import DATASET_VARIABLES, STATUS_MEANINGS, package_version
-    from flexred.reduction.sweep_chunk import RHP_RTOL
+    from flexred.reduction.sweep.dataset import DATASET_VARIABLES, STATUS_MEANINGS, package_version
+    from flexred.reduction.sweep.chunk import RHP_RTOL
 
     shape = tuple(a.degrees.size for a in spec.axes)
     dims0 = tuple(a.name for a in spec.axes)

@@ -11,15 +11,15 @@ an :class:`xarray.Dataset` with named dimensions, units and attributes. With ``o
 results are stored incrementally (atomic chunk files in ``<out>.partial/``), so a killed sweep
 resumes where it stopped when started again with the same arguments, and are merged into one
 NetCDF file at the end. The work runs serially, on local processes or on a dask cluster
-(:mod:`flexred.reduction.executors`).
+(:mod:`flexred.reduction.sweep.executors`).
 
 The variables of the dataset are listed in ``docs/sweep.md``. This module is the public entry
 point; the work is split into modules with one job each: the grid specification
-(:mod:`~flexred.reduction.sweep_grid`), planning (:mod:`~flexred.reduction.sweep_plan`), the work
-on one chunk (:mod:`~flexred.reduction.sweep_chunk`, on the batched kernel
-:mod:`~flexred.reduction.sweep_kernel`), running the chunks (:mod:`~flexred.reduction.sweep_run`,
-:mod:`~flexred.reduction.executors`), storage (:mod:`~flexred.reduction.sweep_store`), the dataset
-layout (:mod:`~flexred.reduction.sweep_dataset`) and the summary (:mod:`~flexred.reduction.sweep_summary`).
+(:mod:`~flexred.reduction.sweep.spec`), planning (:mod:`~flexred.reduction.sweep.plan`), the work
+on one chunk (:mod:`~flexred.reduction.sweep.chunk`, on the batched kernel
+:mod:`~flexred.reduction.sweep.kernel`), running the chunks (:mod:`~flexred.reduction.sweep.run`,
+:mod:`~flexred.reduction.sweep.executors`), storage (:mod:`~flexred.reduction.sweep.store`), the dataset
+layout (:mod:`~flexred.reduction.sweep.dataset`) and the summary (:mod:`~flexred.reduction.sweep.summary`).
 
 Examples
 --------
@@ -38,9 +38,9 @@ from typing import Any
 
 # the names below are re-exported: tests, benchmarks and notebooks import them from here
 from flexred.models.errors import FlexredValueError
-from flexred.reduction import sweep_plan as plan
-from flexred.reduction.executors import get_executor, local_cores  # noqa: F401
-from flexred.reduction.sweep_chunk import (  # noqa: F401
+from flexred.reduction.sweep import plan
+from flexred.reduction.sweep.executors import get_executor, local_cores  # noqa: F401
+from flexred.reduction.sweep.chunk import (  # noqa: F401
     SHARED_RESULTS,
     FAST_METHOD,
     RHP_RTOL,
@@ -51,9 +51,9 @@ from flexred.reduction.sweep_chunk import (  # noqa: F401
     task_settings_digest,
     reduce_chunk,
 )
-from flexred.reduction.sweep_dataset import TIME_UNIT, assemble, merge_chunks  # noqa: F401
-from flexred.reduction.sweep_grid import AngleAxis, SweepSpec, parse_axis
-from flexred.reduction.sweep_plan import (  # noqa: F401
+from flexred.reduction.sweep.dataset import TIME_UNIT, assemble, merge_chunks  # noqa: F401
+from flexred.reduction.sweep.spec import AngleAxis, SweepSpec, parse_axis
+from flexred.reduction.sweep.plan import (  # noqa: F401
     AUTO_SERIAL_SECONDS,
     DEFAULT_CHUNK_SIZE,
     DEFAULT_METHOD,
@@ -66,11 +66,11 @@ from flexred.reduction.sweep_plan import (  # noqa: F401
     resolve_sweep_model,
     check_mass_stiffness,
 )
-from flexred.reduction.sweep_run import CHUNK_DELAY_ENV, run_tasks  # noqa: F401
-from flexred.reduction.sweep_output import OutputLock, check_output_path, finished_output, open_store
-from flexred.reduction.sweep_store import open_sweep, write_dataset  # noqa: F401
-from flexred.reduction.sweep_write import write_output
-from flexred.reduction.sweep_summary import plot_summary, summary_lines
+from flexred.reduction.sweep.run import CHUNK_DELAY_ENV, run_tasks  # noqa: F401
+from flexred.reduction.sweep.output import OutputLock, check_output_path, finished_output, open_store
+from flexred.reduction.sweep.store import open_sweep, write_dataset  # noqa: F401
+from flexred.reduction.sweep.write import write_output
+from flexred.reduction.sweep.summary import plot_summary, summary_lines
 
 __all__ = [
     "MODEL_NAMES",
@@ -119,7 +119,7 @@ def sweep(
         ``"radial"`` (4 coordinates, Example 2 of the report), ``"tangential"``, ``"coupled"``,
         ``"full13"``, a loaded :class:`flexred.codegen.GeneratedModel`, or a user-defined arm
         (:class:`flexred.models.arm.ArmModel`, or its :func:`flexred.codegen.load_arm`), which
-        is swept over ``grid`` (:mod:`flexred.reduction.sweep_arm`).
+        is swept over ``grid`` (:mod:`flexred.reduction.sweep.arm`).
     theta2, theta3 : str, float or sequence of float
         Grid axes in degrees: ``"START:STOP:COUNT"``, one angle, or increasing angles.
     theta1 : float
@@ -141,7 +141,7 @@ def sweep(
         A method of :mod:`flexred.reduction.methods`. Default ``"structure_bt"`` (structure
         preserving: the reduced model is again ``M_r q'' + K_r q = B_r u``, marginally stable by
         construction); ``"shifted_bt"`` (the report's method) runs on the batched kernel
-        :mod:`flexred.reduction.sweep_kernel`, other methods once per configuration.
+        :mod:`flexred.reduction.sweep.kernel`, other methods once per configuration.
     dc_correction : bool
         For the methods with a DC correction (``structure_bt``, ``rigid_modal``,
         ``rigid_shifted_bt``): add the feedthrough ``D`` that restores the DC gain of the flexible
@@ -183,7 +183,7 @@ def sweep(
     xarray.Dataset
         Dimensions ``theta2``, ``theta3``, ``state``, ``input``, ``output``, ``hsv_index``, ...;
         variables and attributes as in ``docs/sweep.md``. With ``out``: read back from the file,
-        in memory up to :data:`flexred.reduction.sweep_netcdf.LOAD_LIMIT_BYTES`, file-backed
+        in memory up to :data:`flexred.reduction.sweep.netcdf.LOAD_LIMIT_BYTES`, file-backed
         (dask arrays) above. Configurations that failed have ``status`` 1 (the method failed)
         or 2 (results not finite), the attribute ``first_failure`` says why.
 
@@ -211,7 +211,7 @@ def sweep(
         order=order, tol=tol, method=method, executor=executor, scheduler=scheduler, max_workers=max_workers,
         dc_correction=dc_correction,
     )  # fmt: skip
-    from flexred.reduction.sweep_arm import is_arm, sweep_arm
+    from flexred.reduction.sweep.arm import is_arm, sweep_arm
 
     if is_arm(model):
         if grid is None:
@@ -223,7 +223,7 @@ def sweep(
     if fixed is not None:
         raise FlexredValueError("fixed= is for arms; the built-in models take theta1= (and grid= or theta2=, theta3=)")
     if grid is not None:
-        from flexred.reduction.sweep_arm import parse_grid
+        from flexred.reduction.sweep.arm import parse_grid
 
         axes = {a.name: a for a in parse_grid(grid, ("theta2", "theta3"))}
         theta2, theta3 = axes.get("theta2", 0.0), axes.get("theta3", 0.0)

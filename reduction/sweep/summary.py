@@ -21,8 +21,8 @@ Axes end where the grid ends; titles say the units (the manipulator models run i
 
 Examples
 --------
->>> from flexred.reduction.sweep import sweep                                  # doctest: +SKIP
->>> from flexred.reduction.sweep_summary import summary_figure, plot_summary    # doctest: +SKIP
+>>> from flexred.reduction.sweep.api import sweep                                  # doctest: +SKIP
+>>> from flexred.reduction.sweep.summary import summary_figure, plot_summary    # doctest: +SKIP
 >>> ds = sweep("radial", theta2="0:90:10", theta3="0:180:37", progress=False)  # doctest: +SKIP
 >>> fig = summary_figure(ds)               # a matplotlib Figure (object-oriented API, no pyplot)
 >>> plot_summary(ds, "radial.png")         # the same figure as a PNG file

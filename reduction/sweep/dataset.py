@@ -10,8 +10,8 @@ import json
 import numpy as np
 
 from flexred.models.errors import FlexredError
-from flexred.reduction.sweep_chunk import RHP_RTOL
-from flexred.reduction.sweep_grid import SweepSpec
+from flexred.reduction.sweep.chunk import RHP_RTOL
+from flexred.reduction.sweep.spec import SweepSpec
 
 __all__ = ["TIME_UNIT", "STATUS_MEANINGS", "assemble", "merge_chunks", "coordinates", "attributes", "variable_layout"]
 
