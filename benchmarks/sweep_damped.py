@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from flexred.models.arm_examples import elastic_two_link_matrices
+from flexred.models.arm.examples import elastic_two_link_matrices
 from flexred.reduction.sweep import sweep
 
 

@@ -7,7 +7,7 @@ monomials of one :class:`~flexred.codegen.affine.TrigBasis` in the kept angles
 (:func:`~flexred.codegen.affine.affine_from_terms`); the result is checked against the arm's own
 numeric matrices (:meth:`ArmModel.evaluate <flexred.models.arm.ArmModel.evaluate>`).
 
-Damping (the arm's :class:`~flexred.models.arm_spec.Damping`, on top of a ``D`` given as a matrix):
+Damping (the arm's :class:`~flexred.models.arm.spec.Damping`, on top of a ``D`` given as a matrix):
 
 Rayleigh, ``D(θ) = α M(θ) + β K(θ)``
     affine wherever ``M`` and ``K`` are: ``D_k = α M_k + β K_k``, exact.
@@ -94,7 +94,7 @@ class DampingAccount:
 
 
 def _terms(X, subs, label: str):
-    """``[(f, X_k)]`` of an :class:`~flexred.models.arm_terms.AffineMatrix` with the parameters substituted."""
+    """``[(f, X_k)]`` of an :class:`~flexred.models.arm.terms.AffineMatrix` with the parameters substituted."""
     import sympy as sp
 
     rows, cols = X.shape
@@ -182,7 +182,7 @@ def affine_from_arm(arm, angles, *, params=None, fixed=None, fit_theta=None, che
         Modal damping whose fit error exceeds ``damping_fit_tol``, or whose fit is not dissipative.
     """
     from flexred.codegen.affine import exact_rational
-    from flexred.models.arm_terms import AffineMatrix
+    from flexred.models.arm.terms import AffineMatrix
 
     if not isinstance(getattr(arm, "M", None), AffineMatrix) or not hasattr(arm, "parameter_vector"):
         # (an ArmModel; flexred.models.arm builds on this module, so it is not imported here)

@@ -4,7 +4,7 @@ Only the *symbolic scalars* of an arm are generated: the entries of the symbolic
 ``M``, ``K``, ``D``, ``C`` and the coefficients ``f_k(θ, p)`` of their affine terms, packed into
 one vector ``v(θ, p)`` by one casadi Function ``arm_<name>(theta[n_a], p[n_p]) -> v[L]``
 (translated by :func:`flexred.codegen.generate.sympy_to_casadi`). The numeric matrices are then
-assembled with numpy, ``X = S + Σ_k f_k X_k`` (:meth:`~flexred.models.arm_terms.AffineMatrix.assemble`),
+assembled with numpy, ``X = S + Σ_k f_k X_k`` (:meth:`~flexred.models.arm.terms.AffineMatrix.assemble`),
 so large constant finite-element matrices never pass through sympy or C.
 
 Cache layout (beside the built-in models' entries, same directory)::
@@ -272,7 +272,7 @@ class GeneratedArm:
 
     def second_order(self, *args, theta_rad=None, theta_deg=None, params=None):
         """The numeric model at one configuration (see :meth:`ArmModel.second_order`)."""
-        from flexred.models.arm_spec import angle_values
+        from flexred.models.arm.spec import angle_values
 
         if args:
             raise FlexredTypeError(
@@ -336,7 +336,7 @@ def load_arm(arm, backend: str = "auto", *, cache_dir: str | os.PathLike | None 
         directories, manifest or artefacts) is owned by another user or writable by group or
         others (the same checks as the built-in models' entries, docs/cache.md).
     """
-    from flexred.models.arm import ArmModel
+    from flexred.models.arm.model import ArmModel
 
     from .cache import cache_key, check_trusted, resolve_cache_dir
     from .compiler import find_c_compiler

@@ -21,8 +21,8 @@ _LAZY = {
     "nonlinear_plant_from_energies": ("flexred.models.nonlinear", "nonlinear_plant_from_energies"),
     "nonlinear_plant_from_arm_energies": ("flexred.models.nonlinear", "nonlinear_plant_from_arm_energies"),
     "slew_validity": ("flexred.models.nonlinear_slews", "slew_validity"),
-    "ArmModel": ("flexred.models.arm", "ArmModel"),
-    "Damping": ("flexred.models.arm_spec", "Damping"),
+    "ArmModel": ("flexred.models.arm.model", "ArmModel"),
+    "Damping": ("flexred.models.arm.spec", "Damping"),
     "ParametricSecondOrder": ("flexred.models.protocol", "ParametricSecondOrder"),
     "resolve_model": ("flexred.models.resolve", "resolve_model"),
 }

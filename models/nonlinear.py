@@ -799,7 +799,7 @@ def modal_damping_sx(M, K, ratios: Sequence[float], n_rigid: int, sweeps: int = 
 
 def _damping_sx(damping, Mr, Kr, a, p, pvals, a_names, angles, freeze_at):
     """The damping matrix of :func:`nonlinear_plant_from_energies` as SX in ``a`` (or frozen), or None."""
-    from flexred.models.arm_spec import damping_spec
+    from flexred.models.arm.spec import damping_spec
     from flexred.models.second_order import RIGID_RTOL, modal_damping
 
     spec = damping_spec(damping)
@@ -1099,7 +1099,7 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
     """
     import sympy as sp
 
-    from flexred.models.arm_derive import derive_from_energies
+    from flexred.models.arm.derive import derive_from_energies
 
     if not isinstance(parameters, Mapping):
         raise FlexredTypeError(f"parameters={parameters!r} must be a mapping symbol -> value for a numeric plant")

@@ -19,7 +19,7 @@ Conventions
   ``input_units``, ``output_units``, ``angle_units``, ``parameter_units``, ``time_unit``);
 * ``outputs`` names every output, position outputs first, then velocity and acceleration
   outputs (``output_kinds`` says which); a stage's sensors are chosen among them;
-* ``damping`` is the damping *specification* (:class:`~flexred.models.arm_spec.Damping`, Rayleigh
+* ``damping`` is the damping *specification* (:class:`~flexred.models.arm.spec.Damping`, Rayleigh
   or modal) applied on top of a damping matrix ``"D"`` that ``evaluate`` returns when the model
   has one (the finite-element arm's Rayleigh damping and a reduced model's ``D_r`` are such
   matrices); None when there is none;

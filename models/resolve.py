@@ -34,7 +34,7 @@ import numpy as np
 from flexred.arrays import read_only_copy
 from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError
 from flexred.models.angles import finite_angles
-from flexred.models.arm_spec import UnitsFromArmUnits, angle_values, units_spec
+from flexred.models.arm.spec import UnitsFromArmUnits, angle_values, units_spec
 
 __all__ = ["BUILTIN_MODELS", "BuiltinModel", "FiniteElementModel", "ReducedModel", "resolve_model"]
 
@@ -87,7 +87,7 @@ class BuiltinModel(UnitsFromArmUnits):
 
     @functools.cached_property
     def units(self):
-        """:class:`~flexred.models.arm_spec.ArmUnits` of the report's model (normalized; ``full13`` SI)."""
+        """:class:`~flexred.models.arm.spec.ArmUnits` of the report's model (normalized; ``full13`` SI)."""
         from flexred.models.manipulator.arms import report_units
 
         spec = report_units(self.name, self.coordinates, self.outputs, self.parameter_names, si=self.name == "full13")

@@ -255,7 +255,7 @@ class SecondOrderModel:
     C_acceleration : array_like, shape (p_a, n), optional
         Acceleration output matrix (default: no acceleration outputs).
     units : ArmUnits, optional
-        Units of time, coordinates, inputs and outputs (:class:`flexred.models.arm_spec.ArmUnits`;
+        Units of time, coordinates, inputs and outputs (:class:`flexred.models.arm.spec.ArmUnits`;
         models of an :class:`~flexred.models.arm.ArmModel` carry them); they label the signals
         of :meth:`to_statespace`.
 

@@ -9,7 +9,7 @@ import pytest
 import sympy as sp
 
 from flexred.models.arm import ArmModel
-from flexred.models.arm_examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link, elastic_two_link_matrices
+from flexred.models.arm.examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link, elastic_two_link_matrices
 from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, ParameterError
 
 CONFIGS_RAD = ([0.0, 0.0], [0.3, 1.1], [2.0, -1.0], [-0.7, 2.9])
@@ -52,7 +52,7 @@ def test_output_matrix_depends_on_configuration_and_is_the_tip_jacobian(energy_a
 
 
 def test_velocity_and_acceleration_sensors_from_energies():
-    from flexred.models.arm_examples import elastic_two_link_energies
+    from flexred.models.arm.examples import elastic_two_link_energies
 
     T, U, qs, qds, P, (tip_x, _) = elastic_two_link_energies()
     q1, q2, d1, d2 = qs
@@ -337,7 +337,7 @@ def test_bad_energies_are_refused_with_the_argument_named():
 
 # --- the command line --------------------------------------------------------------------------------
 ARM_FILE = '''
-from flexred.models.arm_examples import elastic_two_link
+from flexred.models.arm.examples import elastic_two_link
 arm = elastic_two_link()
 not_an_arm = 42
 '''

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from flexred.models.arm_examples import elastic_two_link_matrices
-from flexred.models.arm_spec import Damping
-from flexred.models.arm_terms import AffineMatrix
+from flexred.models.arm.examples import elastic_two_link_matrices
+from flexred.models.arm.spec import Damping
+from flexred.models.arm.terms import AffineMatrix
 
 
 @pytest.fixture(scope="module")

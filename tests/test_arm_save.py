@@ -12,8 +12,8 @@ import pytest
 import sympy as sp
 
 from flexred.models.arm import ArmModel
-from flexred.models.arm_examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link, elastic_two_link_energies, elastic_two_link_matrices
-from flexred.models.arm_io import content_digest
+from flexred.models.arm.examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link, elastic_two_link_energies, elastic_two_link_matrices
+from flexred.models.arm.io import content_digest
 from flexred.errors import FlexredValueError
 from flexred.models.srepr_text import expression_from_srepr
 
@@ -281,7 +281,7 @@ def test_a_consistent_edit_that_changes_the_arm_fails_the_hash_check(saved):
 
 # --- the CLI ---------------------------------------------------------------------------------------
 ARM_FILE = """
-from flexred.models.arm_examples import elastic_two_link
+from flexred.models.arm.examples import elastic_two_link
 arm = elastic_two_link().with_damping({"modal": 0.02})
 """
 

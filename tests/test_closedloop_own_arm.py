@@ -1,6 +1,6 @@
 """Issue 15, item 2: ``closed_loop_grid``, ``flexred closedloop`` and the nonlinear slew for a user's own arm.
 
-The arm is the elastic-joint planar two-link arm of :mod:`flexred.models.arm_examples` written with
+The arm is the elastic-joint planar two-link arm of :mod:`flexred.models.arm.examples` written with
 sympy energies in a user's file (SI units: N m in; rad, m and m/s out; s), with 1 % modal damping,
 joint encoders ``q1``, ``q2``, a tip sensor ``tip_y`` and a velocity sensor ``tip_vy``; its
 nonlinear plant from the same energies with the same damping. Everything is addressed by the arm's
@@ -23,7 +23,7 @@ from flexred.reduction.cli import main
 
 ARM_SOURCE = '''
 from flexred import ArmModel
-from flexred.models.arm_examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link_energies
+from flexred.models.arm.examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link_energies
 from flexred.models.nonlinear import nonlinear_plant_from_arm_energies
 
 T, U, qs, qds, P, tip = elastic_two_link_energies()

@@ -2,7 +2,7 @@
 SI units, with named sensors, goes through generation, sweep, reduction, certificate and compare,
 from the CLI (``--model FILE.py:NAME``) and from Python.
 
-The arm is the elastic-joint planar two-link arm of :mod:`flexred.models.arm_examples` (SI:
+The arm is the elastic-joint planar two-link arm of :mod:`flexred.models.arm.examples` (SI:
 N m in, m and m/s out, s). Every stage is checked against an independent route: the generated
 evaluator against the arm's own lambdified matrices, the sweep against the per-configuration
 method, the certificate against the sampled step error.
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from flexred.codegen import load_arm
-from flexred.models.arm_examples import elastic_two_link_matrices
+from flexred.models.arm.examples import elastic_two_link_matrices
 from flexred.reduction.certificate import horizon_certificate
 from flexred.reduction.cli import main
 from flexred.reduction.metrics import step_error
@@ -27,7 +27,7 @@ from flexred.reduction.sweep.store import open_sweep
 ENERGIES_ARM = """
 import sympy as sp
 from flexred import ArmModel
-from flexred.models.arm_examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link_energies
+from flexred.models.arm.examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link_energies
 
 T, U, qs, qds, P, tip = elastic_two_link_energies()
 q1, q2, d1, d2 = qs
@@ -40,7 +40,7 @@ arm = ArmModel.from_energies(
 """
 
 MATRICES_ARM = """
-from flexred.models.arm_examples import elastic_two_link_matrices
+from flexred.models.arm.examples import elastic_two_link_matrices
 arm = elastic_two_link_matrices("e2e_matrices").with_damping({"rayleigh": (0.5, 1e-3)})
 """
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from flexred.models.arm import ArmModel
-from flexred.models.arm_examples import elastic_two_link_matrices
+from flexred.models.arm.examples import elastic_two_link_matrices
 from flexred.reduction.metrics import CHANNEL_PEAK_RTOL, channel_relative_errors, responding_channels, step_error
 from flexred.reduction.methods import get_method
 from flexred.reduction.sweep import sweep

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from flexred.models.arm import ArmModel
-from flexred.models.arm_examples import elastic_two_link_matrices
+from flexred.models.arm.examples import elastic_two_link_matrices
 from flexred.reduction.methods import get_method
 from flexred.reduction.sweep import sweep
 
@@ -131,7 +131,7 @@ def test_cli_sweeps_a_damped_arm_file_and_resumes(tmp_path):
 
     source = tmp_path / "my_arm.py"
     source.write_text(
-        "from flexred.models.arm_examples import elastic_two_link_matrices\n"
+        "from flexred.models.arm.examples import elastic_two_link_matrices\n"
         "arm = elastic_two_link_matrices('damped_cli_arm').with_damping({'modal': 0.03})\n"
     )
     out = tmp_path / "damped.nc"

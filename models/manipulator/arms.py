@@ -72,7 +72,7 @@ def report_units(name: str, coordinates, outputs, parameters=(), *, si: bool) ->
     -------
     dict
         Keys ``time``, ``coordinates``, ``inputs``, ``outputs``, ``parameters`` (see
-        :func:`flexred.models.arm_spec.units_spec`).
+        :func:`flexred.models.arm.spec.units_spec`).
     """
     from flexred.models.manipulator.parameters import PHYSICAL_NAMES
 
@@ -123,7 +123,7 @@ def report_arm(name: str = "radial", units: str = "normalized"):
     FlexredValueError
         Unknown ``name`` or ``units``.
     """
-    from flexred.models.arm import ArmModel
+    from flexred.models.arm.model import ArmModel
     from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED, DEFAULT_PHYSICAL
     from flexred.models.manipulator.symbolic import symbolic_model
 

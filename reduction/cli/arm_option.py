@@ -34,7 +34,7 @@ def is_arm_reference(text: str) -> bool:
     """Whether a ``--model`` value names a file (``FILE.py:NAME`` or a saved arm ``FILE.nc``) rather than a built-in model."""
     if not isinstance(text, str):
         return False
-    from flexred.models.arm_io import ARM_FILE_SUFFIX  # (not at import: it loads sympy, which a plain sweep never needs)
+    from flexred.models.arm.io import ARM_FILE_SUFFIX  # (not at import: it loads sympy, which a plain sweep never needs)
 
     return text.endswith(ARM_FILE_SUFFIX) or (":" in text and text.rsplit(":", 1)[0].endswith(".py"))
 
@@ -50,8 +50,8 @@ def load_arm_reference(text: str):
     FlexredTypeError
         ``NAME`` is not an ArmModel (nor a function returning one).
     """
-    from flexred.models.arm import ArmModel
-    from flexred.models.arm_io import ARM_FILE_SUFFIX
+    from flexred.models.arm.model import ArmModel
+    from flexred.models.arm.io import ARM_FILE_SUFFIX
 
     if isinstance(text, str) and text.endswith(ARM_FILE_SUFFIX):
         try:

@@ -246,7 +246,7 @@ class GridModel:
 
 def grid_model(model, params) -> GridModel:
     """``model`` (a built-in name or an ArmModel) as a :class:`GridModel`."""
-    from flexred.models.arm import ArmModel
+    from flexred.models.arm.model import ArmModel
 
     if isinstance(model, ArmModel):
         names = model.angle_names

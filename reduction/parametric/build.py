@@ -218,7 +218,7 @@ def model_for_box(model, box: AngleBox, params=None, *, fixed=None, damping_fit_
         The modal-damping fit error exceeds ``damping_fit_tol``.
     """
     from flexred.codegen.affine import affine_decomposition
-    from flexred.models.arm import ArmModel
+    from flexred.models.arm.model import ArmModel
 
     if not isinstance(box, AngleBox):
         raise FlexredTypeError(f"box is a {type(box).__name__}; an AngleBox is required")

@@ -34,7 +34,7 @@ _LAZY: dict[str, tuple[str, str]] = {
     # models
     "SecondOrderModel": ("flexred.models.second_order", "SecondOrderModel"),
     "ArmModel": ("flexred.models.arm", "ArmModel"),
-    "Damping": ("flexred.models.arm_spec", "Damping"),
+    "Damping": ("flexred.models.arm.spec", "Damping"),
     "report_arm": ("flexred.models.manipulator.arms", "report_arm"),
     "ParametricSecondOrder": ("flexred.models.protocol", "ParametricSecondOrder"),
     "resolve_model": ("flexred.models.resolve", "resolve_model"),

@@ -95,7 +95,7 @@ def elastic_two_link(name: str = "elastic_two_link"):
         Coordinates ``q1, q2, d1, d2`` [rad], inputs ``tau1, tau2`` [N m], outputs ``tip_x,
         tip_y`` [m], angles ``q1, q2``, parameters :data:`ELASTIC_TWO_LINK_DEFAULTS`.
     """
-    from flexred.models.arm import ArmModel
+    from flexred.models.arm.model import ArmModel
 
     T, U, qs, qds, P, tip = elastic_two_link_energies()
     q1, q2, d1, d2 = qs
@@ -114,7 +114,7 @@ def elastic_two_link_matrices(name: str = "elastic_two_link_affine"):
     ``M_0``, ``M_1``, ``K`` are written out from the textbook formulas (not from the energies);
     ``C(q1, q2)`` is the Jacobian of the tip position, ``[∂(x, y)/∂(q1, q2), 0]``.
     """
-    from flexred.models.arm import ArmModel
+    from flexred.models.arm.model import ArmModel
 
     p = ELASTIC_TWO_LINK_DEFAULTS
     q1, q2 = sp.symbols("q1 q2", real=True)

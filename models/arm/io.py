@@ -34,8 +34,8 @@ import numpy as np
 import sympy as sp
 
 from flexred.output import open_netcdf4_atomically
-from flexred.models.arm_spec import ArmUnits, Damping
-from flexred.models.arm_terms import AffineMatrix
+from flexred.models.arm.spec import ArmUnits, Damping
+from flexred.models.arm.terms import AffineMatrix
 from flexred.errors import FlexredValueError
 from flexred.models.srepr_text import expression_from_srepr
 

@@ -1,6 +1,6 @@
 """Sympy symbols of an arm from what the user passes: sequences of symbols or names, parameter mappings.
 
-Shared by :mod:`flexred.models.arm` (``ArmModel.from_matrices``) and :mod:`flexred.models.arm_derive`
+Shared by :mod:`flexred.models.arm` (``ArmModel.from_matrices``) and :mod:`flexred.models.arm.derive`
 (``ArmModel.from_energies``), so neither imports the other for it.
 """
 
@@ -12,7 +12,7 @@ from types import MappingProxyType
 import sympy as sp
 
 from flexred.errors import FlexredTypeError, FlexredValueError
-from flexred.models.arm_spec import parameter_values
+from flexred.models.arm.spec import parameter_values
 
 __all__ = ["symbol_list", "parameters_spec"]
 

@@ -47,11 +47,11 @@ import numpy as np
 import sympy as sp
 
 from flexred.models.angles import finite_angles
-from flexred.models.arm_io import read_arm_fields, write_arm_file
-from flexred.models.arm_derive import derive_from_energies
-from flexred.models.arm_spec import ArmUnits, Damping, UnitsFromArmUnits, angle_values, damping_spec, parameter_values, units_spec
-from flexred.models.arm_symbols import parameters_spec, symbol_list
-from flexred.models.arm_terms import AffineMatrix, affine_matrix
+from flexred.models.arm.io import read_arm_fields, write_arm_file
+from flexred.models.arm.derive import derive_from_energies
+from flexred.models.arm.spec import ArmUnits, Damping, UnitsFromArmUnits, angle_values, damping_spec, parameter_values, units_spec
+from flexred.models.arm.symbols import parameters_spec, symbol_list
+from flexred.models.arm.terms import AffineMatrix, affine_matrix
 from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 
 __all__ = ["ArmModel", "ARM_VERSION", "Damping", "ArmUnits"]
@@ -419,13 +419,13 @@ class ArmModel(UnitsFromArmUnits):
                            self.C_acceleration))  # fmt: skip
 
     # ---------------------------------------------------------------------------------------
-    # saved arms (flexred.models.arm_io)
+    # saved arms (flexred.models.arm.io)
     def save(self, path) -> "Path":
         """Save the arm to a NetCDF file ``path`` (``.nc``) that :meth:`load` reads back exactly.
 
         The file holds the symbolic parts as ``sympy.srepr`` text, the numeric matrices as
         float64, the names, units, damping, parameter defaults, the :attr:`source_hash` and a
-        digest of its content (layout: :mod:`flexred.models.arm_io`). Written through a
+        digest of its content (layout: :mod:`flexred.models.arm.io`). Written through a
         temporary file in the same directory and :func:`os.replace`.
 
         Returns

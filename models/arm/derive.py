@@ -74,7 +74,7 @@ def _is_zero(expr, angles) -> bool:
 def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, velocities=None,
                          parameters=None, velocity_outputs=None, acceleration_outputs=None) -> EnergyDerivation:  # fmt: skip
     """See :meth:`flexred.models.arm.ArmModel.from_energies`."""
-    from flexred.models.arm_symbols import parameters_spec, symbol_list
+    from flexred.models.arm.symbols import parameters_spec, symbol_list
     from flexred.models.manipulator.condense import eliminate
     from flexred.models.manipulator.energies import Energies
     from flexred.models.manipulator.linearize import linearize, simplify_trig_rational
