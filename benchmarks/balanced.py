@@ -8,9 +8,9 @@ call of
 * ``floor_raw``    the same through slycot's f2py layer (no Python wrapper),
 * ``floor_scipy``  two Bartels-Stewart solves (``scipy.linalg.solve_continuous_lyapunov``) and an
                    SVD of ``P Q`` (no factors; for orientation only),
-* ``bt_arrays``    :func:`flexred.reduction.balanced.balanced_truncation_arrays` (validation, stability
+* ``bt_arrays``    :func:`flexred.reduction.reductors.balanced.balanced_truncation_arrays` (validation, stability
                    margin, Lyapunov residual checks, truncation, result dataclass),
-* ``shifted_arrays`` :func:`flexred.reduction.shifted.shifted_balanced_truncation_arrays` (shift 0.1),
+* ``shifted_arrays`` :func:`flexred.reduction.reductors.shifted.shifted_balanced_truncation_arrays` (shift 0.1),
 
 and the ratio to ``floor``. The calls are interleaved and the minimum over 25 rounds is kept, so
 that load from other processes affects all of them alike. Run with one BLAS thread for stable
@@ -27,8 +27,8 @@ import scipy.linalg
 from slycot import sb03od
 from slycot._wrapper import sb03od as sb03od_raw
 
-from flexred.reduction.balanced import balanced_truncation_arrays
-from flexred.reduction.shifted import shifted_balanced_truncation_arrays
+from flexred.reduction.reductors.balanced import balanced_truncation_arrays
+from flexred.reduction.reductors.shifted import shifted_balanced_truncation_arrays
 
 
 def random_stable(rng, n: int, m: int, p: int):

@@ -15,7 +15,7 @@ Models (generated here from their published definitions, see docs/large.md):
 Routes, each model and route in a fresh process (``multiprocessing`` spawn, one BLAS thread; a
 warm-up reduction of a small model of the same kind first, so imports are not timed):
 
-* ``flexred_bt``  :func:`flexred.reduction.large.large_reduction` ``method="modal_shifted_bt"``
+* ``flexred_bt``  :func:`flexred.reduction.reductors.large.large_reduction` ``method="modal_shifted_bt"``
   (certified lowest modes, modal Gramians, square-root BT; default ``k = max(6 r, 40)`` modes);
 * ``flexred_sobt`` the same with ``method="structure_bt"`` (second-order, rigid modes exact; needs
   a shift > 0, so only on the FE arm);
@@ -84,7 +84,7 @@ def _reduce(route: str, model, order: int, shift: float):
     import scipy.sparse as sp
 
     if route in ("flexred_bt", "flexred_sobt"):
-        from flexred.reduction.large import large_reduction
+        from flexred.reduction.reductors.large import large_reduction
 
         method = "modal_shifted_bt" if route == "flexred_bt" else "structure_bt"
         out = large_reduction(model, order, shift, method=method)
@@ -93,8 +93,8 @@ def _reduce(route: str, model, order: int, shift: float):
     if route == "dense":
         import scipy.linalg as sla
 
-        from flexred.reduction import balanced
-        from flexred.reduction.shifted import shifted_balanced_truncation_arrays
+        from flexred.reduction.reductors import balanced
+        from flexred.reduction.reductors.shifted import shifted_balanced_truncation_arrays
         from flexred.reduction.modal_state_space import modal_first_order
 
         Kd, Md = model.K.toarray(), model.M.toarray()
@@ -107,7 +107,7 @@ def _reduce(route: str, model, order: int, shift: float):
         if shift > 0:
             out = shifted_balanced_truncation_arrays(A, B, C, D, order, shift)
             return (np.array(out.A), np.array(out.B), np.array(out.C), np.array(out.D)), float("nan")
-        from flexred.reduction.balanced import balanced_truncation_arrays
+        from flexred.reduction.reductors.balanced import balanced_truncation_arrays
 
         out = balanced_truncation_arrays(A, B, C, D, order)
         return (np.array(out.A), np.array(out.B), np.array(out.C), np.array(out.D)), float("nan")
@@ -209,7 +209,7 @@ def _response(reduced, s_values) -> np.ndarray:
 
 
 def main() -> None:
-    from flexred.reduction.large import sparse_frequency_response
+    from flexred.reduction.reductors.large import sparse_frequency_response
 
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"  # inherited by the spawned processes

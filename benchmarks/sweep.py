@@ -190,7 +190,7 @@ def _cli_breakdown(name: str, method: str, t2, t3, repeat: int, workdir: Path) -
     all_angles = np.deg2rad(np.stack([np.zeros(g2.size), g2.ravel(), g3.ravel()], axis=1))
     parts["M(θ), K(θ) (codegen)"] = _best(lambda: model.M_K_batch(all_angles, params), repeat)
     times = np.linspace(0.0, HORIZON, N_TIME)
-    from flexred.reduction.methods import default_order
+    from flexred.reduction.reductors.methods import default_order
 
     order = default_order(method, 2 * M.shape[1])
     modal = kernel.modal_form(M, K, B, C)
@@ -290,7 +290,7 @@ _LOOP_CACHE: dict[str, tuple] = {}
 
 def bench(name: str, method: str, t2, t3, repeat: int, loop_sample: int, workdir: Path) -> dict:
     """Times [s] of every line for one model and method, plus the breakdown."""
-    from flexred.reduction.methods import default_order
+    from flexred.reduction.reductors.methods import default_order
     from flexred.reduction.sweep import sweep
 
     model, params, angles, M, K = _setup(name, t2, t3)

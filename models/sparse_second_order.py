@@ -2,7 +2,7 @@ r"""Sparse second-order models :math:`M \ddot q + D \dot q + K q = B u` for larg
 
 :class:`SparseSecondOrderModel` holds ``scipy.sparse`` ``M``, ``D``, ``K`` (thousands of
 coordinates) with dense, thin ``B`` and output matrices. It is what the scalable reductions of
-:mod:`flexred.reduction.large` take; :meth:`SparseSecondOrderModel.to_dense` gives the
+:mod:`flexred.reduction.reductors.large` take; :meth:`SparseSecondOrderModel.to_dense` gives the
 :class:`~flexred.models.second_order.SecondOrderModel` of the dense route (fully validated,
 ``O(n^3)``). Construction checks shapes, finiteness and symmetry only (cheap); definiteness is
 the model builder's promise (the dense model checks it).

@@ -39,7 +39,7 @@ from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
 from flexred.models.second_order import SecondOrderModel
 from flexred.reduction.box_certificate import certify_box
 from flexred.reduction.loopshape import diagonal_weight, loop_shaping_design, roll_off, shaped_plant
-from flexred.reduction.methods import METHODS
+from flexred.reduction.reductors.methods import METHODS
 from flexred.reduction.robust_certificate import certify_configuration
 
 # the radial model's affine form in theta3 (theta2 fixed at 60 deg), light Rayleigh damping D = 0.002 K

@@ -76,7 +76,7 @@ for theta in ([0, 0], [30, 60], [90, 150]):
 # %matplotlib inline
 from matplotlib.figure import Figure
 
-from flexred.reduction.methods import get_method
+from flexred.reduction.reductors.methods import get_method
 from flexred.reduction.metrics import step_error
 from flexred.reduction.sweep import sweep
 

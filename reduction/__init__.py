@@ -11,13 +11,13 @@ balanced_truncation(sys, order, *, return_transform=False) -> ReductionResult
 ReductionResult, BalancingTransform
     The frozen result types.
 
-Array-level versions for inner loops: :func:`flexred.reduction.balanced.balanced_truncation_arrays`,
-:func:`flexred.reduction.shifted.shifted_balanced_truncation_arrays`. Error measures:
-:mod:`flexred.reduction.metrics`. Method registry: :mod:`flexred.reduction.methods`.
+Array-level versions for inner loops: :func:`flexred.reduction.reductors.balanced.balanced_truncation_arrays`,
+:func:`flexred.reduction.reductors.shifted.shifted_balanced_truncation_arrays`. Error measures:
+:mod:`flexred.reduction.metrics`. Method registry: :mod:`flexred.reduction.reductors.methods`.
 """
 
 from flexred.reduction.result import BalancingTransform, ReductionResult
-from flexred.reduction.shifted import balanced_truncation, shifted_balanced_truncation
+from flexred.reduction.reductors.shifted import balanced_truncation, shifted_balanced_truncation
 
 __all__ = [
     "BalancingTransform",

@@ -504,7 +504,7 @@ def certified_shift(sys, order: int, horizon: float, *, method: str = "shifted_b
     horizon : float
         ``T > 0``.
     method : str
-        Name in :data:`flexred.reduction.methods.METHODS`.
+        Name in :data:`flexred.reduction.reductors.methods.METHODS`.
     shifts : array_like, optional
         Candidate shifts; default ``logspace(-3, 1, 13) * max(1, ω_1)`` with ``ω_1`` the
         smallest nonzero pole modulus, together with ``logspace(-1, 1, 5) / T`` (on long horizons
@@ -517,7 +517,7 @@ def certified_shift(sys, order: int, horizon: float, *, method: str = "shifted_b
     FlexredValueError
         If no candidate shift gives a reduced model (the messages of the failures are listed).
     """
-    from flexred.reduction.methods import METHODS
+    from flexred.reduction.reductors.methods import METHODS
 
     if method not in METHODS:
         raise FlexredValueError(f"method: unknown {method!r} (allowed: {', '.join(sorted(METHODS))})")

@@ -22,7 +22,7 @@ For each case (Example 1, Example 2, the configuration sweep's worst case) and e
     step error, in the same normalization.
 
 Methods: the report's shifted balanced truncation (``shifted_bt``) and the flexred methods of
-:mod:`flexred.reduction.structure` at the case's shift, python-control's ``balred`` (slycot
+:mod:`flexred.reduction.reductors.structure` at the case's shift, python-control's ``balred`` (slycot
 ``ab09md``; it keeps every pole with ``Re λ >= 0``), and the report's printed model
 (``printed``, at its order only). A method that fails at an order (an exception, or a model of
 another order) is listed with its reason, never dropped.
@@ -345,7 +345,7 @@ class SweepWorstCase:
         Samples on ``[0, T_long]`` (own grid: the largest number used, :func:`_n_samples`).
     source : str
         ``"flexred.reduction.sweep"`` or ``"own grid"`` (a loop over configurations with
-        :func:`flexred.reduction.shifted.shifted_balanced_truncation`, an independent cross-check).
+        :func:`flexred.reduction.reductors.shifted.shifted_balanced_truncation`, an independent cross-check).
     """
 
     theta2: float
@@ -374,7 +374,7 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
     The radial model is the generated one (:func:`flexred.codegen.load`) with the package default
     parameters; with ``own_grid=False`` the grid runs through :func:`flexred.reduction.sweep.sweep`
     (the batched kernel), with ``own_grid=True`` through a loop of
-    :func:`flexred.reduction.shifted.shifted_balanced_truncation` and this module's exact step
+    :func:`flexred.reduction.reductors.shifted.shifted_balanced_truncation` and this module's exact step
     samples (the same definition of the error, an independent implementation).
 
     Parameters
@@ -417,7 +417,7 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
         i2, i3 = np.unravel_index(int(np.nanargmax(values)), values.shape)
         return SweepWorstCase(float(axis2.degrees[i2]), float(axis3.degrees[i3]), float(values[i2, i3]), n_configs,
                               n_time, "flexred.reduction.sweep")
-    from flexred.reduction.shifted import shifted_balanced_truncation
+    from flexred.reduction.reductors.shifted import shifted_balanced_truncation
 
     worst = None
     n_time = SWEEP_MIN_SAMPLES
@@ -578,7 +578,7 @@ def _reduce(case: CompareCase, method: str, order: int):
         return reduced, None
     if method == LQG_METHOD:
         from flexred.models.errors import StabilityError
-        from flexred.reduction.control.lqg_bt import lqg_balanced_truncation
+        from flexred.reduction.reductors.lqg_bt import lqg_balanced_truncation
 
         try:
             return lqg_balanced_truncation(case.full, order, 0.0).reduced, None
@@ -590,7 +590,7 @@ def _reduce(case: CompareCase, method: str, order: int):
         choice = certified_shift(case.full, order, case.horizons[1], method="shifted_bt",
                                  shifts=case.shift * CERTIFIED_SHIFT_FACTORS)
         return choice.result.reduced, None
-    from flexred.reduction.methods import METHODS
+    from flexred.reduction.reductors.methods import METHODS
 
     result = METHODS[method](case.full, order, case.shift)
     return result.reduced, getattr(result, "gap_bound", None)
@@ -663,7 +663,7 @@ def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] 
     FlexredValueError
         Unknown case or method names, or a bad sweep grid.
     """
-    from flexred.reduction.methods import METHODS
+    from flexred.reduction.reductors.methods import METHODS
 
     unknown = [m for m in methods if m not in KNOWN_METHODS and m not in METHODS]
     if unknown:

@@ -15,7 +15,7 @@ r"""Vinnicombe's ν-gap metric and the generalized stability margin (continuous 
 if the loop is internally stable, and :math:`b(P, K) = 0` otherwise.
 
 **ν-gap.** With the normalized right graph symbols :math:`G_i = [N_i; M_i]` and left graph symbols
-:math:`\tilde G_i = [\tilde M_i\ \ -\tilde N_i]` (:mod:`flexred.reduction.ncf`), the chordal distance
+:math:`\tilde G_i = [\tilde M_i\ \ -\tilde N_i]` (:mod:`flexred.reduction.reductors.ncf`), the chordal distance
 at a frequency is
 
 .. math::
@@ -69,7 +69,7 @@ from scipy.optimize import minimize_scalar
 
 from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError
 from flexred.reduction._validation import system_arrays
-from flexred.reduction.ncf import NormalizedCoprimeFactors, normalized_coprime_factors
+from flexred.reduction.reductors.ncf import NormalizedCoprimeFactors, normalized_coprime_factors
 
 __all__ = ["NuGapResult", "StabilityMargin", "chordal_distance", "nu_gap", "stability_margin"]
 

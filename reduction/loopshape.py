@@ -6,7 +6,7 @@ The design (issue 17, item 4):
    inputs, e.g. a roll-off per torque; ``W2`` on the outputs);
 2. the optimal stability margin of the shaped plant
    :math:`b_{\mathrm{opt}} = 1/\gamma_{\min} = 1/\sqrt{1 + \lambda_{\max}(XZ)}` from its normalized
-   coprime factors (:mod:`flexred.reduction.ncf`);
+   coprime factors (:mod:`flexred.reduction.reductors.ncf`);
 3. the *central* suboptimal controller :math:`K_\infty` at :math:`\gamma = \text{gamma\_factor}\cdot\gamma_{\min}`,
    which achieves :math:`\|[I; K_\infty](I - G_s K_\infty)^{-1}[I\ G_s]\|_\infty \le \gamma`, i.e.
    :math:`b(G_s, K_\infty) \ge 1/\gamma` (checked on the result by the independent H∞ norm of
@@ -238,7 +238,7 @@ def loop_shaping_design(plant: Any, *, W1: Mapping[str, Any] | None = None, W2: 
     import control
 
     from flexred.reduction.gap import stability_margin
-    from flexred.reduction.ncf import normalized_coprime_factors
+    from flexred.reduction.reductors.ncf import normalized_coprime_factors
 
     if not (isinstance(gamma_factor, (int, float)) and np.isfinite(gamma_factor) and gamma_factor > 1):
         raise FlexredValueError(f"gamma_factor must be a finite number > 1, got gamma_factor={gamma_factor!r}")

@@ -1,7 +1,7 @@
 r"""First-order forms and closed-form Gramians of modal models ``ξ'' + Δ ξ' + Ω² ξ = B_m u``.
 
-The shared piece of :mod:`flexred.reduction.structure_damped` (damped structure-preserving methods)
-and :mod:`flexred.reduction.large` (reductions of large sparse models): both build the state space of a
+The shared piece of :mod:`flexred.reduction.reductors.structure_damped` (damped structure-preserving methods)
+and :mod:`flexred.reduction.reductors.large` (reductions of large sparse models): both build the state space of a
 modal model and its shifted Gramians, so neither imports the other for it.
 """
 

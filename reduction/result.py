@@ -126,7 +126,7 @@ class ReductionResult:
         ``Re s = shift`` (not on the imaginary axis when ``shift > 0``). None for methods
         without an a-priori bound.
     method : str
-        Name of the method in :data:`flexred.reduction.methods.METHODS` (e.g. ``"shifted_bt"``).
+        Name of the method in :data:`flexred.reduction.reductors.methods.METHODS` (e.g. ``"shifted_bt"``).
     transform : BalancingTransform or None
         The full balancing transformation (``shifted_bt``), only when it was asked for.
     projection : Projection or None

@@ -223,7 +223,7 @@ def test_sweep_of_an_arm_over_named_angles_carries_names_and_units(energy_arm, t
 
 
 def test_every_reduction_method_takes_an_arm_model(matrix_arm):
-    from flexred.reduction.methods import METHODS, default_order
+    from flexred.reduction.reductors.methods import METHODS, default_order
 
     full = matrix_arm.second_order(theta_deg=[10.0, 70.0])
     G = full.to_statespace()
@@ -269,7 +269,7 @@ def test_statespace_labels_are_bare_names_with_the_units_beside_them(energy_arm)
 
 def test_controller_weights_name_the_arms_signals_without_units(energy_arm):
     from flexred.reduction.control.design import LQGWeights, design_lqg
-    from flexred.reduction.methods import get_method
+    from flexred.reduction.reductors.methods import get_method
 
     model = energy_arm.second_order(theta_deg=[0.0, 30.0])
     reduced = get_method("shifted_bt")(model, 6, 5.0).reduced

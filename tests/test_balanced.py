@@ -1,4 +1,4 @@
-"""Square-root balanced truncation of stable systems (reduction/balanced.py, balanced_truncation).
+"""Square-root balanced truncation of stable systems (reduction/reductors/balanced.py, balanced_truncation).
 
 Reference values are independent computations: Gramians from scipy's Bartels-Stewart solver
 (``scipy.linalg.solve_continuous_lyapunov``), Hankel singular values as ``sqrt(eig(P Q))``, and
@@ -17,7 +17,7 @@ import scipy.linalg
 
 from flexred.errors import StabilityError
 from flexred.reduction import balanced_truncation
-from flexred.reduction.balanced import balanced_truncation_arrays, gramian_factors, hankel_singular_values
+from flexred.reduction.reductors.balanced import balanced_truncation_arrays, gramian_factors, hankel_singular_values
 from flexred.reduction.metrics import shifted_hinf_error
 
 SIZES = [(4, 1, 1), (8, 2, 3), (12, 3, 2), (16, 2, 2)]
@@ -157,7 +157,7 @@ def test_residual_check_raises_instead_of_returning_a_gramian():
 
 
 @pytest.mark.parametrize(
-    "module", ["flexred.reduction.balanced", "flexred.reduction.shifted", "flexred.reduction.metrics", "flexred.reduction.methods",
+    "module", ["flexred.reduction.reductors.balanced", "flexred.reduction.reductors.shifted", "flexred.reduction.metrics", "flexred.reduction.reductors.methods",
                "flexred.reduction.result", "flexred.models.second_order"]
 )
 def test_docstring_examples_run(module):
@@ -170,7 +170,7 @@ def test_private_sb03od_layer_matches_public_slycot_function(trans):
     """balanced.py calls slycot's f2py layer for SB03OD; it must agree with slycot.sb03od."""
     from slycot import sb03od
 
-    from flexred.reduction.balanced import _sb03od_factor
+    from flexred.reduction.reductors.balanced import _sb03od_factor
 
     A, B, C, _ = random_stable(7, 2, 3, seed=9)
     S, Z = scipy.linalg.schur(A, output="real")

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from flexred.errors import DimensionError, FlexredValueError
 from flexred.reduction.certificate import certified_order, certified_shift, horizon_certificate
-from flexred.reduction.methods import METHODS
+from flexred.reduction.reductors.methods import METHODS
 from flexred.reduction.metrics import impulse_error, step_error
 from _structure_models import random_model  # tests/ is on sys.path under pytest
 

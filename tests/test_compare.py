@@ -188,7 +188,7 @@ def test_gap_columns_ncf_bound_holds_and_the_cli_writes_them(tmp_path, capsys):
     """ncf_bt's row carries its a-priori bound, equal to the method's own; the measured ν-gap is
     below it (Vinnicombe's bound min(1, 2 Σ σ) is a theorem: a violation is a bug in one of the
     two); the CLI's ``--gap`` writes the columns. Example 1, order 7: bound 0.0038, gap 0.0032."""
-    from flexred.reduction.methods import METHODS
+    from flexred.reduction.reductors.methods import METHODS
 
     csv_path = tmp_path / "gap.csv"
     status = main(["compare", "--examples", "example1", "--orders", "7", "--methods", "ncf_bt,shifted_bt", "--gap",

@@ -10,7 +10,7 @@ import scipy.linalg as sla
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 from flexred.reduction.control import LQGWeights, close_loop, design_dlqg, design_lqg, design_mpc, spillover
 from flexred.reduction.control.design import Controller, check_sample_time
-from flexred.reduction.control.lqg_bt import lqg_balanced_truncation
+from flexred.reduction.reductors.lqg_bt import lqg_balanced_truncation
 
 
 @pytest.fixture(scope="module")
@@ -123,8 +123,8 @@ def test_spillover_keeps_a_mode_only_if_the_design_model_has_a_pole_within_2_per
 
 
 def test_lqg_bt_registers_on_demand_only():
-    from flexred.reduction.control.lqg_bt import register
-    from flexred.reduction.methods import METHODS
+    from flexred.reduction.reductors.lqg_bt import register
+    from flexred.reduction.reductors.methods import METHODS
 
     had = "lqg_bt" in METHODS
     try:

@@ -18,14 +18,14 @@ import pytest
 from flexred.errors import FlexredValueError
 from flexred.models.second_order import SecondOrderModel
 from flexred.reduction.certificate import horizon_certificate
-from flexred.reduction.methods import get_method
+from flexred.reduction.reductors.methods import get_method
 from flexred.reduction.metrics import impulse_error, step_error
-from flexred.reduction.structure import (
+from flexred.reduction.reductors.structure import (
     rigid_modal_truncation,
     rigid_shifted_balanced_truncation,
     structure_preserving_second_order,
 )
-from flexred.reduction.structure_damped import (
+from flexred.reduction.reductors.structure_damped import (
     GRAMIAN_VARIANTS,
     damped_rigid_modal_truncation,
     damped_rigid_shifted_balanced_truncation,

@@ -19,7 +19,7 @@ from flexred.reduction.reproduce.example1 import (
     simplest_decimal,
     step_responses,
 )
-from flexred.reduction.shifted import shifted_balanced_truncation
+from flexred.reduction.reductors.shifted import shifted_balanced_truncation
 
 PRINTED_COEFFICIENTS = (HR_NUMERATOR[1], HR_NUMERATOR[2], HR_DENOMINATOR[1], HR_DENOMINATOR[2])
 

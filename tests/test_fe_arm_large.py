@@ -1,4 +1,4 @@
-"""Scalable reductions of the finite-element arm (reduction/large.py).
+"""Scalable reductions of the finite-element arm (reduction/reductors/large.py).
 
 References: dense computations of the same quantities (scipy.linalg.solve_continuous_lyapunov,
 scipy.linalg.eigh, the first-order realization of the dense model) on models small enough for
@@ -15,7 +15,7 @@ import scipy.sparse as sp
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.examples.fe_arm import fe_arm
 from flexred.models.sparse_second_order import SparseSecondOrderModel
-from flexred.reduction.large import (
+from flexred.reduction.reductors.large import (
     large_reduction,
     lowest_modes,
     modal_gramians,

@@ -1,4 +1,4 @@
-"""Certified lowest modes of the large route (reduction/large_modes.py, issue 16 item 1).
+"""Certified lowest modes of the large route (reduction/reductors/large_modes.py, issue 16 item 1).
 
 References: dense ``scipy.linalg.eigh`` of the same pencils (independent LAPACK computation); the
 pyMOR balanced-truncation errors of the triple chain quoted in issue 16 (pyMOR 2026.1.1
@@ -14,9 +14,9 @@ import scipy.sparse as sp
 
 from flexred.models.examples.mess_benchmarks import triple_chain
 from flexred.models.sparse_second_order import SparseSecondOrderModel
-from flexred.reduction import large_modes
-from flexred.reduction.large import dropped_modes_bound, large_reduction, lowest_modes, sparse_frequency_response
-from flexred.reduction.large_modes import ModesNotCertifiedError, certified_lowest_modes, inertia_count
+from flexred.reduction.reductors import large_modes
+from flexred.reduction.reductors.large import dropped_modes_bound, large_reduction, lowest_modes, sparse_frequency_response
+from flexred.reduction.reductors.large_modes import ModesNotCertifiedError, certified_lowest_modes, inertia_count
 
 
 def repeated_chains(copies: int = 4, masses: int = 120) -> SparseSecondOrderModel:
@@ -169,7 +169,7 @@ def test_bound_claimed_only_for_modes_at_the_nominal_residual():
 
     from flexred.models.examples.fe_arm import fe_arm
     from flexred.models.examples.mess_benchmarks import mass_spring_damper_chain
-    from flexred.reduction.large_modes import RESIDUAL_RTOL
+    from flexred.reduction.reductors.large_modes import RESIDUAL_RTOL
 
     arm = fe_arm(120, rayleigh=(0.0, 1e-4)).sparse_model([0.0, 1.0])
     arm = replace(arm, C_velocity=None, C_acceleration=None, outputs=arm.outputs[:4])

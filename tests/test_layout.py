@@ -124,7 +124,7 @@ def graph_and_private():
 
 def test_the_scan_sees_the_whole_package():
     mods = package_modules()
-    assert {"flexred.errors", "flexred.models.arm", "flexred.codegen.affine", "flexred.reduction.large",
+    assert {"flexred.errors", "flexred.models.arm", "flexred.codegen.affine", "flexred.reduction.reductors.large",
             "flexred.reduction.parametric.rom", "flexred.reduction.cli.sweep"} <= set(mods)
     assert len(mods) > 100
 
@@ -194,7 +194,7 @@ def test_the_old_names_are_the_same_classes():
     import flexred.models.errors as model_errors
     from flexred.codegen.compiler import CompilerUnavailableError
     from flexred.output import OutputBusyError, OutputError
-    from flexred.reduction.large import ModesNotCertifiedError
+    from flexred.reduction.reductors.large import ModesNotCertifiedError
     from flexred.reduction.parametric.build import ToleranceNotMetError
     from flexred.reduction.sweep.output import SweepBusyError
     from flexred.reduction.sweep.store import DamagedChunkError

@@ -115,7 +115,7 @@ def test_certified_without_a_servo_on_the_damped_radial_arm():
     torque) carries a controller with b(G_s,r, K∞) > δν(G_s, G_s,r), so it stabilizes the full
     8 + 4-state shaped plant; measured b = 0.341, δν = 0.071 (ncf bound 0.118)."""
     from flexred import codegen
-    from flexred.reduction.methods import METHODS
+    from flexred.reduction.reductors.methods import METHODS
     from flexred.reduction.robust_certificate import certify_configuration
     from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
 

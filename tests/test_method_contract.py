@@ -17,7 +17,7 @@ import pytest
 
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.second_order import SecondOrderModel
-from flexred.reduction.methods import METHODS
+from flexred.reduction.reductors.methods import METHODS
 from flexred.reduction.result import Projection
 
 from _structure_models import random_model  # noqa: E402  (tests/ is on sys.path under pytest)
@@ -199,7 +199,7 @@ def test_modes_without_input_output_effect_do_not_take_away_orders(method):
 
 
 def test_mass_scaling_is_the_galerkin_projection_in_q_and_needs_a_second_order_model():
-    from flexred.reduction.structure import structure_preserving_second_order
+    from flexred.reduction.reductors.structure import structure_preserving_second_order
 
     model = random_model(14, n=5, n_rigid=1)
     mass = structure_preserving_second_order(model, 6, 0.2, modal_scaling="mass")

@@ -19,8 +19,8 @@ import pytest
 from _gap_reference import chordal_direct
 from flexred.errors import FlexredTypeError, FlexredValueError, MinimalityError, StabilityError
 from flexred.reduction.gap import nu_gap
-from flexred.reduction.methods import METHODS, get_method
-from flexred.reduction.ncf import NCFReductionResult, ncf_balanced_truncation, normalized_coprime_factors
+from flexred.reduction.reductors.methods import METHODS, get_method
+from flexred.reduction.reductors.ncf import NCFReductionResult, ncf_balanced_truncation, normalized_coprime_factors
 
 
 def _response(A, B, C, D, s):
@@ -204,6 +204,6 @@ def test_numbers_printed_in_docs_robust(radial):
     for order, bound, value in ((5, 0.922, 0.484), (6, 0.423, 0.210), (7, 0.209, 0.208)):
         result = ncf_balanced_truncation(scaled, order)
         assert (round(result.gap_bound, 3), round(nu_gap(scaled, result.reduced).value, 3)) == (bound, value)
-    from flexred.reduction.ncf import optimal_stability_margin
+    from flexred.reduction.reductors.ncf import optimal_stability_margin
 
     assert round(optimal_stability_margin(ncf_balanced_truncation(scaled, 6).reduced), 3) == 0.383

@@ -16,9 +16,9 @@ from flexred.errors import (
     StabilityError,
 )
 from flexred.reduction import balanced_truncation, shifted_balanced_truncation
-from flexred.reduction.balanced import balanced_truncation_arrays
-from flexred.reduction.methods import METHODS, get_method, register_method
-from flexred.reduction.shifted import shifted_balanced_truncation_arrays
+from flexred.reduction.reductors.balanced import balanced_truncation_arrays
+from flexred.reduction.reductors.methods import METHODS, get_method, register_method
+from flexred.reduction.reductors.shifted import shifted_balanced_truncation_arrays
 
 
 def marginal_system():

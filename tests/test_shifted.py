@@ -15,8 +15,8 @@ import scipy.linalg
 from flexred.models.second_order import SecondOrderModel
 from flexred.reduction import BalancingTransform, ReductionResult, shifted_balanced_truncation
 from flexred.reduction.metrics import shifted_hinf_error
-from flexred.reduction.methods import get_method
-from flexred.reduction.shifted import shifted_balanced_truncation_arrays
+from flexred.reduction.reductors.methods import get_method
+from flexred.reduction.reductors.shifted import shifted_balanced_truncation_arrays
 
 # (coordinates, inputs, outputs, rigid modes)
 CASES = [(2, 1, 1, 1), (3, 1, 2, 1), (4, 2, 2, 1), (5, 2, 3, 2), (6, 2, 4, 1)]

@@ -14,14 +14,14 @@ from hypothesis import strategies as st
 
 from flexred.errors import FlexredTypeError, FlexredValueError, MinimalityError
 from flexred.models.second_order import SecondOrderModel
-from flexred.reduction.methods import METHODS
-from flexred.reduction.structure import (
+from flexred.reduction.reductors.methods import METHODS
+from flexred.reduction.reductors.structure import (
     as_modal_form,
     rigid_modal_truncation,
     rigid_shifted_balanced_truncation,
     structure_preserving_second_order,
 )
-from flexred.reduction.structure_modal import modal_form_from_statespace, modal_statespace
+from flexred.reduction.reductors.structure_modal import modal_form_from_statespace, modal_statespace
 
 from _structure_models import random_model  # noqa: E402  (tests/ is on sys.path under pytest)
 
@@ -194,8 +194,8 @@ def test_registered_methods_keep_their_promises(seed, n, n_rigid, shift, method)
     flexible part's singular values fall to 5e-13 of the largest (seed 0), so order 13 is refused,
     and that refusal is exactly what is checked here.
     """
-    from flexred.reduction.balanced import DEFAULT_MINIMALITY_RTOL, hankel_singular_values
-    from flexred.reduction.structure import _first_order, sub_form
+    from flexred.reduction.reductors.balanced import DEFAULT_MINIMALITY_RTOL, hankel_singular_values
+    from flexred.reduction.reductors.structure import _first_order, sub_form
 
     model = random_model(seed, n=n, n_rigid=n_rigid, m=1 + seed % 2, p=1 + seed % 3)
     form = as_modal_form(model)

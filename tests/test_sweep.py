@@ -259,7 +259,7 @@ def _no_bound(sys, order, shift, **options):
 
 
 def test_registered_methods_run_per_configuration_and_agree_with_the_kernel(double, monkeypatch):
-    from flexred.reduction import methods
+    from flexred.reduction.reductors import methods
 
     monkeypatch.setitem(methods.METHODS, "generic_shifted_bt", _generic)
     monkeypatch.setitem(methods.METHODS, "no_bound", _no_bound)
@@ -413,7 +413,7 @@ def test_fused_step_errors_equal_the_difference_of_the_responses(toy):
 
 
 def _registered_methods():
-    from flexred.reduction import methods
+    from flexred.reduction.reductors import methods
 
     return sorted(methods.METHODS)
 
@@ -421,7 +421,7 @@ def _registered_methods():
 @pytest.mark.parametrize("name", _registered_methods())
 def test_every_registered_method_sweeps_and_stores_its_bound_or_nan(name, double):
     from flexred.models.second_order import SecondOrderModel
-    from flexred.reduction.methods import get_method
+    from flexred.reduction.reductors.methods import get_method
 
     ds = sweep(double, theta2=[0.0], theta3=[30.0, 120.0], order=6, shift=SHIFT, method=name, progress=False, executor="serial")
     assert ds.attrs["method"] == name and (ds.status.values == 0).all()
@@ -481,7 +481,7 @@ def test_docs_list_every_variable_with_its_dimensions_and_units(ds_double):
 def test_tol_with_a_method_without_bound_is_refused_before_any_file_is_written(double, monkeypatch, tmp_path):
     """Raised before the partial-results directory exists: otherwise the corrected command
     (same --out, an order instead of tol) would be refused as "a different sweep"."""
-    from flexred.reduction import methods
+    from flexred.reduction.reductors import methods
 
     monkeypatch.setitem(methods.METHODS, "no_bound", _no_bound)
     out = tmp_path / "nb.nc"
@@ -505,7 +505,7 @@ def test_default_method_is_structure_bt_without_dc_correction(double):
 
 def test_dc_correction_is_passed_to_the_method_and_recorded(double):
     from flexred.models.second_order import SecondOrderModel
-    from flexred.reduction.structure import structure_bt
+    from flexred.reduction.reductors.structure import structure_bt
 
     kw = dict(theta2=[0.0], theta3=[30.0, 120.0], order=6, shift=SHIFT, progress=False, executor="serial")
     off = sweep(double, **kw)

@@ -2,7 +2,7 @@
 
 Real generated radial model (``flexred.codegen.load``), package default parameters, a tiny grid
 (θ3 = 30°, 150°; θ2 does not matter for this model), horizon T = 40 (the long horizon of
-``flexred compare``). For every method of ``flexred.reduction.methods.METHODS`` at orders 6 (allowed
+``flexred compare``). For every method of ``flexred.reduction.reductors.methods.METHODS`` at orders 6 (allowed
 for every method) and 7 (odd: not allowed for the second-order methods):
 
 * the certified bound is never below the measured step error -- neither the sweep's
@@ -24,7 +24,7 @@ import pytest
 from flexred import codegen
 from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
 from flexred.reduction.compare import sampled_step
-from flexred.reduction.methods import METHODS
+from flexred.reduction.reductors.methods import METHODS
 from flexred.reduction.sweep import RHP_RTOL, sweep
 
 THETA3 = [30.0, 150.0]
@@ -137,7 +137,7 @@ def test_cli_sweep_with_method_and_certificate(tmp_path, capsys):
 
 def test_default_order_is_the_largest_the_method_accepts():
     """Without order/tol, second-order methods get 2n - 2 (even) and first-order ones 2n - 1."""
-    from flexred.reduction.methods import SECOND_ORDER_METHODS, default_order
+    from flexred.reduction.reductors.methods import SECOND_ORDER_METHODS, default_order
     from flexred.reduction.sweep import sweep
 
     assert default_order("shifted_bt", 8) == 7

@@ -9,7 +9,7 @@ import pytest
 from flexred.models.arm import ArmModel
 from flexred.models.arm.examples import elastic_two_link_matrices
 from flexred.reduction.metrics import CHANNEL_PEAK_RTOL, channel_relative_errors, responding_channels, step_error
-from flexred.reduction.methods import get_method
+from flexred.reduction.reductors.methods import get_method
 from flexred.reduction.sweep import sweep
 from flexred.reduction.sweep.summary import step_error_by_output_kind, summary_figure, summary_lines
 

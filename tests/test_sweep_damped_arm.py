@@ -14,7 +14,7 @@ import pytest
 
 from flexred.models.arm import ArmModel
 from flexred.models.arm.examples import elastic_two_link_matrices
-from flexred.reduction.methods import get_method
+from flexred.reduction.reductors.methods import get_method
 from flexred.reduction.sweep import sweep
 
 HORIZON, N_TIME, SHIFT, ORDER = 0.5, 201, 1.0, 6

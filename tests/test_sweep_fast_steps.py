@@ -3,7 +3,7 @@
 ``sweep_kernel.structure_bt`` reduces a stack of models at once and ``modal_step_response_errors``
 evaluates both step responses in closed form (modal models: ``(1 - cos ωt)/ω²`` per flexible mode,
 ``t²/2`` per rigid mode). The references are independent of the kernel: the per-configuration
-registry method ``flexred.reduction.structure.structure_bt`` (scipy Lyapunov solver, scipy ``eigh``)
+registry method ``flexred.reduction.reductors.structure.structure_bt`` (scipy Lyapunov solver, scipy ``eigh``)
 and the sampled step responses of ``flexred.reduction.metrics.sampled_step_response`` (python-control,
 exact zero-order-hold discretization) of the full and reduced state-space models.
 
@@ -20,7 +20,7 @@ import pytest
 from flexred.models.errors import FlexredValueError
 from flexred.reduction.sweep import kernel
 from flexred.reduction.metrics import sampled_step_response
-from flexred.reduction.methods import get_method
+from flexred.reduction.reductors.methods import get_method
 
 SHIFT = 0.2
 RTOL = 1e-10

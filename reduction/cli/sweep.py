@@ -82,7 +82,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     group.add_argument("--tol", type=float, default=None, help="smallest order with bound 2·Σ truncated σ <= TOL")
     parser.add_argument("--shift", type=float, default=0.2, help="shift a > 0 [1/time unit of the model] (default 0.2)")
     parser.add_argument("--method", default=DEFAULT_METHOD,
-                        help=f"reduction method of flexred.reduction.methods (default {DEFAULT_METHOD}, structure "
+                        help=f"reduction method of flexred.reduction.reductors.methods (default {DEFAULT_METHOD}, structure "
                              "preserving; the report's method: shifted_bt)")  # fmt: skip
     parser.add_argument("--dc-correction", action="store_true",
                         help="structure_bt, rigid_modal, rigid_shifted_bt: add the feedthrough D that restores the DC "

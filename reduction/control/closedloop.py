@@ -235,7 +235,7 @@ def spillover(model, controller: Controller, loop: ClosedLoop, reduced=None) -> 
     reduced : control.StateSpace, optional
         The design model (for ``kept``); without it ``kept`` is False for every mode.
     """
-    from flexred.reduction.structure_modal import modal_form
+    from flexred.reduction.reductors.structure_modal import modal_form
 
     form = modal_form(model.M, model.K, model.B, model.C)
     outputs = tuple(model.outputs)

@@ -1,7 +1,7 @@
 """Design on a reduced model at every configuration of a grid, close around the full linear model.
 
 At each configuration the full model ``M(θ), K(θ)`` is reduced with a registered method
-(:mod:`flexred.reduction.methods`; the structure-preserving methods with ``dc_correction=False``:
+(:mod:`flexred.reduction.reductors.methods`; the structure-preserving methods with ``dc_correction=False``:
 a feedthrough in the design model puts an algebraic loop through the observer), the controller is
 designed on the reduced model, the *same* design is done on the full model, and both are closed
 around the full model: stability, cost (:mod:`flexred.reduction.control.closedloop`), their ratio,
@@ -188,13 +188,13 @@ def reduce_for_control(full_model, method: str, order: int, shift: float, weight
     """Reduce ``full_model`` (SecondOrderModel) with ``method``; the result labelled like the full model."""
     import control
 
-    from flexred.reduction.methods import get_method
-    from flexred.reduction.control.lqg_bt import lqg_balanced_truncation
+    from flexred.reduction.reductors.methods import get_method
+    from flexred.reduction.reductors.lqg_bt import lqg_balanced_truncation
 
     full = full_model.to_statespace()
     if getattr(full_model, "is_damped", False) and method in ("structure_bt", "structure_bt_free"):
         return _damped_structure_bt(full_model, method, order, shift, full)
-    # lqg_bt is resolved here, not through the registry (see flexred.reduction.control.lqg_bt.register)
+    # lqg_bt is resolved here, not through the registry (see flexred.reduction.reductors.lqg_bt.register)
     function = lqg_balanced_truncation if method == "lqg_bt" else get_method(method)
     options = {}
     parameters = inspect.signature(function).parameters
@@ -211,14 +211,14 @@ def reduce_for_control(full_model, method: str, order: int, shift: float, weight
 def _damped_structure_bt(model, method: str, order: int, shift: float, full):
     """Galerkin projection of a damped model on the structure-preserving basis of its undamped twin.
 
-    ``W`` from :func:`flexred.reduction.structure.structure_preserving_second_order` of
+    ``W`` from :func:`flexred.reduction.reductors.structure.structure_preserving_second_order` of
     ``(M, K, B, C)``; the reduced model is ``(W^T M W, W^T D W, W^T K W, W^T B, C W)``: symmetric,
     ``M_r > 0``, ``D_r >= 0``, ``K_r >= 0``, so it is passive and stable like the full one.
     """
     import control
 
     from flexred.models.second_order import SecondOrderModel
-    from flexred.reduction.structure import structure_preserving_second_order
+    from flexred.reduction.reductors.structure import structure_preserving_second_order
 
     undamped = SecondOrderModel(model.M, model.K, model.B, model.C, coordinates=model.coordinates,
                                 inputs=model.inputs, outputs=model.position_outputs)  # the basis from the position outputs

@@ -36,7 +36,7 @@ class LocalBasis:
     theta : ndarray (n_a,)
     W : ndarray (n, k)
         ``[Φ_r, Φ_f V]``: rigid modes (M-orthonormal) then the shifted position-balanced
-        flexible directions (:func:`flexred.reduction.structure.structure_preserving_second_order`).
+        flexible directions (:func:`flexred.reduction.reductors.structure.structure_preserving_second_order`).
     sigma : ndarray (k - n_rigid,)
         The position Hankel singular values of the kept flexible directions.
     n_rigid : int
@@ -62,8 +62,8 @@ def local_basis(model: AffineModel, theta: np.ndarray, k: int, shift: float, n_r
     """
     import scipy.linalg as sla
 
-    from flexred.reduction.structure import position_balanced_basis as _position_balanced_basis, sub_form as _sub_form
-    from flexred.reduction.structure_modal import ModalForm
+    from flexred.reduction.reductors.structure import position_balanced_basis as _position_balanced_basis, sub_form as _sub_form
+    from flexred.reduction.reductors.structure_modal import ModalForm
 
     theta = np.asarray(theta, dtype=float)
     M, K, _ = (x[0] for x in model.evaluate(theta[None]))
@@ -192,7 +192,7 @@ def _sparse_at(model: AffineModel, theta: np.ndarray):
 def lowest_modes(model: AffineModel, theta: np.ndarray, count: int, n_rigid: int):
     """The ``count`` lowest modes at ``theta``: ``(ω² (count,), Φ (n, count))``, M-orthonormal.
 
-    Above 500 coordinates :func:`flexred.reduction.large_modes.certified_lowest_modes` (block
+    Above 500 coordinates :func:`flexred.reduction.reductors.large_modes.certified_lowest_modes` (block
     shift-invert Krylov at a negative shift below the rigid zeros, residual-checked, counted
     complete); the first ``n_rigid`` eigenvalues are set to exact zeros.
     """
@@ -205,7 +205,7 @@ def lowest_modes(model: AffineModel, theta: np.ndarray, count: int, n_rigid: int
         w2, Phi = sla.eigh((K + K.T) / 2, (M + M.T) / 2, subset_by_index=[0, count - 1])
         w2[:n_rigid] = 0.0
         return w2, Phi, Ms, Ks
-    from flexred.reduction.large_modes import certified_lowest_modes
+    from flexred.reduction.reductors.large_modes import certified_lowest_modes
 
     scale = float(np.median(np.abs(np.diag(K))[np.diag(K) != 0]) / np.median(np.diag(M))) if np.any(np.diag(K)) else 1.0
     sigma = -1e-4 * scale
@@ -225,8 +225,8 @@ def local_basis_large(model: AffineModel, theta: np.ndarray, k: int, shift: floa
     The flexible part is pre-truncated to its ``n_modes`` lowest modes (default
     ``max(60, 3 (k - n_rigid))``), then reduced as in :func:`local_basis`.
     """
-    from flexred.reduction.structure import position_balanced_basis as _position_balanced_basis, sub_form as _sub_form
-    from flexred.reduction.structure_modal import ModalForm
+    from flexred.reduction.reductors.structure import position_balanced_basis as _position_balanced_basis, sub_form as _sub_form
+    from flexred.reduction.reductors.structure_modal import ModalForm
 
     nf = n_modes or max(60, 3 * (k - n_rigid))
     count = min(model.n - 1, n_rigid + nf)

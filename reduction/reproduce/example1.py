@@ -9,7 +9,7 @@ What is reproduced, and how (details and evidence in ``docs/errata.md``, "Exampl
   :math:`H(s) = \prod_{i=1}^5(s^2-\sigma_i^2)/(s^2\prod_{j=1}^4(s^2+\omega_j^2))` with Table 1's
   *printed* roots.
 * **The shift** ``a`` -- not printed; recovered by :func:`recover_shift`: fit ``a`` so that
-  :func:`flexred.reduction.shifted.shifted_balanced_truncation` (order 2) reproduces the printed
+  :func:`flexred.reduction.reductors.shifted.shifted_balanced_truncation` (order 2) reproduces the printed
   coefficients of :math:`H_r`, then bracket the interval of ``a`` for which every coefficient
   rounds to its printed 5 significant digits.
 * **Figure 3** -- step responses of the full and the reduced model, with their difference, on a
@@ -37,7 +37,7 @@ from flexred.models.report.example1 import (
     TABLE1_ZEROS,
     PrintedNumber,
 )
-from flexred.reduction.shifted import shifted_balanced_truncation
+from flexred.reduction.reductors.shifted import shifted_balanced_truncation
 
 __all__ = [
     "COEFFICIENT_NAMES",
@@ -108,7 +108,7 @@ def reduced_coefficients(full: Any, shift: float, order: int = 2) -> np.ndarray:
     Raises
     ------
     FlexredValueError, StabilityError, MinimalityError
-        From :func:`flexred.reduction.shifted.shifted_balanced_truncation`; FlexredValueError also for a
+        From :func:`flexred.reduction.reductors.shifted.shifted_balanced_truncation`; FlexredValueError also for a
         model that is not SISO.
     """
     if isinstance(full, PoleZeroModel):

@@ -17,7 +17,7 @@ The identification evaluates the closed-form radial model of
 :func:`flexred.models.manipulator.identify.radial_matrices` (fast, derived independently); the models
 reported by :func:`reproduce` are evaluated from the generated code of the sympy derivation
 (:func:`generated_full_model`, ``flexred.codegen.load("radial")``) and reduced by
-:func:`flexred.reduction.shifted.shifted_balanced_truncation`; ``result["cross_check"]`` records that
+:func:`flexred.reduction.reductors.shifted.shifted_balanced_truncation`; ``result["cross_check"]`` records that
 both paths agree.
 
 All quantities are normalized (time by ``ω = sqrt(K_b3/m3)``, torques by ``K_b3 ℓ3²``).
@@ -47,7 +47,7 @@ from flexred.models.manipulator.identify import (
     state_space_transfer_coefficients,
 )
 from flexred.models.report import example2 as printed_report
-from flexred.reduction.shifted import shifted_balanced_truncation, shifted_balanced_truncation_arrays
+from flexred.reduction.reductors.shifted import shifted_balanced_truncation, shifted_balanced_truncation_arrays
 
 __all__ = [
     "THETA3",
@@ -118,7 +118,7 @@ def reduce_radial(params: RadialParameters, shift: float, order: int = printed_r
     Raises
     ------
     FlexredValueError, FlexredTypeError
-        From :func:`flexred.reduction.shifted.shifted_balanced_truncation_arrays` (e.g. ``shift <= 0``).
+        From :func:`flexred.reduction.reductors.shifted.shifted_balanced_truncation_arrays` (e.g. ``shift <= 0``).
     """
     A, B, C = radial_state_space(THETA3, params)
     red = shifted_balanced_truncation_arrays(A, B, C, np.zeros((C.shape[0], B.shape[1])), order, shift)

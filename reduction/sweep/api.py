@@ -5,7 +5,7 @@ depend on the joint angles. :func:`sweep` evaluates ``M`` and ``K`` for the whol
 batched call of the generated functions (:func:`flexred.codegen.load`), reduces every configuration
 with the structure-preserving method ``structure_bt`` (poles on the jω axis by construction; the
 report's shifted balanced truncation ``shifted_bt`` or another registered method,
-:mod:`flexred.reduction.methods`, is one argument away) at a
+:mod:`flexred.reduction.reductors.methods`, is one argument away) at a
 fixed order or at the smallest order whose bound meets a tolerance, and returns the results as
 an :class:`xarray.Dataset` with named dimensions, units and attributes. With ``out=`` the
 results are stored incrementally (atomic chunk files in ``<out>.partial/``), so a killed sweep
@@ -138,7 +138,7 @@ def sweep(
     params : parameter set, mapping or array, optional
         Model parameters; default: :mod:`flexred.models.manipulator.parameters`' default set.
     method : str
-        A method of :mod:`flexred.reduction.methods`. Default ``"structure_bt"`` (structure
+        A method of :mod:`flexred.reduction.reductors.methods`. Default ``"structure_bt"`` (structure
         preserving: the reduced model is again ``M_r q'' + K_r q = B_r u``, marginally stable by
         construction); ``"shifted_bt"`` (the report's method) runs on the batched kernel
         :mod:`flexred.reduction.sweep.kernel`, other methods once per configuration.

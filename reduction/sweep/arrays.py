@@ -98,7 +98,7 @@ def generic_reductions(task, modal=None, models=None):
     """Call a registered method once per configuration; returns the padded arrays (``models``:
     the configurations' SecondOrderModels when given, else built from ``task.M``, ``K``, ``C``)."""
     from flexred.models.second_order import SecondOrderModel
-    from flexred.reduction.methods import get_method
+    from flexred.reduction.reductors.methods import get_method
 
     method = get_method(task.method)
     options = {"dc_correction": task.dc_correction} if task.method in DC_CORRECTION_METHODS else {}

@@ -313,7 +313,7 @@ def balance_and_truncate(
         Bound tolerance, used when ``orders`` is None.
     singular_tolerance : float
         Models whose ``σ_order / σ_1`` is below this are marked invalid (NaN); the default is
-        ``flexred.reduction.balanced.DEFAULT_MINIMALITY_RTOL``, where the per-model
+        ``flexred.reduction.reductors.balanced.DEFAULT_MINIMALITY_RTOL``, where the per-model
         ``shifted_balanced_truncation`` raises ``MinimalityError``.
 
     Returns
@@ -734,7 +734,7 @@ def count_rhp(poles: np.ndarray, tolerance: np.ndarray | float) -> np.ndarray:
 class BatchedModalReduction:
     """Reduced models in modal form, ``ξ'' + diag(ω_r²) ξ = β_r u``, ``y = γ_r ξ + D u``, for a stack.
 
-    The first-order realization is that of :func:`flexred.reduction.structure_modal.modal_statespace`
+    The first-order realization is that of :func:`flexred.reduction.reductors.structure_modal.modal_statespace`
     (state ``[ξ_1, ξ_1', ξ_2, ξ_2', ...]``, blocks ``[[0, 1], [-ω_i², 0]]``): every pole is
     ``±j ω_i``, exactly on the axis, and the rigid modes are exact Jordan blocks at 0.
 
@@ -801,7 +801,7 @@ def _sub_modal(modal: ModalForm, rows: np.ndarray, modes: slice | np.ndarray) ->
     )  # fmt: skip
 
 
-#: the canonical modal form's tolerances (:mod:`flexred.reduction.structure_modal`): residues below
+#: the canonical modal form's tolerances (:mod:`flexred.reduction.reductors.structure_modal`): residues below
 #: RANK_TOLERANCE x the largest are dropped, frequencies within CLUSTER_TOLERANCE x max(1, ω_max) grouped
 RANK_TOLERANCE = 1e-10
 CLUSTER_TOLERANCE = 1e-8
@@ -874,10 +874,10 @@ def _flexible_reduction(flex: ModalForm, k: int, shift: float, dc_correction: bo
 
 def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: bool,
                  singular_tolerance: float = 1e-13) -> BatchedModalReduction:  # fmt: skip
-    r"""The registry method ``structure_bt`` (:func:`flexred.reduction.structure.structure_bt`) for a stack.
+    r"""The registry method ``structure_bt`` (:func:`flexred.reduction.reductors.structure.structure_bt`) for a stack.
 
     Per model, as the per-configuration method, in the canonical modal coordinates of
-    :func:`flexred.reduction.structure_modal.canonical_modal_form` (a function of the transfer function
+    :func:`flexred.reduction.reductors.structure_modal.canonical_modal_form` (a function of the transfer function
     only): each flexible mode rescaled so that its input and output vectors have equal norm
     (``β_i ← β_i s_i``, ``γ_i ← γ_i / s_i``, ``s_i = √(|γ_i| / |β_i|)``), the rigid modes replaced by
     the factors of their residue. The rigid modes are kept exactly; on the flexible part, with the

@@ -179,7 +179,7 @@ def _check_method_gives_a_bound(method_name: str, M, K, B, C, model, shift: floa
         The method's result has ``error_bound = None``.
     """
     from flexred.models.second_order import SecondOrderModel
-    from flexred.reduction.methods import get_method
+    from flexred.reduction.reductors.methods import get_method
 
     method = get_method(method_name)
     options = {"dc_correction": dc_correction} if method_name in DC_CORRECTION_METHODS else {}
@@ -268,7 +268,7 @@ def check_settings(
         As documented by :func:`flexred.reduction.sweep.sweep`.
     """
     from flexred.models.checks import check_integer, check_positive_real
-    from flexred.reduction.methods import get_method
+    from flexred.reduction.reductors.methods import get_method
 
     if isinstance(theta1, bool) or not isinstance(theta1, numbers.Real) or not math.isfinite(float(theta1)):
         raise FlexredValueError(f"theta1 must be one finite angle [deg], got {theta1!r}")
@@ -326,7 +326,7 @@ def resolve_model(model: Any):
 
 
 def _checked_order(order: Any, tol: float | None, method: str, model) -> int | None:
-    from flexred.reduction.methods import default_order
+    from flexred.reduction.reductors.methods import default_order
 
     n_states = 2 * len(model.coordinates)
     if order is None and tol is None:

@@ -13,7 +13,7 @@ import numpy as np
 
 from flexred.errors import FlexredTypeError
 from flexred.reduction._validation import check_positive_real, system_arrays
-from flexred.reduction.balanced import (
+from flexred.reduction.reductors.balanced import (
     DEFAULT_LYAPUNOV_RTOL,
     DEFAULT_MINIMALITY_RTOL,
     BalancedTruncationArrays,
@@ -51,7 +51,7 @@ def shifted_balanced_truncation_arrays(
     shift : float
         The shift ``a > 0`` (1/s); must exceed the largest real part of the poles.
     return_transform, minimality_rtol, lyapunov_rtol
-        See :func:`flexred.reduction.balanced.balanced_truncation_arrays`.
+        See :func:`flexred.reduction.reductors.balanced.balanced_truncation_arrays`.
 
     Returns
     -------
@@ -154,7 +154,7 @@ def shifted_balanced_truncation(
     1. shift: :math:`\hat A = A - aI`, i.e. :math:`\hat H(s) = H(s + a)`, asymptotically
        stable when :math:`a > \max \operatorname{Re} \lambda(A)`;
     2. balance :math:`(\hat A, B, C)` by the square-root method
-       (:func:`flexred.reduction.balanced.balanced_truncation_arrays`):
+       (:func:`flexred.reduction.reductors.balanced.balanced_truncation_arrays`):
        :math:`A_b = T^{-1} \hat A T`, :math:`B_b = T^{-1} B`, :math:`C_b = C T`;
     3. truncate to the leading ``order`` states: :math:`\hat A_r = A_{b,11}`,
        :math:`B_r = B_{b,1}`, :math:`C_r = C_{b,1}`, :math:`D_r = D`;
@@ -194,10 +194,10 @@ def shifted_balanced_truncation(
         shifted system.
     minimality_rtol : float, optional
         Hankel singular values below ``minimality_rtol * sigma_1`` count as zero; default
-        :data:`flexred.reduction.balanced.DEFAULT_MINIMALITY_RTOL` (1e-10).
+        :data:`flexred.reduction.reductors.balanced.DEFAULT_MINIMALITY_RTOL` (1e-10).
     lyapunov_rtol : float, optional
         Largest accepted relative Lyapunov residual; default
-        :data:`flexred.reduction.balanced.DEFAULT_LYAPUNOV_RTOL` (1e-9).
+        :data:`flexred.reduction.reductors.balanced.DEFAULT_LYAPUNOV_RTOL` (1e-9).
 
     Returns
     -------

@@ -1,13 +1,13 @@
 r"""Reductions that scale to large sparse finite-element models (issue 9 item 5).
 
-The dense route (:func:`flexred.reduction.shifted.shifted_balanced_truncation` on the ``2 n``-state
+The dense route (:func:`flexred.reduction.reductors.shifted.shifted_balanced_truncation` on the ``2 n``-state
 first-order model) costs :math:`O(n^3)` time and :math:`O(n^2)` memory per configuration: a real
 Schur form and two Lyapunov solves of order ``2 n``. For structural models whose damping the
 undamped modes diagonalize (none, Rayleigh :math:`\alpha M + \beta K`, modal ratios), the
 controllable and observable part on the line ``Re s = a`` is carried by the lowest modes, so
 
 1. a sparse partial eigendecomposition :math:`K\phi = \omega^2 M\phi` gives the lowest ``k``
-   modes, certified (:mod:`flexred.reduction.large_modes`: block shift-invert Krylov about
+   modes, certified (:mod:`flexred.reduction.reductors.large_modes`: block shift-invert Krylov about
    ``sigma < 0``, one sparse LU of :math:`K - \sigma M`, positive definite even with rigid-body
    modes; every pair residual-checked; the count below a cutoff confirmed by the inertia of
    :math:`K - \tau M`): :math:`O(n k^2)` time, :math:`O(n k)` memory, plus the count's
@@ -51,13 +51,13 @@ import scipy.sparse.linalg as spla
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.checks import check_real_scalar
 from flexred.reduction._validation import check_order, check_positive_real
-from flexred.reduction.large_modes import (RESIDUAL_RTOL, ModeCertificate, ModesNotCertifiedError,
+from flexred.reduction.reductors.large_modes import (RESIDUAL_RTOL, ModeCertificate, ModesNotCertifiedError,
                                            certified_lowest_modes)
 from flexred.reduction.result import ReductionResult
-from flexred.reduction import structure_damped as sd
-from flexred.reduction.methods import get_method
+from flexred.reduction.reductors import structure_damped as sd
+from flexred.reduction.reductors.methods import get_method
 from flexred.reduction.modal_state_space import modal_first_order, modal_gramians
-from flexred.reduction.structure_damped import DampedModalForm
+from flexred.reduction.reductors.structure_damped import DampedModalForm
 
 __all__ = [
     "ModalTruncation",
@@ -119,14 +119,14 @@ class ModalTruncation(DampedModalForm):
 
     certificate : ModeCertificate or None
         How the modes were checked (residuals, inertia count below a cutoff; see
-        :mod:`flexred.reduction.large_modes`).
+        :mod:`flexred.reduction.reductors.large_modes`).
     rigid_threshold : float
         ``RIGID_RTOL ||K||_1 / ||M||_1`` (1/s²): computed ``|ω²|`` at or below it are rigid modes.
     rigid_rounding : float
         Largest ``|ω²|`` that was set to 0 (the rounding level of the rigid modes; 0 without them).
 
     The fields and their validation are those of
-    :class:`~flexred.reduction.structure_damped.DampedModalForm`, here with ``k <= n`` modes.
+    :class:`~flexred.reduction.reductors.structure_damped.DampedModalForm`, here with ``k <= n`` modes.
     """
 
     certificate: ModeCertificate | None = field(default=None)
@@ -172,7 +172,7 @@ class ModalTruncation(DampedModalForm):
 def lowest_modes(model, n_modes: int, *, sigma: float | None = None) -> ModalTruncation:
     r"""The lowest ``n_modes`` undamped modes of a sparse model, residual-checked and counted complete.
 
-    :func:`flexred.reduction.large_modes.certified_lowest_modes`: block shift-invert Krylov (dense
+    :func:`flexred.reduction.reductors.large_modes.certified_lowest_modes`: block shift-invert Krylov (dense
     ``eigh`` for ``n <`` :data:`DENSE_EIGH_BELOW` or ``8 k > n``), every pair's relative residual
     checked, and the number of eigenvalues below a cutoff in the first gap after the ``k``-th
     counted by the inertia of :math:`K - \tau M` (symmetric indefinite factorization). The
@@ -193,7 +193,7 @@ def lowest_modes(model, n_modes: int, *, sigma: float | None = None) -> ModalTru
     Returns
     -------
     ModalTruncation
-        With its :class:`~flexred.reduction.large_modes.ModeCertificate`.
+        With its :class:`~flexred.reduction.reductors.large_modes.ModeCertificate`.
 
     Raises
     ------
@@ -564,7 +564,7 @@ def large_reduction(model, order: int, shift: float, *, method: str = "modal_shi
 
     ``method="modal_shifted_bt"`` is :func:`modal_shifted_balanced_truncation`; the second-order
     methods (``"structure_bt"``, ``"structure_bt_free"``, ``"rigid_modal"``, ``"rigid_shifted_bt"``)
-    are applied, in their :mod:`flexred.reduction.structure_damped` form, to the ``k``-mode modal
+    are applied, in their :mod:`flexred.reduction.reductors.structure_damped` form, to the ``k``-mode modal
     model (:meth:`ModalTruncation.second_order_model`, ``O(k^3)``), so the rigid modes stay exact
     and the structure-preserving method keeps ``M_r, D_r, K_r`` definite. (``rigid_shifted_bt``
     runs the report's balanced truncation on the flexible part, whose rounding-margin check may

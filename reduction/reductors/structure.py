@@ -1,11 +1,11 @@
 r"""Reductions that keep the structure of an undamped flexible model (issue 4).
 
-The report's shifted balanced truncation (:mod:`flexred.reduction.shifted`) returns reduced models
+The report's shifted balanced truncation (:mod:`flexred.reduction.reductors.shifted`) returns reduced models
 whose poles need not lie in the closed left half plane and which lose the rigid-body
 (double) poles at ``s = 0``; python-control's ``balred`` keeps every ``jω``-axis pole and
 reduces nothing else. The methods here work on ``M q'' + K q = B u``, ``y = C q`` with
 ``M`` symmetric positive definite and ``K`` symmetric positive semidefinite, in the
-``M``-orthonormal modal coordinates of :mod:`flexred.reduction.structure_modal`, where the rigid part
+``M``-orthonormal modal coordinates of :mod:`flexred.reduction.reductors.structure_modal`, where the rigid part
 is split off exactly (``K φ = 0``, exact 2×2 Jordan blocks at 0) and the flexible part is
 
 .. math::
@@ -34,8 +34,8 @@ is split off exactly (``K φ = 0``, exact 2×2 Jordan blocks at 0) and the flexi
 Every function has the registry signature ``(sys, order, shift, **options) ->
 ReductionResult``; ``sys`` is a :class:`flexred.models.second_order.SecondOrderModel` (or any object
 with ``M, K, B, C``) or a state-space / transfer-function model of an undamped structure
-(converted by :func:`flexred.reduction.structure_modal.modal_form_from_statespace`). Both go
-through the canonical modal form (:func:`flexred.reduction.structure_modal.canonical_modal_form`, a
+(converted by :func:`flexred.reduction.reductors.structure_modal.modal_form_from_statespace`). Both go
+through the canonical modal form (:func:`flexred.reduction.reductors.structure_modal.canonical_modal_form`, a
 function of the transfer function only), so a second-order model and its ``to_statespace()`` give
 the same reduced model.
 
@@ -60,13 +60,13 @@ import scipy.linalg as sla
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction._validation import check_order, check_positive_real, transfer_function_to_statespace
 from flexred.reduction.result import Projection, ReductionResult, read_only
-from flexred.reduction.structure_damped import (  # issue 9: damped models, velocity/acceleration outputs
+from flexred.reduction.reductors.structure_damped import (  # issue 9: damped models, velocity/acceleration outputs
     damped_rigid_modal_truncation,
     damped_rigid_shifted_balanced_truncation,
     damped_structure_preserving_second_order,
     needs_damped_form,
 )
-from flexred.reduction.structure_modal import (
+from flexred.reduction.reductors.structure_modal import (
     ModalForm,
     canonical_modal_form,
     modal_form,
@@ -111,7 +111,7 @@ def as_modal_form(sys) -> ModalForm:
     """Canonical modal form of ``sys`` (second-order model object, StateSpace, TransferFunction or tuple).
 
     A function of the transfer function only
-    (:func:`flexred.reduction.structure_modal.canonical_modal_form`), so that a second-order model and
+    (:func:`flexred.reduction.reductors.structure_modal.canonical_modal_form`), so that a second-order model and
     its ``to_statespace()`` have the same form (up to rounding).
 
     Raises
@@ -120,7 +120,7 @@ def as_modal_form(sys) -> ModalForm:
         If ``sys`` is of none of these types.
     FlexredValueError
         If ``sys`` is not an undamped structure (see
-        :func:`flexred.reduction.structure_modal.modal_form_from_statespace`), or an improper
+        :func:`flexred.reduction.reductors.structure_modal.modal_form_from_statespace`), or an improper
         transfer function.
     """
     return _prepare(sys).form
@@ -236,7 +236,7 @@ def _first_order(form: ModalForm):
 
 
 def _shifted_hsv(form: ModalForm, shift: float) -> np.ndarray:
-    from flexred.reduction.balanced import hankel_singular_values
+    from flexred.reduction.reductors.balanced import hankel_singular_values
 
     sys = _first_order(form)
     return hankel_singular_values(sys.A, sys.B, sys.C, shift=shift)
@@ -487,7 +487,7 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
         balanced truncation of the flexible part; singular reduced flexible ``A`` with
         ``dc_correction``.
     """
-    from flexred.reduction.balanced import balanced_truncation_arrays
+    from flexred.reduction.reductors.balanced import balanced_truncation_arrays
 
     if needs_damped_form(sys):
         return damped_rigid_shifted_balanced_truncation(sys, order, shift, dc_correction=dc_correction)
@@ -673,7 +673,7 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
     gramians : {"position", "velocity", "position-velocity"}, optional
         The second-order Gramian pair; other than ``"position"``, and for damped models or
         velocity / acceleration outputs, the work is done by
-        :func:`flexred.reduction.structure_damped.damped_structure_preserving_second_order`.
+        :func:`flexred.reduction.reductors.structure_damped.damped_structure_preserving_second_order`.
     modal_scaling : {"balanced", "mass"}, optional
         The modal coordinates the one-sided projection is done in. ``"balanced"`` (default): the
         canonical form (each mode's input and output vectors of equal norm), a function of the
@@ -685,7 +685,7 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
 
     Returns
     -------
-    StructuredReduction or flexred.reduction.structure_damped.DampedStructuredReduction
+    StructuredReduction or flexred.reduction.reductors.structure_damped.DampedStructuredReduction
 
     Raises
     ------

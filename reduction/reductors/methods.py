@@ -6,7 +6,7 @@ methods with :func:`register_method` (once, at import time of the module that de
 
 Examples
 --------
->>> from flexred.reduction.methods import get_method, METHODS
+>>> from flexred.reduction.reductors.methods import get_method, METHODS
 >>> "shifted_bt" in METHODS
 True
 >>> get_method("shifted_bt").__name__
@@ -18,10 +18,10 @@ from __future__ import annotations
 from typing import Callable
 
 from flexred.errors import FlexredTypeError, FlexredValueError
-from flexred.reduction.ncf import ncf_balanced_truncation  # issue 17: normalized coprime factor BT
+from flexred.reduction.reductors.ncf import ncf_balanced_truncation  # issue 17: normalized coprime factor BT
 from flexred.reduction.result import ReductionResult
-from flexred.reduction.shifted import shifted_balanced_truncation
-from flexred.reduction.structure import (  # issue 4: structure- and rigid-body-preserving reductions
+from flexred.reduction.reductors.shifted import shifted_balanced_truncation
+from flexred.reduction.reductors.structure import (  # issue 4: structure- and rigid-body-preserving reductions
     rigid_modal_truncation,
     rigid_shifted_balanced_truncation,
     structure_bt,

@@ -403,7 +403,7 @@ def hankel_singular_values(A, B, C, *, shift: float = 0.0) -> np.ndarray:
     Examples
     --------
     >>> import numpy as np
-    >>> from flexred.reduction.balanced import hankel_singular_values
+    >>> from flexred.reduction.reductors.balanced import hankel_singular_values
     >>> # 1/(s + 1): one state, sigma_1 = 1/2
     >>> hankel_singular_values(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]])).round(12)
     array([0.5])
@@ -452,7 +452,7 @@ def balanced_truncation_arrays(
 
     The lean array-level entry point (used by the configuration sweep): inputs are validated
     (cheap checks), but no system objects are built. ``shift = 0`` is plain balanced truncation;
-    :func:`flexred.reduction.shifted.shifted_balanced_truncation_arrays` requires ``shift > 0``.
+    :func:`flexred.reduction.reductors.shifted.shifted_balanced_truncation_arrays` requires ``shift > 0``.
 
     Parameters
     ----------
@@ -509,7 +509,7 @@ def balanced_truncation_arrays(
     Examples
     --------
     >>> import numpy as np
-    >>> from flexred.reduction.balanced import balanced_truncation_arrays
+    >>> from flexred.reduction.reductors.balanced import balanced_truncation_arrays
     >>> A = np.diag([-1.0, -2.0, -50.0]); B = np.ones((3, 1)); C = np.ones((1, 3))
     >>> out = balanced_truncation_arrays(A, B, C, np.zeros((1, 1)), 2)
     >>> out.A.shape, bool(out.error_bound < 0.02)

@@ -21,7 +21,7 @@ import scipy.linalg as sla
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction._validation import check_order
-from flexred.reduction.methods import METHODS, register_method
+from flexred.reduction.reductors.methods import METHODS, register_method
 from flexred.reduction.result import Projection, ReductionResult
 
 __all__ = ["lqg_balanced_truncation", "register"]
@@ -97,7 +97,7 @@ def lqg_balanced_truncation(sys, order: int, shift: float = 0.0, *, weights=None
 
 
 def register() -> None:
-    """Register ``"lqg_bt"`` in :data:`flexred.reduction.methods.METHODS` (idempotent).
+    """Register ``"lqg_bt"`` in :data:`flexred.reduction.reductors.methods.METHODS` (idempotent).
 
     Not called at import, and the closed-loop grid resolves ``"lqg_bt"`` without it: the method needs
     LQG weights and a stabilizable, detectable model with named signals, and it does not (yet) meet

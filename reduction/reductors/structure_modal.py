@@ -142,7 +142,7 @@ def second_order_arrays(model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
         what = "a damping matrix" if damping is not None and np.any(damping) else " and ".join(extra_outputs) + " outputs"
         raise FlexredValueError(
             f"model has {what}; the undamped modal form keeps M, K, B, C only "
-            "(use flexred.reduction.structure_damped for damped models and velocity/acceleration outputs)"
+            "(use flexred.reduction.reductors.structure_damped for damped models and velocity/acceleration outputs)"
         )
     n = M.shape[0] if M.ndim == 2 else -1
     if M.shape != (n, n) or K.shape != (n, n) or B.ndim != 2 or B.shape[0] != n or C.ndim != 2 or C.shape[1] != n:

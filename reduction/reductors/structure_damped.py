@@ -1,6 +1,6 @@
 r"""Structure- and rigid-body-preserving reductions of *damped* models with any output kind (issue 9).
 
-The methods of :mod:`flexred.reduction.structure` for
+The methods of :mod:`flexred.reduction.reductors.structure` for
 
 .. math::
 
@@ -8,7 +8,7 @@ The methods of :mod:`flexred.reduction.structure` for
     y = \begin{bmatrix} C q \\ C_v \dot q \\ C_a \ddot q \end{bmatrix},
 
 with ``D`` symmetric positive semidefinite (:class:`flexred.models.second_order.SecondOrderModel`
-with ``damping``, ``C_velocity``, ``C_acceleration``). :mod:`flexred.reduction.structure` sends
+with ``damping``, ``C_velocity``, ``C_acceleration``). :mod:`flexred.reduction.reductors.structure` sends
 such models here, so the registry names (``rigid_modal``, ``rigid_shifted_bt``,
 ``structure_bt``, ``structure_bt_free``) take damped models unchanged.
 
@@ -166,9 +166,9 @@ def damped_modal_form(model) -> DampedModalForm:
     FlexredTypeError
         ``model`` is not a second-order model object (``M, K, B, C``).
     FlexredValueError
-        ``M``, ``K`` not a valid pair (see :func:`flexred.reduction.structure_modal.modal_form`).
+        ``M``, ``K`` not a valid pair (see :func:`flexred.reduction.reductors.structure_modal.modal_form`).
     """
-    from flexred.reduction.structure_modal import modal_form
+    from flexred.reduction.reductors.structure_modal import modal_form
 
     if isinstance(model, DampedModalForm):  # already modal (e.g. the large route's lowest modes): kept as is
         return model
@@ -213,7 +213,7 @@ def shifted_gramians(form: DampedModalForm, shift: float) -> tuple[np.ndarray, n
     Closed form (:func:`flexred.reduction.modal_state_space.modal_gramians`) when ``Δ`` is diagonal, else
     Bartels–Stewart (``scipy.linalg.solve_continuous_lyapunov``). In modal coordinates the rigid
     blocks are exact (``[[0, 1], [0, -d]]``, no rounding-perturbed defective poles), so the
-    rounding-margin check of :mod:`flexred.reduction.balanced` (which refuses models whose
+    rounding-margin check of :mod:`flexred.reduction.reductors.balanced` (which refuses models whose
     ``||A||`` is large against the shift, e.g. finite-element models) is not needed here.
     """
     A, B, C, _ = _form_arrays(form)
@@ -351,7 +351,7 @@ def damped_rigid_shifted_balanced_truncation(sys, order: int, shift: float, *,
 
     The flexible part's first-order realization (position, velocity and acceleration outputs,
     feedthrough :math:`C_{a,f} B_f`) is reduced by
-    :func:`flexred.reduction.balanced.balanced_truncation_arrays` with the shift; with
+    :func:`flexred.reduction.reductors.balanced.balanced_truncation_arrays` with the shift; with
     ``dc_correction`` the feedthrough gets :math:`G_f(0) - G_{f,r}(0)`.
 
     Returns
@@ -368,7 +368,7 @@ def damped_rigid_shifted_balanced_truncation(sys, order: int, shift: float, *,
     """
     import control
 
-    from flexred.reduction.balanced import balanced_truncation_arrays
+    from flexred.reduction.reductors.balanced import balanced_truncation_arrays
 
     shift = check_positive_real(shift, "shift")
     form = damped_modal_form(sys)

@@ -68,7 +68,7 @@ import scipy.linalg as sla
 
 from flexred.errors import FlexredTypeError, FlexredValueError, StabilityError
 from flexred.reduction._validation import system_arrays
-from flexred.reduction.balanced import DEFAULT_LYAPUNOV_RTOL, DEFAULT_MINIMALITY_RTOL, balanced_truncation_arrays
+from flexred.reduction.reductors.balanced import DEFAULT_LYAPUNOV_RTOL, DEFAULT_MINIMALITY_RTOL, balanced_truncation_arrays
 from flexred.reduction.result import Projection, ReductionResult, read_only
 
 __all__ = [
@@ -231,7 +231,7 @@ def normalized_coprime_factors(sys: Any, name: str = "sys") -> NormalizedCoprime
     Examples
     --------
     >>> import control
-    >>> from flexred.reduction.ncf import normalized_coprime_factors
+    >>> from flexred.reduction.reductors.ncf import normalized_coprime_factors
     >>> ncf = normalized_coprime_factors(control.tf([1.0], [1.0, 0.0]))   # 1/s: X = Z = 1
     >>> round(float(ncf.X[0, 0]), 12), round(float(ncf.hankel_singular_values()[0] ** 2), 12)
     (1.0, 0.5)
@@ -319,7 +319,7 @@ def ncf_balanced_truncation(sys: Any, order: int, shift: float = 0.0, *,
         Accepted for the registry's signature ``(sys, order, shift)`` and not used (must be a finite
         number >= 0); the result has ``shift = 0``.
     minimality_rtol, lyapunov_rtol : float, optional
-        As in :func:`flexred.reduction.balanced.balanced_truncation_arrays` (applied to the factor).
+        As in :func:`flexred.reduction.reductors.balanced.balanced_truncation_arrays` (applied to the factor).
 
     Returns
     -------
@@ -342,13 +342,13 @@ def ncf_balanced_truncation(sys: Any, order: int, shift: float = 0.0, *,
     A rigid-body mode and two undamped flexible modes, no shift:
 
     >>> import control
-    >>> from flexred.reduction.ncf import ncf_balanced_truncation
+    >>> from flexred.reduction.reductors.ncf import ncf_balanced_truncation
     >>> G = control.tf([1.0], [1.0, 0.0, 0.0]) + control.tf([0.1], [1.0, 0.0, 4.0]) + control.tf([0.01], [1.0, 0.0, 100.0])
     >>> result = ncf_balanced_truncation(G, 4)
     >>> result.reduced.nstates, bool(result.gap_bound < 0.01)
     (4, True)
     """
-    from flexred.reduction.shifted import full_state_labels, signal_labels
+    from flexred.reduction.reductors.shifted import full_state_labels, signal_labels
 
     if isinstance(shift, bool) or not isinstance(shift, numbers.Real) or not np.isfinite(shift) or shift < 0:
         raise FlexredValueError(f"shift must be a finite number >= 0 (not used by ncf_bt), got shift={shift!r}")
