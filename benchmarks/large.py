@@ -95,7 +95,7 @@ def _reduce(route: str, model, order: int, shift: float):
 
         from flexred.reduction.reductors import balanced
         from flexred.reduction.reductors.shifted import shifted_balanced_truncation_arrays
-        from flexred.reduction.modal_state_space import modal_first_order
+        from flexred.reduction.algorithms.modal import modal_first_order
 
         Kd, Md = model.K.toarray(), model.M.toarray()
         Dd = model.damping.toarray() if model.is_damped else np.zeros_like(Kd)

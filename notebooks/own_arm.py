@@ -77,7 +77,7 @@ for theta in ([0, 0], [30, 60], [90, 150]):
 from matplotlib.figure import Figure
 
 from flexred.reduction.reductors.methods import get_method
-from flexred.reduction.metrics import step_error
+from flexred.reduction.algorithms.metrics import step_error
 from flexred.reduction.sweep import sweep
 
 ds = sweep(arm, grid={"q2": "0:180:13"}, order=6, shift=5.0, horizon=0.5, progress=False)

@@ -103,7 +103,7 @@ import json
 import control
 
 from flexred import codegen
-from flexred.reduction.metrics import sampled_step_response
+from flexred.reduction.algorithms.metrics import sampled_step_response
 
 model = codegen.load("radial")
 params = json.loads(ds.attrs["parameters_json"])  # the parameter values the sweep used

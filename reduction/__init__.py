@@ -13,7 +13,7 @@ ReductionResult, BalancingTransform
 
 Array-level versions for inner loops: :func:`flexred.reduction.reductors.balanced.balanced_truncation_arrays`,
 :func:`flexred.reduction.reductors.shifted.shifted_balanced_truncation_arrays`. Error measures:
-:mod:`flexred.reduction.metrics`. Method registry: :mod:`flexred.reduction.reductors.methods`.
+:mod:`flexred.reduction.algorithms.metrics`. Method registry: :mod:`flexred.reduction.reductors.methods`.
 """
 
 from flexred.reduction.result import BalancingTransform, ReductionResult

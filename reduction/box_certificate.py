@@ -26,7 +26,7 @@ every *frozen* θ in the box, not for a time-varying θ(t) (the nonlinear slews 
 The plant is ``M(θ) q'' + (D(θ) + D_s) q' + (K(θ) + K_s) q = B u``, ``y = C(θ) q`` with the affine
 ``M, K, D, C`` of an :class:`~flexred.codegen.affine.AffineModel` and optional constant ``D_s``,
 ``K_s`` (a joint servo's, or Rayleigh damping's constant part); the controller is fixed
-per cell, positive feedback ``u = K y`` as in :mod:`flexred.reduction.gap`. Damping that is not
+per cell, positive feedback ``u = K y`` as in :mod:`flexred.reduction.algorithms.gap`. Damping that is not
 affine in θ (modal ratios) is not covered: its matrix varies through the modes; use Rayleigh
 damping (affine when M and K are) for a box certificate.
 

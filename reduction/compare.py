@@ -554,7 +554,7 @@ def _measure(case: CompareCase, method: str, order: int, reduced, rho_full: floa
             bound = None
     nu, nu_frequency = None, None
     if with_gap:
-        from flexred.reduction.gap import nu_gap
+        from flexred.reduction.algorithms.gap import nu_gap
 
         gap = nu_gap(case.full, reduced)
         nu = float(gap.value)
@@ -613,7 +613,7 @@ def compare_case(case: CompareCase, *, methods: Sequence[str] = ALL_METHODS, ord
     """Rows for every method and order of one case (failures included, with their reason).
 
     ``with_gap``: also measure the ν-gap δν(full, reduced) of every row
-    (:func:`flexred.reduction.gap.nu_gap`; about 0.5-5 s per row). The a-priori gap bound of the
+    (:func:`flexred.reduction.algorithms.gap.nu_gap`; about 0.5-5 s per row). The a-priori gap bound of the
     methods that have one (``ncf_bt``) is always reported.
 
     ``progress``: an object with ``update(n)`` (a tqdm bar) told of every finished row, or None.

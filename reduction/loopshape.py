@@ -10,10 +10,10 @@ The design (issue 17, item 4):
 3. the *central* suboptimal controller :math:`K_\infty` at :math:`\gamma = \text{gamma\_factor}\cdot\gamma_{\min}`,
    which achieves :math:`\|[I; K_\infty](I - G_s K_\infty)^{-1}[I\ G_s]\|_\infty \le \gamma`, i.e.
    :math:`b(G_s, K_\infty) \ge 1/\gamma` (checked on the result by the independent H∞ norm of
-   :func:`flexred.reduction.gap.stability_margin`);
+   :func:`flexred.reduction.algorithms.gap.stability_margin`);
 4. the controller of the plant :math:`K = W_1 K_\infty W_2`.
 
-Feedback convention: *positive* feedback ``u = K y``, as in :mod:`flexred.reduction.gap`.
+Feedback convention: *positive* feedback ``u = K y``, as in :mod:`flexred.reduction.algorithms.gap`.
 
 Formula (Zhou, Doyle and Glover, *Robust and Optimal Control*, 1996, sec. 18.3; McFarlane and
 Glover 1990, for :math:`D = 0`): with the stabilizing solutions X (control) and Z (filter) of the
@@ -237,7 +237,7 @@ def loop_shaping_design(plant: Any, *, W1: Mapping[str, Any] | None = None, W2: 
     """
     import control
 
-    from flexred.reduction.gap import stability_margin
+    from flexred.reduction.algorithms.gap import stability_margin
     from flexred.reduction.reductors.ncf import normalized_coprime_factors
 
     if not (isinstance(gamma_factor, (int, float)) and np.isfinite(gamma_factor) and gamma_factor > 1):

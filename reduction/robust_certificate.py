@@ -10,7 +10,7 @@ the full model :math:`G`, and
 
 Here the theorem is applied at each configuration of a grid separately: the statement is for each
 *frozen* θ of the grid (not between grid points, not for a time-varying θ(t)). Positive feedback
-``u = K y`` as in :mod:`flexred.reduction.gap`.
+``u = K y`` as in :mod:`flexred.reduction.algorithms.gap`.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from flexred.errors import DimensionError, FlexredTypeError
-from flexred.reduction.gap import nu_gap, stability_margin
+from flexred.reduction.algorithms.gap import nu_gap, stability_margin
 from flexred.reduction.result import read_only
 
 __all__ = ["ConfigurationCertificate", "GridCertificate", "certify_configuration", "certify_grid"]
@@ -75,7 +75,7 @@ def certify_configuration(full: Any, reduced: Any, controller: Any) -> Configura
     Raises
     ------
     DimensionError, StabilityError, FlexredValueError
-        As :func:`flexred.reduction.gap.nu_gap` and :func:`flexred.reduction.gap.stability_margin`.
+        As :func:`flexred.reduction.algorithms.gap.nu_gap` and :func:`flexred.reduction.algorithms.gap.stability_margin`.
     """
     margin = stability_margin(reduced, controller)
     gap = nu_gap(full, reduced)

@@ -236,7 +236,7 @@ def test_every_reduction_method_takes_an_arm_model(matrix_arm):
         assert list(reduced.output_labels) == ["tip_x", "tip_y"], name
         assert list(reduced.input_labels) == ["tau1", "tau2"], name
         if name == "ncf_bt":  # no shift: its error is a gap, bounded by 2 Σ of the factors' dropped σ_i
-            from flexred.reduction.gap import nu_gap
+            from flexred.reduction.algorithms.gap import nu_gap
 
             assert nu_gap(G, reduced).value <= result.gap_bound * (1 + 1e-9), name
             continue

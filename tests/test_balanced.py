@@ -18,7 +18,7 @@ import scipy.linalg
 from flexred.errors import StabilityError
 from flexred.reduction import balanced_truncation
 from flexred.reduction.reductors.balanced import balanced_truncation_arrays, gramian_factors, hankel_singular_values
-from flexred.reduction.metrics import shifted_hinf_error
+from flexred.reduction.algorithms.metrics import shifted_hinf_error
 
 SIZES = [(4, 1, 1), (8, 2, 3), (12, 3, 2), (16, 2, 2)]
 
@@ -157,7 +157,7 @@ def test_residual_check_raises_instead_of_returning_a_gramian():
 
 
 @pytest.mark.parametrize(
-    "module", ["flexred.reduction.reductors.balanced", "flexred.reduction.reductors.shifted", "flexred.reduction.metrics", "flexred.reduction.reductors.methods",
+    "module", ["flexred.reduction.reductors.balanced", "flexred.reduction.reductors.shifted", "flexred.reduction.algorithms.metrics", "flexred.reduction.reductors.methods",
                "flexred.reduction.result", "flexred.models.second_order"]
 )
 def test_docstring_examples_run(module):

@@ -1,7 +1,7 @@
 """The horizon certificate (issue 4) is never below the exact error, and not uselessly loose.
 
 "Exact error": step and impulse responses sampled exactly (zero-order-hold / matrix
-exponential, :mod:`flexred.reduction.metrics`) on a fine uniform grid; the sampled maximum is a lower
+exponential, :mod:`flexred.reduction.algorithms.metrics`) on a fine uniform grid; the sampled maximum is a lower
 bound of the true supremum, so ``sampled <= certified`` must hold up to float round-off
 (relative 1e-9).
 """
@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from flexred.errors import DimensionError, FlexredValueError
 from flexred.reduction.certificate import certified_order, certified_shift, horizon_certificate
 from flexred.reduction.reductors.methods import METHODS
-from flexred.reduction.metrics import impulse_error, step_error
+from flexred.reduction.algorithms.metrics import impulse_error, step_error
 from _structure_models import random_model  # tests/ is on sys.path under pytest
 
 ROUND_OFF = 1e-9

@@ -19,7 +19,7 @@ from flexred.errors import FlexredValueError
 from flexred.models.second_order import SecondOrderModel
 from flexred.reduction.certificate import horizon_certificate
 from flexred.reduction.reductors.methods import get_method
-from flexred.reduction.metrics import impulse_error, step_error
+from flexred.reduction.algorithms.metrics import impulse_error, step_error
 from flexred.reduction.reductors.structure import (
     rigid_modal_truncation,
     rigid_shifted_balanced_truncation,

@@ -137,7 +137,7 @@ def test_error_bound_holds_on_the_shifted_line(full, recovery):
     assert np.max(error) <= result.error_bound * (1 + 1e-9)
     # the grid only gives a lower estimate of the sup; AB13DD (reduction.metrics) gives the norm
     # itself: sigma_3 <= ||(H - H_r)(. + a)||_inf <= 2 (sigma_3 + ... + sigma_10)
-    from flexred.reduction.metrics import shifted_hinf_error
+    from flexred.reduction.algorithms.metrics import shifted_hinf_error
 
     hsv = result.hankel_singular_values
     assert np.all(np.diff(hsv) < 0.0)

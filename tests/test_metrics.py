@@ -1,4 +1,4 @@
-"""Error measures (reduction/metrics.py) against closed forms and independent computations."""
+"""Error measures (reduction/algorithms/metrics.py) against closed forms and independent computations."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import scipy.optimize
 
 from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError
 from flexred.reduction import shifted_balanced_truncation
-from flexred.reduction.metrics import (
+from flexred.reduction.algorithms.metrics import (
     ResponseError,
     impulse_error,
     sampled_impulse_response,

@@ -18,7 +18,7 @@ import pytest
 
 from _gap_reference import chordal_direct
 from flexred.errors import FlexredTypeError, FlexredValueError, MinimalityError, StabilityError
-from flexred.reduction.gap import nu_gap
+from flexred.reduction.algorithms.gap import nu_gap
 from flexred.reduction.reductors.methods import METHODS, get_method
 from flexred.reduction.reductors.ncf import NCFReductionResult, ncf_balanced_truncation, normalized_coprime_factors
 

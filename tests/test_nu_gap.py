@@ -17,7 +17,7 @@ import pytest
 
 from _gap_reference import chordal_direct, response, rhp_poles, winding_number_indented
 from flexred.errors import DimensionError, FlexredValueError, StabilityError
-from flexred.reduction.gap import chordal_distance, nu_gap, stability_margin
+from flexred.reduction.algorithms.gap import chordal_distance, nu_gap, stability_margin
 from flexred.reduction.reductors.ncf import normalized_coprime_factors, optimal_stability_margin
 
 tf = control.tf

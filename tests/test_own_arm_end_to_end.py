@@ -20,7 +20,7 @@ from flexred.codegen import load_arm
 from flexred.models.arm.examples import elastic_two_link_matrices
 from flexred.reduction.certificate import horizon_certificate
 from flexred.reduction.cli import main
-from flexred.reduction.metrics import step_error
+from flexred.reduction.algorithms.metrics import step_error
 from flexred.reduction.reductors.methods import get_method
 from flexred.reduction.sweep.store import open_sweep
 

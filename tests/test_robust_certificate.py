@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from flexred.errors import DimensionError
-from flexred.reduction.gap import stability_margin
+from flexred.reduction.algorithms.gap import stability_margin
 from flexred.reduction.reductors.ncf import ncf_balanced_truncation, normalized_coprime_factors, optimal_stability_margin
 from flexred.reduction.robust_certificate import certify_configuration, certify_grid
 

@@ -14,7 +14,7 @@ import scipy.linalg
 
 from flexred.models.second_order import SecondOrderModel
 from flexred.reduction import BalancingTransform, ReductionResult, shifted_balanced_truncation
-from flexred.reduction.metrics import shifted_hinf_error
+from flexred.reduction.algorithms.metrics import shifted_hinf_error
 from flexred.reduction.reductors.methods import get_method
 from flexred.reduction.reductors.shifted import shifted_balanced_truncation_arrays
 
@@ -271,7 +271,7 @@ def test_example1_printed_reduced_model_has_a_right_half_plane_pole():
 def test_time_domain_error_grows_like_exp_at():
     """Remark 2: H(t) - H_r(t) = e^{at} (Ĥ(t) - Ĥ_r(t)); a small shifted error does not give a
     small error on long horizons."""
-    from flexred.reduction.metrics import impulse_error
+    from flexred.reduction.algorithms.metrics import impulse_error
 
     G = control.tf([1.0], [1.0, 0.0, 0.0]) + control.tf([0.1], [1.0, 0.02, 100.0])
     result = shifted_balanced_truncation(G, 2, 0.5)

@@ -2,7 +2,7 @@
 
 Reference computations are independent of the batched kernel: scipy's Lyapunov solver on the
 contract's realization ``A = [[0, I], [-M⁻¹K, 0]]``, python-control, and the per-model
-``flexred.reduction.shifted_balanced_truncation`` / ``flexred.reduction.metrics.step_error``.
+``flexred.reduction.shifted_balanced_truncation`` / ``flexred.reduction.algorithms.metrics.step_error``.
 """
 
 from __future__ import annotations
@@ -115,7 +115,7 @@ def test_reduced_models_match_per_model_shifted_balanced_truncation(which, doubl
 
 
 def test_step_errors_match_reduction_metrics(double):
-    from flexred.reduction.metrics import step_error
+    from flexred.reduction.algorithms.metrics import step_error
     from flexred.reduction.sweep import chunk_step_errors
 
     M, K, B, C = _stack(double, DEFAULT, n=3, seed=5)

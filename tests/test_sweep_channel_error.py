@@ -8,7 +8,7 @@ import pytest
 
 from flexred.models.arm import ArmModel
 from flexred.models.arm.examples import elastic_two_link_matrices
-from flexred.reduction.metrics import CHANNEL_PEAK_RTOL, channel_relative_errors, responding_channels, step_error
+from flexred.reduction.algorithms.metrics import CHANNEL_PEAK_RTOL, channel_relative_errors, responding_channels, step_error
 from flexred.reduction.reductors.methods import get_method
 from flexred.reduction.sweep import sweep
 from flexred.reduction.sweep.summary import step_error_by_output_kind, summary_figure, summary_lines
@@ -35,7 +35,7 @@ def ds(sensor_arm):
 
 
 def test_each_channel_is_relative_to_its_own_peak_not_to_the_largest_output(sensor_arm, ds):
-    """Independent reference: python-control-free zero-order-hold responses of flexred.reduction.metrics
+    """Independent reference: python-control-free zero-order-hold responses of flexred.reduction.algorithms.metrics
     on the per-configuration method's reduced model."""
     assert ds.step_error_rel_channel.dims == ("q2", "output", "input")
     for q2 in (30.0, 60.0):

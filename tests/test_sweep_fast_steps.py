@@ -4,7 +4,7 @@
 evaluates both step responses in closed form (modal models: ``(1 - cos ωt)/ω²`` per flexible mode,
 ``t²/2`` per rigid mode). The references are independent of the kernel: the per-configuration
 registry method ``flexred.reduction.reductors.structure.structure_bt`` (scipy Lyapunov solver, scipy ``eigh``)
-and the sampled step responses of ``flexred.reduction.metrics.sampled_step_response`` (python-control,
+and the sampled step responses of ``flexred.reduction.algorithms.metrics.sampled_step_response`` (python-control,
 exact zero-order-hold discretization) of the full and reduced state-space models.
 
 Tolerances: the two routes compute the same mathematics with different factorizations, so they
@@ -19,7 +19,7 @@ import pytest
 
 from flexred.models.errors import FlexredValueError
 from flexred.reduction.sweep import kernel
-from flexred.reduction.metrics import sampled_step_response
+from flexred.reduction.algorithms.metrics import sampled_step_response
 from flexred.reduction.reductors.methods import get_method
 
 SHIFT = 0.2

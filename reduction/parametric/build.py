@@ -165,7 +165,7 @@ class _Errors:
 
     def __init__(self, model: AffineModel, theta: np.ndarray, shift: float):
         from flexred.reduction.parametric.local import zero_feedthrough
-        from flexred.reduction.metrics import shifted_hinf_error
+        from flexred.reduction.algorithms.metrics import shifted_hinf_error
 
         self.theta = theta
         self.full = full_state_matrices(model, theta)
@@ -559,7 +559,7 @@ def validate(model, rom, box, k, shift, n_validation, seed, horizon, step_errors
     errs = [val.of(x) for x in (par, loc, elem)]
     steps = [None, None, None]
     if step_errors and isinstance(val, _Errors):  # (the grid path of large/stiff models has no step errors)
-        from flexred.reduction.metrics import sampled_step_response
+        from flexred.reduction.algorithms.metrics import sampled_step_response
 
         times = np.linspace(0.0, horizon, 401)
         steps = [np.empty(val.theta.shape[0]) for _ in range(3)]

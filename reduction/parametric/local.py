@@ -5,12 +5,12 @@ Error measures (documented in docs/lpv.md):
 relative shifted H∞ error
     :math:`\|G - G_r\|_{\infty, a} / \|G\|_{\infty, a}` with
     :math:`\|G\|_{\infty,a} = \sup_\omega \sigma_{\max} G(a + j\omega)` (SLICOT ``AB13DD``
-    through :func:`flexred.reduction.metrics.shifted_hinf_error`), on the line ``Re s = a``
+    through :func:`flexred.reduction.algorithms.metrics.shifted_hinf_error`), on the line ``Re s = a``
     right of the rigid-body poles at 0.
 relative step error
     :math:`\max_{t \le T, i, j} |y_{ij}(t) - y_{r,ij}(t)| / \max_{t \le T, i, j} |y_{ij}(t)|`
     of the unit step responses on the horizon ``[0, T]`` (exact zero-order-hold samples,
-    :func:`flexred.reduction.metrics.step_error`).
+    :func:`flexred.reduction.algorithms.metrics.step_error`).
 """
 
 from __future__ import annotations
@@ -159,7 +159,7 @@ def zero_feedthrough(p: int, m: int):
 
 def relative_hinf_error(full, reduced, shift: float, full_norm: float | None = None) -> float:
     """``||G - G_r||_{∞,a} / ||G||_{∞,a}`` of two ``(A, B, C, D)`` tuples (see module docstring)."""
-    from flexred.reduction.metrics import shifted_hinf_error
+    from flexred.reduction.algorithms.metrics import shifted_hinf_error
 
     if full_norm is None:
         p, m = full[3].shape
@@ -169,7 +169,7 @@ def relative_hinf_error(full, reduced, shift: float, full_norm: float | None = N
 
 def relative_step_error(full, reduced, horizon: float, n_samples: int = 401) -> float:
     """Relative step-response error on ``[0, horizon]`` (see module docstring)."""
-    from flexred.reduction.metrics import step_error
+    from flexred.reduction.algorithms.metrics import step_error
 
     return float(step_error(full, reduced, horizon, n_samples=n_samples).relative_error)
 

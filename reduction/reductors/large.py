@@ -56,7 +56,7 @@ from flexred.reduction.reductors.large_modes import (RESIDUAL_RTOL, ModeCertific
 from flexred.reduction.result import ReductionResult
 from flexred.reduction.reductors import structure_damped as sd
 from flexred.reduction.reductors.methods import get_method
-from flexred.reduction.modal_state_space import modal_first_order, modal_gramians
+from flexred.reduction.algorithms.modal import modal_first_order, modal_gramians
 from flexred.reduction.reductors.structure_damped import DampedModalForm
 
 __all__ = [

@@ -234,7 +234,7 @@ def shifted_balanced_truncation(
 
     >>> import control
     >>> from flexred.reduction import shifted_balanced_truncation
-    >>> from flexred.reduction.metrics import shifted_hinf_error
+    >>> from flexred.reduction.algorithms.metrics import shifted_hinf_error
     >>> G = control.tf([1.0], [1.0, 0.0, 0.0]) + control.tf([0.1], [1.0, 0.02, 100.0])
     >>> result = shifted_balanced_truncation(G, order=2, shift=0.5)
     >>> result.reduced.nstates, result.method

@@ -64,7 +64,7 @@ import scipy.linalg as sla
 
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction._validation import check_order, check_positive_real
-from flexred.reduction.modal_state_space import modal_first_order, modal_gramians
+from flexred.reduction.algorithms.modal import modal_first_order, modal_gramians
 from flexred.reduction.result import ReductionResult, read_only
 
 __all__ = [
@@ -210,7 +210,7 @@ def _form_arrays(form: DampedModalForm, feedthrough=None):
 def shifted_gramians(form: DampedModalForm, shift: float) -> tuple[np.ndarray, np.ndarray]:
     """Gramians ``(P, Q)`` of the shifted first-order modal system, state ``[η; η']``.
 
-    Closed form (:func:`flexred.reduction.modal_state_space.modal_gramians`) when ``Δ`` is diagonal, else
+    Closed form (:func:`flexred.reduction.algorithms.modal.modal_gramians`) when ``Δ`` is diagonal, else
     Bartels–Stewart (``scipy.linalg.solve_continuous_lyapunov``). In modal coordinates the rigid
     blocks are exact (``[[0, 1], [0, -d]]``, no rounding-perturbed defective poles), so the
     rounding-margin check of :mod:`flexred.reduction.reductors.balanced` (which refuses models whose

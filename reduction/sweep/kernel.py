@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexred.models.errors import FlexredValueError
-from flexred.reduction.metrics import channel_relative_errors, responding_channels
+from flexred.reduction.algorithms.metrics import channel_relative_errors, responding_channels
 
 __all__ = [
     "ModalForm",
@@ -706,7 +706,7 @@ def channel_step_errors(error: np.ndarray, peak: np.ndarray) -> tuple[np.ndarray
         or no channel responds.
     step_error_rel_channel : ndarray, shape (N, p, m)
         ``max |y_ij - y_r,ij| / max |y_ij|`` per output i and input j, NaN where the channel does
-        not respond (:func:`flexred.reduction.metrics.responding_channels`: its peak is rounding
+        not respond (:func:`flexred.reduction.algorithms.metrics.responding_channels`: its peak is rounding
         next to the others of its row or column): each channel relative to its own peak, so
         outputs of different units do not mix.
     """

@@ -58,7 +58,7 @@ _LAZY: dict[str, tuple[str, str]] = {
     "METHODS": ("flexred.reduction.reductors.methods", "METHODS"),
     "get_method": ("flexred.reduction.reductors.methods", "get_method"),
     "horizon_certificate": ("flexred.reduction.certificate", "horizon_certificate"),
-    "step_error": ("flexred.reduction.metrics", "step_error"),
+    "step_error": ("flexred.reduction.algorithms.metrics", "step_error"),
     "sweep": ("flexred.reduction.sweep", "sweep"),
 }
 

@@ -316,7 +316,7 @@ def nu_gap(P1: Any, P2: Any, *, axis_rtol: float = AXIS_RTOL) -> NuGapResult:
     Examples
     --------
     >>> import control
-    >>> from flexred.reduction.gap import nu_gap
+    >>> from flexred.reduction.algorithms.gap import nu_gap
     >>> result = nu_gap(control.tf([1.0], [1.0, 0.0]), control.tf([1.0], [1.0, 0.1]))   # 1/s, 1/(s + 0.1)
     >>> round(result.value, 6), result.frequency, result.winding_condition    # 0.1 / sqrt(1.01) at ω = 0
     (0.099504, 0.0, True)
@@ -424,7 +424,7 @@ def stability_margin(P: Any, K: Any) -> StabilityMargin:
     Examples
     --------
     >>> import control
-    >>> from flexred.reduction.gap import stability_margin
+    >>> from flexred.reduction.algorithms.gap import stability_margin
     >>> b = stability_margin(control.tf([1.0], [1.0, 0.0]), control.tf([-1.0], [1.0]))   # 1/s, u = -y
     >>> round(b.value, 9), b.internally_stable      # 1/sqrt(2) = b_opt(1/s)
     (0.707106781, True)

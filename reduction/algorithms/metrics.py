@@ -225,7 +225,7 @@ def sampled_step_response(sys: Any, times: Any) -> np.ndarray:
     Examples
     --------
     >>> import control, numpy as np
-    >>> from flexred.reduction.metrics import sampled_step_response
+    >>> from flexred.reduction.algorithms.metrics import sampled_step_response
     >>> y = sampled_step_response(control.tf([1.0], [1.0, 0.0]), np.linspace(0.0, 2.0, 5))
     >>> y[:, 0, 0]
     array([0. , 0.5, 1. , 1.5, 2. ])
@@ -243,7 +243,7 @@ def sampled_impulse_response(sys: Any, times: Any) -> np.ndarray:
     Examples
     --------
     >>> import control, numpy as np
-    >>> from flexred.reduction.metrics import sampled_impulse_response
+    >>> from flexred.reduction.algorithms.metrics import sampled_impulse_response
     >>> h = sampled_impulse_response(control.tf([1.0], [1.0, 0.0, 0.0]), np.linspace(0.0, 2.0, 5))
     >>> h[:, 0, 0]   # 1/s^2: h(t) = t
     array([0. , 0.5, 1. , 1.5, 2. ])
@@ -326,7 +326,7 @@ def step_error(full: Any, reduced: Any, horizon: float, *, n_samples: int = DEFA
     Examples
     --------
     >>> import control
-    >>> from flexred.reduction.metrics import step_error
+    >>> from flexred.reduction.algorithms.metrics import step_error
     >>> full = control.tf([1.0], [1.0, 1.0]) * control.tf([1.0], [0.01, 1.0])
     >>> err = step_error(full, control.tf([1.0], [1.0, 1.0]), horizon=5.0)
     >>> err.full.shape, bool(0.005 < err.relative_error < 0.02)
@@ -348,7 +348,7 @@ def impulse_error(full: Any, reduced: Any, horizon: float, *, n_samples: int = D
     Examples
     --------
     >>> import control
-    >>> from flexred.reduction.metrics import impulse_error
+    >>> from flexred.reduction.algorithms.metrics import impulse_error
     >>> err = impulse_error(control.tf([1.0], [1.0, 0.0]), control.tf([1.0], [1.0, 0.0]), 1.0)
     >>> err.max_abs_error, err.full_peak
     (0.0, 1.0)
@@ -395,7 +395,7 @@ def shifted_hinf_error(full: Any, reduced: Any, shift: float, *, tol: float = 1e
     Examples
     --------
     >>> import control
-    >>> from flexred.reduction.metrics import shifted_hinf_error
+    >>> from flexred.reduction.algorithms.metrics import shifted_hinf_error
     >>> G = control.tf([1.0], [1.0, 0.0])      # 1/s; on Re s = 1 the error to 0 is 1/|1 + jw|
     >>> round(shifted_hinf_error(G, (0.0, 0.0, 0.0, 0.0), 1.0), 10)   # zero model, one state
     1.0
