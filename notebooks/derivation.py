@@ -346,7 +346,7 @@ for label, full in (("default link 2", model), ("stiffer link 2", model_stiff)):
 # %%
 from flexred.models.manipulator.identify import second_order_transfer_coefficients, state_space_transfer_coefficients
 from flexred.models.report import example2 as printed
-from flexred.reduction.reproduce import example2
+from flexred.reduction.studies import example2
 
 num, den = second_order_transfer_coefficients(model.M, model.K, model.B, model.C)
 rows = example2.compare_with_print(num, den, printed.FULL_NUMERATORS, printed.FULL_DENOMINATOR)

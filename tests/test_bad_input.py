@@ -235,7 +235,7 @@ arm = ArmModel.from_matrices(sp.Matrix([[2 + sp.cos(q), 0], [0, 1]]), np.diag([0
 
 @pytest.mark.parametrize("command", ["compare", "sweep"])
 def test_nan_angles_of_a_user_arm_are_refused_by_the_command_line(monkeypatch, capsys, tmp_path, command):
-    import flexred.reduction.compare as compare
+    import flexred.reduction.studies.compare as compare
 
     monkeypatch.setattr(compare, "arm_case", _sentinel)
     import flexred.reduction.sweep as sweep

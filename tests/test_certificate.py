@@ -144,7 +144,7 @@ def test_bad_arguments_raise():
 def _exact_channel_errors(full, reduced, horizon):
     """Per-channel sup of the step and impulse errors on a grid of >= 40 samples per fastest period."""
     from flexred.reduction._validation import system_arrays
-    from flexred.reduction.compare import _n_samples, sampled_impulse, sampled_step
+    from flexred.reduction.studies.compare import _n_samples, sampled_impulse, sampled_step
 
     Af, Bf, Cf, Df = system_arrays(full)
     Ar, Br, Cr, Dr = system_arrays(reduced)
@@ -157,7 +157,7 @@ def _exact_channel_errors(full, reduced, horizon):
 
 @pytest.mark.parametrize("name", ["example1", "example2"])
 def test_certificate_holds_on_the_report_examples(name):
-    from flexred.reduction.compare import build_case
+    from flexred.reduction.studies.compare import build_case
 
     case = build_case(name)
     models = [("printed", case.printed)]

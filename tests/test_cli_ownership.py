@@ -13,7 +13,7 @@ import pytest
 from flexred.reduction.cli import main
 from flexred.output import RECORD_NAME, check_may_replace, record_written, written_by_flexred
 from flexred.errors import FlexredValueError
-from flexred.reduction.reproduce.example1 import FIGURE_NAME
+from flexred.reduction.studies.example1 import FIGURE_NAME
 
 
 def test_reproduce_refuses_to_replace_a_users_file_and_replaces_its_own(tmp_path, capsys):

@@ -39,7 +39,7 @@ def _no_work(monkeypatch):
         raise AssertionError("work started before the output paths were checked")
 
     monkeypatch.setattr(cli_reproduce, "load_example", forbidden)
-    from flexred.reduction import compare
+    from flexred.reduction.studies import compare
 
     monkeypatch.setattr(compare, "run_comparison", forbidden)
 
@@ -125,7 +125,7 @@ def test_reproduce_exits_non_zero_when_the_print_is_not_reproduced(tmp_path, mon
 
 
 def test_example_verdicts_follow_the_numbers():
-    from flexred.reduction.reproduce import example1, example2
+    from flexred.reduction.studies import example1, example2
 
     good1 = {"reduced": {"matches": [True] * 4}}
     assert example1.reproduced(good1)[0]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from flexred.reduction.cli import main
-from flexred.reduction.compare import (
+from flexred.reduction.studies.compare import (
     CSV_COLUMNS,
     _common_denominator_realization,
     build_case,
@@ -124,7 +124,7 @@ def test_certified_shift_improves_the_reports_method_on_the_long_horizon(example
 
 
 def test_compare_counts_right_half_plane_poles_like_the_sweep():
-    import flexred.reduction.compare
+    import flexred.reduction.studies.compare
     from flexred import reduction
     import flexred.reduction.sweep
     from flexred import reduction
@@ -140,7 +140,7 @@ TINY_THETA3 = "0:180:7"
 def test_sweep_case_uses_the_real_sweep_and_its_worst_configuration():
     from flexred import codegen
     from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
-    from flexred.reduction.compare import SWEEP_ORDER, SWEEP_SHIFT, sweep_worst_configuration
+    from flexred.reduction.studies.compare import SWEEP_ORDER, SWEEP_SHIFT, sweep_worst_configuration
     from flexred.reduction.sweep import sweep
 
     worst = sweep_worst_configuration(TINY_THETA2, TINY_THETA3)

@@ -12,7 +12,7 @@ import pytest
 
 from flexred.models.one_link import OneLinkArm, pinned_free_roots, report_tenth_order_model
 from flexred.models.report.example1 import HR_DENOMINATOR, HR_NUMERATOR, TABLE1_POLES, TABLE1_ZEROS, PrintedNumber
-from flexred.reduction.reproduce.example1 import (
+from flexred.reduction.studies.example1 import (
     COEFFICIENT_NAMES,
     recover_shift,
     reduced_coefficients,

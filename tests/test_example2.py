@@ -18,7 +18,7 @@ import pytest
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.manipulator import identify as idf
 from flexred.models.report import example2 as rep
-from flexred.reduction.reproduce import example2 as ex2
+from flexred.reduction.studies import example2 as ex2
 
 
 @pytest.fixture(scope="module")

@@ -293,7 +293,7 @@ def test_a_failing_closedloop_writes_nothing(tmp_path, capsys, monkeypatch):
 
 @pytest.mark.parametrize("command", ["compare", "reproduce", "closedloop"])
 def test_a_users_file_named_like_the_record_is_never_overwritten(command, tmp_path, capsys, monkeypatch):
-    from flexred.reduction import compare
+    from flexred.reduction.studies import compare
 
     record = tmp_path / output.RECORD_NAME
     record.write_text("my own notes, not flexred's")

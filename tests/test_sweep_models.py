@@ -66,7 +66,7 @@ def test_example2_denominators_through_the_sweep(generated):
     the sweep's full and reduced poles give DEN and DENR at the printed 5 significant digits
     (models/report/example2.py)."""
     from flexred.models.report import example2 as printed
-    from flexred.reduction.reproduce.example2 import identify_parameters_and_shift
+    from flexred.reduction.studies.example2 import identify_parameters_and_shift
 
     _, joint = identify_parameters_and_shift()
     j2, j3, m, l, k, a = joint.x

@@ -349,7 +349,7 @@ _DEFAULT_VALUES["j1"] = _DEFAULT_VALUES["j2"]
 _DEFAULT_VALUES["kt"] = _DEFAULT_VALUES["k"] * _DEFAULT_VALUES["l"] ** 2 / (1.0 + _NU)
 #: Ranges (lower, upper) of the identified values and of the shift ``a`` over which all 72 printed
 #: Example 2 coefficients still round to the print (the computed ranges of
-#: ``flexred.reduction.reproduce.example2.identify_parameters_and_shift``, printed to 8 significant
+#: ``flexred.reduction.studies.example2.identify_parameters_and_shift``, printed to 8 significant
 #: digits; the computation itself defines the end points only to its linearization error, 1e-9 to
 #: 6e-7 relative, which is the tolerance of
 #: tests/test_example2.py::test_package_defaults_and_documented_ranges_are_the_computed_ones).

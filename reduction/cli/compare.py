@@ -48,7 +48,7 @@ def _orders(text: str) -> list[int]:
 
 
 def register(subparsers) -> argparse.ArgumentParser:
-    from flexred.reduction import compare
+    from flexred.reduction.studies import compare
     from flexred.reduction.cli import SUBCOMMANDS
 
     parser = subparsers.add_parser(
@@ -108,7 +108,7 @@ def _print_quietly_on_broken_pipe(lines) -> None:
 
 
 def _arm_comparison(args, methods, orders):
-    from flexred.reduction import compare
+    from flexred.reduction.studies import compare
     from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles
 
     arm = load_arm_reference(args.model)
@@ -138,7 +138,7 @@ def _arm_comparison(args, methods, orders):
 
 
 def run(args: argparse.Namespace) -> int:
-    from flexred.reduction import compare
+    from flexred.reduction.studies import compare
 
     start = time.perf_counter()
     examples = _names(args.examples, compare.CASE_NAMES, "examples")

@@ -1,6 +1,6 @@
 """``flexred reproduce``: reproduce the report's Examples 1 and 2 (tables, models, figures).
 
-Each example is a module ``flexred.reduction.reproduce.exampleN`` with ``reproduce(outdir) -> dict`` and
+Each example is a module ``flexred.reduction.studies.exampleN`` with ``reproduce(outdir) -> dict`` and
 ``format_text(result) -> str``. The modules are found at run time, so an example whose module is
 not (yet) installed is reported as unavailable instead of breaking the command. The JSON keys are
 documented in ``docs/reproduce.md``.
@@ -27,7 +27,7 @@ from typing import Any
 from flexred.errors import FlexredError, FlexredValueError
 from flexred.output import atomic_write_text, check_may_replace, check_output_dir, check_output_file, record_written, write_failed
 
-#: Examples of the report; modules ``flexred.reduction.reproduce.<name>``.
+#: Examples of the report; modules ``flexred.reduction.studies.<name>``.
 KNOWN_EXAMPLES: tuple[str, ...] = ("example1", "example2")
 
 DEFAULT_OUTDIR = "flexred-output"
@@ -70,8 +70,8 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def known_examples() -> tuple[str, ...]:
-    """The known example names plus any ``flexred.reduction.reproduce.exampleN`` module present, sorted."""
-    import flexred.reduction.reproduce as package
+    """The known example names plus any ``flexred.reduction.studies.exampleN`` module present, sorted."""
+    import flexred.reduction.studies as package
 
     names = set(KNOWN_EXAMPLES)
     for info in pkgutil.iter_modules(package.__path__):
@@ -81,12 +81,12 @@ def known_examples() -> tuple[str, ...]:
 
 
 def is_available(name: str) -> bool:
-    """True if the module ``flexred.reduction.reproduce.<name>`` exists (it may still fail to import)."""
-    return importlib.util.find_spec(f"flexred.reduction.reproduce.{name}") is not None
+    """True if the module ``flexred.reduction.studies.<name>`` exists (it may still fail to import)."""
+    return importlib.util.find_spec(f"flexred.reduction.studies.{name}") is not None
 
 
 def load_example(name: str):
-    """Import ``flexred.reduction.reproduce.<name>`` and check its interface.
+    """Import ``flexred.reduction.studies.<name>`` and check its interface.
 
     Raises
     ------
@@ -102,12 +102,12 @@ def load_example(name: str):
             f"{name} is not available: module reduction/reproduce/{name}.py does not exist in this installation"
         )
     try:
-        module = importlib.import_module(f"flexred.reduction.reproduce.{name}")
+        module = importlib.import_module(f"flexred.reduction.studies.{name}")
     except ImportError as exc:
         raise FlexredValueError(f"{name} is present but cannot be imported: {exc}") from exc
     for attribute in ("reproduce", "format_text"):
         if not callable(getattr(module, attribute, None)):
-            raise FlexredValueError(f"flexred.reduction.reproduce.{name} has no function {attribute}()")
+            raise FlexredValueError(f"flexred.reduction.studies.{name} has no function {attribute}()")
     return module
 
 

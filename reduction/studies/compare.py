@@ -231,7 +231,7 @@ def _example1_case() -> CompareCase:
 
     from flexred.models.one_link import report_tenth_order_model
     from flexred.models.report.example1 import HR_DENOMINATOR, HR_NUMERATOR
-    from flexred.reduction.reproduce.example1 import recover_shift
+    from flexred.reduction.studies.example1 import recover_shift
 
     model = report_tenth_order_model()
     full = model.to_statespace()
@@ -257,7 +257,7 @@ def _radial_model(theta3: float, params):
 
 def _identified():
     from flexred.models.manipulator.identify import RadialParameters
-    from flexred.reduction.reproduce.example2 import identify_parameters_and_shift
+    from flexred.reduction.studies.example2 import identify_parameters_and_shift
 
     _, joint = identify_parameters_and_shift()
     return RadialParameters.from_array(joint.x[:5]), float(joint.x[5])
@@ -299,7 +299,7 @@ def _common_denominator_realization(nums, den):
 
 def _example2_case() -> CompareCase:
     from flexred.models.report import example2 as printed_report
-    from flexred.reduction.reproduce.example2 import THETA3
+    from flexred.reduction.studies.example2 import THETA3
 
     params, shift = _identified()
     full = _radial_model(THETA3, params)

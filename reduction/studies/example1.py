@@ -15,7 +15,7 @@ What is reproduced, and how (details and evidence in ``docs/errata.md``, "Exampl
 * **Figure 3** -- step responses of the full and the reduced model, with their difference, on a
   short and a long horizon (PNG).
 
-The module follows the interface of :mod:`flexred.reduction.reproduce`: :func:`reproduce` and
+The module follows the interface of :mod:`flexred.reduction.studies`: :func:`reproduce` and
 :func:`format_text`.
 """
 
