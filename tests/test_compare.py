@@ -124,12 +124,10 @@ def test_certified_shift_improves_the_reports_method_on_the_long_horizon(example
 
 
 def test_compare_counts_right_half_plane_poles_like_the_sweep():
-    import flexred.reduction.studies.compare
-    from flexred import reduction
-    import flexred.reduction.sweep
-    from flexred import reduction
+    import flexred.reduction.studies.compare as compare
+    import flexred.reduction.sweep as sweep
 
-    assert reduction.compare.RHP_RTOL == reduction.sweep.RHP_RTOL
+    assert compare.RHP_RTOL == sweep.RHP_RTOL
 
 
 #: a tiny sweep grid for the ``sweep`` case: 2 x 7 configurations (θ2 does not matter for the radial model)
@@ -153,7 +151,7 @@ def test_sweep_case_uses_the_real_sweep_and_its_worst_configuration():
     assert worst.error == float(relative.max())
     assert worst.error == float(relative.sel(theta2=worst.theta2, theta3=worst.theta3))
     assert worst.theta2 == 0.0  # first of the equal θ2 columns
-    # the independent loop (reduction.shifted + exact samples of this module) finds the same configuration
+    # the independent loop (reduction.reductors.shifted + exact samples of this module) finds the same configuration
     own = sweep_worst_configuration(TINY_THETA2, TINY_THETA3, own_grid=True)
     assert (own.theta2, own.theta3) == (worst.theta2, worst.theta3)
     assert own.error == pytest.approx(worst.error, rel=1e-9)

@@ -1,6 +1,6 @@
 """Example 1 against the report: Table 1 at its 2 printed decimals, H_r at its 5 significant digits.
 
-The shift is not printed; it is recovered here from the printed H_r (reduction.reproduce.example1
+The shift is not printed; it is recovered here from the printed H_r (reduction.studies.example1
 .recover_shift), never typed in from a previous run. Discrepancies the report really has are
 asserted explicitly (which rows, how large) and documented in docs/errata.md, "Example 1".
 """
@@ -135,7 +135,7 @@ def test_error_bound_holds_on_the_shifted_line(full, recovery):
     reduced = np.array([(C @ np.linalg.solve(x * np.eye(2) - A, B) + D)[0, 0] for x in s])
     error = np.abs(full.evaluate(s) - reduced)
     assert np.max(error) <= result.error_bound * (1 + 1e-9)
-    # the grid only gives a lower estimate of the sup; AB13DD (reduction.metrics) gives the norm
+    # the grid only gives a lower estimate of the sup; AB13DD (reduction.algorithms.metrics) gives the norm
     # itself: sigma_3 <= ||(H - H_r)(. + a)||_inf <= 2 (sigma_3 + ... + sigma_10)
     from flexred.reduction.algorithms.metrics import shifted_hinf_error
 

@@ -339,5 +339,5 @@ def test_reproduction_modules_do_not_import_sympy():
     import subprocess
     import sys
 
-    code = "import sys, reduction.reproduce.example2; sys.exit('sympy' in sys.modules)"
+    code = "import sys, flexred.reduction.studies.example2; sys.exit('sympy' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0

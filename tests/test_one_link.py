@@ -341,7 +341,7 @@ def test_numeric_modules_do_not_import_sympy():
     import sys
 
     code = (
-        "import sys, models.one_link, reduction.reproduce.example1, reduction.cli.reproduce; "
+        "import sys, flexred.models.one_link, flexred.reduction.studies.example1, flexred.reduction.cli.reproduce; "
         "sys.exit(1 if 'sympy' in sys.modules else 0)"
     )
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0

@@ -62,7 +62,7 @@ def _round_to_printed(value: float, literal: str) -> bool:
 
 
 def test_example2_denominators_through_the_sweep(generated):
-    """At θ2 = θ3 = 60° with the parameters and shift identified from the print (reduction.reproduce),
+    """At θ2 = θ3 = 60° with the parameters and shift identified from the print (reduction.studies),
     the sweep's full and reduced poles give DEN and DENR at the printed 5 significant digits
     (models/report/example2.py)."""
     from flexred.models.report import example2 as printed

@@ -257,7 +257,7 @@ def run(args: argparse.Namespace) -> int:
     overrides = _parameter_assignments(args.param)
     _check_angle_options(args)
     _check_numeric_options(args)
-    # the arms' modules (models.arm_io imports sympy, 0.3 s) only for an arm or --angle
+    # the arms' modules (models.arm.io imports sympy, 0.3 s) only for an arm or --angle
     if args.model not in MODEL_NAMES or args.angle:
         from flexred.reduction.cli.arm_option import is_arm_reference, parse_angles
     if args.model not in MODEL_NAMES and is_arm_reference(args.model):

@@ -55,7 +55,7 @@ def shifted_balanced_truncation_arrays(
 
     Returns
     -------
-    reduction.balanced.BalancedTruncationArrays
+    reduction.reductors.balanced.BalancedTruncationArrays
         Reduced ``A`` with the shift added back.
 
     Raises

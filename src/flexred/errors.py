@@ -8,7 +8,7 @@ every message names the offending argument, the value it got and what is allowed
     ├── FlexredValueError(ValueError)
     │   ├── DimensionError, NonFiniteError, StabilityError, MinimalityError, ParameterError
     │   ├── SweepMismatchError           an existing sweep output belongs to another sweep
-    │   ├── ModesNotCertifiedError       lowest modes not certified complete (reduction.large_modes)
+    │   ├── ModesNotCertifiedError       lowest modes not certified complete (reduction.reductors.large_modes)
     │   └── ToleranceNotMetError         no allowed order meets the tolerance (reduction.parametric)
     ├── FlexredTypeError(TypeError)
     ├── CacheError(RuntimeError)
