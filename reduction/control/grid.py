@@ -29,6 +29,7 @@ from flexred.reduction.control.design import (
     servoed,
 )
 from flexred.reduction.control.mpc import design_mpc
+from flexred.reduction.reductors.methods import method_info
 
 __all__ = ["DESIGNS", "GridConfiguration", "GridResult", "closed_loop_grid", "default_weights", "design"]
 
@@ -191,18 +192,19 @@ def reduce_for_control(full_model, method: str, order: int, shift: float, weight
     from flexred.reduction.reductors.methods import get_method
     from flexred.reduction.reductors.lqg_bt import lqg_balanced_truncation
 
+    info = method_info(method)
     full = full_model.to_statespace()
-    if getattr(full_model, "is_damped", False) and method in ("structure_bt", "structure_bt_free"):
+    if getattr(full_model, "is_damped", False) and info.damped_galerkin:
         return _damped_structure_bt(full_model, method, order, shift, full)
     # lqg_bt is resolved here, not through the registry (see flexred.reduction.reductors.lqg_bt.register)
-    function = lqg_balanced_truncation if method == "lqg_bt" else get_method(method)
+    function = lqg_balanced_truncation if info.needs_weights else get_method(method)
     options = {}
     parameters = inspect.signature(function).parameters
-    if "dc_correction" in parameters or method in ("structure_bt", "rigid_modal", "rigid_shifted_bt"):
+    if "dc_correction" in parameters or info.dc_correction:
         options["dc_correction"] = False
     if "weights" in parameters:
         options["weights"] = weights
-    source = full_model if method in ("structure_bt", "structure_bt_free", "rigid_modal", "rigid_shifted_bt") else full
+    source = full_model if info.needs_second_order_model else full
     reduced = function(source, order, shift, **options).reduced
     return control.ss(reduced.A, reduced.B, reduced.C, reduced.D, inputs=list(full.input_labels),
                       outputs=list(full.output_labels))
@@ -222,7 +224,7 @@ def _damped_structure_bt(model, method: str, order: int, shift: float, full):
 
     undamped = SecondOrderModel(model.M, model.K, model.B, model.C, coordinates=model.coordinates,
                                 inputs=model.inputs, outputs=model.position_outputs)  # the basis from the position outputs
-    W = structure_preserving_second_order(undamped, order, shift, keep_rigid=(method == "structure_bt"),
+    W = structure_preserving_second_order(undamped, order, shift, keep_rigid=method_info(method).preserves_rigid_modes,
                                           dc_correction=False).V  # trial basis in q: Galerkin q = W xi
     sym = lambda X: (X + X.T) / 2  # noqa: E731
     reduced = SecondOrderModel(sym(W.T @ model.M @ W), sym(W.T @ model.K @ W), W.T @ np.asarray(model.B),
@@ -425,7 +427,7 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
     base = _fixed_angles(source, fixed)
     if weights is None:
         weights = LQGWeights() if source.arm is None else default_weights(source.arm)
-    plan = _Plan(method, int(order), float(weights.alpha if method == "lqg_bt" else shift), kind, weights, dt,
+    plan = _Plan(method, int(order), float(weights.alpha if method_info(method).needs_weights else shift), kind, weights, dt,
                  horizon, u_max, servo)
     configurations, stability = [], {plan.order: True, **{o: True for o in extra_orders}}
     for value in grid:

@@ -16,6 +16,7 @@ from flexred.models.errors import FlexredValueError, NonFiniteError
 from flexred.models.solver_calls import solver_call
 from flexred.reduction.control.design import discretize, signal_names
 from flexred.reduction.control.mpc import MPC
+from flexred.reduction.reductors.methods import method_info
 
 __all__ = ["SlewResult", "linear_slew", "NonlinearSlewResult", "nonlinear_slew", "slew_at_target", "RADIAL_ANGLE_BOX"]
 
@@ -518,7 +519,7 @@ def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt
     linear = source.at(np.asarray(target_deg, dtype=float))
     servo = grid.servo
     designed_on = linear if servo is None else servoed(linear, servo)
-    shift = grid.weights.alpha if grid.method == "lqg_bt" else shift
+    shift = grid.weights.alpha if method_info(grid.method).needs_weights else shift
     reduced = reduce_for_control(designed_on, grid.method, grid.order, shift, grid.weights)
     if design == "mpc":
         controller = design_mpc(reduced, grid.weights, dt, horizon, u_max)

@@ -19,6 +19,7 @@ from typing import Callable
 
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction.reductors.ncf import ncf_balanced_truncation  # issue 17: normalized coprime factor BT
+from flexred.reduction.reductors.info import METHOD_INFO, MethodInfo
 from flexred.reduction.result import ReductionResult
 from flexred.reduction.reductors.shifted import shifted_balanced_truncation
 from flexred.reduction.reductors.structure import (  # issue 4: structure- and rigid-body-preserving reductions
@@ -28,7 +29,8 @@ from flexred.reduction.reductors.structure import (  # issue 4: structure- and r
     structure_bt_free,
 )
 
-__all__ = ["METHODS", "SECOND_ORDER_METHODS", "ReductionMethod", "default_order", "get_method", "register_method"]
+__all__ = ["METHODS", "METHOD_INFO", "SECOND_ORDER_METHODS", "MethodInfo", "ReductionMethod", "default_order", "get_method",
+           "method_info", "register_method"]
 
 #: ``(sys, order, shift, **options) -> ReductionResult``
 ReductionMethod = Callable[..., ReductionResult]
@@ -78,8 +80,28 @@ def register_method(name: str, method: ReductionMethod, *, replace: bool = False
     return method
 
 
+def method_info(name: str) -> MethodInfo:
+    """The :class:`MethodInfo` of the method ``name`` (registered, or ``"lqg_bt"``).
+
+    Raises
+    ------
+    FlexredTypeError
+        ``name`` is not a string.
+    FlexredValueError
+        Unknown name; the message lists the known names.
+    """
+    if not isinstance(name, str):
+        raise FlexredTypeError(f"method name must be a str, got {type(name).__name__} {name!r}")
+    if name in METHOD_INFO:
+        return METHOD_INFO[name]
+    if name in METHODS:
+        return MethodInfo(name)
+    known = ", ".join(repr(key) for key in sorted(set(METHODS) | set(METHOD_INFO)))
+    raise FlexredValueError(f"unknown reduction method {name!r}; known methods: {known}")
+
+
 #: Methods that reduce ``M q'' + K q = B u`` itself: their orders (state counts) are even.
-SECOND_ORDER_METHODS: frozenset[str] = frozenset({"rigid_modal", "structure_bt", "structure_bt_free"})
+SECOND_ORDER_METHODS: frozenset[str] = frozenset(name for name, info in METHOD_INFO.items() if info.even_orders)
 
 
 def default_order(method: str, n_states: int) -> int:

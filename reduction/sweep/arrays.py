@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexred.models.errors import FlexredError, FlexredValueError
+from flexred.reduction.reductors.info import METHOD_INFO
 from flexred.reduction.sweep.kernel import count_rhp
 
 __all__ = [
@@ -30,7 +31,7 @@ __all__ = [
 
 #: methods with a ``dc_correction`` option (the feedthrough that restores the DC gain of the
 #: flexible part); the sweep passes its ``dc_correction`` to them, always explicitly
-DC_CORRECTION_METHODS = frozenset({"structure_bt", "rigid_modal", "rigid_shifted_bt"})
+DC_CORRECTION_METHODS = frozenset(name for name, info in METHOD_INFO.items() if info.dc_correction)
 
 #: a reduced pole counts as right-half-plane when Re λ > RHP_RTOL · max(1, max|λ_full|). A double
 #: pole at 0 kept by the reduction is split by rounding into ±√(ε‖A_r‖) (a Jordan block; ~1e-8 for
