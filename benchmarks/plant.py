@@ -114,7 +114,41 @@ def main(argv=None) -> None:
     parser.add_argument("--bdf", action="store_true", help="also CVODES BDF/Newton on SX (slow: ~10 s per run)")
     parser.add_argument("--lagrange", action="store_true", help="also time the sympy Lagrange equations (about 20 s)")
     args = parser.parse_args(argv)
+    print_build_times(args)
 
+    from flexred.models.nonlinear import nonlinear_plant
+
+    default, sx = nonlinear_plant(), nonlinear_plant(compile=False)
+    print(f"default right-hand side: {default.right_hand_side}")
+    cases, linear, x0, t_free, t_slew = benchmark_cases(sx, args)
+
+    def run_plant(p, case, method="adams"):
+        t, u, xs = cases[case]
+        return p.simulate(t, u, x0=xs, method=method)
+
+    def run_linear(case):
+        t, u, xs = cases[case]
+        A, B, rest = linear[case]
+        return rk45_linear(A, B, rest, t, u, xs)
+
+    print()
+    print_energy_drift(default, t_free, x0)
+    print_real_time_factors(cases, args, run_plant, run_linear, default, sx)
+    # where the loop's time goes: the same intervals with the loop's own torques as a table (one
+    # casadi call, the same restart at every sample); CPU times, measured one after the other
+    ds = run_plant(default, "loop")
+    table = ds.u.values[:-1]
+    samples = t_slew.size - 1
+    _, cpu_loop = best_wall_cpu(lambda: run_plant(default, "loop"), args.repeat)
+    _, cpu_table = best_wall_cpu(lambda: default.simulate(t_slew, table, x0=cases["loop"][2]), args.repeat)
+    print(f"loop, default path, CPU time per sample: {1e3 * cpu_loop / samples:.3f} ms, of which the integration "
+          f"{1e3 * cpu_table / samples:.3f} ms (the loop's torques as a table) and the per-sample calls of the "
+          f"controller and the integrator {1e3 * (cpu_loop - cpu_table) / samples:.3f} ms")  # fmt: skip
+    print("In physical time the factor is divided by ω = sqrt(Kb3/m3).")
+
+
+def print_build_times(args) -> None:
+    """The build of the plant in a fresh process: with the cache, with an empty cache, sympy's Lagrange equations."""
     from flexred.codegen.compiler import find_c_compiler
 
     print(f"== build (fresh process: imports, sympy -> casadi, automatic differentiation; {load_line()}) ==")
@@ -132,12 +166,12 @@ def main(argv=None) -> None:
         print(f"sympy Lagrange equations (baseline, not used):   {lag:6.2f} s")
     print()
 
-    from flexred.models.nonlinear import nonlinear_plant
+
+
+def benchmark_cases(plant, args):
+    """The free motion, the slew and the loop (their times, inputs, initial states) and the linear models beside them."""
     from flexred.models.nonlinear_slews import rigid_slew_torques
 
-    default, sx = nonlinear_plant(), nonlinear_plant(compile=False)
-    print(f"default right-hand side: {default.right_hand_side}")
-    plant = sx
     n = plant.n
     j = [plant.coordinates.index(f"theta{i}") for i in (1, 2, 3)]
     x0 = plant.rest_state(np.radians([10.0, 60.0, 60.0]))
@@ -171,16 +205,11 @@ def main(argv=None) -> None:
     linear = {"free": (A_free, B_free, plant.rest_state(np.radians([10.0, 60.0, 60.0]))),
               "slew": (A_slew, B_slew, plant.rest_state(start)), "loop": (A_slew, B_slew, plant.rest_state(start))}
 
-    def run_plant(p, case, method="adams"):
-        t, u, xs = cases[case]
-        return p.simulate(t, u, x0=xs, method=method)
+    return cases, linear, x0, t_free, t_slew
 
-    def run_linear(case):
-        t, u, xs = cases[case]
-        A, B, rest = linear[case]
-        return rk45_linear(A, B, rest, t, u, xs)
 
-    print()
+def print_energy_drift(default, t_free, x0) -> None:
+    """Energy drift in free motion at three tolerances."""
     print("== energy drift in free motion (zero torque, default path), max |E(t) - E(0)| / E(0) ==")
     print(f"{'rtol':>8}{'atol':>10}{'horizon [τ]':>13}{'drift':>12}{'drift / rtol':>14}")
     for rtol in (1e-6, 1e-8, 1e-10):
@@ -189,6 +218,10 @@ def main(argv=None) -> None:
         drift = float(np.abs(E - E[0]).max() / E[0])
         print(f"{rtol:>8.0e}{1e-2 * rtol:>10.0e}{t_free[-1]:>13.1f}{drift:>12.2e}{drift / rtol:>14.1f}")
     print()
+
+
+def print_real_time_factors(cases, args, run_plant, run_linear, default, sx) -> dict:
+    """The real-time factor of every case and right-hand side; ``{(case, label, method): RTF}``."""
     print(f"== real-time factor (normalized time τ per wall second; dt = {args.dt} τ, rtol {RTOL:g}, atol {ATOL:g}) ==")
     print(load_line())
     print(f"{'case':<6}{'right-hand side':<17}{'method':<8}{'horizon [τ]':>12}{'wall [s]':>10}{'RTF':>9}"
@@ -216,18 +249,7 @@ def main(argv=None) -> None:
         value = rtf[(case, "default", "adams")]
         verdict = "met" if value >= TARGET_RTF else f"missed by {TARGET_RTF / value:.2f}x"
         print(f"target RTF >= {TARGET_RTF:.0f} for the default path, {case}: {value:.0f} ({verdict})")
-
-    # where the loop's time goes: the same intervals with the loop's own torques as a table (one
-    # casadi call, the same restart at every sample); CPU times, measured one after the other
-    ds = run_plant(default, "loop")
-    table = ds.u.values[:-1]
-    samples = t_slew.size - 1
-    _, cpu_loop = best_wall_cpu(lambda: run_plant(default, "loop"), args.repeat)
-    _, cpu_table = best_wall_cpu(lambda: default.simulate(t_slew, table, x0=cases["loop"][2]), args.repeat)
-    print(f"loop, default path, CPU time per sample: {1e3 * cpu_loop / samples:.3f} ms, of which the integration "
-          f"{1e3 * cpu_table / samples:.3f} ms (the loop's torques as a table) and the per-sample calls of the "
-          f"controller and the integrator {1e3 * (cpu_loop - cpu_table) / samples:.3f} ms")  # fmt: skip
-    print("In physical time the factor is divided by ω = sqrt(Kb3/m3).")
+    return rtf
 
 
 if __name__ == "__main__":

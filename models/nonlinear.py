@@ -547,49 +547,9 @@ class NonlinearPlant:
         X[0] = x_start
         U = np.full((N, m), np.nan)
         if callable(u):
-            interval = _IntervalCall(self._integrator(None, rtol, atol, method, budget), self.parameters, 2 * self.n, m)
-            x = x_start
-            for k in range(N - 1):
-                tk = float(t[k])
-                uk = _check_real_array(u(tk, x.copy()), f"u({tk!r}, x)", (m,))
-                U[k] = uk
-                try:
-                    with solver_call():
-                        x = interval(x, uk, t[k + 1] - t[k])
-                except RuntimeError as exc:
-                    raise self._failure(tk, x, uk, str(exc), budget) from None
-                if not np.isfinite(x).all():
-                    raise self._failure(tk, X[k], uk, "non-finite state at the end of the step", budget)
-                X[k + 1] = x
+            self._integrate_with_controller(u, t, x_start, X, U, rtol, atol, method, budget)
         else:
-            U[:-1] = self._input_table(u, N, m)
-            P = np.vstack([np.tile(self.parameters[:, None], (1, N - 1)), np.diff(t)[None, :]])
-            ok = True
-            try:
-                with solver_call():
-                    for continuous, a, b in held_input_segments(t, U[:-1]):
-                        if continuous:  # one input over [t[a], t[b]]: no restart at the samples inside
-                            G = self._integrator(-(b - a), rtol, atol, method, budget)
-                            p_run = np.r_[self.parameters, (t[b] - t[a]) / (b - a)]
-                            X[a + 1 : b + 1] = np.array(G(X[a], p_run, U[a])).T
-                        else:  # the input changes at every sample: a restart per interval
-                            F = self._integrator(b - a, rtol, atol, method, budget)
-                            X[a + 1 : b + 1] = np.array(F(X[a], P[:, a:b], U[a:b].T)).T
-                        if not np.isfinite(X[a + 1 : b + 1]).all():
-                            ok = False
-                            break
-            except RuntimeError:
-                ok = False
-            if not ok:  # locate the failing interval step by step, then raise with its time and state
-                x = x_start
-                for k in range(N - 1):
-                    x = self.step(x, U[k], t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method,
-                                  max_steps=budget)
-                    X[k + 1] = x
-                raise IntegrationError(  # pragma: no cover - the accumulated steps failed, the single ones not
-                    "the integrator failed over the whole grid but not step by step; use a callable u",
-                    time=float(t[0]), state=x_start, input=U[0],
-                )
+            self._integrate_held_inputs(u, t, x_start, X, U, rtol, atol, method, budget)
         Y = np.array(self.output_function.map(N)(X.T, self.parameters)).T
         Tk, Uk = self.energy_function.map(N)(X.T, self.parameters)
         n = self.n
@@ -625,6 +585,56 @@ class NonlinearPlant:
             },
         )
         return ds
+
+    def _integrate_with_controller(self, u, t, x_start, X, U, rtol, atol, method, budget) -> None:
+        """:meth:`simulate` with a callable ``u(t_k, x_k)``: one interval at a time; fills ``X`` and ``U`` in place."""
+        N, m = t.size, U.shape[1]
+        interval = _IntervalCall(self._integrator(None, rtol, atol, method, budget), self.parameters, 2 * self.n, m)
+        x = x_start
+        for k in range(N - 1):
+            tk = float(t[k])
+            uk = _check_real_array(u(tk, x.copy()), f"u({tk!r}, x)", (m,))
+            U[k] = uk
+            try:
+                with solver_call():
+                    x = interval(x, uk, t[k + 1] - t[k])
+            except RuntimeError as exc:
+                raise self._failure(tk, x, uk, str(exc), budget) from None
+            if not np.isfinite(x).all():
+                raise self._failure(tk, X[k], uk, "non-finite state at the end of the step", budget)
+            X[k + 1] = x
+
+    def _integrate_held_inputs(self, u, t, x_start, X, U, rtol, atol, method, budget) -> None:
+        """:meth:`simulate` with a table of inputs: held segments in one integrator call each; fills ``X`` and ``U``."""
+        N, m = t.size, U.shape[1]
+        U[:-1] = self._input_table(u, N, m)
+        P = np.vstack([np.tile(self.parameters[:, None], (1, N - 1)), np.diff(t)[None, :]])
+        ok = True
+        try:
+            with solver_call():
+                for continuous, a, b in held_input_segments(t, U[:-1]):
+                    if continuous:  # one input over [t[a], t[b]]: no restart at the samples inside
+                        G = self._integrator(-(b - a), rtol, atol, method, budget)
+                        p_run = np.r_[self.parameters, (t[b] - t[a]) / (b - a)]
+                        X[a + 1 : b + 1] = np.array(G(X[a], p_run, U[a])).T
+                    else:  # the input changes at every sample: a restart per interval
+                        F = self._integrator(b - a, rtol, atol, method, budget)
+                        X[a + 1 : b + 1] = np.array(F(X[a], P[:, a:b], U[a:b].T)).T
+                    if not np.isfinite(X[a + 1 : b + 1]).all():
+                        ok = False
+                        break
+        except RuntimeError:
+            ok = False
+        if not ok:  # locate the failing interval step by step, then raise with its time and state
+            x = x_start
+            for k in range(N - 1):
+                x = self.step(x, U[k], t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method,
+                              max_steps=budget)
+                X[k + 1] = x
+            raise IntegrationError(  # pragma: no cover - the accumulated steps failed, the single ones not
+                "the integrator failed over the whole grid but not step by step; use a callable u",
+                time=float(t[0]), state=x_start, input=U[0],
+            )
 
     def _input_table(self, u, N: int, m: int) -> np.ndarray:
         arr = _check_real_array(u, "u")

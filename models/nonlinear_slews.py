@@ -260,30 +260,8 @@ def slew_validity(
     from flexred.models.nonlinear import nonlinear_plant
 
     plant = nonlinear_plant() if plant is None else plant
-    names = ("theta1", "theta2", "theta3")
-    if joint not in names:
-        raise FlexredValueError(f"joint={joint!r} is not allowed; use one of {names}")
-    start_deg, stop_deg = finite_angle(start_deg, "start_deg", "deg"), finite_angle(stop_deg, "stop_deg", "deg")
-    dt = _finite_real(dt, "dt")
-    if dt <= 0:
-        raise FlexredValueError(f"dt={dt!r} is not allowed; a sample time > 0 is required")
-    settle = _finite_real(settle, "settle")
-    if settle < 0:
-        raise FlexredValueError(f"settle={settle!r} is not allowed; a time >= 0 is required")
-    base = finite_angles(base_deg, "base_deg", "deg").reshape(-1).tolist()
-    if len(base) != 3:
-        raise FlexredValueError(f"base_deg={base_deg!r} must have 3 entries (θ1, θ2, θ3 [deg])")
-    durations = [_finite_real(d, "durations[]") for d in durations]
-    if not durations or min(durations) <= 0:
-        raise FlexredValueError(f"durations={durations!r}: at least one slew time, all > 0, is required")
-    j = names.index(joint)
-    base[j] = start_deg
-    box = dict(DEFAULT_BOX_DEG if box_deg is None else box_deg)
-    _check_box(dict(zip(names, base)), box)
-    _check_box({joint: stop_deg}, box)
-    start = np.radians(base)
-    stop = start.copy()
-    stop[j] = math.radians(stop_deg)
+    start_deg, stop_deg, dt, settle, base, durations, j, start, stop = _slew_arguments(
+        joint, start_deg, stop_deg, base_deg, durations, settle, dt, box_deg)
 
     coupled = codegen.load("coupled", "casadi", compile=False)
     if output not in coupled.coordinates:
@@ -306,28 +284,9 @@ def slew_validity(
     resid = np.zeros(len(durations))
     data = {}
     for i, T in enumerate(durations):
-        steps = max(50, int(math.ceil(T / dt)))
-        t_slew = np.linspace(0.0, T, steps + 1)
-        extra_steps = int(math.ceil(settle / dt))
-        t = np.r_[t_slew, T + dt * np.arange(1, extra_steps + 1)] if extra_steps else t_slew
-        t_mid = 0.5 * (t[1:] + t[:-1])
-        U = rigid_slew_torques(plant, t_mid, start, stop, T)
-        ds = plant.simulate(t, U, start, rtol=rtol, atol=atol)
-        y_nl = ds[output].values
-        th_mid = rigid_trajectory(t_mid, start, stop, T)[0]
-        M0, K0 = coupled.M_K(start, norm)
-        Ms, Ks = coupled.M_K_batch(th_mid, norm)
-        responses = {"nonlinear": y_nl}
-        X = _simulate_scheduled(lambda k: (mscale * M0, kscale * K0, B), t, U, n, frozen=True)
-        responses["frozen"] = X[:, io]
-        X = _simulate_scheduled(lambda k: (mscale * Ms[k], kscale * Ks[k], B), t, U, n, frozen=False)
-        responses["local"] = X[:, io]
-        for name, f in (extra_models or {}).items():
-            mats = [f(th) for th in th_mid]
-            r = mats[0][0].shape[0]
-            Xe = _simulate_scheduled(lambda k: mats[k][:3], t, U, r, frozen=False)
-            rows = np.array([np.asarray(mats[0][3])] + [np.asarray(mk[3]) for mk in mats])  # c at each sample
-            responses[name] = np.einsum("kr,kr->k", Xe[:, :r], rows)
+        t, responses = _slew_responses(plant, coupled, norm, (mscale, kscale), B, io, output, T, dt, settle, start, stop,
+                                       extra_models, rtol, atol)
+        y_nl = responses["nonlinear"]
         scale = np.abs(y_nl).max()
         for jm, name in enumerate(models):
             errors[i, jm] = np.abs(responses[name] - y_nl).max() / scale
@@ -353,6 +312,64 @@ def slew_validity(
     )
     return SlewValidity(joint=joint, start_deg=start_deg, stop_deg=stop_deg, base_deg=tuple(base), output=output,
                         dataset=dataset)
+
+
+def _slew_arguments(joint, start_deg, stop_deg, base_deg, durations, settle, dt, box_deg):
+    """The checked arguments of :func:`slew_validity`; the slew's start and stop angles (3,) [rad]."""
+    names = ("theta1", "theta2", "theta3")
+    if joint not in names:
+        raise FlexredValueError(f"joint={joint!r} is not allowed; use one of {names}")
+    start_deg, stop_deg = finite_angle(start_deg, "start_deg", "deg"), finite_angle(stop_deg, "stop_deg", "deg")
+    dt = _finite_real(dt, "dt")
+    if dt <= 0:
+        raise FlexredValueError(f"dt={dt!r} is not allowed; a sample time > 0 is required")
+    settle = _finite_real(settle, "settle")
+    if settle < 0:
+        raise FlexredValueError(f"settle={settle!r} is not allowed; a time >= 0 is required")
+    base = finite_angles(base_deg, "base_deg", "deg").reshape(-1).tolist()
+    if len(base) != 3:
+        raise FlexredValueError(f"base_deg={base_deg!r} must have 3 entries (θ1, θ2, θ3 [deg])")
+    durations = [_finite_real(d, "durations[]") for d in durations]
+    if not durations or min(durations) <= 0:
+        raise FlexredValueError(f"durations={durations!r}: at least one slew time, all > 0, is required")
+    j = names.index(joint)
+    base[j] = start_deg
+    box = dict(DEFAULT_BOX_DEG if box_deg is None else box_deg)
+    _check_box(dict(zip(names, base)), box)
+    _check_box({joint: stop_deg}, box)
+    start = np.radians(base)
+    stop = start.copy()
+    stop[j] = math.radians(stop_deg)
+    return start_deg, stop_deg, dt, settle, base, durations, j, start, stop
+
+
+def _slew_responses(plant, coupled, norm, scales, B, io, output, T, dt, settle, start, stop, extra_models, rtol, atol):
+    """The sample times and the compared output of the plant and of every linear model for the slew of duration ``T``."""
+    steps = max(50, int(math.ceil(T / dt)))
+    t_slew = np.linspace(0.0, T, steps + 1)
+    extra_steps = int(math.ceil(settle / dt))
+    t = np.r_[t_slew, T + dt * np.arange(1, extra_steps + 1)] if extra_steps else t_slew
+    t_mid = 0.5 * (t[1:] + t[:-1])
+    U = rigid_slew_torques(plant, t_mid, start, stop, T)
+    ds = plant.simulate(t, U, start, rtol=rtol, atol=atol)
+    y_nl = ds[output].values
+    th_mid = rigid_trajectory(t_mid, start, stop, T)[0]
+    M0, K0 = coupled.M_K(start, norm)
+    Ms, Ks = coupled.M_K_batch(th_mid, norm)
+    responses = {"nonlinear": y_nl}
+    mscale, kscale = scales
+    n = plant.n
+    X = _simulate_scheduled(lambda k: (mscale * M0, kscale * K0, B), t, U, n, frozen=True)
+    responses["frozen"] = X[:, io]
+    X = _simulate_scheduled(lambda k: (mscale * Ms[k], kscale * Ks[k], B), t, U, n, frozen=False)
+    responses["local"] = X[:, io]
+    for name, f in (extra_models or {}).items():
+        mats = [f(th) for th in th_mid]
+        r = mats[0][0].shape[0]
+        Xe = _simulate_scheduled(lambda k: mats[k][:3], t, U, r, frozen=False)
+        rows = np.array([np.asarray(mats[0][3])] + [np.asarray(mk[3]) for mk in mats])  # c at each sample
+        responses[name] = np.einsum("kr,kr->k", Xe[:, :r], rows)
+    return t, responses
 
 
 def scheduled_from_parametric(rom, plant, output: str = "vbar_y3") -> Callable:

@@ -253,3 +253,50 @@ def test_read_only_copy_owns_its_memory():
     with pytest.raises(ValueError):
         out[0, 0] = 1.0
     assert read_only_copy([1, 2], dtype=np.int64).dtype == np.int64
+
+
+#: longest function, in lines of code (docstring, blank and comment-only lines not counted)
+MAX_FUNCTION_LINES = 100
+#: (file, function) -> why it is still longer; each entry must still be too long (else remove it)
+ALLOWED_LONG_FUNCTIONS: dict = {
+    ("models/arm/derive.py", "derive_from_energies"):
+        "edited in parallel by the gravity task (issue 15, s5-gravity); split after that merge",
+    ("models/nonlinear.py", "nonlinear_plant_from_energies"):
+        "edited in parallel by the gravity task (issue 15, s5-gravity); split after that merge",
+}
+
+
+def function_lengths(path: Path):
+    """``(name, first line, lines of code)`` of every function and method in ``path``."""
+    text = path.read_text(encoding="utf-8")
+    lines = text.splitlines()
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
+                body = body[1:]
+            if not body:
+                continue
+            code = [line for line in lines[body[0].lineno - 1: node.end_lineno]
+                    if line.strip() and not line.strip().startswith("#")]
+            yield node.name, node.lineno, len(code)
+
+
+def test_function_length_counter(tmp_path):
+    path = tmp_path / "probe.py"
+    path.write_text('def f():\n    """doc\n\n    more doc"""\n    # a comment\n    x = 1\n\n    return x\n')
+    assert list(function_lengths(path)) == [("f", 1, 2)]
+
+
+def test_no_function_longer_than_the_limit():
+    files = [path for path, _ in package_modules().values()] + sorted((ROOT / "benchmarks").glob("*.py"))
+    found = {}
+    for path in files:
+        for name, line, count in function_lengths(path):
+            if count > MAX_FUNCTION_LINES:
+                found[(path.relative_to(ROOT).as_posix(), name)] = (line, count)
+    unexpected = {key: value for key, value in found.items() if key not in ALLOWED_LONG_FUNCTIONS}
+    assert not unexpected, (f"functions longer than {MAX_FUNCTION_LINES} lines of code (split them into helpers): "
+                            f"{unexpected}")
+    stale = set(ALLOWED_LONG_FUNCTIONS) - set(found)
+    assert not stale, f"allowed long functions that are no longer too long (remove them): {stale}"

@@ -292,6 +292,32 @@ def fe_arm(n_elements: int = 10, parameters: FEArmParameters | None = None, *, r
 
     N = check_integer(n_elements, "n_elements", minimum=1)
     par = FEArmParameters() if parameters is None else parameters
+    alpha, beta = _checked_parameters(par, rayleigh)
+    n = 2 + 4 * N
+    M0, Mc, K, V, z2_tip = _assemble_arm(N, par)
+
+    theta1, theta2 = sympy.symbols("theta1 theta2", real=True)
+    one = sympy.Integer(1)
+    M_terms = ((one, _sym(M0)), (sympy.cos(theta2), _sym(Mc)))
+    K_terms = ((one, _sym(K)),)
+    D_terms: tuple = ()
+    if alpha or beta:
+        D_terms = tuple((f, alpha * X) for f, X in M_terms if alpha) + (((one, beta * K_terms[0][1]),) if beta else ())
+
+    coordinates = ("theta1", "theta2") + tuple(
+        name for link in (1, 2) for j in range(1, N + 1) for name in (f"w{link}_{j}", f"s{link}_{j}")
+    )
+    B, C_terms, C_velocity_terms, C_acceleration_terms = _input_output_terms(n, V, z2_tip, one, sympy.cos(theta2))
+    return FiniteElementArm(
+        n_elements=N, parameters=par, angles=(theta1, theta2), coordinates=coordinates,
+        inputs=("tau1", "tau2"), outputs=("theta1", "theta2", "tip1", "tip2", "dtheta1", "dtheta2", "acc_tip2"),
+        M_terms=M_terms, K_terms=K_terms, D_terms=D_terms, B=B, C_terms=C_terms,
+        C_velocity_terms=C_velocity_terms, C_acceleration_terms=C_acceleration_terms, rayleigh=(alpha, beta),
+    )
+
+
+def _checked_parameters(par, rayleigh) -> tuple[float, float]:
+    """``par`` checked to be an :class:`FEArmParameters`; the Rayleigh coefficients ``(alpha, beta)`` checked."""
     if not isinstance(par, FEArmParameters):
         raise FlexredTypeError(f"parameters must be an FEArmParameters, got {type(par).__name__}")
     try:
@@ -302,7 +328,12 @@ def fe_arm(n_elements: int = 10, parameters: FEArmParameters | None = None, *, r
         raise FlexredTypeError(f"rayleigh must be a pair (alpha, beta) of numbers, got {rayleigh!r}") from exc
     if alpha < 0 or beta < 0:
         raise FlexredValueError(f"rayleigh must have alpha >= 0 and beta >= 0, got rayleigh=({alpha!r}, {beta!r})")
+    return alpha, beta
 
+
+def _assemble_arm(N: int, par: FEArmParameters):
+    """The sparse parts of the arm with ``N`` elements per link: ``M0``, ``Mc`` (``M = M0 + cos θ2 Mc``), ``K``,
+    the rate row ``V`` of link 1's tip and the row ``z2_tip`` of link 2's tip (see the module docstring)."""
     n = 2 + 4 * N
     TH1, TH2 = 0, 1
     link_offset = (2, 2 + 2 * N)  # first deflection coordinate of each link
@@ -364,18 +395,12 @@ def fe_arm(n_elements: int = 10, parameters: FEArmParameters | None = None, *, r
     # the rigid field a x of T_i has no curvature: K from the own deflections (exact zeros on the angles)
     P1, P2 = own_deflections(0), own_deflections(1)
     K = P1.T @ Kb1 @ P1 + P2.T @ Kb2 @ P2
+    return M0, Mc, K, V, z2_tip
 
-    theta1, theta2 = sympy.symbols("theta1 theta2", real=True)
-    one = sympy.Integer(1)
-    M_terms = ((one, _sym(M0)), (sympy.cos(theta2), _sym(Mc)))
-    K_terms = ((one, _sym(K)),)
-    D_terms: tuple = ()
-    if alpha or beta:
-        D_terms = tuple((f, alpha * X) for f, X in M_terms if alpha) + (((one, beta * K_terms[0][1]),) if beta else ())
 
-    coordinates = ("theta1", "theta2") + tuple(
-        name for link in (1, 2) for j in range(1, N + 1) for name in (f"w{link}_{j}", f"s{link}_{j}")
-    )
+def _input_output_terms(n: int, V, z2_tip, one, cos_theta2):
+    """``B`` (n, 2) and the affine terms of the position, velocity and acceleration outputs (read-only)."""
+    TH1, TH2 = 0, 1
     B = np.zeros((n, 2))
     B[TH1, 0] = 1.0
     B[TH2, 1] = 1.0
@@ -388,18 +413,13 @@ def fe_arm(n_elements: int = 10, parameters: FEArmParameters | None = None, *, r
     C0[3] = z2_tip.toarray()[0]
     Cc = np.zeros((4, n))
     Cc[3] = tip1
-    C_terms = ((one, C0), (sympy.cos(theta2), Cc))
+    C_terms = ((one, C0), (cos_theta2, Cc))
     Cv = np.zeros((2, n))
     Cv[0, TH1] = 1.0
     Cv[1, TH2] = 1.0
     C_velocity_terms = ((one, Cv),)
-    C_acceleration_terms = ((one, C0[3:4].copy()), (sympy.cos(theta2), Cc[3:4].copy()))
+    C_acceleration_terms = ((one, C0[3:4].copy()), (cos_theta2, Cc[3:4].copy()))
     for _, X in C_terms + C_velocity_terms + C_acceleration_terms:
         X.flags.writeable = False
     B.flags.writeable = False
-    return FiniteElementArm(
-        n_elements=N, parameters=par, angles=(theta1, theta2), coordinates=coordinates,
-        inputs=("tau1", "tau2"), outputs=("theta1", "theta2", "tip1", "tip2", "dtheta1", "dtheta2", "acc_tip2"),
-        M_terms=M_terms, K_terms=K_terms, D_terms=D_terms, B=B, C_terms=C_terms,
-        C_velocity_terms=C_velocity_terms, C_acceleration_terms=C_acceleration_terms, rayleigh=(alpha, beta),
-    )
+    return B, C_terms, C_velocity_terms, C_acceleration_terms
