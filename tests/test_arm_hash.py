@@ -41,7 +41,7 @@ def _variants(arm):
     C = arm.C
     yield "base", arm
     yield "name", dataclasses.replace(arm, name=arm.name + "_b", _cache={})
-    # numeric X_k of the affine terms (arm_terms.AffineMatrix.digest)
+    # numeric X_k of the affine terms (arm.terms.AffineMatrix.digest)
     yield "M X_0", dataclasses.replace(arm, M=_nudged_terms(arm.M, 0), _cache={})
     yield "M X_1", dataclasses.replace(arm, M=_nudged_terms(arm.M, 1), _cache={})
     yield "K X_0", dataclasses.replace(arm, K=_nudged_terms(arm.K, 0), _cache={})
@@ -67,7 +67,7 @@ def _variants(arm):
 
 
 def test_arms_differing_in_one_field_each_have_different_hashes(base):
-    """Kills arm.py source_hash ignoring the damping and arm_terms.py's digest ignoring numeric X_k."""
+    """Kills arm/model.py source_hash ignoring the damping and arm/terms.py's digest ignoring numeric X_k."""
     variants = dict(_variants(base))
     hashes = {label: arm.source_hash for label, arm in variants.items()}
     equal = [(a, b) for a, b in itertools.combinations(hashes, 2) if hashes[a] == hashes[b]]

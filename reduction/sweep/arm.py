@@ -1,7 +1,7 @@
 r"""The sweep of a user-defined arm over a grid of any of its angles (``grid={"name": "START:STOP:COUNT"}``).
 
-The same work as the built-in sweep (:mod:`flexred.reduction.sweep.plan`, ``sweep_chunk``,
-``sweep_run``, ``sweep_store``), on an :class:`~flexred.models.arm.ArmModel`: the grid is the
+The same work as the built-in sweep (:mod:`flexred.reduction.sweep.plan`, ``sweep.chunk``,
+``sweep.run``, ``sweep.store``), on an :class:`~flexred.models.arm.ArmModel`: the grid is the
 Cartesian product of the named axes [deg] (the dataset's dimensions, in the order given), the
 other angles are fixed (``fixed=``, default 0 deg), ``C`` may change with the configuration, and
 the dataset says the arm's units (time, inputs, outputs) and names.
