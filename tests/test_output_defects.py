@@ -276,12 +276,12 @@ def test_the_disk_estimate_of_a_fresh_sweep_is_unchanged(tmp_path, monkeypatch, 
 
 
 def test_a_failing_closedloop_writes_nothing(tmp_path, capsys, monkeypatch):
-    import flexred.reduction.cli.closedloop as cli_closedloop
+    import flexred.reduction.control.slew as control_slew
 
     def failing_slew(*args, **kwargs):
         raise FlexredError("the nonlinear slew failed (CV_RHSFUNC_FAIL)")
 
-    monkeypatch.setattr(cli_closedloop, "_slew", failing_slew)
+    monkeypatch.setattr(control_slew, "slew_for_grid", failing_slew)
     json_path = tmp_path / "X.json"
     status = main(["closedloop", "--angle", "theta3=0:180:3", "--json", str(json_path)])
     assert status == 1 and "the nonlinear slew failed" in capsys.readouterr().err

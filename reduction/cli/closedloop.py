@@ -294,96 +294,14 @@ def _check_slew(slew: str | None, axis: str, values: str, box: dict) -> None:
         )
 
 
-def _slew(args, grid, options: _Options):
-    """The nonlinear slew of the JSON (controller designed at the target on the reduced model)."""
-    import numpy as np
-
-    from flexred.reduction.control.slew import slew_at_target
-
-    index = options.angle_names.index(options.axis)
-    grid_values = grid.angles_deg[:, index]
-    lo, hi = float(grid_values.min()), float(grid_values.max())
-    if args.slew is None:
-        start, target = lo + (hi - lo - 90) / 2, lo + (hi - lo - 90) / 2 + 90
-    else:
-        start, target = (float(v) for v in args.slew.split(":"))
-    start_deg, target_deg = list(options.fixed), list(options.fixed)
-    start_deg[index], target_deg[index] = start, target
-    box = {name: ((lo, hi) if name == options.axis else (options.fixed[i], options.fixed[i]))
-           for i, name in enumerate(options.angle_names)}
-    for name, (a, b) in options.box.items():  # and inside the model's box
-        if name == options.axis:
-            box[name] = (max(box[name][0], a), min(box[name][1], b))
-    result = slew_at_target(grid, options.model, options.plant, start_deg, target_deg, design=args.design, dt=args.dt,
-                            horizon=args.horizon, u_max=args.u_max, shift=args.shift, duration=args.slew_duration,
-                            ramp=args.slew_ramp, angle_box=box)
-    return result, {
-        "stable": result.stable,
-        "max_tip_deflection": result.max_tip_deflection,
-        "tip_deflection": ("max |vbar_y3| (tip of link 3, units of l3), nonlinear plant coordinates" if not options.is_arm
-                           else f"max |{result.deflection}| (nonlinear plant coordinate)"),
-        "final_joint_error_deg": result.final_joint_error_deg,
-        "max_abs_torque": float(max(np.abs(v).max() for v in result.torques.values())),
-        "start_deg": start_deg, "target_deg": target_deg, "ramp": args.slew_ramp,
-        "duration": args.slew_duration, "dt": args.dt,
-        "controller": f"{args.design} on {grid.method} order {grid.order} at the target"
-                      + (" (continuous LQG run sampled at dt)" if args.design == "lqg" else ""),
-        "stable_definition": "no integration failure, final joint error <= 2 % of the slew, tip-deflection "
-                             "amplitude over the last 20 % of the horizon <= 20 % of its maximum",
-    }
-
-
-def plot(grid, path: Path, slew=None) -> Path:
-    import numpy as np
-    from matplotlib.figure import Figure
-
-    axis = grid.angle_names.index(grid.axis)
-    x = grid.angles_deg[:, axis]
-    fig = Figure(figsize=(7, 7.5 if slew is not None else 5), constrained_layout=True)
-    axes = fig.subplots(3 if slew is not None else 2, 1)
-    ax1, ax2 = axes[0], axes[1]
-    ax2.sharex(ax1)
-    if grid.dt is None:
-        ax1.plot(x, [c.loop.max_real_part for c in grid.configurations], label="design on reduced model")
-        ax1.plot(x, [c.full_loop.max_real_part for c in grid.configurations], "--", label="design on full model")
-        ax1.set_ylabel("max Re(s) closed loop [1/s]")
-        ax1.axhline(0, color="k", lw=0.5)
-    else:
-        ax1.plot(x, [c.loop.spectral_radius for c in grid.configurations], label="design on reduced model")
-        ax1.plot(x, [c.full_loop.spectral_radius for c in grid.configurations], "--", label="design on full model")
-        ax1.set_ylabel("spectral radius closed loop")
-        ax1.axhline(1, color="k", lw=0.5)
-    ax1.legend()
-    ax1.set_title(f"{grid.design} on {grid.method} order {grid.order}, closed around the full {grid.model} model")
-    ratio = np.array([c.cost_ratio for c in grid.configurations])
-    ax2.semilogy(x, np.where(np.isfinite(ratio), ratio, np.nan), "o-", ms=3)
-    ax2.set_ylabel("cost ratio (reduced / full design)")
-    ax2.set_xlabel(f"{grid.axis} [deg]")
-    if slew is not None:
-        ax3 = axes[2]
-        label = "tip deflection v̄_y3 [ℓ3]" if slew.deflection == "vbar_y3" else f"{slew.deflection}"
-        ax3.plot(slew.time, slew.coordinates[slew.deflection], label=label)
-        ax3.plot(slew.time, np.radians(1) * 0 + (slew.coordinates[grid.axis] - np.radians(slew.target_deg[axis])),
-                 label=f"{grid.axis} - target [rad]")
-        ax3.set_xlabel("t [s]")
-        ax3.legend()
-        ax3.set_title(f"nonlinear plant: slew {slew.start_deg[axis]:g} -> {slew.target_deg[axis]:g} deg"
-                      f" ({'stable' if slew.stable else 'NOT settled'})")
-    from flexred.output import save_figure
-
-    return save_figure(fig, path, metadata={"Software": f"{MARK} (matplotlib)"})
-
-
 def _write_outputs(args, grid, slew, slew_summary, json_path: Path, nc_path: Path, png_path: Path) -> dict:
     """Write the NetCDF, the PNG and then the JSON summary (each atomically, recorded as flexred's)."""
-    from flexred.output import atomic_write_json, record_written, write_netcdf_atomically
-    from flexred.reduction.control.store import controllers_dataset
+    from flexred.output import atomic_write_json, record_written
+    from flexred.reduction.control.figure import plot_closed_loop
+    from flexred.reduction.control.store import write_controllers
 
-    ds = controllers_dataset(grid)
-    ds.attrs["written_by"] = MARK
-    ds["stable"] = ds["stable"].astype("i1")
-    write_netcdf_atomically(nc_path, ds, record=True)
-    plot(grid, png_path, slew)
+    write_controllers(grid, nc_path, overwrite=True, written_by=MARK, record=True)  # the outputs checked before
+    plot_closed_loop(grid, png_path, slew, software=MARK)
     record_written(png_path)
     summary = grid.summary()
     summary.update({
@@ -409,7 +327,12 @@ def run(args: argparse.Namespace) -> int:
                             args.horizon, args.u_max, servo=options.servo, orders=options.orders)
     slew, slew_summary = (None, {"stable": None, "max_tip_deflection": None, "note": "not run (--no-slew)"})
     if not args.no_slew:
-        slew, slew_summary = _slew(args, grid, options)
+        from flexred.reduction.control.slew import slew_for_grid
+
+        slew, slew_summary = slew_for_grid(
+            grid, model=options.model, plant=options.plant, angle_names=options.angle_names, axis=options.axis,
+            fixed=options.fixed, box=options.box, is_arm=options.is_arm, slew=args.slew, design=args.design, dt=args.dt,
+            horizon=args.horizon, u_max=args.u_max, shift=args.shift, duration=args.slew_duration, ramp=args.slew_ramp)
     # every result is computed: only now is anything written (a failure above writes nothing), by
     # one closedloop at a time per --json (a lock), the outputs checked again under the lock
     from flexred.output import OutputLock

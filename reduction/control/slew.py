@@ -534,3 +534,40 @@ def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt
     return nonlinear_slew(plant, controller, start_deg=dict(zip(source.angle_names, start_deg)),
                           target_deg=dict(zip(source.angle_names, target_deg)), duration=duration, ramp=ramp, servo=servo,
                           dt=dt, angle_box=angle_box or {}, servo_directions=directions)
+
+
+def slew_for_grid(grid, *, model, plant, angle_names, axis: str, fixed, box: dict, is_arm: bool, slew: str | None,
+                  design: str, dt: float, horizon: int, u_max: float, shift: float, duration: float, ramp: float):
+    """The nonlinear slew of ``flexred closedloop`` (controller designed at the target on the reduced model) and
+    its JSON summary; ``slew`` ``"START:TARGET"`` [deg] or None (a 90-degree slew inside the grid)."""
+    index = angle_names.index(axis)
+    grid_values = grid.angles_deg[:, index]
+    lo, hi = float(grid_values.min()), float(grid_values.max())
+    if slew is None:
+        start, target = lo + (hi - lo - 90) / 2, lo + (hi - lo - 90) / 2 + 90
+    else:
+        start, target = (float(v) for v in slew.split(":"))
+    start_deg, target_deg = list(fixed), list(fixed)
+    start_deg[index], target_deg[index] = start, target
+    angle_box = {name: ((lo, hi) if name == axis else (fixed[i], fixed[i]))
+                 for i, name in enumerate(angle_names)}
+    for name, (a, b) in box.items():  # and inside the model's box
+        if name == axis:
+            angle_box[name] = (max(angle_box[name][0], a), min(angle_box[name][1], b))
+    result = slew_at_target(grid, model, plant, start_deg, target_deg, design=design, dt=dt,
+                            horizon=horizon, u_max=u_max, shift=shift, duration=duration,
+                            ramp=ramp, angle_box=angle_box)
+    return result, {
+        "stable": result.stable,
+        "max_tip_deflection": result.max_tip_deflection,
+        "tip_deflection": ("max |vbar_y3| (tip of link 3, units of l3), nonlinear plant coordinates" if not is_arm
+                           else f"max |{result.deflection}| (nonlinear plant coordinate)"),
+        "final_joint_error_deg": result.final_joint_error_deg,
+        "max_abs_torque": float(max(np.abs(v).max() for v in result.torques.values())),
+        "start_deg": start_deg, "target_deg": target_deg, "ramp": ramp,
+        "duration": duration, "dt": dt,
+        "controller": f"{design} on {grid.method} order {grid.order} at the target"
+                      + (" (continuous LQG run sampled at dt)" if design == "lqg" else ""),
+        "stable_definition": "no integration failure, final joint error <= 2 % of the slew, tip-deflection "
+                             "amplitude over the last 20 % of the horizon <= 20 % of its maximum",
+    }

@@ -80,16 +80,22 @@ def controllers_dataset(grid):
     return ds
 
 
-def write_controllers(grid, path, *, overwrite: bool = False) -> Path:
-    """Write :func:`controllers_dataset` to ``path`` (refuses to replace a file unless ``overwrite``)."""
+def write_controllers(grid, path, *, overwrite: bool = False, written_by: str | None = None, record: bool = False) -> Path:
+    """Write :func:`controllers_dataset` to ``path`` (refuses to replace a file unless ``overwrite``).
+
+    ``written_by`` is stored as the attribute of that name; ``record`` notes the file in the directory's
+    record of what flexred wrote (:func:`flexred.output.write_netcdf_atomically`).
+    """
     path = Path(path)
     if path.exists() and not overwrite:
         raise FlexredValueError(f"{path} exists; refusing to overwrite a file this run did not write")
     ds = controllers_dataset(grid)
+    if written_by is not None:
+        ds.attrs["written_by"] = written_by
     ds["stable"] = ds["stable"].astype("i1")
     from flexred.output import write_netcdf_atomically
 
-    return write_netcdf_atomically(path, ds)
+    return write_netcdf_atomically(path, ds, record=record)
 
 
 def read_controllers(path) -> list[Controller]:
