@@ -34,6 +34,7 @@ from flexred.reduction.result import read_only
 __all__ = [
     "CHANNEL_PEAK_RTOL",
     "channel_relative_errors",
+    "channel_step_errors",
     "responding_channels",
     "ResponseError",
     "impulse_error",
@@ -68,6 +69,31 @@ def channel_relative_errors(error: np.ndarray, peak: np.ndarray) -> np.ndarray:
     responds = responding_channels(peak)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(responds, np.asarray(error, dtype=float) / np.where(responds, peak, 1.0), np.nan)
+
+
+def channel_step_errors(error: np.ndarray, peak: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sweep's step-error numbers from per-channel errors and peaks (N, p, m).
+
+    Returns
+    -------
+    step_error : ndarray, shape (N,)
+        ``max |y - y_r|`` over outputs and inputs (NaN where any channel is NaN).
+    step_error_rel : ndarray, shape (N,)
+        The largest relative error over the responding channels; NaN where ``step_error`` is NaN
+        or no channel responds.
+    step_error_rel_channel : ndarray, shape (N, p, m)
+        ``max |y_ij - y_r,ij| / max |y_ij|`` per output i and input j, NaN where the channel does
+        not respond (:func:`responding_channels`: its peak is rounding
+        next to the others of its row or column): each channel relative to its own peak, so
+        outputs of different units do not mix.
+    """
+    N = error.shape[0]
+    step_error = error.reshape(N, -1).max(axis=1) if error[0].size else np.full(N, np.nan)
+    rel = channel_relative_errors(error, peak)
+    responds = responding_channels(peak).reshape(N, -1)
+    flat = np.where(responds, rel.reshape(N, -1), -np.inf)
+    rel_max = np.where(responds.any(axis=1) & np.isfinite(step_error), flat.max(axis=1, initial=-np.inf), np.nan)
+    return step_error, rel_max, rel
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,8 +153,8 @@ class ResponseError:
 
     @property
     def max_channel_relative_error(self) -> float:
-        """The largest :attr:`channel_relative_error` over the responding channels."""
-        return float(np.max(self.channel_relative_error[responding_channels(self.channel_peak)]))
+        """The largest :attr:`channel_relative_error` over the responding channels (:func:`channel_step_errors`)."""
+        return float(channel_step_errors(self.channel_max_abs_error[None], self.channel_peak[None])[1][0])
 
 
 def _time_grid(horizon: Any, n_samples: Any) -> np.ndarray:

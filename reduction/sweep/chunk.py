@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexred.models.errors import FlexredError
+from flexred.reduction.algorithms.metrics import channel_step_errors
 from flexred.reduction.sweep import kernel
 from flexred.reduction.sweep.arrays import (  # noqa: F401  (re-exported: the sweep's tests and benchmarks import them from here)
     DC_CORRECTION_METHODS,
@@ -81,7 +82,7 @@ def _poles_full(modal: kernel.ModalForm) -> np.ndarray:
 
 def chunk_step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``step_error``, ``step_error_rel``, ``step_error_rel_channel`` and ``step_peak_channel`` of every
-    model (NaN where the reduced model is NaN); see :func:`~flexred.reduction.sweep.kernel.channel_step_errors`."""
+    model (NaN where the reduced model is NaN); see :func:`~flexred.reduction.algorithms.metrics.channel_step_errors`."""
     N = A_r.shape[0]
     p, m = modal.gamma.shape[1], modal.beta.shape[-1]
     err = np.full((N, p, m), np.nan)
@@ -97,7 +98,7 @@ def chunk_step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndar
         e, pk = kernel.step_response_errors(sub, A_r[pick, :r, :r], B_r[pick, :r], C_r[pick, :, :r], D_r[pick], times,
                                             per_channel=True)  # fmt: skip
         err[ok], peak[ok] = e, pk
-    return (*kernel.channel_step_errors(err, peak), peak)
+    return (*channel_step_errors(err, peak), peak)
 
 
 def _kernel_reductions(task: ChunkTask, modal: kernel.ModalForm) -> dict[str, np.ndarray]:
@@ -314,7 +315,7 @@ def reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
     elif modal_red is not None:  # closed forms for both responses
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             error_channel, peak_channel = kernel.modal_step_response_errors(modal, modal_red, times, per_channel=True)
-            err, rel, rel_channel = kernel.channel_step_errors(error_channel, peak_channel)
+            err, rel, rel_channel = channel_step_errors(error_channel, peak_channel)
         irregular = np.flatnonzero(modal_red.irregular)
         if irregular.size:  # reduced by the per-configuration method: the zero-order-hold route
             sub = kernel._sub_modal(modal, irregular, slice(None))

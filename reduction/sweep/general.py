@@ -68,8 +68,9 @@ def _natural_frequencies(model) -> np.ndarray:
 
 def chunk_step_errors(full_ss, arrays, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``step_error``, ``step_error_rel``, ``step_error_rel_channel``, ``step_peak_channel`` (see
-    :func:`~flexred.reduction.sweep.kernel.channel_step_errors`) from the full models' state matrices."""
-    from flexred.reduction.sweep.kernel import channel_step_errors, reduced_step_responses
+    :func:`~flexred.reduction.algorithms.metrics.channel_step_errors`) from the full models' state matrices."""
+    from flexred.reduction.algorithms.metrics import channel_step_errors
+    from flexred.reduction.sweep.kernel import reduced_step_responses
 
     A, B, C, D = (np.stack([s[i] for s in full_ss]) for i in range(4))
     with np.errstate(over="ignore", invalid="ignore"):

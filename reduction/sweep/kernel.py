@@ -49,7 +49,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexred.models.errors import FlexredValueError
-from flexred.reduction.algorithms.metrics import channel_relative_errors, responding_channels
 
 __all__ = [
     "ModalForm",
@@ -67,7 +66,6 @@ __all__ = [
     "shifted_hsv",
     "structure_bt",
     "modal_step_response_errors",
-    "channel_step_errors",
 ]
 
 #: size [bytes] of the response arrays of one batch of :func:`step_response_errors` (cache-sized)
@@ -692,31 +690,6 @@ def step_response_errors(
         np.subtract(y_full, diff, out=diff)
         error[sel] = reduce(diff, times.size)
     return error, peak
-
-
-def channel_step_errors(error: np.ndarray, peak: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The sweep's step-error numbers from per-channel errors and peaks (N, p, m).
-
-    Returns
-    -------
-    step_error : ndarray, shape (N,)
-        ``max |y - y_r|`` over outputs and inputs (NaN where any channel is NaN).
-    step_error_rel : ndarray, shape (N,)
-        The largest relative error over the responding channels; NaN where ``step_error`` is NaN
-        or no channel responds.
-    step_error_rel_channel : ndarray, shape (N, p, m)
-        ``max |y_ij - y_r,ij| / max |y_ij|`` per output i and input j, NaN where the channel does
-        not respond (:func:`flexred.reduction.algorithms.metrics.responding_channels`: its peak is rounding
-        next to the others of its row or column): each channel relative to its own peak, so
-        outputs of different units do not mix.
-    """
-    N = error.shape[0]
-    step_error = error.reshape(N, -1).max(axis=1) if error[0].size else np.full(N, np.nan)
-    rel = channel_relative_errors(error, peak)
-    responds = responding_channels(peak).reshape(N, -1)
-    flat = np.where(responds, rel.reshape(N, -1), -np.inf)
-    rel_max = np.where(responds.any(axis=1) & np.isfinite(step_error), flat.max(axis=1, initial=-np.inf), np.nan)
-    return step_error, rel_max, rel
 
 
 def count_rhp(poles: np.ndarray, tolerance: np.ndarray | float) -> np.ndarray:
