@@ -259,8 +259,6 @@ def test_read_only_copy_owns_its_memory():
 MAX_FUNCTION_LINES = 100
 #: (file, function) -> why it is still longer; each entry must still be too long (else remove it)
 ALLOWED_LONG_FUNCTIONS: dict = {
-    ("models/arm/derive.py", "derive_from_energies"):
-        "edited in parallel by the gravity task (issue 15, s5-gravity); split after that merge",
     ("models/nonlinear.py", "nonlinear_plant_from_energies"):
         "edited in parallel by the gravity task (issue 15, s5-gravity); split after that merge",
 }

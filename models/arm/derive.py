@@ -74,10 +74,8 @@ def _is_zero(expr, angles) -> bool:
 def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, velocities=None,
                          parameters=None, velocity_outputs=None, acceleration_outputs=None) -> EnergyDerivation:  # fmt: skip
     """See :meth:`flexred.models.arm.ArmModel.from_energies`."""
-    from flexred.models.arm.symbols import parameters_spec, symbol_list
-    from flexred.models.manipulator.condense import eliminate
     from flexred.models.manipulator.energies import Energies
-    from flexred.models.manipulator.linearize import linearize, simplify_trig_rational
+    from flexred.models.manipulator.linearize import linearize
 
     for label, e in (("T", T), ("U", U)):
         if not isinstance(sp.sympify(e), sp.Expr):
@@ -86,6 +84,38 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
     if isinstance(coordinates, (str, sp.Basic)) or not coordinates:
         raise FlexredTypeError(f"coordinates = {coordinates!r} must be a non-empty sequence of sympy Symbols")
     coordinates = list(coordinates)
+    kinds, outputs = _output_kinds(outputs, velocity_outputs, acceleration_outputs)
+    T, U, q, qd, outputs, names, free_T, free_U = _coordinate_symbols(T, U, coordinates, velocities, outputs)
+    by_name = dict(zip(names, q))
+    angle_syms, deflections = _angle_symbols(angles, q, names, by_name)
+    input_names, Bmat, u, forces = _input_matrix(inputs, q, names, by_name)
+    out_exprs, param_syms, parameters_arg = _outputs_and_parameters(outputs, kinds, parameters, q, qd, names, free_T, free_U)
+    energies = Energies(T=T, U=U, coordinates=tuple(q), velocities=tuple(qd), angles=tuple(angle_syms),
+                        deflections=deflections, parameters=tuple(param_syms), inputs=tuple(u),
+                        generalized_forces=forces, normalization={})  # fmt: skip
+    lin = linearize(energies)
+    M, K = lin.M, lin.K
+    rest = {d: 0 for d in deflections}
+    if out_exprs is None:
+        out_names = None
+        C = None
+    else:
+        out_names = tuple(out_exprs)
+        C = sp.Matrix([list(e for e in out_exprs.values())]).T.jacobian(q).subs(rest).applyfunc(sp.expand)
+
+    M_red, K_red, C_red, retained, massless, out_names = _condensed(M, K, C, out_names, Bmat, q, names, input_names,
+                                                                   angle_syms)
+    C_red, C_vel, C_acc = _split_by_kind(C_red, kinds, out_exprs)
+    return EnergyDerivation(
+        C_velocity=C_vel, C_acceleration=C_acc,
+        M=M_red, K=K_red, B=Bmat[retained], C=C_red, angles=tuple(angle_syms), parameters=parameters_arg,
+        coordinates=tuple(names[i] for i in retained), inputs=tuple(input_names), outputs=out_names,
+        condensed=tuple(names[i] for i in massless),
+    )  # fmt: skip
+
+
+def _output_kinds(outputs, velocity_outputs, acceleration_outputs):
+    """The outputs by kind (position, velocity, acceleration) and all of them in one mapping (None: the default)."""
     for label, value in (("outputs", outputs), ("velocity_outputs", velocity_outputs),
                          ("acceleration_outputs", acceleration_outputs)):  # fmt: skip
         if value is not None and not isinstance(value, Mapping):
@@ -98,6 +128,13 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
         outputs = {**kinds["position"], **kinds["velocity"], **kinds["acceleration"]}
         if len(outputs) != sum(len(v) for v in kinds.values()):
             raise FlexredValueError("outputs, velocity_outputs and acceleration_outputs must have distinct names")
+    return kinds, outputs
+
+
+def _coordinate_symbols(T, U, coordinates, velocities, outputs):
+    """The coordinate and velocity symbols (from Symbols or dynamicsymbols), their names, the energies' free symbols."""
+    from flexred.models.arm.symbols import symbol_list
+
     if all(isinstance(c, sp.Function) or (isinstance(c, sp.Basic) and c.is_Function) for c in coordinates):
         T, U, q, qd, outputs = _from_dynamicsymbols(T, U, coordinates, outputs)
     else:
@@ -117,7 +154,11 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
             f"coordinates {absent} appear in neither T nor U (nor their velocities in T); every coordinate must "
             f"enter the energies (velocities looked for: {[d.name for d in qd]}; pass velocities= if they are named otherwise)"
         )
-    by_name = dict(zip(names, q))
+    return T, U, q, qd, outputs, names, free_T, free_U
+
+
+def _angle_symbols(angles, q, names, by_name):
+    """The angle symbols (coordinates that set the configuration) and the deflections (the other coordinates)."""
     angle_syms = []
     for a in angles:
         key = a.name if isinstance(a, sp.Symbol) else (a.func.__name__ if isinstance(a, sp.Basic) and a.is_Function else a)
@@ -128,7 +169,11 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
         raise FlexredValueError("angles is empty; give the coordinates that set the configuration")
     deflections = tuple(s for s in q if s not in angle_syms)
 
-    # inputs -> generalized forces
+    return angle_syms, deflections
+
+
+def _input_matrix(inputs, q, names, by_name):
+    """The input names, ``B`` (n, m) of the generalized forces, the input symbols and the forces."""
     if not isinstance(inputs, Mapping) or not inputs:
         raise FlexredTypeError(f"inputs = {inputs!r} must be a non-empty mapping name -> generalized-force direction")
     input_names = list(inputs)
@@ -155,7 +200,13 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
     u = [sp.Symbol(f"_u_{n}", real=True) for n in input_names]
     forces = tuple(sum((Bmat[i, j] * u[j] for j in range(len(u)) if Bmat[i, j]), sp.Integer(0)) for i in range(len(q)))
 
-    # outputs and parameters
+    return input_names, Bmat, u, forces
+
+
+def _outputs_and_parameters(outputs, kinds, parameters, q, qd, names, free_T, free_U):
+    """The output expressions, the parameter symbols and the ``parameters`` of the derivation, checked."""
+    from flexred.models.arm.symbols import parameters_spec
+
     out_exprs = None if outputs is None else {str(k): sp.sympify(v) for k, v in outputs.items()}
     known = {s.name: s for s in (free_T | free_U)}
     if out_exprs:
@@ -186,18 +237,13 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
                     f"{names} nor parameters {[s.name for s in param_syms]}"
                 )
 
-    energies = Energies(T=T, U=U, coordinates=tuple(q), velocities=tuple(qd), angles=tuple(angle_syms),
-                        deflections=deflections, parameters=tuple(param_syms), inputs=tuple(u),
-                        generalized_forces=forces, normalization={})  # fmt: skip
-    lin = linearize(energies)
-    M, K = lin.M, lin.K
-    rest = {d: 0 for d in deflections}
-    if out_exprs is None:
-        out_names = None
-        C = None
-    else:
-        out_names = tuple(out_exprs)
-        C = sp.Matrix([list(e for e in out_exprs.values())]).T.jacobian(q).subs(rest).applyfunc(sp.expand)
+    return out_exprs, param_syms, parameters_arg
+
+
+def _condensed(M, K, C, out_names, Bmat, q, names, input_names, angle_syms):
+    """Massless coordinates condensed out (static condensation), entries simplified; the retained and massless indices."""
+    from flexred.models.manipulator.condense import eliminate
+    from flexred.models.manipulator.linearize import simplify_trig_rational
 
     n = len(q)
     massless = [i for i in range(n) if all(_is_zero(M[i, j], angle_syms) for j in range(n))]
@@ -245,6 +291,11 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
             return from_sin_cos_symbols(reduce_polynomial(y, angle_syms), angle_syms)
 
         K_red, C_red, M_red = K.applyfunc(tidy), C.applyfunc(tidy), M.applyfunc(tidy)
+    return M_red, K_red, C_red, retained, massless, out_names
+
+
+def _split_by_kind(C_red, kinds, out_exprs):
+    """The output rows split into position ``C``, velocity ``C_velocity`` and acceleration ``C_acceleration`` rows."""
     n_pos, n_vel = len(kinds["position"]), len(kinds["velocity"])
     C_vel = C_acc = None
     if out_exprs is not None and (n_vel or len(kinds["acceleration"])):
@@ -253,9 +304,4 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
         acc_rows = list(range(n_pos + n_vel, rows))
         C_acc = C_red.extract(acc_rows, list(range(C_red.shape[1]))) if acc_rows else None
         C_red = C_red.extract(list(range(n_pos)), list(range(C_red.shape[1]))) if n_pos else sp.zeros(0, C_red.shape[1])
-    return EnergyDerivation(
-        C_velocity=C_vel, C_acceleration=C_acc,
-        M=M_red, K=K_red, B=Bmat[retained], C=C_red, angles=tuple(angle_syms), parameters=parameters_arg,
-        coordinates=tuple(names[i] for i in retained), inputs=tuple(input_names), outputs=out_names,
-        condensed=tuple(names[i] for i in massless),
-    )  # fmt: skip
+    return C_red, C_vel, C_acc
