@@ -946,40 +946,10 @@ def nonlinear_plant_from_energies(
 
     use_compiler = _resolve_compile(compile)
 
-    q_syms = list(coordinates)
-    qd_syms = list(velocities)
-    p_syms = list(parameters)
-    u_syms = list(inputs)
-    if len(q_syms) != len(qd_syms) or len(generalized_forces) != len(q_syms):
-        raise DimensionError(
-            f"coordinates ({len(q_syms)}), velocities ({len(qd_syms)}) and generalized_forces "
-            f"({len(generalized_forces)}) must have the same length"
-        )
-    pvals = _check_real_array(parameter_values, "parameter_values", (len(p_syms),))
-    c_syms = list(condensed or ())
-    for c in c_syms:
-        if c not in q_syms:
-            raise FlexredValueError(f"condensed coordinate {c} is not among the coordinates {[str(s) for s in q_syms]}")
-    a_syms = list(retained) if retained is not None else [s for s in q_syms if s not in c_syms]
-    cmap = dict(coordinate_map or {})
-    q_of = []
-    for s in q_syms:
-        if s in cmap:
-            q_of.append(sp.sympify(cmap[s]))
-        elif s in a_syms or s in c_syms:
-            q_of.append(s)
-        else:
-            raise FlexredValueError(
-                f"coordinate {s} is neither retained nor condensed and has no entry in coordinate_map"
-            )
-    a_names = tuple(str(s) for s in a_syms)
-    for ang in angles:
-        if ang not in a_names:
-            raise FlexredValueError(f"angle {ang!r} is not a retained coordinate; retained are {a_names}")
+    q_syms, qd_syms, p_syms, u_syms, pvals, c_syms, a_syms, q_of, a_names, outputs = _energy_plant_coordinates(
+        coordinates, velocities, parameters, inputs, generalized_forces, parameter_values, condensed, retained,
+        coordinate_map, angles, outputs)
     na, nc, npar, nu = len(a_syms), len(c_syms), len(p_syms), len(u_syms)
-    if outputs is None:
-        outputs = {str(s): (s, "rad" if str(s) in angles else "m") for s in q_syms}
-
     # --- translation to SX (once) ---
     q = casadi.SX.sym("q", len(q_syms))
     qd = casadi.SX.sym("qd", len(q_syms))
@@ -998,21 +968,7 @@ def nonlinear_plant_from_energies(
                                              [a[i] for i in range(na)] + [c[i] for i in range(nc)] + [p[i] for i in range(npar)]))
 
     # --- massless coordinates from dU/dc = 0 ---
-    U_ac = casadi.substitute(U_sx, q, map_sx)
-    if nc:
-        g = casadi.gradient(U_ac, c)
-        H = casadi.jacobian(g, c)
-        if casadi.depends_on(H, c):
-            raise FlexredValueError(
-                f"U is not quadratic in the condensed coordinates {[str(s) for s in c_syms]} (its Hessian in "
-                "them depends on them); only massless coordinates entering U quadratically can be condensed"
-            )
-        g0 = casadi.substitute(g, c, casadi.SX.zeros(nc))
-        c_of_a = -casadi.solve(H, g0)
-        q_a = casadi.substitute(map_sx, c, c_of_a)
-    else:
-        H = casadi.SX.zeros(0, 0)
-        q_a = map_sx
+    H, q_a = _condensed_coordinates_sx(U_sx, q, map_sx, c, c_syms)
     q_a = casadi.densify(q_a)
     J = casadi.jacobian(q_a, a)
     qd_a = casadi.densify(casadi.mtimes(J, ad))
@@ -1075,6 +1031,67 @@ def nonlinear_plant_from_energies(
         plant = dataclasses.replace(plant, compiled_ode=_compiled(fode))
     return plant
 
+
+def _energy_plant_coordinates(coordinates, velocities, parameters, inputs, generalized_forces, parameter_values,
+                              condensed, retained, coordinate_map, angles, outputs):
+    """The checked symbol lists of :func:`nonlinear_plant_from_energies`, the coordinates as functions of the
+    retained and condensed ones, the retained names and the outputs (default: every coordinate)."""
+    import sympy as sp
+
+    q_syms = list(coordinates)
+    qd_syms = list(velocities)
+    p_syms = list(parameters)
+    u_syms = list(inputs)
+    if len(q_syms) != len(qd_syms) or len(generalized_forces) != len(q_syms):
+        raise DimensionError(
+            f"coordinates ({len(q_syms)}), velocities ({len(qd_syms)}) and generalized_forces "
+            f"({len(generalized_forces)}) must have the same length"
+        )
+    pvals = _check_real_array(parameter_values, "parameter_values", (len(p_syms),))
+    c_syms = list(condensed or ())
+    for c in c_syms:
+        if c not in q_syms:
+            raise FlexredValueError(f"condensed coordinate {c} is not among the coordinates {[str(s) for s in q_syms]}")
+    a_syms = list(retained) if retained is not None else [s for s in q_syms if s not in c_syms]
+    cmap = dict(coordinate_map or {})
+    q_of = []
+    for s in q_syms:
+        if s in cmap:
+            q_of.append(sp.sympify(cmap[s]))
+        elif s in a_syms or s in c_syms:
+            q_of.append(s)
+        else:
+            raise FlexredValueError(
+                f"coordinate {s} is neither retained nor condensed and has no entry in coordinate_map"
+            )
+    a_names = tuple(str(s) for s in a_syms)
+    for ang in angles:
+        if ang not in a_names:
+            raise FlexredValueError(f"angle {ang!r} is not a retained coordinate; retained are {a_names}")
+    if outputs is None:
+        outputs = {str(s): (s, "rad" if str(s) in angles else "m") for s in q_syms}
+    return q_syms, qd_syms, p_syms, u_syms, pvals, c_syms, a_syms, q_of, a_names, outputs
+
+
+def _condensed_coordinates_sx(U_sx, q, map_sx, c, c_syms):
+    """``∂²U/∂c²`` and the coordinates ``q(a)`` with the massless ones from ``∂U/∂c = 0`` (U quadratic in c)."""
+    nc = len(c_syms)
+    U_ac = casadi.substitute(U_sx, q, map_sx)
+    if nc:
+        g = casadi.gradient(U_ac, c)
+        H = casadi.jacobian(g, c)
+        if casadi.depends_on(H, c):
+            raise FlexredValueError(
+                f"U is not quadratic in the condensed coordinates {[str(s) for s in c_syms]} (its Hessian in "
+                "them depends on them); only massless coordinates entering U quadratically can be condensed"
+            )
+        g0 = casadi.substitute(g, c, casadi.SX.zeros(nc))
+        c_of_a = -casadi.solve(H, g0)
+        q_a = casadi.substitute(map_sx, c, c_of_a)
+    else:
+        H = casadi.SX.zeros(0, 0)
+        q_a = map_sx
+    return H, q_a
 
 def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, parameters, outputs=None, velocities=None,
                                       damping=None, freeze_damping_at=None,

@@ -258,10 +258,7 @@ def test_read_only_copy_owns_its_memory():
 #: longest function, in lines of code (docstring, blank and comment-only lines not counted)
 MAX_FUNCTION_LINES = 100
 #: (file, function) -> why it is still longer; each entry must still be too long (else remove it)
-ALLOWED_LONG_FUNCTIONS: dict = {
-    ("models/nonlinear.py", "nonlinear_plant_from_energies"):
-        "edited in parallel by the gravity task (issue 15, s5-gravity); split after that merge",
-}
+ALLOWED_LONG_FUNCTIONS: dict = {}
 
 
 def function_lengths(path: Path):
