@@ -131,7 +131,7 @@ def gravity_two_link(n_modes: int = 2, foreshortening: bool = False, gravity=(0.
         Angles ``q1, q2``; coordinates ``q1, q2, e1..en``; inputs ``tau1, tau2`` [N m] on ``q1``, ``q2``;
         outputs ``tip_x, tip_y, tip_deflection`` [m]; :attr:`~flexred.models.arm.ArmModel.equilibrium` set.
     """
-    from flexred.models.arm import ArmModel
+    from flexred.models.arm.model import ArmModel
 
     T, U, qs, qds, P, outputs = gravity_two_link_energies(n_modes, foreshortening)
     q1, q2 = qs[:2]

@@ -104,7 +104,7 @@ class StaticEquilibrium:
 
 def static_equilibrium(arm, *, theta_rad=None, theta_deg=None, params=None) -> StaticEquilibrium:
     """:class:`StaticEquilibrium` of ``arm`` at one configuration (``theta_rad=`` or ``theta_deg=``, as ``second_order``)."""
-    from flexred.models.arm_spec import angle_values
+    from flexred.models.arm.spec import angle_values
 
     _require_gravity(arm)
     theta = angle_values(arm.angle_names, theta_rad, theta_deg, required=())
@@ -195,7 +195,7 @@ def open_loop(arm, *, theta_rad=None, theta_deg=None, params=None) -> tuple[dict
     arm's damping). ``K`` may be indefinite, so no :class:`~flexred.models.second_order.SecondOrderModel`
     is made of it (that type requires ``K >= 0``); the servoed view (:func:`servoed_arm`) is one.
     """
-    from flexred.models.arm_spec import angle_values
+    from flexred.models.arm.spec import angle_values
 
     _require_gravity(arm)
     theta = angle_values(arm.angle_names, theta_rad, theta_deg, required=())
@@ -256,7 +256,7 @@ def servoed_arm(arm, kp: float, kd: float, joints=None):
         Named ``<name>_servoed``; ``K`` may still be indefinite if ``kp`` is below the gravity stiffness
         (:func:`open_loop` reports it).
     """
-    from flexred.models.arm_terms import affine_matrix
+    from flexred.models.arm.terms import affine_matrix
 
     _require_gravity(arm)
     kp, kd = _gain(kp, "kp", False), _gain(kd, "kd", True)
@@ -281,10 +281,10 @@ def servoed_arm(arm, kp: float, kd: float, joints=None):
 
 
 def _plus_constant(X, extra: np.ndarray):
-    """The :class:`~flexred.models.arm_terms.AffineMatrix` ``X + extra`` (one more constant term)."""
+    """The :class:`~flexred.models.arm.terms.AffineMatrix` ``X + extra`` (one more constant term)."""
     import sympy as sp
 
     from flexred.arrays import read_only_copy
-    from flexred.models.arm_terms import AffineMatrix
+    from flexred.models.arm.terms import AffineMatrix
 
     return AffineMatrix(X.shape, X.symbolic, tuple(X.terms) + ((sp.Integer(1), read_only_copy(extra)),))

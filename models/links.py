@@ -119,7 +119,7 @@ class ChainEnergies:
         pass fewer for a faster one); ``units`` default :attr:`units` with every output in m.
         Other keywords go to ``ArmModel.from_energies``.
         """
-        from flexred.models.arm import ArmModel
+        from flexred.models.arm.model import ArmModel
 
         outs = self.outputs if outputs is None else outputs
         if units is None:

@@ -574,49 +574,9 @@ class NonlinearPlant:
         X[0] = x_start
         U = np.full((N, m), np.nan)
         if callable(u):
-            interval = _IntervalCall(self._integrator(None, rtol, atol, method, budget), self.parameters, 2 * self.n, m)
-            x = x_start
-            for k in range(N - 1):
-                tk = float(t[k])
-                uk = _check_real_array(u(tk, x.copy()), f"u({tk!r}, x)", (m,))
-                U[k] = uk
-                try:
-                    with solver_call():
-                        x = interval(x, uk, t[k + 1] - t[k])
-                except RuntimeError as exc:
-                    raise self._failure(tk, x, uk, str(exc), budget) from None
-                if not np.isfinite(x).all():
-                    raise self._failure(tk, X[k], uk, "non-finite state at the end of the step", budget)
-                X[k + 1] = x
+            self._integrate_with_controller(u, t, x_start, X, U, rtol, atol, method, budget)
         else:
-            U[:-1] = self._input_table(u, N, m)
-            P = np.vstack([np.tile(self.parameters[:, None], (1, N - 1)), np.diff(t)[None, :]])
-            ok = True
-            try:
-                with solver_call():
-                    for continuous, a, b in held_input_segments(t, U[:-1]):
-                        if continuous:  # one input over [t[a], t[b]]: no restart at the samples inside
-                            G = self._integrator(-(b - a), rtol, atol, method, budget)
-                            p_run = np.r_[self.parameters, (t[b] - t[a]) / (b - a)]
-                            X[a + 1 : b + 1] = np.array(G(X[a], p_run, U[a])).T
-                        else:  # the input changes at every sample: a restart per interval
-                            F = self._integrator(b - a, rtol, atol, method, budget)
-                            X[a + 1 : b + 1] = np.array(F(X[a], P[:, a:b], U[a:b].T)).T
-                        if not np.isfinite(X[a + 1 : b + 1]).all():
-                            ok = False
-                            break
-            except RuntimeError:
-                ok = False
-            if not ok:  # locate the failing interval step by step, then raise with its time and state
-                x = x_start
-                for k in range(N - 1):
-                    x = self.step(x, U[k], t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method,
-                                  max_steps=budget)
-                    X[k + 1] = x
-                raise IntegrationError(  # pragma: no cover - the accumulated steps failed, the single ones not
-                    "the integrator failed over the whole grid but not step by step; use a callable u",
-                    time=float(t[0]), state=x_start, input=U[0],
-                )
+            self._integrate_held_inputs(u, t, x_start, X, U, rtol, atol, method, budget)
         Y = np.array(self.output_function.map(N)(X.T, self.parameters)).T
         Tk, Uk = self.energy_function.map(N)(X.T, self.parameters)
         n = self.n
@@ -652,6 +612,56 @@ class NonlinearPlant:
             },
         )
         return ds
+
+    def _integrate_with_controller(self, u, t, x_start, X, U, rtol, atol, method, budget) -> None:
+        """:meth:`simulate` with a callable ``u(t_k, x_k)``: one interval at a time; fills ``X`` and ``U`` in place."""
+        N, m = t.size, U.shape[1]
+        interval = _IntervalCall(self._integrator(None, rtol, atol, method, budget), self.parameters, 2 * self.n, m)
+        x = x_start
+        for k in range(N - 1):
+            tk = float(t[k])
+            uk = _check_real_array(u(tk, x.copy()), f"u({tk!r}, x)", (m,))
+            U[k] = uk
+            try:
+                with solver_call():
+                    x = interval(x, uk, t[k + 1] - t[k])
+            except RuntimeError as exc:
+                raise self._failure(tk, x, uk, str(exc), budget) from None
+            if not np.isfinite(x).all():
+                raise self._failure(tk, X[k], uk, "non-finite state at the end of the step", budget)
+            X[k + 1] = x
+
+    def _integrate_held_inputs(self, u, t, x_start, X, U, rtol, atol, method, budget) -> None:
+        """:meth:`simulate` with a table of inputs: held segments in one integrator call each; fills ``X`` and ``U``."""
+        N, m = t.size, U.shape[1]
+        U[:-1] = self._input_table(u, N, m)
+        P = np.vstack([np.tile(self.parameters[:, None], (1, N - 1)), np.diff(t)[None, :]])
+        ok = True
+        try:
+            with solver_call():
+                for continuous, a, b in held_input_segments(t, U[:-1]):
+                    if continuous:  # one input over [t[a], t[b]]: no restart at the samples inside
+                        G = self._integrator(-(b - a), rtol, atol, method, budget)
+                        p_run = np.r_[self.parameters, (t[b] - t[a]) / (b - a)]
+                        X[a + 1 : b + 1] = np.array(G(X[a], p_run, U[a])).T
+                    else:  # the input changes at every sample: a restart per interval
+                        F = self._integrator(b - a, rtol, atol, method, budget)
+                        X[a + 1 : b + 1] = np.array(F(X[a], P[:, a:b], U[a:b].T)).T
+                    if not np.isfinite(X[a + 1 : b + 1]).all():
+                        ok = False
+                        break
+        except RuntimeError:
+            ok = False
+        if not ok:  # locate the failing interval step by step, then raise with its time and state
+            x = x_start
+            for k in range(N - 1):
+                x = self.step(x, U[k], t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method,
+                              max_steps=budget)
+                X[k + 1] = x
+            raise IntegrationError(  # pragma: no cover - the accumulated steps failed, the single ones not
+                "the integrator failed over the whole grid but not step by step; use a callable u",
+                time=float(t[0]), state=x_start, input=U[0],
+            )
 
     def _input_table(self, u, N: int, m: int) -> np.ndarray:
         arr = _check_real_array(u, "u")
@@ -826,7 +836,7 @@ def modal_damping_sx(M, K, ratios: Sequence[float], n_rigid: int, sweeps: int = 
 
 def _damping_sx(damping, Mr, Kr, a, p, pvals, a_names, angles, freeze_at):
     """The damping matrix of :func:`nonlinear_plant_from_energies` as SX in ``a`` (or frozen), or None."""
-    from flexred.models.arm_spec import damping_spec
+    from flexred.models.arm.spec import damping_spec
     from flexred.models.second_order import RIGID_RTOL, modal_damping
 
     spec = damping_spec(damping)
@@ -976,40 +986,10 @@ def nonlinear_plant_from_energies(
 
     use_compiler = _resolve_compile(compile)
 
-    q_syms = list(coordinates)
-    qd_syms = list(velocities)
-    p_syms = list(parameters)
-    u_syms = list(inputs)
-    if len(q_syms) != len(qd_syms) or len(generalized_forces) != len(q_syms):
-        raise DimensionError(
-            f"coordinates ({len(q_syms)}), velocities ({len(qd_syms)}) and generalized_forces "
-            f"({len(generalized_forces)}) must have the same length"
-        )
-    pvals = _check_real_array(parameter_values, "parameter_values", (len(p_syms),))
-    c_syms = list(condensed or ())
-    for c in c_syms:
-        if c not in q_syms:
-            raise FlexredValueError(f"condensed coordinate {c} is not among the coordinates {[str(s) for s in q_syms]}")
-    a_syms = list(retained) if retained is not None else [s for s in q_syms if s not in c_syms]
-    cmap = dict(coordinate_map or {})
-    q_of = []
-    for s in q_syms:
-        if s in cmap:
-            q_of.append(sp.sympify(cmap[s]))
-        elif s in a_syms or s in c_syms:
-            q_of.append(s)
-        else:
-            raise FlexredValueError(
-                f"coordinate {s} is neither retained nor condensed and has no entry in coordinate_map"
-            )
-    a_names = tuple(str(s) for s in a_syms)
-    for ang in angles:
-        if ang not in a_names:
-            raise FlexredValueError(f"angle {ang!r} is not a retained coordinate; retained are {a_names}")
+    q_syms, qd_syms, p_syms, u_syms, pvals, c_syms, a_syms, q_of, a_names, outputs = _energy_plant_coordinates(
+        coordinates, velocities, parameters, inputs, generalized_forces, parameter_values, condensed, retained,
+        coordinate_map, angles, outputs)
     na, nc, npar, nu = len(a_syms), len(c_syms), len(p_syms), len(u_syms)
-    if outputs is None:
-        outputs = {str(s): (s, "rad" if str(s) in angles else "m") for s in q_syms}
-
     # --- translation to SX (once) ---
     q = casadi.SX.sym("q", len(q_syms))
     qd = casadi.SX.sym("qd", len(q_syms))
@@ -1028,21 +1008,7 @@ def nonlinear_plant_from_energies(
                                              [a[i] for i in range(na)] + [c[i] for i in range(nc)] + [p[i] for i in range(npar)]))
 
     # --- massless coordinates from dU/dc = 0 ---
-    U_ac = casadi.substitute(U_sx, q, map_sx)
-    if nc:
-        g = casadi.gradient(U_ac, c)
-        H = casadi.jacobian(g, c)
-        if casadi.depends_on(H, c):
-            raise FlexredValueError(
-                f"U is not quadratic in the condensed coordinates {[str(s) for s in c_syms]} (its Hessian in "
-                "them depends on them); only massless coordinates entering U quadratically can be condensed"
-            )
-        g0 = casadi.substitute(g, c, casadi.SX.zeros(nc))
-        c_of_a = -casadi.solve(H, g0)
-        q_a = casadi.substitute(map_sx, c, c_of_a)
-    else:
-        H = casadi.SX.zeros(0, 0)
-        q_a = map_sx
+    H, q_a = _condensed_coordinates_sx(U_sx, q, map_sx, c, c_syms)
     q_a = casadi.densify(q_a)
     J = casadi.jacobian(q_a, a)
     qd_a = casadi.densify(casadi.mtimes(J, ad))
@@ -1110,6 +1076,67 @@ def nonlinear_plant_from_energies(
     return plant
 
 
+def _energy_plant_coordinates(coordinates, velocities, parameters, inputs, generalized_forces, parameter_values,
+                              condensed, retained, coordinate_map, angles, outputs):
+    """The checked symbol lists of :func:`nonlinear_plant_from_energies`, the coordinates as functions of the
+    retained and condensed ones, the retained names and the outputs (default: every coordinate)."""
+    import sympy as sp
+
+    q_syms = list(coordinates)
+    qd_syms = list(velocities)
+    p_syms = list(parameters)
+    u_syms = list(inputs)
+    if len(q_syms) != len(qd_syms) or len(generalized_forces) != len(q_syms):
+        raise DimensionError(
+            f"coordinates ({len(q_syms)}), velocities ({len(qd_syms)}) and generalized_forces "
+            f"({len(generalized_forces)}) must have the same length"
+        )
+    pvals = _check_real_array(parameter_values, "parameter_values", (len(p_syms),))
+    c_syms = list(condensed or ())
+    for c in c_syms:
+        if c not in q_syms:
+            raise FlexredValueError(f"condensed coordinate {c} is not among the coordinates {[str(s) for s in q_syms]}")
+    a_syms = list(retained) if retained is not None else [s for s in q_syms if s not in c_syms]
+    cmap = dict(coordinate_map or {})
+    q_of = []
+    for s in q_syms:
+        if s in cmap:
+            q_of.append(sp.sympify(cmap[s]))
+        elif s in a_syms or s in c_syms:
+            q_of.append(s)
+        else:
+            raise FlexredValueError(
+                f"coordinate {s} is neither retained nor condensed and has no entry in coordinate_map"
+            )
+    a_names = tuple(str(s) for s in a_syms)
+    for ang in angles:
+        if ang not in a_names:
+            raise FlexredValueError(f"angle {ang!r} is not a retained coordinate; retained are {a_names}")
+    if outputs is None:
+        outputs = {str(s): (s, "rad" if str(s) in angles else "m") for s in q_syms}
+    return q_syms, qd_syms, p_syms, u_syms, pvals, c_syms, a_syms, q_of, a_names, outputs
+
+
+def _condensed_coordinates_sx(U_sx, q, map_sx, c, c_syms):
+    """``∂²U/∂c²`` and the coordinates ``q(a)`` with the massless ones from ``∂U/∂c = 0`` (U quadratic in c)."""
+    nc = len(c_syms)
+    U_ac = casadi.substitute(U_sx, q, map_sx)
+    if nc:
+        g = casadi.gradient(U_ac, c)
+        H = casadi.jacobian(g, c)
+        if casadi.depends_on(H, c):
+            raise FlexredValueError(
+                f"U is not quadratic in the condensed coordinates {[str(s) for s in c_syms]} (its Hessian in "
+                "them depends on them); only massless coordinates entering U quadratically can be condensed"
+            )
+        g0 = casadi.substitute(g, c, casadi.SX.zeros(nc))
+        c_of_a = -casadi.solve(H, g0)
+        q_a = casadi.substitute(map_sx, c, c_of_a)
+    else:
+        H = casadi.SX.zeros(0, 0)
+        q_a = map_sx
+    return H, q_a
+
 def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, parameters, outputs=None, velocities=None,
                                       damping=None, freeze_damping_at=None,
                                       name: str = "arm", compile: bool | None = None, gravity=None,
@@ -1149,7 +1176,7 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
     """
     import sympy as sp
 
-    from flexred.models.arm_derive import derive_from_energies
+    from flexred.models.arm.derive import derive_from_energies
 
     if not isinstance(parameters, Mapping):
         raise FlexredTypeError(f"parameters={parameters!r} must be a mapping symbol -> value for a numeric plant")

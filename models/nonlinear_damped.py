@@ -18,12 +18,12 @@ __all__ = ["damped_nonlinear_plant"]
 
 def damped_nonlinear_plant(damping, *, compile: bool | None = None):
     """The manipulator's :class:`~flexred.models.nonlinear.NonlinearPlant` (default physical parameters,
-    normalized time) with ``damping`` (:class:`~flexred.models.arm_spec.Damping`; None: undamped).
+    normalized time) with ``damping`` (:class:`~flexred.models.arm.spec.Damping`; None: undamped).
 
     Building it takes about half a minute the first time (the modal damping's eigen-decomposition
     is part of the casadi expression); the result is cached per damping.
     """
-    from flexred.models.arm_spec import damping_spec
+    from flexred.models.arm.spec import damping_spec
     from flexred.models.nonlinear import nonlinear_plant
 
     spec = damping_spec(damping)

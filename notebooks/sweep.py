@@ -41,7 +41,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from flexred.reduction.sweep import sweep
-from flexred.reduction.sweep_summary import dependent_angles, summary_figure
+from flexred.reduction.sweep.summary import dependent_angles, summary_figure
 
 SHIFT, ORDER = 0.2, 7
 ds = sweep("radial", theta2="0:90:4", theta3="0:180:37", method="shifted_bt", order=ORDER, shift=SHIFT, progress=False)
@@ -103,7 +103,7 @@ import json
 import control
 
 from flexred import codegen
-from flexred.reduction.metrics import sampled_step_response
+from flexred.reduction.algorithms.metrics import sampled_step_response
 
 model = codegen.load("radial")
 params = json.loads(ds.attrs["parameters_json"])  # the parameter values the sweep used

@@ -71,8 +71,8 @@ print("coordinates:", arm.coordinates, "\ninputs:", arm.inputs, "\noutputs:", ar
 # %%
 import scipy.linalg as sl
 
-from flexred.reduction.methods import get_method
-from flexred.reduction.metrics import step_error
+from flexred.reduction.reductors.methods import get_method
+from flexred.reduction.algorithms.metrics import step_error
 
 model = arm.second_order(theta_deg={"shoulder_lift_joint": -45.0, "elbow_joint": 60.0})
 w = np.sqrt(np.clip(sl.eigh(model.K, model.M, eigvals_only=True), 0, None))

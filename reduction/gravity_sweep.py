@@ -180,7 +180,7 @@ def equilibrium_dataset(arm, grid, *, fixed=None, params=None):
     """
     import xarray as xr
 
-    from flexred.reduction.sweep_grid import parse_axis
+    from flexred.reduction.sweep.spec import parse_axis
 
     if getattr(arm, "equilibrium", None) is None:
         raise FlexredValueError(f"arm {getattr(arm, 'name', arm)!r} has no gravity; equilibrium_dataset needs ArmModel.from_energies(..., gravity=...)")

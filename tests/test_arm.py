@@ -9,7 +9,7 @@ import pytest
 import sympy as sp
 
 from flexred.models.arm import ArmModel
-from flexred.models.arm_examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link, elastic_two_link_matrices
+from flexred.models.arm.examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link, elastic_two_link_matrices
 from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, ParameterError
 
 CONFIGS_RAD = ([0.0, 0.0], [0.3, 1.1], [2.0, -1.0], [-0.7, 2.9])
@@ -52,7 +52,7 @@ def test_output_matrix_depends_on_configuration_and_is_the_tip_jacobian(energy_a
 
 
 def test_velocity_and_acceleration_sensors_from_energies():
-    from flexred.models.arm_examples import elastic_two_link_energies
+    from flexred.models.arm.examples import elastic_two_link_energies
 
     T, U, qs, qds, P, (tip_x, _) = elastic_two_link_energies()
     q1, q2, d1, d2 = qs
@@ -223,7 +223,7 @@ def test_sweep_of_an_arm_over_named_angles_carries_names_and_units(energy_arm, t
 
 
 def test_every_reduction_method_takes_an_arm_model(matrix_arm):
-    from flexred.reduction.methods import METHODS, default_order
+    from flexred.reduction.reductors.methods import METHODS, default_order
 
     full = matrix_arm.second_order(theta_deg=[10.0, 70.0])
     G = full.to_statespace()
@@ -236,7 +236,7 @@ def test_every_reduction_method_takes_an_arm_model(matrix_arm):
         assert list(reduced.output_labels) == ["tip_x", "tip_y"], name
         assert list(reduced.input_labels) == ["tau1", "tau2"], name
         if name == "ncf_bt":  # no shift: its error is a gap, bounded by 2 Σ of the factors' dropped σ_i
-            from flexred.reduction.gap import nu_gap
+            from flexred.reduction.algorithms.gap import nu_gap
 
             assert nu_gap(G, reduced).value <= result.gap_bound * (1 + 1e-9), name
             continue
@@ -269,7 +269,7 @@ def test_statespace_labels_are_bare_names_with_the_units_beside_them(energy_arm)
 
 def test_controller_weights_name_the_arms_signals_without_units(energy_arm):
     from flexred.reduction.control.design import LQGWeights, design_lqg
-    from flexred.reduction.methods import get_method
+    from flexred.reduction.reductors.methods import get_method
 
     model = energy_arm.second_order(theta_deg=[0.0, 30.0])
     reduced = get_method("shifted_bt")(model, 6, 5.0).reduced
@@ -337,7 +337,7 @@ def test_bad_energies_are_refused_with_the_argument_named():
 
 # --- the command line --------------------------------------------------------------------------------
 ARM_FILE = '''
-from flexred.models.arm_examples import elastic_two_link
+from flexred.models.arm.examples import elastic_two_link
 arm = elastic_two_link()
 not_an_arm = 42
 '''
@@ -381,8 +381,8 @@ def test_cli_compare_on_an_arm(tmp_path, capsys):
 
 def test_summary_figures_of_an_arm_sweep_name_its_angles_and_signals(energy_arm, tmp_path):
     from flexred.reduction.sweep import sweep
-    from flexred.reduction.sweep_summary import summary_figure
-    from flexred.reduction.sweep_summary import plot_summary
+    from flexred.reduction.sweep.summary import summary_figure
+    from flexred.reduction.sweep.summary import plot_summary
 
     ds = sweep(energy_arm, grid={"q2": "0:180:3", "q1": "0:90:2"}, order=6, shift=5.0, horizon=0.5, progress=False)
     fig = summary_figure(ds)

@@ -47,7 +47,7 @@ def test_the_bound_exceeds_every_sampled_change_of_the_modal_damping(radial_affi
 
 def test_a_loop_shaping_controller_is_proven_on_a_modally_damped_cell_and_sampled_loops_agree(radial_affine):
     from flexred.models.second_order import SecondOrderModel
-    from flexred.reduction.gap import stability_margin
+    from flexred.reduction.algorithms.gap import stability_margin
     from flexred.reduction.loopshape import loop_shaping_design, roll_off
 
     def plant(theta3_deg):

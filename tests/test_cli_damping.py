@@ -35,7 +35,7 @@ def test_damping_options_are_refused_for_the_finite_element_arm(tmp_path, capsys
 
 
 def test_closedloop_grid_model_gets_the_modal_damping_ratio_at_every_configuration():
-    from flexred.models.arm_spec import Damping
+    from flexred.models.arm.spec import Damping
     from flexred.reduction.control.grid import grid_model
 
     for damping, check in ((Damping.modal(0.01), "modal"), (Damping.rayleigh(0.0, 0.002), "rayleigh")):

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from flexred.models.arm_spec import Damping
+from flexred.models.arm.spec import Damping
 from flexred.models.errors import FlexredValueError
 from flexred.reduction.cli import main
 
@@ -54,7 +54,7 @@ def loopshape_grid():
 def test_the_loopshape_certificate_holds_on_the_full_shaped_plant(loopshape_grid):
     from flexred.reduction.control.grid import grid_model
     from flexred.reduction.control.loopshape_grid import design_loopshape, sensor_plant
-    from flexred.reduction.gap import stability_margin
+    from flexred.reduction.algorithms.gap import stability_margin
     from flexred.reduction.loopshape import shaped_plant
 
     source = grid_model("radial", None, Damping.modal(0.01))

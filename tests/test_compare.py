@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from flexred.reduction.cli import main
-from flexred.reduction.compare import (
+from flexred.reduction.studies.compare import (
     CSV_COLUMNS,
     _common_denominator_realization,
     build_case,
@@ -124,12 +124,10 @@ def test_certified_shift_improves_the_reports_method_on_the_long_horizon(example
 
 
 def test_compare_counts_right_half_plane_poles_like_the_sweep():
-    import flexred.reduction.compare
-    from flexred import reduction
-    import flexred.reduction.sweep
-    from flexred import reduction
+    import flexred.reduction.studies.compare as compare
+    import flexred.reduction.sweep as sweep
 
-    assert reduction.compare.RHP_RTOL == reduction.sweep.RHP_RTOL
+    assert compare.RHP_RTOL == sweep.RHP_RTOL
 
 
 #: a tiny sweep grid for the ``sweep`` case: 2 x 7 configurations (θ2 does not matter for the radial model)
@@ -140,7 +138,7 @@ TINY_THETA3 = "0:180:7"
 def test_sweep_case_uses_the_real_sweep_and_its_worst_configuration():
     from flexred import codegen
     from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
-    from flexred.reduction.compare import SWEEP_ORDER, SWEEP_SHIFT, sweep_worst_configuration
+    from flexred.reduction.studies.compare import SWEEP_ORDER, SWEEP_SHIFT, sweep_worst_configuration
     from flexred.reduction.sweep import sweep
 
     worst = sweep_worst_configuration(TINY_THETA2, TINY_THETA3)
@@ -153,7 +151,7 @@ def test_sweep_case_uses_the_real_sweep_and_its_worst_configuration():
     assert worst.error == float(relative.max())
     assert worst.error == float(relative.sel(theta2=worst.theta2, theta3=worst.theta3))
     assert worst.theta2 == 0.0  # first of the equal θ2 columns
-    # the independent loop (reduction.shifted + exact samples of this module) finds the same configuration
+    # the independent loop (reduction.reductors.shifted + exact samples of this module) finds the same configuration
     own = sweep_worst_configuration(TINY_THETA2, TINY_THETA3, own_grid=True)
     assert (own.theta2, own.theta3) == (worst.theta2, worst.theta3)
     assert own.error == pytest.approx(worst.error, rel=1e-9)
@@ -188,7 +186,7 @@ def test_gap_columns_ncf_bound_holds_and_the_cli_writes_them(tmp_path, capsys):
     """ncf_bt's row carries its a-priori bound, equal to the method's own; the measured ν-gap is
     below it (Vinnicombe's bound min(1, 2 Σ σ) is a theorem: a violation is a bug in one of the
     two); the CLI's ``--gap`` writes the columns. Example 1, order 7: bound 0.0038, gap 0.0032."""
-    from flexred.reduction.methods import METHODS
+    from flexred.reduction.reductors.methods import METHODS
 
     csv_path = tmp_path / "gap.csv"
     status = main(["compare", "--examples", "example1", "--orders", "7", "--methods", "ncf_bt,shifted_bt", "--gap",

@@ -82,7 +82,7 @@ def test_open_loop_sweep_by_shifted_bt_beyond_the_unstable_pole(arm):
 
 def test_structure_methods_refuse_a_model_with_indefinite_stiffness(arm):
     from flexred.models.second_order import SecondOrderModel
-    from flexred.reduction.methods import get_method
+    from flexred.reduction.reductors.methods import get_method
 
     m = arm.evaluate(np.radians([[90.0, 0.0]]))
     with pytest.raises(FlexredValueError, match="positive semidefinite"):

@@ -223,9 +223,9 @@ def test_the_lpv_estimate_grows_with_the_grid_and_the_model():
 
 def test_a_full_disk_at_the_final_write_is_one_line_and_the_resume_credits_the_stored_chunks(tmp_path, capsys,
                                                                                              monkeypatch):
-    import flexred.reduction.sweep_netcdf as netcdf_module
-    from flexred.reduction import sweep_plan
-    from flexred.reduction.sweep_store import partial_dir_for
+    import flexred.reduction.sweep.netcdf as netcdf_module
+    from flexred.reduction.sweep import plan as sweep_plan
+    from flexred.reduction.sweep.store import partial_dir_for
 
     load_generated("radial")
     out = tmp_path / "r.nc"
@@ -261,7 +261,7 @@ def test_a_full_disk_at_the_final_write_is_one_line_and_the_resume_credits_the_s
 
 def test_the_disk_estimate_of_a_fresh_sweep_is_unchanged(tmp_path, monkeypatch, capsys):
     load_generated("radial")
-    from flexred.reduction import sweep_plan
+    from flexred.reduction.sweep import plan as sweep_plan
 
     model = load_generated("radial")
     n, m, p = len(model.coordinates), len(model.inputs), len(model.outputs)
@@ -276,12 +276,12 @@ def test_the_disk_estimate_of_a_fresh_sweep_is_unchanged(tmp_path, monkeypatch, 
 
 
 def test_a_failing_closedloop_writes_nothing(tmp_path, capsys, monkeypatch):
-    import flexred.reduction.cli.closedloop as cli_closedloop
+    import flexred.reduction.control.slew as control_slew
 
     def failing_slew(*args, **kwargs):
         raise FlexredError("the nonlinear slew failed (CV_RHSFUNC_FAIL)")
 
-    monkeypatch.setattr(cli_closedloop, "_slew", failing_slew)
+    monkeypatch.setattr(control_slew, "slew_for_grid", failing_slew)
     json_path = tmp_path / "X.json"
     status = main(["closedloop", "--angle", "theta3=0:180:3", "--json", str(json_path)])
     assert status == 1 and "the nonlinear slew failed" in capsys.readouterr().err
@@ -293,7 +293,7 @@ def test_a_failing_closedloop_writes_nothing(tmp_path, capsys, monkeypatch):
 
 @pytest.mark.parametrize("command", ["compare", "reproduce", "closedloop"])
 def test_a_users_file_named_like_the_record_is_never_overwritten(command, tmp_path, capsys, monkeypatch):
-    from flexred.reduction import compare
+    from flexred.reduction.studies import compare
 
     record = tmp_path / output.RECORD_NAME
     record.write_text("my own notes, not flexred's")

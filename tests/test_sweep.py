@@ -2,7 +2,7 @@
 
 Reference computations are independent of the batched kernel: scipy's Lyapunov solver on the
 contract's realization ``A = [[0, I], [-M⁻¹K, 0]]``, python-control, and the per-model
-``flexred.reduction.shifted_balanced_truncation`` / ``flexred.reduction.metrics.step_error``.
+``flexred.reduction.shifted_balanced_truncation`` / ``flexred.reduction.algorithms.metrics.step_error``.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ import scipy.linalg as sla
 import xarray as xr
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError, ParameterError
-from flexred.reduction import sweep_kernel as kernel
+from flexred.reduction.sweep import kernel
 from flexred.reduction.sweep import parse_axis, sweep
-from flexred.reduction.sweep_store import open_sweep, write_dataset
+from flexred.reduction.sweep.store import open_sweep, write_dataset
 
 from _sweep_double import DEFAULT, RadialDouble, reference_statespace
 
@@ -115,7 +115,7 @@ def test_reduced_models_match_per_model_shifted_balanced_truncation(which, doubl
 
 
 def test_step_errors_match_reduction_metrics(double):
-    from flexred.reduction.metrics import step_error
+    from flexred.reduction.algorithms.metrics import step_error
     from flexred.reduction.sweep import chunk_step_errors
 
     M, K, B, C = _stack(double, DEFAULT, n=3, seed=5)
@@ -259,7 +259,7 @@ def _no_bound(sys, order, shift, **options):
 
 
 def test_registered_methods_run_per_configuration_and_agree_with_the_kernel(double, monkeypatch):
-    from flexred.reduction import methods
+    from flexred.reduction.reductors import methods
 
     monkeypatch.setitem(methods.METHODS, "generic_shifted_bt", _generic)
     monkeypatch.setitem(methods.METHODS, "no_bound", _no_bound)
@@ -347,7 +347,7 @@ def test_parameters_making_M_not_positive_definite_are_rejected(double):
 
 
 def test_unknown_executor_name_from_the_dispatcher():
-    from flexred.reduction.executors import get_executor
+    from flexred.reduction.sweep.executors import get_executor
 
     with pytest.raises(FlexredValueError, match="unknown executor 'gpu'; known executors: dask, processes, serial"):
         get_executor("gpu")
@@ -413,7 +413,7 @@ def test_fused_step_errors_equal_the_difference_of_the_responses(toy):
 
 
 def _registered_methods():
-    from flexred.reduction import methods
+    from flexred.reduction.reductors import methods
 
     return sorted(methods.METHODS)
 
@@ -421,12 +421,12 @@ def _registered_methods():
 @pytest.mark.parametrize("name", _registered_methods())
 def test_every_registered_method_sweeps_and_stores_its_bound_or_nan(name, double):
     from flexred.models.second_order import SecondOrderModel
-    from flexred.reduction.methods import get_method
+    from flexred.reduction.reductors.methods import get_method
 
     ds = sweep(double, theta2=[0.0], theta3=[30.0, 120.0], order=6, shift=SHIFT, method=name, progress=False, executor="serial")
     assert ds.attrs["method"] == name and (ds.status.values == 0).all()
     M, K = double.M_K_batch(np.deg2rad([[0.0, 0.0, 120.0]]), DEFAULT)
-    from flexred.reduction.sweep_chunk import DC_CORRECTION_METHODS
+    from flexred.reduction.sweep.chunk import DC_CORRECTION_METHODS
 
     options = {"dc_correction": False} if name in DC_CORRECTION_METHODS else {}  # the sweep's default, always passed
     direct = get_method(name)(SecondOrderModel(M=M[0], K=K[0], B=double.B, C=double.C), 6, SHIFT, **options)
@@ -481,7 +481,7 @@ def test_docs_list_every_variable_with_its_dimensions_and_units(ds_double):
 def test_tol_with_a_method_without_bound_is_refused_before_any_file_is_written(double, monkeypatch, tmp_path):
     """Raised before the partial-results directory exists: otherwise the corrected command
     (same --out, an order instead of tol) would be refused as "a different sweep"."""
-    from flexred.reduction import methods
+    from flexred.reduction.reductors import methods
 
     monkeypatch.setitem(methods.METHODS, "no_bound", _no_bound)
     out = tmp_path / "nb.nc"
@@ -505,7 +505,7 @@ def test_default_method_is_structure_bt_without_dc_correction(double):
 
 def test_dc_correction_is_passed_to_the_method_and_recorded(double):
     from flexred.models.second_order import SecondOrderModel
-    from flexred.reduction.structure import structure_bt
+    from flexred.reduction.reductors.structure import structure_bt
 
     kw = dict(theta2=[0.0], theta3=[30.0, 120.0], order=6, shift=SHIFT, progress=False, executor="serial")
     off = sweep(double, **kw)

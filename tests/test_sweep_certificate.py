@@ -2,12 +2,12 @@
 
 Real generated radial model (``flexred.codegen.load``), package default parameters, a tiny grid
 (θ3 = 30°, 150°; θ2 does not matter for this model), horizon T = 40 (the long horizon of
-``flexred compare``). For every method of ``flexred.reduction.methods.METHODS`` at orders 6 (allowed
+``flexred compare``). For every method of ``flexred.reduction.reductors.methods.METHODS`` at orders 6 (allowed
 for every method) and 7 (odd: not allowed for the second-order methods):
 
 * the certified bound is never below the measured step error -- neither the sweep's
   ``step_error`` nor an independent, denser exact sampling of the dataset's reduced model
-  against the full model (``flexred.reduction.compare.sampled_step``, >= 40 samples per fastest period);
+  against the full model (``flexred.reduction.studies.compare.sampled_step``, >= 40 samples per fastest period);
 * ``certificate`` is NaN exactly where the reduction failed (``status == 1``), and everywhere
   when it was not asked for;
 * ``n_rhp_poles`` equals an independent count of ``eigvals(A_r)`` with the sweep's tolerance,
@@ -23,8 +23,8 @@ import pytest
 
 from flexred import codegen
 from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
-from flexred.reduction.compare import sampled_step
-from flexred.reduction.methods import METHODS
+from flexred.reduction.studies.compare import sampled_step
+from flexred.reduction.reductors.methods import METHODS
 from flexred.reduction.sweep import RHP_RTOL, sweep
 
 THETA3 = [30.0, 150.0]
@@ -137,7 +137,7 @@ def test_cli_sweep_with_method_and_certificate(tmp_path, capsys):
 
 def test_default_order_is_the_largest_the_method_accepts():
     """Without order/tol, second-order methods get 2n - 2 (even) and first-order ones 2n - 1."""
-    from flexred.reduction.methods import SECOND_ORDER_METHODS, default_order
+    from flexred.reduction.reductors.methods import SECOND_ORDER_METHODS, default_order
     from flexred.reduction.sweep import sweep
 
     assert default_order("shifted_bt", 8) == 7

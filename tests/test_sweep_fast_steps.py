@@ -3,8 +3,8 @@
 ``sweep_kernel.structure_bt`` reduces a stack of models at once and ``modal_step_response_errors``
 evaluates both step responses in closed form (modal models: ``(1 - cos ωt)/ω²`` per flexible mode,
 ``t²/2`` per rigid mode). The references are independent of the kernel: the per-configuration
-registry method ``flexred.reduction.structure.structure_bt`` (scipy Lyapunov solver, scipy ``eigh``)
-and the sampled step responses of ``flexred.reduction.metrics.sampled_step_response`` (python-control,
+registry method ``flexred.reduction.reductors.structure.structure_bt`` (scipy Lyapunov solver, scipy ``eigh``)
+and the sampled step responses of ``flexred.reduction.algorithms.metrics.sampled_step_response`` (python-control,
 exact zero-order-hold discretization) of the full and reduced state-space models.
 
 Tolerances: the two routes compute the same mathematics with different factorizations, so they
@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from flexred.models.errors import FlexredValueError
-from flexred.reduction import sweep_kernel as kernel
-from flexred.reduction.metrics import sampled_step_response
-from flexred.reduction.methods import get_method
+from flexred.reduction.sweep import kernel
+from flexred.reduction.algorithms.metrics import sampled_step_response
+from flexred.reduction.reductors.methods import get_method
 
 SHIFT = 0.2
 RTOL = 1e-10
@@ -138,7 +138,7 @@ def test_orders_below_the_rigid_part_are_invalid_not_wrong():
 @pytest.fixture(scope="module")
 def coupled_sweeps():
     """The same coupled sweep with structure_bt on the batched kernel and through the per-configuration method."""
-    import flexred.reduction.sweep_chunk as chunk
+    import flexred.reduction.sweep.chunk as chunk
     from flexred.reduction.sweep import sweep
 
     out = {}

@@ -9,9 +9,9 @@ import pytest
 pytest.importorskip("yourdfpy", reason="URDF tests need yourdfpy (pip install 'flexred[urdf]')")
 
 from flexred.reduction.cli import main  # noqa: E402
-from flexred.reduction.methods import get_method  # noqa: E402
-from flexred.reduction.metrics import step_error  # noqa: E402
-from flexred.reduction.sweep_store import open_sweep  # noqa: E402
+from flexred.reduction.reductors.methods import get_method  # noqa: E402
+from flexred.reduction.algorithms.metrics import step_error  # noqa: E402
+from flexred.reduction.sweep.store import open_sweep  # noqa: E402
 
 ROBOT = '''
 from flexred import ArmModel

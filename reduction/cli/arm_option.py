@@ -42,7 +42,7 @@ def is_arm_reference(text: str) -> bool:
     """Whether a ``--model`` value names a file (``FILE.py:NAME``, a saved arm ``FILE.nc``, a ``FILE.urdf``) rather than a built-in model."""
     if not isinstance(text, str):
         return False
-    from flexred.models.arm_io import ARM_FILE_SUFFIX  # (not at import: it loads sympy, which a plain sweep never needs)
+    from flexred.models.arm.io import ARM_FILE_SUFFIX  # (not at import: it loads sympy, which a plain sweep never needs)
 
     return (text.endswith(ARM_FILE_SUFFIX) or text.endswith(URDF_SUFFIX)
             or (":" in text and text.rsplit(":", 1)[0].endswith(".py")))
@@ -103,8 +103,8 @@ def load_arm_reference(text: str, urdf: dict | None = None):
     FlexredTypeError
         ``NAME`` is not an ArmModel (nor a function returning one).
     """
-    from flexred.models.arm import ArmModel
-    from flexred.models.arm_io import ARM_FILE_SUFFIX
+    from flexred.models.arm.model import ArmModel
+    from flexred.models.arm.io import ARM_FILE_SUFFIX
 
     if isinstance(text, str) and text.endswith(ARM_FILE_SUFFIX):
         try:
@@ -171,7 +171,7 @@ def parse_angles(items: list[str] | None, option: str = "--angle") -> dict[str, 
     """``["q2=0:90:10", ...]`` -> ``{"q2": "0:90:10"}``.
 
     Each value is checked at once, in the command line's terms: a grid ``START:STOP:COUNT``
-    (:func:`flexred.reduction.sweep_grid.parse_axis`) or one angle, in degrees, finite (the
+    (:func:`flexred.reduction.sweep.spec.parse_axis`) or one angle, in degrees, finite (the
     names are checked later, with the model).
 
     Raises
@@ -181,7 +181,7 @@ def parse_angles(items: list[str] | None, option: str = "--angle") -> dict[str, 
         names ``option`` and the angle).
     """
     from flexred.reduction.cli._options import angle_degrees
-    from flexred.reduction.sweep_grid import parse_axis
+    from flexred.reduction.sweep.spec import parse_axis
 
     out: dict[str, str] = {}
     for item in items or []:

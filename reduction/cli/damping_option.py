@@ -1,6 +1,6 @@
 """``--modal-damping ZETA`` and ``--rayleigh A,B``: structural damping of the built-in models on the command line.
 
-The same meaning as an arm's damping (:class:`flexred.models.arm_spec.Damping`, docs/damping.md):
+The same meaning as an arm's damping (:class:`flexred.models.arm.spec.Damping`, docs/damping.md):
 
 * ``--modal-damping ZETA``: every flexible mode of ``K(θ) φ = ω² M(θ) φ`` gets the ratio ``ζ`` at
   every configuration, ``D(θ) = M Φ_f diag(2 ζ ω_i) Φ_fᵀ M`` (the rigid modes stay undamped);
@@ -45,7 +45,7 @@ def _number(text: str, option: str, what: str) -> float:
 
 
 def damping_option(args: argparse.Namespace, model_name: str | None = None):
-    """The :class:`~flexred.models.arm_spec.Damping` of ``--modal-damping`` / ``--rayleigh`` (None: neither).
+    """The :class:`~flexred.models.arm.spec.Damping` of ``--modal-damping`` / ``--rayleigh`` (None: neither).
 
     Parameters
     ----------
@@ -60,7 +60,7 @@ def damping_option(args: argparse.Namespace, model_name: str | None = None):
         Both options; a value that is not a finite number >= 0; ``--rayleigh`` not two numbers;
         a model the options do not apply to.
     """
-    from flexred.models.arm_spec import Damping
+    from flexred.models.arm.spec import Damping
 
     modal, rayleigh = getattr(args, "modal_damping", None), getattr(args, "rayleigh", None)
     if modal is None and rayleigh is None:

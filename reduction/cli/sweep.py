@@ -55,7 +55,7 @@ def _model_choice(names):
 
 def register(subparsers) -> argparse.ArgumentParser:
     from flexred.reduction.cli import SUBCOMMANDS
-    from flexred.reduction.sweep import DEFAULT_CHUNK_SIZE, DEFAULT_METHOD, EXECUTOR_CHOICES, MODEL_NAMES
+    from flexred.reduction.sweep.api import DEFAULT_CHUNK_SIZE, DEFAULT_METHOD, EXECUTOR_CHOICES, MODEL_NAMES
 
     parser = subparsers.add_parser(
         "sweep",
@@ -85,7 +85,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     group.add_argument("--tol", type=float, default=None, help="smallest order with bound 2·Σ truncated σ <= TOL")
     parser.add_argument("--shift", type=float, default=0.2, help="shift a > 0 [1/time unit of the model] (default 0.2)")
     parser.add_argument("--method", default=DEFAULT_METHOD,
-                        help=f"reduction method of flexred.reduction.methods (default {DEFAULT_METHOD}, structure "
+                        help=f"reduction method of flexred.reduction.reductors.methods (default {DEFAULT_METHOD}, structure "
                              "preserving; the report's method: shifted_bt)")  # fmt: skip
     parser.add_argument("--dc-correction", action="store_true",
                         help="structure_bt, rigid_modal, rigid_shifted_bt: add the feedthrough D that restores the DC "
@@ -169,7 +169,7 @@ def _plot_path(args: argparse.Namespace, out: Path) -> Path | None:
 def _write_plot(ds, plot: Path) -> Path:
     """The summary figure into ``plot`` atomically, recorded as written by flexred."""
     from flexred.output import save_figure
-    from flexred.reduction.sweep_summary import summary_figure
+    from flexred.reduction.sweep.summary import summary_figure
 
     return save_figure(summary_figure(ds), plot, dpi=110, record=True)
 
@@ -177,7 +177,7 @@ def _write_plot(ds, plot: Path) -> Path:
 def _check_existing_output(out: Path) -> None:
     """Refuse, before any work, an ``--out`` that exists and is not a flexred sweep file (one line,
     in the language of the command line)."""
-    from flexred.reduction.sweep_store import read_fingerprint
+    from flexred.reduction.sweep.store import read_fingerprint
 
     if out.exists() and read_fingerprint(out) is None:
         raise FlexredValueError(
@@ -206,7 +206,7 @@ def _on_signal(partial: Path, bar: bool):
 def _arm_sweep_arguments(args, overrides):
     """``(arm, grid, fixed, params)`` of ``--model FILE.py:NAME`` (or ``FILE.nc``) with ``--angle`` and ``--param``."""
     from flexred.reduction.cli.arm_option import load_arm_reference, parse_angles, urdf_options
-    from flexred.reduction.sweep_grid import parse_axis
+    from flexred.reduction.sweep.spec import parse_axis
 
     arm = load_arm_reference(args.model, urdf_options(args))
     angles = parse_angles(args.angle)
@@ -240,7 +240,7 @@ def _check_angle_options(args: argparse.Namespace) -> None:
     """``--theta1``, ``--theta2``, ``--theta3`` checked in the command line's terms (finite degrees,
     well-formed grids) before any work; ``--angle`` is checked by :func:`parse_angles`."""
     from flexred.reduction.cli._options import angle_degrees
-    from flexred.reduction.sweep_grid import parse_axis
+    from flexred.reduction.sweep.spec import parse_axis
 
     angle_degrees(args.theta1, "--theta1")
     for option in ("theta2", "theta3"):
@@ -269,14 +269,14 @@ def run(args: argparse.Namespace) -> int:
     import signal
     import threading
 
-    from flexred.reduction.sweep import MODEL_NAMES, summary_lines, sweep
-    from flexred.reduction.sweep_output import check_output_path
-    from flexred.reduction.sweep_store import partial_dir_for
+    from flexred.reduction.sweep.api import MODEL_NAMES, summary_lines, sweep
+    from flexred.reduction.sweep.output import check_output_path
+    from flexred.reduction.sweep.store import partial_dir_for
 
     overrides = _parameter_assignments(args.param)
     _check_angle_options(args)
     _check_numeric_options(args)
-    # the arms' modules (models.arm_io imports sympy, 0.3 s) only for an arm or --angle
+    # the arms' modules (models.arm.io imports sympy, 0.3 s) only for an arm or --angle
     if args.model not in MODEL_NAMES or args.angle:
         from flexred.reduction.cli.arm_option import is_arm_reference, parse_angles
     if args.model not in MODEL_NAMES and is_arm_reference(args.model):

@@ -159,7 +159,7 @@ def _checked_certificate(grid, cfg, full_model):
 
 def _affine_full(grid, model, fixed_deg: dict):
     """The full model's affine form in the swept angle and the modal damping ratio (None: none)."""
-    from flexred.models.arm import ArmModel
+    from flexred.models.arm.model import ArmModel
 
     others = {k: float(np.radians(v)) for k, v in fixed_deg.items()}
     damping = grid.damping
@@ -171,7 +171,7 @@ def _affine_full(grid, model, fixed_deg: dict):
         import dataclasses
 
         from flexred.codegen.affine import affine_decomposition
-        from flexred.reduction.sweep import default_parameters
+        from flexred.reduction.sweep.api import default_parameters
         from flexred import codegen
 
         params = default_parameters(codegen.load(model))

@@ -1,7 +1,7 @@
 """Design on a reduced model at every configuration of a grid, close around the full linear model.
 
 At each configuration the full model ``M(θ), K(θ)`` is reduced with a registered method
-(:mod:`flexred.reduction.methods`; the structure-preserving methods with ``dc_correction=False``:
+(:mod:`flexred.reduction.reductors.methods`; the structure-preserving methods with ``dc_correction=False``:
 a feedthrough in the design model puts an algebraic loop through the observer), the controller is
 designed on the reduced model, the *same* design is done on the full model, and both are closed
 around the full model: stability, cost (:mod:`flexred.reduction.control.closedloop`), their ratio,
@@ -30,6 +30,7 @@ from flexred.reduction.control.design import (
     servoed,
 )
 from flexred.reduction.control.mpc import design_mpc
+from flexred.reduction.reductors.methods import method_info
 
 __all__ = ["DESIGNS", "GridConfiguration", "GridResult", "closed_loop_grid", "default_weights", "design"]
 
@@ -216,21 +217,22 @@ def reduce_for_control(full_model, method: str, order: int, shift: float, weight
     """Reduce ``full_model`` (SecondOrderModel) with ``method``; the result labelled like the full model."""
     import control
 
-    from flexred.reduction.methods import get_method
-    from flexred.reduction.control.lqg_bt import lqg_balanced_truncation
+    from flexred.reduction.reductors.methods import get_method
+    from flexred.reduction.reductors.lqg_bt import lqg_balanced_truncation
 
+    info = method_info(method)
     full = full_model.to_statespace()
-    if getattr(full_model, "is_damped", False) and method in ("structure_bt", "structure_bt_free"):
+    if getattr(full_model, "is_damped", False) and info.damped_galerkin:
         return _damped_structure_bt(full_model, method, order, shift, full)
-    # lqg_bt is resolved here, not through the registry (see flexred.reduction.control.lqg_bt.register)
-    function = lqg_balanced_truncation if method == "lqg_bt" else get_method(method)
+    # lqg_bt is resolved here, not through the registry (see flexred.reduction.reductors.lqg_bt.register)
+    function = lqg_balanced_truncation if info.needs_weights else get_method(method)
     options = {}
     parameters = inspect.signature(function).parameters
-    if "dc_correction" in parameters or method in ("structure_bt", "rigid_modal", "rigid_shifted_bt"):
+    if "dc_correction" in parameters or info.dc_correction:
         options["dc_correction"] = False
     if "weights" in parameters:
         options["weights"] = weights
-    source = full_model if method in ("structure_bt", "structure_bt_free", "rigid_modal", "rigid_shifted_bt") else full
+    source = full_model if info.needs_second_order_model else full
     reduced = function(source, order, shift, **options).reduced
     return control.ss(reduced.A, reduced.B, reduced.C, reduced.D, inputs=list(full.input_labels),
                       outputs=list(full.output_labels))
@@ -239,18 +241,18 @@ def reduce_for_control(full_model, method: str, order: int, shift: float, weight
 def _damped_structure_bt(model, method: str, order: int, shift: float, full):
     """Galerkin projection of a damped model on the structure-preserving basis of its undamped twin.
 
-    ``W`` from :func:`flexred.reduction.structure.structure_preserving_second_order` of
+    ``W`` from :func:`flexred.reduction.reductors.structure.structure_preserving_second_order` of
     ``(M, K, B, C)``; the reduced model is ``(W^T M W, W^T D W, W^T K W, W^T B, C W)``: symmetric,
     ``M_r > 0``, ``D_r >= 0``, ``K_r >= 0``, so it is passive and stable like the full one.
     """
     import control
 
     from flexred.models.second_order import SecondOrderModel
-    from flexred.reduction.structure import structure_preserving_second_order
+    from flexred.reduction.reductors.structure import structure_preserving_second_order
 
     undamped = SecondOrderModel(model.M, model.K, model.B, model.C, coordinates=model.coordinates,
                                 inputs=model.inputs, outputs=model.position_outputs)  # the basis from the position outputs
-    W = structure_preserving_second_order(undamped, order, shift, keep_rigid=(method == "structure_bt"),
+    W = structure_preserving_second_order(undamped, order, shift, keep_rigid=method_info(method).preserves_rigid_modes,
                                           dc_correction=False).V  # trial basis in q: Galerkin q = W xi
     sym = lambda X: (X + X.T) / 2  # noqa: E731
     reduced = SecondOrderModel(sym(W.T @ model.M @ W), sym(W.T @ model.K @ W), W.T @ np.asarray(model.B),
@@ -274,8 +276,8 @@ class GridModel:
 
 def grid_model(model, params, damping=None) -> GridModel:
     """``model`` (a built-in name or an ArmModel) as a :class:`GridModel`; ``damping``
-    (:class:`~flexred.models.arm_spec.Damping`, built-in models only) is added at every configuration."""
-    from flexred.models.arm import ArmModel
+    (:class:`~flexred.models.arm.spec.Damping`, built-in models only) is added at every configuration."""
+    from flexred.models.arm.model import ArmModel
 
     if damping is not None and not isinstance(model, str):
         raise FlexredValueError(f"damping={damping!r} is for the built-in models; an ArmModel carries its own (with_damping)")
@@ -286,7 +288,7 @@ def grid_model(model, params, damping=None) -> GridModel:
     if not isinstance(model, str):
         raise FlexredTypeError(f"model must be a built-in model name or an ArmModel, got model={type(model).__name__}")
     from flexred import codegen
-    from flexred.reduction.sweep import default_parameters
+    from flexred.reduction.sweep.api import default_parameters
 
     generated = codegen.load(model)
     values = default_parameters(generated) if params is None else params
@@ -456,7 +458,7 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
         Further reduced orders whose designs are closed around the full model at every
         configuration for :attr:`GridResult.order_stability` (which orders are safe).
     damping : Damping, optional
-        Structural damping of a built-in model (:class:`flexred.models.arm_spec.Damping`: modal
+        Structural damping of a built-in model (:class:`flexred.models.arm.spec.Damping`: modal
         ratios or Rayleigh), added at every configuration (an ArmModel carries its own).
 
     Raises
@@ -466,7 +468,7 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
         for a discrete design (each message names the argument, the value and what is allowed).
     """
     from flexred.reduction.gravity_sweep import refuse_gravity_arm
-    from flexred.reduction.sweep import parse_axis
+    from flexred.reduction.sweep.api import parse_axis
 
     refuse_gravity_arm(model, "closedloop")  # issue 18: the holding torques are not in the loops yet
     dt = _check_design(kind, dt)
@@ -482,7 +484,7 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
         from flexred.reduction.control.loopshape_grid import ShapingWeights
 
         shaping = ShapingWeights()
-    plan = _Plan(method, int(order), float(weights.alpha if method == "lqg_bt" else shift), kind, weights, dt,
+    plan = _Plan(method, int(order), float(weights.alpha if method_info(method).needs_weights else shift), kind, weights, dt,
                  horizon, u_max, servo, shaping if kind == "loopshape" else None)
     configurations, stability = [], {plan.order: True, **{o: True for o in extra_orders}}
     for value in grid:

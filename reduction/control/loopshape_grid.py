@@ -134,7 +134,7 @@ def design_loopshape(full_model, method: str, order: int, weights, shaping: Shap
 
     from flexred.reduction.control.design import Controller
     from flexred.reduction.loopshape import diagonal_weight, loop_shaping_design, shaped_plant
-    from flexred.reduction.ncf import ncf_balanced_truncation
+    from flexred.reduction.reductors.ncf import ncf_balanced_truncation
     from flexred.reduction.robust_certificate import certify_configuration
 
     if method != "ncf_bt":

@@ -165,7 +165,7 @@ class _Errors:
 
     def __init__(self, model: AffineModel, theta: np.ndarray, shift: float):
         from flexred.reduction.parametric.local import zero_feedthrough
-        from flexred.reduction.metrics import shifted_hinf_error
+        from flexred.reduction.algorithms.metrics import shifted_hinf_error
 
         self.theta = theta
         self.full = full_state_matrices(model, theta)
@@ -221,7 +221,7 @@ def model_for_box(model, box: AngleBox, params=None, *, fixed=None, damping_fit_
 
     refuse_gravity_arm(model, "lpv")  # issue 18: deviations from the equilibrium not exported yet
     from flexred.codegen.affine import affine_decomposition
-    from flexred.models.arm import ArmModel
+    from flexred.models.arm.model import ArmModel
 
     if not isinstance(box, AngleBox):
         raise FlexredTypeError(f"box is a {type(box).__name__}; an AngleBox is required")
@@ -562,7 +562,7 @@ def validate(model, rom, box, k, shift, n_validation, seed, horizon, step_errors
     errs = [val.of(x) for x in (par, loc, elem)]
     steps = [None, None, None]
     if step_errors and isinstance(val, _Errors):  # (the grid path of large/stiff models has no step errors)
-        from flexred.reduction.metrics import sampled_step_response
+        from flexred.reduction.algorithms.metrics import sampled_step_response
 
         times = np.linspace(0.0, horizon, 401)
         steps = [np.empty(val.theta.shape[0]) for _ in range(3)]

@@ -34,7 +34,7 @@ _LAZY: dict[str, tuple[str, str]] = {
     # models
     "SecondOrderModel": ("flexred.models.second_order", "SecondOrderModel"),
     "ArmModel": ("flexred.models.arm", "ArmModel"),
-    "Damping": ("flexred.models.arm_spec", "Damping"),
+    "Damping": ("flexred.models.arm.spec", "Damping"),
     "report_arm": ("flexred.models.manipulator.arms", "report_arm"),
     "ParametricSecondOrder": ("flexred.models.protocol", "ParametricSecondOrder"),
     "resolve_model": ("flexred.models.resolve", "resolve_model"),
@@ -55,10 +55,10 @@ _LAZY: dict[str, tuple[str, str]] = {
     "shifted_balanced_truncation": ("flexred.reduction", "shifted_balanced_truncation"),
     "ReductionResult": ("flexred.reduction", "ReductionResult"),
     "BalancingTransform": ("flexred.reduction", "BalancingTransform"),
-    "METHODS": ("flexred.reduction.methods", "METHODS"),
-    "get_method": ("flexred.reduction.methods", "get_method"),
+    "METHODS": ("flexred.reduction.reductors.methods", "METHODS"),
+    "get_method": ("flexred.reduction.reductors.methods", "get_method"),
     "horizon_certificate": ("flexred.reduction.certificate", "horizon_certificate"),
-    "step_error": ("flexred.reduction.metrics", "step_error"),
+    "step_error": ("flexred.reduction.algorithms.metrics", "step_error"),
     "sweep": ("flexred.reduction.sweep", "sweep"),
 }
 
