@@ -140,6 +140,65 @@ def _dot(x: sp.Matrix, y: sp.Matrix):
     return (x.T * y)[0]
 
 
+def _checked_chain_arguments(chain: UrdfChain, flexible: dict, joints, locked):
+    """The free joints, the locked angles and the chain index of each flexible link's joint, checked."""
+    names = chain.joint_names
+    if joints is None:
+        joints = names
+    elif isinstance(joints, str):
+        raise FlexredTypeError(f"joints = {joints!r} must be a sequence of joint names, not one string")
+    joints = tuple(joints)
+    for name in joints:
+        chain.joint(name)
+    if len(set(joints)) != len(joints):
+        raise FlexredValueError(f"joints = {list(joints)} names a joint twice")
+    locked = dict(locked or {})
+    for name, value in locked.items():
+        j = chain.joint(name)
+        if name in joints:
+            raise FlexredValueError(f"locked names {name!r}, which is a free joint (in joints=); lock only the others")
+        try:
+            value = locked[name] = float(value)
+        except (TypeError, ValueError):
+            raise FlexredTypeError(f"locked[{name!r}] = {value!r} must be an angle [rad]") from None
+        if not (np.isfinite(value) and j.lower <= value <= j.upper):
+            raise FlexredValueError(f"locked[{name!r}] = {value} rad is outside the joint's limits [{j.lower}, {j.upper}] rad")
+    link_joint = {}
+    for link in flexible:
+        if link not in chain.links:
+            raise UrdfError(f"flexible link {link!r} is not a link of the URDF; its links: {list(chain.links)}")
+        index = next((i for i, j in enumerate(chain.joints) if j.link == link), None)
+        if index is None:
+            raise UrdfError(f"flexible link {link!r} is not moved directly by a movable joint of the chain "
+                            f"{chain.base!r} -> {chain.tip!r}; links that can be flexible: {[j.link for j in chain.joints]}")
+        link_joint[index] = link
+
+    return joints, locked, link_joint
+
+
+def _beam_of_link(chain: UrdfChain, i: int, joint, link: str, spec):
+    """The beam that replaces ``link`` (moved by chain joint ``i``): its integrals in SI, its length along the
+    chain and its axes in the joint's frame (``ex`` along the link, ``eb`` the bending direction, ``n`` the normal)."""
+    nxt = chain.joints[i + 1].origin if i + 1 < len(chain.joints) else chain.tip_origin
+    to_next = nxt[:3, 3]
+    L_urdf = float(np.linalg.norm(to_next))
+    if L_urdf == 0.0:
+        raise UrdfError(f"flexible link {link!r}: the next joint (or the tip) sits at its joint's origin; "
+                        "a flexible link needs a length along which it bends")
+    beam = spec if isinstance(spec, BeamModalIntegrals) else beam_integrals(
+        urdf_flexible_link(spec, L_urdf, name=f"flexible link {link!r}"))
+    if abs(beam.length - L_urdf) > 1e-9 * L_urdf:
+        raise UrdfError(f"flexible link {link!r}: the beam is {beam.length} m long, the URDF link {L_urdf} m")
+    ex_n = to_next / L_urdf
+    eb_n = np.cross(joint.axis, ex_n)
+    if np.linalg.norm(eb_n) < 1e-9:
+        raise UrdfError(f"flexible link {link!r}: its joint {joint.name!r} turns about the link's own axis "
+                        f"({joint.axis.tolist()} along {ex_n.tolist()}); bending in the plane of the joint's motion is undefined")
+    eb_n /= np.linalg.norm(eb_n)
+    ex, eb, n_axis = _vec(ex_n), _vec(eb_n), _vec(np.cross(ex_n, eb_n))
+    return beam, L_urdf, ex, eb, n_axis
+
+
 def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=None, locked: Mapping | None = None,
                    gravity=None, symbolic_gravity: bool = False) -> UrdfEnergies:
     """The energies of ``chain`` with the links named in ``flexible`` made flexible.
@@ -173,36 +232,7 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
     flexible = dict(flexible or {})
     g = gravity_vector(gravity)
     names = chain.joint_names
-    if joints is None:
-        joints = names
-    elif isinstance(joints, str):
-        raise FlexredTypeError(f"joints = {joints!r} must be a sequence of joint names, not one string")
-    joints = tuple(joints)
-    for name in joints:
-        chain.joint(name)
-    if len(set(joints)) != len(joints):
-        raise FlexredValueError(f"joints = {list(joints)} names a joint twice")
-    locked = dict(locked or {})
-    for name, value in locked.items():
-        j = chain.joint(name)
-        if name in joints:
-            raise FlexredValueError(f"locked names {name!r}, which is a free joint (in joints=); lock only the others")
-        try:
-            value = locked[name] = float(value)
-        except (TypeError, ValueError):
-            raise FlexredTypeError(f"locked[{name!r}] = {value!r} must be an angle [rad]") from None
-        if not (np.isfinite(value) and j.lower <= value <= j.upper):
-            raise FlexredValueError(f"locked[{name!r}] = {value} rad is outside the joint's limits [{j.lower}, {j.upper}] rad")
-    link_joint = {}
-    for link in flexible:
-        if link not in chain.links:
-            raise UrdfError(f"flexible link {link!r} is not a link of the URDF; its links: {list(chain.links)}")
-        index = next((i for i, j in enumerate(chain.joints) if j.link == link), None)
-        if index is None:
-            raise UrdfError(f"flexible link {link!r} is not moved directly by a movable joint of the chain "
-                            f"{chain.base!r} -> {chain.tip!r}; links that can be flexible: {[j.link for j in chain.joints]}")
-        link_joint[index] = link
-
+    joints, locked, link_joint = _checked_chain_arguments(chain, flexible, joints, locked)
     q = {}  # joint name -> symbol or number
     coordinates, velocities, qdot = [], [], {}
     for name in names:
@@ -248,25 +278,8 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
         if i not in link_joint:
             continue
         link = link_joint[i]
-        nxt = chain.joints[i + 1].origin if i + 1 < len(chain.joints) else chain.tip_origin
-        to_next = nxt[:3, 3]
-        L_urdf = float(np.linalg.norm(to_next))
-        if L_urdf == 0.0:
-            raise UrdfError(f"flexible link {link!r}: the next joint (or the tip) sits at its joint's origin; "
-                            "a flexible link needs a length along which it bends")
-        spec = flexible[link]
-        beam = spec if isinstance(spec, BeamModalIntegrals) else beam_integrals(
-            urdf_flexible_link(spec, L_urdf, name=f"flexible link {link!r}"))
-        if abs(beam.length - L_urdf) > 1e-9 * L_urdf:
-            raise UrdfError(f"flexible link {link!r}: the beam is {beam.length} m long, the URDF link {L_urdf} m")
+        beam, L_urdf, ex, eb, n_axis = _beam_of_link(chain, i, joint, link, flexible[link])
         beams[link] = beam
-        ex_n = to_next / L_urdf
-        eb_n = np.cross(joint.axis, ex_n)
-        if np.linalg.norm(eb_n) < 1e-9:
-            raise UrdfError(f"flexible link {link!r}: its joint {joint.name!r} turns about the link's own axis "
-                            f"({joint.axis.tolist()} along {ex_n.tolist()}); bending in the plane of the joint's motion is undefined")
-        eb_n /= np.linalg.norm(eb_n)
-        ex, eb, n_axis = _vec(ex_n), _vec(eb_n), _vec(np.cross(ex_n, eb_n))
         d = [sp.Symbol(f"{link}_{label}", real=True) for label in beam.labels]
         dd = [sp.Symbol(f"{link}_{label}_dot", real=True) for label in beam.labels]
         coordinates += d

@@ -137,9 +137,11 @@ def design_loopshape(full_model, method: str, order: int, weights, shaping: Shap
     from flexred.reduction.reductors.ncf import ncf_balanced_truncation
     from flexred.reduction.robust_certificate import certify_configuration
 
-    if method != "ncf_bt":
-        raise FlexredValueError(f"--design loopshape reduces the shaped plant by ncf_bt (its gap bound needs no shift); "
-                                f"got --method {method}")
+    from flexred.reduction.reductors.methods import method_info
+
+    if not method_info(method).gap_bound:
+        raise FlexredValueError(f"--design loopshape reduces the shaped plant by a method with an a-priori gap bound "
+                                f"(ncf_bt: no shift needed); got --method {method}")
     G = sensor_plant(full_model.to_statespace(), weights.sensors)
     W1 = shaping.W1(G.input_labels)
     Gs = shaped_plant(G, W1)

@@ -35,6 +35,9 @@ class MethodInfo:
     needs_weights : bool
         It needs LQG weights and its shift is the design's prescribed degree of stability ``alpha``
         (``lqg_bt``; resolved by the closed-loop code, not through :data:`METHODS`).
+    gap_bound : bool
+        It returns an a-priori bound on the ν-gap of the truncation and needs no shift (``ncf_bt``):
+        what H∞ loop shaping reduces the shaped plant with.
     """
 
     name: str
@@ -44,6 +47,7 @@ class MethodInfo:
     preserves_rigid_modes: bool = False
     damped_galerkin: bool = False
     needs_weights: bool = False
+    gap_bound: bool = False
 
 
 #: Method name -> its properties (the registered methods and ``lqg_bt``); a method registered
@@ -58,6 +62,6 @@ METHOD_INFO: dict[str, MethodInfo] = {
                                preserves_rigid_modes=True, damped_galerkin=True),
     "structure_bt_free": MethodInfo("structure_bt_free", even_orders=True, needs_second_order_model=True,
                                     damped_galerkin=True),
-    "ncf_bt": MethodInfo("ncf_bt"),
+    "ncf_bt": MethodInfo("ncf_bt", gap_bound=True),
     "lqg_bt": MethodInfo("lqg_bt", needs_weights=True),
 }
