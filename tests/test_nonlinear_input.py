@@ -93,7 +93,8 @@ def _gravity_energies():
 
 def test_gravity_is_refused_by_both_builders_with_the_same_error():
     """Issue 14 4.7: gravity in U was accepted silently by nonlinear_plant_from_energies (the start
-    at rest is no equilibrium) and refused by nonlinear_plant_from_arm_energies."""
+    at rest is no equilibrium) and refused by nonlinear_plant_from_arm_energies. Both refuse an
+    undeclared gravity and name the way to declare it (issue 18: ``gravity=``)."""
     th, w, thd, wd, g, T, U = _gravity_energies()
     tau = sp.Symbol("tau", real=True)
     with pytest.raises(FlexredValueError, match="nonzero gradient at rest") as generic:
@@ -101,8 +102,8 @@ def test_gravity_is_refused_by_both_builders_with_the_same_error():
     with pytest.raises(FlexredValueError, match="nonzero gradient at rest") as arm:
         nonlinear_plant_from_arm_energies(T, U, coordinates=[th, w], angles=[th], inputs={"tau": th},
                                           parameters={g: 9.81})
-    for info in (generic, arm):
-        assert "gravity" in str(info.value) and "not support" in str(info.value)
+    for info in (generic, arm):  # since issue 18: gravity is declared (gravity=), not found in U by surprise
+        assert "gravity_potential" in str(info.value) and "gravity=" in str(info.value), str(info.value)
 
 
 def test_a_rest_state_that_is_no_equilibrium_is_refused_where_it_is_used():
