@@ -1356,7 +1356,8 @@ def manipulator_outputs(energies=None) -> dict:
 
 
 @functools.lru_cache(maxsize=8)
-def _manipulator_plant(values: tuple[float, ...], compile: bool) -> NonlinearPlant:
+def _manipulator_plant(values: tuple[float, ...], compile: bool, damping: tuple | None = None) -> NonlinearPlant:
+    """The manipulator's plant; ``damping`` ``(kind, alpha, beta, ratios)`` of a Damping, or None (undamped)."""
     import sympy as sp
 
     from flexred.models.manipulator.condense import default_coordinate_change
@@ -1371,14 +1372,20 @@ def _manipulator_plant(values: tuple[float, ...], compile: bool) -> NonlinearPla
     # invert the definitions a = a(q) (linear in the deflections at fixed angles)
     (solution,) = sp.solve([d - s for d, s in zip(change.definitions, a_syms)], others, dict=True)
     units = tuple("rad" if n.startswith("theta") else "1" for n in change.retained)
+    extra = {}
+    if damping is not None:
+        kind, alpha, beta, ratios = damping
+        extra = {"damping": {"rayleigh": (alpha, beta)} if kind == "rayleigh" else {"modal": ratios},
+                 "name": f"manipulator_{kind}_damped"}
     return nonlinear_plant_from_energies(
         e.T, e.U, e.coordinates, e.velocities, e.parameters, np.array(values), e.inputs, e.generalized_forces,
         angles=("theta1", "theta2", "theta3"), outputs=manipulator_outputs(e), retained=a_syms,
-        condensed=c_syms, coordinate_map=solution, coordinate_units=units, name="manipulator", compile=compile,
+        condensed=c_syms, coordinate_map=solution, coordinate_units=units, compile=compile,
+        **{"name": "manipulator", **extra},
     )
 
 
-def nonlinear_plant(params=None, *, compile: bool | None = None) -> NonlinearPlant:
+def nonlinear_plant(params=None, *, compile: bool | None = None, damping=None) -> NonlinearPlant:
     """The nonlinear plant of the 13-coordinate manipulator (energies of eqs. 6-7).
 
     Parameters
@@ -1391,6 +1398,13 @@ def nonlinear_plant(params=None, *, compile: bool | None = None) -> NonlinearPla
         The right-hand side compiled to C (default None: where a C compiler exists, else casadi
         SX; see :func:`nonlinear_plant_from_energies`). The library is cached, so only the first
         construction on a machine compiles it.
+    damping : Damping or mapping, optional
+        Structural damping (:class:`~flexred.models.arm.spec.Damping`, or ``{"rayleigh": (α, β)}`` /
+        ``{"modal": ζ}``): the force ``-D(a) ȧ`` with Rayleigh ``D = α M(a) + β K(a)`` or modal
+        ``D = M Φ_f diag(2 ζ ω_i) Φ_fᵀ M`` from the modes at the *current* configuration, the meaning
+        the linear built-in models get from ``flexred closedloop --modal-damping / --rayleigh``
+        (default None: undamped). Building a modal-damped plant takes about half a minute the first
+        time (the eigen-decomposition is part of the casadi expression).
 
     Returns
     -------
@@ -1425,4 +1439,8 @@ def nonlinear_plant(params=None, *, compile: bool | None = None) -> NonlinearPla
         raise FlexredTypeError(
             f"params={params!r} has type {type(params).__name__}; PhysicalParameters or NormalizedParameters is required"
         )
-    return _manipulator_plant(tuple(float(v) for v in params.values), _resolve_compile(compile))
+    from flexred.models.arm.spec import damping_spec
+
+    spec = damping_spec(damping)
+    key = None if spec is None else (spec.kind, spec.alpha, spec.beta, tuple(spec.ratios))
+    return _manipulator_plant(tuple(float(v) for v in params.values), _resolve_compile(compile), key)

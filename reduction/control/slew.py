@@ -541,9 +541,7 @@ def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt
         controller = design_lqg(reduced, grid.weights)  # run sampled at dt
     if source.arm is None:
         if plant is None:  # the built-in model's damping on the nonlinear plant too
-            from flexred.models.nonlinear_damped import damped_nonlinear_plant
-
-            plant = nonlinear_plant() if damping is None else damped_nonlinear_plant(damping)
+            plant = nonlinear_plant(damping=damping)
         return nonlinear_slew(plant, controller, start_deg=start_deg,
                               target_deg=target_deg, duration=duration, ramp=ramp, servo=servo, dt=dt, angle_box=angle_box)
     # the directions of the inputs (which coordinate each torque drives) also without a servo: an arm's

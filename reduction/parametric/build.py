@@ -350,7 +350,7 @@ def _is_arm(model) -> bool:
     """Whether ``model`` is an ArmModel (without importing sympy: an arm exists only once its module is imported)."""
     import sys
 
-    module = sys.modules.get("flexred.models.arm")
+    module = sys.modules.get("flexred.models.arm.model")  # not the package: its lazy attribute imports sympy
     return module is not None and isinstance(model, module.ArmModel)
 
 

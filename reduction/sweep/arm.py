@@ -35,7 +35,8 @@ def is_arm(model) -> bool:
     import sys
 
     classes = [getattr(sys.modules.get(m), c, None) for m, c in
-               (("flexred.models.arm", "ArmModel"), ("flexred.codegen.arm", "GeneratedArm"))]  # fmt: skip
+               (("flexred.models.arm.model", "ArmModel"), ("flexred.codegen.arm", "GeneratedArm"))]  # fmt: skip
+    # (the module itself, not the package flexred.models.arm: its lazy attribute would import sympy)
     return any(c is not None and isinstance(model, c) for c in classes)
 
 
