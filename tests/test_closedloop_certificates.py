@@ -1,6 +1,7 @@
 """``flexred closedloop``: loop shaping, certificates of every design, cost ratios against the optimal design."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -149,3 +150,25 @@ def test_the_target_command_certifies_its_box_without_a_servo_and_records_everyt
         assert b.shape == gap.shape == (5,) and (b > gap).all() and (ds["nu_gap_certified"].values == 1).all()
         assert (ds["ncf_gap_bound"].values >= gap - 1e-9).all()
         assert json.loads(ds.attrs["damping_json"])["kind"] == "modal"
+
+
+@pytest.mark.slow
+def test_the_target_command_on_an_arm_from_energies_certifies_its_whole_box(tmp_path):
+    """Issue 17's target on a user's arm (two links, link 2 flexible, 1 % modal damping, SI units): loop
+    shaping on the ncf_bt model of 4 plant states certifies every frozen q2 in [0, 180] deg without a servo
+    (37 grid points: with 19 the cells are too wide and 42 % is certified, with 7, 17 %)."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from _flexible_link_arm import ARM_SOURCE
+
+    arm_file = tmp_path / "arm.py"
+    arm_file.write_text(ARM_SOURCE + '\narm = arm.with_damping({"modal": 0.01})\n', encoding="utf-8")
+    out = tmp_path / "arm-ls.json"
+    assert main(["closedloop", "--model", f"{arm_file}:arm", "--design", "loopshape", "--order", "4",
+                 "--angle", "q2=0:180:37", "--no-slew", "--json", str(out)]) == 0
+    summary = json.loads(out.read_text())
+    assert summary["method"] == "ncf_bt" and summary["servo"] is None  # loop shaping's default method
+    assert summary["certified_fraction"] == 1.0 and summary["certified_without_servo"] is True
+    assert summary["min_stability_margin"] > summary["max_nu_gap"] > 0
+    assert summary["cost_ratio_max"] >= 1.0 and "loop shaping" in summary["margin"]
