@@ -77,19 +77,21 @@ from flexred.reduction.algorithms.metrics import step_error
 model = arm.second_order(theta_deg={"shoulder_lift_joint": -45.0, "elbow_joint": 60.0})
 w = np.sqrt(np.clip(sl.eigh(model.K, model.M, eigvals_only=True), 0, None))
 print("natural frequencies [rad/s]:", np.round(w, 1))
-reduced = get_method("shifted_bt")(model, 4, 50.0).reduced
-print("shifted_bt, order 4: step error on [0, 0.2] s [m/(N m)]:",
+reduced = get_method("structure_bt")(model, 4, 1.0).reduced
+print("structure_bt, order 4: step error on [0, 0.2] s [m/(N m)]:",
       f"{step_error(model.to_statespace(), reduced, horizon=0.2).max_abs_error:.3g}")
 
 # %% [markdown]
-# The sweep over the two free joints (a short grid: 3 x 3 configurations). The shift, 50 rad/s, is
-# beyond what the rigid modes need against the stiff flexible mode (its ratio to ||A|| sets the margin).
+# The sweep over the two free joints (a short grid: 3 x 3 configurations), structure-preserving: the
+# rigid modes stay at 0 and the flexible poles on the jω axis, whatever the tube's stiffness. (The
+# report's shifted_bt would need a shift beyond 1e-8 ||A||: about 150 rad/s for the planar two-link
+# arm, whose free-joint flexible modes are at 8.8e3 and 3.9e4 rad/s.)
 
 # %%
 from flexred.reduction.sweep import sweep
 
-ds = sweep(arm, grid={"elbow_joint": "0:120:3", "shoulder_lift_joint": "-90:0:3"}, order=4, shift=50.0,
-           method="shifted_bt", horizon=0.2, progress=False)
+ds = sweep(arm, grid={"elbow_joint": "0:120:3", "shoulder_lift_joint": "-90:0:3"}, order=4,
+           method="structure_bt", horizon=0.2, progress=False)
 print("status:", ds.status.values.ravel().tolist())
 ds.step_error.to_dataframe().unstack()
 

@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 from flexred.models.solver_calls import captured_stderr, interruptible, solver_call
+from _child_signals import terminal_sigint
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
 
@@ -166,14 +167,6 @@ def test_nothing_printed_to_stderr_by_a_failing_integration(capfd):
     assert capfd.readouterr().err == ""
 
 
-def _terminal_sigint() -> None:
-    """In the child before exec: SIGINT at its default action, as in a terminal's foreground job.
-
-    A suite started as a background job of a non-interactive shell has SIGINT ignored, and an
-    ignored disposition is inherited across exec (flexred honours it, as every program does)."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 _DRIVER = textwrap.dedent(
     """
     import runpy, sys
@@ -203,7 +196,7 @@ def test_sigint_during_the_closedloop_slew_exits_130_and_writes_nothing_half(tmp
     command = [sys.executable, "-c", _DRIVER, "closedloop", "--angle", "theta3=30:120:2", "--servo", "1,3",
                "--slew-duration", "400", "--dt", "0.25", "--json", str(out / "cl.json")]
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            start_new_session=True, preexec_fn=_terminal_sigint)
+                            start_new_session=True, preexec_fn=terminal_sigint)
     try:
         line = proc.stdout.readline()
         assert line.strip() == "slew running", (line, proc.stderr.read() if proc.poll() is not None else "")

@@ -24,6 +24,7 @@ from flexred import output
 from flexred.errors import FlexredError, FlexredValueError
 from flexred.reduction.cli import main
 
+from _child_signals import terminal_sigint
 from _sweep_double import load_generated
 
 LPV = ["lpv", "--model", "radial", "--order", "6", "--angle", "theta3=0:180:7", "--n-validation", "6", "--quiet"]
@@ -46,7 +47,7 @@ def _start(argv, processes, env=None) -> subprocess.Popen:
     full.pop(output.WRITE_DELAY_ENV, None)
     full.update(env or {})
     proc = subprocess.Popen([sys.executable, "-m", "flexred", *argv], env=full, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=terminal_sigint)
     processes.append(proc)
     return proc
 
@@ -447,3 +448,19 @@ def test_closedloop_writes_only_while_it_holds_the_lock_of_its_json(tmp_path, ca
     assert status == 1 and "another flexred closedloop is writing" in err and f"pid {os.getpid()}" in err, err
     assert not json_path.exists() and not json_path.with_suffix(".nc").exists()
     assert main(argv) == 0
+
+
+def test_the_lock_owner_temporary_of_a_killed_holder_is_removed_by_the_next_holder(tmp_path):
+    """A holder killed while it wrote ``<lock>.owner`` left its temporary for good (the sweep's
+    clean-up matches the output's temporaries only; seen in test_kills_at_random_moments_lose_nothing).
+    The next holder removes the temporaries of ended writers, and leaves a live writer's alone."""
+    out = tmp_path / "random.nc"
+    owner = output.lock_path_for(out).with_name(output.lock_path_for(out).name + ".owner")
+    child = "import sys; from flexred import output; print(output.temporary_path(sys.argv[1]))"
+    dead = Path(subprocess.run([sys.executable, "-c", child, str(owner)], capture_output=True, text=True,
+                               check=True).stdout.strip())  # its writer has ended
+    live = output.temporary_path(owner)  # this process: alive
+    assert dead.exists() and live.exists()
+    with output.OutputLock(out):
+        assert not dead.exists() and live.exists()
+    live.unlink()

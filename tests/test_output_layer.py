@@ -188,7 +188,18 @@ def test_the_record_is_the_one_mark_of_ownership(tmp_path):
         output.check_may_replace(mine, "--csv")
 
 
-def test_an_interrupt_between_the_replace_and_the_record_waits_for_the_record(tmp_path):
+@pytest.fixture
+def python_sigint_handler():
+    """Python's own SIGINT handler during a test that signals this process, as in a terminal (a suite
+    started as a background job has SIGINT ignored: the signal would never arrive)."""
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_an_interrupt_between_the_replace_and_the_record_waits_for_the_record(tmp_path, python_sigint_handler):
     """SIGINT inside the critical section (replace + record) is handled after it."""
     import signal
 
@@ -205,7 +216,7 @@ def test_an_interrupt_between_the_replace_and_the_record_waits_for_the_record(tm
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
-def test_a_ctrl_c_that_python_swallowed_is_honoured_at_the_next_commit(tmp_path):
+def test_a_ctrl_c_that_python_swallowed_is_honoured_at_the_next_commit(tmp_path, python_sigint_handler):
     """Python raises KeyboardInterrupt in whatever runs when SIGINT arrives; in a weakref callback of
     the import system (seen: an interrupted lpv export went on to write its manifest and exit 0) it
     is "ignored". Under the commands' handler the interrupt is noted, and the next commit raises it."""

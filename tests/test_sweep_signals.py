@@ -27,6 +27,7 @@ from flexred.reduction.sweep.netcdf import WRITE_DELAY_ENV
 from flexred.reduction.sweep.store import open_sweep, partial_dir_for
 
 from _sweep_double import load_generated
+from _child_signals import terminal_sigint
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc to find the worker processes")
 
@@ -67,7 +68,8 @@ def _start(out: Path, processes: list, env: dict, *extra: str) -> subprocess.Pop
     full.pop(CHUNK_DELAY_ENV, None)
     full.pop(WRITE_DELAY_ENV, None)
     full.update(env)
-    proc = subprocess.Popen(_command(out, *extra), env=full, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(_command(out, *extra), env=full, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=terminal_sigint)
     processes.append(proc)
     return proc
 

@@ -864,6 +864,7 @@ class OutputLock:
             raise OutputError(f"cannot create the lock file of {str(self.out)!r}: {explain(exc)}") from exc
         info = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
         try:
+            remove_stale_temporaries(self._owner)  # of a holder killed while it wrote this file
             atomic_write_text(self._owner, json.dumps(info))
         except OSError:
             pass  # only for the message of a second process
