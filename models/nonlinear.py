@@ -1372,16 +1372,15 @@ def _manipulator_plant(values: tuple[float, ...], compile: bool, damping: tuple 
     # invert the definitions a = a(q) (linear in the deflections at fixed angles)
     (solution,) = sp.solve([d - s for d, s in zip(change.definitions, a_syms)], others, dict=True)
     units = tuple("rad" if n.startswith("theta") else "1" for n in change.retained)
-    extra = {}
+    spec, name = None, "manipulator"
     if damping is not None:
         kind, alpha, beta, ratios = damping
-        extra = {"damping": {"rayleigh": (alpha, beta)} if kind == "rayleigh" else {"modal": ratios},
-                 "name": f"manipulator_{kind}_damped"}
+        spec = {"rayleigh": (alpha, beta)} if kind == "rayleigh" else {"modal": ratios}
+        name = f"manipulator_{kind}_damped"
     return nonlinear_plant_from_energies(
         e.T, e.U, e.coordinates, e.velocities, e.parameters, np.array(values), e.inputs, e.generalized_forces,
         angles=("theta1", "theta2", "theta3"), outputs=manipulator_outputs(e), retained=a_syms,
-        condensed=c_syms, coordinate_map=solution, coordinate_units=units, compile=compile,
-        **{"name": "manipulator", **extra},
+        condensed=c_syms, coordinate_map=solution, coordinate_units=units, damping=spec, name=name, compile=compile,
     )
 
 

@@ -90,14 +90,8 @@ def method_info(name: str) -> MethodInfo:
     FlexredValueError
         Unknown name; the message lists the known names.
     """
-    if not isinstance(name, str):
-        raise FlexredTypeError(f"method name must be a str, got {type(name).__name__} {name!r}")
-    if name in METHOD_INFO:
-        return METHOD_INFO[name]
-    if name in METHODS:
-        return MethodInfo(name)
-    known = ", ".join(repr(key) for key in sorted(set(METHODS) | set(METHOD_INFO)))
-    raise FlexredValueError(f"unknown reduction method {name!r}; known methods: {known}")
+    _check_name(name, set(METHODS) | set(METHOD_INFO))
+    return METHOD_INFO[name] if name in METHOD_INFO else MethodInfo(name)
 
 
 #: Methods that reduce ``M q'' + K q = B u`` itself: their orders (state counts) are even.
@@ -134,10 +128,14 @@ def get_method(name: str) -> ReductionMethod:
     FlexredValueError
         Unknown name; the message lists the known names.
     """
+    _check_name(name, METHODS)
+    return METHODS[name]
+
+
+def _check_name(name, known) -> None:
+    """Refuse a ``name`` that is not a string or not in ``known`` (the message lists the known names)."""
     if not isinstance(name, str):
         raise FlexredTypeError(f"method name must be a str, got {type(name).__name__} {name!r}")
-    try:
-        return METHODS[name]
-    except KeyError:
-        known = ", ".join(repr(key) for key in sorted(METHODS))
-        raise FlexredValueError(f"unknown reduction method {name!r}; known methods: {known}") from None
+    if name not in known:
+        listed = ", ".join(repr(key) for key in sorted(known))
+        raise FlexredValueError(f"unknown reduction method {name!r}; known methods: {listed}")
