@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ARM_SOURCE = '''
+ARM_SOURCE = """
 import sympy as sp
 from flexred import ArmModel
 
@@ -45,7 +45,7 @@ arm = ArmModel.from_energies(
     damping={"modal": 0.01}, units={"time": "s", "inputs": "N m", "outputs": "m", "coordinates": {"e1": "m", "e2": "m", "e3": "m"}},
     name="issue15_arm",
 )
-'''
+"""
 
 
 def _run(model: str, workdir: Path, count: int) -> tuple[float, float]:
@@ -64,7 +64,9 @@ def _load_time(reference: str, workdir: Path) -> float:
     """CPU seconds of ``load_arm_reference(reference)`` alone, in a fresh interpreter (imports excluded)."""
     code = ("import time; from flexred.reduction.cli.arm_option import load_arm_reference; import flexred.models.arm; "
             f"t = time.process_time(); load_arm_reference({reference!r}); print(time.process_time() - t)")  # fmt: skip
-    return float(subprocess.run([sys.executable, "-c", code], cwd=workdir, check=True, capture_output=True, text=True).stdout)
+    return float(
+        subprocess.run([sys.executable, "-c", code], cwd=workdir, check=True, capture_output=True, text=True).stdout
+    )
 
 
 def main() -> None:
@@ -83,8 +85,12 @@ def main() -> None:
         start = time.perf_counter()
         namespace["arm"].save(workdir / "arm.nc")
         save = time.perf_counter() - start
-        print(f"arm {namespace['arm'].name}: n = {namespace['arm'].n}; building it from the energies {build:.2f} s, saving {save:.3f} s")
-        print(f"sweep of {args.count} configurations, order 6, best of {args.repeat} (after one warm-up each; cache: {env_note})")
+        print(
+            f"arm {namespace['arm'].name}: n = {namespace['arm'].n}; building it from the energies {build:.2f} s, saving {save:.3f} s"
+        )
+        print(
+            f"sweep of {args.count} configurations, order 6, best of {args.repeat} (after one warm-up each; cache: {env_note})"
+        )
         print(f"  {'--model':<20}{'wall [s]':>10}{'CPU [s]':>10}{'loading the arm, CPU [s]':>27}")
         for model in ("arm.py:arm", "arm.nc"):
             _run(model, workdir, args.count)  # code generation and compilation into the cache

@@ -45,16 +45,20 @@ def main() -> None:
         A, B, C, D = random_stable(rng, n, m, p)
 
         def floor():
-            Bp = np.zeros((n, n)); Bp[:, :m] = B
+            Bp = np.zeros((n, n))
+            Bp[:, :m] = B
             Uc, _, _ = sb03od(n, m, A.copy(), np.zeros((n, n)), Bp, "C", fact="N", trans="T")
-            Cp = np.zeros((n, n)); Cp[:p] = C
+            Cp = np.zeros((n, n))
+            Cp[:p] = C
             Uo, _, _ = sb03od(n, p, A.copy(), np.zeros((n, n)), Cp, "C", fact="N", trans="N")
             return np.linalg.svd(Uo @ Uc)
 
         def floor_raw():
-            Bp = np.zeros((n, n)); Bp[:, :m] = B
+            Bp = np.zeros((n, n))
+            Bp[:, :m] = B
             Uc = sb03od_raw("C", n, m, A.copy(), np.zeros((n, n)), Bp, fact="N", trans="T")[0]
-            Cp = np.zeros((n, n)); Cp[:p] = C
+            Cp = np.zeros((n, n))
+            Cp[:p] = C
             Uo = sb03od_raw("C", n, p, A.copy(), np.zeros((n, n)), Cp, fact="N", trans="N")[0]
             return np.linalg.svd(Uo @ Uc)
 
@@ -76,8 +80,10 @@ def main() -> None:
             for name, func in funcs.items():
                 best[name] = min(best[name], timeit.timeit(func, number=number) / number)
         base = best["floor"]
-        print(f"n={n:2d} (m={m}, p={p}): " + " | ".join(
-            f"{name} {t * 1e6:.1f} us ({t / base:.2f}x)" for name, t in best.items()))
+        print(
+            f"n={n:2d} (m={m}, p={p}): "
+            + " | ".join(f"{name} {t * 1e6:.1f} us ({t / base:.2f}x)" for name, t in best.items())
+        )
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ def main() -> None:
     sizes = [int(x) for x in sys.argv[1:]] or [10, 20]
     for N in sizes:
         for theta in CONFIGURATIONS:
-            ours = fe_arm(N).second_order(theta).natural_frequencies()[2:2 + COUNT]
+            ours = fe_arm(N).second_order(theta).natural_frequencies()[2 : 2 + COUNT]
             theirs = exudyn_natural_frequencies(theta, N, count=COUNT)
             rel = np.abs(theirs / ours - 1.0)
             print(f"N={N:3d} theta=({theta[0]:+.3f}, {theta[1]:+.3f}) flexred {np.array2string(ours, precision=4)}")

@@ -29,8 +29,10 @@ def locked(n_modes: int, n_elements: int, parameters: GravityArmParameters | Non
     p = GravityArmParameters() if parameters is None else parameters
     chain = gravity_arm_chain(p, n_modes=n_modes)
     print(f"flexred {n_modes} modes, Exudyn {n_elements} ANCF elements, g = {p.g:.4g} m/s²")
-    print("| q1, q2 [deg] (link 2) | sag flexred [mm] | sag Exudyn [mm] | rel. diff | ω1, ω2, ω3 flexred [rad/s] "
-          "| ω1, ω2, ω3 Exudyn [rad/s] | rel. diff ω1, ω2, ω3 |")
+    print(
+        "| q1, q2 [deg] (link 2) | sag flexred [mm] | sag Exudyn [mm] | rel. diff | ω1, ω2, ω3 flexred [rad/s] "
+        "| ω1, ω2, ω3 Exudyn [rad/s] | rel. diff ω1, ω2, ω3 |"
+    )
     print("|---|---|---|---|---|---|---|")
     for q1, q2, label in CONFIGURATIONS:
         angles = np.deg2rad([q1, q2])
@@ -38,10 +40,16 @@ def locked(n_modes: int, n_elements: int, parameters: GravityArmParameters | Non
         theirs = exudyn_loaded_equilibrium(angles, n_elements, p, count=3)
         w, v = ours.frequencies(3), theirs.frequencies
         d_ours, d_theirs = ours.outputs["defl2"], theirs.deflection
-        d_rel = f"{_rel(d_theirs, d_ours):.1e}" if abs(d_ours) > 1e-12 else f"(both < {max(abs(d_ours), abs(d_theirs)) * 1e3:.0e} mm)"
-        print(f"| {q1:.0f}, {q2:.0f} ({label}) | {d_ours * 1e3:.4f} | {d_theirs * 1e3:.4f} | {d_rel} | "
-              f"{', '.join(f'{x:.4f}' for x in w)} | {', '.join(f'{x:.4f}' for x in v)} | "
-              f"{', '.join(f'{_rel(a, b):.1e}' for a, b in zip(v, w))} |")
+        d_rel = (
+            f"{_rel(d_theirs, d_ours):.1e}"
+            if abs(d_ours) > 1e-12
+            else f"(both < {max(abs(d_ours), abs(d_theirs)) * 1e3:.0e} mm)"
+        )
+        print(
+            f"| {q1:.0f}, {q2:.0f} ({label}) | {d_ours * 1e3:.4f} | {d_theirs * 1e3:.4f} | {d_rel} | "
+            f"{', '.join(f'{x:.4f}' for x in w)} | {', '.join(f'{x:.4f}' for x in v)} | "
+            f"{', '.join(f'{_rel(a, b):.1e}' for a, b in zip(v, w))} |"
+        )
 
 
 def slew(q_start, q_stop, duration: float, t_end: float, n_modes: int, n_elements: int, dt: float,
@@ -65,9 +73,11 @@ def slew(q_start, q_stop, duration: float, t_end: float, n_modes: int, n_element
     t_theirs = time.perf_counter() - tic
     theirs = np.interp(grid, run.t, run.deflection)
     rms = np.sqrt(np.mean((theirs - ours) ** 2)) / np.sqrt(np.mean(ours**2))
-    print(f"| {q_start} → {q_stop} in {duration} s, {t_end} s{'' if gravity else ', no gravity'} | {n_modes} / {n_elements} "
-          f"| {dt * 1e3:g} | {np.abs(ours).max() * 1e3:.2f} | {np.abs(theirs).max() * 1e3:.2f} | {rms:.1e} "
-          f"| {t_ours:.1f} / {t_theirs:.1f} |")
+    print(
+        f"| {q_start} → {q_stop} in {duration} s, {t_end} s{'' if gravity else ', no gravity'} | {n_modes} / {n_elements} "
+        f"| {dt * 1e3:g} | {np.abs(ours).max() * 1e3:.2f} | {np.abs(theirs).max() * 1e3:.2f} | {rms:.1e} "
+        f"| {t_ours:.1f} / {t_theirs:.1f} |"
+    )
 
 
 if __name__ == "__main__":
@@ -82,11 +92,15 @@ if __name__ == "__main__":
         ours = loaded_equilibrium(chain, np.deg2rad([30.0, -30.0]))
         theirs = exudyn_loaded_equilibrium(np.deg2rad([30.0, -30.0]), 64, p, count=1)
         sag = ours.outputs["defl2"] / p.L2
-        print(f"  g = {p.g:.4g}: sag/L = {sag:.2e}, rel. diff sag {_rel(theirs.deflection, ours.outputs['defl2']):.2e}, "
-              f"ω1 {_rel(theirs.frequencies[0], ours.frequencies(1)[0]):.2e}, (sag/L)² = {sag**2:.2e}")
+        print(
+            f"  g = {p.g:.4g}: sag/L = {sag:.2e}, rel. diff sag {_rel(theirs.deflection, ours.outputs['defl2']):.2e}, "
+            f"ω1 {_rel(theirs.frequencies[0], ours.frequencies(1)[0]):.2e}, (sag/L)² = {sag**2:.2e}"
+        )
     print()
-    print("| slew (q1, q2) [deg] | modes / elements | step [ms] | max \\|defl2\\| flexred [mm] | Exudyn [mm] | RMS rel. diff "
-          "| time flexred / Exudyn [s] |")
+    print(
+        "| slew (q1, q2) [deg] | modes / elements | step [ms] | max \\|defl2\\| flexred [mm] | Exudyn [mm] | RMS rel. diff "
+        "| time flexred / Exudyn [s] |"
+    )
     print("|---|---|---|---|---|---|---|")
     slew((0.0, 0.0), (60.0, -30.0), 0.5, 1.0, 4, 8, 2e-3)  # the test's
     slew((0.0, 0.0), (60.0, -30.0), 0.5, 1.0, 5, 16, 1e-3, rtol=1e-7)  # finer

@@ -102,8 +102,9 @@ def _reduce(route: str, model, order: int, shift: float):
         balanced.DEFAULT_STABILITY_MARGIN_RTOL = 0.0  # modal blocks: the rigid Jordan blocks are exact
         w2, Phi = sla.eigh(Kd, Md)
         w2[np.abs(w2) <= 1e-9 * np.abs(Kd).sum(axis=0).max() / np.abs(Md).sum(axis=0).max()] = 0.0
-        A, B, C, D = modal_first_order(w2, Phi.T @ Dd @ Phi, Phi.T @ model.B, model.C @ Phi,
-                                  model.C_velocity @ Phi, model.C_acceleration @ Phi)
+        A, B, C, D = modal_first_order(
+            w2, Phi.T @ Dd @ Phi, Phi.T @ model.B, model.C @ Phi, model.C_velocity @ Phi, model.C_acceleration @ Phi
+        )
         if shift > 0:
             out = shifted_balanced_truncation_arrays(A, B, C, D, order, shift)
             return (np.array(out.A), np.array(out.B), np.array(out.C), np.array(out.D)), float("nan")
@@ -168,8 +169,16 @@ def _run(route: str, name: str, queue) -> None:
             reduced, estimate = _reduce(route, model, order, shift)
             elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
             peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-            rows.append(dict(order=order, time=elapsed, cpu=cpu, memory_mb=max(peak - before, 0) / 1024.0,
-                             reduced=reduced, estimate=estimate))
+            rows.append(
+                dict(
+                    order=order,
+                    time=elapsed,
+                    cpu=cpu,
+                    memory_mb=max(peak - before, 0) / 1024.0,
+                    reduced=reduced,
+                    estimate=estimate,
+                )
+            )
         queue.put(dict(route=route, rows=rows, error=None))
     except Exception as exc:  # reported in the table, the benchmark goes on
         queue.put(dict(route=route, rows=[], error=f"{type(exc).__name__}: {str(exc)[:160]}"))
@@ -223,8 +232,10 @@ def main() -> None:
         have_pymor = False
         print("pyMOR is not installed: its routes are skipped (pip install -e '.[crosscheck]')")
     print(f"load average at start (1, 5, 15 min): {os.getloadavg()} on {os.cpu_count()} cores")
-    header = (f"{'model':>12} {'n':>5} {'r':>3} {'route':>12} {'wall s':>8} {'cpu s':>8} {'x pymor':>8} {'x cpu':>6} "
-              f"{'mem MB':>7} {'rel. error':>11} {'/pymor_bt':>9} {'estimate':>10}")
+    header = (
+        f"{'model':>12} {'n':>5} {'r':>3} {'route':>12} {'wall s':>8} {'cpu s':>8} {'x pymor':>8} {'x cpu':>6} "
+        f"{'mem MB':>7} {'rel. error':>11} {'/pymor_bt':>9} {'estimate':>10}"
+    )
     for name in names:
         model = _model(name)
         shift = _shift(name)
@@ -236,8 +247,10 @@ def main() -> None:
         peak = float(max(np.linalg.norm(g, 2) for g in G))
         results = {route: _in_fresh_process(route, name) for route in routes}
         line = "imaginary axis" if shift == 0 else f"Re s = {shift}"
-        print(f"\n{name}: n = {model.n} coordinates ({2 * model.n} states), error on the {line}, "
-              f"peak of G there {peak:.4e}; load now {os.getloadavg()[0]:.2f}")
+        print(
+            f"\n{name}: n = {model.n} coordinates ({2 * model.n} states), error on the {line}, "
+            f"peak of G there {peak:.4e}; load now {os.getloadavg()[0]:.2f}"
+        )
         print(header)
         print("-" * len(header))
         errors = {}
@@ -259,8 +272,10 @@ def main() -> None:
                 speed_cpu = ref["cpu"] / row["cpu"] if ref else float("nan")
                 rel = err / errors["pymor_bt", order] if ref else float("nan")
                 est = row["estimate"] / peak
-                print(f"{name:>12} {model.n:>5} {order:>3} {route:>12} {row['time']:>8.3f} {row['cpu']:>8.3f} "
-                      f"{speed:>8.1f} {speed_cpu:>6.1f} {row['memory_mb']:>7.1f} {err:>11.3e} {rel:>9.2f} {est:>10.2e}")
+                print(
+                    f"{name:>12} {model.n:>5} {order:>3} {route:>12} {row['time']:>8.3f} {row['cpu']:>8.3f} "
+                    f"{speed:>8.1f} {speed_cpu:>6.1f} {row['memory_mb']:>7.1f} {err:>11.3e} {rel:>9.2f} {est:>10.2e}"
+                )
         sys.stdout.flush()
     print(f"\nload average at end (1, 5, 15 min): {os.getloadavg()}")
 

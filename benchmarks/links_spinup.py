@@ -30,11 +30,16 @@ def main(n_modes: int = 3) -> None:
             ds = plant.simulate(t, torque, theta0_rad=[0.0], rtol=1e-8, atol=1e-10)
             d = np.asarray(ds["defl1"])
             every = int(round(2.0 / 0.05))
-            print(f"foreshortening={fs}: tip deflection [m] at t = 0, 2, ..., {HORIZON:g} s:",
-                  np.array2string(d[::every], precision=4), f"max |.| {np.abs(d).max():.4g} m, "
-                  f"final rate {float(ds['velocity'][-1, 0]):.4f} rad/s ({time.perf_counter() - start:.1f} s)")
+            print(
+                f"foreshortening={fs}: tip deflection [m] at t = 0, 2, ..., {HORIZON:g} s:",
+                np.array2string(d[::every], precision=4),
+                f"max |.| {np.abs(d).max():.4g} m, "
+                f"final rate {float(ds['velocity'][-1, 0]):.4f} rad/s ({time.perf_counter() - start:.1f} s)",
+            )
         except IntegrationError as exc:
-            print(f"foreshortening={fs}: the integration failed at t = {exc.time:.3g} s ({time.perf_counter() - start:.1f} s)")
+            print(
+                f"foreshortening={fs}: the integration failed at t = {exc.time:.3g} s ({time.perf_counter() - start:.1f} s)"
+            )
 
 
 if __name__ == "__main__":

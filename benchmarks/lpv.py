@@ -64,7 +64,7 @@ def _eval_times(name, rom, box, n, repeat, model=None):
     f = casadi_functions(rom)["rom_matrices"]
     chunk = 1000
     fmap = f.map(chunk)
-    blocks = [theta[i:i + chunk].T for i in range(0, n - n % chunk, chunk)]
+    blocks = [theta[i : i + chunk].T for i in range(0, n - n % chunk, chunk)]
 
     def run_casadi():
         for b in blocks:
@@ -93,7 +93,9 @@ def main(argv=None) -> int:
     parser.add_argument("--cases", nargs="*", default=list(CASES))
     parser.add_argument("--methods", nargs="*", default=["global", "aligned"])
     parser.add_argument("--n-validation", type=int, default=200)
-    parser.add_argument("--n-validation-fe", type=int, default=8, help="validation angles of the FE arm (slow: n = 2002)")
+    parser.add_argument(
+        "--n-validation-fe", type=int, default=8, help="validation angles of the FE arm (slow: n = 2002)"
+    )
     parser.add_argument("--n-eval", type=int, default=20000)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--json", default=None, help="also write the results to this JSON file")
@@ -122,37 +124,63 @@ def main(argv=None) -> int:
         for method in methods:
             built = build_parametric(model, box, order=order, method=method, n_validation=n_val, n_check=n_check)
             s = built.report.summary()
-            res = {k: s[k] for k in ("order", "max_validation_error", "max_local_error", "max_elementwise_error",
-                                     "ratio_to_local", "max_validation_step_error", "max_local_step_error",
-                                     "max_elementwise_step_error", "build_time_s", "n_samples")}
+            res = {
+                k: s[k]
+                for k in (
+                    "order",
+                    "max_validation_error",
+                    "max_local_error",
+                    "max_elementwise_error",
+                    "ratio_to_local",
+                    "max_validation_step_error",
+                    "max_local_step_error",
+                    "max_elementwise_step_error",
+                    "build_time_s",
+                    "n_samples",
+                )
+            }
             if method == "global":
                 res.update(_eval_times(name, built.rom, box, args.n_eval, args.repeat, model))
                 res["n"] = model.n
             results[f"{name}/{method}"] = res
             rows.append((name, method, res))
-            print(f"{name:10s} {method:8s} done: {res['max_validation_error']:.3g} in {res['build_time_s']:.1f} s",
-                  file=sys.stderr)
+            print(
+                f"{name:10s} {method:8s} done: {res['max_validation_error']:.3g} in {res['build_time_s']:.1f} s",
+                file=sys.stderr,
+            )
 
     print("\naccuracy (relative H∞ error on Re s = 0.2, max over the random validation set) and build time")
-    print("(the fe_arm errors are on a frequency grid from its lowest 80 modes plus the static part of the "
-          "others; no step errors for it)")
-    print(f"{'model':10s} {'method':8s} {'order':>5s} {'param':>9s} {'local':>9s} {'elemwise':>9s} {'ratio':>6s} "
-          f"{'step p':>9s} {'step loc':>9s} {'step elem':>9s} {'samples':>7s} {'build s':>7s}")
+    print(
+        "(the fe_arm errors are on a frequency grid from its lowest 80 modes plus the static part of the "
+        "others; no step errors for it)"
+    )
+    print(
+        f"{'model':10s} {'method':8s} {'order':>5s} {'param':>9s} {'local':>9s} {'elemwise':>9s} {'ratio':>6s} "
+        f"{'step p':>9s} {'step loc':>9s} {'step elem':>9s} {'samples':>7s} {'build s':>7s}"
+    )
     for name, method, r in rows:
-        print(f"{name:10s} {method:8s} {r['order']:5d} {r['max_validation_error']:9.3g} {r['max_local_error']:9.3g} "
-              f"{r['max_elementwise_error']:9.3g} {r['ratio_to_local']:6.2f} {_g(r['max_validation_step_error'])} "
-              f"{_g(r['max_local_step_error'])} {_g(r['max_elementwise_step_error'])} {r['n_samples']:7d} "
-              f"{r['build_time_s']:7.2f}")
-    print(f"\nevaluation per configuration [µs], N = {args.n_eval} batched, best of {args.repeat} "
-          "(ratio = baseline full M(θ),K(θ) / this)")
-    print(f"{'model':10s} {'full M,K':>9s} {'matrices':>9s} {'ratio':>6s} {'A,B,C,D':>9s} {'ratio':>6s} "
-          f"{'casadi':>9s} {'ratio':>6s}")
+        print(
+            f"{name:10s} {method:8s} {r['order']:5d} {r['max_validation_error']:9.3g} {r['max_local_error']:9.3g} "
+            f"{r['max_elementwise_error']:9.3g} {r['ratio_to_local']:6.2f} {_g(r['max_validation_step_error'])} "
+            f"{_g(r['max_local_step_error'])} {_g(r['max_elementwise_step_error'])} {r['n_samples']:7d} "
+            f"{r['build_time_s']:7.2f}"
+        )
+    print(
+        f"\nevaluation per configuration [µs], N = {args.n_eval} batched, best of {args.repeat} "
+        "(ratio = baseline full M(θ),K(θ) / this)"
+    )
+    print(
+        f"{'model':10s} {'full M,K':>9s} {'matrices':>9s} {'ratio':>6s} {'A,B,C,D':>9s} {'ratio':>6s} "
+        f"{'casadi':>9s} {'ratio':>6s}"
+    )
     for name, method, r in rows:
         if method != "global":
             continue
         b = r["baseline_full_M_K_us"]
-        print(f"{name:10s} {b:9.3f} {r['matrices_us']:9.3f} {b / r['matrices_us']:6.2f} {r['state_matrices_us']:9.3f} "
-              f"{b / r['state_matrices_us']:6.2f} {r['casadi_map_us']:9.3f} {b / r['casadi_map_us']:6.2f}")
+        print(
+            f"{name:10s} {b:9.3f} {r['matrices_us']:9.3f} {b / r['matrices_us']:6.2f} {r['state_matrices_us']:9.3f} "
+            f"{b / r['state_matrices_us']:6.2f} {r['casadi_map_us']:9.3f} {b / r['casadi_map_us']:6.2f}"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2))
     return 0

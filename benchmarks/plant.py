@@ -67,9 +67,11 @@ def load_line() -> str:
 
 def fresh_build(cache_dir: str | None) -> tuple[float, str]:
     """Wall time of ``nonlinear_plant()`` in a fresh process, and what its right-hand side is."""
-    code = ("import time; t=time.perf_counter(); from flexred.models.nonlinear import nonlinear_plant; "
-            "p=nonlinear_plant(); w=time.perf_counter()-t; "
-            "print(w); print(p.right_hand_side if p.compiled_ode is None else p.compiled_ode.status)")
+    code = (
+        "import time; t=time.perf_counter(); from flexred.models.nonlinear import nonlinear_plant; "
+        "p=nonlinear_plant(); w=time.perf_counter()-t; "
+        "print(w); print(p.right_hand_side if p.compiled_ode is None else p.compiled_ode.status)"
+    )
     env = dict(os.environ) if cache_dir is None else dict(os.environ, FLEXRED_CACHE_DIR=cache_dir)
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, env=env).stdout
     wall, what = out.strip().splitlines()[-2:]
@@ -159,13 +161,14 @@ def print_build_times(args) -> None:
             cold, what = fresh_build(empty)
         print(f"nonlinear_plant(), empty cache (compiles, gcc):  {cold:6.2f} s  (right-hand side: {what})")
     if args.lagrange:
-        code = ("import time; t=time.perf_counter(); from flexred.models.manipulator.lagrange import lagrange_equations; "
-                "from flexred.models.manipulator.energies import default_energies; lagrange_equations(default_energies()); "
-                "print(time.perf_counter()-t)")
+        code = (
+            "import time; t=time.perf_counter(); from flexred.models.manipulator.lagrange import lagrange_equations; "
+            "from flexred.models.manipulator.energies import default_energies; lagrange_equations(default_energies()); "
+            "print(time.perf_counter()-t)"
+        )
         lag = float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout)
         print(f"sympy Lagrange equations (baseline, not used):   {lag:6.2f} s")
     print()
-
 
 
 def benchmark_cases(plant, args):
@@ -202,8 +205,11 @@ def benchmark_cases(plant, args):
     }
     A_free, B_free = linear_model(plant, np.radians([10.0, 60.0, 60.0]))
     A_slew, B_slew = linear_model(plant, start)
-    linear = {"free": (A_free, B_free, plant.rest_state(np.radians([10.0, 60.0, 60.0]))),
-              "slew": (A_slew, B_slew, plant.rest_state(start)), "loop": (A_slew, B_slew, plant.rest_state(start))}
+    linear = {
+        "free": (A_free, B_free, plant.rest_state(np.radians([10.0, 60.0, 60.0]))),
+        "slew": (A_slew, B_slew, plant.rest_state(start)),
+        "loop": (A_slew, B_slew, plant.rest_state(start)),
+    }
 
     return cases, linear, x0, t_free, t_slew
 
@@ -229,8 +235,10 @@ def print_real_time_factors(cases, args, run_plant, run_linear, default, sx) -> 
     rtf = {}
     for case in cases:
         span = cases[case][0][-1]
-        rows = [("default", "adams", lambda c=case: run_plant(default, c)),
-                ("SX", "adams", lambda c=case: run_plant(sx, c))]
+        rows = [
+            ("default", "adams", lambda c=case: run_plant(default, c)),
+            ("SX", "adams", lambda c=case: run_plant(sx, c)),
+        ]
         if args.bdf:
             rows.append(("SX", "bdf", lambda c=case: run_plant(sx, c, "bdf")))
         rows.append(("linear RK45", "rk45", lambda c=case: run_linear(c)))
@@ -240,9 +248,11 @@ def print_real_time_factors(cases, args, run_plant, run_linear, default, sx) -> 
             walls[(label, method)], cpus[(label, method)] = best_wall_cpu(run, args.repeat)
         for (label, method), wall in walls.items():
             rtf[(case, label, method)] = span / wall
-            print(f"{case:<6}{label:<17}{method:<8}{span:>12.1f}{wall:>10.3f}{span / wall:>9.1f}"
-                  f"{span / cpus[(label, method)]:>9.1f}"
-                  f"{walls[('SX', 'adams')] / wall:>8.2f}{walls[('linear RK45', 'rk45')] / wall:>11.2f}")
+            print(
+                f"{case:<6}{label:<17}{method:<8}{span:>12.1f}{wall:>10.3f}{span / wall:>9.1f}"
+                f"{span / cpus[(label, method)]:>9.1f}"
+                f"{walls[('SX', 'adams')] / wall:>8.2f}{walls[('linear RK45', 'rk45')] / wall:>11.2f}"
+            )
     print(load_line())
     print()
     for case in ("free", "loop"):

@@ -29,7 +29,9 @@ def main(argv=None) -> None:
     parser.add_argument("--durations", type=float, nargs="+", default=[160.0, 80.0, 40.0, 20.0, 10.0, 5.0])
     parser.add_argument("--output", default=str(REPO / "docs" / "figures" / "slews.png"))
     parser.add_argument("--no-compile", action="store_true")
-    parser.add_argument("--no-parametric", action="store_true", help="skip the parametric model (building it takes ~30 s)")
+    parser.add_argument(
+        "--no-parametric", action="store_true", help="skip the parametric model (building it takes ~30 s)"
+    )
     parser.add_argument("--parametric-order", type=int, default=6, help="state order of the parametric radial model")
     args = parser.parse_args(argv)
 
@@ -49,9 +51,11 @@ def main(argv=None) -> None:
         built = build_parametric(model_for_box("radial", box, DEFAULT_NORMALIZED), box, order=args.parametric_order,
                                  step_errors=False)  # fmt: skip
         summary = built.report.summary()
-        print(f"parametric radial model, order {args.parametric_order}, θ3 box 0:180:19, built in "
-              f"{time.perf_counter() - start:.1f} s; max validation error (shifted H∞, relative) "
-              f"{summary['max_validation_error']:.3g}")
+        print(
+            f"parametric radial model, order {args.parametric_order}, θ3 box 0:180:19, built in "
+            f"{time.perf_counter() - start:.1f} s; max validation error (shifted H∞, relative) "
+            f"{summary['max_validation_error']:.3g}"
+        )
         extra[f"parametric{args.parametric_order}"] = scheduled_from_parametric(built.rom, plant, "vbar_y3")
     start = time.perf_counter()
     validity = slew_validity(plant, durations=args.durations, extra_models=extra)

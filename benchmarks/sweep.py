@@ -202,13 +202,18 @@ def _cli_breakdown(name: str, method: str, t2, t3, repeat: int, workdir: Path) -
         sub = kernel.ModalForm(*(np.asarray(a)[ok] for a in (modal.omega2, modal.Phi, modal.beta, modal.gamma)))
         parts["poles of the reduced models"] = _best(lambda: _reduced_poles(red.A, red.order, order), repeat)
         parts["step errors"] = _best(
-            lambda: kernel.step_response_errors(sub, red.A[ok], red.B[ok], red.C[ok], red.D[ok], times, per_channel=True), repeat
+            lambda: kernel.step_response_errors(
+                sub, red.A[ok], red.B[ok], red.C[ok], red.D[ok], times, per_channel=True
+            ),
+            repeat,
         )
     elif method == "structure_bt":
         red = kernel.structure_bt(modal, SHIFT, order, dc_correction=False)  # the sweep's default
         t_red = _best(lambda: kernel.structure_bt(modal, SHIFT, order, dc_correction=False), repeat)
         parts["poles of the reduced models"] = 0.0  # ±jω_r, read off the modal form
-        parts["step errors"] = _best(lambda: kernel.modal_step_response_errors(modal, red, times, per_channel=True), repeat)
+        parts["step errors"] = _best(
+            lambda: kernel.modal_step_response_errors(modal, red, times, per_channel=True), repeat
+        )
     else:
         t_red = np.nan
     parts["reduction kernel (modal form, Gramians, SVD)"] = t_modal + t_red
@@ -337,9 +342,17 @@ def bench(name: str, method: str, t2, t3, repeat: int, loop_sample: int, workdir
         ok = np.isfinite(ours) & np.isfinite(theirs)
         agreement = float(np.abs(ours[ok] - theirs[ok]).max() / np.abs(theirs[ok]).max()) if ok.any() else np.nan
     return {
-        "name": name, "method": method, "order": order, "N": N, "distinct": distinct, "states": 2 * n,
-        "rates": rates, "loop_rows": rows.size, "agreement": agreement,
-        "breakdown": _cli_breakdown(name, method, t2, t3, repeat, workdir), "cli_seconds": times["CLI"],
+        "name": name,
+        "method": method,
+        "order": order,
+        "N": N,
+        "distinct": distinct,
+        "states": 2 * n,
+        "rates": rates,
+        "loop_rows": rows.size,
+        "agreement": agreement,
+        "breakdown": _cli_breakdown(name, method, t2, t3, repeat, workdir),
+        "cli_seconds": times["CLI"],
     }
 
 
@@ -369,19 +382,29 @@ def breakdown_table(results: list[dict]) -> str:
     lines = [head, "|" + "---|" * (len(results) + 1)]
     for p in order:
         lines.append(f"| {p} | " + " | ".join(f"{r['breakdown'][p]:.3f}" for r in results) + " |")
-    lines.append("| **CLI end to end (measured)** | " + " | ".join(f"**{r['cli_seconds']:.2f}**" for r in results) + " |")
+    lines.append(
+        "| **CLI end to end (measured)** | " + " | ".join(f"**{r['cli_seconds']:.2f}**" for r in results) + " |"
+    )
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", default=",".join(MODELS), help="comma-separated model names")
-    parser.add_argument("--methods", default=None, help="comma-separated methods (default: the sweep's default, structure_bt and shifted_bt)")
+    parser.add_argument(
+        "--methods",
+        default=None,
+        help="comma-separated methods (default: the sweep's default, structure_bt and shifted_bt)",
+    )
     parser.add_argument("--grid", default="0:90:46,0:180:91", help="THETA2,THETA3 [deg] (default 0:90:46,0:180:91)")
     parser.add_argument("--loop-sample", type=int, default=60, help="configurations timed in the python-control loop")
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall",
-                        help="time on the wall clock (default) or in CPU seconds of the process and its children")
+    parser.add_argument(
+        "--clock",
+        choices=("wall", "cpu"),
+        default="wall",
+        help="time on the wall clock (default) or in CPU seconds of the process and its children",
+    )
     args = parser.parse_args(argv)
     if args.clock == "cpu":
         CLOCK["now"] = _cpu_seconds
@@ -413,7 +436,9 @@ def main(argv=None) -> int:
     print(load_line() + "\n")
     print(breakdown_table(results))
     print("\nfixed cost: `flexred sweep` on a one-configuration grid, warm cache, NetCDF and PNG included [s];")
-    print(f"time on the {args.clock} clock (best of the repeats) and the child's CPU time (user + system), which load inflates less")
+    print(
+        f"time on the {args.clock} clock (best of the repeats) and the child's CPU time (user + system), which load inflates less"
+    )
     print(load_line() + "\n")
     for name, seconds in fixed.items():
         print(f"{name}: " + ", ".join(f"{where}: {value:.2f}" for where, value in seconds.items()))

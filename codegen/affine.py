@@ -37,8 +37,14 @@ import numpy as np
 from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError
 from flexred.arrays import read_only_copy
 
-__all__ = ["TrigBasis", "AffineModel", "affine_decomposition", "affine_from_terms", "constant_term",
-           "RECONSTRUCTION_RTOL"]
+__all__ = [
+    "TrigBasis",
+    "AffineModel",
+    "affine_decomposition",
+    "affine_from_terms",
+    "constant_term",
+    "RECONSTRUCTION_RTOL",
+]
 
 #: Largest accepted ``max|Σ f_k X_k - X| / max|X|`` at the check configurations of
 #: :func:`affine_decomposition` (the decomposition is exact; this is rounding).
@@ -123,7 +129,9 @@ class TrigBasis:
         theta = self.check_theta(theta)
         c, s = np.cos(theta), np.sin(theta)
         # (N, 1, 1, na) ** (nd, nt, na) -> (N, nd, nt)
-        terms = np.prod(c[:, None, None, :] ** self.den_cos_powers * s[:, None, None, :] ** self.den_sin_powers, axis=-1)
+        terms = np.prod(
+            c[:, None, None, :] ** self.den_cos_powers * s[:, None, None, :] ** self.den_sin_powers, axis=-1
+        )
         return np.einsum("ndt,dt->nd", terms, self.den_coef)
 
     def __call__(self, theta) -> np.ndarray:
@@ -134,7 +142,7 @@ class TrigBasis:
         for a in range(theta.shape[1]):
             # tables of the powers that occur, indexed by the exponents (no float ** int per term)
             top = int(self.cos_powers[:, a].max()) if self.size else 0
-            cpow = np.cumprod(np.concatenate([np.ones((theta.shape[0], 1)), np.repeat(c[:, a:a + 1], top, 1)], 1), 1)
+            cpow = np.cumprod(np.concatenate([np.ones((theta.shape[0], 1)), np.repeat(c[:, a : a + 1], top, 1)], 1), 1)
             factor = cpow[:, self.cos_powers[:, a]]
             if self.sin_powers[:, a].any():
                 spow = np.stack([np.ones(theta.shape[0]), s[:, a], s[:, a] ** 2], axis=1)
@@ -184,8 +192,10 @@ class TrigBasis:
 
     def as_arrays(self) -> dict[str, np.ndarray]:
         """The defining arrays (for storage)."""
-        return {name: np.array(getattr(self, name)) for name in
-                ("cos_powers", "sin_powers", "denominator", "den_coef", "den_cos_powers", "den_sin_powers")}
+        return {
+            name: np.array(getattr(self, name))
+            for name in ("cos_powers", "sin_powers", "denominator", "den_coef", "den_cos_powers", "den_sin_powers")
+        }
 
 
 def constant_index(basis: TrigBasis) -> int | None:
@@ -216,11 +226,15 @@ def with_constant(basis: TrigBasis, *stacks: np.ndarray):
     if constant_index(basis) is not None:
         return (basis,) + stacks
     na = len(basis.angle_names)
-    new = TrigBasis(angle_names=basis.angle_names,
-                    cos_powers=np.vstack([basis.cos_powers, np.zeros((1, na), dtype=int)]),
-                    sin_powers=np.vstack([basis.sin_powers, np.zeros((1, na), dtype=int)]),
-                    denominator=np.concatenate([basis.denominator, [-1]]), den_coef=basis.den_coef,
-                    den_cos_powers=basis.den_cos_powers, den_sin_powers=basis.den_sin_powers)
+    new = TrigBasis(
+        angle_names=basis.angle_names,
+        cos_powers=np.vstack([basis.cos_powers, np.zeros((1, na), dtype=int)]),
+        sin_powers=np.vstack([basis.sin_powers, np.zeros((1, na), dtype=int)]),
+        denominator=np.concatenate([basis.denominator, [-1]]),
+        den_coef=basis.den_coef,
+        den_cos_powers=basis.den_cos_powers,
+        den_sin_powers=basis.den_sin_powers,
+    )
     return (new,) + tuple(np.concatenate([X, np.zeros((1,) + X.shape[1:])]) for X in stacks)
 
 
@@ -283,13 +297,18 @@ class AffineModel:
         object.__setattr__(self, "C_velocity", read_only_copy(Cv))
         for name in ("M", "K", "D"):
             if getattr(self, name).shape != (nf, n, n):
-                raise DimensionError(f"AffineModel: {name} has shape {getattr(self, name).shape}, expected ({nf}, {n}, {n})")
+                raise DimensionError(
+                    f"AffineModel: {name} has shape {getattr(self, name).shape}, expected ({nf}, {n}, {n})"
+                )
         if self.C.ndim == 2:
             object.__setattr__(self, "C", read_only_copy(constant_term(self.basis, self.C)))
         if self.C.ndim != 3 or self.C.shape[0] != nf or self.C.shape[2] != n:
             raise DimensionError(f"AffineModel: C has shape {self.C.shape}, expected (p, {n}) or ({nf}, p, {n})")
-        for name, count in (("coordinates", n), ("inputs", self.B.shape[1]),
-                            ("outputs", self.C.shape[1] + self.C_velocity.shape[1])):
+        for name, count in (
+            ("coordinates", n),
+            ("inputs", self.B.shape[1]),
+            ("outputs", self.C.shape[1] + self.C_velocity.shape[1]),
+        ):
             names = tuple(getattr(self, name))
             if len(names) != count:
                 raise DimensionError(f"AffineModel: {name} has {len(names)} names, expected {count}")
@@ -355,8 +374,15 @@ def _basis_from(keys: dict, dens: dict, angles, na: int) -> TrigBasis:
             den_coef[j, t] = float(coef)
             den_cp[j, t] = mono[:na]
             den_sp[j, t] = mono[na:]
-    return TrigBasis(angle_names=tuple(angles), cos_powers=cos_p, sin_powers=sin_p, denominator=den_idx,
-                     den_coef=den_coef, den_cos_powers=den_cp, den_sin_powers=den_sp)
+    return TrigBasis(
+        angle_names=tuple(angles),
+        cos_powers=cos_p,
+        sin_powers=sin_p,
+        denominator=den_idx,
+        den_coef=den_coef,
+        den_cos_powers=den_cp,
+        den_sin_powers=den_sp,
+    )
 
 
 def affine_from_terms(
@@ -446,8 +472,20 @@ def affine_from_terms(
             X[k] += coef * Xd
         stacks[mat_name] = X
     basis, M, K, D, C, Cv = with_constant(basis, stacks["M"], stacks["K"], stacks["D"], stacks["C"], stacks["Cv"])
-    return AffineModel(basis=basis, M=M, K=K, D=D, B=B, C=C, coordinates=tuple(coordinates), inputs=tuple(inputs),
-                       outputs=tuple(outputs), name=name, description=description, C_velocity=Cv)
+    return AffineModel(
+        basis=basis,
+        M=M,
+        K=K,
+        D=D,
+        B=B,
+        C=C,
+        coordinates=tuple(coordinates),
+        inputs=tuple(inputs),
+        outputs=tuple(outputs),
+        name=name,
+        description=description,
+        C_velocity=Cv,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -575,8 +613,9 @@ def affine_decomposition(
         # not import the arm (which builds on it)
         return model.affine_form(angles, params=params, fixed=fixed)
     if not isinstance(model, (str, SymbolicModel)):
-        raise FlexredTypeError(f"model is a {type(model).__name__}; allowed: a model name (e.g. 'radial'), a "
-                               "SymbolicModel or an ArmModel")
+        raise FlexredTypeError(
+            f"model is a {type(model).__name__}; allowed: a model name (e.g. 'radial'), a SymbolicModel or an ArmModel"
+        )
     sym = symbolic_model(model) if isinstance(model, str) else model
     by_name = {str(a): a for a in sym.angles}
     angles = [str(a) for a in angles]
@@ -624,11 +663,23 @@ def affine_decomposition(
         mats[mat_name] = X
     basis, mats["M"], mats["K"] = with_constant(basis, mats["M"], mats["K"])
     nf = basis.size
-    desc = (f"{sym.name}: angles {angles}, fixed {{{', '.join(f'{s}={v:g}' for s, v in fixed_syms.items())}}} rad, "
-            f"parameters {dict(zip(pnames, [float(x) for x in pvec]))}")
-    result = AffineModel(basis=basis, M=mats["M"], K=mats["K"], D=np.zeros((nf, n, n)), B=np.array(sym.B),
-                         C=np.array(sym.C), coordinates=sym.coordinates, inputs=sym.inputs, outputs=sym.outputs,
-                         name=sym.name, description=desc)
+    desc = (
+        f"{sym.name}: angles {angles}, fixed {{{', '.join(f'{s}={v:g}' for s, v in fixed_syms.items())}}} rad, "
+        f"parameters {dict(zip(pnames, [float(x) for x in pvec]))}"
+    )
+    result = AffineModel(
+        basis=basis,
+        M=mats["M"],
+        K=mats["K"],
+        D=np.zeros((nf, n, n)),
+        B=np.array(sym.B),
+        C=np.array(sym.C),
+        coordinates=sym.coordinates,
+        inputs=sym.inputs,
+        outputs=sym.outputs,
+        name=sym.name,
+        description=desc,
+    )
     if check:
         rng = np.random.default_rng(seed)
         theta = rng.uniform(-np.pi, np.pi, size=(check, na))

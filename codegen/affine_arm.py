@@ -86,11 +86,19 @@ class DampingAccount:
     parameters: dict | None = None
 
     def as_dict(self) -> dict:
-        return {"kind": self.kind, "exact": self.exact, "method": self.method,
-                "relative_error": float(self.relative_error), "ratio_error": float(self.ratio_error),
-                "threshold": self.threshold, "n_fit": self.n_fit, "n_check": self.n_check,
-                "worst_theta_deg": [float(x) for x in self.worst_theta_deg],
-                "min_eigenvalue_relative": float(self.min_eigenvalue), "parameters": self.parameters or {}}
+        return {
+            "kind": self.kind,
+            "exact": self.exact,
+            "method": self.method,
+            "relative_error": float(self.relative_error),
+            "ratio_error": float(self.ratio_error),
+            "threshold": self.threshold,
+            "n_fit": self.n_fit,
+            "n_check": self.n_check,
+            "worst_theta_deg": [float(x) for x in self.worst_theta_deg],
+            "min_eigenvalue_relative": float(self.min_eigenvalue),
+            "parameters": self.parameters or {},
+        }
 
 
 def _terms(X, subs, label: str):
@@ -128,23 +136,37 @@ def _check_arguments(arm, angles, fixed):
     allowed = list(arm.angle_names)
     unknown = [a for a in angles if a not in allowed]
     if not angles or unknown or len(set(angles)) != len(angles):
-        raise FlexredValueError(f"angles = {angles}: expected distinct angles of the arm {arm.name!r}; allowed: {allowed}")
+        raise FlexredValueError(
+            f"angles = {angles}: expected distinct angles of the arm {arm.name!r}; allowed: {allowed}"
+        )
     fixed = {str(k): float(v) for k, v in (fixed or {}).items()}
     bad = [a for a in fixed if a not in allowed or a in angles]
     if bad:
-        raise FlexredValueError(f"fixed = {fixed}: {bad} are not angles of the arm {arm.name!r} other than {angles}; "
-                                f"allowed: {[a for a in allowed if a not in angles]}")
+        raise FlexredValueError(
+            f"fixed = {fixed}: {bad} are not angles of the arm {arm.name!r} other than {angles}; "
+            f"allowed: {[a for a in allowed if a not in angles]}"
+        )
     if arm.C_acceleration is not None:
         raise FlexredValueError(
-            f"arm {arm.name!r} has acceleration outputs {list(arm.outputs[-arm.C_acceleration.shape[0]:])}: a parametric "
+            f"arm {arm.name!r} has acceleration outputs {list(arm.outputs[-arm.C_acceleration.shape[0] :])}: a parametric "
             "model takes position and velocity outputs only (an acceleration output has the feedthrough C_a M⁻¹ B, "
             "not an affine function of the angles)"
         )
     return angles, fixed
 
 
-def affine_from_arm(arm, angles, *, params=None, fixed=None, fit_theta=None, check_theta=None,
-                    damping_fit_tol: float | None = DAMPING_FIT_RTOL, check: int = 8, seed: int = 0) -> AffineModel:
+def affine_from_arm(
+    arm,
+    angles,
+    *,
+    params=None,
+    fixed=None,
+    fit_theta=None,
+    check_theta=None,
+    damping_fit_tol: float | None = DAMPING_FIT_RTOL,
+    check: int = 8,
+    seed: int = 0,
+) -> AffineModel:
     """The arm's exact affine form in the kept ``angles`` (the others fixed), its damping included.
 
     Parameters
@@ -205,8 +227,9 @@ def affine_from_arm(arm, angles, *, params=None, fixed=None, fit_theta=None, che
         fit_theta = np.random.default_rng(seed + 11).uniform(-np.pi, np.pi, (64, len(angles)))
     if check_theta is None:
         check_theta = np.random.default_rng(seed + 12).uniform(-np.pi, np.pi, (64, len(angles)))
-    D, account = _damping(arm, model, angles, fixed, pvec, np.atleast_2d(fit_theta), np.atleast_2d(check_theta),
-                          damping_fit_tol)
+    D, account = _damping(
+        arm, model, angles, fixed, pvec, np.atleast_2d(fit_theta), np.atleast_2d(check_theta), damping_fit_tol
+    )
     units = arm.units
     return AffineModel(basis=model.basis, M=model.M, K=model.K, D=D, B=model.B, C=model.C, C_velocity=model.C_velocity,
                        coordinates=model.coordinates, inputs=model.inputs, outputs=model.outputs, name=model.name,
@@ -226,8 +249,10 @@ def _check_reconstruction(arm, model, angles, fixed, pvec, theta) -> None:
     for label, X in got.items():
         err = np.abs(X - ref[label]).max() / max(np.abs(ref[label]).max(), np.finfo(float).tiny)
         if err > RECONSTRUCTION_RTOL:
-            raise FlexredValueError(f"the affine form of arm {arm.name!r}.{label} reconstructs with relative error "
-                                    f"{err:.3g} > {RECONSTRUCTION_RTOL:g}")
+            raise FlexredValueError(
+                f"the affine form of arm {arm.name!r}.{label} reconstructs with relative error "
+                f"{err:.3g} > {RECONSTRUCTION_RTOL:g}"
+            )
 
 
 def _damping(arm, model, angles, fixed, pvec, fit_theta, check_theta, tol):
@@ -238,8 +263,12 @@ def _damping(arm, model, angles, fixed, pvec, fit_theta, check_theta, tol):
         return model.D, DampingAccount(kind=kind, exact=True, method="as given" if arm.D is not None else "undamped")
     if damping.kind == "rayleigh":
         D = model.D + damping.alpha * model.M + damping.beta * model.K
-        return D, DampingAccount(kind="rayleigh", exact=True, method="D_k = alpha M_k + beta K_k (exact)",
-                                 parameters={"alpha": damping.alpha, "beta": damping.beta})
+        return D, DampingAccount(
+            kind="rayleigh",
+            exact=True,
+            method="D_k = alpha M_k + beta K_k (exact)",
+            parameters={"alpha": damping.alpha, "beta": damping.beta},
+        )
     fitted, account = fit_modal_damping(arm, model, angles, fixed, pvec, fit_theta, check_theta, tol)
     return model.D + fitted, account
 
@@ -259,8 +288,10 @@ def fit_modal_damping(arm, model, angles, fixed, pvec, fit_theta, check_theta, t
     _, _, D_fit_samples = _modal_parts(arm, model, angles, fixed, pvec, fit_theta)
     F = model.basis(fit_theta)
     if np.linalg.matrix_rank(F) < nf:
-        raise FlexredValueError(f"modal damping of arm {arm.name!r}: {fit_theta.shape[0]} fit configurations do not "
-                                f"determine the {nf} coefficient functions; use more grid points per angle")
+        raise FlexredValueError(
+            f"modal damping of arm {arm.name!r}: {fit_theta.shape[0]} fit configurations do not "
+            f"determine the {nf} coefficient functions; use more grid points per angle"
+        )
     coef, *_ = np.linalg.lstsq(F, D_fit_samples.reshape(len(F), -1), rcond=None)
     Dk = coef.reshape(nf, n, n)
     Dk = (Dk + Dk.transpose(0, 2, 1)) / 2

@@ -145,7 +145,11 @@ def _ensure(arm, root: Path, key: str, kinds: tuple[str, ...]) -> tuple[dict, st
         check_trusted(trusted)
     try:
         manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
-        if manifest.get("source_hash") != arm.source_hash or manifest.get("key") != key or manifest.get("format") != _FORMAT:
+        if (
+            manifest.get("source_hash") != arm.source_hash
+            or manifest.get("key") != key
+            or manifest.get("format") != _FORMAT
+        ):
             manifest = None
     except (OSError, ValueError, UnicodeDecodeError):
         manifest = None
@@ -164,7 +168,9 @@ def _ensure(arm, root: Path, key: str, kinds: tuple[str, ...]) -> tuple[dict, st
         if record is not None:
             path = directory / record["file"]
             if path.parent != directory:
-                raise CacheError(f"the manifest {manifest_path} names {record['file']!r}, which is not a file of its entry")
+                raise CacheError(
+                    f"the manifest {manifest_path} names {record['file']!r}, which is not a file of its entry"
+                )
             check_trusted(path)
             try:
                 if path.is_file() and sha256_file(path) == record["sha256"]:
@@ -308,7 +314,9 @@ def _numpy_evaluator(evaluate):
     return run
 
 
-def load_arm(arm, backend: str = "auto", *, cache_dir: str | os.PathLike | None = None, compile: bool = True) -> GeneratedArm:
+def load_arm(
+    arm, backend: str = "auto", *, cache_dir: str | os.PathLike | None = None, compile: bool = True
+) -> GeneratedArm:
     """Generate (or load from the cache) the batched evaluator of ``arm``.
 
     Parameters

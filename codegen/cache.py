@@ -518,9 +518,7 @@ def record_latest(name: str, source_hash: str, cache_dir: str | os.PathLike | No
         raise CacheError(f"cannot write {path}: {exc}") from exc
 
 
-def read_manifest(
-    name: str, cache_dir: str | os.PathLike | None = None, *, key: str | None = None
-) -> dict | None:
+def read_manifest(name: str, cache_dir: str | os.PathLike | None = None, *, key: str | None = None) -> dict | None:
     """The parsed manifest of the entry ``key`` of model ``name``, or None if missing, unreadable or
     damaged (its metadata does not match its ``metadata_sha256``).
 
@@ -911,8 +909,10 @@ def _remove_format1_files(model_dir: Path) -> None:
     """Delete the files of a format-1 entry (manifest and artefacts directly in ``<cache>/<name>``)."""
     suffixes = tuple(ARTEFACTS.values())
     for path in model_dir.iterdir():
-        if path.is_file() and not path.name.startswith(".") and (
-            path.name == "manifest.json" or path.name.endswith(suffixes)
+        if (
+            path.is_file()
+            and not path.name.startswith(".")
+            and (path.name == "manifest.json" or path.name.endswith(suffixes))
         ):
             try:
                 path.unlink()

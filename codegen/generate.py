@@ -42,20 +42,22 @@ __all__ = [
 
 
 #: sympy function classes the translator supports, with their casadi (SX) counterparts.
-SUPPORTED_FUNCTIONS: Mapping[type, object] = MappingProxyType({
-    sp.sin: casadi.sin,
-    sp.cos: casadi.cos,
-    sp.tan: casadi.tan,
-    sp.exp: casadi.exp,
-    sp.log: casadi.log,
-    sp.sinh: casadi.sinh,
-    sp.cosh: casadi.cosh,
-    sp.tanh: casadi.tanh,
-    sp.asin: casadi.asin,
-    sp.acos: casadi.acos,
-    sp.atan: casadi.atan,
-    sp.Abs: casadi.fabs,
-})
+SUPPORTED_FUNCTIONS: Mapping[type, object] = MappingProxyType(
+    {
+        sp.sin: casadi.sin,
+        sp.cos: casadi.cos,
+        sp.tan: casadi.tan,
+        sp.exp: casadi.exp,
+        sp.log: casadi.log,
+        sp.sinh: casadi.sinh,
+        sp.cosh: casadi.cosh,
+        sp.tanh: casadi.tanh,
+        sp.asin: casadi.asin,
+        sp.acos: casadi.acos,
+        sp.atan: casadi.atan,
+        sp.Abs: casadi.fabs,
+    }
+)
 
 
 def _constant(expr: sp.Expr) -> float:

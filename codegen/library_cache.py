@@ -110,9 +110,12 @@ def _signature(function: casadi.Function) -> dict:
     """Name, inputs and outputs (names, shapes, nonzeros) of ``function``, as the manifest records them."""
     return {
         "function_name": function.name(),
-        "inputs": [[function.name_in(i), list(function.size_in(i)), function.nnz_in(i)] for i in range(function.n_in())],
-        "outputs": [[function.name_out(i), list(function.size_out(i)), function.nnz_out(i)]
-                    for i in range(function.n_out())],  # fmt: skip
+        "inputs": [
+            [function.name_in(i), list(function.size_in(i)), function.nnz_in(i)] for i in range(function.n_in())
+        ],
+        "outputs": [
+            [function.name_out(i), list(function.size_out(i)), function.nnz_out(i)] for i in range(function.n_out())
+        ],  # fmt: skip
     }
 
 
@@ -209,7 +212,9 @@ def compiled_function(function: casadi.Function, cache_dir: str | os.PathLike | 
     from .cache import prepare_entry_dir, resolve_cache_dir
 
     if not isinstance(function, casadi.Function):
-        raise FlexredTypeError(f"function={function!r} has type {type(function).__name__}; a casadi.Function is required")
+        raise FlexredTypeError(
+            f"function={function!r} has type {type(function).__name__}; a casadi.Function is required"
+        )
     source = compiler.c_source(function)
     key = library_key(source)
     directory = resolve_cache_dir(cache_dir) / LIBRARY_DIRECTORY / key

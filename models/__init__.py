@@ -10,9 +10,20 @@ from flexred.errors import (  # noqa: F401  (re-exported)
     FlexredValueError,
 )
 
-__all__ = ["ArmModel", "Damping", "FlexredError", "FlexredTypeError", "FlexredValueError", "nonlinear_plant",
-           "NonlinearPlant", "nonlinear_plant_from_energies", "nonlinear_plant_from_arm_energies", "slew_validity",
-           "ParametricSecondOrder", "resolve_model"]
+__all__ = [
+    "ArmModel",
+    "Damping",
+    "FlexredError",
+    "FlexredTypeError",
+    "FlexredValueError",
+    "nonlinear_plant",
+    "NonlinearPlant",
+    "nonlinear_plant_from_energies",
+    "nonlinear_plant_from_arm_energies",
+    "slew_validity",
+    "ParametricSecondOrder",
+    "resolve_model",
+]
 
 #: Public names resolved on first use (they import casadi or sympy).
 _LAZY = {

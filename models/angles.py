@@ -59,10 +59,14 @@ def finite_angles(values, label: str, unit: str = "rad") -> np.ndarray:
     bad = ~np.isfinite(array)
     if bad.any():
         if array.ndim == 0:
-            raise NonFiniteError(f"{label} = {float(array)}; all angles must be finite numbers (no NaN or infinity) [{unit}]")
+            raise NonFiniteError(
+                f"{label} = {float(array)}; all angles must be finite numbers (no NaN or infinity) [{unit}]"
+            )
         where = tuple(int(i) for i in np.argwhere(bad)[0])
         index = "[" + ", ".join(str(i) for i in where) + "]"
-        raise NonFiniteError(f"{label}{index} = {array[where]}; all angles must be finite numbers (no NaN or infinity) [{unit}]")
+        raise NonFiniteError(
+            f"{label}{index} = {array[where]}; all angles must be finite numbers (no NaN or infinity) [{unit}]"
+        )
     return array
 
 

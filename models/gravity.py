@@ -310,7 +310,9 @@ def velocity_hessian(T, qd) -> sp.Matrix:
     except sp.PolynomialError:
         terms = None
     if terms is None or any(sum(k) != 2 for k, v in terms.items() if v != 0):
-        raise FlexredValueError(f"energies.T is not a quadratic form in the velocities {[str(s) for s in qd]}; allowed is T = ½ q̇ᵀ M(q) q̇")
+        raise FlexredValueError(
+            f"energies.T is not a quadratic form in the velocities {[str(s) for s in qd]}; allowed is T = ½ q̇ᵀ M(q) q̇"
+        )
     H = sp.zeros(n, n)
     for powers, coeff in terms.items():
         idx = [i for i, k in enumerate(powers) for _ in range(k)]
@@ -382,7 +384,9 @@ def newton_equilibrium(gradient, hessian, theta: Mapping[str, float], e0: np.nda
             raise EquilibriumError(f"static equilibrium at {where}: the Jacobian ∂(N ∇U)/∂e is singular at iteration {it} "
                                    f"(residual {res:.3g})") from None  # fmt: skip
         q[e_idx] += step
-        if res <= tol * (1.0 + float(np.linalg.norm(g))) and float(np.linalg.norm(step)) <= tol * (1.0 + float(np.linalg.norm(q[e_idx]))):
+        if res <= tol * (1.0 + float(np.linalg.norm(g))) and float(np.linalg.norm(step)) <= tol * (
+            1.0 + float(np.linalg.norm(q[e_idx]))
+        ):
             g = np.asarray(gradient(q), dtype=float).ravel()
             return q, np.linalg.lstsq(B, g, rcond=None)[0]
     raise EquilibriumError(
@@ -411,10 +415,14 @@ def check_equilibrium_arm(arm) -> None:
         for label in ("M", "K"):
             X = mats[label][k]
             if not np.isfinite(X).all():
-                raise NonFiniteError(f"{label} is not finite at the static equilibrium at {where} rad (default parameters)")
+                raise NonFiniteError(
+                    f"{label} is not finite at the static equilibrium at {where} rad (default parameters)"
+                )
             scale = max(float(np.abs(X).max(initial=0.0)), np.finfo(float).tiny)
             if np.abs(X - X.T).max(initial=0.0) > 1e-9 * scale:
-                raise FlexredValueError(f"{label} is not symmetric at the static equilibrium at {where} rad; {label} must be symmetric")
+                raise FlexredValueError(
+                    f"{label} is not symmetric at the static equilibrium at {where} rad; {label} must be symmetric"
+                )
         w = np.linalg.eigvalsh(mats["M"][k])
         if w[0] < -1e-9 * max(abs(w[-1]), np.finfo(float).tiny):
             raise FlexredValueError(

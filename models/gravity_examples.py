@@ -65,7 +65,10 @@ def gravity_two_link_energies(n_modes: int = 2, foreshortening: bool = False):
 
     if isinstance(n_modes, bool) or not isinstance(n_modes, int) or not 1 <= n_modes <= 4:
         raise FlexredValueError(f"n_modes={n_modes!r} must be an integer from 1 to 4")
-    P = {n: sp.Symbol(n, nonnegative=True) if n == "mp" else sp.Symbol(n, positive=True) for n in GRAVITY_TWO_LINK_DEFAULTS}
+    P = {
+        n: sp.Symbol(n, nonnegative=True) if n == "mp" else sp.Symbol(n, positive=True)
+        for n in GRAVITY_TWO_LINK_DEFAULTS
+    }
     q1, q2 = sp.symbols("q1 q2", real=True)
     e = list(sp.symbols(f"e1:{n_modes + 1}", real=True))
     q1d, q2d = sp.symbols("q1_dot q2_dot", real=True)
@@ -143,5 +146,3 @@ def gravity_two_link(n_modes: int = 2, foreshortening: bool = False, gravity=(0.
         description=f"two links in a vertical plane, link 2 flexible ({n_modes} assumed modes"
                     f"{', foreshortening' if foreshortening else ''}), gravity {tuple(gravity)} m/s^2",
     )  # fmt: skip
-
-

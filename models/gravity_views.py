@@ -77,7 +77,9 @@ def equilibria(arm, theta_rad, params=None) -> tuple[np.ndarray, np.ndarray]:
     p = arm.parameter_vector(params)
     raw = _functions(arm)(*theta.T, *p)
     N = theta.shape[0]
-    values = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (N,)) for v in raw], axis=1) if raw else np.zeros((N, 0))
+    values = (
+        np.stack([np.broadcast_to(np.asarray(v, dtype=float), (N,)) for v in raw], axis=1) if raw else np.zeros((N, 0))
+    )
     ne = len(arm.equilibrium.deflections)
     return values[:, :ne], values[:, ne:]
 
@@ -227,7 +229,13 @@ def modal_safe_damping(arm, M, K, D=None, where=None):
 
 
 def _gain(value, name: str, positive: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 0 or (positive and value == 0):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Real)
+        or not math.isfinite(value)
+        or value < 0
+        or (positive and value == 0)
+    ):
         raise FlexredValueError(f"servo gain {name}={value!r} must be a finite number {'> 0' if positive else '>= 0'}")
     return float(value)
 
@@ -269,7 +277,9 @@ def servoed_arm(arm, kp: float, kd: float, joints=None):
         cols = []
         for j in joints:
             if j not in driven:
-                raise FlexredValueError(f"servo joints={joints!r}: {j!r} is not a joint an input acts on; allowed: {', '.join(driven)}")
+                raise FlexredValueError(
+                    f"servo joints={joints!r}: {j!r} is not a joint an input acts on; allowed: {', '.join(driven)}"
+                )
             cols += [c for c in np.flatnonzero(B[arm.coordinates.index(j)] != 0) if c not in cols]
     Bs = B[:, sorted(cols)]
     BBt = Bs @ Bs.T

@@ -142,7 +142,12 @@ def prescribed_joint_motion(chain, angles_of_time: Callable, t: Sequence[float],
     p_e = casadi.gradient(T, ed)
     M_ee, M_eq = casadi.jacobian(p_e, ed), casadi.jacobian(p_e, qds)
     x, xd = casadi.vertcat(qs, e), casadi.vertcat(qds, ed)
-    rhs = -casadi.mtimes(M_eq, qdd) - casadi.mtimes(casadi.jacobian(p_e, x), xd) + casadi.gradient(T, e) - casadi.gradient(U, e)
+    rhs = (
+        -casadi.mtimes(M_eq, qdd)
+        - casadi.mtimes(casadi.jacobian(p_e, x), xd)
+        + casadi.gradient(T, e)
+        - casadi.gradient(U, e)
+    )
     edd = casadi.solve(M_ee, rhs)
     edd = casadi.substitute([edd], [qs, qds], [q, qd])[0]
     tau = casadi.SX.sym("tau")  # the clock as a state

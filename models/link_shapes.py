@@ -198,7 +198,9 @@ def _check(kind, boundary, count) -> tuple[str, str, int]:
 
 
 @functools.lru_cache(maxsize=64)
-def shape_functions(kind: str, boundary: str, count: int) -> tuple[tuple[PiecewisePolynomial, ...], tuple[int, ...], tuple[str, ...]]:
+def shape_functions(
+    kind: str, boundary: str, count: int
+) -> tuple[tuple[PiecewisePolynomial, ...], tuple[int, ...], tuple[str, ...]]:
     """The shapes ``ψ_k``, their length powers ``p_k`` and coordinate kinds (``"w"``: m, ``"s"``: rad).
 
     Parameters
@@ -244,7 +246,11 @@ def shape_functions(kind: str, boundary: str, count: int) -> tuple[tuple[Piecewi
             one_t = _add((Fraction(1),), _scale(t, -1))
             t2, t3 = _mul(t, t), _mul(_mul(t, t), t)
             if node == e:  # left end
-                p = _add(_add((Fraction(1),), _scale(t2, -3)), _scale(t3, 2)) if not slope else _scale(_mul(t, _mul(one_t, one_t)), h)
+                p = (
+                    _add(_add((Fraction(1),), _scale(t2, -3)), _scale(t3, 2))
+                    if not slope
+                    else _scale(_mul(t, _mul(one_t, one_t)), h)
+                )
             else:  # right end
                 p = _add(_scale(t2, 3), _scale(t3, -2)) if not slope else _scale(_mul(t2, _add(t, (Fraction(-1),))), h)
             pieces.append(_trim(p))

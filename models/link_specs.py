@@ -25,7 +25,16 @@ import sympy as sp
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.link_shapes import BOUNDARIES, ShapeIntegrals, shape_integrals
 
-__all__ = ["FlexibleLink", "Joint", "RigidLink", "checked_quantity", "checked_signed", "flexible_link", "joint", "rigid_link"]
+__all__ = [
+    "FlexibleLink",
+    "Joint",
+    "RigidLink",
+    "checked_quantity",
+    "checked_signed",
+    "flexible_link",
+    "joint",
+    "rigid_link",
+]
 
 
 def checked_quantity(value: Any, name: str, *, positive: bool) -> sp.Expr:
@@ -33,7 +42,9 @@ def checked_quantity(value: Any, name: str, *, positive: bool) -> sp.Expr:
     if isinstance(value, sp.Expr) and not value.is_number:
         return value
     if isinstance(value, bool) or not isinstance(value, (numbers.Real, sp.Expr)):
-        raise FlexredTypeError(f"{name} must be a real number or a sympy expression, got {value!r} ({type(value).__name__})")
+        raise FlexredTypeError(
+            f"{name} must be a real number or a sympy expression, got {value!r} ({type(value).__name__})"
+        )
     number = float(value)
     if not number == number or number in (float("inf"), float("-inf")):
         raise FlexredValueError(f"{name} must be finite, got {name}={value!r}")
@@ -196,7 +207,9 @@ def flexible_link(length, EI, mass_per_length, *, tip_mass=0.0, tip_inertia=0.0,
         unknown ``boundary``; a non-positive length, stiffness or mass per length.
     """
     if (n_modes is None) == (n_elements is None):
-        raise FlexredValueError(f"give exactly one of n_modes and n_elements, got n_modes={n_modes!r}, n_elements={n_elements!r}")
+        raise FlexredValueError(
+            f"give exactly one of n_modes and n_elements, got n_modes={n_modes!r}, n_elements={n_elements!r}"
+        )
     kind, count = ("modes", n_modes) if n_modes is not None else ("elements", n_elements)
     if boundary not in BOUNDARIES:
         raise FlexredValueError(f"boundary={boundary!r} is not allowed; one of {BOUNDARIES} is required")

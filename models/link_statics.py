@@ -104,7 +104,9 @@ def loaded_equilibrium(chain, angles_rad: Sequence[float], *, parameters: Mappin
 
     angle_syms = [chain.coordinate(a) for a in chain.angles]
     if len(angles_rad) != len(angle_syms):
-        raise FlexredValueError(f"give {len(angle_syms)} joint angles (order {chain.angles}), got angles_rad={list(angles_rad)!r}")
+        raise FlexredValueError(
+            f"give {len(angle_syms)} joint angles (order {chain.angles}), got angles_rad={list(angles_rad)!r}"
+        )
     rate_of = dict(zip(chain.coordinates, chain.velocities))
     params = dict(parameters or {})
     e = [c for c in chain.coordinates if c not in angle_syms]

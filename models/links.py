@@ -65,10 +65,18 @@ from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.link_shapes import ShapeIntegrals
 from flexred.models.link_specs import FlexibleLink, Joint, RigidLink, checked_signed, flexible_link, joint, rigid_link
 
-__all__ = ["ChainEnergies", "FlexibleLink", "Joint", "LockedLinearization", "RigidLink", "flexible_link", "joint", "locked_linearization",
-           "planar_chain", "rigid_link"]
-
-
+__all__ = [
+    "ChainEnergies",
+    "FlexibleLink",
+    "Joint",
+    "LockedLinearization",
+    "RigidLink",
+    "flexible_link",
+    "joint",
+    "locked_linearization",
+    "planar_chain",
+    "rigid_link",
+]
 
 
 @dataclass(frozen=True)
@@ -110,9 +118,13 @@ class ChainEnergies:
         for c in self.coordinates:
             if c.name == name:
                 return c
-        raise FlexredValueError(f"{name!r} is not a coordinate of the chain; coordinates are {[c.name for c in self.coordinates]}")
+        raise FlexredValueError(
+            f"{name!r} is not a coordinate of the chain; coordinates are {[c.name for c in self.coordinates]}"
+        )
 
-    def arm_model(self, *, name: str = "planar_chain", outputs=None, units=None, parameters=None, damping=None, **options):
+    def arm_model(
+        self, *, name: str = "planar_chain", outputs=None, units=None, parameters=None, damping=None, **options
+    ):
         """``ArmModel.from_energies`` of these energies.
 
         ``outputs`` default :attr:`outputs` (the tip positions cost most of the derivation's time:
@@ -175,7 +187,9 @@ class LockedLinearization:
             w = np.sign(w2) * np.sqrt(np.abs(w2))
         else:
             n = self.M.shape[0]
-            A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(self.M, self.K), -np.linalg.solve(self.M, self.G)]])
+            A = np.block(
+                [[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(self.M, self.K), -np.linalg.solve(self.M, self.G)]]
+            )
             lam = np.linalg.eigvals(A)
             w = np.sort(np.abs(lam.imag[lam.imag > 0]))
         return w if count is None else w[:count]
@@ -218,7 +232,9 @@ def locked_linearization(chain: "ChainEnergies", angles_rad: Sequence[float], ra
     rate_of = dict(zip(chain.coordinates, chain.velocities))
     rates = [0.0] * len(angle_syms) if rates is None else list(rates)
     if len(angles_rad) != len(angle_syms) or len(rates) != len(angle_syms):
-        raise FlexredValueError(f"give {len(angle_syms)} joint angles and rates, got angles_rad={angles_rad!r}, rates={rates!r}")
+        raise FlexredValueError(
+            f"give {len(angle_syms)} joint angles and rates, got angles_rad={angles_rad!r}, rates={rates!r}"
+        )
     params = dict(parameters or {})
     e = [c for c in chain.coordinates if c not in angle_syms]
     ed = [rate_of[c] for c in e]
@@ -271,7 +287,10 @@ class _Field:
         n, P = integrals.n, integrals.powers
 
         def mat(A, scale):
-            return [[scale * L ** (P[i] + P[j]) * R(A[i][j].numerator, A[i][j].denominator) for j in range(n)] for i in range(n)]
+            return [
+                [scale * L ** (P[i] + P[j]) * R(A[i][j].numerator, A[i][j].denominator) for j in range(n)]
+                for i in range(n)
+            ]
 
         def vec(b, scale, extra=0):
             return [scale * L ** (P[i] + extra) * R(b[i].numerator, b[i].denominator) for i in range(n)]
@@ -280,7 +299,10 @@ class _Field:
         self.kinetic = _quadratic(mat(integrals.mass, rhoA * L), ed)  # ∫ρA ẇ²
         self.centrifugal = _quadratic(mat(integrals.mass, rhoA * L), e)  # ∫ρA w²
         self.strain = _quadratic(mat(integrals.stiffness, EI / L**3), e)  # ∫EI w''²
-        self.mean, self.mean_rate = _linear(vec(integrals.mean, rhoA * L), e), _linear(vec(integrals.mean, rhoA * L), ed)
+        self.mean, self.mean_rate = (
+            _linear(vec(integrals.mean, rhoA * L), e),
+            _linear(vec(integrals.mean, rhoA * L), ed),
+        )
         self.moment_rate = _linear(vec(integrals.moment, rhoA * L**2), ed)  # ∫ρA x ẇ
         self.tip, self.tip_rate = _linear(vec(integrals.tip, 1), e), _linear(vec(integrals.tip, 1), ed)
         self.tip_slope = _linear(vec(integrals.tip_slope, 1, -1), e)
@@ -327,7 +349,9 @@ def planar_chain(links: Sequence, joints: Sequence | None = None, *, gravity=Non
         raise FlexredValueError(f"give one joint per link: {len(links)} links, {len(joints)} joints")
     for k, item in enumerate(links):
         if not isinstance(item, (RigidLink, FlexibleLink)):
-            raise FlexredTypeError(f"links[{k}] must be made by rigid_link() or flexible_link(), got {type(item).__name__}")
+            raise FlexredTypeError(
+                f"links[{k}] must be made by rigid_link() or flexible_link(), got {type(item).__name__}"
+            )
         if isinstance(item, FlexibleLink) and item.EI_out is not None and k != len(links) - 1:
             raise FlexredValueError(
                 f"links[{k}] has EI_out (out-of-plane bending), which is supported on the last link only "
@@ -340,7 +364,9 @@ def planar_chain(links: Sequence, joints: Sequence | None = None, *, gravity=Non
         g = None
     else:
         if isinstance(gravity, (str, bytes)) or not hasattr(gravity, "__len__") or len(gravity) != 2:
-            raise FlexredValueError(f"gravity must be a pair (gx, gy) [m/s²] in the plane of the chain, got {gravity!r}")
+            raise FlexredValueError(
+                f"gravity must be a pair (gx, gy) [m/s²] in the plane of the chain, got {gravity!r}"
+            )
         g = tuple(checked_signed(v, f"gravity[{k}]") for k, v in enumerate(gravity))
     cached = _chain(links, joints, g)
     # the expressions are immutable; the mappings are copied so that a caller cannot change the cache

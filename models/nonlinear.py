@@ -121,7 +121,9 @@ def step_budget(dt_max: float, max_steps: int | None = None) -> int:
     """
     if max_steps is not None:
         if isinstance(max_steps, bool) or not isinstance(max_steps, numbers.Integral) or max_steps < 1:
-            raise FlexredValueError(f"max_steps={max_steps!r} is not allowed; an integer >= 1 (CVODES steps per output interval) is required")
+            raise FlexredValueError(
+                f"max_steps={max_steps!r} is not allowed; an integer >= 1 (CVODES steps per output interval) is required"
+            )
         return int(max_steps)
     scaled = MAX_STEPS + STEPS_PER_TIME_UNIT * float(dt_max)
     return MAX_STEPS * 2 ** max(0, math.ceil(math.log2(scaled / MAX_STEPS)))
@@ -130,17 +132,26 @@ def step_budget(dt_max: float, max_steps: int | None = None) -> int:
 def cvodes_options(rtol: float, atol: float, max_steps: int) -> dict:
     """casadi options of a CVODES integrator: tolerances, step budget, and no printing of its own
     (SUNDIALS warnings, statistics; failures are reported by the caller's exception)."""
-    return {"abstol": atol, "reltol": rtol, "max_num_steps": int(max_steps), "disable_internal_warnings": True,
-            "print_stats": False, "verbose": False, "show_eval_warnings": False}
+    return {
+        "abstol": atol,
+        "reltol": rtol,
+        "max_num_steps": int(max_steps),
+        "disable_internal_warnings": True,
+        "print_stats": False,
+        "verbose": False,
+        "show_eval_warnings": False,
+    }
 
 
 def integration_failure_detail(detail: str, max_steps: int, u=None) -> str:
     """What a CVODES failure message means, in words (the last line of casadi's message kept)."""
     text = detail.strip().splitlines()[-1] if detail.strip() else detail
     if "CV_TOO_MUCH_WORK" in detail:
-        return (f"CVODES used up its step budget of {max_steps} steps in this interval (CV_TOO_MUCH_WORK): the motion "
-                "needs more steps at these tolerances; pass a larger max_steps=, looser rtol/atol, or shorter "
-                "output intervals")
+        return (
+            f"CVODES used up its step budget of {max_steps} steps in this interval (CV_TOO_MUCH_WORK): the motion "
+            "needs more steps at these tolerances; pass a larger max_steps=, looser rtol/atol, or shorter "
+            "output intervals"
+        )
     if u is not None and np.any(np.asarray(u) != 0):
         return f"{text}; smaller torques, or a plant model valid for such motion, may be needed"
     return text
@@ -148,7 +159,9 @@ def integration_failure_detail(detail: str, max_steps: int, u=None) -> str:
 
 def _check_real_array(value, name: str, shape: tuple | None = None) -> np.ndarray:
     if isinstance(value, (str, bytes)) or value is None:
-        raise FlexredTypeError(f"{name}={value!r} has type {type(value).__name__}; an array of real numbers is required")
+        raise FlexredTypeError(
+            f"{name}={value!r} has type {type(value).__name__}; an array of real numbers is required"
+        )
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -387,8 +400,9 @@ class NonlinearPlant:
         return dict(zip(self.outputs, y[: len(self.outputs)].tolist()))
 
     # ------------------------------------------------------------------ integration
-    def _integrator(self, steps: int | None, rtol: float, atol: float, method: str = "adams",
-                    max_steps: int = MAX_STEPS):
+    def _integrator(
+        self, steps: int | None, rtol: float, atol: float, method: str = "adams", max_steps: int = MAX_STEPS
+    ):
         """The one-interval integrator (``steps=None``), its accumulation over ``steps > 0``
         intervals, or one integration over ``-steps`` intervals of one input (``steps < 0``).
 
@@ -433,8 +447,18 @@ class NonlinearPlant:
             self._integrators[key] = F
         return F
 
-    def step(self, x, u, dt: float, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, t: float = 0.0,
-             method: str = "adams", max_steps: int | None = None) -> np.ndarray:
+    def step(
+        self,
+        x,
+        u,
+        dt: float,
+        *,
+        rtol: float = DEFAULT_RTOL,
+        atol: float = DEFAULT_ATOL,
+        t: float = 0.0,
+        method: str = "adams",
+        max_steps: int | None = None,
+    ) -> np.ndarray:
         """Integrate one interval of length ``dt`` with the input held constant.
 
         Parameters
@@ -494,7 +518,9 @@ class NonlinearPlant:
             f"with the input u = {np.array2string(u, precision=6)} [{', '.join(self.inputs)}] and the state at "
             f"its start {state}: {integration_failure_detail(detail, max_steps, u)}; the trajectory is not "
             "computed past this point",
-            time=float(t), state=np.array(x), input=np.array(u),
+            time=float(t),
+            state=np.array(x),
+            input=np.array(u),
         )
 
     def simulate(
@@ -560,9 +586,7 @@ class NonlinearPlant:
         N = t.size
         m = len(self.inputs)
         if (theta0_rad is None) == (x0 is None):
-            raise FlexredValueError(
-                f"give exactly one of theta0_rad and x0 (got theta0_rad={theta0_rad!r}, x0={x0!r})"
-            )
+            raise FlexredValueError(f"give exactly one of theta0_rad and x0 (got theta0_rad={theta0_rad!r}, x0={x0!r})")
         if x0 is None:  # at rest: zero deflection, or the static equilibrium under gravity (checked / solved)
             x_start = self.equilibrium(theta0_rad)[0]
         else:
@@ -589,7 +613,7 @@ class NonlinearPlant:
                 "u": (("time", "input"), U, {"units": "N m", "note": "held from each time on; NaN at the last time"}),
                 "kinetic_energy": ("time", np.array(Tk).ravel(), {"units": "J"}),
                 "potential_energy": ("time", np.array(Uk).ravel(), {"units": "J"}),
-                "q": (("time", "original_coordinate"), Y[:, len(self.outputs):], {"units": "rad or m"}),
+                "q": (("time", "original_coordinate"), Y[:, len(self.outputs) :], {"units": "rad or m"}),
                 **outputs,
             },
             coords={
@@ -655,12 +679,15 @@ class NonlinearPlant:
         if not ok:  # locate the failing interval step by step, then raise with its time and state
             x = x_start
             for k in range(N - 1):
-                x = self.step(x, U[k], t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method,
-                              max_steps=budget)
+                x = self.step(
+                    x, U[k], t[k + 1] - t[k], rtol=rtol, atol=atol, t=float(t[k]), method=method, max_steps=budget
+                )
                 X[k + 1] = x
             raise IntegrationError(  # pragma: no cover - the accumulated steps failed, the single ones not
                 "the integrator failed over the whole grid but not step by step; use a callable u",
-                time=float(t[0]), state=x_start, input=U[0],
+                time=float(t[0]),
+                state=x_start,
+                input=U[0],
             )
 
     def _input_table(self, u, N: int, m: int) -> np.ndarray:
@@ -819,7 +846,9 @@ def modal_damping_sx(M, K, ratios: Sequence[float], n_rigid: int, sweeps: int = 
         rank = 0
         for j in range(n):
             if j != i:
-                rank = rank + (casadi.if_else(lam[j] < lam[i], 1, 0) if j > i else casadi.if_else(lam[j] <= lam[i], 1, 0))
+                rank = rank + (
+                    casadi.if_else(lam[j] < lam[i], 1, 0) if j > i else casadi.if_else(lam[j] <= lam[i], 1, 0)
+                )
         zeta = 0
         for k, z in enumerate(zetas):
             zeta = zeta + float(z) * casadi.if_else(rank == n_rigid + k, 1, 0)
@@ -853,7 +882,8 @@ def _damping_sx(damping, Mr, Kr, a, p, pvals, a_names, angles, freeze_at):
     n_rigid = int(np.sum(np.abs(lam) <= RIGID_RTOL * np.abs(lam).max(initial=0.0)))
     if spec.kind == "modal" and len(spec.ratios) not in (1, len(a_names) - n_rigid):
         raise FlexredValueError(
-            f"damping ratios {list(spec.ratios)}: one ratio, or one per flexible mode ({len(a_names) - n_rigid}), is required")
+            f"damping ratios {list(spec.ratios)}: one ratio, or one per flexible mode ({len(a_names) - n_rigid}), is required"
+        )
     if freeze_at is not None:  # the damping of the rest configuration freeze_at, held
         _check_real_array(freeze_at, "freeze_damping_at", (len(angles),))
         return casadi.SX(spec.matrix(M0, K0))
@@ -866,7 +896,8 @@ def _damping_sx(damping, Mr, Kr, a, p, pvals, a_names, angles, freeze_at):
     if np.abs(D0 - reference).max() > 1e-9 * max(np.abs(reference).max(), 1e-300):
         raise FlexredValueError(
             f"the modal damping of the plant differs from numpy's by {np.abs(D0 - reference).max():.3g} at rest "
-            f"(relative to {np.abs(reference).max():.3g}): Jacobi sweeps did not converge (JACOBI_SWEEPS={JACOBI_SWEEPS})")
+            f"(relative to {np.abs(reference).max():.3g}): Jacobi sweeps did not converge (JACOBI_SWEEPS={JACOBI_SWEEPS})"
+        )
     return D
 
 
@@ -976,7 +1007,6 @@ def nonlinear_plant_from_energies(
     """
     import sympy as sp
 
-    from flexred.codegen.generate import sympy_to_casadi
     from flexred.models.gravity import check_gravity_symbols, gravity_spec
 
     gravity = gravity_spec(gravity)
@@ -987,25 +1017,22 @@ def nonlinear_plant_from_energies(
     use_compiler = _resolve_compile(compile)
 
     q_syms, qd_syms, p_syms, u_syms, pvals, c_syms, a_syms, q_of, a_names, outputs = _energy_plant_coordinates(
-        coordinates, velocities, parameters, inputs, generalized_forces, parameter_values, condensed, retained,
-        coordinate_map, angles, outputs)
-    na, nc, npar, nu = len(a_syms), len(c_syms), len(p_syms), len(u_syms)
-    # --- translation to SX (once) ---
-    q = casadi.SX.sym("q", len(q_syms))
-    qd = casadi.SX.sym("qd", len(q_syms))
-    p = casadi.SX.sym("p", npar)
-    tau = casadi.SX.sym("u", nu)
-    a = casadi.SX.sym("a", na)
-    ad = casadi.SX.sym("ad", na)
-    c = casadi.SX.sym("c", nc)
-    base_syms = q_syms + qd_syms + p_syms + u_syms
-    base_sx = [q[i] for i in range(q.numel())] + [qd[i] for i in range(qd.numel())] + [p[i] for i in range(npar)] + [tau[i] for i in range(nu)]
-    out_exprs = [sp.sympify(v[0]) for v in outputs.values()]
-    T_sx, U_sx, *rest = sympy_to_casadi([T, U, *generalized_forces, *out_exprs], base_syms, base_sx)
-    f_sx = casadi.vertcat(*rest[: len(q_syms)])
-    y_sx = casadi.vertcat(*rest[len(q_syms):])
-    map_sx = casadi.vertcat(*sympy_to_casadi(q_of, a_syms + c_syms + p_syms,
-                                             [a[i] for i in range(na)] + [c[i] for i in range(nc)] + [p[i] for i in range(npar)]))
+        coordinates,
+        velocities,
+        parameters,
+        inputs,
+        generalized_forces,
+        parameter_values,
+        condensed,
+        retained,
+        coordinate_map,
+        angles,
+        outputs,
+    )
+    na = len(a_syms)
+    q, qd, p, tau, a, ad, c, T_sx, U_sx, f_sx, y_sx, map_sx = _energies_to_sx(
+        T, U, generalized_forces, outputs, q_syms, qd_syms, p_syms, u_syms, c_syms, a_syms, q_of
+    )
 
     # --- massless coordinates from dU/dc = 0 ---
     H, q_a = _condensed_coordinates_sx(U_sx, q, map_sx, c, c_syms)
@@ -1031,7 +1058,9 @@ def nonlinear_plant_from_energies(
     potential_gradient = casadi.Function("dU_da", [a, p], [casadi.gradient(U_red, a)], ["a", "p"], ["dU_da"])
     fK = casadi.Function("K", [a, p], [casadi.substitute(Kr, ad, casadi.SX.zeros(na))], ["a", "p"], ["K"])
     frhs = casadi.Function("rhs", [a, ad, tau, p], [rhs], ["a", "a_dot", "u", "p"], ["rhs"])
-    fB = casadi.Function("B", [a, p], [casadi.substitute(casadi.jacobian(force, tau), ad, casadi.SX.zeros(na))], ["a", "p"], ["B"])
+    fB = casadi.Function(
+        "B", [a, p], [casadi.substitute(casadi.jacobian(force, tau), ad, casadi.SX.zeros(na))], ["a", "p"], ["B"]
+    )
     fH = casadi.Function("H_cc", [a, p], [H], ["a", "p"], ["H_cc"])
     x = casadi.vertcat(a, ad)
     fE = casadi.Function("energy", [x, p], [T_red, U_red], ["x", "p"], ["T", "U"])
@@ -1041,8 +1070,10 @@ def nonlinear_plant_from_energies(
     acc = casadi.solve(fM(a, p), frhs(a, ad, tau, p))
     fode = casadi.Function("ode", [xs, tau, p], [casadi.cse(casadi.vertcat(ad, acc))], ["x", "u", "p"], ["x_dot"])
 
-    units = tuple(coordinate_units) if coordinate_units is not None else tuple(
-        "rad" if n in angles else "m" for n in a_names
+    units = (
+        tuple(coordinate_units)
+        if coordinate_units is not None
+        else tuple("rad" if n in angles else "m" for n in a_names)
     )
     plant = NonlinearPlant(
         name=name,
@@ -1076,8 +1107,55 @@ def nonlinear_plant_from_energies(
     return plant
 
 
-def _energy_plant_coordinates(coordinates, velocities, parameters, inputs, generalized_forces, parameter_values,
-                              condensed, retained, coordinate_map, angles, outputs):
+def _energies_to_sx(T, U, generalized_forces, outputs, q_syms, qd_syms, p_syms, u_syms, c_syms, a_syms, q_of):
+    """The energies, generalized forces, outputs and coordinate map of
+    :func:`nonlinear_plant_from_energies` translated once to casadi ``SX``, with the symbols they are in."""
+    import sympy as sp
+
+    from flexred.codegen.generate import sympy_to_casadi
+
+    na, nc, npar, nu = len(a_syms), len(c_syms), len(p_syms), len(u_syms)
+    q = casadi.SX.sym("q", len(q_syms))
+    qd = casadi.SX.sym("qd", len(q_syms))
+    p = casadi.SX.sym("p", npar)
+    tau = casadi.SX.sym("u", nu)
+    a = casadi.SX.sym("a", na)
+    ad = casadi.SX.sym("ad", na)
+    c = casadi.SX.sym("c", nc)
+    base_syms = q_syms + qd_syms + p_syms + u_syms
+    base_sx = (
+        [q[i] for i in range(q.numel())]
+        + [qd[i] for i in range(qd.numel())]
+        + [p[i] for i in range(npar)]
+        + [tau[i] for i in range(nu)]
+    )
+    out_exprs = [sp.sympify(v[0]) for v in outputs.values()]
+    T_sx, U_sx, *rest = sympy_to_casadi([T, U, *generalized_forces, *out_exprs], base_syms, base_sx)
+    f_sx = casadi.vertcat(*rest[: len(q_syms)])
+    y_sx = casadi.vertcat(*rest[len(q_syms) :])
+    map_sx = casadi.vertcat(
+        *sympy_to_casadi(
+            q_of,
+            a_syms + c_syms + p_syms,
+            [a[i] for i in range(na)] + [c[i] for i in range(nc)] + [p[i] for i in range(npar)],
+        )
+    )
+    return q, qd, p, tau, a, ad, c, T_sx, U_sx, f_sx, y_sx, map_sx
+
+
+def _energy_plant_coordinates(
+    coordinates,
+    velocities,
+    parameters,
+    inputs,
+    generalized_forces,
+    parameter_values,
+    condensed,
+    retained,
+    coordinate_map,
+    angles,
+    outputs,
+):
     """The checked symbol lists of :func:`nonlinear_plant_from_energies`, the coordinates as functions of the
     retained and condensed ones, the retained names and the outputs (default: every coordinate)."""
     import sympy as sp
@@ -1136,6 +1214,7 @@ def _condensed_coordinates_sx(U_sx, q, map_sx, c, c_syms):
         H = casadi.SX.zeros(0, 0)
         q_a = map_sx
     return H, q_a
+
 
 def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, parameters, outputs=None, velocities=None,
                                       damping=None, freeze_damping_at=None,
@@ -1218,9 +1297,22 @@ def nonlinear_plant_from_arm_energies(T, U, *, coordinates, angles, inputs, para
     angle_names = tuple(str(a.name if isinstance(a, sp.Symbol) else a) for a in parts.angles)
     condensed = [q[index[c]] for c in parts.condensed]
     return nonlinear_plant_from_energies(
-        T, U, q, qd, p_syms, values, u_syms, forces, angles=angle_names, outputs=out,
-        damping=damping, freeze_damping_at=freeze_damping_at,
-        retained=[s for s in q if s not in condensed], condensed=condensed, name=name, compile=compile,
+        T,
+        U,
+        q,
+        qd,
+        p_syms,
+        values,
+        u_syms,
+        forces,
+        angles=angle_names,
+        outputs=out,
+        damping=damping,
+        freeze_damping_at=freeze_damping_at,
+        retained=[s for s in q if s not in condensed],
+        condensed=condensed,
+        name=name,
+        compile=compile,
         gravity=gravity,
     )
 
@@ -1348,7 +1440,10 @@ def manipulator_outputs(energies=None) -> dict:
     out = {n: (V[n], "rad") for n in ("theta1", "theta2", "theta3")}
     out.update({n: (V[n], "m") for n in ("v_y2", "v_z2", "v_y3", "v_z3")})
     out["vbar_y3"] = ((V["v_y3"] + l3 * V["phi_z2"]) / l3, "1")
-    out["vbar_z3"] = ((V["v_z3"] + l3 * sp.sin(V["theta3"]) * V["phi_x2"] - l3 * sp.cos(V["theta3"]) * V["phi_y2"]) / l3, "1")
+    out["vbar_z3"] = (
+        (V["v_z3"] + l3 * sp.sin(V["theta3"]) * V["phi_x2"] - l3 * sp.cos(V["theta3"]) * V["phi_y2"]) / l3,
+        "1",
+    )
     for label, pos in (("2", p2), ("3", p3)):
         for axis, expr in zip("xyz", pos):
             out[f"{axis}{label}"] = (expr, "m")
@@ -1378,9 +1473,23 @@ def _manipulator_plant(values: tuple[float, ...], compile: bool, damping: tuple 
         spec = {"rayleigh": (alpha, beta)} if kind == "rayleigh" else {"modal": ratios}
         name = f"manipulator_{kind}_damped"
     return nonlinear_plant_from_energies(
-        e.T, e.U, e.coordinates, e.velocities, e.parameters, np.array(values), e.inputs, e.generalized_forces,
-        angles=("theta1", "theta2", "theta3"), outputs=manipulator_outputs(e), retained=a_syms,
-        condensed=c_syms, coordinate_map=solution, coordinate_units=units, damping=spec, name=name, compile=compile,
+        e.T,
+        e.U,
+        e.coordinates,
+        e.velocities,
+        e.parameters,
+        np.array(values),
+        e.inputs,
+        e.generalized_forces,
+        angles=("theta1", "theta2", "theta3"),
+        outputs=manipulator_outputs(e),
+        retained=a_syms,
+        condensed=c_syms,
+        coordinate_map=solution,
+        coordinate_units=units,
+        damping=spec,
+        name=name,
+        compile=compile,
     )
 
 

@@ -38,12 +38,23 @@ import scipy.linalg
 from flexred.models.angles import finite_angle, finite_angles
 from flexred.errors import FlexredTypeError, FlexredValueError
 
-__all__ = ["SlewValidity", "slew_validity", "rigid_slew_torques", "quintic", "DEFAULT_BOX_DEG", "plot_slew_validity",
-           "scheduled_from_parametric"]
+__all__ = [
+    "SlewValidity",
+    "slew_validity",
+    "rigid_slew_torques",
+    "quintic",
+    "DEFAULT_BOX_DEG",
+    "plot_slew_validity",
+    "scheduled_from_parametric",
+]
 
 #: Default angle box [deg] the slews must stay in: the configuration sweep's default ``θ3`` range
 #: (``reduction.sweep``: 0:180), ``θ2`` likewise, ``θ1`` one turn.
-DEFAULT_BOX_DEG: Mapping[str, tuple[float, float]] = {"theta1": (-180.0, 180.0), "theta2": (0.0, 180.0), "theta3": (0.0, 180.0)}
+DEFAULT_BOX_DEG: Mapping[str, tuple[float, float]] = {
+    "theta1": (-180.0, 180.0),
+    "theta2": (0.0, 180.0),
+    "theta3": (0.0, 180.0),
+}
 
 
 def quintic(s):
@@ -174,13 +185,18 @@ class SlewValidity:
         """A markdown table of the errors against slew time and peak joint rate."""
         ds = self.dataset
         models = list(ds.model.values)
-        head = "| slew time | peak rate [rad/time] | max tip defl. [ℓ3] | residual [ℓ3] | " + " | ".join(
-            f"error {m}" for m in models) + " |"
+        head = (
+            "| slew time | peak rate [rad/time] | max tip defl. [ℓ3] | residual [ℓ3] | "
+            + " | ".join(f"error {m}" for m in models)
+            + " |"
+        )
         lines = [head, "|" + "---|" * (4 + len(models))]
         for i, d in enumerate(ds.duration.values):
             errs = " | ".join(f"{float(ds.error[i, j]):.3g}" for j in range(len(models)))
-            lines.append(f"| {d:g} | {float(ds.peak_rate[i]):.3g} | {float(ds.max_deflection[i]):.3g} | "
-                         f"{float(ds.residual_deflection[i]):.3g} | {errs} |")
+            lines.append(
+                f"| {d:g} | {float(ds.peak_rate[i]):.3g} | {float(ds.max_deflection[i]):.3g} | "
+                f"{float(ds.residual_deflection[i]):.3g} | {errs} |"
+            )
         return "\n".join(lines)
 
 
@@ -261,13 +277,16 @@ def slew_validity(
 
     plant = nonlinear_plant() if plant is None else plant
     start_deg, stop_deg, dt, settle, base, durations, j, start, stop = _slew_arguments(
-        joint, start_deg, stop_deg, base_deg, durations, settle, dt, box_deg)
+        joint, start_deg, stop_deg, base_deg, durations, settle, dt, box_deg
+    )
 
     coupled = codegen.load("coupled", "casadi", compile=False)
     if output not in coupled.coordinates:
         raise FlexredValueError(f"output={output!r} is not a coordinate of the coupled model {coupled.coordinates}")
     if tuple(coupled.coordinates) != plant.coordinates:
-        raise FlexredValueError(f"the plant's coordinates {plant.coordinates} are not the coupled model's {coupled.coordinates}")
+        raise FlexredValueError(
+            f"the plant's coordinates {plant.coordinates} are not the coupled model's {coupled.coordinates}"
+        )
     phys = PhysicalParameters.from_mapping(dict(zip(plant.parameter_names, plant.parameters)))
     norm = normalize(phys)
     mscale, kscale = phys["m3"] * phys["l3"] ** 2, phys["Kb3"] * phys["l3"] ** 2
@@ -284,8 +303,9 @@ def slew_validity(
     resid = np.zeros(len(durations))
     data = {}
     for i, T in enumerate(durations):
-        t, responses = _slew_responses(plant, coupled, norm, (mscale, kscale), B, io, output, T, dt, settle, start, stop,
-                                       extra_models, rtol, atol)
+        t, responses = _slew_responses(
+            plant, coupled, norm, (mscale, kscale), B, io, output, T, dt, settle, start, stop, extra_models, rtol, atol
+        )
         y_nl = responses["nonlinear"]
         scale = np.abs(y_nl).max()
         for jm, name in enumerate(models):
@@ -297,21 +317,38 @@ def slew_validity(
         data[f"time_{i}"] = (f"time_{i}", t, {"units": "s"})
     dataset = xr.Dataset(
         {
-            "error": (("duration", "model"), errors, {"units": "1", "long_name": f"max |Δ{output}| / max |{output}| (nonlinear)"}),
+            "error": (
+                ("duration", "model"),
+                errors,
+                {"units": "1", "long_name": f"max |Δ{output}| / max |{output}| (nonlinear)"},
+            ),
             "peak_rate": ("duration", peak, {"units": "rad/s"}),
             "max_deflection": ("duration", maxdef, {"units": "l3"}),
             "residual_deflection": ("duration", resid, {"units": "l3"}),
             **{k: v for k, v in data.items() if k.startswith("response_")},
         },
-        coords={"duration": ("duration", np.array(durations), {"units": "s"}), "model": models,
-                "model_all": ["nonlinear", *models],
-                **{k: v for k, v in data.items() if k.startswith("time_")}},
-        attrs={"joint": joint, "start_deg": start_deg, "stop_deg": stop_deg, "base_deg": str(tuple(base)),
-               "output": output, "dt": dt, "settle": settle, "rtol": rtol, "atol": atol,
-               "torques": "rigid computed torque of a quintic slew, zero-order hold at the sample midpoints"},
+        coords={
+            "duration": ("duration", np.array(durations), {"units": "s"}),
+            "model": models,
+            "model_all": ["nonlinear", *models],
+            **{k: v for k, v in data.items() if k.startswith("time_")},
+        },
+        attrs={
+            "joint": joint,
+            "start_deg": start_deg,
+            "stop_deg": stop_deg,
+            "base_deg": str(tuple(base)),
+            "output": output,
+            "dt": dt,
+            "settle": settle,
+            "rtol": rtol,
+            "atol": atol,
+            "torques": "rigid computed torque of a quintic slew, zero-order hold at the sample midpoints",
+        },
     )
-    return SlewValidity(joint=joint, start_deg=start_deg, stop_deg=stop_deg, base_deg=tuple(base), output=output,
-                        dataset=dataset)
+    return SlewValidity(
+        joint=joint, start_deg=start_deg, stop_deg=stop_deg, base_deg=tuple(base), output=output, dataset=dataset
+    )
 
 
 def _slew_arguments(joint, start_deg, stop_deg, base_deg, durations, settle, dt, box_deg):
@@ -409,7 +446,9 @@ def scheduled_from_parametric(rom, plant, output: str = "vbar_y3") -> Callable:
     for name in rom.inputs:
         physical = name.replace("taubar", "tau")
         if physical not in plant.inputs:
-            raise FlexredValueError(f"input {name!r} of the parametric model is not an input of the plant {plant.inputs}")
+            raise FlexredValueError(
+                f"input {name!r} of the parametric model is not an input of the plant {plant.inputs}"
+            )
         cols.append(plant.inputs.index(physical))
     angle_index = [("theta1", "theta2", "theta3").index(n) for n in rom.box.names]
     io = tuple(rom.outputs).index(output)
@@ -449,8 +488,10 @@ def plot_slew_validity(validity: SlewValidity, path=None, *, example: int | None
         ax1.loglog(ds.peak_rate.values, ds.error.values[:, jm], "o-", label=str(name))
     ax1.set_xlabel(f"peak rate of {validity.joint} [rad / time unit]")
     ax1.set_ylabel(f"max |Δ {validity.output}| / max |{validity.output}|")
-    ax1.set_title(f"{validity.joint}: {validity.start_deg:g}° → {validity.stop_deg:g}°, "
-                  f"base {tuple(round(b) for b in validity.base_deg)}°")
+    ax1.set_title(
+        f"{validity.joint}: {validity.start_deg:g}° → {validity.stop_deg:g}°, "
+        f"base {tuple(round(b) for b in validity.base_deg)}°"
+    )
     from matplotlib.ticker import NullFormatter
 
     ax1.xaxis.set_minor_formatter(NullFormatter())

@@ -190,7 +190,9 @@ def _branch_roots(count: int, base_offset: float, sign: float) -> np.ndarray:
         if fixed_point_residual(0.0) == 0.0:  # exp underflowed: eps below the resolution of base
             eps = 0.0
         else:
-            eps = brentq(fixed_point_residual, 0.0, math.pi / 4.0, xtol=1e-300, rtol=4.0 * np.finfo(float).eps, maxiter=200)
+            eps = brentq(
+                fixed_point_residual, 0.0, math.pi / 4.0, xtol=1e-300, rtol=4.0 * np.finfo(float).eps, maxiter=200
+            )
         roots[index] = base + sign * eps
     return roots
 
@@ -360,9 +362,7 @@ class ModalModel:
         s2 = s**2
         total = self.feedthrough + self.rigid_residue / s2
         if self.frequencies.size:
-            total = total + np.sum(
-                self.residues / (s2[..., None] + self.frequencies**2), axis=-1
-            )
+            total = total + np.sum(self.residues / (s2[..., None] + self.frequencies**2), axis=-1)
         return total
 
     def step_response(self, t: Any) -> np.ndarray:
@@ -765,7 +765,7 @@ class OneLinkArm:
         """
         s = _check_frequencies_s(s)
         u = -(self.mass_per_length / self.flexural_rigidity) * self.length**4 * s**2  # lambda^4
-        lam = u ** 0.25  # principal root, arg in (-pi/4, pi/4]
+        lam = u**0.25  # principal root, arg in (-pi/4, pi/4]
         lam = np.where(lam.imag < 0, 1j * lam, lam)  # first quadrant: Re, Im >= 0
         result = np.empty(s.shape, dtype=complex)
         small = np.abs(lam) < 2.0
@@ -784,8 +784,10 @@ class OneLinkArm:
             b1 = np.exp(2j * x)  # e^{2 j lambda}, |.| <= 1
             inv_e = np.exp(-x)  # 1/e^{lambda}
             inv_f = np.exp(1j * x)  # 1/e^{-j lambda}
-            ratio = 2.0 * (1j * (1.0 - b1) * inv_e + (1.0 - a1) * inv_f) / (
-                (1.0 + b1) * (1.0 - a1) - 1j * (1.0 - b1) * (1.0 + a1)
+            ratio = (
+                2.0
+                * (1j * (1.0 - b1) * inv_e + (1.0 - a1) * inv_f)
+                / ((1.0 + b1) * (1.0 - a1) - 1j * (1.0 - b1) * (1.0 + a1))
             )  # (sin + sinh) / (cos sinh - sin cosh)
             result[large] = self.length**2 * ratio / (self.flexural_rigidity * x**2)
         return result

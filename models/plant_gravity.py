@@ -36,7 +36,13 @@ DEFAULT_VELOCITY_SCALE = 1e-2
 
 
 def _nonnegative(value, name: str, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 0 or (positive and value == 0):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Real)
+        or not math.isfinite(value)
+        or value < 0
+        or (positive and value == 0)
+    ):
         raise FlexredValueError(f"friction {name}={value!r} must be a finite number {'> 0' if positive else '>= 0'}")
     return float(value)
 
@@ -87,7 +93,9 @@ def friction_spec(friction, input_names) -> dict[str, JointFriction]:
         elif isinstance(spec, Mapping):
             unknown = set(spec) - {"viscous", "coulomb", "velocity_scale"}
             if unknown:
-                raise FlexredValueError(f"friction[{name!r}] has unknown keys {sorted(unknown)}; allowed: viscous, coulomb, velocity_scale")
+                raise FlexredValueError(
+                    f"friction[{name!r}] has unknown keys {sorted(unknown)}; allowed: viscous, coulomb, velocity_scale"
+                )
             out[name] = JointFriction(**spec)
         else:
             raise FlexredTypeError(f"friction[{name!r}] = {spec!r} must be a JointFriction or a mapping")

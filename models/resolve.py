@@ -48,15 +48,18 @@ def _angles_batch(theta_rad, names) -> np.ndarray:
     """``theta_rad`` as a finite (N, n_a) array [rad]."""
     theta = np.atleast_2d(finite_angles(theta_rad, "theta_rad", "rad"))
     if theta.ndim != 2 or theta.shape[1] != len(names):
-        raise DimensionError(f"theta_rad has shape {theta.shape}; (N, {len(names)}) angles [rad] are required, "
-                             f"columns {list(names)}")
+        raise DimensionError(
+            f"theta_rad has shape {theta.shape}; (N, {len(names)}) angles [rad] are required, columns {list(names)}"
+        )
     return theta
 
 
 def _no_parameters(params, name: str) -> None:
     if params is not None and not (isinstance(params, Mapping) and not params):
-        raise FlexredValueError(f"params = {params!r}: the model {name!r} has no parameters (they were fixed "
-                                f"when it was built); pass params=None")
+        raise FlexredValueError(
+            f"params = {params!r}: the model {name!r} has no parameters (they were fixed "
+            f"when it was built); pass params=None"
+        )
 
 
 class BuiltinModel(UnitsFromArmUnits):
@@ -136,11 +139,13 @@ class FiniteElementModel(UnitsFromArmUnits):
         self.inputs = tuple(arm.inputs)
         self.outputs = tuple(arm.outputs)
         counts = {"position": arm.C_terms, "velocity": arm.C_velocity_terms, "acceleration": arm.C_acceleration_terms}
-        self.output_kinds = tuple(kind for kind, terms in counts.items()
-                                  for _ in range(terms[0][1].shape[0] if terms else 0))
+        self.output_kinds = tuple(
+            kind for kind, terms in counts.items() for _ in range(terms[0][1].shape[0] if terms else 0)
+        )
         coordinate_units = ["rad" if c.startswith("theta") else "" for c in self.coordinates]
-        self.units = units_spec({"time": "s", "coordinates": coordinate_units, "inputs": "N m"},
-                                self.coordinates, self.inputs, self.outputs)
+        self.units = units_spec(
+            {"time": "s", "coordinates": coordinate_units, "inputs": "N m"}, self.coordinates, self.inputs, self.outputs
+        )
 
     def __repr__(self) -> str:
         return f"FiniteElementModel(n_elements={self.arm.n_elements}, n={self.arm.n})"
@@ -190,10 +195,20 @@ class FiniteElementModel(UnitsFromArmUnits):
         _no_parameters(params, self.name)
         arm = self.arm
         p = arm.C_terms[0][1].shape[0]
-        return affine_from_terms(list(self.angle_names), all_angles=arm.angles, M_terms=arm.M_terms, K_terms=arm.K_terms,
-                                 D_terms=arm.D_terms, B=arm.B, C_terms=arm.C_terms, coordinates=arm.coordinates,
-                                 inputs=arm.inputs, outputs=arm.outputs[:p], name="fe_arm",
-                                 description=f"{arm.n_elements} elements per link, n = {arm.n}")
+        return affine_from_terms(
+            list(self.angle_names),
+            all_angles=arm.angles,
+            M_terms=arm.M_terms,
+            K_terms=arm.K_terms,
+            D_terms=arm.D_terms,
+            B=arm.B,
+            C_terms=arm.C_terms,
+            coordinates=arm.coordinates,
+            inputs=arm.inputs,
+            outputs=arm.outputs[:p],
+            name="fe_arm",
+            description=f"{arm.n_elements} elements per link, n = {arm.n}",
+        )
 
 
 class ReducedModel:
@@ -245,8 +260,16 @@ class ReducedModel:
         theta = angle_values(self.angle_names, theta_rad, theta_deg, required=())
         mats = self._matrices(theta[None, :], params)
         kwargs = {"damping": mats["D"][0]} if "D" in mats else {}
-        return SecondOrderModel(M=mats["M"][0], K=mats["K"][0], B=self.rom.B, C=mats["C"][0],
-                                coordinates=self.coordinates, inputs=self.inputs, outputs=self.outputs, **kwargs)
+        return SecondOrderModel(
+            M=mats["M"][0],
+            K=mats["K"][0],
+            B=self.rom.B,
+            C=mats["C"][0],
+            coordinates=self.coordinates,
+            inputs=self.inputs,
+            outputs=self.outputs,
+            **kwargs,
+        )
 
     def evaluate(self, theta_rad, params=None) -> dict[str, np.ndarray]:
         """``ParametricROM.matrices`` at every configuration (inside the box)."""
@@ -258,9 +281,19 @@ class ReducedModel:
 
         _no_parameters(params, self.name)
         rom = self.rom
-        return AffineModel(basis=rom.basis, M=read_only_copy(rom.M), K=read_only_copy(rom.K), D=read_only_copy(rom.D),
-                           B=rom.B, C=rom.C, coordinates=self.coordinates, inputs=self.inputs, outputs=self.outputs,
-                           name=self.name, description="parametric reduced model")
+        return AffineModel(
+            basis=rom.basis,
+            M=read_only_copy(rom.M),
+            K=read_only_copy(rom.K),
+            D=read_only_copy(rom.D),
+            B=rom.B,
+            C=rom.C,
+            coordinates=self.coordinates,
+            inputs=self.inputs,
+            outputs=self.outputs,
+            name=self.name,
+            description="parametric reduced model",
+        )
 
 
 def _is_parametric_rom(obj) -> bool:
@@ -302,8 +335,9 @@ def resolve_model(model, *, backend: str = "auto"):
             from flexred.models.examples.fe_arm import fe_arm
 
             return FiniteElementModel(fe_arm())
-        raise FlexredValueError(f"model = {model!r} is not a built-in model; allowed: {', '.join(BUILTIN_MODELS)} "
-                                f"(or pass an ArmModel)")
+        raise FlexredValueError(
+            f"model = {model!r} is not a built-in model; allowed: {', '.join(BUILTIN_MODELS)} (or pass an ArmModel)"
+        )
     if isinstance(model, ParametricSecondOrder):
         return model
     if type(model).__name__ == "GeneratedModel" and hasattr(model, "M_K_batch"):

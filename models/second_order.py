@@ -67,8 +67,7 @@ def _real_matrix(value: Any, name: str) -> np.ndarray:
         raise FlexredTypeError(f"{name} must be a real numeric matrix, got {type(value).__name__}") from exc
     if array.dtype.kind not in "iuf":
         raise FlexredTypeError(
-            f"{name} must have a real numeric dtype (integer or float), got dtype {array.dtype} "
-            f"of shape {array.shape}"
+            f"{name} must have a real numeric dtype (integer or float), got dtype {array.dtype} of shape {array.shape}"
         )
     if array.ndim != 2:
         raise DimensionError(f"{name} must be a two-dimensional matrix, got shape {array.shape}")
@@ -104,8 +103,7 @@ def _check_symmetric(X: np.ndarray, name: str) -> None:
     asym = _asymmetry(X)
     if asym > SYMMETRY_RTOL:
         raise FlexredValueError(
-            f"{name} must be symmetric: ||{name} - {name}^T||_F / ||{name}||_F = {asym:.3g} "
-            f"exceeds {SYMMETRY_RTOL:g}"
+            f"{name} must be symmetric: ||{name} - {name}^T||_F / ||{name}||_F = {asym:.3g} exceeds {SYMMETRY_RTOL:g}"
         )
 
 
@@ -356,9 +354,19 @@ class SecondOrderModel:
 
     def __reduce__(self):
         # rebuild (and re-validate) through the constructor: arrays read-only again, caches fresh
-        args = (np.array(self.M), np.array(self.K), np.array(self.B), np.array(self.C),
-                self.coordinates, self.inputs, self.outputs, np.array(self.damping),
-                np.array(self.C_velocity), np.array(self.C_acceleration), self.units)
+        args = (
+            np.array(self.M),
+            np.array(self.K),
+            np.array(self.B),
+            np.array(self.C),
+            self.coordinates,
+            self.inputs,
+            self.outputs,
+            np.array(self.damping),
+            np.array(self.C_velocity),
+            np.array(self.C_acceleration),
+            self.units,
+        )
         if self.allow_indefinite_stiffness:
             return (_rebuild_indefinite, args)
         return (SecondOrderModel, args)
@@ -445,8 +453,8 @@ class SecondOrderModel:
             raise FlexredValueError(
                 f"zeta must be >= 0 (a damping ratio), got zeta[{bad}]={float(zeta_array[bad])!r} for flexible mode {bad + 1}"
             )
-        omega = self.natural_frequencies()[self.n_rigid:]
-        MPhi = self.M @ self.mode_shapes()[:, self.n_rigid:]
+        omega = self.natural_frequencies()[self.n_rigid :]
+        MPhi = self.M @ self.mode_shapes()[:, self.n_rigid :]
         D = (MPhi * (2.0 * zeta_array * omega)) @ MPhi.T
         return (D + D.T) / 2.0
 
@@ -476,8 +484,9 @@ class SecondOrderModel:
         """
         return self.with_damping(self._modal_damping_matrix(zeta))
 
-    def with_outputs(self, *, C: Any = None, C_velocity: Any = None, C_acceleration: Any = None,
-                     outputs: Any = None) -> "SecondOrderModel":
+    def with_outputs(
+        self, *, C: Any = None, C_velocity: Any = None, C_acceleration: Any = None, outputs: Any = None
+    ) -> "SecondOrderModel":
         """A copy with other outputs: each matrix not given is kept; ``outputs`` names them all.
 
         Without ``outputs`` the old names are kept if the number of outputs is unchanged, and
@@ -532,9 +541,9 @@ class SecondOrderModel:
         Exact for damping that the undamped modes diagonalize (Rayleigh, modal); for other
         damping matrices it ignores the coupling terms (off-diagonal :math:`\Phi^T D \Phi`).
         """
-        Phi = self.mode_shapes()[:, self.n_rigid:]
+        Phi = self.mode_shapes()[:, self.n_rigid :]
         diag = np.einsum("ij,ik,kj->j", Phi, self.damping, Phi)
-        return diag / (2.0 * self.natural_frequencies()[self.n_rigid:])
+        return diag / (2.0 * self.natural_frequencies()[self.n_rigid :])
 
     def state_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """First-order matrices ``(A (2n, 2n), B (2n, m), C (p_all, 2n), D_ss (p_all, m))`` of :meth:`to_statespace`."""
@@ -552,12 +561,12 @@ class SecondOrderModel:
         p, p_v, p_a = self.C.shape[0], self.C_velocity.shape[0], self.C_acceleration.shape[0]
         C = np.zeros((p + p_v + p_a, 2 * n))
         C[:p, :n] = self.C
-        C[p:p + p_v, n:] = self.C_velocity
+        C[p : p + p_v, n:] = self.C_velocity
         D = np.zeros((p + p_v + p_a, m))
         if p_a:
             C_a = self.C_acceleration
-            C[p + p_v:] = C_a @ A[n:]  # C_a [-M^-1 K, -M^-1 D]
-            D[p + p_v:] = C_a @ MinvB
+            C[p + p_v :] = C_a @ A[n:]  # C_a [-M^-1 K, -M^-1 D]
+            D[p + p_v :] = C_a @ MinvB
         return A, B, C, D
 
     def to_statespace(self):

@@ -57,7 +57,11 @@ def _dense(value: Any, name: str, rows: int | None, cols: int | None) -> np.ndar
         if sp.issparse(value):
             value = value.toarray()
         array = np.array(value, dtype=float)
-    if array.ndim != 2 or (rows is not None and array.shape[0] != rows) or (cols is not None and array.shape[1] != cols):
+    if (
+        array.ndim != 2
+        or (rows is not None and array.shape[0] != rows)
+        or (cols is not None and array.shape[1] != cols)
+    ):
         want = f"({rows if rows is not None else 'p'}, {cols if cols is not None else 'm'})"
         raise DimensionError(f"{name} must have shape {want}, got shape {array.shape}")
     if not np.isfinite(array).all():
@@ -104,8 +108,15 @@ class SparseSecondOrderModel:
         C = _dense(self.C, "C", None, n)
         C_v = _dense(self.C_velocity, "C_velocity", None, n)
         C_a = _dense(self.C_acceleration, "C_acceleration", None, n)
-        for name, value in (("M", M), ("K", K), ("damping", D), ("B", B), ("C", C), ("C_velocity", C_v),
-                            ("C_acceleration", C_a)):
+        for name, value in (
+            ("M", M),
+            ("K", K),
+            ("damping", D),
+            ("B", B),
+            ("C", C),
+            ("C_velocity", C_v),
+            ("C_acceleration", C_a),
+        ):
             object.__setattr__(self, name, value)
         # names validated the same way as the dense model (cheap: a 1 x 1 stand-in would not do)
         p_all = C.shape[0] + C_v.shape[0] + C_a.shape[0]
@@ -134,8 +145,14 @@ class SparseSecondOrderModel:
     def to_dense(self) -> SecondOrderModel:
         """The dense, fully validated :class:`SecondOrderModel` (``O(n^2)`` memory, ``O(n^3)`` checks)."""
         return SecondOrderModel(
-            M=self.M.toarray(), K=self.K.toarray(), B=np.array(self.B), C=np.array(self.C),
-            coordinates=self.coordinates, inputs=self.inputs, outputs=self.outputs,
+            M=self.M.toarray(),
+            K=self.K.toarray(),
+            B=np.array(self.B),
+            C=np.array(self.C),
+            coordinates=self.coordinates,
+            inputs=self.inputs,
+            outputs=self.outputs,
             damping=None if self.damping is None else self.damping.toarray(),
-            C_velocity=np.array(self.C_velocity), C_acceleration=np.array(self.C_acceleration),
+            C_velocity=np.array(self.C_velocity),
+            C_acceleration=np.array(self.C_acceleration),
         )

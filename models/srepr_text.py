@@ -73,14 +73,18 @@ def _call(node: ast.Call):
     for position, arg in enumerate(node.args):
         if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
             if name not in _STRING_CONSTRUCTORS or position != 0:
-                raise FlexredValueError(f"a string argument of {name or 'an applied function'}; only {sorted(_STRING_CONSTRUCTORS)} take one")
+                raise FlexredValueError(
+                    f"a string argument of {name or 'an applied function'}; only {sorted(_STRING_CONSTRUCTORS)} take one"
+                )
             args.append(arg.value)
         else:
             args.append(_build(arg))
     kwargs = {}
     for keyword in node.keywords:
         value = keyword.value
-        if keyword.arg is None or not (isinstance(value, ast.Constant) and isinstance(value.value, _CONSTANT_KEYWORD_TYPES)):
+        if keyword.arg is None or not (
+            isinstance(value, ast.Constant) and isinstance(value.value, _CONSTANT_KEYWORD_TYPES)
+        ):
             raise FlexredValueError(f"a keyword argument of {name} that is not a constant (bool, int, None)")
         kwargs[keyword.arg] = value.value
     return function(*args, **kwargs)
@@ -116,7 +120,9 @@ def expression_from_srepr(text: str):
     except FlexredValueError as exc:
         raise FlexredValueError(f"expression text {text[:60]!r}...: {exc}") from None
     except (TypeError, ValueError, AttributeError, sp.SympifyError) as exc:
-        raise FlexredValueError(f"expression text {text[:60]!r}... cannot be built: {type(exc).__name__}: {exc}") from None
+        raise FlexredValueError(
+            f"expression text {text[:60]!r}... cannot be built: {type(exc).__name__}: {exc}"
+        ) from None
     if not isinstance(value, sp.Basic) or sp.srepr(value) != text:
         raise FlexredValueError(f"expression text {text[:60]!r}... does not rebuild to itself")
     return value

@@ -36,12 +36,25 @@ __all__ = ["example_robot_urdf", "urdf_energies", "urdf_units"]
 def urdf_units(energies: UrdfEnergies) -> dict:
     """The units of an arm made from ``energies`` (SI): angles rad, modal coordinates m, torques N m, tip m."""
     angles = {s.name for s in energies.angles}
-    return {"time": "s", "coordinates": {s.name: "rad" if s.name in angles else "m" for s in energies.coordinates},
-            "inputs": "N m", "outputs": "m"}
+    return {
+        "time": "s",
+        "coordinates": {s.name: "rad" if s.name in angles else "m" for s in energies.coordinates},
+        "inputs": "N m",
+        "outputs": "m",
+    }
 
 
-def urdf_energies(urdf, *, base: str | None = None, tip: str | None = None, flexible: Mapping | None = None,
-                  joints=None, locked: Mapping | None = None, gravity=None, symbolic_gravity: bool = False) -> UrdfEnergies:
+def urdf_energies(
+    urdf,
+    *,
+    base: str | None = None,
+    tip: str | None = None,
+    flexible: Mapping | None = None,
+    joints=None,
+    locked: Mapping | None = None,
+    gravity=None,
+    symbolic_gravity: bool = False,
+) -> UrdfEnergies:
     """The sympy energies of a URDF robot's chain from ``base`` to ``tip``, the links in ``flexible`` flexible.
 
     Parameters
@@ -82,8 +95,9 @@ def urdf_energies(urdf, *, base: str | None = None, tip: str | None = None, flex
         if link not in links:
             raise UrdfError(f"flexible link {link!r} is not a link of the URDF; its links: {links}")
     chain = read_chain(parsed, base=base, tip=tip, drop_inertia=tuple(flexible))
-    return chain_energies(chain, flexible=flexible, joints=joints, locked=locked, gravity=gravity,
-                          symbolic_gravity=symbolic_gravity)
+    return chain_energies(
+        chain, flexible=flexible, joints=joints, locked=locked, gravity=gravity, symbolic_gravity=symbolic_gravity
+    )
 
 
 def example_robot_urdf(relative: str = "ur_description/urdf/ur5_robot.urdf") -> str:
@@ -106,8 +120,9 @@ def example_robot_urdf(relative: str = "ur_description/urdf/ur5_robot.urdf") -> 
     try:
         dist = metadata.distribution("example-robot-data")
     except metadata.PackageNotFoundError:
-        raise FlexredValueError("example-robot-data is not installed: pip install 'flexred[crosscheck]' "
-                                "(or pip install example-robot-data)") from None
+        raise FlexredValueError(
+            "example-robot-data is not installed: pip install 'flexred[crosscheck]' (or pip install example-robot-data)"
+        ) from None
     suffix = "robots/" + relative.strip("/")
     for f in dist.files or ():
         if str(f).endswith(suffix):

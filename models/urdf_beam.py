@@ -74,15 +74,21 @@ def urdf_flexible_link(spec, length: float, *, name: str = "flexible link") -> F
         for key in ("length", "EI", "mass_per_length", "tip_mass", "tip_inertia"):
             value = getattr(link, key)
             if not value.is_number:
-                raise FlexredTypeError(f"{name}: {key} = {value} is symbolic; a URDF link needs numbers (parameters are not "
-                                       "supported on URDF arms)")
+                raise FlexredTypeError(
+                    f"{name}: {key} = {value} is symbolic; a URDF link needs numbers (parameters are not "
+                    "supported on URDF arms)"
+                )
         if link.EI_out is not None:
-            raise FlexredValueError(f"{name}: EI_out = {link.EI_out} (out-of-plane bending) is not supported on a URDF link; "
-                                    "give EI_out=None (the link bends in the plane of its joint's motion)")
+            raise FlexredValueError(
+                f"{name}: EI_out = {link.EI_out} (out-of-plane bending) is not supported on a URDF link; "
+                "give EI_out=None (the link bends in the plane of its joint's motion)"
+            )
         given = float(link.length)
         if abs(given - length) > 1e-9 * length:
-            raise UrdfError(f"{name}: length = {given} m, but the URDF puts the next joint {length} m from its joint; "
-                            f"give flexible_link(length={length}, ...)")
+            raise UrdfError(
+                f"{name}: length = {given} m, but the URDF puts the next joint {length} m from its joint; "
+                f"give flexible_link(length={length}, ...)"
+            )
         return link
     if isinstance(spec, Mapping):
         unknown = set(spec) - set(_SHORTHAND_KEYS)
@@ -90,22 +96,28 @@ def urdf_flexible_link(spec, length: float, *, name: str = "flexible link") -> F
             raise FlexredValueError(f"{name}: unknown keys {sorted(unknown)}; allowed: {', '.join(_SHORTHAND_KEYS)}")
         missing = {"EI", "mass_per_length"} - set(spec)
         if missing:
-            raise FlexredValueError(f"{name}: missing {sorted(missing)} (EI [N m²] and mass_per_length [kg/m] are required)")
+            raise FlexredValueError(
+                f"{name}: missing {sorted(missing)} (EI [N m²] and mass_per_length [kg/m] are required)"
+            )
         EI, rho, n, given = spec["EI"], spec["mass_per_length"], spec.get("n_modes", 2), spec.get("length")
         foreshortening = spec.get("foreshortening", True)
     elif isinstance(spec, (tuple, list)) and len(spec) == 3:
         (EI, rho, n), given, foreshortening = spec, None, True
     else:
-        raise FlexredTypeError(f"{name}: expected flexible_link(...), a mapping or (EI, mass_per_length, n_modes), "
-                               f"got {type(spec).__name__}")
+        raise FlexredTypeError(
+            f"{name}: expected flexible_link(...), a mapping or (EI, mass_per_length, n_modes), "
+            f"got {type(spec).__name__}"
+        )
     EI, rho = _positive(EI, "EI", name), _positive(rho, "mass_per_length", name)
     if isinstance(n, bool) or not isinstance(n, (numbers.Integral, np.integer)) or not 1 <= int(n) <= 8:
         raise FlexredValueError(f"{name}: n_modes = {n!r} must be an integer from 1 to 8")
     if given is not None:
         given = _positive(given, "length", name)
         if abs(given - length) > 1e-9 * length:
-            raise UrdfError(f"{name}: length = {given} m, but the URDF puts the next joint {length} m from its joint; "
-                            f"leave length out or give {length}")
+            raise UrdfError(
+                f"{name}: length = {given} m, but the URDF puts the next joint {length} m from its joint; "
+                f"leave length out or give {length}"
+            )
     if not isinstance(foreshortening, bool):
         raise FlexredTypeError(f"{name}: foreshortening = {foreshortening!r} must be True or False")
     return flexible_link(length, EI, rho, n_modes=int(n), foreshortening=foreshortening)

@@ -127,16 +127,20 @@ class UrdfChain:
         for j in self.joints:
             if j.name == name:
                 return j
-        raise UrdfError(f"joint {name!r} is not a movable joint of the chain {self.base!r} -> {self.tip!r}; "
-                        f"its movable joints: {list(self.joint_names)}")
+        raise UrdfError(
+            f"joint {name!r} is not a movable joint of the chain {self.base!r} -> {self.tip!r}; "
+            f"its movable joints: {list(self.joint_names)}"
+        )
 
     def body_of_link(self, link: str) -> int:
         """Index of the chain joint whose body holds ``link``."""
         for i, j in enumerate(self.joints):
             if link in j.body.links:
                 return i
-        raise UrdfError(f"link {link!r} is not moved by the chain {self.base!r} -> {self.tip!r}; "
-                        f"the links it moves: {[j.link for j in self.joints]}")
+        raise UrdfError(
+            f"link {link!r} is not moved by the chain {self.base!r} -> {self.tip!r}; "
+            f"the links it moves: {[j.link for j in self.joints]}"
+        )
 
 
 def load_urdf(source):
@@ -161,7 +165,9 @@ def load_urdf(source):
     try:
         import yourdfpy
     except ImportError as exc:
-        raise ImportError("reading URDF files needs yourdfpy: pip install 'flexred[urdf]' (or pip install yourdfpy)") from exc
+        raise ImportError(
+            "reading URDF files needs yourdfpy: pip install 'flexred[urdf]' (or pip install yourdfpy)"
+        ) from exc
     if isinstance(source, (str, os.PathLike)) and not (isinstance(source, str) and source.lstrip().startswith("<")):
         path = Path(source)
         if not path.is_file():
@@ -201,8 +207,10 @@ def _tree(robot):
         seen, link = [], start
         while link in parent_joint:
             if link in seen:
-                raise UrdfError(f"the joints {[parent_joint[x].name for x in seen]} form a closed kinematic loop; "
-                                "URDF describes trees and flexred takes serial chains")
+                raise UrdfError(
+                    f"the joints {[parent_joint[x].name for x in seen]} form a closed kinematic loop; "
+                    "URDF describes trees and flexred takes serial chains"
+                )
             seen.append(link)
             link = parent_joint[link].parent
     return parent_joint, children
@@ -221,7 +229,9 @@ def _inertial(link, *, required: bool):
     if inertial.mass is None:
         raise UrdfError(f"link {link.name!r}: its <inertial> has no <mass value=...>")
     if inertial.inertia is None:
-        raise UrdfError(f"link {link.name!r}: its <inertial> has no <inertia ixx=... iyy=... izz=... ixy=... ixz=... iyz=.../>")
+        raise UrdfError(
+            f"link {link.name!r}: its <inertial> has no <inertia ixx=... iyy=... izz=... ixy=... ixz=... iyz=.../>"
+        )
     mass = float(inertial.mass)
     inertia = np.asarray(inertial.inertia, dtype=float)
     if not (np.isfinite(mass) and mass >= 0 and np.isfinite(inertia).all()):
@@ -247,7 +257,9 @@ def _lump(parts) -> tuple[float, np.ndarray, np.ndarray]:
     return mass, com, inertia
 
 
-def read_chain(urdf, base: str | None = None, tip: str | None = None, *, drop_inertia: tuple[str, ...] = ()) -> UrdfChain:
+def read_chain(
+    urdf, base: str | None = None, tip: str | None = None, *, drop_inertia: tuple[str, ...] = ()
+) -> UrdfChain:
     """The serial chain of ``urdf`` from ``base`` to ``tip``, with the rigid bodies each movable joint moves.
 
     Parameters
@@ -288,22 +300,28 @@ def read_chain(urdf, base: str | None = None, tip: str | None = None, *, drop_in
     if tip is None:
         leaves = [name for name in names if not children[name] and _is_below(name, base, parent_joint)]
         if len(leaves) != 1:
-            raise UrdfError(f"the URDF has {len(leaves)} end links below {base!r} ({leaves}); name the last link with tip=")
+            raise UrdfError(
+                f"the URDF has {len(leaves)} end links below {base!r} ({leaves}); name the last link with tip="
+            )
         tip = leaves[0]
     path = []  # joints from base to tip
     link = tip
     while link != base:
         if link not in parent_joint:
-            raise UrdfError(f"the chain from base={base!r} to tip={tip!r} is not connected: {tip!r} is not below {base!r} "
-                            f"in the kinematic tree (the root is {link!r})")
+            raise UrdfError(
+                f"the chain from base={base!r} to tip={tip!r} is not connected: {tip!r} is not below {base!r} "
+                f"in the kinematic tree (the root is {link!r})"
+            )
         path.append(parent_joint[link])
         link = parent_joint[link].parent
     path.reverse()
     on_path = {j.name for j in path}
     for j in path:
         if j.type not in MOVABLE_CHAIN_JOINTS + ("fixed",):
-            raise UrdfError(f"joint {j.name!r} is {j.type!r}; the chain {base!r} -> {tip!r} may hold only "
-                            f"{', '.join(MOVABLE_CHAIN_JOINTS)} and fixed joints")
+            raise UrdfError(
+                f"joint {j.name!r} is {j.type!r}; the chain {base!r} -> {tip!r} may hold only "
+                f"{', '.join(MOVABLE_CHAIN_JOINTS)} and fixed joints"
+            )
         if j.mimic is not None:
             raise UrdfError(f"joint {j.name!r} mimics {j.mimic.joint!r}; mimic joints on the chain are not supported")
 
@@ -351,12 +369,24 @@ def read_chain(urdf, base: str | None = None, tip: str | None = None, *, drop_in
         if j.type == "revolute" and j.limit is not None:
             lower = -np.inf if j.limit.lower is None else float(j.limit.lower)
             upper = np.inf if j.limit.upper is None else float(j.limit.upper)
-        joints.append(ChainJoint(name=j.name, type=j.type, link=j.child, origin=origin, axis=axis / norm,
-                                 lower=lower, upper=upper, body=ChainBody(mass, com, inertia, tuple(links))))
+        joints.append(
+            ChainJoint(
+                name=j.name,
+                type=j.type,
+                link=j.child,
+                origin=origin,
+                axis=axis / norm,
+                lower=lower,
+                upper=upper,
+                body=ChainBody(mass, com, inertia, tuple(links)),
+            )
+        )
         origin = np.eye(4)
     if not joints:
         raise UrdfError(f"the chain {base!r} -> {tip!r} has no movable joint")
-    return UrdfChain(robot_name=str(robot.name), base=base, tip=tip, joints=tuple(joints), tip_origin=origin, links=names)
+    return UrdfChain(
+        robot_name=str(robot.name), base=base, tip=tip, joints=tuple(joints), tip_origin=origin, links=names
+    )
 
 
 def _is_below(link, base, parent_joint) -> bool:

@@ -104,9 +104,13 @@ def gravity_vector(gravity) -> np.ndarray:
     try:
         g = np.asarray(gravity, dtype=float)
     except (TypeError, ValueError):
-        raise FlexredTypeError(f"gravity = {gravity!r} must be None or a vector (gx, gy, gz) [m/s²] in the base frame") from None
+        raise FlexredTypeError(
+            f"gravity = {gravity!r} must be None or a vector (gx, gy, gz) [m/s²] in the base frame"
+        ) from None
     if g.shape != (3,) or not np.isfinite(g).all():
-        raise FlexredValueError(f"gravity = {gravity!r} must be a finite vector of 3 numbers (gx, gy, gz) [m/s²] in the base frame")
+        raise FlexredValueError(
+            f"gravity = {gravity!r} must be a finite vector of 3 numbers (gx, gy, gz) [m/s²] in the base frame"
+        )
     return g
 
 
@@ -162,15 +166,19 @@ def _checked_chain_arguments(chain: UrdfChain, flexible: dict, joints, locked):
         except (TypeError, ValueError):
             raise FlexredTypeError(f"locked[{name!r}] = {value!r} must be an angle [rad]") from None
         if not (np.isfinite(value) and j.lower <= value <= j.upper):
-            raise FlexredValueError(f"locked[{name!r}] = {value} rad is outside the joint's limits [{j.lower}, {j.upper}] rad")
+            raise FlexredValueError(
+                f"locked[{name!r}] = {value} rad is outside the joint's limits [{j.lower}, {j.upper}] rad"
+            )
     link_joint = {}
     for link in flexible:
         if link not in chain.links:
             raise UrdfError(f"flexible link {link!r} is not a link of the URDF; its links: {list(chain.links)}")
         index = next((i for i, j in enumerate(chain.joints) if j.link == link), None)
         if index is None:
-            raise UrdfError(f"flexible link {link!r} is not moved directly by a movable joint of the chain "
-                            f"{chain.base!r} -> {chain.tip!r}; links that can be flexible: {[j.link for j in chain.joints]}")
+            raise UrdfError(
+                f"flexible link {link!r} is not moved directly by a movable joint of the chain "
+                f"{chain.base!r} -> {chain.tip!r}; links that can be flexible: {[j.link for j in chain.joints]}"
+            )
         link_joint[index] = link
 
     return joints, locked, link_joint
@@ -183,24 +191,62 @@ def _beam_of_link(chain: UrdfChain, i: int, joint, link: str, spec):
     to_next = nxt[:3, 3]
     L_urdf = float(np.linalg.norm(to_next))
     if L_urdf == 0.0:
-        raise UrdfError(f"flexible link {link!r}: the next joint (or the tip) sits at its joint's origin; "
-                        "a flexible link needs a length along which it bends")
-    beam = spec if isinstance(spec, BeamModalIntegrals) else beam_integrals(
-        urdf_flexible_link(spec, L_urdf, name=f"flexible link {link!r}"))
+        raise UrdfError(
+            f"flexible link {link!r}: the next joint (or the tip) sits at its joint's origin; "
+            "a flexible link needs a length along which it bends"
+        )
+    beam = (
+        spec
+        if isinstance(spec, BeamModalIntegrals)
+        else beam_integrals(urdf_flexible_link(spec, L_urdf, name=f"flexible link {link!r}"))
+    )
     if abs(beam.length - L_urdf) > 1e-9 * L_urdf:
         raise UrdfError(f"flexible link {link!r}: the beam is {beam.length} m long, the URDF link {L_urdf} m")
     ex_n = to_next / L_urdf
     eb_n = np.cross(joint.axis, ex_n)
     if np.linalg.norm(eb_n) < 1e-9:
-        raise UrdfError(f"flexible link {link!r}: its joint {joint.name!r} turns about the link's own axis "
-                        f"({joint.axis.tolist()} along {ex_n.tolist()}); bending in the plane of the joint's motion is undefined")
+        raise UrdfError(
+            f"flexible link {link!r}: its joint {joint.name!r} turns about the link's own axis "
+            f"({joint.axis.tolist()} along {ex_n.tolist()}); bending in the plane of the joint's motion is undefined"
+        )
     eb_n /= np.linalg.norm(eb_n)
     ex, eb, n_axis = _vec(ex_n), _vec(eb_n), _vec(np.cross(ex_n, eb_n))
     return beam, L_urdf, ex, eb, n_axis
 
 
-def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=None, locked: Mapping | None = None,
-                   gravity=None, symbolic_gravity: bool = False) -> UrdfEnergies:
+def _rigid_joint_step(joint, q, qdot, R, p, v, w, skip_translation, gs):
+    """One joint of :func:`chain_energies`: the frame moved through the joint's origin and turned by its
+    angle (pose ``R, p`` in the base frame, body-frame velocities ``v, w``), and the kinetic and gravity
+    energies of the joint's rigid body (``gs`` the gravity vector, or ``None`` without gravity)."""
+    Ro, po = _mat(joint.origin[:3, :3]), (sp.zeros(3, 1) if skip_translation else _vec(joint.origin[:3, 3]))
+    RoT = Ro.T
+    v, w = RoT * (v + w.cross(po)), RoT * w
+    R, p = R * Ro, p + R * po
+    a = _vec(joint.axis)
+    Rq = _rotation(a, q[joint.name])
+    RqT = Rq.T
+    v, w = RqT * v, RqT * w + a * qdot[joint.name]
+    R = R * Rq
+    body = joint.body
+    dT, dU_g = sp.Integer(0), sp.Integer(0)
+    if body.mass > 0 or np.any(body.inertia != 0):
+        m, c, I = _num(body.mass), _vec(body.com), _mat(body.inertia)
+        vc = v + w.cross(c)
+        dT = sp.Rational(1, 2) * m * _dot(vc, vc) + sp.Rational(1, 2) * _dot(w, I * w)
+        if gs is not None:
+            dU_g = -m * _dot(gs, p + R * c)
+    return R, p, v, w, dT, dU_g
+
+
+def chain_energies(
+    chain: UrdfChain,
+    *,
+    flexible: Mapping | None = None,
+    joints=None,
+    locked: Mapping | None = None,
+    gravity=None,
+    symbolic_gravity: bool = False,
+) -> UrdfEnergies:
     """The energies of ``chain`` with the links named in ``flexible`` made flexible.
 
     Parameters
@@ -258,22 +304,11 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
     skip_translation = False  # the beam's tip already moved the frame to the next joint's origin
     beams = {}
     for i, joint in enumerate(chain.joints):
-        Ro, po = _mat(joint.origin[:3, :3]), (sp.zeros(3, 1) if skip_translation else _vec(joint.origin[:3, 3]))
-        RoT = Ro.T
-        v, w = RoT * (v + w.cross(po)), RoT * w
-        R, p = R * Ro, p + R * po
-        a = _vec(joint.axis)
-        Rq = _rotation(a, q[joint.name])
-        RqT = Rq.T
-        v, w = RqT * v, RqT * w + a * qdot[joint.name]
-        R = R * Rq
-        body = joint.body
-        if body.mass > 0 or np.any(body.inertia != 0):
-            m, c, I = _num(body.mass), _vec(body.com), _mat(body.inertia)
-            vc = v + w.cross(c)
-            T += sp.Rational(1, 2) * m * _dot(vc, vc) + sp.Rational(1, 2) * _dot(w, I * w)
-            if use_gravity:
-                U_g += -m * _dot(gs, p + R * c)
+        R, p, v, w, dT, dU_g = _rigid_joint_step(
+            joint, q, qdot, R, p, v, w, skip_translation, gs if use_gravity else None
+        )
+        T += dT
+        U_g += dU_g
         skip_translation = False
         if i not in link_joint:
             continue
@@ -327,5 +362,16 @@ def chain_energies(chain: UrdfChain, *, flexible: Mapping | None = None, joints=
     p_tip = p + R * (sp.zeros(3, 1) if skip_translation else _vec(tip[:3, 3]))
     outputs = {"tip_x": p_tip[0], "tip_y": p_tip[1], "tip_z": p_tip[2]}
     inputs = {f"tau_{name}": {q[name]: 1} for name in joints}
-    return UrdfEnergies(T=T, U_elastic=U_e, U_gravity=U_g, coordinates=tuple(coordinates), velocities=tuple(velocities),
-                        angles=angles, inputs=inputs, outputs=outputs, beams=beams, gravity=g, robot_name=chain.robot_name)
+    return UrdfEnergies(
+        T=T,
+        U_elastic=U_e,
+        U_gravity=U_g,
+        coordinates=tuple(coordinates),
+        velocities=tuple(velocities),
+        angles=angles,
+        inputs=inputs,
+        outputs=outputs,
+        beams=beams,
+        gravity=g,
+        robot_name=chain.robot_name,
+    )

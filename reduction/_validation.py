@@ -64,9 +64,7 @@ def as_real_matrix(value: Any, name: str) -> np.ndarray:
     except (TypeError, ValueError) as exc:  # ragged nested sequences
         raise FlexredTypeError(f"{name} must be a real numeric matrix, got {_describe(value)}") from exc
     if array.dtype.kind not in _REAL_KINDS:
-        raise FlexredTypeError(
-            f"{name} must have a real numeric dtype (integer or float), got {_describe(array)}"
-        )
+        raise FlexredTypeError(f"{name} must have a real numeric dtype (integer or float), got {_describe(array)}")
     if array.ndim == 0:
         array = array.reshape(1, 1)
     if array.ndim != 2:
@@ -118,13 +116,10 @@ def check_state_space_arrays(A: Any, B: Any, C: Any, D: Any) -> tuple[np.ndarray
         raise DimensionError(f"C must have n = {n} columns (the size of A), got shape {C.shape}")
     m, p = B.shape[1], C.shape[0]
     if m == 0 or p == 0:
-        raise DimensionError(
-            f"the system must have at least one input and one output, got B {B.shape}, C {C.shape}"
-        )
+        raise DimensionError(f"the system must have at least one input and one output, got B {B.shape}, C {C.shape}")
     if D.shape != (p, m):
         raise DimensionError(
-            f"D must have shape (p, m) = ({p}, {m}) to fit C {C.shape} and B {B.shape}, "
-            f"got shape {D.shape}"
+            f"D must have shape (p, m) = ({p}, {m}) to fit C {C.shape} and B {B.shape}, got shape {D.shape}"
         )
     return A, B, C, D
 

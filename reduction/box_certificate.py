@@ -107,9 +107,15 @@ def interval_basis(basis, lower: Sequence[float], upper: Sequence[float]) -> tup
     upper = np.asarray(upper, dtype=float)
     na = len(basis.angle_names)
     if lower.shape != (na,) or upper.shape != (na,):
-        raise DimensionError(f"lower and upper must have shape ({na},) (angles {list(basis.angle_names)}), "
-                             f"got {lower.shape} and {upper.shape}")
-    if not (np.isfinite(lower).all() and np.isfinite(upper).all()) or (upper < lower).any() or (upper - lower >= 2 * np.pi).any():
+        raise DimensionError(
+            f"lower and upper must have shape ({na},) (angles {list(basis.angle_names)}), "
+            f"got {lower.shape} and {upper.shape}"
+        )
+    if (
+        not (np.isfinite(lower).all() and np.isfinite(upper).all())
+        or (upper < lower).any()
+        or (upper - lower >= 2 * np.pi).any()
+    ):
         raise FlexredValueError(f"the box [{lower}, {upper}] rad must be finite, lower <= upper, narrower than 2π")
     cos_i, sin_i = _interval_cos(lower, upper), _interval_sin(lower, upper)
 
@@ -126,8 +132,10 @@ def interval_basis(basis, lower: Sequence[float], upper: Sequence[float]) -> tup
         scaled = _imul(terms, (basis.den_coef, basis.den_coef))
         den = (scaled[0].sum(axis=1), scaled[1].sum(axis=1))
         if ((den[0] <= 0) & (den[1] >= 0)).any():
-            raise FlexredValueError("a denominator of the affine form is not bounded away from 0 on the box "
-                                    f"[{lower}, {upper}] rad; split the box")
+            raise FlexredValueError(
+                "a denominator of the affine form is not bounded away from 0 on the box "
+                f"[{lower}, {upper}] rad; split the box"
+            )
         inv = (1.0 / den[1], 1.0 / den[0])
         inv = (np.concatenate([inv[0], [1.0]]), np.concatenate([inv[1], [1.0]]))
         num = _imul(num, (inv[0][basis.denominator], inv[1][basis.denominator]))
@@ -142,8 +150,12 @@ def _controller_arrays(controller: Any):
     """(A, B, C, D) of a controller; a real matrix is a static gain."""
     from flexred.reduction._validation import system_arrays
 
-    if isinstance(controller, np.ndarray) or (isinstance(controller, (list, tuple)) and controller
-                                              and not isinstance(controller[0], np.ndarray) and np.ndim(controller) == 2):
+    if isinstance(controller, np.ndarray) or (
+        isinstance(controller, (list, tuple))
+        and controller
+        and not isinstance(controller[0], np.ndarray)
+        and np.ndim(controller) == 2
+    ):
         D = np.asarray(controller, dtype=float)
         if D.ndim != 2 or not np.isfinite(D).all():
             raise FlexredValueError(f"a static controller gain must be a finite 2-D array, got shape {D.shape}")
@@ -171,7 +183,9 @@ class _Plant:
     modal_zeta: float | None = None  # uniform modal damping ratio (None: none)
 
 
-def _plant_at(model, theta: np.ndarray, K_extra: np.ndarray, D_extra: np.ndarray, modal_zeta: float | None = None) -> _Plant:
+def _plant_at(
+    model, theta: np.ndarray, K_extra: np.ndarray, D_extra: np.ndarray, modal_zeta: float | None = None
+) -> _Plant:
     """State space x = [S η; η'] with q = Φ η (Φ: mass-normalized modes at θ, S = diag(max(ω, ω_ref)));
     with ``modal_zeta`` the modal damping ``2 ζ diag(ω)`` is added in these coordinates."""
     from scipy.linalg import eigh
@@ -223,7 +237,9 @@ def _exact_rigid_gap(model, Phi: np.ndarray, omega: np.ndarray, K_extra: np.ndar
     Phi_r = Phi[:, rigid]
     for Kk in model.K:
         scale = float(np.linalg.norm(Kk, 2))
-        if scale > 0 and float(np.linalg.norm(Kk @ Phi_r, 2)) > RIGID_TERM_RTOL * scale * float(np.linalg.norm(Phi_r, 2)):
+        if scale > 0 and float(np.linalg.norm(Kk @ Phi_r, 2)) > RIGID_TERM_RTOL * scale * float(
+            np.linalg.norm(Phi_r, 2)
+        ):
             return None
     return float(omega[~rigid].min())
 
@@ -252,7 +268,7 @@ def _uncertainty_channels(plant: _Plant, ctrl):
     Cv1 = np.vstack([np.hstack([np.eye(2 * n), np.zeros((2 * n, nk))]), Cu])
     Cv2 = np.hstack([np.eye(n), np.zeros((n, n + nk))])
     Dv = np.zeros((2 * n + m + n, n + p))
-    Dv[2 * n:2 * n + m, n:] = Dk
+    Dv[2 * n : 2 * n + m, n:] = Dk
     return A, np.hstack([Bw1, Bw2]), np.vstack([Cv1, Cv2]), Dv, (2 * n + m, n)
 
 
@@ -275,15 +291,17 @@ def _perturbation_bounds(plant: _Plant, phi: np.ndarray) -> tuple[float, float]:
     kappa = float(phi @ plant.norm_KS)
     delta = float(phi @ plant.norm_D)
     if plant.modal_zeta is not None:
-        delta += modal_damping_bound(plant.modal_zeta, mu, float(phi @ plant.norm_K), plant.omega_max,
-                                     plant.omega_flexible_min)
+        delta += modal_damping_bound(
+            plant.modal_zeta, mu, float(phi @ plant.norm_K), plant.omega_max, plant.omega_flexible_min
+        )
     gamma = float(phi @ plant.norm_CS)
     eps1 = e * (plant.norm_Omega + kappa) + kappa + e * (plant.norm_Dc + delta) + delta + e * plant.norm_B
     return eps1, gamma
 
 
-def modal_damping_bound(zeta: float, mu: float, kappa: float, omega_max: float,
-                        omega_flexible_min: float | None = None) -> float:
+def modal_damping_bound(
+    zeta: float, mu: float, kappa: float, omega_max: float, omega_flexible_min: float | None = None
+) -> float:
     r"""A rigorous bound of :math:`\|\tilde D(\theta) - \tilde D(\theta_c)\|_2` for uniform modal damping.
 
     With one ratio :math:`\zeta` for every flexible mode and undamped rigid modes (:math:`\omega = 0`),
@@ -401,10 +419,19 @@ class BoxCertificate:
     statement: str
 
 
-def certify_box(model, controllers: Sequence[Any] | Callable[[float], Any], *, angle: str, grid_deg: Sequence[float],
-                fixed_deg: dict | None = None, stiffness: np.ndarray | None = None, damping: np.ndarray | None = None,
-                box_deg: tuple[float, float] | None = None, max_depth: int = 6,
-                modal_damping: float | None = None) -> BoxCertificate:
+def certify_box(
+    model,
+    controllers: Sequence[Any] | Callable[[float], Any],
+    *,
+    angle: str,
+    grid_deg: Sequence[float],
+    fixed_deg: dict | None = None,
+    stiffness: np.ndarray | None = None,
+    damping: np.ndarray | None = None,
+    box_deg: tuple[float, float] | None = None,
+    max_depth: int = 6,
+    modal_damping: float | None = None,
+) -> BoxCertificate:
     r"""Prove closed-loop stability for every frozen angle of a 1-D box.
 
     Parameters
@@ -452,7 +479,9 @@ def certify_box(model, controllers: Sequence[Any] | Callable[[float], Any], *, a
     fixed = dict(fixed_deg or {})
     unknown = [k for k in fixed if k not in names or k == angle]
     if unknown:
-        raise FlexredValueError(f"fixed_deg names {unknown}; allowed: the other angles {[a for a in names if a != angle]}")
+        raise FlexredValueError(
+            f"fixed_deg names {unknown}; allowed: the other angles {[a for a in names if a != angle]}"
+        )
     n = model.n
     K_extra = np.zeros((n, n)) if stiffness is None else np.asarray(stiffness, dtype=float)
     D_extra = np.zeros((n, n)) if damping is None else np.asarray(damping, dtype=float)
@@ -465,8 +494,10 @@ def certify_box(model, controllers: Sequence[Any] | Callable[[float], Any], *, a
         if not np.isfinite(zeta) or zeta < 0:
             raise FlexredValueError(f"modal_damping must be a finite ratio >= 0, got modal_damping={modal_damping!r}")
         if np.any(K_extra != 0):
-            raise FlexredValueError("modal_damping with stiffness: the modal damping of the arm is not the one of the "
-                                    "servoed modes this certificate works in; give the damping as a matrix (damping=)")
+            raise FlexredValueError(
+                "modal_damping with stiffness: the modal damping of the arm is not the one of the "
+                "servoed modes this certificate works in; give the damping as a matrix (damping=)"
+            )
     if callable(controllers):
         pick = controllers
     else:
@@ -492,8 +523,10 @@ def certify_box(model, controllers: Sequence[Any] | Callable[[float], Any], *, a
         phi = np.maximum(np.abs(lo - f_c), np.abs(hi - f_c))
         plant = _plant_at(model, theta_c, K_extra, D_extra, zeta)
         if ctrl[3].shape != (plant.B.shape[1], plant.C.shape[0]):
-            raise DimensionError(f"the controller must have {plant.B.shape[1]} outputs and {plant.C.shape[0]} inputs, "
-                                 f"got {ctrl[3].shape[0]} and {ctrl[3].shape[1]}")
+            raise DimensionError(
+                f"the controller must have {plant.B.shape[1]} outputs and {plant.C.shape[0]} inputs, "
+                f"got {ctrl[3].shape[0]} and {ctrl[3].shape[1]}"
+            )
         stable = bool(np.linalg.eigvals(_closed_loop(plant, ctrl)).real.max() < 0)
         eps = _perturbation_bounds(plant, phi)
         gain = _small_gain(plant, ctrl, *eps) if stable else float("inf")

@@ -232,8 +232,9 @@ class _ShiftedLyapunov:
         return (X + X.T) / 2
 
 
-def _energy_bound(W_h: np.ndarray, r_h: float, W_identity: np.ndarray, r_identity: float,
-                  x0: np.ndarray, h: np.ndarray) -> float:
+def _energy_bound(
+    W_h: np.ndarray, r_h: float, W_identity: np.ndarray, r_identity: float, x0: np.ndarray, h: np.ndarray
+) -> float:
     """``min_ε sqrt(h W⁻¹ hᵀ · x0ᵀ W x0)`` with ``W = W_h + ε‖h‖² W_I`` (route S3/I3).
 
     ``W_h`` and ``W_I`` are computed solutions of ``F̂ᵀ W + W F̂ = -hᵀh`` and ``= -I`` with
@@ -359,8 +360,12 @@ def horizon_certificate(full, reduced, horizon: float, *, weights=None, energy: 
     if weights.size == 0:
         infinite = np.full((p, m), np.inf)
         return HorizonCertificate(
-            horizon=horizon, step_bound=infinite, impulse_bound=infinite, step_weight=np.full((p, m), np.nan),
-            impulse_weight=np.full((p, m), np.nan), feedthrough_difference=D_e,
+            horizon=horizon,
+            step_bound=infinite,
+            impulse_bound=infinite,
+            step_weight=np.full((p, m), np.nan),
+            impulse_weight=np.full((p, m), np.nan),
+            feedthrough_difference=D_e,
         )
     # the whole error realization, and (when it has a separated cluster at 0) the sum of the
     # bounds of its two block-diagonal parts; the smaller is taken per channel
@@ -377,8 +382,12 @@ def horizon_certificate(full, reduced, horizon: float, *, weights=None, energy: 
         impulse = np.where(better_i, i0 + i1, impulse)
         impulse_weight = np.where(better_i, iw1, impulse_weight)
     return HorizonCertificate(
-        horizon=horizon, step_bound=step, impulse_bound=impulse, step_weight=step_weight,
-        impulse_weight=impulse_weight, feedthrough_difference=D_e,
+        horizon=horizon,
+        step_bound=step,
+        impulse_bound=impulse,
+        step_weight=step_weight,
+        impulse_weight=impulse_weight,
+        feedthrough_difference=D_e,
     )
 
 
@@ -493,8 +502,9 @@ class CertifiedChoice:
     candidates: tuple
 
 
-def certified_shift(sys, order: int, horizon: float, *, method: str = "shifted_bt", shifts=None,
-                    **options) -> CertifiedChoice:
+def certified_shift(
+    sys, order: int, horizon: float, *, method: str = "shifted_bt", shifts=None, **options
+) -> CertifiedChoice:
     """Choose the reduction shift ``a`` that minimizes the certified long-horizon step error bound.
 
     Parameters
@@ -549,16 +559,21 @@ def certified_shift(sys, order: int, horizon: float, *, method: str = "shifted_b
         raise FlexredValueError(
             f"shifts: no candidate shift gives an order-{order} model with {method}: "
             + "; ".join(
-                (f"all {len(shifts_)} shifts" if len(shifts_) == len(candidates) else
-                 "a=" + ", ".join(f"{x:.3g}" for x in shifts_)) + f": {msg}"
+                (
+                    f"all {len(shifts_)} shifts"
+                    if len(shifts_) == len(candidates)
+                    else "a=" + ", ".join(f"{x:.3g}" for x in shifts_)
+                )
+                + f": {msg}"
                 for msg, shifts_ in reasons.items()
             )
         )
     return CertifiedChoice(result=best[0], certificate=best[1], candidates=tuple(candidates))
 
 
-def certified_order(sys, tolerance: float, horizon: float, *, method: str = "rigid_modal", shifts=None,
-                    orders=None, **options) -> CertifiedChoice:
+def certified_order(
+    sys, tolerance: float, horizon: float, *, method: str = "rigid_modal", shifts=None, orders=None, **options
+) -> CertifiedChoice:
     """Smallest order whose certified step error bound on ``[0, T]`` is at most ``tolerance``.
 
     For each order (ascending) the shift is chosen by :func:`certified_shift`; the first

@@ -46,7 +46,9 @@ GRAVITY_VARIABLES = {
 }  # fmt: skip
 
 
-def gravity_sweep_data(arm, theta_rad: np.ndarray, params, M: np.ndarray, K: np.ndarray, D: np.ndarray | None = None) -> dict:
+def gravity_sweep_data(
+    arm, theta_rad: np.ndarray, params, M: np.ndarray, K: np.ndarray, D: np.ndarray | None = None
+) -> dict:
     """The equilibrium and open-loop stability at every configuration (arrays over the flat grid, N first).
 
     Parameters
@@ -73,7 +75,9 @@ def gravity_sweep_data(arm, theta_rad: np.ndarray, params, M: np.ndarray, K: np.
            **{k: np.zeros(N, dtype=float if k in ("open_loop_max_real_pole", "flexible_stiffness_min") else np.int8)
               for k in GRAVITY_VARIABLES}}  # fmt: skip
     for k in range(N):
-        Dk = modal_safe_damping(arm, M[k], K[k], None if D is None else D[k], dict(zip(arm.angle_names, theta_rad[k].tolist())))
+        Dk = modal_safe_damping(
+            arm, M[k], K[k], None if D is None else D[k], dict(zip(arm.angle_names, theta_rad[k].tolist()))
+        )
         s = open_loop_stability(M[k], K[k], arm.B, Dk)
         out["open_loop_max_real_pole"][k] = s.largest_real_part
         out["open_loop_unstable"][k] = s.unstable
@@ -108,8 +112,11 @@ def check_method_under_gravity(method: str, shift: float, data: dict, angle_name
         k = int(negative[0])
         sigma = float(np.max(data["open_loop_max_real_pole"]))
         kmax = int(np.argmax(data["open_loop_max_real_pole"]))
-        what = "a link beyond its buckling load (the locked-joint stiffness is indefinite)" if data["buckled"][k] else \
-            "a joint above horizontal held open loop"
+        what = (
+            "a link beyond its buckling load (the locked-joint stiffness is indefinite)"
+            if data["buckled"][k]
+            else "a joint above horizontal held open loop"
+        )
         if method != "shifted_bt":
             raise FlexredValueError(
                 f"method {method!r} needs K positive semidefinite, but at {_where(angle_names, angles_deg[k])} K has "
@@ -154,7 +161,8 @@ def gravity_dataset_variables(arm, data: dict, dims0: tuple, shape: tuple, time_
                                                                          "long_name": long_name})  # fmt: skip
     coords = {"deflection": ("deflection", list(eq.deflections))}
     attrs = {
-        "gravity_vector": np.array(eq.gravity.vector, dtype=float), "gravity_units": "m/s^2",
+        "gravity_vector": np.array(eq.gravity.vector, dtype=float),
+        "gravity_units": "m/s^2",
         "linearized_about": "static equilibrium: states are deviations dq = q - q*(θ), inputs du = u - tau*(θ)",
         "gravity_json": json.dumps(eq.as_json()),
     }
@@ -183,9 +191,13 @@ def equilibrium_dataset(arm, grid, *, fixed=None, params=None):
     from flexred.reduction.sweep.spec import parse_axis
 
     if getattr(arm, "equilibrium", None) is None:
-        raise FlexredValueError(f"arm {getattr(arm, 'name', arm)!r} has no gravity; equilibrium_dataset needs ArmModel.from_energies(..., gravity=...)")
+        raise FlexredValueError(
+            f"arm {getattr(arm, 'name', arm)!r} has no gravity; equilibrium_dataset needs ArmModel.from_energies(..., gravity=...)"
+        )
     if not hasattr(grid, "items") or not grid or any(k not in arm.angle_names for k in grid):
-        raise FlexredValueError(f"grid = {grid!r} must be a non-empty mapping of angles {list(arm.angle_names)} -> 'START:STOP:COUNT' [deg]")
+        raise FlexredValueError(
+            f"grid = {grid!r} must be a non-empty mapping of angles {list(arm.angle_names)} -> 'START:STOP:COUNT' [deg]"
+        )
     axes = tuple(parse_axis(v, str(k)) for k, v in grid.items())
     fixed = dict(fixed or {})
     bad = [k for k in fixed if k not in arm.angle_names or k in grid]
@@ -222,10 +234,10 @@ def refuse_gravity_arm(model, stage: str) -> None:
         return
     reason = {
         "lpv": "its M(θ), K(θ) are those of deviations from the static equilibrium e*(θ), τ*(θ), which the parametric "
-               "model and its casadi export do not carry yet (and with a geometric stiffness from gravity e*(θ) is "
-               "rational, not affine, in sin/cos θ)",
+        "model and its casadi export do not carry yet (and with a geometric stiffness from gravity e*(θ) is "
+        "rational, not affine, in sin/cos θ)",
         "closedloop": "the controllers would be designed on deviations from the static equilibrium, but the closed loops "
-                      "and the nonlinear slew do not add the holding torques τ*(θ) yet",
+        "and the nonlinear slew do not add the holding torques τ*(θ) yet",
     }[stage]
     raise FlexredValueError(
         f"{stage}: the arm {getattr(model, 'name', model)!r} has gravity {eq.gravity.vector} m/s^2: {reason}; gravity arms "

@@ -83,9 +83,13 @@ def _siso_arrays(value: Any, label: str):
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[float(value)]])
     A, B, C, D = (np.asarray(x, dtype=float) for x in system_arrays(value, label))
     if D.shape != (1, 1):
-        raise DimensionError(f"{label} must be a SISO weight (1 input, 1 output), got {D.shape[1]} inputs and {D.shape[0]} outputs")
+        raise DimensionError(
+            f"{label} must be a SISO weight (1 input, 1 output), got {D.shape[1]} inputs and {D.shape[0]} outputs"
+        )
     if A.size and np.linalg.eigvals(A).real.max() >= 0:
-        raise FlexredValueError(f"{label} must be stable (poles in the open left half plane), got poles {np.linalg.eigvals(A)}")
+        raise FlexredValueError(
+            f"{label} must be stable (poles in the open left half plane), got poles {np.linalg.eigvals(A)}"
+        )
     return A, B, C, D
 
 
@@ -123,8 +127,8 @@ def diagonal_weight(weights: Mapping[str, Any] | None, names: Sequence[str], lab
     offset = 0
     for i, (a, b, c, _) in enumerate(blocks):
         k = a.shape[0]
-        B[offset:offset + k, i:i + 1] = b
-        C[i:i + 1, offset:offset + k] = c
+        B[offset : offset + k, i : i + 1] = b
+        C[i : i + 1, offset : offset + k] = c
         offset += k
     D = np.diag([float(b[3][0, 0]) for b in blocks])
     return control.ss(A, B, C, D, inputs=list(names), outputs=list(names))
@@ -137,8 +141,16 @@ def _named(plant: Any):
     A, B, C, D = (np.asarray(x, dtype=float) for x in system_arrays(plant, "plant"))
     inputs = getattr(plant, "input_labels", None) or getattr(plant, "inputs", None)
     outputs = getattr(plant, "output_labels", None) or getattr(plant, "outputs", None)
-    inputs = list(inputs) if isinstance(inputs, (list, tuple)) and len(inputs) == B.shape[1] else [f"u[{i}]" for i in range(B.shape[1])]
-    outputs = list(outputs) if isinstance(outputs, (list, tuple)) and len(outputs) == C.shape[0] else [f"y[{i}]" for i in range(C.shape[0])]
+    inputs = (
+        list(inputs)
+        if isinstance(inputs, (list, tuple)) and len(inputs) == B.shape[1]
+        else [f"u[{i}]" for i in range(B.shape[1])]
+    )
+    outputs = (
+        list(outputs)
+        if isinstance(outputs, (list, tuple)) and len(outputs) == C.shape[0]
+        else [f"y[{i}]" for i in range(C.shape[0])]
+    )
     return control.ss(A, B, C, D, inputs=inputs, outputs=outputs)
 
 
@@ -198,8 +210,9 @@ def _central_controller(A, B, C, D, X, Z, gamma: float):
     return A + B @ F + gain @ (C + D @ F), gain, B.T @ X, -D.T
 
 
-def loop_shaping_design(plant: Any, *, W1: Mapping[str, Any] | None = None, W2: Mapping[str, Any] | None = None,
-                        gamma_factor: float = 1.1) -> LoopShapingDesign:
+def loop_shaping_design(
+    plant: Any, *, W1: Mapping[str, Any] | None = None, W2: Mapping[str, Any] | None = None, gamma_factor: float = 1.1
+) -> LoopShapingDesign:
     r"""The McFarlane-Glover loop-shaping controller of ``plant`` with weights named by signal.
 
     Parameters
@@ -260,5 +273,14 @@ def loop_shaping_design(plant: Any, *, W1: Mapping[str, Any] | None = None, W2: 
     w2 = diagonal_weight(W2, Gs.output_labels, "W2")
     K = control.series(w2, K_inf, w1)
     K = control.ss(K.A, K.B, K.C, K.D, inputs=Gs.output_labels, outputs=Gs.input_labels)
-    return LoopShapingDesign(controller=K, shaped_controller=K_inf, shaped_plant=Gs, W1=w1, W2=w2,
-                             gamma_min=gamma_min, gamma=gamma, optimal_margin=1.0 / gamma_min, margin=float(margin.value))
+    return LoopShapingDesign(
+        controller=K,
+        shaped_controller=K_inf,
+        shaped_plant=Gs,
+        W1=w1,
+        W2=w2,
+        gamma_min=gamma_min,
+        gamma=gamma,
+        optimal_margin=1.0 / gamma_min,
+        margin=float(margin.value),
+    )

@@ -168,8 +168,16 @@ class ReductionResult:
         )
         return (
             rebuild_result,
-            (state, np.array(self.hankel_singular_values), self.shift, self.order, self.error_bound,
-             self.method, self.transform, self.projection),
+            (
+                state,
+                np.array(self.hankel_singular_values),
+                self.shift,
+                self.order,
+                self.error_bound,
+                self.method,
+                self.transform,
+                self.projection,
+            ),
         )
 
 

@@ -81,18 +81,34 @@ def certify_configuration(full: Any, reduced: Any, controller: Any) -> Configura
     gap = nu_gap(full, reduced)
     b, d = margin.value, gap.value
     if not margin.internally_stable:
-        return ConfigurationCertificate(0.0, d, gap.frequency, False, 0.0,
-                                        f"not certified: K does not stabilize the reduced model ({margin.reason})")
+        return ConfigurationCertificate(
+            0.0,
+            d,
+            gap.frequency,
+            False,
+            0.0,
+            f"not certified: K does not stabilize the reduced model ({margin.reason})",
+        )
     if b > d:
         guaranteed = float(np.sin(np.arcsin(b) - np.arcsin(d)))
         return ConfigurationCertificate(
-            b, d, gap.frequency, True, guaranteed,
+            b,
+            d,
+            gap.frequency,
+            True,
+            guaranteed,
             f"certified by the nu-gap theorem (Vinnicombe 1993): b(G_r, K) = {b:.4g} > delta_nu(G, G_r) = {d:.4g}, "
-            f"so K stabilizes G with b(G, K) >= sin(arcsin b - arcsin delta_nu) = {guaranteed:.4g}")
+            f"so K stabilizes G with b(G, K) >= sin(arcsin b - arcsin delta_nu) = {guaranteed:.4g}",
+        )
     return ConfigurationCertificate(
-        b, d, gap.frequency, False, 0.0,
+        b,
+        d,
+        gap.frequency,
+        False,
+        0.0,
         f"not certified: b(G_r, K) = {b:.4g} <= delta_nu(G, G_r) = {d:.4g} (worst chordal distance at "
-        f"ω = {gap.frequency:.4g} rad/s; {gap.reason})")
+        f"ω = {gap.frequency:.4g} rad/s; {gap.reason})",
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,8 +183,9 @@ def certify_grid(full_models: Sequence[Any], reduced_models: Sequence[Any], cont
         raise DimensionError(f"reduced_models must have one model per configuration ({n}), got {len(reduced_models)}")
     if isinstance(controllers, list):  # a tuple is one controller (A, B, C, D)
         if len(controllers) != n:
-            raise DimensionError(f"controllers must be one controller or one per configuration ({n}), "
-                                 f"got {len(controllers)}")
+            raise DimensionError(
+                f"controllers must be one controller or one per configuration ({n}), got {len(controllers)}"
+            )
         per_point = list(controllers)
     else:
         per_point = [controllers] * n

@@ -9,8 +9,9 @@ from flexred.errors import DimensionError, FlexredValueError
 from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
 
 
-@pytest.mark.parametrize("name, angles", [("radial", ["theta3"]), ("tangential", ["theta2", "theta3"]),
-                                          ("coupled", ["theta2", "theta3"])])
+@pytest.mark.parametrize(
+    "name, angles", [("radial", ["theta3"]), ("tangential", ["theta2", "theta3"]), ("coupled", ["theta2", "theta3"])]
+)
 def test_reconstruction_matches_generated_functions(name, angles):
     """Σ f_k(θ) X_k equals the generated casadi M(θ), K(θ) (an independent path) to 1e-12."""
     model = affine_decomposition(name, angles, DEFAULT_NORMALIZED)

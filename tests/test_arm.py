@@ -45,7 +45,10 @@ def test_output_matrix_depends_on_configuration_and_is_the_tip_jacobian(energy_a
     def tip(a, b):
         return np.array([p["l1"] * np.cos(a) + p["l2"] * np.cos(a + b), p["l1"] * np.sin(a) + p["l2"] * np.sin(a + b)])
 
-    J = np.stack([(tip(q1 + eps, q2) - tip(q1 - eps, q2)) / (2 * eps), (tip(q1, q2 + eps) - tip(q1, q2 - eps)) / (2 * eps)], axis=1)
+    J = np.stack(
+        [(tip(q1 + eps, q2) - tip(q1 - eps, q2)) / (2 * eps), (tip(q1, q2 + eps) - tip(q1, q2 - eps)) / (2 * eps)],
+        axis=1,
+    )
     np.testing.assert_allclose(C[:, :2], J, atol=1e-9)
     assert np.all(C[:, 2:] == 0)
     assert not np.allclose(C, energy_arm.second_order(theta_rad=[0.0, 0.0]).C)
@@ -285,7 +288,7 @@ def test_damping_reaches_the_numeric_model(energy_arm):
     plain = energy_arm.second_order(theta_deg=[0.0, 45.0])
     np.testing.assert_allclose(rayleigh.damping, 1e-3 * plain.K)
     modal = energy_arm.with_damping(Damping.modal(0.05)).second_order(theta_deg=[0.0, 45.0])
-    np.testing.assert_allclose(modal.modal_damping_ratios()[plain.n_rigid:], 0.05, rtol=1e-9)
+    np.testing.assert_allclose(modal.modal_damping_ratios()[plain.n_rigid :], 0.05, rtol=1e-9)
     from flexred.reduction.sweep import sweep
 
     ds = sweep(energy_arm.with_damping(Damping.modal(0.05)), grid={"q2": "0:90:2"}, order=4, horizon=0.5, n_time=101,
@@ -336,11 +339,11 @@ def test_bad_energies_are_refused_with_the_argument_named():
 
 
 # --- the command line --------------------------------------------------------------------------------
-ARM_FILE = '''
+ARM_FILE = """
 from flexred.models.arm.examples import elastic_two_link
 arm = elastic_two_link()
 not_an_arm = 42
-'''
+"""
 
 
 def test_cli_sweep_of_an_arm_file_and_its_errors(tmp_path, capsys):
@@ -403,7 +406,9 @@ def test_built_in_models_make_the_angle_unit_explicit():
     a = radial.second_order(theta_deg=[0.0, 0.0, 60.0], params=P)
     b = radial.second_order(np.radians([0.0, 0.0, 60.0]), P)
     np.testing.assert_array_equal(a.K, b.K)
-    np.testing.assert_array_equal(radial.M_K(theta_rad=[0.0, 0.0, 60.0], params=P)[0], radial.M_K_batch([[0.0, 0.0, 60.0]], P)[0][0])
+    np.testing.assert_array_equal(
+        radial.M_K(theta_rad=[0.0, 0.0, 60.0], params=P)[0], radial.M_K_batch([[0.0, 0.0, 60.0]], P)[0][0]
+    )
     with pytest.raises(FlexredTypeError, match="once"):
         radial.second_order([0.0, 0.0, 1.0], P, theta_deg=[0, 0, 1])
 

@@ -31,8 +31,14 @@ pytestmark = pytest.mark.skipif(os.name != "posix", reason="POSIX permissions")
 
 def _arm() -> ArmModel:
     q = sp.Symbol("q", real=True)
-    return ArmModel.from_matrices(sp.Matrix([[2 + sp.cos(q), 0], [0, 1]]), np.diag([0.0, 4.0]), [[1.0], [0.0]],
-                                  [[1.0, 1.0]], angles=[q], name="trust_arm")
+    return ArmModel.from_matrices(
+        sp.Matrix([[2 + sp.cos(q), 0], [0, 1]]),
+        np.diag([0.0, 4.0]),
+        [[1.0], [0.0]],
+        [[1.0, 1.0]],
+        angles=[q],
+        name="trust_arm",
+    )
 
 
 def _mode(path: Path) -> int:

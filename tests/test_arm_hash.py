@@ -76,8 +76,9 @@ def test_arms_differing_in_one_field_each_have_different_hashes(base):
 
 
 def test_the_same_content_hashes_equal(base):
-    rebuilt = dataclasses.replace(base, M=AffineMatrix(base.M.shape, base.M.symbolic,
-                                                       tuple((f, np.array(X)) for f, X in base.M.terms)), _cache={})
+    rebuilt = dataclasses.replace(
+        base, M=AffineMatrix(base.M.shape, base.M.symbolic, tuple((f, np.array(X)) for f, X in base.M.terms)), _cache={}
+    )
     assert rebuilt is not base and rebuilt.source_hash == base.source_hash and rebuilt == base
     assert base.with_damping(("rayleigh", 0.01, 1e-4)).source_hash == base.source_hash
     assert base.with_damping(("rayleigh", 0.01, 1.5e-4)).source_hash != base.source_hash

@@ -12,7 +12,12 @@ import pytest
 import sympy as sp
 
 from flexred.models.arm import ArmModel
-from flexred.models.arm.examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link, elastic_two_link_energies, elastic_two_link_matrices
+from flexred.models.arm.examples import (
+    ELASTIC_TWO_LINK_DEFAULTS,
+    elastic_two_link,
+    elastic_two_link_energies,
+    elastic_two_link_matrices,
+)
 from flexred.models.arm.io import content_digest
 from flexred.errors import FlexredValueError
 from flexred.models.srepr_text import expression_from_srepr
@@ -66,7 +71,9 @@ def _assert_identical(original: ArmModel, loaded: ArmModel, params=None) -> None
     for label, X in original.matrices().items():
         Y = loaded.matrices()[label]
         assert Y.digest() == X.digest() and Y.shape == X.shape
-        assert (Y.symbolic is None) == (X.symbolic is None) and (X.symbolic is None or sp.srepr(Y.symbolic) == sp.srepr(X.symbolic))
+        assert (Y.symbolic is None) == (X.symbolic is None) and (
+            X.symbolic is None or sp.srepr(Y.symbolic) == sp.srepr(X.symbolic)
+        )
         assert [sp.srepr(f) for f, _ in Y.terms] == [sp.srepr(f) for f, _ in X.terms]
         assert all(np.array_equal(a, b) and b.dtype == np.float64 for (_, a), (_, b) in zip(X.terms, Y.terms))
     n_angles = len(original.angles)
@@ -153,7 +160,10 @@ def _flip(path: Path, position: int) -> None:
 def test_a_flipped_byte_in_the_document_or_the_arrays_is_refused(saved, tmp_path):
     arm, path = saved
     raw = path.read_bytes()
-    positions = {"document": raw.index(b'"coordinates"') + 3, "B": raw.index(np.ascontiguousarray(arm.B, "<f8").tobytes()) + 7}
+    positions = {
+        "document": raw.index(b'"coordinates"') + 3,
+        "B": raw.index(np.ascontiguousarray(arm.B, "<f8").tobytes()) + 7,
+    }
     for what, position in positions.items():
         copy = tmp_path / f"flipped_{what}.nc"
         copy.write_bytes(raw)
@@ -306,7 +316,9 @@ def test_cli_sweep_with_a_saved_arm_gives_the_same_dataset_as_the_python_file(tm
         assert set(a.attrs) == set(b.attrs)
         for key in set(a.attrs) - volatile:
             x, y = a.attrs[key], b.attrs[key]
-            assert (np.array_equal(x, y, equal_nan=True) if np.asarray(x).dtype.kind == "f" else np.array_equal(x, y)), key
+            assert np.array_equal(x, y, equal_nan=True) if np.asarray(x).dtype.kind == "f" else np.array_equal(x, y), (
+                key
+            )
         assert a.attrs["fingerprint"] == b.attrs["fingerprint"]  # the same sweep: resumable from either
     capsys.readouterr()
     damaged = tmp_path / "damaged.nc"
@@ -333,7 +345,19 @@ def test_cli_compare_with_a_saved_arm_prints_the_same_table_as_the_python_file(t
     source = tmp_path / "my_arm.py"
     source.write_text(ARM_FILE)
     elastic_two_link().with_damping({"modal": 0.02}).save(tmp_path / "my_arm.nc")
-    common = ["--angle", "q2=60", "--shift", "5", "--horizons", "0.2,2", "--orders", "4", "--methods", "structure_bt", "--no-bound"]
+    common = [
+        "--angle",
+        "q2=60",
+        "--shift",
+        "5",
+        "--horizons",
+        "0.2,2",
+        "--orders",
+        "4",
+        "--methods",
+        "structure_bt",
+        "--no-bound",
+    ]
     outputs = []
     for model in (f"{source}:arm", str(tmp_path / "my_arm.nc")):
         assert main(["compare", "--model", model, *common]) == 0

@@ -157,8 +157,15 @@ def test_residual_check_raises_instead_of_returning_a_gramian():
 
 
 @pytest.mark.parametrize(
-    "module", ["flexred.reduction.reductors.balanced", "flexred.reduction.reductors.shifted", "flexred.reduction.algorithms.metrics", "flexred.reduction.reductors.methods",
-               "flexred.reduction.result", "flexred.models.second_order"]
+    "module",
+    [
+        "flexred.reduction.reductors.balanced",
+        "flexred.reduction.reductors.shifted",
+        "flexred.reduction.algorithms.metrics",
+        "flexred.reduction.reductors.methods",
+        "flexred.reduction.result",
+        "flexred.models.second_order",
+    ],
 )
 def test_docstring_examples_run(module):
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)

@@ -44,7 +44,6 @@ def test_the_bound_exceeds_every_sampled_change_of_the_modal_damping(radial_affi
     assert bound < 40 * worst  # and not vacuous: within a factor of the sampled change on these cells
 
 
-
 def test_a_loop_shaping_controller_is_proven_on_a_modally_damped_cell_and_sampled_loops_agree(radial_affine):
     from flexred.models.second_order import SecondOrderModel
     from flexred.reduction.algorithms.gap import stability_margin
@@ -53,18 +52,38 @@ def test_a_loop_shaping_controller_is_proven_on_a_modally_damped_cell_and_sample
     def plant(theta3_deg):
         theta = np.radians([[theta3_deg]])
         M, K, _ = (x[0] for x in radial_affine.evaluate(theta))
-        return SecondOrderModel(M, K, radial_affine.B, radial_affine.C_at(theta)[0], inputs=radial_affine.inputs,
-                                outputs=radial_affine.outputs, damping=modal_damping(M, K, 0.01)).to_statespace()
+        return SecondOrderModel(
+            M,
+            K,
+            radial_affine.B,
+            radial_affine.C_at(theta)[0],
+            inputs=radial_affine.inputs,
+            outputs=radial_affine.outputs,
+            damping=modal_damping(M, K, 0.01),
+        ).to_statespace()
 
     G = plant(90.0)
     K_plant = loop_shaping_design(G, W1={u: 0.3 * roll_off(3.0) for u in G.input_labels}).controller
-    box = certify_box(radial_affine, lambda a: K_plant, angle="theta3", grid_deg=[90.0], box_deg=(89.5, 90.5),
-                      max_depth=2, modal_damping=0.01)
+    box = certify_box(
+        radial_affine,
+        lambda a: K_plant,
+        angle="theta3",
+        grid_deg=[90.0],
+        box_deg=(89.5, 90.5),
+        max_depth=2,
+        modal_damping=0.01,
+    )
     assert box.certified_fraction == 1.0
     for theta3 in (89.5, 90.2, 90.5):  # independent: the numpy modal damping at sampled angles, closed loop stable
         assert stability_margin(plant(theta3), K_plant).internally_stable
     with pytest.raises(FlexredValueError, match="modal_damping must be"):
         certify_box(radial_affine, lambda a: K_plant, angle="theta3", grid_deg=[90.0], modal_damping=-0.1)
     with pytest.raises(FlexredValueError, match="modal_damping with stiffness"):
-        certify_box(radial_affine, lambda a: K_plant, angle="theta3", grid_deg=[90.0], modal_damping=0.01,
-                    stiffness=np.eye(radial_affine.n))
+        certify_box(
+            radial_affine,
+            lambda a: K_plant,
+            angle="theta3",
+            grid_deg=[90.0],
+            modal_damping=0.01,
+            stiffness=np.eye(radial_affine.n),
+        )

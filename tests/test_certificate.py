@@ -30,9 +30,13 @@ def _assert_certified(full, reduced, horizon, n_samples=4001):
     scale_s = max(step.full_peak, 1.0)
     scale_i = max(impulse.full_peak, 1.0)
     assert np.all(step.channel_max_abs_error <= cert.step_bound + ROUND_OFF * scale_s), (
-        step.channel_max_abs_error, cert.step_bound)
+        step.channel_max_abs_error,
+        cert.step_bound,
+    )
     assert np.all(impulse.channel_max_abs_error <= cert.impulse_bound + ROUND_OFF * scale_i), (
-        impulse.channel_max_abs_error, cert.impulse_bound)
+        impulse.channel_max_abs_error,
+        cert.impulse_bound,
+    )
     return cert, step, impulse
 
 
@@ -118,15 +122,15 @@ def test_certified_shift_default_candidates_cover_the_horizon_scale():
 
 def test_certified_order_is_the_smallest_order_reaching_the_tolerance():
     model = random_model(12, n=5, n_rigid=1, m=1, p=1)
-    bounds = {r: certified_shift(model, r, 10.0, method="rigid_modal", shifts=[0.1]).certificate.step
-              for r in (2, 4, 6, 8)}
+    bounds = {
+        r: certified_shift(model, r, 10.0, method="rigid_modal", shifts=[0.1]).certificate.step for r in (2, 4, 6, 8)
+    }
     tolerance = bounds[6] * 1.0001
     choice = certified_order(model, tolerance, 10.0, method="rigid_modal", shifts=[0.1], orders=[2, 4, 6, 8])
     expected = min(r for r, b in bounds.items() if b <= tolerance)
     assert choice.result.order == expected
     with pytest.raises(FlexredValueError, match="no order"):
-        certified_order(model, min(bounds.values()) / 2, 10.0, method="rigid_modal", shifts=[0.1],
-                        orders=[2, 4, 6, 8])
+        certified_order(model, min(bounds.values()) / 2, 10.0, method="rigid_modal", shifts=[0.1], orders=[2, 4, 6, 8])
 
 
 def test_bad_arguments_raise():
@@ -161,8 +165,13 @@ def test_certificate_holds_on_the_report_examples(name):
 
     case = build_case(name)
     models = [("printed", case.printed)]
-    for method, order in (("shifted_bt", 2), ("shifted_bt", 7), ("rigid_modal", 4), ("structure_bt", 6),
-                          ("rigid_shifted_bt", 5)):
+    for method, order in (
+        ("shifted_bt", 2),
+        ("shifted_bt", 7),
+        ("rigid_modal", 4),
+        ("structure_bt", 6),
+        ("rigid_shifted_bt", 5),
+    ):
         models.append((f"{method}/{order}", METHODS[method](case.full, order, case.shift).reduced))
     for label, reduced in models:
         for horizon in case.horizons:

@@ -9,19 +9,27 @@ from flexred.reduction.cli import main
 
 
 @pytest.mark.parametrize("command", ["closedloop", "sweep", "lpv"])
-@pytest.mark.parametrize("options, message", [
-    (["--modal-damping", "0.01", "--rayleigh", "0,1"], "--modal-damping '0.01' and --rayleigh '0,1' are both given"),
-    (["--modal-damping=-0.01"], "--modal-damping '-0.01' is negative"),
-    (["--modal-damping", "nan"], "--modal-damping 'nan' is not finite"),
-    (["--modal-damping", "x"], "--modal-damping 'x' is not a number"),
-    (["--rayleigh", "0.1"], "--rayleigh must be A,B"),
-    (["--rayleigh", "0,inf"], "--rayleigh B 'inf' is not finite"),
-    (["--rayleigh=-1,0"], "--rayleigh A '-1' is negative"),
-])
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        (
+            ["--modal-damping", "0.01", "--rayleigh", "0,1"],
+            "--modal-damping '0.01' and --rayleigh '0,1' are both given",
+        ),
+        (["--modal-damping=-0.01"], "--modal-damping '-0.01' is negative"),
+        (["--modal-damping", "nan"], "--modal-damping 'nan' is not finite"),
+        (["--modal-damping", "x"], "--modal-damping 'x' is not a number"),
+        (["--rayleigh", "0.1"], "--rayleigh must be A,B"),
+        (["--rayleigh", "0,inf"], "--rayleigh B 'inf' is not finite"),
+        (["--rayleigh=-1,0"], "--rayleigh A '-1' is negative"),
+    ],
+)
 def test_bad_damping_options_exit_2_with_one_line_naming_the_option(tmp_path, capsys, command, options, message):
-    where = {"closedloop": ["--json", str(tmp_path / "c.json"), "--no-slew", "--angle", "theta3=0:90:3"],
-             "sweep": ["--out", str(tmp_path / "s.nc"), "--theta2", "30", "--theta3", "0:90:3"],
-             "lpv": ["--out", str(tmp_path / "l"), "--order", "4", "--angle", "theta3=0:90:3"]}[command]
+    where = {
+        "closedloop": ["--json", str(tmp_path / "c.json"), "--no-slew", "--angle", "theta3=0:90:3"],
+        "sweep": ["--out", str(tmp_path / "s.nc"), "--theta2", "30", "--theta3", "0:90:3"],
+        "lpv": ["--out", str(tmp_path / "l"), "--order", "4", "--angle", "theta3=0:90:3"],
+    }[command]
     assert main([command, "--model", "radial", *options, *where]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0] and "Traceback" not in err[0]
@@ -29,8 +37,24 @@ def test_bad_damping_options_exit_2_with_one_line_naming_the_option(tmp_path, ca
 
 
 def test_damping_options_are_refused_for_the_finite_element_arm(tmp_path, capsys):
-    assert main(["lpv", "--model", "fe_arm", "--modal-damping", "0.01", "--angle", "theta2=0:90:3", "--order", "4",
-                 "--out", str(tmp_path / "l")]) == 2
+    assert (
+        main(
+            [
+                "lpv",
+                "--model",
+                "fe_arm",
+                "--modal-damping",
+                "0.01",
+                "--angle",
+                "theta2=0:90:3",
+                "--order",
+                "4",
+                "--out",
+                str(tmp_path / "l"),
+            ]
+        )
+        == 2
+    )
     assert "applies to the built-in models" in capsys.readouterr().err
 
 
@@ -56,12 +80,37 @@ def test_sweep_records_the_modal_damping_and_reduces_the_damped_model(tmp_path):
     from flexred.models.manipulator.arms import report_arm
 
     out = tmp_path / "s.nc"
-    assert main(["sweep", "--model", "radial", "--modal-damping", "0.02", "--theta2", "30", "--theta3", "0:90:2",
-                 "--order", "6", "--no-step-error", "--no-plot", "--quiet", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--model",
+                "radial",
+                "--modal-damping",
+                "0.02",
+                "--theta2",
+                "30",
+                "--theta3",
+                "0:90:2",
+                "--order",
+                "6",
+                "--no-step-error",
+                "--no-plot",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     with xr.open_dataset(out) as ds:
         assert ds.attrs["damping_kind"] == "modal"
         assert np.ravel(ds.attrs["damping_modal_ratios"]).tolist() == [0.02]
         assert (ds.status.values == 0).all()
     # the damped model the sweep reduced: the report's radial model at theta3 = 90 with ratio 0.02
-    model = report_arm("radial").with_damping({"modal": 0.02}).second_order(theta_deg={"theta1": 0, "theta2": 30, "theta3": 90})
+    model = (
+        report_arm("radial")
+        .with_damping({"modal": 0.02})
+        .second_order(theta_deg={"theta1": 0, "theta2": 30, "theta3": 90})
+    )
     np.testing.assert_allclose(model.modal_damping_ratios(), 0.02, rtol=1e-8)

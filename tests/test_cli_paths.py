@@ -18,7 +18,16 @@ import pytest
 import flexred.reduction.cli.reproduce as cli_reproduce
 from flexred.reduction.cli import main
 
-FAST_COMPARE = ["compare", "--examples", "example1", "--orders", "2", "--methods", "shifted_bt,rigid_modal", "--no-bound"]
+FAST_COMPARE = [
+    "compare",
+    "--examples",
+    "example1",
+    "--orders",
+    "2",
+    "--methods",
+    "shifted_bt,rigid_modal",
+    "--no-bound",
+]
 
 
 def _bad_paths(tmp_path: Path) -> dict[str, Path]:
@@ -35,6 +44,7 @@ def _bad_paths(tmp_path: Path) -> dict[str, Path]:
 
 def _no_work(monkeypatch):
     """Make any computation fail loudly: the checks must come first."""
+
     def forbidden(*args, **kwargs):
         raise AssertionError("work started before the output paths were checked")
 
@@ -69,7 +79,9 @@ def test_bad_output_path_is_refused_before_any_work(tmp_path, monkeypatch, capsy
 def test_bad_path_in_a_real_process_gives_one_line_and_status_2(tmp_path):
     process = subprocess.run(
         [sys.executable, "-m", "flexred.reduction.cli", "reproduce", "example1", "--json", "/proc/flexred/x.json"],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert process.returncode == 2
     assert process.stderr.strip().splitlines() == [process.stderr.strip()] and "--json" in process.stderr
@@ -131,10 +143,17 @@ def test_example_verdicts_follow_the_numbers():
     assert example1.reproduced(good1)[0]
     assert not example1.reproduced({"reduced": {"matches": [True, True, False, True]}})[0]
     summary = {"printed_coefficients": 19, "matched": 19, "structural_zeros": 61, "structural_zeros_ok": 61}
-    good2 = {"full": {"summary": dict(summary)}, "reduced": {"summary": dict(summary, printed_coefficients=53, matched=53,
-                                                                             structural_zeros=18, structural_zeros_ok=18)}}
-    assert example2.reproduced(good2) == (True, "NUM/DEN 19/19 printed coefficients, 61/61 unprinted powers vanish; "
-                                                "NR/DENR 53/53 printed coefficients, 18/18 unprinted powers vanish")
+    good2 = {
+        "full": {"summary": dict(summary)},
+        "reduced": {
+            "summary": dict(summary, printed_coefficients=53, matched=53, structural_zeros=18, structural_zeros_ok=18)
+        },
+    }
+    assert example2.reproduced(good2) == (
+        True,
+        "NUM/DEN 19/19 printed coefficients, 61/61 unprinted powers vanish; "
+        "NR/DENR 53/53 printed coefficients, 18/18 unprinted powers vanish",
+    )
     edited = {"full": {"summary": dict(summary, matched=5)}, "reduced": good2["reduced"]}
     ok, text = example2.reproduced(edited)
     assert not ok and "5/19" in text

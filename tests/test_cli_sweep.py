@@ -25,7 +25,13 @@ needs_radial = pytest.mark.usefixtures("radial_model")
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "flexred.reduction.cli", "sweep", *args], cwd=cwd, capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "flexred.reduction.cli", "sweep", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 @pytest.mark.parametrize(
@@ -73,7 +79,18 @@ def test_help_documents_the_options(capsys):
     with pytest.raises(SystemExit):
         main(["sweep", "--help"])
     out = capsys.readouterr().out
-    for option in ("--model", "--theta2", "--theta3", "--order", "--tol", "--shift", "--method", "--out", "--scheduler", "--quiet"):
+    for option in (
+        "--model",
+        "--theta2",
+        "--theta3",
+        "--order",
+        "--tol",
+        "--shift",
+        "--method",
+        "--out",
+        "--scheduler",
+        "--quiet",
+    ):
         assert option in out
 
 
@@ -97,8 +114,23 @@ def test_no_arguments_runs_the_default_sweep_into_flexred_sweep(tmp_path):
 
 @needs_radial
 def test_brief_example_and_mismatch_refusal(tmp_path):
-    args = ["--model", "radial", "--theta2", "0:90:4", "--theta3", "0:180:7", "--method", "shifted_bt", "--order", "7", "--shift",
-            "0.2", "--out", "r.nc", "--quiet"]
+    args = [
+        "--model",
+        "radial",
+        "--theta2",
+        "0:90:4",
+        "--theta3",
+        "0:180:7",
+        "--method",
+        "shifted_bt",
+        "--order",
+        "7",
+        "--shift",
+        "0.2",
+        "--out",
+        "r.nc",
+        "--quiet",
+    ]
     first = _cli(*args, cwd=tmp_path)
     assert first.returncode == 0, first.stderr
     again = _cli(*args, cwd=tmp_path)  # the same sweep: done
@@ -136,7 +168,9 @@ def test_radial_results_do_not_depend_on_theta2():
     ],
 )
 def test_bad_parameter_values_are_rejected_before_work(param, message, capsys, tmp_path):
-    status = main(["sweep", "--param", param, "--theta2", "0", "--theta3", "0:180:3", "--out", str(tmp_path / "p.nc"), "--quiet"])
+    status = main(
+        ["sweep", "--param", param, "--theta2", "0", "--theta3", "0:180:3", "--out", str(tmp_path / "p.nc"), "--quiet"]
+    )
     err = capsys.readouterr().err
     assert status == 2 and err.startswith("flexred sweep: error: ") and message in err, err
     if param.startswith("j3"):  # either refusal names the value and what is allowed
@@ -232,7 +266,11 @@ def test_an_unrelated_png_beside_the_output_is_left_alone(tmp_path, capsys):
     [
         (["--plot", "x.pdf"], 2, "the summary figure is a PNG"),
         (["--plot", "/proc/flexred-x.png"], 1, "cannot write the summary figure '/proc/flexred-x.png' in '/proc'"),
-        (["--no-plot", "--out", "/proc/flexred-x.nc"], 1, "cannot write the sweep output '/proc/flexred-x.nc' in '/proc'"),
+        (
+            ["--no-plot", "--out", "/proc/flexred-x.nc"],
+            1,
+            "cannot write the sweep output '/proc/flexred-x.nc' in '/proc'",
+        ),
         (["--no-plot", "--out", "afile/x.nc"], 1, "'afile' is a file, not a directory"),
         (["--plot", "afile/x.png"], 1, "'afile' is a file, not a directory"),
     ],
@@ -286,7 +324,10 @@ def test_disk_full_during_chunks_and_during_the_final_write(tmp_path, capsys, mo
 
     monkeypatch.setattr(store_module, "_atomic_write_bytes", full)
     status, err = _main(capsys, "--out", str(out), "--chunk-size", "1")
-    assert status == 1 and err.strip() == f"flexred sweep: error: No space left on device: {partial_dir_for(out) / 'chunk_00001.npz'}"
+    assert (
+        status == 1
+        and err.strip() == f"flexred sweep: error: No space left on device: {partial_dir_for(out) / 'chunk_00001.npz'}"
+    )
     monkeypatch.undo()
 
     def full_at_the_end(self, start, arrays):
@@ -295,7 +336,9 @@ def test_disk_full_during_chunks_and_during_the_final_write(tmp_path, capsys, mo
     monkeypatch.setattr(netcdf_module.SweepFileWriter, "write", full_at_the_end)
     status, err = _main(capsys, "--out", str(out), "--chunk-size", "1")
     assert status == 1 and "No space left on device" in err and len(err.strip().splitlines()) == 1
-    assert not out.exists() and not list(tmp_path.glob(".*.tmp")) and len(list(partial_dir_for(out).glob("chunk_*"))) == 3
+    assert (
+        not out.exists() and not list(tmp_path.glob(".*.tmp")) and len(list(partial_dir_for(out).glob("chunk_*"))) == 3
+    )
     monkeypatch.undo()
     assert _main(capsys, "--out", str(out), "--chunk-size", "1", "--no-plot")[0] == 0  # space again: it finishes
 

@@ -38,8 +38,9 @@ def test_cost_ratios_are_taken_against_the_optimal_full_design_so_they_are_at_le
 
     # with the margin alpha = 0.3 the same-alpha design on the full model is not the optimal one:
     # against it the reduced design's ratio dropped below 1 (issue 17); against the LQG without margin it cannot
-    grid = closed_loop_grid("radial", "theta3", [0.0], None, "shifted_bt", 6, 0.2, "lqg", LQGWeights(alpha=0.3),
-                            servo=JointServo(1.0, 3.0))
+    grid = closed_loop_grid(
+        "radial", "theta3", [0.0], None, "shifted_bt", 6, 0.2, "lqg", LQGWeights(alpha=0.3), servo=JointServo(1.0, 3.0)
+    )
     (config,) = grid.configurations
     assert config.loop.stable and config.cost_ratio >= 1.0 - 1e-9
 
@@ -48,8 +49,9 @@ def test_cost_ratios_are_taken_against_the_optimal_full_design_so_they_are_at_le
 def loopshape_grid():
     from flexred.reduction.control.grid import closed_loop_grid
 
-    return closed_loop_grid("radial", "theta3", [89.0, 90.0], None, "ncf_bt", 6, 0.2, "loopshape",
-                            damping=Damping.modal(0.01))
+    return closed_loop_grid(
+        "radial", "theta3", [89.0, 90.0], None, "ncf_bt", 6, 0.2, "loopshape", damping=Damping.modal(0.01)
+    )
 
 
 def test_the_loopshape_certificate_holds_on_the_full_shaped_plant(loopshape_grid):
@@ -66,8 +68,9 @@ def test_the_loopshape_certificate_holds_on_the_full_shaped_plant(loopshape_grid
         full = source.at(config.angles_deg)
         shaped = design_loopshape(full, "ncf_bt", 6, loopshape_grid.weights, loopshape_grid.shaping)
         # independent of the theorem: the margin of K_inf on the FULL shaped plant, by its own H-infinity norm
-        G_s = shaped_plant(sensor_plant(full.to_statespace(), loopshape_grid.weights.sensors),
-                           loopshape_grid.shaping.W1(full.inputs))
+        G_s = shaped_plant(
+            sensor_plant(full.to_statespace(), loopshape_grid.weights.sensors), loopshape_grid.shaping.W1(full.inputs)
+        )
         b_full = stability_margin(G_s, shaped.design.shaped_controller)
         assert b_full.internally_stable and b_full.value >= cert.guaranteed_margin * (1 - 1e-6)
         assert config.loop.stable and config.cost_ratio >= 1.0 - 1e-9
@@ -95,25 +98,50 @@ def test_a_controller_that_does_not_stabilize_the_reduced_model_is_reported_with
     G = control.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0]], 0.0)  # 1/s^2
     bad = certify_configuration(G, G, control.ss([], [], [], [[1.0]]))  # u = +y: destabilizing
     good = certify_configuration(G, G, control.ss([[-10.0]], [[1.0]], [[180.0]], [[-20.0]]))  # lead 20 (s+1)/(s+10)
-    certs = GridCertificates(np.array([bad.stability_margin, good.stability_margin]), np.array([bad.nu_gap, good.nu_gap]),
-                             np.zeros(2), np.array([bad.certified, good.certified]), None, "none", "test",
-                             (bad.reason, good.reason))
+    certs = GridCertificates(
+        np.array([bad.stability_margin, good.stability_margin]),
+        np.array([bad.nu_gap, good.nu_gap]),
+        np.zeros(2),
+        np.array([bad.certified, good.certified]),
+        None,
+        "none",
+        "test",
+        (bad.reason, good.reason),
+    )
     summary = certs.summary()
     assert bad.stability_margin == 0.0 and not bad.certified
     assert summary["grid_certified_fraction"] == 0.5 and summary["min_stability_margin"] == 0.0
     assert any("does not stabilize the reduced model" in r for r in summary["uncertified_reasons"])
 
 
-@pytest.mark.parametrize("options, message", [
-    (["--shaping-gain", "0"], "--shaping-gain '0' is not allowed; a weight gain (a zero or negative weight makes the loop-shaping problem ill-posed)"),
-    (["--shaping-gain", "taubar2=0.3,tau9=1"], "must be NAME=G with NAME one of"),
-    (["--gamma-factor", "1"], "--gamma-factor 1.0 must be > 1"),
-    (["--roll-off", "nan"], "--roll-off"),
-    (["--method", "shifted_bt"], "reduces the shaped plant by ncf_bt"),
-])
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        (
+            ["--shaping-gain", "0"],
+            "--shaping-gain '0' is not allowed; a weight gain (a zero or negative weight makes the loop-shaping problem ill-posed)",
+        ),
+        (["--shaping-gain", "taubar2=0.3,tau9=1"], "must be NAME=G with NAME one of"),
+        (["--gamma-factor", "1"], "--gamma-factor 1.0 must be > 1"),
+        (["--roll-off", "nan"], "--roll-off"),
+        (["--method", "shifted_bt"], "reduces the shaped plant by ncf_bt"),
+    ],
+)
 def test_ill_posed_loop_shaping_options_exit_2(tmp_path, capsys, options, message):
-    args = ["closedloop", "--design", "loopshape", "--method", "ncf_bt", "--order", "6", "--angle", "theta3=0:90:3",
-            "--no-slew", "--json", str(tmp_path / "c.json")]
+    args = [
+        "closedloop",
+        "--design",
+        "loopshape",
+        "--method",
+        "ncf_bt",
+        "--order",
+        "6",
+        "--angle",
+        "theta3=0:90:3",
+        "--no-slew",
+        "--json",
+        str(tmp_path / "c.json"),
+    ]
     assert main(args + options) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
@@ -136,8 +164,30 @@ def test_the_target_command_certifies_its_box_without_a_servo_and_records_everyt
     import xarray as xr
 
     out = tmp_path / "ls.json"
-    assert main(["closedloop", "--model", "radial", "--modal-damping", "0.01", "--method", "ncf_bt", "--order", "6",
-                 "--design", "loopshape", "--angle", "theta3=80:100:5", "--slew", "80:100", "--json", str(out)]) == 0
+    assert (
+        main(
+            [
+                "closedloop",
+                "--model",
+                "radial",
+                "--modal-damping",
+                "0.01",
+                "--method",
+                "ncf_bt",
+                "--order",
+                "6",
+                "--design",
+                "loopshape",
+                "--angle",
+                "theta3=80:100:5",
+                "--slew",
+                "80:100",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     summary = json.loads(out.read_text())
     assert summary["servo"] is None and summary["certified_without_servo"] is True
     assert summary["certified_fraction"] == 1.0 and "FROZEN" in summary["certificate"]["theorem"]
@@ -165,8 +215,25 @@ def test_the_target_command_on_an_arm_from_energies_certifies_its_whole_box(tmp_
     arm_file = tmp_path / "arm.py"
     arm_file.write_text(ARM_SOURCE + '\narm = arm.with_damping({"modal": 0.01})\n', encoding="utf-8")
     out = tmp_path / "arm-ls.json"
-    assert main(["closedloop", "--model", f"{arm_file}:arm", "--design", "loopshape", "--order", "4",
-                 "--angle", "q2=0:180:37", "--no-slew", "--json", str(out)]) == 0
+    assert (
+        main(
+            [
+                "closedloop",
+                "--model",
+                f"{arm_file}:arm",
+                "--design",
+                "loopshape",
+                "--order",
+                "4",
+                "--angle",
+                "q2=0:180:37",
+                "--no-slew",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     summary = json.loads(out.read_text())
     assert summary["method"] == "ncf_bt" and summary["servo"] is None  # loop shaping's default method
     assert summary["certified_fraction"] == 1.0 and summary["certified_without_servo"] is True

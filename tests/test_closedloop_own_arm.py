@@ -21,7 +21,7 @@ import scipy.linalg as sla
 
 from flexred.reduction.cli import main
 
-ARM_SOURCE = '''
+ARM_SOURCE = """
 from flexred import ArmModel
 from flexred.models.arm.examples import ELASTIC_TWO_LINK_DEFAULTS, elastic_two_link_energies
 from flexred.models.nonlinear import nonlinear_plant_from_arm_energies
@@ -47,7 +47,7 @@ def frozen_plant():
 
 def rayleigh_plant():
     return nonlinear_plant_from_arm_energies(T, U, damping={"rayleigh": (0.5, 1e-3)}, **COMMON)
-'''
+"""
 
 KP, KD = 5.0, 1.0
 WEIGHTS = dict(output_weights={"q1": 1.0, "q2": 1.0, "tip_y": 10.0})
@@ -91,8 +91,7 @@ def _independent_cost(arm, theta_deg, controller, weights, rate_noise):
     k = Ak.shape[0]
     Acl = np.block([[A, Bp @ Ck], [Bk @ Cm, Ak]])
     sw, sv, sn = np.sqrt(weights.process_noise), np.sqrt(weights.measurement_noise), np.sqrt(rate_noise)
-    Bcl = np.block([[sw * Bp, np.zeros((2 * n, Cm.shape[0])), sn * G],
-                    [np.zeros((k, 2)), sv * Bk, np.zeros((k, 1))]])
+    Bcl = np.block([[sw * Bp, np.zeros((2 * n, Cm.shape[0])), sn * G], [np.zeros((k, 2)), sv * Bk, np.zeros((k, 1))]])
     wy = np.array([weights.output_weights.get(o, 0.0) for o in outputs])
     r = np.sqrt(weights.input_weight)
     Ccl = np.block([[np.sqrt(wy)[:, None] * C, np.zeros((len(outputs), k))], [r * Tx, r * Ck]])
@@ -116,8 +115,18 @@ def test_closed_loop_grid_takes_the_arm_in_its_own_names_and_says_which_orders_a
     _, arm = own
     weights = LQGWeights(sensors=("q1", "q2", "tip_vy"), **WEIGHTS)
     servo = JointServo(KP, KD, joints=("q2",))
-    result = closed_loop_grid(arm, axis="q2", values="0:90:2", fixed={"q1": 10.0}, method="shifted_bt", order=5,
-                              shift=1.0, weights=weights, servo=servo, orders=(4,))
+    result = closed_loop_grid(
+        arm,
+        axis="q2",
+        values="0:90:2",
+        fixed={"q1": 10.0},
+        method="shifted_bt",
+        order=5,
+        shift=1.0,
+        weights=weights,
+        servo=servo,
+        orders=(4,),
+    )
     assert result.model == "cl_own_arm" and result.angle_names == ("q1", "q2") and result.axis == "q2"
     np.testing.assert_array_equal(result.angles_deg, [[10.0, 0.0], [10.0, 90.0]])
     for cfg in result.configurations:
@@ -127,7 +136,12 @@ def test_closed_loop_grid_takes_the_arm_in_its_own_names_and_says_which_orders_a
         assert cfg.cost_ratio >= 1.0 - 1e-9  # the full design is the optimal one for this cost
     assert result.order_stability == {4: True, 5: True} and result.stable_orders == (4, 5)
     summary = result.summary()
-    assert summary["stable_orders"] == [4, 5] and summary["servo"] == {"kp": KP, "kd": KD, "joints": ["q2"], "rate_noise": 0.01}
+    assert summary["stable_orders"] == [4, 5] and summary["servo"] == {
+        "kp": KP,
+        "kd": KD,
+        "joints": ["q2"],
+        "rate_noise": 0.01,
+    }
 
 
 def test_closedloop_cli_with_the_arm_its_servo_and_a_nonlinear_slew(own, tmp_path):
@@ -142,15 +156,68 @@ def test_closedloop_cli_with_the_arm_its_servo_and_a_nonlinear_slew(own, tmp_pat
 
     path, arm = own
     out = tmp_path / "cl.json"
-    assert main(["closedloop", "--model", f"{path}:arm", "--plant", f"{path}:plant", "--angle", "q2=0:90:2",
-                 "--method", "shifted_bt", "--order", "5", "--orders", "4", "--shift", "1", "--servo", f"{KP:g},{KD:g}",
-                 "--servo-joints", "q2", "--sensors", "q1,q2", "--output-weights", "q1=1,q2=1,tip_y=10",
-                 "--slew", "0:90", "--slew-ramp", "0.5", "--slew-duration", "1", "--json", str(out)]) == 0
+    assert (
+        main(
+            [
+                "closedloop",
+                "--model",
+                f"{path}:arm",
+                "--plant",
+                f"{path}:plant",
+                "--angle",
+                "q2=0:90:2",
+                "--method",
+                "shifted_bt",
+                "--order",
+                "5",
+                "--orders",
+                "4",
+                "--shift",
+                "1",
+                "--servo",
+                f"{KP:g},{KD:g}",
+                "--servo-joints",
+                "q2",
+                "--sensors",
+                "q1,q2",
+                "--output-weights",
+                "q1=1,q2=1,tip_y=10",
+                "--slew",
+                "0:90",
+                "--slew-ramp",
+                "0.5",
+                "--slew-duration",
+                "1",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     summary = json.loads(out.read_text())
-    grid = closed_loop_grid(arm, "q2", "0:90:2", None, "shifted_bt", 5, 1.0, weights=LQGWeights(sensors=("q1", "q2"), **WEIGHTS),
-                            servo=JointServo(KP, KD, joints=("q2",)), orders=(4,))
+    grid = closed_loop_grid(
+        arm,
+        "q2",
+        "0:90:2",
+        None,
+        "shifted_bt",
+        5,
+        1.0,
+        weights=LQGWeights(sensors=("q1", "q2"), **WEIGHTS),
+        servo=JointServo(KP, KD, joints=("q2",)),
+        orders=(4,),
+    )
     expected = grid.summary()
-    for key in ("stable_fraction", "max_real_part", "cost_ratio_max", "stable_orders", "orders_checked", "servo", "axis", "model"):
+    for key in (
+        "stable_fraction",
+        "max_real_part",
+        "cost_ratio_max",
+        "stable_orders",
+        "orders_checked",
+        "servo",
+        "axis",
+        "model",
+    ):
         assert summary[key] == expected[key], key
     assert summary["stable_orders"] == [5] and summary["orders_checked"] == [4, 5]
     with xr.open_dataset(tmp_path / summary["controllers"]) as ds:
@@ -163,13 +230,20 @@ def test_closedloop_cli_with_the_arm_its_servo_and_a_nonlinear_slew(own, tmp_pat
     assert (tmp_path / summary["figure"]).stat().st_size > 0
 
 
-@pytest.mark.parametrize("argv, names", [
-    (["--angle", "theta3=0:90:2"], ["--angle", "theta3", "q1, q2"]),
-    (["--angle", "q2=0:90:2", "--sensors", "q1,tip_z"], ["--sensors", "tip_z", "q1, q2, tip_y, tip_vy"]),
-    (["--angle", "q2=0:90:2", "--servo", "5,1", "--servo-joints", "q7"], ["--servo-joints", "q7", "q1, q2, d1, d2"]),
-    (["--angle", "q2=0:90:2", "--fixed", "q9=3"], ["--fixed", "q9", "q1, q2"]),
-    (["--angle", "q2=0:90:2"], ["--plant", "--no-slew"]),
-], ids=["angle", "sensor", "servo_joint", "fixed", "no_plant"])
+@pytest.mark.parametrize(
+    "argv, names",
+    [
+        (["--angle", "theta3=0:90:2"], ["--angle", "theta3", "q1, q2"]),
+        (["--angle", "q2=0:90:2", "--sensors", "q1,tip_z"], ["--sensors", "tip_z", "q1, q2, tip_y, tip_vy"]),
+        (
+            ["--angle", "q2=0:90:2", "--servo", "5,1", "--servo-joints", "q7"],
+            ["--servo-joints", "q7", "q1, q2, d1, d2"],
+        ),
+        (["--angle", "q2=0:90:2", "--fixed", "q9=3"], ["--fixed", "q9", "q1, q2"]),
+        (["--angle", "q2=0:90:2"], ["--plant", "--no-slew"]),
+    ],
+    ids=["angle", "sensor", "servo_joint", "fixed", "no_plant"],
+)
 def test_bad_names_for_the_arm_are_one_line_errors(own, tmp_path, capsys, argv, names):
     """Exit status 2, one line naming the option, the value and the allowed names; nothing written."""
     path, _ = own
@@ -191,9 +265,16 @@ def test_bad_names_in_python_name_the_argument_value_and_allowed_names(own):
     with pytest.raises(FlexredValueError, match=r"axis='theta3' is not an angle of cl_own_arm; allowed: q1, q2"):
         closed_loop_grid(arm, axis="theta3", values="0:90:2")
     with pytest.raises(FlexredValueError, match=r"servo joints=\('q7',\).*allowed: q1, q2, d1, d2"):
-        closed_loop_grid(arm, axis="q2", values="0:0:1", weights=LQGWeights(sensors=("q1",), **WEIGHTS),
-                         servo=JointServo(KP, KD, joints=("q7",)))
-    with pytest.raises(FlexredValueError, match=r"fixed=\{'q5': 1\}: 'q5' is not an angle of cl_own_arm; allowed: q1, q2"):
+        closed_loop_grid(
+            arm,
+            axis="q2",
+            values="0:0:1",
+            weights=LQGWeights(sensors=("q1",), **WEIGHTS),
+            servo=JointServo(KP, KD, joints=("q7",)),
+        )
+    with pytest.raises(
+        FlexredValueError, match=r"fixed=\{'q5': 1\}: 'q5' is not an angle of cl_own_arm; allowed: q1, q2"
+    ):
         closed_loop_grid(arm, axis="q2", values="0:0:1", fixed={"q5": 1})
 
 
@@ -252,9 +333,18 @@ def test_modal_damping_follows_the_configuration_and_differs_from_frozen(own):
     controller = design_lqg(servoed(linear, servo).to_statespace(), LQGWeights(sensors=("q1", "q2"), **WEIGHTS))
     runs = {}
     for label, p in (("recomputed", plant), ("frozen", frozen)):
-        runs[label] = nonlinear_slew(p, controller, start_deg={"q1": 0.0, "q2": 0.0}, target_deg=target, duration=1.0,
-                                     ramp=0.5, servo=servo, dt=0.05, angle_box={},
-                                     servo_directions=servo_directions(linear, servo))
+        runs[label] = nonlinear_slew(
+            p,
+            controller,
+            start_deg={"q1": 0.0, "q2": 0.0},
+            target_deg=target,
+            duration=1.0,
+            ramp=0.5,
+            servo=servo,
+            dt=0.05,
+            angle_box={},
+            servo_directions=servo_directions(linear, servo),
+        )
     # the damping at a state of the slew (deflections nonzero) is the modal damping of that configuration
     k = len(runs["recomputed"].time) // 2
     a = np.array([runs["recomputed"].coordinates[c][k] for c in plant.coordinates])
@@ -265,7 +355,9 @@ def test_modal_damping_follows_the_configuration_and_differs_from_frozen(own):
     np.testing.assert_allclose(D, modal_damping(M, K, 0.01), rtol=0, atol=1e-10 * np.abs(D).max())
     D0 = np.array(frozen.damping_function(a, frozen.parameters))
     assert np.abs(D0 - D).max() > 1e-3 * np.abs(D).max()  # M(q2) changed between 0 and q2(t)
-    difference = max(np.abs(runs["recomputed"].coordinates[c] - runs["frozen"].coordinates[c]).max() for c in ("d1", "d2"))
+    difference = max(
+        np.abs(runs["recomputed"].coordinates[c] - runs["frozen"].coordinates[c]).max() for c in ("d1", "d2")
+    )
     scale = max(np.abs(runs["recomputed"].coordinates[c]).max() for c in ("d1", "d2"))
     assert difference > 1e-4 * scale  # far above the integration tolerance (rtol 1e-8)
 
@@ -279,11 +371,23 @@ def test_nonlinear_slew_names_a_bad_servo_mapping_instead_of_a_bare_value_error(
 
     path, arm = own
     servo = JointServo(KP, KD)
-    controller = design_lqg(servoed(arm.second_order(theta_deg=[0, 30]), servo).to_statespace(),
-                            LQGWeights(sensors=("q1", "q2"), **WEIGHTS))
-    with pytest.raises(FlexredValueError, match=r"plant input 'tau1' has no joint coordinate 'theta1'.*servo_directions"):
-        nonlinear_slew(_plant(path), controller, start_deg=[0, 0], target_deg=[0, 30], duration=0.1, servo=servo, dt=0.05,
-                       input_map={"tau1": "tau1", "tau2": "tau2"}, angle_box={})
+    controller = design_lqg(
+        servoed(arm.second_order(theta_deg=[0, 30]), servo).to_statespace(), LQGWeights(sensors=("q1", "q2"), **WEIGHTS)
+    )
+    with pytest.raises(
+        FlexredValueError, match=r"plant input 'tau1' has no joint coordinate 'theta1'.*servo_directions"
+    ):
+        nonlinear_slew(
+            _plant(path),
+            controller,
+            start_deg=[0, 0],
+            target_deg=[0, 30],
+            duration=0.1,
+            servo=servo,
+            dt=0.05,
+            input_map={"tau1": "tau1", "tau2": "tau2"},
+            angle_box={},
+        )
     with pytest.raises(FlexredValueError, match=r"start_deg=.* must be 2 angles \[deg\] \(q1, q2\)"):
         nonlinear_slew(_plant(path), controller, start_deg=[0, 0, 0], target_deg=[0, 30], duration=0.1, dt=0.05)
 
@@ -298,7 +402,20 @@ def test_an_arms_slew_runs_without_a_servo(own):
     path, arm = own
     weights = LQGWeights(sensors=("q1", "q2"), **WEIGHTS)
     grid = closed_loop_grid(arm, "q2", [30.0], {"q1": 0.0}, "shifted_bt", 6, 1.0, "lqg", weights)
-    result = slew_at_target(grid, arm, _plant(path), [0.0, 20.0], [0.0, 30.0], design="lqg", dt=0.05, horizon=30,
-                            u_max=2.0, shift=1.0, duration=0.5, ramp=0.25, angle_box={"q1": (0, 0), "q2": (20, 30)})
+    result = slew_at_target(
+        grid,
+        arm,
+        _plant(path),
+        [0.0, 20.0],
+        [0.0, 30.0],
+        design="lqg",
+        dt=0.05,
+        horizon=30,
+        u_max=2.0,
+        shift=1.0,
+        duration=0.5,
+        ramp=0.25,
+        angle_box={"q1": (0, 0), "q2": (20, 30)},
+    )
     assert set(result.torques) == {"tau1", "tau2"} and result.time[-1] == pytest.approx(0.5)
     assert np.isfinite(result.final_joint_error_deg)

@@ -27,8 +27,9 @@ def example1_rows():
 def test_cli_writes_table_csv_and_png(tmp_path, capsys):
     csv_path = tmp_path / "rows.csv"
     png_path = tmp_path / "fig.png"
-    status = main(["compare", "--examples", "example1", "--orders", "2-3", "--csv", str(csv_path),
-                   "--png", str(png_path)])
+    status = main(
+        ["compare", "--examples", "example1", "--orders", "2-3", "--csv", str(csv_path), "--png", str(png_path)]
+    )
     out = capsys.readouterr().out
     assert status == 0
     assert "== example1" in out and "Target:" in out and "MET     example1  order 2 shifted_bt" in out
@@ -95,8 +96,9 @@ def test_common_denominator_realization_matches_the_transfer_function():
 
 def test_sampled_step_matches_the_closed_form():
     # G = 1/(s² + 4): step response (1 - cos 2t)/4
-    y = sampled_step(np.array([[0, 1], [-4, 0.0]]), np.array([[0], [1.0]]), np.array([[1, 0.0]]), np.zeros((1, 1)),
-                     10.0, 1001)
+    y = sampled_step(
+        np.array([[0, 1], [-4, 0.0]]), np.array([[0], [1.0]]), np.array([[1, 0.0]]), np.zeros((1, 1)), 10.0, 1001
+    )
     t = np.linspace(0, 10, 1001)
     np.testing.assert_allclose(y[:, 0, 0], (1 - np.cos(2 * t)) / 4, atol=1e-12)
 
@@ -145,8 +147,18 @@ def test_sweep_case_uses_the_real_sweep_and_its_worst_configuration():
     assert worst.source == "flexred.reduction.sweep" and worst.n_configs == 14
     # the worst configuration is the argmax of the sweep's long-horizon step error relative to the
     # largest full response (compare's own definition; the sweep's step_error_rel is per channel)
-    ds = sweep("radial", theta2=TINY_THETA2, theta3=TINY_THETA3, order=SWEEP_ORDER, shift=SWEEP_SHIFT,
-               params=DEFAULT_NORMALIZED, method="shifted_bt", horizon=40.0, n_time=worst.n_time, progress=False)
+    ds = sweep(
+        "radial",
+        theta2=TINY_THETA2,
+        theta3=TINY_THETA3,
+        order=SWEEP_ORDER,
+        shift=SWEEP_SHIFT,
+        params=DEFAULT_NORMALIZED,
+        method="shifted_bt",
+        horizon=40.0,
+        n_time=worst.n_time,
+        progress=False,
+    )
     relative = ds.step_error / ds.step_peak_channel.max(("output", "input"))
     assert worst.error == float(relative.max())
     assert worst.error == float(relative.sel(theta2=worst.theta2, theta3=worst.theta3))
@@ -172,8 +184,24 @@ def test_sweep_case_uses_the_real_sweep_and_its_worst_configuration():
 
 
 def test_sweep_grid_options_reach_the_sweep(capsys):
-    status = main(["compare", "--examples", "sweep", "--orders", "6", "--methods", "shifted_bt,rigid_modal",
-                   "--no-bound", "--png", "", "--sweep-theta2", "0", "--sweep-theta3", "0:180:7"])
+    status = main(
+        [
+            "compare",
+            "--examples",
+            "sweep",
+            "--orders",
+            "6",
+            "--methods",
+            "shifted_bt,rigid_modal",
+            "--no-bound",
+            "--png",
+            "",
+            "--sweep-theta2",
+            "0",
+            "--sweep-theta3",
+            "0:180:7",
+        ]
+    )
     out = capsys.readouterr().out
     assert status == 0
     assert "sweep over θ2 = 0, θ3 = 0:180:7 [deg] (7 configurations, flexred.reduction.sweep)" in out
@@ -189,8 +217,23 @@ def test_gap_columns_ncf_bound_holds_and_the_cli_writes_them(tmp_path, capsys):
     from flexred.reduction.reductors.methods import METHODS
 
     csv_path = tmp_path / "gap.csv"
-    status = main(["compare", "--examples", "example1", "--orders", "7", "--methods", "ncf_bt,shifted_bt", "--gap",
-                   "--no-bound", "--no-png", "--quiet", "--csv", str(csv_path)])
+    status = main(
+        [
+            "compare",
+            "--examples",
+            "example1",
+            "--orders",
+            "7",
+            "--methods",
+            "ncf_bt,shifted_bt",
+            "--gap",
+            "--no-bound",
+            "--no-png",
+            "--quiet",
+            "--csv",
+            str(csv_path),
+        ]
+    )
     out = capsys.readouterr().out
     assert status == 0 and "gap_bnd" in out and "nu_gap" in out
     with open(csv_path) as handle:

@@ -140,8 +140,12 @@ def test_bad_input_is_a_clear_error(radial60):
     model, full = radial60
     c = design_lqg(full)
     with pytest.raises(DimensionError, match="does not fit|do not match"):
-        close_loop(control.ss(full.A[:4, :4], full.B[:4, :1], full.C[:, :4], 0,
-                              inputs=["taubar2"], outputs=list(full.output_labels)), c)
+        close_loop(
+            control.ss(
+                full.A[:4, :4], full.B[:4, :1], full.C[:, :4], 0, inputs=["taubar2"], outputs=list(full.output_labels)
+            ),
+            c,
+        )
     with pytest.raises(DimensionError, match="do not match"):
         close_loop(control.ss(full.A, full.B, full.C, 0, inputs=["a", "b"], outputs=list(full.output_labels)), c)
     with pytest.raises(DimensionError, match="do not fit"):

@@ -82,10 +82,18 @@ def _independent_loop(full, c, dt, w):
     Acl = np.block([[Ad, Bd @ Ck], [Bk @ Cm, Ak]])
     n, k, m = Ad.shape[0], Ak.shape[0], Bd.shape[1]
     # w held over a sample with variance W/dt enters like u; v with variance V/dt enters the observer
-    Bcl = np.block([[math.sqrt(w.process_noise / dt) * Bd, np.zeros((n, 2))],
-                    [np.zeros((k, m)), math.sqrt(w.measurement_noise / dt) * Bk]])
-    Ccl = np.block([[np.sqrt(wy)[:, None] * np.asarray(full.C), np.zeros((len(wy), k))],
-                    [np.zeros((m, n)), math.sqrt(w.input_weight) * Ck]])
+    Bcl = np.block(
+        [
+            [math.sqrt(w.process_noise / dt) * Bd, np.zeros((n, 2))],
+            [np.zeros((k, m)), math.sqrt(w.measurement_noise / dt) * Bk],
+        ]
+    )
+    Ccl = np.block(
+        [
+            [np.sqrt(wy)[:, None] * np.asarray(full.C), np.zeros((len(wy), k))],
+            [np.zeros((m, n)), math.sqrt(w.input_weight) * Ck],
+        ]
+    )
     return Acl, Bcl, Ccl
 
 
@@ -182,7 +190,9 @@ def test_mpc_without_active_bounds_is_the_discrete_lqg_with_margin(radial60):
     _, full = radial60
     w = LQGWeights(alpha=0.5)
     mpc = design_mpc(full, w, dt=DT, horizon=10, u_max=2.0)
-    K, _, _ = control.dlqr(*(math.exp(w.alpha * DT) * x for x in _sampled(full, DT)), *_weights_matrices(full, w, DT)[2:])
+    K, _, _ = control.dlqr(
+        *(math.exp(w.alpha * DT) * x for x in _sampled(full, DT)), *_weights_matrices(full, w, DT)[2:]
+    )
     # measured 8e-12 relative (both are DARE solutions, the MPC's through H^{-1} F, cond(H) ~ 800)
     np.testing.assert_allclose(mpc.unconstrained_gain(), K, rtol=0, atol=1e-9 * np.abs(K).max())
 
@@ -203,8 +213,9 @@ def test_grid_cost_ratio_is_the_reduced_design_cost_over_the_optimal_lqg_cost(ra
     from flexred.reduction.control.grid import closed_loop_grid
 
     w, servo = LQGWeights(), JointServo(1.0, 3.0, rate_noise=rate_noise)
-    result = closed_loop_grid(axis="theta3", values=[30.0, 90.0], method="shifted_bt", order=4, shift=0.2,
-                              kind="lqg", weights=w, servo=servo)
+    result = closed_loop_grid(
+        axis="theta3", values=[30.0, 90.0], method="shifted_bt", order=4, shift=0.2, kind="lqg", weights=w, servo=servo
+    )
     N = w.measurement_noise if rate_noise is None else rate_noise
     for cfg in result.configurations:
         arm = codegen.load("radial").second_order(np.radians(cfg.angles_deg), DEFAULT_NORMALIZED)

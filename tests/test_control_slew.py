@@ -26,11 +26,12 @@ def test_short_slew_tracks_the_reference_and_stays_small(setup):
     from flexred.reduction.control.slew import nonlinear_slew
 
     plant, servo, controller = setup
-    r = nonlinear_slew(plant, controller, start_deg=[0, 60, 30], target_deg=[0, 60, 40], duration=4.0, ramp=2.0,
-                       servo=servo)
+    r = nonlinear_slew(
+        plant, controller, start_deg=[0, 60, 30], target_deg=[0, 60, 40], duration=4.0, ramp=2.0, servo=servo
+    )
     assert r.time[-1] == pytest.approx(4.0)
     assert np.isfinite(r.coordinates["vbar_y3"]).all()
-    assert abs(np.degrees(r.coordinates["theta3"][-1]) - 40.0) < 1.0   # tracked to within 1 deg
+    assert abs(np.degrees(r.coordinates["theta3"][-1]) - 40.0) < 1.0  # tracked to within 1 deg
     assert 0 < r.max_tip_deflection < 0.1
     assert set(r.torques) == {"tau1", "tau2", "tau3"} and np.all(r.torques["tau1"] == 0)
 
@@ -64,8 +65,9 @@ def test_stable_verdict_needs_the_joints_within_2_percent_of_the_slew(setup):
     from flexred.reduction.control.slew import nonlinear_slew
 
     plant, servo, controller = setup
-    r = nonlinear_slew(plant, controller, start_deg=[0, 60, 30], target_deg=[0, 60, 40], duration=10.0, ramp=2.0,
-                       servo=servo)
+    r = nonlinear_slew(
+        plant, controller, start_deg=[0, 60, 30], target_deg=[0, 60, 40], duration=10.0, ramp=2.0, servo=servo
+    )
     errors = np.abs(np.degrees([r.coordinates["theta2"][-1], r.coordinates["theta3"][-1]]) - [60.0, 40.0])
     assert r.final_joint_error_deg == pytest.approx(errors.max(), rel=1e-12)
     assert 0.02 * 10.0 < errors.max() < 0.2 * 10.0  # measured 0.67 deg
@@ -80,8 +82,17 @@ def test_integrator_failure_reports_time_and_state_never_nan(setup):
     from flexred.reduction.control.slew import nonlinear_slew
 
     plant, servo, controller = setup
-    brutal = Controller(controller.A, controller.B, controller.C, -1e9 * np.ones_like(controller.D), controller.dt,
-                        controller.inputs, controller.outputs, "dlqg", controller.weights)
+    brutal = Controller(
+        controller.A,
+        controller.B,
+        controller.C,
+        -1e9 * np.ones_like(controller.D),
+        controller.dt,
+        controller.inputs,
+        controller.outputs,
+        "dlqg",
+        controller.weights,
+    )
     with pytest.raises(IntegrationError, match=r"t = \d.*theta3=") as info:
         nonlinear_slew(plant, brutal, start_deg=[0, 60, 30], target_deg=[0, 60, 40], duration=1.0, servo=servo)
     assert info.value.time is not None and np.isfinite(info.value.state).all()

@@ -60,8 +60,9 @@ def test_modal_damping_keeps_modes_decoupled_and_rigid_modes_undamped():
     zeta = np.array([0.01, 0.02, 0.05, 0.1, 0.3])
     model = SecondOrderModel(**data).with_modal_damping(zeta)
     Phi, omega = model.mode_shapes(), model.natural_frequencies()
-    np.testing.assert_allclose(Phi.T @ model.damping @ Phi, np.diag(np.r_[0.0, 2 * zeta * omega[1:]]),
-                               atol=1e-11 * omega.max())
+    np.testing.assert_allclose(
+        Phi.T @ model.damping @ Phi, np.diag(np.r_[0.0, 2 * zeta * omega[1:]]), atol=1e-11 * omega.max()
+    )
     np.testing.assert_allclose(model.damping @ Phi[:, 0], 0.0, atol=1e-12 * np.abs(model.damping).max())
     np.testing.assert_allclose(model.modal_damping_ratios(), zeta, rtol=1e-10)
     poles = sorted_poles(model)
@@ -79,8 +80,13 @@ def test_transfer_functions_of_every_output_kind(damped):
     rng = np.random.default_rng(3)
     C_v, C_a = rng.standard_normal((2, 5)), rng.standard_normal((1, 5))
     D = rayleigh_damping(data["M"], data["K"], 0.02, 0.003) if damped else np.zeros((5, 5))
-    model = SecondOrderModel(**data, damping=D if damped else None, C_velocity=C_v, C_acceleration=C_a,
-                             outputs=("x1", "x2", "v1", "v2", "a1"))
+    model = SecondOrderModel(
+        **data,
+        damping=D if damped else None,
+        C_velocity=C_v,
+        C_acceleration=C_a,
+        outputs=("x1", "x2", "v1", "v2", "a1"),
+    )
     assert model.output_kinds == ("position",) * 2 + ("velocity",) * 2 + ("acceleration",)
     assert model.velocity_outputs == ("v1", "v2") and model.acceleration_outputs == ("a1",)
     assert model.n_outputs == 5 and model.is_damped is damped
@@ -123,20 +129,44 @@ def _bad(change):
 @pytest.mark.parametrize(
     "call,error,pattern",
     [
-        (_bad(dict(damping=np.array([[1.0, 0.5, 0], [0, 1.0, 0], [0, 0, 1.0]]))), FlexredValueError, "damping must be symmetric"),
-        (_bad(dict(damping=np.diag([1.0, -0.5, 0.0]))), FlexredValueError, "damping must be positive semidefinite.*-0.5"),
+        (
+            _bad(dict(damping=np.array([[1.0, 0.5, 0], [0, 1.0, 0], [0, 0, 1.0]]))),
+            FlexredValueError,
+            "damping must be symmetric",
+        ),
+        (
+            _bad(dict(damping=np.diag([1.0, -0.5, 0.0]))),
+            FlexredValueError,
+            "damping must be positive semidefinite.*-0.5",
+        ),
         (_bad(dict(damping=np.eye(2))), DimensionError, r"damping must have the shape of M, \(3, 3\)"),
         (_bad(dict(damping=np.diag([1.0, np.inf, 0.0]))), NonFiniteError, "damping must contain only finite"),
         (_bad(dict(C_velocity=np.ones((1, 2)))), DimensionError, r"C_velocity must have shape \(p, 3\)"),
         (_bad(dict(C_acceleration=np.ones(3))), DimensionError, "C_acceleration must be a two-dimensional"),
         (_bad(dict(C=np.zeros((0, 3)))), DimensionError, "at least one output"),
         (_bad(dict(C_velocity=np.ones((1, 3)), outputs=("a", "b"))), DimensionError, "outputs must have 3 entries"),
-        (lambda: SecondOrderModel(**chain(3)).with_modal_damping(-0.01), FlexredValueError, r"zeta must be >= 0.*zeta\[0\]=-0.01"),
+        (
+            lambda: SecondOrderModel(**chain(3)).with_modal_damping(-0.01),
+            FlexredValueError,
+            r"zeta must be >= 0.*zeta\[0\]=-0.01",
+        ),
         (lambda: SecondOrderModel(**chain(3)).with_modal_damping([0.1, 0.2, 0.3]), DimensionError, r"shape \(2,\)"),
-        (lambda: SecondOrderModel(**chain(3)).with_modal_damping("0.1"), FlexredTypeError, "zeta must be a real number"),
+        (
+            lambda: SecondOrderModel(**chain(3)).with_modal_damping("0.1"),
+            FlexredTypeError,
+            "zeta must be a real number",
+        ),
         (lambda: SecondOrderModel(**chain(3)).with_modal_damping([0.1, np.nan]), NonFiniteError, "zeta must be finite"),
-        (lambda: SecondOrderModel(**chain(3)).with_rayleigh_damping(-1.0, 0.0), FlexredValueError, "alpha must be >= 0"),
-        (lambda: SecondOrderModel(**chain(3)).with_rayleigh_damping(0.0, -1e-3), FlexredValueError, "beta must be >= 0"),
+        (
+            lambda: SecondOrderModel(**chain(3)).with_rayleigh_damping(-1.0, 0.0),
+            FlexredValueError,
+            "alpha must be >= 0",
+        ),
+        (
+            lambda: SecondOrderModel(**chain(3)).with_rayleigh_damping(0.0, -1e-3),
+            FlexredValueError,
+            "beta must be >= 0",
+        ),
     ],
 )
 def test_bad_damping_and_output_input(call, error, pattern):

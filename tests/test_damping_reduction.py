@@ -47,8 +47,11 @@ def tf(sys, s):
 def with_sensors(model: SecondOrderModel, seed: int = 0) -> SecondOrderModel:
     rng = np.random.default_rng(seed + 100)
     n = model.n
-    return model.with_outputs(C_velocity=rng.standard_normal((2, n)), C_acceleration=rng.standard_normal((1, n)),
-                              outputs=("y1", "y2", "y3", "v1", "v2", "a1"))
+    return model.with_outputs(
+        C_velocity=rng.standard_normal((2, n)),
+        C_acceleration=rng.standard_normal((1, n)),
+        outputs=("y1", "y2", "y3", "v1", "v2", "a1"),
+    )
 
 
 def deflection_damping(model: SecondOrderModel, seed: int = 0) -> np.ndarray:
@@ -81,8 +84,10 @@ MODELS = damped_models()
     [
         (damped_rigid_modal_truncation, rigid_modal_truncation),
         (damped_rigid_shifted_balanced_truncation, rigid_shifted_balanced_truncation),
-        (lambda *a: damped_structure_preserving_second_order(*a).result,
-         lambda *a: structure_preserving_second_order(*a, modal_scaling="mass").result),  # M-orthonormal Galerkin, as the damped code
+        (
+            lambda *a: damped_structure_preserving_second_order(*a).result,
+            lambda *a: structure_preserving_second_order(*a, modal_scaling="mass").result,
+        ),  # M-orthonormal Galerkin, as the damped code
     ],
 )
 def test_damped_code_without_damping_is_the_undamped_code(damped, undamped):

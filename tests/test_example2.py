@@ -259,7 +259,11 @@ def test_package_defaults_and_documented_ranges_are_the_computed_ones(fits):
     for bound, stored_side in ((joint.lower, 0), (joint.upper, 1)):
         stored_bound = np.array([EXAMPLE2_RANGES[n][stored_side] for n in joint.names])
         eighth_digit = 0.5 * 10.0 ** (np.floor(np.log10(np.abs(stored_bound))) - 7)
-        assert np.all(np.abs(stored_bound - bound) <= linearization + eighth_digit), (stored_bound, bound, linearization)
+        assert np.all(np.abs(stored_bound - bound) <= linearization + eighth_digit), (
+            stored_bound,
+            bound,
+            linearization,
+        )
     for name, (lo, hi) in CHOSEN_RANGES.items():
         assert lo < DEFAULT_NORMALIZED[name] < hi, name
 

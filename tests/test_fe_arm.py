@@ -23,8 +23,13 @@ def rigid_inertias(par: FEArmParameters, theta2: float) -> np.ndarray:
     L1, L2 = par.L1, par.L2
     link2_about_elbow = par.J2 + par.rhoA2 * L2**3 / 3 + par.m_payload * L2**2 + par.J_payload
     coupling = L1 * np.cos(theta2) * (par.rhoA2 * L2**2 / 2 + par.m_payload * L2)
-    m11 = (par.J1 + par.rhoA1 * L1**3 / 3 + (par.rhoA2 * L2 + par.m_joint + par.m_payload) * L1**2
-           + link2_about_elbow + 2 * coupling)
+    m11 = (
+        par.J1
+        + par.rhoA1 * L1**3 / 3
+        + (par.rhoA2 * L2 + par.m_joint + par.m_payload) * L1**2
+        + link2_about_elbow
+        + 2 * coupling
+    )
     m12 = link2_about_elbow + coupling
     return np.array([[m11, m12], [m12, link2_about_elbow]])
 

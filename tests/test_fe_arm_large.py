@@ -51,7 +51,9 @@ def test_closed_form_modal_gramians_solve_the_lyapunov_equations(damped):
     A, B, C = interleaved_modal_system(w2, d, beta, C)
     As = A - 0.3 * np.eye(2 * k)
     np.testing.assert_allclose(P, sla.solve_continuous_lyapunov(As, -B @ B.T), rtol=1e-10, atol=1e-12 * np.abs(P).max())
-    np.testing.assert_allclose(Q, sla.solve_continuous_lyapunov(As.T, -C.T @ C), rtol=1e-10, atol=1e-12 * np.abs(Q).max())
+    np.testing.assert_allclose(
+        Q, sla.solve_continuous_lyapunov(As.T, -C.T @ C), rtol=1e-10, atol=1e-12 * np.abs(Q).max()
+    )
 
 
 def test_sparse_lowest_modes_match_the_dense_eigenproblem():
@@ -74,8 +76,9 @@ def small_damped_model(seed: int = 0) -> SparseSecondOrderModel:
     from _structure_models import random_model  # tests/ is on sys.path under pytest
 
     dense = random_model(seed, n=12, n_rigid=2, m=2, p=3).with_modal_damping(0.05)
-    return SparseSecondOrderModel(M=sp.csr_matrix(dense.M), K=sp.csr_matrix(dense.K), B=dense.B, C=dense.C,
-                                  damping=sp.csr_matrix(dense.damping))
+    return SparseSecondOrderModel(
+        M=sp.csr_matrix(dense.M), K=sp.csr_matrix(dense.K), B=dense.B, C=dense.C, damping=sp.csr_matrix(dense.damping)
+    )
 
 
 def test_all_modes_give_the_hankel_singular_values_of_the_full_model():
@@ -96,8 +99,12 @@ def test_all_modes_give_the_hankel_singular_values_of_the_full_model():
 def test_fewer_modes_cost_little_accuracy_on_the_fe_arm():
     model = fe_arm(30, rayleigh=(0.0, 1e-4)).sparse_model([0.0, 1.0])  # n = 122
     grid = np.unique(np.r_[0.0, np.geomspace(1.0, 1e4, 200)])
-    errors = {k: shifted_frequency_error(model, modal_shifted_balanced_truncation(model, 16, SHIFT, n_modes=k)
-                                         .result.reduced, SHIFT, grid) for k in (40, model.n)}
+    errors = {
+        k: shifted_frequency_error(
+            model, modal_shifted_balanced_truncation(model, 16, SHIFT, n_modes=k).result.reduced, SHIFT, grid
+        )
+        for k in (40, model.n)
+    }
     assert errors[40] <= 1.2 * errors[model.n]
 
 

@@ -29,8 +29,17 @@ def pendulum(m=2.0, l=0.7):
     th, thd = sp.symbols("theta theta_dot", real=True)
     T = sp.Rational(1, 2) * m * l**2 * thd**2
     U = gravity_potential(m, (l * sp.cos(th), l * sp.sin(th)))
-    return ArmModel.from_energies(T, U, coordinates=[th], velocities=[thd], angles=[th], inputs={"tau": th},
-                                  parameters={}, gravity=(0, -G, 0), name="pendulum")
+    return ArmModel.from_energies(
+        T,
+        U,
+        coordinates=[th],
+        velocities=[thd],
+        angles=[th],
+        inputs={"tau": th},
+        parameters={},
+        gravity=(0, -G, 0),
+        name="pendulum",
+    )
 
 
 @pytest.mark.parametrize("deg, sign", [(-90.0, 1.0), (90.0, -1.0), (-30.0, 0.5), (150.0, -0.5)])
@@ -56,6 +65,7 @@ def cantilever(n_modes, rho, L, EI):
     ed = [sp.Symbol(f"{s.name}_dot", real=True) for s in e]
     w = sum(ei * (x / L) ** (i + 2) for i, ei in enumerate(e))
     wd = sum(ei * (x / L) ** (i + 2) for i, ei in enumerate(ed))
+
     # velocity of the point x: along the link -w th', across x th' + w'
     def integral(f):  # ∫_0^L f dx of a polynomial in x
         return sp.Poly(sp.expand(f), x).integrate().as_expr().subs(x, L)
@@ -63,8 +73,17 @@ def cantilever(n_modes, rho, L, EI):
     T = integral(rho * ((w * thd) ** 2 + (x * thd + wd) ** 2) / 2)
     p = (x * sp.cos(th) - w * sp.sin(th), x * sp.sin(th) + w * sp.cos(th))
     U = integral(EI * sp.diff(w, x, 2) ** 2 / 2 + gravity_potential(rho, p))
-    return ArmModel.from_energies(T, U, coordinates=[th, *e], velocities=[thd, *ed], angles=[th], inputs={"tau": th},
-                                  parameters={}, gravity=(0, -G, 0), name="cantilever")
+    return ArmModel.from_energies(
+        T,
+        U,
+        coordinates=[th, *e],
+        velocities=[thd, *ed],
+        angles=[th],
+        inputs={"tau": th},
+        parameters={},
+        gravity=(0, -G, 0),
+        name="cantilever",
+    )
 
 
 def test_cantilever_under_its_own_weight_converges_to_qL4_over_8EI():
@@ -104,7 +123,9 @@ def test_stiffness_is_the_finite_difference_hessian_at_the_equilibrium():
         for i in range(n):
             for j in range(n):
                 ei, ej = np.eye(n)[i] * h, np.eye(n)[j] * h
-                H[i, j] = (U_num(x + ei + ej) - U_num(x + ei - ej) - U_num(x - ei + ej) + U_num(x - ei - ej)) / (4 * h * h)
+                H[i, j] = (U_num(x + ei + ej) - U_num(x + ei - ej) - U_num(x - ei + ej) + U_num(x - ei - ej)) / (
+                    4 * h * h
+                )
         grad = np.array([(U_num(x + np.eye(n)[i] * h) - U_num(x - np.eye(n)[i] * h)) / (2 * h) for i in range(n)])
         K = arm.evaluate(np.radians([deg]))["K"][0]
         # central differences: error O(h²) * 4th derivatives ~ 1e-8 * |U|; rounding ~ eps |U| / h²
@@ -150,8 +171,12 @@ def test_gravity_arm_pickles_hashes_and_refuses_save(tmp_path):
     assert again.equilibrium is not None and again.source_hash == arm.source_hash
     th, thd = sp.symbols("theta theta_dot", real=True)
     U = gravity_potential(1, (sp.cos(th), sp.sin(th)))
-    earth, moon = (ArmModel.from_energies(thd**2 / 2, U, coordinates=[th], velocities=[thd], angles=[th],
-                                          inputs={"tau": th}, parameters={}, gravity=g) for g in ((0, -G, 0), (0, -1.62, 0)))
+    earth, moon = (
+        ArmModel.from_energies(
+            thd**2 / 2, U, coordinates=[th], velocities=[thd], angles=[th], inputs={"tau": th}, parameters={}, gravity=g
+        )
+        for g in ((0, -G, 0), (0, -1.62, 0))
+    )
     assert moon.source_hash != earth.source_hash
     with pytest.raises(FlexredValueError, match="gravity"):
         arm.save(tmp_path / "arm.nc")
@@ -170,11 +195,26 @@ def test_bad_gravity_input():
     th, thd = sp.symbols("theta theta_dot", real=True)
     T = thd**2 / 2
     with pytest.raises(FlexredValueError, match="no gravity term"):
-        ArmModel.from_energies(T, 0 * th, coordinates=[th], velocities=[thd], angles=[th], inputs={"tau": th},
-                               parameters={}, gravity=(0, -G, 0))
+        ArmModel.from_energies(
+            T,
+            0 * th,
+            coordinates=[th],
+            velocities=[thd],
+            angles=[th],
+            inputs={"tau": th},
+            parameters={},
+            gravity=(0, -G, 0),
+        )
     with pytest.raises(FlexredValueError, match="pass gravity="):
-        ArmModel.from_energies(T, gravity_potential(1, (sp.cos(th), sp.sin(th))), coordinates=[th], velocities=[thd],
-                               angles=[th], inputs={"tau": th}, parameters={})
+        ArmModel.from_energies(
+            T,
+            gravity_potential(1, (sp.cos(th), sp.sin(th))),
+            coordinates=[th],
+            velocities=[thd],
+            angles=[th],
+            inputs={"tau": th},
+            parameters={},
+        )
 
 
 def test_nonquadratic_potential_is_refused_and_solved_by_newton():
@@ -184,8 +224,16 @@ def test_nonquadratic_potential_is_refused_and_solved_by_newton():
     T = (qd**2 * 0.01 + m * l**2 * (qd + dd) ** 2) / 2
     U = k * d**2 / 2 + gravity_potential(m, (l * sp.cos(q + d), l * sp.sin(q + d)))
     with pytest.raises(FlexredValueError, match="newton_equilibrium"):
-        ArmModel.from_energies(T, U, coordinates=[q, d], velocities=[qd, dd], angles=[q], inputs={"tau": q},
-                               parameters={}, gravity=(0, -G, 0))
+        ArmModel.from_energies(
+            T,
+            U,
+            coordinates=[q, d],
+            velocities=[qd, dd],
+            angles=[q],
+            inputs={"tau": q},
+            parameters={},
+            gravity=(0, -G, 0),
+        )
     Un = U.xreplace({sp.Symbol("g_x", real=True): 0, sp.Symbol("g_y", real=True): -G, sp.Symbol("g_z", real=True): 0})
     grad = sp.lambdify([[q, d]], [sp.diff(Un, s) for s in (q, d)])
     hess = sp.lambdify([[q, d]], sp.hessian(Un, (q, d)).tolist())

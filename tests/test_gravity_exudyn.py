@@ -17,7 +17,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("exudyn", reason="the Exudyn cross-check needs the crosscheck extra (pip install -e '.[crosscheck]')")
+pytest.importorskip(
+    "exudyn", reason="the Exudyn cross-check needs the crosscheck extra (pip install -e '.[crosscheck]')"
+)
 
 from flexred.models.examples.gravity_arm import gravity_arm_chain  # noqa: E402
 from flexred.models.examples.gravity_arm_exudyn import exudyn_loaded_equilibrium, exudyn_prescribed_slew  # noqa: E402
@@ -62,8 +64,12 @@ def test_slew_tip_deflection_history_agrees_with_exudyn():
     chain = gravity_arm_chain(n_modes=4)
     grid = np.arange(0.0, t_end + dt / 2, dt)
     ours = prescribed_joint_motion(
-        chain, lambda t: [quintic_angle(t, start[k], stop[k], duration) for k in range(2)], grid,
-        e0=loaded_equilibrium(chain, start).deflection, rtol=1e-6, atol=1e-9,
+        chain,
+        lambda t: [quintic_angle(t, start[k], stop[k], duration) for k in range(2)],
+        grid,
+        e0=loaded_equilibrium(chain, start).deflection,
+        rtol=1e-6,
+        atol=1e-9,
     ).outputs["defl2"]
 
     def angles(t):

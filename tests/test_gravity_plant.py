@@ -40,8 +40,9 @@ def test_plant_linearized_at_the_equilibrium_has_the_damped_linear_models_poles(
         mats, _ = open_loop(arm, theta_deg=deg)
         D = mats["D"] + friction_damping(friction, arm.B, arm.inputs)
         n = mats["M"].shape[0]
-        A_lin = np.block([[np.zeros((n, n)), np.eye(n)],
-                          [-np.linalg.solve(mats["M"], mats["K"]), -np.linalg.solve(mats["M"], D)]])
+        A_lin = np.block(
+            [[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(mats["M"], mats["K"]), -np.linalg.solve(mats["M"], D)]]
+        )
         w, vl, vr = scipy.linalg.eig(A_lin, left=True, right=True)
         # tolerance from the conditioning: |δλ_i| <= κ_i ||δA||, with δA the rounding of the two derivations
         kappa = np.abs(np.sum(vl.conj() * vr, axis=0)) ** -1 * np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0)
@@ -57,8 +58,12 @@ def test_coulomb_friction_settles_a_slew_stick_slip_like():
     t = np.linspace(0.0, 3.0, 301)
     final = {}
     for label, coulomb in (("viscous", 0.0), ("coulomb", 1.0)):
-        p = plant({"tau1": {"viscous": 0.05, "coulomb": coulomb, "velocity_scale": 0.01},
-                   "tau2": {"viscous": 0.05, "coulomb": coulomb / 2, "velocity_scale": 0.01}})
+        p = plant(
+            {
+                "tau1": {"viscous": 0.05, "coulomb": coulomb, "velocity_scale": 0.01},
+                "tau2": {"viscous": 0.05, "coulomb": coulomb / 2, "velocity_scale": 0.01},
+            }
+        )
         x, u0 = p.equilibrium(th)
         u = np.tile(u0, (t.size, 1))
         u[t < 0.3, 0] += 6.0  # a torque pulse on joint 1 swings the arm out, then the holding torque only
@@ -74,18 +79,28 @@ def test_coulomb_friction_settles_a_slew_stick_slip_like():
 
 
 def test_bad_friction_and_gravity_input():
-    for spec, match in (({"tau1": {"viscous": -0.1}}, "viscous=-0.1"), ({"tau1": {"coulomb": float("nan")}}, "coulomb"),
-                        ({"tau1": {"coulomb": 1.0, "velocity_scale": 0.0}}, "velocity_scale=0.0 must be a finite number > 0"),
-                        ({"tau9": {"viscous": 0.1}}, "not an input"), ({"tau1": {"stiction": 1.0}}, "unknown keys")):
+    for spec, match in (
+        ({"tau1": {"viscous": -0.1}}, "viscous=-0.1"),
+        ({"tau1": {"coulomb": float("nan")}}, "coulomb"),
+        ({"tau1": {"coulomb": 1.0, "velocity_scale": 0.0}}, "velocity_scale=0.0 must be a finite number > 0"),
+        ({"tau9": {"viscous": 0.1}}, "not an input"),
+        ({"tau1": {"stiction": 1.0}}, "unknown keys"),
+    ):
         with pytest.raises(FlexredValueError, match=match):
             plant(spec)
     with pytest.raises(FlexredTypeError, match="must be a JointFriction or a mapping"):
         plant({"tau1": 0.1})
     T, U, qs, qds, P, outs = gravity_two_link_energies(1, False)
     with pytest.raises(FlexredValueError, match="pass gravity="):
-        nonlinear_plant_from_arm_energies(T, U, coordinates=qs, velocities=qds, angles=qs[:2],
-                                          inputs={"tau1": qs[0], "tau2": qs[1]},
-                                          parameters={P[k]: v for k, v in GRAVITY_TWO_LINK_DEFAULTS.items()})
+        nonlinear_plant_from_arm_energies(
+            T,
+            U,
+            coordinates=qs,
+            velocities=qds,
+            angles=qs[:2],
+            inputs={"tau1": qs[0], "tau2": qs[1]},
+            parameters={P[k]: v for k, v in GRAVITY_TWO_LINK_DEFAULTS.items()},
+        )
 
 
 def test_nonlinear_slew_refuses_a_gravity_plant():

@@ -17,6 +17,7 @@ def sweep(model, **kwargs):
 
     return _sweep(load_arm(model, backend="numpy"), **kwargs)
 
+
 GRID = {"q1": "-90:90:3"}  # hanging, horizontal, standing (q2 = 0)
 
 
@@ -31,8 +32,12 @@ def test_servoed_sweep_holds_the_equilibrium_and_stability(arm):
     assert (ds.status.values == 0).all()
     for k, q1 in enumerate((-90.0, 0.0, 90.0)):
         eq = static_equilibrium(arm, theta_deg=[q1, 0.0])
-        np.testing.assert_allclose(ds.holding_torque.values[k], list(eq.holding_torques.values()), rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(ds.static_deflection.values[k], list(eq.deflections.values()), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(
+            ds.holding_torque.values[k], list(eq.holding_torques.values()), rtol=1e-12, atol=1e-12
+        )
+        np.testing.assert_allclose(
+            ds.static_deflection.values[k], list(eq.deflections.values()), rtol=1e-12, atol=1e-15
+        )
     assert not ds.open_loop_unstable.values.any() and not ds.buckled.values.any()
     for k, q1 in enumerate((-90.0, 0.0, 90.0)):  # the servo's damping counted: the loop's poles are damped
         _, stab = open_loop(servo, theta_deg=[q1, 0.0])
@@ -109,10 +114,24 @@ def test_lpv_command_refuses_a_gravity_arm(tmp_path, capsys):
     """The command line converts an arm to its affine form before build_parametric: the refusal is there too."""
     from flexred.reduction.cli import main
 
-    (tmp_path / "arm_g.py").write_text("from flexred.models.gravity_examples import gravity_two_link\n"
-                                       "arm = gravity_two_link(n_modes=1)\n")
-    status = main(["lpv", "--model", f"{tmp_path / 'arm_g.py'}:arm", "--order", "4", "--angle", "q1=-90:-60:3",
-                   "--shift", "5", "--out", str(tmp_path / "lpv")])
+    (tmp_path / "arm_g.py").write_text(
+        "from flexred.models.gravity_examples import gravity_two_link\narm = gravity_two_link(n_modes=1)\n"
+    )
+    status = main(
+        [
+            "lpv",
+            "--model",
+            f"{tmp_path / 'arm_g.py'}:arm",
+            "--order",
+            "4",
+            "--angle",
+            "q1=-90:-60:3",
+            "--shift",
+            "5",
+            "--out",
+            str(tmp_path / "lpv"),
+        ]
+    )
     assert status == 2
     assert "has gravity" in capsys.readouterr().err
     assert not (tmp_path / "lpv" / "manifest.json").exists()

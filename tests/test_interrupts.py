@@ -43,9 +43,20 @@ def _slow_integrator():
     """A CVODES integration that takes seconds: a stiff oscillator over a long horizon, tight tolerances."""
     x = casadi.SX.sym("x", 2)
     ode = casadi.vertcat(x[1], -1e4 * x[0])
-    return casadi.integrator("slow", "cvodes", {"x": x, "ode": ode}, 0.0, 1e5,
-                             {"abstol": 1e-14, "reltol": 1e-12, "max_num_steps": 10**9,
-                              "linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"})
+    return casadi.integrator(
+        "slow",
+        "cvodes",
+        {"x": x, "ode": ode},
+        0.0,
+        1e5,
+        {
+            "abstol": 1e-14,
+            "reltol": 1e-12,
+            "max_num_steps": 10**9,
+            "linear_multistep_method": "adams",
+            "nonlinear_solver_iteration": "functional",
+        },
+    )
 
 
 def _interrupt_after(seconds: float) -> threading.Timer:
@@ -162,8 +173,9 @@ def test_nothing_printed_to_stderr_by_a_failing_integration(capfd):
 
     plant = nonlinear_plant()
     with pytest.raises(IntegrationError, match="step budget of 20 steps"):
-        plant.simulate(np.linspace(0.0, 10.0, 3), np.array([0.0, 0.1, 0.1]), np.radians([0.0, 60.0, 60.0]),
-                       max_steps=20)
+        plant.simulate(
+            np.linspace(0.0, 10.0, 3), np.array([0.0, 0.1, 0.1]), np.radians([0.0, 60.0, 60.0]), max_steps=20
+        )
     assert capfd.readouterr().err == ""
 
 
@@ -193,10 +205,31 @@ def test_sigint_during_the_closedloop_slew_exits_130_and_writes_nothing_half(tmp
     after the slew's start, which on a fast enough machine may already be past it)."""
     out = tmp_path / "out"
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
-    command = [sys.executable, "-c", _DRIVER, "closedloop", "--angle", "theta3=30:120:2", "--servo", "1,3",
-               "--slew-duration", "400", "--dt", "0.25", "--json", str(out / "cl.json")]
-    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            start_new_session=True, preexec_fn=terminal_sigint)
+    command = [
+        sys.executable,
+        "-c",
+        _DRIVER,
+        "closedloop",
+        "--angle",
+        "theta3=30:120:2",
+        "--servo",
+        "1,3",
+        "--slew-duration",
+        "400",
+        "--dt",
+        "0.25",
+        "--json",
+        str(out / "cl.json"),
+    ]
+    proc = subprocess.Popen(
+        command,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        start_new_session=True,
+        preexec_fn=terminal_sigint,
+    )
     try:
         line = proc.stdout.readline()
         assert line.strip() == "slew running", (line, proc.stderr.read() if proc.poll() is not None else "")

@@ -15,7 +15,12 @@ import scipy.sparse as sp
 from flexred.models.examples.mess_benchmarks import triple_chain
 from flexred.models.sparse_second_order import SparseSecondOrderModel
 from flexred.reduction.reductors import large_modes
-from flexred.reduction.reductors.large import dropped_modes_bound, large_reduction, lowest_modes, sparse_frequency_response
+from flexred.reduction.reductors.large import (
+    dropped_modes_bound,
+    large_reduction,
+    lowest_modes,
+    sparse_frequency_response,
+)
 from flexred.reduction.reductors.large_modes import ModesNotCertifiedError, certified_lowest_modes, inertia_count
 
 
@@ -109,9 +114,17 @@ def test_dropped_mode_bound_and_dc_value():
     s = shift + 1j * np.r_[0.0, np.geomspace(0.1, est.band, 200)]
     G = sparse_frequency_response(model, s)
     Gk = sparse_frequency_response(
-        SparseSecondOrderModel(M=sp.identity(20, format="csr"), K=sp.diags(modes.omega_squared).tocsr(),
-                               damping=sp.csr_matrix(modes.damping), B=modes.input_matrix, C=modes.position_output,
-                               C_velocity=modes.velocity_output, C_acceleration=modes.acceleration_output), s)
+        SparseSecondOrderModel(
+            M=sp.identity(20, format="csr"),
+            K=sp.diags(modes.omega_squared).tocsr(),
+            damping=sp.csr_matrix(modes.damping),
+            B=modes.input_matrix,
+            C=modes.position_output,
+            C_velocity=modes.velocity_output,
+            C_acceleration=modes.acceleration_output,
+        ),
+        s,
+    )
     worst = max(np.linalg.norm(g - gk, 2) for g, gk in zip(G, Gk))
     assert worst <= est.dropped
     assert worst >= 1e-3 * est.dropped  # the bound is not vacuous here

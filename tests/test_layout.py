@@ -17,8 +17,12 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 #: source folder -> import name (pyproject.toml's package-dir mapping)
-PACKAGE_ROOTS = {"src/flexred": "flexred", "models": "flexred.models", "codegen": "flexred.codegen",
-                 "reduction": "flexred.reduction"}
+PACKAGE_ROOTS = {
+    "src/flexred": "flexred",
+    "models": "flexred.models",
+    "codegen": "flexred.codegen",
+    "reduction": "flexred.reduction",
+}
 
 # Empty since the merge of the parallel branches (issue 15); an entry here would need its reason.
 ALLOWED_CYCLES: set = set()
@@ -124,8 +128,14 @@ def graph_and_private():
 
 def test_the_scan_sees_the_whole_package():
     mods = package_modules()
-    assert {"flexred.errors", "flexred.models.arm", "flexred.codegen.affine", "flexred.reduction.reductors.large",
-            "flexred.reduction.parametric.rom", "flexred.reduction.cli.sweep"} <= set(mods)
+    assert {
+        "flexred.errors",
+        "flexred.models.arm",
+        "flexred.codegen.affine",
+        "flexred.reduction.reductors.large",
+        "flexred.reduction.parametric.rom",
+        "flexred.reduction.cli.sweep",
+    } <= set(mods)
     assert len(mods) > 100
 
 
@@ -137,7 +147,9 @@ def test_cycle_finder_finds_function_level_and_long_cycles(tmp_path):
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
     (pkg / "one.py").write_text("from flexred.models.two import f\n")
-    (pkg / "two.py").write_text("def f():\n    from flexred.models import one\n    from flexred.models.one import _hidden\n")
+    (pkg / "two.py").write_text(
+        "def f():\n    from flexred.models import one\n    from flexred.models.one import _hidden\n"
+    )
     mods = {name: value for name, value in package_modules(tmp_path).items() if name.startswith("flexred.models")}
     global ROOT
     saved, ROOT = ROOT, tmp_path
@@ -202,19 +214,44 @@ def test_the_old_names_are_the_same_classes():
     for name in model_errors.__all__:
         assert getattr(model_errors, name) is getattr(errors, name)
     assert flexred.FlexredValueError is errors.FlexredValueError and flexred.IntegrationError is errors.IntegrationError
-    assert (OutputError, OutputBusyError, SweepBusyError, DamagedChunkError, ToleranceNotMetError,
-            ModesNotCertifiedError, CompilerUnavailableError) == (
-        errors.OutputError, errors.OutputBusyError, errors.SweepBusyError, errors.DamagedChunkError,
-        errors.ToleranceNotMetError, errors.ModesNotCertifiedError, errors.CompilerUnavailableError)
+    assert (
+        OutputError,
+        OutputBusyError,
+        SweepBusyError,
+        DamagedChunkError,
+        ToleranceNotMetError,
+        ModesNotCertifiedError,
+        CompilerUnavailableError,
+    ) == (
+        errors.OutputError,
+        errors.OutputBusyError,
+        errors.SweepBusyError,
+        errors.DamagedChunkError,
+        errors.ToleranceNotMetError,
+        errors.ModesNotCertifiedError,
+        errors.CompilerUnavailableError,
+    )
 
 
-@pytest.mark.parametrize("name, builtin", [
-    ("FlexredValueError", ValueError), ("FlexredTypeError", TypeError), ("ParameterError", ValueError),
-    ("DimensionError", ValueError), ("CacheError", RuntimeError), ("CompilerUnavailableError", RuntimeError),
-    ("IntegrationError", RuntimeError), ("OutputError", OSError), ("SweepBusyError", RuntimeError),
-    ("DamagedChunkError", RuntimeError), ("ToleranceNotMetError", ValueError), ("ModesNotCertifiedError", ValueError),
-    ("SweepMismatchError", ValueError), ("SweepFailed", RuntimeError),
-])
+@pytest.mark.parametrize(
+    "name, builtin",
+    [
+        ("FlexredValueError", ValueError),
+        ("FlexredTypeError", TypeError),
+        ("ParameterError", ValueError),
+        ("DimensionError", ValueError),
+        ("CacheError", RuntimeError),
+        ("CompilerUnavailableError", RuntimeError),
+        ("IntegrationError", RuntimeError),
+        ("OutputError", OSError),
+        ("SweepBusyError", RuntimeError),
+        ("DamagedChunkError", RuntimeError),
+        ("ToleranceNotMetError", ValueError),
+        ("ModesNotCertifiedError", ValueError),
+        ("SweepMismatchError", ValueError),
+        ("SweepFailed", RuntimeError),
+    ],
+)
 def test_hierarchy(name, builtin):
     import flexred.errors as errors
 
@@ -268,12 +305,19 @@ def function_lengths(path: Path):
     for node in ast.walk(ast.parse(text)):
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
             body = node.body
-            if isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
+            if (
+                isinstance(body[0], ast.Expr)
+                and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)
+            ):
                 body = body[1:]
             if not body:
                 continue
-            code = [line for line in lines[body[0].lineno - 1: node.end_lineno]
-                    if line.strip() and not line.strip().startswith("#")]
+            code = [
+                line
+                for line in lines[body[0].lineno - 1 : node.end_lineno]
+                if line.strip() and not line.strip().startswith("#")
+            ]
             yield node.name, node.lineno, len(code)
 
 
@@ -291,7 +335,8 @@ def test_no_function_longer_than_the_limit():
             if count > MAX_FUNCTION_LINES:
                 found[(path.relative_to(ROOT).as_posix(), name)] = (line, count)
     unexpected = {key: value for key, value in found.items() if key not in ALLOWED_LONG_FUNCTIONS}
-    assert not unexpected, (f"functions longer than {MAX_FUNCTION_LINES} lines of code (split them into helpers): "
-                            f"{unexpected}")
+    assert not unexpected, (
+        f"functions longer than {MAX_FUNCTION_LINES} lines of code (split them into helpers): {unexpected}"
+    )
     stale = set(ALLOWED_LONG_FUNCTIONS) - set(found)
     assert not stale, f"allowed long functions that are no longer too long (remove them): {stale}"

@@ -20,7 +20,7 @@ from flexred.models.links import flexible_link, joint, locked_linearization, pla
 
 def _flexible_frequencies(M, K, n_rigid, count=3):
     w2 = scipy.linalg.eigh(np.asarray(K), np.asarray(M), eigvals_only=True)
-    return np.sqrt(w2[n_rigid:n_rigid + count])
+    return np.sqrt(w2[n_rigid : n_rigid + count])
 
 
 def test_shape_integrals_are_exact_rationals_and_cached():
@@ -77,7 +77,9 @@ def test_chain_of_elements_is_the_finite_element_arm():
     theta = [0.0, 0.5]
     ours = arm.second_order(theta_rad=theta)
     ref = fe_arm(1, p).second_order(theta)
-    np.testing.assert_allclose(_flexible_frequencies(ours.M, ours.K, 2), _flexible_frequencies(ref.M, ref.K, 2), rtol=1e-10)
+    np.testing.assert_allclose(
+        _flexible_frequencies(ours.M, ours.K, 2), _flexible_frequencies(ref.M, ref.K, 2), rtol=1e-10
+    )
 
 
 def test_assumed_modes_converge_to_the_finite_element_arm():
@@ -116,7 +118,21 @@ def test_rigid_chain_is_the_textbook_two_link_arm():
     formulas written by hand (rotor 2 turns at q1' + n2 q2', its stator on link 1)."""
     import sympy as sp
 
-    l1, lc1, lc2, m1, m2, I1, I2, Jm1, Jm2, n1, n2, mj, g = 0.5, 0.2, 0.3, 2.0, 1.5, 0.05, 0.03, 1e-4, 2e-4, 50.0, 30.0, 0.4, 9.81
+    l1, lc1, lc2, m1, m2, I1, I2, Jm1, Jm2, n1, n2, mj, g = (
+        0.5,
+        0.2,
+        0.3,
+        2.0,
+        1.5,
+        0.05,
+        0.03,
+        1e-4,
+        2e-4,
+        50.0,
+        30.0,
+        0.4,
+        9.81,
+    )
     chain = planar_chain([rigid_link(l1, m1, center_of_mass=lc1, inertia=I1), rigid_link(0.6, m2, center_of_mass=lc2, inertia=I2)],
                          [joint(Jm1, n1), joint(Jm2, n2, mass=mj)], gravity=(0.0, -g))  # fmt: skip
     q1, q2 = chain.coordinates
@@ -132,7 +148,10 @@ def test_rigid_chain_is_the_textbook_two_link_arm():
     difference = sp.lambdify((q1, q2), chain.U_gravity - U)
     for angles in np.random.default_rng(0).uniform(-np.pi, np.pi, (5, 2)):
         assert abs(difference(*angles)) < 1e-13 * g * (m1 + m2 + mj)
-    assert {k: {c: float(v) for c, v in d.items()} for k, d in chain.inputs.items()} == {"tau1": {q1: n1}, "tau2": {q2: n2}}
+    assert {k: {c: float(v) for c, v in d.items()} for k, d in chain.inputs.items()} == {
+        "tau1": {q1: n1},
+        "tau2": {q2: n2},
+    }
 
 
 @pytest.mark.parametrize("rate", [1.0, 4.0, 10.0])
@@ -147,7 +166,9 @@ def test_rotating_cantilever_frequencies_in_and_out_of_plane(rate):
     for prefix, in_plane in (("e", True), ("v", False)):
         idx = [i for i, c in enumerate(lin.coordinates) if c.startswith(prefix)]
         w = np.sqrt(scipy.linalg.eigh(lin.K[np.ix_(idx, idx)], lin.M[np.ix_(idx, idx)], eigvals_only=True)[:3])
-        ref = loaded_cantilever_frequencies(1.0, 1.0, 1.0, n_elements=40, load="centrifugal", rate=rate, in_plane=in_plane)
+        ref = loaded_cantilever_frequencies(
+            1.0, 1.0, 1.0, n_elements=40, load="centrifugal", rate=rate, in_plane=in_plane
+        )
         np.testing.assert_allclose(w, ref, rtol=1e-3)
 
 
@@ -167,7 +188,9 @@ def test_southwell_coefficients_and_the_published_table():
     fe = {}
     for in_plane in (False, True):
         M, K0 = loaded_cantilever_matrices(1.0, 1.0, 1.0, n_elements=40, load="centrifugal", rate=0.0)
-        _, K1 = loaded_cantilever_matrices(1.0, 1.0, 1.0, n_elements=40, load="centrifugal", rate=1.0, in_plane=in_plane)
+        _, K1 = loaded_cantilever_matrices(
+            1.0, 1.0, 1.0, n_elements=40, load="centrifugal", rate=1.0, in_plane=in_plane
+        )
         fe[in_plane] = southwell(M, K0, K1)
     chain = planar_chain([flexible_link(1.0, 1.0, 1.0, n_modes=5, EI_out=1.0)])
     lin0, lin1 = locked_linearization(chain, [0.0], [0.0]), locked_linearization(chain, [0.0], [1.0])
@@ -186,10 +209,14 @@ def test_tip_mass_and_an_outer_link_load_the_link_alike():
     root (the hand-over between links)."""
     rate, m_t = 3.0, 0.5
     tip = planar_chain([flexible_link(1.0, 1.0, 1.0, tip_mass=m_t, n_modes=6)])
-    outer = planar_chain([flexible_link(1.0, 1.0, 1.0, n_modes=6), rigid_link(0.3, m_t, center_of_mass=0.0, inertia=0.0)])
+    outer = planar_chain(
+        [flexible_link(1.0, 1.0, 1.0, n_modes=6), rigid_link(0.3, m_t, center_of_mass=0.0, inertia=0.0)]
+    )
     w_tip = locked_linearization(tip, [0.0], [rate]).frequencies(3)
     w_outer = locked_linearization(outer, [0.0, 0.0], [rate, 0.0]).frequencies(3)
-    ref = loaded_cantilever_frequencies(1.0, 1.0, 1.0, n_elements=40, load="centrifugal", rate=rate, in_plane=True, tip_mass=m_t)
+    ref = loaded_cantilever_frequencies(
+        1.0, 1.0, 1.0, n_elements=40, load="centrifugal", rate=rate, in_plane=True, tip_mass=m_t
+    )
     np.testing.assert_allclose(w_tip, ref, rtol=1e-3)
     np.testing.assert_allclose(w_outer, w_tip, rtol=1e-12)
 
@@ -203,7 +230,9 @@ def test_gravity_loaded_link_hanging_and_standing(hanging):
     g = 9.81
     chain = planar_chain([flexible_link(1.0, 5.0, 1.0, tip_mass=0.2, n_modes=6)], gravity=(0.0, -g))
     w = locked_linearization(chain, [-np.pi / 2 if hanging else np.pi / 2]).frequencies(3)
-    ref = loaded_cantilever_frequencies(1.0, 5.0, 1.0, n_elements=40, load="gravity", g=g, tip_mass=0.2, hanging=hanging)
+    ref = loaded_cantilever_frequencies(
+        1.0, 5.0, 1.0, n_elements=40, load="gravity", g=g, tip_mass=0.2, hanging=hanging
+    )
     unloaded = loaded_cantilever_frequencies(1.0, 5.0, 1.0, n_elements=40, load="gravity", g=0.0, tip_mass=0.2)
     np.testing.assert_allclose(w, ref, rtol=1e-3)
     assert (w[0] > 1.1 * unloaded[0]) if hanging else (w[0] < 0.8 * unloaded[0])
@@ -242,7 +271,9 @@ def test_spin_up_stays_bounded_only_with_geometric_stiffening():
     J_hub = 1e6
     peak, after = {}, {}
     for fs in (True, False):
-        chain = planar_chain([flexible_link(10.0, 14000.0, 1.2, n_modes=2, foreshortening=fs)], [joint(motor_inertia=J_hub)])
+        chain = planar_chain(
+            [flexible_link(10.0, 14000.0, 1.2, n_modes=2, foreshortening=fs)], [joint(motor_inertia=J_hub)]
+        )
         plant = chain.nonlinear_plant(compile=False)
         ds = plant.simulate(t, _spin_up_torque(t, J_hub + 1.2 * 10.0**3 / 3.0), theta0_rad=[0.0], rtol=1e-6, atol=1e-8)
         deflection = np.abs(np.asarray(ds["defl1"]))
@@ -253,7 +284,15 @@ def test_spin_up_stays_bounded_only_with_geometric_stiffening():
     assert after[False] > 100.0
 
 
-@pytest.mark.parametrize("module", ["flexred.models.link_shapes", "flexred.models.link_specs", "flexred.models.links", "flexred.models.examples.loaded_beam_fe"])
+@pytest.mark.parametrize(
+    "module",
+    [
+        "flexred.models.link_shapes",
+        "flexred.models.link_specs",
+        "flexred.models.links",
+        "flexred.models.examples.loaded_beam_fe",
+    ],
+)
 def test_docstring_examples_run(module):
     import doctest
     import importlib

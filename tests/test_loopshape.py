@@ -59,8 +59,7 @@ def test_the_central_controller_reaches_1_over_gamma_on_a_frequency_grid(seed, f
     K = design.controller
     # internal stability of u = K y, y = P u (static loop I - D D_K invertible)
     E = np.linalg.inv(np.eye(p) - D @ K.D)
-    Acl = np.block([[A + B @ K.D @ E @ C, B @ (np.eye(m) + K.D @ E @ D) @ K.C],
-                    [K.B @ E @ C, K.A + K.B @ E @ D @ K.C]])
+    Acl = np.block([[A + B @ K.D @ E @ C, B @ (np.eye(m) + K.D @ E @ D) @ K.C], [K.B @ E @ C, K.A + K.B @ E @ D @ K.C]])
     assert np.linalg.eigvals(Acl).real.max() < 0
     omegas = np.concatenate([np.geomspace(1e-3, 1e3, 2001), [0.0]])
     b_grid = 1.0 / _four_block_peak(P, K, omegas)
@@ -70,8 +69,14 @@ def test_the_central_controller_reaches_1_over_gamma_on_a_frequency_grid(seed, f
 
 
 def test_weights_by_signal_shape_the_plant_and_the_controller():
-    G = control.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0, 0.0], [1.0, 0.5]], [[1.0, 0.0], [0.0, 1.0]], np.zeros((2, 2)),
-                   inputs=["tau1", "tau2"], outputs=["q1", "tip"])
+    G = control.ss(
+        [[0.0, 1.0], [0.0, 0.0]],
+        [[0.0, 0.0], [1.0, 0.5]],
+        [[1.0, 0.0], [0.0, 1.0]],
+        np.zeros((2, 2)),
+        inputs=["tau1", "tau2"],
+        outputs=["q1", "tip"],
+    )
     W1 = {"tau1": roll_off(10.0), "tau2": roll_off(5.0, order=1)}
     W2 = {"tip": 2.0}
     Gs = shaped_plant(G, W1, W2)
@@ -81,9 +86,11 @@ def test_weights_by_signal_shape_the_plant_and_the_controller():
     for w in (0.3, 3.0, 30.0):
         s = 1j * w
         np.testing.assert_allclose(_response(Gs, s), _response(w2, s) @ _response(G, s) @ _response(w1, s), rtol=1e-10)
-        np.testing.assert_allclose(_response(design.controller, s),
-                                   _response(w1, s) @ _response(design.shaped_controller, s) @ _response(w2, s),
-                                   rtol=1e-8)
+        np.testing.assert_allclose(
+            _response(design.controller, s),
+            _response(w1, s) @ _response(design.shaped_controller, s) @ _response(w2, s),
+            rtol=1e-8,
+        )
     np.testing.assert_allclose(_response(w1, 0.0), np.eye(2), atol=1e-12)  # unit DC gain roll-offs
     assert design.controller.input_labels == ["q1", "tip"] and design.controller.output_labels == ["tau1", "tau2"]
 

@@ -57,7 +57,10 @@ def test_rigid_modes_exact(coupled_build, coupled_model, coupled_box):
         M, K, _ = (x[0] for x in coupled_model.evaluate(t[None]))
         mats = rom.matrices(t)
         res = []
-        for Mx, Kx, Bx, Cx in ((M, K, coupled_model.B, coupled_model.C_at(t[None])[0]), (mats.M[0], mats.K[0], mats.B[0], mats.C[0])):
+        for Mx, Kx, Bx, Cx in (
+            (M, K, coupled_model.B, coupled_model.C_at(t[None])[0]),
+            (mats.M[0], mats.K[0], mats.B[0], mats.C[0]),
+        ):
             w, Phi = sla.eigh(Kx, Mx)
             r = Phi[:, np.abs(w) <= 1e-9 * np.abs(w).max()]
             res.append(Cx @ r @ r.T @ Bx)
@@ -141,8 +144,16 @@ def test_bad_build_input(coupled_model, coupled_box):
     with pytest.raises(FlexredValueError, match="box angles"):
         build_parametric(coupled_model, AngleBox.from_degrees({"theta3": (0, 90, 3)}), order=6)
     with pytest.raises(ToleranceNotMetError, match=r"best max held-out error is .* at order \d+"):
-        build_parametric(coupled_model, coupled_box, tol=1e-9, n_check=4, n_validation=4, patience=1,
-                         max_samples=2, step_errors=False)
+        build_parametric(
+            coupled_model,
+            coupled_box,
+            tol=1e-9,
+            n_check=4,
+            n_validation=4,
+            patience=1,
+            max_samples=2,
+            step_errors=False,
+        )
 
 
 def test_angle_box_and_spec_errors():

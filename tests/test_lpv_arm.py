@@ -97,7 +97,9 @@ def test_cli_own_arm_modal_damping_velocity_sensor_end_to_end(modal_arm, tmp_pat
     Mr = V.T @ model.M @ V
     Dr_export = -Mr @ A[r:, r:]
     Dr_modal = V.T @ model.damping @ V
-    assert np.linalg.norm(Dr_export - Dr_modal, 2) <= fit_error * np.linalg.norm(model.damping, 2)  # (measured: 6e-4 of it)
+    assert np.linalg.norm(Dr_export - Dr_modal, 2) <= fit_error * np.linalg.norm(
+        model.damping, 2
+    )  # (measured: 6e-4 of it)
     # the plant state onto the reduced one and back
     q, qdot = np.array([0.1, -0.2, 0.01, 0.002]), np.array([1.0, 0.5, -0.1, 0.03])
     x = np.array(load_export(out / "rom_projection.casadi")(q, qdot)).ravel()

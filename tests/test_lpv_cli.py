@@ -10,11 +10,31 @@ from flexred.reduction.parametric import ParametricROM
 
 def test_lpv_writes_everything_and_refuses_foreign_files(tmp_path, capsys):
     out = tmp_path / "radial"
-    argv = ["lpv", "--model", "radial", "--order", "6", "--angle", "theta3=0:180:7", "--out", str(out),
-            "--n-validation", "6", "--quiet"]
+    argv = [
+        "lpv",
+        "--model",
+        "radial",
+        "--order",
+        "6",
+        "--angle",
+        "theta3=0:180:7",
+        "--out",
+        str(out),
+        "--n-validation",
+        "6",
+        "--quiet",
+    ]
     assert main(argv) == 0
-    for name in ("rom_matrices.casadi", "rom_dynamics.casadi", "rom_discrete.casadi", "manifest.json",
-                 "coefficients.nc", "coefficients.mat", "report.json", "errors.png"):
+    for name in (
+        "rom_matrices.casadi",
+        "rom_dynamics.casadi",
+        "rom_discrete.casadi",
+        "manifest.json",
+        "coefficients.nc",
+        "coefficients.mat",
+        "report.json",
+        "errors.png",
+    ):
         assert (out / name).stat().st_size > 0, name
     report = json.loads((out / "report.json").read_text())
     for key in ("order", "method", "max_validation_error", "max_local_error", "max_elementwise_error", "build_time_s"):

@@ -33,14 +33,14 @@ def test_loads_with_casadi_alone_and_matches(rom, exported, tmp_path):
     np.save(tmp_path / "theta.npy", theta)
     script = textwrap.dedent(f"""
         import sys, numpy as np, casadi as ca
-        f = ca.Function.load({str(exported.files['rom_matrices'])!r})
-        g = ca.Function.load({str(exported.files['rom_dynamics'])!r})
+        f = ca.Function.load({str(exported.files["rom_matrices"])!r})
+        g = ca.Function.load({str(exported.files["rom_dynamics"])!r})
         assert f.is_a("SXFunction") and f.expand().is_a("SXFunction")
-        theta = np.load({str(tmp_path / 'theta.npy')!r})
+        theta = np.load({str(tmp_path / "theta.npy")!r})
         out = [np.array([np.array(f(t)[i]) for t in theta]) for i in range(4)]
         x = np.arange(f.size1_out(0), dtype=float); u = np.ones(f.size2_out(1))
         xdot, y = (np.array(v).ravel() for v in g(x, u, theta[0]))
-        np.savez({str(tmp_path / 'out.npz')!r}, A=out[0], B=out[1], C=out[2], D=out[3], xdot=xdot, y=y)
+        np.savez({str(tmp_path / "out.npz")!r}, A=out[0], B=out[1], C=out[2], D=out[3], xdot=xdot, y=y)
         bad = [m for m in sys.modules if m.startswith("flexred")]
         assert not bad, bad
     """)
@@ -80,7 +80,9 @@ def test_damaged_and_foreign_files(exported, tmp_path):
     manifest = json.loads(exported.manifest.read_text())
     for name in ("coefficients.nc", "coefficients.mat"):  # (not copied into other/)
         manifest["sha256"].pop(name)
-    manifest["sha256"]["something.casadi"] = __import__("hashlib").sha256((other / "something.casadi").read_bytes()).hexdigest()
+    manifest["sha256"]["something.casadi"] = (
+        __import__("hashlib").sha256((other / "something.casadi").read_bytes()).hexdigest()
+    )
     (other / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(FlexredValueError, match="was changed since flexred lpv wrote it"):
         load_export(other / "something.casadi")  # the hand edit is refused by the manifest's digest
@@ -114,5 +116,7 @@ def test_coefficients_of_an_older_format_are_refused_as_such(rom, tmp_path):
     ds = rom.to_dataset()
     ds.attrs["format"] = "flexred.ParametricROM/2"
     ds.to_netcdf(tmp_path / "old.nc", engine="netcdf4")
-    with pytest.raises(FlexredValueError, match=r"written by another version of flexred \(format 'flexred.ParametricROM/2'"):
+    with pytest.raises(
+        FlexredValueError, match=r"written by another version of flexred \(format 'flexred.ParametricROM/2'"
+    ):
         ParametricROM.load(tmp_path / "old.nc")

@@ -27,9 +27,17 @@ def _chain(n):
     B[0, 0] = 1.0
     C = np.zeros((2, n))
     C[0, 0] = C[1, -1] = 1.0
-    return affine_from_terms(["theta2"], all_angles=th, M_terms=[(sp.Integer(1), M0), (sp.cos(th[1]), Mc)],
-                             K_terms=[(sp.Integer(1), K)], B=B, C_terms=[(sp.Integer(1), C)],
-                             coordinates=[f"q{i}" for i in range(n)], inputs=["u"], outputs=["y0", "y1"])
+    return affine_from_terms(
+        ["theta2"],
+        all_angles=th,
+        M_terms=[(sp.Integer(1), M0), (sp.cos(th[1]), Mc)],
+        K_terms=[(sp.Integer(1), K)],
+        B=B,
+        C_terms=[(sp.Integer(1), C)],
+        coordinates=[f"q{i}" for i in range(n)],
+        inputs=["u"],
+        outputs=["y0", "y1"],
+    )
 
 
 def _direct(model, theta, s):
@@ -46,8 +54,10 @@ def test_modal_response_matches_direct_solves(chain):
     """
     s = 0.2 + 1j * np.array([0.0, 0.5, 3.0, 10.0])
     ref = _direct(chain, 0.7, s)
-    errors = [np.abs(modal_response(chain, np.array([0.7]), n_rigid=1, count=c)(s) - ref).max() / np.abs(ref).max()
-              for c in (10, 20, 39)]
+    errors = [
+        np.abs(modal_response(chain, np.array([0.7]), n_rigid=1, count=c)(s) - ref).max() / np.abs(ref).max()
+        for c in (10, 20, 39)
+    ]
     assert errors[0] > errors[1] > errors[2]
     assert errors[2] <= 1e-5
     # at s = a (ω = 0) the static correction makes even 10 modes accurate
@@ -91,8 +101,17 @@ def test_damped_parametric_model(chain):
     from flexred.codegen.affine import AffineModel
     from flexred.reduction.parametric import AngleBox, build_parametric
 
-    damped = AffineModel(basis=chain.basis, M=chain.M, K=chain.K, D=0.01 * chain.M + 1e-3 * chain.K, B=chain.B,
-                         C=chain.C, coordinates=chain.coordinates, inputs=chain.inputs, outputs=chain.outputs)
+    damped = AffineModel(
+        basis=chain.basis,
+        M=chain.M,
+        K=chain.K,
+        D=0.01 * chain.M + 1e-3 * chain.K,
+        B=chain.B,
+        C=chain.C,
+        coordinates=chain.coordinates,
+        inputs=chain.inputs,
+        outputs=chain.outputs,
+    )
     box = AngleBox.from_degrees({"theta2": (0.0, 90.0, 3)})
     built = build_parametric(damped, box, order=8, n_check=3, n_validation=4, max_samples=2, step_errors=False)
     rom = built.rom
@@ -156,9 +175,17 @@ def test_large_lowest_modes_find_repeated_eigenvalues():
     chain = sps.diags([-np.ones(n1 - 1), np.r_[2.0 * np.ones(n1 - 1), 1.0], -np.ones(n1 - 1)], [-1, 0, 1])
     K = sps.block_diag([100.0 * chain] * 4).toarray()
     n = K.shape[0]
-    model = affine_from_terms(["theta2"], all_angles=th, M_terms=[(sp.Integer(1), np.eye(n))],
-                              K_terms=[(sp.Integer(1), K)], B=np.ones((n, 1)), C_terms=[(sp.Integer(1), np.ones((1, n)))],
-                              coordinates=[f"q{i}" for i in range(n)], inputs=["u"], outputs=["y"])
+    model = affine_from_terms(
+        ["theta2"],
+        all_angles=th,
+        M_terms=[(sp.Integer(1), np.eye(n))],
+        K_terms=[(sp.Integer(1), K)],
+        B=np.ones((n, 1)),
+        C_terms=[(sp.Integer(1), np.ones((1, n)))],
+        coordinates=[f"q{i}" for i in range(n)],
+        inputs=["u"],
+        outputs=["y"],
+    )
     w2, Phi, _, _ = lowest_modes(model, np.array([0.3]), 24, 0)
     reference = sla.eigh(K, eigvals_only=True, subset_by_index=(0, 23))
     np.testing.assert_allclose(w2, reference, rtol=1e-10)

@@ -52,8 +52,9 @@ def test_export_equations(tmp_path):
     # srepr of nonlinear equations reads back exactly (checked on the equation of θ1;
     # exported with the three short ones: srepr of all 13 costs ~10 s and tests nothing more)
     picked = (0, 10, 11, 12)
-    some = dataclasses.replace(eqs, residuals=tuple(eqs.residuals[i] for i in picked),
-                               coordinates=tuple(eqs.coordinates[i] for i in picked))
+    some = dataclasses.replace(
+        eqs, residuals=tuple(eqs.residuals[i] for i in picked), coordinates=tuple(eqs.coordinates[i] for i in picked)
+    )
     text = export_equations(some, tmp_path / "eqs.srepr", fmt="srepr").read_text()
     blocks = text.split("# ")[1:]
     assert [b.split("\n", 1)[0] for b in blocks] == [E.coordinates[i].name for i in picked]

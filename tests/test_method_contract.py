@@ -31,8 +31,13 @@ DC_METHODS = ("rigid_modal", "structure_bt", "rigid_shifted_bt")
 def _named_model(seed: int = 3, n_rigid: int = 1) -> SecondOrderModel:
     base = random_model(seed, n=5, n_rigid=n_rigid, m=2, p=3)
     return SecondOrderModel(
-        M=base.M, K=base.K, B=base.B, C=base.C,
-        coordinates=("th1", "w1", "w2", "w3", "w4"), inputs=("tau1", "tau2"), outputs=("th1", "tip", "w2"),
+        M=base.M,
+        K=base.K,
+        B=base.B,
+        C=base.C,
+        coordinates=("th1", "w1", "w2", "w3", "w4"),
+        inputs=("tau1", "tau2"),
+        outputs=("th1", "tip", "w2"),
     )
 
 

@@ -32,7 +32,9 @@ def test_lqg_bt_is_known_to_the_registry_without_being_registered():
 
 
 def test_rigid_modes_and_damped_forms():
-    assert method_info("structure_bt").preserves_rigid_modes and not method_info("structure_bt_free").preserves_rigid_modes
+    assert (
+        method_info("structure_bt").preserves_rigid_modes and not method_info("structure_bt_free").preserves_rigid_modes
+    )
     assert {n for n, i in METHOD_INFO.items() if i.damped_galerkin} == {"structure_bt", "structure_bt_free"}
 
 
@@ -55,7 +57,9 @@ def _method_name_comparisons(path: Path):
 
 
 def test_control_code_asks_the_registry_instead_of_comparing_method_names():
-    found = [(path.relative_to(ROOT).as_posix(), line, text)
-             for path in sorted((ROOT / "reduction" / "control").glob("*.py"))
-             for line, text in _method_name_comparisons(path)]
+    found = [
+        (path.relative_to(ROOT).as_posix(), line, text)
+        for path in sorted((ROOT / "reduction" / "control").glob("*.py"))
+        for line, text in _method_name_comparisons(path)
+    ]
     assert not found, f"compare method names here, ask flexred.reduction.reductors.methods.method_info instead: {found}"

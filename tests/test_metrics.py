@@ -86,22 +86,28 @@ def test_impulse_error_mimo_per_channel():
     expected = np.abs(np.outer(C[:, 2], B[2]))
     np.testing.assert_allclose(err.channel_max_abs_error, expected, rtol=1e-13)
     assert err.full.shape == (N, 2, 2)
-    np.testing.assert_allclose(err.full[:, 0, 1], sum(C[0, k] * B[k, 1] * np.exp(A[k, k] * t) for k in range(3)), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(
+        err.full[:, 0, 1], sum(C[0, k] * B[k, 1] * np.exp(A[k, k] * t) for k in range(3)), rtol=0, atol=1e-13
+    )
 
 
 def _grid_peak(full, reduced, shift):
     """Independent estimate of sup_w sigma_max(G(a+jw) - G_r(a+jw)): dense grid + local refinement."""
+
     def gain(w):
         def H(sys):
             A, B, C, D = (np.asarray(X) for X in (sys.A, sys.B, sys.C, sys.D))
             return C @ np.linalg.solve((shift + 1j * w) * np.eye(A.shape[0]) - A, B) + D
+
         return np.linalg.svd(H(full) - H(reduced), compute_uv=False)[0]
 
     grid = np.concatenate([[0.0], np.logspace(-3, 3, 4000)])
     values = np.array([gain(w) for w in grid])
     k = int(np.argmax(values))
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
-    best = scipy.optimize.minimize_scalar(lambda w: -gain(w), bounds=(lo, hi), method="bounded", options={"xatol": 1e-12})
+    best = scipy.optimize.minimize_scalar(
+        lambda w: -gain(w), bounds=(lo, hi), method="bounded", options={"xatol": 1e-12}
+    )
     return max(values[k], -best.fun)
 
 

@@ -30,9 +30,18 @@ def own_arm(damping):
     m = sp.Symbol("m", positive=True)
     M = sp.Matrix([[m * (2 + sp.cos(q2)), sp.Rational(1, 10)], [sp.Rational(1, 10), 1]])
     return ArmModel.from_matrices(
-        M, [(1, np.diag([0.0, 40.0]))], [[1.0], [0.0]], [(1, [[1.0, 0.0]]), (sp.sin(q2), [[0.0, 0.5]])],
-        angles=[q2], parameters={m: 1.5}, coordinates=("q1", "w"), inputs=("tau",), outputs=("tip", "rate"),
-        C_velocity=[[1.0, 0.0]], damping=damping, name="own_two_dof",
+        M,
+        [(1, np.diag([0.0, 40.0]))],
+        [[1.0], [0.0]],
+        [(1, [[1.0, 0.0]]), (sp.sin(q2), [[0.0, 0.5]])],
+        angles=[q2],
+        parameters={m: 1.5},
+        coordinates=("q1", "w"),
+        inputs=("tau",),
+        outputs=("tip", "rate"),
+        C_velocity=[[1.0, 0.0]],
+        damping=damping,
+        name="own_two_dof",
         units={"coordinates": ("rad", "m"), "inputs": "N m", "outputs": ("m", "rad/s"), "parameters": {"m": "kg"}},
     )
 
@@ -49,9 +58,22 @@ def small_rom():
     V = np.eye(full.arm.n)[:, :4]
     red = affine.galerkin(V)
     box = AngleBox(names=affine.angle_names, lower=(-1.0, -1.0), upper=(1.0, 1.0), counts=(3, 3))
-    return ParametricROM(basis=red.basis, M=red.M, K=red.K, D=red.D, B=red.B, C=red.C, projection=V, box=box,
-                         n_rigid=0, coordinates=red.coordinates, inputs=red.inputs, outputs=red.outputs, shift=0.1,
-                         model="fe_arm(1), 4 coordinates")
+    return ParametricROM(
+        basis=red.basis,
+        M=red.M,
+        K=red.K,
+        D=red.D,
+        B=red.B,
+        C=red.C,
+        projection=V,
+        box=box,
+        n_rigid=0,
+        coordinates=red.coordinates,
+        inputs=red.inputs,
+        outputs=red.outputs,
+        shift=0.1,
+        model="fe_arm(1), 4 coordinates",
+    )
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +131,12 @@ def test_members_and_shapes(models, name):
         return
     sys = model.at(theta_rad=theta[0])
     assert (sys.M.shape, sys.B.shape, sys.coordinates, sys.inputs, sys.outputs) == (
-        (n, n), (n, m), model.coordinates, model.inputs, model.outputs)
+        (n, n),
+        (n, m),
+        model.coordinates,
+        model.inputs,
+        model.outputs,
+    )
     one = model.evaluate(theta[:1])  # the same evaluation (one row: a batch may round differently in BLAS)
     assert np.array_equal(sys.M, one["M"][0]) and np.array_equal(sys.K, one["K"][0])
     assert np.abs(one["M"][0] - mats["M"][0]).max() <= 1e-14 * np.abs(mats["M"][0]).max()
@@ -141,9 +168,13 @@ def test_builtin_units_are_the_report_arms(models):
 
     arm = report_arm("radial")
     radial = models["radial"]
-    assert (radial.coordinate_units, radial.input_units, radial.output_units, radial.parameter_units,
-            radial.time_unit) == (arm.coordinate_units, arm.input_units, arm.output_units, arm.parameter_units,
-                                  arm.time_unit)
+    assert (
+        radial.coordinate_units,
+        radial.input_units,
+        radial.output_units,
+        radial.parameter_units,
+        radial.time_unit,
+    ) == (arm.coordinate_units, arm.input_units, arm.output_units, arm.parameter_units, arm.time_unit)
     full13 = models["full13"]
     assert full13.time_unit == "s" and dict(zip(full13.parameter_names, full13.parameter_units))["J1"] == "kg m^2"
     assert full13.default_parameters().as_dict().keys() >= set(full13.parameter_names)
@@ -259,7 +290,11 @@ def test_affine_decomposition_takes_an_arm_and_refuses_other_objects_in_one_line
     assert np.abs(K - mats["K"]).max() <= 1e-12 * np.abs(mats["K"]).max()
     # modal damping is not affine in θ: fitted (codegen.affine_arm), its error measured and reported
     fitted = affine_decomposition(models["own_modal"], ["q2"], None)
-    assert fitted.damping["kind"] == "modal" and not fitted.damping["exact"] and 0 < fitted.damping["relative_error"] <= 0.05
+    assert (
+        fitted.damping["kind"] == "modal"
+        and not fitted.damping["exact"]
+        and 0 < fitted.damping["relative_error"] <= 0.05
+    )
     assert models["own_modal"].affine() is None  # the protocol's affine form is the exact one only
     with pytest.raises(FlexredValueError, match="expected distinct angles of the arm"):
         affine_decomposition(arm, ["q9"], None)

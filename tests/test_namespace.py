@@ -24,7 +24,9 @@ def _python(code: str, cwd: Path) -> subprocess.CompletedProcess:
 
 @pytest.mark.parametrize("name", STAGES)
 def test_no_generic_top_level_package_is_importable(name, tmp_path):
-    result = _python(f"import importlib.util, sys; sys.exit(0 if importlib.util.find_spec({name!r}) is None else 3)", tmp_path)
+    result = _python(
+        f"import importlib.util, sys; sys.exit(0 if importlib.util.find_spec({name!r}) is None else 3)", tmp_path
+    )
     assert result.returncode == 0, f"'{name}' is importable at top level: {result.stdout}{result.stderr}"
 
 
@@ -66,12 +68,16 @@ def test_every_package_folder_is_listed_in_pyproject():
         for init in (ROOT / stage).rglob("__init__.py")
         if "__pycache__" not in init.parts
     }
-    assert on_disk - listed == set(), f"package folders missing from [tool.setuptools] packages: {sorted(on_disk - listed)}"
+    assert on_disk - listed == set(), (
+        f"package folders missing from [tool.setuptools] packages: {sorted(on_disk - listed)}"
+    )
     assert listed - on_disk == set(), f"packages listed without a folder: {sorted(listed - on_disk)}"
     assert config["package-dir"] == {"flexred": "src/flexred", **{f"flexred.{s}": s for s in STAGES}}
 
 
 def test_python_dash_m_flexred_is_the_command(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "flexred", "--version"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-m", "flexred", "--version"], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
     assert result.returncode == 0, result.stderr
     assert result.stdout.startswith("flexred ")

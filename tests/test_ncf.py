@@ -37,8 +37,12 @@ def radial():
 
 def _random(seed, n=6, m=2, p=3, shift=0.0, d=False):
     rng = np.random.default_rng(seed)
-    return (rng.standard_normal((n, n)) - shift * np.eye(n), rng.standard_normal((n, m)), rng.standard_normal((p, n)),
-            0.5 * rng.standard_normal((p, m)) if d else np.zeros((p, m)))
+    return (
+        rng.standard_normal((n, n)) - shift * np.eye(n),
+        rng.standard_normal((n, m)),
+        rng.standard_normal((p, n)),
+        0.5 * rng.standard_normal((p, m)) if d else np.zeros((p, m)),
+    )
 
 
 def _plants(radial):
@@ -93,9 +97,16 @@ def _factor_error(plant, result):
     return control.ss(A, np.vstack([Bf, Br]), np.hstack([Cf, -Cr]), np.zeros_like(Df))
 
 
-@pytest.mark.parametrize("name, orders", [("radial", (2, 4, 6, 7)), ("radial-damped", (2, 4, 6, 7)),
-                                          ("random-stable", (2, 4)), ("random-unstable", (2, 4, 5)),
-                                          ("random-feedthrough", (3, 5))])
+@pytest.mark.parametrize(
+    "name, orders",
+    [
+        ("radial", (2, 4, 6, 7)),
+        ("radial-damped", (2, 4, 6, 7)),
+        ("random-stable", (2, 4)),
+        ("random-unstable", (2, 4, 5)),
+        ("random-feedthrough", (3, 5)),
+    ],
+)
 def test_measured_gap_within_the_a_priori_bound(radial, name, orders):
     plant = _plants(radial)[name]
     for order in orders:
@@ -108,8 +119,12 @@ def test_measured_gap_within_the_a_priori_bound(radial, name, orders):
         norm = float(control.linfnorm(factor_error)[0])
         assert norm <= result.factor_error_bound * (1 + 1e-8) + 1e-12, (name, order, norm)
         grid = np.geomspace(1e-3, 1e3, 2001)
-        sampled = max(np.linalg.svd(_response(*(np.asarray(getattr(factor_error, x)) for x in "ABCD"), 1j * w),
-                                    compute_uv=False)[0] for w in grid)
+        sampled = max(
+            np.linalg.svd(_response(*(np.asarray(getattr(factor_error, x)) for x in "ABCD"), 1j * w), compute_uv=False)[
+                0
+            ]
+            for w in grid
+        )
         assert sampled <= norm * (1 + 1e-8)
         # the measured ν-gap: flexred's search and the numpy brute force of the chordal distance
         gap = nu_gap(plant, result.reduced)
@@ -167,8 +182,7 @@ def test_stable_uncontrollable_mode_is_allowed_but_not_kept():
     for s in (0.5j, 2j):
         np.testing.assert_allclose(result.reduced(s), G(s), rtol=1e-9)
     # order 3 of a 4-state plant with two uncontrollable stable modes keeps a zero Hankel singular value
-    four = (np.diag([0.0, -1.0, -3.0, -4.0]), np.array([[1.0], [1.0], [0.0], [0.0]]), np.ones((1, 4)),
-            np.zeros((1, 1)))
+    four = (np.diag([0.0, -1.0, -3.0, -4.0]), np.array([[1.0], [1.0], [0.0], [0.0]]), np.ones((1, 4)), np.zeros((1, 1)))
     with pytest.raises(MinimalityError):
         ncf_balanced_truncation(four, 3)
 
@@ -195,8 +209,10 @@ def test_numbers_printed_in_docs_robust(radial):
     # the chordal distance is flat to 1e-12 from ω = 0 to about 0.2 rad/s: the worst frequency is not
     # well determined there (0 with the default BLAS, 0.216 with OPENBLAS_CORETYPE=Prescott)
     assert gap.frequency < 0.5 and gap.winding_condition is True
-    for plant, rows in ((radial.to_statespace(), ((5, 1.0, 0.971), (6, 1.0, 0.800), (7, 0.841, 0.763))),
-                        (full, ((5, 1.0, 0.969), (6, 1.0, 0.797), (7, 0.837, 0.760)))):
+    for plant, rows in (
+        (radial.to_statespace(), ((5, 1.0, 0.971), (6, 1.0, 0.800), (7, 0.841, 0.763))),
+        (full, ((5, 1.0, 0.969), (6, 1.0, 0.797), (7, 0.837, 0.760))),
+    ):
         for order, bound, value in rows:
             result = ncf_balanced_truncation(plant, order)
             assert (round(result.gap_bound, 3), round(nu_gap(plant, result.reduced).value, 3)) == (bound, value)

@@ -219,8 +219,16 @@ def test_generic_energies_pendulum_on_a_massless_spring():
     T = J * thd**2 / 2
     U = k1 * phi**2 / 2 + k2 * (th - phi) ** 2 / 2
     plant = nonlinear_plant_from_energies(
-        T, U, (th, phi), (thd, phid), (J, k1, k2), [2.0, 3.0, 6.0], (tau,), (tau, 0),
-        angles=("th",), condensed=(phi,),
+        T,
+        U,
+        (th, phi),
+        (thd, phid),
+        (J, k1, k2),
+        [2.0, 3.0, 6.0],
+        (tau,),
+        (tau, 0),
+        angles=("th",),
+        condensed=(phi,),
     )
     M, K = plant.linearize([0.0])
     assert M[0, 0] == pytest.approx(2.0) and K[0, 0] == pytest.approx(3.0 * 6.0 / 9.0)  # k1 k2/(k1 + k2)
@@ -246,8 +254,11 @@ def test_arm_energies_entry_linearizes_to_the_arm_model():
     J, m, L, k, kt = sp.symbols("J m L k kt", positive=True)
     # a hub with a massless beam carrying a tip mass m at (L, w) in the rotating frame; phi: massless tip slope
     x, y = L * sp.cos(th) - w * sp.sin(th), L * sp.sin(th) + w * sp.cos(th)
-    T = J * thd**2 / 2 + m * (sp.diff(x, th) * thd + sp.diff(x, w) * wd) ** 2 / 2 \
+    T = (
+        J * thd**2 / 2
+        + m * (sp.diff(x, th) * thd + sp.diff(x, w) * wd) ** 2 / 2
         + m * (sp.diff(y, th) * thd + sp.diff(y, w) * wd) ** 2 / 2
+    )
     U = 2 * k * (3 * w**2 - 3 * L * w * phi + L**2 * phi**2) + kt * phi**2 / 2
     values = {J: 0.5, m: 1.0, L: 1.2, k: 2.0, kt: 0.7}
     spec = dict(coordinates=[th, w, phi], angles=[th], inputs={"tau": th}, parameters=values)

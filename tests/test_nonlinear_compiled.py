@@ -234,8 +234,17 @@ def test_an_ill_posed_plant_is_refused_before_anything_is_compiled(counted_compi
 
     th, phi, thd, phid, J, k1, k2, tau = sp.symbols("th phi th_dot phi_dot J k1 k2 tau", real=True)
     with pytest.raises(FlexredValueError, match="not positive definite"):  # phi is massless, not condensed
-        nonlinear_plant_from_energies(J * thd**2 / 2, k1 * phi**2 / 2 + k2 * (th - phi) ** 2 / 2, (th, phi),
-                                      (thd, phid), (J, k1, k2), [2.0, 3.0, 6.0], (tau,), (tau, 0), angles=("th",))
+        nonlinear_plant_from_energies(
+            J * thd**2 / 2,
+            k1 * phi**2 / 2 + k2 * (th - phi) ** 2 / 2,
+            (th, phi),
+            (thd, phid),
+            (J, k1, k2),
+            [2.0, 3.0, 6.0],
+            (tau,),
+            (tau, 0),
+            angles=("th",),
+        )
     assert counted_compiler == [] and not (tmp_path / "cache" / library_cache.LIBRARY_DIRECTORY).exists()
 
 

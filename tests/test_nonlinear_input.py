@@ -7,7 +7,12 @@ import pytest
 import sympy as sp
 
 from flexred.models.errors import FlexredValueError, IntegrationError
-from flexred.models.nonlinear import MAX_STEPS, nonlinear_plant_from_arm_energies, nonlinear_plant_from_energies, step_budget
+from flexred.models.nonlinear import (
+    MAX_STEPS,
+    nonlinear_plant_from_arm_energies,
+    nonlinear_plant_from_energies,
+    step_budget,
+)
 
 
 def _two_hubs(force=None, U_extra=0):
@@ -26,7 +31,14 @@ def _two_hubs(force=None, U_extra=0):
     U = k * (w1**2 + w2**2) / 2 + U_extra
     forces = force(tau1, tau2, d, c) if force else (tau1, tau2, 0, 0)
     return nonlinear_plant_from_energies(
-        T, U, (th1, th2, w1, w2), d, (J, m, L, k, c), [0.5, 1.0, 1.0, 1e4, 0.3], (tau1, tau2), forces,
+        T,
+        U,
+        (th1, th2, w1, w2),
+        d,
+        (J, m, L, k, c),
+        [0.5, 1.0, 1.0, 1e4, 0.3],
+        (tau1, tau2),
+        forces,
         angles=("th1", "th2"),
     )
 
@@ -100,8 +112,9 @@ def test_gravity_is_refused_by_both_builders_with_the_same_error():
     with pytest.raises(FlexredValueError, match="nonzero gradient at rest") as generic:
         nonlinear_plant_from_energies(T, U, (th, w), (thd, wd), (g,), [9.81], (tau,), (tau, 0), angles=("th",))
     with pytest.raises(FlexredValueError, match="nonzero gradient at rest") as arm:
-        nonlinear_plant_from_arm_energies(T, U, coordinates=[th, w], angles=[th], inputs={"tau": th},
-                                          parameters={g: 9.81})
+        nonlinear_plant_from_arm_energies(
+            T, U, coordinates=[th, w], angles=[th], inputs={"tau": th}, parameters={g: 9.81}
+        )
     for info in (generic, arm):  # since issue 18: gravity is declared (gravity=), not found in U by surprise
         assert "gravity_potential" in str(info.value) and "gravity=" in str(info.value), str(info.value)
 

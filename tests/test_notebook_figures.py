@@ -61,7 +61,8 @@ def test_every_plotting_cell_ends_with_its_figure(path):
     for cell in plotting_cells(cells):
         last = last_line(cell)
         assert last == "fig" or last.startswith("summary_figure("), (
-            f"{path.name}: a plotting cell must end with its Figure (got {last!r}):\n{cell.source[:200]}")
+            f"{path.name}: a plotting cell must end with its Figure (got {last!r}):\n{cell.source[:200]}"
+        )
 
 
 def _execute(path: Path, workdir: Path):
@@ -72,8 +73,9 @@ def _execute(path: Path, workdir: Path):
     saved = os.environ.get("MPLBACKEND")
     os.environ["MPLBACKEND"] = "Agg"
     try:
-        nbclient.NotebookClient(nb, kernel_name="python3", timeout=600,
-                                resources={"metadata": {"path": str(workdir)}}).execute()
+        nbclient.NotebookClient(
+            nb, kernel_name="python3", timeout=600, resources={"metadata": {"path": str(workdir)}}
+        ).execute()
     finally:
         if saved is None:
             os.environ.pop("MPLBACKEND")

@@ -28,7 +28,11 @@ def cells(path: Path) -> list[tuple[str, str]]:
 def differences(ipynb: Path, script: Path) -> list[str]:
     """Human-readable differences between the cells of a notebook and of its script twin."""
     a, b = cells(ipynb), cells(script)
-    out = [f"cell {i}: {x[0]} {x[1][:60]!r} (ipynb) != {y[0]} {y[1][:60]!r} (py)" for i, (x, y) in enumerate(zip(a, b)) if x != y]
+    out = [
+        f"cell {i}: {x[0]} {x[1][:60]!r} (ipynb) != {y[0]} {y[1][:60]!r} (py)"
+        for i, (x, y) in enumerate(zip(a, b))
+        if x != y
+    ]
     if len(a) != len(b):
         out.append(f"{len(a)} cells in {ipynb.name}, {len(b)} in {script.name}")
     return out
@@ -41,8 +45,13 @@ def test_the_notebooks_directory_has_notebooks():
 @pytest.mark.parametrize("ipynb", NOTEBOOKS, ids=lambda p: p.name)
 def test_notebook_is_in_sync_with_its_percent_script(ipynb):
     script = ipynb.with_suffix(".py")
-    assert script.exists(), f"{ipynb.name} has no py:percent twin {script.name} (run: jupytext --set-formats {PAIRING} {ipynb.name})"
-    assert jupytext.read(script).metadata.get("jupytext", {}).get("text_representation", {}).get("format_name") == "percent"
+    assert script.exists(), (
+        f"{ipynb.name} has no py:percent twin {script.name} (run: jupytext --set-formats {PAIRING} {ipynb.name})"
+    )
+    assert (
+        jupytext.read(script).metadata.get("jupytext", {}).get("text_representation", {}).get("format_name")
+        == "percent"
+    )
     diff = differences(ipynb, script)
     assert not diff, f"{ipynb.name} and {script.name} differ (run: jupytext --sync {script.name}):\n" + "\n".join(diff)
 
@@ -56,7 +65,9 @@ def test_notebook_declares_the_pairing_and_the_python3_kernel(ipynb):
 
 @pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.name)
 def test_every_percent_script_has_its_notebook(script):
-    assert script.with_suffix(".ipynb").exists(), f"{script.name} has no .ipynb twin (run: jupytext --sync {script.name})"
+    assert script.with_suffix(".ipynb").exists(), (
+        f"{script.name} has no .ipynb twin (run: jupytext --sync {script.name})"
+    )
 
 
 def test_an_edited_script_is_detected_as_out_of_sync(tmp_path):

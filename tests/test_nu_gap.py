@@ -25,6 +25,7 @@ tf = control.tf
 
 # --- closed forms ---------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("k1, k2", [(3.0, 1.0), (0.5, 0.2), (2.0, 0.6), (10.0, 9.0)])
 def test_first_order_gains_closed_form(k1, k2):
     """δν(k1/(s+1), k2/(s+1)): with x = |1/(jω+1)|² in (0, 1], κ² = (k1-k2)² x / ((1+k1²x)(1+k2²x)),
@@ -89,11 +90,16 @@ def test_symmetric_and_transpose_invariant():
 
 # --- brute force ----------------------------------------------------------------------------
 
+
 def _random_plant(seed, n=4, m=2, p=2, shift=0.0, d=False):
     rng = np.random.default_rng(seed)
     A = rng.standard_normal((n, n)) - shift * np.eye(n)
-    return (A, rng.standard_normal((n, m)), rng.standard_normal((p, n)),
-            0.3 * rng.standard_normal((p, m)) if d else np.zeros((p, m)))
+    return (
+        A,
+        rng.standard_normal((n, m)),
+        rng.standard_normal((p, n)),
+        0.3 * rng.standard_normal((p, m)) if d else np.zeros((p, m)),
+    )
 
 
 def _perturbed(P, seed, size):
@@ -122,8 +128,9 @@ def test_against_brute_force_grid_and_indented_winding(name):
     assert brute.max() <= result.max_chordal_distance + 1e-9
     # and the reported worst frequency is a real one
     if np.isfinite(result.frequency):
-        np.testing.assert_allclose(chordal_direct(P1, P2, [result.frequency])[0], result.max_chordal_distance,
-                                   rtol=1e-8)
+        np.testing.assert_allclose(
+            chordal_direct(P1, P2, [result.frequency])[0], result.max_chordal_distance, rtol=1e-8
+        )
     # the winding condition counted on the indented contour, with eigenvalue pole counts
     wno = winding_number_indented(P1, P2)
     condition = wno + rhp_poles(P1, closed=False) - rhp_poles(P2, closed=True) == 0
@@ -137,8 +144,7 @@ def test_plants_with_poles_on_the_axis_brute_force():
     P1 = tf([1.0], [1.0, 0.0, 0.0]) + tf([0.5], [1.0, 0.0, 4.0]) + tf([0.2, 0.3], [1.0, 0.0, 25.0])
     P2 = tf([1.0], [1.0, 0.0, 0.0]) + tf([0.45], [1.0, 0.0, 4.2])
     result = nu_gap(P1, P2)
-    wno = winding_number_indented(P1, P2, axis_poles=(0.0, 2.0, -2.0, 5.0, -5.0, np.sqrt(4.2), -np.sqrt(4.2)),
-                                  rho=1e-4)
+    wno = winding_number_indented(P1, P2, axis_poles=(0.0, 2.0, -2.0, 5.0, -5.0, np.sqrt(4.2), -np.sqrt(4.2)), rho=1e-4)
     condition = wno + rhp_poles(P1, closed=False) - rhp_poles(P2, closed=True, tol=1e-6) == 0
     assert result.winding_condition is condition and result.winding_number == wno
     # away from the poles the chordal distance matches the direct formula
@@ -195,6 +201,7 @@ def test_nu_gap_bad_input():
 
 
 # --- stability margin -----------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("k", [1.0, 2.0, 0.5, 10.0])
 def test_stability_margin_closed_form_integrator(k):
@@ -256,17 +263,38 @@ def test_optimal_margin_closed_form_first_order():
         X = np.sqrt(a**2 + k**2) - a
         expected = 1 / np.sqrt(1 + (X / k) ** 2)
         np.testing.assert_allclose(optimal_stability_margin(tf([k], [1.0, a])), expected, rtol=1e-10)
-        np.testing.assert_allclose(optimal_stability_margin((np.array([[-a]]), np.array([[1.0]]), np.array([[k]]),
-                                                             np.zeros((1, 1)))), expected, rtol=1e-10)
+        np.testing.assert_allclose(
+            optimal_stability_margin((np.array([[-a]]), np.array([[1.0]]), np.array([[k]]), np.zeros((1, 1)))),
+            expected,
+            rtol=1e-10,
+        )
 
 
 def test_controller_object_and_discrete_controller():
     from flexred.reduction.control.design import Controller, LQGWeights
 
-    K = Controller(A=np.zeros((0, 0)), B=np.zeros((0, 1)), C=np.zeros((1, 0)), D=np.array([[-1.0]]), dt=None,
-                   inputs=("y",), outputs=("u",), design="lqg", weights=LQGWeights())
+    K = Controller(
+        A=np.zeros((0, 0)),
+        B=np.zeros((0, 1)),
+        C=np.zeros((1, 0)),
+        D=np.array([[-1.0]]),
+        dt=None,
+        inputs=("y",),
+        outputs=("u",),
+        design="lqg",
+        weights=LQGWeights(),
+    )
     np.testing.assert_allclose(stability_margin(tf([1.0], [1.0, 0.0]), K).value, 1 / np.sqrt(2), rtol=1e-9)
-    Kd = Controller(A=np.zeros((1, 1)), B=np.zeros((1, 1)), C=np.zeros((1, 1)), D=np.array([[-1.0]]), dt=0.1,
-                    inputs=("y",), outputs=("u",), design="dlqg", weights=LQGWeights())
+    Kd = Controller(
+        A=np.zeros((1, 1)),
+        B=np.zeros((1, 1)),
+        C=np.zeros((1, 1)),
+        D=np.array([[-1.0]]),
+        dt=0.1,
+        inputs=("y",),
+        outputs=("u",),
+        design="dlqg",
+        weights=LQGWeights(),
+    )
     with pytest.raises(FlexredValueError, match="continuous time"):
         stability_margin(tf([1.0], [1.0, 0.0]), Kd)

@@ -135,7 +135,9 @@ def test_transfer_function_limits():
     assert np.allclose(arm.transfer_function(s) * s**2, arm.rigid_body_gain, rtol=1e-8)
     assert math.isclose(arm.rigid_body_gain, 3.0 / (0.5 * 1.5**2))
     # scaling: omega_n = (a / l^2) lambda_n^2
-    assert np.allclose(arm.natural_frequencies(3), math.sqrt(2.0 / 0.5) / 1.5**2 * pinned_free_roots(3) ** 2, rtol=1e-15)
+    assert np.allclose(
+        arm.natural_frequencies(3), math.sqrt(2.0 / 0.5) / 1.5**2 * pinned_free_roots(3) ** 2, rtol=1e-15
+    )
     with pytest.raises(FlexredValueError, match="double pole"):
         arm.transfer_function([1.0, 0.0])
     with pytest.raises(NonFiniteError):
@@ -148,7 +150,9 @@ def test_transfer_function_vanishes_at_zeros_and_blows_up_at_poles():
     omega = arm.natural_frequencies(4)
     scale = np.abs(arm.transfer_function(sigma * 1.3))
     assert np.all(np.abs(arm.transfer_function(sigma)) <= 1e-11 * scale)
-    assert np.all(np.abs(arm.transfer_function(1j * omega * (1 + 1e-9))) >= 1e6 * np.abs(arm.transfer_function(1j * omega * 1.2)))
+    assert np.all(
+        np.abs(arm.transfer_function(1j * omega * (1 + 1e-9))) >= 1e6 * np.abs(arm.transfer_function(1j * omega * 1.2))
+    )
 
 
 def test_mode_shape_norm_identity_used_by_the_residues():
@@ -210,7 +214,9 @@ def test_pole_zero_truncation_realization_poles_and_zeros_moderate_n():
     sys = H.to_statespace()
     poles = control.poles(sys)
     assert np.all(np.abs(poles.real) <= 1e-12 * H.frequencies[-1])
-    assert np.allclose(np.sort(np.abs(poles.imag)), np.sort(np.abs(H.poles().imag)), rtol=0, atol=1e-12 * H.frequencies[-1])
+    assert np.allclose(
+        np.sort(np.abs(poles.imag)), np.sort(np.abs(H.poles().imag)), rtol=0, atol=1e-12 * H.frequencies[-1]
+    )
     zeros = control.zeros(sys)
     assert zeros.size == 12
     assert np.all(np.abs(zeros.imag) <= 1e-10 * H.zeros[-1])

@@ -28,8 +28,16 @@ from _child_signals import terminal_sigint
 from _sweep_double import load_generated
 
 LPV = ["lpv", "--model", "radial", "--order", "6", "--angle", "theta3=0:180:7", "--n-validation", "6", "--quiet"]
-EXPORT = ("rom_matrices.casadi", "rom_dynamics.casadi", "rom_discrete.casadi", "manifest.json", "coefficients.nc",
-          "coefficients.mat", "report.json", "errors.png")
+EXPORT = (
+    "rom_matrices.casadi",
+    "rom_dynamics.casadi",
+    "rom_discrete.casadi",
+    "manifest.json",
+    "coefficients.nc",
+    "coefficients.mat",
+    "report.json",
+    "errors.png",
+)
 
 
 @pytest.fixture()
@@ -46,8 +54,14 @@ def _start(argv, processes, env=None) -> subprocess.Popen:
     full = dict(os.environ)
     full.pop(output.WRITE_DELAY_ENV, None)
     full.update(env or {})
-    proc = subprocess.Popen([sys.executable, "-m", "flexred", *argv], env=full, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, preexec_fn=terminal_sigint)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "flexred", *argv],
+        env=full,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=terminal_sigint,
+    )
     processes.append(proc)
     return proc
 
@@ -144,8 +158,9 @@ def test_an_interrupted_lpv_export_leaves_recorded_files_and_the_rerun_finishes(
     for name in left:
         if name in EXPORT:
             assert output.written_by_flexred(out / name), name  # recorded as soon as written
-    rerun = subprocess.run([sys.executable, "-m", "flexred", *LPV, "--out", str(out)], capture_output=True, text=True,
-                           timeout=600)
+    rerun = subprocess.run(
+        [sys.executable, "-m", "flexred", *LPV, "--out", str(out)], capture_output=True, text=True, timeout=600
+    )
     assert rerun.returncode == 0, rerun.stderr
     load_export(out / "rom_discrete.casadi")
 
@@ -182,10 +197,13 @@ def test_lpv_refuses_a_read_only_directory_before_any_work(tmp_path, capsys, mon
 # ------------------------------------------------------------------ 2.6 the lpv size estimate
 
 
-@pytest.mark.parametrize("extra, message", [
-    (["--angle", "theta3=0:180:100000000"], "100,000,000 grid candidates needs about"),
-    (["--model", "fe_arm", "--elements", "100000000", "--angle", "theta2=0:90:5"], "n = 400,000,002 coordinates"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--angle", "theta3=0:180:100000000"], "100,000,000 grid candidates needs about"),
+        (["--model", "fe_arm", "--elements", "100000000", "--angle", "theta2=0:90:5"], "n = 400,000,002 coordinates"),
+    ],
+)
 def test_lpv_refuses_a_build_too_large_for_the_memory_at_once(extra, message, tmp_path, capsys):
     argv = ["lpv", "--model", "radial", "--order", "6", "--quiet", "--out", str(tmp_path / "x")]
     if "--model" in extra:
@@ -204,9 +222,12 @@ def test_the_lpv_estimate_knows_the_sizes_of_the_models():
     from flexred.models.manipulator import condense
     from flexred.reduction.parametric.resources import GENERATED_COORDINATES, model_size
 
-    assert GENERATED_COORDINATES == {"tangential": len(condense.TANGENTIAL_COORDINATES),
-                                     "radial": len(condense.RADIAL_COORDINATES),
-                                     "coupled": len(condense.COUPLED_COORDINATES), "full13": 13}
+    assert GENERATED_COORDINATES == {
+        "tangential": len(condense.TANGENTIAL_COORDINATES),
+        "radial": len(condense.RADIAL_COORDINATES),
+        "coupled": len(condense.COUPLED_COORDINATES),
+        "full13": 13,
+    }
     assert model_size("fe_arm", 10)[0] == 42
 
 
@@ -222,15 +243,28 @@ def test_the_lpv_estimate_grows_with_the_grid_and_the_model():
 # ------------------------------------------------------------------ 2.7 a full disk at the sweep's final write
 
 
-def test_a_full_disk_at_the_final_write_is_one_line_and_the_resume_credits_the_stored_chunks(tmp_path, capsys,
-                                                                                             monkeypatch):
+def test_a_full_disk_at_the_final_write_is_one_line_and_the_resume_credits_the_stored_chunks(
+    tmp_path, capsys, monkeypatch
+):
     import flexred.reduction.sweep.netcdf as netcdf_module
     from flexred.reduction.sweep import plan as sweep_plan
     from flexred.reduction.sweep.store import partial_dir_for
 
     load_generated("radial")
     out = tmp_path / "r.nc"
-    argv = ["sweep", "--quiet", "--theta2", "0", "--theta3", "0:180:3", "--chunk-size", "1", "--no-plot", "--out", str(out)]
+    argv = [
+        "sweep",
+        "--quiet",
+        "--theta2",
+        "0",
+        "--theta3",
+        "0:180:3",
+        "--chunk-size",
+        "1",
+        "--no-plot",
+        "--out",
+        str(out),
+    ]
 
     def hdf_error(self, start, arrays):  # what netCDF4 raises when HDF5 meets ENOSPC
         raise RuntimeError("NetCDF: HDF error")
@@ -241,8 +275,9 @@ def test_a_full_disk_at_the_final_write_is_one_line_and_the_resume_credits_the_s
     monkeypatch.setattr(sweep_plan, "check_resources", lambda *args, **kwargs: None)  # the first run gets there
     status = main(argv)
     err = capsys.readouterr().err
-    assert status == 1 and err.strip() == (f"flexred sweep: error: cannot write {str(out)!r}: No space left on device "
-                                           "(NetCDF: HDF error)"), err
+    assert status == 1 and err.strip() == (
+        f"flexred sweep: error: cannot write {str(out)!r}: No space left on device (NetCDF: HDF error)"
+    ), err
     assert not out.exists() and not [p for p in tmp_path.iterdir() if ".tmp" in p.name]
     stored = sum(p.stat().st_size for p in partial_dir_for(out).glob("chunk_*.npz"))
     assert len(list(partial_dir_for(out).glob("chunk_*.npz"))) == 3
@@ -269,7 +304,9 @@ def test_the_disk_estimate_of_a_fresh_sweep_is_unchanged(tmp_path, monkeypatch, 
     _, disk = sweep_plan.estimate_resources(3, n, m, p, 2 * n, True)
     real_usage = shutil.disk_usage
     monkeypatch.setattr(shutil, "disk_usage", lambda path: real_usage(path)._replace(free=disk - 1))
-    status = main(["sweep", "--quiet", "--theta2", "0", "--theta3", "0:180:3", "--no-plot", "--out", str(tmp_path / "r.nc")])
+    status = main(
+        ["sweep", "--quiet", "--theta2", "0", "--theta3", "0:180:3", "--no-plot", "--out", str(tmp_path / "r.nc")]
+    )
     assert status == 2 and "too large for the disk" in capsys.readouterr().err
 
 
@@ -341,12 +378,15 @@ def test_a_damaged_record_trusts_nothing_and_is_not_replaced(tmp_path):
 # ------------------------------------------------------------------ 3.2 the lpv manifest protects itself
 
 
-@pytest.mark.parametrize("edit", [
-    lambda m: m["box"].update(lower=[-2 * np.pi], upper=[2 * np.pi]),  # the box widened to ±2π
-    lambda m: m.update(sample_time=0.05),
-    lambda m: m.update(order=8),
-    lambda m: m["sha256"].update({"extra.casadi": "0" * 64}),
-])
+@pytest.mark.parametrize(
+    "edit",
+    [
+        lambda m: m["box"].update(lower=[-2 * np.pi], upper=[2 * np.pi]),  # the box widened to ±2π
+        lambda m: m.update(sample_time=0.05),
+        lambda m: m.update(order=8),
+        lambda m: m["sha256"].update({"extra.casadi": "0" * 64}),
+    ],
+)
 def test_a_hand_edited_manifest_is_refused_by_every_loader(edit, export_dir, tmp_path):
     from flexred.reduction.parametric import ParametricROM
     from flexred.reduction.parametric.export import load_export
@@ -355,8 +395,12 @@ def test_a_hand_edited_manifest_is_refused_by_every_loader(edit, export_dir, tmp
     manifest = json.loads((out / "manifest.json").read_text())
     edit(manifest)
     (out / "manifest.json").write_text(json.dumps(manifest, indent=2))
-    for loader, name in ((load_export, "rom_matrices.casadi"), (load_export, "rom_discrete.casadi"),
-                         (ParametricROM.load, "coefficients.nc"), (ParametricROM.load, "coefficients.mat")):
+    for loader, name in (
+        (load_export, "rom_matrices.casadi"),
+        (load_export, "rom_discrete.casadi"),
+        (ParametricROM.load, "coefficients.nc"),
+        (ParametricROM.load, "coefficients.mat"),
+    ):
         with pytest.raises(FlexredValueError, match="manifest.json' was changed since flexred lpv wrote it"):
             loader(out / name)
 
@@ -429,11 +473,14 @@ def test_sweep_out_on_a_foreign_file_is_refused_in_the_language_of_the_command_l
     err = capsys.readouterr().err
     assert status == 2 and err.strip() == (
         f"flexred sweep: error: --out {str(photo)!r} exists and is not a flexred sweep file (a sweep writes a NetCDF "
-        "file, e.g. --out data.nc); it is left untouched: give another --out, or move the file away"), err
+        "file, e.g. --out data.nc); it is left untouched: give another --out, or move the file away"
+    ), err
     partial = tmp_path / "x.nc.partial"
     partial.mkdir()
     (partial / "manifest.json").write_text(json.dumps({"something": "else"}))
-    status = main(["sweep", "--quiet", "--theta2", "0", "--theta3", "0:180:3", "--no-plot", "--out", str(tmp_path / "x.nc")])
+    status = main(
+        ["sweep", "--quiet", "--theta2", "0", "--theta3", "0:180:3", "--no-plot", "--out", str(tmp_path / "x.nc")]
+    )
     err = capsys.readouterr().err
     assert status == 2 and "None" not in err and ": ?" not in err and "is not a flexred sweep manifest" in err, err
     assert photo.read_bytes() == b"\x89PNG not a sweep"
@@ -457,8 +504,11 @@ def test_the_lock_owner_temporary_of_a_killed_holder_is_removed_by_the_next_hold
     out = tmp_path / "random.nc"
     owner = output.lock_path_for(out).with_name(output.lock_path_for(out).name + ".owner")
     child = "import sys; from flexred import output; print(output.temporary_path(sys.argv[1]))"
-    dead = Path(subprocess.run([sys.executable, "-c", child, str(owner)], capture_output=True, text=True,
-                               check=True).stdout.strip())  # its writer has ended
+    dead = Path(
+        subprocess.run(
+            [sys.executable, "-c", child, str(owner)], capture_output=True, text=True, check=True
+        ).stdout.strip()
+    )  # its writer has ended
     live = output.temporary_path(owner)  # this process: alive
     assert dead.exists() and live.exists()
     with output.OutputLock(out):

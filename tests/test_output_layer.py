@@ -29,11 +29,34 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE_DIRS = ("src/flexred", "models", "codegen", "reduction")
 ALLOWED = {"src/flexred/output.py", "codegen/cache.py", "codegen/compiler.py"}
 
-_WRITE_METHODS = {"write_text", "write_bytes", "to_netcdf", "savefig", "savemat", "tofile", "to_csv", "savetxt",
-                  "to_zarr", "to_hdf", "dump_netcdf"}
-_MODULE_CALLS = {("os", "replace"), ("os", "rename"), ("os", "renames"), ("shutil", "move"), ("shutil", "copy"),
-                 ("shutil", "copy2"), ("shutil", "copyfile"), ("shutil", "copytree"), ("np", "save"),
-                 ("numpy", "save"), ("np", "savez"), ("np", "savez_compressed"), ("pathlib", "replace")}
+_WRITE_METHODS = {
+    "write_text",
+    "write_bytes",
+    "to_netcdf",
+    "savefig",
+    "savemat",
+    "tofile",
+    "to_csv",
+    "savetxt",
+    "to_zarr",
+    "to_hdf",
+    "dump_netcdf",
+}
+_MODULE_CALLS = {
+    ("os", "replace"),
+    ("os", "rename"),
+    ("os", "renames"),
+    ("shutil", "move"),
+    ("shutil", "copy"),
+    ("shutil", "copy2"),
+    ("shutil", "copyfile"),
+    ("shutil", "copytree"),
+    ("np", "save"),
+    ("numpy", "save"),
+    ("np", "savez"),
+    ("np", "savez_compressed"),
+    ("pathlib", "replace"),
+}
 
 
 def _string(node) -> str | None:
@@ -79,8 +102,13 @@ def _writes(tree: ast.AST) -> list[tuple[int, str]]:
             found.append((node.lineno, ".save()"))
         elif (owner, name) in _MODULE_CALLS or (name in ("replace", "rename") and owner == "os"):
             found.append((node.lineno, f"{owner}.{name}()"))
-        elif name in ("replace", "rename") and isinstance(func, ast.Attribute) and node.args and not node.keywords \
-                and len(node.args) == 1:  # Path.replace(target) / Path.rename(target); str.replace has 2 args
+        elif (
+            name in ("replace", "rename")
+            and isinstance(func, ast.Attribute)
+            and node.args
+            and not node.keywords
+            and len(node.args) == 1
+        ):  # Path.replace(target) / Path.rename(target); str.replace has 2 args
             found.append((node.lineno, f".{name}(target)"))
         elif name in ("mkstemp", "NamedTemporaryFile"):
             found.append((node.lineno, f"tempfile.{name}()"))
@@ -95,13 +123,28 @@ def _modules():
 
 def test_the_scan_finds_every_kind_of_write():
     """The scan itself: each writing call of the list is found (so the next test can fail)."""
-    source = "\n".join([
-        "open(p, 'w')", "open(p, mode='ab')", "open(p, 'x')", "os.open(p, os.O_WRONLY | os.O_CREAT)",
-        "Path(p).write_text('a')", "p.write_bytes(b'')", "ds.to_netcdf(p)", "fig.savefig(p)",
-        "scipy.io.savemat(p, d)", "f.save(str(p))", "netCDF4.Dataset(p, 'w')", "netCDF4.Dataset(p, mode='a')",
-        "os.replace(a, b)", "os.rename(a, b)", "shutil.move(a, b)", "tmp.replace(path)", "np.save(p, a)",
-        "tempfile.mkstemp(dir=d)",
-    ])
+    source = "\n".join(
+        [
+            "open(p, 'w')",
+            "open(p, mode='ab')",
+            "open(p, 'x')",
+            "os.open(p, os.O_WRONLY | os.O_CREAT)",
+            "Path(p).write_text('a')",
+            "p.write_bytes(b'')",
+            "ds.to_netcdf(p)",
+            "fig.savefig(p)",
+            "scipy.io.savemat(p, d)",
+            "f.save(str(p))",
+            "netCDF4.Dataset(p, 'w')",
+            "netCDF4.Dataset(p, mode='a')",
+            "os.replace(a, b)",
+            "os.rename(a, b)",
+            "shutil.move(a, b)",
+            "tmp.replace(path)",
+            "np.save(p, a)",
+            "tempfile.mkstemp(dir=d)",
+        ]
+    )
     assert len(_writes(ast.parse(source))) == 18
     harmless = "open(p)\nopen(p, 'rb')\nnetCDF4.Dataset(p, 'r')\ns.replace('a', 'b')\ndataclasses.replace(x, a=1)\n"
     assert _writes(ast.parse(harmless)) == []

@@ -34,6 +34,7 @@ def arrays():
 
 def raises(error, pattern):
     """pytest.raises that also checks the error belongs to the flexred hierarchy."""
+
     class _Ctx:
         def __enter__(self):
             self.ctx = pytest.raises(error, match=pattern)
@@ -162,7 +163,10 @@ def test_one_dimensional_matrix_rejected():
         ((np.eye(2), np.ones((2, 1)), np.ones((1, 2))), "tuple must be \\(A, B, C, D\\) with 4 entries, got 3"),
         ((np.eye(2) * 1j, np.ones((2, 1)), np.ones((1, 2)), np.zeros((1, 1))), "A must have a real numeric dtype"),
         ((np.eye(2), "B", np.ones((1, 2)), np.zeros((1, 1))), "B must be a real numeric matrix"),
-        ((np.eye(2), np.ones((2, 1), dtype=bool), np.ones((1, 2)), np.zeros((1, 1))), "B must have a real numeric dtype"),
+        (
+            (np.eye(2), np.ones((2, 1), dtype=bool), np.ones((1, 2)), np.zeros((1, 1))),
+            "B must have a real numeric dtype",
+        ),
     ],
     ids=["str", "ndarray", "list", "tuple3", "complex", "str-entry", "bool"],
 )
@@ -235,7 +239,9 @@ def test_tolerance_wrong_type(name, rtol):
 
 
 def test_tolerance_numpy_scalars_accepted():
-    result = shifted_balanced_truncation(marginal_system(), 2, 0.5, lyapunov_rtol=np.float32(1e-9), minimality_rtol=np.float64(1e-10))
+    result = shifted_balanced_truncation(
+        marginal_system(), 2, 0.5, lyapunov_rtol=np.float32(1e-9), minimality_rtol=np.float64(1e-10)
+    )
     assert result.order == 2
 
 

@@ -14,7 +14,11 @@ import pytest
 
 from flexred.errors import DimensionError
 from flexred.reduction.algorithms.gap import stability_margin
-from flexred.reduction.reductors.ncf import ncf_balanced_truncation, normalized_coprime_factors, optimal_stability_margin
+from flexred.reduction.reductors.ncf import (
+    ncf_balanced_truncation,
+    normalized_coprime_factors,
+    optimal_stability_margin,
+)
 from flexred.reduction.robust_certificate import certify_configuration, certify_grid
 
 THETA3 = (30.0, 90.0, 150.0)

@@ -44,7 +44,9 @@ def test_natural_frequencies_two_masses_closed_form():
     model = SecondOrderModel(
         M=np.diag([m1, m2]), K=k * np.array([[1.0, -1.0], [-1.0, 1.0]]), B=[[1.0], [0.0]], C=[[0.0, 1.0]]
     )
-    np.testing.assert_allclose(model.natural_frequencies(), [0.0, np.sqrt(k * (1 / m1 + 1 / m2))], rtol=1e-14, atol=1e-7)
+    np.testing.assert_allclose(
+        model.natural_frequencies(), [0.0, np.sqrt(k * (1 / m1 + 1 / m2))], rtol=1e-14, atol=1e-7
+    )
     assert model.n_rigid == 1
 
 

@@ -135,7 +135,9 @@ def test_shift_back_poles_and_feedthrough(model, shift):
     expected = np.sort_complex(np.linalg.eigvals(Ab[:order, :order] + shift * np.eye(order)))
     poles = np.sort_complex(result.reduced.poles())
     np.testing.assert_allclose(poles, expected, rtol=0.0, atol=1e-9 * np.abs(expected).max())
-    np.testing.assert_allclose(result.reduced.B, (T_inv @ sys.B)[:order], rtol=0, atol=1e-9 * np.abs(T_inv @ sys.B).max())
+    np.testing.assert_allclose(
+        result.reduced.B, (T_inv @ sys.B)[:order], rtol=0, atol=1e-9 * np.abs(T_inv @ sys.B).max()
+    )
     np.testing.assert_allclose(result.reduced.C, (sys.C @ T)[:, :order], rtol=0, atol=1e-9 * np.abs(sys.C @ T).max())
     np.testing.assert_array_equal(result.reduced.D, D)
     # the reduced shifted model is asymptotically stable (sigma_r > sigma_{r+1} here)
@@ -172,13 +174,20 @@ def test_transfer_function_tuple_and_model_inputs_agree(model):
     for name, other in others.items():
         hsv = other.hankel_singular_values
         np.testing.assert_allclose(
-            hsv[:n], reference.hankel_singular_values, rtol=1e-7,
-            atol=1e-9 * reference.hankel_singular_values[0], err_msg=name,
+            hsv[:n],
+            reference.hankel_singular_values,
+            rtol=1e-7,
+            atol=1e-9 * reference.hankel_singular_values[0],
+            err_msg=name,
         )
         assert np.all(hsv[n:] < 1e-12 * hsv[0]), name
-        assert other.error_bound == pytest.approx(reference.error_bound, rel=1e-6, abs=1e-9 * reference.hankel_singular_values[0])
+        assert other.error_bound == pytest.approx(
+            reference.error_bound, rel=1e-6, abs=1e-9 * reference.hankel_singular_values[0]
+        )
         for s in (shift + 0.7j, shift + 3.0j, 1j, 2.0):
-            ours = freqresp(*(np.asarray(X) for X in (other.reduced.A, other.reduced.B, other.reduced.C, other.reduced.D)), s)
+            ours = freqresp(
+                *(np.asarray(X) for X in (other.reduced.A, other.reduced.B, other.reduced.C, other.reduced.D)), s
+            )
             ref = freqresp(reference.reduced.A, reference.reduced.B, reference.reduced.C, reference.reduced.D, s)
             np.testing.assert_allclose(ours, ref, rtol=0.0, atol=1e-7 * np.abs(ref).max(), err_msg=name)
 
@@ -190,8 +199,15 @@ def test_result_is_frozen_and_read_only(model):
     with pytest.raises(AttributeError):
         result.order = 3
     reduced = result.reduced
-    for array in (result.hankel_singular_values, result.transform.T, result.transform.T_inv,
-                  reduced.A, reduced.B, reduced.C, reduced.D):
+    for array in (
+        result.hankel_singular_values,
+        result.transform.T,
+        result.transform.T_inv,
+        reduced.A,
+        reduced.B,
+        reduced.C,
+        reduced.D,
+    ):
         assert not array.flags.writeable
     with pytest.raises(ValueError, match="read-only"):
         reduced.A[0, 0] = 1.0
@@ -318,7 +334,9 @@ def test_reduced_model_keeps_signal_names_and_flag_checked():
     from flexred.errors import FlexredTypeError
 
     model = random_second_order(3, 2, 2, 1, seed=5)
-    model = SecondOrderModel(M=model.M, K=model.K, B=model.B, C=model.C, inputs=("tau1", "tau2"), outputs=("th2", "th3"))
+    model = SecondOrderModel(
+        M=model.M, K=model.K, B=model.B, C=model.C, inputs=("tau1", "tau2"), outputs=("th2", "th3")
+    )
     result = shifted_balanced_truncation(model, 3, 0.5)
     assert result.reduced.input_labels == ["tau1", "tau2"]
     assert result.reduced.output_labels == ["th2", "th3"]
@@ -340,5 +358,9 @@ def test_result_pickles_across_processes():
     np.testing.assert_array_equal(clone.hankel_singular_values, result.hankel_singular_values)
     np.testing.assert_array_equal(clone.transform.T_inv, result.transform.T_inv)
     assert (clone.shift, clone.order, clone.error_bound, clone.method) == (
-        result.shift, result.order, result.error_bound, result.method)
+        result.shift,
+        result.order,
+        result.error_bound,
+        result.method,
+    )
     assert not clone.hankel_singular_values.flags.writeable and not clone.transform.T.flags.writeable

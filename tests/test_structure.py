@@ -134,8 +134,12 @@ def test_structure_bt_projects_M_K_definitely_and_keeps_rigid(n_rigid, shift):
         k = order // 2
         assert red.M.shape == (k, k) and V.shape == W.shape == (model.n, k)
         # M_r = Wᵀ M V, K_r = Wᵀ K V, B_r = Wᵀ B, C_r = C V (up to the exact zeros put into the rigid rows)
-        np.testing.assert_allclose(red.M, W.T @ M @ V, rtol=0, atol=1e-12 * np.abs(M).max() * np.abs(W).max() * np.abs(V).max())
-        np.testing.assert_allclose(red.K, W.T @ K @ V, rtol=0, atol=1e-10 * np.abs(K).max() * np.abs(W).max() * np.abs(V).max())
+        np.testing.assert_allclose(
+            red.M, W.T @ M @ V, rtol=0, atol=1e-12 * np.abs(M).max() * np.abs(W).max() * np.abs(V).max()
+        )
+        np.testing.assert_allclose(
+            red.K, W.T @ K @ V, rtol=0, atol=1e-10 * np.abs(K).max() * np.abs(W).max() * np.abs(V).max()
+        )
         np.testing.assert_allclose(red.B, W.T @ np.asarray(model.B), rtol=0, atol=1e-10 * np.abs(red.B).max())
         np.testing.assert_allclose(red.C, np.asarray(model.C) @ V, rtol=0, atol=1e-10 * np.abs(red.C).max())
         assert np.array_equal(red.M, red.M.T) and np.array_equal(red.K, red.K.T)
@@ -154,7 +158,9 @@ def test_structure_bt_projects_M_K_definitely_and_keeps_rigid(n_rigid, shift):
             form = as_modal_form(model)
             np.testing.assert_allclose(
                 _rigid_gain(red.result.reduced, 2 * n_rigid),
-                form.output_matrix[:, :n_rigid] @ form.input_matrix[:n_rigid], rtol=1e-12, atol=1e-14,
+                form.output_matrix[:, :n_rigid] @ form.input_matrix[:n_rigid],
+                rtol=1e-12,
+                atol=1e-14,
             )
 
 
@@ -245,8 +251,9 @@ def test_damped_or_velocity_output_statespace_is_rejected():
     damped = control.ss([[0, 1], [-4, -0.1]], [[0], [1]], [[1, 0]], 0)
     with pytest.raises(FlexredValueError, match="real part"):
         rigid_modal_truncation(damped, 2, 0.1)
-    velocity = control.ss([[0, 1, 0, 0], [-4, 0, 0, 0], [0, 0, 0, 1], [0, 0, -9, 0]], [[0], [1], [0], [1]],
-                          [[1, 1, 1, 0]], 0)
+    velocity = control.ss(
+        [[0, 1, 0, 0], [-4, 0, 0, 0], [0, 0, 0, 1], [0, 0, -9, 0]], [[0], [1], [0], [1]], [[1, 1, 1, 0]], 0
+    )
     with pytest.raises(FlexredValueError, match="velocity term"):
         rigid_modal_truncation(velocity, 2, 0.1)
 
@@ -260,8 +267,11 @@ def test_damped_or_velocity_output_statespace_is_rejected():
         (lambda m: rigid_modal_truncation(m, 6, 0.1, ranking="energy"), FlexredValueError, "ranking"),
         (lambda m: rigid_shifted_balanced_truncation(m, 3, 0.1), FlexredValueError, r"order must be >= 4"),
         (lambda m: structure_preserving_second_order(m, 5, 0.1), FlexredValueError, "even"),
-        (lambda m: structure_preserving_second_order(m, 4, 0.1, keep_rigid=False, dc_correction=True),
-         FlexredValueError, "dc_correction"),
+        (
+            lambda m: structure_preserving_second_order(m, 4, 0.1, keep_rigid=False, dc_correction=True),
+            FlexredValueError,
+            "dc_correction",
+        ),
         (lambda m: structure_preserving_second_order(m, 12, 0.1), FlexredValueError, "order must be in"),
         (lambda m: rigid_modal_truncation("model", 4, 0.1), FlexredTypeError, "sys"),
         (lambda m: rigid_modal_truncation(m, 4.0, 0.1), FlexredTypeError, "order"),
@@ -282,8 +292,9 @@ def test_balred_keeps_every_axis_pole_so_it_cannot_reduce():
 
 def test_statespace_with_repeated_frequencies_and_feedthrough():
     rng = np.random.default_rng(13)
-    model = SecondOrderModel(np.eye(4), np.diag([0.0, 4.0, 4.0, 9.0]), rng.standard_normal((4, 2)),
-                             rng.standard_normal((3, 4)))
+    model = SecondOrderModel(
+        np.eye(4), np.diag([0.0, 4.0, 4.0, 9.0]), rng.standard_normal((4, 2)), rng.standard_normal((3, 4))
+    )
     ss = model.to_statespace()
     biproper = control.ss(ss.A, ss.B, ss.C, np.ones((3, 2)))
     form = modal_form_from_statespace(biproper)

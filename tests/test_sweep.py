@@ -38,10 +38,23 @@ def toy(tmp_path_factory):
     from flexred import codegen
     from flexred.codegen.toy import toy_model
 
-    return codegen.from_symbolic(toy_model(), backend="numpy", cache_dir=tmp_path_factory.mktemp("cache"), compile=False)
+    return codegen.from_symbolic(
+        toy_model(), backend="numpy", cache_dir=tmp_path_factory.mktemp("cache"), compile=False
+    )
 
 
-TOY_PARAMS = {"J1": 1.0, "J2": 0.8, "J3": 0.5, "m2": 1.2, "m3": 0.7, "l2": 1.0, "l3": 0.8, "k2": 30.0, "k3": 20.0, "kc": 5.0}
+TOY_PARAMS = {
+    "J1": 1.0,
+    "J2": 0.8,
+    "J3": 0.5,
+    "m2": 1.2,
+    "m3": 0.7,
+    "l2": 1.0,
+    "l3": 0.8,
+    "k2": 30.0,
+    "k3": 20.0,
+    "kc": 5.0,
+}
 
 
 def _stack(model, params, n=6, seed=0):
@@ -125,7 +138,9 @@ def test_step_errors_match_reduction_metrics(double):
     err, rel, rel_channel, peak_channel = chunk_step_errors(modal, red.A, red.B, red.C, red.D, red.order, times)
     for k in range(3):
         A, Bp, Cp = reference_statespace(M[k], K[k], B, C)
-        ref = step_error(control.ss(A, Bp, Cp, 0), control.ss(red.A[k], red.B[k], red.C[k], red.D[k]), 4.0, n_samples=401)
+        ref = step_error(
+            control.ss(A, Bp, Cp, 0), control.ss(red.A[k], red.B[k], red.C[k], red.D[k]), 4.0, n_samples=401
+        )
         assert err[k] == pytest.approx(ref.max_abs_error, rel=1e-7)
         # each input-output channel relative to its own peak; the summary is their largest
         np.testing.assert_allclose(rel_channel[k], ref.channel_relative_error, rtol=1e-7)
@@ -167,7 +182,19 @@ def test_dataset_has_named_dimensions_units_and_attributes(ds_double):
     ds = ds_double
     for dim in ("theta2", "theta3", "state", "input", "output", "hsv_index", "state_r", "pole", "pole_r"):
         assert dim in ds.dims
-    for var in ("hsv", "poles_full", "poles_reduced", "A_r", "B_r", "C_r", "D_r", "bound", "step_error", "order", "n_rhp_poles"):
+    for var in (
+        "hsv",
+        "poles_full",
+        "poles_reduced",
+        "A_r",
+        "B_r",
+        "C_r",
+        "D_r",
+        "bound",
+        "step_error",
+        "order",
+        "n_rhp_poles",
+    ):
         assert var in ds.data_vars
         assert "units" in ds[var].attrs
     assert ds.A_r.dims == ("theta2", "theta3", "state_r", "state_r_col")
@@ -207,7 +234,16 @@ def test_models_without_theta2_dependence_give_identical_results_over_theta2(ds_
 
 
 def test_toy_depends_on_theta2_and_theta3(toy):
-    ds = sweep(toy, theta2="0:90:3", theta3="0:180:3", order=6, shift=SHIFT, method="shifted_bt", params=TOY_PARAMS, progress=False)
+    ds = sweep(
+        toy,
+        theta2="0:90:3",
+        theta3="0:180:3",
+        order=6,
+        shift=SHIFT,
+        method="shifted_bt",
+        params=TOY_PARAMS,
+        progress=False,
+    )
     assert not np.allclose(ds.hsv.values[0], ds.hsv.values[1])  # along θ2
     assert not np.allclose(ds.hsv.values[:, 0], ds.hsv.values[:, 1])  # along θ3
     assert (ds.n_rigid.values == 3).all()
@@ -241,7 +277,9 @@ def test_complex_poles_round_trip_through_netcdf(ds_double, tmp_path):
 
 
 def test_processes_give_the_same_numbers_as_serial(double):
-    kw = dict(theta2=[0.0, 45.0], theta3="0:180:9", order=5, shift=SHIFT, method="shifted_bt", progress=False, chunk_size=4)
+    kw = dict(
+        theta2=[0.0, 45.0], theta3="0:180:9", order=5, shift=SHIFT, method="shifted_bt", progress=False, chunk_size=4
+    )
     serial = sweep(double, executor="serial", **kw)
     procs = sweep(double, executor="processes", max_workers=2, **kw)
     for var in serial.data_vars:
@@ -270,7 +308,9 @@ def test_registered_methods_run_per_configuration_and_agree_with_the_kernel(doub
     assert np.allclose(slow.hsv.values, fast.hsv.values, rtol=1e-8)
     assert np.allclose(slow.bound.values, fast.bound.values, rtol=1e-7)
     assert np.allclose(slow.step_error.values, fast.step_error.values, rtol=1e-6)
-    assert np.allclose(np.sort_complex(slow.poles_reduced.values), np.sort_complex(fast.poles_reduced.values), atol=1e-6)
+    assert np.allclose(
+        np.sort_complex(slow.poles_reduced.values), np.sort_complex(fast.poles_reduced.values), atol=1e-6
+    )
     none = sweep(double, method="no_bound", **kw)
     assert np.isnan(none.bound.values).all() and np.isfinite(none.step_error.values).all()
     with pytest.raises(FlexredValueError, match="no a-priori error bound"):
@@ -373,18 +413,46 @@ class _PartlyUncontrollable:
 
 
 def test_orders_that_keep_uncontrollable_states_are_flagged_not_fatal():
-    ds = sweep(_PartlyUncontrollable(), theta2=[0.0], theta3="0:90:3", order=3, shift=SHIFT, method="shifted_bt", params=[4.0], progress=False)
+    ds = sweep(
+        _PartlyUncontrollable(),
+        theta2=[0.0],
+        theta3="0:90:3",
+        order=3,
+        shift=SHIFT,
+        method="shifted_bt",
+        params=[4.0],
+        progress=False,
+    )
     # the actuated free mass gives 2 nonzero HSVs; order 3 would keep an uncontrollable state
     hsv = ds.hsv.values[0]
     assert (hsv[:, 2:] <= 1e-10 * hsv[:, :1]).all()
     assert (ds.status.values == 1).all() and np.isnan(ds.A_r.values).all() and (ds.n_rhp_poles.values == -1).all()
-    ok = sweep(_PartlyUncontrollable(), theta2=[0.0], theta3="0:90:3", order=2, shift=SHIFT, method="shifted_bt", params=[4.0], progress=False)
+    ok = sweep(
+        _PartlyUncontrollable(),
+        theta2=[0.0],
+        theta3="0:90:3",
+        order=2,
+        shift=SHIFT,
+        method="shifted_bt",
+        params=[4.0],
+        progress=False,
+    )
     assert (ok.status.values == 0).all() and np.isfinite(ok.A_r.values).all()
     assert np.allclose(ok.bound.values, 0.0, atol=1e-8 * hsv[:, 0].max())  # only zero HSVs truncated
 
 
 def test_certificate_bounds_the_step_error(double):
-    ds = sweep(double, theta2=[0.0], theta3="0:180:4", order=6, shift=SHIFT, method="shifted_bt", horizon=3.0, certificate=True, progress=False)
+    ds = sweep(
+        double,
+        theta2=[0.0],
+        theta3="0:180:4",
+        order=6,
+        shift=SHIFT,
+        method="shifted_bt",
+        horizon=3.0,
+        certificate=True,
+        progress=False,
+    )
     assert np.isfinite(ds.certificate.values).all()
     # the certificate bounds the error at all t in [0, T], so also at the samples
     assert (ds.step_error.values <= ds.certificate.values * (1 + 1e-9)).all()
@@ -392,7 +460,16 @@ def test_certificate_bounds_the_step_error(double):
 
 
 def test_without_horizon_step_errors_are_nan_and_the_rest_is_unchanged(double, ds_double):
-    ds = sweep(double, theta2="0:90:4", theta3="0:180:13", order=7, shift=SHIFT, method="shifted_bt", horizon=None, progress=False)
+    ds = sweep(
+        double,
+        theta2="0:90:4",
+        theta3="0:180:13",
+        order=7,
+        shift=SHIFT,
+        method="shifted_bt",
+        horizon=None,
+        progress=False,
+    )
     assert np.isnan(ds.step_error.values).all()
     for var in ("hsv", "A_r", "bound", "poles_reduced"):
         assert np.array_equal(ds[var].values, ds_double[var].values, equal_nan=True)
@@ -423,7 +500,9 @@ def test_every_registered_method_sweeps_and_stores_its_bound_or_nan(name, double
     from flexred.models.second_order import SecondOrderModel
     from flexred.reduction.reductors.methods import get_method
 
-    ds = sweep(double, theta2=[0.0], theta3=[30.0, 120.0], order=6, shift=SHIFT, method=name, progress=False, executor="serial")
+    ds = sweep(
+        double, theta2=[0.0], theta3=[30.0, 120.0], order=6, shift=SHIFT, method=name, progress=False, executor="serial"
+    )
     assert ds.attrs["method"] == name and (ds.status.values == 0).all()
     M, K = double.M_K_batch(np.deg2rad([[0.0, 0.0, 120.0]]), DEFAULT)
     from flexred.reduction.sweep.chunk import DC_CORRECTION_METHODS
@@ -442,7 +521,9 @@ def test_every_registered_method_sweeps_and_stores_its_bound_or_nan(name, double
 def test_identical_configurations_are_computed_once_with_the_same_numbers(double):
     """The double (like the radial model) does not depend on θ2, so a chunk holds repeated (M, K);
     chunks of one configuration cannot share, and must give bitwise the same numbers."""
-    kw = dict(theta2="0:90:3", theta3="0:180:5", order=6, shift=SHIFT, method="shifted_bt", progress=False, executor="serial")
+    kw = dict(
+        theta2="0:90:3", theta3="0:180:5", order=6, shift=SHIFT, method="shifted_bt", progress=False, executor="serial"
+    )
     shared = sweep(double, chunk_size=15, **kw)
     separate = sweep(double, chunk_size=1, **kw)
     for var in shared.data_vars:
@@ -474,7 +555,9 @@ def test_docs_list_every_variable_with_its_dimensions_and_units(ds_double):
     for name, (dims, units) in documented.items():
         assert ds_double[name].dims == ("theta2", "theta3", *dims), name
         assert ds_double[name].attrs["units"] == units, name
-    attributes = set(re.findall(r"`([A-Za-z_]+)`", _docs_section("Dataset variables").split("Attributes:")[1].split("**Complex")[0]))
+    attributes = set(
+        re.findall(r"`([A-Za-z_]+)`", _docs_section("Dataset variables").split("Attributes:")[1].split("**Complex")[0])
+    )
     assert set(ds_double.attrs) <= attributes, set(ds_double.attrs) - attributes
 
 
@@ -485,7 +568,9 @@ def test_tol_with_a_method_without_bound_is_refused_before_any_file_is_written(d
 
     monkeypatch.setitem(methods.METHODS, "no_bound", _no_bound)
     out = tmp_path / "nb.nc"
-    kw = dict(theta2=[0.0], theta3="0:180:3", shift=SHIFT, method="no_bound", progress=False, executor="serial", out=out)
+    kw = dict(
+        theta2=[0.0], theta3="0:180:3", shift=SHIFT, method="no_bound", progress=False, executor="serial", out=out
+    )
     with pytest.raises(FlexredValueError, match="method 'no_bound' gives no a-priori error bound"):
         sweep(double, tol=1.0, **kw)
     assert not out.exists() and not (tmp_path / "nb.nc.partial").exists()

@@ -41,12 +41,25 @@ def radial():
     return codegen.load("radial")
 
 
-@pytest.fixture(scope="module", params=[(m, r) for m in sorted(METHODS) for r in (6, 7)],
-                ids=lambda mr: f"{mr[0]}-{mr[1]}")
+@pytest.fixture(
+    scope="module", params=[(m, r) for m in sorted(METHODS) for r in (6, 7)], ids=lambda mr: f"{mr[0]}-{mr[1]}"
+)
 def swept(request, radial):
     method, order = request.param
-    ds = sweep(radial, theta2=[0.0], theta3=THETA3, order=order, shift=SHIFT, params=DEFAULT_NORMALIZED,
-               method=method, horizon=HORIZON, n_time=1001, certificate=True, progress=False, executor="serial")
+    ds = sweep(
+        radial,
+        theta2=[0.0],
+        theta3=THETA3,
+        order=order,
+        shift=SHIFT,
+        params=DEFAULT_NORMALIZED,
+        method=method,
+        horizon=HORIZON,
+        n_time=1001,
+        certificate=True,
+        progress=False,
+        executor="serial",
+    )
     return method, order, ds
 
 
@@ -115,8 +128,17 @@ def test_rhp_pole_count_per_method(swept):
 
 
 def test_no_certificate_unless_asked(radial):
-    ds = sweep(radial, theta2=[0.0], theta3=THETA3, order=6, shift=SHIFT, method="rigid_modal", horizon=HORIZON,
-               progress=False, executor="serial")
+    ds = sweep(
+        radial,
+        theta2=[0.0],
+        theta3=THETA3,
+        order=6,
+        shift=SHIFT,
+        method="rigid_modal",
+        horizon=HORIZON,
+        progress=False,
+        executor="serial",
+    )
     assert np.isnan(ds.certificate.values).all() and ds.attrs["certificate_computed"] == 0
     assert (ds.status.values == 0).all()
 
@@ -126,8 +148,25 @@ def test_cli_sweep_with_method_and_certificate(tmp_path, capsys):
     from flexred.reduction.sweep import open_sweep
 
     out = tmp_path / "r.nc"
-    status = main(["sweep", "--method", "structure_bt", "--order", "6", "--theta2", "0", "--theta3", "150",
-                   "--horizon", "40", "--certificate", "--out", str(out), "--no-plot"])
+    status = main(
+        [
+            "sweep",
+            "--method",
+            "structure_bt",
+            "--order",
+            "6",
+            "--theta2",
+            "0",
+            "--theta3",
+            "150",
+            "--horizon",
+            "40",
+            "--certificate",
+            "--out",
+            str(out),
+            "--no-plot",
+        ]
+    )
     assert status == 0
     assert "certified bound of the step error on [0, 40]" in capsys.readouterr().out
     ds = open_sweep(out)
@@ -143,7 +182,6 @@ def test_default_order_is_the_largest_the_method_accepts():
     assert default_order("shifted_bt", 8) == 7
     for name in SECOND_ORDER_METHODS:
         assert default_order(name, 8) == 6
-    ds = sweep(model="radial", theta2="0:0:1", theta3="60:60:1", method="structure_bt", horizon=None,
-               progress=False)
+    ds = sweep(model="radial", theta2="0:0:1", theta3="60:60:1", method="structure_bt", horizon=None, progress=False)
     assert int(ds.order.max()) == 6
     assert int(ds.status.max()) == 0

@@ -8,7 +8,12 @@ import pytest
 
 from flexred.models.arm import ArmModel
 from flexred.models.arm.examples import elastic_two_link_matrices
-from flexred.reduction.algorithms.metrics import CHANNEL_PEAK_RTOL, channel_relative_errors, responding_channels, step_error
+from flexred.reduction.algorithms.metrics import (
+    CHANNEL_PEAK_RTOL,
+    channel_relative_errors,
+    responding_channels,
+    step_error,
+)
 from flexred.reduction.reductors.methods import get_method
 from flexred.reduction.sweep import sweep
 from flexred.reduction.sweep.summary import step_error_by_output_kind, summary_figure, summary_lines
@@ -45,7 +50,9 @@ def test_each_channel_is_relative_to_its_own_peak_not_to_the_largest_output(sens
         got = ds.step_error_rel_channel.sel(q2=q2).transpose("output", "input").values
         # the two routes' responses agree to rounding (~1e-12) of each channel's peak: compare the
         # errors on that scale (the accelerometer's error is itself only ~1e-7 of its peak)
-        np.testing.assert_allclose(got * ref.channel_peak, ref.channel_max_abs_error, rtol=0, atol=1e-9 * ref.channel_peak.max())
+        np.testing.assert_allclose(
+            got * ref.channel_peak, ref.channel_max_abs_error, rtol=0, atol=1e-9 * ref.channel_peak.max()
+        )
         np.testing.assert_allclose(got, ref.channel_relative_error, rtol=1e-6)
         assert float(ds.step_error_rel.sel(q2=q2)) == pytest.approx(ref.max_channel_relative_error, rel=1e-9)
         # the old number divided the largest error by the largest response (here the accelerometer's,
@@ -66,7 +73,11 @@ def test_responding_channels_use_the_rows_and_columns_of_the_same_configuration(
     # is no response; config 1: every channel responds; config 2: a non-finite model responds nowhere
     peak = np.array([[[3.0e2, 0.0], [5.8e-15, 2.0]], [[1.0, 1e-3], [1e-6, 1.0]], [[np.nan] * 2] * 2])
     responds = responding_channels(peak)
-    assert responds.tolist() == [[[True, False], [False, True]], [[True, True], [True, True]], [[False, False], [False, False]]]
+    assert responds.tolist() == [
+        [[True, False], [False, True]],
+        [[True, True], [True, True]],
+        [[False, False], [False, False]],
+    ]
     rel = channel_relative_errors(np.full_like(peak, 0.5), peak)
     assert np.isnan(rel[0, 0, 1]) and np.isnan(rel[0, 1, 0]) and rel[0, 1, 1] == 0.25 and rel[1, 1, 0] == 0.5e6
     assert CHANNEL_PEAK_RTOL == 1e-10
@@ -76,7 +87,9 @@ def test_the_figure_and_the_summary_show_the_error_per_output_kind(ds):
     by_kind = step_error_by_output_kind(ds)
     assert list(by_kind.kind.values) == ["position", "velocity", "acceleration"]
     channel = ds.step_error_rel_channel
-    np.testing.assert_array_equal(by_kind.sel(kind="velocity").values, channel.sel(output="rate_q1").max("input").values)
+    np.testing.assert_array_equal(
+        by_kind.sel(kind="velocity").values, channel.sel(output="rate_q1").max("input").values
+    )
     np.testing.assert_array_equal(by_kind.sel(kind="position").values,
                                   channel.sel(output=["tip_x", "tip_y"]).max(("output", "input"), skipna=True).values)  # fmt: skip
     np.testing.assert_array_equal(by_kind.max("kind").values, ds.step_error_rel.values)

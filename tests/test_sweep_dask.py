@@ -54,7 +54,21 @@ def test_cli_scheduler_option_runs_on_the_cluster(cluster, tmp_path, capsys):
     from flexred.reduction.sweep.store import open_sweep
 
     out = tmp_path / "cli.nc"
-    args = ["sweep", "--method", "shifted_bt", "--theta2", "0:90:2", "--theta3", "0:180:5", "--chunk-size", "3", "--no-plot", "--quiet", "--out", str(out)]
+    args = [
+        "sweep",
+        "--method",
+        "shifted_bt",
+        "--theta2",
+        "0:90:2",
+        "--theta3",
+        "0:180:5",
+        "--chunk-size",
+        "3",
+        "--no-plot",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
     assert main([*args, "--scheduler", cluster.scheduler_address]) == 0, capsys.readouterr().err
     serial_out = tmp_path / "serial.nc"
     assert main([*args[:-1], str(serial_out), "--executor", "serial"]) == 0

@@ -66,7 +66,9 @@ def test_batched_structure_bt_gives_the_per_configuration_models(case):
             theirs = np.asarray(theirs)
             np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-8 * max(1.0, np.abs(theirs).max()))
         for j in range(3):
-            ref_moment = np.asarray(reduced.C) @ np.linalg.matrix_power(np.asarray(reduced.A), 2 * j + 1) @ np.asarray(reduced.B)
+            ref_moment = (
+                np.asarray(reduced.C) @ np.linalg.matrix_power(np.asarray(reduced.A), 2 * j + 1) @ np.asarray(reduced.B)
+            )
             moment = C[k] @ np.linalg.matrix_power(A[k], 2 * j + 1) @ B[k]
             np.testing.assert_allclose(moment, ref_moment, rtol=0, atol=RTOL * max(1.0, np.abs(ref_moment).max()))
 

@@ -226,7 +226,9 @@ def test_the_notebook_shows_its_figures_under_the_agg_backend(tmp_path):
     env_backend = os.environ.get("MPLBACKEND")
     os.environ["MPLBACKEND"] = "Agg"
     try:
-        nbclient.NotebookClient(nb, kernel_name="python3", timeout=300, resources={"metadata": {"path": str(tmp_path)}}).execute()
+        nbclient.NotebookClient(
+            nb, kernel_name="python3", timeout=300, resources={"metadata": {"path": str(tmp_path)}}
+        ).execute()
     finally:
         if env_backend is None:
             os.environ.pop("MPLBACKEND")

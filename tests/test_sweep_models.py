@@ -30,7 +30,15 @@ def generated(tmp_path_factory):
 
 
 def test_radial_depends_on_theta3_only(generated):
-    ds = sweep(generated["radial"], theta2="0:90:4", theta3="0:180:7", shift=SHIFT, method="shifted_bt", params=PARAMS, progress=False)
+    ds = sweep(
+        generated["radial"],
+        theta2="0:90:4",
+        theta3="0:180:7",
+        shift=SHIFT,
+        method="shifted_bt",
+        params=PARAMS,
+        progress=False,
+    )
     for var in ("M", "K", "hsv", "A_r", "bound", "step_error", "poles_full", "poles_reduced"):
         values = ds[var].values
         assert np.array_equal(values, np.broadcast_to(values[:1], values.shape), equal_nan=True), var
@@ -40,14 +48,32 @@ def test_radial_depends_on_theta3_only(generated):
 
 @pytest.mark.parametrize("name", ["tangential", "coupled"])
 def test_tangential_and_coupled_depend_on_theta2_and_theta3(name, generated):
-    ds = sweep(generated[name], theta2="10:80:3", theta3="20:160:3", shift=SHIFT, method="shifted_bt", params=PARAMS, horizon=None, progress=False)
+    ds = sweep(
+        generated[name],
+        theta2="10:80:3",
+        theta3="20:160:3",
+        shift=SHIFT,
+        method="shifted_bt",
+        params=PARAMS,
+        horizon=None,
+        progress=False,
+    )
     f = ds.frequencies.values
     assert np.abs(f[0] - f[1]).max() > 1e-3 * f.max()  # along θ2
     assert np.abs(f[:, 0] - f[:, 1]).max() > 1e-3 * f.max()  # along θ3
 
 
 def test_no_model_depends_on_theta1(generated):
-    base = sweep(generated["coupled"], theta2=[30.0], theta3=[70.0], shift=SHIFT, method="shifted_bt", params=PARAMS, horizon=None, progress=False)
+    base = sweep(
+        generated["coupled"],
+        theta2=[30.0],
+        theta3=[70.0],
+        shift=SHIFT,
+        method="shifted_bt",
+        params=PARAMS,
+        horizon=None,
+        progress=False,
+    )
     turned = sweep(generated["coupled"], theta2=[30.0], theta3=[70.0], theta1=123.0, shift=SHIFT, method="shifted_bt", params=PARAMS, horizon=None,
                    progress=False)  # fmt: skip
     assert np.allclose(turned.M.values, base.M.values, rtol=0, atol=1e-14 * np.abs(base.M.values).max())
@@ -74,7 +100,10 @@ def test_example2_denominators_through_the_sweep(generated):
     ds = sweep(generated["radial"], theta2=[60.0], theta3=[60.0], order=printed.REDUCED_ORDER, shift=float(a), params=params, method="shifted_bt",
                progress=False)  # fmt: skip
     point = ds.isel(theta2=0, theta3=0)
-    for poles, polynomial in ((point.poles_full.values, printed.FULL_DENOMINATOR), (point.poles_reduced.values, printed.REDUCED_DENOMINATOR)):
+    for poles, polynomial in (
+        (point.poles_full.values, printed.FULL_DENOMINATOR),
+        (point.poles_reduced.values, printed.REDUCED_DENOMINATOR),
+    ):
         coefficients = np.real(np.poly(poles))  # monic, highest power first
         for power, literal in polynomial.terms:
             if literal == "1":  # the monic leading coefficient

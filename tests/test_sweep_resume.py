@@ -32,8 +32,8 @@ import sys
 sys.path.insert(0, {str(TESTS)!r})
 from _sweep_double import RadialDouble, load_generated
 from flexred.reduction.sweep import sweep
-sweep(RadialDouble(), theta2={GRID['theta2']!r}, theta3={GRID['theta3']!r}, order={GRID['order']},
-      shift={GRID['shift']}, method={GRID['method']!r}, out=sys.argv[1], chunk_size={CHUNK}, executor="serial", progress=False)
+sweep(RadialDouble(), theta2={GRID["theta2"]!r}, theta3={GRID["theta3"]!r}, order={GRID["order"]},
+      shift={GRID["shift"]}, method={GRID["method"]!r}, out=sys.argv[1], chunk_size={CHUNK}, executor="serial", progress=False)
 """
 
 
@@ -120,7 +120,15 @@ def test_finished_sweep_is_reported_done_without_work(tmp_path):
     assert np.array_equal(first.A_r.values, again.A_r.values, equal_nan=True)
 
 
-@pytest.mark.parametrize("change", [{"order": 5}, {"shift": 0.25}, {"theta3": "0:180:26"}, {"params": {"j2": 1.0, "j3": 0.5, "m": 1.0, "l": 1.0, "k": 1.1}}])
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"order": 5},
+        {"shift": 0.25},
+        {"theta3": "0:180:26"},
+        {"params": {"j2": 1.0, "j3": 0.5, "m": 1.0, "l": 1.0, "k": 1.1}},
+    ],
+)
 def test_output_of_a_different_sweep_is_refused(tmp_path, change):
     out = tmp_path / "other.nc"
     sweep(RadialDouble(), out=out, progress=False, executor="serial", **GRID)

@@ -15,7 +15,9 @@ from flexred.reduction.sweep import sweep
 from _sweep_double import RadialDouble
 
 SHIFT = 0.2
-KW = dict(theta2="0:90:6", theta3="0:180:7", order=6, shift=SHIFT, method="shifted_bt", progress=False, executor="serial")
+KW = dict(
+    theta2="0:90:6", theta3="0:180:7", order=6, shift=SHIFT, method="shifted_bt", progress=False, executor="serial"
+)
 
 
 @pytest.fixture()
@@ -58,16 +60,35 @@ def test_the_settings_digest_covers_everything_but_the_configurations():
     double = RadialDouble()
     M, K = double.M_K_batch(np.deg2rad([[0.0, 0.0, 30.0]]), double.default_parameters)
     task = sweep_module.ChunkTask(
-        chunk_id=0, indices=np.arange(1), M=M, K=K, B=double.B, C=double.C,
-        coordinates=double.coordinates, inputs=double.inputs, outputs=double.outputs,
-        order=6, tol=None, shift=SHIFT, method="shifted_bt", horizon=5.0, n_time=501, r_max=6,
+        chunk_id=0,
+        indices=np.arange(1),
+        M=M,
+        K=K,
+        B=double.B,
+        C=double.C,
+        coordinates=double.coordinates,
+        inputs=double.inputs,
+        outputs=double.outputs,
+        order=6,
+        tol=None,
+        shift=SHIFT,
+        method="shifted_bt",
+        horizon=5.0,
+        n_time=501,
+        r_max=6,
     )
     digest = sweep_module.task_settings_digest
     same = dataclasses.replace(task, chunk_id=3, indices=np.arange(5, 6), M=M * 2.0, K=K * 3.0)
     assert digest(same) == digest(task)
     for change in (
-        dict(shift=0.3), dict(order=5, r_max=5), dict(horizon=4.0), dict(n_time=401),
-        dict(method="structure_bt"), dict(B=double.B * 2.0), dict(C=double.C[:2]), dict(tol=1e-3),
+        dict(shift=0.3),
+        dict(order=5, r_max=5),
+        dict(horizon=4.0),
+        dict(n_time=401),
+        dict(method="structure_bt"),
+        dict(B=double.B * 2.0),
+        dict(C=double.C[:2]),
+        dict(tol=1e-3),
     ):
         assert digest(dataclasses.replace(task, **change)) != digest(task), change
 
@@ -75,10 +96,22 @@ def test_the_settings_digest_covers_everything_but_the_configurations():
 def _spec(n2: int, n3: int):
     double = RadialDouble()
     return sweep_module.SweepSpec(
-        model="radial-double", model_source_hash="", coordinates=double.coordinates, inputs=double.inputs,
-        outputs=double.outputs, parameter_names=(), parameter_values=(), theta1=0.0,
-        theta2=sweep_module.parse_axis(f"0:90:{n2}", "theta2"), theta3=sweep_module.parse_axis(f"0:180:{n3}", "theta3"),
-        order=7, tol=None, shift=SHIFT, method="shifted_bt", horizon=5.0, n_time=501,
+        model="radial-double",
+        model_source_hash="",
+        coordinates=double.coordinates,
+        inputs=double.inputs,
+        outputs=double.outputs,
+        parameter_names=(),
+        parameter_values=(),
+        theta1=0.0,
+        theta2=sweep_module.parse_axis(f"0:90:{n2}", "theta2"),
+        theta3=sweep_module.parse_axis(f"0:180:{n3}", "theta3"),
+        order=7,
+        tol=None,
+        shift=SHIFT,
+        method="shifted_bt",
+        horizon=5.0,
+        n_time=501,
     )
 
 

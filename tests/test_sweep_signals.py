@@ -68,8 +68,9 @@ def _start(out: Path, processes: list, env: dict, *extra: str) -> subprocess.Pop
     full.pop(CHUNK_DELAY_ENV, None)
     full.pop(WRITE_DELAY_ENV, None)
     full.update(env)
-    proc = subprocess.Popen(_command(out, *extra), env=full, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            preexec_fn=terminal_sigint)
+    proc = subprocess.Popen(
+        _command(out, *extra), env=full, stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=terminal_sigint
+    )
     processes.append(proc)
     return proc
 

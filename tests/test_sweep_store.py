@@ -158,7 +158,9 @@ def test_a_partial_directory_without_this_sweeps_manifest_is_refused_and_left_al
     (mine / "thesis.tex").write_text("years of work")
     with pytest.raises(SweepMismatchError, match="holds no sweep manifest .* left untouched"):
         sweep(RadialDouble(), out=out, **GRID)
-    assert (mine / "thesis.tex").read_text() == "years of work" and sorted(p.name for p in mine.iterdir()) == ["thesis.tex"]
+    assert (mine / "thesis.tex").read_text() == "years of work" and sorted(p.name for p in mine.iterdir()) == [
+        "thesis.tex"
+    ]
     (tmp_path / "f.nc.partial").write_text("a file")
     with pytest.raises(SweepMismatchError, match="is not a directory"):
         sweep(RadialDouble(), out=tmp_path / "f.nc", **GRID)

@@ -37,8 +37,10 @@ def link(name, mass=None, com=0.0, izz=0.0, inertia=True):
 
 def joint(name, parent, child, kind="revolute", x=0.0, axis="0 0 1"):
     limit = '<limit lower="-3" upper="3" effort="10" velocity="1"/>' if kind in ("revolute", "prismatic") else ""
-    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
-            f'<origin xyz="{x} 0 0"/><axis xyz="{axis}"/>{limit}</joint>')
+    return (
+        f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="{x} 0 0"/><axis xyz="{axis}"/>{limit}</joint>'
+    )
 
 
 def robot(*parts):
@@ -46,9 +48,15 @@ def robot(*parts):
 
 
 def two_link(kind2="revolute", inertia=True):
-    return robot(link("base"), link("link1", M1, LC1, I1), link("link2", M2, LC2, I2, inertia=inertia), link("tip"),
-                 joint("j1", "base", "link1"), joint("j2", "link1", "link2", kind2, x=L1),
-                 joint("tool", "link2", "tip", "fixed", x=L2))
+    return robot(
+        link("base"),
+        link("link1", M1, LC1, I1),
+        link("link2", M2, LC2, I2, inertia=inertia),
+        link("tip"),
+        joint("j1", "base", "link1"),
+        joint("j2", "link1", "link2", kind2, x=L1),
+        joint("tool", "link2", "tip", "fixed", x=L2),
+    )
 
 
 def rigid_M(q2, m1=M1, lc1=LC1, i1=I1):
@@ -60,7 +68,9 @@ def rigid_M(q2, m1=M1, lc1=LC1, i1=I1):
 
 def rigid_gravity(q1, q2, g=9.81, m1=M1, lc1=LC1):
     """∂U/∂q for gravity -g along y (U = g Σ m y_c)."""
-    return g * np.array([m1 * lc1 * np.cos(q1) + M2 * (L1 * np.cos(q1) + LC2 * np.cos(q1 + q2)), M2 * LC2 * np.cos(q1 + q2)])
+    return g * np.array(
+        [m1 * lc1 * np.cos(q1) + M2 * (L1 * np.cos(q1) + LC2 * np.cos(q1 + q2)), M2 * LC2 * np.cos(q1 + q2)]
+    )
 
 
 def numeric(E, expr_list):
@@ -87,8 +97,13 @@ def test_rigid_two_link_mass_matrix_and_gravity_torques():
 @pytest.mark.parametrize("n_modes, rtol", [(4, (2e-3, 3e-2)), (6, (2e-6, 3e-4))])
 def test_one_flexible_link_is_the_pinned_free_beam(n_modes, rtol):
     EI, rho, L = 12.0, 0.7, 1.3
-    urdf = robot(link("base"), link("beam"), link("tip"), joint("hub", "base", "beam"),
-                 joint("tool", "beam", "tip", "fixed", x=L))
+    urdf = robot(
+        link("base"),
+        link("beam"),
+        link("tip"),
+        joint("hub", "base", "beam"),
+        joint("tool", "beam", "tip", "fixed", x=L),
+    )
     arm = ArmModel.from_urdf(urdf, flexible={"beam": {"EI": EI, "mass_per_length": rho, "n_modes": n_modes}})
     assert arm.coordinates == ("hub",) + tuple(f"beam_e{k}" for k in range(1, n_modes + 1))
     model = arm.second_order(theta_rad=[0.3])
@@ -99,7 +114,9 @@ def test_one_flexible_link_is_the_pinned_free_beam(n_modes, rtol):
     assert (err > -1e-9).all(), err  # Ritz: from above
     assert (err < np.array(rtol)).all(), err
     C = arm.evaluate(np.array([[0.0]]))["C"][0]
-    tip = [1.0, 1.0] + [0.0] * (n_modes - 2)  # Legendre-curvature shapes: the first two move the tip by 1, the others not
+    tip = [1.0, 1.0] + [0.0] * (
+        n_modes - 2
+    )  # Legendre-curvature shapes: the first two move the tip by 1, the others not
     np.testing.assert_allclose(C[1], [L] + tip, atol=1e-14)  # tip_y = L q + w(L)
 
 
@@ -157,7 +174,9 @@ def test_flexible_link_not_in_the_urdf():
 
 def test_closed_kinematic_loop():
     loop = two_link().replace("</robot>", joint("back", "link2", "link1") + "</robot>")
-    with pytest.raises(UrdfError, match="link 'link1' is the child of two joints \\('j1' and 'back'\\): a closed kinematic loop"):
+    with pytest.raises(
+        UrdfError, match="link 'link1' is the child of two joints \\('j1' and 'back'\\): a closed kinematic loop"
+    ):
         urdf_energies(loop)
 
 
@@ -176,7 +195,9 @@ def test_missing_yourdfpy_names_the_extra(monkeypatch):
 
 
 def test_prismatic_joint_on_the_chain():
-    with pytest.raises(UrdfError, match="joint 'j2' is 'prismatic'; the chain 'base' -> 'tip' may hold only revolute, continuous"):
+    with pytest.raises(
+        UrdfError, match="joint 'j2' is 'prismatic'; the chain 'base' -> 'tip' may hold only revolute, continuous"
+    ):
         urdf_energies(two_link(kind2="prismatic"))
     # a continuous joint is a revolute joint without limits: accepted
     E = urdf_energies(two_link(kind2="continuous"))
@@ -198,11 +219,16 @@ def test_urdf_arm_under_gravity_is_linearized_about_its_static_equilibrium():
     arm = ArmModel.from_urdf(two_link(), gravity=(0.0, -9.81, 0.0), outputs=("tip_x", "tip_y"))
     for q in ((0.0, 0.0), (0.4, -1.1), (-np.pi / 2, 0.3), (2.0, 2.5)):
         held = static_equilibrium(arm, theta_rad=q)
-        np.testing.assert_allclose([held.holding_torques[n] for n in ("tau_j1", "tau_j2")], rigid_gravity(*q),
-                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            [held.holding_torques[n] for n in ("tau_j1", "tau_j2")], rigid_gravity(*q), rtol=1e-12, atol=1e-12
+        )
         h = 1e-6  # K = ∂τ*/∂q by central differences of the textbook torques (error ~h² |τ'''|)
-        jac = np.column_stack([(rigid_gravity(*(np.array(q) + h * e)) - rigid_gravity(*(np.array(q) - h * e))) / (2 * h)
-                               for e in np.eye(2)])
+        jac = np.column_stack(
+            [
+                (rigid_gravity(*(np.array(q) + h * e)) - rigid_gravity(*(np.array(q) - h * e))) / (2 * h)
+                for e in np.eye(2)
+            ]
+        )
         matrices, stability = open_loop(arm, theta_rad=q)  # K may be indefinite (a joint above horizontal)
         np.testing.assert_allclose(matrices["K"], jac, rtol=1e-7, atol=1e-7)
         assert stability.unstable == bool(np.linalg.eigvalsh(jac).min() < -1e-9)
@@ -215,7 +241,9 @@ def test_other_bad_input():
         urdf_energies(two_link(), joints=["j1", "j3"])
     with pytest.raises(FlexredValueError, match="n_modes = 0 must be an integer from 1 to 8"):
         urdf_energies(two_link(), flexible={"link1": (1.0, 1.0, 0)})
-    with pytest.raises(UrdfError, match="flexible link 'link1': length = 2.0 m, but the URDF puts the next joint 1.0 m"):
+    with pytest.raises(
+        UrdfError, match="flexible link 'link1': length = 2.0 m, but the URDF puts the next joint 1.0 m"
+    ):
         urdf_energies(two_link(), flexible={"link1": {"EI": 1.0, "mass_per_length": 1.0, "length": 2.0}})
     along = two_link().replace(joint("j1", "base", "link1"), joint("j1", "base", "link1", axis="1 0 0"))
     with pytest.raises(UrdfError, match="flexible link 'link1': its joint 'j1' turns about the link's own axis"):
@@ -240,10 +268,31 @@ def hermite_beam_with_body(EI, rho, L, n_el, m2, lc2, i2, theta0, *, hinged):
     frequencies [rad/s].
     """
     h = L / n_el
-    me = rho * h / 420 * np.array([[156, 22 * h, 54, -13 * h], [22 * h, 4 * h**2, 13 * h, -3 * h**2],
-                                   [54, 13 * h, 156, -22 * h], [-13 * h, -3 * h**2, -22 * h, 4 * h**2]])
-    ke = EI / h**3 * np.array([[12, 6 * h, -12, 6 * h], [6 * h, 4 * h**2, -6 * h, 2 * h**2],
-                               [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h**2, -6 * h, 4 * h**2]])
+    me = (
+        rho
+        * h
+        / 420
+        * np.array(
+            [
+                [156, 22 * h, 54, -13 * h],
+                [22 * h, 4 * h**2, 13 * h, -3 * h**2],
+                [54, 13 * h, 156, -22 * h],
+                [-13 * h, -3 * h**2, -22 * h, 4 * h**2],
+            ]
+        )
+    )
+    ke = (
+        EI
+        / h**3
+        * np.array(
+            [
+                [12, 6 * h, -12, 6 * h],
+                [6 * h, 4 * h**2, -6 * h, 2 * h**2],
+                [-12, -6 * h, 12, -6 * h],
+                [6 * h, 2 * h**2, -6 * h, 4 * h**2],
+            ]
+        )
+    )
     n = 2 * (n_el + 1) + 1  # nodes' (w, w'), then q2
     M, K = np.zeros((n, n)), np.zeros((n, n))
     for e in range(n_el):
@@ -271,8 +320,9 @@ def test_flexible_link_carrying_a_body_against_finite_elements(case):
     hinged = case.startswith("hinged")
     theta0 = 0.0 if hinged else np.radians(70.0)
     free, locked = (["j2"], {}) if hinged else (["j1"], {"j2": theta0})
-    arm = ArmModel.from_urdf(two_link(), joints=free, locked=locked,
-                             flexible={"link1": {"EI": EI, "mass_per_length": rho, "n_modes": 6}})
+    arm = ArmModel.from_urdf(
+        two_link(), joints=free, locked=locked, flexible={"link1": {"EI": EI, "mass_per_length": rho, "n_modes": 6}}
+    )
     model = arm.second_order(theta_rad=[theta0 if hinged else 0.0])
     w = np.sqrt(np.clip(sl.eigh(model.K, model.M, eigvals_only=True), 0, None))
     fe = hermite_beam_with_body(EI, rho, L1, 40, M2, LC2, I2, theta0, hinged=hinged)

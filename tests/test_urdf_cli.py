@@ -52,7 +52,9 @@ def test_urdf_arm_from_a_python_file_through_the_sweep(tmp_path):
     exec(compile(ROBOT, str(path), "exec"), namespace)
     at45 = namespace["arm"].second_order(theta_deg=[10.0, 45.0])
     reduced = get_method("shifted_bt")(at45, ORDER, SHIFT).reduced
-    expected = step_error(at45.to_statespace(), reduced, horizon=HORIZON, n_samples=int(ds.attrs["n_time"])).max_abs_error
+    expected = step_error(
+        at45.to_statespace(), reduced, horizon=HORIZON, n_samples=int(ds.attrs["n_time"])
+    ).max_abs_error
     np.testing.assert_allclose(float(ds.sel(j2=45.0).step_error), expected, rtol=1e-6)
 
 
@@ -63,11 +65,16 @@ def test_urdf_shortcut_options_are_checked_before_any_work(tmp_path, capsys):
     path = tmp_path / "planar.urdf"
     path.write_text(URDF_FILE, encoding="utf-8")
     out = str(tmp_path / "s.nc")
-    assert main(["sweep", "--model", str(path), "--flexible", "link1=400,1.5", "--angle", "j2=0:90:3", "--out", out]) == 2
+    assert (
+        main(["sweep", "--model", str(path), "--flexible", "link1=400,1.5", "--angle", "j2=0:90:3", "--out", out]) == 2
+    )
     assert "--flexible 'link1=400,1.5' must have the form LINK=EI,MASS_PER_LENGTH,N_MODES" in capsys.readouterr().err
     assert main(["sweep", "--model", "radial", "--flexible", "link1=400,1.5,2", "--out", out]) == 2
     assert "apply to --model FILE.urdf only" in capsys.readouterr().err
-    assert main(["sweep", "--model", str(path), "--flexible", "forearm=400,1.5,2", "--angle", "j2=0:90:3", "--out", out]) == 2
+    assert (
+        main(["sweep", "--model", str(path), "--flexible", "forearm=400,1.5,2", "--angle", "j2=0:90:3", "--out", out])
+        == 2
+    )
     assert "flexible link 'forearm' is not a link of the URDF" in capsys.readouterr().err
     assert not (tmp_path / "s.nc").exists()
 

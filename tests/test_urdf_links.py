@@ -49,14 +49,18 @@ def both(link, gravity=False):
     """The URDF's and the planar chain's energies (as ChainEnergies) of the same arm."""
     E = urdf_energies(two_link_urdf(), flexible={"link1": link}, gravity=(0.0, -9.81, 0.0) if gravity else None)
     urdf = as_chain(E.T, E.U, E.coordinates, E.velocities, [s.name for s in E.angles])
-    planar = planar_chain([link, rigid_link(L2, M2, center_of_mass=LC2, inertia=I2)], gravity=(0.0, -9.81) if gravity else None)
+    planar = planar_chain(
+        [link, rigid_link(L2, M2, center_of_mass=LC2, inertia=I2)], gravity=(0.0, -9.81) if gravity else None
+    )
     return urdf, planar
 
 
 def free(chain: ChainEnergies, angles):
     """All coordinates (joint angles too) linearized about ``angles`` at rest: shift, then hold nothing."""
     shift = {chain.coordinate(a): chain.coordinate(a) + x for a, x in zip(chain.angles, angles)}
-    return locked_linearization(as_chain(chain.T.subs(shift), chain.U.subs(shift), chain.coordinates, chain.velocities, ()), [])
+    return locked_linearization(
+        as_chain(chain.T.subs(shift), chain.U.subs(shift), chain.coordinates, chain.velocities, ()), []
+    )
 
 
 LINKS = {
@@ -104,15 +108,24 @@ def test_the_shorthand_is_flexible_link_and_bad_links_are_refused():
     E_link = urdf_energies(two_link_urdf(), flexible={"link1": flexible_link(L1, EI, RHO, n_modes=2)})
     assert sp.simplify(E_short.T - E_link.T) == 0 and sp.simplify(E_short.U - E_link.U) == 0
     assert E_short.beams["link1"].foreshortening and E_short.beams["link1"].describe() == "2 modes, clamped"
-    E_flat = urdf_energies(two_link_urdf(), flexible={"link1": {"EI": EI, "mass_per_length": RHO, "foreshortening": False}})
+    E_flat = urdf_energies(
+        two_link_urdf(), flexible={"link1": {"EI": EI, "mass_per_length": RHO, "foreshortening": False}}
+    )
     assert not E_flat.beams["link1"].foreshortening
-    with pytest.raises(UrdfError, match=r"flexible link 'link1': length = 2.0 m, but the URDF puts the next joint 1.0 m .*"
-                                        r"give flexible_link\(length=1.0"):
+    with pytest.raises(
+        UrdfError,
+        match=r"flexible link 'link1': length = 2.0 m, but the URDF puts the next joint 1.0 m .*"
+        r"give flexible_link\(length=1.0",
+    ):
         urdf_energies(two_link_urdf(), flexible={"link1": flexible_link(2.0, EI, RHO, n_modes=2)})
-    with pytest.raises(FlexredValueError, match=r"flexible link 'link1': EI_out = 5 .* is not supported on a URDF link"):
+    with pytest.raises(
+        FlexredValueError, match=r"flexible link 'link1': EI_out = 5 .* is not supported on a URDF link"
+    ):
         urdf_energies(two_link_urdf(), flexible={"link1": flexible_link(L1, EI, RHO, n_modes=2, EI_out=5.0)})
     with pytest.raises(FlexredTypeError, match=r"flexible link 'link1': EI = EI is symbolic"):
-        urdf_energies(two_link_urdf(), flexible={"link1": flexible_link(L1, sp.Symbol("EI", positive=True), RHO, n_modes=2)})
+        urdf_energies(
+            two_link_urdf(), flexible={"link1": flexible_link(L1, sp.Symbol("EI", positive=True), RHO, n_modes=2)}
+        )
     with pytest.raises(FlexredTypeError, match=r"flexible link 'link1': foreshortening = 'yes' must be True or False"):
         urdf_energies(two_link_urdf(), flexible={"link1": {"EI": EI, "mass_per_length": RHO, "foreshortening": "yes"}})
 

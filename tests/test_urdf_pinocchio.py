@@ -74,7 +74,9 @@ def test_rigid_mass_matrix_and_gravity_match_pinocchio(robot):
     rng = np.random.default_rng(0)
     q = rng.uniform(-np.pi, np.pi, (100, n))
     M = mass_matrix_by_polarization(fT, q)
-    g = np.stack([np.broadcast_to(np.asarray(x, dtype=float), (len(q),)) for x in fg(q.T)], axis=1)  # constant entries too
+    g = np.stack(
+        [np.broadcast_to(np.asarray(x, dtype=float), (len(q),)) for x in fg(q.T)], axis=1
+    )  # constant entries too
     errors_M, errors_g = [], []
     for k in range(len(q)):
         Mp = pin.crba(model, data, q[k])

@@ -93,8 +93,9 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
     by_name = dict(zip(names, q))
     angle_syms, deflections = _angle_symbols(angles, q, names, by_name)
     input_names, Bmat, u, forces = _input_matrix(inputs, q, names, by_name)
-    out_exprs, param_syms, parameters_arg = _outputs_and_parameters(outputs, kinds, parameters, q, qd, names, free_T, free_U,
-                                                                    gravity)
+    out_exprs, param_syms, parameters_arg = _outputs_and_parameters(
+        outputs, kinds, parameters, q, qd, names, free_T, free_U, gravity
+    )
     energies = Energies(T=T, U=U, coordinates=tuple(q), velocities=tuple(qd), angles=tuple(angle_syms),
                         deflections=deflections, parameters=tuple(param_syms), inputs=tuple(u),
                         generalized_forces=forces, normalization={})  # fmt: skip
@@ -116,8 +117,9 @@ def derive_from_energies(T, U, *, coordinates, angles, inputs, outputs=None, vel
 
         M_rows = velocity_hessian(T.xreplace({d: 0 for d in deflections}), qd)
     keep_rational = equilibrium is not None and not equilibrium.polynomial
-    M_red, K_red, C_red, retained, massless, out_names = _condensed(M, K, C, out_names, Bmat, q, names, input_names,
-                                                                   angle_syms, M_rows, keep_rational)
+    M_red, K_red, C_red, retained, massless, out_names = _condensed(
+        M, K, C, out_names, Bmat, q, names, input_names, angle_syms, M_rows, keep_rational
+    )
     C_red, C_vel, C_acc = _split_by_kind(C_red, kinds, out_exprs)
     return EnergyDerivation(
         C_velocity=C_vel, C_acceleration=C_acc,
@@ -138,8 +140,9 @@ def _linearized(energies, gravity, Bmat, input_names):
     from flexred.models.gravity import equilibrium_linearization
 
     e = energies
-    return equilibrium_linearization(e.T, e.U, list(e.coordinates), list(e.velocities), list(e.angles), e.deflections,
-                                     Bmat, input_names, gravity)
+    return equilibrium_linearization(
+        e.T, e.U, list(e.coordinates), list(e.velocities), list(e.angles), e.deflections, Bmat, input_names, gravity
+    )
 
 
 def _output_kinds(outputs, velocity_outputs, acceleration_outputs):
@@ -189,7 +192,11 @@ def _angle_symbols(angles, q, names, by_name):
     """The angle symbols (coordinates that set the configuration) and the deflections (the other coordinates)."""
     angle_syms = []
     for a in angles:
-        key = a.name if isinstance(a, sp.Symbol) else (a.func.__name__ if isinstance(a, sp.Basic) and a.is_Function else a)
+        key = (
+            a.name
+            if isinstance(a, sp.Symbol)
+            else (a.func.__name__ if isinstance(a, sp.Basic) and a.is_Function else a)
+        )
         if not isinstance(key, str) or key not in by_name:
             raise FlexredValueError(f"angles: {a!r} is not one of the coordinates {names}; angles must be coordinates")
         angle_syms.append(by_name[key])
@@ -208,7 +215,11 @@ def _input_matrix(inputs, q, names, by_name):
     Bmat = np.zeros((len(q), len(input_names)))
     for j, (iname, direction) in enumerate(inputs.items()):
         if isinstance(direction, (sp.Symbol, str)) or (isinstance(direction, sp.Basic) and direction.is_Function):
-            key = direction.name if isinstance(direction, sp.Symbol) else (direction if isinstance(direction, str) else direction.func.__name__)
+            key = (
+                direction.name
+                if isinstance(direction, sp.Symbol)
+                else (direction if isinstance(direction, str) else direction.func.__name__)
+            )
             if key not in by_name:
                 raise FlexredValueError(f"inputs[{iname!r}] = {direction!r} is not a coordinate; allowed: {names}")
             Bmat[names.index(key), j] = 1.0
@@ -216,12 +227,16 @@ def _input_matrix(inputs, q, names, by_name):
             for c, coeff in direction.items():
                 key = c.name if isinstance(c, sp.Symbol) else str(c)
                 if key not in by_name:
-                    raise FlexredValueError(f"inputs[{iname!r}] names {c!r}, which is not a coordinate; allowed: {names}")
+                    raise FlexredValueError(
+                        f"inputs[{iname!r}] names {c!r}, which is not a coordinate; allowed: {names}"
+                    )
                 Bmat[names.index(key), j] = float(coeff)
         else:
             vec = np.array(direction, dtype=float).reshape(-1)
             if vec.size != len(q):
-                raise DimensionError(f"inputs[{iname!r}] has {vec.size} entries; one per coordinate ({len(q)}) is required")
+                raise DimensionError(
+                    f"inputs[{iname!r}] has {vec.size} entries; one per coordinate ({len(q)}) is required"
+                )
             Bmat[:, j] = vec
         if not Bmat[:, j].any():
             raise FlexredValueError(f"inputs[{iname!r}] is the zero direction; give a nonzero generalized force")
@@ -312,7 +327,9 @@ def _condensed(M, K, C, out_names, Bmat, q, names, input_names, angle_syms, M_ro
         na = len(retained)
         K_red = G[:na, :na]
         C_red = G[na:, :na].applyfunc(lambda x: simplify_trig_rational(x, angle_syms) if x != 0 else x)
-        M_red = M.extract(retained, retained).applyfunc(lambda x: simplify_trig_rational(x, angle_syms) if x != 0 else x)
+        M_red = M.extract(retained, retained).applyfunc(
+            lambda x: simplify_trig_rational(x, angle_syms) if x != 0 else x
+        )
     else:
         from flexred.models.manipulator.linearize import reduce_polynomial, from_sin_cos_symbols, to_sin_cos_symbols
 

@@ -74,7 +74,9 @@ def elastic_two_link_energies():
         return p.jacobian(qs) * sp.Matrix(qds)
 
     pc1 = sp.Matrix([P["lc1"] * sp.cos(q1), P["lc1"] * sp.sin(q1)])
-    pc2 = sp.Matrix([P["l1"] * sp.cos(q1) + P["lc2"] * sp.cos(q1 + q2), P["l1"] * sp.sin(q1) + P["lc2"] * sp.sin(q1 + q2)])
+    pc2 = sp.Matrix(
+        [P["l1"] * sp.cos(q1) + P["lc2"] * sp.cos(q1 + q2), P["l1"] * sp.sin(q1) + P["lc2"] * sp.sin(q1 + q2)]
+    )
     v1, v2 = velocity(pc1), velocity(pc2)
     half = sp.Rational(1, 2)
     T = (half * P["m1"] * (v1.T * v1)[0] + half * P["I1"] * q1d**2 + half * P["m2"] * (v2.T * v2)[0]

@@ -39,8 +39,16 @@ from flexred.models.arm.terms import AffineMatrix
 from flexred.errors import FlexredValueError
 from flexred.models.srepr_text import expression_from_srepr
 
-__all__ = ["ARM_FILE_KIND", "ARM_FILE_SUFFIX", "ARM_FILE_VERSION", "arm_content", "content_digest", "is_arm_file",
-           "read_arm_fields", "write_arm_file"]
+__all__ = [
+    "ARM_FILE_KIND",
+    "ARM_FILE_SUFFIX",
+    "ARM_FILE_VERSION",
+    "arm_content",
+    "content_digest",
+    "is_arm_file",
+    "read_arm_fields",
+    "write_arm_file",
+]
 
 #: value of the global attribute ``flexred_file`` of a saved arm
 ARM_FILE_KIND = "flexred arm"
@@ -113,7 +121,9 @@ def is_arm_file(path) -> bool:
 
 def _check_target(path: Path) -> None:
     if path.suffix != ARM_FILE_SUFFIX:
-        raise FlexredValueError(f"save: path {str(path)!r} must end in {ARM_FILE_SUFFIX!r} (a saved arm is a NetCDF file)")
+        raise FlexredValueError(
+            f"save: path {str(path)!r} must end in {ARM_FILE_SUFFIX!r} (a saved arm is a NetCDF file)"
+        )
     if not path.parent.is_dir() and str(path.parent):
         raise FlexredValueError(f"save: the directory {str(path.parent)!r} of {str(path)!r} does not exist")
     if path.exists() and not (path.is_file() and is_arm_file(path)):
@@ -162,7 +172,9 @@ def _read_raw(path: Path) -> tuple[str, dict[str, np.ndarray]]:
         raise FlexredValueError(f"{where}: the file does not exist")
     with open(path, "rb") as stream:
         if stream.read(len(_HDF5_SIGNATURE)) != _HDF5_SIGNATURE:
-            raise FlexredValueError(f"{where}: not a flexred arm file (not a NetCDF-4 file); save arms with ArmModel.save")
+            raise FlexredValueError(
+                f"{where}: not a flexred arm file (not a NetCDF-4 file); save arms with ArmModel.save"
+            )
     try:
         with netCDF4.Dataset(path, "r") as ds:
             ds.set_auto_mask(False)
@@ -178,11 +190,15 @@ def _read_raw(path: Path) -> tuple[str, dict[str, np.ndarray]]:
             recorded = getattr(ds, "content_sha256", None)
             text = ds.variables["arm_document"][...]
             text = str(text.item() if isinstance(text, np.ndarray) else text)
-            arrays = {name: np.array(var[...], dtype="<f8") for name, var in ds.variables.items() if name != "arm_document"}
+            arrays = {
+                name: np.array(var[...], dtype="<f8") for name, var in ds.variables.items() if name != "arm_document"
+            }
     except FlexredValueError:
         raise
     except (OSError, RuntimeError, KeyError, ValueError, TypeError, IndexError) as exc:
-        raise FlexredValueError(f"{where}: cannot be read ({type(exc).__name__}: {exc}); the file is damaged or truncated") from None
+        raise FlexredValueError(
+            f"{where}: cannot be read ({type(exc).__name__}: {exc}); the file is damaged or truncated"
+        ) from None
     actual = content_digest(text, arrays)
     if recorded != actual:
         raise FlexredValueError(f"{where}: content digest mismatch (recorded {str(recorded)[:16]}..., content "
@@ -205,7 +221,9 @@ def _affine(label: str, entry: dict, arrays: dict) -> AffineMatrix:
     coefficients = [expression_from_srepr(t) for t in entry["coefficients"]]
     stack = arrays.get(f"{label}_terms", np.zeros((0, *shape)))
     if stack.shape != (len(coefficients), *shape):
-        raise FlexredValueError(f"{label}_terms has shape {stack.shape}; ({len(coefficients)}, {shape[0]}, {shape[1]}) expected")
+        raise FlexredValueError(
+            f"{label}_terms has shape {stack.shape}; ({len(coefficients)}, {shape[0]}, {shape[1]}) expected"
+        )
     terms = []
     for f, X in zip(coefficients, stack):
         X = np.array(X, dtype=float)
@@ -232,7 +250,11 @@ def read_arm_fields(path) -> tuple[dict, str]:
         doc = json.loads(text)
         B = np.array(arrays["B"], dtype=float)
         B.setflags(write=False)
-        mats = {label: _affine(label, doc["matrices"][label], arrays) for label in _MATRIX_LABELS if label in doc["matrices"]}
+        mats = {
+            label: _affine(label, doc["matrices"][label], arrays)
+            for label in _MATRIX_LABELS
+            if label in doc["matrices"]
+        }
         damping = doc["damping"]
         if damping is not None:
             damping = (Damping.rayleigh(float.fromhex(damping["alpha"]), float.fromhex(damping["beta"]))

@@ -49,7 +49,15 @@ import sympy as sp
 from flexred.models.angles import finite_angles
 from flexred.models.arm.io import read_arm_fields, write_arm_file
 from flexred.models.arm.derive import derive_from_energies
-from flexred.models.arm.spec import ArmUnits, Damping, UnitsFromArmUnits, angle_values, damping_spec, parameter_values, units_spec
+from flexred.models.arm.spec import (
+    ArmUnits,
+    Damping,
+    UnitsFromArmUnits,
+    angle_values,
+    damping_spec,
+    parameter_values,
+    units_spec,
+)
 from flexred.models.arm.symbols import parameters_spec, symbol_list
 from flexred.models.arm.terms import AffineMatrix, affine_matrix
 from flexred.models.gravity import GravityEquilibrium, check_equilibrium_arm
@@ -76,7 +84,9 @@ def _names(value, count: int, label: str, prefix: str) -> tuple[str, ...]:
         raise FlexredValueError(f"{label} = {names} has repeated names")
     for n in names:
         if not n.isidentifier():
-            raise FlexredValueError(f"{label}: {n!r} is not a valid name (letters, digits, _; not starting with a digit)")
+            raise FlexredValueError(
+                f"{label}: {n!r} is not a valid name (letters, digits, _; not starting with a digit)"
+            )
     return names
 
 
@@ -205,7 +215,9 @@ class ArmModel(UnitsFromArmUnits):
             raise DimensionError(f"B has shape {Barr.shape}; ({n}, m) with m >= 1 is required")
         if not np.isfinite(Barr).all():
             where = tuple(int(i) for i in np.argwhere(~np.isfinite(Barr))[0])
-            raise NonFiniteError(f"B{list(where)} = {Barr[where]}: B has NaN or infinite entries; finite numbers are required")
+            raise NonFiniteError(
+                f"B{list(where)} = {Barr[where]}: B has NaN or infinite entries; finite numbers are required"
+            )
         Barr.setflags(write=False)
         Ca = affine_matrix(C, "C")
         if Ca.shape[1] != n:
@@ -221,7 +233,9 @@ class ArmModel(UnitsFromArmUnits):
         known = {s.name: s for s in free}
         angle_syms = symbol_list(angles, "angles", known)
         if not angle_syms:
-            raise FlexredValueError("angles is empty; give at least one configuration angle (it may be one M does not depend on)")
+            raise FlexredValueError(
+                "angles is empty; give at least one configuration angle (it may be one M does not depend on)"
+            )
         param_syms, defaults = parameters_spec(parameters, known)
         clash = {s.name for s in angle_syms} & {s.name for s in param_syms}
         if clash:
@@ -375,10 +389,23 @@ class ArmModel(UnitsFromArmUnits):
 
         from flexred.models.urdf import urdf_energies, urdf_units
 
-        E = urdf_energies(urdf, base=base, tip=tip, flexible=flexible, joints=joints, locked=locked, gravity=gravity,
-                          symbolic_gravity=True)
+        E = urdf_energies(
+            urdf,
+            base=base,
+            tip=tip,
+            flexible=flexible,
+            joints=joints,
+            locked=locked,
+            gravity=gravity,
+            symbolic_gravity=True,
+        )
         loaded = bool(_np.any(E.gravity != 0))  # then linearized about the static equilibrium (from_energies)
-        if isinstance(outputs, str) or not outputs or any(o not in E.outputs for o in outputs) or len(set(outputs)) != len(outputs):
+        if (
+            isinstance(outputs, str)
+            or not outputs
+            or any(o not in E.outputs for o in outputs)
+            or len(set(outputs)) != len(outputs)
+        ):
             raise FlexredValueError(f"outputs = {outputs!r} must be distinct names among {list(E.outputs)}")
         robot = E.robot_name
         flex = ", ".join(f"{k} ({b.describe()})" for k, b in E.beams.items()) or "none"
@@ -590,7 +617,9 @@ class ArmModel(UnitsFromArmUnits):
         """
         theta = np.atleast_2d(finite_angles(theta_rad, "theta_rad", "rad"))
         if theta.ndim != 2 or theta.shape[1] != len(self.angles):
-            raise DimensionError(f"theta_rad has shape {theta.shape}; (N, {len(self.angles)}) angles [rad] are required")
+            raise DimensionError(
+                f"theta_rad has shape {theta.shape}; (N, {len(self.angles)}) angles [rad] are required"
+            )
         p = self.parameter_vector(params)
         N = theta.shape[0]
         raw = self._lambdified()(*theta.T, *p)
@@ -606,7 +635,9 @@ class ArmModel(UnitsFromArmUnits):
 
     def parameter_vector(self, params=None) -> np.ndarray:
         """Parameter values in the order of :attr:`parameter_names` (defaults for what is not given)."""
-        return parameter_values(params, self.parameter_names, self.parameter_defaults, positive=self.positive_parameters)
+        return parameter_values(
+            params, self.parameter_names, self.parameter_defaults, positive=self.positive_parameters
+        )
 
     def second_order(self, *args, theta_rad=None, theta_deg=None, params=None):
         """The numeric model at one configuration.
@@ -670,7 +701,9 @@ class ArmModel(UnitsFromArmUnits):
                 continue
             for k, (_, Xk) in enumerate(X.terms):
                 if np.abs(Xk - Xk.T).max(initial=0.0) > CHECK_RTOL * max(np.abs(Xk).max(initial=0.0), 1e-300):
-                    raise FlexredValueError(f"{label}: affine term {k} matrix is not symmetric; {label} must be symmetric")
+                    raise FlexredValueError(
+                        f"{label}: affine term {k} matrix is not symmetric; {label} must be symmetric"
+                    )
             if X.symbolic is not None:
                 S = X.symbolic
                 for i in range(S.shape[0]):
@@ -692,7 +725,11 @@ class ArmModel(UnitsFromArmUnits):
             bad = eig[:, 0] < -CHECK_RTOL * scale
             if bad.any():
                 k = int(np.argmax(bad))
-                what = {"M": "indefinite (a negative eigenvalue)", "K": "has negative eigenvalues", "D": "has negative eigenvalues"}[label]
+                what = {
+                    "M": "indefinite (a negative eigenvalue)",
+                    "K": "has negative eigenvalues",
+                    "D": "has negative eigenvalues",
+                }[label]
                 raise FlexredValueError(
                     f"{label} {what} at {dict(zip(self.angle_names, samples[k].round(4).tolist()))} rad with the default "
                     f"parameters: smallest eigenvalue {eig[k, 0]:.4g}; {label} must be positive semidefinite"

@@ -191,7 +191,9 @@ def _nonnegative(value, label: str) -> float:
         raise FlexredTypeError(f"{label} = {value!r} must be a real number >= 0")
     v = float(value)
     if not math.isfinite(v) or v < 0.0:
-        raise FlexredValueError(f"{label} = {value!r} is {'negative' if v < 0 else 'not finite'}; a finite number >= 0 is required")
+        raise FlexredValueError(
+            f"{label} = {value!r} is {'negative' if v < 0 else 'not finite'}; a finite number >= 0 is required"
+        )
     return v
 
 
@@ -207,7 +209,7 @@ def damping_spec(damping) -> Damping | None:
     if damping is None or isinstance(damping, Damping):
         return damping
     if isinstance(damping, Mapping) and len(damping) == 1:
-        (kind, value), = damping.items()
+        ((kind, value),) = damping.items()
         args = tuple(value) if kind == "rayleigh" else (value,)
     elif isinstance(damping, (tuple, list)) and damping and isinstance(damping[0], str):
         kind, args = damping[0], tuple(damping[1:])
@@ -223,7 +225,9 @@ def damping_spec(damping) -> Damping | None:
     raise FlexredValueError(f"damping = {damping!r}: kind must be 'rayleigh' (alpha, beta) or 'modal' (ratios)")
 
 
-def angle_values(angle_names: Sequence[str], theta_rad=None, theta_deg=None, *, required: Sequence[str] | None = None) -> np.ndarray:
+def angle_values(
+    angle_names: Sequence[str], theta_rad=None, theta_deg=None, *, required: Sequence[str] | None = None
+) -> np.ndarray:
     """The angles [rad] of one configuration, from ``theta_rad=`` or ``theta_deg=`` (exactly one).
 
     Each is a sequence in the order of ``angle_names`` or a mapping name -> value; a mapping may
@@ -256,14 +260,18 @@ def angle_values(angle_names: Sequence[str], theta_rad=None, theta_deg=None, *, 
     try:
         arr = np.array(raw, dtype=float).reshape(-1)
     except (TypeError, ValueError):
-        raise FlexredTypeError(f"{label} = {value!r} must be numbers (a sequence in the order {names} or a mapping)") from None
+        raise FlexredTypeError(
+            f"{label} = {value!r} must be numbers (a sequence in the order {names} or a mapping)"
+        ) from None
     if arr.shape != (len(names),):
         raise DimensionError(f"{label} has {arr.size} values; {len(names)} are required, in the order {names}")
     arr = finite_angles(arr, label, "deg" if theta_deg is not None else "rad")  # NaN, inf: NonFiniteError
     return np.deg2rad(arr) if theta_deg is not None else arr
 
 
-def parameter_values(params, names: Sequence[str], defaults: Mapping | None, *, positive: Sequence[str] = ()) -> np.ndarray:
+def parameter_values(
+    params, names: Sequence[str], defaults: Mapping | None, *, positive: Sequence[str] = ()
+) -> np.ndarray:
     """The parameter values in the order ``names``.
 
     ``params``: None (the defaults), a mapping name -> value (exactly the names, or with
@@ -299,7 +307,9 @@ def parameter_values(params, names: Sequence[str], defaults: Mapping | None, *, 
         try:
             arr = np.array(params, dtype=float).reshape(-1)
         except (TypeError, ValueError):
-            raise FlexredTypeError(f"params = {params!r} is neither a mapping nor numbers in the order {names}") from None
+            raise FlexredTypeError(
+                f"params = {params!r} is neither a mapping nor numbers in the order {names}"
+            ) from None
         if arr.shape != (len(names),):
             raise ParameterError(f"params has {arr.size} values; {len(names)} are required, in the order {names}")
         mapping = dict(zip(names, arr))

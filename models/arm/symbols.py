@@ -47,5 +47,7 @@ def parameters_spec(parameters, known: Mapping[str, sp.Symbol]):
         parameter_values(defaults, [s.name for s in symbols], None, positive=positive)  # validates the defaults
         return symbols, MappingProxyType({k: float(v) for k, v in defaults.items()})
     if isinstance(parameters, (str, sp.Basic)):
-        raise FlexredTypeError(f"parameters = {parameters!r} must be a sequence of symbols or a mapping symbol -> default")
+        raise FlexredTypeError(
+            f"parameters = {parameters!r} must be a sequence of symbols or a mapping symbol -> default"
+        )
     return symbol_list(parameters, "parameters", known), None

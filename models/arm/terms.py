@@ -127,7 +127,9 @@ def _numeric(value, label: str) -> np.ndarray:
         raise DimensionError(f"{label} must be a 2-D matrix, got shape {array.shape}")
     if not np.isfinite(array).all():
         where = tuple(int(i) for i in np.argwhere(~np.isfinite(array))[0])
-        raise NonFiniteError(f"{label}{list(where)} = {array[where]}: {label} has NaN or infinite entries; finite numbers are required")
+        raise NonFiniteError(
+            f"{label}{list(where)} = {array[where]}: {label} has NaN or infinite entries; finite numbers are required"
+        )
     return read_only_copy(array)
 
 
@@ -136,7 +138,9 @@ _NON_FINITE = (sp.nan, sp.zoo, sp.oo, -sp.oo)
 
 def _check_finite_expr(expr: sp.Expr, label: str) -> sp.Expr:
     """Refuse a symbolic entry that is or contains NaN or infinity (``nan``, ``oo``, ``zoo``, a float NaN)."""
-    if expr.has(*_NON_FINITE) or any(isinstance(a, sp.Float) and not np.isfinite(float(a)) for a in expr.atoms(sp.Float)):
+    if expr.has(*_NON_FINITE) or any(
+        isinstance(a, sp.Float) and not np.isfinite(float(a)) for a in expr.atoms(sp.Float)
+    ):
         raise NonFiniteError(f"{label} = {expr} contains NaN or infinity; finite expressions are required")
     return expr
 
@@ -191,7 +195,9 @@ def affine_matrix(value, label: str, shape: tuple[int, int] | None = None) -> Af
                     f"{label}: affine term {k} has a matrix of shape {arr.shape}, term 0 has {first}; "
                     "all terms (f_k, {label}_k) of one matrix must have the same shape"
                 )
-            terms.append((_check_finite_expr(_scalar(f, f"{label} term {k} coefficient"), f"{label} term {k} coefficient"), arr))
+            terms.append(
+                (_check_finite_expr(_scalar(f, f"{label} term {k} coefficient"), f"{label} term {k} coefficient"), arr)
+            )
         result = AffineMatrix(first, None, tuple(terms))
     else:
         arr = _numeric(value, label)

@@ -122,18 +122,31 @@ def beam_element_matrices(h: float, rhoA: float, EI: float) -> tuple[np.ndarray,
     Element coordinates ``[w_a, w'_a, w_b, w'_b]`` of an element of length ``h`` (m); the load
     vector is :math:`\\int_0^h \\rho A\\, N(x)\\, dx`.
     """
-    M = rhoA * h / 420.0 * np.array([
-        [156.0, 22.0 * h, 54.0, -13.0 * h],
-        [22.0 * h, 4.0 * h * h, 13.0 * h, -3.0 * h * h],
-        [54.0, 13.0 * h, 156.0, -22.0 * h],
-        [-13.0 * h, -3.0 * h * h, -22.0 * h, 4.0 * h * h],
-    ])
-    K = EI / h**3 * np.array([
-        [12.0, 6.0 * h, -12.0, 6.0 * h],
-        [6.0 * h, 4.0 * h * h, -6.0 * h, 2.0 * h * h],
-        [-12.0, -6.0 * h, 12.0, -6.0 * h],
-        [6.0 * h, 2.0 * h * h, -6.0 * h, 4.0 * h * h],
-    ])
+    M = (
+        rhoA
+        * h
+        / 420.0
+        * np.array(
+            [
+                [156.0, 22.0 * h, 54.0, -13.0 * h],
+                [22.0 * h, 4.0 * h * h, 13.0 * h, -3.0 * h * h],
+                [54.0, 13.0 * h, 156.0, -22.0 * h],
+                [-13.0 * h, -3.0 * h * h, -22.0 * h, 4.0 * h * h],
+            ]
+        )
+    )
+    K = (
+        EI
+        / h**3
+        * np.array(
+            [
+                [12.0, 6.0 * h, -12.0, 6.0 * h],
+                [6.0 * h, 4.0 * h * h, -6.0 * h, 2.0 * h * h],
+                [-12.0, -6.0 * h, 12.0, -6.0 * h],
+                [6.0 * h, 2.0 * h * h, -6.0 * h, 4.0 * h * h],
+            ]
+        )
+    )
     g = rhoA * np.array([h / 2.0, h * h / 12.0, h / 2.0, -h * h / 12.0])
     return M, K, g
 
@@ -211,8 +224,18 @@ class FiniteElementArm:
     def _functions(self):
         import sympy
 
-        exprs = {str(f): f for terms in (self.M_terms, self.K_terms, self.D_terms, self.C_terms,
-                                         self.C_velocity_terms, self.C_acceleration_terms) for f, _ in terms}
+        exprs = {
+            str(f): f
+            for terms in (
+                self.M_terms,
+                self.K_terms,
+                self.D_terms,
+                self.C_terms,
+                self.C_velocity_terms,
+                self.C_acceleration_terms,
+            )
+            for f, _ in terms
+        }
         return {key: sympy.lambdify(self.angles, expr, modules="numpy") for key, expr in exprs.items()}
 
     def _theta(self, theta: Any) -> np.ndarray:
@@ -244,8 +267,11 @@ class FiniteElementArm:
             "K": sp.csr_matrix(self._evaluate(self.K_terms, theta, (n, n))),
             "D": sp.csr_matrix(self._evaluate(self.D_terms, theta, (n, n))) if self.D_terms else None,
         }
-        for name, terms in (("C", self.C_terms), ("C_velocity", self.C_velocity_terms),
-                            ("C_acceleration", self.C_acceleration_terms)):
+        for name, terms in (
+            ("C", self.C_terms),
+            ("C_velocity", self.C_velocity_terms),
+            ("C_acceleration", self.C_acceleration_terms),
+        ):
             rows = terms[0][1].shape[0] if terms else 0
             out[name] = np.asarray(self._evaluate(terms, theta, (rows, n)))
         return out
@@ -256,9 +282,16 @@ class FiniteElementArm:
 
         mats = self.matrices(theta)
         return SparseSecondOrderModel(
-            M=mats["M"], K=mats["K"], B=self.B, C=mats["C"], damping=mats["D"],
-            C_velocity=mats["C_velocity"], C_acceleration=mats["C_acceleration"],
-            coordinates=self.coordinates, inputs=self.inputs, outputs=self.outputs,
+            M=mats["M"],
+            K=mats["K"],
+            B=self.B,
+            C=mats["C"],
+            damping=mats["D"],
+            C_velocity=mats["C_velocity"],
+            C_acceleration=mats["C_acceleration"],
+            coordinates=self.coordinates,
+            inputs=self.inputs,
+            outputs=self.outputs,
         )
 
     def second_order(self, theta: Any):
@@ -266,7 +299,9 @@ class FiniteElementArm:
         return self.sparse_model(theta).to_dense()
 
 
-def fe_arm(n_elements: int = 10, parameters: FEArmParameters | None = None, *, rayleigh: tuple[float, float] = (0.0, 0.0)) -> FiniteElementArm:
+def fe_arm(
+    n_elements: int = 10, parameters: FEArmParameters | None = None, *, rayleigh: tuple[float, float] = (0.0, 0.0)
+) -> FiniteElementArm:
     r"""Assemble the two-link finite-element arm (see the module docstring).
 
     Parameters
@@ -309,10 +344,20 @@ def fe_arm(n_elements: int = 10, parameters: FEArmParameters | None = None, *, r
     )
     B, C_terms, C_velocity_terms, C_acceleration_terms = _input_output_terms(n, V, z2_tip, one, sympy.cos(theta2))
     return FiniteElementArm(
-        n_elements=N, parameters=par, angles=(theta1, theta2), coordinates=coordinates,
-        inputs=("tau1", "tau2"), outputs=("theta1", "theta2", "tip1", "tip2", "dtheta1", "dtheta2", "acc_tip2"),
-        M_terms=M_terms, K_terms=K_terms, D_terms=D_terms, B=B, C_terms=C_terms,
-        C_velocity_terms=C_velocity_terms, C_acceleration_terms=C_acceleration_terms, rayleigh=(alpha, beta),
+        n_elements=N,
+        parameters=par,
+        angles=(theta1, theta2),
+        coordinates=coordinates,
+        inputs=("tau1", "tau2"),
+        outputs=("theta1", "theta2", "tip1", "tip2", "dtheta1", "dtheta2", "acc_tip2"),
+        M_terms=M_terms,
+        K_terms=K_terms,
+        D_terms=D_terms,
+        B=B,
+        C_terms=C_terms,
+        C_velocity_terms=C_velocity_terms,
+        C_acceleration_terms=C_acceleration_terms,
+        rayleigh=(alpha, beta),
     )
 
 
@@ -321,7 +366,10 @@ def _checked_parameters(par, rayleigh) -> tuple[float, float]:
     if not isinstance(par, FEArmParameters):
         raise FlexredTypeError(f"parameters must be an FEArmParameters, got {type(par).__name__}")
     try:
-        alpha, beta = (float(check_real_scalar(x, name)) for x, name in zip(rayleigh, ("rayleigh[0] (alpha)", "rayleigh[1] (beta)")))
+        alpha, beta = (
+            float(check_real_scalar(x, name))
+            for x, name in zip(rayleigh, ("rayleigh[0] (alpha)", "rayleigh[1] (beta)"))
+        )
     except (TypeError, ValueError) as exc:
         if isinstance(exc, FlexredValueError):
             raise
@@ -347,7 +395,9 @@ def _assemble_arm(N: int, par: FEArmParameters):
     # rate rows (1, n): the frame rate of link 1 and 2, the tip velocity of link 1
     def row(entries: dict[int, float]) -> sp.csr_matrix:
         idx = np.array(list(entries), dtype=int)
-        return sp.csr_matrix((np.array(list(entries.values()), dtype=float), (np.zeros(idx.size, dtype=int), idx)), shape=(1, n))
+        return sp.csr_matrix(
+            (np.array(list(entries.values()), dtype=float), (np.zeros(idx.size, dtype=int), idx)), shape=(1, n)
+        )
 
     a1 = row({TH1: 1.0})
     a2 = row({TH1: 1.0, w_index(0, N) + 1: 1.0, TH2: 1.0})

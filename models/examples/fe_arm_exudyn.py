@@ -33,8 +33,9 @@ from flexred.models.examples.fe_arm import FEArmParameters
 __all__ = ["exudyn_natural_frequencies"]
 
 
-def exudyn_natural_frequencies(theta, n_elements: int, parameters: FEArmParameters | None = None, *,
-                               axial_ratio: float = 1e8, count: int = 8) -> np.ndarray:
+def exudyn_natural_frequencies(
+    theta, n_elements: int, parameters: FEArmParameters | None = None, *, axial_ratio: float = 1e8, count: int = 8
+) -> np.ndarray:
     """Lowest ``count`` flexible natural frequencies (rad/s) of the Exudyn model at ``theta`` (rad).
 
     Parameters
@@ -76,8 +77,7 @@ def exudyn_natural_frequencies(theta, n_elements: int, parameters: FEArmParamete
     def rigid_body(position, angle, mass, inertia):
         node = mbs.AddNode(NodeRigidBody2D(referenceCoordinates=[position[0], position[1], angle]))
         # a body needs positive mass; the base hub's translation is held anyway
-        mbs.AddObject(ObjectRigidBody2D(nodeNumber=node, mass=max(mass, 1e-12),
-                                        inertia=max(inertia, 1e-12)))
+        mbs.AddObject(ObjectRigidBody2D(nodeNumber=node, mass=max(mass, 1e-12), inertia=max(inertia, 1e-12)))
         return node
 
     def equal_positions(node_a, node_b):
@@ -92,8 +92,9 @@ def exudyn_natural_frequencies(theta, n_elements: int, parameters: FEArmParamete
         b = mbs.AddMarker(MarkerNodeCoordinates(nodeNumber=body_node))
         X0 = np.array([[0.0, 0.0, -np.sin(angle), np.cos(angle)]])
         X1 = np.array([[0.0, 0.0, -1.0]])
-        mbs.AddObject(ObjectConnectorCoordinateVector(markerNumbers=[a, b], scalingMarker0=X0, scalingMarker1=X1,
-                                                      offset=[-angle]))
+        mbs.AddObject(
+            ObjectConnectorCoordinateVector(markerNumbers=[a, b], scalingMarker0=X0, scalingMarker1=X1, offset=[-angle])
+        )
 
     def link(origin, angle, length, rhoA, EI):
         direction = np.array([np.cos(angle), np.sin(angle)])
@@ -103,8 +104,11 @@ def exudyn_natural_frequencies(theta, n_elements: int, parameters: FEArmParamete
         ]
         EA = axial_ratio * EI / length**2
         for a, b in zip(nodes[:-1], nodes[1:]):
-            mbs.AddObject(ObjectANCFCable2D(nodeNumbers=[a, b], length=length / N, massPerLength=rhoA,
-                                            bendingStiffness=EI, axialStiffness=EA))
+            mbs.AddObject(
+                ObjectANCFCable2D(
+                    nodeNumbers=[a, b], length=length / N, massPerLength=rhoA, bendingStiffness=EI, axialStiffness=EA
+                )
+            )
         return nodes
 
     hub1 = rigid_body([0.0, 0.0], th1, 1.0, par.J1)
@@ -128,4 +132,4 @@ def exudyn_natural_frequencies(theta, n_elements: int, parameters: FEArmParamete
     mbs.Assemble()
     values, _ = mbs.ComputeODE2Eigenvalues(ignoreAlgebraicEquations=False, useAbsoluteValues=True)
     values = np.sort(np.asarray(values, dtype=float))
-    return np.sqrt(values[2:2 + count])
+    return np.sqrt(values[2 : 2 + count])

@@ -47,7 +47,9 @@ def _exudyn():
     try:
         import exudyn
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError('the Exudyn cross-check needs exudyn: pip install -e ".[crosscheck]" (exudyn >= 1.13)') from exc
+        raise ImportError(
+            'the Exudyn cross-check needs exudyn: pip install -e ".[crosscheck]" (exudyn >= 1.13)'
+        ) from exc
     return exudyn
 
 
@@ -127,7 +129,9 @@ class _Arm:
         for a, b in zip(self.nodes[:-1], self.nodes[1:]):
             cable = mbs.AddObject(ObjectANCFCable2D(nodeNumbers=[a, b], length=p.L2 / N, massPerLength=p.rhoA2,
                                                     bendingStiffness=p.EI2, axialStiffness=axial_ratio * p.EI2 / p.L2**2))  # fmt: skip
-            mbs.AddLoad(LoadMassProportional(markerNumber=mbs.AddMarker(MarkerBodyMass(bodyNumber=cable)), loadVector=g))
+            mbs.AddLoad(
+                LoadMassProportional(markerNumber=mbs.AddMarker(MarkerBodyMass(bodyNumber=cable)), loadVector=g)
+            )
         tip = p.L2 * direction + root
         tip_node = self.tip_node = mbs.AddNode(NodePoint2D(referenceCoordinates=list(tip)))
         tip_body = mbs.AddObject(ObjectMassPoint2D(nodeNumber=tip_node, mass=p.tip_mass))
@@ -296,7 +300,9 @@ def exudyn_prescribed_slew(angles_of_time: Callable, t_end: float, n_elements: i
     settings.timeIntegration.endTime = n_steps * float(step)
     settings.timeIntegration.generalizedAlpha.spectralRadius = spectral_radius
     settings.timeIntegration.newton.relativeTolerance = 1e-8
-    settings.timeIntegration.newton.absoluteTolerance = 1e-5  # [N]: the round-off floor of the stiff axial terms is ~1e-6
+    settings.timeIntegration.newton.absoluteTolerance = (
+        1e-5  # [N]: the round-off floor of the stiff axial terms is ~1e-6
+    )
     settings.timeIntegration.adaptiveStep = False  # a step that does not converge fails (no silent step reduction)
     settings.timeIntegration.verboseMode = 0
     settings.linearSolver.solverType = exu.LinearSolverType.EXUdense

@@ -77,8 +77,9 @@ def triple_chain(n1: int = 500, alpha: float = 0.002, beta: float = 0.002, v: fl
     """The triple chain oscillator with ``B = ones``, ``C = onesᵀ`` (position), ``n = 3 n1 + 1`` (default 1,501)."""
     M, D, K = triple_chain_matrices(n1, alpha, beta, v)
     n = M.shape[0]
-    return SparseSecondOrderModel(M=M, K=K, damping=D, B=np.ones((n, 1)), C=np.ones((1, n)),
-                                  inputs=("u",), outputs=("y",))
+    return SparseSecondOrderModel(
+        M=M, K=K, damping=D, B=np.ones((n, 1)), C=np.ones((1, n)), inputs=("u",), outputs=("y",)
+    )
 
 
 def mass_spring_damper_chain(n1: int = 500, alpha: float = 0.002, beta: float = 0.002) -> SparseSecondOrderModel:

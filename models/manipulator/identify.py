@@ -226,7 +226,9 @@ def radial_second_order(theta3: float, params: RadialParameters):
 
     M, K = radial_matrices(theta3, params)
     names = ("theta2", "vbar_y2", "theta3", "vbar_y3")
-    return SecondOrderModel(M=M, K=K, B=RADIAL_B, C=RADIAL_C, coordinates=names, inputs=("taubar2", "taubar3"), outputs=names)
+    return SecondOrderModel(
+        M=M, K=K, B=RADIAL_B, C=RADIAL_C, coordinates=names, inputs=("taubar2", "taubar3"), outputs=names
+    )
 
 
 def second_order_transfer_coefficients(M, K, B, C) -> tuple[np.ndarray, np.ndarray]:

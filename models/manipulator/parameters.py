@@ -113,7 +113,9 @@ class Parameters:
             ``mapping`` is not a mapping, or a value is not a real number.
         """
         if not isinstance(mapping, Mapping):
-            raise FlexredTypeError(f"mapping={mapping!r} has type {type(mapping).__name__}; a mapping name -> value is required")
+            raise FlexredTypeError(
+                f"mapping={mapping!r} has type {type(mapping).__name__}; a mapping name -> value is required"
+            )
         unknown = [n for n in mapping if n not in cls.NAMES]
         if unknown:
             raise ParameterError(f"unknown {cls.KIND} parameter(s) {unknown}; allowed names are {cls.NAMES}")

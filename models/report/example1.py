@@ -106,8 +106,7 @@ class PrintedNumber:
         scientific = _SCIENTIFIC.match(self.text)
         if fixed is None and scientific is None:
             raise FlexredValueError(
-                f"text must be a fixed-point ('15.42') or normalised scientific ('1.6013e4') number, "
-                f"got {self.text!r}"
+                f"text must be a fixed-point ('15.42') or normalised scientific ('1.6013e4') number, got {self.text!r}"
             )
         value = float(self.text)
         if self.exact:
@@ -163,14 +162,12 @@ def _row(kind: str, row: int) -> str:
 
 #: Table 1, column "Poles": imaginary parts (rad/s); row 1 ("0.00") is the rigid-body double pole.
 TABLE1_POLES: tuple[PrintedNumber, ...] = tuple(
-    PrintedNumber(text, _row("Poles", i + 1))
-    for i, text in enumerate(("0.00", "15.42", "49.97", "104.25", "178.27"))
+    PrintedNumber(text, _row("Poles", i + 1)) for i, text in enumerate(("0.00", "15.42", "49.97", "104.25", "178.27"))
 )
 
 #: Table 1, column "Zeros": the real zeros are at +-value (1/s).
 TABLE1_ZEROS: tuple[PrintedNumber, ...] = tuple(
-    PrintedNumber(text, _row("Zeros", i + 1))
-    for i, text in enumerate(("11.18", "60.45", "149.27", "277.58", "445.35"))
+    PrintedNumber(text, _row("Zeros", i + 1)) for i, text in enumerate(("11.18", "60.45", "149.27", "277.58", "445.35"))
 )
 
 #: Numerator of the printed H_r(s), highest power first (s^2, s^1, s^0).

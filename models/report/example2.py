@@ -111,9 +111,7 @@ class PrintedPolynomial:
     def __post_init__(self) -> None:
         powers = [p for p, _ in self.terms]
         if len(set(powers)) != len(powers) or any(not 0 <= p <= self.degree for p in powers):
-            raise FlexredValueError(
-                f"terms of {self.name}: powers {powers} must be distinct and in 0..{self.degree}"
-            )
+            raise FlexredValueError(f"terms of {self.name}: powers {powers} must be distinct and in 0..{self.degree}")
 
     def coefficients(self) -> np.ndarray:
         """Coefficients, highest power first, shape ``(degree + 1,)``; zeros where not printed."""

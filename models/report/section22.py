@@ -29,8 +29,15 @@ import sympy as sp
 from flexred.models.manipulator.energies import default_energies
 
 __all__ = [
-    "PRINTED_MT", "PRINTED_KT", "PRINTED_MR", "PRINTED_KR",
-    "CORRECTED_KT", "CORRECTED_KR", "DELTA1_PRINTED", "DELTA1", "DELTA2",
+    "PRINTED_MT",
+    "PRINTED_KT",
+    "PRINTED_MR",
+    "PRINTED_KR",
+    "CORRECTED_KT",
+    "CORRECTED_KR",
+    "DELTA1_PRINTED",
+    "DELTA1",
+    "DELTA2",
 ]
 
 _E = default_energies()

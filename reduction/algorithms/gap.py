@@ -87,8 +87,10 @@ def _plant_arrays(sys: Any, name: str, static: bool = False):
 
     if isinstance(sys, Controller):
         if sys.dt is not None:
-            raise FlexredValueError(f"{name} must be continuous time, got a controller with sample time dt={sys.dt!r} "
-                                    "(map a discrete design to continuous time by the bilinear transform first)")
+            raise FlexredValueError(
+                f"{name} must be continuous time, got a controller with sample time dt={sys.dt!r} "
+                "(map a discrete design to continuous time by the bilinear transform first)"
+            )
         sys = sys.to_statespace()
     if static:  # a static gain: a real matrix, or a system without states
         import control
@@ -99,7 +101,8 @@ def _plant_arrays(sys: Any, name: str, static: bool = False):
             gain = as_real_matrix(sys, name)
             return np.zeros((0, 0)), np.zeros((0, gain.shape[1])), np.zeros((gain.shape[0], 0)), gain
         if isinstance(sys, control.TransferFunction) and all(
-                np.asarray(den).size == 1 for row in sys.den for den in row):
+            np.asarray(den).size == 1 for row in sys.den for den in row
+        ):
             sys = control.ss(sys)
         if isinstance(sys, control.StateSpace) and sys.nstates == 0:
             if sys.dt not in (0, None):
@@ -161,8 +164,10 @@ def _pair(P1, P2):
     a1 = _plant_arrays(P1, "P1")
     a2 = _plant_arrays(P2, "P2")
     if a1[3].shape != a2[3].shape:
-        raise DimensionError(f"P1 and P2 must have the same numbers of outputs and inputs, got P1 "
-                             f"{a1[3].shape[0]}x{a1[3].shape[1]} and P2 {a2[3].shape[0]}x{a2[3].shape[1]} (outputs x inputs)")
+        raise DimensionError(
+            f"P1 and P2 must have the same numbers of outputs and inputs, got P1 "
+            f"{a1[3].shape[0]}x{a1[3].shape[1]} and P2 {a2[3].shape[0]}x{a2[3].shape[1]} (outputs x inputs)"
+        )
     ncf1 = normalized_coprime_factors(a1, "P1")
     ncf2 = normalized_coprime_factors(a2, "P2")
     return _Pair(right1=ncf1.right_graph_symbol(), left2=_left_graph_signed(ncf2)), ncf1, ncf2
@@ -268,8 +273,11 @@ def _supremum(pair: _Pair, grid: np.ndarray) -> tuple[float, float]:
     """sup κ over [0, inf]: the grid, ω = inf, and each local grid maximum refined."""
     values = pair.kappa(grid)
     best_value, best_omega = float(pair.kappa([np.inf])[0]), float("inf")
-    candidates = [i for i in range(grid.size)
-                  if (i == 0 or values[i] >= values[i - 1]) and (i == grid.size - 1 or values[i] >= values[i + 1])]
+    candidates = [
+        i
+        for i in range(grid.size)
+        if (i == 0 or values[i] >= values[i - 1]) and (i == grid.size - 1 or values[i] >= values[i + 1])
+    ]
     candidates = sorted(candidates, key=lambda i: -values[i])[:100]  # the 100 highest local maxima
     for i in candidates:
         omega, value = float(grid[i]), float(values[i])
@@ -278,8 +286,12 @@ def _supremum(pair: _Pair, grid: np.ndarray) -> tuple[float, float]:
             # in t = (ω - lo) / (hi - lo): the bounded search's relative tolerance sqrt(eps) |x| then
             # applies to t in [0, 1], i.e. sqrt(eps) (hi - lo) in ω, not sqrt(eps) ω (too coarse for a
             # peak of relative width 1e-6)
-            res = minimize_scalar(lambda t: -float(pair.kappa([lo + t * (hi - lo)])[0]), bounds=(0.0, 1.0),
-                                  method="bounded", options={"xatol": 1e-12})
+            res = minimize_scalar(
+                lambda t: -float(pair.kappa([lo + t * (hi - lo)])[0]),
+                bounds=(0.0, 1.0),
+                method="bounded",
+                options={"xatol": 1e-12},
+            )
             if -res.fun > value:
                 omega, value = float(lo + res.x * (hi - lo)), float(-res.fun)
         if value > best_value:
@@ -330,21 +342,48 @@ def nu_gap(P1: Any, P2: Any, *, axis_rtol: float = AXIS_RTOL) -> NuGapResult:
     eta_bar_2 = _count(np.linalg.eigvals(ncf2.A), closed=True, rtol=axis_rtol)
     wno_graph, axis_zeros = _graph_winding(ncf1, ncf2, axis_rtol)
     if wno_graph is None:
-        where = ("at ω = inf (det(I + D2ᵀ D1) = 0)" if axis_zeros is None
-                 else f"at ω = {', '.join(f'{abs(z.imag):.6g}' for z in axis_zeros[:4])} rad/s")
-        return NuGapResult(1.0, omega, sup, None, None, eta_1, eta_bar_2,
-                           f"det(I + P2* P1) vanishes on the imaginary axis to the tolerance axis_rtol={axis_rtol:g} "
-                           f"{where}: the chordal distance reaches 1 there and the winding number cannot be decided; "
-                           "delta_nu = 1 is reported (an upper bound)")
+        where = (
+            "at ω = inf (det(I + D2ᵀ D1) = 0)"
+            if axis_zeros is None
+            else f"at ω = {', '.join(f'{abs(z.imag):.6g}' for z in axis_zeros[:4])} rad/s"
+        )
+        return NuGapResult(
+            1.0,
+            omega,
+            sup,
+            None,
+            None,
+            eta_1,
+            eta_bar_2,
+            f"det(I + P2* P1) vanishes on the imaginary axis to the tolerance axis_rtol={axis_rtol:g} "
+            f"{where}: the chordal distance reaches 1 there and the winding number cannot be decided; "
+            "delta_nu = 1 is reported (an upper bound)",
+        )
     winding_number = wno_graph + eta_bar_2 - eta_1
     if wno_graph != 0:
-        return NuGapResult(1.0, omega, sup, False, winding_number, eta_1, eta_bar_2,
-                           f"winding condition fails: wno det(I + P2~ P1) + eta(P1) - eta_bar(P2) = {winding_number} "
-                           f"+ {eta_1} - {eta_bar_2} = {wno_graph} != 0, so delta_nu = 1 (sup chordal distance "
-                           f"{sup:.6g} at ω = {omega:.6g} rad/s)")
-    return NuGapResult(sup, omega, sup, True, winding_number, eta_1, eta_bar_2,
-                       f"winding condition holds (wno {winding_number} + eta(P1) {eta_1} - eta_bar(P2) {eta_bar_2} = 0): "
-                       f"delta_nu = sup chordal distance = {sup:.6g} at ω = {omega:.6g} rad/s")
+        return NuGapResult(
+            1.0,
+            omega,
+            sup,
+            False,
+            winding_number,
+            eta_1,
+            eta_bar_2,
+            f"winding condition fails: wno det(I + P2~ P1) + eta(P1) - eta_bar(P2) = {winding_number} "
+            f"+ {eta_1} - {eta_bar_2} = {wno_graph} != 0, so delta_nu = 1 (sup chordal distance "
+            f"{sup:.6g} at ω = {omega:.6g} rad/s)",
+        )
+    return NuGapResult(
+        sup,
+        omega,
+        sup,
+        True,
+        winding_number,
+        eta_1,
+        eta_bar_2,
+        f"winding condition holds (wno {winding_number} + eta(P1) {eta_1} - eta_bar(P2) {eta_bar_2} = 0): "
+        f"delta_nu = sup chordal distance = {sup:.6g} at ω = {omega:.6g} rad/s",
+    )
 
 
 @dataclass(frozen=True)
@@ -384,9 +423,9 @@ def _four_block(P, K):
     # stacked signal s = [xp; xk; w1; w2]
     N = n_p + n_k + p + m
     sel_xp = np.eye(N)[:n_p]
-    sel_xk = np.eye(N)[n_p:n_p + n_k]
-    sel_w1 = np.eye(N)[n_p + n_k:n_p + n_k + p]
-    sel_w2 = np.eye(N)[n_p + n_k + p:]
+    sel_xk = np.eye(N)[n_p : n_p + n_k]
+    sel_w1 = np.eye(N)[n_p + n_k : n_p + n_k + p]
+    sel_w2 = np.eye(N)[n_p + n_k + p :]
     e = E @ (Cp @ sel_xp + Dp @ Ck @ sel_xk + sel_w1 + Dp @ sel_w2)
     v = Ck @ sel_xk + Dk @ e
     u = sel_w2 + v
@@ -435,19 +474,31 @@ def stability_margin(P: Any, K: Any) -> StabilityMargin:
     controller = _plant_arrays(K, "K", static=True)
     p, m = plant[3].shape
     if controller[3].shape != (m, p):
-        raise DimensionError(f"K must have {m} outputs (the plant's inputs) and {p} inputs (the plant's outputs), "
-                             f"got {controller[3].shape[0]} outputs and {controller[3].shape[1]} inputs")
+        raise DimensionError(
+            f"K must have {m} outputs (the plant's inputs) and {p} inputs (the plant's outputs), "
+            f"got {controller[3].shape[0]} outputs and {controller[3].shape[1]} inputs"
+        )
     A, B, C, D = _four_block(plant, controller)
     poles = np.linalg.eigvals(A) if A.size else np.zeros(0)
     max_real = float(poles.real.max()) if poles.size else -np.inf
     if poles.size and max_real >= -STABLE_RTOL * max(1.0, np.linalg.norm(A, 1)):
-        return StabilityMargin(0.0, float("nan"), False, max_real,
-                               f"the loop is not internally stable (closed-loop pole with Re = {max_real:.6g} >= 0): b = 0")
+        return StabilityMargin(
+            0.0,
+            float("nan"),
+            False,
+            max_real,
+            f"the loop is not internally stable (closed-loop pole with Re = {max_real:.6g} >= 0): b = 0",
+        )
     if A.size:
         gain, fpeak = control.linfnorm(control.ss(A, B, C, D), tol=1e-10)
         gain, fpeak = float(gain), float(fpeak)
     else:
         gain, fpeak = float(np.linalg.svd(D, compute_uv=False)[0]), 0.0
     value = 1.0 / gain
-    return StabilityMargin(value, fpeak, True, max_real,
-                           f"internally stable; b(P, K) = 1/{gain:.6g} = {value:.6g}, worst at ω = {fpeak:.6g} rad/s")
+    return StabilityMargin(
+        value,
+        fpeak,
+        True,
+        max_real,
+        f"internally stable; b(P, K) = 1/{gain:.6g} = {value:.6g}, worst at ω = {fpeak:.6g} rad/s",
+    )

@@ -214,9 +214,7 @@ def _uniform_times(times: Any) -> np.ndarray:
         raise NonFiniteError(f"times must contain only finite numbers, got times[{bad}]={float(grid[bad])!r}")
     step = grid[1] - grid[0]
     if grid[0] != 0.0 or not step > 0.0:
-        raise FlexredValueError(
-            f"times must start at 0 and increase, got times[0]={grid[0]!r}, times[1]={grid[1]!r}"
-        )
+        raise FlexredValueError(f"times must start at 0 and increase, got times[0]={grid[0]!r}, times[1]={grid[1]!r}")
     deviation = float(np.max(np.abs(np.diff(grid) - step)))
     if deviation > 1e-9 * step:
         raise FlexredValueError(
@@ -436,8 +434,7 @@ def shifted_hinf_error(full: Any, reduced: Any, shift: float, *, tol: float = 1e
     Ar, Br, Cr, Dr = system_arrays(reduced, "reduced")
     if Dr.shape != D.shape:
         raise DimensionError(
-            f"reduced must have the same numbers of outputs and inputs as full, (p, m) = {D.shape}; "
-            f"got {Dr.shape}"
+            f"reduced must have the same numbers of outputs and inputs as full, (p, m) = {D.shape}; got {Dr.shape}"
         )
     n, r = A.shape[0], Ar.shape[0]
     Ae = scipy.linalg.block_diag(A, Ar)

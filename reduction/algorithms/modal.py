@@ -12,8 +12,15 @@ import numpy as np
 __all__ = ["modal_first_order", "modal_gramians"]
 
 
-def modal_first_order(w2: np.ndarray, Delta: np.ndarray, Bm: np.ndarray, Cp: np.ndarray, Cv: np.ndarray,
-                      Ca: np.ndarray, position_feedthrough: np.ndarray | None = None):
+def modal_first_order(
+    w2: np.ndarray,
+    Delta: np.ndarray,
+    Bm: np.ndarray,
+    Cp: np.ndarray,
+    Cv: np.ndarray,
+    Ca: np.ndarray,
+    position_feedthrough: np.ndarray | None = None,
+):
     """Arrays ``(A, B, C, D)`` of ``ξ'' + Δ ξ' + diag/sym(w2) ξ = Bm u`` with stacked outputs.
 
     ``w2`` is either the vector of ``ω²`` (diagonal stiffness) or a symmetric stiffness matrix.
@@ -47,10 +54,10 @@ def modal_first_order(w2: np.ndarray, Delta: np.ndarray, Bm: np.ndarray, Cp: np.
     p, p_v, p_a = Cp.shape[0], Cv.shape[0], Ca.shape[0]
     C = np.zeros((p + p_v + p_a, 2 * k))
     C[:p, :k] = Cp
-    C[p:p + p_v, k:] = Cv
-    C[p + p_v:] = Ca @ A[k:]
+    C[p : p + p_v, k:] = Cv
+    C[p + p_v :] = Ca @ A[k:]
     D = np.zeros((p + p_v + p_a, m))
-    D[p + p_v:] = Ca @ Bm
+    D[p + p_v :] = Ca @ Bm
     if position_feedthrough is not None:
         D[:p] += position_feedthrough
     return A, B, C, D

@@ -23,11 +23,23 @@ from flexred.errors import FlexredError
 #: subcommand name -> (module, one-line summary); order is the order shown by --help
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sweep": ("flexred.reduction.cli.sweep", "reduce the manipulator model over a grid of joint angles (main job)"),
-    "reproduce": ("flexred.reduction.cli.reproduce", "reproduce the report's Examples 1 and 2 (tables, models, figures)"),
+    "reproduce": (
+        "flexred.reduction.cli.reproduce",
+        "reproduce the report's Examples 1 and 2 (tables, models, figures)",
+    ),
     "compare": ("flexred.reduction.cli.compare", "compare reduction methods order by order on the report's examples"),
-    "closedloop": ("flexred.reduction.cli.closedloop", "close controllers designed on reduced models around the full model over a grid"),
-    "regen": ("flexred.reduction.cli.regen", "regenerate equations and compiled M(θ), K(θ) from the energy expressions"),
-    "lpv": ("flexred.reduction.cli.lpv", "one parametric reduced model over a box of angles, exported for MPC (casadi)"),
+    "closedloop": (
+        "flexred.reduction.cli.closedloop",
+        "close controllers designed on reduced models around the full model over a grid",
+    ),
+    "regen": (
+        "flexred.reduction.cli.regen",
+        "regenerate equations and compiled M(θ), K(θ) from the energy expressions",
+    ),
+    "lpv": (
+        "flexred.reduction.cli.lpv",
+        "one parametric reduced model over a box of angles, exported for MPC (casadi)",
+    ),
 }
 
 

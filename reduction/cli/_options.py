@@ -14,8 +14,15 @@ import math
 
 from flexred.errors import FlexredValueError, NonFiniteError
 
-__all__ = ["finite_number", "positive_number", "nonnegative_number", "integer_at_least", "angle_degrees",
-           "angle_list", "one_option"]
+__all__ = [
+    "finite_number",
+    "positive_number",
+    "nonnegative_number",
+    "integer_at_least",
+    "angle_degrees",
+    "angle_list",
+    "one_option",
+]
 
 
 def finite_number(value, option: str) -> float:

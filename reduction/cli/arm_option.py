@@ -19,8 +19,15 @@ from pathlib import Path
 
 from flexred.errors import FlexredTypeError, FlexredValueError
 
-__all__ = ["add_urdf_arguments", "is_arm_reference", "load_arm_reference", "load_python_object", "parse_angles",
-           "model_choice", "urdf_options"]
+__all__ = [
+    "add_urdf_arguments",
+    "is_arm_reference",
+    "load_arm_reference",
+    "load_python_object",
+    "parse_angles",
+    "model_choice",
+    "urdf_options",
+]
 
 #: ``--model FILE.urdf``: a URDF robot description
 URDF_SUFFIX = ".urdf"
@@ -33,7 +40,9 @@ def model_choice(names):
     def check(value: str) -> str:
         if value in names or is_arm_reference(value):
             return value
-        raise argparse.ArgumentTypeError(f"invalid choice: {value!r} (choose from {', '.join(names)}, FILE.py:NAME, FILE.nc or FILE.urdf)")
+        raise argparse.ArgumentTypeError(
+            f"invalid choice: {value!r} (choose from {', '.join(names)}, FILE.py:NAME, FILE.nc or FILE.urdf)"
+        )
 
     return check
 
@@ -42,20 +51,36 @@ def is_arm_reference(text: str) -> bool:
     """Whether a ``--model`` value names a file (``FILE.py:NAME``, a saved arm ``FILE.nc``, a ``FILE.urdf``) rather than a built-in model."""
     if not isinstance(text, str):
         return False
-    from flexred.models.arm.io import ARM_FILE_SUFFIX  # (not at import: it loads sympy, which a plain sweep never needs)
+    from flexred.models.arm.io import (
+        ARM_FILE_SUFFIX,
+    )  # (not at import: it loads sympy, which a plain sweep never needs)
 
-    return (text.endswith(ARM_FILE_SUFFIX) or text.endswith(URDF_SUFFIX)
-            or (":" in text and text.rsplit(":", 1)[0].endswith(".py")))
+    return (
+        text.endswith(ARM_FILE_SUFFIX)
+        or text.endswith(URDF_SUFFIX)
+        or (":" in text and text.rsplit(":", 1)[0].endswith(".py"))
+    )
 
 
 def add_urdf_arguments(parser) -> None:
     """``--flexible``, ``--urdf-tip``, ``--urdf-joints``: how ``--model FILE.urdf`` makes its arm."""
-    parser.add_argument("--flexible", action="append", default=None, metavar="LINK=EI,MASS_PER_LENGTH,N_MODES",
-                        help="with --model FILE.urdf: make LINK a flexible beam (EI [N m^2], mass per length [kg/m], "
-                             "number of assumed modes); repeatable")
-    parser.add_argument("--urdf-tip", default=None, metavar="LINK", help="with --model FILE.urdf: the last link of the chain")
-    parser.add_argument("--urdf-joints", default=None, metavar="J1,J2,...",
-                        help="with --model FILE.urdf: the free joints (default all; the others are locked at 0)")
+    parser.add_argument(
+        "--flexible",
+        action="append",
+        default=None,
+        metavar="LINK=EI,MASS_PER_LENGTH,N_MODES",
+        help="with --model FILE.urdf: make LINK a flexible beam (EI [N m^2], mass per length [kg/m], "
+        "number of assumed modes); repeatable",
+    )
+    parser.add_argument(
+        "--urdf-tip", default=None, metavar="LINK", help="with --model FILE.urdf: the last link of the chain"
+    )
+    parser.add_argument(
+        "--urdf-joints",
+        default=None,
+        metavar="J1,J2,...",
+        help="with --model FILE.urdf: the free joints (default all; the others are locked at 0)",
+    )
 
 
 def urdf_options(args) -> dict:
@@ -70,8 +95,10 @@ def urdf_options(args) -> dict:
     flexible_items = getattr(args, "flexible", None) or []
     tip, joints = getattr(args, "urdf_tip", None), getattr(args, "urdf_joints", None)
     if (flexible_items or tip or joints) and not str(getattr(args, "model", "")).endswith(URDF_SUFFIX):
-        raise FlexredValueError(f"--flexible, --urdf-tip and --urdf-joints apply to --model FILE{URDF_SUFFIX} only "
-                                f"(got --model {getattr(args, 'model', None)!r})")
+        raise FlexredValueError(
+            f"--flexible, --urdf-tip and --urdf-joints apply to --model FILE{URDF_SUFFIX} only "
+            f"(got --model {getattr(args, 'model', None)!r})"
+        )
     flexible = {}
     for item in flexible_items:
         link, sep, values = item.partition("=")
@@ -82,8 +109,10 @@ def urdf_options(args) -> dict:
                 raise ValueError
             spec = (float(parts[0]), float(parts[1]), int(parts[2]))
         except ValueError:
-            raise FlexredValueError(f"--flexible {item!r} must have the form LINK=EI,MASS_PER_LENGTH,N_MODES "
-                                    "(e.g. upper_arm_link=2e4,3.0,2)") from None
+            raise FlexredValueError(
+                f"--flexible {item!r} must have the form LINK=EI,MASS_PER_LENGTH,N_MODES "
+                "(e.g. upper_arm_link=2e4,3.0,2)"
+            ) from None
         if link in flexible:
             raise FlexredValueError(f"--flexible: the link {link!r} is given twice")
         flexible[link] = spec
@@ -114,13 +143,19 @@ def load_arm_reference(text: str, urdf: dict | None = None):
     if isinstance(text, str) and text.endswith(URDF_SUFFIX):
         options = urdf or {}
         try:
-            return ArmModel.from_urdf(text, flexible=options.get("flexible"), tip=options.get("tip"),
-                                      joints=options.get("joints"))
+            return ArmModel.from_urdf(
+                text, flexible=options.get("flexible"), tip=options.get("tip"), joints=options.get("joints")
+            )
         except (FlexredValueError, ImportError) as exc:
             raise FlexredValueError(f"--model {text!r}: {exc}") from None
 
-    return load_python_object(text, "--model", ArmModel, "ArmModel",
-                              advice="FILE.py:NAME (a Python file and the name of the arm in it) or FILE.nc (a saved arm)")
+    return load_python_object(
+        text,
+        "--model",
+        ArmModel,
+        "ArmModel",
+        advice="FILE.py:NAME (a Python file and the name of the arm in it) or FILE.nc (a saved arm)",
+    )
 
 
 def load_python_object(text: str, option: str, cls: type, what: str, advice: str | None = None):
@@ -136,7 +171,9 @@ def load_python_object(text: str, option: str, cls: type, what: str, advice: str
     """
     path_text, sep, name = str(text).rpartition(":")
     if not sep or not path_text.endswith(".py") or not name.isidentifier():
-        raise FlexredValueError(f"{option} {text!r} must be {advice or f'FILE.py:NAME (a Python file and the name of the {what} in it)'}")
+        raise FlexredValueError(
+            f"{option} {text!r} must be {advice or f'FILE.py:NAME (a Python file and the name of the {what} in it)'}"
+        )
     path = Path(path_text)
     if not path.is_file():
         raise FlexredValueError(f"{option} {text!r}: the file {str(path)!r} does not exist")
@@ -152,7 +189,9 @@ def load_python_object(text: str, option: str, cls: type, what: str, advice: str
             spec.loader.exec_module(module)
         except Exception as exc:  # noqa: BLE001 - any error of the user's file, reported with its type
             del sys.modules[module_name]
-            raise FlexredValueError(f"{option} {text!r}: running {str(path)!r} failed: {type(exc).__name__}: {exc}") from exc
+            raise FlexredValueError(
+                f"{option} {text!r}: running {str(path)!r} failed: {type(exc).__name__}: {exc}"
+            ) from exc
     if not hasattr(module, name):
         names = [k for k, v in vars(module).items() if isinstance(v, cls)]
         raise FlexredValueError(f"{option} {text!r}: {str(path)!r} defines no {name!r}; {what}s defined there: {names}")
@@ -188,7 +227,9 @@ def parse_angles(items: list[str] | None, option: str = "--angle") -> dict[str, 
         name, sep, value = item.partition("=")
         name = name.strip()
         if not sep or not name or not value.strip():
-            raise FlexredValueError(f"{option} {item!r} must have the form NAME=START:STOP:COUNT (degrees) or NAME=ANGLE")
+            raise FlexredValueError(
+                f"{option} {item!r} must have the form NAME=START:STOP:COUNT (degrees) or NAME=ANGLE"
+            )
         if name in out:
             raise FlexredValueError(f"{option}: the angle {name!r} is given twice")
         value = value.strip()

@@ -60,39 +60,74 @@ def register(subparsers) -> argparse.ArgumentParser:
             "worst configuration of the radial sweep."
         ),
     )
-    parser.add_argument("--examples", default="example1,example2,sweep",
-                        help="comma-separated cases: example1, example2, sweep (default: all)")
+    parser.add_argument(
+        "--examples",
+        default="example1,example2,sweep",
+        help="comma-separated cases: example1, example2, sweep (default: all)",
+    )
     parser.add_argument("--orders", default=None, help="orders to run, e.g. '1-9' or '2,4' (default: 1 .. n-1)")
-    parser.add_argument("--methods", default=None,
-                        help="comma-separated methods (default: shifted_bt, printed, balred and every flexred method; "
-                             "lqg_bt on request)")
+    parser.add_argument(
+        "--methods",
+        default=None,
+        help="comma-separated methods (default: shifted_bt, printed, balred and every flexred method; "
+        "lqg_bt on request)",
+    )
     parser.add_argument("--csv", metavar="PATH", default=None, help="also write the rows as CSV to PATH")
-    parser.add_argument("--png", metavar="PATH", default="flexred_compare.png",
-                        help="figure: error against order per method (default: %(default)s)")
+    parser.add_argument(
+        "--png",
+        metavar="PATH",
+        default="flexred_compare.png",
+        help="figure: error against order per method (default: %(default)s)",
+    )
     parser.add_argument("--no-png", action="store_true", help="do not draw the figure")
     parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     parser.add_argument("--no-bound", action="store_true", help="skip the certified bounds (faster)")
-    parser.add_argument("--gap", action="store_true",
-                        help="also measure the nu-gap between the full and every reduced model (slower: 0.5-5 s per row); "
-                             "ncf_bt's a-priori gap bound is always shown")
-    parser.add_argument("--certified-shift", action="store_true",
-                        help="also run the report's method at the shift minimizing the certified long-horizon bound "
-                             "(method shifted_bt_cert; slower)")
-    parser.add_argument("--own-grid", action="store_true",
-                        help="find the sweep case's worst configuration with a loop over the grid (shifted_bt and "
-                             "exact step samples per configuration) instead of reduction.sweep (a cross-check; slower)")
-    parser.add_argument("--sweep-theta2", default=compare.SWEEP_THETA2, metavar="START:STOP:COUNT",
-                        help="θ2 grid [deg] searched for the sweep case (default %(default)s)")
-    parser.add_argument("--sweep-theta3", default=compare.SWEEP_THETA3, metavar="START:STOP:COUNT",
-                        help="θ3 grid [deg] searched for the sweep case (default %(default)s)")
-    parser.add_argument("--model", default=None, metavar="FILE.py:NAME|FILE.nc|FILE.urdf",
-                        help="compare on the arm NAME defined in FILE.py, or saved in FILE.nc, instead of the report's examples (docs/own-arm.md)")
+    parser.add_argument(
+        "--gap",
+        action="store_true",
+        help="also measure the nu-gap between the full and every reduced model (slower: 0.5-5 s per row); "
+        "ncf_bt's a-priori gap bound is always shown",
+    )
+    parser.add_argument(
+        "--certified-shift",
+        action="store_true",
+        help="also run the report's method at the shift minimizing the certified long-horizon bound "
+        "(method shifted_bt_cert; slower)",
+    )
+    parser.add_argument(
+        "--own-grid",
+        action="store_true",
+        help="find the sweep case's worst configuration with a loop over the grid (shifted_bt and "
+        "exact step samples per configuration) instead of reduction.sweep (a cross-check; slower)",
+    )
+    parser.add_argument(
+        "--sweep-theta2",
+        default=compare.SWEEP_THETA2,
+        metavar="START:STOP:COUNT",
+        help="θ2 grid [deg] searched for the sweep case (default %(default)s)",
+    )
+    parser.add_argument(
+        "--sweep-theta3",
+        default=compare.SWEEP_THETA3,
+        metavar="START:STOP:COUNT",
+        help="θ3 grid [deg] searched for the sweep case (default %(default)s)",
+    )
+    parser.add_argument(
+        "--model",
+        default=None,
+        metavar="FILE.py:NAME|FILE.nc|FILE.urdf",
+        help="compare on the arm NAME defined in FILE.py, or saved in FILE.nc, instead of the report's examples (docs/own-arm.md)",
+    )
     from flexred.reduction.cli.arm_option import add_urdf_arguments
 
     add_urdf_arguments(parser)  # --flexible, --urdf-tip, --urdf-joints for --model FILE.urdf
-    parser.add_argument("--angle", action="append", metavar="NAME=DEG", help="the arm's configuration [deg] (repeatable; others 0)")
+    parser.add_argument(
+        "--angle", action="append", metavar="NAME=DEG", help="the arm's configuration [deg] (repeatable; others 0)"
+    )
     parser.add_argument("--shift", type=float, default=None, help="shift a > 0 for --model [1/time unit of the arm]")
-    parser.add_argument("--horizons", default=None, metavar="SHORT,LONG", help="step horizons for --model [time unit of the arm]")
+    parser.add_argument(
+        "--horizons", default=None, metavar="SHORT,LONG", help="step horizons for --model [time unit of the arm]"
+    )
     parser.set_defaults(handler=run)
     return parser
 
@@ -118,7 +153,9 @@ def _arm_comparison(args, methods, orders):
     angles = parse_angles(args.angle)
     unknown = [n for n in angles if n not in arm.angle_names]
     if unknown:
-        raise FlexredValueError(f"--angle names {unknown}, which are not angles of the arm {arm.name!r}; allowed: {list(arm.angle_names)}")
+        raise FlexredValueError(
+            f"--angle names {unknown}, which are not angles of the arm {arm.name!r}; allowed: {list(arm.angle_names)}"
+        )
     try:
         theta = {n: float(angles.get(n, 0.0)) for n in arm.angle_names}
     except ValueError:
@@ -136,8 +173,9 @@ def _arm_comparison(args, methods, orders):
     case = compare.arm_case(arm, theta_deg=theta, shift=args.shift, horizons=horizons)
     methods = tuple(m for m in methods if m != "printed")
     case_orders = None if orders is None else [r for r in orders if 1 <= r < case.n_states]
-    return [case], compare.compare_case(case, methods=methods, orders=case_orders, with_bound=not args.no_bound,
-                                        with_gap=args.gap)
+    return [case], compare.compare_case(
+        case, methods=methods, orders=case_orders, with_bound=not args.no_bound, with_gap=args.gap
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -145,7 +183,11 @@ def run(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     examples = _names(args.examples, compare.CASE_NAMES, "examples")
-    methods = compare.DEFAULT_METHODS if args.methods is None else tuple(_names(args.methods, compare.KNOWN_METHODS, "methods"))
+    methods = (
+        compare.DEFAULT_METHODS
+        if args.methods is None
+        else tuple(_names(args.methods, compare.KNOWN_METHODS, "methods"))
+    )
     if args.certified_shift and compare.CERTIFIED_SHIFT_METHOD not in methods:
         methods = (*methods, compare.CERTIFIED_SHIFT_METHOD)
     orders = None if args.orders is None else _orders(args.orders)
@@ -155,9 +197,15 @@ def run(args: argparse.Namespace) -> int:
         cases, rows = _arm_comparison(args, methods, orders)
     else:
         cases, rows = compare.run_comparison(
-            examples, methods=methods, orders=orders, with_bound=not args.no_bound, with_gap=args.gap,
+            examples,
+            methods=methods,
+            orders=orders,
+            with_bound=not args.no_bound,
+            with_gap=args.gap,
             use_sweep_module=not args.own_grid,
-            sweep_theta2=args.sweep_theta2, sweep_theta3=args.sweep_theta3, progress=not args.quiet,
+            sweep_theta2=args.sweep_theta2,
+            sweep_theta3=args.sweep_theta3,
+            progress=not args.quiet,
         )
     written = []
     for option, path, write in (("--csv", csv_path, compare.write_csv), ("--png", png, compare.plot_comparison)):
@@ -174,10 +222,12 @@ def run(args: argparse.Namespace) -> int:
             print(write_failed("compare", option, path, exc), file=sys.stderr)
             return 1
         written.append(f"{'csv' if option == '--csv' else 'figure'}: {path}")
-    _print_quietly_on_broken_pipe([
-        compare.format_table(cases, rows),
-        compare.format_targets(compare.target_lines(rows)),
-        *written,
-        f"time: {time.perf_counter() - start:.1f} s",
-    ])
+    _print_quietly_on_broken_pipe(
+        [
+            compare.format_table(cases, rows),
+            compare.format_targets(compare.target_lines(rows)),
+            *written,
+            f"time: {time.perf_counter() - start:.1f} s",
+        ]
+    )
     return 0

@@ -27,11 +27,19 @@ DAMPED_BUILTINS = ("radial", "tangential", "coupled", "full13")
 
 def add_damping_options(parser: argparse.ArgumentParser) -> None:
     """Add ``--modal-damping`` and ``--rayleigh`` to a subcommand's parser."""
-    parser.add_argument("--modal-damping", default=None, metavar="ZETA",
-                        help="built-in models: modal damping ratio of every flexible mode at every configuration "
-                             "(e.g. 0.01; default undamped; see docs/damping.md)")
-    parser.add_argument("--rayleigh", default=None, metavar="A,B",
-                        help="built-in models: Rayleigh damping D = A M + B K (A [1/time], B [time]; default undamped)")
+    parser.add_argument(
+        "--modal-damping",
+        default=None,
+        metavar="ZETA",
+        help="built-in models: modal damping ratio of every flexible mode at every configuration "
+        "(e.g. 0.01; default undamped; see docs/damping.md)",
+    )
+    parser.add_argument(
+        "--rayleigh",
+        default=None,
+        metavar="A,B",
+        help="built-in models: Rayleigh damping D = A M + B K (A [1/time], B [time]; default undamped)",
+    )
 
 
 def _number(text: str, option: str, what: str) -> float:
@@ -66,19 +74,24 @@ def damping_option(args: argparse.Namespace, model_name: str | None = None):
     if modal is None and rayleigh is None:
         return None
     if modal is not None and rayleigh is not None:
-        raise FlexredValueError(f"--modal-damping {modal!r} and --rayleigh {rayleigh!r} are both given; choose one damping")
+        raise FlexredValueError(
+            f"--modal-damping {modal!r} and --rayleigh {rayleigh!r} are both given; choose one damping"
+        )
     option = "--modal-damping" if modal is not None else "--rayleigh"
     if model_name is not None and model_name not in DAMPED_BUILTINS:
         raise FlexredValueError(
             f"{option} applies to the built-in models {', '.join(DAMPED_BUILTINS)}, not to --model {model_name}: "
-            "an arm carries its own damping (ArmModel damping=...), the finite-element arm its Rayleigh damping")
+            "an arm carries its own damping (ArmModel damping=...), the finite-element arm its Rayleigh damping"
+        )
     if modal is not None:
         return Damping.modal(_number(modal, "--modal-damping", "a damping ratio >= 0 is required (e.g. 0.01)"))
     parts = str(rayleigh).split(",")
     if len(parts) != 2:
         raise FlexredValueError(f"--rayleigh must be A,B (two numbers >= 0: D = A M + B K), got {rayleigh!r}")
     what = "--rayleigh A,B needs two finite numbers >= 0 (D = A M + B K)"
-    return Damping.rayleigh(_number(parts[0].strip(), "--rayleigh A", what), _number(parts[1].strip(), "--rayleigh B", what))
+    return Damping.rayleigh(
+        _number(parts[0].strip(), "--rayleigh A", what), _number(parts[1].strip(), "--rayleigh B", what)
+    )
 
 
 def damping_record(damping) -> dict | None:
@@ -86,11 +99,18 @@ def damping_record(damping) -> dict | None:
     if damping is None:
         return None
     if damping.kind == "modal":
-        return {"kind": "modal", "ratio": float(damping.ratios[0]) if len(damping.ratios) == 1 else None,
-                "ratios": [float(z) for z in damping.ratios],
-                "formula": "D(theta) = M Phi_f diag(2 zeta w_i) Phi_f^T M (flexible modes at each configuration)"}
-    return {"kind": "rayleigh", "alpha": float(damping.alpha), "beta": float(damping.beta),
-            "formula": "D(theta) = alpha M(theta) + beta K(theta)"}
+        return {
+            "kind": "modal",
+            "ratio": float(damping.ratios[0]) if len(damping.ratios) == 1 else None,
+            "ratios": [float(z) for z in damping.ratios],
+            "formula": "D(theta) = M Phi_f diag(2 zeta w_i) Phi_f^T M (flexible modes at each configuration)",
+        }
+    return {
+        "kind": "rayleigh",
+        "alpha": float(damping.alpha),
+        "beta": float(damping.beta),
+        "formula": "D(theta) = alpha M(theta) + beta K(theta)",
+    }
 
 
 def damping_text(damping) -> str:

@@ -33,48 +33,90 @@ from pathlib import Path
 from flexred.errors import FlexredValueError
 
 MODELS = ("radial", "tangential", "coupled", "fe_arm")
-OUTPUTS = ("rom_matrices.casadi", "rom_dynamics.casadi", "rom_discrete.casadi", "rom_projection.casadi",
-           "rom_lift.casadi", "manifest.json", "coefficients.nc", "coefficients.mat", "report.json", "errors.png")
+OUTPUTS = (
+    "rom_matrices.casadi",
+    "rom_dynamics.casadi",
+    "rom_discrete.casadi",
+    "rom_projection.casadi",
+    "rom_lift.casadi",
+    "manifest.json",
+    "coefficients.nc",
+    "coefficients.mat",
+    "report.json",
+    "errors.png",
+)
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     from flexred.reduction.cli import SUBCOMMANDS
 
     parser = subparsers.add_parser(
-        "lpv", help=SUBCOMMANDS["lpv"][1],
-        description=("Build one reduced model valid over a box of joint angles (consistent coordinates, matrices "
-                     "smooth closed-form functions of θ), validate it at random held-out configurations beside "
-                     "local reductions and element-wise interpolation, and export it as casadi Functions, NetCDF "
-                     "and MATLAB coefficients. Angles in degrees. See docs/lpv.md."),
+        "lpv",
+        help=SUBCOMMANDS["lpv"][1],
+        description=(
+            "Build one reduced model valid over a box of joint angles (consistent coordinates, matrices "
+            "smooth closed-form functions of θ), validate it at random held-out configurations beside "
+            "local reductions and element-wise interpolation, and export it as casadi Functions, NetCDF "
+            "and MATLAB coefficients. Angles in degrees. See docs/lpv.md."
+        ),
         epilog="example: flexred lpv --model radial --order 6 --angle theta3=0:180:19 --out radial-lpv",
     )
     from flexred.codegen.affine_arm import DAMPING_FIT_RTOL
     from flexred.reduction.cli.arm_option import model_choice
 
-    parser.add_argument("--model", default="radial", type=model_choice(MODELS),
-                        metavar="{" + ",".join(MODELS) + "}, FILE.py:NAME, FILE.nc or FILE.urdf",
-                        help="built-in model (default radial), the arm NAME defined in FILE.py, or an arm saved by "
-                             "ArmModel.save (FILE.nc; docs/own-arm.md)")
+    parser.add_argument(
+        "--model",
+        default="radial",
+        type=model_choice(MODELS),
+        metavar="{" + ",".join(MODELS) + "}, FILE.py:NAME, FILE.nc or FILE.urdf",
+        help="built-in model (default radial), the arm NAME defined in FILE.py, or an arm saved by "
+        "ArmModel.save (FILE.nc; docs/own-arm.md)",
+    )
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument("--order", type=int, help="first-order states 2r (even, >= 2 x rigid modes)")
     group.add_argument("--tol", type=float, help="smallest order whose held-out relative H∞ error is <= TOL")
     from flexred.reduction.cli.arm_option import add_urdf_arguments
 
     add_urdf_arguments(parser)  # --flexible, --urdf-tip, --urdf-joints for --model FILE.urdf
-    parser.add_argument("--angle", action="append", required=True, metavar="NAME=START:STOP:COUNT",
-                        help="an angle of the box [deg] and its grid of candidate samples (repeat per angle); "
-                             "for an arm, in its own angle names, and NAME=DEG fixes an angle")
-    parser.add_argument("--elements", type=int, default=10,
-                        help="fe_arm only: finite elements per link (n = 2 + 4 N coordinates; default 10)")
-    parser.add_argument("--fix", "--fixed", dest="fix", action="append", metavar="NAME=DEG",
-                        help="value of another angle of the model (default 0)")
-    parser.add_argument("--damping-fit-tol", type=float, default=DAMPING_FIT_RTOL,
-                        help="an arm with modal damping: largest accepted relative error max ||D_fit - D|| / ||D|| of "
-                             f"its affine fit over the box (default {DAMPING_FIT_RTOL:g}; docs/lpv.md)")
-    parser.add_argument("--method", default="global", choices=("global", "aligned"),
-                        help="global basis on the affine decomposition (default, exportable) or aligned local bases "
-                             "interpolated on the matrix manifolds (validated only, not exportable)")
-    parser.add_argument("--shift", type=float, default=0.2, help="shift a of the bases and of the error measure (default 0.2)")
+    parser.add_argument(
+        "--angle",
+        action="append",
+        required=True,
+        metavar="NAME=START:STOP:COUNT",
+        help="an angle of the box [deg] and its grid of candidate samples (repeat per angle); "
+        "for an arm, in its own angle names, and NAME=DEG fixes an angle",
+    )
+    parser.add_argument(
+        "--elements",
+        type=int,
+        default=10,
+        help="fe_arm only: finite elements per link (n = 2 + 4 N coordinates; default 10)",
+    )
+    parser.add_argument(
+        "--fix",
+        "--fixed",
+        dest="fix",
+        action="append",
+        metavar="NAME=DEG",
+        help="value of another angle of the model (default 0)",
+    )
+    parser.add_argument(
+        "--damping-fit-tol",
+        type=float,
+        default=DAMPING_FIT_RTOL,
+        help="an arm with modal damping: largest accepted relative error max ||D_fit - D|| / ||D|| of "
+        f"its affine fit over the box (default {DAMPING_FIT_RTOL:g}; docs/lpv.md)",
+    )
+    parser.add_argument(
+        "--method",
+        default="global",
+        choices=("global", "aligned"),
+        help="global basis on the affine decomposition (default, exportable) or aligned local bases "
+        "interpolated on the matrix manifolds (validated only, not exportable)",
+    )
+    parser.add_argument(
+        "--shift", type=float, default=0.2, help="shift a of the bases and of the error measure (default 0.2)"
+    )
     parser.add_argument("--sample-time", type=float, default=0.1, help="sample time of rom_discrete (default 0.1)")
     parser.add_argument("--n-validation", type=int, default=200, help="random validation configurations (default 200)")
     parser.add_argument("--horizon", type=float, default=40.0, help="horizon of the relative step error (default 40)")
@@ -154,20 +196,25 @@ def _arm_box(args: argparse.Namespace):
     arm = load_arm_reference(args.model, urdf_options(args))
     unknown = [n for n in angles if n not in arm.angle_names]
     if unknown:
-        raise FlexredValueError(f"--angle names {unknown} are not angles of the arm {arm.name!r}; allowed: "
-                                f"{list(arm.angle_names)}")
+        raise FlexredValueError(
+            f"--angle names {unknown} are not angles of the arm {arm.name!r}; allowed: {list(arm.angle_names)}"
+        )
     spec = {}
     for name, value in angles.items():
         if ":" in value:
             deg = parse_axis(value, f"--angle {name}").degrees
             spec[name] = (float(deg[0]), float(deg[-1]), int(deg.size))
     if not spec:
-        raise FlexredValueError(f"--model {args.model}: give at least one --angle NAME=START:STOP:COUNT (angles of the "
-                                f"arm {arm.name!r}: {list(arm.angle_names)})")
+        raise FlexredValueError(
+            f"--model {args.model}: give at least one --angle NAME=START:STOP:COUNT (angles of the "
+            f"arm {arm.name!r}: {list(arm.angle_names)})"
+        )
     fixed = {n: float(np.radians(float(v))) for n, v in angles.items() if n not in spec}
     for name, value in _fixed(args.fix, tuple(spec)).items():
         if name not in arm.angle_names:
-            raise FlexredValueError(f"--fix {name}: not an angle of the arm {arm.name!r}; allowed: {list(arm.angle_names)}")
+            raise FlexredValueError(
+                f"--fix {name}: not an angle of the arm {arm.name!r}; allowed: {list(arm.angle_names)}"
+            )
         if name in fixed:
             raise FlexredValueError(f"--fix {name}: the angle is fixed by --angle {name}= already")
         fixed[name] = value
@@ -203,7 +250,9 @@ def run(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out, "--out")  # read-only, a file, /proc: refused before any work
     check_lpv_resources(size, args.elements, {k: v[2] for k, v in spec.items()}, args.n_validation, args.order)
     out.mkdir(parents=True, exist_ok=True)
-    with OutputLock(out, busy="another flexred lpv is writing into", advice="wait for it to finish, or choose another --out"):
+    with OutputLock(
+        out, busy="another flexred lpv is writing into", advice="wait for it to finish, or choose another --out"
+    ):
         _check_outputs(out)
         for name in OUTPUTS:
             remove_stale_temporaries(out / name)  # of writers that were killed
@@ -214,8 +263,17 @@ def run(args: argparse.Namespace) -> int:
             params = {"n_elements": args.elements} if args.model == "fe_arm" else DEFAULT_NORMALIZED
             model = model_for_box(args.model, box, params, fixed=fixed)
         log = None if args.quiet else print
-        built = build_parametric(model, box, order=args.order, tol=args.tol, shift=args.shift, method=args.method,
-                                 n_validation=args.n_validation, horizon=args.horizon, progress=log)
+        built = build_parametric(
+            model,
+            box,
+            order=args.order,
+            tol=args.tol,
+            shift=args.shift,
+            method=args.method,
+            n_validation=args.n_validation,
+            horizon=args.horizon,
+            progress=log,
+        )
         rom, report = built.rom, built.report
         summary = report.summary()
         summary.update({"model": args.model, "angles_deg": {k: list(v) for k, v in spec.items()}})
@@ -224,27 +282,39 @@ def run(args: argparse.Namespace) -> int:
         if arm is not None:
             import numpy as np
 
-            summary.update({"arm": {"name": arm.name, "source_hash": arm.source_hash, "n": arm.n},
-                            "fixed_deg": {k: float(np.degrees(v)) for k, v in fixed.items()}})
+            summary.update(
+                {
+                    "arm": {"name": arm.name, "source_hash": arm.source_hash, "n": arm.n},
+                    "fixed_deg": {k: float(np.degrees(v)) for k, v in fixed.items()},
+                }
+            )
         if args.method == "global":
             # every file is written atomically and recorded at once; the manifest goes last (an
             # interrupted run leaves no manifest, never one that does not match the files)
-            exp = export_casadi(rom, out, sample_time=args.sample_time, overwrite_ok=_may_write, record=True,
-                                coefficients=True)
+            exp = export_casadi(
+                rom, out, sample_time=args.sample_time, overwrite_ok=_may_write, record=True, coefficients=True
+            )
             theta = box.random(20, 99)
-            summary["discrete"] = {"sample_time": args.sample_time, "method": "Taylor degree 10, scaling and squaring",
-                                   "squarings": exp.squarings,
-                                   "max_rel_error_vs_expm_zoh": discrete_error(rom, load_export(exp.files["rom_discrete"]),
-                                                                               args.sample_time, theta)}
+            summary["discrete"] = {
+                "sample_time": args.sample_time,
+                "method": "Taylor degree 10, scaling and squaring",
+                "squarings": exp.squarings,
+                "max_rel_error_vs_expm_zoh": discrete_error(
+                    rom, load_export(exp.files["rom_discrete"]), args.sample_time, theta
+                ),
+            }
         else:
             summary["export"] = "none: the aligned/interpolated model is a lookup table, not closed form"
         summary["total_time_s"] = time.perf_counter() - t0
         atomic_write_json(out / "report.json", summary, record=True, indent=2)
-        plot_errors(report, out / "errors.png", title=f"{name}: order {report.order}, method {report.method}",
-                    record=True)
+        plot_errors(
+            report, out / "errors.png", title=f"{name}: order {report.order}, method {report.method}", record=True
+        )
     if not args.quiet:
-        print(f"order {report.order} ({args.method}): max validation error {summary['max_validation_error']:.3g} "
-              f"(local {summary['max_local_error']:.3g}, element-wise {summary['max_elementwise_error']:.3g}), "
-              f"build {summary['build_time_s']:.2f} s")
+        print(
+            f"order {report.order} ({args.method}): max validation error {summary['max_validation_error']:.3g} "
+            f"(local {summary['max_local_error']:.3g}, element-wise {summary['max_elementwise_error']:.3g}), "
+            f"build {summary['build_time_s']:.2f} s"
+        )
         print(f"wrote {out}/: " + ", ".join(n for n in OUTPUTS if (out / n).exists()))
     return 0

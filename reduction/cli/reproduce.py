@@ -25,7 +25,14 @@ from pathlib import Path
 from typing import Any
 
 from flexred.errors import FlexredError, FlexredValueError
-from flexred.output import atomic_write_text, check_may_replace, check_output_dir, check_output_file, record_written, write_failed
+from flexred.output import (
+    atomic_write_text,
+    check_may_replace,
+    check_output_dir,
+    check_output_file,
+    record_written,
+    write_failed,
+)
 
 #: Examples of the report; modules ``flexred.reduction.studies.<name>``.
 KNOWN_EXAMPLES: tuple[str, ...] = ("example1", "example2")
@@ -77,7 +84,7 @@ def known_examples() -> tuple[str, ...]:
     for info in pkgutil.iter_modules(package.__path__):
         if _EXAMPLE_NAME.match(info.name):
             names.add(info.name)
-    return tuple(sorted(names, key=lambda name: int(name[len("example"):])))
+    return tuple(sorted(names, key=lambda name: int(name[len("example") :])))
 
 
 def is_available(name: str) -> bool:

@@ -48,7 +48,9 @@ def _model_choice(names):
 
         if is_arm_reference(value):
             return value
-        raise argparse.ArgumentTypeError(f"invalid choice: {value!r} (choose from {', '.join(names)}, FILE.py:NAME or FILE.nc)")
+        raise argparse.ArgumentTypeError(
+            f"invalid choice: {value!r} (choose from {', '.join(names)}, FILE.py:NAME or FILE.nc)"
+        )
 
     return check
 
@@ -69,19 +71,39 @@ def register(subparsers) -> argparse.ArgumentParser:
         ),
         epilog="example: flexred sweep --model radial --theta2 0:90:19 --theta3 0:180:37 --order 6 --shift 0.2 --out radial.nc",
     )
-    parser.add_argument("--model", default="radial", type=_model_choice(MODEL_NAMES), metavar="{" + ",".join(MODEL_NAMES) + "}, FILE.py:NAME, FILE.nc or FILE.urdf",
-                        help="model to sweep (default: radial), the arm NAME defined in the Python file FILE.py, an arm saved by ArmModel.save (FILE.nc; docs/own-arm.md), or a URDF robot (FILE.urdf with --flexible; docs/urdf.md)")
+    parser.add_argument(
+        "--model",
+        default="radial",
+        type=_model_choice(MODEL_NAMES),
+        metavar="{" + ",".join(MODEL_NAMES) + "}, FILE.py:NAME, FILE.nc or FILE.urdf",
+        help="model to sweep (default: radial), the arm NAME defined in the Python file FILE.py, an arm saved by ArmModel.save (FILE.nc; docs/own-arm.md), or a URDF robot (FILE.urdf with --flexible; docs/urdf.md)",
+    )
     from flexred.reduction.cli.arm_option import add_urdf_arguments
 
     add_urdf_arguments(parser)  # --flexible, --urdf-tip, --urdf-joints for --model FILE.urdf
-    parser.add_argument("--angle", action="append", metavar="NAME=START:STOP:COUNT",
-                        help="grid of any angle of the model [deg] (repeatable; --theta2, --theta3 are shorthands for the built-in models); "
-                             "for an arm, NAME=ANGLE fixes an angle")
-    parser.add_argument("--theta1", type=float, default=0.0, help="fixed base angle [deg] (default 0; no model depends on it)")
-    parser.add_argument("--theta2", default="0:90:10", metavar="START:STOP:COUNT", help="θ2 grid [deg] (default 0:90:10)")
-    parser.add_argument("--theta3", default="0:180:37", metavar="START:STOP:COUNT", help="θ3 grid [deg] (default 0:180:37)")
+    parser.add_argument(
+        "--angle",
+        action="append",
+        metavar="NAME=START:STOP:COUNT",
+        help="grid of any angle of the model [deg] (repeatable; --theta2, --theta3 are shorthands for the built-in models); "
+        "for an arm, NAME=ANGLE fixes an angle",
+    )
+    parser.add_argument(
+        "--theta1", type=float, default=0.0, help="fixed base angle [deg] (default 0; no model depends on it)"
+    )
+    parser.add_argument(
+        "--theta2", default="0:90:10", metavar="START:STOP:COUNT", help="θ2 grid [deg] (default 0:90:10)"
+    )
+    parser.add_argument(
+        "--theta3", default="0:180:37", metavar="START:STOP:COUNT", help="θ3 grid [deg] (default 0:180:37)"
+    )
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--order", type=int, default=None, help="reduced order (default: the largest the method accepts: states - 1, or states - 2 for the second-order methods)")
+    group.add_argument(
+        "--order",
+        type=int,
+        default=None,
+        help="reduced order (default: the largest the method accepts: states - 1, or states - 2 for the second-order methods)",
+    )
     group.add_argument("--tol", type=float, default=None, help="smallest order with bound 2·Σ truncated σ <= TOL")
     parser.add_argument("--shift", type=float, default=0.2, help="shift a > 0 [1/time unit of the model] (default 0.2)")
     parser.add_argument("--method", default=DEFAULT_METHOD,
@@ -90,17 +112,36 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--dc-correction", action="store_true",
                         help="structure_bt, rigid_modal, rigid_shifted_bt: add the feedthrough D that restores the DC "
                              "gain of the flexible part (default off: the reduced model stays strictly proper)")  # fmt: skip
-    parser.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter (repeatable)")
-    parser.add_argument("--horizon", type=float, default=5.0, help="step-response horizon [time unit of the model] of step_error (default 5)")
-    parser.add_argument("--no-step-error", action="store_true", help="skip the step responses (step_error = NaN; faster)")
+    parser.add_argument(
+        "--param", action="append", metavar="NAME=VALUE", help="override a model parameter (repeatable)"
+    )
+    parser.add_argument(
+        "--horizon",
+        type=float,
+        default=5.0,
+        help="step-response horizon [time unit of the model] of step_error (default 5)",
+    )
+    parser.add_argument(
+        "--no-step-error", action="store_true", help="skip the step responses (step_error = NaN; faster)"
+    )
     parser.add_argument("--n-time", type=int, default=501, help="samples on [0, horizon] (default 501)")
-    parser.add_argument("--certificate", action="store_true", help="also compute the certified step-error bound per configuration (slower)")
+    parser.add_argument(
+        "--certificate",
+        action="store_true",
+        help="also compute the certified step-error bound per configuration (slower)",
+    )
     parser.add_argument("--out", default=None, help=f"output NetCDF file (default {DEFAULT_DIR}/<model>.nc)")
     parser.add_argument("--plot", default=None, help="summary PNG (default: next to --out, same name .png)")
     parser.add_argument("--no-plot", action="store_true", help="do not write the summary PNG")
-    parser.add_argument("--executor", default="auto", choices=EXECUTOR_CHOICES, help="auto (default), serial, processes, dask")
-    parser.add_argument("--scheduler", default=None, metavar="ADDRESS", help="dask scheduler address (implies --executor dask)")
-    parser.add_argument("--workers", type=int, default=None, help="worker processes for --executor processes (default: cores)")
+    parser.add_argument(
+        "--executor", default="auto", choices=EXECUTOR_CHOICES, help="auto (default), serial, processes, dask"
+    )
+    parser.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS", help="dask scheduler address (implies --executor dask)"
+    )
+    parser.add_argument(
+        "--workers", type=int, default=None, help="worker processes for --executor processes (default: cores)"
+    )
     parser.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, help=argparse.SUPPRESS)
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     from flexred.reduction.cli.damping_option import add_damping_options
@@ -148,7 +189,9 @@ def _plot_path(args: argparse.Namespace, out: Path) -> Path | None:
         return None
     plot = Path(args.plot) if args.plot else out.with_suffix(".png")
     if plot.suffix.lower() != ".png":
-        raise FlexredValueError(f"--plot {str(plot)!r}: the summary figure is a PNG; give a path ending in .png, or --no-plot")
+        raise FlexredValueError(
+            f"--plot {str(plot)!r}: the summary figure is a PNG; give a path ending in .png, or --no-plot"
+        )
     if plot.is_dir():
         raise FlexredValueError(f"--plot {str(plot)!r} is a directory; give a file name ending in .png, or --no-plot")
     if plot.resolve() == out.resolve():
@@ -212,14 +255,20 @@ def _arm_sweep_arguments(args, overrides):
     angles = parse_angles(args.angle)
     unknown = [n for n in angles if n not in arm.angle_names]
     if unknown:
-        raise FlexredValueError(f"--angle names {unknown}, which are not angles of the arm {arm.name!r}; allowed: {list(arm.angle_names)}")
+        raise FlexredValueError(
+            f"--angle names {unknown}, which are not angles of the arm {arm.name!r}; allowed: {list(arm.angle_names)}"
+        )
     grid = {n: v for n, v in angles.items() if parse_axis(v, n).degrees.size > 1 or ":" in v}
     fixed = {n: float(v) for n, v in angles.items() if n not in grid}
     if not grid:
-        raise FlexredValueError(f"--model {args.model}: give at least one --angle NAME=START:STOP:COUNT (angles: {list(arm.angle_names)})")
+        raise FlexredValueError(
+            f"--model {args.model}: give at least one --angle NAME=START:STOP:COUNT (angles: {list(arm.angle_names)})"
+        )
     unknown = sorted(set(overrides) - set(arm.parameter_names))
     if unknown:
-        raise FlexredValueError(f"--param names {unknown} are not parameters of the arm {arm.name!r}; known: {', '.join(arm.parameter_names)}")
+        raise FlexredValueError(
+            f"--param names {unknown} are not parameters of the arm {arm.name!r}; known: {', '.join(arm.parameter_names)}"
+        )
     return arm, grid, fixed, (overrides or None)
 
 
@@ -286,7 +335,9 @@ def run(args: argparse.Namespace) -> int:
         angles = parse_angles(args.angle) if args.angle else {}
         unknown = [n for n in angles if n not in ("theta2", "theta3")]
         if unknown:
-            raise FlexredValueError(f"--angle names {unknown}; the {args.model} model's grid angles are theta2, theta3 (--theta1 fixes theta1)")
+            raise FlexredValueError(
+                f"--angle names {unknown}; the {args.model} model's grid angles are theta2, theta3 (--theta1 fixes theta1)"
+            )
         args.theta2 = angles.get("theta2", args.theta2)
         args.theta3 = angles.get("theta3", args.theta3)
         model, grid, fixed, params, name = args.model, None, None, _parameters(args.model, overrides), args.model

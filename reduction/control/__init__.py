@@ -12,5 +12,15 @@ from flexred.reduction.control.closedloop import ClosedLoop, ModeSpillover, clos
 from flexred.reduction.control.design import Controller, LQGWeights, design_dlqg, design_lqg
 from flexred.reduction.control.mpc import MPC, design_mpc
 
-__all__ = ["ClosedLoop", "Controller", "LQGWeights", "MPC", "ModeSpillover", "close_loop", "design_dlqg",
-           "design_lqg", "design_mpc", "spillover"]
+__all__ = [
+    "ClosedLoop",
+    "Controller",
+    "LQGWeights",
+    "MPC",
+    "ModeSpillover",
+    "close_loop",
+    "design_dlqg",
+    "design_lqg",
+    "design_mpc",
+    "spillover",
+]

@@ -64,10 +64,12 @@ class GridCertificates:
         fraction = None if self.box is None else float(self.box.certified_fraction)
         value = lambda x, f: float(f(x[computed])) if computed.any() else None  # noqa: E731
         theorem = (
-            "per configuration: Vinnicombe's nu-gap theorem, b(G_r, K) > delta_nu(G, G_r) => K stabilizes G (" + self.on
+            "per configuration: Vinnicombe's nu-gap theorem, b(G_r, K) > delta_nu(G, G_r) => K stabilizes G ("
+            + self.on
             + "); over the box: certify_box (interval enclosures of the full model's affine form + small-gain theorem "
             "around the loop at each cell's centre, the controller of the cell's grid point). Both for every FROZEN "
-            "angle, not for a time-varying theta(t) (the nonlinear slew checks motion)")
+            "angle, not for a time-varying theta(t) (the nonlinear slew checks motion)"
+        )
         return {
             "certified_fraction": fraction,
             "box_statement": None if self.box is None else self.box.statement,
@@ -107,8 +109,12 @@ def bilinear_to_continuous(A, B, C, D, sample_time: float | None = None):
         raise FlexredValueError("the discrete system has a pole at z = -1: the bilinear transform has no image of it")
     inv_B = np.linalg.solve(Ai, B)
     scale = 1.0 if sample_time is None else 2.0 / float(sample_time)
-    return (scale * np.linalg.solve(Ai, A - np.eye(n)), scale * math.sqrt(2) * inv_B,
-            math.sqrt(2) * np.linalg.solve(Ai.T, C.T).T, D - C @ inv_B)
+    return (
+        scale * np.linalg.solve(Ai, A - np.eye(n)),
+        scale * math.sqrt(2) * inv_B,
+        math.sqrt(2) * np.linalg.solve(Ai.T, C.T).T,
+        D - C @ inv_B,
+    )
 
 
 def _ss(A, B, C, D, inputs, outputs):
@@ -177,11 +183,15 @@ def _affine_full(grid, model, fixed_deg: dict):
         params = default_parameters(codegen.load(model))
         affine = affine_decomposition(model, (grid.axis,), params, fixed=others)
         if damping is not None and damping.kind == "rayleigh":  # D = alpha M + beta K, affine term by term
-            affine = dataclasses.replace(affine, D=damping.alpha * np.asarray(affine.M) + damping.beta * np.asarray(affine.K))
+            affine = dataclasses.replace(
+                affine, D=damping.alpha * np.asarray(affine.M) + damping.beta * np.asarray(affine.K)
+            )
     if damping is not None and damping.kind == "modal":
         if len(set(damping.ratios)) != 1:
-            raise FlexredValueError("the box certificate covers modal damping with one ratio for every flexible mode; "
-                                    f"got ratios {list(damping.ratios)}")
+            raise FlexredValueError(
+                "the box certificate covers modal damping with one ratio for every flexible mode; "
+                f"got ratios {list(damping.ratios)}"
+            )
         return affine, float(damping.ratios[0])
     return affine, None
 
@@ -211,15 +221,21 @@ def grid_certificates(grid, model, fixed_deg, full_models, *, max_depth: int = 5
         Bisections of a cell of the box certificate.
     """
     certs = [_checked_certificate(grid, c, m) for c, m in zip(grid.configurations, full_models)]
-    on = {"loopshape": "on the shaped plant G_s = G W1: b(G_s,r, K_inf) > delta_nu(G_s, G_s,r)",
-          "lqg": "on the plant from the torques to the sensors: b(G_r, K) > delta_nu(G, G_r)"}.get(
-        grid.design, "on the plants sampled (zero-order hold at dt) and mapped with the controller to continuous time by "
-                     "Tustin's bilinear transform z = (1 + s dt/2)/(1 - s dt/2) (the sampled-data loop at the sampling instants)"
-                     + ("; the MPC's unconstrained linear law is certified" if grid.design == "mpc" else ""))
+    on = {
+        "loopshape": "on the shaped plant G_s = G W1: b(G_s,r, K_inf) > delta_nu(G_s, G_s,r)",
+        "lqg": "on the plant from the torques to the sensors: b(G_r, K) > delta_nu(G, G_r)",
+    }.get(
+        grid.design,
+        "on the plants sampled (zero-order hold at dt) and mapped with the controller to continuous time by "
+        "Tustin's bilinear transform z = (1 + s dt/2)/(1 - s dt/2) (the sampled-data loop at the sampling instants)"
+        + ("; the MPC's unconstrained linear law is certified" if grid.design == "mpc" else ""),
+    )
     box, note = None, ""
     if grid.dt is not None:
-        note = (f"not computed: the box certificate is for continuous loops; the {grid.design} design is a sampled-data loop "
-                "(its per-configuration nu-gap certificate is given)")
+        note = (
+            f"not computed: the box certificate is for continuous loops; the {grid.design} design is a sampled-data loop "
+            "(its per-configuration nu-gap certificate is given)"
+        )
     else:
         try:
             box = _box(grid, model, fixed_deg, max_depth)
@@ -227,9 +243,15 @@ def grid_certificates(grid, model, fixed_deg, full_models, *, max_depth: int = 5
         except FlexredValueError as exc:
             note = f"not computed: {exc}"
     return GridCertificates(
-        stability_margin=np.array([c.stability_margin for c in certs]), nu_gap=np.array([c.nu_gap for c in certs]),
-        nu_gap_frequency=np.array([c.nu_gap_frequency for c in certs]), certified=np.array([c.certified for c in certs]),
-        box=box, box_note=note, on=on, reasons=tuple(c.reason for c in certs))
+        stability_margin=np.array([c.stability_margin for c in certs]),
+        nu_gap=np.array([c.nu_gap for c in certs]),
+        nu_gap_frequency=np.array([c.nu_gap_frequency for c in certs]),
+        certified=np.array([c.certified for c in certs]),
+        box=box,
+        box_note=note,
+        on=on,
+        reasons=tuple(c.reason for c in certs),
+    )
 
 
 def _box(grid, model, fixed_deg, max_depth):
@@ -247,5 +269,13 @@ def _box(grid, model, fixed_deg, max_depth):
     outputs = tuple(affine.outputs)[: np.asarray(affine.C).shape[1]]  # the position outputs (the box's measurement)
     controllers = [_embedded(c.controller, outputs) for c in grid.configurations]
     grid_deg = grid.angles_deg[:, grid.angle_names.index(grid.axis)]
-    return certify_box(affine, controllers, angle=grid.axis, grid_deg=grid_deg, stiffness=stiffness, damping=damping,
-                       max_depth=max_depth, modal_damping=zeta)
+    return certify_box(
+        affine,
+        controllers,
+        angle=grid.axis,
+        grid_deg=grid_deg,
+        stiffness=stiffness,
+        damping=damping,
+        max_depth=max_depth,
+        modal_damping=zeta,
+    )

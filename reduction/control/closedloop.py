@@ -185,8 +185,9 @@ def close_loop(plant, controller: Controller, servo=None) -> ClosedLoop:
     if servo is not None:  # the applied torque u = v + T_x x + T_n n, and the rate noise n
         s = G.shape[1]
         Bcl = np.hstack([Bcl, np.vstack([sn * Gp, np.zeros((k, s))])])
-        Ccl = Ccl + np.vstack([np.zeros((C.shape[0], n + k)),
-                               np.hstack([r_half * servo.torque_state, np.zeros((m, k))])])
+        Ccl = Ccl + np.vstack(
+            [np.zeros((C.shape[0], n + k)), np.hstack([r_half * servo.torque_state, np.zeros((m, k))])]
+        )
         direct = r_half * sn * servo.noise_torque if dt is not None else np.zeros((m, s))  # module docstring
         Dcl = np.hstack([Dcl, np.vstack([np.zeros((C.shape[0], s)), direct])])
     poles = np.linalg.eigvals(Acl)

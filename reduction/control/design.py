@@ -42,7 +42,22 @@ import scipy.linalg as sla
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 from flexred.reduction.result import read_only
 
-__all__ = ["JointServo", "ServoTorque", "servo_columns", "servo_directions", "servo_torque", "servoed", "rigid_body_model", "LQGWeights", "Controller", "check_sample_time", "design_lqg", "design_dlqg", "discretize", "signal_names"]
+__all__ = [
+    "JointServo",
+    "ServoTorque",
+    "servo_columns",
+    "servo_directions",
+    "servo_torque",
+    "servoed",
+    "rigid_body_model",
+    "LQGWeights",
+    "Controller",
+    "check_sample_time",
+    "design_lqg",
+    "design_dlqg",
+    "discretize",
+    "signal_names",
+]
 
 
 def check_sample_time(dt: Any, name: str = "dt") -> float:
@@ -117,12 +132,16 @@ class JointServo:
         if self.joints is not None:
             joints = (self.joints,) if isinstance(self.joints, str) else tuple(self.joints)
             if not joints or not all(isinstance(j, str) and j for j in joints) or len(set(joints)) != len(joints):
-                raise FlexredValueError(f"servo joints must be distinct joint names, e.g. ('q2',), got joints={self.joints!r}")
+                raise FlexredValueError(
+                    f"servo joints must be distinct joint names, e.g. ('q2',), got joints={self.joints!r}"
+                )
             object.__setattr__(self, "joints", joints)
         if self.rate_noise is not None:
             value = self.rate_noise
             if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 0:
-                raise FlexredValueError(f"servo rate_noise must be a finite intensity >= 0 (or None), got rate_noise={value!r}")
+                raise FlexredValueError(
+                    f"servo rate_noise must be a finite intensity >= 0 (or None), got rate_noise={value!r}"
+                )
             object.__setattr__(self, "rate_noise", float(value))
 
     def describe(self) -> str:
@@ -231,8 +250,14 @@ def rigid_body_model(model):
     if rigid.shape[1] == 0:
         raise FlexredValueError("model has no rigid-body modes (K is positive definite)")
     sym = lambda X: (X + X.T) / 2  # noqa: E731
-    return SecondOrderModel(sym(rigid.T @ model.M @ rigid), np.zeros((rigid.shape[1],) * 2), rigid.T @ model.B,
-                            model.C @ rigid, inputs=model.inputs, outputs=model.outputs)
+    return SecondOrderModel(
+        sym(rigid.T @ model.M @ rigid),
+        np.zeros((rigid.shape[1],) * 2),
+        rigid.T @ model.B,
+        model.C @ rigid,
+        inputs=model.inputs,
+        outputs=model.outputs,
+    )
 
 
 @dataclass(frozen=True)
@@ -257,7 +282,8 @@ class LQGWeights:
 
     sensors: tuple[str, ...] = ("theta2", "theta3")
     output_weights: Mapping[str, float] = field(
-        default_factory=lambda: {"theta2": 1.0, "vbar_y2": 10.0, "theta3": 1.0, "vbar_y3": 10.0})
+        default_factory=lambda: {"theta2": 1.0, "vbar_y2": 10.0, "theta3": 1.0, "vbar_y3": 10.0}
+    )
     input_weight: float = 0.1
     process_noise: float = 1.0
     measurement_noise: float = 1e-2
@@ -281,7 +307,12 @@ class LQGWeights:
             if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
                 raise FlexredValueError(f"{name} must be a finite number > 0, got {name}={value!r}")
             object.__setattr__(self, name, float(value))
-        if isinstance(self.alpha, bool) or not isinstance(self.alpha, numbers.Real) or not math.isfinite(self.alpha) or self.alpha < 0:
+        if (
+            isinstance(self.alpha, bool)
+            or not isinstance(self.alpha, numbers.Real)
+            or not math.isfinite(self.alpha)
+            or self.alpha < 0
+        ):
             raise FlexredValueError(f"alpha must be a finite number >= 0 [1/s], got alpha={self.alpha!r}")
         object.__setattr__(self, "alpha", float(self.alpha))
 
@@ -295,7 +326,9 @@ class LQGWeights:
     def output_weight_vector(self, outputs: tuple[str, ...]) -> np.ndarray:
         unknown = sorted(set(self.output_weights) - set(outputs))
         if unknown:
-            raise FlexredValueError(f"output_weights names {unknown} are not outputs of the model; outputs: {list(outputs)}")
+            raise FlexredValueError(
+                f"output_weights names {unknown} are not outputs of the model; outputs: {list(outputs)}"
+            )
         return np.array([self.output_weights.get(name, 0.0) for name in outputs])
 
     def sensor_rows(self, outputs: tuple[str, ...]) -> np.ndarray:
@@ -305,9 +338,14 @@ class LQGWeights:
         return np.array([outputs.index(s) for s in self.sensors], dtype=int)
 
     def as_dict(self) -> dict:
-        return {"sensors": list(self.sensors), "output_weights": dict(self.output_weights),
-                "input_weight": self.input_weight, "process_noise": self.process_noise,
-                "measurement_noise": self.measurement_noise, "alpha": self.alpha}
+        return {
+            "sensors": list(self.sensors),
+            "output_weights": dict(self.output_weights),
+            "input_weight": self.input_weight,
+            "process_noise": self.process_noise,
+            "measurement_noise": self.measurement_noise,
+            "alpha": self.alpha,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -349,8 +387,12 @@ class Controller:
     def __post_init__(self) -> None:
         A, B, C, D = (np.atleast_2d(np.asarray(getattr(self, n), dtype=float)) for n in "ABCD")
         k = A.shape[0]
-        if A.shape != (k, k) or B.shape != (k, len(self.inputs)) or C.shape != (len(self.outputs), k) \
-                or D.shape != (len(self.outputs), len(self.inputs)):
+        if (
+            A.shape != (k, k)
+            or B.shape != (k, len(self.inputs))
+            or C.shape != (len(self.outputs), k)
+            or D.shape != (len(self.outputs), len(self.inputs))
+        ):
             raise DimensionError(
                 f"controller matrices do not fit together or with its {len(self.inputs)} inputs and "
                 f"{len(self.outputs)} outputs: A {A.shape}, B {B.shape}, C {C.shape}, D {D.shape}"
@@ -376,8 +418,15 @@ class Controller:
         """The controller as a ``control.StateSpace`` (``dt`` = its sample time, 0 if continuous)."""
         import control
 
-        return control.ss(self.A, self.B, self.C, self.D, 0 if self.dt is None else self.dt,
-                          inputs=list(self.inputs), outputs=list(self.outputs))
+        return control.ss(
+            self.A,
+            self.B,
+            self.C,
+            self.D,
+            0 if self.dt is None else self.dt,
+            inputs=list(self.inputs),
+            outputs=list(self.outputs),
+        )
 
 
 def _plant_arrays(plant):
@@ -387,8 +436,14 @@ def _plant_arrays(plant):
         raise FlexredTypeError(f"plant must be a control.StateSpace with named signals, got {type(plant).__name__}")
     if not plant.isctime():
         raise FlexredValueError(f"plant must be a continuous-time model, got dt={plant.dt!r}")
-    return (np.asarray(plant.A, float), np.asarray(plant.B, float), np.asarray(plant.C, float),
-            np.asarray(plant.D, float), signal_names(plant, "inputs"), signal_names(plant, "outputs"))
+    return (
+        np.asarray(plant.A, float),
+        np.asarray(plant.B, float),
+        np.asarray(plant.C, float),
+        np.asarray(plant.D, float),
+        signal_names(plant, "inputs"),
+        signal_names(plant, "outputs"),
+    )
 
 
 def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -465,8 +520,9 @@ def design_lqg(plant, weights: LQGWeights | None = None, servo: ServoTorque | No
         if servo.torque_state.shape != (m, n):
             raise DimensionError(f"servo torque has shape {servo.torque_state.shape}; the plant needs ({m}, {n})")
         S = servo.torque_state.T @ R
-        X = stabilizing_riccati(sla.solve_continuous_are, shifted, B, Q + servo.torque_state.T @ R @ servo.torque_state, R,
-                     "LQR", S=S)
+        X = stabilizing_riccati(
+            sla.solve_continuous_are, shifted, B, Q + servo.torque_state.T @ R @ servo.torque_state, R, "LQR", S=S
+        )
         K = np.linalg.solve(R, B.T @ X + S.T)
         W = W + servo.noise_intensity * servo.noise_input @ servo.noise_input.T
     Y = stabilizing_riccati(sla.solve_continuous_are, shifted.T, Cm.T, W, V, "Kalman filter")
@@ -504,7 +560,9 @@ def discrete_lqg_gains(plant, weights: LQGWeights, dt: float, servo: ServoTorque
             raise DimensionError(f"servo torque has shape {servo.torque_state.shape}; the plant needs ({m}, {n})")
         Tx = servo.torque_state
         Sd = Tx.T @ Rd
-        P = stabilizing_riccati(sla.solve_discrete_are, rho * Ad, rho * Bd, Qd + Tx.T @ Rd @ Tx, Rd, "discrete LQR", S=Sd)
+        P = stabilizing_riccati(
+            sla.solve_discrete_are, rho * Ad, rho * Bd, Qd + Tx.T @ Rd @ Tx, Rd, "discrete LQR", S=Sd
+        )
         K = np.linalg.solve(Rd + (rho * Bd).T @ P @ (rho * Bd), (rho * Bd).T @ P @ (rho * Ad) + Sd.T)
         Gd = discretize(A, servo.noise_input, dt)[1]
         Wd = Wd + servo.noise_intensity * Gd @ Gd.T / dt
@@ -513,7 +571,9 @@ def discrete_lqg_gains(plant, weights: LQGWeights, dt: float, servo: ServoTorque
     return Ad, Bd, Cm, Dm, K, L, P
 
 
-def design_dlqg(plant, weights: LQGWeights | None = None, dt: float = 0.05, servo: ServoTorque | None = None) -> Controller:
+def design_dlqg(
+    plant, weights: LQGWeights | None = None, dt: float = 0.05, servo: ServoTorque | None = None
+) -> Controller:
     r"""Discrete-time LQG at sample time ``dt`` (ZOH), predictor-form observer, margin ``alpha``.
 
     .. math::
@@ -533,8 +593,17 @@ def design_dlqg(plant, weights: LQGWeights | None = None, dt: float = 0.05, serv
     dt = check_sample_time(dt)
     Ad, Bd, Cm, Dm, K, L, _ = discrete_lqg_gains(plant, weights, dt, servo)
     Ak = Ad - Bd @ K - L @ (Cm - Dm @ K)
-    return Controller(Ak, L, -K, np.zeros((K.shape[0], Cm.shape[0])), dt, weights.sensors,
-                      signal_names(plant, "inputs"), "dlqg", weights)
+    return Controller(
+        Ak,
+        L,
+        -K,
+        np.zeros((K.shape[0], Cm.shape[0])),
+        dt,
+        weights.sensors,
+        signal_names(plant, "inputs"),
+        "dlqg",
+        weights,
+    )
 
 
 def servo_directions(model, servo: JointServo) -> dict[str, dict[str, float]]:
@@ -542,5 +611,7 @@ def servo_directions(model, servo: JointServo) -> dict[str, dict[str, float]]:
     column of ``B``, the generalized-force direction, so ``b^T q`` is the collocated coordinate), for
     :func:`flexred.reduction.control.slew.nonlinear_slew` on a plant with the same coordinate names."""
     B = np.asarray(model.B, dtype=float)
-    return {model.inputs[j]: {c: float(B[i, j]) for i, c in enumerate(model.coordinates) if B[i, j] != 0}
-            for j in servo_columns(model, servo)}
+    return {
+        model.inputs[j]: {c: float(B[i, j]) for i, c in enumerate(model.coordinates) if B[i, j] != 0}
+        for j in servo_columns(model, servo)
+    }

@@ -23,7 +23,9 @@ def plot_closed_loop(grid, path: Path, slew=None, *, software: str = "flexred cl
         ax1.axhline(0, color="k", lw=0.5)
     else:
         ax1.plot(x, [c.loop.spectral_radius for c in grid.configurations], label="design on reduced model")
-        ax1.plot(x, [c.full_loop.spectral_radius for c in grid.configurations], "--", label="optimal dLQG on full model")
+        ax1.plot(
+            x, [c.full_loop.spectral_radius for c in grid.configurations], "--", label="optimal dLQG on full model"
+        )
         ax1.set_ylabel("spectral radius closed loop")
         ax1.axhline(1, color="k", lw=0.5)
     ax1.legend()
@@ -36,12 +38,17 @@ def plot_closed_loop(grid, path: Path, slew=None, *, software: str = "flexred cl
         ax3 = axes[2]
         label = "tip deflection v̄_y3 [ℓ3]" if slew.deflection == "vbar_y3" else f"{slew.deflection}"
         ax3.plot(slew.time, slew.coordinates[slew.deflection], label=label)
-        ax3.plot(slew.time, np.radians(1) * 0 + (slew.coordinates[grid.axis] - np.radians(slew.target_deg[axis])),
-                 label=f"{grid.axis} - target [rad]")
+        ax3.plot(
+            slew.time,
+            np.radians(1) * 0 + (slew.coordinates[grid.axis] - np.radians(slew.target_deg[axis])),
+            label=f"{grid.axis} - target [rad]",
+        )
         ax3.set_xlabel("t [s]")
         ax3.legend()
-        ax3.set_title(f"nonlinear plant: slew {slew.start_deg[axis]:g} -> {slew.target_deg[axis]:g} deg"
-                      f" ({'stable' if slew.stable else 'NOT settled'})")
+        ax3.set_title(
+            f"nonlinear plant: slew {slew.start_deg[axis]:g} -> {slew.target_deg[axis]:g} deg"
+            f" ({'stable' if slew.stable else 'NOT settled'})"
+        )
     from flexred.output import save_figure
 
     return save_figure(fig, path, metadata={"Software": f"{software} (matplotlib)"})

@@ -112,10 +112,12 @@ class GridResult:
     @property
     def margin(self) -> str:
         if self.design == "loopshape" and self.shaping is not None:
-            text = (f"H-infinity loop shaping (McFarlane-Glover central controller at gamma = "
-                    f"{self.shaping.gamma_factor:g} gamma_min): a robust stability margin b(G_s,r, K_inf) on the "
-                    f"shaped reduced plant (roll-off {self.shaping.bandwidth:g} rad/s, order {self.shaping.roll_off_order}); "
-                    "the LQG weights only price the cost")
+            text = (
+                f"H-infinity loop shaping (McFarlane-Glover central controller at gamma = "
+                f"{self.shaping.gamma_factor:g} gamma_min): a robust stability margin b(G_s,r, K_inf) on the "
+                f"shaped reduced plant (roll-off {self.shaping.bandwidth:g} rad/s, order {self.shaping.roll_off_order}); "
+                "the LQG weights only price the cost"
+            )
         else:
             text = self.weights.margin()
         return text if self.servo is None else f"{self.servo.describe()}; {text}"
@@ -156,13 +158,19 @@ class GridResult:
 
     def summary(self) -> dict:
         out = {
-            "model": self.model, "method": self.method, "order": self.order, "shift": self.shift,
-            "design": self.design, "dt": self.dt, "axis": self.axis,
+            "model": self.model,
+            "method": self.method,
+            "order": self.order,
+            "shift": self.shift,
+            "design": self.design,
+            "dt": self.dt,
+            "axis": self.axis,
             "n_configurations": len(self.configurations),
             "stable_fraction": self.stable_fraction,
             "cost_ratio_max": _finite_or_none(self.cost_ratio_max),
             "full_design_max_real_part": self.full_design_max_real_part,
-            "margin": self.margin, "weights": self.weights.as_dict(),
+            "margin": self.margin,
+            "weights": self.weights.as_dict(),
             "servo": None if self.servo is None else self.servo_summary(),
             "stable_orders": list(self.stable_orders),
             "damping": _damping_json(self.damping),
@@ -176,13 +184,16 @@ class GridResult:
         modes = []
         for i in range(len(self.configurations[0].spillover)):
             rows = [c.spillover[i] for c in self.configurations]
-            modes.append({
-                "mode": i + 1,
-                "frequency_min": min(r.frequency for r in rows), "frequency_max": max(r.frequency for r in rows),
-                "kept_fraction": float(np.mean([r.kept for r in rows])),
-                "predicted_real_part_max": _finite_or_none(max(r.predicted_real_part for r in rows)),
-                "closed_loop_real_part_max": max(r.closed_loop_real_part for r in rows),
-            })
+            modes.append(
+                {
+                    "mode": i + 1,
+                    "frequency_min": min(r.frequency for r in rows),
+                    "frequency_max": max(r.frequency for r in rows),
+                    "kept_fraction": float(np.mean([r.kept for r in rows])),
+                    "predicted_real_part_max": _finite_or_none(max(r.predicted_real_part for r in rows)),
+                    "closed_loop_real_part_max": max(r.closed_loop_real_part for r in rows),
+                }
+            )
         out["spillover"] = modes
         return out
 
@@ -199,8 +210,9 @@ def _finite_or_none(x: float):
     return None if not math.isfinite(x) else float(x)
 
 
-def design(plant, kind: str, weights: LQGWeights, dt: float | None = None, horizon: int = 30,
-           u_max: float = 2.0) -> Controller:
+def design(
+    plant, kind: str, weights: LQGWeights, dt: float | None = None, horizon: int = 30, u_max: float = 2.0
+) -> Controller:
     """The controller of design ``kind`` (``"lqg"``, ``"dlqg"``, ``"mpc"``: its unconstrained law)."""
     if kind == "lqg":
         return design_lqg(plant, weights)
@@ -234,8 +246,9 @@ def reduce_for_control(full_model, method: str, order: int, shift: float, weight
         options["weights"] = weights
     source = full_model if info.needs_second_order_model else full
     reduced = function(source, order, shift, **options).reduced
-    return control.ss(reduced.A, reduced.B, reduced.C, reduced.D, inputs=list(full.input_labels),
-                      outputs=list(full.output_labels))
+    return control.ss(
+        reduced.A, reduced.B, reduced.C, reduced.D, inputs=list(full.input_labels), outputs=list(full.output_labels)
+    )
 
 
 def _damped_structure_bt(model, method: str, order: int, shift: float, full):
@@ -250,17 +263,33 @@ def _damped_structure_bt(model, method: str, order: int, shift: float, full):
     from flexred.models.second_order import SecondOrderModel
     from flexred.reduction.reductors.structure import structure_preserving_second_order
 
-    undamped = SecondOrderModel(model.M, model.K, model.B, model.C, coordinates=model.coordinates,
-                                inputs=model.inputs, outputs=model.position_outputs)  # the basis from the position outputs
-    W = structure_preserving_second_order(undamped, order, shift, keep_rigid=method_info(method).preserves_rigid_modes,
-                                          dc_correction=False).V  # trial basis in q: Galerkin q = W xi
+    undamped = SecondOrderModel(
+        model.M,
+        model.K,
+        model.B,
+        model.C,
+        coordinates=model.coordinates,
+        inputs=model.inputs,
+        outputs=model.position_outputs,
+    )  # the basis from the position outputs
+    W = structure_preserving_second_order(
+        undamped, order, shift, keep_rigid=method_info(method).preserves_rigid_modes, dc_correction=False
+    ).V  # trial basis in q: Galerkin q = W xi
     sym = lambda X: (X + X.T) / 2  # noqa: E731
-    reduced = SecondOrderModel(sym(W.T @ model.M @ W), sym(W.T @ model.K @ W), W.T @ np.asarray(model.B),
-                               np.asarray(model.C) @ W, inputs=model.inputs, outputs=model.outputs,
-                               damping=sym(W.T @ model.damping @ W), C_velocity=np.asarray(model.C_velocity) @ W,
-                               C_acceleration=np.asarray(model.C_acceleration) @ W).to_statespace()
-    return control.ss(reduced.A, reduced.B, reduced.C, reduced.D, inputs=list(full.input_labels),
-                      outputs=list(full.output_labels))
+    reduced = SecondOrderModel(
+        sym(W.T @ model.M @ W),
+        sym(W.T @ model.K @ W),
+        W.T @ np.asarray(model.B),
+        np.asarray(model.C) @ W,
+        inputs=model.inputs,
+        outputs=model.outputs,
+        damping=sym(W.T @ model.damping @ W),
+        C_velocity=np.asarray(model.C_velocity) @ W,
+        C_acceleration=np.asarray(model.C_acceleration) @ W,
+    ).to_statespace()
+    return control.ss(
+        reduced.A, reduced.B, reduced.C, reduced.D, inputs=list(full.input_labels), outputs=list(full.output_labels)
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -280,11 +309,18 @@ def grid_model(model, params, damping=None) -> GridModel:
     from flexred.models.arm.model import ArmModel
 
     if damping is not None and not isinstance(model, str):
-        raise FlexredValueError(f"damping={damping!r} is for the built-in models; an ArmModel carries its own (with_damping)")
+        raise FlexredValueError(
+            f"damping={damping!r} is for the built-in models; an ArmModel carries its own (with_damping)"
+        )
     if isinstance(model, ArmModel):
         names = model.angle_names
-        return GridModel(model.name, names, (0.0,) * len(names),
-                          lambda deg: model.second_order(theta_deg=dict(zip(names, deg)), params=params), model)
+        return GridModel(
+            model.name,
+            names,
+            (0.0,) * len(names),
+            lambda deg: model.second_order(theta_deg=dict(zip(names, deg)), params=params),
+            model,
+        )
     if not isinstance(model, str):
         raise FlexredTypeError(f"model must be a built-in model name or an ArmModel, got model={type(model).__name__}")
     from flexred import codegen
@@ -292,6 +328,7 @@ def grid_model(model, params, damping=None) -> GridModel:
 
     generated = codegen.load(model)
     values = default_parameters(generated) if params is None else params
+
     def at(deg):
         linear = generated.second_order(theta_rad=np.radians(deg), params=values)  # the unit is known
         return linear if damping is None else linear.with_damping(damping.matrix(linear.M, linear.K))
@@ -311,14 +348,18 @@ def _fixed_angles(source: GridModel, fixed) -> np.ndarray:
     if isinstance(fixed, Mapping):
         unknown = [k for k in fixed if k not in names]
         if unknown:
-            raise FlexredValueError(f"fixed={dict(fixed)!r}: {unknown[0]!r} is not an angle of {source.name}; allowed: {', '.join(names)}")
+            raise FlexredValueError(
+                f"fixed={dict(fixed)!r}: {unknown[0]!r} is not an angle of {source.name}; allowed: {', '.join(names)}"
+            )
         angles = np.array(source.default_fixed_deg, dtype=float)
         for key, value in fixed.items():
             angles[names.index(key)] = finite_angles(value, f"fixed[{key!r}]", "deg").reshape(())
         return angles
     angles = finite_angles(fixed, "fixed", "deg").reshape(-1)
     if angles.shape != (len(names),):
-        raise FlexredValueError(f"fixed={fixed!r} must give {len(names)} angles [deg] ({', '.join(names)}) or a mapping name -> deg")
+        raise FlexredValueError(
+            f"fixed={fixed!r} must give {len(names)} angles [deg] ({', '.join(names)}) or a mapping name -> deg"
+        )
     return angles
 
 
@@ -411,16 +452,39 @@ def _configuration(plan: _Plan, raw_model, angles: np.ndarray, extra_orders: tup
         full_controller = design_dlqg(full, optimal, plan.dt, torque)
     full_loop = close_loop(full, dataclasses.replace(full_controller, weights=plan.weights), torque)
     ratio = loop.cost / full_loop.cost if loop.stable else math.inf
-    config = GridConfiguration(angles, loop, full_loop, float(ratio), spillover(full_model, controller, loop, reduced),
-                               controller, reduced, certificate, gap_bound)
+    config = GridConfiguration(
+        angles,
+        loop,
+        full_loop,
+        float(ratio),
+        spillover(full_model, controller, loop, reduced),
+        controller,
+        reduced,
+        certificate,
+        gap_bound,
+    )
     return config, {order: reduced_design(order)[2].stable for order in extra_orders}
 
 
-def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fixed=None,
-                     method: str = "structure_bt", order: int = 6, shift: float = 0.2, kind: str = "lqg",
-                     weights: LQGWeights | None = None, dt: float | None = None, horizon: int = 30, u_max: float = 2.0,
-                     params=None, servo: JointServo | None = None, orders=None, damping=None,
-                     shaping=None) -> GridResult:
+def closed_loop_grid(
+    model="radial",
+    axis: str = "theta3",
+    values="0:180:19",
+    fixed=None,
+    method: str = "structure_bt",
+    order: int = 6,
+    shift: float = 0.2,
+    kind: str = "lqg",
+    weights: LQGWeights | None = None,
+    dt: float | None = None,
+    horizon: int = 30,
+    u_max: float = 2.0,
+    params=None,
+    servo: JointServo | None = None,
+    orders=None,
+    damping=None,
+    shaping=None,
+) -> GridResult:
     """Close designs on reduced models around the full model over a 1-D grid of one joint angle.
 
     Parameters
@@ -475,7 +539,9 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
     extra_orders = _check_orders(order, orders)
     source = grid_model(model, params, damping)
     if axis not in source.angle_names:
-        raise FlexredValueError(f"axis={axis!r} is not an angle of {source.name}; allowed: {', '.join(source.angle_names)}")
+        raise FlexredValueError(
+            f"axis={axis!r} is not an angle of {source.name}; allowed: {', '.join(source.angle_names)}"
+        )
     grid = parse_axis(values, axis).degrees
     base = _fixed_angles(source, fixed)
     if weights is None:
@@ -484,8 +550,18 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
         from flexred.reduction.control.loopshape_grid import ShapingWeights
 
         shaping = ShapingWeights()
-    plan = _Plan(method, int(order), float(weights.alpha if method_info(method).needs_weights else shift), kind, weights, dt,
-                 horizon, u_max, servo, shaping if kind == "loopshape" else None)
+    plan = _Plan(
+        method,
+        int(order),
+        float(weights.alpha if method_info(method).needs_weights else shift),
+        kind,
+        weights,
+        dt,
+        horizon,
+        u_max,
+        servo,
+        shaping if kind == "loopshape" else None,
+    )
     configurations, stability = [], {plan.order: True, **{o: True for o in extra_orders}}
     for value in grid:
         angles = base.copy()
@@ -495,6 +571,19 @@ def closed_loop_grid(model="radial", axis: str = "theta3", values="0:180:19", fi
         stability[plan.order] &= config.loop.stable
         for o, stable in extra.items():
             stability[o] &= stable
-    return GridResult(source.name, method, plan.order, plan.shift, kind, dt, weights, axis, tuple(configurations),
-                      servo, source.angle_names, {o: bool(v) for o, v in sorted(stability.items())}, damping,
-                      plan.shaping)
+    return GridResult(
+        source.name,
+        method,
+        plan.order,
+        plan.shift,
+        kind,
+        dt,
+        weights,
+        axis,
+        tuple(configurations),
+        servo,
+        source.angle_names,
+        {o: bool(v) for o, v in sorted(stability.items())},
+        damping,
+        plan.shaping,
+    )

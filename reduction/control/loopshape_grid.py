@@ -62,14 +62,17 @@ class ShapingWeights:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                 raise FlexredValueError(f"{name} must be a finite number > 0, got {name}={value!r}")
         if self.gamma_factor <= 1:
-            raise FlexredValueError(f"gamma_factor must be > 1 (gamma above gamma_min), got gamma_factor={self.gamma_factor!r}")
+            raise FlexredValueError(
+                f"gamma_factor must be > 1 (gamma above gamma_min), got gamma_factor={self.gamma_factor!r}"
+            )
         if self.roll_off_order not in (1, 2):
             raise FlexredValueError(f"roll_off_order must be 1 or 2, got {self.roll_off_order!r}")
         for key, value in dict(self.gains).items():
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                 raise FlexredValueError(
                     f"gains[{key!r}] = {value!r}: a weight must be a finite gain > 0 (a zero weight removes the torque "
-                    "from the shaped plant, which makes the loop-shaping problem ill-posed)")
+                    "from the shaped plant, which makes the loop-shaping problem ill-posed)"
+                )
         object.__setattr__(self, "gains", dict(self.gains))
 
     def W1(self, inputs) -> dict:
@@ -78,13 +81,21 @@ class ShapingWeights:
 
         unknown = sorted(set(self.gains) - set(inputs))
         if unknown:
-            raise FlexredValueError(f"loop-shaping gains name {unknown}, which are not torques of the model; torques: {list(inputs)}")
+            raise FlexredValueError(
+                f"loop-shaping gains name {unknown}, which are not torques of the model; torques: {list(inputs)}"
+            )
         return {u: float(self.gains.get(u, self.gain)) * roll_off(self.bandwidth, self.roll_off_order) for u in inputs}
 
     def as_dict(self) -> dict:
-        return {"W1": f"gain * w_b^{self.roll_off_order} / (s + ...) roll-off on every torque", "bandwidth": self.bandwidth,
-                "gain": self.gain, "gains": dict(self.gains), "roll_off_order": self.roll_off_order, "W2": "identity",
-                "gamma_factor": self.gamma_factor}
+        return {
+            "W1": f"gain * w_b^{self.roll_off_order} / (s + ...) roll-off on every torque",
+            "bandwidth": self.bandwidth,
+            "gain": self.gain,
+            "gains": dict(self.gains),
+            "roll_off_order": self.roll_off_order,
+            "W2": "identity",
+            "gamma_factor": self.gamma_factor,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,8 +116,14 @@ def sensor_plant(full, sensors):
 
     outputs = [str(s) for s in full.output_labels]
     rows = [outputs.index(s) for s in sensors]
-    return control.ss(full.A, full.B, np.asarray(full.C)[rows], np.asarray(full.D)[rows],
-                      inputs=[str(u) for u in full.input_labels], outputs=list(sensors))
+    return control.ss(
+        full.A,
+        full.B,
+        np.asarray(full.C)[rows],
+        np.asarray(full.D)[rows],
+        inputs=[str(u) for u in full.input_labels],
+        outputs=list(sensors),
+    )
 
 
 def design_loopshape(full_model, method: str, order: int, weights, shaping: ShapingWeights) -> LoopShapeConfiguration:
@@ -140,22 +157,35 @@ def design_loopshape(full_model, method: str, order: int, weights, shaping: Shap
     from flexred.reduction.reductors.methods import method_info
 
     if not method_info(method).gap_bound:
-        raise FlexredValueError(f"--design loopshape reduces the shaped plant by a method with an a-priori gap bound "
-                                f"(ncf_bt: no shift needed); got --method {method}")
+        raise FlexredValueError(
+            f"--design loopshape reduces the shaped plant by a method with an a-priori gap bound "
+            f"(ncf_bt: no shift needed); got --method {method}"
+        )
     G = sensor_plant(full_model.to_statespace(), weights.sensors)
     W1 = shaping.W1(G.input_labels)
     Gs = shaped_plant(G, W1)
     n_weights = Gs.nstates - G.nstates
     if not 1 <= order + n_weights < Gs.nstates:
-        raise FlexredValueError(f"--order {order}: the shaped plant has {G.nstates} plant and {n_weights} weight states; "
-                                f"the reduced order must be 1..{G.nstates - 1} plant states")
+        raise FlexredValueError(
+            f"--order {order}: the shaped plant has {G.nstates} plant and {n_weights} weight states; "
+            f"the reduced order must be 1..{G.nstates - 1} plant states"
+        )
     result = ncf_balanced_truncation(Gs, order + n_weights)
     red = result.reduced
     Gsr = control.ss(red.A, red.B, red.C, red.D, inputs=list(Gs.input_labels), outputs=list(Gs.output_labels))
     design = loop_shaping_design(Gsr, gamma_factor=shaping.gamma_factor)
     w1 = diagonal_weight(W1, Gs.input_labels, "W1")
     K = control.series(design.shaped_controller, w1)
-    controller = Controller(np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D), None,
-                            tuple(weights.sensors), tuple(str(u) for u in Gs.input_labels), "loopshape", weights)
+    controller = Controller(
+        np.asarray(K.A),
+        np.asarray(K.B),
+        np.asarray(K.C),
+        np.asarray(K.D),
+        None,
+        tuple(weights.sensors),
+        tuple(str(u) for u in Gs.input_labels),
+        "loopshape",
+        weights,
+    )
     certificate = certify_configuration(Gs, Gsr, design.shaped_controller)
     return LoopShapeConfiguration(controller, Gsr, Gs, design, certificate, float(result.gap_bound))

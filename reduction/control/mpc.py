@@ -81,8 +81,17 @@ class MPC:
         """The MPC with its observer while no bound is active, as a discrete :class:`Controller`."""
         K = self.unconstrained_gain()
         A = self.Ad - self.Bd @ K - self.L @ self.Cm
-        return Controller(A, self.L, -K, np.zeros((K.shape[0], self.L.shape[1])), self.dt, self.inputs,
-                          self.outputs, "mpc", self.weights)
+        return Controller(
+            A,
+            self.L,
+            -K,
+            np.zeros((K.shape[0], self.L.shape[1])),
+            self.dt,
+            self.inputs,
+            self.outputs,
+            "mpc",
+            self.weights,
+        )
 
     def control(self, x0: np.ndarray) -> np.ndarray:
         """Solve the QP from the state estimate ``x0`` (shape (n,)) and return ``u_0`` (shape (m,))."""
@@ -94,8 +103,15 @@ class MPC:
         m = self.Bd.shape[1]
         try:
             with solver_call():  # a SIGINT during the solve is a KeyboardInterrupt, not a failed QP
-                sol = self._qp(h=self.H, g=self.F @ x0, a=np.zeros((0, self.H.shape[0])),
-                               lbx=-self.u_max, ubx=self.u_max, lba=np.zeros(0), uba=np.zeros(0))
+                sol = self._qp(
+                    h=self.H,
+                    g=self.F @ x0,
+                    a=np.zeros((0, self.H.shape[0])),
+                    lbx=-self.u_max,
+                    ubx=self.u_max,
+                    lba=np.zeros(0),
+                    uba=np.zeros(0),
+                )
         except RuntimeError as exc:
             raise FlexredValueError(
                 f"the MPC's QP ({self.solver}) failed from the state estimate x0 = {x0.tolist()}"
@@ -107,8 +123,14 @@ class MPC:
         return self.Ad @ x + self.Bd @ u + self.L @ (np.asarray(y, float) - self.Cm @ x)
 
 
-def design_mpc(plant, weights: LQGWeights | None = None, dt: float = 0.05, horizon: int = 30,
-               u_max: float = 2.0, solver: str = "osqp") -> MPC:
+def design_mpc(
+    plant,
+    weights: LQGWeights | None = None,
+    dt: float = 0.05,
+    horizon: int = 30,
+    u_max: float = 2.0,
+    solver: str = "osqp",
+) -> MPC:
     """Linear MPC with ``|u| <= u_max`` on the continuous-time design ``plant``, sampled at ``dt``.
 
     Parameters
@@ -159,19 +181,25 @@ def design_mpc(plant, weights: LQGWeights | None = None, dt: float = 0.05, horiz
     Gamma = np.zeros((N + 1, n, N * m))
     for j in range(1, N + 1):
         Gamma[j] = Ad @ Gamma[j - 1]
-        Gamma[j][:, (j - 1) * m: j * m] += Bd
+        Gamma[j][:, (j - 1) * m : j * m] += Bd
     H = np.zeros((N * m, N * m))
     F = np.zeros((N * m, n))
     for j in range(N + 1):
-        W = rho2 ** j * (Qd if j < N else P)
+        W = rho2**j * (Qd if j < N else P)
         H += Gamma[j].T @ W @ Gamma[j]
         F += Gamma[j].T @ W @ Phi[j]
     for j in range(N):
-        H[j * m:(j + 1) * m, j * m:(j + 1) * m] += rho2 ** j * Rd
-    H = (H + H.T)  # 1/2 U^T H U with H = 2 (Γ^T Q Γ + R)
+        H[j * m : (j + 1) * m, j * m : (j + 1) * m] += rho2**j * Rd
+    H = H + H.T  # 1/2 U^T H U with H = 2 (Γ^T Q Γ + R)
     F = 2 * F
-    options = {"printLevel": "none"} if solver == "qpoases" else {"osqp": {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9}}
-    qp = casadi.conic("mpc_qp", solver, {"h": casadi.Sparsity.dense(N * m, N * m),
-                                         "a": casadi.Sparsity(0, N * m)}, options)
-    return MPC(Ad, Bd, Cm, L, H, F, dt, N, float(u_max), solver, weights, weights.sensors,
-               signal_names(plant, "inputs"), qp)
+    options = (
+        {"printLevel": "none"}
+        if solver == "qpoases"
+        else {"osqp": {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9}}
+    )
+    qp = casadi.conic(
+        "mpc_qp", solver, {"h": casadi.Sparsity.dense(N * m, N * m), "a": casadi.Sparsity(0, N * m)}, options
+    )
+    return MPC(
+        Ad, Bd, Cm, L, H, F, dt, N, float(u_max), solver, weights, weights.sensors, signal_names(plant, "inputs"), qp
+    )

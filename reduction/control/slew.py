@@ -92,8 +92,9 @@ def linear_slew(plant, mpc: MPC, offset: dict, duration: float) -> SlewResult:
         x = Ad @ x + Bd @ u
     time = mpc.dt * np.arange(steps + 1)
     ys, us = np.array(ys), np.array(us)
-    return SlewResult(time, {n: ys[:, i] for i, n in enumerate(outputs)},
-                      {n: us[:, i] for i, n in enumerate(mpc.outputs)})
+    return SlewResult(
+        time, {n: ys[:, i] for i, n in enumerate(outputs)}, {n: us[:, i] for i, n in enumerate(mpc.outputs)}
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -170,7 +171,9 @@ def _slew_angles(value, name: str, names: tuple[str, ...]) -> np.ndarray:
         value = [value[k] for k in names]
     angles = finite_angles(value, name, "deg").reshape(-1)
     if angles.shape != (len(names),):
-        raise FlexredValueError(f"{name}={value!r} must be {len(names)} angles [deg] ({', '.join(names)}) or a mapping name -> deg")
+        raise FlexredValueError(
+            f"{name}={value!r} must be {len(names)} angles [deg] ({', '.join(names)}) or a mapping name -> deg"
+        )
     return angles
 
 
@@ -185,8 +188,9 @@ def minimum_jerk(tau):
     return 10 * tau**3 - 15 * tau**4 + 6 * tau**5, 30 * tau**2 - 60 * tau**3 + 30 * tau**4
 
 
-def _servo_integrator(plant, servo, start_rad, target_rad, joints, ramp: float, rtol: float, atol: float,
-                      max_steps: int):
+def _servo_integrator(
+    plant, servo, start_rad, target_rad, joints, ramp: float, rtol: float, atol: float, max_steps: int
+):
     """CVODES over one sample: ``x' = f(x, v + u_servo(x, t))``, the servo continuous, ``v`` held.
 
     ``joints``: ``(input index, {coordinate index: coefficient})`` per servoed input, the servo
@@ -227,7 +231,9 @@ def _servo_integrator(plant, servo, start_rad, target_rad, joints, ramp: float, 
         u = v + casadi.vertcat(*corrections)
     ode = h * f(x, u, plant.parameters)
     opts = cvodes_options(rtol, atol, max_steps)
-    F = casadi.integrator("slew_step", "cvodes", {"x": x, "t": t, "p": casadi.vertcat(v, h, t0), "ode": ode}, 0.0, 1.0, opts)
+    F = casadi.integrator(
+        "slew_step", "cvodes", {"x": x, "t": t, "p": casadi.vertcat(v, h, t0), "ode": ode}, 0.0, 1.0, opts
+    )
     torque = casadi.Function("torque", [x, v, t0, h, t], [u])
     return F, torque
 
@@ -251,11 +257,14 @@ def _servo_joints(plant, servo, driven: list[str], coords: list[str], servo_dire
         out = []
         for name, direction in servo_directions.items():
             if name not in inputs:
-                raise FlexredValueError(f"servo_directions names {name!r}, not an input of the plant; allowed: {', '.join(inputs)}")
+                raise FlexredValueError(
+                    f"servo_directions names {name!r}, not an input of the plant; allowed: {', '.join(inputs)}"
+                )
             unknown = [c for c in direction if c not in coords]
             if unknown:
                 raise FlexredValueError(
-                    f"servo_directions[{name!r}] names {unknown[0]!r}, not a coordinate of the plant; allowed: {', '.join(coords)}")
+                    f"servo_directions[{name!r}] names {unknown[0]!r}, not a coordinate of the plant; allowed: {', '.join(coords)}"
+                )
             out.append((inputs.index(name), {coords.index(c): float(v) for c, v in direction.items()}))
         return out
     out = []
@@ -280,11 +289,23 @@ def _default_deflection(plant, coords: list[str]) -> str:
     return flexible[-1]
 
 
-def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float, ramp: float = 0.0,
-                   servo=None, dt: float | None = None,
-                   angle_box: dict | None = None, input_map: dict | None = None, rtol: float = 1e-8,
-                   atol: float = 1e-10, servo_directions: dict | None = None,
-                   deflection: str | None = None) -> NonlinearSlewResult:
+def nonlinear_slew(
+    plant,
+    controller,
+    *,
+    start_deg,
+    target_deg,
+    duration: float,
+    ramp: float = 0.0,
+    servo=None,
+    dt: float | None = None,
+    angle_box: dict | None = None,
+    input_map: dict | None = None,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    servo_directions: dict | None = None,
+    deflection: str | None = None,
+) -> NonlinearSlewResult:
     """Slew the nonlinear plant from ``start_deg`` to ``target_deg`` under a sampled controller.
 
     The controller was designed on a linear model at the *target* configuration and regulates
@@ -385,10 +406,24 @@ def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float,
         raise FlexredValueError(f"ramp must be a finite duration >= 0 [s], got ramp={ramp!r}")
     deflection = _default_deflection(plant, coords) if deflection is None else deflection
     if deflection not in coords:
-        raise FlexredValueError(f"deflection={deflection!r} is not a coordinate of the plant; allowed: {', '.join(coords)}")
+        raise FlexredValueError(
+            f"deflection={deflection!r} is not a coordinate of the plant; allowed: {', '.join(coords)}"
+        )
     joints = _servo_joints(plant, servo, [mapping[s] for s in controller.outputs], coords, servo_directions)
-    setup = _SlewSetup(plant, controller, is_mpc, dt, float(ramp), np.radians(start), np.radians(target), mapping,
-                       joints, servo, rtol, atol)
+    setup = _SlewSetup(
+        plant,
+        controller,
+        is_mpc,
+        dt,
+        float(ramp),
+        np.radians(start),
+        np.radians(target),
+        mapping,
+        joints,
+        servo,
+        rtol,
+        atol,
+    )
     X, U = _run_slew(setup, int(round(duration / dt)))
     time = dt * np.arange(X.shape[0])
     coordinates = {name: X[:, i] for i, name in enumerate(coords)}
@@ -403,7 +438,9 @@ def nonlinear_slew(plant, controller, *, start_deg, target_deg, duration: float,
     amplitude = float(np.max(np.abs(target - start)))
     stable = bool(final_error <= 0.02 * max(amplitude, 1e-9) and tip[tail].max() <= 0.2 * max(tip.max(), 1e-300))
     torques = {plant.inputs[i]: U[:, i] for i in range(len(plant.inputs))}
-    return NonlinearSlewResult(time, coordinates, torques, start, target, stable, float(tip.max()), final_error, deflection)
+    return NonlinearSlewResult(
+        time, coordinates, torques, start, target, stable, float(tip.max()), final_error, deflection
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -443,8 +480,9 @@ def _run_slew(setup: _SlewSetup, steps: int):
     x = setup.start_state
     start_rad, target_rad = x.copy(), setup.target_state
     budget = step_budget(dt)
-    F, torque_fn = _servo_integrator(plant, setup.servo, start_rad, target_rad, setup.joints, setup.ramp, setup.rtol,
-                                     setup.atol, budget)
+    F, torque_fn = _servo_integrator(
+        plant, setup.servo, start_rad, target_rad, setup.joints, setup.ramp, setup.rtol, setup.atol, budget
+    )
     ramp = setup.ramp
 
     def reference(t):
@@ -452,7 +490,9 @@ def _run_slew(setup: _SlewSetup, steps: int):
         return start_rad + (target_rad - start_rad) * s_t
 
     sensor_index = [coords.index(s) if s in coords else None for s in controller.inputs]
-    output_index = [None if i is not None else list(plant.outputs).index(s) for s, i in zip(controller.inputs, sensor_index)]
+    output_index = [
+        None if i is not None else list(plant.outputs).index(s) for s, i in zip(controller.inputs, sensor_index)
+    ]
     by_output = any(i is not None for i in output_index)
 
     def measured(x, t):
@@ -460,7 +500,9 @@ def _run_slew(setup: _SlewSetup, steps: int):
         if not by_output:
             return x[sensor_index] - ref[sensor_index]
         y, y_ref = (np.array(plant.output_function(z, plant.parameters)).ravel() for z in (x, ref))
-        return np.array([x[i] - ref[i] if i is not None else y[j] - y_ref[j] for i, j in zip(sensor_index, output_index)])
+        return np.array(
+            [x[i] - ref[i] if i is not None else y[j] - y_ref[j] for i, j in zip(sensor_index, output_index)]
+        )
 
     out_index = [list(plant.inputs).index(setup.mapping[s]) for s in controller.outputs]
     xk = np.zeros(controller.n_states)
@@ -493,7 +535,9 @@ def _run_slew(setup: _SlewSetup, steps: int):
                 f"the slew failed in the sample starting at t = {k * dt:.6g} s with the torques "
                 f"{np.array2string(np.array(torque_fn(x, v, k * dt, dt, 0.0)).ravel(), precision=6)} and the state {state} "
                 f"({'non-finite state' if x_next is not None else detail})",
-                time=k * dt, state=np.array(x), input=v,
+                time=k * dt,
+                state=np.array(x),
+                input=v,
             )
         U.append(np.array(torque_fn(x, v, k * dt, dt, 0.0)).ravel())
         x = x_next
@@ -501,8 +545,22 @@ def _run_slew(setup: _SlewSetup, steps: int):
     return np.array(X), np.array(U).reshape(len(U), len(plant.inputs))
 
 
-def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt: float, horizon: int, u_max: float,
-                   shift: float, duration: float, ramp: float, angle_box: dict | None = None) -> NonlinearSlewResult:
+def slew_at_target(
+    grid,
+    model,
+    plant,
+    start_deg,
+    target_deg,
+    *,
+    design: str,
+    dt: float,
+    horizon: int,
+    u_max: float,
+    shift: float,
+    duration: float,
+    ramp: float,
+    angle_box: dict | None = None,
+) -> NonlinearSlewResult:
     """The slew of ``flexred closedloop``: the grid's design (``design`` on ``grid.method`` of ``grid.order``)
     done at the *target* on the (servoed) reduced model and run on the nonlinear ``plant``.
 
@@ -528,7 +586,9 @@ def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt
     servo = grid.servo
     designed_on = linear if servo is None else servoed(linear, servo)
     shift = grid.weights.alpha if method_info(grid.method).needs_weights else shift
-    reduced = None if design == "loopshape" else reduce_for_control(designed_on, grid.method, grid.order, shift, grid.weights)
+    reduced = (
+        None if design == "loopshape" else reduce_for_control(designed_on, grid.method, grid.order, shift, grid.weights)
+    )
     if design == "loopshape":
         from flexred.reduction.control.loopshape_grid import design_loopshape
 
@@ -542,18 +602,53 @@ def slew_at_target(grid, model, plant, start_deg, target_deg, *, design: str, dt
     if source.arm is None:
         if plant is None:  # the built-in model's damping on the nonlinear plant too
             plant = nonlinear_plant(damping=damping)
-        return nonlinear_slew(plant, controller, start_deg=start_deg,
-                              target_deg=target_deg, duration=duration, ramp=ramp, servo=servo, dt=dt, angle_box=angle_box)
+        return nonlinear_slew(
+            plant,
+            controller,
+            start_deg=start_deg,
+            target_deg=target_deg,
+            duration=duration,
+            ramp=ramp,
+            servo=servo,
+            dt=dt,
+            angle_box=angle_box,
+        )
     # the directions of the inputs (which coordinate each torque drives) also without a servo: an arm's
     # torques have no manipulator names (tau<j> -> theta<j>) to fall back on
     directions = servo_directions(linear, servo if servo is not None else JointServo(0.0, 1.0))
-    return nonlinear_slew(plant, controller, start_deg=dict(zip(source.angle_names, start_deg)),
-                          target_deg=dict(zip(source.angle_names, target_deg)), duration=duration, ramp=ramp, servo=servo,
-                          dt=dt, angle_box=angle_box or {}, servo_directions=directions)
+    return nonlinear_slew(
+        plant,
+        controller,
+        start_deg=dict(zip(source.angle_names, start_deg)),
+        target_deg=dict(zip(source.angle_names, target_deg)),
+        duration=duration,
+        ramp=ramp,
+        servo=servo,
+        dt=dt,
+        angle_box=angle_box or {},
+        servo_directions=directions,
+    )
 
 
-def slew_for_grid(grid, *, model, plant, angle_names, axis: str, fixed, box: dict, is_arm: bool, slew: str | None,
-                  design: str, dt: float, horizon: int, u_max: float, shift: float, duration: float, ramp: float):
+def slew_for_grid(
+    grid,
+    *,
+    model,
+    plant,
+    angle_names,
+    axis: str,
+    fixed,
+    box: dict,
+    is_arm: bool,
+    slew: str | None,
+    design: str,
+    dt: float,
+    horizon: int,
+    u_max: float,
+    shift: float,
+    duration: float,
+    ramp: float,
+):
     """The nonlinear slew of ``flexred closedloop`` (controller designed at the target on the reduced model) and
     its JSON summary; ``slew`` ``"START:TARGET"`` [deg] or None (a 90-degree slew inside the grid)."""
     index = angle_names.index(axis)
@@ -565,25 +660,42 @@ def slew_for_grid(grid, *, model, plant, angle_names, axis: str, fixed, box: dic
         start, target = (float(v) for v in slew.split(":"))
     start_deg, target_deg = list(fixed), list(fixed)
     start_deg[index], target_deg[index] = start, target
-    angle_box = {name: ((lo, hi) if name == axis else (fixed[i], fixed[i]))
-                 for i, name in enumerate(angle_names)}
+    angle_box = {name: ((lo, hi) if name == axis else (fixed[i], fixed[i])) for i, name in enumerate(angle_names)}
     for name, (a, b) in box.items():  # and inside the model's box
         if name == axis:
             angle_box[name] = (max(angle_box[name][0], a), min(angle_box[name][1], b))
-    result = slew_at_target(grid, model, plant, start_deg, target_deg, design=design, dt=dt,
-                            horizon=horizon, u_max=u_max, shift=shift, duration=duration,
-                            ramp=ramp, angle_box=angle_box)
+    result = slew_at_target(
+        grid,
+        model,
+        plant,
+        start_deg,
+        target_deg,
+        design=design,
+        dt=dt,
+        horizon=horizon,
+        u_max=u_max,
+        shift=shift,
+        duration=duration,
+        ramp=ramp,
+        angle_box=angle_box,
+    )
     return result, {
         "stable": result.stable,
         "max_tip_deflection": result.max_tip_deflection,
-        "tip_deflection": ("max |vbar_y3| (tip of link 3, units of l3), nonlinear plant coordinates" if not is_arm
-                           else f"max |{result.deflection}| (nonlinear plant coordinate)"),
+        "tip_deflection": (
+            "max |vbar_y3| (tip of link 3, units of l3), nonlinear plant coordinates"
+            if not is_arm
+            else f"max |{result.deflection}| (nonlinear plant coordinate)"
+        ),
         "final_joint_error_deg": result.final_joint_error_deg,
         "max_abs_torque": float(max(np.abs(v).max() for v in result.torques.values())),
-        "start_deg": start_deg, "target_deg": target_deg, "ramp": ramp,
-        "duration": duration, "dt": dt,
+        "start_deg": start_deg,
+        "target_deg": target_deg,
+        "ramp": ramp,
+        "duration": duration,
+        "dt": dt,
         "controller": f"{design} on {grid.method} order {grid.order} at the target"
-                      + (" (continuous LQG run sampled at dt)" if design == "lqg" else ""),
+        + (" (continuous LQG run sampled at dt)" if design == "lqg" else ""),
         "stable_definition": "no integration failure, final joint error <= 2 % of the slew, tip-deflection "
-                             "amplitude over the last 20 % of the horizon <= 20 % of its maximum",
+        "amplitude over the last 20 % of the horizon <= 20 % of its maximum",
     }

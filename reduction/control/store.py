@@ -52,19 +52,28 @@ def controllers_dataset(grid):
         },
         coords={
             **{name: (("configuration",), angles[:, i]) for i, name in enumerate(grid.angle_names)},
-            "sensor": list(first.inputs), "torque": list(first.outputs),
+            "sensor": list(first.inputs),
+            "torque": list(first.outputs),
             "output": [str(s) for s in cfgs[0].reduced.output_labels],
         },
         attrs={
-            "dt": 0.0 if grid.dt is None else float(grid.dt), "design": grid.design, "method": grid.method,
-            "order": int(grid.order), "shift": float(grid.shift), "model": grid.model,
-            "weights": json.dumps(grid.weights.as_dict()), "margin": grid.margin,
+            "dt": 0.0 if grid.dt is None else float(grid.dt),
+            "design": grid.design,
+            "method": grid.method,
+            "order": int(grid.order),
+            "shift": float(grid.shift),
+            "model": grid.model,
+            "weights": json.dumps(grid.weights.as_dict()),
+            "margin": grid.margin,
             "servo_kp": float(grid.servo.kp) if grid.servo else 0.0,
             "servo_kd": float(grid.servo.kd) if grid.servo else 0.0,
-            "servo": "none" if grid.servo is None else (
+            "servo": "none"
+            if grid.servo is None
+            else (
                 "the controllers command v; the plant they were closed around is the full model with the "
                 "collocated joint servo u = v - servo_kp B_s^T q - servo_kd B_s^T q' closed first (B_s: the "
-                "columns of B of the inputs that move servo_joints; all of them when that attribute is absent)"),
+                "columns of B of the inputs that move servo_joints; all of them when that attribute is absent)"
+            ),
             "cost_definition": _COST_DOC.strip(),
         },
     )
@@ -80,8 +89,9 @@ def controllers_dataset(grid):
     return ds
 
 
-def write_controllers(grid, path, *, overwrite: bool = False, written_by: str | None = None, record: bool = False,
-                      amend=None) -> Path:
+def write_controllers(
+    grid, path, *, overwrite: bool = False, written_by: str | None = None, record: bool = False, amend=None
+) -> Path:
     """Write :func:`controllers_dataset` to ``path`` (refuses to replace a file unless ``overwrite``).
 
     ``written_by`` is stored as the attribute of that name; ``record`` notes the file in the directory's
@@ -108,11 +118,22 @@ def read_controllers(path) -> list[Controller]:
 
     with xr.open_dataset(path) as ds:
         dt = float(ds.attrs["dt"])
-        weights = LQGWeights(**{k: (tuple(v) if k == "sensors" else v) for k, v in json.loads(ds.attrs["weights"]).items()})
+        weights = LQGWeights(
+            **{k: (tuple(v) if k == "sensors" else v) for k, v in json.loads(ds.attrs["weights"]).items()}
+        )
         out = []
         for i in range(ds.sizes["configuration"]):
-            out.append(Controller(ds.controller_A.values[i], ds.controller_B.values[i], ds.controller_C.values[i],
-                                  ds.controller_D.values[i], None if dt == 0 else dt,
-                                  tuple(str(s) for s in ds.sensor.values), tuple(str(s) for s in ds.torque.values),
-                                  str(ds.attrs["design"]), weights))
+            out.append(
+                Controller(
+                    ds.controller_A.values[i],
+                    ds.controller_B.values[i],
+                    ds.controller_C.values[i],
+                    ds.controller_D.values[i],
+                    None if dt == 0 else dt,
+                    tuple(str(s) for s in ds.sensor.values),
+                    tuple(str(s) for s in ds.torque.values),
+                    str(ds.attrs["design"]),
+                    weights,
+                )
+            )
     return out

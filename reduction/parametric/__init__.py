@@ -25,5 +25,17 @@ from flexred.reduction.parametric.build import (
 from flexred.reduction.parametric.export import export_casadi, load_export
 from flexred.reduction.parametric.rom import ParametricROM, ReducedMatrices
 
-__all__ = ["AngleBox", "ExtrapolationWarning", "parse_angle_spec", "build_parametric", "ParametricBuild",
-           "ValidationReport", "ToleranceNotMetError", "METHODS", "ParametricROM", "ReducedMatrices", "export_casadi", "load_export"]
+__all__ = [
+    "AngleBox",
+    "ExtrapolationWarning",
+    "parse_angle_spec",
+    "build_parametric",
+    "ParametricBuild",
+    "ValidationReport",
+    "ToleranceNotMetError",
+    "METHODS",
+    "ParametricROM",
+    "ReducedMatrices",
+    "export_casadi",
+    "load_export",
+]

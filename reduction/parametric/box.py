@@ -52,7 +52,9 @@ class AngleBox:
         except (TypeError, ValueError) as exc:
             raise FlexredTypeError(f"angle box bounds/counts must be numbers: {exc}") from exc
         if not (len(lower) == len(upper) == len(counts) == k):
-            raise DimensionError(f"angle box: {k} names but {len(lower)} lower, {len(upper)} upper, {len(counts)} counts")
+            raise DimensionError(
+                f"angle box: {k} names but {len(lower)} lower, {len(upper)} upper, {len(counts)} counts"
+            )
         for n, lo, hi, c in zip(names, lower, upper, counts):
             try:
                 finite_angles([lo, hi], f"angle {n}", "rad")
@@ -99,23 +101,33 @@ class AngleBox:
         outside = (theta < lo - BOX_ATOL) | (theta > hi + BOX_ATOL)
         if outside.any():
             i, a = (int(x) for x in np.argwhere(outside)[0])
-            msg = (f"theta[{i}, {a}] = {theta[i, a]:.6g} rad ({np.degrees(theta[i, a]):.4g} deg) of {self.names[a]} "
-                   f"lies outside the box [{np.degrees(lo[a]):g}, {np.degrees(hi[a]):g}] deg "
-                   f"({int(outside.any(axis=1).sum())} of {theta.shape[0]} configurations outside)")
+            msg = (
+                f"theta[{i}, {a}] = {theta[i, a]:.6g} rad ({np.degrees(theta[i, a]):.4g} deg) of {self.names[a]} "
+                f"lies outside the box [{np.degrees(lo[a]):g}, {np.degrees(hi[a]):g}] deg "
+                f"({int(outside.any(axis=1).sum())} of {theta.shape[0]} configurations outside)"
+            )
             if not extrapolate:
                 raise FlexredValueError(msg + "; pass extrapolate=True to evaluate there anyway (unvalidated)")
             warnings.warn(msg + ": extrapolating, the error there is not validated", ExtrapolationWarning, stacklevel=3)
 
     def to_dict(self) -> dict:
-        return {"names": list(self.names), "lower": list(self.lower), "upper": list(self.upper),
-                "counts": list(self.counts)}
+        return {
+            "names": list(self.names),
+            "lower": list(self.lower),
+            "upper": list(self.upper),
+            "counts": list(self.counts),
+        }
 
     @classmethod
     def from_degrees(cls, spec: dict[str, tuple[float, float, int]]) -> "AngleBox":
         """From ``{name: (start_deg, stop_deg, count)}``."""
         names = tuple(spec)
-        return cls(names=names, lower=tuple(np.radians(spec[n][0]) for n in names),
-                   upper=tuple(np.radians(spec[n][1]) for n in names), counts=tuple(spec[n][2] for n in names))
+        return cls(
+            names=names,
+            lower=tuple(np.radians(spec[n][0]) for n in names),
+            upper=tuple(np.radians(spec[n][1]) for n in names),
+            counts=tuple(spec[n][2] for n in names),
+        )
 
 
 def parse_angle_spec(items) -> dict[str, tuple[float, float, int]]:
@@ -142,7 +154,9 @@ def parse_angle_spec(items) -> dict[str, tuple[float, float, int]]:
         try:
             finite_angles([start, stop], "--angle", "deg")
         except NonFiniteError:
-            raise NonFiniteError(f"--angle {item!r}: START and STOP must be finite angles [deg], got {start} and {stop}") from None
+            raise NonFiniteError(
+                f"--angle {item!r}: START and STOP must be finite angles [deg], got {start} and {stop}"
+            ) from None
         if name in out:
             raise FlexredValueError(f"--angle {item!r}: angle {name!r} given twice")
         out[name] = (start, stop, count)

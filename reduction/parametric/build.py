@@ -37,8 +37,19 @@ from flexred.reduction.parametric.local import (
 )
 from flexred.reduction.parametric.rom import ParametricROM
 
-__all__ = ["model_for_box", "fe_arm_model", "BUILTIN_MODELS", "DampingFitError", "ValidationReport", "ParametricBuild", "build_parametric", "global_basis", "project", "METHODS",
-           "ToleranceNotMetError"]
+__all__ = [
+    "model_for_box",
+    "fe_arm_model",
+    "BUILTIN_MODELS",
+    "DampingFitError",
+    "ValidationReport",
+    "ParametricBuild",
+    "build_parametric",
+    "global_basis",
+    "project",
+    "METHODS",
+    "ToleranceNotMetError",
+]
 
 #: Ways to consistent coordinates.
 METHODS = ("global", "aligned")
@@ -87,7 +98,10 @@ class ValidationReport:
         """JSON-ready summary (the CLI's validation report)."""
         mx = lambda a: None if a is None else float(np.max(a))  # noqa: E731
         return {
-            "order": self.order, "method": self.method, "shift": self.shift, "horizon": self.horizon,
+            "order": self.order,
+            "method": self.method,
+            "shift": self.shift,
+            "horizon": self.horizon,
             "error_measure": "relative H-infinity error on Re s = shift",
             "n_validation": int(self.theta.shape[0]),
             "max_validation_error": mx(self.parametric),
@@ -124,7 +138,7 @@ def global_basis(rigid: np.ndarray, bases, k: int, weighting: str = "hsv") -> np
     nr = rigid.shape[1]
     cols = []
     for b in bases:
-        F = b.W[:, b.n_rigid:]
+        F = b.W[:, b.n_rigid :]
         F = F / np.linalg.norm(F, axis=0, keepdims=True)
         if weighting == "hsv" and b.sigma.size:
             F = F * (b.sigma / b.sigma[0])[None, :]
@@ -153,11 +167,27 @@ def project(model: AffineModel, V: np.ndarray, box: AngleBox, n_rigid: int, shif
     coords = tuple(f"rigid{i + 1}" for i in range(n_rigid)) + tuple(f"xi{i + 1}" for i in range(r - n_rigid))
     if model.damping is not None:
         info = dict(info, damping=model.damping)
-    return ParametricROM(basis=red.basis, M=red.M, K=K, D=red.D, B=red.B, C=red.C, projection=V, box=box,
-                         n_rigid=n_rigid, coordinates=coords, inputs=model.inputs, outputs=model.outputs,
-                         shift=shift, method="global", model=f"{model.name}: {model.description}",
-                         info=json.dumps(info), C_velocity=red.C_velocity, full_coordinates=model.coordinates,
-                         units=None if model.units is None else dict(model.units))
+    return ParametricROM(
+        basis=red.basis,
+        M=red.M,
+        K=K,
+        D=red.D,
+        B=red.B,
+        C=red.C,
+        projection=V,
+        box=box,
+        n_rigid=n_rigid,
+        coordinates=coords,
+        inputs=model.inputs,
+        outputs=model.outputs,
+        shift=shift,
+        method="global",
+        model=f"{model.name}: {model.description}",
+        info=json.dumps(info),
+        C_velocity=red.C_velocity,
+        full_coordinates=model.coordinates,
+        units=None if model.units is None else dict(model.units),
+    )
 
 
 class _Errors:
@@ -170,16 +200,24 @@ class _Errors:
         self.theta = theta
         self.full = full_state_matrices(model, theta)
         p, m = self.full[3].shape[1:]
-        self.norms = np.array([shifted_hinf_error(tuple(x[i] for x in self.full), zero_feedthrough(p, m), shift)
-                               for i in range(theta.shape[0])])
+        self.norms = np.array(
+            [
+                shifted_hinf_error(tuple(x[i] for x in self.full), zero_feedthrough(p, m), shift)
+                for i in range(theta.shape[0])
+            ]
+        )
         self.shift = shift
 
     def full_at(self, i):
         return tuple(x[i] for x in self.full)
 
     def of(self, state_matrices) -> np.ndarray:
-        return np.array([relative_hinf_error(self.full_at(i), tuple(x[i] for x in state_matrices), self.shift,
-                                             self.norms[i]) for i in range(self.theta.shape[0])])
+        return np.array(
+            [
+                relative_hinf_error(self.full_at(i), tuple(x[i] for x in state_matrices), self.shift, self.norms[i])
+                for i in range(self.theta.shape[0])
+            ]
+        )
 
 
 #: The built-in model names :func:`model_for_box` takes.
@@ -228,8 +266,10 @@ def model_for_box(model, box: AngleBox, params=None, *, fixed=None, damping_fit_
     if isinstance(model, ArmModel):
         return _arm_model_for_box(model, box, params, fixed, damping_fit_tol)
     if not isinstance(model, str):
-        raise FlexredTypeError(f"model is a {type(model).__name__}; allowed: a built-in name {BUILTIN_MODELS} or an "
-                               "ArmModel (flexred.ArmModel)")
+        raise FlexredTypeError(
+            f"model is a {type(model).__name__}; allowed: a built-in name {BUILTIN_MODELS} or an "
+            "ArmModel (flexred.ArmModel)"
+        )
     if model not in BUILTIN_MODELS:
         raise FlexredValueError(f"model = {model!r}; allowed: a built-in name {BUILTIN_MODELS} or an ArmModel")
     name = model
@@ -238,9 +278,14 @@ def model_for_box(model, box: AngleBox, params=None, *, fixed=None, damping_fit_
     if params is None:
         from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED as params
     full = affine_decomposition(name, ("theta1", "theta2", "theta3"), params, check=0)
-    used = tuple(a for i, a in enumerate(full.angle_names)
-                 if full.basis.cos_powers[:, i].any() or full.basis.sin_powers[:, i].any()
-                 or full.basis.den_cos_powers[..., i].any() or full.basis.den_sin_powers[..., i].any())
+    used = tuple(
+        a
+        for i, a in enumerate(full.angle_names)
+        if full.basis.cos_powers[:, i].any()
+        or full.basis.sin_powers[:, i].any()
+        or full.basis.den_cos_powers[..., i].any()
+        or full.basis.den_sin_powers[..., i].any()
+    )
     _check_box_angles(box, used, f"the {name} model")
     return _with_normalized_units(affine_decomposition(name, box.names, params, fixed=fixed))
 
@@ -252,9 +297,15 @@ def _with_normalized_units(model: AffineModel) -> AffineModel:
     from flexred.models.manipulator.arms import normalized_units
 
     u = normalized_units(model.coordinates, model.outputs)
-    return dataclasses.replace(model, units={"time": u["time"], "coordinates": [u["coordinates"][c] for c in model.coordinates],
-                                             "inputs": [u["inputs"]] * len(model.inputs),
-                                             "outputs": [u["outputs"][o] for o in model.outputs]})
+    return dataclasses.replace(
+        model,
+        units={
+            "time": u["time"],
+            "coordinates": [u["coordinates"][c] for c in model.coordinates],
+            "inputs": [u["inputs"]] * len(model.inputs),
+            "outputs": [u["outputs"][o] for o in model.outputs],
+        },
+    )
 
 
 def _check_box_angles(box: AngleBox, used, what: str) -> None:
@@ -263,8 +314,9 @@ def _check_box_angles(box: AngleBox, used, what: str) -> None:
         raise FlexredValueError(f"angle box {bad}: {what} depends on the angles {list(used)} only")
     for a, lo, hi in zip(box.names, box.lower, box.upper):
         if hi - lo > 2 * np.pi + 1e-12:
-            raise FlexredValueError(f"angle {a}: the box [{np.degrees(lo):g}, {np.degrees(hi):g}] deg spans more "
-                                    "than one turn (360 deg)")
+            raise FlexredValueError(
+                f"angle {a}: the box [{np.degrees(lo):g}, {np.degrees(hi):g}] deg spans more than one turn (360 deg)"
+            )
 
 
 #: Random configurations of the box where an arm's modal damping is fitted (beside the grid) and measured.
@@ -276,8 +328,15 @@ def _arm_model_for_box(arm, box: AngleBox, params, fixed, damping_fit_tol) -> Af
 
     _check_box_angles(box, arm.used_angles, f"the arm {arm.name!r}")
     fit = np.vstack([box.grid(), box.random(DAMPING_FIT_RANDOM, 101)])
-    return affine_from_arm(arm, box.names, params=params, fixed=fixed, fit_theta=fit,
-                           check_theta=box.random(DAMPING_CHECK_RANDOM, 102), damping_fit_tol=damping_fit_tol)
+    return affine_from_arm(
+        arm,
+        box.names,
+        params=params,
+        fixed=fixed,
+        fit_theta=fit,
+        check_theta=box.random(DAMPING_CHECK_RANDOM, 102),
+        damping_fit_tol=damping_fit_tol,
+    )
 
 
 class _GridErrors:
@@ -287,8 +346,9 @@ class _GridErrors:
         from flexred.reduction.parametric.local import modal_response
 
         if model.D.any() or model.C_velocity.shape[1]:
-            raise FlexredValueError(f"model {model.name!r}: the large-model error path is for undamped models with "
-                                    "position outputs only")
+            raise FlexredValueError(
+                f"model {model.name!r}: the large-model error path is for undamped models with position outputs only"
+            )
         self.theta = theta
         self.shift = shift
         self.responses = [modal_response(model, t, n_rigid) for t in theta]
@@ -296,8 +356,12 @@ class _GridErrors:
     def of(self, state_matrices) -> np.ndarray:
         from flexred.reduction.parametric.local import relative_grid_error
 
-        return np.array([relative_grid_error(r, tuple(x[i] for x in state_matrices), self.shift)
-                         for i, r in enumerate(self.responses)])
+        return np.array(
+            [
+                relative_grid_error(r, tuple(x[i] for x in state_matrices), self.shift)
+                for i, r in enumerate(self.responses)
+            ]
+        )
 
 
 def _errors(model, theta, shift, n_rigid):
@@ -340,10 +404,21 @@ def fe_arm_model(box: AngleBox, n_elements: int = 10, fixed=None) -> AffineModel
         raise FlexredValueError(f"angle box {list(box.names)}: the fe_arm model depends on the angles ['theta2'] only")
     arm = fe_arm(n_elements)
     p = len(arm.C_terms[0][1])
-    return affine_from_terms(list(box.names), all_angles=arm.angles, M_terms=arm.M_terms, K_terms=arm.K_terms,
-                             D_terms=arm.D_terms, B=arm.B, C_terms=arm.C_terms, fixed=fixed,
-                             coordinates=arm.coordinates, inputs=arm.inputs, outputs=arm.outputs[:p],
-                             name="fe_arm", description=f"{n_elements} elements per link, n = {len(arm.coordinates)}")
+    return affine_from_terms(
+        list(box.names),
+        all_angles=arm.angles,
+        M_terms=arm.M_terms,
+        K_terms=arm.K_terms,
+        D_terms=arm.D_terms,
+        B=arm.B,
+        C_terms=arm.C_terms,
+        fixed=fixed,
+        coordinates=arm.coordinates,
+        inputs=arm.inputs,
+        outputs=arm.outputs[:p],
+        name="fe_arm",
+        description=f"{n_elements} elements per link, n = {len(arm.coordinates)}",
+    )
 
 
 def _is_arm(model) -> bool:
@@ -356,12 +431,16 @@ def _is_arm(model) -> bool:
 
 def _check_model_box(model: AffineModel, box: AngleBox):
     if not isinstance(model, AffineModel):
-        raise FlexredTypeError(f"model is a {type(model).__name__}; allowed: an AffineModel "
-                               f"(flexred.codegen.affine.affine_decomposition), an ArmModel or a name {BUILTIN_MODELS}")
+        raise FlexredTypeError(
+            f"model is a {type(model).__name__}; allowed: an AffineModel "
+            f"(flexred.codegen.affine.affine_decomposition), an ArmModel or a name {BUILTIN_MODELS}"
+        )
     if not isinstance(box, AngleBox):
         raise FlexredTypeError(f"box is a {type(box).__name__}; an AngleBox is required")
     if tuple(box.names) != tuple(model.angle_names):
-        raise FlexredValueError(f"box angles {list(box.names)} differ from the model's angles {list(model.angle_names)}")
+        raise FlexredValueError(
+            f"box angles {list(box.names)} differ from the model's angles {list(model.angle_names)}"
+        )
 
 
 def _greedy(model, box, k, shift, rigid, tol, check, cands, cand_err, patience, max_samples, weighting, log):
@@ -382,8 +461,10 @@ def _greedy(model, box, k, shift, rigid, tol, check, cands, cand_err, patience, 
         err_check = check.of(rom.state_matrices(check.theta))
         history.append(float(err_check.max()))
         if not np.isfinite(history[-1]):
-            raise FlexredValueError(f"order {2 * k}: the error at the check configurations is not finite "
-                                    f"({history[-1]}); a pole of the error system lies on Re s = {shift}")
+            raise FlexredValueError(
+                f"order {2 * k}: the error at the check configurations is not finite "
+                f"({history[-1]}); a pole of the error system lies on Re s = {shift}"
+            )
         log(f"  order {2 * k}: {len(samples)} samples, max check error {history[-1]:.3g}")
         if history[-1] < best[0] * (1 - 1e-3):
             best, stale = (history[-1], V, list(samples)), 0
@@ -479,8 +560,10 @@ def build_parametric(
     if method not in METHODS:
         raise FlexredValueError(f"method = {method!r}; allowed: {METHODS}")
     if method == "aligned" and model.C_velocity.shape[1]:
-        raise FlexredValueError(f"method = 'aligned': model {model.name!r} has velocity outputs, which the aligned "
-                                "interpolation does not carry; allowed: method='global'")
+        raise FlexredValueError(
+            f"method = 'aligned': model {model.name!r} has velocity outputs, which the aligned "
+            "interpolation does not carry; allowed: method='global'"
+        )
     if weighting not in ("hsv", "none"):
         raise FlexredValueError(f"weighting = {weighting!r}; allowed: 'hsv', 'none'")
     if not (isinstance(shift, (int, float)) and np.isfinite(shift) and shift > 0):
@@ -510,8 +593,9 @@ def build_parametric(
     for r2 in orders:
         k = r2 // 2
         if method == "global":
-            (err, V, samples), history = _greedy(model, box, k, shift, rigid, tol, check, cands, None, patience,
-                                                 max_samples, weighting, log)
+            (err, V, samples), history = _greedy(
+                model, box, k, shift, rigid, tol, check, cands, None, patience, max_samples, weighting, log
+            )
             rom = project(model, V, box, nr, shift, {})
             sample_theta = grid[samples]
         else:
@@ -529,11 +613,30 @@ def build_parametric(
             f"{grid.shape[0]} grid candidates): the best max held-out error is {best_err:.3g}, at order {best_order}"
         )
     build_time = time.perf_counter() - t0
-    report = validate(model, rom, box, k, shift, n_validation, seed + 2, horizon,
-                      step_errors and model.n <= 100, build_time, sample_theta, history, method, nr)
+    report = validate(
+        model,
+        rom,
+        box,
+        k,
+        shift,
+        n_validation,
+        seed + 2,
+        horizon,
+        step_errors and model.n <= 100,
+        build_time,
+        sample_theta,
+        history,
+        method,
+        nr,
+    )
     if isinstance(rom, ParametricROM):
-        info = {"samples_deg": np.degrees(sample_theta).tolist(), "history": list(history), "weighting": weighting,
-                "build_time_s": build_time, "max_validation_error": float(report.parametric.max())}
+        info = {
+            "samples_deg": np.degrees(sample_theta).tolist(),
+            "history": list(history),
+            "weighting": weighting,
+            "build_time_s": build_time,
+            "max_validation_error": float(report.parametric.max()),
+        }
         rom = project(model, rom.projection, box, nr, shift, info)
     return ParametricBuild(rom=rom, report=report)
 
@@ -551,8 +654,9 @@ def elementwise_interpolate(baseline, box: AngleBox, theta: np.ndarray):
     return tuple(np.einsum("nc,ncij->nij", w, X[idx]) for X in baseline)
 
 
-def validate(model, rom, box, k, shift, n_validation, seed, horizon, step_errors, build_time, samples, history,
-             method, n_rigid=0) -> ValidationReport:
+def validate(
+    model, rom, box, k, shift, n_validation, seed, horizon, step_errors, build_time, samples, history, method, n_rigid=0
+) -> ValidationReport:
     """Errors at ``n_validation`` random configurations: parametric, local, element-wise."""
     val = _errors(model, box.random(n_validation, seed), shift, n_rigid)
     par = rom.state_matrices(val.theta)
@@ -571,8 +675,21 @@ def validate(model, rom, box, k, shift, n_validation, seed, horizon, step_errors
             peak = np.abs(yf).max()
             for j, X in enumerate((par, loc, elem)):
                 steps[j][i] = np.abs(sampled_step_response(tuple(x[i] for x in X), times) - yf).max() / peak
-    return ValidationReport(theta=val.theta, parametric=errs[0], local=errs[1], elementwise=errs[2],
-                            parametric_step=steps[0], local_step=steps[1], elementwise_step=steps[2],
-                            order=2 * k, method=method, shift=float(shift), horizon=float(horizon),
-                            build_time=float(build_time), samples=np.array(samples), history=tuple(history),
-                            angle_names=tuple(box.names), damping=None if model.damping is None else dict(model.damping))
+    return ValidationReport(
+        theta=val.theta,
+        parametric=errs[0],
+        local=errs[1],
+        elementwise=errs[2],
+        parametric_step=steps[0],
+        local_step=steps[1],
+        elementwise_step=steps[2],
+        order=2 * k,
+        method=method,
+        shift=float(shift),
+        horizon=float(horizon),
+        build_time=float(build_time),
+        samples=np.array(samples),
+        history=tuple(history),
+        angle_names=tuple(box.names),
+        damping=None if model.damping is None else dict(model.damping),
+    )

@@ -53,12 +53,24 @@ from flexred.reduction.parametric.manifest import (
 )
 from flexred.reduction.parametric.rom import ParametricROM
 
-__all__ = ["EXPORT_FORMAT", "casadi_functions", "discrete_function", "export_casadi", "load_export",
-           "discrete_error", "squarings_for", "Export"]
+__all__ = [
+    "EXPORT_FORMAT",
+    "casadi_functions",
+    "discrete_function",
+    "export_casadi",
+    "load_export",
+    "discrete_error",
+    "squarings_for",
+    "Export",
+]
 
-_IO = {"rom_matrices": (["theta"], ["A", "B", "C", "D"]), "rom_dynamics": (["x", "u", "theta"], ["xdot", "y"]),
-       "rom_discrete": (["theta"], ["Ad", "Bd", "C", "D"]), "rom_projection": (["q", "qdot"], ["x"]),
-       "rom_lift": (["x"], ["q", "qdot"])}
+_IO = {
+    "rom_matrices": (["theta"], ["A", "B", "C", "D"]),
+    "rom_dynamics": (["x", "u", "theta"], ["xdot", "y"]),
+    "rom_discrete": (["theta"], ["Ad", "Bd", "C", "D"]),
+    "rom_projection": (["q", "qdot"], ["x"]),
+    "rom_lift": (["x"], ["q", "qdot"]),
+}
 
 
 def _symbolic_matrices(rom: ParametricROM, theta):
@@ -76,7 +88,7 @@ def _symbolic_matrices(rom: ParametricROM, theta):
     rhs = ca.horzcat(K, Dm, ca.DM(rom.B)) if rom.D.any() else ca.horzcat(K, ca.DM(rom.B))
     sol = ca.solve(M, rhs)
     MK = sol[:, :r]
-    MD = sol[:, r:2 * r] if rom.D.any() else ca.SX.zeros(r, r)
+    MD = sol[:, r : 2 * r] if rom.D.any() else ca.SX.zeros(r, r)
     MB = sol[:, -m:]
     A = ca.vertcat(ca.horzcat(ca.SX.zeros(r, r), ca.SX.eye(r)), ca.horzcat(-MK, -MD))
     B = ca.vertcat(ca.SX.zeros(r, m), MB)
@@ -97,8 +109,12 @@ def casadi_functions(rom: ParametricROM) -> dict:
     x = ca.SX.sym("x", 2 * rom.r)
     u = ca.SX.sym("u", rom.B.shape[1])
     fm = ca.Function("rom_matrices", [theta], [A, B, C, D], *_IO["rom_matrices"])
-    fd = ca.Function("rom_dynamics", [x, u, theta], [ca.mtimes(A, x) + ca.mtimes(B, u), ca.mtimes(C, x) + ca.mtimes(D, u)],
-                     *_IO["rom_dynamics"])
+    fd = ca.Function(
+        "rom_dynamics",
+        [x, u, theta],
+        [ca.mtimes(A, x) + ca.mtimes(B, u), ca.mtimes(C, x) + ca.mtimes(D, u)],
+        *_IO["rom_dynamics"],
+    )
     return {"rom_matrices": fm, "rom_dynamics": fd}
 
 
@@ -114,8 +130,9 @@ def projection_functions(rom: ParametricROM) -> dict:
     n, r = rom.projection.shape
     V = ca.DM(rom.projection)
     q, qdot, x = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("x", 2 * r)
-    fp = ca.Function("rom_projection", [q, qdot], [ca.vertcat(ca.mtimes(V.T, q), ca.mtimes(V.T, qdot))],
-                     *_IO["rom_projection"])
+    fp = ca.Function(
+        "rom_projection", [q, qdot], [ca.vertcat(ca.mtimes(V.T, q), ca.mtimes(V.T, qdot))], *_IO["rom_projection"]
+    )
     fl = ca.Function("rom_lift", [x], [ca.mtimes(V, x[:r]), ca.mtimes(V, x[r:])], *_IO["rom_lift"])
     return {"rom_projection": fp, "rom_lift": fl}
 
@@ -137,9 +154,13 @@ def signal_description(rom: ParametricROM) -> dict:
         "states": [{"name": n, "unit": u} for n, u in zip(rom.state_names(), units["states"])],
         "inputs": [{"name": n, "unit": u} for n, u in zip(rom.inputs, units["inputs"])],
         "outputs": [{"name": n, "unit": u, "kind": k} for n, u, k in zip(rom.outputs, units["outputs"], kinds)],
-        "projection": {"description": "full coordinates q = V xi; xi = V^T q (V orthonormal, Galerkin: W = V)",
-                       "rows": [{"name": n, "unit": u} for n, u in zip(rom.full_coordinates, units["coordinates"])],
-                       "columns": list(rom.coordinates), "V": rom.projection.tolist(), "W": "V"},
+        "projection": {
+            "description": "full coordinates q = V xi; xi = V^T q (V orthonormal, Galerkin: W = V)",
+            "rows": [{"name": n, "unit": u} for n, u in zip(rom.full_coordinates, units["coordinates"])],
+            "columns": list(rom.coordinates),
+            "V": rom.projection.tolist(),
+            "W": "V",
+        },
     }
 
 
@@ -163,7 +184,7 @@ def discrete_function(rom: ParametricROM, sample_time: float, *, taylor_degree: 
     na, n, m = len(rom.angle_names), rom.order, rom.B.shape[1]
     theta = ca.SX.sym("theta", na)
     A, B, C, D = _symbolic_matrices(rom, theta)
-    Z = ca.vertcat(ca.horzcat(A, B), ca.SX.zeros(m, n + m)) * (sample_time / 2.0 ** squarings)
+    Z = ca.vertcat(ca.horzcat(A, B), ca.SX.zeros(m, n + m)) * (sample_time / 2.0**squarings)
     E = ca.SX.eye(n + m)
     term = ca.SX.eye(n + m)
     for i in range(1, taylor_degree + 1):
@@ -204,8 +225,16 @@ class Export:
     taylor_degree: int | None
 
 
-def export_casadi(rom: ParametricROM, directory, *, sample_time: float | None = None, taylor_degree: int = 10,
-                  overwrite_ok=lambda path: True, record: bool = False, coefficients: bool = True) -> Export:
+def export_casadi(
+    rom: ParametricROM,
+    directory,
+    *,
+    sample_time: float | None = None,
+    taylor_degree: int = 10,
+    overwrite_ok=lambda path: True,
+    record: bool = False,
+    coefficients: bool = True,
+) -> Export:
     """Write the casadi Functions (and ``manifest.json``, last) into ``directory``.
 
     Every file is written atomically (:mod:`flexred.output`): an interrupt leaves each file either
@@ -260,17 +289,32 @@ def export_casadi(rom: ParametricROM, directory, *, sample_time: float | None = 
         files[name] = save_casadi(f, directory / f"{name}.casadi", record=record)
         written.append(files[name])
     manifest = {
-        "format": EXPORT_FORMAT, "angle_names": list(rom.angle_names), "box": rom.box.to_dict(),
-        "order": rom.order, "states": rom.state_names(), "inputs": list(rom.inputs), "outputs": list(rom.outputs),
-        "sample_time": sample_time, "taylor_degree": taylor_degree if sample_time is not None else None,
-        "squarings": squarings, "rom_checksum": rom.checksum(), "model": rom.model,
-        "damping": json.loads(rom.info).get("damping"), "signals": signal_description(rom),
+        "format": EXPORT_FORMAT,
+        "angle_names": list(rom.angle_names),
+        "box": rom.box.to_dict(),
+        "order": rom.order,
+        "states": rom.state_names(),
+        "inputs": list(rom.inputs),
+        "outputs": list(rom.outputs),
+        "sample_time": sample_time,
+        "taylor_degree": taylor_degree if sample_time is not None else None,
+        "squarings": squarings,
+        "rom_checksum": rom.checksum(),
+        "model": rom.model,
+        "damping": json.loads(rom.info).get("damping"),
+        "signals": signal_description(rom),
         "sha256": {p.name: sha256_file(p) for p in written},
     }
     manifest[DIGEST_KEY] = manifest_digest(manifest)
     atomic_write_text(mpath, json.dumps(manifest, indent=2) + "\n", record=record)
-    return Export(directory=directory, files=files, manifest=mpath, sample_time=sample_time, squarings=squarings,
-                  taylor_degree=taylor_degree if sample_time is not None else None)
+    return Export(
+        directory=directory,
+        files=files,
+        manifest=mpath,
+        sample_time=sample_time,
+        squarings=squarings,
+        taylor_degree=taylor_degree if sample_time is not None else None,
+    )
 
 
 def load_export(path):
@@ -306,7 +350,10 @@ def load_export(path):
     except RuntimeError as exc:
         raise FlexredValueError(f"path = {str(path)!r} is not a loadable casadi Function: {exc}") from exc
     expected = _IO.get(f.name())
-    if expected is None or [f.name_in(i) for i in range(f.n_in())] != expected[0] or \
-            [f.name_out(i) for i in range(f.n_out())] != expected[1]:
+    if (
+        expected is None
+        or [f.name_in(i) for i in range(f.n_in())] != expected[0]
+        or [f.name_out(i) for i in range(f.n_out())] != expected[1]
+    ):
         raise FlexredValueError(f"path = {str(path)!r} holds casadi Function {f.name()!r}, not a flexred lpv export")
     return f

@@ -18,8 +18,11 @@ def plot_errors(report, path=None, title: str = "", *, record: bool = False):
     from matplotlib.figure import Figure
 
     theta = np.degrees(report.theta)
-    series = (("parametric (one global basis)", report.parametric), ("local reductions, same order", report.local),
-              ("element-wise interpolation", report.elementwise))
+    series = (
+        ("parametric (one global basis)", report.parametric),
+        ("local reductions, same order", report.local),
+        ("element-wise interpolation", report.elementwise),
+    )
     names = report.angle_names or tuple(f"angle{i + 1}" for i in range(theta.shape[1]))
     if theta.shape[1] == 1:
         fig = Figure(figsize=(7, 4))

@@ -118,8 +118,14 @@ class InterpolatedROM:
         K[:, nr:, nr:] = self.K_ref_sqrt @ _sym_fun(LK, np.exp) @ self.K_ref_sqrt
         B = np.einsum("nc,ncij->nij", w, self.B[idx])
         C = np.einsum("nc,ncij->nij", w, self.C[idx])
-        return ReducedMatrices(theta=theta, M=(M + np.swapaxes(M, 1, 2)) / 2, K=(K + np.swapaxes(K, 1, 2)) / 2,
-                               D=np.zeros_like(M), B=B, C=C)
+        return ReducedMatrices(
+            theta=theta,
+            M=(M + np.swapaxes(M, 1, 2)) / 2,
+            K=(K + np.swapaxes(K, 1, 2)) / 2,
+            D=np.zeros_like(M),
+            B=B,
+            C=C,
+        )
 
     def state_matrices(self, theta, *, extrapolate: bool = False):
         m = self.matrices(theta, extrapolate=extrapolate)
@@ -156,5 +162,14 @@ def build_interpolated(model: AffineModel, box: AngleBox, k: int, shift: float) 
     K0ih = _sym_fun(Ks[ref], lambda w: 1 / np.sqrt(w))
     log_M = _sym_fun(M0ih @ Ms @ M0ih, np.log)
     log_K = _sym_fun(K0ih @ Ks @ K0ih, np.log)
-    return InterpolatedROM(box=box, M_ref_sqrt=M0h, K_ref_sqrt=K0h, log_M=log_M, log_K=log_K,
-                           B=np.array(Bs), C=np.array(Cs), n_rigid=nr, shift=shift)
+    return InterpolatedROM(
+        box=box,
+        M_ref_sqrt=M0h,
+        K_ref_sqrt=K0h,
+        log_M=log_M,
+        log_K=log_K,
+        B=np.array(Bs),
+        C=np.array(Cs),
+        n_rigid=nr,
+        shift=shift,
+    )

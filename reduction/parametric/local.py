@@ -23,8 +23,15 @@ from flexred.codegen.affine import AffineModel
 from flexred.models.errors import FlexredValueError
 from flexred.reduction.parametric.rom import state_matrices_batch
 
-__all__ = ["LocalBasis", "local_basis", "full_state_matrices", "galerkin_state_matrices",
-           "relative_hinf_error", "relative_step_error", "rigid_subspace"]
+__all__ = [
+    "LocalBasis",
+    "local_basis",
+    "full_state_matrices",
+    "galerkin_state_matrices",
+    "relative_hinf_error",
+    "relative_step_error",
+    "rigid_subspace",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,7 +69,10 @@ def local_basis(model: AffineModel, theta: np.ndarray, k: int, shift: float, n_r
     """
     import scipy.linalg as sla
 
-    from flexred.reduction.reductors.structure import position_balanced_basis as _position_balanced_basis, sub_form as _sub_form
+    from flexred.reduction.reductors.structure import (
+        position_balanced_basis as _position_balanced_basis,
+        sub_form as _sub_form,
+    )
     from flexred.reduction.reductors.structure_modal import ModalForm
 
     theta = np.asarray(theta, dtype=float)
@@ -218,14 +228,18 @@ def lowest_modes(model: AffineModel, theta: np.ndarray, count: int, n_rigid: int
     return w2, Phi, Ms, Ks
 
 
-def local_basis_large(model: AffineModel, theta: np.ndarray, k: int, shift: float, n_rigid: int,
-                      n_modes: int | None = None) -> LocalBasis:
+def local_basis_large(
+    model: AffineModel, theta: np.ndarray, k: int, shift: float, n_rigid: int, n_modes: int | None = None
+) -> LocalBasis:
     """Local basis of a large model: structure-preserving balanced basis of its lowest modes.
 
     The flexible part is pre-truncated to its ``n_modes`` lowest modes (default
     ``max(60, 3 (k - n_rigid))``), then reduced as in :func:`local_basis`.
     """
-    from flexred.reduction.reductors.structure import position_balanced_basis as _position_balanced_basis, sub_form as _sub_form
+    from flexred.reduction.reductors.structure import (
+        position_balanced_basis as _position_balanced_basis,
+        sub_form as _sub_form,
+    )
     from flexred.reduction.reductors.structure_modal import ModalForm
 
     nf = n_modes or max(60, 3 * (k - n_rigid))
@@ -255,7 +269,7 @@ class ModalResponse:
 
     omega_squared: np.ndarray
     residues: np.ndarray  # (count, p, m)
-    static: np.ndarray    # (p, m)
+    static: np.ndarray  # (p, m)
 
     def __call__(self, s: np.ndarray) -> np.ndarray:
         """``G(s)`` at the complex points ``s`` (n_s,), shape (n_s, p, m)."""

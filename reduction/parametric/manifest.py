@@ -14,8 +14,15 @@ from pathlib import Path
 from flexred.models.errors import FlexredValueError
 from flexred.output import sha256_file
 
-__all__ = ["EXPORT_FORMAT", "MANIFEST", "COEFFICIENT_FILES", "manifest_digest", "read_manifest",
-           "check_rom_against_manifest", "check_listed_file"]
+__all__ = [
+    "EXPORT_FORMAT",
+    "MANIFEST",
+    "COEFFICIENT_FILES",
+    "manifest_digest",
+    "read_manifest",
+    "check_rom_against_manifest",
+    "check_listed_file",
+]
 
 #: Format tag of ``manifest.json``.
 EXPORT_FORMAT = "flexred.lpv-casadi/1"
@@ -50,11 +57,19 @@ def read_manifest(directory, what: str) -> dict:
     try:
         manifest = json.loads(mpath.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise FlexredValueError(f"{what}: no readable manifest.json beside it ({exc}); not a flexred lpv export") from exc
-    if not isinstance(manifest, dict) or manifest.get("format") != EXPORT_FORMAT or not isinstance(manifest.get("sha256"), dict):
+        raise FlexredValueError(
+            f"{what}: no readable manifest.json beside it ({exc}); not a flexred lpv export"
+        ) from exc
+    if (
+        not isinstance(manifest, dict)
+        or manifest.get("format") != EXPORT_FORMAT
+        or not isinstance(manifest.get("sha256"), dict)
+    ):
         found = manifest.get("format") if isinstance(manifest, dict) else None
-        raise FlexredValueError(f"{what}: {str(mpath)!r} is not a flexred lpv manifest (format {found!r}; expected "
-                                f"{EXPORT_FORMAT!r}): a foreign file")
+        raise FlexredValueError(
+            f"{what}: {str(mpath)!r} is not a flexred lpv manifest (format {found!r}; expected "
+            f"{EXPORT_FORMAT!r}): a foreign file"
+        )
     if manifest.get(DIGEST_KEY) != manifest_digest(manifest):
         raise FlexredValueError(
             f"{what}: {str(mpath)!r} was changed since flexred lpv wrote it (its manifest_sha256 does not match its "
@@ -70,8 +85,12 @@ def check_rom_against_manifest(rom, manifest: dict, what: str) -> None:
     ------
     FlexredValueError
     """
-    described = {"rom_checksum": rom.checksum(), "box": rom.box.to_dict(), "order": rom.order,
-                 "angle_names": list(rom.angle_names)}
+    described = {
+        "rom_checksum": rom.checksum(),
+        "box": rom.box.to_dict(),
+        "order": rom.order,
+        "angle_names": list(rom.angle_names),
+    }
     wrong = [key for key, value in described.items() if json.loads(json.dumps(value)) != manifest.get(key)]
     if wrong:
         raise FlexredValueError(
@@ -84,7 +103,7 @@ def check_listed_file(path: Path, manifest: dict, what: str) -> None:
     if path.name not in manifest["sha256"]:
         raise FlexredValueError(f"{what} is not listed in the flexred lpv manifest beside it: a foreign file")
     if sha256_file(path) != manifest["sha256"][path.name]:
-        raise FlexredValueError(f"{what} differs from the file flexred lpv wrote: its sha256 differs from manifest.json "
-                                "(damaged or altered)")
-
-
+        raise FlexredValueError(
+            f"{what} differs from the file flexred lpv wrote: its sha256 differs from manifest.json "
+            "(damaged or altered)"
+        )

@@ -53,7 +53,9 @@ def estimate_lpv_memory(model: str, elements: int, n_candidates: int, n_validati
     return BASE_MEMORY + model_bytes + (n_candidates + max(0, n_validation)) * per_configuration
 
 
-def check_lpv_resources(model: str, elements: int, counts: dict[str, int], n_validation: int, order: int | None) -> None:
+def check_lpv_resources(
+    model: str, elements: int, counts: dict[str, int], n_validation: int, order: int | None
+) -> None:
     """Refuse, before any work and with the estimate, a build that does not fit in memory.
 
     Parameters

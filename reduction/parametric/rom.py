@@ -82,7 +82,7 @@ def state_matrices_batch(M, K, D, B, C, C_velocity=None):
     A[:, :r, r:] = np.eye(r)
     A[:, r:, :r] = -sol[:, :, :r]
     if damped:
-        A[:, r:, r:] = -sol[:, :, r:2 * r]
+        A[:, r:, r:] = -sol[:, :, r : 2 * r]
     Bs = np.zeros((N, 2 * r, m))
     Bs[:, r:] = sol[:, :, -m:]
     Cs = np.zeros((N, p + pv, 2 * r))
@@ -176,16 +176,24 @@ class ParametricROM:
             object.__setattr__(self, "units", json.loads(json.dumps(dict(self.units))))
         for name in ("M", "K", "D"):
             if getattr(self, name).shape != (nf, r, r):
-                raise DimensionError(f"ParametricROM: {name} has shape {getattr(self, name).shape}, expected ({nf}, {r}, {r})")
+                raise DimensionError(
+                    f"ParametricROM: {name} has shape {getattr(self, name).shape}, expected ({nf}, {r}, {r})"
+                )
         if self.C.ndim != 3 or self.C.shape[0] != nf or self.C.shape[2] != r or self.projection.shape[1] != r:
-            raise DimensionError(f"ParametricROM: C {self.C.shape} / projection {self.projection.shape} do not have {r} columns")
+            raise DimensionError(
+                f"ParametricROM: C {self.C.shape} / projection {self.projection.shape} do not have {r} columns"
+            )
         if tuple(self.basis.angle_names) != tuple(self.box.names):
-            raise FlexredValueError(f"ParametricROM: basis angles {self.basis.angle_names} differ from box {self.box.names}")
+            raise FlexredValueError(
+                f"ParametricROM: basis angles {self.basis.angle_names} differ from box {self.box.names}"
+            )
         for name in ("coordinates", "inputs", "outputs"):
             object.__setattr__(self, name, tuple(str(x) for x in getattr(self, name)))
         if len(self.outputs) != self.C.shape[1] + Cv.shape[1]:
-            raise DimensionError(f"ParametricROM: {len(self.outputs)} output names for {self.C.shape[1]} position and "
-                                 f"{Cv.shape[1]} velocity outputs")
+            raise DimensionError(
+                f"ParametricROM: {len(self.outputs)} output names for {self.C.shape[1]} position and "
+                f"{Cv.shape[1]} velocity outputs"
+            )
 
     # --- sizes ---------------------------------------------------------------------------------
     @property
@@ -242,8 +250,14 @@ class ParametricROM:
     def state_matrices(self, theta, *, extrapolate: bool = False):
         """First-order ``(A, B, C, D)``, shapes (N, 2r, 2r), (N, 2r, m), (N, p + p_v, 2r), (N, p + p_v, m)."""
         mats = self.matrices(theta, extrapolate=extrapolate)
-        return state_matrices_batch(mats.M, mats.K, mats.D if self.D.any() else None, mats.B, mats.C,
-                                    mats.C_velocity if mats.C_velocity.shape[1] else None)
+        return state_matrices_batch(
+            mats.M,
+            mats.K,
+            mats.D if self.D.any() else None,
+            mats.B,
+            mats.C,
+            mats.C_velocity if mats.C_velocity.shape[1] else None,
+        )
 
     def state_names(self) -> list[str]:
         return list(self.coordinates) + [f"d{c}/dt" for c in self.coordinates]
@@ -257,8 +271,13 @@ class ParametricROM:
         time unit.
         """
         if self.units is None:
-            return {"time": "", "states": [""] * self.order, "inputs": [""] * len(self.inputs),
-                    "outputs": [""] * len(self.outputs), "coordinates": [""] * len(self.full_coordinates)}
+            return {
+                "time": "",
+                "states": [""] * self.order,
+                "inputs": [""] * len(self.inputs),
+                "outputs": [""] * len(self.outputs),
+                "coordinates": [""] * len(self.full_coordinates),
+            }
         full = list(self.units.get("coordinates", [""] * len(self.full_coordinates)))
         time = str(self.units.get("time", ""))
         scale = np.abs(self.projection).max(initial=0.0)
@@ -267,8 +286,13 @@ class ParametricROM:
             used = {full[i] for i in np.flatnonzero(np.abs(self.projection[:, j]) > 1e-12 * scale)}
             xi.append(used.pop() if len(used) == 1 else ("mixed" if used else ""))
         rates = [f"{u}/{time}" if u and u != "mixed" and time else ("mixed" if u == "mixed" else "") for u in xi]
-        return {"time": time, "states": xi + rates, "inputs": list(self.units.get("inputs", [""] * len(self.inputs))),
-                "outputs": list(self.units.get("outputs", [""] * len(self.outputs))), "coordinates": full}
+        return {
+            "time": time,
+            "states": xi + rates,
+            "inputs": list(self.units.get("inputs", [""] * len(self.inputs))),
+            "outputs": list(self.units.get("outputs", [""] * len(self.outputs))),
+            "coordinates": full,
+        }
 
     def statespace(self, theta, *, extrapolate: bool = False):
         """The reduced model at one configuration as a named ``control.StateSpace``.
@@ -284,11 +308,12 @@ class ParametricROM:
 
         theta = np.asarray(theta, dtype=float)
         if theta.shape != (len(self.angle_names),):
-            raise DimensionError(f"theta has shape {theta.shape}; statespace takes one configuration "
-                                 f"({len(self.angle_names)},) of {list(self.angle_names)} [rad]")
+            raise DimensionError(
+                f"theta has shape {theta.shape}; statespace takes one configuration "
+                f"({len(self.angle_names)},) of {list(self.angle_names)} [rad]"
+            )
         A, B, C, D = (x[0] for x in self.state_matrices(theta[None], extrapolate=extrapolate))
-        return control.ss(A, B, C, D, states=self.state_names(), inputs=list(self.inputs),
-                          outputs=list(self.outputs))
+        return control.ss(A, B, C, D, states=self.state_names(), inputs=list(self.inputs), outputs=list(self.outputs))
 
     # --- storage -------------------------------------------------------------------------------
     def _arrays(self) -> dict[str, np.ndarray]:
@@ -300,11 +325,20 @@ class ParametricROM:
         return out
 
     def _attrs(self) -> dict:
-        return {"box": self.box.to_dict(), "n_rigid": self.n_rigid, "coordinates": list(self.coordinates),
-                "inputs": list(self.inputs), "outputs": list(self.outputs), "shift": self.shift,
-                "method": self.method, "model": self.model, "info": self.info,
-                "full_coordinates": list(self.full_coordinates), "units": self.units,
-                "n_velocity_outputs": int(self.C_velocity.shape[1])}
+        return {
+            "box": self.box.to_dict(),
+            "n_rigid": self.n_rigid,
+            "coordinates": list(self.coordinates),
+            "inputs": list(self.inputs),
+            "outputs": list(self.outputs),
+            "shift": self.shift,
+            "method": self.method,
+            "model": self.model,
+            "info": self.info,
+            "full_coordinates": list(self.full_coordinates),
+            "units": self.units,
+            "n_velocity_outputs": int(self.C_velocity.shape[1]),
+        }
 
     def checksum(self) -> str:
         """sha256 of every array and attribute (detects damaged files)."""
@@ -320,27 +354,50 @@ class ParametricROM:
         """The coefficients as an ``xarray.Dataset`` (what :meth:`save` writes)."""
         import xarray as xr
 
-        dims = {"M": ("term", "xi_row", "xi_col"), "K": ("term", "xi_row", "xi_col"),
-                "D": ("term", "xi_row", "xi_col"), "B": ("xi_row", "input"), "C": ("term", "position_output", "xi_col"),
-                "C_velocity": ("term", "velocity_output", "xi_col"), "projection": ("q", "xi_col"), "basis_cos_powers": ("term", "angle"),
-                "basis_sin_powers": ("term", "angle"), "basis_denominator": ("term",),
-                "basis_den_coef": ("den", "den_term"), "basis_den_cos_powers": ("den", "den_term", "angle"),
-                "basis_den_sin_powers": ("den", "den_term", "angle")}
+        dims = {
+            "M": ("term", "xi_row", "xi_col"),
+            "K": ("term", "xi_row", "xi_col"),
+            "D": ("term", "xi_row", "xi_col"),
+            "B": ("xi_row", "input"),
+            "C": ("term", "position_output", "xi_col"),
+            "C_velocity": ("term", "velocity_output", "xi_col"),
+            "projection": ("q", "xi_col"),
+            "basis_cos_powers": ("term", "angle"),
+            "basis_sin_powers": ("term", "angle"),
+            "basis_denominator": ("term",),
+            "basis_den_coef": ("den", "den_term"),
+            "basis_den_cos_powers": ("den", "den_term", "angle"),
+            "basis_den_sin_powers": ("den", "den_term", "angle"),
+        }
         data = {name: (dims[name], arr) for name, arr in self._arrays().items()}
         p = self.C.shape[1]
-        coords = {"angle": list(self.angle_names), "input": list(self.inputs),
-                  "position_output": list(self.outputs[:p]), "xi_row": list(self.coordinates),
-                  "xi_col": list(self.coordinates), "q": list(self.full_coordinates)}
+        coords = {
+            "angle": list(self.angle_names),
+            "input": list(self.inputs),
+            "position_output": list(self.outputs[:p]),
+            "xi_row": list(self.coordinates),
+            "xi_col": list(self.coordinates),
+            "q": list(self.full_coordinates),
+        }
         if self.C_velocity.shape[1]:
             coords["velocity_output"] = list(self.outputs[p:])
-        attrs = {"format": FORMAT, "attributes": json.dumps(self._attrs(), sort_keys=True),
-                 "checksum": self.checksum(),
-                 "description": ("parametric reduced model M_r(θ) = Σ_k f_k(θ) M[k] (same for K, D); "
-                                 "f_k = Π cos^p sin^q / den (basis_* arrays); see flexred docs/lpv.md")}
+        attrs = {
+            "format": FORMAT,
+            "attributes": json.dumps(self._attrs(), sort_keys=True),
+            "checksum": self.checksum(),
+            "description": (
+                "parametric reduced model M_r(θ) = Σ_k f_k(θ) M[k] (same for K, D); "
+                "f_k = Π cos^p sin^q / den (basis_* arrays); see flexred docs/lpv.md"
+            ),
+        }
         ds = xr.Dataset(data, coords=coords, attrs=attrs)
         units = self.signal_units()
-        for name, values in (("input", units["inputs"]), ("q", units["coordinates"]),
-                             ("position_output", units["outputs"][:p]), ("velocity_output", units["outputs"][p:])):
+        for name, values in (
+            ("input", units["inputs"]),
+            ("q", units["coordinates"]),
+            ("position_output", units["outputs"][:p]),
+            ("velocity_output", units["outputs"][p:]),
+        ):
             if name in ds.coords:
                 ds.coords[name].attrs["units"] = json.dumps(list(values))
         ds["projection"].attrs["description"] = "V: full coordinates q (rows, coordinate q) ≈ V ξ (columns, xi_col)"
@@ -360,20 +417,37 @@ class ParametricROM:
 
         path = Path(path)
         data = self._arrays()
-        data.update({"angle_names": np.array(self.angle_names, dtype=object), "format": FORMAT,
-                     "attributes": json.dumps(self._attrs(), sort_keys=True), "checksum": self.checksum()})
+        data.update(
+            {
+                "angle_names": np.array(self.angle_names, dtype=object),
+                "format": FORMAT,
+                "attributes": json.dumps(self._attrs(), sort_keys=True),
+                "checksum": self.checksum(),
+            }
+        )
         return save_mat(path, data, record=record, do_compression=True)
 
     @classmethod
     def from_arrays(cls, arrays: dict, attrs: dict) -> "ParametricROM":
-        basis = TrigBasis(angle_names=tuple(attrs["box"]["names"]),
-                          **{name: arrays["basis_" + name] for name in _BASIS})
-        return cls(basis=basis, **{name: arrays[name] for name in _ARRAYS}, box=AngleBox(**attrs["box"]),
-                   n_rigid=int(attrs["n_rigid"]), coordinates=tuple(attrs["coordinates"]),
-                   inputs=tuple(attrs["inputs"]), outputs=tuple(attrs["outputs"]), shift=float(attrs["shift"]),
-                   method=attrs["method"], model=attrs["model"], info=attrs["info"],
-                   C_velocity=arrays.get("C_velocity"), full_coordinates=tuple(attrs.get("full_coordinates", ())),
-                   units=attrs.get("units"))
+        basis = TrigBasis(
+            angle_names=tuple(attrs["box"]["names"]), **{name: arrays["basis_" + name] for name in _BASIS}
+        )
+        return cls(
+            basis=basis,
+            **{name: arrays[name] for name in _ARRAYS},
+            box=AngleBox(**attrs["box"]),
+            n_rigid=int(attrs["n_rigid"]),
+            coordinates=tuple(attrs["coordinates"]),
+            inputs=tuple(attrs["inputs"]),
+            outputs=tuple(attrs["outputs"]),
+            shift=float(attrs["shift"]),
+            method=attrs["method"],
+            model=attrs["model"],
+            info=attrs["info"],
+            C_velocity=arrays.get("C_velocity"),
+            full_coordinates=tuple(attrs.get("full_coordinates", ())),
+            units=attrs.get("units"),
+        )
 
     @classmethod
     def load(cls, path) -> "ParametricROM":
@@ -423,21 +497,37 @@ class ParametricROM:
                     attrs_text = ds.attrs.get("attributes")
                     stored = ds.attrs.get("checksum")
                     arrays = {k: ds[k].values for k in ds.data_vars}
-        except (OSError, ValueError, KeyError, TypeError, zlib.error, struct.error, OverflowError, UnicodeDecodeError,
-                EOFError, IndexError) as exc:
-            raise FlexredValueError(f"path = {str(path)!r} is not a readable NetCDF/MAT coefficient file (damaged or "
-                                    f"foreign): {type(exc).__name__}: {exc}") from exc
+        except (
+            OSError,
+            ValueError,
+            KeyError,
+            TypeError,
+            zlib.error,
+            struct.error,
+            OverflowError,
+            UnicodeDecodeError,
+            EOFError,
+            IndexError,
+        ) as exc:
+            raise FlexredValueError(
+                f"path = {str(path)!r} is not a readable NetCDF/MAT coefficient file (damaged or "
+                f"foreign): {type(exc).__name__}: {exc}"
+            ) from exc
         except Exception as exc:  # scipy.io's MatReadError and the like: a file it cannot read
             if type(exc).__module__.startswith("scipy.io"):
-                raise FlexredValueError(f"path = {str(path)!r} is not a readable MAT coefficient file (damaged or "
-                                        f"foreign): {exc}") from exc
+                raise FlexredValueError(
+                    f"path = {str(path)!r} is not a readable MAT coefficient file (damaged or foreign): {exc}"
+                ) from exc
             raise
         if isinstance(fmt, str) and fmt.startswith("flexred.ParametricROM/") and fmt != FORMAT:
-            raise FlexredValueError(f"path = {str(path)!r} was written by another version of flexred (format {fmt!r}; "
-                                    f"this one reads {FORMAT!r}); run flexred lpv again")
+            raise FlexredValueError(
+                f"path = {str(path)!r} was written by another version of flexred (format {fmt!r}; "
+                f"this one reads {FORMAT!r}); run flexred lpv again"
+            )
         if fmt != FORMAT or attrs_text is None or stored is None:
-            raise FlexredValueError(f"path = {str(path)!r} is not a flexred parametric model file "
-                                    f"(format {fmt!r}; expected {FORMAT!r})")
+            raise FlexredValueError(
+                f"path = {str(path)!r} is not a flexred parametric model file (format {fmt!r}; expected {FORMAT!r})"
+            )
         try:
             attrs = json.loads(attrs_text)
             shapes_from_attrs(arrays, attrs)
@@ -445,7 +535,9 @@ class ParametricROM:
         except (ValueError, KeyError, TypeError) as exc:
             raise FlexredValueError(f"path = {str(path)!r} is damaged: {exc}") from exc
         if rom.checksum() != stored:
-            raise FlexredValueError(f"path = {str(path)!r} is damaged: its contents do not match the checksum it carries")
+            raise FlexredValueError(
+                f"path = {str(path)!r} is damaged: its contents do not match the checksum it carries"
+            )
         return rom
 
 
@@ -466,8 +558,10 @@ def _listing_manifest(path: Path) -> dict | None:
         return None
     manifest = read_manifest(path.parent, what)
     if sha256_file(path) != manifest["sha256"][path.name]:
-        raise FlexredValueError(f"{what} differs from the file flexred lpv wrote: its sha256 differs from manifest.json "
-                                "(damaged or altered)")
+        raise FlexredValueError(
+            f"{what} differs from the file flexred lpv wrote: its sha256 differs from manifest.json "
+            "(damaged or altered)"
+        )
     return manifest
 
 
@@ -477,8 +571,13 @@ def shapes_from_attrs(arrays: dict, attrs: dict) -> None:
     r = len(attrs["coordinates"])
     for name in list(arrays):
         arr = np.asarray(arrays[name])
-        if name in ("basis_cos_powers", "basis_sin_powers", "basis_denominator", "basis_den_cos_powers",
-                    "basis_den_sin_powers"):
+        if name in (
+            "basis_cos_powers",
+            "basis_sin_powers",
+            "basis_denominator",
+            "basis_den_cos_powers",
+            "basis_den_sin_powers",
+        ):
             arr = arr.astype(np.int64)
         if name == "basis_denominator":
             arr = arr.reshape(-1)

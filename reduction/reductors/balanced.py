@@ -232,7 +232,9 @@ def _relative_residual(A: np.ndarray, L: np.ndarray, F: np.ndarray, norm_A: floa
     return float(np.linalg.norm(residual) / denom)
 
 
-def _sb03od_factor(S: np.ndarray, Z: np.ndarray, rhs_factor: np.ndarray, trans: str, shift: float, A: np.ndarray) -> np.ndarray:
+def _sb03od_factor(
+    S: np.ndarray, Z: np.ndarray, rhs_factor: np.ndarray, trans: str, shift: float, A: np.ndarray
+) -> np.ndarray:
     """Upper triangular Cholesky factor from SLICOT SB03OD for a Schur-factored stable ``A``.
 
     ``trans='T'``: ``A X + X A^T = -F F^T`` with ``rhs_factor = F`` (n, k), ``X = U U^T``.

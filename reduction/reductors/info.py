@@ -54,14 +54,23 @@ class MethodInfo:
 #: without ``info`` is a plain first-order method (:class:`MethodInfo` defaults).
 METHOD_INFO: dict[str, MethodInfo] = {
     "shifted_bt": MethodInfo("shifted_bt"),
-    "rigid_modal": MethodInfo("rigid_modal", even_orders=True, needs_second_order_model=True, dc_correction=True,
-                              preserves_rigid_modes=True),
-    "rigid_shifted_bt": MethodInfo("rigid_shifted_bt", needs_second_order_model=True, dc_correction=True,
-                                   preserves_rigid_modes=True),
-    "structure_bt": MethodInfo("structure_bt", even_orders=True, needs_second_order_model=True, dc_correction=True,
-                               preserves_rigid_modes=True, damped_galerkin=True),
-    "structure_bt_free": MethodInfo("structure_bt_free", even_orders=True, needs_second_order_model=True,
-                                    damped_galerkin=True),
+    "rigid_modal": MethodInfo(
+        "rigid_modal", even_orders=True, needs_second_order_model=True, dc_correction=True, preserves_rigid_modes=True
+    ),
+    "rigid_shifted_bt": MethodInfo(
+        "rigid_shifted_bt", needs_second_order_model=True, dc_correction=True, preserves_rigid_modes=True
+    ),
+    "structure_bt": MethodInfo(
+        "structure_bt",
+        even_orders=True,
+        needs_second_order_model=True,
+        dc_correction=True,
+        preserves_rigid_modes=True,
+        damped_galerkin=True,
+    ),
+    "structure_bt_free": MethodInfo(
+        "structure_bt_free", even_orders=True, needs_second_order_model=True, damped_galerkin=True
+    ),
     "ncf_bt": MethodInfo("ncf_bt", gap_bound=True),
     "lqg_bt": MethodInfo("lqg_bt", needs_weights=True),
 }

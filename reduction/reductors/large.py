@@ -51,8 +51,12 @@ import scipy.sparse.linalg as spla
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.checks import check_real_scalar
 from flexred.reduction._validation import check_order, check_positive_real
-from flexred.reduction.reductors.large_modes import (RESIDUAL_RTOL, ModeCertificate, ModesNotCertifiedError,
-                                           certified_lowest_modes)
+from flexred.reduction.reductors.large_modes import (
+    RESIDUAL_RTOL,
+    ModeCertificate,
+    ModesNotCertifiedError,
+    certified_lowest_modes,
+)
 from flexred.reduction.result import ReductionResult
 from flexred.reduction.reductors import structure_damped as sd
 from flexred.reduction.reductors.methods import get_method
@@ -136,7 +140,7 @@ class ModalTruncation(DampedModalForm):
     @property
     def rigid_flexible_gap(self) -> float:
         """First flexible ``ω²`` over the rigid threshold (``inf`` without flexible modes): the split's margin."""
-        flexible = self.omega_squared[self.n_rigid:]
+        flexible = self.omega_squared[self.n_rigid :]
         if flexible.size == 0:
             return float("inf")
         return float(flexible[0] / max(self.rigid_threshold, np.finfo(float).tiny))
@@ -157,16 +161,28 @@ class ModalTruncation(DampedModalForm):
 
         k = self.n_modes
         return SecondOrderModel(
-            M=np.eye(k), K=np.diag(self.omega_squared), B=np.array(self.input_matrix), C=np.array(self.position_output),
+            M=np.eye(k),
+            K=np.diag(self.omega_squared),
+            B=np.array(self.input_matrix),
+            C=np.array(self.position_output),
             damping=np.array(self.damping) if np.any(self.damping) else None,
-            C_velocity=np.array(self.velocity_output), C_acceleration=np.array(self.acceleration_output),
-            coordinates=tuple(f"eta{i + 1}" for i in range(k)), inputs=self.inputs, outputs=self.outputs,
+            C_velocity=np.array(self.velocity_output),
+            C_acceleration=np.array(self.acceleration_output),
+            coordinates=tuple(f"eta{i + 1}" for i in range(k)),
+            inputs=self.inputs,
+            outputs=self.outputs,
         )
 
     def first_order(self):
         """``(A, B, C, D)`` of the modal model, state ``[η (k), η' (k)]``."""
-        return modal_first_order(self.omega_squared, self.damping, self.input_matrix, self.position_output,
-                                 self.velocity_output, self.acceleration_output)
+        return modal_first_order(
+            self.omega_squared,
+            self.damping,
+            self.input_matrix,
+            self.position_output,
+            self.velocity_output,
+            self.acceleration_output,
+        )
 
 
 def lowest_modes(model, n_modes: int, *, sigma: float | None = None) -> ModalTruncation:
@@ -216,7 +232,8 @@ def lowest_modes(model, n_modes: int, *, sigma: float | None = None) -> ModalTru
         raise FlexredValueError(f"sigma must be < 0 (K - sigma M positive definite), got sigma={sigma!r}")
     threshold = RIGID_RTOL * scale
     values, Phi, certificate = certified_lowest_modes(
-        K, M, k, sigma, dense=bool(n < DENSE_EIGH_BELOW or DENSE_MODES_FRACTION * k > n), zero_below=threshold)
+        K, M, k, sigma, dense=bool(n < DENSE_EIGH_BELOW or DENSE_MODES_FRACTION * k > n), zero_below=threshold
+    )
     # rounding puts the rigid ω² at about eps ||K|| / ||M||; the threshold is relative to that scale
     # (not to the largest computed ω², which grows with k)
     if values[0] < -threshold:
@@ -234,10 +251,19 @@ def lowest_modes(model, n_modes: int, *, sigma: float | None = None) -> ModalTru
     values = np.where(rigid, 0.0, values)
     D = Phi.T @ (model.damping @ Phi) if model.is_damped else np.zeros((k, k))
     return ModalTruncation(
-        omega_squared=values, damping=(D + D.T) / 2, input_matrix=Phi.T @ model.B, position_output=model.C @ Phi,
-        velocity_output=model.C_velocity @ Phi, acceleration_output=model.C_acceleration @ Phi, basis=Phi,
-        n_rigid=int(rigid.sum()), inputs=model.inputs, outputs=model.outputs, certificate=certificate,
-        rigid_threshold=threshold, rigid_rounding=rounding,
+        omega_squared=values,
+        damping=(D + D.T) / 2,
+        input_matrix=Phi.T @ model.B,
+        position_output=model.C @ Phi,
+        velocity_output=model.C_velocity @ Phi,
+        acceleration_output=model.C_acceleration @ Phi,
+        basis=Phi,
+        n_rigid=int(rigid.sum()),
+        inputs=model.inputs,
+        outputs=model.outputs,
+        certificate=certificate,
+        rigid_threshold=threshold,
+        rigid_rounding=rounding,
     )
 
 
@@ -320,8 +346,9 @@ def _is_rayleigh(model, seed: int = 0) -> bool:
     return bool(np.linalg.norm(DX - fit) <= 1e-10 * np.linalg.norm(DX))
 
 
-def _tail_gram_norms(model, modes: ModalTruncation, X: np.ndarray, kept_rows: np.ndarray, sigma: float,
-                     lower: float, lu_M, lu_S) -> tuple[float, float]:
+def _tail_gram_norms(
+    model, modes: ModalTruncation, X: np.ndarray, kept_rows: np.ndarray, sigma: float, lower: float, lu_M, lu_S
+) -> tuple[float, float]:
     r"""``(||Φ_⊥ᵀ X||, ||Ω_⊥⁻¹ Φ_⊥ᵀ X||)`` of the dropped modes from one solve each (upper bounds).
 
     :math:`\Phi_\perp\Phi_\perp^T = M^{-1} - \Phi\Phi^T` and
@@ -383,8 +410,15 @@ def dropped_modes_bound(model, modes: ModalTruncation, shift: float) -> ErrorEst
     model = _check_sparse_model(model)
     n, k = model.n, modes.n_modes
     if k == n:
-        return ErrorEstimate(shift=shift, band=float("inf"), dropped=0.0, dropped_whole_line=0.0, truncation=0.0,
-                             is_bound=True, note="all modes computed")
+        return ErrorEstimate(
+            shift=shift,
+            band=float("inf"),
+            dropped=0.0,
+            dropped_whole_line=0.0,
+            truncation=0.0,
+            is_bound=True,
+            note="all modes computed",
+        )
     scale = float(spla.norm(model.K, 1) / spla.norm(model.M, 1))
     sigma = -SIGMA_RTOL * scale
     cert = modes.certificate
@@ -395,9 +429,15 @@ def dropped_modes_bound(model, modes: ModalTruncation, shift: float) -> ErrorEst
     else:
         lower = float(modes.omega_squared[-1]) * (1.0 - 1e-3)
     if not lower > modes.rigid_threshold:
-        return ErrorEstimate(shift=shift, band=0.0, dropped=float("inf"), dropped_whole_line=float("inf"),
-                             truncation=0.0, is_bound=False,
-                             note="rigid modes were dropped: the modes must include every rigid mode")
+        return ErrorEstimate(
+            shift=shift,
+            band=0.0,
+            dropped=float("inf"),
+            dropped_whole_line=float("inf"),
+            truncation=0.0,
+            is_bound=False,
+            note="rigid modes were dropped: the modes must include every rigid mode",
+        )
     band = 0.5 * np.sqrt(lower)
     lu_M = spla.splu(model.M.tocsc())
     lu_S = spla.splu((model.K - sigma * model.M).tocsc())
@@ -415,13 +455,26 @@ def dropped_modes_bound(model, modes: ModalTruncation, shift: float) -> ErrorEst
             whole = np.hypot(min(nc1 * nb0, nc0 * nb1) / (2.0 * shift), ncv0 * nb0 / shift)
         else:
             whole = float("inf")
-        return ErrorEstimate(shift=shift, band=float(band), dropped=float(in_band), dropped_whole_line=float(whole),
-                             truncation=0.0, is_bound=True,
-                             note="bound of the dropped modes for |Im s| <= band (damping diagonal in the modes)")
+        return ErrorEstimate(
+            shift=shift,
+            band=float(band),
+            dropped=float(in_band),
+            dropped_whole_line=float(whole),
+            truncation=0.0,
+            is_bound=True,
+            note="bound of the dropped modes for |Im s| <= band (damping diagonal in the modes)",
+        )
     dc = _dropped_dc(model, modes, lu_S, sigma)
     why = "damping not diagonal in the modes" if not diagonal else "acceleration outputs"
-    return ErrorEstimate(shift=shift, band=float(band), dropped=dc, dropped_whole_line=float("inf"), truncation=0.0,
-                         is_bound=False, note=f"{why}: DC value of the dropped modes (a lower estimate of their peak)")
+    return ErrorEstimate(
+        shift=shift,
+        band=float(band),
+        dropped=dc,
+        dropped_whole_line=float("inf"),
+        truncation=0.0,
+        is_bound=False,
+        note=f"{why}: DC value of the dropped modes (a lower estimate of their peak)",
+    )
 
 
 def _dropped_dc(model, modes: ModalTruncation, lu_S, sigma: float) -> float:
@@ -447,21 +500,32 @@ def _with_estimate(model, result: ReductionResult, modes: ModalTruncation, shift
     """The :class:`LargeReduction` with its :class:`ErrorEstimate` (dropped modes + ``2 Σ_{i>r} σ_i``)."""
     dropped = dropped_modes_bound(model, modes, shift)
     hsv = np.sort(np.asarray(result.hankel_singular_values, dtype=float))[::-1]
-    truncation = float(2.0 * hsv[result.order:].sum())
+    truncation = float(2.0 * hsv[result.order :].sum())
     bt = result.method == "modal_shifted_bt"
-    note = dropped.note + ("; truncation: balanced-truncation bound of the k-mode model" if bt else
-                           f"; truncation: 2 Σ tail Hankel singular values (an estimate for {result.method})")
+    note = dropped.note + (
+        "; truncation: balanced-truncation bound of the k-mode model"
+        if bt
+        else f"; truncation: 2 Σ tail Hankel singular values (an estimate for {result.method})"
+    )
     # the bound assumes exact modes: it is claimed only when every pair meets the nominal residual
     # tolerance, not merely its rounding level (stiff FE spectra: the modes are accurate only to
     # ~1e-5 there, and the k-mode model's own error can then exceed the estimate)
     cert = modes.certificate
     exact_enough = cert is not None and bool(np.all(cert.residuals <= RESIDUAL_RTOL))
     if dropped.is_bound and bt and not exact_enough:
-        note += (f"; not a bound: mode residuals up to {cert.residuals.max():.2g} (rounding level of this "
-                 f"spectrum) exceed {RESIDUAL_RTOL:g}, and the bound assumes exact modes")
-    estimate = ErrorEstimate(shift=shift, band=dropped.band, dropped=dropped.dropped,
-                             dropped_whole_line=dropped.dropped_whole_line, truncation=truncation,
-                             is_bound=bool(dropped.is_bound and bt and exact_enough), note=note)
+        note += (
+            f"; not a bound: mode residuals up to {cert.residuals.max():.2g} (rounding level of this "
+            f"spectrum) exceed {RESIDUAL_RTOL:g}, and the bound assumes exact modes"
+        )
+    estimate = ErrorEstimate(
+        shift=shift,
+        band=dropped.band,
+        dropped=dropped.dropped,
+        dropped_whole_line=dropped.dropped_whole_line,
+        truncation=truncation,
+        is_bound=bool(dropped.is_bound and bt and exact_enough),
+        note=note,
+    )
     return LargeReduction(result=result, modes=modes, error_estimate=estimate)
 
 
@@ -482,8 +546,9 @@ def _default_modes(order: int, n: int) -> int:
     return int(min(n - 1, max(6 * order, 40)))
 
 
-def modal_shifted_balanced_truncation(model, order: int, shift: float, *, n_modes: int | None = None,
-                                      sigma: float | None = None) -> LargeReduction:
+def modal_shifted_balanced_truncation(
+    model, order: int, shift: float, *, n_modes: int | None = None, sigma: float | None = None
+) -> LargeReduction:
     r"""The report's shifted balanced truncation, scaled: lowest modes, closed-form Gramians, square-root BT.
 
     Parameters
@@ -549,17 +614,39 @@ def modal_shifted_balanced_truncation(model, order: int, shift: float, *, n_mode
     T = (R @ Vt[:order].T) * s
     Ti = s[:, None] * (U[:, :order].T @ L.T)
     A_r = Ti @ (Ai - shift * np.eye(2 * k)) @ T + shift * np.eye(order)
-    reduced = control.ss(A_r, Ti @ Bi, Ci @ T, D, inputs=list(model.inputs), outputs=list(model.outputs),
-                         states=[f"xb{i + 1}" for i in range(order)])
+    reduced = control.ss(
+        A_r,
+        Ti @ Bi,
+        Ci @ T,
+        D,
+        inputs=list(model.inputs),
+        outputs=list(model.outputs),
+        states=[f"xb{i + 1}" for i in range(order)],
+    )
     hsv_all = np.zeros(2 * k)
     hsv_all[: hsv.size] = hsv
-    result = ReductionResult(reduced=reduced, hankel_singular_values=hsv_all, shift=shift, order=order,
-                             error_bound=float(2.0 * hsv[order:].sum()), method="modal_shifted_bt", transform=None)
+    result = ReductionResult(
+        reduced=reduced,
+        hankel_singular_values=hsv_all,
+        shift=shift,
+        order=order,
+        error_bound=float(2.0 * hsv[order:].sum()),
+        method="modal_shifted_bt",
+        transform=None,
+    )
     return _with_estimate(model, result, modes, shift)
 
 
-def large_reduction(model, order: int, shift: float, *, method: str = "modal_shifted_bt",
-                    n_modes: int | None = None, sigma: float | None = None, **options) -> LargeReduction:
+def large_reduction(
+    model,
+    order: int,
+    shift: float,
+    *,
+    method: str = "modal_shifted_bt",
+    n_modes: int | None = None,
+    sigma: float | None = None,
+    **options,
+) -> LargeReduction:
     """Reduce a sparse model through its lowest modes with any method.
 
     ``method="modal_shifted_bt"`` is :func:`modal_shifted_balanced_truncation`; the second-order
@@ -582,8 +669,9 @@ def large_reduction(model, order: int, shift: float, *, method: str = "modal_shi
         "rigid_modal": sd.damped_rigid_modal_truncation,
         "rigid_shifted_bt": sd.damped_rigid_shifted_balanced_truncation,
         "structure_bt": lambda *a, **o: sd.damped_structure_preserving_second_order(*a, **o).result,
-        "structure_bt_free": lambda *a, **o: sd.damped_structure_preserving_second_order(
-            *a, keep_rigid=False, dc_correction=False, **o).result,
+        "structure_bt_free": lambda *a, **o: (
+            sd.damped_structure_preserving_second_order(*a, keep_rigid=False, dc_correction=False, **o).result
+        ),
     }
     if method not in second_order:
         raise FlexredValueError(

@@ -213,8 +213,11 @@ def _residuals(K, M, values, X, gamma: float, zero_below: float, norm_K: float):
     R = KX - MX * values
     nk, nm = np.linalg.norm(KX, axis=0), np.linalg.norm(MX, axis=0)
     absX = np.abs(X)
-    floor = gamma * np.finfo(float).eps * (np.linalg.norm(abs(K) @ absX, axis=0)
-                                           + np.abs(values) * np.linalg.norm(abs(M) @ absX, axis=0))
+    floor = (
+        gamma
+        * np.finfo(float).eps
+        * (np.linalg.norm(abs(K) @ absX, axis=0) + np.abs(values) * np.linalg.norm(abs(M) @ absX, axis=0))
+    )
     # a zero eigenvalue (rigid mode) has K x at rounding level: there the residual is measured
     # against ||K||_1 ||x|| (the normwise backward error), not against K x itself
     denominator = np.where(np.abs(values) <= zero_below, norm_K * np.linalg.norm(X, axis=0), nk + np.abs(values) * nm)
@@ -231,8 +234,9 @@ def _first_gap(values: np.ndarray, k: int, scale: float) -> int | None:
     return None
 
 
-def _block_krylov(K, M, k: int, sigma: float, block: int, rng, gamma: float, scale: float, zero_below: float,
-                  norm_K: float):
+def _block_krylov(
+    K, M, k: int, sigma: float, block: int, rng, gamma: float, scale: float, zero_below: float, norm_K: float
+):
     """Ritz pairs of ``T = (K - σM)⁻¹ M`` by restarted block Krylov, ascending in λ.
 
     Each cycle builds ``[X, T X, T² X]`` (``X``: ``block`` columns, ``M``-orthonormal), takes the
@@ -257,7 +261,7 @@ def _block_krylov(K, M, k: int, sigma: float, block: int, rng, gamma: float, sca
             # a rational Krylov block at the top of the wanted range: the solves with K - σM (σ < 0)
             # err along the low modes and resolve the stiff upper ones slowly; this shift does the opposite
             lu_top = spla.splu((K - top * M).tocsc())
-            W = _m_orthonormalize(lu_top.solve(M @ X[:, max(start, k // 2):check]), M, np.hstack(blocks))
+            W = _m_orthonormalize(lu_top.solve(M @ X[:, max(start, k // 2) : check]), M, np.hstack(blocks))
             if W.shape[1]:
                 blocks.append(W)
         V = np.hstack(blocks)
@@ -353,9 +357,16 @@ def certified_lowest_modes(K, M, k: int, sigma: float, *, dense: bool, zero_belo
             Lg = np.linalg.cholesky((G + G.T) / 2)
             vectors = sla.solve_triangular(Lg, vectors.T, lower=True).T
             certificate = ModeCertificate(
-                method=method, block_size=used_block, residuals=rho[:k], residual_limits=limit[:k],
-                cutoff=float(cutoff), count=int(count), found=int(last), next_value=next_value,
-                inertia_method=inertia_method, factorization_residual=fact_residual,
+                method=method,
+                block_size=used_block,
+                residuals=rho[:k],
+                residual_limits=limit[:k],
+                cutoff=float(cutoff),
+                count=int(count),
+                found=int(last),
+                next_value=next_value,
+                inertia_method=inertia_method,
+                factorization_residual=fact_residual,
             )
             return values[:k], vectors, certificate
         if attempts is not None or attempt == MAX_ENLARGE:

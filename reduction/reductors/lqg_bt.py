@@ -70,30 +70,51 @@ def lqg_balanced_truncation(sys, order: int, shift: float = 0.0, *, weights=None
     if weights is None:  # the default weights where the model has their signals, else every output
         default = LQGWeights()
         sensors = tuple(s for s in default.sensors if s in outputs) or outputs
-        output_weights = {k: v for k, v in default.output_weights.items() if k in outputs} or dict.fromkeys(outputs, 1.0)
+        output_weights = {k: v for k, v in default.output_weights.items() if k in outputs} or dict.fromkeys(
+            outputs, 1.0
+        )
         weights = LQGWeights(sensors=sensors, output_weights=output_weights)
     rows = weights.sensor_rows(outputs)
     wy = weights.output_weight_vector(outputs)
     Cz = np.sqrt(wy)[:, None] * C
     shifted = A + float(shift) * np.eye(n)
     X = stabilizing_riccati(sla.solve_continuous_are, shifted, B, Cz.T @ Cz, weights.input_weight * np.eye(m), "LQR")
-    Y = stabilizing_riccati(sla.solve_continuous_are, shifted.T, C[rows].T, weights.process_noise * B @ B.T,
-                 weights.measurement_noise * np.eye(rows.size), "Kalman filter")
+    Y = stabilizing_riccati(
+        sla.solve_continuous_are,
+        shifted.T,
+        C[rows].T,
+        weights.process_noise * B @ B.T,
+        weights.measurement_noise * np.eye(rows.size),
+        "Kalman filter",
+    )
     try:
         Lx = np.linalg.cholesky(X)
         Ly = np.linalg.cholesky(Y)
     except np.linalg.LinAlgError as exc:
-        raise FlexredValueError("lqg_bt: a Riccati solution is singular (a state neither weighted nor excited)") from exc
+        raise FlexredValueError(
+            "lqg_bt: a Riccati solution is singular (a state neither weighted nor excited)"
+        ) from exc
     U, mu, Vt = np.linalg.svd(Lx.T @ Ly)
     scale = 1.0 / np.sqrt(mu[:order])
-    T = Ly @ Vt[:order].T * scale          # x = T x_r  (first `order` balanced directions)
-    Ti = (U[:, :order] * scale).T @ Lx.T    # x_r = Ti x
+    T = Ly @ Vt[:order].T * scale  # x = T x_r  (first `order` balanced directions)
+    Ti = (U[:, :order] * scale).T @ Lx.T  # x_r = Ti x
     states = [f"xb[{i}]" for i in range(order)]
-    reduced = control.ss(Ti @ A @ T, Ti @ B, C @ T, D, inputs=list(signal_names(sys, "inputs")),
-                         outputs=list(outputs), states=states)
-    projection = Projection(V=T, W=Ti.T, full_states=tuple(str(s) for s in sys.state_labels), reduced_states=tuple(states))
-    return ReductionResult(reduced=reduced, hankel_singular_values=mu, shift=float(shift), order=order,
-                           error_bound=None, method="lqg_bt", transform=None, projection=projection)
+    reduced = control.ss(
+        Ti @ A @ T, Ti @ B, C @ T, D, inputs=list(signal_names(sys, "inputs")), outputs=list(outputs), states=states
+    )
+    projection = Projection(
+        V=T, W=Ti.T, full_states=tuple(str(s) for s in sys.state_labels), reduced_states=tuple(states)
+    )
+    return ReductionResult(
+        reduced=reduced,
+        hankel_singular_values=mu,
+        shift=float(shift),
+        order=order,
+        error_bound=None,
+        method="lqg_bt",
+        transform=None,
+        projection=projection,
+    )
 
 
 def register() -> None:

@@ -29,8 +29,17 @@ from flexred.reduction.reductors.structure import (  # issue 4: structure- and r
     structure_bt_free,
 )
 
-__all__ = ["METHODS", "METHOD_INFO", "SECOND_ORDER_METHODS", "MethodInfo", "ReductionMethod", "default_order", "get_method",
-           "method_info", "register_method"]
+__all__ = [
+    "METHODS",
+    "METHOD_INFO",
+    "SECOND_ORDER_METHODS",
+    "MethodInfo",
+    "ReductionMethod",
+    "default_order",
+    "get_method",
+    "method_info",
+    "register_method",
+]
 
 #: ``(sys, order, shift, **options) -> ReductionResult``
 ReductionMethod = Callable[..., ReductionResult]

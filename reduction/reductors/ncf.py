@@ -68,7 +68,11 @@ import scipy.linalg as sla
 
 from flexred.errors import FlexredTypeError, FlexredValueError, StabilityError
 from flexred.reduction._validation import system_arrays
-from flexred.reduction.reductors.balanced import DEFAULT_LYAPUNOV_RTOL, DEFAULT_MINIMALITY_RTOL, balanced_truncation_arrays
+from flexred.reduction.reductors.balanced import (
+    DEFAULT_LYAPUNOV_RTOL,
+    DEFAULT_MINIMALITY_RTOL,
+    balanced_truncation_arrays,
+)
 from flexred.reduction.result import Projection, ReductionResult, read_only
 
 __all__ = [
@@ -131,8 +135,12 @@ class NormalizedCoprimeFactors:
         """
         m = self.B.shape[1]
         s_half = _inv_sqrt(np.eye(m) + self.D.T @ self.D)
-        return (self.A + self.B @ self.F, self.B @ s_half, np.vstack([self.C + self.D @ self.F, self.F]),
-                np.vstack([self.D, np.eye(m)]) @ s_half)
+        return (
+            self.A + self.B @ self.F,
+            self.B @ s_half,
+            np.vstack([self.C + self.D @ self.F, self.F]),
+            np.vstack([self.D, np.eye(m)]) @ s_half,
+        )
 
     def left_graph_symbol(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         r"""Realization of :math:`[\tilde N\ \ \tilde M]` (inputs: the ``m`` plant inputs, then the ``p`` outputs).
@@ -145,8 +153,12 @@ class NormalizedCoprimeFactors:
         """
         p = self.C.shape[0]
         r_half = _inv_sqrt(np.eye(p) + self.D @ self.D.T)
-        return (self.A + self.H @ self.C, np.hstack([self.B + self.H @ self.D, self.H]), r_half @ self.C,
-                r_half @ np.hstack([self.D, np.eye(p)]))
+        return (
+            self.A + self.H @ self.C,
+            np.hstack([self.B + self.H @ self.D, self.H]),
+            r_half @ self.C,
+            r_half @ np.hstack([self.D, np.eye(p)]),
+        )
 
     def hankel_singular_values(self) -> np.ndarray:
         r""":math:`\sqrt{\lambda_i(XZ)/(1 + \lambda_i(XZ))}`, descending, shape (n,) (closed form)."""
@@ -178,17 +190,26 @@ def _diagnose(A: np.ndarray, B: np.ndarray, C: np.ndarray, name: str) -> str:
     parts = []
     uncontrollable = _pbh_failures(A, B, columns=True)
     if uncontrollable:
-        parts.append(f"(A, B) is not stabilizable: modes {_format(uncontrollable)} in the closed right half plane "
-                     "(rigid-body or undamped modes included) are not excited by any input")
+        parts.append(
+            f"(A, B) is not stabilizable: modes {_format(uncontrollable)} in the closed right half plane "
+            "(rigid-body or undamped modes included) are not excited by any input"
+        )
     unobservable = _pbh_failures(A, C, columns=False)
     if unobservable:
-        parts.append(f"(C, A) is not detectable: modes {_format(unobservable)} in the closed right half plane "
-                     "are not seen by any output")
+        parts.append(
+            f"(C, A) is not detectable: modes {_format(unobservable)} in the closed right half plane "
+            "are not seen by any output"
+        )
     if not parts:
-        parts.append("the Riccati solver failed although (A, B) and (C, A) pass the PBH test at the poles with "
-                     "Re >= 0 (badly scaled realization?)")
-    return (f"{name}: no normalized coprime factorization: " + "; ".join(parts)
-            + ". Remove those modes (control.minreal) or add the missing actuator/sensor")
+        parts.append(
+            "the Riccati solver failed although (A, B) and (C, A) pass the PBH test at the poles with "
+            "Re >= 0 (badly scaled realization?)"
+        )
+    return (
+        f"{name}: no normalized coprime factorization: "
+        + "; ".join(parts)
+        + ". Remove those modes (control.minreal) or add the missing actuator/sensor"
+    )
 
 
 def _stabilizing_solution(a, b, q, r, s, closed_loop, name: str, diagnose) -> np.ndarray:
@@ -245,10 +266,19 @@ def normalized_coprime_factors(sys: Any, name: str = "sys") -> NormalizedCoprime
     def diagnose() -> str:
         return _diagnose(A, B, C, name)
 
-    X = _stabilizing_solution(A, B, C.T @ C, S, C.T @ D,
-                              lambda X: A - B @ np.linalg.solve(S, B.T @ X + D.T @ C), "control Riccati", diagnose)
-    Z = _stabilizing_solution(A.T, C.T, B @ B.T, R, B @ D.T,
-                              lambda Z: A.T - C.T @ np.linalg.solve(R, C @ Z + D @ B.T), "filter Riccati", diagnose)
+    X = _stabilizing_solution(
+        A, B, C.T @ C, S, C.T @ D, lambda X: A - B @ np.linalg.solve(S, B.T @ X + D.T @ C), "control Riccati", diagnose
+    )
+    Z = _stabilizing_solution(
+        A.T,
+        C.T,
+        B @ B.T,
+        R,
+        B @ D.T,
+        lambda Z: A.T - C.T @ np.linalg.solve(R, C @ Z + D @ B.T),
+        "filter Riccati",
+        diagnose,
+    )
     F = -np.linalg.solve(S, B.T @ X + D.T @ C)
     H = -np.linalg.solve(R, C @ Z + D @ B.T).T
     return NormalizedCoprimeFactors(A=A, B=B, C=C, D=D, X=X, Z=Z, F=F, H=H)
@@ -294,15 +324,28 @@ def _rebuild_ncf_result(base_args, factor_error_bound, gap_bound):
     from flexred.reduction.result import rebuild_result
 
     base = rebuild_result(*base_args)
-    return NCFReductionResult(reduced=base.reduced, hankel_singular_values=base.hankel_singular_values,
-                              shift=base.shift, order=base.order, error_bound=base.error_bound, method=base.method,
-                              transform=base.transform, projection=base.projection,
-                              factor_error_bound=factor_error_bound, gap_bound=gap_bound)
+    return NCFReductionResult(
+        reduced=base.reduced,
+        hankel_singular_values=base.hankel_singular_values,
+        shift=base.shift,
+        order=base.order,
+        error_bound=base.error_bound,
+        method=base.method,
+        transform=base.transform,
+        projection=base.projection,
+        factor_error_bound=factor_error_bound,
+        gap_bound=gap_bound,
+    )
 
 
-def ncf_balanced_truncation(sys: Any, order: int, shift: float = 0.0, *,
-                            minimality_rtol: float = DEFAULT_MINIMALITY_RTOL,
-                            lyapunov_rtol: float = DEFAULT_LYAPUNOV_RTOL) -> NCFReductionResult:
+def ncf_balanced_truncation(
+    sys: Any,
+    order: int,
+    shift: float = 0.0,
+    *,
+    minimality_rtol: float = DEFAULT_MINIMALITY_RTOL,
+    lyapunov_rtol: float = DEFAULT_LYAPUNOV_RTOL,
+) -> NCFReductionResult:
     r"""Reduce ``sys`` by balanced truncation of its normalized left coprime factors (``"ncf_bt"``).
 
     No shift and no special case for rigid-body or undamped modes: the Riccati equations of the
@@ -356,17 +399,25 @@ def ncf_balanced_truncation(sys: Any, order: int, shift: float = 0.0, *,
     if isinstance(order, bool) or not isinstance(order, numbers.Integral):
         raise FlexredTypeError(f"order must be an integer, got {type(order).__name__} {order!r}")
     Af, Bf, Cf, Df = ncf.left_graph_symbol()
-    arrays = balanced_truncation_arrays(Af, Bf, Cf, Df, order, minimality_rtol=minimality_rtol,
-                                        lyapunov_rtol=lyapunov_rtol)
+    arrays = balanced_truncation_arrays(
+        Af, Bf, Cf, Df, order, minimality_rtol=minimality_rtol, lyapunov_rtol=lyapunov_rtol
+    )
     V, W = np.asarray(arrays.V), np.asarray(arrays.W)
     import control
 
     states = [f"xb[{i}]" for i in range(arrays.order)]
-    reduced = control.ss(W.T @ ncf.A @ V, W.T @ ncf.B, ncf.C @ V, np.array(ncf.D), states=states,
-                         **signal_labels(sys))
+    reduced = control.ss(W.T @ ncf.A @ V, W.T @ ncf.B, ncf.C @ V, np.array(ncf.D), states=states, **signal_labels(sys))
     projection = Projection(V=V, W=W, full_states=full_state_labels(sys, V.shape[0]), reduced_states=tuple(states))
     factor_bound = float(arrays.error_bound)
-    return NCFReductionResult(reduced=reduced, hankel_singular_values=arrays.hankel_singular_values, shift=0.0,
-                              order=arrays.order, error_bound=None, method="ncf_bt", transform=None,
-                              projection=projection, factor_error_bound=factor_bound,
-                              gap_bound=min(1.0, factor_bound))
+    return NCFReductionResult(
+        reduced=reduced,
+        hankel_singular_values=arrays.hankel_singular_values,
+        shift=0.0,
+        order=arrays.order,
+        error_bound=None,
+        method="ncf_bt",
+        transform=None,
+        projection=projection,
+        factor_error_bound=factor_bound,
+        gap_bound=min(1.0, factor_bound),
+    )

@@ -118,8 +118,9 @@ def _to_result(arrays: BalancedTruncationArrays, method: str, sys: Any) -> Reduc
     transform = None
     if arrays.T is not None:
         transform = BalancingTransform(T=arrays.T, T_inv=arrays.T_inv)
-    projection = Projection(V=arrays.V, W=arrays.W, full_states=full_state_labels(sys, arrays.V.shape[0]),
-                            reduced_states=tuple(states))
+    projection = Projection(
+        V=arrays.V, W=arrays.W, full_states=full_state_labels(sys, arrays.V.shape[0]), reduced_states=tuple(states)
+    )
     return ReductionResult(
         reduced=reduced,
         hankel_singular_values=arrays.hankel_singular_values,
@@ -316,4 +317,3 @@ def balanced_truncation(
         lyapunov_rtol=lyapunov_rtol,
     )
     return _to_result(arrays, "bt", sys)
-

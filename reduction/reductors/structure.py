@@ -282,8 +282,7 @@ def _check_order_split(order, form: ModalForm, even: bool, n_states: int) -> tup
     flexible_order = order - rigid_order
     if even and flexible_order % 2:
         raise FlexredValueError(
-            f"order must be even for a second-order (modal) reduction, got order={order} "
-            f"(allowed: {_allowed(allowed)})"
+            f"order must be even for a second-order (modal) reduction, got order={order} (allowed: {_allowed(allowed)})"
         )
     return order, flexible_order
 
@@ -323,8 +322,9 @@ def _mode_projection(trial: np.ndarray, test: np.ndarray) -> tuple[np.ndarray, n
     return V, W
 
 
-def _result(prepared: _Prepared, reduced_arrays, states, V_m, W_m, hsv, shift, order, method,
-            error_bound=None) -> ReductionResult:
+def _result(
+    prepared: _Prepared, reduced_arrays, states, V_m, W_m, hsv, shift, order, method, error_bound=None
+) -> ReductionResult:
     import control
 
     # the states without input-output effect (dropped by the canonical form) have Hankel singular
@@ -337,11 +337,21 @@ def _result(prepared: _Prepared, reduced_arrays, states, V_m, W_m, hsv, shift, o
         raise RuntimeError(f"{method}: built {reduced.nstates} states instead of {order}")
     projection = None
     if prepared.Sigma is not None:
-        projection = Projection(V=prepared.Sigma @ V_m, W=prepared.Pi.T @ W_m,
-                                full_states=prepared.full_states, reduced_states=tuple(states))
+        projection = Projection(
+            V=prepared.Sigma @ V_m,
+            W=prepared.Pi.T @ W_m,
+            full_states=prepared.full_states,
+            reduced_states=tuple(states),
+        )
     return ReductionResult(
-        reduced=reduced, hankel_singular_values=hsv, shift=float(shift), order=int(order),
-        error_bound=error_bound, method=method, transform=None, projection=projection,
+        reduced=reduced,
+        hankel_singular_values=hsv,
+        shift=float(shift),
+        order=int(order),
+        error_bound=error_bound,
+        method=method,
+        transform=None,
+        projection=projection,
     )
 
 
@@ -354,8 +364,9 @@ def _modal_arrays(omega_squared, input_matrix, output_matrix, feedthrough):
 # rigid part exact + modal truncation of the flexible part
 
 
-def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool = False,
-                           ranking: str = "step") -> ReductionResult:
+def rigid_modal_truncation(
+    sys, order: int, shift: float, *, dc_correction: bool = False, ranking: str = "step"
+) -> ReductionResult:
     r"""Keep the rigid modes exactly and the dominant flexible modes; optionally DC-correct the rest.
 
     Parameters
@@ -415,10 +426,9 @@ def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool
     if ranking == "step":
         score = np.abs(residues).reshape(len(flexible), -1).max(axis=1) / w2
     else:
-        score = np.array([
-            _shifted_hsv(sub_form(form, [i]), shift)[0] if np.any(form.input_matrix[i]) else 0.0
-            for i in flexible
-        ])
+        score = np.array(
+            [_shifted_hsv(sub_form(form, [i]), shift)[0] if np.any(form.input_matrix[i]) else 0.0 for i in flexible]
+        )
     kept_flexible = flexible[np.argsort(-score, kind="stable")[: flexible_order // 2]]
     truncated = np.setdiff1d(flexible, kept_flexible)
     kept = np.concatenate([rigid, np.sort(kept_flexible)])
@@ -430,8 +440,9 @@ def rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool
     arrays = _modal_arrays(form.omega_squared[kept], form.input_matrix[kept], form.output_matrix[:, kept], D)
     selection = np.eye(form.n_modes)[:, kept]
     V_m, W_m = _mode_projection(selection, selection)
-    return _result(prepared, arrays, _mode_states(kept.size), V_m, W_m, _shifted_hsv(form, shift), shift, order,
-                   "rigid_modal")
+    return _result(
+        prepared, arrays, _mode_states(kept.size), V_m, W_m, _shifted_hsv(form, shift), shift, order, "rigid_modal"
+    )
 
 
 def sub_form(form: ModalForm, modes) -> ModalForm:
@@ -515,8 +526,9 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
         if dc_correction:
             dc_reduced = dc_full
     else:
-        out = balanced_truncation_arrays(flexible_ss.A, flexible_ss.B, flexible_ss.C, np.zeros((p, m)),
-                                         flexible_order, shift=shift)
+        out = balanced_truncation_arrays(
+            flexible_ss.A, flexible_ss.B, flexible_ss.C, np.zeros((p, m)), flexible_order, shift=shift
+        )
         A_f, B_f, C_f = out.A, out.B, out.C
         T_r, T_inv_r = out.V, out.W
         bound = float(out.error_bound)
@@ -536,8 +548,18 @@ def rigid_shifted_balanced_truncation(sys, order: int, shift: float, *, dc_corre
         states = _mode_states(form.n_modes)
     else:
         states = _mode_states(form.n_rigid) + [f"xb[{i}]" for i in range(flexible_order)]
-    return _result(prepared, arrays, states, V_m, W_m, _shifted_hsv(form, shift), shift, order,
-                   "rigid_shifted_bt", error_bound=None if dc_correction else bound)
+    return _result(
+        prepared,
+        arrays,
+        states,
+        V_m,
+        W_m,
+        _shifted_hsv(form, shift),
+        shift,
+        order,
+        "rigid_shifted_bt",
+        error_bound=None if dc_correction else bound,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -625,9 +647,16 @@ def _canonical_signs(outputs: np.ndarray, inputs: np.ndarray) -> np.ndarray:
     return signs
 
 
-def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                      dc_correction: bool = False, modal_scaling: str = "balanced",
-                                      gramians: str = "position") -> StructuredReduction:
+def structure_preserving_second_order(
+    sys,
+    order: int,
+    shift: float,
+    *,
+    keep_rigid: bool = True,
+    dc_correction: bool = False,
+    modal_scaling: str = "balanced",
+    gramians: str = "position",
+) -> StructuredReduction:
     r"""Shifted second-order balanced truncation with a one-sided (Galerkin) projection.
 
     In the canonical modal coordinates of :func:`as_modal_form` (``M = I``, a function of the
@@ -694,8 +723,9 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
         ``dc_correction`` without ``keep_rigid``, or too few nonzero position Hankel singular values.
     """
     if needs_damped_form(sys) or gramians != "position":
-        return damped_structure_preserving_second_order(sys, order, shift, keep_rigid=keep_rigid,
-                                                        dc_correction=dc_correction, gramians=gramians)
+        return damped_structure_preserving_second_order(
+            sys, order, shift, keep_rigid=keep_rigid, dc_correction=dc_correction, gramians=gramians
+        )
     shift = check_positive_real(shift, "shift")
     keep_rigid = _check_flag(keep_rigid, "keep_rigid")
     dc_correction = _check_flag(dc_correction, "dc_correction")
@@ -728,7 +758,9 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
     f = slice(n_rigid, None)
     D = np.zeros((p, m))
     if dc_correction:
-        dc_full = np.einsum("ipm,i->pm", flex_form.residues(), 1.0 / flex_form.omega_squared) if flex_form.n_modes else 0.0
+        dc_full = (
+            np.einsum("ipm,i->pm", flex_form.residues(), 1.0 / flex_form.omega_squared) if flex_form.n_modes else 0.0
+        )
         dc_reduced = C_r[:, f] @ np.linalg.solve(K_r[f, f], B_r[f]) if k else 0.0
         D = dc_full - dc_reduced
     D = D + form.feedthrough
@@ -746,19 +778,28 @@ def structure_preserving_second_order(sys, order: int, shift: float, *, keep_rig
     test = trial @ np.linalg.inv(modes.T @ M_r @ modes) if k else trial  # ζ = testᵀ η (M = I in η)
     V_m, W_m = _mode_projection(trial, test)
     method = "structure_bt" if keep_rigid else "structure_bt_free"
-    result = _result(prepared, arrays, _mode_states(n_rigid + k), V_m, W_m, _shifted_hsv(form, shift), shift,
-                     order, method)
+    result = _result(
+        prepared, arrays, _mode_states(n_rigid + k), V_m, W_m, _shifted_hsv(form, shift), shift, order, method
+    )
     if n_rigid:
         # K φ_r = 0 exactly; the rigid rows of K_r are exact zeros already (Ω² = 0 there)
         K_r[:n_rigid, :] = 0.0
         K_r[:, :n_rigid] = 0.0
-    return StructuredReduction(M=M_r, K=K_r, B=B_r, C=C_r, D=D, V=form.basis @ V, W=form.left_basis @ V,
-                               n_rigid=n_rigid, result=result)
+    return StructuredReduction(
+        M=M_r, K=K_r, B=B_r, C=C_r, D=D, V=form.basis @ V, W=form.left_basis @ V, n_rigid=n_rigid, result=result
+    )
 
 
-def structure_preserving_reduction(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                   dc_correction: bool = False, gramians: str = "position",
-                                   modal_scaling: str = "balanced") -> ReductionResult:
+def structure_preserving_reduction(
+    sys,
+    order: int,
+    shift: float,
+    *,
+    keep_rigid: bool = True,
+    dc_correction: bool = False,
+    gramians: str = "position",
+    modal_scaling: str = "balanced",
+) -> ReductionResult:
     """:func:`structure_preserving_second_order`, returning only its ReductionResult.
 
     Examples
@@ -770,19 +811,28 @@ def structure_preserving_reduction(sys, order: int, shift: float, *, keep_rigid:
     >>> result.method, bool(np.abs(result.reduced.poles().real).max() == 0.0), float(result.reduced.D[0, 0])
     ('structure_bt', True, 0.0)
     """
-    return structure_preserving_second_order(sys, order, shift, keep_rigid=keep_rigid, dc_correction=dc_correction,
-                                             gramians=gramians, modal_scaling=modal_scaling).result
+    return structure_preserving_second_order(
+        sys,
+        order,
+        shift,
+        keep_rigid=keep_rigid,
+        dc_correction=dc_correction,
+        gramians=gramians,
+        modal_scaling=modal_scaling,
+    ).result
 
 
-def structure_bt(sys, order: int, shift: float, *, dc_correction: bool = False,
-                 modal_scaling: str = "balanced") -> ReductionResult:
+def structure_bt(
+    sys, order: int, shift: float, *, dc_correction: bool = False, modal_scaling: str = "balanced"
+) -> ReductionResult:
     """Registry entry ``"structure_bt"``: rigid modes exact, Galerkin SO-BT; DC correction on request.
 
     See :func:`structure_preserving_second_order` (``keep_rigid=True``) for the method, the state
     coordinates, ``dc_correction`` (default False) and ``modal_scaling``.
     """
-    return structure_preserving_reduction(sys, order, shift, keep_rigid=True, dc_correction=dc_correction,
-                                          modal_scaling=modal_scaling)
+    return structure_preserving_reduction(
+        sys, order, shift, keep_rigid=True, dc_correction=dc_correction, modal_scaling=modal_scaling
+    )
 
 
 def structure_bt_free(sys, order: int, shift: float, *, modal_scaling: str = "balanced") -> ReductionResult:
@@ -790,5 +840,6 @@ def structure_bt_free(sys, order: int, shift: float, *, modal_scaling: str = "ba
 
     See :func:`structure_preserving_second_order` (``keep_rigid=False``).
     """
-    return structure_preserving_reduction(sys, order, shift, keep_rigid=False, dc_correction=False,
-                                          modal_scaling=modal_scaling)
+    return structure_preserving_reduction(
+        sys, order, shift, keep_rigid=False, dc_correction=False, modal_scaling=modal_scaling
+    )

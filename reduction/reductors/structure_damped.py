@@ -129,8 +129,15 @@ class DampedModalForm:
     outputs: tuple
 
     def __post_init__(self) -> None:
-        for name in ("omega_squared", "damping", "input_matrix", "position_output", "velocity_output",
-                     "acceleration_output", "basis"):
+        for name in (
+            "omega_squared",
+            "damping",
+            "input_matrix",
+            "position_output",
+            "velocity_output",
+            "acceleration_output",
+            "basis",
+        ):
             object.__setattr__(self, name, read_only(np.array(getattr(self, name), dtype=float)))
 
     @property
@@ -148,11 +155,16 @@ class DampedModalForm:
         """The Galerkin projection onto a subset of the modes (indices, ascending)."""
         modes = np.asarray(modes, dtype=int)
         return DampedModalForm(
-            omega_squared=self.omega_squared[modes], damping=self.damping[np.ix_(modes, modes)],
-            input_matrix=self.input_matrix[modes], position_output=self.position_output[:, modes],
-            velocity_output=self.velocity_output[:, modes], acceleration_output=self.acceleration_output[:, modes],
-            basis=self.basis[:, modes], n_rigid=int(np.count_nonzero(self.omega_squared[modes] == 0.0)),
-            inputs=self.inputs, outputs=self.outputs,
+            omega_squared=self.omega_squared[modes],
+            damping=self.damping[np.ix_(modes, modes)],
+            input_matrix=self.input_matrix[modes],
+            position_output=self.position_output[:, modes],
+            velocity_output=self.velocity_output[:, modes],
+            acceleration_output=self.acceleration_output[:, modes],
+            basis=self.basis[:, modes],
+            n_rigid=int(np.count_nonzero(self.omega_squared[modes] == 0.0)),
+            inputs=self.inputs,
+            outputs=self.outputs,
         )
 
 
@@ -187,8 +199,13 @@ def damped_modal_form(model) -> DampedModalForm:
     C_a = np.asarray(getattr(model, "C_acceleration", np.zeros((0, n))), dtype=float).reshape(-1, n)
     p_all = C.shape[0] + C_v.shape[0] + C_a.shape[0]
     return DampedModalForm(
-        omega_squared=form.omega_squared, damping=(Delta + Delta.T) / 2, input_matrix=form.input_matrix,
-        position_output=C @ Phi, velocity_output=C_v @ Phi, acceleration_output=C_a @ Phi, basis=Phi,
+        omega_squared=form.omega_squared,
+        damping=(Delta + Delta.T) / 2,
+        input_matrix=form.input_matrix,
+        position_output=C @ Phi,
+        velocity_output=C_v @ Phi,
+        acceleration_output=C_a @ Phi,
+        basis=Phi,
         n_rigid=form.n_rigid,
         inputs=tuple(getattr(model, "inputs", None) or (f"u{i + 1}" for i in range(B.shape[1]))),
         outputs=tuple(getattr(model, "outputs", None) or (f"y{i + 1}" for i in range(p_all))),
@@ -199,13 +216,27 @@ def _statespace(arrays, form: DampedModalForm):
     import control
 
     A, B, C, D = arrays
-    return control.ss(A, B, C, D, inputs=list(form.inputs), outputs=list(form.outputs),
-                      states=[f"xi{i + 1}" for i in range(A.shape[0])])
+    return control.ss(
+        A,
+        B,
+        C,
+        D,
+        inputs=list(form.inputs),
+        outputs=list(form.outputs),
+        states=[f"xi{i + 1}" for i in range(A.shape[0])],
+    )
 
 
 def _form_arrays(form: DampedModalForm, feedthrough=None):
-    return modal_first_order(form.omega_squared, form.damping, form.input_matrix, form.position_output,
-                             form.velocity_output, form.acceleration_output, feedthrough)
+    return modal_first_order(
+        form.omega_squared,
+        form.damping,
+        form.input_matrix,
+        form.position_output,
+        form.velocity_output,
+        form.acceleration_output,
+        feedthrough,
+    )
 
 
 def shifted_gramians(form: DampedModalForm, shift: float) -> tuple[np.ndarray, np.ndarray]:
@@ -268,8 +299,15 @@ def _check_order_split(order, form: DampedModalForm, even: bool) -> tuple[int, i
 def _result(reduced, hsv, shift, order, method, error_bound=None) -> ReductionResult:
     if reduced.nstates != order:  # internal consistency, not user input
         raise RuntimeError(f"{method}: built {reduced.nstates} states instead of {order}")
-    return ReductionResult(reduced=reduced, hankel_singular_values=hsv, shift=float(shift), order=int(order),
-                           error_bound=error_bound, method=method, transform=None)
+    return ReductionResult(
+        reduced=reduced,
+        hankel_singular_values=hsv,
+        shift=float(shift),
+        order=int(order),
+        error_bound=error_bound,
+        method=method,
+        transform=None,
+    )
 
 
 def _flexible_dc_position(form: DampedModalForm) -> np.ndarray:
@@ -288,8 +326,9 @@ def _join(rigid: DampedModalForm, flexible_arrays, form: DampedModalForm, positi
     return _statespace((sla.block_diag(Ar, Af), np.vstack([Br, Bf]), np.hstack([Cr, Cf]), D), form)
 
 
-def damped_rigid_modal_truncation(sys, order: int, shift: float, *, dc_correction: bool = False,
-                                  ranking: str = "step") -> ReductionResult:
+def damped_rigid_modal_truncation(
+    sys, order: int, shift: float, *, dc_correction: bool = False, ranking: str = "step"
+) -> ReductionResult:
     r"""Damped ``rigid_modal``: rigid block exact, dominant flexible modes, DC correction.
 
     Parameters
@@ -333,8 +372,9 @@ def damped_rigid_modal_truncation(sys, order: int, shift: float, *, dc_correctio
             if C.shape[0]:
                 score = np.maximum(score, np.abs(C[:, flexible]).max(axis=0) * b / w**power)
     else:
-        score = np.array([_shifted_hsv(form.sub([i]), shift)[0] if np.any(form.input_matrix[i]) else 0.0
-                          for i in flexible])
+        score = np.array(
+            [_shifted_hsv(form.sub([i]), shift)[0] if np.any(form.input_matrix[i]) else 0.0 for i in flexible]
+        )
     kept_flexible = np.sort(flexible[np.argsort(-score, kind="stable")[: flexible_order // 2]])
     truncated = np.setdiff1d(flexible, kept_flexible)
     p, m = form.position_output.shape[0], form.input_matrix.shape[1]
@@ -346,8 +386,9 @@ def damped_rigid_modal_truncation(sys, order: int, shift: float, *, dc_correctio
     return _result(reduced, _shifted_hsv(form, shift), shift, order, "rigid_modal")
 
 
-def damped_rigid_shifted_balanced_truncation(sys, order: int, shift: float, *,
-                                             dc_correction: bool = False) -> ReductionResult:
+def damped_rigid_shifted_balanced_truncation(
+    sys, order: int, shift: float, *, dc_correction: bool = False
+) -> ReductionResult:
     r"""Damped ``rigid_shifted_bt``: rigid block exact, shifted BT of the flexible part, DC correction.
 
     The flexible part's first-order realization (position, velocity and acceleration outputs,
@@ -404,10 +445,17 @@ def damped_rigid_shifted_balanced_truncation(sys, order: int, shift: float, *,
     A_r, B_r, C_r, D_r = reduced_arrays
     rigid = form.sub(np.arange(r))
     Ar, Br, Cr, Dr = _form_arrays(rigid)
-    reduced = _statespace((sla.block_diag(Ar, A_r), np.vstack([Br, B_r]), np.hstack([Cr, C_r]),
-                           Dr + D_r + correction), form)
-    return _result(reduced, _shifted_hsv(form, shift), shift, order, "rigid_shifted_bt",
-                   error_bound=None if dc_correction else bound)
+    reduced = _statespace(
+        (sla.block_diag(Ar, A_r), np.vstack([Br, B_r]), np.hstack([Cr, C_r]), Dr + D_r + correction), form
+    )
+    return _result(
+        reduced,
+        _shifted_hsv(form, shift),
+        shift,
+        order,
+        "rigid_shifted_bt",
+        error_bound=None if dc_correction else bound,
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -487,9 +535,9 @@ def _balanced_directions(Pc: np.ndarray, Qo: np.ndarray, k: int, shift: float):
     return V, sigma
 
 
-def damped_structure_preserving_second_order(sys, order: int, shift: float, *, keep_rigid: bool = True,
-                                             dc_correction: bool = False,
-                                             gramians: str = "position") -> DampedStructuredReduction:
+def damped_structure_preserving_second_order(
+    sys, order: int, shift: float, *, keep_rigid: bool = True, dc_correction: bool = False, gramians: str = "position"
+) -> DampedStructuredReduction:
     r"""Shifted second-order balanced truncation of a damped model with a one-sided (Galerkin) projection.
 
     In the undamped modal coordinates (``M = I``) of the flexible part, the shifted first-order
@@ -577,6 +625,16 @@ def damped_structure_preserving_second_order(sys, order: int, shift: float, *, k
     method = "structure_bt" if keep_rigid else "structure_bt_free"
     result = _result(reduced, _shifted_hsv(form, shift), shift, order, method)
     return DampedStructuredReduction(
-        M=np.eye(n_red), D=D_r, K=K_r, B=B_r, C=Cp_r, C_velocity=Cv_r, C_acceleration=Ca_r, feedthrough=feedthrough,
-        projection=form.basis @ E, n_rigid=r, gramians=gramians, result=result,
+        M=np.eye(n_red),
+        D=D_r,
+        K=K_r,
+        B=B_r,
+        C=Cp_r,
+        C_velocity=Cv_r,
+        C_acceleration=Ca_r,
+        feedthrough=feedthrough,
+        projection=form.basis @ E,
+        n_rigid=r,
+        gramians=gramians,
+        result=result,
     )

@@ -152,9 +152,13 @@ def second_order_arrays(model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
         ) from exc
     refuse_indefinite_stiffness(model)
     damping = getattr(model, "damping", None)
-    extra_outputs = [name for name in ("C_velocity", "C_acceleration") if np.size(getattr(model, name, np.zeros((0, 0))))]
+    extra_outputs = [
+        name for name in ("C_velocity", "C_acceleration") if np.size(getattr(model, name, np.zeros((0, 0))))
+    ]
     if (damping is not None and np.any(damping)) or extra_outputs:
-        what = "a damping matrix" if damping is not None and np.any(damping) else " and ".join(extra_outputs) + " outputs"
+        what = (
+            "a damping matrix" if damping is not None and np.any(damping) else " and ".join(extra_outputs) + " outputs"
+        )
         raise FlexredValueError(
             f"model has {what}; the undamped modal form keeps M, K, B, C only "
             "(use flexred.reduction.reductors.structure_damped for damped models and velocity/acceleration outputs)"

@@ -84,8 +84,20 @@ KNOWN_METHODS = (*ALL_METHODS, CERTIFIED_SHIFT_METHOD, LQG_METHOD)
 #: a pole counts as right-half-plane when Re λ > RHP_RTOL · max(1, ρ_full) (= reduction.sweep.RHP_RTOL)
 RHP_RTOL = 1e-7
 RIGID_RTOL = 1e-6
-CSV_COLUMNS = ("example", "method", "order", "error_short", "error_long", "rhp_poles", "rigid_kept", "bound",
-               "gap_bound", "nu_gap", "nu_gap_frequency", "status")
+CSV_COLUMNS = (
+    "example",
+    "method",
+    "order",
+    "error_short",
+    "error_long",
+    "rhp_poles",
+    "rigid_kept",
+    "bound",
+    "gap_bound",
+    "nu_gap",
+    "nu_gap_frequency",
+    "status",
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -240,10 +252,16 @@ def _example1_case() -> CompareCase:
     den = [p.value for p in HR_DENOMINATOR]
     printed = control.ss(control.tf(num, den))
     return CompareCase(
-        name="example1", title="Example 1: one-link arm",
+        name="example1",
+        title="Example 1: one-link arm",
         description=f"one-link arm, 10th-order model of Table 1 (printed roots), a = {shift:g}",
-        full=full, n_states=full.nstates, shift=float(shift), horizons=(1.0, 50.0), printed=printed,
-        printed_order=2, printed_poles=np.roots(den),
+        full=full,
+        n_states=full.nstates,
+        shift=float(shift),
+        horizons=(1.0, 50.0),
+        printed=printed,
+        printed_order=2,
+        printed_poles=np.roots(den),
     )
 
 
@@ -293,7 +311,7 @@ def _common_denominator_realization(nums, den):
             num = np.asarray(nums[i][j], dtype=float) / leading
             num = np.concatenate([np.zeros(r + 1 - num.size), num])
             D[i, j] = num[0]
-            C[i, j * r:(j + 1) * r] = num[1:] - num[0] * den[1:]
+            C[i, j * r : (j + 1) * r] = num[1:] - num[0] * den[1:]
     return control.ss(A, B, C, D)
 
 
@@ -304,13 +322,19 @@ def _example2_case() -> CompareCase:
     params, shift = _identified()
     full = _radial_model(THETA3, params)
     return CompareCase(
-        name="example2", title="Example 2: radial model, θ3 = 60°",
+        name="example2",
+        title="Example 2: radial model, θ3 = 60°",
         description=(
             f"radial model at θ2 = θ3 = 60°, identified parameters, a = {shift:.6g} "
             "(printed NR/DENR realized with one companion block per input, 14 states, order 7)"
         ),
-        full=full, n_states=2 * full.n, shift=shift, horizons=(5.0, 40.0), printed=_printed_example2(),
-        printed_order=printed_report.REDUCED_ORDER, printed_poles=np.roots(printed_report.REDUCED_DENOMINATOR.coefficients()),
+        full=full,
+        n_states=2 * full.n,
+        shift=shift,
+        horizons=(5.0, 40.0),
+        printed=_printed_example2(),
+        printed_order=printed_report.REDUCED_ORDER,
+        printed_poles=np.roots(printed_report.REDUCED_DENOMINATOR.coefficients()),
     )
 
 
@@ -400,8 +424,19 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
 
         n_time = SWEEP_MIN_SAMPLES
         while True:
-            ds = sweep(model, theta2=axis2, theta3=axis3, order=SWEEP_ORDER, shift=SWEEP_SHIFT, params=params,
-                       method="shifted_bt", horizon=horizon, n_time=n_time, progress=False, executor="serial")
+            ds = sweep(
+                model,
+                theta2=axis2,
+                theta3=axis3,
+                order=SWEEP_ORDER,
+                shift=SWEEP_SHIFT,
+                params=params,
+                method="shifted_bt",
+                horizon=horizon,
+                n_time=n_time,
+                progress=False,
+                executor="serial",
+            )
             needed = _samples_for(horizon, float(np.nanmax(ds.frequencies.values)))
             if needed <= n_time:
                 break
@@ -415,8 +450,14 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
                 f"sweep_theta2={theta2!r}, sweep_theta3={theta3!r}: the sweep gave no order-{SWEEP_ORDER} model"
             )
         i2, i3 = np.unravel_index(int(np.nanargmax(values)), values.shape)
-        return SweepWorstCase(float(axis2.degrees[i2]), float(axis3.degrees[i3]), float(values[i2, i3]), n_configs,
-                              n_time, "flexred.reduction.sweep")
+        return SweepWorstCase(
+            float(axis2.degrees[i2]),
+            float(axis3.degrees[i3]),
+            float(values[i2, i3]),
+            n_configs,
+            n_time,
+            "flexred.reduction.sweep",
+        )
     from flexred.reduction.reductors.shifted import shifted_balanced_truncation
 
     worst = None
@@ -428,8 +469,14 @@ def sweep_worst_configuration(theta2=SWEEP_THETA2, theta3=SWEEP_THETA3, *, own_g
                 reduced = shifted_balanced_truncation(full, SWEEP_ORDER, SWEEP_SHIFT).reduced
             except FlexredValueError:
                 continue
-            n_time = max(n_time, _n_samples(horizon, np.asarray(system_arrays(full, "full")[0]),
-                                            np.asarray(system_arrays(reduced, "reduced")[0])))
+            n_time = max(
+                n_time,
+                _n_samples(
+                    horizon,
+                    np.asarray(system_arrays(full, "full")[0]),
+                    np.asarray(system_arrays(reduced, "reduced")[0]),
+                ),
+            )
             err = _step_relative_error(full, reduced, horizon)
             if worst is None or err > worst[2]:
                 worst = (float(d2), float(d3), err)
@@ -454,19 +501,25 @@ def _sweep_case(use_sweep_module: bool = True, theta2=SWEEP_THETA2, theta3=SWEEP
 
     grid = f"{axis_text('θ2', theta2)}, {axis_text('θ3', theta3)}"
     return CompareCase(
-        name="sweep", title=f"sweep worst case: radial, θ3 = {worst.theta3:g}°",
+        name="sweep",
+        title=f"sweep worst case: radial, θ3 = {worst.theta3:g}°",
         description=(
             f"generated radial model (flexred.codegen.load) with the default parameters at θ2 = {worst.theta2:g}°, "
             f"θ3 = {worst.theta3:g}°: the configuration of the sweep over {grid} [deg] ({worst.n_configs} "
             f"configurations, {worst.source}) where the report's order-{SWEEP_ORDER} model has the largest "
             f"T = {SWEEP_HORIZONS[1]:g} step error ({worst.error:.3g}), a = {SWEEP_SHIFT:g}"
         ),
-        full=full, n_states=2 * full.n, shift=SWEEP_SHIFT, horizons=SWEEP_HORIZONS, printed=None,
+        full=full,
+        n_states=2 * full.n,
+        shift=SWEEP_SHIFT,
+        horizons=SWEEP_HORIZONS,
+        printed=None,
     )
 
 
-def build_case(name: str, *, use_sweep_module: bool = True, sweep_theta2=SWEEP_THETA2,
-               sweep_theta3=SWEEP_THETA3) -> CompareCase:
+def build_case(
+    name: str, *, use_sweep_module: bool = True, sweep_theta2=SWEEP_THETA2, sweep_theta3=SWEEP_THETA3
+) -> CompareCase:
     """Build the named case (``"example1"``, ``"example2"``, ``"sweep"``).
 
     ``sweep_theta2``, ``sweep_theta3`` [deg] are the grid searched by the ``sweep`` case
@@ -534,8 +587,18 @@ def _full_peak(full, horizon: float) -> float:
     return float(np.abs(sampled_step(A, B, C, D, horizon, _n_samples(horizon, A))).max())
 
 
-def _measure(case: CompareCase, method: str, order: int, reduced, rho_full: float, n_zero_full: int,
-             with_bound: bool, poles=None, gap_bound: float | None = None, with_gap: bool = False) -> CompareRow:
+def _measure(
+    case: CompareCase,
+    method: str,
+    order: int,
+    reduced,
+    rho_full: float,
+    n_zero_full: int,
+    with_bound: bool,
+    poles=None,
+    gap_bound: float | None = None,
+    with_gap: bool = False,
+) -> CompareRow:
     from flexred.reduction.certificate import horizon_certificate
 
     if poles is None:
@@ -587,8 +650,9 @@ def _reduce(case: CompareCase, method: str, order: int):
     if method == CERTIFIED_SHIFT_METHOD:
         from flexred.reduction.certificate import certified_shift
 
-        choice = certified_shift(case.full, order, case.horizons[1], method="shifted_bt",
-                                 shifts=case.shift * CERTIFIED_SHIFT_FACTORS)
+        choice = certified_shift(
+            case.full, order, case.horizons[1], method="shifted_bt", shifts=case.shift * CERTIFIED_SHIFT_FACTORS
+        )
         return choice.result.reduced, None
     from flexred.reduction.reductors.methods import METHODS
 
@@ -608,8 +672,15 @@ def _case_tasks(case: CompareCase, methods: Sequence[str], orders: Sequence[int]
     return count
 
 
-def compare_case(case: CompareCase, *, methods: Sequence[str] = ALL_METHODS, orders: Sequence[int] | None = None,
-                 with_bound: bool = True, with_gap: bool = False, progress=None) -> list[CompareRow]:
+def compare_case(
+    case: CompareCase,
+    *,
+    methods: Sequence[str] = ALL_METHODS,
+    orders: Sequence[int] | None = None,
+    with_bound: bool = True,
+    with_gap: bool = False,
+    progress=None,
+) -> list[CompareRow]:
     """Rows for every method and order of one case (failures included, with their reason).
 
     ``with_gap``: also measure the ν-gap δν(full, reduced) of every row
@@ -630,8 +701,19 @@ def compare_case(case: CompareCase, *, methods: Sequence[str] = ALL_METHODS, ord
                 continue
             order = case.printed_order
             if order in orders:
-                rows.append(_measure(case, "printed", order, case.printed, rho, n_zero, with_bound,
-                                     poles=case.printed_poles, with_gap=with_gap))
+                rows.append(
+                    _measure(
+                        case,
+                        "printed",
+                        order,
+                        case.printed,
+                        rho,
+                        n_zero,
+                        with_bound,
+                        poles=case.printed_poles,
+                        with_gap=with_gap,
+                    )
+                )
                 if progress is not None:
                     progress.update(1)
             continue
@@ -641,17 +723,28 @@ def compare_case(case: CompareCase, *, methods: Sequence[str] = ALL_METHODS, ord
             except (FlexredValueError, np.linalg.LinAlgError) as exc:
                 rows.append(CompareRow(case.name, method, order, status=f"failed: {exc}"))
             else:
-                rows.append(_measure(case, method, order, reduced, rho, n_zero, with_bound, gap_bound=gap_bound,
-                                     with_gap=with_gap))
+                rows.append(
+                    _measure(
+                        case, method, order, reduced, rho, n_zero, with_bound, gap_bound=gap_bound, with_gap=with_gap
+                    )
+                )
             if progress is not None:
                 progress.update(1)
     return rows
 
 
-def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] = ALL_METHODS,
-                   orders: Sequence[int] | None = None, with_bound: bool = True, with_gap: bool = False,
-                   use_sweep_module: bool = True, sweep_theta2=SWEEP_THETA2,
-                   sweep_theta3=SWEEP_THETA3, progress: bool = False) -> tuple[list[CompareCase], list[CompareRow]]:
+def run_comparison(
+    names: Sequence[str] = CASE_NAMES,
+    *,
+    methods: Sequence[str] = ALL_METHODS,
+    orders: Sequence[int] | None = None,
+    with_bound: bool = True,
+    with_gap: bool = False,
+    use_sweep_module: bool = True,
+    sweep_theta2=SWEEP_THETA2,
+    sweep_theta3=SWEEP_THETA3,
+    progress: bool = False,
+) -> tuple[list[CompareCase], list[CompareRow]]:
     """Build the cases and compare; returns ``(cases, rows)``.
 
     ``sweep_theta2``, ``sweep_theta3``: the grid [deg] searched for the ``sweep`` case's
@@ -677,22 +770,39 @@ def run_comparison(names: Sequence[str] = CASE_NAMES, *, methods: Sequence[str] 
 
     from tqdm import tqdm
 
-    with tqdm(total=len(names), desc="compare: building cases", unit="case", file=sys.stderr,
-              disable=not progress, leave=False) as bar:
+    with tqdm(
+        total=len(names),
+        desc="compare: building cases",
+        unit="case",
+        file=sys.stderr,
+        disable=not progress,
+        leave=False,
+    ) as bar:
         cases = []
         for name in names:
             bar.set_postfix_str(name)
-            cases.append(build_case(name, use_sweep_module=use_sweep_module, sweep_theta2=sweep_theta2,
-                                    sweep_theta3=sweep_theta3))
+            cases.append(
+                build_case(
+                    name, use_sweep_module=use_sweep_module, sweep_theta2=sweep_theta2, sweep_theta3=sweep_theta3
+                )
+            )
             bar.update(1)
-    case_orders = {case.name: None if orders is None else [r for r in orders if 1 <= r < case.n_states] for case in cases}
+    case_orders = {
+        case.name: None if orders is None else [r for r in orders if 1 <= r < case.n_states] for case in cases
+    }
     total = sum(_case_tasks(case, methods, case_orders[case.name]) for case in cases)
     rows: list[CompareRow] = []
     with tqdm(total=total, desc="compare", unit="model", file=sys.stderr, disable=not progress) as bar:
         for case in cases:
             bar.set_postfix_str(case.name)
-            rows += compare_case(case, methods=methods, orders=case_orders[case.name], with_bound=with_bound,
-                                 with_gap=with_gap, progress=bar)
+            rows += compare_case(
+                case,
+                methods=methods,
+                orders=case_orders[case.name],
+                with_bound=with_bound,
+                with_gap=with_gap,
+                progress=bar,
+            )
     return cases, rows
 
 
@@ -707,13 +817,29 @@ def target_lines(rows: Sequence[CompareRow]) -> list[TargetLine]:
         if report.method not in REPORT_METHODS or not report.ok:
             continue
         candidates = [
-            r for r in rows
-            if r.example == report.example and r.method in FLEXRED_METHODS and r.ok
-            and r.order <= report.order and r.rhp_poles == 0 and r.error_long is not None
+            r
+            for r in rows
+            if r.example == report.example
+            and r.method in FLEXRED_METHODS
+            and r.ok
+            and r.order <= report.order
+            and r.rhp_poles == 0
+            and r.error_long is not None
         ]
         if not candidates:
-            lines.append(TargetLine(report.example, report.order, report.method, report.error_long, None, None, None,
-                                    False, _no_candidate_reason(rows, report)))
+            lines.append(
+                TargetLine(
+                    report.example,
+                    report.order,
+                    report.method,
+                    report.error_long,
+                    None,
+                    None,
+                    None,
+                    False,
+                    _no_candidate_reason(rows, report),
+                )
+            )
             continue
         best = min(candidates, key=lambda r: (r.error_long, r.order))
         ratio = best.error_long / report.error_long if report.error_long else math.inf
@@ -721,12 +847,22 @@ def target_lines(rows: Sequence[CompareRow]) -> list[TargetLine]:
         if met:
             reason = f"ratio {ratio:.2e}"
         else:
-            reason = (
-                f"ratio {ratio:.3g} (needs <= 0.1, misses by a factor {ratio / 0.1:.3g}); "
-                + _why(rows, report, best)
+            reason = f"ratio {ratio:.3g} (needs <= 0.1, misses by a factor {ratio / 0.1:.3g}); " + _why(
+                rows, report, best
             )
-        lines.append(TargetLine(report.example, report.order, report.method, report.error_long, best.method,
-                                best.order, best.error_long, met, reason))
+        lines.append(
+            TargetLine(
+                report.example,
+                report.order,
+                report.method,
+                report.error_long,
+                best.method,
+                best.order,
+                best.error_long,
+                met,
+                reason,
+            )
+        )
     return lines
 
 
@@ -738,7 +874,8 @@ def _no_candidate_reason(rows, report) -> str:
         f"{smallest} states, and a second-order (jω-axis) model has an even order; a model of order "
         f"{report.order} with poles in the closed left half plane cannot follow the t² growth of the rigid-body "
         f"response (the report's model of this order has {report.rhp_poles} right-half-plane pole(s))"
-        if smallest else "no flexred model succeeded"
+        if smallest
+        else "no flexred model succeeded"
     )
 
 
@@ -778,11 +915,16 @@ def format_table(cases: Sequence[CompareCase], rows: Sequence[CompareRow]) -> st
             f"[0, {long_:g}] (long); bound: certified bound on the long-horizon error, same normalization; "
             "gap_bnd: a-priori bound on the nu-gap (ncf_bt); nu_gap: measured nu-gap (--gap)"
         )
-        header = (f"{'order':>5}  {'method':<18} {'err_short':>10} {'err_long':>10} {'bound':>10} {'gap_bnd':>9} "
-                  f"{'nu_gap':>9} {'rhp':>4} {'rigid':>5}  status")
+        header = (
+            f"{'order':>5}  {'method':<18} {'err_short':>10} {'err_long':>10} {'bound':>10} {'gap_bnd':>9} "
+            f"{'nu_gap':>9} {'rhp':>4} {'rigid':>5}  status"
+        )
         out.append(header)
         out.append("-" * len(header))
-        case_rows = sorted((r for r in rows if r.example == case.name), key=lambda r: (r.order, KNOWN_METHODS.index(r.method) if r.method in KNOWN_METHODS else 99))
+        case_rows = sorted(
+            (r for r in rows if r.example == case.name),
+            key=lambda r: (r.order, KNOWN_METHODS.index(r.method) if r.method in KNOWN_METHODS else 99),
+        )
         last_order = None
         for r in case_rows:
             if last_order is not None and r.order != last_order:
@@ -820,18 +962,22 @@ def write_csv(rows: Sequence[CompareRow], path) -> None:
         writer = csv.writer(handle)
         writer.writerow(CSV_COLUMNS)
         for r in rows:
-            writer.writerow([
-                r.example, r.method, r.order,
-                "" if r.error_short is None else repr(r.error_short),
-                "" if r.error_long is None else repr(r.error_long),
-                "" if r.rhp_poles is None else r.rhp_poles,
-                "" if r.rigid_kept is None else int(r.rigid_kept),
-                "" if r.bound is None else repr(r.bound),
-                "" if r.gap_bound is None else repr(r.gap_bound),
-                "" if r.nu_gap is None else repr(r.nu_gap),
-                "" if r.nu_gap_frequency is None else repr(r.nu_gap_frequency),
-                r.status,
-            ])
+            writer.writerow(
+                [
+                    r.example,
+                    r.method,
+                    r.order,
+                    "" if r.error_short is None else repr(r.error_short),
+                    "" if r.error_long is None else repr(r.error_long),
+                    "" if r.rhp_poles is None else r.rhp_poles,
+                    "" if r.rigid_kept is None else int(r.rigid_kept),
+                    "" if r.bound is None else repr(r.bound),
+                    "" if r.gap_bound is None else repr(r.gap_bound),
+                    "" if r.nu_gap is None else repr(r.nu_gap),
+                    "" if r.nu_gap_frequency is None else repr(r.nu_gap_frequency),
+                    r.status,
+                ]
+            )
 
 
 def plot_comparison(cases: Sequence[CompareCase], rows: Sequence[CompareRow], path) -> None:
@@ -848,11 +994,16 @@ def plot_comparison(cases: Sequence[CompareCase], rows: Sequence[CompareRow], pa
     fig = Figure(figsize=(5 * len(cases), 8.2))
     axes = fig.subplots(2, len(cases), squeeze=False)
     # rigid_modal and structure_bt often coincide: large open squares around small filled triangles
-    styles = {"shifted_bt": dict(marker="o", ls="-"), "printed": dict(marker="*", ls="none", ms=13),
-              "balred": dict(marker="x", ls="none"),
-              "rigid_modal": dict(marker="s", ls="-", ms=9, mfc="none", mew=1.5),
-              "structure_bt": dict(marker="^", ls="-", ms=5), "structure_bt_free": dict(marker="v", ls="--"),
-              "rigid_shifted_bt": dict(marker="d", ls=":"), CERTIFIED_SHIFT_METHOD: dict(marker="o", ls=":")}
+    styles = {
+        "shifted_bt": dict(marker="o", ls="-"),
+        "printed": dict(marker="*", ls="none", ms=13),
+        "balred": dict(marker="x", ls="none"),
+        "rigid_modal": dict(marker="s", ls="-", ms=9, mfc="none", mew=1.5),
+        "structure_bt": dict(marker="^", ls="-", ms=5),
+        "structure_bt_free": dict(marker="v", ls="--"),
+        "rigid_shifted_bt": dict(marker="d", ls=":"),
+        CERTIFIED_SHIFT_METHOD: dict(marker="o", ls=":"),
+    }
     colors = {m: f"C{i}" for i, m in enumerate(KNOWN_METHODS)}
     shown: dict[str, Line2D] = {}
     for col, case in enumerate(cases):
@@ -861,8 +1012,11 @@ def plot_comparison(cases: Sequence[CompareCase], rows: Sequence[CompareRow], pa
         ):
             ax = axes[row_index][col]
             for method in KNOWN_METHODS:
-                pts = [(r.order, getattr(r, attr), r.rhp_poles) for r in rows
-                       if r.example == case.name and r.method == method and r.ok and getattr(r, attr)]
+                pts = [
+                    (r.order, getattr(r, attr), r.rhp_poles)
+                    for r in rows
+                    if r.example == case.name and r.method == method and r.ok and getattr(r, attr)
+                ]
                 if not pts:
                     continue
                 x, y, rhp = zip(*sorted(pts))
@@ -874,8 +1028,11 @@ def plot_comparison(cases: Sequence[CompareCase], rows: Sequence[CompareRow], pa
                     bx, by = zip(*bad)
                     ax.semilogy(bx, by, "o", ms=14, mfc="none", mec="black", mew=0.8, zorder=0)
             if row_index == 0:
-                pts = [(r.order, r.bound) for r in rows if r.example == case.name and r.method == "structure_bt"
-                       and r.ok and r.bound]
+                pts = [
+                    (r.order, r.bound)
+                    for r in rows
+                    if r.example == case.name and r.method == "structure_bt" and r.ok and r.bound
+                ]
                 if pts:
                     x, y = zip(*sorted(pts))
                     shown.setdefault("bound", ax.semilogy(x, y, "_", ms=16, mew=2, color="gray")[0])
@@ -892,8 +1049,10 @@ def plot_comparison(cases: Sequence[CompareCase], rows: Sequence[CompareRow], pa
     handles.append(Line2D([], [], ls="none", marker="o", ms=14, mfc="none", mec="black", mew=0.8))
     labels.append("circled: right-half-plane pole(s)")
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 5), fontsize=9, frameon=False)
-    fig.suptitle("flexred compare: step-response error of the reduced models against their order "
-                 "(failed orders omitted)", fontsize=11)
+    fig.suptitle(
+        "flexred compare: step-response error of the reduced models against their order (failed orders omitted)",
+        fontsize=11,
+    )
     fig.tight_layout(rect=(0, 0.08, 1, 0.97))
     from flexred.output import save_figure
 

@@ -453,7 +453,10 @@ def reproduce(outdir: Path) -> dict:
     recovery = recover_shift(full_ss)
     result = shifted_balanced_truncation(full_ss, order=2, shift=recovery.shift)
     num, den = _transfer_coefficients(
-        np.asarray(result.reduced.A), np.asarray(result.reduced.B), np.asarray(result.reduced.C), np.asarray(result.reduced.D)
+        np.asarray(result.reduced.A),
+        np.asarray(result.reduced.B),
+        np.asarray(result.reduced.C),
+        np.asarray(result.reduced.D),
     )
     reduced_poles = np.sort(np.roots(den).real)
     reduced_zeros = np.sort(np.roots(num).real)
@@ -533,10 +536,13 @@ def _second_order_text(n1: str, n0: str, d1: str, d0: str) -> str:
 
 def format_text(result: dict) -> str:
     """Human-readable report of :func:`reproduce`'s result (printed by ``flexred reproduce example1``)."""
-    lines = ["Example 1: one-link flexible arm (pinned-free Euler-Bernoulli beam, a = l = 1,",
-             "           hub torque -> tip displacement)", "",
-             "Table 1 (computed vs printed; 'ok' = rounds to the printed 2 decimals)",
-             f"{'pair':>4}  {'pole w [rad/s]':>15} {'printed':>8}      {'zero s [1/s]':>15} {'printed':>8}"]
+    lines = [
+        "Example 1: one-link flexible arm (pinned-free Euler-Bernoulli beam, a = l = 1,",
+        "           hub torque -> tip displacement)",
+        "",
+        "Table 1 (computed vs printed; 'ok' = rounds to the printed 2 decimals)",
+        f"{'pair':>4}  {'pole w [rad/s]':>15} {'printed':>8}      {'zero s [1/s]':>15} {'printed':>8}",
+    ]
     for row in result["table1"]:
         pole_mark = "ok" if row["pole_matches"] else "NO"
         zero_mark = "ok" if row["zero_matches"] else "NO"
@@ -563,20 +569,29 @@ def format_text(result: dict) -> str:
     lines.append("Coefficients at their printed 5 significant digits:")
     lines.append(f"{'coefficient':>12} {'computed':>16} {'printed':>12} {'dev [half ulp]':>15}  match")
     for name, value, printed, dev, ok in zip(
-        COEFFICIENT_NAMES, fit["coefficients"], result["reduced"]["printed_num"][1:] + result["reduced"]["printed_den"][1:],
-        fit["deviation_in_half_ulps"], fit["matches"],
+        COEFFICIENT_NAMES,
+        fit["coefficients"],
+        result["reduced"]["printed_num"][1:] + result["reduced"]["printed_den"][1:],
+        fit["deviation_in_half_ulps"],
+        fit["matches"],
     ):
         lines.append(f"{name:>12} {value:>16.8e} {printed:>12} {dev:>15.3f}  {'ok' if ok else 'NO'}")
     red = result["reduced"]
-    lines.append(f"  reduced poles: {', '.join(f'{p:.6g}' for p in red['poles'])} 1/s "
-                 f"(printed H_r: {', '.join(f'{p:.6g}' for p in red['printed_poles'])}): one in the right half plane")
-    lines.append(f"  Hankel singular values of H(s + a): {', '.join(f'{h:.4g}' for h in red['hankel_singular_values'][:4])}, ...")
+    lines.append(
+        f"  reduced poles: {', '.join(f'{p:.6g}' for p in red['poles'])} 1/s "
+        f"(printed H_r: {', '.join(f'{p:.6g}' for p in red['printed_poles'])}): one in the right half plane"
+    )
+    lines.append(
+        f"  Hankel singular values of H(s + a): {', '.join(f'{h:.4g}' for h in red['hankel_singular_values'][:4])}, ..."
+    )
     lines.append("")
     exact = result["exact_roots_fit"]
     lines.append("Same fit with the exact roots instead of Table 1's rounded ones:")
-    lines.append(f"  best a = {exact['shift']:.9f} 1/s, deviations [half ulp] = "
-                 f"{', '.join(f'{d:+.1f}' for d in exact['deviation_in_half_ulps'])}; "
-                 f"interval: {_fmt_interval(exact['interval'])}")
+    lines.append(
+        f"  best a = {exact['shift']:.9f} 1/s, deviations [half ulp] = "
+        f"{', '.join(f'{d:+.1f}' for d in exact['deviation_in_half_ulps'])}; "
+        f"interval: {_fmt_interval(exact['interval'])}"
+    )
     lines.append("")
     lines.append(f"Figure 3 written to {result['figure']}")
     for key, err in result["figure_errors"].items():

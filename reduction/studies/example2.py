@@ -443,7 +443,9 @@ def reproduce(outdir) -> dict:
                                                             np.r_[closed.num.ravel(), closed.den]),
     }  # fmt: skip
     full_rows = compare_with_print(num, den, printed_report.FULL_NUMERATORS, printed_report.FULL_DENOMINATOR)
-    red_rows = compare_with_print(red.num, red.den, printed_report.REDUCED_NUMERATORS, printed_report.REDUCED_DENOMINATOR)
+    red_rows = compare_with_print(
+        red.num, red.den, printed_report.REDUCED_NUMERATORS, printed_report.REDUCED_DENOMINATOR
+    )
     poles = np.linalg.eigvals(red.A)
     rhp = poles[np.real(poles) > 1e-6]
     t, y_full, y_red = step_responses(model, red)
@@ -508,8 +510,10 @@ def reproduced(result: dict) -> tuple[bool, str]:
     for key, title in (("full", "NUM/DEN"), ("reduced", "NR/DENR")):
         s = result[key]["summary"]
         ok &= s["matched"] == s["printed_coefficients"] and s["structural_zeros_ok"] == s["structural_zeros"]
-        parts.append(f"{title} {s['matched']}/{s['printed_coefficients']} printed coefficients, "
-                     f"{s['structural_zeros_ok']}/{s['structural_zeros']} unprinted powers vanish")
+        parts.append(
+            f"{title} {s['matched']}/{s['printed_coefficients']} printed coefficients, "
+            f"{s['structural_zeros_ok']}/{s['structural_zeros']} unprinted powers vanish"
+        )
     return bool(ok), "; ".join(parts)
 
 

@@ -231,7 +231,9 @@ def sweep(
     plan.check_resources(model, theta2, theta3, settings, out)  # before the grid exists
     axis2, axis3 = parse_axis(theta2, "theta2"), parse_axis(theta3, "theta3")
     spec = plan.build_spec(model, axis2, axis3, params, settings)
-    run = dict(executor=settings["executor"], scheduler=scheduler, max_workers=settings["max_workers"], progress=progress)
+    run = dict(
+        executor=settings["executor"], scheduler=scheduler, max_workers=settings["max_workers"], progress=progress
+    )
     if out is None:
         results, elapsed = _compute(model, spec, None, settings["chunk_size"], run)
         chunks = [results[c] for c in sorted(results)]

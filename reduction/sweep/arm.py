@@ -52,7 +52,9 @@ def parse_grid(grid, angle_names) -> tuple[AngleAxis, ...]:
         raise FlexredTypeError(f"grid = {grid!r} must be a non-empty mapping angle name -> 'START:STOP:COUNT' [deg]")
     unknown = [k for k in grid if k not in angle_names]
     if unknown:
-        raise FlexredValueError(f"grid names {unknown}, which are not angles of the model; allowed: {list(angle_names)}")
+        raise FlexredValueError(
+            f"grid names {unknown}, which are not angles of the model; allowed: {list(angle_names)}"
+        )
     return tuple(parse_axis(v, str(k)) for k, v in grid.items())
 
 
@@ -160,7 +162,9 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
     fixed = dict(fixed or {})
     bad = [k for k in fixed if k not in arm.angle_names or k in grid]
     if bad:
-        raise FlexredValueError(f"fixed names {bad}; allowed: angles of the model not in grid ({list(arm.angle_names)})")
+        raise FlexredValueError(
+            f"fixed names {bad}; allowed: angles of the model not in grid ({list(arm.angle_names)})"
+        )
     for k, v in fixed.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
             raise FlexredValueError(f"fixed[{k!r}] = {v!r} must be one finite angle [deg]")
@@ -228,8 +232,12 @@ def write_arm_dataset(ds, path) -> None:
     from flexred.output import write_netcdf_atomically
     from flexred.reduction.sweep.netcdf import DIGEST_ATTR, content_digest, encode_complex, netcdf_engine
 
-    write_netcdf_atomically(path, encode_complex(ds), engine=netcdf_engine(),
-                            extra_attributes=lambda tmp: {DIGEST_ATTR: content_digest(tmp)[1]})
+    write_netcdf_atomically(
+        path,
+        encode_complex(ds),
+        engine=netcdf_engine(),
+        extra_attributes=lambda tmp: {DIGEST_ATTR: content_digest(tmp)[1]},
+    )
 
 
 def _general_matrices(arm, mats, M, K) -> dict:
@@ -276,8 +284,7 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
     """The dataset of an arm sweep: dimensions = the grid's axes, the arm's names and units."""
     import xarray as xr
 
-    from flexred.reduction.sweep.dataset import DATASET_VARIABLES, STATUS_MEANINGS, package_version
-    from flexred.reduction.sweep.chunk import RHP_RTOL
+    from flexred.reduction.sweep.dataset import DATASET_VARIABLES, STATUS_MEANINGS
 
     shape = tuple(a.degrees.size for a in spec.axes)
     dims0 = tuple(a.name for a in spec.axes)
@@ -297,7 +304,9 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
         data_vars["C"] = xr.Variable(dims0 + (out_dim, "coordinate"), C.reshape(shape + C.shape[1:]),
                                      {"units": "output unit / coordinate unit", "long_name": "output matrix C(θ)"})  # fmt: skip
     else:
-        data_vars["C"] = xr.Variable((out_dim, "coordinate"), C, {"units": "output unit / coordinate unit", "long_name": "output matrix C"})
+        data_vars["C"] = xr.Variable(
+            (out_dim, "coordinate"), C, {"units": "output unit / coordinate unit", "long_name": "output matrix C"}
+        )
     kinds = _output_kinds(C, general)
     for label, what in (("C_velocity", "velocity"), ("C_acceleration", "acceleration")):
         X = general.get(label)
@@ -310,9 +319,15 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
         data_vars[label] = xr.Variable((dims0 if X.ndim == 3 else ()) + (dim, "coordinate"),
                                        X.reshape(shape + X.shape[1:]) if X.ndim == 3 else X, attrs_x)  # fmt: skip
     if general:
-        data_vars["poles_full"].attrs["long_name"] = "poles of the full model (eigenvalues of its first-order realization A)"
-        data_vars["frequencies"].attrs["long_name"] = "undamped natural frequencies of (M, K), ascending (0 for rigid-body modes)"
-    coords = {a.name: (a.name, np.array(a.degrees), {"units": "degree", "long_name": f"angle {a.name}"}) for a in spec.axes}
+        data_vars["poles_full"].attrs["long_name"] = (
+            "poles of the full model (eigenvalues of its first-order realization A)"
+        )
+        data_vars["frequencies"].attrs["long_name"] = (
+            "undamped natural frequencies of (M, K), ascending (0 for rigid-body modes)"
+        )
+    coords = {
+        a.name: (a.name, np.array(a.degrees), {"units": "degree", "long_name": f"angle {a.name}"}) for a in spec.axes
+    }
     for k, v in spec.fixed:
         coords[k] = ((), float(v), {"units": "degree", "long_name": f"angle {k} (fixed)"})
     states = list(spec.coordinates) + [f"d({c})/dt" for c in spec.coordinates]
@@ -331,8 +346,39 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
     })  # fmt: skip
     for cname in ("coordinate", "input", "output"):  # NetCDF attributes: strings, not lists
         name, values, attrs = coords[cname]
-        coords[cname] = (name, values, {"units": "; ".join(f"{v}: {u}" for v, u in zip(values, attrs["units"]) if u) or ""})
-    attrs = {
+        coords[cname] = (
+            name,
+            values,
+            {"units": "; ".join(f"{v}: {u}" for v, u in zip(values, attrs["units"]) if u) or ""},
+        )
+    attrs = _arm_attributes(spec, dims0, time_u, in_units, out_units)
+    attrs.update(_damping_attributes(arm, general))
+    if gravity is not None:  # a gravity-loaded arm: equilibrium and open-loop stability per configuration
+        from flexred.reduction.gravity_sweep import gravity_dataset_variables
+
+        g_vars, g_coords, g_attrs = gravity_dataset_variables(arm, gravity, dims0, shape, time_u)
+        data_vars.update(g_vars)
+        coords.update(g_coords)
+        attrs.update(g_attrs)
+        if (gravity["stiffness_negative_count"] > 0).any():
+            attrs["reduction_path"] = (
+                "general per-configuration path (K indefinite at some configurations: the open "
+                "loop held by constant torques is unstable there; first-order poles)"
+            )
+    attrs["output_kinds"] = ", ".join(f"{o}: {k}" for o, k in zip(spec.outputs, kinds))
+    attrs["status_meanings"] = "; ".join(f"{k}: {v}" for k, v in STATUS_MEANINGS.items())
+    attrs["first_failure"] = first_failure
+    if elapsed is not None:
+        attrs["elapsed_seconds"] = float(elapsed)
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def _arm_attributes(spec: ArmSweepSpec, dims0: tuple, time_u: str, in_units: str, out_units: str) -> dict:
+    """The global attributes of an arm sweep's dataset that come from its spec."""
+    from flexred.reduction.sweep.chunk import RHP_RTOL
+    from flexred.reduction.sweep.dataset import package_version
+
+    return {
         "title": f"flexred configuration sweep of the arm {spec.model}", "model": spec.model, "model_kind": "arm",
         "model_source_hash": spec.model_source_hash, "grid_axes": list(dims0), "method": spec.method,
         "shift": spec.shift, "shift_units": f"1/{time_u}", "time_unit": time_u,
@@ -347,23 +393,6 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
         "flexred_version": package_version(), "fingerprint": spec.fingerprint,
         "spec_json": json.dumps(spec.as_json(), sort_keys=True), "Conventions": "CF-1.8",
     }  # fmt: skip
-    attrs.update(_damping_attributes(arm, general))
-    if gravity is not None:  # a gravity-loaded arm: equilibrium and open-loop stability per configuration
-        from flexred.reduction.gravity_sweep import gravity_dataset_variables
-
-        g_vars, g_coords, g_attrs = gravity_dataset_variables(arm, gravity, dims0, shape, time_u)
-        data_vars.update(g_vars)
-        coords.update(g_coords)
-        attrs.update(g_attrs)
-        if (gravity["stiffness_negative_count"] > 0).any():
-            attrs["reduction_path"] = ("general per-configuration path (K indefinite at some configurations: the open "
-                                       "loop held by constant torques is unstable there; first-order poles)")
-    attrs["output_kinds"] = ", ".join(f"{o}: {k}" for o, k in zip(spec.outputs, kinds))
-    attrs["status_meanings"] = "; ".join(f"{k}: {v}" for k, v in STATUS_MEANINGS.items())
-    attrs["first_failure"] = first_failure
-    if elapsed is not None:
-        attrs["elapsed_seconds"] = float(elapsed)
-    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
 
 
 def _output_kinds(C: np.ndarray, general: dict) -> list[str]:

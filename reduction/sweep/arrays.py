@@ -144,8 +144,9 @@ def generic_reductions(task, modal=None, models=None):
     return out
 
 
-def finish_arrays(task, arrays: dict, *, poles_full, poles_red, err, rel, frequencies, n_rigid,
-                  certify) -> dict[str, np.ndarray]:
+def finish_arrays(
+    task, arrays: dict, *, poles_full, poles_red, err, rel, frequencies, n_rigid, certify
+) -> dict[str, np.ndarray]:
     """The common end of every reduction path of a chunk: status of non-finite results, RHP counts,
     certificates (``certify(valid) -> (N,)``, called only with ``task.certificate``) and the per-configuration
     arrays of :func:`reduce_chunk`."""

@@ -31,7 +31,15 @@ from flexred.reduction.sweep.arrays import (  # noqa: F401  (re-exported: the sw
 )
 from flexred.reduction.sweep.general import is_general, reduce_general
 
-__all__ = ["FAST_METHOD", "DC_CORRECTION_METHODS", "RHP_RTOL", "SHARED_RESULT_ROWS", "ChunkTask", "reduce_chunk", "clear_shared_results"]
+__all__ = [
+    "FAST_METHOD",
+    "DC_CORRECTION_METHODS",
+    "RHP_RTOL",
+    "SHARED_RESULT_ROWS",
+    "ChunkTask",
+    "reduce_chunk",
+    "clear_shared_results",
+]
 
 #: the method computed by the batched kernel :mod:`flexred.reduction.sweep.kernel`; other registered
 #: methods are called once per configuration
@@ -82,7 +90,9 @@ def _poles_full(modal: kernel.ModalForm) -> np.ndarray:
     return poles
 
 
-def chunk_step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def chunk_step_errors(
+    modal, A_r, B_r, C_r, D_r, orders, times
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``step_error``, ``step_error_rel``, ``step_error_rel_channel`` and ``step_peak_channel`` of every
     model (NaN where the reduced model is NaN); see :func:`~flexred.reduction.algorithms.metrics.channel_step_errors`."""
     N = A_r.shape[0]
@@ -95,7 +105,11 @@ def chunk_step_errors(modal, A_r, B_r, C_r, D_r, orders, times) -> tuple[np.ndar
         if ok.size == 0:
             continue
         whole = ok.size == N
-        sub = modal if whole else kernel.ModalForm(*(np.asarray(a)[ok] for a in (modal.omega2, modal.Phi, modal.beta, modal.gamma)))
+        sub = (
+            modal
+            if whole
+            else kernel.ModalForm(*(np.asarray(a)[ok] for a in (modal.omega2, modal.Phi, modal.beta, modal.gamma)))
+        )
         pick = slice(None) if whole else ok
         e, pk = kernel.step_response_errors(sub, A_r[pick, :r, :r], B_r[pick, :r], C_r[pick, :, :r], D_r[pick], times,
                                             per_channel=True)  # fmt: skip
@@ -115,7 +129,9 @@ def _kernel_reductions(task: ChunkTask, modal: kernel.ModalForm) -> dict[str, np
     except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
         parts = []
         for k in range(N):
-            sub = kernel.ModalForm(*(np.asarray(a)[k : k + 1] for a in (modal.omega2, modal.Phi, modal.beta, modal.gamma)))
+            sub = kernel.ModalForm(
+                *(np.asarray(a)[k : k + 1] for a in (modal.omega2, modal.Phi, modal.beta, modal.gamma))
+            )
             try:
                 parts.append((np.array([k]), kernel.balance_and_truncate(sub, task.shift, None if orders is None else orders[k : k + 1],
                                                                         task.r_max, tol=task.tol)))  # fmt: skip
@@ -302,8 +318,11 @@ def reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
         arrays, modal_red, poles_red = _structure_reductions(task, modal)
         arrays["failure"] = np.array([""])
         if not np.all(arrays["status"] == 0):
-            why = ("order must be even (the method keeps position/velocity pairs)" if task.order % 2 else
-                   "the configuration is not minimal at this order (too few nonzero position Hankel singular values)")
+            why = (
+                "order must be even (the method keeps position/velocity pairs)"
+                if task.order % 2
+                else "the configuration is not minimal at this order (too few nonzero position Hankel singular values)"
+            )
             _note_failure(arrays, f"{task.method} at order {task.order}: {why}")  # fmt: skip
     else:
         arrays = _generic_reductions(task, modal)
@@ -332,7 +351,6 @@ def reduce_unique(task: ChunkTask) -> dict[str, np.ndarray]:
     return finish_arrays(task, arrays, poles_full=poles_full, poles_red=poles_red, err=err, rel=rel,
                          frequencies=np.array(modal.frequencies), n_rigid=np.array(modal.n_rigid, dtype=np.int64),
                          certify=lambda valid: _certificates(modal, arrays, valid, task.horizon))  # fmt: skip
-
 
 
 def clear_shared_results() -> None:

@@ -16,7 +16,11 @@ from flexred.reduction.sweep.spec import SweepSpec
 __all__ = ["TIME_UNIT", "STATUS_MEANINGS", "assemble", "merge_chunks", "coordinates", "attributes", "variable_layout"]
 
 #: the values of the variable ``status``
-STATUS_MEANINGS = {0: "reduced", 1: "the method failed or the truncation is undefined at this order", 2: "results not finite"}
+STATUS_MEANINGS = {
+    0: "reduced",
+    1: "the method failed or the truncation is undefined at this order",
+    2: "results not finite",
+}
 
 #: the time unit of the models' equations: the manipulator models of eqs. (11)-(12) are normalized
 #: to τ = ω t, ω = sqrt(Kb3 / m3), so frequencies are in rad per unit of τ
@@ -36,20 +40,51 @@ DATASET_VARIABLES = {
     "B_r": (("state_r", "input"), "model units", "reduced B, NaN beyond order"),
     "C_r": (("output", "state_r"), "model units", "reduced C, NaN beyond order"),
     "D_r": (("output", "input"), "output unit / input unit", "reduced D"),
-    "poles_reduced": (("pole_r",), "1/time", "poles of the reduced model (sorted by real, then imaginary part), NaN beyond order"),
-    "bound": ((), "output unit / input unit", "a-priori H-infinity error bound on Re s = shift (NaN if the method has none)"),
-    "certificate": ((), "output unit", "certified bound of step_error on [0, horizon] (NaN unless asked for or given by the method)"),
-    "step_error": ((), "output unit", "max over time, outputs, inputs of |y_full - y_reduced| for unit steps on [0, horizon]"),
-    "step_error_rel": ((), "1", "max over input-output channels of step_error_rel_channel (each channel relative to its own peak)"),
-    "step_error_rel_channel": (("output", "input"), "1", "max over time of |y_full - y_reduced| of output i for a unit step on "
-                               "input j on [0, horizon], divided by that channel's step_peak_channel (NaN where the "
-                               "channel does not respond)"),
-    "step_peak_channel": (("output", "input"), "output unit / input unit", "max over time of |y_full| of output i for a unit "
-                          "step on input j on [0, horizon]"),
+    "poles_reduced": (
+        ("pole_r",),
+        "1/time",
+        "poles of the reduced model (sorted by real, then imaginary part), NaN beyond order",
+    ),
+    "bound": (
+        (),
+        "output unit / input unit",
+        "a-priori H-infinity error bound on Re s = shift (NaN if the method has none)",
+    ),
+    "certificate": (
+        (),
+        "output unit",
+        "certified bound of step_error on [0, horizon] (NaN unless asked for or given by the method)",
+    ),
+    "step_error": (
+        (),
+        "output unit",
+        "max over time, outputs, inputs of |y_full - y_reduced| for unit steps on [0, horizon]",
+    ),
+    "step_error_rel": (
+        (),
+        "1",
+        "max over input-output channels of step_error_rel_channel (each channel relative to its own peak)",
+    ),
+    "step_error_rel_channel": (
+        ("output", "input"),
+        "1",
+        "max over time of |y_full - y_reduced| of output i for a unit step on "
+        "input j on [0, horizon], divided by that channel's step_peak_channel (NaN where the "
+        "channel does not respond)",
+    ),
+    "step_peak_channel": (
+        ("output", "input"),
+        "output unit / input unit",
+        "max over time of |y_full| of output i for a unit step on input j on [0, horizon]",
+    ),
     "n_rhp_poles": ((), "1", "number of reduced poles with Re > rhp_tolerance (-1 where the reduction failed)"),
     "max_real_pole_reduced": ((), "1/time", "largest real part of the reduced poles"),
-    "status": ((), "1", "0 reduced; 1 the reduction at this order is undefined or the method failed (NaN results); "
-                        "2 the results are not finite (NaN or infinite numbers)"),
+    "status": (
+        (),
+        "1",
+        "0 reduced; 1 the reduction at this order is undefined or the method failed (NaN results); "
+        "2 the results are not finite (NaN or infinite numbers)",
+    ),
 }
 
 
@@ -123,7 +158,12 @@ def variable_layout(template: dict[str, np.ndarray]) -> dict[str, tuple]:
     layout = {}
     for name, (dims, units, long_name) in DATASET_VARIABLES.items():
         values = template[name]
-        layout[name] = (("theta2", "theta3") + dims, values.shape[1:], values.dtype, {"units": units, "long_name": long_name})
+        layout[name] = (
+            ("theta2", "theta3") + dims,
+            values.shape[1:],
+            values.dtype,
+            {"units": units, "long_name": long_name},
+        )
     return layout
 
 
@@ -151,7 +191,9 @@ def _merge_chunks(spec: SweepSpec, chunks: list[dict[str, np.ndarray]]) -> dict[
             f"({missing} missing, {repeated} repeated)"
         )
     order = np.argsort(indices, kind="stable")
-    return {name: np.concatenate([c[name] for c in chunks])[order] for name in chunks[0] if name not in ("index", "failure")}
+    return {
+        name: np.concatenate([c[name] for c in chunks])[order] for name in chunks[0] if name not in ("index", "failure")
+    }
 
 
 assemble = _assemble

@@ -22,8 +22,16 @@ from typing import Any
 
 from flexred.errors import FlexredTypeError, FlexredValueError
 
-__all__ = ["EXECUTORS", "Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "get_executor", "local_cores",
-           "worker_initializer"]
+__all__ = [
+    "EXECUTORS",
+    "Executor",
+    "SerialExecutor",
+    "ProcessExecutor",
+    "DaskExecutor",
+    "get_executor",
+    "local_cores",
+    "worker_initializer",
+]
 
 
 def local_cores() -> int:
@@ -133,7 +141,9 @@ class ProcessExecutor(Executor):
     name = "processes"
 
     def __init__(self, max_workers: int | None = None):
-        if max_workers is not None and (not isinstance(max_workers, int) or isinstance(max_workers, bool) or max_workers < 1):
+        if max_workers is not None and (
+            not isinstance(max_workers, int) or isinstance(max_workers, bool) or max_workers < 1
+        ):
             raise FlexredValueError(f"max_workers must be a positive integer or None, got {max_workers!r}")
         self.max_workers = max_workers or local_cores()
         self._pool = None
@@ -204,7 +214,9 @@ class DaskExecutor(Executor):
 
     def __init__(self, scheduler: Any, timeout: float = 10.0):
         if scheduler is None:
-            raise FlexredValueError("executor 'dask' needs a scheduler address (e.g. --scheduler tcp://host:8786), got None")
+            raise FlexredValueError(
+                "executor 'dask' needs a scheduler address (e.g. --scheduler tcp://host:8786), got None"
+            )
         from distributed import Client
 
         if isinstance(scheduler, Client):
@@ -249,7 +261,9 @@ EXECUTORS: dict[str, type[Executor]] = {
 }
 
 
-def get_executor(name: str, *, max_workers: int | None = None, scheduler: Any = None, timeout: float = 10.0) -> Executor:
+def get_executor(
+    name: str, *, max_workers: int | None = None, scheduler: Any = None, timeout: float = 10.0
+) -> Executor:
     """Return the executor called ``name``.
 
     Parameters
@@ -279,4 +293,3 @@ def get_executor(name: str, *, max_workers: int | None = None, scheduler: Any = 
     if name == "dask":
         return DaskExecutor(scheduler, timeout=timeout)
     return SerialExecutor()
-

@@ -32,8 +32,12 @@ __all__ = ["is_general", "reduce_general"]
 
 def is_general(task) -> bool:
     """Whether a chunk task needs the general path (damping, velocity or acceleration outputs)."""
-    return (task.D is not None or task.C_velocity is not None or task.C_acceleration is not None
-            or getattr(task, "indefinite_stiffness", False))
+    return (
+        task.D is not None
+        or task.C_velocity is not None
+        or task.C_acceleration is not None
+        or getattr(task, "indefinite_stiffness", False)
+    )
 
 
 def _row(X, k):
@@ -108,7 +112,9 @@ def reduce_general(task) -> dict[str, np.ndarray]:
         err = rel = np.full(N, np.nan)
         rel_channel = peak_channel = np.full((N,) + full_ss[0][3].shape, np.nan)
     else:
-        err, rel, rel_channel, peak_channel = chunk_step_errors(full_ss, arrays, np.linspace(0.0, task.horizon, task.n_time))
+        err, rel, rel_channel, peak_channel = chunk_step_errors(
+            full_ss, arrays, np.linspace(0.0, task.horizon, task.n_time)
+        )
     arrays.update(step_error_rel_channel=rel_channel, step_peak_channel=peak_channel)
 
     def certify(valid):
@@ -125,4 +131,3 @@ def reduce_general(task) -> dict[str, np.ndarray]:
     return finish_arrays(task, arrays, poles_full=poles_full, poles_red=poles_red, err=err, rel=rel,
                                frequencies=np.stack([_natural_frequencies(m) for m in models]),
                                n_rigid=np.array([m.n_rigid for m in models], dtype=np.int64), certify=certify)  # fmt: skip
-

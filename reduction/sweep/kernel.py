@@ -387,7 +387,9 @@ def _time_blocks(nt: int) -> tuple[int, int]:
     return L, -(-nt // L)
 
 
-def _full_block_outputs(modal: ModalForm, dt: float, L: int, J: int, feedthrough: np.ndarray | None = None) -> np.ndarray:
+def _full_block_outputs(
+    modal: ModalForm, dt: float, L: int, J: int, feedthrough: np.ndarray | None = None
+) -> np.ndarray:
     """Full step responses at ``t = (jL + l) Δt``, laid out (N, p, L, J, m) (closed form, one matmul).
 
     Each mode's step response ``c(t) = (1 - cos ωt)/ω²`` with velocity ``s(t) = sin(ωt)/ω`` obeys
@@ -451,7 +453,9 @@ def _reduced_block_outputs(A, B, C, D, dt: float, L: int, J: int) -> np.ndarray:
     h = 1
     while h < L:  # W[h:2h] = W[:h] Φ^h, x(τ_{h+l}) = Φ^h x(τ_l) + x(τ_h), l = 1..h
         W[:, h : 2 * h] = (W[:, :h].reshape(N, h * p, r) @ power).reshape(N, h, p, r)
-        x_tau[:, :, h + 1 : 2 * h + 1] = (power @ x_tau[:, :, 1 : h + 1].reshape(N, r, h * m)).reshape(N, r, h, m) + x_tau[:, :, h : h + 1]
+        x_tau[:, :, h + 1 : 2 * h + 1] = (power @ x_tau[:, :, 1 : h + 1].reshape(N, r, h * m)).reshape(
+            N, r, h, m
+        ) + x_tau[:, :, h : h + 1]
         power = power @ power
         h *= 2
     # power = Φ^L now; block starts x(T_j), T_j = jLΔt, by doubling over j
@@ -461,7 +465,9 @@ def _reduced_block_outputs(A, B, C, D, dt: float, L: int, J: int) -> np.ndarray:
     h = 1
     while h < J - 1:
         k = min(h, J - 1 - h)  # x(T_{h+j}) = Φ^{hL} x(T_j) + x(T_h), j = 1..k
-        x_T[:, :, h + 1 : h + 1 + k] = (power @ x_T[:, :, 1 : k + 1].reshape(N, r, k * m)).reshape(N, r, k, m) + x_T[:, :, h : h + 1]
+        x_T[:, :, h + 1 : h + 1 + k] = (power @ x_T[:, :, 1 : k + 1].reshape(N, r, k * m)).reshape(N, r, k, m) + x_T[
+            :, :, h : h + 1
+        ]
         power = power @ power
         h *= 2
     Wfull = np.empty((N, p, L, r + m))
@@ -588,7 +594,7 @@ def batched_expm(X: np.ndarray) -> np.ndarray:
     N, d, _ = X.shape
     norms = np.abs(X).sum(axis=-2).max(axis=-1)
     squarings = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.5))).astype(int)
-    Y = X / (2.0 ** squarings)[:, None, None]
+    Y = X / (2.0**squarings)[:, None, None]
     Y2 = Y @ Y
     Y3 = Y2 @ Y
     Y4 = Y2 @ Y2
@@ -636,7 +642,13 @@ def reduced_step_responses(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.nd
 
 
 def step_response_errors(
-    modal: ModalForm, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, times: np.ndarray, *,
+    modal: ModalForm,
+    A: np.ndarray,
+    B: np.ndarray,
+    C: np.ndarray,
+    D: np.ndarray,
+    times: np.ndarray,
+    *,
     per_channel: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Largest step-response error and largest full response, per model, on ``times``.
@@ -681,8 +693,10 @@ def step_response_errors(
     batch = max(8, STEP_BATCH_BYTES // (8 * p * L * J * m))
     for start in range(0, N, batch):
         sel = slice(start, min(N, start + batch))
-        part = modal if (start == 0 and batch >= N) else ModalForm(
-            omega2=modal.omega2[sel], Phi=modal.Phi[sel], beta=modal.beta[sel], gamma=modal.gamma[sel]
+        part = (
+            modal
+            if (start == 0 and batch >= N)
+            else ModalForm(omega2=modal.omega2[sel], Phi=modal.Phi[sel], beta=modal.beta[sel], gamma=modal.gamma[sel])
         )
         y_full = _full_block_outputs(part, dt, L, J)
         peak[sel] = reduce(y_full, times.size)
@@ -747,7 +761,9 @@ class BatchedModalReduction:
     def modal(self) -> ModalForm:
         """The reduced models as a :class:`ModalForm` (``Phi`` is the identity of ``k``)."""
         N, k = self.omega2.shape
-        return ModalForm(omega2=self.omega2, Phi=np.broadcast_to(np.eye(k), (N, k, k)), beta=self.beta, gamma=self.gamma)
+        return ModalForm(
+            omega2=self.omega2, Phi=np.broadcast_to(np.eye(k), (N, k, k)), beta=self.beta, gamma=self.gamma
+        )
 
     def state_space(self, r_max: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A, B, C)`` of the modal first-order realizations, NaN-padded to ``r_max`` states."""
@@ -921,7 +937,9 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
         # modes without input-output effect, which the canonical form drops (e.g. θ2 = 90° of the coupled model)
         dropped = residue <= RANK_TOLERANCE * top[:, None]
         # a flexible ω² near the rigid threshold of structure_modal.modal_form (1e-9, ambiguous to 1e-6)
-        odd |= (flex.omega2 <= 1e-6 * np.maximum(flex.omega2.max(axis=-1, initial=0.0), np.finfo(float).tiny)[:, None]).any(axis=-1)
+        odd |= (
+            flex.omega2 <= 1e-6 * np.maximum(flex.omega2.max(axis=-1, initial=0.0), np.finfo(float).tiny)[:, None]
+        ).any(axis=-1)
         w = np.sqrt(flex.omega2)
         if n - nr > 1:
             odd |= (np.diff(w, axis=-1) <= CLUSTER_TOLERANCE * np.maximum(1.0, w[:, -1:])).any(axis=-1)

@@ -280,7 +280,9 @@ class SweepFileWriter:
                 inner = int(np.prod(shape[2:], dtype=np.int64)) * store.itemsize
                 cols = max(1, min(shape[1], _HDF5_CHUNK_BYTES // max(inner, 1)))
                 rows = max(1, min(shape[0], _HDF5_CHUNK_BYTES // max(inner * cols, 1)))
-                kwargs = dict(zlib=True, complevel=1, shuffle=True, chunksizes=(rows, cols) + shape[2:], fill_value=np.nan)
+                kwargs = dict(
+                    zlib=True, complevel=1, shuffle=True, chunksizes=(rows, cols) + shape[2:], fill_value=np.nan
+                )
             var = nc.createVariable(name, store, full_dims, **kwargs)
             var.set_auto_mask(False)
             var.set_var_chunk_cache(size=_VAR_CACHE_BYTES)
@@ -319,7 +321,9 @@ class SweepFileWriter:
         the grid where possible (few, large writes).
         """
         if start != self._next + self._buffered:
-            raise FlexredError(f"internal error: rows written out of order (expected {self._next + self._buffered}, got {start})")
+            raise FlexredError(
+                f"internal error: rows written out of order (expected {self._next + self._buffered}, got {start})"
+            )
         count = 0
         for name, (var, is_complex) in self._variables.items():
             values = _encode_array(np.asarray(arrays[name])) if is_complex else np.asarray(arrays[name])
@@ -401,9 +405,7 @@ def write_dataset(ds, path: str | os.PathLike) -> None:
     """
     n2, n3 = ds.sizes["theta2"], ds.sizes["theta3"]
     coords = {name: (c.dims, np.asarray(c.values), dict(c.attrs)) for name, c in ds.coords.items()}
-    variables = {
-        name: (v.dims, v.shape[2:], v.dtype, dict(v.attrs)) for name, v in ds.data_vars.items()
-    }
+    variables = {name: (v.dims, v.shape[2:], v.dtype, dict(v.attrs)) for name, v in ds.data_vars.items()}
     with SweepFileWriter(path, coords, variables, dict(ds.attrs), (n2, n3)) as writer:
         flat = {name: np.asarray(v.values).reshape((n2 * n3,) + v.shape[2:]) for name, v in ds.data_vars.items()}
         writer.write(0, flat)

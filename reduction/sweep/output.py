@@ -42,7 +42,9 @@ def check_output_path(out: str | os.PathLike) -> Path:
     """
     out = Path(out)
     if out.is_dir():
-        raise OutputError(f"cannot write the sweep output {str(out)!r}: it is a directory; give a file name such as r.nc")
+        raise OutputError(
+            f"cannot write the sweep output {str(out)!r}: it is a directory; give a file name such as r.nc"
+        )
     check_writable_directory(out.parent if str(out.parent) else Path("."), f"the sweep output {str(out)!r}")
     return out
 
@@ -52,8 +54,12 @@ class OutputLock(_Lock):
     it, the holder in ``.<name>.lock.owner``; a second sweep gets :class:`SweepBusyError`."""
 
     def __init__(self, out: str | os.PathLike):
-        super().__init__(out, busy="another sweep is working on", advice="wait for it to finish, or choose another --out",
-                         error=SweepBusyError)
+        super().__init__(
+            out,
+            busy="another sweep is working on",
+            advice="wait for it to finish, or choose another --out",
+            error=SweepBusyError,
+        )
 
 
 def finished_output(out: str | os.PathLike, fingerprint: str, description: str) -> bool:
@@ -70,7 +76,11 @@ def finished_output(out: str | os.PathLike, fingerprint: str, description: str) 
         return False
     existing = read_fingerprint(out_path)
     if existing != fingerprint:
-        what = "is not a flexred sweep file" if existing is None else f"belongs to a different sweep (fingerprint {existing})"
+        what = (
+            "is not a flexred sweep file"
+            if existing is None
+            else f"belongs to a different sweep (fingerprint {existing})"
+        )
         raise SweepMismatchError(
             f"output file {str(out_path)!r} exists and {what}; this sweep ({description}) has fingerprint "
             f"{fingerprint}. Choose another --out or remove the file"

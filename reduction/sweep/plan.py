@@ -109,8 +109,9 @@ def plan_parameter_vector(model, params) -> np.ndarray:
     return np.asarray(parameter_vector(params, tuple(model.parameter_names)), dtype=float)
 
 
-def check_mass_stiffness(M: np.ndarray, K: np.ndarray, spec_text: str, angles_deg: np.ndarray, *,
-                         allow_indefinite_stiffness: bool = False) -> None:
+def check_mass_stiffness(
+    M: np.ndarray, K: np.ndarray, spec_text: str, angles_deg: np.ndarray, *, allow_indefinite_stiffness: bool = False
+) -> None:
     """Reject mass/stiffness matrices that are not symmetric, M positive definite, K semidefinite.
 
     Parameters
@@ -133,7 +134,9 @@ def check_mass_stiffness(M: np.ndarray, K: np.ndarray, spec_text: str, angles_de
         finite = np.isfinite(X).all(axis=(1, 2))
         if not finite.all():
             k = int(np.argmin(finite))
-            raise NonFiniteError(f"{label} is not finite at (theta1, theta2, theta3) = {angles_deg[k].tolist()} deg with {spec_text}")
+            raise NonFiniteError(
+                f"{label} is not finite at (theta1, theta2, theta3) = {angles_deg[k].tolist()} deg with {spec_text}"
+            )
         asym = np.abs(X - np.swapaxes(X, -1, -2)).max(axis=(1, 2))
         scale = np.maximum(np.abs(X).max(axis=(1, 2)), np.finfo(float).tiny)
         bad = asym > 1e-10 * scale
@@ -166,9 +169,9 @@ def check_mass_stiffness(M: np.ndarray, K: np.ndarray, spec_text: str, angles_de
         )
 
 
-
-def _check_method_gives_a_bound(method_name: str, M, K, B, C, model, shift: float, n_states: int,
-                                dc_correction: bool = False) -> None:
+def _check_method_gives_a_bound(
+    method_name: str, M, K, B, C, model, shift: float, n_states: int, dc_correction: bool = False
+) -> None:
     """Reject ``tol`` with a method that has no a-priori bound, before any work is stored.
 
     The method is called at its smallest accepted order on the first configuration (one small
@@ -196,7 +199,6 @@ def _check_method_gives_a_bound(method_name: str, M, K, B, C, model, shift: floa
                 f"method {method_name!r} gives no a-priori error bound, so tol cannot choose the order; give order instead"
             )
         return
-
 
 
 def count_distinct_configurations(M: np.ndarray, K: np.ndarray) -> int:
@@ -247,13 +249,24 @@ def choose_executor(name: str, spec: SweepSpec, n_chunks: int, scheduler, count_
     return "processes"
 
 
-
 # --------------------------------------------------------------------------------------------
 # from the arguments of sweep() to a specification and chunk tasks
 
 
 def check_settings(
-    *, theta1, shift, horizon, certificate, n_time, chunk_size, order, tol, method, executor, scheduler, max_workers,
+    *,
+    theta1,
+    shift,
+    horizon,
+    certificate,
+    n_time,
+    chunk_size,
+    order,
+    tol,
+    method,
+    executor,
+    scheduler,
+    max_workers,
     dc_correction=False,
 ) -> dict[str, Any]:
     """The model-independent arguments of :func:`flexred.reduction.sweep.sweep`, checked (before any work).
@@ -288,7 +301,9 @@ def check_settings(
                 f"{HORIZON_MAX:g}, or no step errors (horizon=None, --no-step-error)"
             )
     if certificate and horizon is None:
-        raise FlexredValueError("certificate=True needs a horizon (the certificate bounds the step error on [0, horizon])")
+        raise FlexredValueError(
+            "certificate=True needs a horizon (the certificate bounds the step error on [0, horizon])"
+        )
     n_time = check_integer(n_time, "n_time", minimum=2)
     if n_time > N_TIME_MAX:
         raise FlexredValueError(f"n_time = {n_time} is above {N_TIME_MAX}; give 2 <= n_time <= {N_TIME_MAX}")
@@ -301,7 +316,9 @@ def check_settings(
         raise FlexredTypeError(f"method must be a method name (str), got {type(method).__name__}")
     get_method(method)  # unknown names raise here, listing the known ones
     if not isinstance(dc_correction, (bool, np.bool_)):
-        raise FlexredTypeError(f"dc_correction must be True or False, got {type(dc_correction).__name__} {dc_correction!r}")
+        raise FlexredTypeError(
+            f"dc_correction must be True or False, got {type(dc_correction).__name__} {dc_correction!r}"
+        )
     if dc_correction and method not in DC_CORRECTION_METHODS:
         raise FlexredValueError(
             f"dc_correction=True applies to the methods {', '.join(sorted(DC_CORRECTION_METHODS))}, not {method!r}"
@@ -311,7 +328,9 @@ def check_settings(
     if executor == "dask" and scheduler is None:
         raise FlexredValueError("executor 'dask' needs scheduler (an address such as tcp://host:8786)")
     if scheduler is not None and executor not in ("auto", "dask"):
-        raise FlexredValueError(f"scheduler = {scheduler!r} is only used by executor 'dask' (or 'auto'), not {executor!r}")
+        raise FlexredValueError(
+            f"scheduler = {scheduler!r} is only used by executor 'dask' (or 'auto'), not {executor!r}"
+        )
     if max_workers is not None:
         max_workers = check_integer(max_workers, "max_workers")
     return dict(
@@ -389,7 +408,9 @@ def evaluate_grid(model, spec: SweepSpec) -> tuple[np.ndarray, np.ndarray, np.nd
     C : ndarray, shape (p, n)
     """
     p = np.asarray(spec.parameter_values, dtype=float)
-    param_text = f"model {spec.model}, params " + ", ".join(f"{n}={v:g}" for n, v in zip(spec.parameter_names, spec.parameter_values))
+    param_text = f"model {spec.model}, params " + ", ".join(
+        f"{n}={v:g}" for n, v in zip(spec.parameter_names, spec.parameter_values)
+    )
     n, n3 = len(spec.coordinates), spec.theta3.degrees.size
     M = np.empty((spec.n_configs, n, n))
     K = np.empty((spec.n_configs, n, n))
@@ -459,7 +480,22 @@ def axis_size(value: Any) -> int | None:
 
 def bytes_per_configuration(n: int, m: int, p: int, r_max: int) -> int:
     """Bytes of the results of one configuration (all dataset variables and the chunk index)."""
-    floats = 2 * n * n + n + 1 + 2 * 2 * n + 2 * n + 1 + r_max * r_max + r_max * m + p * r_max + p * m + 2 * r_max + 5 + 2 + 1
+    floats = (
+        2 * n * n
+        + n
+        + 1
+        + 2 * 2 * n
+        + 2 * n
+        + 1
+        + r_max * r_max
+        + r_max * m
+        + p * r_max
+        + p * m
+        + 2 * r_max
+        + 5
+        + 2
+        + 1
+    )
     return 8 * floats
 
 
@@ -509,7 +545,9 @@ def check_resources(model, theta2: Any, theta3: Any, settings: dict, out) -> Non
         return  # malformed: parse_axis says why
     n_configs = sizes[0] * sizes[1]
     n, m, p = len(model.coordinates), len(model.inputs), len(model.outputs)
-    r_max = settings["order"] if isinstance(settings["order"], int) and not isinstance(settings["order"], bool) else 2 * n
+    r_max = (
+        settings["order"] if isinstance(settings["order"], int) and not isinstance(settings["order"], bool) else 2 * n
+    )
     r_max = max(1, min(int(r_max), 2 * n))
     memory, disk = estimate_resources(n_configs, n, m, p, r_max, out is not None)
     available = available_memory()

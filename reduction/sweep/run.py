@@ -45,7 +45,10 @@ def run_tasks(
 
         chosen = choose_executor(executor, spec, len(tasks), scheduler, count_distinct=count_distinct)
         bar = tqdm(
-            total=sum(t.indices.size for t in tasks), unit="config", delay=1.0, disable=not progress,
+            total=sum(t.indices.size for t in tasks),
+            unit="config",
+            delay=1.0,
+            disable=not progress,
             desc=f"flexred sweep {spec.model}",
         )
         try:

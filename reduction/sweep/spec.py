@@ -106,7 +106,9 @@ def parse_axis(value: Any, name: str) -> AngleAxis:
         try:
             finite_angles([start, stop], name, "deg")
         except NonFiniteError:
-            raise NonFiniteError(f"{name} = {value!r}: START and STOP must be finite angles [deg], got {start} and {stop}") from None
+            raise NonFiniteError(
+                f"{name} = {value!r}: START and STOP must be finite angles [deg], got {start} and {stop}"
+            ) from None
         if count < 1:
             raise FlexredValueError(f"{name} = {value!r}: COUNT must be >= 1, got {count}")
         if stop < start:
@@ -237,4 +239,3 @@ class SweepSpec:
             f"{self.theta3.degrees[0]:g}..{self.theta3.degrees[-1]:g} deg), {self.method}"
             f"{' with DC correction' if self.dc_correction else ''}, {what}, shift {self.shift:g}"
         )
-

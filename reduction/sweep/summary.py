@@ -35,7 +35,15 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ANGLE_AXES", "HSV_PERCENTILES", "summary_lines", "dependent_angles", "time_symbol", "summary_figure", "plot_summary"]
+__all__ = [
+    "ANGLE_AXES",
+    "HSV_PERCENTILES",
+    "summary_lines",
+    "dependent_angles",
+    "time_symbol",
+    "summary_figure",
+    "plot_summary",
+]
 
 #: the grid axes of a sweep dataset, in the order of the dataset's dimensions
 ANGLE_AXES = ("theta2", "theta3")
@@ -82,12 +90,17 @@ def summary_lines(ds) -> list[str]:
         f"configurations whose reduced model has right-half-plane poles: {rhp} of {n2 * n3}; failed: {failed}",
     ]
     if rhp and ds.attrs.get("method") == "shifted_bt":
-        lines.append("  (the report's method does not keep the poles on the jω axis; --method structure_bt or "
-                     "rigid_modal does, see docs/compare.md)")
+        lines.append(
+            "  (the report's method does not keep the poles on the jω axis; --method structure_bt or "
+            "rigid_modal does, see docs/compare.md)"
+        )
     if int(ds.attrs.get("certificate_computed", 0)) and np.isfinite(ds.certificate.values).any():
-        lines.insert(3, f"certified bound of the step error on [0, {ds.attrs['horizon']:g}]: "
-                        f"{float(ds.certificate.min()):.3g} .. {float(ds.certificate.max()):.3g} (absolute; the step "
-                        f"error itself: {float(ds.step_error.min()):.3g} .. {float(ds.step_error.max()):.3g})")
+        lines.insert(
+            3,
+            f"certified bound of the step error on [0, {ds.attrs['horizon']:g}]: "
+            f"{float(ds.certificate.min()):.3g} .. {float(ds.certificate.max()):.3g} (absolute; the step "
+            f"error itself: {float(ds.step_error.min()):.3g} .. {float(ds.step_error.max()):.3g})",
+        )
     return lines
 
 
@@ -125,7 +138,8 @@ def dependent_angles(ds) -> tuple[str, ...]:
     if "C" in ds and ds.C.ndim > 2:  # an arm whose sensors move with the configuration
         names.append("C")
     return tuple(
-        axis for axis in grid_axes(ds)
+        axis
+        for axis in grid_axes(ds)
         if ds.sizes.get(axis, 1) > 1 and any(axis in ds[name].dims and _varies(ds[name], axis) for name in names)
     )
 
@@ -277,7 +291,10 @@ def step_error_by_output_kind(ds):
     outputs = [str(o) for o in ds.output.values]
     kinds = [str(k) for k in ds.output_kind.values] if "output_kind" in ds.coords else outputs
     groups = list(dict.fromkeys(kinds))
-    parts = [channel.isel(output=[i for i, k in enumerate(kinds) if k == g]).max(dim=("output", "input"), skipna=True) for g in groups]
+    parts = [
+        channel.isel(output=[i for i, k in enumerate(kinds) if k == g]).max(dim=("output", "input"), skipna=True)
+        for g in groups
+    ]
     return xr.concat(parts, dim="kind").assign_coords(kind=groups)
 
 
@@ -337,7 +354,9 @@ def summary_figure(ds):
         elif panel == "hsv":
             _hsv_bands(ax, ds, tau)
         elif panel == "bound":
-            drawer.draw(ax, ds.bound, "a-priori bound 2Σσ of the H∞ error on Re s = a", "output unit / input unit", log=True)
+            drawer.draw(
+                ax, ds.bound, "a-priori bound 2Σσ of the H∞ error on Re s = a", "output unit / input unit", log=True
+            )
         else:
             _step_error_panel(drawer, ax, ds, tau, horizon)
     n = int(np.prod([ds.sizes[a] for a in grid_axes(ds)]))

@@ -41,7 +41,9 @@ def write_output(store: ChunkStore, spec: SweepSpec, out: Path, chunk_size: int,
             start = c * chunk_size
             expected = np.arange(start, min(start + chunk_size, spec.n_configs))
             if not np.array_equal(arrays["index"], expected):
-                raise FlexredError(f"internal error: chunk {c} holds configurations {arrays['index'][:3]}..., expected {start}...")
+                raise FlexredError(
+                    f"internal error: chunk {c} holds configurations {arrays['index'][:3]}..., expected {start}..."
+                )
             reason = arrays.get("failure")
             if not failure and reason is not None and str(reason[0]):
                 failure = str(reason[0])

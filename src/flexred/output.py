@@ -362,8 +362,10 @@ def noting_interrupts():
     Python's default handler: an ignored or custom disposition is left alone)."""
     import signal
 
-    installed = (threading.current_thread() is threading.main_thread()
-                 and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+    installed = (
+        threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    )
     _INTERRUPT_NOTED.clear()
     if installed:
         signal.signal(signal.SIGINT, interrupt_handler)
@@ -465,8 +467,14 @@ def open_atomic(path: str | os.PathLike, mode: str = "w", *, record: bool = Fals
             yield handle
 
 
-def write_netcdf_atomically(path: str | os.PathLike, dataset_or_writer, *, record: bool = False,
-                            extra_attributes: Callable[[Path], dict] | None = None, **to_netcdf) -> Path:
+def write_netcdf_atomically(
+    path: str | os.PathLike,
+    dataset_or_writer,
+    *,
+    record: bool = False,
+    extra_attributes: Callable[[Path], dict] | None = None,
+    **to_netcdf,
+) -> Path:
     """Write a NetCDF file atomically; returns ``path``.
 
     Parameters
@@ -669,7 +677,9 @@ def _parse_record(text: str) -> dict[str, str] | None:
     if not isinstance(data, dict) or data.get("written_by") != _RECORD_MARK or not isinstance(data.get("files"), dict):
         return None
     files = data["files"]
-    if not all(isinstance(k, str) and isinstance(v, str) and re.fullmatch(r"[0-9a-f]{64}", v) for k, v in files.items()):
+    if not all(
+        isinstance(k, str) and isinstance(v, str) and re.fullmatch(r"[0-9a-f]{64}", v) for k, v in files.items()
+    ):
         return None
     if "sha256" in data and data["sha256"] != _record_digest(files):
         return None  # damaged or edited
@@ -735,7 +745,9 @@ def check_may_replace(path, option: str) -> Path:
     """
     path = Path(path)
     if path.name == RECORD_NAME:
-        raise FlexredValueError(f"{option} {str(path)!r}: that name is flexred's record of written files; give another name")
+        raise FlexredValueError(
+            f"{option} {str(path)!r}: that name is flexred's record of written files; give another name"
+        )
     if path.exists() and not written_by_flexred(path):
         raise FlexredValueError(
             f"{option} {str(path)!r} exists and was not written by flexred (or was changed since); it is left untouched: "
@@ -843,8 +855,14 @@ class OutputLock:
         The lock file cannot be created.
     """
 
-    def __init__(self, out: str | os.PathLike, *, busy: str = "another flexred command is writing",
-                 advice: str = "wait for it to finish, or choose another output", error: type = OutputBusyError):
+    def __init__(
+        self,
+        out: str | os.PathLike,
+        *,
+        busy: str = "another flexred command is writing",
+        advice: str = "wait for it to finish, or choose another output",
+        error: type = OutputBusyError,
+    ):
         from filelock import FileLock
 
         self.out = Path(out)
