@@ -29,7 +29,7 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -269,6 +269,9 @@ class AffineModel:
     damping : mapping, optional
         JSON-ready account of how ``D`` was made (exact Rayleigh, or an affine fit of modal
         damping with its measured error: :mod:`flexred.codegen.affine_arm`).
+    equilibrium : EquilibriumMap, optional
+        A gravity-loaded arm's static equilibrium ``e*(θ)``, ``τ*(θ)``: the model is one of the deviations
+        from it (:mod:`flexred.reduction.parametric.gravity`); None without gravity.
     """
 
     basis: TrigBasis
@@ -285,6 +288,7 @@ class AffineModel:
     C_velocity: np.ndarray | None = None
     units: Mapping | None = None
     damping: Mapping | None = None
+    equilibrium: object = None
 
     def __post_init__(self) -> None:
         for name in ("M", "K", "D", "B", "C"):

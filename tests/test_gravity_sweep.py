@@ -100,38 +100,9 @@ def test_structure_methods_refuse_a_model_with_indefinite_stiffness(arm):
     assert result.order == 5
 
 
-def test_lpv_and_closedloop_refuse_gravity_arms_with_the_reason(arm):
+def test_closedloop_refuses_gravity_arms_with_the_reason(arm):
+    """(lpv takes gravity arms now, on deviations from the equilibrium: tests/test_lpv_gravity.py.)"""
     from flexred.reduction.control.grid import closed_loop_grid
-    from flexred.reduction.parametric import AngleBox, build_parametric
 
-    with pytest.raises(FlexredValueError, match="lpv: the arm 'gravity_two_link' has gravity.*deviations"):
-        build_parametric(arm, AngleBox.from_degrees({"q1": (-90, -60, 3)}), order=4, shift=5.0)
     with pytest.raises(FlexredValueError, match="closedloop: .*holding torques"):
         closed_loop_grid(arm, axis="q1", values="-90:-60:2")
-
-
-def test_lpv_command_refuses_a_gravity_arm(tmp_path, capsys):
-    """The command line converts an arm to its affine form before build_parametric: the refusal is there too."""
-    from flexred.reduction.cli import main
-
-    (tmp_path / "arm_g.py").write_text(
-        "from flexred.models.gravity_examples import gravity_two_link\narm = gravity_two_link(n_modes=1)\n"
-    )
-    status = main(
-        [
-            "lpv",
-            "--model",
-            f"{tmp_path / 'arm_g.py'}:arm",
-            "--order",
-            "4",
-            "--angle",
-            "q1=-90:-60:3",
-            "--shift",
-            "5",
-            "--out",
-            str(tmp_path / "lpv"),
-        ]
-    )
-    assert status == 2
-    assert "has gravity" in capsys.readouterr().err
-    assert not (tmp_path / "lpv" / "manifest.json").exists()

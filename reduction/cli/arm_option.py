@@ -81,6 +81,14 @@ def add_urdf_arguments(parser) -> None:
         metavar="J1,J2,...",
         help="with --model FILE.urdf: the free joints (default all; the others are locked at 0)",
     )
+    parser.add_argument(
+        "--gravity",
+        default=None,
+        metavar="GX,GY,GZ",
+        help="with --model FILE.urdf: the free-fall acceleration in the base frame [m/s^2], e.g. "
+        "--gravity=0,0,-9.81 (URDF: z up; write --gravity=... when it starts with a minus sign); "
+        "the arm is linearized about its static equilibrium (docs/urdf.md)",
+    )
 
 
 def urdf_options(args) -> dict:
@@ -94,9 +102,10 @@ def urdf_options(args) -> dict:
     """
     flexible_items = getattr(args, "flexible", None) or []
     tip, joints = getattr(args, "urdf_tip", None), getattr(args, "urdf_joints", None)
-    if (flexible_items or tip or joints) and not str(getattr(args, "model", "")).endswith(URDF_SUFFIX):
+    gravity_text = getattr(args, "gravity", None)
+    if (flexible_items or tip or joints or gravity_text) and not str(getattr(args, "model", "")).endswith(URDF_SUFFIX):
         raise FlexredValueError(
-            f"--flexible, --urdf-tip and --urdf-joints apply to --model FILE{URDF_SUFFIX} only "
+            f"--flexible, --urdf-tip, --urdf-joints and --gravity apply to --model FILE{URDF_SUFFIX} only "
             f"(got --model {getattr(args, 'model', None)!r})"
         )
     flexible = {}
@@ -117,7 +126,26 @@ def urdf_options(args) -> dict:
             raise FlexredValueError(f"--flexible: the link {link!r} is given twice")
         flexible[link] = spec
     names = None if joints is None else tuple(j.strip() for j in joints.split(",") if j.strip())
-    return {"flexible": flexible, "tip": tip, "joints": names}
+    return {"flexible": flexible, "tip": tip, "joints": names, "gravity": _gravity_option(gravity_text)}
+
+
+def _gravity_option(text):
+    """``--gravity GX,GY,GZ`` -> a tuple of 3 floats [m/s²] (None: not given); checked as ``from_urdf(gravity=)``."""
+    if text is None:
+        return None
+    try:
+        values = tuple(float(v) for v in str(text).split(","))
+        if len(values) != 3:
+            raise ValueError
+    except ValueError:
+        raise FlexredValueError(
+            f"--gravity {text!r} must be three numbers GX,GY,GZ [m/s^2], the free-fall acceleration in the base "
+            "frame (e.g. --gravity=0,0,-9.81 for a URDF whose z axis points up)"
+        ) from None
+    from flexred.models.gravity import gravity_spec
+
+    gravity_spec(values)  # zero, NaN: refused here, before any work
+    return values
 
 
 def load_arm_reference(text: str, urdf: dict | None = None):
@@ -144,7 +172,11 @@ def load_arm_reference(text: str, urdf: dict | None = None):
         options = urdf or {}
         try:
             return ArmModel.from_urdf(
-                text, flexible=options.get("flexible"), tip=options.get("tip"), joints=options.get("joints")
+                text,
+                flexible=options.get("flexible"),
+                tip=options.get("tip"),
+                joints=options.get("joints"),
+                gravity=options.get("gravity"),
             )
         except (FlexredValueError, ImportError) as exc:
             raise FlexredValueError(f"--model {text!r}: {exc}") from None

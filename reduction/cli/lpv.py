@@ -8,7 +8,8 @@ refused above ``--damping-fit-tol`` (:mod:`flexred.codegen.affine_arm`).
 
 Writes into ``--out DIR``: ``rom_matrices.casadi``, ``rom_dynamics.casadi``,
 ``rom_discrete.casadi`` (sample time ``--sample-time``), ``rom_projection.casadi`` and
-``rom_lift.casadi`` (full state to reduced and back), ``manifest.json`` (hashes of the files,
+``rom_lift.casadi`` (full state to reduced and back), for a gravity-loaded arm ``rom_equilibrium.casadi``
+(``e*(θ)``, ``τ*(θ)``) and ``rom_deviation.casadi`` (a plant state onto the reduced deviation state), ``manifest.json`` (hashes of the files,
 signal names and units, the projection with the full model's coordinate names), ``coefficients.nc`` (NetCDF) and ``coefficients.mat`` (MATLAB), ``report.json`` (order,
 method, errors, build time) and ``errors.png``, all through :mod:`flexred.output`: checked before
 any work (a read-only or unwritable DIR, and a build too large for the memory, are refused at
@@ -39,6 +40,8 @@ OUTPUTS = (
     "rom_discrete.casadi",
     "rom_projection.casadi",
     "rom_lift.casadi",
+    "rom_equilibrium.casadi",
+    "rom_deviation.casadi",
     "manifest.json",
     "coefficients.nc",
     "coefficients.mat",
@@ -106,6 +109,15 @@ def register(subparsers) -> argparse.ArgumentParser:
         default=DAMPING_FIT_RTOL,
         help="an arm with modal damping: largest accepted relative error max ||D_fit - D|| / ||D|| of "
         f"its affine fit over the box (default {DAMPING_FIT_RTOL:g}; docs/lpv.md)",
+    )
+    from flexred.reduction.parametric.gravity import GRAVITY_FIT_RTOL
+
+    parser.add_argument(
+        "--gravity-fit-tol",
+        type=float,
+        default=GRAVITY_FIT_RTOL,
+        help="a gravity-loaded arm: largest accepted relative error of the affine fits of M, K, C (when its "
+        f"equilibrium is rational in sin/cos) and of e*, tau* over the box (default {GRAVITY_FIT_RTOL:g}; docs/lpv.md)",
     )
     parser.add_argument(
         "--method",
@@ -183,6 +195,7 @@ def _check_options(args: argparse.Namespace) -> None:
     integer_at_least(args.n_validation, "--n-validation", 1, "a number of validation configurations")
     positive_number(args.horizon, "--horizon", "a horizon")
     positive_number(args.damping_fit_tol, "--damping-fit-tol", "a relative error")
+    positive_number(args.gravity_fit_tol, "--gravity-fit-tol", "a relative error")
 
 
 def _arm_box(args: argparse.Namespace):
@@ -258,7 +271,9 @@ def run(args: argparse.Namespace) -> int:
             remove_stale_temporaries(out / name)  # of writers that were killed
         box = AngleBox.from_degrees(spec)
         if arm is not None:
-            model = model_for_box(arm, box, fixed=fixed, damping_fit_tol=args.damping_fit_tol)
+            model = model_for_box(
+                arm, box, fixed=fixed, damping_fit_tol=args.damping_fit_tol, gravity_fit_tol=args.gravity_fit_tol
+            )
         else:
             params = {"n_elements": args.elements} if args.model == "fe_arm" else DEFAULT_NORMALIZED
             model = model_for_box(args.model, box, params, fixed=fixed)
@@ -288,6 +303,8 @@ def run(args: argparse.Namespace) -> int:
                     "fixed_deg": {k: float(np.degrees(v)) for k, v in fixed.items()},
                 }
             )
+        if getattr(rom, "equilibrium", None) is not None:
+            summary["linearized_about"] = rom.equilibrium.description()
         if args.method == "global":
             # every file is written atomically and recorded at once; the manifest goes last (an
             # interrupted run leaves no manifest, never one that does not match the files)
@@ -316,5 +333,7 @@ def run(args: argparse.Namespace) -> int:
             f"(local {summary['max_local_error']:.3g}, element-wise {summary['max_elementwise_error']:.3g}), "
             f"build {summary['build_time_s']:.2f} s"
         )
+        if getattr(rom, "equilibrium", None) is not None:
+            print(f"the model is of the {rom.equilibrium.description()} (rom_equilibrium: e*, tau*)")
         print(f"wrote {out}/: " + ", ".join(n for n in OUTPUTS if (out / n).exists()))
     return 0

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,6 +27,7 @@ from flexred.codegen.affine import AffineModel
 from flexred.codegen.affine_arm import DAMPING_FIT_RTOL
 from flexred.errors import DampingFitError, FlexredTypeError, FlexredValueError, ToleranceNotMetError
 from flexred.reduction.parametric.box import AngleBox
+from flexred.reduction.parametric.gravity import GRAVITY_FIT_RTOL
 from flexred.reduction.parametric.interpolated import InterpolatedROM, build_interpolated, multilinear_weights
 from flexred.reduction.parametric.local import (
     full_state_matrices,
@@ -75,6 +76,10 @@ class ValidationReport:
     damping : dict or None
         How the model's damping was made (an arm's: exact Rayleigh, or the modal fit with its
         measured error; :class:`flexred.codegen.affine_arm.DampingAccount`).
+    gravity : dict or None
+        A gravity-loaded arm: what the model is of (deviations from the static equilibrium), how
+        ``M``, ``K``, ``e*``, ``τ*`` were made and their measured fit errors, and the open loop's
+        stability over the box (:func:`flexred.reduction.parametric.gravity.check_gravity_build`).
     """
 
     theta: np.ndarray
@@ -93,6 +98,7 @@ class ValidationReport:
     history: tuple[float, ...]
     angle_names: tuple[str, ...] = ()
     damping: dict | None = None
+    gravity: dict | None = None
 
     def summary(self) -> dict:
         """JSON-ready summary (the CLI's validation report)."""
@@ -117,6 +123,7 @@ class ValidationReport:
             "angle_names": list(self.angle_names),
             "greedy_history": list(self.history),
             **({} if self.damping is None else {"damping": dict(self.damping)}),
+            **({} if self.gravity is None else {"gravity": dict(self.gravity)}),
         }
 
 
@@ -187,6 +194,7 @@ def project(model: AffineModel, V: np.ndarray, box: AngleBox, n_rigid: int, shif
         C_velocity=red.C_velocity,
         full_coordinates=model.coordinates,
         units=None if model.units is None else dict(model.units),
+        equilibrium=model.equilibrium,
     )
 
 
@@ -224,7 +232,9 @@ class _Errors:
 BUILTIN_MODELS = ("radial", "tangential", "coupled", "fe_arm")
 
 
-def model_for_box(model, box: AngleBox, params=None, *, fixed=None, damping_fit_tol=DAMPING_FIT_RTOL) -> AffineModel:
+def model_for_box(
+    model, box: AngleBox, params=None, *, fixed=None, damping_fit_tol=DAMPING_FIT_RTOL, gravity_fit_tol=GRAVITY_FIT_RTOL
+) -> AffineModel:
     """The affine form of a model in the angles of ``box`` (checked).
 
     Parameters
@@ -244,6 +254,10 @@ def model_for_box(model, box: AngleBox, params=None, *, fixed=None, damping_fit_
     damping_fit_tol : float or None
         An arm with modal damping: the largest accepted relative error of the damping fit
         (None: accept any; the error is still measured and reported).
+    gravity_fit_tol : float or None
+        A gravity-loaded arm: the largest accepted relative error of the affine fits of ``M``, ``K``, ``C``
+        (when its equilibrium is rational in sin/cos θ) and of ``e*(θ)``, ``τ*(θ)``
+        (:mod:`flexred.reduction.parametric.gravity`; the model is one of the deviations from the equilibrium).
 
     Raises
     ------
@@ -254,15 +268,21 @@ def model_for_box(model, box: AngleBox, params=None, *, fixed=None, damping_fit_
         message lists the angles it depends on), or a box wider than one turn.
     DampingFitError
         The modal-damping fit error exceeds ``damping_fit_tol``.
+    GravityFitError
+        A gravity-loaded arm's fit error exceeds ``gravity_fit_tol``.
     """
-    from flexred.reduction.gravity_sweep import refuse_gravity_arm
-
-    refuse_gravity_arm(model, "lpv")  # issue 18: deviations from the equilibrium not exported yet
     from flexred.codegen.affine import affine_decomposition
     from flexred.models.arm.model import ArmModel
 
     if not isinstance(box, AngleBox):
         raise FlexredTypeError(f"box is a {type(box).__name__}; an AngleBox is required")
+    if isinstance(model, ArmModel) and model.equilibrium is not None:  # deviations from the static equilibrium
+        from flexred.reduction.parametric.gravity import gravity_model_for_box
+
+        _check_box_angles(box, model.used_angles, f"the arm {model.name!r}")
+        return gravity_model_for_box(
+            model, box, params, fixed, damping_fit_tol=damping_fit_tol, fit_tol=gravity_fit_tol
+        )
     if isinstance(model, ArmModel):
         return _arm_model_for_box(model, box, params, fixed, damping_fit_tol)
     if not isinstance(model, str):
@@ -503,6 +523,7 @@ def build_parametric(
     params=None,
     fixed=None,
     damping_fit_tol: float | None = DAMPING_FIT_RTOL,
+    gravity_fit_tol: float | None = GRAVITY_FIT_RTOL,
 ) -> ParametricBuild:
     r"""Build and validate a parametric reduced model of ``model`` over ``box``.
 
@@ -511,7 +532,8 @@ def build_parametric(
     model : AffineModel, ArmModel or str
         The full model in affine form (:func:`flexred.codegen.affine.affine_decomposition`), or
         an arm or a built-in name, turned into it by :func:`model_for_box` (with ``params``,
-        ``fixed`` and ``damping_fit_tol``, used only then).
+        ``fixed``, ``damping_fit_tol`` and ``gravity_fit_tol``, used only then). A gravity-loaded arm
+        gives the model of the deviations from its static equilibrium (docs/lpv.md, *Gravity*).
     box : AngleBox
         Angles (those of ``model``), bounds [rad] and the grid of candidate samples.
     order : int, optional
@@ -554,7 +576,9 @@ def build_parametric(
     """
     t0 = time.perf_counter()
     if _is_arm(model) or isinstance(model, str):  # into the affine form (sympy, once)
-        model = model_for_box(model, box, params, fixed=fixed, damping_fit_tol=damping_fit_tol)
+        model = model_for_box(
+            model, box, params, fixed=fixed, damping_fit_tol=damping_fit_tol, gravity_fit_tol=gravity_fit_tol
+        )
     _check_model_box(model, box)
     log = progress or (lambda line: None)
     if method not in METHODS:
@@ -568,6 +592,9 @@ def build_parametric(
         raise FlexredValueError(f"weighting = {weighting!r}; allowed: 'hsv', 'none'")
     if not (isinstance(shift, (int, float)) and np.isfinite(shift) and shift > 0):
         raise FlexredValueError(f"shift = {shift!r}; a positive finite number is required")
+    gravity = _gravity_rules(model, box, method, shift)
+    if gravity is not None and gravity["open_loop"]["open_loop_unstable"]:
+        step_errors = False  # the step responses of an unstable open loop grow without bound
     if (order is None) == (tol is None):
         raise FlexredValueError(f"exactly one of order and tol is required, got order={order!r}, tol={tol!r}")
     rigid = rigid_subspace(model)
@@ -628,6 +655,7 @@ def build_parametric(
         history,
         method,
         nr,
+        gravity=gravity,
     )
     if isinstance(rom, ParametricROM):
         info = {
@@ -654,8 +682,35 @@ def elementwise_interpolate(baseline, box: AngleBox, theta: np.ndarray):
     return tuple(np.einsum("nc,ncij->nij", w, X[idx]) for X in baseline)
 
 
+def _gravity_rules(model, box, method, shift) -> dict | None:
+    """The gravity part of the report (None without gravity), after the method rules of a gravity-loaded model."""
+    if getattr(model, "equilibrium", None) is None:
+        return None
+    from flexred.reduction.parametric.gravity import check_gravity_build
+
+    eq = model.equilibrium
+    stability = check_gravity_build(model, box, method, shift, (model.units or {}).get("time") or "")
+    return {**eq.as_json(), "open_loop": stability,
+            "step_errors": "not computed: the open loop is unstable" if stability["open_loop_unstable"] else "computed"}  # fmt: skip
+
+
 def validate(
-    model, rom, box, k, shift, n_validation, seed, horizon, step_errors, build_time, samples, history, method, n_rigid=0
+    model,
+    rom,
+    box,
+    k,
+    shift,
+    n_validation,
+    seed,
+    horizon,
+    step_errors,
+    build_time,
+    samples,
+    history,
+    method,
+    n_rigid=0,
+    *,
+    gravity=None,
 ) -> ValidationReport:
     """Errors at ``n_validation`` random configurations: parametric, local, element-wise."""
     val = _errors(model, box.random(n_validation, seed), shift, n_rigid)
@@ -692,4 +747,5 @@ def validate(
         history=tuple(history),
         angle_names=tuple(box.names),
         damping=None if model.damping is None else dict(model.damping),
+        gravity=gravity,
     )

@@ -12,6 +12,12 @@ Written files (each a ``casadi.Function.save`` file that loads with casadi alone
     ``rom_projection(q[n], qdot[n]) -> x[2r]`` (``x = [Vᵀq; Vᵀq̇]``: a plant state onto the
     reduced one) and ``rom_lift.casadi``: ``rom_lift(x[2r]) -> (q[n], qdot[n])`` (``q = V ξ``).
     ``V`` is orthonormal and the projection Galerkin (test basis ``W = V``).
+``rom_equilibrium.casadi``, ``rom_deviation.casadi`` (a gravity-loaded arm: the model is one of the
+    deviations from the static equilibrium)
+    ``rom_equilibrium(theta) -> (q_star[n], e_star[n_e], tau_star[m])``: the equilibrium's full
+    coordinates, static deflections and holding torques (the input offset: ``u = τ*(θ) + δu``);
+    ``rom_deviation(q[n], qdot[n], theta) -> x[2r]``: ``x = [Vᵀ(q − q*(θ)); Vᵀq̇]``, a plant state onto
+    the reduced deviation state.
 
 All are SX Functions in closed form: ``cos``/``sin`` of the angles, the coefficient functions
 ``f_k(θ)``, ``M_r(θ) = Σ f_k M_k`` (and ``K_r``, ``D_r``), and ``M_r⁻¹ [K_r, D_r, B_r]`` by casadi's
@@ -70,6 +76,8 @@ _IO = {
     "rom_discrete": (["theta"], ["Ad", "Bd", "C", "D"]),
     "rom_projection": (["q", "qdot"], ["x"]),
     "rom_lift": (["x"], ["q", "qdot"]),
+    "rom_equilibrium": (["theta"], ["q_star", "e_star", "tau_star"]),
+    "rom_deviation": (["q", "qdot", "theta"], ["x"]),
 }
 
 
@@ -135,6 +143,28 @@ def projection_functions(rom: ParametricROM) -> dict:
     )
     fl = ca.Function("rom_lift", [x], [ca.mtimes(V, x[:r]), ca.mtimes(V, x[r:])], *_IO["rom_lift"])
     return {"rom_projection": fp, "rom_lift": fl}
+
+
+def equilibrium_functions(rom: ParametricROM) -> dict:
+    """``{"rom_equilibrium": theta -> (q*, e*, τ*), "rom_deviation": (q, qdot, theta) -> x}`` (empty without gravity).
+
+    ``q*(θ)`` [full coordinate units], ``e*(θ)`` [deflection units], ``τ*(θ)`` [input units] of
+    :class:`~flexred.reduction.parametric.equilibrium.EquilibriumMap`; ``x = [Vᵀ(q − q*(θ)); Vᵀ q̇]``.
+    """
+    import casadi as ca
+
+    eq = rom.equilibrium
+    if eq is None:
+        return {}
+    n, r = rom.projection.shape
+    theta = ca.SX.sym("theta", len(rom.angle_names))
+    q, qdot = ca.SX.sym("q", n), ca.SX.sym("qdot", n)
+    q_star, e_star, tau_star = eq.casadi(theta)
+    V = ca.DM(rom.projection)
+    fe = ca.Function("rom_equilibrium", [theta], [q_star, e_star, tau_star], *_IO["rom_equilibrium"])
+    x = ca.vertcat(ca.mtimes(V.T, q - q_star), ca.mtimes(V.T, qdot))
+    fd = ca.Function("rom_deviation", [q, qdot, theta], [x], *_IO["rom_deviation"])
+    return {"rom_equilibrium": fe, "rom_deviation": fd}
 
 
 def signal_description(rom: ParametricROM) -> dict:
@@ -269,6 +299,7 @@ def export_casadi(
     if sample_time is not None:
         funcs["rom_discrete"], squarings = discrete_function(rom, sample_time, taylor_degree=taylor_degree)
     funcs.update(projection_functions(rom))
+    funcs.update(equilibrium_functions(rom))
     targets = [directory / f"{name}.casadi" for name in funcs] + [directory / MANIFEST]
     if coefficients:
         targets += [directory / name for name in COEFFICIENT_FILES]
@@ -303,6 +334,11 @@ def export_casadi(
         "model": rom.model,
         "damping": json.loads(rom.info).get("damping"),
         "signals": signal_description(rom),
+        **(
+            {}
+            if rom.equilibrium is None
+            else {"linearized_about": rom.equilibrium.description(), "equilibrium": rom.equilibrium.as_json()}
+        ),
         "sha256": {p.name: sha256_file(p) for p in written},
     }
     manifest[DIGEST_KEY] = manifest_digest(manifest)

@@ -21,12 +21,16 @@ import numpy as np
 from flexred.codegen.affine import TrigBasis
 from flexred.models.errors import DimensionError, FlexredValueError
 from flexred.reduction.parametric.box import AngleBox
+from flexred.reduction.parametric.equilibrium import EquilibriumMap
 from flexred.arrays import read_only_copy
 
 __all__ = ["ReducedMatrices", "ParametricROM", "FORMAT", "state_matrices_batch"]
 
 #: Format tag of the coefficient files written by :meth:`ParametricROM.save`.
 FORMAT = "flexred.ParametricROM/3"  # /3: full coordinate names, units, velocity outputs
+#: The format of a model of deviations from a static equilibrium under gravity (the equilibrium arrays added).
+FORMAT_EQUILIBRIUM = "flexred.ParametricROM/4"
+_READABLE = (FORMAT, FORMAT_EQUILIBRIUM)
 _ARRAYS = ("M", "K", "D", "B", "C", "projection")
 _BASIS = ("cos_powers", "sin_powers", "denominator", "den_coef", "den_cos_powers", "den_sin_powers")
 
@@ -130,6 +134,9 @@ class ParametricROM:
     units : mapping or None
         ``{"time", "coordinates" (of the full model), "inputs", "outputs"}``, one unit per name
         (None: not known).
+    equilibrium : EquilibriumMap or None
+        A gravity-loaded arm's static equilibrium ``e*(θ)``, ``τ*(θ)``, ``q*(θ)``: the model is one of the
+        deviations ``δq = q − q*(θ)``, ``δu = u − τ*(θ)`` (:mod:`flexred.reduction.parametric.gravity`).
 
     Notes
     -----
@@ -158,6 +165,7 @@ class ParametricROM:
     C_velocity: np.ndarray | None = None
     full_coordinates: tuple[str, ...] = ()
     units: dict | None = None
+    equilibrium: EquilibriumMap | None = None
 
     def __post_init__(self) -> None:
         for name in _ARRAYS:
@@ -189,6 +197,12 @@ class ParametricROM:
             )
         for name in ("coordinates", "inputs", "outputs"):
             object.__setattr__(self, name, tuple(str(x) for x in getattr(self, name)))
+        eq = self.equilibrium
+        if eq is not None and (tuple(eq.angle_names) != tuple(self.box.names) or eq.offset.shape[0] != n_full):
+            raise DimensionError(
+                f"ParametricROM: the equilibrium is over the angles {eq.angle_names} and {eq.offset.shape[0]} "
+                f"coordinates; the model over {self.box.names} and {n_full}"
+            )
         if len(self.outputs) != self.C.shape[1] + Cv.shape[1]:
             raise DimensionError(
                 f"ParametricROM: {len(self.outputs)} output names for {self.C.shape[1]} position and "
@@ -322,7 +336,14 @@ class ParametricROM:
             out["C_velocity"] = np.ascontiguousarray(self.C_velocity, dtype=float)
         for name, arr in self.basis.as_arrays().items():
             out["basis_" + name] = np.ascontiguousarray(arr)
+        if self.equilibrium is not None:
+            out.update(self.equilibrium.to_arrays())
         return out
+
+    @property
+    def format(self) -> str:
+        """The file format tag (:data:`FORMAT`, or :data:`FORMAT_EQUILIBRIUM` with an equilibrium)."""
+        return FORMAT if self.equilibrium is None else FORMAT_EQUILIBRIUM
 
     def _attrs(self) -> dict:
         return {
@@ -338,6 +359,7 @@ class ParametricROM:
             "full_coordinates": list(self.full_coordinates),
             "units": self.units,
             "n_velocity_outputs": int(self.C_velocity.shape[1]),
+            **({} if self.equilibrium is None else {"equilibrium": self.equilibrium.attrs()}),
         }
 
     def checksum(self) -> str:
@@ -368,6 +390,13 @@ class ParametricROM:
             "basis_den_coef": ("den", "den_term"),
             "basis_den_cos_powers": ("den", "den_term", "angle"),
             "basis_den_sin_powers": ("den", "den_term", "angle"),
+            "equilibrium_deflection": ("equilibrium_term", "deflection"),
+            "equilibrium_holding_torque": ("equilibrium_term", "input"),
+            "equilibrium_selection": ("q", "angle"),
+            "equilibrium_offset": ("q",),
+            "equilibrium_placement": ("q", "deflection"),
+            "equilibrium_cos_powers": ("equilibrium_term", "angle"),
+            "equilibrium_sin_powers": ("equilibrium_term", "angle"),
         }
         data = {name: (dims[name], arr) for name, arr in self._arrays().items()}
         p = self.C.shape[1]
@@ -381,8 +410,10 @@ class ParametricROM:
         }
         if self.C_velocity.shape[1]:
             coords["velocity_output"] = list(self.outputs[p:])
+        if self.equilibrium is not None:
+            coords["deflection"] = list(self.equilibrium.deflections)
         attrs = {
-            "format": FORMAT,
+            "format": self.format,
             "attributes": json.dumps(self._attrs(), sort_keys=True),
             "checksum": self.checksum(),
             "description": (
@@ -420,7 +451,7 @@ class ParametricROM:
         data.update(
             {
                 "angle_names": np.array(self.angle_names, dtype=object),
-                "format": FORMAT,
+                "format": self.format,
                 "attributes": json.dumps(self._attrs(), sort_keys=True),
                 "checksum": self.checksum(),
             }
@@ -447,6 +478,9 @@ class ParametricROM:
             C_velocity=arrays.get("C_velocity"),
             full_coordinates=tuple(attrs.get("full_coordinates", ())),
             units=attrs.get("units"),
+            equilibrium=None
+            if "equilibrium" not in attrs
+            else EquilibriumMap.from_arrays(arrays, attrs["equilibrium"], attrs["box"]["names"]),
         )
 
     @classmethod
@@ -519,12 +553,12 @@ class ParametricROM:
                     f"path = {str(path)!r} is not a readable MAT coefficient file (damaged or foreign): {exc}"
                 ) from exc
             raise
-        if isinstance(fmt, str) and fmt.startswith("flexred.ParametricROM/") and fmt != FORMAT:
+        if isinstance(fmt, str) and fmt.startswith("flexred.ParametricROM/") and fmt not in _READABLE:
             raise FlexredValueError(
                 f"path = {str(path)!r} was written by another version of flexred (format {fmt!r}; "
-                f"this one reads {FORMAT!r}); run flexred lpv again"
+                f"this one reads {list(_READABLE)!r}); run flexred lpv again"
             )
-        if fmt != FORMAT or attrs_text is None or stored is None:
+        if fmt not in _READABLE or attrs_text is None or stored is None:
             raise FlexredValueError(
                 f"path = {str(path)!r} is not a flexred parametric model file (format {fmt!r}; expected {FORMAT!r})"
             )

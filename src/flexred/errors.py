@@ -10,6 +10,7 @@ every message names the offending argument, the value it got and what is allowed
     │   ├── SweepMismatchError           an existing sweep output belongs to another sweep
     │   ├── ModesNotCertifiedError       lowest modes not certified complete (reduction.reductors.large_modes)
     │   ├── ToleranceNotMetError         no allowed order meets the tolerance (reduction.parametric)
+│   ├── GravityFitError              a gravity arm's affine fit over a box exceeds its tolerance
     │   └── UrdfError                    a URDF that flexred cannot take (names the link or joint)
     ├── FlexredTypeError(TypeError)
     ├── CacheError(RuntimeError)
@@ -44,6 +45,7 @@ __all__ = [
     "ParameterError",
     "DampingFitError",
     "EquilibriumError",
+    "GravityFitError",
     "CacheError",
     "CompilerUnavailableError",
     "SweepMismatchError",
@@ -113,6 +115,10 @@ class DampingFitError(FlexredValueError):
 
 class EquilibriumError(FlexredValueError):
     """No static equilibrium found at a configuration (the message names the configuration and the residual)."""
+
+
+class GravityFitError(FlexredValueError):
+    """The affine fit of a gravity-loaded arm's ``M``, ``K`` or equilibrium over a box exceeds its tolerance."""
 
 
 class CacheError(FlexredError, RuntimeError):
