@@ -114,6 +114,15 @@ def test_open_loop_above_horizontal_needs_a_shift_beyond_its_unstable_pole(stiff
     assert b.report.parametric_step is None  # no step errors of an unstable open loop
 
 
+def test_modal_damping_of_an_unstable_open_loop_is_refused(stiffened):
+    with pytest.raises(
+        FlexredValueError, match=r"modal damping ratios are defined by the modes of a positive semidefinite K"
+    ):
+        build_parametric(
+            stiffened.with_damping({"modal": 0.01}), AngleBox.from_degrees(UNSTABLE_BOX), shift=6.0, **FAST
+        )
+
+
 def test_a_fit_over_the_tolerance_is_refused(stiffened):
     with pytest.raises(GravityFitError, match=r"relative error .* > gravity_fit_tol = 1e-15.*narrower box"):
         build_parametric(stiffened, AngleBox.from_degrees(BOX), shift=5.0, gravity_fit_tol=1e-15, **FAST)

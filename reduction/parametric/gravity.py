@@ -265,7 +265,14 @@ def gravity_model_for_box(arm, box: AngleBox, params=None, fixed=None, *, dampin
         )
     fixed = {str(k): float(v) for k, v in (fixed or {}).items()}
     theta = np.vstack([box.grid(), box.random(CHECK_RANDOM, STABILITY_SEED)])  # the exact arm, before any fit
-    _refuse_buckled(arm.name, box, theta, arm.evaluate(_full_theta(arm, box.names, fixed, theta), params)["K"], arm.B)
+    exact = arm.evaluate(_full_theta(arm, box.names, fixed, theta), params)
+    _refuse_buckled(arm.name, box, theta, exact["K"], arm.B)
+    if arm.damping is not None and arm.damping.kind == "modal":  # ratios need the modes of a definite K
+        from flexred.models.gravity_views import modal_safe_damping
+
+        for i in range(theta.shape[0]):
+            where = dict(zip(box.names, np.round(theta[i], 6).tolist()))
+            modal_safe_damping(arm, exact["M"][i], exact["K"][i], None, where)
     if arm.equilibrium.polynomial:
         grid_fit = np.vstack([box.grid(), box.random(32, 101)])
         model = affine_from_arm(arm, box.names, params=params, fixed=fixed, fit_theta=grid_fit,
