@@ -36,29 +36,28 @@ def built(stiffened):
 
 
 def _energy_gradient(n_modes, foreshortening):
-    """∇U (n,) of the energies at q (sympy, independent of the equilibrium solve and of the fit)."""
+    """q -> ∇U (n,) of the energies (sympy, independent of the equilibrium solve and of the fit)."""
     T, U, qs, _, P, _ = gravity_two_link_energies(n_modes, foreshortening)
     subs = {P[k]: v for k, v in GRAVITY_TWO_LINK_DEFAULTS.items()}
     subs.update(dict(zip(GRAVITY_SYMBOLS, (0.0, -STANDARD_GRAVITY, 0.0))))
     U = U.xreplace(subs)
     grad = sp.lambdify(qs, [sp.diff(U, q) for q in qs], "numpy")
-    hess = sp.lambdify(qs, sp.hessian(U, qs), "numpy")
-    return (lambda q: np.array(grad(*q), dtype=float)), (lambda q: np.array(hess(*q), dtype=float))
+    return lambda q: np.array(grad(*q), dtype=float)
 
 
-def test_exported_equilibrium_solves_the_static_equations_of_the_energies(built, tmp_path):
+def test_exported_equilibrium_solves_the_static_equations_of_the_energies(built, stiffened, tmp_path):
     """rom_equilibrium's e*, τ* at random θ of the box: ∂U/∂e = 0 and ∂U/∂θ = τ* (B = [I; 0]) from the energies."""
     rom = built.rom
     exp = export_casadi(rom, tmp_path / "x", sample_time=0.01)
     f = load_export(exp.files["rom_equilibrium"])
-    grad, hess = _energy_gradient(1, True)
+    grad = _energy_gradient(1, True)
     theta = AngleBox.from_degrees(BOX).random(10, 7)
     taus, es = [], []
     for t in theta:
         q_star, e_star, tau_star = (np.array(v, dtype=float).ravel() for v in f(t))
         np.testing.assert_allclose(q_star[:2], [t[0], 0.3], rtol=0, atol=1e-15)
         np.testing.assert_array_equal(q_star[2:], e_star)
-        g, H = grad(q_star), hess(q_star)
+        g, H = grad(q_star), stiffened.evaluate(q_star[None, :2])["K"][0]  # K = ∇²U at the equilibrium
         es.append((np.abs(g[2:]), np.linalg.norm(H[2:, 2:], 2), np.abs(e_star)))
         taus.append((g[:2], tau_star))
     # the fit's promise (gravity_fit_tol 1e-6 of max|e*|, max|τ*| over the box) with a margin of 10 for
@@ -96,6 +95,14 @@ def test_model_is_of_the_deviations_and_says_so(built, tmp_path):
     V = rom.projection
     q = rom.equilibrium.coordinates(theta[None])[0] + V @ xi[:2]
     np.testing.assert_allclose(np.array(dev(q, V @ xi[2:], theta)).ravel(), xi, rtol=0, atol=1e-14)
+    # the fitted M, K project as the exact arm's at angles the fit never saw (V^T M(θ) V, from arm.evaluate)
+    arm = gravity_two_link(n_modes=1, foreshortening=True)
+    theta_r = AngleBox.from_degrees(BOX).random(5, 11)
+    exact = arm.evaluate(np.column_stack([theta_r[:, 0], np.full(5, 0.3)]))
+    red = rom.matrices(theta_r)
+    for X, Xr in ((exact["M"], red.M), (exact["K"], red.K)):
+        ref = np.einsum("ji,njk,kl->nil", V, X, V)
+        assert np.abs(Xr - ref).max() <= 1e-5 * np.abs(ref).max()
     # the coefficient files carry the same equilibrium
     for name in ("coefficients.nc", "coefficients.mat"):
         loaded = ParametricROM.load(tmp_path / "x" / name)
@@ -112,6 +119,14 @@ def test_open_loop_above_horizontal_needs_a_shift_beyond_its_unstable_pole(stiff
     b = build_parametric(stiffened, box, shift=6.0, **FAST)
     assert b.report.summary()["gravity"]["open_loop"]["open_loop_unstable"] is True
     assert b.report.parametric_step is None  # no step errors of an unstable open loop
+
+
+def test_the_servoed_arm_reduces_where_the_open_loop_is_unstable(stiffened):
+    from flexred.models.gravity_views import servoed_arm
+
+    b = build_parametric(servoed_arm(stiffened, kp=300.0, kd=5.0), AngleBox.from_degrees(UNSTABLE_BOX), shift=1.0,
+                         method="aligned", **FAST)  # fmt: skip
+    assert b.report.summary()["gravity"]["open_loop"]["open_loop_unstable"] is False
 
 
 def test_modal_damping_of_an_unstable_open_loop_is_refused(stiffened):
