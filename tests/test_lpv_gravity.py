@@ -138,7 +138,11 @@ def test_modal_damping_of_an_unstable_open_loop_is_refused(stiffened):
         )
 
 
-def test_a_fit_over_the_tolerance_is_refused(stiffened):
+def test_a_fit_over_the_tolerance_and_unknown_fixed_angles_are_refused(stiffened):
+    with pytest.raises(
+        FlexredValueError, match=r"\['elbow'\] are not angles of the arm 'gravity_two_link'.*allowed: \['q2'\]"
+    ):
+        build_parametric(stiffened, AngleBox.from_degrees(BOX), shift=5.0, fixed={"elbow": 0.1}, **FAST)
     with pytest.raises(GravityFitError, match=r"relative error .* > gravity_fit_tol = 1e-15.*narrower box"):
         build_parametric(stiffened, AngleBox.from_degrees(BOX), shift=5.0, gravity_fit_tol=1e-15, **FAST)
 

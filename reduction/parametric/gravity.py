@@ -264,6 +264,12 @@ def gravity_model_for_box(arm, box: AngleBox, params=None, fixed=None, *, dampin
             f"gravity_fit_tol = {fit_tol!r}; a positive finite relative error (or None) is required"
         )
     fixed = {str(k): float(v) for k, v in (fixed or {}).items()}
+    bad = sorted(k for k in fixed if k not in arm.angle_names or k in box.names)
+    if bad:
+        raise FlexredValueError(
+            f"fixed = {fixed}: {bad} are not angles of the arm {arm.name!r} other than the box's {list(box.names)}; "
+            f"allowed: {[a for a in arm.angle_names if a not in box.names]}"
+        )
     theta = np.vstack([box.grid(), box.random(CHECK_RANDOM, STABILITY_SEED)])  # the exact arm, before any fit
     exact = arm.evaluate(_full_theta(arm, box.names, fixed, theta), params)
     _refuse_buckled(arm.name, box, theta, exact["K"], arm.B)
