@@ -10,6 +10,9 @@ AngleBox, parse_angle_spec, ExtrapolationWarning
     The box of angles (:mod:`~flexred.reduction.parametric.box`).
 export_casadi, load_export
     casadi Functions for MPC (:mod:`~flexred.reduction.parametric.export`).
+EquilibriumMap
+    A gravity-loaded arm's ``e*(θ)``, ``τ*(θ)``, ``q*(θ)`` (``ParametricROM.equilibrium``; the model is of
+    the deviations from it: :mod:`~flexred.reduction.parametric.gravity`).
 
 See docs/lpv.md.
 """
@@ -22,6 +25,7 @@ from flexred.reduction.parametric.build import (
     ValidationReport,
     build_parametric,
 )
+from flexred.reduction.parametric.equilibrium import EquilibriumMap
 from flexred.reduction.parametric.export import export_casadi, load_export
 from flexred.reduction.parametric.rom import ParametricROM, ReducedMatrices
 
@@ -38,4 +42,5 @@ __all__ = [
     "ReducedMatrices",
     "export_casadi",
     "load_export",
+    "EquilibriumMap",
 ]
