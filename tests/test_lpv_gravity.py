@@ -110,6 +110,30 @@ def test_model_is_of_the_deviations_and_says_so(built, tmp_path):
         np.testing.assert_array_equal(loaded.equilibrium(theta[None])[0], rom.equilibrium(theta[None])[0])
 
 
+def test_reduced_matrices_and_equilibrium_match_the_nonlinear_plant(built):
+    """An independent derivation: the casadi plant of the same energies (AD, its own Newton solve for the
+    equilibrium): q*, τ* and V^T M V, V^T K V there against the exported equilibrium and the fitted model."""
+    from flexred.models.nonlinear import nonlinear_plant_from_arm_energies
+
+    T, U, qs, qds, P, outs = gravity_two_link_energies(1, True)
+    plant = nonlinear_plant_from_arm_energies(
+        T, U, coordinates=qs, velocities=qds, angles=qs[:2], inputs={"tau1": qs[0], "tau2": qs[1]},
+        parameters={P[k]: v for k, v in GRAVITY_TWO_LINK_DEFAULTS.items()}, outputs=outs,
+        gravity=(0.0, -STANDARD_GRAVITY, 0.0), compile=False)  # fmt: skip
+    rom, V = built.rom, built.rom.projection
+    theta = AngleBox.from_degrees(BOX).random(3, 13)
+    q_star = rom.equilibrium.coordinates(theta)
+    _, tau_star = rom.equilibrium(theta)
+    red = rom.matrices(theta)
+    for i, t in enumerate(theta):
+        x, u = plant.equilibrium([t[0], 0.3])
+        np.testing.assert_allclose(x[:3], q_star[i], rtol=0, atol=1e-5 * np.abs(q_star[:, 2]).max() + 1e-15)
+        np.testing.assert_allclose(u, tau_star[i], rtol=0, atol=1e-5 * np.abs(tau_star).max())
+        M, K = plant.linearize([t[0], 0.3])
+        for X, Xr in ((M, red.M[i]), (K, red.K[i])):
+            np.testing.assert_allclose(Xr, V.T @ X @ V, rtol=0, atol=1e-5 * np.abs(V.T @ X @ V).max())
+
+
 def test_open_loop_above_horizontal_needs_a_shift_beyond_its_unstable_pole(stiffened):
     box = AngleBox.from_degrees(UNSTABLE_BOX)
     with pytest.raises(FlexredValueError, match=r"shift = 1: .*unstable real pole \+5\.66.* at q1=60 deg.*servoed_arm"):
