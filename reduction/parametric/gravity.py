@@ -31,7 +31,9 @@ box, e.g. a link hanging straight down, is measured against its size over the bo
 :mod:`flexred.reduction.gravity_sweep` for the lpv's structure-preserving shifted local bases):
 
 * a link beyond its buckling load somewhere in the box (locked-joint stiffness indefinite: the
-  equilibrium exists but is unstable whatever the joints do): refused;
+  equilibrium exists but is unstable whatever the joints do): refused, on the exact arm before any fit
+  (near the buckling load ``e*(θ)`` has a pole, which no trigonometric polynomial fits);
+* modal damping where ``K`` is indefinite (the ratios are defined by the modes of a definite ``K``): refused;
 * the open loop held by constant torques unstable somewhere (``K`` indefinite: a joint above
   horizontal): ``method="global"`` with ``shift`` beyond the largest unstable real pole of the box,
   or the servoed arm (``servoed_arm(arm, kp, kd)``); ``method="aligned"`` (it interpolates ``K_r`` on
@@ -139,7 +141,8 @@ def _adaptive_fit(names, sample, box: AngleBox, fit_tol, what: str):
                    "worst_theta_deg": worst.get(top, []), "threshold": fit_tol}  # fmt: skip
         if best is None or account["max_relative_error"] < best[2]["max_relative_error"]:
             best = (basis, coefs, account)
-        if fit_tol is None and degree >= 4 or fit_tol is not None and account["max_relative_error"] <= fit_tol:
+        accepted = degree >= 4 if fit_tol is None else account["max_relative_error"] <= fit_tol
+        if accepted:
             return basis, coefs, account
     _, _, account = best
     where = ", ".join(f"{a} = {v:g} deg" for a, v in zip(names, account["worst_theta_deg"]))
