@@ -103,9 +103,4 @@ def test_bad_friction_and_gravity_input():
         )
 
 
-def test_nonlinear_slew_refuses_a_gravity_plant():
-    from flexred.reduction.control.slew import nonlinear_slew
-
-    p = plant({"tau1": {"viscous": 0.1}})
-    with pytest.raises(FlexredValueError, match="holding torques"):
-        nonlinear_slew(p, None, start_deg=[-90.0, 0.0], target_deg=[-60.0, 0.0], duration=0.1)
+# nonlinear_slew takes gravity plants now (tests/test_gravity_closedloop.py: feedforward of the holding torque)

@@ -101,13 +101,11 @@ def test_structure_methods_refuse_a_model_with_indefinite_stiffness(arm):
 
 
 def test_lpv_and_closedloop_refuse_gravity_arms_with_the_reason(arm):
-    from flexred.reduction.control.grid import closed_loop_grid
     from flexred.reduction.parametric import AngleBox, build_parametric
 
     with pytest.raises(FlexredValueError, match="lpv: the arm 'gravity_two_link' has gravity.*deviations"):
         build_parametric(arm, AngleBox.from_degrees({"q1": (-90, -60, 3)}), order=4, shift=5.0)
-    with pytest.raises(FlexredValueError, match="closedloop: .*holding torques"):
-        closed_loop_grid(arm, axis="q1", values="-90:-60:2")
+    # closedloop works on the deviations from the equilibrium now (tests/test_gravity_closedloop.py)
 
 
 def test_lpv_command_refuses_a_gravity_arm(tmp_path, capsys):

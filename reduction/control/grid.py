@@ -103,6 +103,7 @@ class GridResult:
     order_stability: dict = field(default_factory=dict)
     damping: object = None  # the built-in model's Damping (None: undamped or an arm's own)
     shaping: object = None  # the loopshape design's ShapingWeights
+    equilibrium: object = None  # a gravity-loaded arm: EquilibriumLoops (tau*, e* per configuration)
 
     @property
     def stable_orders(self) -> tuple[int, ...]:
@@ -195,6 +196,9 @@ class GridResult:
                 }
             )
         out["spillover"] = modes
+        if self.equilibrium is not None:  # issue 18: the loops are on deviations from the static equilibrium
+            out["equilibrium"] = self.equilibrium.summary()
+            out["linearized_about"] = self.equilibrium.statement
         return out
 
 
@@ -312,6 +316,11 @@ def grid_model(model, params, damping=None) -> GridModel:
         raise FlexredValueError(
             f"damping={damping!r} is for the built-in models; an ArmModel carries its own (with_damping)"
         )
+    if isinstance(model, ArmModel) and model.equilibrium is not None:  # gravity: deviations from the equilibrium
+        from flexred.reduction.control.gravity_loop import deviation_model
+
+        names = model.angle_names
+        return GridModel(model.name, names, (0.0,) * len(names), lambda deg: deviation_model(model, deg, params), model)
     if isinstance(model, ArmModel):
         names = model.angle_names
         return GridModel(
@@ -416,6 +425,7 @@ class _Plan:
     u_max: float
     servo: JointServo | None
     shaping: object = None
+    about_equilibrium: bool = False  # a gravity-loaded arm (its modes from equilibrium_spillover)
 
 
 def _configuration(plan: _Plan, raw_model, angles: np.ndarray, extra_orders: tuple[int, ...]):
@@ -457,13 +467,21 @@ def _configuration(plan: _Plan, raw_model, angles: np.ndarray, extra_orders: tup
         loop,
         full_loop,
         float(ratio),
-        spillover(full_model, controller, loop, reduced),
+        _spillover(plan, full_model, controller, loop, reduced),
         controller,
         reduced,
         certificate,
         gap_bound,
     )
     return config, {order: reduced_design(order)[2].stable for order in extra_orders}
+
+
+def _spillover(plan: _Plan, full_model, controller, loop, reduced):
+    if plan.about_equilibrium:
+        from flexred.reduction.control.gravity_loop import equilibrium_spillover
+
+        return equilibrium_spillover(full_model, controller, loop, reduced)
+    return spillover(full_model, controller, loop, reduced)
 
 
 def closed_loop_grid(
@@ -531,10 +549,8 @@ def closed_loop_grid(
         Unknown design, axis, fixed angle, servo joint or method; ``dt`` missing, <= 0 or NaN
         for a discrete design (each message names the argument, the value and what is allowed).
     """
-    from flexred.reduction.gravity_sweep import refuse_gravity_arm
     from flexred.reduction.sweep.api import parse_axis
 
-    refuse_gravity_arm(model, "closedloop")  # issue 18: the holding torques are not in the loops yet
     dt = _check_design(kind, dt)
     extra_orders = _check_orders(order, orders)
     source = grid_model(model, params, damping)
@@ -561,12 +577,25 @@ def closed_loop_grid(
         u_max,
         servo,
         shaping if kind == "loopshape" else None,
+        source.arm is not None and source.arm.equilibrium is not None,
     )
-    configurations, stability = [], {plan.order: True, **{o: True for o in extra_orders}}
+    points = []
     for value in grid:
         angles = base.copy()
         angles[source.angle_names.index(axis)] = value
-        config, extra = _configuration(plan, source.at(angles), angles, extra_orders)
+        points.append(angles)
+    raw_models = [source.at(angles) for angles in points]
+    equilibrium = None
+    if plan.about_equilibrium:  # issue 18: the methods' rules checked on the view the loops close, before any work
+        from flexred.reduction.control.gravity_loop import equilibrium_loops
+
+        views = raw_models if servo is None else [servoed(m, servo) for m in raw_models]
+        equilibrium = equilibrium_loops(
+            source.arm, np.array(points), views, method=method, shift=plan.shift, servo=servo, params=params
+        )
+    configurations, stability = [], {plan.order: True, **{o: True for o in extra_orders}}
+    for angles, raw_model in zip(points, raw_models):
+        config, extra = _configuration(plan, raw_model, angles, extra_orders)
         configurations.append(config)
         stability[plan.order] &= config.loop.stable
         for o, stable in extra.items():
@@ -586,4 +615,5 @@ def closed_loop_grid(
         {o: bool(v) for o, v in sorted(stability.items())},
         damping,
         plan.shaping,
+        equilibrium,
     )

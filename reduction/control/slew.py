@@ -8,7 +8,7 @@ and its observer run on their own (reduced) design model.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -142,6 +142,9 @@ class NonlinearSlewResult:
     max_tip_deflection: float
     final_joint_error_deg: float
     deflection: str = "vbar_y3"
+    about_equilibrium: bool = False  # gravity: deflections measured from e*(θ_ref(t)), τ*(θ_ref(t)) fed forward
+    tail_tip_deflection: float = float("nan")  # max |deflection| over the last 20 % of the horizon
+    feedforward: str = "none"
 
 
 def _check_box(angles_deg: np.ndarray, box: dict, name: str, names=("theta1", "theta2", "theta3")) -> None:
@@ -305,6 +308,7 @@ def nonlinear_slew(
     atol: float = 1e-10,
     servo_directions: dict | None = None,
     deflection: str | None = None,
+    feedforward: bool = True,
 ) -> NonlinearSlewResult:
     """Slew the nonlinear plant from ``start_deg`` to ``target_deg`` under a sampled controller.
 
@@ -348,6 +352,12 @@ def nonlinear_slew(
     deflection : str, optional
         The plant coordinate of ``max_tip_deflection`` and of the stability verdict (default
         ``vbar_y3`` when the plant has it, else its last coordinate that is not an angle).
+    feedforward : bool, optional
+        A plant with gravity (issue 18): add the holding torque ``τ*(θ_ref(t))`` of the reference
+        (:meth:`~flexred.models.nonlinear.NonlinearPlant.equilibrium`) to the controller's torque, the mean of
+        its values at the ends of each sample (default True; False shows what the controller alone does).
+        With gravity the slew starts at the static equilibrium at ``start_deg``, the deflection is measured
+        from the equilibrium deflection of the reference, and the controller regulates the deviations.
 
     Returns
     -------
@@ -359,8 +369,9 @@ def nonlinear_slew(
     ------
     FlexredValueError
         Start or target outside the angle box; names that do not map (the message names the
-        argument, the name and the allowed names); bad ``duration``/``dt``; a plant with gravity
-        (the holding torques are not in the loop yet).
+        argument, the name and the allowed names); bad ``duration``/``dt``.
+    EquilibriumError
+        A plant with gravity whose static equilibrium along the reference cannot be solved (the configuration named).
     IntegrationError
         The integrator failed (the message gives the time and the state); never a NaN trajectory.
     KeyboardInterrupt
@@ -368,12 +379,6 @@ def nonlinear_slew(
     """
     from flexred.reduction.control.design import Controller, check_sample_time
 
-    if getattr(plant, "gravity", None) is not None:  # issue 18: no holding torque in the loop yet
-        raise FlexredValueError(
-            f"plant {getattr(plant, 'name', '')!r} has gravity {tuple(plant.gravity)} m/s^2: the slew's controller regulates "
-            "deviations from the target, but the loop does not add the holding torques u*(θ) (plant.equilibrium) yet, so "
-            "the arm would sag; gravity plants are not supported in nonlinear_slew yet (simulate them with plant.simulate)"
-        )
     names = tuple(plant.angles) if hasattr(plant, "angles") else ("theta1", "theta2", "theta3")
     start = _slew_angles(start_deg, "start_deg", names)
     target = _slew_angles(target_deg, "target_deg", names)
@@ -423,11 +428,12 @@ def nonlinear_slew(
         servo,
         rtol,
         atol,
+        bool(feedforward),
     )
     X, U = _run_slew(setup, int(round(duration / dt)))
     time = dt * np.arange(X.shape[0])
     coordinates = {name: X[:, i] for i, name in enumerate(coords)}
-    tip = np.abs(coordinates[deflection])
+    tip = np.abs(coordinates[deflection] - setup.reference_deflection(time, coords.index(deflection)))
     tail = time >= 0.8 * time[-1]
     if servo_directions is None:  # the manipulator: the joints the controller drives
         checked = [j for _, direction in joints for j in direction] or [coords.index(a) for a in names]
@@ -439,8 +445,9 @@ def nonlinear_slew(
     stable = bool(final_error <= 0.02 * max(amplitude, 1e-9) and tip[tail].max() <= 0.2 * max(tip.max(), 1e-300))
     torques = {plant.inputs[i]: U[:, i] for i in range(len(plant.inputs))}
     return NonlinearSlewResult(
-        time, coordinates, torques, start, target, stable, float(tip.max()), final_error, deflection
-    )
+        time, coordinates, torques, start, target, stable, float(tip.max()), final_error, deflection,
+        setup.gravity, float(tip[tail].max()), setup.feedforward_text,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -459,14 +466,63 @@ class _SlewSetup:
     servo: object
     rtol: float
     atol: float
+    feedforward: bool = True
+    _equilibria: dict = field(default_factory=dict, repr=False)  # times -> reference equilibria (solved once)
+
+    @property
+    def gravity(self) -> bool:
+        return getattr(self.plant, "gravity", None) is not None
+
+    @property
+    def feedforward_text(self) -> str:
+        if not self.gravity:
+            return "none"
+        return "holding torque tau*(theta_ref(t))" if self.feedforward else "none (controller alone)"
 
     @property
     def start_state(self) -> np.ndarray:
+        if self.gravity:  # issue 18: at rest at the static equilibrium under gravity
+            return self.plant.equilibrium(self.start_angles)[0]
         return self.plant.rest_state(self.start_angles)
 
     @property
     def target_state(self) -> np.ndarray:
+        if self.gravity:
+            return self.plant.equilibrium(self.target_angles)[0]
         return self.plant.rest_state(self.target_angles)
+
+    def reference_angles(self, t: float) -> np.ndarray:
+        """The reference's angles [rad] at ``t`` (the plant's ``angles`` order): the minimum-jerk ramp."""
+        s_t = minimum_jerk(t / self.ramp)[0] if self.ramp > 0 else 1.0
+        return self.start_angles + (self.target_angles - self.start_angles) * s_t
+
+    def reference_equilibria(self, times) -> tuple[np.ndarray, np.ndarray]:
+        """``(x* (k, 2 n), u* (k, m))``: the static equilibria of the reference at ``times`` (gravity plants;
+        solved once for the times after the ramp, where the reference rests at the target)."""
+        times = np.asarray(times, dtype=float)
+        key = (times.size, float(times[0]) if times.size else 0.0, float(times[-1]) if times.size else 0.0)
+        if key not in self._equilibria:
+            self._equilibria[key] = self._solve_equilibria(times)
+        return self._equilibria[key]
+
+    def _solve_equilibria(self, times):
+        plant = self.plant
+        xs, us, rest = [], [], None
+        for t in np.asarray(times, dtype=float):
+            if self.ramp > 0 and t < self.ramp:
+                x, u = plant.equilibrium(self.reference_angles(t))
+            else:
+                rest = plant.equilibrium(self.target_angles) if rest is None else rest
+                x, u = rest
+            xs.append(x)
+            us.append(u)
+        return np.array(xs), np.array(us)
+
+    def reference_deflection(self, times, index: int) -> np.ndarray:
+        """The equilibrium value of the coordinate ``index`` along the reference (0 without gravity)."""
+        if not self.gravity:
+            return np.zeros(len(times))
+        return self.reference_equilibria(times)[0][:, index]
 
 
 def _run_slew(setup: _SlewSetup, steps: int):
@@ -511,6 +567,9 @@ def _run_slew(setup: _SlewSetup, steps: int):
             Ak, Bk = discretize(controller.A, controller.B, dt)
         else:
             Ak, Bk = controller.A, controller.B
+    feedforward = np.zeros((steps + 1, len(plant.inputs)))
+    if setup.gravity and setup.feedforward:  # the reference's holding torque, the mean over each sample's ends
+        feedforward = setup.reference_equilibria(dt * np.arange(steps + 1))[1]
     X, U = [x], []
     for k in range(steps):
         y = measured(x, k * dt)
@@ -520,8 +579,8 @@ def _run_slew(setup: _SlewSetup, steps: int):
         else:
             u_c = controller.C @ xk + controller.D @ y
             xk = Ak @ xk + Bk @ y
-        v = np.zeros(len(plant.inputs))
-        v[out_index] = u_c
+        v = 0.5 * (feedforward[k] + feedforward[k + 1])
+        v[out_index] += u_c
         try:
             with solver_call():
                 res = F(x0=x, p=np.r_[v, dt, k * dt])
@@ -560,6 +619,7 @@ def slew_at_target(
     duration: float,
     ramp: float,
     angle_box: dict | None = None,
+    feedforward: bool = True,
 ) -> NonlinearSlewResult:
     """The slew of ``flexred closedloop``: the grid's design (``design`` on ``grid.method`` of ``grid.order``)
     done at the *target* on the (servoed) reduced model and run on the nonlinear ``plant``.
@@ -574,6 +634,8 @@ def slew_at_target(
         The nonlinear plant (None: :func:`flexred.models.nonlinear.nonlinear_plant`, built-in models only).
     start_deg, target_deg : sequence of float
         In the model's angle order [deg].
+    feedforward : bool
+        A gravity plant: add the reference's holding torque (:func:`nonlinear_slew`).
     """
     from flexred.models.nonlinear import nonlinear_plant
     from flexred.reduction.control.design import JointServo, design_dlqg, design_lqg, servo_directions, servoed
@@ -627,6 +689,7 @@ def slew_at_target(
         dt=dt,
         angle_box=angle_box or {},
         servo_directions=directions,
+        feedforward=feedforward,
     )
 
 
@@ -698,4 +761,16 @@ def slew_for_grid(
         + (" (continuous LQG run sampled at dt)" if design == "lqg" else ""),
         "stable_definition": "no integration failure, final joint error <= 2 % of the slew, tip-deflection "
         "amplitude over the last 20 % of the horizon <= 20 % of its maximum",
+        "tail_tip_deflection": result.tail_tip_deflection,
+        **(_gravity_slew_record(result) if result.about_equilibrium else {}),
+    }
+
+
+def _gravity_slew_record(result) -> dict:
+    """What a slew of a plant with gravity did: its start, the feedforward and how the deflection is measured."""
+    return {
+        "about_equilibrium": "the plant starts at rest at its static equilibrium under gravity at start_deg; the tip "
+        "deflection is measured from the static deflection e*(theta_ref(t)) of the reference",
+        "feedforward": result.feedforward,
+        "settled": bool(result.stable),
     }

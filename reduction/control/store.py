@@ -86,6 +86,10 @@ def controllers_dataset(grid):
     ds.attrs["angles"] = ",".join(grid.angle_names)
     for name in grid.angle_names:
         ds[name].attrs["units"] = "deg"
+    if getattr(grid, "equilibrium", None) is not None:  # issue 18: a gravity-loaded arm's equilibria
+        from flexred.reduction.control.gravity_loop import add_equilibrium_variables
+
+        add_equilibrium_variables(ds, grid.equilibrium)
     return ds
 
 
