@@ -104,3 +104,39 @@ first = ds.frequencies.isel(mode=2)  # the two rigid modes first
 first.plot.line(x="elbow_joint", ax=ax2)
 ax2.set_ylabel("first flexible frequency [rad/s]")
 fig
+
+# %% [markdown]
+# ## A closed loop on the robot
+#
+# An LQG designed at each configuration of a short grid of the elbow (shoulder at -45°) on the
+# order-6 structure-preserving model (the two rigid modes and the first flexible one), measuring the
+# tip position, closed around the full linear model: its stability, its cost against the optimal LQG
+# on the full model, and what it does to the flexible modes (docs/control.md). Under gravity
+# (`from_urdf(..., gravity=...)`) the same call designs on the deviations from the static equilibrium and
+# its slew feeds the holding torques forward (docs/control.md, *Gravity-loaded arms*).
+
+# %%
+from flexred.reduction.control.design import LQGWeights
+from flexred.reduction.control.grid import closed_loop_grid
+
+probe = arm.second_order(theta_deg={"shoulder_lift_joint": -45.0, "elbow_joint": 60.0})
+sensors = tuple(name for name, row in zip(arm.outputs, np.asarray(probe.C)) if np.abs(row).max() > 1e-9)
+weights = LQGWeights(sensors=sensors, output_weights={name: 100.0 for name in sensors})
+loops = closed_loop_grid(arm, axis="elbow_joint", values="0:120:5", fixed={"shoulder_lift_joint": -45.0},
+                         method="structure_bt", order=6, shift=20.0, weights=weights)
+print(f"sensors {sensors}: stable at {loops.stable_fraction:.0%} of {len(loops.configurations)} configurations, "
+      f"largest closed-loop real part {loops.max_real_part:.3g} 1/s, cost ratio max {loops.cost_ratio_max:.6g}")
+
+# %%
+elbow = loops.angles_deg[:, loops.angle_names.index("elbow_joint")]
+fig = Figure(figsize=(9, 3.5), layout="constrained")
+ax1, ax2 = fig.subplots(1, 2)
+ax1.plot(elbow, [c.loop.max_real_part for c in loops.configurations], "o-", label="designed on the order-6 model")
+ax1.plot(elbow, [c.full_loop.max_real_part for c in loops.configurations], "x--", label="optimal LQG on the full model")
+ax1.set_xlabel("elbow_joint [deg]")
+ax1.set_ylabel("largest closed-loop real part [1/s]")
+ax1.legend()
+ax2.plot(elbow, [c.cost_ratio for c in loops.configurations], "o-")
+ax2.set_xlabel("elbow_joint [deg]")
+ax2.set_ylabel("cost / optimal cost")
+fig

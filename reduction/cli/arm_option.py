@@ -81,6 +81,19 @@ def add_urdf_arguments(parser) -> None:
         metavar="J1,J2,...",
         help="with --model FILE.urdf: the free joints (default all; the others are locked at 0)",
     )
+    parser.add_argument(
+        "--urdf-gravity",
+        default=None,
+        metavar="GX,GY,GZ",
+        help="with --model FILE.urdf: the free-fall vector in the base frame [m/s^2], e.g. 0,0,-9.81 (default none)",
+    )
+    parser.add_argument(
+        "--no-foreshortening",
+        action="store_true",
+        help="with --model FILE.urdf: the flexible links' deflection linear in their modes (no geometric stiffening); "
+        "under --urdf-gravity the linear model needs it (with foreshortening e*(theta) has no exact form), the "
+        "nonlinear plant of the closedloop slew keeps it",
+    )
 
 
 def urdf_options(args) -> dict:
@@ -94,9 +107,13 @@ def urdf_options(args) -> dict:
     """
     flexible_items = getattr(args, "flexible", None) or []
     tip, joints = getattr(args, "urdf_tip", None), getattr(args, "urdf_joints", None)
-    if (flexible_items or tip or joints) and not str(getattr(args, "model", "")).endswith(URDF_SUFFIX):
+    gravity_text = getattr(args, "urdf_gravity", None)
+    linear = bool(getattr(args, "no_foreshortening", False))
+    if (flexible_items or tip or joints or gravity_text or linear) and not str(getattr(args, "model", "")).endswith(
+        URDF_SUFFIX
+    ):
         raise FlexredValueError(
-            f"--flexible, --urdf-tip and --urdf-joints apply to --model FILE{URDF_SUFFIX} only "
+            f"--flexible, --urdf-tip, --urdf-joints, --urdf-gravity and --no-foreshortening apply to --model FILE{URDF_SUFFIX} only "
             f"(got --model {getattr(args, 'model', None)!r})"
         )
     flexible = {}
@@ -115,9 +132,30 @@ def urdf_options(args) -> dict:
             ) from None
         if link in flexible:
             raise FlexredValueError(f"--flexible: the link {link!r} is given twice")
-        flexible[link] = spec
+        flexible[link] = (
+            spec
+            if not linear
+            else {"EI": spec[0], "mass_per_length": spec[1], "n_modes": spec[2], "foreshortening": False}
+        )
     names = None if joints is None else tuple(j.strip() for j in joints.split(",") if j.strip())
-    return {"flexible": flexible, "tip": tip, "joints": names}
+    return {"flexible": flexible, "tip": tip, "joints": names, "gravity": _urdf_gravity(gravity_text)}
+
+
+def _urdf_gravity(text):
+    """``--urdf-gravity GX,GY,GZ`` [m/s²] as a tuple (None when not given); its direction and magnitude are checked
+    by ``from_urdf`` (:func:`flexred.models.gravity.gravity_spec`)."""
+    if text is None:
+        return None
+    parts = str(text).split(",")
+    try:
+        if len(parts) != 3:
+            raise ValueError
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise FlexredValueError(
+            f"--urdf-gravity {text!r} must be three numbers GX,GY,GZ [m/s^2] (e.g. 0,0,-9.81)"
+        ) from None
+    return values
 
 
 def load_arm_reference(text: str, urdf: dict | None = None):
@@ -144,7 +182,11 @@ def load_arm_reference(text: str, urdf: dict | None = None):
         options = urdf or {}
         try:
             return ArmModel.from_urdf(
-                text, flexible=options.get("flexible"), tip=options.get("tip"), joints=options.get("joints")
+                text,
+                flexible=options.get("flexible"),
+                tip=options.get("tip"),
+                joints=options.get("joints"),
+                gravity=options.get("gravity"),
             )
         except (FlexredValueError, ImportError) as exc:
             raise FlexredValueError(f"--model {text!r}: {exc}") from None

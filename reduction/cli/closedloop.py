@@ -247,7 +247,8 @@ def _checked_options(args: argparse.Namespace) -> _Options:
     from flexred.reduction.cli._options import integer_at_least, nonnegative_number, one_option, positive_number
     from flexred.reduction.cli.arm_option import is_arm_reference, load_arm_reference, parse_angles, urdf_options
 
-    model = load_arm_reference(args.model, urdf_options(args)) if is_arm_reference(args.model) else args.model
+    urdf = urdf_options(args)  # refused with any --model but FILE.urdf
+    model = load_arm_reference(args.model, urdf) if is_arm_reference(args.model) else args.model
     names = BUILTIN_ANGLES if isinstance(model, str) else model.angle_names
     angle = one_option(args.angle, "--angle", DEFAULT_ANGLE if isinstance(model, str) else None)
     if angle is None:
@@ -286,7 +287,7 @@ def _checked_options(args: argparse.Namespace) -> _Options:
     if not args.no_slew:
         _check_slew(args.slew, axis, values, options.box)
         if options.is_arm:
-            options = dataclasses.replace(options, plant=_plant(args))
+            options = dataclasses.replace(options, plant=_plant(args, model))
     return options
 
 
@@ -435,11 +436,16 @@ def _servo(args, model):
     return JointServo(kp, kd, joints, noise)
 
 
-def _plant(args):
-    """The arm's nonlinear plant (``--plant FILE.py:NAME``), required for its slew."""
+def _plant(args, model=None):
+    """The arm's nonlinear plant (``--plant FILE.py:NAME``), required for its slew (a ``--model FILE.urdf``: by
+    default the URDF's own, :func:`flexred.models.urdf_plant.urdf_plant`)."""
     from flexred.models.nonlinear import NonlinearPlant
-    from flexred.reduction.cli.arm_option import load_python_object
+    from flexred.reduction.cli.arm_option import URDF_SUFFIX, load_python_object
 
+    if args.plant is None and str(args.model).endswith(URDF_SUFFIX):
+        from flexred.reduction.cli.urdf_plant_option import urdf_shortcut_plant
+
+        return urdf_shortcut_plant(args, model)
     if args.plant is None:
         raise FlexredValueError(
             f"the nonlinear slew of --model {args.model} needs the arm's nonlinear plant: give --plant FILE.py:NAME "
