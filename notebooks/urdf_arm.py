@@ -108,10 +108,12 @@ fig
 # %% [markdown]
 # ## A closed loop on the robot
 #
-# An LQG designed at each configuration of a short grid of the elbow (shoulder at -45°) on the
-# order-6 structure-preserving model (the two rigid modes and the first flexible one), measuring the
-# tip position, closed around the full linear model: its stability, its cost against the optimal LQG
-# on the full model, and what it does to the flexible modes (docs/control.md). Under gravity
+# An LQG designed at each configuration of a short grid of the elbow (30° to 120°, shoulder at -45°)
+# on the order-6 structure-preserving model (the two rigid modes and the first flexible one), measuring
+# the tip position, closed around the full linear model: its stability and its cost against the optimal
+# LQG on the full model (docs/control.md). The grid leaves out the stretched-out elbow (0°): there the
+# planar arm's tip does not see one combination of the joint motions (a kinematic singularity), and no
+# observer of the tip alone exists. Under gravity
 # (`from_urdf(..., gravity=...)`) the same call designs on the deviations from the static equilibrium and
 # its slew feeds the holding torques forward (docs/control.md, *Gravity-loaded arms*).
 
@@ -122,8 +124,9 @@ from flexred.reduction.control.grid import closed_loop_grid
 probe = arm.second_order(theta_deg={"shoulder_lift_joint": -45.0, "elbow_joint": 60.0})
 sensors = tuple(name for name, row in zip(arm.outputs, np.asarray(probe.C)) if np.abs(row).max() > 1e-9)
 weights = LQGWeights(sensors=sensors, output_weights={name: 100.0 for name in sensors})
-loops = closed_loop_grid(arm, axis="elbow_joint", values="0:120:5", fixed={"shoulder_lift_joint": -45.0},
-                         method="structure_bt", order=6, shift=20.0, weights=weights)
+ORDER, METHOD, SHIFT = 6, "structure_bt", 20.0
+loops = closed_loop_grid(arm, axis="elbow_joint", values="30:120:4", fixed={"shoulder_lift_joint": -45.0},
+                         method=METHOD, order=ORDER, shift=SHIFT, weights=weights)
 print(f"sensors {sensors}: stable at {loops.stable_fraction:.0%} of {len(loops.configurations)} configurations, "
       f"largest closed-loop real part {loops.max_real_part:.3g} 1/s, cost ratio max {loops.cost_ratio_max:.6g}")
 
