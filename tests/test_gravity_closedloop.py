@@ -103,6 +103,21 @@ def test_open_loop_view_applies_the_methods_rules_and_reports_the_unstable_pole(
     assert len({len(c.spillover) for c in grid.configurations}) == 1  # the flexible mode, also where K < 0
 
 
+def test_stiffness_proportional_damping_of_an_indefinite_k_is_refused_with_the_configuration(arm):
+    from flexred.models.gravity_views import open_loop
+    from flexred.reduction.control.grid import closed_loop_grid
+
+    sigma = open_loop(arm, theta_deg=[90.0, 0.0])[1].largest_real_part
+    damped = arm.with_damping({"rayleigh": (0.0, 2e-3)})
+    with pytest.raises(FlexredValueError, match=r"at q1=90 deg, q2=0 deg .*\(Rayleigh beta K\) has the eigenvalue"):
+        closed_loop_grid(damped, axis="q1", values="-90:90:3", method="shifted_bt", order=4, shift=1.1 * sigma)
+    grid = closed_loop_grid(  # mass-proportional damping is positive there
+        arm.with_damping({"rayleigh": (0.5, 0.0)}), axis="q1", values="-90:90:3", method="shifted_bt", order=4,
+        shift=1.1 * sigma,
+    )  # fmt: skip
+    assert grid.equilibrium.unstable.tolist() == [False, False, True]
+
+
 def test_slew_with_gravity_and_friction_settles_and_needs_the_feedforward(arm, servoed_grid):
     """On the nonlinear plant with joint viscous and Coulomb friction, from rest at the equilibrium at q1 = -60 deg
     to -20 deg: with the holding torque of the reference fed forward the arm settles; the controller alone

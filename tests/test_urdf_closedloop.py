@@ -85,8 +85,13 @@ def test_bad_urdf_gravity_is_a_one_line_error(tmp_path, capsys, extra, match):
     assert match in err and "\n" not in err
 
 
-def test_urdf_gravity_needs_a_urdf_model(tmp_path, capsys):
-    argv = ["closedloop", "--model", "radial", "--urdf-gravity", "0,0,-9.81", "--no-slew", "--json",
-            str(tmp_path / "x.json")]  # fmt: skip
+@pytest.mark.parametrize(
+    "option", [["--urdf-gravity", "0,0,-9.81"], ["--flexible", "link1=1,1,1"], ["--no-foreshortening"]]
+)
+def test_urdf_options_need_a_urdf_model(tmp_path, capsys, option):
+    """Every URDF option, the new ones too, is refused with a built-in model before any work (not ignored)."""
+    argv = ["closedloop", "--model", "radial", "--angle", "theta3=0:90:2", "--no-slew", "--json",
+            str(tmp_path / "x.json"), *option]  # fmt: skip
     assert main(argv) == 2
     assert "--urdf-gravity and --no-foreshortening apply to --model FILE.urdf only" in capsys.readouterr().err
+    assert not (tmp_path / "x.json").exists()

@@ -81,7 +81,10 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         with noting_interrupts():
-            if getattr(args, "flexible", None) or getattr(args, "urdf_tip", None) or getattr(args, "urdf_joints", None):
+            if any(
+                getattr(args, name, None)
+                for name in ("flexible", "urdf_tip", "urdf_joints", "urdf_gravity", "no_foreshortening")
+            ):
                 from flexred.reduction.cli.arm_option import urdf_options
 
                 urdf_options(args)  # before any work: malformed, or given without --model FILE.urdf

@@ -247,8 +247,7 @@ def _checked_options(args: argparse.Namespace) -> _Options:
     from flexred.reduction.cli._options import integer_at_least, nonnegative_number, one_option, positive_number
     from flexred.reduction.cli.arm_option import is_arm_reference, load_arm_reference, parse_angles, urdf_options
 
-    urdf = urdf_options(args)  # refused with any --model but FILE.urdf
-    model = load_arm_reference(args.model, urdf) if is_arm_reference(args.model) else args.model
+    model = load_arm_reference(args.model, urdf_options(args)) if is_arm_reference(args.model) else args.model
     names = BUILTIN_ANGLES if isinstance(model, str) else model.angle_names
     angle = one_option(args.angle, "--angle", DEFAULT_ANGLE if isinstance(model, str) else None)
     if angle is None:
