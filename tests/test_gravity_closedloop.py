@@ -81,6 +81,25 @@ def test_servoed_closed_loop_grid_is_on_the_deviations_from_the_equilibrium(arm,
     assert summary["equilibrium"]["unstable_before_control"] == [False, False, False]
 
 
+def test_certificates_of_the_servoed_grid_are_on_the_model_about_the_equilibrium(arm, servoed_grid):
+    """The box certificate works on the arm's exact affine form: between the grid points it is the linear model
+    about the equilibrium there (checked at angles off the grid), and it certifies the servoed LQG grid."""
+    from flexred.reduction.control.certify_grid import grid_certificates
+    from flexred.reduction.control.design import servoed
+    from flexred.reduction.control.gravity_loop import deviation_model
+
+    affine = arm.affine_form(("q1",), fixed={"q2": 0.0})
+    for deg in (-77.0, -13.0):
+        M, K, _ = (x[0] for x in affine.evaluate(np.radians([deg])))
+        model = deviation_model(arm, [deg, 0.0])
+        np.testing.assert_allclose(M, model.M, rtol=1e-12, atol=1e-12 * np.abs(model.M).max())
+        np.testing.assert_allclose(K, model.K, rtol=1e-12, atol=1e-12 * np.abs(model.K).max())
+    full = [servoed(deviation_model(arm, c.angles_deg), servoed_grid.servo) for c in servoed_grid.configurations]
+    certificates = grid_certificates(servoed_grid, arm, {"q2": 0.0}, full, max_depth=2)
+    assert certificates.certified.all()
+    assert certificates.box is not None and certificates.box.certified_fraction == 1.0
+
+
 def test_open_loop_view_applies_the_methods_rules_and_reports_the_unstable_pole(arm):
     """Held by τ* only, above horizontal the arm is unstable: structure_bt is refused (K indefinite), shifted_bt
     needs a shift beyond the largest unstable real pole; beyond it the grid runs and reports the pole."""
@@ -89,7 +108,10 @@ def test_open_loop_view_applies_the_methods_rules_and_reports_the_unstable_pole(
     from flexred.reduction.control.grid import closed_loop_grid
 
     sigma = open_loop(arm, theta_deg=[90.0, 0.0])[1].largest_real_part
-    with pytest.raises(FlexredValueError, match=r"open loop arm .* needs K positive semidefinite.*q1=90 deg"):
+    with pytest.raises(
+        FlexredValueError,
+        match=r"method 'structure_bt'\) on the open loop arm .* needs K positive semidefinite.*q1=90 deg",
+    ):
         closed_loop_grid(arm, axis="q1", values="-90:90:3", method="structure_bt", order=4, shift=1.0)
     with pytest.raises(FlexredValueError, match=f"shifted_bt needs shift > {sigma:.6g}"):
         closed_loop_grid(arm, axis="q1", values="-90:90:3", method="shifted_bt", order=4, shift=0.5 * sigma)
@@ -198,6 +220,10 @@ def test_closedloop_command_on_a_gravity_arm_with_friction(tmp_path, arm):
         (["--method", "structure_bt", "--angle", "q1=-90:90:3"], "needs K positive semidefinite"),
         (["--method", "rigid_modal", "--servo", "300,5", "--angle", "q1=-90:0:3"], "no null space"),
         (["--method", "shifted_bt", "--shift", "1", "--angle", "q1=-90:90:3"], "shifted_bt needs shift >"),
+        (
+            ["--design", "loopshape", "--method", "ncf_bt", "--angle", "q1=-90:90:3"],
+            "closedloop (design 'loopshape', method 'ncf_bt') on the open loop arm",
+        ),
     ],
 )
 def test_closedloop_command_refuses_a_method_that_does_not_apply_under_gravity(tmp_path, capsys, arm, extra, match):

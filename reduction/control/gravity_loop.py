@@ -136,7 +136,8 @@ class EquilibriumLoops:
         }
 
 
-def equilibrium_loops(arm, angles_deg: np.ndarray, models, *, method: str, shift: float, servo, params=None):
+def equilibrium_loops(arm, angles_deg: np.ndarray, models, *, method: str, shift: float, servo, params=None,
+                      design: str = "lqg"):  # fmt: skip
     """The equilibria at every configuration, the methods' rules checked on the models the loops close.
 
     Parameters
@@ -147,6 +148,8 @@ def equilibrium_loops(arm, angles_deg: np.ndarray, models, *, method: str, shift
     models : sequence of SecondOrderModel
         The view's linear model at each configuration (servoed when ``servo`` is given).
     method, shift : the reduction (``shift`` the one the method uses)
+    design : str
+        The controller design (named in a refusal: ``loopshape`` reduces the shaped plant by ``ncf_bt``).
     servo : JointServo or None
     params : optional
 
@@ -183,7 +186,9 @@ def equilibrium_loops(arm, angles_deg: np.ndarray, models, *, method: str, shift
     try:
         check_method_under_gravity(method, shift, data, arm.angle_names, angles_deg, time_unit)
     except FlexredValueError as exc:
-        raise FlexredValueError(f"closedloop on the {view} arm {arm.name!r} under gravity: {exc}") from None
+        raise FlexredValueError(
+            f"closedloop (design {design!r}, method {method!r}) on the {view} arm {arm.name!r} under gravity: {exc}"
+        ) from None
     return EquilibriumLoops(
         gravity=tuple(float(v) for v in arm.equilibrium.gravity.vector),
         view=view,

@@ -591,7 +591,14 @@ def closed_loop_grid(
 
         views = raw_models if servo is None else [servoed(m, servo) for m in raw_models]
         equilibrium = equilibrium_loops(
-            source.arm, np.array(points), views, method=method, shift=plan.shift, servo=servo, params=params
+            source.arm,
+            np.array(points),
+            views,
+            method=method,
+            shift=plan.shift,
+            servo=servo,
+            params=params,
+            design=kind,
         )
     configurations, stability = [], {plan.order: True, **{o: True for o in extra_orders}}
     for angles, raw_model in zip(points, raw_models):
