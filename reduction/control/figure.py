@@ -37,6 +37,8 @@ def plot_closed_loop(grid, path: Path, slew=None, *, software: str = "flexred cl
     if slew is not None:
         ax3 = axes[2]
         label = "tip deflection v̄_y3 [ℓ3]" if slew.deflection == "vbar_y3" else f"{slew.deflection}"
+        if getattr(slew, "about_equilibrium", False):  # gravity: the coordinate itself, its static sag included
+            label += " (static deflection under gravity included)"
         ax3.plot(slew.time, slew.coordinates[slew.deflection], label=label)
         ax3.plot(
             slew.time,

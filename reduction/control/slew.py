@@ -131,6 +131,13 @@ class NonlinearSlewResult:
         ``max_j |θ_j - target_j|`` at the last sample [deg], over the driven joints.
     deflection : str
         The plant coordinate of ``max_tip_deflection``.
+    about_equilibrium : bool
+        The plant has gravity: it started at rest at its static equilibrium, ``max_tip_deflection`` and
+        :attr:`tail_tip_deflection` are measured from the reference's equilibrium deflection ``e*(θ_ref(t))``.
+    tail_tip_deflection : float
+        ``max |deflection|`` (so measured) over the last 20 % of the horizon.
+    feedforward : str
+        What was fed forward: ``"holding torque tau*(theta_ref(t))"``, or ``"none ..."``.
     """
 
     time: np.ndarray
