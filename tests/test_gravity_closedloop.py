@@ -122,6 +122,11 @@ def test_open_loop_view_applies_the_methods_rules_and_reports_the_unstable_pole(
     assert eq.view == "open loop" and eq.unstable.tolist() == [False, False, True]
     assert eq.max_real_pole[2] == pytest.approx(sigma, rel=1e-12)
     assert grid.configurations[0].loop.stable  # hanging: the 4-state design (joint modes) holds the arm
+    # standing, shifted_bt's order-4 model keeps the flexible pair and the fast unstable pole +σ but drops the
+    # second one (about +3.4 1/s here): said per configuration, and no design on it stabilizes the full model there
+    missed = eq.unstable_poles_missed.tolist()
+    assert missed == [0, 0, 1] and grid.summary()["equilibrium"]["unstable_poles_missed_by_the_design_model"] == missed
+    assert not grid.configurations[2].loop.stable
     assert len({len(c.spillover) for c in grid.configurations}) == 1  # the flexible mode, also where K < 0
 
 

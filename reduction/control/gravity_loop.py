@@ -31,6 +31,7 @@ __all__ = [
     "equilibrium_loops",
     "equilibrium_spillover",
     "is_gravity_arm",
+    "missed_unstable_poles",
 ]
 
 
@@ -98,6 +99,10 @@ class EquilibriumLoops:
     unstable : ndarray of bool (N,)
         That model is unstable (an unstable real pole of the arm held above horizontal).
     time_unit : str
+    unstable_poles_missed : ndarray of int (N,) or None
+        Unstable poles of the view that the reduced design model does not have (none within 2 % of the
+        pole): balanced truncation of the shifted system may drop an unstable mode, and a design on such a
+        model cannot stabilize the full one there (:func:`missed_unstable_poles`).
     """
 
     gravity: tuple
@@ -109,6 +114,7 @@ class EquilibriumLoops:
     max_real_pole: np.ndarray
     unstable: np.ndarray
     time_unit: str = "s"
+    unstable_poles_missed: np.ndarray | None = None
 
     @property
     def statement(self) -> str:
@@ -133,6 +139,16 @@ class EquilibriumLoops:
             "max_real_pole": self.max_real_pole.tolist(),
             "max_real_pole_units": f"1/{self.time_unit}",
             "unstable_before_control": [bool(v) for v in self.unstable],
+            **(
+                {}
+                if self.unstable_poles_missed is None
+                else {
+                    "unstable_poles_missed_by_the_design_model": [int(v) for v in self.unstable_poles_missed],
+                    "unstable_poles_missed_note": "unstable poles of the full model the reduced design model does not "
+                    "have (none within 2 %): a design on it cannot stabilize the full model there; a larger order "
+                    "or the servoed arm",
+                }
+            ),
         }
 
 
@@ -200,6 +216,17 @@ def equilibrium_loops(arm, angles_deg: np.ndarray, models, *, method: str, shift
         unstable=data["open_loop_unstable"].astype(bool),
         time_unit=time_unit,
     )
+
+
+def missed_unstable_poles(model, reduced) -> int:
+    """How many unstable poles of ``model`` (SecondOrderModel) the reduced ``control.StateSpace`` lacks (no reduced
+    pole within 2 % of ``max(|p|, 1)``); unstable as :data:`flexred.models.gravity_views.UNSTABLE_RTOL` says."""
+    from flexred.models.gravity_views import UNSTABLE_RTOL
+
+    poles = np.linalg.eigvals(np.asarray(model.to_statespace().A, dtype=float))
+    unstable = poles[poles.real > UNSTABLE_RTOL * max(1.0, float(np.abs(poles).max()))]
+    kept = np.asarray(reduced.poles(), dtype=complex)
+    return int(sum(not (kept.size and np.abs(kept - p).min() < 0.02 * max(abs(p), 1.0)) for p in unstable))
 
 
 def _controller_response(controller, omega: float) -> np.ndarray:

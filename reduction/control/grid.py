@@ -607,6 +607,11 @@ def closed_loop_grid(
         stability[plan.order] &= config.loop.stable
         for o, stable in extra.items():
             stability[o] &= stable
+    if equilibrium is not None and kind != "loopshape":  # does the design model have every unstable pole?
+        from flexred.reduction.control.gravity_loop import missed_unstable_poles
+
+        missed = [missed_unstable_poles(v, c.reduced) for v, c in zip(views, configurations)]
+        equilibrium = dataclasses.replace(equilibrium, unstable_poles_missed=np.array(missed, dtype=int))
     return GridResult(
         source.name,
         method,
