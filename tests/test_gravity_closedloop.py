@@ -217,6 +217,7 @@ def test_closedloop_command_on_a_gravity_arm_with_friction(tmp_path, arm):
             ds.holding_torque.sel(torque="tau2").values[1], _rigid_holding_torques_horizontal()[1]
         )
         assert ds.static_deflection.dims == ("configuration", "deflection")
+        assert ds.unstable_poles_missed.values.tolist() == [0, 0]
 
 
 @pytest.mark.parametrize(

@@ -291,6 +291,9 @@ def add_equilibrium_variables(ds, equilibrium: EquilibriumLoops) -> None:
     ds["open_loop_max_real_pole"].attrs.update(
         units=f"1/{equilibrium.time_unit}", long_name=f"largest real part of the poles of the {equilibrium.view} arm"
     )
+    if equilibrium.unstable_poles_missed is not None:
+        ds["unstable_poles_missed"] = (("configuration",), equilibrium.unstable_poles_missed)
+        ds["unstable_poles_missed"].attrs["long_name"] = "unstable poles of the full model the design model lacks"
     ds.attrs["linearized_about"] = equilibrium.statement
     ds.attrs["gravity_vector"] = np.array(equilibrium.gravity, dtype=float)
     ds.attrs["gravity_view"] = equilibrium.view
