@@ -98,11 +98,3 @@ def test_structure_methods_refuse_a_model_with_indefinite_stiffness(arm):
             get_method(name)(model, 4, 10.0)
     result = get_method("shifted_bt")(model, 5, 10.0)
     assert result.order == 5
-
-
-def test_closedloop_refuses_gravity_arms_with_the_reason(arm):
-    """(lpv takes gravity arms now, on deviations from the equilibrium: tests/test_lpv_gravity.py.)"""
-    from flexred.reduction.control.grid import closed_loop_grid
-
-    with pytest.raises(FlexredValueError, match="closedloop: .*holding torques"):
-        closed_loop_grid(arm, axis="q1", values="-90:-60:2")

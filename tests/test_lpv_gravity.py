@@ -1,6 +1,6 @@
 """lpv of gravity-loaded arms (issues 18 and 19): the parametric model of the deviations from the static
 equilibrium, its export with e*(θ), τ*(θ), the CLI (an arm from a Python file and the URDF shortcut with
---gravity), and the refusals (a method that cannot reduce the open loop, a fit over tolerance, a buckled
+--urdf-gravity), and the refusals (a method that cannot reduce the open loop, a fit over tolerance, a buckled
 link in the box)."""
 
 from __future__ import annotations
@@ -234,16 +234,18 @@ def test_urdf_gravity_option_is_checked_before_any_work(tmp_path, capsys):
     path = tmp_path / "planar.urdf"
     path.write_text(URDF)
     common = ["lpv", "--model", str(path), "--flexible", "link2=400,1.5,1", "--order", "4", "--angle", "j1=-90:-60:3"]
-    assert main(common + ["--gravity=0,-9.81", "--out", str(tmp_path / "o")]) == 2
-    assert "--gravity '0,-9.81' must be three numbers GX,GY,GZ" in capsys.readouterr().err
-    assert main(["lpv", "--model", "radial", "--gravity=0,-9.81,0", "--order", "6", "--angle", "theta3=0:180:3"]) == 2
+    assert main(common + ["--urdf-gravity=0,-9.81", "--out", str(tmp_path / "o")]) == 2
+    assert "--urdf-gravity '0,-9.81' must be three numbers GX,GY,GZ" in capsys.readouterr().err
+    assert (
+        main(["lpv", "--model", "radial", "--urdf-gravity=0,-9.81,0", "--order", "6", "--angle", "theta3=0:180:3"]) == 2
+    )
     assert "apply to --model FILE.urdf only" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.slow  # ~8 s (the URDF derivation with foreshortening, the build, the export); this helper's one slow test
 def test_lpv_command_on_a_urdf_robot_with_gravity(tmp_path):
-    """The URDF shortcut with --gravity (planar two joints, link 2 flexible with foreshortening: the fitted path),
+    """The URDF shortcut with --urdf-gravity (planar two joints, link 2 flexible with foreshortening: the fitted path),
     run as a real process; the exported equilibrium equals the arm's own from Python."""
     pytest.importorskip("yourdfpy")
     from flexred import ArmModel
@@ -253,7 +255,7 @@ def test_lpv_command_on_a_urdf_robot_with_gravity(tmp_path):
     path.write_text(URDF)
     out = tmp_path / "lpv"
     cmd = [sys.executable, "-m", "flexred", "lpv", "--model", str(path), "--flexible", "link2=400,1.5,1",
-           "--urdf-tip", "tip", "--gravity=0,-9.81,0", "--order", "4", "--angle", "j1=-90:-60:3", "--angle", "j2=0",
+           "--urdf-tip", "tip", "--urdf-gravity=0,-9.81,0", "--order", "4", "--angle", "j1=-90:-60:3", "--angle", "j2=0",
            "--shift", "5", "--n-validation", "4", "--horizon", "0.5", "--quiet", "--out", str(out)]  # fmt: skip
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr

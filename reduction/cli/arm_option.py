@@ -82,12 +82,17 @@ def add_urdf_arguments(parser) -> None:
         help="with --model FILE.urdf: the free joints (default all; the others are locked at 0)",
     )
     parser.add_argument(
-        "--gravity",
+        "--urdf-gravity",
         default=None,
         metavar="GX,GY,GZ",
-        help="with --model FILE.urdf: the free-fall acceleration in the base frame [m/s^2], e.g. "
-        "--gravity=0,0,-9.81 (URDF: z up; write --gravity=... when it starts with a minus sign); "
-        "the arm is linearized about its static equilibrium (docs/urdf.md)",
+        help="with --model FILE.urdf: the free-fall vector in the base frame [m/s^2], e.g. 0,0,-9.81 (default none)",
+    )
+    parser.add_argument(
+        "--no-foreshortening",
+        action="store_true",
+        help="with --model FILE.urdf: the flexible links' deflection linear in their modes (no geometric stiffening); "
+        "under --urdf-gravity the linear model needs it (with foreshortening e*(theta) has no exact form), the "
+        "nonlinear plant of the closedloop slew keeps it",
     )
 
 
@@ -102,10 +107,13 @@ def urdf_options(args) -> dict:
     """
     flexible_items = getattr(args, "flexible", None) or []
     tip, joints = getattr(args, "urdf_tip", None), getattr(args, "urdf_joints", None)
-    gravity_text = getattr(args, "gravity", None)
-    if (flexible_items or tip or joints or gravity_text) and not str(getattr(args, "model", "")).endswith(URDF_SUFFIX):
+    gravity_text = getattr(args, "urdf_gravity", None)
+    linear = bool(getattr(args, "no_foreshortening", False))
+    if (flexible_items or tip or joints or gravity_text or linear) and not str(getattr(args, "model", "")).endswith(
+        URDF_SUFFIX
+    ):
         raise FlexredValueError(
-            f"--flexible, --urdf-tip, --urdf-joints and --gravity apply to --model FILE{URDF_SUFFIX} only "
+            f"--flexible, --urdf-tip, --urdf-joints, --urdf-gravity and --no-foreshortening apply to --model FILE{URDF_SUFFIX} only "
             f"(got --model {getattr(args, 'model', None)!r})"
         )
     flexible = {}
@@ -124,23 +132,29 @@ def urdf_options(args) -> dict:
             ) from None
         if link in flexible:
             raise FlexredValueError(f"--flexible: the link {link!r} is given twice")
-        flexible[link] = spec
+        flexible[link] = (
+            spec
+            if not linear
+            else {"EI": spec[0], "mass_per_length": spec[1], "n_modes": spec[2], "foreshortening": False}
+        )
     names = None if joints is None else tuple(j.strip() for j in joints.split(",") if j.strip())
-    return {"flexible": flexible, "tip": tip, "joints": names, "gravity": _gravity_option(gravity_text)}
+    return {"flexible": flexible, "tip": tip, "joints": names, "gravity": _urdf_gravity(gravity_text)}
 
 
-def _gravity_option(text):
-    """``--gravity GX,GY,GZ`` -> a tuple of 3 floats [m/s²] (None: not given); checked as ``from_urdf(gravity=)``."""
+def _urdf_gravity(text):
+    """``--urdf-gravity GX,GY,GZ`` [m/s²] as a tuple (None when not given), checked here, before any work, as
+    ``from_urdf(gravity=)`` checks it (:func:`flexred.models.gravity.gravity_spec`)."""
     if text is None:
         return None
+    parts = str(text).split(",")
     try:
-        values = tuple(float(v) for v in str(text).split(","))
-        if len(values) != 3:
+        if len(parts) != 3:
             raise ValueError
+        values = tuple(float(p) for p in parts)
     except ValueError:
         raise FlexredValueError(
-            f"--gravity {text!r} must be three numbers GX,GY,GZ [m/s^2], the free-fall acceleration in the base "
-            "frame (e.g. --gravity=0,0,-9.81 for a URDF whose z axis points up)"
+            f"--urdf-gravity {text!r} must be three numbers GX,GY,GZ [m/s^2], the free-fall acceleration in the base "
+            "frame (e.g. --urdf-gravity=0,0,-9.81 for a URDF whose z axis points up)"
         ) from None
     from flexred.models.gravity import gravity_spec
 
