@@ -106,6 +106,33 @@ ax2.set_ylabel("first flexible frequency [rad/s]")
 fig
 
 # %% [markdown]
+# ## A parametric model over the elbow, exported to casadi
+#
+# One reduced model for the whole elbow range (shoulder at -45°), smooth in the angle and validated
+# between its samples, exported as casadi Functions for an MPC (`rom_matrices`, `rom_dynamics` and, at a
+# sample time, the discrete model; the manifest names every state, input and output with its unit and the
+# projection's full-model coordinates). Under gravity the same two calls export the model of the
+# deviations from the static equilibrium with `rom_equilibrium(θ)` = `(q*, e*, τ*)` (docs/lpv.md, *Gravity*).
+
+# %%
+import json
+import tempfile
+from pathlib import Path
+
+from flexred.reduction.parametric import AngleBox, build_parametric, export_casadi
+
+SHIFT_LPV = 200.0  # [1/s]: beyond 1e-8 ||A|| (about 150 1/s on the planar arm), as the shifted reduction needs
+
+build = build_parametric(arm, AngleBox.from_degrees({"elbow_joint": (30.0, 120.0, 4)}), order=6,
+                         shift=SHIFT_LPV, fixed={"shoulder_lift_joint": np.radians(-45.0)}, progress=False)
+print(f"order {build.report.order}, validated at {build.report.theta.shape[0]} angles: relative H-infinity error "
+      f"at most {build.report.parametric.max():.2e} (on Re s = {SHIFT_LPV:g} 1/s)")
+with tempfile.TemporaryDirectory() as out:
+    exported = export_casadi(build.rom, Path(out) / "urdf-lpv", sample_time=1e-3)
+    manifest = json.loads((Path(out) / "urdf-lpv" / "manifest.json").read_text())
+print("exported states:", manifest["states"][:4], "...; inputs:", manifest["inputs"])
+
+# %% [markdown]
 # ## A closed loop on the robot
 #
 # An LQG designed at each configuration of a short grid of the elbow (30° to 120°, shoulder at -45°)
