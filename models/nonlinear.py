@@ -72,7 +72,7 @@ import casadi
 import numpy as np
 
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, IntegrationError, NonFiniteError
-from flexred.models.solver_calls import solver_call
+from flexred.models.solver_calls import SolverSession, solver_call
 from flexred.arrays import read_only_copy
 
 if TYPE_CHECKING:
@@ -642,18 +642,18 @@ class NonlinearPlant:
         N, m = t.size, U.shape[1]
         interval = _IntervalCall(self._integrator(None, rtol, atol, method, budget), self.parameters, 2 * self.n, m)
         x = x_start
-        for k in range(N - 1):
-            tk = float(t[k])
-            uk = _check_real_array(u(tk, x.copy()), f"u({tk!r}, x)", (m,))
-            U[k] = uk
-            try:
-                with solver_call():
-                    x = interval(x, uk, t[k + 1] - t[k])
-            except RuntimeError as exc:
-                raise self._failure(tk, x, uk, str(exc), budget) from None
-            if not np.isfinite(x).all():
-                raise self._failure(tk, X[k], uk, "non-finite state at the end of the step", budget)
-            X[k + 1] = x
+        with SolverSession() as session:  # each call as inside solver_call, the set-up once per simulation
+            for k in range(N - 1):
+                tk = float(t[k])
+                uk = _check_real_array(u(tk, x.copy()), f"u({tk!r}, x)", (m,))
+                U[k] = uk
+                try:
+                    x = session.call(interval, x, uk, t[k + 1] - t[k])
+                except RuntimeError as exc:
+                    raise self._failure(tk, x, uk, str(exc), budget) from None
+                if not np.isfinite(x).all():
+                    raise self._failure(tk, X[k], uk, "non-finite state at the end of the step", budget)
+                X[k + 1] = x
 
     def _integrate_held_inputs(self, u, t, x_start, X, U, rtol, atol, method, budget) -> None:
         """:meth:`simulate` with a table of inputs: held segments in one integrator call each; fills ``X`` and ``U``."""

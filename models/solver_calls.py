@@ -43,7 +43,7 @@ import threading
 from dataclasses import dataclass
 from typing import Iterator
 
-__all__ = ["solver_call", "interruptible", "captured_stderr", "CapturedOutput", "INTERRUPT_SIGNALS"]
+__all__ = ["solver_call", "SolverSession", "interruptible", "captured_stderr", "CapturedOutput", "INTERRUPT_SIGNALS"]
 
 #: The signals deferred while casadi runs (SIGTERM where the platform has it).
 INTERRUPT_SIGNALS = tuple(s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None)) if s is not None)
@@ -147,8 +147,9 @@ def _sink() -> Iterator:
         yield sink
     finally:
         try:
-            sink.seek(0)
-            sink.truncate()
+            if os.fstat(sink.fileno()).st_size:  # emptied only when written to (truncate is a costly call)
+                sink.seek(0)
+                sink.truncate()
         except (OSError, ValueError):  # unusable: the next capture makes a new one
             _state.sink = None
         _state.sink_busy = False
@@ -221,3 +222,131 @@ def solver_call() -> Iterator[CapturedOutput]:
     with interruptible():
         with captured_stderr() as captured:
             yield captured
+
+
+class SolverSession:
+    """Many solver calls in a row, each as inside :func:`solver_call`, with the set-up done once.
+
+    A controller in the loop integrates one sample at a time, hundreds of calls per simulation;
+    :func:`solver_call`'s set-up per call (a duplicated file descriptor, a text wrapper, generator
+    context managers) cost as much as a third of the integration. A session duplicates file
+    descriptor 2, opens the capture file and its text wrapper once; :meth:`call` then only swaps
+    the signal handlers and file descriptor 2 around the call. Between calls nothing is changed:
+    the caller's code (the controller) runs with its own signal handlers and standard error, as
+    between two :func:`solver_call` blocks.
+
+    Each :meth:`call` behaves as ``with solver_call(): function(*args)``: a SIGINT or SIGTERM during
+    it stops casadi and is delivered after it to the handler installed before (``KeyboardInterrupt``
+    under Python's default SIGINT handler), the call's own failure dropped; what it printed to the
+    standard error is in :attr:`text` afterwards. Outside the main thread or inside another
+    :func:`solver_call` the signals are left alone (as :func:`interruptible` does).
+
+    Examples
+    --------
+    >>> import casadi
+    >>> x = casadi.SX.sym("x")
+    >>> F = casadi.integrator("F", "cvodes", {"x": x, "ode": -x}, 0.0, 1.0)
+    >>> with SolverSession() as session:
+    ...     values = [float(session.call(F, x0=x0)["xf"]) for x0 in (1.0, 2.0)]
+    >>> [round(v, 4) for v in values]  # exp(-1), 2 exp(-1) to CVODES' default tolerances
+    [0.3679, 0.7358]
+    """
+
+    def __init__(self) -> None:
+        self.text = ""
+        self._saved: int | None = None
+        self._sink = self._wrapper = None
+        self._pending: list[int] = []
+        self._signals = False
+
+    def __enter__(self) -> "SolverSession":
+        self._signals = threading.current_thread() is threading.main_thread() and not getattr(_state, "active", False)
+        try:
+            self._saved = os.dup(2)
+        except OSError:  # no file descriptor 2 to redirect: the calls run with the standard error as it is
+            return self
+        self._sink = tempfile.TemporaryFile()
+        self._wrapper = io.TextIOWrapper(self._sink, encoding="utf-8", errors="replace", write_through=True)
+        return self
+
+    def __exit__(self, kind, exc, traceback) -> None:
+        if self._wrapper is not None:
+            try:
+                self._wrapper.detach()
+            except (OSError, ValueError):
+                pass
+            self._sink.close()
+            self._wrapper = self._sink = None
+        if self._saved is not None:
+            os.close(self._saved)
+            self._saved = None
+
+    def _record(self, signum, frame) -> None:  # noqa: ARG002 - signal handler signature
+        self._pending.append(signum)
+        raise KeyboardInterrupt  # casadi's signal check sees it and stops the solver
+
+    def call(self, function, *args, **kwargs):
+        """``function(*args, **kwargs)`` with the signals deferred and the standard error captured.
+
+        Returns
+        -------
+        object
+            What ``function`` returned.
+
+        Raises
+        ------
+        KeyboardInterrupt
+            A SIGINT arrived during the call (see :func:`interruptible`).
+        """
+        pending, previous = self._pending, {}
+        pending.clear()
+        if self._signals:
+            for signum in INTERRUPT_SIGNALS:
+                if _getsignal(signum) != signal.SIG_IGN:
+                    previous[signum] = _setsignal(signum, self._record)
+            _state.active = True
+        failure: BaseException | None = None
+        result = None
+        try:
+            result = self._captured(function, args, kwargs)
+        except BaseException as exc:  # noqa: BLE001 - re-raised below unless an interrupt caused it
+            failure = exc
+        finally:
+            if self._signals:
+                _state.active = False
+                for signum, handler in previous.items():
+                    _setsignal(signum, handler)
+        if pending:
+            signum = pending[0]
+            _deliver(signum, previous[signum])
+            raise KeyboardInterrupt  # the handler returned, but the call was stopped: it has no result
+        if failure is not None:
+            raise failure
+        return result
+
+    def _captured(self, function, args, kwargs):
+        """``function(*args, **kwargs)`` with file descriptor 2 and ``sys.stderr`` on the session's file; :attr:`text` set."""
+        self.text = ""
+        if self._wrapper is None:
+            return function(*args, **kwargs)
+        try:
+            sys.stderr.flush()
+        except (AttributeError, OSError, ValueError):
+            pass
+        fd = self._sink.fileno()
+        os.dup2(fd, 2)
+        python_stderr, sys.stderr = sys.stderr, self._wrapper  # casadi also writes through Python's sys.stderr
+        try:
+            return function(*args, **kwargs)
+        finally:
+            try:
+                self._wrapper.flush()
+            except (OSError, ValueError):
+                pass
+            sys.stderr = python_stderr
+            os.dup2(self._saved, 2)
+            if os.fstat(fd).st_size:  # read (and empty) only when something was written
+                self._sink.seek(0)
+                self.text = self._sink.read().decode("utf-8", "replace")
+                self._sink.seek(0)
+                self._sink.truncate()

@@ -310,6 +310,25 @@ def _step_error_panel(drawer, ax, ds, tau: str, horizon: float) -> None:
     ax.legend([str(k) for k in by_kind.kind.values], fontsize=8, title="outputs", title_fontsize=8)
 
 
+def _fixed_margins(fig, shape: tuple[int, int]) -> None:
+    """Margins and gaps in inches for the summary's panels: the same room constrained layout gave
+    them (the longest tick labels, axis labels, colorbars), without its text measurements (a third
+    of the figure's cost)."""
+    width, height = fig.get_size_inches()
+    rows, cols = shape
+    left, right, bottom, top = 0.75, 0.2, 0.55, 0.65  # y label + ticks, -, x label + ticks, title + suptitle
+    panel_w = (width - left - right - (cols - 1) * 0.85) / cols  # gap: the next panel's y label and ticks
+    panel_h = (height - bottom - top - (rows - 1) * 0.9) / rows  # gap: x label + ticks, the next title
+    fig.subplots_adjust(
+        left=left / width,
+        right=1 - right / width,
+        bottom=bottom / height,
+        top=1 - top / height,
+        wspace=0.85 / panel_w,
+        hspace=0.9 / panel_h,
+    )
+
+
 def summary_figure(ds):
     """The summary figure of a sweep dataset as a :class:`matplotlib.figure.Figure`.
 
@@ -337,7 +356,8 @@ def summary_figure(ds):
     has_step = "step_error_rel" in ds and bool(np.isfinite(ds.step_error_rel.values).any())
     panels += ["bound"] * has_bound + ["step"] * has_step
     shape = (2, 2) if len(panels) == 4 else (1, len(panels))
-    fig = Figure(figsize=(11, 8) if shape == (2, 2) else (5.5 * len(panels), 4.2), layout="constrained")
+    fig = Figure(figsize=(11, 8) if shape == (2, 2) else (5.5 * len(panels), 4.2))
+    _fixed_margins(fig, shape)  # before the colorbars, which take their room from their panel
     axes = np.ravel(fig.subplots(*shape, squeeze=False))
     drawer = _Panels(fig, ds)
     freq_unit = f"rad per unit of {tau}"
