@@ -96,3 +96,25 @@ def test_integrator_failure_reports_time_and_state_never_nan(setup):
     with pytest.raises(IntegrationError, match=r"t = \d.*theta3=") as info:
         nonlinear_slew(plant, brutal, start_deg=[0, 60, 30], target_deg=[0, 60, 40], duration=1.0, servo=servo)
     assert info.value.time is not None and np.isfinite(info.value.state).all()
+
+
+def test_the_slew_integrates_the_compiled_right_hand_side_and_agrees_with_sx(setup):
+    """issue 16 item 4: the slew (and the closedloop command's, through slew_at_target) integrates
+    the plant's compiled right-hand side where there is one (it integrated casadi SX always); the
+    states agree with SX's within 10·N·(rtol·|x|max + atol), N intervals, the slew's tolerances."""
+    from flexred.models.nonlinear import nonlinear_plant
+    from flexred.reduction.control.slew import nonlinear_slew
+
+    plant, servo, controller = setup
+    if plant.compiled_ode is None:
+        pytest.skip("no C compiler: the default plant is casadi SX")
+    kwargs = dict(start_deg=[0, 60, 30], target_deg=[0, 60, 40], duration=1.0, ramp=1.0, servo=servo)
+    compiled = nonlinear_slew(plant, controller, **kwargs)
+    sx = nonlinear_slew(nonlinear_plant(compile=False), controller, **kwargs)
+    assert compiled.right_hand_side.startswith("compiled C") and sx.right_hand_side == "casadi SX"
+    intervals = compiled.time.size - 1
+    for name, values in sx.coordinates.items():
+        bound = 10 * intervals * (1e-8 * np.abs(values).max() + 1e-10)
+        assert np.abs(compiled.coordinates[name] - values).max() <= bound, name
+    for name, values in sx.torques.items():
+        assert np.abs(compiled.torques[name] - values).max() <= 10 * intervals * (1e-8 * np.abs(values).max() + 1e-10)

@@ -131,6 +131,9 @@ class NonlinearSlewResult:
         ``max_j |θ_j - target_j|`` at the last sample [deg], over the driven joints.
     deflection : str
         The plant coordinate of ``max_tip_deflection``.
+    right_hand_side : str
+        What the integrator evaluated: ``"compiled C (<library>)"`` (the plant's compiled
+        right-hand side, the default where a C compiler exists) or ``"casadi SX"``.
     """
 
     time: np.ndarray
@@ -142,6 +145,7 @@ class NonlinearSlewResult:
     max_tip_deflection: float
     final_joint_error_deg: float
     deflection: str = "vbar_y3"
+    right_hand_side: str = "casadi SX"
 
 
 def _check_box(angles_deg: np.ndarray, box: dict, name: str, names=("theta1", "theta2", "theta3")) -> None:
@@ -196,20 +200,27 @@ def _servo_integrator(
     ``joints``: ``(input index, {coordinate index: coefficient})`` per servoed input, the servo
     measuring ``Σ c_i q_i`` (its collocated coordinate). The servo tracks the minimum-jerk reference
     from ``start_rad`` to ``target_rad`` in ``ramp`` s; at most ``max_steps`` CVODES steps per sample.
+    ``f`` is the plant's compiled right-hand side where it has one (an MX expression around the
+    library, as :meth:`~flexred.models.nonlinear.NonlinearPlant.simulate` integrates it; three times
+    faster than SX), else its casadi SX function.
     """
     import casadi
 
     from flexred.models.nonlinear import cvodes_options
 
     n = plant.n
-    f = plant.ode_function
-    if not f.is_a("SXFunction"):
-        f = f.expand()
-    x = casadi.SX.sym("x", 2 * n)
-    v = casadi.SX.sym("v", len(plant.inputs))
-    h = casadi.SX.sym("h")
-    t0 = casadi.SX.sym("t0")
-    t = casadi.SX.sym("t")  # integrator time on [0, 1]: real time t0 + h t
+    compiled = getattr(plant, "compiled_ode", None)
+    if compiled is not None:  # the right-hand side compiled to C, called from an MX expression (as plant.simulate)
+        f, sym = compiled.function, casadi.MX.sym
+    else:
+        f, sym = plant.ode_function, casadi.SX.sym
+        if not f.is_a("SXFunction"):
+            f = f.expand()
+    x = sym("x", 2 * n)
+    v = sym("v", len(plant.inputs))
+    h = sym("h")
+    t0 = sym("t0")
+    t = sym("t")  # integrator time on [0, 1]: real time t0 + h t
     u = v
     if servo is not None:
         sr, dsr = minimum_jerk((t0 + h * t) / ramp) if ramp > 0 else (1.0, 0.0)
@@ -438,8 +449,9 @@ def nonlinear_slew(
     amplitude = float(np.max(np.abs(target - start)))
     stable = bool(final_error <= 0.02 * max(amplitude, 1e-9) and tip[tail].max() <= 0.2 * max(tip.max(), 1e-300))
     torques = {plant.inputs[i]: U[:, i] for i in range(len(plant.inputs))}
+    rhs = plant.right_hand_side if getattr(plant, "compiled_ode", None) is not None else "casadi SX"
     return NonlinearSlewResult(
-        time, coordinates, torques, start, target, stable, float(tip.max()), final_error, deflection
+        time, coordinates, torques, start, target, stable, float(tip.max()), final_error, deflection, rhs
     )
 
 
