@@ -349,6 +349,8 @@ def summary_figure(ds):
     """
     from matplotlib.figure import Figure
 
+    from flexred.reduction.sweep.log_labels import use_plain_log_labels
+
     tau = time_symbol(ds)
     panels = ["frequency", "hsv"]
     has_bound = "bound" in ds and bool(np.isfinite(ds.bound.values).any())
@@ -391,6 +393,7 @@ def summary_figure(ds):
         f"shift {float(ds.attrs['shift']):g}; {n} configurations, {rhp} with right-half-plane poles, {failed} failed",
         fontsize=11,
     )
+    use_plain_log_labels(fig)  # the same labels without matplotlib's mathtext parser (a third of the figure's cost)
     return fig
 
 
