@@ -31,6 +31,19 @@ def python_sigint_handler():
     signal.signal(signal.SIGINT, previous)
 
 
+@pytest.fixture(scope="module")
+def spring():
+    """A rotor on a torsion spring (T = J θ̇²/2, U = k θ²/2; casadi SX, built in well under a second):
+    the session does not depend on the right-hand side."""
+    import sympy as sp
+
+    from flexred.models.nonlinear import nonlinear_plant_from_energies
+
+    th, thd, J, k, tau = sp.symbols("th th_dot J k tau", real=True)
+    return nonlinear_plant_from_energies(J * thd**2 / 2, k * th**2 / 2, (th,), (thd,), (J, k), [2.0, 3.0], (tau,),
+                                         (tau,), angles=("th",), compile=False)  # fmt: skip
+
+
 def _slow_integrator():
     """Seconds of CVODES work: a stiff oscillator over a long horizon at tight tolerances."""
     x = casadi.SX.sym("x", 2)
@@ -90,56 +103,45 @@ def test_a_session_captures_each_call_and_leaves_the_caller_alone_between_calls(
     assert capfd.readouterr().err == "between the calls\n"
 
 
-def test_the_controller_loop_sets_the_capture_up_once_not_per_sample(monkeypatch):
+def test_the_controller_loop_sets_the_capture_up_once_not_per_sample(monkeypatch, spring):
     """Before, every sample duplicated file descriptor 2 (one solver_call block per sample)."""
-    from flexred.models.nonlinear import nonlinear_plant
-
-    plant = nonlinear_plant()
     t = np.linspace(0.0, 2.0, 21)
-    start = plant.rest_state(np.radians([0.0, 60.0, 60.0]))
-    plant.simulate(t[:3], lambda tk, x: np.zeros(3), x0=start)  # the integrator built
+    start = np.array([0.1, 0.0])
+    spring.simulate(t[:3], lambda tk, x: np.zeros(1), x0=start)  # the integrator built, xarray imported
     duplicated = []
     real_dup = os.dup
     monkeypatch.setattr(solver_calls.os, "dup", lambda fd: duplicated.append(fd) or real_dup(fd))
-    plant.simulate(t, lambda tk, x: np.full(3, 0.01), x0=start)
+    spring.simulate(t, lambda tk, x: np.full(1, 0.01), x0=start)
     assert duplicated == [2]
 
 
-def test_the_controller_loop_equals_the_plant_stepped_sample_by_sample():
+def test_the_controller_loop_equals_the_plant_stepped_sample_by_sample(spring):
     """The session changes no number: the loop's states are bit for bit those of ``plant.step``
     (one solver_call per interval, the same integrator)."""
-    from flexred.models.nonlinear import nonlinear_plant
-
-    plant = nonlinear_plant()
-    n = plant.n
     t = np.linspace(0.0, 1.5, 16)
-    x = plant.rest_state(np.radians([0.0, 60.0, 30.0]))
-    x[plant.coordinates.index("vbar_y3")] = 0.01
+    x = np.array([0.2, -0.1])
 
     def controller(tk, state):
-        return np.array([0.0, -0.05 * state[n + 1], 0.1 - 0.2 * state[n + 2]])
+        return np.array([0.3 - 0.5 * state[0] - 0.2 * state[1]])
 
-    ds = plant.simulate(t, controller, x0=x)
+    ds = spring.simulate(t, controller, x0=x)
     looped = np.c_[ds.position.values, ds.velocity.values]
     stepped = [x]
     for k in range(t.size - 1):
-        stepped.append(plant.step(stepped[-1], controller(t[k], stepped[-1]), t[k + 1] - t[k]))
+        stepped.append(spring.step(stepped[-1], controller(t[k], stepped[-1]), t[k + 1] - t[k]))
     np.testing.assert_array_equal(looped, np.array(stepped))
 
 
-def test_an_interrupt_in_the_controller_is_a_keyboard_interrupt_not_an_integration_error():
-    from flexred.models.nonlinear import nonlinear_plant
-
-    plant = nonlinear_plant()
+def test_an_interrupt_in_the_controller_is_a_keyboard_interrupt_not_an_integration_error(spring):
     calls = []
 
     def controller(tk, state):
         calls.append(tk)
         if len(calls) == 5:
             os.kill(os.getpid(), signal.SIGINT)
-        return np.zeros(3)
+        return np.zeros(1)
 
     with pytest.raises(KeyboardInterrupt):
-        plant.simulate(np.linspace(0.0, 2.0, 21), controller, x0=plant.rest_state(np.radians([0.0, 60.0, 60.0])))
+        spring.simulate(np.linspace(0.0, 2.0, 21), controller, x0=np.array([0.1, 0.0]))
     assert len(calls) == 5  # stopped at once
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
