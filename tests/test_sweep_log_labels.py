@@ -1,12 +1,10 @@
 """The summary figure's log axes are labelled in plain text, without matplotlib's mathtext parser
 (issue 16, item 3: building the parser and parsing the labels was a third of the figure's cost in a
-fresh ``flexred sweep`` process)."""
+fresh ``flexred sweep`` process). The labels are those the axes' formatters give for their locators'
+ticks, as drawing asks for them (no figure is drawn: the test stays fast)."""
 
 from __future__ import annotations
 
-import io
-
-import matplotlib.mathtext
 import pytest
 
 from flexred.reduction.sweep.log_labels import plain_log_label
@@ -40,21 +38,21 @@ def test_mathtext_labels_become_plain_text(mathtext, plain):
     assert plain_log_label(mathtext) == plain
 
 
-def test_the_summary_figure_is_drawn_without_the_mathtext_parser(monkeypatch):
-    def refuse(self, s, *args, **kwargs):
-        raise AssertionError(f"mathtext parsed {s!r}")
-
-    monkeypatch.setattr(matplotlib.mathtext.MathTextParser, "parse", refuse)
-    for depends in (("theta2", "theta3"),):  # maps with log colorbars, the HSVs on a log axis
-        fig = summary_figure(synthetic(3, 4, depends=depends))
-        fig.savefig(io.BytesIO(), format="png", dpi=30)
-        log_axes = [axis for ax in fig.axes for axis in (ax.xaxis, ax.yaxis) if axis.get_scale() == "log"]
-        checked = 0
-        for axis in log_axes:
-            lo, hi = sorted(axis.get_view_interval())
-            ticks = [t for t in axis.get_major_ticks() + axis.get_minor_ticks()
-                     if lo <= t.get_loc() <= hi and t.label1.get_visible() and t.label1.get_text()]  # fmt: skip
-            for tick in ticks:  # each label shows its tick's value
-                assert _value(tick.label1.get_text()) == pytest.approx(tick.get_loc(), rel=1e-12)
-            checked += len(ticks)
-        assert len(log_axes) >= 2 and checked >= 4
+def test_the_summary_figures_log_axes_are_labelled_without_mathtext():
+    """Every log axis (the HSVs, the colorbars of the bound and step-error maps) labels its ticks in
+    plain text, each label its tick's value (the labels as drawing asks for them; before: mathtext)."""
+    fig = summary_figure(synthetic(3, 4))
+    log_axes = [axis for ax in fig.axes for axis in (ax.xaxis, ax.yaxis) if axis.get_scale() == "log"]
+    assert len(log_axes) >= 3
+    checked = 0
+    for axis in log_axes:
+        lo, hi = sorted(axis.get_view_interval())
+        for locator, formatter in ((axis.get_major_locator(), axis.get_major_formatter()),
+                                   (axis.get_minor_locator(), axis.get_minor_formatter())):  # fmt: skip
+            locs = [v for v in locator() if lo <= v <= hi]
+            for loc, label in zip(locs, formatter.format_ticks(locs)):
+                assert "$" not in label, label
+                if label:  # each label shows its tick's value
+                    assert _value(label) == pytest.approx(loc, rel=1e-12)
+                    checked += 1
+    assert checked >= 4
