@@ -93,13 +93,13 @@ def _reduce(route: str, model, order: int, shift: float):
     if route == "dense":
         import scipy.linalg as sla
 
-        from flexred.reduction.reductors import balanced
+        from flexred.reduction.algorithms import gramians
         from flexred.reduction.reductors.shifted import shifted_balanced_truncation_arrays
         from flexred.reduction.algorithms.modal import modal_first_order
 
         Kd, Md = model.K.toarray(), model.M.toarray()
         Dd = model.damping.toarray() if model.is_damped else np.zeros_like(Kd)
-        balanced.DEFAULT_STABILITY_MARGIN_RTOL = 0.0  # modal blocks: the rigid Jordan blocks are exact
+        gramians.DEFAULT_STABILITY_MARGIN_RTOL = 0.0  # modal blocks: the rigid Jordan blocks are exact
         w2, Phi = sla.eigh(Kd, Md)
         w2[np.abs(w2) <= 1e-9 * np.abs(Kd).sum(axis=0).max() / np.abs(Md).sum(axis=0).max()] = 0.0
         A, B, C, D = modal_first_order(

@@ -15,8 +15,8 @@ monomials of one denominator are linearly independent functions) and denominator
 polynomials of the same kind (``d = 1`` for the entries that are trigonometric polynomials,
 such as every entry of ``M``). The result, :class:`AffineModel`, is numeric only (no sympy):
 it evaluates batched with numpy, builds the same closed form as casadi SX
-(:meth:`TrigBasis.casadi`), and projects term by term (:meth:`AffineModel.galerkin`), the
-``LincombOperator`` shape of pyMOR.
+(:meth:`TrigBasis.casadi`); its terms ``M, K, D (K, n, n)`` are projected term by term by
+:func:`flexred.reduction.algorithms.projection.project_second_order` (the ``LincombOperator`` shape of pyMOR).
 
 Examples
 --------
@@ -339,20 +339,6 @@ class AffineModel:
         f = self.basis(theta)
         Cv = self.C_velocity
         return (f @ Cv.reshape(Cv.shape[0], -1)).reshape(f.shape[0], *Cv.shape[1:])
-
-    def galerkin(self, V: np.ndarray) -> "AffineModel":
-        """The projected model ``Vᵀ X_k V``, ``Vᵀ B``, ``C V`` (same basis; coordinates ``xi1..``, units not carried)."""
-        V = np.asarray(V, dtype=float)
-        if V.ndim != 2 or V.shape[0] != self.n:
-            raise DimensionError(f"V has shape {V.shape}; expected ({self.n}, r)")
-        proj = lambda X: np.einsum("ia,kij,jb->kab", V, X, V)  # noqa: E731
-        sym = lambda X: (X + X.transpose(0, 2, 1)) / 2  # noqa: E731
-        return AffineModel(
-            basis=self.basis, M=sym(proj(self.M)), K=sym(proj(self.K)), D=sym(proj(self.D)),
-            B=V.T @ self.B, C=np.einsum("kpi,ia->kpa", self.C, V), coordinates=tuple(f"xi{i + 1}" for i in range(V.shape[1])),
-            inputs=self.inputs, outputs=self.outputs, name=self.name, description=self.description,
-            C_velocity=np.einsum("kpi,ia->kpa", self.C_velocity, V), damping=self.damping,
-        )  # fmt: skip
 
 
 def _basis_from(keys: dict, dens: dict, angles, na: int) -> TrigBasis:

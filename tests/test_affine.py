@@ -41,12 +41,15 @@ def test_fixed_angle_is_substituted():
 
 
 def test_galerkin_is_term_by_term_projection():
+    from flexred.reduction.algorithms.projection import project_second_order
+
     model = affine_decomposition("coupled", ["theta2", "theta3"], DEFAULT_NORMALIZED)
     V = np.linalg.qr(np.random.default_rng(0).standard_normal((7, 4)))[0]
-    red = model.galerkin(V)
+    red = project_second_order(V, M=model.M, K=model.K)  # the affine terms X_k, projected term by term
     theta = np.array([[0.3, 1.1], [1.0, -2.0]])
     M, K, _ = model.evaluate(theta)
-    Mr, Kr, _ = red.evaluate(theta)
+    f = model.basis(theta)
+    Mr, Kr = (np.einsum("nk,kij->nij", f, X) for X in (red.M, red.K))
     np.testing.assert_allclose(Mr, V.T @ M @ V, rtol=0, atol=1e-13 * np.abs(M).max())
     np.testing.assert_allclose(Kr, V.T @ K @ V, rtol=0, atol=1e-13 * np.abs(K).max())
 

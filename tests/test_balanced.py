@@ -162,6 +162,7 @@ def test_residual_check_raises_instead_of_returning_a_gramian():
         "flexred.reduction.reductors.balanced",
         "flexred.reduction.reductors.shifted",
         "flexred.reduction.algorithms.metrics",
+        "flexred.reduction.algorithms.projection",
         "flexred.reduction.reductors.methods",
         "flexred.reduction.result",
         "flexred.models.second_order",
@@ -174,10 +175,10 @@ def test_docstring_examples_run(module):
 
 @pytest.mark.parametrize("trans", ["T", "N"])
 def test_private_sb03od_layer_matches_public_slycot_function(trans):
-    """balanced.py calls slycot's f2py layer for SB03OD; it must agree with slycot.sb03od."""
+    """algorithms/gramians.py calls slycot's f2py layer for SB03OD; it must agree with slycot.sb03od."""
     from slycot import sb03od
 
-    from flexred.reduction.reductors.balanced import _sb03od_factor
+    from flexred.reduction.algorithms.gramians import sb03od_factor
 
     A, B, C, _ = random_stable(7, 2, 3, seed=9)
     S, Z = scipy.linalg.schur(A, output="real")
@@ -186,12 +187,12 @@ def test_private_sb03od_layer_matches_public_slycot_function(trans):
         padded = np.zeros((n, n))
         padded[:, :2] = B
         public, scale, _ = sb03od(n, 2, S.copy(), Z.copy(), padded, "C", fact="F", trans="T")
-        ours = _sb03od_factor(S, Z, B, "T", 0.0, A)
+        ours = sb03od_factor(S, Z, B, "T", 0.0, A)
     else:
         padded = np.zeros((n, n))
         padded[:3] = C
         public, scale, _ = sb03od(n, 3, S.copy(), Z.copy(), padded, "C", fact="F", trans="N")
-        ours = _sb03od_factor(S, Z, C, "N", 0.0, A)
+        ours = sb03od_factor(S, Z, C, "N", 0.0, A)
     assert scale == 1.0
     np.testing.assert_allclose(ours, public, rtol=0, atol=0)
     np.testing.assert_array_equal(np.tril(ours, -1), 0.0)

@@ -15,10 +15,10 @@ import scipy.sparse as sp
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.examples.fe_arm import fe_arm
 from flexred.models.sparse_second_order import SparseSecondOrderModel
+from flexred.reduction.algorithms.gramians import modal_gramians
 from flexred.reduction.reductors.large import (
     large_reduction,
     lowest_modes,
-    modal_gramians,
     modal_shifted_balanced_truncation,
     shifted_frequency_error,
     sparse_frequency_response,

@@ -50,16 +50,19 @@ def small_rom():
     """A ParametricROM of the 1-element finite-element arm (Galerkin projection onto 4 coordinates)."""
     from flexred.reduction.parametric.box import AngleBox
     from flexred.reduction.parametric.rom import ParametricROM
+    from flexred.reduction.algorithms.projection import project_second_order
 
     from flexred.models.examples.fe_arm import fe_arm
 
     full = resolve_model(fe_arm(1))
     affine = full.affine()
     V = np.eye(full.arm.n)[:, :4]
-    red = affine.galerkin(V)
+    red = project_second_order(
+        V, M=affine.M, K=affine.K, D=affine.D, B=affine.B, C=affine.C, C_velocity=affine.C_velocity
+    )
     box = AngleBox(names=affine.angle_names, lower=(-1.0, -1.0), upper=(1.0, 1.0), counts=(3, 3))
     return ParametricROM(
-        basis=red.basis,
+        basis=affine.basis,
         M=red.M,
         K=red.K,
         D=red.D,
@@ -68,9 +71,9 @@ def small_rom():
         projection=V,
         box=box,
         n_rigid=0,
-        coordinates=red.coordinates,
-        inputs=red.inputs,
-        outputs=red.outputs,
+        coordinates=tuple(f"xi{i + 1}" for i in range(4)),
+        inputs=affine.inputs,
+        outputs=affine.outputs,
         shift=0.1,
         model="fe_arm(1), 4 coordinates",
     )

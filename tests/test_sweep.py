@@ -18,6 +18,7 @@ import scipy.linalg as sla
 import xarray as xr
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFiniteError, ParameterError
+from flexred.reduction.algorithms.gramians import undamped_block_pair_solutions, undamped_modal_gramians
 from flexred.reduction.sweep import kernel
 from flexred.reduction.sweep import parse_axis, sweep
 from flexred.reduction.sweep.store import open_sweep, write_dataset
@@ -71,7 +72,7 @@ def test_closed_form_block_solutions_solve_their_sylvester_equations():
     rng = np.random.default_rng(1)
     w2 = np.sort(np.concatenate([[0.0, 0.0], rng.uniform(0.1, 50.0, 4)]))[None, :]
     for a in (0.05, 0.2, 3.0):
-        G, H = kernel._block_pair_solutions(w2, a)
+        G, H = undamped_block_pair_solutions(w2, a)
         for i in range(w2.shape[1]):
             for j in range(w2.shape[1]):
                 Ai = np.array([[-a, 1.0], [-w2[0, i], -a]])
@@ -87,7 +88,7 @@ def test_gramians_and_hsv_match_scipy_on_the_contract_realization(which, double,
     model, params = (double, DEFAULT) if which == "double" else (toy, TOY_PARAMS)
     M, K, B, C = _stack(model, params)
     modal = kernel.modal_form(M, K, B, C)
-    P, Q = kernel.shifted_gramians(modal, SHIFT)
+    P, Q = undamped_modal_gramians(modal.omega2, modal.beta, modal.gamma, SHIFT)
     A_m, B_m, C_m = modal.state_space(SHIFT)
     red = kernel.balance_and_truncate(modal, SHIFT, np.full(M.shape[0], 3), 3)
     for k in range(M.shape[0]):

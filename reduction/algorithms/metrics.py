@@ -28,7 +28,7 @@ import scipy.linalg
 
 from flexred.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
 from flexred.reduction._validation import check_positive_real, check_real_scalar, system_arrays
-from flexred.reduction.reductors.balanced import DEFAULT_STABILITY_MARGIN_RTOL
+from flexred.reduction.algorithms.gramians import DEFAULT_STABILITY_MARGIN_RTOL
 from flexred.reduction.result import read_only
 
 __all__ = [

@@ -36,6 +36,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError
+from flexred.reduction.algorithms.gramians import lyapunov_solution
 from flexred.reduction.control.design import Controller, discretize, signal_names
 from flexred.reduction.result import read_only
 
@@ -205,7 +206,7 @@ def close_loop(plant, controller: Controller, servo=None) -> ClosedLoop:
             if np.abs(Dk).max(initial=0.0) > 0:
                 cost = math.inf  # white noise through a feedthrough: infinite variance
             else:
-                P = sla.solve_continuous_lyapunov(Acl, -Bcl @ Bcl.T)
+                P = lyapunov_solution(Acl, Bcl)
                 cost = float(np.trace(Ccl @ P @ Ccl.T))
         else:
             P = sla.solve_discrete_lyapunov(Acl, Bcl @ Bcl.T)

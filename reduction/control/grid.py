@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError
+from flexred.reduction.algorithms.projection import project_second_order
 from flexred.reduction.control.closedloop import ClosedLoop, ModeSpillover, close_loop, spillover
 from flexred.reduction.control.design import (
     Controller,
@@ -275,17 +276,20 @@ def _damped_structure_bt(model, method: str, order: int, shift: float, full):
     W = structure_preserving_second_order(
         undamped, order, shift, keep_rigid=method_info(method).preserves_rigid_modes, dc_correction=False
     ).V  # trial basis in q: Galerkin q = W xi
-    sym = lambda X: (X + X.T) / 2  # noqa: E731
+    red = project_second_order(
+        W, M=model.M, K=model.K, D=model.damping, B=model.B, C=model.C,
+        C_velocity=model.C_velocity, C_acceleration=model.C_acceleration,
+    )  # fmt: skip
     reduced = SecondOrderModel(
-        sym(W.T @ model.M @ W),
-        sym(W.T @ model.K @ W),
-        W.T @ np.asarray(model.B),
-        np.asarray(model.C) @ W,
+        red.M,
+        red.K,
+        red.B,
+        red.C,
         inputs=model.inputs,
         outputs=model.outputs,
-        damping=sym(W.T @ model.damping @ W),
-        C_velocity=np.asarray(model.C_velocity) @ W,
-        C_acceleration=np.asarray(model.C_acceleration) @ W,
+        damping=red.D,
+        C_velocity=red.C_velocity,
+        C_acceleration=red.C_acceleration,
     ).to_statespace()
     return control.ss(
         reduced.A, reduced.B, reduced.C, reduced.D, inputs=list(full.input_labels), outputs=list(full.output_labels)

@@ -26,6 +26,7 @@ import numpy as np
 from flexred.codegen.affine import AffineModel
 from flexred.codegen.affine_arm import DAMPING_FIT_RTOL
 from flexred.errors import DampingFitError, FlexredTypeError, FlexredValueError, ToleranceNotMetError
+from flexred.reduction.algorithms.projection import project_second_order
 from flexred.reduction.parametric.box import AngleBox
 from flexred.reduction.parametric.interpolated import InterpolatedROM, build_interpolated, multilinear_weights
 from flexred.reduction.parametric.local import (
@@ -153,8 +154,8 @@ def global_basis(rigid: np.ndarray, bases, k: int, weighting: str = "hsv") -> np
 
 
 def project(model: AffineModel, V: np.ndarray, box: AngleBox, n_rigid: int, shift: float, info: dict) -> ParametricROM:
-    """The Galerkin projection of the affine model with ``V`` as a :class:`ParametricROM`."""
-    red = model.galerkin(V)
+    """The Galerkin projection of the affine model with ``V`` (term by term) as a :class:`ParametricROM`."""
+    red = project_second_order(V, M=model.M, K=model.K, D=model.D, B=model.B, C=model.C, C_velocity=model.C_velocity)
     K = np.array(red.K)
     if n_rigid:
         resid = np.abs(K[:, :n_rigid, :]).max()
@@ -168,7 +169,7 @@ def project(model: AffineModel, V: np.ndarray, box: AngleBox, n_rigid: int, shif
     if model.damping is not None:
         info = dict(info, damping=model.damping)
     return ParametricROM(
-        basis=red.basis,
+        basis=model.basis,
         M=red.M,
         K=K,
         D=red.D,

@@ -21,6 +21,7 @@ import numpy as np
 
 from flexred.codegen.affine import AffineModel
 from flexred.models.errors import FlexredValueError
+from flexred.reduction.algorithms.projection import project_second_order
 from flexred.reduction.parametric.rom import state_matrices_batch
 
 __all__ = [
@@ -157,9 +158,8 @@ def galerkin_state_matrices(model: AffineModel, theta: np.ndarray, W: np.ndarray
     M, K, D = (x[0] for x in model.evaluate(np.asarray(theta, dtype=float)[None]))
     Cq = model.C_at(np.asarray(theta, dtype=float)[None])[0]
     Cv = (model.C_velocity_at(np.asarray(theta, dtype=float)[None])[0] @ W)[None] if model.C_velocity.shape[1] else None
-    sym = lambda X: (X + X.T) / 2  # noqa: E731
-    Mr, Kr, Dr = sym(W.T @ M @ W), sym(W.T @ K @ W), sym(W.T @ D @ W)
-    A, B, C, Dd = state_matrices_batch(Mr[None], Kr[None], Dr[None], (W.T @ model.B)[None], (Cq @ W)[None], Cv)
+    red = project_second_order(W, M=M, K=K, D=D, B=model.B, C=Cq)
+    A, B, C, Dd = state_matrices_batch(red.M[None], red.K[None], red.D[None], red.B[None], red.C[None], Cv)
     return A[0], B[0], C[0], Dd[0]
 
 

@@ -26,7 +26,7 @@ values are the diagonal of :math:`\Sigma`; the reduced model satisfies
 Choice of the Lyapunov solver
 -----------------------------
 The Cholesky factors come directly from Hammarling's method, SLICOT ``SB03OD`` (through
-slycot's f2py layer, see :func:`_sb03od_factor`), never from the Gramians themselves (nor from
+slycot's f2py layer, see :func:`flexred.reduction.algorithms.gramians.sb03od_factor`), never from the Gramians themselves (nor from
 the product ``P Q``):
 
 * the factor of a numerically semidefinite Gramian (fast-decaying Hankel singular values, few
@@ -42,10 +42,11 @@ the product ``P Q``):
   calls, and it gives the real parts of the poles for the stability check.
 
 Checks, each raising :class:`flexred.errors.StabilityError` instead of returning a junk Gramian:
-the stability margin ``-max Re λ(A)`` must exceed :data:`DEFAULT_STABILITY_MARGIN_RTOL` times
+the stability margin ``-max Re λ(A)`` must exceed :data:`~flexred.reduction.algorithms.gramians.DEFAULT_STABILITY_MARGIN_RTOL` times
 ``||A||_F`` (the rounding resolution of defective poles), SB03OD must report no (near)
 singularity, and both factors must pass the relative Lyapunov residual test
-(:data:`DEFAULT_LYAPUNOV_RTOL`).
+(:data:`~flexred.reduction.algorithms.gramians.DEFAULT_LYAPUNOV_RTOL`). The factors are computed by
+:func:`flexred.reduction.algorithms.gramians.cholesky_gramian_factors`; this module balances and truncates.
 
 Speed (``benchmarks/balanced.py``, one BLAS thread): for random systems with 8 and 40 states
 :func:`balanced_truncation_arrays` with all its checks takes about 1.5x and 0.8x the time of the
@@ -61,16 +62,17 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.linalg.lapack
-from slycot._wrapper import sb03od as _slicot_sb03od  # f2py layer, see _sb03od_factor
 
 from flexred.errors import FlexredTypeError, FlexredValueError, MinimalityError, StabilityError
+from flexred.reduction.algorithms.gramians import (
+    DEFAULT_LYAPUNOV_RTOL,
+    cholesky_gramian_factors,
+)
 from flexred.reduction._validation import check_order, check_real_scalar, check_state_space_arrays
 from flexred.reduction.result import read_only
 
 __all__ = [
-    "DEFAULT_LYAPUNOV_RTOL",
     "DEFAULT_MINIMALITY_RTOL",
-    "DEFAULT_STABILITY_MARGIN_RTOL",
     "BalancedTruncationArrays",
     "GramianFactors",
     "balanced_truncation_arrays",
@@ -78,7 +80,6 @@ __all__ = [
     "hankel_singular_values",
 ]
 
-_dgees = scipy.linalg.lapack.dgees
 _dgesdd = scipy.linalg.lapack.dgesdd
 
 
@@ -87,25 +88,6 @@ def _dgesdd_lwork(n: int) -> int:
     """Optimal dgesdd workspace for an n x n SVD (the minimal default is 4x slower at n = 40)."""
     return int(scipy.linalg.lapack.dgesdd_lwork(n, n, compute_uv=1, full_matrices=1)[0])
 
-
-def _no_sort(wr, wi):  # dgees needs a selection callback even when it does not sort
-    return None
-
-
-#: Largest accepted relative Lyapunov residual
-#: ``||A P + P A^T + B B^T||_F / (2 ||A||_F ||P||_F + ||B B^T||_F)`` (and the same for ``Q``).
-#: A backward-stable solver gives a few ``n * eps``; 1e-9 leaves room for n in the hundreds.
-DEFAULT_LYAPUNOV_RTOL = 1e-9
-
-#: ``A`` (already shifted) counts as asymptotically stable only if its stability margin
-#: ``-max Re λ(A)`` exceeds ``DEFAULT_STABILITY_MARGIN_RTOL * ||A||_F``. A rounding perturbation
-#: of relative size eps moves a defective eigenvalue (a rigid-body mode is a 2 x 2 Jordan block)
-#: by about ``sqrt(eps) * ||A||`` (1.5e-8 ||A||), so a smaller margin does not certify
-#: stability, and Hankel singular values computed with it lose all accuracy (for
-#: ``1/s^2 + 1/(s^2 + 4) + 1/(s^2 + 25)`` shifted by 1e-12 the computed sigma_1 is off by a factor
-#: 4e4 although the Lyapunov residuals are at rounding level; shifted by 1e-6 it is correct to
-#: 2e-7, checked against a 60-digit mpmath solution).
-DEFAULT_STABILITY_MARGIN_RTOL = 1e-8
 
 #: A Hankel singular value ``sigma_i < DEFAULT_MINIMALITY_RTOL * sigma_1`` counts as numerically
 #: zero. The square-root method computes sigma_i to an absolute accuracy of roughly
@@ -188,148 +170,10 @@ class BalancedTruncationArrays:
         return self.A.shape[0]
 
 
-def _format_poles(poles: np.ndarray, limit: int = 8) -> str:
-    poles = np.asarray(poles)
-    shown = ", ".join(f"{complex(z).real:.6g}{complex(z).imag:+.6g}j" for z in poles[:limit])
-    if poles.size > limit:
-        shown += f", ... ({poles.size - limit} more)"
-    return "[" + shown + "]"
-
-
-def _unstable_message(A_shifted: np.ndarray, shift: float) -> str:
-    """Explain why ``A - shift I`` is not asymptotically stable, listing the offending poles."""
-    poles = np.linalg.eigvals(A_shifted) + shift
-    max_real = float(np.max(poles.real))
-    offending = poles[poles.real >= shift - 1e-12 * max(1.0, abs(shift))]
-    offending = offending[np.argsort(-offending.real)]
-    if shift == 0.0:
-        return (
-            "A must be asymptotically stable (all poles with Re < 0) for balanced truncation; "
-            f"poles with Re >= 0 (to rounding): {_format_poles(offending)}. For a marginally stable or unstable "
-            f"system use shifted_balanced_truncation with shift > max Re(pole) = {max_real:.6g}"
-        )
-    return (
-        f"shift={shift!r} does not make A - shift*I asymptotically stable: poles of A with "
-        f"Re >= shift (to rounding): {_format_poles(offending)}. The shift must be > max Re(pole of A) = "
-        f"{max_real:.6g} (strictly, with some margin: the Gramians grow like 1/(shift - max Re))"
-    )
-
-
-def _relative_residual(A: np.ndarray, L: np.ndarray, F: np.ndarray, norm_A: float, transpose: bool) -> float:
-    """Relative residual of ``A X + X A^T + F F^T = 0`` (``A^T`` if ``transpose``), ``X = L L^T``.
-
-    ``||A X + X A^T + F F^T||_F / (2 ||A||_F ||X||_F + ||F F^T||_F)``, the normwise backward
-    error of the computed solution (about ``n * eps`` for a backward-stable solver).
-    """
-    X = L @ L.T
-    AX = (A.T @ X) if transpose else (A @ X)
-    rhs = F @ F.T
-    residual = AX + AX.T
-    residual += rhs
-    denom = 2.0 * norm_A * np.linalg.norm(X) + np.linalg.norm(rhs)
-    if denom == 0.0:
-        return 0.0
-    return float(np.linalg.norm(residual) / denom)
-
-
-def _sb03od_factor(
-    S: np.ndarray, Z: np.ndarray, rhs_factor: np.ndarray, trans: str, shift: float, A: np.ndarray
-) -> np.ndarray:
-    """Upper triangular Cholesky factor from SLICOT SB03OD for a Schur-factored stable ``A``.
-
-    ``trans='T'``: ``A X + X A^T = -F F^T`` with ``rhs_factor = F`` (n, k), ``X = U U^T``.
-    ``trans='N'``: ``A^T X + X A = -F^T F`` with ``rhs_factor = F`` (k, n), ``X = U^T U``.
-
-    SB03OD is called through slycot's f2py layer ``slycot._wrapper.sb03od``, which returns
-    SLICOT's ``INFO`` directly. slycot's public ``sb03od`` reports ``INFO = 1`` ("nearly
-    singular, perturbed values used") only as a warning, returns the eigenvalues in single
-    precision and costs twice as much per call; here ``INFO != 0`` always raises. The result is
-    identical (``tests/test_balanced.py`` compares both). SB03OD returns zeros below the
-    diagonal; the Lyapunov residual check of the caller would catch anything else.
-    """
-    n = S.shape[0]
-    if trans == "T":
-        k = rhs_factor.shape[1]
-        if k > n:  # SB03OD takes at most n right-hand-side columns: compress F F^T = R^T R
-            rhs_factor = scipy.linalg.qr(rhs_factor.T, mode="r", check_finite=False)[0][:n].T
-            k = n
-        padded = np.zeros((n, n), order="F")
-        padded[:, :k] = rhs_factor
-    else:
-        k = rhs_factor.shape[0]
-        if k > n:
-            rhs_factor = scipy.linalg.qr(rhs_factor, mode="r", check_finite=False)[0][:n]
-            k = n
-        padded = np.zeros((n, n), order="F")
-        padded[:k, :] = rhs_factor
-    factor, scale, _, _, info = _slicot_sb03od("C", n, k, S, Z, padded, fact="F", trans=trans, ldwork=max(1, 4 * n))
-    if info != 0:
-        detail = {
-            1: "the Lyapunov equation is (nearly) singular",
-            3: "the Schur factor is not stable",
-            4: "invalid Schur factor (block larger than 2 x 2)",
-            5: "invalid Schur factor (2 x 2 block with real eigenvalues)",
-        }.get(info, "see the SLICOT documentation")
-        raise StabilityError(_nearly_singular_message(A, shift) + f" (SLICOT SB03OD INFO={info}: {detail})")
-    if scale != 1.0:
-        factor = factor / scale
-    return factor
-
-
-def _small_margin_message(A_shifted: np.ndarray, shift: float, max_real: float, required: float) -> str:
-    what = "A - shift*I" if shift else "A"
-    return (
-        f"{what} is not stable with a margin that rounding errors cannot destroy: "
-        f"-max Re(pole) = {-max_real:.3g} <= {DEFAULT_STABILITY_MARGIN_RTOL:g} * ||{what}||_F = "
-        f"{required:.3g} (defective poles such as rigid-body modes are only determined to about "
-        "sqrt(eps) * ||A||); "
-        + (
-            f"use shift > {shift - max_real + required:.3g}"
-            if shift
-            else "use shifted_balanced_truncation with a shift of at least that size"
-        )
-    )
-
-
-def _nearly_singular_message(A_shifted: np.ndarray, shift: float) -> str:
-    poles = np.linalg.eigvals(A_shifted)
-    closest = poles[np.argsort(-poles.real)][:4] + shift
-    what = "A - shift*I" if shift else "A"
-    return (
-        f"{what} is only just stable: its Lyapunov equations are numerically singular "
-        f"(poles of A closest to Re s = {shift:.6g}: {_format_poles(closest)}); "
-        + ("increase the shift" if shift else "the system is too close to marginal stability")
-    )
-
-
 def _factors_and_svd(A: np.ndarray, B: np.ndarray, C: np.ndarray, shift: float, lyapunov_rtol: float):
     """The work of :func:`gramian_factors`, returning plain arrays (hot path, no dataclass)."""
-    # real Schur form A = Z S Z^T by LAPACK dgees directly (scipy.linalg.schur adds ~10 us of
-    # Python overhead per call, as much as the factorization itself for n = 8)
-    # (a generous workspace lets dgees use blocked Householder updates: 2x faster at n = 40)
-    S, _, real_parts, _, Z, _, info = _dgees(
-        _no_sort, A, compute_v=1, sort_t=0, overwrite_a=0, lwork=max(64, 64 * A.shape[0])
-    )
-    if info != 0:
-        raise StabilityError(f"the real Schur factorization of A failed (LAPACK dgees info={info})")
-    max_real = float(real_parts.max())
-    if max_real >= 0.0:
-        raise StabilityError(_unstable_message(A, shift))
-    required_margin = DEFAULT_STABILITY_MARGIN_RTOL * float(np.linalg.norm(A))
-    if -max_real <= required_margin:
-        raise StabilityError(_small_margin_message(A, shift, max_real, required_margin))
-    Lc = _sb03od_factor(S, Z, B, "T", shift, A)  # P = Lc Lc^T, Lc upper triangular
-    Uo = _sb03od_factor(S, Z, C, "N", shift, A)  # Q = Uo^T Uo = Lo Lo^T
-    Lo = Uo.T
-    norm_A = float(np.linalg.norm(A))
-    res_c = _relative_residual(A, Lc, B, norm_A, transpose=False)
-    res_o = _relative_residual(A, Lo, C.T, norm_A, transpose=True)
-    if not (res_c <= lyapunov_rtol and res_o <= lyapunov_rtol):
-        raise StabilityError(
-            "the Gramian factors computed by SLICOT SB03OD fail the residual check: relative "
-            f"Lyapunov residuals {res_c:.3g} (controllability) and {res_o:.3g} (observability), "
-            f"allowed {lyapunov_rtol:.3g}. " + _nearly_singular_message(A, shift)
-        )
+    Lc, Lo = cholesky_gramian_factors(A, B, C, shift, lyapunov_rtol)
+    Uo = Lo.T
     U, hsv, Vt, info = _dgesdd(Uo @ Lc, compute_uv=1, full_matrices=1, lwork=_dgesdd_lwork(A.shape[0]))
     if info != 0:
         raise StabilityError(f"the SVD of the Gramian factors failed (LAPACK dgesdd info={info})")

@@ -15,7 +15,7 @@ controllable and observable part on the line ``Re s = a`` is carried by the lowe
 2. the Galerkin projection onto these modes is a modal model with ``M = I``,
    :math:`K = \Omega^2`, :math:`\Delta = \Phi^T D \Phi` (diagonal for Rayleigh / modal damping);
 3. its shifted Gramians are known in closed form, mode pair by mode pair
-   (:func:`modal_gramians`): with :math:`A_i = [[0, 1], [-\omega_i^2, -d_i]]` and
+   (:func:`flexred.reduction.algorithms.gramians.modal_gramians`): with :math:`A_i = [[0, 1], [-\omega_i^2, -d_i]]` and
    :math:`b_i = [0; \beta_i^T]`, block ``(i, j)`` of ``P`` solves the 2 × 2 Sylvester equation
    :math:`(A_i - aI)P_{ij} + P_{ij}(A_j - aI)^T + b_i b_j^T = 0` (a 4 × 4 linear system), and
    the same for ``Q`` with the output rows; :math:`O(k^2)` small solves, vectorized;
@@ -44,7 +44,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -60,7 +59,8 @@ from flexred.reduction.reductors.large_modes import (
 from flexred.reduction.result import ReductionResult
 from flexred.reduction.reductors import structure_damped as sd
 from flexred.reduction.reductors.methods import get_method
-from flexred.reduction.algorithms.modal import modal_first_order, modal_gramians
+from flexred.reduction.algorithms.gramians import dense_gramians, modal_gramians, psd_square_root
+from flexred.reduction.algorithms.modal import modal_first_order
 from flexred.reduction.reductors.structure_damped import DampedModalForm
 
 __all__ = [
@@ -70,7 +70,6 @@ __all__ = [
     "ModesNotCertifiedError",
     "lowest_modes",
     "dropped_modes_bound",
-    "modal_gramians",
     "modal_shifted_balanced_truncation",
     "large_reduction",
     "sparse_frequency_response",
@@ -529,12 +528,6 @@ def _with_estimate(model, result: ReductionResult, modes: ModalTruncation, shift
     return LargeReduction(result=result, modes=modes, error_estimate=estimate)
 
 
-def _psd_factor(S: np.ndarray) -> np.ndarray:
-    w, U = np.linalg.eigh((S + S.T) / 2)
-    keep = w > 1e-14 * max(w.max(initial=0.0), 1e-300)
-    return U[:, keep] * np.sqrt(w[keep])
-
-
 def _check_shift(shift) -> float:
     shift = check_real_scalar(shift, "shift")
     if shift < 0.0:
@@ -599,11 +592,9 @@ def modal_shifted_balanced_truncation(
     if modes.diagonal_damping:  # none, Rayleigh, modal damping: closed form
         P, Q = modal_gramians(modes.omega_squared, np.diag(modes.damping), modes.input_matrix, Ci, shift)
     else:
-        As = Ai - shift * np.eye(2 * k)
-        P = sla.solve_continuous_lyapunov(As, -Bi @ Bi.T)
-        Q = sla.solve_continuous_lyapunov(As.T, -Ci.T @ Ci)
-    R = _psd_factor(P)
-    L = _psd_factor(Q)
+        P, Q = dense_gramians(Ai - shift * np.eye(2 * k), Bi, Ci)
+    R = psd_square_root(P, drop_rtol=1e-14)
+    L = psd_square_root(Q, drop_rtol=1e-14)
     U, hsv, Vt = np.linalg.svd(L.T @ R, full_matrices=False)
     if order > hsv.size or hsv[order - 1] <= 1e-13 * hsv[0]:
         raise FlexredValueError(

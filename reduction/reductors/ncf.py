@@ -68,8 +68,8 @@ import scipy.linalg as sla
 
 from flexred.errors import FlexredTypeError, FlexredValueError, StabilityError
 from flexred.reduction._validation import system_arrays
+from flexred.reduction.algorithms.gramians import DEFAULT_LYAPUNOV_RTOL
 from flexred.reduction.reductors.balanced import (
-    DEFAULT_LYAPUNOV_RTOL,
     DEFAULT_MINIMALITY_RTOL,
     balanced_truncation_arrays,
 )

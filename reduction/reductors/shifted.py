@@ -13,8 +13,8 @@ import numpy as np
 
 from flexred.errors import FlexredTypeError
 from flexred.reduction._validation import check_positive_real, system_arrays
+from flexred.reduction.algorithms.gramians import DEFAULT_LYAPUNOV_RTOL
 from flexred.reduction.reductors.balanced import (
-    DEFAULT_LYAPUNOV_RTOL,
     DEFAULT_MINIMALITY_RTOL,
     BalancedTruncationArrays,
     balanced_truncation_arrays,
@@ -198,7 +198,7 @@ def shifted_balanced_truncation(
         :data:`flexred.reduction.reductors.balanced.DEFAULT_MINIMALITY_RTOL` (1e-10).
     lyapunov_rtol : float, optional
         Largest accepted relative Lyapunov residual; default
-        :data:`flexred.reduction.reductors.balanced.DEFAULT_LYAPUNOV_RTOL` (1e-9).
+        :data:`flexred.reduction.algorithms.gramians.DEFAULT_LYAPUNOV_RTOL` (1e-9).
 
     Returns
     -------

@@ -59,6 +59,8 @@ import scipy.linalg as sla
 
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction._validation import check_order, check_positive_real, transfer_function_to_statespace
+from flexred.reduction.algorithms.gramians import dense_gramians, psd_square_root
+from flexred.reduction.algorithms.projection import project_second_order
 from flexred.reduction.result import Projection, ReductionResult, read_only
 from flexred.reduction.reductors.structure_damped import (  # issue 9: damped models, velocity/acceleration outputs
     damped_rigid_modal_truncation,
@@ -608,22 +610,14 @@ class StructuredReduction:
             object.__setattr__(self, name, read_only(getattr(self, name)))
 
 
-def _psd_sqrt_factor(S: np.ndarray) -> np.ndarray:
-    """``R`` with ``R Rᵀ = S`` for a symmetric positive semidefinite ``S`` (negative round-off clipped)."""
-    w, U = np.linalg.eigh((S + S.T) / 2)
-    return U * np.sqrt(np.clip(w, 0.0, None))
-
-
 def position_balanced_basis(form: ModalForm, k: int, shift: float) -> tuple[np.ndarray, np.ndarray]:
     """Orthonormal ``V (n, k)`` from the shifted position Gramians, and the position HSVs."""
     n = form.n_modes
     ss = modal_statespace(form.omega_squared, form.input_matrix, form.output_matrix)
-    A = ss.A - shift * np.eye(2 * n)
-    P = sla.solve_continuous_lyapunov(A, -ss.B @ ss.B.T)
-    Q = sla.solve_continuous_lyapunov(A.T, -ss.C.T @ ss.C)
+    P, Q = dense_gramians(ss.A - shift * np.eye(2 * n), ss.B, ss.C)
     positions = np.arange(0, 2 * n, 2)  # state order [η_1, η_1', η_2, η_2', ...]
-    R = _psd_sqrt_factor(P[np.ix_(positions, positions)])
-    L = _psd_sqrt_factor(Q[np.ix_(positions, positions)])
+    R = psd_square_root(P[np.ix_(positions, positions)])
+    L = psd_square_root(Q[np.ix_(positions, positions)])
     _, sigma, Zt = np.linalg.svd(L.T @ R)
     V = R @ Zt[:k].T
     if k and sigma[k - 1] <= 1e-13 * sigma[0]:
@@ -748,12 +742,8 @@ def structure_preserving_second_order(
     V[:n_rigid, :n_rigid] = np.eye(n_rigid)
     V[n_rigid:, n_rigid:] = V_f
     w2 = np.asarray(form.omega_squared)
-    M_r = V.T @ V
-    K_r = (V.T * w2) @ V
-    M_r = (M_r + M_r.T) / 2
-    K_r = (K_r + K_r.T) / 2
-    B_r = V.T @ form.input_matrix
-    C_r = form.output_matrix @ V
+    red = project_second_order(V, identity_mass=True, K=w2, B=form.input_matrix, C=form.output_matrix)
+    M_r, K_r, B_r, C_r = red.M, red.K, red.B, red.C
     p, m = C_r.shape[0], B_r.shape[1]
     f = slice(n_rigid, None)
     D = np.zeros((p, m))

@@ -64,7 +64,9 @@ import scipy.linalg as sla
 
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.reduction._validation import check_order, check_positive_real
-from flexred.reduction.algorithms.modal import modal_first_order, modal_gramians
+from flexred.reduction.algorithms.gramians import dense_gramians, modal_gramians, psd_square_root
+from flexred.reduction.algorithms.modal import modal_first_order
+from flexred.reduction.algorithms.projection import project_matrix
 from flexred.reduction.result import ReductionResult, read_only
 
 __all__ = [
@@ -242,8 +244,8 @@ def _form_arrays(form: DampedModalForm, feedthrough=None):
 def shifted_gramians(form: DampedModalForm, shift: float) -> tuple[np.ndarray, np.ndarray]:
     """Gramians ``(P, Q)`` of the shifted first-order modal system, state ``[η; η']``.
 
-    Closed form (:func:`flexred.reduction.algorithms.modal.modal_gramians`) when ``Δ`` is diagonal, else
-    Bartels–Stewart (``scipy.linalg.solve_continuous_lyapunov``). In modal coordinates the rigid
+    Closed form (:func:`flexred.reduction.algorithms.gramians.modal_gramians`) when ``Δ`` is diagonal, else
+    Bartels–Stewart (:func:`flexred.reduction.algorithms.gramians.dense_gramians`). In modal coordinates the rigid
     blocks are exact (``[[0, 1], [0, -d]]``, no rounding-perturbed defective poles), so the
     rounding-margin check of :mod:`flexred.reduction.reductors.balanced` (which refuses models whose
     ``||A||`` is large against the shift, e.g. finite-element models) is not needed here.
@@ -258,15 +260,12 @@ def shifted_gramians(form: DampedModalForm, shift: float) -> tuple[np.ndarray, n
         Pi, Qi = modal_gramians(form.omega_squared, np.diag(Delta), form.input_matrix, C[:, perm], shift)
         inverse = np.argsort(perm)
         return Pi[np.ix_(inverse, inverse)], Qi[np.ix_(inverse, inverse)]
-    As = A - shift * np.eye(2 * k)
-    P = sla.solve_continuous_lyapunov(As, -B @ B.T)
-    Q = sla.solve_continuous_lyapunov(As.T, -C.T @ C)
-    return (P + P.T) / 2, (Q + Q.T) / 2
+    return dense_gramians(A - shift * np.eye(2 * k), B, C)
 
 
 def _shifted_hsv(form: DampedModalForm, shift: float) -> np.ndarray:
     P, Q = shifted_gramians(form, shift)
-    R, L = _psd_sqrt_factor(P), _psd_sqrt_factor(Q)
+    R, L = psd_square_root(P), psd_square_root(Q)
     return np.linalg.svd(L.T @ R, compute_uv=False)
 
 
@@ -501,11 +500,6 @@ class DampedStructuredReduction:
             object.__setattr__(self, name, read_only(np.asarray(getattr(self, name), dtype=float)))
 
 
-def _psd_sqrt_factor(S: np.ndarray) -> np.ndarray:
-    w, U = np.linalg.eigh((S + S.T) / 2)
-    return U * np.sqrt(np.clip(w, 0.0, None))
-
-
 def second_order_balanced_basis(form: DampedModalForm, k: int, shift: float, gramians: str = "position"):
     """Orthonormal ``V (n, k)`` (modal coordinates of ``form``) and the second-order HSVs.
 
@@ -523,8 +517,8 @@ def second_order_balanced_basis(form: DampedModalForm, k: int, shift: float, gra
 
 
 def _balanced_directions(Pc: np.ndarray, Qo: np.ndarray, k: int, shift: float):
-    R = _psd_sqrt_factor(Pc)
-    L = _psd_sqrt_factor(Qo)
+    R = psd_square_root(Pc)
+    L = psd_square_root(Qo)
     _, sigma, Zt = np.linalg.svd(L.T @ R)
     if k and sigma[k - 1] <= 1e-13 * sigma[0]:
         raise FlexredValueError(
@@ -605,9 +599,7 @@ def damped_structure_preserving_second_order(
     E[rigid, np.arange(r)] = 1.0
     flex_idx = np.arange(form.n_rigid, form.n_modes) if keep_rigid else np.arange(form.n_modes)
     E[np.ix_(flex_idx, np.arange(r, n_red))] = V
-    K_r = E.T @ (form.omega_squared[:, None] * E)
-    D_r = E.T @ form.damping @ E
-    K_r, D_r = (K_r + K_r.T) / 2, (D_r + D_r.T) / 2
+    K_r, D_r = project_matrix(form.omega_squared, E), project_matrix(form.damping, E)
     if r:
         K_r[:r, :] = 0.0
         K_r[:, :r] = 0.0

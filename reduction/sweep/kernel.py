@@ -20,8 +20,8 @@ an undamped second-order model:
       P_{ij} = (β_i·β_j)\\, G_{ij},\\quad A_i G_{ij} + G_{ij} A_j^T = -e_2 e_2^T, \\qquad
       Q_{ij} = (γ_i·γ_j)\\, H_{ij},\\quad A_i^T H_{ij} + H_{ij} A_j = -e_1 e_1^T,
 
-   whose solutions are rational in ``a, ω_i², ω_j²`` (:func:`_block_pair_solutions`); they
-   exist because every eigenvalue of ``A - aI`` has real part ``-a < 0``.
+   whose solutions are rational in ``a, ω_i², ω_j²``
+   (:func:`flexred.reduction.algorithms.gramians.undamped_block_pair_solutions`); they exist because every eigenvalue of ``A - aI`` has real part ``-a < 0``.
 3. *Square-root balancing.* ``P = Lp Lpᵀ``, ``Q = Lq Lqᵀ`` (Cholesky factors; symmetric
    square roots from ``eigh`` for a model with a nearly uncontrollable or unobservable mode), ``Lqᵀ Lp = U Σ Vᵀ``, and the order-``r``
    truncation ``T = Lp V_r Σ_r^{-1/2}``, ``T⁻¹ = Σ_r^{-1/2} U_rᵀ Lqᵀ``; the reduced model is
@@ -49,12 +49,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexred.models.errors import FlexredValueError
+from flexred.reduction.algorithms.gramians import stacked_psd_factors, undamped_modal_gramians
 
 __all__ = [
     "ModalForm",
     "BatchedReduction",
     "modal_form",
-    "shifted_gramians",
     "balance_and_truncate",
     "orders_for_tolerance",
     "full_step_responses",
@@ -161,90 +161,6 @@ def modal_form(M: np.ndarray, K: np.ndarray, B: np.ndarray, C: np.ndarray) -> Mo
     return ModalForm(omega2=omega2, Phi=Phi, beta=beta, gamma=gamma)
 
 
-def _block_pair_solutions(omega2: np.ndarray, shift: float) -> tuple[np.ndarray, np.ndarray]:
-    """Solve the 2×2 Sylvester equations of every mode pair in closed form.
-
-    With ``A_i = [[-a, 1], [-w_i, -a]]`` (``w_i = ω_i²``) and
-    ``d = 16a⁴ + 8a²(w_i + w_j) + (w_i - w_j)² > 0``, the solutions of
-    ``A_i G + G A_jᵀ = -e₂e₂ᵀ`` and ``A_iᵀ H + H A_j = -e₁e₁ᵀ`` are
-
-    .. math::
-
-        G = \\frac{1}{d}\\begin{bmatrix} 4a & 4a^2 + w_i - w_j \\\\
-                                     4a^2 - w_i + w_j & 2a(4a^2 + w_i + w_j) \\end{bmatrix},\\quad
-        H = \\frac{1}{d}\\begin{bmatrix} 2a(4a^2 + w_i + w_j) & 4a^2 - w_i + w_j \\\\
-                                     4a^2 + w_i - w_j & 4a \\end{bmatrix}
-
-    (derived with sympy; ``tests/test_sweep.py`` checks them against scipy's Lyapunov solver).
-
-    Returns
-    -------
-    G, H : ndarray, shape (N, n, n, 2, 2)
-    """
-    a = float(shift)
-    wi = omega2[:, :, None]
-    wj = omega2[:, None, :]
-    a2 = 4.0 * a * a
-    d = a2 * a2 + 2.0 * a2 * (wi + wj) + (wi - wj) ** 2
-    diff = wi - wj
-    diag_big = 2.0 * a * (a2 + wi + wj) / d
-    diag_small = np.broadcast_to(4.0 * a / d, diag_big.shape)
-    plus = (a2 + diff) / d
-    minus = (a2 - diff) / d
-    G = np.stack([np.stack([diag_small, plus], -1), np.stack([minus, diag_big], -1)], -2)
-    H = np.stack([np.stack([diag_big, minus], -1), np.stack([plus, diag_small], -1)], -2)
-    return G, H
-
-
-def shifted_gramians(modal: ModalForm, shift: float) -> tuple[np.ndarray, np.ndarray]:
-    """Controllability and observability Gramians of the shifted modal realization.
-
-    Parameters
-    ----------
-    modal : ModalForm
-        Stack of N models with n modes.
-    shift : float
-        The shift ``a > 0`` [1/time]; the Gramians are those of ``(A - aI, B, C)``.
-
-    Returns
-    -------
-    P, Q : ndarray, shape (N, 2n, 2n)
-        Solutions of ``Â P + P Âᵀ = -B Bᵀ`` and ``Âᵀ Q + Q Â = -Cᵀ C`` with ``Â = A - aI``
-        in the modal state ordering of :meth:`ModalForm.state_space`.
-    """
-    N, n = modal.omega2.shape
-    G, H = _block_pair_solutions(modal.omega2, shift)
-    bb = modal.beta @ np.swapaxes(modal.beta, -1, -2)  # (N, n, n): β_i·β_j
-    cc = np.swapaxes(modal.gamma, -1, -2) @ modal.gamma  # (N, n, n): γ_i·γ_j
-    P = (bb[..., None, None] * G).transpose(0, 1, 3, 2, 4).reshape(N, 2 * n, 2 * n)
-    Q = (cc[..., None, None] * H).transpose(0, 1, 3, 2, 4).reshape(N, 2 * n, 2 * n)
-    P = 0.5 * (P + np.swapaxes(P, -1, -2))
-    Q = 0.5 * (Q + np.swapaxes(Q, -1, -2))
-    return P, Q
-
-
-def _psd_sqrt(X: np.ndarray) -> np.ndarray:
-    """Factor ``X = F Fᵀ`` of a stack of symmetric positive semidefinite matrices.
-
-    Cholesky factors where they exist (fast and accurate); a model whose Gramian is not
-    numerically positive definite (a nearly uncontrollable or unobservable mode) gets the
-    symmetric square root from ``eigh`` instead. The choice is made per model, so the factor of
-    one model does not depend on the others in the stack.
-    """
-    try:
-        return np.linalg.cholesky(X)
-    except np.linalg.LinAlgError:
-        pass
-    out = np.empty_like(X)
-    for k in range(X.shape[0]):
-        try:
-            out[k] = np.linalg.cholesky(X[k])
-        except np.linalg.LinAlgError:
-            d, W = np.linalg.eigh(X[k])
-            out[k] = W * np.sqrt(np.clip(d, 0.0, None))[None, :]
-    return out
-
-
 @dataclass(frozen=True)
 class BatchedReduction:
     """Shifted balanced truncation of a stack of models (NaN-padded to a common maximum order).
@@ -319,9 +235,9 @@ def balance_and_truncate(
     BatchedReduction
     """
     A_hat, B_m, C_m = modal.state_space(shift)
-    P, Q = shifted_gramians(modal, shift)
-    Lp = _psd_sqrt(P)
-    Lq = _psd_sqrt(Q)
+    P, Q = undamped_modal_gramians(modal.omega2, modal.beta, modal.gamma, shift)
+    Lp = stacked_psd_factors(P)
+    Lq = stacked_psd_factors(Q)
     U, s, Vh = np.linalg.svd(np.swapaxes(Lq, -1, -2) @ Lp)
     N = s.shape[0]
     m, p = B_m.shape[-1], C_m.shape[-2]
@@ -779,8 +695,8 @@ class BatchedModalReduction:
 
 def shifted_hsv(modal: ModalForm, shift: float) -> np.ndarray:
     """Hankel singular values of the shifted full models ``(A - aI, B, C)``, shape (N, 2n), descending."""
-    P, Q = shifted_gramians(modal, shift)
-    return np.linalg.svd(np.swapaxes(_psd_sqrt(Q), -1, -2) @ _psd_sqrt(P), compute_uv=False)
+    P, Q = undamped_modal_gramians(modal.omega2, modal.beta, modal.gamma, shift)
+    return np.linalg.svd(np.swapaxes(stacked_psd_factors(Q), -1, -2) @ stacked_psd_factors(P), compute_uv=False)
 
 
 def _sub_modal(modal: ModalForm, rows: np.ndarray, modes: slice | np.ndarray) -> ModalForm:
@@ -837,9 +753,9 @@ def _flexible_reduction(flex: ModalForm, k: int, shift: float, dc_correction: bo
         w2_r = np.zeros((R, 0))
         b_r, g_r = np.zeros((R, 0, m)), np.zeros((R, p, 0))
     else:
-        P, Q = shifted_gramians(flex, shift)
-        Rp = _psd_sqrt(np.ascontiguousarray(P[:, ::2, ::2]))
-        Lq = _psd_sqrt(np.ascontiguousarray(Q[:, ::2, ::2]))
+        P, Q = undamped_modal_gramians(flex.omega2, flex.beta, flex.gamma, shift)
+        Rp = stacked_psd_factors(np.ascontiguousarray(P[:, ::2, ::2]))
+        Lq = stacked_psd_factors(np.ascontiguousarray(Q[:, ::2, ::2]))
         _, sigma, Zt = np.linalg.svd(np.swapaxes(Lq, -1, -2) @ Rp)
         ok = sigma[:, k - 1] > singular_tolerance * sigma[:, 0]
         V, _ = np.linalg.qr(Rp @ np.swapaxes(Zt[:, :k, :], -1, -2))
@@ -870,7 +786,7 @@ def structure_bt(modal: ModalForm, shift: float, order: int, *, dc_correction: b
     only): each flexible mode rescaled so that its input and output vectors have equal norm
     (``β_i ← β_i s_i``, ``γ_i ← γ_i / s_i``, ``s_i = √(|γ_i| / |β_i|)``), the rigid modes replaced by
     the factors of their residue. The rigid modes are kept exactly; on the flexible part, with the
-    position blocks ``P_p = R Rᵀ``, ``Q_p = L Lᵀ`` of the shifted Gramians (:func:`shifted_gramians`)
+    position blocks ``P_p = R Rᵀ``, ``Q_p = L Lᵀ`` of the shifted Gramians (:func:`~flexred.reduction.algorithms.gramians.undamped_modal_gramians`)
     and ``Lᵀ R = U Σ Zᵀ``, ``V`` is an orthonormal basis of ``R Z_{:, :k}``
     (``k = order/2 - n_rigid``) and the reduced flexible model is the Galerkin projection
     ``K_r = Vᵀ Ω_f² V`` (``M_r = I``), ``B_r = Vᵀ β_f``, ``C_r = γ_f V``, diagonalized by
