@@ -148,7 +148,9 @@ def test_bad_arguments_raise():
 def _exact_channel_errors(full, reduced, horizon):
     """Per-channel sup of the step and impulse errors on a grid of >= 40 samples per fastest period."""
     from flexred.reduction._validation import system_arrays
-    from flexred.reduction.studies.compare import _n_samples, sampled_impulse, sampled_step
+    from flexred.reduction.algorithms.metrics import impulse_samples as sampled_impulse
+    from flexred.reduction.algorithms.metrics import step_samples as sampled_step
+    from flexred.reduction.studies.compare import _n_samples
 
     Af, Bf, Cf, Df = system_arrays(full)
     Ar, Br, Cr, Dr = system_arrays(reduced)

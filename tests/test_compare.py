@@ -13,9 +13,9 @@ from flexred.reduction.studies.compare import (
     _common_denominator_realization,
     build_case,
     compare_case,
-    sampled_step,
     target_lines,
 )
+from flexred.reduction.algorithms.metrics import step_samples as sampled_step
 
 
 @pytest.fixture(scope="module")

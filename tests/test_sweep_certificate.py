@@ -7,7 +7,7 @@ for every method) and 7 (odd: not allowed for the second-order methods):
 
 * the certified bound is never below the measured step error -- neither the sweep's
   ``step_error`` nor an independent, denser exact sampling of the dataset's reduced model
-  against the full model (``flexred.reduction.studies.compare.sampled_step``, >= 40 samples per fastest period);
+  against the full model (``flexred.reduction.algorithms.metrics.step_samples``, >= 40 samples per fastest period);
 * ``certificate`` is NaN exactly where the reduction failed (``status == 1``), and everywhere
   when it was not asked for;
 * ``n_rhp_poles`` equals an independent count of ``eigvals(A_r)`` with the sweep's tolerance,
@@ -23,7 +23,7 @@ import pytest
 
 from flexred import codegen
 from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
-from flexred.reduction.studies.compare import sampled_step
+from flexred.reduction.algorithms.metrics import step_samples as sampled_step
 from flexred.reduction.reductors.methods import METHODS
 from flexred.reduction.sweep import RHP_RTOL, sweep
 

@@ -19,6 +19,7 @@ The systems may be given as ``control.StateSpace``, ``control.TransferFunction``
 
 from __future__ import annotations
 
+import math
 import numbers
 from dataclasses import dataclass
 from typing import Any
@@ -35,6 +36,8 @@ __all__ = [
     "CHANNEL_PEAK_RTOL",
     "channel_relative_errors",
     "channel_step_errors",
+    "free_response_samples",
+    "impulse_samples",
     "responding_channels",
     "ResponseError",
     "impulse_error",
@@ -42,6 +45,7 @@ __all__ = [
     "sampled_step_response",
     "shifted_hinf_error",
     "step_error",
+    "step_samples",
 ]
 
 #: Default number of samples on ``[0, T]`` (including both ends).
@@ -166,31 +170,87 @@ def _time_grid(horizon: Any, n_samples: Any) -> np.ndarray:
     return np.linspace(0.0, horizon, int(n_samples))
 
 
+def free_response_samples(F: np.ndarray, Z0: np.ndarray, H: np.ndarray, h: float, n_samples: int) -> np.ndarray:
+    """``H expm(F t_k) Z0`` at ``t_k = k h``, ``k = 0 .. n_samples - 1``, shape (n_samples, p, m).
+
+    Exact transition matrices ``expm(F h)`` and ``expm(F h L)`` advance blocks of ``L ≈ sqrt(N)``
+    samples: ``L + N / L`` matrix products instead of a Python loop over all ``N`` samples (the
+    comparison of methods samples up to 400 001 times), and fewer products, so less accumulated
+    round-off, than stepping sample by sample.
+
+    Parameters
+    ----------
+    F : ndarray, shape (n, n)
+    Z0 : ndarray, shape (n, m)
+        Initial states, one column per input.
+    H : ndarray, shape (p, n)
+    h : float
+        Sample spacing [time].
+    n_samples : int
+    """
+    block = max(1, int(math.isqrt(n_samples)))
+    first = np.empty((block,) + Z0.shape)
+    z = Z0.copy()
+    step = scipy.linalg.expm(F * h)
+    for k in range(block):
+        first[k] = z
+        z = step @ z
+    jump = scipy.linalg.expm(F * (h * block))
+    out = np.empty((n_samples, H.shape[0], Z0.shape[1]))
+    current = first
+    for start in range(0, n_samples, block):
+        stop = min(start + block, n_samples)
+        out[start:stop] = np.einsum("pk,tkm->tpm", H, current[: stop - start])
+        current = np.einsum("jk,tkm->tjm", jump, current)
+    return out
+
+
+def _step_system(A, B, C, D):
+    """``(F, Z0, H)`` of the unit step: ``z = [x; u]``, ``z' = [[A, B], [0, 0]] z``, ``z(0) = [0; I]``, ``y = [C, D] z``."""
+    A, B, C, D = (np.asarray(x, dtype=float) for x in (A, B, C, D))
+    n, m = B.shape
+    F = np.zeros((n + m, n + m))
+    F[:n, :n] = A
+    F[:n, n:] = B
+    Z0 = np.vstack([np.zeros((n, m)), np.eye(m)])
+    return F, Z0, np.hstack([C, D])
+
+
+def step_samples(A, B, C, D, horizon: float, n_samples: int) -> np.ndarray:
+    """Exact unit-step responses at ``n_samples`` uniform times on ``[0, horizon]``, shape (n_samples, p, m).
+
+    The state ``z = [x; u]`` of ``z' = [[A, B], [0, 0]] z``, ``z(0) = [0; I]`` is advanced with
+    exact transition matrices (:func:`free_response_samples`; only round-off), so integrators and
+    unstable poles are fine. No validation (array level; :func:`sampled_step_response` checks).
+
+    Parameters
+    ----------
+    A, B, C, D : array_like, shapes (n, n), (n, m), (p, n), (p, m)
+    horizon : float
+        ``T > 0`` [time].
+    n_samples : int
+        ``>= 2``.
+    """
+    F, Z0, H = _step_system(A, B, C, D)
+    return free_response_samples(F, Z0, H, horizon / (n_samples - 1), n_samples)
+
+
+def impulse_samples(A, B, C, horizon: float, n_samples: int) -> np.ndarray:
+    """Exact samples of ``C expm(A t) B`` (impulse response without ``D δ(t)``), shape (n_samples, p, m)."""
+    A, B, C = (np.asarray(x, dtype=float) for x in (A, B, C))
+    return free_response_samples(A, B.copy(), C, horizon / (n_samples - 1), n_samples)
+
+
 def _sampled_response(A, B, C, D, times: np.ndarray, kind: str) -> np.ndarray:
     """Exact samples of the step or impulse response on a uniform grid, shape (N, p, m)."""
-    n, m = B.shape
     h = times[1] - times[0]
-    x = np.zeros((n, m)) if kind == "step" else B.copy()
     if kind == "step":
-        # expm([[A, B], [0, 0]] h) = [[Ad, Bd], [0, I]]: exact zero-order hold of a constant input
-        augmented = np.zeros((n + m, n + m))
-        augmented[:n, :n] = A * h
-        augmented[:n, n:] = B * h
-        phi = scipy.linalg.expm(augmented)
-        Ad, Bd = phi[:n, :n], phi[:n, n:]
-        offset = D
-    else:
-        Ad = scipy.linalg.expm(A * h)
-        Bd = None
-        offset = 0.0  # the D * delta(t) part of the impulse response is not a function
-    out = np.empty((times.size, C.shape[0], m))
-    # overflow of a fast-growing (unstable) response is detected and reported by the caller
+        F, Z0, H = _step_system(A, B, C, D)
+    else:  # the D * delta(t) part of the impulse response is not a function
+        F, Z0, H = np.asarray(A, dtype=float), np.array(B, dtype=float), np.asarray(C, dtype=float)
+    # overflow of a fast-growing (unstable) response is detected and reported here
     with np.errstate(over="ignore", invalid="ignore"):
-        for k in range(times.size):
-            out[k] = C @ x + offset
-            x = Ad @ x
-            if Bd is not None:
-                x += Bd
+        out = free_response_samples(F, Z0, H, h, times.size)
     if not np.isfinite(out).all():
         raise FlexredValueError(
             f"the {kind} response overflows on the horizon T={times[-1]!r} s (an unstable model "

@@ -40,6 +40,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from flexred.models.errors import DimensionError, FlexredTypeError, FlexredValueError, NonFiniteError
+from flexred.reduction.algorithms.projection import project_second_order
 from flexred.reduction.result import read_only
 
 __all__ = [
@@ -249,12 +250,12 @@ def rigid_body_model(model):
     rigid = Phi[:, : model.n_rigid]
     if rigid.shape[1] == 0:
         raise FlexredValueError("model has no rigid-body modes (K is positive definite)")
-    sym = lambda X: (X + X.T) / 2  # noqa: E731
+    red = project_second_order(rigid, M=model.M, B=model.B, C=model.C)
     return SecondOrderModel(
-        sym(rigid.T @ model.M @ rigid),
+        red.M,
         np.zeros((rigid.shape[1],) * 2),
-        rigid.T @ model.B,
-        model.C @ rigid,
+        red.B,
+        red.C,
         inputs=model.inputs,
         outputs=model.outputs,
     )

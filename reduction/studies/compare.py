@@ -45,6 +45,7 @@ import scipy.linalg as sla
 
 from flexred.errors import FlexredValueError
 from flexred.reduction._validation import system_arrays
+from flexred.reduction.algorithms.metrics import step_samples
 
 __all__ = [
     "CASE_NAMES",
@@ -62,8 +63,6 @@ __all__ = [
     "format_targets",
     "write_csv",
     "plot_comparison",
-    "sampled_step",
-    "sampled_impulse",
 ]
 
 CASE_NAMES = ("example1", "example2", "sweep")
@@ -182,51 +181,6 @@ class TargetLine:
 
 # ---------------------------------------------------------------------------------------------
 # exact step-response samples (vectorized block stepping)
-
-
-def _sampled_free_response(F: np.ndarray, Z0: np.ndarray, H: np.ndarray, horizon: float, n_samples: int) -> np.ndarray:
-    """``H expm(F t_k) Z0`` at ``n_samples`` uniform ``t_k`` on ``[0, horizon]``, shape (N, p, m).
-
-    Exact transition matrices ``expm(F h)`` and ``expm(F h L)`` advance blocks of ``L ≈ sqrt(N)``
-    samples (matrix products instead of a Python loop over all samples).
-    """
-    h = horizon / (n_samples - 1)
-    block = max(1, int(math.isqrt(n_samples)))
-    first = np.empty((block,) + Z0.shape)
-    z = Z0.copy()
-    step = sla.expm(F * h)
-    for k in range(block):
-        first[k] = z
-        z = step @ z
-    jump = sla.expm(F * (h * block))
-    out = np.empty((n_samples, H.shape[0], Z0.shape[1]))
-    current = first
-    for start in range(0, n_samples, block):
-        stop = min(start + block, n_samples)
-        out[start:stop] = np.einsum("pk,tkm->tpm", H, current[: stop - start])
-        current = np.einsum("jk,tkm->tjm", jump, current)
-    return out
-
-
-def sampled_step(A, B, C, D, horizon: float, n_samples: int) -> np.ndarray:
-    """Exact unit-step responses at ``n_samples`` uniform times on ``[0, horizon]``, shape (N, p, m).
-
-    The state ``z = [x; u]`` of ``z' = [[A, B], [0, 0]] z``, ``z(0) = [0; I]`` is advanced with
-    exact transition matrices (only round-off), so integrators and unstable poles are fine.
-    """
-    A, B, C, D = (np.asarray(x, dtype=float) for x in (A, B, C, D))
-    n, m = B.shape
-    F = np.zeros((n + m, n + m))
-    F[:n, :n] = A
-    F[:n, n:] = B
-    Z0 = np.vstack([np.zeros((n, m)), np.eye(m)])
-    return _sampled_free_response(F, Z0, np.hstack([C, D]), horizon, n_samples)
-
-
-def sampled_impulse(A, B, C, horizon: float, n_samples: int) -> np.ndarray:
-    """Exact samples of ``C expm(A t) B`` (impulse response without ``D δ(t)``), shape (N, p, m)."""
-    A, B, C = (np.asarray(x, dtype=float) for x in (A, B, C))
-    return _sampled_free_response(A, B.copy(), C, horizon, n_samples)
 
 
 def _n_samples(horizon: float, *systems_A) -> int:
@@ -575,8 +529,8 @@ def _step_relative_error(full, reduced, horizon: float) -> float:
     Af, Bf, Cf, Df = system_arrays(full, "full")
     Ar, Br, Cr, Dr = system_arrays(reduced, "reduced")
     n = _n_samples(horizon, Af, Ar)
-    yf = sampled_step(Af, Bf, Cf, Df, horizon, n)
-    yr = sampled_step(Ar, Br, Cr, Dr, horizon, n)
+    yf = step_samples(Af, Bf, Cf, Df, horizon, n)
+    yr = step_samples(Ar, Br, Cr, Dr, horizon, n)
     if not (np.isfinite(yf).all() and np.isfinite(yr).all()):
         return float("inf")
     return float(np.abs(yf - yr).max() / np.abs(yf).max())
@@ -584,7 +538,7 @@ def _step_relative_error(full, reduced, horizon: float) -> float:
 
 def _full_peak(full, horizon: float) -> float:
     A, B, C, D = system_arrays(full, "full")
-    return float(np.abs(sampled_step(A, B, C, D, horizon, _n_samples(horizon, A))).max())
+    return float(np.abs(step_samples(A, B, C, D, horizon, _n_samples(horizon, A))).max())
 
 
 def _measure(

@@ -15,7 +15,6 @@ Examples
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import time
@@ -25,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from flexred.models.errors import FlexredTypeError, FlexredValueError
-from flexred.reduction.sweep.spec import DATASET_LAYOUT, AngleAxis, parse_axis
+from flexred.reduction.sweep.spec import AngleAxis, GridSpecBase, parse_axis, spec_fields
 
 __all__ = ["ArmSweepSpec", "sweep_arm", "is_arm", "parse_grid"]
 
@@ -59,64 +58,41 @@ def parse_grid(grid, angle_names) -> tuple[AngleAxis, ...]:
 
 
 @dataclass(frozen=True)
-class ArmSweepSpec:
-    """Everything that determines an arm sweep's numbers (its fingerprint covers all of it)."""
+class ArmSweepSpec(GridSpecBase):
+    """Everything that determines an arm sweep's numbers (its fingerprint covers all of it).
 
-    model: str
-    model_source_hash: str
-    coordinates: tuple[str, ...]
-    inputs: tuple[str, ...]
-    outputs: tuple[str, ...]
-    parameter_names: tuple[str, ...]
-    parameter_values: tuple[float, ...]
+    The fields of :class:`~flexred.reduction.sweep.spec.GridSpecBase` (keyword-only) and the grid:
+
+    Attributes
+    ----------
+    angle_names : tuple of str
+        Every angle of the arm.
+    axes : tuple of AngleAxis
+        The swept angles [deg] (the dataset's dimensions, in this order).
+    fixed : tuple of (str, float)
+        The other angles' values [deg] (absent ones: 0).
+    """
+
     angle_names: tuple[str, ...]
     axes: tuple[AngleAxis, ...]
     fixed: tuple[tuple[str, float], ...]
-    order: int | None
-    tol: float | None
-    shift: float
-    method: str
-    horizon: float | None
-    n_time: int
-    certificate: bool = False
-    dc_correction: bool = False
 
     @property
     def n_configs(self) -> int:
         return int(np.prod([a.degrees.size for a in self.axes]))
 
-    @property
-    def n_states(self) -> int:
-        return 2 * len(self.coordinates)
-
-    @property
-    def r_max(self) -> int:
-        return self.order if self.order is not None else self.n_states
-
     def as_json(self) -> dict:
         return {
-            "kind": "arm", "dataset_layout": DATASET_LAYOUT, "model": self.model, "model_source_hash": self.model_source_hash,
-            "coordinates": list(self.coordinates), "inputs": list(self.inputs), "outputs": list(self.outputs),
-            "parameters": {n: float(v).hex() for n, v in zip(self.parameter_names, self.parameter_values)},
+            "kind": "arm",
+            **self.settings_json(),
             "angles": list(self.angle_names),
             "grid": {a.name: [float(x).hex() for x in a.degrees] for a in self.axes},
             "fixed": {n: float(v).hex() for n, v in self.fixed},
-            "order": self.order, "tol": None if self.tol is None else float(self.tol).hex(),
-            "shift": float(self.shift).hex(), "method": self.method,
-            "horizon": None if self.horizon is None else float(self.horizon).hex(), "n_time": self.n_time,
-            "certificate": self.certificate, "dc_correction": self.dc_correction,
-        }  # fmt: skip
-
-    @property
-    def fingerprint(self) -> str:
-        text = json.dumps(self.as_json(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode()).hexdigest()[:32]
+        }
 
     def describe(self) -> str:
-        what = f"order {self.order}" if self.order is not None else f"tol {self.tol:g}"
         axes = ", ".join(f"{a.name} {a.degrees[0]:g}..{a.degrees[-1]:g} deg ({a.degrees.size})" for a in self.axes)
-        dc = " with DC correction" if self.dc_correction else ""
-        return f"arm {self.model}, {axes}, {self.method}{dc}, {what}, shift {self.shift:g}"
+        return f"arm {self.model}, {axes}, {self.settings_text()}"
 
     def angles_deg(self) -> np.ndarray:
         """The configurations (n_configs, n_angles) [deg], row-major over the axes."""
@@ -171,12 +147,8 @@ def sweep_arm(model, grid, *, fixed=None, params=None, settings: dict[str, Any],
     order = plan._checked_order(settings["order"], settings["tol"], settings["method"], gen)
     p = arm.parameter_vector(params)
     spec = ArmSweepSpec(
-        model=arm.name, model_source_hash=arm.source_hash, coordinates=arm.coordinates, inputs=arm.inputs,
-        outputs=arm.outputs, parameter_names=arm.parameter_names, parameter_values=tuple(float(x) for x in p),
-        angle_names=arm.angle_names, axes=axes, fixed=tuple((k, float(v)) for k, v in fixed.items()), order=order,
-        tol=settings["tol"], shift=settings["shift"], method=settings["method"], horizon=settings["horizon"],
-        n_time=settings["n_time"], certificate=settings["certificate"],
-        dc_correction=bool(settings.get("dc_correction", False)),
+        angle_names=arm.angle_names, axes=axes, fixed=tuple((k, float(v)) for k, v in fixed.items()),
+        **spec_fields(arm, p, settings, order),
     )  # fmt: skip
     run = dict(executor=settings["executor"], scheduler=settings["scheduler"], max_workers=settings["max_workers"],
                progress=progress)  # fmt: skip

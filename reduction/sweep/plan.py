@@ -20,7 +20,7 @@ from flexred.models.errors import (
 )
 from flexred.reduction.sweep.executors import EXECUTORS, local_cores
 from flexred.reduction.sweep.chunk import BATCHED_FIXED_ORDER_METHODS, DC_CORRECTION_METHODS, FAST_METHOD, ChunkTask
-from flexred.reduction.sweep.spec import SweepSpec
+from flexred.reduction.sweep.spec import SweepSpec, spec_fields
 
 #: models the sweep knows by name (see :func:`flexred.codegen.load`)
 MODEL_NAMES = ("radial", "tangential", "coupled", "full13")
@@ -375,26 +375,7 @@ def build_spec(model, axis2, axis3, params, settings: dict[str, Any]) -> SweepSp
     s = settings
     order = _checked_order(s["order"], s["tol"], s["method"], model)
     p = plan_parameter_vector(model, default_parameters(model) if params is None else params)
-    return SweepSpec(
-        model=str(model.name),
-        model_source_hash=str(getattr(model, "source_hash", "")),
-        coordinates=tuple(model.coordinates),
-        inputs=tuple(model.inputs),
-        outputs=tuple(model.outputs),
-        parameter_names=tuple(model.parameter_names),
-        parameter_values=tuple(float(x) for x in p),
-        theta1=s["theta1"],
-        theta2=axis2,
-        theta3=axis3,
-        order=order,
-        tol=s["tol"],
-        shift=s["shift"],
-        method=s["method"],
-        horizon=s["horizon"],
-        n_time=s["n_time"],
-        certificate=s["certificate"],
-        dc_correction=s["dc_correction"],
-    )
+    return SweepSpec(theta1=s["theta1"], theta2=axis2, theta3=axis3, **spec_fields(model, p, s, order))
 
 
 def evaluate_grid(model, spec: SweepSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -22,7 +22,7 @@ from flexred.models.errors import FlexredTypeError, FlexredValueError, NonFinite
 #: (2: per-channel step error, issue 15)
 DATASET_LAYOUT = 2
 
-__all__ = ["AngleAxis", "parse_axis", "SweepSpec"]
+__all__ = ["AngleAxis", "GridSpecBase", "parse_axis", "spec_fields", "SweepSpec"]
 
 
 @dataclass(frozen=True)
@@ -135,9 +135,13 @@ def parse_axis(value: Any, name: str) -> AngleAxis:
 # specification and fingerprint
 
 
-@dataclass(frozen=True)
-class SweepSpec:
-    """Everything that determines a sweep's numbers (its fingerprint covers all of it).
+@dataclass(frozen=True, kw_only=True)
+class GridSpecBase:
+    """What every sweep's specification holds besides its grid: the model's names and the reduction settings.
+
+    The base of :class:`SweepSpec` (the built-in models' θ2 × θ3 grid) and of
+    :class:`flexred.reduction.sweep.arm.ArmSweepSpec` (a user's arm over named axes); a subclass adds its
+    grid and its :meth:`as_json`, which starts from :meth:`settings_json`.
 
     Attributes
     ----------
@@ -149,9 +153,6 @@ class SweepSpec:
         Names from the model.
     parameter_names : tuple of str
     parameter_values : tuple of float
-    theta1 : float
-        The fixed first joint angle [deg].
-    theta2, theta3 : AngleAxis
     order : int or None
         Fixed order, or None when ``tol`` chooses it.
     tol : float or None
@@ -178,9 +179,6 @@ class SweepSpec:
     outputs: tuple[str, ...]
     parameter_names: tuple[str, ...]
     parameter_values: tuple[float, ...]
-    theta1: float
-    theta2: AngleAxis
-    theta3: AngleAxis
     order: int | None
     tol: float | None
     shift: float
@@ -191,10 +189,6 @@ class SweepSpec:
     dc_correction: bool = False
 
     @property
-    def n_configs(self) -> int:
-        return self.theta2.degrees.size * self.theta3.degrees.size
-
-    @property
     def n_states(self) -> int:
         return 2 * len(self.coordinates)
 
@@ -202,8 +196,8 @@ class SweepSpec:
     def r_max(self) -> int:
         return self.order if self.order is not None else self.n_states
 
-    def as_json(self) -> dict:
-        """Exact, JSON-serializable description (floats as ``float.hex``)."""
+    def settings_json(self) -> dict:
+        """The exact, JSON-serializable model names and settings (floats as ``float.hex``)."""
         return {
             "dataset_layout": DATASET_LAYOUT,
             "model": self.model,
@@ -212,9 +206,6 @@ class SweepSpec:
             "inputs": list(self.inputs),
             "outputs": list(self.outputs),
             "parameters": {n: float(v).hex() for n, v in zip(self.parameter_names, self.parameter_values)},
-            "theta1": float(self.theta1).hex(),
-            "theta2": [float(x).hex() for x in self.theta2.degrees],
-            "theta3": [float(x).hex() for x in self.theta3.degrees],
             "order": self.order,
             "tol": None if self.tol is None else float(self.tol).hex(),
             "shift": float(self.shift).hex(),
@@ -227,15 +218,82 @@ class SweepSpec:
 
     @property
     def fingerprint(self) -> str:
-        """SHA-256 (first 32 hex digits) of :meth:`as_json`."""
+        """SHA-256 (first 32 hex digits) of the subclass's ``as_json()`` (the settings and the grid)."""
         text = json.dumps(self.as_json(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:32]
 
-    def describe(self) -> str:
+    def settings_text(self) -> str:
+        """``"<method>[ with DC correction], order r | tol t, shift a"`` (the end of :meth:`describe`)."""
         what = f"order {self.order}" if self.order is not None else f"tol {self.tol:g}"
+        return f"{self.method}{' with DC correction' if self.dc_correction else ''}, {what}, shift {self.shift:g}"
+
+
+def spec_fields(model, parameter_values, settings: dict, order: int | None) -> dict:
+    """The :class:`GridSpecBase` fields of a sweep of ``model`` (built-in or arm) with checked ``settings``.
+
+    Parameters
+    ----------
+    model : GeneratedModel or ArmModel
+        Its ``name``, ``source_hash``, ``coordinates``, ``inputs``, ``outputs`` and ``parameter_names``.
+    parameter_values : array_like, shape (n_p,)
+    settings : dict
+        Checked settings (``tol``, ``shift``, ``method``, ``horizon``, ``n_time``, ``certificate``,
+        ``dc_correction``; :func:`flexred.reduction.sweep.plan.check_settings`).
+    order : int or None
+        The checked order.
+    """
+    return dict(
+        model=str(model.name),
+        model_source_hash=str(getattr(model, "source_hash", "")),
+        coordinates=tuple(model.coordinates),
+        inputs=tuple(model.inputs),
+        outputs=tuple(model.outputs),
+        parameter_names=tuple(model.parameter_names),
+        parameter_values=tuple(float(x) for x in parameter_values),
+        order=order,
+        tol=settings["tol"],
+        shift=settings["shift"],
+        method=settings["method"],
+        horizon=settings["horizon"],
+        n_time=settings["n_time"],
+        certificate=settings["certificate"],
+        dc_correction=bool(settings.get("dc_correction", False)),
+    )
+
+
+@dataclass(frozen=True)
+class SweepSpec(GridSpecBase):
+    """Everything that determines a built-in model's sweep (its fingerprint covers all of it).
+
+    The fields of :class:`GridSpecBase` (keyword-only) and the grid:
+
+    Attributes
+    ----------
+    theta1 : float
+        The fixed first joint angle [deg].
+    theta2, theta3 : AngleAxis
+    """
+
+    theta1: float
+    theta2: AngleAxis
+    theta3: AngleAxis
+
+    @property
+    def n_configs(self) -> int:
+        return self.theta2.degrees.size * self.theta3.degrees.size
+
+    def as_json(self) -> dict:
+        """Exact, JSON-serializable description (floats as ``float.hex``)."""
+        return {
+            **self.settings_json(),
+            "theta1": float(self.theta1).hex(),
+            "theta2": [float(x).hex() for x in self.theta2.degrees],
+            "theta3": [float(x).hex() for x in self.theta3.degrees],
+        }
+
+    def describe(self) -> str:
         return (
             f"model {self.model}, {self.theta2.degrees.size}x{self.theta3.degrees.size} angles "
             f"(theta2 {self.theta2.degrees[0]:g}..{self.theta2.degrees[-1]:g} deg, theta3 "
-            f"{self.theta3.degrees[0]:g}..{self.theta3.degrees[-1]:g} deg), {self.method}"
-            f"{' with DC correction' if self.dc_correction else ''}, {what}, shift {self.shift:g}"
+            f"{self.theta3.degrees[0]:g}..{self.theta3.degrees[-1]:g} deg), {self.settings_text()}"
         )
