@@ -134,3 +134,27 @@ def test_petrov_galerkin_is_not_symmetrized_and_shapes_are_checked():
         project_second_order(V, K=np.eye(4))
     with pytest.raises(DimensionError, match="C has shape"):
         project_second_order(V, C=np.ones((2, 4)))
+
+
+@pytest.mark.slow  # ~4-12 s: the finite-element arm's local bases at three nodes (the aligned path had no test)
+def test_aligned_interpolation_reproduces_the_local_galerkin_models_at_its_nodes():
+    """parametric/interpolated projects the aligned local bases through algorithms/projection: at a grid node
+    the interpolated model has the poles of the local Galerkin model there (basis-invariant; 1e-9 rel)."""
+    from flexred.models.examples.fe_arm import fe_arm
+    from flexred.models.resolve import resolve_model
+    from flexred.reduction.parametric.box import AngleBox
+    from flexred.reduction.parametric.interpolated import build_interpolated
+    from flexred.reduction.parametric.local import galerkin_state_matrices, local_basis
+
+    model = resolve_model(fe_arm(1)).affine()  # numeric affine terms (no sympy): 6 coordinates
+    box = AngleBox.from_degrees({"theta1": (0, 0, 1), "theta2": (0, 90, 3)})
+    rom = build_interpolated(model, box, 3, 0.2)
+    for node in box.grid():
+        A_interp = rom.state_matrices(node[None])[0][0]
+        A_local = galerkin_state_matrices(model, node, local_basis(model, node, 3, 0.2).W)[0]
+        poles_interp, poles_local = np.linalg.eigvals(A_interp), np.linalg.eigvals(A_local)
+        scale = np.abs(poles_local).max()
+        for part in (np.real, np.imag):  # undamped: a conjugate pair per mode, rigid poles at 0
+            np.testing.assert_allclose(
+                np.sort(part(poles_interp)), np.sort(part(poles_local)), rtol=0, atol=1e-9 * scale
+            )

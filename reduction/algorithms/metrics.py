@@ -2,8 +2,9 @@ r"""Error measures of a reduced model against the full one.
 
 * :func:`step_error`, :func:`impulse_error`: time-domain errors on a horizon ``[0, T]``, from
   responses that are exact at the sample times (zero-order-hold discretization of the state
-  equation with :func:`scipy.linalg.expm` of an augmented matrix), so they also work for
-  marginally stable and unstable systems whose responses grow;
+  equation with :func:`scipy.linalg.expm` of an augmented matrix, advanced in blocks of about
+  ``sqrt(N)`` samples by :func:`free_response_samples`), so they also work for marginally stable and
+  unstable systems whose responses grow;
 * :func:`shifted_hinf_error`: the frequency-domain error on the line ``Re s = a``,
 
   .. math::

@@ -20,8 +20,9 @@ arithmetic is fixed: ``(Wᵀ X) V`` by ``matmul``, ``(Wᵀ * d) V`` for a diagon
 identity, ``Wᵀ B``, ``C V``.
 
 Used by the structure-preserving reductors (:mod:`flexred.reduction.reductors.structure`,
-``structure_damped``), the parametric model (:mod:`flexred.reduction.parametric.build`, ``local``)
-and the controllers' damped reduction (:mod:`flexred.reduction.control.grid`).
+``structure_damped``), the parametric model (:mod:`flexred.reduction.parametric.build`, ``local``,
+``interpolated``) and the controllers (:mod:`flexred.reduction.control.grid`: the damped reduction;
+``control.design``: the rigid-body model).
 """
 
 from __future__ import annotations

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexred.codegen.affine import AffineModel
+from flexred.reduction.algorithms.projection import project_matrix, project_second_order
 from flexred.reduction.parametric.box import AngleBox
 from flexred.reduction.parametric.local import local_basis
 from flexred.reduction.parametric.rom import ReducedMatrices, state_matrices_batch
@@ -150,11 +151,11 @@ def build_interpolated(model: AffineModel, box: AngleBox, k: int, shift: float) 
         Q[nr:, nr:] = _polar(W[:, nr:].T @ W0[:, nr:])
         Wa = W @ Q
         M, K, _ = (x[0] for x in model.evaluate(t[None]))
-        Ms.append(Wa.T @ M @ Wa)
-        Kf = Wa[:, nr:].T @ K @ Wa[:, nr:]
-        Ks.append(Kf)
-        Bs.append(Wa.T @ model.B)
-        Cs.append(model.C_at(t[None])[0] @ Wa)
+        red = project_second_order(Wa, M=M, B=model.B, C=model.C_at(t[None])[0])
+        Ms.append(red.M)
+        Ks.append(project_matrix(K, Wa[:, nr:]))
+        Bs.append(red.B)
+        Cs.append(red.C)
     Ms, Ks = np.array(Ms), np.array(Ks)
     M0h = _sym_fun(Ms[ref], np.sqrt)
     M0ih = _sym_fun(Ms[ref], lambda w: 1 / np.sqrt(w))
