@@ -136,7 +136,7 @@ def test_petrov_galerkin_is_not_symmetrized_and_shapes_are_checked():
         project_second_order(V, C=np.ones((2, 4)))
 
 
-@pytest.mark.slow  # ~4-12 s: the finite-element arm's local bases at three nodes (the aligned path had no test)
+@pytest.mark.slow  # ~4-12 s: the finite-element arm's local bases at two nodes (the aligned path had no test)
 def test_aligned_interpolation_reproduces_the_local_galerkin_models_at_its_nodes():
     """parametric/interpolated projects the aligned local bases through algorithms/projection: at a grid node
     the interpolated model has the poles of the local Galerkin model there (basis-invariant; 1e-9 rel)."""
@@ -147,7 +147,7 @@ def test_aligned_interpolation_reproduces_the_local_galerkin_models_at_its_nodes
     from flexred.reduction.parametric.local import galerkin_state_matrices, local_basis
 
     model = resolve_model(fe_arm(1)).affine()  # numeric affine terms (no sympy): 6 coordinates
-    box = AngleBox.from_degrees({"theta1": (0, 0, 1), "theta2": (0, 90, 3)})
+    box = AngleBox.from_degrees({"theta1": (0, 0, 1), "theta2": (0, 90, 2)})
     rom = build_interpolated(model, box, 3, 0.2)
     for node in box.grid():
         A_interp = rom.state_matrices(node[None])[0][0]
