@@ -44,7 +44,15 @@ import numpy as np
 
 from flexred.models.errors import DimensionError, FlexredValueError
 
-__all__ = ["interval_basis", "CellCertificate", "BoxCertificate", "certify_box", "modal_damping_bound"]
+__all__ = [
+    "interval_basis",
+    "CellCertificate",
+    "BoxCertificate",
+    "CellPlant",
+    "cell_plant",
+    "certify_box",
+    "modal_damping_bound",
+]
 
 #: relative safety factor on the H∞ norm (AB13DD's tolerance is 1e-10)
 RADIUS_SAFETY = 1e-6
@@ -181,13 +189,21 @@ class _Plant:
     omega_max: float = 0.0  # largest natural frequency at the centre
     omega_flexible_min: float | None = None  # smallest flexible one, when the rigid modes are exact over the box
     modal_zeta: float | None = None  # uniform modal damping ratio (None: none)
+    modes: np.ndarray | None = None  # Φ (n, n): q = Φ η
+    scale: np.ndarray | None = None  # s (n,): x = [S η; η']
 
 
 def _plant_at(
-    model, theta: np.ndarray, K_extra: np.ndarray, D_extra: np.ndarray, modal_zeta: float | None = None
+    model,
+    theta: np.ndarray,
+    K_extra: np.ndarray,
+    D_extra: np.ndarray,
+    modal_zeta: float | None = None,
+    slow_scale: float | None = None,
 ) -> _Plant:
-    """State space x = [S η; η'] with q = Φ η (Φ: mass-normalized modes at θ, S = diag(max(ω, ω_ref)));
-    with ``modal_zeta`` the modal damping ``2 ζ diag(ω)`` is added in these coordinates."""
+    """State space x = [S η; η'] with q = Φ η (Φ: mass-normalized modes at θ, S = diag(max(ω, ω_ref)),
+    ``ω_ref = slow_scale`` or by default 1e-3 ω_max); with ``modal_zeta`` the modal damping ``2 ζ diag(ω)`` is
+    added in these coordinates."""
     from scipy.linalg import eigh
 
     M, K, D = (x[0] for x in model.evaluate(theta[None, :]))
@@ -197,6 +213,7 @@ def _plant_at(
     w2, Phi = eigh(K, M)
     omega = np.sqrt(np.clip(w2, 0.0, None))
     ref = max(float(omega.max()) * 1e-3, 1e-12) if omega.max() > 0 else 1.0
+    ref = ref if slow_scale is None else float(slow_scale)
     s = np.maximum(omega, ref)
     S_inv = np.diag(1.0 / s)
     n = M.shape[0]
@@ -218,7 +235,7 @@ def _plant_at(
         norm_CS=np.array([two(Ck @ Phi @ S_inv) for Ck in model.C]),
         norm_B=two(Bt), norm_Omega=two(Kt @ S_inv), norm_Dc=two(Dt),
         norm_K=np.array([two(Phi.T @ Kk @ Phi) for Kk in model.K]), omega_max=float(omega.max()), modal_zeta=modal_zeta,
-        omega_flexible_min=_exact_rigid_gap(model, Phi, omega, K_extra),
+        omega_flexible_min=_exact_rigid_gap(model, Phi, omega, K_extra), modes=Phi, scale=s,
     )  # fmt: skip
 
 
@@ -254,8 +271,8 @@ def _uncertainty_channels(plant: _Plant, ctrl):
 
     In the centre's modal coordinates (``z1 = S η``, ``z2 = η'``) the change over the cell enters in
     two places only: the acceleration rows, ``z2' += w1`` with ``w1 = Δ1 [z1; z2; u]``,
-    :math:`\Delta_1 = [-\Delta(	ilde M^{-1}	ilde K S^{-1}),\ -\Delta(	ilde M^{-1}	ilde D),\ \Delta(	ilde M^{-1})	ilde B]`,
-    and the measurement, ``y += w2`` with ``w2 = Δ2 z1``, :math:`\Delta_2 = \Delta	ilde C S^{-1}`.
+    :math:`\Delta_1 = [-\Delta(\tilde M^{-1}\tilde K S^{-1}),\ -\Delta(\tilde M^{-1}\tilde D),\ \Delta(\tilde M^{-1})\tilde B]`,
+    and the measurement, ``y += w2`` with ``w2 = Δ2 z1``, :math:`\Delta_2 = \Delta\tilde C S^{-1}`.
     """
     Ak, Bk, Ck, Dk = ctrl
     n = plant.A.shape[0] // 2
@@ -272,21 +289,23 @@ def _uncertainty_channels(plant: _Plant, ctrl):
     return A, np.hstack([Bw1, Bw2]), np.vstack([Cv1, Cv2]), Dv, (2 * n + m, n)
 
 
-def _perturbation_bounds(plant: _Plant, phi: np.ndarray) -> tuple[float, float]:
-    r"""Upper bounds :math:`(arepsilon_1, arepsilon_2)` of :math:`\|\Delta_1\|_2`, :math:`\|\Delta_2\|_2` over the cell.
+def _perturbation_bounds(plant: _Plant, phi: np.ndarray) -> tuple[float, float, float, float]:
+    r"""Upper bounds :math:`(\varepsilon_1, \varepsilon_2)` of :math:`\|\Delta_1\|_2`, :math:`\|\Delta_2\|_2` over the cell,
+    then the two parts of :math:`\varepsilon_1`: the bound of the state columns (the first two blocks, a bound of
+    :math:`\|\Delta A\|`) and of the input column (:math:`\|\Delta B\| \le e\|\tilde B\|`).
 
-    With :math:`	ilde M(	heta) = I + \Delta_M` (modal coordinates of the centre, :math:`\|\Delta_M\| \le \mu < 1`),
-    :math:`\|	ilde M^{-1} - I\| \le \mu / (1 - \mu) = e`;
-    :math:`\|\Delta(	ilde M^{-1}	ilde K S^{-1})\| \le e(\|\Omega\| + \kappa) + \kappa`,
-    :math:`\|\Delta(	ilde M^{-1}	ilde D)\| \le e(\|D_c\| + \delta) + \delta`,
-    :math:`\|\Delta(	ilde M^{-1})	ilde B\| \le e\|	ilde B\|`, :math:`\|\Delta_2\| \le \gamma`, with
+    With :math:`\tilde M(\theta) = I + \Delta_M` (modal coordinates of the centre, :math:`\|\Delta_M\| \le \mu < 1`),
+    :math:`\|\tilde M^{-1} - I\| \le \mu / (1 - \mu) = e`;
+    :math:`\|\Delta(\tilde M^{-1}\tilde K S^{-1})\| \le e(\|\Omega\| + \kappa) + \kappa`,
+    :math:`\|\Delta(\tilde M^{-1}\tilde D)\| \le e(\|D_c\| + \delta) + \delta`,
+    :math:`\|\Delta(\tilde M^{-1})\tilde B\| \le e\|\tilde B\|`, :math:`\|\Delta_2\| \le \gamma`, with
     :math:`\mu, \kappa, \delta, \gamma` the sums :math:`\sum_k \phi_k \|X_k\|` of the M, K, D and C terms
     (``phi``: the enclosures' half-widths about the centre). A block row's norm is bounded by the sum
     of its blocks' norms.
     """
     mu = float(phi @ plant.norm_M)
     if mu >= 1.0:
-        return float("inf"), float("inf")
+        return (float("inf"),) * 4
     e = mu / (1.0 - mu)
     kappa = float(phi @ plant.norm_KS)
     delta = float(phi @ plant.norm_D)
@@ -295,8 +314,8 @@ def _perturbation_bounds(plant: _Plant, phi: np.ndarray) -> tuple[float, float]:
             plant.modal_zeta, mu, float(phi @ plant.norm_K), plant.omega_max, plant.omega_flexible_min
         )
     gamma = float(phi @ plant.norm_CS)
-    eps1 = e * (plant.norm_Omega + kappa) + kappa + e * (plant.norm_Dc + delta) + delta + e * plant.norm_B
-    return eps1, gamma
+    d_state = e * (plant.norm_Omega + kappa) + kappa + e * (plant.norm_Dc + delta) + delta
+    return d_state + e * plant.norm_B, gamma, d_state, e * plant.norm_B
 
 
 def modal_damping_bound(
@@ -348,8 +367,8 @@ def modal_damping_bound(
 
 
 def _small_gain(plant: _Plant, ctrl, eps1: float, eps2: float) -> float:
-    r""":math:`\|\mathrm{diag}(arepsilon_1 I, arepsilon_2 I)\, G_{vw}\|_\infty` (< 1 proves stability for
-    every :math:`\|\Delta_1\| \le arepsilon_1`, :math:`\|\Delta_2\| \le arepsilon_2`; ``inf`` when the loop
+    r""":math:`\|\mathrm{diag}(\varepsilon_1 I, \varepsilon_2 I)\, G_{vw}\|_\infty` (< 1 proves stability for
+    every :math:`\|\Delta_1\| \le \varepsilon_1`, :math:`\|\Delta_2\| \le \varepsilon_2`; ``inf`` when the loop
     at the centre is unstable)."""
     import control
 
@@ -363,6 +382,82 @@ def _small_gain(plant: _Plant, ctrl, eps1: float, eps2: float) -> float:
         return 0.0
     gain, _ = control.linfnorm(control.ss(A, Bw, scale[:, None] * Cv, scale[:, None] * Dv), tol=1e-10)
     return float(gain) * (1.0 + RADIUS_SAFETY)
+
+
+@dataclass(frozen=True, eq=False)
+class CellPlant:
+    r"""The full plant over one cell of angles: its matrices at the cell's centre and bounds of their change.
+
+    State ``x = [S η; η']`` in the centre's modal coordinates (``q = Φ_c η``, :func:`_plant_at`), so that
+    ``x' = A(θ) x + B(θ) u``, ``y = C(θ) x`` for every θ of the cell with
+
+    .. math:: \|A(\theta) - A\|_2 \le d_A, \quad \|B(\theta) - B\|_2 \le d_B, \quad \|C(\theta) - C\|_2 \le d_C
+
+    (:func:`_perturbation_bounds`: the change is in the acceleration rows and the measurement only).
+
+    Attributes
+    ----------
+    A : ndarray (2n, 2n)
+    B : ndarray (2n, m)
+    C : ndarray (p, 2n)
+        At the centre.
+    d_A, d_B, d_C : float
+        The bounds (``inf`` where the mass matrix's change is not bounded below 1 in these coordinates).
+    transform : ndarray (2n, 2n)
+        ``T`` with ``[q; q'] = T x`` (``T = diag(Φ_c S⁻¹, Φ_c)``).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    d_A: float
+    d_B: float
+    d_C: float
+    transform: np.ndarray
+
+
+def cell_plant(
+    model,
+    lower: Sequence[float],
+    upper: Sequence[float],
+    *,
+    stiffness: np.ndarray | None = None,
+    damping: np.ndarray | None = None,
+    modal_damping: float | None = None,
+    slow_scale: float | None = None,
+) -> CellPlant:
+    """The plant at the centre of the box ``[lower, upper]`` [rad] and rigorous bounds of its change over it.
+
+    Parameters
+    ----------
+    model : flexred.codegen.affine.AffineModel
+    lower, upper : sequence of float, shape (n_a,)
+        The cell (one interval per angle of ``model.basis``) [rad].
+    stiffness, damping : ndarray (n, n), optional
+        Constant terms added to ``K(θ)``, ``D(θ)`` (as :func:`certify_box`).
+    modal_damping : float, optional
+        One modal damping ratio for every flexible mode (as :func:`certify_box`).
+    slow_scale : float, optional
+        The smallest entry of ``S`` (default ``1e-3 ω_max``): modes slower than it (the rigid ones) get it.
+        A sampled-data certificate takes about ``1/dt``, so that a state increment in one sample weighs the
+        rigid positions and rates alike [1/time unit].
+
+    Returns
+    -------
+    CellPlant
+    """
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    n = model.n
+    K_extra = np.zeros((n, n)) if stiffness is None else np.asarray(stiffness, dtype=float)
+    D_extra = np.zeros((n, n)) if damping is None else np.asarray(damping, dtype=float)
+    lo, hi = interval_basis(model.basis, lower, upper)
+    theta_c = 0.5 * (lower + upper)
+    f_c = model.basis(theta_c[None, :])[0]
+    phi = np.maximum(np.abs(lo - f_c), np.abs(hi - f_c))
+    plant = _plant_at(model, theta_c, K_extra, D_extra, modal_damping, slow_scale)
+    _, d_C, d_A, d_B = _perturbation_bounds(plant, phi)
+    T = np.block([[plant.modes / plant.scale, np.zeros((n, n))], [np.zeros((n, n)), plant.modes]])
+    return CellPlant(plant.A, plant.B, plant.C, d_A, d_B, d_C, T)
 
 
 # ------------------------------------------------------------------------------ results
@@ -528,7 +623,7 @@ def certify_box(
                 f"got {ctrl[3].shape[0]} and {ctrl[3].shape[1]}"
             )
         stable = bool(np.linalg.eigvals(_closed_loop(plant, ctrl)).real.max() < 0)
-        eps = _perturbation_bounds(plant, phi)
+        eps = _perturbation_bounds(plant, phi)[:2]
         gain = _small_gain(plant, ctrl, *eps) if stable else float("inf")
         cell = CellCertificate(np.radians(a_deg), np.radians(b_deg), np.radians(c_deg), stable, eps, gain, gain < 1.0)
         if cell.certified or depth >= max_depth or not stable:

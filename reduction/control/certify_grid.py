@@ -17,7 +17,9 @@ Two statements, both for every *frozen* angle (not for a time-varying θ(t): the
   the controller of each grid point's cell closed around the *full* linear model, interval
   enclosures of its affine form plus the small-gain theorem, bisected; modal damping through its
   rigorous per-cell bound. ``certified_fraction`` is the proven share of the box by measure. The
-  sampled-data loops of ``dlqg`` / ``mpc`` are not covered by it (None, said so).
+  sampled-data loops of ``dlqg`` / ``mpc`` (the MPC's unconstrained law: the constrained MPC while no
+  bound is active) through :func:`flexred.reduction.sampled_certificate.certify_sampled_box` (the exact
+  ZOH discretization, its change over a cell bounded, the discrete small-gain theorem).
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ class GridCertificates:
     box_note: str
     on: str
     reasons: tuple = ()
+    sampled: bool = False  # the box certificate is the sampled-data one (dlqg, mpc)
 
     def summary(self) -> dict:
         computed = np.isfinite(self.nu_gap) & np.isfinite(self.stability_margin)
@@ -66,8 +69,17 @@ class GridCertificates:
         theorem = (
             "per configuration: Vinnicombe's nu-gap theorem, b(G_r, K) > delta_nu(G, G_r) => K stabilizes G ("
             + self.on
-            + "); over the box: certify_box (interval enclosures of the full model's affine form + small-gain theorem "
-            "around the loop at each cell's centre, the controller of the cell's grid point). Both for every FROZEN "
+            + "); over the box: "
+            + (
+                "certify_box (interval enclosures of the full model's affine form + small-gain theorem "
+                "around the loop at each cell's centre"
+                if not self.sampled
+                else "certify_sampled_box (the sampled-data loop at each frozen angle is exactly the discrete loop of "
+                "the ZOH discretization exp(A dt); its change over a cell bounded from interval enclosures of the full "
+                "model's affine form through the logarithmic norm + the discrete small-gain theorem on the unit circle "
+                "around the loop at each cell's centre"
+            )
+            + ", the controller of the cell's grid point). Both for every FROZEN "
             "angle, not for a time-varying theta(t) (the nonlinear slew checks motion)"
         )
         return {
@@ -231,17 +243,13 @@ def grid_certificates(grid, model, fixed_deg, full_models, *, max_depth: int = 5
         + ("; the MPC's unconstrained linear law is certified" if grid.design == "mpc" else ""),
     )
     box, note = None, ""
-    if grid.dt is not None:
-        note = (
-            f"not computed: the box certificate is for continuous loops; the {grid.design} design is a sampled-data loop "
-            "(its per-configuration nu-gap certificate is given)"
+    try:
+        box = _box(grid, model, fixed_deg, max_depth)
+        note = ("certify_box" if grid.dt is None else "certify_sampled_box (zero-order hold, sampled measurements)") + (
+            " on the full linear model" + ("" if grid.servo is None else " with the servo")
         )
-    else:
-        try:
-            box = _box(grid, model, fixed_deg, max_depth)
-            note = "certify_box on the full linear model" + ("" if grid.servo is None else " with the servo")
-        except FlexredValueError as exc:
-            note = f"not computed: {exc}"
+    except FlexredValueError as exc:
+        note = f"not computed: {exc}"
     return GridCertificates(
         stability_margin=np.array([c.stability_margin for c in certs]),
         nu_gap=np.array([c.nu_gap for c in certs]),
@@ -251,12 +259,16 @@ def grid_certificates(grid, model, fixed_deg, full_models, *, max_depth: int = 5
         box_note=note,
         on=on,
         reasons=tuple(c.reason for c in certs),
+        sampled=grid.dt is not None,
     )
 
 
 def _box(grid, model, fixed_deg, max_depth):
+    from functools import partial
+
     from flexred.reduction.box_certificate import certify_box
     from flexred.reduction.control.design import servo_columns
+    from flexred.reduction.sampled_certificate import certify_sampled_box
 
     affine, zeta = _affine_full(grid, model, fixed_deg)
     stiffness = damping = None
@@ -269,7 +281,8 @@ def _box(grid, model, fixed_deg, max_depth):
     outputs = tuple(affine.outputs)[: np.asarray(affine.C).shape[1]]  # the position outputs (the box's measurement)
     controllers = [_embedded(c.controller, outputs) for c in grid.configurations]
     grid_deg = grid.angles_deg[:, grid.angle_names.index(grid.axis)]
-    return certify_box(
+    prove = certify_box if grid.dt is None else partial(certify_sampled_box, dt=grid.dt)
+    return prove(
         affine,
         controllers,
         angle=grid.axis,
