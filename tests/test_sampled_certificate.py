@@ -120,6 +120,18 @@ def test_the_zoh_bound_holds_for_random_perturbations_of_a_random_matrix():
         zoh_change_bound(A[:3], B, 0.1, 0.1, 0.1)
 
 
+def test_the_zoh_bounds_are_attained_where_they_are_exact():
+    """A = 0, E = d_A I, F = d_B B/‖B‖: e^{d_A dt} - 1 and ‖B‖ ∫(e^{d_A s} - 1) ds + d_B ∫ e^{d_A s} ds are the
+    exact changes, so a bound that is smaller anywhere (a lost factor or term) fails here."""
+    B = np.array([[1.0, 0.0], [0.0, 2.0], [0.0, 0.0]])
+    d_A, d_B, dt = 0.7, 0.3, 0.2
+    zoh = zoh_change_bound(np.zeros((3, 3)), B, d_A, d_B, dt)
+    Phi, Gamma = _zoh(d_A * np.eye(3), B + d_B * B / np.linalg.norm(B, 2), dt)
+    exact_Phi, exact_Gamma = np.linalg.norm(Phi - np.eye(3), 2), np.linalg.norm(Gamma - dt * B, 2)
+    assert exact_Phi <= zoh.d_Phi <= exact_Phi * (1 + 1e-8)
+    assert exact_Gamma <= zoh.d_Gamma <= exact_Gamma * (1 + 1e-8)
+
+
 def _dlqg_at(model, deg: float, dt: float):
     """A discrete LQG designed on the full chain at ``deg`` (reads y1, y2; drives u)."""
     import control
