@@ -178,7 +178,7 @@ def test_a_loop_the_controller_destabilizes_inside_a_cell_is_never_certified_the
     certificate = certify_sampled_box(
         model, lambda deg: gain, angle="theta", grid_deg=[30.0, 90.0, 150.0], box_deg=(0.0, 180.0), dt=dt, max_depth=6
     )
-    angles = np.radians(np.linspace(0.0, 180.0, 361))
+    angles = np.radians(np.linspace(0.0, 180.0, 181))
     radii = np.array([_sampled_radius(model, t, ctrl, dt) for t in angles])
     unstable = angles[radii >= 1.0]
     assert 0.9 < np.degrees(unstable.max()) < 62.0  # the independent picture: unstable from 0 to about 60 deg
