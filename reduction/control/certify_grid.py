@@ -49,6 +49,10 @@ class GridCertificates:
     box_note : str
     on : str
         Which pair the ν-gap certificate is on.
+    reasons : tuple of str
+        Per configuration, why it is (not) certified.
+    sampled : bool
+        The box certificate is the sampled-data one (``dlqg``, ``mpc``: :mod:`flexred.reduction.sampled_certificate`).
     """
 
     stability_margin: np.ndarray
