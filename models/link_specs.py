@@ -24,6 +24,7 @@ import sympy as sp
 
 from flexred.errors import FlexredTypeError, FlexredValueError
 from flexred.models.link_shapes import BOUNDARIES, ShapeIntegrals, shape_integrals
+from flexred.models.link_torsion import TorsionIntegrals, torsion_integrals
 
 __all__ = [
     "FlexibleLink",
@@ -144,6 +145,13 @@ class FlexibleLink:
     foreshortening : bool
     EI_out : sympy.Expr or None
         Out-of-plane bending stiffness [N m²] (None: no out-of-plane deflection).
+    GJ, polar_inertia_per_length : sympy.Expr or None
+        Torsion stiffness [N m²] and the sections' polar mass moment per length ``ρI_p`` [kg m]
+        (None: no twist).
+    tip_polar_inertia : sympy.Expr
+        The tip body's inertia about the link's axis [kg m²].
+
+    A ``length`` of None stands for the URDF's joint-to-joint length (``ArmModel.from_urdf`` fills it in).
     """
 
     length: sp.Expr
@@ -156,6 +164,19 @@ class FlexibleLink:
     boundary: str
     foreshortening: bool
     EI_out: sp.Expr | None = None
+    GJ: sp.Expr | None = None
+    polar_inertia_per_length: sp.Expr | None = None
+    tip_polar_inertia: sp.Expr = sp.Integer(0)
+
+    @property
+    def spatial(self) -> bool:
+        """True when the link bends out of its plane, twists, or carries a polar tip inertia."""
+        return self.EI_out is not None or self.GJ is not None or self.tip_polar_inertia != 0
+
+    @property
+    def torsion_integrals(self) -> TorsionIntegrals | None:
+        """The integrals of the twist (same kind and count as the bending shapes), or None without ``GJ``."""
+        return None if self.GJ is None else torsion_integrals(self.kind, self.count)
 
     @property
     def integrals(self) -> ShapeIntegrals:
@@ -169,13 +190,15 @@ class FlexibleLink:
 
 
 def flexible_link(length, EI, mass_per_length, *, tip_mass=0.0, tip_inertia=0.0, n_modes=None, n_elements=None,
-                  boundary: str = "clamped", foreshortening: bool = True, EI_out=None) -> FlexibleLink:  # fmt: skip
-    r"""A uniform Euler–Bernoulli link bending in the plane of the chain (and optionally out of it).
+                  boundary: str = "clamped", foreshortening: bool = True, EI_out=None, GJ=None,
+                  polar_inertia_per_length=None, tip_polar_inertia=0.0) -> FlexibleLink:  # fmt: skip
+    r"""A uniform Euler–Bernoulli link bending in the plane of the chain (and optionally out of it, and twisting).
 
     Parameters
     ----------
-    length : float or sympy.Expr
-        ``L`` [m] (> 0).
+    length : float, sympy.Expr or None
+        ``L`` [m] (> 0); None (on a URDF link only): the URDF's distance from the link's joint to
+        the next joint (:func:`flexred.models.urdf_lengths.urdf_link_length`).
     EI : float or sympy.Expr
         In-plane bending stiffness [N m²] (> 0).
     mass_per_length : float or sympy.Expr
@@ -194,7 +217,17 @@ def flexible_link(length, EI, mass_per_length, *, tip_mass=0.0, tip_inertia=0.0,
         Include the second-order axial displacement ``u = -½ ∫ w'²`` (geometric stiffening).
     EI_out : float or sympy.Expr, optional
         Out-of-plane bending stiffness [N m²]: adds an out-of-plane deflection (clamped shapes,
-        coordinates ``v<i>_<k>`` [m]); only on the last link of a chain.
+        coordinates ``v<i>_<k>`` [m]; on a URDF link ``<link>_v<k>``); on a planar chain, only on
+        its last link.
+    GJ : float or sympy.Expr, optional
+        Torsion stiffness [N m²] (> 0): adds the twist about the link's axis (clamped-free shaft
+        shapes of :mod:`flexred.models.link_torsion`, the same kind and count as the bending ones,
+        coordinates ``<link>_t<k>`` [rad]); URDF links only. Needs ``polar_inertia_per_length``.
+    polar_inertia_per_length : float or sympy.Expr, optional
+        ``ρI_p`` [kg m] (> 0), the sections' mass moment of inertia about the axis per length
+        (a tube of density ρ: ``ρ π (r_o⁴ - r_i⁴)/2``); required with ``GJ``, refused without.
+    tip_polar_inertia : float or sympy.Expr, optional
+        The tip body's inertia about the link's axis [kg m²] (>= 0); URDF links only.
 
     Returns
     -------
@@ -204,7 +237,8 @@ def flexible_link(length, EI, mass_per_length, *, tip_mass=0.0, tip_inertia=0.0,
     ------
     FlexredTypeError, FlexredValueError
         Neither or both of ``n_modes``, ``n_elements``; a count that is not an integer >= 1; an
-        unknown ``boundary``; a non-positive length, stiffness or mass per length.
+        unknown ``boundary``; a non-positive length, stiffness or mass per length; ``GJ`` without
+        ``polar_inertia_per_length`` or the other way round.
     """
     if (n_modes is None) == (n_elements is None):
         raise FlexredValueError(
@@ -215,11 +249,20 @@ def flexible_link(length, EI, mass_per_length, *, tip_mass=0.0, tip_inertia=0.0,
         raise FlexredValueError(f"boundary={boundary!r} is not allowed; one of {BOUNDARIES} is required")
     if not isinstance(foreshortening, bool):
         raise FlexredTypeError(f"foreshortening must be True or False, got {foreshortening!r}")
+    if (GJ is None) != (polar_inertia_per_length is None):
+        raise FlexredValueError(
+            "give both GJ [N m²] and polar_inertia_per_length [kg m] for a twisting link, or neither; got "
+            f"GJ={GJ!r}, polar_inertia_per_length={polar_inertia_per_length!r}"
+        )
     link = FlexibleLink(
-        checked_quantity(length, "length", positive=True), checked_quantity(EI, "EI", positive=True),
+        None if length is None else checked_quantity(length, "length", positive=True), checked_quantity(EI, "EI", positive=True),
         checked_quantity(mass_per_length, "mass_per_length", positive=True), checked_quantity(tip_mass, "tip_mass", positive=False),
         checked_quantity(tip_inertia, "tip_inertia", positive=False), kind, count, boundary, foreshortening,
         None if EI_out is None else checked_quantity(EI_out, "EI_out", positive=True),
+        None if GJ is None else checked_quantity(GJ, "GJ", positive=True),
+        None if GJ is None else checked_quantity(polar_inertia_per_length, "polar_inertia_per_length", positive=True),
+        checked_quantity(tip_polar_inertia, "tip_polar_inertia", positive=False),
     )  # fmt: skip
     link.integrals  # validates count (and computes the integrals once)
+    link.torsion_integrals
     return link

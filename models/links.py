@@ -357,6 +357,8 @@ def planar_chain(links: Sequence, joints: Sequence | None = None, *, gravity=Non
                 f"links[{k}] has EI_out (out-of-plane bending), which is supported on the last link only "
                 "(an out-of-plane deflection would carry the outer links out of the plane)"
             )
+        if isinstance(item, FlexibleLink):
+            _check_planar_link(item, k)
     for k, item in enumerate(joints):
         if not isinstance(item, Joint):
             raise FlexredTypeError(f"joints[{k}] must be made by joint(), got {type(item).__name__}")
@@ -374,6 +376,20 @@ def planar_chain(links: Sequence, joints: Sequence | None = None, *, gravity=Non
         cached, inputs={k: dict(v) for k, v in cached.inputs.items()}, outputs=dict(cached.outputs),
         units={k: dict(v) if isinstance(v, dict) else v for k, v in cached.units.items()},
     )  # fmt: skip
+
+
+def _check_planar_link(link: FlexibleLink, k: int) -> None:
+    """Refuse what a planar chain does not model: a URDF-only length (None), torsion, a polar tip inertia."""
+    if link.length is None:
+        raise FlexredValueError(
+            f"links[{k}] has length=None (the URDF's length), which only ArmModel.from_urdf fills in; "
+            "give the link's length [m]"
+        )
+    if link.GJ is not None or link.tip_polar_inertia != 0:
+        raise FlexredValueError(
+            f"links[{k}] has GJ={link.GJ} / tip_polar_inertia={link.tip_polar_inertia} (torsion), which a "
+            "planar chain does not model (no load twists a link in the plane); use ArmModel.from_urdf for spatial links"
+        )
 
 
 @functools.lru_cache(maxsize=32)

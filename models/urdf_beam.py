@@ -20,18 +20,23 @@ module keeps what is URDF-specific:
 
 from __future__ import annotations
 
+import dataclasses
 import numbers
 from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
+import sympy as sp
 
 from flexred.errors import FlexredTypeError, FlexredValueError, UrdfError
 from flexred.models.link_specs import FlexibleLink, flexible_link
+from flexred.models.link_torsion import cross_mass
 
 __all__ = ["BeamModalIntegrals", "beam_integrals", "urdf_flexible_link"]
 
-_SHORTHAND_KEYS = ("EI", "mass_per_length", "n_modes", "length", "foreshortening")
+_SHORTHAND_KEYS = ("EI", "mass_per_length", "n_modes", "length", "foreshortening", "EI_out", "GJ",
+                   "polar_inertia_per_length")  # fmt: skip
+_SPATIAL_KEYS = ("EI_out", "GJ", "polar_inertia_per_length")
 
 
 def _positive(value, key: str, name: str) -> float:
@@ -71,18 +76,15 @@ def urdf_flexible_link(spec, length: float, *, name: str = "flexible link") -> F
     """
     if isinstance(spec, FlexibleLink):
         link = spec
-        for key in ("length", "EI", "mass_per_length", "tip_mass", "tip_inertia"):
+        if link.length is None:  # the URDF's length
+            link = dataclasses.replace(link, length=sp.Float(length))
+        for key in ("length", "EI", "mass_per_length", "tip_mass", "tip_inertia", "tip_polar_inertia") + _SPATIAL_KEYS:
             value = getattr(link, key)
-            if not value.is_number:
+            if value is not None and not value.is_number:
                 raise FlexredTypeError(
                     f"{name}: {key} = {value} is symbolic; a URDF link needs numbers (parameters are not "
                     "supported on URDF arms)"
                 )
-        if link.EI_out is not None:
-            raise FlexredValueError(
-                f"{name}: EI_out = {link.EI_out} (out-of-plane bending) is not supported on a URDF link; "
-                "give EI_out=None (the link bends in the plane of its joint's motion)"
-            )
         given = float(link.length)
         if abs(given - length) > 1e-9 * length:
             raise UrdfError(
@@ -101,8 +103,9 @@ def urdf_flexible_link(spec, length: float, *, name: str = "flexible link") -> F
             )
         EI, rho, n, given = spec["EI"], spec["mass_per_length"], spec.get("n_modes", 2), spec.get("length")
         foreshortening = spec.get("foreshortening", True)
+        spatial = {key: spec[key] for key in _SPATIAL_KEYS if spec.get(key) is not None}
     elif isinstance(spec, (tuple, list)) and len(spec) == 3:
-        (EI, rho, n), given, foreshortening = spec, None, True
+        (EI, rho, n), given, foreshortening, spatial = spec, None, True, {}
     else:
         raise FlexredTypeError(
             f"{name}: expected flexible_link(...), a mapping or (EI, mass_per_length, n_modes), "
@@ -120,7 +123,11 @@ def urdf_flexible_link(spec, length: float, *, name: str = "flexible link") -> F
             )
     if not isinstance(foreshortening, bool):
         raise FlexredTypeError(f"{name}: foreshortening = {foreshortening!r} must be True or False")
-    return flexible_link(length, EI, rho, n_modes=int(n), foreshortening=foreshortening)
+    spatial = {key: _positive(value, key, name) for key, value in spatial.items()}
+    try:
+        return flexible_link(length, EI, rho, n_modes=int(n), foreshortening=foreshortening, **spatial)
+    except FlexredValueError as error:
+        raise FlexredValueError(f"{name}: {error}") from None
 
 
 @dataclass(frozen=True)
@@ -149,7 +156,25 @@ class BeamModalIntegrals:
         ``"modes"`` or ``"elements"``; ``"clamped"`` or ``"pinned"``.
     foreshortening : bool
     tip_mass, tip_inertia : float
-        [kg], [kg m²] (the inertia about the bending normal).
+        [kg], [kg m²] (the inertia about the bending normal; about both bending normals when the
+        link bends out of its plane).
+    out_of_plane : BeamModalIntegrals or None
+        The out-of-plane bending's integrals (``EI_out``, clamped shapes, labels ``v<k>``, or
+        ``vw<j>``, ``vs<j>`` for elements), or None.
+    cross_mass : numpy.ndarray, shape (n, n_out), or None
+        ``∫ρ φ_k φ^o_l ds`` between the in-plane and out-of-plane shapes.
+    twist_mass, twist_stiffness : numpy.ndarray, shape (n_t, n_t), or None
+        ``∫ρI_p χ_k χ_l ds`` [kg m²], ``GJ ∫χ_k' χ_l' ds`` [N m] of the twist (:mod:`flexred.models.link_torsion`).
+    twist_mean : numpy.ndarray, shape (n_t,), or None
+        ``∫ρI_p χ_k ds`` [kg m²].
+    twist_tip : numpy.ndarray, shape (n_t,), or None
+        ``χ_k(L)``.
+    twist_labels : tuple of str
+        ``t1..`` [rad].
+    polar_inertia : float
+        ``∫ρI_p ds`` [kg m²] (0 without twist).
+    tip_polar_inertia : float
+        The tip body's inertia about the axis [kg m²].
     """
 
     length: float
@@ -172,6 +197,20 @@ class BeamModalIntegrals:
     foreshortening: bool
     tip_mass: float = 0.0
     tip_inertia: float = 0.0
+    out_of_plane: "BeamModalIntegrals | None" = None
+    cross_mass: np.ndarray | None = None
+    twist_mass: np.ndarray | None = None
+    twist_stiffness: np.ndarray | None = None
+    twist_mean: np.ndarray | None = None
+    twist_tip: np.ndarray | None = None
+    twist_labels: tuple = ()
+    polar_inertia: float = 0.0
+    tip_polar_inertia: float = 0.0
+
+    @property
+    def spatial(self) -> bool:
+        """True when the link bends out of its plane, twists or has a polar tip inertia."""
+        return self.out_of_plane is not None or self.twist_mass is not None or self.tip_polar_inertia != 0.0
 
     @property
     def n_modes(self) -> int:
@@ -182,11 +221,44 @@ class BeamModalIntegrals:
         """E.g. ``"2 modes, clamped"``."""
         count = self.n_modes if self.kind == "modes" else self.n_modes // 2
         kind = self.kind if count != 1 else self.kind[:-1]
-        return f"{count} {kind}, {self.boundary}" + ("" if self.foreshortening else ", no foreshortening")
+        spatial = (", out of plane" if self.out_of_plane is not None else "") + (
+            ", torsion" if self.twist_mass is not None else ""
+        )
+        return f"{count} {kind}, {self.boundary}" + ("" if self.foreshortening else ", no foreshortening") + spatial
+
+
+def _out_of_plane_label(label: str) -> str:
+    return "v" + label[1:] if label.startswith("e") else "v" + label
 
 
 def beam_integrals(link: FlexibleLink) -> BeamModalIntegrals:
     """The integrals of ``link`` (numeric parameters) in SI units, from its exact shape integrals."""
+    beam = _planar_beam_integrals(link)
+    if not link.spatial:
+        return beam
+    L, rho = beam.length, float(link.mass_per_length)
+    extra = {"tip_polar_inertia": float(link.tip_polar_inertia)}
+    if link.EI_out is not None:
+        plain = dataclasses.replace(link, EI=link.EI_out, boundary="clamped", EI_out=None, GJ=None,
+                                    polar_inertia_per_length=None, tip_polar_inertia=sp.Integer(0))  # fmt: skip
+        out = _planar_beam_integrals(plain)
+        out = dataclasses.replace(out, labels=tuple(_out_of_plane_label(x) for x in out.labels))
+        Lp_in, Lp_out = L ** np.array(link.integrals.powers), L ** np.array(plain.integrals.powers)
+        cross = np.array([[float(x) for x in row] for row in cross_mass(link.kind, link.boundary, link.count)])
+        extra.update(out_of_plane=out, cross_mass=rho * L * cross * np.outer(Lp_in, Lp_out))
+    if link.GJ is not None:
+        t = link.torsion_integrals
+        rho_ip = float(link.polar_inertia_per_length)
+        extra.update(
+            twist_mass=rho_ip * L * np.array([[float(x) for x in row] for row in t.mass]),
+            twist_stiffness=float(link.GJ) / L * np.array([[float(x) for x in row] for row in t.stiffness]),
+            twist_mean=rho_ip * L * np.array([float(x) for x in t.mean]), twist_tip=np.array([float(x) for x in t.tip]), twist_labels=t.labels, polar_inertia=rho_ip * L,
+        )  # fmt: skip
+    return dataclasses.replace(beam, **extra)
+
+
+def _planar_beam_integrals(link: FlexibleLink) -> BeamModalIntegrals:
+    """The in-plane bending's integrals of ``link`` in SI units."""
     s = link.integrals
     L, rho, EI = float(link.length), float(link.mass_per_length), float(link.EI)
     P = np.array(s.powers)

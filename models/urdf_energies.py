@@ -48,6 +48,8 @@ from flexred.errors import FlexredTypeError, FlexredValueError, UrdfError
 from flexred.models.gravity import GRAVITY_SYMBOLS
 from flexred.models.urdf_beam import BeamModalIntegrals, beam_integrals, urdf_flexible_link
 from flexred.models.urdf_chain import UrdfChain
+from flexred.models.urdf_lengths import link_span
+from flexred.models.urdf_spatial_beam import spatial_beam_terms, tip_body_energy
 
 __all__ = ["UrdfEnergies", "chain_energies", "gravity_vector"]
 
@@ -187,8 +189,7 @@ def _checked_chain_arguments(chain: UrdfChain, flexible: dict, joints, locked):
 def _beam_of_link(chain: UrdfChain, i: int, joint, link: str, spec):
     """The beam that replaces ``link`` (moved by chain joint ``i``): its integrals in SI, its length along the
     chain and its axes in the joint's frame (``ex`` along the link, ``eb`` the bending direction, ``n`` the normal)."""
-    nxt = chain.joints[i + 1].origin if i + 1 < len(chain.joints) else chain.tip_origin
-    to_next = nxt[:3, 3]
+    _, to_next = link_span(chain, link)
     L_urdf = float(np.linalg.norm(to_next))
     if L_urdf == 0.0:
         raise UrdfError(
@@ -236,6 +237,32 @@ def _rigid_joint_step(joint, q, qdot, R, p, v, w, skip_translation, gs):
         if gs is not None:
             dU_g = -m * _dot(gs, p + R * c)
     return R, p, v, w, dT, dU_g
+
+
+def _beam_tip_step(beam, L_urdf, axes, deflection, shortening, spatial, frame, gs):
+    """The frame moved to a flexible link's tip (the next joint's origin, before its rotation): by the tip's
+    deflections and shortening, turned by its slopes (and twist); and the tip body's kinetic and gravity energies."""
+    ex, eb, n_axis = axes
+    dv, ddv = deflection
+    u_tip, u_tip_d = shortening
+    R, p, v, w = frame
+    dT, dU_g = sp.Integer(0), sp.Integer(0)
+    w_tip, wd_tip = _dot(_vec(beam.tip_deflection), dv), _dot(_vec(beam.tip_deflection), ddv)
+    slope, slope_d = _dot(_vec(beam.tip_slope), dv), _dot(_vec(beam.tip_slope), ddv)
+    P = (_num(L_urdf) + u_tip) * ex + w_tip * eb
+    if spatial is not None:
+        P = P + spatial.tip_offset
+    v_tip, w_tip_frame = v + w.cross(P) + u_tip_d * ex + wd_tip * eb, w + n_axis * slope_d
+    if spatial is not None:
+        v_tip, w_tip_frame = v_tip + spatial.tip_offset_rate, w_tip_frame + spatial.tip_turn_rate
+    if beam.tip_mass or beam.tip_inertia or beam.tip_polar_inertia:  # a point mass and rotary inertia at the tip
+        dT = (sp.Rational(1, 2) * (_num(beam.tip_mass) * _dot(v_tip, v_tip)
+                                   + _num(beam.tip_inertia) * _dot(n_axis, w_tip_frame) ** 2)
+              if spatial is None else tip_body_energy(beam, v_tip, w_tip_frame, axes))  # fmt: skip
+        if gs is not None:
+            dU_g = -_num(beam.tip_mass) * _dot(gs, p + R * P)
+    Rn = _rotation(n_axis, slope) if spatial is None else _rotation(n_axis, slope) * spatial.tip_turn
+    return R * Rn, p + R * P, Rn.T * v_tip, Rn.T * w_tip_frame, dT, dU_g
 
 
 def chain_energies(
@@ -336,27 +363,29 @@ def chain_energies(
             + _dot(ddv, cm * ddv)
         )  # fmt: skip
         U_e += sp.Rational(1, 2) * _dot(dv, Km * dv)
+        spatial = spatial_beam_terms(beam, link, v, w, (ex, eb, n_axis), dv, ddv) if beam.spatial else None
+        if spatial is not None:  # out-of-plane bending and twist (models/urdf_spatial_beam.py)
+            coordinates += spatial.coordinates
+            velocities += spatial.velocities
+            T += spatial.T
+            U_e += spatial.U_elastic
         u_tip = u_tip_d = u_mean = 0
         if beam.foreshortening:  # u(s) = -½∫w'²: ∫ρu, ∫ρ s u, ∫ρ u̇ and u(L) (first order in u, as planar_chain)
             S0, S1, SL = _mat(beam.shortening_mean), _mat(beam.shortening_moment), _mat(beam.shortening_tip)
             u_mean, u_moment, u_mean_d = -_dot(dv, S0 * dv) / 2, -_dot(dv, S1 * dv) / 2, -_dot(dv, S0 * ddv)
             u_tip, u_tip_d = -_dot(dv, SL * dv) / 2, -_dot(dv, SL * ddv)
+            if spatial is not None:
+                u_mean, u_moment = u_mean + spatial.u_mean, u_moment + spatial.u_moment
+                u_mean_d = u_mean_d + spatial.u_mean_rate
+                u_tip, u_tip_d = u_tip + spatial.u_tip, u_tip_d + spatial.u_tip_rate
             T += u_mean * _dot(A, B) + u_moment * _dot(B, B) + u_mean_d * _dot(A, ex)
         if use_gravity:
-            U_g += -_dot(gs, _num(beam.mass) * p + R * ((_num(beam.first_moment) + u_mean) * ex + a_d * eb))
-        # the frame at the beam's tip (the next joint's origin, before its rotation)
-        w_tip, wd_tip = _dot(_vec(beam.tip_deflection), dv), _dot(_vec(beam.tip_deflection), ddv)
-        slope, slope_d = _dot(_vec(beam.tip_slope), dv), _dot(_vec(beam.tip_slope), ddv)
-        P = (_num(L_urdf) + u_tip) * ex + w_tip * eb
-        v_tip, w_tip_frame = v + w.cross(P) + u_tip_d * ex + wd_tip * eb, w + n_axis * slope_d
-        if beam.tip_mass or beam.tip_inertia:  # a point mass and a rotary inertia (about n) at the tip
-            T += sp.Rational(1, 2) * (_num(beam.tip_mass) * _dot(v_tip, v_tip)
-                                      + _num(beam.tip_inertia) * _dot(n_axis, w_tip_frame) ** 2)  # fmt: skip
-            if use_gravity:
-                U_g += -_num(beam.tip_mass) * _dot(gs, p + R * P)
-        Rn = _rotation(n_axis, slope)
-        v, w = Rn.T * v_tip, Rn.T * w_tip_frame
-        p, R = p + R * P, R * Rn
+            offset = a_d * eb if spatial is None else a_d * eb + spatial.mean_offset
+            U_g += -_dot(gs, _num(beam.mass) * p + R * ((_num(beam.first_moment) + u_mean) * ex + offset))
+        R, p, v, w, dT, dU_g = _beam_tip_step(beam, L_urdf, (ex, eb, n_axis), (dv, ddv), (u_tip, u_tip_d), spatial,
+                                              (R, p, v, w), gs if use_gravity else None)  # fmt: skip
+        T += dT
+        U_g += dU_g
         skip_translation = True
     tip = chain.tip_origin
     p_tip = p + R * (sp.zeros(3, 1) if skip_translation else _vec(tip[:3, 3]))

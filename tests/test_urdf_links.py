@@ -17,7 +17,7 @@ import sympy as sp
 pytest.importorskip("yourdfpy", reason="URDF tests need yourdfpy (pip install 'flexred[urdf]')")
 
 from flexred import ArmModel  # noqa: E402
-from flexred.errors import FlexredTypeError, FlexredValueError, UrdfError  # noqa: E402
+from flexred.errors import FlexredTypeError, UrdfError  # noqa: E402
 from flexred.models.links import ChainEnergies, flexible_link, locked_linearization, planar_chain, rigid_link  # noqa: E402
 from flexred.models.urdf import urdf_energies  # noqa: E402
 
@@ -118,10 +118,8 @@ def test_the_shorthand_is_flexible_link_and_bad_links_are_refused():
         r"give flexible_link\(length=1.0",
     ):
         urdf_energies(two_link_urdf(), flexible={"link1": flexible_link(2.0, EI, RHO, n_modes=2)})
-    with pytest.raises(
-        FlexredValueError, match=r"flexible link 'link1': EI_out = 5 .* is not supported on a URDF link"
-    ):
-        urdf_energies(two_link_urdf(), flexible={"link1": flexible_link(L1, EI, RHO, n_modes=2, EI_out=5.0)})
+    E_out = urdf_energies(two_link_urdf(), flexible={"link1": flexible_link(L1, EI, RHO, n_modes=2, EI_out=5.0)})
+    assert [s.name for s in E_out.coordinates][-2:] == ["link1_v1", "link1_v2"]  # spatial links: test_urdf_spatial.py
     with pytest.raises(FlexredTypeError, match=r"flexible link 'link1': EI = EI is symbolic"):
         urdf_energies(
             two_link_urdf(), flexible={"link1": flexible_link(L1, sp.Symbol("EI", positive=True), RHO, n_modes=2)}
