@@ -154,22 +154,31 @@ def test_elements_bend_out_of_plane_and_twist_too():
 UA_LENGTH, UA_MASS, UA_COM = 0.3, 1.4, np.array([0.12, 0.01, -0.02])
 UA_INERTIA = np.array([[0.004, 0.0005, 0.0], [0.0005, 0.011, 0.0003], [0.0, 0.0003, 0.012]])
 FA_LENGTH, FA_TIP_MASS, FA_TIP_INERTIA, FA_TIP_POLAR = 0.5, 0.25, 2e-3, 1e-3
+HAND_MASS, HAND_COM, HAND_ANGLE = 0.3, np.array([0.06, 0.03, -0.02]), 0.5  # the wrist locked at HAND_ANGLE [rad]
+HAND_INERTIA = np.array([[6e-4, 1e-4, 0.0], [1e-4, 9e-4, 2e-4], [0.0, 2e-4, 8e-4]])
+
+
+def _inertia_xml(I) -> str:  # noqa: E741
+    return (f'<inertia ixx="{I[0, 0]}" iyy="{I[1, 1]}" izz="{I[2, 2]}" ixy="{I[0, 1]}" ixz="{I[0, 2]}" '
+            f'iyz="{I[1, 2]}"/>')  # fmt: skip
 
 
 def spatial_arm_urdf() -> str:
-    """Shoulder about z, a rigid upper arm, elbow about y, the forearm (flexible) along x to the tool."""
-    I = UA_INERTIA  # noqa: E741
-    inertia = (f'<inertia ixx="{I[0, 0]}" iyy="{I[1, 1]}" izz="{I[2, 2]}" ixy="{I[0, 1]}" ixz="{I[0, 2]}" '
-               f'iyz="{I[1, 2]}"/>')  # fmt: skip
-    com = " ".join(str(x) for x in UA_COM)
+    """Shoulder about z, a rigid upper arm, elbow about y, the forearm (flexible) along x, a wrist about the
+    forearm's axis at its tip carrying a rigid hand (off-axis centre of mass: the tip's slopes and twist move it)."""
+    com, hand_com = " ".join(str(x) for x in UA_COM), " ".join(str(x) for x in HAND_COM)
     return (
         '<robot name="spatial"><link name="base"/>'
-        f'<link name="upper"><inertial><origin xyz="{com}"/><mass value="{UA_MASS}"/>{inertia}</inertial></link>'
-        f'<link name="fore"><inertial><mass value="1"/>{INERTIA}</inertial></link><link name="tool"/>'
+        f'<link name="upper"><inertial><origin xyz="{com}"/><mass value="{UA_MASS}"/>{_inertia_xml(UA_INERTIA)}'
+        f'</inertial></link><link name="fore"><inertial><mass value="1"/>{INERTIA}</inertial></link>'
+        f'<link name="hand"><inertial><origin xyz="{hand_com}"/><mass value="{HAND_MASS}"/>{_inertia_xml(HAND_INERTIA)}'
+        '</inertial></link><link name="tool"/>'
         f'<joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/><axis xyz="0 0 1"/>{LIMIT}</joint>'
         f'<joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/><origin xyz="{UA_LENGTH} 0 0"/>'
         f'<axis xyz="0 1 0"/>{LIMIT}</joint>'
-        f'<joint name="wrist" type="fixed"><parent link="fore"/><child link="tool"/><origin xyz="{FA_LENGTH} 0 0"/></joint>'
+        f'<joint name="wrist" type="revolute"><parent link="fore"/><child link="hand"/><origin xyz="{FA_LENGTH} 0 0"/>'
+        f'<axis xyz="1 0 0"/>{LIMIT}</joint>'
+        '<joint name="flange" type="fixed"><parent link="hand"/><child link="tool"/><origin xyz="0.1 0 0"/></joint>'
         "</robot>"
     )
 
@@ -234,7 +243,7 @@ def frame_model_frequencies(q_shoulder, q_elbow, n_elements=24) -> np.ndarray:
     elbow_axis, elbow = R_upper @ np.array([0.0, 1.0, 0.0]), R_upper @ np.array([UA_LENGTH, 0.0, 0.0])
     com = R_upper @ UA_COM
     N = n_elements
-    n_gen, n_full = 2 + 5 * N, 6 + 6 * (N + 1)
+    n_gen, n_full = 2 + 5 * N, 6 + 6 * (N + 1) + 6
     Tm = np.zeros((n_full, n_gen))  # full DOFs <- generalized
     Tm[0:3, 0], Tm[3:6, 0] = np.cross(z, com), z  # the upper arm's centre of mass, rotation
     root = slice(6, 12)  # forearm node 0, in the forearm's axes
@@ -257,6 +266,14 @@ def frame_model_frequencies(q_shoulder, q_elbow, n_elements=24) -> np.ndarray:
     tip = 6 + 6 * N
     M_full[tip : tip + 3, tip : tip + 3] += FA_TIP_MASS * np.eye(3)
     M_full[tip + 3 : tip + 6, tip + 3 : tip + 6] += np.diag([FA_TIP_POLAR, FA_TIP_INERTIA, FA_TIP_INERTIA])
+    R_hand = R_fore @ np.array([[1, 0, 0], [0, np.cos(HAND_ANGLE), -np.sin(HAND_ANGLE)],
+                                [0, np.sin(HAND_ANGLE), np.cos(HAND_ANGLE)]])  # fmt: skip
+    d = R_hand @ HAND_COM  # from the tip node to the hand's centre of mass
+    hand = n_full - 6  # rigid on the tip node: u_c = u_N + θ_N × d, θ = θ_N (the node's DOFs in the forearm's axes)
+    Tm[hand : hand + 3] = Q @ Tm[tip : tip + 3] - _cross_matrix(d) @ Q @ Tm[tip + 3 : tip + 6]
+    Tm[hand + 3 : hand + 6] = Q @ Tm[tip + 3 : tip + 6]
+    M_full[hand : hand + 3, hand : hand + 3] = HAND_MASS * np.eye(3)
+    M_full[hand + 3 :, hand + 3 :] = R_hand @ HAND_INERTIA @ R_hand.T
     w2 = sl.eigh(Tm.T @ K_full @ Tm, Tm.T @ M_full @ Tm, eigvals_only=True)
     return np.sqrt(np.abs(np.sort(w2)))
 
@@ -273,10 +290,12 @@ def free_linearization(E, angles):
 def test_spatial_arm_agrees_with_a_3d_frame_element_model():
     """Joints free, at rest, the elbow straight and at 0.8 rad (shoulder at 0.3 rad): out-of-plane bending couples
     to the shoulder; at 0.8 rad the twist too (the shoulder axis has a share along the forearm). The lowest five
-    flexible frequencies (six modes per field) against 24 frame elements, to 1e-3."""
+    flexible frequencies (six modes per field) against 24 frame elements, to 1e-3. A rigid hand on the forearm's tip
+    (the wrist locked) is moved by the tip's deflections and turned by its slopes and twist."""
     link = flexible_link(FA_LENGTH, EI, RHO, n_modes=6, EI_out=EI_OUT, GJ=GJ, polar_inertia_per_length=IP,
                          tip_mass=FA_TIP_MASS, tip_inertia=FA_TIP_INERTIA, tip_polar_inertia=FA_TIP_POLAR)  # fmt: skip
-    E = urdf_energies(spatial_arm_urdf(), flexible={"fore": link})
+    E = urdf_energies(spatial_arm_urdf(), flexible={"fore": link}, joints=["shoulder", "elbow"],
+                      locked={"wrist": HAND_ANGLE})  # fmt: skip
     for angles in ((0.3, 0.0), (0.3, 0.8)):
         lin = free_linearization(E, angles)
         w = np.sqrt(np.abs(np.sort(sl.eigh(lin.K, lin.M, eigvals_only=True))))
@@ -374,3 +393,156 @@ def test_docstring_examples_run(module):
 
     result = doctest.testmod(importlib.import_module(module))
     assert result.failed == 0 and result.attempted > 0
+
+
+# --- the energies term by term: an independent derivation of the beam's kinetic and gravity energy ----------------
+
+TILTED_AXIS = np.array([0.0, 0.6, 0.8])
+
+
+def tilted_elbow_urdf() -> str:
+    """A massless upper arm, the elbow axis tilted so that the shoulder's rate has shares along both bending normals
+    of the forearm (``ω·n`` and ``ω·e_b`` nonzero: the planes' coupling ``(ω × e_b)·(ω × n)`` acts)."""
+    zero = '<inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/>'
+    a = " ".join(str(x) for x in TILTED_AXIS)
+    return (
+        '<robot name="tilted"><link name="base"/>'
+        f'<link name="upper"><inertial><mass value="0"/>{zero}</inertial></link>'
+        f'<link name="fore"><inertial><mass value="1"/>{INERTIA}</inertial></link><link name="tool"/>'
+        f'<joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/><axis xyz="0 0 1"/>{LIMIT}</joint>'
+        f'<joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/><origin xyz="0.3 0 0"/>'
+        f'<axis xyz="{a}"/>{LIMIT}</joint>'
+        f'<joint name="wrist" type="fixed"><parent link="fore"/><child link="tool"/><origin xyz="{FA_LENGTH} 0 0"/></joint>'
+        "</robot>"
+    )
+
+
+def _shape_expressions(shapes, xi):
+    """Sympy expressions in ``xi`` of one-piece shapes (assumed modes)."""
+    return [sum(sp.Rational(c.numerator, c.denominator) * xi**k for k, c in enumerate(f.pieces[0])) for f in shapes]
+
+
+def beam_energies_by_integration(E, foreshortening: bool):
+    """``T`` and ``U_gravity`` of the forearm and its tip mass, derived here: ``½∫ρ|Ẋ|² ds + ½∫ρI_p(ω·e_x + φ̇)² ds``
+    with ``X(s) = p_E + R_F((s + u) e_x + w e_b + v n)`` differentiated by the chain rule and integrated exactly."""
+    from flexred.models.link_shapes import shape_functions
+    from flexred.models.link_torsion import torsion_functions
+
+    q1, q2 = E.angles
+    coords = {s.name: s for s in E.coordinates}
+    rate = dict(zip(E.coordinates, E.velocities))
+    delta = [coords["fore_e1"], coords["fore_e2"]]
+    gamma = [coords["fore_v1"], coords["fore_v2"]]
+    tau = [coords["fore_t1"], coords["fore_t2"]]
+    s, t = sp.symbols("s t", real=True)
+    xi = s / FA_LENGTH
+    psi = _shape_expressions(shape_functions("modes", "clamped", 2)[0], xi)
+    chi = _shape_expressions(torsion_functions("modes", 2)[0], xi)
+    w, v = (sum(f * c for f, c in zip(psi, x)) for x in (delta, gamma))
+    phi = sum(f * c for f, c in zip(chi, tau))
+    u = -sp.integrate((sp.diff(w, s) ** 2 + sp.diff(v, s) ** 2).subs(s, t), (t, 0, s)) / 2 if foreshortening else 0
+    ex = sp.Matrix([1, 0, 0])
+    eb = sp.Matrix(np.cross(TILTED_AXIS, [1.0, 0.0, 0.0]).tolist())
+    n = ex.cross(eb)
+    R1 = sp.Matrix([[sp.cos(q1), -sp.sin(q1), 0], [sp.sin(q1), sp.cos(q1), 0], [0, 0, 1]])
+    R_F = R1 * sp.Quaternion.from_axis_angle(tuple(float(x) for x in TILTED_AXIS), q2).to_rotation_matrix()
+    X = R1 * sp.Matrix([0.3, 0, 0]) + R_F * ((s + u) * ex + w * eb + v * n)
+    movers = [q1, q2] + delta + gamma
+    X_dot = sum((sp.diff(X, c) * rate[c] for c in movers), sp.zeros(3, 1))
+    R_dot = sum((sp.diff(R_F, c) * rate[c] for c in (q1, q2)), sp.zeros(3, 3))
+    spin = (R_F.T * R_dot)[2, 1]  # ω·e_x in the forearm's axes (vee of Rᵀ Ṙ)
+    phi_dot = sum(sp.diff(phi, c) * rate[c] for c in tau)
+    return X, X_dot, spin, phi_dot, s
+
+
+def test_spatial_beam_energies_are_the_integrals_of_the_moving_beam():
+    """At random states (angles, deflections, rates): without foreshortening, ``T`` is ``½∫ρ|Ẋ|²`` + the twist's and
+    the tip mass's exactly; ``U_gravity`` is ``-g·(∫ρX ds + m X(L))`` exactly with foreshortening (u enters linearly).
+    The integrands are polynomials in ``s`` of degree <= 10: Gauss-Legendre with 8 points is exact."""
+    g = np.array([0.0, -2.0, -9.81])
+    rng = np.random.default_rng(7)
+    nodes, weights = np.polynomial.legendre.leggauss(8)
+    s_nodes, s_weights = FA_LENGTH * (nodes + 1) / 2, FA_LENGTH * weights / 2
+    for foreshortening in (False, True):
+        link = flexible_link(FA_LENGTH, EI, RHO, n_modes=2, EI_out=EI_OUT, GJ=GJ, polar_inertia_per_length=IP,
+                             tip_mass=FA_TIP_MASS, foreshortening=foreshortening)  # fmt: skip
+        E = urdf_energies(tilted_elbow_urdf(), flexible={"fore": link}, gravity=g)
+        X, X_dot, spin, phi_dot, s = beam_energies_by_integration(E, foreshortening)
+        state = list(E.coordinates + E.velocities)
+        parts = sp.lambdify([s] + state, [X, X_dot, spin + phi_dot], "numpy")
+        energies = sp.lambdify(state, [E.T, E.U_gravity], "numpy")
+        for _ in range(3):
+            values = rng.uniform(-0.8, 0.8, len(state))
+            values[: len(E.coordinates)] *= [0.05 if c.name.startswith("fore_") else 1.0 for c in E.coordinates]
+            at = [parts(x, *values) for x in list(s_nodes) + [FA_LENGTH]]
+            Xs, Xds, spins = (np.array([np.ravel(p[k]) for p in at[:-1]]) for k in range(3))
+            X_tip, Xd_tip = np.ravel(at[-1][0]), np.ravel(at[-1][1])
+            T_ref = (RHO / 2 * s_weights @ np.sum(Xds**2, axis=1) + IP / 2 * s_weights @ spins.ravel() ** 2
+                     + FA_TIP_MASS / 2 * Xd_tip @ Xd_tip)  # fmt: skip
+            U_ref = -g @ (RHO * s_weights @ Xs + FA_TIP_MASS * X_tip)
+            T, U = energies(*values)
+            if not foreshortening:
+                assert T == pytest.approx(T_ref, rel=1e-12)
+            assert U == pytest.approx(U_ref, rel=1e-12)
+
+
+def test_weight_on_the_spatial_link_loads_both_planes_and_the_twist():
+    """``∂U_gravity/∂(deflections)`` at zero deflection (the static load of the link's weight, its tip mass and the hand
+    beyond the wrist on each coordinate), at random angles, against first-order kinematics written here: the tip moved
+    by ``w(L) e_b + v(L) n`` and turned by ``θ = w'(L) n - v'(L) e_b + φ(L) e_x``; the hand's off-axis weight twists
+    the link and bends it through the slopes."""
+    from flexred.models.link_shapes import shape_functions
+    from flexred.models.link_torsion import torsion_functions
+
+    g = np.array([0.0, 0.0, -9.81])
+    link = flexible_link(FA_LENGTH, EI, RHO, n_modes=2, EI_out=EI_OUT, GJ=GJ, polar_inertia_per_length=IP,
+                         tip_mass=FA_TIP_MASS)  # fmt: skip
+    E = urdf_energies(spatial_arm_urdf(), flexible={"fore": link}, joints=["shoulder", "elbow"],
+                      locked={"wrist": HAND_ANGLE}, gravity=g)  # fmt: skip
+    deflections = [c for c in E.coordinates if c.name.startswith("fore_")]
+    gradient = sp.lambdify(
+        list(E.angles), [sp.diff(E.U_gravity, c).subs({d: 0 for d in deflections}) for c in deflections]
+    )
+    xi = sp.Symbol("xi")
+    psi = _shape_expressions(shape_functions("modes", "clamped", 2)[0], xi)
+    chi = _shape_expressions(torsion_functions("modes", 2)[0], xi)
+    at_tip = lambda f: float(f.subs(xi, 1))  # noqa: E731
+    slope = lambda f: float(sp.diff(f, xi).subs(xi, 1)) / FA_LENGTH  # noqa: E731
+    mean = lambda f: FA_LENGTH * float(sp.integrate(f, (xi, 0, 1)))  # noqa: E731
+    ex, eb, n = np.eye(3)[0], -np.eye(3)[2], np.eye(3)[1]  # e_b = y × x = -z, n = x × e_b = y (the elbow's axis)
+    c_hand = (
+        np.array([[1, 0, 0], [0, np.cos(HAND_ANGLE), -np.sin(HAND_ANGLE)], [0, np.sin(HAND_ANGLE), np.cos(HAND_ANGLE)]])
+        @ HAND_COM
+    )
+    rng = np.random.default_rng(3)
+    for angles in rng.uniform(-1.5, 1.5, (3, 2)):
+        R_F = _rz(angles[0]) @ _ry(angles[1])
+        g_local = R_F.T @ g  # gravity in the forearm's axes
+        reference = []
+        for field, shapes in (("e", psi), ("v", psi), ("t", chi)):
+            for f in shapes:
+                if field == "t":  # the hand's weight turned about e_x
+                    dP, dtheta = np.zeros(3), at_tip(f) * ex
+                else:
+                    normal = eb if field == "e" else n
+                    dP = at_tip(f) * normal
+                    dtheta = slope(f) * (n if field == "e" else -eb)
+                    dP_beam = RHO * mean(f) * normal
+                dU = -g_local @ (FA_TIP_MASS * dP + HAND_MASS * (dP + np.cross(dtheta, c_hand)))
+                if field != "t":
+                    dU -= g_local @ dP_beam
+                reference.append(dU)
+        np.testing.assert_allclose(gradient(*angles), reference, rtol=1e-12, atol=1e-12 * np.abs(reference).max())
+
+
+def test_urdf_link_length_of_the_ur5_upper_arm():
+    """The UR5 of example-robot-data: the elbow sits at (0, -0.1197, 0.425) m from the shoulder lift joint (its
+    URDF), so the upper arm is hypot(0.1197, 0.425) = 0.44153 m long; the forearm 0.39225 m (the wrist's z)."""
+    from flexred.models.urdf import example_robot_urdf
+
+    try:
+        path = example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
+    except FlexredValueError as exc:  # depends on the environment (the crosscheck extra)
+        pytest.skip(f"example-robot-data not installed ({exc})")
+    assert urdf_link_length(path, "upper_arm_link", tip="tool0") == pytest.approx(np.hypot(0.1197, 0.425), rel=1e-15)
+    assert urdf_link_length(path, "forearm_link", tip="tool0") == pytest.approx(0.39225, rel=1e-15)
