@@ -34,11 +34,16 @@ __all__ = ["example_robot_urdf", "urdf_energies", "urdf_units"]
 
 
 def urdf_units(energies: UrdfEnergies) -> dict:
-    """The units of an arm made from ``energies`` (SI): angles rad, modal coordinates m, torques N m, tip m."""
-    angles = {s.name for s in energies.angles}
+    """The units of an arm made from ``energies`` (SI): angles rad; deflections m, nodal slopes (``s<j>``,
+    ``vs<j>``) and twists (``t<k>``) rad; torques N m, tip m."""
+    rad = {s.name for s in energies.angles}
+    for link, beam in energies.beams.items():
+        out = beam.out_of_plane.labels if beam.out_of_plane is not None else ()
+        labels = tuple(beam.labels) + tuple(out) + tuple(beam.twist_labels)
+        rad.update(f"{link}_{label}" for label in labels if label.startswith(("s", "vs", "t")))
     return {
         "time": "s",
-        "coordinates": {s.name: "rad" if s.name in angles else "m" for s in energies.coordinates},
+        "coordinates": {s.name: "rad" if s.name in rad else "m" for s in energies.coordinates},
         "inputs": "N m",
         "outputs": "m",
     }

@@ -7,7 +7,7 @@ integrals are the exact rationals of :func:`flexred.models.link_shapes.shape_int
 module keeps what is URDF-specific:
 
 * :func:`urdf_flexible_link` — a spec from the URDF shorthand ``{"EI", "mass_per_length",
-  "n_modes"[, "length", "foreshortening"]}`` or ``(EI, mass_per_length, n_modes)`` (the CLI's
+  "n_modes"[, "length", "foreshortening", "EI_out", "GJ", "polar_inertia_per_length"]}`` or ``(EI, mass_per_length, n_modes)`` (the CLI's
   ``--flexible LINK=EI,MASS_PER_LENGTH,N_MODES``), mapped onto ``flexible_link`` with the URDF's
   length; a ``FlexibleLink`` is checked against it (its length must be the URDF's).
 * :class:`BeamModalIntegrals` — the shape integrals scaled by the link's length, mass per length
@@ -56,10 +56,11 @@ def urdf_flexible_link(spec, length: float, *, name: str = "flexible link") -> F
     ----------
     spec : FlexibleLink, mapping or tuple
         ``flexible_link(length, EI, mass_per_length, n_modes=... | n_elements=..., ...)`` (its
-        length must be the URDF's, to 1e-9 relative); a mapping ``{"EI": [N m²],
+        length must be the URDF's, to 1e-9 relative; None: the URDF's); a mapping ``{"EI": [N m²],
         "mass_per_length": [kg/m], "n_modes": int (default 2), "length": [m] (optional, must be the
-        URDF's), "foreshortening": bool (default True)}``; or ``(EI, mass_per_length, n_modes)``.
-        The shorthand gives clamped assumed modes.
+        URDF's), "foreshortening": bool (default True), "EI_out": [N m²], "GJ": [N m²],
+        "polar_inertia_per_length": [kg m] (optional: the spatial link, docs/urdf.md)}``; or
+        ``(EI, mass_per_length, n_modes)``. The shorthand gives clamped assumed modes.
     length : float
         The distance from the link's joint to the next joint in the URDF [m].
     name : str
@@ -69,8 +70,8 @@ def urdf_flexible_link(spec, length: float, *, name: str = "flexible link") -> F
     ------
     FlexredValueError
         Unknown or missing keys, a value that is not positive and finite, ``n_modes`` not an
-        integer in 1..8; (:class:`~flexred.errors.UrdfError`) a length that is not the URDF's;
-        out-of-plane bending (``EI_out``), which the URDF energies do not model.
+        integer in 1..8; ``GJ`` without ``polar_inertia_per_length`` (or the other way round);
+        (:class:`~flexred.errors.UrdfError`) a length that is not the URDF's.
     FlexredTypeError
         Another type; a link with symbolic (sympy) parameters.
     """

@@ -34,6 +34,10 @@ stiffen the link. The next joint sits on the beam's tip: moved by ``(L + u(L)) e
 and turned by the tip slope ``w'(L)`` about ``n``; a tip mass and inertia (about ``n``) move
 with it. The link's own URDF ``<inertial>`` is replaced by the beam (links fixed to it stay rigid
 at its joint).
+
+A **spatial** link (``EI_out``, ``GJ``, ``tip_polar_inertia``) also bends along ``n`` and twists
+about ``e_x``: :mod:`flexred.models.urdf_spatial_beam` gives those terms; with ``EI`` only, the
+energies above are built exactly as before.
 """
 
 from __future__ import annotations

@@ -546,3 +546,40 @@ def test_urdf_link_length_of_the_ur5_upper_arm():
         pytest.skip(f"example-robot-data not installed ({exc})")
     assert urdf_link_length(path, "upper_arm_link", tip="tool0") == pytest.approx(np.hypot(0.1197, 0.425), rel=1e-15)
     assert urdf_link_length(path, "forearm_link", tip="tool0") == pytest.approx(0.39225, rel=1e-15)
+
+
+def test_cli_flexible_takes_the_spatial_fields(tmp_path, capsys):
+    """``--flexible LINK=EI,MASS_PER_LENGTH,N_MODES[,EI_OUT[,GJ,IP]]``: 4 or 6 fields (an empty one left out) give
+    the shorthand with the spatial keys; 5 fields, or GJ without IP, exit 2 naming the form or the argument."""
+    from flexred.reduction.cli import build_parser, main
+    from flexred.reduction.cli.arm_option import urdf_options
+
+    path = tmp_path / "spatial.urdf"
+    path.write_text(spatial_arm_urdf(), encoding="utf-8")
+
+    def options(value):
+        return urdf_options(build_parser().parse_args(["sweep", "--model", str(path), "--flexible", value]))
+
+    assert options("fore=40,1.5,2")["flexible"] == {"fore": (40.0, 1.5, 2)}
+    assert options("fore=40,1.5,2,25")["flexible"] == {"fore": {"EI": 40.0, "mass_per_length": 1.5, "n_modes": 2,
+                                                                "EI_out": 25.0}}  # fmt: skip
+    assert options("fore=40,1.5,2,,30,2e-3")["flexible"]["fore"] == {
+        "EI": 40.0, "mass_per_length": 1.5, "n_modes": 2, "GJ": 30.0, "polar_inertia_per_length": 2e-3}  # fmt: skip
+    out = str(tmp_path / "out.nc")
+    assert main(["sweep", "--model", str(path), "--flexible", "fore=40,1.5,2,25,30", "--out", out]) == 2
+    assert "must have the form LINK=EI,MASS_PER_LENGTH,N_MODES[,EI_OUT[,GJ,IP]]" in capsys.readouterr().err
+    bad = ["sweep", "--model", str(path), "--flexible", "fore=40,1.5,2,25,30,", "--angle", "elbow=0:90:3", "--out", out]
+    assert main(bad) == 2
+    assert "flexible link 'fore': give both GJ [N m²] and polar_inertia_per_length" in capsys.readouterr().err
+    assert not (tmp_path / "out.nc").exists()
+
+
+def test_units_of_slopes_and_twists_are_radians():
+    """Nodal slopes and twists are angles: ``urdf_units`` said "m" for every link coordinate (the slopes of Hermite
+    elements included) before."""
+    from flexred.models.urdf import urdf_units
+
+    link = flexible_link(None, EI, RHO, n_elements=1, EI_out=EI_OUT, GJ=GJ, polar_inertia_per_length=IP)
+    E = urdf_energies(spatial_arm_urdf(), flexible={"fore": link}, joints=["elbow"])
+    assert urdf_units(E)["coordinates"] == {"elbow": "rad", "fore_w1": "m", "fore_s1": "rad", "fore_vw1": "m",
+                                            "fore_vs1": "rad", "fore_t1": "rad"}  # fmt: skip

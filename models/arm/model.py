@@ -348,7 +348,8 @@ class ArmModel(UnitsFromArmUnits):
         links fixed to a chain link, and branches locked at zero, lumped into it), its energies
         in sympy (:func:`flexred.models.urdf.urdf_energies`, docs/urdf.md), then
         :meth:`from_energies`. Coordinates: the free joint angles [rad] named as the URDF joints,
-        then each flexible link's modal coordinates ``<link>_e1..`` [m]; inputs ``tau_<joint>``
+        then each flexible link's modal coordinates ``<link>_e1..`` [m] (a spatial link's also
+        ``<link>_v1..`` [m] out of plane and ``<link>_t1..`` [rad] twist); inputs ``tau_<joint>``
         [N m]; outputs ``tip_x, tip_y, tip_z``, the tip link's origin in the base frame [m].
 
         Parameters
@@ -359,9 +360,10 @@ class ArmModel(UnitsFromArmUnits):
             ``{"upper_arm_link": flexible_link(L, 2.4e4, 2.0, n_modes=2)}``
             (:func:`flexred.models.links.flexible_link`, the spec a planar chain takes; ``L`` must
             be the URDF's distance from the link's joint to the next joint, which a wrong length's
-            error names), or the shorthand ``{"EI": 2.4e4, "mass_per_length": 2.0,
+            error names, or None for that length), or the shorthand ``{"EI": 2.4e4, "mass_per_length": 2.0,
             "n_modes": 2}``: the link becomes a uniform beam from its joint to the next joint,
-            bending in the plane of its joint's motion (:mod:`flexred.models.urdf_beam`).
+            bending in the plane of its joint's motion (:mod:`flexred.models.urdf_beam`), and with
+            ``EI_out``, ``GJ`` out of it and in torsion (docs/urdf.md, *Spatial links*).
         joints : sequence of str, optional
             The free joints (the configuration angles); default every movable joint of the chain.
         locked : mapping joint -> angle [rad], optional

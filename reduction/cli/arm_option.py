@@ -6,7 +6,7 @@
 is run on every call). ``FILE.nc`` is an arm saved by :meth:`ArmModel.save
 <flexred.models.arm.ArmModel.save>`: read, digest checked, without running anything.
 ``FILE.urdf`` is a URDF robot (:meth:`ArmModel.from_urdf <flexred.models.arm.ArmModel.from_urdf>`),
-with ``--flexible LINK=EI,MASS_PER_LENGTH,N_MODES`` (repeatable), ``--urdf-tip LINK`` and
+with ``--flexible LINK=EI,MASS_PER_LENGTH,N_MODES[,EI_OUT[,GJ,IP]]`` (repeatable), ``--urdf-tip LINK`` and
 ``--urdf-joints J1,J2`` (the free joints; the others are locked at 0).
 """
 
@@ -68,9 +68,10 @@ def add_urdf_arguments(parser) -> None:
         "--flexible",
         action="append",
         default=None,
-        metavar="LINK=EI,MASS_PER_LENGTH,N_MODES",
+        metavar="LINK=EI,MASS_PER_LENGTH,N_MODES[,EI_OUT[,GJ,IP]]",
         help="with --model FILE.urdf: make LINK a flexible beam (EI [N m^2], mass per length [kg/m], "
-        "number of assumed modes); repeatable",
+        "number of assumed modes; optionally the out-of-plane EI [N m^2], the torsion GJ [N m^2] and "
+        "polar inertia per length [kg m], an empty field left out); repeatable",
     )
     parser.add_argument(
         "--urdf-tip", default=None, metavar="LINK", help="with --model FILE.urdf: the last link of the chain"
@@ -89,7 +90,7 @@ def urdf_options(args) -> dict:
     Raises
     ------
     FlexredValueError
-        A ``--flexible`` that is not ``LINK=EI,MASS_PER_LENGTH,N_MODES`` (numbers; an integer count)
+        A ``--flexible`` that is not ``LINK=EI,MASS_PER_LENGTH,N_MODES[,EI_OUT[,GJ,IP]]`` (numbers; an integer count)
         or names a link twice; any of the options without ``--model FILE.urdf``.
     """
     flexible_items = getattr(args, "flexible", None) or []
@@ -105,13 +106,17 @@ def urdf_options(args) -> dict:
         parts = values.split(",")
         link = link.strip()
         try:
-            if not sep or not link or len(parts) != 3:
+            if not sep or not link or len(parts) not in (3, 4, 6):
                 raise ValueError
             spec = (float(parts[0]), float(parts[1]), int(parts[2]))
+            if len(parts) > 3:  # the spatial fields EI_OUT[,GJ,IP]; an empty one is left out
+                keys = ("EI_out", "GJ", "polar_inertia_per_length")
+                spatial = {key: float(x) for key, x in zip(keys, parts[3:]) if x.strip()}
+                spec = dict(zip(("EI", "mass_per_length", "n_modes"), spec), **spatial)
         except ValueError:
             raise FlexredValueError(
-                f"--flexible {item!r} must have the form LINK=EI,MASS_PER_LENGTH,N_MODES "
-                "(e.g. upper_arm_link=2e4,3.0,2)"
+                f"--flexible {item!r} must have the form LINK=EI,MASS_PER_LENGTH,N_MODES[,EI_OUT[,GJ,IP]] "
+                "(e.g. upper_arm_link=2e4,3.0,2 or upper_arm_link=2e4,3.0,2,1.5e4,1.2e4,4e-4)"
             ) from None
         if link in flexible:
             raise FlexredValueError(f"--flexible: the link {link!r} is given twice")
