@@ -422,65 +422,83 @@ def _shape_expressions(shapes, xi):
     return [sum(sp.Rational(c.numerator, c.denominator) * xi**k for k, c in enumerate(f.pieces[0])) for f in shapes]
 
 
-def beam_energies_by_integration(E, foreshortening: bool):
-    """``T`` and ``U_gravity`` of the forearm and its tip mass, derived here: ``½∫ρ|Ẋ|² ds + ½∫ρI_p(ω·e_x + φ̇)² ds``
-    with ``X(s) = p_E + R_F((s + u) e_x + w e_b + v n)`` differentiated by the chain rule and integrated exactly."""
+def _axis_rotation(axis, angle) -> sp.Matrix:
+    """``exp(angle [a]×) = cos·I + sin·[a]× + (1 - cos)·a aᵀ`` for a numeric unit axis."""
+    a = sp.Matrix(axis)
+    cross = sp.Matrix([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return sp.cos(angle) * sp.eye(3) + sp.sin(angle) * cross + (1 - sp.cos(angle)) * a * a.T
+
+
+def beam_energies_by_integration(E, foreshortening: bool, boundary: str):
+    """The moving forearm, derived here: ``X(s) = p_E + R_F((s + u) e_x + w e_b + v n)`` [m] in the base frame (pinned:
+    ``R_F`` turned back about ``n`` by the root slope ``w'(0)``, the frame of the chord), ``Ẋ`` by the chain rule, and
+    ``ω·e_x + φ̇``, for ``T = ½∫ρ|Ẋ|² ds + ½∫ρI_p(ω·e_x + φ̇)² ds`` and ``U_g = -g·∫ρX ds``: a numpy function of
+    ``(s, coordinates, rates)``."""
     from flexred.models.link_shapes import shape_functions
     from flexred.models.link_torsion import torsion_functions
 
     q1, q2 = E.angles
     coords = {s.name: s for s in E.coordinates}
-    rate = dict(zip(E.coordinates, E.velocities))
     delta = [coords["fore_e1"], coords["fore_e2"]]
     gamma = [coords["fore_v1"], coords["fore_v2"]]
     tau = [coords["fore_t1"], coords["fore_t2"]]
     s, t = sp.symbols("s t", real=True)
     xi = s / FA_LENGTH
-    psi = _shape_expressions(shape_functions("modes", "clamped", 2)[0], xi)
+    psi = _shape_expressions(shape_functions("modes", boundary, 2)[0], xi)
+    psi_out = _shape_expressions(shape_functions("modes", "clamped", 2)[0], xi)
     chi = _shape_expressions(torsion_functions("modes", 2)[0], xi)
-    w, v = (sum(f * c for f, c in zip(psi, x)) for x in (delta, gamma))
+    w, v = sum(f * c for f, c in zip(psi, delta)), sum(f * c for f, c in zip(psi_out, gamma))
     phi = sum(f * c for f, c in zip(chi, tau))
     u = -sp.integrate((sp.diff(w, s) ** 2 + sp.diff(v, s) ** 2).subs(s, t), (t, 0, s)) / 2 if foreshortening else 0
     ex = sp.Matrix([1, 0, 0])
     eb = sp.Matrix(np.cross(TILTED_AXIS, [1.0, 0.0, 0.0]).tolist())
     n = ex.cross(eb)
     R1 = sp.Matrix([[sp.cos(q1), -sp.sin(q1), 0], [sp.sin(q1), sp.cos(q1), 0], [0, 0, 1]])
-    R_F = R1 * sp.Quaternion.from_axis_angle(tuple(float(x) for x in TILTED_AXIS), q2).to_rotation_matrix()
+    R_F = R1 * _axis_rotation(TILTED_AXIS, q2)
+    if boundary == "pinned":
+        R_F = R_F * _axis_rotation(np.array(n, dtype=float).ravel(), -sp.diff(w, s).subs(s, 0))
     X = R1 * sp.Matrix([0.3, 0, 0]) + R_F * ((s + u) * ex + w * eb + v * n)
-    movers = [q1, q2] + delta + gamma
-    X_dot = sum((sp.diff(X, c) * rate[c] for c in movers), sp.zeros(3, 1))
-    R_dot = sum((sp.diff(R_F, c) * rate[c] for c in (q1, q2)), sp.zeros(3, 3))
-    spin = (R_F.T * R_dot)[2, 1]  # ω·e_x in the forearm's axes (vee of Rᵀ Ṙ)
-    phi_dot = sum(sp.diff(phi, c) * rate[c] for c in tau)
-    return X, X_dot, spin, phi_dot, s
+    pose = sp.lambdify([s] + list(E.coordinates), [X, R_F, phi], "numpy")
+
+    def moving_beam(s_value, coordinates, rates):
+        """``X``, ``Ẋ`` and ``ω·e_x + φ̇`` at ``s_value``: the rates by the complex step, ``Im f(q + i h q̇)/h``
+        (exact to rounding for analytic ``f``)."""
+        h = 1e-30
+        X0, R0, _ = pose(s_value, *coordinates)
+        Xc, Rc, phic = pose(s_value, *(np.asarray(coordinates) + 1j * h * np.asarray(rates)))
+        X_dot, R_dot = np.imag(np.asarray(Xc, dtype=complex)) / h, np.imag(np.asarray(Rc, dtype=complex)) / h
+        spin = (np.real(np.asarray(R0, dtype=complex)).T @ R_dot)[2, 1] + np.imag(phic) / h  # ω·e_x (vee of RᵀṘ) + φ̇
+        return np.real(np.asarray(X0, dtype=complex)).ravel(), X_dot.ravel(), spin
+
+    return moving_beam
 
 
 def test_spatial_beam_energies_are_the_integrals_of_the_moving_beam():
     """At random states (angles, deflections, rates): without foreshortening, ``T`` is ``½∫ρ|Ẋ|²`` + the twist's and
-    the tip mass's exactly; ``U_gravity`` is ``-g·(∫ρX ds + m X(L))`` exactly with foreshortening (u enters linearly).
+    the tip mass's exactly (a pinned link: the planes' cross mass and the chord frame act); ``U_gravity`` is
+    ``-g·(∫ρX ds + m X(L))`` exactly, and with foreshortening too (u enters linearly; a clamped link).
     The integrands are polynomials in ``s`` of degree <= 10: Gauss-Legendre with 8 points is exact."""
     g = np.array([0.0, -2.0, -9.81])
     rng = np.random.default_rng(7)
     nodes, weights = np.polynomial.legendre.leggauss(8)
     s_nodes, s_weights = FA_LENGTH * (nodes + 1) / 2, FA_LENGTH * weights / 2
-    for foreshortening in (False, True):
+    for foreshortening, boundary in ((False, "pinned"), (True, "clamped")):
         link = flexible_link(FA_LENGTH, EI, RHO, n_modes=2, EI_out=EI_OUT, GJ=GJ, polar_inertia_per_length=IP,
-                             tip_mass=FA_TIP_MASS, foreshortening=foreshortening)  # fmt: skip
+                             tip_mass=FA_TIP_MASS, foreshortening=foreshortening, boundary=boundary)  # fmt: skip
         E = urdf_energies(tilted_elbow_urdf(), flexible={"fore": link}, gravity=g)
-        X, X_dot, spin, phi_dot, s = beam_energies_by_integration(E, foreshortening)
+        moving_beam = beam_energies_by_integration(E, foreshortening, boundary)
         state = list(E.coordinates + E.velocities)
-        parts = sp.lambdify([s] + state, [X, X_dot, spin + phi_dot], "numpy")
-        energies = sp.lambdify(state, [E.T, E.U_gravity], "numpy")
-        for _ in range(3):
-            values = rng.uniform(-0.8, 0.8, len(state))
-            values[: len(E.coordinates)] *= [0.05 if c.name.startswith("fore_") else 1.0 for c in E.coordinates]
-            at = [parts(x, *values) for x in list(s_nodes) + [FA_LENGTH]]
+        for _ in range(2):
+            values = dict(zip(state, rng.uniform(-0.8, 0.8, len(state))))
+            values.update({c: 0.05 * values[c] for c in E.coordinates if c.name.startswith("fore_")})
+            q, q_dot = [values[c] for c in E.coordinates], [values[c] for c in E.velocities]
+            at = [moving_beam(x, q, q_dot) for x in list(s_nodes) + [FA_LENGTH]]
             Xs, Xds, spins = (np.array([np.ravel(p[k]) for p in at[:-1]]) for k in range(3))
             X_tip, Xd_tip = np.ravel(at[-1][0]), np.ravel(at[-1][1])
             T_ref = (RHO / 2 * s_weights @ np.sum(Xds**2, axis=1) + IP / 2 * s_weights @ spins.ravel() ** 2
                      + FA_TIP_MASS / 2 * Xd_tip @ Xd_tip)  # fmt: skip
             U_ref = -g @ (RHO * s_weights @ Xs + FA_TIP_MASS * X_tip)
-            T, U = energies(*values)
+            T, U = (float(e.xreplace(values)) for e in (E.T, E.U_gravity))
             if not foreshortening:
                 assert T == pytest.approx(T_ref, rel=1e-12)
             assert U == pytest.approx(U_ref, rel=1e-12)
