@@ -218,9 +218,15 @@ def test_an_edited_name_in_the_document_is_refused(saved):
 
 def test_a_wrong_format_version_is_refused(saved):
     _, path = saved
+    with netCDF4.Dataset(path) as ds:
+        assert ds.format_version == 1  # an arm without gravity: the version 1 layout, readable by older flexred
     with netCDF4.Dataset(path, "a") as ds:
-        ds.format_version = np.int32(2)
-    with pytest.raises(FlexredValueError, match=r"arm\.nc': format version 2; this flexred reads version 1"):
+        ds.format_version = np.int32(2)  # a version this flexred reads, but the digest covers the version
+    with pytest.raises(FlexredValueError, match="content digest mismatch"):
+        ArmModel.load(path)
+    with netCDF4.Dataset(path, "a") as ds:
+        ds.format_version = np.int32(3)
+    with pytest.raises(FlexredValueError, match=r"arm\.nc': format version 3; this flexred reads versions 1, 2"):
         ArmModel.load(path)
 
 
@@ -247,7 +253,7 @@ def _rewrite_document(path: Path, edit) -> None:
         text = json.dumps(doc, sort_keys=True, ensure_ascii=True)
         ds.variables["arm_document"][...] = text
         arrays = {n: np.array(v[...], dtype="<f8") for n, v in ds.variables.items() if n != "arm_document"}
-        ds.content_sha256 = content_digest(text, arrays)
+        ds.content_sha256 = content_digest(text, arrays, int(ds.format_version))
 
 
 def test_loading_runs_no_code_even_from_a_file_with_a_valid_digest(saved, tmp_path):

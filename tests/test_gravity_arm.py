@@ -165,7 +165,7 @@ def test_servo_makes_the_standing_arm_definite_and_stable():
         servoed_arm(arm, kp=1.0, kd=0.0)
 
 
-def test_gravity_arm_pickles_hashes_and_refuses_save(tmp_path):
+def test_gravity_arm_pickles_hashes_and_saves(tmp_path):
     arm = gravity_two_link(n_modes=1)
     again = pickle.loads(pickle.dumps(arm))
     assert again.equilibrium is not None and again.source_hash == arm.source_hash
@@ -178,8 +178,8 @@ def test_gravity_arm_pickles_hashes_and_refuses_save(tmp_path):
         for g in ((0, -G, 0), (0, -1.62, 0))
     )
     assert moon.source_hash != earth.source_hash
-    with pytest.raises(FlexredValueError, match="gravity"):
-        arm.save(tmp_path / "arm.nc")
+    loaded = ArmModel.load(moon.save(tmp_path / "moon.nc"))  # saved with its equilibrium (no deflections here)
+    assert loaded.source_hash == moon.source_hash and loaded.equilibrium.gravity == moon.equilibrium.gravity
 
 
 def test_bad_gravity_input():

@@ -5,12 +5,17 @@ Used by :meth:`ArmModel.save <flexred.models.arm.ArmModel.save>` and
 
 Layout (NetCDF-4, written with netCDF4):
 
-* global attributes ``flexred_file = "flexred arm"``, ``format_version`` (:data:`ARM_FILE_VERSION`),
-  ``content_sha256`` (the digest below), and, for reading, ``name`` and ``source_hash``;
+* global attributes ``flexred_file = "flexred arm"``, ``format_version`` (1, or
+  :data:`ARM_FILE_VERSION` for a gravity arm), ``content_sha256`` (the digest below), and, for
+  reading, ``name``, ``source_hash`` and, for a gravity arm, ``gravity`` (the free-fall vector
+  [m/s²]); these three must agree with the document;
 * the string variable ``arm_document``: JSON with the names, units, damping, parameter defaults,
   the description, the arm's ``source_hash`` and, per matrix (``M``, ``K``, ``D``, ``C``,
   ``C_velocity``, ``C_acceleration``), its shape, its symbolic part and its affine coefficients
   as ``sympy.srepr`` text; floating-point numbers in JSON are written as ``float.hex`` (exact);
+  version 2 adds, for an arm with gravity, the entry ``equilibrium``: the gravity vector, ``e*(θ)``
+  and ``τ*(θ)`` as ``srepr`` text (:mod:`flexred.models.arm.saved_equilibrium`). Arms without
+  gravity are written as version 1, unchanged, so an older flexred still reads them;
 * float64 variables ``B`` (coordinate, input) and ``<matrix>_terms`` (term, row, column): the
   constant matrices of the affine terms, bit for bit.
 
@@ -34,6 +39,7 @@ import numpy as np
 import sympy as sp
 
 from flexred.output import open_netcdf4_atomically
+from flexred.models.arm.saved_equilibrium import equilibrium_entry, equilibrium_from_entry
 from flexred.models.arm.spec import ArmUnits, Damping
 from flexred.models.arm.terms import AffineMatrix
 from flexred.errors import FlexredValueError
@@ -43,6 +49,7 @@ __all__ = [
     "ARM_FILE_KIND",
     "ARM_FILE_SUFFIX",
     "ARM_FILE_VERSION",
+    "ARM_FILE_VERSIONS",
     "arm_content",
     "content_digest",
     "is_arm_file",
@@ -52,13 +59,17 @@ __all__ = [
 
 #: value of the global attribute ``flexred_file`` of a saved arm
 ARM_FILE_KIND = "flexred arm"
-#: version of the layout (bump on any change of the document or the arrays)
-ARM_FILE_VERSION = 1
+#: version of the layout (bump on any change of the document or the arrays); 2: the gravity equilibrium
+ARM_FILE_VERSION = 2
+#: the versions this flexred reads (1: arms without gravity, written as 1 still)
+ARM_FILE_VERSIONS = (1, 2)
 #: the file name suffix of saved arms (``--model FILE.nc``)
 ARM_FILE_SUFFIX = ".nc"
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _MATRIX_LABELS = ("M", "K", "D", "C", "C_velocity", "C_acceleration")
+#: global attributes written for reading (ncdump, is_arm_file users) that must agree with the document
+_SHOWN_ATTRIBUTES = ("name", "source_hash", "gravity")
 
 
 def _hex(value) -> str:
@@ -93,12 +104,14 @@ def arm_content(arm) -> tuple[dict, dict[str, np.ndarray]]:
         "damping": None if damping is None else {"kind": damping.kind, "alpha": _hex(damping.alpha),
                                                  "beta": _hex(damping.beta), "ratios": [_hex(z) for z in damping.ratios]},
     }  # fmt: skip
+    if arm.equilibrium is not None:  # only then: the document of an arm without gravity is unchanged (version 1)
+        document["equilibrium"] = equilibrium_entry(arm.equilibrium)
     return document, arrays
 
 
-def content_digest(document_text: str, arrays: dict[str, np.ndarray]) -> str:
-    """SHA-256 of the format, the version, the JSON text and the arrays (name, shape, float64 bytes)."""
-    h = hashlib.sha256(f"{ARM_FILE_KIND}\x00{ARM_FILE_VERSION}\x00".encode() + document_text.encode("utf-8"))
+def content_digest(document_text: str, arrays: dict[str, np.ndarray], version: int = ARM_FILE_VERSION) -> str:
+    """SHA-256 of the format, the ``version``, the JSON text and the arrays (name, shape, float64 bytes)."""
+    h = hashlib.sha256(f"{ARM_FILE_KIND}\x00{version}\x00".encode() + document_text.encode("utf-8"))
     for name in sorted(arrays):
         array = np.ascontiguousarray(arrays[name], dtype="<f8")
         h.update(b"\x00" + name.encode() + repr(array.shape).encode() + array.tobytes())
@@ -146,14 +159,16 @@ def write_arm_file(arm, path) -> Path:
     _check_target(path)
     document, arrays = arm_content(arm)
     text = json.dumps(document, sort_keys=True, ensure_ascii=True)
-    digest = content_digest(text, arrays)
+    version = ARM_FILE_VERSION if arm.equilibrium is not None else 1
+    digest = content_digest(text, arrays, version)
+    extra = {} if arm.equilibrium is None else {"gravity": np.array(arm.equilibrium.gravity.vector, dtype="<f8")}
 
     # the output layer: unique temporary, atomic replace (a saved arm is recognised by its own marker
     # and digest, as a sweep dataset by its fingerprint, so it needs no entry in the record)
     with open_netcdf4_atomically(path, format="NETCDF4") as ds:
-        ds.setncatts({"flexred_file": ARM_FILE_KIND, "format_version": np.int32(ARM_FILE_VERSION),
+        ds.setncatts({"flexred_file": ARM_FILE_KIND, "format_version": np.int32(version),
                       "content_sha256": digest, "name": arm.name, "source_hash": arm.source_hash,
-                      "title": f"flexred saved arm {arm.name}"})  # fmt: skip
+                      "title": f"flexred saved arm {arm.name}", **extra})  # fmt: skip
         ds.createVariable("arm_document", str, ())[...] = np.array(text, dtype=object)
         for name, array in arrays.items():
             dims = tuple(f"{name}_dim{k}" for k in range(array.ndim))
@@ -163,8 +178,9 @@ def write_arm_file(arm, path) -> Path:
     return path
 
 
-def _read_raw(path: Path) -> tuple[str, dict[str, np.ndarray]]:
-    """The JSON text and the arrays of a saved arm, digest and version checked."""
+def _read_raw(path: Path) -> tuple[str, dict[str, np.ndarray], int, dict]:
+    """The JSON text, the arrays, the format version and the attributes for reading of a saved arm, digest and
+    version checked."""
     import netCDF4
 
     where = f"saved arm {str(path)!r}"
@@ -184,10 +200,11 @@ def _read_raw(path: Path) -> tuple[str, dict[str, np.ndarray]]:
                                         f"not {ARM_FILE_KIND!r})")  # fmt: skip
             version = getattr(ds, "format_version", None)
             version = version.item() if isinstance(version, np.generic) else version
-            if not isinstance(version, int) or version != ARM_FILE_VERSION:
-                raise FlexredValueError(f"{where}: format version {version!r}; this flexred reads version "
-                                        f"{ARM_FILE_VERSION} (re-save the arm from its source)")  # fmt: skip
+            if not isinstance(version, int) or version not in ARM_FILE_VERSIONS:
+                raise FlexredValueError(f"{where}: format version {version!r}; this flexred reads versions "
+                                        f"{', '.join(map(str, ARM_FILE_VERSIONS))} (re-save the arm from its source)")  # fmt: skip
             recorded = getattr(ds, "content_sha256", None)
+            shown = {key: ds.getncattr(key) for key in _SHOWN_ATTRIBUTES if key in ds.ncattrs()}
             text = ds.variables["arm_document"][...]
             text = str(text.item() if isinstance(text, np.ndarray) else text)
             arrays = {
@@ -199,11 +216,29 @@ def _read_raw(path: Path) -> tuple[str, dict[str, np.ndarray]]:
         raise FlexredValueError(
             f"{where}: cannot be read ({type(exc).__name__}: {exc}); the file is damaged or truncated"
         ) from None
-    actual = content_digest(text, arrays)
+    actual = content_digest(text, arrays, version)
     if recorded != actual:
         raise FlexredValueError(f"{where}: content digest mismatch (recorded {str(recorded)[:16]}..., content "
                                 f"{actual[:16]}...); the file was changed or damaged after flexred wrote it")  # fmt: skip
-    return text, arrays
+    return text, arrays, version, shown
+
+
+def _check_shown_attributes(doc: dict, version: int, shown: dict) -> None:
+    """The attributes for reading (``name``, ``source_hash``, ``gravity``) agree with the (digested) document."""
+    entry = doc.get("equilibrium")
+    if version == 1 and entry is not None:
+        raise FlexredValueError("a version 1 file with an equilibrium entry (version 2 holds gravity arms)")
+    expected = {"name": doc["name"], "source_hash": doc["source_hash"]}
+    if entry is not None:
+        expected["gravity"] = [float.fromhex(v) for v in entry["gravity"]]
+    for key in _SHOWN_ATTRIBUTES:
+        value = shown.get(key)
+        value = np.asarray(value).tolist() if isinstance(value, np.ndarray) else value
+        if value != expected.get(key):
+            raise FlexredValueError(
+                f"the attribute {key} = {value!r} differs from the arm's {expected.get(key)!r} in the document; "
+                "the file was changed or damaged after flexred wrote it"
+            )
 
 
 def _symbol(text: str) -> sp.Symbol:
@@ -245,9 +280,10 @@ def read_arm_fields(path) -> tuple[dict, str]:
     """
     path = Path(os.fspath(path))
     where = f"saved arm {str(path)!r}"
-    text, arrays = _read_raw(path)
+    text, arrays, version, shown = _read_raw(path)
     try:
         doc = json.loads(text)
+        _check_shown_attributes(doc, version, shown)
         B = np.array(arrays["B"], dtype=float)
         B.setflags(write=False)
         mats = {
@@ -261,6 +297,8 @@ def read_arm_fields(path) -> tuple[dict, str]:
                        if damping["kind"] == "rayleigh" else Damping.modal([float.fromhex(z) for z in damping["ratios"]]))  # fmt: skip
         defaults = doc["parameter_defaults"]
         units = doc["units"]
+        entry = doc.get("equilibrium")
+        equilibrium = None if entry is None else equilibrium_from_entry(entry, tuple(doc["inputs"]))
         fields = dict(
             name=doc["name"], M=mats["M"], K=mats["K"], D=mats.get("D"), B=B, C=mats["C"],
             angles=tuple(_symbol(t) for t in doc["angles"]),
@@ -271,6 +309,7 @@ def read_arm_fields(path) -> tuple[dict, str]:
             units=ArmUnits(time=units["time"], coordinates=tuple(units["coordinates"]), inputs=tuple(units["inputs"]),
                            outputs=tuple(units["outputs"]), parameters=units["parameters"]),
             C_velocity=mats.get("C_velocity"), C_acceleration=mats.get("C_acceleration"),
+            equilibrium=equilibrium,
         )  # fmt: skip
         return fields, doc["source_hash"]
     except FlexredValueError as exc:

@@ -537,8 +537,8 @@ class ArmModel(UnitsFromArmUnits):
         """Save the arm to a NetCDF file ``path`` (``.nc``) that :meth:`load` reads back exactly.
 
         The file holds the symbolic parts as ``sympy.srepr`` text, the numeric matrices as
-        float64, the names, units, damping, parameter defaults, the :attr:`source_hash` and a
-        digest of its content (layout: :mod:`flexred.models.arm.io`). Written through a
+        float64, the names, units, damping, parameter defaults, with gravity the :attr:`equilibrium`
+        (the gravity vector, ``e*(θ)``, ``τ*(θ)``), the :attr:`source_hash` and a digest of its content (layout: :mod:`flexred.models.arm.io`). Written through a
         temporary file in the same directory and :func:`os.replace`.
 
         Returns
@@ -550,20 +550,14 @@ class ArmModel(UnitsFromArmUnits):
         ------
         FlexredValueError
             ``path`` does not end in ``.nc``, its directory does not exist, or it is an existing
-            file that is not a saved arm (flexred never replaces a file it did not write), or
-            the arm has gravity (its equilibrium is not saved yet: keep the Python file).
+            file that is not a saved arm (flexred never replaces a file it did not write).
         """
-        if self.equilibrium is not None:
-            raise FlexredValueError(
-                f"arm {self.name!r} has gravity (a static equilibrium e*(θ), τ*(θ)); saving it is not supported yet: "
-                "load it from its Python file (--model FILE.py:NAME)"
-            )
         return write_arm_file(self, path)
 
     @classmethod
     def load(cls, path) -> "ArmModel":
         """The arm saved by :meth:`save` in ``path``: equal matrices bit for bit, the same names,
-        units, damping, parameters and :attr:`source_hash` (so the codegen cache and the sweeps
+        units, damping, parameters, gravity equilibrium and :attr:`source_hash` (so the codegen cache and the sweeps
         recognise it). Nothing in the file is executed (no pickle, no ``eval``).
 
         Raises
