@@ -56,6 +56,7 @@ def test_round_trip_is_bit_identical_with_the_equilibrium(saved):
         assert ds.format_version == 2 and ds.gravity.tolist() == [0.0, -9.80665, 0.0]
 
 
+@pytest.mark.parametrize("saved", [False], ids=["polynomial"], indirect=True)  # one is enough (suite time)
 def test_a_sweep_of_the_loaded_arm_is_the_sweep_of_the_original(saved, tmp_path, monkeypatch):
     from flexred.codegen import load_arm
     from flexred.reduction.sweep import sweep

@@ -4,7 +4,8 @@
 ``Damping``, ``ArmUnits``, ...), resolved on first use. Modules: ``model`` (:class:`ArmModel`),
 ``derive`` (M, K, B, C from sympy energies), ``terms`` (affine matrices X = S + Σ f_k X_k),
 ``spec`` (units, damping, angle and parameter values), ``symbols`` (symbols from names),
-``io`` (:meth:`ArmModel.save` / :meth:`ArmModel.load`: one NetCDF-4 file per arm) and
+``io`` (:meth:`ArmModel.save` / :meth:`ArmModel.load`: one NetCDF-4 file per arm),
+``saved_equilibrium`` (a gravity arm's equilibrium in that file) and
 ``examples`` (example arms of docs/own-arm.md).
 """
 
