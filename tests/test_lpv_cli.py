@@ -40,6 +40,7 @@ def test_lpv_writes_everything_and_refuses_foreign_files(tmp_path, capsys):
     for key in ("order", "method", "max_validation_error", "max_local_error", "max_elementwise_error", "build_time_s"):
         assert key in report
     assert report["order"] == 6 and report["method"] == "global"
+    assert report["error_estimate"]["applies"] is False  # dense route: no mode dropped
     assert report["discrete"]["max_rel_error_vs_expm_zoh"] < 1e-10
     rom = ParametricROM.load(out / "coefficients.nc")
     assert rom.order == 6 and rom.angle_names == ("theta3",)

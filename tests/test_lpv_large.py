@@ -124,6 +124,8 @@ def test_damped_parametric_model(chain):
     M, K, D = damped.evaluate(theta)
     np.testing.assert_allclose(mats.D, np.einsum("ia,nij,jb->nab", V, D, V), atol=1e-12 * np.abs(D).max())
     assert np.isfinite(built.report.parametric).all()
+    # n = 40 <= LARGE_N: the dense route keeps every mode, so the pre-truncation estimate does not apply
+    assert built.report.summary()["error_estimate"]["applies"] is False
     # the first-order realization carries the damping: its response is C_r (s²M_r + s D_r + K_r)^-1 B_r
     # of the reduced matrices (one LU each; measured 6e-16 relative), and every flexible pole is
     # damped (Rayleigh: Re p = -(0.01 + 1e-3 ω²)/2 <= -0.005, measured -0.006; rigid poles 0, -0.01).

@@ -29,6 +29,7 @@ from flexred.errors import DampingFitError, FlexredTypeError, FlexredValueError,
 from flexred.reduction.algorithms.projection import project_second_order
 from flexred.reduction.parametric.box import AngleBox
 from flexred.reduction.parametric.gravity import GRAVITY_FIT_RTOL
+from flexred.reduction.parametric.large_estimate import NOT_APPLICABLE, estimate_report
 from flexred.reduction.parametric.interpolated import InterpolatedROM, build_interpolated, multilinear_weights
 from flexred.reduction.parametric.local import (
     full_state_matrices,
@@ -81,6 +82,10 @@ class ValidationReport:
         A gravity-loaded arm: what the model is of (deviations from the static equilibrium), how
         ``M``, ``K``, ``e*``, ``τ*`` were made and their measured fit errors, and the open loop's
         stability over the box (:func:`flexred.reduction.parametric.gravity.check_gravity_build`).
+    error_estimate : dict
+        The large route's estimate of what the local bases' modal pre-truncation dropped, over the
+        validation configurations, beside the measured errors; ``{"applies": False, ...}`` on the dense
+        route (:func:`flexred.reduction.parametric.large_estimate.estimate_report`).
     """
 
     theta: np.ndarray
@@ -100,6 +105,7 @@ class ValidationReport:
     angle_names: tuple[str, ...] = ()
     damping: dict | None = None
     gravity: dict | None = None
+    error_estimate: dict | None = None
 
     def summary(self) -> dict:
         """JSON-ready summary (the CLI's validation report)."""
@@ -125,6 +131,7 @@ class ValidationReport:
             "greedy_history": list(self.history),
             **({} if self.damping is None else {"damping": dict(self.damping)}),
             **({} if self.gravity is None else {"gravity": dict(self.gravity)}),
+            "error_estimate": dict(self.error_estimate or NOT_APPLICABLE),
         }
 
 
@@ -716,7 +723,8 @@ def validate(
     """Errors at ``n_validation`` random configurations: parametric, local, element-wise."""
     val = _errors(model, box.random(n_validation, seed), shift, n_rigid)
     par = rom.state_matrices(val.theta)
-    loc_list = [galerkin_state_matrices(model, t, _local(model, t, k, shift, n_rigid).W) for t in val.theta]
+    local_bases = [_local(model, t, k, shift, n_rigid) for t in val.theta]
+    loc_list = [galerkin_state_matrices(model, t, b.W) for t, b in zip(val.theta, local_bases)]
     loc = tuple(np.array([m[j] for m in loc_list]) for j in range(4))
     elem = elementwise_interpolate(elementwise_baseline(model, box, k, shift, n_rigid), box, val.theta)
     errs = [val.of(x) for x in (par, loc, elem)]
@@ -749,4 +757,5 @@ def validate(
         angle_names=tuple(box.names),
         damping=None if model.damping is None else dict(model.damping),
         gravity=gravity,
+        error_estimate=estimate_report([b.error_estimate for b in local_bases], errs[1], errs[0]),
     )

@@ -48,12 +48,16 @@ class LocalBasis:
     sigma : ndarray (k - n_rigid,)
         The position Hankel singular values of the kept flexible directions.
     n_rigid : int
+    error_estimate : PreTruncationEstimate or None
+        What the modal pre-truncation of the large route dropped
+        (:mod:`flexred.reduction.parametric.large_estimate`); ``None`` on the dense route (no mode dropped).
     """
 
     theta: np.ndarray
     W: np.ndarray
     sigma: np.ndarray
     n_rigid: int
+    error_estimate: object = None
 
 
 def local_basis(model: AffineModel, theta: np.ndarray, k: int, shift: float, n_rigid: int | None = None) -> LocalBasis:
@@ -206,6 +210,11 @@ def lowest_modes(model: AffineModel, theta: np.ndarray, count: int, n_rigid: int
     shift-invert Krylov at a negative shift below the rigid zeros, residual-checked, counted
     complete); the first ``n_rigid`` eigenvalues are set to exact zeros.
     """
+    return certified_modes(model, theta, count, n_rigid)[:4]
+
+
+def certified_modes(model: AffineModel, theta: np.ndarray, count: int, n_rigid: int):
+    """:func:`lowest_modes` and the ``ModeCertificate`` of the Krylov path (``None`` for dense ``eigh``)."""
     import scipy.sparse.linalg as spla
 
     Ms, Ks, M, K = _sparse_at(model, theta)
@@ -214,7 +223,7 @@ def lowest_modes(model: AffineModel, theta: np.ndarray, count: int, n_rigid: int
 
         w2, Phi = sla.eigh((K + K.T) / 2, (M + M.T) / 2, subset_by_index=[0, count - 1])
         w2[:n_rigid] = 0.0
-        return w2, Phi, Ms, Ks
+        return w2, Phi, Ms, Ks, None
     from flexred.reduction.reductors.large_modes import certified_lowest_modes
 
     scale = float(np.median(np.abs(np.diag(K))[np.diag(K) != 0]) / np.median(np.diag(M))) if np.any(np.diag(K)) else 1.0
@@ -222,10 +231,10 @@ def lowest_modes(model: AffineModel, theta: np.ndarray, count: int, n_rigid: int
     # block Krylov, residual-checked, counted complete by the inertia of K - τM (a single-vector
     # Lanczos run misses nearly repeated eigenpairs silently; issue 16)
     zero_below = 1e-9 * float(spla.norm(Ks, 1) / spla.norm(Ms, 1))
-    w2, Phi, _ = certified_lowest_modes(Ks, Ms, count, sigma, dense=False, zero_below=zero_below)
+    w2, Phi, certificate = certified_lowest_modes(Ks, Ms, count, sigma, dense=False, zero_below=zero_below)
     w2 = np.array(w2)
     w2[:n_rigid] = 0.0
-    return w2, Phi, Ms, Ks
+    return w2, Phi, Ms, Ks, certificate
 
 
 def local_basis_large(
@@ -234,8 +243,10 @@ def local_basis_large(
     """Local basis of a large model: structure-preserving balanced basis of its lowest modes.
 
     The flexible part is pre-truncated to its ``n_modes`` lowest modes (default
-    ``max(60, 3 (k - n_rigid))``), then reduced as in :func:`local_basis`.
+    ``max(60, 3 (k - n_rigid))``), then reduced as in :func:`local_basis`; the basis carries the
+    error estimate of what it dropped (:func:`flexred.reduction.parametric.large_estimate.pre_truncation_estimate`).
     """
+    from flexred.reduction.parametric.large_estimate import pre_truncation_estimate
     from flexred.reduction.reductors.structure import (
         position_balanced_basis as _position_balanced_basis,
         sub_form as _sub_form,
@@ -244,17 +255,25 @@ def local_basis_large(
 
     nf = n_modes or max(60, 3 * (k - n_rigid))
     count = min(model.n - 1, n_rigid + nf)
-    w2, Phi, _, _ = lowest_modes(model, theta, count, n_rigid)
+    w2, Phi, _, _, certificate = certified_modes(model, theta, count, n_rigid)
     C = model.C_at(np.asarray(theta, dtype=float)[None])[0]
     form = ModalForm(omega_squared=w2, input_matrix=Phi.T @ model.B, output_matrix=C @ Phi, basis=Phi, n_rigid=n_rigid)
     flex = _sub_form(form, np.arange(n_rigid, form.n_modes))
     if k > n_rigid:
         V, sigma = _position_balanced_basis(flex, k - n_rigid, shift)
-        sigma = sigma[: k - n_rigid]
     else:
         V, sigma = np.zeros((flex.n_modes, 0)), np.zeros(0)
     W = np.hstack([Phi[:, :n_rigid], flex.basis @ V])
-    return LocalBasis(theta=np.array(theta, dtype=float), W=W, sigma=np.array(sigma), n_rigid=n_rigid)
+    # the position Hankel singular values the basis drops (all flexible ones when k = n_rigid)
+    tail = sigma[k - n_rigid :] if k > n_rigid else _position_balanced_basis(flex, 1, shift)[1]
+    estimate = pre_truncation_estimate(model, theta, w2, Phi, n_rigid, shift, tail, certificate)
+    return LocalBasis(
+        theta=np.array(theta, dtype=float),
+        W=W,
+        sigma=np.array(sigma[: k - n_rigid]),
+        n_rigid=n_rigid,
+        error_estimate=estimate,
+    )
 
 
 @dataclass(frozen=True, eq=False)

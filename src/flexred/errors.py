@@ -47,6 +47,7 @@ __all__ = [
     "EquilibriumError",
     "GravityFitError",
     "CacheError",
+    "BoundViolationError",
     "CompilerUnavailableError",
     "SweepMismatchError",
     "IntegrationError",
@@ -123,6 +124,10 @@ class GravityFitError(FlexredValueError):
 
 class CacheError(FlexredError, RuntimeError):
     """A generated-code cache entry could not be written or rebuilt."""
+
+
+class BoundViolationError(FlexredError, RuntimeError):
+    """A measured error exceeds a proven error bound (a defect of flexred: the bound or the measurement is wrong)."""
 
 
 class CompilerUnavailableError(CacheError):
