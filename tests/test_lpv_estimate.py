@@ -73,6 +73,15 @@ def test_a_measurement_above_the_bound_raises(fe_arm, monkeypatch):
         local_basis_large(fe_arm, THETA, 4, SHIFT, 2, n_modes=20)
 
 
+def test_modes_above_the_residual_tolerance_make_it_an_estimate(fe_arm, monkeypatch):
+    """The bound assumes exact modes: pairs above the nominal residual turn is_bound off (measured 7e-10 here)."""
+    import flexred.reduction.reductors.large_modes as large_modes
+
+    monkeypatch.setattr(large_modes, "RESIDUAL_RTOL", 1e-12)
+    est = local_basis_large(fe_arm, THETA, 4, SHIFT, 2, n_modes=20).error_estimate.estimate
+    assert not est.is_bound and "not a bound: mode residuals up to" in est.note
+
+
 def test_build_report_states_the_largest_estimate(fe_arm):
     built = build_parametric(fe_arm, BOX, order=8, n_check=2, n_validation=3, max_samples=1)
     est = built.report.summary()["error_estimate"]

@@ -108,6 +108,22 @@ def _modal_truncation(sparse, w2, Phi, n_rigid, certificate):
     )
 
 
+def _pair_residuals(sparse, modes) -> np.ndarray:
+    """Relative residuals ``||K φ - ω² M φ|| / (||K φ|| + ω² ||M φ||)`` of the pairs (rigid: over ``||K||_1 ||φ||``).
+
+    The measure of :mod:`flexred.reduction.reductors.large_modes` (without its rounding floor), for
+    modes from the dense ``eigh`` that carry no certificate.
+    """
+    import scipy.sparse.linalg as spla
+
+    X, w2 = np.asarray(modes.basis), modes.omega_squared
+    KX, MX = sparse.K @ X, sparse.M @ X
+    rigid = np.arange(w2.size) < modes.n_rigid
+    nk, nm = np.linalg.norm(KX, axis=0), np.linalg.norm(MX, axis=0)
+    scale = np.where(rigid, float(spla.norm(sparse.K, 1)) * np.linalg.norm(X, axis=0), nk + np.abs(w2) * nm)
+    return np.linalg.norm(KX - MX * w2, axis=0) / np.maximum(scale, np.finfo(float).tiny)
+
+
 def _modal_response(modes, s) -> np.ndarray:
     """``G_k(s)`` of the modal model, outputs stacked position, velocity (shape (n_s, p, m))."""
     Omega2, Delta = np.diag(modes.omega_squared), modes.damping
@@ -134,7 +150,7 @@ def pre_truncation_estimate(model, theta, w2, Phi, n_rigid, shift, tail_sigma, c
     tail_sigma : ndarray
         Position Hankel singular values of the ``k``-mode model that the basis drops.
     certificate : ModeCertificate, optional
-        Of the Krylov path (``None``: dense ``eigh``, backward stable).
+        Of the Krylov path (``None``: dense ``eigh``; the pair residuals are then measured here).
 
     Raises
     ------
@@ -147,12 +163,13 @@ def pre_truncation_estimate(model, theta, w2, Phi, n_rigid, shift, tail_sigma, c
     sparse = _sparse_model(model, theta)
     modes = _modal_truncation(sparse, np.asarray(w2, dtype=float), np.asarray(Phi), n_rigid, certificate)
     dropped = dropped_modes_bound(sparse, modes, shift)
-    # as large.py: the bound assumes exact modes; the Krylov modes must meet the nominal residual
-    exact = certificate is None or bool(np.all(certificate.residuals <= RESIDUAL_RTOL))
+    # as large.py: the bound assumes exact modes; every pair must meet the nominal residual
+    residuals = _pair_residuals(sparse, modes) if certificate is None else np.asarray(certificate.residuals)
+    exact = bool(np.all(residuals <= RESIDUAL_RTOL))
     is_bound = bool(dropped.is_bound and exact)
     note = dropped.note + "; truncation: 2 Σ dropped position Hankel singular values (an estimate)"
     if dropped.is_bound and not exact:
-        note += f"; not a bound: mode residuals up to {certificate.residuals.max():.2g} exceed {RESIDUAL_RTOL:g}"
+        note += f"; not a bound: mode residuals up to {residuals.max():.2g} exceed {RESIDUAL_RTOL:g}"
     estimate = ErrorEstimate(
         shift=float(shift),
         band=dropped.band,
