@@ -16,6 +16,7 @@ relative step error
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +24,9 @@ from flexred.codegen.affine import AffineModel
 from flexred.models.errors import FlexredValueError
 from flexred.reduction.algorithms.projection import project_second_order
 from flexred.reduction.parametric.rom import state_matrices_batch
+
+if TYPE_CHECKING:
+    from flexred.reduction.parametric.large_estimate import PreTruncationEstimate
 
 __all__ = [
     "LocalBasis",
@@ -57,7 +61,7 @@ class LocalBasis:
     W: np.ndarray
     sigma: np.ndarray
     n_rigid: int
-    error_estimate: object = None
+    error_estimate: PreTruncationEstimate | None = None
 
 
 def local_basis(model: AffineModel, theta: np.ndarray, k: int, shift: float, n_rigid: int | None = None) -> LocalBasis:
