@@ -269,6 +269,79 @@ def _beam_tip_step(beam, L_urdf, axes, deflection, shortening, spatial, frame, g
     return R * Rn, p + R * P, Rn.T * v_tip, Rn.T * w_tip_frame, dT, dU_g
 
 
+def _joint_symbols(names, joints, locked):
+    """Each joint's angle and rate (symbols for the free ``joints``, the ``locked`` numbers for the others), and
+    the free ones' symbols in chain order: ``(q, qdot, coordinates, velocities)``."""
+    q = {}  # joint name -> symbol or number
+    coordinates, velocities, qdot = [], [], {}
+    for name in names:
+        if name in joints:
+            q[name] = sp.Symbol(name, real=True)
+            qdot[name] = sp.Symbol(f"{name}_dot", real=True)
+            coordinates.append(q[name])
+            velocities.append(qdot[name])
+        else:
+            q[name], qdot[name] = _num(locked.get(name, 0.0)), sp.Integer(0)
+    return q, qdot, coordinates, velocities
+
+
+def _flexible_link_step(chain, i, joint, link, spec, frame, energies, symbols, gs):
+    """One flexible link of :func:`chain_energies` (moved by chain joint ``i``): its modal coordinates appended to
+    ``symbols = (coordinates, velocities)``, its energies added to ``energies = (T, U_elastic, U_gravity)`` (in
+    the order the terms are summed), and the frame ``(R, p, v, w)`` moved to its tip; ``gs`` the gravity vector or
+    ``None``. Returns ``(R, p, v, w, energies, beam)``."""
+    R, p, v, w = frame
+    T, U_e, U_g = energies
+    coordinates, velocities = symbols
+    use_gravity = gs is not None
+    beam, L_urdf, ex, eb, n_axis = _beam_of_link(chain, i, joint, link, spec)
+    d = [sp.Symbol(f"{link}_{label}", real=True) for label in beam.labels]
+    dd = [sp.Symbol(f"{link}_{label}_dot", real=True) for label in beam.labels]
+    coordinates += d
+    velocities += dd
+    dv, ddv = sp.Matrix(d), sp.Matrix(dd)
+    if beam.boundary == "pinned":  # the beam's frame is the chord: turned back by the root slope
+        root, root_d = _dot(_vec(beam.root_slope), dv), _dot(_vec(beam.root_slope), ddv)
+        Rr = _rotation(n_axis, -root)
+        v, w = Rr.T * v, Rr.T * w - n_axis * root_d
+        R = R * Rr
+    av, bv = _vec(beam.a), _vec(beam.b)
+    cm, Km = _mat(beam.c), _mat(beam.stiffness)
+    A, B, C = v, w.cross(ex), w.cross(eb)
+    a_d, b_d = _dot(av, dv), _dot(bv, dv)
+    T += sp.Rational(1, 2) * (
+        _num(beam.mass) * _dot(A, A) + 2 * _num(beam.first_moment) * _dot(A, B) + _num(beam.second_moment) * _dot(B, B)
+        + 2 * a_d * _dot(A, C) + 2 * b_d * _dot(B, C) + _dot(dv, cm * dv) * _dot(C, C)
+        + 2 * _dot(av, ddv) * _dot(A, eb) + 2 * _dot(bv, ddv) * _dot(B, eb) + 2 * _dot(dv, cm * ddv) * _dot(C, eb)
+        + _dot(ddv, cm * ddv)
+    )  # fmt: skip
+    U_e += sp.Rational(1, 2) * _dot(dv, Km * dv)
+    spatial = spatial_beam_terms(beam, link, v, w, (ex, eb, n_axis), dv, ddv) if beam.spatial else None
+    if spatial is not None:  # out-of-plane bending and twist (models/urdf_spatial_beam.py)
+        coordinates += spatial.coordinates
+        velocities += spatial.velocities
+        T += spatial.T
+        U_e += spatial.U_elastic
+    u_tip = u_tip_d = u_mean = 0
+    if beam.foreshortening:  # u(s) = -½∫w'²: ∫ρu, ∫ρ s u, ∫ρ u̇ and u(L) (first order in u, as planar_chain)
+        S0, S1, SL = _mat(beam.shortening_mean), _mat(beam.shortening_moment), _mat(beam.shortening_tip)
+        u_mean, u_moment, u_mean_d = -_dot(dv, S0 * dv) / 2, -_dot(dv, S1 * dv) / 2, -_dot(dv, S0 * ddv)
+        u_tip, u_tip_d = -_dot(dv, SL * dv) / 2, -_dot(dv, SL * ddv)
+        if spatial is not None:
+            u_mean, u_moment = u_mean + spatial.u_mean, u_moment + spatial.u_moment
+            u_mean_d = u_mean_d + spatial.u_mean_rate
+            u_tip, u_tip_d = u_tip + spatial.u_tip, u_tip_d + spatial.u_tip_rate
+        T += u_mean * _dot(A, B) + u_moment * _dot(B, B) + u_mean_d * _dot(A, ex)
+    if use_gravity:
+        offset = a_d * eb if spatial is None else a_d * eb + spatial.mean_offset
+        U_g += -_dot(gs, _num(beam.mass) * p + R * ((_num(beam.first_moment) + u_mean) * ex + offset))
+    R, p, v, w, dT, dU_g = _beam_tip_step(beam, L_urdf, (ex, eb, n_axis), (dv, ddv), (u_tip, u_tip_d), spatial,
+                                          (R, p, v, w), gs)  # fmt: skip
+    T += dT
+    U_g += dU_g
+    return R, p, v, w, (T, U_e, U_g), beam
+
+
 def chain_energies(
     chain: UrdfChain,
     *,
@@ -310,16 +383,7 @@ def chain_energies(
     g = gravity_vector(gravity)
     names = chain.joint_names
     joints, locked, link_joint = _checked_chain_arguments(chain, flexible, joints, locked)
-    q = {}  # joint name -> symbol or number
-    coordinates, velocities, qdot = [], [], {}
-    for name in names:
-        if name in joints:
-            q[name] = sp.Symbol(name, real=True)
-            qdot[name] = sp.Symbol(f"{name}_dot", real=True)
-            coordinates.append(q[name])
-            velocities.append(qdot[name])
-        else:
-            q[name], qdot[name] = _num(locked.get(name, 0.0)), sp.Integer(0)
+    q, qdot, coordinates, velocities = _joint_symbols(names, joints, locked)
     angles = tuple(coordinates)
 
     T = sp.Integer(0)
@@ -344,52 +408,10 @@ def chain_energies(
         if i not in link_joint:
             continue
         link = link_joint[i]
-        beam, L_urdf, ex, eb, n_axis = _beam_of_link(chain, i, joint, link, flexible[link])
-        beams[link] = beam
-        d = [sp.Symbol(f"{link}_{label}", real=True) for label in beam.labels]
-        dd = [sp.Symbol(f"{link}_{label}_dot", real=True) for label in beam.labels]
-        coordinates += d
-        velocities += dd
-        dv, ddv = sp.Matrix(d), sp.Matrix(dd)
-        if beam.boundary == "pinned":  # the beam's frame is the chord: turned back by the root slope
-            root, root_d = _dot(_vec(beam.root_slope), dv), _dot(_vec(beam.root_slope), ddv)
-            Rr = _rotation(n_axis, -root)
-            v, w = Rr.T * v, Rr.T * w - n_axis * root_d
-            R = R * Rr
-        av, bv = _vec(beam.a), _vec(beam.b)
-        cm, Km = _mat(beam.c), _mat(beam.stiffness)
-        A, B, C = v, w.cross(ex), w.cross(eb)
-        a_d, b_d = _dot(av, dv), _dot(bv, dv)
-        T += sp.Rational(1, 2) * (
-            _num(beam.mass) * _dot(A, A) + 2 * _num(beam.first_moment) * _dot(A, B) + _num(beam.second_moment) * _dot(B, B)
-            + 2 * a_d * _dot(A, C) + 2 * b_d * _dot(B, C) + _dot(dv, cm * dv) * _dot(C, C)
-            + 2 * _dot(av, ddv) * _dot(A, eb) + 2 * _dot(bv, ddv) * _dot(B, eb) + 2 * _dot(dv, cm * ddv) * _dot(C, eb)
-            + _dot(ddv, cm * ddv)
-        )  # fmt: skip
-        U_e += sp.Rational(1, 2) * _dot(dv, Km * dv)
-        spatial = spatial_beam_terms(beam, link, v, w, (ex, eb, n_axis), dv, ddv) if beam.spatial else None
-        if spatial is not None:  # out-of-plane bending and twist (models/urdf_spatial_beam.py)
-            coordinates += spatial.coordinates
-            velocities += spatial.velocities
-            T += spatial.T
-            U_e += spatial.U_elastic
-        u_tip = u_tip_d = u_mean = 0
-        if beam.foreshortening:  # u(s) = -½∫w'²: ∫ρu, ∫ρ s u, ∫ρ u̇ and u(L) (first order in u, as planar_chain)
-            S0, S1, SL = _mat(beam.shortening_mean), _mat(beam.shortening_moment), _mat(beam.shortening_tip)
-            u_mean, u_moment, u_mean_d = -_dot(dv, S0 * dv) / 2, -_dot(dv, S1 * dv) / 2, -_dot(dv, S0 * ddv)
-            u_tip, u_tip_d = -_dot(dv, SL * dv) / 2, -_dot(dv, SL * ddv)
-            if spatial is not None:
-                u_mean, u_moment = u_mean + spatial.u_mean, u_moment + spatial.u_moment
-                u_mean_d = u_mean_d + spatial.u_mean_rate
-                u_tip, u_tip_d = u_tip + spatial.u_tip, u_tip_d + spatial.u_tip_rate
-            T += u_mean * _dot(A, B) + u_moment * _dot(B, B) + u_mean_d * _dot(A, ex)
-        if use_gravity:
-            offset = a_d * eb if spatial is None else a_d * eb + spatial.mean_offset
-            U_g += -_dot(gs, _num(beam.mass) * p + R * ((_num(beam.first_moment) + u_mean) * ex + offset))
-        R, p, v, w, dT, dU_g = _beam_tip_step(beam, L_urdf, (ex, eb, n_axis), (dv, ddv), (u_tip, u_tip_d), spatial,
-                                              (R, p, v, w), gs if use_gravity else None)  # fmt: skip
-        T += dT
-        U_g += dU_g
+        frame, energies, symbols = (R, p, v, w), (T, U_e, U_g), (coordinates, velocities)
+        R, p, v, w, (T, U_e, U_g), beams[link] = _flexible_link_step(
+            chain, i, joint, link, flexible[link], frame, energies, symbols, gs if use_gravity else None
+        )
         skip_translation = True
     tip = chain.tip_origin
     p_tip = p + R * (sp.zeros(3, 1) if skip_translation else _vec(tip[:3, 3]))
