@@ -257,6 +257,49 @@ def _lump(parts) -> tuple[float, np.ndarray, np.ndarray]:
     return mass, com, inertia
 
 
+def _chain_ends(names, parent_joint, children, base, tip):
+    """The chain's ``(base, tip)`` links: ``base`` by default the root, ``tip`` by default the one leaf below it;
+    checked to be links of the URDF."""
+    roots = [name for name in names if name not in parent_joint]
+    if base is None:
+        base = roots[0]
+    for label, value in (("base", base), ("tip", tip)):
+        if value is not None and value not in names:
+            raise UrdfError(f"{label}={value!r} is not a link of the URDF; its links: {list(names)}")
+    if tip is None:
+        leaves = [name for name in names if not children[name] and _is_below(name, base, parent_joint)]
+        if len(leaves) != 1:
+            raise UrdfError(
+                f"the URDF has {len(leaves)} end links below {base!r} ({leaves}); name the last link with tip="
+            )
+        tip = leaves[0]
+    return base, tip
+
+
+def _chain_path(base, tip, parent_joint) -> list:
+    """The joints from ``base`` to ``tip``, checked to be connected and of the types a chain may hold."""
+    path = []  # joints from base to tip
+    link = tip
+    while link != base:
+        if link not in parent_joint:
+            raise UrdfError(
+                f"the chain from base={base!r} to tip={tip!r} is not connected: {tip!r} is not below {base!r} "
+                f"in the kinematic tree (the root is {link!r})"
+            )
+        path.append(parent_joint[link])
+        link = parent_joint[link].parent
+    path.reverse()
+    for j in path:
+        if j.type not in MOVABLE_CHAIN_JOINTS + ("fixed",):
+            raise UrdfError(
+                f"joint {j.name!r} is {j.type!r}; the chain {base!r} -> {tip!r} may hold only "
+                f"{', '.join(MOVABLE_CHAIN_JOINTS)} and fixed joints"
+            )
+        if j.mimic is not None:
+            raise UrdfError(f"joint {j.name!r} mimics {j.mimic.joint!r}; mimic joints on the chain are not supported")
+    return path
+
+
 def read_chain(
     urdf, base: str | None = None, tip: str | None = None, *, drop_inertia: tuple[str, ...] = ()
 ) -> UrdfChain:
@@ -291,39 +334,9 @@ def read_chain(
     parent_joint, children = _tree(robot)
     link_by_name = {link.name: link for link in robot.links}
     names = tuple(link_by_name)
-    roots = [name for name in names if name not in parent_joint]
-    if base is None:
-        base = roots[0]
-    for label, value in (("base", base), ("tip", tip)):
-        if value is not None and value not in link_by_name:
-            raise UrdfError(f"{label}={value!r} is not a link of the URDF; its links: {list(names)}")
-    if tip is None:
-        leaves = [name for name in names if not children[name] and _is_below(name, base, parent_joint)]
-        if len(leaves) != 1:
-            raise UrdfError(
-                f"the URDF has {len(leaves)} end links below {base!r} ({leaves}); name the last link with tip="
-            )
-        tip = leaves[0]
-    path = []  # joints from base to tip
-    link = tip
-    while link != base:
-        if link not in parent_joint:
-            raise UrdfError(
-                f"the chain from base={base!r} to tip={tip!r} is not connected: {tip!r} is not below {base!r} "
-                f"in the kinematic tree (the root is {link!r})"
-            )
-        path.append(parent_joint[link])
-        link = parent_joint[link].parent
-    path.reverse()
+    base, tip = _chain_ends(names, parent_joint, children, base, tip)
+    path = _chain_path(base, tip, parent_joint)
     on_path = {j.name for j in path}
-    for j in path:
-        if j.type not in MOVABLE_CHAIN_JOINTS + ("fixed",):
-            raise UrdfError(
-                f"joint {j.name!r} is {j.type!r}; the chain {base!r} -> {tip!r} may hold only "
-                f"{', '.join(MOVABLE_CHAIN_JOINTS)} and fixed joints"
-            )
-        if j.mimic is not None:
-            raise UrdfError(f"joint {j.name!r} mimics {j.mimic.joint!r}; mimic joints on the chain are not supported")
 
     def attached(link_name, origin):
         """Parts ``(mass, com, inertia)`` rigidly attached to ``link_name`` (in the frame ``origin`` maps from), and their links."""
