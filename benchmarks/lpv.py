@@ -88,7 +88,8 @@ def _g(x) -> str:
     return f"{'-':>9s}" if x is None else f"{x:9.3g}"
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
+    """The command line of :func:`main`."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", nargs="*", default=list(CASES))
     parser.add_argument("--methods", nargs="*", default=["global", "aligned"])
@@ -99,7 +100,48 @@ def main(argv=None) -> int:
     parser.add_argument("--n-eval", type=int, default=20000)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--json", default=None, help="also write the results to this JSON file")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _print_tables(rows, n_eval: int, repeat: int) -> None:
+    """The accuracy and build-time table of every ``(case, method, result)`` row, then the evaluation-time table
+    of the global ones (``n_eval`` configurations batched, best of ``repeat``)."""
+    print("\naccuracy (relative H∞ error on Re s = 0.2, max over the random validation set) and build time")
+    print(
+        "(the fe_arm errors are on a frequency grid from its lowest 80 modes plus the static part of the "
+        "others; no step errors for it)"
+    )
+    print(
+        f"{'model':10s} {'method':8s} {'order':>5s} {'param':>9s} {'local':>9s} {'elemwise':>9s} {'ratio':>6s} "
+        f"{'step p':>9s} {'step loc':>9s} {'step elem':>9s} {'samples':>7s} {'build s':>7s}"
+    )
+    for name, method, r in rows:
+        print(
+            f"{name:10s} {method:8s} {r['order']:5d} {r['max_validation_error']:9.3g} {r['max_local_error']:9.3g} "
+            f"{r['max_elementwise_error']:9.3g} {r['ratio_to_local']:6.2f} {_g(r['max_validation_step_error'])} "
+            f"{_g(r['max_local_step_error'])} {_g(r['max_elementwise_step_error'])} {r['n_samples']:7d} "
+            f"{r['build_time_s']:7.2f}"
+        )
+    print(
+        f"\nevaluation per configuration [µs], N = {n_eval} batched, best of {repeat} "
+        "(ratio = baseline full M(θ),K(θ) / this)"
+    )
+    print(
+        f"{'model':10s} {'full M,K':>9s} {'matrices':>9s} {'ratio':>6s} {'A,B,C,D':>9s} {'ratio':>6s} "
+        f"{'casadi':>9s} {'ratio':>6s}"
+    )
+    for name, method, r in rows:
+        if method != "global":
+            continue
+        b = r["baseline_full_M_K_us"]
+        print(
+            f"{name:10s} {b:9.3f} {r['matrices_us']:9.3f} {b / r['matrices_us']:6.2f} {r['state_matrices_us']:9.3f} "
+            f"{b / r['state_matrices_us']:6.2f} {r['casadi_map_us']:9.3f} {b / r['casadi_map_us']:6.2f}"
+        )
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
     if "fe_arm" in args.cases:
         try:
             import flexred.models.examples.fe_arm  # noqa: F401
@@ -149,38 +191,7 @@ def main(argv=None) -> int:
                 file=sys.stderr,
             )
 
-    print("\naccuracy (relative H∞ error on Re s = 0.2, max over the random validation set) and build time")
-    print(
-        "(the fe_arm errors are on a frequency grid from its lowest 80 modes plus the static part of the "
-        "others; no step errors for it)"
-    )
-    print(
-        f"{'model':10s} {'method':8s} {'order':>5s} {'param':>9s} {'local':>9s} {'elemwise':>9s} {'ratio':>6s} "
-        f"{'step p':>9s} {'step loc':>9s} {'step elem':>9s} {'samples':>7s} {'build s':>7s}"
-    )
-    for name, method, r in rows:
-        print(
-            f"{name:10s} {method:8s} {r['order']:5d} {r['max_validation_error']:9.3g} {r['max_local_error']:9.3g} "
-            f"{r['max_elementwise_error']:9.3g} {r['ratio_to_local']:6.2f} {_g(r['max_validation_step_error'])} "
-            f"{_g(r['max_local_step_error'])} {_g(r['max_elementwise_step_error'])} {r['n_samples']:7d} "
-            f"{r['build_time_s']:7.2f}"
-        )
-    print(
-        f"\nevaluation per configuration [µs], N = {args.n_eval} batched, best of {args.repeat} "
-        "(ratio = baseline full M(θ),K(θ) / this)"
-    )
-    print(
-        f"{'model':10s} {'full M,K':>9s} {'matrices':>9s} {'ratio':>6s} {'A,B,C,D':>9s} {'ratio':>6s} "
-        f"{'casadi':>9s} {'ratio':>6s}"
-    )
-    for name, method, r in rows:
-        if method != "global":
-            continue
-        b = r["baseline_full_M_K_us"]
-        print(
-            f"{name:10s} {b:9.3f} {r['matrices_us']:9.3f} {b / r['matrices_us']:6.2f} {r['state_matrices_us']:9.3f} "
-            f"{b / r['state_matrices_us']:6.2f} {r['casadi_map_us']:9.3f} {b / r['casadi_map_us']:6.2f}"
-        )
+    _print_tables(rows, args.n_eval, args.repeat)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2))
     return 0
