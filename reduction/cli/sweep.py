@@ -55,27 +55,13 @@ def _model_choice(names):
     return check
 
 
-def register(subparsers) -> argparse.ArgumentParser:
-    from flexred.reduction.cli import SUBCOMMANDS
-    from flexred.reduction.sweep.api import DEFAULT_CHUNK_SIZE, DEFAULT_METHOD, EXECUTOR_CHOICES, MODEL_NAMES
-
-    parser = subparsers.add_parser(
-        "sweep",
-        help=SUBCOMMANDS["sweep"][1],
-        description=(
-            "Evaluate M(θ), K(θ) of a manipulator model over a grid of joint angles, reduce every "
-            "configuration by the structure-preserving method structure_bt (or --method, e.g. the report's "
-            "shifted_bt), and write an xarray/NetCDF "
-            "dataset. Angles are in degrees, START:STOP:COUNT. An interrupted sweep resumes when "
-            "started again with the same command. See docs/sweep.md."
-        ),
-        epilog="example: flexred sweep --model radial --theta2 0:90:19 --theta3 0:180:37 --order 6 --shift 0.2 --out radial.nc",
-    )
+def _add_model_and_grid_arguments(parser, model_names) -> None:
+    """``--model`` (one of ``model_names`` or a file), the URDF options and the angle grid (``--angle``, ``--theta1..3``)."""
     parser.add_argument(
         "--model",
         default="radial",
-        type=_model_choice(MODEL_NAMES),
-        metavar="{" + ",".join(MODEL_NAMES) + "}, FILE.py:NAME, FILE.nc or FILE.urdf",
+        type=_model_choice(model_names),
+        metavar="{" + ",".join(model_names) + "}, FILE.py:NAME, FILE.nc or FILE.urdf",
         help="model to sweep (default: radial), the arm NAME defined in the Python file FILE.py, an arm saved by ArmModel.save (FILE.nc; docs/own-arm.md), or a URDF robot (FILE.urdf with --flexible; docs/urdf.md)",
     )
     from flexred.reduction.cli.arm_option import add_urdf_arguments
@@ -97,6 +83,43 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument(
         "--theta3", default="0:180:37", metavar="START:STOP:COUNT", help="θ3 grid [deg] (default 0:180:37)"
     )
+
+
+def _add_output_and_executor_arguments(parser, executor_choices, default_chunk_size) -> None:
+    """The output files (``--out``, ``--plot``), the executor options and ``--quiet``."""
+    parser.add_argument("--out", default=None, help=f"output NetCDF file (default {DEFAULT_DIR}/<model>.nc)")
+    parser.add_argument("--plot", default=None, help="summary PNG (default: next to --out, same name .png)")
+    parser.add_argument("--no-plot", action="store_true", help="do not write the summary PNG")
+    parser.add_argument(
+        "--executor", default="auto", choices=executor_choices, help="auto (default), serial, processes, dask"
+    )
+    parser.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS", help="dask scheduler address (implies --executor dask)"
+    )
+    parser.add_argument(
+        "--workers", type=int, default=None, help="worker processes for --executor processes (default: cores)"
+    )
+    parser.add_argument("--chunk-size", type=int, default=default_chunk_size, help=argparse.SUPPRESS)
+    parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    from flexred.reduction.cli import SUBCOMMANDS
+    from flexred.reduction.sweep.api import DEFAULT_CHUNK_SIZE, DEFAULT_METHOD, EXECUTOR_CHOICES, MODEL_NAMES
+
+    parser = subparsers.add_parser(
+        "sweep",
+        help=SUBCOMMANDS["sweep"][1],
+        description=(
+            "Evaluate M(θ), K(θ) of a manipulator model over a grid of joint angles, reduce every "
+            "configuration by the structure-preserving method structure_bt (or --method, e.g. the report's "
+            "shifted_bt), and write an xarray/NetCDF "
+            "dataset. Angles are in degrees, START:STOP:COUNT. An interrupted sweep resumes when "
+            "started again with the same command. See docs/sweep.md."
+        ),
+        epilog="example: flexred sweep --model radial --theta2 0:90:19 --theta3 0:180:37 --order 6 --shift 0.2 --out radial.nc",
+    )
+    _add_model_and_grid_arguments(parser, MODEL_NAMES)
     group = parser.add_mutually_exclusive_group()
     group.add_argument(
         "--order",
@@ -130,20 +153,7 @@ def register(subparsers) -> argparse.ArgumentParser:
         action="store_true",
         help="also compute the certified step-error bound per configuration (slower)",
     )
-    parser.add_argument("--out", default=None, help=f"output NetCDF file (default {DEFAULT_DIR}/<model>.nc)")
-    parser.add_argument("--plot", default=None, help="summary PNG (default: next to --out, same name .png)")
-    parser.add_argument("--no-plot", action="store_true", help="do not write the summary PNG")
-    parser.add_argument(
-        "--executor", default="auto", choices=EXECUTOR_CHOICES, help="auto (default), serial, processes, dask"
-    )
-    parser.add_argument(
-        "--scheduler", default=None, metavar="ADDRESS", help="dask scheduler address (implies --executor dask)"
-    )
-    parser.add_argument(
-        "--workers", type=int, default=None, help="worker processes for --executor processes (default: cores)"
-    )
-    parser.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, help=argparse.SUPPRESS)
-    parser.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    _add_output_and_executor_arguments(parser, EXECUTOR_CHOICES, DEFAULT_CHUNK_SIZE)
     from flexred.reduction.cli.damping_option import add_damping_options
 
     add_damping_options(parser)
