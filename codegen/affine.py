@@ -552,6 +552,24 @@ def _normalize_den(num_d, den_d):
     return num_d, tuple(sorted(den_d.items()))
 
 
+def _checked_angles(sym, angles, fixed):
+    """The kept ``angles`` (names) of the symbolic model ``sym``, checked to be distinct angles of it, its angle
+    symbols by name, and the other angles' symbols with their ``fixed`` values [rad] (default 0)."""
+    by_name = {str(a): a for a in sym.angles}
+    angles = [str(a) for a in angles]
+    unknown = [a for a in angles if a not in by_name]
+    if unknown or len(set(angles)) != len(angles) or not angles:
+        raise FlexredValueError(
+            f"angles = {angles!r}: expected distinct names among the model's angles {list(by_name)}"
+        )
+    fixed = {str(k): float(v) for k, v in (fixed or {}).items()}
+    bad = [a for a in fixed if a not in by_name or a in angles]
+    if bad:
+        raise FlexredValueError(f"fixed = {fixed!r}: {bad} are not angles of the model other than {angles}")
+    fixed_syms = {by_name[a]: fixed.get(a, 0.0) for a in by_name if a not in angles}
+    return angles, by_name, fixed_syms
+
+
 def affine_decomposition(
     model,
     angles: Sequence[str],
@@ -607,18 +625,7 @@ def affine_decomposition(
             f"model is a {type(model).__name__}; allowed: a model name (e.g. 'radial'), a SymbolicModel or an ArmModel"
         )
     sym = symbolic_model(model) if isinstance(model, str) else model
-    by_name = {str(a): a for a in sym.angles}
-    angles = [str(a) for a in angles]
-    unknown = [a for a in angles if a not in by_name]
-    if unknown or len(set(angles)) != len(angles) or not angles:
-        raise FlexredValueError(
-            f"angles = {angles!r}: expected distinct names among the model's angles {list(by_name)}"
-        )
-    fixed = {str(k): float(v) for k, v in (fixed or {}).items()}
-    bad = [a for a in fixed if a not in by_name or a in angles]
-    if bad:
-        raise FlexredValueError(f"fixed = {fixed!r}: {bad} are not angles of the model other than {angles}")
-    fixed_syms = {by_name[a]: fixed.get(a, 0.0) for a in by_name if a not in angles}
+    angles, by_name, fixed_syms = _checked_angles(sym, angles, fixed)
     pnames = tuple(str(p) for p in sym.parameters)
     pvec = parameter_vector(params, pnames)
     subs = {p: exact_rational(v) for p, v in zip(sym.parameters, pvec)}

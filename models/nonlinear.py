@@ -901,6 +901,42 @@ def _damping_sx(damping, Mr, Kr, a, p, pvals, a_names, angles, freeze_at):
     return D
 
 
+def _plant_functions(a, ad, tau, p, Mr, Kr, rhs, force, H, energies, output_map) -> dict:
+    """The casadi functions of :func:`nonlinear_plant_from_energies` (all but the damping), keyed by the
+    :class:`NonlinearPlant` field they fill: ``M``, ``K``, ``dU/da``, the right-hand side, ``B``, ``H_cc``, the
+    energies ``(T_red, U_red)``, the outputs (``output_map = (y_sx, q, q_a)``) and the ODE ``ẋ = [ȧ; M⁻¹ rhs]``."""
+    T_red, U_red = energies
+    y_sx, q, q_a = output_map
+    na = a.numel()
+    fM = casadi.Function("M", [a, p], [Mr], ["a", "p"], ["M"])
+    potential_gradient = casadi.Function("dU_da", [a, p], [casadi.gradient(U_red, a)], ["a", "p"], ["dU_da"])
+    fK = casadi.Function("K", [a, p], [casadi.substitute(Kr, ad, casadi.SX.zeros(na))], ["a", "p"], ["K"])
+    frhs = casadi.Function("rhs", [a, ad, tau, p], [rhs], ["a", "a_dot", "u", "p"], ["rhs"])
+    fB = casadi.Function(
+        "B", [a, p], [casadi.substitute(casadi.jacobian(force, tau), ad, casadi.SX.zeros(na))], ["a", "p"], ["B"]
+    )
+    fH = casadi.Function("H_cc", [a, p], [H], ["a", "p"], ["H_cc"])
+    x = casadi.vertcat(a, ad)
+    fE = casadi.Function("energy", [x, p], [T_red, U_red], ["x", "p"], ["T", "U"])
+    fy = casadi.Function("y", [x, p], [casadi.vertcat(casadi.substitute(y_sx, q, q_a), q_a)], ["x", "p"], ["y"])
+    # ODE: ẋ = [ȧ; M⁻¹ rhs]; the n x n solve is a (small) SX expression, common subexpressions shared
+    xs = casadi.vertcat(a, ad)
+    acc = casadi.solve(fM(a, p), frhs(a, ad, tau, p))
+    fode = casadi.Function("ode", [xs, tau, p], [casadi.cse(casadi.vertcat(ad, acc))], ["x", "u", "p"], ["x_dot"])
+
+    return {
+        "mass_matrix_function": fM,
+        "rhs_function": frhs,
+        "ode_function": fode,
+        "output_function": fy,
+        "energy_function": fE,
+        "algebraic_jacobian_function": fH,
+        "stiffness_function": fK,
+        "potential_gradient_function": potential_gradient,
+        "input_matrix_function": fB,
+    }
+
+
 # ---------------------------------------------------------------------------------------- building
 def nonlinear_plant_from_energies(
     T,
@@ -1054,21 +1090,7 @@ def nonlinear_plant_from_energies(
         rhs = rhs - casadi.mtimes(D_sx, ad)
         fD = casadi.Function("D", [a, p], [casadi.substitute(D_sx, ad, casadi.SX.zeros(na))], ["a", "p"], ["D"])
 
-    fM = casadi.Function("M", [a, p], [Mr], ["a", "p"], ["M"])
-    potential_gradient = casadi.Function("dU_da", [a, p], [casadi.gradient(U_red, a)], ["a", "p"], ["dU_da"])
-    fK = casadi.Function("K", [a, p], [casadi.substitute(Kr, ad, casadi.SX.zeros(na))], ["a", "p"], ["K"])
-    frhs = casadi.Function("rhs", [a, ad, tau, p], [rhs], ["a", "a_dot", "u", "p"], ["rhs"])
-    fB = casadi.Function(
-        "B", [a, p], [casadi.substitute(casadi.jacobian(force, tau), ad, casadi.SX.zeros(na))], ["a", "p"], ["B"]
-    )
-    fH = casadi.Function("H_cc", [a, p], [H], ["a", "p"], ["H_cc"])
-    x = casadi.vertcat(a, ad)
-    fE = casadi.Function("energy", [x, p], [T_red, U_red], ["x", "p"], ["T", "U"])
-    fy = casadi.Function("y", [x, p], [casadi.vertcat(casadi.substitute(y_sx, q, q_a), q_a)], ["x", "p"], ["y"])
-    # ODE: ẋ = [ȧ; M⁻¹ rhs]; the n x n solve is a (small) SX expression, common subexpressions shared
-    xs = casadi.vertcat(a, ad)
-    acc = casadi.solve(fM(a, p), frhs(a, ad, tau, p))
-    fode = casadi.Function("ode", [xs, tau, p], [casadi.cse(casadi.vertcat(ad, acc))], ["x", "u", "p"], ["x_dot"])
+    functions = _plant_functions(a, ad, tau, p, Mr, Kr, rhs, force, H, (T_red, U_red), (y_sx, q, q_a))
 
     units = (
         tuple(coordinate_units)
@@ -1087,23 +1109,15 @@ def nonlinear_plant_from_energies(
         angles=tuple(angles),
         parameter_names=tuple(str(s) for s in p_syms),
         parameters=read_only_copy(pvals),
-        mass_matrix_function=fM,
-        rhs_function=frhs,
-        ode_function=fode,
-        output_function=fy,
-        energy_function=fE,
-        algebraic_jacobian_function=fH,
-        stiffness_function=fK,
-        potential_gradient_function=potential_gradient,
         damping_function=fD,
         gravity=None if gravity is None else gravity.vector,
-        input_matrix_function=fB,
+        **functions,
     )
     _check_well_posed(plant)
     if gravity is None:
-        _check_rest_is_equilibrium(plant, potential_gradient)
+        _check_rest_is_equilibrium(plant, functions["potential_gradient_function"])
     if use_compiler:  # only a well-posed plant is compiled (and enters the cache)
-        plant = dataclasses.replace(plant, compiled_ode=_compiled(fode))
+        plant = dataclasses.replace(plant, compiled_ode=_compiled(functions["ode_function"]))
     return plant
 
 
