@@ -251,6 +251,32 @@ def _tasks(spec, M, K, B, C, chunk_size, done, general=None, indefinite_stiffnes
     return tasks
 
 
+def _output_matrix_variables(C, general: dict, out_dim: str, dims0: tuple, shape: tuple, time_u: str) -> dict:
+    """The dataset variables of the output matrices: ``C`` (per configuration when ``C`` is 3-D, along ``out_dim``)
+    and, where ``general`` has them, ``C_velocity`` and ``C_acceleration``."""
+    import xarray as xr
+
+    variables = {}
+    if C.ndim == 3:
+        variables["C"] = xr.Variable(dims0 + (out_dim, "coordinate"), C.reshape(shape + C.shape[1:]),
+                                     {"units": "output unit / coordinate unit", "long_name": "output matrix C(θ)"})  # fmt: skip
+    else:
+        variables["C"] = xr.Variable(
+            (out_dim, "coordinate"), C, {"units": "output unit / coordinate unit", "long_name": "output matrix C"}
+        )
+    for label, what in (("C_velocity", "velocity"), ("C_acceleration", "acceleration")):
+        X = general.get(label)
+        if X is None:
+            continue
+        dim = f"output_{what}"
+        long_name = f"{what} output matrix C_{what[0]}" + ("(θ)" if X.ndim == 3 else "")
+        attrs_x = {"units": f"output unit / (coordinate unit/{time_u}{'^2' if what == 'acceleration' else ''})",
+                   "long_name": long_name}  # fmt: skip
+        variables[label] = xr.Variable((dims0 if X.ndim == 3 else ()) + (dim, "coordinate"),
+                                       X.reshape(shape + X.shape[1:]) if X.ndim == 3 else X, attrs_x)  # fmt: skip
+    return variables
+
+
 def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: float | None = None,
                  first_failure: str = "", general: dict | None = None, gravity: dict | None = None):  # fmt: skip
     """The dataset of an arm sweep: dimensions = the grid's axes, the arm's names and units."""
@@ -272,24 +298,8 @@ def assemble_arm(spec: ArmSweepSpec, merged: dict, arm, C: np.ndarray, elapsed: 
         data_vars[name] = xr.Variable(dims0 + dims, values, {"units": unit, "long_name": long_name})
     general = general or {}
     out_dim = "output_position" if ("C_velocity" in general or "C_acceleration" in general) else "output"
-    if C.ndim == 3:
-        data_vars["C"] = xr.Variable(dims0 + (out_dim, "coordinate"), C.reshape(shape + C.shape[1:]),
-                                     {"units": "output unit / coordinate unit", "long_name": "output matrix C(θ)"})  # fmt: skip
-    else:
-        data_vars["C"] = xr.Variable(
-            (out_dim, "coordinate"), C, {"units": "output unit / coordinate unit", "long_name": "output matrix C"}
-        )
+    data_vars.update(_output_matrix_variables(C, general, out_dim, dims0, shape, time_u))
     kinds = _output_kinds(C, general)
-    for label, what in (("C_velocity", "velocity"), ("C_acceleration", "acceleration")):
-        X = general.get(label)
-        if X is None:
-            continue
-        dim = f"output_{what}"
-        long_name = f"{what} output matrix C_{what[0]}" + ("(θ)" if X.ndim == 3 else "")
-        attrs_x = {"units": f"output unit / (coordinate unit/{time_u}{'^2' if what == 'acceleration' else ''})",
-                   "long_name": long_name}  # fmt: skip
-        data_vars[label] = xr.Variable((dims0 if X.ndim == 3 else ()) + (dim, "coordinate"),
-                                       X.reshape(shape + X.shape[1:]) if X.ndim == 3 else X, attrs_x)  # fmt: skip
     if general:
         data_vars["poles_full"].attrs["long_name"] = (
             "poles of the full model (eigenvalues of its first-order realization A)"
