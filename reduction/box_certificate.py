@@ -514,6 +514,27 @@ class BoxCertificate:
     statement: str
 
 
+def _checked_extra_terms(n: int, stiffness, damping, modal_damping):
+    """The added stiffness and damping matrices (zeros where ``None``), checked to be ``(n, n)``, and the modal
+    damping ratio (``None`` without it), checked to be finite, >= 0 and not combined with a stiffness."""
+    K_extra = np.zeros((n, n)) if stiffness is None else np.asarray(stiffness, dtype=float)
+    D_extra = np.zeros((n, n)) if damping is None else np.asarray(damping, dtype=float)
+    for label, X in (("stiffness", K_extra), ("damping", D_extra)):
+        if X.shape != (n, n):
+            raise DimensionError(f"{label} must have shape ({n}, {n}), got {X.shape}")
+    zeta = None
+    if modal_damping is not None:
+        zeta = float(modal_damping)
+        if not np.isfinite(zeta) or zeta < 0:
+            raise FlexredValueError(f"modal_damping must be a finite ratio >= 0, got modal_damping={modal_damping!r}")
+        if np.any(K_extra != 0):
+            raise FlexredValueError(
+                "modal_damping with stiffness: the modal damping of the arm is not the one of the "
+                "servoed modes this certificate works in; give the damping as a matrix (damping=)"
+            )
+    return K_extra, D_extra, zeta
+
+
 def certify_box(
     model,
     controllers: Sequence[Any] | Callable[[float], Any],
@@ -577,22 +598,7 @@ def certify_box(
         raise FlexredValueError(
             f"fixed_deg names {unknown}; allowed: the other angles {[a for a in names if a != angle]}"
         )
-    n = model.n
-    K_extra = np.zeros((n, n)) if stiffness is None else np.asarray(stiffness, dtype=float)
-    D_extra = np.zeros((n, n)) if damping is None else np.asarray(damping, dtype=float)
-    for label, X in (("stiffness", K_extra), ("damping", D_extra)):
-        if X.shape != (n, n):
-            raise DimensionError(f"{label} must have shape ({n}, {n}), got {X.shape}")
-    zeta = None
-    if modal_damping is not None:
-        zeta = float(modal_damping)
-        if not np.isfinite(zeta) or zeta < 0:
-            raise FlexredValueError(f"modal_damping must be a finite ratio >= 0, got modal_damping={modal_damping!r}")
-        if np.any(K_extra != 0):
-            raise FlexredValueError(
-                "modal_damping with stiffness: the modal damping of the arm is not the one of the "
-                "servoed modes this certificate works in; give the damping as a matrix (damping=)"
-            )
+    K_extra, D_extra, zeta = _checked_extra_terms(model.n, stiffness, damping, modal_damping)
     if callable(controllers):
         pick = controllers
     else:
