@@ -47,6 +47,27 @@ def _orders(text: str) -> list[int]:
     return sorted(set(orders))
 
 
+def _add_arm_arguments(parser) -> None:
+    """``--model`` (an own arm instead of the report's examples), the URDF options, ``--angle``, ``--shift`` and
+    ``--horizons``."""
+    parser.add_argument(
+        "--model",
+        default=None,
+        metavar="FILE.py:NAME|FILE.nc|FILE.urdf",
+        help="compare on the arm NAME defined in FILE.py, or saved in FILE.nc, instead of the report's examples (docs/own-arm.md)",
+    )
+    from flexred.reduction.cli.arm_option import add_urdf_arguments
+
+    add_urdf_arguments(parser)  # --flexible, --urdf-tip, --urdf-joints for --model FILE.urdf
+    parser.add_argument(
+        "--angle", action="append", metavar="NAME=DEG", help="the arm's configuration [deg] (repeatable; others 0)"
+    )
+    parser.add_argument("--shift", type=float, default=None, help="shift a > 0 for --model [1/time unit of the arm]")
+    parser.add_argument(
+        "--horizons", default=None, metavar="SHORT,LONG", help="step horizons for --model [time unit of the arm]"
+    )
+
+
 def register(subparsers) -> argparse.ArgumentParser:
     from flexred.reduction.studies import compare
     from flexred.reduction.cli import SUBCOMMANDS
@@ -112,22 +133,7 @@ def register(subparsers) -> argparse.ArgumentParser:
         metavar="START:STOP:COUNT",
         help="θ3 grid [deg] searched for the sweep case (default %(default)s)",
     )
-    parser.add_argument(
-        "--model",
-        default=None,
-        metavar="FILE.py:NAME|FILE.nc|FILE.urdf",
-        help="compare on the arm NAME defined in FILE.py, or saved in FILE.nc, instead of the report's examples (docs/own-arm.md)",
-    )
-    from flexred.reduction.cli.arm_option import add_urdf_arguments
-
-    add_urdf_arguments(parser)  # --flexible, --urdf-tip, --urdf-joints for --model FILE.urdf
-    parser.add_argument(
-        "--angle", action="append", metavar="NAME=DEG", help="the arm's configuration [deg] (repeatable; others 0)"
-    )
-    parser.add_argument("--shift", type=float, default=None, help="shift a > 0 for --model [1/time unit of the arm]")
-    parser.add_argument(
-        "--horizons", default=None, metavar="SHORT,LONG", help="step horizons for --model [time unit of the arm]"
-    )
+    _add_arm_arguments(parser)
     parser.set_defaults(handler=run)
     return parser
 
