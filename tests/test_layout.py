@@ -295,12 +295,7 @@ def test_read_only_copy_owns_its_memory():
 #: longest function, in lines of code (docstring, blank and comment-only lines not counted)
 MAX_FUNCTION_LINES = 80
 #: (file, function) -> why it is still longer; each entry must still be too long (else remove it)
-_SPLIT_AFTER_MERGE = "edited by another helper this session; the lead splits it after the merge"
-ALLOWED_LONG_FUNCTIONS: dict = {
-    ("reduction/cli/lpv.py", "run"): _SPLIT_AFTER_MERGE,
-    ("reduction/cli/lpv.py", "register"): _SPLIT_AFTER_MERGE,
-    ("reduction/parametric/build.py", "build_parametric"): _SPLIT_AFTER_MERGE,
-}
+ALLOWED_LONG_FUNCTIONS: dict = {}
 
 
 def function_lengths(path: Path):

@@ -64,7 +64,6 @@ def register(subparsers) -> argparse.ArgumentParser:
         ),
         epilog="example: flexred lpv --model radial --order 6 --angle theta3=0:180:19 --out radial-lpv",
     )
-    from flexred.codegen.affine_arm import DAMPING_FIT_RTOL
     from flexred.reduction.cli.arm_option import model_choice
 
     parser.add_argument(
@@ -89,6 +88,33 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="an angle of the box [deg] and its grid of candidate samples (repeat per angle); "
         "for an arm, in its own angle names, and NAME=DEG fixes an angle",
     )
+    _add_model_fit_arguments(parser)
+    parser.add_argument(
+        "--method",
+        default="global",
+        choices=("global", "aligned"),
+        help="global basis on the affine decomposition (default, exportable) or aligned local bases "
+        "interpolated on the matrix manifolds (validated only, not exportable)",
+    )
+    parser.add_argument(
+        "--shift", type=float, default=0.2, help="shift a of the bases and of the error measure (default 0.2)"
+    )
+    parser.add_argument("--sample-time", type=float, default=0.1, help="sample time of rom_discrete (default 0.1)")
+    parser.add_argument("--n-validation", type=int, default=200, help="random validation configurations (default 200)")
+    parser.add_argument("--horizon", type=float, default=40.0, help="horizon of the relative step error (default 40)")
+    parser.add_argument("--out", default="flexred-lpv", help="output directory (default flexred-lpv)")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    from flexred.reduction.cli.damping_option import add_damping_options
+
+    add_damping_options(parser)
+    parser.set_defaults(handler=run)
+    return parser
+
+
+def _add_model_fit_arguments(parser: argparse.ArgumentParser) -> None:
+    """The model's own settings: finite elements, fixed angles, and the tolerances of its damping and gravity fits."""
+    from flexred.codegen.affine_arm import DAMPING_FIT_RTOL
+
     parser.add_argument(
         "--elements",
         type=int,
@@ -119,26 +145,6 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="a gravity-loaded arm: largest accepted relative error of the affine fits of M, K, C (when its "
         f"equilibrium is rational in sin/cos) and of e*, tau* over the box (default {GRAVITY_FIT_RTOL:g}; docs/lpv.md)",
     )
-    parser.add_argument(
-        "--method",
-        default="global",
-        choices=("global", "aligned"),
-        help="global basis on the affine decomposition (default, exportable) or aligned local bases "
-        "interpolated on the matrix manifolds (validated only, not exportable)",
-    )
-    parser.add_argument(
-        "--shift", type=float, default=0.2, help="shift a of the bases and of the error measure (default 0.2)"
-    )
-    parser.add_argument("--sample-time", type=float, default=0.1, help="sample time of rom_discrete (default 0.1)")
-    parser.add_argument("--n-validation", type=int, default=200, help="random validation configurations (default 200)")
-    parser.add_argument("--horizon", type=float, default=40.0, help="horizon of the relative step error (default 40)")
-    parser.add_argument("--out", default="flexred-lpv", help="output directory (default flexred-lpv)")
-    parser.add_argument("--quiet", action="store_true", help="no progress lines")
-    from flexred.reduction.cli.damping_option import add_damping_options
-
-    add_damping_options(parser)
-    parser.set_defaults(handler=run)
-    return parser
 
 
 def _check_outputs(directory: Path) -> None:
@@ -238,7 +244,6 @@ def run(args: argparse.Namespace) -> int:
     from flexred.models.manipulator.parameters import DEFAULT_NORMALIZED
     from flexred.reduction.parametric import AngleBox, build_parametric, parse_angle_spec
     from flexred.reduction.parametric.build import model_for_box
-    from flexred.reduction.parametric.export import discrete_error, export_casadi, load_export
     from flexred.reduction.parametric.figure import plot_errors
 
     from flexred.output import OutputLock, atomic_write_json, check_output_dir, remove_stale_temporaries
@@ -246,7 +251,7 @@ def run(args: argparse.Namespace) -> int:
 
     from flexred.reduction.cli.arm_option import is_arm_reference
 
-    from flexred.reduction.cli.damping_option import damped_report_arm, damping_option, damping_record
+    from flexred.reduction.cli.damping_option import damped_report_arm, damping_option
 
     t0 = time.perf_counter()
     _check_options(args)
@@ -290,50 +295,72 @@ def run(args: argparse.Namespace) -> int:
             progress=log,
         )
         rom, report = built.rom, built.report
-        summary = report.summary()
-        summary.update({"model": args.model, "angles_deg": {k: list(v) for k, v in spec.items()}})
-        if damping is not None:
-            summary["damping_option"] = damping_record(damping)
-        if arm is not None:
-            import numpy as np
-
-            summary.update(
-                {
-                    "arm": {"name": arm.name, "source_hash": arm.source_hash, "n": arm.n},
-                    "fixed_deg": {k: float(np.degrees(v)) for k, v in fixed.items()},
-                }
-            )
-        if getattr(rom, "equilibrium", None) is not None:
-            summary["linearized_about"] = rom.equilibrium.description()
-        if args.method == "global":
-            # every file is written atomically and recorded at once; the manifest goes last (an
-            # interrupted run leaves no manifest, never one that does not match the files)
-            exp = export_casadi(
-                rom, out, sample_time=args.sample_time, overwrite_ok=_may_write, record=True, coefficients=True
-            )
-            theta = box.random(20, 99)
-            summary["discrete"] = {
-                "sample_time": args.sample_time,
-                "method": "Taylor degree 10, scaling and squaring",
-                "squarings": exp.squarings,
-                "max_rel_error_vs_expm_zoh": discrete_error(
-                    rom, load_export(exp.files["rom_discrete"]), args.sample_time, theta
-                ),
-            }
-        else:
-            summary["export"] = "none: the aligned/interpolated model is a lookup table, not closed form"
+        summary = _summary(args, report, rom, spec, damping, arm, fixed)
+        summary.update(_exports(args, rom, box, out))
         summary["total_time_s"] = time.perf_counter() - t0
         atomic_write_json(out / "report.json", summary, record=True, indent=2)
         plot_errors(
             report, out / "errors.png", title=f"{name}: order {report.order}, method {report.method}", record=True
         )
     if not args.quiet:
-        print(
-            f"order {report.order} ({args.method}): max validation error {summary['max_validation_error']:.3g} "
-            f"(local {summary['max_local_error']:.3g}, element-wise {summary['max_elementwise_error']:.3g}), "
-            f"build {summary['build_time_s']:.2f} s"
-        )
-        if getattr(rom, "equilibrium", None) is not None:
-            print(f"the model is of the {rom.equilibrium.description()} (rom_equilibrium: e*, tau*)")
-        print(f"wrote {out}/: " + ", ".join(n for n in OUTPUTS if (out / n).exists()))
+        _print_result(args, report, rom, summary, out)
     return 0
+
+
+def _summary(args, report, rom, spec, damping, arm, fixed) -> dict:
+    """The report's summary with what the command line adds: the model, the box, the damping option, the arm."""
+    from flexred.reduction.cli.damping_option import damping_record
+
+    summary = report.summary()
+    summary.update({"model": args.model, "angles_deg": {k: list(v) for k, v in spec.items()}})
+    if damping is not None:
+        summary["damping_option"] = damping_record(damping)
+    if arm is not None:
+        import numpy as np
+
+        summary.update(
+            {
+                "arm": {"name": arm.name, "source_hash": arm.source_hash, "n": arm.n},
+                "fixed_deg": {k: float(np.degrees(v)) for k, v in fixed.items()},
+            }
+        )
+    if getattr(rom, "equilibrium", None) is not None:
+        summary["linearized_about"] = rom.equilibrium.description()
+    return summary
+
+
+def _exports(args, rom, box, out) -> dict:
+    """Write the global model's casadi, NetCDF and MATLAB files (the manifest last); their entries of the summary."""
+    from flexred.reduction.parametric.export import discrete_error, export_casadi, load_export
+
+    summary = {}
+    if args.method == "global":
+        # every file is written atomically and recorded at once; the manifest goes last (an
+        # interrupted run leaves no manifest, never one that does not match the files)
+        exp = export_casadi(
+            rom, out, sample_time=args.sample_time, overwrite_ok=_may_write, record=True, coefficients=True
+        )
+        theta = box.random(20, 99)
+        summary["discrete"] = {
+            "sample_time": args.sample_time,
+            "method": "Taylor degree 10, scaling and squaring",
+            "squarings": exp.squarings,
+            "max_rel_error_vs_expm_zoh": discrete_error(
+                rom, load_export(exp.files["rom_discrete"]), args.sample_time, theta
+            ),
+        }
+    else:
+        summary["export"] = "none: the aligned/interpolated model is a lookup table, not closed form"
+    return summary
+
+
+def _print_result(args, report, rom, summary, out) -> None:
+    """The closing lines on standard output: the order, the errors, the equilibrium, the files written."""
+    print(
+        f"order {report.order} ({args.method}): max validation error {summary['max_validation_error']:.3g} "
+        f"(local {summary['max_local_error']:.3g}, element-wise {summary['max_elementwise_error']:.3g}), "
+        f"build {summary['build_time_s']:.2f} s"
+    )
+    if getattr(rom, "equilibrium", None) is not None:
+        print(f"the model is of the {rom.equilibrium.description()} (rom_equilibrium: e*, tau*)")
+    print(f"wrote {out}/: " + ", ".join(n for n in OUTPUTS if (out / n).exists()))

@@ -589,17 +589,7 @@ def build_parametric(
         )
     _check_model_box(model, box)
     log = progress or (lambda line: None)
-    if method not in METHODS:
-        raise FlexredValueError(f"method = {method!r}; allowed: {METHODS}")
-    if method == "aligned" and model.C_velocity.shape[1]:
-        raise FlexredValueError(
-            f"method = 'aligned': model {model.name!r} has velocity outputs, which the aligned "
-            "interpolation does not carry; allowed: method='global'"
-        )
-    if weighting not in ("hsv", "none"):
-        raise FlexredValueError(f"weighting = {weighting!r}; allowed: 'hsv', 'none'")
-    if not (isinstance(shift, (int, float)) and np.isfinite(shift) and shift > 0):
-        raise FlexredValueError(f"shift = {shift!r}; a positive finite number is required")
+    _check_build_options(model, method, weighting, shift)
     gravity = _gravity_rules(model, box, method, shift)
     if gravity is not None and gravity["open_loop"]["open_loop_unstable"]:
         step_errors = False  # the step responses of an unstable open loop grow without bound
@@ -607,19 +597,7 @@ def build_parametric(
         raise FlexredValueError(f"exactly one of order and tol is required, got order={order!r}, tol={tol!r}")
     rigid = rigid_subspace(model)
     nr, n = rigid.shape[1], model.n
-    if order is not None:
-        if isinstance(order, bool) or not isinstance(order, (int, np.integer)):
-            raise FlexredTypeError(f"order = {order!r} must be an integer")
-        if order % 2 or order < 2 * nr or order >= 2 * n:
-            raise FlexredValueError(
-                f"order = {order}: allowed are even orders from {2 * nr} (2 x {nr} rigid modes, kept exactly) "
-                f"to {2 * n - 2} (the full model has {2 * n} states)"
-            )
-        orders = [int(order)]
-    else:
-        if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol > 0):
-            raise FlexredValueError(f"tol = {tol!r}; a positive finite relative error is required")
-        orders = list(range(2 * nr + 2 if nr < n - 1 else 2 * nr, 2 * n, 2))
+    orders = _candidate_orders(order, tol, nr, n)
     check = _errors(model, box.random(n_check, seed + 1), shift, nr)
     grid = box.grid()
     max_samples = grid.shape[0] if max_samples is None else int(max_samples)
@@ -675,6 +653,40 @@ def build_parametric(
         }
         rom = project(model, rom.projection, box, nr, shift, info)
     return ParametricBuild(rom=rom, report=report)
+
+
+def _check_build_options(model: AffineModel, method: str, weighting: str, shift) -> None:
+    """Refuse an unknown ``method`` or ``weighting``, the aligned method on velocity outputs, a shift that is not positive."""
+    if method not in METHODS:
+        raise FlexredValueError(f"method = {method!r}; allowed: {METHODS}")
+    if method == "aligned" and model.C_velocity.shape[1]:
+        raise FlexredValueError(
+            f"method = 'aligned': model {model.name!r} has velocity outputs, which the aligned "
+            "interpolation does not carry; allowed: method='global'"
+        )
+    if weighting not in ("hsv", "none"):
+        raise FlexredValueError(f"weighting = {weighting!r}; allowed: 'hsv', 'none'")
+    if not (isinstance(shift, (int, float)) and np.isfinite(shift) and shift > 0):
+        raise FlexredValueError(f"shift = {shift!r}; a positive finite number is required")
+
+
+def _candidate_orders(order, tol, nr: int, n: int) -> list[int]:
+    """The orders :func:`build_parametric` tries: ``[order]`` (checked: even, from ``2 nr`` to ``2 n - 2``), or for
+    ``tol`` every even order from the first above the rigid modes'."""
+    if order is not None:
+        if isinstance(order, bool) or not isinstance(order, (int, np.integer)):
+            raise FlexredTypeError(f"order = {order!r} must be an integer")
+        if order % 2 or order < 2 * nr or order >= 2 * n:
+            raise FlexredValueError(
+                f"order = {order}: allowed are even orders from {2 * nr} (2 x {nr} rigid modes, kept exactly) "
+                f"to {2 * n - 2} (the full model has {2 * n} states)"
+            )
+        orders = [int(order)]
+    else:
+        if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol > 0):
+            raise FlexredValueError(f"tol = {tol!r}; a positive finite relative error is required")
+        orders = list(range(2 * nr + 2 if nr < n - 1 else 2 * nr, 2 * n, 2))
+    return orders
 
 
 def elementwise_baseline(model: AffineModel, box: AngleBox, k: int, shift: float, n_rigid: int = 0):
