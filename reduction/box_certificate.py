@@ -535,6 +535,77 @@ def _checked_extra_terms(n: int, stiffness, damping, modal_damping):
     return K_extra, D_extra, zeta
 
 
+@dataclass(frozen=True, eq=False)
+class BoxCells:
+    """The checked grid of a box certificate and the cells it is cut into.
+
+    Attributes
+    ----------
+    names : tuple of str
+        The model's angles.
+    grid : ndarray, shape (g,)
+        The grid [deg], increasing.
+    pick : callable
+        Angle [deg] -> the controller of the grid point nearest to it (or the one given for the box).
+    edges : ndarray, shape (g + 1,)
+        Cell edges [deg]: the box's ends and the midpoints between grid points.
+    index : int
+        Position of the swept angle in ``names``.
+    base : ndarray, shape (len(names),)
+        The other angles' fixed values [rad] (the swept one's entry is overwritten per cell).
+    """
+
+    names: tuple
+    grid: np.ndarray
+    pick: Callable[[float], Any]
+    edges: np.ndarray
+    index: int
+    base: np.ndarray
+
+
+def box_cells(
+    model, controllers, *, angle: str, grid_deg, fixed_deg=None, box_deg=None, max_depth: int = 6
+) -> BoxCells:
+    """Check the arguments :func:`certify_box` and the sampled-data certificate share, and cut the box into cells.
+
+    Raises
+    ------
+    FlexredValueError
+        An angle not of the model, a grid that is not finite and increasing, a negative ``max_depth``, fixed angles
+        that are not the other angles, a box that does not contain the grid.
+    DimensionError
+        Not one controller per grid point.
+    """
+    names = tuple(model.basis.angle_names)
+    if angle not in names:
+        raise FlexredValueError(f"angle must be one of the model's angles {list(names)}, got angle={angle!r}")
+    grid = np.asarray(grid_deg, dtype=float)
+    if grid.ndim != 1 or grid.size < 1 or not np.isfinite(grid).all() or (np.diff(grid) <= 0).any():
+        raise FlexredValueError(f"grid_deg must be finite, increasing angles [deg], got {grid_deg!r}")
+    if not isinstance(max_depth, (int, np.integer)) or max_depth < 0:
+        raise FlexredValueError(f"max_depth must be an integer >= 0, got max_depth={max_depth!r}")
+    fixed = dict(fixed_deg or {})
+    unknown = [k for k in fixed if k not in names or k == angle]
+    if unknown:
+        raise FlexredValueError(
+            f"fixed_deg names {unknown}; allowed: the other angles {[a for a in names if a != angle]}"
+        )
+    if callable(controllers):
+        pick = controllers
+    else:
+        if len(controllers) != grid.size:
+            raise DimensionError(f"controllers: one per grid point ({grid.size}), got {len(controllers)}")
+        table = list(controllers)
+        pick = lambda deg: table[int(np.argmin(np.abs(grid - deg)))]  # noqa: E731
+    lo_box, hi_box = (float(grid[0]), float(grid[-1])) if box_deg is None else (float(box_deg[0]), float(box_deg[1]))
+    if not (lo_box <= grid[0] and grid[-1] <= hi_box):
+        raise FlexredValueError(f"box_deg {box_deg!r} must contain the grid [{grid[0]:g}, {grid[-1]:g}] deg")
+    edges = np.concatenate([[lo_box], (grid[1:] + grid[:-1]) / 2, [hi_box]])
+    index = names.index(angle)
+    base = np.radians([fixed.get(a, 0.0) for a in names])
+    return BoxCells(names=names, grid=grid, pick=pick, edges=edges, index=index, base=base)
+
+
 def certify_box(
     model,
     controllers: Sequence[Any] | Callable[[float], Any],
@@ -584,34 +655,11 @@ def certify_box(
     -------
     BoxCertificate
     """
-    names = tuple(model.basis.angle_names)
-    if angle not in names:
-        raise FlexredValueError(f"angle must be one of the model's angles {list(names)}, got angle={angle!r}")
-    grid = np.asarray(grid_deg, dtype=float)
-    if grid.ndim != 1 or grid.size < 1 or not np.isfinite(grid).all() or (np.diff(grid) <= 0).any():
-        raise FlexredValueError(f"grid_deg must be finite, increasing angles [deg], got {grid_deg!r}")
-    if not isinstance(max_depth, (int, np.integer)) or max_depth < 0:
-        raise FlexredValueError(f"max_depth must be an integer >= 0, got max_depth={max_depth!r}")
-    fixed = dict(fixed_deg or {})
-    unknown = [k for k in fixed if k not in names or k == angle]
-    if unknown:
-        raise FlexredValueError(
-            f"fixed_deg names {unknown}; allowed: the other angles {[a for a in names if a != angle]}"
-        )
+    cells = box_cells(model, controllers, angle=angle, grid_deg=grid_deg, fixed_deg=fixed_deg, box_deg=box_deg,
+                      max_depth=max_depth)  # fmt: skip
     K_extra, D_extra, zeta = _checked_extra_terms(model.n, stiffness, damping, modal_damping)
-    if callable(controllers):
-        pick = controllers
-    else:
-        if len(controllers) != grid.size:
-            raise DimensionError(f"controllers: one per grid point ({grid.size}), got {len(controllers)}")
-        table = list(controllers)
-        pick = lambda deg: table[int(np.argmin(np.abs(grid - deg)))]  # noqa: E731
-    lo_box, hi_box = (float(grid[0]), float(grid[-1])) if box_deg is None else (float(box_deg[0]), float(box_deg[1]))
-    if not (lo_box <= grid[0] and grid[-1] <= hi_box):
-        raise FlexredValueError(f"box_deg {box_deg!r} must contain the grid [{grid[0]:g}, {grid[-1]:g}] deg")
-    edges = np.concatenate([[lo_box], (grid[1:] + grid[:-1]) / 2, [hi_box]])
-    index = names.index(angle)
-    base = np.radians([fixed.get(a, 0.0) for a in names])
+    names, grid, pick, edges, index, base = cells.names, cells.grid, cells.pick, cells.edges, cells.index, cells.base
+    fixed, lo_box, hi_box = dict(fixed_deg or {}), float(edges[0]), float(edges[-1])
 
     def prove(a_deg: float, b_deg: float, ctrl, depth: int) -> list[CellCertificate]:
         c_deg = 0.5 * (a_deg + b_deg)

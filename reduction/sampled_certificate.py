@@ -52,7 +52,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from flexred.models.errors import DimensionError, FlexredValueError
-from flexred.reduction.box_certificate import RADIUS_SAFETY, BoxCertificate, CellCertificate, cell_plant
+from flexred.reduction.box_certificate import RADIUS_SAFETY, BoxCertificate, CellCertificate, box_cells, cell_plant
 
 __all__ = ["ZohChange", "zoh_change_bound", "certify_sampled_box", "BOUND_PAD", "SLOW_SCALES"]
 
@@ -274,40 +274,17 @@ def certify_sampled_box(
     BoxCertificate
         ``perturbation`` of a cell: the bounds of ``‖[ΔΦ ΔΓ]‖`` and ``‖ΔC‖``; ``small_gain`` on the unit circle.
     """
-    names = tuple(model.basis.angle_names)
-    if angle not in names:
-        raise FlexredValueError(f"angle must be one of the model's angles {list(names)}, got angle={angle!r}")
     if (
         isinstance(dt, bool)
         or not isinstance(dt, (int, float, np.floating, np.integer))
         or not (math.isfinite(dt) and dt > 0)
     ):
         raise FlexredValueError(f"dt must be a finite sample time > 0, got dt={dt!r}")
-    grid = np.asarray(grid_deg, dtype=float)
-    if grid.ndim != 1 or grid.size < 1 or not np.isfinite(grid).all() or (np.diff(grid) <= 0).any():
-        raise FlexredValueError(f"grid_deg must be finite, increasing angles [deg], got {grid_deg!r}")
-    if not isinstance(max_depth, (int, np.integer)) or max_depth < 0:
-        raise FlexredValueError(f"max_depth must be an integer >= 0, got max_depth={max_depth!r}")
-    fixed = dict(fixed_deg or {})
-    unknown = [k for k in fixed if k not in names or k == angle]
-    if unknown:
-        raise FlexredValueError(
-            f"fixed_deg names {unknown}; allowed: the other angles {[a for a in names if a != angle]}"
-        )
+    cells = box_cells(model, controllers, angle=angle, grid_deg=grid_deg, fixed_deg=fixed_deg, box_deg=box_deg,
+                      max_depth=max_depth)  # fmt: skip
     extra = _plant_terms(model, stiffness, damping, modal_damping)
-    if callable(controllers):
-        pick = controllers
-    else:
-        if len(controllers) != grid.size:
-            raise DimensionError(f"controllers: one per grid point ({grid.size}), got {len(controllers)}")
-        table = list(controllers)
-        pick = lambda deg: table[int(np.argmin(np.abs(grid - deg)))]  # noqa: E731
-    lo_box, hi_box = (float(grid[0]), float(grid[-1])) if box_deg is None else (float(box_deg[0]), float(box_deg[1]))
-    if not (lo_box <= grid[0] and grid[-1] <= hi_box):
-        raise FlexredValueError(f"box_deg {box_deg!r} must contain the grid [{grid[0]:g}, {grid[-1]:g}] deg")
-    edges = np.concatenate([[lo_box], (grid[1:] + grid[:-1]) / 2, [hi_box]])
-    index = names.index(angle)
-    base = np.radians([fixed.get(a, 0.0) for a in names])
+    names, grid, pick, edges, index, base = cells.names, cells.grid, cells.pick, cells.edges, cells.index, cells.base
+    fixed, lo_box, hi_box = dict(fixed_deg or {}), float(edges[0]), float(edges[-1])
 
     def prove(a_deg: float, b_deg: float, ctrl, depth: int) -> list[CellCertificate]:
         lower, upper = base.copy(), base.copy()
