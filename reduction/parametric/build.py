@@ -404,11 +404,11 @@ def _errors(model, theta, shift, n_rigid):
     return _GridErrors(model, theta, shift, n_rigid)
 
 
-def _local(model, theta, k, shift, n_rigid):
+def _local(model, theta, k, shift, n_rigid, with_estimate=False):
     from flexred.reduction.parametric.local import LARGE_N, local_basis_large
 
     if model.n > LARGE_N:
-        return local_basis_large(model, theta, k, shift, n_rigid)
+        return local_basis_large(model, theta, k, shift, n_rigid, with_estimate=with_estimate)
     return local_basis(model, theta, k, shift, n_rigid)
 
 
@@ -735,7 +735,7 @@ def validate(
     """Errors at ``n_validation`` random configurations: parametric, local, element-wise."""
     val = _errors(model, box.random(n_validation, seed), shift, n_rigid)
     par = rom.state_matrices(val.theta)
-    local_bases = [_local(model, t, k, shift, n_rigid) for t in val.theta]
+    local_bases = [_local(model, t, k, shift, n_rigid, with_estimate=True) for t in val.theta]
     loc_list = [galerkin_state_matrices(model, t, b.W) for t, b in zip(val.theta, local_bases)]
     loc = tuple(np.array([m[j] for m in loc_list]) for j in range(4))
     elem = elementwise_interpolate(elementwise_baseline(model, box, k, shift, n_rigid), box, val.theta)

@@ -242,13 +242,21 @@ def certified_modes(model: AffineModel, theta: np.ndarray, count: int, n_rigid: 
 
 
 def local_basis_large(
-    model: AffineModel, theta: np.ndarray, k: int, shift: float, n_rigid: int, n_modes: int | None = None
+    model: AffineModel,
+    theta: np.ndarray,
+    k: int,
+    shift: float,
+    n_rigid: int,
+    n_modes: int | None = None,
+    with_estimate: bool = True,
 ) -> LocalBasis:
     """Local basis of a large model: structure-preserving balanced basis of its lowest modes.
 
     The flexible part is pre-truncated to its ``n_modes`` lowest modes (default
     ``max(60, 3 (k - n_rigid))``), then reduced as in :func:`local_basis`; the basis carries the
-    error estimate of what it dropped (:func:`flexred.reduction.parametric.large_estimate.pre_truncation_estimate`).
+    error estimate of what it dropped (:func:`flexred.reduction.parametric.large_estimate.pre_truncation_estimate`)
+    unless ``with_estimate`` is False (the greedy search's and the element-wise baseline's bases, whose
+    estimates no report uses: the estimate's measurement costs sparse solves of the full model).
     """
     from flexred.reduction.parametric.large_estimate import pre_truncation_estimate
     from flexred.reduction.reductors.structure import (
@@ -268,9 +276,11 @@ def local_basis_large(
     else:
         V, sigma = np.zeros((flex.n_modes, 0)), np.zeros(0)
     W = np.hstack([Phi[:, :n_rigid], flex.basis @ V])
-    # the position Hankel singular values the basis drops (all flexible ones when k = n_rigid)
-    tail = sigma[k - n_rigid :] if k > n_rigid else _position_balanced_basis(flex, 1, shift)[1]
-    estimate = pre_truncation_estimate(model, theta, w2, Phi, n_rigid, shift, tail, certificate)
+    estimate = None
+    if with_estimate:
+        # the position Hankel singular values the basis drops (all flexible ones when k = n_rigid)
+        tail = sigma[k - n_rigid :] if k > n_rigid else _position_balanced_basis(flex, 1, shift)[1]
+        estimate = pre_truncation_estimate(model, theta, w2, Phi, n_rigid, shift, tail, certificate)
     return LocalBasis(
         theta=np.array(theta, dtype=float),
         W=W,
